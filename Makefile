@@ -1,0 +1,32 @@
+# hybridgen -- every target bootstraps .venv on first use.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+ARM ?= arms/an_hollerbach_2r.yaml
+REAL ?= double
+OUT ?=
+BUNDLED := $(wildcard arms/*.yaml)
+
+.PHONY: codegen test test_update clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+## codegen: generate and compile ARM (default: the paper's 2-link arm) into OUT (default generated/<name>)
+codegen: $(STAMP)
+	$(BIN)/hybridgen codegen $(ARM) --real $(REAL) $(if $(OUT),--out $(OUT))
+
+## test: the whole test suite
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+## test_update: regenerate every bundled arm's committed generated/ folder
+test_update: $(STAMP)
+	for arm in $(BUNDLED); do $(BIN)/hybridgen codegen $$arm || exit 1; done
+
+clean:
+	rm -rf build generated/*/lib*.so

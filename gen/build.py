@@ -1,0 +1,36 @@
+"""Stage 5: generated sources -> a shared library, compiled warning-free under strict flags."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Werror"]
+
+
+class BuildError(RuntimeError):
+    """The C compiler rejected generated code (a generator bug: please report it)."""
+
+
+def compiler() -> str:
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"C compiler {cc!r} not found (set CC or install gcc)")
+    return cc
+
+
+def library_path(folder: Path, name: str) -> Path:
+    return Path(folder) / f"lib{name}.so"
+
+
+def compile_library(folder: Path, name: str) -> Path:
+    """Compile ``folder/<name>.c`` into ``folder/lib<name>.so``."""
+    folder = Path(folder)
+    target = library_path(folder, name)
+    command = [compiler(), *STRICT_FLAGS, "-O2", "-fPIC", "-shared", "-o", str(target),
+               str(folder / f"{name}.c"), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"{' '.join(command)}\n{result.stderr}")
+    return target

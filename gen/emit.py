@@ -1,0 +1,111 @@
+"""Stage 4: arm + kernels -> manifest.json -> C sources rendered from ``templates/``.
+
+The manifest is the single description of a generated library: the templates
+and the ctypes loader read nothing else about the arm (the kernels' C text is
+the only other input of the templates).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jinja2
+
+from . import __version__
+from .armfile import Arm
+from .printer import Kernel
+
+TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+
+# Numerical settings of the double-precision library; each is documented in the header.
+NUMERICS = {
+    "double": {
+        "eps": 2.220446049250313e-16,
+        # Singular values <= rank_rtol * sigma_max count as zero in every pseudoinverse.
+        "rank_rtol": 1e-10,
+        # S must satisfy max|S - S'| <= tol and max|S S - S| <= tol.
+        "selection_tol": 1e-9,
+        # A Cholesky pivot <= pivot_rtol * max(diag M) makes M singular.
+        "pivot_rtol": 1e-12,
+        "svd_max_sweeps": 60,
+    },
+}
+
+ERROR_CODES = [
+    ("OK", 0, "success; every output is finite"),
+    ("ERR_NULL", -1, "a pointer argument is NULL"),
+    ("ERR_NONFINITE", -2, "an input is NaN or infinite, or a result overflowed"),
+    ("ERR_BAD_FORMULATION", -3, "formulation is neither ORIGINAL nor MIN_NORM"),
+    ("ERR_BAD_SELECTION", -4, "S is not symmetric idempotent within SELECTION_TOL"),
+    ("ERR_SINGULAR", -5, "ORIGINAL with a rank-deficient square J, or a singular inertia M"),
+    ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD hit its sweep cap"),
+]
+
+
+def _api(nq: int, nt: int) -> list[dict]:
+    """The public functions: name, documentation, arguments in C order."""
+    def arr(name, direction, *shape):
+        return {"name": name, "kind": "array", "dir": direction, "shape": list(shape)}
+
+    q, qd = arr("q", "in", nq), arr("qd", "in", nq)
+    t_des, s = arr("T_des", "in", 4, 4), arr("S", "in", nt, nt)
+    formulation = {"name": "formulation", "kind": "int", "dir": "in", "shape": []}
+    return [
+        {"name": "fk", "doc": "World -> tool homogeneous transform (m).", "args": [q, arr("T", "out", 4, 4)]},
+        {"name": "jacobian", "doc": "Geometric Jacobian of the tool origin in the world frame, task rows of "
+         "[v; w] (m/rad and rad/rad; m/m for prismatic joints).", "args": [q, arr("J", "out", nt, nq)]},
+        {"name": "inertia", "doc": "Joint-space inertia M(q), armature included (kg m^2, kg).",
+         "args": [q, arr("M", "out", nq, nq)]},
+        {"name": "gravity", "doc": "Gravity torque g(q) of M qdd + c + g = tau (N m, N).",
+         "args": [q, arr("g", "out", nq)]},
+        {"name": "coriolis", "doc": "Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).",
+         "args": [q, qd, arr("c", "out", nq)]},
+        {"name": "forward_dynamics", "doc": "qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.",
+         "args": [q, qd, arr("tau", "in", nq), arr("qdd", "out", nq)]},
+        {"name": "pose_error", "doc": "Task error, desired minus actual: position difference (m) and, for "
+         "orientation rows, the rotation vector of R_des R^T (rad).", "args": [q, t_des, arr("xe", "out", nt)]},
+        {"name": "joint_error", "doc": "Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe "
+         "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12).",
+         "args": [q, s, arr("xe", "in", nt), formulation, arr("theta_es", "out", nq)]},
+        {"name": "hybrid_step", "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
+         "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same "
+         "map applied to -J qd.",
+         "args": [q, qd, t_des, s, arr("f", "in", nt), arr("f_des", "in", nt), arr("kp", "in", nq),
+                  arr("kv", "in", nq), arr("kf", "in", nt), formulation, arr("tau", "out", nq)]},
+    ]
+
+
+def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
+    if real not in NUMERICS:
+        raise ValueError(f"REAL={real!r} is not supported; supported: {', '.join(NUMERICS)}")
+    return {
+        "name": arm.name,
+        "generator": f"hybridgen {__version__}",
+        "arm_sha256": arm.sha256,
+        "real": real,
+        "convention": arm.convention,
+        "nq": arm.nq,
+        "nt": arm.nt,
+        "task": list(arm.task),
+        "task_indices": list(arm.task_indices),
+        "numerics": NUMERICS[real],
+        "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
+        "functions": _api(arm.nq, arm.nt),
+        "kernels": [{"name": k.c_name, "doc": k.doc, "instructions": k.n_operations} for k in kernels],
+    }
+
+
+def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
+    """File name -> text of every generated source."""
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
+    )
+    env.filters["c_literal"] = lambda value: repr(float(value))
+    context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper()}
+    name = spec["name"]
+    return {
+        f"{name}.h": env.get_template("header.h.jinja").render(context),
+        f"{name}.c": env.get_template("source.c.jinja").render(context),
+        "manifest.json": json.dumps(spec, indent=2, sort_keys=True) + "\n",
+    }

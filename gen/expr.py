@@ -1,0 +1,59 @@
+"""Safe arithmetic expressions of arm files (``pi/2``, ``-0.5*pi + 0.1``).
+
+A string in an arm file is data. It is parsed with :mod:`ast` (parsing, not
+evaluation) and only these nodes are accepted: numbers, the name ``pi``, the
+binary operators ``+ - * /``, unary ``+``/``-`` and parentheses. Accepted trees
+are rebuilt as exact sympy expressions (numbers as rationals, ``pi`` as
+``sympy.pi``) and rounded once to the nearest double.
+"""
+from __future__ import annotations
+
+import ast
+import math
+
+import sympy
+
+_BINARY = {ast.Add: sympy.Add, ast.Sub: lambda a, b: a - b, ast.Mult: sympy.Mul, ast.Div: lambda a, b: a / b}
+MAX_LENGTH = 200
+
+
+class ExpressionError(ValueError):
+    """The text is not an accepted arithmetic expression."""
+
+
+def to_sympy(text: str) -> sympy.Expr:
+    """Parse ``text`` into an exact sympy expression, refusing anything but arithmetic."""
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"not an arithmetic expression: {text!r}") from exc
+    return _build(tree.body, text)
+
+
+def _build(node: ast.AST, text: str) -> sympy.Expr:
+    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        return sympy.Rational(repr(node.value))
+    if isinstance(node, ast.Name) and node.id == "pi":
+        return sympy.pi
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        inner = _build(node.operand, text)
+        return -inner if isinstance(node.op, ast.USub) else inner
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        left, right = _build(node.left, text), _build(node.right, text)
+        if isinstance(node.op, ast.Div) and right == 0:
+            raise ExpressionError(f"division by zero in {text!r}")
+        return _BINARY[type(node.op)](left, right)
+    raise ExpressionError(
+        f"{text!r}: only numbers, pi, + - * / and parentheses are allowed "
+        f"(found {type(node).__name__})"
+    )
+
+
+def evaluate(text: str) -> float:
+    """The double nearest to the exact value of ``text``."""
+    value = float(sympy.N(to_sympy(text), 30))
+    if not math.isfinite(value):
+        raise ExpressionError(f"{text!r} is not finite")
+    return value

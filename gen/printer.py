@@ -1,0 +1,108 @@
+"""Stage 3b: print a CasADi SX function as one static C99 function.
+
+CasADi builds, differentiates and simplifies the expression graph and sorts it
+into an instruction list (with common subexpressions shared). This printer
+walks that list and writes straight-line C: row-major dense arrays in and out,
+scalar locals, no allocation, no globals, no branches. CasADi's own
+``CodeGenerator`` is not used because its output carries external-linkage
+boilerplate and unused parameters that fail ``-Wextra -Werror``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+_UNARY = {
+    ca.OP_ASSIGN: "{0}", ca.OP_NEG: "-{0}", ca.OP_SQ: "{0}*{0}", ca.OP_TWICE: "{0}+{0}",
+    ca.OP_INV: "1/{0}", ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
+    ca.OP_SQRT: "sqrt({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})", ca.OP_FABS: "fabs({0})",
+    ca.OP_ASIN: "asin({0})", ca.OP_ACOS: "acos({0})", ca.OP_ATAN: "atan({0})",
+}
+_BINARY = {
+    ca.OP_ADD: "{0}+{1}", ca.OP_SUB: "{0}-{1}", ca.OP_MUL: "{0}*{1}", ca.OP_DIV: "{0}/{1}",
+    ca.OP_POW: "pow({0},{1})", ca.OP_CONSTPOW: "pow({0},{1})", ca.OP_ATAN2: "atan2({0},{1})",
+    ca.OP_FMIN: "fmin({0},{1})", ca.OP_FMAX: "fmax({0},{1})",
+}
+
+
+@dataclass(frozen=True)
+class Port:
+    name: str
+    rows: int
+    cols: int
+
+    @property
+    def size(self) -> int:
+        return self.rows * self.cols
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """One printed symbolic function: ``static void <c_name>(inputs..., outputs...)``."""
+
+    c_name: str
+    doc: str
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    n_operations: int
+    source: str
+
+
+def literal(value: float) -> str:
+    text = repr(float(value))
+    if text in ("inf", "-inf", "nan"):
+        raise ValueError(f"non-finite constant {text} in a symbolic expression")
+    return text
+
+
+def _ports(function: ca.Function, count, name, sparsity) -> tuple[Port, ...]:
+    return tuple(Port(name(i), sparsity(i).size1(), sparsity(i).size2()) for i in range(count))
+
+
+def _row_major(sparsity: ca.Sparsity, nz: int) -> int:
+    rows, cols = sparsity.get_triplet()
+    return rows[nz] * sparsity.size2() + cols[nz]
+
+
+def print_kernel(function: ca.Function, c_name: str, doc: str, real: str) -> Kernel:
+    inputs = _ports(function, function.n_in(), function.name_in, function.sparsity_in)
+    outputs = _ports(function, function.n_out(), function.name_out, function.sparsity_out)
+    lines, work, reads = [], set(), set()
+    for k in range(function.n_instructions()):
+        op, args, res = function.instruction_id(k), function.instruction_input(k), function.instruction_output(k)
+        if op == ca.OP_INPUT:
+            index = _row_major(function.sparsity_in(args[0]), args[1])
+            lines.append(f"w{res[0]} = {inputs[args[0]].name}[{index}];")
+            reads.add(args[0])
+        elif op == ca.OP_OUTPUT:
+            index = _row_major(function.sparsity_out(res[0]), res[1])
+            lines.append(f"{outputs[res[0]].name}[{index}] = w{args[0]};")
+            continue
+        elif op == ca.OP_CONST:
+            lines.append(f"w{res[0]} = {literal(function.instruction_constant(k))};")
+        elif op in _UNARY:
+            lines.append(f"w{res[0]} = {_UNARY[op].format(f'w{args[0]}')};")
+        elif op in _BINARY:
+            lines.append(f"w{res[0]} = {_BINARY[op].format(f'w{args[0]}', f'w{args[1]}')};")
+        else:
+            raise NotImplementedError(f"{c_name}: CasADi operation {op} has no C form in this printer")
+        work.add(res[0])
+    params = [f"const {real} *{p.name}" for p in inputs] + [f"{real} *{p.name}" for p in outputs]
+    body = []
+    names = [f"w{i}" for i in sorted(work)]
+    for start in range(0, len(names), 12):
+        body.append(f"{real} {', '.join(names[start:start + 12])};")
+    body += [f"(void){p.name}; /* this arm's result does not depend on {p.name} */"
+             for i, p in enumerate(inputs) if i not in reads]
+    for p in outputs:
+        # Structural zeros are not in the instruction list: clear the whole array first.
+        body.append(f"for (int i = 0; i < {p.size}; ++i) {p.name}[i] = 0;")
+    body += lines
+    source = (
+        f"/* {doc} ({function.n_instructions()} instructions) */\n"
+        f"static void {c_name}({', '.join(params)})\n{{\n"
+        + "".join(f"  {line}\n" for line in body)
+        + "}\n"
+    )
+    return Kernel(c_name, doc, inputs, outputs, function.n_instructions(), source)

@@ -1,0 +1,212 @@
+"""Independent numpy reference of every generated function, written from the formulas.
+
+It shares nothing with the CasADi path but the arm-file loader: its own DH
+transforms, the geometric Jacobian from joint axes, the dynamics by the
+recursive Newton-Euler algorithm (world frame), the rotation error through a
+unit quaternion, and pseudoinverses from LAPACK's SVD (numpy.linalg.pinv).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .armfile import Arm, Frame
+
+ORIGINAL, MIN_NORM = 0, 1
+
+
+def _cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors (numpy.cross is ~20x slower on single small vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _homogeneous(rotation: np.ndarray, translation) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = rotation, translation
+    return out
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def fixed_transform(frame: Frame) -> np.ndarray:
+    roll, pitch, yaw = frame.rpy
+    return _homogeneous(_rz(yaw) @ _ry(pitch) @ _rx(roll), frame.xyz)
+
+
+def dh_transform(convention: str, a, alpha, d, theta) -> np.ndarray:
+    """Standard: Rz(theta) Tz(d) Tx(a) Rx(alpha). Modified (Craig): Rx(alpha) Tx(a) Rz(theta) Tz(d)."""
+    ca_, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+    if convention == "standard":
+        return np.array([[ct, -st * ca_, st * sa, a * ct], [st, ct * ca_, -ct * sa, a * st],
+                         [0, sa, ca_, d], [0, 0, 0, 1]])
+    return np.array([[ct, -st, 0, a], [st * ca_, ct * ca_, -sa, -d * sa],
+                     [st * sa, ct * sa, ca_, d * ca_], [0, 0, 0, 1]])
+
+
+def link_frames(arm: Arm, q) -> list[np.ndarray]:
+    """World transforms of frame 0 (the base) and of link frames 1..n."""
+    frames = [fixed_transform(arm.base)]
+    for joint, qi in zip(arm.joints, q):
+        theta = joint.theta + (qi if joint.revolute else 0.0)
+        d = joint.d + (0.0 if joint.revolute else qi)
+        frames.append(frames[-1] @ dh_transform(arm.convention, joint.a, joint.alpha, d, theta))
+    return frames
+
+
+def _axes(arm: Arm, frames):
+    """(unit axis, point on the axis) of every joint, world frame."""
+    chosen = frames[:-1] if arm.convention == "standard" else frames[1:]
+    return [(f[:3, 2], f[:3, 3]) for f in chosen]
+
+
+def fk(arm: Arm, q) -> np.ndarray:
+    return link_frames(arm, q)[-1] @ fixed_transform(arm.tool)
+
+
+def _point_jacobian(arm: Arm, axes, point, upto: int) -> np.ndarray:
+    """6 x n geometric Jacobian [v; w] of a point moving with link ``upto`` (0-based)."""
+    jac = np.zeros((6, arm.nq))
+    for j in range(upto + 1):
+        z, origin = axes[j]
+        if arm.joints[j].revolute:
+            jac[:3, j], jac[3:, j] = _cross(z, point - origin), z
+        else:
+            jac[:3, j] = z
+    return jac
+
+
+def jacobian(arm: Arm, q) -> np.ndarray:
+    frames = link_frames(arm, q)
+    tool = frames[-1] @ fixed_transform(arm.tool)
+    full = _point_jacobian(arm, _axes(arm, frames), tool[:3, 3], arm.nq - 1)
+    return full[list(arm.task_indices)]
+
+
+def rnea(arm: Arm, q, qd, qdd, gravity=True) -> np.ndarray:
+    """Recursive Newton-Euler in the world frame: tau = M qdd + c + g (g only if ``gravity``)."""
+    frames = link_frames(arm, q)
+    axes = _axes(arm, frames)
+    omega, alpha = np.zeros(3), np.zeros(3)
+    accel = -np.asarray(arm.gravity, dtype=float) if gravity else np.zeros(3)  # at ``point``
+    point = frames[0][:3, 3]
+    wrenches, coms = [], []
+    for i, joint in enumerate(arm.joints):
+        z, origin = axes[i]
+        rotation = frames[i + 1][:3, :3]
+        com = frames[i + 1][:3, 3] + rotation @ np.asarray(joint.com)
+        if joint.revolute:
+            # The axis point moves with link i-1; link i turns about it.
+            accel = accel + _cross(alpha, origin - point) + _cross(omega, _cross(omega, origin - point))
+            new_omega = omega + z * qd[i]
+            alpha = alpha + z * qdd[i] + _cross(omega, z * qd[i])
+            omega = new_omega
+            r = com - origin
+            accel = accel + _cross(alpha, r) + _cross(omega, _cross(omega, r))
+        else:
+            r = com - point
+            accel = (accel + _cross(alpha, r) + _cross(omega, _cross(omega, r))
+                     + 2 * _cross(omega, z * qd[i]) + z * qdd[i])
+        point = com
+        inertia = rotation @ joint.inertia_matrix() @ rotation.T
+        force = joint.mass * accel
+        moment = inertia @ alpha + _cross(omega, inertia @ omega)
+        wrenches.append((force, moment))
+        coms.append(com)
+    # Backward pass: the wrench transmitted by joint i carries every link beyond it.
+    tau = np.zeros(arm.nq)
+    f_out, n_out = np.zeros(3), np.zeros(3)
+    for i in reversed(range(arm.nq)):
+        force, moment = wrenches[i]
+        com = coms[i]
+        # wrench about com_i of links i..n: own inertial wrench plus the outer one (about com_{i+1})
+        n_out = moment + n_out + (_cross(coms[i + 1] - com, f_out) if i + 1 < arm.nq else 0)
+        f_out = force + f_out
+        z, origin = axes[i]
+        if arm.joints[i].revolute:
+            tau[i] = z @ (n_out + _cross(com - origin, f_out))
+        else:
+            tau[i] = z @ f_out
+        tau[i] += arm.joints[i].armature * qdd[i]
+    return tau
+
+
+def inertia(arm: Arm, q) -> np.ndarray:
+    zero = np.zeros(arm.nq)
+    return np.column_stack([rnea(arm, q, zero, e, gravity=False) for e in np.eye(arm.nq)])
+
+
+def gravity(arm: Arm, q) -> np.ndarray:
+    zero = np.zeros(arm.nq)
+    return rnea(arm, q, zero, zero)
+
+
+def coriolis(arm: Arm, q, qd) -> np.ndarray:
+    return rnea(arm, q, qd, np.zeros(arm.nq), gravity=False)
+
+
+def forward_dynamics(arm: Arm, q, qd, tau) -> np.ndarray:
+    return np.linalg.solve(inertia(arm, q), tau - coriolis(arm, q, qd) - gravity(arm, q))
+
+
+def rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """Axis * angle (angle in [0, pi]) via the unit quaternion (Shepperd's method)."""
+    trace = np.trace(rotation)
+    cases = [trace, rotation[0, 0], rotation[1, 1], rotation[2, 2]]
+    k = int(np.argmax(cases))
+    if k == 0:
+        w = 0.5 * np.sqrt(1 + trace)
+        v = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
+                      rotation[1, 0] - rotation[0, 1]]) / (4 * w)
+    else:
+        i = k - 1
+        j, m = (i + 1) % 3, (i + 2) % 3
+        v = np.zeros(3)
+        v[i] = 0.5 * np.sqrt(1 + 2 * rotation[i, i] - trace)
+        w = (rotation[m, j] - rotation[j, m]) / (4 * v[i])
+        v[j] = (rotation[j, i] + rotation[i, j]) / (4 * v[i])
+        v[m] = (rotation[m, i] + rotation[i, m]) / (4 * v[i])
+    if w < 0:
+        w, v = -w, -v
+    norm = np.linalg.norm(v)
+    return v * (2 * np.arctan2(norm, w) / norm) if norm > 0 else np.zeros(3)
+
+
+def pose_error(arm: Arm, q, T_des) -> np.ndarray:
+    T = fk(arm, q)
+    twist = np.concatenate([T_des[:3, 3] - T[:3, 3], rotation_vector(T_des[:3, :3] @ T[:3, :3].T)])
+    return twist[list(arm.task_indices)]
+
+
+def projection_map(arm: Arm, q, S, formulation, rcond) -> np.ndarray:
+    """xe -> theta_es: eq. 4 (J^-1 S, or J^+ S if J is not square) or eq. 12 ((S J)^+)."""
+    J = jacobian(arm, q)
+    if formulation == MIN_NORM:
+        return np.linalg.pinv(S @ J, rcond=rcond)
+    if arm.nq == arm.nt:
+        return np.linalg.solve(J, S)
+    return np.linalg.pinv(J, rcond=rcond) @ S
+
+
+def joint_error(arm: Arm, q, S, xe, formulation, rcond) -> np.ndarray:
+    return projection_map(arm, q, S, formulation, rcond) @ xe
+
+
+def hybrid_step(arm: Arm, q, qd, T_des, S, f, f_des, kp, kv, kf, formulation, rcond) -> np.ndarray:
+    J = jacobian(arm, q)
+    P = projection_map(arm, q, S, formulation, rcond)
+    theta_es = P @ pose_error(arm, q, T_des)
+    thetad_es = P @ (-J @ qd)
+    force = J.T @ (np.eye(arm.nt) - S) @ (f_des + kf * (f_des - f))
+    return kp * theta_es + kv * thetad_es + force + gravity(arm, q)
