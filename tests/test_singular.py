@@ -1,0 +1,89 @@
+"""Exactly singular configurations and rank-deficient S: the pseudoinverse of the C library
+equals numpy.linalg.pinv, never NaN; ORIGINAL refuses a singular square J."""
+import numpy as np
+import pytest
+
+from conftest import BUNDLED, sample_q
+from equivalence import RTOL, check, norm, random_selection, range_cond
+from gen import HybridgenError
+from gen import reference as ref
+
+# Each is exactly singular (checked below with LAPACK's SVD: sigma_min/sigma_max < 1e-15).
+SINGULAR = {
+    "an_hollerbach_2r": [[0.3, 0.0], [0.3, np.pi], [-1.2, -np.pi]],  # arm stretched or folded
+    "planar_3r": [[0.4, 0.0, 0.0], [0.4, np.pi, 0.0], [1.0, 0.0, np.pi]],  # all links collinear
+    "puma560": [[0.1, 0.5, -0.3, 0.2, 0.0, 0.4], [0.0] * 6],  # wrist: q5 = 0 aligns joints 4 and 6
+    "stanford": [[0.2, 0.4, 0.5, 0.3, 0.0, 0.7], [0.0, 0.0, 0.6, 0.0, 0.0, 0.0]],  # wrist: q5 = 0
+    # q2 = 0 makes joints 1 and 3 coaxial; q6 found by bisection on the determinant of J
+    # without its duplicate column.
+    "panda": [[0.0, 0.0, 0.0, -1.2, 0.0, 3.342746062697759, 0.0]],
+}
+
+
+def selections(nt, rng):
+    yield np.eye(nt)
+    yield np.zeros((nt, nt))
+    for _ in range(6):
+        yield random_selection(nt, rng)
+
+
+def test_every_bundled_arm_has_singular_cases():
+    assert sorted(SINGULAR) == BUNDLED
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_exactly_singular(compiled, name):
+    arm, lib = compiled(name)
+    rcond = lib.manifest["numerics"]["rank_rtol"]
+    rng = np.random.default_rng(7)
+    for q in map(np.array, SINGULAR[name]):
+        J = ref.jacobian(arm, q)
+        s = np.linalg.svd(J, compute_uv=False)
+        assert s[-1] < 1e-15 * s[0] if arm.nq <= arm.nt else np.linalg.matrix_rank(J) < arm.nt
+        for S in selections(arm.nt, rng):
+            sv = np.linalg.svd(S @ J, compute_uv=False)
+            # The rank decision is unambiguous: no singular value within 1e3 of the cutoff.
+            assert not np.any((sv > 1e-3 * rcond * sv[0]) & (sv < 1e3 * rcond * sv[0]))
+            xe = rng.normal(size=arm.nt)
+            P = np.linalg.pinv(S @ J, rcond=rcond)
+            got = lib.joint_error(q, S, xe, "min_norm")
+            check("min_norm", got, P @ xe, range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe))
+            if arm.nq == arm.nt:
+                with pytest.raises(HybridgenError, match="ERR_SINGULAR"):
+                    lib.joint_error(q, S, xe, "original")
+            else:
+                Pj = np.linalg.pinv(J, rcond=rcond) @ S
+                check("original", lib.joint_error(q, S, xe, "original"), Pj @ xe,
+                      range_cond(J, rcond) * max(norm(Pj), 1.0) * norm(xe))
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_near_singular(compiled, name):
+    """1e-9 to 1e-3 rad from a singularity: finite, and equal to pinv within cond x 1e-10."""
+    arm, lib = compiled(name)
+    rcond = lib.manifest["numerics"]["rank_rtol"]
+    rng = np.random.default_rng(11)
+    for q0 in map(np.array, SINGULAR[name]):
+        for distance in (1e-9, 1e-6, 1e-3):
+            q = q0 + distance * rng.choice([-1.0, 1.0], size=arm.nq)
+            J = ref.jacobian(arm, q)
+            for S in selections(arm.nt, rng):
+                xe = rng.normal(size=arm.nt)
+                P = np.linalg.pinv(S @ J, rcond=rcond)
+                check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
+                      range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe))
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_numpy_default_cutoff_agrees_away_from_singularities(compiled, name):
+    """At random configurations the documented cutoff changes nothing: C = numpy.linalg.pinv(S @ J)."""
+    arm, lib = compiled(name)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = sample_q(arm, rng)
+        J = ref.jacobian(arm, q)
+        S = random_selection(arm.nt, rng)
+        xe = rng.normal(size=arm.nt)
+        P = np.linalg.pinv(S @ J)
+        check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
+              range_cond(S @ J, 1e-15) * max(norm(P), 1.0) * norm(xe), RTOL)
