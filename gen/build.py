@@ -6,7 +6,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
-STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Werror"]
+STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
+                "-Wconversion", "-Werror"]
 
 
 class BuildError(RuntimeError):

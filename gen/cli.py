@@ -12,7 +12,7 @@ from .codegen import codegen
 
 def _codegen(args) -> int:
     out = codegen(args.arm, args.out, args.real)
-    print(f"hybridgen: wrote {out}/ (sources, manifest.json, lib{out.name if args.out is None else '*'}.so)")
+    print(f"hybridgen: wrote {out}/ (C sources, manifest.json, shared library)")
     return 0
 
 
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     gen = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
     gen.add_argument("arm", help="arm file (YAML; see README)")
     gen.add_argument("--out", default=None, help="output folder (default: generated/<name>)")
-    gen.add_argument("--real", default="double", choices=["double"], help="scalar type of the C code")
+    gen.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
     gen.set_defaults(run=_codegen)
     args = parser.parse_args(argv)
     try:

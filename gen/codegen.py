@@ -10,7 +10,9 @@ from . import armfile, build, emit, kernels, model
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     """File name -> text of every generated file for ``arm``."""
-    printed = kernels.build(model.build(arm), arm.name)
+    if real not in emit.NUMERICS:
+        raise ValueError(f"real must be one of {sorted(emit.NUMERICS)}, got {real!r}")
+    printed = kernels.build(model.build(arm), arm.name, real)
     return emit.render(emit.manifest(arm, printed, real), printed)
 
 

@@ -13,7 +13,7 @@ import jinja2
 
 from . import __version__
 from .armfile import Arm
-from .printer import Kernel
+from .printer import Kernel, literal
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 
@@ -27,6 +27,13 @@ NUMERICS = {
         "selection_tol": 1e-9,
         # A Cholesky pivot <= pivot_rtol * max(diag M) makes M singular.
         "pivot_rtol": 1e-12,
+        "svd_max_sweeps": 60,
+    },
+    "float": {
+        "eps": 1.1920928955078125e-07,
+        "rank_rtol": 1e-5,
+        "selection_tol": 1e-5,
+        "pivot_rtol": 1e-6,
         "svd_max_sweeps": 60,
     },
 }
@@ -101,7 +108,9 @@ def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
         loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
     )
-    env.filters["c_literal"] = lambda value: repr(float(value))
+    single = spec["real"] == "float"
+    env.filters["lit"] = lambda value: literal(value, single)
+    env.filters["libm"] = lambda name: name + "f" if single else name
     context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper()}
     name = spec["name"]
     return {

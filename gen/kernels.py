@@ -25,10 +25,10 @@ def _specs(m: SymbolicModel):
     ]
 
 
-def build(model: SymbolicModel, prefix: str) -> list[Kernel]:
+def build(model: SymbolicModel, prefix: str, real: str) -> list[Kernel]:
     kernels = []
     for name, doc, in_names, inputs, out_names, outputs in _specs(model):
         shared = ca.cse(list(outputs))
         function = ca.Function(name, inputs, shared, in_names, out_names)
-        kernels.append(print_kernel(function, f"{prefix}_k_{name}", doc, "real"))
+        kernels.append(print_kernel(function, f"{prefix}_k_{name}", doc, "real", real == "float"))
     return kernels

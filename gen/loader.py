@@ -35,8 +35,7 @@ class Library:
         self.manifest = json.loads((folder / "manifest.json").read_text())
         self.name = self.manifest["name"]
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
-        if self.manifest["real"] != "double":
-            raise NotImplementedError(f"loading a {self.manifest['real']} library from Python")
+        self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else folder / f"lib{self.name}.so"
         if not path.exists():
             raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or gen.build.compile_library)")
@@ -49,7 +48,7 @@ class Library:
         symbol = getattr(self._dll, f"{self.name}_{spec['name']}")
         symbol.restype = ctypes.c_int
         symbol.argtypes = [
-            ctypes.c_int if a["kind"] == "int" else np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
+            ctypes.c_int if a["kind"] == "int" else np.ctypeslib.ndpointer(self.dtype, flags="C_CONTIGUOUS")
             for a in spec["args"]
         ]
         inputs = [a for a in spec["args"] if a["dir"] == "in"]
@@ -63,12 +62,12 @@ class Library:
             results, args = [], []
             for a in spec["args"]:
                 if a["dir"] == "out":
-                    results.append(np.zeros(a["shape"]))
+                    results.append(np.zeros(a["shape"], dtype=self.dtype))
                     args.append(results[-1])
                 elif a["kind"] == "int":
                     args.append(_formulation(next(given)))
                 else:
-                    args.append(_array(next(given), a))
+                    args.append(_array(next(given), a, self.dtype))
             status = symbol(*args)
             if status != 0:
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
@@ -88,8 +87,8 @@ def _formulation(value) -> int:
     return int(value)
 
 
-def _array(value, arg: dict) -> np.ndarray:
-    array = np.ascontiguousarray(value, dtype=np.float64)
+def _array(value, arg: dict, dtype) -> np.ndarray:
+    array = np.ascontiguousarray(value, dtype=dtype)
     if array.shape != tuple(arg["shape"]):
         raise ValueError(f"{arg['name']} must have shape {tuple(arg['shape'])}, got {array.shape}")
     return array

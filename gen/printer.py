@@ -9,9 +9,11 @@ boilerplate and unused parameters that fail ``-Wextra -Werror``.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 _UNARY = {
     ca.OP_ASSIGN: "{0}", ca.OP_NEG: "-{0}", ca.OP_SQ: "{0}*{0}", ca.OP_TWICE: "{0}+{0}",
@@ -24,6 +26,11 @@ _BINARY = {
     ca.OP_POW: "pow({0},{1})", ca.OP_CONSTPOW: "pow({0},{1})", ca.OP_ATAN2: "atan2({0},{1})",
     ca.OP_FMIN: "fmin({0},{1})", ca.OP_FMAX: "fmax({0},{1})",
 }
+
+
+def _libm(form: str, single: bool) -> str:
+    """``sin({0})`` -> ``sinf({0})`` for float code."""
+    return re.sub(r"\b([a-z0-9]+)\(", r"\1f(", form) if single else form
 
 
 @dataclass(frozen=True)
@@ -49,11 +56,16 @@ class Kernel:
     source: str
 
 
-def literal(value: float) -> str:
-    text = repr(float(value))
+def literal(value: float, single: bool = False) -> str:
+    """A C literal of ``value``: shortest round-trip double, or float with an ``f`` suffix."""
+    if single:
+        value = float(np.float32(value))
+        text = repr(float(value))  # exact in double, so it parses to the same float
+    else:
+        text = repr(float(value))
     if text in ("inf", "-inf", "nan"):
         raise ValueError(f"non-finite constant {text} in a symbolic expression")
-    return text
+    return text + "f" if single else text
 
 
 def _ports(function: ca.Function, count, name, sparsity) -> tuple[Port, ...]:
@@ -65,7 +77,9 @@ def _row_major(sparsity: ca.Sparsity, nz: int) -> int:
     return rows[nz] * sparsity.size2() + cols[nz]
 
 
-def print_kernel(function: ca.Function, c_name: str, doc: str, real: str) -> Kernel:
+def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single: bool) -> Kernel:
+    """``single``: print float literals and libm's float functions (sinf, ...), so no
+    arithmetic is silently promoted to double."""
     inputs = _ports(function, function.n_in(), function.name_in, function.sparsity_in)
     outputs = _ports(function, function.n_out(), function.name_out, function.sparsity_out)
     lines, work, reads = [], set(), set()
@@ -80,11 +94,11 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str) -> Ker
             lines.append(f"{outputs[res[0]].name}[{index}] = w{args[0]};")
             continue
         elif op == ca.OP_CONST:
-            lines.append(f"w{res[0]} = {literal(function.instruction_constant(k))};")
+            lines.append(f"w{res[0]} = {literal(function.instruction_constant(k), single)};")
         elif op in _UNARY:
-            lines.append(f"w{res[0]} = {_UNARY[op].format(f'w{args[0]}')};")
+            lines.append(f"w{res[0]} = {_libm(_UNARY[op], single).format(f'w{args[0]}')};")
         elif op in _BINARY:
-            lines.append(f"w{res[0]} = {_BINARY[op].format(f'w{args[0]}', f'w{args[1]}')};")
+            lines.append(f"w{res[0]} = {_libm(_BINARY[op], single).format(f'w{args[0]}', f'w{args[1]}')};")
         else:
             raise NotImplementedError(f"{c_name}: CasADi operation {op} has no C form in this printer")
         work.add(res[0])

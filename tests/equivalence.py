@@ -19,7 +19,6 @@ import numpy as np
 from gen import reference as ref
 
 RTOL = 1e-10
-EPS = np.finfo(float).eps
 
 
 def norm(x) -> float:
@@ -52,25 +51,27 @@ def random_target(arm, lib, rng, sample_q):
     return lib.fk(sample_q(arm, rng))
 
 
-def check_configuration(arm, lib, q, qd, rng, sample_q):
+def check_configuration(arm, lib, q, qd, rng, sample_q, rtol=RTOL):
+    """``rtol`` replaces 1e-10 for a float library (see tests/test_float.py)."""
     rcond = lib.manifest["numerics"]["rank_rtol"]
-    check("fk", lib.fk(q), ref.fk(arm, q), norm(ref.fk(arm, q)))
+    eps = lib.manifest["numerics"]["eps"]
+    check("fk", lib.fk(q), ref.fk(arm, q), norm(ref.fk(arm, q)), rtol)
     J = ref.jacobian(arm, q)
-    check("jacobian", lib.jacobian(q), J, norm(J))
+    check("jacobian", lib.jacobian(q), J, norm(J), rtol)
     M = ref.inertia(arm, q)
-    check("inertia", lib.inertia(q), M, norm(M))
+    check("inertia", lib.inertia(q), M, norm(M), rtol)
     frames = ref.link_frames(arm, q)
     g_scale = sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames[1:]))
-    check("gravity", lib.gravity(q), ref.gravity(arm, q), max(g_scale, 1e-300))
+    check("gravity", lib.gravity(q), ref.gravity(arm, q), max(g_scale, 1e-300), rtol)
     c = ref.coriolis(arm, q, qd)
-    check("coriolis", lib.coriolis(q, qd), c, max(norm(c), norm(M) * norm(qd) ** 2))
+    check("coriolis", lib.coriolis(q, qd), c, max(norm(c), norm(M) * norm(qd) ** 2), rtol)
     tau = rng.normal(size=arm.nq) * 10
     qdd = ref.forward_dynamics(arm, q, qd, tau)
-    rtol = max(RTOL, 1000 * EPS * np.linalg.cond(M))
-    check("forward_dynamics", lib.forward_dynamics(q, qd, tau), qdd, norm(qdd), rtol)
+    check("forward_dynamics", lib.forward_dynamics(q, qd, tau), qdd, norm(qdd),
+          max(rtol, 1000 * eps * np.linalg.cond(M)))
     T_des = random_target(arm, lib, rng, sample_q)
     xe = ref.pose_error(arm, q, T_des)
-    check("pose_error", lib.pose_error(q, T_des), xe, max(1.0, norm(xe)))
+    check("pose_error", lib.pose_error(q, T_des), xe, max(1.0, norm(xe)), rtol)
     S = random_selection(arm.nt, rng)
     kp, kv = rng.uniform(10, 1000, arm.nq), rng.uniform(1, 100, arm.nq)
     f, f_des, kf = rng.normal(size=arm.nt), rng.normal(size=arm.nt), rng.uniform(0, 2, arm.nt)
@@ -79,9 +80,9 @@ def check_configuration(arm, lib, q, qd, rng, sample_q):
         P = ref.projection_map(arm, q, S, formulation, rcond)
         theta = P @ xe
         check(f"joint_error[{formulation}]", lib.joint_error(q, S, xe, formulation), theta,
-              cond * norm(P) * norm(xe), RTOL)
+              cond * norm(P) * norm(xe), rtol)
         want = ref.hybrid_step(arm, q, qd, T_des, S, f, f_des, kp, kv, kf, formulation, rcond)
         scale = (norm(kp) * norm(P) * (norm(xe) + norm(J) * norm(qd))
                  + norm(J) * norm(f_des + kf * (f_des - f)) + g_scale)
         check(f"hybrid_step[{formulation}]",
-              lib.hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, formulation), want, cond * scale)
+              lib.hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, formulation), want, cond * scale, rtol)

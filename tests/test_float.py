@@ -1,0 +1,48 @@
+"""REAL=float: the same API on float, with no double arithmetic anywhere, against the reference.
+
+The reference runs in double at the float-rounded inputs. Tolerance: 1000 float eps
+(1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), the same scalings by
+conditioning otherwise (tests/equivalence.py). Issue 4 refines these per function.
+"""
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import BUNDLED, ROOT, sample_q
+from equivalence import check_configuration
+from gen import load
+from gen.codegen import codegen
+
+RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
+
+
+@pytest.fixture(scope="module")
+def float_libs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("float")
+    return {name: codegen(ROOT / "arms" / f"{name}.yaml", out / name, "float") for name in BUNDLED}
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_no_double_arithmetic(float_libs, name):
+    folder = float_libs[name]
+    source = (folder / f"{name}.c").read_text() + (folder / f"{name}.h").read_text()
+    assert "double" not in source
+    symbols = subprocess.run(["nm", "-u", str(folder / f"lib{name}.so")], capture_output=True, text=True).stdout
+    libm = {line.split()[-1].split("@")[0] for line in symbols.splitlines() if " U " in f" {line}"}
+    assert libm and all(s.endswith("f") for s in libm), libm
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_float_matches_reference(float_libs, name):
+    from gen import armfile
+    arm, lib = armfile.load(ROOT / "arms" / f"{name}.yaml"), load(float_libs[name])
+    rng = np.random.default_rng(99)
+
+    def rounded(arm_, rng_):
+        return sample_q(arm_, rng_).astype(np.float32).astype(float)
+
+    for _ in range(200):
+        q = rounded(arm, rng)
+        qd = rng.normal(size=arm.nq).astype(np.float32).astype(float)
+        check_configuration(arm, lib, q, qd, rng, rounded, RTOL_FLOAT)
