@@ -8,6 +8,9 @@ from pathlib import Path
 
 STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
                 "-Wconversion", "-Werror"]
+# GCC may turn zeroing loops into memset calls (any C environment must provide memset,
+# but the library is meant to need libm alone): keep the loops as written.
+CODEGEN_FLAGS = ["-O2", "-fno-tree-loop-distribute-patterns"]
 
 
 class BuildError(RuntimeError):
@@ -29,7 +32,7 @@ def compile_library(folder: Path, name: str) -> Path:
     """Compile ``folder/<name>.c`` into ``folder/lib<name>.so``."""
     folder = Path(folder)
     target = library_path(folder, name)
-    command = [compiler(), *STRICT_FLAGS, "-O2", "-fPIC", "-shared", "-o", str(target),
+    command = [compiler(), *STRICT_FLAGS, *CODEGEN_FLAGS, "-fPIC", "-shared", "-o", str(target),
                str(folder / f"{name}.c"), "-lm"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:

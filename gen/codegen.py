@@ -12,7 +12,7 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     """File name -> text of every generated file for ``arm``."""
     if real not in emit.NUMERICS:
         raise ValueError(f"real must be one of {sorted(emit.NUMERICS)}, got {real!r}")
-    printed = kernels.build(model.build(arm), arm.name, real)
+    printed = kernels.build(model.build(arm), arm.task_indices, arm.name, real)
     return emit.render(emit.manifest(arm, printed, real), printed)
 
 

@@ -27,6 +27,8 @@ NUMERICS = {
         "selection_tol": 1e-9,
         # A Cholesky pivot <= pivot_rtol * max(diag M) makes M singular.
         "pivot_rtol": 1e-12,
+        # Verdict on eq. 13: violated only if lo < -condition_tol or hi > 1 + condition_tol.
+        "condition_tol": 1e-9,
         "svd_max_sweeps": 60,
     },
     "float": {
@@ -34,6 +36,7 @@ NUMERICS = {
         "rank_rtol": 1e-5,
         "selection_tol": 1e-5,
         "pivot_rtol": 1e-6,
+        "condition_tol": 1e-4,
         "svd_max_sweeps": 60,
     },
 }
@@ -45,7 +48,7 @@ ERROR_CODES = [
     ("ERR_BAD_FORMULATION", -3, "formulation is neither ORIGINAL nor MIN_NORM"),
     ("ERR_BAD_SELECTION", -4, "S is not symmetric idempotent within SELECTION_TOL"),
     ("ERR_SINGULAR", -5, "ORIGINAL with a rank-deficient square J, or a singular inertia M"),
-    ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD hit its sweep cap"),
+    ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap"),
 ]
 
 
@@ -54,9 +57,15 @@ def _api(nq: int, nt: int) -> list[dict]:
     def arr(name, direction, *shape):
         return {"name": name, "kind": "array", "dir": direction, "shape": list(shape)}
 
+    def ints(name, *shape):
+        return {"name": name, "kind": "int", "dir": "out", "shape": list(shape)}
+
     q, qd = arr("q", "in", nq), arr("qd", "in", nq)
     t_des, s = arr("T_des", "in", 4, 4), arr("S", "in", nt, nt)
+    kp, kv = arr("kp", "in", nq), arr("kv", "in", nq)
+    ns = 2 * nq
     formulation = {"name": "formulation", "kind": "int", "dir": "in", "shape": []}
+    count = {"name": "n", "kind": "size", "dir": "in", "shape": []}
     return [
         {"name": "fk", "doc": "World -> tool homogeneous transform (m).", "args": [q, arr("T", "out", 4, 4)]},
         {"name": "jacobian", "doc": "Geometric Jacobian of the tool origin in the world frame, task rows of "
@@ -77,8 +86,30 @@ def _api(nq: int, nt: int) -> list[dict]:
         {"name": "hybrid_step", "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
          "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same "
          "map applied to -J qd.",
-         "args": [q, qd, t_des, s, arr("f", "in", nt), arr("f_des", "in", nt), arr("kp", "in", nq),
-                  arr("kv", "in", nq), arr("kf", "in", nt), formulation, arr("tau", "out", nq)]},
+         "args": [q, qd, t_des, s, arr("f", "in", nt), arr("f_des", "in", nt), kp, kv,
+                  arr("kf", "in", nt), formulation, arr("tau", "out", nq)]},
+        {"name": "closed_loop", "doc": "State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), "
+         "f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi.",
+         "args": [q, s, kp, kv, formulation, arr("A", "out", ns, ns)]},
+        {"name": "eigvals", "doc": "All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder "
+         "Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first.",
+         "args": [arr("A", "in", ns, ns), arr("re", "out", ns), arr("im", "out", ns)]},
+        {"name": "poles", "doc": "Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range "
+         "of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the "
+         "largest real part of the other poles (< 0: locally stable; 0 if r = 0).",
+         "args": [q, s, kp, kv, formulation, arr("re", "out", ns), arr("im", "out", ns),
+                  ints("n_structural"), arr("margin", "out")]},
+        {"name": "poles_batch", "doc": "poles() for n configurations q (n x NQ) with the same S and gains; "
+         "status[i] per configuration, return value the first non-zero status.",
+         "args": [count, arr("q", "in", "n", nq), s, kp, kv, formulation, arr("re", "out", "n", ns),
+                  arr("im", "out", "n", ns), ints("n_structural", "n"), arr("margin", "out", "n"),
+                  ints("status", "n")]},
+        {"name": "sufficient_condition", "doc": "Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, "
+         "0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1.",
+         "args": [q, s, formulation, arr("lo", "out"), arr("hi", "out")]},
+        {"name": "sufficient_condition_batch", "doc": "sufficient_condition() for n configurations q (n x NQ).",
+         "args": [count, arr("q", "in", "n", nq), s, formulation, arr("lo", "out", "n"), arr("hi", "out", "n"),
+                  ints("status", "n")]},
     ]
 
 

@@ -47,36 +47,49 @@ class Library:
     def _bind(self, spec: dict):
         symbol = getattr(self._dll, f"{self.name}_{spec['name']}")
         symbol.restype = ctypes.c_int
-        symbol.argtypes = [
-            ctypes.c_int if a["kind"] == "int" else np.ctypeslib.ndpointer(self.dtype, flags="C_CONTIGUOUS")
-            for a in spec["args"]
-        ]
-        inputs = [a for a in spec["args"] if a["dir"] == "in"]
+        symbol.argtypes = [_ctype(a, self.dtype) for a in spec["args"]]
+        inputs = [a for a in spec["args"] if a["dir"] == "in" and a["kind"] != "size"]
         outputs = [a for a in spec["args"] if a["dir"] == "out"]
+        batched = any(a["kind"] == "size" for a in spec["args"])
 
         def call(*values):
             if len(values) != len(inputs):
                 names = ", ".join(a["name"] for a in inputs)
                 raise TypeError(f"{spec['name']}({names}) takes {len(inputs)} arguments, got {len(values)}")
-            given = iter(values)
+            given = dict(zip((a["name"] for a in inputs), values))
+            n = next((len(given[a["name"]]) for a in inputs if "n" in a["shape"]), None)
             results, args = [], []
             for a in spec["args"]:
-                if a["dir"] == "out":
-                    results.append(np.zeros(a["shape"], dtype=self.dtype))
+                shape = [n if d == "n" else d for d in a["shape"]]
+                if a["kind"] == "size":
+                    args.append(n)
+                elif a["dir"] == "out":
+                    dtype = np.intc if a["kind"] == "int" else self.dtype
+                    results.append(np.zeros(shape or [1], dtype=dtype))
                     args.append(results[-1])
                 elif a["kind"] == "int":
-                    args.append(_formulation(next(given)))
+                    args.append(_formulation(given[a["name"]]))
                 else:
-                    args.append(_array(next(given), a, self.dtype))
+                    args.append(_array(given[a["name"]], a["name"], shape, self.dtype))
             status = symbol(*args)
-            if status != 0:
+            if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
                 raise HybridgenError(spec["name"], status, error["name"], error["meaning"])
-            return results[0] if len(outputs) == 1 else tuple(results)
+            results = [r if a["shape"] else r[0] for r, a in zip(results, outputs)]
+            return results[0] if len(results) == 1 else tuple(results)
 
         call.__name__ = spec["name"]
         call.__doc__ = spec["doc"]
         return call
+
+    def error_name(self, status: int) -> str:
+        return self._errors[int(status)]["name"]
+
+
+def _ctype(arg: dict, dtype):
+    if arg["kind"] == "size" or (arg["kind"] == "int" and arg["dir"] == "in"):
+        return ctypes.c_int
+    return np.ctypeslib.ndpointer(np.intc if arg["kind"] == "int" else dtype, flags="C_CONTIGUOUS")
 
 
 def _formulation(value) -> int:
@@ -87,10 +100,10 @@ def _formulation(value) -> int:
     return int(value)
 
 
-def _array(value, arg: dict, dtype) -> np.ndarray:
+def _array(value, name: str, shape: list, dtype) -> np.ndarray:
     array = np.ascontiguousarray(value, dtype=dtype)
-    if array.shape != tuple(arg["shape"]):
-        raise ValueError(f"{arg['name']} must have shape {tuple(arg['shape'])}, got {array.shape}")
+    if array.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {array.shape}")
     return array
 
 

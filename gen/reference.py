@@ -210,3 +210,34 @@ def hybrid_step(arm: Arm, q, qd, T_des, S, f, f_des, kp, kv, kf, formulation, rc
     thetad_es = P @ (-J @ qd)
     force = J.T @ (np.eye(arm.nt) - S) @ (f_des + kf * (f_des - f))
     return kp * theta_es + kv * thetad_es + force + gravity(arm, q)
+
+
+def selected_map(arm: Arm, q, S, formulation, rcond) -> np.ndarray:
+    """T of eq. 17 (ORIGINAL, J^-1 S J) or eq. 14 (MIN_NORM, (SJ)^+ (SJ))."""
+    return projection_map(arm, q, S, formulation, rcond) @ jacobian(arm, q)
+
+
+def closed_loop(arm: Arm, q, S, kp, kv, formulation, rcond) -> np.ndarray:
+    """Eq. 19: [[0, I], [-M^-1 Kp T, -M^-1 Kv T]]."""
+    T, M, n = selected_map(arm, q, S, formulation, rcond), inertia(arm, q), arm.nq
+    return np.block([[np.zeros((n, n)), np.eye(n)],
+                     [-np.linalg.solve(M, np.diag(kp) @ T), -np.linalg.solve(M, np.diag(kv) @ T)]])
+
+
+def reduced_system(arm: Arm, q, S, kp, kv, formulation, rcond):
+    """(eq. 19 reduced to the range of T, number of structural zero poles). With T = B C
+    from T's SVD (rank r), the reduced matrix is [[0, I], [-C M^-1 Kp B, -C M^-1 Kv B]]."""
+    T, M = selected_map(arm, q, S, formulation, rcond), inertia(arm, q)
+    U, s, Vt = np.linalg.svd(T)
+    r = int(np.sum(s > rcond * s[0])) if s[0] > 0 else 0
+    B, C = U[:, :r] * s[:r], Vt[:r]
+    reduced = np.block([[np.zeros((r, r)), np.eye(r)],
+                        [-C @ np.linalg.solve(M, np.diag(kp) @ B), -C @ np.linalg.solve(M, np.diag(kv) @ B)]])
+    return reduced, 2 * (arm.nq - r)
+
+
+def sufficient_bounds(arm: Arm, q, S, formulation, rcond):
+    """Extreme eigenvalues of the symmetric part of T (eq. 13 for every theta_e: lo >= 0, hi <= 1)."""
+    T = selected_map(arm, q, S, formulation, rcond)
+    w = np.linalg.eigvalsh(0.5 * (T + T.T))
+    return w[0], w[-1]

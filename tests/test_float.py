@@ -4,6 +4,7 @@ The reference runs in double at the float-rounded inputs. Tolerance: 1000 float 
 (1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), the same scalings by
 conditioning otherwise (tests/equivalence.py). Issue 4 refines these per function.
 """
+import re
 import subprocess
 
 import numpy as np
@@ -27,7 +28,8 @@ def float_libs(tmp_path_factory):
 def test_no_double_arithmetic(float_libs, name):
     folder = float_libs[name]
     source = (folder / f"{name}.c").read_text() + (folder / f"{name}.h").read_text()
-    assert "double" not in source
+    code = re.sub(r"/\*.*?\*/", "", source, flags=re.S)  # comments may say "double-shift"
+    assert not re.search(r"\bdouble\b", code)
     symbols = subprocess.run(["nm", "-u", str(folder / f"lib{name}.so")], capture_output=True, text=True).stdout
     libm = {line.split()[-1].split("@")[0] for line in symbols.splitlines() if " U " in f" {line}"}
     assert libm and all(s.endswith("f") for s in libm), libm

@@ -439,6 +439,77 @@ static void an_hollerbach_2r_k_control_terms(const real *q, real *T, real *J, re
   g[1] = w7;
 }
 
+/* linearised closed loop: K and D of M dx = K dq + D dqd (62 instructions) */
+static void an_hollerbach_2r_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13;
+  for (int i = 0; i < 4; ++i) K[i] = 0;
+  for (int i = 0; i < 4; ++i) D[i] = 0;
+  w0 = kp[0];
+  w1 = P[0];
+  w2 = 0.4445;
+  w3 = q[1];
+  w4 = cos(w3);
+  w4 = w2*w4;
+  w5 = q[0];
+  w6 = sin(w5);
+  w7 = w4*w6;
+  w3 = sin(w3);
+  w2 = w2*w3;
+  w5 = cos(w5);
+  w3 = w2*w5;
+  w7 = w7+w3;
+  w3 = 0.462;
+  w8 = w3*w6;
+  w7 = w7+w8;
+  w8 = w1*w7;
+  w9 = P[1];
+  w10 = w4*w5;
+  w11 = w2*w6;
+  w10 = w10-w11;
+  w3 = w3*w5;
+  w10 = w10+w3;
+  w3 = w9*w10;
+  w8 = w8-w3;
+  w3 = w0*w8;
+  K[0] = w3;
+  w3 = kp[1];
+  w11 = P[2];
+  w7 = w11*w7;
+  w12 = P[3];
+  w10 = w12*w10;
+  w7 = w7-w10;
+  w10 = w3*w7;
+  K[2] = w10;
+  w10 = w5*w2;
+  w13 = w6*w4;
+  w10 = w10+w13;
+  w1 = w1*w10;
+  w5 = w5*w4;
+  w6 = w6*w2;
+  w5 = w5-w6;
+  w9 = w9*w5;
+  w1 = w1-w9;
+  w0 = w0*w1;
+  K[1] = w0;
+  w11 = w11*w10;
+  w12 = w12*w5;
+  w11 = w11-w12;
+  w3 = w3*w11;
+  K[3] = w3;
+  w3 = kv[0];
+  w8 = w3*w8;
+  D[0] = w8;
+  w8 = kv[1];
+  w7 = w8*w7;
+  D[2] = w7;
+  w3 = w3*w1;
+  D[1] = w3;
+  w8 = w8*w11;
+  D[3] = w8;
+}
+
 /* ------------------------------------------------------- linear algebra */
 
 static int all_finite(const real *x, int n)
@@ -471,17 +542,16 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
 }
 
 /*
- * Moore-Penrose pseudoinverse Ap (n x m) of A (m x n) by one-sided (Hestenes)
- * Jacobi SVD: plane rotations V orthogonalise the columns of U = A V, then
- * A = U diag(1/|u_k|) ... and A^+ = sum_k v_k u_k^T / |u_k|^2 over the kept k.
- * Columns with |u_k| <= RANK_RTOL * max |u| are dropped (rank cutoff). A pair
- * of columns counts as orthogonal once |u_p . u_r| <= MAXDIM eps |u_p| |u_r|;
- * a column of norm <= eps |A|_F is not rotated (it is rounding noise). The sweep
- * count is capped, so the run time is bounded.
+ * One-sided (Hestenes) Jacobi SVD of A (m x n): plane rotations V (n x n) make the
+ * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
+ * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
+ * |u_p . u_r| <= MAXDIM eps |u_p| |u_r|; a column of norm <= eps |A|_F is not rotated
+ * (it is rounding noise, and rotating noise never converges). At most SVD_MAX_SWEEPS
+ * sweeps, so the run time is bounded.
  */
-static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
 {
-  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], size = 0; /* size: Frobenius norm of A */
+  real size = 0; /* Frobenius norm of A */
   int converged = 0;
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
@@ -502,8 +572,6 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
           gamma += U[i * n + p] * U[i * n + r];
         }
         real norm_p = sqrt(alpha), norm_r = sqrt(beta);
-        /* Skip pairs already orthogonal, and columns at rounding level of A: those are
-           dropped by the rank cutoff anyway, and rotating noise never converges. */
         if (norm_p <= EPS * size || norm_r <= EPS * size || fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
@@ -523,17 +591,32 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
         }
       }
   }
-  zero(Ap, n * m);
-  *rank = 0;
-  if (!converged) return AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE;
-  real norm2[MAXDIM], largest = 0;
   for (int k = 0; k < n; ++k) {
     norm2[k] = 0;
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
-    if (norm2[k] > largest) largest = norm2[k];
   }
+  return converged ? AN_HOLLERBACH_2R_OK : AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE;
+}
+
+/* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
+static int kept(const real *norm2, int n, int k)
+{
+  real largest = 0;
+  for (int i = 0; i < n; ++i)
+    if (norm2[i] > largest) largest = norm2[i];
+  return sqrt(norm2[k]) > AN_HOLLERBACH_2R_RANK_RTOL * sqrt(largest);
+}
+
+/* Moore-Penrose pseudoinverse Ap (n x m) of A (m x n): sum over kept k of v_k u_k^T / |u_k|^2. */
+static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+{
+  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int status = jacobi_svd(A, m, n, U, V, norm2);
+  zero(Ap, n * m);
+  *rank = 0;
+  if (status != AN_HOLLERBACH_2R_OK) return status;
   for (int k = 0; k < n; ++k) {
-    if (!(sqrt(norm2[k]) > AN_HOLLERBACH_2R_RANK_RTOL * sqrt(largest))) continue;
+    if (!kept(norm2, n, k)) continue;
     ++*rank;
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < m; ++i) Ap[j * m + i] += V[j * n + k] * U[i * n + k] / norm2[k];
@@ -620,8 +703,9 @@ static void pose_error_of(const real *T, const real *T_des, real *xe)
   for (int i = 0; i < NT; ++i) xe[i] = twist[TASK_ROWS[i]];
 }
 
-/* Solve M x = b for a symmetric positive definite M (overwritten by its Cholesky factor). */
-static int cholesky_solve(real *M, const real *b, real *x)
+/* Cholesky factor M = L L^T in place (L in the lower triangle) of a symmetric positive
+   definite M; ERR_SINGULAR if a pivot is <= PIVOT_RTOL * max(diag M). */
+static int cholesky(real *M)
 {
   real largest = 0;
   for (int i = 0; i < NQ; ++i)
@@ -637,15 +721,333 @@ static int cholesky_solve(real *M, const real *b, real *x)
       M[i * NQ + j] = sum / M[j * NQ + j];
     }
   }
+  return AN_HOLLERBACH_2R_OK;
+}
+
+/* x = M^-1 b from the Cholesky factor L of M (x may alias b). */
+static void cholesky_solve(const real *L, const real *b, real *x)
+{
   for (int i = 0; i < NQ; ++i) { /* L y = b */
     real sum = b[i];
-    for (int k = 0; k < i; ++k) sum -= M[i * NQ + k] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = 0; k < i; ++k) sum -= L[i * NQ + k] * x[k];
+    x[i] = sum / L[i * NQ + i];
   }
   for (int i = NQ - 1; i >= 0; --i) { /* L^T x = y */
     real sum = x[i];
-    for (int k = i + 1; k < NQ; ++k) sum -= M[k * NQ + i] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = i + 1; k < NQ; ++k) sum -= L[k * NQ + i] * x[k];
+    x[i] = sum / L[i * NQ + i];
+  }
+}
+
+enum { NS = 2 * NQ }; /* state dimension of the closed loop */
+
+/* Caps that bound the run time of the eigenvalue routine (see the header). */
+enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = 30 };
+
+/*
+ * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
+ * 2, which is exact, so that their norms are comparable; eigenvalues are unchanged and
+ * become better conditioned for what follows.
+ */
+static void balance(real *a, int n)
+{
+  for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
+    done = 1;
+    for (int i = 0; i < n; ++i) {
+      real row = 0, col = 0;
+      for (int j = 0; j < n; ++j)
+        if (j != i) {
+          col += fabs(a[j * n + i]);
+          row += fabs(a[i * n + j]);
+        }
+      if (col == 0 || row == 0) continue;
+      real f = 1, sum = col + row, g = row / 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) { f *= 2; col *= 4; }
+      g = row * 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col > g; ++k) { f /= 2; col /= 4; }
+      if ((col + row) / f < 0.95 * sum) {
+        done = 0;
+        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
+        for (int j = 0; j < n; ++j) a[j * n + i] *= f;
+      }
+    }
+  }
+}
+
+/* Reduce to upper Hessenberg form by Householder reflections (similarity transforms). */
+static void hessenberg(real *a, int n)
+{
+  for (int k = 0; k < n - 2; ++k) {
+    real v[NS], scale = 0, norm = 0;
+    for (int i = k + 1; i < n; ++i) scale += fabs(a[i * n + k]);
+    if (scale == 0) continue;
+    for (int i = k + 1; i < n; ++i) {
+      v[i] = a[i * n + k] / scale;
+      norm += v[i] * v[i];
+    }
+    real alpha = a[(k + 1) * n + k] >= 0 ? -sqrt(norm) : sqrt(norm);
+    v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
+    real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
+    if (vv == 0) continue;
+    for (int j = 0; j < n; ++j) { /* a = (I - 2 v v^T / v.v) a */
+      real dot = 0;
+      for (int i = k + 1; i < n; ++i) dot += v[i] * a[i * n + j];
+      dot = 2 * dot / vv;
+      for (int i = k + 1; i < n; ++i) a[i * n + j] -= dot * v[i];
+    }
+    for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
+      real dot = 0;
+      for (int j = k + 1; j < n; ++j) dot += a[i * n + j] * v[j];
+      dot = 2 * dot / vv;
+      for (int j = k + 1; j < n; ++j) a[i * n + j] -= dot * v[j];
+    }
+    for (int i = k + 2; i < n; ++i) a[i * n + k] = 0;
+  }
+}
+
+/*
+ * Eigenvalues of an upper Hessenberg matrix by Francis' double-shift QR iteration with
+ * deflation (after EISPACK's hqr). A complex pair is stored conjugate and adjacent,
+ * positive imaginary part first. A subdiagonal entry counts as zero once it is <= eps
+ * times its two diagonal neighbours. An exceptional shift after every 10 iterations
+ * without deflation; as LAPACK's dlahqr, at most 30 max(10, n) iterations in all, then
+ * ERR_NO_CONVERGENCE.
+ */
+static int hessenberg_eigenvalues(real *a, int n, real *re, real *im)
+{
+  real norm = 0, shift = 0;
+  int budget = QR_ITERATIONS_PER_ROW * (n > 10 ? n : 10);
+  for (int i = 0; i < n; ++i)
+    for (int j = i > 0 ? i - 1 : 0; j < n; ++j) norm += fabs(a[i * n + j]);
+#define A(i, j) a[(i) * n + (j)]
+  for (int nn = n - 1; nn >= 0;) {
+    int its = 0, l;
+    for (;;) {
+      for (l = nn; l >= 1; --l) { /* look for a negligible subdiagonal entry */
+        real s = fabs(A(l - 1, l - 1)) + fabs(A(l, l));
+        if (s == 0) s = norm;
+        if (fabs(A(l, l - 1)) <= EPS * s) {
+          A(l, l - 1) = 0;
+          break;
+        }
+      }
+      real x = A(nn, nn);
+      if (l == nn) { /* one real root */
+        re[nn] = x + shift;
+        im[nn] = 0;
+        nn -= 1;
+        break;
+      }
+      real y = A(nn - 1, nn - 1), w = A(nn, nn - 1) * A(nn - 1, nn);
+      if (l == nn - 1) { /* a 2x2 block: two real roots or a complex pair */
+        real p = 0.5 * (y - x), q = p * p + w, z = sqrt(fabs(q));
+        x += shift;
+        if (q >= 0) {
+          z = p + (p >= 0 ? z : -z);
+          re[nn - 1] = re[nn] = x + z;
+          if (z != 0) re[nn] = x - w / z;
+          im[nn - 1] = im[nn] = 0;
+        } else {
+          re[nn - 1] = re[nn] = x + p;
+          im[nn - 1] = z;
+          im[nn] = -z;
+        }
+        nn -= 2;
+        break;
+      }
+      if (budget-- == 0) return AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE;
+      if (its > 0 && its % 10 == 0) { /* exceptional shift */
+        shift += x;
+        for (int i = 0; i <= nn; ++i) A(i, i) -= x;
+        real s = fabs(A(nn, nn - 1)) + fabs(A(nn - 1, nn - 2));
+        x = y = 0.75 * s;
+        w = -0.4375 * s * s;
+      }
+      ++its;
+      int m;
+      real p = 0, q = 0, r = 0, z = 0;
+      for (m = nn - 2; m >= l; --m) { /* two consecutive small subdiagonal entries? */
+        z = A(m, m);
+        r = x - z;
+        real s = y - z;
+        p = (r * s - w) / A(m + 1, m) + A(m, m + 1);
+        q = A(m + 1, m + 1) - z - r - s;
+        r = A(m + 2, m + 1);
+        s = fabs(p) + fabs(q) + fabs(r);
+        p /= s;
+        q /= s;
+        r /= s;
+        if (m == l) break;
+        real u = fabs(A(m, m - 1)) * (fabs(q) + fabs(r));
+        real v = fabs(p) * (fabs(A(m - 1, m - 1)) + fabs(z) + fabs(A(m + 1, m + 1)));
+        if (u <= EPS * v) break;
+      }
+      for (int i = m + 2; i <= nn; ++i) {
+        A(i, i - 2) = 0;
+        if (i != m + 2) A(i, i - 3) = 0;
+      }
+      for (int k = m; k <= nn - 1; ++k) { /* double-shift QR step on rows/columns l..nn */
+        if (k != m) {
+          p = A(k, k - 1);
+          q = A(k + 1, k - 1);
+          r = k != nn - 1 ? A(k + 2, k - 1) : 0;
+          x = fabs(p) + fabs(q) + fabs(r);
+          if (x == 0) continue;
+          p /= x;
+          q /= x;
+          r /= x;
+        }
+        real s = sqrt(p * p + q * q + r * r);
+        if (p < 0) s = -s;
+        if (k == m) {
+          if (l != m) A(k, k - 1) = -A(k, k - 1);
+        } else {
+          A(k, k - 1) = -s * x;
+        }
+        p += s;
+        x = p / s;
+        y = q / s;
+        z = r / s;
+        q /= p;
+        r /= p;
+        for (int j = k; j <= nn; ++j) {
+          p = A(k, j) + q * A(k + 1, j);
+          if (k != nn - 1) {
+            p += r * A(k + 2, j);
+            A(k + 2, j) -= p * z;
+          }
+          A(k + 1, j) -= p * y;
+          A(k, j) -= p * x;
+        }
+        int last = nn < k + 3 ? nn : k + 3;
+        for (int i = l; i <= last; ++i) {
+          p = x * A(i, k) + y * A(i, k + 1);
+          if (k != nn - 1) {
+            p += z * A(i, k + 2);
+            A(i, k + 2) -= p * r;
+          }
+          A(i, k + 1) -= p * q;
+          A(i, k) -= p;
+        }
+      }
+    }
+  }
+#undef A
+  return AN_HOLLERBACH_2R_OK;
+}
+
+/* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
+static int eigenvalues(real *a, int n, real *re, real *im)
+{
+  balance(a, n);
+  hessenberg(a, n);
+  int status = hessenberg_eigenvalues(a, n, re, im);
+  if (status != AN_HOLLERBACH_2R_OK) {
+    zero(re, n);
+    zero(im, n);
+  }
+  return status;
+}
+
+/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
+static int selected_map(const real *q, const real *S, int formulation, real *P, real *T)
+{
+  real J[NT * NQ];
+  if (formulation != AN_HOLLERBACH_2R_ORIGINAL && formulation != AN_HOLLERBACH_2R_MIN_NORM) return AN_HOLLERBACH_2R_ERR_BAD_FORMULATION;
+  int status = check_selection(S);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  an_hollerbach_2r_k_jacobian(q, J);
+  status = projection_map(J, S, formulation, P);
+  if (status == AN_HOLLERBACH_2R_OK) matmul(P, J, T, NQ, NT, NQ);
+  return status;
+}
+
+/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel. */
+static int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                              real *A)
+{
+  real P[NQ * NT], T[NQ * NQ], K[NQ * NQ], D[NQ * NQ], M[NQ * NQ], x[NQ];
+  zero(A, NS * NS);
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  an_hollerbach_2r_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  an_hollerbach_2r_k_closed_loop(q, P, kp, kv, K, D);
+  for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
+  for (int j = 0; j < NQ; ++j) {
+    for (int i = 0; i < NQ; ++i) x[i] = K[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + j] = x[i];
+    for (int i = 0; i < NQ; ++i) x[i] = D[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + NQ + j] = x[i];
+  }
+  return AN_HOLLERBACH_2R_OK;
+}
+
+/*
+ * Closed-loop poles from the structure of eq. 19. With T = B C (B = the kept u_k of T's
+ * SVD, C = the v_k^T, rank r), det(s^2 I + s M^-1 Kv T + M^-1 Kp T) =
+ * s^(2(NQ - r)) det(s^2 I + s C M^-1 Kv B + C M^-1 Kp B): the 2(NQ - r) structural
+ * zeros are exact, the rest are the eigenvalues of the 2r x 2r reduced system.
+ */
+static int closed_loop_poles(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                             real *re, real *im, int *n_structural, real *margin)
+{
+  real P[NQ * NT], T[NQ * NQ], U[NQ * NQ], V[NQ * NQ], norm2[NQ], M[NQ * NQ], Ar[NS * NS], x[NQ];
+  int keep[NQ], r = 0;
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status == AN_HOLLERBACH_2R_OK) status = jacobi_svd(T, NQ, NQ, U, V, norm2);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  an_hollerbach_2r_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  for (int k = 0; k < NQ; ++k)
+    if (kept(norm2, NQ, k)) keep[r++] = k;
+  const int n = 2 * r;
+  zero(Ar, NS * NS);
+  for (int c = 0; c < r; ++c) Ar[c * n + r + c] = 1;
+  for (int a = 0; a < r; ++a)
+    for (int half = 0; half < 2; ++half) { /* half 0: -C M^-1 Kp B, half 1: -C M^-1 Kv B */
+      const real *gain = half == 0 ? kp : kv;
+      for (int i = 0; i < NQ; ++i) x[i] = gain[i] * U[i * NQ + keep[a]];
+      cholesky_solve(M, x, x);
+      for (int c = 0; c < r; ++c) {
+        real dot = 0;
+        for (int i = 0; i < NQ; ++i) dot += V[i * NQ + keep[c]] * x[i];
+        Ar[(r + c) * n + half * r + a] = -dot;
+      }
+    }
+  status = eigenvalues(Ar, n, re, im);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  *n_structural = NS - n;
+  for (int k = 0; k < n; ++k)
+    if (k == 0 || re[k] > *margin) *margin = re[k];
+  return AN_HOLLERBACH_2R_OK;
+}
+
+/* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
+static int condition_bounds(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  real P[NQ * NT], T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
+  *lo = *hi = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
+  /* H is symmetric, so its eigenvalues are real and well conditioned: the imaginary parts
+     the general routine returns are rounding noise and are dropped. */
+  status = eigenvalues(H, NQ, re, im);
+  if (status != AN_HOLLERBACH_2R_OK) return status;
+  *lo = *hi = re[0];
+  for (int k = 1; k < NQ; ++k) {
+    if (re[k] < *lo) *lo = re[k];
+    if (re[k] > *hi) *hi = re[k];
   }
   return AN_HOLLERBACH_2R_OK;
 }
@@ -715,7 +1117,9 @@ int an_hollerbach_2r_forward_dynamics(const real q[NQ], const real qd[NQ], const
   an_hollerbach_2r_k_coriolis(q, qd, c);
   an_hollerbach_2r_k_gravity(q, g);
   for (int i = 0; i < NQ; ++i) rhs[i] = tau[i] - c[i] - g[i];
-  return finish(cholesky_solve(M, rhs, qdd), qdd, NQ);
+  int status = cholesky(M);
+  if (status == AN_HOLLERBACH_2R_OK) cholesky_solve(M, rhs, qdd);
+  return finish(status, qdd, NQ);
 }
 
 int an_hollerbach_2r_pose_error(const real q[NQ], const real T_des[16], real xe[NT])
@@ -777,4 +1181,100 @@ int an_hollerbach_2r_hybrid_step(const real q[NQ], const real qd[NQ], const real
     tau[j] = kp[j] * theta_es[j] + kv[j] * thetad_es[j] + force + g[j];
   }
   return finish(AN_HOLLERBACH_2R_OK, tau, NQ);
+}
+
+int an_hollerbach_2r_closed_loop(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real A[NS * NS])
+{
+  if (!q || !S || !kp || !kv || !A) return AN_HOLLERBACH_2R_ERR_NULL;
+  zero(A, NS * NS);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  return finish(closed_loop_matrix(q, S, kp, kv, formulation, A), A, NS * NS);
+}
+
+int an_hollerbach_2r_eigvals(const real A[NS * NS], real re[NS], real im[NS])
+{
+  real a[NS * NS];
+  if (!A || !re || !im) return AN_HOLLERBACH_2R_ERR_NULL;
+  zero(re, NS);
+  zero(im, NS);
+  if (!all_finite(A, NS * NS)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  for (int i = 0; i < NS * NS; ++i) a[i] = A[i];
+  int status = eigenvalues(a, NS, re, im);
+  if (status == AN_HOLLERBACH_2R_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (status != AN_HOLLERBACH_2R_OK) {
+    zero(re, NS);
+    zero(im, NS);
+  }
+  return status;
+}
+
+static int poles_checked(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                         real *re, real *im, int *n_structural, real *margin)
+{
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  int status = closed_loop_poles(q, S, kp, kv, formulation, re, im, n_structural, margin);
+  if (status == AN_HOLLERBACH_2R_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (status != AN_HOLLERBACH_2R_OK) {
+    zero(re, NS);
+    zero(im, NS);
+    *n_structural = 0;
+    *margin = 0;
+  }
+  return status;
+}
+
+int an_hollerbach_2r_poles(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ], int formulation,
+                  real re[NS], real im[NS], int *n_structural, real *margin)
+{
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return AN_HOLLERBACH_2R_ERR_NULL;
+  return poles_checked(q, S, kp, kv, formulation, re, im, n_structural, margin);
+}
+
+int an_hollerbach_2r_poles_batch(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real re[], real im[], int n_structural[], real margin[], int status[])
+{
+  int first = AN_HOLLERBACH_2R_OK;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return AN_HOLLERBACH_2R_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = poles_checked(q + i * NQ, S, kp, kv, formulation, re + i * NS, im + i * NS, n_structural + i,
+                              margin + i);
+    if (first == AN_HOLLERBACH_2R_OK) first = status[i];
+  }
+  return first;
+}
+
+static int bounds_checked(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  *lo = *hi = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  int status = condition_bounds(q, S, formulation, lo, hi);
+  if (status == AN_HOLLERBACH_2R_OK && (!isfinite(*lo) || !isfinite(*hi))) status = AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (status != AN_HOLLERBACH_2R_OK) *lo = *hi = 0;
+  return status;
+}
+
+int an_hollerbach_2r_sufficient_condition(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
+{
+  if (!q || !S || !lo || !hi) return AN_HOLLERBACH_2R_ERR_NULL;
+  return bounds_checked(q, S, formulation, lo, hi);
+}
+
+int an_hollerbach_2r_sufficient_condition_batch(int n, const real q[], const real S[NT * NT], int formulation, real lo[],
+                                       real hi[], int status[])
+{
+  int first = AN_HOLLERBACH_2R_OK;
+  if (!q || !S || !lo || !hi || !status) return AN_HOLLERBACH_2R_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = bounds_checked(q + i * NQ, S, formulation, lo + i, hi + i);
+    if (first == AN_HOLLERBACH_2R_OK) first = status[i];
+  }
+  return first;
 }

@@ -41,6 +41,7 @@ typedef double an_hollerbach_2r_real;
 
 #define AN_HOLLERBACH_2R_NQ 2
 #define AN_HOLLERBACH_2R_NT 2
+#define AN_HOLLERBACH_2R_NS 4 /* closed-loop state dimension, 2 NQ */
 #define AN_HOLLERBACH_2R_ORIGINAL 0
 #define AN_HOLLERBACH_2R_MIN_NORM 1
 
@@ -48,7 +49,11 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_RANK_RTOL 1e-10
 #define AN_HOLLERBACH_2R_SELECTION_TOL 1e-09
 #define AN_HOLLERBACH_2R_PIVOT_RTOL 1e-12 /* Cholesky pivot <= this * max(diag M): singular */
+#define AN_HOLLERBACH_2R_CONDITION_TOL 1e-09 /* eq. 13 violated: lo < -this or hi > 1 + this */
 #define AN_HOLLERBACH_2R_SVD_MAX_SWEEPS 60
+/* Eigenvalues (eigvals, poles, sufficient_condition): at most 16 balancing passes of at
+   most 64 scalings per row, and at most 30 max(10, n) QR iterations for an n x n matrix
+   (an exceptional shift after every 10 without deflation), then ERR_NO_CONVERGENCE. */
 
 /* Status codes. */
 #define AN_HOLLERBACH_2R_OK (0) /* success; every output is finite */
@@ -57,7 +62,7 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
 #define AN_HOLLERBACH_2R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define AN_HOLLERBACH_2R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
-#define AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD hit its sweep cap */
+#define AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
 
 /* World -> tool homogeneous transform (m). */
 int an_hollerbach_2r_fk(const an_hollerbach_2r_real q[2], an_hollerbach_2r_real T[4*4]);
@@ -85,6 +90,24 @@ int an_hollerbach_2r_joint_error(const an_hollerbach_2r_real q[2], const an_holl
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
 int an_hollerbach_2r_hybrid_step(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], const an_hollerbach_2r_real T_des[4*4], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real f[2], const an_hollerbach_2r_real f_des[2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], int formulation, an_hollerbach_2r_real tau[2]);
+
+/* State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi. */
+int an_hollerbach_2r_closed_loop(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real A[4*4]);
+
+/* All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first. */
+int an_hollerbach_2r_eigvals(const an_hollerbach_2r_real A[4*4], an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4]);
+
+/* Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the largest real part of the other poles (< 0: locally stable; 0 if r = 0). */
+int an_hollerbach_2r_poles(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4], int *n_structural, an_hollerbach_2r_real *margin);
+
+/* poles() for n configurations q (n x NQ) with the same S and gains; status[i] per configuration, return value the first non-zero status. */
+int an_hollerbach_2r_poles_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real re[], an_hollerbach_2r_real im[], int n_structural[], an_hollerbach_2r_real margin[], int status[]);
+
+/* Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1. */
+int an_hollerbach_2r_sufficient_condition(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], int formulation, an_hollerbach_2r_real *lo, an_hollerbach_2r_real *hi);
+
+/* sufficient_condition() for n configurations q (n x NQ). */
+int an_hollerbach_2r_sufficient_condition_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2], int formulation, an_hollerbach_2r_real lo[], an_hollerbach_2r_real hi[], int status[]);
 
 #ifdef __cplusplus
 }

@@ -41,6 +41,7 @@ typedef double planar_3r_real;
 
 #define PLANAR_3R_NQ 3
 #define PLANAR_3R_NT 2
+#define PLANAR_3R_NS 6 /* closed-loop state dimension, 2 NQ */
 #define PLANAR_3R_ORIGINAL 0
 #define PLANAR_3R_MIN_NORM 1
 
@@ -48,7 +49,11 @@ typedef double planar_3r_real;
 #define PLANAR_3R_RANK_RTOL 1e-10
 #define PLANAR_3R_SELECTION_TOL 1e-09
 #define PLANAR_3R_PIVOT_RTOL 1e-12 /* Cholesky pivot <= this * max(diag M): singular */
+#define PLANAR_3R_CONDITION_TOL 1e-09 /* eq. 13 violated: lo < -this or hi > 1 + this */
 #define PLANAR_3R_SVD_MAX_SWEEPS 60
+/* Eigenvalues (eigvals, poles, sufficient_condition): at most 16 balancing passes of at
+   most 64 scalings per row, and at most 30 max(10, n) QR iterations for an n x n matrix
+   (an exceptional shift after every 10 without deflation), then ERR_NO_CONVERGENCE. */
 
 /* Status codes. */
 #define PLANAR_3R_OK (0) /* success; every output is finite */
@@ -57,7 +62,7 @@ typedef double planar_3r_real;
 #define PLANAR_3R_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
 #define PLANAR_3R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PLANAR_3R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
-#define PLANAR_3R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD hit its sweep cap */
+#define PLANAR_3R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
 
 /* World -> tool homogeneous transform (m). */
 int planar_3r_fk(const planar_3r_real q[3], planar_3r_real T[4*4]);
@@ -85,6 +90,24 @@ int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2]
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
 int planar_3r_hybrid_step(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real T_des[4*4], const planar_3r_real S[2*2], const planar_3r_real f[2], const planar_3r_real f_des[2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], int formulation, planar_3r_real tau[3]);
+
+/* State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi. */
+int planar_3r_closed_loop(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real A[6*6]);
+
+/* All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first. */
+int planar_3r_eigvals(const planar_3r_real A[6*6], planar_3r_real re[6], planar_3r_real im[6]);
+
+/* Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the largest real part of the other poles (< 0: locally stable; 0 if r = 0). */
+int planar_3r_poles(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[6], planar_3r_real im[6], int *n_structural, planar_3r_real *margin);
+
+/* poles() for n configurations q (n x NQ) with the same S and gains; status[i] per configuration, return value the first non-zero status. */
+int planar_3r_poles_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[], planar_3r_real im[], int n_structural[], planar_3r_real margin[], int status[]);
+
+/* Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1. */
+int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_real S[2*2], int formulation, planar_3r_real *lo, planar_3r_real *hi);
+
+/* sufficient_condition() for n configurations q (n x NQ). */
+int planar_3r_sufficient_condition_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], int formulation, planar_3r_real lo[], planar_3r_real hi[], int status[]);
 
 #ifdef __cplusplus
 }

@@ -5136,6 +5136,1503 @@ static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
   g[5] = w50;
 }
 
+/* linearised closed loop: K and D of M dx = K dq + D dqd (1478 instructions) */
+static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
+  real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+  real w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59;
+  real w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71;
+  real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
+  real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
+  real w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107;
+  real w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119;
+  real w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131;
+  real w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142;
+  for (int i = 0; i < 36; ++i) K[i] = 0;
+  for (int i = 0; i < 36; ++i) D[i] = 0;
+  w0 = kp[0];
+  w1 = P[3];
+  w2 = 0.5;
+  w3 = q[1];
+  w4 = sin(w3);
+  w5 = q[2];
+  w6 = cos(w5);
+  w7 = w4*w6;
+  w3 = cos(w3);
+  w5 = sin(w5);
+  w8 = w3*w5;
+  w9 = w7+w8;
+  w10 = q[3];
+  w11 = cos(w10);
+  w12 = w9*w11;
+  w13 = 6.123233995736766e-17;
+  w14 = w13*w6;
+  w15 = w3*w14;
+  w16 = w13*w5;
+  w17 = w4*w16;
+  w15 = w15-w17;
+  w17 = -6.123233995736766e-17;
+  w15 = w15+w17;
+  w10 = sin(w10);
+  w18 = w15*w10;
+  w12 = w12+w18;
+  w18 = q[4];
+  w19 = cos(w18);
+  w20 = w12*w19;
+  w21 = w13*w11;
+  w22 = w15*w21;
+  w23 = w13*w10;
+  w24 = w9*w23;
+  w22 = w22-w24;
+  w24 = w3*w6;
+  w25 = w4*w5;
+  w24 = w24-w25;
+  w25 = 3.749399456654644e-33;
+  w25 = w24+w25;
+  w22 = w22+w25;
+  w18 = sin(w18);
+  w26 = w22*w18;
+  w27 = w20+w26;
+  w28 = q[5];
+  w29 = cos(w28);
+  w30 = w27*w29;
+  w31 = w13*w19;
+  w32 = w22*w31;
+  w33 = w13*w18;
+  w34 = w12*w33;
+  w32 = w32-w34;
+  w34 = w9*w10;
+  w35 = w15*w11;
+  w36 = w34-w35;
+  w37 = w13*w25;
+  w36 = w36+w37;
+  w32 = w32-w36;
+  w28 = sin(w28);
+  w37 = w32*w28;
+  w38 = w30+w37;
+  w39 = q[0];
+  w40 = cos(w39);
+  w41 = w3*w40;
+  w39 = sin(w39);
+  w42 = w13*w39;
+  w43 = w4*w42;
+  w41 = w41-w43;
+  w43 = w6*w41;
+  w44 = w3*w42;
+  w45 = w4*w40;
+  w44 = w44+w45;
+  w45 = w5*w44;
+  w43 = w43-w45;
+  w45 = w11*w43;
+  w46 = w14*w44;
+  w47 = w16*w41;
+  w46 = w46+w47;
+  w46 = w46+w39;
+  w47 = w10*w46;
+  w45 = w45-w47;
+  w47 = w19*w45;
+  w48 = w6*w44;
+  w49 = w5*w41;
+  w48 = w48+w49;
+  w48 = w42-w48;
+  w49 = w21*w46;
+  w50 = w23*w43;
+  w49 = w49+w50;
+  w49 = w48-w49;
+  w50 = w18*w49;
+  w47 = w47+w50;
+  w50 = w29*w47;
+  w51 = w31*w49;
+  w52 = w33*w45;
+  w51 = w51-w52;
+  w43 = w10*w43;
+  w46 = w11*w46;
+  w43 = w43+w46;
+  w46 = w13*w48;
+  w43 = w43+w46;
+  w51 = w51-w43;
+  w46 = w28*w51;
+  w50 = w50+w46;
+  w46 = w38*w50;
+  w32 = w32*w29;
+  w27 = w27*w28;
+  w32 = w32-w27;
+  w51 = w29*w51;
+  w47 = w28*w47;
+  w51 = w51-w47;
+  w47 = w32*w51;
+  w46 = w46+w47;
+  w47 = w22*w19;
+  w27 = w12*w18;
+  w47 = w47-w27;
+  w27 = w13*w36;
+  w27 = w47+w27;
+  w49 = w19*w49;
+  w45 = w18*w45;
+  w49 = w49-w45;
+  w43 = w13*w43;
+  w49 = w49+w43;
+  w43 = w27*w49;
+  w46 = w46+w43;
+  w46 = w2*w46;
+  w43 = w1*w46;
+  w45 = P[0];
+  w52 = 0.4318;
+  w53 = w13*w40;
+  w54 = w3*w53;
+  w55 = w4*w39;
+  w54 = w54-w55;
+  w55 = w6*w54;
+  w56 = w3*w39;
+  w57 = w4*w53;
+  w56 = w56+w57;
+  w57 = w5*w56;
+  w55 = w55-w57;
+  w55 = w53-w55;
+  w57 = w52*w55;
+  w58 = 0.15005;
+  w59 = w58*w40;
+  w60 = 0.0203;
+  w61 = w60*w6;
+  w62 = w61*w56;
+  w60 = w60*w5;
+  w63 = w60*w54;
+  w62 = w62+w63;
+  w59 = w59-w62;
+  w62 = w52*w3;
+  w63 = w62*w39;
+  w64 = w52*w4;
+  w65 = w64*w53;
+  w63 = w63+w65;
+  w59 = w59-w63;
+  w57 = w57+w59;
+  w59 = w45*w57;
+  w63 = P[1];
+  w48 = w52*w48;
+  w41 = w61*w41;
+  w44 = w60*w44;
+  w41 = w41-w44;
+  w58 = w58*w39;
+  w41 = w41+w58;
+  w58 = w62*w40;
+  w44 = w64*w42;
+  w58 = w58-w44;
+  w41 = w41+w58;
+  w48 = w48+w41;
+  w41 = w63*w48;
+  w59 = w59+w41;
+  w43 = w43-w59;
+  w41 = P[4];
+  w58 = w14*w54;
+  w44 = w16*w56;
+  w58 = w58-w44;
+  w58 = w58+w40;
+  w44 = w21*w58;
+  w56 = w6*w56;
+  w54 = w5*w54;
+  w56 = w56+w54;
+  w54 = w23*w56;
+  w44 = w44-w54;
+  w44 = w55-w44;
+  w54 = w18*w44;
+  w65 = w11*w56;
+  w66 = w10*w58;
+  w65 = w65+w66;
+  w66 = w19*w65;
+  w54 = w54-w66;
+  w66 = w29*w54;
+  w67 = w31*w44;
+  w68 = w33*w65;
+  w67 = w67+w68;
+  w58 = w11*w58;
+  w56 = w10*w56;
+  w58 = w58-w56;
+  w55 = w13*w55;
+  w58 = w58+w55;
+  w67 = w67-w58;
+  w55 = w28*w67;
+  w66 = w66+w55;
+  w55 = w38*w66;
+  w67 = w29*w67;
+  w54 = w28*w54;
+  w67 = w67-w54;
+  w54 = w32*w67;
+  w55 = w55+w54;
+  w44 = w19*w44;
+  w65 = w18*w65;
+  w44 = w44+w65;
+  w58 = w13*w58;
+  w44 = w44+w58;
+  w58 = w27*w44;
+  w55 = w55+w58;
+  w55 = w2*w55;
+  w58 = w41*w55;
+  w43 = w43-w58;
+  w58 = P[5];
+  w65 = w39*w3;
+  w54 = w53*w4;
+  w56 = w65+w54;
+  w68 = w56*w6;
+  w69 = w53*w3;
+  w70 = w39*w4;
+  w69 = w69-w70;
+  w70 = w69*w5;
+  w71 = w68+w70;
+  w72 = w71*w11;
+  w73 = w69*w14;
+  w74 = w56*w16;
+  w73 = w73-w74;
+  w73 = w73+w40;
+  w74 = w73*w10;
+  w72 = w72+w74;
+  w74 = w72*w19;
+  w75 = w73*w21;
+  w76 = w71*w23;
+  w75 = w75-w76;
+  w76 = w69*w6;
+  w77 = w56*w5;
+  w76 = w76-w77;
+  w77 = w76-w53;
+  w75 = w75+w77;
+  w78 = w75*w18;
+  w79 = w74+w78;
+  w80 = w79*w29;
+  w81 = w75*w31;
+  w82 = w72*w33;
+  w81 = w81-w82;
+  w82 = w71*w10;
+  w83 = w73*w11;
+  w84 = w82-w83;
+  w85 = w13*w77;
+  w84 = w84+w85;
+  w81 = w81-w84;
+  w85 = w81*w28;
+  w86 = w80+w85;
+  w66 = w86*w66;
+  w81 = w81*w29;
+  w79 = w79*w28;
+  w81 = w81-w79;
+  w67 = w81*w67;
+  w66 = w66+w67;
+  w67 = w75*w19;
+  w79 = w72*w18;
+  w67 = w67-w79;
+  w79 = w13*w84;
+  w79 = w67+w79;
+  w44 = w79*w44;
+  w66 = w66+w44;
+  w44 = w40*w3;
+  w87 = w42*w4;
+  w44 = w44-w87;
+  w87 = w44*w6;
+  w88 = w40*w4;
+  w89 = w42*w3;
+  w88 = w88+w89;
+  w89 = w88*w5;
+  w87 = w87-w89;
+  w89 = w87*w11;
+  w90 = w44*w16;
+  w91 = w88*w14;
+  w90 = w90+w91;
+  w90 = w90+w39;
+  w91 = w90*w10;
+  w89 = w89-w91;
+  w91 = w89*w19;
+  w92 = w44*w5;
+  w93 = w88*w6;
+  w92 = w92+w93;
+  w93 = w42-w92;
+  w94 = w87*w23;
+  w95 = w90*w21;
+  w94 = w94+w95;
+  w94 = w93-w94;
+  w95 = w94*w18;
+  w96 = w91+w95;
+  w97 = w96*w29;
+  w98 = w94*w31;
+  w99 = w89*w33;
+  w98 = w98-w99;
+  w99 = w87*w10;
+  w100 = w90*w11;
+  w99 = w99+w100;
+  w100 = w13*w93;
+  w100 = w99+w100;
+  w98 = w98-w100;
+  w101 = w98*w28;
+  w102 = w97+w101;
+  w50 = w102*w50;
+  w98 = w98*w29;
+  w96 = w96*w28;
+  w98 = w98-w96;
+  w51 = w98*w51;
+  w50 = w50+w51;
+  w51 = w94*w19;
+  w96 = w89*w18;
+  w51 = w51-w96;
+  w96 = w13*w100;
+  w96 = w51+w96;
+  w49 = w96*w49;
+  w50 = w50+w49;
+  w66 = w66-w50;
+  w66 = w2*w66;
+  w50 = w58*w66;
+  w43 = w43+w50;
+  w43 = w0*w43;
+  K[0] = w43;
+  w43 = kp[1];
+  w50 = P[9];
+  w49 = w50*w46;
+  w103 = P[6];
+  w104 = w103*w57;
+  w105 = P[7];
+  w106 = w105*w48;
+  w104 = w104+w106;
+  w49 = w49-w104;
+  w106 = P[10];
+  w107 = w106*w55;
+  w49 = w49-w107;
+  w107 = P[11];
+  w108 = w107*w66;
+  w49 = w49+w108;
+  w49 = w43*w49;
+  K[6] = w49;
+  w49 = kp[2];
+  w108 = P[15];
+  w109 = w108*w46;
+  w110 = P[12];
+  w111 = w110*w57;
+  w112 = P[13];
+  w113 = w112*w48;
+  w111 = w111+w113;
+  w109 = w109-w111;
+  w113 = P[16];
+  w114 = w113*w55;
+  w109 = w109-w114;
+  w114 = P[17];
+  w115 = w114*w66;
+  w109 = w109+w115;
+  w109 = w49*w109;
+  K[12] = w109;
+  w109 = kp[3];
+  w115 = P[21];
+  w116 = w115*w46;
+  w117 = P[18];
+  w118 = w117*w57;
+  w119 = P[19];
+  w120 = w119*w48;
+  w118 = w118+w120;
+  w116 = w116-w118;
+  w120 = P[22];
+  w121 = w120*w55;
+  w116 = w116-w121;
+  w121 = P[23];
+  w122 = w121*w66;
+  w116 = w116+w122;
+  w116 = w109*w116;
+  K[18] = w116;
+  w116 = kp[4];
+  w122 = P[27];
+  w123 = w122*w46;
+  w124 = P[24];
+  w125 = w124*w57;
+  w126 = P[25];
+  w127 = w126*w48;
+  w125 = w125+w127;
+  w123 = w123-w125;
+  w127 = P[28];
+  w128 = w127*w55;
+  w123 = w123-w128;
+  w128 = P[29];
+  w129 = w128*w66;
+  w123 = w123+w129;
+  w123 = w116*w123;
+  K[24] = w123;
+  w123 = kp[5];
+  w129 = P[33];
+  w46 = w129*w46;
+  w130 = P[30];
+  w57 = w130*w57;
+  w131 = P[31];
+  w48 = w131*w48;
+  w57 = w57+w48;
+  w46 = w46-w57;
+  w48 = P[34];
+  w55 = w48*w55;
+  w46 = w46-w55;
+  w55 = P[35];
+  w66 = w55*w66;
+  w46 = w46+w66;
+  w46 = w123*w46;
+  K[30] = w46;
+  w46 = w6*w44;
+  w66 = w5*w88;
+  w46 = w46-w66;
+  w66 = w52*w46;
+  w132 = w61*w88;
+  w133 = w60*w44;
+  w132 = w132+w133;
+  w133 = w40*w64;
+  w42 = w42*w62;
+  w133 = w133+w42;
+  w132 = w132+w133;
+  w66 = w66+w132;
+  w132 = w45*w66;
+  w133 = w61*w69;
+  w54 = w54+w65;
+  w65 = w60*w54;
+  w133 = w133-w65;
+  w53 = w53*w62;
+  w64 = w39*w64;
+  w53 = w53-w64;
+  w133 = w133+w53;
+  w53 = w6*w54;
+  w64 = w5*w69;
+  w53 = w53+w64;
+  w64 = w52*w53;
+  w133 = w133-w64;
+  w64 = w63*w133;
+  w132 = w132-w64;
+  w64 = P[2];
+  w65 = w61*w3;
+  w42 = w60*w4;
+  w65 = w65-w42;
+  w65 = w65+w62;
+  w62 = w6*w4;
+  w42 = w5*w3;
+  w62 = w62+w42;
+  w42 = w52*w62;
+  w65 = w65-w42;
+  w42 = w64*w65;
+  w132 = w132-w42;
+  w42 = w6*w69;
+  w134 = w5*w54;
+  w42 = w42-w134;
+  w134 = w11*w42;
+  w54 = w14*w54;
+  w135 = w16*w69;
+  w54 = w54+w135;
+  w135 = w10*w54;
+  w134 = w134-w135;
+  w135 = w19*w134;
+  w136 = w21*w54;
+  w137 = w23*w42;
+  w136 = w136+w137;
+  w136 = w136+w53;
+  w137 = w18*w136;
+  w135 = w135-w137;
+  w137 = w29*w135;
+  w138 = w31*w136;
+  w139 = w33*w134;
+  w138 = w138+w139;
+  w42 = w10*w42;
+  w54 = w11*w54;
+  w42 = w42+w54;
+  w53 = w13*w53;
+  w42 = w42-w53;
+  w138 = w138+w42;
+  w53 = w28*w138;
+  w137 = w137-w53;
+  w53 = w38*w137;
+  w138 = w29*w138;
+  w135 = w28*w135;
+  w138 = w138+w135;
+  w135 = w32*w138;
+  w53 = w53-w135;
+  w42 = w13*w42;
+  w136 = w19*w136;
+  w134 = w18*w134;
+  w136 = w136+w134;
+  w42 = w42-w136;
+  w136 = w27*w42;
+  w53 = w53+w136;
+  w136 = w6*w3;
+  w134 = w5*w4;
+  w136 = w136-w134;
+  w134 = w11*w136;
+  w135 = w14*w4;
+  w54 = w16*w3;
+  w135 = w135+w54;
+  w54 = w10*w135;
+  w134 = w134-w54;
+  w54 = w19*w134;
+  w139 = w21*w135;
+  w140 = w23*w136;
+  w139 = w139+w140;
+  w139 = w139+w62;
+  w140 = w18*w139;
+  w54 = w54-w140;
+  w140 = w29*w54;
+  w141 = w31*w139;
+  w142 = w33*w134;
+  w141 = w141+w142;
+  w136 = w10*w136;
+  w135 = w11*w135;
+  w136 = w136+w135;
+  w62 = w13*w62;
+  w136 = w136-w62;
+  w141 = w141+w136;
+  w62 = w28*w141;
+  w140 = w140-w62;
+  w62 = w86*w140;
+  w141 = w29*w141;
+  w54 = w28*w54;
+  w141 = w141+w54;
+  w54 = w81*w141;
+  w62 = w62-w54;
+  w136 = w13*w136;
+  w139 = w19*w139;
+  w134 = w18*w134;
+  w139 = w139+w134;
+  w136 = w136-w139;
+  w139 = w79*w136;
+  w62 = w62+w139;
+  w53 = w53-w62;
+  w53 = w2*w53;
+  w62 = w1*w53;
+  w62 = w132+w62;
+  w140 = w102*w140;
+  w141 = w98*w141;
+  w140 = w140-w141;
+  w136 = w96*w136;
+  w140 = w140+w136;
+  w6 = w6*w88;
+  w5 = w5*w44;
+  w6 = w6+w5;
+  w5 = w11*w6;
+  w136 = w14*w44;
+  w141 = w16*w88;
+  w136 = w136-w141;
+  w141 = w10*w136;
+  w5 = w5+w141;
+  w141 = w33*w5;
+  w139 = w21*w136;
+  w134 = w23*w6;
+  w139 = w139-w134;
+  w139 = w46+w139;
+  w134 = w31*w139;
+  w141 = w141-w134;
+  w136 = w11*w136;
+  w6 = w10*w6;
+  w136 = w136-w6;
+  w46 = w13*w46;
+  w136 = w136-w46;
+  w141 = w141-w136;
+  w46 = w28*w141;
+  w6 = w19*w5;
+  w134 = w18*w139;
+  w6 = w6+w134;
+  w134 = w29*w6;
+  w46 = w46-w134;
+  w134 = w38*w46;
+  w141 = w29*w141;
+  w6 = w28*w6;
+  w141 = w141+w6;
+  w6 = w32*w141;
+  w134 = w134+w6;
+  w5 = w18*w5;
+  w139 = w19*w139;
+  w5 = w5-w139;
+  w136 = w13*w136;
+  w5 = w5+w136;
+  w136 = w27*w5;
+  w134 = w134+w136;
+  w140 = w140-w134;
+  w140 = w2*w140;
+  w134 = w41*w140;
+  w62 = w62+w134;
+  w46 = w86*w46;
+  w141 = w81*w141;
+  w46 = w46+w141;
+  w5 = w79*w5;
+  w46 = w46+w5;
+  w137 = w102*w137;
+  w138 = w98*w138;
+  w137 = w137-w138;
+  w42 = w96*w42;
+  w137 = w137+w42;
+  w46 = w46-w137;
+  w46 = w2*w46;
+  w137 = w58*w46;
+  w62 = w62+w137;
+  w62 = w0*w62;
+  K[1] = w62;
+  w62 = w103*w66;
+  w137 = w105*w133;
+  w62 = w62-w137;
+  w137 = P[8];
+  w42 = w137*w65;
+  w62 = w62-w42;
+  w42 = w50*w53;
+  w42 = w62+w42;
+  w138 = w106*w140;
+  w42 = w42+w138;
+  w138 = w107*w46;
+  w42 = w42+w138;
+  w42 = w43*w42;
+  K[7] = w42;
+  w42 = w110*w66;
+  w138 = w112*w133;
+  w42 = w42-w138;
+  w138 = P[14];
+  w5 = w138*w65;
+  w42 = w42-w5;
+  w5 = w108*w53;
+  w5 = w42+w5;
+  w141 = w113*w140;
+  w5 = w5+w141;
+  w141 = w114*w46;
+  w5 = w5+w141;
+  w5 = w49*w5;
+  K[13] = w5;
+  w5 = w117*w66;
+  w141 = w119*w133;
+  w5 = w5-w141;
+  w141 = P[20];
+  w134 = w141*w65;
+  w5 = w5-w134;
+  w134 = w115*w53;
+  w134 = w5+w134;
+  w136 = w120*w140;
+  w134 = w134+w136;
+  w136 = w121*w46;
+  w134 = w134+w136;
+  w134 = w109*w134;
+  K[19] = w134;
+  w134 = w124*w66;
+  w136 = w126*w133;
+  w134 = w134-w136;
+  w136 = P[26];
+  w139 = w136*w65;
+  w134 = w134-w139;
+  w139 = w122*w53;
+  w139 = w134+w139;
+  w6 = w127*w140;
+  w139 = w139+w6;
+  w6 = w128*w46;
+  w139 = w139+w6;
+  w139 = w116*w139;
+  K[25] = w139;
+  w66 = w130*w66;
+  w133 = w131*w133;
+  w66 = w66-w133;
+  w133 = P[32];
+  w65 = w133*w65;
+  w66 = w66-w65;
+  w53 = w129*w53;
+  w53 = w66+w53;
+  w140 = w48*w140;
+  w53 = w53+w140;
+  w46 = w55*w46;
+  w53 = w53+w46;
+  w53 = w123*w53;
+  K[31] = w53;
+  w53 = w52*w87;
+  w46 = w44*w60;
+  w140 = w88*w61;
+  w46 = w46+w140;
+  w53 = w53+w46;
+  w45 = w45*w53;
+  w46 = w69*w61;
+  w140 = w56*w60;
+  w46 = w46-w140;
+  w70 = w70+w68;
+  w68 = w52*w70;
+  w46 = w46-w68;
+  w63 = w63*w46;
+  w45 = w45-w63;
+  w61 = w3*w61;
+  w60 = w4*w60;
+  w61 = w61-w60;
+  w8 = w8+w7;
+  w52 = w52*w8;
+  w61 = w61-w52;
+  w64 = w64*w61;
+  w45 = w45-w64;
+  w64 = w11*w76;
+  w69 = w69*w16;
+  w56 = w56*w14;
+  w69 = w69+w56;
+  w56 = w10*w69;
+  w64 = w64-w56;
+  w56 = w19*w64;
+  w52 = w21*w69;
+  w7 = w23*w76;
+  w52 = w52+w7;
+  w52 = w52+w70;
+  w7 = w18*w52;
+  w56 = w56-w7;
+  w7 = w29*w56;
+  w60 = w31*w52;
+  w63 = w33*w64;
+  w60 = w60+w63;
+  w76 = w10*w76;
+  w69 = w11*w69;
+  w76 = w76+w69;
+  w70 = w13*w70;
+  w76 = w76-w70;
+  w60 = w60+w76;
+  w70 = w28*w60;
+  w7 = w7-w70;
+  w70 = w38*w7;
+  w60 = w29*w60;
+  w56 = w28*w56;
+  w60 = w60+w56;
+  w56 = w32*w60;
+  w70 = w70-w56;
+  w76 = w13*w76;
+  w52 = w19*w52;
+  w64 = w18*w64;
+  w52 = w52+w64;
+  w76 = w76-w52;
+  w52 = w27*w76;
+  w70 = w70+w52;
+  w52 = w11*w24;
+  w3 = w3*w16;
+  w4 = w4*w14;
+  w3 = w3+w4;
+  w4 = w10*w3;
+  w52 = w52-w4;
+  w4 = w19*w52;
+  w64 = w21*w3;
+  w56 = w23*w24;
+  w64 = w64+w56;
+  w64 = w64+w8;
+  w56 = w18*w64;
+  w4 = w4-w56;
+  w56 = w29*w4;
+  w69 = w31*w64;
+  w63 = w33*w52;
+  w69 = w69+w63;
+  w24 = w10*w24;
+  w3 = w11*w3;
+  w24 = w24+w3;
+  w8 = w13*w8;
+  w24 = w24-w8;
+  w69 = w69+w24;
+  w8 = w28*w69;
+  w56 = w56-w8;
+  w8 = w86*w56;
+  w69 = w29*w69;
+  w4 = w28*w4;
+  w69 = w69+w4;
+  w4 = w81*w69;
+  w8 = w8-w4;
+  w24 = w13*w24;
+  w64 = w19*w64;
+  w52 = w18*w52;
+  w64 = w64+w52;
+  w24 = w24-w64;
+  w64 = w79*w24;
+  w8 = w8+w64;
+  w70 = w70-w8;
+  w70 = w2*w70;
+  w8 = w1*w70;
+  w8 = w45+w8;
+  w56 = w102*w56;
+  w69 = w98*w69;
+  w56 = w56-w69;
+  w24 = w96*w24;
+  w56 = w56+w24;
+  w24 = w11*w92;
+  w44 = w44*w14;
+  w88 = w88*w16;
+  w44 = w44-w88;
+  w88 = w10*w44;
+  w24 = w24+w88;
+  w88 = w33*w24;
+  w16 = w21*w44;
+  w14 = w23*w92;
+  w16 = w16-w14;
+  w16 = w87+w16;
+  w14 = w31*w16;
+  w88 = w88-w14;
+  w11 = w11*w44;
+  w10 = w10*w92;
+  w11 = w11-w10;
+  w10 = w13*w87;
+  w11 = w11-w10;
+  w88 = w88-w11;
+  w10 = w28*w88;
+  w92 = w19*w24;
+  w44 = w18*w16;
+  w92 = w92+w44;
+  w44 = w29*w92;
+  w10 = w10-w44;
+  w44 = w38*w10;
+  w88 = w29*w88;
+  w92 = w28*w92;
+  w88 = w88+w92;
+  w92 = w32*w88;
+  w44 = w44+w92;
+  w24 = w18*w24;
+  w16 = w19*w16;
+  w24 = w24-w16;
+  w11 = w13*w11;
+  w24 = w24+w11;
+  w11 = w27*w24;
+  w44 = w44+w11;
+  w56 = w56-w44;
+  w56 = w2*w56;
+  w44 = w41*w56;
+  w8 = w8+w44;
+  w10 = w86*w10;
+  w88 = w81*w88;
+  w10 = w10+w88;
+  w24 = w79*w24;
+  w10 = w10+w24;
+  w7 = w102*w7;
+  w60 = w98*w60;
+  w7 = w7-w60;
+  w76 = w96*w76;
+  w7 = w7+w76;
+  w10 = w10-w7;
+  w10 = w2*w10;
+  w7 = w58*w10;
+  w8 = w8+w7;
+  w8 = w0*w8;
+  K[2] = w8;
+  w103 = w103*w53;
+  w105 = w105*w46;
+  w103 = w103-w105;
+  w137 = w137*w61;
+  w103 = w103-w137;
+  w137 = w50*w70;
+  w137 = w103+w137;
+  w105 = w106*w56;
+  w137 = w137+w105;
+  w105 = w107*w10;
+  w137 = w137+w105;
+  w137 = w43*w137;
+  K[8] = w137;
+  w110 = w110*w53;
+  w112 = w112*w46;
+  w110 = w110-w112;
+  w138 = w138*w61;
+  w110 = w110-w138;
+  w138 = w108*w70;
+  w138 = w110+w138;
+  w112 = w113*w56;
+  w138 = w138+w112;
+  w112 = w114*w10;
+  w138 = w138+w112;
+  w138 = w49*w138;
+  K[14] = w138;
+  w117 = w117*w53;
+  w119 = w119*w46;
+  w117 = w117-w119;
+  w141 = w141*w61;
+  w117 = w117-w141;
+  w141 = w115*w70;
+  w141 = w117+w141;
+  w119 = w120*w56;
+  w141 = w141+w119;
+  w119 = w121*w10;
+  w141 = w141+w119;
+  w141 = w109*w141;
+  K[20] = w141;
+  w124 = w124*w53;
+  w126 = w126*w46;
+  w124 = w124-w126;
+  w136 = w136*w61;
+  w124 = w124-w136;
+  w136 = w122*w70;
+  w136 = w124+w136;
+  w126 = w127*w56;
+  w136 = w136+w126;
+  w126 = w128*w10;
+  w136 = w136+w126;
+  w136 = w116*w136;
+  K[26] = w136;
+  w130 = w130*w53;
+  w131 = w131*w46;
+  w130 = w130-w131;
+  w133 = w133*w61;
+  w130 = w130-w133;
+  w70 = w129*w70;
+  w70 = w130+w70;
+  w56 = w48*w56;
+  w70 = w70+w56;
+  w10 = w55*w10;
+  w70 = w70+w10;
+  w70 = w123*w70;
+  K[32] = w70;
+  w83 = w83-w82;
+  w82 = w19*w83;
+  w73 = w73*w23;
+  w71 = w71*w21;
+  w73 = w73+w71;
+  w71 = w18*w73;
+  w82 = w82-w71;
+  w71 = w29*w82;
+  w70 = w31*w73;
+  w10 = w33*w83;
+  w70 = w70+w10;
+  w70 = w70+w72;
+  w10 = w28*w70;
+  w71 = w71-w10;
+  w10 = w38*w71;
+  w70 = w29*w70;
+  w82 = w28*w82;
+  w70 = w70+w82;
+  w82 = w32*w70;
+  w10 = w10-w82;
+  w82 = w13*w72;
+  w73 = w19*w73;
+  w83 = w18*w83;
+  w73 = w73+w83;
+  w82 = w82-w73;
+  w73 = w27*w82;
+  w10 = w10+w73;
+  w35 = w35-w34;
+  w34 = w19*w35;
+  w15 = w15*w23;
+  w9 = w9*w21;
+  w15 = w15+w9;
+  w9 = w18*w15;
+  w34 = w34-w9;
+  w9 = w29*w34;
+  w73 = w31*w15;
+  w83 = w33*w35;
+  w73 = w73+w83;
+  w73 = w73+w12;
+  w83 = w28*w73;
+  w9 = w9-w83;
+  w83 = w86*w9;
+  w73 = w29*w73;
+  w34 = w28*w34;
+  w73 = w73+w34;
+  w34 = w81*w73;
+  w83 = w83-w34;
+  w34 = w13*w12;
+  w15 = w19*w15;
+  w35 = w18*w35;
+  w15 = w15+w35;
+  w34 = w34-w15;
+  w15 = w79*w34;
+  w83 = w83+w15;
+  w10 = w10-w83;
+  w10 = w2*w10;
+  w83 = w1*w10;
+  w9 = w102*w9;
+  w73 = w98*w73;
+  w9 = w9-w73;
+  w34 = w96*w34;
+  w9 = w9+w34;
+  w34 = w33*w99;
+  w87 = w87*w21;
+  w90 = w90*w23;
+  w87 = w87-w90;
+  w90 = w31*w87;
+  w34 = w34-w90;
+  w34 = w34-w89;
+  w90 = w28*w34;
+  w23 = w19*w99;
+  w21 = w18*w87;
+  w23 = w23+w21;
+  w21 = w29*w23;
+  w90 = w90-w21;
+  w21 = w38*w90;
+  w34 = w29*w34;
+  w23 = w28*w23;
+  w34 = w34+w23;
+  w23 = w32*w34;
+  w21 = w21+w23;
+  w18 = w18*w99;
+  w19 = w19*w87;
+  w18 = w18-w19;
+  w13 = w13*w89;
+  w18 = w18+w13;
+  w13 = w27*w18;
+  w21 = w21+w13;
+  w9 = w9-w21;
+  w9 = w2*w9;
+  w21 = w41*w9;
+  w83 = w83+w21;
+  w90 = w86*w90;
+  w34 = w81*w34;
+  w90 = w90+w34;
+  w18 = w79*w18;
+  w90 = w90+w18;
+  w71 = w102*w71;
+  w70 = w98*w70;
+  w71 = w71-w70;
+  w82 = w96*w82;
+  w71 = w71+w82;
+  w90 = w90-w71;
+  w90 = w2*w90;
+  w71 = w58*w90;
+  w83 = w83+w71;
+  w83 = w0*w83;
+  K[3] = w83;
+  w83 = w50*w10;
+  w71 = w106*w9;
+  w83 = w83+w71;
+  w71 = w107*w90;
+  w83 = w83+w71;
+  w83 = w43*w83;
+  K[9] = w83;
+  w83 = w108*w10;
+  w71 = w113*w9;
+  w83 = w83+w71;
+  w71 = w114*w90;
+  w83 = w83+w71;
+  w83 = w49*w83;
+  K[15] = w83;
+  w83 = w115*w10;
+  w71 = w120*w9;
+  w83 = w83+w71;
+  w71 = w121*w90;
+  w83 = w83+w71;
+  w83 = w109*w83;
+  K[21] = w83;
+  w83 = w122*w10;
+  w71 = w127*w9;
+  w83 = w83+w71;
+  w71 = w128*w90;
+  w83 = w83+w71;
+  w83 = w116*w83;
+  K[27] = w83;
+  w10 = w129*w10;
+  w9 = w48*w9;
+  w10 = w10+w9;
+  w90 = w55*w90;
+  w10 = w10+w90;
+  w10 = w123*w10;
+  K[33] = w10;
+  w10 = w29*w67;
+  w75 = w75*w33;
+  w72 = w72*w31;
+  w75 = w75+w72;
+  w72 = w28*w75;
+  w10 = w10-w72;
+  w72 = w38*w10;
+  w75 = w29*w75;
+  w67 = w28*w67;
+  w75 = w75+w67;
+  w67 = w32*w75;
+  w72 = w72-w67;
+  w78 = w78+w74;
+  w74 = w27*w78;
+  w72 = w72-w74;
+  w74 = w29*w47;
+  w22 = w22*w33;
+  w12 = w12*w31;
+  w22 = w22+w12;
+  w12 = w28*w22;
+  w74 = w74-w12;
+  w12 = w86*w74;
+  w22 = w29*w22;
+  w47 = w28*w47;
+  w22 = w22+w47;
+  w47 = w81*w22;
+  w12 = w12-w47;
+  w26 = w26+w20;
+  w20 = w79*w26;
+  w12 = w12-w20;
+  w72 = w72-w12;
+  w72 = w2*w72;
+  w12 = w1*w72;
+  w74 = w102*w74;
+  w22 = w98*w22;
+  w74 = w74-w22;
+  w26 = w96*w26;
+  w74 = w74-w26;
+  w26 = w29*w51;
+  w94 = w94*w33;
+  w89 = w89*w31;
+  w94 = w94+w89;
+  w89 = w28*w94;
+  w26 = w26-w89;
+  w89 = w38*w26;
+  w29 = w29*w94;
+  w28 = w28*w51;
+  w29 = w29+w28;
+  w28 = w32*w29;
+  w89 = w89-w28;
+  w95 = w95+w91;
+  w91 = w27*w95;
+  w89 = w89-w91;
+  w74 = w74-w89;
+  w74 = w2*w74;
+  w89 = w41*w74;
+  w12 = w12+w89;
+  w26 = w86*w26;
+  w29 = w81*w29;
+  w26 = w26-w29;
+  w95 = w79*w95;
+  w26 = w26-w95;
+  w10 = w102*w10;
+  w75 = w98*w75;
+  w10 = w10-w75;
+  w78 = w96*w78;
+  w10 = w10-w78;
+  w26 = w26-w10;
+  w26 = w2*w26;
+  w10 = w58*w26;
+  w12 = w12+w10;
+  w12 = w0*w12;
+  K[4] = w12;
+  w12 = w50*w72;
+  w10 = w106*w74;
+  w12 = w12+w10;
+  w10 = w107*w26;
+  w12 = w12+w10;
+  w12 = w43*w12;
+  K[10] = w12;
+  w12 = w108*w72;
+  w10 = w113*w74;
+  w12 = w12+w10;
+  w10 = w114*w26;
+  w12 = w12+w10;
+  w12 = w49*w12;
+  K[16] = w12;
+  w12 = w115*w72;
+  w10 = w120*w74;
+  w12 = w12+w10;
+  w10 = w121*w26;
+  w12 = w12+w10;
+  w12 = w109*w12;
+  K[22] = w12;
+  w12 = w122*w72;
+  w10 = w127*w74;
+  w12 = w12+w10;
+  w10 = w128*w26;
+  w12 = w12+w10;
+  w12 = w116*w12;
+  K[28] = w12;
+  w72 = w129*w72;
+  w74 = w48*w74;
+  w72 = w72+w74;
+  w26 = w55*w26;
+  w72 = w72+w26;
+  w72 = w123*w72;
+  K[34] = w72;
+  w72 = w38*w81;
+  w85 = w85+w80;
+  w80 = w32*w85;
+  w72 = w72-w80;
+  w80 = w86*w32;
+  w37 = w37+w30;
+  w30 = w81*w37;
+  w80 = w80-w30;
+  w72 = w72-w80;
+  w72 = w2*w72;
+  w80 = w1*w72;
+  w30 = w102*w32;
+  w37 = w98*w37;
+  w30 = w30-w37;
+  w38 = w38*w98;
+  w101 = w101+w97;
+  w32 = w32*w101;
+  w38 = w38-w32;
+  w30 = w30-w38;
+  w30 = w2*w30;
+  w38 = w41*w30;
+  w80 = w80+w38;
+  w86 = w86*w98;
+  w101 = w81*w101;
+  w86 = w86-w101;
+  w102 = w102*w81;
+  w98 = w98*w85;
+  w102 = w102-w98;
+  w86 = w86-w102;
+  w2 = w2*w86;
+  w86 = w58*w2;
+  w80 = w80+w86;
+  w0 = w0*w80;
+  K[5] = w0;
+  w0 = w50*w72;
+  w80 = w106*w30;
+  w0 = w0+w80;
+  w80 = w107*w2;
+  w0 = w0+w80;
+  w43 = w43*w0;
+  K[11] = w43;
+  w43 = w108*w72;
+  w0 = w113*w30;
+  w43 = w43+w0;
+  w0 = w114*w2;
+  w43 = w43+w0;
+  w49 = w49*w43;
+  K[17] = w49;
+  w49 = w115*w72;
+  w43 = w120*w30;
+  w49 = w49+w43;
+  w43 = w121*w2;
+  w49 = w49+w43;
+  w109 = w109*w49;
+  K[23] = w109;
+  w109 = w122*w72;
+  w49 = w127*w30;
+  w109 = w109+w49;
+  w49 = w128*w2;
+  w109 = w109+w49;
+  w116 = w116*w109;
+  K[29] = w116;
+  w72 = w129*w72;
+  w30 = w48*w30;
+  w72 = w72+w30;
+  w2 = w55*w2;
+  w72 = w72+w2;
+  w123 = w123*w72;
+  K[35] = w123;
+  w123 = kv[0];
+  w59 = w59+w58;
+  w59 = w123*w59;
+  w59 = -w59;
+  D[0] = w59;
+  w59 = kv[1];
+  w104 = w104+w107;
+  w104 = w59*w104;
+  w104 = -w104;
+  D[6] = w104;
+  w104 = kv[2];
+  w111 = w111+w114;
+  w111 = w104*w111;
+  w111 = -w111;
+  D[12] = w111;
+  w111 = kv[3];
+  w118 = w118+w121;
+  w118 = w111*w118;
+  w118 = -w118;
+  D[18] = w118;
+  w118 = kv[4];
+  w125 = w125+w128;
+  w125 = w118*w125;
+  w125 = -w125;
+  D[24] = w125;
+  w125 = kv[5];
+  w57 = w57+w55;
+  w57 = w125*w57;
+  w57 = -w57;
+  D[30] = w57;
+  w57 = w1*w39;
+  w132 = w132-w57;
+  w72 = w41*w40;
+  w132 = w132+w72;
+  w2 = w17*w58;
+  w132 = w132+w2;
+  w132 = w123*w132;
+  D[1] = w132;
+  w132 = w50*w39;
+  w62 = w62-w132;
+  w30 = w106*w40;
+  w62 = w62+w30;
+  w116 = w17*w107;
+  w62 = w62+w116;
+  w62 = w59*w62;
+  D[7] = w62;
+  w62 = w108*w39;
+  w42 = w42-w62;
+  w109 = w113*w40;
+  w42 = w42+w109;
+  w49 = w17*w114;
+  w42 = w42+w49;
+  w42 = w104*w42;
+  D[13] = w42;
+  w42 = w115*w39;
+  w5 = w5-w42;
+  w43 = w120*w40;
+  w5 = w5+w43;
+  w0 = w17*w121;
+  w5 = w5+w0;
+  w5 = w111*w5;
+  D[19] = w5;
+  w5 = w122*w39;
+  w134 = w134-w5;
+  w80 = w127*w40;
+  w134 = w134+w80;
+  w86 = w17*w128;
+  w134 = w134+w86;
+  w134 = w118*w134;
+  D[25] = w134;
+  w39 = w129*w39;
+  w66 = w66-w39;
+  w40 = w48*w40;
+  w66 = w66+w40;
+  w17 = w17*w55;
+  w66 = w66+w17;
+  w66 = w125*w66;
+  D[31] = w66;
+  w45 = w45-w57;
+  w45 = w45+w72;
+  w45 = w45+w2;
+  w45 = w123*w45;
+  D[2] = w45;
+  w103 = w103-w132;
+  w103 = w103+w30;
+  w103 = w103+w116;
+  w103 = w59*w103;
+  D[8] = w103;
+  w110 = w110-w62;
+  w110 = w110+w109;
+  w110 = w110+w49;
+  w110 = w104*w110;
+  D[14] = w110;
+  w117 = w117-w42;
+  w117 = w117+w43;
+  w117 = w117+w0;
+  w117 = w111*w117;
+  D[20] = w117;
+  w124 = w124-w5;
+  w124 = w124+w80;
+  w124 = w124+w86;
+  w124 = w118*w124;
+  D[26] = w124;
+  w130 = w130-w39;
+  w130 = w130+w40;
+  w130 = w130+w17;
+  w130 = w125*w130;
+  D[32] = w130;
+  w130 = w1*w93;
+  w17 = w41*w77;
+  w130 = w130+w17;
+  w17 = w58*w25;
+  w130 = w130+w17;
+  w130 = w123*w130;
+  w130 = -w130;
+  D[3] = w130;
+  w130 = w50*w93;
+  w17 = w106*w77;
+  w130 = w130+w17;
+  w17 = w107*w25;
+  w130 = w130+w17;
+  w130 = w59*w130;
+  w130 = -w130;
+  D[9] = w130;
+  w130 = w108*w93;
+  w17 = w113*w77;
+  w130 = w130+w17;
+  w17 = w114*w25;
+  w130 = w130+w17;
+  w130 = w104*w130;
+  w130 = -w130;
+  D[15] = w130;
+  w130 = w115*w93;
+  w17 = w120*w77;
+  w130 = w130+w17;
+  w17 = w121*w25;
+  w130 = w130+w17;
+  w130 = w111*w130;
+  w130 = -w130;
+  D[21] = w130;
+  w130 = w122*w93;
+  w17 = w127*w77;
+  w130 = w130+w17;
+  w17 = w128*w25;
+  w130 = w130+w17;
+  w130 = w118*w130;
+  w130 = -w130;
+  D[27] = w130;
+  w93 = w129*w93;
+  w77 = w48*w77;
+  w93 = w93+w77;
+  w25 = w55*w25;
+  w93 = w93+w25;
+  w93 = w125*w93;
+  w93 = -w93;
+  D[33] = w93;
+  w93 = w1*w100;
+  w25 = w41*w84;
+  w93 = w93+w25;
+  w25 = w58*w36;
+  w93 = w93+w25;
+  w93 = w123*w93;
+  w93 = -w93;
+  D[4] = w93;
+  w93 = w50*w100;
+  w25 = w106*w84;
+  w93 = w93+w25;
+  w25 = w107*w36;
+  w93 = w93+w25;
+  w93 = w59*w93;
+  w93 = -w93;
+  D[10] = w93;
+  w93 = w108*w100;
+  w25 = w113*w84;
+  w93 = w93+w25;
+  w25 = w114*w36;
+  w93 = w93+w25;
+  w93 = w104*w93;
+  w93 = -w93;
+  D[16] = w93;
+  w93 = w115*w100;
+  w25 = w120*w84;
+  w93 = w93+w25;
+  w25 = w121*w36;
+  w93 = w93+w25;
+  w93 = w111*w93;
+  w93 = -w93;
+  D[22] = w93;
+  w93 = w122*w100;
+  w25 = w127*w84;
+  w93 = w93+w25;
+  w25 = w128*w36;
+  w93 = w93+w25;
+  w93 = w118*w93;
+  w93 = -w93;
+  D[28] = w93;
+  w100 = w129*w100;
+  w84 = w48*w84;
+  w100 = w100+w84;
+  w36 = w55*w36;
+  w100 = w100+w36;
+  w100 = w125*w100;
+  w100 = -w100;
+  D[34] = w100;
+  w1 = w1*w96;
+  w41 = w41*w79;
+  w1 = w1+w41;
+  w58 = w58*w27;
+  w1 = w1+w58;
+  w123 = w123*w1;
+  w123 = -w123;
+  D[5] = w123;
+  w50 = w50*w96;
+  w106 = w106*w79;
+  w50 = w50+w106;
+  w107 = w107*w27;
+  w50 = w50+w107;
+  w59 = w59*w50;
+  w59 = -w59;
+  D[11] = w59;
+  w108 = w108*w96;
+  w113 = w113*w79;
+  w108 = w108+w113;
+  w114 = w114*w27;
+  w108 = w108+w114;
+  w104 = w104*w108;
+  w104 = -w104;
+  D[17] = w104;
+  w115 = w115*w96;
+  w120 = w120*w79;
+  w115 = w115+w120;
+  w121 = w121*w27;
+  w115 = w115+w121;
+  w111 = w111*w115;
+  w111 = -w111;
+  D[23] = w111;
+  w122 = w122*w96;
+  w127 = w127*w79;
+  w122 = w122+w127;
+  w128 = w128*w27;
+  w122 = w122+w128;
+  w118 = w118*w122;
+  w118 = -w118;
+  D[29] = w118;
+  w129 = w129*w96;
+  w48 = w48*w79;
+  w129 = w129+w48;
+  w55 = w55*w27;
+  w129 = w129+w55;
+  w125 = w125*w129;
+  w125 = -w125;
+  D[35] = w125;
+}
+
 /* ------------------------------------------------------- linear algebra */
 
 static int all_finite(const real *x, int n)
@@ -5168,17 +6665,16 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
 }
 
 /*
- * Moore-Penrose pseudoinverse Ap (n x m) of A (m x n) by one-sided (Hestenes)
- * Jacobi SVD: plane rotations V orthogonalise the columns of U = A V, then
- * A = U diag(1/|u_k|) ... and A^+ = sum_k v_k u_k^T / |u_k|^2 over the kept k.
- * Columns with |u_k| <= RANK_RTOL * max |u| are dropped (rank cutoff). A pair
- * of columns counts as orthogonal once |u_p . u_r| <= MAXDIM eps |u_p| |u_r|;
- * a column of norm <= eps |A|_F is not rotated (it is rounding noise). The sweep
- * count is capped, so the run time is bounded.
+ * One-sided (Hestenes) Jacobi SVD of A (m x n): plane rotations V (n x n) make the
+ * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
+ * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
+ * |u_p . u_r| <= MAXDIM eps |u_p| |u_r|; a column of norm <= eps |A|_F is not rotated
+ * (it is rounding noise, and rotating noise never converges). At most SVD_MAX_SWEEPS
+ * sweeps, so the run time is bounded.
  */
-static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
 {
-  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], size = 0; /* size: Frobenius norm of A */
+  real size = 0; /* Frobenius norm of A */
   int converged = 0;
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
@@ -5199,8 +6695,6 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
           gamma += U[i * n + p] * U[i * n + r];
         }
         real norm_p = sqrt(alpha), norm_r = sqrt(beta);
-        /* Skip pairs already orthogonal, and columns at rounding level of A: those are
-           dropped by the rank cutoff anyway, and rotating noise never converges. */
         if (norm_p <= EPS * size || norm_r <= EPS * size || fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
@@ -5220,17 +6714,32 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
         }
       }
   }
-  zero(Ap, n * m);
-  *rank = 0;
-  if (!converged) return PUMA560_ERR_NO_CONVERGENCE;
-  real norm2[MAXDIM], largest = 0;
   for (int k = 0; k < n; ++k) {
     norm2[k] = 0;
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
-    if (norm2[k] > largest) largest = norm2[k];
   }
+  return converged ? PUMA560_OK : PUMA560_ERR_NO_CONVERGENCE;
+}
+
+/* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
+static int kept(const real *norm2, int n, int k)
+{
+  real largest = 0;
+  for (int i = 0; i < n; ++i)
+    if (norm2[i] > largest) largest = norm2[i];
+  return sqrt(norm2[k]) > PUMA560_RANK_RTOL * sqrt(largest);
+}
+
+/* Moore-Penrose pseudoinverse Ap (n x m) of A (m x n): sum over kept k of v_k u_k^T / |u_k|^2. */
+static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+{
+  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int status = jacobi_svd(A, m, n, U, V, norm2);
+  zero(Ap, n * m);
+  *rank = 0;
+  if (status != PUMA560_OK) return status;
   for (int k = 0; k < n; ++k) {
-    if (!(sqrt(norm2[k]) > PUMA560_RANK_RTOL * sqrt(largest))) continue;
+    if (!kept(norm2, n, k)) continue;
     ++*rank;
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < m; ++i) Ap[j * m + i] += V[j * n + k] * U[i * n + k] / norm2[k];
@@ -5317,8 +6826,9 @@ static void pose_error_of(const real *T, const real *T_des, real *xe)
   for (int i = 0; i < NT; ++i) xe[i] = twist[TASK_ROWS[i]];
 }
 
-/* Solve M x = b for a symmetric positive definite M (overwritten by its Cholesky factor). */
-static int cholesky_solve(real *M, const real *b, real *x)
+/* Cholesky factor M = L L^T in place (L in the lower triangle) of a symmetric positive
+   definite M; ERR_SINGULAR if a pivot is <= PIVOT_RTOL * max(diag M). */
+static int cholesky(real *M)
 {
   real largest = 0;
   for (int i = 0; i < NQ; ++i)
@@ -5334,15 +6844,333 @@ static int cholesky_solve(real *M, const real *b, real *x)
       M[i * NQ + j] = sum / M[j * NQ + j];
     }
   }
+  return PUMA560_OK;
+}
+
+/* x = M^-1 b from the Cholesky factor L of M (x may alias b). */
+static void cholesky_solve(const real *L, const real *b, real *x)
+{
   for (int i = 0; i < NQ; ++i) { /* L y = b */
     real sum = b[i];
-    for (int k = 0; k < i; ++k) sum -= M[i * NQ + k] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = 0; k < i; ++k) sum -= L[i * NQ + k] * x[k];
+    x[i] = sum / L[i * NQ + i];
   }
   for (int i = NQ - 1; i >= 0; --i) { /* L^T x = y */
     real sum = x[i];
-    for (int k = i + 1; k < NQ; ++k) sum -= M[k * NQ + i] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = i + 1; k < NQ; ++k) sum -= L[k * NQ + i] * x[k];
+    x[i] = sum / L[i * NQ + i];
+  }
+}
+
+enum { NS = 2 * NQ }; /* state dimension of the closed loop */
+
+/* Caps that bound the run time of the eigenvalue routine (see the header). */
+enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = 30 };
+
+/*
+ * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
+ * 2, which is exact, so that their norms are comparable; eigenvalues are unchanged and
+ * become better conditioned for what follows.
+ */
+static void balance(real *a, int n)
+{
+  for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
+    done = 1;
+    for (int i = 0; i < n; ++i) {
+      real row = 0, col = 0;
+      for (int j = 0; j < n; ++j)
+        if (j != i) {
+          col += fabs(a[j * n + i]);
+          row += fabs(a[i * n + j]);
+        }
+      if (col == 0 || row == 0) continue;
+      real f = 1, sum = col + row, g = row / 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) { f *= 2; col *= 4; }
+      g = row * 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col > g; ++k) { f /= 2; col /= 4; }
+      if ((col + row) / f < 0.95 * sum) {
+        done = 0;
+        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
+        for (int j = 0; j < n; ++j) a[j * n + i] *= f;
+      }
+    }
+  }
+}
+
+/* Reduce to upper Hessenberg form by Householder reflections (similarity transforms). */
+static void hessenberg(real *a, int n)
+{
+  for (int k = 0; k < n - 2; ++k) {
+    real v[NS], scale = 0, norm = 0;
+    for (int i = k + 1; i < n; ++i) scale += fabs(a[i * n + k]);
+    if (scale == 0) continue;
+    for (int i = k + 1; i < n; ++i) {
+      v[i] = a[i * n + k] / scale;
+      norm += v[i] * v[i];
+    }
+    real alpha = a[(k + 1) * n + k] >= 0 ? -sqrt(norm) : sqrt(norm);
+    v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
+    real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
+    if (vv == 0) continue;
+    for (int j = 0; j < n; ++j) { /* a = (I - 2 v v^T / v.v) a */
+      real dot = 0;
+      for (int i = k + 1; i < n; ++i) dot += v[i] * a[i * n + j];
+      dot = 2 * dot / vv;
+      for (int i = k + 1; i < n; ++i) a[i * n + j] -= dot * v[i];
+    }
+    for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
+      real dot = 0;
+      for (int j = k + 1; j < n; ++j) dot += a[i * n + j] * v[j];
+      dot = 2 * dot / vv;
+      for (int j = k + 1; j < n; ++j) a[i * n + j] -= dot * v[j];
+    }
+    for (int i = k + 2; i < n; ++i) a[i * n + k] = 0;
+  }
+}
+
+/*
+ * Eigenvalues of an upper Hessenberg matrix by Francis' double-shift QR iteration with
+ * deflation (after EISPACK's hqr). A complex pair is stored conjugate and adjacent,
+ * positive imaginary part first. A subdiagonal entry counts as zero once it is <= eps
+ * times its two diagonal neighbours. An exceptional shift after every 10 iterations
+ * without deflation; as LAPACK's dlahqr, at most 30 max(10, n) iterations in all, then
+ * ERR_NO_CONVERGENCE.
+ */
+static int hessenberg_eigenvalues(real *a, int n, real *re, real *im)
+{
+  real norm = 0, shift = 0;
+  int budget = QR_ITERATIONS_PER_ROW * (n > 10 ? n : 10);
+  for (int i = 0; i < n; ++i)
+    for (int j = i > 0 ? i - 1 : 0; j < n; ++j) norm += fabs(a[i * n + j]);
+#define A(i, j) a[(i) * n + (j)]
+  for (int nn = n - 1; nn >= 0;) {
+    int its = 0, l;
+    for (;;) {
+      for (l = nn; l >= 1; --l) { /* look for a negligible subdiagonal entry */
+        real s = fabs(A(l - 1, l - 1)) + fabs(A(l, l));
+        if (s == 0) s = norm;
+        if (fabs(A(l, l - 1)) <= EPS * s) {
+          A(l, l - 1) = 0;
+          break;
+        }
+      }
+      real x = A(nn, nn);
+      if (l == nn) { /* one real root */
+        re[nn] = x + shift;
+        im[nn] = 0;
+        nn -= 1;
+        break;
+      }
+      real y = A(nn - 1, nn - 1), w = A(nn, nn - 1) * A(nn - 1, nn);
+      if (l == nn - 1) { /* a 2x2 block: two real roots or a complex pair */
+        real p = 0.5 * (y - x), q = p * p + w, z = sqrt(fabs(q));
+        x += shift;
+        if (q >= 0) {
+          z = p + (p >= 0 ? z : -z);
+          re[nn - 1] = re[nn] = x + z;
+          if (z != 0) re[nn] = x - w / z;
+          im[nn - 1] = im[nn] = 0;
+        } else {
+          re[nn - 1] = re[nn] = x + p;
+          im[nn - 1] = z;
+          im[nn] = -z;
+        }
+        nn -= 2;
+        break;
+      }
+      if (budget-- == 0) return PUMA560_ERR_NO_CONVERGENCE;
+      if (its > 0 && its % 10 == 0) { /* exceptional shift */
+        shift += x;
+        for (int i = 0; i <= nn; ++i) A(i, i) -= x;
+        real s = fabs(A(nn, nn - 1)) + fabs(A(nn - 1, nn - 2));
+        x = y = 0.75 * s;
+        w = -0.4375 * s * s;
+      }
+      ++its;
+      int m;
+      real p = 0, q = 0, r = 0, z = 0;
+      for (m = nn - 2; m >= l; --m) { /* two consecutive small subdiagonal entries? */
+        z = A(m, m);
+        r = x - z;
+        real s = y - z;
+        p = (r * s - w) / A(m + 1, m) + A(m, m + 1);
+        q = A(m + 1, m + 1) - z - r - s;
+        r = A(m + 2, m + 1);
+        s = fabs(p) + fabs(q) + fabs(r);
+        p /= s;
+        q /= s;
+        r /= s;
+        if (m == l) break;
+        real u = fabs(A(m, m - 1)) * (fabs(q) + fabs(r));
+        real v = fabs(p) * (fabs(A(m - 1, m - 1)) + fabs(z) + fabs(A(m + 1, m + 1)));
+        if (u <= EPS * v) break;
+      }
+      for (int i = m + 2; i <= nn; ++i) {
+        A(i, i - 2) = 0;
+        if (i != m + 2) A(i, i - 3) = 0;
+      }
+      for (int k = m; k <= nn - 1; ++k) { /* double-shift QR step on rows/columns l..nn */
+        if (k != m) {
+          p = A(k, k - 1);
+          q = A(k + 1, k - 1);
+          r = k != nn - 1 ? A(k + 2, k - 1) : 0;
+          x = fabs(p) + fabs(q) + fabs(r);
+          if (x == 0) continue;
+          p /= x;
+          q /= x;
+          r /= x;
+        }
+        real s = sqrt(p * p + q * q + r * r);
+        if (p < 0) s = -s;
+        if (k == m) {
+          if (l != m) A(k, k - 1) = -A(k, k - 1);
+        } else {
+          A(k, k - 1) = -s * x;
+        }
+        p += s;
+        x = p / s;
+        y = q / s;
+        z = r / s;
+        q /= p;
+        r /= p;
+        for (int j = k; j <= nn; ++j) {
+          p = A(k, j) + q * A(k + 1, j);
+          if (k != nn - 1) {
+            p += r * A(k + 2, j);
+            A(k + 2, j) -= p * z;
+          }
+          A(k + 1, j) -= p * y;
+          A(k, j) -= p * x;
+        }
+        int last = nn < k + 3 ? nn : k + 3;
+        for (int i = l; i <= last; ++i) {
+          p = x * A(i, k) + y * A(i, k + 1);
+          if (k != nn - 1) {
+            p += z * A(i, k + 2);
+            A(i, k + 2) -= p * r;
+          }
+          A(i, k + 1) -= p * q;
+          A(i, k) -= p;
+        }
+      }
+    }
+  }
+#undef A
+  return PUMA560_OK;
+}
+
+/* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
+static int eigenvalues(real *a, int n, real *re, real *im)
+{
+  balance(a, n);
+  hessenberg(a, n);
+  int status = hessenberg_eigenvalues(a, n, re, im);
+  if (status != PUMA560_OK) {
+    zero(re, n);
+    zero(im, n);
+  }
+  return status;
+}
+
+/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
+static int selected_map(const real *q, const real *S, int formulation, real *P, real *T)
+{
+  real J[NT * NQ];
+  if (formulation != PUMA560_ORIGINAL && formulation != PUMA560_MIN_NORM) return PUMA560_ERR_BAD_FORMULATION;
+  int status = check_selection(S);
+  if (status != PUMA560_OK) return status;
+  puma560_k_jacobian(q, J);
+  status = projection_map(J, S, formulation, P);
+  if (status == PUMA560_OK) matmul(P, J, T, NQ, NT, NQ);
+  return status;
+}
+
+/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel. */
+static int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                              real *A)
+{
+  real P[NQ * NT], T[NQ * NQ], K[NQ * NQ], D[NQ * NQ], M[NQ * NQ], x[NQ];
+  zero(A, NS * NS);
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != PUMA560_OK) return status;
+  puma560_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != PUMA560_OK) return status;
+  puma560_k_closed_loop(q, P, kp, kv, K, D);
+  for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
+  for (int j = 0; j < NQ; ++j) {
+    for (int i = 0; i < NQ; ++i) x[i] = K[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + j] = x[i];
+    for (int i = 0; i < NQ; ++i) x[i] = D[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + NQ + j] = x[i];
+  }
+  return PUMA560_OK;
+}
+
+/*
+ * Closed-loop poles from the structure of eq. 19. With T = B C (B = the kept u_k of T's
+ * SVD, C = the v_k^T, rank r), det(s^2 I + s M^-1 Kv T + M^-1 Kp T) =
+ * s^(2(NQ - r)) det(s^2 I + s C M^-1 Kv B + C M^-1 Kp B): the 2(NQ - r) structural
+ * zeros are exact, the rest are the eigenvalues of the 2r x 2r reduced system.
+ */
+static int closed_loop_poles(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                             real *re, real *im, int *n_structural, real *margin)
+{
+  real P[NQ * NT], T[NQ * NQ], U[NQ * NQ], V[NQ * NQ], norm2[NQ], M[NQ * NQ], Ar[NS * NS], x[NQ];
+  int keep[NQ], r = 0;
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status == PUMA560_OK) status = jacobi_svd(T, NQ, NQ, U, V, norm2);
+  if (status != PUMA560_OK) return status;
+  puma560_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != PUMA560_OK) return status;
+  for (int k = 0; k < NQ; ++k)
+    if (kept(norm2, NQ, k)) keep[r++] = k;
+  const int n = 2 * r;
+  zero(Ar, NS * NS);
+  for (int c = 0; c < r; ++c) Ar[c * n + r + c] = 1;
+  for (int a = 0; a < r; ++a)
+    for (int half = 0; half < 2; ++half) { /* half 0: -C M^-1 Kp B, half 1: -C M^-1 Kv B */
+      const real *gain = half == 0 ? kp : kv;
+      for (int i = 0; i < NQ; ++i) x[i] = gain[i] * U[i * NQ + keep[a]];
+      cholesky_solve(M, x, x);
+      for (int c = 0; c < r; ++c) {
+        real dot = 0;
+        for (int i = 0; i < NQ; ++i) dot += V[i * NQ + keep[c]] * x[i];
+        Ar[(r + c) * n + half * r + a] = -dot;
+      }
+    }
+  status = eigenvalues(Ar, n, re, im);
+  if (status != PUMA560_OK) return status;
+  *n_structural = NS - n;
+  for (int k = 0; k < n; ++k)
+    if (k == 0 || re[k] > *margin) *margin = re[k];
+  return PUMA560_OK;
+}
+
+/* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
+static int condition_bounds(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  real P[NQ * NT], T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
+  *lo = *hi = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != PUMA560_OK) return status;
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
+  /* H is symmetric, so its eigenvalues are real and well conditioned: the imaginary parts
+     the general routine returns are rounding noise and are dropped. */
+  status = eigenvalues(H, NQ, re, im);
+  if (status != PUMA560_OK) return status;
+  *lo = *hi = re[0];
+  for (int k = 1; k < NQ; ++k) {
+    if (re[k] < *lo) *lo = re[k];
+    if (re[k] > *hi) *hi = re[k];
   }
   return PUMA560_OK;
 }
@@ -5412,7 +7240,9 @@ int puma560_forward_dynamics(const real q[NQ], const real qd[NQ], const real tau
   puma560_k_coriolis(q, qd, c);
   puma560_k_gravity(q, g);
   for (int i = 0; i < NQ; ++i) rhs[i] = tau[i] - c[i] - g[i];
-  return finish(cholesky_solve(M, rhs, qdd), qdd, NQ);
+  int status = cholesky(M);
+  if (status == PUMA560_OK) cholesky_solve(M, rhs, qdd);
+  return finish(status, qdd, NQ);
 }
 
 int puma560_pose_error(const real q[NQ], const real T_des[16], real xe[NT])
@@ -5474,4 +7304,100 @@ int puma560_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[16
     tau[j] = kp[j] * theta_es[j] + kv[j] * thetad_es[j] + force + g[j];
   }
   return finish(PUMA560_OK, tau, NQ);
+}
+
+int puma560_closed_loop(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real A[NS * NS])
+{
+  if (!q || !S || !kp || !kv || !A) return PUMA560_ERR_NULL;
+  zero(A, NS * NS);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return PUMA560_ERR_NONFINITE;
+  return finish(closed_loop_matrix(q, S, kp, kv, formulation, A), A, NS * NS);
+}
+
+int puma560_eigvals(const real A[NS * NS], real re[NS], real im[NS])
+{
+  real a[NS * NS];
+  if (!A || !re || !im) return PUMA560_ERR_NULL;
+  zero(re, NS);
+  zero(im, NS);
+  if (!all_finite(A, NS * NS)) return PUMA560_ERR_NONFINITE;
+  for (int i = 0; i < NS * NS; ++i) a[i] = A[i];
+  int status = eigenvalues(a, NS, re, im);
+  if (status == PUMA560_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = PUMA560_ERR_NONFINITE;
+  if (status != PUMA560_OK) {
+    zero(re, NS);
+    zero(im, NS);
+  }
+  return status;
+}
+
+static int poles_checked(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                         real *re, real *im, int *n_structural, real *margin)
+{
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return PUMA560_ERR_NONFINITE;
+  int status = closed_loop_poles(q, S, kp, kv, formulation, re, im, n_structural, margin);
+  if (status == PUMA560_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = PUMA560_ERR_NONFINITE;
+  if (status != PUMA560_OK) {
+    zero(re, NS);
+    zero(im, NS);
+    *n_structural = 0;
+    *margin = 0;
+  }
+  return status;
+}
+
+int puma560_poles(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ], int formulation,
+                  real re[NS], real im[NS], int *n_structural, real *margin)
+{
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return PUMA560_ERR_NULL;
+  return poles_checked(q, S, kp, kv, formulation, re, im, n_structural, margin);
+}
+
+int puma560_poles_batch(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real re[], real im[], int n_structural[], real margin[], int status[])
+{
+  int first = PUMA560_OK;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return PUMA560_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = poles_checked(q + i * NQ, S, kp, kv, formulation, re + i * NS, im + i * NS, n_structural + i,
+                              margin + i);
+    if (first == PUMA560_OK) first = status[i];
+  }
+  return first;
+}
+
+static int bounds_checked(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  *lo = *hi = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return PUMA560_ERR_NONFINITE;
+  int status = condition_bounds(q, S, formulation, lo, hi);
+  if (status == PUMA560_OK && (!isfinite(*lo) || !isfinite(*hi))) status = PUMA560_ERR_NONFINITE;
+  if (status != PUMA560_OK) *lo = *hi = 0;
+  return status;
+}
+
+int puma560_sufficient_condition(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
+{
+  if (!q || !S || !lo || !hi) return PUMA560_ERR_NULL;
+  return bounds_checked(q, S, formulation, lo, hi);
+}
+
+int puma560_sufficient_condition_batch(int n, const real q[], const real S[NT * NT], int formulation, real lo[],
+                                       real hi[], int status[])
+{
+  int first = PUMA560_OK;
+  if (!q || !S || !lo || !hi || !status) return PUMA560_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = bounds_checked(q + i * NQ, S, formulation, lo + i, hi + i);
+    if (first == PUMA560_OK) first = status[i];
+  }
+  return first;
 }

@@ -41,6 +41,7 @@ typedef double puma560_real;
 
 #define PUMA560_NQ 6
 #define PUMA560_NT 6
+#define PUMA560_NS 12 /* closed-loop state dimension, 2 NQ */
 #define PUMA560_ORIGINAL 0
 #define PUMA560_MIN_NORM 1
 
@@ -48,7 +49,11 @@ typedef double puma560_real;
 #define PUMA560_RANK_RTOL 1e-10
 #define PUMA560_SELECTION_TOL 1e-09
 #define PUMA560_PIVOT_RTOL 1e-12 /* Cholesky pivot <= this * max(diag M): singular */
+#define PUMA560_CONDITION_TOL 1e-09 /* eq. 13 violated: lo < -this or hi > 1 + this */
 #define PUMA560_SVD_MAX_SWEEPS 60
+/* Eigenvalues (eigvals, poles, sufficient_condition): at most 16 balancing passes of at
+   most 64 scalings per row, and at most 30 max(10, n) QR iterations for an n x n matrix
+   (an exceptional shift after every 10 without deflation), then ERR_NO_CONVERGENCE. */
 
 /* Status codes. */
 #define PUMA560_OK (0) /* success; every output is finite */
@@ -57,7 +62,7 @@ typedef double puma560_real;
 #define PUMA560_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
 #define PUMA560_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PUMA560_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
-#define PUMA560_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD hit its sweep cap */
+#define PUMA560_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
 
 /* World -> tool homogeneous transform (m). */
 int puma560_fk(const puma560_real q[6], puma560_real T[4*4]);
@@ -85,6 +90,24 @@ int puma560_joint_error(const puma560_real q[6], const puma560_real S[6*6], cons
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
 int puma560_hybrid_step(const puma560_real q[6], const puma560_real qd[6], const puma560_real T_des[4*4], const puma560_real S[6*6], const puma560_real f[6], const puma560_real f_des[6], const puma560_real kp[6], const puma560_real kv[6], const puma560_real kf[6], int formulation, puma560_real tau[6]);
+
+/* State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi. */
+int puma560_closed_loop(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real A[12*12]);
+
+/* All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first. */
+int puma560_eigvals(const puma560_real A[12*12], puma560_real re[12], puma560_real im[12]);
+
+/* Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the largest real part of the other poles (< 0: locally stable; 0 if r = 0). */
+int puma560_poles(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real re[12], puma560_real im[12], int *n_structural, puma560_real *margin);
+
+/* poles() for n configurations q (n x NQ) with the same S and gains; status[i] per configuration, return value the first non-zero status. */
+int puma560_poles_batch(int n, const puma560_real q[], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real re[], puma560_real im[], int n_structural[], puma560_real margin[], int status[]);
+
+/* Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1. */
+int puma560_sufficient_condition(const puma560_real q[6], const puma560_real S[6*6], int formulation, puma560_real *lo, puma560_real *hi);
+
+/* sufficient_condition() for n configurations q (n x NQ). */
+int puma560_sufficient_condition_batch(int n, const puma560_real q[], const puma560_real S[6*6], int formulation, puma560_real lo[], puma560_real hi[], int status[]);
 
 #ifdef __cplusplus
 }

@@ -4790,6 +4790,1363 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
   g[5] = w60;
 }
 
+/* linearised closed loop: K and D of M dx = K dq + D dqd (1338 instructions) */
+static void stanford_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
+  real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+  real w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59;
+  real w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71;
+  real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
+  real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
+  real w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107;
+  real w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119;
+  real w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131;
+  real w132, w133, w134;
+  for (int i = 0; i < 36; ++i) K[i] = 0;
+  for (int i = 0; i < 36; ++i) D[i] = 0;
+  w0 = kp[0];
+  w1 = P[3];
+  w2 = 0.5;
+  w3 = 6.123233995736766e-17;
+  w4 = q[1];
+  w5 = cos(w4);
+  w6 = w3*w5;
+  w7 = w3-w6;
+  w8 = w3*w7;
+  w4 = sin(w4);
+  w8 = w8-w4;
+  w9 = q[3];
+  w10 = sin(w9);
+  w11 = w8*w10;
+  w12 = w3*w4;
+  w7 = w12+w7;
+  w9 = cos(w9);
+  w13 = w7*w9;
+  w14 = w11-w13;
+  w15 = q[4];
+  w16 = cos(w15);
+  w17 = w14*w16;
+  w18 = w3*w10;
+  w19 = w7*w18;
+  w20 = w3*w9;
+  w21 = w8*w20;
+  w19 = w19+w21;
+  w21 = 3.749399456654644e-33;
+  w22 = w5+w21;
+  w19 = w19-w22;
+  w15 = sin(w15);
+  w23 = w19*w15;
+  w17 = w17+w23;
+  w23 = q[5];
+  w24 = cos(w23);
+  w25 = w17*w24;
+  w26 = w3*w16;
+  w27 = w19*w26;
+  w28 = w3*w15;
+  w29 = w14*w28;
+  w27 = w27-w29;
+  w29 = w7*w10;
+  w30 = w8*w9;
+  w31 = w29+w30;
+  w32 = w3*w22;
+  w31 = w31+w32;
+  w27 = w27+w31;
+  w23 = sin(w23);
+  w32 = w27*w23;
+  w33 = w25+w32;
+  w34 = q[0];
+  w35 = cos(w34);
+  w36 = w5*w35;
+  w34 = sin(w34);
+  w37 = w3*w34;
+  w38 = w4*w37;
+  w36 = w36-w38;
+  w38 = w3*w36;
+  w39 = w6*w37;
+  w40 = w12*w35;
+  w39 = w39+w40;
+  w39 = w39+w34;
+  w38 = w38+w39;
+  w40 = w9*w38;
+  w41 = w3*w39;
+  w41 = w36-w41;
+  w42 = w10*w41;
+  w40 = w40+w42;
+  w42 = w16*w40;
+  w43 = w20*w41;
+  w44 = w18*w38;
+  w43 = w43-w44;
+  w44 = w4*w35;
+  w45 = w5*w37;
+  w44 = w44+w45;
+  w44 = w44-w37;
+  w43 = w43-w44;
+  w45 = w15*w43;
+  w42 = w42+w45;
+  w45 = w24*w42;
+  w46 = w26*w43;
+  w47 = w28*w40;
+  w46 = w46-w47;
+  w41 = w9*w41;
+  w38 = w10*w38;
+  w41 = w41-w38;
+  w38 = w3*w44;
+  w41 = w41+w38;
+  w46 = w46+w41;
+  w38 = w23*w46;
+  w45 = w45+w38;
+  w38 = w33*w45;
+  w27 = w27*w24;
+  w47 = w17*w23;
+  w27 = w27-w47;
+  w46 = w24*w46;
+  w42 = w23*w42;
+  w46 = w46-w42;
+  w42 = w27*w46;
+  w38 = w38+w42;
+  w42 = w14*w15;
+  w47 = w19*w16;
+  w48 = w42-w47;
+  w49 = w3*w31;
+  w48 = w48+w49;
+  w40 = w15*w40;
+  w43 = w16*w43;
+  w40 = w40-w43;
+  w41 = w3*w41;
+  w40 = w40+w41;
+  w41 = w48*w40;
+  w38 = w38+w41;
+  w38 = w2*w38;
+  w41 = w1*w38;
+  w43 = P[0];
+  w49 = 0.263;
+  w50 = w3*w35;
+  w51 = w6*w50;
+  w52 = w12*w34;
+  w51 = w51-w52;
+  w51 = w51+w35;
+  w52 = w5*w34;
+  w53 = w4*w50;
+  w52 = w52+w53;
+  w53 = w3*w52;
+  w53 = w51-w53;
+  w54 = w9*w53;
+  w55 = w3*w51;
+  w55 = w52+w55;
+  w56 = w10*w55;
+  w54 = w54-w56;
+  w56 = w15*w54;
+  w57 = w20*w55;
+  w58 = w18*w53;
+  w57 = w57+w58;
+  w58 = w5*w50;
+  w59 = w4*w34;
+  w58 = w58-w59;
+  w58 = w58-w50;
+  w57 = w57+w58;
+  w59 = w16*w57;
+  w56 = w56+w59;
+  w59 = w3*w58;
+  w55 = w9*w55;
+  w53 = w10*w53;
+  w55 = w55+w53;
+  w59 = w59-w55;
+  w55 = w3*w59;
+  w56 = w56+w55;
+  w55 = w49*w56;
+  w53 = q[2];
+  w58 = w53*w58;
+  w60 = 1.2430165011345635e-18;
+  w52 = w60*w52;
+  w61 = -0.0203;
+  w51 = w61*w51;
+  w52 = w52+w51;
+  w58 = w58-w52;
+  w52 = 0.154;
+  w51 = w52*w35;
+  w58 = w58-w51;
+  w55 = w55+w58;
+  w58 = w43*w55;
+  w51 = P[1];
+  w62 = w49*w40;
+  w36 = w60*w36;
+  w39 = w61*w39;
+  w36 = w36-w39;
+  w44 = w53*w44;
+  w36 = w36+w44;
+  w52 = w52*w34;
+  w36 = w36-w52;
+  w62 = w62+w36;
+  w36 = w51*w62;
+  w58 = w58+w36;
+  w41 = w41-w58;
+  w36 = P[4];
+  w52 = w16*w54;
+  w44 = w15*w57;
+  w52 = w52-w44;
+  w44 = w24*w52;
+  w57 = w26*w57;
+  w54 = w28*w54;
+  w57 = w57+w54;
+  w59 = w59-w57;
+  w57 = w23*w59;
+  w44 = w44+w57;
+  w57 = w33*w44;
+  w59 = w24*w59;
+  w52 = w23*w52;
+  w59 = w59-w52;
+  w52 = w27*w59;
+  w57 = w57+w52;
+  w52 = w48*w56;
+  w57 = w57+w52;
+  w57 = w2*w57;
+  w52 = w36*w57;
+  w41 = w41-w52;
+  w52 = P[5];
+  w54 = w34*w5;
+  w39 = w50*w4;
+  w54 = w54+w39;
+  w39 = w3*w54;
+  w63 = w50*w6;
+  w64 = w34*w12;
+  w63 = w63-w64;
+  w63 = w63+w35;
+  w64 = w39-w63;
+  w65 = w64*w9;
+  w63 = w3*w63;
+  w63 = w54+w63;
+  w66 = w63*w10;
+  w67 = w65+w66;
+  w68 = w67*w16;
+  w69 = w63*w20;
+  w70 = w64*w18;
+  w69 = w69-w70;
+  w70 = w34*w4;
+  w71 = w50*w5;
+  w72 = w70-w71;
+  w72 = w72+w50;
+  w69 = w69-w72;
+  w73 = w69*w15;
+  w68 = w68+w73;
+  w73 = w68*w24;
+  w74 = w69*w26;
+  w75 = w67*w28;
+  w74 = w74-w75;
+  w75 = w63*w9;
+  w76 = w64*w10;
+  w75 = w75-w76;
+  w76 = w3*w72;
+  w76 = w75+w76;
+  w74 = w74+w76;
+  w77 = w74*w23;
+  w78 = w73+w77;
+  w44 = w78*w44;
+  w74 = w74*w24;
+  w79 = w68*w23;
+  w74 = w74-w79;
+  w59 = w74*w59;
+  w44 = w44+w59;
+  w59 = w67*w15;
+  w79 = w69*w16;
+  w80 = w59-w79;
+  w81 = w3*w76;
+  w80 = w80+w81;
+  w56 = w80*w56;
+  w44 = w44+w56;
+  w56 = w35*w5;
+  w81 = w37*w4;
+  w56 = w56-w81;
+  w81 = w3*w56;
+  w82 = w35*w12;
+  w83 = w37*w6;
+  w82 = w82+w83;
+  w82 = w82+w34;
+  w83 = w81+w82;
+  w84 = w83*w9;
+  w82 = w3*w82;
+  w82 = w56-w82;
+  w85 = w82*w10;
+  w86 = w84+w85;
+  w87 = w86*w16;
+  w88 = w82*w20;
+  w89 = w83*w18;
+  w88 = w88-w89;
+  w89 = w35*w4;
+  w90 = w37*w5;
+  w89 = w89+w90;
+  w90 = w89-w37;
+  w88 = w88-w90;
+  w91 = w88*w15;
+  w87 = w87+w91;
+  w91 = w87*w24;
+  w92 = w88*w26;
+  w93 = w86*w28;
+  w92 = w92-w93;
+  w93 = w82*w9;
+  w94 = w83*w10;
+  w93 = w93-w94;
+  w94 = w3*w90;
+  w94 = w93+w94;
+  w92 = w92+w94;
+  w95 = w92*w23;
+  w96 = w91+w95;
+  w45 = w96*w45;
+  w92 = w92*w24;
+  w97 = w87*w23;
+  w92 = w92-w97;
+  w46 = w92*w46;
+  w45 = w45+w46;
+  w46 = w86*w15;
+  w97 = w88*w16;
+  w98 = w46-w97;
+  w99 = w3*w94;
+  w98 = w98+w99;
+  w40 = w98*w40;
+  w45 = w45+w40;
+  w44 = w44-w45;
+  w44 = w2*w44;
+  w45 = w52*w44;
+  w41 = w41+w45;
+  w41 = w0*w41;
+  K[0] = w41;
+  w41 = kp[1];
+  w45 = P[9];
+  w40 = w45*w38;
+  w99 = P[6];
+  w100 = w99*w55;
+  w101 = P[7];
+  w102 = w101*w62;
+  w100 = w100+w102;
+  w40 = w40-w100;
+  w102 = P[10];
+  w103 = w102*w57;
+  w40 = w40-w103;
+  w103 = P[11];
+  w104 = w103*w44;
+  w40 = w40+w104;
+  w40 = w41*w40;
+  K[6] = w40;
+  w40 = kp[2];
+  w104 = P[15];
+  w105 = w104*w38;
+  w106 = P[12];
+  w107 = w106*w55;
+  w108 = P[13];
+  w109 = w108*w62;
+  w107 = w107+w109;
+  w105 = w105-w107;
+  w109 = P[16];
+  w110 = w109*w57;
+  w105 = w105-w110;
+  w110 = P[17];
+  w111 = w110*w44;
+  w105 = w105+w111;
+  w105 = w40*w105;
+  K[12] = w105;
+  w105 = kp[3];
+  w111 = P[21];
+  w112 = w111*w38;
+  w113 = P[18];
+  w114 = w113*w55;
+  w115 = P[19];
+  w116 = w115*w62;
+  w114 = w114+w116;
+  w112 = w112-w114;
+  w116 = P[22];
+  w117 = w116*w57;
+  w112 = w112-w117;
+  w117 = P[23];
+  w118 = w117*w44;
+  w112 = w112+w118;
+  w112 = w105*w112;
+  K[18] = w112;
+  w112 = kp[4];
+  w118 = P[27];
+  w119 = w118*w38;
+  w120 = P[24];
+  w121 = w120*w55;
+  w122 = P[25];
+  w123 = w122*w62;
+  w121 = w121+w123;
+  w119 = w119-w121;
+  w123 = P[28];
+  w124 = w123*w57;
+  w119 = w119-w124;
+  w124 = P[29];
+  w125 = w124*w44;
+  w119 = w119+w125;
+  w119 = w112*w119;
+  K[24] = w119;
+  w119 = kp[5];
+  w125 = P[33];
+  w38 = w125*w38;
+  w126 = P[30];
+  w55 = w126*w55;
+  w127 = P[31];
+  w62 = w127*w62;
+  w55 = w55+w62;
+  w38 = w38-w55;
+  w62 = P[34];
+  w57 = w62*w57;
+  w38 = w38-w57;
+  w57 = P[35];
+  w44 = w57*w44;
+  w38 = w38+w44;
+  w38 = w119*w38;
+  K[30] = w38;
+  w71 = w71-w70;
+  w70 = w3*w71;
+  w50 = w50*w12;
+  w38 = w34*w6;
+  w50 = w50+w38;
+  w70 = w70+w50;
+  w38 = w9*w70;
+  w44 = w3*w50;
+  w44 = w71-w44;
+  w128 = w10*w44;
+  w38 = w38+w128;
+  w128 = w16*w38;
+  w129 = w20*w44;
+  w130 = w18*w70;
+  w129 = w129-w130;
+  w129 = w129-w54;
+  w130 = w15*w129;
+  w128 = w128+w130;
+  w130 = w24*w128;
+  w131 = w26*w129;
+  w132 = w28*w38;
+  w131 = w131-w132;
+  w44 = w9*w44;
+  w70 = w10*w70;
+  w44 = w44-w70;
+  w44 = w44+w39;
+  w131 = w131+w44;
+  w39 = w23*w131;
+  w130 = w130+w39;
+  w39 = w33*w130;
+  w131 = w24*w131;
+  w128 = w23*w128;
+  w131 = w131-w128;
+  w128 = w27*w131;
+  w39 = w39+w128;
+  w38 = w15*w38;
+  w129 = w16*w129;
+  w38 = w38-w129;
+  w44 = w3*w44;
+  w38 = w38+w44;
+  w44 = w48*w38;
+  w39 = w39+w44;
+  w21 = w21*w4;
+  w21 = w21-w5;
+  w44 = w10*w21;
+  w129 = w6+w12;
+  w128 = w9*w129;
+  w44 = w44-w128;
+  w128 = w16*w44;
+  w70 = w18*w129;
+  w132 = w20*w21;
+  w70 = w70+w132;
+  w70 = w70+w4;
+  w132 = w15*w70;
+  w128 = w128+w132;
+  w132 = w24*w128;
+  w133 = w26*w70;
+  w134 = w28*w44;
+  w133 = w133-w134;
+  w129 = w10*w129;
+  w21 = w9*w21;
+  w129 = w129+w21;
+  w129 = w129-w12;
+  w133 = w133+w129;
+  w21 = w23*w133;
+  w132 = w132+w21;
+  w21 = w78*w132;
+  w133 = w24*w133;
+  w128 = w23*w128;
+  w133 = w133-w128;
+  w128 = w74*w133;
+  w21 = w21+w128;
+  w44 = w15*w44;
+  w70 = w16*w70;
+  w44 = w44-w70;
+  w129 = w3*w129;
+  w44 = w44+w129;
+  w129 = w80*w44;
+  w21 = w21+w129;
+  w39 = w39-w21;
+  w39 = w2*w39;
+  w21 = w1*w39;
+  w6 = w35*w6;
+  w37 = w37*w12;
+  w6 = w6-w37;
+  w37 = w3*w89;
+  w37 = w6-w37;
+  w12 = w9*w37;
+  w129 = w3*w6;
+  w129 = w89+w129;
+  w70 = w10*w129;
+  w12 = w12-w70;
+  w70 = w15*w12;
+  w128 = w20*w129;
+  w134 = w18*w37;
+  w128 = w128+w134;
+  w128 = w128+w56;
+  w134 = w16*w128;
+  w70 = w70+w134;
+  w9 = w9*w129;
+  w10 = w10*w37;
+  w9 = w9+w10;
+  w81 = w81-w9;
+  w9 = w3*w81;
+  w70 = w70+w9;
+  w9 = w49*w70;
+  w56 = w53*w56;
+  w89 = w60*w89;
+  w6 = w61*w6;
+  w89 = w89+w6;
+  w56 = w56-w89;
+  w9 = w9+w56;
+  w56 = w43*w9;
+  w89 = w49*w38;
+  w71 = w60*w71;
+  w61 = w61*w50;
+  w71 = w71-w61;
+  w54 = w53*w54;
+  w71 = w71+w54;
+  w89 = w89+w71;
+  w71 = w51*w89;
+  w56 = w56+w71;
+  w71 = P[2];
+  w54 = w49*w44;
+  w61 = -1.2430165011345635e-18;
+  w61 = w61*w4;
+  w60 = w60*w5;
+  w61 = w61-w60;
+  w53 = w53*w4;
+  w61 = w61-w53;
+  w54 = w54+w61;
+  w61 = w71*w54;
+  w56 = w56+w61;
+  w21 = w21-w56;
+  w132 = w96*w132;
+  w133 = w92*w133;
+  w132 = w132+w133;
+  w44 = w98*w44;
+  w132 = w132+w44;
+  w44 = w16*w12;
+  w133 = w15*w128;
+  w44 = w44-w133;
+  w133 = w24*w44;
+  w128 = w26*w128;
+  w12 = w28*w12;
+  w128 = w128+w12;
+  w81 = w81-w128;
+  w128 = w23*w81;
+  w133 = w133+w128;
+  w128 = w33*w133;
+  w81 = w24*w81;
+  w44 = w23*w44;
+  w81 = w81-w44;
+  w44 = w27*w81;
+  w128 = w128+w44;
+  w44 = w48*w70;
+  w128 = w128+w44;
+  w132 = w132-w128;
+  w132 = w2*w132;
+  w128 = w36*w132;
+  w21 = w21+w128;
+  w133 = w78*w133;
+  w81 = w74*w81;
+  w133 = w133+w81;
+  w70 = w80*w70;
+  w133 = w133+w70;
+  w130 = w96*w130;
+  w131 = w92*w131;
+  w130 = w130+w131;
+  w38 = w98*w38;
+  w130 = w130+w38;
+  w133 = w133-w130;
+  w133 = w2*w133;
+  w130 = w52*w133;
+  w21 = w21+w130;
+  w21 = w0*w21;
+  K[1] = w21;
+  w21 = w45*w39;
+  w130 = w99*w9;
+  w38 = w101*w89;
+  w130 = w130+w38;
+  w38 = P[8];
+  w131 = w38*w54;
+  w130 = w130+w131;
+  w21 = w21-w130;
+  w131 = w102*w132;
+  w21 = w21+w131;
+  w131 = w103*w133;
+  w21 = w21+w131;
+  w21 = w41*w21;
+  K[7] = w21;
+  w21 = w104*w39;
+  w131 = w106*w9;
+  w70 = w108*w89;
+  w131 = w131+w70;
+  w70 = P[14];
+  w81 = w70*w54;
+  w131 = w131+w81;
+  w21 = w21-w131;
+  w81 = w109*w132;
+  w21 = w21+w81;
+  w81 = w110*w133;
+  w21 = w21+w81;
+  w21 = w40*w21;
+  K[13] = w21;
+  w21 = w111*w39;
+  w81 = w113*w9;
+  w128 = w115*w89;
+  w81 = w81+w128;
+  w128 = P[20];
+  w44 = w128*w54;
+  w81 = w81+w44;
+  w21 = w21-w81;
+  w44 = w116*w132;
+  w21 = w21+w44;
+  w44 = w117*w133;
+  w21 = w21+w44;
+  w21 = w105*w21;
+  K[19] = w21;
+  w21 = w118*w39;
+  w44 = w120*w9;
+  w12 = w122*w89;
+  w44 = w44+w12;
+  w12 = P[26];
+  w61 = w12*w54;
+  w44 = w44+w61;
+  w21 = w21-w44;
+  w61 = w123*w132;
+  w21 = w21+w61;
+  w61 = w124*w133;
+  w21 = w21+w61;
+  w21 = w112*w21;
+  K[25] = w21;
+  w39 = w125*w39;
+  w9 = w126*w9;
+  w89 = w127*w89;
+  w9 = w9+w89;
+  w89 = P[32];
+  w54 = w89*w54;
+  w9 = w9+w54;
+  w39 = w39-w9;
+  w132 = w62*w132;
+  w39 = w39+w132;
+  w133 = w57*w133;
+  w39 = w39+w133;
+  w39 = w119*w39;
+  K[31] = w39;
+  w39 = w43*w90;
+  w133 = w51*w72;
+  w39 = w39+w133;
+  w133 = w71*w22;
+  w39 = w39+w133;
+  w133 = w0*w39;
+  w133 = -w133;
+  K[2] = w133;
+  w133 = w99*w90;
+  w132 = w101*w72;
+  w133 = w133+w132;
+  w132 = w38*w22;
+  w133 = w133+w132;
+  w132 = w41*w133;
+  w132 = -w132;
+  K[8] = w132;
+  w132 = w106*w90;
+  w54 = w108*w72;
+  w132 = w132+w54;
+  w54 = w70*w22;
+  w132 = w132+w54;
+  w54 = w40*w132;
+  w54 = -w54;
+  K[14] = w54;
+  w54 = w113*w90;
+  w21 = w115*w72;
+  w54 = w54+w21;
+  w21 = w128*w22;
+  w54 = w54+w21;
+  w21 = w105*w54;
+  w21 = -w21;
+  K[20] = w21;
+  w21 = w120*w90;
+  w61 = w122*w72;
+  w21 = w21+w61;
+  w61 = w12*w22;
+  w21 = w21+w61;
+  w61 = w112*w21;
+  w61 = -w61;
+  K[26] = w61;
+  w61 = w126*w90;
+  w53 = w127*w72;
+  w61 = w61+w53;
+  w53 = w89*w22;
+  w61 = w61+w53;
+  w53 = w119*w61;
+  w53 = -w53;
+  K[32] = w53;
+  w53 = w16*w75;
+  w63 = w63*w18;
+  w64 = w64*w20;
+  w63 = w63+w64;
+  w64 = w15*w63;
+  w53 = w53-w64;
+  w64 = w24*w53;
+  w4 = w26*w63;
+  w60 = w28*w75;
+  w4 = w4+w60;
+  w66 = w66+w65;
+  w4 = w4+w66;
+  w65 = w23*w4;
+  w64 = w64-w65;
+  w65 = w33*w64;
+  w4 = w24*w4;
+  w53 = w23*w53;
+  w4 = w4+w53;
+  w53 = w27*w4;
+  w65 = w65-w53;
+  w75 = w15*w75;
+  w63 = w16*w63;
+  w75 = w75+w63;
+  w66 = w3*w66;
+  w75 = w75-w66;
+  w66 = w48*w75;
+  w65 = w65+w66;
+  w30 = w30+w29;
+  w29 = w16*w30;
+  w7 = w7*w20;
+  w8 = w8*w18;
+  w7 = w7-w8;
+  w8 = w15*w7;
+  w29 = w29+w8;
+  w8 = w24*w29;
+  w66 = w26*w7;
+  w63 = w28*w30;
+  w66 = w66-w63;
+  w13 = w13-w11;
+  w66 = w66+w13;
+  w11 = w23*w66;
+  w8 = w8+w11;
+  w11 = w78*w8;
+  w66 = w24*w66;
+  w29 = w23*w29;
+  w66 = w66-w29;
+  w29 = w74*w66;
+  w11 = w11+w29;
+  w30 = w15*w30;
+  w7 = w16*w7;
+  w30 = w30-w7;
+  w13 = w3*w13;
+  w30 = w30+w13;
+  w13 = w80*w30;
+  w11 = w11+w13;
+  w65 = w65-w11;
+  w65 = w2*w65;
+  w11 = w1*w65;
+  w13 = w15*w93;
+  w82 = w82*w18;
+  w83 = w83*w20;
+  w82 = w82+w83;
+  w83 = w16*w82;
+  w13 = w13+w83;
+  w85 = w85+w84;
+  w3 = w3*w85;
+  w13 = w13-w3;
+  w3 = w49*w13;
+  w84 = w43*w3;
+  w83 = w49*w75;
+  w20 = w51*w83;
+  w84 = w84+w20;
+  w20 = w49*w30;
+  w18 = w71*w20;
+  w84 = w84+w18;
+  w11 = w11-w84;
+  w8 = w96*w8;
+  w66 = w92*w66;
+  w8 = w8+w66;
+  w30 = w98*w30;
+  w8 = w8+w30;
+  w16 = w16*w93;
+  w15 = w15*w82;
+  w16 = w16-w15;
+  w15 = w24*w16;
+  w82 = w26*w82;
+  w93 = w28*w93;
+  w82 = w82+w93;
+  w82 = w82+w85;
+  w85 = w23*w82;
+  w15 = w15-w85;
+  w85 = w33*w15;
+  w82 = w24*w82;
+  w16 = w23*w16;
+  w82 = w82+w16;
+  w16 = w27*w82;
+  w85 = w85-w16;
+  w16 = w48*w13;
+  w85 = w85+w16;
+  w8 = w8-w85;
+  w8 = w2*w8;
+  w85 = w36*w8;
+  w11 = w11+w85;
+  w15 = w78*w15;
+  w82 = w74*w82;
+  w15 = w15-w82;
+  w13 = w80*w13;
+  w15 = w15+w13;
+  w64 = w96*w64;
+  w4 = w92*w4;
+  w64 = w64-w4;
+  w75 = w98*w75;
+  w64 = w64+w75;
+  w15 = w15-w64;
+  w15 = w2*w15;
+  w64 = w52*w15;
+  w11 = w11+w64;
+  w11 = w0*w11;
+  K[3] = w11;
+  w11 = w45*w65;
+  w64 = w99*w3;
+  w75 = w101*w83;
+  w64 = w64+w75;
+  w75 = w38*w20;
+  w64 = w64+w75;
+  w11 = w11-w64;
+  w75 = w102*w8;
+  w11 = w11+w75;
+  w75 = w103*w15;
+  w11 = w11+w75;
+  w11 = w41*w11;
+  K[9] = w11;
+  w11 = w104*w65;
+  w75 = w106*w3;
+  w4 = w108*w83;
+  w75 = w75+w4;
+  w4 = w70*w20;
+  w75 = w75+w4;
+  w11 = w11-w75;
+  w4 = w109*w8;
+  w11 = w11+w4;
+  w4 = w110*w15;
+  w11 = w11+w4;
+  w11 = w40*w11;
+  K[15] = w11;
+  w11 = w111*w65;
+  w4 = w113*w3;
+  w13 = w115*w83;
+  w4 = w4+w13;
+  w13 = w128*w20;
+  w4 = w4+w13;
+  w11 = w11-w4;
+  w13 = w116*w8;
+  w11 = w11+w13;
+  w13 = w117*w15;
+  w11 = w11+w13;
+  w11 = w105*w11;
+  K[21] = w11;
+  w11 = w118*w65;
+  w13 = w120*w3;
+  w82 = w122*w83;
+  w13 = w13+w82;
+  w82 = w12*w20;
+  w13 = w13+w82;
+  w11 = w11-w13;
+  w82 = w123*w8;
+  w11 = w11+w82;
+  w82 = w124*w15;
+  w11 = w11+w82;
+  w11 = w112*w11;
+  K[27] = w11;
+  w65 = w125*w65;
+  w3 = w126*w3;
+  w83 = w127*w83;
+  w3 = w3+w83;
+  w20 = w89*w20;
+  w3 = w3+w20;
+  w65 = w65-w3;
+  w8 = w62*w8;
+  w65 = w65+w8;
+  w15 = w57*w15;
+  w65 = w65+w15;
+  w65 = w119*w65;
+  K[33] = w65;
+  w79 = w79-w59;
+  w59 = w24*w79;
+  w69 = w69*w28;
+  w67 = w67*w26;
+  w69 = w69+w67;
+  w67 = w23*w69;
+  w59 = w59-w67;
+  w67 = w33*w59;
+  w69 = w24*w69;
+  w79 = w23*w79;
+  w69 = w69+w79;
+  w79 = w27*w69;
+  w67 = w67-w79;
+  w79 = w48*w68;
+  w67 = w67+w79;
+  w47 = w47-w42;
+  w42 = w24*w47;
+  w19 = w19*w28;
+  w14 = w14*w26;
+  w19 = w19+w14;
+  w14 = w23*w19;
+  w42 = w42-w14;
+  w14 = w78*w42;
+  w19 = w24*w19;
+  w47 = w23*w47;
+  w19 = w19+w47;
+  w47 = w74*w19;
+  w14 = w14-w47;
+  w47 = w80*w17;
+  w14 = w14+w47;
+  w67 = w67-w14;
+  w67 = w2*w67;
+  w14 = w1*w67;
+  w47 = w49*w87;
+  w43 = w43*w47;
+  w79 = w49*w68;
+  w51 = w51*w79;
+  w43 = w43+w51;
+  w49 = w49*w17;
+  w71 = w71*w49;
+  w43 = w43+w71;
+  w14 = w14-w43;
+  w42 = w96*w42;
+  w19 = w92*w19;
+  w42 = w42-w19;
+  w17 = w98*w17;
+  w42 = w42+w17;
+  w97 = w97-w46;
+  w46 = w24*w97;
+  w88 = w88*w28;
+  w86 = w86*w26;
+  w88 = w88+w86;
+  w86 = w23*w88;
+  w46 = w46-w86;
+  w86 = w33*w46;
+  w24 = w24*w88;
+  w23 = w23*w97;
+  w24 = w24+w23;
+  w23 = w27*w24;
+  w86 = w86-w23;
+  w23 = w48*w87;
+  w86 = w86+w23;
+  w42 = w42-w86;
+  w42 = w2*w42;
+  w86 = w36*w42;
+  w14 = w14+w86;
+  w46 = w78*w46;
+  w24 = w74*w24;
+  w46 = w46-w24;
+  w87 = w80*w87;
+  w46 = w46+w87;
+  w59 = w96*w59;
+  w69 = w92*w69;
+  w59 = w59-w69;
+  w68 = w98*w68;
+  w59 = w59+w68;
+  w46 = w46-w59;
+  w46 = w2*w46;
+  w59 = w52*w46;
+  w14 = w14+w59;
+  w14 = w0*w14;
+  K[4] = w14;
+  w14 = w45*w67;
+  w99 = w99*w47;
+  w101 = w101*w79;
+  w99 = w99+w101;
+  w38 = w38*w49;
+  w99 = w99+w38;
+  w14 = w14-w99;
+  w38 = w102*w42;
+  w14 = w14+w38;
+  w38 = w103*w46;
+  w14 = w14+w38;
+  w14 = w41*w14;
+  K[10] = w14;
+  w14 = w104*w67;
+  w106 = w106*w47;
+  w108 = w108*w79;
+  w106 = w106+w108;
+  w70 = w70*w49;
+  w106 = w106+w70;
+  w14 = w14-w106;
+  w70 = w109*w42;
+  w14 = w14+w70;
+  w70 = w110*w46;
+  w14 = w14+w70;
+  w14 = w40*w14;
+  K[16] = w14;
+  w14 = w111*w67;
+  w113 = w113*w47;
+  w115 = w115*w79;
+  w113 = w113+w115;
+  w128 = w128*w49;
+  w113 = w113+w128;
+  w14 = w14-w113;
+  w128 = w116*w42;
+  w14 = w14+w128;
+  w128 = w117*w46;
+  w14 = w14+w128;
+  w14 = w105*w14;
+  K[22] = w14;
+  w14 = w118*w67;
+  w120 = w120*w47;
+  w122 = w122*w79;
+  w120 = w120+w122;
+  w12 = w12*w49;
+  w120 = w120+w12;
+  w14 = w14-w120;
+  w12 = w123*w42;
+  w14 = w14+w12;
+  w12 = w124*w46;
+  w14 = w14+w12;
+  w14 = w112*w14;
+  K[28] = w14;
+  w67 = w125*w67;
+  w126 = w126*w47;
+  w127 = w127*w79;
+  w126 = w126+w127;
+  w89 = w89*w49;
+  w126 = w126+w89;
+  w67 = w67-w126;
+  w42 = w62*w42;
+  w67 = w67+w42;
+  w46 = w57*w46;
+  w67 = w67+w46;
+  w67 = w119*w67;
+  K[34] = w67;
+  w67 = w33*w74;
+  w77 = w77+w73;
+  w73 = w27*w77;
+  w67 = w67-w73;
+  w73 = w78*w27;
+  w32 = w32+w25;
+  w25 = w74*w32;
+  w73 = w73-w25;
+  w67 = w67-w73;
+  w67 = w2*w67;
+  w73 = w1*w67;
+  w25 = w96*w27;
+  w32 = w92*w32;
+  w25 = w25-w32;
+  w33 = w33*w92;
+  w95 = w95+w91;
+  w27 = w27*w95;
+  w33 = w33-w27;
+  w25 = w25-w33;
+  w25 = w2*w25;
+  w33 = w36*w25;
+  w73 = w73+w33;
+  w78 = w78*w92;
+  w95 = w74*w95;
+  w78 = w78-w95;
+  w96 = w96*w74;
+  w92 = w92*w77;
+  w96 = w96-w92;
+  w78 = w78-w96;
+  w2 = w2*w78;
+  w78 = w52*w2;
+  w73 = w73+w78;
+  w0 = w0*w73;
+  K[5] = w0;
+  w0 = w45*w67;
+  w73 = w102*w25;
+  w0 = w0+w73;
+  w73 = w103*w2;
+  w0 = w0+w73;
+  w41 = w41*w0;
+  K[11] = w41;
+  w41 = w104*w67;
+  w0 = w109*w25;
+  w41 = w41+w0;
+  w0 = w110*w2;
+  w41 = w41+w0;
+  w40 = w40*w41;
+  K[17] = w40;
+  w40 = w111*w67;
+  w41 = w116*w25;
+  w40 = w40+w41;
+  w41 = w117*w2;
+  w40 = w40+w41;
+  w105 = w105*w40;
+  K[23] = w105;
+  w105 = w118*w67;
+  w40 = w123*w25;
+  w105 = w105+w40;
+  w40 = w124*w2;
+  w105 = w105+w40;
+  w112 = w112*w105;
+  K[29] = w112;
+  w67 = w125*w67;
+  w25 = w62*w25;
+  w67 = w67+w25;
+  w2 = w57*w2;
+  w67 = w67+w2;
+  w119 = w119*w67;
+  K[35] = w119;
+  w119 = kv[0];
+  w58 = w58+w52;
+  w58 = w119*w58;
+  w58 = -w58;
+  D[0] = w58;
+  w58 = kv[1];
+  w100 = w100+w103;
+  w100 = w58*w100;
+  w100 = -w100;
+  D[6] = w100;
+  w100 = kv[2];
+  w107 = w107+w110;
+  w107 = w100*w107;
+  w107 = -w107;
+  D[12] = w107;
+  w107 = kv[3];
+  w114 = w114+w117;
+  w114 = w107*w114;
+  w114 = -w114;
+  D[18] = w114;
+  w114 = kv[4];
+  w121 = w121+w124;
+  w121 = w114*w121;
+  w121 = -w121;
+  D[24] = w121;
+  w121 = kv[5];
+  w55 = w55+w57;
+  w55 = w121*w55;
+  w55 = -w55;
+  D[30] = w55;
+  w55 = w1*w34;
+  w55 = w55-w56;
+  w56 = w36*w35;
+  w55 = w55-w56;
+  w56 = -6.123233995736766e-17;
+  w67 = w56*w52;
+  w55 = w55+w67;
+  w55 = w119*w55;
+  D[1] = w55;
+  w55 = w45*w34;
+  w55 = w55-w130;
+  w130 = w102*w35;
+  w55 = w55-w130;
+  w130 = w56*w103;
+  w55 = w55+w130;
+  w55 = w58*w55;
+  D[7] = w55;
+  w55 = w104*w34;
+  w55 = w55-w131;
+  w131 = w109*w35;
+  w55 = w55-w131;
+  w131 = w56*w110;
+  w55 = w55+w131;
+  w55 = w100*w55;
+  D[13] = w55;
+  w55 = w111*w34;
+  w55 = w55-w81;
+  w81 = w116*w35;
+  w55 = w55-w81;
+  w81 = w56*w117;
+  w55 = w55+w81;
+  w55 = w107*w55;
+  D[19] = w55;
+  w55 = w118*w34;
+  w55 = w55-w44;
+  w44 = w123*w35;
+  w55 = w55-w44;
+  w44 = w56*w124;
+  w55 = w55+w44;
+  w55 = w114*w55;
+  D[25] = w55;
+  w34 = w125*w34;
+  w34 = w34-w9;
+  w35 = w62*w35;
+  w34 = w34-w35;
+  w56 = w56*w57;
+  w34 = w34+w56;
+  w34 = w121*w34;
+  D[31] = w34;
+  w39 = w119*w39;
+  w39 = -w39;
+  D[2] = w39;
+  w133 = w58*w133;
+  w133 = -w133;
+  D[8] = w133;
+  w132 = w100*w132;
+  w132 = -w132;
+  D[14] = w132;
+  w54 = w107*w54;
+  w54 = -w54;
+  D[20] = w54;
+  w21 = w114*w21;
+  w21 = -w21;
+  D[26] = w21;
+  w61 = w121*w61;
+  w61 = -w61;
+  D[32] = w61;
+  w61 = w1*w90;
+  w61 = w61+w84;
+  w84 = w36*w72;
+  w61 = w61+w84;
+  w84 = w52*w22;
+  w61 = w61+w84;
+  w61 = w119*w61;
+  w61 = -w61;
+  D[3] = w61;
+  w61 = w45*w90;
+  w61 = w61+w64;
+  w64 = w102*w72;
+  w61 = w61+w64;
+  w64 = w103*w22;
+  w61 = w61+w64;
+  w61 = w58*w61;
+  w61 = -w61;
+  D[9] = w61;
+  w61 = w104*w90;
+  w61 = w61+w75;
+  w75 = w109*w72;
+  w61 = w61+w75;
+  w75 = w110*w22;
+  w61 = w61+w75;
+  w61 = w100*w61;
+  w61 = -w61;
+  D[15] = w61;
+  w61 = w111*w90;
+  w61 = w61+w4;
+  w4 = w116*w72;
+  w61 = w61+w4;
+  w4 = w117*w22;
+  w61 = w61+w4;
+  w61 = w107*w61;
+  w61 = -w61;
+  D[21] = w61;
+  w61 = w118*w90;
+  w61 = w61+w13;
+  w13 = w123*w72;
+  w61 = w61+w13;
+  w13 = w124*w22;
+  w61 = w61+w13;
+  w61 = w114*w61;
+  w61 = -w61;
+  D[27] = w61;
+  w90 = w125*w90;
+  w90 = w90+w3;
+  w72 = w62*w72;
+  w90 = w90+w72;
+  w22 = w57*w22;
+  w90 = w90+w22;
+  w90 = w121*w90;
+  w90 = -w90;
+  D[33] = w90;
+  w90 = w1*w94;
+  w90 = w90+w43;
+  w43 = w36*w76;
+  w90 = w90+w43;
+  w43 = w52*w31;
+  w90 = w90+w43;
+  w90 = w119*w90;
+  w90 = -w90;
+  D[4] = w90;
+  w90 = w45*w94;
+  w90 = w90+w99;
+  w99 = w102*w76;
+  w90 = w90+w99;
+  w99 = w103*w31;
+  w90 = w90+w99;
+  w90 = w58*w90;
+  w90 = -w90;
+  D[10] = w90;
+  w90 = w104*w94;
+  w90 = w90+w106;
+  w106 = w109*w76;
+  w90 = w90+w106;
+  w106 = w110*w31;
+  w90 = w90+w106;
+  w90 = w100*w90;
+  w90 = -w90;
+  D[16] = w90;
+  w90 = w111*w94;
+  w90 = w90+w113;
+  w113 = w116*w76;
+  w90 = w90+w113;
+  w113 = w117*w31;
+  w90 = w90+w113;
+  w90 = w107*w90;
+  w90 = -w90;
+  D[22] = w90;
+  w90 = w118*w94;
+  w90 = w90+w120;
+  w120 = w123*w76;
+  w90 = w90+w120;
+  w120 = w124*w31;
+  w90 = w90+w120;
+  w90 = w114*w90;
+  w90 = -w90;
+  D[28] = w90;
+  w94 = w125*w94;
+  w94 = w94+w126;
+  w76 = w62*w76;
+  w94 = w94+w76;
+  w31 = w57*w31;
+  w94 = w94+w31;
+  w94 = w121*w94;
+  w94 = -w94;
+  D[34] = w94;
+  w1 = w1*w98;
+  w36 = w36*w80;
+  w1 = w1+w36;
+  w52 = w52*w48;
+  w1 = w1+w52;
+  w119 = w119*w1;
+  w119 = -w119;
+  D[5] = w119;
+  w45 = w45*w98;
+  w102 = w102*w80;
+  w45 = w45+w102;
+  w103 = w103*w48;
+  w45 = w45+w103;
+  w58 = w58*w45;
+  w58 = -w58;
+  D[11] = w58;
+  w104 = w104*w98;
+  w109 = w109*w80;
+  w104 = w104+w109;
+  w110 = w110*w48;
+  w104 = w104+w110;
+  w100 = w100*w104;
+  w100 = -w100;
+  D[17] = w100;
+  w111 = w111*w98;
+  w116 = w116*w80;
+  w111 = w111+w116;
+  w117 = w117*w48;
+  w111 = w111+w117;
+  w107 = w107*w111;
+  w107 = -w107;
+  D[23] = w107;
+  w118 = w118*w98;
+  w123 = w123*w80;
+  w118 = w118+w123;
+  w124 = w124*w48;
+  w118 = w118+w124;
+  w114 = w114*w118;
+  w114 = -w114;
+  D[29] = w114;
+  w125 = w125*w98;
+  w62 = w62*w80;
+  w125 = w125+w62;
+  w57 = w57*w48;
+  w125 = w125+w57;
+  w121 = w121*w125;
+  w121 = -w121;
+  D[35] = w121;
+}
+
 /* ------------------------------------------------------- linear algebra */
 
 static int all_finite(const real *x, int n)
@@ -4822,17 +6179,16 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
 }
 
 /*
- * Moore-Penrose pseudoinverse Ap (n x m) of A (m x n) by one-sided (Hestenes)
- * Jacobi SVD: plane rotations V orthogonalise the columns of U = A V, then
- * A = U diag(1/|u_k|) ... and A^+ = sum_k v_k u_k^T / |u_k|^2 over the kept k.
- * Columns with |u_k| <= RANK_RTOL * max |u| are dropped (rank cutoff). A pair
- * of columns counts as orthogonal once |u_p . u_r| <= MAXDIM eps |u_p| |u_r|;
- * a column of norm <= eps |A|_F is not rotated (it is rounding noise). The sweep
- * count is capped, so the run time is bounded.
+ * One-sided (Hestenes) Jacobi SVD of A (m x n): plane rotations V (n x n) make the
+ * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
+ * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
+ * |u_p . u_r| <= MAXDIM eps |u_p| |u_r|; a column of norm <= eps |A|_F is not rotated
+ * (it is rounding noise, and rotating noise never converges). At most SVD_MAX_SWEEPS
+ * sweeps, so the run time is bounded.
  */
-static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
 {
-  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], size = 0; /* size: Frobenius norm of A */
+  real size = 0; /* Frobenius norm of A */
   int converged = 0;
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
@@ -4853,8 +6209,6 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
           gamma += U[i * n + p] * U[i * n + r];
         }
         real norm_p = sqrt(alpha), norm_r = sqrt(beta);
-        /* Skip pairs already orthogonal, and columns at rounding level of A: those are
-           dropped by the rank cutoff anyway, and rotating noise never converges. */
         if (norm_p <= EPS * size || norm_r <= EPS * size || fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
@@ -4874,17 +6228,32 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
         }
       }
   }
-  zero(Ap, n * m);
-  *rank = 0;
-  if (!converged) return STANFORD_ERR_NO_CONVERGENCE;
-  real norm2[MAXDIM], largest = 0;
   for (int k = 0; k < n; ++k) {
     norm2[k] = 0;
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
-    if (norm2[k] > largest) largest = norm2[k];
   }
+  return converged ? STANFORD_OK : STANFORD_ERR_NO_CONVERGENCE;
+}
+
+/* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
+static int kept(const real *norm2, int n, int k)
+{
+  real largest = 0;
+  for (int i = 0; i < n; ++i)
+    if (norm2[i] > largest) largest = norm2[i];
+  return sqrt(norm2[k]) > STANFORD_RANK_RTOL * sqrt(largest);
+}
+
+/* Moore-Penrose pseudoinverse Ap (n x m) of A (m x n): sum over kept k of v_k u_k^T / |u_k|^2. */
+static int pinv(const real *A, int m, int n, real *Ap, int *rank)
+{
+  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int status = jacobi_svd(A, m, n, U, V, norm2);
+  zero(Ap, n * m);
+  *rank = 0;
+  if (status != STANFORD_OK) return status;
   for (int k = 0; k < n; ++k) {
-    if (!(sqrt(norm2[k]) > STANFORD_RANK_RTOL * sqrt(largest))) continue;
+    if (!kept(norm2, n, k)) continue;
     ++*rank;
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < m; ++i) Ap[j * m + i] += V[j * n + k] * U[i * n + k] / norm2[k];
@@ -4971,8 +6340,9 @@ static void pose_error_of(const real *T, const real *T_des, real *xe)
   for (int i = 0; i < NT; ++i) xe[i] = twist[TASK_ROWS[i]];
 }
 
-/* Solve M x = b for a symmetric positive definite M (overwritten by its Cholesky factor). */
-static int cholesky_solve(real *M, const real *b, real *x)
+/* Cholesky factor M = L L^T in place (L in the lower triangle) of a symmetric positive
+   definite M; ERR_SINGULAR if a pivot is <= PIVOT_RTOL * max(diag M). */
+static int cholesky(real *M)
 {
   real largest = 0;
   for (int i = 0; i < NQ; ++i)
@@ -4988,15 +6358,333 @@ static int cholesky_solve(real *M, const real *b, real *x)
       M[i * NQ + j] = sum / M[j * NQ + j];
     }
   }
+  return STANFORD_OK;
+}
+
+/* x = M^-1 b from the Cholesky factor L of M (x may alias b). */
+static void cholesky_solve(const real *L, const real *b, real *x)
+{
   for (int i = 0; i < NQ; ++i) { /* L y = b */
     real sum = b[i];
-    for (int k = 0; k < i; ++k) sum -= M[i * NQ + k] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = 0; k < i; ++k) sum -= L[i * NQ + k] * x[k];
+    x[i] = sum / L[i * NQ + i];
   }
   for (int i = NQ - 1; i >= 0; --i) { /* L^T x = y */
     real sum = x[i];
-    for (int k = i + 1; k < NQ; ++k) sum -= M[k * NQ + i] * x[k];
-    x[i] = sum / M[i * NQ + i];
+    for (int k = i + 1; k < NQ; ++k) sum -= L[k * NQ + i] * x[k];
+    x[i] = sum / L[i * NQ + i];
+  }
+}
+
+enum { NS = 2 * NQ }; /* state dimension of the closed loop */
+
+/* Caps that bound the run time of the eigenvalue routine (see the header). */
+enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = 30 };
+
+/*
+ * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
+ * 2, which is exact, so that their norms are comparable; eigenvalues are unchanged and
+ * become better conditioned for what follows.
+ */
+static void balance(real *a, int n)
+{
+  for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
+    done = 1;
+    for (int i = 0; i < n; ++i) {
+      real row = 0, col = 0;
+      for (int j = 0; j < n; ++j)
+        if (j != i) {
+          col += fabs(a[j * n + i]);
+          row += fabs(a[i * n + j]);
+        }
+      if (col == 0 || row == 0) continue;
+      real f = 1, sum = col + row, g = row / 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) { f *= 2; col *= 4; }
+      g = row * 2;
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col > g; ++k) { f /= 2; col /= 4; }
+      if ((col + row) / f < 0.95 * sum) {
+        done = 0;
+        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
+        for (int j = 0; j < n; ++j) a[j * n + i] *= f;
+      }
+    }
+  }
+}
+
+/* Reduce to upper Hessenberg form by Householder reflections (similarity transforms). */
+static void hessenberg(real *a, int n)
+{
+  for (int k = 0; k < n - 2; ++k) {
+    real v[NS], scale = 0, norm = 0;
+    for (int i = k + 1; i < n; ++i) scale += fabs(a[i * n + k]);
+    if (scale == 0) continue;
+    for (int i = k + 1; i < n; ++i) {
+      v[i] = a[i * n + k] / scale;
+      norm += v[i] * v[i];
+    }
+    real alpha = a[(k + 1) * n + k] >= 0 ? -sqrt(norm) : sqrt(norm);
+    v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
+    real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
+    if (vv == 0) continue;
+    for (int j = 0; j < n; ++j) { /* a = (I - 2 v v^T / v.v) a */
+      real dot = 0;
+      for (int i = k + 1; i < n; ++i) dot += v[i] * a[i * n + j];
+      dot = 2 * dot / vv;
+      for (int i = k + 1; i < n; ++i) a[i * n + j] -= dot * v[i];
+    }
+    for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
+      real dot = 0;
+      for (int j = k + 1; j < n; ++j) dot += a[i * n + j] * v[j];
+      dot = 2 * dot / vv;
+      for (int j = k + 1; j < n; ++j) a[i * n + j] -= dot * v[j];
+    }
+    for (int i = k + 2; i < n; ++i) a[i * n + k] = 0;
+  }
+}
+
+/*
+ * Eigenvalues of an upper Hessenberg matrix by Francis' double-shift QR iteration with
+ * deflation (after EISPACK's hqr). A complex pair is stored conjugate and adjacent,
+ * positive imaginary part first. A subdiagonal entry counts as zero once it is <= eps
+ * times its two diagonal neighbours. An exceptional shift after every 10 iterations
+ * without deflation; as LAPACK's dlahqr, at most 30 max(10, n) iterations in all, then
+ * ERR_NO_CONVERGENCE.
+ */
+static int hessenberg_eigenvalues(real *a, int n, real *re, real *im)
+{
+  real norm = 0, shift = 0;
+  int budget = QR_ITERATIONS_PER_ROW * (n > 10 ? n : 10);
+  for (int i = 0; i < n; ++i)
+    for (int j = i > 0 ? i - 1 : 0; j < n; ++j) norm += fabs(a[i * n + j]);
+#define A(i, j) a[(i) * n + (j)]
+  for (int nn = n - 1; nn >= 0;) {
+    int its = 0, l;
+    for (;;) {
+      for (l = nn; l >= 1; --l) { /* look for a negligible subdiagonal entry */
+        real s = fabs(A(l - 1, l - 1)) + fabs(A(l, l));
+        if (s == 0) s = norm;
+        if (fabs(A(l, l - 1)) <= EPS * s) {
+          A(l, l - 1) = 0;
+          break;
+        }
+      }
+      real x = A(nn, nn);
+      if (l == nn) { /* one real root */
+        re[nn] = x + shift;
+        im[nn] = 0;
+        nn -= 1;
+        break;
+      }
+      real y = A(nn - 1, nn - 1), w = A(nn, nn - 1) * A(nn - 1, nn);
+      if (l == nn - 1) { /* a 2x2 block: two real roots or a complex pair */
+        real p = 0.5 * (y - x), q = p * p + w, z = sqrt(fabs(q));
+        x += shift;
+        if (q >= 0) {
+          z = p + (p >= 0 ? z : -z);
+          re[nn - 1] = re[nn] = x + z;
+          if (z != 0) re[nn] = x - w / z;
+          im[nn - 1] = im[nn] = 0;
+        } else {
+          re[nn - 1] = re[nn] = x + p;
+          im[nn - 1] = z;
+          im[nn] = -z;
+        }
+        nn -= 2;
+        break;
+      }
+      if (budget-- == 0) return STANFORD_ERR_NO_CONVERGENCE;
+      if (its > 0 && its % 10 == 0) { /* exceptional shift */
+        shift += x;
+        for (int i = 0; i <= nn; ++i) A(i, i) -= x;
+        real s = fabs(A(nn, nn - 1)) + fabs(A(nn - 1, nn - 2));
+        x = y = 0.75 * s;
+        w = -0.4375 * s * s;
+      }
+      ++its;
+      int m;
+      real p = 0, q = 0, r = 0, z = 0;
+      for (m = nn - 2; m >= l; --m) { /* two consecutive small subdiagonal entries? */
+        z = A(m, m);
+        r = x - z;
+        real s = y - z;
+        p = (r * s - w) / A(m + 1, m) + A(m, m + 1);
+        q = A(m + 1, m + 1) - z - r - s;
+        r = A(m + 2, m + 1);
+        s = fabs(p) + fabs(q) + fabs(r);
+        p /= s;
+        q /= s;
+        r /= s;
+        if (m == l) break;
+        real u = fabs(A(m, m - 1)) * (fabs(q) + fabs(r));
+        real v = fabs(p) * (fabs(A(m - 1, m - 1)) + fabs(z) + fabs(A(m + 1, m + 1)));
+        if (u <= EPS * v) break;
+      }
+      for (int i = m + 2; i <= nn; ++i) {
+        A(i, i - 2) = 0;
+        if (i != m + 2) A(i, i - 3) = 0;
+      }
+      for (int k = m; k <= nn - 1; ++k) { /* double-shift QR step on rows/columns l..nn */
+        if (k != m) {
+          p = A(k, k - 1);
+          q = A(k + 1, k - 1);
+          r = k != nn - 1 ? A(k + 2, k - 1) : 0;
+          x = fabs(p) + fabs(q) + fabs(r);
+          if (x == 0) continue;
+          p /= x;
+          q /= x;
+          r /= x;
+        }
+        real s = sqrt(p * p + q * q + r * r);
+        if (p < 0) s = -s;
+        if (k == m) {
+          if (l != m) A(k, k - 1) = -A(k, k - 1);
+        } else {
+          A(k, k - 1) = -s * x;
+        }
+        p += s;
+        x = p / s;
+        y = q / s;
+        z = r / s;
+        q /= p;
+        r /= p;
+        for (int j = k; j <= nn; ++j) {
+          p = A(k, j) + q * A(k + 1, j);
+          if (k != nn - 1) {
+            p += r * A(k + 2, j);
+            A(k + 2, j) -= p * z;
+          }
+          A(k + 1, j) -= p * y;
+          A(k, j) -= p * x;
+        }
+        int last = nn < k + 3 ? nn : k + 3;
+        for (int i = l; i <= last; ++i) {
+          p = x * A(i, k) + y * A(i, k + 1);
+          if (k != nn - 1) {
+            p += z * A(i, k + 2);
+            A(i, k + 2) -= p * r;
+          }
+          A(i, k + 1) -= p * q;
+          A(i, k) -= p;
+        }
+      }
+    }
+  }
+#undef A
+  return STANFORD_OK;
+}
+
+/* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
+static int eigenvalues(real *a, int n, real *re, real *im)
+{
+  balance(a, n);
+  hessenberg(a, n);
+  int status = hessenberg_eigenvalues(a, n, re, im);
+  if (status != STANFORD_OK) {
+    zero(re, n);
+    zero(im, n);
+  }
+  return status;
+}
+
+/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
+static int selected_map(const real *q, const real *S, int formulation, real *P, real *T)
+{
+  real J[NT * NQ];
+  if (formulation != STANFORD_ORIGINAL && formulation != STANFORD_MIN_NORM) return STANFORD_ERR_BAD_FORMULATION;
+  int status = check_selection(S);
+  if (status != STANFORD_OK) return status;
+  stanford_k_jacobian(q, J);
+  status = projection_map(J, S, formulation, P);
+  if (status == STANFORD_OK) matmul(P, J, T, NQ, NT, NQ);
+  return status;
+}
+
+/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel. */
+static int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                              real *A)
+{
+  real P[NQ * NT], T[NQ * NQ], K[NQ * NQ], D[NQ * NQ], M[NQ * NQ], x[NQ];
+  zero(A, NS * NS);
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != STANFORD_OK) return status;
+  stanford_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != STANFORD_OK) return status;
+  stanford_k_closed_loop(q, P, kp, kv, K, D);
+  for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
+  for (int j = 0; j < NQ; ++j) {
+    for (int i = 0; i < NQ; ++i) x[i] = K[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + j] = x[i];
+    for (int i = 0; i < NQ; ++i) x[i] = D[i * NQ + j];
+    cholesky_solve(M, x, x);
+    for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + NQ + j] = x[i];
+  }
+  return STANFORD_OK;
+}
+
+/*
+ * Closed-loop poles from the structure of eq. 19. With T = B C (B = the kept u_k of T's
+ * SVD, C = the v_k^T, rank r), det(s^2 I + s M^-1 Kv T + M^-1 Kp T) =
+ * s^(2(NQ - r)) det(s^2 I + s C M^-1 Kv B + C M^-1 Kp B): the 2(NQ - r) structural
+ * zeros are exact, the rest are the eigenvalues of the 2r x 2r reduced system.
+ */
+static int closed_loop_poles(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                             real *re, real *im, int *n_structural, real *margin)
+{
+  real P[NQ * NT], T[NQ * NQ], U[NQ * NQ], V[NQ * NQ], norm2[NQ], M[NQ * NQ], Ar[NS * NS], x[NQ];
+  int keep[NQ], r = 0;
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status == STANFORD_OK) status = jacobi_svd(T, NQ, NQ, U, V, norm2);
+  if (status != STANFORD_OK) return status;
+  stanford_k_inertia(q, M);
+  status = cholesky(M);
+  if (status != STANFORD_OK) return status;
+  for (int k = 0; k < NQ; ++k)
+    if (kept(norm2, NQ, k)) keep[r++] = k;
+  const int n = 2 * r;
+  zero(Ar, NS * NS);
+  for (int c = 0; c < r; ++c) Ar[c * n + r + c] = 1;
+  for (int a = 0; a < r; ++a)
+    for (int half = 0; half < 2; ++half) { /* half 0: -C M^-1 Kp B, half 1: -C M^-1 Kv B */
+      const real *gain = half == 0 ? kp : kv;
+      for (int i = 0; i < NQ; ++i) x[i] = gain[i] * U[i * NQ + keep[a]];
+      cholesky_solve(M, x, x);
+      for (int c = 0; c < r; ++c) {
+        real dot = 0;
+        for (int i = 0; i < NQ; ++i) dot += V[i * NQ + keep[c]] * x[i];
+        Ar[(r + c) * n + half * r + a] = -dot;
+      }
+    }
+  status = eigenvalues(Ar, n, re, im);
+  if (status != STANFORD_OK) return status;
+  *n_structural = NS - n;
+  for (int k = 0; k < n; ++k)
+    if (k == 0 || re[k] > *margin) *margin = re[k];
+  return STANFORD_OK;
+}
+
+/* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
+static int condition_bounds(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  real P[NQ * NT], T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
+  *lo = *hi = 0;
+  int status = selected_map(q, S, formulation, P, T);
+  if (status != STANFORD_OK) return status;
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
+  /* H is symmetric, so its eigenvalues are real and well conditioned: the imaginary parts
+     the general routine returns are rounding noise and are dropped. */
+  status = eigenvalues(H, NQ, re, im);
+  if (status != STANFORD_OK) return status;
+  *lo = *hi = re[0];
+  for (int k = 1; k < NQ; ++k) {
+    if (re[k] < *lo) *lo = re[k];
+    if (re[k] > *hi) *hi = re[k];
   }
   return STANFORD_OK;
 }
@@ -5066,7 +6754,9 @@ int stanford_forward_dynamics(const real q[NQ], const real qd[NQ], const real ta
   stanford_k_coriolis(q, qd, c);
   stanford_k_gravity(q, g);
   for (int i = 0; i < NQ; ++i) rhs[i] = tau[i] - c[i] - g[i];
-  return finish(cholesky_solve(M, rhs, qdd), qdd, NQ);
+  int status = cholesky(M);
+  if (status == STANFORD_OK) cholesky_solve(M, rhs, qdd);
+  return finish(status, qdd, NQ);
 }
 
 int stanford_pose_error(const real q[NQ], const real T_des[16], real xe[NT])
@@ -5128,4 +6818,100 @@ int stanford_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[1
     tau[j] = kp[j] * theta_es[j] + kv[j] * thetad_es[j] + force + g[j];
   }
   return finish(STANFORD_OK, tau, NQ);
+}
+
+int stanford_closed_loop(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real A[NS * NS])
+{
+  if (!q || !S || !kp || !kv || !A) return STANFORD_ERR_NULL;
+  zero(A, NS * NS);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return STANFORD_ERR_NONFINITE;
+  return finish(closed_loop_matrix(q, S, kp, kv, formulation, A), A, NS * NS);
+}
+
+int stanford_eigvals(const real A[NS * NS], real re[NS], real im[NS])
+{
+  real a[NS * NS];
+  if (!A || !re || !im) return STANFORD_ERR_NULL;
+  zero(re, NS);
+  zero(im, NS);
+  if (!all_finite(A, NS * NS)) return STANFORD_ERR_NONFINITE;
+  for (int i = 0; i < NS * NS; ++i) a[i] = A[i];
+  int status = eigenvalues(a, NS, re, im);
+  if (status == STANFORD_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = STANFORD_ERR_NONFINITE;
+  if (status != STANFORD_OK) {
+    zero(re, NS);
+    zero(im, NS);
+  }
+  return status;
+}
+
+static int poles_checked(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                         real *re, real *im, int *n_structural, real *margin)
+{
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return STANFORD_ERR_NONFINITE;
+  int status = closed_loop_poles(q, S, kp, kv, formulation, re, im, n_structural, margin);
+  if (status == STANFORD_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = STANFORD_ERR_NONFINITE;
+  if (status != STANFORD_OK) {
+    zero(re, NS);
+    zero(im, NS);
+    *n_structural = 0;
+    *margin = 0;
+  }
+  return status;
+}
+
+int stanford_poles(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ], int formulation,
+                  real re[NS], real im[NS], int *n_structural, real *margin)
+{
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return STANFORD_ERR_NULL;
+  return poles_checked(q, S, kp, kv, formulation, re, im, n_structural, margin);
+}
+
+int stanford_poles_batch(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real re[], real im[], int n_structural[], real margin[], int status[])
+{
+  int first = STANFORD_OK;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return STANFORD_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = poles_checked(q + i * NQ, S, kp, kv, formulation, re + i * NS, im + i * NS, n_structural + i,
+                              margin + i);
+    if (first == STANFORD_OK) first = status[i];
+  }
+  return first;
+}
+
+static int bounds_checked(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  *lo = *hi = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return STANFORD_ERR_NONFINITE;
+  int status = condition_bounds(q, S, formulation, lo, hi);
+  if (status == STANFORD_OK && (!isfinite(*lo) || !isfinite(*hi))) status = STANFORD_ERR_NONFINITE;
+  if (status != STANFORD_OK) *lo = *hi = 0;
+  return status;
+}
+
+int stanford_sufficient_condition(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
+{
+  if (!q || !S || !lo || !hi) return STANFORD_ERR_NULL;
+  return bounds_checked(q, S, formulation, lo, hi);
+}
+
+int stanford_sufficient_condition_batch(int n, const real q[], const real S[NT * NT], int formulation, real lo[],
+                                       real hi[], int status[])
+{
+  int first = STANFORD_OK;
+  if (!q || !S || !lo || !hi || !status) return STANFORD_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = bounds_checked(q + i * NQ, S, formulation, lo + i, hi + i);
+    if (first == STANFORD_OK) first = status[i];
+  }
+  return first;
 }

@@ -1,0 +1,111 @@
+"""Closed-loop linearization, poles and the sufficient condition against numpy's eq. 19.
+
+Tolerances: A's lower blocks are M^-1 K T with T = (SJ)^+ SJ or J^-1 S J, so their forward
+error is bounded by eps cond(M) cond(A_T) |A| (A_T = SJ or J on its range); we allow 1e-10
+times that product, as for the projections. Poles: each reduced-system eigenvalue is
+compared with numpy's within 100 n eps |A_r|_F kappa_i (see test_eigvals.py) times
+cond(A_T), since the reduced matrix is built from T, which carries that error; kappa_i from
+numpy's eigenvectors of the reduced system.
+"""
+import numpy as np
+import pytest
+
+from conftest import BUNDLED, sample_q
+from equivalence import check, norm, random_selection, range_cond
+from gen import reference as ref
+from test_eigvals import EPS, condition_numbers, pairing
+
+FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)
+
+
+def gains(arm, rng):
+    return rng.uniform(10, 1000, arm.nq), rng.uniform(1, 100, arm.nq)
+
+
+def cases(arm, rng, n):
+    for _ in range(n):
+        q = sample_q(arm, rng)
+        yield q, random_selection(arm.nt, rng), *gains(arm, rng)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_closed_loop_is_eq19(compiled, name):
+    """CasADi's Jacobian of the closed-loop dynamics equals eq. 19 written out."""
+    arm, lib = compiled(name)
+    rcond = lib.manifest["numerics"]["rank_rtol"]
+    rng = np.random.default_rng(19)
+    for q, S, kp, kv in cases(arm, rng, 200):
+        J, M = ref.jacobian(arm, q), ref.inertia(arm, q)
+        for formulation in FORMULATIONS:
+            want = ref.closed_loop(arm, q, S, kp, kv, formulation, rcond)
+            cond = np.linalg.cond(M) * range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
+            check(f"closed_loop[{formulation}]", lib.closed_loop(q, S, kp, kv, formulation), want, cond * norm(want))
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_poles_are_the_reduced_system(compiled, name):
+    arm, lib = compiled(name)
+    rcond = lib.manifest["numerics"]["rank_rtol"]
+    rng = np.random.default_rng(5)
+    for q, S, kp, kv in cases(arm, rng, 200):
+        for formulation in FORMULATIONS:
+            re, im, n_structural, margin = lib.poles(q, S, kp, kv, formulation)
+            reduced, structural = ref.reduced_system(arm, q, S, kp, kv, formulation, rcond)
+            assert n_structural == structural
+            n = len(reduced)
+            assert np.all(re[n:] == 0) and np.all(im[n:] == 0)  # structural zeros are exact
+            if n == 0:
+                assert margin == 0
+                continue
+            want, kappa = condition_numbers(reduced)
+            got = re[:n] + 1j * im[:n]
+            order = pairing(got, want)
+            J = ref.jacobian(arm, q)
+            cond = range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
+            tol = 100 * n * EPS * np.linalg.norm(reduced) * kappa[order] * cond
+            assert np.all(np.abs(got - want[order]) <= tol)
+            assert margin == np.max(re[:n])
+            assert abs(margin - np.max(want.real)) <= np.max(tol)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_sufficient_condition(compiled, name):
+    arm, lib = compiled(name)
+    numerics = lib.manifest["numerics"]
+    rng = np.random.default_rng(13)
+    for q, S, _, _ in cases(arm, rng, 300):
+        J = ref.jacobian(arm, q)
+        for formulation in FORMULATIONS:
+            lo, hi = lib.sufficient_condition(q, S, formulation)
+            want = ref.sufficient_bounds(arm, q, S, formulation, numerics["rank_rtol"])
+            T = ref.selected_map(arm, q, S, formulation, numerics["rank_rtol"])
+            cond = range_cond(S @ J if formulation == ref.MIN_NORM else J, numerics["rank_rtol"])
+            check(f"sufficient_condition[{formulation}]", [lo, hi], want, cond * max(1.0, norm(T)))
+            if formulation == ref.MIN_NORM:  # eqs. 15-16: the orthogonal projector always satisfies eq. 13
+                assert lo >= -numerics["condition_tol"] and hi <= 1 + numerics["condition_tol"]
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_batches_equal_single_calls(compiled, name):
+    arm, lib = compiled(name)
+    rng = np.random.default_rng(2)
+    qs = np.array([sample_q(arm, rng) for _ in range(50)])
+    S, (kp, kv) = random_selection(arm.nt, rng), gains(arm, rng)
+    for formulation in FORMULATIONS:
+        re, im, n_structural, margin, status = lib.poles_batch(qs, S, kp, kv, formulation)
+        lo, hi, status2 = lib.sufficient_condition_batch(qs, S, formulation)
+        for i, q in enumerate(qs):
+            assert status[i] == status2[i] == 0
+            single = lib.poles(q, S, kp, kv, formulation)
+            assert np.array_equal(re[i], single[0]) and np.array_equal(im[i], single[1])
+            assert n_structural[i] == single[2] and margin[i] == single[3]
+            assert (lo[i], hi[i]) == lib.sufficient_condition(q, S, formulation)
+
+
+def test_batch_reports_failures_per_entry(compiled):
+    arm, lib = compiled("an_hollerbach_2r")
+    qs = np.array([[0.0, 1.0], [0.0, 0.0], [np.nan, 1.0]])  # fine, singular J, non-finite
+    kp, kv = np.array([2500.0, 400.0]), np.array([300.0, 30.0])
+    re, im, n_structural, margin, status = lib.poles_batch(qs, np.diag([0.0, 1.0]), kp, kv, "original")
+    assert [lib.error_name(s) for s in status] == ["OK", "ERR_SINGULAR", "ERR_NONFINITE"]
+    assert np.all(re[1:] == 0) and np.all(margin[1:] == 0)
