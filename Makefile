@@ -8,7 +8,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update clean
+.PHONY: codegen test test_update paper clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ codegen: $(STAMP)
 ## test: the whole test suite
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
+paper: $(STAMP)
+	$(BIN)/hybridgen paper --out build/paper
 
 ## test_update: regenerate every bundled arm's committed generated/ folder
 test_update: $(STAMP)

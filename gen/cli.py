@@ -8,11 +8,51 @@ from . import __version__
 from .armfile import ArmFileError
 from .build import BuildError
 from .codegen import codegen
+from .stability import GainError
 
 
 def _codegen(args) -> int:
     out = codegen(args.arm, args.out, args.real)
     print(f"hybridgen: wrote {out}/ (C sources, manifest.json, shared library)")
+    return 0
+
+
+def _paper(args) -> int:
+    from pathlib import Path
+
+    from . import build, load, paper
+
+    folder, out = Path(args.folder), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    lib = load(folder, build.compile_library(folder, "an_hollerbach_2r"))
+    results = paper.reproduce(lib)
+    paper.figures(results, out)
+    text = paper.report(results)
+    (out / "report.md").write_text(text)
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md and figures")
+    return 0
+
+
+def _stability(args) -> int:
+    import json
+    from pathlib import Path
+
+    from . import armfile, load, stability
+
+    arm = armfile.load(args.arm)
+    kp, kv = stability.gains(args.kp, arm.nq, 400.0), stability.gains(args.kv, arm.nq, 40.0)
+    out = Path(args.out) / arm.name
+    lib = load(codegen(args.arm, out / "library"))
+    result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
+    text = (f"# Stability of {arm.name}: {args.samples} configurations, kp = {kp.tolist()}, kv = {kv.tolist()}\n\n"
+            + stability.table(result) + f"\n\n{result['seconds']:.1f} s\n")
+    (out / "report.md").write_text(text)
+    summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
+    (out / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
+    picture = stability.figure(arm, result, out / "stability.png")
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md, stability.json" + (", stability.png" if picture else ""))
     return 0
 
 
@@ -25,10 +65,23 @@ def main(argv: list[str] | None = None) -> int:
     gen.add_argument("--out", default=None, help="output folder (default: generated/<name>)")
     gen.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
     gen.set_defaults(run=_codegen)
+    reproduce = commands.add_parser("paper", help="reproduce Section 6 of the paper from the generated C library")
+    reproduce.add_argument("--folder", default="generated/an_hollerbach_2r", help="generated folder of the 2-link arm")
+    reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")
+    reproduce.set_defaults(run=_paper)
+    sweep = commands.add_parser("stability", help="fraction of the joint space where each formulation is "
+                                "locally unstable or violates eq. 13, for every 0/1 diagonal S")
+    sweep.add_argument("arm", help="arm file (YAML)")
+    sweep.add_argument("--samples", type=int, default=10_000, help="configurations, uniform within the limits")
+    sweep.add_argument("--kp", default=None, help="position gains, one or NQ comma-separated values (default 400)")
+    sweep.add_argument("--kv", default=None, help="velocity gains, one or NQ comma-separated values (default 40)")
+    sweep.add_argument("--seed", type=int, default=0, help="random seed of the samples")
+    sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
+    sweep.set_defaults(run=_stability)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except ArmFileError as exc:
+    except (ArmFileError, GainError) as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     except BuildError as exc:

@@ -109,3 +109,25 @@ def test_batch_reports_failures_per_entry(compiled):
     re, im, n_structural, margin, status = lib.poles_batch(qs, np.diag([0.0, 1.0]), kp, kv, "original")
     assert [lib.error_name(s) for s in status] == ["OK", "ERR_SINGULAR", "ERR_NONFINITE"]
     assert np.all(re[1:] == 0) and np.all(margin[1:] == 0)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_closed_loop_is_the_derivative_of_the_nonlinear_loop(compiled, name):
+    """Central differences (step h = 1e-6) of qdd = forward_dynamics(q, qd, hybrid_step(...)),
+    f = f_des = 0, kf = 0, T_des = fk(q_eq). Truncation error O(h^2 |f'''|) ~ 1e-12, rounding
+    ~ eps |qdd| / h ~ 1e-10 |A|: we allow 1e-6 |A|."""
+    arm, lib = compiled(name)
+    rng = np.random.default_rng(23)
+    zeros_t = np.zeros(arm.nt)
+    for q0, S, kp, kv in cases(arm, rng, 10):
+        target = lib.fk(q0)
+        for formulation in FORMULATIONS:
+            def rate(x):
+                q, qd = x[:arm.nq], x[arm.nq:]
+                tau = lib.hybrid_step(q, qd, target, S, zeros_t, zeros_t, kp, kv, zeros_t, formulation)
+                return np.concatenate([qd, lib.forward_dynamics(q, qd, tau)])
+
+            x0, h = np.concatenate([q0, np.zeros(arm.nq)]), 1e-6
+            numeric = np.column_stack([(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(2 * arm.nq)])
+            A = lib.closed_loop(q0, S, kp, kv, formulation)
+            check(f"closed_loop vs differences [{formulation}]", A, numeric, norm(A), 1e-6)

@@ -1,0 +1,252 @@
+"""Reproduce Section 6 of Fisher & Mujtaba (1991) from the generated C library of the
+paper's two-link arm (``generated/an_hollerbach_2r``): Figures 3-5, the theta2 at which the
+original formulation's poles cross into the right half plane, and a time-domain check.
+
+Every number comes from the C library through ctypes; numpy only sweeps, brackets,
+integrates and plots.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .loader import HybridgenError, Library
+
+# Section 6 (An & Hollerbach 1987, Case 2).
+SELECTION = np.diag([0.0, 1.0])
+KP, KV = np.array([2500.0, 400.0]), np.array([300.0, 30.0])
+THETA1 = 0.0
+EQUILIBRIUM = np.deg2rad([0.0, 60.0])
+PERTURBATION = 2e-3  # rad, added to both joints
+DURATION, STEP = 3.0, 5e-4  # s; RK4, |lambda| dt < 0.05 for every pole of the sweep
+FORMULATIONS = ("original", "min_norm")
+
+
+def sweep_angles(step_deg: float = 0.25) -> np.ndarray:
+    """theta2 in [-180, 180] deg, the singular points 0 and +-180 deg removed (as in the paper)."""
+    angles = np.arange(-180.0, 180.0 + step_deg / 2, step_deg)
+    return np.deg2rad(angles[np.abs(np.remainder(angles, 180.0)) > 1e-9])
+
+
+def configurations(theta2: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.full_like(theta2, THETA1), theta2])
+
+
+def inner_products(lib: Library, theta2: np.ndarray, theta_e: np.ndarray, formulation: str) -> np.ndarray:
+    """Figure 3: theta_e^T theta_es, theta_es the joint error of the Cartesian error J theta_e."""
+    out = []
+    for q in configurations(theta2):
+        xe = lib.jacobian(q) @ theta_e
+        out.append(theta_e @ lib.joint_error(q, SELECTION, xe, formulation))
+    return np.array(out)
+
+
+def poles(lib: Library, theta2: np.ndarray, formulation: str):
+    re, im, n_structural, margin, status = lib.poles_batch(configurations(theta2), SELECTION, KP, KV, formulation)
+    if np.any(status != 0):
+        bad = np.rad2deg(theta2[status != 0])
+        raise HybridgenError("poles_batch", int(status[status != 0][0]), "sweep", f"failed at theta2 = {bad} deg")
+    return re, im, n_structural, margin
+
+
+def margin(lib: Library, theta2: float, formulation: str) -> float:
+    return lib.poles(np.array([THETA1, theta2]), SELECTION, KP, KV, formulation)[3]
+
+
+def crossings(lib: Library, theta2: np.ndarray, margins: np.ndarray, formulation: str) -> list[float]:
+    """theta2 (rad) where margin changes sign, each bracketed then bisected to 1e-12 rad."""
+    found = []
+    for i in np.nonzero(np.sign(margins[:-1]) != np.sign(margins[1:]))[0]:
+        a, b = theta2[i], theta2[i + 1]
+        if abs(b - a) > 1e-2:  # across a removed singular point, not a crossing
+            continue
+        fa = margin(lib, a, formulation)
+        while b - a > 1e-12:
+            mid = 0.5 * (a + b)
+            fm = margin(lib, mid, formulation)
+            if np.sign(fm) == np.sign(fa):
+                a, fa = mid, fm
+            else:
+                b = mid
+        found.append(0.5 * (a + b))
+    return found
+
+
+@dataclass
+class Response:
+    """A simulated closed-loop trajectory; ``stopped`` names the C error if it ended early."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    stopped: str = ""
+    y_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def simulate(lib: Library, formulation: str) -> Response:
+    """The nonlinear closed loop: forward dynamics driven by hybrid_step, f = f_des = 0, kf = 0,
+    target fk(EQUILIBRIUM), from EQUILIBRIUM + PERTURBATION on both joints, RK4."""
+    target, zeros = lib.fk(EQUILIBRIUM), np.zeros(2)
+
+    def rate(x):
+        q, qd = x[:2], x[2:]
+        tau = lib.hybrid_step(q, qd, target, SELECTION, zeros, zeros, KP, KV, zeros, formulation)
+        return np.concatenate([qd, lib.forward_dynamics(q, qd, tau)])
+
+    x, states, stopped = np.concatenate([EQUILIBRIUM + PERTURBATION, zeros]), [], ""
+    states.append(x)
+    for _ in range(int(round(DURATION / STEP))):
+        try:
+            k1 = rate(x)
+            k2 = rate(x + STEP / 2 * k1)
+            k3 = rate(x + STEP / 2 * k2)
+            k4 = rate(x + STEP * k3)
+        except HybridgenError as exc:  # e.g. ORIGINAL reaching a singular J
+            stopped = str(exc)
+            break
+        x = x + STEP / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        states.append(x)
+    states = np.array(states)
+    y = np.array([lib.fk(q)[1, 3] - target[1, 3] for q in states[:, :2]])
+    return Response(STEP * np.arange(len(states)), states[:, :2], states[:, 2:], stopped, y)
+
+
+def modal_growth_rate(lib: Library, response: Response, formulation: str, window: float = 0.02) -> float:
+    """Rate (1/s) at which the trajectory's coordinate along the most unstable mode of the
+    linearization (``closed_loop``) grows over the first ``window`` seconds (the linear
+    regime). The joint error itself also carries the structural drift and the stable
+    modes, so its norm is not a clean measure of the pole."""
+    A = lib.closed_loop(EQUILIBRIUM, SELECTION, KP, KV, formulation)
+    values, vectors = np.linalg.eig(A)
+    left = np.linalg.inv(vectors)[int(np.argmax(values.real))]
+    modal = np.abs(np.column_stack([response.q - EQUILIBRIUM, response.qd]) @ left)
+    steps = int(round(window / STEP))
+    return float(np.log(modal[steps] / modal[0]) / window)
+
+
+def reproduce(lib: Library) -> dict:
+    """Every number of the reproduction (angles in degrees)."""
+    theta2 = sweep_angles()
+    results = {"theta2": theta2, "condition_tol": lib.manifest["numerics"]["condition_tol"]}
+    for sign in (1.0, -1.0):
+        for formulation in FORMULATIONS:
+            results[f"fig3_{formulation}_{'+' if sign > 0 else '-'}"] = inner_products(
+                lib, theta2, np.array([0.0, sign]), formulation)
+    for formulation in FORMULATIONS:
+        re, im, n_structural, margins = poles(lib, theta2, formulation)
+        results[f"poles_{formulation}"] = (re, im, n_structural)
+        results[f"margin_{formulation}"] = margins
+        results[f"crossings_{formulation}"] = [float(np.rad2deg(c)) for c in crossings(lib, theta2, margins, formulation)]
+        results[f"response_{formulation}"] = simulate(lib, formulation)
+    results["unstable_pole_at_equilibrium"] = margin(lib, EQUILIBRIUM[1], "original")
+    results["growth_rate_original"] = modal_growth_rate(lib, results["response_original"], "original")
+    return results
+
+
+def figures(results: dict, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = np.rad2deg(results["theta2"])
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for formulation, style in (("original", "-"), ("min_norm", "--")):
+        label = r"$\theta_e^T (J^{-1}SJ)\,\theta_e$" if formulation == "original" else r"$\theta_e^T (SJ)^+(SJ)\,\theta_e$"
+        ax.plot(deg, results[f"fig3_{formulation}_+"], style, label=label)
+    crossing = results["crossings_original"]
+    ax.plot(crossing, np.interp(crossing, deg, results["fig3_original_+"]), "kx", ms=9, label="pole crossing (original)")
+    ax.axhline(0, color="gray", lw=0.5)
+    ax.axhline(1, color="gray", lw=0.5, ls=":")
+    ax.set(xlabel=r"$\theta_2$ (deg)", ylabel=r"$\theta_e^T\theta_{es}$, $\theta_e = [0, \pm 1]^T$",
+           title="Figure 3: the sufficient stability test (eq. 13)", xlim=(-180, 180))
+    ax.legend()
+    paths.append(_save(fig, out / "fig3_sufficient_condition.png"))
+    for number, formulation in ((4, "original"), (5, "min_norm")):
+        re, im, n_structural = results[f"poles_{formulation}"]
+        fig, ax = plt.subplots(figsize=(7, 4))
+        n = 4 - n_structural[0]
+        for lo, hi, color in ((-180, -90, "tab:blue"), (-90, 90, "tab:red"), (90, 180, "tab:green")):
+            rows = (deg >= lo) & (deg <= hi)
+            ax.plot(re[rows, :n].ravel(), im[rows, :n].ravel(), ".", ms=2, color=color,
+                    label=rf"${lo}° \leq \theta_2 \leq {hi}°$")
+        ax.plot([0], [0], "kx", ms=8, label="structural zeros (x2)")
+        ax.axvline(0, color="gray", lw=0.5)
+        title = "unstable, $J^{-1}SJ$" if formulation == "original" else "stable, $(SJ)^+(SJ)$"
+        ax.set(xlabel="Re", ylabel="Im", title=f"Figure {number}: root locus, {title}")
+        ax.legend(fontsize=8)
+        paths.append(_save(fig, out / f"fig{number}_root_locus_{formulation}.png"))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, formulation in zip(axes, FORMULATIONS):
+        response = results[f"response_{formulation}"]
+        ax.plot(response.t, np.rad2deg(response.q - EQUILIBRIUM))
+        ax.set(xlabel="t (s)", ylabel=r"$\theta - \theta_{eq}$ (deg)", title=formulation)
+        ax.legend([r"$\theta_1$", r"$\theta_2$"])
+    fig.suptitle(r"Nonlinear closed loop from a 2 mrad perturbation of $\theta = [0°, 60°]$")
+    paths.append(_save(fig, out / "fig6_time_response.png"))
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def report(results: dict) -> str:
+    original, min_norm = results["response_original"], results["response_min_norm"]
+    worst_min_norm = float(np.max(results["margin_min_norm"]))
+    lines = [
+        "# Fisher & Mujtaba (1991), Section 6, reproduced from the generated C library",
+        "",
+        "Two-link arm of An & Hollerbach (Case 2): S = diag(0, 1), Kp = diag(2500, 400),",
+        f"Kv = diag(300, 30), theta1 = 0, theta2 swept over [-180, 180] deg in 0.25 deg steps "
+        f"({len(results['theta2'])} points, singular points removed).",
+        "",
+        "| claim | paper | reproduced |",
+        "|---|---|---|",
+        "| original violates eq. 13 for | abs(theta2) <= 90 deg | "
+        f"{_violation_range(results)} |",
+        "| minimum-norm satisfies eq. 13 | everywhere | "
+        f"{'everywhere' if not violated(results, 'min_norm', results['condition_tol']).size else 'NOT everywhere'}"
+        f" (inner product in [{np.min(results['fig3_min_norm_+']):.3g}, {np.max(results['fig3_min_norm_+']):.6g}]) |",
+        "| original: poles cross into the right half plane at | approx. 79 deg | "
+        + ", ".join(f"{c:.4f} deg" for c in results["crossings_original"]) + " |",
+        f"| minimum-norm: no right-half-plane pole | for any theta2 | largest real part {worst_min_norm:.4f} |",
+        "",
+        "Time domain (nonlinear closed loop, RK4, step 0.5 ms, 2 mrad on both joints from theta = [0, 60] deg):",
+        "",
+        f"- original: unstable pole {results['unstable_pole_at_equilibrium']:.3f} 1/s at the equilibrium; along that mode the "
+        f"trajectory grows at {results['growth_rate_original']:.3f} 1/s over the first 20 ms; largest excursion "
+        f"{np.max(np.abs(np.rad2deg(original.q - EQUILIBRIUM))):.1f} deg"
+        + (f" (stopped: {original.stopped})" if original.stopped else "") + ".",
+        f"- minimum-norm: selected (y) error {abs(min_norm.y_error[0]) * 1e3:.3f} mm at t = 0, "
+        f"{abs(min_norm.y_error[-1]) * 1e3:.2e} mm at t = {min_norm.t[-1]:.1f} s; the joints drift along the "
+        f"force-controlled x direction (no stiffness without contact) by "
+        f"{np.max(np.abs(np.rad2deg(min_norm.q[-1] - EQUILIBRIUM))):.2f} deg.",
+        "",
+        "Figures: fig3_sufficient_condition.png, fig4_root_locus_original.png, fig5_root_locus_min_norm.png, "
+        "fig6_time_response.png.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def violated(results: dict, formulation: str, tol: float) -> np.ndarray:
+    """theta2 (deg) of the sweep where eq. 13 fails by more than ``tol``, for theta_e = [0, +-1]."""
+    deg = np.rad2deg(results["theta2"])
+    bad = np.zeros(deg.shape, dtype=bool)
+    for sign in "+-":
+        inner = results[f"fig3_{formulation}_{sign}"]
+        bad |= (inner < -tol) | (inner > 1 + tol)
+    return deg[bad]
+
+
+def _violation_range(results: dict) -> str:
+    bad = np.abs(violated(results, "original", results["condition_tol"]))
+    return f"0 < abs(theta2) <= {bad.max():.2f} deg" if bad.size else "nowhere"

@@ -1,0 +1,149 @@
+"""`hybridgen stability`: how often each formulation is locally unstable, or violates eq. 13,
+over an arm's joint space, for a set of selection matrices.
+
+Configurations are sampled uniformly within the joint limits (unlimited revolute joints in
+[-pi, pi], prismatic in [-0.5, 0.5] m). The verdicts come from the generated C library's
+batch entry points (one ctypes call per chunk; ctypes releases the GIL, so chunks run on
+every core): a configuration is locally unstable when ``margin`` > 0, and violates eq. 13
+when lo < -CONDITION_TOL or hi > 1 + CONDITION_TOL.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .armfile import Arm
+from .loader import Library
+
+FORMULATIONS = ("original", "min_norm")
+CHUNK = 5000
+
+
+def sample(arm: Arm, n: int, rng: np.random.Generator) -> np.ndarray:
+    lo = [j.limits[0] if j.limits else (-np.pi if j.revolute else -0.5) for j in arm.joints]
+    hi = [j.limits[1] if j.limits else (np.pi if j.revolute else 0.5) for j in arm.joints]
+    return rng.uniform(lo, hi, size=(n, arm.nq))
+
+
+def diagonal_selections(arm: Arm) -> list[np.ndarray]:
+    """Every 0/1 diagonal of the task rows but the zero matrix (which controls no position)."""
+    return [np.diag(bits).astype(float) for bits in itertools.product((0, 1), repeat=arm.nt) if any(bits)]
+
+
+def label(arm: Arm, S: np.ndarray) -> str:
+    """The position-controlled rows of a diagonal S, e.g. 'x y rz'."""
+    return " ".join(row for row, s in zip(arm.task, np.diag(S)) if s) or "none"
+
+
+@dataclass
+class Verdicts:
+    unstable: np.ndarray  # bool per configuration
+    violates: np.ndarray
+    failed: np.ndarray  # a C status other than OK (e.g. ORIGINAL at a singular J)
+
+
+def evaluate(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, workers: int) -> Verdicts:
+    tol = lib.manifest["numerics"]["condition_tol"]
+
+    def chunk(part):
+        _, _, _, margin, status = lib.poles_batch(part, S, kp, kv, formulation)
+        lo, hi, status2 = lib.sufficient_condition_batch(part, S, formulation)
+        failed = (status != 0) | (status2 != 0)
+        return (margin > 0) & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed
+
+    parts = [qs[i:i + CHUNK] for i in range(0, len(qs), CHUNK)]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(chunk, parts))
+    return Verdicts(*(np.concatenate([r[k] for r in results]) for k in range(3)))
+
+
+def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: int | None = None,
+        progress=sys.stderr) -> dict:
+    workers = workers or os.cpu_count() or 1
+    qs = sample(arm, samples, np.random.default_rng(seed))
+    selections = diagonal_selections(arm)
+    rows, verdicts, start = [], {}, time.perf_counter()
+    for i, S in enumerate(selections):
+        row = {"selection": label(arm, S)}
+        for formulation in FORMULATIONS:
+            v = evaluate(lib, qs, S, kp, kv, formulation, workers)
+            verdicts[(row["selection"], formulation)] = v
+            row[f"{formulation}_unstable"] = float(v.unstable.mean())
+            row[f"{formulation}_violates"] = float(v.violates.mean())
+            row[f"{formulation}_failed"] = float(v.failed.mean())
+        rows.append(row)
+        if progress is not None:
+            done = (i + 1) / len(selections)
+            bar = "#" * int(30 * done)
+            print(f"\r[{bar:<30}] {i + 1}/{len(selections)} selections, {samples} samples, "
+                  f"{time.perf_counter() - start:.1f} s", end="", file=progress, flush=True)
+    if progress is not None:
+        print(file=progress)
+    return {"arm": arm.name, "samples": samples, "seed": seed, "kp": list(kp), "kv": list(kv),
+            "seconds": time.perf_counter() - start, "rows": rows, "qs": qs, "verdicts": verdicts}
+
+
+def table(result: dict) -> str:
+    head = ("| position-controlled rows | original: unstable | original: violates eq. 13 | "
+            "min-norm: unstable | min-norm: violates eq. 13 | failed (original / min-norm) |")
+    lines = [head, "|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['selection']} | {r['original_unstable']:.2%} | {r['original_violates']:.2%} | "
+                     f"{r['min_norm_unstable']:.2%} | {r['min_norm_violates']:.2%} | "
+                     f"{r['original_failed']:.2%} / {r['min_norm_failed']:.2%} |")
+    return "\n".join(lines)
+
+
+def figure(arm: Arm, result: dict, path: Path) -> Path | None:
+    """Joint-space map of the verdicts (2- and 3-joint arms; a 3-joint arm is shown over q2, q3)."""
+    if arm.nq not in (2, 3):
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["selection"] for r in result["rows"]]
+    fig, axes = plt.subplots(len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 6.2), squeeze=False)
+    x, y = (result["qs"][:, 0], result["qs"][:, 1]) if arm.nq == 2 else (result["qs"][:, 1], result["qs"][:, 2])
+    for row, formulation in enumerate(FORMULATIONS):
+        for col, name in enumerate(names):
+            v, ax = result["verdicts"][(name, formulation)], axes[row, col]
+            ok = ~(v.unstable | v.violates | v.failed)
+            for mask, color, text in ((ok, "0.85", "stable, eq. 13 holds"), (v.violates & ~v.unstable, "tab:orange",
+                                      "violates eq. 13"), (v.unstable, "tab:red", "unstable"), (v.failed, "k", "singular")):
+                ax.plot(np.rad2deg(x[mask]), np.rad2deg(y[mask]), ".", ms=1.5, color=color, label=text)
+            ax.set_title(f"{formulation}, S: {name}", fontsize=9)
+            ax.set_xlabel("q1 (deg)" if arm.nq == 2 else "q2 (deg)")
+            ax.set_ylabel("q2 (deg)" if arm.nq == 2 else "q3 (deg)")
+    axes[0, 0].legend(markerscale=6, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+class GainError(ValueError):
+    """A --kp/--kv value that is not 1 or NQ positive numbers."""
+
+
+def gains(text: str | None, nq: int, default: float) -> np.ndarray:
+    if text is None:
+        return np.full(nq, default)
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values *= nq
+    if len(values) != nq or not all(v > 0 and np.isfinite(v) for v in values):
+        raise GainError(f"expected 1 or {nq} positive gains, got {text!r}")
+    return np.array(values)
+

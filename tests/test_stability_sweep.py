@@ -1,0 +1,51 @@
+"""`hybridgen stability`: verdicts equal the numpy reference configuration by configuration."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from conftest import ROOT
+from gen import reference as ref
+from gen import stability
+
+
+def test_verdicts_match_reference(compiled):
+    arm, lib = compiled("planar_3r")
+    kp, kv = stability.gains("300,200,100", 3, 0), stability.gains("30", 3, 0)
+    result = stability.run(arm, lib, 400, kp, kv, seed=4, progress=None)
+    rcond, tol = lib.manifest["numerics"]["rank_rtol"], lib.manifest["numerics"]["condition_tol"]
+    for S in stability.diagonal_selections(arm):
+        for formulation, code in (("original", ref.ORIGINAL), ("min_norm", ref.MIN_NORM)):
+            v = result["verdicts"][(stability.label(arm, S), formulation)]
+            assert not v.failed.any()
+            for q, unstable, violates in zip(result["qs"], v.unstable, v.violates):
+                reduced, _ = ref.reduced_system(arm, q, S, kp, kv, code, rcond)
+                margin = np.max(np.linalg.eigvals(reduced).real)
+                if abs(margin) > 1e-6:  # a verdict this close to zero is not decided by the reference
+                    assert unstable == (margin > 0)
+                lo, hi = ref.sufficient_bounds(arm, q, S, code, rcond)
+                if min(abs(lo), abs(hi - 1)) > 1e-6:
+                    assert violates == (lo < -tol or hi > 1 + tol)
+            if formulation == "min_norm":
+                assert not v.violates.any()  # eqs. 15-16
+
+
+def test_cli_writes_table_json_and_figure(tmp_path):
+    out = tmp_path / "stab"
+    cmd = [sys.executable, "-m", "gen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+           "--samples", "2000", "--out", str(out)]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    folder = out / "an_hollerbach_2r"
+    summary = json.loads((folder / "stability.json").read_text())
+    assert [r["selection"] for r in summary["rows"]] == ["y", "x", "x y"]
+    assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
+    assert (folder / "stability.png").stat().st_size > 0 and "| y |" in (folder / "report.md").read_text()
+
+
+def test_bad_gains_exit_2(tmp_path):
+    cmd = [sys.executable, "-m", "gen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+           "--kp", "1,2,3", "--out", str(tmp_path)]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 2 and "positive gains" in result.stderr and "Traceback" not in result.stderr
