@@ -45,7 +45,8 @@ def _stability(args) -> int:
     out = Path(args.out) / arm.name
     lib = load(codegen(args.arm, out / "library"))
     result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
-    text = (f"# Stability of {arm.name}: {args.samples} configurations, kp = {kp.tolist()}, kv = {kv.tolist()}\n\n"
+    text = (f"# Stability of {arm.name}: {args.samples} samples, {result['configurations_per_selection']} "
+            f"configurations for each S, kp = {kp.tolist()}, kv = {kv.tolist()}\n\n"
             + stability.table(result) + f"\n\n{result['seconds']:.1f} s\n")
     (out / "report.md").write_text(text)
     summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
@@ -72,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     sweep = commands.add_parser("stability", help="fraction of the joint space where each formulation is "
                                 "locally unstable or violates eq. 13, for every 0/1 diagonal S")
     sweep.add_argument("arm", help="arm file (YAML)")
-    sweep.add_argument("--samples", type=int, default=10_000, help="configurations, uniform within the limits")
+    sweep.add_argument("--samples", type=int, default=100_000,
+                       help="(configuration, S) samples, split evenly over the selection matrices")
     sweep.add_argument("--kp", default=None, help="position gains, one or NQ comma-separated values (default 400)")
     sweep.add_argument("--kv", default=None, help="velocity gains, one or NQ comma-separated values (default 40)")
     sweep.add_argument("--seed", type=int, default=0, help="random seed of the samples")

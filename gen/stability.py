@@ -1,8 +1,11 @@
 """`hybridgen stability`: how often each formulation is locally unstable, or violates eq. 13,
 over an arm's joint space, for a set of selection matrices.
 
-Configurations are sampled uniformly within the joint limits (unlimited revolute joints in
-[-pi, pi], prismatic in [-0.5, 0.5] m). The verdicts come from the generated C library's
+A run draws N samples of (configuration, selection matrix): the N samples are split evenly
+over the selection matrices, and every selection matrix is evaluated on the same
+ceil(N / number of selections) configurations, so that the selections are compared on
+common samples. Configurations are uniform within the joint limits (unlimited revolute
+joints in [-pi, pi], prismatic in [-0.5, 0.5] m). The verdicts come from the generated C library's
 batch entry points (one ctypes call per chunk; ctypes releases the GIL, so chunks run on
 every core): a configuration is locally unstable when ``margin`` > 0, and violates eq. 13
 when lo < -CONDITION_TOL or hi > 1 + CONDITION_TOL.
@@ -13,7 +16,7 @@ import itertools
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +37,7 @@ def sample(arm: Arm, n: int, rng: np.random.Generator) -> np.ndarray:
 
 def diagonal_selections(arm: Arm) -> list[np.ndarray]:
     """Every 0/1 diagonal of the task rows but the zero matrix (which controls no position)."""
-    return [np.diag(bits).astype(float) for bits in itertools.product((0, 1), repeat=arm.nt) if any(bits)]
+    return [np.diag(bits).astype(float) for bits in itertools.product((1, 0), repeat=arm.nt) if any(bits)]
 
 
 def label(arm: Arm, S: np.ndarray) -> str:
@@ -49,45 +52,48 @@ class Verdicts:
     failed: np.ndarray  # a C status other than OK (e.g. ORIGINAL at a singular J)
 
 
-def evaluate(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, workers: int) -> Verdicts:
+def evaluate(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str) -> Verdicts:
     tol = lib.manifest["numerics"]["condition_tol"]
-
-    def chunk(part):
-        _, _, _, margin, status = lib.poles_batch(part, S, kp, kv, formulation)
-        lo, hi, status2 = lib.sufficient_condition_batch(part, S, formulation)
+    parts = []
+    for i in range(0, len(qs), CHUNK):
+        _, _, _, margin, status = lib.poles_batch(qs[i:i + CHUNK], S, kp, kv, formulation)
+        lo, hi, status2 = lib.sufficient_condition_batch(qs[i:i + CHUNK], S, formulation)
         failed = (status != 0) | (status2 != 0)
-        return (margin > 0) & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed
-
-    parts = [qs[i:i + CHUNK] for i in range(0, len(qs), CHUNK)]
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(chunk, parts))
-    return Verdicts(*(np.concatenate([r[k] for r in results]) for k in range(3)))
+        parts.append(((margin > 0) & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed))
+    return Verdicts(*(np.concatenate([p[k] for p in parts]) for k in range(3)))
 
 
 def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: int | None = None,
         progress=sys.stderr) -> dict:
-    workers = workers or os.cpu_count() or 1
-    qs = sample(arm, samples, np.random.default_rng(seed))
     selections = diagonal_selections(arm)
-    rows, verdicts, start = [], {}, time.perf_counter()
-    for i, S in enumerate(selections):
-        row = {"selection": label(arm, S)}
-        for formulation in FORMULATIONS:
-            v = evaluate(lib, qs, S, kp, kv, formulation, workers)
-            verdicts[(row["selection"], formulation)] = v
-            row[f"{formulation}_unstable"] = float(v.unstable.mean())
-            row[f"{formulation}_violates"] = float(v.violates.mean())
-            row[f"{formulation}_failed"] = float(v.failed.mean())
-        rows.append(row)
-        if progress is not None:
-            done = (i + 1) / len(selections)
-            bar = "#" * int(30 * done)
-            print(f"\r[{bar:<30}] {i + 1}/{len(selections)} selections, {samples} samples, "
-                  f"{time.perf_counter() - start:.1f} s", end="", file=progress, flush=True)
+    per_selection = -(-samples // len(selections))
+    qs = sample(arm, per_selection, np.random.default_rng(seed))
+    tasks = [(label(arm, S), S, formulation) for S in selections for formulation in FORMULATIONS]
+    verdicts, start = {}, time.perf_counter()
+    # ctypes releases the GIL during each call, so the tasks run on every core.
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        futures = {pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
+                   for name, S, formulation in tasks}
+        for done, future in enumerate(as_completed(futures), 1):
+            verdicts[futures[future]] = future.result()
+            if progress is not None:
+                bar = "#" * (30 * done // len(tasks))
+                print(f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} configurations, "
+                      f"{time.perf_counter() - start:.1f} s", end="", file=progress, flush=True)
     if progress is not None:
         print(file=progress)
-    return {"arm": arm.name, "samples": samples, "seed": seed, "kp": list(kp), "kv": list(kv),
-            "seconds": time.perf_counter() - start, "rows": rows, "qs": qs, "verdicts": verdicts}
+    rows = []
+    for name in dict.fromkeys(name for name, _, _ in tasks):
+        row = {"selection": name}
+        for formulation in FORMULATIONS:
+            v = verdicts[(name, formulation)]
+            row.update({f"{formulation}_unstable": float(v.unstable.mean()),
+                        f"{formulation}_violates": float(v.violates.mean()),
+                        f"{formulation}_failed": float(v.failed.mean())})
+        rows.append(row)
+    return {"arm": arm.name, "samples": samples, "configurations_per_selection": per_selection, "seed": seed,
+            "kp": list(kp), "kv": list(kv), "seconds": time.perf_counter() - start, "rows": rows, "qs": qs,
+            "verdicts": verdicts}
 
 
 def table(result: dict) -> str:

@@ -13,7 +13,7 @@ from gen import stability
 def test_verdicts_match_reference(compiled):
     arm, lib = compiled("planar_3r")
     kp, kv = stability.gains("300,200,100", 3, 0), stability.gains("30", 3, 0)
-    result = stability.run(arm, lib, 400, kp, kv, seed=4, progress=None)
+    result = stability.run(arm, lib, 1200, kp, kv, seed=4, progress=None)  # 3 selections x 400
     rcond, tol = lib.manifest["numerics"]["rank_rtol"], lib.manifest["numerics"]["condition_tol"]
     for S in stability.diagonal_selections(arm):
         for formulation, code in (("original", ref.ORIGINAL), ("min_norm", ref.MIN_NORM)):
@@ -39,7 +39,7 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     assert result.returncode == 0, result.stderr
     folder = out / "an_hollerbach_2r"
     summary = json.loads((folder / "stability.json").read_text())
-    assert [r["selection"] for r in summary["rows"]] == ["y", "x", "x y"]
+    assert [r["selection"] for r in summary["rows"]] == ["x y", "x", "y"]
     assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
     assert (folder / "stability.png").stat().st_size > 0 and "| y |" in (folder / "report.md").read_text()
 
