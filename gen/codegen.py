@@ -5,15 +5,29 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from . import armfile, build, emit, kernels, model
+from . import armfile, build, emit, footprint, kernels, model
 
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
-    """File name -> text of every generated file for ``arm``."""
+    """File name -> text of every generated file for ``arm``.
+
+    The sources are compiled once here to measure their stack and code size (recorded in
+    the manifest and the header), with the host compiler and the library's own flags.
+    """
     if real not in emit.NUMERICS:
         raise ValueError(f"real must be one of {sorted(emit.NUMERICS)}, got {real!r}")
     printed = kernels.build(model.build(arm), arm.task_indices, arm.name, real)
-    return emit.render(emit.manifest(arm, printed, real), printed)
+    spec = emit.manifest(arm, printed, real)
+    files = emit.render(spec, printed)
+    cc = build.compiler()
+    flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, text in files.items():
+            (Path(tmp) / name).write_text(text)
+        measured = footprint.measure([cc, *flags], Path(tmp) / f"{arm.name}.c",
+                                     [f"{arm.name}_{f['name']}" for f in spec["functions"]])
+    spec["footprint"] = {"compiler": footprint.compiler_id(cc), "flags": " ".join(flags), **measured}
+    return emit.render(spec, printed)
 
 
 def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double") -> Path:

@@ -1,10 +1,25 @@
 """The committed generated/ folders are exactly what the generator writes today, and codegen
-is deterministic. After an intended change: `make test_update` and commit the diff."""
+is deterministic. After an intended change: `make test_update` and commit the diff.
+
+The stack and code-size figures (manifest "footprint", the header's "Footprint" comment) are
+measured by the host compiler: they are compared only when this machine's compiler is the one
+that measured them; everything else is compared byte for byte regardless."""
+import json
+import re
+
 import pytest
 
 from conftest import BUNDLED, ROOT
-from gen import armfile
+from gen import armfile, build, footprint
 from gen.codegen import generate
+
+
+def without_footprint(file: str, text: str) -> str:
+    if file == "manifest.json":
+        spec = json.loads(text)
+        spec.pop("footprint")
+        return json.dumps(spec, indent=2, sort_keys=True)
+    return re.sub(r" \*\n \* Footprint, measured.*?see manifest.json.*?\n", "", text, flags=re.S)
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -13,13 +28,26 @@ def test_committed_output_is_fresh(name):
     folder = ROOT / "generated" / name
     committed = {p.name for p in folder.iterdir() if not p.name.endswith(".so")}
     assert committed == set(files), f"generated/{name}: files differ; run `make test_update`"
+    measured_by = json.loads((folder / "manifest.json").read_text())["footprint"]["compiler"]
+    same_compiler = measured_by == footprint.compiler_id(build.compiler())
     for file, text in files.items():
-        assert (folder / file).read_text() == text, f"generated/{name}/{file} is stale; run `make test_update`"
+        old = (folder / file).read_text()
+        if not same_compiler:
+            old, text = without_footprint(file, old), without_footprint(file, text)
+        assert old == text, f"generated/{name}/{file} is stale; run `make test_update`"
 
 
-def test_deterministic():
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_deterministic(real):
     arm = armfile.load(ROOT / "arms" / "puma560.yaml")
-    assert generate(arm) == generate(arm)
+    assert generate(arm, real) == generate(arm, real)
+
+
+def test_footprint_comparison_ignores_only_the_footprint():
+    files = generate(armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml"))
+    header = without_footprint("an_hollerbach_2r.h", files["an_hollerbach_2r.h"])
+    assert "Footprint" not in header and "AN_HOLLERBACH_2R_NQ" in header
+    assert "footprint" not in without_footprint("manifest.json", files["manifest.json"])
 
 
 @pytest.mark.parametrize("name", BUNDLED)

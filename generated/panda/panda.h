@@ -29,6 +29,11 @@
  * singular values <= PANDA_RANK_RTOL * sigma_max are treated as zero, so at and near a
  * singular configuration MIN_NORM returns the pseudoinverse of the nearest lower-rank S J
  * (finite, no damping). ORIGINAL with a square J of lower rank returns PANDA_ERR_SINGULAR.
+ *
+ * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -fno-tree-loop-distribute-patterns):
+ *   worst-case stack 3632 bytes (panda_closed_loop, libm frames
+ *   excluded), code 163941 bytes, data + bss 0 bytes.
+ *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 #ifndef PANDA_H
 #define PANDA_H

@@ -14,7 +14,7 @@
 
 typedef puma560_real real;
 
-enum { NQ = PUMA560_NQ, NT = PUMA560_NT, MAXDIM = NQ > NT ? NQ : NT };
+enum { NQ = PUMA560_NQ, NT = PUMA560_NT, MAXDIM = NQ > NT ? NQ : NT, MINDIM = NQ < NT ? NQ : NT };
 
 static const real EPS = 2.220446049250313e-16; /* unit roundoff of double */
 
@@ -7072,40 +7072,76 @@ static int eigenvalues(real *a, int n, real *re, real *im)
   return status;
 }
 
+/* The request is valid: a known formulation and a symmetric idempotent S. */
+static int check_request(const real *S, int formulation)
+{
+  if (formulation != PUMA560_ORIGINAL && formulation != PUMA560_MIN_NORM) return PUMA560_ERR_BAD_FORMULATION;
+  return check_selection(S);
+}
+
+/* P (NQ x NT): xe -> theta_es of the formulation, at q. */
+static int selected_projection(const real *q, const real *S, int formulation, real *P)
+{
+  real J[NT * NQ];
+  int status = check_request(S, formulation);
+  if (status != PUMA560_OK) return status;
+  puma560_k_jacobian(q, J);
+  return projection_map(J, S, formulation, P);
+}
+
 /* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
 static int selected_map(const real *q, const real *S, int formulation, real *P, real *T)
 {
   real J[NT * NQ];
-  if (formulation != PUMA560_ORIGINAL && formulation != PUMA560_MIN_NORM) return PUMA560_ERR_BAD_FORMULATION;
-  int status = check_selection(S);
+  int status = selected_projection(q, S, formulation, P);
   if (status != PUMA560_OK) return status;
   puma560_k_jacobian(q, J);
-  status = projection_map(J, S, formulation, P);
-  if (status == PUMA560_OK) matmul(P, J, T, NQ, NT, NQ);
-  return status;
+  matmul(P, J, T, NQ, NT, NQ);
+  return PUMA560_OK;
 }
 
-/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel. */
-static int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv, int formulation,
-                              real *A)
+/* The stack depth of a call path is the sum of its frames: the phases below are kept out
+   of their callers' frames (GCC and Clang), so that no big kernel runs under a big frame. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#else
+#define NOINLINE
+#endif
+
+/* M(q) factored in place as L L^T (ERR_SINGULAR if it is not positive definite). */
+static NOINLINE int inertia_factor(const real *q, real *L)
 {
-  real P[NQ * NT], T[NQ * NQ], K[NQ * NQ], D[NQ * NQ], M[NQ * NQ], x[NQ];
+  puma560_k_inertia(q, L);
+  return cholesky(L);
+}
+
+/* T alone: the map P lives only in this frame (keeps the callers' stack small). */
+static NOINLINE int selected_map_only(const real *q, const real *S, int formulation, real *T)
+{
+  real P[NQ * NT];
+  return selected_map(q, S, formulation, P, T);
+}
+
+/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel; L = chol(M). */
+static NOINLINE int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv,
+                                       int formulation, const real *L, real *A)
+{
+  real P[NQ * NT], x[NQ];
+  real *const K = A, *const D = A + NQ * NQ; /* A's top NQ rows hold K and D until the end */
   zero(A, NS * NS);
-  int status = selected_map(q, S, formulation, P, T);
-  if (status != PUMA560_OK) return status;
-  puma560_k_inertia(q, M);
-  status = cholesky(M);
+  int status = selected_projection(q, S, formulation, P);
   if (status != PUMA560_OK) return status;
   puma560_k_closed_loop(q, P, kp, kv, K, D);
-  for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
   for (int j = 0; j < NQ; ++j) {
     for (int i = 0; i < NQ; ++i) x[i] = K[i * NQ + j];
-    cholesky_solve(M, x, x);
+    cholesky_solve(L, x, x);
     for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + j] = x[i];
     for (int i = 0; i < NQ; ++i) x[i] = D[i * NQ + j];
-    cholesky_solve(M, x, x);
+    cholesky_solve(L, x, x);
     for (int i = 0; i < NQ; ++i) A[(NQ + i) * NS + NQ + j] = x[i];
   }
+  zero(A, NQ * NS);
+  for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
   return PUMA560_OK;
 }
 
@@ -7114,32 +7150,27 @@ static int closed_loop_matrix(const real *q, const real *S, const real *kp, cons
  * SVD, C = the v_k^T, rank r), det(s^2 I + s M^-1 Kv T + M^-1 Kp T) =
  * s^(2(NQ - r)) det(s^2 I + s C M^-1 Kv B + C M^-1 Kp B): the 2(NQ - r) structural
  * zeros are exact, the rest are the eigenvalues of the 2r x 2r reduced system.
+ * T is destroyed; L = chol(M).
  */
-static int closed_loop_poles(const real *q, const real *S, const real *kp, const real *kv, int formulation,
-                             real *re, real *im, int *n_structural, real *margin)
+static NOINLINE int closed_loop_poles(real *T, const real *L, const real *kp, const real *kv, real *re,
+                                      real *im, int *n_structural, real *margin)
 {
-  real P[NQ * NT], T[NQ * NQ], U[NQ * NQ], V[NQ * NQ], norm2[NQ], M[NQ * NQ], Ar[NS * NS], x[NQ];
+  /* T is overwritten by U of its SVD; r <= min(NQ, NT), so the reduced system fits Ar. */
+  real V[NQ * NQ], norm2[NQ], Ar[4 * MINDIM * MINDIM], x[NQ];
+  real *const U = T;
   int keep[NQ], r = 0;
-  zero(re, NS);
-  zero(im, NS);
-  *n_structural = 0;
-  *margin = 0;
-  int status = selected_map(q, S, formulation, P, T);
-  if (status == PUMA560_OK) status = jacobi_svd(T, NQ, NQ, U, V, norm2);
-  if (status != PUMA560_OK) return status;
-  puma560_k_inertia(q, M);
-  status = cholesky(M);
+  int status = jacobi_svd(T, NQ, NQ, U, V, norm2);
   if (status != PUMA560_OK) return status;
   for (int k = 0; k < NQ; ++k)
     if (kept(norm2, NQ, k)) keep[r++] = k;
   const int n = 2 * r;
-  zero(Ar, NS * NS);
+  zero(Ar, 4 * MINDIM * MINDIM);
   for (int c = 0; c < r; ++c) Ar[c * n + r + c] = 1;
   for (int a = 0; a < r; ++a)
     for (int half = 0; half < 2; ++half) { /* half 0: -C M^-1 Kp B, half 1: -C M^-1 Kv B */
       const real *gain = half == 0 ? kp : kv;
       for (int i = 0; i < NQ; ++i) x[i] = gain[i] * U[i * NQ + keep[a]];
-      cholesky_solve(M, x, x);
+      cholesky_solve(L, x, x);
       for (int c = 0; c < r; ++c) {
         real dot = 0;
         for (int i = 0; i < NQ; ++i) dot += V[i * NQ + keep[c]] * x[i];
@@ -7157,9 +7188,9 @@ static int closed_loop_poles(const real *q, const real *S, const real *kp, const
 /* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
 static int condition_bounds(const real *q, const real *S, int formulation, real *lo, real *hi)
 {
-  real P[NQ * NT], T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
+  real T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
   *lo = *hi = 0;
-  int status = selected_map(q, S, formulation, P, T);
+  int status = selected_map_only(q, S, formulation, T);
   if (status != PUMA560_OK) return status;
   for (int i = 0; i < NQ; ++i)
     for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
@@ -7313,7 +7344,11 @@ int puma560_closed_loop(const real q[NQ], const real S[NT * NT], const real kp[N
   zero(A, NS * NS);
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
     return PUMA560_ERR_NONFINITE;
-  return finish(closed_loop_matrix(q, S, kp, kv, formulation, A), A, NS * NS);
+  real L[NQ * NQ];
+  int status = check_request(S, formulation);
+  if (status == PUMA560_OK) status = inertia_factor(q, L);
+  if (status == PUMA560_OK) status = closed_loop_matrix(q, S, kp, kv, formulation, L, A);
+  return finish(status, A, NS * NS);
 }
 
 int puma560_eigvals(const real A[NS * NS], real re[NS], real im[NS])
@@ -7342,7 +7377,11 @@ static int poles_checked(const real *q, const real *S, const real *kp, const rea
   *margin = 0;
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
     return PUMA560_ERR_NONFINITE;
-  int status = closed_loop_poles(q, S, kp, kv, formulation, re, im, n_structural, margin);
+  real L[NQ * NQ], T[NQ * NQ];
+  int status = check_request(S, formulation);
+  if (status == PUMA560_OK) status = inertia_factor(q, L);
+  if (status == PUMA560_OK) status = selected_map_only(q, S, formulation, T);
+  if (status == PUMA560_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
   if (status == PUMA560_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
     status = PUMA560_ERR_NONFINITE;
   if (status != PUMA560_OK) {

@@ -1,0 +1,70 @@
+"""Stack and code size of generated C, measured by the compiler that builds it.
+
+Stack: GCC's ``-fcallgraph-info=su`` gives every function's frame ("static", or
+"dynamic,bounded" with its bound) and its calls; the worst case of a public function is its
+frame plus the worst of its callees, over the (acyclic) call graph. libm's own frames are
+not included. Code size: ``size`` of the object.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+_NODE = re.compile(r'node: \{ title: "(?P<title>[^"]+)" label: "(?P<label>[^"]+)"')
+_EDGE = re.compile(r'edge: \{ sourcename: "(?P<source>[^"]+)" targetname: "(?P<target>[^"]+)"')
+_FRAME = re.compile(r"\\n(\d+) bytes \((static|dynamic|dynamic,bounded)\)")
+
+
+class FootprintError(RuntimeError):
+    """The call graph could not be measured (e.g. a frame of dynamic size)."""
+
+
+def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:
+    """Worst-case stack bytes of each named function, from a ``-fcallgraph-info=su`` file."""
+    frames, calls = {}, {}
+    for m in _NODE.finditer(callgraph):
+        name = m["label"].split("\\n")[0]
+        frame = _FRAME.search(m["label"])
+        if frame is not None:
+            if frame[2] == "dynamic":  # "dynamic,bounded" reports its bound, which is what we want
+                raise FootprintError(f"{name} has a frame of unbounded dynamic size")
+            frames[m["title"]] = (name, int(frame[1]))
+    for m in _EDGE.finditer(callgraph):
+        calls.setdefault(m["source"], set()).add(m["target"])
+    memo: dict[str, int] = {}
+
+    def depth(title: str) -> int:
+        if title not in memo:
+            own = frames.get(title, (title, 0))[1]  # 0: a libm or builtin function
+            memo[title] = own + max((depth(t) for t in calls.get(title, ())), default=0)
+        return memo[title]
+
+    by_name = {name: title for title, (name, _) in frames.items()}
+    missing = [f for f in functions if f not in by_name]
+    if missing:
+        raise FootprintError(f"no call-graph entry for {missing}")
+    return {f: depth(by_name[f]) for f in functions}
+
+
+def measure(compiler: list[str], source: Path, functions: list[str], size_tool: str = "size") -> dict:
+    """Compile ``source`` to an object with ``compiler`` (command and flags); stack and size."""
+    with tempfile.TemporaryDirectory() as tmp:
+        obj = Path(tmp) / "unit.o"
+        command = [*compiler, "-c", str(source), "-o", str(obj), "-fcallgraph-info=su"]
+        result = subprocess.run(command, capture_output=True, text=True, cwd=tmp)
+        if result.returncode != 0:
+            raise FootprintError(f"{' '.join(command)}\n{result.stderr}")
+        stack = worst_stack((Path(tmp) / "unit.ci").read_text(), functions)
+        sizes = subprocess.run([size_tool, str(obj)], capture_output=True, text=True, check=True).stdout
+    text, data, bss = (int(v) for v in sizes.splitlines()[1].split()[:3])
+    worst = max(stack, key=stack.get)
+    return {"stack_bytes": stack, "worst_stack_bytes": stack[worst], "worst_stack_function": worst,
+            "code_bytes": text, "data_bytes": data, "bss_bytes": bss}
+
+
+def compiler_id(cc: str) -> str:
+    version = subprocess.run([cc, "-dumpfullversion"], capture_output=True, text=True, check=True).stdout.strip()
+    machine = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, check=True).stdout.strip()
+    return f"{Path(cc).name} {version} {machine}"
