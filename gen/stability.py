@@ -24,15 +24,10 @@ import numpy as np
 
 from .armfile import Arm
 from .loader import Library
+from .verify import sample_q
 
 FORMULATIONS = ("original", "min_norm")
 CHUNK = 5000
-
-
-def sample(arm: Arm, n: int, rng: np.random.Generator) -> np.ndarray:
-    lo = [j.limits[0] if j.limits else (-np.pi if j.revolute else -0.5) for j in arm.joints]
-    hi = [j.limits[1] if j.limits else (np.pi if j.revolute else 0.5) for j in arm.joints]
-    return rng.uniform(lo, hi, size=(n, arm.nq))
 
 
 def diagonal_selections(arm: Arm) -> list[np.ndarray]:
@@ -67,7 +62,7 @@ def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: in
         progress=sys.stderr) -> dict:
     selections = diagonal_selections(arm)
     per_selection = -(-samples // len(selections))
-    qs = sample(arm, per_selection, np.random.default_rng(seed))
+    qs = sample_q(arm, np.random.default_rng(seed), per_selection)
     tasks = [(label(arm, S), S, formulation) for S in selections for formulation in FORMULATIONS]
     verdicts, start = {}, time.perf_counter()
     # ctypes releases the GIL during each call, so the tasks run on every core.

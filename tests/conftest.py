@@ -3,20 +3,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from gen import armfile, build, load
+from gen.verify import sample_q  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
-
-
-def sample_q(arm: armfile.Arm, rng: np.random.Generator) -> np.ndarray:
-    """Uniform within the joint limits; unlimited joints: [-pi, pi] rad or [-0.5, 0.5] m."""
-    lo = [j.limits[0] if j.limits else (-np.pi if j.revolute else -0.5) for j in arm.joints]
-    hi = [j.limits[1] if j.limits else (np.pi if j.revolute else 0.5) for j in arm.joints]
-    return rng.uniform(lo, hi)
 
 
 @pytest.fixture(scope="session")

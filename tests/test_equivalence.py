@@ -1,17 +1,18 @@
-"""Every C function of every bundled arm equals the numpy reference at 1000 random configurations."""
+"""Every C function of every bundled arm equals the numpy reference at 1000 random cases
+(gen/verify.py: the calls, and the tolerance of each)."""
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, sample_q
-from equivalence import check_configuration
+from conftest import BUNDLED
+from gen import verify
 
-N_CONFIGURATIONS = 1000
+N_CASES = 1000
+RTOL = 1e-10
 
 
 @pytest.mark.parametrize("name", BUNDLED)
-def test_random_configurations(compiled, name):
+def test_random_cases(compiled, name):
     arm, lib = compiled(name)
     rng = np.random.default_rng(20261213)
-    for _ in range(N_CONFIGURATIONS):
-        q = sample_q(arm, rng)
-        check_configuration(arm, lib, q, rng.normal(size=arm.nq), rng, sample_q)
+    for _ in range(N_CASES):
+        verify.check_case(arm, lib, verify.random_case(arm, rng), RTOL, lib.manifest["numerics"])

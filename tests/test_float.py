@@ -1,8 +1,8 @@
 """REAL=float: the same API on float, with no double arithmetic anywhere, against the reference.
 
 The reference runs in double at the float-rounded inputs. Tolerance: 1000 float eps
-(1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), the same scalings by
-conditioning otherwise (tests/equivalence.py). Issue 4 refines these per function.
+(1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), with the same scalings
+by conditioning (gen/verify.py).
 """
 import re
 import subprocess
@@ -10,9 +10,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, ROOT, sample_q
-from equivalence import check_configuration
-from gen import load
+from conftest import BUNDLED, ROOT
+from gen import armfile, load, verify
 from gen.codegen import codegen
 
 RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
@@ -37,14 +36,7 @@ def test_no_double_arithmetic(float_libs, name):
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_float_matches_reference(float_libs, name):
-    from gen import armfile
     arm, lib = armfile.load(ROOT / "arms" / f"{name}.yaml"), load(float_libs[name])
     rng = np.random.default_rng(99)
-
-    def rounded(arm_, rng_):
-        return sample_q(arm_, rng_).astype(np.float32).astype(float)
-
     for _ in range(200):
-        q = rounded(arm, rng)
-        qd = rng.normal(size=arm.nq).astype(np.float32).astype(float)
-        check_configuration(arm, lib, q, qd, rng, rounded, RTOL_FLOAT)
+        verify.check_case(arm, lib, verify.random_case(arm, rng, np.float32), RTOL_FLOAT, lib.manifest["numerics"])

@@ -6,9 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import sample_q
-from equivalence import check_configuration
-from gen import HybridgenError, armfile, load
+from gen import HybridgenError, armfile, load, verify
 
 NEW_ARM = """
 name: scara_like
@@ -44,7 +42,7 @@ def test_new_arm_matches_reference(tmp_path):
     assert (lib.nq, lib.nt) == (4, 4)
     rng = np.random.default_rng(5)
     for _ in range(300):
-        check_configuration(arm, lib, sample_q(arm, rng), rng.normal(size=arm.nq), rng, sample_q)
+        verify.check_case(arm, lib, verify.random_case(arm, rng), 1e-10, lib.manifest["numerics"])
 
 
 def test_massless_arm_has_no_forward_dynamics(tmp_path):

@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from equivalence import RTOL, check, norm, random_selection, range_cond
+from gen.verify import check, norm, random_selection, range_cond
 from gen import HybridgenError
 from gen import reference as ref
+
+RTOL = 1e-10  # double; see gen/verify.py
 
 # Each is exactly singular (checked below with LAPACK's SVD: sigma_min/sigma_max < 1e-15).
 SINGULAR = {
@@ -47,14 +49,14 @@ def test_exactly_singular(compiled, name):
             xe = rng.normal(size=arm.nt)
             P = np.linalg.pinv(S @ J, rcond=rcond)
             got = lib.joint_error(q, S, xe, "min_norm")
-            check("min_norm", got, P @ xe, range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe))
+            check("min_norm", got, P @ xe, range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
             if arm.nq == arm.nt:
                 with pytest.raises(HybridgenError, match="ERR_SINGULAR"):
                     lib.joint_error(q, S, xe, "original")
             else:
                 Pj = np.linalg.pinv(J, rcond=rcond) @ S
                 check("original", lib.joint_error(q, S, xe, "original"), Pj @ xe,
-                      range_cond(J, rcond) * max(norm(Pj), 1.0) * norm(xe))
+                      range_cond(J, rcond) * max(norm(Pj), 1.0) * norm(xe), RTOL)
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -71,7 +73,7 @@ def test_near_singular(compiled, name):
                 xe = rng.normal(size=arm.nt)
                 P = np.linalg.pinv(S @ J, rcond=rcond)
                 check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
-                      range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe))
+                      range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
 
 
 @pytest.mark.parametrize("name", BUNDLED)

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from equivalence import check, norm, random_selection, range_cond
+from gen.verify import check, norm, random_selection, range_cond
 from gen import reference as ref
 from test_eigvals import EPS, condition_numbers, pairing
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)
+RTOL = 1e-10  # double; see gen/verify.py
 
 
 def gains(arm, rng):
@@ -39,7 +40,8 @@ def test_closed_loop_is_eq19(compiled, name):
         for formulation in FORMULATIONS:
             want = ref.closed_loop(arm, q, S, kp, kv, formulation, rcond)
             cond = np.linalg.cond(M) * range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
-            check(f"closed_loop[{formulation}]", lib.closed_loop(q, S, kp, kv, formulation), want, cond * norm(want))
+            check(f"closed_loop[{formulation}]", lib.closed_loop(q, S, kp, kv, formulation), want, cond * norm(want),
+                  RTOL)
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -80,7 +82,7 @@ def test_sufficient_condition(compiled, name):
             want = ref.sufficient_bounds(arm, q, S, formulation, numerics["rank_rtol"])
             T = ref.selected_map(arm, q, S, formulation, numerics["rank_rtol"])
             cond = range_cond(S @ J if formulation == ref.MIN_NORM else J, numerics["rank_rtol"])
-            check(f"sufficient_condition[{formulation}]", [lo, hi], want, cond * max(1.0, norm(T)))
+            check(f"sufficient_condition[{formulation}]", [lo, hi], want, cond * max(1.0, norm(T)), RTOL)
             if formulation == ref.MIN_NORM:  # eqs. 15-16: the orthogonal projector always satisfies eq. 13
                 assert lo >= -numerics["condition_tol"] and hi <= 1 + numerics["condition_tol"]
 
