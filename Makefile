@@ -8,7 +8,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update paper clean
+.PHONY: codegen test test_update paper firmware-check clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ test: $(STAMP)
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --out build/paper
+
+## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
+firmware-check: $(STAMP)
+	$(BIN)/hybridgen firmware-check
 
 ## test_update: regenerate every bundled arm's committed generated/ folder
 test_update: $(STAMP)

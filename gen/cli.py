@@ -57,6 +57,38 @@ def _stability(args) -> int:
     return 0
 
 
+def _firmware_check(args) -> int:
+    from pathlib import Path
+
+    from . import firmware
+
+    missing = firmware.missing_tools()
+    if missing:
+        print(f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install gcc-arm-none-eabi "
+              "libnewlib-arm-none-eabi qemu-system-arm)", file=sys.stderr)
+        return 2
+    arms = args.arms or sorted(str(p) for p in Path("arms").glob("*.yaml"))
+    print("| arm | real | target | compiles, libm only, no static state | undefined symbols | worst stack (bytes) "
+          "| code (bytes) | QEMU vs numpy reference |")
+    print("|---|---|---|---|---|---|---|---|")
+    failed = False
+    for arm in arms:
+        for real in ("double", "float"):
+            try:
+                row = firmware.check_arm(Path(arm), real, Path(args.out))
+            except (firmware.footprint.FootprintError, BuildError) as exc:
+                print(f"| {Path(arm).stem} | {real} | {firmware.TARGETS[real].cpu} | FAILED: {str(exc).splitlines()[-1]} "
+                      "| | | | |")
+                failed = True
+                continue
+            ok = row["allowed"] and row["qemu"].startswith("ok")
+            failed |= not ok
+            print(f"| {row['arm']} | {real} | {row['target']} | {'yes' if row['allowed'] else 'NO: ' + ' '.join(row['foreign'] + row['mutable'])} "
+                  f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} ({row['worst_stack_function']}) "
+                  f"| {row['code_bytes']} | {row['qemu']} |", flush=True)
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
@@ -80,6 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument("--seed", type=int, default=0, help="random seed of the samples")
     sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
     sweep.set_defaults(run=_stability)
+    fw = commands.add_parser("firmware-check", help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
+                             "report symbols, stack and size, and compare a QEMU run with the reference")
+    fw.add_argument("arms", nargs="*", help="arm files (default: every file in arms/)")
+    fw.add_argument("--out", default="build/firmware", help="where the generated folders go")
+    fw.set_defaults(run=_firmware_check)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

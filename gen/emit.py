@@ -147,5 +147,7 @@ def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
     return {
         f"{name}.h": env.get_template("header.h.jinja").render(context),
         f"{name}.c": env.get_template("source.c.jinja").render(context),
+        "CMakeLists.txt": env.get_template("CMakeLists.txt.jinja").render(context),
+        f"{name}.mk": env.get_template("library.mk.jinja").render(context),
         "manifest.json": json.dumps(spec, indent=2, sort_keys=True) + "\n",
     }

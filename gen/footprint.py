@@ -48,20 +48,29 @@ def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:
     return {f: depth(by_name[f]) for f in functions}
 
 
-def measure(compiler: list[str], source: Path, functions: list[str], size_tool: str = "size") -> dict:
-    """Compile ``source`` to an object with ``compiler`` (command and flags); stack and size."""
+def measure(compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "") -> dict:
+    """Compile ``source`` to an object with ``compiler`` (command and flags): worst stack per
+    function, section sizes, the undefined symbols (what it needs from outside) and any
+    writable data or bss symbol (mutable static state)."""
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "unit.o"
-        command = [*compiler, "-c", str(source), "-o", str(obj), "-fcallgraph-info=su"]
+        command = [*compiler, "-c", str(Path(source).resolve()), "-o", str(obj), "-fcallgraph-info=su"]
         result = subprocess.run(command, capture_output=True, text=True, cwd=tmp)
         if result.returncode != 0:
             raise FootprintError(f"{' '.join(command)}\n{result.stderr}")
         stack = worst_stack((Path(tmp) / "unit.ci").read_text(), functions)
-        sizes = subprocess.run([size_tool, str(obj)], capture_output=True, text=True, check=True).stdout
+        sizes = _tool(f"{binutils_prefix}size", obj)
+        symbols = [line.split() for line in _tool(f"{binutils_prefix}nm", obj).splitlines()]
     text, data, bss = (int(v) for v in sizes.splitlines()[1].split()[:3])
     worst = max(stack, key=stack.get)
     return {"stack_bytes": stack, "worst_stack_bytes": stack[worst], "worst_stack_function": worst,
-            "code_bytes": text, "data_bytes": data, "bss_bytes": bss}
+            "code_bytes": text, "data_bytes": data, "bss_bytes": bss,
+            "undefined": sorted({s[-1] for s in symbols if s[-2] == "U"}),
+            "mutable": sorted({s[-1] for s in symbols if len(s) == 3 and s[1] in "dDbB"})}
+
+
+def _tool(tool: str, obj: Path) -> str:
+    return subprocess.run([tool, str(obj)], capture_output=True, text=True, check=True).stdout
 
 
 def compiler_id(cc: str) -> str:

@@ -60,7 +60,7 @@ def check(name, got, want, scale, rtol):
         raise Mismatch(f"{name}: non-finite output {got}")
     if not err <= rtol * scale:
         raise Mismatch(f"{name}: error {err:.3e} > {rtol:.1e} x scale {scale:.3e}\n got {got}\n want {want}")
-    return err / scale if scale > 0 else 0.0
+    return err / (rtol * scale) if scale > 0 else 0.0
 
 
 def range_cond(A, rcond) -> float:

@@ -35,6 +35,28 @@
  *   excluded), code 20509 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
+/*
+ * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
+ *
+ *   #include "an_hollerbach_2r.h"
+ *   static an_hollerbach_2r_real q[AN_HOLLERBACH_2R_NQ], qd[AN_HOLLERBACH_2R_NQ], tau[AN_HOLLERBACH_2R_NQ], f[AN_HOLLERBACH_2R_NT];
+ *   static const an_hollerbach_2r_real S[AN_HOLLERBACH_2R_NT * AN_HOLLERBACH_2R_NT] = { ... };  -- 1 = position-controlled row
+ *   static const an_hollerbach_2r_real kp[AN_HOLLERBACH_2R_NQ] = { ... }, kv[AN_HOLLERBACH_2R_NQ] = { ... }, kf[AN_HOLLERBACH_2R_NT] = { ... };
+ *   an_hollerbach_2r_real T_des[16], f_des[AN_HOLLERBACH_2R_NT];                         -- set by your planner
+ *
+ *   void control_tick(void)                                         -- every 1 ms
+ *   {
+ *     read_sensors(q, qd);
+ *     read_force_sensor(f);
+ *     if (an_hollerbach_2r_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, AN_HOLLERBACH_2R_MIN_NORM, tau) != AN_HOLLERBACH_2R_OK)
+ *       for (int i = 0; i < AN_HOLLERBACH_2R_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     write_torques(tau);
+ *   }
+ *
+ * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
+ * AN_HOLLERBACH_2R_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
+ * AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE at their caps.
+ */
 #ifndef AN_HOLLERBACH_2R_H
 #define AN_HOLLERBACH_2R_H
 

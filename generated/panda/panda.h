@@ -35,6 +35,28 @@
  *   excluded), code 163941 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
+/*
+ * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
+ *
+ *   #include "panda.h"
+ *   static panda_real q[PANDA_NQ], qd[PANDA_NQ], tau[PANDA_NQ], f[PANDA_NT];
+ *   static const panda_real S[PANDA_NT * PANDA_NT] = { ... };  -- 1 = position-controlled row
+ *   static const panda_real kp[PANDA_NQ] = { ... }, kv[PANDA_NQ] = { ... }, kf[PANDA_NT] = { ... };
+ *   panda_real T_des[16], f_des[PANDA_NT];                         -- set by your planner
+ *
+ *   void control_tick(void)                                         -- every 1 ms
+ *   {
+ *     read_sensors(q, qd);
+ *     read_force_sensor(f);
+ *     if (panda_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PANDA_MIN_NORM, tau) != PANDA_OK)
+ *       for (int i = 0; i < PANDA_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     write_torques(tau);
+ *   }
+ *
+ * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
+ * PANDA_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
+ * PANDA_ERR_NO_CONVERGENCE at their caps.
+ */
 #ifndef PANDA_H
 #define PANDA_H
 

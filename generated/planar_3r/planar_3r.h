@@ -35,6 +35,28 @@
  *   excluded), code 26109 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
+/*
+ * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
+ *
+ *   #include "planar_3r.h"
+ *   static planar_3r_real q[PLANAR_3R_NQ], qd[PLANAR_3R_NQ], tau[PLANAR_3R_NQ], f[PLANAR_3R_NT];
+ *   static const planar_3r_real S[PLANAR_3R_NT * PLANAR_3R_NT] = { ... };  -- 1 = position-controlled row
+ *   static const planar_3r_real kp[PLANAR_3R_NQ] = { ... }, kv[PLANAR_3R_NQ] = { ... }, kf[PLANAR_3R_NT] = { ... };
+ *   planar_3r_real T_des[16], f_des[PLANAR_3R_NT];                         -- set by your planner
+ *
+ *   void control_tick(void)                                         -- every 1 ms
+ *   {
+ *     read_sensors(q, qd);
+ *     read_force_sensor(f);
+ *     if (planar_3r_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PLANAR_3R_MIN_NORM, tau) != PLANAR_3R_OK)
+ *       for (int i = 0; i < PLANAR_3R_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     write_torques(tau);
+ *   }
+ *
+ * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
+ * PLANAR_3R_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
+ * PLANAR_3R_ERR_NO_CONVERGENCE at their caps.
+ */
 #ifndef PLANAR_3R_H
 #define PLANAR_3R_H
 

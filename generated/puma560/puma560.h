@@ -35,6 +35,28 @@
  *   excluded), code 84749 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
+/*
+ * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
+ *
+ *   #include "puma560.h"
+ *   static puma560_real q[PUMA560_NQ], qd[PUMA560_NQ], tau[PUMA560_NQ], f[PUMA560_NT];
+ *   static const puma560_real S[PUMA560_NT * PUMA560_NT] = { ... };  -- 1 = position-controlled row
+ *   static const puma560_real kp[PUMA560_NQ] = { ... }, kv[PUMA560_NQ] = { ... }, kf[PUMA560_NT] = { ... };
+ *   puma560_real T_des[16], f_des[PUMA560_NT];                         -- set by your planner
+ *
+ *   void control_tick(void)                                         -- every 1 ms
+ *   {
+ *     read_sensors(q, qd);
+ *     read_force_sensor(f);
+ *     if (puma560_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PUMA560_MIN_NORM, tau) != PUMA560_OK)
+ *       for (int i = 0; i < PUMA560_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     write_torques(tau);
+ *   }
+ *
+ * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
+ * PUMA560_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
+ * PUMA560_ERR_NO_CONVERGENCE at their caps.
+ */
 #ifndef PUMA560_H
 #define PUMA560_H
 

@@ -35,6 +35,28 @@
  *   excluded), code 83861 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
+/*
+ * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
+ *
+ *   #include "stanford.h"
+ *   static stanford_real q[STANFORD_NQ], qd[STANFORD_NQ], tau[STANFORD_NQ], f[STANFORD_NT];
+ *   static const stanford_real S[STANFORD_NT * STANFORD_NT] = { ... };  -- 1 = position-controlled row
+ *   static const stanford_real kp[STANFORD_NQ] = { ... }, kv[STANFORD_NQ] = { ... }, kf[STANFORD_NT] = { ... };
+ *   stanford_real T_des[16], f_des[STANFORD_NT];                         -- set by your planner
+ *
+ *   void control_tick(void)                                         -- every 1 ms
+ *   {
+ *     read_sensors(q, qd);
+ *     read_force_sensor(f);
+ *     if (stanford_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, STANFORD_MIN_NORM, tau) != STANFORD_OK)
+ *       for (int i = 0; i < STANFORD_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     write_torques(tau);
+ *   }
+ *
+ * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
+ * STANFORD_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
+ * STANFORD_ERR_NO_CONVERGENCE at their caps.
+ */
 #ifndef STANFORD_H
 #define STANFORD_H
 
