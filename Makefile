@@ -8,7 +8,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update paper firmware-check clean
+.PHONY: codegen test test_update paper firmware-check robustness fuzz clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,15 @@ paper: $(STAMP)
 ## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
 firmware-check: $(STAMP)
 	$(BIN)/hybridgen firmware-check
+
+## robustness: bad arm files, fault checks under ASan/UBSan and valgrind, 10 s of fuzzing per function
+robustness: $(STAMP)
+	$(BIN)/hybridgen robustness
+
+## fuzz: the same with FUZZ_SECONDS (default 60) of libFuzzer per public function
+FUZZ_SECONDS ?= 60
+fuzz: $(STAMP)
+	$(BIN)/hybridgen robustness --fuzz-seconds $(FUZZ_SECONDS)
 
 ## test_update: regenerate every bundled arm's committed generated/ folder
 test_update: $(STAMP)

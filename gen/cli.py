@@ -76,7 +76,7 @@ def _firmware_check(args) -> int:
         for real in ("double", "float"):
             try:
                 row = firmware.check_arm(Path(arm), real, Path(args.out))
-            except (firmware.footprint.FootprintError, BuildError) as exc:
+            except BuildError as exc:
                 print(f"| {Path(arm).stem} | {real} | {firmware.TARGETS[real].cpu} | FAILED: {str(exc).splitlines()[-1]} "
                       "| | | | |")
                 failed = True
@@ -87,6 +87,22 @@ def _firmware_check(args) -> int:
                   f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} ({row['worst_stack_function']}) "
                   f"| {row['code_bytes']} | {row['qemu']} |", flush=True)
     return 1 if failed else 0
+
+
+def _robustness(args) -> int:
+    from pathlib import Path
+
+    from . import robustness
+
+    missing = robustness.missing_tools()
+    if missing:
+        print(f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install clang valgrind)",
+              file=sys.stderr)
+        return 2
+    arms = [Path(a) for a in (args.arms or ["arms/an_hollerbach_2r.yaml", "arms/panda.yaml"])]
+    ok = robustness.report(arms, args.fuzz_seconds, Path(args.out), progress=lambda line: print(line, flush=True))
+    print("robustness: all checks passed" if ok else "robustness: FAILURES above")
+    return 0 if ok else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,6 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     fw.add_argument("arms", nargs="*", help="arm files (default: every file in arms/)")
     fw.add_argument("--out", default="build/firmware", help="where the generated folders go")
     fw.set_defaults(run=_firmware_check)
+    rb = commands.add_parser("robustness", help="malformed arm files, fault checks under ASan/UBSan and valgrind, "
+                             "libFuzzer on every public function")
+    rb.add_argument("arms", nargs="*", help="bundled arms to check (default: an_hollerbach_2r and panda)")
+    rb.add_argument("--fuzz-seconds", type=int, default=10, help="fuzzing time per public function, whole seconds")
+    rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
+    rb.set_defaults(run=_robustness)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

@@ -12,13 +12,16 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from .build import BuildError
+
 _NODE = re.compile(r'node: \{ title: "(?P<title>[^"]+)" label: "(?P<label>[^"]+)"')
 _EDGE = re.compile(r'edge: \{ sourcename: "(?P<source>[^"]+)" targetname: "(?P<target>[^"]+)"')
 _FRAME = re.compile(r"\\n(\d+) bytes \((static|dynamic|dynamic,bounded)\)")
 
 
-class FootprintError(RuntimeError):
-    """The call graph could not be measured (e.g. a frame of dynamic size)."""
+class FootprintError(BuildError):
+    """The code could not be compiled for measuring, or its call graph has a frame of
+    unbounded size."""
 
 
 def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:

@@ -1,0 +1,115 @@
+"""Bad input and faults: every malformed arm file is refused with its message and exit 2,
+nothing is half-written, and the C library keeps its invariants under fault checks run with
+ASan + UBSan and valgrind, and under libFuzzer (briefly here; `make fuzz` runs longer).
+
+Needs gcc, clang (libFuzzer) and valgrind: .ci/run installs them. Under CI a missing tool
+fails the test; elsewhere it is skipped with the reason."""
+import os
+import shutil
+
+import pytest
+
+from conftest import ROOT
+from gen import armfile, build, cli, codegen, robustness
+
+FUZZED = ["an_hollerbach_2r", "panda"]
+
+
+def require(*tools):
+    missing = [t for t in tools if shutil.which(t) is None]
+    if missing:
+        message = f"missing {', '.join(missing)}: apt-get install clang valgrind"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+
+
+@pytest.mark.parametrize("what, replaced, replacement, field, message", robustness.BAD_ARM_FILES,
+                         ids=[case[0] for case in robustness.BAD_ARM_FILES])
+def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field, message):
+    path, out = tmp_path / "bad.yaml", tmp_path / "out"
+    path.write_bytes(robustness.bad_arm_text(replaced, replacement))
+    status = cli.main(["codegen", str(path), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err
+    assert str(path) in err and message in err and (f": {field}: " in err if field else True), err
+    assert len(err.strip().splitlines()) == 1  # one message
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.yaml"]  # nothing written
+
+
+def test_messages_name_the_line():
+    text = robustness.bad_arm_text("    mass: 1.5", "    mass: -1.5")
+    with pytest.raises(armfile.ArmFileError) as info:
+        armfile.parse(text, "bad.yaml")
+    assert info.value.line == text.decode().splitlines().index("    mass: -1.5") + 1
+
+
+def test_failed_build_leaves_previous_output_intact(tmp_path, monkeypatch):
+    arm = ROOT / "arms" / "an_hollerbach_2r.yaml"
+    out = codegen.codegen(arm, tmp_path / "out")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    monkeypatch.setenv("CC", "false")  # a compiler that fails
+    with pytest.raises(build.BuildError):
+        codegen.codegen(arm, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging folder left
+
+
+def test_interrupted_codegen_leaves_previous_output_intact(tmp_path, monkeypatch):
+    arm = ROOT / "arms" / "an_hollerbach_2r.yaml"
+    out = codegen.codegen(arm, tmp_path / "out")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def interrupted(*_args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(build, "compile_library", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        codegen.codegen(arm, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize("mode", ["sanitizers", "valgrind"])
+@pytest.mark.parametrize("name", FUZZED)
+def test_fault_checks(name, mode):
+    require("gcc", "valgrind")
+    arm = armfile.load(ROOT / "arms" / f"{name}.yaml")
+    result = robustness.run_checks(ROOT / "generated" / name, arm, mode)
+    assert result["returncode"] == 0 and result["failures"] == 0 and result["calls"] > 500, result["output"]
+    if mode == "valgrind":
+        assert result["reports"] == 0
+
+
+@pytest.mark.parametrize("fault, original, injected", [
+    ("writes past its output", "  zero(T, 16);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
+     "  zero(T, 17);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;"),
+    ("NaN with status OK", "  an_hollerbach_2r_k_fk(q, T);\n  return finish(AN_HOLLERBACH_2R_OK, T, 16);",
+     "  an_hollerbach_2r_k_fk(q, T);\n  T[0] = (real)NAN;\n  return AN_HOLLERBACH_2R_OK;"),
+    ("partial output on error", "  zero(xe, NT);\n  if (!all_finite(q, NQ) || !all_finite(T_des, 16))",
+     "  if (!all_finite(q, NQ) || !all_finite(T_des, 16))"),
+])
+def test_fault_checks_catch_injected_faults(tmp_path, fault, original, injected):
+    """The checks can fail: a copy of the library with one fault injected is caught."""
+    require("gcc")
+    folder = ROOT / "generated" / "an_hollerbach_2r"
+    for f in folder.iterdir():
+        if f.suffix in (".c", ".h", ".json"):
+            (tmp_path / f.name).write_bytes(f.read_bytes())
+    source = tmp_path / "an_hollerbach_2r.c"
+    text = source.read_text()
+    assert original in text
+    source.write_text(text.replace(original, injected))
+    arm = armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml")
+    result = robustness.run_checks(tmp_path, arm, "sanitizers")
+    assert result["returncode"] != 0, f"{fault} not caught"
+
+
+@pytest.mark.parametrize("name", FUZZED)
+def test_fuzz_every_public_function_briefly(tmp_path, name):
+    require("clang")
+    folder = ROOT / "generated" / name
+    for f in robustness._manifest(folder)["functions"]:
+        result = robustness.run_fuzz(folder, f["name"], 1, tmp_path)
+        assert result["returncode"] == 0, result["output"]
+        assert result["executions"] > 100
