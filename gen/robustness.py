@@ -155,9 +155,14 @@ def _run(command, **kw):
     return subprocess.run(command, capture_output=True, text=True, **kw)
 
 
-def run_checks(folder: Path, arm: armfile.Arm, mode: str) -> dict:
+FAULTS = {"nan_with_ok": "non-finite output with status OK", "partial_output": "non-zero output with an error status",
+          "outside": "wrote outside", "wrong_status": "wrong status", "null": "NULL not refused"}
+
+
+def run_checks(folder: Path, arm: armfile.Arm, mode: str, defines: tuple[str, ...] = ()) -> dict:
     """Build the fault checks with the library and run them: mode "sanitizers" (ASan +
-    UBSan, any report aborts) or "valgrind" (memcheck, any error fails)."""
+    UBSan, any report aborts) or "valgrind" (memcheck, any error fails). ``defines`` go to
+    the compiler (e.g. a lowered iteration cap)."""
     folder = Path(folder).resolve()
     name = _manifest(folder)["name"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -165,7 +170,7 @@ def run_checks(folder: Path, arm: armfile.Arm, mode: str) -> dict:
         source.write_text(check_source(folder, arm))
         flags = (["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
                  if mode == "sanitizers" else ["-O1", "-g"])
-        built = _run(["gcc", "-std=c99", "-Wall", *flags, f"-I{folder}", str(source), str(folder / f"{name}.c"),
+        built = _run(["gcc", "-std=c99", "-Wall", *flags, *defines, f"-I{folder}", str(source), str(folder / f"{name}.c"),
                       "-lm", "-o", str(exe)])
         if built.returncode != 0:
             raise RuntimeError(built.stderr)
@@ -174,7 +179,9 @@ def run_checks(folder: Path, arm: armfile.Arm, mode: str) -> dict:
         ran = _run(command, timeout=1800)
     summary = re.search(r"(\d+) calls, (\d+) failures", ran.stdout)
     errors = re.search(r"ERROR SUMMARY: (\d+) errors", ran.stderr)
+    fails = [line for line in ran.stdout.splitlines() if line.startswith("FAIL")]
     return {"returncode": ran.returncode, "calls": int(summary[1]) if summary else 0,
+            **{kind: sum(text in line for line in fails) for kind, text in FAULTS.items()},
             "failures": int(summary[2]) if summary else -1, "reports": int(errors[1]) if errors else None,
             "output": (ran.stdout + ran.stderr)[-3000:]}
 
@@ -242,8 +249,9 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
         for mode in ("sanitizers", "valgrind"):
             r = run_checks(folder, arm, mode)
             reports = "" if r["reports"] is None else f", valgrind errors {r['reports']}"
-            progress(f"{arm.name}: fault checks under {mode}: {r['calls']} calls, {r['failures']} failures, "
-                     f"exit {r['returncode']}{reports}")
+            progress(f"{arm.name}: fault checks under {mode}: {r['calls']} calls, {r['failures']} failures "
+                     f"({r['nan_with_ok']} NaN with OK, {r['partial_output']} partial outputs, {r['outside']} writes "
+                     f"outside an output), exit {r['returncode']}{reports}")
             ok &= r["returncode"] == 0 and r["failures"] == 0 and r["reports"] in (None, 0)
         total, crashes = 0, 0
         for f in _manifest(folder)["functions"]:

@@ -7,6 +7,7 @@ fails the test; elsewhere it is skipped with the reason."""
 import os
 import shutil
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -113,3 +114,30 @@ def test_fuzz_every_public_function_briefly(tmp_path, name):
         result = robustness.run_fuzz(folder, f["name"], 1, tmp_path)
         assert result["returncode"] == 0, result["output"]
         assert result["executions"] > 100
+
+
+@pytest.mark.parametrize("cap", ["AN_HOLLERBACH_2R_QR_ITERATIONS_PER_ROW", "AN_HOLLERBACH_2R_SVD_MAX_SWEEPS"])
+def test_iteration_cap_gives_no_convergence_with_zeroed_outputs(tmp_path, cap):
+    """With a cap of 0 every iterative routine stops at once: the functions that need it return
+    ERR_NO_CONVERGENCE, and the fault checks (guards, zeroed outputs) still hold."""
+    require("gcc")
+    folder = ROOT / "generated" / "an_hollerbach_2r"
+    arm = armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml")
+    result = robustness.run_checks(folder, arm, "sanitizers", (f"-D{cap}=0",))
+    assert result["outside"] == result["nan_with_ok"] == result["partial_output"] == 0, result["output"]
+    lib_dir = tmp_path / "lib"
+    lib_dir.mkdir()
+    for f in folder.iterdir():
+        if f.suffix in (".c", ".h", ".json"):
+            (lib_dir / f.name).write_bytes(f.read_bytes())
+    import subprocess
+
+    from gen import HybridgenError, load
+    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-D{cap}=0", "-o",
+                    str(lib_dir / "liban_hollerbach_2r.so"), str(lib_dir / "an_hollerbach_2r.c"), "-lm"], check=True)
+    lib = load(lib_dir)
+    A = np.array([[1.0, 2, 0, 0], [3, 4, 1, 0], [0, 1, 5, 2], [0, 0, 1, 6]])
+    q, S = np.array([0.0, 1.0]), np.diag([0.0, 1.0])
+    call = (lambda: lib.eigvals(A)) if "QR" in cap else (lambda: lib.joint_error(q, S, np.ones(2), "min_norm"))
+    with pytest.raises(HybridgenError, match="ERR_NO_CONVERGENCE"):
+        call()

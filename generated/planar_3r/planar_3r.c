@@ -1354,7 +1354,7 @@ static void cholesky_solve(const real *L, const real *b, real *x)
 enum { NS = 2 * NQ }; /* state dimension of the closed loop */
 
 /* Caps that bound the run time of the eigenvalue routine (see the header). */
-enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = 30 };
+enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = PLANAR_3R_QR_ITERATIONS_PER_ROW };
 
 /*
  * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of

@@ -77,10 +77,18 @@ typedef double stanford_real;
 #define STANFORD_SELECTION_TOL 1e-09
 #define STANFORD_PIVOT_RTOL 1e-12 /* Cholesky pivot <= this * max(diag M): singular */
 #define STANFORD_CONDITION_TOL 1e-09 /* eq. 13 violated: lo < -this or hi > 1 + this */
+/* Iteration caps (bounded time). Both may be lowered with -D when compiling stanford.c, for a
+   harder real-time budget; the functions then report ERR_NO_CONVERGENCE sooner.
+   Jacobi SVD: at most SVD_MAX_SWEEPS sweeps. Eigenvalues (eigvals, poles,
+   sufficient_condition): at most 16 balancing passes of at most 64 scalings per row, and at
+   most QR_ITERATIONS_PER_ROW * max(10, n) QR iterations for an n x n matrix (an exceptional
+   shift after every 10 without deflation). */
+#ifndef STANFORD_SVD_MAX_SWEEPS
 #define STANFORD_SVD_MAX_SWEEPS 60
-/* Eigenvalues (eigvals, poles, sufficient_condition): at most 16 balancing passes of at
-   most 64 scalings per row, and at most 30 max(10, n) QR iterations for an n x n matrix
-   (an exceptional shift after every 10 without deflation), then ERR_NO_CONVERGENCE. */
+#endif
+#ifndef STANFORD_QR_ITERATIONS_PER_ROW
+#define STANFORD_QR_ITERATIONS_PER_ROW 30
+#endif
 
 /* Status codes. */
 #define STANFORD_OK (0) /* success; every output is finite */
