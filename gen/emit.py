@@ -133,6 +133,11 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
     }
 
 
+def read_manifest(folder: str | Path) -> dict:
+    """The manifest.json of a generated folder."""
+    return json.loads((Path(folder) / "manifest.json").read_text())
+
+
 def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
     """File name -> text of every generated source."""
     env = jinja2.Environment(

@@ -24,6 +24,7 @@ import jinja2
 import numpy as np
 
 from . import build, footprint, verify
+from .emit import read_manifest
 from .armfile import Arm
 from .codegen import codegen
 from .loader import HybridgenError
@@ -55,7 +56,7 @@ def missing_tools() -> list[str]:
 def cross_compile(folder: Path, name: str, real: str) -> dict:
     """Footprint of the library built for the target of ``real``; ``allowed`` says whether its
     undefined symbols are libm only (float functions only, for float) and it has no static state."""
-    manifest_functions = [f"{name}_{f['name']}" for f in _manifest(folder)["functions"]]
+    manifest_functions = [f"{name}_{f['name']}" for f in read_manifest(folder)["functions"]]
     target = TARGETS[real]
     compiler = ["arm-none-eabi-gcc", *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, *target.flags]
     result = footprint.measure(compiler, Path(folder) / f"{name}.c", manifest_functions, "arm-none-eabi-")
@@ -63,12 +64,6 @@ def cross_compile(folder: Path, name: str, real: str) -> dict:
     result["foreign"] = [s for s in result["undefined"] if s not in libm]
     result["allowed"] = not result["foreign"] and not result["mutable"]
     return result
-
-
-def _manifest(folder: Path) -> dict:
-    import json
-
-    return json.loads((Path(folder) / "manifest.json").read_text())
 
 
 def _literal(value: float, real: str) -> str:
@@ -79,7 +74,7 @@ def _literal(value: float, real: str) -> str:
 
 def driver_source(folder: Path, cases: list[dict]) -> str:
     """The on-target program for ``cases`` (rendered from templates/firmware/driver.c.jinja)."""
-    spec = _manifest(folder)
+    spec = read_manifest(folder)
     functions = {f["name"]: f for f in spec["functions"]}
     used = sorted({a for _, args, _ in verify.CALLS for a in args})
     inputs = {a: [[_literal(v, spec["real"]) for v in np.ravel(case[a])] for case in cases] for a in used}
@@ -106,7 +101,7 @@ def run_on_target(folder: Path, cases: list[dict], timeout: float = 300) -> list
     """Build the driver with the library for the target of the folder's precision, run it
     under QEMU; its output lines."""
     folder = Path(folder).resolve()
-    spec = _manifest(folder)
+    spec = read_manifest(folder)
     target, name = TARGETS[spec["real"]], spec["name"]
     with tempfile.TemporaryDirectory() as tmp:
         driver, elf = Path(tmp) / "driver.c", Path(tmp) / "check.elf"
@@ -133,7 +128,7 @@ class Recorded:
     """The target's printed results, served in call order as if from a loaded library."""
 
     def __init__(self, folder: Path, lines: list[str]):
-        spec = _manifest(folder)
+        spec = read_manifest(folder)
         self._functions = {f["name"]: f for f in spec["functions"]}
         self._errors = {e["value"]: e for e in spec["error_codes"]}
         self._format = "<d" if spec["real"] == "double" else "<f"
@@ -163,7 +158,7 @@ class Recorded:
 
 def compare_on_target(arm: Arm, folder: Path, n_cases: int = 8, seed: int = 1) -> dict[str, float]:
     """Worst error / tolerance per function over ``n_cases`` random cases run under QEMU."""
-    spec = _manifest(folder)
+    spec = read_manifest(folder)
     dtype = np.float64 if spec["real"] == "double" else np.float32
     rng = np.random.default_rng(seed)
     cases = [verify.random_case(arm, rng, dtype) for _ in range(n_cases)]

@@ -11,10 +11,11 @@ checked for shape before the call.
 from __future__ import annotations
 
 import ctypes
-import json
 from pathlib import Path
 
 import numpy as np
+
+from .emit import read_manifest
 
 FORMULATIONS = {"original": 0, "min_norm": 1}
 
@@ -32,7 +33,7 @@ class Library:
 
     def __init__(self, folder: str | Path, library: str | Path | None = None):
         folder = Path(folder)
-        self.manifest = json.loads((folder / "manifest.json").read_text())
+        self.manifest = read_manifest(folder)
         self.name = self.manifest["name"]
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)

@@ -3,7 +3,6 @@ outputs, poisoned inputs) run under AddressSanitizer + UndefinedBehaviorSanitize
 valgrind memcheck, and as libFuzzer targets. `hybridgen robustness` reports all of it."""
 from __future__ import annotations
 
-import json
 import re
 import shutil
 import subprocess
@@ -14,6 +13,7 @@ import jinja2
 import numpy as np
 
 from . import armfile, verify
+from .emit import read_manifest
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "robustness"
 BASE_ARM = """name: probe
@@ -91,10 +91,6 @@ def bad_arm_text(replaced: str | None, replacement: str) -> bytes:
     return BASE_ARM.replace(replaced, replacement, 1).encode()
 
 
-def _manifest(folder: Path) -> dict:
-    return json.loads((Path(folder) / "manifest.json").read_text())
-
-
 def _env():
     return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                               trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
@@ -136,7 +132,7 @@ def cases(arm: armfile.Arm, n: int, seed: int = 0) -> list[dict]:
 
 
 def check_source(folder: Path, arm: armfile.Arm, n_cases: int = 4) -> str:
-    spec = _manifest(folder)
+    spec = read_manifest(folder)
     chosen = cases(arm, n_cases)
     used = {a["source"] for f in _functions(spec, 3) for a in f["args"] if "source" in a}
     literal = (lambda v: float(np.float32(v)).hex() + "f") if spec["real"] == "float" else (lambda v: float(v).hex())
@@ -146,7 +142,7 @@ def check_source(folder: Path, arm: armfile.Arm, n_cases: int = 4) -> str:
 
 
 def fuzz_source(folder: Path, function: str) -> str:
-    spec = _manifest(folder)
+    spec = read_manifest(folder)
     f = next(f for f in _functions(spec, 2) if f["name"] == function)
     return _env().get_template("fuzz.c.jinja").render(m=spec, P=spec["name"], f=f)
 
@@ -164,7 +160,7 @@ def run_checks(folder: Path, arm: armfile.Arm, mode: str, defines: tuple[str, ..
     UBSan, any report aborts) or "valgrind" (memcheck, any error fails). ``defines`` go to
     the compiler (e.g. a lowered iteration cap)."""
     folder = Path(folder).resolve()
-    name = _manifest(folder)["name"]
+    name = read_manifest(folder)["name"]
     with tempfile.TemporaryDirectory() as tmp:
         source, exe = Path(tmp) / "check.c", Path(tmp) / "check"
         source.write_text(check_source(folder, arm))
@@ -204,7 +200,7 @@ def run_fuzz(folder: Path, function: str, seconds: float, workdir: Path) -> dict
     """Build one libFuzzer target (clang, ASan + UBSan) and run it for ``seconds`` (rounded to
     whole seconds, at least 1)."""
     folder, workdir = Path(folder).resolve(), Path(workdir).resolve()
-    name = _manifest(folder)["name"]
+    name = read_manifest(folder)["name"]
     target = workdir / f"fuzz_{name}_{function}"
     source = target.with_suffix(".c")
     source.write_text(fuzz_source(folder, function))
@@ -254,7 +250,7 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
                      f"outside an output), exit {r['returncode']}{reports}")
             ok &= r["returncode"] == 0 and r["failures"] == 0 and r["reports"] in (None, 0)
         total, crashes = 0, 0
-        for f in _manifest(folder)["functions"]:
+        for f in read_manifest(folder)["functions"]:
             r = run_fuzz(folder, f["name"], fuzz_seconds, workdir)
             total += r["executions"]
             crashes += r["returncode"] != 0

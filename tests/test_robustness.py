@@ -110,7 +110,7 @@ def test_fault_checks_catch_injected_faults(tmp_path, fault, original, injected)
 def test_fuzz_every_public_function_briefly(tmp_path, name):
     require("clang")
     folder = ROOT / "generated" / name
-    for f in robustness._manifest(folder)["functions"]:
+    for f in robustness.read_manifest(folder)["functions"]:
         result = robustness.run_fuzz(folder, f["name"], 1, tmp_path)
         assert result["returncode"] == 0, result["output"]
         assert result["executions"] > 100
