@@ -8,7 +8,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update paper firmware-check robustness fuzz clean
+.PHONY: codegen test test_update paper firmware-check robustness fuzz bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,10 @@ robustness: $(STAMP)
 FUZZ_SECONDS ?= 60
 fuzz: $(STAMP)
 	$(BIN)/hybridgen robustness --fuzz-seconds $(FUZZ_SECONDS)
+
+## bench: timings (needs g++, liblapack-dev, libeigen3-dev) -> build/bench/
+bench: $(STAMP)
+	$(BIN)/hybridgen bench --out build/bench
 
 ## test_update: regenerate every bundled arm's committed generated/ folder
 test_update: $(STAMP)

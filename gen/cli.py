@@ -105,6 +105,17 @@ def _robustness(args) -> int:
     return 0 if ok else 1
 
 
+def _bench(args) -> int:
+    from pathlib import Path
+
+    from . import bench
+
+    bench.run(Path(args.out), progress=lambda line: print(line, flush=True))
+    print((Path(args.out) / "results.md").read_text(), end="")
+    print(f"hybridgen: wrote {args.out}/results.md, results.json, bench.png")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
@@ -139,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     rb.add_argument("--fuzz-seconds", type=int, default=10, help="fuzzing time per public function, whole seconds")
     rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
     rb.set_defaults(run=_robustness)
+    bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen and Python")
+    bn.add_argument("--out", default="build/bench", help="results go here")
+    bn.set_defaults(run=_bench)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
