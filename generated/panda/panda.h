@@ -32,7 +32,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -fno-tree-loop-distribute-patterns):
  *   worst-case stack 3632 bytes (panda_closed_loop, libm frames
- *   excluded), code 163941 bytes, data + bss 0 bytes.
+ *   excluded), code 164117 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*

@@ -1219,19 +1219,28 @@ static int kept(const real *norm2, int n, int k)
   return sqrt(norm2[k]) > PLANAR_3R_RANK_RTOL * sqrt(largest);
 }
 
-/* Moore-Penrose pseudoinverse Ap (n x m) of A (m x n): sum over kept k of v_k u_k^T / |u_k|^2. */
+/*
+ * Moore-Penrose pseudoinverse Ap (n x m) of A (m x n). The Jacobi SVD runs on whichever of
+ * A and A^T has fewer columns (fewer column pairs per sweep; the zero rows of S J become zero
+ * columns that are never rotated). For B = A (m >= n): A^+ = sum over kept k of
+ * v_k u_k^T / |u_k|^2; for B = A^T: A^+ = (B^+)^T = sum of u_k v_k^T / |u_k|^2.
+ */
 static int pinv(const real *A, int m, int n, real *Ap, int *rank)
 {
-  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], norm2[MAXDIM];
-  int status = jacobi_svd(A, m, n, U, V, norm2);
+  real U[MAXDIM * MAXDIM], V[MAXDIM * MAXDIM], norm2[MAXDIM]; /* U: B, then its SVD in place */
+  const int transposed = m < n, rows = transposed ? n : m, cols = transposed ? m : n;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) U[transposed ? j * m + i : i * n + j] = A[i * n + j];
+  int status = jacobi_svd(U, rows, cols, U, V, norm2);
   zero(Ap, n * m);
   *rank = 0;
   if (status != PLANAR_3R_OK) return status;
-  for (int k = 0; k < n; ++k) {
-    if (!kept(norm2, n, k)) continue;
+  for (int k = 0; k < cols; ++k) {
+    if (!kept(norm2, cols, k)) continue;
     ++*rank;
     for (int j = 0; j < n; ++j)
-      for (int i = 0; i < m; ++i) Ap[j * m + i] += V[j * n + k] * U[i * n + k] / norm2[k];
+      for (int i = 0; i < m; ++i)
+        Ap[j * m + i] += (transposed ? U[j * cols + k] * V[i * cols + k] : V[j * cols + k] * U[i * cols + k]) / norm2[k];
   }
   return PLANAR_3R_OK;
 }
