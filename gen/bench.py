@@ -18,11 +18,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from . import armfile, build, codegen, kernels, model, reference
-from .emit import read_manifest
+from .emit import environment, read_manifest
 from .loader import load
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "bench"
@@ -72,9 +71,7 @@ def generate_timed(arm_path: Path, out: Path) -> dict:
 def run_harness(folder: Path) -> dict[str, tuple[float, float]]:
     spec = read_manifest(folder)
     name = spec["name"]
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
-                             trim_blocks=True, lstrip_blocks=True)
-    source = env.get_template("harness.cpp.jinja").render(m=spec, P=name, U=name.upper(), **HARNESS)
+    source = environment(TEMPLATES).get_template("harness.cpp.jinja").render(m=spec, P=name, U=name.upper(), **HARNESS)
     with tempfile.TemporaryDirectory() as tmp:
         cpp, lib, exe = Path(tmp) / "harness.cpp", Path(tmp) / "lib.o", Path(tmp) / "harness"
         cpp.write_text(source)

@@ -138,12 +138,15 @@ def read_manifest(folder: str | Path) -> dict:
     return json.loads((Path(folder) / "manifest.json").read_text())
 
 
+def environment(folder: Path = TEMPLATES) -> jinja2.Environment:
+    """The jinja2 settings of every template of the project (strict: an unknown name fails)."""
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(folder), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+
+
 def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
     """File name -> text of every generated source."""
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
-    )
+    env = environment()
     single = spec["real"] == "float"
     env.filters["lit"] = lambda value: literal(value, single)
     env.filters["libm"] = lambda name: name + "f" if single else name

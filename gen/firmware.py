@@ -20,11 +20,11 @@ from collections import defaultdict, deque
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from . import build, footprint, verify
-from .emit import read_manifest
+from .emit import environment, read_manifest
+from .printer import hex_literal
 from .armfile import Arm
 from .codegen import codegen
 from .loader import HybridgenError
@@ -66,18 +66,13 @@ def cross_compile(folder: Path, name: str, real: str) -> dict:
     return result
 
 
-def _literal(value: float, real: str) -> str:
-    if real == "float":
-        return float(np.float32(value)).hex() + "f"
-    return float(value).hex()
-
-
 def driver_source(folder: Path, cases: list[dict]) -> str:
     """The on-target program for ``cases`` (rendered from templates/firmware/driver.c.jinja)."""
     spec = read_manifest(folder)
     functions = {f["name"]: f for f in spec["functions"]}
     used = sorted({a for _, args, _ in verify.CALLS for a in args})
-    inputs = {a: [[_literal(v, spec["real"]) for v in np.ravel(case[a])] for case in cases] for a in used}
+    single = spec["real"] == "float"
+    inputs = {a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in cases] for a in used}
     calls, widest = [], 0
     for name, args, formulation in verify.CALLS:
         given, offset, out_args = iter(args), 0, []
@@ -91,9 +86,7 @@ def driver_source(folder: Path, cases: list[dict]) -> str:
                 offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
         calls.append({"name": name, "args": out_args, "n_out": offset})
         widest = max(widest, offset)
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(FIRMWARE), undefined=jinja2.StrictUndefined,
-                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
-    return env.get_template("driver.c.jinja").render(m=spec, P=spec["name"], cases=cases, inputs=inputs,
+    return environment(FIRMWARE).get_template("driver.c.jinja").render(m=spec, P=spec["name"], cases=cases, inputs=inputs,
                                                       calls=calls, max_outputs=widest)
 
 

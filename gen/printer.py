@@ -68,6 +68,11 @@ def literal(value: float, single: bool = False) -> str:
     return text + "f" if single else text
 
 
+def hex_literal(value: float, single: bool = False) -> str:
+    """An exact C99 hexadecimal floating literal (with ``f`` and rounded to float if ``single``)."""
+    return float(np.float32(value)).hex() + "f" if single else float(value).hex()
+
+
 def _ports(function: ca.Function, count, name, sparsity) -> tuple[Port, ...]:
     return tuple(Port(name(i), sparsity(i).size1(), sparsity(i).size2()) for i in range(count))
 

@@ -9,11 +9,11 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from . import armfile, verify
-from .emit import read_manifest
+from .emit import environment, read_manifest
+from .printer import hex_literal
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "robustness"
 BASE_ARM = """name: probe
@@ -91,11 +91,6 @@ def bad_arm_text(replaced: str | None, replacement: str) -> bytes:
     return BASE_ARM.replace(replaced, replacement, 1).encode()
 
 
-def _env():
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
-
-
 def _size(shape, n: int) -> int:
     return int(np.prod([n if d == "n" else d for d in shape])) if shape else 1
 
@@ -135,16 +130,16 @@ def check_source(folder: Path, arm: armfile.Arm, n_cases: int = 4) -> str:
     spec = read_manifest(folder)
     chosen = cases(arm, n_cases)
     used = {a["source"] for f in _functions(spec, 3) for a in f["args"] if "source" in a}
-    literal = (lambda v: float(np.float32(v)).hex() + "f") if spec["real"] == "float" else (lambda v: float(v).hex())
-    inputs = {a: [[literal(v) for v in np.ravel(c[a])] for c in chosen] for a in sorted(used)}
-    return _env().get_template("check.c.jinja").render(m=spec, P=spec["name"], U=spec["name"].upper(),
+    single = spec["real"] == "float"
+    inputs = {a: [[hex_literal(v, single) for v in np.ravel(c[a])] for c in chosen] for a in sorted(used)}
+    return environment(TEMPLATES).get_template("check.c.jinja").render(m=spec, P=spec["name"], U=spec["name"].upper(),
                                                         cases=chosen, inputs=inputs, functions=_functions(spec, 3))
 
 
 def fuzz_source(folder: Path, function: str) -> str:
     spec = read_manifest(folder)
     f = next(f for f in _functions(spec, 2) if f["name"] == function)
-    return _env().get_template("fuzz.c.jinja").render(m=spec, P=spec["name"], f=f)
+    return environment(TEMPLATES).get_template("fuzz.c.jinja").render(m=spec, P=spec["name"], f=f)
 
 
 def _run(command, **kw):

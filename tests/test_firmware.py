@@ -5,12 +5,11 @@ Needs Debian's gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (a
 the CMake example): .ci/run installs them. Under CI (CI=true) a missing tool fails the test;
 elsewhere the test is skipped with the reason."""
 import json
-import os
-import shutil
 import subprocess
 
 import pytest
 
+import conftest
 from conftest import BUNDLED, ROOT
 from gen import armfile, firmware
 from gen.codegen import codegen
@@ -19,13 +18,7 @@ STACK_LIMIT = 4096  # bytes, for the 7-joint arm
 
 
 def require(*tools):
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        message = f"missing {', '.join(missing)}: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi " \
-                  "qemu-system-arm cmake"
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
+    conftest.require(*tools, install="gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cmake")
 
 
 @pytest.fixture(scope="module")

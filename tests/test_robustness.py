@@ -4,25 +4,18 @@ ASan + UBSan and valgrind, and under libFuzzer (briefly here; `make fuzz` runs l
 
 Needs gcc, clang (libFuzzer) and valgrind: .ci/run installs them. Under CI a missing tool
 fails the test; elsewhere it is skipped with the reason."""
-import os
-import shutil
-
 import numpy as np
 import pytest
 
-from conftest import ROOT
+import conftest
+from conftest import ROOT, copy_sources
 from gen import armfile, build, cli, codegen, robustness
 
 FUZZED = ["an_hollerbach_2r", "panda"]
 
 
 def require(*tools):
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        message = f"missing {', '.join(missing)}: apt-get install clang valgrind"
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
+    conftest.require(*tools, install="clang valgrind")
 
 
 @pytest.mark.parametrize("what, replaced, replacement, field, message", robustness.BAD_ARM_FILES,
@@ -93,10 +86,7 @@ def test_fault_checks(name, mode):
 def test_fault_checks_catch_injected_faults(tmp_path, fault, original, injected):
     """The checks can fail: a copy of the library with one fault injected is caught."""
     require("gcc")
-    folder = ROOT / "generated" / "an_hollerbach_2r"
-    for f in folder.iterdir():
-        if f.suffix in (".c", ".h", ".json"):
-            (tmp_path / f.name).write_bytes(f.read_bytes())
+    copy_sources(ROOT / "generated" / "an_hollerbach_2r", tmp_path)
     source = tmp_path / "an_hollerbach_2r.c"
     text = source.read_text()
     assert original in text
@@ -127,9 +117,7 @@ def test_iteration_cap_gives_no_convergence_with_zeroed_outputs(tmp_path, cap):
     assert result["outside"] == result["nan_with_ok"] == result["partial_output"] == 0, result["output"]
     lib_dir = tmp_path / "lib"
     lib_dir.mkdir()
-    for f in folder.iterdir():
-        if f.suffix in (".c", ".h", ".json"):
-            (lib_dir / f.name).write_bytes(f.read_bytes())
+    copy_sources(folder, lib_dir)
     import subprocess
 
     from gen import HybridgenError, load
