@@ -23,6 +23,10 @@ NUMERICS = {
         "eps": 2.220446049250313e-16,
         # Singular values <= rank_rtol * sigma_max count as zero in every pseudoinverse.
         "rank_rtol": 1e-10,
+        # The QR fast path of the projection maps is taken when a bound on the condition
+        # number of the selected rows is <= qr_cond_max; 0.01 / rank_rtol keeps it a factor 100
+        # inside the region where the SVD keeps every singular value.
+        "qr_cond_max": 1e8,
         # S must satisfy max|S - S'| <= tol and max|S S - S| <= tol.
         "selection_tol": 1e-9,
         # A Cholesky pivot <= pivot_rtol * max(diag M) makes M singular.
@@ -34,6 +38,7 @@ NUMERICS = {
     "float": {
         "eps": 1.1920928955078125e-07,
         "rank_rtol": 1e-5,
+        "qr_cond_max": 1e3,
         "selection_tol": 1e-5,
         "pivot_rtol": 1e-6,
         "condition_tol": 1e-4,

@@ -125,7 +125,9 @@ def test_iteration_cap_gives_no_convergence_with_zeroed_outputs(tmp_path, cap):
                     str(lib_dir / "liban_hollerbach_2r.so"), str(lib_dir / "an_hollerbach_2r.c"), "-lm"], check=True)
     lib = load(lib_dir)
     A = np.array([[1.0, 2, 0, 0], [3, 4, 1, 0], [0, 1, 5, 2], [0, 0, 1, 6]])
-    q, S = np.array([0.0, 1.0]), np.diag([0.0, 1.0])
+    # Stretched out (theta2 = 0) with both rows selected, S J is singular: the QR fast path
+    # hands the pseudoinverse over to the Jacobi SVD, which the cap stops.
+    q, S = np.array([0.3, 0.0]), np.eye(2)
     call = (lambda: lib.eigvals(A)) if "QR" in cap else (lambda: lib.joint_error(q, S, np.ones(2), "min_norm"))
     with pytest.raises(HybridgenError, match="ERR_NO_CONVERGENCE"):
         call()

@@ -25,14 +25,19 @@
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
  * PANDA_SELECTION_TOL.
  *
- * Pseudoinverses are computed by a one-sided Jacobi SVD (at most PANDA_SVD_MAX_SWEEPS sweeps);
- * singular values <= PANDA_RANK_RTOL * sigma_max are treated as zero, so at and near a
- * singular configuration MIN_NORM returns the pseudoinverse of the nearest lower-rank S J
- * (finite, no damping). ORIGINAL with a square J of lower rank returns PANDA_ERR_SINGULAR.
+ * Pseudoinverses: singular values <= PANDA_RANK_RTOL * sigma_max are treated as zero, so at and
+ * near a singular configuration MIN_NORM returns the pseudoinverse of the nearest lower-rank
+ * S J (finite, no damping). ORIGINAL with a square J of lower rank returns PANDA_ERR_SINGULAR.
+ * Two paths compute them. Fast: S = W W^T (W orthonormal, from a pivoted Cholesky of S: the
+ * selected rows for a 0/1 diagonal S), (S J)^+ = (W^T J)^+ W^T, and (W^T J)^+ is applied by a
+ * Householder QR when a bound on its condition number, |R|_F |R^-1|_F, is at most
+ * PANDA_QR_COND_MAX (< 1 / RANK_RTOL, so no singular value is cut). General: otherwise, a
+ * one-sided Jacobi SVD with the rank cutoff (at most PANDA_SVD_MAX_SWEEPS sweeps). Both are
+ * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
- * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -fno-tree-loop-distribute-patterns):
- *   worst-case stack 3632 bytes (panda_closed_loop, libm frames
- *   excluded), code 164117 bytes, data + bss 0 bytes.
+ * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
+ *   worst-case stack 4016 bytes (panda_sufficient_condition_batch, libm frames
+ *   excluded), code 203677 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -75,6 +80,7 @@ typedef double panda_real;
 /* Numerical settings (see the comment at the top). */
 #define PANDA_RANK_RTOL 1e-10
 #define PANDA_SELECTION_TOL 1e-09
+#define PANDA_QR_COND_MAX 100000000.0 /* QR fast path up to this condition bound */
 #define PANDA_PIVOT_RTOL 1e-12 /* Cholesky pivot <= this * max(diag M): singular */
 #define PANDA_CONDITION_TOL 1e-09 /* eq. 13 violated: lo < -this or hi > 1 + this */
 /* Iteration caps (bounded time). Both may be lowered with -D when compiling panda.c, for a

@@ -6149,6 +6149,14 @@ static void stanford_k_closed_loop(const real *q, const real *P, const real *kp,
 
 /* ------------------------------------------------------- linear algebra */
 
+/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
+   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#else
+#define NOINLINE
+#endif
+
 static int all_finite(const real *x, int n)
 {
   for (int i = 0; i < n; ++i)
@@ -6270,10 +6278,30 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
   return STANFORD_OK;
 }
 
-/* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL. */
+/*
+ * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
+ * exactly 0 or 1), the usual case, into rows[]: their count; -1 for any other S.
+ */
+static int diagonal_selection(const real *S, int *rows)
+{
+  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  for (int i = 0; i < NT; ++i) {
+    const real d = S[i * NT + i];
+    for (int j = 0; j < NT; ++j) exact &= i == j || S[i * NT + j] == 0;
+    exact &= d == 0 || d == 1;
+    rows[k] = i;
+    k += d == 1;
+  }
+  return exact ? k : -1;
+}
+
+/* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
+   (a 0/1 diagonal S is, exactly). */
 static int check_selection(const real *S)
 {
   real SS[NT * NT];
+  int rows[NT];
+  if (diagonal_selection(S, rows) >= 0) return STANFORD_OK;
   matmul(S, S, SS, NT, NT, NT);
   for (int i = 0; i < NT; ++i)
     for (int j = 0; j < NT; ++j)
@@ -6283,8 +6311,8 @@ static int check_selection(const real *S)
   return STANFORD_OK;
 }
 
-/* The map xe -> theta_es (NQ x NT) of the chosen formulation. */
-static int projection_map(const real *J, const real *S, int formulation, real *P)
+/* The map xe -> theta_es (NQ x NT) of the chosen formulation, by the SVD (the general path). */
+static int svd_projection_map(const real *J, const real *S, int formulation, real *P)
 {
   int rank, status;
   if (formulation == STANFORD_MIN_NORM) {
@@ -6302,6 +6330,194 @@ static int projection_map(const real *J, const real *S, int formulation, real *P
   matmul(Jp, S, P, NQ, NT, NT); /* eq. 4: J^-1 S */
   return STANFORD_OK;
 }
+
+/*
+ * Orthonormal basis of range(S) by pivoted Cholesky of the projector S = W W^T: row a of
+ * G (row stride NT) is column a of W; returns k = rank S. Each step removes the projection
+ * onto one column of S, which leaves a projector, so a remaining pivot is either >= 1/NT
+ * (its trace over NT) or rounding noise: pivots <= 1/(2 NT) end the factorisation. For a
+ * 0/1 diagonal S every operation is exact and G holds the unit rows of the selected rows.
+ */
+static int selection_basis(const real *S, real *G)
+{
+  real A[NT * NT];
+  int k = 0;
+  for (int i = 0; i < NT * NT; ++i) A[i] = S[i];
+  for (; k < NT; ++k) {
+    int p = 0;
+    for (int i = 1; i < NT; ++i)
+      if (A[i * NT + i] > A[p * NT + p]) p = i;
+    if (!(A[p * NT + p] > 0.5 / NT)) break;
+    real d = sqrt(A[p * NT + p]);
+    for (int i = 0; i < NT; ++i) G[k * NT + i] = A[i * NT + p] / d;
+    for (int i = 0; i < NT; ++i)
+      for (int j = 0; j < NT; ++j) A[i * NT + j] -= G[k * NT + i] * G[k * NT + j];
+  }
+  return k;
+}
+
+/*
+ * Householder QR of C (r x c, r >= c; row stride MINDIM, a compile-time constant, for the
+ * compiler's sake) in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1
+ * implied) below it, H_j = I - tau_j v_j v_j^T and C = H_0 ... H_{c-1} [R; 0] (LAPACK's
+ * dgeqr2 convention).
+ */
+static void householder_qr(real *C, int r, int c, real *tau)
+{
+  for (int j = 0; j < c; ++j) {
+    real norm = 0;
+    for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+    norm = sqrt(norm);
+    tau[j] = 0;
+    if (norm == 0) continue; /* R_jj = 0: the condition bound rejects C */
+    real x0 = C[j * MINDIM + j], beta = x0 >= 0 ? -norm : norm;
+    const real scale = 1 / (x0 - beta);
+    tau[j] = (beta - x0) / beta;
+    for (int i = j + 1; i < r; ++i) C[i * MINDIM + j] *= scale;
+    C[j * MINDIM + j] = beta;
+    for (int l = j + 1; l < c; ++l) {
+      real w = C[j * MINDIM + l];
+      for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * C[i * MINDIM + l];
+      w *= tau[j];
+      C[j * MINDIM + l] -= w;
+      for (int i = j + 1; i < r; ++i) C[i * MINDIM + l] -= w * C[i * MINDIM + j];
+    }
+  }
+}
+
+/* z (r) = Q z (transpose 0: H_{c-1} first) or Q^T z (transpose 1: H_0 first), Q from householder_qr. */
+static void apply_reflectors(const real *C, int r, int c, const real *tau, real *z, int transpose)
+{
+  for (int n = 0; n < c; ++n) {
+    const int j = transpose ? n : c - 1 - n;
+    real w = z[j];
+    for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
+    w *= tau[j];
+    z[j] -= w;
+    for (int i = j + 1; i < r; ++i) z[i] -= w * C[i * MINDIM + j];
+  }
+}
+
+/*
+ * Ri = R^-1 (upper triangular, row stride MINDIM) of the c x c upper triangle R of C, by
+ * back substitution, and the bound |R|_F |R^-1|_F >= sigma_max / sigma_min on R's 2-norm
+ * condition number (within a factor c of it); 0 stands for infinity (a zero pivot).
+ */
+static real triangle_inverse(const real *C, int c, real *Ri)
+{
+  real norm = 0, inverse = 0;
+  for (int j = 0; j < c; ++j) {
+    if (C[j * MINDIM + j] == 0) return 0;
+    Ri[j * MINDIM + j] = 1 / C[j * MINDIM + j];
+    for (int i = 0; i <= j; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+  }
+  for (int j = 0; j < c; ++j) {
+    inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
+    for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
+      real sum = 0;
+      for (int l = i + 1; l <= j; ++l) sum -= C[i * MINDIM + l] * Ri[l * MINDIM + j];
+      Ri[i * MINDIM + j] = sum * Ri[i * MINDIM + i];
+      inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
+    }
+  }
+  return sqrt(norm * inverse);
+}
+
+/*
+ * The fast path of Y (NQ x ncols) = P X, X (NT x ncols), without forming P.
+ * MIN_NORM: S = W W^T (W orthonormal, k columns), so (S J)^+ = (W^T J)^+ W^T and
+ * P X = B^+ (G X) with G = W^T and B = G J, the k selected rows (for a 0/1 diagonal S, B
+ * and G X are those rows of J and X, and G is not formed). ORIGINAL: P X = J^+ (S X),
+ * B = J, G = S. B^+ is applied by Householder QR of B (k > NQ) or of B^T (k <= NQ), and only
+ * when the condition bound of R is <= QR_COND_MAX (< 1 / RANK_RTOL): then every singular
+ * value of B is above the rank cutoff, the SVD path would compute the same full-rank B^+,
+ * and QR is backward stable (error ~ eps cond, as the SVD). Returns 0, Y untouched, when
+ * B is too ill-conditioned for it.
+ */
+static NOINLINE int qr_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+{
+  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM];
+  int rows[NT];
+  const int min_norm = formulation == STANFORD_MIN_NORM, selected = min_norm ? diagonal_selection(S, rows) : -1;
+  const int diagonal = selected >= 0, k = !min_norm ? NT : diagonal ? selected : selection_basis(S, G);
+  const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
+  const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
+  if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
+    zero(Y, NQ * ncols);
+    return 1;
+  }
+  if (!min_norm)
+    for (int i = 0; i < NT * NT; ++i) G[i] = S[i];
+  for (int a = 0; a < k; ++a) /* C = B^T (wide) or B; the branches stay out of the inner loops */
+    if (min_norm && !diagonal)
+      for (int j = 0; j < NQ; ++j) {
+        real b = 0;
+        for (int i = 0; i < NT; ++i) b += G[a * NT + i] * J[i * NQ + j];
+        C[a * row_step + j * column_step] = b;
+      }
+    else
+      for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
+  householder_qr(C, r, c, tau);
+  real condition = triangle_inverse(C, c, Ri);
+  if (!(condition > 0 && condition <= STANFORD_QR_COND_MAX)) return 0;
+  for (int col = 0; col < ncols; ++col) {
+    for (int a = 0; a < k; ++a) { /* z = G x */
+      if (diagonal) {
+        z[a] = X[rows[a] * ncols + col];
+        continue;
+      }
+      z[a] = 0;
+      for (int i = 0; i < NT; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
+    }
+    if (wide) { /* B = R^T Q^T: B^+ z = Q [R^-T z; 0] */
+      for (int i = 0; i < c; ++i) {
+        y[i] = 0;
+        for (int l = 0; l <= i; ++l) y[i] += Ri[l * MINDIM + i] * z[l];
+      }
+      for (int i = 0; i < r; ++i) z[i] = i < c ? y[i] : 0;
+      apply_reflectors(C, r, c, tau, z, 0);
+    } else { /* B = Q [R; 0]: B^+ z = R^-1 (Q^T z)[0:c] */
+      apply_reflectors(C, r, c, tau, z, 1);
+      for (int i = 0; i < c; ++i) {
+        y[i] = 0;
+        for (int l = i; l < c; ++l) y[i] += Ri[i * MINDIM + l] * z[l];
+      }
+      for (int i = 0; i < c; ++i) z[i] = y[i];
+    }
+    for (int i = 0; i < NQ; ++i) Y[i * ncols + col] = z[i];
+  }
+  return 1;
+}
+
+/* Y = P X by the SVD path: P formed, then applied. */
+static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+{
+  real P[NQ * NT];
+  int status = svd_projection_map(J, S, formulation, P);
+  if (status == STANFORD_OK)
+    matmul(P, X, Y, NQ, NT, ncols);
+  else
+    zero(Y, NQ * ncols);
+  return status;
+}
+
+/* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path. */
+static int apply_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+{
+  if (qr_map(J, S, formulation, X, ncols, Y)) return STANFORD_OK;
+  return svd_apply_map(J, S, formulation, X, ncols, Y);
+}
+
+/* The identity, for P = P I. */
+static const real IDENTITY[NT * NT] = { 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1 };
+
+/* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
+static int projection_map(const real *J, const real *S, int formulation, real *P)
+{
+  if (qr_map(J, S, formulation, IDENTITY, NT, P)) return STANFORD_OK;
+  return svd_projection_map(J, S, formulation, P);
+}
+
 
 /*
  * Rotation vector w (axis * angle, angle in [0, pi]) of the rotation matrix R.
@@ -6613,36 +6829,20 @@ static int selected_projection(const real *q, const real *S, int formulation, re
 }
 
 /* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
-static int selected_map(const real *q, const real *S, int formulation, real *P, real *T)
+static NOINLINE int selected_map(const real *q, const real *S, int formulation, real *T)
 {
   real J[NT * NQ];
-  int status = selected_projection(q, S, formulation, P);
+  int status = check_request(S, formulation);
   if (status != STANFORD_OK) return status;
   stanford_k_jacobian(q, J);
-  matmul(P, J, T, NQ, NT, NQ);
-  return STANFORD_OK;
+  return apply_map(J, S, formulation, J, NQ, T);
 }
-
-/* The stack depth of a call path is the sum of its frames: the phases below are kept out
-   of their callers' frames (GCC and Clang), so that no big kernel runs under a big frame. */
-#if defined(__GNUC__)
-#define NOINLINE __attribute__((noinline))
-#else
-#define NOINLINE
-#endif
 
 /* M(q) factored in place as L L^T (ERR_SINGULAR if it is not positive definite). */
 static NOINLINE int inertia_factor(const real *q, real *L)
 {
   stanford_k_inertia(q, L);
   return cholesky(L);
-}
-
-/* T alone: the map P lives only in this frame (keeps the callers' stack small). */
-static NOINLINE int selected_map_only(const real *q, const real *S, int formulation, real *T)
-{
-  real P[NQ * NT];
-  return selected_map(q, S, formulation, P, T);
 }
 
 /* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel; L = chol(M). */
@@ -6713,7 +6913,7 @@ static int condition_bounds(const real *q, const real *S, int formulation, real 
 {
   real T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
   *lo = *hi = 0;
-  int status = selected_map_only(q, S, formulation, T);
+  int status = selected_map(q, S, formulation, T);
   if (status != STANFORD_OK) return status;
   for (int i = 0; i < NQ; ++i)
     for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
@@ -6813,7 +7013,7 @@ int stanford_pose_error(const real q[NQ], const real T_des[16], real xe[NT])
 int stanford_joint_error(const real q[NQ], const real S[NT * NT], const real xe[NT], int formulation,
                         real theta_es[NQ])
 {
-  real J[NT * NQ], P[NQ * NT];
+  real J[NT * NQ];
   if (!q || !S || !xe || !theta_es) return STANFORD_ERR_NULL;
   zero(theta_es, NQ);
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(xe, NT)) return STANFORD_ERR_NONFINITE;
@@ -6821,8 +7021,7 @@ int stanford_joint_error(const real q[NQ], const real S[NT * NT], const real xe[
   int status = check_selection(S);
   if (status != STANFORD_OK) return status;
   stanford_k_jacobian(q, J);
-  status = projection_map(J, S, formulation, P);
-  if (status == STANFORD_OK) matvec(P, xe, theta_es, NQ, NT);
+  status = apply_map(J, S, formulation, xe, 1, theta_es);
   return finish(status, theta_es, NQ);
 }
 
@@ -6830,7 +7029,7 @@ int stanford_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[1
                         const real f[NT], const real f_des[NT], const real kp[NQ], const real kv[NQ],
                         const real kf[NT], int formulation, real tau[NQ])
 {
-  real T[16], J[NT * NQ], g[NQ], P[NQ * NT], xe[NT], xd[NT], theta_es[NQ], thetad_es[NQ], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return STANFORD_ERR_NULL;
   zero(tau, NQ);
   if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(T_des, 16) || !all_finite(S, NT * NT) ||
@@ -6841,13 +7040,15 @@ int stanford_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[1
   int status = check_selection(S);
   if (status != STANFORD_OK) return status;
   stanford_k_control_terms(q, T, J, g);
-  status = projection_map(J, S, formulation, P);
-  if (status != STANFORD_OK) return status;
   pose_error_of(T, T_des, xe);
-  matvec(J, qd, xd, NT, NQ); /* task velocity; its error against a fixed target is -J qd */
-  for (int i = 0; i < NT; ++i) xd[i] = -xd[i];
-  matvec(P, xe, theta_es, NQ, NT);
-  matvec(P, xd, thetad_es, NQ, NT);
+  for (int i = 0; i < NT; ++i) { /* columns: pose error, velocity error -J qd (fixed target) */
+    real velocity = 0;
+    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    errors[2 * i] = xe[i];
+    errors[2 * i + 1] = -velocity;
+  }
+  status = apply_map(J, S, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  if (status != STANFORD_OK) return status;
   /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
   matvec(S, fs, fsel, NT, NT);
@@ -6855,7 +7056,7 @@ int stanford_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[1
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
-    tau[j] = kp[j] * theta_es[j] + kv[j] * thetad_es[j] + force + g[j];
+    tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + force + g[j];
   }
   return finish(STANFORD_OK, tau, NQ);
 }
@@ -6903,7 +7104,7 @@ static int poles_checked(const real *q, const real *S, const real *kp, const rea
   real L[NQ * NQ], T[NQ * NQ];
   int status = check_request(S, formulation);
   if (status == STANFORD_OK) status = inertia_factor(q, L);
-  if (status == STANFORD_OK) status = selected_map_only(q, S, formulation, T);
+  if (status == STANFORD_OK) status = selected_map(q, S, formulation, T);
   if (status == STANFORD_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
   if (status == STANFORD_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
     status = STANFORD_ERR_NONFINITE;
