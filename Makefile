@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.installed-bench
 ARM ?= arms/an_hollerbach_2r.yaml
 REAL ?= double
 OUT ?=
@@ -41,8 +42,13 @@ FUZZ_SECONDS ?= 60
 fuzz: $(STAMP)
 	$(BIN)/hybridgen robustness --fuzz-seconds $(FUZZ_SECONDS)
 
-## bench: timings (needs g++, liblapack-dev, libeigen3-dev) -> build/bench/
-bench: $(STAMP)
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/pip install --quiet -e '.[test,bench]'
+	touch $@
+
+## bench: timings against LAPACK, Eigen and Pinocchio, flop floor (needs: apt-get install g++
+## liblapack-dev libeigen3-dev; Pinocchio comes from PyPI) -> build/bench/
+bench: $(BENCH_STAMP)
 	$(BIN)/hybridgen bench --out build/bench
 
 ## test_update: regenerate every bundled arm's committed generated/ folder

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import json
 import platform
+import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 from pathlib import Path
@@ -22,12 +24,14 @@ import numpy as np
 
 from . import armfile, build, codegen, kernels, model, reference
 from .emit import environment, read_manifest
-from .loader import load
+from .loader import HybridgenError, load
+from .printer import literal
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "bench"
 SYNTHETIC_JOINTS = (2, 4, 6, 8, 10, 12)
 HARNESS = {"repeats": 11, "calls": 10_000, "batch": 100, "sets": 64}
-TARGETS = {"hybrid_step_ns": 500.0, "eigvals_speedup": 5.0}
+# The reach of issue 5: ns, times faster than the usual way, s, s.
+TARGETS = {"hybrid_step_ns": 500.0, "speedup": 5.0, "sweep_s": 2.0, "build_s": 10.0}
 
 
 def synthetic_arm(n: int) -> str:
@@ -38,6 +42,66 @@ def synthetic_arm(n: int) -> str:
         for i in range(n))
     return (f"name: synthetic_{n}\nconvention: standard\ngravity: [0, 0, -9.81]\n"
             f"task: [x, y, z, rx, ry, rz]\njoints:\n{joints}")
+
+
+class BenchError(HybridgenError):
+    """A tool or library the benchmark needs is missing."""
+
+
+EIGEN_INCLUDE = Path("/usr/include/eigen3")
+# Compile definitions of Pinocchio's CMake target pinocchio::pinocchio_default.
+PINOCCHIO_DEFINES = ["-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+                     "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+                     "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+
+
+def pinocchio_prefix() -> Path:
+    """Where the ``pin`` wheel put Pinocchio's headers and libpinocchio_default.so."""
+    prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
+    if not (prefix / "include" / "pinocchio").is_dir() or not list((prefix / "lib").glob("libpinocchio_default.so*")):
+        raise BenchError(f"Pinocchio's C++ API not found under {prefix}: pip install '.[bench]' (make bench does)")
+    return prefix
+
+
+def preflight() -> Path:
+    """Check every tool the harness needs, before the first arm; returns Pinocchio's prefix."""
+    missing = [tool for tool in ("gcc", "g++") if shutil.which(tool) is None]
+    if not (EIGEN_INCLUDE / "Eigen" / "Dense").is_file():
+        missing.append("libeigen3-dev")
+    if not any(Path(d).glob("liblapack.so") for d in ("/usr/lib", f"/usr/lib/{platform.machine()}-linux-gnu")):
+        missing.append("liblapack-dev")
+    if missing:
+        raise BenchError(f"make bench needs {', '.join(missing)}: sudo apt-get install g++ liblapack-dev libeigen3-dev")
+    return pinocchio_prefix()
+
+
+def _row_major(matrix) -> list[str]:
+    return [literal(float(v)) for v in np.asarray(matrix).ravel()]
+
+
+def pinocchio_chain(arm: armfile.Arm) -> dict:
+    """The DH chain as a Pinocchio model, joint by joint (rendered into the harness).
+
+    Standard DH, Rz(theta + q) Tz(d) Tx(a) Rx(alpha) = [Rz(theta) Tz(d)] Rz(q) [Tx(a) Rx(alpha)]
+    (Rz and Tz commute): the joint placement is the previous link's rest [Tx(a) Rx(alpha)]
+    (the base for the first) times Rz(theta) Tz(d), the body sits at the link's rest. Modified
+    DH, Rx(alpha) Tx(a) Rz(theta + q) Tz(d): the whole fixed part is the joint placement, the
+    body sits at the joint. Prismatic joints likewise, with Tz(q) for Rz(q).
+    """
+    rest = reference.fixed_transform(arm.base)
+    joints = []
+    for j in arm.joints:
+        if arm.convention == "standard":
+            fixed = reference.dh_transform("standard", 0.0, 0.0, j.d, j.theta)
+            body = reference.dh_transform("standard", j.a, j.alpha, 0.0, 0.0)
+        else:
+            fixed, body = reference.dh_transform("modified", j.a, j.alpha, j.d, j.theta), np.eye(4)
+        joints.append({"type": "RZ" if j.revolute else "PZ", "placement": _row_major(rest @ fixed),
+                       "body": _row_major(body), "mass": literal(j.mass), "com": [literal(c) for c in j.com],
+                       "inertia": _row_major(j.inertia_matrix())})
+        rest = body
+    return {"joints": joints, "tool": _row_major(rest @ reference.fixed_transform(arm.tool)),
+            "gravity": [literal(g) for g in arm.gravity]}
 
 
 def cpu_name() -> str:
@@ -68,19 +132,62 @@ def generate_timed(arm_path: Path, out: Path) -> dict:
             "instructions": sum(k.n_operations for k in printed), "folder": str(folder)}
 
 
-def run_harness(folder: Path) -> dict[str, tuple[float, float]]:
+def _render(template: str, spec: dict, **extra) -> str:
+    name = spec["name"]
+    return environment(TEMPLATES).get_template(template).render(m=spec, P=name, U=name.upper(), **HARNESS, **extra)
+
+
+def run_harness(folder: Path, arm: armfile.Arm, pinocchio: Path, progress=print) -> dict[str, tuple[float, float]]:
+    """Compile and run the C++ harness, one progress line per case; name -> (median, p99) ns
+    per call, plus scalar_peak_flops_per_ns and the Pinocchio agreement checks as
+    check_* -> (worst error, tolerance)."""
     spec = read_manifest(folder)
     name = spec["name"]
-    source = environment(TEMPLATES).get_template("harness.cpp.jinja").render(m=spec, P=name, U=name.upper(), **HARNESS)
     with tempfile.TemporaryDirectory() as tmp:
         cpp, lib, exe = Path(tmp) / "harness.cpp", Path(tmp) / "lib.o", Path(tmp) / "harness"
-        cpp.write_text(source)
+        cpp.write_text(_render("harness.cpp.jinja", spec, pin=pinocchio_chain(arm)))
         subprocess.run(["gcc", "-std=c99", *build.CODEGEN_FLAGS, "-c", str(folder / f"{name}.c"), "-o", str(lib)],
                        check=True)
-        subprocess.run(["g++", "-std=c++17", "-O2", "-DNDEBUG", "-I/usr/include/eigen3", f"-I{folder}", str(cpp),
-                        str(lib), "-llapack", "-lm", "-o", str(exe)], check=True)
+        subprocess.run(["g++", "-std=c++17", "-O2", "-DNDEBUG", *PINOCCHIO_DEFINES, f"-I{pinocchio / 'include'}",
+                        f"-I{EIGEN_INCLUDE}", f"-I{folder}", str(cpp), str(lib), f"-L{pinocchio / 'lib'}",
+                        "-lpinocchio_default", f"-Wl,-rpath,{pinocchio / 'lib'}", "-llapack", "-lm", "-o", str(exe)],
+                       check=True)
+        results = {}
+        with subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as run:
+            for line in run.stdout:
+                case, first, second = line.split()
+                results[case] = (float(first), float(second))
+                progress(f"[bench] {name}: {case} {first} ({second})")
+            error = run.stderr.read()
+        if run.returncode != 0:
+            raise BenchError(f"{name}: benchmark harness failed ({run.returncode}): {error.strip()}")
+    return results
+
+
+COUNTS = ("flops", "sqrt", "sin", "cos", "atan2", "hypot", "fabs")
+
+
+def count_operations(folder: Path) -> dict[str, dict[str, float]]:
+    """Floating-point operations and libm calls per call of each timed library function, on
+    the harness's inputs: the generated C compiled as C++ with a counting real type."""
+    spec = read_manifest(folder)
+    name = spec["name"]
+    header = (folder / f"{name}.h").read_text()
+    typedef = f"typedef double {name}_real;"
+    if header.count(typedef) != 1:
+        raise BenchError(f"{name}.h: expected one '{typedef}' (a double-precision library)")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        # Both next to each other: the source includes its header from its own folder.
+        (tmp / f"{name}.h").write_text(header.replace(typedef, f"typedef hybridgen_counted {name}_real;"))
+        (tmp / f"{name}.c").write_text((folder / f"{name}.c").read_text())
+        (tmp / "counted.hpp").write_text((TEMPLATES / "counted.hpp").read_text())
+        (tmp / "count.cpp").write_text(_render("count.cpp.jinja", spec))
+        exe = tmp / "count"
+        subprocess.run(["g++", "-std=c++17", "-O1", f"-I{tmp}", "-include", "counted.hpp", "-x", "c++",
+                        str(tmp / f"{name}.c"), str(tmp / "count.cpp"), "-o", str(exe)], check=True)
         out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
-    return {line.split()[0]: (float(line.split()[1]), float(line.split()[2])) for line in out.splitlines()}
+    return {fields[0]: dict(zip(COUNTS, map(float, fields[1:]))) for fields in map(str.split, out.splitlines())}
 
 
 def python_level(folder: Path, arm: armfile.Arm, n: int = 2000, batch: int = 100_000) -> dict:
@@ -126,15 +233,15 @@ def run(out: Path, progress=print) -> dict:
         path = arms_dir / f"synthetic_{n}.yaml"
         path.write_text(synthetic_arm(n))
         paths.append(path)
+    pinocchio = preflight()
     rows = []
     for path in paths:
         row = generate_timed(path, out / "generated" / path.stem)
-        row["timings"] = run_harness(Path(row["folder"]))
+        progress(f"[bench] {row['arm']} ({row['nq']} joints): codegen + compile {row['codegen_and_compile_s']:.1f} s, "
+                 f"{row['code_bytes']} bytes of code")
+        row["timings"] = run_harness(Path(row["folder"]), armfile.load(path), pinocchio, progress)
+        row["counts"] = count_operations(Path(row["folder"]))
         rows.append(row)
-        t = row["timings"]
-        progress(f"[bench] {row['arm']} ({row['nq']} joints): hybrid_step {t['hybrid_step'][0]:.0f} ns, eigvals "
-                 f"{t['eigvals'][0]:.0f} ns (dgeev {t['lapack_dgeev'][0]:.0f}, Eigen {t['eigen_eigensolver'][0]:.0f}), "
-                 f"codegen+compile {row['codegen_and_compile_s']:.1f} s")
     panda = next(r for r in rows if r["arm"] == "panda")
     python = python_level(Path(panda["folder"]), armfile.load("arms/panda.yaml"))
     progress(f"[bench] python (panda): {json.dumps({k: round(v) for k, v in python.items()})}")
@@ -150,43 +257,94 @@ FUNCTIONS = ("fk", "jacobian", "inertia", "gravity", "joint_error_original", "jo
              "closed_loop", "eigvals", "poles")
 
 
+def floor_ns(row: dict, function: str) -> float:
+    """Time of the function's counted flops at the measured scalar peak (libm calls excluded)."""
+    return row["counts"][function]["flops"] / row["timings"]["scalar_peak_flops_per_ns"][0]
+
+
+def _verdict(value: float, target: float, better_high: bool) -> str:
+    met = value >= target if better_high else value <= target
+    return "met" if met else f"NOT met, {(target / value if better_high else value / target):.1f}x short"
+
+
 def markdown(result: dict) -> str:
-    lines = [f"CPU: {result['cpu']}; medians (p99) in ns per call, {HARNESS['repeats']} repeats of "
-             f"{HARNESS['calls']} calls.", "",
-             "| arm | joints | " + " | ".join(FUNCTIONS) + " | dgeev | Eigen | eigvals vs dgeev | eigvals vs Eigen |",
-             "|---|---|" + "---|" * (len(FUNCTIONS) + 4)]
-    for r in result["rows"]:
+    rows = result["rows"]
+    by_arm = {r["arm"]: r for r in rows}
+    panda = by_arm["panda"]
+    peak = panda["timings"]["scalar_peak_flops_per_ns"][0]
+    lines = [f"CPU: {result['cpu']}; one run, medians (p99) in ns per call, {HARNESS['repeats']} repeats of "
+             f"{HARNESS['calls']} calls on {HARNESS['sets']} input sets. Rerun: `make bench`.", "",
+             "### Generated C", "",
+             "| arm | joints | " + " | ".join(FUNCTIONS) + " |", "|---|---|" + "---|" * len(FUNCTIONS)]
+    for r in rows:
         t = r["timings"]
-        cells = [f"{t[f][0]:.0f} ({t[f][1]:.0f})" for f in FUNCTIONS]
-        lines.append(f"| {r['arm']} | {r['nq']} | " + " | ".join(cells)
-                     + f" | {t['lapack_dgeev'][0]:.0f} | {t['eigen_eigensolver'][0]:.0f} | "
-                     f"{t['lapack_dgeev'][0] / t['eigvals'][0]:.2f}x | {t['eigen_eigensolver'][0] / t['eigvals'][0]:.2f}x |")
-    lines += ["", "| arm | joints | kernel instructions | C lines | code (bytes) | symbolic (s) | codegen + compile (s) |",
+        lines.append(f"| {r['arm']} | {r['nq']} | " + " | ".join(f"{t[f][0]:.0f} ({t[f][1]:.0f})" for f in FUNCTIONS) + " |")
+    lines += ["", "### Against the usual way (same run, same inputs; ratio = their time / ours)", "",
+              "Pinocchio: `computeJointJacobians` (forward kinematics included) + `updateFramePlacement` + "
+              "`getFrameJacobian(LOCAL_WORLD_ALIGNED)` of the tool frame; its hybrid step adds `rnea(q, 0, 0)`, "
+              "`log3`, Eigen's `CompleteOrthogonalDecomposition` of S J and the same control law. Its model is built "
+              "from the DH table joint by joint and checked against ours before timing (worst relative "
+              "difference shown; tolerance 1e-10, times cond(S J) for the step).", "",
+              "| arm | jacobian | Pinocchio | ratio | hybrid_step | Pinocchio | ratio | check J / step | eigvals | "
+              "dgeev | ratio | Eigen | ratio |", "|---|" + "---|" * 13]
+    for r in rows:
+        t = r["timings"]
+        lines.append(
+            f"| {r['arm']} | {t['jacobian'][0]:.0f} | {t['pinocchio_jacobian'][0]:.0f} | "
+            f"{t['pinocchio_jacobian'][0] / t['jacobian'][0]:.1f}x | {t['hybrid_step'][0]:.0f} | "
+            f"{t['pinocchio_hybrid_step'][0]:.0f} | {t['pinocchio_hybrid_step'][0] / t['hybrid_step'][0]:.1f}x | "
+            f"{t['check_pinocchio_jacobian'][0]:.1e} / {t['check_pinocchio_hybrid_step'][0]:.1e} | "
+            f"{t['eigvals'][0]:.0f} | {t['lapack_dgeev'][0]:.0f} | {t['lapack_dgeev'][0] / t['eigvals'][0]:.2f}x | "
+            f"{t['eigen_eigensolver'][0]:.0f} | {t['eigen_eigensolver'][0] / t['eigvals'][0]:.2f}x |")
+    lines += ["", f"### The floor (scalar peak measured in the same run: {peak:.2f} flops/ns)", "",
+              "Flops (+ - * /) and libm calls per call, counted by compiling the generated C as C++ with a "
+              "counting real type and calling it on the same inputs (iterative routines: mean over the sets). "
+              "Floor = flops / peak, libm calls excluded; ratio = median time / floor.", "",
+              "| arm | function | flops | sqrt | sin + cos | atan2 + hypot | median ns | floor ns | ratio |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["arm"].startswith("synthetic_") and r["nq"] not in (2, 12):
+            continue
+        for f in FUNCTIONS:
+            c, t = r["counts"][f], r["timings"][f][0]
+            floor = floor_ns(r, f)
+            lines.append(f"| {r['arm']} | {f} | {c['flops']:.0f} | {c['sqrt']:.1f} | {c['sin'] + c['cos']:.0f} | "
+                         f"{c['atan2'] + c['hypot']:.1f} | {t:.0f} | {floor:.0f} | "
+                         f"{t / floor if floor else float('nan'):.1f} |")
+    lines += ["", "### Generator cost", "",
+              "| arm | joints | kernel instructions | C lines | code (bytes) | symbolic (s) | codegen + compile (s) |",
               "|---|---|---|---|---|---|---|"]
-    for r in result["rows"]:
+    for r in rows:
         lines.append(f"| {r['arm']} | {r['nq']} | {r['instructions']} | {r['source_lines']} | {r['code_bytes']} | "
                      f"{r['symbolic_s']:.2f} | {r['codegen_and_compile_s']:.1f} |")
     p = result["python_level"]
-    lines += ["", "From Python (Panda), ns per configuration:", "",
-              "| numpy reference J | CasADi Function J | CasADi map J | ctypes J | ctypes poles, loop | poles_batch |",
-              "|---|---|---|---|---|---|",
+    lines += ["", "### From Python (Panda), ns per configuration", "",
+              "| numpy reference J | CasADi Function J | CasADi map J | ctypes J | ctypes poles, loop | poles_batch "
+              "| batch vs loop |", "|---|---|---|---|---|---|---|",
               f"| {p['jacobian_numpy_reference_ns']:.0f} | {p['jacobian_casadi_function_ns']:.0f} | "
               f"{p['jacobian_casadi_map_ns']:.0f} | {p['jacobian_ctypes_ns']:.0f} | {p['poles_ctypes_loop_ns']:.0f} | "
-              f"{p['poles_batch_ns']:.0f} |"]
-    panda = next(r for r in result["rows"] if r["arm"] == "panda")["timings"]
-    speedups = [min(r["timings"]["lapack_dgeev"][0], r["timings"]["eigen_eigensolver"][0]) / r["timings"]["eigvals"][0]
-                for r in result["rows"]]
+              f"{p['poles_batch_ns']:.0f} | {p['poles_ctypes_loop_ns'] / p['poles_batch_ns']:.1f}x |"]
+    step, step_pin = panda["timings"]["hybrid_step"][0], panda["timings"]["pinocchio_hybrid_step"][0]
+    eig_ratios = {r["arm"]: min(r["timings"]["lapack_dgeev"][0], r["timings"]["eigen_eigensolver"][0])
+                  / r["timings"]["eigvals"][0] for r in rows}
+    worst_arm = min(eig_ratios, key=eig_ratios.get)
+    worst = by_arm[worst_arm]
+    needed = min(worst["timings"]["lapack_dgeev"][0], worst["timings"]["eigen_eigensolver"][0]) / TARGETS["speedup"]
     sweep_s = p["poles_batch_ns"] * 1e5 / 1e9
-    lines += ["", "Targets (issue 5):", "",
-              f"- hybrid_step, 7 joints, <= {TARGETS['hybrid_step_ns']:.0f} ns: {panda['hybrid_step'][0]:.0f} ns "
-              f"({'met' if panda['hybrid_step'][0] <= TARGETS['hybrid_step_ns'] else 'NOT met, ' + format(panda['hybrid_step'][0] / TARGETS['hybrid_step_ns'], '.1f') + 'x over'})",
-              f"- eigvals >= 5x faster than dgeev and Eigen at every size: worst {min(speedups):.2f}x "
-              f"({'met' if min(speedups) >= TARGETS['eigvals_speedup'] else 'NOT met'})",
-              f"- 10^5-configuration pole sweep of the 7-joint arm <= 2 s on one core: {sweep_s:.2f} s "
-              f"({'met' if sweep_s <= 2 else 'NOT met'})",
-              f"- codegen + compile of a 7-joint arm <= 10 s: "
-              f"{next(r for r in result['rows'] if r['arm'] == 'panda')['codegen_and_compile_s']:.1f} s",
-              "- against Pinocchio, and the floating-point floor: not measured yet."]
+    build_s = panda["codegen_and_compile_s"]
+    lines += ["", "### Targets (issue 5)", "",
+              f"- `hybrid_step`, 7 joints, <= {TARGETS['hybrid_step_ns']:.0f} ns: {step:.0f} ns "
+              f"({_verdict(step, TARGETS['hybrid_step_ns'], False)}); floor {floor_ns(panda, 'hybrid_step'):.0f} ns.",
+              f"- `hybrid_step` >= 5x faster than the Pinocchio pipeline: {step_pin / step:.1f}x "
+              f"({_verdict(step_pin / step, TARGETS['speedup'], True)}).",
+              f"- `eigvals` >= 5x faster than both dgeev and Eigen at every size: worst {eig_ratios[worst_arm]:.2f}x "
+              f"({worst_arm}, {2 * worst['nq']}x{2 * worst['nq']}; {_verdict(eig_ratios[worst_arm], TARGETS['speedup'], True)}). "
+              f"Its floor there is {floor_ns(worst, 'eigvals'):.0f} ns against the {needed:.0f} ns needed"
+              + (": this algorithm's flops alone, at scalar peak, cannot reach 5x." if floor_ns(worst, "eigvals") > needed
+                 else "."),
+              f"- 10^5-configuration `poles_batch` sweep of the 7-joint arm <= 2 s on one core: {sweep_s:.2f} s "
+              f"({_verdict(sweep_s, TARGETS['sweep_s'], False)}).",
+              f"- codegen + compile of a 7-joint arm <= 10 s: {build_s:.1f} s ({_verdict(build_s, TARGETS['build_s'], False)})."]
     return "\n".join(lines) + "\n"
 
 
@@ -201,8 +359,9 @@ def plot(result: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for f in ("fk", "jacobian", "inertia", "hybrid_step", "closed_loop", "eigvals", "poles"):
         axes[0].semilogy(joints, [r["timings"][f][0] for r in rows], "o-", label=f)
-    for f in ("lapack_dgeev", "eigen_eigensolver"):
+    for f in ("lapack_dgeev", "eigen_eigensolver", "pinocchio_hybrid_step"):
         axes[0].semilogy(joints, [r["timings"][f][0] for r in rows], "s--", label=f)
+    axes[0].semilogy(joints, [floor_ns(r, "hybrid_step") for r in rows], "k:", label="hybrid_step floor (flops/peak)")
     axes[0].set(xlabel="joints", ylabel="median ns per call", title="Generated C (synthetic DH arms)")
     axes[0].legend(fontsize=7)
     axes[1].plot(joints, [r["codegen_and_compile_s"] for r in rows], "o-", label="codegen + compile (s)")

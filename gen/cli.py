@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     rb.add_argument("--fuzz-seconds", type=int, default=10, help="fuzzing time per public function, whole seconds")
     rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
     rb.set_defaults(run=_robustness)
-    bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen and Python")
+    bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, and its flop floor")
     bn.add_argument("--out", default="build/bench", help="results go here")
     bn.set_defaults(run=_bench)
     args = parser.parse_args(argv)
