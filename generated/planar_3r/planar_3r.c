@@ -1270,13 +1270,20 @@ static int diagonal_selection(const real *S, int *rows)
   return exact ? k : -1;
 }
 
+/* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
+typedef struct {
+  const real *S;
+  int k, rows[NT];
+} selection;
+
 /* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
-   (a 0/1 diagonal S is, exactly). */
-static int check_selection(const real *S)
+   (a 0/1 diagonal S is, exactly). Fills sel. */
+static int check_selection(const real *S, selection *sel)
 {
   real SS[NT * NT];
-  int rows[NT];
-  if (diagonal_selection(S, rows) >= 0) return PLANAR_3R_OK;
+  sel->S = S;
+  sel->k = diagonal_selection(S, sel->rows);
+  if (sel->k >= 0) return PLANAR_3R_OK;
   matmul(S, S, SS, NT, NT, NT);
   for (int i = 0; i < NT; ++i)
     for (int j = 0; j < NT; ++j)
@@ -1409,12 +1416,13 @@ static real triangle_inverse(const real *C, int c, real *Ri)
  * and QR is backward stable (error ~ eps cond, as the SVD). Returns 0, Y untouched, when
  * B is too ill-conditioned for it.
  */
-static NOINLINE int qr_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
 {
   real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM];
-  int rows[NT];
-  const int min_norm = formulation == PLANAR_3R_MIN_NORM, selected = min_norm ? diagonal_selection(S, rows) : -1;
-  const int diagonal = selected >= 0, k = !min_norm ? NT : diagonal ? selected : selection_basis(S, G);
+  const real *const S = sel->S;
+  const int *const rows = sel->rows;
+  const int min_norm = formulation == PLANAR_3R_MIN_NORM, diagonal = min_norm && sel->k >= 0;
+  const int k = !min_norm ? NT : diagonal ? sel->k : selection_basis(S, G);
   const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
   const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
   if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
@@ -1477,20 +1485,20 @@ static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation,
 }
 
 /* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path. */
-static int apply_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+static int apply_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
 {
-  if (qr_map(J, S, formulation, X, ncols, Y)) return PLANAR_3R_OK;
-  return svd_apply_map(J, S, formulation, X, ncols, Y);
+  if (qr_map(J, sel, formulation, X, ncols, Y)) return PLANAR_3R_OK;
+  return svd_apply_map(J, sel->S, formulation, X, ncols, Y);
 }
 
 /* The identity, for P = P I. */
 static const real IDENTITY[NT * NT] = { 1, 0, 0, 1 };
 
 /* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
-static int projection_map(const real *J, const real *S, int formulation, real *P)
+static int projection_map(const real *J, const selection *sel, int formulation, real *P)
 {
-  if (qr_map(J, S, formulation, IDENTITY, NT, P)) return PLANAR_3R_OK;
-  return svd_projection_map(J, S, formulation, P);
+  if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return PLANAR_3R_OK;
+  return svd_projection_map(J, sel->S, formulation, P);
 }
 
 
@@ -1786,31 +1794,27 @@ static int eigenvalues(real *a, int n, real *re, real *im)
   return status;
 }
 
-/* The request is valid: a known formulation and a symmetric idempotent S. */
-static int check_request(const real *S, int formulation)
+/* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
+static int check_request(const real *S, int formulation, selection *sel)
 {
   if (formulation != PLANAR_3R_ORIGINAL && formulation != PLANAR_3R_MIN_NORM) return PLANAR_3R_ERR_BAD_FORMULATION;
-  return check_selection(S);
+  return check_selection(S, sel);
 }
 
-/* P (NQ x NT): xe -> theta_es of the formulation, at q. */
-static int selected_projection(const real *q, const real *S, int formulation, real *P)
+/* P (NQ x NT): xe -> theta_es of the formulation, at q (request checked). */
+static int selected_projection(const real *q, const selection *sel, int formulation, real *P)
 {
   real J[NT * NQ];
-  int status = check_request(S, formulation);
-  if (status != PLANAR_3R_OK) return status;
   planar_3r_k_jacobian(q, J);
-  return projection_map(J, S, formulation, P);
+  return projection_map(J, sel, formulation, P);
 }
 
-/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM). */
-static NOINLINE int selected_map(const real *q, const real *S, int formulation, real *T)
+/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM) (request checked). */
+static NOINLINE int selected_map(const real *q, const selection *sel, int formulation, real *T)
 {
   real J[NT * NQ];
-  int status = check_request(S, formulation);
-  if (status != PLANAR_3R_OK) return status;
   planar_3r_k_jacobian(q, J);
-  return apply_map(J, S, formulation, J, NQ, T);
+  return apply_map(J, sel, formulation, J, NQ, T);
 }
 
 /* M(q) factored in place as L L^T (ERR_SINGULAR if it is not positive definite). */
@@ -1821,13 +1825,13 @@ static NOINLINE int inertia_factor(const real *q, real *L)
 }
 
 /* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel; L = chol(M). */
-static NOINLINE int closed_loop_matrix(const real *q, const real *S, const real *kp, const real *kv,
+static NOINLINE int closed_loop_matrix(const real *q, const selection *sel, const real *kp, const real *kv,
                                        int formulation, const real *L, real *A)
 {
   real P[NQ * NT], x[NQ];
   real *const K = A, *const D = A + NQ * NQ; /* A's top NQ rows hold K and D until the end */
   zero(A, NS * NS);
-  int status = selected_projection(q, S, formulation, P);
+  int status = selected_projection(q, sel, formulation, P);
   if (status != PLANAR_3R_OK) return status;
   planar_3r_k_closed_loop(q, P, kp, kv, K, D);
   for (int j = 0; j < NQ; ++j) {
@@ -1884,11 +1888,11 @@ static NOINLINE int closed_loop_poles(real *T, const real *L, const real *kp, co
 }
 
 /* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
-static int condition_bounds(const real *q, const real *S, int formulation, real *lo, real *hi)
+static int condition_bounds(const real *q, const selection *sel, int formulation, real *lo, real *hi)
 {
   real T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
   *lo = *hi = 0;
-  int status = selected_map(q, S, formulation, T);
+  int status = selected_map(q, sel, formulation, T);
   if (status != PLANAR_3R_OK) return status;
   for (int i = 0; i < NQ; ++i)
     for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
@@ -1992,11 +1996,11 @@ int planar_3r_joint_error(const real q[NQ], const real S[NT * NT], const real xe
   if (!q || !S || !xe || !theta_es) return PLANAR_3R_ERR_NULL;
   zero(theta_es, NQ);
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(xe, NT)) return PLANAR_3R_ERR_NONFINITE;
-  if (formulation != PLANAR_3R_ORIGINAL && formulation != PLANAR_3R_MIN_NORM) return PLANAR_3R_ERR_BAD_FORMULATION;
-  int status = check_selection(S);
+  selection sel;
+  int status = check_request(S, formulation, &sel);
   if (status != PLANAR_3R_OK) return status;
   planar_3r_k_jacobian(q, J);
-  status = apply_map(J, S, formulation, xe, 1, theta_es);
+  status = apply_map(J, &sel, formulation, xe, 1, theta_es);
   return finish(status, theta_es, NQ);
 }
 
@@ -2011,8 +2015,8 @@ int planar_3r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[
       !all_finite(f, NT) || !all_finite(f_des, NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
       !all_finite(kf, NT))
     return PLANAR_3R_ERR_NONFINITE;
-  if (formulation != PLANAR_3R_ORIGINAL && formulation != PLANAR_3R_MIN_NORM) return PLANAR_3R_ERR_BAD_FORMULATION;
-  int status = check_selection(S);
+  selection sel;
+  int status = check_request(S, formulation, &sel);
   if (status != PLANAR_3R_OK) return status;
   planar_3r_k_control_terms(q, T, J, g);
   pose_error_of(T, T_des, xe);
@@ -2022,7 +2026,7 @@ int planar_3r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[
     errors[2 * i] = xe[i];
     errors[2 * i + 1] = -velocity;
   }
-  status = apply_map(J, S, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != PLANAR_3R_OK) return status;
   /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
@@ -2044,9 +2048,10 @@ int planar_3r_closed_loop(const real q[NQ], const real S[NT * NT], const real kp
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
     return PLANAR_3R_ERR_NONFINITE;
   real L[NQ * NQ];
-  int status = check_request(S, formulation);
+  selection sel;
+  int status = check_request(S, formulation, &sel);
   if (status == PLANAR_3R_OK) status = inertia_factor(q, L);
-  if (status == PLANAR_3R_OK) status = closed_loop_matrix(q, S, kp, kv, formulation, L, A);
+  if (status == PLANAR_3R_OK) status = closed_loop_matrix(q, &sel, kp, kv, formulation, L, A);
   return finish(status, A, NS * NS);
 }
 
@@ -2077,9 +2082,10 @@ static int poles_checked(const real *q, const real *S, const real *kp, const rea
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
     return PLANAR_3R_ERR_NONFINITE;
   real L[NQ * NQ], T[NQ * NQ];
-  int status = check_request(S, formulation);
+  selection sel;
+  int status = check_request(S, formulation, &sel);
   if (status == PLANAR_3R_OK) status = inertia_factor(q, L);
-  if (status == PLANAR_3R_OK) status = selected_map(q, S, formulation, T);
+  if (status == PLANAR_3R_OK) status = selected_map(q, &sel, formulation, T);
   if (status == PLANAR_3R_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
   if (status == PLANAR_3R_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
     status = PLANAR_3R_ERR_NONFINITE;
@@ -2116,7 +2122,9 @@ static int bounds_checked(const real *q, const real *S, int formulation, real *l
 {
   *lo = *hi = 0;
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return PLANAR_3R_ERR_NONFINITE;
-  int status = condition_bounds(q, S, formulation, lo, hi);
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == PLANAR_3R_OK) status = condition_bounds(q, &sel, formulation, lo, hi);
   if (status == PLANAR_3R_OK && (!isfinite(*lo) || !isfinite(*hi))) status = PLANAR_3R_ERR_NONFINITE;
   if (status != PLANAR_3R_OK) *lo = *hi = 0;
   return status;
