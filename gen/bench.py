@@ -26,6 +26,7 @@ from . import armfile, build, codegen, kernels, model, reference
 from .emit import environment, read_manifest
 from .loader import HybridgenError, load
 from .printer import literal
+from .verify import sample_q
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "bench"
 SYNTHETIC_JOINTS = (2, 4, 6, 8, 10, 12)
@@ -197,7 +198,7 @@ def python_level(folder: Path, arm: armfile.Arm, n: int = 2000, batch: int = 100
 
     lib = load(folder)
     rng = np.random.default_rng(0)
-    qs = np.array([[rng.uniform(*(j.limits or (-np.pi, np.pi))) for j in arm.joints] for _ in range(n)])
+    qs = sample_q(arm, rng, n)
     m = model.build(arm)
     jac = ca.Function("J", [m.q], [m.jacobian])
 
@@ -208,7 +209,7 @@ def python_level(folder: Path, arm: armfile.Arm, n: int = 2000, batch: int = 100
         return (time.perf_counter() - start) / n * 1e9
 
     S, kp, kv = np.diag([0.0] + [1.0] * (arm.nt - 1)), np.full(arm.nq, 400.0), np.full(arm.nq, 40.0)
-    many = np.array([[rng.uniform(*(j.limits or (-np.pi, np.pi))) for j in arm.joints] for _ in range(batch)])
+    many = sample_q(arm, rng, batch)
     start = time.perf_counter()
     lib.poles_batch(many, S, kp, kv, "min_norm")
     batch_ns = (time.perf_counter() - start) / batch * 1e9
@@ -264,7 +265,7 @@ def floor_ns(row: dict, function: str) -> float:
 
 def _verdict(value: float, target: float, better_high: bool) -> str:
     met = value >= target if better_high else value <= target
-    return "met" if met else f"NOT met, {(target / value if better_high else value / target):.1f}x short"
+    return "met" if met else f"NOT met, {(target / value if better_high else value / target):.2f}x short"
 
 
 def markdown(result: dict) -> str:
@@ -286,7 +287,7 @@ def markdown(result: dict) -> str:
               "from the DH table joint by joint and checked against ours before timing (worst relative "
               "difference shown; tolerance 1e-10, times cond(S J) for the step).", "",
               "| arm | jacobian | Pinocchio | ratio | hybrid_step | Pinocchio | ratio | check J / step | eigvals | "
-              "dgeev | ratio | Eigen | ratio |", "|---|" + "---|" * 13]
+              "dgeev | ratio | Eigen | ratio |", "|---|" + "---|" * 12]
     for r in rows:
         t = r["timings"]
         lines.append(
@@ -296,7 +297,8 @@ def markdown(result: dict) -> str:
             f"{t['check_pinocchio_jacobian'][0]:.1e} / {t['check_pinocchio_hybrid_step'][0]:.1e} | "
             f"{t['eigvals'][0]:.0f} | {t['lapack_dgeev'][0]:.0f} | {t['lapack_dgeev'][0] / t['eigvals'][0]:.2f}x | "
             f"{t['eigen_eigensolver'][0]:.0f} | {t['eigen_eigensolver'][0] / t['eigvals'][0]:.2f}x |")
-    lines += ["", f"### The floor (scalar peak measured in the same run: {peak:.2f} flops/ns)", "",
+    lines += ["", f"### The floor (scalar peak measured by each arm's harness in this run; Panda's: {peak:.2f} "
+              "flops/ns)", "",
               "Flops (+ - * /) and libm calls per call, counted by compiling the generated C as C++ with a "
               "counting real type and calling it on the same inputs (iterative routines: mean over the sets). "
               "Floor = flops / peak, libm calls excluded; ratio = median time / floor.", "",

@@ -29,6 +29,13 @@ def selections(nt, rng):
         yield random_selection(nt, rng)
 
 
+def check_min_norm(lib, q, J, S, xe, rcond):
+    """MIN_NORM joint error against numpy.linalg.pinv(S J) with the library's cutoff, within cond x RTOL."""
+    P = np.linalg.pinv(S @ J, rcond=rcond)
+    check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
+          range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
+
+
 def test_every_bundled_arm_has_singular_cases():
     assert sorted(SINGULAR) == BUNDLED
 
@@ -47,9 +54,7 @@ def test_exactly_singular(compiled, name):
             # The rank decision is unambiguous: no singular value within 1e3 of the cutoff.
             assert not np.any((sv > 1e-3 * rcond * sv[0]) & (sv < 1e3 * rcond * sv[0]))
             xe = rng.normal(size=arm.nt)
-            P = np.linalg.pinv(S @ J, rcond=rcond)
-            got = lib.joint_error(q, S, xe, "min_norm")
-            check("min_norm", got, P @ xe, range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
+            check_min_norm(lib, q, J, S, xe, rcond)
             if arm.nq == arm.nt:
                 with pytest.raises(HybridgenError, match="ERR_SINGULAR"):
                     lib.joint_error(q, S, xe, "original")
@@ -70,10 +75,7 @@ def test_near_singular(compiled, name):
             q = q0 + distance * rng.choice([-1.0, 1.0], size=arm.nq)
             J = ref.jacobian(arm, q)
             for S in selections(arm.nt, rng):
-                xe = rng.normal(size=arm.nt)
-                P = np.linalg.pinv(S @ J, rcond=rcond)
-                check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
-                      range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
+                check_min_norm(lib, q, J, S, rng.normal(size=arm.nt), rcond)
 
 
 @pytest.mark.parametrize("name", BUNDLED)
