@@ -26,12 +26,14 @@ from pathlib import Path
 import numpy as np
 
 from . import armfile, build, codegen, kernels, model, reference
-from .emit import environment, read_manifest
+from .emit import environment
+from .loader import read_manifest
+from .resources import template_dir
 from .loader import load
 from .printer import literal
 from .verify import sample_q
 
-TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "bench"
+TEMPLATES = template_dir("bench")
 SYNTHETIC_JOINTS = (2, 4, 6, 8, 10, 12)
 HARNESS = {"repeats": 11, "calls": 10_000, "batch": 100, "sets": 64}
 # The reach of issue 5: ns, times faster than the usual way, s, s.

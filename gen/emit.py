@@ -14,8 +14,8 @@ import jinja2
 from . import __version__
 from .armfile import Arm
 from .printer import Kernel, literal
+from .resources import template_dir
 
-TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 
 # Numerical settings of the double-precision library; each is documented in the header.
 NUMERICS = {
@@ -138,14 +138,9 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
     }
 
 
-def read_manifest(folder: str | Path) -> dict:
-    """The manifest.json of a generated folder."""
-    return json.loads((Path(folder) / "manifest.json").read_text())
-
-
-def environment(folder: Path = TEMPLATES) -> jinja2.Environment:
+def environment(folder: Path | None = None) -> jinja2.Environment:
     """The jinja2 settings of every template of the project (strict: an unknown name fails)."""
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(folder), undefined=jinja2.StrictUndefined,
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(folder or template_dir()), undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 

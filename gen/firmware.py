@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from . import build, footprint, verify
-from .emit import environment, read_manifest
+from .emit import environment
 from .printer import hex_literal
+from .resources import template_dir
 from .armfile import Arm
 from .codegen import codegen
-from .loader import HybridgenError
+from .loader import HybridgenError, read_manifest
 
-FIRMWARE = Path(__file__).resolve().parent.parent / "templates" / "firmware"
+FIRMWARE = template_dir("firmware")
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
 LIBM = {"sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "hypot", "sqrt", "exp", "log", "pow",
         "fabs", "fmin", "fmax"}

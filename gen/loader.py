@@ -4,20 +4,25 @@ Every symbol's ``argtypes``/``restype`` are declared from ``manifest.json``, so
 a library that does not match its manifest fails loudly, and every array is
 checked for shape before the call.
 
-    lib = gen.load("generated/panda")
+    lib = hybridgen.load("generated/panda")
     J = lib.jacobian(q)
     theta_es = lib.joint_error(q, S, xe, "min_norm")
 """
 from __future__ import annotations
 
 import ctypes
+import json
 from pathlib import Path
 
 import numpy as np
 
-from .emit import read_manifest
 
 FORMULATIONS = {"original": 0, "min_norm": 1}
+
+
+def read_manifest(folder: str | Path) -> dict:
+    """The manifest.json of a generated folder."""
+    return json.loads((Path(folder) / "manifest.json").read_text())
 
 
 class HybridgenError(RuntimeError):
@@ -39,7 +44,7 @@ class Library:
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else folder / f"lib{self.name}.so"
         if not path.exists():
-            raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or gen.build.compile_library)")
+            raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)")
         self._dll = ctypes.CDLL(str(path.resolve()))
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         for spec in self.manifest["functions"]:

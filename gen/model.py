@@ -12,7 +12,7 @@ Conventions (README, "Conventions"):
 The dynamics are derived from the link Jacobians: M = sum of J_i^T M_i J_i, g as
 the gradient of the potential energy, and c in Kane's form (each body's
 velocity-product acceleration by automatic differentiation, projected by J_i^T).
-The numpy reference in :mod:`gen.reference` uses the recursive Newton-Euler
+The numpy reference in :mod:`hybridgen.reference` uses the recursive Newton-Euler
 algorithm instead, so the two share no algorithm.
 """
 from __future__ import annotations

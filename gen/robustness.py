@@ -12,10 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from . import armfile, verify
-from .emit import environment, read_manifest
+from .emit import environment
+from .loader import read_manifest
 from .printer import hex_literal
+from .resources import template_dir
 
-TEMPLATES = Path(__file__).resolve().parent.parent / "templates" / "robustness"
+TEMPLATES = template_dir("robustness")
 BASE_ARM = """name: probe
 convention: standard
 gravity: [0, 0, -9.81]

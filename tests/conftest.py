@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from gen import armfile, build, load
-from gen.verify import sample_q  # noqa: F401  (re-exported for the tests)
+from hybridgen import armfile, build, load
+from hybridgen.verify import sample_q  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))

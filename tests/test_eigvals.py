@@ -128,7 +128,7 @@ def test_hard_cases(compiled, name):
 
 
 def test_nonfinite_input_is_refused(compiled):
-    from gen import HybridgenError
+    from hybridgen import HybridgenError
     arm, lib = compiled("an_hollerbach_2r")
     A = np.eye(4)
     A[1, 2] = np.inf

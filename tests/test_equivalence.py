@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED
-from gen import verify
+from hybridgen import verify
 
 N_CASES = 1000
 RTOL = 1e-10

@@ -11,8 +11,8 @@ import pytest
 
 import conftest
 from conftest import BUNDLED, ROOT
-from gen import armfile, firmware
-from gen.codegen import codegen
+from hybridgen import armfile, firmware
+from hybridgen.codegen import codegen
 
 STACK_LIMIT = 4096  # bytes, for the 7-joint arm
 
@@ -79,7 +79,7 @@ def test_example_builds_with_the_cmake_fragment(tmp_path):
 def test_firmware_check_command(tmp_path):
     require("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
     import sys
-    result = subprocess.run([sys.executable, "-m", "gen.cli", "firmware-check", str(ROOT / "arms" / "planar_3r.yaml"),
+    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "firmware-check", str(ROOT / "arms" / "planar_3r.yaml"),
                              "--out", str(tmp_path)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     rows = [line for line in result.stdout.splitlines() if line.startswith("| planar_3r")]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, ROOT
-from gen import armfile, load, verify
-from gen.codegen import codegen
+from hybridgen import armfile, load, verify
+from hybridgen.codegen import codegen
 
 RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
 

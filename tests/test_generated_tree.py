@@ -10,8 +10,8 @@ import re
 import pytest
 
 from conftest import BUNDLED, ROOT
-from gen import armfile, build, footprint
-from gen.codegen import generate
+from hybridgen import armfile, build, footprint
+from hybridgen.codegen import generate
 
 
 def without_footprint(file: str, text: str) -> str:

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from gen import HybridgenError, armfile
-from gen.expr import ExpressionError, evaluate
+from hybridgen import HybridgenError, armfile
+from hybridgen.expr import ExpressionError, evaluate
 
 
 @pytest.mark.parametrize("text, value", [("pi/2", np.pi / 2), ("-0.5*pi + 0.1", -np.pi / 2 + 0.1),
@@ -61,7 +61,7 @@ def test_yaml_alias_bomb_refused():
 def test_cli_bad_file_exit_2_without_traceback(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(BASE.replace("mass: 120.1", "mass: -1"))
-    result = subprocess.run([sys.executable, "-m", "gen.cli", "codegen", str(path), "--out", str(tmp_path / "o")],
+    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(tmp_path / "o")],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "joints[0].mass" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "o").exists()

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from gen import HybridgenError, armfile, load, verify
+from hybridgen import HybridgenError, armfile, load, verify
 
 NEW_ARM = """
 name: scara_like
@@ -31,7 +31,7 @@ def codegen(tmp_path, text, name):
     path = tmp_path / f"{name}.yaml"
     path.write_text(text)
     out = tmp_path / "out" / name
-    result = subprocess.run([sys.executable, "-m", "gen.cli", "codegen", str(path), "--out", str(out)],
+    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(out)],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     return armfile.load(path), load(out)

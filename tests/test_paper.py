@@ -5,7 +5,7 @@ import pytest
 import sympy as sp
 
 from conftest import ROOT
-from gen import armfile, model
+from hybridgen import armfile, model
 
 # Fisher & Mujtaba (1991), Section 6 / An & Hollerbach (1987), Case 2.
 L1, L2, I1, I2, M1, M2 = 0.462, 0.4445, 8.095, 0.253, 120.1, 2.104

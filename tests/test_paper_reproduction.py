@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from gen import paper
+from hybridgen import paper
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_time_domain_min_norm_converges_in_y_and_drifts_freely_in_x(results):
 
 def test_make_paper_writes_figures_and_report(tmp_path, results):
     out = tmp_path / "paper"
-    result = subprocess.run([sys.executable, "-m", "gen.cli", "paper", "--out", str(out)], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "paper", "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     for name in ("fig3_sufficient_condition.png", "fig4_root_locus_original.png", "fig5_root_locus_min_norm.png",
                  "fig6_time_response.png", "report.md"):

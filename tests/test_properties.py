@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gen import HybridgenError
-from gen import reference as ref
-from gen.verify import check, norm, range_cond
+from hybridgen import HybridgenError
+from hybridgen import reference as ref
+from hybridgen.verify import check, norm, range_cond
 from test_singular import SINGULAR
 
 RTOL = 1e-10  # double; scaled by the condition number of S J (or J) on its range, as everywhere

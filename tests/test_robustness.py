@@ -9,7 +9,7 @@ import pytest
 
 import conftest
 from conftest import ROOT, copy_sources
-from gen import armfile, build, cli, codegen, robustness
+from hybridgen import armfile, build, cli, codegen, robustness
 
 FUZZED = ["an_hollerbach_2r", "panda"]
 
@@ -120,7 +120,7 @@ def test_iteration_cap_gives_no_convergence_with_zeroed_outputs(tmp_path, cap):
     copy_sources(folder, lib_dir)
     import subprocess
 
-    from gen import HybridgenError, load
+    from hybridgen import HybridgenError, load
     subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-D{cap}=0", "-o",
                     str(lib_dir / "liban_hollerbach_2r.so"), str(lib_dir / "an_hollerbach_2r.c"), "-lm"], check=True)
     lib = load(lib_dir)

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from gen.verify import check, norm, random_selection, range_cond
-from gen import HybridgenError
-from gen import reference as ref
+from hybridgen.verify import check, norm, random_selection, range_cond
+from hybridgen import HybridgenError
+from hybridgen import reference as ref
 
 RTOL = 1e-10  # double; see gen/verify.py
 

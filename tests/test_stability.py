@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from gen.verify import check, norm, random_selection, range_cond
-from gen import reference as ref
+from hybridgen.verify import check, norm, random_selection, range_cond
+from hybridgen import reference as ref
 from test_eigvals import EPS, condition_numbers, pairing
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)

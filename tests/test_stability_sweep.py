@@ -6,8 +6,8 @@ import sys
 import numpy as np
 
 from conftest import ROOT
-from gen import reference as ref
-from gen import stability
+from hybridgen import reference as ref
+from hybridgen import stability
 
 
 def test_verdicts_match_reference(compiled):
@@ -33,7 +33,7 @@ def test_verdicts_match_reference(compiled):
 
 def test_cli_writes_table_json_and_figure(tmp_path):
     out = tmp_path / "stab"
-    cmd = [sys.executable, "-m", "gen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+    cmd = [sys.executable, "-m", "hybridgen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
            "--samples", "2000", "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
@@ -45,7 +45,7 @@ def test_cli_writes_table_json_and_figure(tmp_path):
 
 
 def test_bad_gains_exit_2(tmp_path):
-    cmd = [sys.executable, "-m", "gen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+    cmd = [sys.executable, "-m", "hybridgen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
            "--kp", "1,2,3", "--out", str(tmp_path)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 2 and "positive gains" in result.stderr and "Traceback" not in result.stderr

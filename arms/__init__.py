@@ -1,0 +1,1 @@
+"""The bundled arm files (package data; see gen/resources.py)."""

@@ -1,0 +1,1 @@
+"""Templates of the generated C, CMake and Makefile files (package data; see gen/resources.py)."""
