@@ -9,7 +9,11 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update paper firmware-check robustness fuzz bench clean
+.PHONY: help codegen test test_update paper firmware-check robustness fuzz bench clean
+
+## help: list the targets
+help:
+	@sed -n 's/^## \([^:]*\): \(.*\)/  \1  \2/p' $(MAKEFILE_LIST)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,7 +31,7 @@ test: $(STAMP)
 
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)
-	$(BIN)/hybridgen paper --out build/paper
+	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
 
 ## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
 firmware-check: $(STAMP)
@@ -46,8 +50,7 @@ $(BENCH_STAMP): $(STAMP)
 	$(BIN)/pip install --quiet -e '.[test,bench]'
 	touch $@
 
-## bench: timings against LAPACK, Eigen and Pinocchio, flop floor (needs: apt-get install g++
-## liblapack-dev libeigen3-dev; Pinocchio comes from PyPI) -> build/bench/
+## bench: timings against LAPACK, Eigen and Pinocchio, flop floor -> build/bench/ (needs g++ liblapack-dev libeigen3-dev)
 bench: $(BENCH_STAMP)
 	$(BIN)/hybridgen bench --out build/bench
 
@@ -55,5 +58,6 @@ bench: $(BENCH_STAMP)
 test_update: $(STAMP)
 	for arm in $(BUNDLED); do $(BIN)/hybridgen codegen $$arm || exit 1; done
 
+## clean: remove build/ and the compiled libraries of generated/
 clean:
 	rm -rf build generated/*/lib*.so

@@ -20,6 +20,9 @@ from .expr import ExpressionError, evaluate
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
 MAX_JOINTS = 12
+# An angle written without a unit is refused above this (2 pi and a margin for rounded
+# values such as 6.2832): no joint offset, twist or limit needs more, and 7 or 90 are degrees.
+MAX_RADIANS = 2 * math.pi + 1e-3
 C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
     "inline int long register restrict return short signed sizeof static struct switch typedef "
@@ -182,30 +185,36 @@ class _Reader:
             self.fail(field, f"{value!r} is not one of: {', '.join(choices)}", node)
         return value
 
-    def number(self, node, field, minimum=None) -> float:
+    def number(self, node, field, minimum=None, angle=False) -> float:
+        """A number or an expression; an ``angle`` may carry a unit (``-90 deg``) and, without
+        one, must not exceed 2 pi in magnitude (a larger value is almost surely degrees)."""
         value = self.scalar(node, field)
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
             self.fail(field, f"expected a number or an expression of numbers and pi, got {value!r}", node)
         try:
-            number = evaluate(value) if isinstance(value, str) else float(value)
+            number, unit = evaluate(value, units=angle) if isinstance(value, str) else (float(value), None)
         except ExpressionError as exc:
             self.fail(field, str(exc), node)
         if not math.isfinite(number):
             self.fail(field, f"{value!r} is not finite", node)
         if minimum is not None and number < minimum:
             self.fail(field, f"must be >= {minimum}, got {number!r}", node)
+        if angle and unit is None and abs(number) > MAX_RADIANS:
+            self.fail(field, f"{value!r} is more than 2 pi radians and looks like degrees: write "
+                             f"'{value} deg', or radians ({math.radians(number):.6g}); angles are in radians "
+                             "unless they end with 'deg'", node)
         return number
 
-    def vector(self, node, field, n, minimum=None) -> tuple[float, ...]:
+    def vector(self, node, field, n, minimum=None, angle=False) -> tuple[float, ...]:
         items = self.sequence(node, field)
         if len(items) != n:
             self.fail(field, f"expected {n} numbers, got {len(items)}", node)
-        return tuple(self.number(item, f"{field}[{i}]", minimum) for i, item in enumerate(items))
+        return tuple(self.number(item, f"{field}[{i}]", minimum, angle) for i, item in enumerate(items))
 
     def frame(self, node, field) -> Frame:
         fields = self.mapping(node, field, _FRAME_FIELDS, set())
         xyz = self.vector(fields["xyz"], f"{field}.xyz", 3) if "xyz" in fields else (0.0,) * 3
-        rpy = self.vector(fields["rpy"], f"{field}.rpy", 3) if "rpy" in fields else (0.0,) * 3
+        rpy = self.vector(fields["rpy"], f"{field}.rpy", 3, angle=True) if "rpy" in fields else (0.0,) * 3
         return Frame(xyz, rpy)
 
     def arm(self, root, sha256) -> Arm:
@@ -237,10 +246,11 @@ class _Reader:
     def joint(self, node, field) -> Joint:
         f = self.mapping(node, field, _JOINT_FIELDS, _JOINT_REQUIRED)
         kind = self.string(f["type"], f"{field}.type", ("revolute", "prismatic"))
-        values = {key: self.number(f[key], f"{field}.{key}") for key in ("a", "alpha", "d", "theta")}
+        values = {key: self.number(f[key], f"{field}.{key}", angle=key in ("alpha", "theta"))
+                  for key in ("a", "alpha", "d", "theta")}
         limits = None
         if "limits" in f:
-            limits = self.vector(f["limits"], f"{field}.limits", 2)
+            limits = self.vector(f["limits"], f"{field}.limits", 2, angle=kind == "revolute")
             if limits[0] >= limits[1]:
                 self.fail(f"{field}.limits", f"min must be below max, got {list(limits)}", f["limits"])
         mass = self.number(f["mass"], f"{field}.mass", 0.0) if "mass" in f else 0.0

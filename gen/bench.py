@@ -28,7 +28,7 @@ import numpy as np
 from . import armfile, build, codegen, kernels, model, reference
 from .emit import environment
 from .loader import read_manifest
-from .resources import template_dir
+from .resources import bundled_arm, bundled_arms, template_dir
 from .loader import load
 from .printer import literal
 from .verify import sample_q
@@ -234,7 +234,7 @@ def run(out: Path, progress=print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     arms_dir = out / "arms"
     arms_dir.mkdir(exist_ok=True)
-    paths = sorted(Path("arms").glob("*.yaml"))
+    paths = bundled_arms()
     for n in SYNTHETIC_JOINTS:
         path = arms_dir / f"synthetic_{n}.yaml"
         path.write_text(synthetic_arm(n))
@@ -249,7 +249,7 @@ def run(out: Path, progress=print) -> dict:
         row["counts"] = count_operations(Path(row["folder"]))
         rows.append(row)
     panda = next(r for r in rows if r["arm"] == "panda")
-    python = python_level(Path(panda["folder"]), armfile.load("arms/panda.yaml"))
+    python = python_level(Path(panda["folder"]), armfile.load(bundled_arm("panda")))
     progress(f"[bench] python (panda): {json.dumps({k: round(v) for k, v in python.items()})}")
     result = {"cpu": cpu_name(), "python": sys.version.split()[0], "harness": HARNESS, "rows": rows,
               "python_level": python}

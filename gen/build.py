@@ -28,8 +28,12 @@ def compiler() -> str:
     return cc
 
 
+def library_file(name: str) -> str:
+    return f"lib{name}.so"
+
+
 def library_path(folder: Path, name: str) -> Path:
-    return Path(folder) / f"lib{name}.so"
+    return Path(folder) / library_file(name)
 
 
 def compile_library(folder: Path, name: str) -> Path:

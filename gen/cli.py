@@ -1,14 +1,71 @@
-"""The `hybridgen` command line. Exit status: 0 ok, 2 bad input (message, no traceback)."""
+"""The `hybridgen` command line. Exit status: 0 ok, 2 bad input (one line, no traceback)."""
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from . import __version__
 from .armfile import ArmFileError
 from .build import BuildError
 from .codegen import codegen
+from .outdir import OutputError
+from .resources import bundled_arm, bundled_arms
 from .stability import GainError
+
+
+class _Help(argparse.HelpFormatter):
+    """Every option's default at the end of its help, where it has one."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default not in (None, argparse.SUPPRESS) and action.option_strings and "[default" not in text:
+            text += " [default: %(default)s]"
+        return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and the defaults in --help."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Help)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _count(text: str) -> int:
+    """A whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+    return value
+
+
+def _arm(text: str) -> Path:
+    """An arm file's path, or the name of a bundled arm (``panda``)."""
+    path = Path(text)
+    if path.exists() or path.suffix:
+        return path
+    bundled = bundled_arm(text)
+    if bundled is None:
+        names = ", ".join(p.stem for p in bundled_arms())
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
+    return bundled
 
 
 def _codegen(args) -> int:
@@ -18,17 +75,22 @@ def _codegen(args) -> int:
 
 
 def _paper(args) -> int:
-    from pathlib import Path
+    import tempfile
 
-    from . import build, load, paper
+    from . import build, load, outdir, paper
 
-    folder, out = Path(args.folder), Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    lib = load(folder, build.compile_library(folder, "an_hollerbach_2r"))
-    results = paper.reproduce(lib)
-    paper.figures(results, out)
+    out = Path(args.out)
+    outdir.check(out, "paper")
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.folder is None:  # the bundled arm, generated afresh
+            folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
+        else:
+            folder = Path(args.folder)
+        results = paper.reproduce(load(folder, build.compile_library(folder, paper.ARM)))
     text = paper.report(results)
-    (out / "report.md").write_text(text)
+    with outdir.replacing(out, "paper") as staging:
+        paper.figures(results, staging)
+        (staging / "report.md").write_text(text)
     print(text, end="")
     print(f"hybridgen: wrote {out}/report.md and figures")
     return 0
@@ -36,30 +98,26 @@ def _paper(args) -> int:
 
 def _stability(args) -> int:
     import json
-    from pathlib import Path
 
-    from . import armfile, load, stability
+    from . import armfile, load, outdir, stability
 
     arm = armfile.load(args.arm)
-    kp, kv = stability.gains(args.kp, arm.nq, 400.0), stability.gains(args.kv, arm.nq, 40.0)
+    kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
     out = Path(args.out) / arm.name
-    lib = load(codegen(args.arm, out / "library"))
-    result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
-    text = (f"# Stability of {arm.name}: {args.samples} samples, {result['configurations_per_selection']} "
-            f"configurations for each S, kp = {kp.tolist()}, kv = {kv.tolist()}\n\n"
-            + stability.table(result) + f"\n\n{result['seconds']:.1f} s\n")
-    (out / "report.md").write_text(text)
-    summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
-    (out / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
-    picture = stability.figure(arm, result, out / "stability.png")
+    with outdir.replacing(out, "stability") as staging:
+        lib = load(codegen(args.arm, staging / "library"))
+        result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
+        text = stability.heading(arm, result) + "\n\n" + stability.table(result) + f"\n\n{result['seconds']:.1f} s\n"
+        (staging / "report.md").write_text(text)
+        summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
+        (staging / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
+        picture = stability.figure(arm, result, staging / "stability.png")
     print(text, end="")
     print(f"hybridgen: wrote {out}/report.md, stability.json" + (", stability.png" if picture else ""))
     return 0
 
 
 def _firmware_check(args) -> int:
-    from pathlib import Path
-
     from . import firmware
 
     missing = firmware.missing_tools()
@@ -67,7 +125,7 @@ def _firmware_check(args) -> int:
         print(f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install gcc-arm-none-eabi "
               "libnewlib-arm-none-eabi qemu-system-arm)", file=sys.stderr)
         return 2
-    arms = args.arms or sorted(str(p) for p in Path("arms").glob("*.yaml"))
+    arms = args.arms or bundled_arms()
     print("| arm | real | target | compiles, libm only, no static state | undefined symbols | worst stack (bytes) "
           "| code (bytes) | QEMU vs numpy reference |")
     print("|---|---|---|---|---|---|---|---|")
@@ -90,8 +148,6 @@ def _firmware_check(args) -> int:
 
 
 def _robustness(args) -> int:
-    from pathlib import Path
-
     from . import robustness
 
     missing = robustness.missing_tools()
@@ -99,15 +155,13 @@ def _robustness(args) -> int:
         print(f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install clang valgrind)",
               file=sys.stderr)
         return 2
-    arms = [Path(a) for a in (args.arms or ["arms/an_hollerbach_2r.yaml", "arms/panda.yaml"])]
+    arms = args.arms or [bundled_arm("an_hollerbach_2r"), bundled_arm("panda")]
     ok = robustness.report(arms, args.fuzz_seconds, Path(args.out), progress=lambda line: print(line, flush=True))
     print("robustness: all checks passed" if ok else "robustness: FAILURES above")
     return 0 if ok else 1
 
 
 def _bench(args) -> int:
-    from pathlib import Path
-
     from . import bench
 
     try:
@@ -121,46 +175,51 @@ def _bench(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__)
+    parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
-    gen = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
-    gen.add_argument("arm", help="arm file (YAML; see README)")
-    gen.add_argument("--out", default=None, help="output folder (default: generated/<name>)")
-    gen.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
-    gen.set_defaults(run=_codegen)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    arm_help = "arm file (YAML; see README), or the name of a bundled arm (" + \
+        ", ".join(p.stem for p in bundled_arms()) + ")"
+    cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
+    cg.add_argument("arm", type=_arm, help=arm_help)
+    cg.add_argument("--out", default=None, help="output folder: new, empty or an earlier codegen output "
+                    "[default: generated/<name>]")
+    cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
+    cg.set_defaults(run=_codegen)
     reproduce = commands.add_parser("paper", help="reproduce Section 6 of the paper from the generated C library")
-    reproduce.add_argument("--folder", default="generated/an_hollerbach_2r", help="generated folder of the 2-link arm")
+    reproduce.add_argument("--folder", default=None, help="a generated folder of the paper's 2-link arm to use "
+                           "[default: generate the bundled an_hollerbach_2r afresh]")
     reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")
     reproduce.set_defaults(run=_paper)
     sweep = commands.add_parser("stability", help="fraction of the joint space where each formulation is "
                                 "locally unstable or violates eq. 13, for every 0/1 diagonal S")
-    sweep.add_argument("arm", help="arm file (YAML)")
-    sweep.add_argument("--samples", type=int, default=100_000,
+    sweep.add_argument("arm", type=_arm, help=arm_help)
+    sweep.add_argument("--samples", type=_count, default=100_000,
                        help="(configuration, S) samples, split evenly over the selection matrices")
-    sweep.add_argument("--kp", default=None, help="position gains, one or NQ comma-separated values (default 400)")
-    sweep.add_argument("--kv", default=None, help="velocity gains, one or NQ comma-separated values (default 40)")
-    sweep.add_argument("--seed", type=int, default=0, help="random seed of the samples")
+    sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
+    sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
+    sweep.add_argument("--seed", type=_seed, default=0, help="random seed of the samples")
     sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
     sweep.set_defaults(run=_stability)
     fw = commands.add_parser("firmware-check", help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
                              "report symbols, stack and size, and compare a QEMU run with the reference")
-    fw.add_argument("arms", nargs="*", help="arm files (default: every file in arms/)")
+    fw.add_argument("arms", nargs="*", type=_arm, help="arm files or bundled names [default: every bundled arm]")
     fw.add_argument("--out", default="build/firmware", help="where the generated folders go")
     fw.set_defaults(run=_firmware_check)
     rb = commands.add_parser("robustness", help="malformed arm files, fault checks under ASan/UBSan and valgrind, "
                              "libFuzzer on every public function")
-    rb.add_argument("arms", nargs="*", help="bundled arms to check (default: an_hollerbach_2r and panda)")
-    rb.add_argument("--fuzz-seconds", type=int, default=10, help="fuzzing time per public function, whole seconds")
+    rb.add_argument("arms", nargs="*", type=_arm, help="arms to check [default: an_hollerbach_2r and panda]")
+    rb.add_argument("--fuzz-seconds", type=_count, default=10, help="fuzzing time per public function, whole seconds")
     rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
     rb.set_defaults(run=_robustness)
-    bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, and its flop floor")
+    bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, "
+                             "and its flop floor")
     bn.add_argument("--out", default="build/bench", help="results go here")
     bn.set_defaults(run=_bench)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (ArmFileError, GainError) as exc:
+    except (ArmFileError, GainError, OutputError) as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     except BuildError as exc:

@@ -13,6 +13,7 @@ import jinja2
 
 from . import __version__
 from .armfile import Arm
+from .build import library_file
 from .printer import Kernel, literal
 from .resources import template_dir
 
@@ -152,10 +153,12 @@ def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
     env.filters["libm"] = lambda name: name + "f" if single else name
     context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper()}
     name = spec["name"]
-    return {
+    sources = {
         f"{name}.h": env.get_template("header.h.jinja").render(context),
         f"{name}.c": env.get_template("source.c.jinja").render(context),
         "CMakeLists.txt": env.get_template("CMakeLists.txt.jinja").render(context),
         f"{name}.mk": env.get_template("library.mk.jinja").render(context),
-        "manifest.json": json.dumps(spec, indent=2, sort_keys=True) + "\n",
     }
+    # "files": what codegen writes into OUT, so that a later run replaces only these.
+    owned = {**spec, "kind": "library", "files": sorted([*sources, library_file(name)])}
+    return {**sources, "manifest.json": json.dumps(owned, indent=2, sort_keys=True) + "\n"}

@@ -5,16 +5,23 @@ evaluation) and only these nodes are accepted: numbers, the name ``pi``, the
 binary operators ``+ - * /``, unary ``+``/``-`` and parentheses. Accepted trees
 are rebuilt as exact sympy expressions (numbers as rationals, ``pi`` as
 ``sympy.pi``) and rounded once to the nearest double.
+
+An angle may end with a unit that applies to the whole expression: ``-90 deg``,
+``(180 - 30) deg``, ``pi/2 rad``. Radians are the default; ``deg`` is multiplied by
+``pi/180`` exactly, before the rounding.
 """
 from __future__ import annotations
 
 import ast
 import math
+import re
 
 import sympy
 
 _BINARY = {ast.Add: sympy.Add, ast.Sub: lambda a, b: a - b, ast.Mult: sympy.Mul, ast.Div: lambda a, b: a / b}
 MAX_LENGTH = 200
+UNITS = {"deg": sympy.pi / 180, "rad": sympy.Integer(1)}
+_UNIT = re.compile(r"^(?P<expr>.*?)\s*(?<![A-Za-z_])(?P<unit>deg|rad)\s*$", re.S)
 
 
 class ExpressionError(ValueError):
@@ -51,9 +58,15 @@ def _build(node: ast.AST, text: str) -> sympy.Expr:
     )
 
 
-def evaluate(text: str) -> float:
-    """The double nearest to the exact value of ``text``."""
-    value = float(sympy.N(to_sympy(text), 30))
+def evaluate(text: str, units: bool = False) -> tuple[float, str | None]:
+    """The double nearest to the exact value of ``text``, and its unit (``deg``, ``rad`` or
+    None when none is written). ``units=False`` (a length, a mass) refuses a unit."""
+    match = _UNIT.match(text)
+    unit = match["unit"] if match else None
+    if unit is not None and not units:
+        raise ExpressionError(f"{text!r}: a unit ({unit}) is allowed only on angles")
+    exact = to_sympy(match["expr"]) * UNITS[unit] if match else to_sympy(text)
+    value = float(sympy.N(exact, 30))
     if not math.isfinite(value):
         raise ExpressionError(f"{text!r} is not finite")
-    return value
+    return value, unit

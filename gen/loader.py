@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .build import library_path
+
 
 FORMULATIONS = {"original": 0, "min_norm": 1}
 
@@ -42,7 +44,7 @@ class Library:
         self.name = self.manifest["name"]
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
-        path = Path(library) if library is not None else folder / f"lib{self.name}.so"
+        path = Path(library) if library is not None else library_path(folder, self.name)
         if not path.exists():
             raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)")
         self._dll = ctypes.CDLL(str(path.resolve()))

@@ -14,7 +14,8 @@ import numpy as np
 
 from .loader import HybridgenError, Library
 
-# Section 6 (An & Hollerbach 1987, Case 2).
+# Section 6 (An & Hollerbach 1987, Case 2): the bundled arm of that name.
+ARM = "an_hollerbach_2r"
 SELECTION = np.diag([0.0, 1.0])
 KP, KV = np.array([2500.0, 400.0]), np.array([300.0, 30.0])
 THETA1 = 0.0

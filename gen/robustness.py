@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import armfile, verify
+from .codegen import codegen
 from .emit import environment
 from .loader import read_manifest
 from .printer import hex_literal
@@ -238,7 +239,7 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
     workdir.mkdir(parents=True, exist_ok=True)
     for path in arms:
         arm = armfile.load(path)
-        folder = Path("generated") / arm.name
+        folder = codegen(path, workdir / "libraries" / arm.name)
         for mode in ("sanitizers", "valgrind"):
             r = run_checks(folder, arm, mode)
             reports = "" if r["reports"] is None else f", valgrind errors {r['reports']}"

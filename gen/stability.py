@@ -86,9 +86,20 @@ def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: in
                         f"{formulation}_violates": float(v.violates.mean()),
                         f"{formulation}_failed": float(v.failed.mean())})
         rows.append(row)
-    return {"arm": arm.name, "samples": samples, "configurations_per_selection": per_selection, "seed": seed,
-            "kp": list(kp), "kv": list(kv), "seconds": time.perf_counter() - start, "rows": rows, "qs": qs,
+    return {"arm": arm.name, "samples": samples, "evaluated": per_selection * len(selections),
+            "configurations_per_selection": per_selection, "seed": seed,
+            "kp": [float(v) for v in kp], "kv": [float(v) for v in kv], "seconds": time.perf_counter() - start, "rows": rows, "qs": qs,
             "verdicts": verdicts}
+
+
+def heading(arm: Arm, result: dict) -> str:
+    """The report's first line: what was evaluated, and why it differs from the request."""
+    n, per = len(result["rows"]), result["configurations_per_selection"]
+    counted = f"{result['evaluated']} samples ({n} selection matrices x {per} configurations)"
+    if result["evaluated"] != result["samples"]:
+        counted += (f"; {result['samples']} requested, rounded up so that every selection matrix is "
+                    "evaluated on the same configurations")
+    return f"# Stability of {arm.name}: {counted}, kp = {result['kp']}, kv = {result['kv']}"
 
 
 def table(result: dict) -> str:
@@ -135,9 +146,8 @@ class GainError(ValueError):
     """A --kp/--kv value that is not 1 or NQ positive numbers."""
 
 
-def gains(text: str | None, nq: int, default: float) -> np.ndarray:
-    if text is None:
-        return np.full(nq, default)
+def gains(text: str, nq: int) -> np.ndarray:
+    """``"400"`` or ``"400,300,..."`` (NQ values) -> NQ finite gains > 0."""
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -145,6 +155,5 @@ def gains(text: str | None, nq: int, default: float) -> np.ndarray:
     if len(values) == 1:
         values *= nq
     if len(values) != nq or not all(v > 0 and np.isfinite(v) for v in values):
-        raise GainError(f"expected 1 or {nq} positive gains, got {text!r}")
+        raise GainError(f"expected 1 or {nq} finite gains > 0, got {text!r}")
     return np.array(values)
-

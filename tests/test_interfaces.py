@@ -14,7 +14,7 @@ from hybridgen.expr import ExpressionError, evaluate
                                          ("(1 + 2) * 3 / 4", 2.25), ("-(-3)", 3.0), ("1e-3", 1e-3)])
 def test_expressions(text, value):
     # The exact value is rounded once; the float arithmetic of ``value`` may be off by an ulp.
-    assert evaluate(text) == pytest.approx(value, rel=2 * np.finfo(float).eps, abs=0)
+    assert evaluate(text) == (pytest.approx(value, rel=2 * np.finfo(float).eps, abs=0), None)
 
 
 @pytest.mark.parametrize("text", ["__import__('os').system('true')", "pi.real", "sin(1)", "2**10",

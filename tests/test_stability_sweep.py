@@ -12,7 +12,7 @@ from hybridgen import stability
 
 def test_verdicts_match_reference(compiled):
     arm, lib = compiled("planar_3r")
-    kp, kv = stability.gains("300,200,100", 3, 0), stability.gains("30", 3, 0)
+    kp, kv = stability.gains("300,200,100", 3), stability.gains("30", 3)
     result = stability.run(arm, lib, 1200, kp, kv, seed=4, progress=None)  # 3 selections x 400
     rcond, tol = lib.manifest["numerics"]["rank_rtol"], lib.manifest["numerics"]["condition_tol"]
     for S in stability.diagonal_selections(arm):
@@ -43,9 +43,3 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
     assert (folder / "stability.png").stat().st_size > 0 and "| y |" in (folder / "report.md").read_text()
 
-
-def test_bad_gains_exit_2(tmp_path):
-    cmd = [sys.executable, "-m", "hybridgen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
-           "--kp", "1,2,3", "--out", str(tmp_path)]
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    assert result.returncode == 2 and "positive gains" in result.stderr and "Traceback" not in result.stderr

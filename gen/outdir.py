@@ -1,0 +1,159 @@
+"""Output folders: a command writes only into a folder that is new, empty, or its own output.
+
+Every hybridgen output folder holds a ``manifest.json`` naming the generator, the ``kind`` of
+output (``library`` for codegen, else the command) and the ``files`` it wrote. A command may
+replace such a folder of its own kind; anything else (a file, a folder holding anything else,
+the current folder or one above it, a symbolic link) is refused with :class:`OutputError`
+before anything is written.
+
+The new content is written into a hidden staging folder beside OUT, then swapped in by
+rename, so an interrupted run leaves the previous OUT as it was. Entries of a previous OUT
+that hybridgen did not write (notes, a build folder) are carried into the new one as hard
+links before the swap, so they survive it. Folders and files get the user's umask.
+"""
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from . import __version__
+
+MANIFEST = "manifest.json"
+
+
+class OutputError(ValueError):
+    """OUT cannot be written without destroying something hybridgen did not create."""
+
+    def __init__(self, out: Path, reason: str):
+        super().__init__(f"{out}: {reason}")
+
+
+def _owned(out: Path) -> dict | None:
+    """The manifest of a previous hybridgen output in ``out``, or None."""
+    try:
+        spec = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(spec, dict) or not str(spec.get("generator", "")).startswith("hybridgen "):
+        return None
+    return spec
+
+
+def _kind(spec: dict) -> str:
+    return spec.get("kind", "library")
+
+
+def owned_files(spec: dict) -> set[str]:
+    """The entries of a previous output that hybridgen wrote."""
+    if "files" not in spec and "name" in spec:  # a library from before manifests listed their files
+        name = spec["name"]
+        return {MANIFEST, f"{name}.c", f"{name}.h", f"{name}.mk", "CMakeLists.txt", f"lib{name}.so"}
+    return {MANIFEST, *spec.get("files", ())}
+
+
+def check(out: Path, kind: str) -> dict | None:
+    """Raise :class:`OutputError` unless ``kind`` output may be written to ``out``; return the
+    previous output's manifest (None if OUT does not exist or is empty)."""
+    here = Path.cwd().resolve()
+    if out.is_symlink():
+        raise OutputError(out, "is a symbolic link; name the folder itself")
+    if not out.exists():
+        return None
+    resolved = out.resolve()
+    if resolved == here or resolved in here.parents:
+        raise OutputError(out, "is the current folder or contains it; name a new folder for the output")
+    if not out.is_dir():
+        raise OutputError(out, "is a file, not a folder; name a new folder for the output")
+    entries = sorted(p.name for p in out.iterdir())
+    if not entries:
+        return None
+    spec = _owned(out)
+    if spec is None:
+        inside = [name for name in entries if (out / name).is_dir() and _owned(out / name) is not None]
+        if inside:
+            raise OutputError(out, f"holds hybridgen outputs ({', '.join(inside)}), not one output; "
+                                   f"name a folder inside it, e.g. {out / inside[0]}")
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise OutputError(out, f"is not empty ({shown}) and is not an earlier hybridgen output; "
+                               "name a new or empty folder")
+    if _kind(spec) != kind:
+        raise OutputError(out, f"holds a hybridgen {_kind(spec)} output, not a {kind} output; name another folder")
+    return spec
+
+
+@contextmanager
+def replacing(out: str | Path, kind: str) -> Iterator[Path]:
+    """Yield a staging folder to write ``kind`` output into; on success it replaces ``out``.
+
+    For ``library`` output the caller writes the manifest (with its ``files``); for any other
+    kind the manifest is written here, listing what the caller wrote.
+    """
+    out = Path(out)
+    check(out, kind)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = _new_folder(out.parent, f".{out.name}.")
+    try:
+        yield staging
+        if kind != "library":
+            files = sorted(p.name for p in staging.iterdir())
+            spec = {"generator": f"hybridgen {__version__}", "kind": kind, "files": files}
+            (staging / MANIFEST).write_text(json.dumps(spec, indent=2) + "\n")
+        previous = check(out, kind)  # again: OUT may have changed while we worked
+        if previous is not None:
+            _carry_over(out, staging, owned_files(previous))
+        _swap(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _new_folder(parent: Path, prefix: str) -> Path:
+    while True:
+        path = parent / f"{prefix}{secrets.token_hex(4)}.tmp"
+        try:
+            path.mkdir()  # mode 0777 less the umask, unlike tempfile.mkdtemp's 0700
+            return path
+        except FileExistsError:
+            continue
+
+
+def _carry_over(old: Path, new: Path, owned: set[str]) -> None:
+    """Hard-link every entry of ``old`` that hybridgen did not write into ``new``."""
+    for entry in old.iterdir():
+        if entry.name in owned:
+            continue
+        target = new / entry.name
+        if target.exists() or target.is_symlink():
+            raise OutputError(old, f"{entry.name} was not written by hybridgen and the new output has "
+                                   "a file of that name; move it away first")
+        _link_tree(entry, target)
+
+
+def _link_tree(source: Path, target: Path) -> None:
+    if source.is_symlink():
+        target.symlink_to(os.readlink(source))
+    elif source.is_dir():
+        target.mkdir()
+        shutil.copystat(source, target)
+        for child in source.iterdir():
+            _link_tree(child, target / child.name)
+    else:
+        os.link(source, target)
+
+
+def _swap(new: Path, out: Path) -> None:
+    if not out.exists():
+        new.rename(out)
+        return
+    if not any(out.iterdir()):
+        new.rename(out)  # rename(2) replaces an empty folder in one step
+        return
+    old = _new_folder(out.parent, f".{out.name}.old.")
+    old.rmdir()
+    out.rename(old)
+    new.rename(out)
+    shutil.rmtree(old)

@@ -1,0 +1,110 @@
+"""hybridgen as a user installs it: a wheel built from a copy of the checkout, installed into a
+fresh venv outside it, run from an unrelated folder (nothing looked up in the current folder
+or the source tree); and `import hybridgen` + `load()` import only numpy and the standard
+library."""
+import json
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, copy_sources
+from test_new_arm import NEW_ARM
+
+HEAVY = ("casadi", "sympy", "jinja2", "yaml", "matplotlib")
+LIGHT_CHECK = """
+import sys, numpy as np, hybridgen
+lib = hybridgen.load(sys.argv[1])
+T = lib.fk(np.zeros(lib.nq))
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in {heavy!r})
+print(json.dumps({{"file": hybridgen.__file__, "heavy": heavy, "T": T.tolist()}}))
+""".replace("import sys,", "import json, sys,")
+
+
+def run(command, cwd, **kw):
+    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, **kw)
+    assert result.returncode == 0, f"{' '.join(map(str, command))}\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    return result
+
+
+def source_copy(dest: Path) -> Path:
+    """The files of the checkout that git tracks (what a clone has), without .venv or build/."""
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode != 0:
+        pytest.fail("test_install needs a git checkout to copy what a clone holds")
+    for name in filter(None, listed.stdout.split("\0")):
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (ROOT / name).is_file():
+            shutil.copy2(ROOT / name, target)
+    return dest
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """bin/ of a fresh venv holding only the wheel; the test venv's dependencies are reused
+    through a .pth path line (which does not run the editable install's import hook)."""
+    tmp = tmp_path_factory.mktemp("install")
+    src = source_copy(tmp / "src")
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp / "dist"),
+         str(src)], cwd=tmp)
+    wheels = list((tmp / "dist").glob("hybridgen-*.whl"))
+    assert len(wheels) == 1
+    venv = tmp / "venv"
+    run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)
+    python = venv / "bin" / "python"
+    run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheels[0])], cwd=tmp)
+    site = run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp).stdout.strip()
+    Path(site, "test_venv_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    shutil.rmtree(src)  # nothing may come from the source tree
+    return venv / "bin"
+
+
+@pytest.fixture
+def elsewhere(tmp_path):
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    (folder / "gen.py").write_text("raise SystemExit('the working folder was imported')\n")  # a shadowing trap
+    return folder
+
+
+def test_wheel_holds_templates_and_arms(installed):
+    python = installed / "python"
+    listing = run([str(python), "-c", "from hybridgen import resources as r; import hybridgen; "
+                   "print(hybridgen.__file__); print(r.template_dir('header.h.jinja').is_file()); "
+                   "print(' '.join(p.stem for p in r.bundled_arms()))"], cwd=installed).stdout.split("\n")
+    assert str(installed.parent) in listing[0] and listing[1] == "True"
+    assert listing[2].split() == sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
+
+
+def test_codegen_from_another_folder(installed, elsewhere):
+    (elsewhere / "scara_like.yaml").write_text(NEW_ARM)
+    run([str(installed / "hybridgen"), "codegen", "scara_like.yaml", "--out", "kit"], cwd=elsewhere)
+    run([str(installed / "hybridgen"), "codegen", "panda"], cwd=elsewhere)
+    assert (elsewhere / "kit" / "libscara_like.so").exists()
+    assert (elsewhere / "generated" / "panda" / "panda.h").read_text() == (ROOT / "generated/panda/panda.h").read_text()
+    light = json.loads(run([str(installed / "python"), "-c", LIGHT_CHECK.format(heavy=HEAVY), "kit"],
+                           cwd=elsewhere).stdout)
+    assert str(installed.parent) in light["file"] and light["heavy"] == []
+    assert len(light["T"]) == 4
+
+
+def test_paper_and_stability_from_another_folder(installed, elsewhere):
+    paper = run([str(installed / "hybridgen"), "paper", "--out", "paper"], cwd=elsewhere)
+    assert "79.6" in paper.stdout and (elsewhere / "paper" / "fig3_sufficient_condition.png").exists()
+    run([str(installed / "hybridgen"), "stability", "panda", "--samples", "1000", "--out", "st"], cwd=elsewhere)
+    summary = json.loads((elsewhere / "st" / "panda" / "stability.json").read_text())
+    assert summary["evaluated"] == 63 * 16  # 63 selections of 6 rows, ceil(1000 / 63) configurations each
+
+
+def test_loading_is_light(tmp_path):
+    """In the test venv too: loading a library imports neither the generator nor matplotlib."""
+    folder = copy_sources(ROOT / "generated" / "an_hollerbach_2r", tmp_path)
+    from hybridgen import build
+
+    build.compile_library(folder, "an_hollerbach_2r")
+    light = json.loads(run([sys.executable, "-c", LIGHT_CHECK.format(heavy=HEAVY), str(folder)], cwd=tmp_path).stdout)
+    assert light["heavy"] == [] and light["T"][0][3] == pytest.approx(0.462 + 0.4445, rel=1e-15)
