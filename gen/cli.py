@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import __version__
+from . import __version__, outdir
 from .armfile import ArmFileError
 from .build import BuildError
 from .codegen import codegen
@@ -77,7 +77,7 @@ def _codegen(args) -> int:
 def _paper(args) -> int:
     import tempfile
 
-    from . import build, load, outdir, paper
+    from . import build, load, paper
 
     out = Path(args.out)
     outdir.check(out, "paper")
@@ -99,7 +99,7 @@ def _paper(args) -> int:
 def _stability(args) -> int:
     import json
 
-    from . import armfile, load, outdir, stability
+    from . import armfile, load, stability
 
     arm = armfile.load(args.arm)
     kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
@@ -156,7 +156,8 @@ def _robustness(args) -> int:
               file=sys.stderr)
         return 2
     arms = args.arms or [bundled_arm("an_hollerbach_2r"), bundled_arm("panda")]
-    ok = robustness.report(arms, args.fuzz_seconds, Path(args.out), progress=lambda line: print(line, flush=True))
+    with outdir.replacing(args.out, "robustness") as staging:
+        ok = robustness.report(arms, args.fuzz_seconds, staging, progress=lambda line: print(line, flush=True))
     print("robustness: all checks passed" if ok else "robustness: FAILURES above")
     return 0 if ok else 1
 
@@ -165,7 +166,8 @@ def _bench(args) -> int:
     from . import bench
 
     try:
-        bench.run(Path(args.out), progress=lambda line: print(line, flush=True))
+        with outdir.replacing(args.out, "bench") as staging:
+            bench.run(staging, progress=lambda line: print(line, flush=True))
     except bench.BenchError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,6 @@
+"""`python -m hybridgen`: the same as the `hybridgen` command."""
+import sys
+
+from .cli import main
+
+sys.exit(main())
