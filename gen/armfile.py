@@ -26,11 +26,12 @@ C_KEYWORDS = frozenset(
     "union unsigned void volatile while _Bool _Complex _Imaginary".split()
 )
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints"}
+_TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints", "damping"}
 _TOP_REQUIRED = {"name", "convention", "gravity", "task", "joints"}
-_JOINT_FIELDS = {"type", "a", "alpha", "d", "theta", "limits", "mass", "com", "inertia", "armature"}
+_JOINT_FIELDS = {"type", "a", "alpha", "d", "theta", "limits", "mass", "com", "inertia", "armature", "effort"}
 _JOINT_REQUIRED = {"type", "a", "alpha", "d", "theta"}
 _FRAME_FIELDS = {"xyz", "rpy"}
+_DAMPING_FIELDS = {"lambda_max", "threshold"}
 
 
 class ArmFileError(ValueError):
@@ -62,6 +63,7 @@ class Joint:
     com: tuple[float, float, float]
     inertia: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Iyz Ixz
     armature: float
+    effort: float | None = None  # largest |torque| (N m) or |force| (N) the joint may get; None: no limit
 
     @property
     def revolute(self) -> bool:
@@ -70,6 +72,23 @@ class Joint:
     def inertia_matrix(self) -> np.ndarray:
         xx, yy, zz, xy, yz, xz = self.inertia
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Schedule of the damped formulation: lambda^2 = lambda_max^2 (1 - (sigma / threshold)^2)
+    below the threshold on the smallest singular value sigma of the selected rows of J, else 0.
+
+    Defaults: a threshold of 0.05 (m/rad for position rows, rad/rad for orientation rows)
+    leaves the usual workspace of a ~1 m arm (sigma of order 0.1 to 1) undamped, i.e. exactly
+    MIN_NORM, and lambda_max = threshold makes the gain sigma / (sigma^2 + lambda^2) = sigma /
+    threshold^2 grow monotonically up to its value 1 / threshold at the threshold: the
+    damped map never amplifies an error more than the undamped one does at the threshold
+    (any lambda_max >= threshold does; a smaller one peaks above 1 / threshold).
+    """
+
+    lambda_max: float = 0.05
+    threshold: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -82,6 +101,7 @@ class Arm:
     tool: Frame
     joints: tuple[Joint, ...]
     sha256: str  # of the file's bytes
+    damping: Damping = Damping()
 
     @property
     def nq(self) -> int:
@@ -222,7 +242,17 @@ class _Reader:
         joints = tuple(self.joint(node, f"joints[{i}]") for i, node in enumerate(joint_nodes))
         base = self.frame(top["base"], "base") if "base" in top else Frame()
         tool = self.frame(top["tool"], "tool") if "tool" in top else Frame()
-        return Arm(name, convention, gravity, task, base, tool, joints, sha256)
+        damping = self.damping(top["damping"]) if "damping" in top else Damping()
+        return Arm(name, convention, gravity, task, base, tool, joints, sha256, damping)
+
+    def damping(self, node) -> Damping:
+        f = self.mapping(node, "damping", _DAMPING_FIELDS, set())
+        values = {}
+        for key in sorted(f):
+            values[key] = self.number(f[key], f"damping.{key}")
+            if not values[key] > 0:
+                self.fail(f"damping.{key}", f"must be > 0, got {values[key]!r}", f[key])
+        return Damping(**values)
 
     def task(self, node) -> tuple[str, ...]:
         rows = tuple(self.string(item, f"task[{i}]", TASK_ROWS) for i, item in enumerate(self.sequence(node, "task")))
@@ -247,7 +277,11 @@ class _Reader:
         com = self.vector(f["com"], f"{field}.com", 3) if "com" in f else (0.0,) * 3
         inertia = self.vector(f["inertia"], f"{field}.inertia", 6) if "inertia" in f else (0.0,) * 6
         armature = self.number(f["armature"], f"{field}.armature", 0.0) if "armature" in f else 0.0
-        joint = Joint(kind, limits=limits, mass=mass, com=com, inertia=inertia, armature=armature, **values)
+        effort = self.number(f["effort"], f"{field}.effort") if "effort" in f else None
+        if effort is not None and not effort > 0:
+            self.fail(f"{field}.effort", f"must be > 0, got {effort!r}", f["effort"])
+        joint = Joint(kind, limits=limits, mass=mass, com=com, inertia=inertia, armature=armature, effort=effort,
+                      **values)
         self.check_inertia(joint, f"{field}.inertia", f.get("inertia"))
         return joint
 

@@ -50,7 +50,7 @@ ERROR_CODES = [
     ("OK", 0, "success; every output is finite"),
     ("ERR_NULL", -1, "a pointer argument is NULL"),
     ("ERR_NONFINITE", -2, "an input is NaN or infinite, or a result overflowed"),
-    ("ERR_BAD_FORMULATION", -3, "formulation is neither ORIGINAL nor MIN_NORM"),
+    ("ERR_BAD_FORMULATION", -3, "formulation is not ORIGINAL, MIN_NORM or DAMPED"),
     ("ERR_BAD_SELECTION", -4, "S is not symmetric idempotent within SELECTION_TOL"),
     ("ERR_SINGULAR", -5, "ORIGINAL with a rank-deficient square J, or a singular inertia M"),
     ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap"),
@@ -86,7 +86,8 @@ def _api(nq: int, nt: int) -> list[dict]:
         {"name": "pose_error", "doc": "Task error, desired minus actual: position difference (m) and, for "
          "orientation rows, the rotation vector of R_des R^T (rad).", "args": [q, t_des, arr("xe", "out", nt)]},
         {"name": "joint_error", "doc": "Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe "
-         "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12).",
+         "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe "
+         "(B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).",
          "args": [q, s, arr("xe", "in", nt), formulation, arr("theta_es", "out", nq)]},
         {"name": "hybrid_step", "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
          "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same "
@@ -115,6 +116,16 @@ def _api(nq: int, nt: int) -> list[dict]:
         {"name": "sufficient_condition_batch", "doc": "sufficient_condition() for n configurations q (n x NQ).",
          "args": [count, arr("q", "in", "n", nq), s, formulation, arr("lo", "out", "n"), arr("hi", "out", "n"),
                   ints("status", "n")]},
+        {"name": "saturate", "doc": "tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint "
+         "(joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in.",
+         "args": [arr("tau_in", "in", nq), arr("tau_out", "out", nq), ints("n_clamped")]},
+        {"name": "hold", "doc": "Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command "
+         "when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).",
+         "args": [q, qd, kv, arr("tau", "out", nq)]},
+        {"name": "null_space", "doc": "Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of "
+         "the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant "
+         "arm away from singularities. Not part of closed_loop, poles or sufficient_condition.",
+         "args": [q, qd, arr("q_rest", "in", nq), arr("kr", "in", nq), arr("kn", "in", nq), arr("tau", "out", nq)]},
     ]
 
 
@@ -132,6 +143,9 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         "task": list(arm.task),
         "task_indices": list(arm.task_indices),
         "numerics": NUMERICS[real],
+        "damping": {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold},
+        # Per joint: position limits [min, max] (rad, m) and effort limit (N m, N); null = none.
+        "joint_limits": [{"position": list(j.limits) if j.limits else None, "effort": j.effort} for j in arm.joints],
         "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
         "functions": _api(arm.nq, arm.nt),
         "kernels": [{"name": k.c_name, "doc": k.doc, "instructions": k.n_operations} for k in kernels],

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 
-FORMULATIONS = {"original": 0, "min_norm": 1}
+FORMULATIONS = {"original": 0, "min_norm": 1, "damped": 2}
 
 
 def read_manifest(folder: str | Path) -> dict:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .armfile import Arm, Frame
 
-ORIGINAL, MIN_NORM = 0, 1
+ORIGINAL, MIN_NORM, DAMPED = 0, 1, 2
 
 
 def _cross(a, b) -> np.ndarray:
@@ -189,9 +189,58 @@ def pose_error(arm: Arm, q, T_des) -> np.ndarray:
     return twist[list(arm.task_indices)]
 
 
-def projection_map(arm: Arm, q, S, formulation, rcond) -> np.ndarray:
-    """xe -> theta_es: eq. 4 (J^-1 S, or J^+ S if J is not square) or eq. 12 ((S J)^+)."""
+def selection_basis(S) -> np.ndarray:
+    """W (NT x k, orthonormal columns) with S = W W^T: the eigenvectors of S for eigenvalue 1."""
+    values, vectors = np.linalg.eigh(0.5 * (S + S.T))
+    return vectors[:, values > 0.5]
+
+
+def damping(arm: Arm, q, S) -> tuple[float, float]:
+    """(sigma, lambda) of the damped formulation: sigma the smallest of the min(k, NQ) singular
+    values of B = W^T J, lambda^2 = lambda_max^2 (1 - (sigma / threshold)^2) below the threshold,
+    else 0. (nan, 0) when S = 0."""
+    B = selection_basis(S).T @ jacobian(arm, q)
+    if B.shape[0] == 0:
+        return float("nan"), 0.0
+    sigma = float(np.linalg.svd(B, compute_uv=False).min())
+    lambda_max, threshold = arm.damping.lambda_max, arm.damping.threshold
+    return sigma, (lambda_max * np.sqrt(1 - (sigma / threshold) ** 2) if sigma < threshold else 0.0)
+
+
+def damped_map(arm: Arm, q, S, rcond) -> np.ndarray:
+    """xe -> theta_es of DAMPED: sum_i sigma_i / (sigma_i^2 + lambda^2) v_i u_i^T W^T from LAPACK's
+    SVD of B = W^T J; (S J)^+ where lambda = 0."""
+    W = selection_basis(S)
+    sigma, lam = damping(arm, q, S)
+    if lam == 0:
+        return np.linalg.pinv(S @ jacobian(arm, q), rcond=rcond)
+    U, s, Vt = np.linalg.svd(W.T @ jacobian(arm, q), full_matrices=False)
+    return (Vt.T * (s / (s ** 2 + lam ** 2))) @ U.T @ W.T
+
+
+def saturate(arm: Arm, tau) -> tuple[np.ndarray, int]:
+    """tau clamped to each joint's effort limit (no limit: unchanged), and how many were clamped."""
+    limit = np.array([j.effort if j.effort is not None else np.inf for j in arm.joints])
+    return np.clip(tau, -limit, limit), int(np.sum(np.abs(tau) > limit))
+
+
+def hold(arm: Arm, q, qd, kv) -> np.ndarray:
+    """The safe hold: gravity compensation minus joint damping."""
+    return gravity(arm, q) - kv * qd
+
+
+def null_space(arm: Arm, q, qd, q_rest, kr, kn, rcond) -> np.ndarray:
+    """N^T (kr (q_rest - q) - kn qd), N = I - J^+ J with LAPACK's pseudoinverse."""
     J = jacobian(arm, q)
+    N = np.eye(arm.nq) - np.linalg.pinv(J, rcond=rcond) @ J
+    return N.T @ (kr * (q_rest - q) - kn * qd)
+
+
+def projection_map(arm: Arm, q, S, formulation, rcond) -> np.ndarray:
+    """xe -> theta_es: eq. 4 (J^-1 S, or J^+ S if J is not square), eq. 12 ((S J)^+) or DAMPED."""
+    J = jacobian(arm, q)
+    if formulation == DAMPED:
+        return damped_map(arm, q, S, rcond)
     if formulation == MIN_NORM:
         return np.linalg.pinv(S @ J, rcond=rcond)
     if arm.nq == arm.nt:

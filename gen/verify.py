@@ -18,6 +18,10 @@ double (about 5e5 unit roundoffs) and 1000 float eps for float:
 - joint_error, hybrid_step, sufficient_condition: ``rtol`` x cond(A) of the result's scale,
   A = S J (MIN_NORM) or J (ORIGINAL), cond on A's range (singular values above the cutoff).
 - closed_loop: ``rtol`` x cond(M) cond(A) of |A_19| (M^-1 K T composes both).
+- DAMPED: as MIN_NORM, with cond(A) replaced by min(cond(S J), |S J| / lambda) where lambda > 0
+  (the damped map's sensitivity is bounded by 1 / lambda instead of 1 / sigma_min).
+- hold: ``rtol`` of the gravity scale plus |kv| |qd|.
+- null_space: ``rtol`` x cond(J) (on its range) of |kr (q_rest - q) - kn qd|.
 """
 from __future__ import annotations
 
@@ -25,7 +29,8 @@ import numpy as np
 
 from . import reference as ref
 
-ORIGINAL, MIN_NORM = ref.ORIGINAL, ref.MIN_NORM
+ORIGINAL, MIN_NORM, DAMPED = ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED
+LABELS = {ORIGINAL: "original", MIN_NORM: "min_norm", DAMPED: "damped"}
 
 # (function, input names from the case, formulation or None), in the order they are made.
 CALLS = [
@@ -36,12 +41,14 @@ CALLS = [
     ("coriolis", ("q", "qd"), None),
     ("forward_dynamics", ("q", "qd", "tau"), None),
     ("pose_error", ("q", "T_des"), None),
-    *[(name, args, f) for f in (MIN_NORM, ORIGINAL) for name, args in (
+    *[(name, args, f) for f in (MIN_NORM, ORIGINAL, DAMPED) for name, args in (
         ("joint_error", ("q", "S", "xe")),
         ("hybrid_step", ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")),
         ("closed_loop", ("q", "S", "kp", "kv")),
         ("sufficient_condition", ("q", "S")),
     )],
+    ("hold", ("q", "qd", "kv"), None),
+    ("null_space", ("q", "qd", "q_rest", "kr", "kn"), None),
 ]
 
 
@@ -97,6 +104,7 @@ def random_case(arm, rng, dtype=np.float64) -> dict:
         "T_des": r(ref.fk(arm, sample_q(arm, rng))), "S": r(random_selection(arm.nt, rng)),
         "kp": r(rng.uniform(10, 1000, arm.nq)), "kv": r(rng.uniform(1, 100, arm.nq)),
         "f": r(rng.normal(size=arm.nt)), "f_des": r(rng.normal(size=arm.nt)), "kf": r(rng.uniform(0, 2, arm.nt)),
+        "q_rest": r(sample_q(arm, rng)), "kr": r(rng.uniform(1, 100, arm.nq)), "kn": r(rng.uniform(0.1, 10, arm.nq)),
     }
     case["xe"] = r(ref.pose_error(arm, q, case["T_des"]))
     return case
@@ -118,8 +126,8 @@ def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, f
     for name, args, formulation in CALLS:
         inputs = [case[a] for a in args] + ([formulation] if formulation is not None else [])
         got = getattr(lib, name)(*inputs)
-        label = name if formulation is None else f"{name}[{'min_norm' if formulation else 'original'}]"
-        cond = range_cond(S @ J if formulation == MIN_NORM else J, rcond) if formulation is not None else 1.0
+        label = name if formulation is None else f"{name}[{LABELS[formulation]}]"
+        cond = map_cond(arm, q, S, J, formulation, rcond) if formulation is not None else 1.0
         P = ref.projection_map(arm, q, S, formulation, rcond) if formulation is not None else None
         if name == "fk":
             want = ref.fk(arm, q)
@@ -155,4 +163,26 @@ def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, f
             T = ref.selected_map(arm, q, S, formulation, rcond)
             want = ref.sufficient_bounds(arm, q, S, formulation, rcond)
             record(label, check(label, got, want, cond * max(1.0, norm(T)), rtol))
+        elif name == "hold":
+            want = ref.hold(arm, q, qd, kv)
+            record(name, check(label, got, want, g_scale + norm(kv) * norm(qd), rtol))
+        elif name == "null_space":
+            z = case["kr"] * (case["q_rest"] - q) - case["kn"] * qd
+            want = ref.null_space(arm, q, qd, case["q_rest"], case["kr"], case["kn"], rcond)
+            record(name, check(label, got, want, range_cond(J, rcond) * norm(z), rtol))
     return worst
+
+
+def map_cond(arm, q, S, J, formulation, rcond) -> float:
+    """The condition number that scales the tolerance of a formulation's map: of A = S J
+    (MIN_NORM) or J (ORIGINAL) on its range; for DAMPED with lambda > 0, |B| / lambda, the
+    largest relative change of sigma / (sigma^2 + lambda^2) per relative change of B
+    (sigma / (sigma^2 + lambda^2) <= 1 / (2 lambda)), capped by that of S J."""
+    if formulation == ORIGINAL:
+        return range_cond(J, rcond)
+    cond = range_cond(S @ J, rcond)
+    if formulation == DAMPED:
+        _, lam = ref.damping(arm, q, S)
+        if lam > 0:
+            cond = min(cond, max(1.0, norm(S @ J) / lam))
+    return cond
