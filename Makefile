@@ -9,7 +9,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: codegen test test_update paper firmware-check robustness fuzz bench clean
+.PHONY: codegen test test_update paper safety firmware-check robustness fuzz bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,11 @@ test: $(STAMP)
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --out build/paper
+
+## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/
+safety: $(STAMP)
+	$(BIN)/hybridgen safety arms/puma560.yaml --out build/safety
+	$(BIN)/hybridgen safety arms/panda.yaml --out build/safety
 
 ## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
 firmware-check: $(STAMP)

@@ -57,6 +57,32 @@ def _stability(args) -> int:
     return 0
 
 
+def _safety(args) -> int:
+    import json
+    from pathlib import Path
+
+    from . import armfile, load, safety
+
+    arm = armfile.load(args.arm)
+    if arm.name not in safety.SCENARIOS:
+        raise SafetyError(f"no safety scenario for the arm {arm.name!r}; scenarios: {', '.join(sorted(safety.SCENARIOS))}")
+    out = Path(args.out) / arm.name
+    lib = load(codegen(args.arm, out / "library"))
+    result = safety.run(arm, lib)
+    text = safety.report(result)
+    (out / "report.md").write_text(text)
+    summary = {k: v for k, v in result.items() if k != "runs"}
+    (out / "safety.json").write_text(json.dumps(summary, indent=2) + "\n")
+    safety.figure(result, out / "safety.png")
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md, safety.json, safety.png")
+    return 0
+
+
+class SafetyError(ValueError):
+    """An arm without a safety scenario."""
+
+
 def _firmware_check(args) -> int:
     from pathlib import Path
 
@@ -143,6 +169,11 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument("--seed", type=int, default=0, help="random seed of the samples")
     sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
     sweep.set_defaults(run=_stability)
+    sf = commands.add_parser("safety", help="MIN_NORM vs DAMPED on a trajectory near a singular configuration "
+                             "(puma560: wrist, panda: stretched elbow), simulated with the generated library")
+    sf.add_argument("arm", help="arm file (YAML) of a bundled arm with a scenario: puma560 or panda")
+    sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
+    sf.set_defaults(run=_safety)
     fw = commands.add_parser("firmware-check", help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
                              "report symbols, stack and size, and compare a QEMU run with the reference")
     fw.add_argument("arms", nargs="*", help="arm files (default: every file in arms/)")
@@ -160,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (ArmFileError, GainError) as exc:
+    except (ArmFileError, GainError, SafetyError) as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     except BuildError as exc:

@@ -21,7 +21,7 @@ THETA1 = 0.0
 EQUILIBRIUM = np.deg2rad([0.0, 60.0])
 PERTURBATION = 2e-3  # rad, added to both joints
 DURATION, STEP = 3.0, 5e-4  # s; RK4, |lambda| dt < 0.05 for every pole of the sweep
-FORMULATIONS = ("original", "min_norm")
+FORMULATIONS = ("original", "min_norm", "damped")
 
 
 def sweep_angles(step_deg: float = 0.25) -> np.ndarray:
@@ -113,6 +113,14 @@ def simulate(lib: Library, formulation: str) -> Response:
     return Response(STEP * np.arange(len(states)), states[:, :2], states[:, 2:], stopped, y)
 
 
+def damped_active(lib: Library, theta2: np.ndarray) -> int:
+    """How many angles of the sweep have the selected row's singular value (its norm, one row)
+    below the damping threshold, where DAMPED differs from MIN_NORM."""
+    threshold = lib.manifest["damping"]["threshold"]
+    rows = [np.linalg.norm(SELECTION @ lib.jacobian(q)) for q in configurations(theta2)]
+    return int(np.sum(np.array(rows) < threshold))
+
+
 def modal_growth_rate(lib: Library, response: Response, formulation: str, window: float = 0.02) -> float:
     """Rate (1/s) at which the trajectory's coordinate along the most unstable mode of the
     linearization (``closed_loop``) grows over the first ``window`` seconds (the linear
@@ -140,6 +148,7 @@ def reproduce(lib: Library) -> dict:
         results[f"margin_{formulation}"] = margins
         results[f"crossings_{formulation}"] = [float(np.rad2deg(c)) for c in crossings(lib, theta2, margins, formulation)]
         results[f"response_{formulation}"] = simulate(lib, formulation)
+    results["damped_active"] = damped_active(lib, theta2)
     results["unstable_pole_at_equilibrium"] = margin(lib, EQUILIBRIUM[1], "original")
     results["growth_rate_original"] = modal_growth_rate(lib, results["response_original"], "original")
     return results
@@ -154,9 +163,10 @@ def figures(results: dict, out: Path) -> list[Path]:
     deg = np.rad2deg(results["theta2"])
     paths = []
     fig, ax = plt.subplots(figsize=(7, 4))
-    for formulation, style in (("original", "-"), ("min_norm", "--")):
-        label = r"$\theta_e^T (J^{-1}SJ)\,\theta_e$" if formulation == "original" else r"$\theta_e^T (SJ)^+(SJ)\,\theta_e$"
-        ax.plot(deg, results[f"fig3_{formulation}_+"], style, label=label)
+    labels = {"original": r"$\theta_e^T (J^{-1}SJ)\,\theta_e$", "min_norm": r"$\theta_e^T (SJ)^+(SJ)\,\theta_e$",
+              "damped": r"damped: $\theta_e^T B^T(BB^T+\lambda^2I)^{-1}B\,\theta_e$ (= min-norm here)"}
+    for formulation, style in (("original", "-"), ("min_norm", "--"), ("damped", ":")):
+        ax.plot(deg, results[f"fig3_{formulation}_+"], style, label=labels[formulation])
     crossing = results["crossings_original"]
     ax.plot(crossing, np.interp(crossing, deg, results["fig3_original_+"]), "kx", ms=9, label="pole crossing (original)")
     ax.axhline(0, color="gray", lw=0.5)
@@ -165,7 +175,7 @@ def figures(results: dict, out: Path) -> list[Path]:
            title="Figure 3: the sufficient stability test (eq. 13)", xlim=(-180, 180))
     ax.legend()
     paths.append(_save(fig, out / "fig3_sufficient_condition.png"))
-    for number, formulation in ((4, "original"), (5, "min_norm")):
+    for number, formulation in ((4, "original"), (5, "min_norm"), (7, "damped")):
         re, im, n_structural = results[f"poles_{formulation}"]
         fig, ax = plt.subplots(figsize=(7, 4))
         n = 4 - n_structural[0]
@@ -175,11 +185,12 @@ def figures(results: dict, out: Path) -> list[Path]:
                     label=rf"${lo}° \leq \theta_2 \leq {hi}°$")
         ax.plot([0], [0], "kx", ms=8, label="structural zeros (x2)")
         ax.axvline(0, color="gray", lw=0.5)
-        title = "unstable, $J^{-1}SJ$" if formulation == "original" else "stable, $(SJ)^+(SJ)$"
+        title = {"original": "unstable, $J^{-1}SJ$", "min_norm": "stable, $(SJ)^+(SJ)$",
+                 "damped": "damped least squares"}[formulation]
         ax.set(xlabel="Re", ylabel="Im", title=f"Figure {number}: root locus, {title}")
         ax.legend(fontsize=8)
         paths.append(_save(fig, out / f"fig{number}_root_locus_{formulation}.png"))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, len(FORMULATIONS), figsize=(5 * len(FORMULATIONS), 4))
     for ax, formulation in zip(axes, FORMULATIONS):
         response = results[f"response_{formulation}"]
         ax.plot(response.t, np.rad2deg(response.q - EQUILIBRIUM))
@@ -219,6 +230,10 @@ def report(results: dict) -> str:
         "| original: poles cross into the right half plane at | approx. 79 deg | "
         + ", ".join(f"{c:.4f} deg" for c in results["crossings_original"]) + " |",
         f"| minimum-norm: no right-half-plane pole | for any theta2 | largest real part {worst_min_norm:.4f} |",
+        f"| damped (not in the paper): eq. 13 and no right-half-plane pole | - | "
+        f"{'eq. 13 everywhere' if not violated(results, 'damped', results['condition_tol']).size else 'eq. 13 NOT everywhere'}"
+        f", largest real part {float(np.max(results['margin_damped'])):.4f}; lambda > 0 at "
+        f"{results['damped_active']} of the {len(results['theta2'])} angles |",
         "",
         "Time domain (nonlinear closed loop, RK4, step 0.5 ms, 2 mrad on both joints from theta = [0, 60] deg):",
         "",
@@ -232,7 +247,7 @@ def report(results: dict) -> str:
         f"{np.max(np.abs(np.rad2deg(min_norm.q[-1] - EQUILIBRIUM))):.2f} deg.",
         "",
         "Figures: fig3_sufficient_condition.png, fig4_root_locus_original.png, fig5_root_locus_min_norm.png, "
-        "fig6_time_response.png.",
+        "fig6_time_response.png, fig7_root_locus_damped.png.",
     ]
     return "\n".join(lines) + "\n"
 

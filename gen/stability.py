@@ -26,7 +26,7 @@ from .armfile import Arm
 from .loader import Library
 from .verify import sample_q
 
-FORMULATIONS = ("original", "min_norm")
+FORMULATIONS = ("original", "min_norm", "damped")
 CHUNK = 5000
 
 
@@ -93,12 +93,14 @@ def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: in
 
 def table(result: dict) -> str:
     head = ("| position-controlled rows | original: unstable | original: violates eq. 13 | "
-            "min-norm: unstable | min-norm: violates eq. 13 | failed (original / min-norm) |")
-    lines = [head, "|---|---|---|---|---|---|"]
+            "min-norm: unstable | min-norm: violates eq. 13 | damped: unstable | damped: violates eq. 13 | "
+            "failed (original / min-norm / damped) |")
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         lines.append(f"| {r['selection']} | {r['original_unstable']:.2%} | {r['original_violates']:.2%} | "
                      f"{r['min_norm_unstable']:.2%} | {r['min_norm_violates']:.2%} | "
-                     f"{r['original_failed']:.2%} / {r['min_norm_failed']:.2%} |")
+                     f"{r['damped_unstable']:.2%} | {r['damped_violates']:.2%} | "
+                     f"{r['original_failed']:.2%} / {r['min_norm_failed']:.2%} / {r['damped_failed']:.2%} |")
     return "\n".join(lines)
 
 
@@ -112,7 +114,8 @@ def figure(arm: Arm, result: dict, path: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     names = [r["selection"] for r in result["rows"]]
-    fig, axes = plt.subplots(len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 6.2), squeeze=False)
+    fig, axes = plt.subplots(len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 3.1 * len(FORMULATIONS)),
+                             squeeze=False)
     x, y = (result["qs"][:, 0], result["qs"][:, 1]) if arm.nq == 2 else (result["qs"][:, 1], result["qs"][:, 2])
     for row, formulation in enumerate(FORMULATIONS):
         for col, name in enumerate(names):
