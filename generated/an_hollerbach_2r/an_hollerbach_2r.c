@@ -18,6 +18,9 @@ enum { NQ = AN_HOLLERBACH_2R_NQ, NT = AN_HOLLERBACH_2R_NT, MAXDIM = NQ > NT ? NQ
 
 static const real EPS = 2.220446049250313e-16; /* unit roundoff of double */
 
+/* Effort limit of each joint (N m, N; 0 = none), for P_saturate. */
+static const real EFFORT[NQ] = AN_HOLLERBACH_2R_EFFORT_LIMIT;
+
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
 static const int TASK_ROWS[NT] = { 0, 1 };
 
@@ -912,9 +915,77 @@ static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation,
   return status;
 }
 
-/* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path. */
+/* damped_apply_map's answer when lambda = 0: the map is MIN_NORM's, which the caller applies. */
+enum { UNDAMPED = 1 };
+
+/*
+ * DAMPED: Y (NQ x ncols) = B^T (B B^T + lambda^2 I)^-1 G X, B = G J (k x NQ) the selected rows,
+ * G = W^T (S = W W^T; the unit rows of the selected rows for a 0/1 diagonal S). From the
+ * Jacobi SVD of B, or of B^T when it has fewer columns (as pinv), its min(k, NQ) columns give
+ * B = sum_c sigma_c u_c v_c^T and B^T (B B^T + lambda^2 I)^-1 = sum_c sigma_c / (sigma_c^2 +
+ * lambda^2) v_c u_c^T, each term formed from the unnormalised columns (sigma_c u_c or
+ * sigma_c v_c), so no small sigma is divided by. sigma = min_c sigma_c; lambda^2 =
+ * DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, and
+ * no rank cutoff is needed then: every term is bounded by 1 / (2 lambda). Returns UNDAMPED, Y
+ * untouched, when sigma >= DAMPING_THRESHOLD (lambda = 0) or k = 0.
+ */
+static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
+{
+  real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], D[NQ * NT], z[NT];
+  const real threshold = (real)AN_HOLLERBACH_2R_DAMPING_THRESHOLD, lambda_max = (real)AN_HOLLERBACH_2R_DAMPING_LAMBDA_MAX;
+  const int k = sel->k >= 0 ? sel->k : selection_basis(sel->S, G);
+  for (int a = 0; a < k && sel->k >= 0; ++a)
+    for (int i = 0; i < NT; ++i) G[a * NT + i] = (real)(i == sel->rows[a]);
+  if (k == 0) return UNDAMPED;
+  const int transposed = k < NQ, rows = transposed ? NQ : k, cols = transposed ? k : NQ;
+  for (int a = 0; a < k; ++a) /* U = B, or B^T */
+    for (int j = 0; j < NQ; ++j) {
+      real b = 0;
+      for (int i = 0; i < NT; ++i) b += G[a * NT + i] * J[i * NQ + j];
+      U[transposed ? j * k + a : a * NQ + j] = b;
+    }
+  int status = jacobi_svd(U, rows, cols, U, V, norm2);
+  if (status != AN_HOLLERBACH_2R_OK) {
+    zero(Y, NQ * ncols);
+    return status;
+  }
+  real smallest = norm2[0];
+  for (int c = 1; c < cols; ++c)
+    if (norm2[c] < smallest) smallest = norm2[c];
+  const real ratio = sqrt(smallest) / threshold;
+  if (!(ratio < 1)) return UNDAMPED;
+  const real lambda2 = lambda_max * lambda_max * (1 - ratio * ratio);
+  zero(D, NQ * NT); /* D (NQ x k, row stride NT) = B^T (B B^T + lambda^2 I)^-1 */
+  for (int c = 0; c < cols; ++c) {
+    const real denominator = norm2[c] + lambda2;
+    if (!(denominator > 0)) continue; /* a zero column (lambda_max = 0 given with -D): no term */
+    for (int j = 0; j < NQ; ++j)
+      for (int a = 0; a < k; ++a)
+        D[j * NT + a] += (transposed ? U[j * cols + c] * V[a * cols + c] : V[j * cols + c] * U[a * cols + c]) / denominator;
+  }
+  for (int col = 0; col < ncols; ++col) {
+    for (int a = 0; a < k; ++a) { /* z = G x */
+      z[a] = 0;
+      for (int i = 0; i < NT; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
+    }
+    for (int j = 0; j < NQ; ++j) {
+      real y = 0;
+      for (int a = 0; a < k; ++a) y += D[j * NT + a] * z[a];
+      Y[j * ncols + col] = y;
+    }
+  }
+  return AN_HOLLERBACH_2R_OK;
+}
+
+/* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path;
+   DAMPED where lambda > 0, else MIN_NORM's map. */
 static int apply_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
 {
+  if (formulation == AN_HOLLERBACH_2R_DAMPED) {
+    int status = damped_apply_map(J, sel, X, ncols, Y);
+    if (status != UNDAMPED) return status;
+    formulation = AN_HOLLERBACH_2R_MIN_NORM;
+  }
   if (qr_map(J, sel, formulation, X, ncols, Y)) return AN_HOLLERBACH_2R_OK;
   return svd_apply_map(J, sel->S, formulation, X, ncols, Y);
 }
@@ -925,6 +996,7 @@ static const real IDENTITY[NT * NT] = { 1, 0, 0, 1 };
 /* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
 static int projection_map(const real *J, const selection *sel, int formulation, real *P)
 {
+  if (formulation == AN_HOLLERBACH_2R_DAMPED) return apply_map(J, sel, formulation, IDENTITY, NT, P);
   if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return AN_HOLLERBACH_2R_OK;
   return svd_projection_map(J, sel->S, formulation, P);
 }
@@ -1237,7 +1309,8 @@ static NOINLINE int eigenvalues_of_state_matrix(real *a, real *re, real *im)
 /* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
 static int check_request(const real *S, int formulation, selection *sel)
 {
-  if (formulation != AN_HOLLERBACH_2R_ORIGINAL && formulation != AN_HOLLERBACH_2R_MIN_NORM) return AN_HOLLERBACH_2R_ERR_BAD_FORMULATION;
+  if (formulation != AN_HOLLERBACH_2R_ORIGINAL && formulation != AN_HOLLERBACH_2R_MIN_NORM && formulation != AN_HOLLERBACH_2R_DAMPED)
+    return AN_HOLLERBACH_2R_ERR_BAD_FORMULATION;
   return check_selection(S, sel);
 }
 
@@ -1249,7 +1322,8 @@ static int selected_projection(const real *q, const selection *sel, int formulat
   return projection_map(J, sel, formulation, P);
 }
 
-/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL) or eq. 14 (MIN_NORM) (request checked). */
+/* T = P J (NQ x NQ): theta_e -> theta_es, eq. 17 (ORIGINAL), eq. 14 (MIN_NORM) or
+   B^T (B B^T + lambda^2 I)^-1 B (DAMPED) (request checked). */
 static NOINLINE int selected_map(const real *q, const selection *sel, int formulation, real *T)
 {
   real J[NT * NQ];
@@ -1588,4 +1662,63 @@ int an_hollerbach_2r_sufficient_condition_batch(int n, const real q[], const rea
     if (first == AN_HOLLERBACH_2R_OK) first = status[i];
   }
   return first;
+}
+
+int an_hollerbach_2r_saturate(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
+{
+  real tau[NQ];
+  if (!tau_in || !tau_out || !n_clamped) return AN_HOLLERBACH_2R_ERR_NULL;
+  for (int i = 0; i < NQ; ++i) tau[i] = tau_in[i]; /* before zeroing: tau_out may be tau_in */
+  zero(tau_out, NQ);
+  *n_clamped = 0;
+  if (!all_finite(tau, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  int clamped = 0;
+  for (int i = 0; i < NQ; ++i) {
+    const real limit = EFFORT[i];
+    if (limit > 0 && fabs(tau[i]) > limit) {
+      tau[i] = tau[i] > 0 ? limit : -limit;
+      ++clamped;
+    }
+    tau_out[i] = tau[i];
+  }
+  *n_clamped = clamped;
+  return AN_HOLLERBACH_2R_OK;
+}
+
+int an_hollerbach_2r_hold(const real q[NQ], const real qd[NQ], const real kv[NQ], real tau[NQ])
+{
+  if (!q || !qd || !kv || !tau) return AN_HOLLERBACH_2R_ERR_NULL;
+  zero(tau, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(kv, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  an_hollerbach_2r_k_gravity(q, tau);
+  for (int i = 0; i < NQ; ++i) tau[i] -= kv[i] * qd[i];
+  return finish(AN_HOLLERBACH_2R_OK, tau, NQ);
+}
+
+/* tau = N^T z = z - J^+ (J z) (J^+ J is symmetric); exactly 0 when J has full column rank,
+   where N = I - J^+ J = 0. */
+static NOINLINE int null_space_torque(const real *q, const real *z, real *tau)
+{
+  real J[NT * NQ], Jp[NQ * NT], v[NT], w[NQ];
+  int rank;
+  an_hollerbach_2r_k_jacobian(q, J);
+  int status = pinv(J, NT, NQ, Jp, &rank);
+  if (status != AN_HOLLERBACH_2R_OK || rank == NQ) return status;
+  matvec(J, z, v, NT, NQ);
+  matvec(Jp, v, w, NQ, NT);
+  for (int i = 0; i < NQ; ++i) tau[i] = z[i] - w[i];
+  return AN_HOLLERBACH_2R_OK;
+}
+
+int an_hollerbach_2r_null_space(const real q[NQ], const real qd[NQ], const real q_rest[NQ], const real kr[NQ],
+                       const real kn[NQ], real tau[NQ])
+{
+  real z[NQ];
+  if (!q || !qd || !q_rest || !kr || !kn || !tau) return AN_HOLLERBACH_2R_ERR_NULL;
+  zero(tau, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(q_rest, NQ) || !all_finite(kr, NQ) ||
+      !all_finite(kn, NQ))
+    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  for (int i = 0; i < NQ; ++i) z[i] = kr[i] * (q_rest[i] - q[i]) - kn[i] * qd[i];
+  return finish(null_space_torque(q, z, tau), tau, NQ);
 }

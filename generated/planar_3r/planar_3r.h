@@ -19,7 +19,17 @@
  *   PLANAR_3R_ORIGINAL (0): Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   PLANAR_3R_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
- *       satisfies eq. 13. Use this one.
+ *       satisfies eq. 13. Exact tracking; the joint error grows as 1 / sigma near a singularity.
+ *   PLANAR_3R_DAMPED (2): damped least squares, theta_es = B^T (B B^T + lambda^2 I)^-1 W^T xe with
+ *       B = W^T J the selected rows (S = W W^T) and sigma the smallest of its min(k, NQ) singular
+ *       values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma <
+ *       DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the same code runs). Its map
+ *       T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues sigma_i^2 / (sigma_i^2 +
+ *       lambda^2) in [0, 1], so eq. 13 holds at every configuration, and |theta_es| <= |xe| /
+ *       (2 lambda): bounded torque through singularities, at the price of a tracking error
+ *       along the weak direction while lambda > 0. Use DAMPED on a real arm that may pass near
+ *       a singularity (see docs/safety.md for a measured comparison), MIN_NORM when the task
+ *       stays well inside the workspace or exact tracking matters more than torque peaks.
  *
  * Selection matrix S: any symmetric idempotent PLANAR_3R_NT x PLANAR_3R_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -37,7 +47,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 1296 bytes (planar_3r_poles_batch, libm frames
- *   excluded), code 55605 bytes, data + bss 0 bytes.
+ *   excluded), code 60696 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -53,10 +63,15 @@
  *   {
  *     read_sensors(q, qd);
  *     read_force_sensor(f);
- *     if (planar_3r_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PLANAR_3R_MIN_NORM, tau) != PLANAR_3R_OK)
- *       for (int i = 0; i < PLANAR_3R_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     if (planar_3r_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PLANAR_3R_DAMPED, tau) != PLANAR_3R_OK)
+ *       planar_3r_hold(q, qd, kv, tau);         -- gravity compensation + damping, never zero torque
+ *     planar_3r_saturate(tau, tau, &n_clamped);                          -- EFFORT_LIMIT per joint
  *     write_torques(tau);
  *   }
+ *
+ * (declare int n_clamped; a redundant arm adds planar_3r_null_space(q, qd, q_rest, kr, kn, tau_n)
+ * to tau before saturating, to hold a posture and damp self-motion). If even planar_3r_hold fails,
+ * q or qd is not finite: the sensors are broken, and only the drive's own brake is safe.
  *
  * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
  * PLANAR_3R_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
@@ -76,6 +91,25 @@ typedef double planar_3r_real;
 #define PLANAR_3R_NS 6 /* closed-loop state dimension, 2 NQ */
 #define PLANAR_3R_ORIGINAL 0
 #define PLANAR_3R_MIN_NORM 1
+#define PLANAR_3R_DAMPED 2
+
+/* Damping schedule of DAMPED (from the arm file's damping: {lambda_max, threshold}; units of
+   the singular values of J's selected rows: m/rad for position rows, rad/rad for orientation
+   rows). Either may be overridden with -D when compiling planar_3r.c. */
+#ifndef PLANAR_3R_DAMPING_LAMBDA_MAX
+#define PLANAR_3R_DAMPING_LAMBDA_MAX 0.05
+#endif
+#ifndef PLANAR_3R_DAMPING_THRESHOLD
+#define PLANAR_3R_DAMPING_THRESHOLD 0.05
+#endif
+
+/* Joint limits from the arm file, as initializers of PLANAR_3R_NQ entries (rad or m; N m or N).
+   POSITION_LIMITED[i] = 0: joint i has no position limit (its MIN and MAX are then 0).
+   EFFORT_LIMIT[i] = 0: joint i has no effort limit (planar_3r_saturate passes it through). */
+#define PLANAR_3R_POSITION_LIMITED { 1, 1, 1 }
+#define PLANAR_3R_POSITION_MIN { -3.141592653589793, -3.141592653589793, -3.141592653589793 }
+#define PLANAR_3R_POSITION_MAX { 3.141592653589793, 3.141592653589793, 3.141592653589793 }
+#define PLANAR_3R_EFFORT_LIMIT { 0.0, 0.0, 0.0 }
 
 /* Numerical settings (see the comment at the top). */
 #define PLANAR_3R_RANK_RTOL 1e-10
@@ -100,7 +134,7 @@ typedef double planar_3r_real;
 #define PLANAR_3R_OK (0) /* success; every output is finite */
 #define PLANAR_3R_ERR_NULL (-1) /* a pointer argument is NULL */
 #define PLANAR_3R_ERR_NONFINITE (-2) /* an input is NaN or infinite, or a result overflowed */
-#define PLANAR_3R_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
+#define PLANAR_3R_ERR_BAD_FORMULATION (-3) /* formulation is not ORIGINAL, MIN_NORM or DAMPED */
 #define PLANAR_3R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PLANAR_3R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PLANAR_3R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
@@ -126,7 +160,7 @@ int planar_3r_forward_dynamics(const planar_3r_real q[3], const planar_3r_real q
 /* Task error, desired minus actual: position difference (m) and, for orientation rows, the rotation vector of R_des R^T (rad). */
 int planar_3r_pose_error(const planar_3r_real q[3], const planar_3r_real T_des[4*4], planar_3r_real xe[2]);
 
-/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12). */
+/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe (B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top). */
 int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real xe[2], int formulation, planar_3r_real theta_es[3]);
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
@@ -149,6 +183,15 @@ int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_re
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int planar_3r_sufficient_condition_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], int formulation, planar_3r_real lo[], planar_3r_real hi[], int status[]);
+
+/* tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in. */
+int planar_3r_saturate(const planar_3r_real tau_in[3], planar_3r_real tau_out[3], int *n_clamped);
+
+/* Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input). */
+int planar_3r_hold(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real kv[3], planar_3r_real tau[3]);
+
+/* Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant arm away from singularities. Not part of closed_loop, poles or sufficient_condition. */
+int planar_3r_null_space(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real q_rest[3], const planar_3r_real kr[3], const planar_3r_real kn[3], planar_3r_real tau[3]);
 
 #ifdef __cplusplus
 }

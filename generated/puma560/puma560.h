@@ -19,7 +19,17 @@
  *   PUMA560_ORIGINAL (0): Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   PUMA560_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
- *       satisfies eq. 13. Use this one.
+ *       satisfies eq. 13. Exact tracking; the joint error grows as 1 / sigma near a singularity.
+ *   PUMA560_DAMPED (2): damped least squares, theta_es = B^T (B B^T + lambda^2 I)^-1 W^T xe with
+ *       B = W^T J the selected rows (S = W W^T) and sigma the smallest of its min(k, NQ) singular
+ *       values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma <
+ *       DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the same code runs). Its map
+ *       T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues sigma_i^2 / (sigma_i^2 +
+ *       lambda^2) in [0, 1], so eq. 13 holds at every configuration, and |theta_es| <= |xe| /
+ *       (2 lambda): bounded torque through singularities, at the price of a tracking error
+ *       along the weak direction while lambda > 0. Use DAMPED on a real arm that may pass near
+ *       a singularity (see docs/safety.md for a measured comparison), MIN_NORM when the task
+ *       stays well inside the workspace or exact tracking matters more than torque peaks.
  *
  * Selection matrix S: any symmetric idempotent PUMA560_NT x PUMA560_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -36,8 +46,8 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 3328 bytes (puma560_closed_loop, libm frames
- *   excluded), code 149013 bytes, data + bss 0 bytes.
+ *   worst-case stack 4080 bytes (puma560_closed_loop, libm frames
+ *   excluded), code 158392 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -53,10 +63,15 @@
  *   {
  *     read_sensors(q, qd);
  *     read_force_sensor(f);
- *     if (puma560_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PUMA560_MIN_NORM, tau) != PUMA560_OK)
- *       for (int i = 0; i < PUMA560_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     if (puma560_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, PUMA560_DAMPED, tau) != PUMA560_OK)
+ *       puma560_hold(q, qd, kv, tau);         -- gravity compensation + damping, never zero torque
+ *     puma560_saturate(tau, tau, &n_clamped);                          -- EFFORT_LIMIT per joint
  *     write_torques(tau);
  *   }
+ *
+ * (declare int n_clamped; a redundant arm adds puma560_null_space(q, qd, q_rest, kr, kn, tau_n)
+ * to tau before saturating, to hold a posture and damp self-motion). If even puma560_hold fails,
+ * q or qd is not finite: the sensors are broken, and only the drive's own brake is safe.
  *
  * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
  * PUMA560_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
@@ -76,6 +91,25 @@ typedef double puma560_real;
 #define PUMA560_NS 12 /* closed-loop state dimension, 2 NQ */
 #define PUMA560_ORIGINAL 0
 #define PUMA560_MIN_NORM 1
+#define PUMA560_DAMPED 2
+
+/* Damping schedule of DAMPED (from the arm file's damping: {lambda_max, threshold}; units of
+   the singular values of J's selected rows: m/rad for position rows, rad/rad for orientation
+   rows). Either may be overridden with -D when compiling puma560.c. */
+#ifndef PUMA560_DAMPING_LAMBDA_MAX
+#define PUMA560_DAMPING_LAMBDA_MAX 0.05
+#endif
+#ifndef PUMA560_DAMPING_THRESHOLD
+#define PUMA560_DAMPING_THRESHOLD 0.05
+#endif
+
+/* Joint limits from the arm file, as initializers of PUMA560_NQ entries (rad or m; N m or N).
+   POSITION_LIMITED[i] = 0: joint i has no position limit (its MIN and MAX are then 0).
+   EFFORT_LIMIT[i] = 0: joint i has no effort limit (puma560_saturate passes it through). */
+#define PUMA560_POSITION_LIMITED { 1, 1, 1, 1, 1, 1 }
+#define PUMA560_POSITION_MIN { -2.792526803190927, -0.7853981633974483, -3.9269908169872414, -1.9198621771937625, -1.7453292519943295, -4.642575810304916 }
+#define PUMA560_POSITION_MAX { 2.792526803190927, 3.9269908169872414, 0.7853981633974483, 2.9670597283903604, 1.7453292519943295, 4.642575810304916 }
+#define PUMA560_EFFORT_LIMIT { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }
 
 /* Numerical settings (see the comment at the top). */
 #define PUMA560_RANK_RTOL 1e-10
@@ -100,7 +134,7 @@ typedef double puma560_real;
 #define PUMA560_OK (0) /* success; every output is finite */
 #define PUMA560_ERR_NULL (-1) /* a pointer argument is NULL */
 #define PUMA560_ERR_NONFINITE (-2) /* an input is NaN or infinite, or a result overflowed */
-#define PUMA560_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
+#define PUMA560_ERR_BAD_FORMULATION (-3) /* formulation is not ORIGINAL, MIN_NORM or DAMPED */
 #define PUMA560_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PUMA560_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PUMA560_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
@@ -126,7 +160,7 @@ int puma560_forward_dynamics(const puma560_real q[6], const puma560_real qd[6], 
 /* Task error, desired minus actual: position difference (m) and, for orientation rows, the rotation vector of R_des R^T (rad). */
 int puma560_pose_error(const puma560_real q[6], const puma560_real T_des[4*4], puma560_real xe[6]);
 
-/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12). */
+/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe (B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top). */
 int puma560_joint_error(const puma560_real q[6], const puma560_real S[6*6], const puma560_real xe[6], int formulation, puma560_real theta_es[6]);
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
@@ -149,6 +183,15 @@ int puma560_sufficient_condition(const puma560_real q[6], const puma560_real S[6
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int puma560_sufficient_condition_batch(int n, const puma560_real q[], const puma560_real S[6*6], int formulation, puma560_real lo[], puma560_real hi[], int status[]);
+
+/* tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in. */
+int puma560_saturate(const puma560_real tau_in[6], puma560_real tau_out[6], int *n_clamped);
+
+/* Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input). */
+int puma560_hold(const puma560_real q[6], const puma560_real qd[6], const puma560_real kv[6], puma560_real tau[6]);
+
+/* Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant arm away from singularities. Not part of closed_loop, poles or sufficient_condition. */
+int puma560_null_space(const puma560_real q[6], const puma560_real qd[6], const puma560_real q_rest[6], const puma560_real kr[6], const puma560_real kn[6], puma560_real tau[6]);
 
 #ifdef __cplusplus
 }

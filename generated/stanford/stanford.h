@@ -19,7 +19,17 @@
  *   STANFORD_ORIGINAL (0): Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   STANFORD_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
- *       satisfies eq. 13. Use this one.
+ *       satisfies eq. 13. Exact tracking; the joint error grows as 1 / sigma near a singularity.
+ *   STANFORD_DAMPED (2): damped least squares, theta_es = B^T (B B^T + lambda^2 I)^-1 W^T xe with
+ *       B = W^T J the selected rows (S = W W^T) and sigma the smallest of its min(k, NQ) singular
+ *       values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma <
+ *       DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the same code runs). Its map
+ *       T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues sigma_i^2 / (sigma_i^2 +
+ *       lambda^2) in [0, 1], so eq. 13 holds at every configuration, and |theta_es| <= |xe| /
+ *       (2 lambda): bounded torque through singularities, at the price of a tracking error
+ *       along the weak direction while lambda > 0. Use DAMPED on a real arm that may pass near
+ *       a singularity (see docs/safety.md for a measured comparison), MIN_NORM when the task
+ *       stays well inside the workspace or exact tracking matters more than torque peaks.
  *
  * Selection matrix S: any symmetric idempotent STANFORD_NT x STANFORD_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -36,8 +46,8 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 3296 bytes (stanford_closed_loop, libm frames
- *   excluded), code 148805 bytes, data + bss 0 bytes.
+ *   worst-case stack 4064 bytes (stanford_closed_loop, libm frames
+ *   excluded), code 158248 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -53,10 +63,15 @@
  *   {
  *     read_sensors(q, qd);
  *     read_force_sensor(f);
- *     if (stanford_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, STANFORD_MIN_NORM, tau) != STANFORD_OK)
- *       for (int i = 0; i < STANFORD_NQ; ++i) tau[i] = 0;               -- tau is zero on error anyway
+ *     if (stanford_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, STANFORD_DAMPED, tau) != STANFORD_OK)
+ *       stanford_hold(q, qd, kv, tau);         -- gravity compensation + damping, never zero torque
+ *     stanford_saturate(tau, tau, &n_clamped);                          -- EFFORT_LIMIT per joint
  *     write_torques(tau);
  *   }
+ *
+ * (declare int n_clamped; a redundant arm adds stanford_null_space(q, qd, q_rest, kr, kn, tau_n)
+ * to tau before saturating, to hold a posture and damp self-motion). If even stanford_hold fails,
+ * q or qd is not finite: the sensors are broken, and only the drive's own brake is safe.
  *
  * Bounded time: every loop has a fixed trip count, except the Jacobi SVD (at most
  * STANFORD_SVD_MAX_SWEEPS sweeps) and the eigenvalue routine (see below), which stop with
@@ -76,6 +91,25 @@ typedef double stanford_real;
 #define STANFORD_NS 12 /* closed-loop state dimension, 2 NQ */
 #define STANFORD_ORIGINAL 0
 #define STANFORD_MIN_NORM 1
+#define STANFORD_DAMPED 2
+
+/* Damping schedule of DAMPED (from the arm file's damping: {lambda_max, threshold}; units of
+   the singular values of J's selected rows: m/rad for position rows, rad/rad for orientation
+   rows). Either may be overridden with -D when compiling stanford.c. */
+#ifndef STANFORD_DAMPING_LAMBDA_MAX
+#define STANFORD_DAMPING_LAMBDA_MAX 0.05
+#endif
+#ifndef STANFORD_DAMPING_THRESHOLD
+#define STANFORD_DAMPING_THRESHOLD 0.05
+#endif
+
+/* Joint limits from the arm file, as initializers of STANFORD_NQ entries (rad or m; N m or N).
+   POSITION_LIMITED[i] = 0: joint i has no position limit (its MIN and MAX are then 0).
+   EFFORT_LIMIT[i] = 0: joint i has no effort limit (stanford_saturate passes it through). */
+#define STANFORD_POSITION_LIMITED { 1, 1, 1, 1, 1, 1 }
+#define STANFORD_POSITION_MIN { -2.9670597283903604, -2.9670597283903604, 0.3048, -2.9670597283903604, -1.5707963267948966, -2.9670597283903604 }
+#define STANFORD_POSITION_MAX { 2.9670597283903604, 2.9670597283903604, 1.27, 2.9670597283903604, 1.5707963267948966, 2.9670597283903604 }
+#define STANFORD_EFFORT_LIMIT { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }
 
 /* Numerical settings (see the comment at the top). */
 #define STANFORD_RANK_RTOL 1e-10
@@ -100,7 +134,7 @@ typedef double stanford_real;
 #define STANFORD_OK (0) /* success; every output is finite */
 #define STANFORD_ERR_NULL (-1) /* a pointer argument is NULL */
 #define STANFORD_ERR_NONFINITE (-2) /* an input is NaN or infinite, or a result overflowed */
-#define STANFORD_ERR_BAD_FORMULATION (-3) /* formulation is neither ORIGINAL nor MIN_NORM */
+#define STANFORD_ERR_BAD_FORMULATION (-3) /* formulation is not ORIGINAL, MIN_NORM or DAMPED */
 #define STANFORD_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define STANFORD_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define STANFORD_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
@@ -126,7 +160,7 @@ int stanford_forward_dynamics(const stanford_real q[6], const stanford_real qd[6
 /* Task error, desired minus actual: position difference (m) and, for orientation rows, the rotation vector of R_des R^T (rad). */
 int stanford_pose_error(const stanford_real q[6], const stanford_real T_des[4*4], stanford_real xe[6]);
 
-/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12). */
+/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe (B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top). */
 int stanford_joint_error(const stanford_real q[6], const stanford_real S[6*6], const stanford_real xe[6], int formulation, stanford_real theta_es[6]);
 
 /* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
@@ -149,6 +183,15 @@ int stanford_sufficient_condition(const stanford_real q[6], const stanford_real 
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int stanford_sufficient_condition_batch(int n, const stanford_real q[], const stanford_real S[6*6], int formulation, stanford_real lo[], stanford_real hi[], int status[]);
+
+/* tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in. */
+int stanford_saturate(const stanford_real tau_in[6], stanford_real tau_out[6], int *n_clamped);
+
+/* Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input). */
+int stanford_hold(const stanford_real q[6], const stanford_real qd[6], const stanford_real kv[6], stanford_real tau[6]);
+
+/* Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant arm away from singularities. Not part of closed_loop, poles or sufficient_condition. */
+int stanford_null_space(const stanford_real q[6], const stanford_real qd[6], const stanford_real q_rest[6], const stanford_real kr[6], const stanford_real kn[6], stanford_real tau[6]);
 
 #ifdef __cplusplus
 }
