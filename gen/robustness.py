@@ -82,6 +82,11 @@ BAD_ARM_FILES = [
     ("expression with a power", "    d: 0.1", "    d: 2**10", "joints[0].d", "only numbers"),
     ("expression dividing by zero", "    d: 0.1", "    d: 1/(2-2)", "joints[0].d", "division by zero"),
     ("binary garbage", None, "\udcff\udcfe", "", "not UTF-8 text"),
+    ("effort not positive", "    mass: 1\n", "    mass: 1\n    effort: 0\n", "joints[1].effort", "must be > 0"),
+    ("damping not positive", "task: [x, y, z]", "task: [x, y, z]\ndamping: {lambda_max: -0.1}", "damping.lambda_max",
+     "must be > 0"),
+    ("unknown damping field", "task: [x, y, z]", "task: [x, y, z]\ndamping: {treshold: 0.1}", "damping.treshold",
+     "did you mean 'threshold'"),
 ]
 
 
@@ -125,6 +130,7 @@ def cases(arm: armfile.Arm, n: int, seed: int = 0) -> list[dict]:
     out[-1]["q"] = np.zeros(arm.nq)  # commonly singular (stretched or aligned axes)
     for case in out:
         case["A"] = rng.normal(size=(2 * arm.nq, 2 * arm.nq))
+        case["tau_in"] = 10 * case["tau"]  # ~100 N m: beyond some effort limits (P_saturate)
     return out
 
 

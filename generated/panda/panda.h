@@ -46,8 +46,8 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 4672 bytes (panda_closed_loop, libm frames
- *   excluded), code 243523 bytes, data + bss 0 bytes.
+ *   worst-case stack 4128 bytes (panda_sufficient_condition_batch, libm frames
+ *   excluded), code 244491 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*

@@ -1325,7 +1325,7 @@ static int svd_projection_map(const real *J, const real *S, int formulation, rea
  * (its trace over NT) or rounding noise: pivots <= 1/(2 NT) end the factorisation. For a
  * 0/1 diagonal S every operation is exact and G holds the unit rows of the selected rows.
  */
-static int selection_basis(const real *S, real *G)
+static ALWAYS_INLINE int selection_basis(const real *S, real *G)
 {
   real A[NT * NT];
   int k = 0;
@@ -1543,7 +1543,7 @@ enum { UNDAMPED = 1 };
  */
 static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
 {
-  real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], D[NQ * NT], z[NT];
+  real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
   const real threshold = (real)PLANAR_3R_DAMPING_THRESHOLD, lambda_max = (real)PLANAR_3R_DAMPING_LAMBDA_MAX;
   const int k = sel->k >= 0 ? sel->k : selection_basis(sel->S, G);
   for (int a = 0; a < k && sel->k >= 0; ++a)
@@ -1567,23 +1567,21 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
   const real ratio = sqrt(smallest) / threshold;
   if (!(ratio < 1)) return UNDAMPED;
   const real lambda2 = lambda_max * lambda_max * (1 - ratio * ratio);
-  zero(D, NQ * NT); /* D (NQ x k, row stride NT) = B^T (B B^T + lambda^2 I)^-1 */
-  for (int c = 0; c < cols; ++c) {
-    const real denominator = norm2[c] + lambda2;
-    if (!(denominator > 0)) continue; /* a zero column (lambda_max = 0 given with -D): no term */
-    for (int j = 0; j < NQ; ++j)
-      for (int a = 0; a < k; ++a)
-        D[j * NT + a] += (transposed ? U[j * cols + c] * V[a * cols + c] : V[j * cols + c] * U[a * cols + c]) / denominator;
-  }
+  /* Applied term by term, not formed: a NQ x NT matrix more would push the Panda's worst
+     Cortex-M7 stack (closed_loop) past 4 KiB. */
   for (int col = 0; col < ncols; ++col) {
     for (int a = 0; a < k; ++a) { /* z = G x */
       z[a] = 0;
       for (int i = 0; i < NT; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
     }
-    for (int j = 0; j < NQ; ++j) {
-      real y = 0;
-      for (int a = 0; a < k; ++a) y += D[j * NT + a] * z[a];
-      Y[j * ncols + col] = y;
+    for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = 0;
+    for (int c = 0; c < cols; ++c) {
+      const real denominator = norm2[c] + lambda2;
+      if (!(denominator > 0)) continue; /* a zero column (lambda_max = 0 given with -D): no term */
+      real dot = 0; /* (B-side column c) . z, then times the NQ-side column c */
+      for (int a = 0; a < k; ++a) dot += (transposed ? V[a * cols + c] : U[a * cols + c]) * z[a];
+      dot /= denominator;
+      for (int j = 0; j < NQ; ++j) Y[j * ncols + col] += dot * (transposed ? U[j * cols + c] : V[j * cols + c]);
     }
   }
   return PLANAR_3R_OK;
@@ -1608,7 +1606,11 @@ static const real IDENTITY[NT * NT] = { 1, 0, 0, 1 };
 /* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
 static int projection_map(const real *J, const selection *sel, int formulation, real *P)
 {
-  if (formulation == PLANAR_3R_DAMPED) return apply_map(J, sel, formulation, IDENTITY, NT, P);
+  if (formulation == PLANAR_3R_DAMPED) { /* not through apply_map: that would add svd_apply_map's frame */
+    int status = damped_apply_map(J, sel, IDENTITY, NT, P);
+    if (status != UNDAMPED) return status;
+    formulation = PLANAR_3R_MIN_NORM;
+  }
   if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return PLANAR_3R_OK;
   return svd_projection_map(J, sel->S, formulation, P);
 }

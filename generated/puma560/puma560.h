@@ -46,8 +46,8 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 4080 bytes (puma560_closed_loop, libm frames
- *   excluded), code 158392 bytes, data + bss 0 bytes.
+ *   worst-case stack 3408 bytes (puma560_closed_loop, libm frames
+ *   excluded), code 159072 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
