@@ -9,7 +9,7 @@ REAL ?= double
 OUT ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: help codegen test test_update paper firmware-check robustness fuzz bench clean
+.PHONY: help codegen test test_update paper safety firmware-check robustness fuzz bench clean
 
 ## help: list the targets
 help:
@@ -32,6 +32,11 @@ test: $(STAMP)
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
+
+## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/
+safety: $(STAMP)
+	$(BIN)/hybridgen safety puma560 --out build/safety
+	$(BIN)/hybridgen safety panda --out build/safety
 
 ## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
 firmware-check: $(STAMP)

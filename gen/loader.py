@@ -19,7 +19,7 @@ import numpy as np
 from .build import library_path
 
 
-FORMULATIONS = {"original": 0, "min_norm": 1}
+FORMULATIONS = {"original": 0, "min_norm": 1, "damped": 2}
 
 
 def read_manifest(folder: str | Path) -> dict:
