@@ -120,6 +120,19 @@ def _bench(args) -> int:
     return 0
 
 
+def _mjcf(args) -> int:
+    from pathlib import Path
+
+    from . import armfile, mjcf
+
+    arm = armfile.load(args.arm)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(mjcf.model_xml(arm))
+    print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
@@ -157,6 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     bn = commands.add_parser("bench", help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, and its flop floor")
     bn.add_argument("--out", default="build/bench", help="results go here")
     bn.set_defaults(run=_bench)
+    mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
+    mj.add_argument("arm", help="arm file (YAML)")
+    mj.add_argument("--out", required=True, help="the .xml file to write")
+    mj.set_defaults(run=_mjcf)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
