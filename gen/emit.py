@@ -115,6 +115,24 @@ def _api(nq: int, nt: int) -> list[dict]:
         {"name": "sufficient_condition_batch", "doc": "sufficient_condition() for n configurations q (n x NQ).",
          "args": [count, arr("q", "in", "n", nq), s, formulation, arr("lo", "out", "n"), arr("hi", "out", "n"),
                   ints("status", "n")]},
+        *_contact_api(q, s, kp, kv, formulation, arr, ints, nt, ns),
+    ]
+
+
+def _contact_api(q, s, kp, kv, formulation, arr, ints, nt: int, ns: int) -> list[dict]:
+    """The closed loop in contact with a linear spring environment (header: "In contact")."""
+    kf, ke = arr("kf", "in", nt), arr("Ke", "in", nt, nt)
+    return [
+        {"name": "closed_loop_contact", "doc": "State matrix of the closed loop in contact at the equilibrium q "
+         "(qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring "
+         "f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, "
+         "from CasADi. f_des does not enter (see \"In contact\").",
+         "args": [q, s, kp, kv, kf, ke, formulation, arr("A", "out", ns, ns)]},
+        {"name": "poles_contact", "doc": "Poles of closed_loop_contact: the 2 r poles of the system reduced to the "
+         "row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly "
+         "0; margin as in poles() (< 0: locally stable in contact).",
+         "args": [q, s, kp, kv, kf, ke, formulation, arr("re", "out", ns), arr("im", "out", ns),
+                  ints("n_structural"), arr("margin", "out")]},
     ]
 
 

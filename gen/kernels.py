@@ -23,6 +23,7 @@ def _specs(m: SymbolicModel, task_indices):
         ("control_terms", "fk, Jacobian and gravity for the control law", ["q"], [m.q], ["T", "J", "g"],
          [m.fk, m.jacobian, m.gravity]),
         _closed_loop(m, task_indices),
+        _contact_stiffness(m, task_indices),
     ]
 
 
@@ -51,6 +52,36 @@ def _closed_loop(m: SymbolicModel, task_indices):
     at_rest = ca.substitute([stiffness, damping], [m.q, m.qd], [q_eq, ca.SX.zeros(nq)])
     return ("closed_loop", "linearised closed loop: K and D of M dx = K dq + D dqd", ["q", "P", "kp", "kv"],
             [q_eq, P, kp, kv], ["K", "D"], at_rest)
+
+
+def _contact_stiffness(m: SymbolicModel, task_indices):
+    """Kc = d(res_c)/dq at q = q_eq: what a linear spring environment adds to the K of
+    ``closed_loop``. The environment exerts f = f_des + Ke (x(q) - x(q_eq)) = f_des - Ke xe
+    (xe = x(q_eq) - x(q), the pose error of hybrid_step with T_des = fk(q_eq)); the arm feels
+    -J^T f and hybrid_step's force part is J^T (I - S)(f_des + kf.(f_des - f)), so
+
+        res_c = J^T (I - S)(f_des + kf.(f_des - f)) - J^T f
+              = J^T ((I - S) f_des - f_des) + J^T (I + (I - S) diag(kf)) Ke xe.
+
+    q_eq is an equilibrium only if S f_des = 0 (f_des in the range of I - S); then the first
+    term is zero for every q, so f_des does not enter Kc. In the second, xe = 0 at q_eq, so
+    the derivative of J^T multiplies zero and J is taken at q_eq: Kc = J^T W Ke dxe/dq,
+    W = I + (I - S) diag(kf), dxe/dq from CasADi (= -J at q_eq). The pose error is written
+    to first order, as in ``_closed_loop``.
+    """
+    nq, nt = m.q.numel(), m.jacobian.size1()
+    q_eq, S = ca.SX.sym("q", nq), ca.SX.sym("S", nt, nt)
+    kf, Ke = ca.SX.sym("kf", nt), ca.SX.sym("Ke", nt, nt)
+    target = ca.substitute(m.fk, m.q, q_eq)
+    rotation = target[0:3, 0:3] @ m.fk[0:3, 0:3].T
+    skew = 0.5 * (rotation - rotation.T)
+    twist = ca.vertcat(target[0:3, 3] - m.fk[0:3, 3], skew[2, 1], skew[0, 2], skew[1, 0])
+    slope = ca.substitute(ca.jacobian(twist[list(task_indices)], m.q), m.q, q_eq)  # dxe/dq at q_eq
+    J = ca.substitute(m.jacobian, m.q, q_eq)
+    W = ca.SX.eye(nt) + (ca.SX.eye(nt) - S) @ ca.diag(kf)
+    return ("contact_stiffness", "stiffness a linear spring environment adds to the closed loop: "
+            "Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq", ["q", "S", "kf", "Ke"], [q_eq, S, kf, Ke], ["Kc"],
+            [J.T @ W @ Ke @ slope])
 
 
 def build(model: SymbolicModel, task_indices, prefix: str, real: str) -> list[Kernel]:

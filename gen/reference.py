@@ -241,3 +241,37 @@ def sufficient_bounds(arm: Arm, q, S, formulation, rcond):
     T = selected_map(arm, q, S, formulation, rcond)
     w = np.linalg.eigvalsh(0.5 * (T + T.T))
     return w[0], w[-1]
+
+
+def contact_stiffness(arm: Arm, q, S, kf, Ke) -> np.ndarray:
+    """J^T (I + (I - S) diag(kf)) Ke J: the stiffness a spring environment f = f_des + Ke (x - x_eq)
+    adds in contact. The arm feels -J^T f and the force part of the law is J^T (I - S)(f_des +
+    kf (f_des - f)); with S f_des = 0 (equilibrium) f_des cancels, leaving these two terms."""
+    J, I = jacobian(arm, q), np.eye(arm.nt)
+    return J.T @ (I + (I - S) @ np.diag(kf)) @ Ke @ J
+
+
+def closed_loop_contact(arm: Arm, q, S, kp, kv, kf, Ke, formulation, rcond) -> np.ndarray:
+    """[[0, I], [-M^-1 (Kp T + J^T (I + (I - S) Kf) Ke J), -M^-1 Kv T]]."""
+    T, M, n = selected_map(arm, q, S, formulation, rcond), inertia(arm, q), arm.nq
+    stiffness = np.diag(kp) @ T + contact_stiffness(arm, q, S, kf, Ke)
+    return np.block([[np.zeros((n, n)), np.eye(n)],
+                     [-np.linalg.solve(M, stiffness), -np.linalg.solve(M, np.diag(kv) @ T)]])
+
+
+def reduced_contact_system(arm: Arm, q, S, kp, kv, kf, Ke, formulation, rcond):
+    """(closed_loop_contact reduced to the row space of [T; Ke J], number of structural zero
+    poles): stiffness and damping vanish on the null space of both, so with V an orthonormal
+    basis of the row space (rank r), the reduced matrix is [[0, I], [-V^T M^-1 K V, -V^T M^-1 D V]].
+    Each block is scaled to max-abs 1 before the rank cutoff (a stiff spring must not hide T)."""
+    T, M, J = selected_map(arm, q, S, formulation, rcond), inertia(arm, q), jacobian(arm, q)
+    blocks = [B / np.max(np.abs(B)) for B in (T, Ke @ J) if np.max(np.abs(B)) > 0]
+    if not blocks:
+        return np.zeros((0, 0)), 2 * arm.nq
+    _, s, Vt = np.linalg.svd(np.vstack(blocks))
+    r = int(np.sum(s > rcond * s[0])) if s[0] > 0 else 0
+    V = Vt[:r].T
+    stiffness = np.diag(kp) @ T + contact_stiffness(arm, q, S, kf, Ke)
+    reduced = np.block([[np.zeros((r, r)), np.eye(r)],
+                        [-V.T @ np.linalg.solve(M, stiffness @ V), -V.T @ np.linalg.solve(M, np.diag(kv) @ T @ V)]])
+    return reduced, 2 * (arm.nq - r)

@@ -17,7 +17,8 @@ double (about 5e5 unit roundoffs) and 1000 float eps for float:
 - pose_error: ``rtol`` of max(1, |xe|) (1 m / 1 rad pose scale: a difference of poses cancels).
 - joint_error, hybrid_step, sufficient_condition: ``rtol`` x cond(A) of the result's scale,
   A = S J (MIN_NORM) or J (ORIGINAL), cond on A's range (singular values above the cutoff).
-- closed_loop: ``rtol`` x cond(M) cond(A) of |A_19| (M^-1 K T composes both).
+- closed_loop: ``rtol`` x cond(M) cond(A) of |A_19| (M^-1 K T composes both); closed_loop_contact
+  the same of its |A| (the contact stiffness J^T W Ke J adds only products of well-scaled terms).
 """
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ CALLS = [
         ("closed_loop", ("q", "S", "kp", "kv")),
         ("sufficient_condition", ("q", "S")),
     )],
+    *[("closed_loop_contact", ("q", "S", "kp", "kv", "kf", "Ke"), f) for f in (MIN_NORM, ORIGINAL)],
 ]
 
 
@@ -99,7 +101,18 @@ def random_case(arm, rng, dtype=np.float64) -> dict:
         "f": r(rng.normal(size=arm.nt)), "f_des": r(rng.normal(size=arm.nt)), "kf": r(rng.uniform(0, 2, arm.nt)),
     }
     case["xe"] = r(ref.pose_error(arm, q, case["T_des"]))
+    case["Ke"] = r(random_stiffness(arm.nt, rng))
     return case
+
+
+def random_stiffness(nt: int, rng, largest: float = 1e4) -> np.ndarray:
+    """A symmetric positive semidefinite environment stiffness R diag(k) R^T, k in [0, largest]
+    (N/m; N m/rad in orientation rows), one eigenvalue zero a third of the time (a surface)."""
+    k = rng.uniform(0, largest, nt)
+    if rng.random() < 1 / 3:
+        k[rng.integers(nt)] = 0
+    R, _ = np.linalg.qr(rng.normal(size=(nt, nt)))
+    return R @ np.diag(k) @ R.T
 
 
 def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, float]:
@@ -150,6 +163,9 @@ def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, f
             record(label, check(label, got, want, cond * scale, rtol))
         elif name == "closed_loop":
             want = ref.closed_loop(arm, q, S, kp, kv, formulation, rcond)
+            record(label, check(label, got, want, np.linalg.cond(M) * cond * norm(want), rtol))
+        elif name == "closed_loop_contact":
+            want = ref.closed_loop_contact(arm, q, S, kp, kv, case["kf"], case["Ke"], formulation, rcond)
             record(label, check(label, got, want, np.linalg.cond(M) * cond * norm(want), rtol))
         elif name == "sufficient_condition":
             T = ref.selected_map(arm, q, S, formulation, rcond)

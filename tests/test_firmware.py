@@ -55,7 +55,7 @@ def test_host_footprint_in_manifest_and_header():
 def test_on_target_under_qemu(folders, name, real):
     require("arm-none-eabi-gcc", "qemu-system-arm")
     worst = firmware.compare_on_target(armfile.load(ROOT / "arms" / f"{name}.yaml"), folders[(name, real)])
-    assert len(worst) == 15 and max(worst.values()) <= 1.0  # check_case raises before this on a mismatch
+    assert len(worst) == 17 and max(worst.values()) <= 1.0  # check_case raises before this on a mismatch
 
 
 def test_example_builds_with_the_makefile_include(tmp_path):

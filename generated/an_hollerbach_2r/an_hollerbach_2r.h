@@ -12,6 +12,9 @@
  *     task vectors AN_HOLLERBACH_2R_NT = 2 entries, the rows x, y of [v; w]
  *     (linear velocity of the tool origin, then angular velocity, both in the world frame).
  *   - standard Denavit-Hartenberg convention; T is world -> tool.
+ *   - Forces f, f_des (hybrid_step, the contact functions): the wrench the tool exerts on the
+ *     environment, at the tool origin, in world-frame axes, the same task rows as the twist
+ *     (force N, moment N m); the environment pushes back with -f, so the arm feels -J^T f.
  *   - Every function returns AN_HOLLERBACH_2R_OK (0) or a negative AN_HOLLERBACH_2R_ERR_* code. On any error
  *     every output is set to zero (outputs are also zero on entry to the computation).
  *
@@ -20,6 +23,14 @@
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   AN_HOLLERBACH_2R_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
  *       satisfies eq. 13. Use this one.
+ *
+ * In contact (closed_loop_contact, poles_contact): the environment is a linear spring in task
+ * coordinates, f = f_des + Ke (x(q) - x(q_eq)), x the tool position and, for orientation rows,
+ * the rotation vector of R R_eq^T; Ke (NT x NT, world frame, N/m and N m/rad) is used as given
+ * (a physical spring is symmetric positive semidefinite). q_eq is an equilibrium when S f_des = 0,
+ * and then f_des drops out of the linearization: its terms are J(q)^T ((I - S) f_des - f_des) =
+ * -J(q)^T S f_des = 0 for every q. The stiffness becomes Kp T + J^T (I + (I - S) diag(kf)) Ke J;
+ * the damping stays Kv T, so a force-controlled direction has no damping of its own.
  *
  * Selection matrix S: any symmetric idempotent AN_HOLLERBACH_2R_NT x AN_HOLLERBACH_2R_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -37,7 +48,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 1120 bytes (an_hollerbach_2r_poles_batch, libm frames
- *   excluded), code 47509 bytes, data + bss 0 bytes.
+ *   excluded), code 55229 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -149,6 +160,12 @@ int an_hollerbach_2r_sufficient_condition(const an_hollerbach_2r_real q[2], cons
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int an_hollerbach_2r_sufficient_condition_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2], int formulation, an_hollerbach_2r_real lo[], an_hollerbach_2r_real hi[], int status[]);
+
+/* State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, from CasADi. f_des does not enter (see "In contact"). */
+int an_hollerbach_2r_closed_loop_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2], int formulation, an_hollerbach_2r_real A[4*4]);
+
+/* Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0; margin as in poles() (< 0: locally stable in contact). */
+int an_hollerbach_2r_poles_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2], int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4], int *n_structural, an_hollerbach_2r_real *margin);
 
 #ifdef __cplusplus
 }

@@ -12,6 +12,9 @@
  *     task vectors PANDA_NT = 6 entries, the rows x, y, z, rx, ry, rz of [v; w]
  *     (linear velocity of the tool origin, then angular velocity, both in the world frame).
  *   - modified Denavit-Hartenberg convention; T is world -> tool.
+ *   - Forces f, f_des (hybrid_step, the contact functions): the wrench the tool exerts on the
+ *     environment, at the tool origin, in world-frame axes, the same task rows as the twist
+ *     (force N, moment N m); the environment pushes back with -f, so the arm feels -J^T f.
  *   - Every function returns PANDA_OK (0) or a negative PANDA_ERR_* code. On any error
  *     every output is set to zero (outputs are also zero on entry to the computation).
  *
@@ -20,6 +23,14 @@
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   PANDA_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
  *       satisfies eq. 13. Use this one.
+ *
+ * In contact (closed_loop_contact, poles_contact): the environment is a linear spring in task
+ * coordinates, f = f_des + Ke (x(q) - x(q_eq)), x the tool position and, for orientation rows,
+ * the rotation vector of R R_eq^T; Ke (NT x NT, world frame, N/m and N m/rad) is used as given
+ * (a physical spring is symmetric positive semidefinite). q_eq is an equilibrium when S f_des = 0,
+ * and then f_des drops out of the linearization: its terms are J(q)^T ((I - S) f_des - f_des) =
+ * -J(q)^T S f_des = 0 for every q. The stiffness becomes Kp T + J^T (I + (I - S) diag(kf)) Ke J;
+ * the damping stays Kv T, so a force-controlled direction has no damping of its own.
  *
  * Selection matrix S: any symmetric idempotent PANDA_NT x PANDA_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -37,7 +48,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 4064 bytes (panda_sufficient_condition_batch, libm frames
- *   excluded), code 233829 bytes, data + bss 0 bytes.
+ *   excluded), code 275688 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -149,6 +160,12 @@ int panda_sufficient_condition(const panda_real q[7], const panda_real S[6*6], i
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int panda_sufficient_condition_batch(int n, const panda_real q[], const panda_real S[6*6], int formulation, panda_real lo[], panda_real hi[], int status[]);
+
+/* State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, from CasADi. f_des does not enter (see "In contact"). */
+int panda_closed_loop_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6], int formulation, panda_real A[14*14]);
+
+/* Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0; margin as in poles() (< 0: locally stable in contact). */
+int panda_poles_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6], int formulation, panda_real re[14], panda_real im[14], int *n_structural, panda_real *margin);
 
 #ifdef __cplusplus
 }

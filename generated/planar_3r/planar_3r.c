@@ -1122,6 +1122,173 @@ static void planar_3r_k_closed_loop(const real *q, const real *P, const real *kp
   D[8] = w16;
 }
 
+/* stiffness a linear spring environment adds to the closed loop: Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq (158 instructions) */
+static void planar_3r_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25;
+  for (int i = 0; i < 9; ++i) Kc[i] = 0;
+  w0 = 0.3;
+  w1 = q[2];
+  w2 = cos(w1);
+  w2 = w0*w2;
+  w3 = q[1];
+  w4 = cos(w3);
+  w5 = q[0];
+  w6 = sin(w5);
+  w7 = w4*w6;
+  w3 = sin(w3);
+  w5 = cos(w5);
+  w8 = w3*w5;
+  w7 = w7+w8;
+  w8 = w2*w7;
+  w1 = sin(w1);
+  w0 = w0*w1;
+  w1 = w4*w5;
+  w9 = w3*w6;
+  w1 = w1-w9;
+  w9 = w0*w1;
+  w8 = w8+w9;
+  w9 = 0.4;
+  w10 = w9*w4;
+  w11 = w10*w6;
+  w9 = w9*w3;
+  w12 = w9*w5;
+  w11 = w11+w12;
+  w12 = 0.5;
+  w13 = w12*w6;
+  w11 = w11+w13;
+  w8 = w8+w11;
+  w11 = S[1];
+  w13 = kf[1];
+  w11 = w11*w13;
+  w14 = w8*w11;
+  w1 = w2*w1;
+  w7 = w0*w7;
+  w1 = w1-w7;
+  w7 = w10*w5;
+  w15 = w9*w6;
+  w7 = w7-w15;
+  w12 = w12*w5;
+  w7 = w7+w12;
+  w1 = w1+w7;
+  w7 = 1.0;
+  w12 = S[3];
+  w12 = w7-w12;
+  w12 = w12*w13;
+  w12 = w7+w12;
+  w13 = w1*w12;
+  w14 = w14+w13;
+  w13 = Ke[2];
+  w15 = w14*w13;
+  w16 = S[0];
+  w16 = w7-w16;
+  w17 = kf[0];
+  w16 = w16*w17;
+  w7 = w7+w16;
+  w16 = w8*w7;
+  w18 = S[2];
+  w18 = w18*w17;
+  w17 = w1*w18;
+  w16 = w16+w17;
+  w17 = Ke[0];
+  w19 = w16*w17;
+  w15 = w15-w19;
+  w19 = w15*w8;
+  w20 = Ke[3];
+  w14 = w14*w20;
+  w21 = Ke[1];
+  w16 = w16*w21;
+  w14 = w14-w16;
+  w16 = w14*w1;
+  w19 = w19-w16;
+  Kc[0] = w19;
+  w19 = w5*w3;
+  w16 = w6*w4;
+  w22 = w19+w16;
+  w23 = w2*w22;
+  w4 = w5*w4;
+  w3 = w6*w3;
+  w4 = w4-w3;
+  w3 = w0*w4;
+  w23 = w23+w3;
+  w3 = w5*w9;
+  w24 = w6*w10;
+  w3 = w3+w24;
+  w23 = w23+w3;
+  w3 = w23*w11;
+  w24 = w2*w4;
+  w25 = w0*w22;
+  w24 = w24-w25;
+  w5 = w5*w10;
+  w6 = w6*w9;
+  w5 = w5-w6;
+  w24 = w24+w5;
+  w5 = w24*w12;
+  w3 = w3+w5;
+  w5 = w3*w13;
+  w6 = w23*w7;
+  w9 = w24*w18;
+  w6 = w6+w9;
+  w9 = w6*w17;
+  w5 = w5-w9;
+  w9 = w5*w8;
+  w3 = w3*w20;
+  w6 = w6*w21;
+  w3 = w3-w6;
+  w6 = w3*w1;
+  w9 = w9-w6;
+  Kc[3] = w9;
+  w9 = w4*w0;
+  w22 = w22*w2;
+  w9 = w9+w22;
+  w11 = w9*w11;
+  w4 = w4*w2;
+  w16 = w16+w19;
+  w16 = w16*w0;
+  w4 = w4-w16;
+  w12 = w4*w12;
+  w11 = w11+w12;
+  w13 = w11*w13;
+  w7 = w9*w7;
+  w18 = w4*w18;
+  w7 = w7+w18;
+  w17 = w7*w17;
+  w13 = w13-w17;
+  w8 = w13*w8;
+  w11 = w11*w20;
+  w7 = w7*w21;
+  w11 = w11-w7;
+  w1 = w11*w1;
+  w8 = w8-w1;
+  Kc[6] = w8;
+  w8 = w15*w23;
+  w1 = w14*w24;
+  w8 = w8-w1;
+  Kc[1] = w8;
+  w8 = w5*w23;
+  w1 = w3*w24;
+  w8 = w8-w1;
+  Kc[4] = w8;
+  w23 = w13*w23;
+  w24 = w11*w24;
+  w23 = w23-w24;
+  Kc[7] = w23;
+  w15 = w15*w9;
+  w14 = w14*w4;
+  w15 = w15-w14;
+  Kc[2] = w15;
+  w5 = w5*w9;
+  w3 = w3*w4;
+  w5 = w5-w3;
+  Kc[5] = w5;
+  w13 = w13*w9;
+  w11 = w11*w4;
+  w13 = w13-w11;
+  Kc[8] = w13;
+}
+
 /* ------------------------------------------------------- linear algebra */
 
 /* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
@@ -1876,16 +2043,12 @@ static NOINLINE int inertia_factor(const real *q, real *L)
   return cholesky(L);
 }
 
-/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel; L = chol(M). */
-static NOINLINE int closed_loop_matrix(const real *q, const selection *sel, const real *kp, const real *kv,
-                                       int formulation, const real *L, real *A)
+/* A = [[0, I], [M^-1 K, M^-1 D]] from K and D held in A's top NQ rows (K the first NQ^2
+   entries, D the next); L = chol(M). */
+static void state_matrix_in_place(const real *L, real *A)
 {
-  real P[NQ * NT], x[NQ];
-  real *const K = A, *const D = A + NQ * NQ; /* A's top NQ rows hold K and D until the end */
-  zero(A, NS * NS);
-  int status = selected_projection(q, sel, formulation, P);
-  if (status != PLANAR_3R_OK) return status;
-  planar_3r_k_closed_loop(q, P, kp, kv, K, D);
+  real x[NQ];
+  const real *const K = A, *const D = A + NQ * NQ;
   for (int j = 0; j < NQ; ++j) {
     for (int i = 0; i < NQ; ++i) x[i] = K[i * NQ + j];
     cholesky_solve(L, x, x);
@@ -1896,6 +2059,19 @@ static NOINLINE int closed_loop_matrix(const real *q, const selection *sel, cons
   }
   zero(A, NQ * NS);
   for (int i = 0; i < NQ; ++i) A[i * NS + NQ + i] = 1;
+}
+
+/* A = [[0, I], [M^-1 K, M^-1 D]], K and D from the CasADi closed-loop kernel; L = chol(M). */
+static NOINLINE int closed_loop_matrix(const real *q, const selection *sel, const real *kp, const real *kv,
+                                       int formulation, const real *L, real *A)
+{
+  real P[NQ * NT];
+  real *const K = A, *const D = A + NQ * NQ; /* A's top NQ rows hold K and D until the end */
+  zero(A, NS * NS);
+  int status = selected_projection(q, sel, formulation, P);
+  if (status != PLANAR_3R_OK) return status;
+  planar_3r_k_closed_loop(q, P, kp, kv, K, D);
+  state_matrix_in_place(L, A);
   return PLANAR_3R_OK;
 }
 
@@ -2200,4 +2376,184 @@ int planar_3r_sufficient_condition_batch(int n, const real q[], const real S[NT 
     if (first == PLANAR_3R_OK) first = status[i];
   }
   return first;
+}
+
+/* ------------------------------------------------- the closed loop in contact */
+
+/* The largest |x_i|, 1 if x is zero: the scale each block of contact_basis's Z is divided by. */
+static real max_abs_or_one(const real *x, int n)
+{
+  real largest = 0;
+  for (int i = 0; i < n; ++i)
+    if (fabs(x[i]) > largest) largest = fabs(x[i]);
+  return largest > 0 ? largest : 1;
+}
+
+/* A = the contact closed loop's state matrix (request checked, L = chol(M)): closed_loop's K
+   plus the contact stiffness Kc, and D. Kc is computed in A's lower half, free until the end. */
+static NOINLINE int contact_loop_matrix(const real *q, const selection *sel, const real *kp, const real *kv,
+                                        const real *kf, const real *Ke, int formulation, const real *L, real *A)
+{
+  real P[NQ * NT];
+  real *const K = A, *const D = A + NQ * NQ, *const Kc = A + 2 * NQ * NQ;
+  zero(A, NS * NS);
+  int status = selected_projection(q, sel, formulation, P);
+  if (status != PLANAR_3R_OK) return status;
+  planar_3r_k_closed_loop(q, P, kp, kv, K, D);
+  planar_3r_k_contact_stiffness(q, sel->S, kf, Ke, Kc);
+  for (int i = 0; i < NQ * NQ; ++i) K[i] += Kc[i];
+  state_matrix_in_place(L, A);
+  return PLANAR_3R_OK;
+}
+
+/*
+ * Orthonormal basis V (columns keep[0..r-1] of V, NQ x NQ) of the row space of
+ * Z = [T / max|T|; Ke J / max|Ke J|] ((NQ + NT) x NQ), by the Jacobi SVD with the rank cutoff;
+ * returns r, or a negative status. Scaling each block to 1 keeps a stiff spring from pushing
+ * T's directions under the cutoff.
+ */
+static NOINLINE int contact_basis(const real *q, const real *T, const real *Ke, real *V, int *keep)
+{
+  real Z[(NQ + NT) * NQ], norm2[NQ], column[NT];
+  real *const KeJ = Z + NQ * NQ;
+  const real t_scale = max_abs_or_one(T, NQ * NQ);
+  for (int i = 0; i < NQ * NQ; ++i) Z[i] = T[i] / t_scale;
+  planar_3r_k_jacobian(q, KeJ); /* J, then Ke J column by column */
+  for (int j = 0; j < NQ; ++j) {
+    for (int i = 0; i < NT; ++i) {
+      column[i] = 0;
+      for (int k = 0; k < NT; ++k) column[i] += Ke[i * NT + k] * KeJ[k * NQ + j];
+    }
+    for (int i = 0; i < NT; ++i) KeJ[i * NQ + j] = column[i];
+  }
+  const real k_scale = max_abs_or_one(KeJ, NT * NQ);
+  for (int i = 0; i < NT * NQ; ++i) KeJ[i] /= k_scale;
+  int status = jacobi_svd(Z, NQ + NT, NQ, Z, V, norm2);
+  if (status != PLANAR_3R_OK) return status;
+  int r = 0;
+  for (int k = 0; k < NQ; ++k)
+    if (kept(norm2, NQ, k)) keep[r++] = k;
+  return r;
+}
+
+/* X (NQ x NQ) -> V^T M^-1 X V (r x r, row stride NQ) in place, V the kept columns of the basis,
+   L = chol(M): X V row by row, M^-1 column by column, V^T column by column (each step reads
+   only what it overwrites). */
+static void project_in_place(real *X, const real *V, const int *keep, int r, const real *L)
+{
+  real x[NQ];
+  for (int i = 0; i < NQ; ++i) {
+    for (int a = 0; a < r; ++a) {
+      x[a] = 0;
+      for (int j = 0; j < NQ; ++j) x[a] += X[i * NQ + j] * V[j * NQ + keep[a]];
+    }
+    for (int a = 0; a < r; ++a) X[i * NQ + a] = x[a];
+  }
+  for (int a = 0; a < r; ++a) {
+    for (int i = 0; i < NQ; ++i) x[i] = X[i * NQ + a];
+    cholesky_solve(L, x, x);
+    for (int c = 0; c < r; ++c) {
+      real dot = 0;
+      for (int i = 0; i < NQ; ++i) dot += V[i * NQ + keep[c]] * x[i];
+      X[c * NQ + a] = dot;
+    }
+  }
+}
+
+/*
+ * The closed loop in contact has K = -Kp T + Kc (Kc = -J^T W Ke J, W = I + (I - S) diag(kf))
+ * and D = -Kv T, both zero on the null space of Z = [T; Ke J]. With V an orthonormal basis of
+ * Z's row space (rank r), K = K V V^T and D = D V V^T, so det(s^2 I - s M^-1 D - M^-1 K) =
+ * s^(2(NQ - r)) det(s^2 I - s Dr - Kr), Kr = V^T M^-1 K V, Dr = V^T M^-1 D V: the 2(NQ - r)
+ * structural zeros are exact, the rest are the eigenvalues of [[0, I], [Kr, Dr]] (for Ke = 0,
+ * poles()'s reduced system in another basis). Returns r (or a negative status); T is replaced
+ * by Dr and L by Kr (r x r, row stride NQ). Its callers keep no big buffer above the kernels'
+ * frames: the reduced system is formed by the caller of this function, after it returned.
+ */
+static NOINLINE int contact_reduced_blocks(const real *q, const selection *sel, const real *kp, const real *kv,
+                                           const real *kf, const real *Ke, real *T, real *L)
+{
+  real V[NQ * NQ], K[NQ * NQ];
+  int keep[NQ];
+  const int r = contact_basis(q, T, Ke, V, keep);
+  if (r < 0) return r;
+  planar_3r_k_contact_stiffness(q, sel->S, kf, Ke, K);
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) {
+      K[i * NQ + j] -= kp[i] * T[i * NQ + j];
+      T[i * NQ + j] *= -kv[i];
+    }
+  project_in_place(K, V, keep, r, L);
+  project_in_place(T, V, keep, r, L);
+  for (int i = 0; i < NQ * NQ; ++i) L[i] = K[i];
+  return r;
+}
+
+/* Eigenvalues of [[0, I], [Kr, Dr]] (2r x 2r; Kr, Dr r x r with row stride NQ) into re, im;
+   n_structural = NS - 2r and margin as in poles(). */
+static NOINLINE int reduced_system_poles(const real *Kr, const real *Dr, int r, real *re, real *im,
+                                         int *n_structural, real *margin)
+{
+  real Ar[NS * NS];
+  const int n = 2 * r;
+  zero(Ar, n * n);
+  for (int c = 0; c < r; ++c) {
+    Ar[c * n + r + c] = 1;
+    for (int a = 0; a < r; ++a) {
+      Ar[(r + c) * n + a] = Kr[c * NQ + a];
+      Ar[(r + c) * n + r + a] = Dr[c * NQ + a];
+    }
+  }
+  int status = eigenvalues_of_order(Ar, n, re, im);
+  if (status != PLANAR_3R_OK) return status;
+  *n_structural = NS - n;
+  for (int k = 0; k < n; ++k)
+    if (k == 0 || re[k] > *margin) *margin = re[k];
+  return PLANAR_3R_OK;
+}
+
+int planar_3r_closed_loop_contact(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                                const real kf[NT], const real Ke[NT * NT], int formulation, real A[NS * NS])
+{
+  if (!q || !S || !kp || !kv || !kf || !Ke || !A) return PLANAR_3R_ERR_NULL;
+  zero(A, NS * NS);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
+      !all_finite(kf, NT) || !all_finite(Ke, NT * NT))
+    return PLANAR_3R_ERR_NONFINITE;
+  real L[NQ * NQ];
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == PLANAR_3R_OK) status = inertia_factor(q, L);
+  if (status == PLANAR_3R_OK) status = contact_loop_matrix(q, &sel, kp, kv, kf, Ke, formulation, L, A);
+  return finish(status, A, NS * NS);
+}
+
+int planar_3r_poles_contact(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                          const real kf[NT], const real Ke[NT * NT], int formulation, real re[NS], real im[NS],
+                          int *n_structural, real *margin)
+{
+  if (!q || !S || !kp || !kv || !kf || !Ke || !re || !im || !n_structural || !margin) return PLANAR_3R_ERR_NULL;
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
+      !all_finite(kf, NT) || !all_finite(Ke, NT * NT))
+    return PLANAR_3R_ERR_NONFINITE;
+  real L[NQ * NQ], T[NQ * NQ];
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == PLANAR_3R_OK) status = inertia_factor(q, L);
+  if (status == PLANAR_3R_OK) status = selected_map(q, &sel, formulation, T);
+  const int r = status == PLANAR_3R_OK ? contact_reduced_blocks(q, &sel, kp, kv, kf, Ke, T, L) : status;
+  status = r < 0 ? r : reduced_system_poles(L, T, r, re, im, n_structural, margin);
+  if (status == PLANAR_3R_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = PLANAR_3R_ERR_NONFINITE;
+  if (status != PLANAR_3R_OK) {
+    zero(re, NS);
+    zero(im, NS);
+    *n_structural = 0;
+    *margin = 0;
+  }
+  return status;
 }

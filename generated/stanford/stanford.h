@@ -12,6 +12,9 @@
  *     task vectors STANFORD_NT = 6 entries, the rows x, y, z, rx, ry, rz of [v; w]
  *     (linear velocity of the tool origin, then angular velocity, both in the world frame).
  *   - standard Denavit-Hartenberg convention; T is world -> tool.
+ *   - Forces f, f_des (hybrid_step, the contact functions): the wrench the tool exerts on the
+ *     environment, at the tool origin, in world-frame axes, the same task rows as the twist
+ *     (force N, moment N m); the environment pushes back with -f, so the arm feels -J^T f.
  *   - Every function returns STANFORD_OK (0) or a negative STANFORD_ERR_* code. On any error
  *     every output is set to zero (outputs are also zero on entry to the computation).
  *
@@ -20,6 +23,14 @@
  *       square). An oblique projection: can violate the stability condition eq. 13.
  *   STANFORD_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
  *       satisfies eq. 13. Use this one.
+ *
+ * In contact (closed_loop_contact, poles_contact): the environment is a linear spring in task
+ * coordinates, f = f_des + Ke (x(q) - x(q_eq)), x the tool position and, for orientation rows,
+ * the rotation vector of R R_eq^T; Ke (NT x NT, world frame, N/m and N m/rad) is used as given
+ * (a physical spring is symmetric positive semidefinite). q_eq is an equilibrium when S f_des = 0,
+ * and then f_des drops out of the linearization: its terms are J(q)^T ((I - S) f_des - f_des) =
+ * -J(q)^T S f_des = 0 for every q. The stiffness becomes Kp T + J^T (I + (I - S) diag(kf)) Ke J;
+ * the damping stays Kv T, so a force-controlled direction has no damping of its own.
  *
  * Selection matrix S: any symmetric idempotent STANFORD_NT x STANFORD_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -36,8 +47,8 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 3296 bytes (stanford_closed_loop, libm frames
- *   excluded), code 148805 bytes, data + bss 0 bytes.
+ *   worst-case stack 3264 bytes (stanford_hybrid_step, libm frames
+ *   excluded), code 180568 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*
@@ -149,6 +160,12 @@ int stanford_sufficient_condition(const stanford_real q[6], const stanford_real 
 
 /* sufficient_condition() for n configurations q (n x NQ). */
 int stanford_sufficient_condition_batch(int n, const stanford_real q[], const stanford_real S[6*6], int formulation, stanford_real lo[], stanford_real hi[], int status[]);
+
+/* State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, from CasADi. f_des does not enter (see "In contact"). */
+int stanford_closed_loop_contact(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6], const stanford_real Ke[6*6], int formulation, stanford_real A[12*12]);
+
+/* Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0; margin as in poles() (< 0: locally stable in contact). */
+int stanford_poles_contact(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6], const stanford_real Ke[6*6], int formulation, stanford_real re[12], stanford_real im[12], int *n_structural, stanford_real *margin);
 
 #ifdef __cplusplus
 }
