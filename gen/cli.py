@@ -28,6 +28,9 @@ def _paper(args) -> int:
     results = paper.reproduce(lib)
     paper.figures(results, out)
     text = paper.report(results)
+    contact = paper.reproduce_contact(lib)  # issue 14: the same arm against a wall
+    paper.contact_figure(contact, out)
+    text += "\n" + paper.contact_report(contact)
     (out / "report.md").write_text(text)
     print(text, end="")
     print(f"hybridgen: wrote {out}/report.md and figures")

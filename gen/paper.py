@@ -250,3 +250,136 @@ def violated(results: dict, formulation: str, tol: float) -> np.ndarray:
 def _violation_range(results: dict) -> str:
     bad = np.abs(violated(results, "original", results["condition_tol"]))
     return f"0 < abs(theta2) <= {bad.max():.2f} deg" if bad.size else "nowhere"
+
+
+# ------------------------------------------------------------------ the paper's arm in contact
+# Not in the paper: the same arm, gains and S against a wall normal to x (the force-controlled
+# row), a spring f = f_des + Ke (x - x_eq) with Ke = diag(k, 0), from closed_loop_contact's poles.
+WALL_STIFFNESS = (1e3, 1e4, 1e5, 1e6)  # N/m
+FORCE_GAINS = (0.0, 1.0, 10.0)  # kf of the x row (dimensionless)
+
+
+def wall(k: float) -> np.ndarray:
+    return np.diag([k, 0.0])
+
+
+def contact_margins(lib: Library, theta2: np.ndarray, k: float, kf: float, formulation: str) -> np.ndarray:
+    gains = np.array([kf, 0.0])
+    return np.array([lib.poles_contact(q, SELECTION, KP, KV, gains, wall(k), formulation)[3]
+                     for q in configurations(theta2)])
+
+
+def contact_crossings(lib: Library, theta2: np.ndarray, margins: np.ndarray, k: float, kf: float,
+                      formulation: str, tol: float) -> list[float]:
+    """theta2 (rad) where the contact margin goes from <= tol to > tol (or back), bisected to
+    1e-10 rad. ``tol`` keeps an undamped pole's rounding (Re ~ 1e-14) from counting as a change."""
+    def unstable(t):
+        return contact_margins(lib, np.array([t]), k, kf, formulation)[0] > tol
+
+    flags = margins > tol
+    found = []
+    for i in np.nonzero(flags[:-1] != flags[1:])[0]:
+        a, b = theta2[i], theta2[i + 1]
+        if abs(b - a) > 1e-2:  # across a removed singular point
+            continue
+        side = unstable(a)
+        while b - a > 1e-10:
+            mid = 0.5 * (a + b)
+            if unstable(mid) == side:
+                a = mid
+            else:
+                b = mid
+        found.append(0.5 * (a + b))
+    return found
+
+
+def wall_mode_rate(lib: Library, theta2: float, formulation: str) -> float:
+    """The stiff-wall limit of the wall mode's real part, by first-order perturbation: for
+    k -> infinity the mode is phi = M^-1 J_x^T (J_x the x row of J) at frequency ~ sqrt(k J_x M^-1
+    J_x^T), and the damping -Kv T adds -phi^T Kv T phi / (2 phi^T M phi) to its real part,
+    independent of k and kf. Its sign is that of the Kv-weighted form of eq. 13 along phi."""
+    q = np.array([THETA1, theta2])
+    M, J = lib.inertia(q), lib.jacobian(q)
+    T = np.linalg.solve(J, SELECTION @ J) if formulation == "original" else np.linalg.pinv(SELECTION @ J) @ (SELECTION @ J)
+    phi = np.linalg.solve(M, J[0])
+    return float(-(phi @ (KV * (T @ phi))) / (2 * phi @ M @ phi))
+
+
+def reproduce_contact(lib: Library) -> dict:
+    theta2 = sweep_angles()
+    # 1e-9 of the largest pole: far above an undamped pole's rounding, far below any rate of interest
+    out = {"theta2": theta2, "free": {f: poles(lib, theta2, f)[3] for f in FORMULATIONS}, "rows": []}
+    for k in WALL_STIFFNESS:
+        for kf in FORCE_GAINS:
+            row = {"k": k, "kf": kf}
+            for formulation in FORMULATIONS:
+                margins = contact_margins(lib, theta2, k, kf, formulation)
+                tol = 1e-9 * max(1.0, float(np.max(np.abs(margins))))
+                row[formulation] = {
+                    "margins": margins, "tol": tol,
+                    "crossings": [float(np.rad2deg(c)) for c in
+                                  contact_crossings(lib, theta2, margins, k, kf, formulation, tol)],
+                    "unstable_fraction": float(np.mean(margins > tol)),
+                    "largest": float(np.max(margins)), "at_largest": float(np.rad2deg(theta2[np.argmax(margins)])),
+                    "at_60": float(contact_margins(lib, np.deg2rad([60.0]), k, kf, formulation)[0])}
+            out["rows"].append(row)
+    out["limit_60"] = {f: wall_mode_rate(lib, np.deg2rad(60.0), f) for f in FORMULATIONS}
+    return out
+
+
+def contact_figure(results: dict, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = np.rad2deg(results["theta2"])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, formulation in zip(axes, FORMULATIONS):
+        ax.plot(deg, results["free"][formulation], "k--", lw=1, label="free space (paper)")
+        for row in results["rows"]:
+            if row["kf"] == 1.0:
+                ax.plot(deg, row[formulation]["margins"], lw=1, label=f"wall k = {row['k']:.0e} N/m")
+        for x in (-90, 90):
+            ax.axvline(x, color="gray", lw=0.5, ls=":")
+        for x in (-79.68, 79.68):
+            ax.axvline(x, color="tab:red", lw=0.5, ls=":")
+        ax.axhline(0, color="gray", lw=0.5)
+        ax.set(xlabel=r"$\theta_2$ (deg)", title=f"{formulation}: largest real part of the poles, kf = 1",
+               xlim=(-180, 180))
+    axes[0].set_ylabel("margin (1/s); > 0 unstable")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("An & Hollerbach arm in contact with a wall normal to x (dotted: 79.68 deg free-space crossing, "
+                 "90 deg eq. 13 limit)", fontsize=9)
+    return _save(fig, out / "fig7_contact_margin.png")
+
+
+def contact_report(results: dict) -> str:
+    lines = [
+        "## In contact with a wall (not in the paper)",
+        "",
+        "Same arm, gains and S; a wall normal to x, f = f_des + Ke (x - x_eq), Ke = diag(k, 0); kf on the x row. "
+        "Margin = largest real part of poles_contact (1/s); a pole counts as unstable above 1e-9 of the largest "
+        "margin of its sweep (an undamped pole's rounding is ~1e-14).",
+        "",
+        "| k (N/m) | kf | original: unstable for theta2 in | original margin at 60 deg | "
+        "min-norm: largest margin (at theta2) | min-norm margin at 60 deg |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in results["rows"]:
+        o, m = row["original"], row["min_norm"]
+        cross = sorted(abs(c) for c in o["crossings"])
+        where = f"0 < abs(theta2) < {cross[-1]:.6f} deg" if cross else ("nowhere" if o["unstable_fraction"] == 0 else "?")
+        lines.append(f"| {row['k']:.0e} | {row['kf']:g} | {where} ({100 * o['unstable_fraction']:.1f} % of the sweep) | "
+                     f"{o['at_60']:.3f} | {m['largest']:.2e} ({m['at_largest']:.2f} deg) | {m['at_60']:.3f} |")
+    lim = results["limit_60"]
+    lines += [
+        "",
+        "Free space (paper): the original is unstable for 0 < abs(theta2) < 79.68 deg and violates eq. 13 for "
+        "abs(theta2) <= 90 deg; the minimum-norm formulation is stable everywhere.",
+        "",
+        f"Stiff-wall limit of the wall mode at theta2 = 60 deg (first-order perturbation, "
+        f"-phi^T Kv T phi / (2 phi^T M phi), phi = M^-1 J_x^T): original {lim['original']:.3f} 1/s, "
+        f"min-norm {lim['min_norm']:.3f} 1/s, independent of k and kf. Figure: fig7_contact_margin.png.",
+    ]
+    return "\n".join(lines) + "\n"
