@@ -136,6 +136,38 @@ def _mjcf(args) -> int:
     return 0
 
 
+def _contact(args) -> int:
+    from pathlib import Path
+
+    from . import armfile, load
+
+    try:
+        from . import contact
+    except ImportError as exc:
+        print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
+        return 2
+    arm = armfile.load(args.arm)
+    out = Path(args.out)
+    try:
+        if args.library:
+            lib = load(args.library)
+            if lib.manifest["arm_sha256"] != arm.sha256:
+                raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
+        else:
+            lib = load(codegen(args.arm, out / "library"))
+        results = contact.run(arm, lib, args.scenario, out, args.duration, progress=contact.progress_bar)
+    except contact.ScenarioError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    for run in results["runs"]:
+        print(f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
+              f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact lost {run['contact_lost']}, "
+              f"diverged {run['diverged']}" + (f", rate {run['measured_rate']:.3f} 1/s (linearization "
+                                              f"{run['predicted_rate']:.3f})" if "measured_rate" in run else ""))
+    print(f"hybridgen: wrote {out}/metrics.json, {results['plot']}, frame: {results['frame']}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
@@ -177,6 +209,14 @@ def main(argv: list[str] | None = None) -> int:
     mj.add_argument("arm", help="arm file (YAML)")
     mj.add_argument("--out", required=True, help="the .xml file to write")
     mj.set_defaults(run=_mjcf)
+    ct = commands.add_parser("contact", help="the generated controller driving MuJoCo at 1 kHz in contact "
+                             "(scenarios: wall, table, tilted)")
+    ct.add_argument("arm", help="arm file (YAML): an_hollerbach_2r for wall, panda for table and tilted")
+    ct.add_argument("--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on")
+    ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
+    ct.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    ct.add_argument("--library", default=None, help="an already generated folder of this arm (default: generate one)")
+    ct.set_defaults(run=_contact)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

@@ -13,10 +13,13 @@ quaternion, a few ulps each, and raises singular inertias and zero masses to 1e-
 (gen/mjcf.py), which moves M and g by ~1e-12 of their scale at most. 1e-9 is 1000 times
 that and 1e6 times the agreement measured (~1e-15).
 """
+import os
 import subprocess
 import sys
 
-import mujoco
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # before mujoco loads: offscreen rendering in gen/contact.py
+
+import mujoco  # noqa: E402
 import numpy as np
 import pytest
 

@@ -1,0 +1,346 @@
+"""`hybridgen contact`: the generated controller driving MuJoCo in contact.
+
+MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/mjcf.py) at 1 kHz (timestep 1 ms,
+one control update per step); the torques are the generated library's ``hybrid_step`` (the
+same shared library, through ctypes), applied as joint forces; the force f it is given is read
+from MuJoCo's force and torque sensors on the massless tool body (the force the tool exerts on
+the environment, rotated to world axes: the library's convention).
+
+The environment is MuJoCo's soft contact between the tool-tip sphere and a surface. A soft
+contact row obeys f = (K I r + B v + a1) / R (MuJoCo's solver parameters: K, B from solref, I
+the impedance from solimp, R the regularizer; r the penetration, a1 its acceleration): a spring
+of stiffness K I / R, a damper B / R and an added mass 1 / R along the normal. Here the
+impedance is constant (solimp d = 0.001, so the added mass is 0.1 % of the arm's along the
+normal), B = 0, and K is calibrated from MuJoCo's own efc_KBIP and efc_R at the start so that
+K I / R is the stiffness asked for: the wall is then the linear spring of closed_loop_contact.
+
+Scenarios:
+- ``wall``: the paper's arm (an_hollerbach_2r, S = diag(0, 1), the paper's Kp, Kv, kf = 1)
+  pressing 10 N on a frictionless wall normal to x of k = 1e4 N/m, from 0.1 mrad off the
+  equilibrium at theta2 = 60 deg (the original is unstable in contact there) and 120 deg
+  (both stable), both formulations; the rate of the least stable mode, measured along its left
+  eigenvector, is compared with poles_contact.
+- ``table``: the Panda pressing 10 N down on a table (friction 0.2) while its tool traces a
+  circle of 5 cm radius in x-y (period 4 s); S = diag(1, 1, 0, 1, 1, 1).
+- ``tilted``: the same on a surface tilted by 20 deg about y, with the compliance frame
+  rotated with it, S = R^T diag(1, 1, 0, 1, 1, 1) R, the circle in the surface plane.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import mjcf
+from .armfile import Arm
+from .loader import HybridgenError, Library
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
+
+FORMULATIONS = ("original", "min_norm")
+IMPEDANCE = 1e-3  # MuJoCo's solimp d: the soft contact's added mass is d / (1 - d) of the arm's
+TIMESTEP = 1e-3  # s: 1 kHz, the control rate
+FORCE = 10.0  # N pressed on every surface
+RATE_RTOL = 0.05  # the wall scenario's agreement with the linearization, see metrics()
+
+
+class ScenarioError(ValueError):
+    """A scenario that does not exist or does not fit the arm."""
+
+
+@dataclass
+class Setup:
+    """One simulated run: the arm's controller, the surface and what is asked of it."""
+
+    label: str
+    formulation: str
+    q0: np.ndarray  # initial configuration (the equilibrium for the wall)
+    S: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    kf: np.ndarray
+    f_des: np.ndarray
+    normal: np.ndarray  # unit normal of the surface, pointing out of it (world)
+    surface: str  # MJCF geom named "surface"
+    friction: float
+    stiffness: float  # N/m along the normal
+    target: callable  # t -> T_des (4x4)
+    duration: float
+    start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
+
+
+def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
+    return (f'    <geom name="{name}" type="box" size="{mjcf._numbers(size)}" pos="{mjcf._numbers(pos)}" '
+            f'euler="0 {float(normal_angle_y)!r} 0" contype="0" conaffinity="0" rgba="{rgba}"/>\n')
+
+
+def _pair(condim: int, friction: float, stiffness_parameter: float) -> str:
+    d = IMPEDANCE
+    return (f'  <contact><pair name="surface" geom1="tool_tip" geom2="surface" condim="{condim}" '
+            f'friction="{friction!r} {friction!r} 0.005 0.0001 0.0001" solref="{-stiffness_parameter!r} -0" '
+            f'solimp="{d!r} {d!r} 0.001 0.5 2"/></contact>\n'
+            '  <sensor><torque name="tool_torque" site="tool"/></sensor>\n')
+
+
+def wall_setups(lib: Library, duration: float | None = None) -> list[Setup]:
+    from . import paper
+
+    k, setups = 1e4, []
+    for theta2 in (60.0, 120.0):
+        q0 = np.deg2rad([0.0, theta2])
+        T0 = lib.fk(q0)
+        # the wall's face where the tip penetrates by FORCE / k at the equilibrium
+        face = T0[0, 3] + mjcf.TIP_RADIUS - FORCE / k
+        for formulation in FORMULATIONS:
+            setups.append(Setup(f"theta2={theta2:g}deg", formulation, q0, paper.SELECTION, paper.KP, paper.KV,
+                                np.array([1.0, 0.0]), np.array([FORCE, 0.0]), np.array([-1.0, 0.0, 0.0]),
+                                _box("surface", (0.05, 1.0, 0.3), (face + 0.05, 0.0, 0.0)), 0.0, k,
+                                lambda t, T0=T0: T0, duration or (0.25 if theta2 < 90 else 1.0),
+                                q0 + 1e-4))
+    return setups
+
+
+PANDA_READY = np.array([0.0, 0.3, 0.0, -2.2, 0.0, 2.5, np.pi / 4])  # tool pointing down, 0.5 m out
+
+
+def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None) -> list[Setup]:
+    """The Panda's table (tilt 0) or tilted surface: rows x y z rx ry rz, one force row, the normal."""
+    if lib.nt != 6:
+        raise ScenarioError("the table scenarios need an arm with the six task rows x y z rx ry rz")
+    q0 = PANDA_READY[:lib.nq] if lib.nq == 7 else np.zeros(lib.nq)
+    T0 = lib.fk(q0)
+    tilt = np.deg2rad(tilt_deg)
+    R = np.array([[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]])  # surface axes
+    normal, centre, k = R[:, 2], T0[:3, 3], 1e4
+    R6 = np.kron(np.eye(2), R.T)  # world rows -> surface rows, force and moment
+    S = R6.T @ np.diag([1.0, 1, 0, 1, 1, 1]) @ R6
+    thickness = 0.05
+    # the surface through the tool tip's lowest point, lowered by the static penetration
+    pos = centre - normal * (mjcf.TIP_RADIUS - FORCE / k + thickness)
+    surface = _box("surface", (0.4, 0.4, thickness), pos, tilt)
+
+    def target(t, radius=0.05, period=4.0):
+        phase = 2 * np.pi * t / period
+        T = T0.copy()
+        T[:3, 3] = centre + radius * (R[:, 0] * (np.cos(phase) - 1) + R[:, 1] * np.sin(phase))
+        return T
+
+    # Uniform gains: Kv T and Kp T are then symmetric for MIN_NORM, so the loop in contact is
+    # dissipative; kv is limited by the 1 kHz rate (kv dt / M_77 = 0.5 for the Panda's last joint,
+    # 0.005 kg m^2), which leaves the heavy joints lightly damped (margin ~ -0.6 1/s).
+    kp, kv = np.full(lib.nq, 400.0), np.full(lib.nq, 2.5)
+    f_des = np.concatenate([-FORCE * normal, np.zeros(3)])
+    label = "table" if tilt_deg == 0 else f"tilted {tilt_deg:g} deg"
+    return [Setup(label, formulation, q0, S, kp, kv, np.full(6, 1.0), f_des, normal, surface, 0.2, k, target,
+                  duration or 6.0) for formulation in FORMULATIONS]
+
+
+SCENARIOS = {
+    "wall": ("an_hollerbach_2r", lambda lib, duration: wall_setups(lib, duration)),
+    "table": ("panda", lambda lib, duration: surface_setups(lib, 0.0, duration)),
+    "tilted": ("panda", lambda lib, duration: surface_setups(lib, 20.0, duration)),
+}
+
+
+def scene(arm: Arm, setup: Setup, stiffness_parameter: float) -> str:
+    condim = 1 if setup.friction == 0 else 3
+    return mjcf.model_xml(arm, setup.surface, TIMESTEP, _pair(condim, setup.friction, stiffness_parameter))
+
+
+def calibrated_model(arm: Arm, setup: Setup):
+    """The scene with the contact's solref stiffness chosen so that K I / R = setup.stiffness
+    at the start (MuJoCo's efc_KBIP and efc_R after mj_forward with the tip in contact). K
+    enters linearly, so one rescaling from a first guess is exact."""
+    import mujoco
+
+    guess = 1e6
+    model = mujoco.MjModel.from_xml_string(scene(arm, setup, guess))
+    data = mujoco.MjData(model)
+    data.qpos[:] = setup.q0
+    mujoco.mj_forward(model, data)
+    if data.nefc == 0:
+        raise ScenarioError(f"{setup.label}: the tool tip does not touch the surface at the start")
+    # static normal force = sum over the contact's rows (one frictionless, 2 (condim - 1) for a
+    # pyramidal friction cone, each with a unit normal component) of K I r / R
+    first, count = data.contact[0].efc_address, (1 if setup.friction == 0 else 2 * (data.contact[0].dim - 1))
+    effective = sum(data.efc_KBIP[i, 0] * data.efc_KBIP[i, 2] / data.efc_R[i] for i in range(first, first + count))
+    model.pair_solref[0, 0] = -guess * setup.stiffness / effective
+    return model
+
+
+@dataclass
+class Trace:
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    f: np.ndarray  # measured, world, task rows
+    pressing: np.ndarray  # N, the measured force along the inward normal
+    position_error: np.ndarray  # norm of the position-controlled translational error (m)
+    penetration: np.ndarray  # m, 0 when not in contact
+    in_contact: np.ndarray
+    stopped: str
+
+
+def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
+    import mujoco
+
+    model = calibrated_model(arm, setup)
+    data = mujoco.MjData(model)
+    data.qpos[:] = setup.start if setup.start.size else setup.q0
+    force_adr = model.sensor("tool_force").adr[0]
+    torque_adr = model.sensor("tool_torque").adr[0]
+    site = model.site("tool").id
+    steps = int(round(setup.duration / TIMESTEP))
+    rows = list(arm.task_indices)
+    translational = [i for i, r in enumerate(rows) if r < 3]
+    out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact")}
+    stopped = ""
+    for step in range(steps + 1):
+        mujoco.mj_forward(model, data)
+        t = step * TIMESTEP
+        R = data.site_xmat[site].reshape(3, 3)
+        wrench = np.concatenate([R @ data.sensordata[force_adr:force_adr + 3], R @ data.sensordata[torque_adr:torque_adr + 3]])
+        f = wrench[rows]
+        T_des = setup.target(t)
+        q, qd = data.qpos.copy(), data.qvel.copy()
+        xe = lib.pose_error(q, T_des) if np.all(np.isfinite(q)) else np.full(arm.nt, np.nan)
+        selected = setup.S @ xe
+        depth = max((-data.contact[i].dist for i in range(data.ncon)), default=0.0)
+        for key, value in (("t", t), ("q", q), ("qd", qd), ("f", f), ("press", -setup.normal @ wrench[:3]), ("e", np.linalg.norm(selected[translational])),
+                           ("pen", max(depth, 0.0)), ("contact", data.ncon > 0)):
+            out[key].append(value)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
+            stopped = f"diverged at t = {t:.3f} s"
+            break
+        if step == steps:
+            break
+        try:
+            tau = lib.hybrid_step(q, qd, T_des, setup.S, f, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation)
+        except HybridgenError as exc:
+            stopped = f"hybrid_step failed at t = {t:.3f} s: {exc}"
+            break
+        data.qfrc_applied[:] = tau
+        mujoco.mj_step(model, data)
+        if progress is not None and steps >= 2000 and step % (steps // 20) == 0:
+            progress(step / steps)
+    if progress is not None and steps >= 2000:
+        progress(1.0)
+    return Trace(np.array(out["t"]), np.array(out["q"]), np.array(out["qd"]), np.array(out["f"]), np.array(out["press"]),
+                 np.array(out["e"]),
+                 np.array(out["pen"]), np.array(out["contact"], dtype=bool), stopped)
+
+
+def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
+    """(predicted, measured) real part of the least stable pole: poles_contact's margin, and the
+    slope of log |w^H (x - x_eq)| (w the pole's left eigenvector of closed_loop_contact) fitted
+    by least squares until that coordinate has grown 30-fold or the run ends."""
+    Ke = setup.stiffness * np.outer(setup.normal[:lib.nt], setup.normal[:lib.nt])
+    A = lib.closed_loop_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)
+    margin = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)[3]
+    values, vectors = np.linalg.eig(A)
+    left = np.linalg.inv(vectors)[int(np.argmax(values.real))]
+    modal = np.abs(np.column_stack([trace.q - setup.q0, trace.qd]) @ left)
+    end = len(modal)
+    grown = np.nonzero(modal > 30 * modal[0])[0]
+    if grown.size:
+        end = int(grown[0])
+    slope = np.polyfit(trace.t[:end], np.log(modal[:end]), 1)[0]
+    return float(margin), float(slope)
+
+
+def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
+    free = np.eye(len(setup.f_des)) - setup.S
+    error = np.linalg.norm((trace.f - setup.f_des) @ free.T, axis=1)  # the force rows' error, N
+    first = int(np.argmax(trace.in_contact)) if trace.in_contact.any() else len(trace.t)
+    tail = trace.t >= 0.8 * trace.t[-1]
+    out = {
+        "formulation": setup.formulation, "duration_s": float(trace.t[-1]),
+        "force_error_rms_N": float(np.sqrt(np.mean(error ** 2))),
+        "force_error_steady_N": float(np.mean(error[tail])),
+        "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error ** 2))),
+        "peak_penetration_m": float(np.max(trace.penetration)),
+        "contact_lost": bool(not trace.in_contact[first:].all()) if first < len(trace.t) else True,
+        "diverged": bool(trace.stopped.startswith("diverged")), "stopped": trace.stopped,
+    }
+    if setup.label.startswith("theta2"):
+        predicted, measured = modal_rate(lib, setup, trace)
+        out.update(predicted_rate=predicted, measured_rate=measured,
+                   agrees=bool(np.sign(predicted) == np.sign(measured)
+                               and abs(measured - predicted) <= RATE_RTOL * abs(predicted)))
+    return out
+
+
+def plot(traces: list[tuple[Setup, Trace]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = sorted({s.label for s, _ in traces})
+    fig, axes = plt.subplots(2, len(labels), figsize=(5 * len(labels), 6), squeeze=False)
+    for col, label in enumerate(labels):
+        for setup, trace in ((s, t) for s, t in traces if s.label == label):
+            axes[0, col].plot(trace.t, trace.pressing, label=setup.formulation)
+            axes[1, col].plot(trace.t, 1e3 * trace.position_error, label=setup.formulation)
+        axes[0, col].axhline(FORCE, color="gray", lw=0.5, ls=":")
+        axes[0, col].set(title=label, ylabel="force into the surface (N)")
+        axes[1, col].set(xlabel="t (s)", ylabel="position error, position rows (mm)")
+        axes[0, col].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def render(arm: Arm, setup: Setup, trace: Trace, path: Path) -> str:
+    """A picture of the scene at the end of the run; the reason when offscreen rendering fails."""
+    try:
+        import mujoco
+
+        model = calibrated_model(arm, setup)
+        data = mujoco.MjData(model)
+        data.qpos[:] = trace.q[-1]
+        mujoco.mj_forward(model, data)
+        with mujoco.Renderer(model, 480, 640) as renderer:
+            camera = mujoco.MjvCamera()
+            camera.lookat[:] = data.site_xpos[model.site("tool").id]
+            camera.distance, camera.azimuth, camera.elevation = 1.6, 135.0, -25.0
+            renderer.update_scene(data, camera)
+            pixels = renderer.render()
+        import matplotlib.pyplot as plt
+
+        plt.imsave(path, pixels)
+        return str(path.name)
+    except Exception as exc:  # rendering needs an OpenGL backend (MUJOCO_GL=osmesa or egl); say why not
+        return f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]
+
+
+def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None) -> dict:
+    if scenario not in SCENARIOS:
+        raise ScenarioError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+    expected, make = SCENARIOS[scenario]
+    if arm.name != expected:
+        raise ScenarioError(f"scenario {scenario!r} is written for {expected}, not {arm.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    results, traces = {"scenario": scenario, "arm": arm.name, "timestep_s": TIMESTEP, "runs": []}, []
+    for setup in make(lib, duration):
+        bar = None if progress is None else (lambda x, s=setup: progress(f"{s.label} {s.formulation}", x))
+        trace = simulate(arm, lib, setup, bar)
+        traces.append((setup, trace))
+        results["runs"].append({"setup": setup.label, **metrics(setup, trace, lib)})
+    results["plot"] = plot(traces, out / "force_position.png").name
+    results["frame"] = render(arm, traces[-1][0], traces[-1][1], out / "frame.png")
+    (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def progress_bar(name: str, fraction: float, width: int = 30) -> None:
+    filled = int(round(width * fraction))
+    sys.stderr.write(f"\r{name:28s} [{'#' * filled}{' ' * (width - filled)}] {100 * fraction:5.1f} %")
+    if fraction >= 1.0:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
