@@ -155,7 +155,8 @@ def _contact(args) -> int:
                 raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
         else:
             lib = load(codegen(args.arm, out / "library"))
-        results = contact.run(arm, lib, args.scenario, out, args.duration, progress=contact.progress_bar)
+        remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
+        results = contact.run(arm, lib, args.scenario, out, args.duration, contact.progress_bar, remedies)
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
@@ -216,6 +217,12 @@ def main(argv: list[str] | None = None) -> int:
     ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
     ct.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
     ct.add_argument("--library", default=None, help="an already generated folder of this arm (default: generate one)")
+    ct.add_argument("--force-damping", type=float, default=0.0, help="departure from the paper: damping kd (N s/m) "
+                    "in the force-controlled directions, tau += -kd J^T (I - S) J qd (default 0: off)")
+    ct.add_argument("--force-integral", type=float, default=0.0, help="departure from the paper: integral gain ki "
+                    "(1/s) on the force error, tau += ki J^T (I - S) z, dz/dt = (I - S)(f_des - f) (default 0: off)")
+    ct.add_argument("--force-filter", type=float, default=0.0, help="departure from the paper: time constant (s) of "
+                    "a first-order filter of the measured force (default 0: off)")
     ct.set_defaults(run=_contact)
     args = parser.parse_args(argv)
     try:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +38,7 @@ import numpy as np
 from . import mjcf
 from .armfile import Arm
 from .loader import HybridgenError, Library
+from .remedies import Controller, Remedies, linearization
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
 
@@ -71,6 +72,7 @@ class Setup:
     target: callable  # t -> T_des (4x4)
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
+    remedies: Remedies = Remedies()  # departures from the paper's law (gen/remedies.py), off by default
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
@@ -183,6 +185,7 @@ class Trace:
     penetration: np.ndarray  # m, 0 when not in contact
     in_contact: np.ndarray
     stopped: str
+    extra: np.ndarray  # the remedies' states (gen/remedies.Controller.state), one row per step
 
 
 def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
@@ -197,7 +200,9 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
     steps = int(round(setup.duration / TIMESTEP))
     rows = list(arm.task_indices)
     translational = [i for i, r in enumerate(rows) if r < 3]
-    out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact")}
+    out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact", "extra")}
+    controller = Controller(lib, setup.S, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation,
+                            setup.remedies, TIMESTEP)
     stopped = ""
     for step in range(steps + 1):
         mujoco.mj_forward(model, data)
@@ -211,7 +216,7 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         selected = setup.S @ xe
         depth = max((-data.contact[i].dist for i in range(data.ncon)), default=0.0)
         for key, value in (("t", t), ("q", q), ("qd", qd), ("f", f), ("press", -setup.normal @ wrench[:3]), ("e", np.linalg.norm(selected[translational])),
-                           ("pen", max(depth, 0.0)), ("contact", data.ncon > 0)):
+                           ("pen", max(depth, 0.0)), ("contact", data.ncon > 0), ("extra", controller.state())):
             out[key].append(value)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
             stopped = f"diverged at t = {t:.3f} s"
@@ -219,7 +224,7 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         if step == steps:
             break
         try:
-            tau = lib.hybrid_step(q, qd, T_des, setup.S, f, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation)
+            tau = controller.torque(q, qd, T_des, f)
         except HybridgenError as exc:
             stopped = f"hybrid_step failed at t = {t:.3f} s: {exc}"
             break
@@ -231,19 +236,27 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         progress(1.0)
     return Trace(np.array(out["t"]), np.array(out["q"]), np.array(out["qd"]), np.array(out["f"]), np.array(out["press"]),
                  np.array(out["e"]),
-                 np.array(out["pen"]), np.array(out["contact"], dtype=bool), stopped)
+                 np.array(out["pen"]), np.array(out["contact"], dtype=bool), stopped, np.array(out["extra"]))
+
+
+def wall_stiffness(lib: Library, setup: Setup) -> np.ndarray:
+    """Ke of the linearization: the surface's stiffness along its normal (task rows x, y[, z])."""
+    return setup.stiffness * np.outer(setup.normal[:lib.nt], setup.normal[:lib.nt])
 
 
 def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
     """(predicted, measured) real part of the least stable pole: poles_contact's margin, and the
     slope of log |w^H (x - x_eq)| (w the pole's left eigenvector of closed_loop_contact) fitted
     by least squares until that coordinate has grown 30-fold or the run ends."""
-    Ke = setup.stiffness * np.outer(setup.normal[:lib.nt], setup.normal[:lib.nt])
-    A = lib.closed_loop_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)
-    margin = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)[3]
+    Ke = wall_stiffness(lib, setup)
+    A = linearization(lib, setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation, setup.remedies)
     values, vectors = np.linalg.eig(A)
+    if setup.remedies.any():  # the augmented system: all its poles from numpy
+        margin = float(np.max(values.real))
+    else:
+        margin = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)[3]
     left = np.linalg.inv(vectors)[int(np.argmax(values.real))]
-    modal = np.abs(np.column_stack([trace.q - setup.q0, trace.qd]) @ left)
+    modal = np.abs(np.column_stack([trace.q - setup.q0, trace.qd, trace.extra]) @ left)
     end = len(modal)
     grown = np.nonzero(modal > 30 * modal[0])[0]
     if grown.size:
@@ -258,7 +271,7 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
     first = int(np.argmax(trace.in_contact)) if trace.in_contact.any() else len(trace.t)
     tail = trace.t >= 0.8 * trace.t[-1]
     out = {
-        "formulation": setup.formulation, "duration_s": float(trace.t[-1]),
+        "formulation": setup.formulation, "duration_s": float(trace.t[-1]), "remedies": setup.remedies.as_dict(),
         "force_error_rms_N": float(np.sqrt(np.mean(error ** 2))),
         "force_error_steady_N": float(np.mean(error[tail])),
         "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error ** 2))),
@@ -268,9 +281,14 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
     }
     if setup.label.startswith("theta2"):
         predicted, measured = modal_rate(lib, setup, trace)
-        out.update(predicted_rate=predicted, measured_rate=measured,
-                   agrees=bool(np.sign(predicted) == np.sign(measured)
-                               and abs(measured - predicted) <= RATE_RTOL * abs(predicted)))
+        # With remedies, 5 % of the larger of the rate and the paper law's: the shift they
+        # cause is what is checked, and a rate they bring near zero has no relative accuracy.
+        paper_law = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, wall_stiffness(lib, setup),
+                                      setup.formulation)[3]
+        tolerance = RATE_RTOL * max(abs(predicted), abs(paper_law))
+        out.update(predicted_rate=predicted, measured_rate=measured, paper_law_rate=paper_law, rate_tolerance=tolerance,
+                   agrees=bool(abs(measured - predicted) <= tolerance
+                               and (np.sign(predicted) == np.sign(measured) or abs(predicted) <= tolerance)))
     return out
 
 
@@ -319,7 +337,8 @@ def render(arm: Arm, setup: Setup, trace: Trace, path: Path) -> str:
         return f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]
 
 
-def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None) -> dict:
+def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None,
+        remedies: Remedies = Remedies()) -> dict:
     if scenario not in SCENARIOS:
         raise ScenarioError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
     expected, make = SCENARIOS[scenario]
@@ -327,7 +346,7 @@ def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None
         raise ScenarioError(f"scenario {scenario!r} is written for {expected}, not {arm.name}")
     out.mkdir(parents=True, exist_ok=True)
     results, traces = {"scenario": scenario, "arm": arm.name, "timestep_s": TIMESTEP, "runs": []}, []
-    for setup in make(lib, duration):
+    for setup in (replace(s, remedies=remedies) for s in make(lib, duration)):
         bar = None if progress is None else (lambda x, s=setup: progress(f"{s.label} {s.formulation}", x))
         trace = simulate(arm, lib, setup, bar)
         traces.append((setup, trace))
