@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -69,7 +70,7 @@ class Setup:
     surface: str  # MJCF geom named "surface"
     friction: float
     stiffness: float  # N/m along the normal
-    target: callable  # t -> T_des (4x4)
+    target: Callable[[float], np.ndarray]  # t (s) -> T_des (4x4)
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
     remedies: Remedies = Remedies()  # departures from the paper's law (gen/remedies.py), off by default
@@ -113,7 +114,7 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     """The Panda's table (tilt 0) or tilted surface: rows x y z rx ry rz, one force row, the normal."""
     if lib.nt != 6:
         raise ScenarioError("the table scenarios need an arm with the six task rows x y z rx ry rz")
-    q0 = PANDA_READY[:lib.nq] if lib.nq == 7 else np.zeros(lib.nq)
+    q0 = PANDA_READY
     T0 = lib.fk(q0)
     tilt = np.deg2rad(tilt_deg)
     R = np.array([[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]])  # surface axes
