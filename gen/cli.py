@@ -86,10 +86,13 @@ def _paper(args) -> int:
             folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
         else:
             folder = Path(args.folder)
-        results = paper.reproduce(load(folder, build.compile_library(folder, paper.ARM)))
-    text = paper.report(results)
+        lib = load(folder, build.compile_library(folder, paper.ARM))
+        results = paper.reproduce(lib)
+        contact = paper.reproduce_contact(lib)  # the same arm against a wall
+    text = paper.report(results) + "\n" + paper.contact_report(contact)
     with outdir.replacing(out, "paper") as staging:
         paper.figures(results, staging)
+        paper.contact_figure(contact, staging)
         (staging / "report.md").write_text(text)
     print(text, end="")
     print(f"hybridgen: wrote {out}/report.md and figures")
@@ -202,6 +205,52 @@ def _bench(args) -> int:
     return 0
 
 
+def _mjcf(args) -> int:
+    from pathlib import Path
+
+    from . import armfile, mjcf
+
+    arm = armfile.load(args.arm)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(mjcf.model_xml(arm))
+    print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
+    return 0
+
+
+def _contact(args) -> int:
+    from pathlib import Path
+
+    from . import armfile, load
+
+    try:
+        from . import contact
+    except ImportError as exc:
+        print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
+        return 2
+    arm = armfile.load(args.arm)
+    out = Path(args.out)
+    try:
+        if args.library:
+            lib = load(args.library)
+            if lib.manifest["arm_sha256"] != arm.sha256:
+                raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
+        else:
+            lib = load(codegen(args.arm, out / "library"))
+        remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
+        results = contact.run(arm, lib, args.scenario, out, args.duration, contact.progress_bar, remedies)
+    except contact.ScenarioError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    for run in results["runs"]:
+        print(f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
+              f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact lost {run['contact_lost']}, "
+              f"diverged {run['diverged']}" + (f", rate {run['measured_rate']:.3f} 1/s (linearization "
+                                              f"{run['predicted_rate']:.3f})" if "measured_rate" in run else ""))
+    print(f"hybridgen: wrote {out}/metrics.json, {results['plot']}, frame: {results['frame']}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
@@ -249,6 +298,24 @@ def main(argv: list[str] | None = None) -> int:
                              "and its flop floor")
     bn.add_argument("--out", default="build/bench", help="results go here")
     bn.set_defaults(run=_bench)
+    mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
+    mj.add_argument("arm", help="arm file (YAML)")
+    mj.add_argument("--out", required=True, help="the .xml file to write")
+    mj.set_defaults(run=_mjcf)
+    ct = commands.add_parser("contact", help="the generated controller driving MuJoCo at 1 kHz in contact "
+                             "(scenarios: wall, table, tilted)")
+    ct.add_argument("arm", help="arm file (YAML): an_hollerbach_2r for wall, panda for table and tilted")
+    ct.add_argument("--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on")
+    ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
+    ct.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    ct.add_argument("--library", default=None, help="an already generated folder of this arm (default: generate one)")
+    ct.add_argument("--force-damping", type=float, default=0.0, help="departure from the paper: damping kd (N s/m) "
+                    "in the force-controlled directions, tau += -kd J^T (I - S) J qd (default 0: off)")
+    ct.add_argument("--force-integral", type=float, default=0.0, help="departure from the paper: integral gain ki "
+                    "(1/s) on the force error, tau += ki J^T (I - S) z, dz/dt = (I - S)(f_des - f) (default 0: off)")
+    ct.add_argument("--force-filter", type=float, default=0.0, help="departure from the paper: time constant (s) of "
+                    "a first-order filter of the measured force (default 0: off)")
+    ct.set_defaults(run=_contact)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
