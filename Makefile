@@ -7,6 +7,11 @@ BENCH_STAMP := $(VENV)/.installed-bench
 ARM ?= arms/an_hollerbach_2r.yaml
 REAL ?= double
 OUT ?=
+# A URDF as ARM needs BASE and TIP (links); TASK (x,y,z,rx,ry,rz) and NAME are optional.
+BASE ?=
+TIP ?=
+TASK ?=
+NAME ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
 .PHONY: codegen test test_update paper firmware-check robustness fuzz bench clean
@@ -17,9 +22,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-## codegen: generate and compile ARM (default: the paper's 2-link arm) into OUT (default generated/<name>)
+## codegen: generate and compile ARM (default: the paper's 2-link arm; a .urdf with BASE= and TIP=) into OUT (default generated/<name>)
 codegen: $(STAMP)
-	$(BIN)/hybridgen codegen $(ARM) --real $(REAL) $(if $(OUT),--out $(OUT))
+	$(BIN)/hybridgen codegen $(ARM) --real $(REAL) $(if $(OUT),--out $(OUT)) $(if $(BASE),--base $(BASE)) \
+	  $(if $(TIP),--tip $(TIP)) $(if $(TASK),--task $(TASK)) $(if $(NAME),--name $(NAME))
 
 ## test: the whole test suite
 test: $(STAMP)

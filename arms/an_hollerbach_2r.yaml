@@ -2,8 +2,9 @@
 # Fisher & Mujtaba (1991). Links of l1 = 0.462 m and l2 = 0.4445 m, centres of mass at
 # mid-link, I1 = 8.095 and I2 = 0.253 kg m^2 about the centres of mass (z axis).
 # In standard DH link frame i sits at the far end of link i with x along the link, so
-# mid-link is com = [-l/2, 0, 0]. Only Izz enters planar motion; Iyy = Izz and Ixx = 0
-# (a slender rod along x) keeps each tensor physically consistent.
+# mid-link is com = [-l/2, 0, 0]. The paper gives only Izz, the one moment planar motion
+# needs, and it is written as given: the loader warns that [0, 0, Izz] is no rigid body's
+# tensor (the triangle inequality), which does not matter for motion about z alone.
 name: an_hollerbach_2r
 convention: standard
 gravity: [0, 0, 0]
@@ -17,7 +18,7 @@ joints:
     limits: [-pi, pi]
     mass: 120.1
     com: [-0.231, 0, 0]
-    inertia: [0, 8.095, 8.095, 0, 0, 0]
+    inertia: [0, 0, 8.095, 0, 0, 0]
   - type: revolute
     a: 0.4445
     alpha: 0
@@ -26,4 +27,4 @@ joints:
     limits: [-pi, pi]
     mass: 2.104
     com: [-0.22225, 0, 0]
-    inertia: [0, 0.253, 0.253, 0, 0, 0]
+    inertia: [0, 0, 0.253, 0, 0, 0]

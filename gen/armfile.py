@@ -1,7 +1,16 @@
 """Stage 1 of the pipeline: an arm file (YAML) -> a validated, immutable :class:`Arm`.
 
 Every other stage reads only the :class:`Arm` returned here. The file format,
-units and conventions are documented in README.md ("The arm file").
+units and conventions are documented in README.md ("The arm file") and docs/arm-file.md.
+
+One joint model serves every convention: joint i is a fixed ``origin`` (parent link
+frame -> joint frame), a motion about (revolute) or along (prismatic) the unit ``axis`` of
+the joint frame, then a fixed ``link`` transform to the link frame in which the inertials
+are given. ``convention: urdf`` files give ``origin`` and ``axis`` (``link`` is the
+identity); a DH table is turned into the same three pieces here, at load time:
+- standard: Rz(theta+q) Tz(d+q) Tx(a) Rx(alpha) = [Rz(theta) Tz(d)] motion [Tx(a) Rx(alpha)],
+- modified: Rx(alpha) Tx(a) Rz(theta+q) Tz(d+q) = [Rx(alpha) Tx(a) Rz(theta) Tz(d)] motion,
+both with axis z (Rz and Tz commute, so the motion can be moved past the fixed Rz Tz).
 """
 from __future__ import annotations
 
@@ -26,11 +35,24 @@ C_KEYWORDS = frozenset(
     "union unsigned void volatile while _Bool _Complex _Imaginary".split()
 )
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints"}
+CONVENTIONS = ("standard", "modified", "urdf")
+_TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints", "strict_inertia"}
 _TOP_REQUIRED = {"name", "convention", "gravity", "task", "joints"}
-_JOINT_FIELDS = {"type", "a", "alpha", "d", "theta", "limits", "mass", "com", "inertia", "armature"}
-_JOINT_REQUIRED = {"type", "a", "alpha", "d", "theta"}
+_COMMON_JOINT_FIELDS = {"type", "name", "limits", "effort", "velocity", "mass", "com", "inertia", "inertia_rpy",
+                        "armature"}
+_JOINT_FIELDS = {"dh": _COMMON_JOINT_FIELDS | {"a", "alpha", "d", "theta"},
+                 "urdf": _COMMON_JOINT_FIELDS | {"origin", "axis"}}
+_JOINT_REQUIRED = {"dh": {"type", "a", "alpha", "d", "theta"}, "urdf": {"type", "axis"}}
+_JOINT_TYPES = {"dh": ("revolute", "prismatic"), "urdf": ("revolute", "continuous", "prismatic")}
 _FRAME_FIELDS = {"xyz", "rpy"}
+# An axis is accepted as unit when its norm is within this of 1 (URDF files print axes with
+# a few digits, e.g. 0.7071); it is then normalised.
+AXIS_UNIT_TOL = 1e-6
+
+
+def valid_name(name: str) -> bool:
+    """A C identifier that is neither a C nor a Python keyword (the ctypes loader uses it)."""
+    return bool(_IDENTIFIER.match(name)) and name not in C_KEYWORDS and not keyword.iskeyword(name)
 
 
 class ArmFileError(ValueError):
@@ -50,18 +72,60 @@ class Frame:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return _rz(rpy[2]) @ _ry(rpy[1]) @ _rx(rpy[0])
+
+
+def _homogeneous(rotation=None, xyz=(0.0, 0.0, 0.0)) -> np.ndarray:
+    out = np.eye(4)
+    if rotation is not None:
+        out[:3, :3] = rotation
+    out[:3, 3] = xyz
+    return out
+
+
+def frame_matrix(frame: Frame) -> np.ndarray:
+    """The 4x4 transform of a :class:`Frame`: translate by ``xyz``, then rotate by ``rpy``."""
+    return _homogeneous(rpy_matrix(frame.rpy), frame.xyz)
+
+
+def _frozen(array) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
 class Joint:
-    type: str  # "revolute" | "prismatic"
-    a: float
-    alpha: float
-    d: float
-    theta: float
+    type: str  # "revolute" | "prismatic" (a continuous joint is revolute without limits)
+    origin: np.ndarray  # 4x4, parent link frame -> joint frame at q = 0
+    axis: np.ndarray  # unit 3-vector in the joint frame: rotation axis or direction of travel
+    link: np.ndarray  # 4x4, joint frame after the motion -> link frame (identity for urdf)
     limits: tuple[float, float] | None
     mass: float
-    com: tuple[float, float, float]
-    inertia: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Iyz Ixz
+    com: tuple[float, float, float]  # link frame (m)
+    inertia: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Iyz Ixz about com, link axes
     armature: float
+    name: str | None = None
+    effort: float | None = None  # N m or N, the largest |tau| the actuator gives (URDF <limit effort>)
+    velocity: float | None = None  # rad/s or m/s, the largest |qd| (URDF <limit velocity>)
+    dh: tuple[float, float, float, float] | None = None  # (a, alpha, d, theta) of a DH file, for reference only
 
     @property
     def revolute(self) -> bool:
@@ -72,7 +136,19 @@ class Joint:
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
-@dataclass(frozen=True)
+def dh_joint_frames(convention: str, a: float, alpha: float, d: float, theta: float):
+    """(origin, link) of a DH row: the fixed parts before and after the motion about/along z."""
+    if convention == "standard":
+        return _homogeneous(_rz(theta), (0.0, 0.0, d)), _homogeneous(_rx(alpha), (a, 0.0, 0.0))
+    rotation = _rx(alpha) @ _rz(theta)
+    return _homogeneous(rotation, _rx(alpha) @ np.array([a, 0.0, 0.0]) + rotation @ np.array([0.0, 0.0, d])), np.eye(4)
+
+
+def _tensor6(matrix) -> tuple[float, ...]:
+    return (matrix[0, 0], matrix[1, 1], matrix[2, 2], matrix[0, 1], matrix[1, 2], matrix[0, 2])
+
+
+@dataclass(frozen=True, eq=False)
 class Arm:
     name: str
     convention: str  # "standard" | "modified"
@@ -82,6 +158,7 @@ class Arm:
     tool: Frame
     joints: tuple[Joint, ...]
     sha256: str  # of the file's bytes
+    warnings: tuple[str, ...] = ()  # one line each, ``file:line: field: warning: message``
 
     @property
     def nq(self) -> int:
@@ -97,19 +174,23 @@ class Arm:
         return tuple(TASK_ROWS.index(row) for row in self.task)
 
 
-def load(path: str | Path) -> Arm:
-    """Read and validate an arm file; raises :class:`ArmFileError` on any defect."""
+def load(path: str | Path, strict_inertia: bool = False) -> Arm:
+    """Read and validate an arm file; raises :class:`ArmFileError` on any defect.
+
+    Physically doubtful but usable inertials (see :meth:`_Reader.check_inertia`) are
+    returned in ``Arm.warnings``; ``strict_inertia`` (or the file's ``strict_inertia: true``)
+    makes them errors."""
     path = Path(path)
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise ArmFileError(str(path), "", f"cannot read: {exc.strerror}") from exc
-    return parse(data, str(path))
+    return parse(data, str(path), strict_inertia)
 
 
-def parse(data: bytes, file: str = "<arm>") -> Arm:
+def parse(data: bytes, file: str = "<arm>", strict_inertia: bool = False) -> Arm:
     """Validate the bytes of an arm file; ``file`` only names it in messages."""
-    reader = _Reader(file)
+    reader = _Reader(file, strict_inertia)
     try:
         text = data.decode("utf-8")
         root = yaml.compose(text, Loader=yaml.SafeLoader)
@@ -128,9 +209,18 @@ def parse(data: bytes, file: str = "<arm>") -> Arm:
 class _Reader:
     """Walks the composed YAML node tree, so every error can name its line."""
 
-    def __init__(self, file: str):
+    def __init__(self, file: str, strict_inertia: bool = False):
         self.file = file
         self.seen: set[int] = set()
+        self.strict_inertia = strict_inertia
+        self.warnings: list[str] = []
+
+    def doubt(self, field: str, message: str, node: yaml.Node | None = None):
+        """A defect that real, published data has: an error only with strict_inertia."""
+        if self.strict_inertia:
+            self.fail(field, f"{message} (an error with strict_inertia)", node)
+        where = f"{self.file}:{node.start_mark.line + 1}" if node is not None else self.file
+        self.warnings.append(f"{where}: {field}: warning: {message} (kept as given; strict_inertia makes it an error)")
 
     def fail(self, field: str, message: str, node: yaml.Node | None = None):
         line = node.start_mark.line + 1 if node is not None else None
@@ -208,21 +298,29 @@ class _Reader:
         rpy = self.vector(fields["rpy"], f"{field}.rpy", 3) if "rpy" in fields else (0.0,) * 3
         return Frame(xyz, rpy)
 
+    def boolean(self, node, field) -> bool:
+        value = self.scalar(node, field)
+        if not isinstance(value, bool):
+            self.fail(field, f"expected true or false, got {value!r}", node)
+        return value
+
     def arm(self, root, sha256) -> Arm:
         top = self.mapping(root, "", _TOP_FIELDS, _TOP_REQUIRED)
         name = self.string(top["name"], "name")
-        if not _IDENTIFIER.match(name) or name in C_KEYWORDS or keyword.iskeyword(name):
+        if not valid_name(name):
             self.fail("name", f"{name!r} is not a valid C identifier (or is a keyword)", top["name"])
-        convention = self.string(top["convention"], "convention", ("standard", "modified"))
+        if "strict_inertia" in top:
+            self.strict_inertia |= self.boolean(top["strict_inertia"], "strict_inertia")
+        convention = self.string(top["convention"], "convention", CONVENTIONS)
         gravity = self.vector(top["gravity"], "gravity", 3)
         task = self.task(top["task"])
         joint_nodes = self.sequence(top["joints"], "joints")
         if not 1 <= len(joint_nodes) <= MAX_JOINTS:
             self.fail("joints", f"an arm has 1 to {MAX_JOINTS} joints, got {len(joint_nodes)}", top["joints"])
-        joints = tuple(self.joint(node, f"joints[{i}]") for i, node in enumerate(joint_nodes))
+        joints = tuple(self.joint(node, f"joints[{i}]", convention) for i, node in enumerate(joint_nodes))
         base = self.frame(top["base"], "base") if "base" in top else Frame()
         tool = self.frame(top["tool"], "tool") if "tool" in top else Frame()
-        return Arm(name, convention, gravity, task, base, tool, joints, sha256)
+        return Arm(name, convention, gravity, task, base, tool, joints, sha256, tuple(self.warnings))
 
     def task(self, node) -> tuple[str, ...]:
         rows = tuple(self.string(item, f"task[{i}]", TASK_ROWS) for i, item in enumerate(self.sequence(node, "task")))
@@ -234,30 +332,62 @@ class _Reader:
             self.fail("task", f"rows must follow the order {' '.join(TASK_ROWS)}, got {list(rows)}", node)
         return rows
 
-    def joint(self, node, field) -> Joint:
-        f = self.mapping(node, field, _JOINT_FIELDS, _JOINT_REQUIRED)
-        kind = self.string(f["type"], f"{field}.type", ("revolute", "prismatic"))
-        values = {key: self.number(f[key], f"{field}.{key}") for key in ("a", "alpha", "d", "theta")}
+    def joint(self, node, field, convention) -> Joint:
+        style = "urdf" if convention == "urdf" else "dh"
+        f = self.mapping(node, field, _JOINT_FIELDS[style], _JOINT_REQUIRED[style])
+        kind = self.string(f["type"], f"{field}.type", _JOINT_TYPES[style])
+        dh = None
+        if style == "dh":
+            dh = tuple(self.number(f[key], f"{field}.{key}") for key in ("a", "alpha", "d", "theta"))
+            origin, link = dh_joint_frames(convention, *dh)
+            axis = np.array([0.0, 0.0, 1.0])
+        else:
+            origin = frame_matrix(self.frame(f["origin"], f"{field}.origin")) if "origin" in f else np.eye(4)
+            link, axis = np.eye(4), self.axis(f["axis"], f"{field}.axis")
         limits = None
         if "limits" in f:
+            if kind == "continuous":
+                self.fail(f"{field}.limits", "a continuous joint has no limits (use type: revolute)", f["limits"])
             limits = self.vector(f["limits"], f"{field}.limits", 2)
             if limits[0] >= limits[1]:
                 self.fail(f"{field}.limits", f"min must be below max, got {list(limits)}", f["limits"])
+        name = self.string(f["name"], f"{field}.name") if "name" in f else None
+        effort, velocity = (self.number(f[key], f"{field}.{key}", 0.0) if key in f else None
+                            for key in ("effort", "velocity"))
         mass = self.number(f["mass"], f"{field}.mass", 0.0) if "mass" in f else 0.0
         com = self.vector(f["com"], f"{field}.com", 3) if "com" in f else (0.0,) * 3
         inertia = self.vector(f["inertia"], f"{field}.inertia", 6) if "inertia" in f else (0.0,) * 6
+        if "inertia_rpy" in f:  # the tensor's axes, rotated from the link frame's (URDF <inertial><origin rpy>)
+            rotation = rpy_matrix(self.vector(f["inertia_rpy"], f"{field}.inertia_rpy", 3))
+            xx, yy, zz, xy, yz, xz = inertia
+            inertia = _tensor6(rotation @ np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]) @ rotation.T)
         armature = self.number(f["armature"], f"{field}.armature", 0.0) if "armature" in f else 0.0
-        joint = Joint(kind, limits=limits, mass=mass, com=com, inertia=inertia, armature=armature, **values)
-        self.check_inertia(joint, f"{field}.inertia", f.get("inertia"))
+        joint = Joint("prismatic" if kind == "prismatic" else "revolute", _frozen(origin), _frozen(axis), _frozen(link),
+                      limits, mass, com, tuple(float(v) for v in inertia), armature, name, effort, velocity, dh)
+        self.check_inertia(joint, field, f.get("inertia"))
         return joint
 
+    def axis(self, node, field) -> np.ndarray:
+        axis = np.array(self.vector(node, field, 3))
+        norm = float(np.linalg.norm(axis))
+        if abs(norm - 1.0) > AXIS_UNIT_TOL:
+            self.fail(field, f"must be a unit vector, got {axis.tolist()} (norm {norm:.6g})", node)
+        return axis / norm
+
     def check_inertia(self, joint: Joint, field, node):
-        """A rigid body's inertia about its centre of mass is positive semidefinite and its
-        principal moments obey the triangle inequality (each <= the sum of the other two)."""
+        """A rigid body's inertia about its centre of mass is positive semidefinite (an error
+        otherwise). Its principal moments obey the triangle inequality, and a body without mass
+        has no rotational inertia; published reduced models break both on purpose (only the
+        moment about the joint axis is identified, e.g. the Puma 560's link 1, or only Izz of a
+        planar arm), so those two are warnings unless strict_inertia."""
         moments = np.linalg.eigvalsh(joint.inertia_matrix())
         scale = max(1.0, float(np.max(np.abs(moments))))
         slack = 1e-12 * scale  # rounding of the eigenvalue solver, relative to the largest moment
+        where = f"{field}.inertia"
         if moments[0] < -slack:
-            self.fail(field, f"not positive semidefinite (principal moments {moments.tolist()})", node)
+            self.fail(where, f"not positive semidefinite (principal moments {moments.tolist()})", node)
         if moments[2] > moments[0] + moments[1] + slack:
-            self.fail(field, f"principal moments {moments.tolist()} violate the triangle inequality", node)
+            self.doubt(where, f"principal moments {moments.tolist()} violate the triangle inequality "
+                       "(no rigid body has them)", node)
+        if joint.mass == 0 and moments[2] > 0:
+            self.doubt(where, "a link without mass has rotational inertia", node)

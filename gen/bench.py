@@ -97,11 +97,12 @@ def pinocchio_chain(arm: armfile.Arm) -> dict:
     rest = reference.fixed_transform(arm.base)
     joints = []
     for j in arm.joints:
+        a, alpha, d, theta = j.dh  # the bench's arms are DH tables
         if arm.convention == "standard":
-            fixed = reference.dh_transform("standard", 0.0, 0.0, j.d, j.theta)
-            body = reference.dh_transform("standard", j.a, j.alpha, 0.0, 0.0)
+            fixed = reference.dh_transform("standard", 0.0, 0.0, d, theta)
+            body = reference.dh_transform("standard", a, alpha, 0.0, 0.0)
         else:
-            fixed, body = reference.dh_transform("modified", j.a, j.alpha, j.d, j.theta), np.eye(4)
+            fixed, body = reference.dh_transform("modified", a, alpha, d, theta), np.eye(4)
         joints.append({"type": "RZ" if j.revolute else "PZ", "placement": _row_major(rest @ fixed),
                        "body": _row_major(body), "mass": literal(j.mass), "com": [literal(c) for c in j.com],
                        "inertia": _row_major(j.inertia_matrix())})

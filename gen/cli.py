@@ -4,17 +4,52 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import __version__
+from . import __version__, armfile
 from .armfile import ArmFileError
 from .build import BuildError
 from .codegen import codegen
 from .stability import GainError
 
 
+def _warn(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def _arm_options(args) -> dict:
+    """--strict-inertia, and for a URDF --base/--tip/--task/--name (see hybridgen.urdf)."""
+    task = tuple(row.strip() for row in args.task.split(",")) if args.task else None
+    return {"strict_inertia": args.strict_inertia, "base": args.base, "tip": args.tip, "task": task,
+            "name": args.name}
+
+
 def _codegen(args) -> int:
-    out = codegen(args.arm, args.out, args.real)
+    out = codegen(args.arm, args.out, args.real, warn=_warn, **_arm_options(args))
     print(f"hybridgen: wrote {out}/ (C sources, manifest.json, shared library)")
     return 0
+
+
+def _import(args) -> int:
+    from . import urdf
+
+    if not urdf.is_urdf(args.urdf):
+        print(f"hybridgen: error: {args.urdf}: import reads a URDF (.urdf)", file=sys.stderr)
+        return 2
+    options = _arm_options(args)
+    text, warnings = urdf.to_arm_file(args.urdf, options["base"], options["tip"], options["task"], options["name"])
+    arm = armfile.parse(text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"])  # refuse before writing
+    for line in (*warnings, *arm.warnings):
+        _warn(line)
+    sys.stdout.write(text)
+    return 0
+
+
+def _add_arm_options(parser, urdf_required: bool) -> None:
+    parser.add_argument("--strict-inertia", action="store_true",
+                        help="make doubtful inertials (triangle inequality, rotational inertia without mass) errors")
+    parser.add_argument("--base", required=urdf_required, default=None, help="URDF: the base link of the arm")
+    parser.add_argument("--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)")
+    parser.add_argument("--task", default=None, help="URDF: task rows, comma-separated (default x,y,z,rx,ry,rz)")
+    parser.add_argument("--name", default=None, help="URDF: the C prefix (default: the robot's name)")
 
 
 def _paper(args) -> int:
@@ -125,10 +160,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     gen = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
-    gen.add_argument("arm", help="arm file (YAML; see README)")
+    gen.add_argument("arm", help="arm file (YAML; see README) or URDF (.urdf, with --base and --tip)")
     gen.add_argument("--out", default=None, help="output folder (default: generated/<name>)")
     gen.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
+    _add_arm_options(gen, urdf_required=False)
     gen.set_defaults(run=_codegen)
+    imp = commands.add_parser("import", help="URDF -> the equivalent arm file, on standard output")
+    imp.add_argument("urdf", help="the URDF file")
+    _add_arm_options(imp, urdf_required=True)
+    imp.set_defaults(run=_import)
     reproduce = commands.add_parser("paper", help="reproduce Section 6 of the paper from the generated C library")
     reproduce.add_argument("--folder", default="generated/an_hollerbach_2r", help="generated folder of the 2-link arm")
     reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")

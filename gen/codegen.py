@@ -5,7 +5,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from . import armfile, build, emit, footprint, kernels, model
+from . import armfile, build, emit, footprint, kernels, model, urdf
 
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
@@ -30,14 +30,34 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     return emit.render(spec, printed)
 
 
-def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double") -> Path:
+def load_arm(arm_path: str | Path, strict_inertia: bool = False, base: str | None = None, tip: str | None = None,
+             task: tuple[str, ...] | None = None, name: str | None = None) -> armfile.Arm:
+    """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.urdf`)."""
+    if urdf.is_urdf(arm_path):
+        for option, value in (("--base", base), ("--tip", tip)):
+            if not value:
+                raise armfile.ArmFileError(str(arm_path), option, "a URDF needs --base LINK and --tip LINK")
+        return urdf.load(arm_path, base, tip, task, name, strict_inertia)
+    for option, value in (("--base", base), ("--tip", tip), ("--task", task), ("--name", name)):
+        if value:
+            raise armfile.ArmFileError(str(arm_path), option, "applies to a URDF (.urdf) only; an arm file "
+                                       "gives it inside")
+    return armfile.load(arm_path, strict_inertia)
+
+
+def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double", warn=None,
+            **options) -> Path:
     """Generate and compile into ``out`` (default ``generated/<name>``).
 
+    ``options`` go to :func:`load_arm` (``strict_inertia``, and ``base``, ``tip``, ``task``,
+    ``name`` for a URDF); ``warn`` receives each warning line (default: none printed).
     Everything is written to a temporary folder beside ``out`` and moved into
     place only once the library compiled, so a failed or interrupted run leaves
     a previous ``out`` untouched.
     """
-    arm = armfile.load(arm_path)
+    arm = load_arm(arm_path, **options)
+    for line in arm.warnings if warn else ():
+        warn(line)
     files = generate(arm, real)
     out = Path(out) if out is not None else Path("generated") / arm.name
     out.parent.mkdir(parents=True, exist_ok=True)

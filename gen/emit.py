@@ -131,6 +131,9 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         "nt": arm.nt,
         "task": list(arm.task),
         "task_indices": list(arm.task_indices),
+        # Per joint: limits (rad or m), effort (N m or N) and velocity (rad/s or m/s); null if not given.
+        "joints": [{"name": j.name, "type": j.type, "limits": list(j.limits) if j.limits else None,
+                    "effort": j.effort, "velocity": j.velocity} for j in arm.joints],
         "numerics": NUMERICS[real],
         "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
         "functions": _api(arm.nq, arm.nt),

@@ -1,9 +1,9 @@
 """Stage 2: an :class:`~gen.armfile.Arm` -> its symbolic model in CasADi SX.
 
-Conventions (README, "Conventions"):
-- standard DH: ``T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; joint i moves about/along z_{i-1}.
-- modified (Craig) DH: ``T_i = Rx(alpha_i) Tx(a_i) Rz(theta_i) Tz(d_i)`` where joint i's
-  ``a``/``alpha`` are Craig's a_{i-1}/alpha_{i-1}; joint i moves about/along z_i.
+Conventions (README, "Conventions"; docs/arm-file.md):
+- every joint, whatever the arm file's convention, is ``T_i = origin_i * motion_i(q_i) * link_i``
+  (:mod:`hybridgen.armfile` turns DH rows into this form): ``motion`` turns about the unit
+  ``axis`` (revolute) or moves along it (prismatic), in the joint frame;
 - link frame i is the frame T_i ends in; centres of mass and inertias are given in it.
 - world -> tool: ``T = base * T_1 ... T_n * tool``.
 - the Jacobian is the geometric one of the tool origin in the world frame, rows ``[v; w]``.
@@ -46,10 +46,48 @@ def _fixed(frame: Frame):
     return _translate(*frame.xyz) @ _rot_z(yaw) @ rot_y @ _rot_x(roll)
 
 
-def _joint_transform(convention: str, a, alpha, d, theta):
-    if convention == "standard":
-        return _rot_z(theta) @ _translate(0, 0, d) @ _translate(a, 0, 0) @ _rot_x(alpha)
-    return _rot_x(alpha) @ _translate(a, 0, 0) @ _rot_z(theta) @ _translate(0, 0, d)
+def _rot_y(angle):
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(c, 0, s, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-s, 0, c, 0), ca.horzcat(0, 0, 0, 1))
+
+
+_ELEMENTARY = {0: _rot_x, 1: _rot_y, 2: _rot_z}
+
+
+def _motion(axis, revolute: bool, qi):
+    """The joint's motion: rotation by qi about ``axis`` or translation by qi along it. An axis
+    along a coordinate axis (every DH joint, most URDF joints) uses the elementary rotation,
+    whose expression is the shortest; any other axis uses Rodrigues' formula."""
+    if not revolute:
+        return _translate(*(float(a) * qi for a in axis))
+    nonzero = [k for k in range(3) if axis[k] != 0]
+    if len(nonzero) == 1:
+        k = nonzero[0]
+        return _ELEMENTARY[k](qi if axis[k] > 0 else -qi)
+    kx, ky, kz = (float(a) for a in axis)
+    skew = ca.DM([[0, -kz, ky], [kz, 0, -kx], [-ky, kx, 0]])
+    rotation = ca.DM.eye(3) + ca.sin(qi) * skew + (1 - ca.cos(qi)) * (skew @ skew)
+    return ca.vertcat(ca.horzcat(rotation, ca.DM.zeros(3, 1)), ca.DM([[0, 0, 0, 1]]))
+
+
+def _direction(frame, axis):
+    """World direction of ``axis`` (joint-frame coordinates): a column of ``frame`` for a
+    coordinate axis, so the expression has no products by 0 or 1."""
+    nonzero = [k for k in range(3) if axis[k] != 0]
+    if len(nonzero) == 1:
+        k = nonzero[0]
+        return frame[0:3, k] if axis[k] > 0 else -frame[0:3, k]
+    return frame[0:3, 0:3] @ ca.DM(axis)
+
+
+def _constant(matrix):
+    """A fixed 4x4 transform, or None for the identity (so no product is built for it)."""
+    return None if (matrix == ca.DM.eye(4).full()).all() else ca.DM(matrix)
+
+
+def _then(frame, matrix):
+    constant = _constant(matrix)
+    return frame if constant is None else frame @ constant
 
 
 @dataclass(frozen=True)
@@ -69,14 +107,12 @@ def build(arm: Arm) -> SymbolicModel:
     q = ca.SX.sym("q", arm.nq)
     qd = ca.SX.sym("qd", arm.nq)
     frames = [_fixed(arm.base)]  # frames[i] = world -> link frame i
+    axes = []  # world direction of each joint's axis
     for i, joint in enumerate(arm.joints):
-        theta = joint.theta + (q[i] if joint.revolute else 0)
-        d = joint.d + (0 if joint.revolute else q[i])
-        frames.append(frames[-1] @ _joint_transform(arm.convention, joint.a, joint.alpha, d, theta))
+        joint_frame = _then(frames[-1], joint.origin)
+        axes.append(_direction(joint_frame, joint.axis))
+        frames.append(_then(joint_frame @ _motion(joint.axis, joint.revolute, q[i]), joint.link))
     fk = frames[-1] @ _fixed(arm.tool)
-    # The frame whose z axis joint i moves about (standard: the one before T_i).
-    axis_frames = frames[:-1] if arm.convention == "standard" else frames[1:]
-    axes = [axis_frames[i][0:3, 2] for i in range(arm.nq)]
 
     def angular_jacobian(upto: int) -> ca.SX:
         """3 x nq map of qd to the angular velocity of link ``upto`` (0-based)."""

@@ -1,7 +1,8 @@
 """Independent numpy reference of every generated function, written from the formulas.
 
-It shares nothing with the CasADi path but the arm-file loader: its own DH
-transforms, the geometric Jacobian from joint axes, the dynamics by the
+It shares nothing with the CasADi path but the arm-file loader (which gives every
+joint, DH or URDF, as a fixed origin, a unit axis and a fixed link transform): its own
+joint motions (Rodrigues' formula for every axis), the geometric Jacobian from joint axes, the dynamics by the
 recursive Newton-Euler algorithm (world frame), the rotation error through a
 unit quaternion, and pseudoinverses from LAPACK's SVD (numpy.linalg.pinv).
 """
@@ -55,20 +56,32 @@ def dh_transform(convention: str, a, alpha, d, theta) -> np.ndarray:
                      [st * sa, ct * sa, ca_, d * ca_], [0, 0, 0, 1]])
 
 
+def motion(axis, revolute: bool, qi) -> np.ndarray:
+    """Rotation by qi about the unit ``axis`` (Rodrigues), or translation by qi along it."""
+    if not revolute:
+        return _homogeneous(np.eye(3), qi * np.asarray(axis))
+    kx, ky, kz = axis
+    skew = np.array([[0, -kz, ky], [kz, 0, -kx], [-ky, kx, 0]])
+    return _homogeneous(np.eye(3) + np.sin(qi) * skew + (1 - np.cos(qi)) * (skew @ skew), np.zeros(3))
+
+
+def _chain(arm: Arm, q):
+    """World transforms of frame 0 (the base) and of link frames 1..n, and of the joint frames."""
+    frames, joint_frames = [fixed_transform(arm.base)], []
+    for joint, qi in zip(arm.joints, q):
+        joint_frames.append(frames[-1] @ joint.origin)
+        frames.append(joint_frames[-1] @ motion(joint.axis, joint.revolute, qi) @ joint.link)
+    return frames, joint_frames
+
+
 def link_frames(arm: Arm, q) -> list[np.ndarray]:
     """World transforms of frame 0 (the base) and of link frames 1..n."""
-    frames = [fixed_transform(arm.base)]
-    for joint, qi in zip(arm.joints, q):
-        theta = joint.theta + (qi if joint.revolute else 0.0)
-        d = joint.d + (0.0 if joint.revolute else qi)
-        frames.append(frames[-1] @ dh_transform(arm.convention, joint.a, joint.alpha, d, theta))
-    return frames
+    return _chain(arm, q)[0]
 
 
-def _axes(arm: Arm, frames):
+def _axes(arm: Arm, joint_frames):
     """(unit axis, point on the axis) of every joint, world frame."""
-    chosen = frames[:-1] if arm.convention == "standard" else frames[1:]
-    return [(f[:3, 2], f[:3, 3]) for f in chosen]
+    return [(f[:3, :3] @ joint.axis, f[:3, 3]) for f, joint in zip(joint_frames, arm.joints)]
 
 
 def fk(arm: Arm, q) -> np.ndarray:
@@ -88,16 +101,16 @@ def _point_jacobian(arm: Arm, axes, point, upto: int) -> np.ndarray:
 
 
 def jacobian(arm: Arm, q) -> np.ndarray:
-    frames = link_frames(arm, q)
+    frames, joint_frames = _chain(arm, q)
     tool = frames[-1] @ fixed_transform(arm.tool)
-    full = _point_jacobian(arm, _axes(arm, frames), tool[:3, 3], arm.nq - 1)
+    full = _point_jacobian(arm, _axes(arm, joint_frames), tool[:3, 3], arm.nq - 1)
     return full[list(arm.task_indices)]
 
 
 def rnea(arm: Arm, q, qd, qdd, gravity=True) -> np.ndarray:
     """Recursive Newton-Euler in the world frame: tau = M qdd + c + g (g only if ``gravity``)."""
-    frames = link_frames(arm, q)
-    axes = _axes(arm, frames)
+    frames, joint_frames = _chain(arm, q)
+    axes = _axes(arm, joint_frames)
     omega, alpha = np.zeros(3), np.zeros(3)
     accel = -np.asarray(arm.gravity, dtype=float) if gravity else np.zeros(3)  # at ``point``
     point = frames[0][:3, 3]
