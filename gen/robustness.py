@@ -40,6 +40,8 @@ joints:
     mass: 1
 """
 
+_STRICT = "strict_inertia: true\ntask:"
+
 # (what, text replaced in BASE_ARM, replacement, field named in the message, message fragment).
 # An empty "replaced" means: the replacement is the whole file.
 BAD_ARM_FILES = [
@@ -57,10 +59,23 @@ BAD_ARM_FILES = [
     ("negative armature", "    mass: 1\n", "    mass: 1\n    armature: -0.1\n", "joints[1].armature", "must be >= 0"),
     ("inertia not positive semidefinite", "[0.02, 0.02, 0.01, 0, 0, 0]", "[0.02, 0.02, -0.01, 0, 0, 0]",
      "joints[0].inertia", "not positive semidefinite"),
-    ("inertia violates the triangle inequality", "[0.02, 0.02, 0.01, 0, 0, 0]", "[0.01, 0.01, 0.05, 0, 0, 0]",
+    ("inertia violates the triangle inequality, strict_inertia", None,
+     BASE_ARM.replace("[0.02, 0.02, 0.01, 0, 0, 0]", "[0.01, 0.01, 0.05, 0, 0, 0]").replace("task:", _STRICT),
      "joints[0].inertia", "triangle inequality"),
+    ("rotational inertia without mass, strict_inertia", None,
+     BASE_ARM.replace("    mass: 1.5\n", "    mass: 0\n").replace("task:", _STRICT),
+     "joints[0].inertia", "without mass has rotational inertia"),
+    ("strict_inertia not a boolean", "task: [x, y, z]", "strict_inertia: maybe\ntask: [x, y, z]", "strict_inertia",
+     "expected true or false"),
+    ("zero axis (urdf convention)", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
+     "  - {type: revolute, axis: [0, 0, 0]}\n", "joints[0].axis", "must be a unit vector"),
+    ("limits on a continuous joint", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
+     "  - {type: continuous, axis: [0, 0, 1], limits: [-1, 1]}\n", "joints[0].limits", "no limits"),
+    ("DH field in a urdf-convention joint", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\n"
+     "joints:\n  - {type: revolute, axis: [0, 0, 1], alpha: 0}\n", "joints[0].alpha", "unknown field"),
     ("limits with min > max", "    limits: [-2, 2]", "    limits: [2, -2]", "joints[0].limits", "min must be below max"),
-    ("unknown convention", "convention: standard", "convention: craig", "convention", "not one of: standard, modified"),
+    ("unknown convention", "convention: standard", "convention: craig", "convention",
+     "not one of: standard, modified, urdf"),
     ("unknown joint type", "  - type: prismatic", "  - type: spherical", "joints[1].type", "not one of: revolute, prismatic"),
     ("name not a C identifier", "name: probe", "name: 2link", "name", "not a valid C identifier"),
     ("name a C keyword", "name: probe", "name: double", "name", "not a valid C identifier"),
@@ -83,6 +98,81 @@ BAD_ARM_FILES = [
     ("expression dividing by zero", "    d: 0.1", "    d: 1/(2-2)", "joints[0].d", "division by zero"),
     ("binary garbage", None, "\udcff\udcfe", "", "not UTF-8 text"),
 ]
+
+
+BASE_URDF = """<?xml version="1.0"?>
+<robot name="probe">
+  <link name="base"/>
+  <link name="upper"><inertial><origin xyz="0 0 0.1"/><mass value="1.5"/>
+    <inertia ixx="0.02" iyy="0.02" izz="0.01" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="lower"><inertial><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.005" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.3" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="10" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="2"/></joint>
+</robot>
+"""
+URDF_BASE, URDF_TIP = "base", "lower"
+_DOCTYPE = '<?xml version="1.0"?>\n<!DOCTYPE robot [\n'
+
+# (what, text replaced in BASE_URDF, replacement, base, tip, element named, message fragment);
+# None as "replaced" means: the replacement is the whole file. Run with --base/--tip as given.
+BAD_URDF_FILES = [
+    ("billion laughs (entity expansion)", None, _DOCTYPE + '<!ENTITY a "aaaaaaaaaa">\n<!ENTITY b "&a;&a;&a;&a;&a;&a;">\n'
+     ']>\n<robot name="&b;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
+    ("external entity (file://)", None, _DOCTYPE + '<!ENTITY x SYSTEM "file:///etc/passwd">\n]>\n'
+     '<robot name="&x;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
+    ("external entity (http)", None, _DOCTYPE + '<!ENTITY x SYSTEM "http://example.invalid/robot.xml">\n]>\n'
+     '<robot name="&x;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
+    ("external DTD", None, '<?xml version="1.0"?>\n<!DOCTYPE robot SYSTEM "file:///etc/robot.dtd">\n'
+     '<robot name="probe"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
+    ("malformed XML", "</robot>", "</robt>", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
+    ("not a robot", None, '<robot_model name="probe"><link name="base"/></robot_model>\n', URDF_BASE, URDF_TIP,
+     "<robot_model>", "root element must be <robot>"),
+    ("missing base link", None, None, "nowhere", URDF_TIP, "--base nowhere", "no link of that name"),
+    ("missing tip link", None, None, URDF_BASE, "nowhere", "--tip nowhere", "no link of that name"),
+    ("tip not below the base", None, None, "lower", "upper", "--tip upper", "is not below the base"),
+    ("a link with two parents", "</robot>", '  <joint name="extra" type="fixed"><parent link="base"/>'
+     '<child link="lower"/></joint>\n</robot>', URDF_BASE, URDF_TIP, "link 'lower'", "has two parents"),
+    ("a loop of joints", "</robot>", '  <link name="p"/><link name="r"/>\n'
+     '  <joint name="pr" type="fixed"><parent link="p"/><child link="r"/></joint>\n'
+     '  <joint name="rp" type="fixed"><parent link="r"/><child link="p"/></joint>\n</robot>',
+     URDF_BASE, URDF_TIP, "link '", "its own ancestor"),
+    ("joint to an unknown link", '<child link="lower"/>', '<child link="lowr"/>', URDF_BASE, URDF_TIP,
+     "joint 'elbow' <child>", "no link named 'lowr'"),
+    ("not finite: nan", 'xyz="0.3 0 0"', 'xyz="nan 0 0"', URDF_BASE, URDF_TIP, "joint 'elbow' <origin>", "not finite"),
+    ("not finite: inf", '<mass value="1"/>', '<mass value="inf"/>', URDF_BASE, URDF_TIP,
+     "link 'lower' <inertial> <mass>", "not finite"),
+    ("not a number", 'izz="0.005"', 'izz="0.005kg"', URDF_BASE, URDF_TIP, "link 'lower' <inertial> <inertia>",
+     "not a list of numbers"),
+    ("zero axis", '<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>', URDF_BASE, URDF_TIP, "joint 'elbow' <axis>",
+     "the axis is zero"),
+    ("floating joint in the chain", 'name="elbow" type="revolute"', 'name="elbow" type="floating"', URDF_BASE, URDF_TIP,
+     "joint 'elbow'", "floating joint cannot be part of the arm"),
+    ("planar joint in the chain", 'name="elbow" type="revolute"', 'name="elbow" type="planar"', URDF_BASE, URDF_TIP,
+     "joint 'elbow'", "planar joint cannot be part of the arm"),
+    ("mimic joint in the chain", '<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><mimic joint="shoulder"/>',
+     URDF_BASE, URDF_TIP, "joint 'elbow' <mimic>", "mimic joint cannot be part of the arm"),
+    ("unknown joint type", 'name="elbow" type="revolute"', 'name="elbow" type="ball"', URDF_BASE, URDF_TIP,
+     "joint 'elbow'", "type 'ball' is not one of"),
+    ("negative mass", '<mass value="1"/>', '<mass value="-1"/>', URDF_BASE, URDF_TIP,
+     "link 'lower' <inertial> <mass>", "negative mass"),
+    ("inertia not positive semidefinite", 'izz="0.005"', 'izz="-0.005"', URDF_BASE, URDF_TIP,
+     "joints[1].inertia", "not positive semidefinite"),
+    ("binary garbage", None, "\udcff\udcfe", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
+]
+
+
+def bad_urdf_text(replaced: str | None, replacement: str | None) -> bytes:
+    if replacement is None:
+        return BASE_URDF.encode()
+    if replaced is None:
+        return replacement.encode("utf-8", "surrogateescape")
+    if replaced not in BASE_URDF:
+        raise ValueError(f"{replaced!r} is not in the base URDF")
+    return BASE_URDF.replace(replaced, replacement, 1).encode()
 
 
 def bad_arm_text(replaced: str | None, replacement: str) -> bytes:
@@ -219,6 +309,29 @@ def missing_tools() -> list[str]:
     return [t for t in ("gcc", "clang", "valgrind") if shutil.which(t) is None]
 
 
+def _bad_urdfs(workdir: Path, progress) -> bool:
+    """Every bad URDF of the table refused by the importer with its element and message."""
+    from . import urdf
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    path, rejected = workdir / "bad.urdf", 0
+    for what, replaced, replacement, base, tip, element, message in BAD_URDF_FILES:
+        path.write_bytes(bad_urdf_text(replaced, replacement))
+        try:
+            urdf.load(path, base, tip)
+        except armfile.ArmFileError as exc:
+            if f": {element}" in str(exc) and message in str(exc):
+                rejected += 1
+                continue
+            progress(f"  bad URDF '{what}': unexpected message: {exc}")
+        else:
+            progress(f"  bad URDF '{what}': ACCEPTED")
+    path.unlink()
+    progress(f"URDF files: {len(BAD_URDF_FILES)} hostile or malformed files tried, {rejected} rejected with the "
+             "expected message")
+    return rejected == len(BAD_URDF_FILES)
+
+
 def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print) -> bool:
     """Everything `hybridgen robustness` prints; True when nothing failed."""
     ok = True
@@ -235,6 +348,7 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
             progress(f"  bad arm file '{what}': ACCEPTED")
         ok = False
     progress(f"arm files: {len(BAD_ARM_FILES)} malformed files tried, {rejected} rejected with the expected message")
+    ok &= _bad_urdfs(workdir, progress)
     workdir.mkdir(parents=True, exist_ok=True)
     for path in arms:
         arm = armfile.load(path)

@@ -31,6 +31,37 @@ def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.yaml"]  # nothing written
 
 
+@pytest.mark.parametrize("what, replaced, replacement, base, tip, element, message", robustness.BAD_URDF_FILES,
+                         ids=[case[0] for case in robustness.BAD_URDF_FILES])
+def test_hostile_or_malformed_urdf(tmp_path, capsys, monkeypatch, what, replaced, replacement, base, tip, element,
+                                   message):
+    """Exit 2, one line naming the file and the element, nothing written, nothing fetched (any
+    socket use would raise)."""
+    import socket
+
+    def no_network(*_args, **_kwargs):
+        raise AssertionError("the importer opened a network connection")
+
+    monkeypatch.setattr(socket, "socket", no_network)
+    path, out = tmp_path / "bad.urdf", tmp_path / "out"
+    path.write_bytes(robustness.bad_urdf_text(replaced, replacement))
+    status = cli.main(["codegen", str(path), "--base", base, "--tip", tip, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err
+    assert str(path) in err and message in err and (f": {element}" in err if element else True), err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.urdf"]
+    assert cli.main(["import", str(path), "--base", base, "--tip", tip]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and len(captured.err.strip().splitlines()) == 1
+
+
+def test_robustness_report_runs_the_urdf_table(tmp_path):
+    lines = []
+    assert robustness._bad_urdfs(tmp_path, lines.append), lines
+    assert lines[-1].startswith(f"URDF files: {len(robustness.BAD_URDF_FILES)} hostile")
+
+
 def test_messages_name_the_line():
     text = robustness.bad_arm_text("    mass: 1.5", "    mass: -1.5")
     with pytest.raises(armfile.ArmFileError) as info:

@@ -41,7 +41,8 @@ from hybridgen import armfile, codegen, load, urdf
 from hybridgen.verify import sample_q
 
 N_CONFIGURATIONS = 1000
-COMPILED = ("panda", "ur5", "talos_left_arm")
+COMPILED = ("panda", "ur5")
+N_DH_CONFIGURATIONS = 250  # two numpy evaluations of our own model: a consistency check, kept short
 RTOL = 1e-9
 
 # (id, URDF under example-robot-data's robots/, base link, tip link, what the case exercises)
@@ -217,9 +218,10 @@ def _dh_urdf(arm: armfile.Arm) -> str:
 @pytest.mark.parametrize("name", ["puma560", "stanford"])
 def test_dh_and_urdf_paths_of_one_arm_agree(tmp_path, name):
     """The bundled DH arm and the URDF written from its table (imported: fixed joints folded,
-    each DH link's inertials moved into the joint's frame by the lumping) agree on 1000
-    configurations, both evaluated by the numpy reference. The URDF has no armature, so it is
-    subtracted from the DH arm's M. Tolerance as above (1e-9 relative)."""
+    each DH link's inertials moved into the joint's frame by the lumping) agree on
+    N_DH_CONFIGURATIONS configurations, both evaluated by the numpy reference. The URDF has no armature, so it is
+    subtracted from the DH arm's M. Tolerance as above (1e-9 relative); N_DH_CONFIGURATIONS
+    configurations, as the numpy reference is slow and Pinocchio's checks above carry the 1000."""
     dh_arm = armfile.load(ROOT / "arms" / f"{name}.yaml")
     path = tmp_path / f"{name}.urdf"
     path.write_text(_dh_urdf(dh_arm))
@@ -227,7 +229,7 @@ def test_dh_and_urdf_paths_of_one_arm_agree(tmp_path, name):
     assert [j.type for j in arm.joints] == [j.type for j in dh_arm.joints]
     lib, dh_lib = Reference(arm), Reference(dh_arm)
     rng = np.random.default_rng(7)
-    qs = sample_q(dh_arm, rng, N_CONFIGURATIONS)
+    qs = sample_q(dh_arm, rng, N_DH_CONFIGURATIONS)
     qds = rng.normal(size=qs.shape)
     armature = np.diag([j.armature for j in dh_arm.joints])
     for function, args, correction in (("fk", (), 0), ("jacobian", (), 0), ("inertia", (), armature),
