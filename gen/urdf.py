@@ -82,8 +82,7 @@ class _Robot:
                           f"and '{joint.name}'); a URDF is a tree")
             self.parent_joint[joint.child] = joint
             self.children[joint.parent].append(joint)
-        for name in self.links:
-            self.check_no_loop(name)
+        self.check_no_loop()
 
     def fail(self, element: str, message: str):
         raise armfile.ArmFileError(self.file, element, message)
@@ -145,13 +144,18 @@ class _Robot:
         self.joints[name] = joint
         return joint
 
-    def check_no_loop(self, link: str):
-        seen = {link}
-        while link in self.parent_joint:
-            link = self.parent_joint[link].parent
-            if link in seen:
-                self.fail(f"link '{link}'", "is its own ancestor (a loop of joints)")
-            seen.add(link)
+    def check_no_loop(self):
+        """With one parent per link, a loop is a walk up that comes back to itself. Each walk
+        stops at a link already known to reach a root, so this is linear in the links."""
+        rooted: set[str] = set()
+        for start in self.links:
+            walk, link = [start], start
+            while link in self.parent_joint and link not in rooted:
+                link = self.parent_joint[link].parent
+                if link in walk:
+                    self.fail(f"link '{link}'", "is its own ancestor (a loop of joints)")
+                walk.append(link)
+            rooted.update(walk)
 
     def chain(self, base: str, tip: str) -> list[_Joint]:
         """The joints from base down to tip."""

@@ -326,3 +326,24 @@ def test_bundled_arms_give_their_warnings_and_strict_refuses(capsys):
     text = (ROOT / "arms" / "an_hollerbach_2r.yaml").read_text().replace("joints:", "strict_inertia: true\njoints:")
     with pytest.raises(armfile.ArmFileError, match="an error with strict_inertia"):
         armfile.parse(text.encode(), "paper.yaml")
+
+
+def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
+    """A moving link without <inertial> and a movable joint off the chain each give one warning
+    line naming them; the held joint's link is lumped (its mass counted)."""
+    from hybridgen import robustness
+
+    text = robustness.BASE_URDF.replace(
+        '<link name="lower"><inertial><mass value="1"/>\n    <inertia ixx="0.01" iyy="0.01" izz="0.005" ixy="0" '
+        'iyz="0" ixz="0"/></inertial></link>',
+        '<link name="lower"/>\n  <link name="finger"><inertial><mass value="0.25"/></inertial></link>\n'
+        '  <joint name="grip" type="prismatic"><parent link="upper"/><child link="finger"/><axis xyz="1 0 0"/>'
+        '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>')
+    assert text != robustness.BASE_URDF
+    path = tmp_path / "probe.urdf"
+    path.write_text(text)
+    arm = urdf.load(path, "base", "lower")
+    assert any("link 'lower'" in w and "no <inertial>" in w for w in arm.warnings), arm.warnings
+    assert any("joint 'grip'" in w and "held at zero" in w for w in arm.warnings), arm.warnings
+    assert all(w.startswith(f"{path}: ") for w in arm.warnings)
+    assert arm.joints[0].mass == 1.5 + 0.25 and arm.joints[1].mass == 0
