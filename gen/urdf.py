@@ -24,7 +24,7 @@ import json
 import keyword
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.etree.ElementTree import Element, ParseError
 
@@ -384,7 +384,7 @@ def load(path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = N
     Inertia messages name the line of the equivalent arm file (``hybridgen import`` prints it)."""
     text, warnings = to_arm_file(path, base, tip, task, name)
     arm = armfile.parse(text.encode(), f"{path} [as arm file]", strict_inertia)
-    return armfile.Arm(**{**arm.__dict__, "warnings": (*warnings, *arm.warnings)})
+    return replace(arm, warnings=(*warnings, *arm.warnings))
 
 
 def is_urdf(path: str | Path) -> bool:
