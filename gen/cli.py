@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import __version__, outdir
+from . import __version__, armfile, outdir
 from .armfile import ArmFileError
 from .build import BuildError
 from .codegen import codegen
@@ -56,6 +56,24 @@ def _seed(text: str) -> int:
     return value
 
 
+def _real(text: str, minimum: float, strict: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > minimum if strict else value >= minimum) or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number {'>' if strict else '>='} {minimum:g}, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    return _real(text, 0.0, strict=True)
+
+
+def _nonnegative(text: str) -> float:
+    return _real(text, 0.0, strict=False)
+
+
 def _arm(text: str) -> Path:
     """An arm file's path, or the name of a bundled arm (``panda``)."""
     path = Path(text)
@@ -68,10 +86,45 @@ def _arm(text: str) -> Path:
     return bundled
 
 
+def _warn(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def _arm_options(args) -> dict:
+    """--strict-inertia, and for a URDF --base/--tip/--task/--name (see hybridgen.urdf)."""
+    task = tuple(row.strip() for row in args.task.split(",")) if args.task else None
+    return {"strict_inertia": args.strict_inertia, "base": args.base, "tip": args.tip, "task": task,
+            "name": args.name}
+
+
 def _codegen(args) -> int:
-    out = codegen(args.arm, args.out, args.real)
+    out = codegen(args.arm, args.out, args.real, warn=_warn, **_arm_options(args))
     print(f"hybridgen: wrote {out}/ (C sources, manifest.json, shared library)")
     return 0
+
+
+def _import(args) -> int:
+    from . import urdf
+
+    if not urdf.is_urdf(args.urdf):
+        print(f"hybridgen: error: {args.urdf}: import reads a URDF (.urdf)", file=sys.stderr)
+        return 2
+    options = _arm_options(args)
+    text, warnings = urdf.to_arm_file(args.urdf, options["base"], options["tip"], options["task"], options["name"])
+    arm = armfile.parse(text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"])  # refuse before writing
+    for line in (*warnings, *arm.warnings):
+        _warn(line)
+    sys.stdout.write(text)
+    return 0
+
+
+def _add_arm_options(parser, urdf_required: bool) -> None:
+    parser.add_argument("--strict-inertia", action="store_true",
+                        help="make doubtful inertials (triangle inequality, rotational inertia without mass) errors")
+    parser.add_argument("--base", required=urdf_required, default=None, help="URDF: the base link of the arm")
+    parser.add_argument("--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)")
+    parser.add_argument("--task", default=None, help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]")
+    parser.add_argument("--name", default=None, help="URDF: the C prefix [default: the robot's name]")
 
 
 def _paper(args) -> int:
@@ -211,9 +264,12 @@ def _mjcf(args) -> int:
     from . import armfile, mjcf
 
     arm = armfile.load(args.arm)
+    for line in (*arm.warnings, *mjcf.adjustments(arm)):
+        _warn(line)
     out = Path(args.out)
+    outdir.check_file(out, mjcf.MARK)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(mjcf.model_xml(arm))
+    outdir.write_file(out, mjcf.model_xml(arm))
     print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
     return 0
 
@@ -231,14 +287,15 @@ def _contact(args) -> int:
     arm = armfile.load(args.arm)
     out = Path(args.out)
     try:
-        if args.library:
-            lib = load(args.library)
-            if lib.manifest["arm_sha256"] != arm.sha256:
-                raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
-        else:
-            lib = load(codegen(args.arm, out / "library"))
-        remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
-        results = contact.run(arm, lib, args.scenario, out, args.duration, contact.progress_bar, remedies)
+        with outdir.replacing(out, "contact") as staging:
+            if args.library:
+                lib = load(args.library)
+                if lib.manifest["arm_sha256"] != arm.sha256:
+                    raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
+            else:
+                lib = load(codegen(args.arm, staging / "library"))
+            remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
+            results = contact.run(arm, lib, args.scenario, staging, args.duration, contact.progress_bar, remedies)
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
@@ -258,11 +315,16 @@ def main(argv: list[str] | None = None) -> int:
     arm_help = "arm file (YAML; see README), or the name of a bundled arm (" + \
         ", ".join(p.stem for p in bundled_arms()) + ")"
     cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
-    cg.add_argument("arm", type=_arm, help=arm_help)
+    cg.add_argument("arm", type=_arm, help=arm_help + "; or a URDF (.urdf, with --base and --tip)")
     cg.add_argument("--out", default=None, help="output folder: new, empty or an earlier codegen output "
                     "[default: generated/<name>]")
     cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
+    _add_arm_options(cg, urdf_required=False)
     cg.set_defaults(run=_codegen)
+    imp = commands.add_parser("import", help="URDF -> the equivalent arm file, on standard output")
+    imp.add_argument("urdf", help="the URDF file")
+    _add_arm_options(imp, urdf_required=True)
+    imp.set_defaults(run=_import)
     reproduce = commands.add_parser("paper", help="reproduce Section 6 of the paper from the generated C library")
     reproduce.add_argument("--folder", default=None, help="a generated folder of the paper's 2-link arm to use "
                            "[default: generate the bundled an_hollerbach_2r afresh]")
@@ -299,22 +361,22 @@ def main(argv: list[str] | None = None) -> int:
     bn.add_argument("--out", default="build/bench", help="results go here")
     bn.set_defaults(run=_bench)
     mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
-    mj.add_argument("arm", help="arm file (YAML)")
+    mj.add_argument("arm", type=_arm, help=arm_help)
     mj.add_argument("--out", required=True, help="the .xml file to write")
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser("contact", help="the generated controller driving MuJoCo at 1 kHz in contact "
                              "(scenarios: wall, table, tilted)")
-    ct.add_argument("arm", help="arm file (YAML): an_hollerbach_2r for wall, panda for table and tilted")
+    ct.add_argument("arm", type=_arm, help="an_hollerbach_2r for wall, panda for table and tilted (or their arm files)")
     ct.add_argument("--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on")
     ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
-    ct.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    ct.add_argument("--duration", type=_positive, default=None, help="seconds per run [default: the scenario's]")
     ct.add_argument("--library", default=None, help="an already generated folder of this arm (default: generate one)")
-    ct.add_argument("--force-damping", type=float, default=0.0, help="departure from the paper: damping kd (N s/m) "
-                    "in the force-controlled directions, tau += -kd J^T (I - S) J qd (default 0: off)")
-    ct.add_argument("--force-integral", type=float, default=0.0, help="departure from the paper: integral gain ki "
-                    "(1/s) on the force error, tau += ki J^T (I - S) z, dz/dt = (I - S)(f_des - f) (default 0: off)")
-    ct.add_argument("--force-filter", type=float, default=0.0, help="departure from the paper: time constant (s) of "
-                    "a first-order filter of the measured force (default 0: off)")
+    ct.add_argument("--force-damping", type=_nonnegative, default=0.0, help="departure from the paper: damping kd (N s/m) "
+                    "in the force-controlled directions, tau += -kd J^T (I - S) J qd (0: off)")
+    ct.add_argument("--force-integral", type=_nonnegative, default=0.0, help="departure from the paper: integral gain ki "
+                    "(1/s) on the force error, tau += ki J^T (I - S) z, dz/dt = (I - S)(f_des - f) (0: off)")
+    ct.add_argument("--force-filter", type=_nonnegative, default=0.0, help="departure from the paper: time constant (s) of "
+                    "a first-order filter of the measured force (0: off)")
     ct.set_defaults(run=_contact)
     args = parser.parse_args(argv)
     try:

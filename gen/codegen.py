@@ -4,7 +4,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from . import armfile, build, emit, footprint, kernels, model, outdir
+from . import armfile, build, emit, footprint, kernels, model, outdir, urdf
 
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
@@ -29,14 +29,34 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     return emit.render(spec, printed)
 
 
-def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double") -> Path:
+def load_arm(arm_path: str | Path, strict_inertia: bool = False, base: str | None = None, tip: str | None = None,
+             task: tuple[str, ...] | None = None, name: str | None = None) -> armfile.Arm:
+    """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.urdf`)."""
+    if urdf.is_urdf(arm_path):
+        for option, value in (("--base", base), ("--tip", tip)):
+            if not value:
+                raise armfile.ArmFileError(str(arm_path), option, "a URDF needs --base LINK and --tip LINK")
+        return urdf.load(arm_path, base, tip, task, name, strict_inertia)
+    for option, value in (("--base", base), ("--tip", tip), ("--task", task), ("--name", name)):
+        if value:
+            raise armfile.ArmFileError(str(arm_path), option, "applies to a URDF (.urdf) only; an arm file "
+                                       "gives it inside")
+    return armfile.load(arm_path, strict_inertia)
+
+
+def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double", warn=None,
+            **options) -> Path:
     """Generate and compile into ``out`` (default ``generated/<name>``).
 
+    ``options`` go to :func:`load_arm` (``strict_inertia``, and ``base``, ``tip``, ``task``,
+    ``name`` for a URDF); ``warn`` receives each warning line (default: none printed).
     ``out`` must be new, empty or an earlier codegen output (:mod:`hybridgen.outdir`): it is
     checked before the work starts, and the new folder replaces it only once the library
     compiled, so a refused, failed or interrupted run leaves it as it was.
     """
-    arm = armfile.load(arm_path)
+    arm = load_arm(arm_path, **options)
+    for line in arm.warnings if warn else ():
+        warn(line)
     out = Path(out) if out is not None else Path("generated") / arm.name
     outdir.check(out, "library")
     files = generate(arm, real)

@@ -157,3 +157,36 @@ def _swap(new: Path, out: Path) -> None:
     out.rename(old)
     new.rename(out)
     shutil.rmtree(old)
+
+
+def check_file(out: Path, mark: str) -> None:
+    """Raise :class:`OutputError` unless ``out`` is new or a file hybridgen wrote before (its
+    first lines hold ``mark``)."""
+    if out.is_symlink():
+        raise OutputError(out, "is a symbolic link; name the file itself")
+    if not out.exists():
+        return
+    if not out.is_file():
+        raise OutputError(out, "is not a file; name a new file for the output")
+    with open(out, "rb") as f:
+        head = f.read(1024)
+    if mark.encode() not in head:
+        raise OutputError(out, "exists and was not written by hybridgen; name a new file")
+
+
+def write_file(out: Path, text: str) -> None:
+    """Write ``out`` whole or not at all (a new file beside it, renamed over it), with the umask."""
+    while True:
+        staging = out.with_name(f".{out.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            fd = os.open(staging, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(staging, out)
+    finally:
+        if staging.exists():
+            staging.unlink()

@@ -61,7 +61,7 @@ def test_degrees_with_unit_give_the_same_arm():
     degrees = armfile.parse(arm_with(("limits: [-pi, pi]", "limits: [-2.5 rad, 143.2394487827058 deg]"),
                                      ("alpha: 0\n", "alpha: 0 deg\n")).encode())
     assert degrees.joints[0].limits == pytest.approx(radians.joints[0].limits, rel=1e-15)
-    assert degrees.joints[0].alpha == 0.0
+    assert degrees.joints[0].dh[1] == 0.0  # alpha
 
 
 def test_full_turn_limits_accepted():
@@ -77,3 +77,26 @@ def test_prismatic_limits_are_lengths():
     bad = arm_with(("type: revolute", "type: prismatic"), ("limits: [-pi, pi]", "limits: [0, 10 deg]"))
     with pytest.raises(armfile.ArmFileError, match="only on angles"):
         armfile.parse(bad.encode())
+
+
+MULTI_TURN_URDF = """<robot name="turner">
+  <link name="base"/>
+  <link name="rotor"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <joint name="spin" type="revolute"><parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
+    <limit lower="-12.566370614359172" upper="12.566370614359172" effort="5" velocity="1"/></joint>
+</robot>
+"""
+
+
+def test_urdf_multi_turn_limits_keep_their_unit(tmp_path):
+    """A URDF's limits are radians; beyond a turn the imported arm file says so ('rad'), so
+    the degree check does not refuse it."""
+    from hybridgen import urdf
+
+    path = tmp_path / "turner.urdf"
+    path.write_text(MULTI_TURN_URDF)
+    text, _ = urdf.to_arm_file(path, "base", "rotor", None, None)
+    assert "limits: [-12.566370614359172 rad, 12.566370614359172 rad]" in text
+    arm = armfile.parse(text.encode(), "turner.yaml")
+    assert arm.joints[0].limits == (-4 * math.pi, 4 * math.pi)

@@ -24,12 +24,24 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, ROOT, sample_q
-from hybridgen import armfile, mjcf
+from hybridgen import armfile, build, load, mjcf
+from hybridgen.codegen import generate
 from hybridgen import reference as ref
 from hybridgen.verify import check, norm
 
 RTOL = 1e-9
 N_CONFIGURATIONS = 1000
+PLANAR = ("an_hollerbach_2r", "planar_3r")  # every joint axis along the world z
+
+
+def test_adjustments_are_reported_and_only_where_needed():
+    """The paper's Izz-only links and the Puma's published link 3 are not rigid bodies: the
+    model raises their two smaller principal moments to a + b = c and says so."""
+    assert len(mjcf.adjustments(armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml"))) == 2
+    assert mjcf.adjustments(armfile.load(ROOT / "arms" / "panda.yaml")) == []
+    I = np.diag([0.0125, 0.066, 0.086])
+    moments = np.linalg.eigvalsh(mjcf.physical_inertia(I))
+    assert moments == pytest.approx([0.0125 + 0.00375, 0.066 + 0.00375, 0.086], rel=1e-12)
 
 
 def mujoco_model(arm):
@@ -52,9 +64,23 @@ def test_model_has_the_arm_data(name):
             assert tuple(model.jnt_range[i]) == joint.limits
 
 
+def physical_library(arm, folder):
+    """The library of ``arm`` with the inertias the MuJoCo model holds (mjcf.physical_arm)."""
+    physical = mjcf.physical_arm(arm)
+    for file, text in generate(physical).items():
+        (folder / file).write_text(text)
+    build.compile_library(folder, arm.name)
+    return physical, load(folder)
+
+
 @pytest.mark.parametrize("name", BUNDLED)
-def test_mujoco_dynamics_match_the_library(compiled, name):
+def test_mujoco_dynamics_match_the_library(compiled, tmp_path, name):
+    """Against the bundled library itself where the MuJoCo model could take the arm file's
+    inertias (or the arm is planar, where raising the moments about the in-plane axes changes
+    nothing: the paper's arm); else against the library of the same arm with MuJoCo's."""
     arm, lib = compiled(name)
+    if mjcf.adjustments(arm) and name not in PLANAR:
+        arm, lib = physical_library(arm, tmp_path)
     model, data = mujoco_model(arm)
     gravity = model.opt.gravity.copy()
     rng = np.random.default_rng(2024)
@@ -87,6 +113,14 @@ def test_mjcf_command(tmp_path):
                           str(out)], capture_output=True, text=True)
     assert ran.returncode == 0, ran.stderr
     assert mujoco.MjModel.from_xml_path(str(out)).nv == 7
+    (tmp_path / "notes.xml").write_text("<mine/>")
+    refused = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(tmp_path / "notes.xml")],
+                             capture_output=True, text=True)
+    assert refused.returncode == 2 and "not written by hybridgen" in refused.stderr
+    assert (tmp_path / "notes.xml").read_text() == "<mine/>"
+    again = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(out)],
+                           capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr  # its own earlier output
     bad = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", str(tmp_path / "missing.yaml"), "--out",
                           str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.startswith("hybridgen: error:") and len(bad.stderr.splitlines()) == 1

@@ -53,8 +53,8 @@ def test_limits_and_damping_in_header_and_manifest(name):
     assert _initializer(header, f"{U}_POSITION_LIMITED") == [float(j.limits is not None) for j in arm.joints]
     assert _initializer(header, f"{U}_POSITION_MIN") == [j.limits[0] if j.limits else 0.0 for j in arm.joints]
     assert _initializer(header, f"{U}_POSITION_MAX") == [j.limits[1] if j.limits else 0.0 for j in arm.joints]
-    assert manifest["joint_limits"] == [{"position": list(j.limits) if j.limits else None, "effort": j.effort}
-                                        for j in arm.joints]
+    assert [(j["limits"], j["effort"]) for j in manifest["joints"]] == [
+        (list(j.limits) if j.limits else None, j.effort) for j in arm.joints]
     assert manifest["damping"] == {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold}
     assert f"#define {U}_DAMPING_THRESHOLD {arm.damping.threshold!r}" in header
     assert f"{name}_hold(q, qd, kv, tau);" in header  # the control-loop example holds, never writes zero
