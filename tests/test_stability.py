@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from hybridgen.verify import check, norm, random_selection, range_cond
+from hybridgen.verify import check, map_cond, norm, random_selection
 from hybridgen import reference as ref
 from test_eigvals import EPS, condition_numbers, pairing
 
-FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)
+FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED)
 RTOL = 1e-10  # double; see gen/verify.py
 
 
@@ -39,7 +39,7 @@ def test_closed_loop_is_eq19(compiled, name):
         J, M = ref.jacobian(arm, q), ref.inertia(arm, q)
         for formulation in FORMULATIONS:
             want = ref.closed_loop(arm, q, S, kp, kv, formulation, rcond)
-            cond = np.linalg.cond(M) * range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
+            cond = np.linalg.cond(M) * map_cond(arm, q, S, J, formulation, rcond)
             check(f"closed_loop[{formulation}]", lib.closed_loop(q, S, kp, kv, formulation), want, cond * norm(want),
                   RTOL)
 
@@ -63,7 +63,7 @@ def test_poles_are_the_reduced_system(compiled, name):
             got = re[:n] + 1j * im[:n]
             order = pairing(got, want)
             J = ref.jacobian(arm, q)
-            cond = range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
+            cond = map_cond(arm, q, S, J, formulation, rcond)
             tol = 100 * n * EPS * np.linalg.norm(reduced) * kappa[order] * cond
             assert np.all(np.abs(got - want[order]) <= tol)
             assert margin == np.max(re[:n])
@@ -81,9 +81,9 @@ def test_sufficient_condition(compiled, name):
             lo, hi = lib.sufficient_condition(q, S, formulation)
             want = ref.sufficient_bounds(arm, q, S, formulation, numerics["rank_rtol"])
             T = ref.selected_map(arm, q, S, formulation, numerics["rank_rtol"])
-            cond = range_cond(S @ J if formulation == ref.MIN_NORM else J, numerics["rank_rtol"])
+            cond = map_cond(arm, q, S, J, formulation, numerics["rank_rtol"])
             check(f"sufficient_condition[{formulation}]", [lo, hi], want, cond * max(1.0, norm(T)), RTOL)
-            if formulation == ref.MIN_NORM:  # eqs. 15-16: the orthogonal projector always satisfies eq. 13
+            if formulation != ref.ORIGINAL:  # eqs. 15-16 (and T's eigenvalues in [0, 1] for DAMPED)
                 assert lo >= -numerics["condition_tol"] and hi <= 1 + numerics["condition_tol"]
 
 

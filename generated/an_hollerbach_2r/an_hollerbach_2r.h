@@ -28,8 +28,11 @@
  *       lambda^2) in [0, 1], so eq. 13 holds at every configuration, and |theta_es| <= |xe| /
  *       (2 lambda): bounded torque through singularities, at the price of a tracking error
  *       along the weak direction while lambda > 0. Use DAMPED on a real arm that may pass near
- *       a singularity (see docs/safety.md for a measured comparison), MIN_NORM when the task
- *       stays well inside the workspace or exact tracking matters more than torque peaks.
+ *       a singularity, MIN_NORM when the task stays well inside the workspace or exact
+ *       tracking matters more than torque peaks. Measured (hybridgen's docs/safety.md, S = I,
+ *       1 kHz): on a Puma 560 line 0.01 rad from the wrist singularity, peak |tau| 3.0e5 N m
+ *       and 560 mm error with MIN_NORM, 203 N m and 37 mm with DAMPED; a Panda target 1.5 cm
+ *       past the stretched elbow's reach, 7.9e4 N m and 183 mm against 509 N m and 25 mm.
  *
  * Selection matrix S: any symmetric idempotent AN_HOLLERBACH_2R_NT x AN_HOLLERBACH_2R_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
@@ -47,7 +50,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 1120 bytes (an_hollerbach_2r_poles_batch, libm frames
- *   excluded), code 51008 bytes, data + bss 0 bytes.
+ *   excluded), code 51280 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
  */
 /*

@@ -7104,7 +7104,7 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
 
 /* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path;
    DAMPED where lambda > 0, else MIN_NORM's map. */
-static int apply_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
+static ALWAYS_INLINE int apply_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
 {
   if (formulation == PUMA560_DAMPED) {
     int status = damped_apply_map(J, sel, X, ncols, Y);
