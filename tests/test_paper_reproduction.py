@@ -71,6 +71,8 @@ def test_make_paper_writes_figures_and_report(tmp_path, results):
     result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "paper", "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     for name in ("fig3_sufficient_condition.png", "fig4_root_locus_original.png", "fig5_root_locus_min_norm.png",
-                 "fig6_time_response.png", "report.md"):
+                 "fig6_time_response.png", "fig7_root_locus_damped.png", "report.md"):
         assert (out / name).stat().st_size > 0
-    assert f"{results['crossings_original'][-1]:.4f} deg" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert f"{results['crossings_original'][-1]:.4f} deg" in report
+    assert "| damped (not in the paper): eq. 13 and no right-half-plane pole | - | eq. 13 everywhere" in report
