@@ -176,7 +176,7 @@ def figures(results: dict, out: Path) -> list[Path]:
            title="Figure 3: the sufficient stability test (eq. 13)", xlim=(-180, 180))
     ax.legend()
     paths.append(_save(fig, out / "fig3_sufficient_condition.png"))
-    for number, formulation in ((4, "original"), (5, "min_norm"), (7, "damped")):
+    for number, formulation in ((4, "original"), (5, "min_norm"), (8, "damped")):
         re, im, n_structural = results[f"poles_{formulation}"]
         fig, ax = plt.subplots(figsize=(7, 4))
         n = 4 - n_structural[0]
@@ -248,7 +248,7 @@ def report(results: dict) -> str:
         f"{np.max(np.abs(np.rad2deg(min_norm.q[-1] - EQUILIBRIUM))):.2f} deg.",
         "",
         "Figures: fig3_sufficient_condition.png, fig4_root_locus_original.png, fig5_root_locus_min_norm.png, "
-        "fig6_time_response.png, fig7_root_locus_damped.png.",
+        "fig6_time_response.png, fig8_root_locus_damped.png.",
     ]
     return "\n".join(lines) + "\n"
 
