@@ -149,6 +149,7 @@ def _contact(args) -> int:
     arm = armfile.load(args.arm)
     out = Path(args.out)
     try:
+        contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         if args.library:
             lib = load(args.library)
             if lib.manifest["arm_sha256"] != arm.sha256:

@@ -338,13 +338,19 @@ def render(arm: Arm, setup: Setup, trace: Trace, path: Path) -> str:
         return f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]
 
 
-def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None,
-        remedies: Remedies = Remedies()) -> dict:
+def check_scenario(arm: Arm, scenario: str) -> None:
+    """ScenarioError unless ``scenario`` exists and is written for ``arm``."""
     if scenario not in SCENARIOS:
         raise ScenarioError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
-    expected, make = SCENARIOS[scenario]
+    expected = SCENARIOS[scenario][0]
     if arm.name != expected:
         raise ScenarioError(f"scenario {scenario!r} is written for {expected}, not {arm.name}")
+
+
+def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None,
+        remedies: Remedies = Remedies()) -> dict:
+    check_scenario(arm, scenario)
+    make = SCENARIOS[scenario][1]
     out.mkdir(parents=True, exist_ok=True)
     results, traces = {"scenario": scenario, "arm": arm.name, "timestep_s": TIMESTEP, "runs": []}, []
     for setup in (replace(s, remedies=remedies) for s in make(lib, duration)):
