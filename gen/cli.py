@@ -287,6 +287,8 @@ def _contact(args) -> int:
     arm = armfile.load(args.arm)
     out = Path(args.out)
     try:
+        contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
+        outdir.check(out, "contact")
         with outdir.replacing(out, "contact") as staging:
             if args.library:
                 lib = load(args.library)
