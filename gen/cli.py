@@ -61,17 +61,18 @@ def _firmware_check(args) -> int:
     from pathlib import Path
 
     from . import firmware
+    from .resources import bundled_arms
 
     missing = firmware.missing_tools()
     if missing:
         print(f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install gcc-arm-none-eabi "
               "libnewlib-arm-none-eabi qemu-system-arm)", file=sys.stderr)
         return 2
-    arms = args.arms or sorted(str(p) for p in Path("arms").glob("*.yaml"))
+    arms = args.arms or [str(p) for p in bundled_arms()]
     print("| arm | real | target | compiles, libm only, no static state | undefined symbols | worst stack (bytes) "
           "| code (bytes) | QEMU vs numpy reference |")
     print("|---|---|---|---|---|---|---|---|")
-    failed = False
+    failed, report = False, {}
     for arm in arms:
         for real in ("double", "float"):
             try:
@@ -81,11 +82,18 @@ def _firmware_check(args) -> int:
                       "| | | | |")
                 failed = True
                 continue
-            ok = row["allowed"] and row["qemu"].startswith("ok")
+            ok = row["allowed"] and row["qemu"].startswith("ok") and "cost" in row
             failed |= not ok
+            if "cost" in row:
+                report.setdefault(row["arm"], {})[real] = row["cost"]
             print(f"| {row['arm']} | {real} | {row['target']} | {'yes' if row['allowed'] else 'NO: ' + ' '.join(row['foreign'] + row['mutable'])} "
                   f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} ({row['worst_stack_function']}) "
-                  f"| {row['code_bytes']} | {row['qemu']} |", flush=True)
+                  f"| {row['code_bytes']} | {row['qemu']}{'; cost ' + row['cost_error'] if 'cost_error' in row else ''} |",
+                  flush=True)
+    firmware.write_report(report, Path(args.out))
+    print()
+    print(firmware.report_markdown(report), end="")
+    print(f"hybridgen: wrote {args.out}/report.md and report.json")
     return 1 if failed else 0
 
 
@@ -144,9 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
     sweep.set_defaults(run=_stability)
     fw = commands.add_parser("firmware-check", help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
-                             "report symbols, stack and size, and compare a QEMU run with the reference")
+                             "report symbols, stack and size, compare a QEMU run with the reference, and count "
+                             "the instructions per call and the image size of the real-time path")
     fw.add_argument("arms", nargs="*", help="arm files (default: every file in arms/)")
-    fw.add_argument("--out", default="build/firmware", help="where the generated folders go")
+    fw.add_argument("--out", default="build/firmware", help="where the generated folders, report.md and report.json go")
     fw.set_defaults(run=_firmware_check)
     rb = commands.add_parser("robustness", help="malformed arm files, fault checks under ASan/UBSan and valgrind, "
                              "libFuzzer on every public function")

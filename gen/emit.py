@@ -12,6 +12,7 @@ from pathlib import Path
 import jinja2
 
 from . import __version__
+from .build import CODEGEN_FLAGS
 from .armfile import Arm
 from .printer import Kernel, literal
 from .resources import template_dir
@@ -150,12 +151,15 @@ def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
     single = spec["real"] == "float"
     env.filters["lit"] = lambda value: literal(value, single)
     env.filters["libm"] = lambda name: name + "f" if single else name
-    context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper()}
+    context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper(),
+               # The kit's default flags; Clang rejects GCC's -f(no-)tree-* flags.
+               "optimization": CODEGEN_FLAGS, "clang_optimization": [f for f in CODEGEN_FLAGS if "tree-" not in f]}
     name = spec["name"]
     return {
         f"{name}.h": env.get_template("header.h.jinja").render(context),
         f"{name}.c": env.get_template("source.c.jinja").render(context),
         "CMakeLists.txt": env.get_template("CMakeLists.txt.jinja").render(context),
         f"{name}.mk": env.get_template("library.mk.jinja").render(context),
+        "hybridgen_arm.h": env.get_template("arm_alias.h.jinja").render(context),
         "manifest.json": json.dumps(spec, indent=2, sort_keys=True) + "\n",
     }

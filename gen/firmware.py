@@ -9,9 +9,14 @@
   ``qemu-system-arm`` (``mps2-an500`` for the M7, ``mps2-an386`` for the M4) and prints the
   results' IEEE bits; the host compares them with the numpy reference, at 1e-10 (double) or
   1000 float eps (float) scaled as in gen/verify.py.
+- Cost: the instructions executed per call of each :data:`REAL_TIME` function, counted under
+  ``qemu-system-arm -icount`` (see :func:`instructions_per_call`), and the flash and RAM of an
+  image that calls only those functions, built for speed and for size (:func:`image_size`).
+  :func:`cost_report` writes both for every bundled arm.
 """
 from __future__ import annotations
 
+import json
 import shutil
 import struct
 import subprocess
@@ -35,6 +40,19 @@ TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-sy
 LIBM = {"sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "hypot", "sqrt", "exp", "log", "pow",
         "fabs", "fmin", "fmax"}
 RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
+
+# The real-time path: what a control loop calls every tick. Its cost on the target is reported
+# per function (adding a function, e.g. one for safety or contact, is one entry here; its
+# inputs come from cost_cases by argument name, the formulation argument is MIN_NORM).
+REAL_TIME = ("fk", "jacobian", "gravity", "pose_error", "joint_error", "hybrid_step")
+# Builds of the image: "speed" with the library's own flags, "size" for the smallest flash.
+IMAGE_FLAGS = {"speed": tuple(build.CODEGEN_FLAGS), "size": ("-Os", "-fno-tree-loop-distribute-patterns")}
+GC_FLAGS = ("-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections")
+# -icount shift=10: 1024 ns of virtual time per instruction, the largest shift QEMU accepts, so
+# that SysTick (25 MHz on the mps2 boards) ticks 25.6 times per instruction: a count to better
+# than one instruction from a single pair of reads.
+ICOUNT_SHIFT = 10
+SPINS = (1000, 3000)  # iterations of the calibration loop (2 instructions each)
 
 
 @dataclass(frozen=True)
@@ -177,4 +195,176 @@ def check_arm(arm_path: Path, real: str, out: Path) -> dict:
         row["qemu"] = f"ok, worst {max(worst.values()):.2g} of tolerance"
     except (verify.Mismatch, RuntimeError, HybridgenError) as exc:
         row["qemu"] = f"FAILED: {str(exc).splitlines()[0]}"
+    try:
+        row["cost"] = cost(arm, folder)
+    except (RuntimeError, HybridgenError) as exc:
+        row["cost_error"] = f"FAILED: {str(exc).splitlines()[0]}"
     return row
+
+
+def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
+    """Inputs for the cost runs: gen/verify.py's random cases with a 0/1 diagonal S (the usual
+    selection, which takes the fast path), rounded to the precision of ``real`` by the caller."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(n_cases):
+        case = verify.random_case(arm, rng)
+        case["S"] = np.diag(rng.integers(0, 2, arm.nt).astype(float))
+        cases.append(case)
+    return cases
+
+
+def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
+    """C argument lists of one call of each function in ``names``: ``argument(arg)`` for each
+    input array, MIN_NORM for an int input, ``out + offset`` for the outputs."""
+    functions = {f["name"]: f for f in spec["functions"]}
+    unknown = [n for n in names if n not in functions]
+    if unknown:
+        raise HybridgenError(f"real-time functions {unknown} are not in the manifest of {spec['name']}")
+    calls, widest = [], 0
+    for name in names:
+        offset, args = 0, []
+        for arg in functions[name]["args"]:
+            if arg["dir"] == "in" and arg["kind"] == "int":
+                args.append(f"{spec['name'].upper()}_MIN_NORM")
+            elif arg["dir"] == "in":
+                args.append(argument(arg))
+            else:
+                args.append(f"out + {offset}")
+                offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
+        calls.append({"name": name, "args": args, "n_out": offset})
+        widest = max(widest, offset)
+    return calls, widest
+
+
+def _inputs(spec: dict, names) -> list[dict]:
+    functions = {f["name"]: f for f in spec["functions"]}
+    return [a for n in names for a in functions[n]["args"] if a["dir"] == "in" and a["kind"] == "array"]
+
+
+def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
+    """The on-target program that counts the instructions per call of ``names``."""
+    spec = read_manifest(folder)
+    single = spec["real"] == "float"
+    missing = sorted({a["name"] for a in _inputs(spec, names)} - set(cases[0]))
+    if missing:
+        raise HybridgenError(f"no cost input for {missing}: add them to firmware.cost_cases")
+    used = sorted({a["name"] for a in _inputs(spec, names)})
+    inputs = {a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in cases] for a in used}
+    calls, widest = _calls(spec, names, lambda arg: f"in_{arg['name']}[k]")
+    return environment(FIRMWARE).get_template("cost.c.jinja").render(
+        m=spec, P=spec["name"], U=spec["name"].upper(), cases=cases, inputs=inputs, calls=calls,
+        max_outputs=widest, shift=ICOUNT_SHIFT, spins=SPINS)
+
+
+def image_source(folder: Path, names=REAL_TIME) -> str:
+    """A main() that calls each of ``names`` once (zero inputs): the real-time image."""
+    spec = read_manifest(folder)
+    arrays = {a["name"]: int(np.prod(a["shape"])) for a in _inputs(spec, names)}
+    calls, widest = _calls(spec, names, lambda arg: arg["name"])
+    arrays["out"] = widest
+    return environment(FIRMWARE).get_template("image.c.jinja").render(
+        m=spec, P=spec["name"], U=spec["name"].upper(), arrays=arrays, calls=calls)
+
+
+def _link(folder: Path, main: Path, elf: Path, real: str, optimization, extra=()) -> None:
+    """Link ``main`` with the library of ``folder``, startup code and newlib's libm/libc."""
+    name = read_manifest(folder)["name"]
+    command = ["arm-none-eabi-gcc", *TARGETS[real].flags, "-std=c99", *optimization, *extra, "-ffreestanding",
+               "-nostdlib", "-T", str(FIRMWARE / "link.ld"), f"-I{folder}", str(FIRMWARE / "startup.c"),
+               str(main), str(Path(folder) / f"{name}.c"), "-lm", "-lc", "-lgcc", "-o", str(elf)]
+    built = subprocess.run(command, capture_output=True, text=True)
+    if built.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)}\n{built.stderr}")
+
+
+def _qemu(elf: Path, real: str, timeout: float, icount: bool = False) -> subprocess.CompletedProcess:
+    return subprocess.run(["qemu-system-arm", "-M", TARGETS[real].machine, "-nographic", "-monitor", "none",
+                           "-semihosting-config", "enable=on,target=native",
+                           *(["-icount", f"shift={ICOUNT_SHIFT}"] if icount else []), "-kernel", str(elf)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def instructions_per_call(folder: Path, cases: list[dict], names=REAL_TIME, timeout: float = 300) -> dict[str, int]:
+    """Instructions executed per call of each of ``names``, the mean over ``cases``, in the
+    library built with its own flags for the target of the folder's precision.
+
+    Under -icount the virtual clock is the instruction count times 2^shift ns, and SysTick
+    counts it down at the board's clock: ticks = instructions x a constant. The constant is
+    measured on spin(n), 2 n instructions: the difference of two spins (so the call and the
+    reads cancel) must give 2^shift x 25 MHz = 25.6 ticks per instruction, else the count is
+    not an instruction count and this raises. Two back-to-back reads (the "empty" cost) are
+    subtracted from every call."""
+    folder = Path(folder).resolve()
+    real = read_manifest(folder)["real"]
+    with tempfile.TemporaryDirectory() as tmp:
+        main, elf = Path(tmp) / "cost.c", Path(tmp) / "cost.elf"
+        main.write_text(cost_source(folder, cases, names))
+        _link(folder, main, elf, real, ("-O2", *build.CODEGEN_FLAGS))
+        ran = _qemu(elf, real, timeout, icount=True)
+    lines = (ran.stdout + ran.stderr).splitlines()
+    counts = dict(line.split() for line in lines if len(line.split()) == 2)
+    errors = {k: v for k, v in counts.items() if k.startswith("error_")}
+    if ran.returncode != 0 or "done" not in lines or errors or not all(n in counts for n in names):
+        raise RuntimeError(f"cost run failed (QEMU exit {ran.returncode}, errors {errors}): "
+                           f"{(ran.stdout + ran.stderr)[-300:]}")
+    ticks_per_instruction = (int(counts[f"spin{SPINS[1]}"]) - int(counts[f"spin{SPINS[0]}"])) / (2 * (SPINS[1] - SPINS[0]))
+    expected = 2 ** ICOUNT_SHIFT * 25e6 / 1e9
+    if abs(ticks_per_instruction - expected) > 1e-3 * expected:
+        raise RuntimeError(f"calibration: {ticks_per_instruction} SysTick ticks per instruction, expected {expected}")
+    empty = int(counts["empty"])
+    return {n: round((int(counts[n]) - empty) / ticks_per_instruction / len(cases)) for n in names}
+
+
+def image_size(folder: Path, names=REAL_TIME) -> dict[str, dict[str, int]]:
+    """Flash (text + data) and static RAM (data + bss) in bytes of an image calling only
+    ``names``, for each build of IMAGE_FLAGS; startup code and vector table included, stack not."""
+    folder = Path(folder).resolve()
+    real = read_manifest(folder)["real"]
+    sizes = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        main = Path(tmp) / "image.c"
+        main.write_text(image_source(folder, names))
+        for build_name, flags in IMAGE_FLAGS.items():
+            elf = Path(tmp) / f"{build_name}.elf"
+            _link(folder, main, elf, real, flags, GC_FLAGS)
+            out = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True, check=True).stdout
+            text, data, bss = (int(v) for v in out.splitlines()[1].split()[:3])
+            sizes[build_name] = {"flash": text + data, "ram": data + bss}
+    return sizes
+
+
+def cost(arm: Arm, folder: Path) -> dict:
+    """{"functions": {name: {"instructions": n}}, "image": {"speed"|"size": {"flash", "ram"}}}."""
+    counts = instructions_per_call(folder, cost_cases(arm))
+    return {"functions": {n: {"instructions": c} for n, c in counts.items()}, "image": image_size(folder)}
+
+
+def report_markdown(report: dict) -> str:
+    """report.md: per precision, the instructions per call and the real-time image's size."""
+    text = ["# Cost of the real-time path on the target", "",
+            "Instructions executed per call (QEMU -icount, the mean over 8 random cases with a 0/1 "
+            "diagonal S, MIN_NORM; libm included), and flash / static RAM in bytes of an image that "
+            "calls only these functions (--gc-sections; startup code included, stack not), built for "
+            "speed (" + " ".join(IMAGE_FLAGS["speed"]) + ") and for size (" + " ".join(IMAGE_FLAGS["size"]) + ").", ""]
+    for real in ("float", "double"):
+        rows = {arm: r[real] for arm, r in report.items() if real in r}
+        if not rows:
+            continue
+        names = list(next(iter(rows.values()))["functions"])
+        text += [f"## {real} on the {TARGETS[real].cpu} (`{TARGETS[real].machine}`)", "",
+                 "| arm | " + " | ".join(names) + " | flash speed | flash size | RAM |",
+                 "|---|" + "---:|" * (len(names) + 3)]
+        for arm, r in rows.items():
+            image = r["image"]
+            text.append(f"| {arm} | " + " | ".join(str(r["functions"][n]["instructions"]) for n in names)
+                        + f" | {image['speed']['flash']} | {image['size']['flash']} | {image['speed']['ram']} |")
+        text.append("")
+    return "\n".join(text)
+
+
+def write_report(report: dict, out: Path) -> None:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+    (out / "report.md").write_text(report_markdown(report))

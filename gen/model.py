@@ -19,18 +19,31 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import casadi as ca
 
 from .armfile import Arm, Frame
 
 
+def _cos_sin(angle):
+    """cos and sin of ``angle``; exact 0 and +-1 for a constant multiple of pi/2 (up to its
+    rounding), where math.cos(pi/2) = 6.1e-17 would otherwise be kept as a factor in every
+    expression of the chain (the Panda's kernels: a third of their operations)."""
+    if isinstance(angle, (int, float)):
+        quarter = round(angle / (math.pi / 2))
+        if abs(angle - quarter * math.pi / 2) <= 4 * 2.220446049250313e-16 * max(1.0, abs(angle)):
+            return ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter % 4]
+    return ca.cos(angle), ca.sin(angle)
+
+
 def _rot_x(angle):
-    c, s = ca.cos(angle), ca.sin(angle)
+    c, s = _cos_sin(angle)
     return ca.vertcat(ca.horzcat(1, 0, 0, 0), ca.horzcat(0, c, -s, 0), ca.horzcat(0, s, c, 0), ca.horzcat(0, 0, 0, 1))
 
 
 def _rot_z(angle):
-    c, s = ca.cos(angle), ca.sin(angle)
+    c, s = _cos_sin(angle)
     return ca.vertcat(ca.horzcat(c, -s, 0, 0), ca.horzcat(s, c, 0, 0), ca.horzcat(0, 0, 1, 0), ca.horzcat(0, 0, 0, 1))
 
 
@@ -41,7 +54,7 @@ def _translate(x, y, z):
 def _fixed(frame: Frame):
     """URDF origin: translate, then fixed-axis roll-pitch-yaw, R = Rz(yaw) Ry(pitch) Rx(roll)."""
     roll, pitch, yaw = frame.rpy
-    cp, sp = ca.cos(pitch), ca.sin(pitch)
+    cp, sp = _cos_sin(pitch)
     rot_y = ca.vertcat(ca.horzcat(cp, 0, sp, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-sp, 0, cp, 0), ca.horzcat(0, 0, 0, 1))
     return _translate(*frame.xyz) @ _rot_z(yaw) @ rot_y @ _rot_x(roll)
 

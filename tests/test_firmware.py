@@ -5,6 +5,7 @@ Needs Debian's gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (a
 the CMake example): .ci/run installs them. Under CI (CI=true) a missing tool fails the test;
 elsewhere the test is skipped with the reason."""
 import json
+import re
 import subprocess
 
 import pytest
@@ -12,6 +13,7 @@ import pytest
 import conftest
 from conftest import BUNDLED, ROOT
 from hybridgen import armfile, firmware
+from hybridgen import build as build_flags
 from hybridgen.codegen import codegen
 
 STACK_LIMIT = 4096  # bytes, for the 7-joint arm
@@ -58,22 +60,76 @@ def test_on_target_under_qemu(folders, name, real):
     assert len(worst) == 15 and max(worst.values()) <= 1.0  # check_case raises before this on a mismatch
 
 
-def test_example_builds_with_the_makefile_include(tmp_path):
-    build = tmp_path / "make"
-    subprocess.run(["make", "-C", str(ROOT / "examples" / "control_loop"), f"BUILD={build}"], check=True,
-                   capture_output=True)
-    result = subprocess.run([str(build / "control_loop")], capture_output=True, text=True)
-    assert result.returncode == 0 and "largest y error" in result.stdout
+EXAMPLE = ROOT / "examples" / "control_loop"
+# The last line of the example. Its worst error over the position-controlled rows is a stability
+# check, not an accuracy one: held rows stay within a few cm (or 0.1 rad) on every bundled arm,
+# while an unstable loop (e.g. gains beyond 2 / dt) throws them by metres or radians.
+SUMMARY = re.compile(r"^(\w+), (\d+) joints: after 0.2 s, task row 0 moved (\S+) \(m or rad\); "
+                     r"largest error of the position-controlled rows (\S+)$", re.M)
+HELD = 0.5
 
 
-def test_example_builds_with_the_cmake_fragment(tmp_path):
+def check_example_output(result, name):
+    assert result.returncode == 0, result.stdout + result.stderr
+    found = SUMMARY.search(result.stdout)
+    assert found and found[1] == name, result.stdout
+    manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+    assert int(found[2]) == manifest["nq"]
+    assert abs(float(found[3])) > 0 and float(found[4]) < HELD, result.stdout  # it moved, and the rest held
+
+
+@pytest.fixture(scope="module")
+def example_builds(tmp_path_factory):
+    """name -> the example built with make against generated/<name> (objects in a temp folder)."""
+    out = tmp_path_factory.mktemp("example")
+
+    def get(name):
+        build = out / name
+        if not (build / "control_loop").exists():
+            subprocess.run(["make", "-s", "-C", str(EXAMPLE), f"ARM_DIR={ROOT / 'generated' / name}", f"BUILD={build}"],
+                           check=True, capture_output=True)
+        return build / "control_loop"
+
+    return get
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_example_builds_and_runs_with_the_makefile_include(example_builds, name):
+    check_example_output(subprocess.run([str(example_builds(name))], capture_output=True, text=True), name)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_example_builds_and_runs_with_the_cmake_fragment(tmp_path, name):
     require("cmake")
     build = tmp_path / "cmake"
-    subprocess.run(["cmake", "-S", str(ROOT / "examples" / "control_loop"), "-B", str(build)], check=True,
+    subprocess.run(["cmake", "-S", str(EXAMPLE), "-B", str(build), f"-DARM_DIR={ROOT / 'generated' / name}"], check=True,
                    capture_output=True)
-    subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
-    result = subprocess.run([str(build / "control_loop")], capture_output=True, text=True)
-    assert result.returncode == 0 and "largest y error" in result.stdout
+    made = subprocess.run(["cmake", "--build", str(build), "--verbose"], check=True, capture_output=True, text=True)
+    library_line = next(line for line in made.stdout.splitlines() if f"{name}.c.o -c" in line)
+    assert " ".join(build_flags.CODEGEN_FLAGS) in library_line  # the kit builds the library optimized
+    check_example_output(subprocess.run([str(build / "control_loop")], capture_output=True, text=True), name)
+
+
+def test_example_reports_a_failed_call_and_holds(example_builds):
+    """An invalid S at tick 5: the failure is printed with its status name, the tick applies the
+    fallback, the loop goes on, and the exit status says a call failed."""
+    result = subprocess.run([str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True)
+    assert result.returncode == 1
+    assert result.stdout.splitlines()[0] == "tick 5: hybrid_step failed: ERR_BAD_SELECTION (-4)"
+    assert SUMMARY.search(result.stdout) and result.stdout.count("failed") == 1
+
+
+def test_kit_makefile_include_sets_the_optimization_flags(tmp_path):
+    """A user's Makefile that compiles the library by make's implicit rule gets the library's
+    flags after its own CFLAGS; setting <NAME>_OPTFLAGS overrides them."""
+    folder = ROOT / "generated" / "planar_3r"
+    user = tmp_path / "Makefile"
+    user.write_text(f"include {folder}/planar_3r.mk\nCFLAGS = -O0\nall: $(PLANAR_3R_SOURCES:.c=.o)\n")
+    dry = subprocess.run(["make", "-n", "-B", "-f", str(user), "CC=gcc"], capture_output=True, text=True, check=True).stdout
+    assert f"-O0 {' '.join(build_flags.CODEGEN_FLAGS)}" in dry
+    dry = subprocess.run(["make", "-n", "-B", "-f", str(user), "CC=gcc", "PLANAR_3R_OPTFLAGS=-Os"], capture_output=True,
+                         text=True, check=True).stdout
+    assert "-O0 -Os" in dry and "-funroll-loops" not in dry
 
 
 def test_firmware_check_command(tmp_path):

@@ -1,13 +1,27 @@
-# Builds the example against the generated library through its Makefile include.
-include ../../generated/an_hollerbach_2r/an_hollerbach_2r.mk
+# Builds the example against a generated library through its Makefile include:
+#   make ARM_DIR=path/to/generated/folder   (absolute, or relative to this folder)
+# The folder's <name>.mk gives the sources and include path; hybridgen_arm.h in it the names.
+ARM_DIR ?= ../../generated/an_hollerbach_2r
+ARM_MK := $(wildcard $(ARM_DIR)/*.mk)
+ifneq ($(words $(ARM_MK)),1)
+$(error ARM_DIR=$(ARM_DIR) is not a generated folder (no single <name>.mk in it))
+endif
+ARM_NAME := $(basename $(notdir $(ARM_MK)))
+ARM := $(shell echo '$(ARM_NAME)' | tr a-z A-Z)
+include $(ARM_MK)
 
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror
-CFLAGS += $(AN_HOLLERBACH_2R_INCLUDE)
-LDLIBS += $(AN_HOLLERBACH_2R_LDLIBS)
 BUILD ?= build
 
-$(BUILD)/control_loop: main.c $(AN_HOLLERBACH_2R_SOURCES) | $(BUILD)
-	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+$(BUILD)/control_loop: $(BUILD)/main.o $(BUILD)/$(ARM_NAME).o
+	$(CC) -o $@ $^ $($(ARM)_LDLIBS)
+
+$(BUILD)/main.o: main.c $(ARM_DIR)/hybridgen_arm.h | $(BUILD)
+	$(CC) $(CFLAGS) $($(ARM)_INCLUDE) -c -o $@ $<
+
+# The library with its own optimization flags, as the include sets them.
+$(BUILD)/$(ARM_NAME).o: $($(ARM)_SOURCES) | $(BUILD)
+	$(CC) $(CFLAGS) $($(ARM)_OPTFLAGS) $($(ARM)_INCLUDE) -c -o $@ $<
 
 $(BUILD):
 	mkdir -p $@

@@ -1,43 +1,96 @@
 /*
- * A 1 kHz hybrid position/force control loop on the paper's two-link arm, built against the
- * generated library in generated/an_hollerbach_2r (through its Makefile include or its
- * CMakeLists.txt). The "robot" here is the library's own forward dynamics, integrated with
- * semi-implicit Euler at the control rate, so the program runs anywhere.
+ * A 1 kHz hybrid position/force control loop for any generated arm, written once against the
+ * prefix-free names of hybridgen_arm.h (HG_NQ, hg_hybrid_step, ...), so the same file builds
+ * with whichever generated folder ARM_DIR names (Makefile or CMakeLists.txt beside this file).
+ * The "robot" is the library's own forward dynamics, integrated with semi-implicit Euler at the
+ * control rate, so the program runs anywhere.
  *
- * Task: hold y at its initial value (position-controlled, S = diag(0, 1)) while pushing
- * with 5 N along x (force-controlled). Free space: nothing pushes back, so the arm
- * accelerates along x, and the program reports how well y was held meanwhile. It exits
- * with status 1 if any library call reports an error.
+ * Task: from a configuration away from the joint limits' edges, hold every task row but the
+ * first at its initial value (position-controlled) while pushing with 5 N (or N m) along the
+ * first (force-controlled). Free space: nothing pushes back, so the arm moves along that row,
+ * and the program reports how well the other rows were held meanwhile.
+ *
+ * Gains: the same on every joint, kp = w^2 m and kv = 2 w m with w = 50 rad/s and
+ * m = 1 / trace(M^-1) at the start, a lower bound on the smallest eigenvalue of the inertia M:
+ * then M^-1 kv stays below 2 w = 100 /s in every direction, far inside the limit 2 / dt of a
+ * 1 kHz loop, for a 2-link toy and a 7-joint arm alike. (M^-1 e_i is the forward dynamics at
+ * rest under tau = g + e_i.)
+ *
+ * Errors: every failed call is printed with its status name. When the control law fails, the
+ * tick applies the fallback the header recommends instead, gravity compensation with joint
+ * damping, tau = g(q) - kv.qd, which holds the arm where it is (zero torque if even g fails).
+ * The program exits with status 1 if any call failed. `control_loop --bad-selection-at N`
+ * passes an invalid selection matrix at tick N, to show that path.
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 
-#include "an_hollerbach_2r.h"
+#include "hybridgen_arm.h"
 
-typedef an_hollerbach_2r_real real;
+typedef hg_real real;
 
-int main(void)
+enum { TICKS = 200 }; /* 0.2 s at 1 kHz */
+static const real DT = (real)0.001;
+static const real OMEGA = 50; /* rad/s, the closed loop's bandwidth */
+
+static int failures = 0;
+
+/* Print a failed call; returns the status (non-zero) or 0. */
+static int report(const char *call, int tick, int status)
 {
-  real q[2] = { 0.0, 1.0472 }, qd[2] = { 0.0, 0.0 }, tau[2], qdd[2], T_des[16], T[16];
-  const real S[4] = { 0, 0, 0, 1 }, f[2] = { 0, 0 }, f_des[2] = { 5.0, 0 };
-  const real kp[2] = { 2500, 400 }, kv[2] = { 300, 30 }, kf[2] = { 0, 0 };
-  const real dt = 0.001; /* 1 kHz */
-  real worst = 0;
-  if (an_hollerbach_2r_fk(q, T_des) != AN_HOLLERBACH_2R_OK) return 1;
-  for (int tick = 0; tick < 200; ++tick) { /* 0.2 s */
-    int status = an_hollerbach_2r_hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, AN_HOLLERBACH_2R_MIN_NORM, tau);
-    if (status != AN_HOLLERBACH_2R_OK) {
-      printf("hybrid_step failed at tick %d: status %d\n", tick, status);
-      return 1;
-    }
-    if (an_hollerbach_2r_forward_dynamics(q, qd, tau, qdd) != AN_HOLLERBACH_2R_OK) return 1;
-    for (int i = 0; i < 2; ++i) {
-      qd[i] += dt * qdd[i];
-      q[i] += dt * qd[i];
-    }
-    an_hollerbach_2r_fk(q, T);
-    if (fabs(T[7] - T_des[7]) > worst) worst = fabs(T[7] - T_des[7]);
+  if (status == HG_OK) return 0;
+  ++failures;
+  printf("tick %d: %s failed: %s (%d)\n", tick, call, HG_STATUS_NAME(status), status);
+  return status;
+}
+
+/* The fallback: gravity compensation with joint damping, tau = g(q) - kv.qd. */
+static void hold(const real q[HG_NQ], const real qd[HG_NQ], const real kv[HG_NQ], int tick, real tau[HG_NQ])
+{
+  real g[HG_NQ];
+  if (report("gravity", tick, hg_gravity(q, g))) return; /* tau is zero on error */
+  for (int i = 0; i < HG_NQ; ++i) tau[i] = g[i] - kv[i] * qd[i];
+}
+
+int main(int argc, char **argv)
+{
+  real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], g[HG_NQ], T_des[16], xe[HG_NT];
+  real kp[HG_NQ], kv[HG_NQ], S[HG_NT * HG_NT] = { 0 }, bad_S[HG_NT * HG_NT] = { 0 };
+  real f[HG_NT] = { 0 }, f_des[HG_NT] = { 0 }, kf[HG_NT] = { 0 };
+  real worst = 0, trace = 0;
+  int bad_tick = argc == 3 && strcmp(argv[1], "--bad-selection-at") == 0 ? atoi(argv[2]) : -1;
+  /* 0.5 rad (or m) on every joint, and -1.0 on the fourth, which bends a Panda-like elbow
+     into its range: a generic start, not singular for the bundled arms. */
+  for (int i = 0; i < HG_NQ; ++i) q[i] = (real)(i == 3 ? -1.0 : 0.5);
+  for (int i = 1; i < HG_NT; ++i) S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
+  for (int i = 0; i < HG_NT * HG_NT; ++i) bad_S[i] = (real)0.5; /* not idempotent */
+  f_des[0] = 5;
+  if (report("fk", -1, hg_fk(q, T_des)) || report("gravity", -1, hg_gravity(q, g))) return 1;
+  for (int i = 0; i < HG_NQ; ++i) { /* trace(M^-1): sum of (M^-1 e_i)_i */
+    for (int j = 0; j < HG_NQ; ++j) tau[j] = g[j] + (real)(i == j);
+    if (report("forward_dynamics", -1, hg_forward_dynamics(q, qd, tau, qdd))) return 1;
+    trace += qdd[i];
   }
-  printf("after 0.2 s: x moved %.4f m, largest y error %.2e m\n", T[3] - T_des[3], worst);
-  return 0;
+  for (int i = 0; i < HG_NQ; ++i) {
+    kp[i] = OMEGA * OMEGA / trace;
+    kv[i] = 2 * OMEGA / trace;
+  }
+  for (int tick = 0; tick < TICKS; ++tick) {
+    const real *selection = tick == bad_tick ? bad_S : S;
+    if (report("hybrid_step", tick, hg_hybrid_step(q, qd, T_des, selection, f, f_des, kp, kv, kf, HG_MIN_NORM, tau)))
+      hold(q, qd, kv, tick, tau);
+    if (report("forward_dynamics", tick, hg_forward_dynamics(q, qd, tau, qdd))) return 1; /* the simulation itself */
+    for (int i = 0; i < HG_NQ; ++i) {
+      qd[i] += DT * qdd[i];
+      q[i] += DT * qd[i];
+    }
+    if (report("pose_error", tick, hg_pose_error(q, T_des, xe))) continue;
+    for (int i = 1; i < HG_NT; ++i)
+      if (fabs((double)xe[i]) > worst) worst = (real)fabs((double)xe[i]);
+  }
+  printf("%s, %d joints: after 0.2 s, task row 0 moved %.4f (m or rad); largest error of the "
+         "position-controlled rows %.2e\n", HG_ARM_NAME, HG_NQ, -(double)xe[0], (double)worst);
+  return failures ? 1 : 0;
 }
