@@ -204,7 +204,7 @@ def check_arm(arm_path: Path, real: str, out: Path) -> dict:
 
 def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
     """Inputs for the cost runs: gen/verify.py's random cases with a 0/1 diagonal S (the usual
-    selection, which takes the fast path), rounded to the precision of ``real`` by the caller."""
+    selection, which takes the fast path); cost_source rounds them to float for a float library."""
     rng = np.random.default_rng(seed)
     cases = []
     for _ in range(n_cases):
@@ -268,9 +268,11 @@ def image_source(folder: Path, names=REAL_TIME) -> str:
 
 
 def _link(folder: Path, main: Path, elf: Path, real: str, optimization, extra=()) -> None:
-    """Link ``main`` with the library of ``folder``, startup code and newlib's libm/libc."""
+    """Link ``main`` with the library of ``folder``, startup code and newlib's libm/libc. Not
+    -ffreestanding, as a firmware project compiles the library: that would turn off GCC's
+    builtins (fabsf, sqrtf become calls) and count code no user runs."""
     name = read_manifest(folder)["name"]
-    command = ["arm-none-eabi-gcc", *TARGETS[real].flags, "-std=c99", *optimization, *extra, "-ffreestanding",
+    command = ["arm-none-eabi-gcc", *TARGETS[real].flags, "-std=c99", *optimization, *extra,
                "-nostdlib", "-T", str(FIRMWARE / "link.ld"), f"-I{folder}", str(FIRMWARE / "startup.c"),
                str(main), str(Path(folder) / f"{name}.c"), "-lm", "-lc", "-lgcc", "-o", str(elf)]
     built = subprocess.run(command, capture_output=True, text=True)

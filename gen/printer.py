@@ -82,14 +82,44 @@ def _row_major(sparsity: ca.Sparsity, nz: int) -> int:
     return rows[nz] * sparsity.size2() + cols[nz]
 
 
+def _sin_cos_pairs(function: ca.Function) -> dict[int, int]:
+    """Instruction -> the instruction that wrote its argument, for every sin and cos whose
+    argument (the same value, not just the same work variable, which CasADi reuses) has both."""
+    writer, seen, argument = {}, {}, {}
+    for k in range(function.n_instructions()):
+        op = function.instruction_id(k)
+        if op in (ca.OP_SIN, ca.OP_COS):
+            value = writer.get(function.instruction_input(k)[0])
+            argument[k] = value
+            seen.setdefault(value, set()).add(op)
+        if op != ca.OP_OUTPUT:
+            for r in function.instruction_output(k):
+                writer[r] = k
+    return {k: v for k, v in argument.items() if v is not None and len(seen[v]) == 2}
+
+
 def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single: bool) -> Kernel:
     """``single``: print float literals and libm's float functions (sinf, ...), so no
-    arithmetic is silently promoted to double."""
+    arithmetic is silently promoted to double.
+
+    The sine and cosine of one value are computed together by ``sin_cos`` (templates/
+    source.c.jinja: one argument reduction for both, cheaper than libm's two calls on a
+    microcontroller): at the first of the two, into ``s<k>`` and ``c<k>``, k the instruction that
+    wrote the argument; the second only reads its half."""
     inputs = _ports(function, function.n_in(), function.name_in, function.sparsity_in)
     outputs = _ports(function, function.n_out(), function.name_out, function.sparsity_out)
     lines, work, reads = [], set(), set()
+    pairs, paired = _sin_cos_pairs(function), []
     for k in range(function.n_instructions()):
         op, args, res = function.instruction_id(k), function.instruction_input(k), function.instruction_output(k)
+        if k in pairs:
+            value = pairs[k]
+            if value not in paired:
+                paired.append(value)
+                lines.append(f"sin_cos(w{args[0]}, &s{value}, &c{value});")
+            lines.append(f"w{res[0]} = {'s' if op == ca.OP_SIN else 'c'}{value};")
+            work.add(res[0])
+            continue
         if op == ca.OP_INPUT:
             index = _row_major(function.sparsity_in(args[0]), args[1])
             lines.append(f"w{res[0]} = {inputs[args[0]].name}[{index}];")
@@ -110,13 +140,20 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     params = [f"const {real} *{p.name}" for p in inputs] + [f"{real} *{p.name}" for p in outputs]
     body = []
     names = [f"w{i}" for i in sorted(work)]
+    names += [f"{half}{value}" for value in paired for half in "sc"]
     for start in range(0, len(names), 12):
         body.append(f"{real} {', '.join(names[start:start + 12])};")
     body += [f"(void){p.name}; /* this arm's result does not depend on {p.name} */"
              for i, p in enumerate(inputs) if i not in reads]
-    for p in outputs:
-        # Structural zeros are not in the instruction list: clear the whole array first.
-        body.append(f"for (int i = 0; i < {p.size}; ++i) {p.name}[i] = 0;")
+    for i, p in enumerate(outputs):
+        # Structural zeros are not in the instruction list: set them (only them: each entry is
+        # written once, which spares a microcontroller a store per entry).
+        written = {_row_major(function.sparsity_out(i), nz) for nz in range(function.sparsity_out(i).nnz())}
+        zeros = [e for e in range(p.size) if e not in written]
+        if len(zeros) == p.size:
+            body.append(f"for (int i = 0; i < {p.size}; ++i) {p.name}[i] = 0;")
+        else:
+            body += [f"{p.name}[{e}] = 0;" for e in zeros]
     body += lines
     source = (
         f"/* {doc} ({function.n_instructions()} instructions) */\n"

@@ -138,5 +138,31 @@ def test_firmware_check_command(tmp_path):
     result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "firmware-check", str(ROOT / "arms" / "planar_3r.yaml"),
                              "--out", str(tmp_path)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    rows = [line for line in result.stdout.splitlines() if line.startswith("| planar_3r")]
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| planar_3r | double") or
+            line.startswith("| planar_3r | float")]
     assert len(rows) == 2 and all("| yes |" in r and "ok, worst" in r for r in rows)
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert set(report) == {"planar_3r"} and set(report["planar_3r"]) == {"double", "float"}
+    for cost in report["planar_3r"].values():
+        assert set(cost["functions"]) == set(firmware.REAL_TIME)
+        assert all(isinstance(f["instructions"], int) and f["instructions"] > 0 for f in cost["functions"].values())
+        assert set(cost["image"]) == {"speed", "size"}
+        assert all(set(i) == {"flash", "ram"} for i in cost["image"].values())
+    assert "| planar_3r |" in (tmp_path / "report.md").read_text()
+
+
+def test_cost_on_target(folders):
+    """Instructions per call (calibrated inside instructions_per_call, which raises unless SysTick
+    ticks exactly 2^shift x 25 MHz per instruction) and the real-time image of the Panda in float.
+    hybrid_step computes fk, the Jacobian and more, so it costs more than either; the image
+    without the analysis functions is smaller than the whole library's code, and -Os smaller
+    than -O2 -funroll-loops."""
+    require("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
+    folder = folders[("panda", "float")]
+    cost = firmware.cost(armfile.load(ROOT / "arms" / "panda.yaml"), folder)
+    counts = {name: f["instructions"] for name, f in cost["functions"].items()}
+    assert list(counts) == list(firmware.REAL_TIME)
+    assert counts["hybrid_step"] > max(counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"])
+    assert counts["joint_error"] > counts["jacobian"] and counts["pose_error"] > counts["fk"]
+    library = firmware.cross_compile(folder, "panda", "float")["code_bytes"]
+    assert cost["image"]["size"]["flash"] < cost["image"]["speed"]["flash"] < library

@@ -4,10 +4,23 @@
 # The static library target "an_hollerbach_2r" (double, C99, libm only). In your project:
 #   add_subdirectory(path/to/this/folder an_hollerbach_2r)
 #   target_link_libraries(your_firmware PRIVATE an_hollerbach_2r)
+# It is compiled with the library's own optimization flags whatever the build type (the hybrid
+# step runs several times slower at -O0): the cache variable AN_HOLLERBACH_2R_OPTIMIZATION, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" for GCC and "-O2 -funroll-loops" for Clang.
+# Set it to change them, e.g. -DAN_HOLLERBACH_2R_OPTIMIZATION=-Os for the smallest code.
 cmake_minimum_required(VERSION 3.13)
 add_library(an_hollerbach_2r STATIC ${CMAKE_CURRENT_LIST_DIR}/an_hollerbach_2r.c)
 target_include_directories(an_hollerbach_2r PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 set_target_properties(an_hollerbach_2r PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  set(AN_HOLLERBACH_2R_DEFAULT_OPTIMIZATION "-O2;-funroll-loops;-fno-tree-loop-distribute-patterns")
+elseif(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(AN_HOLLERBACH_2R_DEFAULT_OPTIMIZATION "-O2;-funroll-loops")
+else()
+  set(AN_HOLLERBACH_2R_DEFAULT_OPTIMIZATION "")
+endif()
+set(AN_HOLLERBACH_2R_OPTIMIZATION "${AN_HOLLERBACH_2R_DEFAULT_OPTIMIZATION}" CACHE STRING "Compiler flags of the an_hollerbach_2r library (a ;-list)")
+target_compile_options(an_hollerbach_2r PRIVATE ${AN_HOLLERBACH_2R_OPTIMIZATION})
 find_library(AN_HOLLERBACH_2R_LIBM m)
 if(AN_HOLLERBACH_2R_LIBM)
   target_link_libraries(an_hollerbach_2r PUBLIC ${AN_HOLLERBACH_2R_LIBM})

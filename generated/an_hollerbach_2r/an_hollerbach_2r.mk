@@ -6,7 +6,16 @@
 #   CFLAGS += $(AN_HOLLERBACH_2R_INCLUDE)
 #   firmware.elf: main.o $(AN_HOLLERBACH_2R_SOURCES:.c=.o)
 #   LDLIBS += $(AN_HOLLERBACH_2R_LDLIBS)
+# The library's object is compiled with its own optimization flags (the hybrid step runs several
+# times slower at -O0), added after your CFLAGS so that they win: AN_HOLLERBACH_2R_OPTFLAGS, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" ("-O2 -funroll-loops" when $(CC) is Clang).
+# Set it before the include to change them (e.g. -Os), or empty for your CFLAGS alone; a rule of
+# your own for the object uses $(AN_HOLLERBACH_2R_OPTFLAGS) itself.
 AN_HOLLERBACH_2R_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 AN_HOLLERBACH_2R_SOURCES := $(AN_HOLLERBACH_2R_DIR)/an_hollerbach_2r.c
 AN_HOLLERBACH_2R_INCLUDE := -I$(AN_HOLLERBACH_2R_DIR)
 AN_HOLLERBACH_2R_LDLIBS := -lm
+ifeq ($(origin AN_HOLLERBACH_2R_OPTFLAGS),undefined)
+AN_HOLLERBACH_2R_OPTFLAGS := $(if $(findstring clang,$(shell $(CC) --version 2>/dev/null)),-O2 -funroll-loops,-O2 -funroll-loops -fno-tree-loop-distribute-patterns)
+endif
+$(AN_HOLLERBACH_2R_SOURCES:.c=.o): CFLAGS += $(AN_HOLLERBACH_2R_OPTFLAGS)

@@ -4,10 +4,23 @@
 # The static library target "panda" (double, C99, libm only). In your project:
 #   add_subdirectory(path/to/this/folder panda)
 #   target_link_libraries(your_firmware PRIVATE panda)
+# It is compiled with the library's own optimization flags whatever the build type (the hybrid
+# step runs several times slower at -O0): the cache variable PANDA_OPTIMIZATION, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" for GCC and "-O2 -funroll-loops" for Clang.
+# Set it to change them, e.g. -DPANDA_OPTIMIZATION=-Os for the smallest code.
 cmake_minimum_required(VERSION 3.13)
 add_library(panda STATIC ${CMAKE_CURRENT_LIST_DIR}/panda.c)
 target_include_directories(panda PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 set_target_properties(panda PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  set(PANDA_DEFAULT_OPTIMIZATION "-O2;-funroll-loops;-fno-tree-loop-distribute-patterns")
+elseif(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(PANDA_DEFAULT_OPTIMIZATION "-O2;-funroll-loops")
+else()
+  set(PANDA_DEFAULT_OPTIMIZATION "")
+endif()
+set(PANDA_OPTIMIZATION "${PANDA_DEFAULT_OPTIMIZATION}" CACHE STRING "Compiler flags of the panda library (a ;-list)")
+target_compile_options(panda PRIVATE ${PANDA_OPTIMIZATION})
 find_library(PANDA_LIBM m)
 if(PANDA_LIBM)
   target_link_libraries(panda PUBLIC ${PANDA_LIBM})

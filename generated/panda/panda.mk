@@ -6,7 +6,16 @@
 #   CFLAGS += $(PANDA_INCLUDE)
 #   firmware.elf: main.o $(PANDA_SOURCES:.c=.o)
 #   LDLIBS += $(PANDA_LDLIBS)
+# The library's object is compiled with its own optimization flags (the hybrid step runs several
+# times slower at -O0), added after your CFLAGS so that they win: PANDA_OPTFLAGS, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" ("-O2 -funroll-loops" when $(CC) is Clang).
+# Set it before the include to change them (e.g. -Os), or empty for your CFLAGS alone; a rule of
+# your own for the object uses $(PANDA_OPTFLAGS) itself.
 PANDA_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 PANDA_SOURCES := $(PANDA_DIR)/panda.c
 PANDA_INCLUDE := -I$(PANDA_DIR)
 PANDA_LDLIBS := -lm
+ifeq ($(origin PANDA_OPTFLAGS),undefined)
+PANDA_OPTFLAGS := $(if $(findstring clang,$(shell $(CC) --version 2>/dev/null)),-O2 -funroll-loops,-O2 -funroll-loops -fno-tree-loop-distribute-patterns)
+endif
+$(PANDA_SOURCES:.c=.o): CFLAGS += $(PANDA_OPTFLAGS)

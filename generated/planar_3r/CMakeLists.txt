@@ -4,10 +4,23 @@
 # The static library target "planar_3r" (double, C99, libm only). In your project:
 #   add_subdirectory(path/to/this/folder planar_3r)
 #   target_link_libraries(your_firmware PRIVATE planar_3r)
+# It is compiled with the library's own optimization flags whatever the build type (the hybrid
+# step runs several times slower at -O0): the cache variable PLANAR_3R_OPTIMIZATION, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" for GCC and "-O2 -funroll-loops" for Clang.
+# Set it to change them, e.g. -DPLANAR_3R_OPTIMIZATION=-Os for the smallest code.
 cmake_minimum_required(VERSION 3.13)
 add_library(planar_3r STATIC ${CMAKE_CURRENT_LIST_DIR}/planar_3r.c)
 target_include_directories(planar_3r PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 set_target_properties(planar_3r PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  set(PLANAR_3R_DEFAULT_OPTIMIZATION "-O2;-funroll-loops;-fno-tree-loop-distribute-patterns")
+elseif(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(PLANAR_3R_DEFAULT_OPTIMIZATION "-O2;-funroll-loops")
+else()
+  set(PLANAR_3R_DEFAULT_OPTIMIZATION "")
+endif()
+set(PLANAR_3R_OPTIMIZATION "${PLANAR_3R_DEFAULT_OPTIMIZATION}" CACHE STRING "Compiler flags of the planar_3r library (a ;-list)")
+target_compile_options(planar_3r PRIVATE ${PLANAR_3R_OPTIMIZATION})
 find_library(PLANAR_3R_LIBM m)
 if(PLANAR_3R_LIBM)
   target_link_libraries(planar_3r PUBLIC ${PLANAR_3R_LIBM})

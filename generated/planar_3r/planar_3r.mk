@@ -6,7 +6,16 @@
 #   CFLAGS += $(PLANAR_3R_INCLUDE)
 #   firmware.elf: main.o $(PLANAR_3R_SOURCES:.c=.o)
 #   LDLIBS += $(PLANAR_3R_LDLIBS)
+# The library's object is compiled with its own optimization flags (the hybrid step runs several
+# times slower at -O0), added after your CFLAGS so that they win: PLANAR_3R_OPTFLAGS, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" ("-O2 -funroll-loops" when $(CC) is Clang).
+# Set it before the include to change them (e.g. -Os), or empty for your CFLAGS alone; a rule of
+# your own for the object uses $(PLANAR_3R_OPTFLAGS) itself.
 PLANAR_3R_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 PLANAR_3R_SOURCES := $(PLANAR_3R_DIR)/planar_3r.c
 PLANAR_3R_INCLUDE := -I$(PLANAR_3R_DIR)
 PLANAR_3R_LDLIBS := -lm
+ifeq ($(origin PLANAR_3R_OPTFLAGS),undefined)
+PLANAR_3R_OPTFLAGS := $(if $(findstring clang,$(shell $(CC) --version 2>/dev/null)),-O2 -funroll-loops,-O2 -funroll-loops -fno-tree-loop-distribute-patterns)
+endif
+$(PLANAR_3R_SOURCES:.c=.o): CFLAGS += $(PLANAR_3R_OPTFLAGS)

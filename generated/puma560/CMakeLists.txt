@@ -4,10 +4,23 @@
 # The static library target "puma560" (double, C99, libm only). In your project:
 #   add_subdirectory(path/to/this/folder puma560)
 #   target_link_libraries(your_firmware PRIVATE puma560)
+# It is compiled with the library's own optimization flags whatever the build type (the hybrid
+# step runs several times slower at -O0): the cache variable PUMA560_OPTIMIZATION, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" for GCC and "-O2 -funroll-loops" for Clang.
+# Set it to change them, e.g. -DPUMA560_OPTIMIZATION=-Os for the smallest code.
 cmake_minimum_required(VERSION 3.13)
 add_library(puma560 STATIC ${CMAKE_CURRENT_LIST_DIR}/puma560.c)
 target_include_directories(puma560 PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 set_target_properties(puma560 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  set(PUMA560_DEFAULT_OPTIMIZATION "-O2;-funroll-loops;-fno-tree-loop-distribute-patterns")
+elseif(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(PUMA560_DEFAULT_OPTIMIZATION "-O2;-funroll-loops")
+else()
+  set(PUMA560_DEFAULT_OPTIMIZATION "")
+endif()
+set(PUMA560_OPTIMIZATION "${PUMA560_DEFAULT_OPTIMIZATION}" CACHE STRING "Compiler flags of the puma560 library (a ;-list)")
+target_compile_options(puma560 PRIVATE ${PUMA560_OPTIMIZATION})
 find_library(PUMA560_LIBM m)
 if(PUMA560_LIBM)
   target_link_libraries(puma560 PUBLIC ${PUMA560_LIBM})

@@ -6,7 +6,16 @@
 #   CFLAGS += $(PUMA560_INCLUDE)
 #   firmware.elf: main.o $(PUMA560_SOURCES:.c=.o)
 #   LDLIBS += $(PUMA560_LDLIBS)
+# The library's object is compiled with its own optimization flags (the hybrid step runs several
+# times slower at -O0), added after your CFLAGS so that they win: PUMA560_OPTFLAGS, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" ("-O2 -funroll-loops" when $(CC) is Clang).
+# Set it before the include to change them (e.g. -Os), or empty for your CFLAGS alone; a rule of
+# your own for the object uses $(PUMA560_OPTFLAGS) itself.
 PUMA560_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 PUMA560_SOURCES := $(PUMA560_DIR)/puma560.c
 PUMA560_INCLUDE := -I$(PUMA560_DIR)
 PUMA560_LDLIBS := -lm
+ifeq ($(origin PUMA560_OPTFLAGS),undefined)
+PUMA560_OPTFLAGS := $(if $(findstring clang,$(shell $(CC) --version 2>/dev/null)),-O2 -funroll-loops,-O2 -funroll-loops -fno-tree-loop-distribute-patterns)
+endif
+$(PUMA560_SOURCES:.c=.o): CFLAGS += $(PUMA560_OPTFLAGS)

@@ -4,10 +4,23 @@
 # The static library target "stanford" (double, C99, libm only). In your project:
 #   add_subdirectory(path/to/this/folder stanford)
 #   target_link_libraries(your_firmware PRIVATE stanford)
+# It is compiled with the library's own optimization flags whatever the build type (the hybrid
+# step runs several times slower at -O0): the cache variable STANFORD_OPTIMIZATION, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" for GCC and "-O2 -funroll-loops" for Clang.
+# Set it to change them, e.g. -DSTANFORD_OPTIMIZATION=-Os for the smallest code.
 cmake_minimum_required(VERSION 3.13)
 add_library(stanford STATIC ${CMAKE_CURRENT_LIST_DIR}/stanford.c)
 target_include_directories(stanford PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 set_target_properties(stanford PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  set(STANFORD_DEFAULT_OPTIMIZATION "-O2;-funroll-loops;-fno-tree-loop-distribute-patterns")
+elseif(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(STANFORD_DEFAULT_OPTIMIZATION "-O2;-funroll-loops")
+else()
+  set(STANFORD_DEFAULT_OPTIMIZATION "")
+endif()
+set(STANFORD_OPTIMIZATION "${STANFORD_DEFAULT_OPTIMIZATION}" CACHE STRING "Compiler flags of the stanford library (a ;-list)")
+target_compile_options(stanford PRIVATE ${STANFORD_OPTIMIZATION})
 find_library(STANFORD_LIBM m)
 if(STANFORD_LIBM)
   target_link_libraries(stanford PUBLIC ${STANFORD_LIBM})

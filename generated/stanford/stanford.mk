@@ -6,7 +6,16 @@
 #   CFLAGS += $(STANFORD_INCLUDE)
 #   firmware.elf: main.o $(STANFORD_SOURCES:.c=.o)
 #   LDLIBS += $(STANFORD_LDLIBS)
+# The library's object is compiled with its own optimization flags (the hybrid step runs several
+# times slower at -O0), added after your CFLAGS so that they win: STANFORD_OPTFLAGS, by default
+# "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" ("-O2 -funroll-loops" when $(CC) is Clang).
+# Set it before the include to change them (e.g. -Os), or empty for your CFLAGS alone; a rule of
+# your own for the object uses $(STANFORD_OPTFLAGS) itself.
 STANFORD_DIR := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
 STANFORD_SOURCES := $(STANFORD_DIR)/stanford.c
 STANFORD_INCLUDE := -I$(STANFORD_DIR)
 STANFORD_LDLIBS := -lm
+ifeq ($(origin STANFORD_OPTFLAGS),undefined)
+STANFORD_OPTFLAGS := $(if $(findstring clang,$(shell $(CC) --version 2>/dev/null)),-O2 -funroll-loops,-O2 -funroll-loops -fno-tree-loop-distribute-patterns)
+endif
+$(STANFORD_SOURCES:.c=.o): CFLAGS += $(STANFORD_OPTFLAGS)
