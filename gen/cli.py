@@ -211,21 +211,29 @@ def _firmware_check(args) -> int:
     print("| arm | real | target | compiles, libm only, no static state | undefined symbols | worst stack (bytes) "
           "| code (bytes) | QEMU vs numpy reference |")
     print("|---|---|---|---|---|---|---|---|")
-    failed = False
-    for arm in arms:
-        for real in ("double", "float"):
-            try:
-                row = firmware.check_arm(Path(arm), real, Path(args.out))
-            except BuildError as exc:
-                print(f"| {Path(arm).stem} | {real} | {firmware.TARGETS[real].cpu} | FAILED: {str(exc).splitlines()[-1]} "
-                      "| | | | |")
-                failed = True
-                continue
-            ok = row["allowed"] and row["qemu"].startswith("ok")
-            failed |= not ok
-            print(f"| {row['arm']} | {real} | {row['target']} | {'yes' if row['allowed'] else 'NO: ' + ' '.join(row['foreign'] + row['mutable'])} "
-                  f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} ({row['worst_stack_function']}) "
-                  f"| {row['code_bytes']} | {row['qemu']} |", flush=True)
+    failed, report = False, {}
+    with outdir.replacing(args.out, "firmware") as staging:
+        for arm in arms:
+            for real in ("double", "float"):
+                try:
+                    row = firmware.check_arm(Path(arm), real, staging)
+                except BuildError as exc:
+                    print(f"| {Path(arm).stem} | {real} | {firmware.TARGETS[real].cpu} | FAILED: {str(exc).splitlines()[-1]} "
+                          "| | | | |")
+                    failed = True
+                    continue
+                ok = row["allowed"] and row["qemu"].startswith("ok") and "cost" in row
+                failed |= not ok
+                if "cost" in row:
+                    report.setdefault(row["arm"], {})[real] = row["cost"]
+                print(f"| {row['arm']} | {real} | {row['target']} | {'yes' if row['allowed'] else 'NO: ' + ' '.join(row['foreign'] + row['mutable'])} "
+                      f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} ({row['worst_stack_function']}) "
+                      f"| {row['code_bytes']} | {row['qemu']}{'; cost ' + row['cost_error'] if 'cost_error' in row else ''} |",
+                      flush=True)
+        firmware.write_report(report, staging)
+    print()
+    print(firmware.report_markdown(report), end="")
+    print(f"hybridgen: wrote {args.out}/report.md and report.json")
     return 1 if failed else 0
 
 
@@ -348,9 +356,10 @@ def main(argv: list[str] | None = None) -> int:
     sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
     sf.set_defaults(run=_safety)
     fw = commands.add_parser("firmware-check", help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
-                             "report symbols, stack and size, and compare a QEMU run with the reference")
+                             "report symbols, stack and size, compare a QEMU run with the reference, and count "
+                             "the instructions per call and the image size of the real-time path")
     fw.add_argument("arms", nargs="*", type=_arm, help="arm files or bundled names [default: every bundled arm]")
-    fw.add_argument("--out", default="build/firmware", help="where the generated folders go")
+    fw.add_argument("--out", default="build/firmware", help="where the generated folders, report.md and report.json go")
     fw.set_defaults(run=_firmware_check)
     rb = commands.add_parser("robustness", help="malformed arm files, fault checks under ASan/UBSan and valgrind, "
                              "libFuzzer on every public function")
