@@ -55,10 +55,10 @@ def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "do
     compiled, so a refused, failed or interrupted run leaves it as it was.
     """
     arm = load_arm(arm_path, **options)
+    out = Path(out) if out is not None else Path("generated") / arm.name
+    outdir.check(out, "library")  # a refused OUT is the one line said, before any warning
     for line in arm.warnings if warn else ():
         warn(line)
-    out = Path(out) if out is not None else Path("generated") / arm.name
-    outdir.check(out, "library")
     files = generate(arm, real)
     with outdir.replacing(out, "library") as staging:
         for name, text in files.items():

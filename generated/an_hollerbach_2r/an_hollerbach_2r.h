@@ -61,8 +61,15 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 1120 bytes (an_hollerbach_2r_poles_batch, libm frames
- *   excluded), code 58717 bytes, data + bss 0 bytes.
- *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
+ *   excluded), code 64079 bytes, data + bss 0 bytes.
+ *   Per function: see manifest.json. The code size counts every function; an image that calls
+ *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
+ *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
+ *
+ * Build: compile an_hollerbach_2r.c optimized; CMakeLists.txt and an_hollerbach_2r.mk in this folder do, with
+ * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: AN_HOLLERBACH_2R_OPTIMIZATION and AN_HOLLERBACH_2R_OPTFLAGS).
+ * Never with -ffast-math: the NaN checks and the kernels' sine and cosine rely on IEEE arithmetic.
+ * hybridgen_arm.h beside this file gives every name below without the AN_HOLLERBACH_2R_ / an_hollerbach_2r_ prefix.
  */
 /*
  * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
@@ -152,6 +159,16 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define AN_HOLLERBACH_2R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+/* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
+#define AN_HOLLERBACH_2R_STATUS_NAME(status) \
+  ((status) == AN_HOLLERBACH_2R_OK ? "OK" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_NULL ? "ERR_NULL" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_NONFINITE ? "ERR_NONFINITE" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_BAD_FORMULATION ? "ERR_BAD_FORMULATION" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_SINGULAR ? "ERR_SINGULAR" : \
+  ((status) == AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
+  "unknown")))))))
 
 /* World -> tool homogeneous transform (m). */
 int an_hollerbach_2r_fk(const an_hollerbach_2r_real q[2], an_hollerbach_2r_real T[4*4]);

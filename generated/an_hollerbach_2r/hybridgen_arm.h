@@ -50,5 +50,10 @@ typedef an_hollerbach_2r_real hg_real;
 #define hg_poles_batch an_hollerbach_2r_poles_batch
 #define hg_sufficient_condition an_hollerbach_2r_sufficient_condition
 #define hg_sufficient_condition_batch an_hollerbach_2r_sufficient_condition_batch
+#define hg_saturate an_hollerbach_2r_saturate
+#define hg_hold an_hollerbach_2r_hold
+#define hg_null_space an_hollerbach_2r_null_space
+#define hg_closed_loop_contact an_hollerbach_2r_closed_loop_contact
+#define hg_poles_contact an_hollerbach_2r_poles_contact
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -50,5 +50,10 @@ typedef panda_real hg_real;
 #define hg_poles_batch panda_poles_batch
 #define hg_sufficient_condition panda_sufficient_condition
 #define hg_sufficient_condition_batch panda_sufficient_condition_batch
+#define hg_saturate panda_saturate
+#define hg_hold panda_hold
+#define hg_null_space panda_null_space
+#define hg_closed_loop_contact panda_closed_loop_contact
+#define hg_poles_contact panda_poles_contact
 
 #endif /* HYBRIDGEN_ARM_H */

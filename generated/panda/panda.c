@@ -26,37 +26,84 @@ static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
 /* ---------------------------------------------------------------- kernels */
 
+/* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
+   unless the build optimizes for size. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
+#define SIN_COS_INLINE inline __attribute__((always_inline))
+#else
+#define SIN_COS_INLINE inline
+#endif
+
+/*
+ * sin and cos of x together (the kernels need both for every revolute joint): one reduction
+ * x = n pi/2 + r, |r| <= pi/4, with pi/2 in two parts, the first of 33 bits so that its product
+ * with n is exact for |x| <= 1e5 (Cody-Waite, as fdlibm's medium-size reduction), then fdlibm's
+ * minimax polynomials of __kernel_sin and __kernel_cos on r, swapped and negated by the quadrant
+ * n mod 4: within 1 ulp (absolute, against glibc). Beyond 1e5 rad, libm's sin and cos. Needs
+ * IEEE arithmetic in the default rounding mode (no -ffast-math).
+ */
+static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
+{
+  if (!(fabs(x) <= 1e5)) {
+    *s = sin(x);
+    *c = cos(x);
+    return;
+  }
+  /* k = x / (pi/2) rounded to the nearest integer, by adding and subtracting 1.5 2^52 (the sum
+     is rounded to double on assignment, C99 6.3.1.8), exact for |x / (pi/2)| < 2^51 */
+  const real shifted = x * 6.36619772367581382433e-01 + 6755399441055744.0;
+  const real k = shifted - 6755399441055744.0;
+  const int n = (int)k;
+  const real r = (x - k * 1.57079632673412561417e+00) - k * 6.07710050650619224932e-11;
+  const real z = r * r;
+  const real sr = r + z * r * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
+                  z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
+  const real cr = 1 - (0.5 * z - z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 +
+                  z * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+  switch (n & 3) {
+  case 0: *s = sr; *c = cr; break;
+  case 1: *s = cr; *c = -sr; break;
+  case 2: *s = -sr; *c = -cr; break;
+  default: *s = -cr; *c = sr; break;
+  }
+}
+
 /* world -> tool transform (257 instructions) */
 static void panda_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
   real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
+  real s0, c0, s2, c2, s11, c11, s22, c22, s34, c34, s47, c47;
+  real s60, c60;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = 6.123233995736766e-17;
-  w0 = sin(w0);
+  w0 = s0;
   w6 = w5*w0;
-  w2 = sin(w2);
+  w2 = s2;
   w7 = w6*w2;
   w4 = w4-w7;
   w7 = q[2];
-  w8 = cos(w7);
+  sin_cos(w7, &s11, &c11);
+  w8 = c11;
   w9 = w4*w8;
   w10 = w1*w2;
   w11 = w6*w3;
   w10 = w10+w11;
   w11 = w5*w10;
   w11 = w11+w0;
-  w7 = sin(w7);
+  w7 = s11;
   w12 = w11*w7;
   w9 = w9-w12;
   w12 = q[3];
-  w13 = cos(w12);
+  sin_cos(w12, &s22, &c22);
+  w13 = c22;
   w14 = w9*w13;
   w6 = w10-w6;
   w4 = w4*w7;
@@ -64,11 +111,12 @@ static void panda_k_fk(const real *q, real *T)
   w4 = w4+w11;
   w11 = w5*w4;
   w11 = w6-w11;
-  w12 = sin(w12);
+  w12 = s22;
   w15 = w11*w12;
   w14 = w14+w15;
   w15 = q[4];
-  w16 = cos(w15);
+  sin_cos(w15, &s34, &c34);
+  w16 = c34;
   w17 = w14*w16;
   w11 = w11*w13;
   w18 = w9*w12;
@@ -77,11 +125,12 @@ static void panda_k_fk(const real *q, real *T)
   w6 = w5*w6;
   w4 = w4+w6;
   w18 = w18-w4;
-  w15 = sin(w15);
+  w15 = s34;
   w6 = w18*w15;
   w17 = w17+w6;
   w6 = q[5];
-  w19 = cos(w6);
+  sin_cos(w6, &s47, &c47);
+  w19 = c47;
   w20 = w17*w19;
   w18 = w18*w16;
   w21 = w14*w15;
@@ -90,11 +139,12 @@ static void panda_k_fk(const real *q, real *T)
   w22 = w5*w4;
   w22 = w11+w22;
   w21 = w21+w22;
-  w6 = sin(w6);
+  w6 = s47;
   w23 = w21*w6;
   w20 = w20+w23;
   w23 = q[6];
-  w24 = cos(w23);
+  sin_cos(w23, &s60, &c60);
+  w24 = c60;
   w25 = w20*w24;
   w21 = w21*w19;
   w17 = w17*w6;
@@ -103,7 +153,7 @@ static void panda_k_fk(const real *q, real *T)
   w22 = w5*w22;
   w22 = w22-w18;
   w17 = w17+w22;
-  w23 = sin(w23);
+  w23 = s60;
   w18 = w17*w23;
   w25 = w25+w18;
   T[0] = w25;
@@ -298,29 +348,37 @@ static void panda_k_jacobian(const real *q, real *J)
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
   real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-  real w36;
-  for (int i = 0; i < 42; ++i) J[i] = 0;
+  real w36, s2, c2, s4, c4, s6, c6, s15, c15, s40, c40, s53;
+  real c53;
+  J[6] = 0;
+  J[13] = 0;
+  J[14] = 0;
+  J[20] = 0;
   w0 = 0.107;
   w1 = 6.123233995736766e-17;
   w2 = q[3];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = q[1];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = q[0];
-  w7 = cos(w6);
+  sin_cos(w6, &s6, &c6);
+  w7 = c6;
   w8 = w1*w7;
   w9 = w5*w8;
-  w4 = sin(w4);
-  w6 = sin(w6);
+  w4 = s4;
+  w6 = s6;
   w10 = w4*w6;
   w9 = w9-w10;
   w10 = w9-w8;
   w11 = q[2];
-  w12 = cos(w11);
+  sin_cos(w11, &s15, &c15);
+  w12 = c15;
   w13 = w1*w9;
   w13 = w13+w7;
   w14 = w12*w13;
-  w11 = sin(w11);
+  w11 = s15;
   w15 = w5*w6;
   w16 = w4*w8;
   w15 = w15+w16;
@@ -329,7 +387,7 @@ static void panda_k_jacobian(const real *q, real *J)
   w16 = w1*w14;
   w16 = w10-w16;
   w17 = w3*w16;
-  w2 = sin(w2);
+  w2 = s2;
   w15 = w12*w15;
   w13 = w11*w13;
   w15 = w15+w13;
@@ -341,11 +399,12 @@ static void panda_k_jacobian(const real *q, real *J)
   w10 = w17+w10;
   w13 = w1*w10;
   w18 = q[4];
-  w19 = cos(w18);
+  sin_cos(w18, &s40, &c40);
+  w19 = c40;
   w20 = w1*w17;
   w20 = w20-w14;
   w21 = w19*w20;
-  w18 = sin(w18);
+  w18 = s40;
   w16 = w2*w16;
   w22 = w3*w15;
   w16 = w16-w22;
@@ -354,11 +413,12 @@ static void panda_k_jacobian(const real *q, real *J)
   w13 = w13-w21;
   w13 = w1*w13;
   w22 = q[5];
-  w23 = cos(w22);
+  sin_cos(w22, &s53, &c53);
+  w23 = c53;
   w21 = w1*w21;
   w21 = w21+w10;
   w10 = w23*w21;
-  w22 = sin(w22);
+  w22 = s53;
   w24 = w19*w16;
   w20 = w18*w20;
   w24 = w24+w20;
@@ -1054,15 +1114,16 @@ static void panda_k_inertia(const real *q, real *M)
   real w228, w229, w230, w231, w232, w233, w234, w235, w236, w237, w238, w239;
   real w240, w241, w242, w243, w244, w245, w246, w247, w248, w249, w250, w251;
   real w252, w253, w254, w255, w256, w257, w258, w259, w260, w261, w262, w263;
-  real w264, w265, w266;
-  for (int i = 0; i < 49; ++i) M[i] = 0;
+  real w264, w265, w266, s2, c2, s20, c20, s86, c86, s170, c170, s265;
+  real c265, s352, c352, s435, c435;
   w0 = 4.970684;
   w1 = 0.003875;
   w2 = q[0];
-  w3 = sin(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = s2;
   w4 = w1*w3;
   w5 = 0.002081;
-  w2 = cos(w2);
+  w2 = c2;
   w6 = w5*w2;
   w4 = w4+w6;
   w4 = w4*w4;
@@ -1077,9 +1138,10 @@ static void panda_k_inertia(const real *q, real *M)
   w4 = 0.646926;
   w1 = -0.003141;
   w5 = q[1];
-  w6 = cos(w5);
+  sin_cos(w5, &s20, &c20);
+  w6 = c20;
   w7 = w6*w3;
-  w5 = sin(w5);
+  w5 = s20;
   w8 = 6.123233995736766e-17;
   w9 = w8*w2;
   w10 = w5*w9;
@@ -1143,9 +1205,10 @@ static void panda_k_inertia(const real *q, real *M)
   w29 = w24*w27;
   w30 = 0.027518;
   w31 = q[2];
-  w32 = cos(w31);
+  sin_cos(w31, &s86, &c86);
+  w32 = c86;
   w33 = w32*w7;
-  w31 = sin(w31);
+  w31 = s86;
   w34 = w8*w12;
   w34 = w34+w2;
   w35 = w31*w34;
@@ -1227,11 +1290,12 @@ static void panda_k_inertia(const real *q, real *M)
   w37 = 3.587895;
   w59 = -0.05317;
   w60 = q[3];
-  w61 = sin(w60);
+  sin_cos(w60, &s170, &c170);
+  w61 = s170;
   w62 = w8*w34;
   w62 = w27-w62;
   w63 = w61*w62;
-  w60 = cos(w60);
+  w60 = c170;
   w64 = w60*w33;
   w63 = w63-w64;
   w64 = w59*w63;
@@ -1322,9 +1386,10 @@ static void panda_k_inertia(const real *q, real *M)
   w85 = w85-w33;
   w33 = -0.011953;
   w88 = q[4];
-  w89 = cos(w88);
+  sin_cos(w88, &s265, &c265);
+  w89 = c265;
   w90 = w89*w63;
-  w88 = sin(w88);
+  w88 = s265;
   w91 = w8*w62;
   w91 = w91-w34;
   w92 = w88*w91;
@@ -1409,9 +1474,10 @@ static void panda_k_inertia(const real *q, real *M)
   w34 = 1.666555;
   w111 = 0.060149;
   w112 = q[5];
-  w113 = cos(w112);
+  sin_cos(w112, &s352, &c352);
+  w113 = c352;
   w114 = w113*w90;
-  w112 = sin(w112);
+  w112 = s352;
   w115 = w8*w91;
   w115 = w115+w62;
   w116 = w112*w115;
@@ -1492,10 +1558,11 @@ static void panda_k_inertia(const real *q, real *M)
   w128 = 3.7717284443539756e-18;
   w129 = -0.004252;
   w130 = q[6];
-  w131 = cos(w130);
+  sin_cos(w130, &s435, &c435);
+  w131 = c435;
   w132 = w129*w131;
   w133 = 0.010517;
-  w130 = sin(w130);
+  w130 = s435;
   w134 = w133*w130;
   w132 = w132+w134;
   w128 = w128+w132;
@@ -4722,24 +4789,28 @@ static void panda_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  real w24, w25, w26, w27;
-  for (int i = 0; i < 7; ++i) g[i] = 0;
+  real w24, w25, w26, w27, s2, c2, s4, c4, s7, c7, s11, c11;
+  real s22, c22, s44, c44;
   w0 = 0.0;
   g[0] = w0;
   w0 = q[1];
-  w1 = cos(w0);
+  sin_cos(w0, &s2, &c2);
+  w1 = c2;
   w2 = q[2];
-  w3 = sin(w2);
+  sin_cos(w2, &s4, &c4);
+  w3 = s4;
   w4 = 6.123233995736766e-17;
   w5 = q[3];
-  w6 = cos(w5);
+  sin_cos(w5, &s7, &c7);
+  w6 = c7;
   w7 = 2.7214796531200106e-17;
   w8 = -0.030680181926639998;
   w9 = q[6];
-  w10 = cos(w9);
+  sin_cos(w9, &s11, &c11);
+  w10 = c11;
   w11 = w8*w10;
   w12 = 0.07588510661394;
-  w9 = sin(w9);
+  w9 = s11;
   w13 = w12*w9;
   w11 = w11+w13;
   w7 = w7+w11;
@@ -4747,14 +4818,15 @@ static void panda_k_gravity(const real *q, real *g)
   w7 = w7+w13;
   w13 = w4*w7;
   w14 = q[5];
-  w15 = cos(w14);
+  sin_cos(w14, &s22, &c22);
+  w15 = c22;
   w16 = -0.44445135609954;
   w11 = w4*w11;
   w16 = w16+w11;
   w11 = -0.23079748553235;
   w16 = w16+w11;
   w11 = w15*w16;
-  w14 = sin(w14);
+  w14 = s22;
   w17 = 0.030680181926639998;
   w18 = w17*w9;
   w19 = w12*w10;
@@ -4769,13 +4841,14 @@ static void panda_k_gravity(const real *q, real *g)
   w19 = -0.46226374360362005;
   w13 = w13+w19;
   w19 = q[4];
-  w20 = cos(w19);
+  sin_cos(w19, &s44, &c44);
+  w20 = c44;
   w11 = w4*w11;
   w11 = w11-w7;
   w7 = 0.4938694651269;
   w11 = w11+w7;
   w7 = w20*w11;
-  w19 = sin(w19);
+  w19 = s44;
   w21 = w15*w18;
   w22 = w14*w16;
   w21 = w21-w22;
@@ -4790,7 +4863,7 @@ static void panda_k_gravity(const real *q, real *g)
   w23 = 3.67526164252905;
   w22 = w22+w23;
   w23 = w6*w22;
-  w5 = sin(w5);
+  w5 = s7;
   w24 = w20*w21;
   w25 = w19*w11;
   w24 = w24-w25;
@@ -4811,7 +4884,7 @@ static void panda_k_gravity(const real *q, real *g)
   w7 = 1.24321310088048;
   w25 = w25+w7;
   w7 = w3*w25;
-  w2 = cos(w2);
+  w2 = c4;
   w26 = w6*w24;
   w27 = w5*w22;
   w26 = w26-w27;
@@ -4824,7 +4897,7 @@ static void panda_k_gravity(const real *q, real *g)
   w27 = 0.019933866692460004;
   w7 = w7+w27;
   w7 = w1*w7;
-  w0 = sin(w0);
+  w0 = s2;
   w13 = w4*w13;
   w13 = w13+w23;
   w23 = -2.10629159367048;
@@ -4967,14 +5040,16 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   real w312, w313, w314, w315, w316, w317, w318, w319, w320, w321, w322, w323;
   real w324, w325, w326, w327, w328, w329, w330, w331, w332, w333, w334, w335;
   real w336, w337, w338, w339, w340, w341, w342, w343, w344, w345, w346, w347;
-  real w348, w349, w350, w351, w352, w353, w354, w355, w356, w357, w358;
-  for (int i = 0; i < 7; ++i) c[i] = 0;
+  real w348, w349, w350, w351, w352, w353, w354, w355, w356, w357, w358, s1;
+  real c1, s29, c29, s260, c260, s613, c613, s1064, c1064, s1619, c1619, s2199;
+  real c2199;
   w0 = 0.003875;
   w1 = q[0];
-  w2 = sin(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = s1;
   w3 = w0*w2;
   w4 = 0.002081;
-  w1 = cos(w1);
+  w1 = c1;
   w5 = w4*w1;
   w3 = w3+w5;
   w5 = 4.970684;
@@ -4999,9 +5074,10 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w3 = w3-w8;
   w8 = -0.003141;
   w5 = q[1];
-  w0 = cos(w5);
+  sin_cos(w5, &s29, &c29);
+  w0 = c29;
   w4 = w0*w2;
-  w5 = sin(w5);
+  w5 = s29;
   w10 = 6.123233995736766e-17;
   w11 = w10*w1;
   w12 = w5*w11;
@@ -5230,9 +5306,10 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w43 = w12*w57;
   w29 = 0.027518;
   w28 = q[2];
-  w39 = cos(w28);
+  sin_cos(w28, &s260, &c260);
+  w39 = c260;
   w62 = w39*w4;
-  w28 = sin(w28);
+  w28 = s260;
   w63 = w10*w14;
   w63 = w63+w1;
   w64 = w28*w63;
@@ -5583,11 +5660,12 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w3 = w3+w43;
   w43 = -0.05317;
   w130 = q[3];
-  w108 = sin(w130);
+  sin_cos(w130, &s613, &c613);
+  w108 = s613;
   w104 = w10*w66;
   w104 = w57-w104;
   w113 = w108*w104;
-  w130 = cos(w130);
+  w130 = c613;
   w136 = w130*w62;
   w113 = w113-w136;
   w136 = w43*w113;
@@ -6034,9 +6112,10 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w201 = w201-w140;
   w140 = -0.011953;
   w181 = q[4];
-  w207 = cos(w181);
+  sin_cos(w181, &s1064, &c1064);
+  w207 = c1064;
   w208 = w207*w113;
-  w181 = sin(w181);
+  w181 = s1064;
   w209 = w10*w138;
   w209 = w209-w66;
   w210 = w181*w209;
@@ -6589,9 +6668,10 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w3 = w3+w210;
   w210 = 0.060149;
   w280 = q[5];
-  w253 = cos(w280);
+  sin_cos(w280, &s1619, &c1619);
+  w253 = c1619;
   w251 = w253*w208;
-  w280 = sin(w280);
+  w280 = s1619;
   w260 = w10*w212;
   w260 = w260+w138;
   w286 = w280*w260;
@@ -7169,10 +7249,11 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
   w309 = 3.7717284443539756e-18;
   w35 = -0.004252;
   w238 = q[6];
-  w78 = cos(w238);
+  sin_cos(w238, &s2199, &c2199);
+  w78 = c2199;
   w315 = w35*w78;
   w316 = 0.010517;
-  w238 = sin(w238);
+  w238 = s2199;
   w317 = w316*w238;
   w315 = w315+w317;
   w309 = w309+w315;
@@ -9270,34 +9351,40 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
   real w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71;
   real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
   real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
-  real w96, w97, w98, w99, w100, w101;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
-  for (int i = 0; i < 42; ++i) J[i] = 0;
-  for (int i = 0; i < 7; ++i) g[i] = 0;
+  real w96, w97, w98, w99, w100, w101, s0, c0, s2, c2, s11, c11;
+  real s22, c22, s34, c34, s47, c47, s60, c60;
+  J[6] = 0;
+  J[13] = 0;
+  J[14] = 0;
+  J[20] = 0;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = 6.123233995736766e-17;
-  w0 = sin(w0);
+  w0 = s0;
   w6 = w5*w0;
-  w2 = sin(w2);
+  w2 = s2;
   w7 = w6*w2;
   w4 = w4-w7;
   w7 = q[2];
-  w8 = cos(w7);
+  sin_cos(w7, &s11, &c11);
+  w8 = c11;
   w9 = w4*w8;
   w10 = w1*w2;
   w11 = w6*w3;
   w10 = w10+w11;
   w11 = w5*w10;
   w11 = w11+w0;
-  w7 = sin(w7);
+  w7 = s11;
   w12 = w11*w7;
   w9 = w9-w12;
   w12 = q[3];
-  w13 = cos(w12);
+  sin_cos(w12, &s22, &c22);
+  w13 = c22;
   w14 = w9*w13;
   w15 = w10-w6;
   w16 = w4*w7;
@@ -9305,11 +9392,12 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
   w16 = w16+w11;
   w11 = w5*w16;
   w11 = w15-w11;
-  w12 = sin(w12);
+  w12 = s22;
   w17 = w11*w12;
   w18 = w14+w17;
   w19 = q[4];
-  w20 = cos(w19);
+  sin_cos(w19, &s34, &c34);
+  w20 = c34;
   w21 = w18*w20;
   w11 = w11*w13;
   w22 = w9*w12;
@@ -9318,11 +9406,12 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
   w23 = w5*w15;
   w23 = w16+w23;
   w22 = w22-w23;
-  w19 = sin(w19);
+  w19 = s34;
   w24 = w22*w19;
   w25 = w21+w24;
   w26 = q[5];
-  w27 = cos(w26);
+  sin_cos(w26, &s47, &c47);
+  w27 = c47;
   w28 = w25*w27;
   w22 = w22*w20;
   w29 = w18*w19;
@@ -9331,11 +9420,12 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
   w30 = w5*w23;
   w30 = w11+w30;
   w29 = w29+w30;
-  w26 = sin(w26);
+  w26 = s47;
   w31 = w29*w26;
   w32 = w28+w31;
   w33 = q[6];
-  w34 = cos(w33);
+  sin_cos(w33, &s60, &c60);
+  w34 = c60;
   w35 = w32*w34;
   w29 = w29*w27;
   w25 = w25*w26;
@@ -9344,7 +9434,7 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
   w36 = w5*w30;
   w36 = w36-w22;
   w25 = w25+w36;
-  w33 = sin(w33);
+  w33 = s60;
   w37 = w25*w33;
   w35 = w35+w37;
   T[0] = w35;
@@ -10257,26 +10347,28 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
   real w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131;
   real w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143;
   real w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155;
-  real w156, w157, w158, w159, w160, w161;
-  for (int i = 0; i < 49; ++i) K[i] = 0;
-  for (int i = 0; i < 49; ++i) D[i] = 0;
+  real w156, w157, w158, w159, w160, w161, s4, c4, s8, c8, s15, c15;
+  real s28, c28, s41, c41, s54, c54, s67, c67;
   w0 = kp[0];
   w1 = P[3];
   w2 = 0.5;
   w3 = 6.123233995736766e-17;
   w4 = q[1];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = w3*w5;
   w6 = w3-w6;
   w7 = q[2];
-  w8 = sin(w7);
+  sin_cos(w7, &s8, &c8);
+  w8 = s8;
   w9 = w6*w8;
-  w4 = sin(w4);
-  w7 = cos(w7);
+  w4 = s4;
+  w7 = c8;
   w10 = w4*w7;
   w11 = w9-w10;
   w12 = q[3];
-  w13 = cos(w12);
+  sin_cos(w12, &s15, &c15);
+  w13 = c15;
   w14 = w11*w13;
   w15 = w4*w8;
   w6 = w6*w7;
@@ -10285,11 +10377,12 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
   w18 = 3.749399456654644e-33;
   w18 = w5+w18;
   w17 = w17+w18;
-  w12 = sin(w12);
+  w12 = s15;
   w19 = w17*w12;
   w20 = w14+w19;
   w21 = q[4];
-  w22 = cos(w21);
+  sin_cos(w21, &s28, &c28);
+  w22 = c28;
   w23 = w20*w22;
   w17 = w17*w13;
   w11 = w11*w12;
@@ -10298,11 +10391,12 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
   w24 = w3*w18;
   w24 = w24-w16;
   w11 = w11-w24;
-  w21 = sin(w21);
+  w21 = s28;
   w16 = w11*w21;
   w25 = w23+w16;
   w26 = q[5];
-  w27 = cos(w26);
+  sin_cos(w26, &s41, &c41);
+  w27 = c41;
   w28 = w25*w27;
   w11 = w11*w22;
   w20 = w20*w21;
@@ -10311,11 +10405,12 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
   w29 = w3*w24;
   w29 = w17+w29;
   w20 = w20+w29;
-  w26 = sin(w26);
+  w26 = s41;
   w30 = w20*w26;
   w31 = w28+w30;
   w32 = q[6];
-  w33 = cos(w32);
+  sin_cos(w32, &s54, &c54);
+  w33 = c54;
   w34 = w31*w33;
   w20 = w20*w27;
   w25 = w25*w26;
@@ -10324,13 +10419,14 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
   w35 = w3*w29;
   w35 = w35-w11;
   w25 = w25+w35;
-  w32 = sin(w32);
+  w32 = s54;
   w36 = w25*w32;
   w37 = w34+w36;
   w38 = q[0];
-  w39 = cos(w38);
+  sin_cos(w38, &s67, &c67);
+  w39 = c67;
   w40 = w5*w39;
-  w38 = sin(w38);
+  w38 = s67;
   w41 = w3*w38;
   w42 = w4*w41;
   w40 = w40-w42;
@@ -12394,29 +12490,33 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   real w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191;
   real w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203;
   real w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215;
-  real w216, w217, w218, w219, w220;
-  for (int i = 0; i < 49; ++i) Kc[i] = 0;
+  real w216, w217, w218, w219, w220, s2, c2, s4, c4, s6, c6, s15;
+  real c15, s40, c40, s53, c53, s279, c279;
   w0 = 0.107;
   w1 = 6.123233995736766e-17;
   w2 = q[3];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = q[1];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = q[0];
-  w7 = cos(w6);
+  sin_cos(w6, &s6, &c6);
+  w7 = c6;
   w8 = w1*w7;
   w9 = w5*w8;
-  w4 = sin(w4);
-  w6 = sin(w6);
+  w4 = s4;
+  w6 = s6;
   w10 = w4*w6;
   w9 = w9-w10;
   w10 = w9-w8;
   w11 = q[2];
-  w12 = cos(w11);
+  sin_cos(w11, &s15, &c15);
+  w12 = c15;
   w13 = w1*w9;
   w13 = w13+w7;
   w14 = w12*w13;
-  w11 = sin(w11);
+  w11 = s15;
   w15 = w5*w6;
   w16 = w4*w8;
   w15 = w15+w16;
@@ -12425,7 +12525,7 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   w16 = w1*w14;
   w16 = w10-w16;
   w17 = w3*w16;
-  w2 = sin(w2);
+  w2 = s2;
   w15 = w12*w15;
   w13 = w11*w13;
   w15 = w15+w13;
@@ -12437,11 +12537,12 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   w10 = w17+w10;
   w13 = w1*w10;
   w18 = q[4];
-  w19 = cos(w18);
+  sin_cos(w18, &s40, &c40);
+  w19 = c40;
   w20 = w1*w17;
   w20 = w20-w14;
   w21 = w19*w20;
-  w18 = sin(w18);
+  w18 = s40;
   w16 = w2*w16;
   w22 = w3*w15;
   w16 = w16-w22;
@@ -12450,11 +12551,12 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   w13 = w13-w21;
   w22 = w1*w13;
   w23 = q[5];
-  w24 = cos(w23);
+  sin_cos(w23, &s53, &c53);
+  w24 = c53;
   w21 = w1*w21;
   w21 = w21+w10;
   w10 = w24*w21;
-  w23 = sin(w23);
+  w23 = s53;
   w25 = w19*w16;
   w20 = w18*w20;
   w25 = w25+w20;
@@ -12676,7 +12778,8 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   w87 = w81*w23;
   w88 = w85+w87;
   w89 = q[6];
-  w90 = cos(w89);
+  sin_cos(w89, &s279, &c279);
+  w90 = c279;
   w91 = w88*w90;
   w81 = w81*w24;
   w84 = w84*w23;
@@ -12685,7 +12788,7 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
   w92 = w1*w86;
   w92 = w92-w74;
   w84 = w84+w92;
-  w89 = sin(w89);
+  w89 = s279;
   w93 = w84*w89;
   w94 = w91+w93;
   w95 = w90*w42;
@@ -14996,11 +15099,13 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
 #define ALWAYS_INLINE inline
 #endif
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
+   finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
 static int all_finite(const real *x, int n)
 {
-  for (int i = 0; i < n; ++i)
-    if (!isfinite(x[i])) return 0;
-  return 1;
+  real sum = 0;
+  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
+  return sum == 0;
 }
 
 static void zero(real *x, int n)
@@ -15124,14 +15229,15 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
 static int diagonal_selection(const real *S, int *rows)
 {
   int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j) exact &= i == j || S[i * NT + j] == 0;
+    for (int j = 0; j < NT; ++j) off += i == j ? 0 : fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
   }
-  return exact ? k : -1;
+  return exact && off == 0 ? k : -1;
 }
 
 /* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
@@ -15331,16 +15437,22 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
       }
-      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J), z scattered back to the selected
-         rows for a 0/1 diagonal S. (Written as two loops, not three branches: the branches grew
-         the Panda's worst Cortex-M7 stack from 3784 to 4024 bytes.) */
+      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
+         from the k selected rows of J alone (the other rows of v are zero). (The general case
+         written as two loops, not three branches: the branches grew the Panda's worst Cortex-M7
+         stack from 3784 to 4024 bytes.) */
+      if (diagonal) {
+        for (int j = 0; j < NQ; ++j) {
+          real x = 0;
+          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
+          Y[j * ncols + col] = x;
+        }
+        continue;
+      }
       for (int i = 0; i < NT; ++i)
         v[i] = !min_norm ? z[i] : 0;
       for (int a = 0; a < k && min_norm; ++a)
-        if (diagonal)
-          v[rows[a]] = z[a];
-        else
-          for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
+        for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
       for (int j = 0; j < NQ; ++j) {
         real x = 0;
         for (int i = 0; i < NT; ++i) x += J[i * NQ + j] * v[i];
@@ -16021,19 +16133,28 @@ int panda_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[16],
   panda_k_control_terms(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array: measured ~15 ns (3 %) faster on the Panda. */
+     into a separate array: measured ~15 ns (3 %) faster on the Panda. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed. */
+  const int diagonal = formulation == PANDA_MIN_NORM && sel.k >= 0;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    if (!diagonal || S[i * NT + i] == 1)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     errors[2 * i] = xe[i];
     errors[2 * i + 1] = -velocity;
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != PANDA_OK) return status;
-  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
+  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T; for a 0/1 diagonal S,
+     (I - S) fs keeps the rows with S_ii = 0. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  if (sel.k >= 0)
+    for (int i = 0; i < NT; ++i) fsel[i] = S[i * NT + i] == 1 ? 0 : fs[i];
+  else {
+    matvec(S, fs, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  }
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];

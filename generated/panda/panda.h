@@ -60,9 +60,16 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 4128 bytes (panda_hybrid_step, libm frames
- *   excluded), code 270792 bytes, data + bss 0 bytes.
- *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
+ *   worst-case stack 4288 bytes (panda_hybrid_step, libm frames
+ *   excluded), code 297874 bytes, data + bss 0 bytes.
+ *   Per function: see manifest.json. The code size counts every function; an image that calls
+ *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
+ *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
+ *
+ * Build: compile panda.c optimized; CMakeLists.txt and panda.mk in this folder do, with
+ * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: PANDA_OPTIMIZATION and PANDA_OPTFLAGS).
+ * Never with -ffast-math: the NaN checks and the kernels' sine and cosine rely on IEEE arithmetic.
+ * hybridgen_arm.h beside this file gives every name below without the PANDA_ / panda_ prefix.
  */
 /*
  * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
@@ -152,6 +159,16 @@ typedef double panda_real;
 #define PANDA_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PANDA_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PANDA_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+/* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
+#define PANDA_STATUS_NAME(status) \
+  ((status) == PANDA_OK ? "OK" : \
+  ((status) == PANDA_ERR_NULL ? "ERR_NULL" : \
+  ((status) == PANDA_ERR_NONFINITE ? "ERR_NONFINITE" : \
+  ((status) == PANDA_ERR_BAD_FORMULATION ? "ERR_BAD_FORMULATION" : \
+  ((status) == PANDA_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
+  ((status) == PANDA_ERR_SINGULAR ? "ERR_SINGULAR" : \
+  ((status) == PANDA_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
+  "unknown")))))))
 
 /* World -> tool homogeneous transform (m). */
 int panda_fk(const panda_real q[7], panda_real T[4*4]);

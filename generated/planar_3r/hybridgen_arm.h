@@ -50,5 +50,10 @@ typedef planar_3r_real hg_real;
 #define hg_poles_batch planar_3r_poles_batch
 #define hg_sufficient_condition planar_3r_sufficient_condition
 #define hg_sufficient_condition_batch planar_3r_sufficient_condition_batch
+#define hg_saturate planar_3r_saturate
+#define hg_hold planar_3r_hold
+#define hg_null_space planar_3r_null_space
+#define hg_closed_loop_contact planar_3r_closed_loop_contact
+#define hg_poles_contact planar_3r_poles_contact
 
 #endif /* HYBRIDGEN_ARM_H */

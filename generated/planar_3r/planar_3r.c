@@ -26,27 +26,72 @@ static const int TASK_ROWS[NT] = { 0, 1 };
 
 /* ---------------------------------------------------------------- kernels */
 
+/* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
+   unless the build optimizes for size. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
+#define SIN_COS_INLINE inline __attribute__((always_inline))
+#else
+#define SIN_COS_INLINE inline
+#endif
+
+/*
+ * sin and cos of x together (the kernels need both for every revolute joint): one reduction
+ * x = n pi/2 + r, |r| <= pi/4, with pi/2 in two parts, the first of 33 bits so that its product
+ * with n is exact for |x| <= 1e5 (Cody-Waite, as fdlibm's medium-size reduction), then fdlibm's
+ * minimax polynomials of __kernel_sin and __kernel_cos on r, swapped and negated by the quadrant
+ * n mod 4: within 1 ulp (absolute, against glibc). Beyond 1e5 rad, libm's sin and cos. Needs
+ * IEEE arithmetic in the default rounding mode (no -ffast-math).
+ */
+static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
+{
+  if (!(fabs(x) <= 1e5)) {
+    *s = sin(x);
+    *c = cos(x);
+    return;
+  }
+  /* k = x / (pi/2) rounded to the nearest integer, by adding and subtracting 1.5 2^52 (the sum
+     is rounded to double on assignment, C99 6.3.1.8), exact for |x / (pi/2)| < 2^51 */
+  const real shifted = x * 6.36619772367581382433e-01 + 6755399441055744.0;
+  const real k = shifted - 6755399441055744.0;
+  const int n = (int)k;
+  const real r = (x - k * 1.57079632673412561417e+00) - k * 6.07710050650619224932e-11;
+  const real z = r * r;
+  const real sr = r + z * r * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
+                  z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
+  const real cr = 1 - (0.5 * z - z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 +
+                  z * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+  switch (n & 3) {
+  case 0: *s = sr; *c = cr; break;
+  case 1: *s = cr; *c = -sr; break;
+  case 2: *s = -sr; *c = -cr; break;
+  default: *s = -cr; *c = sr; break;
+  }
+}
+
 /* world -> tool transform (58 instructions) */
 static void planar_3r_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
+  real s0, c0, s2, c2, s9, c9;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
-  w0 = sin(w0);
-  w2 = sin(w2);
+  w0 = s0;
+  w2 = s2;
   w5 = w0*w2;
   w4 = w4-w5;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s9, &c9);
+  w6 = c9;
   w7 = w4*w6;
   w2 = w1*w2;
   w3 = w0*w3;
   w8 = w2+w3;
-  w5 = sin(w5);
+  w5 = s9;
   w9 = w8*w5;
   w9 = w7-w9;
   T[0] = w9;
@@ -95,22 +140,24 @@ static void planar_3r_k_fk(const real *q, real *T)
 static void planar_3r_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real w12, w13;
-  for (int i = 0; i < 6; ++i) J[i] = 0;
+  real w12, w13, s1, c1, s3, c3, s5, c5;
   w0 = 0.3;
   w1 = q[2];
-  w2 = cos(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = c1;
   w3 = q[1];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = q[0];
-  w6 = sin(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = s5;
   w7 = w4*w6;
-  w3 = sin(w3);
-  w5 = cos(w5);
+  w3 = s3;
+  w5 = c5;
   w8 = w3*w5;
   w7 = w7+w8;
   w8 = w2*w7;
-  w1 = sin(w1);
+  w1 = s1;
   w9 = w4*w5;
   w10 = w3*w6;
   w9 = w9-w10;
@@ -174,17 +221,18 @@ static void planar_3r_k_inertia(const real *q, real *M)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  for (int i = 0; i < 9; ++i) M[i] = 0;
+  real s2, c2, s20, c20, s47, c47;
   w0 = 4.0;
   w1 = 0.5;
   w2 = q[0];
-  w3 = sin(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = s2;
   w4 = w1*w3;
   w5 = -0.25;
   w6 = w5*w3;
   w6 = w4+w6;
   w6 = w6*w6;
-  w2 = cos(w2);
+  w2 = c2;
   w1 = w1*w2;
   w5 = w5*w2;
   w5 = w1+w5;
@@ -196,9 +244,10 @@ static void planar_3r_k_inertia(const real *q, real *M)
   w6 = 3.0;
   w5 = 0.4;
   w7 = q[1];
-  w8 = cos(w7);
+  sin_cos(w7, &s20, &c20);
+  w8 = c20;
   w9 = w8*w3;
-  w7 = sin(w7);
+  w7 = s20;
   w10 = w7*w2;
   w9 = w9+w10;
   w10 = w5*w9;
@@ -223,9 +272,10 @@ static void planar_3r_k_inertia(const real *q, real *M)
   w12 = 1.5;
   w16 = 0.3;
   w17 = q[2];
-  w18 = cos(w17);
+  sin_cos(w17, &s47, &c47);
+  w18 = c47;
   w19 = w18*w9;
-  w17 = sin(w17);
+  w17 = s47;
   w20 = w17*w13;
   w19 = w19+w20;
   w20 = w16*w19;
@@ -359,22 +409,25 @@ static void planar_3r_k_inertia(const real *q, real *M)
 static void planar_3r_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  for (int i = 0; i < 3; ++i) g[i] = 0;
+  real s0, c0, s2, c2, s5, c5;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = 2.2072499999999997;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
   w7 = w4*w6;
   w8 = -5.886;
   w7 = w7+w8;
   w8 = 17.657999999999998;
   w7 = w7+w8;
   w8 = w3*w7;
-  w2 = sin(w2);
-  w5 = sin(w5);
+  w2 = s2;
+  w5 = s5;
   w9 = w4*w5;
   w10 = w2*w9;
   w8 = w8-w10;
@@ -383,7 +436,7 @@ static void planar_3r_k_gravity(const real *q, real *g)
   w10 = 41.692499999999995;
   w8 = w8+w10;
   w8 = w1*w8;
-  w0 = sin(w0);
+  w0 = s0;
   w10 = w3*w9;
   w11 = w2*w7;
   w10 = w10+w11;
@@ -420,17 +473,18 @@ static void planar_3r_k_coriolis(const real *q, const real *qd, real *c)
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
   real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
-  for (int i = 0; i < 3; ++i) c[i] = 0;
+  real s1, c1, s29, c29, s96, c96;
   w0 = 0.5;
   w1 = q[0];
-  w2 = sin(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = s1;
   w3 = w0*w2;
   w4 = -0.25;
   w5 = w4*w2;
   w5 = w3+w5;
   w6 = 4.0;
   w7 = qd[0];
-  w1 = cos(w1);
+  w1 = c1;
   w8 = w1*w7;
   w9 = w0*w8;
   w10 = w4*w8;
@@ -451,9 +505,10 @@ static void planar_3r_k_coriolis(const real *q, const real *qd, real *c)
   w5 = w5-w11;
   w11 = 0.4;
   w6 = q[1];
-  w4 = cos(w6);
+  sin_cos(w6, &s29, &c29);
+  w4 = c29;
   w13 = w4*w2;
-  w6 = sin(w6);
+  w6 = s29;
   w14 = w6*w1;
   w13 = w13+w14;
   w14 = w11*w13;
@@ -518,9 +573,10 @@ static void planar_3r_k_coriolis(const real *q, const real *qd, real *c)
   w5 = w5+w15;
   w15 = 0.3;
   w10 = q[2];
-  w0 = cos(w10);
+  sin_cos(w10, &s96, &c96);
+  w0 = c96;
   w20 = w0*w13;
-  w10 = sin(w10);
+  w10 = s96;
   w19 = w10*w24;
   w20 = w20+w19;
   w19 = w15*w20;
@@ -668,26 +724,27 @@ static void planar_3r_k_coriolis(const real *q, const real *qd, real *c)
 static void planar_3r_k_control_terms(const real *q, real *T, real *J, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real w12, w13, w14, w15, w16, w17, w18, w19, w20;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
-  for (int i = 0; i < 6; ++i) J[i] = 0;
-  for (int i = 0; i < 3; ++i) g[i] = 0;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, s0, c0, s2;
+  real c2, s9, c9;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
-  w0 = sin(w0);
-  w2 = sin(w2);
+  w0 = s0;
+  w2 = s2;
   w5 = w0*w2;
   w4 = w4-w5;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s9, &c9);
+  w6 = c9;
   w7 = w4*w6;
   w8 = w1*w2;
   w9 = w0*w3;
   w10 = w8+w9;
-  w5 = sin(w5);
+  w5 = s9;
   w11 = w10*w5;
   w11 = w7-w11;
   T[0] = w11;
@@ -816,24 +873,26 @@ static void planar_3r_k_closed_loop(const real *q, const real *P, const real *kp
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  for (int i = 0; i < 9; ++i) K[i] = 0;
-  for (int i = 0; i < 9; ++i) D[i] = 0;
+  real s3, c3, s5, c5, s7, c7;
   w0 = kp[0];
   w1 = P[0];
   w2 = 0.3;
   w3 = q[2];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = q[1];
-  w6 = cos(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
   w7 = q[0];
-  w8 = sin(w7);
+  sin_cos(w7, &s7, &c7);
+  w8 = s7;
   w9 = w6*w8;
-  w5 = sin(w5);
-  w7 = cos(w7);
+  w5 = s5;
+  w7 = c7;
   w10 = w5*w7;
   w9 = w9+w10;
   w10 = w4*w9;
-  w3 = sin(w3);
+  w3 = s3;
   w11 = w6*w7;
   w12 = w5*w8;
   w11 = w11-w12;
@@ -961,22 +1020,24 @@ static void planar_3r_k_contact_stiffness(const real *q, const real *S, const re
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  real w24;
-  for (int i = 0; i < 9; ++i) Kc[i] = 0;
+  real w24, s1, c1, s3, c3, s5, c5;
   w0 = 0.3;
   w1 = q[2];
-  w2 = cos(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = c1;
   w3 = q[1];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = q[0];
-  w6 = sin(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = s5;
   w7 = w4*w6;
-  w3 = sin(w3);
-  w5 = cos(w5);
+  w3 = s3;
+  w5 = c5;
   w8 = w3*w5;
   w7 = w7+w8;
   w8 = w2*w7;
-  w1 = sin(w1);
+  w1 = s1;
   w9 = w4*w5;
   w10 = w3*w6;
   w9 = w9-w10;
@@ -1129,11 +1190,13 @@ static void planar_3r_k_contact_stiffness(const real *q, const real *S, const re
 #define ALWAYS_INLINE inline
 #endif
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
+   finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
 static int all_finite(const real *x, int n)
 {
-  for (int i = 0; i < n; ++i)
-    if (!isfinite(x[i])) return 0;
-  return 1;
+  real sum = 0;
+  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
+  return sum == 0;
 }
 
 static void zero(real *x, int n)
@@ -1257,14 +1320,15 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
 static int diagonal_selection(const real *S, int *rows)
 {
   int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j) exact &= i == j || S[i * NT + j] == 0;
+    for (int j = 0; j < NT; ++j) off += i == j ? 0 : fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
   }
-  return exact ? k : -1;
+  return exact && off == 0 ? k : -1;
 }
 
 /* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
@@ -1464,16 +1528,22 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
       }
-      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J), z scattered back to the selected
-         rows for a 0/1 diagonal S. (Written as two loops, not three branches: the branches grew
-         the Panda's worst Cortex-M7 stack from 3784 to 4024 bytes.) */
+      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
+         from the k selected rows of J alone (the other rows of v are zero). (The general case
+         written as two loops, not three branches: the branches grew the Panda's worst Cortex-M7
+         stack from 3784 to 4024 bytes.) */
+      if (diagonal) {
+        for (int j = 0; j < NQ; ++j) {
+          real x = 0;
+          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
+          Y[j * ncols + col] = x;
+        }
+        continue;
+      }
       for (int i = 0; i < NT; ++i)
         v[i] = !min_norm ? z[i] : 0;
       for (int a = 0; a < k && min_norm; ++a)
-        if (diagonal)
-          v[rows[a]] = z[a];
-        else
-          for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
+        for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
       for (int j = 0; j < NQ; ++j) {
         real x = 0;
         for (int i = 0; i < NT; ++i) x += J[i * NQ + j] * v[i];
@@ -2150,19 +2220,28 @@ int planar_3r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[
   planar_3r_k_control_terms(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array: measured ~15 ns (3 %) faster on the Panda. */
+     into a separate array: measured ~15 ns (3 %) faster on the Panda. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed. */
+  const int diagonal = formulation == PLANAR_3R_MIN_NORM && sel.k >= 0;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    if (!diagonal || S[i * NT + i] == 1)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     errors[2 * i] = xe[i];
     errors[2 * i + 1] = -velocity;
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != PLANAR_3R_OK) return status;
-  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
+  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T; for a 0/1 diagonal S,
+     (I - S) fs keeps the rows with S_ii = 0. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  if (sel.k >= 0)
+    for (int i = 0; i < NT; ++i) fsel[i] = S[i * NT + i] == 1 ? 0 : fs[i];
+  else {
+    matvec(S, fs, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  }
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];

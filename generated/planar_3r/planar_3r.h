@@ -61,8 +61,15 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 1296 bytes (planar_3r_poles_batch, libm frames
- *   excluded), code 68760 bytes, data + bss 0 bytes.
- *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
+ *   excluded), code 78698 bytes, data + bss 0 bytes.
+ *   Per function: see manifest.json. The code size counts every function; an image that calls
+ *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
+ *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
+ *
+ * Build: compile planar_3r.c optimized; CMakeLists.txt and planar_3r.mk in this folder do, with
+ * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: PLANAR_3R_OPTIMIZATION and PLANAR_3R_OPTFLAGS).
+ * Never with -ffast-math: the NaN checks and the kernels' sine and cosine rely on IEEE arithmetic.
+ * hybridgen_arm.h beside this file gives every name below without the PLANAR_3R_ / planar_3r_ prefix.
  */
 /*
  * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
@@ -152,6 +159,16 @@ typedef double planar_3r_real;
 #define PLANAR_3R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PLANAR_3R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PLANAR_3R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+/* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
+#define PLANAR_3R_STATUS_NAME(status) \
+  ((status) == PLANAR_3R_OK ? "OK" : \
+  ((status) == PLANAR_3R_ERR_NULL ? "ERR_NULL" : \
+  ((status) == PLANAR_3R_ERR_NONFINITE ? "ERR_NONFINITE" : \
+  ((status) == PLANAR_3R_ERR_BAD_FORMULATION ? "ERR_BAD_FORMULATION" : \
+  ((status) == PLANAR_3R_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
+  ((status) == PLANAR_3R_ERR_SINGULAR ? "ERR_SINGULAR" : \
+  ((status) == PLANAR_3R_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
+  "unknown")))))))
 
 /* World -> tool homogeneous transform (m). */
 int planar_3r_fk(const planar_3r_real q[3], planar_3r_real T[4*4]);

@@ -50,5 +50,10 @@ typedef puma560_real hg_real;
 #define hg_poles_batch puma560_poles_batch
 #define hg_sufficient_condition puma560_sufficient_condition
 #define hg_sufficient_condition_batch puma560_sufficient_condition_batch
+#define hg_saturate puma560_saturate
+#define hg_hold puma560_hold
+#define hg_null_space puma560_null_space
+#define hg_closed_loop_contact puma560_closed_loop_contact
+#define hg_poles_contact puma560_poles_contact
 
 #endif /* HYBRIDGEN_ARM_H */

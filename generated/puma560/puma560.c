@@ -26,46 +26,93 @@ static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
 /* ---------------------------------------------------------------- kernels */
 
+/* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
+   unless the build optimizes for size. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
+#define SIN_COS_INLINE inline __attribute__((always_inline))
+#else
+#define SIN_COS_INLINE inline
+#endif
+
+/*
+ * sin and cos of x together (the kernels need both for every revolute joint): one reduction
+ * x = n pi/2 + r, |r| <= pi/4, with pi/2 in two parts, the first of 33 bits so that its product
+ * with n is exact for |x| <= 1e5 (Cody-Waite, as fdlibm's medium-size reduction), then fdlibm's
+ * minimax polynomials of __kernel_sin and __kernel_cos on r, swapped and negated by the quadrant
+ * n mod 4: within 1 ulp (absolute, against glibc). Beyond 1e5 rad, libm's sin and cos. Needs
+ * IEEE arithmetic in the default rounding mode (no -ffast-math).
+ */
+static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
+{
+  if (!(fabs(x) <= 1e5)) {
+    *s = sin(x);
+    *c = cos(x);
+    return;
+  }
+  /* k = x / (pi/2) rounded to the nearest integer, by adding and subtracting 1.5 2^52 (the sum
+     is rounded to double on assignment, C99 6.3.1.8), exact for |x / (pi/2)| < 2^51 */
+  const real shifted = x * 6.36619772367581382433e-01 + 6755399441055744.0;
+  const real k = shifted - 6755399441055744.0;
+  const int n = (int)k;
+  const real r = (x - k * 1.57079632673412561417e+00) - k * 6.07710050650619224932e-11;
+  const real z = r * r;
+  const real sr = r + z * r * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
+                  z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
+  const real cr = 1 - (0.5 * z - z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 +
+                  z * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+  switch (n & 3) {
+  case 0: *s = sr; *c = cr; break;
+  case 1: *s = cr; *c = -sr; break;
+  case 2: *s = -sr; *c = -cr; break;
+  default: *s = -cr; *c = sr; break;
+  }
+}
+
 /* world -> tool transform (184 instructions) */
 static void puma560_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  real w24, w25, w26, w27, w28;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
+  real w24, w25, w26, w27, w28, s0, c0, s2, c2, s11, c11, s20;
+  real c20, s31, c31, s43, c43;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = 6.123233995736766e-17;
-  w0 = sin(w0);
+  w0 = s0;
   w6 = w5*w0;
-  w2 = sin(w2);
+  w2 = s2;
   w7 = w6*w2;
   w4 = w4-w7;
   w7 = q[2];
-  w8 = cos(w7);
+  sin_cos(w7, &s11, &c11);
+  w8 = c11;
   w9 = w4*w8;
   w10 = w1*w2;
   w11 = w6*w3;
   w10 = w10+w11;
-  w7 = sin(w7);
+  w7 = s11;
   w11 = w10*w7;
   w9 = w9-w11;
   w11 = q[3];
-  w12 = cos(w11);
+  sin_cos(w11, &s20, &c20);
+  w12 = c20;
   w13 = w9*w12;
   w14 = w4*w7;
   w10 = w10*w8;
   w14 = w14+w10;
   w10 = w5*w14;
   w10 = w10+w0;
-  w11 = sin(w11);
+  w11 = s20;
   w15 = w10*w11;
   w13 = w13-w15;
   w15 = q[4];
-  w16 = cos(w15);
+  sin_cos(w15, &s31, &c31);
+  w16 = c31;
   w17 = w13*w16;
   w6 = w6-w14;
   w14 = w9*w11;
@@ -73,11 +120,12 @@ static void puma560_k_fk(const real *q, real *T)
   w14 = w14+w10;
   w10 = w5*w14;
   w10 = w6-w10;
-  w15 = sin(w15);
+  w15 = s31;
   w18 = w10*w15;
   w17 = w17+w18;
   w18 = q[5];
-  w19 = cos(w18);
+  sin_cos(w18, &s43, &c43);
+  w19 = c43;
   w20 = w17*w19;
   w10 = w10*w16;
   w13 = w13*w15;
@@ -86,7 +134,7 @@ static void puma560_k_fk(const real *q, real *T)
   w21 = w5*w6;
   w14 = w14+w21;
   w13 = w13-w14;
-  w18 = sin(w18);
+  w18 = s43;
   w21 = w13*w18;
   w20 = w20+w21;
   T[0] = w20;
@@ -223,24 +271,37 @@ static void puma560_k_fk(const real *q, real *T)
 static void puma560_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real w12, w13, w14, w15, w16, w17, w18;
-  for (int i = 0; i < 36; ++i) J[i] = 0;
+  real w12, w13, w14, w15, w16, w17, w18, s2, c2, s5, c5, s7;
+  real c7, s157, c157, s189, c189;
+  J[3] = 0;
+  J[4] = 0;
+  J[5] = 0;
+  J[9] = 0;
+  J[10] = 0;
+  J[11] = 0;
+  J[12] = 0;
+  J[15] = 0;
+  J[16] = 0;
+  J[17] = 0;
   w0 = 0.4318;
   w1 = 6.123233995736766e-17;
   w2 = q[0];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
   w7 = q[1];
-  w8 = cos(w7);
+  sin_cos(w7, &s7, &c7);
+  w8 = c7;
   w9 = w8*w4;
-  w7 = sin(w7);
-  w2 = sin(w2);
+  w7 = s7;
+  w2 = s2;
   w10 = w7*w2;
   w9 = w9-w10;
   w10 = w6*w9;
-  w5 = sin(w5);
+  w5 = s5;
   w11 = w8*w2;
   w12 = w7*w4;
   w11 = w11+w12;
@@ -383,11 +444,12 @@ static void puma560_k_jacobian(const real *q, real *J)
   w12 = w13+w12;
   J[33] = w12;
   w14 = q[3];
-  w0 = sin(w14);
+  sin_cos(w14, &s157, &c157);
+  w0 = s157;
   w6 = w17*w0;
   w11 = w1*w11;
   w11 = w11+w2;
-  w14 = cos(w14);
+  w14 = c157;
   w2 = w11*w14;
   w6 = w6+w2;
   w2 = w1*w10;
@@ -415,12 +477,13 @@ static void puma560_k_jacobian(const real *q, real *J)
   w6 = w1*w6;
   w10 = w10-w6;
   w6 = q[4];
-  w8 = cos(w6);
+  sin_cos(w6, &s189, &c189);
+  w8 = c189;
   w10 = w10*w8;
   w17 = w17*w14;
   w11 = w11*w0;
   w17 = w17-w11;
-  w6 = sin(w6);
+  w6 = s189;
   w17 = w17*w6;
   w10 = w10-w17;
   w2 = w1*w2;
@@ -467,20 +530,22 @@ static void puma560_k_inertia(const real *q, real *M)
   real w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143;
   real w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155;
   real w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167;
-  real w168, w169;
-  for (int i = 0; i < 36; ++i) M[i] = 0;
+  real w168, w169, s3, c3, s7, c7, s61, c61, s135, c135, s186, c186;
+  real s241, c241;
   w0 = 0.35;
   w1 = 17.4;
   w2 = 0.2275;
   w3 = q[0];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = w2*w4;
   w6 = -0.3638;
   w7 = q[1];
-  w8 = cos(w7);
-  w3 = sin(w3);
+  sin_cos(w7, &s7, &c7);
+  w8 = c7;
+  w3 = s3;
   w9 = w8*w3;
-  w7 = sin(w7);
+  w7 = s7;
   w10 = 6.123233995736766e-17;
   w11 = w10*w4;
   w12 = w7*w11;
@@ -531,9 +596,10 @@ static void puma560_k_inertia(const real *q, real *M)
   w27 = w27-w15;
   w15 = 0.0203;
   w28 = q[2];
-  w29 = cos(w28);
+  sin_cos(w28, &s61, &c61);
+  w29 = c61;
   w30 = w29*w9;
-  w28 = sin(w28);
+  w28 = s61;
   w31 = w28*w14;
   w30 = w30+w31;
   w31 = w15*w30;
@@ -605,9 +671,10 @@ static void puma560_k_inertia(const real *q, real *M)
   w49 = w49+w27;
   w27 = 0.019;
   w50 = q[3];
-  w51 = cos(w50);
+  sin_cos(w50, &s135, &c135);
+  w51 = c135;
   w52 = w51*w14;
-  w50 = sin(w50);
+  w50 = s135;
   w53 = w50*w30;
   w52 = w52-w53;
   w53 = w10*w52;
@@ -656,9 +723,10 @@ static void puma560_k_inertia(const real *q, real *M)
   w71 = w55*w71;
   w72 = 0.0003;
   w73 = q[4];
-  w74 = cos(w73);
+  sin_cos(w73, &s186, &c186);
+  w74 = c186;
   w75 = w62*w74;
-  w73 = sin(w73);
+  w73 = s186;
   w76 = w67*w73;
   w77 = w75+w76;
   w78 = w72*w77;
@@ -711,9 +779,10 @@ static void puma560_k_inertia(const real *q, real *M)
   w52 = w71*w52;
   w21 = 0.00015;
   w37 = q[5];
-  w36 = cos(w37);
+  sin_cos(w37, &s241, &c241);
+  w36 = c241;
   w17 = w77*w36;
-  w37 = sin(w37);
+  w37 = s241;
   w9 = w82*w37;
   w17 = w17+w9;
   w9 = w21*w17;
@@ -2112,26 +2181,30 @@ static void puma560_k_inertia(const real *q, real *M)
 static void puma560_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real w12, w13, w14, w15, w16, w17, w18;
-  for (int i = 0; i < 6; ++i) g[i] = 0;
+  real w12, w13, w14, w15, w16, w17, w18, s2, c2, s4, c4, s6;
+  real c6, s9, c9;
   w0 = 0.0;
   g[0] = w0;
   w1 = q[1];
-  w2 = cos(w1);
+  sin_cos(w1, &s2, &c2);
+  w2 = c2;
   w3 = q[2];
-  w4 = cos(w3);
+  sin_cos(w3, &s4, &c4);
+  w4 = c4;
   w5 = q[3];
-  w6 = cos(w5);
+  sin_cos(w5, &s6, &c6);
+  w6 = c6;
   w7 = -0.0282528;
   w8 = q[4];
-  w9 = sin(w8);
+  sin_cos(w8, &s9, &c9);
+  w9 = s9;
   w10 = w7*w9;
   w11 = w6*w10;
-  w5 = sin(w5);
+  w5 = s6;
   w12 = -1.729985054347517e-18;
   w13 = 6.123233995736766e-17;
   w14 = 0.0282528;
-  w8 = cos(w8);
+  w8 = c9;
   w15 = w14*w8;
   w16 = 0.1528398;
   w15 = w15+w16;
@@ -2144,7 +2217,7 @@ static void puma560_k_gravity(const real *q, real *g)
   w16 = 1.20481515;
   w11 = w11+w16;
   w16 = w4*w11;
-  w3 = sin(w3);
+  w3 = s4;
   w17 = 1.0593103296897234e-34;
   w17 = w17+w15;
   w15 = 5.2949475;
@@ -2165,7 +2238,7 @@ static void puma560_k_gravity(const real *q, real *g)
   w15 = 99.33321509999999;
   w16 = w16+w15;
   w16 = w2*w16;
-  w1 = sin(w1);
+  w1 = s2;
   w15 = w4*w17;
   w18 = w3*w11;
   w15 = w15+w18;
@@ -2244,17 +2317,19 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
   real w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203;
   real w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215;
   real w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227;
-  real w228, w229, w230, w231, w232, w233, w234, w235;
-  for (int i = 0; i < 6; ++i) c[i] = 0;
+  real w228, w229, w230, w231, w232, w233, w234, w235, s1, c1, s3, c3;
+  real s209, c209, s508, c508, s815, c815, s1215, c1215;
   w0 = 0.4318;
   w1 = q[1];
-  w2 = cos(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = c1;
   w3 = q[0];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = w2*w4;
-  w1 = sin(w1);
+  w1 = s1;
   w6 = 6.123233995736766e-17;
-  w3 = sin(w3);
+  w3 = s3;
   w7 = w6*w3;
   w8 = w1*w7;
   w5 = w5-w8;
@@ -2456,9 +2531,10 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
   w40 = w40-w45;
   w45 = 0.0203;
   w48 = q[2];
-  w20 = cos(w48);
+  sin_cos(w48, &s209, &c209);
+  w20 = c209;
   w61 = w20*w44;
-  w48 = sin(w48);
+  w48 = s209;
   w67 = w48*w46;
   w61 = w61+w67;
   w67 = w45*w61;
@@ -2755,9 +2831,10 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
   w70 = w70+w40;
   w40 = 0.019;
   w111 = q[3];
-  w8 = cos(w111);
+  sin_cos(w111, &s508, &c508);
+  w8 = c508;
   w99 = w8*w68;
-  w111 = sin(w111);
+  w111 = s508;
   w93 = w111*w61;
   w99 = w99-w93;
   w93 = w6*w99;
@@ -3062,9 +3139,10 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
   w141 = w141+w195;
   w195 = 0.0003;
   w196 = q[4];
-  w197 = cos(w196);
+  sin_cos(w196, &s815, &c815);
+  w197 = c815;
   w198 = w156*w197;
-  w196 = sin(w196);
+  w196 = s815;
   w199 = w162*w196;
   w200 = w198+w199;
   w201 = w195*w200;
@@ -3462,9 +3540,10 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
   w70 = w70+w16;
   w16 = 0.00015;
   w153 = q[5];
-  w39 = cos(w153);
+  sin_cos(w153, &s1215, &c1215);
+  w39 = c1215;
   w21 = w200*w39;
-  w153 = sin(w153);
+  w153 = s1215;
   w151 = w208*w153;
   w21 = w21+w151;
   w151 = w16*w21;
@@ -4193,43 +4272,56 @@ static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
   real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
   real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
-  real w48, w49, w50;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
-  for (int i = 0; i < 36; ++i) J[i] = 0;
-  for (int i = 0; i < 6; ++i) g[i] = 0;
+  real w48, w49, w50, s0, c0, s2, c2, s11, c11, s20, c20, s31;
+  real c31, s43, c43;
+  J[3] = 0;
+  J[4] = 0;
+  J[5] = 0;
+  J[9] = 0;
+  J[10] = 0;
+  J[11] = 0;
+  J[12] = 0;
+  J[15] = 0;
+  J[16] = 0;
+  J[17] = 0;
   w0 = q[0];
-  w1 = cos(w0);
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = 6.123233995736766e-17;
-  w0 = sin(w0);
+  w0 = s0;
   w6 = w5*w0;
-  w2 = sin(w2);
+  w2 = s2;
   w7 = w6*w2;
   w4 = w4-w7;
   w7 = q[2];
-  w8 = cos(w7);
+  sin_cos(w7, &s11, &c11);
+  w8 = c11;
   w9 = w4*w8;
   w10 = w1*w2;
   w11 = w6*w3;
   w10 = w10+w11;
-  w7 = sin(w7);
+  w7 = s11;
   w11 = w10*w7;
   w9 = w9-w11;
   w11 = q[3];
-  w12 = cos(w11);
+  sin_cos(w11, &s20, &c20);
+  w12 = c20;
   w13 = w9*w12;
   w14 = w4*w7;
   w15 = w10*w8;
   w14 = w14+w15;
   w15 = w5*w14;
   w15 = w15+w0;
-  w11 = sin(w11);
+  w11 = s20;
   w16 = w15*w11;
   w13 = w13-w16;
   w16 = q[4];
-  w17 = cos(w16);
+  sin_cos(w16, &s31, &c31);
+  w17 = c31;
   w18 = w13*w17;
   w19 = w6-w14;
   w20 = w9*w11;
@@ -4237,11 +4329,12 @@ static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
   w20 = w20+w15;
   w15 = w5*w20;
   w15 = w19-w15;
-  w16 = sin(w16);
+  w16 = s31;
   w21 = w15*w16;
   w18 = w18+w21;
   w21 = q[5];
-  w22 = cos(w21);
+  sin_cos(w21, &s43, &c43);
+  w22 = c43;
   w23 = w18*w22;
   w15 = w15*w17;
   w13 = w13*w16;
@@ -4250,7 +4343,7 @@ static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
   w24 = w5*w19;
   w20 = w20+w24;
   w13 = w13-w20;
-  w21 = sin(w21);
+  w21 = s43;
   w24 = w13*w21;
   w23 = w23+w24;
   T[0] = w23;
@@ -4580,23 +4673,25 @@ static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, 
   real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
   real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
   real w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107;
-  real w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118;
-  for (int i = 0; i < 36; ++i) K[i] = 0;
-  for (int i = 0; i < 36; ++i) D[i] = 0;
+  real w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, s3;
+  real c3, s5, c5, s12, c12, s25, c25, s38, c38, s51, c51;
   w0 = kp[0];
   w1 = P[3];
   w2 = 0.5;
   w3 = q[1];
-  w4 = sin(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = s3;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
   w7 = w4*w6;
-  w3 = cos(w3);
-  w5 = sin(w5);
+  w3 = c3;
+  w5 = s5;
   w8 = w3*w5;
   w9 = w7+w8;
   w10 = q[3];
-  w11 = cos(w10);
+  sin_cos(w10, &s12, &c12);
+  w11 = c12;
   w12 = w9*w11;
   w13 = 6.123233995736766e-17;
   w14 = w3*w6;
@@ -4605,11 +4700,12 @@ static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, 
   w15 = w13*w14;
   w16 = -6.123233995736766e-17;
   w15 = w15+w16;
-  w10 = sin(w10);
+  w10 = s12;
   w17 = w15*w10;
   w18 = w12+w17;
   w19 = q[4];
-  w20 = cos(w19);
+  sin_cos(w19, &s25, &c25);
+  w20 = c25;
   w21 = w18*w20;
   w15 = w15*w11;
   w9 = w9*w10;
@@ -4618,11 +4714,12 @@ static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, 
   w22 = 3.749399456654644e-33;
   w22 = w14+w22;
   w9 = w9+w22;
-  w19 = sin(w19);
+  w19 = s25;
   w23 = w9*w19;
   w24 = w21+w23;
   w25 = q[5];
-  w26 = cos(w25);
+  sin_cos(w25, &s38, &c38);
+  w26 = c38;
   w27 = w24*w26;
   w9 = w9*w20;
   w18 = w18*w19;
@@ -4631,13 +4728,14 @@ static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, 
   w28 = w13*w22;
   w28 = w28-w15;
   w18 = w18-w28;
-  w25 = sin(w25);
+  w25 = s38;
   w29 = w18*w25;
   w30 = w27+w29;
   w31 = q[0];
-  w32 = cos(w31);
+  sin_cos(w31, &s51, &c51);
+  w32 = c51;
   w33 = w3*w32;
-  w31 = sin(w31);
+  w31 = s51;
   w34 = w13*w31;
   w35 = w4*w34;
   w33 = w33-w35;
@@ -5954,24 +6052,27 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
   real w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143;
   real w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155;
   real w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167;
-  real w168, w169, w170, w171, w172, w173, w174, w175, w176, w177;
-  for (int i = 0; i < 36; ++i) Kc[i] = 0;
+  real w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, s2, c2;
+  real s5, c5, s7, c7, s149, c149, s161, c161, s174, c174;
   w0 = 0.4318;
   w1 = 6.123233995736766e-17;
   w2 = q[0];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = q[2];
-  w6 = cos(w5);
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
   w7 = q[1];
-  w8 = cos(w7);
+  sin_cos(w7, &s7, &c7);
+  w8 = c7;
   w9 = w8*w4;
-  w7 = sin(w7);
-  w2 = sin(w2);
+  w7 = s7;
+  w2 = s2;
   w10 = w7*w2;
   w9 = w9-w10;
   w10 = w6*w9;
-  w5 = sin(w5);
+  w5 = s5;
   w11 = w8*w2;
   w12 = w7*w4;
   w11 = w11+w12;
@@ -6106,7 +6207,8 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
   w59 = w8*w5;
   w60 = w58+w59;
   w61 = q[3];
-  w62 = cos(w61);
+  sin_cos(w61, &s149, &c149);
+  w62 = c149;
   w63 = w60*w62;
   w64 = w8*w6;
   w65 = w7*w5;
@@ -6114,11 +6216,12 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
   w65 = w1*w64;
   w66 = -6.123233995736766e-17;
   w65 = w65+w66;
-  w61 = sin(w61);
+  w61 = s149;
   w66 = w65*w61;
   w67 = w63+w66;
   w68 = q[4];
-  w69 = cos(w68);
+  sin_cos(w68, &s161, &c161);
+  w69 = c161;
   w70 = w67*w69;
   w65 = w65*w62;
   w60 = w60*w61;
@@ -6127,11 +6230,12 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
   w71 = 3.749399456654644e-33;
   w71 = w64+w71;
   w60 = w60+w71;
-  w68 = sin(w68);
+  w68 = s161;
   w72 = w60*w68;
   w73 = w70+w72;
   w74 = q[5];
-  w75 = cos(w74);
+  sin_cos(w74, &s174, &c174);
+  w75 = c174;
   w76 = w73*w75;
   w60 = w60*w69;
   w67 = w67*w68;
@@ -6140,7 +6244,7 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
   w77 = w1*w71;
   w77 = w77-w65;
   w67 = w67-w77;
-  w74 = sin(w74);
+  w74 = s174;
   w78 = w67*w74;
   w79 = w76+w78;
   w80 = w62*w25;
@@ -7743,11 +7847,13 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
 #define ALWAYS_INLINE inline
 #endif
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
+   finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
 static int all_finite(const real *x, int n)
 {
-  for (int i = 0; i < n; ++i)
-    if (!isfinite(x[i])) return 0;
-  return 1;
+  real sum = 0;
+  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
+  return sum == 0;
 }
 
 static void zero(real *x, int n)
@@ -7871,14 +7977,15 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
 static int diagonal_selection(const real *S, int *rows)
 {
   int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j) exact &= i == j || S[i * NT + j] == 0;
+    for (int j = 0; j < NT; ++j) off += i == j ? 0 : fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
   }
-  return exact ? k : -1;
+  return exact && off == 0 ? k : -1;
 }
 
 /* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
@@ -8078,16 +8185,22 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
       }
-      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J), z scattered back to the selected
-         rows for a 0/1 diagonal S. (Written as two loops, not three branches: the branches grew
-         the Panda's worst Cortex-M7 stack from 3784 to 4024 bytes.) */
+      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
+         from the k selected rows of J alone (the other rows of v are zero). (The general case
+         written as two loops, not three branches: the branches grew the Panda's worst Cortex-M7
+         stack from 3784 to 4024 bytes.) */
+      if (diagonal) {
+        for (int j = 0; j < NQ; ++j) {
+          real x = 0;
+          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
+          Y[j * ncols + col] = x;
+        }
+        continue;
+      }
       for (int i = 0; i < NT; ++i)
         v[i] = !min_norm ? z[i] : 0;
       for (int a = 0; a < k && min_norm; ++a)
-        if (diagonal)
-          v[rows[a]] = z[a];
-        else
-          for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
+        for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
       for (int j = 0; j < NQ; ++j) {
         real x = 0;
         for (int i = 0; i < NT; ++i) x += J[i * NQ + j] * v[i];
@@ -8768,19 +8881,28 @@ int puma560_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[16
   puma560_k_control_terms(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array: measured ~15 ns (3 %) faster on the Panda. */
+     into a separate array: measured ~15 ns (3 %) faster on the Panda. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed. */
+  const int diagonal = formulation == PUMA560_MIN_NORM && sel.k >= 0;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    if (!diagonal || S[i * NT + i] == 1)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     errors[2 * i] = xe[i];
     errors[2 * i + 1] = -velocity;
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != PUMA560_OK) return status;
-  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
+  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T; for a 0/1 diagonal S,
+     (I - S) fs keeps the rows with S_ii = 0. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  if (sel.k >= 0)
+    for (int i = 0; i < NT; ++i) fsel[i] = S[i * NT + i] == 1 ? 0 : fs[i];
+  else {
+    matvec(S, fs, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  }
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];

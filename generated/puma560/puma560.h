@@ -60,9 +60,16 @@
  * backward stable; the worst-case time is the fast attempt plus the SVD.
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 3184 bytes (puma560_poles_batch, libm frames
- *   excluded), code 181144 bytes, data + bss 0 bytes.
- *   Per function: see manifest.json. `make firmware-check` measures the Cortex-M builds.
+ *   worst-case stack 3248 bytes (puma560_hybrid_step, libm frames
+ *   excluded), code 202890 bytes, data + bss 0 bytes.
+ *   Per function: see manifest.json. The code size counts every function; an image that calls
+ *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
+ *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
+ *
+ * Build: compile puma560.c optimized; CMakeLists.txt and puma560.mk in this folder do, with
+ * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: PUMA560_OPTIMIZATION and PUMA560_OPTFLAGS).
+ * Never with -ffast-math: the NaN checks and the kernels' sine and cosine rely on IEEE arithmetic.
+ * hybridgen_arm.h beside this file gives every name below without the PUMA560_ / puma560_ prefix.
  */
 /*
  * Usage: a 1 kHz control loop (read_sensors, read_force_sensor and write_torques are yours).
@@ -152,6 +159,16 @@ typedef double puma560_real;
 #define PUMA560_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PUMA560_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PUMA560_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+/* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
+#define PUMA560_STATUS_NAME(status) \
+  ((status) == PUMA560_OK ? "OK" : \
+  ((status) == PUMA560_ERR_NULL ? "ERR_NULL" : \
+  ((status) == PUMA560_ERR_NONFINITE ? "ERR_NONFINITE" : \
+  ((status) == PUMA560_ERR_BAD_FORMULATION ? "ERR_BAD_FORMULATION" : \
+  ((status) == PUMA560_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
+  ((status) == PUMA560_ERR_SINGULAR ? "ERR_SINGULAR" : \
+  ((status) == PUMA560_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
+  "unknown")))))))
 
 /* World -> tool homogeneous transform (m). */
 int puma560_fk(const puma560_real q[6], puma560_real T[4*4]);

@@ -50,5 +50,10 @@ typedef stanford_real hg_real;
 #define hg_poles_batch stanford_poles_batch
 #define hg_sufficient_condition stanford_sufficient_condition
 #define hg_sufficient_condition_batch stanford_sufficient_condition_batch
+#define hg_saturate stanford_saturate
+#define hg_hold stanford_hold
+#define hg_null_space stanford_null_space
+#define hg_closed_loop_contact stanford_closed_loop_contact
+#define hg_poles_contact stanford_poles_contact
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -26,22 +26,65 @@ static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
 /* ---------------------------------------------------------------- kernels */
 
+/* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
+   unless the build optimizes for size. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
+#define SIN_COS_INLINE inline __attribute__((always_inline))
+#else
+#define SIN_COS_INLINE inline
+#endif
+
+/*
+ * sin and cos of x together (the kernels need both for every revolute joint): one reduction
+ * x = n pi/2 + r, |r| <= pi/4, with pi/2 in two parts, the first of 33 bits so that its product
+ * with n is exact for |x| <= 1e5 (Cody-Waite, as fdlibm's medium-size reduction), then fdlibm's
+ * minimax polynomials of __kernel_sin and __kernel_cos on r, swapped and negated by the quadrant
+ * n mod 4: within 1 ulp (absolute, against glibc). Beyond 1e5 rad, libm's sin and cos. Needs
+ * IEEE arithmetic in the default rounding mode (no -ffast-math).
+ */
+static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
+{
+  if (!(fabs(x) <= 1e5)) {
+    *s = sin(x);
+    *c = cos(x);
+    return;
+  }
+  /* k = x / (pi/2) rounded to the nearest integer, by adding and subtracting 1.5 2^52 (the sum
+     is rounded to double on assignment, C99 6.3.1.8), exact for |x / (pi/2)| < 2^51 */
+  const real shifted = x * 6.36619772367581382433e-01 + 6755399441055744.0;
+  const real k = shifted - 6755399441055744.0;
+  const int n = (int)k;
+  const real r = (x - k * 1.57079632673412561417e+00) - k * 6.07710050650619224932e-11;
+  const real z = r * r;
+  const real sr = r + z * r * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
+                  z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
+  const real cr = 1 - (0.5 * z - z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 +
+                  z * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+  switch (n & 3) {
+  case 0: *s = sr; *c = cr; break;
+  case 1: *s = cr; *c = -sr; break;
+  case 2: *s = -sr; *c = -cr; break;
+  default: *s = -cr; *c = sr; break;
+  }
+}
+
 /* world -> tool transform (173 instructions) */
 static void stanford_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  real w24, w25;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
+  real w24, w25, s1, c1, s3, c3, s18, c18, s26, c26, s38, c38;
   w0 = 6.123233995736766e-17;
   w1 = q[0];
-  w2 = cos(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = c1;
   w3 = q[1];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = w2*w4;
-  w1 = sin(w1);
+  w1 = s1;
   w6 = w0*w1;
-  w3 = sin(w3);
+  w3 = s3;
   w7 = w6*w3;
   w5 = w5-w7;
   w7 = w0*w5;
@@ -52,15 +95,17 @@ static void stanford_k_fk(const real *q, real *T)
   w9 = w9+w1;
   w7 = w7+w9;
   w10 = q[3];
-  w11 = cos(w10);
+  sin_cos(w10, &s18, &c18);
+  w11 = c18;
   w12 = w7*w11;
   w9 = w0*w9;
   w5 = w5-w9;
-  w10 = sin(w10);
+  w10 = s18;
   w9 = w5*w10;
   w12 = w12+w9;
   w9 = q[4];
-  w13 = cos(w9);
+  sin_cos(w9, &s26, &c26);
+  w13 = c26;
   w14 = w12*w13;
   w5 = w5*w11;
   w15 = w7*w10;
@@ -68,11 +113,12 @@ static void stanford_k_fk(const real *q, real *T)
   w15 = w0*w5;
   w8 = w8-w6;
   w15 = w15-w8;
-  w9 = sin(w9);
+  w9 = s26;
   w6 = w15*w9;
   w14 = w14+w6;
   w6 = q[5];
-  w16 = cos(w6);
+  sin_cos(w6, &s38, &c38);
+  w16 = c38;
   w17 = w14*w16;
   w15 = w15*w13;
   w12 = w12*w9;
@@ -81,7 +127,7 @@ static void stanford_k_fk(const real *q, real *T)
   w18 = w0*w8;
   w5 = w5+w18;
   w12 = w12+w5;
-  w6 = sin(w6);
+  w6 = s38;
   w18 = w12*w6;
   w17 = w17+w18;
   T[0] = w17;
@@ -213,24 +259,31 @@ static void stanford_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
-  real w24, w25, w26, w27, w28, w29, w30;
-  for (int i = 0; i < 36; ++i) J[i] = 0;
+  real w24, w25, w26, w27, w28, w29, w30, s2, c2, s4, c4, s14;
+  real c14, s31, c31;
+  J[5] = 0;
+  J[11] = 0;
+  J[12] = 0;
+  J[17] = 0;
   w0 = 0.263;
   w1 = 6.123233995736766e-17;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = q[0];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = w1*w5;
   w7 = w3*w6;
-  w2 = sin(w2);
-  w4 = sin(w4);
+  w2 = s2;
+  w4 = s4;
   w8 = w2*w4;
   w7 = w7-w8;
   w8 = w7-w6;
   w9 = w1*w8;
   w10 = q[3];
-  w11 = cos(w10);
+  sin_cos(w10, &s14, &c14);
+  w11 = c14;
   w12 = w3*w4;
   w13 = w2*w6;
   w12 = w12+w13;
@@ -239,7 +292,7 @@ static void stanford_k_jacobian(const real *q, real *J)
   w13 = w1*w7;
   w13 = w12+w13;
   w14 = w11*w13;
-  w10 = sin(w10);
+  w10 = s14;
   w12 = w1*w12;
   w7 = w7-w12;
   w12 = w10*w7;
@@ -247,11 +300,12 @@ static void stanford_k_jacobian(const real *q, real *J)
   w9 = w9-w14;
   w9 = w1*w9;
   w12 = q[4];
-  w15 = cos(w12);
+  sin_cos(w12, &s31, &c31);
+  w15 = c31;
   w14 = w1*w14;
   w14 = w14+w8;
   w14 = w15*w14;
-  w12 = sin(w12);
+  w12 = s31;
   w16 = w11*w7;
   w13 = w10*w13;
   w16 = w16-w13;
@@ -538,18 +592,19 @@ static void stanford_k_inertia(const real *q, real *M)
   real w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131;
   real w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143;
   real w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155;
-  real w156, w157, w158;
-  for (int i = 0; i < 36; ++i) M[i] = 0;
+  real w156, w157, w158, s2, c2, s23, c23, s115, c115, s172, c172, s240;
+  real c240;
   w0 = 9.29;
   w1 = 1.0715659492539342e-18;
   w2 = q[0];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = w1*w3;
   w5 = -0.1105;
   w6 = w5*w3;
   w4 = w4+w6;
   w4 = w4*w4;
-  w2 = sin(w2);
+  w2 = s2;
   w1 = w1*w2;
   w5 = w5*w2;
   w1 = w1+w5;
@@ -564,10 +619,11 @@ static void stanford_k_inertia(const real *q, real *M)
   w6 = -1.054;
   w7 = 6.123233995736766e-17;
   w8 = q[1];
-  w9 = cos(w8);
+  sin_cos(w8, &s23, &c23);
+  w9 = c23;
   w10 = w7*w3;
   w11 = w9*w10;
-  w8 = sin(w8);
+  w8 = s23;
   w12 = w8*w2;
   w11 = w11-w12;
   w12 = w7*w11;
@@ -656,11 +712,12 @@ static void stanford_k_inertia(const real *q, real *M)
   w48 = -0.054;
   w49 = w7*w11;
   w50 = q[3];
-  w51 = cos(w50);
+  sin_cos(w50, &s115, &c115);
+  w51 = c115;
   w12 = w7*w12;
   w30 = w30+w12;
   w12 = w51*w30;
-  w50 = sin(w50);
+  w50 = s115;
   w52 = w50*w31;
   w12 = w12+w52;
   w49 = w49-w12;
@@ -713,9 +770,10 @@ static void stanford_k_inertia(const real *q, real *M)
   w11 = 0.63;
   w68 = 0.566;
   w69 = q[4];
-  w70 = cos(w69);
+  sin_cos(w69, &s172, &c172);
+  w70 = c172;
   w12 = w70*w12;
-  w69 = sin(w69);
+  w69 = s172;
   w31 = w51*w31;
   w30 = w50*w30;
   w31 = w31-w30;
@@ -781,9 +839,10 @@ static void stanford_k_inertia(const real *q, real *M)
   w49 = w12*w49;
   w17 = 0.013;
   w38 = q[5];
-  w81 = cos(w38);
+  sin_cos(w38, &s240, &c240);
+  w81 = c240;
   w82 = w71*w81;
-  w38 = sin(w38);
+  w38 = s240;
   w83 = w76*w38;
   w82 = w82+w83;
   w83 = w17*w82;
@@ -2173,28 +2232,30 @@ static void stanford_k_inertia(const real *q, real *M)
 static void stanford_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real w12, w13, w14, w15, w16, w17;
-  for (int i = 0; i < 6; ++i) g[i] = 0;
+  real w12, w13, w14, w15, w16, w17, s2, c2, s5, c5, s9, c9;
   w0 = 0.0;
   g[0] = w0;
   w1 = q[1];
-  w2 = cos(w1);
+  sin_cos(w1, &s2, &c2);
+  w2 = c2;
   w3 = 6.123233995736766e-17;
   w4 = q[3];
-  w5 = sin(w4);
+  sin_cos(w4, &s5, &c5);
+  w5 = s5;
   w6 = 2.9259306000000005;
   w7 = -9.109173600000002;
   w8 = q[4];
-  w9 = cos(w8);
+  sin_cos(w8, &s9, &c9);
+  w9 = c9;
   w10 = w7*w9;
   w11 = 0.9747216000000001;
   w10 = w10+w11;
   w11 = w3*w10;
   w6 = w6+w11;
   w11 = w5*w6;
-  w4 = cos(w4);
+  w4 = c5;
   w12 = 9.109173600000002;
-  w8 = sin(w8);
+  w8 = s9;
   w13 = w12*w8;
   w14 = w4*w13;
   w11 = w11-w14;
@@ -2206,7 +2267,7 @@ static void stanford_k_gravity(const real *q, real *g)
   w15 = w15+w16;
   w14 = w14-w15;
   w14 = w2*w14;
-  w1 = sin(w1);
+  w1 = s2;
   w16 = 1.7916157719086476e-16;
   w16 = w16-w10;
   w10 = -268.79154750000004;
@@ -2280,18 +2341,19 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
   real w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167;
   real w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179;
   real w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191;
-  real w192, w193, w194, w195, w196, w197, w198;
-  for (int i = 0; i < 6; ++i) c[i] = 0;
+  real w192, w193, w194, w195, w196, w197, w198, s1, c1, s32, c32, s390;
+  real c390, s661, c661, s1064, c1064;
   w0 = 1.0715659492539342e-18;
   w1 = q[0];
-  w2 = sin(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = s1;
   w3 = w0*w2;
   w4 = -0.1105;
   w5 = w4*w2;
   w3 = w3+w5;
   w5 = 9.29;
   w6 = qd[0];
-  w1 = cos(w1);
+  w1 = c1;
   w7 = w1*w6;
   w8 = w0*w7;
   w9 = w4*w7;
@@ -2315,10 +2377,11 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
   w0 = -1.054;
   w4 = 6.123233995736766e-17;
   w10 = q[1];
-  w11 = cos(w10);
+  sin_cos(w10, &s32, &c32);
+  w11 = c32;
   w12 = w4*w2;
   w13 = w11*w12;
-  w10 = sin(w10);
+  w10 = s32;
   w14 = w10*w1;
   w13 = w13+w14;
   w14 = w4*w13;
@@ -2673,11 +2736,12 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
   w33 = -0.054;
   w108 = w4*w34;
   w12 = q[3];
-  w102 = cos(w12);
+  sin_cos(w12, &s390, &c390);
+  w102 = c390;
   w35 = w4*w35;
   w77 = w77+w35;
   w35 = w102*w77;
-  w12 = sin(w12);
+  w12 = s390;
   w109 = w12*w36;
   w35 = w35+w109;
   w108 = w108-w35;
@@ -2944,9 +3008,10 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
   w3 = w3+w109;
   w109 = 0.566;
   w158 = q[4];
-  w136 = cos(w158);
+  sin_cos(w158, &s661, &c661);
+  w136 = c661;
   w164 = w136*w35;
-  w158 = sin(w158);
+  w158 = s661;
   w167 = w102*w36;
   w168 = w12*w77;
   w167 = w167-w168;
@@ -3347,9 +3412,10 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
   w193 = w193+w92;
   w92 = 0.013;
   w69 = q[5];
-  w93 = cos(w69);
+  sin_cos(w69, &s1064, &c1064);
+  w93 = c1064;
   w44 = w128*w93;
-  w69 = sin(w69);
+  w69 = s1064;
   w14 = w123*w69;
   w44 = w44+w14;
   w14 = w92*w44;
@@ -4045,19 +4111,23 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
   real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
   real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
   real w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59;
-  real w60, w61, w62;
-  for (int i = 0; i < 16; ++i) T[i] = 0;
-  for (int i = 0; i < 36; ++i) J[i] = 0;
-  for (int i = 0; i < 6; ++i) g[i] = 0;
+  real w60, w61, w62, s1, c1, s3, c3, s18, c18, s26, c26, s38;
+  real c38;
+  J[5] = 0;
+  J[11] = 0;
+  J[12] = 0;
+  J[17] = 0;
   w0 = 6.123233995736766e-17;
   w1 = q[0];
-  w2 = cos(w1);
+  sin_cos(w1, &s1, &c1);
+  w2 = c1;
   w3 = q[1];
-  w4 = cos(w3);
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
   w5 = w2*w4;
-  w1 = sin(w1);
+  w1 = s1;
   w6 = w0*w1;
-  w3 = sin(w3);
+  w3 = s3;
   w7 = w6*w3;
   w5 = w5-w7;
   w7 = w0*w5;
@@ -4068,15 +4138,17 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
   w10 = w9+w1;
   w11 = w7+w10;
   w12 = q[3];
-  w13 = cos(w12);
+  sin_cos(w12, &s18, &c18);
+  w13 = c18;
   w14 = w11*w13;
   w10 = w0*w10;
   w10 = w5-w10;
-  w12 = sin(w12);
+  w12 = s18;
   w15 = w10*w12;
   w16 = w14+w15;
   w17 = q[4];
-  w18 = cos(w17);
+  sin_cos(w17, &s26, &c26);
+  w18 = c26;
   w19 = w16*w18;
   w10 = w10*w13;
   w20 = w11*w12;
@@ -4084,11 +4156,12 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
   w20 = w0*w10;
   w21 = w8-w6;
   w20 = w20-w21;
-  w17 = sin(w17);
+  w17 = s26;
   w22 = w20*w17;
   w23 = w19+w22;
   w24 = q[5];
-  w25 = cos(w24);
+  sin_cos(w24, &s38, &c38);
+  w25 = c38;
   w26 = w23*w25;
   w20 = w20*w18;
   w16 = w16*w17;
@@ -4097,7 +4170,7 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
   w27 = w0*w21;
   w27 = w10+w27;
   w16 = w16+w27;
-  w24 = sin(w24);
+  w24 = s38;
   w28 = w16*w24;
   w26 = w26+w28;
   T[0] = w26;
@@ -4489,30 +4562,32 @@ static void stanford_k_closed_loop(const real *q, const real *P, const real *kp,
   real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
   real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
   real w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107;
-  real w108, w109, w110, w111, w112, w113, w114, w115, w116;
-  for (int i = 0; i < 36; ++i) K[i] = 0;
-  for (int i = 0; i < 36; ++i) D[i] = 0;
+  real w108, w109, w110, w111, w112, w113, w114, w115, w116, s4, c4, s11;
+  real c11, s19, c19, s32, c32, s45, c45;
   w0 = kp[0];
   w1 = P[3];
   w2 = 0.5;
   w3 = 6.123233995736766e-17;
   w4 = q[1];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = w3*w5;
   w7 = w3-w6;
   w8 = w3*w7;
-  w4 = sin(w4);
+  w4 = s4;
   w8 = w8-w4;
   w9 = q[3];
-  w10 = sin(w9);
+  sin_cos(w9, &s11, &c11);
+  w10 = s11;
   w11 = w8*w10;
   w12 = w3*w4;
   w7 = w12+w7;
-  w9 = cos(w9);
+  w9 = c11;
   w13 = w7*w9;
   w14 = w11-w13;
   w15 = q[4];
-  w16 = cos(w15);
+  sin_cos(w15, &s19, &c19);
+  w16 = c19;
   w17 = w14*w16;
   w7 = w7*w10;
   w8 = w8*w9;
@@ -4521,11 +4596,12 @@ static void stanford_k_closed_loop(const real *q, const real *P, const real *kp,
   w20 = 3.749399456654644e-33;
   w21 = w5+w20;
   w19 = w19-w21;
-  w15 = sin(w15);
+  w15 = s19;
   w22 = w19*w15;
   w23 = w17+w22;
   w24 = q[5];
-  w25 = cos(w24);
+  sin_cos(w24, &s32, &c32);
+  w25 = c32;
   w26 = w23*w25;
   w19 = w19*w16;
   w14 = w14*w15;
@@ -4534,13 +4610,14 @@ static void stanford_k_closed_loop(const real *q, const real *P, const real *kp,
   w27 = w3*w21;
   w18 = w18+w27;
   w14 = w14+w18;
-  w24 = sin(w24);
+  w24 = s32;
   w27 = w14*w24;
   w28 = w26+w27;
   w29 = q[0];
-  w30 = cos(w29);
+  sin_cos(w29, &s45, &c45);
+  w30 = c45;
   w31 = w5*w30;
-  w29 = sin(w29);
+  w29 = s45;
   w32 = w3*w29;
   w33 = w4*w32;
   w31 = w31-w33;
@@ -5766,24 +5843,27 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
   real w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155;
   real w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167;
   real w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179;
-  real w180, w181, w182, w183, w184, w185, w186, w187, w188, w189;
-  for (int i = 0; i < 36; ++i) Kc[i] = 0;
+  real w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, s2, c2;
+  real s4, c4, s14, c14, s31, c31, s199, c199;
   w0 = 0.263;
   w1 = 6.123233995736766e-17;
   w2 = q[1];
-  w3 = cos(w2);
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
   w4 = q[0];
-  w5 = cos(w4);
+  sin_cos(w4, &s4, &c4);
+  w5 = c4;
   w6 = w1*w5;
   w7 = w3*w6;
-  w2 = sin(w2);
-  w4 = sin(w4);
+  w2 = s2;
+  w4 = s4;
   w8 = w2*w4;
   w7 = w7-w8;
   w8 = w7-w6;
   w9 = w1*w8;
   w10 = q[3];
-  w11 = cos(w10);
+  sin_cos(w10, &s14, &c14);
+  w11 = c14;
   w12 = w3*w4;
   w13 = w2*w6;
   w12 = w12+w13;
@@ -5792,7 +5872,7 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
   w13 = w1*w7;
   w13 = w12+w13;
   w14 = w11*w13;
-  w10 = sin(w10);
+  w10 = s14;
   w12 = w1*w12;
   w7 = w7-w12;
   w12 = w10*w7;
@@ -5800,11 +5880,12 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
   w9 = w9-w14;
   w12 = w1*w9;
   w15 = q[4];
-  w16 = cos(w15);
+  sin_cos(w15, &s31, &c31);
+  w16 = c31;
   w14 = w1*w14;
   w14 = w14+w8;
   w17 = w16*w14;
-  w15 = sin(w15);
+  w15 = s31;
   w18 = w11*w7;
   w13 = w10*w13;
   w18 = w18-w13;
@@ -5968,7 +6049,8 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
   w77 = w74*w15;
   w78 = w72+w77;
   w79 = q[5];
-  w80 = cos(w79);
+  sin_cos(w79, &s199, &c199);
+  w80 = c199;
   w81 = w78*w80;
   w74 = w74*w16;
   w71 = w71*w15;
@@ -5977,7 +6059,7 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
   w82 = w1*w76;
   w73 = w73+w82;
   w71 = w71+w73;
-  w79 = sin(w79);
+  w79 = s199;
   w82 = w71*w79;
   w83 = w81+w82;
   w32 = w16*w32;
@@ -7510,11 +7592,13 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
 #define ALWAYS_INLINE inline
 #endif
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
+   finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
 static int all_finite(const real *x, int n)
 {
-  for (int i = 0; i < n; ++i)
-    if (!isfinite(x[i])) return 0;
-  return 1;
+  real sum = 0;
+  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
+  return sum == 0;
 }
 
 static void zero(real *x, int n)
@@ -7638,14 +7722,15 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
 static int diagonal_selection(const real *S, int *rows)
 {
   int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j) exact &= i == j || S[i * NT + j] == 0;
+    for (int j = 0; j < NT; ++j) off += i == j ? 0 : fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
   }
-  return exact ? k : -1;
+  return exact && off == 0 ? k : -1;
 }
 
 /* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
@@ -7845,16 +7930,22 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
       }
-      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J), z scattered back to the selected
-         rows for a 0/1 diagonal S. (Written as two loops, not three branches: the branches grew
-         the Panda's worst Cortex-M7 stack from 3784 to 4024 bytes.) */
+      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
+         from the k selected rows of J alone (the other rows of v are zero). (The general case
+         written as two loops, not three branches: the branches grew the Panda's worst Cortex-M7
+         stack from 3784 to 4024 bytes.) */
+      if (diagonal) {
+        for (int j = 0; j < NQ; ++j) {
+          real x = 0;
+          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
+          Y[j * ncols + col] = x;
+        }
+        continue;
+      }
       for (int i = 0; i < NT; ++i)
         v[i] = !min_norm ? z[i] : 0;
       for (int a = 0; a < k && min_norm; ++a)
-        if (diagonal)
-          v[rows[a]] = z[a];
-        else
-          for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
+        for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
       for (int j = 0; j < NQ; ++j) {
         real x = 0;
         for (int i = 0; i < NT; ++i) x += J[i * NQ + j] * v[i];
@@ -8535,19 +8626,28 @@ int stanford_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[1
   stanford_k_control_terms(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array: measured ~15 ns (3 %) faster on the Panda. */
+     into a separate array: measured ~15 ns (3 %) faster on the Panda. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed. */
+  const int diagonal = formulation == STANFORD_MIN_NORM && sel.k >= 0;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    if (!diagonal || S[i * NT + i] == 1)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     errors[2 * i] = xe[i];
     errors[2 * i + 1] = -velocity;
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != STANFORD_OK) return status;
-  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T. */
+  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T; for a 0/1 diagonal S,
+     (I - S) fs keeps the rows with S_ii = 0. */
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  if (sel.k >= 0)
+    for (int i = 0; i < NT; ++i) fsel[i] = S[i * NT + i] == 1 ? 0 : fs[i];
+  else {
+    matvec(S, fs, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  }
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
