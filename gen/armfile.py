@@ -1,7 +1,7 @@
 """Stage 1 of the pipeline: an arm file (YAML) -> a validated, immutable :class:`Arm`.
 
 Every other stage reads only the :class:`Arm` returned here. The file format,
-units and conventions are documented in README.md ("The arm file") and docs/arm-file.md.
+units and conventions are documented in docs/arm-file.md.
 
 One joint model serves every convention: joint i is a fixed ``origin`` (parent link
 frame -> joint frame), a motion about (revolute) or along (prismatic) the unit ``axis`` of

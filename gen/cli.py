@@ -322,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    arm_help = "arm file (YAML; see README), or the name of a bundled arm (" + \
+    arm_help = "arm file (YAML; see docs/arm-file.md), or the name of a bundled arm (" + \
         ", ".join(p.stem for p in bundled_arms()) + ")"
     cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
     cg.add_argument("arm", type=_arm, help=arm_help + "; or a URDF (.urdf, with --base and --tip)")

@@ -1,6 +1,6 @@
 """Stage 2: an :class:`~gen.armfile.Arm` -> its symbolic model in CasADi SX.
 
-Conventions (README, "Conventions"; docs/arm-file.md):
+Conventions (docs/arm-file.md, "Conventions"):
 - every joint, whatever the arm file's convention, is ``T_i = origin_i * motion_i(q_i) * link_i``
   (:mod:`hybridgen.armfile` turns DH rows into this form): ``motion`` turns about the unit
   ``axis`` (revolute) or moves along it (prismatic), in the joint frame;
