@@ -5,8 +5,8 @@
  * The "robot" is the library's own forward dynamics, integrated with semi-implicit Euler at the
  * control rate, so the program runs anywhere.
  *
- * Task: from a configuration away from the joint limits' edges, hold every task row but the
- * first at its initial value (position-controlled) while pushing with 5 N (or N m) along the
+ * Task: from a fixed start (0.5 rad or m on every joint, -1.0 on the fourth), hold every task
+ * row but the first at its initial value (position-controlled) while pushing with 5 N (or N m) along the
  * first (force-controlled). Free space: nothing pushes back, so the arm moves along that row,
  * and the program reports how well the other rows were held meanwhile.
  *
@@ -17,8 +17,8 @@
  * rest under tau = g + e_i.)
  *
  * Errors: every failed call is printed with its status name. When the control law fails, the
- * tick applies the fallback the header recommends instead, gravity compensation with joint
- * damping, tau = g(q) - kv.qd, which holds the arm where it is (zero torque if even g fails).
+ * tick applies the safe fallback instead, gravity compensation with joint damping,
+ * tau = g(q) - kv.qd, which brings the arm to rest where it is (zero torque if even g fails).
  * The program exits with status 1 if any call failed. `control_loop --bad-selection-at N`
  * passes an invalid selection matrix at tick N, to show that path.
  */
