@@ -4559,7 +4559,8 @@ static int diagonal_selection(const real *S, int *rows)
   real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j) off += i == j ? 0 : fabs(S[i * NT + j]);
+    for (int j = 0; j < NT; ++j)
+      if (j != i) off += fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
