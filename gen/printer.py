@@ -157,7 +157,9 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     body += lines
     source = (
         f"/* {doc} ({function.n_instructions()} instructions) */\n"
-        f"static void {c_name}({', '.join(params)})\n{{\n"
+        # NOINLINE: a kernel's temporaries stay out of its caller's frame (the caller's own
+        # callees, e.g. the damped map's SVD, would otherwise stack on top of them).
+        f"static NOINLINE void {c_name}({', '.join(params)})\n{{\n"
         + "".join(f"  {line}\n" for line in body)
         + "}\n"
     )
