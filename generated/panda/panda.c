@@ -24,6 +24,16 @@ static const real EFFORT[NQ] = PANDA_EFFORT_LIMIT;
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
 static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
+/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
+   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define NOINLINE
+#define ALWAYS_INLINE inline
+#endif
+
 /* ---------------------------------------------------------------- kernels */
 
 /* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
@@ -69,7 +79,7 @@ static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
 }
 
 /* world -> tool transform (257 instructions) */
-static void panda_k_fk(const real *q, real *T)
+static NOINLINE void panda_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -343,7 +353,7 @@ static void panda_k_fk(const real *q, real *T)
 }
 
 /* geometric Jacobian, task rows (727 instructions) */
-static void panda_k_jacobian(const real *q, real *J)
+static NOINLINE void panda_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -1090,7 +1100,7 @@ static void panda_k_jacobian(const real *q, real *J)
 }
 
 /* joint-space inertia M(q) (3659 instructions) */
-static void panda_k_inertia(const real *q, real *M)
+static NOINLINE void panda_k_inertia(const real *q, real *M)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -4785,7 +4795,7 @@ static void panda_k_inertia(const real *q, real *M)
 }
 
 /* gravity torque g(q) (209 instructions) */
-static void panda_k_gravity(const real *q, real *g)
+static NOINLINE void panda_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -5009,7 +5019,7 @@ static void panda_k_gravity(const real *q, real *g)
 }
 
 /* Coriolis and centrifugal torque c = C(q, qd) qd (4288 instructions) */
-static void panda_k_coriolis(const real *q, const real *qd, real *c)
+static NOINLINE void panda_k_coriolis(const real *q, const real *qd, real *c)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -9341,7 +9351,7 @@ static void panda_k_coriolis(const real *q, const real *qd, real *c)
 }
 
 /* fk, Jacobian and gravity for the control law (965 instructions) */
-static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
+static NOINLINE void panda_k_control_terms(const real *q, real *T, real *J, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -10332,7 +10342,7 @@ static void panda_k_control_terms(const real *q, real *T, real *J, real *g)
 }
 
 /* linearised closed loop: K and D of M dx = K dq + D dqd (2111 instructions) */
-static void panda_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+static NOINLINE void panda_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -12470,7 +12480,7 @@ static void panda_k_closed_loop(const real *q, const real *P, const real *kp, co
 }
 
 /* stiffness a linear spring environment adds to the closed loop: Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq (2586 instructions) */
-static void panda_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
+static NOINLINE void panda_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -15088,16 +15098,6 @@ static void panda_k_contact_stiffness(const real *q, const real *S, const real *
 }
 
 /* ------------------------------------------------------- linear algebra */
-
-/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
-   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
-#if defined(__GNUC__)
-#define NOINLINE __attribute__((noinline))
-#define ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define NOINLINE
-#define ALWAYS_INLINE inline
-#endif
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */

@@ -24,6 +24,16 @@ static const real EFFORT[NQ] = PUMA560_EFFORT_LIMIT;
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
 static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
+/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
+   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define NOINLINE
+#define ALWAYS_INLINE inline
+#endif
+
 /* ---------------------------------------------------------------- kernels */
 
 /* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
@@ -69,7 +79,7 @@ static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
 }
 
 /* world -> tool transform (184 instructions) */
-static void puma560_k_fk(const real *q, real *T)
+static NOINLINE void puma560_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -268,7 +278,7 @@ static void puma560_k_fk(const real *q, real *T)
 }
 
 /* geometric Jacobian, task rows (223 instructions) */
-static void puma560_k_jacobian(const real *q, real *J)
+static NOINLINE void puma560_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, s2, c2, s5, c5, s7;
@@ -514,7 +524,7 @@ static void puma560_k_jacobian(const real *q, real *J)
 }
 
 /* joint-space inertia M(q) (1637 instructions) */
-static void puma560_k_inertia(const real *q, real *M)
+static NOINLINE void puma560_k_inertia(const real *q, real *M)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -2178,7 +2188,7 @@ static void puma560_k_inertia(const real *q, real *M)
 }
 
 /* gravity torque g(q) (106 instructions) */
-static void puma560_k_gravity(const real *q, real *g)
+static NOINLINE void puma560_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, s2, c2, s4, c4, s6;
@@ -2296,7 +2306,7 @@ static void puma560_k_gravity(const real *q, real *g)
 }
 
 /* Coriolis and centrifugal torque c = C(q, qd) qd (1938 instructions) */
-static void puma560_k_coriolis(const real *q, const real *qd, real *c)
+static NOINLINE void puma560_k_coriolis(const real *q, const real *qd, real *c)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -4266,7 +4276,7 @@ static void puma560_k_coriolis(const real *q, const real *qd, real *c)
 }
 
 /* fk, Jacobian and gravity for the control law (369 instructions) */
-static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
+static NOINLINE void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -4662,7 +4672,7 @@ static void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
 }
 
 /* linearised closed loop: K and D of M dx = K dq + D dqd (1352 instructions) */
-static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+static NOINLINE void puma560_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -6036,7 +6046,7 @@ static void puma560_k_closed_loop(const real *q, const real *P, const real *kp, 
 }
 
 /* stiffness a linear spring environment adds to the closed loop: Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq (1773 instructions) */
-static void puma560_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
+static NOINLINE void puma560_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -7836,16 +7846,6 @@ static void puma560_k_contact_stiffness(const real *q, const real *S, const real
 }
 
 /* ------------------------------------------------------- linear algebra */
-
-/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
-   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
-#if defined(__GNUC__)
-#define NOINLINE __attribute__((noinline))
-#define ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define NOINLINE
-#define ALWAYS_INLINE inline
-#endif
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */

@@ -24,6 +24,16 @@ static const real EFFORT[NQ] = STANFORD_EFFORT_LIMIT;
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
 static const int TASK_ROWS[NT] = { 0, 1, 2, 3, 4, 5 };
 
+/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
+   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define NOINLINE
+#define ALWAYS_INLINE inline
+#endif
+
 /* ---------------------------------------------------------------- kernels */
 
 /* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
@@ -69,7 +79,7 @@ static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
 }
 
 /* world -> tool transform (173 instructions) */
-static void stanford_k_fk(const real *q, real *T)
+static NOINLINE void stanford_k_fk(const real *q, real *T)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -255,7 +265,7 @@ static void stanford_k_fk(const real *q, real *T)
 }
 
 /* geometric Jacobian, task rows (305 instructions) */
-static void stanford_k_jacobian(const real *q, real *J)
+static NOINLINE void stanford_k_jacobian(const real *q, real *J)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -577,7 +587,7 @@ static void stanford_k_jacobian(const real *q, real *J)
 }
 
 /* joint-space inertia M(q) (1627 instructions) */
-static void stanford_k_inertia(const real *q, real *M)
+static NOINLINE void stanford_k_inertia(const real *q, real *M)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -2229,7 +2239,7 @@ static void stanford_k_inertia(const real *q, real *M)
 }
 
 /* gravity torque g(q) (84 instructions) */
-static void stanford_k_gravity(const real *q, real *g)
+static NOINLINE void stanford_k_gravity(const real *q, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, s2, c2, s5, c5, s9, c9;
@@ -2323,7 +2333,7 @@ static void stanford_k_gravity(const real *q, real *g)
 }
 
 /* Coriolis and centrifugal torque c = C(q, qd) qd (1753 instructions) */
-static void stanford_k_coriolis(const real *q, const real *qd, real *c)
+static NOINLINE void stanford_k_coriolis(const real *q, const real *qd, real *c)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -4104,7 +4114,7 @@ static void stanford_k_coriolis(const real *q, const real *qd, real *c)
 }
 
 /* fk, Jacobian and gravity for the control law (426 instructions) */
-static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
+static NOINLINE void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -4551,7 +4561,7 @@ static void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
 }
 
 /* linearised closed loop: K and D of M dx = K dq + D dqd (1254 instructions) */
-static void stanford_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
+static NOINLINE void stanford_k_closed_loop(const real *q, const real *P, const real *kp, const real *kv, real *K, real *D)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -5826,7 +5836,7 @@ static void stanford_k_closed_loop(const real *q, const real *P, const real *kp,
 }
 
 /* stiffness a linear spring environment adds to the closed loop: Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq (1728 instructions) */
-static void stanford_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
+static NOINLINE void stanford_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
   real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
@@ -7581,16 +7591,6 @@ static void stanford_k_contact_stiffness(const real *q, const real *S, const rea
 }
 
 /* ------------------------------------------------------- linear algebra */
-
-/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
-   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
-#if defined(__GNUC__)
-#define NOINLINE __attribute__((noinline))
-#define ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define NOINLINE
-#define ALWAYS_INLINE inline
-#endif
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
