@@ -44,7 +44,10 @@ RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 # The real-time path: what a control loop calls every tick. Its cost on the target is reported
 # per function (adding a function, e.g. one for safety or contact, is one entry here; its
 # inputs come from cost_cases by argument name, the formulation argument is MIN_NORM).
-REAL_TIME = ("fk", "jacobian", "gravity", "pose_error", "joint_error", "hybrid_step")
+# The functions a control loop calls every tick, each counted with MIN_NORM where it takes a
+# formulation; "name/damped" counts it with DAMPED too (its singular-value schedule costs more).
+REAL_TIME = ("fk", "jacobian", "gravity", "pose_error", "joint_error", "hybrid_step", "hybrid_step/damped",
+             "saturate", "hold", "null_space")
 # Builds of the image: "speed" with the library's own flags, "size" for the smallest flash.
 IMAGE_FLAGS = {"speed": tuple(build.CODEGEN_FLAGS), "size": ("-Os", "-fno-tree-loop-distribute-patterns")}
 GC_FLAGS = ("-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections")
@@ -210,6 +213,7 @@ def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
     for _ in range(n_cases):
         case = verify.random_case(arm, rng)
         case["S"] = np.diag(rng.integers(0, 2, arm.nt).astype(float))
+        case["tau_in"] = 10 * case["tau"]  # beyond some effort limits, so saturate clamps
         cases.append(case)
     return cases
 
@@ -218,28 +222,34 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
     """C argument lists of one call of each function in ``names``: ``argument(arg)`` for each
     input array, MIN_NORM for an int input, ``out + offset`` for the outputs."""
     functions = {f["name"]: f for f in spec["functions"]}
-    unknown = [n for n in names if n not in functions]
+    unknown = [n for n in names if _function(n) not in functions]
     if unknown:
         raise HybridgenError(f"real-time functions {unknown} are not in the manifest of {spec['name']}")
     calls, widest = [], 0
     for name in names:
         offset, args = 0, []
-        for arg in functions[name]["args"]:
+        formulation = (name.partition("/")[2] or "min_norm").upper()
+        for arg in functions[_function(name)]["args"]:
             if arg["dir"] == "in" and arg["kind"] == "int":
-                args.append(f"{spec['name'].upper()}_MIN_NORM")
+                args.append(f"{spec['name'].upper()}_{formulation}")
             elif arg["dir"] == "in":
                 args.append(argument(arg))
             else:
                 args.append(f"out + {offset}")
                 offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
-        calls.append({"name": name, "args": args, "n_out": offset})
+        calls.append({"name": name, "function": _function(name), "args": args, "n_out": offset})
         widest = max(widest, offset)
     return calls, widest
 
 
+def _function(name: str) -> str:
+    """The library function of a REAL_TIME entry ("hybrid_step/damped" -> "hybrid_step")."""
+    return name.partition("/")[0]
+
+
 def _inputs(spec: dict, names) -> list[dict]:
     functions = {f["name"]: f for f in spec["functions"]}
-    return [a for n in names for a in functions[n]["args"] if a["dir"] == "in" and a["kind"] == "array"]
+    return [a for n in names for a in functions[_function(n)]["args"] if a["dir"] == "in" and a["kind"] == "array"]
 
 
 def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:

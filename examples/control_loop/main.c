@@ -17,8 +17,9 @@
  * rest under tau = g + e_i.)
  *
  * Errors: every failed call is printed with its status name. When the control law fails, the
- * tick applies the safe fallback instead, gravity compensation with joint damping,
- * tau = g(q) - kv.qd, which brings the arm to rest where it is (zero torque if even g fails).
+ * tick applies the header's safe fallback instead, hg_hold: gravity compensation with joint
+ * damping, tau = g(q) - kv.qd, which brings the arm to rest where it is (zero torque if even
+ * that fails, on a non-finite q or qd).
  * The program exits with status 1 if any call failed. `control_loop --bad-selection-at N`
  * passes an invalid selection matrix at tick N, to show that path.
  */
@@ -44,14 +45,6 @@ static int report(const char *call, int tick, int status)
   ++failures;
   printf("tick %d: %s failed: %s (%d)\n", tick, call, HG_STATUS_NAME(status), status);
   return status;
-}
-
-/* The fallback: gravity compensation with joint damping, tau = g(q) - kv.qd. */
-static void hold(const real q[HG_NQ], const real qd[HG_NQ], const real kv[HG_NQ], int tick, real tau[HG_NQ])
-{
-  real g[HG_NQ];
-  if (report("gravity", tick, hg_gravity(q, g))) return; /* tau is zero on error */
-  for (int i = 0; i < HG_NQ; ++i) tau[i] = g[i] - kv[i] * qd[i];
 }
 
 int main(int argc, char **argv)
@@ -80,7 +73,7 @@ int main(int argc, char **argv)
   for (int tick = 0; tick < TICKS; ++tick) {
     const real *selection = tick == bad_tick ? bad_S : S;
     if (report("hybrid_step", tick, hg_hybrid_step(q, qd, T_des, selection, f, f_des, kp, kv, kf, HG_MIN_NORM, tau)))
-      hold(q, qd, kv, tick, tau);
+      report("hold", tick, hg_hold(q, qd, kv, tau)); /* the header's fallback; tau is zero if even it fails */
     if (report("forward_dynamics", tick, hg_forward_dynamics(q, qd, tau, qdd))) return 1; /* the simulation itself */
     for (int i = 0; i < HG_NQ; ++i) {
       qd[i] += DT * qdd[i];
