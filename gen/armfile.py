@@ -76,18 +76,29 @@ class Frame:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
+def cos_sin(angle: float) -> tuple[float, float]:
+    """cos and sin of ``angle``; exact 0 and +-1 for a multiple of pi/2 (up to its rounding),
+    where math.cos(pi/2) = 6.1e-17 would otherwise be kept as a factor in every expression of
+    the chain built from the joints' fixed transforms (the Panda's kernels: a third of their
+    operations)."""
+    quarter = round(angle / (math.pi / 2))
+    if abs(angle - quarter * math.pi / 2) <= 4 * 2.220446049250313e-16 * max(1.0, abs(angle)):
+        return ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[quarter % 4]
+    return math.cos(angle), math.sin(angle)
+
+
 def _rx(a):
-    c, s = math.cos(a), math.sin(a)
+    c, s = cos_sin(a)
     return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
 
 
 def _ry(a):
-    c, s = math.cos(a), math.sin(a)
+    c, s = cos_sin(a)
     return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
 
 
 def _rz(a):
-    c, s = math.cos(a), math.sin(a)
+    c, s = cos_sin(a)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 

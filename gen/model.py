@@ -19,21 +19,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import math
 
 import casadi as ca
 
-from .armfile import Arm, Frame
+from .armfile import Arm, Frame, cos_sin
 
 
 def _cos_sin(angle):
-    """cos and sin of ``angle``; exact 0 and +-1 for a constant multiple of pi/2 (up to its
-    rounding), where math.cos(pi/2) = 6.1e-17 would otherwise be kept as a factor in every
-    expression of the chain (the Panda's kernels: a third of their operations)."""
+    """cos and sin: exact 0 and +-1 for a constant multiple of pi/2 (armfile.cos_sin)."""
     if isinstance(angle, (int, float)):
-        quarter = round(angle / (math.pi / 2))
-        if abs(angle - quarter * math.pi / 2) <= 4 * 2.220446049250313e-16 * max(1.0, abs(angle)):
-            return ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter % 4]
+        return cos_sin(angle)
     return ca.cos(angle), ca.sin(angle)
 
 
