@@ -286,6 +286,7 @@ def _contact(args) -> int:
     from pathlib import Path
 
     from . import armfile, load
+    from .loader import read_manifest
 
     try:
         from . import contact
@@ -299,9 +300,16 @@ def _contact(args) -> int:
         outdir.check(out, "contact")
         with outdir.replacing(out, "contact") as staging:
             if args.library:
-                lib = load(args.library)
-                if lib.manifest["arm_sha256"] != arm.sha256:
+                try:
+                    manifest = read_manifest(args.library)
+                except (OSError, ValueError) as exc:
+                    raise contact.ScenarioError(f"{args.library}: not a generated library folder ({exc})") from None
+                if manifest.get("arm_sha256") != arm.sha256:
                     raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
+                try:
+                    lib = load(args.library)
+                except OSError as exc:
+                    raise contact.ScenarioError(f"{args.library}: {exc}") from None
             else:
                 lib = load(codegen(args.arm, staging / "library"))
             remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)

@@ -1192,11 +1192,17 @@ static NOINLINE void planar_3r_k_contact_stiffness(const real *q, const real *S,
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
-static int all_finite(const real *x, int n)
+/* 0 if every x[i] is finite, else NaN. */
+static real nonfinite_part(const real *x, int n)
 {
   real sum = 0;
   for (int i = 0; i < n; ++i) sum += x[i] - x[i];
-  return sum == 0;
+  return sum;
+}
+
+static int all_finite(const real *x, int n)
+{
+  return nonfinite_part(x, n) == 0;
 }
 
 static void zero(real *x, int n)
@@ -1986,7 +1992,7 @@ static NOINLINE int eigenvalues_of_state_matrix(real *a, real *re, real *im)
 /* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
 static int check_request(const real *S, int formulation, selection *sel)
 {
-  if (formulation != PLANAR_3R_ORIGINAL && formulation != PLANAR_3R_MIN_NORM && formulation != PLANAR_3R_DAMPED)
+  if ((unsigned)formulation > (unsigned)PLANAR_3R_DAMPED) /* ORIGINAL 0, MIN_NORM 1, DAMPED 2 */
     return PLANAR_3R_ERR_BAD_FORMULATION;
   return check_selection(S, sel);
 }
@@ -2211,9 +2217,11 @@ int planar_3r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[
   real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return PLANAR_3R_ERR_NULL;
   zero(tau, NQ);
-  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(T_des, 16) || !all_finite(S, NT * NT) ||
-      !all_finite(f, NT) || !all_finite(f_des, NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
-      !all_finite(kf, NT))
+  /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
+     tests' branches cost the real-time path more than the additions. */
+  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) + nonfinite_part(S, NT * NT) +
+          nonfinite_part(f, NT) + nonfinite_part(f_des, NT) + nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) +
+          nonfinite_part(kf, NT) != 0)
     return PLANAR_3R_ERR_NONFINITE;
   selection sel;
   int status = check_request(S, formulation, &sel);
@@ -2234,19 +2242,24 @@ int planar_3r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
   if (status != PLANAR_3R_OK) return status;
-  /* Force part: (I - S)(f_des + kf.(f_des - f)), mapped to joints by J^T; for a 0/1 diagonal S,
-     (I - S) fs keeps the rows with S_ii = 0. */
-  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  if (sel.k >= 0)
-    for (int i = 0; i < NT; ++i) fsel[i] = S[i * NT + i] == 1 ? 0 : fs[i];
-  else {
-    matvec(S, fs, fsel, NT, NT);
-    for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  /* Force part: J^T (I - S)(f_des + kf.(f_des - f)); for a 0/1 diagonal S, (I - S) keeps the
+     rows with S_ii = 0, and only those rows of J^T are added. */
+  if (sel.k >= 0) {
+    for (int i = 0; i < NT; ++i) {
+      if (S[i * NT + i] == 1) continue;
+      const real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
+      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
+    }
+    return finish(PLANAR_3R_OK, tau, NQ);
   }
+  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
+  matvec(S, fs, fsel, NT, NT);
+  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
   for (int j = 0; j < NQ; ++j) {
     real force = 0;
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
-    tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + force + g[j];
+    tau[j] += force;
   }
   return finish(PLANAR_3R_OK, tau, NQ);
 }
