@@ -264,8 +264,6 @@ def _bench(args) -> int:
 
 
 def _mjcf(args) -> int:
-    from pathlib import Path
-
     from . import armfile, mjcf
 
     arm = armfile.load(args.arm)
@@ -280,8 +278,6 @@ def _mjcf(args) -> int:
 
 
 def _contact(args) -> int:
-    from pathlib import Path
-
     from . import armfile, load
     from .loader import read_manifest
 
