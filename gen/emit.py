@@ -7,6 +7,7 @@ the only other input of the templates).
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import jinja2
@@ -36,6 +37,11 @@ NUMERICS = {
         # Verdict on eq. 13: violated only if lo < -condition_tol or hi > 1 + condition_tol.
         "condition_tol": 1e-9,
         "svd_max_sweeps": 60,
+        # Eigenvalues: at most qr_iterations_per_row * max(10, n) QR iterations (LAPACK's dlahqr
+        # cap), after at most balance_max_passes balancing passes of balance_max_scalings each.
+        "qr_iterations_per_row": 30,
+        "balance_max_passes": 16,
+        "balance_max_scalings": 64,
     },
     "float": {
         "eps": 1.1920928955078125e-07,
@@ -45,6 +51,9 @@ NUMERICS = {
         "pivot_rtol": 1e-6,
         "condition_tol": 1e-4,
         "svd_max_sweeps": 60,
+        "qr_iterations_per_row": 30,
+        "balance_max_passes": 16,
+        "balance_max_scalings": 64,
     },
 }
 
@@ -179,19 +188,53 @@ def environment(folder: Path | None = None) -> jinja2.Environment:
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 
-def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
-    """File name -> text of every generated source."""
+# The files of the C runtime (templates/runtime/) pasted into every <arm>.c after the kernels,
+# in this order: each uses only what comes before it. runtime.h comes first, and sin_cos.c
+# before the kernels when they call it.
+RUNTIME_FILES = ("linalg.c", "svd.c", "maps.c", "pose.c", "cholesky.c", "eigen.c", "closed_loop.c", "api.c",
+                 "contact.c")
+_LOCAL_INCLUDE = re.compile(r'^#include "[^"]+"\n', re.M)
+
+
+def runtime_text(name: str) -> str:
+    """A runtime file as pasted: without its includes of the runtime's own headers (the pasted
+    file has their text already)."""
+    return re.sub(r"\n{3,}", "\n\n", _LOCAL_INCLUDE.sub("", template_dir("runtime", name).read_text()))
+
+
+def _context(spec: dict, kernels: list[Kernel]) -> tuple[jinja2.Environment, dict]:
     env = environment()
     single = spec["real"] == "float"
     env.filters["lit"] = lambda value: literal(value, single)
-    env.filters["libm"] = lambda name: name + "f" if single else name
     context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper(),
                # The kit's default flags; Clang rejects GCC's -f(no-)tree-* flags.
                "optimization": CODEGEN_FLAGS, "clang_optimization": [f for f in CODEGEN_FLAGS if "tree-" not in f]}
+    return env, context
+
+
+def runtime_header(spec: dict) -> tuple[str, str]:
+    """(<arm>.h, hg_config.h) of a manifest: what the runtime files need to compile on their own
+    (tests/test_runtime.py builds them at sizes no bundled arm has)."""
+    env, context = _context(spec, [])
+    return (env.get_template("header.h.jinja").render(context),
+            env.get_template("config.h.jinja").render(context))
+
+
+def _source(env: jinja2.Environment, context: dict) -> str:
+    uses_sin_cos = any("sin_cos(" in k.source for k in context["kernels"])
+    pasted = ["runtime.h", *(["sin_cos.c"] if uses_sin_cos else []), *RUNTIME_FILES]
+    config = _LOCAL_INCLUDE.sub("", env.get_template("config.h.jinja").render(context))
+    return env.get_template("source.c.jinja").render(
+        context, config=config, runtime={name: runtime_text(name) for name in pasted}, runtime_files=RUNTIME_FILES)
+
+
+def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
+    """File name -> text of every generated source."""
+    env, context = _context(spec, kernels)
     name = spec["name"]
     sources = {
         f"{name}.h": env.get_template("header.h.jinja").render(context),
-        f"{name}.c": env.get_template("source.c.jinja").render(context),
+        f"{name}.c": _source(env, context),
         "CMakeLists.txt": env.get_template("CMakeLists.txt.jinja").render(context),
         f"{name}.mk": env.get_template("library.mk.jinja").render(context),
         "hybridgen_arm.h": env.get_template("arm_alias.h.jinja").render(context),

@@ -103,7 +103,7 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     arithmetic is silently promoted to double.
 
     The sine and cosine of one value are computed together by ``sin_cos`` (templates/
-    source.c.jinja: one argument reduction for both, cheaper than libm's two calls on a
+    runtime/sin_cos.c: one argument reduction for both, cheaper than libm's two calls on a
     microcontroller): at the first of the two, into ``s<k>`` and ``c<k>``, k the instruction that
     wrote the argument; the second only reads its half."""
     inputs = _ports(function, function.n_in(), function.name_in, function.sparsity_in)

@@ -1,4 +1,4 @@
-"""The kernels' own sine and cosine (sin_cos in templates/source.c.jinja) beyond the joint
+"""The kernels' own sine and cosine (templates/runtime/sin_cos.c) beyond the joint
 limits the other tests sample: every range of its argument reduction, the quadrant boundaries,
 tiny angles, and the libm fallback (above 8192 rad in float, 1e5 rad in double).
 

@@ -5,24 +5,95 @@
  * 90bb4e191722a0b131459ec86307d6ab82acc8644dd04684616ab26e94c3e2e7.
  * Do not edit by hand: change the arm file and run `make codegen`.
  *
- * Layout: the symbolic kernels (straight-line code printed from CasADi SX
- * expression graphs), then small fixed-size linear algebra, then the public API.
+ * Layout: the runtime's configuration for this arm, the symbolic kernels (straight-line code
+ * printed from CasADi SX expression graphs), then hybridgen's C runtime (its files
+ * templates/runtime/, pasted in order): small fixed-size linear algebra and the public API.
  */
 #include "an_hollerbach_2r.h"
 
-#include <math.h>
+/*
+ * hg_config.h -- the runtime's configuration for "an_hollerbach_2r", from its manifest: sizes, scalar
+ * type, names, status codes, formulations and numerical settings (see runtime.h).
+ */
+#ifndef HG_CONFIG_H
+#define HG_CONFIG_H
 
 typedef an_hollerbach_2r_real real;
+#define HG_SINGLE 0
 
-enum { NQ = AN_HOLLERBACH_2R_NQ, NT = AN_HOLLERBACH_2R_NT, MAXDIM = NQ > NT ? NQ : NT, MINDIM = NQ < NT ? NQ : NT };
+#define NQ AN_HOLLERBACH_2R_NQ
+#define NT AN_HOLLERBACH_2R_NT
 
-static const real EPS = 2.220446049250313e-16; /* unit roundoff of double */
+#define HG_API(name) an_hollerbach_2r_##name
+#define HG_KERNEL(name) an_hollerbach_2r_k_##name
 
-/* Effort limit of each joint (N m, N; 0 = none), for P_saturate. */
-static const real EFFORT[NQ] = AN_HOLLERBACH_2R_EFFORT_LIMIT;
+#define HG_OK AN_HOLLERBACH_2R_OK
+#define HG_ERR_NULL AN_HOLLERBACH_2R_ERR_NULL
+#define HG_ERR_NONFINITE AN_HOLLERBACH_2R_ERR_NONFINITE
+#define HG_ERR_BAD_FORMULATION AN_HOLLERBACH_2R_ERR_BAD_FORMULATION
+#define HG_ERR_BAD_SELECTION AN_HOLLERBACH_2R_ERR_BAD_SELECTION
+#define HG_ERR_SINGULAR AN_HOLLERBACH_2R_ERR_SINGULAR
+#define HG_ERR_NO_CONVERGENCE AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
+#define HG_ORIGINAL AN_HOLLERBACH_2R_ORIGINAL
+#define HG_MIN_NORM AN_HOLLERBACH_2R_MIN_NORM
+#define HG_DAMPED AN_HOLLERBACH_2R_DAMPED
 
+#define HG_EPS 2.220446049250313e-16
+#define HG_RANK_RTOL AN_HOLLERBACH_2R_RANK_RTOL
+#define HG_SELECTION_TOL AN_HOLLERBACH_2R_SELECTION_TOL
+#define HG_QR_COND_MAX AN_HOLLERBACH_2R_QR_COND_MAX
+#define HG_PIVOT_RTOL AN_HOLLERBACH_2R_PIVOT_RTOL
+#define HG_SVD_MAX_SWEEPS AN_HOLLERBACH_2R_SVD_MAX_SWEEPS
+#define HG_QR_ITERATIONS_PER_ROW AN_HOLLERBACH_2R_QR_ITERATIONS_PER_ROW
+#define HG_BALANCE_MAX_PASSES 16
+#define HG_BALANCE_MAX_SCALINGS 64
+#define HG_DAMPING_LAMBDA_MAX AN_HOLLERBACH_2R_DAMPING_LAMBDA_MAX
+#define HG_DAMPING_THRESHOLD AN_HOLLERBACH_2R_DAMPING_THRESHOLD
+
+#define HG_EFFORT_LIMIT AN_HOLLERBACH_2R_EFFORT_LIMIT
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
-static const int TASK_ROWS[NT] = { 0, 1 };
+#define HG_TASK_ROWS { 0, 1 }
+/* The identity (NT x NT), for P = P I. */
+#define HG_IDENTITY { 1, 0, 0, 1 }
+
+#endif /* HG_CONFIG_H */
+
+/*
+ * runtime.h -- what every file of hybridgen's C runtime shares.
+ *
+ * The runtime is plain C99, written once for every arm. What differs between arms comes from
+ * hg_config.h, which hybridgen renders from the arm's manifest: the sizes NQ (joints) and NT
+ * (task rows) as compile-time constants, the scalar type `real` (HG_SINGLE for float), the
+ * names of the public functions (HG_API) and of the CasADi kernels (HG_KERNEL), the status
+ * codes, the formulations and the numerical settings (HG_*).
+ *
+ * hybridgen pastes the configuration, this file and the runtime files into one <arm>.c, with
+ * every routine static: an arm is one translation unit, so that the compiler specializes and
+ * inlines the routines for its sizes, and two arms link into one program without a clash.
+ * tests/test_runtime.py compiles the same files at other sizes.
+ */
+#ifndef HG_RUNTIME_H
+#define HG_RUNTIME_H
+
+#include <math.h>
+
+#define MAXDIM (NQ > NT ? NQ : NT)
+#define MINDIM (NQ < NT ? NQ : NT)
+#define NS (2 * NQ) /* state dimension of the closed loop */
+
+static const real EPS = HG_EPS; /* unit roundoff of real */
+
+#if HG_SINGLE
+#define hg_sqrt sqrtf
+#define hg_fabs fabsf
+#define hg_hypot hypotf
+#define hg_atan2 atan2f
+#else
+#define hg_sqrt sqrt
+#define hg_fabs fabs
+#define hg_hypot hypot
+#define hg_atan2 atan2
+#endif
 
 /* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
    kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
@@ -34,7 +105,14 @@ static const int TASK_ROWS[NT] = { 0, 1 };
 #define ALWAYS_INLINE inline
 #endif
 
-/* ---------------------------------------------------------------- kernels */
+#endif /* HG_RUNTIME_H */
+
+/*
+ * sin_cos.c -- sine and cosine of one angle together, for the kernels.
+ *
+ * hybridgen pastes this file before the kernels when they call sin_cos (every arm with a
+ * revolute joint).
+ */
 
 /* Inlined into the kernels, so that s and c stay in registers (a call per joint costs more),
    unless the build optimizes for size. */
@@ -44,6 +122,34 @@ static const int TASK_ROWS[NT] = { 0, 1 };
 #define SIN_COS_INLINE inline
 #endif
 
+#if HG_SINGLE
+/*
+ * sin and cos of x together (the kernels need both for every revolute joint): one reduction
+ * x = n pi/2 + r, |r| <= pi/4, with pi/2 in three parts, the products of the first two with n exact for
+ * |x| <= 8192 (Cody-Waite), then Cephes' minimax polynomials of sinf and cosf on r, swapped and
+ * negated by the quadrant n mod 4: within 1 ulp (absolute, against double sin and cos). Beyond
+ * 8192 rad, libm's sinf and cosf. Needs IEEE arithmetic in the default rounding mode (no
+ * -ffast-math, which would also defeat the library's NaN checks).
+ */
+static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
+{
+  if (!(fabsf(x) <= 8192.0f)) {
+    *s = sinf(x);
+    *c = cosf(x);
+    return;
+  }
+  /* k = x / (pi/2) rounded to the nearest integer, by adding and subtracting 1.5 2^23 (the sum
+     is rounded to float on assignment, C99 6.3.1.8), exact for |x / (pi/2)| < 2^22 */
+  const real shifted = x * 0.636619772f + 12582912.0f;
+  const real k = shifted - 12582912.0f;
+  const int n = (int)k;
+  const real r = ((x - k * 1.5703125f) - k * 4.837512969970703125e-4f) - k * 7.54978995489188216e-8f;
+  const real z = r * r;
+  const real sr = r + r * z * ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f);
+  const real cr =
+      1 +
+      z * (-0.5f + z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f)));
+#else
 /*
  * sin and cos of x together (the kernels need both for every revolute joint): one reduction
  * x = n pi/2 + r, |r| <= pi/4, with pi/2 in two parts, the first of 33 bits so that its product
@@ -66,17 +172,43 @@ static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
   const int n = (int)k;
   const real r = (x - k * 1.57079632673412561417e+00) - k * 6.07710050650619224932e-11;
   const real z = r * r;
-  const real sr = r + z * r * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (-1.98412698298579493134e-04 +
-                  z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
-  const real cr = 1 - (0.5 * z - z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 +
-                  z * (-2.75573143513906633035e-07 + z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+  const real sr =
+      r + z * r *
+              (-1.66666666666666324348e-01 +
+               z * (8.33333333332248946124e-03 +
+                    z * (-1.98412698298579493134e-04 +
+                         z * (2.75573137070700676789e-06 +
+                              z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))));
+  const real cr =
+      1 -
+      (0.5 * z - z * z *
+                     (4.16666666666666019037e-02 +
+                      z * (-1.38888888888741095749e-03 +
+                           z * (2.48015872894767294178e-05 +
+                                z * (-2.75573143513906633035e-07 +
+                                     z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))))));
+#endif
   switch (n & 3) {
-  case 0: *s = sr; *c = cr; break;
-  case 1: *s = cr; *c = -sr; break;
-  case 2: *s = -sr; *c = -cr; break;
-  default: *s = -cr; *c = sr; break;
+  case 0:
+    *s = sr;
+    *c = cr;
+    break;
+  case 1:
+    *s = cr;
+    *c = -sr;
+    break;
+  case 2:
+    *s = -sr;
+    *c = -cr;
+    break;
+  default:
+    *s = -cr;
+    *c = sr;
+    break;
   }
 }
+
+/* ---------------------------------------------------------------- kernels */
 
 /* world -> tool transform (40 instructions) */
 static NOINLINE void an_hollerbach_2r_k_fk(const real *q, real *T)
@@ -622,11 +754,13 @@ static NOINLINE void an_hollerbach_2r_k_contact_stiffness(const real *q, const r
   Kc[3] = w8;
 }
 
-/* ------------------------------------------------------- linear algebra */
+/*
+ * linalg.c -- finiteness tests and small dense products (row-major).
+ */
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
-   finite: no branch per element (on a Cortex-M4F 3 instructions an element instead of 5). */
-/* 0 if every x[i] is finite, else NaN. */
+   finite, with no branch per element (cheaper than a test per element on the real-time path).
+   0 if every x[i] is finite, else NaN. */
 static real nonfinite_part(const real *x, int n)
 {
   real sum = 0;
@@ -662,6 +796,10 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
 }
 
 /*
+ * svd.c -- one-sided Jacobi SVD and the pseudoinverse with the rank cutoff.
+ */
+
+/*
  * One-sided (Hestenes) Jacobi SVD of A (m x n): plane rotations V (n x n) make the
  * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
  * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
@@ -678,10 +816,10 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
       U[i * n + j] = A[i * n + j];
       size += A[i * n + j] * A[i * n + j];
     }
-  size = sqrt(size);
+  size = hg_sqrt(size);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) V[i * n + j] = (real)(i == j);
-  for (int sweep = 0; sweep < AN_HOLLERBACH_2R_SVD_MAX_SWEEPS && !converged; ++sweep) {
+  for (int sweep = 0; sweep < HG_SVD_MAX_SWEEPS && !converged; ++sweep) {
     converged = 1;
     for (int p = 0; p < n - 1; ++p)
       for (int r = p + 1; r < n; ++r) {
@@ -691,14 +829,15 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
           beta += U[i * n + r] * U[i * n + r];
           gamma += U[i * n + p] * U[i * n + r];
         }
-        real norm_p = sqrt(alpha), norm_r = sqrt(beta);
-        if (norm_p <= EPS * size || norm_r <= EPS * size || fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
+        real norm_p = hg_sqrt(alpha), norm_r = hg_sqrt(beta);
+        if (norm_p <= EPS * size || norm_r <= EPS * size ||
+            hg_fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
         /* tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0. */
         real zeta = (beta - alpha) / (2 * gamma);
-        real t = (zeta >= 0 ? 1 : -1) / (fabs(zeta) + hypot(1, zeta));
-        real c = 1 / sqrt(1 + t * t), s = c * t;
+        real t = (zeta >= 0 ? 1 : -1) / (hg_fabs(zeta) + hg_hypot(1, zeta));
+        real c = 1 / hg_sqrt(1 + t * t), s = c * t;
         for (int i = 0; i < m; ++i) {
           real x = U[i * n + p], y = U[i * n + r];
           U[i * n + p] = c * x - s * y;
@@ -715,7 +854,7 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
     norm2[k] = 0;
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
   }
-  return converged ? AN_HOLLERBACH_2R_OK : AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE;
+  return converged ? HG_OK : HG_ERR_NO_CONVERGENCE;
 }
 
 /* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
@@ -724,7 +863,7 @@ static int kept(const real *norm2, int n, int k)
   real largest = 0;
   for (int i = 0; i < n; ++i)
     if (norm2[i] > largest) largest = norm2[i];
-  return sqrt(norm2[k]) > AN_HOLLERBACH_2R_RANK_RTOL * sqrt(largest);
+  return hg_sqrt(norm2[k]) > HG_RANK_RTOL * hg_sqrt(largest);
 }
 
 /*
@@ -742,16 +881,23 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
   int status = jacobi_svd(U, rows, cols, U, V, norm2);
   zero(Ap, n * m);
   *rank = 0;
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   for (int k = 0; k < cols; ++k) {
     if (!kept(norm2, cols, k)) continue;
     ++*rank;
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < m; ++i)
-        Ap[j * m + i] += (transposed ? U[j * cols + k] * V[i * cols + k] : V[j * cols + k] * U[i * cols + k]) / norm2[k];
+        Ap[j * m + i] +=
+            (transposed ? U[j * cols + k] * V[i * cols + k] : V[j * cols + k] * U[i * cols + k]) / norm2[k];
   }
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
+
+/*
+ * maps.c -- the selection matrix and the projection maps xe -> theta_es of the three
+ * formulations (eq. 4, eq. 12, damped least squares): a Householder QR fast path and the SVD
+ * path.
+ */
 
 /*
  * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
@@ -764,7 +910,7 @@ static int diagonal_selection(const real *S, int *rows)
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * NT + i];
     for (int j = 0; j < NT; ++j)
-      if (j != i) off += fabs(S[i * NT + j]);
+      if (j != i) off += hg_fabs(S[i * NT + j]);
     exact &= d == 0 || d == 1;
     rows[k] = i;
     k += d == 1;
@@ -785,34 +931,34 @@ static int check_selection(const real *S, selection *sel)
   real SS[NT * NT];
   sel->S = S;
   sel->k = diagonal_selection(S, sel->rows);
-  if (sel->k >= 0) return AN_HOLLERBACH_2R_OK;
+  if (sel->k >= 0) return HG_OK;
   matmul(S, S, SS, NT, NT, NT);
   for (int i = 0; i < NT; ++i)
     for (int j = 0; j < NT; ++j)
-      if (fabs(S[i * NT + j] - S[j * NT + i]) > AN_HOLLERBACH_2R_SELECTION_TOL ||
-          fabs(SS[i * NT + j] - S[i * NT + j]) > AN_HOLLERBACH_2R_SELECTION_TOL)
-        return AN_HOLLERBACH_2R_ERR_BAD_SELECTION;
-  return AN_HOLLERBACH_2R_OK;
+      if (hg_fabs(S[i * NT + j] - S[j * NT + i]) > HG_SELECTION_TOL ||
+          hg_fabs(SS[i * NT + j] - S[i * NT + j]) > HG_SELECTION_TOL)
+        return HG_ERR_BAD_SELECTION;
+  return HG_OK;
 }
 
 /* The map xe -> theta_es (NQ x NT) of the chosen formulation, by the SVD (the general path). */
 static int svd_projection_map(const real *J, const real *S, int formulation, real *P)
 {
   int rank, status;
-  if (formulation == AN_HOLLERBACH_2R_MIN_NORM) {
+  if (formulation == HG_MIN_NORM) {
     real SJ[NT * NQ];
     matmul(S, J, SJ, NT, NT, NQ);
     return pinv(SJ, NT, NQ, P, &rank); /* eq. 12: (S J)^+ */
   }
   real Jp[NQ * NT];
   status = pinv(J, NT, NQ, Jp, &rank);
-  if (status == AN_HOLLERBACH_2R_OK && NT == NQ && rank < NQ) status = AN_HOLLERBACH_2R_ERR_SINGULAR; /* J^-1 does not exist */
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status == HG_OK && NT == NQ && rank < NQ) status = HG_ERR_SINGULAR; /* J^-1 does not exist */
+  if (status != HG_OK) {
     zero(P, NQ * NT);
     return status;
   }
   matmul(Jp, S, P, NQ, NT, NT); /* eq. 4: J^-1 S */
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /*
@@ -831,8 +977,8 @@ static ALWAYS_INLINE int selection_basis(const real *S, real *G)
     int p = 0;
     for (int i = 1; i < NT; ++i)
       if (A[i * NT + i] > A[p * NT + p]) p = i;
-    if (!(A[p * NT + p] > 0.5 / NT)) break;
-    real d = sqrt(A[p * NT + p]);
+    if (!(A[p * NT + p] > (real)0.5 / NT)) break;
+    real d = hg_sqrt(A[p * NT + p]);
     for (int i = 0; i < NT; ++i) G[k * NT + i] = A[i * NT + p] / d;
     for (int i = 0; i < NT; ++i)
       for (int j = 0; j < NT; ++j) A[i * NT + j] -= G[k * NT + i] * G[k * NT + j];
@@ -851,7 +997,7 @@ static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
   for (int j = 0; j < c; ++j) {
     real norm = 0;
     for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
-    norm = sqrt(norm);
+    norm = hg_sqrt(norm);
     tau[j] = 0;
     if (norm == 0) continue; /* R_jj = 0: the condition bound rejects C */
     real x0 = C[j * MINDIM + j], beta = x0 >= 0 ? -norm : norm;
@@ -903,7 +1049,7 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
       inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
     }
   }
-  return sqrt(norm * inverse);
+  return hg_sqrt(norm * inverse);
 }
 
 /*
@@ -918,19 +1064,18 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
  * k <= NQ, B^T = Q R: B^+ z = B^T R^-1 R^-T z, the seminormal equations, which use R but not
  * Q: their error is ~ eps cond(B), as the SVD's and applying Q's (Paige 1973; Higham, Accuracy
  * and Stability of Numerical Algorithms, ch. 21), and the products with the explicit R^-1 and
- * J^T have no long dependency chains, unlike the reflectors' (with the constant-k copies in
- * qr_map: the Panda's hybrid step 513 -> 444 ns in make bench, two runs).
+ * J^T have no long dependency chains, unlike the reflectors' (docs/benchmarks.md).
  * k > NQ, B = Q [R; 0]: B^+ z = R^-1 (Q^T z)[0:NQ], a least-squares solution, where the
  * seminormal equations would lose accuracy (~ eps cond(B)^2), so Q is applied.
  * diagonal_rows: sel->k, passed apart so that qr_map can make it a constant.
  */
-static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X, int ncols,
-                                     real *Y, int diagonal_rows)
+static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X,
+                                     int ncols, real *Y, int diagonal_rows)
 {
   real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM], v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
-  const int min_norm = formulation == AN_HOLLERBACH_2R_MIN_NORM, diagonal = min_norm && sel->k >= 0;
+  const int min_norm = formulation == HG_MIN_NORM, diagonal = min_norm && sel->k >= 0;
   const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
   const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
   const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
@@ -950,7 +1095,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
   householder_qr(C, r, c, tau);
   real condition = triangle_inverse(C, c, Ri);
-  if (!(condition > 0 && condition <= AN_HOLLERBACH_2R_QR_COND_MAX)) return 0;
+  if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
   for (int col = 0; col < ncols; ++col) {
     for (int a = 0; a < k; ++a) { /* z = G x */
       if (diagonal) {
@@ -971,8 +1116,8 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       }
       /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
          from the k selected rows of J alone (the other rows of v are zero). (The general case
-         written as two loops, not three branches: the branches grew the Panda's worst Cortex-M7
-         stack from 3784 to 4024 bytes.) */
+         is written as two loops, not three branches: the branches cost stack on the worst
+         Cortex-M7 path, docs/firmware.md.) */
       if (diagonal) {
         for (int j = 0; j < NQ; ++j) {
           real x = 0;
@@ -981,8 +1126,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         }
         continue;
       }
-      for (int i = 0; i < NT; ++i)
-        v[i] = !min_norm ? z[i] : 0;
+      for (int i = 0; i < NT; ++i) v[i] = !min_norm ? z[i] : 0;
       for (int a = 0; a < k && min_norm; ++a)
         for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
       for (int j = 0; j < NQ; ++j) {
@@ -1004,26 +1148,61 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 
 /*
  * qr_map_rows. A 0/1 diagonal S with k <= MINDIM selected rows, the usual case, gets a copy of
- * it per k, its loop bounds constants: measured ~30 ns (6 %) off the Panda's hybrid step, for
- * a few KB of code per copy.
+ * it per k, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md);
+ * the copies stop at 12 rows.
  */
-static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
+static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols,
+                           real *Y)
 {
-  if (formulation == AN_HOLLERBACH_2R_MIN_NORM)
+  if (formulation == HG_MIN_NORM) {
     switch (sel->k) {
     case 1: return qr_map_rows(J, sel, formulation, X, ncols, Y, 1);
+#if MINDIM >= 2
     case 2: return qr_map_rows(J, sel, formulation, X, ncols, Y, 2);
+#endif
+#if MINDIM >= 3
+    case 3: return qr_map_rows(J, sel, formulation, X, ncols, Y, 3);
+#endif
+#if MINDIM >= 4
+    case 4: return qr_map_rows(J, sel, formulation, X, ncols, Y, 4);
+#endif
+#if MINDIM >= 5
+    case 5: return qr_map_rows(J, sel, formulation, X, ncols, Y, 5);
+#endif
+#if MINDIM >= 6
+    case 6: return qr_map_rows(J, sel, formulation, X, ncols, Y, 6);
+#endif
+#if MINDIM >= 7
+    case 7: return qr_map_rows(J, sel, formulation, X, ncols, Y, 7);
+#endif
+#if MINDIM >= 8
+    case 8: return qr_map_rows(J, sel, formulation, X, ncols, Y, 8);
+#endif
+#if MINDIM >= 9
+    case 9: return qr_map_rows(J, sel, formulation, X, ncols, Y, 9);
+#endif
+#if MINDIM >= 10
+    case 10: return qr_map_rows(J, sel, formulation, X, ncols, Y, 10);
+#endif
+#if MINDIM >= 11
+    case 11: return qr_map_rows(J, sel, formulation, X, ncols, Y, 11);
+#endif
+#if MINDIM >= 12
+    case 12: return qr_map_rows(J, sel, formulation, X, ncols, Y, 12);
+#endif
     default: break;
     }
+  }
   return qr_map_rows(J, sel, formulation, X, ncols, Y, sel->k);
 }
 
 /* Y = P X by the SVD path: P formed, then applied. */
-static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation, const real *X, int ncols, real *Y)
+static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation, const real *X, int ncols,
+                                  real *Y)
 {
   real P[NQ * NT];
   int status = svd_projection_map(J, S, formulation, P);
-  if (status == AN_HOLLERBACH_2R_OK)
+  if (status == HG_OK)
     matmul(P, X, Y, NQ, NT, ncols);
   else
     zero(Y, NQ * ncols);
@@ -1047,7 +1226,7 @@ enum { UNDAMPED = 1 };
 static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
 {
   real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
-  const real threshold = (real)AN_HOLLERBACH_2R_DAMPING_THRESHOLD, lambda_max = (real)AN_HOLLERBACH_2R_DAMPING_LAMBDA_MAX;
+  const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
   const int k = sel->k >= 0 ? sel->k : selection_basis(sel->S, G);
   for (int a = 0; a < k && sel->k >= 0; ++a)
     for (int i = 0; i < NT; ++i) G[a * NT + i] = (real)(i == sel->rows[a]);
@@ -1060,14 +1239,14 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
       U[transposed ? j * k + a : a * NQ + j] = b;
     }
   int status = jacobi_svd(U, rows, cols, U, V, norm2);
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status != HG_OK) {
     zero(Y, NQ * ncols);
     return status;
   }
   real smallest = norm2[0];
   for (int c = 1; c < cols; ++c)
     if (norm2[c] < smallest) smallest = norm2[c];
-  const real ratio = sqrt(smallest) / threshold;
+  const real ratio = hg_sqrt(smallest) / threshold;
   if (!(ratio < 1)) return UNDAMPED;
   const real lambda2 = lambda_max * lambda_max * (1 - ratio * ratio);
   /* Applied term by term, not formed: a NQ x NT matrix more would push the Panda's worst
@@ -1084,39 +1263,45 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
       real dot = 0; /* (B-side column c) . z, then times the NQ-side column c */
       for (int a = 0; a < k; ++a) dot += (transposed ? V[a * cols + c] : U[a * cols + c]) * z[a];
       dot /= denominator;
-      for (int j = 0; j < NQ; ++j) Y[j * ncols + col] += dot * (transposed ? U[j * cols + c] : V[j * cols + c]);
+      for (int j = 0; j < NQ; ++j)
+        Y[j * ncols + col] += dot * (transposed ? U[j * cols + c] : V[j * cols + c]);
     }
   }
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path;
    DAMPED where lambda > 0, else MIN_NORM's map. */
-static ALWAYS_INLINE int apply_map(const real *J, const selection *sel, int formulation, const real *X, int ncols, real *Y)
+static ALWAYS_INLINE int apply_map(const real *J, const selection *sel, int formulation, const real *X,
+                                   int ncols, real *Y)
 {
-  if (formulation == AN_HOLLERBACH_2R_DAMPED) {
+  if (formulation == HG_DAMPED) {
     int status = damped_apply_map(J, sel, X, ncols, Y);
     if (status != UNDAMPED) return status;
-    formulation = AN_HOLLERBACH_2R_MIN_NORM;
+    formulation = HG_MIN_NORM;
   }
-  if (qr_map(J, sel, formulation, X, ncols, Y)) return AN_HOLLERBACH_2R_OK;
+  if (qr_map(J, sel, formulation, X, ncols, Y)) return HG_OK;
   return svd_apply_map(J, sel->S, formulation, X, ncols, Y);
 }
 
 /* The identity, for P = P I. */
-static const real IDENTITY[NT * NT] = { 1, 0, 0, 1 };
+static const real IDENTITY[NT * NT] = HG_IDENTITY;
 
 /* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
 static int projection_map(const real *J, const selection *sel, int formulation, real *P)
 {
-  if (formulation == AN_HOLLERBACH_2R_DAMPED) { /* not through apply_map: that would add svd_apply_map's frame */
+  if (formulation == HG_DAMPED) { /* not through apply_map: that would add svd_apply_map's frame */
     int status = damped_apply_map(J, sel, IDENTITY, NT, P);
     if (status != UNDAMPED) return status;
-    formulation = AN_HOLLERBACH_2R_MIN_NORM;
+    formulation = HG_MIN_NORM;
   }
-  if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return AN_HOLLERBACH_2R_OK;
+  if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return HG_OK;
   return svd_projection_map(J, sel->S, formulation, P);
 }
+
+/*
+ * pose.c -- the task error of a pose: position difference and rotation vector.
+ */
 
 /*
  * Rotation vector w (axis * angle, angle in [0, pi]) of the rotation matrix R.
@@ -1126,11 +1311,11 @@ static int projection_map(const real *J, const selection *sel, int formulation, 
 static void rotation_log(const real *R, real *w)
 {
   real v[3] = { R[7] - R[5], R[2] - R[6], R[3] - R[1] }; /* 2 sin(angle) axis */
-  real s = 0.5 * sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-  real c = 0.5 * (R[0] + R[4] + R[8] - 1);
-  real angle = atan2(s, c);
+  real s = (real)0.5 * hg_sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  real c = (real)0.5 * (R[0] + R[4] + R[8] - 1);
+  real angle = hg_atan2(s, c);
   if (c >= 0) {
-    real scale = s > 0 ? 0.5 * angle / s : 0.5;
+    real scale = s > 0 ? (real)0.5 * angle / s : (real)0.5;
     for (int i = 0; i < 3; ++i) w[i] = scale * v[i];
     return;
   }
@@ -1140,13 +1325,15 @@ static void rotation_log(const real *R, real *w)
     if (R[4 * i] > R[4 * k]) k = i;
   real axis[3], norm = 0, dot = 0;
   for (int i = 0; i < 3; ++i) {
-    axis[i] = 0.5 * (R[3 * i + k] + R[3 * k + i]) - (i == k ? c : 0);
+    axis[i] = (real)0.5 * (R[3 * i + k] + R[3 * k + i]) - (i == k ? c : 0);
     norm += axis[i] * axis[i];
     dot += axis[i] * v[i];
   }
-  real scale = (dot < 0 ? -angle : angle) / sqrt(norm);
+  real scale = (dot < 0 ? -angle : angle) / hg_sqrt(norm);
   for (int i = 0; i < 3; ++i) w[i] = scale * axis[i];
 }
+
+static const int TASK_ROWS[NT] = HG_TASK_ROWS;
 
 /* Task error of the actual pose T against T_des (both 4x4 row-major). */
 static void pose_error_of(const real *T, const real *T_des, real *xe)
@@ -1164,6 +1351,10 @@ static void pose_error_of(const real *T, const real *T_des, real *xe)
   for (int i = 0; i < NT; ++i) xe[i] = twist[TASK_ROWS[i]];
 }
 
+/*
+ * cholesky.c -- Cholesky factorization and solve of the joint-space inertia (NQ x NQ).
+ */
+
 /* Cholesky factor M = L L^T in place (L in the lower triangle) of a symmetric positive
    definite M; ERR_SINGULAR if a pivot is <= PIVOT_RTOL * max(diag M). */
 static int cholesky(real *M)
@@ -1174,15 +1365,15 @@ static int cholesky(real *M)
   for (int j = 0; j < NQ; ++j) {
     real pivot = M[j * NQ + j];
     for (int k = 0; k < j; ++k) pivot -= M[j * NQ + k] * M[j * NQ + k];
-    if (!(pivot > AN_HOLLERBACH_2R_PIVOT_RTOL * largest)) return AN_HOLLERBACH_2R_ERR_SINGULAR;
-    M[j * NQ + j] = sqrt(pivot);
+    if (!(pivot > HG_PIVOT_RTOL * largest)) return HG_ERR_SINGULAR;
+    M[j * NQ + j] = hg_sqrt(pivot);
     for (int i = j + 1; i < NQ; ++i) {
       real sum = M[i * NQ + j];
       for (int k = 0; k < j; ++k) sum -= M[i * NQ + k] * M[j * NQ + k];
       M[i * NQ + j] = sum / M[j * NQ + j];
     }
   }
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /* x = M^-1 b from the Cholesky factor L of M (x may alias b). */
@@ -1200,10 +1391,17 @@ static void cholesky_solve(const real *L, const real *b, real *x)
   }
 }
 
-enum { NS = 2 * NQ }; /* state dimension of the closed loop */
+/*
+ * eigen.c -- all eigenvalues of a general real matrix: balancing, Hessenberg reduction,
+ * Francis double-shift QR.
+ */
 
 /* Caps that bound the run time of the eigenvalue routine (see the header). */
-enum { BALANCE_MAX_PASSES = 16, BALANCE_MAX_SCALINGS = 64, QR_ITERATIONS_PER_ROW = AN_HOLLERBACH_2R_QR_ITERATIONS_PER_ROW };
+enum {
+  BALANCE_MAX_PASSES = HG_BALANCE_MAX_PASSES,
+  BALANCE_MAX_SCALINGS = HG_BALANCE_MAX_SCALINGS,
+  QR_ITERATIONS_PER_ROW = HG_QR_ITERATIONS_PER_ROW
+};
 
 /*
  * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
@@ -1218,15 +1416,21 @@ static ALWAYS_INLINE void balance(real *a, int n)
       real row = 0, col = 0;
       for (int j = 0; j < n; ++j)
         if (j != i) {
-          col += fabs(a[j * n + i]);
-          row += fabs(a[i * n + j]);
+          col += hg_fabs(a[j * n + i]);
+          row += hg_fabs(a[i * n + j]);
         }
       if (col == 0 || row == 0) continue;
       real f = 1, sum = col + row, g = row / 2;
-      for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) { f *= 2; col *= 4; }
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) {
+        f *= 2;
+        col *= 4;
+      }
       g = row * 2;
-      for (int k = 0; k < BALANCE_MAX_SCALINGS && col > g; ++k) { f /= 2; col /= 4; }
-      if ((col + row) / f < 0.95 * sum) {
+      for (int k = 0; k < BALANCE_MAX_SCALINGS && col > g; ++k) {
+        f /= 2;
+        col /= 4;
+      }
+      if ((col + row) / f < (real)0.95 * sum) {
         done = 0;
         for (int j = 0; j < n; ++j) a[i * n + j] /= f;
         for (int j = 0; j < n; ++j) a[j * n + i] *= f;
@@ -1240,13 +1444,13 @@ static ALWAYS_INLINE void hessenberg(real *a, int n)
 {
   for (int k = 0; k < n - 2; ++k) {
     real v[NS], scale = 0, norm = 0;
-    for (int i = k + 1; i < n; ++i) scale += fabs(a[i * n + k]);
+    for (int i = k + 1; i < n; ++i) scale += hg_fabs(a[i * n + k]);
     if (scale == 0) continue;
     for (int i = k + 1; i < n; ++i) {
       v[i] = a[i * n + k] / scale;
       norm += v[i] * v[i];
     }
-    real alpha = a[(k + 1) * n + k] >= 0 ? -sqrt(norm) : sqrt(norm);
+    real alpha = a[(k + 1) * n + k] >= 0 ? -hg_sqrt(norm) : hg_sqrt(norm);
     v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
     real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
     if (vv == 0) continue;
@@ -1271,7 +1475,7 @@ static ALWAYS_INLINE void hessenberg(real *a, int n)
  * deflation (after EISPACK's hqr). A complex pair is stored conjugate and adjacent,
  * positive imaginary part first. A subdiagonal entry counts as zero once it is <= eps
  * times its two diagonal neighbours. An exceptional shift after every 10 iterations
- * without deflation; as LAPACK's dlahqr, at most 30 max(10, n) iterations in all, then
+ * without deflation; as LAPACK's dlahqr, at most QR_ITERATIONS_PER_ROW max(10, n) iterations in all, then
  * ERR_NO_CONVERGENCE.
  */
 static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *im)
@@ -1279,15 +1483,15 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
   real norm = 0, shift = 0;
   int budget = QR_ITERATIONS_PER_ROW * (n > 10 ? n : 10);
   for (int i = 0; i < n; ++i)
-    for (int j = i > 0 ? i - 1 : 0; j < n; ++j) norm += fabs(a[i * n + j]);
+    for (int j = i > 0 ? i - 1 : 0; j < n; ++j) norm += hg_fabs(a[i * n + j]);
 #define A(i, j) a[(i) * n + (j)]
   for (int nn = n - 1; nn >= 0;) {
     int its = 0, l;
     for (;;) {
       for (l = nn; l >= 1; --l) { /* look for a negligible subdiagonal entry */
-        real s = fabs(A(l - 1, l - 1)) + fabs(A(l, l));
+        real s = hg_fabs(A(l - 1, l - 1)) + hg_fabs(A(l, l));
         if (s == 0) s = norm;
-        if (fabs(A(l, l - 1)) <= EPS * s) {
+        if (hg_fabs(A(l, l - 1)) <= EPS * s) {
           A(l, l - 1) = 0;
           break;
         }
@@ -1301,7 +1505,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
       }
       real y = A(nn - 1, nn - 1), w = A(nn, nn - 1) * A(nn - 1, nn);
       if (l == nn - 1) { /* a 2x2 block: two real roots or a complex pair */
-        real p = 0.5 * (y - x), q = p * p + w, z = sqrt(fabs(q));
+        real p = (real)0.5 * (y - x), q = p * p + w, z = hg_sqrt(hg_fabs(q));
         x += shift;
         if (q >= 0) {
           z = p + (p >= 0 ? z : -z);
@@ -1316,13 +1520,13 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
         nn -= 2;
         break;
       }
-      if (budget-- == 0) return AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE;
+      if (budget-- == 0) return HG_ERR_NO_CONVERGENCE;
       if (its > 0 && its % 10 == 0) { /* exceptional shift */
         shift += x;
         for (int i = 0; i <= nn; ++i) A(i, i) -= x;
-        real s = fabs(A(nn, nn - 1)) + fabs(A(nn - 1, nn - 2));
-        x = y = 0.75 * s;
-        w = -0.4375 * s * s;
+        real s = hg_fabs(A(nn, nn - 1)) + hg_fabs(A(nn - 1, nn - 2));
+        x = y = (real)0.75 * s;
+        w = (real)-0.4375 * s * s;
       }
       ++its;
       int m;
@@ -1334,13 +1538,13 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
         p = (r * s - w) / A(m + 1, m) + A(m, m + 1);
         q = A(m + 1, m + 1) - z - r - s;
         r = A(m + 2, m + 1);
-        s = fabs(p) + fabs(q) + fabs(r);
+        s = hg_fabs(p) + hg_fabs(q) + hg_fabs(r);
         p /= s;
         q /= s;
         r /= s;
         if (m == l) break;
-        real u = fabs(A(m, m - 1)) * (fabs(q) + fabs(r));
-        real v = fabs(p) * (fabs(A(m - 1, m - 1)) + fabs(z) + fabs(A(m + 1, m + 1)));
+        real u = hg_fabs(A(m, m - 1)) * (hg_fabs(q) + hg_fabs(r));
+        real v = hg_fabs(p) * (hg_fabs(A(m - 1, m - 1)) + hg_fabs(z) + hg_fabs(A(m + 1, m + 1)));
         if (u <= EPS * v) break;
       }
       for (int i = m + 2; i <= nn; ++i) {
@@ -1352,13 +1556,13 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
           p = A(k, k - 1);
           q = A(k + 1, k - 1);
           r = k != nn - 1 ? A(k + 2, k - 1) : 0;
-          x = fabs(p) + fabs(q) + fabs(r);
+          x = hg_fabs(p) + hg_fabs(q) + hg_fabs(r);
           if (x == 0) continue;
           p /= x;
           q /= x;
           r /= x;
         }
-        real s = sqrt(p * p + q * q + r * r);
+        real s = hg_sqrt(p * p + q * q + r * r);
         if (p < 0) s = -s;
         if (k == m) {
           if (l != m) A(k, k - 1) = -A(k, k - 1);
@@ -1394,7 +1598,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
     }
   }
 #undef A
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
@@ -1403,7 +1607,7 @@ static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
   balance(a, n);
   hessenberg(a, n);
   int status = hessenberg_eigenvalues(a, n, re, im);
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status != HG_OK) {
     zero(re, n);
     zero(im, n);
   }
@@ -1416,18 +1620,23 @@ static NOINLINE int eigenvalues_of_order(real *a, int n, real *re, real *im)
   return eigenvalues(a, n, re, im);
 }
 
-/* eigenvalues of an NS x NS matrix (P_eigvals), n a constant: measured 11 % faster on the
-   Panda's 14 x 14 than eigenvalues_of_order, for ~10 KB of code. */
+/* eigenvalues of an NS x NS matrix (P_eigvals), n a constant, so that the compiler
+   specializes its loops: faster than eigenvalues_of_order, for more code (docs/benchmarks.md). */
 static NOINLINE int eigenvalues_of_state_matrix(real *a, real *re, real *im)
 {
   return eigenvalues(a, NS, re, im);
 }
 
+/*
+ * closed_loop.c -- the request checks, the maps at a configuration, and the closed loop of
+ * eq. 19: its state matrix, its poles by structure, and the bounds of eq. 13.
+ */
+
 /* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
 static int check_request(const real *S, int formulation, selection *sel)
 {
-  if ((unsigned)formulation > (unsigned)AN_HOLLERBACH_2R_DAMPED) /* ORIGINAL 0, MIN_NORM 1, DAMPED 2 */
-    return AN_HOLLERBACH_2R_ERR_BAD_FORMULATION;
+  if ((unsigned)formulation > (unsigned)HG_DAMPED) /* ORIGINAL 0, MIN_NORM 1, DAMPED 2 */
+    return HG_ERR_BAD_FORMULATION;
   return check_selection(S, sel);
 }
 
@@ -1435,7 +1644,7 @@ static int check_request(const real *S, int formulation, selection *sel)
 static int selected_projection(const real *q, const selection *sel, int formulation, real *P)
 {
   real J[NT * NQ];
-  an_hollerbach_2r_k_jacobian(q, J);
+  HG_KERNEL(jacobian)(q, J);
   return projection_map(J, sel, formulation, P);
 }
 
@@ -1444,14 +1653,14 @@ static int selected_projection(const real *q, const selection *sel, int formulat
 static NOINLINE int selected_map(const real *q, const selection *sel, int formulation, real *T)
 {
   real J[NT * NQ];
-  an_hollerbach_2r_k_jacobian(q, J);
+  HG_KERNEL(jacobian)(q, J);
   return apply_map(J, sel, formulation, J, NQ, T);
 }
 
 /* M(q) factored in place as L L^T (ERR_SINGULAR if it is not positive definite). */
 static NOINLINE int inertia_factor(const real *q, real *L)
 {
-  an_hollerbach_2r_k_inertia(q, L);
+  HG_KERNEL(inertia)(q, L);
   return cholesky(L);
 }
 
@@ -1481,10 +1690,10 @@ static NOINLINE int closed_loop_matrix(const real *q, const selection *sel, cons
   real *const K = A, *const D = A + NQ * NQ; /* A's top NQ rows hold K and D until the end */
   zero(A, NS * NS);
   int status = selected_projection(q, sel, formulation, P);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
-  an_hollerbach_2r_k_closed_loop(q, P, kp, kv, K, D);
+  if (status != HG_OK) return status;
+  HG_KERNEL(closed_loop)(q, P, kp, kv, K, D);
   state_matrix_in_place(L, A);
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /*
@@ -1502,7 +1711,7 @@ static NOINLINE int closed_loop_poles(real *T, const real *L, const real *kp, co
   real *const U = T;
   int keep[NQ], r = 0;
   int status = jacobi_svd(T, NQ, NQ, U, V, norm2);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   for (int k = 0; k < NQ; ++k)
     if (kept(norm2, NQ, k)) keep[r++] = k;
   const int n = 2 * r;
@@ -1520,11 +1729,11 @@ static NOINLINE int closed_loop_poles(real *T, const real *L, const real *kp, co
       }
     }
   status = eigenvalues_of_order(Ar, n, re, im);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   *n_structural = NS - n;
   for (int k = 0; k < n; ++k)
     if (k == 0 || re[k] > *margin) *margin = re[k];
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /* Extreme eigenvalues of (T + T^T)/2: eq. 13 holds for every theta_e iff lo >= 0, hi <= 1. */
@@ -1533,140 +1742,144 @@ static int condition_bounds(const real *q, const selection *sel, int formulation
   real T[NQ * NQ], H[NQ * NQ], re[NQ], im[NQ];
   *lo = *hi = 0;
   int status = selected_map(q, sel, formulation, T);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   for (int i = 0; i < NQ; ++i)
-    for (int j = 0; j < NQ; ++j) H[i * NQ + j] = 0.5 * (T[i * NQ + j] + T[j * NQ + i]);
+    for (int j = 0; j < NQ; ++j) H[i * NQ + j] = (real)0.5 * (T[i * NQ + j] + T[j * NQ + i]);
   /* H is symmetric, so its eigenvalues are real and well conditioned: the imaginary parts
      the general routine returns are rounding noise and are dropped. */
   status = eigenvalues_of_order(H, NQ, re, im);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   *lo = *hi = re[0];
   for (int k = 1; k < NQ; ++k) {
     if (re[k] < *lo) *lo = re[k];
     if (re[k] > *hi) *hi = re[k];
   }
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /* Common exit: a result that overflowed is reported, never returned. */
 static int finish(int status, real *out, int n)
 {
-  if (status == AN_HOLLERBACH_2R_OK && !all_finite(out, n)) status = AN_HOLLERBACH_2R_ERR_NONFINITE;
-  if (status != AN_HOLLERBACH_2R_OK) zero(out, n);
+  if (status == HG_OK && !all_finite(out, n)) status = HG_ERR_NONFINITE;
+  if (status != HG_OK) zero(out, n);
   return status;
 }
 
-/* ----------------------------------------------------------- public API */
+/*
+ * api.c -- the public functions of <arm>.h (HG_API(name) is <arm>_name): argument checks,
+ * then the kernels and the routines above.
+ */
 
-int an_hollerbach_2r_fk(const real q[NQ], real T[16])
+int HG_API(fk)(const real q[NQ], real T[16])
 {
-  if (!q || !T) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !T) return HG_ERR_NULL;
   zero(T, 16);
-  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_fk(q, T);
-  return finish(AN_HOLLERBACH_2R_OK, T, 16);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(fk)(q, T);
+  return finish(HG_OK, T, 16);
 }
 
-int an_hollerbach_2r_jacobian(const real q[NQ], real J[NT * NQ])
+int HG_API(jacobian)(const real q[NQ], real J[NT * NQ])
 {
-  if (!q || !J) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !J) return HG_ERR_NULL;
   zero(J, NT * NQ);
-  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_jacobian(q, J);
-  return finish(AN_HOLLERBACH_2R_OK, J, NT * NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(jacobian)(q, J);
+  return finish(HG_OK, J, NT * NQ);
 }
 
-int an_hollerbach_2r_inertia(const real q[NQ], real M[NQ * NQ])
+int HG_API(inertia)(const real q[NQ], real M[NQ * NQ])
 {
-  if (!q || !M) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !M) return HG_ERR_NULL;
   zero(M, NQ * NQ);
-  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_inertia(q, M);
-  return finish(AN_HOLLERBACH_2R_OK, M, NQ * NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(inertia)(q, M);
+  return finish(HG_OK, M, NQ * NQ);
 }
 
-int an_hollerbach_2r_gravity(const real q[NQ], real g[NQ])
+int HG_API(gravity)(const real q[NQ], real g[NQ])
 {
-  if (!q || !g) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !g) return HG_ERR_NULL;
   zero(g, NQ);
-  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_gravity(q, g);
-  return finish(AN_HOLLERBACH_2R_OK, g, NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(gravity)(q, g);
+  return finish(HG_OK, g, NQ);
 }
 
-int an_hollerbach_2r_coriolis(const real q[NQ], const real qd[NQ], real c[NQ])
+int HG_API(coriolis)(const real q[NQ], const real qd[NQ], real c[NQ])
 {
-  if (!q || !qd || !c) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !qd || !c) return HG_ERR_NULL;
   zero(c, NQ);
-  if (!all_finite(q, NQ) || !all_finite(qd, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_coriolis(q, qd, c);
-  return finish(AN_HOLLERBACH_2R_OK, c, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(coriolis)(q, qd, c);
+  return finish(HG_OK, c, NQ);
 }
 
-int an_hollerbach_2r_forward_dynamics(const real q[NQ], const real qd[NQ], const real tau[NQ], real qdd[NQ])
+int HG_API(forward_dynamics)(const real q[NQ], const real qd[NQ], const real tau[NQ], real qdd[NQ])
 {
   real M[NQ * NQ], c[NQ], g[NQ], rhs[NQ];
-  if (!q || !qd || !tau || !qdd) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !qd || !tau || !qdd) return HG_ERR_NULL;
   zero(qdd, NQ);
-  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(tau, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_inertia(q, M);
-  an_hollerbach_2r_k_coriolis(q, qd, c);
-  an_hollerbach_2r_k_gravity(q, g);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(tau, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(inertia)(q, M);
+  HG_KERNEL(coriolis)(q, qd, c);
+  HG_KERNEL(gravity)(q, g);
   for (int i = 0; i < NQ; ++i) rhs[i] = tau[i] - c[i] - g[i];
   int status = cholesky(M);
-  if (status == AN_HOLLERBACH_2R_OK) cholesky_solve(M, rhs, qdd);
+  if (status == HG_OK) cholesky_solve(M, rhs, qdd);
   return finish(status, qdd, NQ);
 }
 
-int an_hollerbach_2r_pose_error(const real q[NQ], const real T_des[16], real xe[NT])
+int HG_API(pose_error)(const real q[NQ], const real T_des[16], real xe[NT])
 {
   real T[16];
-  if (!q || !T_des || !xe) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !T_des || !xe) return HG_ERR_NULL;
   zero(xe, NT);
-  if (!all_finite(q, NQ) || !all_finite(T_des, 16)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_fk(q, T);
+  if (!all_finite(q, NQ) || !all_finite(T_des, 16)) return HG_ERR_NONFINITE;
+  HG_KERNEL(fk)(q, T);
   pose_error_of(T, T_des, xe);
-  return finish(AN_HOLLERBACH_2R_OK, xe, NT);
+  return finish(HG_OK, xe, NT);
 }
 
-int an_hollerbach_2r_joint_error(const real q[NQ], const real S[NT * NT], const real xe[NT], int formulation,
+int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[NT], int formulation,
                         real theta_es[NQ])
 {
   real J[NT * NQ];
-  if (!q || !S || !xe || !theta_es) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !xe || !theta_es) return HG_ERR_NULL;
   zero(theta_es, NQ);
-  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(xe, NT)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(xe, NT)) return HG_ERR_NONFINITE;
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
-  an_hollerbach_2r_k_jacobian(q, J);
+  if (status != HG_OK) return status;
+  HG_KERNEL(jacobian)(q, J);
   status = apply_map(J, &sel, formulation, xe, 1, theta_es);
   return finish(status, theta_es, NQ);
 }
 
-int an_hollerbach_2r_hybrid_step(const real q[NQ], const real qd[NQ], const real T_des[16], const real S[NT * NT],
+int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16], const real S[NT * NT],
                         const real f[NT], const real f_des[NT], const real kp[NQ], const real kv[NQ],
                         const real kf[NT], int formulation, real tau[NQ])
 {
   real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
-  if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
      tests' branches cost the real-time path more than the additions. */
-  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) + nonfinite_part(S, NT * NT) +
-          nonfinite_part(f, NT) + nonfinite_part(f_des, NT) + nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) +
-          nonfinite_part(kf, NT) != 0)
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
+          nonfinite_part(S, NT * NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
+          nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
+      0)
+    return HG_ERR_NONFINITE;
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
-  an_hollerbach_2r_k_control_terms(q, T, J, g);
+  if (status != HG_OK) return status;
+  HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array: measured ~15 ns (3 %) faster on the Panda. MIN_NORM with a 0/1
+     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
      diagonal S reads only the selected rows (the map's other columns are exactly zero, on
      both paths), so the others' velocity is not computed. */
-  const int diagonal = formulation == AN_HOLLERBACH_2R_MIN_NORM && sel.k >= 0;
+  const int diagonal = formulation == HG_MIN_NORM && sel.k >= 0;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
     if (!diagonal || S[i * NT + i] == 1)
@@ -1675,7 +1888,7 @@ int an_hollerbach_2r_hybrid_step(const real q[NQ], const real qd[NQ], const real
     errors[2 * i + 1] = -velocity;
   }
   status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
   /* Force part: J^T (I - S)(f_des + kf.(f_des - f)); for a 0/1 diagonal S, (I - S) keeps the
      rows with S_ii = 0, and only those rows of J^T are added. */
@@ -1685,7 +1898,7 @@ int an_hollerbach_2r_hybrid_step(const real q[NQ], const real qd[NQ], const real
       const real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
       for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
     }
-    return finish(AN_HOLLERBACH_2R_OK, tau, NQ);
+    return finish(HG_OK, tau, NQ);
   }
   for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
   matvec(S, fs, fsel, NT, NT);
@@ -1695,35 +1908,35 @@ int an_hollerbach_2r_hybrid_step(const real q[NQ], const real qd[NQ], const real
     for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
     tau[j] += force;
   }
-  return finish(AN_HOLLERBACH_2R_OK, tau, NQ);
+  return finish(HG_OK, tau, NQ);
 }
 
-int an_hollerbach_2r_closed_loop(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
                         int formulation, real A[NS * NS])
 {
-  if (!q || !S || !kp || !kv || !A) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !kp || !kv || !A) return HG_ERR_NULL;
   zero(A, NS * NS);
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+    return HG_ERR_NONFINITE;
   real L[NQ * NQ];
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status == AN_HOLLERBACH_2R_OK) status = inertia_factor(q, L);
-  if (status == AN_HOLLERBACH_2R_OK) status = closed_loop_matrix(q, &sel, kp, kv, formulation, L, A);
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = closed_loop_matrix(q, &sel, kp, kv, formulation, L, A);
   return finish(status, A, NS * NS);
 }
 
-int an_hollerbach_2r_eigvals(const real A[NS * NS], real re[NS], real im[NS])
+int HG_API(eigvals)(const real A[NS * NS], real re[NS], real im[NS])
 {
   real a[NS * NS];
-  if (!A || !re || !im) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!A || !re || !im) return HG_ERR_NULL;
   zero(re, NS);
   zero(im, NS);
-  if (!all_finite(A, NS * NS)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (!all_finite(A, NS * NS)) return HG_ERR_NONFINITE;
   for (int i = 0; i < NS * NS; ++i) a[i] = A[i];
   int status = eigenvalues_of_state_matrix(a, re, im);
-  if (status == AN_HOLLERBACH_2R_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = AN_HOLLERBACH_2R_ERR_NONFINITE;
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status == HG_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
     zero(re, NS);
     zero(im, NS);
   }
@@ -1738,16 +1951,16 @@ static int poles_checked(const real *q, const real *S, const real *kp, const rea
   *n_structural = 0;
   *margin = 0;
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+    return HG_ERR_NONFINITE;
   real L[NQ * NQ], T[NQ * NQ];
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status == AN_HOLLERBACH_2R_OK) status = inertia_factor(q, L);
-  if (status == AN_HOLLERBACH_2R_OK) status = selected_map(q, &sel, formulation, T);
-  if (status == AN_HOLLERBACH_2R_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
-  if (status == AN_HOLLERBACH_2R_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
-    status = AN_HOLLERBACH_2R_ERR_NONFINITE;
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = selected_map(q, &sel, formulation, T);
+  if (status == HG_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
+  if (status == HG_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
     zero(re, NS);
     zero(im, NS);
     *n_structural = 0;
@@ -1756,22 +1969,23 @@ static int poles_checked(const real *q, const real *S, const real *kp, const rea
   return status;
 }
 
-int an_hollerbach_2r_poles(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ], int formulation,
-                  real re[NS], real im[NS], int *n_structural, real *margin)
+int HG_API(poles)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                  int formulation, real re[NS], real im[NS], int *n_structural, real *margin)
 {
-  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return HG_ERR_NULL;
   return poles_checked(q, S, kp, kv, formulation, re, im, n_structural, margin);
 }
 
-int an_hollerbach_2r_poles_batch(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
-                        int formulation, real re[], real im[], int n_structural[], real margin[], int status[])
+int HG_API(poles_batch)(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real re[], real im[], int n_structural[], real margin[],
+                        int status[])
 {
-  int first = AN_HOLLERBACH_2R_OK;
-  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return AN_HOLLERBACH_2R_ERR_NULL;
+  int first = HG_OK;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return HG_ERR_NULL;
   for (int i = 0; i < n; ++i) {
     status[i] = poles_checked(q + i * NQ, S, kp, kv, formulation, re + i * NS, im + i * NS, n_structural + i,
                               margin + i);
-    if (first == AN_HOLLERBACH_2R_OK) first = status[i];
+    if (first == HG_OK) first = status[i];
   }
   return first;
 }
@@ -1779,62 +1993,65 @@ int an_hollerbach_2r_poles_batch(int n, const real q[], const real S[NT * NT], c
 static int bounds_checked(const real *q, const real *S, int formulation, real *lo, real *hi)
 {
   *lo = *hi = 0;
-  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return HG_ERR_NONFINITE;
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status == AN_HOLLERBACH_2R_OK) status = condition_bounds(q, &sel, formulation, lo, hi);
-  if (status == AN_HOLLERBACH_2R_OK && (!isfinite(*lo) || !isfinite(*hi))) status = AN_HOLLERBACH_2R_ERR_NONFINITE;
-  if (status != AN_HOLLERBACH_2R_OK) *lo = *hi = 0;
+  if (status == HG_OK) status = condition_bounds(q, &sel, formulation, lo, hi);
+  if (status == HG_OK && (!isfinite(*lo) || !isfinite(*hi))) status = HG_ERR_NONFINITE;
+  if (status != HG_OK) *lo = *hi = 0;
   return status;
 }
 
-int an_hollerbach_2r_sufficient_condition(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
+int HG_API(sufficient_condition)(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
 {
-  if (!q || !S || !lo || !hi) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !lo || !hi) return HG_ERR_NULL;
   return bounds_checked(q, S, formulation, lo, hi);
 }
 
-int an_hollerbach_2r_sufficient_condition_batch(int n, const real q[], const real S[NT * NT], int formulation, real lo[],
-                                       real hi[], int status[])
+int HG_API(sufficient_condition_batch)(int n, const real q[], const real S[NT * NT], int formulation,
+                                       real lo[], real hi[], int status[])
 {
-  int first = AN_HOLLERBACH_2R_OK;
-  if (!q || !S || !lo || !hi || !status) return AN_HOLLERBACH_2R_ERR_NULL;
+  int first = HG_OK;
+  if (!q || !S || !lo || !hi || !status) return HG_ERR_NULL;
   for (int i = 0; i < n; ++i) {
     status[i] = bounds_checked(q + i * NQ, S, formulation, lo + i, hi + i);
-    if (first == AN_HOLLERBACH_2R_OK) first = status[i];
+    if (first == HG_OK) first = status[i];
   }
   return first;
 }
 
-int an_hollerbach_2r_saturate(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
+/* Effort limit of each joint (N m, N; 0 = none). */
+static const real EFFORT[NQ] = HG_EFFORT_LIMIT;
+
+int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
 {
   real tau[NQ];
-  if (!tau_in || !tau_out || !n_clamped) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!tau_in || !tau_out || !n_clamped) return HG_ERR_NULL;
   for (int i = 0; i < NQ; ++i) tau[i] = tau_in[i]; /* before zeroing: tau_out may be tau_in */
   zero(tau_out, NQ);
   *n_clamped = 0;
-  if (!all_finite(tau, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
+  if (!all_finite(tau, NQ)) return HG_ERR_NONFINITE;
   int clamped = 0;
   for (int i = 0; i < NQ; ++i) {
     const real limit = EFFORT[i];
-    if (limit > 0 && fabs(tau[i]) > limit) {
+    if (limit > 0 && hg_fabs(tau[i]) > limit) {
       tau[i] = tau[i] > 0 ? limit : -limit;
       ++clamped;
     }
     tau_out[i] = tau[i];
   }
   *n_clamped = clamped;
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
-int an_hollerbach_2r_hold(const real q[NQ], const real qd[NQ], const real kv[NQ], real tau[NQ])
+int HG_API(hold)(const real q[NQ], const real qd[NQ], const real kv[NQ], real tau[NQ])
 {
-  if (!q || !qd || !kv || !tau) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !qd || !kv || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
-  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(kv, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;
-  an_hollerbach_2r_k_gravity(q, tau);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(kv, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(gravity)(q, tau);
   for (int i = 0; i < NQ; ++i) tau[i] -= kv[i] * qd[i];
-  return finish(AN_HOLLERBACH_2R_OK, tau, NQ);
+  return finish(HG_OK, tau, NQ);
 }
 
 /* tau = N^T z = z - J^+ (J z) (J^+ J is symmetric); exactly 0 when J has full column rank,
@@ -1843,54 +2060,58 @@ static NOINLINE int null_space_torque(const real *q, const real *z, real *tau)
 {
   real J[NT * NQ], Jp[NQ * NT], v[NT], w[NQ];
   int rank;
-  an_hollerbach_2r_k_jacobian(q, J);
+  HG_KERNEL(jacobian)(q, J);
   int status = pinv(J, NT, NQ, Jp, &rank);
-  if (status != AN_HOLLERBACH_2R_OK || rank == NQ) return status;
+  if (status != HG_OK || rank == NQ) return status;
   matvec(J, z, v, NT, NQ);
   matvec(Jp, v, w, NQ, NT);
   for (int i = 0; i < NQ; ++i) tau[i] = z[i] - w[i];
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
-int an_hollerbach_2r_null_space(const real q[NQ], const real qd[NQ], const real q_rest[NQ], const real kr[NQ],
+int HG_API(null_space)(const real q[NQ], const real qd[NQ], const real q_rest[NQ], const real kr[NQ],
                        const real kn[NQ], real tau[NQ])
 {
   real z[NQ];
-  if (!q || !qd || !q_rest || !kr || !kn || !tau) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !qd || !q_rest || !kr || !kn || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(q_rest, NQ) || !all_finite(kr, NQ) ||
       !all_finite(kn, NQ))
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+    return HG_ERR_NONFINITE;
   for (int i = 0; i < NQ; ++i) z[i] = kr[i] * (q_rest[i] - q[i]) - kn[i] * qd[i];
   return finish(null_space_torque(q, z, tau), tau, NQ);
 }
 
-/* ------------------------------------------------- the closed loop in contact */
+/*
+ * contact.c -- the closed loop in contact with a linear spring environment, and its public
+ * functions.
+ */
 
 /* The largest |x_i|, 1 if x is zero: the scale each block of contact_basis's Z is divided by. */
 static real max_abs_or_one(const real *x, int n)
 {
   real largest = 0;
   for (int i = 0; i < n; ++i)
-    if (fabs(x[i]) > largest) largest = fabs(x[i]);
+    if (hg_fabs(x[i]) > largest) largest = hg_fabs(x[i]);
   return largest > 0 ? largest : 1;
 }
 
 /* A = the contact closed loop's state matrix (request checked, L = chol(M)): closed_loop's K
    plus the contact stiffness Kc, and D. Kc is computed in A's lower half, free until the end. */
 static NOINLINE int contact_loop_matrix(const real *q, const selection *sel, const real *kp, const real *kv,
-                                        const real *kf, const real *Ke, int formulation, const real *L, real *A)
+                                        const real *kf, const real *Ke, int formulation, const real *L,
+                                        real *A)
 {
   real P[NQ * NT];
   real *const K = A, *const D = A + NQ * NQ, *const Kc = A + 2 * NQ * NQ;
   zero(A, NS * NS);
   int status = selected_projection(q, sel, formulation, P);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
-  an_hollerbach_2r_k_closed_loop(q, P, kp, kv, K, D);
-  an_hollerbach_2r_k_contact_stiffness(q, sel->S, kf, Ke, Kc);
+  if (status != HG_OK) return status;
+  HG_KERNEL(closed_loop)(q, P, kp, kv, K, D);
+  HG_KERNEL(contact_stiffness)(q, sel->S, kf, Ke, Kc);
   for (int i = 0; i < NQ * NQ; ++i) K[i] += Kc[i];
   state_matrix_in_place(L, A);
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
 /*
@@ -1905,7 +2126,7 @@ static NOINLINE int contact_basis(const real *q, const real *T, const real *Ke, 
   real *const KeJ = Z + NQ * NQ;
   const real t_scale = max_abs_or_one(T, NQ * NQ);
   for (int i = 0; i < NQ * NQ; ++i) Z[i] = T[i] / t_scale;
-  an_hollerbach_2r_k_jacobian(q, KeJ); /* J, then Ke J column by column */
+  HG_KERNEL(jacobian)(q, KeJ); /* J, then Ke J column by column */
   for (int j = 0; j < NQ; ++j) {
     for (int i = 0; i < NT; ++i) {
       column[i] = 0;
@@ -1916,7 +2137,7 @@ static NOINLINE int contact_basis(const real *q, const real *T, const real *Ke, 
   const real k_scale = max_abs_or_one(KeJ, NT * NQ);
   for (int i = 0; i < NT * NQ; ++i) KeJ[i] /= k_scale;
   int status = jacobi_svd(Z, NQ + NT, NQ, Z, V, norm2);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   int r = 0;
   for (int k = 0; k < NQ; ++k)
     if (kept(norm2, NQ, k)) keep[r++] = k;
@@ -1957,14 +2178,14 @@ static void project_in_place(real *X, const real *V, const int *keep, int r, con
  * by Dr and L by Kr (r x r, row stride NQ). Its callers keep no big buffer above the kernels'
  * frames: the reduced system is formed by the caller of this function, after it returned.
  */
-static NOINLINE int contact_reduced_blocks(const real *q, const selection *sel, const real *kp, const real *kv,
-                                           const real *kf, const real *Ke, real *T, real *L)
+static NOINLINE int contact_reduced_blocks(const real *q, const selection *sel, const real *kp,
+                                           const real *kv, const real *kf, const real *Ke, real *T, real *L)
 {
   real V[NQ * NQ], K[NQ * NQ];
   int keep[NQ];
   const int r = contact_basis(q, T, Ke, V, keep);
   if (r < 0) return r;
-  an_hollerbach_2r_k_contact_stiffness(q, sel->S, kf, Ke, K);
+  HG_KERNEL(contact_stiffness)(q, sel->S, kf, Ke, K);
   for (int i = 0; i < NQ; ++i)
     for (int j = 0; j < NQ; ++j) {
       K[i * NQ + j] -= kp[i] * T[i * NQ + j];
@@ -1992,51 +2213,51 @@ static NOINLINE int reduced_system_poles(const real *Kr, const real *Dr, int r, 
     }
   }
   int status = eigenvalues_of_order(Ar, n, re, im);
-  if (status != AN_HOLLERBACH_2R_OK) return status;
+  if (status != HG_OK) return status;
   *n_structural = NS - n;
   for (int k = 0; k < n; ++k)
     if (k == 0 || re[k] > *margin) *margin = re[k];
-  return AN_HOLLERBACH_2R_OK;
+  return HG_OK;
 }
 
-int an_hollerbach_2r_closed_loop_contact(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+int HG_API(closed_loop_contact)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
                                 const real kf[NT], const real Ke[NT * NT], int formulation, real A[NS * NS])
 {
-  if (!q || !S || !kp || !kv || !kf || !Ke || !A) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !kp || !kv || !kf || !Ke || !A) return HG_ERR_NULL;
   zero(A, NS * NS);
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
       !all_finite(kf, NT) || !all_finite(Ke, NT * NT))
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+    return HG_ERR_NONFINITE;
   real L[NQ * NQ];
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status == AN_HOLLERBACH_2R_OK) status = inertia_factor(q, L);
-  if (status == AN_HOLLERBACH_2R_OK) status = contact_loop_matrix(q, &sel, kp, kv, kf, Ke, formulation, L, A);
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = contact_loop_matrix(q, &sel, kp, kv, kf, Ke, formulation, L, A);
   return finish(status, A, NS * NS);
 }
 
-int an_hollerbach_2r_poles_contact(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
-                          const real kf[NT], const real Ke[NT * NT], int formulation, real re[NS], real im[NS],
-                          int *n_structural, real *margin)
+int HG_API(poles_contact)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                          const real kf[NT], const real Ke[NT * NT], int formulation, real re[NS],
+                          real im[NS], int *n_structural, real *margin)
 {
-  if (!q || !S || !kp || !kv || !kf || !Ke || !re || !im || !n_structural || !margin) return AN_HOLLERBACH_2R_ERR_NULL;
+  if (!q || !S || !kp || !kv || !kf || !Ke || !re || !im || !n_structural || !margin) return HG_ERR_NULL;
   zero(re, NS);
   zero(im, NS);
   *n_structural = 0;
   *margin = 0;
   if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
       !all_finite(kf, NT) || !all_finite(Ke, NT * NT))
-    return AN_HOLLERBACH_2R_ERR_NONFINITE;
+    return HG_ERR_NONFINITE;
   real L[NQ * NQ], T[NQ * NQ];
   selection sel;
   int status = check_request(S, formulation, &sel);
-  if (status == AN_HOLLERBACH_2R_OK) status = inertia_factor(q, L);
-  if (status == AN_HOLLERBACH_2R_OK) status = selected_map(q, &sel, formulation, T);
-  const int r = status == AN_HOLLERBACH_2R_OK ? contact_reduced_blocks(q, &sel, kp, kv, kf, Ke, T, L) : status;
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = selected_map(q, &sel, formulation, T);
+  const int r = status == HG_OK ? contact_reduced_blocks(q, &sel, kp, kv, kf, Ke, T, L) : status;
   status = r < 0 ? r : reduced_system_poles(L, T, r, re, im, n_structural, margin);
-  if (status == AN_HOLLERBACH_2R_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
-    status = AN_HOLLERBACH_2R_ERR_NONFINITE;
-  if (status != AN_HOLLERBACH_2R_OK) {
+  if (status == HG_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
     zero(re, NS);
     zero(im, NS);
     *n_structural = 0;
@@ -2044,3 +2265,4 @@ int an_hollerbach_2r_poles_contact(const real q[NQ], const real S[NT * NT], cons
   }
   return status;
 }
+

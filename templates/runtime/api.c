@@ -1,0 +1,317 @@
+/*
+ * api.c -- the public functions of <arm>.h (HG_API(name) is <arm>_name): argument checks,
+ * then the kernels and the routines above.
+ */
+#include "runtime.h"
+
+int HG_API(fk)(const real q[NQ], real T[16])
+{
+  if (!q || !T) return HG_ERR_NULL;
+  zero(T, 16);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(fk)(q, T);
+  return finish(HG_OK, T, 16);
+}
+
+int HG_API(jacobian)(const real q[NQ], real J[NT * NQ])
+{
+  if (!q || !J) return HG_ERR_NULL;
+  zero(J, NT * NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(jacobian)(q, J);
+  return finish(HG_OK, J, NT * NQ);
+}
+
+int HG_API(inertia)(const real q[NQ], real M[NQ * NQ])
+{
+  if (!q || !M) return HG_ERR_NULL;
+  zero(M, NQ * NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(inertia)(q, M);
+  return finish(HG_OK, M, NQ * NQ);
+}
+
+int HG_API(gravity)(const real q[NQ], real g[NQ])
+{
+  if (!q || !g) return HG_ERR_NULL;
+  zero(g, NQ);
+  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(gravity)(q, g);
+  return finish(HG_OK, g, NQ);
+}
+
+int HG_API(coriolis)(const real q[NQ], const real qd[NQ], real c[NQ])
+{
+  if (!q || !qd || !c) return HG_ERR_NULL;
+  zero(c, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(coriolis)(q, qd, c);
+  return finish(HG_OK, c, NQ);
+}
+
+int HG_API(forward_dynamics)(const real q[NQ], const real qd[NQ], const real tau[NQ], real qdd[NQ])
+{
+  real M[NQ * NQ], c[NQ], g[NQ], rhs[NQ];
+  if (!q || !qd || !tau || !qdd) return HG_ERR_NULL;
+  zero(qdd, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(tau, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(inertia)(q, M);
+  HG_KERNEL(coriolis)(q, qd, c);
+  HG_KERNEL(gravity)(q, g);
+  for (int i = 0; i < NQ; ++i) rhs[i] = tau[i] - c[i] - g[i];
+  int status = cholesky(M);
+  if (status == HG_OK) cholesky_solve(M, rhs, qdd);
+  return finish(status, qdd, NQ);
+}
+
+int HG_API(pose_error)(const real q[NQ], const real T_des[16], real xe[NT])
+{
+  real T[16];
+  if (!q || !T_des || !xe) return HG_ERR_NULL;
+  zero(xe, NT);
+  if (!all_finite(q, NQ) || !all_finite(T_des, 16)) return HG_ERR_NONFINITE;
+  HG_KERNEL(fk)(q, T);
+  pose_error_of(T, T_des, xe);
+  return finish(HG_OK, xe, NT);
+}
+
+int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[NT], int formulation,
+                        real theta_es[NQ])
+{
+  real J[NT * NQ];
+  if (!q || !S || !xe || !theta_es) return HG_ERR_NULL;
+  zero(theta_es, NQ);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(xe, NT)) return HG_ERR_NONFINITE;
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status != HG_OK) return status;
+  HG_KERNEL(jacobian)(q, J);
+  status = apply_map(J, &sel, formulation, xe, 1, theta_es);
+  return finish(status, theta_es, NQ);
+}
+
+int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16], const real S[NT * NT],
+                        const real f[NT], const real f_des[NT], const real kp[NQ], const real kv[NQ],
+                        const real kf[NT], int formulation, real tau[NQ])
+{
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
+  if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
+  zero(tau, NQ);
+  /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
+     tests' branches cost the real-time path more than the additions. */
+  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
+          nonfinite_part(S, NT * NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
+          nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
+      0)
+    return HG_ERR_NONFINITE;
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status != HG_OK) return status;
+  HG_KERNEL(control_terms)(q, T, J, g);
+  pose_error_of(T, T_des, xe);
+  /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
+     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed. */
+  const int diagonal = formulation == HG_MIN_NORM && sel.k >= 0;
+  for (int i = 0; i < NT; ++i) {
+    real velocity = 0;
+    if (!diagonal || S[i * NT + i] == 1)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    errors[2 * i] = xe[i];
+    errors[2 * i + 1] = -velocity;
+  }
+  status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  if (status != HG_OK) return status;
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  /* Force part: J^T (I - S)(f_des + kf.(f_des - f)); for a 0/1 diagonal S, (I - S) keeps the
+     rows with S_ii = 0, and only those rows of J^T are added. */
+  if (sel.k >= 0) {
+    for (int i = 0; i < NT; ++i) {
+      if (S[i * NT + i] == 1) continue;
+      const real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
+      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
+    }
+    return finish(HG_OK, tau, NQ);
+  }
+  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
+  matvec(S, fs, fsel, NT, NT);
+  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  for (int j = 0; j < NQ; ++j) {
+    real force = 0;
+    for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
+    tau[j] += force;
+  }
+  return finish(HG_OK, tau, NQ);
+}
+
+int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real A[NS * NS])
+{
+  if (!q || !S || !kp || !kv || !A) return HG_ERR_NULL;
+  zero(A, NS * NS);
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return HG_ERR_NONFINITE;
+  real L[NQ * NQ];
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = closed_loop_matrix(q, &sel, kp, kv, formulation, L, A);
+  return finish(status, A, NS * NS);
+}
+
+int HG_API(eigvals)(const real A[NS * NS], real re[NS], real im[NS])
+{
+  real a[NS * NS];
+  if (!A || !re || !im) return HG_ERR_NULL;
+  zero(re, NS);
+  zero(im, NS);
+  if (!all_finite(A, NS * NS)) return HG_ERR_NONFINITE;
+  for (int i = 0; i < NS * NS; ++i) a[i] = A[i];
+  int status = eigenvalues_of_state_matrix(a, re, im);
+  if (status == HG_OK && (!all_finite(re, NS) || !all_finite(im, NS))) status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
+    zero(re, NS);
+    zero(im, NS);
+  }
+  return status;
+}
+
+static int poles_checked(const real *q, const real *S, const real *kp, const real *kv, int formulation,
+                         real *re, real *im, int *n_structural, real *margin)
+{
+  zero(re, NS);
+  zero(im, NS);
+  *n_structural = 0;
+  *margin = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ))
+    return HG_ERR_NONFINITE;
+  real L[NQ * NQ], T[NQ * NQ];
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == HG_OK) status = inertia_factor(q, L);
+  if (status == HG_OK) status = selected_map(q, &sel, formulation, T);
+  if (status == HG_OK) status = closed_loop_poles(T, L, kp, kv, re, im, n_structural, margin);
+  if (status == HG_OK && (!all_finite(re, NS) || !all_finite(im, NS) || !isfinite(*margin)))
+    status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
+    zero(re, NS);
+    zero(im, NS);
+    *n_structural = 0;
+    *margin = 0;
+  }
+  return status;
+}
+
+int HG_API(poles)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                  int formulation, real re[NS], real im[NS], int *n_structural, real *margin)
+{
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin) return HG_ERR_NULL;
+  return poles_checked(q, S, kp, kv, formulation, re, im, n_structural, margin);
+}
+
+int HG_API(poles_batch)(int n, const real q[], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                        int formulation, real re[], real im[], int n_structural[], real margin[],
+                        int status[])
+{
+  int first = HG_OK;
+  if (!q || !S || !kp || !kv || !re || !im || !n_structural || !margin || !status) return HG_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = poles_checked(q + i * NQ, S, kp, kv, formulation, re + i * NS, im + i * NS, n_structural + i,
+                              margin + i);
+    if (first == HG_OK) first = status[i];
+  }
+  return first;
+}
+
+static int bounds_checked(const real *q, const real *S, int formulation, real *lo, real *hi)
+{
+  *lo = *hi = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT)) return HG_ERR_NONFINITE;
+  selection sel;
+  int status = check_request(S, formulation, &sel);
+  if (status == HG_OK) status = condition_bounds(q, &sel, formulation, lo, hi);
+  if (status == HG_OK && (!isfinite(*lo) || !isfinite(*hi))) status = HG_ERR_NONFINITE;
+  if (status != HG_OK) *lo = *hi = 0;
+  return status;
+}
+
+int HG_API(sufficient_condition)(const real q[NQ], const real S[NT * NT], int formulation, real *lo, real *hi)
+{
+  if (!q || !S || !lo || !hi) return HG_ERR_NULL;
+  return bounds_checked(q, S, formulation, lo, hi);
+}
+
+int HG_API(sufficient_condition_batch)(int n, const real q[], const real S[NT * NT], int formulation,
+                                       real lo[], real hi[], int status[])
+{
+  int first = HG_OK;
+  if (!q || !S || !lo || !hi || !status) return HG_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = bounds_checked(q + i * NQ, S, formulation, lo + i, hi + i);
+    if (first == HG_OK) first = status[i];
+  }
+  return first;
+}
+
+/* Effort limit of each joint (N m, N; 0 = none). */
+static const real EFFORT[NQ] = HG_EFFORT_LIMIT;
+
+int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
+{
+  real tau[NQ];
+  if (!tau_in || !tau_out || !n_clamped) return HG_ERR_NULL;
+  for (int i = 0; i < NQ; ++i) tau[i] = tau_in[i]; /* before zeroing: tau_out may be tau_in */
+  zero(tau_out, NQ);
+  *n_clamped = 0;
+  if (!all_finite(tau, NQ)) return HG_ERR_NONFINITE;
+  int clamped = 0;
+  for (int i = 0; i < NQ; ++i) {
+    const real limit = EFFORT[i];
+    if (limit > 0 && hg_fabs(tau[i]) > limit) {
+      tau[i] = tau[i] > 0 ? limit : -limit;
+      ++clamped;
+    }
+    tau_out[i] = tau[i];
+  }
+  *n_clamped = clamped;
+  return HG_OK;
+}
+
+int HG_API(hold)(const real q[NQ], const real qd[NQ], const real kv[NQ], real tau[NQ])
+{
+  if (!q || !qd || !kv || !tau) return HG_ERR_NULL;
+  zero(tau, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(kv, NQ)) return HG_ERR_NONFINITE;
+  HG_KERNEL(gravity)(q, tau);
+  for (int i = 0; i < NQ; ++i) tau[i] -= kv[i] * qd[i];
+  return finish(HG_OK, tau, NQ);
+}
+
+/* tau = N^T z = z - J^+ (J z) (J^+ J is symmetric); exactly 0 when J has full column rank,
+   where N = I - J^+ J = 0. */
+static NOINLINE int null_space_torque(const real *q, const real *z, real *tau)
+{
+  real J[NT * NQ], Jp[NQ * NT], v[NT], w[NQ];
+  int rank;
+  HG_KERNEL(jacobian)(q, J);
+  int status = pinv(J, NT, NQ, Jp, &rank);
+  if (status != HG_OK || rank == NQ) return status;
+  matvec(J, z, v, NT, NQ);
+  matvec(Jp, v, w, NQ, NT);
+  for (int i = 0; i < NQ; ++i) tau[i] = z[i] - w[i];
+  return HG_OK;
+}
+
+int HG_API(null_space)(const real q[NQ], const real qd[NQ], const real q_rest[NQ], const real kr[NQ],
+                       const real kn[NQ], real tau[NQ])
+{
+  real z[NQ];
+  if (!q || !qd || !q_rest || !kr || !kn || !tau) return HG_ERR_NULL;
+  zero(tau, NQ);
+  if (!all_finite(q, NQ) || !all_finite(qd, NQ) || !all_finite(q_rest, NQ) || !all_finite(kr, NQ) ||
+      !all_finite(kn, NQ))
+    return HG_ERR_NONFINITE;
+  for (int i = 0; i < NQ; ++i) z[i] = kr[i] * (q_rest[i] - q[i]) - kn[i] * qd[i];
+  return finish(null_space_torque(q, z, tau), tau, NQ);
+}

@@ -1,0 +1,406 @@
+/*
+ * maps.c -- the selection matrix and the projection maps xe -> theta_es of the three
+ * formulations (eq. 4, eq. 12, damped least squares): a Householder QR fast path and the SVD
+ * path.
+ */
+#include "runtime.h"
+
+/*
+ * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
+ * exactly 0 or 1), the usual case, into rows[]: their count; -1 for any other S.
+ */
+static int diagonal_selection(const real *S, int *rows)
+{
+  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
+  for (int i = 0; i < NT; ++i) {
+    const real d = S[i * NT + i];
+    for (int j = 0; j < NT; ++j)
+      if (j != i) off += hg_fabs(S[i * NT + j]);
+    exact &= d == 0 || d == 1;
+    rows[k] = i;
+    k += d == 1;
+  }
+  return exact && off == 0 ? k : -1;
+}
+
+/* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
+typedef struct {
+  const real *S;
+  int k, rows[NT];
+} selection;
+
+/* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
+   (a 0/1 diagonal S is, exactly). Fills sel. */
+static int check_selection(const real *S, selection *sel)
+{
+  real SS[NT * NT];
+  sel->S = S;
+  sel->k = diagonal_selection(S, sel->rows);
+  if (sel->k >= 0) return HG_OK;
+  matmul(S, S, SS, NT, NT, NT);
+  for (int i = 0; i < NT; ++i)
+    for (int j = 0; j < NT; ++j)
+      if (hg_fabs(S[i * NT + j] - S[j * NT + i]) > HG_SELECTION_TOL ||
+          hg_fabs(SS[i * NT + j] - S[i * NT + j]) > HG_SELECTION_TOL)
+        return HG_ERR_BAD_SELECTION;
+  return HG_OK;
+}
+
+/* The map xe -> theta_es (NQ x NT) of the chosen formulation, by the SVD (the general path). */
+static int svd_projection_map(const real *J, const real *S, int formulation, real *P)
+{
+  int rank, status;
+  if (formulation == HG_MIN_NORM) {
+    real SJ[NT * NQ];
+    matmul(S, J, SJ, NT, NT, NQ);
+    return pinv(SJ, NT, NQ, P, &rank); /* eq. 12: (S J)^+ */
+  }
+  real Jp[NQ * NT];
+  status = pinv(J, NT, NQ, Jp, &rank);
+  if (status == HG_OK && NT == NQ && rank < NQ) status = HG_ERR_SINGULAR; /* J^-1 does not exist */
+  if (status != HG_OK) {
+    zero(P, NQ * NT);
+    return status;
+  }
+  matmul(Jp, S, P, NQ, NT, NT); /* eq. 4: J^-1 S */
+  return HG_OK;
+}
+
+/*
+ * Orthonormal basis of range(S) by pivoted Cholesky of the projector S = W W^T: row a of
+ * G (row stride NT) is column a of W; returns k = rank S. Each step removes the projection
+ * onto one column of S, which leaves a projector, so a remaining pivot is either >= 1/NT
+ * (its trace over NT) or rounding noise: pivots <= 1/(2 NT) end the factorisation. For a
+ * 0/1 diagonal S every operation is exact and G holds the unit rows of the selected rows.
+ */
+static ALWAYS_INLINE int selection_basis(const real *S, real *G)
+{
+  real A[NT * NT];
+  int k = 0;
+  for (int i = 0; i < NT * NT; ++i) A[i] = S[i];
+  for (; k < NT; ++k) {
+    int p = 0;
+    for (int i = 1; i < NT; ++i)
+      if (A[i * NT + i] > A[p * NT + p]) p = i;
+    if (!(A[p * NT + p] > (real)0.5 / NT)) break;
+    real d = hg_sqrt(A[p * NT + p]);
+    for (int i = 0; i < NT; ++i) G[k * NT + i] = A[i * NT + p] / d;
+    for (int i = 0; i < NT; ++i)
+      for (int j = 0; j < NT; ++j) A[i * NT + j] -= G[k * NT + i] * G[k * NT + j];
+  }
+  return k;
+}
+
+/*
+ * Householder QR of C (r x c, r >= c; row stride MINDIM, a compile-time constant, for the
+ * compiler's sake) in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1
+ * implied) below it, H_j = I - tau_j v_j v_j^T and C = H_0 ... H_{c-1} [R; 0] (LAPACK's
+ * dgeqr2 convention).
+ */
+static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
+{
+  for (int j = 0; j < c; ++j) {
+    real norm = 0;
+    for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+    norm = hg_sqrt(norm);
+    tau[j] = 0;
+    if (norm == 0) continue; /* R_jj = 0: the condition bound rejects C */
+    real x0 = C[j * MINDIM + j], beta = x0 >= 0 ? -norm : norm;
+    const real scale = 1 / (x0 - beta);
+    tau[j] = (beta - x0) / beta;
+    for (int i = j + 1; i < r; ++i) C[i * MINDIM + j] *= scale;
+    C[j * MINDIM + j] = beta;
+    for (int l = j + 1; l < c; ++l) {
+      real w = C[j * MINDIM + l];
+      for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * C[i * MINDIM + l];
+      w *= tau[j];
+      C[j * MINDIM + l] -= w;
+      for (int i = j + 1; i < r; ++i) C[i * MINDIM + l] -= w * C[i * MINDIM + j];
+    }
+  }
+}
+
+/* z (r) = Q^T z = H_{c-1} ... H_0 z, Q from householder_qr. */
+static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int c, const real *tau, real *z)
+{
+  for (int j = 0; j < c; ++j) {
+    real w = z[j];
+    for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
+    w *= tau[j];
+    z[j] -= w;
+    for (int i = j + 1; i < r; ++i) z[i] -= w * C[i * MINDIM + j];
+  }
+}
+
+/*
+ * Ri = R^-1 (upper triangular, row stride MINDIM) of the c x c upper triangle R of C, by
+ * back substitution, and the bound |R|_F |R^-1|_F >= sigma_max / sigma_min on R's 2-norm
+ * condition number (within a factor c of it); 0 stands for infinity (a zero pivot).
+ */
+static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
+{
+  real norm = 0, inverse = 0;
+  for (int j = 0; j < c; ++j) {
+    if (C[j * MINDIM + j] == 0) return 0;
+    Ri[j * MINDIM + j] = 1 / C[j * MINDIM + j];
+    for (int i = 0; i <= j; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+  }
+  for (int j = 0; j < c; ++j) {
+    inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
+    for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
+      real sum = 0;
+      for (int l = i + 1; l <= j; ++l) sum -= C[i * MINDIM + l] * Ri[l * MINDIM + j];
+      Ri[i * MINDIM + j] = sum * Ri[i * MINDIM + i];
+      inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
+    }
+  }
+  return hg_sqrt(norm * inverse);
+}
+
+/*
+ * The fast path of Y (NQ x ncols) = P X, X (NT x ncols), without forming P.
+ * MIN_NORM: S = W W^T (W orthonormal, k columns), so (S J)^+ = (W^T J)^+ W^T and
+ * P X = B^+ (G X) with G = W^T and B = G J, the k selected rows (for a 0/1 diagonal S, B
+ * and G X are those rows of J and X, and G is not formed). ORIGINAL: P X = J^+ (S X),
+ * B = J, G = S. B^+ comes from the Householder QR of B^T (k <= NQ) or of B (k > NQ), and this
+ * path is taken only when the condition bound of R is <= QR_COND_MAX (< 1 / RANK_RTOL): then
+ * every singular value of B is above the rank cutoff and the SVD path would compute the same
+ * full-rank B^+. Returns 0, Y untouched, when B is too ill-conditioned for it.
+ * k <= NQ, B^T = Q R: B^+ z = B^T R^-1 R^-T z, the seminormal equations, which use R but not
+ * Q: their error is ~ eps cond(B), as the SVD's and applying Q's (Paige 1973; Higham, Accuracy
+ * and Stability of Numerical Algorithms, ch. 21), and the products with the explicit R^-1 and
+ * J^T have no long dependency chains, unlike the reflectors' (docs/benchmarks.md).
+ * k > NQ, B = Q [R; 0]: B^+ z = R^-1 (Q^T z)[0:NQ], a least-squares solution, where the
+ * seminormal equations would lose accuracy (~ eps cond(B)^2), so Q is applied.
+ * diagonal_rows: sel->k, passed apart so that qr_map can make it a constant.
+ */
+static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X,
+                                     int ncols, real *Y, int diagonal_rows)
+{
+  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM], v[NT];
+  const real *const S = sel->S;
+  const int *const rows = sel->rows;
+  const int min_norm = formulation == HG_MIN_NORM, diagonal = min_norm && sel->k >= 0;
+  const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
+  const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
+  const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
+  const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
+  if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
+    zero(Y, NQ * ncols);
+    return 1;
+  }
+  for (int a = 0; a < k; ++a) /* C = B^T (wide) or B; the branches stay out of the inner loops */
+    if (min_norm && !diagonal)
+      for (int j = 0; j < NQ; ++j) {
+        real b = 0;
+        for (int i = 0; i < NT; ++i) b += G[a * NT + i] * J[i * NQ + j];
+        C[a * row_step + j * column_step] = b;
+      }
+    else
+      for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
+  householder_qr(C, r, c, tau);
+  real condition = triangle_inverse(C, c, Ri);
+  if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
+  for (int col = 0; col < ncols; ++col) {
+    for (int a = 0; a < k; ++a) { /* z = G x */
+      if (diagonal) {
+        z[a] = X[rows[a] * ncols + col];
+        continue;
+      }
+      z[a] = 0;
+      for (int i = 0; i < NT; ++i) z[a] += rows_of_g[a * NT + i] * X[i * ncols + col];
+    }
+    if (wide) {
+      for (int i = 0; i < c; ++i) { /* y = R^-T z */
+        y[i] = 0;
+        for (int l = 0; l <= i; ++l) y[i] += Ri[l * MINDIM + i] * z[l];
+      }
+      for (int i = 0; i < c; ++i) { /* z = R^-1 y */
+        z[i] = 0;
+        for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
+      }
+      /* B^T z = J^T v, v = G^T z: z itself for ORIGINAL (B = J); for a 0/1 diagonal S, B^T z
+         from the k selected rows of J alone (the other rows of v are zero). (The general case
+         is written as two loops, not three branches: the branches cost stack on the worst
+         Cortex-M7 path, docs/firmware.md.) */
+      if (diagonal) {
+        for (int j = 0; j < NQ; ++j) {
+          real x = 0;
+          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
+          Y[j * ncols + col] = x;
+        }
+        continue;
+      }
+      for (int i = 0; i < NT; ++i) v[i] = !min_norm ? z[i] : 0;
+      for (int a = 0; a < k && min_norm; ++a)
+        for (int i = 0; i < NT; ++i) v[i] += G[a * NT + i] * z[a];
+      for (int j = 0; j < NQ; ++j) {
+        real x = 0;
+        for (int i = 0; i < NT; ++i) x += J[i * NQ + j] * v[i];
+        Y[j * ncols + col] = x;
+      }
+    } else {
+      apply_reflectors_transposed(C, r, c, tau, z);
+      for (int i = 0; i < c; ++i) { /* R^-1 (Q^T z)[0:c] */
+        real x = 0;
+        for (int l = i; l < c; ++l) x += Ri[i * MINDIM + l] * z[l];
+        Y[i * ncols + col] = x;
+      }
+    }
+  }
+  return 1;
+}
+
+/*
+ * qr_map_rows. A 0/1 diagonal S with k <= MINDIM selected rows, the usual case, gets a copy of
+ * it per k, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md);
+ * the copies stop at 12 rows.
+ */
+static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols,
+                           real *Y)
+{
+  if (formulation == HG_MIN_NORM) {
+    switch (sel->k) {
+    case 1: return qr_map_rows(J, sel, formulation, X, ncols, Y, 1);
+#if MINDIM >= 2
+    case 2: return qr_map_rows(J, sel, formulation, X, ncols, Y, 2);
+#endif
+#if MINDIM >= 3
+    case 3: return qr_map_rows(J, sel, formulation, X, ncols, Y, 3);
+#endif
+#if MINDIM >= 4
+    case 4: return qr_map_rows(J, sel, formulation, X, ncols, Y, 4);
+#endif
+#if MINDIM >= 5
+    case 5: return qr_map_rows(J, sel, formulation, X, ncols, Y, 5);
+#endif
+#if MINDIM >= 6
+    case 6: return qr_map_rows(J, sel, formulation, X, ncols, Y, 6);
+#endif
+#if MINDIM >= 7
+    case 7: return qr_map_rows(J, sel, formulation, X, ncols, Y, 7);
+#endif
+#if MINDIM >= 8
+    case 8: return qr_map_rows(J, sel, formulation, X, ncols, Y, 8);
+#endif
+#if MINDIM >= 9
+    case 9: return qr_map_rows(J, sel, formulation, X, ncols, Y, 9);
+#endif
+#if MINDIM >= 10
+    case 10: return qr_map_rows(J, sel, formulation, X, ncols, Y, 10);
+#endif
+#if MINDIM >= 11
+    case 11: return qr_map_rows(J, sel, formulation, X, ncols, Y, 11);
+#endif
+#if MINDIM >= 12
+    case 12: return qr_map_rows(J, sel, formulation, X, ncols, Y, 12);
+#endif
+    default: break;
+    }
+  }
+  return qr_map_rows(J, sel, formulation, X, ncols, Y, sel->k);
+}
+
+/* Y = P X by the SVD path: P formed, then applied. */
+static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation, const real *X, int ncols,
+                                  real *Y)
+{
+  real P[NQ * NT];
+  int status = svd_projection_map(J, S, formulation, P);
+  if (status == HG_OK)
+    matmul(P, X, Y, NQ, NT, ncols);
+  else
+    zero(Y, NQ * ncols);
+  return status;
+}
+
+/* damped_apply_map's answer when lambda = 0: the map is MIN_NORM's, which the caller applies. */
+enum { UNDAMPED = 1 };
+
+/*
+ * DAMPED: Y (NQ x ncols) = B^T (B B^T + lambda^2 I)^-1 G X, B = G J (k x NQ) the selected rows,
+ * G = W^T (S = W W^T; the unit rows of the selected rows for a 0/1 diagonal S). From the
+ * Jacobi SVD of B, or of B^T when it has fewer columns (as pinv), its min(k, NQ) columns give
+ * B = sum_c sigma_c u_c v_c^T and B^T (B B^T + lambda^2 I)^-1 = sum_c sigma_c / (sigma_c^2 +
+ * lambda^2) v_c u_c^T, each term formed from the unnormalised columns (sigma_c u_c or
+ * sigma_c v_c), so no small sigma is divided by. sigma = min_c sigma_c; lambda^2 =
+ * DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, and
+ * no rank cutoff is needed then: every term is bounded by 1 / (2 lambda). Returns UNDAMPED, Y
+ * untouched, when sigma >= DAMPING_THRESHOLD (lambda = 0) or k = 0.
+ */
+static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
+{
+  real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
+  const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
+  const int k = sel->k >= 0 ? sel->k : selection_basis(sel->S, G);
+  for (int a = 0; a < k && sel->k >= 0; ++a)
+    for (int i = 0; i < NT; ++i) G[a * NT + i] = (real)(i == sel->rows[a]);
+  if (k == 0) return UNDAMPED;
+  const int transposed = k < NQ, rows = transposed ? NQ : k, cols = transposed ? k : NQ;
+  for (int a = 0; a < k; ++a) /* U = B, or B^T */
+    for (int j = 0; j < NQ; ++j) {
+      real b = 0;
+      for (int i = 0; i < NT; ++i) b += G[a * NT + i] * J[i * NQ + j];
+      U[transposed ? j * k + a : a * NQ + j] = b;
+    }
+  int status = jacobi_svd(U, rows, cols, U, V, norm2);
+  if (status != HG_OK) {
+    zero(Y, NQ * ncols);
+    return status;
+  }
+  real smallest = norm2[0];
+  for (int c = 1; c < cols; ++c)
+    if (norm2[c] < smallest) smallest = norm2[c];
+  const real ratio = hg_sqrt(smallest) / threshold;
+  if (!(ratio < 1)) return UNDAMPED;
+  const real lambda2 = lambda_max * lambda_max * (1 - ratio * ratio);
+  /* Applied term by term, not formed: a NQ x NT matrix more would push the Panda's worst
+     Cortex-M7 stack (closed_loop) past 4 KiB. */
+  for (int col = 0; col < ncols; ++col) {
+    for (int a = 0; a < k; ++a) { /* z = G x */
+      z[a] = 0;
+      for (int i = 0; i < NT; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
+    }
+    for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = 0;
+    for (int c = 0; c < cols; ++c) {
+      const real denominator = norm2[c] + lambda2;
+      if (!(denominator > 0)) continue; /* a zero column (lambda_max = 0 given with -D): no term */
+      real dot = 0; /* (B-side column c) . z, then times the NQ-side column c */
+      for (int a = 0; a < k; ++a) dot += (transposed ? V[a * cols + c] : U[a * cols + c]) * z[a];
+      dot /= denominator;
+      for (int j = 0; j < NQ; ++j)
+        Y[j * ncols + col] += dot * (transposed ? U[j * cols + c] : V[j * cols + c]);
+    }
+  }
+  return HG_OK;
+}
+
+/* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path;
+   DAMPED where lambda > 0, else MIN_NORM's map. */
+static ALWAYS_INLINE int apply_map(const real *J, const selection *sel, int formulation, const real *X,
+                                   int ncols, real *Y)
+{
+  if (formulation == HG_DAMPED) {
+    int status = damped_apply_map(J, sel, X, ncols, Y);
+    if (status != UNDAMPED) return status;
+    formulation = HG_MIN_NORM;
+  }
+  if (qr_map(J, sel, formulation, X, ncols, Y)) return HG_OK;
+  return svd_apply_map(J, sel->S, formulation, X, ncols, Y);
+}
+
+/* The identity, for P = P I. */
+static const real IDENTITY[NT * NT] = HG_IDENTITY;
+
+/* P (NQ x NT) of the formulation: the QR fast path (P = P I), else the SVD path. */
+static int projection_map(const real *J, const selection *sel, int formulation, real *P)
+{
+  if (formulation == HG_DAMPED) { /* not through apply_map: that would add svd_apply_map's frame */
+    int status = damped_apply_map(J, sel, IDENTITY, NT, P);
+    if (status != UNDAMPED) return status;
+    formulation = HG_MIN_NORM;
+  }
+  if (qr_map(J, sel, formulation, IDENTITY, NT, P)) return HG_OK;
+  return svd_projection_map(J, sel->S, formulation, P);
+}

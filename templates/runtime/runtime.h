@@ -1,0 +1,50 @@
+/*
+ * runtime.h -- what every file of hybridgen's C runtime shares.
+ *
+ * The runtime is plain C99, written once for every arm. What differs between arms comes from
+ * hg_config.h, which hybridgen renders from the arm's manifest: the sizes NQ (joints) and NT
+ * (task rows) as compile-time constants, the scalar type `real` (HG_SINGLE for float), the
+ * names of the public functions (HG_API) and of the CasADi kernels (HG_KERNEL), the status
+ * codes, the formulations and the numerical settings (HG_*).
+ *
+ * hybridgen pastes the configuration, this file and the runtime files into one <arm>.c, with
+ * every routine static: an arm is one translation unit, so that the compiler specializes and
+ * inlines the routines for its sizes, and two arms link into one program without a clash.
+ * tests/test_runtime.py compiles the same files at other sizes.
+ */
+#ifndef HG_RUNTIME_H
+#define HG_RUNTIME_H
+
+#include <math.h>
+
+#include "hg_config.h"
+
+#define MAXDIM (NQ > NT ? NQ : NT)
+#define MINDIM (NQ < NT ? NQ : NT)
+#define NS (2 * NQ) /* state dimension of the closed loop */
+
+static const real EPS = HG_EPS; /* unit roundoff of real */
+
+#if HG_SINGLE
+#define hg_sqrt sqrtf
+#define hg_fabs fabsf
+#define hg_hypot hypotf
+#define hg_atan2 atan2f
+#else
+#define hg_sqrt sqrt
+#define hg_fabs fabs
+#define hg_hypot hypot
+#define hg_atan2 atan2
+#endif
+
+/* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
+   kept out of their callers' frames (GCC and Clang), so that no big frame sits under another. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define NOINLINE
+#define ALWAYS_INLINE inline
+#endif
+
+#endif /* HG_RUNTIME_H */
