@@ -9,9 +9,8 @@ from pathlib import Path
 STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
                 "-Wconversion", "-Werror"]
 # -funroll-loops: the linear algebra runs short loops of run-time length (the number of
-# selected rows, the active window of the QR iteration); unrolling them took the Panda's
-# hybrid_step from ~640 to ~530 ns and closed_loop from ~3.2 to ~2.5 us (make bench, same
-# run), while -O3 was slower than -O2 on the big straight-line kernels.
+# selected rows, the active window of the QR iteration), which unrolling speeds up; -O3 was
+# slower than -O2 on the big straight-line kernels (docs/benchmarks.md).
 # GCC may turn zeroing loops into memset calls (any C environment must provide memset,
 # but the library is meant to need libm alone): keep the loops as written.
 CODEGEN_FLAGS = ["-O2", "-funroll-loops", "-fno-tree-loop-distribute-patterns"]
