@@ -80,6 +80,21 @@ def test_wheel_holds_templates_and_arms(installed):
     assert listing[2].split() == sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
 
 
+
+def test_bench_ships_apart_from_the_library(installed, elsewhere):
+    """`hybridgen bench` from the wheel: the top-level bench/ is the subpackage hybridgen.bench,
+    its harness templates inside it, found through the package (rendered here from another
+    folder: count.cpp.jinja imports inputs.jinja through the same loader)."""
+    assert "--out" in run([str(installed / "hybridgen"), "bench", "--help"], cwd=elsewhere).stdout
+    script = ("import sys; from hybridgen import bench; from hybridgen.loader import read_manifest; "
+              "print(bench.__file__); print(' '.join(sorted(p.name for p in bench.TEMPLATES.iterdir()))); "
+              "print(bench._render('count.cpp.jinja', read_manifest(sys.argv[1])))")
+    lines = run([str(installed / "python"), "-c", script, str(ROOT / "generated" / "an_hollerbach_2r")],
+                cwd=elsewhere).stdout.split("\n")
+    assert str(installed.parent) in lines[0]
+    assert lines[1].split() == sorted(p.name for p in (ROOT / "bench" / "templates").iterdir())
+    assert '#include "an_hollerbach_2r.h"' in lines[2:]
+
 def test_codegen_from_another_folder(installed, elsewhere):
     (elsewhere / "scara_like.yaml").write_text(NEW_ARM)
     run([str(installed / "hybridgen"), "codegen", "scara_like.yaml", "--out", "kit"], cwd=elsewhere)

@@ -1,8 +1,10 @@
 """`hybridgen bench` (make bench): timings of the generated C, against LAPACK, Eigen and
 Pinocchio, its flop floor, and from Python. A program, not a test: nothing here asserts a time.
+It lives apart from the library (top-level ``bench/``, installed as ``hybridgen.bench``); the
+library does not import it, only the CLI's ``bench`` command does, on demand.
 
 For every bundled arm and synthetic DH arms of 2 to 12 joints: codegen and compile time,
-code size, and a C++ harness (templates/bench/harness.cpp.jinja) that reports the median and
+code size, and a C++ harness (bench/templates/harness.cpp.jinja) that reports the median and
 99th percentile ns per call of the generated functions, of LAPACK ``dgeev`` and Eigen's
 fixed-size ``EigenSolver`` on the same matrices, and of Pinocchio's Jacobian and hybrid step
 on a model built from the same DH table (checked against ours first), plus this CPU's scalar
@@ -23,17 +25,20 @@ import tempfile
 import time
 from pathlib import Path
 
+from importlib.resources import files
+
 import numpy as np
 
-from . import armfile, build, codegen, kernels, model, reference
-from .emit import environment
-from .loader import read_manifest
-from .resources import bundled_arm, bundled_arms, template_dir
-from .loader import load
-from .printer import literal
-from .verify import sample_q
+from hybridgen import armfile, build, codegen, kernels, model, reference
+from hybridgen.emit import environment
+from hybridgen.loader import load, read_manifest
+from hybridgen.printer import literal
+from hybridgen.resources import bundled_arm, bundled_arms
+from hybridgen.verify import sample_q
 
-TEMPLATES = template_dir("bench")
+# The harness templates ship inside this package (bench/templates/), found through it, never
+# through the current folder.
+TEMPLATES = Path(str(files(__name__))) / "templates"
 SYNTHETIC_JOINTS = (2, 4, 6, 8, 10, 12)
 HARNESS = {"repeats": 11, "calls": 10_000, "batch": 100, "sets": 64}
 # The reach of issue 5: ns, times faster than the usual way, s, s.
