@@ -15,6 +15,8 @@ struct hybridgen_counted {
   double v;
   hybridgen_counted() = default;
   hybridgen_counted(double x) : v(x) {}
+  // sin_cos's quadrant, n = (int)k: a conversion, not a flop.
+  explicit operator int() const { return static_cast<int>(v); }
 };
 using hc = hybridgen_counted;
 
