@@ -15,13 +15,14 @@ from conftest import BUNDLED, ROOT, copy_sources, sample_q
 from hybridgen import load, paper, stability
 from hybridgen import reference as ref
 from hybridgen.verify import check, map_cond, norm, random_selection
-from test_singular import SINGULAR
+from test_singular_configurations import SINGULAR
 
 RTOL = 1e-10  # double; see gen/verify.py
 
 
 def configurations(arm, rng):
-    """Random ones, the exactly singular ones of test_singular, and 1e-9 to 1e-2 rad from them."""
+    """Random ones, the exactly singular ones of test_singular_configurations, and 1e-9 to 1e-2
+    rad from them."""
     yield from (sample_q(arm, rng) for _ in range(40))
     for q0 in map(np.array, SINGULAR[arm.name]):
         yield q0

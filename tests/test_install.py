@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, copy_sources
-from test_new_arm import NEW_ARM
+from test_user_arm_file import NEW_ARM
 
 HEAVY = ("casadi", "sympy", "jinja2", "yaml", "matplotlib")
 LIGHT_CHECK = """

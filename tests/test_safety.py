@@ -15,7 +15,7 @@ from conftest import BUNDLED, ROOT, sample_q
 from hybridgen import HybridgenError, armfile, safety
 from hybridgen import reference as ref
 from hybridgen.verify import check, norm, range_cond
-from test_singular import SINGULAR
+from test_singular_configurations import SINGULAR
 
 RTOL = 1e-10  # double; see gen/verify.py
 

@@ -19,8 +19,8 @@ expanded expressions, Pinocchio's recursive ones); their rounding differences st
 
 The generated C library is compared for the robots in COMPILED (each codegen and compile takes
 seconds); for the others the numpy reference (hybridgen.reference, which the C matches for every
-arm, see test_equivalence and the COMPILED cases) evaluates the imported Arm, so the importer is
-checked on every robot at a modest test time.
+arm, see test_random_cases_vs_reference and the COMPILED cases) evaluates the imported Arm, so the
+importer is checked on every robot at a modest test time.
 
 Needs pin and example-robot-data (the `test` extra); without them the tests skip, except
 under CI (CI=true), where they fail.

@@ -1,5 +1,6 @@
-"""Property tests (hypothesis): the C library against the numpy reference on generated
-inputs, configurations drawn at, near (1e-12 to 1 rad away) and far from singularities."""
+"""Property tests (hypothesis) of joint_error, both formulations, against the numpy reference
+(and hybrid_step finite) on generated inputs, configurations drawn at, near (1e-12 to 1 rad
+away) and far from singularities."""
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -8,7 +9,7 @@ from hypothesis import strategies as st
 from hybridgen import HybridgenError
 from hybridgen import reference as ref
 from hybridgen.verify import check, norm, range_cond
-from test_singular import SINGULAR
+from test_singular_configurations import SINGULAR
 
 RTOL = 1e-10  # double; scaled by the condition number of S J (or J) on its range, as everywhere
 ARMS = ["an_hollerbach_2r", "planar_3r", "puma560", "panda"]

@@ -1,4 +1,5 @@
-"""The edges a user touches: expressions, arm-file errors, the CLI, the ctypes layer, C status codes."""
+"""Input validation at the edges a user touches: arm-file expressions, arm-file errors, the CLI,
+the ctypes layer's shape checks, C status codes as named errors."""
 import subprocess
 import sys
 

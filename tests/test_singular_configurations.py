@@ -126,7 +126,7 @@ def test_fast_path_error_is_eps_times_cond(compiled, name):
                     continue
                 S, xe = np.diag(np.isin(np.arange(arm.nt), rows).astype(float)), rng.normal(size=arm.nt)
                 cases = [("min_norm", J[rows], xe[rows])]
-                if arm.nq != arm.nt:  # square J: ORIGINAL is J^-1, checked in test_equivalence
+                if arm.nq != arm.nt:  # square J: ORIGINAL is J^-1, checked in test_random_cases_vs_reference
                     cases.append(("original", J, S @ xe))
                 for formulation, B, z in cases:
                     c = np.linalg.cond(B)
