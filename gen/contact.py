@@ -36,14 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import mjcf
+from . import contract, mjcf
 from .armfile import Arm
 from .loader import HybridgenError, Library
 from .remedies import Controller, Remedies, linearization
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
 
-FORMULATIONS = ("original", "min_norm")
+FORMULATIONS = (contract.ORIGINAL.label, contract.MIN_NORM.label)
 IMPEDANCE = 1e-3  # MuJoCo's solimp d: the soft contact's added mass is d / (1 - d) of the arm's
 TIMESTEP = 1e-3  # s: 1 kHz, the control rate
 FORCE = 10.0  # N pressed on every surface

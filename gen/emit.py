@@ -15,137 +15,135 @@ from . import __version__
 from .build import CODEGEN_FLAGS
 from .armfile import Arm
 from .build import library_file
+from . import contract
+from .contract import NUMERICS, manifest_entries
 from .printer import Kernel, literal
 from .resources import template_dir
 
 
-# Numerical settings of the double-precision library; each is documented in the header.
-NUMERICS = {
-    "double": {
-        "eps": 2.220446049250313e-16,
-        # Singular values <= rank_rtol * sigma_max count as zero in every pseudoinverse.
-        "rank_rtol": 1e-10,
-        # The QR fast path of the projection maps is taken when a bound on the condition
-        # number of the selected rows is <= qr_cond_max; 0.01 / rank_rtol keeps it a factor 100
-        # inside the region where the SVD keeps every singular value.
-        "qr_cond_max": 1e8,
-        # S must satisfy max|S - S'| <= tol and max|S S - S| <= tol.
-        "selection_tol": 1e-9,
-        # A Cholesky pivot <= pivot_rtol * max(diag M) makes M singular.
-        "pivot_rtol": 1e-12,
-        # Verdict on eq. 13: violated only if lo < -condition_tol or hi > 1 + condition_tol.
-        "condition_tol": 1e-9,
-        "svd_max_sweeps": 60,
-    },
-    "float": {
-        "eps": 1.1920928955078125e-07,
-        "rank_rtol": 1e-5,
-        "qr_cond_max": 1e3,
-        "selection_tol": 1e-5,
-        "pivot_rtol": 1e-6,
-        "condition_tol": 1e-4,
-        "svd_max_sweeps": 60,
-    },
-}
-
-ERROR_CODES = [
-    ("OK", 0, "success; every output is finite"),
-    ("ERR_NULL", -1, "a pointer argument is NULL"),
-    ("ERR_NONFINITE", -2, "an input is NaN or infinite, or a result overflowed"),
-    ("ERR_BAD_FORMULATION", -3, "formulation is not ORIGINAL, MIN_NORM or DAMPED"),
-    ("ERR_BAD_SELECTION", -4, "S is not symmetric idempotent within SELECTION_TOL"),
-    ("ERR_SINGULAR", -5, "ORIGINAL with a rank-deficient square J, or a singular inertia M"),
-    ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap"),
-]
+# The statuses each function can return (its \return line in the header).
+_CHECKED = ["OK", "ERR_NULL", "ERR_NONFINITE"]
+_REQUEST = [*_CHECKED, "ERR_BAD_FORMULATION", "ERR_BAD_SELECTION", "ERR_SINGULAR", "ERR_NO_CONVERGENCE"]
 
 
 def _api(nq: int, nt: int) -> list[dict]:
-    """The public functions: name, documentation, arguments in C order."""
-    def arr(name, direction, *shape):
-        return {"name": name, "kind": "array", "dir": direction, "shape": list(shape)}
+    """The public functions: name, documentation, arguments in C order (each with its own
+    documentation: what it is, units, frame), the statuses it can return."""
+    def arr(name, direction, doc, *shape):
+        return {"name": name, "kind": "array", "dir": direction, "doc": doc, "shape": list(shape)}
 
-    def ints(name, *shape):
-        return {"name": name, "kind": "int", "dir": "out", "shape": list(shape)}
+    def ints(name, doc, *shape):
+        return {"name": name, "kind": "int", "dir": "out", "doc": doc, "shape": list(shape)}
 
-    q, qd = arr("q", "in", nq), arr("qd", "in", nq)
-    t_des, s = arr("T_des", "in", 4, 4), arr("S", "in", nt, nt)
-    kp, kv = arr("kp", "in", nq), arr("kv", "in", nq)
+    q, qd = arr("q", "in", "joint positions (rad or m)", nq), arr("qd", "in", "joint velocities (rad/s or m/s)", nq)
+    t_des = arr("T_des", "in", "desired world -> tool homogeneous transform (position in m)", 4, 4)
+    s = arr("S", "in", "selection matrix, symmetric idempotent (1 = position-controlled task row)", nt, nt)
+    kp = arr("kp", "in", "position gain per joint (N m/rad or N/m)", nq)
+    kv = arr("kv", "in", "velocity gain per joint (N m s/rad or N s/m)", nq)
     ns = 2 * nq
-    formulation = {"name": "formulation", "kind": "int", "dir": "in", "shape": []}
-    count = {"name": "n", "kind": "size", "dir": "in", "shape": []}
+    formulation = {"name": "formulation", "kind": "int", "dir": "in", "shape": [],
+                   "doc": f"{contract.names(contract.FORMULATIONS)} (see \"Formulations\")"}
+    count = {"name": "n", "kind": "size", "dir": "in", "doc": "number of configurations (rows of q)", "shape": []}
+    qs = arr("q", "in", "joint positions, one configuration per row (rad or m)", "n", nq)
+    tau = arr("tau", "out", "joint torque command (N m or N)", nq)
+    re = arr("re", "out", "real parts of the poles (1/s)", ns)
+    im = arr("im", "out", "imaginary parts of the poles (rad/s)", ns)
+    n_structural = ints("n_structural", "number of structural zero poles, the last entries of re and im")
+    margin = arr("margin", "out", "largest real part of the other poles (1/s)")
+    status = ints("status", "status of each configuration", "n")
+    state = "closed-loop state matrix, state [q; qd] (entries in 1/s^2 and 1/s)"
     return [
-        {"name": "fk", "doc": "World -> tool homogeneous transform (m).", "args": [q, arr("T", "out", 4, 4)]},
+        {"name": "fk", "doc": "World -> tool homogeneous transform (m).", "errors": _CHECKED,
+         "args": [q, arr("T", "out", "world -> tool homogeneous transform (position in m)", 4, 4)]},
         {"name": "jacobian", "doc": "Geometric Jacobian of the tool origin in the world frame, task rows of "
-         "[v; w] (m/rad and rad/rad; m/m for prismatic joints).", "args": [q, arr("J", "out", nt, nq)]},
-        {"name": "inertia", "doc": "Joint-space inertia M(q), armature included (kg m^2, kg).",
-         "args": [q, arr("M", "out", nq, nq)]},
-        {"name": "gravity", "doc": "Gravity torque g(q) of M qdd + c + g = tau (N m, N).",
-         "args": [q, arr("g", "out", nq)]},
-        {"name": "coriolis", "doc": "Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).",
-         "args": [q, qd, arr("c", "out", nq)]},
+         "[v; w] (m/rad and rad/rad; m/m for prismatic joints).", "errors": _CHECKED,
+         "args": [q, arr("J", "out", "geometric Jacobian, task rows of [v; w] in the world frame", nt, nq)]},
+        {"name": "inertia", "doc": "Joint-space inertia M(q), armature included (kg m^2, kg).", "errors": _CHECKED,
+         "args": [q, arr("M", "out", "joint-space inertia, symmetric (kg m^2, kg)", nq, nq)]},
+        {"name": "gravity", "doc": "Gravity torque g(q) of M qdd + c + g = tau (N m, N).", "errors": _CHECKED,
+         "args": [q, arr("g", "out", "gravity torque (N m or N)", nq)]},
+        {"name": "coriolis", "doc": "Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).", "errors": _CHECKED,
+         "args": [q, qd, arr("c", "out", "Coriolis and centrifugal torque (N m or N)", nq)]},
         {"name": "forward_dynamics", "doc": "qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.",
-         "args": [q, qd, arr("tau", "in", nq), arr("qdd", "out", nq)]},
+         "errors": [*_CHECKED, "ERR_SINGULAR"],
+         "args": [q, qd, arr("tau", "in", "joint torques (N m or N)", nq),
+                  arr("qdd", "out", "joint accelerations (rad/s^2 or m/s^2)", nq)]},
         {"name": "pose_error", "doc": "Task error, desired minus actual: position difference (m) and, for "
-         "orientation rows, the rotation vector of R_des R^T (rad).", "args": [q, t_des, arr("xe", "out", nt)]},
+         "orientation rows, the rotation vector of R_des R^T (rad).", "errors": _CHECKED,
+         "args": [q, t_des, arr("xe", "out", "task error, task rows, world frame (m, rad)", nt)]},
         {"name": "joint_error", "doc": "Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe "
          "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe "
-         "(B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).",
-         "args": [q, s, arr("xe", "in", nt), formulation, arr("theta_es", "out", nq)]},
+         "(B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).", "errors": _REQUEST,
+         "args": [q, s, arr("xe", "in", "task error, as pose_error gives it (m, rad)", nt), formulation,
+                  arr("theta_es", "out", "selected joint error (rad or m)", nq)]},
         {"name": "hybrid_step", "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
          "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same "
-         "map applied to -J qd.",
-         "args": [q, qd, t_des, s, arr("f", "in", nt), arr("f_des", "in", nt), kp, kv,
-                  arr("kf", "in", nt), formulation, arr("tau", "out", nq)]},
+         "map applied to -J qd.", "errors": _REQUEST,
+         "args": [q, qd, t_des, s, arr("f", "in", "measured wrench the tool exerts, task rows (N, N m)", nt),
+                  arr("f_des", "in", "desired wrench the tool exerts, task rows (N, N m)", nt), kp, kv,
+                  arr("kf", "in", "force gain per task row (dimensionless)", nt), formulation, tau]},
         {"name": "closed_loop", "doc": "State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), "
          "f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi.",
-         "args": [q, s, kp, kv, formulation, arr("A", "out", ns, ns)]},
+         "errors": _REQUEST, "args": [q, s, kp, kv, formulation, arr("A", "out", state, ns, ns)]},
         {"name": "eigvals", "doc": "All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder "
          "Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first.",
-         "args": [arr("A", "in", ns, ns), arr("re", "out", ns), arr("im", "out", ns)]},
+         "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
+         "args": [arr("A", "in", "a real square matrix", ns, ns), arr("re", "out", "real parts of the eigenvalues", ns),
+                  arr("im", "out", "imaginary parts of the eigenvalues", ns)]},
         {"name": "poles", "doc": "Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range "
          "of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the "
-         "largest real part of the other poles (< 0: locally stable; 0 if r = 0).",
-         "args": [q, s, kp, kv, formulation, arr("re", "out", ns), arr("im", "out", ns),
-                  ints("n_structural"), arr("margin", "out")]},
+         "largest real part of the other poles (< 0: locally stable; 0 if r = 0).", "errors": _REQUEST,
+         "args": [q, s, kp, kv, formulation, re, im, n_structural, margin]},
         {"name": "poles_batch", "doc": "poles() for n configurations q (n x NQ) with the same S and gains; "
-         "status[i] per configuration, return value the first non-zero status.",
-         "args": [count, arr("q", "in", "n", nq), s, kp, kv, formulation, arr("re", "out", "n", ns),
-                  arr("im", "out", "n", ns), ints("n_structural", "n"), arr("margin", "out", "n"),
-                  ints("status", "n")]},
+         "status[i] per configuration, return value the first non-zero status.", "errors": _REQUEST,
+         "args": [count, qs, s, kp, kv, formulation, arr("re", "out", re["doc"] + ", one row per configuration", "n", ns),
+                  arr("im", "out", im["doc"] + ", one row per configuration", "n", ns),
+                  ints("n_structural", n_structural["doc"] + ", per configuration", "n"),
+                  arr("margin", "out", margin["doc"] + ", per configuration", "n"), status]},
         {"name": "sufficient_condition", "doc": "Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, "
          "0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1.",
-         "args": [q, s, formulation, arr("lo", "out"), arr("hi", "out")]},
+         "errors": _REQUEST, "args": [q, s, formulation, arr("lo", "out", "smallest eigenvalue of (T + T')/2"),
+                                      arr("hi", "out", "largest eigenvalue of (T + T')/2")]},
         {"name": "sufficient_condition_batch", "doc": "sufficient_condition() for n configurations q (n x NQ).",
-         "args": [count, arr("q", "in", "n", nq), s, formulation, arr("lo", "out", "n"), arr("hi", "out", "n"),
-                  ints("status", "n")]},
+         "errors": _REQUEST,
+         "args": [count, qs, s, formulation, arr("lo", "out", "smallest eigenvalue of (T + T')/2, per configuration", "n"),
+                  arr("hi", "out", "largest eigenvalue of (T + T')/2, per configuration", "n"), status]},
         {"name": "saturate", "doc": "tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint "
          "(joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in.",
-         "args": [arr("tau_in", "in", nq), arr("tau_out", "out", nq), ints("n_clamped")]},
+         "errors": _CHECKED,
+         "args": [arr("tau_in", "in", "joint torque command (N m or N)", nq),
+                  arr("tau_out", "out", "the command clamped (N m or N); may be tau_in", nq),
+                  ints("n_clamped", "number of joints clamped")]},
         {"name": "hold", "doc": "Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command "
-         "when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).",
-         "args": [q, qd, kv, arr("tau", "out", nq)]},
+         "when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).", "errors": _CHECKED,
+         "args": [q, qd, kv, tau]},
         {"name": "null_space", "doc": "Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of "
          "the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant "
          "arm away from singularities. Not part of closed_loop, poles or sufficient_condition.",
-         "args": [q, qd, arr("q_rest", "in", nq), arr("kr", "in", nq), arr("kn", "in", nq), arr("tau", "out", nq)]},
-        *_contact_api(q, s, kp, kv, formulation, arr, ints, nt, ns),
+         "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
+         "args": [q, qd, arr("q_rest", "in", "rest posture (rad or m)", nq),
+                  arr("kr", "in", "posture gain per joint (N m/rad or N/m)", nq),
+                  arr("kn", "in", "self-motion damping gain per joint (N m s/rad or N s/m)", nq),
+                  arr("tau", "out", "null-space torque to add to the command (N m or N)", nq)]},
+        *_contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt, ns),
     ]
 
 
-def _contact_api(q, s, kp, kv, formulation, arr, ints, nt: int, ns: int) -> list[dict]:
+def _contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt: int, ns: int) -> list[dict]:
     """The closed loop in contact with a linear spring environment (header: "In contact")."""
-    kf, ke = arr("kf", "in", nt), arr("Ke", "in", nt, nt)
+    kf = arr("kf", "in", "force gain per task row (dimensionless)", nt)
+    ke = arr("Ke", "in", "environment stiffness, task rows, world frame (N/m, N m/rad)", nt, nt)
     return [
         {"name": "closed_loop_contact", "doc": "State matrix of the closed loop in contact at the equilibrium q "
          "(qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring "
          "f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, "
-         "from CasADi. f_des does not enter (see \"In contact\").",
-         "args": [q, s, kp, kv, kf, ke, formulation, arr("A", "out", ns, ns)]},
+         "from CasADi. f_des does not enter (see \"In contact\").", "errors": _REQUEST,
+         "args": [q, s, kp, kv, kf, ke, formulation,
+                  arr("A", "out", "closed-loop state matrix in contact, state [q; qd]", ns, ns)]},
         {"name": "poles_contact", "doc": "Poles of closed_loop_contact: the 2 r poles of the system reduced to the "
          "row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly "
-         "0; margin as in poles() (< 0: locally stable in contact).",
-         "args": [q, s, kp, kv, kf, ke, formulation, arr("re", "out", ns), arr("im", "out", ns),
-                  ints("n_structural"), arr("margin", "out")]},
+         "0; margin as in poles() (< 0: locally stable in contact).", "errors": _REQUEST,
+         "args": [q, s, kp, kv, kf, ke, formulation, re, im, n_structural, margin]},
     ]
 
 
@@ -165,9 +163,8 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         # Per joint: limits (rad or m), effort (N m or N) and velocity (rad/s or m/s); null if not given.
         "joints": [{"name": j.name, "type": j.type, "limits": list(j.limits) if j.limits else None,
                     "effort": j.effort, "velocity": j.velocity} for j in arm.joints],
-        "numerics": NUMERICS[real],
+        **manifest_entries(real),
         "damping": {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold},
-        "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
         "functions": _api(arm.nq, arm.nt),
         "kernels": [{"name": k.c_name, "doc": k.doc, "instructions": k.n_operations} for k in kernels],
     }

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, footprint, verify
+from . import build, contract, footprint, verify
 from .emit import environment
 from .printer import hex_literal
 from .resources import template_dir
@@ -228,7 +228,7 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
     calls, widest = [], 0
     for name in names:
         offset, args = 0, []
-        formulation = (name.partition("/")[2] or "min_norm").upper()
+        formulation = contract.formulation(name.partition("/")[2] or contract.MIN_NORM.label).name
         for arg in functions[_function(name)]["args"]:
             if arg["dir"] == "in" and arg["kind"] == "int":
                 args.append(f"{spec['name'].upper()}_{formulation}")

@@ -19,9 +19,6 @@ import numpy as np
 from .build import library_path
 
 
-FORMULATIONS = {"original": 0, "min_norm": 1, "damped": 2}
-
-
 def read_manifest(folder: str | Path) -> dict:
     """The manifest.json of a generated folder."""
     return json.loads((Path(folder) / "manifest.json").read_text())
@@ -41,6 +38,9 @@ class Library:
     def __init__(self, folder: str | Path, library: str | Path | None = None):
         folder = Path(folder)
         self.manifest = read_manifest(folder)
+        if "formulations" not in self.manifest:
+            raise ValueError(f"{folder / 'manifest.json'} lists no formulations: it was written by an older "
+                             "hybridgen; run codegen again")
         self.name = self.manifest["name"]
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
@@ -49,6 +49,8 @@ class Library:
             raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)")
         self._dll = ctypes.CDLL(str(path.resolve()))
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
+        # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
+        self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
         for spec in self.manifest["functions"]:
             setattr(self, spec["name"], self._bind(spec))
 
@@ -76,7 +78,7 @@ class Library:
                     results.append(np.zeros(shape or [1], dtype=dtype))
                     args.append(results[-1])
                 elif a["kind"] == "int":
-                    args.append(_formulation(given[a["name"]]))
+                    args.append(self._formulation(given[a["name"]]))
                 else:
                     args.append(_array(given[a["name"]], a["name"], shape, self.dtype))
             status = symbol(*args)
@@ -93,19 +95,19 @@ class Library:
     def error_name(self, status: int) -> str:
         return self._errors[int(status)]["name"]
 
+    def _formulation(self, value) -> int:
+        """A formulation given by label ("min_norm") or by its C value."""
+        if isinstance(value, str):
+            if value not in self.formulations:
+                raise ValueError(f"formulation must be one of {sorted(self.formulations)}, got {value!r}")
+            return self.formulations[value]
+        return int(value)
+
 
 def _ctype(arg: dict, dtype):
     if arg["kind"] == "size" or (arg["kind"] == "int" and arg["dir"] == "in"):
         return ctypes.c_int
     return np.ctypeslib.ndpointer(np.intc if arg["kind"] == "int" else dtype, flags="C_CONTIGUOUS")
-
-
-def _formulation(value) -> int:
-    if isinstance(value, str):
-        if value not in FORMULATIONS:
-            raise ValueError(f"formulation must be one of {sorted(FORMULATIONS)}, got {value!r}")
-        return FORMULATIONS[value]
-    return int(value)
 
 
 def _array(value, name: str, shape: list, dtype) -> np.ndarray:

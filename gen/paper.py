@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import contract
 from .loader import HybridgenError, Library
 
 # Section 6 (An & Hollerbach 1987, Case 2): the bundled arm of that name.
@@ -22,7 +23,7 @@ THETA1 = 0.0
 EQUILIBRIUM = np.deg2rad([0.0, 60.0])
 PERTURBATION = 2e-3  # rad, added to both joints
 DURATION, STEP = 3.0, 5e-4  # s; RK4, |lambda| dt < 0.05 for every pole of the sweep
-FORMULATIONS = ("original", "min_norm", "damped")
+FORMULATIONS = contract.LABELS
 
 
 def sweep_angles(step_deg: float = 0.25) -> np.ndarray:

@@ -25,12 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from . import contract
 from . import reference as ref
 from .armfile import Arm
 from .loader import HybridgenError, Library
 
 PERIOD, SUBSTEPS = 1e-3, 4  # s: the control period, RK4 steps per period
-FORMULATIONS = ("min_norm", "damped")
+FORMULATIONS = (contract.MIN_NORM.label, contract.DAMPED.label)
 
 
 @dataclass(frozen=True)

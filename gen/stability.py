@@ -22,11 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from . import contract
 from .armfile import Arm
 from .loader import Library
 from .verify import sample_q
 
-FORMULATIONS = ("original", "min_norm", "damped")
+FORMULATIONS = contract.LABELS
 CHUNK = 5000
 
 

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import contract
 from . import reference as ref
 
 ORIGINAL, MIN_NORM, DAMPED = ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED
-LABELS = {ORIGINAL: "original", MIN_NORM: "min_norm", DAMPED: "damped"}
+LABELS = {f.value: f.label for f in contract.FORMULATIONS}
 
 # (function, input names from the case, formulation or None), in the order they are made.
 CALLS = [

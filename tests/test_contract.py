@@ -1,0 +1,147 @@
+"""The facts of gen/contract.py reach the library, the header and the Python side unchanged,
+and the generated header documents every function as the manifest describes it.
+
+The statuses a header's \\return line promises are checked against what the compiled library
+returns when each status is provoked: NULL pointers, a NaN input, an unknown formulation, a
+non-idempotent S, ORIGINAL at the two-link arm's stretched (singular) configuration, and
+both iteration caps set to 0 (every iterative routine then stops at once)."""
+import ctypes
+import json
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import BUNDLED, ROOT, copy_sources
+from hybridgen import HybridgenError, contract, load
+
+NAME = "an_hollerbach_2r"
+FOLDER = ROOT / "generated" / NAME
+STATUS = {value: name for name, value, _ in contract.ERROR_CODES}
+
+
+def test_manifest_carries_the_contract():
+    for name in BUNDLED:
+        spec = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+        assert spec["formulations"] == [{"name": f.name, "value": f.value, "label": f.label, "meaning": f.meaning}
+                                        for f in contract.FORMULATIONS]
+        assert [(e["name"], e["value"], e["meaning"]) for e in spec["error_codes"]] == contract.ERROR_CODES
+        assert spec["numerics"] == contract.NUMERICS[spec["real"]]
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_header_macros_come_from_the_manifest(name):
+    spec = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+    header = (ROOT / "generated" / name / f"{name}.h").read_text()
+    prefix = name.upper()
+    for f in spec["formulations"]:
+        assert re.search(rf"^#define {prefix}_{f['name']} {f['value']}$", header, re.M), f
+    for e in spec["error_codes"]:
+        assert re.search(rf"^#define {prefix}_{e['name']} \({e['value']}\)", header, re.M), e
+    for macro in ("QR_ITERATIONS_PER_ROW", "SVD_MAX_SWEEPS"):
+        assert re.search(rf"^#define {prefix}_{macro} {spec['numerics'][macro.lower()]}$", header, re.M), macro
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_header_documents_every_argument(name):
+    """Above each prototype, a block with the function's doc, one \\param per argument in C
+    order with its direction, and \\return naming its statuses."""
+    spec = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+    header = (ROOT / "generated" / name / f"{name}.h").read_text()
+    for f in spec["functions"]:
+        block = re.search(rf"/\*\*\n((?: \*.*\n)+?) \*/\nint {name}_{f['name']}\(", header)
+        assert block, f["name"]
+        text = block[1]
+        params = re.findall(r"\\param\[(in|out)\]\s+(\w+)", text)
+        assert params == [(a["dir"], a["name"]) for a in f["args"]], f["name"]
+        assert all(a["doc"] for a in f["args"]) and f["errors"][0] == "OK"
+        returned = re.search(r"\\return ((?:.|\n)*)", text)[1]
+        assert re.findall(rf"{name.upper()}_(\w+)", returned) == f["errors"], f["name"]
+
+
+def test_the_library_accepts_exactly_the_formulations(compiled):
+    _, lib = compiled(NAME)
+    q, S, xe = np.array([0.3, 1.0]), np.eye(2), np.array([0.01, -0.02])
+    for f in contract.FORMULATIONS:
+        assert np.array_equal(lib.joint_error(q, S, xe, f.label), lib.joint_error(q, S, xe, f.value))
+    for value in (-1, max(f.value for f in contract.FORMULATIONS) + 1):
+        with pytest.raises(HybridgenError, match="ERR_BAD_FORMULATION"):
+            lib.joint_error(q, S, xe, value)
+    with pytest.raises(ValueError, match="formulation must be one of"):
+        lib.joint_error(q, S, xe, "minimum_norm")
+
+
+def inputs(lib, q, S, formulation) -> dict:
+    """A value for every input argument name of the API, at configuration q."""
+    n = lib.nq
+    return {"q": q, "qd": np.full(n, 0.1), "T_des": lib.fk(q + 0.05), "S": S, "xe": np.array([0.01, -0.02]),
+            "f": np.ones(2), "f_des": np.zeros(2), "kp": np.full(n, 100.0), "kv": np.full(n, 10.0),
+            "kf": np.ones(2), "tau": np.ones(n), "tau_in": np.full(n, 1e4), "q_rest": np.zeros(n),
+            "kr": np.ones(n), "kn": np.ones(n), "Ke": 1e3 * np.eye(2), "formulation": formulation,
+            "A": np.arange(16.0).reshape(4, 4) % 5 - 2}
+
+
+def statuses(lib, spec, q, S, formulation, nan=None) -> set:
+    """The statuses of one call of ``spec`` (batch functions: on two copies of q)."""
+    given = inputs(lib, q, S, formulation)
+    args = []
+    for a in spec["args"]:
+        if a["dir"] != "in" or a["kind"] == "size":
+            continue
+        value = given[a["name"]]
+        if a["name"] == "q" and "n" in a["shape"]:
+            value = np.array([q, q])
+        if a["name"] == nan:
+            value = np.full(np.shape(value), np.nan)
+        args.append(value)
+    try:
+        result = getattr(lib, spec["name"])(*args)
+    except HybridgenError as error:
+        return {error.name}
+    batched = any(a["kind"] == "size" for a in spec["args"])
+    return {STATUS[int(s)] for s in result[-1]} if batched else {"OK"}
+
+
+def provoked(lib) -> dict:
+    """function -> every status provoked, as above (without the NULL calls)."""
+    singular, regular = np.array([0.3, 0.0]), np.array([0.3, 1.0])
+    seen = {}
+    for spec in lib.manifest["functions"]:
+        got = seen.setdefault(spec["name"], set())
+        names = [a["name"] for a in spec["args"] if a["dir"] == "in" and a["kind"] == "array"]
+        for f in contract.FORMULATIONS:
+            for q in (regular, singular):
+                got |= statuses(lib, spec, q, np.eye(2), f.value)
+            got |= statuses(lib, spec, regular, np.diag([0.5, 1.0]), f.value)
+            got |= statuses(lib, spec, regular, np.eye(2), f.value, nan=names[0])
+        got |= statuses(lib, spec, regular, np.eye(2), 7)
+    return seen
+
+
+def null_status(path, spec) -> str:
+    """The status of a call of ``spec`` with every pointer NULL (and n = 1, formulation 0)."""
+    symbol = getattr(ctypes.CDLL(str(path)), f"{NAME}_{spec['name']}")  # no argtypes: NULL passes
+    args = [1 if a["kind"] == "size" else 0 if a["kind"] == "int" and a["dir"] == "in" else None
+            for a in spec["args"]]
+    return STATUS[symbol(*args)]
+
+
+def test_returned_statuses_are_the_documented_ones(compiled, tmp_path):
+    """Every status provoked is in the function's documented list; with the caps at 0 the
+    provoked set is the documented one, except the inertia's ERR_SINGULAR (a singular M needs
+    a massless arm) for the functions that cannot otherwise reach it."""
+    _, lib = compiled(NAME)
+    copy_sources(FOLDER, tmp_path)
+    prefix = NAME.upper()
+    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-D{prefix}_SVD_MAX_SWEEPS=0",
+                    f"-D{prefix}_QR_ITERATIONS_PER_ROW=0", "-o", str(tmp_path / f"lib{NAME}.so"),
+                    str(tmp_path / f"{NAME}.c"), "-lm"], check=True)
+    capped = load(tmp_path)
+    normal, stopped = provoked(lib), provoked(capped)
+    unreachable = {"forward_dynamics": {"ERR_SINGULAR"}}
+    for spec in lib.manifest["functions"]:
+        documented = set(spec["errors"])
+        seen = normal[spec["name"]] | stopped[spec["name"]] | {null_status(tmp_path / f"lib{NAME}.so", spec)}
+        assert seen <= documented, (spec["name"], seen - documented)
+        assert seen == documented - unreachable.get(spec["name"], set()), (spec["name"], documented - seen)
