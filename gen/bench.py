@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import armfile, build, codegen, kernels, model, reference
+from . import armfile, build, codegen, footprint, kernels, model, reference
 from .emit import environment
 from .loader import read_manifest
 from .resources import bundled_arm, bundled_arms, template_dir
@@ -135,7 +135,7 @@ def generate_timed(arm_path: Path, out: Path) -> dict:
     compile_s = time.perf_counter() - start
     return {"arm": arm.name, "nq": arm.nq, "symbolic_s": symbolic, "codegen_and_compile_s": whole,
             "compile_s": compile_s, "source_lines": (folder / f"{arm.name}.c").read_text().count("\n"),
-            "code_bytes": read_manifest(folder)["footprint"]["code_bytes"],
+            "code_bytes": footprint.read_report(folder)["code_bytes"],
             "instructions": sum(k.n_operations for k in printed), "folder": str(folder)}
 
 

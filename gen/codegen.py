@@ -1,32 +1,34 @@
 """The whole pipeline: arm file -> model -> kernels -> manifest and C -> library, written atomically."""
 from __future__ import annotations
 
+import json
 import tempfile
 from pathlib import Path
 
-from . import armfile, build, emit, footprint, kernels, model, outdir, urdf
+from . import armfile, build, contract, emit, footprint, kernels, model, outdir, urdf
 
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     """File name -> text of every generated file for ``arm``.
 
-    The sources are compiled once here to measure their stack and code size (recorded in
-    the manifest and the header), with the host compiler and the library's own flags.
+    The sources and manifest.json are the same on every machine. footprint.json is the host
+    compiler's measure of them (stack and code size, with the library's own flags), so it is
+    kept out of them; the manifest lists it among the files a later run replaces.
     """
-    if real not in emit.NUMERICS:
-        raise ValueError(f"real must be one of {sorted(emit.NUMERICS)}, got {real!r}")
+    if real not in contract.NUMERICS:
+        raise ValueError(f"real must be one of {sorted(contract.NUMERICS)}, got {real!r}")
     printed = kernels.build(model.build(arm), arm.task_indices, arm.name, real)
     spec = emit.manifest(arm, printed, real)
     files = emit.render(spec, printed)
-    cc = build.compiler()
-    flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in files.items():
             (Path(tmp) / name).write_text(text)
-        measured = footprint.measure([cc, *flags], Path(tmp) / f"{arm.name}.c",
-                                     [f"{arm.name}_{f['name']}" for f in spec["functions"]])
-    spec["footprint"] = {"compiler": footprint.compiler_id(cc), "flags": " ".join(flags), **measured}
-    return emit.render(spec, printed)
+        measured = footprint.report(Path(tmp), spec)
+    owned = json.loads(files["manifest.json"])
+    owned["files"] = sorted([*owned["files"], footprint.REPORT])
+    files["manifest.json"] = json.dumps(owned, indent=2, sort_keys=True) + "\n"
+    files[footprint.REPORT] = json.dumps(measured, indent=2, sort_keys=True) + "\n"
+    return files
 
 
 def load_arm(arm_path: str | Path, strict_inertia: bool = False, base: str | None = None, tip: str | None = None,

@@ -4,15 +4,22 @@ Stack: GCC's ``-fcallgraph-info=su`` gives every function's frame ("static", or
 "dynamic,bounded" with its bound) and its calls; the worst case of a public function is its
 frame plus the worst of its callees, over the (acyclic) call graph. libm's own frames are
 not included. Code size: ``size`` of the object.
+
+codegen writes the host compiler's figures into :data:`REPORT` beside the sources, not into
+them: they depend on the compiler, and the sources must be the same on every machine.
 """
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import tempfile
 from pathlib import Path
 
+from . import build
 from .build import BuildError
+
+REPORT = "footprint.json"
 
 _NODE = re.compile(r'node: \{ title: "(?P<title>[^"]+)" label: "(?P<label>[^"]+)"')
 _EDGE = re.compile(r'edge: \{ sourcename: "(?P<source>[^"]+)" targetname: "(?P<target>[^"]+)"')
@@ -80,3 +87,18 @@ def compiler_id(cc: str) -> str:
     version = subprocess.run([cc, "-dumpfullversion"], capture_output=True, text=True, check=True).stdout.strip()
     machine = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, check=True).stdout.strip()
     return f"{Path(cc).name} {version} {machine}"
+
+
+def report(folder: Path, spec: dict) -> dict:
+    """The footprint of the library in ``folder`` (its manifest ``spec``), measured with the
+    host compiler and the library's own flags: the content of :data:`REPORT`."""
+    cc = build.compiler()
+    flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
+    name = spec["name"]
+    measured = measure([cc, *flags], Path(folder) / f"{name}.c", [f"{name}_{f['name']}" for f in spec["functions"]])
+    return {"compiler": compiler_id(cc), "flags": " ".join(flags), **measured}
+
+
+def read_report(folder: str | Path) -> dict:
+    """The :data:`REPORT` codegen wrote into ``folder``."""
+    return json.loads((Path(folder) / REPORT).read_text())

@@ -12,7 +12,7 @@ import pytest
 
 import conftest
 from conftest import BUNDLED, ROOT
-from hybridgen import armfile, firmware
+from hybridgen import armfile, firmware, footprint
 from hybridgen import build as build_flags
 from hybridgen.codegen import codegen
 
@@ -44,13 +44,15 @@ def test_cross_compiles_clean_with_libm_only(folders, name, real):
         assert result["worst_stack_bytes"] < STACK_LIMIT, result["stack_bytes"]
 
 
-def test_host_footprint_in_manifest_and_header():
-    manifest = json.loads((ROOT / "generated" / "panda" / "manifest.json").read_text())
-    footprint = manifest["footprint"]
-    assert footprint["worst_stack_bytes"] < STACK_LIMIT
-    assert set(footprint["undefined"]) <= firmware.LIBM and footprint["mutable"] == []
-    header = (ROOT / "generated" / "panda" / "panda.h").read_text()
-    assert f"worst-case stack {footprint['worst_stack_bytes']} bytes" in header
+def test_host_footprint_report():
+    """codegen's footprint.json, measured here from the committed Panda sources: within the
+    stack limit, libm only, no mutable state. The header names the report, with no figure."""
+    folder = ROOT / "generated" / "panda"
+    report = footprint.report(folder, json.loads((folder / "manifest.json").read_text()))
+    assert report["worst_stack_bytes"] < STACK_LIMIT
+    assert set(report["undefined"]) <= firmware.LIBM and report["mutable"] == []
+    header = (folder / "panda.h").read_text()
+    assert footprint.REPORT in header and f"{report['worst_stack_bytes']} bytes" not in header
 
 
 @pytest.mark.parametrize("name, real", [("panda", "double"), ("an_hollerbach_2r", "float")])

@@ -1,40 +1,29 @@
 """The committed generated/ folders are exactly what the generator writes today, and codegen
 is deterministic. After an intended change: `make test_update` and commit the diff.
 
-The stack and code-size figures (manifest "footprint", the header's "Footprint" comment) are
-measured by the host compiler: they are compared only when this machine's compiler is the one
-that measured them; everything else is compared byte for byte regardless."""
+Every committed file is compared byte for byte: nothing in them depends on the machine. The
+host compiler's footprint goes to footprint.json, which codegen writes beside them and git
+ignores."""
 import json
-import re
 
 import pytest
 
 from conftest import BUNDLED, ROOT
-from hybridgen import armfile, build, footprint
+from hybridgen import armfile, footprint
 from hybridgen.codegen import generate
-
-
-def without_footprint(file: str, text: str) -> str:
-    if file == "manifest.json":
-        spec = json.loads(text)
-        spec.pop("footprint")
-        return json.dumps(spec, indent=2, sort_keys=True)
-    return re.sub(r" \*\n \* Footprint, measured.*?see manifest.json.*?\n", "", text, flags=re.S)
 
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_committed_output_is_fresh(name):
     files = generate(armfile.load(ROOT / "arms" / f"{name}.yaml"))
+    report = files.pop(footprint.REPORT)
     folder = ROOT / "generated" / name
-    committed = {p.name for p in folder.iterdir() if not p.name.endswith(".so")}
+    committed = {p.name for p in folder.iterdir() if not p.name.endswith(".so") and p.name != footprint.REPORT}
     assert committed == set(files), f"generated/{name}: files differ; run `make test_update`"
-    measured_by = json.loads((folder / "manifest.json").read_text())["footprint"]["compiler"]
-    same_compiler = measured_by == footprint.compiler_id(build.compiler())
     for file, text in files.items():
-        old = (folder / file).read_text()
-        if not same_compiler:
-            old, text = without_footprint(file, old), without_footprint(file, text)
-        assert old == text, f"generated/{name}/{file} is stale; run `make test_update`"
+        assert (folder / file).read_text() == text, f"generated/{name}/{file} is stale; run `make test_update`"
+    assert footprint.REPORT in json.loads(files["manifest.json"])["files"]  # a later run replaces it
+    assert json.loads(report)["worst_stack_function"].startswith(f"{name}_")
 
 
 @pytest.mark.parametrize("real", ["double", "float"])
@@ -43,11 +32,13 @@ def test_deterministic(real):
     assert generate(arm, real) == generate(arm, real)
 
 
-def test_footprint_comparison_ignores_only_the_footprint():
+def test_no_measurement_in_the_sources():
+    """What the host compiler measured appears only in the report, never in a committed file."""
     files = generate(armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml"))
-    header = without_footprint("an_hollerbach_2r.h", files["an_hollerbach_2r.h"])
-    assert "Footprint" not in header and "AN_HOLLERBACH_2R_NQ" in header
-    assert "footprint" not in without_footprint("manifest.json", files["manifest.json"])
+    report = json.loads(files.pop(footprint.REPORT))
+    assert "footprint" not in json.loads(files["manifest.json"])
+    for file, text in files.items():
+        assert report["compiler"] not in text and f"{report['worst_stack_bytes']} bytes" not in text, file
 
 
 @pytest.mark.parametrize("name", BUNDLED)

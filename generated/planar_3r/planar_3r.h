@@ -18,24 +18,25 @@
  *   - Every function returns PLANAR_3R_OK (0) or a negative PLANAR_3R_ERR_* code. On any error
  *     every output is set to zero (outputs are also zero on entry to the computation).
  *
- * Formulations of the position part (Fisher & Mujtaba 1991)
+ * Formulations of the position part (Fisher & Mujtaba 1991), the argument "formulation":
  *   PLANAR_3R_ORIGINAL (0): Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not
- *       square). An oblique projection: can violate the stability condition eq. 13.
- *   PLANAR_3R_MIN_NORM (1): theta_es = (S J)^+ xe (eq. 12), an orthogonal projection that always
- *       satisfies eq. 13. Exact tracking; the joint error grows as 1 / sigma near a singularity.
- *   PLANAR_3R_DAMPED (2): damped least squares, theta_es = B^T (B B^T + lambda^2 I)^-1 W^T xe with
- *       B = W^T J the selected rows (S = W W^T) and sigma the smallest of its min(k, NQ) singular
- *       values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma <
- *       DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the same code runs). Its map
- *       T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues sigma_i^2 / (sigma_i^2 +
- *       lambda^2) in [0, 1], so eq. 13 holds at every configuration, and |theta_es| <= |xe| /
- *       (2 lambda): bounded torque through singularities, at the price of a tracking error
- *       along the weak direction while lambda > 0. Use DAMPED on a real arm that may pass near
- *       a singularity, MIN_NORM when the task stays well inside the workspace or exact
- *       tracking matters more than torque peaks. Measured (hybridgen's docs/safety.md, S = I,
- *       1 kHz): on a Puma 560 line 0.01 rad from the wrist singularity, peak |tau| 3.0e5 N m
- *       and 560 mm error with MIN_NORM, 203 N m and 37 mm with DAMPED; a Panda target 1.5 cm
- *       past the stretched elbow's reach, 7.9e4 N m and 183 mm against 509 N m and 25 mm.
+ *       square); can violate eq. 13.
+ *   PLANAR_3R_MIN_NORM (1): minimum norm, theta_es = (S J)^+ xe (eq. 12); always satisfies eq. 13.
+ *   PLANAR_3R_DAMPED (2): damped least squares on the selected rows; satisfies eq. 13, bounded
+ *       torque.
+ *   ORIGINAL is an oblique projection; MIN_NORM an orthogonal one, with exact tracking, but its
+ *   joint error grows as 1 / sigma near a singularity. DAMPED: theta_es = B^T (B B^T +
+ *   lambda^2 I)^-1 W^T xe with B = W^T J the selected rows (S = W W^T) and sigma the smallest of
+ *   its min(k, NQ) singular values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma /
+ *   DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the
+ *   same code runs). Its map T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues
+ *   sigma_i^2 / (sigma_i^2 + lambda^2) in [0, 1], so eq. 13 holds at every configuration, and
+ *   |theta_es| <= |xe| / (2 lambda): bounded torque through singularities, at the price of a
+ *   tracking error along the weak direction while lambda > 0. Use DAMPED on a real arm that may
+ *   pass near a singularity (MIN_NORM's torque there grows without bound: hybridgen's
+ *   docs/safety.md compares the two near a Puma 560's and a Panda's singularities), MIN_NORM
+ *   when the task stays well inside the workspace or exact tracking matters more than torque
+ *   peaks.
  *
  * In contact (closed_loop_contact, poles_contact): the environment is a linear spring in task
  * coordinates, f = f_des + Ke (x(q) - x(q_eq)), x the tool position and, for orientation rows,
@@ -50,21 +51,23 @@
  * PLANAR_3R_SELECTION_TOL.
  *
  * Pseudoinverses: singular values <= PLANAR_3R_RANK_RTOL * sigma_max are treated as zero, so at and
- * near a singular configuration MIN_NORM returns the pseudoinverse of the nearest lower-rank
- * S J (finite, no damping). ORIGINAL with a square J of lower rank returns PLANAR_3R_ERR_SINGULAR.
- * Two paths compute them. Fast: S = W W^T (W orthonormal, from a pivoted Cholesky of S: the
- * selected rows for a 0/1 diagonal S), (S J)^+ = (W^T J)^+ W^T, and (W^T J)^+ is applied by a
- * Householder QR when a bound on its condition number, |R|_F |R^-1|_F, is at most
- * PLANAR_3R_QR_COND_MAX (< 1 / RANK_RTOL, so no singular value is cut). General: otherwise, a
- * one-sided Jacobi SVD with the rank cutoff (at most PLANAR_3R_SVD_MAX_SWEEPS sweeps). Both are
- * backward stable; the worst-case time is the fast attempt plus the SVD.
+ * near a singular configuration (J losing rank, or a rank-deficient S) MIN_NORM returns the
+ * pseudoinverse of the nearest lower-rank S J: finite, no damping, numpy.linalg.pinv(S @ J,
+ * rcond=RANK_RTOL). ORIGINAL is J^+ (S xe); with a square J of lower rank it returns
+ * PLANAR_3R_ERR_SINGULAR. No matrix (S J)^+ is formed where it can be avoided: S = W W^T (W
+ * orthonormal, from a pivoted Cholesky of S: the selected rows for a 0/1 diagonal S), so
+ * (S J)^+ = (W^T J)^+ W^T with B = W^T J the k selected rows. Two paths apply B^+. Fast: a
+ * Householder QR, taken only when a bound on the condition number, |R|_F |R^-1|_F, is at most
+ * PLANAR_3R_QR_COND_MAX (< 1 / RANK_RTOL, so no singular value would be cut); for k <= NQ the QR of
+ * B^T = Q R gives B^+ x = B^T R^-1 R^-T x (the seminormal equations, R without Q), for k > NQ
+ * (a least-squares solution) the QR of B gives R^-1 Q^T x. General: otherwise, a one-sided
+ * Jacobi SVD with the rank cutoff (at most PLANAR_3R_SVD_MAX_SWEEPS sweeps). Both are backward
+ * stable; the worst-case time is the fast attempt plus the SVD.
  *
- * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
- *   worst-case stack 1296 bytes (planar_3r_poles_batch, libm frames
- *   excluded), code 78938 bytes, data + bss 0 bytes.
- *   Per function: see manifest.json. The code size counts every function; an image that calls
- *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
- *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
+ * Footprint: codegen measures the worst-case stack of every function, the code size and the
+ * symbols needed from outside with the host compiler, into footprint.json beside this file
+ * (not part of the sources: it depends on the compiler). `make firmware-check` measures
+ * Cortex-M images, and the instructions per call.
  *
  * Build: compile planar_3r.c optimized; CMakeLists.txt and planar_3r.mk in this folder do, with
  * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: PLANAR_3R_OPTIMIZATION and PLANAR_3R_OPTFLAGS).
@@ -141,9 +144,9 @@ typedef double planar_3r_real;
 /* Iteration caps (bounded time). Both may be lowered with -D when compiling planar_3r.c, for a
    harder real-time budget; the functions then report ERR_NO_CONVERGENCE sooner.
    Jacobi SVD: at most SVD_MAX_SWEEPS sweeps. Eigenvalues (eigvals, poles,
-   sufficient_condition): at most 16 balancing passes of at most 64 scalings per row, and at
-   most QR_ITERATIONS_PER_ROW * max(10, n) QR iterations for an n x n matrix (an exceptional
-   shift after every 10 without deflation). */
+   sufficient_condition): at most 16 balancing passes of at most 64 scalings per row,
+   and at most QR_ITERATIONS_PER_ROW * max(10, n) QR iterations for an n x n matrix (an
+   exceptional shift after every 10 without deflation). */
 #ifndef PLANAR_3R_SVD_MAX_SWEEPS
 #define PLANAR_3R_SVD_MAX_SWEEPS 60
 #endif
@@ -170,64 +173,292 @@ typedef double planar_3r_real;
   ((status) == PLANAR_3R_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
   "unknown")))))))
 
-/* World -> tool homogeneous transform (m). */
+/**
+ * \brief World -> tool homogeneous transform (m).
+ *
+ * \param[in]  q  joint positions (rad or m) [3]
+ * \param[out] T  world -> tool homogeneous transform (position in m) [4][4]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_fk(const planar_3r_real q[3], planar_3r_real T[4*4]);
 
-/* Geometric Jacobian of the tool origin in the world frame, task rows of [v; w] (m/rad and rad/rad; m/m for prismatic joints). */
+/**
+ * \brief Geometric Jacobian of the tool origin in the world frame, task rows of [v; w] (m/rad and
+ *        rad/rad; m/m for prismatic joints).
+ *
+ * \param[in]  q  joint positions (rad or m) [3]
+ * \param[out] J  geometric Jacobian, task rows of [v; w] in the world frame [2][3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_jacobian(const planar_3r_real q[3], planar_3r_real J[2*3]);
 
-/* Joint-space inertia M(q), armature included (kg m^2, kg). */
+/**
+ * \brief Joint-space inertia M(q), armature included (kg m^2, kg).
+ *
+ * \param[in]  q  joint positions (rad or m) [3]
+ * \param[out] M  joint-space inertia, symmetric (kg m^2, kg) [3][3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_inertia(const planar_3r_real q[3], planar_3r_real M[3*3]);
 
-/* Gravity torque g(q) of M qdd + c + g = tau (N m, N). */
+/**
+ * \brief Gravity torque g(q) of M qdd + c + g = tau (N m, N).
+ *
+ * \param[in]  q  joint positions (rad or m) [3]
+ * \param[out] g  gravity torque (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_gravity(const planar_3r_real q[3], planar_3r_real g[3]);
 
-/* Coriolis and centrifugal torque c = C(q, qd) qd (N m, N). */
+/**
+ * \brief Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).
+ *
+ * \param[in]  q   joint positions (rad or m) [3]
+ * \param[in]  qd  joint velocities (rad/s or m/s) [3]
+ * \param[out] c   Coriolis and centrifugal torque (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_coriolis(const planar_3r_real q[3], const planar_3r_real qd[3], planar_3r_real c[3]);
 
-/* qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular. */
+/**
+ * \brief qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.
+ *
+ * \param[in]  q    joint positions (rad or m) [3]
+ * \param[in]  qd   joint velocities (rad/s or m/s) [3]
+ * \param[in]  tau  joint torques (N m or N) [3]
+ * \param[out] qdd  joint accelerations (rad/s^2 or m/s^2) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_SINGULAR
+ */
 int planar_3r_forward_dynamics(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real tau[3], planar_3r_real qdd[3]);
 
-/* Task error, desired minus actual: position difference (m) and, for orientation rows, the rotation vector of R_des R^T (rad). */
+/**
+ * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
+ *        rotation vector of R_des R^T (rad).
+ *
+ * \param[in]  q      joint positions (rad or m) [3]
+ * \param[in]  T_des  desired world -> tool homogeneous transform (position in m) [4][4]
+ * \param[out] xe     task error, task rows, world frame (m, rad) [2]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_pose_error(const planar_3r_real q[3], const planar_3r_real T_des[4*4], planar_3r_real xe[2]);
 
-/* Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe (B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top). */
+/**
+ * \brief Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not
+ *        square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe (B =
+ *        W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).
+ *
+ * \param[in]  q            joint positions (rad or m) [3]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  xe           task error, as pose_error gives it (m, rad) [2]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] theta_es     selected joint error (rad or m) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real xe[2], int formulation, planar_3r_real theta_es[3]);
 
-/* Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd. */
+/**
+ * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
+ *        - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same map applied to -J qd.
+ *
+ * \param[in]  q            joint positions (rad or m) [3]
+ * \param[in]  qd           joint velocities (rad/s or m/s) [3]
+ * \param[in]  T_des        desired world -> tool homogeneous transform (position in m) [4][4]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  f            measured wrench the tool exerts, task rows (N, N m) [2]
+ * \param[in]  f_des        desired wrench the tool exerts, task rows (N, N m) [2]
+ * \param[in]  kp           position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv           velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  kf           force gain per task row (dimensionless) [2]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] tau          joint torque command (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_hybrid_step(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real T_des[4*4], const planar_3r_real S[2*2], const planar_3r_real f[2], const planar_3r_real f_des[2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], int formulation, planar_3r_real tau[3]);
 
-/* State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi. */
+/**
+ * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
+ *        0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi.
+ *
+ * \param[in]  q            joint positions (rad or m) [3]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  kp           position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv           velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] A            closed-loop state matrix, state [q; qd] (entries in 1/s^2 and 1/s)
+ *                          [6][6]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_closed_loop(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real A[6*6]);
 
-/* All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first. */
+/**
+ * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
+ *        reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first.
+ *
+ * \param[in]  A   a real square matrix [6][6]
+ * \param[out] re  real parts of the eigenvalues [6]
+ * \param[out] im  imaginary parts of the eigenvalues [6]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_eigvals(const planar_3r_real A[6*6], planar_3r_real re[6], planar_3r_real im[6]);
 
-/* Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the largest real part of the other poles (< 0: locally stable; 0 if r = 0). */
+/**
+ * \brief Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r =
+ *        rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is
+ *        the largest real part of the other poles (< 0: locally stable; 0 if r = 0).
+ *
+ * \param[in]  q             joint positions (rad or m) [3]
+ * \param[in]  S             selection matrix, symmetric idempotent (1 = position-controlled task
+ *                           row) [2][2]
+ * \param[in]  kp            position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv            velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  formulation   ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] re            real parts of the poles (1/s) [6]
+ * \param[out] im            imaginary parts of the poles (rad/s) [6]
+ * \param[out] n_structural  number of structural zero poles, the last entries of re and im
+ * \param[out] margin        largest real part of the other poles (1/s)
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_poles(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[6], planar_3r_real im[6], int *n_structural, planar_3r_real *margin);
 
-/* poles() for n configurations q (n x NQ) with the same S and gains; status[i] per configuration, return value the first non-zero status. */
+/**
+ * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
+ *        configuration, return value the first non-zero status.
+ *
+ * \param[in]  n             number of configurations (rows of q)
+ * \param[in]  q             joint positions, one configuration per row (rad or m) [n][3]
+ * \param[in]  S             selection matrix, symmetric idempotent (1 = position-controlled task
+ *                           row) [2][2]
+ * \param[in]  kp            position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv            velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  formulation   ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] re            real parts of the poles (1/s), one row per configuration [n][6]
+ * \param[out] im            imaginary parts of the poles (rad/s), one row per configuration [n][6]
+ * \param[out] n_structural  number of structural zero poles, the last entries of re and im, per
+ *                           configuration [n]
+ * \param[out] margin        largest real part of the other poles (1/s), per configuration [n]
+ * \param[out] status        status of each configuration [n]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_poles_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[], planar_3r_real im[], int n_structural[], planar_3r_real margin[], int status[]);
 
-/* Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1. */
+/**
+ * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
+ *        theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1.
+ *
+ * \param[in]  q            joint positions (rad or m) [3]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] lo           smallest eigenvalue of (T + T')/2
+ * \param[out] hi           largest eigenvalue of (T + T')/2
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_real S[2*2], int formulation, planar_3r_real *lo, planar_3r_real *hi);
 
-/* sufficient_condition() for n configurations q (n x NQ). */
+/**
+ * \brief sufficient_condition() for n configurations q (n x NQ).
+ *
+ * \param[in]  n            number of configurations (rows of q)
+ * \param[in]  q            joint positions, one configuration per row (rad or m) [n][3]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] lo           smallest eigenvalue of (T + T')/2, per configuration [n]
+ * \param[out] hi           largest eigenvalue of (T + T')/2, per configuration [n]
+ * \param[out] status       status of each configuration [n]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_sufficient_condition_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], int formulation, planar_3r_real lo[], planar_3r_real hi[], int status[]);
 
-/* tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in. */
+/**
+ * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
+ *        limit pass through); n_clamped = how many were clamped. tau_out may be tau_in.
+ *
+ * \param[in]  tau_in     joint torque command (N m or N) [3]
+ * \param[out] tau_out    the command clamped (N m or N); may be tau_in [3]
+ * \param[out] n_clamped  number of joints clamped
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_saturate(const planar_3r_real tau_in[3], planar_3r_real tau_out[3], int *n_clamped);
 
-/* Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input). */
+/**
+ * \brief Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when
+ *        hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).
+ *
+ * \param[in]  q    joint positions (rad or m) [3]
+ * \param[in]  qd   joint velocities (rad/s or m/s) [3]
+ * \param[in]  kv   velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[out] tau  joint torque command (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
+ */
 int planar_3r_hold(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real kv[3], planar_3r_real tau[3]);
 
-/* Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant arm away from singularities. Not part of closed_loop, poles or sufficient_condition. */
+/**
+ * \brief Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task
+ *        Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a
+ *        non-redundant arm away from singularities. Not part of closed_loop, poles or
+ *        sufficient_condition.
+ *
+ * \param[in]  q       joint positions (rad or m) [3]
+ * \param[in]  qd      joint velocities (rad/s or m/s) [3]
+ * \param[in]  q_rest  rest posture (rad or m) [3]
+ * \param[in]  kr      posture gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kn      self-motion damping gain per joint (N m s/rad or N s/m) [3]
+ * \param[out] tau     null-space torque to add to the command (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_null_space(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real q_rest[3], const planar_3r_real kr[3], const planar_3r_real kn[3], planar_3r_real tau[3]);
 
-/* State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, from CasADi. f_des does not enter (see "In contact"). */
+/**
+ * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
+ *        = f_des with S f_des = 0), state [q; qd], the environment a spring f = f_des + Ke (x(q) -
+ *        x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, from CasADi. f_des
+ *        does not enter (see "In contact").
+ *
+ * \param[in]  q            joint positions (rad or m) [3]
+ * \param[in]  S            selection matrix, symmetric idempotent (1 = position-controlled task
+ *                          row) [2][2]
+ * \param[in]  kp           position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv           velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  kf           force gain per task row (dimensionless) [2]
+ * \param[in]  Ke           environment stiffness, task rows, world frame (N/m, N m/rad) [2][2]
+ * \param[in]  formulation  ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] A            closed-loop state matrix in contact, state [q; qd] [6][6]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_closed_loop_contact(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation, planar_3r_real A[6*6]);
 
-/* Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0; margin as in poles() (< 0: locally stable in contact). */
+/**
+ * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
+ *        Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0;
+ *        margin as in poles() (< 0: locally stable in contact).
+ *
+ * \param[in]  q             joint positions (rad or m) [3]
+ * \param[in]  S             selection matrix, symmetric idempotent (1 = position-controlled task
+ *                           row) [2][2]
+ * \param[in]  kp            position gain per joint (N m/rad or N/m) [3]
+ * \param[in]  kv            velocity gain per joint (N m s/rad or N s/m) [3]
+ * \param[in]  kf            force gain per task row (dimensionless) [2]
+ * \param[in]  Ke            environment stiffness, task rows, world frame (N/m, N m/rad) [2][2]
+ * \param[in]  formulation   ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[out] re            real parts of the poles (1/s) [6]
+ * \param[out] im            imaginary parts of the poles (rad/s) [6]
+ * \param[out] n_structural  number of structural zero poles, the last entries of re and im
+ * \param[out] margin        largest real part of the other poles (1/s)
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
+ */
 int planar_3r_poles_contact(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation, planar_3r_real re[6], planar_3r_real im[6], int *n_structural, planar_3r_real *margin);
 
 #ifdef __cplusplus
