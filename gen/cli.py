@@ -96,7 +96,7 @@ def _arm_options(args) -> dict:
 
 def _codegen(args) -> int:
     out = codegen(args.arm, args.out, args.real, warn=_warn, **_arm_options(args))
-    print(f"hybridgen: wrote {out}/ (C sources, manifest.json, shared library)")
+    print(f"hybridgen: wrote {out}/ (C sources, manifest.json, footprint.json, shared library)")
     return 0
 
 
