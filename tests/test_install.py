@@ -85,7 +85,11 @@ def test_codegen_from_another_folder(installed, elsewhere):
     run([str(installed / "hybridgen"), "codegen", "scara_like.yaml", "--out", "kit"], cwd=elsewhere)
     run([str(installed / "hybridgen"), "codegen", "panda"], cwd=elsewhere)
     assert (elsewhere / "kit" / "libscara_like.so").exists()
-    assert (elsewhere / "generated" / "panda" / "panda.h").read_text() == (ROOT / "generated/panda/panda.h").read_text()
+    ours = elsewhere / "generated" / "panda"
+    assert (ours / "footprint.json").exists()  # this machine's measure, beside the sources
+    for committed in (ROOT / "generated" / "panda").iterdir():
+        if committed.suffix != ".so" and committed.name != "footprint.json":  # the same on every machine
+            assert (ours / committed.name).read_text() == committed.read_text(), committed.name
     light = json.loads(run([str(installed / "python"), "-c", LIGHT_CHECK.format(heavy=HEAVY), "kit"],
                            cwd=elsewhere).stdout)
     assert str(installed.parent) in light["file"] and light["heavy"] == []
