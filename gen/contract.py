@@ -20,8 +20,9 @@ class Formulation:
     meaning: str
 
 
-ORIGINAL = Formulation("ORIGINAL", 0, "original",
-                       "Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not square); can violate eq. 13")
+ORIGINAL = Formulation(
+    "ORIGINAL", 0, "original", "Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not square); "
+    "can violate eq. 13")
 MIN_NORM = Formulation("MIN_NORM", 1, "min_norm",
                        "minimum norm, theta_es = (S J)^+ xe (eq. 12); always satisfies eq. 13")
 DAMPED = Formulation("DAMPED", 2, "damped",

@@ -95,7 +95,8 @@ def report(folder: Path, spec: dict) -> dict:
     cc = build.compiler()
     flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
     name = spec["name"]
-    measured = measure([cc, *flags], Path(folder) / f"{name}.c", [f"{name}_{f['name']}" for f in spec["functions"]])
+    functions = [f"{name}_{f['name']}" for f in spec["functions"]]
+    measured = measure([cc, *flags], Path(folder) / f"{name}.c", functions)
     return {"compiler": compiler_id(cc), "flags": " ".join(flags), **measured}
 
 

@@ -199,7 +199,7 @@ def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, d
     for label, gain in (("without", 0.0), ("with", kn)):
         q, qd = q0, speed * Vt[-1]
         for _ in range(int(round(duration / PERIOD))):
-            tau = lib.hybrid_step(q, qd, T_des, S, zeros, zeros, kp, kv, zeros, "min_norm")
+            tau = lib.hybrid_step(q, qd, T_des, S, zeros, zeros, kp, kv, zeros, contract.MIN_NORM.label)
             tau = tau + lib.null_space(q, qd, q, np.zeros(arm.nq), np.full(arm.nq, gain))
             q, qd = _advance(lib, q, qd, lib.saturate(tau)[0])
         J = ref.jacobian(arm, q)
