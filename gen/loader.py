@@ -89,7 +89,8 @@ class Library:
             return results[0] if len(results) == 1 else tuple(results)
 
         call.__name__ = spec["name"]
-        call.__doc__ = spec["doc"]
+        call.__doc__ = "\n".join([spec["doc"], "", "Arguments:", *(f"  {a['name']}: {a['doc']}" for a in inputs),
+                                  "Returns:", *(f"  {a['name']}: {a['doc']}" for a in outputs)])
         return call
 
     def error_name(self, status: int) -> str:

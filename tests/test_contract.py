@@ -145,3 +145,11 @@ def test_returned_statuses_are_the_documented_ones(compiled, tmp_path):
         seen = normal[spec["name"]] | stopped[spec["name"]] | {null_status(tmp_path / f"lib{NAME}.so", spec)}
         assert seen <= documented, (spec["name"], seen - documented)
         assert seen == documented - unreachable.get(spec["name"], set()), (spec["name"], documented - seen)
+
+
+def test_python_docstrings_carry_the_argument_docs(compiled):
+    _, lib = compiled(NAME)
+    for spec in lib.manifest["functions"]:
+        doc = getattr(lib, spec["name"]).__doc__
+        assert doc.startswith(spec["doc"])
+        assert all(f"{a['name']}: {a['doc']}" in doc for a in spec["args"] if a["kind"] != "size"), spec["name"]
