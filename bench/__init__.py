@@ -29,7 +29,7 @@ from importlib.resources import files
 
 import numpy as np
 
-from hybridgen import armfile, build, codegen, kernels, model, reference
+from hybridgen import armfile, build, codegen, footprint, kernels, model, reference
 from hybridgen.emit import environment
 from hybridgen.loader import load, read_manifest
 from hybridgen.printer import literal
@@ -140,7 +140,7 @@ def generate_timed(arm_path: Path, out: Path) -> dict:
     compile_s = time.perf_counter() - start
     return {"arm": arm.name, "nq": arm.nq, "symbolic_s": symbolic, "codegen_and_compile_s": whole,
             "compile_s": compile_s, "source_lines": (folder / f"{arm.name}.c").read_text().count("\n"),
-            "code_bytes": read_manifest(folder)["footprint"]["code_bytes"],
+            "code_bytes": footprint.read_report(folder)["code_bytes"],
             "instructions": sum(k.n_operations for k in printed), "folder": str(folder)}
 
 
