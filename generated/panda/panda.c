@@ -37,6 +37,8 @@ typedef panda_real real;
 #define HG_ORIGINAL PANDA_ORIGINAL
 #define HG_MIN_NORM PANDA_MIN_NORM
 #define HG_DAMPED PANDA_DAMPED
+/* The formulations are numbered 0 .. HG_FORMULATIONS - 1. */
+#define HG_FORMULATIONS 3
 
 #define HG_EPS 2.220446049250313e-16
 #define HG_RANK_RTOL PANDA_RANK_RTOL
@@ -13520,7 +13522,7 @@ static NOINLINE int eigenvalues_of_state_matrix(real *a, real *re, real *im)
 /* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
 static int check_request(const real *S, int formulation, selection *sel)
 {
-  if ((unsigned)formulation > (unsigned)HG_DAMPED) /* ORIGINAL 0, MIN_NORM 1, DAMPED 2 */
+  if ((unsigned)formulation >= (unsigned)HG_FORMULATIONS)
     return HG_ERR_BAD_FORMULATION;
   return check_selection(S, sel);
 }
