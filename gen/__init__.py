@@ -1,4 +1,5 @@
 """hybridgen: DH arm file -> C for kinematically stable hybrid position/force control."""
+
 __version__ = "0.1.0"
 
 from .loader import HybridgenError, Library, load  # noqa: E402

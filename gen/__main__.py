@@ -1,4 +1,5 @@
 """`python -m hybridgen`: the same as the `hybridgen` command."""
+
 import sys
 
 from .cli import main

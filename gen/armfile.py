@@ -12,6 +12,7 @@ identity); a DH table is turned into the same three pieces here, at load time:
 - modified: Rx(alpha) Tx(a) Rz(theta+q) Tz(d+q) = [Rx(alpha) Tx(a) Rz(theta) Tz(d)] motion,
 both with axis z (Rz and Tz commute, so the motion can be moved past the fixed Rz Tz).
 """
+
 from __future__ import annotations
 
 import difflib
@@ -41,10 +42,22 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 CONVENTIONS = ("standard", "modified", "urdf")
 _TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints", "strict_inertia", "damping"}
 _TOP_REQUIRED = {"name", "convention", "gravity", "task", "joints"}
-_COMMON_JOINT_FIELDS = {"type", "name", "limits", "effort", "velocity", "mass", "com", "inertia", "inertia_rpy",
-                        "armature"}
-_JOINT_FIELDS = {"dh": _COMMON_JOINT_FIELDS | {"a", "alpha", "d", "theta"},
-                 "urdf": _COMMON_JOINT_FIELDS | {"origin", "axis"}}
+_COMMON_JOINT_FIELDS = {
+    "type",
+    "name",
+    "limits",
+    "effort",
+    "velocity",
+    "mass",
+    "com",
+    "inertia",
+    "inertia_rpy",
+    "armature",
+}
+_JOINT_FIELDS = {
+    "dh": _COMMON_JOINT_FIELDS | {"a", "alpha", "d", "theta"},
+    "urdf": _COMMON_JOINT_FIELDS | {"origin", "axis"},
+}
 _JOINT_REQUIRED = {"dh": {"type", "a", "alpha", "d", "theta"}, "urdf": {"type", "axis"}}
 _JOINT_TYPES = {"dh": ("revolute", "prismatic"), "urdf": ("revolute", "continuous", "prismatic")}
 _FRAME_FIELDS = {"xyz", "rpy"}
@@ -138,9 +151,13 @@ class Joint:
     inertia: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Iyz Ixz about com, link axes
     armature: float
     name: str | None = None
-    effort: float | None = None  # N m or N, the largest |tau| the actuator gives (URDF <limit effort>); None: no limit
+    effort: float | None = (
+        None  # N m or N, the largest |tau| the actuator gives (URDF <limit effort>); None: no limit
+    )
     velocity: float | None = None  # rad/s or m/s, the largest |qd| (URDF <limit velocity>)
-    dh: tuple[float, float, float, float] | None = None  # (a, alpha, d, theta) of a DH file, for reference only
+    dh: tuple[float, float, float, float] | None = (
+        None  # (a, alpha, d, theta) of a DH file, for reference only
+    )
 
     @property
     def revolute(self) -> bool:
@@ -173,7 +190,9 @@ def dh_joint_frames(convention: str, a: float, alpha: float, d: float, theta: fl
     if convention == "standard":
         return _homogeneous(_rz(theta), (0.0, 0.0, d)), _homogeneous(_rx(alpha), (a, 0.0, 0.0))
     rotation = _rx(alpha) @ _rz(theta)
-    return _homogeneous(rotation, _rx(alpha) @ np.array([a, 0.0, 0.0]) + rotation @ np.array([0.0, 0.0, d])), np.eye(4)
+    return _homogeneous(
+        rotation, _rx(alpha) @ np.array([a, 0.0, 0.0]) + rotation @ np.array([0.0, 0.0, d])
+    ), np.eye(4)
 
 
 def _tensor6(matrix) -> tuple[float, ...]:
@@ -253,7 +272,9 @@ class _Reader:
         if self.strict_inertia:
             self.fail(field, f"{message} (an error with strict_inertia)", node)
         where = f"{self.file}:{node.start_mark.line + 1}" if node is not None else self.file
-        self.warnings.append(f"{where}: {field}: warning: {message} (kept as given; strict_inertia makes it an error)")
+        self.warnings.append(
+            f"{where}: {field}: warning: {message} (kept as given; strict_inertia makes it an error)"
+        )
 
     def fail(self, field: str, message: str, node: yaml.Node | None = None):
         line = node.start_mark.line + 1 if node is not None else None
@@ -320,9 +341,13 @@ class _Reader:
         if minimum is not None and number < minimum:
             self.fail(field, f"must be >= {minimum}, got {number!r}", node)
         if angle and unit is None and abs(number) > MAX_RADIANS:
-            self.fail(field, f"{value!r} is more than 2 pi radians and looks like degrees: write "
-                             f"'{value} deg', or radians ({math.radians(number):.6g}); angles are in radians "
-                             "unless they end with 'deg'", node)
+            self.fail(
+                field,
+                f"{value!r} is more than 2 pi radians and looks like degrees: write "
+                f"'{value} deg', or radians ({math.radians(number):.6g}); angles are in radians "
+                "unless they end with 'deg'",
+                node,
+            )
         return number
 
     def positive(self, node, field) -> float:
@@ -373,7 +398,9 @@ class _Reader:
         return Damping(**{key: self.positive(f[key], f"damping.{key}") for key in sorted(f)})
 
     def task(self, node) -> tuple[str, ...]:
-        rows = tuple(self.string(item, f"task[{i}]", TASK_ROWS) for i, item in enumerate(self.sequence(node, "task")))
+        rows = tuple(
+            self.string(item, f"task[{i}]", TASK_ROWS) for i, item in enumerate(self.sequence(node, "task"))
+        )
         if not rows:
             self.fail("task", "at least one task row is needed", node)
         if len(set(rows)) != len(rows):
@@ -388,8 +415,10 @@ class _Reader:
         kind = self.string(f["type"], f"{field}.type", _JOINT_TYPES[style])
         dh = None
         if style == "dh":
-            dh = tuple(self.number(f[key], f"{field}.{key}", angle=key in ("alpha", "theta"))
-                       for key in ("a", "alpha", "d", "theta"))
+            dh = tuple(
+                self.number(f[key], f"{field}.{key}", angle=key in ("alpha", "theta"))
+                for key in ("a", "alpha", "d", "theta")
+            )
             origin, link = dh_joint_frames(convention, *dh)
             axis = np.array([0.0, 0.0, 1.0])
         else:
@@ -398,23 +427,41 @@ class _Reader:
         limits = None
         if "limits" in f:
             if kind == "continuous":
-                self.fail(f"{field}.limits", "a continuous joint has no limits (use type: revolute)", f["limits"])
+                self.fail(
+                    f"{field}.limits", "a continuous joint has no limits (use type: revolute)", f["limits"]
+                )
             limits = self.vector(f["limits"], f"{field}.limits", 2, angle=kind != "prismatic")
             if limits[0] >= limits[1]:
                 self.fail(f"{field}.limits", f"min must be below max, got {list(limits)}", f["limits"])
         name = self.string(f["name"], f"{field}.name") if "name" in f else None
-        effort, velocity = (self.positive(f[key], f"{field}.{key}") if key in f else None
-                            for key in ("effort", "velocity"))
+        effort, velocity = (
+            self.positive(f[key], f"{field}.{key}") if key in f else None for key in ("effort", "velocity")
+        )
         mass = self.number(f["mass"], f"{field}.mass", 0.0) if "mass" in f else 0.0
         com = self.vector(f["com"], f"{field}.com", 3) if "com" in f else (0.0,) * 3
         inertia = self.vector(f["inertia"], f"{field}.inertia", 6) if "inertia" in f else (0.0,) * 6
-        if "inertia_rpy" in f:  # the tensor's axes, rotated from the link frame's (URDF <inertial><origin rpy>)
+        if (
+            "inertia_rpy" in f
+        ):  # the tensor's axes, rotated from the link frame's (URDF <inertial><origin rpy>)
             rotation = rpy_matrix(self.vector(f["inertia_rpy"], f"{field}.inertia_rpy", 3))
             xx, yy, zz, xy, yz, xz = inertia
             inertia = _tensor6(rotation @ np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]) @ rotation.T)
         armature = self.number(f["armature"], f"{field}.armature", 0.0) if "armature" in f else 0.0
-        joint = Joint("prismatic" if kind == "prismatic" else "revolute", _frozen(origin), _frozen(axis), _frozen(link),
-                      limits, mass, com, tuple(float(v) for v in inertia), armature, name, effort, velocity, dh)
+        joint = Joint(
+            "prismatic" if kind == "prismatic" else "revolute",
+            _frozen(origin),
+            _frozen(axis),
+            _frozen(link),
+            limits,
+            mass,
+            com,
+            tuple(float(v) for v in inertia),
+            armature,
+            name,
+            effort,
+            velocity,
+            dh,
+        )
         self.check_inertia(joint, field, f.get("inertia"))
         return joint
 
@@ -438,7 +485,11 @@ class _Reader:
         if moments[0] < -slack:
             self.fail(where, f"not positive semidefinite (principal moments {moments.tolist()})", node)
         if moments[2] > moments[0] + moments[1] + slack:
-            self.doubt(where, f"principal moments {moments.tolist()} violate the triangle inequality "
-                       "(no rigid body has them)", node)
+            self.doubt(
+                where,
+                f"principal moments {moments.tolist()} violate the triangle inequality "
+                "(no rigid body has them)",
+                node,
+            )
         if joint.mass == 0 and moments[2] > 0:
             self.doubt(where, "a link without mass has rotational inertia", node)

@@ -1,4 +1,5 @@
 """Stage 5: generated sources -> a shared library, compiled warning-free under strict flags."""
+
 from __future__ import annotations
 
 import os
@@ -6,8 +7,16 @@ import shutil
 import subprocess
 from pathlib import Path
 
-STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
-                "-Wconversion", "-Werror"]
+STRICT_FLAGS = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Wshadow",
+    "-Wdouble-promotion",
+    "-Wconversion",
+    "-Werror",
+]
 # -funroll-loops: the linear algebra runs short loops of run-time length (the number of
 # selected rows, the active window of the QR iteration), which unrolling speeds up; -O3 was
 # slower than -O2 on the big straight-line kernels (docs/benchmarks.md).
@@ -39,8 +48,17 @@ def compile_library(folder: Path, name: str) -> Path:
     """Compile ``folder/<name>.c`` into ``folder/lib<name>.so``."""
     folder = Path(folder)
     target = library_path(folder, name)
-    command = [compiler(), *STRICT_FLAGS, *CODEGEN_FLAGS, "-fPIC", "-shared", "-o", str(target),
-               str(folder / f"{name}.c"), "-lm"]
+    command = [
+        compiler(),
+        *STRICT_FLAGS,
+        *CODEGEN_FLAGS,
+        "-fPIC",
+        "-shared",
+        "-o",
+        str(target),
+        str(folder / f"{name}.c"),
+        "-lm",
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"{' '.join(command)}\n{result.stderr}")

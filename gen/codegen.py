@@ -1,4 +1,5 @@
 """The whole pipeline: arm file -> model -> kernels -> manifest and C -> library, written atomically."""
+
 from __future__ import annotations
 
 import json
@@ -31,8 +32,14 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     return files
 
 
-def load_arm(arm_path: str | Path, strict_inertia: bool = False, base: str | None = None, tip: str | None = None,
-             task: tuple[str, ...] | None = None, name: str | None = None) -> armfile.Arm:
+def load_arm(
+    arm_path: str | Path,
+    strict_inertia: bool = False,
+    base: str | None = None,
+    tip: str | None = None,
+    task: tuple[str, ...] | None = None,
+    name: str | None = None,
+) -> armfile.Arm:
     """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.urdf`)."""
     if urdf.is_urdf(arm_path):
         for option, value in (("--base", base), ("--tip", tip)):
@@ -41,13 +48,15 @@ def load_arm(arm_path: str | Path, strict_inertia: bool = False, base: str | Non
         return urdf.load(arm_path, base, tip, task, name, strict_inertia)
     for option, value in (("--base", base), ("--tip", tip), ("--task", task), ("--name", name)):
         if value:
-            raise armfile.ArmFileError(str(arm_path), option, "applies to a URDF (.urdf) only; an arm file "
-                                       "gives it inside")
+            raise armfile.ArmFileError(
+                str(arm_path), option, "applies to a URDF (.urdf) only; an arm file " "gives it inside"
+            )
     return armfile.load(arm_path, strict_inertia)
 
 
-def codegen(arm_path: str | Path, out: str | Path | None = None, real: str = "double", warn=None,
-            **options) -> Path:
+def codegen(
+    arm_path: str | Path, out: str | Path | None = None, real: str = "double", warn=None, **options
+) -> Path:
     """Generate and compile into ``out`` (default ``generated/<name>``).
 
     ``options`` go to :func:`load_arm` (``strict_inertia``, and ``base``, ``tip``, ``task``,

@@ -25,6 +25,7 @@ Scenarios:
 - ``tilted``: the same on a surface tilted by 20 deg about y, with the compliance frame
   rotated with it, S = R^T diag(1, 1, 0, 1, 1, 1) R, the circle in the surface plane.
 """
+
 from __future__ import annotations
 
 import json
@@ -77,16 +78,20 @@ class Setup:
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
-    return (f'    <geom name="{name}" type="box" size="{mjcf._numbers(size)}" pos="{mjcf._numbers(pos)}" '
-            f'euler="0 {float(normal_angle_y)!r} 0" contype="0" conaffinity="0" rgba="{rgba}"/>\n')
+    return (
+        f'    <geom name="{name}" type="box" size="{mjcf._numbers(size)}" pos="{mjcf._numbers(pos)}" '
+        f'euler="0 {float(normal_angle_y)!r} 0" contype="0" conaffinity="0" rgba="{rgba}"/>\n'
+    )
 
 
 def _pair(condim: int, friction: float, stiffness_parameter: float) -> str:
     d = IMPEDANCE
-    return (f'  <contact><pair name="surface" geom1="tool_tip" geom2="surface" condim="{condim}" '
-            f'friction="{friction!r} {friction!r} 0.005 0.0001 0.0001" solref="{-stiffness_parameter!r} -0" '
-            f'solimp="{d!r} {d!r} 0.001 0.5 2"/></contact>\n'
-            '  <sensor><torque name="tool_torque" site="tool"/></sensor>\n')
+    return (
+        f'  <contact><pair name="surface" geom1="tool_tip" geom2="surface" condim="{condim}" '
+        f'friction="{friction!r} {friction!r} 0.005 0.0001 0.0001" solref="{-stiffness_parameter!r} -0" '
+        f'solimp="{d!r} {d!r} 0.001 0.5 2"/></contact>\n'
+        '  <sensor><torque name="tool_torque" site="tool"/></sensor>\n'
+    )
 
 
 def wall_setups(lib: Library, duration: float | None = None) -> list[Setup]:
@@ -99,11 +104,25 @@ def wall_setups(lib: Library, duration: float | None = None) -> list[Setup]:
         # the wall's face where the tip penetrates by FORCE / k at the equilibrium
         face = T0[0, 3] + mjcf.TIP_RADIUS - FORCE / k
         for formulation in FORMULATIONS:
-            setups.append(Setup(f"theta2={theta2:g}deg", formulation, q0, paper.SELECTION, paper.KP, paper.KV,
-                                np.array([1.0, 0.0]), np.array([FORCE, 0.0]), np.array([-1.0, 0.0, 0.0]),
-                                _box("surface", (0.05, 1.0, 0.3), (face + 0.05, 0.0, 0.0)), 0.0, k,
-                                lambda t, T0=T0: T0, duration or (0.25 if theta2 < 90 else 1.0),
-                                q0 + 1e-4))
+            setups.append(
+                Setup(
+                    f"theta2={theta2:g}deg",
+                    formulation,
+                    q0,
+                    paper.SELECTION,
+                    paper.KP,
+                    paper.KV,
+                    np.array([1.0, 0.0]),
+                    np.array([FORCE, 0.0]),
+                    np.array([-1.0, 0.0, 0.0]),
+                    _box("surface", (0.05, 1.0, 0.3), (face + 0.05, 0.0, 0.0)),
+                    0.0,
+                    k,
+                    lambda t, T0=T0: T0,
+                    duration or (0.25 if theta2 < 90 else 1.0),
+                    q0 + 1e-4,
+                )
+            )
     return setups
 
 
@@ -117,7 +136,9 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     q0 = PANDA_READY
     T0 = lib.fk(q0)
     tilt = np.deg2rad(tilt_deg)
-    R = np.array([[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]])  # surface axes
+    R = np.array(
+        [[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]]
+    )  # surface axes
     normal, centre, k = R[:, 2], T0[:3, 3], 1e4
     R6 = np.kron(np.eye(2), R.T)  # world rows -> surface rows, force and moment
     S = R6.T @ np.diag([1.0, 1, 0, 1, 1, 1]) @ R6
@@ -138,8 +159,25 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     kp, kv = np.full(lib.nq, 400.0), np.full(lib.nq, 2.5)
     f_des = np.concatenate([-FORCE * normal, np.zeros(3)])
     label = "table" if tilt_deg == 0 else f"tilted {tilt_deg:g} deg"
-    return [Setup(label, formulation, q0, S, kp, kv, np.full(6, 1.0), f_des, normal, surface, 0.2, k, target,
-                  duration or 6.0) for formulation in FORMULATIONS]
+    return [
+        Setup(
+            label,
+            formulation,
+            q0,
+            S,
+            kp,
+            kv,
+            np.full(6, 1.0),
+            f_des,
+            normal,
+            surface,
+            0.2,
+            k,
+            target,
+            duration or 6.0,
+        )
+        for formulation in FORMULATIONS
+    ]
 
 
 SCENARIOS = {
@@ -170,7 +208,9 @@ def calibrated_model(arm: Arm, setup: Setup):
     # static normal force = sum over the contact's rows (one frictionless, 2 (condim - 1) for a
     # pyramidal friction cone, each with a unit normal component) of K I r / R
     first, count = data.contact[0].efc_address, (1 if setup.friction == 0 else 2 * (data.contact[0].dim - 1))
-    effective = sum(data.efc_KBIP[i, 0] * data.efc_KBIP[i, 2] / data.efc_R[i] for i in range(first, first + count))
+    effective = sum(
+        data.efc_KBIP[i, 0] * data.efc_KBIP[i, 2] / data.efc_R[i] for i in range(first, first + count)
+    )
     model.pair_solref[0, 0] = -guess * setup.stiffness / effective
     return model
 
@@ -202,22 +242,34 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
     rows = list(arm.task_indices)
     translational = [i for i, r in enumerate(rows) if r < 3]
     out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact", "extra")}
-    controller = Controller(lib, setup.S, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation,
-                            setup.remedies, TIMESTEP)
+    controller = Controller(
+        lib, setup.S, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation, setup.remedies, TIMESTEP
+    )
     stopped = ""
     for step in range(steps + 1):
         mujoco.mj_forward(model, data)
         t = step * TIMESTEP
         R = data.site_xmat[site].reshape(3, 3)
-        wrench = np.concatenate([R @ data.sensordata[force_adr:force_adr + 3], R @ data.sensordata[torque_adr:torque_adr + 3]])
+        wrench = np.concatenate(
+            [R @ data.sensordata[force_adr : force_adr + 3], R @ data.sensordata[torque_adr : torque_adr + 3]]
+        )
         f = wrench[rows]
         T_des = setup.target(t)
         q, qd = data.qpos.copy(), data.qvel.copy()
         xe = lib.pose_error(q, T_des) if np.all(np.isfinite(q)) else np.full(arm.nt, np.nan)
         selected = setup.S @ xe
         depth = max((-data.contact[i].dist for i in range(data.ncon)), default=0.0)
-        for key, value in (("t", t), ("q", q), ("qd", qd), ("f", f), ("press", -setup.normal @ wrench[:3]), ("e", np.linalg.norm(selected[translational])),
-                           ("pen", max(depth, 0.0)), ("contact", data.ncon > 0), ("extra", controller.state())):
+        for key, value in (
+            ("t", t),
+            ("q", q),
+            ("qd", qd),
+            ("f", f),
+            ("press", -setup.normal @ wrench[:3]),
+            ("e", np.linalg.norm(selected[translational])),
+            ("pen", max(depth, 0.0)),
+            ("contact", data.ncon > 0),
+            ("extra", controller.state()),
+        ):
             out[key].append(value)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
             stopped = f"diverged at t = {t:.3f} s"
@@ -235,14 +287,23 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
             progress(step / steps)
     if progress is not None and steps >= 2000:
         progress(1.0)
-    return Trace(np.array(out["t"]), np.array(out["q"]), np.array(out["qd"]), np.array(out["f"]), np.array(out["press"]),
-                 np.array(out["e"]),
-                 np.array(out["pen"]), np.array(out["contact"], dtype=bool), stopped, np.array(out["extra"]))
+    return Trace(
+        np.array(out["t"]),
+        np.array(out["q"]),
+        np.array(out["qd"]),
+        np.array(out["f"]),
+        np.array(out["press"]),
+        np.array(out["e"]),
+        np.array(out["pen"]),
+        np.array(out["contact"], dtype=bool),
+        stopped,
+        np.array(out["extra"]),
+    )
 
 
 def wall_stiffness(lib: Library, setup: Setup) -> np.ndarray:
     """Ke of the linearization: the surface's stiffness along its normal (task rows x, y[, z])."""
-    return setup.stiffness * np.outer(setup.normal[:lib.nt], setup.normal[:lib.nt])
+    return setup.stiffness * np.outer(setup.normal[: lib.nt], setup.normal[: lib.nt])
 
 
 def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
@@ -250,7 +311,9 @@ def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
     slope of log |w^H (x - x_eq)| (w the pole's left eigenvector of closed_loop_contact) fitted
     by least squares until that coordinate has grown 30-fold or the run ends."""
     Ke = wall_stiffness(lib, setup)
-    A = linearization(lib, setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation, setup.remedies)
+    A = linearization(
+        lib, setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation, setup.remedies
+    )
     values, vectors = np.linalg.eig(A)
     if setup.remedies.any():  # the augmented system: all its poles from numpy
         margin = float(np.max(values.real))
@@ -272,24 +335,35 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
     first = int(np.argmax(trace.in_contact)) if trace.in_contact.any() else len(trace.t)
     tail = trace.t >= 0.8 * trace.t[-1]
     out = {
-        "formulation": setup.formulation, "duration_s": float(trace.t[-1]), "remedies": setup.remedies.as_dict(),
-        "force_error_rms_N": float(np.sqrt(np.mean(error ** 2))),
+        "formulation": setup.formulation,
+        "duration_s": float(trace.t[-1]),
+        "remedies": setup.remedies.as_dict(),
+        "force_error_rms_N": float(np.sqrt(np.mean(error**2))),
         "force_error_steady_N": float(np.mean(error[tail])),
-        "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error ** 2))),
+        "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error**2))),
         "peak_penetration_m": float(np.max(trace.penetration)),
         "contact_lost": bool(not trace.in_contact[first:].all()) if first < len(trace.t) else True,
-        "diverged": bool(trace.stopped.startswith("diverged")), "stopped": trace.stopped,
+        "diverged": bool(trace.stopped.startswith("diverged")),
+        "stopped": trace.stopped,
     }
     if setup.label.startswith("theta2"):
         predicted, measured = modal_rate(lib, setup, trace)
         # With remedies, 5 % of the larger of the rate and the paper law's: the shift they
         # cause is what is checked, and a rate they bring near zero has no relative accuracy.
-        paper_law = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, wall_stiffness(lib, setup),
-                                      setup.formulation)[3]
+        paper_law = lib.poles_contact(
+            setup.q0, setup.S, setup.kp, setup.kv, setup.kf, wall_stiffness(lib, setup), setup.formulation
+        )[3]
         tolerance = RATE_RTOL * max(abs(predicted), abs(paper_law))
-        out.update(predicted_rate=predicted, measured_rate=measured, paper_law_rate=paper_law, rate_tolerance=tolerance,
-                   agrees=bool(abs(measured - predicted) <= tolerance
-                               and (np.sign(predicted) == np.sign(measured) or abs(predicted) <= tolerance)))
+        out.update(
+            predicted_rate=predicted,
+            measured_rate=measured,
+            paper_law_rate=paper_law,
+            rate_tolerance=tolerance,
+            agrees=bool(
+                abs(measured - predicted) <= tolerance
+                and (np.sign(predicted) == np.sign(measured) or abs(predicted) <= tolerance)
+            ),
+        )
     return out
 
 
@@ -347,8 +421,15 @@ def check_scenario(arm: Arm, scenario: str) -> None:
         raise ScenarioError(f"scenario {scenario!r} is written for {expected}, not {arm.name}")
 
 
-def run(arm: Arm, lib: Library, scenario: str, out: Path, duration: float | None = None, progress=None,
-        remedies: Remedies = Remedies()) -> dict:
+def run(
+    arm: Arm,
+    lib: Library,
+    scenario: str,
+    out: Path,
+    duration: float | None = None,
+    progress=None,
+    remedies: Remedies = Remedies(),
+) -> dict:
     check_scenario(arm, scenario)
     make = SCENARIOS[scenario][1]
     out.mkdir(parents=True, exist_ok=True)

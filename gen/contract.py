@@ -4,6 +4,7 @@ The manifest carries them into every generated folder (``formulations``, ``error
 ``numerics``), the header template renders its macros from the manifest, and the Python
 modules import them from here. Standard library only: ``import hybridgen`` stays light.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -21,12 +22,17 @@ class Formulation:
 
 
 ORIGINAL = Formulation(
-    "ORIGINAL", 0, "original", "Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not square); "
-    "can violate eq. 13")
-MIN_NORM = Formulation("MIN_NORM", 1, "min_norm",
-                       "minimum norm, theta_es = (S J)^+ xe (eq. 12); always satisfies eq. 13")
-DAMPED = Formulation("DAMPED", 2, "damped",
-                     "damped least squares on the selected rows; satisfies eq. 13, bounded torque")
+    "ORIGINAL",
+    0,
+    "original",
+    "Raibert-Craig, theta_es = J^-1 S xe (eq. 4; J^+ S xe if J is not square); " "can violate eq. 13",
+)
+MIN_NORM = Formulation(
+    "MIN_NORM", 1, "min_norm", "minimum norm, theta_es = (S J)^+ xe (eq. 12); always satisfies eq. 13"
+)
+DAMPED = Formulation(
+    "DAMPED", 2, "damped", "damped least squares on the selected rows; satisfies eq. 13, bounded torque"
+)
 FORMULATIONS = (ORIGINAL, MIN_NORM, DAMPED)
 LABELS = tuple(f.label for f in FORMULATIONS)
 
@@ -40,7 +46,7 @@ def formulation(label: str) -> Formulation:
 
 
 def names(formulations) -> str:
-    """"ORIGINAL, MIN_NORM or DAMPED"."""
+    """ "ORIGINAL, MIN_NORM or DAMPED"."""
     listed = [f.name for f in formulations]
     return ", ".join(listed[:-1]) + " or " + listed[-1]
 
@@ -99,6 +105,8 @@ NUMERICS = {
 
 def manifest_entries(real: str) -> dict:
     """The manifest's ``formulations``, ``error_codes`` and ``numerics`` for ``real``."""
-    return {"formulations": [asdict(f) for f in FORMULATIONS],
-            "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
-            "numerics": dict(NUMERICS[real])}
+    return {
+        "formulations": [asdict(f) for f in FORMULATIONS],
+        "error_codes": [{"name": n, "value": v, "meaning": m} for n, v, m in ERROR_CODES],
+        "numerics": dict(NUMERICS[real]),
+    }

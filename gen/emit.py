@@ -4,6 +4,7 @@ The manifest is the single description of a generated library: the templates
 and the ctypes loader read nothing else about the arm (the kernels' C text is
 the only other input of the templates).
 """
+
 from __future__ import annotations
 
 import json
@@ -12,15 +13,12 @@ from pathlib import Path
 
 import jinja2
 
-from . import __version__
-from .build import CODEGEN_FLAGS
+from . import __version__, contract
 from .armfile import Arm
-from .build import library_file
-from . import contract
+from .build import CODEGEN_FLAGS, library_file
 from .contract import NUMERICS, manifest_entries
 from .printer import Kernel, literal
 from .resources import template_dir
-
 
 # The statuses each function can return (its \return line in the header).
 _CHECKED = ["OK", "ERR_NULL", "ERR_NONFINITE"]
@@ -30,21 +28,36 @@ _REQUEST = [*_CHECKED, "ERR_BAD_FORMULATION", "ERR_BAD_SELECTION", "ERR_SINGULAR
 def _api(nq: int, nt: int) -> list[dict]:
     """The public functions: name, documentation, arguments in C order (each with its own
     documentation: what it is, units, frame), the statuses it can return."""
+
     def arr(name, direction, doc, *shape):
         return {"name": name, "kind": "array", "dir": direction, "doc": doc, "shape": list(shape)}
 
     def ints(name, doc, *shape):
         return {"name": name, "kind": "int", "dir": "out", "doc": doc, "shape": list(shape)}
 
-    q, qd = arr("q", "in", "joint positions (rad or m)", nq), arr("qd", "in", "joint velocities (rad/s or m/s)", nq)
+    q, qd = (
+        arr("q", "in", "joint positions (rad or m)", nq),
+        arr("qd", "in", "joint velocities (rad/s or m/s)", nq),
+    )
     t_des = arr("T_des", "in", "desired world -> tool homogeneous transform (position in m)", 4, 4)
     s = arr("S", "in", "selection matrix, symmetric idempotent (1 = position-controlled task row)", nt, nt)
     kp = arr("kp", "in", "position gain per joint (N m/rad or N/m)", nq)
     kv = arr("kv", "in", "velocity gain per joint (N m s/rad or N s/m)", nq)
     ns = 2 * nq
-    formulation = {"name": "formulation", "kind": "int", "dir": "in", "shape": [],
-                   "doc": f"{contract.names(contract.FORMULATIONS)} (see \"Formulations\")"}
-    count = {"name": "n", "kind": "size", "dir": "in", "doc": "number of configurations (rows of q)", "shape": []}
+    formulation = {
+        "name": "formulation",
+        "kind": "int",
+        "dir": "in",
+        "shape": [],
+        "doc": f'{contract.names(contract.FORMULATIONS)} (see "Formulations")',
+    }
+    count = {
+        "name": "n",
+        "kind": "size",
+        "dir": "in",
+        "doc": "number of configurations (rows of q)",
+        "shape": [],
+    }
     qs = arr("q", "in", "joint positions, one configuration per row (rad or m)", "n", nq)
     tau = arr("tau", "out", "joint torque command (N m or N)", nq)
     re = arr("re", "out", "real parts of the poles (1/s)", ns)
@@ -54,97 +67,241 @@ def _api(nq: int, nt: int) -> list[dict]:
     status = ints("status", "status of each configuration", "n")
     state = "closed-loop state matrix, state [q; qd] (entries in 1/s^2 and 1/s)"
     return [
-        {"name": "fk", "doc": "World -> tool homogeneous transform (m).", "errors": _CHECKED,
-         "args": [q, arr("T", "out", "world -> tool homogeneous transform (position in m)", 4, 4)]},
-        {"name": "jacobian", "doc": "Geometric Jacobian of the tool origin in the world frame, task rows of "
-         "[v; w] (m/rad and rad/rad; m/m for prismatic joints).", "errors": _CHECKED,
-         "args": [q, arr("J", "out", "geometric Jacobian, task rows of [v; w] in the world frame", nt, nq)]},
-        {"name": "inertia", "doc": "Joint-space inertia M(q), armature included (kg m^2, kg).", "errors": _CHECKED,
-         "args": [q, arr("M", "out", "joint-space inertia, symmetric (kg m^2, kg)", nq, nq)]},
-        {"name": "gravity", "doc": "Gravity torque g(q) of M qdd + c + g = tau (N m, N).", "errors": _CHECKED,
-         "args": [q, arr("g", "out", "gravity torque (N m or N)", nq)]},
-        {"name": "coriolis", "doc": "Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).", "errors": _CHECKED,
-         "args": [q, qd, arr("c", "out", "Coriolis and centrifugal torque (N m or N)", nq)]},
-        {"name": "forward_dynamics", "doc": "qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.",
-         "errors": [*_CHECKED, "ERR_SINGULAR"],
-         "args": [q, qd, arr("tau", "in", "joint torques (N m or N)", nq),
-                  arr("qdd", "out", "joint accelerations (rad/s^2 or m/s^2)", nq)]},
-        {"name": "pose_error", "doc": "Task error, desired minus actual: position difference (m) and, for "
-         "orientation rows, the rotation vector of R_des R^T (rad).", "errors": _CHECKED,
-         "args": [q, t_des, arr("xe", "out", "task error, task rows, world frame (m, rad)", nt)]},
-        {"name": "joint_error", "doc": "Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe "
-         "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 W^T xe "
-         "(B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).", "errors": _REQUEST,
-         "args": [q, s, arr("xe", "in", "task error, as pose_error gives it (m, rad)", nt), formulation,
-                  arr("theta_es", "out", "selected joint error (rad or m)", nq)]},
-        {"name": "hybrid_step", "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
-         "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the same "
-         "map applied to -J qd.", "errors": _REQUEST,
-         "args": [q, qd, t_des, s, arr("f", "in", "measured wrench the tool exerts, task rows (N, N m)", nt),
-                  arr("f_des", "in", "desired wrench the tool exerts, task rows (N, N m)", nt), kp, kv,
-                  arr("kf", "in", "force gain per task row (dimensionless)", nt), formulation, tau]},
-        {"name": "closed_loop", "doc": "State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), "
-         "f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi.",
-         "errors": _REQUEST, "args": [q, s, kp, kv, formulation, arr("A", "out", state, ns, ns)]},
-        {"name": "eigvals", "doc": "All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder "
-         "Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag first.",
-         "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
-         "args": [arr("A", "in", "a real square matrix", ns, ns), arr("re", "out", "real parts of the eigenvalues", ns),
-                  arr("im", "out", "imaginary parts of the eigenvalues", ns)]},
-        {"name": "poles", "doc": "Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range "
-         "of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. margin is the "
-         "largest real part of the other poles (< 0: locally stable; 0 if r = 0).", "errors": _REQUEST,
-         "args": [q, s, kp, kv, formulation, re, im, n_structural, margin]},
-        {"name": "poles_batch", "doc": "poles() for n configurations q (n x NQ) with the same S and gains; "
-         "status[i] per configuration, return value the first non-zero status.", "errors": _REQUEST,
-         "args": [count, qs, s, kp, kv, formulation, arr("re", "out", re["doc"] + ", one row per configuration", "n", ns),
-                  arr("im", "out", im["doc"] + ", one row per configuration", "n", ns),
-                  ints("n_structural", n_structural["doc"] + ", per configuration", "n"),
-                  arr("margin", "out", margin["doc"] + ", per configuration", "n"), status]},
-        {"name": "sufficient_condition", "doc": "Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, "
-         "0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1.",
-         "errors": _REQUEST, "args": [q, s, formulation, arr("lo", "out", "smallest eigenvalue of (T + T')/2"),
-                                      arr("hi", "out", "largest eigenvalue of (T + T')/2")]},
-        {"name": "sufficient_condition_batch", "doc": "sufficient_condition() for n configurations q (n x NQ).",
-         "errors": _REQUEST,
-         "args": [count, qs, s, formulation, arr("lo", "out", "smallest eigenvalue of (T + T')/2, per configuration", "n"),
-                  arr("hi", "out", "largest eigenvalue of (T + T')/2, per configuration", "n"), status]},
-        {"name": "saturate", "doc": "tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint "
-         "(joints without a limit pass through); n_clamped = how many were clamped. tau_out may be tau_in.",
-         "errors": _CHECKED,
-         "args": [arr("tau_in", "in", "joint torque command (N m or N)", nq),
-                  arr("tau_out", "out", "the command clamped (N m or N); may be tau_in", nq),
-                  ints("n_clamped", "number of joints clamped")]},
-        {"name": "hold", "doc": "Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command "
-         "when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).", "errors": _CHECKED,
-         "args": [q, qd, kv, tau]},
-        {"name": "null_space", "doc": "Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of "
-         "the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a non-redundant "
-         "arm away from singularities. Not part of closed_loop, poles or sufficient_condition.",
-         "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
-         "args": [q, qd, arr("q_rest", "in", "rest posture (rad or m)", nq),
-                  arr("kr", "in", "posture gain per joint (N m/rad or N/m)", nq),
-                  arr("kn", "in", "self-motion damping gain per joint (N m s/rad or N s/m)", nq),
-                  arr("tau", "out", "null-space torque to add to the command (N m or N)", nq)]},
+        {
+            "name": "fk",
+            "doc": "World -> tool homogeneous transform (m).",
+            "errors": _CHECKED,
+            "args": [q, arr("T", "out", "world -> tool homogeneous transform (position in m)", 4, 4)],
+        },
+        {
+            "name": "jacobian",
+            "doc": "Geometric Jacobian of the tool origin in the world frame, task rows of "
+            "[v; w] (m/rad and rad/rad; m/m for prismatic joints).",
+            "errors": _CHECKED,
+            "args": [
+                q,
+                arr("J", "out", "geometric Jacobian, task rows of [v; w] in the world frame", nt, nq),
+            ],
+        },
+        {
+            "name": "inertia",
+            "doc": "Joint-space inertia M(q), armature included (kg m^2, kg).",
+            "errors": _CHECKED,
+            "args": [q, arr("M", "out", "joint-space inertia, symmetric (kg m^2, kg)", nq, nq)],
+        },
+        {
+            "name": "gravity",
+            "doc": "Gravity torque g(q) of M qdd + c + g = tau (N m, N).",
+            "errors": _CHECKED,
+            "args": [q, arr("g", "out", "gravity torque (N m or N)", nq)],
+        },
+        {
+            "name": "coriolis",
+            "doc": "Coriolis and centrifugal torque c = C(q, qd) qd (N m, N).",
+            "errors": _CHECKED,
+            "args": [q, qd, arr("c", "out", "Coriolis and centrifugal torque (N m or N)", nq)],
+        },
+        {
+            "name": "forward_dynamics",
+            "doc": "qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.",
+            "errors": [*_CHECKED, "ERR_SINGULAR"],
+            "args": [
+                q,
+                qd,
+                arr("tau", "in", "joint torques (N m or N)", nq),
+                arr("qdd", "out", "joint accelerations (rad/s^2 or m/s^2)", nq),
+            ],
+        },
+        {
+            "name": "pose_error",
+            "doc": "Task error, desired minus actual: position difference (m) and, for "
+            "orientation rows, the rotation vector of R_des R^T (rad).",
+            "errors": _CHECKED,
+            "args": [q, t_des, arr("xe", "out", "task error, task rows, world frame (m, rad)", nt)],
+        },
+        {
+            "name": "joint_error",
+            "doc": "Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe "
+            "when J is not square), MIN_NORM = (S J)^+ xe (eq. 12), DAMPED = B^T (B B^T + lambda^2 I)^-1 "
+            "W^T xe "
+            "(B = W^T J, S = W W^T; lambda from the smallest singular value of B, see the top).",
+            "errors": _REQUEST,
+            "args": [
+                q,
+                s,
+                arr("xe", "in", "task error, as pose_error gives it (m, rad)", nt),
+                formulation,
+                arr("theta_es", "out", "selected joint error (rad or m)", nq),
+            ],
+        },
+        {
+            "name": "hybrid_step",
+            "doc": "Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + "
+            "J^T (I - S)(f_des + kf.(f_des - f)) + g(q), theta_es from pose_error(q, T_des), thetad_es the "
+            "same "
+            "map applied to -J qd.",
+            "errors": _REQUEST,
+            "args": [
+                q,
+                qd,
+                t_des,
+                s,
+                arr("f", "in", "measured wrench the tool exerts, task rows (N, N m)", nt),
+                arr("f_des", "in", "desired wrench the tool exerts, task rows (N, N m)", nt),
+                kp,
+                kv,
+                arr("kf", "in", "force gain per task row (dimensionless)", nt),
+                formulation,
+                tau,
+            ],
+        },
+        {
+            "name": "closed_loop",
+            "doc": "State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), "
+            "f = f_des = 0, kf = 0), state [q; qd]: the Jacobian of the closed-loop dynamics, from CasADi.",
+            "errors": _REQUEST,
+            "args": [q, s, kp, kv, formulation, arr("A", "out", state, ns, ns)],
+        },
+        {
+            "name": "eigvals",
+            "doc": "All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder "
+            "Hessenberg reduction, Francis double-shift QR); complex pairs conjugate and adjacent, +imag "
+            "first.",
+            "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
+            "args": [
+                arr("A", "in", "a real square matrix", ns, ns),
+                arr("re", "out", "real parts of the eigenvalues", ns),
+                arr("im", "out", "imaginary parts of the eigenvalues", ns),
+            ],
+        },
+        {
+            "name": "poles",
+            "doc": "Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range "
+            "of T (r = rank T) first, then the n_structural = 2 (NQ - r) structural zeros, exactly 0. "
+            "margin is the "
+            "largest real part of the other poles (< 0: locally stable; 0 if r = 0).",
+            "errors": _REQUEST,
+            "args": [q, s, kp, kv, formulation, re, im, n_structural, margin],
+        },
+        {
+            "name": "poles_batch",
+            "doc": "poles() for n configurations q (n x NQ) with the same S and gains; "
+            "status[i] per configuration, return value the first non-zero status.",
+            "errors": _REQUEST,
+            "args": [
+                count,
+                qs,
+                s,
+                kp,
+                kv,
+                formulation,
+                arr("re", "out", re["doc"] + ", one row per configuration", "n", ns),
+                arr("im", "out", im["doc"] + ", one row per configuration", "n", ns),
+                ints("n_structural", n_structural["doc"] + ", per configuration", "n"),
+                arr("margin", "out", margin["doc"] + ", per configuration", "n"),
+                status,
+            ],
+        },
+        {
+            "name": "sufficient_condition",
+            "doc": "Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, "
+            "0 <= theta_e' T theta_e <= theta_e' theta_e, holds for every theta_e iff lo >= 0 and hi <= 1.",
+            "errors": _REQUEST,
+            "args": [
+                q,
+                s,
+                formulation,
+                arr("lo", "out", "smallest eigenvalue of (T + T')/2"),
+                arr("hi", "out", "largest eigenvalue of (T + T')/2"),
+            ],
+        },
+        {
+            "name": "sufficient_condition_batch",
+            "doc": "sufficient_condition() for n configurations q (n x NQ).",
+            "errors": _REQUEST,
+            "args": [
+                count,
+                qs,
+                s,
+                formulation,
+                arr("lo", "out", "smallest eigenvalue of (T + T')/2, per configuration", "n"),
+                arr("hi", "out", "largest eigenvalue of (T + T')/2, per configuration", "n"),
+                status,
+            ],
+        },
+        {
+            "name": "saturate",
+            "doc": "tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint "
+            "(joints without a limit pass through); n_clamped = how many were clamped. tau_out may be "
+            "tau_in.",
+            "errors": _CHECKED,
+            "args": [
+                arr("tau_in", "in", "joint torque command (N m or N)", nq),
+                arr("tau_out", "out", "the command clamped (N m or N); may be tau_in", nq),
+                ints("n_clamped", "number of joints clamped"),
+            ],
+        },
+        {
+            "name": "hold",
+            "doc": "Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command "
+            "when hybrid_step fails (needs only q and qd; fails only on NULL or non-finite input).",
+            "errors": _CHECKED,
+            "args": [q, qd, kv, tau],
+        },
+        {
+            "name": "null_space",
+            "doc": "Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of "
+            "the task Jacobian, N = I - J^+ J (J^+ with the RANK_RTOL cutoff), to add to tau; zero for a "
+            "non-redundant "
+            "arm away from singularities. Not part of closed_loop, poles or sufficient_condition.",
+            "errors": [*_CHECKED, "ERR_NO_CONVERGENCE"],
+            "args": [
+                q,
+                qd,
+                arr("q_rest", "in", "rest posture (rad or m)", nq),
+                arr("kr", "in", "posture gain per joint (N m/rad or N/m)", nq),
+                arr("kn", "in", "self-motion damping gain per joint (N m s/rad or N s/m)", nq),
+                arr("tau", "out", "null-space torque to add to the command (N m or N)", nq),
+            ],
+        },
         *_contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt, ns),
     ]
 
 
-def _contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt: int, ns: int) -> list[dict]:
+def _contact_api(
+    q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt: int, ns: int
+) -> list[dict]:
     """The closed loop in contact with a linear spring environment (header: "In contact")."""
     kf = arr("kf", "in", "force gain per task row (dimensionless)", nt)
     ke = arr("Ke", "in", "environment stiffness, task rows, world frame (N/m, N m/rad)", nt, nt)
     return [
-        {"name": "closed_loop_contact", "doc": "State matrix of the closed loop in contact at the equilibrium q "
-         "(qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring "
-         "f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, "
-         "from CasADi. f_des does not enter (see \"In contact\").", "errors": _REQUEST,
-         "args": [q, s, kp, kv, kf, ke, formulation,
-                  arr("A", "out", "closed-loop state matrix in contact, state [q; qd]", ns, ns)]},
-        {"name": "poles_contact", "doc": "Poles of closed_loop_contact: the 2 r poles of the system reduced to the "
-         "row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural zeros, exactly "
-         "0; margin as in poles() (< 0: locally stable in contact).", "errors": _REQUEST,
-         "args": [q, s, kp, kv, kf, ke, formulation, re, im, n_structural, margin]},
+        {
+            "name": "closed_loop_contact",
+            "doc": "State matrix of the closed loop in contact at the equilibrium q "
+            "(qd = 0, T_des = fk(q), f = f_des with S f_des = 0), state [q; qd], the environment a spring "
+            "f = f_des + Ke (x(q) - x(q_eq)): closed_loop's K plus Kc = -J^T (I + (I - S) diag(kf)) Ke J, "
+            'from CasADi. f_des does not enter (see "In contact").',
+            "errors": _REQUEST,
+            "args": [
+                q,
+                s,
+                kp,
+                kv,
+                kf,
+                ke,
+                formulation,
+                arr("A", "out", "closed-loop state matrix in contact, state [q; qd]", ns, ns),
+            ],
+        },
+        {
+            "name": "poles_contact",
+            "doc": "Poles of closed_loop_contact: the 2 r poles of the system reduced to the "
+            "row space of [T; Ke J] (r its rank) first, then the n_structural = 2 (NQ - r) structural "
+            "zeros, exactly "
+            "0; margin as in poles() (< 0: locally stable in contact).",
+            "errors": _REQUEST,
+            "args": [q, s, kp, kv, kf, ke, formulation, re, im, n_structural, margin],
+        },
     ]
 
 
@@ -162,8 +319,16 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         "task": list(arm.task),
         "task_indices": list(arm.task_indices),
         # Per joint: limits (rad or m), effort (N m or N) and velocity (rad/s or m/s); null if not given.
-        "joints": [{"name": j.name, "type": j.type, "limits": list(j.limits) if j.limits else None,
-                    "effort": j.effort, "velocity": j.velocity} for j in arm.joints],
+        "joints": [
+            {
+                "name": j.name,
+                "type": j.type,
+                "limits": list(j.limits) if j.limits else None,
+                "effort": j.effort,
+                "velocity": j.velocity,
+            }
+            for j in arm.joints
+        ],
         **manifest_entries(real),
         "damping": {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold},
         "functions": _api(arm.nq, arm.nt),
@@ -173,15 +338,29 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
 
 def environment(folder: Path | None = None) -> jinja2.Environment:
     """The jinja2 settings of every template of the project (strict: an unknown name fails)."""
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(folder or template_dir()), undefined=jinja2.StrictUndefined,
-                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(folder or template_dir()),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
 
 
 # The files of the C runtime (templates/runtime/) pasted into every <arm>.c after the kernels,
 # in this order: each uses only what comes before it. runtime.h comes first, and sin_cos.c
 # before the kernels when they call it.
-RUNTIME_FILES = ("linalg.c", "svd.c", "maps.c", "pose.c", "cholesky.c", "eigen.c", "closed_loop.c", "api.c",
-                 "contact.c")
+RUNTIME_FILES = (
+    "linalg.c",
+    "svd.c",
+    "maps.c",
+    "pose.c",
+    "cholesky.c",
+    "eigen.c",
+    "closed_loop.c",
+    "api.c",
+    "contact.c",
+)
 _LOCAL_INCLUDE = re.compile(r'^#include "[^"]+"\n', re.M)
 
 
@@ -195,9 +374,15 @@ def _context(spec: dict, kernels: list[Kernel]) -> tuple[jinja2.Environment, dic
     env = environment()
     single = spec["real"] == "float"
     env.filters["lit"] = lambda value: literal(value, single)
-    context = {"m": spec, "kernels": kernels, "P": spec["name"], "U": spec["name"].upper(),
-               # The kit's default flags; Clang rejects GCC's -f(no-)tree-* flags.
-               "optimization": CODEGEN_FLAGS, "clang_optimization": [f for f in CODEGEN_FLAGS if "tree-" not in f]}
+    context = {
+        "m": spec,
+        "kernels": kernels,
+        "P": spec["name"],
+        "U": spec["name"].upper(),
+        # The kit's default flags; Clang rejects GCC's -f(no-)tree-* flags.
+        "optimization": CODEGEN_FLAGS,
+        "clang_optimization": [f for f in CODEGEN_FLAGS if "tree-" not in f],
+    }
     return env, context
 
 
@@ -205,8 +390,10 @@ def runtime_header(spec: dict) -> tuple[str, str]:
     """(<arm>.h, hg_config.h) of a manifest: what the runtime files need to compile on their own
     (tests/test_runtime.py builds them at sizes no bundled arm has)."""
     env, context = _context(spec, [])
-    return (env.get_template("header.h.jinja").render(context),
-            env.get_template("config.h.jinja").render(context))
+    return (
+        env.get_template("header.h.jinja").render(context),
+        env.get_template("config.h.jinja").render(context),
+    )
 
 
 def _source(env: jinja2.Environment, context: dict) -> str:
@@ -214,7 +401,11 @@ def _source(env: jinja2.Environment, context: dict) -> str:
     pasted = ["runtime.h", *(["sin_cos.c"] if uses_sin_cos else []), *RUNTIME_FILES]
     config = _LOCAL_INCLUDE.sub("", env.get_template("config.h.jinja").render(context))
     return env.get_template("source.c.jinja").render(
-        context, config=config, runtime={name: runtime_text(name) for name in pasted}, runtime_files=RUNTIME_FILES)
+        context,
+        config=config,
+        runtime={name: runtime_text(name) for name in pasted},
+        runtime_files=RUNTIME_FILES,
+    )
 
 
 def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:

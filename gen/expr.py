@@ -10,6 +10,7 @@ An angle may end with a unit that applies to the whole expression: ``-90 deg``,
 ``(180 - 30) deg``, ``pi/2 rad``. Radians are the default; ``deg`` is multiplied by
 ``pi/180`` exactly, before the rounding.
 """
+
 from __future__ import annotations
 
 import ast
@@ -53,8 +54,7 @@ def _build(node: ast.AST, text: str) -> sympy.Expr:
             raise ExpressionError(f"division by zero in {text!r}")
         return _BINARY[type(node.op)](left, right)
     raise ExpressionError(
-        f"{text!r}: only numbers, pi, + - * / and parentheses are allowed "
-        f"(found {type(node).__name__})"
+        f"{text!r}: only numbers, pi, + - * / and parentheses are allowed " f"(found {type(node).__name__})"
     )
 
 

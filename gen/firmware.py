@@ -14,6 +14,7 @@
   image that calls only those functions, built for speed and for size (:func:`image_size`).
   :func:`cost_report` writes both for every bundled arm.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,17 +29,33 @@ from pathlib import Path
 import numpy as np
 
 from . import build, contract, footprint, verify
-from .emit import environment
-from .printer import hex_literal
-from .resources import template_dir
 from .armfile import Arm
 from .codegen import codegen
+from .emit import environment
 from .loader import HybridgenError, read_manifest
+from .printer import hex_literal
+from .resources import template_dir
 
 FIRMWARE = template_dir("firmware")
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
-LIBM = {"sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "hypot", "sqrt", "exp", "log", "pow",
-        "fabs", "fmin", "fmax"}
+LIBM = {
+    "sin",
+    "cos",
+    "sincos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "atan2",
+    "hypot",
+    "sqrt",
+    "exp",
+    "log",
+    "pow",
+    "fabs",
+    "fmin",
+    "fmax",
+}
 RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 
 # The real-time path: what a control loop calls every tick. Its cost on the target is reported
@@ -46,8 +63,18 @@ RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 # inputs come from cost_cases by argument name, the formulation argument is MIN_NORM).
 # The functions a control loop calls every tick, each counted with MIN_NORM where it takes a
 # formulation; "name/damped" counts it with DAMPED too (its singular-value schedule costs more).
-REAL_TIME = ("fk", "jacobian", "gravity", "pose_error", "joint_error", "hybrid_step", "hybrid_step/damped",
-             "saturate", "hold", "null_space")
+REAL_TIME = (
+    "fk",
+    "jacobian",
+    "gravity",
+    "pose_error",
+    "joint_error",
+    "hybrid_step",
+    "hybrid_step/damped",
+    "saturate",
+    "hold",
+    "null_space",
+)
 # Builds of the image: "speed" with the library's own flags, "size" for the smallest flash.
 IMAGE_FLAGS = {"speed": tuple(build.CODEGEN_FLAGS), "size": ("-Os", "-fno-tree-loop-distribute-patterns")}
 GC_FLAGS = ("-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections")
@@ -66,8 +93,12 @@ class Target:
 
 
 TARGETS = {
-    "double": Target("Cortex-M7", ("-mthumb", "-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard"), "mps2-an500"),
-    "float": Target("Cortex-M4", ("-mthumb", "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"), "mps2-an386"),
+    "double": Target(
+        "Cortex-M7", ("-mthumb", "-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard"), "mps2-an500"
+    ),
+    "float": Target(
+        "Cortex-M4", ("-mthumb", "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"), "mps2-an386"
+    ),
 }
 
 
@@ -108,8 +139,11 @@ def driver_source(folder: Path, cases: list[dict]) -> str:
                 offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
         calls.append({"name": name, "args": out_args, "n_out": offset})
         widest = max(widest, offset)
-    return environment(FIRMWARE).get_template("driver.c.jinja").render(m=spec, P=spec["name"], cases=cases, inputs=inputs,
-                                                      calls=calls, max_outputs=widest)
+    return (
+        environment(FIRMWARE)
+        .get_template("driver.c.jinja")
+        .render(m=spec, P=spec["name"], cases=cases, inputs=inputs, calls=calls, max_outputs=widest)
+    )
 
 
 def run_on_target(folder: Path, cases: list[dict], timeout: float = 300) -> list[str]:
@@ -121,19 +155,54 @@ def run_on_target(folder: Path, cases: list[dict], timeout: float = 300) -> list
     with tempfile.TemporaryDirectory() as tmp:
         driver, elf = Path(tmp) / "driver.c", Path(tmp) / "check.elf"
         driver.write_text(driver_source(folder, cases))
-        command = ["arm-none-eabi-gcc", *target.flags, "-std=c99", "-O2", *build.CODEGEN_FLAGS, "-ffreestanding",
-                   "-nostdlib", "-T", str(FIRMWARE / "link.ld"), f"-I{folder}", str(FIRMWARE / "startup.c"),
-                   str(driver), str(Path(folder) / f"{name}.c"), "-lm", "-lc", "-lgcc", "-o", str(elf)]
+        command = [
+            "arm-none-eabi-gcc",
+            *target.flags,
+            "-std=c99",
+            "-O2",
+            *build.CODEGEN_FLAGS,
+            "-ffreestanding",
+            "-nostdlib",
+            "-T",
+            str(FIRMWARE / "link.ld"),
+            f"-I{folder}",
+            str(FIRMWARE / "startup.c"),
+            str(driver),
+            str(Path(folder) / f"{name}.c"),
+            "-lm",
+            "-lc",
+            "-lgcc",
+            "-o",
+            str(elf),
+        ]
         built = subprocess.run(command, capture_output=True, text=True)
         if built.returncode != 0:
             raise RuntimeError(f"{' '.join(command)}\n{built.stderr}")
-        ran = subprocess.run(["qemu-system-arm", "-M", target.machine, "-nographic", "-monitor", "none",
-                              "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)],
-                             capture_output=True, text=True, timeout=timeout)
+        ran = subprocess.run(
+            [
+                "qemu-system-arm",
+                "-M",
+                target.machine,
+                "-nographic",
+                "-monitor",
+                "none",
+                "-semihosting-config",
+                "enable=on,target=native",
+                "-kernel",
+                str(elf),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
     # Semihosting output reaches QEMU's stderr or stdout depending on its version; keep the
     # program's own lines (they start with a function name, or say "done").
     names = {name for name, _, _ in verify.CALLS} | {"done", "FAULT"}
-    lines = [line for line in (ran.stdout + ran.stderr).splitlines() if line.split()[:1] and line.split()[0] in names]
+    lines = [
+        line
+        for line in (ran.stdout + ran.stderr).splitlines()
+        if line.split()[:1] and line.split()[0] in names
+    ]
     if ran.returncode != 0 or not lines or lines[-1] != "done":
         raise RuntimeError(f"QEMU exit {ran.returncode}; output ends: {lines[-3:]}")
     return lines[:-1]
@@ -158,12 +227,13 @@ class Recorded:
             if status != 0:
                 error = self._errors[status]
                 raise HybridgenError(name, status, error["name"], error["meaning"])
-            numbers = np.array([struct.unpack(self._format, int(v, 16).to_bytes(len(v) // 2, "little"))[0]
-                                for v in values])
+            numbers = np.array(
+                [struct.unpack(self._format, int(v, 16).to_bytes(len(v) // 2, "little"))[0] for v in values]
+            )
             outs, offset = [], 0
             for arg in (a for a in self._functions[name]["args"] if a["dir"] == "out"):
                 size = int(np.prod(arg["shape"])) if arg["shape"] else 1
-                part = numbers[offset:offset + size]
+                part = numbers[offset : offset + size]
                 outs.append(part.reshape(arg["shape"]) if arg["shape"] else part[0])
                 offset += size
             return outs[0] if len(outs) == 1 else tuple(outs)
@@ -180,7 +250,9 @@ def compare_on_target(arm: Arm, folder: Path, n_cases: int = 8, seed: int = 1) -
     recorded = Recorded(folder, run_on_target(folder, cases))
     worst: dict[str, float] = {}
     for case in cases:
-        for function, ratio in verify.check_case(arm, recorded, case, RTOL[spec["real"]], spec["numerics"]).items():
+        for function, ratio in verify.check_case(
+            arm, recorded, case, RTOL[spec["real"]], spec["numerics"]
+        ).items():
             worst[function] = max(worst.get(function, 0.0), ratio)
     return worst
 
@@ -249,7 +321,9 @@ def _function(name: str) -> str:
 
 def _inputs(spec: dict, names) -> list[dict]:
     functions = {f["name"]: f for f in spec["functions"]}
-    return [a for n in names for a in functions[_function(n)]["args"] if a["dir"] == "in" and a["kind"] == "array"]
+    return [
+        a for n in names for a in functions[_function(n)]["args"] if a["dir"] == "in" and a["kind"] == "array"
+    ]
 
 
 def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
@@ -262,9 +336,21 @@ def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
     used = sorted({a["name"] for a in _inputs(spec, names)})
     inputs = {a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in cases] for a in used}
     calls, widest = _calls(spec, names, lambda arg: f"in_{arg['name']}[k]")
-    return environment(FIRMWARE).get_template("cost.c.jinja").render(
-        m=spec, P=spec["name"], U=spec["name"].upper(), cases=cases, inputs=inputs, calls=calls,
-        max_outputs=widest, shift=ICOUNT_SHIFT, spins=SPINS)
+    return (
+        environment(FIRMWARE)
+        .get_template("cost.c.jinja")
+        .render(
+            m=spec,
+            P=spec["name"],
+            U=spec["name"].upper(),
+            cases=cases,
+            inputs=inputs,
+            calls=calls,
+            max_outputs=widest,
+            shift=ICOUNT_SHIFT,
+            spins=SPINS,
+        )
+    )
 
 
 def image_source(folder: Path, names=REAL_TIME) -> str:
@@ -273,8 +359,11 @@ def image_source(folder: Path, names=REAL_TIME) -> str:
     arrays = {a["name"]: int(np.prod(a["shape"])) for a in _inputs(spec, names)}
     calls, widest = _calls(spec, names, lambda arg: arg["name"])
     arrays["out"] = widest
-    return environment(FIRMWARE).get_template("image.c.jinja").render(
-        m=spec, P=spec["name"], U=spec["name"].upper(), arrays=arrays, calls=calls)
+    return (
+        environment(FIRMWARE)
+        .get_template("image.c.jinja")
+        .render(m=spec, P=spec["name"], U=spec["name"].upper(), arrays=arrays, calls=calls)
+    )
 
 
 def _link(folder: Path, main: Path, elf: Path, real: str, optimization, extra=()) -> None:
@@ -282,22 +371,54 @@ def _link(folder: Path, main: Path, elf: Path, real: str, optimization, extra=()
     -ffreestanding, as a firmware project compiles the library: that would turn off GCC's
     builtins (fabsf, sqrtf become calls) and count code no user runs."""
     name = read_manifest(folder)["name"]
-    command = ["arm-none-eabi-gcc", *TARGETS[real].flags, "-std=c99", *optimization, *extra,
-               "-nostdlib", "-T", str(FIRMWARE / "link.ld"), f"-I{folder}", str(FIRMWARE / "startup.c"),
-               str(main), str(Path(folder) / f"{name}.c"), "-lm", "-lc", "-lgcc", "-o", str(elf)]
+    command = [
+        "arm-none-eabi-gcc",
+        *TARGETS[real].flags,
+        "-std=c99",
+        *optimization,
+        *extra,
+        "-nostdlib",
+        "-T",
+        str(FIRMWARE / "link.ld"),
+        f"-I{folder}",
+        str(FIRMWARE / "startup.c"),
+        str(main),
+        str(Path(folder) / f"{name}.c"),
+        "-lm",
+        "-lc",
+        "-lgcc",
+        "-o",
+        str(elf),
+    ]
     built = subprocess.run(command, capture_output=True, text=True)
     if built.returncode != 0:
         raise RuntimeError(f"{' '.join(command)}\n{built.stderr}")
 
 
 def _qemu(elf: Path, real: str, timeout: float, icount: bool = False) -> subprocess.CompletedProcess:
-    return subprocess.run(["qemu-system-arm", "-M", TARGETS[real].machine, "-nographic", "-monitor", "none",
-                           "-semihosting-config", "enable=on,target=native",
-                           *(["-icount", f"shift={ICOUNT_SHIFT}"] if icount else []), "-kernel", str(elf)],
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [
+            "qemu-system-arm",
+            "-M",
+            TARGETS[real].machine,
+            "-nographic",
+            "-monitor",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+            *(["-icount", f"shift={ICOUNT_SHIFT}"] if icount else []),
+            "-kernel",
+            str(elf),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
-def instructions_per_call(folder: Path, cases: list[dict], names=REAL_TIME, timeout: float = 300) -> dict[str, int]:
+def instructions_per_call(
+    folder: Path, cases: list[dict], names=REAL_TIME, timeout: float = 300
+) -> dict[str, int]:
     """Instructions executed per call of each of ``names``, the mean over ``cases``, in the
     library built with its own flags for the target of the folder's precision.
 
@@ -318,12 +439,18 @@ def instructions_per_call(folder: Path, cases: list[dict], names=REAL_TIME, time
     counts = dict(line.split() for line in lines if len(line.split()) == 2)
     errors = {k: v for k, v in counts.items() if k.startswith("error_")}
     if ran.returncode != 0 or "done" not in lines or errors or not all(n in counts for n in names):
-        raise RuntimeError(f"cost run failed (QEMU exit {ran.returncode}, errors {errors}): "
-                           f"{(ran.stdout + ran.stderr)[-300:]}")
-    ticks_per_instruction = (int(counts[f"spin{SPINS[1]}"]) - int(counts[f"spin{SPINS[0]}"])) / (2 * (SPINS[1] - SPINS[0]))
-    expected = 2 ** ICOUNT_SHIFT * 25e6 / 1e9
+        raise RuntimeError(
+            f"cost run failed (QEMU exit {ran.returncode}, errors {errors}): "
+            f"{(ran.stdout + ran.stderr)[-300:]}"
+        )
+    ticks_per_instruction = (int(counts[f"spin{SPINS[1]}"]) - int(counts[f"spin{SPINS[0]}"])) / (
+        2 * (SPINS[1] - SPINS[0])
+    )
+    expected = 2**ICOUNT_SHIFT * 25e6 / 1e9
     if abs(ticks_per_instruction - expected) > 1e-3 * expected:
-        raise RuntimeError(f"calibration: {ticks_per_instruction} SysTick ticks per instruction, expected {expected}")
+        raise RuntimeError(
+            f"calibration: {ticks_per_instruction} SysTick ticks per instruction, expected {expected}"
+        )
     empty = int(counts["empty"])
     return {n: round((int(counts[n]) - empty) / ticks_per_instruction / len(cases)) for n in names}
 
@@ -340,7 +467,9 @@ def image_size(folder: Path, names=REAL_TIME) -> dict[str, dict[str, int]]:
         for build_name, flags in IMAGE_FLAGS.items():
             elf = Path(tmp) / f"{build_name}.elf"
             _link(folder, main, elf, real, flags, GC_FLAGS)
-            out = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True, check=True).stdout
+            out = subprocess.run(
+                ["arm-none-eabi-size", str(elf)], capture_output=True, text=True, check=True
+            ).stdout
             text, data, bss = (int(v) for v in out.splitlines()[1].split()[:3])
             sizes[build_name] = {"flash": text + data, "ram": data + bss}
     return sizes
@@ -354,23 +483,37 @@ def cost(arm: Arm, folder: Path) -> dict:
 
 def report_markdown(report: dict) -> str:
     """report.md: per precision, the instructions per call and the real-time image's size."""
-    text = ["# Cost of the real-time path on the target", "",
-            "Instructions executed per call (QEMU -icount, the mean over 8 random cases with a 0/1 "
-            "diagonal S, MIN_NORM; libm included), and flash / static RAM in bytes of an image that "
-            "calls only these functions (--gc-sections; startup code included, stack not), built for "
-            "speed (" + " ".join(IMAGE_FLAGS["speed"]) + ") and for size (" + " ".join(IMAGE_FLAGS["size"]) + ").", ""]
+    text = [
+        "# Cost of the real-time path on the target",
+        "",
+        "Instructions executed per call (QEMU -icount, the mean over 8 random cases with a 0/1 "
+        "diagonal S, MIN_NORM; libm included), and flash / static RAM in bytes of an image that "
+        "calls only these functions (--gc-sections; startup code included, stack not), built for "
+        "speed ("
+        + " ".join(IMAGE_FLAGS["speed"])
+        + ") and for size ("
+        + " ".join(IMAGE_FLAGS["size"])
+        + ").",
+        "",
+    ]
     for real in ("float", "double"):
         rows = {arm: r[real] for arm, r in report.items() if real in r}
         if not rows:
             continue
         names = list(next(iter(rows.values()))["functions"])
-        text += [f"## {real} on the {TARGETS[real].cpu} (`{TARGETS[real].machine}`)", "",
-                 "| arm | " + " | ".join(names) + " | flash speed | flash size | RAM |",
-                 "|---|" + "---:|" * (len(names) + 3)]
+        text += [
+            f"## {real} on the {TARGETS[real].cpu} (`{TARGETS[real].machine}`)",
+            "",
+            "| arm | " + " | ".join(names) + " | flash speed | flash size | RAM |",
+            "|---|" + "---:|" * (len(names) + 3),
+        ]
         for arm, r in rows.items():
             image = r["image"]
-            text.append(f"| {arm} | " + " | ".join(str(r["functions"][n]["instructions"]) for n in names)
-                        + f" | {image['speed']['flash']} | {image['size']['flash']} | {image['speed']['ram']} |")
+            text.append(
+                f"| {arm} | "
+                + " | ".join(str(r["functions"][n]["instructions"]) for n in names)
+                + f" | {image['speed']['flash']} | {image['size']['flash']} | {image['speed']['ram']} |"
+            )
         text.append("")
     return "\n".join(text)
 

@@ -8,6 +8,7 @@ not included. Code size: ``size`` of the object.
 codegen writes the host compiler's figures into :data:`REPORT` beside the sources, not into
 them: they depend on the compiler, and the sources must be the same on every machine.
 """
+
 from __future__ import annotations
 
 import json
@@ -73,10 +74,16 @@ def measure(compiler: list[str], source: Path, functions: list[str], binutils_pr
         symbols = [line.split() for line in _tool(f"{binutils_prefix}nm", obj).splitlines()]
     text, data, bss = (int(v) for v in sizes.splitlines()[1].split()[:3])
     worst = max(stack, key=stack.get)
-    return {"stack_bytes": stack, "worst_stack_bytes": stack[worst], "worst_stack_function": worst,
-            "code_bytes": text, "data_bytes": data, "bss_bytes": bss,
-            "undefined": sorted({s[-1] for s in symbols if s[-2] == "U"}),
-            "mutable": sorted({s[-1] for s in symbols if len(s) == 3 and s[1] in "dDbB"})}
+    return {
+        "stack_bytes": stack,
+        "worst_stack_bytes": stack[worst],
+        "worst_stack_function": worst,
+        "code_bytes": text,
+        "data_bytes": data,
+        "bss_bytes": bss,
+        "undefined": sorted({s[-1] for s in symbols if s[-2] == "U"}),
+        "mutable": sorted({s[-1] for s in symbols if len(s) == 3 and s[1] in "dDbB"}),
+    }
 
 
 def _tool(tool: str, obj: Path) -> str:
@@ -84,7 +91,9 @@ def _tool(tool: str, obj: Path) -> str:
 
 
 def compiler_id(cc: str) -> str:
-    version = subprocess.run([cc, "-dumpfullversion"], capture_output=True, text=True, check=True).stdout.strip()
+    version = subprocess.run(
+        [cc, "-dumpfullversion"], capture_output=True, text=True, check=True
+    ).stdout.strip()
     machine = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, check=True).stdout.strip()
     return f"{Path(cc).name} {version} {machine}"
 

@@ -4,6 +4,7 @@ Each kernel is a CasADi SX function with common subexpressions eliminated
 (``casadi.cse``) across all of its outputs, so e.g. the hybrid step's forward
 kinematics, Jacobian and gravity share their sines, cosines and frame products.
 """
+
 from __future__ import annotations
 
 import casadi as ca
@@ -19,9 +20,22 @@ def _specs(m: SymbolicModel, task_indices):
         ("jacobian", "geometric Jacobian, task rows", ["q"], [m.q], ["J"], [m.jacobian]),
         ("inertia", "joint-space inertia M(q)", ["q"], [m.q], ["M"], [m.inertia]),
         ("gravity", "gravity torque g(q)", ["q"], [m.q], ["g"], [m.gravity]),
-        ("coriolis", "Coriolis and centrifugal torque c = C(q, qd) qd", ["q", "qd"], [m.q, m.qd], ["c"], [m.coriolis]),
-        ("control_terms", "fk, Jacobian and gravity for the control law", ["q"], [m.q], ["T", "J", "g"],
-         [m.fk, m.jacobian, m.gravity]),
+        (
+            "coriolis",
+            "Coriolis and centrifugal torque c = C(q, qd) qd",
+            ["q", "qd"],
+            [m.q, m.qd],
+            ["c"],
+            [m.coriolis],
+        ),
+        (
+            "control_terms",
+            "fk, Jacobian and gravity for the control law",
+            ["q"],
+            [m.q],
+            ["T", "J", "g"],
+            [m.fk, m.jacobian, m.gravity],
+        ),
         _closed_loop(m, task_indices),
         _contact_stiffness(m, task_indices),
     ]
@@ -50,8 +64,14 @@ def _closed_loop(m: SymbolicModel, task_indices):
     residual = tau - m.coriolis - m.gravity
     stiffness, damping = ca.jacobian(residual, m.q), ca.jacobian(residual, m.qd)
     at_rest = ca.substitute([stiffness, damping], [m.q, m.qd], [q_eq, ca.SX.zeros(nq)])
-    return ("closed_loop", "linearised closed loop: K and D of M dx = K dq + D dqd", ["q", "P", "kp", "kv"],
-            [q_eq, P, kp, kv], ["K", "D"], at_rest)
+    return (
+        "closed_loop",
+        "linearised closed loop: K and D of M dx = K dq + D dqd",
+        ["q", "P", "kp", "kv"],
+        [q_eq, P, kp, kv],
+        ["K", "D"],
+        at_rest,
+    )
 
 
 def _contact_stiffness(m: SymbolicModel, task_indices):
@@ -79,9 +99,15 @@ def _contact_stiffness(m: SymbolicModel, task_indices):
     slope = ca.substitute(ca.jacobian(twist[list(task_indices)], m.q), m.q, q_eq)  # dxe/dq at q_eq
     J = ca.substitute(m.jacobian, m.q, q_eq)
     W = ca.SX.eye(nt) + (ca.SX.eye(nt) - S) @ ca.diag(kf)
-    return ("contact_stiffness", "stiffness a linear spring environment adds to the closed loop: "
-            "Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq", ["q", "S", "kf", "Ke"], [q_eq, S, kf, Ke], ["Kc"],
-            [J.T @ W @ Ke @ slope])
+    return (
+        "contact_stiffness",
+        "stiffness a linear spring environment adds to the closed loop: "
+        "Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq",
+        ["q", "S", "kf", "Ke"],
+        [q_eq, S, kf, Ke],
+        ["Kc"],
+        [J.T @ W @ Ke @ slope],
+    )
 
 
 def build(model: SymbolicModel, task_indices, prefix: str, real: str) -> list[Kernel]:

@@ -8,6 +8,7 @@ checked for shape before the call.
     J = lib.jacobian(q)
     theta_es = lib.joint_error(q, S, xe, "min_norm")
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -39,14 +40,18 @@ class Library:
         folder = Path(folder)
         self.manifest = read_manifest(folder)
         if "formulations" not in self.manifest:
-            raise ValueError(f"{folder / 'manifest.json'} lists no formulations: it was written by an older "
-                             "hybridgen; run codegen again")
+            raise ValueError(
+                f"{folder / 'manifest.json'} lists no formulations: it was written by an older "
+                "hybridgen; run codegen again"
+            )
         self.name = self.manifest["name"]
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else library_path(folder, self.name)
         if not path.exists():
-            raise FileNotFoundError(f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)")
+            raise FileNotFoundError(
+                f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)"
+            )
         self._dll = ctypes.CDLL(str(path.resolve()))
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
@@ -89,8 +94,16 @@ class Library:
             return results[0] if len(results) == 1 else tuple(results)
 
         call.__name__ = spec["name"]
-        call.__doc__ = "\n".join([spec["doc"], "", "Arguments:", *(f"  {a['name']}: {a['doc']}" for a in inputs),
-                                  "Returns:", *(f"  {a['name']}: {a['doc']}" for a in outputs)])
+        call.__doc__ = "\n".join(
+            [
+                spec["doc"],
+                "",
+                "Arguments:",
+                *(f"  {a['name']}: {a['doc']}" for a in inputs),
+                "Returns:",
+                *(f"  {a['name']}: {a['doc']}" for a in outputs),
+            ]
+        )
         return call
 
     def error_name(self, status: int) -> str:

@@ -11,6 +11,7 @@ sphere ``tool_tip`` (the only geom that collides: the links' capsules are for pi
 Numbers are written with ``repr`` (shortest exact decimal), so MuJoCo reads the arm file's
 values exactly.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -62,19 +63,24 @@ def adjustments(arm: Arm) -> list[str]:
         given = joint.inertia_matrix()
         change = float(np.max(np.abs(physical_inertia(given) - given)))
         if change > 10 * MIN_MOMENT:
-            lines.append(f"{arm.name}: joints[{i}].inertia: warning: MuJoCo needs a rigid body's tensor; principal "
-                         f"moments {np.linalg.eigvalsh(given).tolist()} raised to "
-                         f"{np.linalg.eigvalsh(physical_inertia(given)).tolist()} in the model")
+            lines.append(
+                f"{arm.name}: joints[{i}].inertia: warning: MuJoCo needs a rigid body's tensor; principal "
+                f"moments {np.linalg.eigvalsh(given).tolist()} raised to "
+                f"{np.linalg.eigvalsh(physical_inertia(given)).tolist()} in the model"
+            )
     return lines
 
 
 def physical_arm(arm: Arm) -> Arm:
     """``arm`` with the inertias the MuJoCo model holds (for comparing against MuJoCo)."""
+
     def tensor6(m):
         return (m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[1, 2], m[0, 2])
 
-    joints = tuple(dataclasses.replace(j, inertia=tuple(float(v) for v in tensor6(physical_inertia(j.inertia_matrix()))))
-                   for j in arm.joints)
+    joints = tuple(
+        dataclasses.replace(j, inertia=tuple(float(v) for v in tensor6(physical_inertia(j.inertia_matrix()))))
+        for j in arm.joints
+    )
     return dataclasses.replace(arm, joints=joints)
 
 
@@ -82,24 +88,29 @@ def _inertial(arm: Arm, i: int, link_frame: np.ndarray) -> str:
     """Link i's mass, centre of mass and inertia (about the centre of mass) in the body frame."""
     joint, rotation = arm.joints[i], link_frame[:3, :3]
     com = link_frame[:3, :3] @ np.asarray(joint.com) + link_frame[:3, 3]
-    I = rotation @ physical_inertia(joint.inertia_matrix()) @ rotation.T
-    full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]  # MuJoCo's order: xx yy zz xy xz yz
-    return f'<inertial pos="{_numbers(com)}" mass="{max(float(joint.mass), MIN_MASS)!r}" fullinertia="{_numbers(full)}"/>'
+    inertia = rotation @ physical_inertia(joint.inertia_matrix()) @ rotation.T
+    full = [inertia[i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]  # MuJoCo's order
+    mass = max(float(joint.mass), MIN_MASS)
+    return f'<inertial pos="{_numbers(com)}" mass="{mass!r}" fullinertia="{_numbers(full)}"/>'
 
 
 def _joint(arm: Arm, i: int) -> str:
     joint = arm.joints[i]
     kind = "hinge" if joint.revolute else "slide"
-    limits = (f' limited="true" range="{_numbers(joint.limits)}"' if joint.limits else ' limited="false"')
-    return (f'<joint name="q{i + 1}" type="{kind}" pos="0 0 0" axis="{_numbers(joint.axis)}"{limits} '
-            f'armature="{float(joint.armature)!r}" damping="0" frictionloss="0"/>')
+    limits = f' limited="true" range="{_numbers(joint.limits)}"' if joint.limits else ' limited="false"'
+    return (
+        f'<joint name="q{i + 1}" type="{kind}" pos="0 0 0" axis="{_numbers(joint.axis)}"{limits} '
+        f'armature="{float(joint.armature)!r}" damping="0" frictionloss="0"/>'
+    )
 
 
 def _capsule(end: np.ndarray) -> str:
     if np.linalg.norm(end) < 1e-6:
         return f'<geom type="sphere" size="{LINK_RADIUS!r}" contype="0" conaffinity="0" group="1"/>'
-    return (f'<geom type="capsule" fromto="0 0 0 {_numbers(end)}" size="{LINK_RADIUS!r}" contype="0" '
-            'conaffinity="0" group="1"/>')
+    return (
+        f'<geom type="capsule" fromto="0 0 0 {_numbers(end)}" size="{LINK_RADIUS!r}" contype="0" '
+        'conaffinity="0" group="1"/>'
+    )
 
 
 def body_tree(arm: Arm, indent: str = "    ") -> list[str]:
@@ -115,12 +126,14 @@ def body_tree(arm: Arm, indent: str = "    ") -> list[str]:
         after = arm.joints[i + 1].origin if i + 1 < arm.nq else tool
         lines.append(pad + _capsule((joint.link @ after)[:3, 3]))  # to the next joint's origin
     pad = indent * (arm.nq + 1)
-    lines += [f'{indent * arm.nq}<body name="tool" {_pose(before @ tool)}>',
-              f'{pad}<site name="tool" size="{TIP_RADIUS / 2!r}"/>',
-              f'{pad}<geom name="tool_tip" type="sphere" size="{TIP_RADIUS!r}" mass="0" rgba="0.9 0.3 0.2 1"/>',
-              f'{indent * arm.nq}</body>']
+    lines += [
+        f'{indent * arm.nq}<body name="tool" {_pose(before @ tool)}>',
+        f'{pad}<site name="tool" size="{TIP_RADIUS / 2!r}"/>',
+        f'{pad}<geom name="tool_tip" type="sphere" size="{TIP_RADIUS!r}" mass="0" rgba="0.9 0.3 0.2 1"/>',
+        f"{indent * arm.nq}</body>",
+    ]
     for d in reversed(range(arm.nq)):
-        lines.append(f'{indent * d}</body>')
+        lines.append(f"{indent * d}</body>")
     return lines
 
 

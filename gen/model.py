@@ -15,10 +15,10 @@ velocity-product acceleration by automatic differentiation, projected by J_i^T).
 The numpy reference in :mod:`hybridgen.reference` uses the recursive Newton-Euler
 algorithm instead, so the two share no algorithm.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
-
 
 import casadi as ca
 
@@ -34,29 +34,39 @@ def _cos_sin(angle):
 
 def _rot_x(angle):
     c, s = _cos_sin(angle)
-    return ca.vertcat(ca.horzcat(1, 0, 0, 0), ca.horzcat(0, c, -s, 0), ca.horzcat(0, s, c, 0), ca.horzcat(0, 0, 0, 1))
+    return ca.vertcat(
+        ca.horzcat(1, 0, 0, 0), ca.horzcat(0, c, -s, 0), ca.horzcat(0, s, c, 0), ca.horzcat(0, 0, 0, 1)
+    )
 
 
 def _rot_z(angle):
     c, s = _cos_sin(angle)
-    return ca.vertcat(ca.horzcat(c, -s, 0, 0), ca.horzcat(s, c, 0, 0), ca.horzcat(0, 0, 1, 0), ca.horzcat(0, 0, 0, 1))
+    return ca.vertcat(
+        ca.horzcat(c, -s, 0, 0), ca.horzcat(s, c, 0, 0), ca.horzcat(0, 0, 1, 0), ca.horzcat(0, 0, 0, 1)
+    )
 
 
 def _translate(x, y, z):
-    return ca.vertcat(ca.horzcat(1, 0, 0, x), ca.horzcat(0, 1, 0, y), ca.horzcat(0, 0, 1, z), ca.horzcat(0, 0, 0, 1))
+    return ca.vertcat(
+        ca.horzcat(1, 0, 0, x), ca.horzcat(0, 1, 0, y), ca.horzcat(0, 0, 1, z), ca.horzcat(0, 0, 0, 1)
+    )
 
 
 def _fixed(frame: Frame):
     """URDF origin: translate, then fixed-axis roll-pitch-yaw, R = Rz(yaw) Ry(pitch) Rx(roll)."""
     roll, pitch, yaw = frame.rpy
     cp, sp = _cos_sin(pitch)
-    rot_y = ca.vertcat(ca.horzcat(cp, 0, sp, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-sp, 0, cp, 0), ca.horzcat(0, 0, 0, 1))
+    rot_y = ca.vertcat(
+        ca.horzcat(cp, 0, sp, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-sp, 0, cp, 0), ca.horzcat(0, 0, 0, 1)
+    )
     return _translate(*frame.xyz) @ _rot_z(yaw) @ rot_y @ _rot_x(roll)
 
 
 def _rot_y(angle):
     c, s = ca.cos(angle), ca.sin(angle)
-    return ca.vertcat(ca.horzcat(c, 0, s, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-s, 0, c, 0), ca.horzcat(0, 0, 0, 1))
+    return ca.vertcat(
+        ca.horzcat(c, 0, s, 0), ca.horzcat(0, 1, 0, 0), ca.horzcat(-s, 0, c, 0), ca.horzcat(0, 0, 0, 1)
+    )
 
 
 _ELEMENTARY = {0: _rot_x, 1: _rot_y, 2: _rot_z}

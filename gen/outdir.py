@@ -11,6 +11,7 @@ rename, so an interrupted run leaves the previous OUT as it was. Entries of a pr
 that hybridgen did not write (notes, a build folder) are carried into the new one as hard
 links before the swap, so they survive it. Folders and files get the user's umask.
 """
+
 from __future__ import annotations
 
 import json
@@ -76,13 +77,20 @@ def check(out: Path, kind: str) -> dict | None:
     if spec is None:
         inside = [name for name in entries if (out / name).is_dir() and _owned(out / name) is not None]
         if inside:
-            raise OutputError(out, f"holds hybridgen outputs ({', '.join(inside)}), not one output; "
-                                   f"name a folder inside it, e.g. {out / inside[0]}")
+            raise OutputError(
+                out,
+                f"holds hybridgen outputs ({', '.join(inside)}), not one output; "
+                f"name a folder inside it, e.g. {out / inside[0]}",
+            )
         shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
-        raise OutputError(out, f"is not empty ({shown}) and is not an earlier hybridgen output; "
-                               "name a new or empty folder")
+        raise OutputError(
+            out,
+            f"is not empty ({shown}) and is not an earlier hybridgen output; " "name a new or empty folder",
+        )
     if _kind(spec) != kind:
-        raise OutputError(out, f"holds a hybridgen {_kind(spec)} output, not a {kind} output; name another folder")
+        raise OutputError(
+            out, f"holds a hybridgen {_kind(spec)} output, not a {kind} output; name another folder"
+        )
     return spec
 
 
@@ -128,8 +136,11 @@ def _carry_over(old: Path, new: Path, owned: set[str]) -> None:
             continue
         target = new / entry.name
         if target.exists() or target.is_symlink():
-            raise OutputError(old, f"{entry.name} was not written by hybridgen and the new output has "
-                                   "a file of that name; move it away first")
+            raise OutputError(
+                old,
+                f"{entry.name} was not written by hybridgen and the new output has "
+                "a file of that name; move it away first",
+            )
         _link_tree(entry, target)
 
 

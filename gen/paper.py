@@ -5,6 +5,7 @@ original formulation's poles cross into the right half plane, and a time-domain 
 Every number comes from the C library through ctypes; numpy only sweeps, brackets,
 integrates and plots.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -46,10 +47,14 @@ def inner_products(lib: Library, theta2: np.ndarray, theta_e: np.ndarray, formul
 
 
 def poles(lib: Library, theta2: np.ndarray, formulation: str):
-    re, im, n_structural, margin, status = lib.poles_batch(configurations(theta2), SELECTION, KP, KV, formulation)
+    re, im, n_structural, margin, status = lib.poles_batch(
+        configurations(theta2), SELECTION, KP, KV, formulation
+    )
     if np.any(status != 0):
         bad = np.rad2deg(theta2[status != 0])
-        raise HybridgenError("poles_batch", int(status[status != 0][0]), "sweep", f"failed at theta2 = {bad} deg")
+        raise HybridgenError(
+            "poles_batch", int(status[status != 0][0]), "sweep", f"failed at theta2 = {bad} deg"
+        )
     return re, im, n_structural, margin
 
 
@@ -143,12 +148,15 @@ def reproduce(lib: Library) -> dict:
     for sign in (1.0, -1.0):
         for formulation in FORMULATIONS:
             results[f"fig3_{formulation}_{'+' if sign > 0 else '-'}"] = inner_products(
-                lib, theta2, np.array([0.0, sign]), formulation)
+                lib, theta2, np.array([0.0, sign]), formulation
+            )
     for formulation in FORMULATIONS:
         re, im, n_structural, margins = poles(lib, theta2, formulation)
         results[f"poles_{formulation}"] = (re, im, n_structural)
         results[f"margin_{formulation}"] = margins
-        results[f"crossings_{formulation}"] = [float(np.rad2deg(c)) for c in crossings(lib, theta2, margins, formulation)]
+        results[f"crossings_{formulation}"] = [
+            float(np.rad2deg(c)) for c in crossings(lib, theta2, margins, formulation)
+        ]
         results[f"response_{formulation}"] = simulate(lib, formulation)
     results["damped_active"] = damped_active(lib, theta2)
     results["unstable_pole_at_equilibrium"] = margin(lib, EQUILIBRIUM[1], "original")
@@ -165,16 +173,29 @@ def figures(results: dict, out: Path) -> list[Path]:
     deg = np.rad2deg(results["theta2"])
     paths = []
     fig, ax = plt.subplots(figsize=(7, 4))
-    labels = {"original": r"$\theta_e^T (J^{-1}SJ)\,\theta_e$", "min_norm": r"$\theta_e^T (SJ)^+(SJ)\,\theta_e$",
-              "damped": r"damped: $\theta_e^T B^T(BB^T+\lambda^2I)^{-1}B\,\theta_e$ (= min-norm here)"}
+    labels = {
+        "original": r"$\theta_e^T (J^{-1}SJ)\,\theta_e$",
+        "min_norm": r"$\theta_e^T (SJ)^+(SJ)\,\theta_e$",
+        "damped": r"damped: $\theta_e^T B^T(BB^T+\lambda^2I)^{-1}B\,\theta_e$ (= min-norm here)",
+    }
     for formulation, style in (("original", "-"), ("min_norm", "--"), ("damped", ":")):
         ax.plot(deg, results[f"fig3_{formulation}_+"], style, label=labels[formulation])
     crossing = results["crossings_original"]
-    ax.plot(crossing, np.interp(crossing, deg, results["fig3_original_+"]), "kx", ms=9, label="pole crossing (original)")
+    ax.plot(
+        crossing,
+        np.interp(crossing, deg, results["fig3_original_+"]),
+        "kx",
+        ms=9,
+        label="pole crossing (original)",
+    )
     ax.axhline(0, color="gray", lw=0.5)
     ax.axhline(1, color="gray", lw=0.5, ls=":")
-    ax.set(xlabel=r"$\theta_2$ (deg)", ylabel=r"$\theta_e^T\theta_{es}$, $\theta_e = [0, \pm 1]^T$",
-           title="Figure 3: the sufficient stability test (eq. 13)", xlim=(-180, 180))
+    ax.set(
+        xlabel=r"$\theta_2$ (deg)",
+        ylabel=r"$\theta_e^T\theta_{es}$, $\theta_e = [0, \pm 1]^T$",
+        title="Figure 3: the sufficient stability test (eq. 13)",
+        xlim=(-180, 180),
+    )
     ax.legend()
     paths.append(_save(fig, out / "fig3_sufficient_condition.png"))
     for number, formulation in ((4, "original"), (5, "min_norm"), (8, "damped")):
@@ -183,12 +204,21 @@ def figures(results: dict, out: Path) -> list[Path]:
         n = 4 - n_structural[0]
         for lo, hi, color in ((-180, -90, "tab:blue"), (-90, 90, "tab:red"), (90, 180, "tab:green")):
             rows = (deg >= lo) & (deg <= hi)
-            ax.plot(re[rows, :n].ravel(), im[rows, :n].ravel(), ".", ms=2, color=color,
-                    label=rf"${lo}° \leq \theta_2 \leq {hi}°$")
+            ax.plot(
+                re[rows, :n].ravel(),
+                im[rows, :n].ravel(),
+                ".",
+                ms=2,
+                color=color,
+                label=rf"${lo}° \leq \theta_2 \leq {hi}°$",
+            )
         ax.plot([0], [0], "kx", ms=8, label="structural zeros (x2)")
         ax.axvline(0, color="gray", lw=0.5)
-        title = {"original": "unstable, $J^{-1}SJ$", "min_norm": "stable, $(SJ)^+(SJ)$",
-                 "damped": "damped least squares"}[formulation]
+        title = {
+            "original": "unstable, $J^{-1}SJ$",
+            "min_norm": "stable, $(SJ)^+(SJ)$",
+            "damped": "damped least squares",
+        }[formulation]
         ax.set(xlabel="Re", ylabel="Im", title=f"Figure {number}: root locus, {title}")
         ax.legend(fontsize=8)
         paths.append(_save(fig, out / f"fig{number}_root_locus_{formulation}.png"))
@@ -224,25 +254,31 @@ def report(results: dict) -> str:
         "",
         "| claim | paper | reproduced |",
         "|---|---|---|",
-        "| original violates eq. 13 for | abs(theta2) <= 90 deg | "
-        f"{_violation_range(results)} |",
+        f"| original violates eq. 13 for | abs(theta2) <= 90 deg | {_violation_range(results)} |",
         "| minimum-norm satisfies eq. 13 | everywhere | "
-        f"{'everywhere' if not violated(results, 'min_norm', results['condition_tol']).size else 'NOT everywhere'}"
-        f" (inner product in [{np.min(results['fig3_min_norm_+']):.3g}, {np.max(results['fig3_min_norm_+']):.6g}]) |",
+        f"{_everywhere(results, 'min_norm', 'everywhere')}"
+        f" (inner product in [{np.min(results['fig3_min_norm_+']):.3g}, "
+        f"{np.max(results['fig3_min_norm_+']):.6g}]) |",
         "| original: poles cross into the right half plane at | approx. 79 deg | "
-        + ", ".join(f"{c:.4f} deg" for c in results["crossings_original"]) + " |",
-        f"| minimum-norm: no right-half-plane pole | for any theta2 | largest real part {worst_min_norm:.4f} |",
+        + ", ".join(f"{c:.4f} deg" for c in results["crossings_original"])
+        + " |",
+        "| minimum-norm: no right-half-plane pole | for any theta2 | largest real part "
+        f"{worst_min_norm:.4f} |",
         f"| damped (not in the paper): eq. 13 and no right-half-plane pole | - | "
-        f"{'eq. 13 everywhere' if not violated(results, 'damped', results['condition_tol']).size else 'eq. 13 NOT everywhere'}"
+        f"{_everywhere(results, 'damped', 'eq. 13 everywhere')}"
         f", largest real part {float(np.max(results['margin_damped'])):.4f}; lambda > 0 at "
         f"{results['damped_active']} of the {len(results['theta2'])} angles |",
         "",
-        "Time domain (nonlinear closed loop, RK4, step 0.5 ms, 2 mrad on both joints from theta = [0, 60] deg):",
+        "Time domain (nonlinear closed loop, RK4, step 0.5 ms, 2 mrad on both joints from theta = [0, 60] "
+        "deg):",
         "",
-        f"- original: unstable pole {results['unstable_pole_at_equilibrium']:.3f} 1/s at the equilibrium; along that mode the "
-        f"trajectory grows at {results['growth_rate_original']:.3f} 1/s over the first 20 ms; largest excursion "
+        f"- original: unstable pole {results['unstable_pole_at_equilibrium']:.3f} 1/s at the equilibrium; "
+        "along that mode the "
+        f"trajectory grows at {results['growth_rate_original']:.3f} 1/s over the first 20 ms; largest "
+        "excursion "
         f"{np.max(np.abs(np.rad2deg(original.q - EQUILIBRIUM))):.1f} deg"
-        + (f" (stopped: {original.stopped})" if original.stopped else "") + ".",
+        + (f" (stopped: {original.stopped})" if original.stopped else "")
+        + ".",
         f"- minimum-norm: selected (y) error {abs(min_norm.y_error[0]) * 1e3:.3f} mm at t = 0, "
         f"{abs(min_norm.y_error[-1]) * 1e3:.2e} mm at t = {min_norm.t[-1]:.1f} s; the joints drift along the "
         f"force-controlled x direction (no stiffness without contact) by "
@@ -264,6 +300,12 @@ def violated(results: dict, formulation: str, tol: float) -> np.ndarray:
     return deg[bad]
 
 
+def _everywhere(results: dict, formulation: str, claim: str) -> str:
+    """``claim`` if eq. 13 holds at every angle of the sweep, else the claim with "NOT"."""
+    holds = not violated(results, formulation, results["condition_tol"]).size
+    return claim if holds else claim.replace("everywhere", "NOT everywhere")
+
+
 def _violation_range(results: dict) -> str:
     bad = np.abs(violated(results, "original", results["condition_tol"]))
     return f"0 < abs(theta2) <= {bad.max():.2f} deg" if bad.size else "nowhere"
@@ -282,14 +324,20 @@ def wall(k: float) -> np.ndarray:
 
 def contact_margins(lib: Library, theta2: np.ndarray, k: float, kf: float, formulation: str) -> np.ndarray:
     gains = np.array([kf, 0.0])
-    return np.array([lib.poles_contact(q, SELECTION, KP, KV, gains, wall(k), formulation)[3]
-                     for q in configurations(theta2)])
+    return np.array(
+        [
+            lib.poles_contact(q, SELECTION, KP, KV, gains, wall(k), formulation)[3]
+            for q in configurations(theta2)
+        ]
+    )
 
 
-def contact_crossings(lib: Library, theta2: np.ndarray, margins: np.ndarray, k: float, kf: float,
-                      formulation: str, tol: float) -> list[float]:
+def contact_crossings(
+    lib: Library, theta2: np.ndarray, margins: np.ndarray, k: float, kf: float, formulation: str, tol: float
+) -> list[float]:
     """theta2 (rad) where the contact margin goes from <= tol to > tol (or back), bisected to
     1e-10 rad. ``tol`` keeps an undamped pole's rounding (Re ~ 1e-14) from counting as a change."""
+
     def unstable(t):
         return contact_margins(lib, np.array([t]), k, kf, formulation)[0] > tol
 
@@ -317,7 +365,11 @@ def wall_mode_rate(lib: Library, theta2: float, formulation: str) -> float:
     independent of k and kf. Its sign is that of the Kv-weighted form of eq. 13 along phi."""
     q = np.array([THETA1, theta2])
     M, J = lib.inertia(q), lib.jacobian(q)
-    T = np.linalg.solve(J, SELECTION @ J) if formulation == "original" else np.linalg.pinv(SELECTION @ J) @ (SELECTION @ J)
+    T = (
+        np.linalg.solve(J, SELECTION @ J)
+        if formulation == "original"
+        else np.linalg.pinv(SELECTION @ J) @ (SELECTION @ J)
+    )
     phi = np.linalg.solve(M, J[0])
     return float(-(phi @ (KV * (T @ phi))) / (2 * phi @ M @ phi))
 
@@ -333,12 +385,17 @@ def reproduce_contact(lib: Library) -> dict:
                 margins = contact_margins(lib, theta2, k, kf, formulation)
                 tol = 1e-9 * max(1.0, float(np.max(np.abs(margins))))
                 row[formulation] = {
-                    "margins": margins, "tol": tol,
-                    "crossings": [float(np.rad2deg(c)) for c in
-                                  contact_crossings(lib, theta2, margins, k, kf, formulation, tol)],
+                    "margins": margins,
+                    "tol": tol,
+                    "crossings": [
+                        float(np.rad2deg(c))
+                        for c in contact_crossings(lib, theta2, margins, k, kf, formulation, tol)
+                    ],
                     "unstable_fraction": float(np.mean(margins > tol)),
-                    "largest": float(np.max(margins)), "at_largest": float(np.rad2deg(theta2[np.argmax(margins)])),
-                    "at_60": float(contact_margins(lib, np.deg2rad([60.0]), k, kf, formulation)[0])}
+                    "largest": float(np.max(margins)),
+                    "at_largest": float(np.rad2deg(theta2[np.argmax(margins)])),
+                    "at_60": float(contact_margins(lib, np.deg2rad([60.0]), k, kf, formulation)[0]),
+                }
             out["rows"].append(row)
     out["limit_60"] = {f: wall_mode_rate(lib, np.deg2rad(60.0), f) for f in FORMULATIONS}
     return out
@@ -362,12 +419,18 @@ def contact_figure(results: dict, out: Path) -> Path:
         for x in (-79.68, 79.68):
             ax.axvline(x, color="tab:red", lw=0.5, ls=":")
         ax.axhline(0, color="gray", lw=0.5)
-        ax.set(xlabel=r"$\theta_2$ (deg)", title=f"{formulation}: largest real part of the poles, kf = 1",
-               xlim=(-180, 180))
+        ax.set(
+            xlabel=r"$\theta_2$ (deg)",
+            title=f"{formulation}: largest real part of the poles, kf = 1",
+            xlim=(-180, 180),
+        )
     axes[0].set_ylabel("margin (1/s); > 0 unstable")
     axes[0].legend(fontsize=7)
-    fig.suptitle("An & Hollerbach arm in contact with a wall normal to x (dotted: 79.68 deg free-space crossing, "
-                 "90 deg eq. 13 limit)", fontsize=9)
+    fig.suptitle(
+        "An & Hollerbach arm in contact with a wall normal to x (dotted: 79.68 deg free-space crossing, "
+        "90 deg eq. 13 limit)",
+        fontsize=9,
+    )
     return _save(fig, out / "fig7_contact_margin.png")
 
 
@@ -375,8 +438,10 @@ def contact_report(results: dict) -> str:
     lines = [
         "## In contact with a wall (not in the paper)",
         "",
-        "Same arm, gains and S; a wall normal to x, f = f_des + Ke (x - x_eq), Ke = diag(k, 0); kf on the x row. "
-        "Margin = largest real part of poles_contact (1/s); a pole counts as unstable above 1e-9 of the largest "
+        "Same arm, gains and S; a wall normal to x, f = f_des + Ke (x - x_eq), Ke = diag(k, 0); kf on the x "
+        "row. "
+        "Margin = largest real part of poles_contact (1/s); a pole counts as unstable above 1e-9 of the "
+        "largest "
         "margin of its sweep (an undamped pole's rounding is ~1e-14).",
         "",
         "| k (N/m) | kf | original: unstable for theta2 in | original margin at 60 deg | "
@@ -386,13 +451,21 @@ def contact_report(results: dict) -> str:
     for row in results["rows"]:
         o, m = row["original"], row["min_norm"]
         cross = sorted(abs(c) for c in o["crossings"])
-        where = f"0 < abs(theta2) < {cross[-1]:.6f} deg" if cross else ("nowhere" if o["unstable_fraction"] == 0 else "?")
-        lines.append(f"| {row['k']:.0e} | {row['kf']:g} | {where} ({100 * o['unstable_fraction']:.1f} % of the sweep) | "
-                     f"{o['at_60']:.3f} | {m['largest']:.2e} ({m['at_largest']:.2f} deg) | {m['at_60']:.3f} |")
+        where = (
+            f"0 < abs(theta2) < {cross[-1]:.6f} deg"
+            if cross
+            else ("nowhere" if o["unstable_fraction"] == 0 else "?")
+        )
+        lines.append(
+            f"| {row['k']:.0e} | {row['kf']:g} | {where} ({100 * o['unstable_fraction']:.1f} % of the "
+            "sweep) | "
+            f"{o['at_60']:.3f} | {m['largest']:.2e} ({m['at_largest']:.2f} deg) | {m['at_60']:.3f} |"
+        )
     lim = results["limit_60"]
     lines += [
         "",
-        "Free space (paper): the original is unstable for 0 < abs(theta2) < 79.68 deg and violates eq. 13 for "
+        "Free space (paper): the original is unstable for 0 < abs(theta2) < 79.68 deg and violates eq. 13 "
+        "for "
         "abs(theta2) <= 90 deg; the minimum-norm formulation is stable everywhere.",
         "",
         f"Stiff-wall limit of the wall mode at theta2 = 60 deg (first-order perturbation, "

@@ -7,6 +7,7 @@ scalar locals, no allocation, no globals, no branches. CasADi's own
 ``CodeGenerator`` is not used because its output carries external-linkage
 boilerplate and unused parameters that fail ``-Wextra -Werror``.
 """
+
 from __future__ import annotations
 
 import re
@@ -16,15 +17,32 @@ import casadi as ca
 import numpy as np
 
 _UNARY = {
-    ca.OP_ASSIGN: "{0}", ca.OP_NEG: "-{0}", ca.OP_SQ: "{0}*{0}", ca.OP_TWICE: "{0}+{0}",
-    ca.OP_INV: "1/{0}", ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
-    ca.OP_SQRT: "sqrt({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})", ca.OP_FABS: "fabs({0})",
-    ca.OP_ASIN: "asin({0})", ca.OP_ACOS: "acos({0})", ca.OP_ATAN: "atan({0})",
+    ca.OP_ASSIGN: "{0}",
+    ca.OP_NEG: "-{0}",
+    ca.OP_SQ: "{0}*{0}",
+    ca.OP_TWICE: "{0}+{0}",
+    ca.OP_INV: "1/{0}",
+    ca.OP_SIN: "sin({0})",
+    ca.OP_COS: "cos({0})",
+    ca.OP_TAN: "tan({0})",
+    ca.OP_SQRT: "sqrt({0})",
+    ca.OP_EXP: "exp({0})",
+    ca.OP_LOG: "log({0})",
+    ca.OP_FABS: "fabs({0})",
+    ca.OP_ASIN: "asin({0})",
+    ca.OP_ACOS: "acos({0})",
+    ca.OP_ATAN: "atan({0})",
 }
 _BINARY = {
-    ca.OP_ADD: "{0}+{1}", ca.OP_SUB: "{0}-{1}", ca.OP_MUL: "{0}*{1}", ca.OP_DIV: "{0}/{1}",
-    ca.OP_POW: "pow({0},{1})", ca.OP_CONSTPOW: "pow({0},{1})", ca.OP_ATAN2: "atan2({0},{1})",
-    ca.OP_FMIN: "fmin({0},{1})", ca.OP_FMAX: "fmax({0},{1})",
+    ca.OP_ADD: "{0}+{1}",
+    ca.OP_SUB: "{0}-{1}",
+    ca.OP_MUL: "{0}*{1}",
+    ca.OP_DIV: "{0}/{1}",
+    ca.OP_POW: "pow({0},{1})",
+    ca.OP_CONSTPOW: "pow({0},{1})",
+    ca.OP_ATAN2: "atan2({0},{1})",
+    ca.OP_FMIN: "fmin({0},{1})",
+    ca.OP_FMAX: "fmax({0},{1})",
 }
 
 
@@ -111,7 +129,11 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     lines, work, reads = [], set(), set()
     pairs, paired = _sin_cos_pairs(function), []
     for k in range(function.n_instructions()):
-        op, args, res = function.instruction_id(k), function.instruction_input(k), function.instruction_output(k)
+        op, args, res = (
+            function.instruction_id(k),
+            function.instruction_input(k),
+            function.instruction_output(k),
+        )
         if k in pairs:
             value = pairs[k]
             if value not in paired:
@@ -143,8 +165,11 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     names += [f"{half}{value}" for value in paired for half in "sc"]
     for start in range(0, len(names), 12):
         body.append(f"{real} {', '.join(names[start:start + 12])};")
-    body += [f"(void){p.name}; /* this arm's result does not depend on {p.name} */"
-             for i, p in enumerate(inputs) if i not in reads]
+    body += [
+        f"(void){p.name}; /* this arm's result does not depend on {p.name} */"
+        for i, p in enumerate(inputs)
+        if i not in reads
+    ]
     for i, p in enumerate(outputs):
         # Structural zeros are not in the instruction list: set them (only them: each entry is
         # written once, which spares a microcontroller a store per entry).

@@ -7,6 +7,7 @@ joint motions (Rodrigues' formula for every axis), the geometric Jacobian from j
 recursive Newton-Euler algorithm (world frame), the rotation error through a
 unit quaternion, and pseudoinverses from LAPACK's SVD (numpy.linalg.pinv).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -52,10 +53,17 @@ def dh_transform(convention: str, a, alpha, d, theta) -> np.ndarray:
     """Standard: Rz(theta) Tz(d) Tx(a) Rx(alpha). Modified (Craig): Rx(alpha) Tx(a) Rz(theta) Tz(d)."""
     ca_, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
     if convention == "standard":
-        return np.array([[ct, -st * ca_, st * sa, a * ct], [st, ct * ca_, -ct * sa, a * st],
-                         [0, sa, ca_, d], [0, 0, 0, 1]])
-    return np.array([[ct, -st, 0, a], [st * ca_, ct * ca_, -sa, -d * sa],
-                     [st * sa, ct * sa, ca_, d * ca_], [0, 0, 0, 1]])
+        return np.array(
+            [
+                [ct, -st * ca_, st * sa, a * ct],
+                [st, ct * ca_, -ct * sa, a * st],
+                [0, sa, ca_, d],
+                [0, 0, 0, 1],
+            ]
+        )
+    return np.array(
+        [[ct, -st, 0, a], [st * ca_, ct * ca_, -sa, -d * sa], [st * sa, ct * sa, ca_, d * ca_], [0, 0, 0, 1]]
+    )
 
 
 def motion(axis, revolute: bool, qi) -> np.ndarray:
@@ -131,8 +139,13 @@ def rnea(arm: Arm, q, qd, qdd, gravity=True) -> np.ndarray:
             accel = accel + _cross(alpha, r) + _cross(omega, _cross(omega, r))
         else:
             r = com - point
-            accel = (accel + _cross(alpha, r) + _cross(omega, _cross(omega, r))
-                     + 2 * _cross(omega, z * qd[i]) + z * qdd[i])
+            accel = (
+                accel
+                + _cross(alpha, r)
+                + _cross(omega, _cross(omega, r))
+                + 2 * _cross(omega, z * qd[i])
+                + z * qdd[i]
+            )
         point = com
         inertia = rotation @ joint.inertia_matrix() @ rotation.T
         force = joint.mass * accel
@@ -182,8 +195,13 @@ def rotation_vector(rotation: np.ndarray) -> np.ndarray:
     k = int(np.argmax(cases))
     if k == 0:
         w = 0.5 * np.sqrt(1 + trace)
-        v = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
-                      rotation[1, 0] - rotation[0, 1]]) / (4 * w)
+        v = np.array(
+            [
+                rotation[2, 1] - rotation[1, 2],
+                rotation[0, 2] - rotation[2, 0],
+                rotation[1, 0] - rotation[0, 1],
+            ]
+        ) / (4 * w)
     else:
         i = k - 1
         j, m = (i + 1) % 3, (i + 2) % 3
@@ -230,7 +248,7 @@ def damped_map(arm: Arm, q, S, rcond) -> np.ndarray:
     if lam == 0:
         return np.linalg.pinv(S @ jacobian(arm, q), rcond=rcond)
     U, s, Vt = np.linalg.svd(W.T @ jacobian(arm, q), full_matrices=False)
-    return (Vt.T * (s / (s ** 2 + lam ** 2))) @ U.T @ W.T
+    return (Vt.T * (s / (s**2 + lam**2))) @ U.T @ W.T
 
 
 def saturate(arm: Arm, tau) -> tuple[np.ndarray, int]:
@@ -284,8 +302,12 @@ def selected_map(arm: Arm, q, S, formulation, rcond) -> np.ndarray:
 def closed_loop(arm: Arm, q, S, kp, kv, formulation, rcond) -> np.ndarray:
     """Eq. 19: [[0, I], [-M^-1 Kp T, -M^-1 Kv T]]."""
     T, M, n = selected_map(arm, q, S, formulation, rcond), inertia(arm, q), arm.nq
-    return np.block([[np.zeros((n, n)), np.eye(n)],
-                     [-np.linalg.solve(M, np.diag(kp) @ T), -np.linalg.solve(M, np.diag(kv) @ T)]])
+    return np.block(
+        [
+            [np.zeros((n, n)), np.eye(n)],
+            [-np.linalg.solve(M, np.diag(kp) @ T), -np.linalg.solve(M, np.diag(kv) @ T)],
+        ]
+    )
 
 
 def reduced_system(arm: Arm, q, S, kp, kv, formulation, rcond):
@@ -295,8 +317,12 @@ def reduced_system(arm: Arm, q, S, kp, kv, formulation, rcond):
     U, s, Vt = np.linalg.svd(T)
     r = int(np.sum(s > rcond * s[0])) if s[0] > 0 else 0
     B, C = U[:, :r] * s[:r], Vt[:r]
-    reduced = np.block([[np.zeros((r, r)), np.eye(r)],
-                        [-C @ np.linalg.solve(M, np.diag(kp) @ B), -C @ np.linalg.solve(M, np.diag(kv) @ B)]])
+    reduced = np.block(
+        [
+            [np.zeros((r, r)), np.eye(r)],
+            [-C @ np.linalg.solve(M, np.diag(kp) @ B), -C @ np.linalg.solve(M, np.diag(kv) @ B)],
+        ]
+    )
     return reduced, 2 * (arm.nq - r)
 
 
@@ -311,16 +337,20 @@ def contact_stiffness(arm: Arm, q, S, kf, Ke) -> np.ndarray:
     """J^T (I + (I - S) diag(kf)) Ke J: the stiffness a spring environment f = f_des + Ke (x - x_eq)
     adds in contact. The arm feels -J^T f and the force part of the law is J^T (I - S)(f_des +
     kf (f_des - f)); with S f_des = 0 (equilibrium) f_des cancels, leaving these two terms."""
-    J, I = jacobian(arm, q), np.eye(arm.nt)
-    return J.T @ (I + (I - S) @ np.diag(kf)) @ Ke @ J
+    J, identity = jacobian(arm, q), np.eye(arm.nt)
+    return J.T @ (identity + (identity - S) @ np.diag(kf)) @ Ke @ J
 
 
 def closed_loop_contact(arm: Arm, q, S, kp, kv, kf, Ke, formulation, rcond) -> np.ndarray:
     """[[0, I], [-M^-1 (Kp T + J^T (I + (I - S) Kf) Ke J), -M^-1 Kv T]]."""
     T, M, n = selected_map(arm, q, S, formulation, rcond), inertia(arm, q), arm.nq
     stiffness = np.diag(kp) @ T + contact_stiffness(arm, q, S, kf, Ke)
-    return np.block([[np.zeros((n, n)), np.eye(n)],
-                     [-np.linalg.solve(M, stiffness), -np.linalg.solve(M, np.diag(kv) @ T)]])
+    return np.block(
+        [
+            [np.zeros((n, n)), np.eye(n)],
+            [-np.linalg.solve(M, stiffness), -np.linalg.solve(M, np.diag(kv) @ T)],
+        ]
+    )
 
 
 def reduced_contact_system(arm: Arm, q, S, kp, kv, kf, Ke, formulation, rcond):
@@ -336,6 +366,10 @@ def reduced_contact_system(arm: Arm, q, S, kp, kv, kf, Ke, formulation, rcond):
     r = int(np.sum(s > rcond * s[0])) if s[0] > 0 else 0
     V = Vt[:r].T
     stiffness = np.diag(kp) @ T + contact_stiffness(arm, q, S, kf, Ke)
-    reduced = np.block([[np.zeros((r, r)), np.eye(r)],
-                        [-V.T @ np.linalg.solve(M, stiffness @ V), -V.T @ np.linalg.solve(M, np.diag(kv) @ T @ V)]])
+    reduced = np.block(
+        [
+            [np.zeros((r, r)), np.eye(r)],
+            [-V.T @ np.linalg.solve(M, stiffness @ V), -V.T @ np.linalg.solve(M, np.diag(kv) @ T @ V)],
+        ]
+    )
     return reduced, 2 * (arm.nq - r)

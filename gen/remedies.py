@@ -15,6 +15,7 @@ They run outside the generated library, around its unchanged ``hybrid_step`` (z 
 stepped by forward Euler at the control rate), and their linearization augments the library's
 ``closed_loop_contact`` with the states z (in the range of F) and f_law.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -58,7 +59,9 @@ class Controller:
         if r.filter_s > 0 and self.f_law is None:
             self.f_law = np.array(f, dtype=float)
         f_law = self.f_law if r.filter_s > 0 else f
-        tau = self.lib.hybrid_step(q, qd, T_des, self.S, f_law, self.f_des, self.kp, self.kv, self.kf, self.formulation)
+        tau = self.lib.hybrid_step(
+            q, qd, T_des, self.S, f_law, self.f_des, self.kp, self.kv, self.kf, self.formulation
+        )
         if r.damping or r.integral:
             JN = self.lib.jacobian(q).T @ self.N  # J^T N: F = N N^T
             tau = tau + JN @ (r.integral * self.zeta - r.damping * (JN.T @ qd))
@@ -91,16 +94,16 @@ def linearization(lib: Library, q, S, kp, kv, kf, Ke, formulation: str, remedies
     m = N.shape[1] if r.integral else 0
     p = nt if r.filter_s > 0 else 0
     out = np.zeros((2 * nq + m + p, 2 * nq + m + p))
-    out[:2 * nq, :2 * nq] = A
+    out[: 2 * nq, : 2 * nq] = A
     acceleration = slice(nq, 2 * nq)
-    out[acceleration, nq:2 * nq] -= r.damping * np.linalg.solve(M, JN @ JN.T)
+    out[acceleration, nq : 2 * nq] -= r.damping * np.linalg.solve(M, JN @ JN.T)
     force_deviation = Ke @ J  # d(f - f_des)/dq
     if m:
-        out[acceleration, 2 * nq:2 * nq + m] = r.integral * np.linalg.solve(M, JN)
+        out[acceleration, 2 * nq : 2 * nq + m] = r.integral * np.linalg.solve(M, JN)
         if p:
-            out[2 * nq:2 * nq + m, 2 * nq + m:] = -N.T
+            out[2 * nq : 2 * nq + m, 2 * nq + m :] = -N.T
         else:
-            out[2 * nq:2 * nq + m, :nq] = -N.T @ force_deviation
+            out[2 * nq : 2 * nq + m, :nq] = -N.T @ force_deviation
     if p:
         g = slice(2 * nq + m, 2 * nq + m + p)
         out[acceleration, g] = -np.linalg.solve(M, J.T @ (np.eye(nt) - S) @ np.diag(kf))

@@ -1,6 +1,7 @@
 """Files the package reads at run time, found through the package itself (never the current
 folder): the templates and the bundled arm files, installed inside the wheel as
 ``hybridgen.templates`` and ``hybridgen.arms`` (``templates/`` and ``arms/`` in the checkout)."""
+
 from __future__ import annotations
 
 from importlib.resources import files

@@ -1,6 +1,7 @@
 """Bad input and faults: the table of malformed arm files, and the C fault checks (guarded
 outputs, poisoned inputs) run under AddressSanitizer + UndefinedBehaviorSanitizer, under
 valgrind memcheck, and as libFuzzer targets. `hybridgen robustness` reports all of it."""
+
 from __future__ import annotations
 
 import re
@@ -47,62 +48,191 @@ _STRICT = "strict_inertia: true\ntask:"
 # An empty "replaced" means: the replacement is the whole file.
 BAD_ARM_FILES = [
     ("missing field", "    d: 0.1\n", "", "joints[0].d", "missing required field"),
-    ("unknown field, did-you-mean", "    alpha: pi/2", "    alhpa: pi/2", "joints[0].alhpa", "did you mean 'alpha'"),
-    ("unknown top-level field", "task: [x, y, z]", "task: [x, y, z]\ntasks: [x]", "tasks", "did you mean 'task'"),
+    (
+        "unknown field, did-you-mean",
+        "    alpha: pi/2",
+        "    alhpa: pi/2",
+        "joints[0].alhpa",
+        "did you mean 'alpha'",
+    ),
+    (
+        "unknown top-level field",
+        "task: [x, y, z]",
+        "task: [x, y, z]\ntasks: [x]",
+        "tasks",
+        "did you mean 'task'",
+    ),
     ("wrong type: text for a number", "    a: 0.3", "    a: long", "joints[0].a", "only numbers, pi"),
     ("wrong type: boolean", "    a: 0.3", "    a: true", "joints[0].a", "expected a number"),
-    ("wrong type: list for a number", "    mass: 1.5", "    mass: [1.5]", "joints[0].mass", "expected a single value"),
-    ("wrong type: mapping for a list", "gravity: [0, 0, -9.81]", "gravity: {z: -9.81}", "gravity", "expected a list"),
+    (
+        "wrong type: list for a number",
+        "    mass: 1.5",
+        "    mass: [1.5]",
+        "joints[0].mass",
+        "expected a single value",
+    ),
+    (
+        "wrong type: mapping for a list",
+        "gravity: [0, 0, -9.81]",
+        "gravity: {z: -9.81}",
+        "gravity",
+        "expected a list",
+    ),
     ("wrong length", "    com: [0, 0, 0.1]", "    com: [0, 0.1]", "joints[0].com", "expected 3 numbers"),
     ("not finite: .inf", "    d: 0.1", "    d: .inf", "joints[0].d", "not finite"),
-    ("not finite: .nan", "    theta: 0\n    limits", "    theta: .nan\n    limits", "joints[0].theta", "not finite"),
+    (
+        "not finite: .nan",
+        "    theta: 0\n    limits",
+        "    theta: .nan\n    limits",
+        "joints[0].theta",
+        "not finite",
+    ),
     ("negative mass", "    mass: 1.5", "    mass: -1.5", "joints[0].mass", "must be >= 0"),
-    ("negative armature", "    mass: 1\n", "    mass: 1\n    armature: -0.1\n", "joints[1].armature", "must be >= 0"),
-    ("inertia not positive semidefinite", "[0.02, 0.02, 0.01, 0, 0, 0]", "[0.02, 0.02, -0.01, 0, 0, 0]",
-     "joints[0].inertia", "not positive semidefinite"),
-    ("inertia violates the triangle inequality, strict_inertia", None,
-     BASE_ARM.replace("[0.02, 0.02, 0.01, 0, 0, 0]", "[0.01, 0.01, 0.05, 0, 0, 0]").replace("task:", _STRICT),
-     "joints[0].inertia", "triangle inequality"),
-    ("rotational inertia without mass, strict_inertia", None,
-     BASE_ARM.replace("    mass: 1.5\n", "    mass: 0\n").replace("task:", _STRICT),
-     "joints[0].inertia", "without mass has rotational inertia"),
-    ("strict_inertia not a boolean", "task: [x, y, z]", "strict_inertia: maybe\ntask: [x, y, z]", "strict_inertia",
-     "expected true or false"),
-    ("zero axis (urdf convention)", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
-     "  - {type: revolute, axis: [0, 0, 0]}\n", "joints[0].axis", "must be a unit vector"),
-    ("limits on a continuous joint", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
-     "  - {type: continuous, axis: [0, 0, 1], limits: [-1, 1]}\n", "joints[0].limits", "no limits"),
-    ("DH field in a urdf-convention joint", None, "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\n"
-     "joints:\n  - {type: revolute, axis: [0, 0, 1], alpha: 0}\n", "joints[0].alpha", "unknown field"),
-    ("limits with min > max", "    limits: [-2, 2]", "    limits: [2, -2]", "joints[0].limits", "min must be below max"),
-    ("unknown convention", "convention: standard", "convention: craig", "convention",
-     "not one of: standard, modified, urdf"),
-    ("unknown joint type", "  - type: prismatic", "  - type: spherical", "joints[1].type", "not one of: revolute, prismatic"),
+    (
+        "negative armature",
+        "    mass: 1\n",
+        "    mass: 1\n    armature: -0.1\n",
+        "joints[1].armature",
+        "must be >= 0",
+    ),
+    (
+        "inertia not positive semidefinite",
+        "[0.02, 0.02, 0.01, 0, 0, 0]",
+        "[0.02, 0.02, -0.01, 0, 0, 0]",
+        "joints[0].inertia",
+        "not positive semidefinite",
+    ),
+    (
+        "inertia violates the triangle inequality, strict_inertia",
+        None,
+        BASE_ARM.replace("[0.02, 0.02, 0.01, 0, 0, 0]", "[0.01, 0.01, 0.05, 0, 0, 0]").replace(
+            "task:", _STRICT
+        ),
+        "joints[0].inertia",
+        "triangle inequality",
+    ),
+    (
+        "rotational inertia without mass, strict_inertia",
+        None,
+        BASE_ARM.replace("    mass: 1.5\n", "    mass: 0\n").replace("task:", _STRICT),
+        "joints[0].inertia",
+        "without mass has rotational inertia",
+    ),
+    (
+        "strict_inertia not a boolean",
+        "task: [x, y, z]",
+        "strict_inertia: maybe\ntask: [x, y, z]",
+        "strict_inertia",
+        "expected true or false",
+    ),
+    (
+        "zero axis (urdf convention)",
+        None,
+        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
+        "  - {type: revolute, axis: [0, 0, 0]}\n",
+        "joints[0].axis",
+        "must be a unit vector",
+    ),
+    (
+        "limits on a continuous joint",
+        None,
+        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
+        "  - {type: continuous, axis: [0, 0, 1], limits: [-1, 1]}\n",
+        "joints[0].limits",
+        "no limits",
+    ),
+    (
+        "DH field in a urdf-convention joint",
+        None,
+        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\n"
+        "joints:\n  - {type: revolute, axis: [0, 0, 1], alpha: 0}\n",
+        "joints[0].alpha",
+        "unknown field",
+    ),
+    (
+        "limits with min > max",
+        "    limits: [-2, 2]",
+        "    limits: [2, -2]",
+        "joints[0].limits",
+        "min must be below max",
+    ),
+    (
+        "unknown convention",
+        "convention: standard",
+        "convention: craig",
+        "convention",
+        "not one of: standard, modified, urdf",
+    ),
+    (
+        "unknown joint type",
+        "  - type: prismatic",
+        "  - type: spherical",
+        "joints[1].type",
+        "not one of: revolute, prismatic",
+    ),
     ("name not a C identifier", "name: probe", "name: 2link", "name", "not a valid C identifier"),
     ("name a C keyword", "name: probe", "name: double", "name", "not a valid C identifier"),
     ("empty task", "task: [x, y, z]", "task: []", "task", "at least one task row"),
     ("duplicate task rows", "task: [x, y, z]", "task: [x, y, y]", "task", "duplicate rows"),
     ("unknown task row", "task: [x, y, z]", "task: [x, y, w]", "task[2]", "not one of"),
-    ("zero joints", None, "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\njoints: []\n",
-     "joints", "1 to 12 joints"),
-    ("more joints than the maximum", None, "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\n"
-     "joints:\n" + "  - {type: revolute, a: 0.1, alpha: 0, d: 0, theta: 0}\n" * 13, "joints", "1 to 12 joints"),
+    (
+        "zero joints",
+        None,
+        "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\njoints: []\n",
+        "joints",
+        "1 to 12 joints",
+    ),
+    (
+        "more joints than the maximum",
+        None,
+        "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\n"
+        "joints:\n" + "  - {type: revolute, a: 0.1, alpha: 0, d: 0, theta: 0}\n" * 13,
+        "joints",
+        "1 to 12 joints",
+    ),
     ("not YAML", None, "name: probe\njoints: [unclosed\n", "", "not valid YAML"),
     ("not a mapping", None, "- just\n- a list\n", "", "expected a mapping"),
     ("empty file", None, "", "", "the file is empty"),
-    ("YAML bomb (aliases)", "gravity: [0, 0, -9.81]",
-     "gravity: &g [0, 0, -9.81]\nbase: {xyz: *g}", "base.xyz", "aliases are not allowed"),
-    ("expression importing code", "    d: 0.1", "    d: __import__('os').system('true')", "joints[0].d", "only numbers"),
+    (
+        "YAML bomb (aliases)",
+        "gravity: [0, 0, -9.81]",
+        "gravity: &g [0, 0, -9.81]\nbase: {xyz: *g}",
+        "base.xyz",
+        "aliases are not allowed",
+    ),
+    (
+        "expression importing code",
+        "    d: 0.1",
+        "    d: __import__('os').system('true')",
+        "joints[0].d",
+        "only numbers",
+    ),
     ("expression with attribute access", "    d: 0.1", "    d: pi.real", "joints[0].d", "only numbers"),
     ("expression with a call", "    d: 0.1", "    d: sin(1)", "joints[0].d", "only numbers"),
     ("expression with a power", "    d: 0.1", "    d: 2**10", "joints[0].d", "only numbers"),
     ("expression dividing by zero", "    d: 0.1", "    d: 1/(2-2)", "joints[0].d", "division by zero"),
     ("binary garbage", None, "\udcff\udcfe", "", "not UTF-8 text"),
-    ("effort not positive", "    mass: 1\n", "    mass: 1\n    effort: 0\n", "joints[1].effort", "must be > 0"),
-    ("damping not positive", "task: [x, y, z]", "task: [x, y, z]\ndamping: {lambda_max: -0.1}", "damping.lambda_max",
-     "must be > 0"),
-    ("unknown damping field", "task: [x, y, z]", "task: [x, y, z]\ndamping: {treshold: 0.1}", "damping.treshold",
-     "did you mean 'threshold'"),
+    (
+        "effort not positive",
+        "    mass: 1\n",
+        "    mass: 1\n    effort: 0\n",
+        "joints[1].effort",
+        "must be > 0",
+    ),
+    (
+        "damping not positive",
+        "task: [x, y, z]",
+        "task: [x, y, z]\ndamping: {lambda_max: -0.1}",
+        "damping.lambda_max",
+        "must be > 0",
+    ),
+    (
+        "unknown damping field",
+        "task: [x, y, z]",
+        "task: [x, y, z]\ndamping: {treshold: 0.1}",
+        "damping.treshold",
+        "did you mean 'threshold'",
+    ),
 ]
 
 
@@ -126,47 +256,178 @@ _DOCTYPE = '<?xml version="1.0"?>\n<!DOCTYPE robot [\n'
 # (what, text replaced in BASE_URDF, replacement, base, tip, element named, message fragment);
 # None as "replaced" means: the replacement is the whole file. Run with --base/--tip as given.
 BAD_URDF_FILES = [
-    ("billion laughs (entity expansion)", None, _DOCTYPE + '<!ENTITY a "aaaaaaaaaa">\n<!ENTITY b "&a;&a;&a;&a;&a;&a;">\n'
-     ']>\n<robot name="&b;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
-    ("external entity (file://)", None, _DOCTYPE + '<!ENTITY x SYSTEM "file:///etc/passwd">\n]>\n'
-     '<robot name="&x;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
-    ("external entity (http)", None, _DOCTYPE + '<!ENTITY x SYSTEM "http://example.invalid/robot.xml">\n]>\n'
-     '<robot name="&x;"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
-    ("external DTD", None, '<?xml version="1.0"?>\n<!DOCTYPE robot SYSTEM "file:///etc/robot.dtd">\n'
-     '<robot name="probe"><link name="base"/></robot>\n', URDF_BASE, URDF_TIP, "<!DOCTYPE>", "refused"),
+    (
+        "billion laughs (entity expansion)",
+        None,
+        _DOCTYPE + '<!ENTITY a "aaaaaaaaaa">\n<!ENTITY b "&a;&a;&a;&a;&a;&a;">\n'
+        ']>\n<robot name="&b;"><link name="base"/></robot>\n',
+        URDF_BASE,
+        URDF_TIP,
+        "<!DOCTYPE>",
+        "refused",
+    ),
+    (
+        "external entity (file://)",
+        None,
+        _DOCTYPE + '<!ENTITY x SYSTEM "file:///etc/passwd">\n]>\n'
+        '<robot name="&x;"><link name="base"/></robot>\n',
+        URDF_BASE,
+        URDF_TIP,
+        "<!DOCTYPE>",
+        "refused",
+    ),
+    (
+        "external entity (http)",
+        None,
+        _DOCTYPE + '<!ENTITY x SYSTEM "http://example.invalid/robot.xml">\n]>\n'
+        '<robot name="&x;"><link name="base"/></robot>\n',
+        URDF_BASE,
+        URDF_TIP,
+        "<!DOCTYPE>",
+        "refused",
+    ),
+    (
+        "external DTD",
+        None,
+        '<?xml version="1.0"?>\n<!DOCTYPE robot SYSTEM "file:///etc/robot.dtd">\n'
+        '<robot name="probe"><link name="base"/></robot>\n',
+        URDF_BASE,
+        URDF_TIP,
+        "<!DOCTYPE>",
+        "refused",
+    ),
     ("malformed XML", "</robot>", "</robt>", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
-    ("not a robot", None, '<robot_model name="probe"><link name="base"/></robot_model>\n', URDF_BASE, URDF_TIP,
-     "<robot_model>", "root element must be <robot>"),
+    (
+        "not a robot",
+        None,
+        '<robot_model name="probe"><link name="base"/></robot_model>\n',
+        URDF_BASE,
+        URDF_TIP,
+        "<robot_model>",
+        "root element must be <robot>",
+    ),
     ("missing base link", None, None, "nowhere", URDF_TIP, "--base nowhere", "no link of that name"),
     ("missing tip link", None, None, URDF_BASE, "nowhere", "--tip nowhere", "no link of that name"),
     ("tip not below the base", None, None, "lower", "upper", "--tip upper", "is not below the base"),
-    ("a link with two parents", "</robot>", '  <joint name="extra" type="fixed"><parent link="base"/>'
-     '<child link="lower"/></joint>\n</robot>', URDF_BASE, URDF_TIP, "link 'lower'", "has two parents"),
-    ("a loop of joints", "</robot>", '  <link name="p"/><link name="r"/>\n'
-     '  <joint name="pr" type="fixed"><parent link="p"/><child link="r"/></joint>\n'
-     '  <joint name="rp" type="fixed"><parent link="r"/><child link="p"/></joint>\n</robot>',
-     URDF_BASE, URDF_TIP, "link '", "its own ancestor"),
-    ("joint to an unknown link", '<child link="lower"/>', '<child link="lowr"/>', URDF_BASE, URDF_TIP,
-     "joint 'elbow' <child>", "no link named 'lowr'"),
-    ("not finite: nan", 'xyz="0.3 0 0"', 'xyz="nan 0 0"', URDF_BASE, URDF_TIP, "joint 'elbow' <origin>", "not finite"),
-    ("not finite: inf", '<mass value="1"/>', '<mass value="inf"/>', URDF_BASE, URDF_TIP,
-     "link 'lower' <inertial> <mass>", "not finite"),
-    ("not a number", 'izz="0.005"', 'izz="0.005kg"', URDF_BASE, URDF_TIP, "link 'lower' <inertial> <inertia>",
-     "not a list of numbers"),
-    ("zero axis", '<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>', URDF_BASE, URDF_TIP, "joint 'elbow' <axis>",
-     "the axis is zero"),
-    ("floating joint in the chain", 'name="elbow" type="revolute"', 'name="elbow" type="floating"', URDF_BASE, URDF_TIP,
-     "joint 'elbow'", "floating joint cannot be part of the arm"),
-    ("planar joint in the chain", 'name="elbow" type="revolute"', 'name="elbow" type="planar"', URDF_BASE, URDF_TIP,
-     "joint 'elbow'", "planar joint cannot be part of the arm"),
-    ("mimic joint in the chain", '<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><mimic joint="shoulder"/>',
-     URDF_BASE, URDF_TIP, "joint 'elbow' <mimic>", "mimic joint cannot be part of the arm"),
-    ("unknown joint type", 'name="elbow" type="revolute"', 'name="elbow" type="ball"', URDF_BASE, URDF_TIP,
-     "joint 'elbow'", "type 'ball' is not one of"),
-    ("negative mass", '<mass value="1"/>', '<mass value="-1"/>', URDF_BASE, URDF_TIP,
-     "link 'lower' <inertial> <mass>", "negative mass"),
-    ("inertia not positive semidefinite", 'izz="0.005"', 'izz="-0.005"', URDF_BASE, URDF_TIP,
-     "joints[1].inertia", "not positive semidefinite"),
+    (
+        "a link with two parents",
+        "</robot>",
+        '  <joint name="extra" type="fixed"><parent link="base"/>' '<child link="lower"/></joint>\n</robot>',
+        URDF_BASE,
+        URDF_TIP,
+        "link 'lower'",
+        "has two parents",
+    ),
+    (
+        "a loop of joints",
+        "</robot>",
+        '  <link name="p"/><link name="r"/>\n'
+        '  <joint name="pr" type="fixed"><parent link="p"/><child link="r"/></joint>\n'
+        '  <joint name="rp" type="fixed"><parent link="r"/><child link="p"/></joint>\n</robot>',
+        URDF_BASE,
+        URDF_TIP,
+        "link '",
+        "its own ancestor",
+    ),
+    (
+        "joint to an unknown link",
+        '<child link="lower"/>',
+        '<child link="lowr"/>',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow' <child>",
+        "no link named 'lowr'",
+    ),
+    (
+        "not finite: nan",
+        'xyz="0.3 0 0"',
+        'xyz="nan 0 0"',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow' <origin>",
+        "not finite",
+    ),
+    (
+        "not finite: inf",
+        '<mass value="1"/>',
+        '<mass value="inf"/>',
+        URDF_BASE,
+        URDF_TIP,
+        "link 'lower' <inertial> <mass>",
+        "not finite",
+    ),
+    (
+        "not a number",
+        'izz="0.005"',
+        'izz="0.005kg"',
+        URDF_BASE,
+        URDF_TIP,
+        "link 'lower' <inertial> <inertia>",
+        "not a list of numbers",
+    ),
+    (
+        "zero axis",
+        '<axis xyz="0 1 0"/>',
+        '<axis xyz="0 0 0"/>',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow' <axis>",
+        "the axis is zero",
+    ),
+    (
+        "floating joint in the chain",
+        'name="elbow" type="revolute"',
+        'name="elbow" type="floating"',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow'",
+        "floating joint cannot be part of the arm",
+    ),
+    (
+        "planar joint in the chain",
+        'name="elbow" type="revolute"',
+        'name="elbow" type="planar"',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow'",
+        "planar joint cannot be part of the arm",
+    ),
+    (
+        "mimic joint in the chain",
+        '<axis xyz="0 1 0"/>',
+        '<axis xyz="0 1 0"/><mimic joint="shoulder"/>',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow' <mimic>",
+        "mimic joint cannot be part of the arm",
+    ),
+    (
+        "unknown joint type",
+        'name="elbow" type="revolute"',
+        'name="elbow" type="ball"',
+        URDF_BASE,
+        URDF_TIP,
+        "joint 'elbow'",
+        "type 'ball' is not one of",
+    ),
+    (
+        "negative mass",
+        '<mass value="1"/>',
+        '<mass value="-1"/>',
+        URDF_BASE,
+        URDF_TIP,
+        "link 'lower' <inertial> <mass>",
+        "negative mass",
+    ),
+    (
+        "inertia not positive semidefinite",
+        'izz="0.005"',
+        'izz="-0.005"',
+        URDF_BASE,
+        URDF_TIP,
+        "joints[1].inertia",
+        "not positive semidefinite",
+    ),
     ("binary garbage", None, "\udcff\udcfe", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
 ]
 
@@ -207,9 +468,16 @@ def _functions(spec: dict, nb: int) -> list[dict]:
                 offset += a["size"]
             args.append(a)
         names = {a["name"] for a in args}
-        out.append({"name": f["name"], "args": args, "total_in": max(offset, 1),
-                    "batch": any(a["kind"] == "size" for a in args),
-                    "has_formulation": "formulation" in names, "has_s": "S" in names})
+        out.append(
+            {
+                "name": f["name"],
+                "args": args,
+                "total_in": max(offset, 1),
+                "batch": any(a["kind"] == "size" for a in args),
+                "has_formulation": "formulation" in names,
+                "has_s": "S" in names,
+            }
+        )
     return out
 
 
@@ -231,8 +499,18 @@ def check_source(folder: Path, arm: armfile.Arm, n_cases: int = 4) -> str:
     used = {a["source"] for f in _functions(spec, 3) for a in f["args"] if "source" in a}
     single = spec["real"] == "float"
     inputs = {a: [[hex_literal(v, single) for v in np.ravel(c[a])] for c in chosen] for a in sorted(used)}
-    return environment(TEMPLATES).get_template("check.c.jinja").render(m=spec, P=spec["name"], U=spec["name"].upper(),
-                                                        cases=chosen, inputs=inputs, functions=_functions(spec, 3))
+    return (
+        environment(TEMPLATES)
+        .get_template("check.c.jinja")
+        .render(
+            m=spec,
+            P=spec["name"],
+            U=spec["name"].upper(),
+            cases=chosen,
+            inputs=inputs,
+            functions=_functions(spec, 3),
+        )
+    )
 
 
 def fuzz_source(folder: Path, function: str) -> str:
@@ -245,8 +523,13 @@ def _run(command, **kw):
     return subprocess.run(command, capture_output=True, text=True, **kw)
 
 
-FAULTS = {"nan_with_ok": "non-finite output with status OK", "partial_output": "non-zero output with an error status",
-          "outside": "wrote outside", "wrong_status": "wrong status", "null": "NULL not refused"}
+FAULTS = {
+    "nan_with_ok": "non-finite output with status OK",
+    "partial_output": "non-zero output with an error status",
+    "outside": "wrote outside",
+    "wrong_status": "wrong status",
+    "null": "NULL not refused",
+}
 
 
 def run_checks(folder: Path, arm: armfile.Arm, mode: str, defines: tuple[str, ...] = ()) -> dict:
@@ -258,22 +541,58 @@ def run_checks(folder: Path, arm: armfile.Arm, mode: str, defines: tuple[str, ..
     with tempfile.TemporaryDirectory() as tmp:
         source, exe = Path(tmp) / "check.c", Path(tmp) / "check"
         source.write_text(check_source(folder, arm))
-        flags = (["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
-                 if mode == "sanitizers" else ["-O1", "-g"])
-        built = _run(["gcc", "-std=c99", "-Wall", *flags, *defines, f"-I{folder}", str(source), str(folder / f"{name}.c"),
-                      "-lm", "-o", str(exe)])
+        flags = (
+            [
+                "-O1",
+                "-g",
+                "-fsanitize=address,undefined",
+                "-fno-sanitize-recover=all",
+                "-fno-omit-frame-pointer",
+            ]
+            if mode == "sanitizers"
+            else ["-O1", "-g"]
+        )
+        built = _run(
+            [
+                "gcc",
+                "-std=c99",
+                "-Wall",
+                *flags,
+                *defines,
+                f"-I{folder}",
+                str(source),
+                str(folder / f"{name}.c"),
+                "-lm",
+                "-o",
+                str(exe),
+            ]
+        )
         if built.returncode != 0:
             raise RuntimeError(built.stderr)
-        command = [str(exe)] if mode == "sanitizers" else [
-            "valgrind", "--tool=memcheck", "--error-exitcode=3", "--leak-check=full", "--track-origins=yes", str(exe)]
+        command = (
+            [str(exe)]
+            if mode == "sanitizers"
+            else [
+                "valgrind",
+                "--tool=memcheck",
+                "--error-exitcode=3",
+                "--leak-check=full",
+                "--track-origins=yes",
+                str(exe),
+            ]
+        )
         ran = _run(command, timeout=1800)
     summary = re.search(r"(\d+) calls, (\d+) failures", ran.stdout)
     errors = re.search(r"ERROR SUMMARY: (\d+) errors", ran.stderr)
     fails = [line for line in ran.stdout.splitlines() if line.startswith("FAIL")]
-    return {"returncode": ran.returncode, "calls": int(summary[1]) if summary else 0,
-            **{kind: sum(text in line for line in fails) for kind, text in FAULTS.items()},
-            "failures": int(summary[2]) if summary else -1, "reports": int(errors[1]) if errors else None,
-            "output": (ran.stdout + ran.stderr)[-3000:]}
+    return {
+        "returncode": ran.returncode,
+        "calls": int(summary[1]) if summary else 0,
+        **{kind: sum(text in line for line in fails) for kind, text in FAULTS.items()},
+        "failures": int(summary[2]) if summary else -1,
+        "reports": int(errors[1]) if errors else None,
+        "output": (ran.stdout + ran.stderr)[-3000:],
+    }
 
 
 FUZZ_FLAGS = ["-std=c99", "-O1", "-g", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all"]
@@ -283,8 +602,18 @@ def _fuzz_library(folder: Path, name: str, workdir: Path) -> Path:
     """The library compiled once per folder with the fuzzing sanitizers."""
     obj = workdir / f"{name}.fuzz.o"
     if not obj.exists():
-        built = _run(["clang", *FUZZ_FLAGS[:-2], "-fsanitize=fuzzer-no-link,address,undefined",
-                      "-fno-sanitize-recover=all", "-c", str(folder / f"{name}.c"), "-o", str(obj)])
+        built = _run(
+            [
+                "clang",
+                *FUZZ_FLAGS[:-2],
+                "-fsanitize=fuzzer-no-link,address,undefined",
+                "-fno-sanitize-recover=all",
+                "-c",
+                str(folder / f"{name}.c"),
+                "-o",
+                str(obj),
+            ]
+        )
         if built.returncode != 0:
             raise RuntimeError(built.stderr)
     return obj
@@ -298,18 +627,35 @@ def run_fuzz(folder: Path, function: str, seconds: float, workdir: Path) -> dict
     target = workdir / f"fuzz_{name}_{function}"
     source = target.with_suffix(".c")
     source.write_text(fuzz_source(folder, function))
-    built = _run(["clang", *FUZZ_FLAGS, f"-I{folder}", str(source), str(_fuzz_library(folder, name, workdir)),
-                  "-lm", "-o", str(target)])
+    built = _run(
+        [
+            "clang",
+            *FUZZ_FLAGS,
+            f"-I{folder}",
+            str(source),
+            str(_fuzz_library(folder, name, workdir)),
+            "-lm",
+            "-o",
+            str(target),
+        ]
+    )
     if built.returncode != 0:
         raise RuntimeError(built.stderr)
     corpus = workdir / f"corpus_{name}_{function}"
     corpus.mkdir(exist_ok=True)
     whole = max(1, int(round(seconds)))  # libFuzzer takes whole seconds
-    ran = _run([str(target), f"-max_total_time={whole}", "-print_final_stats=1", str(corpus)],
-               timeout=whole + 120, cwd=workdir)
+    ran = _run(
+        [str(target), f"-max_total_time={whole}", "-print_final_stats=1", str(corpus)],
+        timeout=whole + 120,
+        cwd=workdir,
+    )
     executions = re.search(r"stat::number_of_executed_units:\s*(\d+)", ran.stderr)
-    return {"function": function, "returncode": ran.returncode, "executions": int(executions[1]) if executions else 0,
-            "output": ran.stderr[-2000:] if ran.returncode else ""}
+    return {
+        "function": function,
+        "returncode": ran.returncode,
+        "executions": int(executions[1]) if executions else 0,
+        "output": ran.stderr[-2000:] if ran.returncode else "",
+    }
 
 
 def missing_tools() -> list[str]:
@@ -334,8 +680,10 @@ def _bad_urdfs(workdir: Path, progress) -> bool:
         else:
             progress(f"  bad URDF '{what}': ACCEPTED")
     path.unlink()
-    progress(f"URDF files: {len(BAD_URDF_FILES)} hostile or malformed files tried, {rejected} rejected with the "
-             "expected message")
+    progress(
+        f"URDF files: {len(BAD_URDF_FILES)} hostile or malformed files tried, {rejected} rejected with the "
+        "expected message"
+    )
     return rejected == len(BAD_URDF_FILES)
 
 
@@ -354,7 +702,10 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
         else:
             progress(f"  bad arm file '{what}': ACCEPTED")
         ok = False
-    progress(f"arm files: {len(BAD_ARM_FILES)} malformed files tried, {rejected} rejected with the expected message")
+    progress(
+        f"arm files: {len(BAD_ARM_FILES)} malformed files tried, {rejected} rejected with the expected "
+        "message"
+    )
     ok &= _bad_urdfs(workdir, progress)
     workdir.mkdir(parents=True, exist_ok=True)
     for path in arms:
@@ -363,18 +714,26 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
         for mode in ("sanitizers", "valgrind"):
             r = run_checks(folder, arm, mode)
             reports = "" if r["reports"] is None else f", valgrind errors {r['reports']}"
-            progress(f"{arm.name}: fault checks under {mode}: {r['calls']} calls, {r['failures']} failures "
-                     f"({r['nan_with_ok']} NaN with OK, {r['partial_output']} partial outputs, {r['outside']} writes "
-                     f"outside an output), exit {r['returncode']}{reports}")
+            progress(
+                f"{arm.name}: fault checks under {mode}: {r['calls']} calls, {r['failures']} failures "
+                f"({r['nan_with_ok']} NaN with OK, {r['partial_output']} partial outputs, {r['outside']} "
+                "writes "
+                f"outside an output), exit {r['returncode']}{reports}"
+            )
             ok &= r["returncode"] == 0 and r["failures"] == 0 and r["reports"] in (None, 0)
         total, crashes = 0, 0
         for f in read_manifest(folder)["functions"]:
             r = run_fuzz(folder, f["name"], fuzz_seconds, workdir)
             total += r["executions"]
             crashes += r["returncode"] != 0
-            progress(f"  fuzz {arm.name}_{f['name']}: {r['executions']} executions"
-                     + ("" if r["returncode"] == 0 else f", CRASH:\n{r['output']}"))
-        progress(f"{arm.name}: fuzzing: {total} executions, {crashes} crashes (a crash is any sanitizer report, "
-                 "a non-finite output with status OK, a non-zero output with an error, or a write outside an output)")
+            progress(
+                f"  fuzz {arm.name}_{f['name']}: {r['executions']} executions"
+                + ("" if r["returncode"] == 0 else f", CRASH:\n{r['output']}")
+            )
+        progress(
+            f"{arm.name}: fuzzing: {total} executions, {crashes} crashes (a crash is any sanitizer report, "
+            "a non-finite output with status OK, a non-zero output with an error, or a write outside an "
+            "output)"
+        )
         ok &= crashes == 0
     return ok

@@ -4,8 +4,8 @@ configurations, simulated with the generated library itself.
 A 1 kHz controller with a zero-order hold: every 1 ms the library's ``hybrid_step`` (S = I,
 every task row position-controlled, f = f_des = 0) gives tau, plus ``null_space`` holding the
 start posture for a redundant arm (without it the Panda's self-motion drifts freely), ``hold``
-replaces it if the step fails, ``saturate`` clamps it to the arm file's effort limits, and the arm's ``forward_dynamics``
-is integrated over the millisecond by 4 RK4 steps. The scenarios:
+replaces it if the step fails, ``saturate`` clamps it to the arm file's effort limits, and the
+arm's ``forward_dynamics`` is integrated over the millisecond by 4 RK4 steps. The scenarios:
 
 - ``puma560``: a straight line, orientation held, through a pose 0.01 rad from the wrist
   singularity (q5 = 0, joints 4 and 6 aligned), along the task direction the arm cannot
@@ -18,6 +18,7 @@ joint error of the pose error), largest position and orientation tracking error,
 with at least one joint clamped, and sigma_min of J over time. The null-space demo runs the
 Panda holding a pose from a 0.05 rad/s self-motion, with and without ``null_space``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -57,13 +58,28 @@ class Scenario:
 
 
 SCENARIOS = {
-    "puma560": Scenario("puma560", "straight line at 0.05 m/s, orientation held, through a pose 0.01 rad from the "
-                        "wrist singularity (q5 = 0, joints 4 and 6 aligned)", (0.3, 0.7, -1.2, 0.4, 0.01, 0.5),
-                        "weak", 0.05, 2.0, 20.0),
-    "panda": Scenario("panda", "target moving radially outward from the ready pose at 0.1 m/s for 0.32 m, "
-                      "orientation held: 1.5 cm past the reach of the stretched elbow (q4 -> 0)",
-                      (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785), "radial", 0.1, 5.0, 20.0, travel=0.32,
-                      shoulder=(0.0, 0.0, 0.333)),
+    "puma560": Scenario(
+        "puma560",
+        "straight line at 0.05 m/s, orientation held, through a pose 0.01 rad from the "
+        "wrist singularity (q5 = 0, joints 4 and 6 aligned)",
+        (0.3, 0.7, -1.2, 0.4, 0.01, 0.5),
+        "weak",
+        0.05,
+        2.0,
+        20.0,
+    ),
+    "panda": Scenario(
+        "panda",
+        "target moving radially outward from the ready pose at 0.1 m/s for 0.32 m, "
+        "orientation held: 1.5 cm past the reach of the stretched elbow (q4 -> 0)",
+        (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
+        "radial",
+        0.1,
+        5.0,
+        20.0,
+        travel=0.32,
+        shoulder=(0.0, 0.0, 0.333),
+    ),
 }
 
 
@@ -145,8 +161,16 @@ def simulate(arm: Arm, lib: Library, scenario: Scenario, formulation: str) -> Ru
         xe = lib.pose_error(q, T_des)
         theta = lib.joint_error(q, S, xe, formulation)
         sigma = np.linalg.svd(lib.jacobian(q), compute_uv=False)[-1]
-        rows.append((np.max(np.abs(tau)), np.max(np.abs(theta)), np.linalg.norm(xe[:3]),
-                     np.linalg.norm(xe[3:]), clamped, sigma))
+        rows.append(
+            (
+                np.max(np.abs(tau)),
+                np.max(np.abs(theta)),
+                np.linalg.norm(xe[:3]),
+                np.linalg.norm(xe[3:]),
+                clamped,
+                sigma,
+            )
+        )
         try:
             q, qd = _advance(lib, q, qd, applied)
         except HybridgenError as exc:
@@ -178,13 +202,18 @@ def _advance(lib: Library, q, qd, tau):
 
 
 def summary(arm: Arm, run: Run) -> dict:
-    return {"peak_tau": float(np.max(run.tau_peak)), "peak_theta_es": float(np.max(run.theta_peak)),
-            "max_position_error_mm": 1e3 * float(np.max(run.position_error)),
-            "max_orientation_error_deg": float(np.rad2deg(np.max(run.orientation_error))),
-            "final_position_error_mm": 1e3 * float(run.position_error[-1]),
-            "saturated_s": float(np.sum(run.clamped > 0) * PERIOD),
-            "has_effort_limits": any(j.effort is not None for j in arm.joints),
-            "min_sigma": float(np.min(run.sigma_min)), "held_periods": run.held, "stopped": run.stopped}
+    return {
+        "peak_tau": float(np.max(run.tau_peak)),
+        "peak_theta_es": float(np.max(run.theta_peak)),
+        "max_position_error_mm": 1e3 * float(np.max(run.position_error)),
+        "max_orientation_error_deg": float(np.rad2deg(np.max(run.orientation_error))),
+        "final_position_error_mm": 1e3 * float(run.position_error[-1]),
+        "saturated_s": float(np.sum(run.clamped > 0) * PERIOD),
+        "has_effort_limits": any(j.effort is not None for j in arm.joints),
+        "min_sigma": float(np.min(run.sigma_min)),
+        "held_periods": run.held,
+        "stopped": run.stopped,
+    }
 
 
 def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, duration: float = 2.0) -> dict:
@@ -211,10 +240,17 @@ def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, d
 def run(arm: Arm, lib: Library) -> dict:
     scenario = SCENARIOS[arm.name]
     runs = {f: simulate(arm, lib, scenario, f) for f in FORMULATIONS}
-    result = {"arm": arm.name, "scenario": scenario.what, "damping": lib.manifest["damping"],
-              "kp": gains(lib, scenario)[0].tolist(), "kv": gains(lib, scenario)[1].tolist(),
-              "bandwidth": scenario.bandwidth, "duration": scenario.duration,
-              "summary": {f: summary(arm, r) for f, r in runs.items()}, "runs": runs}
+    result = {
+        "arm": arm.name,
+        "scenario": scenario.what,
+        "damping": lib.manifest["damping"],
+        "kp": gains(lib, scenario)[0].tolist(),
+        "kv": gains(lib, scenario)[1].tolist(),
+        "bandwidth": scenario.bandwidth,
+        "duration": scenario.duration,
+        "summary": {f: summary(arm, r) for f, r in runs.items()},
+        "runs": runs,
+    }
     if arm.nq > arm.nt:
         result["self_motion"] = self_motion(arm, lib)
     return result
@@ -222,29 +258,39 @@ def run(arm: Arm, lib: Library) -> dict:
 
 def table(result: dict) -> str:
     limited = result["summary"]["min_norm"]["has_effort_limits"]
-    lines = ["| formulation | peak abs(tau) (N m) | peak abs(theta_es) (rad) | max position error (mm) | "
-             "max orientation error (deg) | final position error (mm) | time in saturation (s) | smallest sigma of J |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| formulation | peak abs(tau) (N m) | peak abs(theta_es) (rad) | max position error (mm) | "
+        "max orientation error (deg) | final position error (mm) | time in saturation (s) | smallest sigma "
+        "of J |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for f, s in result["summary"].items():
         saturation = f"{s['saturated_s']:.3f}" if limited else "n/a (no effort limits)"
-        lines.append(f"| {f} | {s['peak_tau']:.4g} | {s['peak_theta_es']:.4g} | {s['max_position_error_mm']:.3g} | "
-                     f"{s['max_orientation_error_deg']:.3g} | {s['final_position_error_mm']:.3g} | {saturation} | "
-                     f"{s['min_sigma']:.3g} |" + (f" stopped: {s['stopped']}" if s["stopped"] else ""))
+        lines.append(
+            f"| {f} | {s['peak_tau']:.4g} | {s['peak_theta_es']:.4g} | {s['max_position_error_mm']:.3g} | "
+            f"{s['max_orientation_error_deg']:.3g} | {s['final_position_error_mm']:.3g} | {saturation} | "
+            f"{s['min_sigma']:.3g} |" + (f" stopped: {s['stopped']}" if s["stopped"] else "")
+        )
     return "\n".join(lines)
 
 
 def report(result: dict) -> str:
     d = result["damping"]
     kp, kv = (", ".join(f"{g:.3g}" for g in result[k]) for k in ("kp", "kv"))
-    text = (f"# Safety near singularities: {result['arm']}\n\n{result['scenario']}; S = I, kp = [{kp}], "
-            f"kv = [{kv}] ({result['bandwidth']} rad/s per joint), {result['duration']} s at 1 kHz, "
-            f"DAMPED with lambda_max = "
-            f"{d['lambda_max']}, threshold = {d['threshold']}.\n\n" + table(result) + "\n")
+    text = (
+        f"# Safety near singularities: {result['arm']}\n\n{result['scenario']}; S = I, kp = [{kp}], "
+        f"kv = [{kv}] ({result['bandwidth']} rad/s per joint), {result['duration']} s at 1 kHz, "
+        f"DAMPED with lambda_max = "
+        f"{d['lambda_max']}, threshold = {d['threshold']}.\n\n" + table(result) + "\n"
+    )
     if "self_motion" in result:
         m = result["self_motion"]
-        text += (f"\nSelf-motion: holding a pose from a {m['initial']} rad/s null-space velocity, |N qd| after "
-                 f"{m['duration']} s is {m['without']:.3g} rad/s without null_space and {m['with']:.3g} rad/s with "
-                 f"null_space (kr = 0, kn = {m['kn']}).\n")
+        text += (
+            f"\nSelf-motion: holding a pose from a {m['initial']} rad/s null-space velocity, |N qd| after "
+            f"{m['duration']} s is {m['without']:.3g} rad/s without null_space and {m['with']:.3g} rad/s "
+            "with "
+            f"null_space (kr = 0, kn = {m['kn']}).\n"
+        )
     return text
 
 
@@ -263,8 +309,15 @@ def figure(result: dict, path: Path) -> Path:
         axes[2].plot(r.t, np.rad2deg(r.orientation_error), style, alpha=0.6, label=f"{f}, orientation (deg)")
         axes[3].semilogy(r.t, r.sigma_min, style, label=f)
     axes[3].axhline(result["damping"]["threshold"], color="gray", lw=0.5, label="damping threshold")
-    for ax, title in zip(axes, ("peak |tau| commanded (N m)", "peak |theta_es| (rad)", "tracking error",
-                                "smallest singular value of J")):
+    for ax, title in zip(
+        axes,
+        (
+            "peak |tau| commanded (N m)",
+            "peak |theta_es| (rad)",
+            "tracking error",
+            "smallest singular value of J",
+        ),
+    ):
         ax.set(xlabel="t (s)", title=title)
         ax.legend(fontsize=7)
     fig.suptitle(f"{result['arm']}: {result['scenario']}", fontsize=10)

@@ -10,6 +10,7 @@ batch entry points (one ctypes call per chunk; ctypes releases the GIL, so chunk
 every core): a configuration is locally unstable when ``margin`` > 0, and violates eq. 13
 when lo < -CONDITION_TOL or hi > 1 + CONDITION_TOL.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -52,15 +53,23 @@ def evaluate(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str) -> Verdi
     tol = lib.manifest["numerics"]["condition_tol"]
     parts = []
     for i in range(0, len(qs), CHUNK):
-        _, _, _, margin, status = lib.poles_batch(qs[i:i + CHUNK], S, kp, kv, formulation)
-        lo, hi, status2 = lib.sufficient_condition_batch(qs[i:i + CHUNK], S, formulation)
+        _, _, _, margin, status = lib.poles_batch(qs[i : i + CHUNK], S, kp, kv, formulation)
+        lo, hi, status2 = lib.sufficient_condition_batch(qs[i : i + CHUNK], S, formulation)
         failed = (status != 0) | (status2 != 0)
         parts.append(((margin > 0) & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed))
     return Verdicts(*(np.concatenate([p[k] for p in parts]) for k in range(3)))
 
 
-def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: int | None = None,
-        progress=sys.stderr) -> dict:
+def run(
+    arm: Arm,
+    lib: Library,
+    samples: int,
+    kp,
+    kv,
+    seed: int = 0,
+    workers: int | None = None,
+    progress=sys.stderr,
+) -> dict:
     selections = diagonal_selections(arm)
     per_selection = -(-samples // len(selections))
     qs = sample_q(arm, np.random.default_rng(seed), per_selection)
@@ -68,14 +77,22 @@ def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: in
     verdicts, start = {}, time.perf_counter()
     # ctypes releases the GIL during each call, so the tasks run on every core.
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        futures = {pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
-                   for name, S, formulation in tasks}
+        futures = {
+            pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
+            for name, S, formulation in tasks
+        }
         for done, future in enumerate(as_completed(futures), 1):
             verdicts[futures[future]] = future.result()
             if progress is not None:
                 bar = "#" * (30 * done // len(tasks))
-                print(f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} configurations, "
-                      f"{time.perf_counter() - start:.1f} s", end="", file=progress, flush=True)
+                print(
+                    f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} "
+                    "configurations, "
+                    f"{time.perf_counter() - start:.1f} s",
+                    end="",
+                    file=progress,
+                    flush=True,
+                )
     if progress is not None:
         print(file=progress)
     rows = []
@@ -83,14 +100,27 @@ def run(arm: Arm, lib: Library, samples: int, kp, kv, seed: int = 0, workers: in
         row = {"selection": name}
         for formulation in FORMULATIONS:
             v = verdicts[(name, formulation)]
-            row.update({f"{formulation}_unstable": float(v.unstable.mean()),
-                        f"{formulation}_violates": float(v.violates.mean()),
-                        f"{formulation}_failed": float(v.failed.mean())})
+            row.update(
+                {
+                    f"{formulation}_unstable": float(v.unstable.mean()),
+                    f"{formulation}_violates": float(v.violates.mean()),
+                    f"{formulation}_failed": float(v.failed.mean()),
+                }
+            )
         rows.append(row)
-    return {"arm": arm.name, "samples": samples, "evaluated": per_selection * len(selections),
-            "configurations_per_selection": per_selection, "seed": seed,
-            "kp": [float(v) for v in kp], "kv": [float(v) for v in kv], "seconds": time.perf_counter() - start, "rows": rows, "qs": qs,
-            "verdicts": verdicts}
+    return {
+        "arm": arm.name,
+        "samples": samples,
+        "evaluated": per_selection * len(selections),
+        "configurations_per_selection": per_selection,
+        "seed": seed,
+        "kp": [float(v) for v in kp],
+        "kv": [float(v) for v in kv],
+        "seconds": time.perf_counter() - start,
+        "rows": rows,
+        "qs": qs,
+        "verdicts": verdicts,
+    }
 
 
 def heading(arm: Arm, result: dict) -> str:
@@ -98,21 +128,27 @@ def heading(arm: Arm, result: dict) -> str:
     n, per = len(result["rows"]), result["configurations_per_selection"]
     counted = f"{result['evaluated']} samples ({n} selection matrices x {per} configurations)"
     if result["evaluated"] != result["samples"]:
-        counted += (f"; {result['samples']} requested, rounded up so that every selection matrix is "
-                    "evaluated on the same configurations")
+        counted += (
+            f"; {result['samples']} requested, rounded up so that every selection matrix is "
+            "evaluated on the same configurations"
+        )
     return f"# Stability of {arm.name}: {counted}, kp = {result['kp']}, kv = {result['kv']}"
 
 
 def table(result: dict) -> str:
-    head = ("| position-controlled rows | original: unstable | original: violates eq. 13 | "
-            "min-norm: unstable | min-norm: violates eq. 13 | damped: unstable | damped: violates eq. 13 | "
-            "failed (original / min-norm / damped) |")
+    head = (
+        "| position-controlled rows | original: unstable | original: violates eq. 13 | "
+        "min-norm: unstable | min-norm: violates eq. 13 | damped: unstable | damped: violates eq. 13 | "
+        "failed (original / min-norm / damped) |"
+    )
     lines = [head, "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
-        lines.append(f"| {r['selection']} | {r['original_unstable']:.2%} | {r['original_violates']:.2%} | "
-                     f"{r['min_norm_unstable']:.2%} | {r['min_norm_violates']:.2%} | "
-                     f"{r['damped_unstable']:.2%} | {r['damped_violates']:.2%} | "
-                     f"{r['original_failed']:.2%} / {r['min_norm_failed']:.2%} / {r['damped_failed']:.2%} |")
+        lines.append(
+            f"| {r['selection']} | {r['original_unstable']:.2%} | {r['original_violates']:.2%} | "
+            f"{r['min_norm_unstable']:.2%} | {r['min_norm_violates']:.2%} | "
+            f"{r['damped_unstable']:.2%} | {r['damped_violates']:.2%} | "
+            f"{r['original_failed']:.2%} / {r['min_norm_failed']:.2%} / {r['damped_failed']:.2%} |"
+        )
     return "\n".join(lines)
 
 
@@ -126,15 +162,22 @@ def figure(arm: Arm, result: dict, path: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     names = [r["selection"] for r in result["rows"]]
-    fig, axes = plt.subplots(len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 3.1 * len(FORMULATIONS)),
-                             squeeze=False)
-    x, y = (result["qs"][:, 0], result["qs"][:, 1]) if arm.nq == 2 else (result["qs"][:, 1], result["qs"][:, 2])
+    fig, axes = plt.subplots(
+        len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 3.1 * len(FORMULATIONS)), squeeze=False
+    )
+    x, y = (
+        (result["qs"][:, 0], result["qs"][:, 1]) if arm.nq == 2 else (result["qs"][:, 1], result["qs"][:, 2])
+    )
     for row, formulation in enumerate(FORMULATIONS):
         for col, name in enumerate(names):
             v, ax = result["verdicts"][(name, formulation)], axes[row, col]
             ok = ~(v.unstable | v.violates | v.failed)
-            for mask, color, text in ((ok, "0.85", "stable, eq. 13 holds"), (v.violates & ~v.unstable, "tab:orange",
-                                      "violates eq. 13"), (v.unstable, "tab:red", "unstable"), (v.failed, "k", "singular")):
+            for mask, color, text in (
+                (ok, "0.85", "stable, eq. 13 holds"),
+                (v.violates & ~v.unstable, "tab:orange", "violates eq. 13"),
+                (v.unstable, "tab:red", "unstable"),
+                (v.failed, "k", "singular"),
+            ):
                 ax.plot(np.rad2deg(x[mask]), np.rad2deg(y[mask]), ".", ms=1.5, color=color, label=text)
             ax.set_title(f"{formulation}, S: {name}", fontsize=9)
             ax.set_xlabel("q1 (deg)" if arm.nq == 2 else "q2 (deg)")

@@ -17,6 +17,7 @@ every defect of the file is an :class:`~hybridgen.armfile.ArmFileError` naming t
 and the element. The arm is built by writing the equivalent arm file and loading it, so
 ``hybridgen import`` output and ``hybridgen codegen ROBOT.urdf`` give the same model.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -78,8 +79,11 @@ class _Robot:
         for element in root.findall("joint"):
             joint = self.joint(element)
             if joint.child in self.parent_joint:
-                self.fail(f"link '{joint.child}'", f"has two parents (joints '{self.parent_joint[joint.child].name}' "
-                          f"and '{joint.name}'); a URDF is a tree")
+                self.fail(
+                    f"link '{joint.child}'",
+                    f"has two parents (joints '{self.parent_joint[joint.child].name}' "
+                    f"and '{joint.name}'); a URDF is a tree",
+                )
             self.parent_joint[joint.child] = joint
             self.children[joint.parent].append(joint)
         self.check_no_loop()
@@ -101,13 +105,13 @@ class _Robot:
             return np.array(default, dtype=float)
         parts = text.split()
         if len(parts) != n:
-            self.fail(where, f"{name}=\"{text}\": expected {n} numbers")
+            self.fail(where, f'{name}="{text}": expected {n} numbers')
         try:
             values = np.array([float(p) for p in parts])
         except ValueError:
-            self.fail(where, f"{name}=\"{text}\" is not a list of numbers")
+            self.fail(where, f'{name}="{text}" is not a list of numbers')
         if not np.all(np.isfinite(values)):
-            self.fail(where, f"{name}=\"{text}\" is not finite")
+            self.fail(where, f'{name}="{text}" is not finite')
         return values
 
     def origin(self, parent: Element, where: str) -> np.ndarray:
@@ -162,8 +166,11 @@ class _Robot:
         for role, link in (("--base", base), ("--tip", tip)):
             if link not in self.links:
                 close = sorted(self.links)[:20]
-                self.fail(f"{role} {link}", f"no link of that name (links: {', '.join(close)}"
-                          f"{', ...' if len(self.links) > 20 else ''})")
+                self.fail(
+                    f"{role} {link}",
+                    f"no link of that name (links: {', '.join(close)}"
+                    f"{', ...' if len(self.links) > 20 else ''})",
+                )
         joints, link = [], tip
         while link != base:
             if link not in self.parent_joint:
@@ -180,14 +187,18 @@ class _Robot:
             return None
         where = f"link '{link}' <inertial>"
         mass_tag = element.find("mass")
-        mass = float(self.numbers(mass_tag, "value", 1, f"{where} <mass>")[0]) if mass_tag is not None else 0.0
+        mass = (
+            float(self.numbers(mass_tag, "value", 1, f"{where} <mass>")[0]) if mass_tag is not None else 0.0
+        )
         if mass < 0:
             self.fail(f"{where} <mass>", f"negative mass {mass}")
         frame = self.origin(element, where)
         tag = element.find("inertia")
         names = ("ixx", "iyy", "izz", "ixy", "iyz", "ixz")
-        xx, yy, zz, xy, yz, xz = (float(self.numbers(tag, n, 1, f"{where} <inertia>", (0.0,))[0]) if tag is not None
-                                  else 0.0 for n in names)
+        xx, yy, zz, xy, yz, xz = (
+            float(self.numbers(tag, n, 1, f"{where} <inertia>", (0.0,))[0]) if tag is not None else 0.0
+            for n in names
+        )
         tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
         rotation = frame[:3, :3]
         return _Inertial(mass, frame[:3, 3], rotation @ tensor @ rotation.T)
@@ -263,15 +274,20 @@ def _read(path: Path) -> Element:
     try:
         return safe_xml.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except DefusedXmlException as exc:
-        raise armfile.ArmFileError(file, "<!DOCTYPE>", f"refused: {type(exc).__name__} (DTDs, entities and "
-                                   "external references are not allowed in a URDF read by hybridgen)") from exc
+        raise armfile.ArmFileError(
+            file,
+            "<!DOCTYPE>",
+            f"refused: {type(exc).__name__} (DTDs, entities and "
+            "external references are not allowed in a URDF read by hybridgen)",
+        ) from exc
     except ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
         raise armfile.ArmFileError(file, "", f"not well-formed XML: {exc}", line) from exc
 
 
-def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None,
-                name: str | None = None) -> tuple[str, list[str]]:
+def to_arm_file(
+    path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None, name: str | None = None
+) -> tuple[str, list[str]]:
     """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF."""
     path = Path(path)
     robot = _Robot(str(path), _read(path))
@@ -283,16 +299,24 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
     chain = robot.chain(base, tip)
     for joint in chain:
         if joint.type in ("floating", "planar"):
-            robot.fail(f"joint '{joint.name}'", f"a {joint.type} joint cannot be part of the arm (only revolute, "
-                       "continuous, prismatic and fixed joints between base and tip)")
+            robot.fail(
+                f"joint '{joint.name}'",
+                f"a {joint.type} joint cannot be part of the arm (only revolute, "
+                "continuous, prismatic and fixed joints between base and tip)",
+            )
         if joint.element.find("mimic") is not None:
-            robot.fail(f"joint '{joint.name}' <mimic>", "a mimic joint cannot be part of the arm (its motion is "
-                       "another joint's)")
+            robot.fail(
+                f"joint '{joint.name}' <mimic>",
+                "a mimic joint cannot be part of the arm (its motion is " "another joint's)",
+            )
     movable = [j for j in chain if j.type in MOVABLE]
     if not movable:
         robot.fail(f"--tip {tip}", f"no revolute, continuous or prismatic joint between '{base}' and '{tip}'")
     if len(movable) > armfile.MAX_JOINTS:
-        robot.fail(f"--tip {tip}", f"{len(movable)} joints between base and tip; an arm has at most {armfile.MAX_JOINTS}")
+        robot.fail(
+            f"--tip {tip}",
+            f"{len(movable)} joints between base and tip; an arm has at most {armfile.MAX_JOINTS}",
+        )
     on_chain = {base} | {j.child for j in chain}
 
     def body(link: str, until: _Joint | None) -> list[tuple[np.ndarray, str]]:
@@ -306,8 +330,11 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
                 if child is until or (child.child in on_chain and child.type in MOVABLE):
                     continue
                 if child.child not in on_chain and child.type != "fixed":
-                    warn(f"joint '{child.name}'", f"{child.type} joint off the chain, held at zero; link "
-                         f"'{child.child}' lumped into the body of link '{link}'")
+                    warn(
+                        f"joint '{child.name}'",
+                        f"{child.type} joint off the chain, held at zero; link "
+                        f"'{child.child}' lumped into the body of link '{link}'",
+                    )
                 stack.append((placement @ child.origin, child.child))
         return out
 
@@ -318,7 +345,7 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
             fixed = fixed @ joint.origin
             continue
         origin, fixed = fixed @ joint.origin, np.eye(4)
-        following = chain[chain.index(joint) + 1:]
+        following = chain[chain.index(joint) + 1 :]
         until = next((j for j in following if j.type in MOVABLE), None)
         parts = []
         for placement, link in body(joint.child, until):
@@ -331,7 +358,7 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
         joints_yaml.append(_joint_yaml(robot, joint, origin, lumped))
     # tool: the fixed joints after the last movable one, up to the tip
     tool = np.eye(4)
-    for joint in chain[chain.index(movable[-1]) + 1:]:
+    for joint in chain[chain.index(movable[-1]) + 1 :]:
         tool = tool @ joint.origin
     task = tuple(task) if task else armfile.TASK_ROWS
     for row in task:
@@ -341,12 +368,20 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
     if not armfile.valid_name(name):
         robot.fail("--name", f"{name!r} is not a valid C identifier (or is a keyword)")
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
-    header = [f"# Imported by hybridgen {__version__} from {_text(path.name)} (robot {_text(robot.name)}, "
-              f"sha256 {sha[:16]}...),",
-              f"# chain {_text(base)} -> {_text(tip)}. Gravity is -9.81 m/s^2 along z of the base link.",
-              "# Each joint's origin has the fixed joints before it folded in; its inertials are its",
-              "# child link's with every rigidly attached link lumped in (link frame, about the centre of mass)."]
-    lines = [*header, f"name: {name}", "convention: urdf", f"gravity: {_vec(GRAVITY)}", f"task: [{', '.join(task)}]"]
+    header = [
+        f"# Imported by hybridgen {__version__} from {_text(path.name)} (robot {_text(robot.name)}, "
+        f"sha256 {sha[:16]}...),",
+        f"# chain {_text(base)} -> {_text(tip)}. Gravity is -9.81 m/s^2 along z of the base link.",
+        "# Each joint's origin has the fixed joints before it folded in; its inertials are its",
+        "# child link's with every rigidly attached link lumped in (link frame, about the centre of mass).",
+    ]
+    lines = [
+        *header,
+        f"name: {name}",
+        "convention: urdf",
+        f"gravity: {_vec(GRAVITY)}",
+        f"task: [{', '.join(task)}]",
+    ]
     if not np.allclose(tool, np.eye(4), rtol=0, atol=0):
         lines.append(f"tool: {_frame(tool)}")
     lines.append("joints:")
@@ -356,8 +391,12 @@ def to_arm_file(path: str | Path, base: str, tip: str, task: tuple[str, ...] | N
 
 def _joint_yaml(robot: _Robot, joint: _Joint, origin: np.ndarray, inertial: _Inertial) -> str:
     kind = joint.type
-    rows = [f"  - name: {_text(joint.name)}", f"    type: {kind}", f"    origin: {_frame(origin)}",
-            f"    axis: {_vec(joint.axis)}"]
+    rows = [
+        f"  - name: {_text(joint.name)}",
+        f"    type: {kind}",
+        f"    origin: {_frame(origin)}",
+        f"    axis: {_vec(joint.axis)}",
+    ]
     limit = joint.element.find("limit")
     where = f"joint '{joint.name}' <limit>"
     if limit is not None:
@@ -365,24 +404,36 @@ def _joint_yaml(robot: _Robot, joint: _Joint, origin: np.ndarray, inertial: _Ine
             lower = float(robot.numbers(limit, "lower", 1, where)[0])
             upper = float(robot.numbers(limit, "upper", 1, where)[0])
             if lower < upper:
-                # Beyond a turn, an angle needs its unit written (armfile.MAX_RADIANS: else it reads as degrees).
-                unit = " rad" if kind == "revolute" and max(abs(lower), abs(upper)) > armfile.MAX_RADIANS else ""
+                # Beyond a turn, an angle needs its unit written (armfile.MAX_RADIANS: else it reads as
+                # degrees).
+                unit = (
+                    " rad" if kind == "revolute" and max(abs(lower), abs(upper)) > armfile.MAX_RADIANS else ""
+                )
                 rows.append(f"    limits: [{_num(lower)}{unit}, {_num(upper)}{unit}]")
         for key in ("effort", "velocity"):
             if limit.get(key) is not None:
                 value = float(robot.numbers(limit, key, 1, where)[0])
                 if value < 0:
-                    robot.fail(where, f"{key}=\"{limit.get(key)}\" is negative")
+                    robot.fail(where, f'{key}="{limit.get(key)}" is negative')
                 if value > 0:  # URDF files write 0 for a limit they do not give
                     rows.append(f"    {key}: {_num(value)}")
     m = inertial.inertia
-    rows += [f"    mass: {_num(inertial.mass)}", f"    com: {_vec(inertial.com)}",
-             f"    inertia: {_vec((m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[1, 2], m[0, 2]))}"]
+    rows += [
+        f"    mass: {_num(inertial.mass)}",
+        f"    com: {_vec(inertial.com)}",
+        f"    inertia: {_vec((m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[1, 2], m[0, 2]))}",
+    ]
     return "\n".join(rows)
 
 
-def load(path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None, name: str | None = None,
-         strict_inertia: bool = False) -> armfile.Arm:
+def load(
+    path: str | Path,
+    base: str,
+    tip: str,
+    task: tuple[str, ...] | None = None,
+    name: str | None = None,
+    strict_inertia: bool = False,
+) -> armfile.Arm:
     """The arm of the chain base -> tip; its warnings (URDF and inertia) in ``Arm.warnings``.
     Inertia messages name the line of the equivalent arm file (``hybridgen import`` prints it)."""
     text, warnings = to_arm_file(path, base, tip, task, name)

@@ -25,6 +25,7 @@ double (about 5e5 unit roundoffs) and 1000 float eps for float:
 - closed_loop: ``rtol`` x cond(M) cond(A) of |A_19| (M^-1 K T composes both); closed_loop_contact
   the same of its |A| (the contact stiffness J^T W Ke J adds only products of well-scaled terms).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -44,12 +45,16 @@ CALLS = [
     ("coriolis", ("q", "qd"), None),
     ("forward_dynamics", ("q", "qd", "tau"), None),
     ("pose_error", ("q", "T_des"), None),
-    *[(name, args, f) for f in (MIN_NORM, ORIGINAL, DAMPED) for name, args in (
-        ("joint_error", ("q", "S", "xe")),
-        ("hybrid_step", ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")),
-        ("closed_loop", ("q", "S", "kp", "kv")),
-        ("sufficient_condition", ("q", "S")),
-    )],
+    *[
+        (name, args, f)
+        for f in (MIN_NORM, ORIGINAL, DAMPED)
+        for name, args in (
+            ("joint_error", ("q", "S", "xe")),
+            ("hybrid_step", ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")),
+            ("closed_loop", ("q", "S", "kp", "kv")),
+            ("sufficient_condition", ("q", "S")),
+        )
+    ],
     ("hold", ("q", "qd", "kv"), None),
     ("null_space", ("q", "qd", "q_rest", "kr", "kn"), None),
     *[("closed_loop_contact", ("q", "S", "kp", "kv", "kf", "Ke"), f) for f in (MIN_NORM, ORIGINAL, DAMPED)],
@@ -99,16 +104,25 @@ def sample_q(arm, rng, n: int | None = None) -> np.ndarray:
 
 def random_case(arm, rng, dtype=np.float64) -> dict:
     """Inputs for one case, rounded to ``dtype`` (the reference then sees what the library sees)."""
+
     def r(x):
         return np.asarray(x, dtype=dtype).astype(float)
 
     q = r(sample_q(arm, rng))
     case = {
-        "q": q, "qd": r(rng.normal(size=arm.nq)), "tau": r(10 * rng.normal(size=arm.nq)),
-        "T_des": r(ref.fk(arm, sample_q(arm, rng))), "S": r(random_selection(arm.nt, rng)),
-        "kp": r(rng.uniform(10, 1000, arm.nq)), "kv": r(rng.uniform(1, 100, arm.nq)),
-        "f": r(rng.normal(size=arm.nt)), "f_des": r(rng.normal(size=arm.nt)), "kf": r(rng.uniform(0, 2, arm.nt)),
-        "q_rest": r(sample_q(arm, rng)), "kr": r(rng.uniform(1, 100, arm.nq)), "kn": r(rng.uniform(0.1, 10, arm.nq)),
+        "q": q,
+        "qd": r(rng.normal(size=arm.nq)),
+        "tau": r(10 * rng.normal(size=arm.nq)),
+        "T_des": r(ref.fk(arm, sample_q(arm, rng))),
+        "S": r(random_selection(arm.nt, rng)),
+        "kp": r(rng.uniform(10, 1000, arm.nq)),
+        "kv": r(rng.uniform(1, 100, arm.nq)),
+        "f": r(rng.normal(size=arm.nt)),
+        "f_des": r(rng.normal(size=arm.nt)),
+        "kf": r(rng.uniform(0, 2, arm.nt)),
+        "q_rest": r(sample_q(arm, rng)),
+        "kr": r(rng.uniform(1, 100, arm.nq)),
+        "kn": r(rng.uniform(0.1, 10, arm.nq)),
     }
     case["xe"] = r(ref.pose_error(arm, q, case["T_des"]))
     case["Ke"] = r(random_stiffness(arm.nt, rng))
@@ -132,7 +146,9 @@ def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, f
     q, qd, S, kp, kv = case["q"], case["qd"], case["S"], case["kp"], case["kv"]
     J, M = ref.jacobian(arm, q), ref.inertia(arm, q)
     frames = ref.link_frames(arm, q)
-    g_scale = max(sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames[1:])), 1e-300)
+    g_scale = max(
+        sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames[1:])), 1e-300
+    )
     worst: dict[str, float] = {}
 
     def record(name, ratio):
@@ -165,8 +181,9 @@ def check_case(arm, lib, case: dict, rtol: float, numerics: dict) -> dict[str, f
         elif name == "joint_error":
             record(label, check(label, got, P @ case["xe"], cond * norm(P) * norm(case["xe"]), rtol))
         elif name == "hybrid_step":
-            want = ref.hybrid_step(arm, q, qd, case["T_des"], S, case["f"], case["f_des"], kp, kv, case["kf"],
-                                   formulation, rcond)
+            want = ref.hybrid_step(
+                arm, q, qd, case["T_des"], S, case["f"], case["f_des"], kp, kv, case["kf"], formulation, rcond
+            )
             xe = ref.pose_error(arm, q, case["T_des"])
             fs = case["f_des"] + case["kf"] * (case["f_des"] - case["f"])
             scale = norm(kp) * norm(P) * (norm(xe) + norm(J) * norm(qd)) + norm(J) * norm(fs) + g_scale

@@ -1,4 +1,5 @@
 """Shared fixtures: bundled arms compiled from their committed generated/ sources."""
+
 from __future__ import annotations
 
 import os

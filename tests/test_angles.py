@@ -1,5 +1,6 @@
 """Angles: radians by default, an explicit `deg` unit, and values that can only be degrees
 refused with file:line:field."""
+
 import math
 
 import pytest
@@ -11,10 +12,16 @@ from hybridgen.expr import ExpressionError, evaluate
 BASE = (ROOT / "arms" / "an_hollerbach_2r.yaml").read_text()
 
 
-@pytest.mark.parametrize("text, value, unit", [
-    ("-90 deg", -math.pi / 2, "deg"), ("(180 - 30) deg", 5 * math.pi / 6, "deg"), ("45deg", math.pi / 4, "deg"),
-    ("pi/2 rad", math.pi / 2, "rad"), ("0.5", 0.5, None),
-])
+@pytest.mark.parametrize(
+    "text, value, unit",
+    [
+        ("-90 deg", -math.pi / 2, "deg"),
+        ("(180 - 30) deg", 5 * math.pi / 6, "deg"),
+        ("45deg", math.pi / 4, "deg"),
+        ("pi/2 rad", math.pi / 2, "rad"),
+        ("0.5", 0.5, None),
+    ],
+)
 def test_units(text, value, unit):
     got, got_unit = evaluate(text, units=True)
     assert got_unit == unit and got == pytest.approx(value, rel=2e-16, abs=0)
@@ -39,13 +46,16 @@ def arm_with(*changes):
     return text
 
 
-@pytest.mark.parametrize("change, field", [
-    (("alpha: 0\n", "alpha: 90\n"), "joints[0].alpha"),
-    (("theta: 0\n", "theta: -180\n"), "joints[0].theta"),
-    (("limits: [-pi, pi]", "limits: [-170, 170]"), "joints[0].limits[0]"),
-    (("gravity: [0, 0, 0]", "gravity: [0, 0, 0]\nbase: {rpy: [0, 0, 90]}"), "base.rpy[2]"),
-    (("gravity: [0, 0, 0]", "gravity: [0, 0, 0]\ntool: {rpy: [7, 0, 0]}"), "tool.rpy[0]"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (("alpha: 0\n", "alpha: 90\n"), "joints[0].alpha"),
+        (("theta: 0\n", "theta: -180\n"), "joints[0].theta"),
+        (("limits: [-pi, pi]", "limits: [-170, 170]"), "joints[0].limits[0]"),
+        (("gravity: [0, 0, 0]", "gravity: [0, 0, 0]\nbase: {rpy: [0, 0, 90]}"), "base.rpy[2]"),
+        (("gravity: [0, 0, 0]", "gravity: [0, 0, 0]\ntool: {rpy: [7, 0, 0]}"), "tool.rpy[0]"),
+    ],
+)
 def test_degrees_without_unit_refused(change, field):
     text = arm_with(change)
     with pytest.raises(armfile.ArmFileError) as info:
@@ -58,8 +68,12 @@ def test_degrees_without_unit_refused(change, field):
 
 def test_degrees_with_unit_give_the_same_arm():
     radians = armfile.parse(arm_with(("limits: [-pi, pi]", "limits: [-2.5, 2.5]")).encode())
-    degrees = armfile.parse(arm_with(("limits: [-pi, pi]", "limits: [-2.5 rad, 143.2394487827058 deg]"),
-                                     ("alpha: 0\n", "alpha: 0 deg\n")).encode())
+    degrees = armfile.parse(
+        arm_with(
+            ("limits: [-pi, pi]", "limits: [-2.5 rad, 143.2394487827058 deg]"),
+            ("alpha: 0\n", "alpha: 0 deg\n"),
+        ).encode()
+    )
     assert degrees.joints[0].limits == pytest.approx(radians.joints[0].limits, rel=1e-15)
     assert degrees.joints[0].dh[1] == 0.0  # alpha
 
@@ -81,8 +95,8 @@ def test_prismatic_limits_are_lengths():
 
 MULTI_TURN_URDF = """<robot name="turner">
   <link name="base"/>
-  <link name="rotor"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>
-  </inertial></link>
+  <link name="rotor"><inertial><mass value="1"/>
+    <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
   <joint name="spin" type="revolute"><parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
     <limit lower="-12.566370614359172" upper="12.566370614359172" effort="5" velocity="1"/></joint>
 </robot>

@@ -1,6 +1,7 @@
 """Command-line hygiene: every option is validated (exit 2, one line, no traceback), a sample
 count is met or the report says what was evaluated and why, --help shows the defaults, and
 `make help` lists the targets."""
+
 import json
 import subprocess
 import sys
@@ -11,23 +12,34 @@ from conftest import ROOT
 
 
 def hybridgen(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "hybridgen.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
 
 
-@pytest.mark.parametrize("args, message", [
-    (["stability", "an_hollerbach_2r", "--samples", "0"], "--samples: expected a whole number >= 1, got 0"),
-    (["stability", "an_hollerbach_2r", "--samples", "-5"], "--samples: expected a whole number >= 1, got -5"),
-    (["stability", "an_hollerbach_2r", "--samples", "1e3"], "--samples: expected a whole number >= 1"),
-    (["stability", "an_hollerbach_2r", "--seed", "1.5"], "--seed: expected a whole number >= 0"),
-    (["stability", "an_hollerbach_2r", "--kp", "0"], "finite gains > 0, got '0'"),
-    (["stability", "an_hollerbach_2r", "--kv", "nan"], "finite gains > 0, got 'nan'"),
-    (["stability", "an_hollerbach_2r", "--kp", "1,2,3"], "expected 1 or 2 finite gains"),
-    (["stability", "no_such_arm"], "neither a file nor a bundled arm (an_hollerbach_2r,"),
-    (["robustness", "--fuzz-seconds", "0"], "--fuzz-seconds: expected a whole number >= 1"),
-    (["codegen", "an_hollerbach_2r", "--real", "half"], "invalid choice: 'half'"),
-    (["codegen", "missing.yaml"], "missing.yaml: cannot read"),
-    (["bogus"], "invalid choice: 'bogus'"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["stability", "an_hollerbach_2r", "--samples", "0"],
+            "--samples: expected a whole number >= 1, got 0",
+        ),
+        (
+            ["stability", "an_hollerbach_2r", "--samples", "-5"],
+            "--samples: expected a whole number >= 1, got -5",
+        ),
+        (["stability", "an_hollerbach_2r", "--samples", "1e3"], "--samples: expected a whole number >= 1"),
+        (["stability", "an_hollerbach_2r", "--seed", "1.5"], "--seed: expected a whole number >= 0"),
+        (["stability", "an_hollerbach_2r", "--kp", "0"], "finite gains > 0, got '0'"),
+        (["stability", "an_hollerbach_2r", "--kv", "nan"], "finite gains > 0, got 'nan'"),
+        (["stability", "an_hollerbach_2r", "--kp", "1,2,3"], "expected 1 or 2 finite gains"),
+        (["stability", "no_such_arm"], "neither a file nor a bundled arm (an_hollerbach_2r,"),
+        (["robustness", "--fuzz-seconds", "0"], "--fuzz-seconds: expected a whole number >= 1"),
+        (["codegen", "an_hollerbach_2r", "--real", "half"], "invalid choice: 'half'"),
+        (["codegen", "missing.yaml"], "missing.yaml: cannot read"),
+        (["bogus"], "invalid choice: 'bogus'"),
+    ],
+)
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     result = hybridgen(*args, cwd=tmp_path)
     assert result.returncode == 2, result.stderr
@@ -36,9 +48,16 @@ def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
-@pytest.mark.parametrize("command, default", [("stability", "[default: 100000]"), ("stability", "[default: 400]"),
-                                              ("codegen", "[default: generated/<name>]"),
-                                              ("robustness", "[default: 10]"), ("paper", "[default: build/paper]")])
+@pytest.mark.parametrize(
+    "command, default",
+    [
+        ("stability", "[default: 100000]"),
+        ("stability", "[default: 400]"),
+        ("codegen", "[default: generated/<name>]"),
+        ("robustness", "[default: 10]"),
+        ("paper", "[default: build/paper]"),
+    ],
+)
 def test_help_shows_defaults(command, default):
     result = hybridgen(command, "--help")
     assert result.returncode == 0 and default in " ".join(result.stdout.split())
@@ -57,5 +76,14 @@ def test_report_says_how_many_samples_were_evaluated(tmp_path):
 def test_make_help_lists_targets():
     result = subprocess.run(["make", "-s", "-C", str(ROOT), "help"], capture_output=True, text=True)
     assert result.returncode == 0
-    for target in ("codegen", "test", "test_update", "paper", "firmware-check", "robustness", "fuzz", "bench"):
+    for target in (
+        "codegen",
+        "test",
+        "test_update",
+        "paper",
+        "firmware-check",
+        "robustness",
+        "fuzz",
+        "bench",
+    ):
         assert f"\n  {target} " in "\n" + result.stdout, result.stdout

@@ -12,13 +12,14 @@ same forward-error bound as closed_loop), the poles within 100 n eps |A_r|_F kap
 and central differences with h = 1e-6 within 1e-6 |A| (truncation ~ h^2 |x'''| ~ 1e-12 |A|,
 rounding ~ eps |qdd| / h ~ 1e-10 |A|).
 """
+
 import numpy as np
 import pytest
+from test_eigvals import EPS, condition_numbers, pairing
 
 from conftest import BUNDLED, sample_q
 from hybridgen import reference as ref
 from hybridgen.verify import check, norm, random_selection, random_stiffness, range_cond
-from test_eigvals import EPS, condition_numbers, pairing
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)
 RTOL = 1e-10
@@ -26,8 +27,14 @@ RTOL = 1e-10
 
 def cases(arm, rng, n):
     for _ in range(n):
-        yield (sample_q(arm, rng), random_selection(arm.nt, rng), rng.uniform(10, 1000, arm.nq),
-               rng.uniform(1, 100, arm.nq), rng.uniform(0, 2, arm.nt), random_stiffness(arm.nt, rng))
+        yield (
+            sample_q(arm, rng),
+            random_selection(arm.nt, rng),
+            rng.uniform(10, 1000, arm.nq),
+            rng.uniform(1, 100, arm.nq),
+            rng.uniform(0, 2, arm.nt),
+            random_stiffness(arm.nt, rng),
+        )
 
 
 def a_t_cond(arm, q, S, formulation, rcond):
@@ -45,8 +52,13 @@ def test_closed_loop_contact_is_the_reference(compiled, name):
         for formulation in FORMULATIONS:
             want = ref.closed_loop_contact(arm, q, S, kp, kv, kf, Ke, formulation, rcond)
             cond = np.linalg.cond(M) * a_t_cond(arm, q, S, formulation, rcond)
-            check(f"closed_loop_contact[{formulation}]", lib.closed_loop_contact(q, S, kp, kv, kf, Ke, formulation),
-                  want, cond * norm(want), RTOL)
+            check(
+                f"closed_loop_contact[{formulation}]",
+                lib.closed_loop_contact(q, S, kp, kv, kf, Ke, formulation),
+                want,
+                cond * norm(want),
+                RTOL,
+            )
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -67,7 +79,14 @@ def test_poles_contact_are_the_reduced_system(compiled, name):
             want, kappa = condition_numbers(reduced)
             got = re[:n] + 1j * im[:n]
             order = pairing(got, want)
-            tol = 100 * n * EPS * np.linalg.norm(reduced) * kappa[order] * a_t_cond(arm, q, S, formulation, rcond)
+            tol = (
+                100
+                * n
+                * EPS
+                * np.linalg.norm(reduced)
+                * kappa[order]
+                * a_t_cond(arm, q, S, formulation, rcond)
+            )
             assert np.all(np.abs(got - want[order]) <= tol)
             assert margin == np.max(re[:n])
 
@@ -92,18 +111,28 @@ def test_without_a_spring_contact_is_free_space(compiled, name):
             reduced, _ = ref.reduced_system(arm, q, S, kp, kv, formulation, rcond)
             want, kappa = condition_numbers(reduced)
             order = pairing(re[:n] + 1j * im[:n], re0[:n] + 1j * im0[:n])
-            tol = 2 * 100 * n * EPS * np.linalg.norm(reduced) * np.max(kappa) * a_t_cond(arm, q, S, formulation, rcond)
+            tol = (
+                2
+                * 100
+                * n
+                * EPS
+                * np.linalg.norm(reduced)
+                * np.max(kappa)
+                * a_t_cond(arm, q, S, formulation, rcond)
+            )
             assert np.all(np.abs(re[:n] + 1j * im[:n] - (re0[:n] + 1j * im0[:n])[order]) <= tol)
 
 
 def nonlinear_rate(lib, arm, target, S, f_des, kp, kv, kf, Ke, formulation):
     """d/dt [q; qd] of the arm in contact: tau from hybrid_step with the measured f, the spring's
     -J^T f added, qdd from forward_dynamics."""
+
     def rate(x):
-        q, qd = x[:arm.nq], x[arm.nq:]
+        q, qd = x[: arm.nq], x[arm.nq :]
         f = f_des - Ke @ lib.pose_error(q, target)
         tau = lib.hybrid_step(q, qd, target, S, f, f_des, kp, kv, kf, formulation) - lib.jacobian(q).T @ f
         return np.concatenate([qd, lib.forward_dynamics(q, qd, tau)])
+
     return rate
 
 
@@ -118,11 +147,17 @@ def test_closed_loop_contact_is_the_derivative_of_the_nonlinear_loop(compiled, n
         free = np.eye(arm.nt) - S
         for formulation in FORMULATIONS:
             A = lib.closed_loop_contact(q0, S, kp, kv, kf, Ke, formulation)
-            for f_des in (np.zeros(arm.nt), free @ rng.normal(0, 10, arm.nt), free @ rng.normal(0, 100, arm.nt)):
+            for f_des in (
+                np.zeros(arm.nt),
+                free @ rng.normal(0, 10, arm.nt),
+                free @ rng.normal(0, 100, arm.nt),
+            ):
                 rate = nonlinear_rate(lib, arm, target, S, f_des, kp, kv, kf, Ke, formulation)
                 x0, h = np.concatenate([q0, np.zeros(arm.nq)]), 1e-6
                 assert norm(rate(x0)) <= 1e-9 * max(1.0, norm(f_des)) * norm(A)  # at rest: an equilibrium
-                numeric = np.column_stack([(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(2 * arm.nq)])
+                numeric = np.column_stack(
+                    [(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(2 * arm.nq)]
+                )
                 check(f"closed_loop_contact vs differences [{formulation}]", A, numeric, norm(A), 1e-6)
 
 

@@ -12,6 +12,7 @@ bounds are sanity limits, stated: contact kept, nothing diverged, the force erro
 within 5 % of the 10 N asked, penetration within twice the static 1 mm, the position error
 below 20 % of the circle's 5 cm radius.
 """
+
 import ctypes.util
 import json
 import os
@@ -42,7 +43,9 @@ def test_wall_agrees_with_the_linearization(compiled, tmp_path):
     assert len(runs) == 4
     for run in runs.values():
         assert run["agrees"], run
-        assert abs(run["measured_rate"] - run["predicted_rate"]) <= contact.RATE_RTOL * abs(run["predicted_rate"])
+        assert abs(run["measured_rate"] - run["predicted_rate"]) <= contact.RATE_RTOL * abs(
+            run["predicted_rate"]
+        )
     # theta2 = 60 deg: the original grows (and leaves the wall), the minimum-norm decays
     grows = runs[("theta2=60deg", "original")]
     assert grows["predicted_rate"] > 0 and grows["measured_rate"] > 0 and grows["contact_lost"]
@@ -71,24 +74,54 @@ def test_tilted_compliance_frame_is_a_projector(compiled):
     setup = contact.surface_setups(lib, 20.0, 0.1)[0]
     assert np.allclose(setup.S @ setup.S, setup.S, atol=1e-15) and np.allclose(setup.S, setup.S.T, atol=1e-15)
     free = np.eye(6) - setup.S
-    assert np.allclose(free[:3, :3], np.outer(setup.normal, setup.normal), atol=1e-15)  # only the normal force row
+    assert np.allclose(
+        free[:3, :3], np.outer(setup.normal, setup.normal), atol=1e-15
+    )  # only the normal force row
     assert abs(setup.normal[2] - np.cos(np.deg2rad(20.0))) < 1e-15
 
 
 def test_contact_command_renders_a_frame(tmp_path):
     rendering_available()
-    ran = subprocess.run([sys.executable, "-m", "hybridgen.cli", "contact", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
-                          "--scenario", "wall", "--out", str(tmp_path), "--duration", "0.05"],
-                         capture_output=True, text=True)
+    ran = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hybridgen.cli",
+            "contact",
+            str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+            "--scenario",
+            "wall",
+            "--out",
+            str(tmp_path),
+            "--duration",
+            "0.05",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert ran.returncode == 0, ran.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["frame"] == "frame.png" and (tmp_path / "frame.png").stat().st_size > 0
 
 
 def test_contact_command_errors(tmp_path):
-    for args in (["--scenario", "table"], ["--scenario", "wall", "--library", str(ROOT / "generated" / "panda")]):
-        ran = subprocess.run([sys.executable, "-m", "hybridgen.cli", "contact",
-                              str(ROOT / "arms" / "an_hollerbach_2r.yaml"), "--out", str(tmp_path), *args],
-                             capture_output=True, text=True)
+    for args in (
+        ["--scenario", "table"],
+        ["--scenario", "wall", "--library", str(ROOT / "generated" / "panda")],
+    ):
+        ran = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hybridgen.cli",
+                "contact",
+                str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+                "--out",
+                str(tmp_path),
+                *args,
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert ran.returncode == 2 and ran.stderr.startswith("hybridgen: error:"), ran.stderr
         assert len(ran.stderr.strip().splitlines()) == 1

@@ -5,6 +5,7 @@ The statuses a header's \\return line promises are checked against what the comp
 returns when each status is provoked: NULL pointers, a NaN input, an unknown formulation, a
 non-idempotent S, ORIGINAL at the two-link arm's stretched (singular) configuration, and
 both iteration caps set to 0 (every iterative routine then stops at once)."""
+
 import ctypes
 import json
 import re
@@ -24,8 +25,10 @@ STATUS = {value: name for name, value, _ in contract.ERROR_CODES}
 def test_manifest_carries_the_contract():
     for name in BUNDLED:
         spec = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
-        assert spec["formulations"] == [{"name": f.name, "value": f.value, "label": f.label, "meaning": f.meaning}
-                                        for f in contract.FORMULATIONS]
+        assert spec["formulations"] == [
+            {"name": f.name, "value": f.value, "label": f.label, "meaning": f.meaning}
+            for f in contract.FORMULATIONS
+        ]
         assert [(e["name"], e["value"], e["meaning"]) for e in spec["error_codes"]] == contract.ERROR_CODES
         assert spec["numerics"] == contract.NUMERICS[spec["real"]]
 
@@ -40,7 +43,9 @@ def test_header_macros_come_from_the_manifest(name):
     for e in spec["error_codes"]:
         assert re.search(rf"^#define {prefix}_{e['name']} \({e['value']}\)", header, re.M), e
     for macro in ("QR_ITERATIONS_PER_ROW", "SVD_MAX_SWEEPS"):
-        assert re.search(rf"^#define {prefix}_{macro} {spec['numerics'][macro.lower()]}$", header, re.M), macro
+        assert re.search(
+            rf"^#define {prefix}_{macro} {spec['numerics'][macro.lower()]}$", header, re.M
+        ), macro
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -75,11 +80,26 @@ def test_the_library_accepts_exactly_the_formulations(compiled):
 def inputs(lib, q, S, formulation) -> dict:
     """A value for every input argument name of the API, at configuration q."""
     n = lib.nq
-    return {"q": q, "qd": np.full(n, 0.1), "T_des": lib.fk(q + 0.05), "S": S, "xe": np.array([0.01, -0.02]),
-            "f": np.ones(2), "f_des": np.zeros(2), "kp": np.full(n, 100.0), "kv": np.full(n, 10.0),
-            "kf": np.ones(2), "tau": np.ones(n), "tau_in": np.full(n, 1e4), "q_rest": np.zeros(n),
-            "kr": np.ones(n), "kn": np.ones(n), "Ke": 1e3 * np.eye(2), "formulation": formulation,
-            "A": np.arange(16.0).reshape(4, 4) % 5 - 2}
+    return {
+        "q": q,
+        "qd": np.full(n, 0.1),
+        "T_des": lib.fk(q + 0.05),
+        "S": S,
+        "xe": np.array([0.01, -0.02]),
+        "f": np.ones(2),
+        "f_des": np.zeros(2),
+        "kp": np.full(n, 100.0),
+        "kv": np.full(n, 10.0),
+        "kf": np.ones(2),
+        "tau": np.ones(n),
+        "tau_in": np.full(n, 1e4),
+        "q_rest": np.zeros(n),
+        "kr": np.ones(n),
+        "kn": np.ones(n),
+        "Ke": 1e3 * np.eye(2),
+        "formulation": formulation,
+        "A": np.arange(16.0).reshape(4, 4) % 5 - 2,
+    }
 
 
 def statuses(lib, spec, q, S, formulation, nan=None) -> set:
@@ -122,8 +142,10 @@ def provoked(lib) -> dict:
 def null_status(path, spec) -> str:
     """The status of a call of ``spec`` with every pointer NULL (and n = 1, formulation 0)."""
     symbol = getattr(ctypes.CDLL(str(path)), f"{NAME}_{spec['name']}")  # no argtypes: NULL passes
-    args = [1 if a["kind"] == "size" else 0 if a["kind"] == "int" and a["dir"] == "in" else None
-            for a in spec["args"]]
+    args = [
+        1 if a["kind"] == "size" else 0 if a["kind"] == "int" and a["dir"] == "in" else None
+        for a in spec["args"]
+    ]
     return STATUS[symbol(*args)]
 
 
@@ -134,9 +156,22 @@ def test_returned_statuses_are_the_documented_ones(compiled, tmp_path):
     _, lib = compiled(NAME)
     copy_sources(FOLDER, tmp_path)
     prefix = NAME.upper()
-    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-D{prefix}_SVD_MAX_SWEEPS=0",
-                    f"-D{prefix}_QR_ITERATIONS_PER_ROW=0", "-o", str(tmp_path / f"lib{NAME}.so"),
-                    str(tmp_path / f"{NAME}.c"), "-lm"], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            f"-D{prefix}_SVD_MAX_SWEEPS=0",
+            f"-D{prefix}_QR_ITERATIONS_PER_ROW=0",
+            "-o",
+            str(tmp_path / f"lib{NAME}.so"),
+            str(tmp_path / f"{NAME}.c"),
+            "-lm",
+        ],
+        check=True,
+    )
     capped = load(tmp_path)
     normal, stopped = provoked(lib), provoked(capped)
     unreachable = {"forward_dynamics": {"ERR_SINGULAR"}}
@@ -152,4 +187,6 @@ def test_python_docstrings_carry_the_argument_docs(compiled):
     for spec in lib.manifest["functions"]:
         doc = getattr(lib, spec["name"]).__doc__
         assert doc.startswith(spec["doc"])
-        assert all(f"{a['name']}: {a['doc']}" in doc for a in spec["args"] if a["kind"] != "size"), spec["name"]
+        assert all(f"{a['name']}: {a['doc']}" in doc for a in spec["args"] if a["kind"] != "size"), spec[
+            "name"
+        ]

@@ -5,17 +5,18 @@ lambda > 0; theta_es is continuous across the threshold and is MIN_NORM's above 
 
 The reference is gen/reference.py's damped map, from LAPACK's SVD (sum of sigma_i / (sigma_i^2 +
 lambda^2) v_i u_i^T); tolerances as in gen/verify.py (1e-10 scaled by the map's conditioning)."""
+
 import dataclasses
 import subprocess
 
 import numpy as np
 import pytest
+from test_singular_configurations import SINGULAR
 
 from conftest import BUNDLED, ROOT, copy_sources, sample_q
 from hybridgen import load, paper, stability
 from hybridgen import reference as ref
 from hybridgen.verify import check, map_cond, norm, random_selection
-from test_singular_configurations import SINGULAR
 
 RTOL = 1e-10  # double; see gen/verify.py
 
@@ -53,12 +54,18 @@ def test_sufficient_condition_within_unit_interval(compiled, name):
             lo, hi = lib.sufficient_condition(q, S, "damped")
             assert -tol <= lo and hi <= 1 + tol, (q, S, lo, hi)
             want = ref.sufficient_bounds(arm, q, S, ref.DAMPED, rcond)
-            check("sufficient_condition[damped]", (lo, hi), want, map_cond(arm, q, S, J, ref.DAMPED, rcond), RTOL)
+            check(
+                "sufficient_condition[damped]",
+                (lo, hi),
+                want,
+                map_cond(arm, q, S, J, ref.DAMPED, rcond),
+                RTOL,
+            )
             _, lam = ref.damping(arm, q, S)
             if lam > 0:  # the closed form: hi = sigma_max^2 / (sigma_max^2 + lambda^2) < 1
                 damped += 1
                 s = np.linalg.svd(ref.selection_basis(S).T @ J, compute_uv=False)
-                assert hi == pytest.approx(np.max(s ** 2 / (s ** 2 + lam ** 2)), abs=tol) and hi < 1
+                assert hi == pytest.approx(np.max(s**2 / (s**2 + lam**2)), abs=tol) and hi < 1
     assert damped > 0  # the damped branch was exercised
 
 
@@ -84,7 +91,7 @@ def test_joint_error_bounded_by_two_lambda(compiled, name):
                 assert np.linalg.norm(theta) <= np.linalg.norm(xe) / (2 * lam) * (1 + 1e-9)
             for u, si in zip((W @ U).T, s):
                 gain = np.linalg.norm(lib.joint_error(q, S, u, "damped"))
-                assert gain == pytest.approx(si / (si ** 2 + lam ** 2), rel=1e-9, abs=1e-12 / lam)
+                assert gain == pytest.approx(si / (si**2 + lam**2), rel=1e-9, abs=1e-12 / lam)
     assert seen > 0
 
 
@@ -105,8 +112,13 @@ def test_equal_to_min_norm_above_threshold(compiled, name):
         xe, qd = rng.normal(size=arm.nt), rng.normal(size=arm.nq)
         kp, kv = rng.uniform(10, 1000, arm.nq), rng.uniform(1, 100, arm.nq)
         T_des, f, kf = ref.fk(arm, sample_q(arm, rng)), rng.normal(size=arm.nt), rng.uniform(0, 2, arm.nt)
-        calls = [("joint_error", (q, S, xe)), ("hybrid_step", (q, qd, T_des, S, f, f, kp, kv, kf)),
-                 ("closed_loop", (q, S, kp, kv)), ("sufficient_condition", (q, S)), ("poles", (q, S, kp, kv))]
+        calls = [
+            ("joint_error", (q, S, xe)),
+            ("hybrid_step", (q, qd, T_des, S, f, f, kp, kv, kf)),
+            ("closed_loop", (q, S, kp, kv)),
+            ("sufficient_condition", (q, S)),
+            ("poles", (q, S, kp, kv)),
+        ]
         for function, args in calls:
             a, b = getattr(lib, function)(*args, "damped"), getattr(lib, function)(*args, "min_norm")
             for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
@@ -129,10 +141,13 @@ def crossing(arm, q0, direction, S):
     return 0.5 * (a + b)
 
 
-@pytest.mark.parametrize("name, q0, direction", [
-    ("an_hollerbach_2r", [0.3, 0.0], [0.0, 0.5]),  # elbow: stretched, then bent
-    ("puma560", [0.1, 0.5, -0.3, 0.2, 0.0, 0.4], [0.0, 0.0, 0.0, 0.0, 0.3, 0.0]),  # wrist: q5 from 0
-])
+@pytest.mark.parametrize(
+    "name, q0, direction",
+    [
+        ("an_hollerbach_2r", [0.3, 0.0], [0.0, 0.5]),  # elbow: stretched, then bent
+        ("puma560", [0.1, 0.5, -0.3, 0.2, 0.0, 0.4], [0.0, 0.0, 0.0, 0.0, 0.3, 0.0]),  # wrist: q5 from 0
+    ],
+)
 def test_continuous_across_threshold(compiled, name, q0, direction):
     """theta_es at +-delta from the configuration where sigma crosses the threshold differs by
     O(delta): the schedule lambda^2 = lambda_max^2 (1 - (sigma / threshold)^2) is 0 at the
@@ -165,7 +180,9 @@ def test_poles_stable_over_the_papers_sweep(compiled):
     assert np.max(paper.poles(lib, theta2, "damped")[3]) < 0
     dense = np.deg2rad(np.arange(-180.0, 180.0 + 1e-9, 0.05))  # singular points included
     for S in (np.eye(2), np.diag([1.0, 0.0])):
-        _, _, _, margin, status = lib.poles_batch(paper.configurations(dense), S, paper.KP, paper.KV, "damped")
+        _, _, _, margin, status = lib.poles_batch(
+            paper.configurations(dense), S, paper.KP, paper.KV, "damped"
+        )
         assert np.all(status == 0) and np.all(margin < 0)
 
 
@@ -175,7 +192,9 @@ def test_stability_sweep_includes_damped(compiled, name):
     never failing, for every 0/1 diagonal S."""
     arm, lib = compiled(name)
     assert "damped" in stability.FORMULATIONS
-    result = stability.run(arm, lib, 3000, np.full(arm.nq, 400.0), np.full(arm.nq, 40.0), seed=2, progress=None)
+    result = stability.run(
+        arm, lib, 3000, np.full(arm.nq, 400.0), np.full(arm.nq, 40.0), seed=2, progress=None
+    )
     for row in result["rows"]:
         assert row["damped_unstable"] == row["damped_violates"] == row["damped_failed"] == 0, row
     assert "damped: unstable" in stability.table(result)
@@ -186,14 +205,38 @@ def test_damping_overridden_with_D(tmp_path, compiled):
     matches the reference with the same values (and not with the arm file's)."""
     arm, default = compiled("an_hollerbach_2r")
     copy_sources(ROOT / "generated" / "an_hollerbach_2r", tmp_path)
-    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-DAN_HOLLERBACH_2R_DAMPING_THRESHOLD=0.2",
-                    "-DAN_HOLLERBACH_2R_DAMPING_LAMBDA_MAX=0.3", "-o", str(tmp_path / "liban_hollerbach_2r.so"),
-                    str(tmp_path / "an_hollerbach_2r.c"), "-lm"], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            "-DAN_HOLLERBACH_2R_DAMPING_THRESHOLD=0.2",
+            "-DAN_HOLLERBACH_2R_DAMPING_LAMBDA_MAX=0.3",
+            "-o",
+            str(tmp_path / "liban_hollerbach_2r.so"),
+            str(tmp_path / "an_hollerbach_2r.c"),
+            "-lm",
+        ],
+        check=True,
+    )
     lib = load(tmp_path)
-    changed = dataclasses.replace(arm, damping=dataclasses.replace(arm.damping, lambda_max=0.3, threshold=0.2))
-    q, S, xe = np.array([0.2, 0.3]), np.eye(2), np.array([0.01, -0.02])  # sigma_min ~ 0.06: damped only if 0.2
+    changed = dataclasses.replace(
+        arm, damping=dataclasses.replace(arm.damping, lambda_max=0.3, threshold=0.2)
+    )
+    q, S, xe = (
+        np.array([0.2, 0.3]),
+        np.eye(2),
+        np.array([0.01, -0.02]),
+    )  # sigma_min ~ 0.06: damped only if 0.2
     assert ref.damping(arm, q, S)[1] == 0 and ref.damping(changed, q, S)[1] > 0
     want = ref.joint_error(changed, q, S, xe, ref.DAMPED, 1e-10)
-    check("override", lib.joint_error(q, S, xe, "damped"), want, map_cond(changed, q, S, ref.jacobian(arm, q),
-                                                                          ref.DAMPED, 1e-10) * norm(want), RTOL)
+    check(
+        "override",
+        lib.joint_error(q, S, xe, "damped"),
+        want,
+        map_cond(changed, q, S, ref.jacobian(arm, q), ref.DAMPED, 1e-10) * norm(want),
+        RTOL,
+    )
     assert norm(default.joint_error(q, S, xe, "damped") - want) > 1e-3 * norm(want)

@@ -8,6 +8,7 @@ unbalanced matrix, which over- rather than under-estimates the error of a balanc
 Defective eigenvalues (Jordan blocks of size k) have kappa = inf; there the error is
 (eps |A|)^(1/k) and the tolerance is 10 times that.
 """
+
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -100,12 +101,19 @@ def hard_cases(n, rng):
     Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
     clustered = Q @ np.diag(1.0 + 1e-9 * np.arange(n)) @ Q.T
     yield "clustered", clustered, None, 1
-    graded = rng.normal(size=(n, n)) * np.logspace(0, -2 * (n - 1), n)[:, None] * np.logspace(0, 1.5 * (n - 1), n)
+    graded = (
+        rng.normal(size=(n, n)) * np.logspace(0, -2 * (n - 1), n)[:, None] * np.logspace(0, 1.5 * (n - 1), n)
+    )
     yield "graded", graded, None, 1
     rotation = np.zeros((n, n))
     for k in range(0, n, 2):
-        rotation[k:k + 2, k:k + 2] = [[0.0, -(k + 1.0)], [k + 1.0, 0.0]]
-    yield "pure imaginary pairs", rotation, np.concatenate([[1j * (k + 1), -1j * (k + 1)] for k in range(0, n, 2)]), 1
+        rotation[k : k + 2, k : k + 2] = [[0.0, -(k + 1.0)], [k + 1.0, 0.0]]
+    yield (
+        "pure imaginary pairs",
+        rotation,
+        np.concatenate([[1j * (k + 1), -1j * (k + 1)] for k in range(0, n, 2)]),
+        1,
+    )
     yield "cyclic permutation", np.roll(np.eye(n), 1, axis=0), np.exp(2j * np.pi * np.arange(n) / n), 1
 
 
@@ -129,6 +137,7 @@ def test_hard_cases(compiled, name):
 
 def test_nonfinite_input_is_refused(compiled):
     from hybridgen import HybridgenError
+
     arm, lib = compiled("an_hollerbach_2r")
     A = np.eye(4)
     A[1, 2] = np.inf

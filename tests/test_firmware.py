@@ -4,6 +4,7 @@ run under QEMU against the numpy reference; the integration kit builds.
 Needs Debian's gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (and cmake for
 the CMake example): .ci/run installs them. Under CI (CI=true) a missing tool fails the test;
 elsewhere the test is skipped with the reason."""
+
 import json
 import re
 import subprocess
@@ -26,8 +27,11 @@ def require(*tools):
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory):
     out = tmp_path_factory.mktemp("firmware")
-    return {(name, real): codegen(ROOT / "arms" / f"{name}.yaml", out / f"{name}-{real}", real)
-            for name in BUNDLED for real in ("double", "float")}
+    return {
+        (name, real): codegen(ROOT / "arms" / f"{name}.yaml", out / f"{name}-{real}", real)
+        for name in BUNDLED
+        for real in ("double", "float")
+    }
 
 
 @pytest.mark.parametrize("real", ["double", "float"])
@@ -66,8 +70,11 @@ EXAMPLE = ROOT / "examples" / "control_loop"
 # The last line of the example. Its worst error over the position-controlled rows is a stability
 # check, not an accuracy one: held rows stay within a few cm (or 0.1 rad) on every bundled arm,
 # while an unstable loop (e.g. gains beyond 2 / dt) throws them by metres or radians.
-SUMMARY = re.compile(r"^(\w+), (\d+) joints: after 0.2 s, task row 0 moved (\S+) \(m or rad\); "
-                     r"largest error of the position-controlled rows (\S+)$", re.M)
+SUMMARY = re.compile(
+    r"^(\w+), (\d+) joints: after 0.2 s, task row 0 moved (\S+) \(m or rad\); "
+    r"largest error of the position-controlled rows (\S+)$",
+    re.M,
+)
 HELD = 0.5
 
 
@@ -88,8 +95,11 @@ def example_builds(tmp_path_factory):
     def get(name):
         build = out / name
         if not (build / "control_loop").exists():
-            subprocess.run(["make", "-s", "-C", str(EXAMPLE), f"ARM_DIR={ROOT / 'generated' / name}", f"BUILD={build}"],
-                           check=True, capture_output=True)
+            subprocess.run(
+                ["make", "-s", "-C", str(EXAMPLE), f"ARM_DIR={ROOT / 'generated' / name}", f"BUILD={build}"],
+                check=True,
+                capture_output=True,
+            )
         return build / "control_loop"
 
     return get
@@ -104,9 +114,14 @@ def test_example_builds_and_runs_with_the_makefile_include(example_builds, name)
 def test_example_builds_and_runs_with_the_cmake_fragment(tmp_path, name):
     require("cmake")
     build = tmp_path / "cmake"
-    subprocess.run(["cmake", "-S", str(EXAMPLE), "-B", str(build), f"-DARM_DIR={ROOT / 'generated' / name}"], check=True,
-                   capture_output=True)
-    made = subprocess.run(["cmake", "--build", str(build), "--verbose"], check=True, capture_output=True, text=True)
+    subprocess.run(
+        ["cmake", "-S", str(EXAMPLE), "-B", str(build), f"-DARM_DIR={ROOT / 'generated' / name}"],
+        check=True,
+        capture_output=True,
+    )
+    made = subprocess.run(
+        ["cmake", "--build", str(build), "--verbose"], check=True, capture_output=True, text=True
+    )
     library_line = next(line for line in made.stdout.splitlines() if f"{name}.c.o -c" in line)
     assert " ".join(build_flags.CODEGEN_FLAGS) in library_line  # the kit builds the library optimized
     check_example_output(subprocess.run([str(build / "control_loop")], capture_output=True, text=True), name)
@@ -115,7 +130,9 @@ def test_example_builds_and_runs_with_the_cmake_fragment(tmp_path, name):
 def test_example_reports_a_failed_call_and_holds(example_builds):
     """An invalid S at tick 5: the failure is printed with its status name, the tick applies the
     fallback, the loop goes on, and the exit status says a call failed."""
-    result = subprocess.run([str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True)
+    result = subprocess.run(
+        [str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True
+    )
     assert result.returncode == 1
     assert result.stdout.splitlines()[0] == "tick 5: hybrid_step failed: ERR_BAD_SELECTION (-4)"
     assert SUMMARY.search(result.stdout) and result.stdout.count("failed") == 1
@@ -127,27 +144,50 @@ def test_kit_makefile_include_sets_the_optimization_flags(tmp_path):
     folder = ROOT / "generated" / "planar_3r"
     user = tmp_path / "Makefile"
     user.write_text(f"include {folder}/planar_3r.mk\nCFLAGS = -O0\nall: $(PLANAR_3R_SOURCES:.c=.o)\n")
-    dry = subprocess.run(["make", "-n", "-B", "-f", str(user), "CC=gcc"], capture_output=True, text=True, check=True).stdout
+    dry = subprocess.run(
+        ["make", "-n", "-B", "-f", str(user), "CC=gcc"], capture_output=True, text=True, check=True
+    ).stdout
     assert f"-O0 {' '.join(build_flags.CODEGEN_FLAGS)}" in dry
-    dry = subprocess.run(["make", "-n", "-B", "-f", str(user), "CC=gcc", "PLANAR_3R_OPTFLAGS=-Os"], capture_output=True,
-                         text=True, check=True).stdout
+    dry = subprocess.run(
+        ["make", "-n", "-B", "-f", str(user), "CC=gcc", "PLANAR_3R_OPTFLAGS=-Os"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "-O0 -Os" in dry and "-funroll-loops" not in dry
 
 
 def test_firmware_check_command(tmp_path):
     require("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
     import sys
-    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "firmware-check", str(ROOT / "arms" / "planar_3r.yaml"),
-                             "--out", str(tmp_path)], capture_output=True, text=True)
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hybridgen.cli",
+            "firmware-check",
+            str(ROOT / "arms" / "planar_3r.yaml"),
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
-    rows = [line for line in result.stdout.splitlines() if line.startswith("| planar_3r | double") or
-            line.startswith("| planar_3r | float")]
+    rows = [
+        line
+        for line in result.stdout.splitlines()
+        if line.startswith("| planar_3r | double") or line.startswith("| planar_3r | float")
+    ]
     assert len(rows) == 2 and all("| yes |" in r and "ok, worst" in r for r in rows)
     report = json.loads((tmp_path / "report.json").read_text())
     assert set(report) == {"planar_3r"} and set(report["planar_3r"]) == {"double", "float"}
     for cost in report["planar_3r"].values():
         assert set(cost["functions"]) == set(firmware.REAL_TIME)
-        assert all(isinstance(f["instructions"], int) and f["instructions"] > 0 for f in cost["functions"].values())
+        assert all(
+            isinstance(f["instructions"], int) and f["instructions"] > 0 for f in cost["functions"].values()
+        )
         assert set(cost["image"]) == {"speed", "size"}
         assert all(set(i) == {"flash", "ram"} for i in cost["image"].values())
     assert "| planar_3r |" in (tmp_path / "report.md").read_text()
@@ -164,7 +204,9 @@ def test_cost_on_target(folders):
     cost = firmware.cost(armfile.load(ROOT / "arms" / "panda.yaml"), folder)
     counts = {name: f["instructions"] for name, f in cost["functions"].items()}
     assert list(counts) == list(firmware.REAL_TIME)
-    assert counts["hybrid_step"] > max(counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"])
+    assert counts["hybrid_step"] > max(
+        counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"]
+    )
     assert counts["joint_error"] > counts["jacobian"] and counts["pose_error"] > counts["fk"]
     library = firmware.cross_compile(folder, "panda", "float")["code_bytes"]
     assert cost["image"]["size"]["flash"] < cost["image"]["speed"]["flash"] < library

@@ -4,6 +4,7 @@ The reference runs in double at the float-rounded inputs. Tolerance: 1000 float 
 (1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), with the same scalings
 by conditioning (gen/verify.py).
 """
+
 import re
 import subprocess
 
@@ -29,7 +30,9 @@ def test_no_double_arithmetic(float_libs, name):
     source = (folder / f"{name}.c").read_text() + (folder / f"{name}.h").read_text()
     code = re.sub(r"/\*.*?\*/", "", source, flags=re.S)  # comments may say "double-shift"
     assert not re.search(r"\bdouble\b", code)
-    symbols = subprocess.run(["nm", "-u", str(folder / f"lib{name}.so")], capture_output=True, text=True).stdout
+    symbols = subprocess.run(
+        ["nm", "-u", str(folder / f"lib{name}.so")], capture_output=True, text=True
+    ).stdout
     libm = {line.split()[-1].split("@")[0] for line in symbols.splitlines() if " U " in f" {line}"}
     assert libm and all(s.endswith("f") for s in libm), libm
 
@@ -39,4 +42,6 @@ def test_float_matches_reference(float_libs, name):
     arm, lib = armfile.load(ROOT / "arms" / f"{name}.yaml"), load(float_libs[name])
     rng = np.random.default_rng(99)
     for _ in range(200):
-        verify.check_case(arm, lib, verify.random_case(arm, rng, np.float32), RTOL_FLOAT, lib.manifest["numerics"])
+        verify.check_case(
+            arm, lib, verify.random_case(arm, rng, np.float32), RTOL_FLOAT, lib.manifest["numerics"]
+        )

@@ -4,6 +4,7 @@ is deterministic. After an intended change: `make test_update` and commit the di
 Every committed file is compared byte for byte: nothing in them depends on the machine. The
 host compiler's footprint goes to footprint.json, which codegen writes beside them and git
 ignores."""
+
 import json
 
 import pytest
@@ -18,10 +19,14 @@ def test_committed_output_is_fresh(name):
     files = generate(armfile.load(ROOT / "arms" / f"{name}.yaml"))
     report = files.pop(footprint.REPORT)
     folder = ROOT / "generated" / name
-    committed = {p.name for p in folder.iterdir() if not p.name.endswith(".so") and p.name != footprint.REPORT}
+    committed = {
+        p.name for p in folder.iterdir() if not p.name.endswith(".so") and p.name != footprint.REPORT
+    }
     assert committed == set(files), f"generated/{name}: files differ; run `make test_update`"
     for file, text in files.items():
-        assert (folder / file).read_text() == text, f"generated/{name}/{file} is stale; run `make test_update`"
+        assert (
+            folder / file
+        ).read_text() == text, f"generated/{name}/{file} is stale; run `make test_update`"
     assert footprint.REPORT in json.loads(files["manifest.json"])["files"]  # a later run replaces it
     assert json.loads(report)["worst_stack_function"].startswith(f"{name}_")
 

@@ -2,6 +2,7 @@
 fresh venv outside it, run from an unrelated folder (nothing looked up in the current folder
 or the source tree); and `import hybridgen` + `load()` import only numpy and the standard
 library."""
+
 import json
 import shutil
 import subprocess
@@ -10,9 +11,9 @@ import sysconfig
 from pathlib import Path
 
 import pytest
+from test_user_arm_file import NEW_ARM
 
 from conftest import ROOT, copy_sources
-from test_user_arm_file import NEW_ARM
 
 HEAVY = ("casadi", "sympy", "jinja2", "yaml", "matplotlib")
 LIGHT_CHECK = """
@@ -26,7 +27,9 @@ print(json.dumps({{"file": hybridgen.__file__, "heavy": heavy, "T": T.tolist()}}
 
 def run(command, cwd, **kw):
     result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, **kw)
-    assert result.returncode == 0, f"{' '.join(map(str, command))}\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    assert (
+        result.returncode == 0
+    ), f"{' '.join(map(str, command))}\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
     return result
 
 
@@ -49,15 +52,33 @@ def installed(tmp_path_factory):
     through a .pth path line (which does not run the editable install's import hook)."""
     tmp = tmp_path_factory.mktemp("install")
     src = source_copy(tmp / "src")
-    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp / "dist"),
-         str(src)], cwd=tmp)
+    run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp / "dist"),
+            str(src),
+        ],
+        cwd=tmp,
+    )
     wheels = list((tmp / "dist").glob("hybridgen-*.whl"))
     assert len(wheels) == 1
     venv = tmp / "venv"
     run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)
     python = venv / "bin" / "python"
-    run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheels[0])], cwd=tmp)
-    site = run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp).stdout.strip()
+    run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheels[0])],
+        cwd=tmp,
+    )
+    site = run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp
+    ).stdout.strip()
     Path(site, "test_venv_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     shutil.rmtree(src)  # nothing may come from the source tree
     return venv / "bin"
@@ -67,18 +88,26 @@ def installed(tmp_path_factory):
 def elsewhere(tmp_path):
     folder = tmp_path / "elsewhere"
     folder.mkdir()
-    (folder / "gen.py").write_text("raise SystemExit('the working folder was imported')\n")  # a shadowing trap
+    (folder / "gen.py").write_text(
+        "raise SystemExit('the working folder was imported')\n"
+    )  # a shadowing trap
     return folder
 
 
 def test_wheel_holds_templates_and_arms(installed):
     python = installed / "python"
-    listing = run([str(python), "-c", "from hybridgen import resources as r; import hybridgen; "
-                   "print(hybridgen.__file__); print(r.template_dir('header.h.jinja').is_file()); "
-                   "print(' '.join(p.stem for p in r.bundled_arms()))"], cwd=installed).stdout.split("\n")
+    listing = run(
+        [
+            str(python),
+            "-c",
+            "from hybridgen import resources as r; import hybridgen; "
+            "print(hybridgen.__file__); print(r.template_dir('header.h.jinja').is_file()); "
+            "print(' '.join(p.stem for p in r.bundled_arms()))",
+        ],
+        cwd=installed,
+    ).stdout.split("\n")
     assert str(installed.parent) in listing[0] and listing[1] == "True"
     assert listing[2].split() == sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
-
 
 
 def test_bench_ships_apart_from_the_library(installed, elsewhere):
@@ -86,14 +115,18 @@ def test_bench_ships_apart_from_the_library(installed, elsewhere):
     its harness templates inside it, found through the package (rendered here from another
     folder: count.cpp.jinja imports inputs.jinja through the same loader)."""
     assert "--out" in run([str(installed / "hybridgen"), "bench", "--help"], cwd=elsewhere).stdout
-    script = ("import sys; from hybridgen import bench; from hybridgen.loader import read_manifest; "
-              "print(bench.__file__); print(' '.join(sorted(p.name for p in bench.TEMPLATES.iterdir()))); "
-              "print(bench._render('count.cpp.jinja', read_manifest(sys.argv[1])))")
-    lines = run([str(installed / "python"), "-c", script, str(ROOT / "generated" / "an_hollerbach_2r")],
-                cwd=elsewhere).stdout.split("\n")
+    script = (
+        "import sys; from hybridgen import bench; from hybridgen.loader import read_manifest; "
+        "print(bench.__file__); print(' '.join(sorted(p.name for p in bench.TEMPLATES.iterdir()))); "
+        "print(bench._render('count.cpp.jinja', read_manifest(sys.argv[1])))"
+    )
+    lines = run(
+        [str(installed / "python"), "-c", script, str(ROOT / "generated" / "an_hollerbach_2r")], cwd=elsewhere
+    ).stdout.split("\n")
     assert str(installed.parent) in lines[0]
     assert lines[1].split() == sorted(p.name for p in (ROOT / "bench" / "templates").iterdir())
     assert '#include "an_hollerbach_2r.h"' in lines[2:]
+
 
 def test_codegen_from_another_folder(installed, elsewhere):
     (elsewhere / "scara_like.yaml").write_text(NEW_ARM)
@@ -105,8 +138,9 @@ def test_codegen_from_another_folder(installed, elsewhere):
     for committed in (ROOT / "generated" / "panda").iterdir():
         if committed.suffix != ".so" and committed.name != "footprint.json":  # the same on every machine
             assert (ours / committed.name).read_text() == committed.read_text(), committed.name
-    light = json.loads(run([str(installed / "python"), "-c", LIGHT_CHECK.format(heavy=HEAVY), "kit"],
-                           cwd=elsewhere).stdout)
+    light = json.loads(
+        run([str(installed / "python"), "-c", LIGHT_CHECK.format(heavy=HEAVY), "kit"], cwd=elsewhere).stdout
+    )
     assert str(installed.parent) in light["file"] and light["heavy"] == []
     assert len(light["T"]) == 4
 
@@ -114,7 +148,10 @@ def test_codegen_from_another_folder(installed, elsewhere):
 def test_paper_and_stability_from_another_folder(installed, elsewhere):
     paper = run([str(installed / "hybridgen"), "paper", "--out", "paper"], cwd=elsewhere)
     assert "79.6" in paper.stdout and (elsewhere / "paper" / "fig3_sufficient_condition.png").exists()
-    run([str(installed / "hybridgen"), "stability", "panda", "--samples", "1000", "--out", "st"], cwd=elsewhere)
+    run(
+        [str(installed / "hybridgen"), "stability", "panda", "--samples", "1000", "--out", "st"],
+        cwd=elsewhere,
+    )
     summary = json.loads((elsewhere / "st" / "panda" / "stability.json").read_text())
     assert summary["evaluated"] == 63 * 16  # 63 selections of 6 rows, ceil(1000 / 63) configurations each
 
@@ -125,5 +162,7 @@ def test_loading_is_light(tmp_path):
     from hybridgen import build
 
     build.compile_library(folder, "an_hollerbach_2r")
-    light = json.loads(run([sys.executable, "-c", LIGHT_CHECK.format(heavy=HEAVY), str(folder)], cwd=tmp_path).stdout)
+    light = json.loads(
+        run([sys.executable, "-c", LIGHT_CHECK.format(heavy=HEAVY), str(folder)], cwd=tmp_path).stdout
+    )
     assert light["heavy"] == [] and light["T"][0][3] == pytest.approx(0.462 + 0.4445, rel=1e-15)

@@ -13,6 +13,7 @@ quaternion, a few ulps each, and raises singular inertias and zero masses to 1e-
 (gen/mjcf.py), which moves M and g by ~1e-12 of their scale at most. 1e-9 is 1000 times
 that and 1e6 times the agreement measured (~1e-15).
 """
+
 import os
 import subprocess
 import sys
@@ -25,8 +26,8 @@ import pytest
 
 from conftest import BUNDLED, ROOT, sample_q
 from hybridgen import armfile, build, load, mjcf
-from hybridgen.codegen import generate
 from hybridgen import reference as ref
+from hybridgen.codegen import generate
 from hybridgen.verify import check, norm
 
 RTOL = 1e-9
@@ -39,8 +40,8 @@ def test_adjustments_are_reported_and_only_where_needed():
     model raises their two smaller principal moments to a + b = c and says so."""
     assert len(mjcf.adjustments(armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml"))) == 2
     assert mjcf.adjustments(armfile.load(ROOT / "arms" / "panda.yaml")) == []
-    I = np.diag([0.0125, 0.066, 0.086])
-    moments = np.linalg.eigvalsh(mjcf.physical_inertia(I))
+    inertia = np.diag([0.0125, 0.066, 0.086])
+    moments = np.linalg.eigvalsh(mjcf.physical_inertia(inertia))
     assert moments == pytest.approx([0.0125 + 0.00375, 0.066 + 0.00375, 0.086], rel=1e-12)
 
 
@@ -58,7 +59,9 @@ def test_model_has_the_arm_data(name):
     assert np.all(model.dof_damping == 0) and np.all(model.dof_frictionloss == 0)
     assert np.array_equal(model.dof_armature, [j.armature for j in arm.joints])
     for i, joint in enumerate(arm.joints):
-        assert model.jnt_type[i] == (mujoco.mjtJoint.mjJNT_HINGE if joint.revolute else mujoco.mjtJoint.mjJNT_SLIDE)
+        assert model.jnt_type[i] == (
+            mujoco.mjtJoint.mjJNT_HINGE if joint.revolute else mujoco.mjtJoint.mjJNT_SLIDE
+        )
         assert bool(model.jnt_limited[i]) == (joint.limits is not None)
         if joint.limits:
             assert tuple(model.jnt_range[i]) == joint.limits
@@ -89,7 +92,9 @@ def test_mujoco_dynamics_match_the_library(compiled, tmp_path, name):
     for q in sample_q(arm, rng, N_CONFIGURATIONS):
         qd = rng.normal(size=arm.nq)
         frames = ref.link_frames(arm, q)
-        g_scale = max(sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames[1:])), 1e-300)
+        g_scale = max(
+            sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames[1:])), 1e-300
+        )
         model.opt.gravity[:] = gravity
         data.qpos[:], data.qvel[:] = q, 0
         mujoco.mj_forward(model, data)
@@ -109,18 +114,34 @@ def test_mujoco_dynamics_match_the_library(compiled, tmp_path, name):
 
 def test_mjcf_command(tmp_path):
     out = tmp_path / "panda.xml"
-    ran = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", str(ROOT / "arms" / "panda.yaml"), "--out",
-                          str(out)], capture_output=True, text=True)
+    ran = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "mjcf", str(ROOT / "arms" / "panda.yaml"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert ran.returncode == 0, ran.stderr
     assert mujoco.MjModel.from_xml_path(str(out)).nv == 7
     (tmp_path / "notes.xml").write_text("<mine/>")
-    refused = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(tmp_path / "notes.xml")],
-                             capture_output=True, text=True)
+    refused = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(tmp_path / "notes.xml")],
+        capture_output=True,
+        text=True,
+    )
     assert refused.returncode == 2 and "not written by hybridgen" in refused.stderr
     assert (tmp_path / "notes.xml").read_text() == "<mine/>"
-    again = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(out)],
-                           capture_output=True, text=True)
+    again = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert again.returncode == 0, again.stderr  # its own earlier output
-    bad = subprocess.run([sys.executable, "-m", "hybridgen.cli", "mjcf", str(tmp_path / "missing.yaml"), "--out",
-                          str(out)], capture_output=True, text=True)
-    assert bad.returncode == 2 and bad.stderr.startswith("hybridgen: error:") and len(bad.stderr.splitlines()) == 1
+    bad = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "mjcf", str(tmp_path / "missing.yaml"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert (
+        bad.returncode == 2
+        and bad.stderr.startswith("hybridgen: error:")
+        and len(bad.stderr.splitlines()) == 1
+    )

@@ -1,6 +1,7 @@
 """codegen writes only into a folder that is new, empty or its own earlier output: every other
 OUT is refused with one line naming it, exit 2, and nothing on disk changed (bytes and mode
 bits); folders and files get the user's umask."""
+
 import os
 import stat
 
@@ -17,8 +18,10 @@ def snapshot(folder):
     out = {}
     for path in sorted(folder.rglob("*")):
         info = path.lstat()
-        out[str(path.relative_to(folder))] = (stat.S_IMODE(info.st_mode),
-                                              None if path.is_dir() else path.read_bytes())
+        out[str(path.relative_to(folder))] = (
+            stat.S_IMODE(info.st_mode),
+            None if path.is_dir() else path.read_bytes(),
+        )
     return out
 
 
@@ -42,14 +45,17 @@ def user_tree(tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("out, reason", [
-    ("notes", "is not empty"),
-    ("clone", "is not empty"),
-    ("README.md", "is a file"),
-    (".", "is the current folder"),
-    ("..", "contains it"),
-    ("link", "symbolic link"),
-])
+@pytest.mark.parametrize(
+    "out, reason",
+    [
+        ("notes", "is not empty"),
+        ("clone", "is not empty"),
+        ("README.md", "is a file"),
+        (".", "is the current folder"),
+        ("..", "contains it"),
+        ("link", "symbolic link"),
+    ],
+)
 def test_refused_out_changes_nothing(user_tree, capsys, monkeypatch, out, reason):
     (user_tree / "link").symlink_to(user_tree / "notes")
     monkeypatch.chdir(user_tree)
@@ -82,7 +88,9 @@ def test_a_manifest_of_another_kind_is_not_ours(tmp_path, capsys):
     (tmp_path / "theirs").mkdir()
     (tmp_path / "theirs" / "manifest.json").write_text('{"name": "their tool"}')
     (tmp_path / "paper").mkdir()
-    (tmp_path / "paper" / "manifest.json").write_text('{"generator": "hybridgen 0.1.0", "kind": "paper", "files": []}')
+    (tmp_path / "paper" / "manifest.json").write_text(
+        '{"generator": "hybridgen 0.1.0", "kind": "paper", "files": []}'
+    )
     before = snapshot(tmp_path)
     assert run(capsys, "--out", str(tmp_path / "theirs"))[0] == 2
     status, err = run(capsys, "--out", str(tmp_path / "paper"))

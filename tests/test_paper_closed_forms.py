@@ -1,4 +1,5 @@
 """The two-link arm of Section 6 against the paper's closed forms, and symbolically (sympy)."""
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -36,12 +37,25 @@ def test_closed_forms(compiled):
 
 def sympy_of(function: ca.Function, inputs):
     """Rebuild a CasADi SX function's instruction list as exact sympy expressions."""
-    ops = {ca.OP_ADD: lambda a, b: a + b, ca.OP_SUB: lambda a, b: a - b, ca.OP_MUL: lambda a, b: a * b,
-           ca.OP_DIV: lambda a, b: a / b, ca.OP_NEG: lambda a: -a, ca.OP_SIN: sp.sin, ca.OP_COS: sp.cos,
-           ca.OP_SQ: lambda a: a * a, ca.OP_TWICE: lambda a: 2 * a, ca.OP_ASSIGN: lambda a: a}
+    ops = {
+        ca.OP_ADD: lambda a, b: a + b,
+        ca.OP_SUB: lambda a, b: a - b,
+        ca.OP_MUL: lambda a, b: a * b,
+        ca.OP_DIV: lambda a, b: a / b,
+        ca.OP_NEG: lambda a: -a,
+        ca.OP_SIN: sp.sin,
+        ca.OP_COS: sp.cos,
+        ca.OP_SQ: lambda a: a * a,
+        ca.OP_TWICE: lambda a: 2 * a,
+        ca.OP_ASSIGN: lambda a: a,
+    }
     work, outputs = {}, [sp.zeros(*function.size_out(i)) for i in range(function.n_out())]
     for k in range(function.n_instructions()):
-        op, args, res = function.instruction_id(k), function.instruction_input(k), function.instruction_output(k)
+        op, args, res = (
+            function.instruction_id(k),
+            function.instruction_input(k),
+            function.instruction_output(k),
+        )
         if op == ca.OP_INPUT:
             work[res[0]] = inputs[args[0]][args[1]]
         elif op == ca.OP_OUTPUT:
@@ -65,8 +79,12 @@ def test_symbolic_jacobian_equals_casadi():
     m = model.build(arm)
     (by_casadi,) = sympy_of(ca.Function("J", [m.q], [m.jacobian]), [[t1, t2]])
     assert sp.simplify(sp.expand_trig(by_casadi - by_sympy)) == sp.zeros(2, 2)
-    paper = sp.Matrix([[-l1 * sp.sin(t1) - l2 * sp.sin(t1 + t2), -l2 * sp.sin(t1 + t2)],
-                       [l1 * sp.cos(t1) + l2 * sp.cos(t1 + t2), l2 * sp.cos(t1 + t2)]])
+    paper = sp.Matrix(
+        [
+            [-l1 * sp.sin(t1) - l2 * sp.sin(t1 + t2), -l2 * sp.sin(t1 + t2)],
+            [l1 * sp.cos(t1) + l2 * sp.cos(t1 + t2), l2 * sp.cos(t1 + t2)],
+        ]
+    )
     assert sp.simplify(by_sympy - paper) == sp.zeros(2, 2)
 
 

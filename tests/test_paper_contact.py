@@ -11,6 +11,7 @@ against the numpy reference and against two closed forms.
    = 0 for minimum-norm (T = diag(1, 0)): the wall mode is undamped for both, which is where the
    original's instability in contact ends.
 """
+
 import numpy as np
 import pytest
 
@@ -21,8 +22,15 @@ FORMULATIONS = {"original": ref.ORIGINAL, "min_norm": ref.MIN_NORM}
 
 
 def wall_mode(lib, theta2, k, kf, formulation):
-    re, im, _, _ = lib.poles_contact(np.array([0.0, theta2]), paper.SELECTION, paper.KP, paper.KV,
-                                     np.array([kf, 0.0]), paper.wall(k), formulation)
+    re, im, _, _ = lib.poles_contact(
+        np.array([0.0, theta2]),
+        paper.SELECTION,
+        paper.KP,
+        paper.KV,
+        np.array([kf, 0.0]),
+        paper.wall(k),
+        formulation,
+    )
     return re[np.argmax(np.abs(im))]  # the fastest oscillation
 
 
@@ -58,8 +66,12 @@ def test_contact_verdicts_match_the_reference(compiled):
         for theta2 in np.deg2rad([-120, -89, -60, 30, 60, 89, 91, 120, 170]):
             q = np.array([0.0, theta2])
             for formulation, code in FORMULATIONS.items():
-                margin = lib.poles_contact(q, paper.SELECTION, paper.KP, paper.KV, kf, paper.wall(k), formulation)[3]
-                A = ref.closed_loop_contact(arm, q, paper.SELECTION, paper.KP, paper.KV, kf, paper.wall(k), code, 1e-10)
+                margin = lib.poles_contact(
+                    q, paper.SELECTION, paper.KP, paper.KV, kf, paper.wall(k), formulation
+                )[3]
+                A = ref.closed_loop_contact(
+                    arm, q, paper.SELECTION, paper.KP, paper.KV, kf, paper.wall(k), code, 1e-10
+                )
                 want = np.max(np.linalg.eigvals(A).real)
                 assert abs(want) > 1e-3 and np.sign(margin) == np.sign(want)
                 assert margin == pytest.approx(want, rel=1e-8)  # simple poles, kappa < 1e3: 1e-8 >> eps kappa

@@ -1,5 +1,6 @@
 """Section 6 reproduced from the generated C library (gen/paper.py): the numbers the paper
 states, and the time-domain behaviour the issue describes, with stated thresholds."""
+
 import subprocess
 import sys
 
@@ -68,12 +69,23 @@ def test_time_domain_min_norm_converges_in_y_and_drifts_freely_in_x(results):
 
 def test_make_paper_writes_figures_and_report(tmp_path, results):
     out = tmp_path / "paper"
-    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "paper", "--out", str(out)], capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "paper", "--out", str(out)], capture_output=True, text=True
+    )
     assert result.returncode == 0, result.stderr
-    for name in ("fig3_sufficient_condition.png", "fig4_root_locus_original.png", "fig5_root_locus_min_norm.png",
-                 "fig6_time_response.png", "fig7_contact_margin.png", "fig8_root_locus_damped.png", "report.md"):
+    for name in (
+        "fig3_sufficient_condition.png",
+        "fig4_root_locus_original.png",
+        "fig5_root_locus_min_norm.png",
+        "fig6_time_response.png",
+        "fig7_contact_margin.png",
+        "fig8_root_locus_damped.png",
+        "report.md",
+    ):
         assert (out / name).stat().st_size > 0
     report = (out / "report.md").read_text()
     assert f"{results['crossings_original'][-1]:.4f} deg" in report
     assert "## In contact with a wall" in report
-    assert "| damped (not in the paper): eq. 13 and no right-half-plane pole | - | eq. 13 everywhere" in report
+    assert (
+        "| damped (not in the paper): eq. 13 and no right-half-plane pole | - | eq. 13 everywhere" in report
+    )

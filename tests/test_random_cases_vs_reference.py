@@ -1,5 +1,6 @@
 """Every C function of every bundled arm equals the numpy reference at 1000 random cases
 (gen/verify.py: the calls, and the tolerance of each)."""
+
 import numpy as np
 import pytest
 

@@ -3,6 +3,7 @@ when off; their linearization against central differences of the nonlinear loop 
 states (1e-6 |A|, as in test_contact_linearization.py); what each changes on the paper's arm
 against a wall; and one MuJoCo run with all three against the augmented linearization
 (tolerance: 5 % of the larger of the rate and the paper law's rate, gen/contact.py)."""
+
 import os
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -23,17 +24,30 @@ def test_off_by_default_is_the_paper_law(compiled):
     q, qd = np.array([0.0, 1.0]), rng.normal(size=2)
     T, f, f_des = lib.fk(q + 0.01), rng.normal(size=2), np.array([10.0, 0.0])
     for formulation in ("original", "min_norm"):
-        controller = Controller(lib, paper.SELECTION, f_des, paper.KP, paper.KV, KF, formulation, Remedies(), 1e-3)
+        controller = Controller(
+            lib, paper.SELECTION, f_des, paper.KP, paper.KV, KF, formulation, Remedies(), 1e-3
+        )
         for _ in range(3):
-            assert np.array_equal(controller.torque(q, qd, T, f),
-                                  lib.hybrid_step(q, qd, T, paper.SELECTION, f, f_des, paper.KP, paper.KV, KF, formulation))
+            assert np.array_equal(
+                controller.torque(q, qd, T, f),
+                lib.hybrid_step(q, qd, T, paper.SELECTION, f, f_des, paper.KP, paper.KV, KF, formulation),
+            )
         Ke = paper.wall(1e4)
-        assert np.array_equal(linearization(lib, q, paper.SELECTION, paper.KP, paper.KV, KF, Ke, formulation, Remedies()),
-                              lib.closed_loop_contact(q, paper.SELECTION, paper.KP, paper.KV, KF, Ke, formulation))
+        assert np.array_equal(
+            linearization(lib, q, paper.SELECTION, paper.KP, paper.KV, KF, Ke, formulation, Remedies()),
+            lib.closed_loop_contact(q, paper.SELECTION, paper.KP, paper.KV, KF, Ke, formulation),
+        )
 
 
-@pytest.mark.parametrize("remedies", [Remedies(damping=50.0), Remedies(integral=5.0), Remedies(filter_s=0.01),
-                                      Remedies(damping=50.0, integral=5.0, filter_s=0.01)])
+@pytest.mark.parametrize(
+    "remedies",
+    [
+        Remedies(damping=50.0),
+        Remedies(integral=5.0),
+        Remedies(filter_s=0.01),
+        Remedies(damping=50.0, integral=5.0, filter_s=0.01),
+    ],
+)
 def test_linearization_is_the_derivative_of_the_nonlinear_loop(compiled, remedies):
     _, lib = compiled("an_hollerbach_2r")
     S, N, Ke = paper.SELECTION, force_basis(paper.SELECTION), paper.wall(1e4)
@@ -43,14 +57,18 @@ def test_linearization_is_the_derivative_of_the_nonlinear_loop(compiled, remedie
         q0 = np.array([0.0, theta2])
         target = lib.fk(q0)
         for formulation in ("original", "min_norm"):
+
             def rate(x):
-                q, qd, g = x[:2], x[2:4], x[4 + m:]
-                zeta = x[4:4 + m] if m else np.zeros(N.shape[1])
+                q, qd, g = x[:2], x[2:4], x[4 + m :]
+                zeta = x[4 : 4 + m] if m else np.zeros(N.shape[1])
                 f = f_des - Ke @ lib.pose_error(q, target)
                 f_law = f_des + g if remedies.filter_s else f
                 JN = lib.jacobian(q).T @ N
-                tau = (lib.hybrid_step(q, qd, target, S, f_law, f_des, paper.KP, paper.KV, KF, formulation)
-                       + JN @ (remedies.integral * zeta - remedies.damping * (JN.T @ qd)) - lib.jacobian(q).T @ f)
+                tau = (
+                    lib.hybrid_step(q, qd, target, S, f_law, f_des, paper.KP, paper.KV, KF, formulation)
+                    + JN @ (remedies.integral * zeta - remedies.damping * (JN.T @ qd))
+                    - lib.jacobian(q).T @ f
+                )
                 out = [qd, lib.forward_dynamics(q, qd, tau)]
                 if m:
                     out.append(N.T @ (f_des - f_law))
@@ -61,13 +79,24 @@ def test_linearization_is_the_derivative_of_the_nonlinear_loop(compiled, remedie
             A = linearization(lib, q0, S, paper.KP, paper.KV, KF, Ke, formulation, remedies)
             x0, h = np.zeros(len(A)), 1e-6
             x0[:2] = q0
-            numeric = np.column_stack([(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(len(A))])
+            numeric = np.column_stack(
+                [(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(len(A))]
+            )
             check(f"remedies {remedies} [{formulation}]", A, numeric, norm(A), 1e-6)
 
 
 def margin(lib, theta2, k, formulation, remedies):
-    A = linearization(lib, np.array([0.0, np.deg2rad(theta2)]), paper.SELECTION, paper.KP, paper.KV, KF,
-                      paper.wall(k), formulation, remedies)
+    A = linearization(
+        lib,
+        np.array([0.0, np.deg2rad(theta2)]),
+        paper.SELECTION,
+        paper.KP,
+        paper.KV,
+        KF,
+        paper.wall(k),
+        formulation,
+        remedies,
+    )
     return np.max(np.linalg.eigvals(A).real)
 
 
@@ -87,7 +116,9 @@ def test_what_each_remedy_changes(compiled):
 
 def test_mujoco_agrees_with_the_remedies_linearization(compiled, tmp_path):
     arm, lib = compiled("an_hollerbach_2r")
-    results = contact.run(arm, lib, "wall", tmp_path, remedies=Remedies(damping=100.0, integral=5.0, filter_s=0.002))
+    results = contact.run(
+        arm, lib, "wall", tmp_path, remedies=Remedies(damping=100.0, integral=5.0, filter_s=0.002)
+    )
     for run in results["runs"]:
         assert run["remedies"] == {"damping": 100.0, "integral": 5.0, "filter_s": 0.002}
         assert run["agrees"], run

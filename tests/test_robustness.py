@@ -4,6 +4,7 @@ ASan + UBSan and valgrind, and under libFuzzer (briefly here; `make fuzz` runs l
 
 Needs gcc, clang (libFuzzer) and valgrind: .ci/run installs them. Under CI a missing tool
 fails the test; elsewhere it is skipped with the reason."""
+
 import numpy as np
 import pytest
 
@@ -18,8 +19,11 @@ def require(*tools):
     conftest.require(*tools, install="clang valgrind")
 
 
-@pytest.mark.parametrize("what, replaced, replacement, field, message", robustness.BAD_ARM_FILES,
-                         ids=[case[0] for case in robustness.BAD_ARM_FILES])
+@pytest.mark.parametrize(
+    "what, replaced, replacement, field, message",
+    robustness.BAD_ARM_FILES,
+    ids=[case[0] for case in robustness.BAD_ARM_FILES],
+)
 def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field, message):
     path, out = tmp_path / "bad.yaml", tmp_path / "out"
     path.write_bytes(robustness.bad_arm_text(replaced, replacement))
@@ -31,10 +35,14 @@ def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.yaml"]  # nothing written
 
 
-@pytest.mark.parametrize("what, replaced, replacement, base, tip, element, message", robustness.BAD_URDF_FILES,
-                         ids=[case[0] for case in robustness.BAD_URDF_FILES])
-def test_hostile_or_malformed_urdf(tmp_path, capsys, monkeypatch, what, replaced, replacement, base, tip, element,
-                                   message):
+@pytest.mark.parametrize(
+    "what, replaced, replacement, base, tip, element, message",
+    robustness.BAD_URDF_FILES,
+    ids=[case[0] for case in robustness.BAD_URDF_FILES],
+)
+def test_hostile_or_malformed_urdf(
+    tmp_path, capsys, monkeypatch, what, replaced, replacement, base, tip, element, message
+):
     """Exit 2, one line naming the file and the element, nothing written, nothing fetched (any
     socket use would raise)."""
     import socket
@@ -106,14 +114,26 @@ def test_fault_checks(name, mode):
         assert result["reports"] == 0
 
 
-@pytest.mark.parametrize("fault, original, injected", [
-    ("writes past its output", "  zero(T, 16);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
-     "  zero(T, 17);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;"),
-    ("NaN with status OK", "  an_hollerbach_2r_k_fk(q, T);\n  return finish(AN_HOLLERBACH_2R_OK, T, 16);",
-     "  an_hollerbach_2r_k_fk(q, T);\n  T[0] = (real)NAN;\n  return AN_HOLLERBACH_2R_OK;"),
-    ("partial output on error", "  zero(xe, NT);\n  if (!all_finite(q, NQ) || !all_finite(T_des, 16))",
-     "  if (!all_finite(q, NQ) || !all_finite(T_des, 16))"),
-])
+@pytest.mark.parametrize(
+    "fault, original, injected",
+    [
+        (
+            "writes past its output",
+            "  zero(T, 16);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
+            "  zero(T, 17);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
+        ),
+        (
+            "NaN with status OK",
+            "  an_hollerbach_2r_k_fk(q, T);\n  return finish(AN_HOLLERBACH_2R_OK, T, 16);",
+            "  an_hollerbach_2r_k_fk(q, T);\n  T[0] = (real)NAN;\n  return AN_HOLLERBACH_2R_OK;",
+        ),
+        (
+            "partial output on error",
+            "  zero(xe, NT);\n  if (!all_finite(q, NQ) || !all_finite(T_des, 16))",
+            "  if (!all_finite(q, NQ) || !all_finite(T_des, 16))",
+        ),
+    ],
+)
 def test_fault_checks_catch_injected_faults(tmp_path, fault, original, injected):
     """The checks can fail: a copy of the library with one fault injected is caught."""
     require("gcc")
@@ -152,13 +172,29 @@ def test_iteration_cap_gives_no_convergence_with_zeroed_outputs(tmp_path, cap):
     import subprocess
 
     from hybridgen import HybridgenError, load
-    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-D{cap}=0", "-o",
-                    str(lib_dir / "liban_hollerbach_2r.so"), str(lib_dir / "an_hollerbach_2r.c"), "-lm"], check=True)
+
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            f"-D{cap}=0",
+            "-o",
+            str(lib_dir / "liban_hollerbach_2r.so"),
+            str(lib_dir / "an_hollerbach_2r.c"),
+            "-lm",
+        ],
+        check=True,
+    )
     lib = load(lib_dir)
     A = np.array([[1.0, 2, 0, 0], [3, 4, 1, 0], [0, 1, 5, 2], [0, 0, 1, 6]])
     # Stretched out (theta2 = 0) with both rows selected, S J is singular: the QR fast path
     # hands the pseudoinverse over to the Jacobi SVD, which the cap stops.
     q, S = np.array([0.3, 0.0]), np.eye(2)
-    call = (lambda: lib.eigvals(A)) if "QR" in cap else (lambda: lib.joint_error(q, S, np.ones(2), "min_norm"))
+    call = (
+        (lambda: lib.eigvals(A)) if "QR" in cap else (lambda: lib.joint_error(q, S, np.ones(2), "min_norm"))
+    )
     with pytest.raises(HybridgenError, match="ERR_NO_CONVERGENCE"):
         call()

@@ -3,6 +3,7 @@
 References: numpy.clip for P_saturate, gen/reference.py for P_hold (g(q) - kv qd, g by
 recursive Newton-Euler) and P_null_space (N = I - pinv(J) J from LAPACK's SVD); the limits
 in the header and the manifest against the arm file."""
+
 import json
 import re
 import subprocess
@@ -10,12 +11,12 @@ import sys
 
 import numpy as np
 import pytest
+from test_singular_configurations import SINGULAR
 
 from conftest import BUNDLED, ROOT, sample_q
 from hybridgen import HybridgenError, armfile, safety
 from hybridgen import reference as ref
 from hybridgen.verify import check, norm, range_cond
-from test_singular_configurations import SINGULAR
 
 RTOL = 1e-10  # double; see gen/verify.py
 
@@ -54,7 +55,8 @@ def test_limits_and_damping_in_header_and_manifest(name):
     assert _initializer(header, f"{U}_POSITION_MIN") == [j.limits[0] if j.limits else 0.0 for j in arm.joints]
     assert _initializer(header, f"{U}_POSITION_MAX") == [j.limits[1] if j.limits else 0.0 for j in arm.joints]
     assert [(j["limits"], j["effort"]) for j in manifest["joints"]] == [
-        (list(j.limits) if j.limits else None, j.effort) for j in arm.joints]
+        (list(j.limits) if j.limits else None, j.effort) for j in arm.joints
+    ]
     assert manifest["damping"] == {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold}
     assert f"#define {U}_DAMPING_THRESHOLD {arm.damping.threshold!r}" in header
     assert f"{name}_hold(q, qd, kv, tau);" in header  # the control-loop example holds, never writes zero
@@ -75,7 +77,9 @@ def test_hold_is_gravity_minus_damping(compiled, name):
     frames = ref.link_frames
     for q in [sample_q(arm, rng) for _ in range(20)] + [np.array(q) for q in SINGULAR[name]]:
         qd, kv = rng.normal(size=arm.nq), rng.uniform(1, 100, arm.nq)
-        g_scale = sum(j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames(arm, q)[1:]))
+        g_scale = sum(
+            j.mass * norm(arm.gravity) * norm(f[:3, 3]) for j, f in zip(arm.joints, frames(arm, q)[1:])
+        )
         check("hold", lib.hold(q, qd, kv), ref.hold(arm, q, qd, kv), g_scale + norm(kv) * norm(qd), RTOL)
     with pytest.raises(HybridgenError, match="ERR_NONFINITE"):
         lib.hold(np.full(arm.nq, np.nan), np.zeros(arm.nq), np.ones(arm.nq))
@@ -96,7 +100,13 @@ def test_null_space_torque(compiled, name):
         z = kr * (q_rest - q) - kn * qd
         J = ref.jacobian(arm, q)
         tau = lib.null_space(q, qd, q_rest, kr, kn)
-        check("null_space", tau, ref.null_space(arm, q, qd, q_rest, kr, kn, rcond), range_cond(J, rcond) * norm(z), RTOL)
+        check(
+            "null_space",
+            tau,
+            ref.null_space(arm, q, qd, q_rest, kr, kn, rcond),
+            range_cond(J, rcond) * norm(z),
+            RTOL,
+        )
         singular = np.linalg.matrix_rank(J, tol=rcond * np.linalg.norm(J, 2)) < min(arm.nq, arm.nt)
         assert norm(J @ tau) <= RTOL * range_cond(J, rcond) * norm(J) * norm(z)
         if not redundant and not singular:
@@ -132,19 +142,43 @@ def test_safety_study_damped_bounds_torque_and_tracks_better(studies):
         assert d["min_sigma"] < result["damping"]["threshold"]  # the damped branch was reached
     panda = studies["panda"]["summary"]
     assert panda["damped"]["saturated_s"] < panda["min_norm"]["saturated_s"]
-    assert "| damped |" in safety.table(studies["puma560"]) and "n/a (no effort limits)" in safety.table(studies["puma560"])
+    assert "| damped |" in safety.table(studies["puma560"]) and "n/a (no effort limits)" in safety.table(
+        studies["puma560"]
+    )
 
 
 def test_safety_command(tmp_path):
     out = tmp_path / "safety"
-    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "safety", str(ROOT / "arms" / "puma560.yaml"),
-                             "--out", str(out)], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hybridgen.cli",
+            "safety",
+            str(ROOT / "arms" / "puma560.yaml"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     folder = out / "puma560"
     summary = json.loads((folder / "safety.json").read_text())
     assert set(summary["summary"]) == {"min_norm", "damped"}
     assert (folder / "safety.png").stat().st_size > 0 and "| min_norm |" in (folder / "report.md").read_text()
-    bad = subprocess.run([sys.executable, "-m", "hybridgen.cli", "safety", str(ROOT / "arms" / "planar_3r.yaml"),
-                          "--out", str(out)], capture_output=True, text=True)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hybridgen.cli",
+            "safety",
+            str(ROOT / "arms" / "planar_3r.yaml"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and "no safety scenario" in bad.stderr and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1

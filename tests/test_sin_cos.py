@@ -7,6 +7,7 @@ products of sines and cosines of the joint angles), against the numpy reference 
 (rounded) angles, with gen/verify.py's fk tolerance: 1e-10 (double) or 1000 float eps (float)
 of max|T|. A wrong quadrant or reduction gives errors of order 1.
 """
+
 import numpy as np
 import pytest
 
@@ -15,8 +16,28 @@ from hybridgen import armfile, load, reference
 from hybridgen.codegen import codegen
 
 HALF_PI = np.pi / 2
-ANGLES = [0.0, 1e-30, -1e-7, HALF_PI, -HALF_PI, np.pi, 3 * HALF_PI, np.pi / 4, -np.pi / 4 - 1e-9, 7.0,
-          -100.25, 1000.5, -8191.0, 8192.5, -9000.0, 5e4, -99999.0, 1.5e5, -1e6, 3e8]
+ANGLES = [
+    0.0,
+    1e-30,
+    -1e-7,
+    HALF_PI,
+    -HALF_PI,
+    np.pi,
+    3 * HALF_PI,
+    np.pi / 4,
+    -np.pi / 4 - 1e-9,
+    7.0,
+    -100.25,
+    1000.5,
+    -8191.0,
+    8192.5,
+    -9000.0,
+    5e4,
+    -99999.0,
+    1.5e5,
+    -1e6,
+    3e8,
+]
 
 
 def configurations():

@@ -1,12 +1,13 @@
 """Exactly singular configurations and rank-deficient S: the pseudoinverse of the C library
 equals numpy.linalg.pinv, never NaN; ORIGINAL refuses a singular square J."""
+
 import numpy as np
 import pytest
 
 from conftest import BUNDLED, sample_q
-from hybridgen.verify import check, norm, random_selection, range_cond
 from hybridgen import HybridgenError
 from hybridgen import reference as ref
+from hybridgen.verify import check, norm, random_selection, range_cond
 
 RTOL = 1e-10  # double; see gen/verify.py
 
@@ -32,8 +33,13 @@ def selections(nt, rng):
 def check_min_norm(lib, q, J, S, xe, rcond):
     """MIN_NORM joint error against numpy.linalg.pinv(S J) with the library's cutoff, within cond x RTOL."""
     P = np.linalg.pinv(S @ J, rcond=rcond)
-    check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
-          range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe), RTOL)
+    check(
+        "min_norm",
+        lib.joint_error(q, S, xe, "min_norm"),
+        P @ xe,
+        range_cond(S @ J, rcond) * max(norm(P), 1.0) * norm(xe),
+        RTOL,
+    )
 
 
 def test_every_bundled_arm_has_singular_cases():
@@ -60,8 +66,13 @@ def test_exactly_singular(compiled, name):
                     lib.joint_error(q, S, xe, "original")
             else:
                 Pj = np.linalg.pinv(J, rcond=rcond) @ S
-                check("original", lib.joint_error(q, S, xe, "original"), Pj @ xe,
-                      range_cond(J, rcond) * max(norm(Pj), 1.0) * norm(xe), RTOL)
+                check(
+                    "original",
+                    lib.joint_error(q, S, xe, "original"),
+                    Pj @ xe,
+                    range_cond(J, rcond) * max(norm(Pj), 1.0) * norm(xe),
+                    RTOL,
+                )
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -89,8 +100,13 @@ def test_numpy_default_cutoff_agrees_away_from_singularities(compiled, name):
         S = random_selection(arm.nt, rng)
         xe = rng.normal(size=arm.nt)
         P = np.linalg.pinv(S @ J)
-        check("min_norm", lib.joint_error(q, S, xe, "min_norm"), P @ xe,
-              range_cond(S @ J, 1e-15) * max(norm(P), 1.0) * norm(xe), RTOL)
+        check(
+            "min_norm",
+            lib.joint_error(q, S, xe, "min_norm"),
+            P @ xe,
+            range_cond(S @ J, 1e-15) * max(norm(P), 1.0) * norm(xe),
+            RTOL,
+        )
 
 
 def exact_pinv_times(B, z):
@@ -134,6 +150,11 @@ def test_fast_path_error_is_eps_times_cond(compiled, name):
                         continue
                     conds.append(c)
                     want = exact_pinv_times(B, z)
-                    check(formulation, lib.joint_error(q, S, xe, formulation), want,
-                          c * norm(np.linalg.pinv(B)) * norm(z), 1e3 * eps)
+                    check(
+                        formulation,
+                        lib.joint_error(q, S, xe, formulation),
+                        want,
+                        c * norm(np.linalg.pinv(B)) * norm(z),
+                        1e3 * eps,
+                    )
     assert len(conds) >= 10 and max(conds) >= 1e5, conds

@@ -7,13 +7,14 @@ compared with numpy's within 100 n eps |A_r|_F kappa_i (see test_eigvals.py) tim
 cond(A_T), since the reduced matrix is built from T, which carries that error; kappa_i from
 numpy's eigenvectors of the reduced system.
 """
+
 import numpy as np
 import pytest
+from test_eigvals import EPS, condition_numbers, pairing
 
 from conftest import BUNDLED, sample_q
-from hybridgen.verify import check, map_cond, norm, random_selection
 from hybridgen import reference as ref
-from test_eigvals import EPS, condition_numbers, pairing
+from hybridgen.verify import check, map_cond, norm, random_selection
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED)
 RTOL = 1e-10  # double; see gen/verify.py
@@ -40,8 +41,13 @@ def test_closed_loop_is_eq19(compiled, name):
         for formulation in FORMULATIONS:
             want = ref.closed_loop(arm, q, S, kp, kv, formulation, rcond)
             cond = np.linalg.cond(M) * map_cond(arm, q, S, J, formulation, rcond)
-            check(f"closed_loop[{formulation}]", lib.closed_loop(q, S, kp, kv, formulation), want, cond * norm(want),
-                  RTOL)
+            check(
+                f"closed_loop[{formulation}]",
+                lib.closed_loop(q, S, kp, kv, formulation),
+                want,
+                cond * norm(want),
+                RTOL,
+            )
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -124,12 +130,15 @@ def test_closed_loop_is_the_derivative_of_the_nonlinear_loop(compiled, name):
     for q0, S, kp, kv in cases(arm, rng, 10):
         target = lib.fk(q0)
         for formulation in FORMULATIONS:
+
             def rate(x):
-                q, qd = x[:arm.nq], x[arm.nq:]
+                q, qd = x[: arm.nq], x[arm.nq :]
                 tau = lib.hybrid_step(q, qd, target, S, zeros_t, zeros_t, kp, kv, zeros_t, formulation)
                 return np.concatenate([qd, lib.forward_dynamics(q, qd, tau)])
 
             x0, h = np.concatenate([q0, np.zeros(arm.nq)]), 1e-6
-            numeric = np.column_stack([(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(2 * arm.nq)])
+            numeric = np.column_stack(
+                [(rate(x0 + h * e) - rate(x0 - h * e)) / (2 * h) for e in np.eye(2 * arm.nq)]
+            )
             A = lib.closed_loop(q0, S, kp, kv, formulation)
             check(f"closed_loop vs differences [{formulation}]", A, numeric, norm(A), 1e-6)

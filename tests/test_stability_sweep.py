@@ -1,4 +1,5 @@
 """`hybridgen stability`: verdicts equal the numpy reference configuration by configuration."""
+
 import json
 import subprocess
 import sys
@@ -33,8 +34,17 @@ def test_verdicts_match_reference(compiled):
 
 def test_cli_writes_table_json_and_figure(tmp_path):
     out = tmp_path / "stab"
-    cmd = [sys.executable, "-m", "hybridgen.cli", "stability", str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
-           "--samples", "2000", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hybridgen.cli",
+        "stability",
+        str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
+        "--samples",
+        "2000",
+        "--out",
+        str(out),
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     folder = out / "an_hollerbach_2r"
@@ -42,4 +52,3 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     assert [r["selection"] for r in summary["rows"]] == ["x y", "x", "y"]
     assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
     assert (folder / "stability.png").stat().st_size > 0 and "| y |" in (folder / "report.md").read_text()
-

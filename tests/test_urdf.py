@@ -25,6 +25,7 @@ importer is checked on every robot at a modest test time.
 Needs pin and example-robot-data (the `test` extra); without them the tests skip, except
 under CI (CI=true), where they fail.
 """
+
 from __future__ import annotations
 
 import importlib.metadata
@@ -47,24 +48,58 @@ RTOL = 1e-9
 
 # (id, URDF under example-robot-data's robots/, base link, tip link, what the case exercises)
 ROBOTS = [
-    ("panda", "panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp",
-     "fixed joints after the last joint folded into the tool, hand lumped, prismatic fingers held at zero"),
-    ("ur5", "ur_description/urdf/ur5_robot.urdf", "base_link", "tool0",
-     "offsets and rpy origins, axes along y, base below a fixed world link"),
-    ("kinova", "kinova_description/robots/kinova.urdf", "base", "j2s6s200_end_effector",
-     "continuous joints, pi rotations in every origin, a fixed mounting block before joint 1"),
-    ("talos_left_arm", "talos_data/robots/talos_left_arm.urdf", "arm_left_1_link", "gripper_left_motor_double_link",
-     "three fixed joints inside the chain (force sensor, tool, gripper base) before the gripper joint, axes x/y/z"),
-    ("tiago", "tiago_description/robots/tiago_no_hand.urdf", "base_footprint", "arm_tool_link",
-     "a prismatic torso then 7 revolute joints; head joints held at zero and lumped; many fixed links"),
-    ("double_pendulum", "double_pendulum_description/urdf/double_pendulum_continuous.urdf", "base_link", "link2",
-     "two continuous joints about x"),
+    (
+        "panda",
+        "panda_description/urdf/panda.urdf",
+        "panda_link0",
+        "panda_hand_tcp",
+        "fixed joints after the last joint folded into the tool, hand lumped, prismatic fingers held at zero",
+    ),
+    (
+        "ur5",
+        "ur_description/urdf/ur5_robot.urdf",
+        "base_link",
+        "tool0",
+        "offsets and rpy origins, axes along y, base below a fixed world link",
+    ),
+    (
+        "kinova",
+        "kinova_description/robots/kinova.urdf",
+        "base",
+        "j2s6s200_end_effector",
+        "continuous joints, pi rotations in every origin, a fixed mounting block before joint 1",
+    ),
+    (
+        "talos_left_arm",
+        "talos_data/robots/talos_left_arm.urdf",
+        "arm_left_1_link",
+        "gripper_left_motor_double_link",
+        "three fixed joints inside the chain (force sensor, tool, gripper base) before the gripper joint, "
+        "axes x/y/z",
+    ),
+    (
+        "tiago",
+        "tiago_description/robots/tiago_no_hand.urdf",
+        "base_footprint",
+        "arm_tool_link",
+        "a prismatic torso then 7 revolute joints; head joints held at zero and lumped; many fixed links",
+    ),
+    (
+        "double_pendulum",
+        "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
+        "base_link",
+        "link2",
+        "two continuous joints about x",
+    ),
 ]
 
 
 def _require_packages():
-    missing = [p for p, module in (("pin", "pinocchio"), ("example-robot-data", None))
-               if (importlib.util.find_spec(module) is None if module else not _distribution_found(p))]
+    missing = [
+        p
+        for p, module in (("pin", "pinocchio"), ("example-robot-data", None))
+        if (importlib.util.find_spec(module) is None if module else not _distribution_found(p))
+    ]
     if missing:
         message = f"missing {', '.join(missing)}: pip install {' '.join(missing)} (the `test` extra)"
         if os.environ.get("CI"):
@@ -142,7 +177,7 @@ def pinocchio_q(model, arm: armfile.Arm, q: np.ndarray) -> tuple[np.ndarray, lis
         index = model.getJointId(joint.name)
         iq, iv = model.idx_qs[index], model.idx_vs[index]
         if model.nqs[index] == 2:
-            out[iq:iq + 2] = np.cos(value), np.sin(value)
+            out[iq : iq + 2] = np.cos(value), np.sin(value)
         else:
             out[iq] = value
         columns.append(iv)
@@ -203,15 +238,17 @@ def _dh_urdf(arm: armfile.Arm) -> str:
         kind = "revolute" if joint.revolute else "prismatic"
         lo, hi = joint.limits
         xyz, rpy = f"0 0 {d!r}", f"0 0 {theta!r}"  # prismatic: q adds to d, along the same z
-        rows += [f'<link name="M{i}"/>',
-                 f'<joint name="q{i}" type="{kind}"><parent link="L{i - 1}"/><child link="M{i}"/>'
-                 f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="0 0 1"/>'
-                 f'<limit lower="{lo!r}" upper="{hi!r}" effort="100" velocity="2"/></joint>',
-                 f'<link name="L{i}"><inertial><origin xyz="{" ".join(repr(c) for c in joint.com)}"/>'
-                 f'<mass value="{joint.mass!r}"/><inertia ixx="{xx!r}" iyy="{yy!r}" izz="{zz!r}" ixy="{xy!r}" '
-                 f'iyz="{yz!r}" ixz="{xz!r}"/></inertial></link>',
-                 f'<joint name="f{i}" type="fixed"><parent link="M{i}"/><child link="L{i}"/>'
-                 f'<origin xyz="{a!r} 0 0" rpy="{alpha!r} 0 0"/></joint>']
+        rows += [
+            f'<link name="M{i}"/>',
+            f'<joint name="q{i}" type="{kind}"><parent link="L{i - 1}"/><child link="M{i}"/>'
+            f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="0 0 1"/>'
+            f'<limit lower="{lo!r}" upper="{hi!r}" effort="100" velocity="2"/></joint>',
+            f'<link name="L{i}"><inertial><origin xyz="{" ".join(repr(c) for c in joint.com)}"/>'
+            f'<mass value="{joint.mass!r}"/><inertia ixx="{xx!r}" iyy="{yy!r}" izz="{zz!r}" ixy="{xy!r}" '
+            f'iyz="{yz!r}" ixz="{xz!r}"/></inertial></link>',
+            f'<joint name="f{i}" type="fixed"><parent link="M{i}"/><child link="L{i}"/>'
+            f'<origin xyz="{a!r} 0 0" rpy="{alpha!r} 0 0"/></joint>',
+        ]
     return "\n".join(rows + ["</robot>"]) + "\n"
 
 
@@ -219,8 +256,8 @@ def _dh_urdf(arm: armfile.Arm) -> str:
 def test_dh_and_urdf_paths_of_one_arm_agree(tmp_path, name):
     """The bundled DH arm and the URDF written from its table (imported: fixed joints folded,
     each DH link's inertials moved into the joint's frame by the lumping) agree on
-    N_DH_CONFIGURATIONS configurations, both evaluated by the numpy reference. The URDF has no armature, so it is
-    subtracted from the DH arm's M. Tolerance as above (1e-9 relative); N_DH_CONFIGURATIONS
+    N_DH_CONFIGURATIONS configurations, both evaluated by the numpy reference. The URDF has no
+    armature, so it is subtracted from the DH arm's M. Tolerance as above (1e-9 relative); N_DH_CONFIGURATIONS
     configurations, as the numpy reference is slow and Pinocchio's checks above carry the 1000."""
     dh_arm = armfile.load(ROOT / "arms" / f"{name}.yaml")
     path = tmp_path / f"{name}.urdf"
@@ -232,8 +269,13 @@ def test_dh_and_urdf_paths_of_one_arm_agree(tmp_path, name):
     qs = sample_q(dh_arm, rng, N_DH_CONFIGURATIONS)
     qds = rng.normal(size=qs.shape)
     armature = np.diag([j.armature for j in dh_arm.joints])
-    for function, args, correction in (("fk", (), 0), ("jacobian", (), 0), ("inertia", (), armature),
-                                       ("gravity", (), 0), ("coriolis", ("qd",), 0)):
+    for function, args, correction in (
+        ("fk", (), 0),
+        ("jacobian", (), 0),
+        ("inertia", (), armature),
+        ("gravity", (), 0),
+        ("coriolis", ("qd",), 0),
+    ):
         got, expected = [], []
         for q, qd in zip(qs, qds):
             inputs = (q, qd) if args else (q,)
@@ -258,8 +300,12 @@ def test_import_writes_the_arm_file_that_loads_to_the_same_model(tmp_path, capsy
     q = sample_q(from_file, np.random.default_rng(1))
     for f in (reference.fk, reference.jacobian, reference.inertia, reference.gravity):
         np.testing.assert_array_equal(f(from_file, q), f(from_urdf, q))
-    assert [(j.name, j.limits, j.effort, j.velocity) for j in from_file.joints][0] == \
-        ("panda_joint1", (-2.8973, 2.8973), 87.0, 2.175)  # as in the URDF's <limit>
+    assert [(j.name, j.limits, j.effort, j.velocity) for j in from_file.joints][0] == (
+        "panda_joint1",
+        (-2.8973, 2.8973),
+        87.0,
+        2.175,
+    )  # as in the URDF's <limit>
 
 
 SKEWED = """<robot name="skewed 3-axis">
@@ -308,12 +354,17 @@ def test_skewed_axes_match_pinocchio(tmp_path):
         J = pin.computeFrameJacobian(model, data, pq, tip, pin.LOCAL_WORLD_ALIGNED)[:, columns]
         np.testing.assert_allclose(lib.jacobian(q), J, rtol=0, atol=1e-12)
         M = pin.crba(model, data, pq)
-        np.testing.assert_allclose(lib.inertia(q), (np.triu(M) + np.triu(M, 1).T)[np.ix_(columns, columns)],
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            lib.inertia(q), (np.triu(M) + np.triu(M, 1).T)[np.ix_(columns, columns)], rtol=0, atol=1e-12
+        )
         v = np.zeros(model.nv)
         v[columns] = qd
-        np.testing.assert_allclose(lib.coriolis(q, qd) + lib.gravity(q), pin.rnea(model, data, pq, v, 0 * v)[columns],
-                                   rtol=0, atol=1e-11)
+        np.testing.assert_allclose(
+            lib.coriolis(q, qd) + lib.gravity(q),
+            pin.rnea(model, data, pq, v, 0 * v)[columns],
+            rtol=0,
+            atol=1e-11,
+        )
 
 
 def test_bundled_arms_give_their_warnings_and_strict_refuses(capsys):
@@ -323,7 +374,11 @@ def test_bundled_arms_give_their_warnings_and_strict_refuses(capsys):
     assert "joints[0].inertia" in arm.warnings[1] and "without mass" in arm.warnings[1]
     with pytest.raises(armfile.ArmFileError, match="triangle inequality"):
         armfile.load(ROOT / "arms" / "puma560.yaml", strict_inertia=True)
-    text = (ROOT / "arms" / "an_hollerbach_2r.yaml").read_text().replace("joints:", "strict_inertia: true\njoints:")
+    text = (
+        (ROOT / "arms" / "an_hollerbach_2r.yaml")
+        .read_text()
+        .replace("joints:", "strict_inertia: true\njoints:")
+    )
     with pytest.raises(armfile.ArmFileError, match="an error with strict_inertia"):
         armfile.parse(text.encode(), "paper.yaml")
 
@@ -334,11 +389,14 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
     from hybridgen import robustness
 
     text = robustness.BASE_URDF.replace(
-        '<link name="lower"><inertial><mass value="1"/>\n    <inertia ixx="0.01" iyy="0.01" izz="0.005" ixy="0" '
+        '<link name="lower"><inertial><mass value="1"/>\n    <inertia ixx="0.01" iyy="0.01" izz="0.005" '
+        'ixy="0" '
         'iyz="0" ixz="0"/></inertial></link>',
         '<link name="lower"/>\n  <link name="finger"><inertial><mass value="0.25"/></inertial></link>\n'
-        '  <joint name="grip" type="prismatic"><parent link="upper"/><child link="finger"/><axis xyz="1 0 0"/>'
-        '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>')
+        '  <joint name="grip" type="prismatic"><parent link="upper"/><child link="finger"/><axis xyz="1 0 '
+        '0"/>'
+        '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>',
+    )
     assert text != robustness.BASE_URDF
     path = tmp_path / "probe.urdf"
     path.write_text(text)

@@ -1,5 +1,6 @@
 """An arm file the project does not ship, through the public CLI: modified DH, a prismatic
 joint, base and tool frames with rotations, expressions; then the massless-arm error."""
+
 import subprocess
 import sys
 
@@ -31,8 +32,11 @@ def codegen(tmp_path, text, name):
     path = tmp_path / f"{name}.yaml"
     path.write_text(text)
     out = tmp_path / "out" / name
-    result = subprocess.run([sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(out)],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     return armfile.load(path), load(out)
 
