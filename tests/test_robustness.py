@@ -119,13 +119,13 @@ def test_fault_checks(name, mode):
     [
         (
             "writes past its output",
-            "  zero(T, 16);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
-            "  zero(T, 17);\n  if (!all_finite(q, NQ)) return AN_HOLLERBACH_2R_ERR_NONFINITE;",
+            "  zero(T, 16);\n  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;",
+            "  zero(T, 17);\n  if (!all_finite(q, NQ)) return HG_ERR_NONFINITE;",
         ),
         (
             "NaN with status OK",
-            "  an_hollerbach_2r_k_fk(q, T);\n  return finish(AN_HOLLERBACH_2R_OK, T, 16);",
-            "  an_hollerbach_2r_k_fk(q, T);\n  T[0] = (real)NAN;\n  return AN_HOLLERBACH_2R_OK;",
+            "  HG_KERNEL(fk)(q, T);\n  return finish(HG_OK, T, 16);",
+            "  HG_KERNEL(fk)(q, T);\n  T[0] = (real)NAN;\n  return HG_OK;",
         ),
         (
             "partial output on error",
