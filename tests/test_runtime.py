@@ -1,0 +1,530 @@
+"""The C runtime (templates/runtime/) on its own, at every size, in double and float.
+
+tests/runtime/harness.c includes the runtime files with the configuration that
+``hybridgen.emit.runtime_header`` renders for a stand-in arm "rt" of NQ joints and NT task rows,
+and exports thin wrappers; each configuration (NQ, NT, real) is one translation unit, compiled
+with gen/build.py's strict and optimization flags (warning-free), all of them once per session,
+two at a time. Expected values come from LAPACK (numpy, scipy) or closed forms.
+
+Sizes. The projection maps work on B, the k selected rows of J (NT x NQ): k x n means B of
+k rows and n = NQ columns. The builds NT = 12, NQ = n (n = 1..12) with a selection S of every
+rank k = 0..12 give MIN_NORM and DAMPED every k x n up to 12 x 12; ORIGINAL uses all of J
+(B = J), so its shape is NT x NQ: those builds give 12 x n (tall), the builds NT = NQ = n the
+square case (J^-1 S, ERR_SINGULAR), and NQ = 12, NT = m (m = 1..11) the wide one (m x 12, the
+redundant arm). That is the border and the diagonal of the 12 x 12 grid, 34 configurations per
+precision (68 builds) instead of 144 (288): every path of the code (wide and tall QR, the
+per-k copies of qr_map up to MINDIM, the SVD path) at every size it takes, in about a quarter
+of the build time. The same builds give Cholesky at NQ = 1..12 and
+eigenvalues_of_state_matrix at n = 2 NQ = 2..24; eigenvalues_of_order (run-time n = 1..24),
+the Jacobi SVD and pinv (run-time m x n up to 12 x 12) run in the NQ = NT = 12 build.
+
+Tolerances are written beside each check: u is the unit roundoff of the precision under test,
+d the largest dimension, kappa the relevant condition number, and each bound is a perturbation
+bound for a backward stable computation (backward error c d u |A|), with c = 10 to cover the
+constants of both the runtime and the LAPACK reference.
+"""
+from __future__ import annotations
+
+import ctypes
+import subprocess
+import sys
+import types
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.optimize import linear_sum_assignment
+
+from hybridgen import build, emit
+from hybridgen.resources import template_dir
+
+ROOT = Path(__file__).resolve().parent.parent
+HARNESS = Path(__file__).resolve().parent / "runtime" / "harness.c"
+REALS = ("double", "float")
+DTYPE = {"double": np.float64, "float": np.float32}
+ORIGINAL, MIN_NORM, DAMPED = 0, 1, 2
+OK, ERR_BAD_SELECTION, ERR_SINGULAR = 0, -4, -5
+UNDAMPED = 1  # damped_apply_map's answer when lambda = 0 (maps.c)
+LAMBDA_MAX, THRESHOLD = 0.05, 0.05  # the stand-in arm's damping (the defaults of an arm file)
+C = 10  # the constant of every backward error bound below (see the module docstring)
+
+SIZES = range(1, 13)
+CONFIGS = sorted({(n, 12) for n in SIZES} | {(n, n) for n in SIZES} | {(12, m) for m in SIZES})
+# NT = 1 does not compile warning-free: GCC's -Warray-bounds sees qr_map_rows and
+# damped_apply_map index one-element arrays (MINDIM = 1) with a selected-row count k it cannot
+# bound by NT (see test_builds_warning_free).
+ARRAY_BOUNDS_AT_NT_1 = "GCC -Warray-bounds at NT = 1: k (<= NT) is not visibly bounded in maps.c"
+
+
+def unit_roundoff(real: str) -> float:
+    return float(np.finfo(DTYPE[real]).eps) / 2
+
+
+def numerics(real: str) -> dict:
+    return emit.NUMERICS[real]
+
+
+# ---------------------------------------------------------------- building the harness
+
+
+def stand_in_arm(nq: int, nt: int):
+    """The attributes of an Arm that emit.manifest reads, for an arm of nq joints and nt task rows
+    (task rows cycle through the 6 rows of the twist when nt > 6: only pose.c reads them)."""
+    ns = types.SimpleNamespace
+    joints = tuple(ns(name=f"j{i}", type="revolute", limits=None, effort=None, velocity=None) for i in range(nq))
+    rows = tuple(i % 6 for i in range(nt))
+    return ns(name="rt", sha256="0" * 64, convention="standard", nq=nq, nt=nt, task=tuple(f"row{i}" for i in range(nt)),
+              task_indices=rows, joints=joints, damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD))
+
+
+class Runtime:
+    """One compiled configuration; each method calls one rt_test_* wrapper of harness.c."""
+
+    def __init__(self, path: Path, nq: int, nt: int, real: str):
+        self.dll = ctypes.CDLL(str(path))
+        self.nq, self.nt, self.real, self.dtype = nq, nt, real, DTYPE[real]
+        self.u = unit_roundoff(real)
+        for name in ("nq", "nt", "real_size"):
+            getattr(self.dll, f"rt_test_{name}").restype = ctypes.c_int
+        assert (self.dll.rt_test_nq(), self.dll.rt_test_nt()) == (nq, nt)
+        assert self.dll.rt_test_real_size() == np.dtype(self.dtype).itemsize
+
+    def real_array(self, a) -> np.ndarray:
+        return np.ascontiguousarray(a, dtype=self.dtype)
+
+    def call(self, name: str, *args) -> int:
+        converted = []
+        for a in args:
+            if isinstance(a, np.ndarray):
+                assert a.flags.c_contiguous and a.dtype in (self.dtype, np.int32)
+                converted.append(a.ctypes.data_as(ctypes.c_void_p))
+            else:
+                converted.append(ctypes.c_int(a))
+        function = getattr(self.dll, f"rt_test_{name}")
+        function.restype = ctypes.c_int
+        return function(*converted)
+
+    def eigenvalues_of_order(self, A):
+        n = len(A)
+        a, re, im = self.real_array(A).copy(), np.zeros(n, self.dtype), np.zeros(n, self.dtype)
+        return self.call("eigenvalues_of_order", a, n, re, im), re, im
+
+    def eigenvalues_of_state_matrix(self, A):
+        assert len(A) == 2 * self.nq
+        n = len(A)
+        a, re, im = self.real_array(A).copy(), np.zeros(n, self.dtype), np.zeros(n, self.dtype)
+        return self.call("eigenvalues_of_state_matrix", a, re, im), re, im
+
+    def cholesky(self, M):
+        L = self.real_array(M).copy()
+        return self.call("cholesky", L), np.tril(L)
+
+    def cholesky_solve(self, L, b):
+        x = np.zeros(self.nq, self.dtype)
+        self.call("cholesky_solve", self.real_array(L), self.real_array(b), x)
+        return x
+
+    def jacobi_svd(self, A):
+        m, n = A.shape
+        U, V, norm2 = np.zeros((m, n), self.dtype), np.zeros((n, n), self.dtype), np.zeros(n, self.dtype)
+        return self.call("jacobi_svd", self.real_array(A), m, n, U, V, norm2), U, V, norm2
+
+    def pinv(self, A):
+        m, n = A.shape
+        Ap, rank = np.full((n, m), np.nan, self.dtype), np.zeros(1, np.int32)
+        return self.call("pinv", self.real_array(A), m, n, Ap, rank), Ap, int(rank[0])
+
+    def _map(self, name, J, S, *formulation):
+        P = np.full((self.nq, self.nt), np.nan, self.dtype)
+        return self.call(name, self.real_array(J), self.real_array(S), *formulation, P), P
+
+    def projection_map(self, J, S, formulation):
+        return self._map("projection_map", J, S, formulation)
+
+    def qr_map(self, J, S, formulation):
+        return self._map("qr_map", J, S, formulation)
+
+    def svd_projection_map(self, J, S, formulation):
+        return self._map("svd_projection_map", J, S, formulation)
+
+    def damped_map(self, J, S):
+        return self._map("damped_map", J, S)
+
+    def apply_map(self, J, S, formulation, X):
+        Y = np.full((self.nq, X.shape[1]), np.nan, self.dtype)
+        status = self.call("apply_map", self.real_array(J), self.real_array(S), formulation, self.real_array(X),
+                           X.shape[1], Y)
+        return status, Y
+
+    def rotation_log(self, R):
+        w = np.zeros(3, self.dtype)
+        self.call("rotation_log", self.real_array(R), w)
+        return w
+
+
+def compile_configuration(folder: Path, nq: int, nt: int, real: str) -> tuple[Path, str, str]:
+    """(library, the strict build's compiler messages, ``flags`` it was finally built with).
+    A configuration that the strict flags reject is built again with its warnings not fatal, so
+    that its numerics are still tested (test_builds_warning_free reports the rejection)."""
+    folder.mkdir(parents=True)
+    header, config = emit.runtime_header(emit.manifest(stand_in_arm(nq, nt), [], real))
+    # Cholesky and the eigenvalues depend on NQ alone: built only where NT = 12.
+    only_maps = [] if nt == 12 else ["-DRT_TEST_MAPS_ONLY=1"]
+    (folder / "rt.h").write_text(header)
+    (folder / "hg_config.h").write_text(config)
+    library = folder / "librt.so"
+    command = [build.compiler(), *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, "-fPIC", "-shared", *only_maps, "-I", str(folder),
+               "-I", str(template_dir("runtime")), "-o", str(library), str(HARNESS), "-lm"]
+    strict = subprocess.run(command, capture_output=True, text=True)
+    if strict.returncode == 0:
+        return library, strict.stderr, "strict"
+    relaxed = subprocess.run([*command[:-1], "-Wno-error", "-lm"], capture_output=True, text=True)
+    assert relaxed.returncode == 0, relaxed.stderr
+    return library, strict.stderr, "-Wno-error"
+
+
+@pytest.fixture(scope="session")
+def builds(tmp_path_factory):
+    """(nq, nt, real) -> (Runtime, strict compiler messages, flags): every configuration, compiled
+    once per session, two at a time (the machine's two cores)."""
+    top = tmp_path_factory.mktemp("runtime")
+    keys = [(nq, nt, real) for nq, nt in CONFIGS for real in REALS]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(lambda key: compile_configuration(top / "{}x{}_{}".format(*key), *key), keys))
+    return {key: (Runtime(library, *key), messages, flags) for key, (library, messages, flags) in zip(keys, results)}
+
+
+@pytest.fixture(scope="session")
+def runtime(builds):
+    return lambda nq, nt, real: builds[nq, nt, real][0]
+
+
+def config_params(configs):
+    return [pytest.param(nq, nt, real, id=f"{nq}x{nt}-{real}") for nq, nt in configs for real in REALS]
+
+
+@pytest.mark.parametrize(
+    "nq, nt, real",
+    [pytest.param(nq, nt, real, id=f"{nq}x{nt}-{real}",
+                  marks=[pytest.mark.xfail(strict=True, reason=ARRAY_BOUNDS_AT_NT_1)] if nt == 1 else [])
+     for nq, nt in CONFIGS for real in REALS])
+def test_builds_warning_free(builds, nq, nt, real):
+    """The runtime at this size compiles under gen/build.py's strict flags with no message."""
+    _, messages, flags = builds[nq, nt, real]
+    assert flags == "strict" and messages == "", messages
+
+
+def test_clang_format_clean():
+    """templates/runtime/* and the harness are formatted as the committed .clang-format says."""
+    clang_format = Path(sys.executable).parent / "clang-format"
+    files = sorted((ROOT / "templates" / "runtime").iterdir()) + [HARNESS]
+    result = subprocess.run([str(clang_format), f"--style=file:{ROOT / '.clang-format'}", "--dry-run", "--Werror",
+                             *map(str, files)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+# ---------------------------------------------------------------- eigenvalues
+
+
+def pairing(got, want):
+    """Indices into ``want`` pairing it optimally with ``got`` (as multisets)."""
+    rows, cols = linear_sum_assignment(np.abs(got[:, None] - want[None, :]))
+    order = np.empty(len(got), dtype=int)
+    order[rows] = cols
+    return order
+
+
+def check_layout(status, re, im):
+    """OK, and complex pairs conjugate and adjacent, +imag first; real ones with im exactly 0."""
+    assert status == OK
+    k = 0
+    while k < len(re):
+        if im[k] == 0:
+            k += 1
+            continue
+        assert im[k] > 0 and k + 1 < len(re), f"pair at {k} not +imag first: {im}"
+        assert re[k + 1] == re[k] and im[k + 1] == -im[k], f"pair at {k} not conjugate: {re[k:k + 2]} {im[k:k + 2]}"
+        k += 2
+    return re.astype(np.float64) + 1j * im.astype(np.float64)
+
+
+def eigen_bound(A, u):
+    """LAPACK's eigenvalues of A and the error bound of each: both routines are backward stable,
+    each computed eigenvalue is exact for A + E with |E|_F <= C n u |A|_F, and moves by at most
+    kappa_i |E| to first order, kappa_i = 1 / |y_i^H x_i| (unit left and right eigenvectors).
+    Both routines balance (exact scalings by powers of 2) first, and then their backward error is
+    relative to the balanced matrix, so the bound is the larger of the unbalanced and the
+    balanced (scipy's LAPACK gebal, scaling only) matrix's: a valid bound for either."""
+    bounds = []
+    for B in (A, scipy.linalg.matrix_balance(A, permute=False)[0]):
+        w, vl, vr = scipy.linalg.eig(B, left=True, right=True)
+        kappa = 1 / np.abs(np.sum(vl.conj() * vr, axis=0))
+        bounds.append((w, kappa * np.linalg.norm(B)))
+    w = bounds[0][0]
+    order = pairing(w, bounds[1][0])
+    return w, C * len(A) * u * np.maximum(bounds[0][1], bounds[1][1][order])
+
+
+def check_eigenvalues(status, re, im, A, u, label):
+    got = check_layout(status, re, im)
+    want, tol = eigen_bound(A, u)
+    order = pairing(got, want)
+    err = np.abs(got - want[order])
+    assert np.all(err <= tol[order]), f"{label}: errors {err}\n  > tolerances {tol[order]}\n{A!r}"
+
+
+def random_matrices(n, rng, real):
+    """(label, matrix) of the kinds whose eigenvalues are compared with LAPACK's, rounded to the
+    precision under test (so LAPACK sees the very matrix the runtime does)."""
+    span = 6 if real == "float" else 12  # decades of the graded entries, within range of real
+    yield "random", rng.normal(size=(n, n))
+    yield "random scaled", 10.0 ** rng.uniform(-3, 3) * rng.normal(size=(n, n))
+    grading = np.logspace(-span / 2, span / 2, n)
+    yield "graded similarity", rng.normal(size=(n, n)) * grading[:, None] / grading[None, :]
+    yield "graded entries", rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-span / 2, span / 2, (n, n))
+    pairs = rng.normal(size=n // 3) + 1j * rng.uniform(0.5, 2, n // 3)  # distinct roots: no Jordan block
+    roots = np.concatenate([pairs, pairs.conj(), rng.normal(size=n - 2 * len(pairs))])
+    companion = np.diag(np.ones(n - 1), -1)
+    companion[:, -1] = -np.real(np.poly(roots))[1:][::-1]
+    yield "companion", companion
+    yield "hessenberg", np.triu(rng.normal(size=(n, n)), -1)
+    pairs = np.zeros((n, n))
+    for k in range(0, n - 1, 2):
+        pairs[k : k + 2, k : k + 2] = [[rng.normal(), -(k + 1.0)], [k + 1.0, rng.normal()]]
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    yield "complex pairs, rotated", Q @ pairs @ Q.T
+
+
+def exact_cases(n, rng):
+    """(label, matrix, its exact eigenvalues, largest Jordan block): closed forms."""
+    yield "zero", np.zeros((n, n)), np.zeros(n), 1
+    d = np.round(rng.normal(size=n), 3)
+    yield "upper triangular", np.triu(rng.normal(size=(n, n)), 1) + np.diag(d), d, 1
+    yield "upper triangular, graded", np.triu(rng.normal(size=(n, n)) * np.logspace(0, 6, n), 1) + np.diag(d), d, 1
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    for sizes in ([n], [n - n // 2, n // 2], [2] * (n // 2) + [1] * (n % 2), [3] * (n // 3) + [1] * (n % 3)):
+        sizes = [m for m in sizes if m > 0]
+        values = np.arange(len(sizes), dtype=float) * 2.0 - 1.0  # separated by 2
+        block = scipy.linalg.block_diag(*[v * np.eye(m) + np.diag(np.ones(m - 1), 1) for v, m in zip(values, sizes)])
+        exact = np.concatenate([np.full(m, v) for v, m in zip(values, sizes)])
+        yield f"Jordan blocks {sizes}", block, exact, max(sizes)
+        yield f"Jordan blocks {sizes}, rotated", Q @ block @ Q.T, exact, max(sizes)
+
+
+def check_exact(status, re, im, A, exact, block, u, label):
+    """Against the closed form. A triangular matrix (block 1, no rotation) deflates at once:
+    every subdiagonal entry is 0, balancing scales by powers of 2 and keeps the diagonal, so the
+    eigenvalues are the diagonal exactly (tolerance 0). Jordan blocks of size m: the perturbation
+    of size |E| = C n u |A|_F (backward error) moves a defective eigenvalue by up to ~|E|^(1/m)
+    (Lidskii; for J_m(0) + E the eigenvalues are the m-th roots of det E-terms): tolerance
+    2 (C n u max(1, |A|_F))^(1/m), the factor 2 for the eigenvalue separation of 2."""
+    got = check_layout(status, re, im)
+    if block == 1 and not np.any(np.tril(A, -1)):
+        exact = np.diag(A)  # as rounded to the precision under test
+    want = np.asarray(exact, dtype=complex)[pairing(got, np.asarray(exact, dtype=complex))]
+    if block == 1 and not np.any(np.tril(A, -1)):
+        assert np.array_equal(got, want), f"{label}: {got} != {want}"
+        return
+    tol = 2 * (C * len(A) * u * max(1.0, np.linalg.norm(A))) ** (1.0 / block)
+    err = np.abs(got - want)
+    assert np.all(err <= tol), f"{label}: errors {err} > {tol}"
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("n", range(1, 25))
+def test_eigenvalues_of_order(runtime, n, real):
+    """eigenvalues_of_order at run-time order n (a build with NQ = 12: n <= NS = 24)."""
+    lib = runtime(12, 12, real)
+    rng = np.random.default_rng(1000 + n)
+    for _ in range(5):
+        for label, A in random_matrices(n, rng, real):
+            A = lib.real_array(A).astype(np.float64)
+            check_eigenvalues(*lib.eigenvalues_of_order(A), A, lib.u, label)
+    for label, A, exact, block in exact_cases(n, rng):
+        A = lib.real_array(A).astype(np.float64)
+        check_exact(*lib.eigenvalues_of_order(A), A, exact, block, lib.u, label)
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("nq", SIZES)
+def test_eigenvalues_of_state_matrix(runtime, nq, real):
+    """eigenvalues_of_state_matrix, n = 2 NQ a compile-time constant, NQ = 1..12."""
+    lib = runtime(nq, 12, real)
+    n = 2 * nq
+    rng = np.random.default_rng(2000 + n)
+    for _ in range(5):
+        for label, A in random_matrices(n, rng, real):
+            A = lib.real_array(A).astype(np.float64)
+            check_eigenvalues(*lib.eigenvalues_of_state_matrix(A), A, lib.u, label)
+    for label, A, exact, block in exact_cases(n, rng):
+        A = lib.real_array(A).astype(np.float64)
+        check_exact(*lib.eigenvalues_of_state_matrix(A), A, exact, block, lib.u, label)
+
+
+# ---------------------------------------------------------------- projection maps
+
+
+def with_singular_values(rng, m, n, s):
+    """An m x n matrix U diag(s) V^T with random orthonormal U, V (len(s) <= min(m, n))."""
+    U = np.linalg.qr(rng.normal(size=(m, m)))[0][:, : len(s)]
+    V = np.linalg.qr(rng.normal(size=(n, n)))[0][:, : len(s)]
+    return (U * np.asarray(s, dtype=float)) @ V.T
+
+
+def jacobians(rng, nt, nq, real):
+    """(label, J): well and moderately conditioned (the QR fast path), ill-conditioned beyond
+    QR_COND_MAX but inside the rank cutoff (the SVD path, every singular value kept),
+    near-singular (a singular value below the damping threshold) and rank-deficient."""
+    r = min(nt, nq)
+    moderate, ill = (1e5, 1e9) if real == "double" else (30.0, 1e4)
+    yield "well-conditioned", with_singular_values(rng, nt, nq, rng.uniform(0.5, 2, r))
+    yield "moderately conditioned", with_singular_values(rng, nt, nq, np.geomspace(1, 1 / moderate, r))
+    yield "ill-conditioned", with_singular_values(rng, nt, nq, np.geomspace(1, 1 / ill, r))
+    yield "near-singular", with_singular_values(rng, nt, nq, np.r_[rng.uniform(0.5, 2, r - 1), 0.02])
+    yield "rank-deficient", with_singular_values(rng, nt, nq, np.r_[rng.uniform(0.5, 2, r - max(1, r // 2)),
+                                                                    np.zeros(max(1, r // 2))])
+    yield "zero", np.zeros((nt, nq))
+
+
+def selections(rng, nt):
+    """(label, S, W): a 0/1 diagonal S of each rank k = 0..NT (random rows) and a rotated S =
+    W W^T of each rank k = 1..NT (W random with orthonormal columns); S = W W^T either way."""
+    for k in range(nt + 1):
+        rows = np.sort(rng.choice(nt, k, replace=False))
+        W = np.eye(nt)[:, rows]
+        yield f"diagonal rank {k}", W @ W.T, W
+    for k in range(1, nt + 1):
+        W = np.linalg.qr(rng.normal(size=(nt, k)))[0]
+        yield f"rotated rank {k}", W @ W.T, W
+
+
+def basis(S):
+    """W (orthonormal columns, S = W W^T) of a selection as rounded: its exact 0/1 diagonal
+    rows, else the eigenvectors of eigenvalue ~1 (LAPACK's eigh)."""
+    if not np.any(S - np.diag(np.diag(S))) and np.all((np.diag(S) == 0) | (np.diag(S) == 1)):
+        return np.eye(len(S))[:, np.diag(S) == 1]
+    values, vectors = np.linalg.eigh(0.5 * (S + S.T))
+    return vectors[:, values > 0.5]
+
+
+class Expected(types.SimpleNamespace):
+    """The map of a formulation from numpy (status, P, tol) and what decides the path."""
+
+
+def expected_map(J, S, formulation, real, u):
+    """The map P (NQ x NT) from LAPACK, its status and its tolerance.
+
+    ORIGINAL and MIN_NORM are pseudoinverses of B (B = J for ORIGINAL, P = J^+ S or J^-1 S;
+    B = W^T J for MIN_NORM, P = B^+ W^T = (S J)^+) with the rank cutoff sigma > RANK_RTOL
+    sigma_max. Wedin's bound |(B + E)^+ - B^+|_2 <= sqrt 2 |B^+|_2^2 |E|_2 (same rank) with the
+    backward error |E| <= C d u |B| gives tol = C d u sigma_1 / sigma_r^2 (sigma_r the smallest
+    kept), for the QR path too (Householder QR least squares is columnwise backward stable).
+    DAMPED: P = sum_i f(sigma_i) v_i u_i^T W^T, f(s) = s / (s^2 + lambda^2), from LAPACK's SVD
+    of B = W^T J; |f'| <= 1 / lambda^2 and the divided differences of f are <= 1 / lambda^2, so
+    P moves by <= 2 |E| / lambda^2, and lambda^2 = lambda_max^2 (1 - (sigma / threshold)^2) by
+    2 lambda_max^2 sigma |E| / threshold^2, times |dP / d lambda^2| <= 0.33 / lambda^3: tol =
+    C d u |B| (2 / lambda^2 + lambda_max^2 sigma / (threshold^2 lambda^3))."""
+    rtol = numerics(real)["rank_rtol"]
+    nt, nq = J.shape
+    d = max(nt, nq)
+    W = basis(S)
+    B = J if formulation == ORIGINAL else W.T @ J
+    s = np.linalg.svd(B, compute_uv=False) if B.size else np.zeros(0)
+    e = Expected(status=OK, B=B, sigma=s, damped=False, ambiguous=False)
+    if formulation == DAMPED and W.shape[1] > 0:
+        sigma = s.min()
+        e.ambiguous = abs(sigma - THRESHOLD) < 0.05 * THRESHOLD  # lambda ~ 0: the schedule is too steep
+        if sigma < THRESHOLD:
+            lam2 = LAMBDA_MAX**2 * (1 - (sigma / THRESHOLD) ** 2)
+            Ub, sb, Vbt = np.linalg.svd(B, full_matrices=False)
+            e.P = (Vbt.T * (sb / (sb**2 + lam2))) @ Ub.T @ W.T
+            e.tol = C * d * u * s.max() * (2 / lam2 + LAMBDA_MAX**2 * sigma / (THRESHOLD**2 * lam2**1.5))
+            e.damped = True
+            return e
+    kept = s[s > rtol * s.max()] if s.size and s.max() > 0 else np.zeros(0)
+    e.rank = len(kept)
+    e.ambiguous |= bool(np.any((s > rtol * s.max() / 100) & (s < 100 * rtol * s.max()))) if s.size else False
+    e.tol = C * d * u * kept[0] / kept[-1] ** 2 if len(kept) else C * d * u
+    if formulation == ORIGINAL:
+        if nt == nq and e.rank < nq:
+            e.status, e.P = ERR_SINGULAR, np.zeros((nq, nt))
+        else:
+            e.P = np.linalg.pinv(J, rcond=rtol) @ S
+    else:
+        e.P = np.linalg.pinv(S @ J, rcond=rtol)
+    return e
+
+
+def qr_path_expected(e, real):
+    """Whether the QR fast path must be taken (True), must not (False), or may (None): its
+    condition bound |R|_F |R^-1|_F is >= cond(B) and <= min(k, NQ) cond(B) (1% for rounding)."""
+    if e.B.shape[0] == 0:
+        return True  # S = 0: P = 0 without a factorization
+    limit = numerics(real)["qr_cond_max"]
+    s = e.sigma
+    cond = s.max() / s.min() if s.min() > 0 else np.inf
+    if cond > 1.01 * limit:
+        return False
+    if 1.01 * len(s) * cond < limit:
+        return True
+    return None
+
+
+def check_map(label, status, P, e):
+    assert status == e.status, f"{label}: status {status}, expected {e.status}"
+    err = np.linalg.norm(P.astype(np.float64) - e.P, 2) if P.size else 0.0
+    assert err <= e.tol, f"{label}: |P - P_lapack|_2 = {err:.3g} > {e.tol:.3g}"
+
+
+@pytest.mark.parametrize("nq, nt, real", config_params(CONFIGS))
+def test_projection_maps(runtime, nq, nt, real):
+    """projection_map (after check_selection), its QR path and SVD path alone, damped_apply_map
+    and apply_map against numpy, for every selection rank and kind of J at this size."""
+    lib = runtime(nq, nt, real)
+    rng = np.random.default_rng(100 * nq + nt)
+    checked = {ORIGINAL: 0, MIN_NORM: 0, DAMPED: 0}
+    paths = set()
+    for j_label, J in jacobians(rng, nt, nq, real):
+        J = lib.real_array(J).astype(np.float64)
+        for s_label, S, _ in selections(rng, nt):
+            S = lib.real_array(S).astype(np.float64)
+            X = rng.normal(size=(nt, 3))
+            for formulation in (ORIGINAL, MIN_NORM, DAMPED):
+                label = f"{j_label} J, {s_label} S, formulation {formulation}"
+                e = expected_map(J, S, formulation, real, lib.u)
+                if e.ambiguous:
+                    continue  # a singular value within a factor 100 of a cutoff: either answer is right
+                check_map(label, *lib.projection_map(J, S, formulation), e)
+                status, Y = lib.apply_map(J, S, formulation, lib.real_array(X))
+                check_map(label + " (apply_map)", status, Y, Expected(status=e.status, P=e.P @ X,
+                                                                       tol=e.tol * np.linalg.norm(X, 2)))
+                checked[formulation] += 1
+                if formulation == DAMPED:
+                    status, P = lib.damped_map(J, S)
+                    if e.damped:
+                        check_map(label + " (damped_apply_map)", status, P, e)
+                    else:
+                        assert status == UNDAMPED and np.all(np.isnan(P)), f"{label}: lambda = 0, P untouched"
+                    continue
+                check_map(label + " (SVD path)", *lib.svd_projection_map(J, S, formulation), e)
+                taken, P = lib.qr_map(J, S, formulation)
+                want = qr_path_expected(e, real)
+                assert want is None or taken == int(want), f"{label}: QR path taken {taken}, expected {want}"
+                paths.add(taken)
+                if taken:
+                    check_map(label + " (QR path)", OK, P, e)
+    assert paths == {0, 1} and min(checked.values()) > 0, (paths, checked)
+
+
+@pytest.mark.parametrize("nq, nt, real", config_params([(nq, nt) for nq, nt in CONFIGS if nt > 1]))
+def test_bad_selection(runtime, nq, nt, real):
+    """S not symmetric, or not idempotent, beyond SELECTION_TOL: ERR_BAD_SELECTION."""
+    lib = runtime(nq, nt, real)
+    J = np.ones((nt, nq))
+    asymmetric = np.eye(nt)
+    asymmetric[0, 1] = 100 * numerics(real)["selection_tol"]
+    for S in (asymmetric, 0.5 * np.eye(nt)):
+        for formulation in (ORIGINAL, MIN_NORM, DAMPED):
+            assert lib.projection_map(J, S, formulation)[0] == ERR_BAD_SELECTION
