@@ -528,3 +528,150 @@ def test_bad_selection(runtime, nq, nt, real):
     for S in (asymmetric, 0.5 * np.eye(nt)):
         for formulation in (ORIGINAL, MIN_NORM, DAMPED):
             assert lib.projection_map(J, S, formulation)[0] == ERR_BAD_SELECTION
+
+
+# ---------------------------------------------------------------- Cholesky
+
+
+def spd(rng, n, cond):
+    """Q diag(geomspace(1, 1 / cond)) Q^T, Q random orthogonal."""
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    return (Q * np.geomspace(1, 1 / cond, n)) @ Q.T
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("nq", SIZES)
+def test_cholesky(runtime, nq, real):
+    """cholesky and cholesky_solve (NQ x NQ) against numpy. Bounds (Higham, Accuracy and
+    Stability, Thm 10.3, 10.4): L L^T = M + dM with |dM| <= g |L| |L^T| componentwise,
+    g = gamma_{n+1} = (n+1) u / (1 - (n+1) u), and || |L| |L^T| ||_F <= |L|_F^2 = trace M, so
+    |L L^T - M|_F <= 2 g trace M (the factor 2 for forming L L^T in double); the solve is
+    backward stable with gamma_{3n+1}, so |x - x_numpy| <= 2 gamma_{3n+1} trace(M) / |M|_2 cond(M) |x|
+    to first order (the factor 2 for numpy's own error), and L moves by <= cond(M) |dM| / |M|
+    |L|_2 (Sun 1991), against numpy's L likewise with a factor 2."""
+    lib = runtime(nq, 12, real)
+    u, n = lib.u, nq
+    rng = np.random.default_rng(3000 + n)
+    def gamma(k):
+        return k * u / (1 - k * u)
+    for cond in (1.0, 10.0, 1e6 if real == "double" else 1e3):
+        for _ in range(5):
+            M = lib.real_array(spd(rng, n, cond)).astype(np.float64)
+            M = 0.5 * (M + M.T)  # symmetric as rounded (only the lower triangle is read anyway)
+            status, L = lib.cholesky(M)
+            assert status == OK, f"cond {cond}: status {status}"
+            L = L.astype(np.float64)
+            trace, norm, kappa = np.trace(M), np.linalg.norm(M, 2), np.linalg.cond(M)
+            assert np.linalg.norm(L @ L.T - M) <= 2 * gamma(n + 1) * trace
+            assert np.linalg.norm(L - np.linalg.cholesky(M)) <= 2 * kappa * 2 * gamma(n + 1) * trace / norm * np.linalg.norm(L, 2)
+            b = rng.normal(size=n)
+            b = lib.real_array(b).astype(np.float64)
+            x = lib.cholesky_solve(lib.real_array(L), b).astype(np.float64)
+            want = np.linalg.solve(M, b)
+            assert np.linalg.norm(x - want) <= 2 * gamma(3 * n + 1) * trace / norm * kappa * np.linalg.norm(want)
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("nq", SIZES)
+def test_cholesky_singular(runtime, nq, real):
+    """ERR_SINGULAR iff a pivot is <= PIVOT_RTOL max(diag M): closed forms (a diagonal M, whose
+    pivots are its entries, exactly; M = L0 L0^T with L0 integer, unit diagonal but a last 0,
+    whose elimination is exact and ends on a pivot of exactly 0; an indefinite M) and, where its
+    rounding error is provably below the cutoff, a random positive semidefinite M = A A^T of rank
+    n - 1: its last pivot is 0 in exact arithmetic and the computed one is within
+    gamma_{n+1} trace(M) (1 + |M11^-1 m12|)^2 of it (the backward error, through the Schur
+    complement of the leading block)."""
+    lib = runtime(nq, 12, real)
+    n, u, rtol = nq, lib.u, numerics(real)["pivot_rtol"]
+    rng = np.random.default_rng(4000 + n)
+    for ratio, want in ((100 * rtol, OK), (rtol / 100, ERR_SINGULAR), (0.0, ERR_SINGULAR), (-1.0, ERR_SINGULAR)):
+        M = np.diag(np.r_[np.ones(n - 1), ratio]) if n > 1 else np.array([[ratio]])
+        if n > 1 or ratio <= 0:  # for n = 1 the scale is the entry itself: only <= 0 is singular
+            assert lib.cholesky(M)[0] == want, f"last pivot {ratio}"
+    if n == 1:
+        assert lib.cholesky(np.array([[1e-30]]))[0] == OK
+    L0 = np.tril(rng.integers(-2, 3, (n, n)), -1) + np.diag(np.r_[np.ones(n - 1), 0.0])
+    assert lib.cholesky(L0 @ L0.T)[0] == ERR_SINGULAR
+    for _ in range(5):
+        A = rng.normal(size=(n, n - 1))
+        M = lib.real_array(A @ A.T).astype(np.float64)
+        M = 0.5 * (M + M.T)
+        if n == 1:
+            assert lib.cholesky(M)[0] == ERR_SINGULAR  # M = 0
+            continue
+        coupling = np.linalg.norm(np.linalg.solve(M[:-1, :-1], M[:-1, -1]))
+        noise = (n + 1) * u * np.trace(M) * (1 + coupling) ** 2
+        if noise < rtol * np.max(np.diag(M)):
+            assert lib.cholesky(M)[0] == ERR_SINGULAR, f"rank {n - 1}"
+
+
+# ---------------------------------------------------------------- Jacobi SVD and pinv
+
+
+def svd_cases(rng, m, n, real):
+    """(label, A, clear): random, graded columns, rank-deficient, with a singular value 100 times
+    above or 100 times below the rank cutoff, zero."""
+    rtol = numerics(real)["rank_rtol"]
+    r = min(m, n)
+    yield "random", rng.normal(size=(m, n))
+    yield "graded columns", rng.normal(size=(m, n)) * np.logspace(0, 4 if real == "float" else 8, n)
+    yield "rank-deficient", with_singular_values(rng, m, n, np.r_[rng.uniform(0.5, 2, r - r // 2), np.zeros(r // 2)])
+    yield "kept small sigma", with_singular_values(rng, m, n, np.r_[rng.uniform(0.5, 2, r - 1), 100 * rtol])
+    yield "cut small sigma", with_singular_values(rng, m, n, np.r_[np.ones(r - 1), rtol / 100]) if r > 1 else (
+        np.zeros((m, n)))
+    yield "zero", np.zeros((m, n))
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("m", SIZES)
+def test_jacobi_svd(runtime, m, real):
+    """jacobi_svd for every m x n up to 12 x 12 against numpy.linalg.svd. Weyl: a backward
+    stable SVD moves each singular value by <= |E|_2 <= C d u |A|_2; U = A V from the same
+    rotations, so |A - U V^T|_F <= C d u |A|_F and |V^T V - I|_F <= C d u; the columns of U
+    are orthogonal to within C d u of their norms (the stopping test is MAXDIM eps)."""
+    lib = runtime(12, 12, real)
+    u = lib.u
+    rng = np.random.default_rng(5000 + m)
+    for n in SIZES:
+        d = max(m, n)
+        for label, A in svd_cases(rng, m, n, real):
+            A = lib.real_array(A).astype(np.float64)
+            status, U, V, norm2 = lib.jacobi_svd(A)
+            where = f"{label} {m} x {n}"
+            assert status == OK, where
+            U, V = U.astype(np.float64), V.astype(np.float64)
+            sigma = np.sort(np.sqrt(norm2.astype(np.float64)))[::-1]
+            want = np.linalg.svd(A, compute_uv=False)
+            top = np.linalg.norm(A, 2)
+            r = min(m, n)
+            assert np.all(np.abs(sigma[:r] - want) <= C * d * u * top), f"{where}: {sigma} vs {want}"
+            assert np.all(sigma[r:] <= C * d * u * top), f"{where}: more than min(m, n) nonzero"
+            assert np.linalg.norm(A - U @ V.T) <= C * d * u * np.linalg.norm(A), where
+            assert np.linalg.norm(V.T @ V - np.eye(n)) <= C * d * u, where
+            norms = np.linalg.norm(U, axis=0)
+            live = norms > C * d * u * max(top, np.finfo(np.float64).tiny)
+            G = U[:, live].T @ U[:, live] / np.outer(norms[live], norms[live])
+            assert np.all(np.abs(G - np.eye(live.sum())) <= C * d * u), where
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("m", SIZES)
+def test_pinv(runtime, m, real):
+    """pinv for every m x n up to 12 x 12 against numpy.linalg.pinv with the same cutoff
+    (sigma > RANK_RTOL sigma_max kept), and its rank; tolerance C d u sigma_1 / sigma_r^2
+    (Wedin, as for the projection maps), sigma_r the smallest kept."""
+    lib = runtime(12, 12, real)
+    u, rtol = lib.u, numerics(real)["rank_rtol"]
+    rng = np.random.default_rng(6000 + m)
+    for n in SIZES:
+        d = max(m, n)
+        for label, A in svd_cases(rng, m, n, real):
+            A = lib.real_array(A).astype(np.float64)
+            s = np.linalg.svd(A, compute_uv=False)
+            kept = s[s > rtol * s[0]] if s[0] > 0 else s[:0]
+            status, Ap, rank = lib.pinv(A)
+            where = f"{label} {m} x {n}"
+            assert status == OK and rank == len(kept), f"{where}: status {status}, rank {rank} != {len(kept)}"
+            tol = C * d * u * kept[0] / kept[-1] ** 2 if len(kept) else 0.0
+            err = np.linalg.norm(Ap.astype(np.float64) - np.linalg.pinv(A, rcond=rtol), 2)
+            assert err <= tol, f"{where}: error {err:.3g} > {tol:.3g}"
