@@ -52,10 +52,6 @@ C = 10  # the constant of every backward error bound below (see the module docst
 
 SIZES = range(1, 13)
 CONFIGS = sorted({(n, 12) for n in SIZES} | {(n, n) for n in SIZES} | {(12, m) for m in SIZES})
-# NT = 1 does not compile warning-free: GCC's -Warray-bounds sees qr_map_rows and
-# damped_apply_map index one-element arrays (MINDIM = 1) with a selected-row count k it cannot
-# bound by NT (see test_builds_warning_free).
-ARRAY_BOUNDS_AT_NT_1 = "GCC -Warray-bounds at NT = 1: k (<= NT) is not visibly bounded in maps.c"
 
 
 def unit_roundoff(real: str) -> float:
@@ -205,13 +201,10 @@ def config_params(configs):
     return [pytest.param(nq, nt, real, id=f"{nq}x{nt}-{real}") for nq, nt in configs for real in REALS]
 
 
-@pytest.mark.parametrize(
-    "nq, nt, real",
-    [pytest.param(nq, nt, real, id=f"{nq}x{nt}-{real}",
-                  marks=[pytest.mark.xfail(strict=True, reason=ARRAY_BOUNDS_AT_NT_1)] if nt == 1 else [])
-     for nq, nt in CONFIGS for real in REALS])
+@pytest.mark.parametrize("nq, nt, real", config_params(CONFIGS))
 def test_builds_warning_free(builds, nq, nt, real):
-    """The runtime at this size compiles under gen/build.py's strict flags with no message."""
+    """The runtime at this size compiles under gen/build.py's strict flags with no message (at
+    NT = 1 GCC's -Warray-bounds once rejected maps.c: see selected_count there)."""
     _, messages, flags = builds[nq, nt, real]
     assert flags == "strict" and messages == "", messages
 

@@ -12809,6 +12809,13 @@ typedef struct {
   int k, rows[NT];
 } selection;
 
+/* sel->k, bounded by NT where the compiler sees it (it always is): at NT = 1 the arrays of
+   MINDIM entries have one, and GCC's -Warray-bounds rejects the loops over an unbounded k. */
+static ALWAYS_INLINE int selected_count(const selection *sel)
+{
+  return sel->k < NT ? sel->k : NT;
+}
+
 /* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
    (a 0/1 diagonal S is, exactly). Fills sel. */
 static int check_selection(const real *S, selection *sel)
@@ -13078,7 +13085,7 @@ static NOINLINE int qr_map(const real *J, const selection *sel, int formulation,
     default: break;
     }
   }
-  return qr_map_rows(J, sel, formulation, X, ncols, Y, sel->k);
+  return qr_map_rows(J, sel, formulation, X, ncols, Y, selected_count(sel));
 }
 
 /* Y = P X by the SVD path: P formed, then applied. */
@@ -13112,7 +13119,7 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
 {
   real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
   const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
-  const int k = sel->k >= 0 ? sel->k : selection_basis(sel->S, G);
+  const int k = sel->k >= 0 ? selected_count(sel) : selection_basis(sel->S, G);
   for (int a = 0; a < k && sel->k >= 0; ++a)
     for (int i = 0; i < NT; ++i) G[a * NT + i] = (real)(i == sel->rows[a]);
   if (k == 0) return UNDAMPED;

@@ -61,7 +61,7 @@
  *
  * Footprint, measured when generated (gcc 12.2.0 x86_64-linux-gnu, -std=c99 -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion -Werror -O2 -funroll-loops -fno-tree-loop-distribute-patterns):
  *   worst-case stack 4064 bytes (panda_sufficient_condition_batch, libm frames
- *   excluded), code 273458 bytes, data + bss 0 bytes.
+ *   excluded), code 272642 bytes, data + bss 0 bytes.
  *   Per function: see manifest.json. The code size counts every function; an image that calls
  *   only the real-time path (fk ... hybrid_step) and links with --gc-sections keeps far less:
  *   `make firmware-check` measures that, and the instructions per call, on Cortex-M.
