@@ -14,14 +14,17 @@ square case (J^-1 S, ERR_SINGULAR), and NQ = 12, NT = m (m = 1..11) the wide one
 redundant arm). That is the border and the diagonal of the 12 x 12 grid, 34 configurations per
 precision (68 builds) instead of 144 (288): every path of the code (wide and tall QR, the
 per-k copies of qr_map up to MINDIM, the SVD path) at every size it takes, in about a quarter
-of the build time. The same builds give Cholesky at NQ = 1..12 and
-eigenvalues_of_state_matrix at n = 2 NQ = 2..24; eigenvalues_of_order (run-time n = 1..24),
-the Jacobi SVD and pinv (run-time m x n up to 12 x 12) run in the NQ = NT = 12 build.
+of the build time. The builds NT = 12 give Cholesky at NQ = 1..12 and
+eigenvalues_of_state_matrix at n = 2 NQ = 2..24 (the others leave cholesky.c and eigen.c out:
+they depend on NQ alone); eigenvalues_of_order (run-time n = 1..24), the Jacobi SVD and pinv
+(run-time m x n up to 12 x 12) run in the NQ = NT = 12 build.
 
 Tolerances are written beside each check: u is the unit roundoff of the precision under test,
 d the largest dimension, kappa the relevant condition number, and each bound is a perturbation
-bound for a backward stable computation (backward error c d u |A|), with c = 10 to cover the
-constants of both the runtime and the LAPACK reference.
+bound for a backward stable computation (backward error C d u |A|), with C = 10 to cover the
+constants of both the runtime and the LAPACK reference. Random cases whose answer a cutoff
+decides (a singular value within a factor 100 of RANK_RTOL sigma_max, sigma within 5% of the
+damping threshold) are left out: either answer would be right there.
 """
 from __future__ import annotations
 
@@ -36,6 +39,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial.transform import Rotation
 
 from hybridgen import build, emit
 from hybridgen.resources import template_dir
@@ -69,10 +73,11 @@ def stand_in_arm(nq: int, nt: int):
     """The attributes of an Arm that emit.manifest reads, for an arm of nq joints and nt task rows
     (task rows cycle through the 6 rows of the twist when nt > 6: only pose.c reads them)."""
     ns = types.SimpleNamespace
-    joints = tuple(ns(name=f"j{i}", type="revolute", limits=None, effort=None, velocity=None) for i in range(nq))
-    rows = tuple(i % 6 for i in range(nt))
-    return ns(name="rt", sha256="0" * 64, convention="standard", nq=nq, nt=nt, task=tuple(f"row{i}" for i in range(nt)),
-              task_indices=rows, joints=joints, damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD))
+    joints = tuple(ns(name=f"j{i}", type="revolute", limits=None, effort=None, velocity=None)
+                   for i in range(nq))
+    return ns(name="rt", sha256="0" * 64, convention="standard", nq=nq, nt=nt,
+              task=tuple(f"row{i}" for i in range(nt)), task_indices=tuple(i % 6 for i in range(nt)),
+              joints=joints, damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD))
 
 
 class Runtime:
@@ -150,8 +155,8 @@ class Runtime:
 
     def apply_map(self, J, S, formulation, X):
         Y = np.full((self.nq, X.shape[1]), np.nan, self.dtype)
-        status = self.call("apply_map", self.real_array(J), self.real_array(S), formulation, self.real_array(X),
-                           X.shape[1], Y)
+        status = self.call("apply_map", self.real_array(J), self.real_array(S), formulation,
+                           self.real_array(X), X.shape[1], Y)
         return status, Y
 
     def rotation_log(self, R):
@@ -171,8 +176,8 @@ def compile_configuration(folder: Path, nq: int, nt: int, real: str) -> tuple[Pa
     (folder / "rt.h").write_text(header)
     (folder / "hg_config.h").write_text(config)
     library = folder / "librt.so"
-    command = [build.compiler(), *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, "-fPIC", "-shared", *only_maps, "-I", str(folder),
-               "-I", str(template_dir("runtime")), "-o", str(library), str(HARNESS), "-lm"]
+    command = [build.compiler(), *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, "-fPIC", "-shared", *only_maps,
+               "-I", str(folder), "-I", str(template_dir("runtime")), "-o", str(library), str(HARNESS), "-lm"]
     strict = subprocess.run(command, capture_output=True, text=True)
     if strict.returncode == 0:
         return library, strict.stderr, "strict"
@@ -189,7 +194,8 @@ def builds(tmp_path_factory):
     keys = [(nq, nt, real) for nq, nt in CONFIGS for real in REALS]
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda key: compile_configuration(top / "{}x{}_{}".format(*key), *key), keys))
-    return {key: (Runtime(library, *key), messages, flags) for key, (library, messages, flags) in zip(keys, results)}
+    return {key: (Runtime(library, *key), messages, flags)
+            for key, (library, messages, flags) in zip(keys, results)}
 
 
 @pytest.fixture(scope="session")
@@ -213,8 +219,8 @@ def test_clang_format_clean():
     """templates/runtime/* and the harness are formatted as the committed .clang-format says."""
     clang_format = Path(sys.executable).parent / "clang-format"
     files = sorted((ROOT / "templates" / "runtime").iterdir()) + [HARNESS]
-    result = subprocess.run([str(clang_format), f"--style=file:{ROOT / '.clang-format'}", "--dry-run", "--Werror",
-                             *map(str, files)], capture_output=True, text=True)
+    command = [str(clang_format), f"--style=file:{ROOT / '.clang-format'}", "--dry-run", "--Werror"]
+    result = subprocess.run([*command, *map(str, files)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
 
 
@@ -238,26 +244,23 @@ def check_layout(status, re, im):
             k += 1
             continue
         assert im[k] > 0 and k + 1 < len(re), f"pair at {k} not +imag first: {im}"
-        assert re[k + 1] == re[k] and im[k + 1] == -im[k], f"pair at {k} not conjugate: {re[k:k + 2]} {im[k:k + 2]}"
+        assert re[k + 1] == re[k] and im[k + 1] == -im[k], f"pair at {k} not conjugate: {re} {im}"
         k += 2
     return re.astype(np.float64) + 1j * im.astype(np.float64)
 
 
 def eigen_bound(A, u):
-    """LAPACK's eigenvalues of A and the error bound of each: both routines are backward stable,
-    each computed eigenvalue is exact for A + E with |E|_F <= C n u |A|_F, and moves by at most
-    kappa_i |E| to first order, kappa_i = 1 / |y_i^H x_i| (unit left and right eigenvectors).
-    Both routines balance (exact scalings by powers of 2) first, and then their backward error is
-    relative to the balanced matrix, so the bound is the larger of the unbalanced and the
-    balanced (scipy's LAPACK gebal, scaling only) matrix's: a valid bound for either."""
-    bounds = []
-    for B in (A, scipy.linalg.matrix_balance(A, permute=False)[0]):
-        w, vl, vr = scipy.linalg.eig(B, left=True, right=True)
-        kappa = 1 / np.abs(np.sum(vl.conj() * vr, axis=0))
-        bounds.append((w, kappa * np.linalg.norm(B)))
-    w = bounds[0][0]
-    order = pairing(w, bounds[1][0])
-    return w, C * len(A) * u * np.maximum(bounds[0][1], bounds[1][1][order])
+    """LAPACK's eigenvalues of A and the error bound of each. Both routines balance A first, by
+    exact scalings with powers of 2 (the runtime as EISPACK's balanc, LAPACK's gebal likewise:
+    Parlett-Reinsch), and then reduce the balanced matrix B by backward stable steps: each
+    computed eigenvalue is exact for B + E with |E|_F <= C n u |B|_F, and moves by at most
+    kappa_i |E| to first order, kappa_i = 1 / |y_i^H x_i| (unit left and right eigenvectors of
+    B). B is LAPACK's (scipy's matrix_balance, scaling only); the bound of the unbalanced A
+    would be vacuous for a graded matrix (|A| kappa_A ~ 10^12 times larger)."""
+    B = scipy.linalg.matrix_balance(A, permute=False)[0]
+    w, vl, vr = scipy.linalg.eig(B, left=True, right=True)
+    kappa = 1 / np.abs(np.sum(vl.conj() * vr, axis=0))
+    return w, C * len(A) * u * np.linalg.norm(B) * kappa
 
 
 def check_eigenvalues(status, re, im, A, u, label):
@@ -295,12 +298,14 @@ def exact_cases(n, rng):
     yield "zero", np.zeros((n, n)), np.zeros(n), 1
     d = np.round(rng.normal(size=n), 3)
     yield "upper triangular", np.triu(rng.normal(size=(n, n)), 1) + np.diag(d), d, 1
-    yield "upper triangular, graded", np.triu(rng.normal(size=(n, n)) * np.logspace(0, 6, n), 1) + np.diag(d), d, 1
+    graded = np.triu(rng.normal(size=(n, n)) * np.logspace(0, 6, n), 1)
+    yield "upper triangular, graded", graded + np.diag(d), d, 1
     Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
     for sizes in ([n], [n - n // 2, n // 2], [2] * (n // 2) + [1] * (n % 2), [3] * (n // 3) + [1] * (n % 3)):
         sizes = [m for m in sizes if m > 0]
         values = np.arange(len(sizes), dtype=float) * 2.0 - 1.0  # separated by 2
-        block = scipy.linalg.block_diag(*[v * np.eye(m) + np.diag(np.ones(m - 1), 1) for v, m in zip(values, sizes)])
+        blocks = [v * np.eye(m) + np.diag(np.ones(m - 1), 1) for v, m in zip(values, sizes)]
+        block = scipy.linalg.block_diag(*blocks)
         exact = np.concatenate([np.full(m, v) for v, m in zip(values, sizes)])
         yield f"Jordan blocks {sizes}", block, exact, max(sizes)
         yield f"Jordan blocks {sizes}, rotated", Q @ block @ Q.T, exact, max(sizes)
@@ -556,12 +561,15 @@ def test_cholesky(runtime, nq, real):
             L = L.astype(np.float64)
             trace, norm, kappa = np.trace(M), np.linalg.norm(M, 2), np.linalg.cond(M)
             assert np.linalg.norm(L @ L.T - M) <= 2 * gamma(n + 1) * trace
-            assert np.linalg.norm(L - np.linalg.cholesky(M)) <= 2 * kappa * 2 * gamma(n + 1) * trace / norm * np.linalg.norm(L, 2)
+            backward = 2 * gamma(n + 1) * trace  # |dM|_F
+            tol = 2 * kappa * backward / norm * np.linalg.norm(L, 2)
+            assert np.linalg.norm(L - np.linalg.cholesky(M)) <= tol
             b = rng.normal(size=n)
             b = lib.real_array(b).astype(np.float64)
             x = lib.cholesky_solve(lib.real_array(L), b).astype(np.float64)
             want = np.linalg.solve(M, b)
-            assert np.linalg.norm(x - want) <= 2 * gamma(3 * n + 1) * trace / norm * kappa * np.linalg.norm(want)
+            tol = 2 * gamma(3 * n + 1) * trace / norm * kappa * np.linalg.norm(want)
+            assert np.linalg.norm(x - want) <= tol
 
 
 @pytest.mark.parametrize("real", REALS)
@@ -577,7 +585,8 @@ def test_cholesky_singular(runtime, nq, real):
     lib = runtime(nq, 12, real)
     n, u, rtol = nq, lib.u, numerics(real)["pivot_rtol"]
     rng = np.random.default_rng(4000 + n)
-    for ratio, want in ((100 * rtol, OK), (rtol / 100, ERR_SINGULAR), (0.0, ERR_SINGULAR), (-1.0, ERR_SINGULAR)):
+    cases = ((100 * rtol, OK), (rtol / 100, ERR_SINGULAR), (0.0, ERR_SINGULAR), (-1.0, ERR_SINGULAR))
+    for ratio, want in cases:
         M = np.diag(np.r_[np.ones(n - 1), ratio]) if n > 1 else np.array([[ratio]])
         if n > 1 or ratio <= 0:  # for n = 1 the scale is the entry itself: only <= 0 is singular
             assert lib.cholesky(M)[0] == want, f"last pivot {ratio}"
@@ -602,16 +611,17 @@ def test_cholesky_singular(runtime, nq, real):
 
 
 def svd_cases(rng, m, n, real):
-    """(label, A, clear): random, graded columns, rank-deficient, with a singular value 100 times
-    above or 100 times below the rank cutoff, zero."""
+    """(label, A): random, graded columns, rank-deficient, with a singular value 100 times above
+    or 100 times below the rank cutoff (a clear answer from the cutoff rule), zero."""
     rtol = numerics(real)["rank_rtol"]
     r = min(m, n)
     yield "random", rng.normal(size=(m, n))
     yield "graded columns", rng.normal(size=(m, n)) * np.logspace(0, 4 if real == "float" else 8, n)
-    yield "rank-deficient", with_singular_values(rng, m, n, np.r_[rng.uniform(0.5, 2, r - r // 2), np.zeros(r // 2)])
+    deficient = np.r_[rng.uniform(0.5, 2, r - r // 2), np.zeros(r // 2)]
+    yield "rank-deficient", with_singular_values(rng, m, n, deficient)
     yield "kept small sigma", with_singular_values(rng, m, n, np.r_[rng.uniform(0.5, 2, r - 1), 100 * rtol])
-    yield "cut small sigma", with_singular_values(rng, m, n, np.r_[np.ones(r - 1), rtol / 100]) if r > 1 else (
-        np.zeros((m, n)))
+    if r > 1:
+        yield "cut small sigma", with_singular_values(rng, m, n, np.r_[np.ones(r - 1), rtol / 100])
     yield "zero", np.zeros((m, n))
 
 
@@ -668,3 +678,45 @@ def test_pinv(runtime, m, real):
             tol = C * d * u * kept[0] / kept[-1] ** 2 if len(kept) else 0.0
             err = np.linalg.norm(Ap.astype(np.float64) - np.linalg.pinv(A, rcond=rtol), 2)
             assert err <= tol, f"{where}: error {err:.3g} > {tol:.3g}"
+
+
+# ---------------------------------------------------------------- pose error
+
+
+def random_rotations(rng):
+    """Rotations of angles from 0 to just below pi (at pi the rotation vector's sign is free)."""
+    axes = rng.normal(size=(40, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.r_[0.0, 1e-9, 1e-4, rng.uniform(0, np.pi, 31), np.pi / 2, 3.0, np.pi - 1e-2, np.pi - 1e-4,
+                   np.pi - 1e-6, 1.0]
+    return [Rotation.from_rotvec(a * x) for a, x in zip(angles, axes)]
+
+
+@pytest.mark.parametrize("real", REALS)
+def test_rotation_log_and_pose_error(runtime, real):
+    """rotation_log against scipy's as_rotvec, and pose_error_of (NT = 6, every row of the twist)
+    against its definition [p_des - p; log(R_des R^T)]. The logarithm is well conditioned on
+    [0, pi) (axis from the skew part below 90 degrees, from the symmetric part, an eigenvector
+    of gap 1 - cos >= 1, above): tol C u pi for rotation_log; in pose_error_of, C u 2 pi for the
+    rotation rows (R_des R^T adds its own rounding) and C u 3 for the position rows (entries
+    of |p| <= 1, a difference of two)."""
+    lib = runtime(6, 6, real)
+    rng = np.random.default_rng(7)
+    tol = C * lib.u * np.pi
+    for rotation in random_rotations(rng):
+        R = lib.real_array(rotation.as_matrix()).astype(np.float64)
+        want = Rotation.from_matrix(R).as_rotvec()
+        assert np.linalg.norm(lib.rotation_log(R) - want) <= tol, f"angle {np.linalg.norm(want)}"
+    for _ in range(20):
+        T, T_des = np.eye(4), np.eye(4)
+        T[:3, :3], T_des[:3, :3] = Rotation.random(2, random_state=rng.integers(1 << 30)).as_matrix()
+        T[:3, 3], T_des[:3, 3] = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+        T, T_des = lib.real_array(T), lib.real_array(T_des)
+        xe = np.zeros(6, lib.dtype)
+        lib.call("pose_error", T, T_des, xe)
+        T, T_des = T.astype(np.float64), T_des.astype(np.float64)
+        rotation = T_des[:3, :3] @ T[:3, :3].T
+        if np.linalg.norm(Rotation.from_matrix(rotation).as_rotvec()) > np.pi - 1e-3:
+            continue  # the sign of the rotation vector is free at pi
+        want = np.r_[T_des[:3, 3] - T[:3, 3], Rotation.from_matrix(rotation).as_rotvec()]
+        assert np.all(np.abs(xe - want) <= C * lib.u * np.r_[np.full(3, 3.0), np.full(3, 2 * np.pi)])
