@@ -26,6 +26,7 @@ constants of both the runtime and the LAPACK reference. Random cases whose answe
 decides (a singular value within a factor 100 of RANK_RTOL sigma_max, sigma within 5% of the
 damping threshold) are left out: either answer would be right there.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -73,11 +74,20 @@ def stand_in_arm(nq: int, nt: int):
     """The attributes of an Arm that emit.manifest reads, for an arm of nq joints and nt task rows
     (task rows cycle through the 6 rows of the twist when nt > 6: only pose.c reads them)."""
     ns = types.SimpleNamespace
-    joints = tuple(ns(name=f"j{i}", type="revolute", limits=None, effort=None, velocity=None)
-                   for i in range(nq))
-    return ns(name="rt", sha256="0" * 64, convention="standard", nq=nq, nt=nt,
-              task=tuple(f"row{i}" for i in range(nt)), task_indices=tuple(i % 6 for i in range(nt)),
-              joints=joints, damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD))
+    joints = tuple(
+        ns(name=f"j{i}", type="revolute", limits=None, effort=None, velocity=None) for i in range(nq)
+    )
+    return ns(
+        name="rt",
+        sha256="0" * 64,
+        convention="standard",
+        nq=nq,
+        nt=nt,
+        task=tuple(f"row{i}" for i in range(nt)),
+        task_indices=tuple(i % 6 for i in range(nt)),
+        joints=joints,
+        damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD),
+    )
 
 
 class Runtime:
@@ -155,8 +165,15 @@ class Runtime:
 
     def apply_map(self, J, S, formulation, X):
         Y = np.full((self.nq, X.shape[1]), np.nan, self.dtype)
-        status = self.call("apply_map", self.real_array(J), self.real_array(S), formulation,
-                           self.real_array(X), X.shape[1], Y)
+        status = self.call(
+            "apply_map",
+            self.real_array(J),
+            self.real_array(S),
+            formulation,
+            self.real_array(X),
+            X.shape[1],
+            Y,
+        )
         return status, Y
 
     def rotation_log(self, R):
@@ -176,8 +193,22 @@ def compile_configuration(folder: Path, nq: int, nt: int, real: str) -> tuple[Pa
     (folder / "rt.h").write_text(header)
     (folder / "hg_config.h").write_text(config)
     library = folder / "librt.so"
-    command = [build.compiler(), *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, "-fPIC", "-shared", *only_maps,
-               "-I", str(folder), "-I", str(template_dir("runtime")), "-o", str(library), str(HARNESS), "-lm"]
+    command = [
+        build.compiler(),
+        *build.STRICT_FLAGS,
+        *build.CODEGEN_FLAGS,
+        "-fPIC",
+        "-shared",
+        *only_maps,
+        "-I",
+        str(folder),
+        "-I",
+        str(template_dir("runtime")),
+        "-o",
+        str(library),
+        str(HARNESS),
+        "-lm",
+    ]
     strict = subprocess.run(command, capture_output=True, text=True)
     if strict.returncode == 0:
         return library, strict.stderr, "strict"
@@ -194,8 +225,10 @@ def builds(tmp_path_factory):
     keys = [(nq, nt, real) for nq, nt in CONFIGS for real in REALS]
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda key: compile_configuration(top / "{}x{}_{}".format(*key), *key), keys))
-    return {key: (Runtime(library, *key), messages, flags)
-            for key, (library, messages, flags) in zip(keys, results)}
+    return {
+        key: (Runtime(library, *key), messages, flags)
+        for key, (library, messages, flags) in zip(keys, results)
+    }
 
 
 @pytest.fixture(scope="session")
@@ -381,8 +414,12 @@ def jacobians(rng, nt, nq, real):
     yield "moderately conditioned", with_singular_values(rng, nt, nq, np.geomspace(1, 1 / moderate, r))
     yield "ill-conditioned", with_singular_values(rng, nt, nq, np.geomspace(1, 1 / ill, r))
     yield "near-singular", with_singular_values(rng, nt, nq, np.r_[rng.uniform(0.5, 2, r - 1), 0.02])
-    yield "rank-deficient", with_singular_values(rng, nt, nq, np.r_[rng.uniform(0.5, 2, r - max(1, r // 2)),
-                                                                    np.zeros(max(1, r // 2))])
+    yield (
+        "rank-deficient",
+        with_singular_values(
+            rng, nt, nq, np.r_[rng.uniform(0.5, 2, r - max(1, r // 2)), np.zeros(max(1, r // 2))]
+        ),
+    )
     yield "zero", np.zeros((nt, nq))
 
 
@@ -496,8 +533,12 @@ def test_projection_maps(runtime, nq, nt, real):
                     continue  # a singular value within a factor 100 of a cutoff: either answer is right
                 check_map(label, *lib.projection_map(J, S, formulation), e)
                 status, Y = lib.apply_map(J, S, formulation, lib.real_array(X))
-                check_map(label + " (apply_map)", status, Y, Expected(status=e.status, P=e.P @ X,
-                                                                       tol=e.tol * np.linalg.norm(X, 2)))
+                check_map(
+                    label + " (apply_map)",
+                    status,
+                    Y,
+                    Expected(status=e.status, P=e.P @ X, tol=e.tol * np.linalg.norm(X, 2)),
+                )
                 checked[formulation] += 1
                 if formulation == DAMPED:
                     status, P = lib.damped_map(J, S)
@@ -550,8 +591,10 @@ def test_cholesky(runtime, nq, real):
     lib = runtime(nq, 12, real)
     u, n = lib.u, nq
     rng = np.random.default_rng(3000 + n)
+
     def gamma(k):
         return k * u / (1 - k * u)
+
     for cond in (1.0, 10.0, 1e6 if real == "double" else 1e3):
         for _ in range(5):
             M = lib.real_array(spd(rng, n, cond)).astype(np.float64)
@@ -687,8 +730,18 @@ def random_rotations(rng):
     """Rotations of angles from 0 to just below pi (at pi the rotation vector's sign is free)."""
     axes = rng.normal(size=(40, 3))
     axes /= np.linalg.norm(axes, axis=1)[:, None]
-    angles = np.r_[0.0, 1e-9, 1e-4, rng.uniform(0, np.pi, 31), np.pi / 2, 3.0, np.pi - 1e-2, np.pi - 1e-4,
-                   np.pi - 1e-6, 1.0]
+    angles = np.r_[
+        0.0,
+        1e-9,
+        1e-4,
+        rng.uniform(0, np.pi, 31),
+        np.pi / 2,
+        3.0,
+        np.pi - 1e-2,
+        np.pi - 1e-4,
+        np.pi - 1e-6,
+        1.0,
+    ]
     return [Rotation.from_rotvec(a * x) for a, x in zip(angles, axes)]
 
 

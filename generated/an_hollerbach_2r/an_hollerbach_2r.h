@@ -219,7 +219,8 @@ int an_hollerbach_2r_gravity(const an_hollerbach_2r_real q[2], an_hollerbach_2r_
  * \param[out] c   Coriolis and centrifugal torque (N m or N) [2]
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE
  */
-int an_hollerbach_2r_coriolis(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], an_hollerbach_2r_real c[2]);
+int an_hollerbach_2r_coriolis(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2],
+                              an_hollerbach_2r_real c[2]);
 
 /**
  * \brief qdd = M^-1 (tau - c - g) by Cholesky; ERR_SINGULAR if M is singular.
@@ -231,7 +232,8 @@ int an_hollerbach_2r_coriolis(const an_hollerbach_2r_real q[2], const an_hollerb
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR
  */
-int an_hollerbach_2r_forward_dynamics(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], const an_hollerbach_2r_real tau[2], an_hollerbach_2r_real qdd[2]);
+int an_hollerbach_2r_forward_dynamics(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2],
+                                      const an_hollerbach_2r_real tau[2], an_hollerbach_2r_real qdd[2]);
 
 /**
  * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
@@ -242,7 +244,8 @@ int an_hollerbach_2r_forward_dynamics(const an_hollerbach_2r_real q[2], const an
  * \param[out] xe     task error, task rows, world frame (m, rad) [2]
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE
  */
-int an_hollerbach_2r_pose_error(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real T_des[4*4], an_hollerbach_2r_real xe[2]);
+int an_hollerbach_2r_pose_error(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real T_des[4*4],
+                                an_hollerbach_2r_real xe[2]);
 
 /**
  * \brief Selected joint error theta_es: ORIGINAL = J^-1 S xe (eq. 4; J^+ S xe when J is not
@@ -259,7 +262,9 @@ int an_hollerbach_2r_pose_error(const an_hollerbach_2r_real q[2], const an_holle
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_joint_error(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real xe[2], int formulation, an_hollerbach_2r_real theta_es[2]);
+int an_hollerbach_2r_joint_error(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                                 const an_hollerbach_2r_real xe[2], int formulation,
+                                 an_hollerbach_2r_real theta_es[2]);
 
 /**
  * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
@@ -281,7 +286,12 @@ int an_hollerbach_2r_joint_error(const an_hollerbach_2r_real q[2], const an_holl
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_hybrid_step(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], const an_hollerbach_2r_real T_des[4*4], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real f[2], const an_hollerbach_2r_real f_des[2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], int formulation, an_hollerbach_2r_real tau[2]);
+int an_hollerbach_2r_hybrid_step(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2],
+                                 const an_hollerbach_2r_real T_des[4*4], const an_hollerbach_2r_real S[2*2],
+                                 const an_hollerbach_2r_real f[2], const an_hollerbach_2r_real f_des[2],
+                                 const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                 const an_hollerbach_2r_real kf[2], int formulation,
+                                 an_hollerbach_2r_real tau[2]);
 
 /**
  * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
@@ -299,7 +309,9 @@ int an_hollerbach_2r_hybrid_step(const an_hollerbach_2r_real q[2], const an_holl
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_closed_loop(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real A[4*4]);
+int an_hollerbach_2r_closed_loop(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                                 const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                 int formulation, an_hollerbach_2r_real A[4*4]);
 
 /**
  * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
@@ -311,7 +323,8 @@ int an_hollerbach_2r_closed_loop(const an_hollerbach_2r_real q[2], const an_holl
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
  *         AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_eigvals(const an_hollerbach_2r_real A[4*4], an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4]);
+int an_hollerbach_2r_eigvals(const an_hollerbach_2r_real A[4*4], an_hollerbach_2r_real re[4],
+                             an_hollerbach_2r_real im[4]);
 
 /**
  * \brief Closed-loop poles of eq. 19: the 2 r poles of the system reduced to the range of T (r =
@@ -332,7 +345,10 @@ int an_hollerbach_2r_eigvals(const an_hollerbach_2r_real A[4*4], an_hollerbach_2
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_poles(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4], int *n_structural, an_hollerbach_2r_real *margin);
+int an_hollerbach_2r_poles(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                           const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                           int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4],
+                           int *n_structural, an_hollerbach_2r_real *margin);
 
 /**
  * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
@@ -355,7 +371,10 @@ int an_hollerbach_2r_poles(const an_hollerbach_2r_real q[2], const an_hollerbach
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_poles_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], int formulation, an_hollerbach_2r_real re[], an_hollerbach_2r_real im[], int n_structural[], an_hollerbach_2r_real margin[], int status[]);
+int an_hollerbach_2r_poles_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2],
+                                 const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                 int formulation, an_hollerbach_2r_real re[], an_hollerbach_2r_real im[],
+                                 int n_structural[], an_hollerbach_2r_real margin[], int status[]);
 
 /**
  * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
@@ -371,7 +390,9 @@ int an_hollerbach_2r_poles_batch(int n, const an_hollerbach_2r_real q[], const a
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_sufficient_condition(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], int formulation, an_hollerbach_2r_real *lo, an_hollerbach_2r_real *hi);
+int an_hollerbach_2r_sufficient_condition(const an_hollerbach_2r_real q[2],
+                                          const an_hollerbach_2r_real S[2*2], int formulation,
+                                          an_hollerbach_2r_real *lo, an_hollerbach_2r_real *hi);
 
 /**
  * \brief sufficient_condition() for n configurations q (n x NQ).
@@ -388,7 +409,10 @@ int an_hollerbach_2r_sufficient_condition(const an_hollerbach_2r_real q[2], cons
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_sufficient_condition_batch(int n, const an_hollerbach_2r_real q[], const an_hollerbach_2r_real S[2*2], int formulation, an_hollerbach_2r_real lo[], an_hollerbach_2r_real hi[], int status[]);
+int an_hollerbach_2r_sufficient_condition_batch(int n, const an_hollerbach_2r_real q[],
+                                                const an_hollerbach_2r_real S[2*2], int formulation,
+                                                an_hollerbach_2r_real lo[], an_hollerbach_2r_real hi[],
+                                                int status[]);
 
 /**
  * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
@@ -399,7 +423,8 @@ int an_hollerbach_2r_sufficient_condition_batch(int n, const an_hollerbach_2r_re
  * \param[out] n_clamped  number of joints clamped
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE
  */
-int an_hollerbach_2r_saturate(const an_hollerbach_2r_real tau_in[2], an_hollerbach_2r_real tau_out[2], int *n_clamped);
+int an_hollerbach_2r_saturate(const an_hollerbach_2r_real tau_in[2], an_hollerbach_2r_real tau_out[2],
+                              int *n_clamped);
 
 /**
  * \brief Safe hold tau = g(q) - kv.qd: gravity compensation and joint damping, the command when
@@ -411,7 +436,8 @@ int an_hollerbach_2r_saturate(const an_hollerbach_2r_real tau_in[2], an_hollerba
  * \param[out] tau  joint torque command (N m or N) [2]
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE
  */
-int an_hollerbach_2r_hold(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], const an_hollerbach_2r_real kv[2], an_hollerbach_2r_real tau[2]);
+int an_hollerbach_2r_hold(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2],
+                          const an_hollerbach_2r_real kv[2], an_hollerbach_2r_real tau[2]);
 
 /**
  * \brief Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task
@@ -428,7 +454,9 @@ int an_hollerbach_2r_hold(const an_hollerbach_2r_real q[2], const an_hollerbach_
  * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
  *         AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_null_space(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2], const an_hollerbach_2r_real q_rest[2], const an_hollerbach_2r_real kr[2], const an_hollerbach_2r_real kn[2], an_hollerbach_2r_real tau[2]);
+int an_hollerbach_2r_null_space(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real qd[2],
+                                const an_hollerbach_2r_real q_rest[2], const an_hollerbach_2r_real kr[2],
+                                const an_hollerbach_2r_real kn[2], an_hollerbach_2r_real tau[2]);
 
 /**
  * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
@@ -449,7 +477,11 @@ int an_hollerbach_2r_null_space(const an_hollerbach_2r_real q[2], const an_holle
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_closed_loop_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2], int formulation, an_hollerbach_2r_real A[4*4]);
+int an_hollerbach_2r_closed_loop_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                                         const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                         const an_hollerbach_2r_real kf[2],
+                                         const an_hollerbach_2r_real Ke[2*2], int formulation,
+                                         an_hollerbach_2r_real A[4*4]);
 
 /**
  * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
@@ -472,7 +504,11 @@ int an_hollerbach_2r_closed_loop_contact(const an_hollerbach_2r_real q[2], const
  *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
  *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
  */
-int an_hollerbach_2r_poles_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2], const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2], const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2], int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4], int *n_structural, an_hollerbach_2r_real *margin);
+int an_hollerbach_2r_poles_contact(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                                   const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                   const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2],
+                                   int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4],
+                                   int *n_structural, an_hollerbach_2r_real *margin);
 
 #ifdef __cplusplus
 }

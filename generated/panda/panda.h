@@ -228,7 +228,8 @@ int panda_coriolis(const panda_real q[7], const panda_real qd[7], panda_real c[7
  * \param[out] qdd  joint accelerations (rad/s^2 or m/s^2) [7]
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_SINGULAR
  */
-int panda_forward_dynamics(const panda_real q[7], const panda_real qd[7], const panda_real tau[7], panda_real qdd[7]);
+int panda_forward_dynamics(const panda_real q[7], const panda_real qd[7], const panda_real tau[7],
+                           panda_real qdd[7]);
 
 /**
  * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
@@ -255,7 +256,8 @@ int panda_pose_error(const panda_real q[7], const panda_real T_des[4*4], panda_r
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_joint_error(const panda_real q[7], const panda_real S[6*6], const panda_real xe[6], int formulation, panda_real theta_es[7]);
+int panda_joint_error(const panda_real q[7], const panda_real S[6*6], const panda_real xe[6], int formulation,
+                      panda_real theta_es[7]);
 
 /**
  * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
@@ -276,7 +278,10 @@ int panda_joint_error(const panda_real q[7], const panda_real S[6*6], const pand
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_hybrid_step(const panda_real q[7], const panda_real qd[7], const panda_real T_des[4*4], const panda_real S[6*6], const panda_real f[6], const panda_real f_des[6], const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], int formulation, panda_real tau[7]);
+int panda_hybrid_step(const panda_real q[7], const panda_real qd[7], const panda_real T_des[4*4],
+                      const panda_real S[6*6], const panda_real f[6], const panda_real f_des[6],
+                      const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], int formulation,
+                      panda_real tau[7]);
 
 /**
  * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
@@ -293,7 +298,8 @@ int panda_hybrid_step(const panda_real q[7], const panda_real qd[7], const panda
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_closed_loop(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], int formulation, panda_real A[14*14]);
+int panda_closed_loop(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7],
+                      const panda_real kv[7], int formulation, panda_real A[14*14]);
 
 /**
  * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
@@ -324,7 +330,9 @@ int panda_eigvals(const panda_real A[14*14], panda_real re[14], panda_real im[14
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_poles(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], int formulation, panda_real re[14], panda_real im[14], int *n_structural, panda_real *margin);
+int panda_poles(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7],
+                const panda_real kv[7], int formulation, panda_real re[14], panda_real im[14],
+                int *n_structural, panda_real *margin);
 
 /**
  * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
@@ -346,7 +354,9 @@ int panda_poles(const panda_real q[7], const panda_real S[6*6], const panda_real
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_poles_batch(int n, const panda_real q[], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], int formulation, panda_real re[], panda_real im[], int n_structural[], panda_real margin[], int status[]);
+int panda_poles_batch(int n, const panda_real q[], const panda_real S[6*6], const panda_real kp[7],
+                      const panda_real kv[7], int formulation, panda_real re[], panda_real im[],
+                      int n_structural[], panda_real margin[], int status[]);
 
 /**
  * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
@@ -361,7 +371,8 @@ int panda_poles_batch(int n, const panda_real q[], const panda_real S[6*6], cons
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_sufficient_condition(const panda_real q[7], const panda_real S[6*6], int formulation, panda_real *lo, panda_real *hi);
+int panda_sufficient_condition(const panda_real q[7], const panda_real S[6*6], int formulation,
+                               panda_real *lo, panda_real *hi);
 
 /**
  * \brief sufficient_condition() for n configurations q (n x NQ).
@@ -377,7 +388,8 @@ int panda_sufficient_condition(const panda_real q[7], const panda_real S[6*6], i
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_sufficient_condition_batch(int n, const panda_real q[], const panda_real S[6*6], int formulation, panda_real lo[], panda_real hi[], int status[]);
+int panda_sufficient_condition_batch(int n, const panda_real q[], const panda_real S[6*6], int formulation,
+                                     panda_real lo[], panda_real hi[], int status[]);
 
 /**
  * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
@@ -416,7 +428,8 @@ int panda_hold(const panda_real q[7], const panda_real qd[7], const panda_real k
  * \param[out] tau     null-space torque to add to the command (N m or N) [7]
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_null_space(const panda_real q[7], const panda_real qd[7], const panda_real q_rest[7], const panda_real kr[7], const panda_real kn[7], panda_real tau[7]);
+int panda_null_space(const panda_real q[7], const panda_real qd[7], const panda_real q_rest[7],
+                     const panda_real kr[7], const panda_real kn[7], panda_real tau[7]);
 
 /**
  * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
@@ -436,7 +449,9 @@ int panda_null_space(const panda_real q[7], const panda_real qd[7], const panda_
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_closed_loop_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6], int formulation, panda_real A[14*14]);
+int panda_closed_loop_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7],
+                              const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6],
+                              int formulation, panda_real A[14*14]);
 
 /**
  * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
@@ -458,7 +473,10 @@ int panda_closed_loop_contact(const panda_real q[7], const panda_real S[6*6], co
  * \return PANDA_OK, PANDA_ERR_NULL, PANDA_ERR_NONFINITE, PANDA_ERR_BAD_FORMULATION,
  *         PANDA_ERR_BAD_SELECTION, PANDA_ERR_SINGULAR, PANDA_ERR_NO_CONVERGENCE
  */
-int panda_poles_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7], const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6], int formulation, panda_real re[14], panda_real im[14], int *n_structural, panda_real *margin);
+int panda_poles_contact(const panda_real q[7], const panda_real S[6*6], const panda_real kp[7],
+                        const panda_real kv[7], const panda_real kf[6], const panda_real Ke[6*6],
+                        int formulation, panda_real re[14], panda_real im[14], int *n_structural,
+                        panda_real *margin);
 
 #ifdef __cplusplus
 }

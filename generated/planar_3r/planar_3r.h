@@ -229,7 +229,8 @@ int planar_3r_coriolis(const planar_3r_real q[3], const planar_3r_real qd[3], pl
  * \param[out] qdd  joint accelerations (rad/s^2 or m/s^2) [3]
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_SINGULAR
  */
-int planar_3r_forward_dynamics(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real tau[3], planar_3r_real qdd[3]);
+int planar_3r_forward_dynamics(const planar_3r_real q[3], const planar_3r_real qd[3],
+                               const planar_3r_real tau[3], planar_3r_real qdd[3]);
 
 /**
  * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
@@ -256,7 +257,8 @@ int planar_3r_pose_error(const planar_3r_real q[3], const planar_3r_real T_des[4
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real xe[2], int formulation, planar_3r_real theta_es[3]);
+int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real xe[2],
+                          int formulation, planar_3r_real theta_es[3]);
 
 /**
  * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
@@ -277,7 +279,11 @@ int planar_3r_joint_error(const planar_3r_real q[3], const planar_3r_real S[2*2]
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_hybrid_step(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real T_des[4*4], const planar_3r_real S[2*2], const planar_3r_real f[2], const planar_3r_real f_des[2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], int formulation, planar_3r_real tau[3]);
+int planar_3r_hybrid_step(const planar_3r_real q[3], const planar_3r_real qd[3],
+                          const planar_3r_real T_des[4*4], const planar_3r_real S[2*2],
+                          const planar_3r_real f[2], const planar_3r_real f_des[2],
+                          const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2],
+                          int formulation, planar_3r_real tau[3]);
 
 /**
  * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
@@ -294,7 +300,8 @@ int planar_3r_hybrid_step(const planar_3r_real q[3], const planar_3r_real qd[3],
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_closed_loop(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real A[6*6]);
+int planar_3r_closed_loop(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3],
+                          const planar_3r_real kv[3], int formulation, planar_3r_real A[6*6]);
 
 /**
  * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
@@ -325,7 +332,9 @@ int planar_3r_eigvals(const planar_3r_real A[6*6], planar_3r_real re[6], planar_
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_poles(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[6], planar_3r_real im[6], int *n_structural, planar_3r_real *margin);
+int planar_3r_poles(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3],
+                    const planar_3r_real kv[3], int formulation, planar_3r_real re[6], planar_3r_real im[6],
+                    int *n_structural, planar_3r_real *margin);
 
 /**
  * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
@@ -347,7 +356,10 @@ int planar_3r_poles(const planar_3r_real q[3], const planar_3r_real S[2*2], cons
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_poles_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation, planar_3r_real re[], planar_3r_real im[], int n_structural[], planar_3r_real margin[], int status[]);
+int planar_3r_poles_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2],
+                          const planar_3r_real kp[3], const planar_3r_real kv[3], int formulation,
+                          planar_3r_real re[], planar_3r_real im[], int n_structural[],
+                          planar_3r_real margin[], int status[]);
 
 /**
  * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
@@ -362,7 +374,8 @@ int planar_3r_poles_batch(int n, const planar_3r_real q[], const planar_3r_real 
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_real S[2*2], int formulation, planar_3r_real *lo, planar_3r_real *hi);
+int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_real S[2*2], int formulation,
+                                   planar_3r_real *lo, planar_3r_real *hi);
 
 /**
  * \brief sufficient_condition() for n configurations q (n x NQ).
@@ -378,7 +391,9 @@ int planar_3r_sufficient_condition(const planar_3r_real q[3], const planar_3r_re
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_sufficient_condition_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2], int formulation, planar_3r_real lo[], planar_3r_real hi[], int status[]);
+int planar_3r_sufficient_condition_batch(int n, const planar_3r_real q[], const planar_3r_real S[2*2],
+                                         int formulation, planar_3r_real lo[], planar_3r_real hi[],
+                                         int status[]);
 
 /**
  * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
@@ -401,7 +416,8 @@ int planar_3r_saturate(const planar_3r_real tau_in[3], planar_3r_real tau_out[3]
  * \param[out] tau  joint torque command (N m or N) [3]
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE
  */
-int planar_3r_hold(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real kv[3], planar_3r_real tau[3]);
+int planar_3r_hold(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real kv[3],
+                   planar_3r_real tau[3]);
 
 /**
  * \brief Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task
@@ -417,7 +433,9 @@ int planar_3r_hold(const planar_3r_real q[3], const planar_3r_real qd[3], const 
  * \param[out] tau     null-space torque to add to the command (N m or N) [3]
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_null_space(const planar_3r_real q[3], const planar_3r_real qd[3], const planar_3r_real q_rest[3], const planar_3r_real kr[3], const planar_3r_real kn[3], planar_3r_real tau[3]);
+int planar_3r_null_space(const planar_3r_real q[3], const planar_3r_real qd[3],
+                         const planar_3r_real q_rest[3], const planar_3r_real kr[3],
+                         const planar_3r_real kn[3], planar_3r_real tau[3]);
 
 /**
  * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
@@ -437,7 +455,10 @@ int planar_3r_null_space(const planar_3r_real q[3], const planar_3r_real qd[3], 
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_closed_loop_contact(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation, planar_3r_real A[6*6]);
+int planar_3r_closed_loop_contact(const planar_3r_real q[3], const planar_3r_real S[2*2],
+                                  const planar_3r_real kp[3], const planar_3r_real kv[3],
+                                  const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation,
+                                  planar_3r_real A[6*6]);
 
 /**
  * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
@@ -459,7 +480,11 @@ int planar_3r_closed_loop_contact(const planar_3r_real q[3], const planar_3r_rea
  * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
  *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE
  */
-int planar_3r_poles_contact(const planar_3r_real q[3], const planar_3r_real S[2*2], const planar_3r_real kp[3], const planar_3r_real kv[3], const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation, planar_3r_real re[6], planar_3r_real im[6], int *n_structural, planar_3r_real *margin);
+int planar_3r_poles_contact(const planar_3r_real q[3], const planar_3r_real S[2*2],
+                            const planar_3r_real kp[3], const planar_3r_real kv[3],
+                            const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation,
+                            planar_3r_real re[6], planar_3r_real im[6], int *n_structural,
+                            planar_3r_real *margin);
 
 #ifdef __cplusplus
 }

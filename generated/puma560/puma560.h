@@ -229,7 +229,8 @@ int puma560_coriolis(const puma560_real q[6], const puma560_real qd[6], puma560_
  * \param[out] qdd  joint accelerations (rad/s^2 or m/s^2) [6]
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_SINGULAR
  */
-int puma560_forward_dynamics(const puma560_real q[6], const puma560_real qd[6], const puma560_real tau[6], puma560_real qdd[6]);
+int puma560_forward_dynamics(const puma560_real q[6], const puma560_real qd[6], const puma560_real tau[6],
+                             puma560_real qdd[6]);
 
 /**
  * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
@@ -256,7 +257,8 @@ int puma560_pose_error(const puma560_real q[6], const puma560_real T_des[4*4], p
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_joint_error(const puma560_real q[6], const puma560_real S[6*6], const puma560_real xe[6], int formulation, puma560_real theta_es[6]);
+int puma560_joint_error(const puma560_real q[6], const puma560_real S[6*6], const puma560_real xe[6],
+                        int formulation, puma560_real theta_es[6]);
 
 /**
  * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
@@ -277,7 +279,10 @@ int puma560_joint_error(const puma560_real q[6], const puma560_real S[6*6], cons
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_hybrid_step(const puma560_real q[6], const puma560_real qd[6], const puma560_real T_des[4*4], const puma560_real S[6*6], const puma560_real f[6], const puma560_real f_des[6], const puma560_real kp[6], const puma560_real kv[6], const puma560_real kf[6], int formulation, puma560_real tau[6]);
+int puma560_hybrid_step(const puma560_real q[6], const puma560_real qd[6], const puma560_real T_des[4*4],
+                        const puma560_real S[6*6], const puma560_real f[6], const puma560_real f_des[6],
+                        const puma560_real kp[6], const puma560_real kv[6], const puma560_real kf[6],
+                        int formulation, puma560_real tau[6]);
 
 /**
  * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
@@ -294,7 +299,8 @@ int puma560_hybrid_step(const puma560_real q[6], const puma560_real qd[6], const
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_closed_loop(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real A[12*12]);
+int puma560_closed_loop(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6],
+                        const puma560_real kv[6], int formulation, puma560_real A[12*12]);
 
 /**
  * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
@@ -325,7 +331,9 @@ int puma560_eigvals(const puma560_real A[12*12], puma560_real re[12], puma560_re
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_poles(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real re[12], puma560_real im[12], int *n_structural, puma560_real *margin);
+int puma560_poles(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6],
+                  const puma560_real kv[6], int formulation, puma560_real re[12], puma560_real im[12],
+                  int *n_structural, puma560_real *margin);
 
 /**
  * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
@@ -347,7 +355,9 @@ int puma560_poles(const puma560_real q[6], const puma560_real S[6*6], const puma
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_poles_batch(int n, const puma560_real q[], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], int formulation, puma560_real re[], puma560_real im[], int n_structural[], puma560_real margin[], int status[]);
+int puma560_poles_batch(int n, const puma560_real q[], const puma560_real S[6*6], const puma560_real kp[6],
+                        const puma560_real kv[6], int formulation, puma560_real re[], puma560_real im[],
+                        int n_structural[], puma560_real margin[], int status[]);
 
 /**
  * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
@@ -362,7 +372,8 @@ int puma560_poles_batch(int n, const puma560_real q[], const puma560_real S[6*6]
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_sufficient_condition(const puma560_real q[6], const puma560_real S[6*6], int formulation, puma560_real *lo, puma560_real *hi);
+int puma560_sufficient_condition(const puma560_real q[6], const puma560_real S[6*6], int formulation,
+                                 puma560_real *lo, puma560_real *hi);
 
 /**
  * \brief sufficient_condition() for n configurations q (n x NQ).
@@ -378,7 +389,8 @@ int puma560_sufficient_condition(const puma560_real q[6], const puma560_real S[6
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_sufficient_condition_batch(int n, const puma560_real q[], const puma560_real S[6*6], int formulation, puma560_real lo[], puma560_real hi[], int status[]);
+int puma560_sufficient_condition_batch(int n, const puma560_real q[], const puma560_real S[6*6],
+                                       int formulation, puma560_real lo[], puma560_real hi[], int status[]);
 
 /**
  * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
@@ -401,7 +413,8 @@ int puma560_saturate(const puma560_real tau_in[6], puma560_real tau_out[6], int 
  * \param[out] tau  joint torque command (N m or N) [6]
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE
  */
-int puma560_hold(const puma560_real q[6], const puma560_real qd[6], const puma560_real kv[6], puma560_real tau[6]);
+int puma560_hold(const puma560_real q[6], const puma560_real qd[6], const puma560_real kv[6],
+                 puma560_real tau[6]);
 
 /**
  * \brief Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task
@@ -417,7 +430,8 @@ int puma560_hold(const puma560_real q[6], const puma560_real qd[6], const puma56
  * \param[out] tau     null-space torque to add to the command (N m or N) [6]
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_null_space(const puma560_real q[6], const puma560_real qd[6], const puma560_real q_rest[6], const puma560_real kr[6], const puma560_real kn[6], puma560_real tau[6]);
+int puma560_null_space(const puma560_real q[6], const puma560_real qd[6], const puma560_real q_rest[6],
+                       const puma560_real kr[6], const puma560_real kn[6], puma560_real tau[6]);
 
 /**
  * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
@@ -437,7 +451,9 @@ int puma560_null_space(const puma560_real q[6], const puma560_real qd[6], const 
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_closed_loop_contact(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], const puma560_real kf[6], const puma560_real Ke[6*6], int formulation, puma560_real A[12*12]);
+int puma560_closed_loop_contact(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6],
+                                const puma560_real kv[6], const puma560_real kf[6],
+                                const puma560_real Ke[6*6], int formulation, puma560_real A[12*12]);
 
 /**
  * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
@@ -459,7 +475,10 @@ int puma560_closed_loop_contact(const puma560_real q[6], const puma560_real S[6*
  * \return PUMA560_OK, PUMA560_ERR_NULL, PUMA560_ERR_NONFINITE, PUMA560_ERR_BAD_FORMULATION,
  *         PUMA560_ERR_BAD_SELECTION, PUMA560_ERR_SINGULAR, PUMA560_ERR_NO_CONVERGENCE
  */
-int puma560_poles_contact(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6], const puma560_real kv[6], const puma560_real kf[6], const puma560_real Ke[6*6], int formulation, puma560_real re[12], puma560_real im[12], int *n_structural, puma560_real *margin);
+int puma560_poles_contact(const puma560_real q[6], const puma560_real S[6*6], const puma560_real kp[6],
+                          const puma560_real kv[6], const puma560_real kf[6], const puma560_real Ke[6*6],
+                          int formulation, puma560_real re[12], puma560_real im[12], int *n_structural,
+                          puma560_real *margin);
 
 #ifdef __cplusplus
 }

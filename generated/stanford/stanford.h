@@ -229,7 +229,8 @@ int stanford_coriolis(const stanford_real q[6], const stanford_real qd[6], stanf
  * \param[out] qdd  joint accelerations (rad/s^2 or m/s^2) [6]
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_SINGULAR
  */
-int stanford_forward_dynamics(const stanford_real q[6], const stanford_real qd[6], const stanford_real tau[6], stanford_real qdd[6]);
+int stanford_forward_dynamics(const stanford_real q[6], const stanford_real qd[6], const stanford_real tau[6],
+                              stanford_real qdd[6]);
 
 /**
  * \brief Task error, desired minus actual: position difference (m) and, for orientation rows, the
@@ -256,7 +257,8 @@ int stanford_pose_error(const stanford_real q[6], const stanford_real T_des[4*4]
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_joint_error(const stanford_real q[6], const stanford_real S[6*6], const stanford_real xe[6], int formulation, stanford_real theta_es[6]);
+int stanford_joint_error(const stanford_real q[6], const stanford_real S[6*6], const stanford_real xe[6],
+                         int formulation, stanford_real theta_es[6]);
 
 /**
  * \brief Control law of Figure 2: tau = kp.theta_es + kv.thetad_es + J^T (I - S)(f_des + kf.(f_des
@@ -277,7 +279,10 @@ int stanford_joint_error(const stanford_real q[6], const stanford_real S[6*6], c
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_hybrid_step(const stanford_real q[6], const stanford_real qd[6], const stanford_real T_des[4*4], const stanford_real S[6*6], const stanford_real f[6], const stanford_real f_des[6], const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6], int formulation, stanford_real tau[6]);
+int stanford_hybrid_step(const stanford_real q[6], const stanford_real qd[6], const stanford_real T_des[4*4],
+                         const stanford_real S[6*6], const stanford_real f[6], const stanford_real f_des[6],
+                         const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6],
+                         int formulation, stanford_real tau[6]);
 
 /**
  * \brief State matrix of eq. 19 at the equilibrium q (qd = 0, T_des = fk(q), f = f_des = 0, kf =
@@ -294,7 +299,8 @@ int stanford_hybrid_step(const stanford_real q[6], const stanford_real qd[6], co
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_closed_loop(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], int formulation, stanford_real A[12*12]);
+int stanford_closed_loop(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6],
+                         const stanford_real kv[6], int formulation, stanford_real A[12*12]);
 
 /**
  * \brief All eigenvalues of a general real 2NQ x 2NQ matrix (balancing, Householder Hessenberg
@@ -325,7 +331,9 @@ int stanford_eigvals(const stanford_real A[12*12], stanford_real re[12], stanfor
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_poles(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], int formulation, stanford_real re[12], stanford_real im[12], int *n_structural, stanford_real *margin);
+int stanford_poles(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6],
+                   const stanford_real kv[6], int formulation, stanford_real re[12], stanford_real im[12],
+                   int *n_structural, stanford_real *margin);
 
 /**
  * \brief poles() for n configurations q (n x NQ) with the same S and gains; status[i] per
@@ -347,7 +355,10 @@ int stanford_poles(const stanford_real q[6], const stanford_real S[6*6], const s
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_poles_batch(int n, const stanford_real q[], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], int formulation, stanford_real re[], stanford_real im[], int n_structural[], stanford_real margin[], int status[]);
+int stanford_poles_batch(int n, const stanford_real q[], const stanford_real S[6*6],
+                         const stanford_real kp[6], const stanford_real kv[6], int formulation,
+                         stanford_real re[], stanford_real im[], int n_structural[], stanford_real margin[],
+                         int status[]);
 
 /**
  * \brief Extreme eigenvalues lo, hi of the symmetric part of T: eq. 13, 0 <= theta_e' T theta_e <=
@@ -362,7 +373,8 @@ int stanford_poles_batch(int n, const stanford_real q[], const stanford_real S[6
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_sufficient_condition(const stanford_real q[6], const stanford_real S[6*6], int formulation, stanford_real *lo, stanford_real *hi);
+int stanford_sufficient_condition(const stanford_real q[6], const stanford_real S[6*6], int formulation,
+                                  stanford_real *lo, stanford_real *hi);
 
 /**
  * \brief sufficient_condition() for n configurations q (n x NQ).
@@ -378,7 +390,9 @@ int stanford_sufficient_condition(const stanford_real q[6], const stanford_real 
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_sufficient_condition_batch(int n, const stanford_real q[], const stanford_real S[6*6], int formulation, stanford_real lo[], stanford_real hi[], int status[]);
+int stanford_sufficient_condition_batch(int n, const stanford_real q[], const stanford_real S[6*6],
+                                        int formulation, stanford_real lo[], stanford_real hi[],
+                                        int status[]);
 
 /**
  * \brief tau_out = tau_in clamped to [-EFFORT_LIMIT, EFFORT_LIMIT] per joint (joints without a
@@ -401,7 +415,8 @@ int stanford_saturate(const stanford_real tau_in[6], stanford_real tau_out[6], i
  * \param[out] tau  joint torque command (N m or N) [6]
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE
  */
-int stanford_hold(const stanford_real q[6], const stanford_real qd[6], const stanford_real kv[6], stanford_real tau[6]);
+int stanford_hold(const stanford_real q[6], const stanford_real qd[6], const stanford_real kv[6],
+                  stanford_real tau[6]);
 
 /**
  * \brief Posture and damping torque N^T (kr.(q_rest - q) - kn.qd) in the null space of the task
@@ -417,7 +432,8 @@ int stanford_hold(const stanford_real q[6], const stanford_real qd[6], const sta
  * \param[out] tau     null-space torque to add to the command (N m or N) [6]
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_null_space(const stanford_real q[6], const stanford_real qd[6], const stanford_real q_rest[6], const stanford_real kr[6], const stanford_real kn[6], stanford_real tau[6]);
+int stanford_null_space(const stanford_real q[6], const stanford_real qd[6], const stanford_real q_rest[6],
+                        const stanford_real kr[6], const stanford_real kn[6], stanford_real tau[6]);
 
 /**
  * \brief State matrix of the closed loop in contact at the equilibrium q (qd = 0, T_des = fk(q), f
@@ -437,7 +453,10 @@ int stanford_null_space(const stanford_real q[6], const stanford_real qd[6], con
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_closed_loop_contact(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6], const stanford_real Ke[6*6], int formulation, stanford_real A[12*12]);
+int stanford_closed_loop_contact(const stanford_real q[6], const stanford_real S[6*6],
+                                 const stanford_real kp[6], const stanford_real kv[6],
+                                 const stanford_real kf[6], const stanford_real Ke[6*6], int formulation,
+                                 stanford_real A[12*12]);
 
 /**
  * \brief Poles of closed_loop_contact: the 2 r poles of the system reduced to the row space of [T;
@@ -459,7 +478,10 @@ int stanford_closed_loop_contact(const stanford_real q[6], const stanford_real S
  * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
  *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE
  */
-int stanford_poles_contact(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6], const stanford_real kv[6], const stanford_real kf[6], const stanford_real Ke[6*6], int formulation, stanford_real re[12], stanford_real im[12], int *n_structural, stanford_real *margin);
+int stanford_poles_contact(const stanford_real q[6], const stanford_real S[6*6], const stanford_real kp[6],
+                           const stanford_real kv[6], const stanford_real kf[6], const stanford_real Ke[6*6],
+                           int formulation, stanford_real re[12], stanford_real im[12], int *n_structural,
+                           stanford_real *margin);
 
 #ifdef __cplusplus
 }
