@@ -7,8 +7,7 @@
 /* The request is valid: a known formulation and a symmetric idempotent S (into sel). */
 static int check_request(const real *S, int formulation, selection *sel)
 {
-  if ((unsigned)formulation >= (unsigned)HG_FORMULATIONS)
-    return HG_ERR_BAD_FORMULATION;
+  if ((unsigned)formulation >= (unsigned)HG_FORMULATIONS) return HG_ERR_BAD_FORMULATION;
   return check_selection(S, sel);
 }
 
