@@ -7,8 +7,10 @@ condition), shown by differencing the nonlinear loop at several f_des against on
 Environment (header, "In contact"): f = f_des + Ke (x(q) - x(q_eq)) = f_des - Ke xe, xe the
 library's pose_error(q, fk(q_eq)); the arm feels -J^T f and the controller reads f.
 
-Tolerances as in test_stability.py: 1e-10 x cond(M) cond(A_T) |A| against the reference (the
-same forward-error bound as closed_loop), the poles within 100 n eps |A_r|_F kappa_i cond(A_T),
+Tolerances as in test_stability.py, with cond(A_T) = gen/verify.py's map_cond (of S J or J on its
+range; for DAMPED the smaller of that and |S J| / lambda): 1e-10 x cond(M) cond(A_T) |A| against
+the reference (the same forward-error bound as closed_loop), the poles within
+100 n eps |A_r|_F kappa_i cond(A_T),
 and central differences with h = 1e-6 within 1e-6 |A| (truncation ~ h^2 |x'''| ~ 1e-12 |A|,
 rounding ~ eps |qdd| / h ~ 1e-10 |A|).
 """
@@ -19,9 +21,9 @@ from test_eigvals import EPS, condition_numbers, pairing
 
 from conftest import BUNDLED, sample_q
 from hybridgen import reference as ref
-from hybridgen.verify import check, norm, random_selection, random_stiffness, range_cond
+from hybridgen.verify import check, map_cond, norm, random_selection, random_stiffness
 
-FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM)
+FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED)
 RTOL = 1e-10
 
 
@@ -37,11 +39,6 @@ def cases(arm, rng, n):
         )
 
 
-def a_t_cond(arm, q, S, formulation, rcond):
-    J = ref.jacobian(arm, q)
-    return range_cond(S @ J if formulation == ref.MIN_NORM else J, rcond)
-
-
 @pytest.mark.parametrize("name", BUNDLED)
 def test_closed_loop_contact_is_the_reference(compiled, name):
     arm, lib = compiled(name)
@@ -51,7 +48,7 @@ def test_closed_loop_contact_is_the_reference(compiled, name):
         M = ref.inertia(arm, q)
         for formulation in FORMULATIONS:
             want = ref.closed_loop_contact(arm, q, S, kp, kv, kf, Ke, formulation, rcond)
-            cond = np.linalg.cond(M) * a_t_cond(arm, q, S, formulation, rcond)
+            cond = np.linalg.cond(M) * map_cond(arm, q, S, ref.jacobian(arm, q), formulation, rcond)
             check(
                 f"closed_loop_contact[{formulation}]",
                 lib.closed_loop_contact(q, S, kp, kv, kf, Ke, formulation),
@@ -85,7 +82,7 @@ def test_poles_contact_are_the_reduced_system(compiled, name):
                 * EPS
                 * np.linalg.norm(reduced)
                 * kappa[order]
-                * a_t_cond(arm, q, S, formulation, rcond)
+                * map_cond(arm, q, S, ref.jacobian(arm, q), formulation, rcond)
             )
             assert np.all(np.abs(got - want[order]) <= tol)
             assert margin == np.max(re[:n])
@@ -118,7 +115,7 @@ def test_without_a_spring_contact_is_free_space(compiled, name):
                 * EPS
                 * np.linalg.norm(reduced)
                 * np.max(kappa)
-                * a_t_cond(arm, q, S, formulation, rcond)
+                * map_cond(arm, q, S, ref.jacobian(arm, q), formulation, rcond)
             )
             assert np.all(np.abs(re[:n] + 1j * im[:n] - (re0[:n] + 1j * im0[:n])[order]) <= tol)
 

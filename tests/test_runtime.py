@@ -42,17 +42,18 @@ import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.transform import Rotation
 
-from hybridgen import build, emit
+from hybridgen import armfile, build, contract, emit
 from hybridgen.resources import template_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = Path(__file__).resolve().parent / "runtime" / "harness.c"
 REALS = ("double", "float")
 DTYPE = {"double": np.float64, "float": np.float32}
-ORIGINAL, MIN_NORM, DAMPED = 0, 1, 2
-OK, ERR_BAD_SELECTION, ERR_SINGULAR = 0, -4, -5
+ORIGINAL, MIN_NORM, DAMPED = (f.value for f in (contract.ORIGINAL, contract.MIN_NORM, contract.DAMPED))
+CODES = {name: value for name, value, _ in contract.ERROR_CODES}
+OK, ERR_BAD_SELECTION, ERR_SINGULAR = CODES["OK"], CODES["ERR_BAD_SELECTION"], CODES["ERR_SINGULAR"]
 UNDAMPED = 1  # damped_apply_map's answer when lambda = 0 (maps.c)
-LAMBDA_MAX, THRESHOLD = 0.05, 0.05  # the stand-in arm's damping (the defaults of an arm file)
+LAMBDA_MAX, THRESHOLD = armfile.Damping().lambda_max, armfile.Damping().threshold  # an arm file's defaults
 C = 10  # the constant of every backward error bound below (see the module docstring)
 
 SIZES = range(1, 13)
@@ -64,7 +65,7 @@ def unit_roundoff(real: str) -> float:
 
 
 def numerics(real: str) -> dict:
-    return emit.NUMERICS[real]
+    return contract.NUMERICS[real]
 
 
 # ---------------------------------------------------------------- building the harness
