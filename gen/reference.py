@@ -19,7 +19,7 @@ ORIGINAL, MIN_NORM, DAMPED = contract.ORIGINAL.value, contract.MIN_NORM.value, c
 
 
 def _cross(a, b) -> np.ndarray:
-    """a x b for 3-vectors (numpy.cross is ~20x slower on single small vectors)."""
+    """a x b for 3-vectors (numpy.cross has a large overhead per call on single small vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
