@@ -20,14 +20,11 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
         raise ValueError(f"real must be one of {sorted(contract.NUMERICS)}, got {real!r}")
     printed = kernels.build(model.build(arm), arm.task_indices, arm.name, real)
     spec = emit.manifest(arm, printed, real)
-    files = emit.render(spec, printed)
+    files = emit.render(spec, printed, reports=(footprint.REPORT,))
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in files.items():
             (Path(tmp) / name).write_text(text)
         measured = footprint.report(Path(tmp), spec)
-    owned = json.loads(files["manifest.json"])
-    owned["files"] = sorted([*owned["files"], footprint.REPORT])
-    files["manifest.json"] = json.dumps(owned, indent=2, sort_keys=True) + "\n"
     files[footprint.REPORT] = json.dumps(measured, indent=2, sort_keys=True) + "\n"
     return files
 

@@ -399,17 +399,17 @@ def runtime_header(spec: dict) -> tuple[str, str]:
 def _source(env: jinja2.Environment, context: dict) -> str:
     uses_sin_cos = any("sin_cos(" in k.source for k in context["kernels"])
     pasted = ["runtime.h", *(["sin_cos.c"] if uses_sin_cos else []), *RUNTIME_FILES]
-    config = _LOCAL_INCLUDE.sub("", env.get_template("config.h.jinja").render(context))
     return env.get_template("source.c.jinja").render(
         context,
-        config=config,
+        config=env.get_template("config.h.jinja").render(context),
         runtime={name: runtime_text(name) for name in pasted},
         runtime_files=RUNTIME_FILES,
     )
 
 
-def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
-    """File name -> text of every generated source."""
+def render(spec: dict, kernels: list[Kernel], reports: tuple[str, ...] = ()) -> dict[str, str]:
+    """File name -> text of every generated source. ``reports``: the other files the caller
+    writes into the same OUT (listed in the manifest's "files", so a later run replaces them)."""
     env, context = _context(spec, kernels)
     name = spec["name"]
     sources = {
@@ -420,5 +420,5 @@ def render(spec: dict, kernels: list[Kernel]) -> dict[str, str]:
         "hybridgen_arm.h": env.get_template("arm_alias.h.jinja").render(context),
     }
     # "files": what codegen writes into OUT, so that a later run replaces only these.
-    owned = {**spec, "kind": "library", "files": sorted([*sources, library_file(name)])}
+    owned = {**spec, "kind": "library", "files": sorted([*sources, library_file(name), *reports])}
     return {**sources, "manifest.json": json.dumps(owned, indent=2, sort_keys=True) + "\n"}

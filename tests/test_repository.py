@@ -1,5 +1,6 @@
 """The repository's habits, so that they hold after every change: the Python is clean under
-ruff (lint and format, pyproject.toml's settings) and the C runtime is plain C; the templates
+ruff (lint and format, pyproject.toml's settings), the C runtime is plain C formatted as the
+committed .clang-format says; the templates
 are glue, the README is short, and the licence of generated code is stated."""
 
 import re
@@ -18,6 +19,15 @@ BIN = Path(sys.executable).parent
 def test_ruff_is_clean(command):
     run = subprocess.run([BIN / "ruff", *command, "."], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_clang_format_clean():
+    """templates/runtime/* and the harness are formatted as the committed .clang-format says."""
+    clang_format = Path(sys.executable).parent / "clang-format"
+    files = sorted((ROOT / "templates" / "runtime").iterdir()) + [ROOT / "tests" / "runtime" / "harness.c"]
+    command = [str(clang_format), f"--style=file:{ROOT / '.clang-format'}", "--dry-run", "--Werror"]
+    result = subprocess.run([*command, *map(str, files)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
 
 
 def test_templates_are_glue():

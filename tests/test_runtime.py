@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import ctypes
 import subprocess
-import sys
 import types
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -247,15 +246,6 @@ def test_builds_warning_free(builds, nq, nt, real):
     NT = 1 GCC's -Warray-bounds once rejected maps.c: see selected_count there)."""
     _, messages, flags = builds[nq, nt, real]
     assert flags == "strict" and messages == "", messages
-
-
-def test_clang_format_clean():
-    """templates/runtime/* and the harness are formatted as the committed .clang-format says."""
-    clang_format = Path(sys.executable).parent / "clang-format"
-    files = sorted((ROOT / "templates" / "runtime").iterdir()) + [HARNESS]
-    command = [str(clang_format), f"--style=file:{ROOT / '.clang-format'}", "--dry-run", "--Werror"]
-    result = subprocess.run([*command, *map(str, files)], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
 
 
 # ---------------------------------------------------------------- eigenvalues
