@@ -1,1 +1,1 @@
-"""The bundled arm files (package data; see gen/resources.py)."""
+"""The bundled arm files (package data; see gen/base/resources.py)."""

@@ -29,12 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridgen import armfile, build, codegen, footprint, kernels, model, reference
-from hybridgen.emit import environment
-from hybridgen.loader import load, read_manifest
-from hybridgen.printer import literal
-from hybridgen.resources import bundled_arm, bundled_arms
-from hybridgen.verify import sample_q
+from hybridgen.arm import armfile
+from hybridgen.base.resources import bundled_arm, bundled_arms
+from hybridgen.evidence import reference
+from hybridgen.evidence.verify import sample_q
+from hybridgen.kit import build, codegen, footprint
+from hybridgen.kit.emit import environment
+from hybridgen.library.loader import load, read_manifest
+from hybridgen.symbolic import kernels, model
+from hybridgen.symbolic.printer import literal
 
 # The harness templates ship inside this package (bench/templates/), found through it, never
 # through the current folder.

@@ -1,7 +1,18 @@
-"""hybridgen: DH arm file -> C for kinematically stable hybrid position/force control."""
+"""hybridgen: an arm file or URDF -> C for kinematically stable hybrid position/force control.
 
-__version__ = "0.1.0"
+The package's layers, each a sub-package, import only the layers below them (tests/test_layers.py):
 
-from .loader import HybridgenError, Library, load  # noqa: E402
+    cli        the command line, one module per command family
+    analysis   analyses of the closed loop on a generated library (stability, paper, contact, ...)
+    evidence   the product's own checks: the numpy reference, verification, robustness, firmware
+    library    using a generated library from Python (the ctypes loader)
+    kit        emitting and building a kit: contract, emit, build, footprint, codegen
+    symbolic   the CasADi model and kernels, and the C printer
+    arm        reading and validating arm files and URDFs
+    base       leaves used by all: output folders, package resources, the version
+"""
+
+from .base.version import __version__
+from .library.loader import HybridgenError, Library, load
 
 __all__ = ["HybridgenError", "Library", "load", "__version__"]

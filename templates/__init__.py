@@ -1,1 +1,1 @@
-"""Templates of the generated C, CMake and Makefile files (package data; see gen/resources.py)."""
+"""Templates of the generated C, CMake and Makefile files (package data; see gen/base/resources.py)."""

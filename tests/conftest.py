@@ -8,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from hybridgen import armfile, build, load
-from hybridgen.verify import sample_q  # noqa: F401  (re-exported for the tests)
+from hybridgen import load
+from hybridgen.arm import armfile
+from hybridgen.evidence.verify import sample_q  # noqa: F401  (re-exported for the tests)
+from hybridgen.kit import build
 
 ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))

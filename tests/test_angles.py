@@ -6,8 +6,8 @@ import math
 import pytest
 
 from conftest import ROOT
-from hybridgen import armfile
-from hybridgen.expr import ExpressionError, evaluate
+from hybridgen.arm import armfile
+from hybridgen.arm.expr import ExpressionError, evaluate
 
 BASE = (ROOT / "arms" / "an_hollerbach_2r.yaml").read_text()
 
@@ -106,7 +106,7 @@ MULTI_TURN_URDF = """<robot name="turner">
 def test_urdf_multi_turn_limits_keep_their_unit(tmp_path):
     """A URDF's limits are radians; beyond a turn the imported arm file says so ('rad'), so
     the degree check does not refuse it."""
-    from hybridgen import urdf
+    from hybridgen.arm import urdf
 
     path = tmp_path / "turner.urdf"
     path.write_text(MULTI_TURN_URDF)

@@ -12,9 +12,7 @@ from conftest import ROOT
 
 
 def hybridgen(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", *args], capture_output=True, text=True, cwd=cwd
-    )
+    return subprocess.run([sys.executable, "-m", "hybridgen", *args], capture_output=True, text=True, cwd=cwd)
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ condition), shown by differencing the nonlinear loop at several f_des against on
 Environment (header, "In contact"): f = f_des + Ke (x(q) - x(q_eq)) = f_des - Ke xe, xe the
 library's pose_error(q, fk(q_eq)); the arm feels -J^T f and the controller reads f.
 
-Tolerances as in test_stability.py, with cond(A_T) = gen/verify.py's map_cond (of S J or J on its
+Tolerances as in test_stability.py, with cond(A_T) = gen/evidence/verify.py's map_cond (of S J or J on its
 range; for DAMPED the smaller of that and |S J| / lambda): 1e-10 x cond(M) cond(A_T) |A| against
 the reference (the same forward-error bound as closed_loop), the poles within
 100 n eps |A_r|_F kappa_i cond(A_T),
@@ -20,8 +20,8 @@ import pytest
 from test_eigvals import EPS, condition_numbers, pairing
 
 from conftest import BUNDLED, sample_q
-from hybridgen import reference as ref
-from hybridgen.verify import check, map_cond, norm, random_selection, random_stiffness
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, map_cond, norm, random_selection, random_stiffness
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED)
 RTOL = 1e-10

@@ -1,4 +1,4 @@
-"""`hybridgen contact`: the generated controller driving MuJoCo (gen/contact.py), short runs.
+"""`hybridgen contact`: the generated controller driving MuJoCo (gen/analysis/contact.py), short runs.
 
 Wall (the paper's arm, k = 1e4 N/m, theta2 = 60 and 120 deg, both formulations): the rate of
 the least stable mode measured in the simulation agrees with poles_contact in sign and within
@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from conftest import ROOT  # noqa: E402
-from hybridgen import contact  # noqa: E402
+from hybridgen.analysis import contact  # noqa: E402
 
 
 def rendering_available():
@@ -86,7 +86,7 @@ def test_contact_command_renders_a_frame(tmp_path):
         [
             sys.executable,
             "-m",
-            "hybridgen.cli",
+            "hybridgen",
             "contact",
             str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
             "--scenario",
@@ -113,7 +113,7 @@ def test_contact_command_errors(tmp_path):
             [
                 sys.executable,
                 "-m",
-                "hybridgen.cli",
+                "hybridgen",
                 "contact",
                 str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
                 "--out",

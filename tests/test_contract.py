@@ -1,4 +1,4 @@
-"""The facts of gen/contract.py reach the library, the header and the Python side unchanged,
+"""The facts of gen/kit/contract.py reach the library, the header and the Python side unchanged,
 and the generated header documents every function as the manifest describes it.
 
 The statuses a header's \\return line promises are checked against what the compiled library
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, ROOT, copy_sources
-from hybridgen import HybridgenError, contract, load
+from hybridgen import HybridgenError, load
+from hybridgen.kit import contract
 
 NAME = "an_hollerbach_2r"
 FOLDER = ROOT / "generated" / NAME

@@ -3,8 +3,8 @@ with eigenvalues sigma_i^2 / (sigma_i^2 + lambda^2) in [0, 1], so eq. 13 holds a
 configuration, random, near-singular or singular; |theta_es| <= |xe| / (2 lambda) wherever
 lambda > 0; theta_es is continuous across the threshold and is MIN_NORM's above it.
 
-The reference is gen/reference.py's damped map, from LAPACK's SVD (sum of sigma_i / (sigma_i^2 +
-lambda^2) v_i u_i^T); tolerances as in gen/verify.py (1e-10 scaled by the map's conditioning)."""
+The reference is gen/evidence/reference.py's damped map, from LAPACK's SVD (sum of sigma_i / (sigma_i^2 +
+lambda^2) v_i u_i^T); tolerances as in gen/evidence/verify.py (1e-10 scaled by the map's conditioning)."""
 
 import dataclasses
 import subprocess
@@ -14,11 +14,12 @@ import pytest
 from test_singular_configurations import SINGULAR
 
 from conftest import BUNDLED, ROOT, copy_sources, sample_q
-from hybridgen import load, paper, stability
-from hybridgen import reference as ref
-from hybridgen.verify import check, map_cond, norm, random_selection
+from hybridgen import load
+from hybridgen.analysis import paper, stability
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, map_cond, norm, random_selection
 
-RTOL = 1e-10  # double; see gen/verify.py
+RTOL = 1e-10  # double; see gen/evidence/verify.py
 
 
 def configurations(arm, rng):

@@ -13,9 +13,11 @@ import pytest
 
 import conftest
 from conftest import BUNDLED, ROOT
-from hybridgen import armfile, firmware, footprint
-from hybridgen import build as build_flags
-from hybridgen.codegen import codegen
+from hybridgen.arm import armfile
+from hybridgen.evidence import firmware
+from hybridgen.kit import build as build_flags
+from hybridgen.kit import footprint
+from hybridgen.kit.codegen import codegen
 
 STACK_LIMIT = 4096  # bytes, for the 7-joint arm
 
@@ -165,7 +167,7 @@ def test_firmware_check_command(tmp_path):
         [
             sys.executable,
             "-m",
-            "hybridgen.cli",
+            "hybridgen",
             "firmware-check",
             str(ROOT / "arms" / "planar_3r.yaml"),
             "--out",

@@ -2,7 +2,7 @@
 
 The reference runs in double at the float-rounded inputs. Tolerance: 1000 float eps
 (1.2e-4) wherever the double tests use 1e-10 (about 5e5 double eps), with the same scalings
-by conditioning (gen/verify.py).
+by conditioning (gen/evidence/verify.py).
 """
 
 import re
@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, ROOT
-from hybridgen import armfile, load, verify
-from hybridgen.codegen import codegen
+from hybridgen import load
+from hybridgen.arm import armfile
+from hybridgen.evidence import verify
+from hybridgen.kit.codegen import codegen
 
 RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
 

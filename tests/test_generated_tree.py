@@ -10,8 +10,9 @@ import json
 import pytest
 
 from conftest import BUNDLED, ROOT
-from hybridgen import armfile, footprint
-from hybridgen.codegen import generate
+from hybridgen.arm import armfile
+from hybridgen.kit import footprint
+from hybridgen.kit.codegen import generate
 
 
 @pytest.mark.parametrize("name", BUNDLED)

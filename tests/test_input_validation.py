@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from hybridgen import HybridgenError, armfile
-from hybridgen.expr import ExpressionError, evaluate
+from hybridgen import HybridgenError
+from hybridgen.arm import armfile
+from hybridgen.arm.expr import ExpressionError, evaluate
 
 
 @pytest.mark.parametrize(
@@ -100,7 +101,7 @@ def test_cli_bad_file_exit_2_without_traceback(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(BASE.replace("mass: 120.1", "mass: -1"))
     result = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "hybridgen", "codegen", str(path), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
     )

@@ -116,7 +116,7 @@ def test_bench_ships_apart_from_the_library(installed, elsewhere):
     folder: count.cpp.jinja imports inputs.jinja through the same loader)."""
     assert "--out" in run([str(installed / "hybridgen"), "bench", "--help"], cwd=elsewhere).stdout
     script = (
-        "import sys; from hybridgen import bench; from hybridgen.loader import read_manifest; "
+        "import sys; from hybridgen import bench; from hybridgen.library.loader import read_manifest; "
         "print(bench.__file__); print(' '.join(sorted(p.name for p in bench.TEMPLATES.iterdir()))); "
         "print(bench._render('count.cpp.jinja', read_manifest(sys.argv[1])))"
     )
@@ -159,7 +159,7 @@ def test_paper_and_stability_from_another_folder(installed, elsewhere):
 def test_loading_is_light(tmp_path):
     """In the test venv too: loading a library imports neither the generator nor matplotlib."""
     folder = copy_sources(ROOT / "generated" / "an_hollerbach_2r", tmp_path)
-    from hybridgen import build
+    from hybridgen.kit import build
 
     build.compile_library(folder, "an_hollerbach_2r")
     light = json.loads(

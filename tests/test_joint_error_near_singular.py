@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from test_singular_configurations import SINGULAR
 
 from hybridgen import HybridgenError
-from hybridgen import reference as ref
-from hybridgen.verify import check, norm, range_cond
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, norm, range_cond
 
 RTOL = 1e-10  # double; scaled by the condition number of S J (or J) on its range, as everywhere
 ARMS = ["an_hollerbach_2r", "planar_3r", "puma560", "panda"]

@@ -6,11 +6,11 @@ rigid body algorithm for M (mj_fullM after mj_forward) and recursive Newton-Eule
 forces qfrc_bias = c + g (gravity on and qd = 0: g; gravity off: c). The model has no joint
 damping nor friction loss, the arm file's armature, and contacts are disabled here.
 
-Tolerance 1e-9, normwise as in gen/verify.py (M against |M|, g against sum m_i |gravity|
+Tolerance 1e-9, normwise as in gen/evidence/verify.py (M against |M|, g against sum m_i |gravity|
 |com_i|, c against max(|c|, |M| |qd|^2)). Both sides are backward-stable double computations
 (~1e-15); MuJoCo's compiler re-expresses each inertia in its principal axes and each pose as a
 quaternion, a few ulps each, and raises singular inertias and zero masses to 1e-12
-(gen/mjcf.py), which moves M and g by ~1e-12 of their scale at most. 1e-9 is 1000 times
+(gen/analysis/mjcf.py), which moves M and g by ~1e-12 of their scale at most. 1e-9 is 1000 times
 that and 1e6 times the agreement measured (~1e-15).
 """
 
@@ -18,17 +18,22 @@ import os
 import subprocess
 import sys
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")  # before mujoco loads: offscreen rendering in gen/contact.py
+os.environ.setdefault(
+    "MUJOCO_GL", "osmesa"
+)  # before mujoco loads: offscreen rendering in gen/analysis/contact.py
 
 import mujoco  # noqa: E402
 import numpy as np
 import pytest
 
 from conftest import BUNDLED, ROOT, sample_q
-from hybridgen import armfile, build, load, mjcf
-from hybridgen import reference as ref
-from hybridgen.codegen import generate
-from hybridgen.verify import check, norm
+from hybridgen import load
+from hybridgen.analysis import mjcf
+from hybridgen.arm import armfile
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, norm
+from hybridgen.kit import build
+from hybridgen.kit.codegen import generate
 
 RTOL = 1e-9
 N_CONFIGURATIONS = 1000
@@ -115,7 +120,7 @@ def test_mujoco_dynamics_match_the_library(compiled, tmp_path, name):
 def test_mjcf_command(tmp_path):
     out = tmp_path / "panda.xml"
     ran = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "mjcf", str(ROOT / "arms" / "panda.yaml"), "--out", str(out)],
+        [sys.executable, "-m", "hybridgen", "mjcf", str(ROOT / "arms" / "panda.yaml"), "--out", str(out)],
         capture_output=True,
         text=True,
     )
@@ -123,20 +128,20 @@ def test_mjcf_command(tmp_path):
     assert mujoco.MjModel.from_xml_path(str(out)).nv == 7
     (tmp_path / "notes.xml").write_text("<mine/>")
     refused = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(tmp_path / "notes.xml")],
+        [sys.executable, "-m", "hybridgen", "mjcf", "panda", "--out", str(tmp_path / "notes.xml")],
         capture_output=True,
         text=True,
     )
     assert refused.returncode == 2 and "not written by hybridgen" in refused.stderr
     assert (tmp_path / "notes.xml").read_text() == "<mine/>"
     again = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "mjcf", "panda", "--out", str(out)],
+        [sys.executable, "-m", "hybridgen", "mjcf", "panda", "--out", str(out)],
         capture_output=True,
         text=True,
     )
     assert again.returncode == 0, again.stderr  # its own earlier output
     bad = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "mjcf", str(tmp_path / "missing.yaml"), "--out", str(out)],
+        [sys.executable, "-m", "hybridgen", "mjcf", str(tmp_path / "missing.yaml"), "--out", str(out)],
         capture_output=True,
         text=True,
     )

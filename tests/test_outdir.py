@@ -8,7 +8,7 @@ import stat
 import pytest
 
 from conftest import ROOT
-from hybridgen import cli
+from hybridgen.cli import app as cli
 
 ARM = str(ROOT / "arms" / "an_hollerbach_2r.yaml")
 

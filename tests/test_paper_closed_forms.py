@@ -6,7 +6,8 @@ import pytest
 import sympy as sp
 
 from conftest import ROOT
-from hybridgen import armfile, model
+from hybridgen.arm import armfile
+from hybridgen.symbolic import model
 
 # Fisher & Mujtaba (1991), Section 6 / An & Hollerbach (1987), Case 2.
 L1, L2, I1, I2, M1, M2 = 0.462, 0.4445, 8.095, 0.253, 120.1, 2.104

@@ -1,4 +1,4 @@
-"""The paper's arm against a wall (gen/paper.py, "in contact"): the library's contact poles
+"""The paper's arm against a wall (gen/analysis/paper.py, "in contact"): the library's contact poles
 against the numpy reference and against two closed forms.
 
 1. Stiff-wall limit: as k -> infinity the wall mode is phi = M^-1 J_x^T and, by first-order
@@ -15,8 +15,8 @@ against the numpy reference and against two closed forms.
 import numpy as np
 import pytest
 
-from hybridgen import paper
-from hybridgen import reference as ref
+from hybridgen.analysis import paper
+from hybridgen.evidence import reference as ref
 
 FORMULATIONS = {"original": ref.ORIGINAL, "min_norm": ref.MIN_NORM}
 

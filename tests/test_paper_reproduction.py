@@ -1,4 +1,4 @@
-"""Section 6 reproduced from the generated C library (gen/paper.py): the numbers the paper
+"""Section 6 reproduced from the generated C library (gen/analysis/paper.py): the numbers the paper
 states, and the time-domain behaviour the issue describes, with stated thresholds."""
 
 import subprocess
@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from hybridgen import paper
+from hybridgen.analysis import paper
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_time_domain_min_norm_converges_in_y_and_drifts_freely_in_x(results):
 def test_make_paper_writes_figures_and_report(tmp_path, results):
     out = tmp_path / "paper"
     result = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "paper", "--out", str(out)], capture_output=True, text=True
+        [sys.executable, "-m", "hybridgen", "paper", "--out", str(out)], capture_output=True, text=True
     )
     assert result.returncode == 0, result.stderr
     for name in (

@@ -1,11 +1,11 @@
 """Every C function of every bundled arm equals the numpy reference at 1000 random cases
-(gen/verify.py: the calls, and the tolerance of each)."""
+(gen/evidence/verify.py: the calls, and the tolerance of each)."""
 
 import numpy as np
 import pytest
 
 from conftest import BUNDLED
-from hybridgen import verify
+from hybridgen.evidence import verify
 
 N_CASES = 1000
 RTOL = 1e-10

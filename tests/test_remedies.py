@@ -1,8 +1,8 @@
-"""Item 5's departures from the paper (gen/remedies.py), off by default: exactly the paper's law
+"""Item 5's departures from the paper (gen/analysis/remedies.py), off by default: exactly the paper's law
 when off; their linearization against central differences of the nonlinear loop with their
 states (1e-6 |A|, as in test_contact_linearization.py); what each changes on the paper's arm
 against a wall; and one MuJoCo run with all three against the augmented linearization
-(tolerance: 5 % of the larger of the rate and the paper law's rate, gen/contact.py)."""
+(tolerance: 5 % of the larger of the rate and the paper law's rate, gen/analysis/contact.py)."""
 
 import os
 
@@ -11,9 +11,9 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from hybridgen import contact, paper  # noqa: E402
-from hybridgen.remedies import Controller, Remedies, force_basis, linearization  # noqa: E402
-from hybridgen.verify import check, norm  # noqa: E402
+from hybridgen.analysis import contact, paper  # noqa: E402
+from hybridgen.analysis.remedies import Controller, Remedies, force_basis, linearization  # noqa: E402
+from hybridgen.evidence.verify import check, norm  # noqa: E402
 
 KF = np.array([1.0, 0.0])
 

@@ -10,7 +10,10 @@ import pytest
 
 import conftest
 from conftest import ROOT, copy_sources
-from hybridgen import armfile, build, cli, codegen, robustness
+from hybridgen.arm import armfile
+from hybridgen.cli import app as cli
+from hybridgen.evidence import robustness
+from hybridgen.kit import build, codegen
 
 FUZZED = ["an_hollerbach_2r", "panda"]
 

@@ -1,9 +1,9 @@
 """The C runtime (templates/runtime/) on its own, at every size, in double and float.
 
 tests/runtime/harness.c includes the runtime files with the configuration that
-``hybridgen.emit.runtime_header`` renders for a stand-in arm "rt" of NQ joints and NT task rows,
+``hybridgen.kit.emit.runtime_header`` renders for a stand-in arm "rt" of NQ joints and NT task rows,
 and exports thin wrappers; each configuration (NQ, NT, real) is one translation unit, compiled
-with gen/build.py's strict and optimization flags (warning-free), all of them once per session,
+with gen/kit/build.py's strict and optimization flags (warning-free), all of them once per session,
 two at a time. Expected values come from LAPACK (numpy, scipy) or closed forms.
 
 Sizes. The projection maps work on B, the k selected rows of J (NT x NQ): k x n means B of
@@ -41,8 +41,9 @@ import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.transform import Rotation
 
-from hybridgen import armfile, build, contract, emit
-from hybridgen.resources import template_dir
+from hybridgen.arm import armfile
+from hybridgen.base.resources import template_dir
+from hybridgen.kit import build, contract, emit
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = Path(__file__).resolve().parent / "runtime" / "harness.c"
@@ -242,7 +243,7 @@ def config_params(configs):
 
 @pytest.mark.parametrize("nq, nt, real", config_params(CONFIGS))
 def test_builds_warning_free(builds, nq, nt, real):
-    """The runtime at this size compiles under gen/build.py's strict flags with no message (at
+    """The runtime at this size compiles under gen/kit/build.py's strict flags with no message (at
     NT = 1 GCC's -Warray-bounds once rejected maps.c: see selected_count there)."""
     _, messages, flags = builds[nq, nt, real]
     assert flags == "strict" and messages == "", messages

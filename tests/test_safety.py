@@ -1,6 +1,6 @@
 """Torque limits, the safe hold, damped self-motion, and the study of `hybridgen safety`.
 
-References: numpy.clip for P_saturate, gen/reference.py for P_hold (g(q) - kv qd, g by
+References: numpy.clip for P_saturate, gen/evidence/reference.py for P_hold (g(q) - kv qd, g by
 recursive Newton-Euler) and P_null_space (N = I - pinv(J) J from LAPACK's SVD); the limits
 in the header and the manifest against the arm file."""
 
@@ -14,11 +14,13 @@ import pytest
 from test_singular_configurations import SINGULAR
 
 from conftest import BUNDLED, ROOT, sample_q
-from hybridgen import HybridgenError, armfile, safety
-from hybridgen import reference as ref
-from hybridgen.verify import check, norm, range_cond
+from hybridgen import HybridgenError
+from hybridgen.analysis import safety
+from hybridgen.arm import armfile
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, norm, range_cond
 
-RTOL = 1e-10  # double; see gen/verify.py
+RTOL = 1e-10  # double; see gen/evidence/verify.py
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -153,7 +155,7 @@ def test_safety_command(tmp_path):
         [
             sys.executable,
             "-m",
-            "hybridgen.cli",
+            "hybridgen",
             "safety",
             str(ROOT / "arms" / "puma560.yaml"),
             "--out",
@@ -171,7 +173,7 @@ def test_safety_command(tmp_path):
         [
             sys.executable,
             "-m",
-            "hybridgen.cli",
+            "hybridgen",
             "safety",
             str(ROOT / "arms" / "planar_3r.yaml"),
             "--out",

@@ -4,7 +4,7 @@ tiny angles, and the libm fallback (above 8192 rad in float, 1e5 rad in double).
 
 Through fk of the 3-link planar arm (unlimited revolute joints, every entry of T a sum of
 products of sines and cosines of the joint angles), against the numpy reference at the same
-(rounded) angles, with gen/verify.py's fk tolerance: 1e-10 (double) or 1000 float eps (float)
+(rounded) angles, with gen/evidence/verify.py's fk tolerance: 1e-10 (double) or 1000 float eps (float)
 of max|T|. A wrong quadrant or reduction gives errors of order 1.
 """
 
@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from hybridgen import armfile, load, reference
-from hybridgen.codegen import codegen
+from hybridgen import load
+from hybridgen.arm import armfile
+from hybridgen.evidence import reference
+from hybridgen.kit.codegen import codegen
 
 HALF_PI = np.pi / 2
 ANGLES = [

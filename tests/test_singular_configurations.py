@@ -6,10 +6,10 @@ import pytest
 
 from conftest import BUNDLED, sample_q
 from hybridgen import HybridgenError
-from hybridgen import reference as ref
-from hybridgen.verify import check, norm, random_selection, range_cond
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, norm, random_selection, range_cond
 
-RTOL = 1e-10  # double; see gen/verify.py
+RTOL = 1e-10  # double; see gen/evidence/verify.py
 
 # Each is exactly singular (checked below with LAPACK's SVD: sigma_min/sigma_max < 1e-15).
 SINGULAR = {

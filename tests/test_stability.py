@@ -13,11 +13,11 @@ import pytest
 from test_eigvals import EPS, condition_numbers, pairing
 
 from conftest import BUNDLED, sample_q
-from hybridgen import reference as ref
-from hybridgen.verify import check, map_cond, norm, random_selection
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence.verify import check, map_cond, norm, random_selection
 
 FORMULATIONS = (ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED)
-RTOL = 1e-10  # double; see gen/verify.py
+RTOL = 1e-10  # double; see gen/evidence/verify.py
 
 
 def gains(arm, rng):

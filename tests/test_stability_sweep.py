@@ -7,8 +7,8 @@ import sys
 import numpy as np
 
 from conftest import ROOT
-from hybridgen import reference as ref
-from hybridgen import stability
+from hybridgen.analysis import stability
+from hybridgen.evidence import reference as ref
 
 
 def test_verdicts_match_reference(compiled):
@@ -37,7 +37,7 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "hybridgen.cli",
+        "hybridgen",
         "stability",
         str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
         "--samples",

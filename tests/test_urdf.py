@@ -18,7 +18,7 @@ expanded expressions, Pinocchio's recursive ones); their rounding differences st
 (a lost offset, a wrongly lumped 1 g sensor, a sign of an axis) is orders of magnitude larger.
 
 The generated C library is compared for the robots in COMPILED (each codegen and compile takes
-seconds); for the others the numpy reference (hybridgen.reference, which the C matches for every
+seconds); for the others the numpy reference (hybridgen.evidence.reference, which the C matches for every
 arm, see test_random_cases_vs_reference and the COMPILED cases) evaluates the imported Arm, so the
 importer is checked on every robot at a modest test time.
 
@@ -38,8 +38,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from hybridgen import armfile, codegen, load, urdf
-from hybridgen.verify import sample_q
+from hybridgen import load
+from hybridgen.arm import armfile, urdf
+from hybridgen.evidence.verify import sample_q
+from hybridgen.kit import codegen
 
 N_CONFIGURATIONS = 1000
 COMPILED = ("panda", "ur5")
@@ -126,7 +128,7 @@ class Reference:
     """The numpy reference of an Arm with the Library's call signatures."""
 
     def __init__(self, arm: armfile.Arm):
-        from hybridgen import reference
+        from hybridgen.evidence import reference
 
         self.fk = lambda q: reference.fk(arm, q)
         self.jacobian = lambda q: reference.jacobian(arm, q)
@@ -287,7 +289,8 @@ def test_dh_and_urdf_paths_of_one_arm_agree(tmp_path, name):
 def test_import_writes_the_arm_file_that_loads_to_the_same_model(tmp_path, capsys):
     """`hybridgen import` output, saved and loaded as an arm file, is the model codegen uses."""
     _require_packages()
-    from hybridgen import cli, reference
+    from hybridgen.cli import app as cli
+    from hybridgen.evidence import reference
 
     path = robots_folder() / ROBOTS[0][1]
     assert cli.main(["import", str(path), "--base", "panda_link0", "--tip", "panda_hand_tcp"]) == 0
@@ -386,7 +389,7 @@ def test_bundled_arms_give_their_warnings_and_strict_refuses(capsys):
 def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
     """A moving link without <inertial> and a movable joint off the chain each give one warning
     line naming them; the held joint's link is lumped (its mass counted)."""
-    from hybridgen import robustness
+    from hybridgen.evidence import robustness
 
     text = robustness.BASE_URDF.replace(
         '<link name="lower"><inertial><mass value="1"/>\n    <inertia ixx="0.01" iyy="0.01" izz="0.005" '

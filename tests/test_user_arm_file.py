@@ -7,7 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from hybridgen import HybridgenError, armfile, load, verify
+from hybridgen import HybridgenError, load
+from hybridgen.arm import armfile
+from hybridgen.evidence import verify
 
 NEW_ARM = """
 name: scara_like
@@ -33,7 +35,7 @@ def codegen(tmp_path, text, name):
     path.write_text(text)
     out = tmp_path / "out" / name
     result = subprocess.run(
-        [sys.executable, "-m", "hybridgen.cli", "codegen", str(path), "--out", str(out)],
+        [sys.executable, "-m", "hybridgen", "codegen", str(path), "--out", str(out)],
         capture_output=True,
         text=True,
     )

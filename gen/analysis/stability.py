@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contract
-from .armfile import Arm
-from .loader import Library
-from .verify import sample_q
+from ..arm.armfile import Arm
+from ..evidence.verify import sample_q
+from ..kit import contract
+from ..library.loader import Library
 
 FORMULATIONS = contract.LABELS
 CHUNK = 5000

@@ -13,12 +13,13 @@ from pathlib import Path
 
 import jinja2
 
-from . import __version__, contract
-from .armfile import Arm
+from ..arm.armfile import Arm
+from ..base.resources import template_dir
+from ..base.version import __version__
+from ..symbolic.printer import Kernel, literal
+from . import contract
 from .build import CODEGEN_FLAGS, library_file
 from .contract import NUMERICS, manifest_entries
-from .printer import Kernel, literal
-from .resources import template_dir
 
 # The statuses each function can return (its \return line in the header).
 _CHECKED = ["OK", "ERR_NULL", "ERR_NONFINITE"]

@@ -3,7 +3,7 @@
 One *case* is a set of inputs (configuration, velocities, torques, target pose, S, gains,
 forces); :data:`CALLS` is the fixed list of library calls made for it, in order, so that a
 program on a microcontroller can make the same calls and print their results, and
-:func:`check_case` can compare either with :mod:`hybridgen.reference`.
+:func:`check_case` can compare either with :mod:`hybridgen.evidence.reference`.
 
 Tolerances, all normwise (max-abs error over a max-abs scale), with ``rtol`` 1e-10 for
 double (about 5e5 unit roundoffs) and 1000 float eps for float:
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contract
+from ..kit import contract
 from . import reference as ref
 
 ORIGINAL, MIN_NORM, DAMPED = ref.ORIGINAL, ref.MIN_NORM, ref.DAMPED

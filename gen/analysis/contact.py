@@ -1,6 +1,6 @@
 """`hybridgen contact`: the generated controller driving MuJoCo in contact.
 
-MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/mjcf.py) at 1 kHz (timestep 1 ms,
+MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/analysis/mjcf.py) at 1 kHz (timestep 1 ms,
 one control update per step); the torques are the generated library's ``hybrid_step`` (the
 same shared library, through ctypes), applied as joint forces; the force f it is given is read
 from MuJoCo's force and torque sensors on the massless tool body (the force the tool exerts on
@@ -37,9 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contract, mjcf
-from .armfile import Arm
-from .loader import HybridgenError, Library
+from ..arm.armfile import Arm
+from ..kit import contract
+from ..library.loader import HybridgenError, Library
+from . import mjcf
 from .remedies import Controller, Remedies, linearization
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
@@ -74,7 +75,7 @@ class Setup:
     target: Callable[[float], np.ndarray]  # t (s) -> T_des (4x4)
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
-    remedies: Remedies = Remedies()  # departures from the paper's law (gen/remedies.py), off by default
+    remedies: Remedies = Remedies()  # departures from the paper (analysis/remedies.py), off by default
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:

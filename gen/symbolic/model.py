@@ -2,7 +2,7 @@
 
 Conventions (docs/arm-file.md, "Conventions"):
 - every joint, whatever the arm file's convention, is ``T_i = origin_i * motion_i(q_i) * link_i``
-  (:mod:`hybridgen.armfile` turns DH rows into this form): ``motion`` turns about the unit
+  (:mod:`hybridgen.arm.armfile` turns DH rows into this form): ``motion`` turns about the unit
   ``axis`` (revolute) or moves along it (prismatic), in the joint frame;
 - link frame i is the frame T_i ends in; centres of mass and inertias are given in it.
 - world -> tool: ``T = base * T_1 ... T_n * tool``.
@@ -12,7 +12,7 @@ Conventions (docs/arm-file.md, "Conventions"):
 The dynamics are derived from the link Jacobians: M = sum of J_i^T M_i J_i, g as
 the gradient of the potential energy, and c in Kane's form (each body's
 velocity-product acceleration by automatic differentiation, projected by J_i^T).
-The numpy reference in :mod:`hybridgen.reference` uses the recursive Newton-Euler
+The numpy reference in :mod:`hybridgen.evidence.reference` uses the recursive Newton-Euler
 algorithm instead, so the two share no algorithm.
 """
 
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .armfile import Arm, Frame, cos_sin
+from ..arm.armfile import Arm, Frame, cos_sin
 
 
 def _cos_sin(angle):

@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contract
-from . import reference as ref
-from .armfile import Arm
-from .loader import HybridgenError, Library
+from ..arm.armfile import Arm
+from ..evidence import reference as ref
+from ..kit import contract
+from ..library.loader import HybridgenError, Library
 
 PERIOD, SUBSTEPS = 1e-3, 4  # s: the control period, RK4 steps per period
 FORMULATIONS = (contract.MIN_NORM.label, contract.DAMPED.label)

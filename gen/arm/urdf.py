@@ -1,4 +1,4 @@
-"""URDF -> the equivalent arm file (``convention: urdf``) -> :class:`~hybridgen.armfile.Arm`.
+"""URDF -> the equivalent arm file (``convention: urdf``) -> :class:`~hybridgen.arm.armfile.Arm`.
 
 The serial chain from ``base`` to ``tip`` becomes the arm:
 - revolute, continuous and prismatic joints on the chain are the arm's joints, with their
@@ -13,7 +13,7 @@ Gravity is taken as [0, 0, -9.81] m/s^2 in the base link's frame. Meshes, visual
 collisions, transmissions and Gazebo tags are ignored, and nothing is ever fetched.
 
 The file is read with defusedxml, which refuses DTDs, entities and external references;
-every defect of the file is an :class:`~hybridgen.armfile.ArmFileError` naming the file
+every defect of the file is an :class:`~hybridgen.arm.armfile.ArmFileError` naming the file
 and the element. The arm is built by writing the equivalent arm file and loading it, so
 ``hybridgen import`` output and ``hybridgen codegen ROBOT.urdf`` give the same model.
 """
@@ -33,7 +33,8 @@ import defusedxml.ElementTree as safe_xml
 import numpy as np
 from defusedxml import DefusedXmlException
 
-from . import __version__, armfile
+from ..base.version import __version__
+from . import armfile
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 URDF_JOINT_TYPES = (*MOVABLE, "fixed", "floating", "planar")

@@ -6,7 +6,10 @@ import json
 import tempfile
 from pathlib import Path
 
-from . import armfile, build, contract, emit, footprint, kernels, model, outdir, urdf
+from ..arm import armfile, urdf
+from ..base import outdir
+from ..symbolic import kernels, model
+from . import build, contract, emit, footprint
 
 
 def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
@@ -37,7 +40,7 @@ def load_arm(
     task: tuple[str, ...] | None = None,
     name: str | None = None,
 ) -> armfile.Arm:
-    """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.urdf`)."""
+    """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.arm.urdf`)."""
     if urdf.is_urdf(arm_path):
         for option, value in (("--base", base), ("--tip", tip)):
             if not value:
@@ -58,7 +61,7 @@ def codegen(
 
     ``options`` go to :func:`load_arm` (``strict_inertia``, and ``base``, ``tip``, ``task``,
     ``name`` for a URDF); ``warn`` receives each warning line (default: none printed).
-    ``out`` must be new, empty or an earlier codegen output (:mod:`hybridgen.outdir`): it is
+    ``out`` must be new, empty or an earlier codegen output (:mod:`hybridgen.base.outdir`): it is
     checked before the work starts, and the new folder replaces it only once the library
     compiled, so a refused, failed or interrupted run leaves it as it was.
     """

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .loader import Library
+from ..library.loader import Library
 
 
 @dataclass(frozen=True)

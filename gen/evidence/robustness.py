@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import armfile, verify
-from .codegen import codegen
-from .emit import environment
-from .loader import read_manifest
-from .printer import hex_literal
-from .resources import template_dir
+from ..arm import armfile
+from ..base.resources import template_dir
+from ..kit.codegen import codegen
+from ..kit.emit import environment
+from ..library.loader import read_manifest
+from ..symbolic.printer import hex_literal
+from . import verify
 
 TEMPLATES = template_dir("robustness")
 BASE_ARM = """name: probe
@@ -664,7 +665,7 @@ def missing_tools() -> list[str]:
 
 def _bad_urdfs(workdir: Path, progress) -> bool:
     """Every bad URDF of the table refused by the importer with its element and message."""
-    from . import urdf
+    from ..arm import urdf
 
     workdir.mkdir(parents=True, exist_ok=True)
     path, rejected = workdir / "bad.urdf", 0

@@ -1,7 +1,7 @@
 """Independent numpy reference of every generated function, written from the formulas.
 
 It shares nothing with the CasADi path but the formulations' numbers (the C API's, from
-:mod:`hybridgen.contract`) and the arm-file loader (which gives every
+:mod:`hybridgen.kit.contract`) and the arm-file loader (which gives every
 joint, DH or URDF, as a fixed origin, a unit axis and a fixed link transform): its own
 joint motions (Rodrigues' formula for every axis), the geometric Jacobian from joint axes, the dynamics by the
 recursive Newton-Euler algorithm (world frame), the rotation error through a
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contract
-from .armfile import Arm, Frame
+from ..arm.armfile import Arm, Frame
+from ..kit import contract
 
 ORIGINAL, MIN_NORM, DAMPED = contract.ORIGINAL.value, contract.MIN_NORM.value, contract.DAMPED.value
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contract
-from .loader import HybridgenError, Library
+from ..kit import contract
+from ..library.loader import HybridgenError, Library
 
 # Section 6 (An & Hollerbach 1987, Case 2): the bundled arm of that name.
 ARM = "an_hollerbach_2r"

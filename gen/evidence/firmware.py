@@ -5,10 +5,10 @@
   need nothing but libm (for ``float``: only libm's float functions, no ``__aeabi_d*``
   soft-double helper) and may hold no writable static data.
 - Run: a bare-metal program (``templates/firmware``: own startup code and linker script,
-  semihosting for output and exit status) makes gen/verify.py's CALLS on random cases under
+  semihosting for output and exit status) makes gen/evidence/verify.py's CALLS on random cases under
   ``qemu-system-arm`` (``mps2-an500`` for the M7, ``mps2-an386`` for the M4) and prints the
   results' IEEE bits; the host compares them with the numpy reference, at 1e-10 (double) or
-  1000 float eps (float) scaled as in gen/verify.py.
+  1000 float eps (float) scaled as in gen/evidence/verify.py.
 - Cost: the instructions executed per call of each :data:`REAL_TIME` function, counted under
   ``qemu-system-arm -icount`` (see :func:`instructions_per_call`), and the flash and RAM of an
   image that calls only those functions, built for speed and for size (:func:`image_size`).
@@ -28,13 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, contract, footprint, verify
-from .armfile import Arm
-from .codegen import codegen
-from .emit import environment
-from .loader import HybridgenError, read_manifest
-from .printer import hex_literal
-from .resources import template_dir
+from ..arm.armfile import Arm
+from ..base.resources import template_dir
+from ..kit import build, contract, footprint
+from ..kit.codegen import codegen
+from ..kit.emit import environment
+from ..library.loader import HybridgenError, read_manifest
+from ..symbolic.printer import hex_literal
+from . import verify
 
 FIRMWARE = template_dir("firmware")
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
@@ -259,7 +260,7 @@ def compare_on_target(arm: Arm, folder: Path, n_cases: int = 8, seed: int = 1) -
 
 def check_arm(arm_path: Path, real: str, out: Path) -> dict:
     """One row of `hybridgen firmware-check`."""
-    from .armfile import load
+    from ..arm.armfile import load
 
     arm = load(arm_path)
     folder = codegen(arm_path, out / f"{arm.name}-{real}", real)
@@ -278,7 +279,7 @@ def check_arm(arm_path: Path, real: str, out: Path) -> dict:
 
 
 def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
-    """Inputs for the cost runs: gen/verify.py's random cases with a 0/1 diagonal S (the usual
+    """Inputs for the cost runs: gen/evidence/verify.py's random cases with a 0/1 diagonal S (the usual
     selection, which takes the fast path); cost_source rounds them to float for a float library."""
     rng = np.random.default_rng(seed)
     cases = []

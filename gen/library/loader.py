@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import library_path
+from ..kit.build import library_path
 
 
 def read_manifest(folder: str | Path) -> dict:
@@ -50,7 +50,7 @@ class Library:
         path = Path(library) if library is not None else library_path(folder, self.name)
         if not path.exists():
             raise FileNotFoundError(
-                f"{path} does not exist: run `make codegen` (or hybridgen.build.compile_library)"
+                f"{path} does not exist: run `make codegen` (or hybridgen.kit.build.compile_library)"
             )
         self._dll = ctypes.CDLL(str(path.resolve()))
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}

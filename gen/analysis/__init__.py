@@ -1,0 +1,2 @@
+"""Analyses of the closed loop, run on a generated library: stability, the paper, contact, safety,
+the MuJoCo model."""

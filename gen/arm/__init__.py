@@ -1,0 +1,1 @@
+"""The arm: reading and validating arm files (with their expressions) and URDFs."""

@@ -1,0 +1,1 @@
+"""Leaves every layer may use: output folders, package resources, the version."""

@@ -1,0 +1,253 @@
+"""Commands that analyse the closed loop on a generated library: paper, stability, safety, mjcf,
+contact."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..base import outdir
+from ..base.resources import bundled_arm
+from ..kit.codegen import codegen
+from .options import arm_help, arm_path, count, nonnegative, positive, seed, warn
+
+
+class SafetyError(ValueError):
+    """An arm without a safety scenario."""
+
+
+def _paper(args) -> int:
+    import tempfile
+
+    from ..analysis import paper
+    from ..kit import build
+    from ..library.loader import load
+
+    out = Path(args.out)
+    outdir.check(out, "paper")
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.folder is None:  # the bundled arm, generated afresh
+            folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
+        else:
+            folder = Path(args.folder)
+        lib = load(folder, build.compile_library(folder, paper.ARM))
+        results = paper.reproduce(lib)
+        contact = paper.reproduce_contact(lib)  # the same arm against a wall
+    text = paper.report(results) + "\n" + paper.contact_report(contact)
+    with outdir.replacing(out, "paper") as staging:
+        paper.figures(results, staging)
+        paper.contact_figure(contact, staging)
+        (staging / "report.md").write_text(text)
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md and figures")
+    return 0
+
+
+def _stability(args) -> int:
+    import json
+
+    from ..analysis import stability
+    from ..arm import armfile
+    from ..library.loader import load
+
+    arm = armfile.load(args.arm)
+    kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
+    out = Path(args.out) / arm.name
+    with outdir.replacing(out, "stability") as staging:
+        lib = load(codegen(args.arm, staging / "library"))
+        result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
+        text = (
+            stability.heading(arm, result)
+            + "\n\n"
+            + stability.table(result)
+            + f"\n\n{result['seconds']:.1f} s\n"
+        )
+        (staging / "report.md").write_text(text)
+        summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
+        (staging / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
+        picture = stability.figure(arm, result, staging / "stability.png")
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md, stability.json" + (", stability.png" if picture else ""))
+    return 0
+
+
+def _safety(args) -> int:
+    import json
+
+    from ..analysis import safety
+    from ..arm import armfile
+    from ..library.loader import load
+
+    arm = armfile.load(args.arm)
+    if arm.name not in safety.SCENARIOS:
+        raise SafetyError(
+            f"no safety scenario for the arm {arm.name!r}; scenarios: {', '.join(sorted(safety.SCENARIOS))}"
+        )
+    out = Path(args.out) / arm.name
+    with outdir.replacing(out, "safety") as staging:
+        lib = load(codegen(args.arm, staging / "library"))
+        result = safety.run(arm, lib)
+        text = safety.report(result)
+        (staging / "report.md").write_text(text)
+        summary = {k: v for k, v in result.items() if k != "runs"}
+        (staging / "safety.json").write_text(json.dumps(summary, indent=2) + "\n")
+        safety.figure(result, staging / "safety.png")
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md, safety.json, safety.png")
+    return 0
+
+
+def _mjcf(args) -> int:
+    from ..analysis import mjcf
+    from ..arm import armfile
+
+    arm = armfile.load(args.arm)
+    for line in (*arm.warnings, *mjcf.adjustments(arm)):
+        warn(line)
+    out = Path(args.out)
+    outdir.check_file(out, mjcf.MARK)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    outdir.write_file(out, mjcf.model_xml(arm))
+    print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
+    return 0
+
+
+def _contact(args) -> int:
+    from ..arm import armfile
+    from ..library.loader import load, read_manifest
+
+    try:
+        from ..analysis import contact
+    except ImportError as exc:
+        print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
+        return 2
+    arm = armfile.load(args.arm)
+    out = Path(args.out)
+    try:
+        contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
+        outdir.check(out, "contact")
+        with outdir.replacing(out, "contact") as staging:
+            if args.library:
+                try:
+                    manifest = read_manifest(args.library)
+                except (OSError, ValueError) as exc:
+                    raise contact.ScenarioError(
+                        f"{args.library}: not a generated library folder ({exc})"
+                    ) from None
+                if manifest.get("arm_sha256") != arm.sha256:
+                    raise contact.ScenarioError(f"{args.library} was not generated from {args.arm}")
+                try:
+                    lib = load(args.library)
+                except OSError as exc:
+                    raise contact.ScenarioError(f"{args.library}: {exc}") from None
+            else:
+                lib = load(codegen(args.arm, staging / "library"))
+            remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
+            results = contact.run(
+                arm, lib, args.scenario, staging, args.duration, contact.progress_bar, remedies
+            )
+    except contact.ScenarioError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    for run in results["runs"]:
+        print(
+            f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
+            f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact lost "
+            f"{run['contact_lost']}, "
+            f"diverged {run['diverged']}"
+            + (
+                f", rate {run['measured_rate']:.3f} 1/s (linearization " f"{run['predicted_rate']:.3f})"
+                if "measured_rate" in run
+                else ""
+            )
+        )
+    print(f"hybridgen: wrote {out}/metrics.json, {results['plot']}, frame: {results['frame']}")
+    return 0
+
+
+def register(commands) -> None:
+    """paper, stability, safety, mjcf and contact."""
+    reproduce = commands.add_parser(
+        "paper", help="reproduce Section 6 of the paper from the generated C library"
+    )
+    reproduce.add_argument(
+        "--folder",
+        default=None,
+        help="a generated folder of the paper's 2-link arm to use "
+        "[default: generate the bundled an_hollerbach_2r afresh]",
+    )
+    reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")
+    reproduce.set_defaults(run=_paper)
+    sweep = commands.add_parser(
+        "stability",
+        help="fraction of the joint space where each formulation is "
+        "locally unstable or violates eq. 13, for every 0/1 diagonal S",
+    )
+    sweep.add_argument("arm", type=arm_path, help=arm_help())
+    sweep.add_argument(
+        "--samples",
+        type=count,
+        default=100_000,
+        help="(configuration, S) samples, split evenly over the selection matrices",
+    )
+    sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
+    sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
+    sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
+    sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
+    sweep.set_defaults(run=_stability)
+    sf = commands.add_parser(
+        "safety",
+        help="MIN_NORM vs DAMPED on a trajectory near a singular configuration "
+        "(puma560: wrist, panda: stretched elbow), simulated with the generated library",
+    )
+    sf.add_argument(
+        "arm", type=arm_path, help="a bundled arm with a scenario (puma560 or panda), or its arm file"
+    )
+    sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
+    sf.set_defaults(run=_safety)
+    mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
+    mj.add_argument("arm", type=arm_path, help=arm_help())
+    mj.add_argument("--out", required=True, help="the .xml file to write")
+    mj.set_defaults(run=_mjcf)
+    ct = commands.add_parser(
+        "contact",
+        help="the generated controller driving MuJoCo at 1 kHz in contact "
+        "(scenarios: wall, table, tilted)",
+    )
+    ct.add_argument(
+        "arm",
+        type=arm_path,
+        help="an_hollerbach_2r for wall, panda for table and tilted (or their arm files)",
+    )
+    ct.add_argument(
+        "--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on"
+    )
+    ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
+    ct.add_argument(
+        "--duration", type=positive, default=None, help="seconds per run [default: the scenario's]"
+    )
+    ct.add_argument(
+        "--library", default=None, help="an already generated folder of this arm (default: generate one)"
+    )
+    ct.add_argument(
+        "--force-damping",
+        type=nonnegative,
+        default=0.0,
+        help="departure from the paper: damping kd (N s/m) "
+        "in the force-controlled directions, tau += -kd J^T (I - S) J qd (0: off)",
+    )
+    ct.add_argument(
+        "--force-integral",
+        type=nonnegative,
+        default=0.0,
+        help="departure from the paper: integral gain ki "
+        "(1/s) on the force error, tau += ki J^T (I - S) z, dz/dt = (I - S)(f_des - f) (0: off)",
+    )
+    ct.add_argument(
+        "--force-filter",
+        type=nonnegative,
+        default=0.0,
+        help="departure from the paper: time constant (s) of "
+        "a first-order filter of the measured force (0: off)",
+    )
+    ct.set_defaults(run=_contact)

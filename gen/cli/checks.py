@@ -1,0 +1,132 @@
+"""The product's own checks: firmware-check, robustness, bench."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..base import outdir
+from ..base.resources import bundled_arm, bundled_arms
+from ..kit.build import BuildError
+from .options import arm_path, count
+
+
+def _firmware_check(args) -> int:
+    from ..evidence import firmware
+
+    missing = firmware.missing_tools()
+    if missing:
+        print(
+            f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install gcc-arm-none-eabi "
+            "libnewlib-arm-none-eabi qemu-system-arm)",
+            file=sys.stderr,
+        )
+        return 2
+    arms = args.arms or bundled_arms()
+    print(
+        "| arm | real | target | compiles, libm only, no static state | undefined symbols | worst stack "
+        "(bytes) "
+        "| code (bytes) | QEMU vs numpy reference |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    failed, report = False, {}
+    with outdir.replacing(args.out, "firmware") as staging:
+        for arm in arms:
+            for real in ("double", "float"):
+                try:
+                    row = firmware.check_arm(Path(arm), real, staging)
+                except BuildError as exc:
+                    print(
+                        f"| {Path(arm).stem} | {real} | {firmware.TARGETS[real].cpu} | FAILED: "
+                        f"{str(exc).splitlines()[-1]} "
+                        "| | | | |"
+                    )
+                    failed = True
+                    continue
+                ok = row["allowed"] and row["qemu"].startswith("ok") and "cost" in row
+                failed |= not ok
+                if "cost" in row:
+                    report.setdefault(row["arm"], {})[real] = row["cost"]
+                print(
+                    f"| {row['arm']} | {real} | {row['target']} | "
+                    f"{'yes' if row['allowed'] else 'NO: ' + ' '.join(row['foreign'] + row['mutable'])} "
+                    f"| {' '.join(row['undefined'])} | {row['worst_stack_bytes']} "
+                    f"({row['worst_stack_function']}) "
+                    f"| {row['code_bytes']} | "
+                    f"{row['qemu']}{'; cost ' + row['cost_error'] if 'cost_error' in row else ''} |",
+                    flush=True,
+                )
+        firmware.write_report(report, staging)
+    print()
+    print(firmware.report_markdown(report), end="")
+    print(f"hybridgen: wrote {args.out}/report.md and report.json")
+    return 1 if failed else 0
+
+
+def _robustness(args) -> int:
+    from ..evidence import robustness
+
+    missing = robustness.missing_tools()
+    if missing:
+        print(
+            f"hybridgen: error: missing {', '.join(missing)} (Debian: apt-get install clang valgrind)",
+            file=sys.stderr,
+        )
+        return 2
+    arms = args.arms or [bundled_arm("an_hollerbach_2r"), bundled_arm("panda")]
+    with outdir.replacing(args.out, "robustness") as staging:
+        ok = robustness.report(
+            arms, args.fuzz_seconds, staging, progress=lambda line: print(line, flush=True)
+        )
+    print("robustness: all checks passed" if ok else "robustness: FAILURES above")
+    return 0 if ok else 1
+
+
+def _bench(args) -> int:
+    from .. import bench
+
+    try:
+        with outdir.replacing(args.out, "bench") as staging:
+            bench.run(staging, progress=lambda line: print(line, flush=True))
+    except bench.BenchError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    print((Path(args.out) / "results.md").read_text(), end="")
+    print(f"hybridgen: wrote {args.out}/results.md, results.json, bench.png")
+    return 0
+
+
+def register(commands) -> None:
+    """firmware-check, robustness and bench."""
+    fw = commands.add_parser(
+        "firmware-check",
+        help="cross-compile for Cortex-M7 (double) and Cortex-M4 (float), "
+        "report symbols, stack and size, compare a QEMU run with the reference, and count "
+        "the instructions per call and the image size of the real-time path",
+    )
+    fw.add_argument(
+        "arms", nargs="*", type=arm_path, help="arm files or bundled names [default: every bundled arm]"
+    )
+    fw.add_argument(
+        "--out", default="build/firmware", help="where the generated folders, report.md and report.json go"
+    )
+    fw.set_defaults(run=_firmware_check)
+    rb = commands.add_parser(
+        "robustness",
+        help="malformed arm files, fault checks under ASan/UBSan and valgrind, "
+        "libFuzzer on every public function",
+    )
+    rb.add_argument(
+        "arms", nargs="*", type=arm_path, help="arms to check [default: an_hollerbach_2r and panda]"
+    )
+    rb.add_argument(
+        "--fuzz-seconds", type=count, default=10, help="fuzzing time per public function, whole seconds"
+    )
+    rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
+    rb.set_defaults(run=_robustness)
+    bn = commands.add_parser(
+        "bench",
+        help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, " "and its flop floor",
+    )
+    bn.add_argument("--out", default="build/bench", help="results go here")
+    bn.set_defaults(run=_bench)

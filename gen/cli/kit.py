@@ -1,0 +1,52 @@
+"""Commands that make a kit: `codegen` (arm file or URDF -> C, manifest, library) and `import`."""
+
+from __future__ import annotations
+
+import sys
+
+from ..arm import armfile
+from ..kit.codegen import codegen
+from .options import add_arm_options, arm_help, arm_options, arm_path, warn
+
+
+def _codegen(args) -> int:
+    out = codegen(args.arm, args.out, args.real, warn=warn, **arm_options(args))
+    print(f"hybridgen: wrote {out}/ (C sources, manifest.json, footprint.json, shared library)")
+    return 0
+
+
+def _import(args) -> int:
+    from ..arm import urdf
+
+    if not urdf.is_urdf(args.urdf):
+        print(f"hybridgen: error: {args.urdf}: import reads a URDF (.urdf)", file=sys.stderr)
+        return 2
+    options = arm_options(args)
+    text, warnings = urdf.to_arm_file(
+        args.urdf, options["base"], options["tip"], options["task"], options["name"]
+    )
+    arm = armfile.parse(
+        text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"]
+    )  # refuse before writing
+    for line in (*warnings, *arm.warnings):
+        warn(line)
+    sys.stdout.write(text)
+    return 0
+
+
+def register(commands) -> None:
+    """codegen and import."""
+    cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
+    cg.add_argument("arm", type=arm_path, help=arm_help() + "; or a URDF (.urdf, with --base and --tip)")
+    cg.add_argument(
+        "--out",
+        default=None,
+        help="output folder: new, empty or an earlier codegen output " "[default: generated/<name>]",
+    )
+    cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
+    add_arm_options(cg, urdf_required=False)
+    cg.set_defaults(run=_codegen)
+    imp = commands.add_parser("import", help="URDF -> the equivalent arm file, on standard output")
+    imp.add_argument("urdf", help="the URDF file")
+    add_arm_options(imp, urdf_required=True)
+    imp.set_defaults(run=_import)

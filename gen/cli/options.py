@@ -1,0 +1,99 @@
+"""What every command family shares: argument types, the arm argument and the URDF options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..base.resources import bundled_arm, bundled_arms
+
+
+def whole(minimum: int):
+    """argparse type: a whole number >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text}")
+        return value
+
+    return parse
+
+
+count, seed = whole(1), whole(0)
+
+
+def real(text: str, minimum: float, strict: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > minimum if strict else value >= minimum) or value == float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"expected a finite number {'>' if strict else '>='} {minimum:g}, got {text!r}"
+        )
+    return value
+
+
+def positive(text: str) -> float:
+    return real(text, 0.0, strict=True)
+
+
+def nonnegative(text: str) -> float:
+    return real(text, 0.0, strict=False)
+
+
+def arm_path(text: str) -> Path:
+    """An arm file's path, or the name of a bundled arm (``panda``)."""
+    path = Path(text)
+    if path.exists() or path.suffix:
+        return path
+    bundled = bundled_arm(text)
+    if bundled is None:
+        names = ", ".join(p.stem for p in bundled_arms())
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
+    return bundled
+
+
+def warn(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def arm_options(args) -> dict:
+    """--strict-inertia, and for a URDF --base/--tip/--task/--name (see hybridgen.arm.urdf)."""
+    task = tuple(row.strip() for row in args.task.split(",")) if args.task else None
+    return {
+        "strict_inertia": args.strict_inertia,
+        "base": args.base,
+        "tip": args.tip,
+        "task": task,
+        "name": args.name,
+    }
+
+
+def add_arm_options(parser, urdf_required: bool) -> None:
+    parser.add_argument(
+        "--strict-inertia",
+        action="store_true",
+        help="make doubtful inertials (triangle inequality, rotational inertia without mass) errors",
+    )
+    parser.add_argument("--base", required=urdf_required, default=None, help="URDF: the base link of the arm")
+    parser.add_argument(
+        "--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)"
+    )
+    parser.add_argument(
+        "--task", default=None, help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]"
+    )
+    parser.add_argument("--name", default=None, help="URDF: the C prefix [default: the robot's name]")
+
+
+def arm_help() -> str:
+    return (
+        "arm file (YAML; see docs/arm-file.md), or the name of a bundled arm ("
+        + ", ".join(p.stem for p in bundled_arms())
+        + ")"
+    )

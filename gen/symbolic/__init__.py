@@ -1,0 +1,1 @@
+"""The symbolic model: CasADi kinematics and dynamics, the kernels built from them, the C printer."""
