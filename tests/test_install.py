@@ -95,19 +95,30 @@ def elsewhere(tmp_path):
 
 
 def test_wheel_holds_templates_and_arms(installed):
+    """Every layer's sub-package ships (tests/test_layers.py), with the templates, the bundled
+    arms and the robustness cases (data files of hybridgen.evidence)."""
+    from hybridgen.evidence import robustness
+
     python = installed / "python"
+    layers = sorted(p.name for p in (ROOT / "gen").iterdir() if (p / "__init__.py").is_file())
     listing = run(
         [
             str(python),
             "-c",
-            "from hybridgen import resources as r; import hybridgen; "
+            "import importlib, sys; from hybridgen.base import resources as r; import hybridgen; "
             "print(hybridgen.__file__); print(r.template_dir('header.h.jinja').is_file()); "
-            "print(' '.join(p.stem for p in r.bundled_arms()))",
+            "print(' '.join(p.stem for p in r.bundled_arms())); "
+            "print(' '.join(m for m in sys.argv[1:] if importlib.import_module('hybridgen.' + m))); "
+            "from hybridgen.evidence import robustness as b; "
+            "print(len(b.BAD_ARM_FILES), len(b.BAD_URDF_FILES))",
+            *layers,
         ],
         cwd=installed,
     ).stdout.split("\n")
     assert str(installed.parent) in listing[0] and listing[1] == "True"
     assert listing[2].split() == sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
+    assert listing[3].split() == layers
+    assert listing[4] == f"{len(robustness.BAD_ARM_FILES)} {len(robustness.BAD_URDF_FILES)}"
 
 
 def test_bench_ships_apart_from_the_library(installed, elsewhere):

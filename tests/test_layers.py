@@ -69,7 +69,8 @@ def test_imports_run_down_the_layers():
             if module == "hybridgen" or here == there:
                 continue
             if RANK[there] < RANK[here]:
-                upward.append(f"{path.relative_to(ROOT)}:{line}: {module} ({here}) imports {target} ({there})")
+                where = f"{path.relative_to(ROOT)}:{line}"
+                upward.append(f"{where}: {module} ({here}) imports {target} ({there})")
     assert not upward, "imports up the layers:\n" + "\n".join(upward)
 
 

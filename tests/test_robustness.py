@@ -23,13 +23,12 @@ def require(*tools):
 
 
 @pytest.mark.parametrize(
-    "what, replaced, replacement, field, message",
-    robustness.BAD_ARM_FILES,
-    ids=[case[0] for case in robustness.BAD_ARM_FILES],
+    "case", robustness.BAD_ARM_FILES, ids=[case.what for case in robustness.BAD_ARM_FILES]
 )
-def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field, message):
+def test_malformed_arm_file(tmp_path, capsys, case):
+    field, message = case.named, case.message
     path, out = tmp_path / "bad.yaml", tmp_path / "out"
-    path.write_bytes(robustness.bad_arm_text(replaced, replacement))
+    path.write_bytes(case.data)
     status = cli.main(["codegen", str(path), "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "Traceback" not in err
@@ -39,13 +38,9 @@ def test_malformed_arm_file(tmp_path, capsys, what, replaced, replacement, field
 
 
 @pytest.mark.parametrize(
-    "what, replaced, replacement, base, tip, element, message",
-    robustness.BAD_URDF_FILES,
-    ids=[case[0] for case in robustness.BAD_URDF_FILES],
+    "case", robustness.BAD_URDF_FILES, ids=[case.what for case in robustness.BAD_URDF_FILES]
 )
-def test_hostile_or_malformed_urdf(
-    tmp_path, capsys, monkeypatch, what, replaced, replacement, base, tip, element, message
-):
+def test_hostile_or_malformed_urdf(tmp_path, capsys, monkeypatch, case):
     """Exit 2, one line naming the file and the element, nothing written, nothing fetched (any
     socket use would raise)."""
     import socket
@@ -54,8 +49,9 @@ def test_hostile_or_malformed_urdf(
         raise AssertionError("the importer opened a network connection")
 
     monkeypatch.setattr(socket, "socket", no_network)
+    base, tip, element, message = case.base, case.tip, case.named, case.message
     path, out = tmp_path / "bad.urdf", tmp_path / "out"
-    path.write_bytes(robustness.bad_urdf_text(replaced, replacement))
+    path.write_bytes(case.data)
     status = cli.main(["codegen", str(path), "--base", base, "--tip", tip, "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "Traceback" not in err
@@ -74,7 +70,7 @@ def test_robustness_report_runs_the_urdf_table(tmp_path):
 
 
 def test_messages_name_the_line():
-    text = robustness.bad_arm_text("    mass: 1.5", "    mass: -1.5")
+    text = next(case.data for case in robustness.BAD_ARM_FILES if case.what == "negative mass")
     with pytest.raises(armfile.ArmFileError) as info:
         armfile.parse(text, "bad.yaml")
     assert info.value.line == text.decode().splitlines().index("    mass: -1.5") + 1

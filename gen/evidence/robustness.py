@@ -8,9 +8,12 @@ import re
 import shutil
 import subprocess
 import tempfile
+from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ..arm import armfile
 from ..base.resources import template_dir
@@ -21,434 +24,52 @@ from ..symbolic.printer import hex_literal
 from . import verify
 
 TEMPLATES = template_dir("robustness")
-BASE_ARM = """name: probe
-convention: standard
-gravity: [0, 0, -9.81]
-task: [x, y, z]
-joints:
-  - type: revolute
-    a: 0.3
-    alpha: pi/2
-    d: 0.1
-    theta: 0
-    limits: [-2, 2]
-    mass: 1.5
-    com: [0, 0, 0.1]
-    inertia: [0.02, 0.02, 0.01, 0, 0, 0]
-  - type: prismatic
-    a: 0.2
-    alpha: 0
-    d: 0
-    theta: 0
-    mass: 1
-"""
-
-_STRICT = "strict_inertia: true\ntask:"
-
-# (what, text replaced in BASE_ARM, replacement, field named in the message, message fragment).
-# An empty "replaced" means: the replacement is the whole file.
-BAD_ARM_FILES = [
-    ("missing field", "    d: 0.1\n", "", "joints[0].d", "missing required field"),
-    (
-        "unknown field, did-you-mean",
-        "    alpha: pi/2",
-        "    alhpa: pi/2",
-        "joints[0].alhpa",
-        "did you mean 'alpha'",
-    ),
-    (
-        "unknown top-level field",
-        "task: [x, y, z]",
-        "task: [x, y, z]\ntasks: [x]",
-        "tasks",
-        "did you mean 'task'",
-    ),
-    ("wrong type: text for a number", "    a: 0.3", "    a: long", "joints[0].a", "only numbers, pi"),
-    ("wrong type: boolean", "    a: 0.3", "    a: true", "joints[0].a", "expected a number"),
-    (
-        "wrong type: list for a number",
-        "    mass: 1.5",
-        "    mass: [1.5]",
-        "joints[0].mass",
-        "expected a single value",
-    ),
-    (
-        "wrong type: mapping for a list",
-        "gravity: [0, 0, -9.81]",
-        "gravity: {z: -9.81}",
-        "gravity",
-        "expected a list",
-    ),
-    ("wrong length", "    com: [0, 0, 0.1]", "    com: [0, 0.1]", "joints[0].com", "expected 3 numbers"),
-    ("not finite: .inf", "    d: 0.1", "    d: .inf", "joints[0].d", "not finite"),
-    (
-        "not finite: .nan",
-        "    theta: 0\n    limits",
-        "    theta: .nan\n    limits",
-        "joints[0].theta",
-        "not finite",
-    ),
-    ("negative mass", "    mass: 1.5", "    mass: -1.5", "joints[0].mass", "must be >= 0"),
-    (
-        "negative armature",
-        "    mass: 1\n",
-        "    mass: 1\n    armature: -0.1\n",
-        "joints[1].armature",
-        "must be >= 0",
-    ),
-    (
-        "inertia not positive semidefinite",
-        "[0.02, 0.02, 0.01, 0, 0, 0]",
-        "[0.02, 0.02, -0.01, 0, 0, 0]",
-        "joints[0].inertia",
-        "not positive semidefinite",
-    ),
-    (
-        "inertia violates the triangle inequality, strict_inertia",
-        None,
-        BASE_ARM.replace("[0.02, 0.02, 0.01, 0, 0, 0]", "[0.01, 0.01, 0.05, 0, 0, 0]").replace(
-            "task:", _STRICT
-        ),
-        "joints[0].inertia",
-        "triangle inequality",
-    ),
-    (
-        "rotational inertia without mass, strict_inertia",
-        None,
-        BASE_ARM.replace("    mass: 1.5\n", "    mass: 0\n").replace("task:", _STRICT),
-        "joints[0].inertia",
-        "without mass has rotational inertia",
-    ),
-    (
-        "strict_inertia not a boolean",
-        "task: [x, y, z]",
-        "strict_inertia: maybe\ntask: [x, y, z]",
-        "strict_inertia",
-        "expected true or false",
-    ),
-    (
-        "zero axis (urdf convention)",
-        None,
-        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
-        "  - {type: revolute, axis: [0, 0, 0]}\n",
-        "joints[0].axis",
-        "must be a unit vector",
-    ),
-    (
-        "limits on a continuous joint",
-        None,
-        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n"
-        "  - {type: continuous, axis: [0, 0, 1], limits: [-1, 1]}\n",
-        "joints[0].limits",
-        "no limits",
-    ),
-    (
-        "DH field in a urdf-convention joint",
-        None,
-        "name: probe\nconvention: urdf\ngravity: [0, 0, 0]\ntask: [x]\n"
-        "joints:\n  - {type: revolute, axis: [0, 0, 1], alpha: 0}\n",
-        "joints[0].alpha",
-        "unknown field",
-    ),
-    (
-        "limits with min > max",
-        "    limits: [-2, 2]",
-        "    limits: [2, -2]",
-        "joints[0].limits",
-        "min must be below max",
-    ),
-    (
-        "unknown convention",
-        "convention: standard",
-        "convention: craig",
-        "convention",
-        "not one of: standard, modified, urdf",
-    ),
-    (
-        "unknown joint type",
-        "  - type: prismatic",
-        "  - type: spherical",
-        "joints[1].type",
-        "not one of: revolute, prismatic",
-    ),
-    ("name not a C identifier", "name: probe", "name: 2link", "name", "not a valid C identifier"),
-    ("name a C keyword", "name: probe", "name: double", "name", "not a valid C identifier"),
-    ("empty task", "task: [x, y, z]", "task: []", "task", "at least one task row"),
-    ("duplicate task rows", "task: [x, y, z]", "task: [x, y, y]", "task", "duplicate rows"),
-    ("unknown task row", "task: [x, y, z]", "task: [x, y, w]", "task[2]", "not one of"),
-    (
-        "zero joints",
-        None,
-        "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\njoints: []\n",
-        "joints",
-        "1 to 12 joints",
-    ),
-    (
-        "more joints than the maximum",
-        None,
-        "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\n"
-        "joints:\n" + "  - {type: revolute, a: 0.1, alpha: 0, d: 0, theta: 0}\n" * 13,
-        "joints",
-        "1 to 12 joints",
-    ),
-    ("not YAML", None, "name: probe\njoints: [unclosed\n", "", "not valid YAML"),
-    ("not a mapping", None, "- just\n- a list\n", "", "expected a mapping"),
-    ("empty file", None, "", "", "the file is empty"),
-    (
-        "YAML bomb (aliases)",
-        "gravity: [0, 0, -9.81]",
-        "gravity: &g [0, 0, -9.81]\nbase: {xyz: *g}",
-        "base.xyz",
-        "aliases are not allowed",
-    ),
-    (
-        "expression importing code",
-        "    d: 0.1",
-        "    d: __import__('os').system('true')",
-        "joints[0].d",
-        "only numbers",
-    ),
-    ("expression with attribute access", "    d: 0.1", "    d: pi.real", "joints[0].d", "only numbers"),
-    ("expression with a call", "    d: 0.1", "    d: sin(1)", "joints[0].d", "only numbers"),
-    ("expression with a power", "    d: 0.1", "    d: 2**10", "joints[0].d", "only numbers"),
-    ("expression dividing by zero", "    d: 0.1", "    d: 1/(2-2)", "joints[0].d", "division by zero"),
-    ("binary garbage", None, "\udcff\udcfe", "", "not UTF-8 text"),
-    (
-        "effort not positive",
-        "    mass: 1\n",
-        "    mass: 1\n    effort: 0\n",
-        "joints[1].effort",
-        "must be > 0",
-    ),
-    (
-        "damping not positive",
-        "task: [x, y, z]",
-        "task: [x, y, z]\ndamping: {lambda_max: -0.1}",
-        "damping.lambda_max",
-        "must be > 0",
-    ),
-    (
-        "unknown damping field",
-        "task: [x, y, z]",
-        "task: [x, y, z]\ndamping: {treshold: 0.1}",
-        "damping.treshold",
-        "did you mean 'threshold'",
-    ),
-]
+BAD_INPUTS = Path(str(files("hybridgen.evidence"))) / "bad_inputs"  # cases.yaml says what each is
 
 
-BASE_URDF = """<?xml version="1.0"?>
-<robot name="probe">
-  <link name="base"/>
-  <link name="upper"><inertial><origin xyz="0 0 0.1"/><mass value="1.5"/>
-    <inertia ixx="0.02" iyy="0.02" izz="0.01" ixy="0" iyz="0" ixz="0"/></inertial></link>
-  <link name="lower"><inertial><mass value="1"/>
-    <inertia ixx="0.01" iyy="0.01" izz="0.005" ixy="0" iyz="0" ixz="0"/></inertial></link>
-  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
-    <origin xyz="0 0 0.3" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="10" velocity="2"/></joint>
-  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
-    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="2"/></joint>
-</robot>
-"""
-URDF_BASE, URDF_TIP = "base", "lower"
-_DOCTYPE = '<?xml version="1.0"?>\n<!DOCTYPE robot [\n'
+@dataclass(frozen=True)
+class BadInput:
+    """One malformed input and what its refusal must say: ``named`` is the arm file's field or the
+    URDF's element the message names ("" for the file as a whole), ``message`` a fragment of it.
+    A URDF is read with ``base`` and ``tip``."""
 
-# (what, text replaced in BASE_URDF, replacement, base, tip, element named, message fragment);
-# None as "replaced" means: the replacement is the whole file. Run with --base/--tip as given.
-BAD_URDF_FILES = [
-    (
-        "billion laughs (entity expansion)",
-        None,
-        _DOCTYPE + '<!ENTITY a "aaaaaaaaaa">\n<!ENTITY b "&a;&a;&a;&a;&a;&a;">\n'
-        ']>\n<robot name="&b;"><link name="base"/></robot>\n',
-        URDF_BASE,
-        URDF_TIP,
-        "<!DOCTYPE>",
-        "refused",
-    ),
-    (
-        "external entity (file://)",
-        None,
-        _DOCTYPE + '<!ENTITY x SYSTEM "file:///etc/passwd">\n]>\n'
-        '<robot name="&x;"><link name="base"/></robot>\n',
-        URDF_BASE,
-        URDF_TIP,
-        "<!DOCTYPE>",
-        "refused",
-    ),
-    (
-        "external entity (http)",
-        None,
-        _DOCTYPE + '<!ENTITY x SYSTEM "http://example.invalid/robot.xml">\n]>\n'
-        '<robot name="&x;"><link name="base"/></robot>\n',
-        URDF_BASE,
-        URDF_TIP,
-        "<!DOCTYPE>",
-        "refused",
-    ),
-    (
-        "external DTD",
-        None,
-        '<?xml version="1.0"?>\n<!DOCTYPE robot SYSTEM "file:///etc/robot.dtd">\n'
-        '<robot name="probe"><link name="base"/></robot>\n',
-        URDF_BASE,
-        URDF_TIP,
-        "<!DOCTYPE>",
-        "refused",
-    ),
-    ("malformed XML", "</robot>", "</robt>", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
-    (
-        "not a robot",
-        None,
-        '<robot_model name="probe"><link name="base"/></robot_model>\n',
-        URDF_BASE,
-        URDF_TIP,
-        "<robot_model>",
-        "root element must be <robot>",
-    ),
-    ("missing base link", None, None, "nowhere", URDF_TIP, "--base nowhere", "no link of that name"),
-    ("missing tip link", None, None, URDF_BASE, "nowhere", "--tip nowhere", "no link of that name"),
-    ("tip not below the base", None, None, "lower", "upper", "--tip upper", "is not below the base"),
-    (
-        "a link with two parents",
-        "</robot>",
-        '  <joint name="extra" type="fixed"><parent link="base"/>' '<child link="lower"/></joint>\n</robot>',
-        URDF_BASE,
-        URDF_TIP,
-        "link 'lower'",
-        "has two parents",
-    ),
-    (
-        "a loop of joints",
-        "</robot>",
-        '  <link name="p"/><link name="r"/>\n'
-        '  <joint name="pr" type="fixed"><parent link="p"/><child link="r"/></joint>\n'
-        '  <joint name="rp" type="fixed"><parent link="r"/><child link="p"/></joint>\n</robot>',
-        URDF_BASE,
-        URDF_TIP,
-        "link '",
-        "its own ancestor",
-    ),
-    (
-        "joint to an unknown link",
-        '<child link="lower"/>',
-        '<child link="lowr"/>',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow' <child>",
-        "no link named 'lowr'",
-    ),
-    (
-        "not finite: nan",
-        'xyz="0.3 0 0"',
-        'xyz="nan 0 0"',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow' <origin>",
-        "not finite",
-    ),
-    (
-        "not finite: inf",
-        '<mass value="1"/>',
-        '<mass value="inf"/>',
-        URDF_BASE,
-        URDF_TIP,
-        "link 'lower' <inertial> <mass>",
-        "not finite",
-    ),
-    (
-        "not a number",
-        'izz="0.005"',
-        'izz="0.005kg"',
-        URDF_BASE,
-        URDF_TIP,
-        "link 'lower' <inertial> <inertia>",
-        "not a list of numbers",
-    ),
-    (
-        "zero axis",
-        '<axis xyz="0 1 0"/>',
-        '<axis xyz="0 0 0"/>',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow' <axis>",
-        "the axis is zero",
-    ),
-    (
-        "floating joint in the chain",
-        'name="elbow" type="revolute"',
-        'name="elbow" type="floating"',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow'",
-        "floating joint cannot be part of the arm",
-    ),
-    (
-        "planar joint in the chain",
-        'name="elbow" type="revolute"',
-        'name="elbow" type="planar"',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow'",
-        "planar joint cannot be part of the arm",
-    ),
-    (
-        "mimic joint in the chain",
-        '<axis xyz="0 1 0"/>',
-        '<axis xyz="0 1 0"/><mimic joint="shoulder"/>',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow' <mimic>",
-        "mimic joint cannot be part of the arm",
-    ),
-    (
-        "unknown joint type",
-        'name="elbow" type="revolute"',
-        'name="elbow" type="ball"',
-        URDF_BASE,
-        URDF_TIP,
-        "joint 'elbow'",
-        "type 'ball' is not one of",
-    ),
-    (
-        "negative mass",
-        '<mass value="1"/>',
-        '<mass value="-1"/>',
-        URDF_BASE,
-        URDF_TIP,
-        "link 'lower' <inertial> <mass>",
-        "negative mass",
-    ),
-    (
-        "inertia not positive semidefinite",
-        'izz="0.005"',
-        'izz="-0.005"',
-        URDF_BASE,
-        URDF_TIP,
-        "joints[1].inertia",
-        "not positive semidefinite",
-    ),
-    ("binary garbage", None, "\udcff\udcfe", URDF_BASE, URDF_TIP, "", "not well-formed XML"),
-]
+    what: str
+    data: bytes
+    named: str
+    message: str
+    base: str | None = None
+    tip: str | None = None
 
 
-def bad_urdf_text(replaced: str | None, replacement: str | None) -> bytes:
-    if replacement is None:
-        return BASE_URDF.encode()
-    if replaced is None:
-        return replacement.encode("utf-8", "surrogateescape")
-    if replaced not in BASE_URDF:
-        raise ValueError(f"{replaced!r} is not in the base URDF")
-    return BASE_URDF.replace(replaced, replacement, 1).encode()
+def _generated(kind: str) -> bytes:
+    """The cases that are not files (cases.yaml's header says why)."""
+    if kind == "invalid_utf8":
+        return b"\xff\xfe"
+    if kind == "empty":
+        return b""
+    if kind == "too_many_joints":
+        joint = "  - {type: revolute, a: 0.1, alpha: 0, d: 0, theta: 0}\n"
+        return (
+            "name: probe\nconvention: standard\ngravity: [0, 0, 0]\ntask: [x]\njoints:\n" + joint * 13
+        ).encode()
+    raise ValueError(f"{BAD_INPUTS / 'cases.yaml'}: no generated case {kind!r}")
 
 
-def bad_arm_text(replaced: str | None, replacement: str) -> bytes:
-    if replaced is None:
-        return replacement.encode("utf-8", "surrogateescape")
-    if replaced not in BASE_ARM:
-        raise ValueError(f"{replaced!r} is not in the base arm file")
-    return BASE_ARM.replace(replaced, replacement, 1).encode()
+def _bad_inputs(table: str, folder: str) -> list[BadInput]:
+    out = []
+    for row in yaml.safe_load((BAD_INPUTS / "cases.yaml").read_text())[table]:
+        data = (
+            _generated(row["generated"])
+            if "generated" in row
+            else (BAD_INPUTS / folder / row["file"]).read_bytes()
+        )
+        named = row["field"] if "field" in row else row["element"]
+        out.append(BadInput(row["what"], data, named, row["message"], row.get("base"), row.get("tip")))
+    return out
+
+
+BAD_ARM_FILES = _bad_inputs("arm_files", "arm")
+BAD_URDF_FILES = _bad_inputs("urdf_files", "urdf")
 
 
 def _size(shape, n: int) -> int:
@@ -669,17 +290,17 @@ def _bad_urdfs(workdir: Path, progress) -> bool:
 
     workdir.mkdir(parents=True, exist_ok=True)
     path, rejected = workdir / "bad.urdf", 0
-    for what, replaced, replacement, base, tip, element, message in BAD_URDF_FILES:
-        path.write_bytes(bad_urdf_text(replaced, replacement))
+    for case in BAD_URDF_FILES:
+        path.write_bytes(case.data)
         try:
-            urdf.load(path, base, tip)
+            urdf.load(path, case.base, case.tip)
         except armfile.ArmFileError as exc:
-            if f": {element}" in str(exc) and message in str(exc):
+            if f": {case.named}" in str(exc) and case.message in str(exc):
                 rejected += 1
                 continue
-            progress(f"  bad URDF '{what}': unexpected message: {exc}")
+            progress(f"  bad URDF '{case.what}': unexpected message: {exc}")
         else:
-            progress(f"  bad URDF '{what}': ACCEPTED")
+            progress(f"  bad URDF '{case.what}': ACCEPTED")
     path.unlink()
     progress(
         f"URDF files: {len(BAD_URDF_FILES)} hostile or malformed files tried, {rejected} rejected with the "
@@ -692,16 +313,16 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
     """Everything `hybridgen robustness` prints; True when nothing failed."""
     ok = True
     rejected = 0
-    for what, replaced, replacement, field, message in BAD_ARM_FILES:
+    for case in BAD_ARM_FILES:
         try:
-            armfile.parse(bad_arm_text(replaced, replacement), "bad.yaml")
+            armfile.parse(case.data, "bad.yaml")
         except armfile.ArmFileError as exc:
-            if exc.field == field and message in str(exc):
+            if exc.field == case.named and case.message in str(exc):
                 rejected += 1
                 continue
-            progress(f"  bad arm file '{what}': unexpected message: {exc}")
+            progress(f"  bad arm file '{case.what}': unexpected message: {exc}")
         else:
-            progress(f"  bad arm file '{what}': ACCEPTED")
+            progress(f"  bad arm file '{case.what}': ACCEPTED")
         ok = False
     progress(
         f"arm files: {len(BAD_ARM_FILES)} malformed files tried, {rejected} rejected with the expected "

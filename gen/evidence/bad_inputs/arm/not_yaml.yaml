@@ -1,0 +1,2 @@
+name: probe
+joints: [unclosed

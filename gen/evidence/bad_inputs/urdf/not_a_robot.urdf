@@ -1,0 +1,1 @@
+<robot_model name="probe"><link name="base"/></robot_model>
