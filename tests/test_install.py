@@ -127,9 +127,10 @@ def test_bench_ships_apart_from_the_library(installed, elsewhere):
     folder: count.cpp.jinja imports inputs.jinja through the same loader)."""
     assert "--out" in run([str(installed / "hybridgen"), "bench", "--help"], cwd=elsewhere).stdout
     script = (
-        "import sys; from hybridgen import bench; from hybridgen.library.loader import read_manifest; "
-        "print(bench.__file__); print(' '.join(sorted(p.name for p in bench.TEMPLATES.iterdir()))); "
-        "print(bench._render('count.cpp.jinja', read_manifest(sys.argv[1])))"
+        "import sys; from hybridgen.bench import harness; "
+        "from hybridgen.library.loader import read_manifest; "
+        "print(harness.__file__); print(' '.join(sorted(p.name for p in harness.TEMPLATES.iterdir()))); "
+        "print(harness.render('count.cpp.jinja', read_manifest(sys.argv[1])))"
     )
     lines = run(
         [str(installed / "python"), "-c", script, str(ROOT / "generated" / "an_hollerbach_2r")], cwd=elsewhere

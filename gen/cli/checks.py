@@ -83,12 +83,12 @@ def _robustness(args) -> int:
 
 
 def _bench(args) -> int:
-    from .. import bench
+    from ..bench import BenchError, driver
 
     try:
         with outdir.replacing(args.out, "bench") as staging:
-            bench.run(staging, progress=lambda line: print(line, flush=True))
-    except bench.BenchError as exc:
+            driver.run(staging, progress=lambda line: print(line, flush=True))
+    except BenchError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     print((Path(args.out) / "results.md").read_text(), end="")

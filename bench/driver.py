@@ -1,0 +1,54 @@
+"""The run: every bundled arm and the synthetic ones, each through codegen, the harness and the
+counts; the Python-side timings on the Panda; results.json, results.md and bench.png."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from hybridgen.arm import armfile
+from hybridgen.base.resources import bundled_arm, bundled_arms
+
+from .counting import count_operations
+from .harness import HARNESS, SYNTHETIC_JOINTS, cpu_name, generate_timed, run_harness, synthetic_arm
+from .pinocchio import preflight
+from .python_timing import python_level
+from .report import markdown, plot
+
+
+def run(out: Path, progress=print) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    arms_dir = out / "arms"
+    arms_dir.mkdir(exist_ok=True)
+    paths = bundled_arms()
+    for n in SYNTHETIC_JOINTS:
+        path = arms_dir / f"synthetic_{n}.yaml"
+        path.write_text(synthetic_arm(n))
+        paths.append(path)
+    pinocchio = preflight()
+    rows = []
+    for path in paths:
+        row = generate_timed(path, out / "generated" / path.stem)
+        progress(
+            f"[bench] {row['arm']} ({row['nq']} joints): codegen + compile "
+            f"{row['codegen_and_compile_s']:.1f} s, "
+            f"{row['code_bytes']} bytes of code"
+        )
+        row["timings"] = run_harness(Path(row["folder"]), armfile.load(path), pinocchio, progress)
+        row["counts"] = count_operations(Path(row["folder"]))
+        rows.append(row)
+    panda = next(r for r in rows if r["arm"] == "panda")
+    python = python_level(Path(panda["folder"]), armfile.load(bundled_arm("panda")))
+    progress(f"[bench] python (panda): {json.dumps({k: round(v) for k, v in python.items()})}")
+    result = {
+        "cpu": cpu_name(),
+        "python": sys.version.split()[0],
+        "harness": HARNESS,
+        "rows": rows,
+        "python_level": python,
+    }
+    (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
+    (out / "results.md").write_text(markdown(result))
+    plot(result, out / "bench.png")
+    return result

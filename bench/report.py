@@ -1,0 +1,199 @@
+"""The report: results.md against the targets, and bench.png."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .harness import HARNESS
+
+# The reach of issue 5: ns, times faster than the usual way, s, s.
+TARGETS = {"hybrid_step_ns": 500.0, "speedup": 5.0, "sweep_s": 2.0, "build_s": 10.0}
+
+
+FUNCTIONS = (
+    "fk",
+    "jacobian",
+    "inertia",
+    "gravity",
+    "joint_error_original",
+    "joint_error_min_norm",
+    "hybrid_step",
+    "closed_loop",
+    "eigvals",
+    "poles",
+)
+
+
+def floor_ns(row: dict, function: str) -> float:
+    """Time of the function's counted flops at the measured scalar peak (libm calls excluded)."""
+    return row["counts"][function]["flops"] / row["timings"]["scalar_peak_flops_per_ns"][0]
+
+
+def _verdict(value: float, target: float, better_high: bool) -> str:
+    met = value >= target if better_high else value <= target
+    return "met" if met else f"NOT met, {(target / value if better_high else value / target):.2f}x short"
+
+
+def markdown(result: dict) -> str:
+    rows = result["rows"]
+    by_arm = {r["arm"]: r for r in rows}
+    panda = by_arm["panda"]
+    peak = panda["timings"]["scalar_peak_flops_per_ns"][0]
+    lines = [
+        f"CPU: {result['cpu']}; one run, medians (p99) in ns per call, {HARNESS['repeats']} repeats of "
+        f"{HARNESS['calls']} calls on {HARNESS['sets']} input sets. Rerun: `make bench`.",
+        "",
+        "### Generated C",
+        "",
+        "| arm | joints | " + " | ".join(FUNCTIONS) + " |",
+        "|---|---|" + "---|" * len(FUNCTIONS),
+    ]
+    for r in rows:
+        t = r["timings"]
+        lines.append(
+            f"| {r['arm']} | {r['nq']} | "
+            + " | ".join(f"{t[f][0]:.0f} ({t[f][1]:.0f})" for f in FUNCTIONS)
+            + " |"
+        )
+    lines += [
+        "",
+        "### Against the usual way (same run, same inputs; ratio = their time / ours)",
+        "",
+        "Pinocchio: `computeJointJacobians` (forward kinematics included) + `updateFramePlacement` + "
+        "`getFrameJacobian(LOCAL_WORLD_ALIGNED)` of the tool frame; its hybrid step adds `rnea(q, 0, 0)`, "
+        "`log3`, Eigen's `CompleteOrthogonalDecomposition` of S J and the same control law. Its model is "
+        "built "
+        "from the DH table joint by joint and checked against ours before timing (worst relative "
+        "difference shown; tolerance 1e-10, times cond(S J) for the step).",
+        "",
+        "| arm | jacobian | Pinocchio | ratio | hybrid_step | Pinocchio | ratio | check J / step | eigvals | "
+        "dgeev | ratio | Eigen | ratio |",
+        "|---|" + "---|" * 12,
+    ]
+    for r in rows:
+        t = r["timings"]
+        lines.append(
+            f"| {r['arm']} | {t['jacobian'][0]:.0f} | {t['pinocchio_jacobian'][0]:.0f} | "
+            f"{t['pinocchio_jacobian'][0] / t['jacobian'][0]:.1f}x | {t['hybrid_step'][0]:.0f} | "
+            f"{t['pinocchio_hybrid_step'][0]:.0f} | "
+            f"{t['pinocchio_hybrid_step'][0] / t['hybrid_step'][0]:.1f}x | "
+            f"{t['check_pinocchio_jacobian'][0]:.1e} / {t['check_pinocchio_hybrid_step'][0]:.1e} | "
+            f"{t['eigvals'][0]:.0f} | {t['lapack_dgeev'][0]:.0f} | "
+            f"{t['lapack_dgeev'][0] / t['eigvals'][0]:.2f}x | "
+            f"{t['eigen_eigensolver'][0]:.0f} | {t['eigen_eigensolver'][0] / t['eigvals'][0]:.2f}x |"
+        )
+    lines += [
+        "",
+        f"### The floor (scalar peak measured by each arm's harness in this run; Panda's: {peak:.2f} "
+        "flops/ns)",
+        "",
+        "Flops (+ - * /) and libm calls per call, counted by compiling the generated C as C++ with a "
+        "counting real type and calling it on the same inputs (iterative routines: mean over the sets). "
+        "Floor = flops / peak, libm calls excluded; ratio = median time / floor.",
+        "",
+        "| arm | function | flops | sqrt | sin + cos | atan2 + hypot | median ns | floor ns | ratio |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if r["arm"].startswith("synthetic_") and r["nq"] not in (2, 12):
+            continue
+        for f in FUNCTIONS:
+            c, t = r["counts"][f], r["timings"][f][0]
+            floor = floor_ns(r, f)
+            lines.append(
+                f"| {r['arm']} | {f} | {c['flops']:.0f} | {c['sqrt']:.1f} | {c['sin'] + c['cos']:.0f} | "
+                f"{c['atan2'] + c['hypot']:.1f} | {t:.0f} | {floor:.0f} | "
+                f"{t / floor if floor else float('nan'):.1f} |"
+            )
+    lines += [
+        "",
+        "### Generator cost",
+        "",
+        "| arm | joints | kernel instructions | C lines | code (bytes) | symbolic (s) | codegen + compile "
+        "(s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['arm']} | {r['nq']} | {r['instructions']} | {r['source_lines']} | {r['code_bytes']} | "
+            f"{r['symbolic_s']:.2f} | {r['codegen_and_compile_s']:.1f} |"
+        )
+    p = result["python_level"]
+    lines += [
+        "",
+        "### From Python (Panda), ns per configuration",
+        "",
+        "| numpy reference J | CasADi Function J | CasADi map J | ctypes J | ctypes poles, loop | "
+        "poles_batch "
+        "| batch vs loop |",
+        "|---|---|---|---|---|---|---|",
+        f"| {p['jacobian_numpy_reference_ns']:.0f} | {p['jacobian_casadi_function_ns']:.0f} | "
+        f"{p['jacobian_casadi_map_ns']:.0f} | {p['jacobian_ctypes_ns']:.0f} | "
+        f"{p['poles_ctypes_loop_ns']:.0f} | "
+        f"{p['poles_batch_ns']:.0f} | {p['poles_ctypes_loop_ns'] / p['poles_batch_ns']:.1f}x |",
+    ]
+    step, step_pin = panda["timings"]["hybrid_step"][0], panda["timings"]["pinocchio_hybrid_step"][0]
+    eig_ratios = {
+        r["arm"]: min(r["timings"]["lapack_dgeev"][0], r["timings"]["eigen_eigensolver"][0])
+        / r["timings"]["eigvals"][0]
+        for r in rows
+    }
+    worst_arm = min(eig_ratios, key=eig_ratios.get)
+    worst = by_arm[worst_arm]
+    needed = (
+        min(worst["timings"]["lapack_dgeev"][0], worst["timings"]["eigen_eigensolver"][0])
+        / TARGETS["speedup"]
+    )
+    sweep_s = p["poles_batch_ns"] * 1e5 / 1e9
+    build_s = panda["codegen_and_compile_s"]
+    lines += [
+        "",
+        "### Targets (issue 5)",
+        "",
+        f"- `hybrid_step`, 7 joints, <= {TARGETS['hybrid_step_ns']:.0f} ns: {step:.0f} ns "
+        f"({_verdict(step, TARGETS['hybrid_step_ns'], False)}); floor {floor_ns(panda, 'hybrid_step'):.0f} "
+        "ns.",
+        f"- `hybrid_step` >= 5x faster than the Pinocchio pipeline: {step_pin / step:.1f}x "
+        f"({_verdict(step_pin / step, TARGETS['speedup'], True)}).",
+        "- `eigvals` >= 5x faster than both dgeev and Eigen at every size: worst "
+        f"{eig_ratios[worst_arm]:.2f}x "
+        f"({worst_arm}, {2 * worst['nq']}x{2 * worst['nq']}; "
+        f"{_verdict(eig_ratios[worst_arm], TARGETS['speedup'], True)}). "
+        f"Its floor there is {floor_ns(worst, 'eigvals'):.0f} ns against the {needed:.0f} ns needed"
+        + (
+            ": this algorithm's flops alone, at scalar peak, cannot reach 5x."
+            if floor_ns(worst, "eigvals") > needed
+            else "."
+        ),
+        f"- 10^5-configuration `poles_batch` sweep of the 7-joint arm <= 2 s on one core: {sweep_s:.2f} s "
+        f"({_verdict(sweep_s, TARGETS['sweep_s'], False)}).",
+        f"- codegen + compile of a 7-joint arm <= 10 s: {build_s:.1f} s "
+        f"({_verdict(build_s, TARGETS['build_s'], False)}).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = sorted((r for r in result["rows"] if r["arm"].startswith("synthetic_")), key=lambda r: r["nq"])
+    joints = [r["nq"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for f in ("fk", "jacobian", "inertia", "hybrid_step", "closed_loop", "eigvals", "poles"):
+        axes[0].semilogy(joints, [r["timings"][f][0] for r in rows], "o-", label=f)
+    for f in ("lapack_dgeev", "eigen_eigensolver", "pinocchio_hybrid_step"):
+        axes[0].semilogy(joints, [r["timings"][f][0] for r in rows], "s--", label=f)
+    axes[0].semilogy(
+        joints, [floor_ns(r, "hybrid_step") for r in rows], "k:", label="hybrid_step floor (flops/peak)"
+    )
+    axes[0].set(xlabel="joints", ylabel="median ns per call", title="Generated C (synthetic DH arms)")
+    axes[0].legend(fontsize=7)
+    axes[1].plot(joints, [r["codegen_and_compile_s"] for r in rows], "o-", label="codegen + compile (s)")
+    axes[1].set(xlabel="joints", ylabel="s", title="Generator cost")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
