@@ -1,4 +1,4 @@
-"""Stage 2: an :class:`~gen.armfile.Arm` -> its symbolic model in CasADi SX.
+"""Stage 2: an :class:`~hybridgen.arm.armfile.Arm` -> its symbolic model in CasADi SX.
 
 Conventions (docs/arm-file.md, "Conventions"):
 - every joint, whatever the arm file's convention, is ``T_i = origin_i * motion_i(q_i) * link_i``
