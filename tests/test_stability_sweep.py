@@ -1,5 +1,6 @@
 """`hybridgen stability`: verdicts equal the numpy reference configuration by configuration."""
 
+import io
 import json
 import subprocess
 import sys
@@ -8,6 +9,9 @@ import numpy as np
 
 from conftest import ROOT
 from hybridgen.analysis import stability
+from hybridgen.arm import armfile
+from hybridgen.base.progress import QUARTERS
+from hybridgen.base.progress import bar as progress_bar
 from hybridgen.evidence import reference as ref
 
 
@@ -51,4 +55,42 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     summary = json.loads((folder / "stability.json").read_text())
     assert [r["selection"] for r in summary["rows"]] == ["x y", "x", "y"]
     assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
-    assert (folder / "stability.png").stat().st_size > 0 and "| y |" in (folder / "report.md").read_text()
+    report = (folder / "report.md").read_text()
+    assert (folder / "stability.png").stat().st_size > 0 and "| y |" in report
+    assert "wall time of the sweep:" in report
+    # stderr is a pipe here: plain progress lines, not a bar redrawn with carriage returns.
+    assert "\r" not in result.stderr and result.stderr.count("stability sweep") <= QUARTERS + 1
+
+
+def test_progress_is_plain_lines_off_a_terminal():
+    stream = io.StringIO()
+    show = progress_bar(stream)
+    for k in range(191):
+        show("sweep", k / 190)
+    lines = stream.getvalue().splitlines()
+    assert "\r" not in stream.getvalue() and len(lines) == 5  # 0, 25, 50, 75 and 100 %
+    assert lines[-1].split()[-2:] == ["100.0", "%"]
+
+
+def test_figure_is_a_bounded_grid_showing_every_joint(tmp_path):
+    """63 selection matrices on a 3-joint arm (a 6-row task): one row of joint pairs per
+    formulation, within a size image viewers open; axes span the samples."""
+    import matplotlib.image
+
+    arm = armfile.load(ROOT / "arms" / "planar_3r.yaml")
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-0.5, 0.5, size=(300, 3))
+    names = [f"S{k}" for k in range(63)]
+    verdicts = {
+        (name, f): stability.Verdicts(*(rng.random((3, 300)) < 0.1))
+        for name in names
+        for f in stability.FORMULATIONS
+    }
+    path = stability.figure(
+        arm, {"rows": [{"selection": n} for n in names], "qs": qs, "verdicts": verdicts}, tmp_path / "s.png"
+    )
+    height, width = matplotlib.image.imread(path).shape[:2]
+    assert width <= 1920 and height <= 1920
+    for nq in range(1, 13):
+        assert {j for pair in stability.joint_pairs(nq) for j in pair} == set(range(nq))
+        assert len(stability.joint_pairs(nq)) <= stability.MAX_COLUMNS

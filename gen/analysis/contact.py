@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -444,11 +443,3 @@ def run(
     results["frame"] = render(arm, traces[-1][0], traces[-1][1], out / "frame.png")
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
     return results
-
-
-def progress_bar(name: str, fraction: float, width: int = 30) -> None:
-    filled = int(round(width * fraction))
-    sys.stderr.write(f"\r{name:28s} [{'#' * filled}{' ' * (width - filled)}] {100 * fraction:5.1f} %")
-    if fraction >= 1.0:
-        sys.stderr.write("\n")
-    sys.stderr.flush()

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arm.armfile import Arm
+from ..base.progress import bar as progress_bar
 from ..evidence.verify import sample_q
 from ..kit import contract
 from ..library.loader import Library
@@ -75,6 +76,7 @@ def run(
     qs = sample_q(arm, np.random.default_rng(seed), per_selection)
     tasks = [(label(arm, S), S, formulation) for S in selections for formulation in FORMULATIONS]
     verdicts, start = {}, time.perf_counter()
+    show = progress_bar(progress) if progress is not None else None
     # ctypes releases the GIL during each call, so the tasks run on every core.
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
         futures = {
@@ -83,18 +85,12 @@ def run(
         }
         for done, future in enumerate(as_completed(futures), 1):
             verdicts[futures[future]] = future.result()
-            if progress is not None:
-                bar = "#" * (30 * done // len(tasks))
-                print(
-                    f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} "
-                    "configurations, "
-                    f"{time.perf_counter() - start:.1f} s",
-                    end="",
-                    file=progress,
-                    flush=True,
+            if show is not None:
+                detail = (
+                    f"{done}/{len(tasks)} (S, formulation) pairs x {per_selection} configurations, "
+                    f"{time.perf_counter() - start:.1f} s"
                 )
-    if progress is not None:
-        print(file=progress)
+                show("stability sweep", done / len(tasks), detail)
     rows = []
     for name in dict.fromkeys(name for name, _, _ in tasks):
         row = {"selection": name}
@@ -152,36 +148,84 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def figure(arm: Arm, result: dict, path: Path) -> Path | None:
-    """Joint-space map of the verdicts (2- and 3-joint arms; a 3-joint arm is shown over q2, q3)."""
-    if arm.nq not in (2, 3):
-        return None
+MAX_COLUMNS = 6  # panels per row, so that the picture stays a size viewers open (<= 1920 px wide)
+
+
+def joint_pairs(nq: int) -> list[tuple[int, int]]:
+    """Joint pairs that show every joint once: (q1, q2), (q3, q4), ...; an odd last joint is paired
+    with the one before it."""
+    if nq == 1:
+        return [(0, 0)]
+    pairs = [(i, i + 1) for i in range(0, nq - 1, 2)]
+    if nq % 2:
+        pairs.append((nq - 2, nq - 1))
+    return pairs
+
+
+def _worst(verdicts: list[Verdicts]) -> Verdicts:
+    """Per configuration, the verdict of the worst selection matrix."""
+    return Verdicts(
+        *(np.any([getattr(v, f) for v in verdicts], axis=0) for f in Verdicts.__dataclass_fields__)
+    )
+
+
+def figure(arm: Arm, result: dict, path: Path) -> Path:
+    """Joint-space map of the verdicts. A 2-joint arm with at most MAX_COLUMNS selection matrices
+    gets one panel per (formulation, S) over (q1, q2); otherwise each formulation gets one row of
+    joint pairs that together show every joint, a configuration marked by its worst verdict over the
+    selection matrices. Axes span the samples; revolute joints in degrees, prismatic in metres."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = [r["selection"] for r in result["rows"]]
-    fig, axes = plt.subplots(
-        len(FORMULATIONS), len(names), figsize=(3.2 * len(names), 3.1 * len(FORMULATIONS)), squeeze=False
-    )
-    x, y = (
-        (result["qs"][:, 0], result["qs"][:, 1]) if arm.nq == 2 else (result["qs"][:, 1], result["qs"][:, 2])
-    )
-    for row, formulation in enumerate(FORMULATIONS):
-        for col, name in enumerate(names):
-            v, ax = result["verdicts"][(name, formulation)], axes[row, col]
-            ok = ~(v.unstable | v.violates | v.failed)
-            for mask, color, text in (
-                (ok, "0.85", "stable, eq. 13 holds"),
-                (v.violates & ~v.unstable, "tab:orange", "violates eq. 13"),
-                (v.unstable, "tab:red", "unstable"),
-                (v.failed, "k", "singular"),
-            ):
-                ax.plot(np.rad2deg(x[mask]), np.rad2deg(y[mask]), ".", ms=1.5, color=color, label=text)
-            ax.set_title(f"{formulation}, S: {name}", fontsize=9)
-            ax.set_xlabel("q1 (deg)" if arm.nq == 2 else "q2 (deg)")
-            ax.set_ylabel("q2 (deg)" if arm.nq == 2 else "q3 (deg)")
+    qs = result["qs"]
+    if arm.nq == 2 and len(names) <= MAX_COLUMNS:
+        panels = [
+            (formulation, f"S: {name}", (0, 1), result["verdicts"][(name, formulation)])
+            for formulation in FORMULATIONS
+            for name in names
+        ]
+        columns = len(names)
+    else:
+        panels = []
+        for formulation in FORMULATIONS:
+            worst = _worst([result["verdicts"][(name, formulation)] for name in names])
+            panels += [(formulation, f"worst of {len(names)} S", pair, worst) for pair in joint_pairs(arm.nq)]
+        columns = min(len(joint_pairs(arm.nq)), MAX_COLUMNS)
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.1 * rows), squeeze=False)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+
+    def axis(j):
+        revolute = arm.joints[j].revolute
+        return (np.rad2deg(qs[:, j]) if revolute else qs[:, j]), f"q{j + 1} ({'deg' if revolute else 'm'})"
+
+    for ax, (formulation, title, (i, j), v) in zip(axes.flat, panels):
+        (x, xlabel), (y, ylabel) = axis(i), axis(j)
+        ok = ~(v.unstable | v.violates | v.failed)
+        for mask, color, text in (
+            (ok, "tab:blue", "stable, eq. 13 holds"),
+            (v.violates & ~v.unstable, "tab:orange", "violates eq. 13"),
+            (v.unstable, "tab:red", "unstable"),
+            (v.failed, "k", "singular"),
+        ):
+            ax.plot(
+                x[mask],
+                y[mask],
+                ".",
+                ms=1.5,
+                color=color,
+                alpha=0.5 if color == "tab:blue" else 1,
+                label=text,
+            )
+        ax.set_xlim(x.min(), x.max())
+        ax.set_ylim(y.min(), y.max())
+        ax.set_title(f"{formulation}, {title}", fontsize=9)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
     axes[0, 0].legend(markerscale=6, fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..base import outdir
+from ..base import outdir, progress
 from ..base.resources import bundled_arm
 from ..kit.codegen import codegen
 from .options import arm_help, arm_path, count, nonnegative, positive, seed, warn
@@ -60,14 +60,14 @@ def _stability(args) -> int:
             stability.heading(arm, result)
             + "\n\n"
             + stability.table(result)
-            + f"\n\n{result['seconds']:.1f} s\n"
+            + f"\n\nwall time of the sweep: {result['seconds']:.1f} s\n"
         )
         (staging / "report.md").write_text(text)
         summary = {k: v for k, v in result.items() if k not in ("qs", "verdicts")}
         (staging / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
-        picture = stability.figure(arm, result, staging / "stability.png")
+        stability.figure(arm, result, staging / "stability.png")
     print(text, end="")
-    print(f"hybridgen: wrote {out}/report.md, stability.json" + (", stability.png" if picture else ""))
+    print(f"hybridgen: wrote {out}/report.md, stability.json, stability.png")
     return 0
 
 
@@ -143,9 +143,7 @@ def _contact(args) -> int:
             else:
                 lib = load(codegen(args.arm, staging / "library"))
             remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
-            results = contact.run(
-                arm, lib, args.scenario, staging, args.duration, contact.progress_bar, remedies
-            )
+            results = contact.run(arm, lib, args.scenario, staging, args.duration, progress.bar(), remedies)
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
@@ -161,7 +159,10 @@ def _contact(args) -> int:
                 else ""
             )
         )
-    print(f"hybridgen: wrote {out}/metrics.json, {results['plot']}, frame: {results['frame']}")
+    print(
+        f"hybridgen: wrote {out}/metrics.json, {results['plot']} (force and position against time) "
+        f"and {results['frame']} (the last run's final frame)"
+    )
     return 0
 
 

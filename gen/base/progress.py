@@ -1,0 +1,36 @@
+"""Progress of a long command: a bar redrawn in place on a terminal; in a log or a pipe, where a
+carriage return would pile every redraw onto one line, a plain line at each quarter."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable, TextIO
+
+QUARTERS = 4  # plain lines at 0, 25, 50, 75 and 100 %
+WIDTH = 30
+
+
+def bar(stream: TextIO | None = None) -> Callable[..., None]:
+    """A function ``show(name, fraction, detail="")`` that reports ``fraction`` (0 to 1) of the work
+    called ``name``; each name ends its line when it reaches 1."""
+    shown: dict[str, int] = {}  # name -> the last quarter printed (logs)
+
+    def show(name: str, fraction: float, detail: str = "") -> None:
+        out = stream or sys.stderr  # looked up per call: the caller may redirect stderr
+        on_terminal = hasattr(out, "isatty") and out.isatty()
+        fraction = min(max(fraction, 0.0), 1.0)
+        text = f"{name:28s} {100 * fraction:5.1f} %" + (f", {detail}" if detail else "")
+        if on_terminal:
+            filled = int(round(WIDTH * fraction))
+            out.write(f"\r{name:28s} [{'#' * filled}{' ' * (WIDTH - filled)}] {text[29:]}")
+            if fraction >= 1.0:
+                out.write("\n")
+        else:
+            quarter = int(fraction * QUARTERS)
+            if quarter <= shown.get(name, -1):
+                return
+            shown[name] = quarter
+            out.write(text + "\n")
+        out.flush()
+
+    return show
