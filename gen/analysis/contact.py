@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -389,24 +390,100 @@ def plot(traces: list[tuple[Setup, Trace]], path: Path) -> Path:
     return path
 
 
+def _box_bottom(surface: str) -> tuple[np.ndarray, float]:
+    """Centre and lowest corner's height of a box written by _box (turned about y by its euler)."""
+    pos, size, euler = (
+        np.array(re.search(rf'{key}="([^"]+)"', surface)[1].split(), dtype=float)
+        for key in ("pos", "size", "euler")
+    )
+    c, s = np.cos(euler[1]), np.sin(euler[1])
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * size
+    return pos, float(pos[2] + np.min(-s * corners[:, 0] + c * corners[:, 2]))
+
+
+def _stage(setup: Setup) -> str:
+    """What the picture adds to the scene, visual only (no collisions): a floor below everything
+    and, under a table, a pedestal from the floor to the surface."""
+    pos, bottom = _box_bottom(setup.surface)
+    floor = min(0.0, bottom)
+    out = (
+        f'    <geom name="floor" type="plane" size="3 3 0.01" pos="0 0 {floor!r}" contype="0" '
+        'conaffinity="0" rgba="0.5 0.5 0.47 1"/>\n'
+    )
+    if bottom > floor + 0.05:
+        height = (bottom - floor) / 2
+        out += _box("pedestal", (0.1, 0.1, height), (pos[0], pos[1], floor + height), rgba="0.45 0.45 0.5 1")
+    return out
+
+
 def render(arm: Arm, setup: Setup, trace: Trace, path: Path) -> str:
-    """A picture of the scene at the end of the run; the reason when offscreen rendering fails."""
+    """A captioned picture of the scene at the end of the run: the contact point (red) and the
+    tool's path over the run (yellow); the reason when offscreen rendering fails."""
     try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
         import mujoco
 
-        model = calibrated_model(arm, setup)
+        condim = 1 if setup.friction == 0 else 3
+        world = setup.surface + _stage(setup)
+        model = mujoco.MjModel.from_xml_string(mjcf.model_xml(arm, world, TIMESTEP, _pair(condim, 0.0, 1e4)))
+        model.vis.headlight.ambient[:] = 0.35
+        model.vis.headlight.diffuse[:] = 0.6
         data = mujoco.MjData(model)
+        tool = model.site("tool").id
+        path_points = []
+        for q in trace.q[:: max(1, len(trace.q) // 200)]:
+            data.qpos[:] = q
+            mujoco.mj_kinematics(model, data)
+            path_points.append(data.site_xpos[tool].copy())
         data.qpos[:] = trace.q[-1]
         mujoco.mj_forward(model, data)
         with mujoco.Renderer(model, 480, 640) as renderer:
             camera = mujoco.MjvCamera()
-            camera.lookat[:] = data.site_xpos[model.site("tool").id]
+            camera.lookat[:] = data.site_xpos[tool]
             camera.distance, camera.azimuth, camera.elevation = 1.6, 135.0, -25.0
             renderer.update_scene(data, camera)
+            scene = renderer.scene
+            marks = [(p, 0.004, (1.0, 0.85, 0.1, 1.0)) for p in path_points]
+            if data.ncon:
+                marks.append((data.contact[0].pos.copy(), 0.02, (0.9, 0.1, 0.1, 1.0)))
+            # the arm's base on the floor: a column from the floor to the first moving body
+            base, floor = data.xpos[1], model.geom("floor").pos[2]
+            if base[2] > floor + 0.01 and scene.ngeom < scene.maxgeom:
+                geom = scene.geoms[scene.ngeom]
+                grey = np.array((0.35, 0.35, 0.38, 1.0), dtype=np.float32)
+                mujoco.mjv_initGeom(
+                    geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), grey
+                )
+                mujoco.mjv_connector(
+                    geom, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.06, np.array([*base[:2], floor]), base
+                )
+                scene.ngeom += 1
+            for pos, radius, rgba in marks[: scene.maxgeom - scene.ngeom]:
+                mujoco.mjv_initGeom(
+                    scene.geoms[scene.ngeom],
+                    mujoco.mjtGeom.mjGEOM_SPHERE,
+                    np.full(3, radius),
+                    pos,
+                    np.eye(3).ravel(),
+                    np.array(rgba, dtype=np.float32),
+                )
+                scene.ngeom += 1
             pixels = renderer.render()
-        import matplotlib.pyplot as plt
-
-        plt.imsave(path, pixels)
+        fig, ax = plt.subplots(figsize=(6.4, 5.2), dpi=100)
+        ax.imshow(pixels)
+        ax.axis("off")
+        contact = "in contact (red: contact point)" if data.ncon else "not in contact"
+        ax.set_title(
+            f"{arm.name}, {setup.label}, {setup.formulation}: t = {trace.t[-1]:.2f} s, end of the run\n"
+            f"{contact}; yellow: the tool's path",
+            fontsize=9,
+        )
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
         return str(path.name)
     except Exception as exc:  # rendering needs an OpenGL backend (MUJOCO_GL=osmesa or egl); say why not
         return f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]

@@ -159,9 +159,10 @@ def _contact(args) -> int:
                 else ""
             )
         )
+    frame = results["frame"]
+    frame = f"{frame} (the last run's final frame)" if frame.endswith(".png") else f"no frame ({frame})"
     print(
-        f"hybridgen: wrote {out}/metrics.json, {results['plot']} (force and position against time) "
-        f"and {results['frame']} (the last run's final frame)"
+        f"hybridgen: wrote {out}/metrics.json, {results['plot']} (force and position against time), {frame}"
     )
     return 0
 
