@@ -44,22 +44,30 @@ def library_path(folder: Path, name: str) -> Path:
     return Path(folder) / library_file(name)
 
 
+def library_flags() -> list[str]:
+    """The flags every compile of the library uses (the footprint's measure too)."""
+    return [*STRICT_FLAGS, *CODEGEN_FLAGS, "-fPIC"]
+
+
 def compile_library(folder: Path, name: str) -> Path:
     """Compile ``folder/<name>.c`` into ``folder/lib<name>.so``."""
     folder = Path(folder)
     target = library_path(folder, name)
-    command = [
-        compiler(),
-        *STRICT_FLAGS,
-        *CODEGEN_FLAGS,
-        "-fPIC",
-        "-shared",
-        "-o",
-        str(target),
-        str(folder / f"{name}.c"),
-        "-lm",
-    ]
+    command = [compiler(), *library_flags(), "-shared", "-o", str(target), str(folder / f"{name}.c"), "-lm"]
+    _run(command)
+    return target
+
+
+def link_library(obj: Path, folder: Path, name: str) -> Path:
+    """Link an object compiled with :func:`library_flags` (codegen's footprint measure, see
+    :func:`hybridgen.footprint.report`) into ``folder/lib<name>.so``: the same library as
+    :func:`compile_library` makes, without compiling the source a second time."""
+    target = library_path(folder, name)
+    _run([compiler(), "-shared", "-o", str(target), str(obj), "-lm"])
+    return target
+
+
+def _run(command: list[str]) -> None:
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"{' '.join(command)}\n{result.stderr}")
-    return target

@@ -9,12 +9,13 @@ from pathlib import Path
 from . import armfile, build, contract, emit, footprint, kernels, model, outdir, urdf
 
 
-def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
+def generate(arm: armfile.Arm, real: str = "double", object_file: Path | None = None) -> dict[str, str]:
     """File name -> text of every generated file for ``arm``.
 
     The sources and manifest.json are the same on every machine. footprint.json is the host
     compiler's measure of them (stack and code size, with the library's own flags), so it is
-    kept out of them; the manifest lists it among the files a later run replaces.
+    kept out of them; the manifest lists it among the files a later run replaces. The measure
+    compiles the library's object; ``object_file``: where to keep it (codegen links it).
     """
     if real not in contract.NUMERICS:
         raise ValueError(f"real must be one of {sorted(contract.NUMERICS)}, got {real!r}")
@@ -24,7 +25,7 @@ def generate(arm: armfile.Arm, real: str = "double") -> dict[str, str]:
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in files.items():
             (Path(tmp) / name).write_text(text)
-        measured = footprint.report(Path(tmp), spec)
+        measured = footprint.report(Path(tmp), spec, object_file)
     files[footprint.REPORT] = json.dumps(measured, indent=2, sort_keys=True) + "\n"
     return files
 
@@ -67,9 +68,11 @@ def codegen(
     outdir.check(out, "library")  # a refused OUT is the one line said, before any warning
     for line in arm.warnings if warn else ():
         warn(line)
-    files = generate(arm, real)
-    with outdir.replacing(out, "library") as staging:
-        for name, text in files.items():
-            (staging / name).write_text(text)
-        build.compile_library(staging, arm.name)
+    with tempfile.TemporaryDirectory() as tmp:
+        obj = Path(tmp) / f"{arm.name}.o"
+        files = generate(arm, real, obj)  # one compile: the footprint's object is the library's
+        with outdir.replacing(out, "library") as staging:
+            for name, text in files.items():
+                (staging / name).write_text(text)
+            build.link_library(obj, staging, arm.name)
     return out

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -59,10 +60,14 @@ def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:
     return {f: depth(by_name[f]) for f in functions}
 
 
-def measure(compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "") -> dict:
+def measure(
+    compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "", keep: Path | None = None
+) -> dict:
     """Compile ``source`` to an object with ``compiler`` (command and flags): worst stack per
     function, section sizes, the undefined symbols (what it needs from outside) and any
-    writable data or bss symbol (mutable static state)."""
+    writable data or bss symbol (mutable static state). ``keep``: where to copy the object,
+    for a caller that links it (``-fcallgraph-info`` only writes the call graph beside it; the
+    code is the same as without it)."""
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "unit.o"
         command = [*compiler, "-c", str(Path(source).resolve()), "-o", str(obj), "-fcallgraph-info=su"]
@@ -72,6 +77,8 @@ def measure(compiler: list[str], source: Path, functions: list[str], binutils_pr
         stack = worst_stack((Path(tmp) / "unit.ci").read_text(), functions)
         sizes = _tool(f"{binutils_prefix}size", obj)
         symbols = [line.split() for line in _tool(f"{binutils_prefix}nm", obj).splitlines()]
+        if keep is not None:
+            shutil.copyfile(obj, keep)
     text, data, bss = (int(v) for v in sizes.splitlines()[1].split()[:3])
     worst = max(stack, key=stack.get)
     return {
@@ -98,14 +105,16 @@ def compiler_id(cc: str) -> str:
     return f"{Path(cc).name} {version} {machine}"
 
 
-def report(folder: Path, spec: dict) -> dict:
+def report(folder: Path, spec: dict, keep: Path | None = None) -> dict:
     """The footprint of the library in ``folder`` (its manifest ``spec``), measured with the
-    host compiler and the library's own flags: the content of :data:`REPORT`."""
+    host compiler and the library's own flags: the content of :data:`REPORT`. ``keep``: where
+    to copy the measured object, which :func:`hybridgen.build.link_library` turns into the
+    library (codegen compiles the source once)."""
     cc = build.compiler()
-    flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
+    flags = build.library_flags()
     name = spec["name"]
     functions = [f"{name}_{f['name']}" for f in spec["functions"]]
-    measured = measure([cc, *flags], Path(folder) / f"{name}.c", functions)
+    measured = measure([cc, *flags], Path(folder) / f"{name}.c", functions, keep=keep)
     return {"compiler": compiler_id(cc), "flags": " ".join(flags), **measured}
 
 

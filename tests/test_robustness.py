@@ -96,7 +96,7 @@ def test_interrupted_codegen_leaves_previous_output_intact(tmp_path, monkeypatch
     def interrupted(*_args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(build, "compile_library", interrupted)
+    monkeypatch.setattr(build, "link_library", interrupted)
     with pytest.raises(KeyboardInterrupt):
         codegen.codegen(arm, out)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
