@@ -10,6 +10,7 @@ boilerplate and unused parameters that fail ``-Wextra -Werror``.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -46,6 +47,7 @@ _BINARY = {
 }
 
 
+@functools.lru_cache(maxsize=None)
 def _libm(form: str, single: bool) -> str:
     """``sin({0})`` -> ``sinf({0})`` for float code."""
     return re.sub(r"\b([a-z0-9]+)\(", r"\1f(", form) if single else form
@@ -95,23 +97,32 @@ def _ports(function: ca.Function, count, name, sparsity) -> tuple[Port, ...]:
     return tuple(Port(name(i), sparsity(i).size1(), sparsity(i).size2()) for i in range(count))
 
 
-def _row_major(sparsity: ca.Sparsity, nz: int) -> int:
+def _row_major(sparsity: ca.Sparsity) -> list[int]:
+    """The row-major index of each structural nonzero (CasADi stores them column-major)."""
     rows, cols = sparsity.get_triplet()
-    return rows[nz] * sparsity.size2() + cols[nz]
+    return [r * sparsity.size2() + c for r, c in zip(rows, cols)]
 
 
-def _sin_cos_pairs(function: ca.Function) -> dict[int, int]:
+def _instructions(function: ca.Function) -> list[tuple[int, list[int], list[int]]]:
+    """(operation, inputs, outputs) of every instruction, read from CasADi once (each read is a
+    call through the Python binding, which is most of the printing time of a big kernel)."""
+    return [
+        (function.instruction_id(k), function.instruction_input(k), function.instruction_output(k))
+        for k in range(function.n_instructions())
+    ]
+
+
+def _sin_cos_pairs(instructions) -> dict[int, int]:
     """Instruction -> the instruction that wrote its argument, for every sin and cos whose
     argument (the same value, not just the same work variable, which CasADi reuses) has both."""
     writer, seen, argument = {}, {}, {}
-    for k in range(function.n_instructions()):
-        op = function.instruction_id(k)
+    for k, (op, args, res) in enumerate(instructions):
         if op in (ca.OP_SIN, ca.OP_COS):
-            value = writer.get(function.instruction_input(k)[0])
+            value = writer.get(args[0])
             argument[k] = value
             seen.setdefault(value, set()).add(op)
         if op != ca.OP_OUTPUT:
-            for r in function.instruction_output(k):
+            for r in res:
                 writer[r] = k
     return {k: v for k, v in argument.items() if v is not None and len(seen[v]) == 2}
 
@@ -127,13 +138,11 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     inputs = _ports(function, function.n_in(), function.name_in, function.sparsity_in)
     outputs = _ports(function, function.n_out(), function.name_out, function.sparsity_out)
     lines, work, reads = [], set(), set()
-    pairs, paired = _sin_cos_pairs(function), []
-    for k in range(function.n_instructions()):
-        op, args, res = (
-            function.instruction_id(k),
-            function.instruction_input(k),
-            function.instruction_output(k),
-        )
+    instructions = _instructions(function)
+    pairs, paired = _sin_cos_pairs(instructions), []
+    in_index = [_row_major(function.sparsity_in(i)) for i in range(function.n_in())]
+    out_index = [_row_major(function.sparsity_out(i)) for i in range(function.n_out())]
+    for k, (op, args, res) in enumerate(instructions):
         if k in pairs:
             value = pairs[k]
             if value not in paired:
@@ -143,12 +152,10 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
             work.add(res[0])
             continue
         if op == ca.OP_INPUT:
-            index = _row_major(function.sparsity_in(args[0]), args[1])
-            lines.append(f"w{res[0]} = {inputs[args[0]].name}[{index}];")
+            lines.append(f"w{res[0]} = {inputs[args[0]].name}[{in_index[args[0]][args[1]]}];")
             reads.add(args[0])
         elif op == ca.OP_OUTPUT:
-            index = _row_major(function.sparsity_out(res[0]), res[1])
-            lines.append(f"{outputs[res[0]].name}[{index}] = w{args[0]};")
+            lines.append(f"{outputs[res[0]].name}[{out_index[res[0]][res[1]]}] = w{args[0]};")
             continue
         elif op == ca.OP_CONST:
             lines.append(f"w{res[0]} = {literal(function.instruction_constant(k), single)};")
@@ -173,7 +180,7 @@ def print_kernel(function: ca.Function, c_name: str, doc: str, real: str, single
     for i, p in enumerate(outputs):
         # Structural zeros are not in the instruction list: set them (only them: each entry is
         # written once, which spares a microcontroller a store per entry).
-        written = {_row_major(function.sparsity_out(i), nz) for nz in range(function.sparsity_out(i).nnz())}
+        written = set(out_index[i])
         zeros = [e for e in range(p.size) if e not in written]
         if len(zeros) == p.size:
             body.append(f"for (int i = 0; i < {p.size}; ++i) {p.name}[i] = 0;")
