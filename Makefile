@@ -31,9 +31,10 @@ codegen: $(STAMP)
 	$(BIN)/hybridgen codegen $(ARM) --real $(REAL) $(if $(OUT),--out $(OUT)) $(if $(BASE),--base $(BASE)) \
 	  $(if $(TIP),--tip $(TIP)) $(if $(TASK),--task $(TASK)) $(if $(NAME),--name $(NAME))
 
-## test: the whole test suite
+## test: the whole test suite, on TEST_WORKERS pytest-xdist workers (default: one per core; budget in docs/verification.md)
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope
 
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)

@@ -1,7 +1,17 @@
-"""Shared fixtures: bundled arms compiled from their committed generated/ sources."""
+"""Shared fixtures: bundled arms compiled from their committed generated/ sources, and codegen
+outputs built once per run.
+
+`make test` runs the suite on pytest-xdist workers (docs/verification.md: the time budget). A
+session fixture runs once per worker, so what several workers need is built once per run in
+:func:`shared_root`, under a file lock, in a folder named by the hash of its inputs: the first
+worker to ask builds it, the others wait and read it. Tests only read these folders.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
 import os
 import shutil
 from pathlib import Path
@@ -9,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from hybridgen import armfile, build, load
+from hybridgen.codegen import codegen
 from hybridgen.verify import sample_q  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,16 +44,61 @@ def require(*tools, install: str):
         pytest.skip(message)
 
 
+def shared_root(tmp_path_factory) -> Path:
+    """A folder of this run that every xdist worker sees: the run's base temporary folder (each
+    worker's own is inside it), or the base itself without xdist. Never one of an earlier run."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared"
+    root.mkdir(exist_ok=True)
+    return root
+
+
+def shared_build(tmp_path_factory, kind: str, inputs: bytes, make) -> Path:
+    """``make(folder)`` run once per run for these ``inputs`` (every byte the result depends
+    on), by whichever worker asks first; the others block on the lock until it is done."""
+    root = shared_root(tmp_path_factory)
+    folder = root / f"{kind}-{hashlib.sha256(inputs).hexdigest()[:16]}"
+    done = folder.with_name(folder.name + ".done")
+    with open(folder.with_name(folder.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not done.exists():
+            with contextlib.suppress(FileNotFoundError):
+                shutil.rmtree(folder)  # a worker that failed half-way
+            make(folder)
+            done.touch()
+    return folder
+
+
+def shared_codegen(tmp_path_factory, arm_path: Path, real: str = "double") -> Path:
+    """``codegen(arm_path, real)``, built once per run and shared by every worker: the folder."""
+    inputs = b"\0".join([Path(arm_path).name.encode(), Path(arm_path).read_bytes(), real.encode()])
+    return shared_build(
+        tmp_path_factory,
+        f"codegen-{Path(arm_path).stem}-{real}",
+        inputs,
+        lambda folder: codegen(arm_path, folder, real),
+    )
+
+
 @pytest.fixture(scope="session")
 def compiled(tmp_path_factory):
-    """name -> (Arm, Library) of a bundled arm, built from generated/<name>/ as committed."""
+    """name -> (Arm, Library) of a bundled arm, built from generated/<name>/ as committed (once
+    per run, shared by the workers)."""
     cache = {}
+
+    def make(name: str, folder: Path):
+        folder.mkdir()
+        build.compile_library(copy_sources(ROOT / "generated" / name, folder), name)
 
     def get(name: str):
         if name not in cache:
-            folder = ROOT / "generated" / name
-            out = copy_sources(folder, tmp_path_factory.mktemp(name))
-            build.compile_library(out, name)
+            sources = ROOT / "generated" / name
+            inputs = b"\0".join(
+                f.read_bytes() for f in sorted(sources.iterdir()) if f.suffix in (".c", ".h", ".json")
+            )
+            out = shared_build(
+                tmp_path_factory, f"compiled-{name}", inputs, lambda folder: make(name, folder)
+            )
             cache[name] = (armfile.load(ROOT / "arms" / f"{name}.yaml"), load(out))
         return cache[name]
 

@@ -12,10 +12,9 @@ import subprocess
 import pytest
 
 import conftest
-from conftest import BUNDLED, ROOT
+from conftest import BUNDLED, ROOT, shared_codegen
 from hybridgen import armfile, firmware, footprint
 from hybridgen import build as build_flags
-from hybridgen.codegen import codegen
 
 STACK_LIMIT = 4096  # bytes, for the 7-joint arm
 
@@ -26,12 +25,15 @@ def require(*tools):
 
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory):
-    out = tmp_path_factory.mktemp("firmware")
-    return {
-        (name, real): codegen(ROOT / "arms" / f"{name}.yaml", out / f"{name}-{real}", real)
-        for name in BUNDLED
-        for real in ("double", "float")
-    }
+    """[(name, real)] -> codegen's folder of a bundled arm, built when a test first asks for it
+    (once per run, shared with the other workers: tests/conftest.py), read here."""
+
+    class Folders:
+        def __getitem__(self, key):
+            name, real = key
+            return shared_codegen(tmp_path_factory, ROOT / "arms" / f"{name}.yaml", real)
+
+    return Folders()
 
 
 @pytest.mark.parametrize("real", ["double", "float"])

@@ -11,17 +11,17 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, ROOT
+from conftest import BUNDLED, ROOT, shared_codegen
 from hybridgen import armfile, load, verify
-from hybridgen.codegen import codegen
 
 RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
 
 
 @pytest.fixture(scope="module")
 def float_libs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("float")
-    return {name: codegen(ROOT / "arms" / f"{name}.yaml", out / name, "float") for name in BUNDLED}
+    """name -> codegen's float folder of a bundled arm (built once per run, read here)."""
+    arms = ROOT / "arms"
+    return {name: shared_codegen(tmp_path_factory, arms / f"{name}.yaml", "float") for name in BUNDLED}
 
 
 @pytest.mark.parametrize("name", BUNDLED)

@@ -11,9 +11,8 @@ of max|T|. A wrong quadrant or reduction gives errors of order 1.
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, shared_codegen
 from hybridgen import armfile, load, reference
-from hybridgen.codegen import codegen
 
 HALF_PI = np.pi / 2
 ANGLES = [
@@ -52,8 +51,8 @@ def arm():
 
 
 @pytest.mark.parametrize("real, rtol", [("double", 1e-10), ("float", 1000 * float(np.finfo(np.float32).eps))])
-def test_fk_at_large_and_boundary_angles(arm, tmp_path, real, rtol):
-    lib = load(codegen(ROOT / "arms" / "planar_3r.yaml", tmp_path / real, real))
+def test_fk_at_large_and_boundary_angles(arm, tmp_path_factory, real, rtol):
+    lib = load(shared_codegen(tmp_path_factory, ROOT / "arms" / "planar_3r.yaml", real))
     dtype = np.float64 if real == "double" else np.float32
     for q in configurations():
         q = q.astype(dtype).astype(float)  # the reference sees the angles the library sees
