@@ -61,7 +61,11 @@ def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:
 
 
 def measure(
-    compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "", keep: Path | None = None
+    compiler: list[str],
+    source: Path,
+    functions: list[str],
+    binutils_prefix: str = "",
+    keep: Path | None = None,
 ) -> dict:
     """Compile ``source`` to an object with ``compiler`` (command and flags): worst stack per
     function, section sizes, the undefined symbols (what it needs from outside) and any
