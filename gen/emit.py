@@ -265,6 +265,7 @@ def _api(nq: int, nt: int) -> list[dict]:
             ],
         },
         *_contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt, ns),
+        *_sampled_api(q, qs, s, kp, kv, formulation, count, status, arr, ints, nq, nt),
     ]
 
 
@@ -301,6 +302,109 @@ def _contact_api(
             "0; margin as in poles() (< 0: locally stable in contact).",
             "errors": _REQUEST,
             "args": [q, s, kp, kv, kf, ke, formulation, re, im, n_structural, margin],
+        },
+    ]
+
+
+def _sampled_api(q, qs, s, kp, kv, formulation, count, status, arr, ints, nq: int, nt: int) -> list[dict]:
+    """The sampled-data loop in contact (header: "Sampled"). Analysis functions: their frames
+    exceed the real-time stack budget (the header says by how much they may)."""
+    nz = 3 * nq + 2 * nt
+
+    def scalar(name, doc):
+        return {"name": name, "kind": "scalar", "dir": "in", "doc": doc, "shape": []}
+
+    def optional(a):
+        return {**a, "optional": True}
+
+    kf = arr("kf", "in", "force gain per task row (dimensionless)", nt)
+    ke = arr("Ke", "in", "environment stiffness, task rows, world frame (N/m, N m/rad)", nt, nt)
+    inputs = [
+        kf,
+        ke,
+        formulation,
+        scalar("period", "control period T (s), > 0"),
+        {
+            "name": "delay",
+            "kind": "int",
+            "dir": "in",
+            "shape": [],
+            "doc": "computation delay in periods, 0 or 1 (1: tau from the samples at kT is applied over "
+            "[(k+1)T, (k+2)T))",
+        },
+        optional(
+            arr(
+                "kd",
+                "in",
+                "force-direction damping per task row, >= 0 (N s/m, N m s/rad; 0 = off, as the paper)",
+                nt,
+            )
+        ),
+        optional(arr("ki", "in", "force-error integral gain per task row, >= 0 (1/s; 0 = off)", nt)),
+        optional(scalar("tau_f", "force filter time constant (s), >= 0 (0 = off): a = exp(-T / tau_f)")),
+        optional(
+            arr(
+                "f_des",
+                "in",
+                "desired wrench (N, N m), S f_des = 0: enters only through the held J^T f_des "
+                "(0 = neglected)",
+                nt,
+            )
+        ),
+    ]
+    re = arr("re", "out", "real parts of the poles (dimensionless, z-plane)", nz)
+    im = arr("im", "out", "imaginary parts of the poles (z-plane)", nz)
+    n_poles = ints("n_poles", "number of the loop's poles, the first entries of re and im")
+    n_structural = ints(
+        "n_structural", "number of structural poles after them (uncontrolled subspace, delay, unseen states)"
+    )
+    radius = arr("radius", "out", "largest |z| of the loop's poles (< 1: locally stable)")
+    errors = [*_REQUEST, "ERR_BAD_CONFIG"]
+    return [
+        {
+            "name": "poles_sampled",
+            "analysis": True,
+            "doc": "Poles of the sampled-data closed loop in contact at the equilibrium q: the plant "
+            "(arm and spring f = f_des + Ke (x - x_eq), as closed_loop_contact) under zero-order hold of tau "
+            "over each period, the controller (hybrid_step's law with the optional kd, integral and filter) "
+            "sampled at kT, gravity and J^T f_des computed at the sample and held, delay 0 or 1 period. The "
+            "uncontrolled subspace (null space of [T; Ke J; diag(kd) F J]) is removed before discretizing: "
+            "the n_poles poles of the rest first, then the n_structural structural poles (see "
+            '"Sampled"). radius = max |z| of the first n_poles; ln(radius) / period is the rate (1/s).',
+            "errors": errors,
+            "args": [
+                q,
+                s,
+                kp,
+                kv,
+                *inputs,
+                re,
+                im,
+                n_poles,
+                n_structural,
+                radius,
+            ],
+        },
+        {
+            "name": "poles_sampled_batch",
+            "analysis": True,
+            "doc": "poles_sampled() for n configurations q (n x NQ) with the same S, gains and period; "
+            "status[i] per configuration, return value the first non-zero status.",
+            "errors": errors,
+            "args": [
+                count,
+                qs,
+                s,
+                kp,
+                kv,
+                *inputs,
+                arr("re", "out", re["doc"] + ", one row per configuration", "n", nz),
+                arr("im", "out", im["doc"] + ", one row per configuration", "n", nz),
+                ints("n_poles", n_poles["doc"] + ", per configuration", "n"),
+                ints("n_structural", n_structural["doc"] + ", per configuration", "n"),
+                arr("radius", "out", radius["doc"] + ", per configuration", "n"),
+                status,
+            ],
         },
     ]
 
@@ -360,6 +464,8 @@ RUNTIME_FILES = (
     "closed_loop.c",
     "api.c",
     "contact.c",
+    "expm.c",
+    "sampled.c",
 )
 _LOCAL_INCLUDE = re.compile(r'^#include "[^"]+"\n', re.M)
 

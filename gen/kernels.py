@@ -38,6 +38,7 @@ def _specs(m: SymbolicModel, task_indices):
         ),
         _closed_loop(m, task_indices),
         _contact_stiffness(m, task_indices),
+        _held_stiffness(m),
     ]
 
 
@@ -107,6 +108,23 @@ def _contact_stiffness(m: SymbolicModel, task_indices):
         [q_eq, S, kf, Ke],
         ["Kc"],
         [J.T @ W @ Ke @ slope],
+    )
+
+
+def _held_stiffness(m: SymbolicModel):
+    """G = d(g(q) + J(q)^T f_des)/dq: the stiffness of the torques that the sampled controller
+    computes at the sample and holds, gravity compensation and the desired wrench's J^T f_des,
+    while the plant feels g(q(t)) and, from the spring, J(q(t))^T f(t) continuously. In the
+    continuous loop the two cancel; sampled, they leave G (q(t) - q(kT)) over each period."""
+    nt = m.jacobian.size1()
+    f_des = ca.SX.sym("f_des", nt)
+    return (
+        "held_stiffness",
+        "stiffness of the held gravity and desired-wrench torques: G = d(g + J^T f_des)/dq",
+        ["q", "f_des"],
+        [m.q, f_des],
+        ["G"],
+        [ca.jacobian(m.gravity + m.jacobian.T @ f_des, m.q)],
     )
 
 

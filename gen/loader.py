@@ -63,15 +63,26 @@ class Library:
         symbol = getattr(self._dll, f"{self.name}_{spec['name']}")
         symbol.restype = ctypes.c_int
         symbol.argtypes = [_ctype(a, self.dtype) for a in spec["args"]]
-        inputs = [a for a in spec["args"] if a["dir"] == "in" and a["kind"] != "size"]
+        inputs = [
+            a for a in spec["args"] if a["dir"] == "in" and a["kind"] != "size" and not a.get("optional")
+        ]
+        # Optional inputs are keyword arguments, zero (off) when not given.
+        optional = {a["name"]: a for a in spec["args"] if a.get("optional")}
         outputs = [a for a in spec["args"] if a["dir"] == "out"]
         batched = any(a["kind"] == "size" for a in spec["args"])
 
-        def call(*values):
+        def call(*values, **keywords):
             if len(values) != len(inputs):
                 names = ", ".join(a["name"] for a in inputs)
                 raise TypeError(f"{spec['name']}({names}) takes {len(inputs)} arguments, got {len(values)}")
+            unknown = sorted(set(keywords) - set(optional))
+            if unknown:
+                raise TypeError(
+                    f"{spec['name']}() has no keyword argument {unknown[0]!r}; it takes {sorted(optional)}"
+                )
             given = dict(zip((a["name"] for a in inputs), values))
+            for name, a in optional.items():
+                given[name] = keywords.get(name, np.zeros(a["shape"]) if a["shape"] else 0.0)
             n = next((len(given[a["name"]]) for a in inputs if "n" in a["shape"]), None)
             results, args = [], []
             for a in spec["args"]:
@@ -83,7 +94,12 @@ class Library:
                     results.append(np.zeros(shape or [1], dtype=dtype))
                     args.append(results[-1])
                 elif a["kind"] == "int":
-                    args.append(self._formulation(given[a["name"]]))
+                    value = given[a["name"]]
+                    args.append(
+                        self._formulation(value) if a["name"] == "formulation" else _integer(value, a["name"])
+                    )
+                elif a["kind"] == "scalar":
+                    args.append(_scalar(given[a["name"]], a["name"]))
                 else:
                     args.append(_array(given[a["name"]], a["name"], shape, self.dtype))
             status = symbol(*args)
@@ -100,6 +116,7 @@ class Library:
                 "",
                 "Arguments:",
                 *(f"  {a['name']}: {a['doc']}" for a in inputs),
+                *(f"  {a['name']} (keyword, default 0): {a['doc']}" for a in optional.values()),
                 "Returns:",
                 *(f"  {a['name']}: {a['doc']}" for a in outputs),
             ]
@@ -121,7 +138,22 @@ class Library:
 def _ctype(arg: dict, dtype):
     if arg["kind"] == "size" or (arg["kind"] == "int" and arg["dir"] == "in"):
         return ctypes.c_int
+    if arg["kind"] == "scalar":
+        return ctypes.c_float if dtype == np.float32 else ctypes.c_double
     return np.ctypeslib.ndpointer(np.intc if arg["kind"] == "int" else dtype, flags="C_CONTIGUOUS")
+
+
+def _scalar(value, name: str) -> float:
+    array = np.asarray(value, dtype=float)
+    if array.shape != ():
+        raise ValueError(f"{name} must be a number, got shape {array.shape}")
+    return float(array)
+
+
+def _integer(value, name: str) -> int:
+    if isinstance(value, bool) or int(value) != value:
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return int(value)
 
 
 def _array(value, name: str, shape: list, dtype) -> np.ndarray:

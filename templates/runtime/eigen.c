@@ -51,7 +51,7 @@ static ALWAYS_INLINE void balance(real *a, int n)
 static ALWAYS_INLINE void hessenberg(real *a, int n)
 {
   for (int k = 0; k < n - 2; ++k) {
-    real v[NS], scale = 0, norm = 0;
+    real v[NZ], scale = 0, norm = 0;
     for (int i = k + 1; i < n; ++i) scale += hg_fabs(a[i * n + k]);
     if (scale == 0) continue;
     for (int i = k + 1; i < n; ++i) {
@@ -209,7 +209,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
   return HG_OK;
 }
 
-/* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
+/* All eigenvalues of the general n x n matrix a (overwritten), n <= NZ. */
 static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
 {
   balance(a, n);
@@ -222,7 +222,8 @@ static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
   return status;
 }
 
-/* eigenvalues for any order n <= NS: the poles' reduced system, the symmetric part of T. */
+/* eigenvalues for any order n <= NZ: the poles' reduced system, the symmetric part of T, the
+   sampled-data loop. */
 static NOINLINE int eigenvalues_of_order(real *a, int n, real *re, real *im)
 {
   return eigenvalues(a, n, re, im);

@@ -22,16 +22,23 @@
 #define MAXDIM (NQ > NT ? NQ : NT)
 #define MINDIM (NQ < NT ? NQ : NT)
 #define NS (2 * NQ) /* state dimension of the closed loop */
+/* The sampled-data loop (sampled.c): the largest order of its discrete state, plant [q; qd],
+   force filter, force-error integral and the torque held one period (NZ), and of the matrices
+   whose exponential it takes, the plant with its zero-order-hold input (NE). */
+#define NZ (3 * NQ + 2 * NT)
+#define NE (3 * NQ)
 
 static const real EPS = HG_EPS; /* unit roundoff of real */
 
 #if HG_SINGLE
 #define hg_sqrt sqrtf
+#define hg_exp expf
 #define hg_fabs fabsf
 #define hg_hypot hypotf
 #define hg_atan2 atan2f
 #else
 #define hg_sqrt sqrt
+#define hg_exp exp
 #define hg_fabs fabs
 #define hg_hypot hypot
 #define hg_atan2 atan2
