@@ -109,10 +109,17 @@ def missing_tools() -> list[str]:
 def cross_compile(folder: Path, name: str, real: str) -> dict:
     """Footprint of the library built for the target of ``real``; ``allowed`` says whether its
     undefined symbols are libm only (float functions only, for float) and it has no static state."""
-    manifest_functions = [f"{name}_{f['name']}" for f in read_manifest(folder)["functions"]]
+    spec = read_manifest(folder)
+    manifest_functions = [f"{name}_{f['name']}" for f in spec["functions"]]
     target = TARGETS[real]
     compiler = ["arm-none-eabi-gcc", *build.STRICT_FLAGS, *build.CODEGEN_FLAGS, *target.flags]
-    result = footprint.measure(compiler, Path(folder) / f"{name}.c", manifest_functions, "arm-none-eabi-")
+    result = footprint.measure(
+        compiler,
+        Path(folder) / f"{name}.c",
+        manifest_functions,
+        "arm-none-eabi-",
+        analysis=footprint.analysis_functions(spec),
+    )
     libm = {f + "f" for f in LIBM} if real == "float" else LIBM
     result["foreign"] = [s for s in result["undefined"] if s not in libm]
     result["allowed"] = not result["foreign"] and not result["mutable"]

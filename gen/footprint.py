@@ -59,10 +59,14 @@ def worst_stack(callgraph: str, functions: list[str]) -> dict[str, int]:
     return {f: depth(by_name[f]) for f in functions}
 
 
-def measure(compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "") -> dict:
+def measure(
+    compiler: list[str], source: Path, functions: list[str], binutils_prefix: str = "", analysis=()
+) -> dict:
     """Compile ``source`` to an object with ``compiler`` (command and flags): worst stack per
     function, section sizes, the undefined symbols (what it needs from outside) and any
-    writable data or bss symbol (mutable static state)."""
+    writable data or bss symbol (mutable static state). The worst stack is over the functions
+    not in ``analysis`` (those the manifest marks as analysis code, kept out of the real-time
+    path: the sampled-data poles); theirs is reported apart, as ``analysis_stack_bytes``."""
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "unit.o"
         command = [*compiler, "-c", str(Path(source).resolve()), "-o", str(obj), "-fcallgraph-info=su"]
@@ -73,11 +77,13 @@ def measure(compiler: list[str], source: Path, functions: list[str], binutils_pr
         sizes = _tool(f"{binutils_prefix}size", obj)
         symbols = [line.split() for line in _tool(f"{binutils_prefix}nm", obj).splitlines()]
     text, data, bss = (int(v) for v in sizes.splitlines()[1].split()[:3])
-    worst = max(stack, key=stack.get)
+    real_time = {f: b for f, b in stack.items() if f not in analysis}
+    worst = max(real_time, key=real_time.get)
     return {
         "stack_bytes": stack,
         "worst_stack_bytes": stack[worst],
         "worst_stack_function": worst,
+        "analysis_stack_bytes": max((stack[f] for f in analysis), default=0),
         "code_bytes": text,
         "data_bytes": data,
         "bss_bytes": bss,
@@ -105,8 +111,13 @@ def report(folder: Path, spec: dict) -> dict:
     flags = [*build.STRICT_FLAGS, *build.CODEGEN_FLAGS]
     name = spec["name"]
     functions = [f"{name}_{f['name']}" for f in spec["functions"]]
-    measured = measure([cc, *flags], Path(folder) / f"{name}.c", functions)
+    measured = measure([cc, *flags], Path(folder) / f"{name}.c", functions, analysis=analysis_functions(spec))
     return {"compiler": compiler_id(cc), "flags": " ".join(flags), **measured}
+
+
+def analysis_functions(spec: dict) -> list[str]:
+    """The C names of the functions a manifest marks as analysis code (not real-time)."""
+    return [f"{spec['name']}_{f['name']}" for f in spec["functions"] if f.get("analysis")]
 
 
 def read_report(folder: str | Path) -> dict:

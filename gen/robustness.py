@@ -454,6 +454,10 @@ def _size(shape, n: int) -> int:
     return int(np.prod([n if d == "n" else d for d in shape])) if shape else 1
 
 
+# A valid value of each scalar input that is not the formulation (C literals).
+_SCALARS = {"period": "(real)1e-3", "delay": "1", "tau_f": "(real)2e-3"}
+
+
 def _functions(spec: dict, nb: int) -> list[dict]:
     """The manifest's functions with what the templates need per argument."""
     out = []
@@ -461,6 +465,8 @@ def _functions(spec: dict, nb: int) -> list[dict]:
         args, offset = [], 0
         for index, a in enumerate(f["args"]):
             a = dict(a, index=index, size=_size(a["shape"], nb))
+            if a["dir"] == "in" and a["kind"] in ("scalar", "int") and a["name"] != "formulation":
+                a["literal"] = _SCALARS[a["name"]]  # the sampled loop's period, delay, filter time
             if a["dir"] == "in" and a["kind"] == "array":
                 a["source"] = a["name"]
                 a["row"] = _size([d for d in a["shape"] if d != "n"], nb)

@@ -126,6 +126,8 @@ def random_case(arm, rng, dtype=np.float64) -> dict:
     }
     case["xe"] = r(ref.pose_error(arm, q, case["T_des"]))
     case["Ke"] = r(random_stiffness(arm.nt, rng))
+    case["kd"] = r(rng.uniform(0, 50, arm.nt))  # the sampled loop's remedies
+    case["ki"] = r(rng.uniform(0, 10, arm.nt))
     return case
 
 

@@ -47,6 +47,36 @@
  * -J(q)^T S f_des = 0 for every q. The stiffness becomes Kp T + J^T (I + (I - S) diag(kf)) Ke J;
  * the damping stays Kv T, so a force-controlled direction has no damping of its own.
  *
+ * Sampled (poles_sampled, poles_sampled_batch; analysis functions, not for the real-time path:
+ * their frames are larger, see footprint.json): the loop as a controller running every T
+ * seconds runs it. F = I - S. Per tick k the controller samples q, qd and f = f_des + Ke J dq
+ * (first order), filters the force, fh_k = a fh_(k-1) + (1 - a) f_k with a = exp(-T / tau_f)
+ * (tau_f = 0: fh_k = f_k), computes tau_k = kp.theta_es + kv.thetad_es + g(q_k) + J^T F w_k,
+ * w_k = f_des + kf.(f_des - fh_k) + z_k - kd.(F J qd_k), then z_(k+1) = z_k + T ki.(F (f_des -
+ * fh_k)) (z_0 = 0), and holds tau_k over [kT, (k+1)T) (delay 0) or [(k+1)T, (k+2)T) (delay 1:
+ * the held torque is a state; a fractional delay dT would split the period into a part under
+ * the old torque and one under the new, two exponentials instead of one). The plant, the arm
+ * and the spring acting continuously, is linearized at q_eq: M dq'' = dtau - (G + J^T Ke J) dq,
+ * G = d(g + J^T f_des)/dq, and discretized exactly under zero-order hold, expm([[A, B], [0, 0]]
+ * T) by scaling and squaring with a Pade approximant of degree 13 after a balancing by
+ * powers of 2. Gravity and J^T f_des are computed at the sample and held: their stiffness G
+ * acts against the held copy over each period, which on a real arm moves the uncontrolled
+ * poles off z = 1 (reported, not hidden). Rate limit and saturation are nonlinear and not in
+ * this linear analysis.
+ *   Structure: dq = V_c a + V_n b, [V_c V_n] the right singular vectors of Z = [T; Ke J;
+ * diag(kd) F J] (each block scaled to max 1) split at RANK_RTOL; no feedback acts on V_n, the
+ * uncontrolled subspace, which is removed before discretizing: the loop's n_poles poles are
+ * those of the reduced plant (a) with the controller's states (the filter reduced to what the
+ * loop reads, the integral to the range of F diag(ki) F where F z lives, the held torque's r
+ * directions V_c^T M^-1 sees), and radius is their largest |z|: stable iff radius < 1, and
+ * ln(radius) / T is a rate comparable with poles_contact's margin. The n_structural others
+ * follow: the uncontrolled subspace's 2 (NQ - r) (exactly 1 when G V_n = 0, else 1 and the
+ * eigenvalues of cos(sqrt(V_n^T M^-1 G V_n) T), the coupling of held gravity along V_n into the
+ * rest neglected), with delay 1 the NQ - r held-torque directions V_c^T M^-1 does not see
+ * (exactly 0), the unread filter states (exactly a), the integral states no error reaches
+ * (exactly 1, never excited). As T -> 0 with delay 0 the loop's poles tend to exp(s T), s the
+ * poles of poles_contact.
+ *
  * Selection matrix S: any symmetric idempotent AN_HOLLERBACH_2R_NT x AN_HOLLERBACH_2R_NT matrix (a 0/1 diagonal,
  * 1 = position-controlled row, or R^T diag(s) R for a rotated compliance frame), checked to
  * AN_HOLLERBACH_2R_SELECTION_TOL.
@@ -67,8 +97,10 @@
  *
  * Footprint: codegen measures the worst-case stack of every function, the code size and the
  * symbols needed from outside with the host compiler, into footprint.json beside this file
- * (not part of the sources: it depends on the compiler). `make firmware-check` measures
- * Cortex-M images, and the instructions per call.
+ * (not part of the sources: it depends on the compiler); its worst_stack_bytes is over the
+ * real-time functions, and analysis_stack_bytes the sampled-data poles' (tens of KB: their
+ * matrices of order up to NZ live on the stack). `make firmware-check` measures Cortex-M
+ * images, and the instructions per call.
  *
  * Build: compile an_hollerbach_2r.c optimized; CMakeLists.txt and an_hollerbach_2r.mk in this folder do, with
  * "-O2 -funroll-loops -fno-tree-loop-distribute-patterns" (overridable: AN_HOLLERBACH_2R_OPTIMIZATION and AN_HOLLERBACH_2R_OPTFLAGS).
@@ -114,6 +146,7 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_NQ 2
 #define AN_HOLLERBACH_2R_NT 2
 #define AN_HOLLERBACH_2R_NS 4 /* closed-loop state dimension, 2 NQ */
+#define AN_HOLLERBACH_2R_NZ 10 /* largest sampled-data state dimension, 3 NQ + 2 NT */
 #define AN_HOLLERBACH_2R_ORIGINAL 0
 #define AN_HOLLERBACH_2R_MIN_NORM 1
 #define AN_HOLLERBACH_2R_DAMPED 2
@@ -163,6 +196,7 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define AN_HOLLERBACH_2R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+#define AN_HOLLERBACH_2R_ERR_BAD_CONFIG (-7) /* a configuration value out of range: a period <= 0, a delay not 0 or 1, a negative gain or filter time */
 /* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
 #define AN_HOLLERBACH_2R_STATUS_NAME(status) \
   ((status) == AN_HOLLERBACH_2R_OK ? "OK" : \
@@ -172,7 +206,8 @@ typedef double an_hollerbach_2r_real;
   ((status) == AN_HOLLERBACH_2R_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
   ((status) == AN_HOLLERBACH_2R_ERR_SINGULAR ? "ERR_SINGULAR" : \
   ((status) == AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
-  "unknown")))))))
+  ((status) == AN_HOLLERBACH_2R_ERR_BAD_CONFIG ? "ERR_BAD_CONFIG" : \
+  "unknown"))))))))
 
 /**
  * \brief World -> tool homogeneous transform (m).
@@ -509,6 +544,103 @@ int an_hollerbach_2r_poles_contact(const an_hollerbach_2r_real q[2], const an_ho
                                    const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2],
                                    int formulation, an_hollerbach_2r_real re[4], an_hollerbach_2r_real im[4],
                                    int *n_structural, an_hollerbach_2r_real *margin);
+
+/**
+ * \brief Poles of the sampled-data closed loop in contact at the equilibrium q: the plant (arm and
+ *        spring f = f_des + Ke (x - x_eq), as closed_loop_contact) under zero-order hold of tau
+ *        over each period, the controller (hybrid_step's law with the optional kd, integral and
+ *        filter) sampled at kT, gravity and J^T f_des computed at the sample and held, delay 0 or 1
+ *        period. The uncontrolled subspace (null space of [T; Ke J; diag(kd) F J]) is removed
+ *        before discretizing: the n_poles poles of the rest first, then the n_structural structural
+ *        poles (see "Sampled"). radius = max |z| of the first n_poles; ln(radius) / period is the
+ *        rate (1/s).
+ *
+ * \param[in]  q             joint positions (rad or m) [2]
+ * \param[in]  S             selection matrix, symmetric idempotent (1 = position-controlled task
+ *                           row) [2][2]
+ * \param[in]  kp            position gain per joint (N m/rad or N/m) [2]
+ * \param[in]  kv            velocity gain per joint (N m s/rad or N s/m) [2]
+ * \param[in]  kf            force gain per task row (dimensionless) [2]
+ * \param[in]  Ke            environment stiffness, task rows, world frame (N/m, N m/rad) [2][2]
+ * \param[in]  formulation   ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[in]  period        control period T (s), > 0
+ * \param[in]  delay         computation delay in periods, 0 or 1 (1: tau from the samples at kT is
+ *                           applied over [(k+1)T, (k+2)T))
+ * \param[in]  kd            force-direction damping per task row, >= 0 (N s/m, N m s/rad; 0 = off,
+ *                           as the paper) [2]
+ * \param[in]  ki            force-error integral gain per task row, >= 0 (1/s; 0 = off) [2]
+ * \param[in]  tau_f         force filter time constant (s), >= 0 (0 = off): a = exp(-T / tau_f)
+ * \param[in]  f_des         desired wrench (N, N m), S f_des = 0: enters only through the held J^T
+ *                           f_des (0 = neglected) [2]
+ * \param[out] re            real parts of the poles (dimensionless, z-plane) [10]
+ * \param[out] im            imaginary parts of the poles (z-plane) [10]
+ * \param[out] n_poles       number of the loop's poles, the first entries of re and im
+ * \param[out] n_structural  number of structural poles after them (uncontrolled subspace, delay,
+ *                           unseen states)
+ * \param[out] radius        largest |z| of the loop's poles (< 1: locally stable)
+ * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
+ *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_CONFIG
+ */
+int an_hollerbach_2r_poles_sampled(const an_hollerbach_2r_real q[2], const an_hollerbach_2r_real S[2*2],
+                                   const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                   const an_hollerbach_2r_real kf[2], const an_hollerbach_2r_real Ke[2*2],
+                                   int formulation, an_hollerbach_2r_real period, int delay,
+                                   const an_hollerbach_2r_real kd[2], const an_hollerbach_2r_real ki[2],
+                                   an_hollerbach_2r_real tau_f, const an_hollerbach_2r_real f_des[2],
+                                   an_hollerbach_2r_real re[10], an_hollerbach_2r_real im[10], int *n_poles,
+                                   int *n_structural, an_hollerbach_2r_real *radius);
+
+/**
+ * \brief poles_sampled() for n configurations q (n x NQ) with the same S, gains and period;
+ *        status[i] per configuration, return value the first non-zero status.
+ *
+ * \param[in]  n             number of configurations (rows of q)
+ * \param[in]  q             joint positions, one configuration per row (rad or m) [n][2]
+ * \param[in]  S             selection matrix, symmetric idempotent (1 = position-controlled task
+ *                           row) [2][2]
+ * \param[in]  kp            position gain per joint (N m/rad or N/m) [2]
+ * \param[in]  kv            velocity gain per joint (N m s/rad or N s/m) [2]
+ * \param[in]  kf            force gain per task row (dimensionless) [2]
+ * \param[in]  Ke            environment stiffness, task rows, world frame (N/m, N m/rad) [2][2]
+ * \param[in]  formulation   ORIGINAL, MIN_NORM or DAMPED (see "Formulations")
+ * \param[in]  period        control period T (s), > 0
+ * \param[in]  delay         computation delay in periods, 0 or 1 (1: tau from the samples at kT is
+ *                           applied over [(k+1)T, (k+2)T))
+ * \param[in]  kd            force-direction damping per task row, >= 0 (N s/m, N m s/rad; 0 = off,
+ *                           as the paper) [2]
+ * \param[in]  ki            force-error integral gain per task row, >= 0 (1/s; 0 = off) [2]
+ * \param[in]  tau_f         force filter time constant (s), >= 0 (0 = off): a = exp(-T / tau_f)
+ * \param[in]  f_des         desired wrench (N, N m), S f_des = 0: enters only through the held J^T
+ *                           f_des (0 = neglected) [2]
+ * \param[out] re            real parts of the poles (dimensionless, z-plane), one row per
+ *                           configuration [n][10]
+ * \param[out] im            imaginary parts of the poles (z-plane), one row per configuration
+ *                           [n][10]
+ * \param[out] n_poles       number of the loop's poles, the first entries of re and im, per
+ *                           configuration [n]
+ * \param[out] n_structural  number of structural poles after them (uncontrolled subspace, delay,
+ *                           unseen states), per configuration [n]
+ * \param[out] radius        largest |z| of the loop's poles (< 1: locally stable), per
+ *                           configuration [n]
+ * \param[out] status        status of each configuration [n]
+ * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
+ *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_CONFIG
+ */
+int an_hollerbach_2r_poles_sampled_batch(int n, const an_hollerbach_2r_real q[],
+                                         const an_hollerbach_2r_real S[2*2],
+                                         const an_hollerbach_2r_real kp[2], const an_hollerbach_2r_real kv[2],
+                                         const an_hollerbach_2r_real kf[2],
+                                         const an_hollerbach_2r_real Ke[2*2], int formulation,
+                                         an_hollerbach_2r_real period, int delay,
+                                         const an_hollerbach_2r_real kd[2], const an_hollerbach_2r_real ki[2],
+                                         an_hollerbach_2r_real tau_f, const an_hollerbach_2r_real f_des[2],
+                                         an_hollerbach_2r_real re[], an_hollerbach_2r_real im[],
+                                         int n_poles[], int n_structural[], an_hollerbach_2r_real radius[],
+                                         int status[]);
 
 #ifdef __cplusplus
 }

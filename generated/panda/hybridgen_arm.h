@@ -34,6 +34,7 @@ typedef panda_real hg_real;
 #define HG_ERR_BAD_SELECTION PANDA_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PANDA_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PANDA_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PANDA_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PANDA_STATUS_NAME
 #define hg_fk panda_fk
 #define hg_jacobian panda_jacobian
@@ -55,5 +56,7 @@ typedef panda_real hg_real;
 #define hg_null_space panda_null_space
 #define hg_closed_loop_contact panda_closed_loop_contact
 #define hg_poles_contact panda_poles_contact
+#define hg_poles_sampled panda_poles_sampled
+#define hg_poles_sampled_batch panda_poles_sampled_batch
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -34,6 +34,7 @@ typedef planar_3r_real real;
 #define HG_ERR_BAD_SELECTION PLANAR_3R_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PLANAR_3R_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PLANAR_3R_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PLANAR_3R_ERR_BAD_CONFIG
 #define HG_ORIGINAL PLANAR_3R_ORIGINAL
 #define HG_MIN_NORM PLANAR_3R_MIN_NORM
 #define HG_DAMPED PLANAR_3R_DAMPED
@@ -82,16 +83,23 @@ typedef planar_3r_real real;
 #define MAXDIM (NQ > NT ? NQ : NT)
 #define MINDIM (NQ < NT ? NQ : NT)
 #define NS (2 * NQ) /* state dimension of the closed loop */
+/* The sampled-data loop (sampled.c): the largest order of its discrete state, plant [q; qd],
+   force filter, force-error integral and the torque held one period (NZ), and of the matrices
+   whose exponential it takes, the plant with its zero-order-hold input (NE). */
+#define NZ (3 * NQ + 2 * NT)
+#define NE (3 * NQ)
 
 static const real EPS = HG_EPS; /* unit roundoff of real */
 
 #if HG_SINGLE
 #define hg_sqrt sqrtf
+#define hg_exp expf
 #define hg_fabs fabsf
 #define hg_hypot hypotf
 #define hg_atan2 atan2f
 #else
 #define hg_sqrt sqrt
+#define hg_exp exp
 #define hg_fabs fabs
 #define hg_hypot hypot
 #define hg_atan2 atan2
@@ -1322,6 +1330,218 @@ static NOINLINE void planar_3r_k_contact_stiffness(const real *q, const real *S,
   Kc[8] = w13;
 }
 
+/* stiffness of the held gravity and desired-wrench torques: G = d(g + J^T f_des)/dq (201 instructions) */
+static NOINLINE void planar_3r_k_held_stiffness(const real *q, const real *f_des, real *G)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25, w26, s0, c0, s3, c3, s20, c20;
+  w0 = q[1];
+  sin_cos(w0, &s0, &c0);
+  w1 = c0;
+  w2 = 2.2072499999999997;
+  w3 = q[2];
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
+  w5 = w2*w4;
+  w6 = -5.886;
+  w6 = w5+w6;
+  w7 = 17.657999999999998;
+  w6 = w6+w7;
+  w7 = w1*w6;
+  w0 = s0;
+  w3 = s3;
+  w8 = w2*w3;
+  w9 = w0*w8;
+  w7 = w7-w9;
+  w10 = -9.81;
+  w7 = w7+w10;
+  w10 = 41.692499999999995;
+  w7 = w7+w10;
+  w10 = q[0];
+  sin_cos(w10, &s20, &c20);
+  w11 = s20;
+  w7 = w7*w11;
+  w12 = w1*w8;
+  w13 = w0*w6;
+  w13 = w12+w13;
+  w10 = c20;
+  w13 = w13*w10;
+  w7 = w7+w13;
+  w13 = f_des[1];
+  w14 = 0.3;
+  w15 = w1*w11;
+  w16 = w0*w10;
+  w15 = w15+w16;
+  w16 = w4*w15;
+  w17 = w1*w10;
+  w18 = w0*w11;
+  w17 = w17-w18;
+  w18 = w3*w17;
+  w16 = w16+w18;
+  w16 = w14*w16;
+  w18 = 0.4;
+  w19 = w18*w15;
+  w20 = 0.5;
+  w21 = w20*w11;
+  w21 = w19+w21;
+  w21 = w16+w21;
+  w21 = w13*w21;
+  w22 = f_des[0];
+  w23 = w4*w17;
+  w24 = w3*w15;
+  w23 = w23-w24;
+  w23 = w14*w23;
+  w24 = w18*w17;
+  w20 = w20*w10;
+  w20 = w24+w20;
+  w20 = w23+w20;
+  w20 = w22*w20;
+  w21 = w21+w20;
+  w7 = w7+w21;
+  w7 = -w7;
+  G[0] = w7;
+  w7 = w6*w11;
+  w21 = w8*w10;
+  w7 = w7+w21;
+  w7 = w1*w7;
+  w21 = w6*w10;
+  w20 = w8*w11;
+  w21 = w21-w20;
+  w21 = w0*w21;
+  w7 = w7+w21;
+  w19 = w16+w19;
+  w19 = w13*w19;
+  w24 = w23+w24;
+  w24 = w22*w24;
+  w19 = w19+w24;
+  w7 = w7+w19;
+  w7 = -w7;
+  G[3] = w7;
+  w7 = w2*w15;
+  w7 = w4*w7;
+  w19 = w2*w17;
+  w19 = w3*w19;
+  w7 = w7+w19;
+  w16 = w13*w16;
+  w23 = w22*w23;
+  w16 = w16+w23;
+  w7 = w7+w16;
+  w7 = -w7;
+  G[6] = w7;
+  w7 = w6*w0;
+  w16 = w8*w1;
+  w7 = w7+w16;
+  w7 = w10*w7;
+  w16 = w6*w1;
+  w23 = w8*w0;
+  w16 = w16-w23;
+  w16 = w11*w16;
+  w7 = w7+w16;
+  w16 = w10*w0;
+  w23 = w11*w1;
+  w19 = w16+w23;
+  w24 = w4*w19;
+  w21 = w10*w1;
+  w20 = w11*w0;
+  w21 = w21-w20;
+  w20 = w3*w21;
+  w24 = w24+w20;
+  w24 = w14*w24;
+  w20 = w18*w19;
+  w20 = w24+w20;
+  w20 = w13*w20;
+  w25 = w4*w21;
+  w26 = w3*w19;
+  w25 = w25-w26;
+  w25 = w14*w25;
+  w18 = w18*w21;
+  w18 = w25+w18;
+  w18 = w22*w18;
+  w20 = w20+w18;
+  w7 = w7+w20;
+  w7 = -w7;
+  G[1] = w7;
+  w7 = w10*w6;
+  w18 = w11*w8;
+  w7 = w7-w18;
+  w7 = w7*w0;
+  w8 = w10*w8;
+  w6 = w11*w6;
+  w6 = w8+w6;
+  w6 = w6*w1;
+  w7 = w7+w6;
+  w7 = w7+w20;
+  w7 = -w7;
+  G[4] = w7;
+  w7 = w2*w19;
+  w7 = w4*w7;
+  w20 = w2*w21;
+  w6 = w3*w20;
+  w7 = w7+w6;
+  w24 = w13*w24;
+  w25 = w22*w25;
+  w24 = w24+w25;
+  w7 = w7+w24;
+  w7 = -w7;
+  G[7] = w7;
+  w7 = w0*w5;
+  w12 = w12+w7;
+  w12 = w10*w12;
+  w7 = w1*w5;
+  w7 = w7-w9;
+  w7 = w11*w7;
+  w12 = w12+w7;
+  w7 = w17*w3;
+  w9 = w15*w4;
+  w7 = w7+w9;
+  w7 = w14*w7;
+  w7 = w13*w7;
+  w17 = w17*w4;
+  w15 = w15*w3;
+  w17 = w17-w15;
+  w17 = w14*w17;
+  w17 = w22*w17;
+  w7 = w7+w17;
+  w12 = w12+w7;
+  w12 = -w12;
+  G[2] = w12;
+  w11 = w11*w5;
+  w8 = w8+w11;
+  w1 = w1*w8;
+  w10 = w10*w5;
+  w10 = w10-w18;
+  w0 = w0*w10;
+  w1 = w1+w0;
+  w0 = w21*w3;
+  w10 = w19*w4;
+  w10 = w0+w10;
+  w10 = w14*w10;
+  w10 = w13*w10;
+  w21 = w21*w4;
+  w19 = w19*w3;
+  w21 = w21-w19;
+  w21 = w14*w21;
+  w22 = w22*w21;
+  w10 = w10+w22;
+  w1 = w1+w10;
+  w1 = -w1;
+  G[5] = w1;
+  w20 = w20*w3;
+  w23 = w23+w16;
+  w2 = w2*w23;
+  w2 = w2*w4;
+  w20 = w20+w2;
+  w23 = w23*w4;
+  w0 = w0+w23;
+  w14 = w14*w0;
+  w13 = w13*w14;
+  w13 = w13+w22;
+  w20 = w20+w13;
+  w20 = -w20;
+  G[8] = w20;
+}
+
 /*
  * linalg.c -- finiteness tests and small dense products (row-major).
  */
@@ -2018,7 +2238,7 @@ static ALWAYS_INLINE void balance(real *a, int n)
 static ALWAYS_INLINE void hessenberg(real *a, int n)
 {
   for (int k = 0; k < n - 2; ++k) {
-    real v[NS], scale = 0, norm = 0;
+    real v[NZ], scale = 0, norm = 0;
     for (int i = k + 1; i < n; ++i) scale += hg_fabs(a[i * n + k]);
     if (scale == 0) continue;
     for (int i = k + 1; i < n; ++i) {
@@ -2176,7 +2396,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
   return HG_OK;
 }
 
-/* All eigenvalues of the general n x n matrix a (overwritten), n <= 2 NQ. */
+/* All eigenvalues of the general n x n matrix a (overwritten), n <= NZ. */
 static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
 {
   balance(a, n);
@@ -2189,7 +2409,8 @@ static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
   return status;
 }
 
-/* eigenvalues for any order n <= NS: the poles' reduced system, the symmetric part of T. */
+/* eigenvalues for any order n <= NZ: the poles' reduced system, the symmetric part of T, the
+   sampled-data loop. */
 static NOINLINE int eigenvalues_of_order(real *a, int n, real *re, real *im)
 {
   return eigenvalues(a, n, re, im);
@@ -2838,5 +3059,649 @@ int HG_API(poles_contact)(const real q[NQ], const real S[NT * NT], const real kp
     *margin = 0;
   }
   return status;
+}
+
+/*
+ * expm.c -- the matrix exponential by scaling and squaring with a diagonal Pade approximant
+ * (Higham 2005, "The scaling and squaring method for the matrix exponential revisited"),
+ * after a balancing by powers of 2. Analysis code (the sampled-data poles), not real-time.
+ */
+
+/* The matrices expm works on are at most NE x NE (NE in runtime.h). */
+enum { EXPM_MAX_SCALINGS = 64 };
+
+/*
+ * Pade coefficients b_0..b_m of the degree-m approximant r_m(x) = p(x) / p(-x) of e^x, and
+ * theta_m, the largest |A|_1 for which r_m(A) has relative backward error <= the unit
+ * roundoff (Higham 2005, Table 2.3 for double; the single-precision value is MATLAB's): m = 13
+ * for double, m = 7 for float, where 7 is the highest degree worth its cost.
+ */
+#if HG_SINGLE
+#define PADE_DEGREE 7
+static const real PADE[PADE_DEGREE + 1] = { 17297280, 8648640, 1995840, 277200, 25200, 1512, 56, 1 };
+static const real PADE_THETA = (real)3.925724783138660;
+#else
+#define PADE_DEGREE 13
+static const real PADE[PADE_DEGREE + 1] = { 64764752532480000.0,
+                                            32382376266240000.0,
+                                            7771770303897600.0,
+                                            1187353796428800.0,
+                                            129060195264000.0,
+                                            10559470521600.0,
+                                            670442572800.0,
+                                            33522128640.0,
+                                            1323241920.0,
+                                            40840800.0,
+                                            960960.0,
+                                            16380.0,
+                                            182.0,
+                                            1.0 };
+static const real PADE_THETA = (real)5.371920351148152;
+#endif
+
+/* C = A B, all n x n (C distinct from A and B). */
+static void square_product(const real *A, const real *B, real *C, int n)
+{
+  matmul(A, B, C, n, n, n);
+}
+
+/*
+ * Balancing by powers of 2 (exact), as eigen.c's balance, keeping the scales: A becomes
+ * D^-1 A D, d = diag(D). expm(A) = D expm(D^-1 A D) D^-1, and the balanced matrix has a
+ * smaller norm when the rows and columns differ in scale -- the plant's [[0, I], [-K, 0]] with
+ * K ~ 1e9 1/s^2 has |A T|_1 ~ 1e5 at T = 0.01 s, balanced ~ 300, so 9 squarings fewer.
+ */
+static void expm_balance(real *a, int n, real *d)
+{
+  for (int i = 0; i < n; ++i) d[i] = 1;
+  for (int pass = 0, done = 0; pass < HG_BALANCE_MAX_PASSES && !done; ++pass) {
+    done = 1;
+    for (int i = 0; i < n; ++i) {
+      real row = 0, col = 0;
+      for (int j = 0; j < n; ++j)
+        if (j != i) {
+          col += hg_fabs(a[j * n + i]);
+          row += hg_fabs(a[i * n + j]);
+        }
+      if (col == 0 || row == 0) continue;
+      real f = 1, sum = col + row, g = row / 2;
+      for (int k = 0; k < HG_BALANCE_MAX_SCALINGS && col < g; ++k) {
+        f *= 2;
+        col *= 4;
+      }
+      g = row * 2;
+      for (int k = 0; k < HG_BALANCE_MAX_SCALINGS && col > g; ++k) {
+        f /= 2;
+        col /= 4;
+      }
+      if ((col + row) / f < (real)0.95 * sum) {
+        done = 0;
+        d[i] *= f;
+        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
+        for (int j = 0; j < n; ++j) a[j * n + i] *= f;
+      }
+    }
+  }
+}
+
+/* X = A^-1 B (n x n, B overwritten by X) by Gaussian elimination with partial pivoting on A
+   (overwritten); ERR_SINGULAR on a zero pivot (cannot happen for the Pade denominator within
+   theta_m, whose condition number is small: Higham 2005, section 2). */
+static int solve_in_place(real *A, real *B, int n)
+{
+  for (int k = 0; k < n; ++k) {
+    int p = k;
+    for (int i = k + 1; i < n; ++i)
+      if (hg_fabs(A[i * n + k]) > hg_fabs(A[p * n + k])) p = i;
+    if (A[p * n + k] == 0) return HG_ERR_SINGULAR;
+    if (p != k)
+      for (int j = 0; j < n; ++j) {
+        real t = A[k * n + j];
+        A[k * n + j] = A[p * n + j];
+        A[p * n + j] = t;
+        t = B[k * n + j];
+        B[k * n + j] = B[p * n + j];
+        B[p * n + j] = t;
+      }
+    for (int i = k + 1; i < n; ++i) {
+      const real l = A[i * n + k] / A[k * n + k];
+      if (l == 0) continue;
+      for (int j = k; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
+      for (int j = 0; j < n; ++j) B[i * n + j] -= l * B[k * n + j];
+    }
+  }
+  for (int k = n - 1; k >= 0; --k)
+    for (int j = 0; j < n; ++j) {
+      real sum = B[k * n + j];
+      for (int i = k + 1; i < n; ++i) sum -= A[k * n + i] * B[i * n + j];
+      B[k * n + j] = sum / A[k * n + k];
+    }
+  return HG_OK;
+}
+
+/*
+ * E = expm(A) (n x n, n <= NE; A is not changed). Balance, scale by 2^-s so that
+ * |A|_1 <= theta_m, r_m(A) = (V - U)^-1 (V + U) with U the odd and V the even part of the
+ * numerator (powers A^2, A^4, A^6 shared, Higham's evaluation), square s times, undo the
+ * balancing. ERR_NONFINITE if the result overflowed.
+ */
+static NOINLINE int expm(const real *A, int n, real *E)
+{
+  real X[NE * NE], A2[NE * NE], A4[NE * NE], A6[NE * NE], Up[NE * NE], Vp[NE * NE], d[NE];
+  const int nn = n * n;
+  zero(X, NE * NE); /* all of it: the compiler cannot see that n <= NE */
+  for (int i = 0; i < nn; ++i) X[i] = A[i];
+  expm_balance(X, n, d);
+  real norm = 0;
+  for (int j = 0; j < n; ++j) {
+    real column = 0;
+    for (int i = 0; i < n; ++i) column += hg_fabs(X[i * n + j]);
+    if (column > norm) norm = column;
+  }
+  if (!(norm == norm) || norm > (real)1e30) return HG_ERR_NONFINITE;
+  int s = 0;
+  real scale = 1;
+  while (norm * scale > PADE_THETA && s < EXPM_MAX_SCALINGS) {
+    scale /= 2;
+    ++s;
+  }
+  if (norm * scale > PADE_THETA) return HG_ERR_NONFINITE;
+  for (int i = 0; i < nn; ++i) X[i] *= scale;
+  square_product(X, X, A2, n);
+  square_product(A2, A2, A4, n);
+  square_product(A4, A2, A6, n);
+  const real *b = PADE;
+#if PADE_DEGREE == 13
+  /* U = X [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I],
+     V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I. */
+  for (int i = 0; i < nn; ++i) E[i] = b[13] * A6[i] + b[11] * A4[i] + b[9] * A2[i];
+  square_product(A6, E, Up, n);
+  for (int i = 0; i < nn; ++i) E[i] = b[12] * A6[i] + b[10] * A4[i] + b[8] * A2[i];
+  square_product(A6, E, Vp, n);
+  for (int i = 0; i < nn; ++i) {
+    Up[i] += b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
+    Vp[i] += b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
+  }
+#else
+  /* U = X (b7 A6 + b5 A4 + b3 A2 + b1 I), V = b6 A6 + b4 A4 + b2 A2 + b0 I. */
+  for (int i = 0; i < nn; ++i) {
+    Up[i] = b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
+    Vp[i] = b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
+  }
+#endif
+  for (int i = 0; i < n; ++i) {
+    Up[i * n + i] += b[1];
+    Vp[i * n + i] += b[0];
+  }
+  square_product(X, Up, A2, n); /* U, into A2 (free) */
+  for (int i = 0; i < nn; ++i) {
+    E[i] = Vp[i] + A2[i]; /* V + U: the right-hand sides */
+    A4[i] = Vp[i] - A2[i]; /* V - U: the denominator */
+  }
+  int status = solve_in_place(A4, E, n);
+  if (status != HG_OK) return status;
+  for (int k = 0; k < s; ++k) {
+    square_product(E, E, A2, n);
+    for (int i = 0; i < nn; ++i) E[i] = A2[i];
+  }
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) E[i * n + j] *= d[i] / d[j];
+  return all_finite(E, nn) ? HG_OK : HG_ERR_NONFINITE;
+}
+
+/*
+ * sampled.c -- the sampled-data closed loop in contact, exactly: the plant (arm + spring)
+ * discretized under zero-order hold, the controller sampled at period T, its force filter and
+ * force-error integral as discrete states, a computation delay of 0 or 1 period. Analysis code:
+ * its frames are larger than the real-time functions' (see the header), and it allocates
+ * nothing.
+ *
+ * Coordinates: dq = V_c a + V_n b, with V = [V_c V_n] the right singular vectors of
+ * Z = [T / max|T|; Ke J / max|Ke J|; diag(kd) F J / max|diag(kd) F J|] split at the rank
+ * cutoff (r kept): V_n spans the uncontrolled subspace, where no feedback acts (Z V_n = 0).
+ * The row space of Z, and so these subspaces, do not depend on the block scales (they only keep
+ * a stiff spring from pushing T's directions under the cutoff); the poles do not depend on which
+ * orthonormal bases of them the SVD returns.
+ */
+
+/* The reduced problem, in the coordinates above (row strides as declared). */
+typedef struct {
+  int r, nu; /* controlled and uncontrolled dimensions, r + nu = NQ */
+  real V[NQ * NQ]; /* columns 0..r-1: V_c, r..NQ-1: V_n (the basis, reordered) */
+  real MinvV[NQ * NQ]; /* M^-1 V, same column order */
+  real Pk[NQ * NQ]; /* r x r: V_c^T M^-1 (G + J^T Ke J) V_c, the plant's stiffness */
+  real Ca[NQ * NQ]; /* r x r: V_c^T M^-1 (G - diag(kp) T) V_c, the controller on a */
+  real Cv[NQ * NQ]; /* r x r: -V_c^T M^-1 (diag(kv) T + J^T F diag(kd) F J) V_c, on da/dt */
+  real Cf[NQ * NT]; /* r x NT: -V_c^T M^-1 J^T F diag(kf), on the (filtered) force deviation */
+  real JtF[NQ * NT]; /* NQ x NT: J^T F */
+  real Fa[NT * NQ]; /* NT x r: Ke J V_c, the force deviation of a */
+  real Gu[NQ * NQ]; /* nu x nu: V_n^T M^-1 G V_n, the held stiffness along the uncontrolled subspace */
+} sampled_plant;
+
+/* The controller's discrete states, reduced to what the loop excites and reads. */
+typedef struct {
+  int pf, pz; /* filter and integral orders (0 when off) */
+  int filter, integral; /* on/off */
+  real a; /* filter pole e^(-T / tau_f) */
+  real Wf[NT * NT]; /* NT x pf: basis of the filter state the loop reads */
+  real Uz[NT * NT]; /* NT x pz: basis of the range of F diag(ki) F, where F z lives */
+  real KiF[NT * NT]; /* NT x NT: diag(ki) F */
+} sampled_controller;
+
+/* The r kept right singular vectors of A (m x n, m <= 2 NT + NQ) then the others, as columns
+   of V (n x n, n <= NQ or NT); returns r or a negative status. */
+static NOINLINE int split_basis(const real *A, int m, int n, real *V)
+{
+  real U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int order[MAXDIM], r = 0, other = n;
+  int status = jacobi_svd(A, m, n, U, W, norm2);
+  if (status != HG_OK) return status;
+  for (int k = 0; k < n; ++k) {
+    if (kept(norm2, n, k))
+      order[r++] = k;
+    else
+      order[--other] = k;
+  }
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < n; ++c) V[i * n + c] = W[i * n + order[c]];
+  return r;
+}
+
+/* out (rows x cols, row stride cols) = X^T Y for X (NQ x rows, stride xs), Y (NQ x cols, stride ys). */
+static void transpose_product(const real *X, int xs, int rows, const real *Y, int ys, int cols, real *out)
+{
+  for (int a = 0; a < rows; ++a)
+    for (int c = 0; c < cols; ++c) {
+      real sum = 0;
+      for (int i = 0; i < NQ; ++i) sum += X[i * xs + a] * Y[i * ys + c];
+      out[a * cols + c] = sum;
+    }
+}
+
+/* out (r x r, stride NQ) = (M^-1 V_c)^T X V_c, or on V_n (offset r) for the uncontrolled block. */
+static void reduce(const sampled_plant *p, const real *X, int offset, int n, real *out)
+{
+  real XV[NQ * NQ], R[NQ * NQ];
+  for (int i = 0; i < NQ; ++i)
+    for (int c = 0; c < n; ++c) {
+      real sum = 0;
+      for (int j = 0; j < NQ; ++j) sum += X[i * NQ + j] * p->V[j * NQ + offset + c];
+      XV[i * NQ + c] = sum;
+    }
+  transpose_product(p->MinvV + offset, NQ, n, XV, NQ, n, R);
+  for (int a = 0; a < n; ++a)
+    for (int c = 0; c < n; ++c) out[a * NQ + c] = R[a * n + c];
+}
+
+/* The plant and controller matrices in the reduced coordinates (request checked). */
+static NOINLINE int sampled_reduction(const real *q, const selection *sel, int formulation, const real *kp,
+                                      const real *kv, const real *kf, const real *Ke, const real *kd,
+                                      const real *f_des, sampled_plant *p)
+{
+  real L[NQ * NQ], Tm[NQ * NQ], J[NT * NQ], G[NQ * NQ], X[NQ * NQ], F[NT * NT], FJ[NT * NQ];
+  real Z[(NQ + 2 * NT) * NQ], zeros[NT];
+  int status = inertia_factor(q, L);
+  if (status == HG_OK) status = selected_map(q, sel, formulation, Tm);
+  if (status != HG_OK) return status;
+  HG_KERNEL(jacobian)(q, J);
+  HG_KERNEL(held_stiffness)(q, f_des, G);
+  for (int i = 0; i < NT; ++i)
+    for (int j = 0; j < NT; ++j) F[i * NT + j] = (real)(i == j) - sel->S[i * NT + j];
+  matmul(F, J, FJ, NT, NT, NQ);
+  /* Z = [T; Ke J; diag(kd) F J], each block scaled to 1 */
+  real *const KeJ = Z + NQ * NQ, *const DJ = Z + (NQ + NT) * NQ;
+  matmul(Ke, J, KeJ, NT, NT, NQ);
+  for (int i = 0; i < NT; ++i)
+    for (int j = 0; j < NQ; ++j) DJ[i * NQ + j] = kd[i] * FJ[i * NQ + j];
+  for (int i = 0; i < NT * NQ; ++i) p->Fa[i] = KeJ[i]; /* Ke J, reduced below */
+  for (int i = 0; i < NQ * NQ; ++i) Z[i] = Tm[i];
+  const real st = max_abs_or_one(Z, NQ * NQ), sk = max_abs_or_one(KeJ, NT * NQ),
+             sd = max_abs_or_one(DJ, NT * NQ);
+  for (int i = 0; i < NQ * NQ; ++i) Z[i] /= st;
+  for (int i = 0; i < NT * NQ; ++i) {
+    KeJ[i] /= sk;
+    DJ[i] /= sd;
+  }
+  const int r = split_basis(Z, NQ + 2 * NT, NQ, p->V);
+  if (r < 0) return r;
+  p->r = r;
+  p->nu = NQ - r;
+  for (int c = 0; c < NQ; ++c) {
+    real x[NQ];
+    for (int i = 0; i < NQ; ++i) x[i] = p->V[i * NQ + c];
+    cholesky_solve(L, x, x);
+    for (int i = 0; i < NQ; ++i) p->MinvV[i * NQ + c] = x[i];
+  }
+  for (int i = 0; i < NT; ++i) /* J^T F, and diag(kd) F J again (Z's copy is scaled) */
+    for (int j = 0; j < NQ; ++j) {
+      p->JtF[j * NT + i] = 0;
+      for (int k = 0; k < NT; ++k) p->JtF[j * NT + i] += J[k * NQ + j] * F[k * NT + i];
+    }
+  /* the plant: G + J^T Ke J, from the spring alone (contact_stiffness with kf = 0 is -J^T Ke J) */
+  zero(zeros, NT);
+  HG_KERNEL(contact_stiffness)(q, sel->S, zeros, Ke, X);
+  for (int i = 0; i < NQ * NQ; ++i) X[i] = G[i] - X[i];
+  reduce(p, X, 0, r, p->Pk);
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) X[i * NQ + j] = G[i * NQ + j] - kp[i] * Tm[i * NQ + j];
+  reduce(p, X, 0, r, p->Ca);
+  for (int i = 0; i < NQ; ++i)
+    for (int j = 0; j < NQ; ++j) {
+      real damping = kv[i] * Tm[i * NQ + j];
+      for (int k = 0; k < NT; ++k) damping += FJ[k * NQ + i] * kd[k] * FJ[k * NQ + j];
+      X[i * NQ + j] = -damping;
+    }
+  reduce(p, X, 0, r, p->Cv);
+  reduce(p, G, r, p->nu, p->Gu);
+  /* Cf = -(M^-1 V_c)^T J^T F diag(kf); Fa = Ke J V_c */
+  real R[NQ * NT];
+  transpose_product(p->MinvV, NQ, r, p->JtF, NT, NT, R);
+  for (int a = 0; a < r; ++a)
+    for (int i = 0; i < NT; ++i) p->Cf[a * NT + i] = -R[a * NT + i] * kf[i];
+  for (int i = 0; i < NT; ++i) {
+    real row[NQ];
+    for (int c = 0; c < r; ++c) {
+      row[c] = 0;
+      for (int j = 0; j < NQ; ++j) row[c] += p->Fa[i * NQ + j] * p->V[j * NQ + c];
+    }
+    for (int c = 0; c < r; ++c) p->Fa[i * NQ + c] = row[c];
+  }
+  return HG_OK;
+}
+
+/*
+ * The controller's states, reduced: the integral's F z lives in the range of F diag(ki) F
+ * (z_0 = 0), basis Uz (pz); the filter state is read through R = [F diag(kf); Uz^T diag(ki) F],
+ * and its part outside R's row space (basis Wf, pf) decays as a^k unseen: exact poles at a.
+ */
+static NOINLINE int sampled_states(const selection *sel, const real *kf, const real *ki, real T, real tau_f,
+                                   sampled_controller *c)
+{
+  real F[NT * NT], A[2 * NT * NT], B[NT * NT];
+  for (int i = 0; i < NT; ++i)
+    for (int j = 0; j < NT; ++j) F[i * NT + j] = (real)(i == j) - sel->S[i * NT + j];
+  c->filter = tau_f > 0;
+  c->a = c->filter ? hg_exp(-T / tau_f) : 0;
+  c->integral = 0;
+  for (int i = 0; i < NT; ++i)
+    if (ki[i] != 0) c->integral = 1;
+  for (int i = 0; i < NT; ++i)
+    for (int j = 0; j < NT; ++j) c->KiF[i * NT + j] = ki[i] * F[i * NT + j];
+  c->pz = 0;
+  if (c->integral) {
+    matmul(F, c->KiF, A, NT, NT, NT); /* F diag(ki) F: symmetric, its row space is its range */
+    c->pz = split_basis(A, NT, NT, c->Uz);
+    if (c->pz < 0) return c->pz;
+    for (int i = 0; i < NT; ++i) /* keep the pz columns packed with stride pz */
+      for (int k = 0; k < c->pz; ++k) B[i * NT + k] = c->Uz[i * NT + k];
+    for (int i = 0; i < NT; ++i)
+      for (int k = 0; k < c->pz; ++k) c->Uz[i * c->pz + k] = B[i * NT + k];
+  }
+  c->pf = 0;
+  if (c->filter) {
+    for (int i = 0; i < NT; ++i)
+      for (int j = 0; j < NT; ++j) A[i * NT + j] = F[i * NT + j] * kf[j];
+    for (int k = 0; k < c->pz; ++k)
+      for (int j = 0; j < NT; ++j) {
+        real sum = 0;
+        for (int i = 0; i < NT; ++i) sum += c->Uz[i * c->pz + k] * c->KiF[i * NT + j];
+        A[(NT + k) * NT + j] = sum;
+      }
+    c->pf = split_basis(A, NT + c->pz, NT, B);
+    if (c->pf < 0) return c->pf;
+    for (int i = 0; i < NT; ++i)
+      for (int k = 0; k < c->pf; ++k) c->Wf[i * c->pf + k] = B[i * NT + k];
+  }
+  return HG_OK;
+}
+
+/*
+ * The zero-order-hold discretization of the reduced plant x = [a; da/dt], d2a/dt2 = -K a + v
+ * (v = V_c^T M^-1 tau): [[Phi, Gamma], [0, I]] = expm([[0, I, 0], [-K, 0, I], [0, 0, 0]] T)
+ * (K r x r, stride NQ). Phi (2r x 2r) and Gamma (2r x r) into E's rows, stride 3r.
+ */
+static NOINLINE int zero_order_hold(const real *K, int r, real T, real *E)
+{
+  real A[NE * NE];
+  const int n = 3 * r;
+  zero(A, n * n);
+  for (int i = 0; i < r; ++i) {
+    A[i * n + r + i] = T;
+    A[(r + i) * n + 2 * r + i] = T;
+    for (int j = 0; j < r; ++j) A[(r + i) * n + j] = -K[i * NQ + j] * T;
+  }
+  return expm(A, n, E);
+}
+
+/* Largest modulus of n poles. */
+static real spectral_radius(const real *re, const real *im, int n)
+{
+  real radius = 0;
+  for (int k = 0; k < n; ++k) {
+    const real m = hg_hypot(re[k], im[k]);
+    if (m > radius) radius = m;
+  }
+  return radius;
+}
+
+/*
+ * The discrete closed loop, state X = [a; da/dt (2r); phi (pf); zeta (pz); v_{k-1} (r if d = 1)].
+ * Per tick: fh_k = Wf phi_k' with phi_k' = a phi_{k-1} + (1 - a) Wf^T Ke J dq_k (filter on) or
+ * fh_k = Ke J dq_k (off); v_k = Ca a + Cv da/dt + Cf fh_k + V_c^T M^-1 J^T Uz zeta_k;
+ * zeta_{k+1} = zeta_k - T Uz^T diag(ki) F fh_k; x_{k+1} = Phi x_k + Gamma v_{k-d}. Its matrix
+ * into Acl (n x n); returns n or a negative status.
+ */
+static NOINLINE int sampled_matrix(const sampled_plant *p, const sampled_controller *c, real T, int delay,
+                                   real *Acl)
+{
+  real E[NE * NE], Gf[NT * NZ], Gv[NQ * NZ], Cz[NQ * NT];
+  const int r = p->r, pf = c->pf, pz = c->pz;
+  const int iphi = 2 * r, iz = iphi + pf, iv = iz + pz, n = iv + (delay ? r : 0), ne = 3 * r;
+  int status = zero_order_hold(p->Pk, r, T, E);
+  if (status != HG_OK) return status;
+  /* Gf (NT x n): fh_k = Gf X */
+  zero(Gf, NT * n);
+  for (int i = 0; i < NT; ++i) {
+    for (int j = 0; j < r; ++j) {
+      real value = p->Fa[i * NQ + j];
+      if (c->filter) { /* (1 - a) Wf Wf^T Fa */
+        value = 0;
+        for (int k = 0; k < pf; ++k) {
+          real proj = 0;
+          for (int l = 0; l < NT; ++l) proj += c->Wf[l * pf + k] * p->Fa[l * NQ + j];
+          value += c->Wf[i * pf + k] * proj;
+        }
+        value *= 1 - c->a;
+      }
+      Gf[i * n + j] = value;
+    }
+    for (int k = 0; k < pf; ++k) Gf[i * n + iphi + k] = c->a * c->Wf[i * pf + k];
+  }
+  /* Cz = (M^-1 V_c)^T J^T Uz (r x pz) */
+  for (int a = 0; a < r; ++a)
+    for (int k = 0; k < pz; ++k) {
+      real sum = 0;
+      for (int i = 0; i < NQ; ++i)
+        for (int l = 0; l < NT; ++l) sum += p->MinvV[i * NQ + a] * p->JtF[i * NT + l] * c->Uz[l * pz + k];
+      Cz[a * NT + k] = sum;
+    }
+  /* Gv (r x n): v_k = Gv X */
+  for (int a = 0; a < r; ++a) {
+    for (int j = 0; j < n; ++j) {
+      real sum = 0;
+      for (int i = 0; i < NT; ++i) sum += p->Cf[a * NT + i] * Gf[i * n + j];
+      Gv[a * n + j] = sum;
+    }
+    for (int j = 0; j < r; ++j) {
+      Gv[a * n + j] += p->Ca[a * NQ + j];
+      Gv[a * n + r + j] += p->Cv[a * NQ + j];
+    }
+    for (int k = 0; k < pz; ++k) Gv[a * n + iz + k] += Cz[a * NT + k];
+  }
+  zero(Acl, n * n);
+  for (int i = 0; i < 2 * r; ++i) { /* x_{k+1} = Phi x + Gamma v */
+    for (int j = 0; j < 2 * r; ++j) Acl[i * n + j] = E[i * ne + j];
+    for (int a = 0; a < r; ++a) {
+      const real gamma = E[i * ne + 2 * r + a];
+      if (delay)
+        Acl[i * n + iv + a] += gamma;
+      else
+        for (int j = 0; j < n; ++j) Acl[i * n + j] += gamma * Gv[a * n + j];
+    }
+  }
+  for (int k = 0; k < pf; ++k) /* phi_{k+1} = Wf^T fh_k */
+    for (int j = 0; j < n; ++j) {
+      real sum = 0;
+      for (int i = 0; i < NT; ++i) sum += c->Wf[i * pf + k] * Gf[i * n + j];
+      Acl[(iphi + k) * n + j] = sum;
+    }
+  for (int k = 0; k < pz; ++k) { /* zeta_{k+1} = zeta_k - T Uz^T diag(ki) F fh_k */
+    for (int j = 0; j < n; ++j) {
+      real sum = 0;
+      for (int i = 0; i < NT; ++i) {
+        real row = 0;
+        for (int l = 0; l < NT; ++l) row += c->Uz[l * pz + k] * c->KiF[l * NT + i];
+        sum += row * Gf[i * n + j];
+      }
+      Acl[(iz + k) * n + j] = -T * sum;
+    }
+    Acl[(iz + k) * n + iz + k] += 1;
+  }
+  if (delay)
+    for (int a = 0; a < r; ++a)
+      for (int j = 0; j < n; ++j) Acl[(iv + a) * n + j] = Gv[a * n + j];
+  return n;
+}
+
+/*
+ * The uncontrolled subspace's poles (2 nu of them into re, im): b'' = -Gu b(t) + Gu b(kT), the
+ * plant's gravity and J^T f_des felt continuously against the controller's held copy.
+ * [b; b']_{k+1} = (Phi_u + Gamma_u [Gu 0]) [b; b']_k: poles exactly 1 when Gu = 0 (the double
+ * integrators of the continuous loop), else 1 and the eigenvalues of cos(sqrt(Gu) T) (a real
+ * arm: held gravity moves one pole of each pair off z = 1, by -Gu T^2 / 2 to first order).
+ */
+static NOINLINE int uncontrolled_poles(const sampled_plant *p, real T, real *re, real *im)
+{
+  real E[NE * NE], Mu[NZ * NZ];
+  const int nu = p->nu, m = 2 * nu, ne = 3 * nu;
+  int held = 0;
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nu; ++j)
+      if (p->Gu[i * NQ + j] != 0) held = 1;
+  if (!held) {
+    for (int k = 0; k < m; ++k) {
+      re[k] = 1;
+      im[k] = 0;
+    }
+    return HG_OK;
+  }
+  int status = zero_order_hold(p->Gu, nu, T, E);
+  if (status != HG_OK) return status;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) {
+      real value = E[i * ne + j];
+      if (j < nu)
+        for (int k = 0; k < nu; ++k) value += E[i * ne + m + k] * p->Gu[k * NQ + j];
+      Mu[i * m + j] = value;
+    }
+  return eigenvalues_of_order(Mu, m, re, im);
+}
+
+/* The sampled-data poles (request and configuration checked): the loop's n_poles first, then
+   the n_structural others (uncontrolled subspace, delay, unseen filter, unexcited integral). */
+static NOINLINE int sampled_poles(const real *q, const selection *sel, const real *kp, const real *kv,
+                                  const real *kf, const real *Ke, int formulation, real T, int delay,
+                                  const real *kd, const real *ki, real tau_f, const real *f_des, real *re,
+                                  real *im, int *n_poles, int *n_structural, real *radius)
+{
+  real Acl[NZ * NZ];
+  sampled_plant p;
+  sampled_controller c;
+  int status = sampled_reduction(q, sel, formulation, kp, kv, kf, Ke, kd, f_des, &p);
+  if (status == HG_OK) status = sampled_states(sel, kf, ki, T, tau_f, &c);
+  if (status != HG_OK) return status;
+  const int n = sampled_matrix(&p, &c, T, delay, Acl);
+  if (n < 0) return n;
+  status = eigenvalues_of_order(Acl, n, re, im);
+  if (status != HG_OK) return status;
+  *radius = spectral_radius(re, im, n);
+  int k = n;
+  if (p.nu > 0) {
+    status = uncontrolled_poles(&p, T, re + k, im + k);
+    if (status != HG_OK) return status;
+    k += 2 * p.nu;
+  }
+  /* re, im are zero beyond n + 2 nu: the delay's poles at 0 (the held torque's directions that
+     V_c^T M^-1 does not see), then the unseen filter's at a and the unexcited integral's at 1. */
+  k += delay ? p.nu : 0;
+  for (int i = 0; i < (c.filter ? NT - c.pf : 0); ++i) re[k++] = c.a;
+  for (int i = 0; i < (c.integral ? NT - c.pz : 0); ++i) re[k++] = 1;
+  *n_poles = n;
+  *n_structural = k - n;
+  return HG_OK;
+}
+
+/* Arguments checked (beyond NULL), then sampled_poles; every output zero on an error. */
+static int sampled_checked(const real *q, const real *S, const real *kp, const real *kv, const real *kf,
+                           const real *Ke, int formulation, real period, int delay, const real *kd,
+                           const real *ki, real tau_f, const real *f_des, real *re, real *im, int *n_poles,
+                           int *n_structural, real *radius)
+{
+  zero(re, NZ);
+  zero(im, NZ);
+  *n_poles = *n_structural = 0;
+  *radius = 0;
+  if (!all_finite(q, NQ) || !all_finite(S, NT * NT) || !all_finite(kp, NQ) || !all_finite(kv, NQ) ||
+      !all_finite(kf, NT) || !all_finite(Ke, NT * NT) || !isfinite(period) || !all_finite(kd, NT) ||
+      !all_finite(ki, NT) || !isfinite(tau_f) || !all_finite(f_des, NT))
+    return HG_ERR_NONFINITE;
+  int status = HG_OK;
+  if (!(period > 0) || (delay != 0 && delay != 1) || tau_f < 0) status = HG_ERR_BAD_CONFIG;
+  for (int i = 0; i < NT; ++i)
+    if (kd[i] < 0 || ki[i] < 0) status = HG_ERR_BAD_CONFIG;
+  selection sel;
+  if (status == HG_OK) status = check_request(S, formulation, &sel);
+  if (status == HG_OK)
+    status = sampled_poles(q, &sel, kp, kv, kf, Ke, formulation, period, delay, kd, ki, tau_f, f_des, re, im,
+                           n_poles, n_structural, radius);
+  if (status == HG_OK && (!all_finite(re, NZ) || !all_finite(im, NZ) || !isfinite(*radius)))
+    status = HG_ERR_NONFINITE;
+  if (status != HG_OK) {
+    zero(re, NZ);
+    zero(im, NZ);
+    *n_poles = *n_structural = 0;
+    *radius = 0;
+  }
+  return status;
+}
+
+int HG_API(poles_sampled)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
+                          const real kf[NT], const real Ke[NT * NT], int formulation, real period, int delay,
+                          const real kd[NT], const real ki[NT], real tau_f, const real f_des[NT], real re[NZ],
+                          real im[NZ], int *n_poles, int *n_structural, real *radius)
+{
+  if (!q || !S || !kp || !kv || !kf || !Ke || !kd || !ki || !f_des || !re || !im || !n_poles ||
+      !n_structural || !radius)
+    return HG_ERR_NULL;
+  return sampled_checked(q, S, kp, kv, kf, Ke, formulation, period, delay, kd, ki, tau_f, f_des, re, im,
+                         n_poles, n_structural, radius);
+}
+
+int HG_API(poles_sampled_batch)(int n, const real q[], const real S[NT * NT], const real kp[NQ],
+                                const real kv[NQ], const real kf[NT], const real Ke[NT * NT], int formulation,
+                                real period, int delay, const real kd[NT], const real ki[NT], real tau_f,
+                                const real f_des[NT], real re[], real im[], int n_poles[], int n_structural[],
+                                real radius[], int status[])
+{
+  int first = HG_OK;
+  if (!q || !S || !kp || !kv || !kf || !Ke || !kd || !ki || !f_des || !re || !im || !n_poles ||
+      !n_structural || !radius || !status)
+    return HG_ERR_NULL;
+  for (int i = 0; i < n; ++i) {
+    status[i] = sampled_checked(q + i * NQ, S, kp, kv, kf, Ke, formulation, period, delay, kd, ki, tau_f,
+                                f_des, re + i * NZ, im + i * NZ, n_poles + i, n_structural + i, radius + i);
+    if (first == HG_OK) first = status[i];
+  }
+  return first;
 }
 

@@ -34,6 +34,7 @@ typedef stanford_real hg_real;
 #define HG_ERR_BAD_SELECTION STANFORD_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR STANFORD_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE STANFORD_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG STANFORD_ERR_BAD_CONFIG
 #define HG_STATUS_NAME STANFORD_STATUS_NAME
 #define hg_fk stanford_fk
 #define hg_jacobian stanford_jacobian
@@ -55,5 +56,7 @@ typedef stanford_real hg_real;
 #define hg_null_space stanford_null_space
 #define hg_closed_loop_contact stanford_closed_loop_contact
 #define hg_poles_contact stanford_poles_contact
+#define hg_poles_sampled stanford_poles_sampled
+#define hg_poles_sampled_batch stanford_poles_sampled_batch
 
 #endif /* HYBRIDGEN_ARM_H */
