@@ -16415,7 +16415,9 @@ static NOINLINE int expm(const real *A, int n, real *E)
 {
   real X[NE * NE], A2[NE * NE], A4[NE * NE], A6[NE * NE], Up[NE * NE], Vp[NE * NE], d[NE];
   const int nn = n * n;
-  zero(X, NE * NE); /* all of it: the compiler cannot see that n <= NE */
+  zero(X, NE * NE); /* all of each: the compiler cannot see that n <= NE, nor that they are set */
+  zero(Up, NE * NE);
+  zero(Vp, NE * NE);
   for (int i = 0; i < nn; ++i) X[i] = A[i];
   expm_balance(X, n, d);
   real norm = 0;
@@ -16514,16 +16516,22 @@ typedef struct {
   real KiF[NT * NT]; /* NT x NT: diag(ki) F */
 } sampled_controller;
 
-/* The r kept right singular vectors of A (m x n, m <= 2 NT + NQ) then the others, as columns
-   of V (n x n, n <= NQ or NT); returns r or a negative status. */
-static NOINLINE int split_basis(const real *A, int m, int n, real *V)
+/* The r right singular vectors of A (m x n, m <= 2 NT + NQ) with sigma > RANK_RTOL scale (scale
+   = 0: sigma_max), then the others, as the columns of V (n x n, n <= NQ or NT); returns r or a
+   negative status. A scale of the matrix's own kind (its gains) keeps rounding noise, e.g. of
+   F = I - S where S is numerically I, from counting as rank. */
+static NOINLINE int split_basis(const real *A, int m, int n, real scale, real *V)
 {
   real U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
   int order[MAXDIM], r = 0, other = n;
   int status = jacobi_svd(A, m, n, U, W, norm2);
   if (status != HG_OK) return status;
+  real largest = 0;
+  for (int k = 0; k < n; ++k)
+    if (norm2[k] > largest) largest = norm2[k];
+  const real cut = HG_RANK_RTOL * (scale > 0 ? scale : hg_sqrt(largest));
   for (int k = 0; k < n; ++k) {
-    if (kept(norm2, n, k))
+    if (hg_sqrt(norm2[k]) > cut)
       order[r++] = k;
     else
       order[--other] = k;
@@ -16531,6 +16539,15 @@ static NOINLINE int split_basis(const real *A, int m, int n, real *V)
   for (int i = 0; i < n; ++i)
     for (int c = 0; c < n; ++c) V[i * n + c] = W[i * n + order[c]];
   return r;
+}
+
+/* The largest |x_i| (0 if x is zero). */
+static real largest_abs(const real *x, int n)
+{
+  real largest = 0;
+  for (int i = 0; i < n; ++i)
+    if (hg_fabs(x[i]) > largest) largest = hg_fabs(x[i]);
+  return largest;
 }
 
 /* out (rows x cols, row stride cols) = X^T Y for X (NQ x rows, stride xs), Y (NQ x cols, stride ys). */
@@ -16581,14 +16598,16 @@ static NOINLINE int sampled_reduction(const real *q, const selection *sel, int f
     for (int j = 0; j < NQ; ++j) DJ[i * NQ + j] = kd[i] * FJ[i * NQ + j];
   for (int i = 0; i < NT * NQ; ++i) p->Fa[i] = KeJ[i]; /* Ke J, reduced below */
   for (int i = 0; i < NQ * NQ; ++i) Z[i] = Tm[i];
-  const real st = max_abs_or_one(Z, NQ * NQ), sk = max_abs_or_one(KeJ, NT * NQ),
-             sd = max_abs_or_one(DJ, NT * NQ);
+  /* T and Ke J scaled to max 1 as in poles_contact; diag(kd) F J by max|kd| max|J|, its own
+     scale, so that the noise of an F that is numerically 0 stays under the cutoff */
+  const real st = max_abs_or_one(Z, NQ * NQ), sk = max_abs_or_one(KeJ, NT * NQ);
+  const real kd_scale = largest_abs(kd, NT) * largest_abs(J, NT * NQ), sd = kd_scale > 0 ? kd_scale : 1;
   for (int i = 0; i < NQ * NQ; ++i) Z[i] /= st;
   for (int i = 0; i < NT * NQ; ++i) {
     KeJ[i] /= sk;
     DJ[i] /= sd;
   }
-  const int r = split_basis(Z, NQ + 2 * NT, NQ, p->V);
+  const int r = split_basis(Z, NQ + 2 * NT, NQ, 0, p->V);
   if (r < 0) return r;
   p->r = r;
   p->nu = NQ - r;
@@ -16656,7 +16675,7 @@ static NOINLINE int sampled_states(const selection *sel, const real *kf, const r
   c->pz = 0;
   if (c->integral) {
     matmul(F, c->KiF, A, NT, NT, NT); /* F diag(ki) F: symmetric, its row space is its range */
-    c->pz = split_basis(A, NT, NT, c->Uz);
+    c->pz = split_basis(A, NT, NT, largest_abs(ki, NT), c->Uz); /* |F diag(ki) F| <= max ki */
     if (c->pz < 0) return c->pz;
     for (int i = 0; i < NT; ++i) /* keep the pz columns packed with stride pz */
       for (int k = 0; k < c->pz; ++k) B[i * NT + k] = c->Uz[i * NT + k];
@@ -16673,7 +16692,8 @@ static NOINLINE int sampled_states(const selection *sel, const real *kf, const r
         for (int i = 0; i < NT; ++i) sum += c->Uz[i * c->pz + k] * c->KiF[i * NT + j];
         A[(NT + k) * NT + j] = sum;
       }
-    c->pf = split_basis(A, NT + c->pz, NT, B);
+    const real kf_scale = largest_abs(kf, NT), ki_scale = largest_abs(ki, NT);
+    c->pf = split_basis(A, NT + c->pz, NT, kf_scale > ki_scale ? kf_scale : ki_scale, B);
     if (c->pf < 0) return c->pf;
     for (int i = 0; i < NT; ++i)
       for (int k = 0; k < c->pf; ++k) c->Wf[i * c->pf + k] = B[i * NT + k];

@@ -127,7 +127,9 @@ static NOINLINE int expm(const real *A, int n, real *E)
 {
   real X[NE * NE], A2[NE * NE], A4[NE * NE], A6[NE * NE], Up[NE * NE], Vp[NE * NE], d[NE];
   const int nn = n * n;
-  zero(X, NE * NE); /* all of it: the compiler cannot see that n <= NE */
+  zero(X, NE * NE); /* all of each: the compiler cannot see that n <= NE, nor that they are set */
+  zero(Up, NE * NE);
+  zero(Vp, NE * NE);
   for (int i = 0; i < nn; ++i) X[i] = A[i];
   expm_balance(X, n, d);
   real norm = 0;
