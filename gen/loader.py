@@ -116,7 +116,7 @@ class Library:
                 "",
                 "Arguments:",
                 *(f"  {a['name']}: {a['doc']}" for a in inputs),
-                *(f"  {a['name']} (keyword, default 0): {a['doc']}" for a in optional.values()),
+                *(f"  {a['name']}: {a['doc']} (keyword, default 0)" for a in optional.values()),
                 "Returns:",
                 *(f"  {a['name']}: {a['doc']}" for a in outputs),
             ]

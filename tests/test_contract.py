@@ -99,15 +99,18 @@ def inputs(lib, q, S, formulation) -> dict:
         "Ke": 1e3 * np.eye(2),
         "formulation": formulation,
         "A": np.arange(16.0).reshape(4, 4) % 5 - 2,
+        "period": 1e-3,
+        "delay": 1,
     }
 
 
-def statuses(lib, spec, q, S, formulation, nan=None) -> set:
-    """The statuses of one call of ``spec`` (batch functions: on two copies of q)."""
-    given = inputs(lib, q, S, formulation)
+def statuses(lib, spec, q, S, formulation, nan=None, period=1e-3) -> set:
+    """The statuses of one call of ``spec`` (batch functions: on two copies of q); the optional
+    (keyword) inputs left at their default."""
+    given = {**inputs(lib, q, S, formulation), "period": period}
     args = []
     for a in spec["args"]:
-        if a["dir"] != "in" or a["kind"] == "size":
+        if a["dir"] != "in" or a["kind"] == "size" or a.get("optional"):
             continue
         value = given[a["name"]]
         if a["name"] == "q" and "n" in a["shape"]:
@@ -136,6 +139,8 @@ def provoked(lib) -> dict:
             got |= statuses(lib, spec, regular, np.diag([0.5, 1.0]), f.value)
             got |= statuses(lib, spec, regular, np.eye(2), f.value, nan=names[0])
         got |= statuses(lib, spec, regular, np.eye(2), 7)
+        if any(a["name"] == "period" for a in spec["args"]):
+            got |= statuses(lib, spec, regular, np.eye(2), 0, period=-1.0)  # ERR_BAD_CONFIG
     return seen
 
 
