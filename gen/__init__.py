@@ -2,6 +2,7 @@
 
 __version__ = "0.1.0"
 
+from .controller import Controller  # noqa: E402
 from .loader import HybridgenError, Library, load  # noqa: E402
 
-__all__ = ["HybridgenError", "Library", "load", "__version__"]
+__all__ = ["Controller", "HybridgenError", "Library", "load", "__version__"]

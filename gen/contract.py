@@ -60,6 +60,12 @@ ERROR_CODES = [
     ("ERR_BAD_SELECTION", -4, "S is not symmetric idempotent within SELECTION_TOL"),
     ("ERR_SINGULAR", -5, "ORIGINAL with a rank-deficient square J, or a singular inertia M"),
     ("ERR_NO_CONVERGENCE", -6, "the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap"),
+    (
+        "ERR_BAD_CONFIG",
+        -7,
+        "a controller configuration out of range (period, gains, filter, clamp, saturate flag), "
+        "or a controller that was never initialized successfully",
+    ),
 ]
 
 # Numerical settings of the library, per real type; each is documented in the header.

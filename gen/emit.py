@@ -8,6 +8,7 @@ the only other input of the templates).
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -265,6 +266,7 @@ def _api(nq: int, nt: int) -> list[dict]:
             ],
         },
         *_contact_api(q, s, kp, kv, formulation, arr, re, im, n_structural, margin, nt, ns),
+        *_controller_api(q, qd, t_des, tau, arr, nt),
     ]
 
 
@@ -305,6 +307,152 @@ def _contact_api(
     ]
 
 
+def _controller_api(q, qd, t_des, tau, arr, nt: int) -> list[dict]:
+    """The sampled controller (header: "The controller"): its state is a caller-owned struct."""
+
+    def state(direction, doc):
+        return {"name": "ctl", "kind": "struct", "type": "controller", "dir": direction, "doc": doc, "shape": []}
+
+    config = {
+        "name": "config",
+        "kind": "struct",
+        "type": "controller_config",
+        "dir": "in",
+        "doc": "the configuration, copied into ctl (may be &ctl->config)",
+        "shape": [],
+    }
+    _config = "ERR_BAD_FORMULATION", "ERR_BAD_SELECTION", "ERR_BAD_CONFIG"
+    return [
+        {
+            "name": "controller_init",
+            "doc": "Checks config and makes ctl a controller of it, unseeded (z = 0; the first step "
+            "seeds the filter and the rate limiter). On an error ctl is not ready: every call but "
+            "init then returns ERR_BAD_CONFIG.",
+            "errors": ["OK", "ERR_NULL", "ERR_NONFINITE", *_config],
+            "args": [state("out", "the controller (caller-owned, any content)"), config],
+        },
+        {
+            "name": "controller_configure",
+            "doc": "Changes the configuration of a running controller (S, gains, remedies, period) "
+            "without resetting it: the filter, the rate limiter and the seeding stay, the integral "
+            "keeps its value on the rows that stay force-controlled, z = clamp((I - S) z, -z_max, z_max) "
+            "(0 if the integral is now off). On an error ctl is unchanged and runs on with its old "
+            'configuration. See "The controller" for a contact transition.',
+            "errors": ["OK", "ERR_NULL", "ERR_NONFINITE", *_config],
+            "args": [state("inout", "an initialized controller"), config],
+        },
+        {
+            "name": "controller_reset",
+            "doc": "Unseeds the state: z = 0, and the next step seeds the filter and the rate limiter "
+            "(no rate limit on that step). The configuration stays.",
+            "errors": ["OK", "ERR_NULL", "ERR_BAD_CONFIG"],
+            "args": [state("inout", "an initialized controller")],
+        },
+        {
+            "name": "controller_step",
+            "doc": "One tick of the sampled controller (the law and the order of its steps: "
+            '"The controller"): with every remedy off and xd_des = 0, tau is hybrid_step\'s bit for '
+            "bit. On an error tau = 0 and the state is unseeded (z = 0; the next good tick seeds the "
+            "filter and the rate limiter): command hold() on that tick.",
+            "errors": [*_REQUEST, "ERR_BAD_CONFIG"],
+            "args": [
+                state("inout", "an initialized controller; its state advances by one tick"),
+                q,
+                qd,
+                t_des,
+                arr(
+                    "xd_des",
+                    "in",
+                    "desired task velocity, task rows, world frame (m/s, rad/s); zeros for a set-point",
+                    nt,
+                ),
+                arr("f", "in", "measured wrench the tool exerts, task rows (N, N m)", nt),
+                arr("f_des", "in", "desired wrench the tool exerts, task rows (N, N m)", nt),
+                tau,
+            ],
+        },
+    ]
+
+
+def _structs(nq: int, nt: int, real: str) -> list[dict]:
+    """The public structs (the controller's configuration and state), fields in C order, each
+    with its size and alignment for ``real`` (natural alignment: ``real`` 8 or 4 bytes, int 4)."""
+
+    def field(name, kind, doc, *shape):
+        return {"name": name, "kind": kind, "doc": doc, "shape": list(shape)}
+
+    config = [
+        field("S", "real", "selection matrix, symmetric idempotent (1 = position-controlled task row)", nt, nt),
+        field("kp", "real", "position gain per joint (N m/rad or N/m), >= 0", nq),
+        field("kv", "real", "velocity gain per joint (N m s/rad or N s/m), >= 0", nq),
+        field("kf", "real", "force gain per task row (dimensionless), >= 0", nt),
+        field(
+            "kd",
+            "real",
+            "force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the paper)",
+            nt,
+        ),
+        field("ki", "real", "force-error integral gain per task row (1/s), >= 0; 0 = off (departure)", nt),
+        field(
+            "z_max",
+            "real",
+            "anti-windup clamp of the integral per task row (N, N m), >= 0; > 0 where ki > 0",
+            nt,
+        ),
+        field(
+            "dtau_max",
+            "real",
+            "torque-rate limit per joint (N m/s, N/s), >= 0; 0 = off for that joint (departure)",
+            nq,
+        ),
+        field("period", "real", "control period T (s), > 0"),
+        field("tau_f", "real", "force filter time constant (s), >= 0; 0 = off (departure)"),
+        field("formulation", "int", f"{contract.names(contract.FORMULATIONS)}"),
+        field("saturate", "int", "1: clamp the output to EFFORT_LIMIT as saturate() does; 0: off"),
+    ]
+    state = [
+        {
+            "name": "config",
+            "kind": "struct",
+            "type": "controller_config",
+            "doc": "the configuration (read-only: change it with controller_configure)",
+            "shape": [],
+        },
+        field("a", "real", "filter coefficient exp(-period / tau_f), 0 when the filter is off"),
+        field("z", "real", "force-error integral (N, N m), task rows", nt),
+        field("fh", "real", "filtered force of the last tick (N, N m), task rows", nt),
+        field("tau_prev", "real", "the last output (N m or N): what the rate limiter compares with", nq),
+        field("integral", "int", "1 if some ki > 0"),
+        field("damping", "int", "1 if some kd > 0"),
+        field("seeded", "int", "0 until the first good tick after init, reset or an error"),
+        field("ready", "int", "1 after a successful init"),
+    ]
+    width = {"real": 8 if real == "double" else 4, "int": 4}
+    structs: list[dict] = []
+    for name, doc, fields in (
+        ("controller_config", "Configuration of the sampled controller (all remedies 0 = off).", config),
+        (
+            "controller",
+            "The sampled controller's configuration and state: caller-owned (static, on a stack, "
+            "anywhere), one per controlled arm; only the controller_* functions write it.",
+            state,
+        ),
+    ):
+        offset, align = 0, 1
+        for f in fields:
+            if f["kind"] == "struct":
+                inner = next(s for s in structs if s["name"] == f["type"])
+                size, a = inner["size"], inner["align"]
+            else:
+                a = width[f["kind"]]
+                size = a * math.prod(f["shape"])
+            offset = -(-offset // a) * a
+            offset += size
+            align = max(align, a)
+        structs.append({"name": name, "doc": doc, "fields": fields, "size": -(-offset // align) * align, "align": align})
+    return structs
+
+
 def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
     if real not in NUMERICS:
         raise ValueError(f"REAL={real!r} is not supported; supported: {', '.join(NUMERICS)}")
@@ -332,6 +480,7 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         **manifest_entries(real),
         "damping": {"lambda_max": arm.damping.lambda_max, "threshold": arm.damping.threshold},
         "functions": _api(arm.nq, arm.nt),
+        "structs": _structs(arm.nq, arm.nt, real),
         "kernels": [{"name": k.c_name, "doc": k.doc, "instructions": k.n_operations} for k in kernels],
     }
 
@@ -360,6 +509,7 @@ RUNTIME_FILES = (
     "closed_loop.c",
     "api.c",
     "contact.c",
+    "controller.c",
 )
 _LOCAL_INCLUDE = re.compile(r'^#include "[^"]+"\n', re.M)
 

@@ -56,15 +56,44 @@ class Library:
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
         self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
+        # The public structs (the controller's configuration and state) as ctypes Structures.
+        self.structs: dict[str, type[ctypes.Structure]] = {}
+        for spec in self.manifest.get("structs", []):
+            self.structs[spec["name"]] = self._struct(spec)
         for spec in self.manifest["functions"]:
             setattr(self, spec["name"], self._bind(spec))
+
+    def _struct(self, spec: dict) -> type[ctypes.Structure]:
+        """The ctypes Structure of a manifest struct; its size and alignment must be the
+        manifest's (what the header states and the C library checks at compile time)."""
+        scalar = ctypes.c_double if self.dtype == np.float64 else ctypes.c_float
+        fields = []
+        for f in spec["fields"]:
+            if f["kind"] == "struct":
+                fields.append((f["name"], self.structs[f["type"]]))
+            else:
+                ctype = ctypes.c_int if f["kind"] == "int" else scalar
+                count = int(np.prod(f["shape"])) if f["shape"] else 0
+                fields.append((f["name"], ctype * count if count else ctype))
+        cls = type(f"{self.name}_{spec['name']}", (ctypes.Structure,), {"_fields_": fields})
+        if ctypes.sizeof(cls) != spec["size"] or ctypes.alignment(cls) != spec["align"]:
+            raise ValueError(
+                f"{spec['name']}: {ctypes.sizeof(cls)} bytes aligned to {ctypes.alignment(cls)} here, "
+                f"the manifest states {spec['size']} aligned to {spec['align']}"
+            )
+        return cls
 
     def _bind(self, spec: dict):
         symbol = getattr(self._dll, f"{self.name}_{spec['name']}")
         symbol.restype = ctypes.c_int
-        symbol.argtypes = [_ctype(a, self.dtype) for a in spec["args"]]
-        inputs = [a for a in spec["args"] if a["dir"] == "in" and a["kind"] != "size"]
-        outputs = [a for a in spec["args"] if a["dir"] == "out"]
+        symbol.argtypes = [
+            ctypes.POINTER(self.structs[a["type"]]) if a["kind"] == "struct" else _ctype(a, self.dtype)
+            for a in spec["args"]
+        ]
+        # A struct argument (the controller's state or configuration) is passed by the caller,
+        # whatever its direction, and written in place.
+        inputs = [a for a in spec["args"] if (a["dir"] == "in" and a["kind"] != "size") or a["kind"] == "struct"]
+        outputs = [a for a in spec["args"] if a["dir"] == "out" and a["kind"] != "struct"]
         batched = any(a["kind"] == "size" for a in spec["args"])
 
         def call(*values):
@@ -76,7 +105,12 @@ class Library:
             results, args = [], []
             for a in spec["args"]:
                 shape = [n if d == "n" else d for d in a["shape"]]
-                if a["kind"] == "size":
+                if a["kind"] == "struct":
+                    value = given[a["name"]]
+                    if not isinstance(value, self.structs[a["type"]]):
+                        raise TypeError(f"{a['name']} must be a {self.name}_{a['type']} (lib.structs)")
+                    args.append(ctypes.byref(value))
+                elif a["kind"] == "size":
                     args.append(n)
                 elif a["dir"] == "out":
                     dtype = np.intc if a["kind"] == "int" else self.dtype
@@ -91,6 +125,8 @@ class Library:
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
                 raise HybridgenError(spec["name"], status, error["name"], error["meaning"])
             results = [r if a["shape"] else r[0] for r, a in zip(results, outputs)]
+            if not results:
+                return None
             return results[0] if len(results) == 1 else tuple(results)
 
         call.__name__ = spec["name"]

@@ -90,11 +90,71 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
   return finish(status, theta_es, NQ);
 }
 
+/*
+ * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
+ * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
+ * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * compiler drops them: xd_des, the desired task velocity (the velocity column is then
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
+ * to w; kd, w -= kd.((I - S) J qd).
+ */
+static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
+                                    const real *S, const selection *sel, const real *f, const real *f_des,
+                                    const real *kp, const real *kv, const real *kf, const real *z,
+                                    const real *kd, int formulation, real *tau)
+{
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  HG_KERNEL(control_terms)(q, T, J, g);
+  pose_error_of(T, T_des, xe);
+  /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
+     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed (unless the damping needs it). */
+  const int diagonal = formulation == HG_MIN_NORM && sel->k >= 0;
+  for (int i = 0; i < NT; ++i) {
+    real velocity = 0;
+    if (!diagonal || S[i * NT + i] == 1 || kd)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    v[i] = velocity;
+    errors[2 * i] = xe[i];
+    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+  }
+  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  if (status != HG_OK) return status;
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
+     (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
+  if (sel->k >= 0) {
+    for (int i = 0; i < NT; ++i) {
+      if (S[i * NT + i] == 1) continue;
+      real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
+      if (z) force += z[i];
+      if (kd) force -= kd[i] * v[i];
+      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
+    }
+    return finish(HG_OK, tau, NQ);
+  }
+  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
+  if (z)
+    for (int i = 0; i < NT; ++i) fs[i] += z[i];
+  if (kd) {
+    matvec(S, v, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fs[i] -= kd[i] * (v[i] - fsel[i]);
+  }
+  matvec(S, fs, fsel, NT, NT);
+  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  for (int j = 0; j < NQ; ++j) {
+    real force = 0;
+    for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
+    tau[j] += force;
+  }
+  return finish(HG_OK, tau, NQ);
+}
+
 int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16], const real S[NT * NT],
                         const real f[NT], const real f_des[NT], const real kp[NQ], const real kv[NQ],
                         const real kf[NT], int formulation, real tau[NQ])
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
@@ -107,42 +167,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  HG_KERNEL(control_terms)(q, T, J, g);
-  pose_error_of(T, T_des, xe);
-  /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
-     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
-     both paths), so the others' velocity is not computed. */
-  const int diagonal = formulation == HG_MIN_NORM && sel.k >= 0;
-  for (int i = 0; i < NT; ++i) {
-    real velocity = 0;
-    if (!diagonal || S[i * NT + i] == 1)
-      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = -velocity;
-  }
-  status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
-  if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
-  /* Force part: J^T (I - S)(f_des + kf.(f_des - f)); for a 0/1 diagonal S, (I - S) keeps the
-     rows with S_ii = 0, and only those rows of J^T are added. */
-  if (sel.k >= 0) {
-    for (int i = 0; i < NT; ++i) {
-      if (S[i * NT + i] == 1) continue;
-      const real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
-      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
-    }
-    return finish(HG_OK, tau, NQ);
-  }
-  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
-  for (int j = 0; j < NQ; ++j) {
-    real force = 0;
-    for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
-    tau[j] += force;
-  }
-  return finish(HG_OK, tau, NQ);
+  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -257,6 +282,21 @@ int HG_API(sufficient_condition_batch)(int n, const real q[], const real S[NT * 
 /* Effort limit of each joint (N m, N; 0 = none). */
 static const real EFFORT[NQ] = HG_EFFORT_LIMIT;
 
+/* tau clamped in place to [-EFFORT, EFFORT] per joint (joints without a limit pass through);
+   the number of joints clamped. */
+static int clamp_to_effort(real *tau)
+{
+  int clamped = 0;
+  for (int i = 0; i < NQ; ++i) {
+    const real limit = EFFORT[i];
+    if (limit > 0 && hg_fabs(tau[i]) > limit) {
+      tau[i] = tau[i] > 0 ? limit : -limit;
+      ++clamped;
+    }
+  }
+  return clamped;
+}
+
 int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
 {
   real tau[NQ];
@@ -265,16 +305,8 @@ int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
   zero(tau_out, NQ);
   *n_clamped = 0;
   if (!all_finite(tau, NQ)) return HG_ERR_NONFINITE;
-  int clamped = 0;
-  for (int i = 0; i < NQ; ++i) {
-    const real limit = EFFORT[i];
-    if (limit > 0 && hg_fabs(tau[i]) > limit) {
-      tau[i] = tau[i] > 0 ? limit : -limit;
-      ++clamped;
-    }
-    tau_out[i] = tau[i];
-  }
-  *n_clamped = clamped;
+  *n_clamped = clamp_to_effort(tau);
+  for (int i = 0; i < NQ; ++i) tau_out[i] = tau[i];
   return HG_OK;
 }
 
