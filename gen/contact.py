@@ -1,8 +1,9 @@
 """`hybridgen contact`: the generated controller driving MuJoCo in contact.
 
 MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/mjcf.py) at 1 kHz (timestep 1 ms,
-one control update per step); the torques are the generated library's ``hybrid_step`` (the
-same shared library, through ctypes), applied as joint forces; the force f it is given is read
+one control update per step); the torques are the generated library's sampled controller,
+``controller_step`` (hybrid_step's law with its state and the remedies, the same shared
+library through ctypes: hybridgen.Controller), applied as joint forces; the force f it is given is read
 from MuJoCo's force and torque sensors on the massless tool body (the force the tool exerts on
 the environment, rotated to world axes: the library's convention).
 
@@ -32,15 +33,15 @@ import json
 import os
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import contract, mjcf
 from .armfile import Arm
+from .controller import Controller
 from .loader import HybridgenError, Library
-from .remedies import Controller, Remedies, linearization
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
 
@@ -49,6 +50,36 @@ IMPEDANCE = 1e-3  # MuJoCo's solimp d: the soft contact's added mass is d / (1 -
 TIMESTEP = 1e-3  # s: 1 kHz, the control rate
 FORCE = 10.0  # N pressed on every surface
 RATE_RTOL = 0.05  # the wall scenario's agreement with the linearization, see metrics()
+# The integral's anti-windup clamp in the scenarios (N, N m): far beyond any force they reach
+# (10 N), so that it never acts and the linearization (which has no clamp) applies.
+Z_MAX = 1e6
+
+
+@dataclass(frozen=True)
+class Remedies:
+    """The departures from the paper's law in the force-controlled rows, the same on every row,
+    all off by default (the C controller's kd, ki and tau_f; header: "The controller"):
+    ``damping`` = kd (N s/m; N m s/rad in moment rows), ``integral`` = ki (1/s; clamp Z_MAX),
+    ``filter_s`` = tau_f (s)."""
+
+    damping: float = 0.0
+    integral: float = 0.0
+    filter_s: float = 0.0
+
+    def any(self) -> bool:
+        return self != Remedies()
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def settings(self, nt: int) -> dict:
+        """The Controller's keyword arguments."""
+        return {
+            "kd": np.full(nt, float(self.damping)),
+            "ki": np.full(nt, float(self.integral)),
+            "z_max": np.full(nt, Z_MAX if self.integral else 0.0),
+            "tau_f": float(self.filter_s),
+        }
 
 
 class ScenarioError(ValueError):
@@ -74,7 +105,7 @@ class Setup:
     target: Callable[[float], np.ndarray]  # t (s) -> T_des (4x4)
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
-    remedies: Remedies = Remedies()  # departures from the paper's law (gen/remedies.py), off by default
+    remedies: Remedies = Remedies()  # departures from the paper's law, off by default
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
@@ -226,7 +257,7 @@ class Trace:
     penetration: np.ndarray  # m, 0 when not in contact
     in_contact: np.ndarray
     stopped: str
-    extra: np.ndarray  # the remedies' states (gen/remedies.Controller.state), one row per step
+    extra: np.ndarray  # the remedies' states as in linearization() (remedy_state), one row per step
 
 
 def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
@@ -243,8 +274,16 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
     translational = [i for i, r in enumerate(rows) if r < 3]
     out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact", "extra")}
     controller = Controller(
-        lib, setup.S, setup.f_des, setup.kp, setup.kv, setup.kf, setup.formulation, setup.remedies, TIMESTEP
+        lib,
+        S=setup.S,
+        kp=setup.kp,
+        kv=setup.kv,
+        kf=setup.kf,
+        formulation=setup.formulation,
+        period=TIMESTEP,
+        **setup.remedies.settings(arm.nt),
     )
+    basis = force_basis(setup.S)
     stopped = ""
     for step in range(steps + 1):
         mujoco.mj_forward(model, data)
@@ -268,7 +307,7 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
             ("e", np.linalg.norm(selected[translational])),
             ("pen", max(depth, 0.0)),
             ("contact", data.ncon > 0),
-            ("extra", controller.state()),
+            ("extra", remedy_state(controller, setup, basis)),
         ):
             out[key].append(value)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
@@ -277,9 +316,9 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         if step == steps:
             break
         try:
-            tau = controller.torque(q, qd, T_des, f)
+            tau = controller.step(q, qd, T_des, f, setup.f_des)
         except HybridgenError as exc:
-            stopped = f"hybrid_step failed at t = {t:.3f} s: {exc}"
+            stopped = f"controller_step failed at t = {t:.3f} s: {exc}"
             break
         data.qfrc_applied[:] = tau
         mujoco.mj_step(model, data)
@@ -299,6 +338,62 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         stopped,
         np.array(out["extra"]),
     )
+
+
+def force_basis(S: np.ndarray) -> np.ndarray:
+    """Orthonormal basis N (NT x m) of the range of I - S (m = rank), so F = I - S = N N^T."""
+    values, vectors = np.linalg.eigh(np.eye(len(S)) - S)
+    return vectors[:, values > 0.5]
+
+
+def remedy_state(controller: Controller, setup: Setup, N: np.ndarray) -> np.ndarray:
+    """The controller's remedy states in the coordinates of linearization(): zeta = N^T z (if
+    the integral is on), fh - f_des (if the filter is on; 0 before the first tick)."""
+    parts = []
+    if setup.remedies.integral:
+        parts.append(N.T @ controller.z)
+    if setup.remedies.filter_s > 0:
+        parts.append(controller.fh - setup.f_des if controller.seeded else np.zeros(len(setup.f_des)))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def linearization(lib: Library, q, S, kp, kv, kf, Ke, formulation: str, remedies: Remedies) -> np.ndarray:
+    """State matrix of the loop in contact with the remedies in continuous time, state
+    [q; qd; zeta; fh - f_des] (zeta = N^T z, F = N N^T, only with the integral; fh only with
+    the filter): the C controller's law with its recursions taken to T -> 0, dz/dt =
+    ki F (f_des - fh), tau_f dfh/dt = f - fh, tau += J^T F (z - kd F J qd).
+    f - f_des = Ke J dq to first order; the library's matrix supplies everything else.
+    (The sampled-data analysis of the same law, at its period, replaces this where it exists.)"""
+    nq, nt = lib.nq, lib.nt
+    r = remedies
+    A = lib.closed_loop_contact(q, S, kp, kv, kf if r.filter_s == 0 else np.zeros(nt), Ke, formulation)
+    if not r.any():
+        return A
+    settings = r.settings(nt)
+    kd, ki = settings["kd"], settings["ki"]
+    M, J, N = lib.inertia(q), lib.jacobian(q), force_basis(S)
+    F = N @ N.T
+    JN = J.T @ N
+    m = N.shape[1] if r.integral else 0
+    p = nt if r.filter_s > 0 else 0
+    out = np.zeros((2 * nq + m + p, 2 * nq + m + p))
+    out[: 2 * nq, : 2 * nq] = A
+    acceleration = slice(nq, 2 * nq)
+    out[acceleration, nq : 2 * nq] -= np.linalg.solve(M, J.T @ F @ np.diag(kd) @ F @ J)
+    force_deviation = Ke @ J  # d(f - f_des)/dq
+    if m:
+        integrate = N.T @ np.diag(ki) @ F  # d zeta/dt = N^T ki.(F (f_des - fh))
+        out[acceleration, 2 * nq : 2 * nq + m] = np.linalg.solve(M, JN)
+        if p:
+            out[2 * nq : 2 * nq + m, 2 * nq + m :] = -integrate
+        else:
+            out[2 * nq : 2 * nq + m, :nq] = -integrate @ force_deviation
+    if p:
+        g = slice(2 * nq + m, 2 * nq + m + p)
+        out[acceleration, g] = -np.linalg.solve(M, J.T @ F @ np.diag(kf))
+        out[g, :nq] = force_deviation / r.filter_s
+        out[g, g] = -np.eye(nt) / r.filter_s
+    return out
 
 
 def wall_stiffness(lib: Library, setup: Setup) -> np.ndarray:

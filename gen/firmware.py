@@ -63,6 +63,9 @@ RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 # inputs come from cost_cases by argument name, the formulation argument is MIN_NORM).
 # The functions a control loop calls every tick, each counted with MIN_NORM where it takes a
 # formulation; "name/damped" counts it with DAMPED too (its singular-value schedule costs more).
+# "controller_step" is the sampled controller with every remedy off (the configuration of
+# CONTROLLER_EXTRAS at zero), "controller_step/extras" with all of them on; each call is a
+# seeded tick (a first, untimed step on another case's inputs precedes it).
 REAL_TIME = (
     "fk",
     "jacobian",
@@ -71,10 +74,16 @@ REAL_TIME = (
     "joint_error",
     "hybrid_step",
     "hybrid_step/damped",
+    "controller_step",
+    "controller_step/extras",
     "saturate",
     "hold",
     "null_space",
 )
+# The remedies of "controller_step/extras", on every row and joint: kd (N s/m), ki (1/s), z_max
+# (N), tau_f (s), dtau_max (N m/s), saturate; period 1 ms.
+CONTROLLER_EXTRAS = {"kd": 10.0, "ki": 5.0, "z_max": 10.0, "tau_f": 0.005, "dtau_max": 1000.0, "saturate": 1}
+CONTROLLER_PERIOD = 1e-3
 # Builds of the image: "speed" with the library's own flags, "size" for the smallest flash.
 IMAGE_FLAGS = {"speed": tuple(build.CODEGEN_FLAGS), "size": ("-Os", "-fno-tree-loop-distribute-patterns")}
 GC_FLAGS = ("-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections")
@@ -286,6 +295,7 @@ def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
         case = verify.random_case(arm, rng)
         case["S"] = np.diag(rng.integers(0, 2, arm.nt).astype(float))
         case["tau_in"] = 10 * case["tau"]  # beyond some effort limits, so saturate clamps
+        case["xd_des"] = np.zeros(arm.nt)  # a set-point, as hybrid_step
         cases.append(case)
     return cases
 
@@ -300,18 +310,46 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
     calls, widest = [], 0
     for name in names:
         offset, args = 0, []
-        formulation = contract.formulation(name.partition("/")[2] or contract.MIN_NORM.label).name
+        variant = name.partition("/")[2]
+        label = variant if variant in contract.LABELS else contract.MIN_NORM.label
+        formulation = contract.formulation(label).name
         for arg in functions[_function(name)]["args"]:
-            if arg["dir"] == "in" and arg["kind"] == "int":
+            if arg["kind"] == "struct":  # the controller: one per case and variant (cost.c.jinja)
+                args.append(f"&{_controller_variable(name)}[k]")
+            elif arg["dir"] == "in" and arg["kind"] == "int":
                 args.append(f"{spec['name'].upper()}_{formulation}")
             elif arg["dir"] == "in":
                 args.append(argument(arg))
             else:
                 args.append(f"out + {offset}")
                 offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
-        calls.append({"name": name, "function": _function(name), "args": args, "n_out": offset})
+        calls.append(
+            {
+                "name": name,
+                "function": _function(name),
+                "args": args,
+                # the same controller, another case's inputs
+                "warmup": [a if a.startswith("&ctl_") else a.replace("[k]", "[(k + 1) % NCASES]") for a in args],
+                "n_out": offset,
+            }
+        )
         widest = max(widest, offset)
     return calls, widest
+
+
+def _controller_variable(name: str) -> str:
+    """The C array of controllers of a controller_step entry: ctl_plain or ctl_extras."""
+    return "ctl_" + (name.partition("/")[2] or "plain")
+
+
+def _controllers(names) -> list[dict]:
+    """The controllers cost.c.jinja sets up: variable, and the remedies (0 = off)."""
+    off = {k: 0 for k in CONTROLLER_EXTRAS}
+    return [
+        {"var": _controller_variable(n), "period": CONTROLLER_PERIOD, **(CONTROLLER_EXTRAS if "/" in n else off)}
+        for n in names
+        if _function(n) == "controller_step"
+    ]
 
 
 def _function(name: str) -> str:
@@ -330,10 +368,12 @@ def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
     """The on-target program that counts the instructions per call of ``names``."""
     spec = read_manifest(folder)
     single = spec["real"] == "float"
-    missing = sorted({a["name"] for a in _inputs(spec, names)} - set(cases[0]))
+    controllers = _controllers(names)
+    configured = {"S", "kp", "kv", "kf"} if controllers else set()  # the controllers' configuration
+    missing = sorted(({a["name"] for a in _inputs(spec, names)} | configured) - set(cases[0]))
     if missing:
         raise HybridgenError(f"no cost input for {missing}: add them to firmware.cost_cases")
-    used = sorted({a["name"] for a in _inputs(spec, names)})
+    used = sorted({a["name"] for a in _inputs(spec, names)} | configured)
     inputs = {a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in cases] for a in used}
     calls, widest = _calls(spec, names, lambda arg: f"in_{arg['name']}[k]")
     return (
@@ -346,6 +386,7 @@ def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
             cases=cases,
             inputs=inputs,
             calls=calls,
+            controllers=controllers,
             max_outputs=widest,
             shift=ICOUNT_SHIFT,
             spins=SPINS,
@@ -362,7 +403,14 @@ def image_source(folder: Path, names=REAL_TIME) -> str:
     return (
         environment(FIRMWARE)
         .get_template("image.c.jinja")
-        .render(m=spec, P=spec["name"], U=spec["name"].upper(), arrays=arrays, calls=calls)
+        .render(
+            m=spec,
+            P=spec["name"],
+            U=spec["name"].upper(),
+            arrays=arrays,
+            calls=calls,
+            controllers=_controllers(names),
+        )
     )
 
 

@@ -458,6 +458,8 @@ def _functions(spec: dict, nb: int) -> list[dict]:
     """The manifest's functions with what the templates need per argument."""
     out = []
     for f in spec["functions"]:
+        if any(a["kind"] == "struct" for a in f["args"]):
+            continue  # the controller's functions (a state struct): tests/test_controller.py
         args, offset = [], 0
         for index, a in enumerate(f["args"]):
             a = dict(a, index=index, size=_size(a["shape"], nb))
@@ -722,7 +724,7 @@ def report(arms: list[Path], fuzz_seconds: float, workdir: Path, progress=print)
             )
             ok &= r["returncode"] == 0 and r["failures"] == 0 and r["reports"] in (None, 0)
         total, crashes = 0, 0
-        for f in read_manifest(folder)["functions"]:
+        for f in _functions(read_manifest(folder), 2):  # the controller's: tests/test_controller.py
             r = run_fuzz(folder, f["name"], fuzz_seconds, workdir)
             total += r["executions"]
             crashes += r["returncode"] != 0

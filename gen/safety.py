@@ -1,8 +1,9 @@
 """`hybridgen safety`: MIN_NORM against DAMPED on trajectories through and near singular
 configurations, simulated with the generated library itself.
 
-A 1 kHz controller with a zero-order hold: every 1 ms the library's ``hybrid_step`` (S = I,
-every task row position-controlled, f = f_des = 0) gives tau, plus ``null_space`` holding the
+A 1 kHz controller with a zero-order hold: every 1 ms the library's sampled controller,
+``controller_step`` (hybridgen.Controller: hybrid_step's law, its remedies off; S = I, every
+task row position-controlled, f = f_des = 0) gives tau, plus ``null_space`` holding the
 start posture for a redundant arm (without it the Panda's self-motion drifts freely), ``hold``
 replaces it if the step fails, ``saturate`` clamps it to the arm file's effort limits, and the
 arm's ``forward_dynamics`` is integrated over the millisecond by 4 RK4 steps. The scenarios:
@@ -29,6 +30,7 @@ import numpy as np
 from . import contract
 from . import reference as ref
 from .armfile import Arm
+from .controller import Controller
 from .loader import HybridgenError, Library
 
 PERIOD, SUBSTEPS = 1e-3, 4  # s: the control period, RK4 steps per period
@@ -128,7 +130,7 @@ class Run:
     orientation_error: np.ndarray  # rad
     clamped: np.ndarray  # joints clamped per period
     sigma_min: np.ndarray
-    held: int = 0  # periods where hybrid_step failed and hold was commanded
+    held: int = 0  # periods where controller_step failed and hold was commanded
     stopped: str = ""
     extra: dict = field(default_factory=dict)
 
@@ -147,16 +149,17 @@ def simulate(arm: Arm, lib: Library, scenario: Scenario, formulation: str) -> Ru
     q_rest, redundant = q, arm.nq > arm.nt
     rows: list[tuple] = []
     held, stopped, steps = 0, "", int(round(scenario.duration / PERIOD))
+    controller = Controller(lib, S=S, kp=kp, kv=kv, kf=zeros, formulation=formulation, period=PERIOD)
     qs = [q]
     for i in range(steps):
         T_des = target(lib, scenario, i * PERIOD)
         try:
-            tau = lib.hybrid_step(q, qd, T_des, S, zeros, zeros, kp, kv, zeros, formulation)
+            tau = controller.step(q, qd, T_des, zeros, zeros)
             if redundant:  # hold the start posture in the null space, with the same gains
                 tau = tau + lib.null_space(q, qd, q_rest, kp, kv)
         except HybridgenError:
             tau = lib.hold(q, qd, kv)
-            held += 1
+            held += 1  # the controller is unseeded by the error: nothing to reset
         applied, clamped = lib.saturate(tau)
         xe = lib.pose_error(q, T_des)
         theta = lib.joint_error(q, S, xe, formulation)
@@ -227,8 +230,9 @@ def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, d
     out = {}
     for label, gain in (("without", 0.0), ("with", kn)):
         q, qd = q0, speed * Vt[-1]
+        controller = Controller(lib, S=S, kp=kp, kv=kv, kf=zeros, formulation=contract.MIN_NORM.label, period=PERIOD)
         for _ in range(int(round(duration / PERIOD))):
-            tau = lib.hybrid_step(q, qd, T_des, S, zeros, zeros, kp, kv, zeros, contract.MIN_NORM.label)
+            tau = controller.step(q, qd, T_des, zeros, zeros)
             tau = tau + lib.null_space(q, qd, q, np.zeros(arm.nq), np.full(arm.nq, gain))
             q, qd = _advance(lib, q, qd, lib.saturate(tau)[0])
         J = ref.jacobian(arm, q)

@@ -47,3 +47,13 @@ def compiled(tmp_path_factory):
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def float_folders(tmp_path_factory):
+    """name -> folder of every bundled arm generated and compiled with REAL=float (once per
+    session: the float tests share it)."""
+    from hybridgen.codegen import codegen
+
+    out = tmp_path_factory.mktemp("float")
+    return {name: codegen(ROOT / "arms" / f"{name}.yaml", out / name, "float") for name in BUNDLED}

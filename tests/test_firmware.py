@@ -128,13 +128,13 @@ def test_example_builds_and_runs_with_the_cmake_fragment(tmp_path, name):
 
 
 def test_example_reports_a_failed_call_and_holds(example_builds):
-    """An invalid S at tick 5: the failure is printed with its status name, the tick applies the
-    fallback, the loop goes on, and the exit status says a call failed."""
+    """An invalid S asked at tick 5 (controller_configure): the refusal is printed with its status
+    name, the controller runs on with its configuration, and the exit status says a call failed."""
     result = subprocess.run(
         [str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True
     )
     assert result.returncode == 1
-    assert result.stdout.splitlines()[0] == "tick 5: hybrid_step failed: ERR_BAD_SELECTION (-4)"
+    assert result.stdout.splitlines()[0] == "tick 5: controller_configure failed: ERR_BAD_SELECTION (-4)"
     assert SUMMARY.search(result.stdout) and result.stdout.count("failed") == 1
 
 

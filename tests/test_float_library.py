@@ -13,15 +13,13 @@ import pytest
 
 from conftest import BUNDLED, ROOT
 from hybridgen import armfile, load, verify
-from hybridgen.codegen import codegen
 
 RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
 
 
 @pytest.fixture(scope="module")
-def float_libs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("float")
-    return {name: codegen(ROOT / "arms" / f"{name}.yaml", out / name, "float") for name in BUNDLED}
+def float_libs(float_folders):
+    return float_folders
 
 
 @pytest.mark.parametrize("name", BUNDLED)

@@ -1,8 +1,10 @@
-"""Item 5's departures from the paper (gen/remedies.py), off by default: exactly the paper's law
-when off; their linearization against central differences of the nonlinear loop with their
-states (1e-6 |A|, as in test_contact_linearization.py); what each changes on the paper's arm
-against a wall; and one MuJoCo run with all three against the augmented linearization
-(tolerance: 5 % of the larger of the rate and the paper law's rate, gen/contact.py)."""
+"""Item 5's departures from the paper, run by the C controller (P_controller_step,
+hybridgen.Controller) and linearized in continuous time by gen/contact.py, off by default:
+exactly the paper's law when off; their linearization against central differences of the
+nonlinear loop with their states (1e-6 |A|, as in test_contact_linearization.py); what each
+changes on the paper's arm against a wall; and one MuJoCo run with all three against the
+augmented linearization (tolerance: 5 % of the larger of the rate and the paper law's rate,
+gen/contact.py). The controller's own law is checked tick by tick in test_controller.py."""
 
 import os
 
@@ -11,8 +13,8 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from hybridgen import contact, paper  # noqa: E402
-from hybridgen.remedies import Controller, Remedies, force_basis, linearization  # noqa: E402
+from hybridgen import Controller, contact, paper  # noqa: E402
+from hybridgen.contact import Remedies, force_basis, linearization  # noqa: E402
 from hybridgen.verify import check, norm  # noqa: E402
 
 KF = np.array([1.0, 0.0])
@@ -25,11 +27,12 @@ def test_off_by_default_is_the_paper_law(compiled):
     T, f, f_des = lib.fk(q + 0.01), rng.normal(size=2), np.array([10.0, 0.0])
     for formulation in ("original", "min_norm"):
         controller = Controller(
-            lib, paper.SELECTION, f_des, paper.KP, paper.KV, KF, formulation, Remedies(), 1e-3
+            lib, S=paper.SELECTION, kp=paper.KP, kv=paper.KV, kf=KF, formulation=formulation,
+            **Remedies().settings(lib.nt),
         )
         for _ in range(3):
             assert np.array_equal(
-                controller.torque(q, qd, T, f),
+                controller.step(q, qd, T, f, f_des),
                 lib.hybrid_step(q, qd, T, paper.SELECTION, f, f_des, paper.KP, paper.KV, KF, formulation),
             )
         Ke = paper.wall(1e4)
@@ -64,14 +67,15 @@ def test_linearization_is_the_derivative_of_the_nonlinear_loop(compiled, remedie
                 f = f_des - Ke @ lib.pose_error(q, target)
                 f_law = f_des + g if remedies.filter_s else f
                 JN = lib.jacobian(q).T @ N
+                # the C law (zeta = N^T z): tau += J^T F (z - kd F J qd), dz/dt = ki F (f_des - fh)
                 tau = (
                     lib.hybrid_step(q, qd, target, S, f_law, f_des, paper.KP, paper.KV, KF, formulation)
-                    + JN @ (remedies.integral * zeta - remedies.damping * (JN.T @ qd))
+                    + JN @ (zeta - remedies.damping * (JN.T @ qd))
                     - lib.jacobian(q).T @ f
                 )
                 out = [qd, lib.forward_dynamics(q, qd, tau)]
                 if m:
-                    out.append(N.T @ (f_des - f_law))
+                    out.append(remedies.integral * (N.T @ (f_des - f_law)))
                 if remedies.filter_s:
                     out.append((f - f_law) / remedies.filter_s)
                 return np.concatenate(out)

@@ -16,12 +16,19 @@
  * 1 kHz loop, for a 2-link toy and a 7-joint arm alike. (M^-1 e_i is the forward dynamics at
  * rest under tau = g + e_i.)
  *
- * Errors: every failed call is printed with its status name. When the control law fails, the
- * tick applies the header's safe fallback instead, hg_hold: gravity compensation with joint
+ * The controller: hg_controller, the sampled controller with its state (the header's "The
+ * controller"), configured once with S, the gains, the formulation and the period (every
+ * remedy off: zero in the configuration), then stepped once per tick with a desired task
+ * velocity of zero (a set-point). A rate limit or a force filter is one field of the
+ * configuration (dtau_max, tau_f).
+ *
+ * Errors: every failed call is printed with its status name. When the controller's step fails,
+ * the tick applies the header's safe fallback instead, hg_hold: gravity compensation with joint
  * damping, tau = g(q) - kv.qd, which brings the arm to rest where it is (zero torque if even
- * that fails, on a non-finite q or qd).
+ * that fails, on a non-finite q or qd); the controller is then unseeded and starts afresh.
  * The program exits with status 1 if any call failed. `control_loop --bad-selection-at N`
- * passes an invalid selection matrix at tick N, to show that path.
+ * asks for an invalid selection matrix at tick N, a run-time change (hg_controller_configure)
+ * that is refused: the controller runs on with its configuration.
  */
 #include <math.h>
 #include <stdio.h>
@@ -50,15 +57,15 @@ static int report(const char *call, int tick, int status)
 int main(int argc, char **argv)
 {
   real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], g[HG_NQ], T_des[16], xe[HG_NT];
-  real kp[HG_NQ], kv[HG_NQ], S[HG_NT * HG_NT] = { 0 }, bad_S[HG_NT * HG_NT] = { 0 };
-  real f[HG_NT] = { 0 }, f_des[HG_NT] = { 0 }, kf[HG_NT] = { 0 };
+  real xd_des[HG_NT] = { 0 }, f[HG_NT] = { 0 }, f_des[HG_NT] = { 0 };
+  static hg_controller_config config, bad_config; /* zero: every remedy off */
+  static hg_controller ctl;
   real worst = 0, trace = 0;
   int bad_tick = argc == 3 && strcmp(argv[1], "--bad-selection-at") == 0 ? atoi(argv[2]) : -1;
   /* 0.5 rad (or m) on every joint, and -1.0 on the fourth, which bends a Panda-like elbow
      into its range: a generic start, not singular for the bundled arms. */
   for (int i = 0; i < HG_NQ; ++i) q[i] = (real)(i == 3 ? -1.0 : 0.5);
-  for (int i = 1; i < HG_NT; ++i) S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
-  for (int i = 0; i < HG_NT * HG_NT; ++i) bad_S[i] = (real)0.5; /* not idempotent */
+  for (int i = 1; i < HG_NT; ++i) config.S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
   f_des[0] = 5;
   if (report("fk", -1, hg_fk(q, T_des)) || report("gravity", -1, hg_gravity(q, g))) return 1;
   for (int i = 0; i < HG_NQ; ++i) { /* trace(M^-1): sum of (M^-1 e_i)_i */
@@ -67,13 +74,18 @@ int main(int argc, char **argv)
     trace += qdd[i];
   }
   for (int i = 0; i < HG_NQ; ++i) {
-    kp[i] = OMEGA * OMEGA / trace;
-    kv[i] = 2 * OMEGA / trace;
+    config.kp[i] = OMEGA * OMEGA / trace;
+    config.kv[i] = 2 * OMEGA / trace;
   }
+  config.formulation = HG_MIN_NORM;
+  config.period = DT;
+  bad_config = config;
+  for (int i = 0; i < HG_NT * HG_NT; ++i) bad_config.S[i] = (real)0.5; /* not idempotent */
+  if (report("controller_init", -1, hg_controller_init(&ctl, &config))) return 1;
   for (int tick = 0; tick < TICKS; ++tick) {
-    const real *selection = tick == bad_tick ? bad_S : S;
-    if (report("hybrid_step", tick, hg_hybrid_step(q, qd, T_des, selection, f, f_des, kp, kv, kf, HG_MIN_NORM, tau)))
-      report("hold", tick, hg_hold(q, qd, kv, tau)); /* the header's fallback; tau is zero if even it fails */
+    if (tick == bad_tick) report("controller_configure", tick, hg_controller_configure(&ctl, &bad_config));
+    if (report("controller_step", tick, hg_controller_step(&ctl, q, qd, T_des, xd_des, f, f_des, tau)))
+      report("hold", tick, hg_hold(q, qd, config.kv, tau)); /* the header's fallback; tau is zero if even it fails */
     if (report("forward_dynamics", tick, hg_forward_dynamics(q, qd, tau, qdd))) return 1; /* the simulation itself */
     for (int i = 0; i < HG_NQ; ++i) {
       qd[i] += DT * qdd[i];

@@ -34,6 +34,7 @@ typedef an_hollerbach_2r_real hg_real;
 #define HG_ERR_BAD_SELECTION AN_HOLLERBACH_2R_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR AN_HOLLERBACH_2R_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG AN_HOLLERBACH_2R_ERR_BAD_CONFIG
 #define HG_STATUS_NAME AN_HOLLERBACH_2R_STATUS_NAME
 #define hg_fk an_hollerbach_2r_fk
 #define hg_jacobian an_hollerbach_2r_jacobian
@@ -55,5 +56,9 @@ typedef an_hollerbach_2r_real hg_real;
 #define hg_null_space an_hollerbach_2r_null_space
 #define hg_closed_loop_contact an_hollerbach_2r_closed_loop_contact
 #define hg_poles_contact an_hollerbach_2r_poles_contact
+#define hg_controller_init an_hollerbach_2r_controller_init
+#define hg_controller_configure an_hollerbach_2r_controller_configure
+#define hg_controller_reset an_hollerbach_2r_controller_reset
+#define hg_controller_step an_hollerbach_2r_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

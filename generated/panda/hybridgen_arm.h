@@ -34,6 +34,7 @@ typedef panda_real hg_real;
 #define HG_ERR_BAD_SELECTION PANDA_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PANDA_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PANDA_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PANDA_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PANDA_STATUS_NAME
 #define hg_fk panda_fk
 #define hg_jacobian panda_jacobian
@@ -55,5 +56,9 @@ typedef panda_real hg_real;
 #define hg_null_space panda_null_space
 #define hg_closed_loop_contact panda_closed_loop_contact
 #define hg_poles_contact panda_poles_contact
+#define hg_controller_init panda_controller_init
+#define hg_controller_configure panda_controller_configure
+#define hg_controller_reset panda_controller_reset
+#define hg_controller_step panda_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

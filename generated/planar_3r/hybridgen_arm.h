@@ -34,6 +34,7 @@ typedef planar_3r_real hg_real;
 #define HG_ERR_BAD_SELECTION PLANAR_3R_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PLANAR_3R_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PLANAR_3R_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PLANAR_3R_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PLANAR_3R_STATUS_NAME
 #define hg_fk planar_3r_fk
 #define hg_jacobian planar_3r_jacobian
@@ -55,5 +56,9 @@ typedef planar_3r_real hg_real;
 #define hg_null_space planar_3r_null_space
 #define hg_closed_loop_contact planar_3r_closed_loop_contact
 #define hg_poles_contact planar_3r_poles_contact
+#define hg_controller_init planar_3r_controller_init
+#define hg_controller_configure planar_3r_controller_configure
+#define hg_controller_reset planar_3r_controller_reset
+#define hg_controller_step planar_3r_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -34,6 +34,7 @@ typedef planar_3r_real real;
 #define HG_ERR_BAD_SELECTION PLANAR_3R_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PLANAR_3R_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PLANAR_3R_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PLANAR_3R_ERR_BAD_CONFIG
 #define HG_ORIGINAL PLANAR_3R_ORIGINAL
 #define HG_MIN_NORM PLANAR_3R_MIN_NORM
 #define HG_DAMPED PLANAR_3R_DAMPED
@@ -53,6 +54,8 @@ typedef planar_3r_real real;
 #define HG_DAMPING_THRESHOLD PLANAR_3R_DAMPING_THRESHOLD
 
 #define HG_EFFORT_LIMIT PLANAR_3R_EFFORT_LIMIT
+#define HG_CONTROLLER_SIZE PLANAR_3R_CONTROLLER_SIZE
+#define HG_CONTROLLER_ALIGN PLANAR_3R_CONTROLLER_ALIGN
 /* Row of the full twist [vx vy vz wx wy wz] that each task row selects. */
 #define HG_TASK_ROWS { 0, 1 }
 /* The identity (NT x NT), for P = P I. */
@@ -90,11 +93,13 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define hg_fabs fabsf
 #define hg_hypot hypotf
 #define hg_atan2 atan2f
+#define hg_exp expf
 #else
 #define hg_sqrt sqrt
 #define hg_fabs fabs
 #define hg_hypot hypot
 #define hg_atan2 atan2
+#define hg_exp exp
 #endif
 
 /* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
@@ -2430,11 +2435,71 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
   return finish(status, theta_es, NQ);
 }
 
+/*
+ * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
+ * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
+ * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * compiler drops them: xd_des, the desired task velocity (the velocity column is then
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
+ * to w; kd, w -= kd.((I - S) J qd).
+ */
+static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
+                                    const real *S, const selection *sel, const real *f, const real *f_des,
+                                    const real *kp, const real *kv, const real *kf, const real *z,
+                                    const real *kd, int formulation, real *tau)
+{
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  HG_KERNEL(control_terms)(q, T, J, g);
+  pose_error_of(T, T_des, xe);
+  /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
+     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
+     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
+     both paths), so the others' velocity is not computed (unless the damping needs it). */
+  const int diagonal = formulation == HG_MIN_NORM && sel->k >= 0;
+  for (int i = 0; i < NT; ++i) {
+    real velocity = 0;
+    if (!diagonal || S[i * NT + i] == 1 || kd)
+      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    v[i] = velocity;
+    errors[2 * i] = xe[i];
+    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+  }
+  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  if (status != HG_OK) return status;
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
+     (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
+  if (sel->k >= 0) {
+    for (int i = 0; i < NT; ++i) {
+      if (S[i * NT + i] == 1) continue;
+      real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
+      if (z) force += z[i];
+      if (kd) force -= kd[i] * v[i];
+      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
+    }
+    return finish(HG_OK, tau, NQ);
+  }
+  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
+  if (z)
+    for (int i = 0; i < NT; ++i) fs[i] += z[i];
+  if (kd) {
+    matvec(S, v, fsel, NT, NT);
+    for (int i = 0; i < NT; ++i) fs[i] -= kd[i] * (v[i] - fsel[i]);
+  }
+  matvec(S, fs, fsel, NT, NT);
+  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
+  for (int j = 0; j < NQ; ++j) {
+    real force = 0;
+    for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
+    tau[j] += force;
+  }
+  return finish(HG_OK, tau, NQ);
+}
+
 int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16], const real S[NT * NT],
                         const real f[NT], const real f_des[NT], const real kp[NQ], const real kv[NQ],
                         const real kf[NT], int formulation, real tau[NQ])
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], fs[NT], fsel[NT];
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
@@ -2447,42 +2512,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  HG_KERNEL(control_terms)(q, T, J, g);
-  pose_error_of(T, T_des, xe);
-  /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
-     into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
-     diagonal S reads only the selected rows (the map's other columns are exactly zero, on
-     both paths), so the others' velocity is not computed. */
-  const int diagonal = formulation == HG_MIN_NORM && sel.k >= 0;
-  for (int i = 0; i < NT; ++i) {
-    real velocity = 0;
-    if (!diagonal || S[i * NT + i] == 1)
-      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = -velocity;
-  }
-  status = apply_map(J, &sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
-  if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
-  /* Force part: J^T (I - S)(f_des + kf.(f_des - f)); for a 0/1 diagonal S, (I - S) keeps the
-     rows with S_ii = 0, and only those rows of J^T are added. */
-  if (sel.k >= 0) {
-    for (int i = 0; i < NT; ++i) {
-      if (S[i * NT + i] == 1) continue;
-      const real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
-      for (int j = 0; j < NQ; ++j) tau[j] += J[i * NQ + j] * force;
-    }
-    return finish(HG_OK, tau, NQ);
-  }
-  for (int i = 0; i < NT; ++i) fs[i] = f_des[i] + kf[i] * (f_des[i] - f[i]);
-  matvec(S, fs, fsel, NT, NT);
-  for (int i = 0; i < NT; ++i) fsel[i] = fs[i] - fsel[i];
-  for (int j = 0; j < NQ; ++j) {
-    real force = 0;
-    for (int i = 0; i < NT; ++i) force += J[i * NQ + j] * fsel[i];
-    tau[j] += force;
-  }
-  return finish(HG_OK, tau, NQ);
+  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -2597,6 +2627,21 @@ int HG_API(sufficient_condition_batch)(int n, const real q[], const real S[NT * 
 /* Effort limit of each joint (N m, N; 0 = none). */
 static const real EFFORT[NQ] = HG_EFFORT_LIMIT;
 
+/* tau clamped in place to [-EFFORT, EFFORT] per joint (joints without a limit pass through);
+   the number of joints clamped. */
+static int clamp_to_effort(real *tau)
+{
+  int clamped = 0;
+  for (int i = 0; i < NQ; ++i) {
+    const real limit = EFFORT[i];
+    if (limit > 0 && hg_fabs(tau[i]) > limit) {
+      tau[i] = tau[i] > 0 ? limit : -limit;
+      ++clamped;
+    }
+  }
+  return clamped;
+}
+
 int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
 {
   real tau[NQ];
@@ -2605,16 +2650,8 @@ int HG_API(saturate)(const real tau_in[NQ], real tau_out[NQ], int *n_clamped)
   zero(tau_out, NQ);
   *n_clamped = 0;
   if (!all_finite(tau, NQ)) return HG_ERR_NONFINITE;
-  int clamped = 0;
-  for (int i = 0; i < NQ; ++i) {
-    const real limit = EFFORT[i];
-    if (limit > 0 && hg_fabs(tau[i]) > limit) {
-      tau[i] = tau[i] > 0 ? limit : -limit;
-      ++clamped;
-    }
-    tau_out[i] = tau[i];
-  }
-  *n_clamped = clamped;
+  *n_clamped = clamp_to_effort(tau);
+  for (int i = 0; i < NQ; ++i) tau_out[i] = tau[i];
   return HG_OK;
 }
 
@@ -2838,5 +2875,196 @@ int HG_API(poles_contact)(const real q[NQ], const real S[NT * NT], const real kp
     *margin = 0;
   }
   return status;
+}
+
+/*
+ * controller.c -- the sampled controller of <arm>.h (HG_API(controller_*)): hybrid_step's law
+ * (api.c's hybrid_law) with its state, called once per period T, with a desired task velocity
+ * and the departures from the paper, each off by default: force filter, force-direction
+ * damping, force-error integral with its clamp, torque-rate limit and effort saturation. The
+ * law, the order of its steps and the state's semantics are in the header ("The controller").
+ */
+
+typedef HG_API(controller_config) controller_config;
+typedef HG_API(controller) controller;
+
+/* The header states the size and alignment of the state (from the manifest); the compiler must
+   agree, or this does not compile. */
+typedef struct {
+  char c;
+  controller x;
+} controller_alignment;
+typedef char controller_size_as_stated[sizeof(controller) == HG_CONTROLLER_SIZE ? 1 : -1];
+typedef char controller_alignment_as_stated
+    [sizeof(controller_alignment) - sizeof(controller) == HG_CONTROLLER_ALIGN ? 1 : -1];
+
+/* init sets ready to this; a zero-initialized or failed controller has ready = 0. */
+#define CONTROLLER_READY 1
+
+static int any_positive(const real *x, int n)
+{
+  int any = 0;
+  for (int i = 0; i < n; ++i) any |= x[i] > 0;
+  return any;
+}
+
+static int any_negative(const real *x, int n)
+{
+  int any = 0;
+  for (int i = 0; i < n; ++i) any |= x[i] < 0;
+  return any;
+}
+
+/* The configuration is valid: finite, a known formulation and a projector S, period > 0, every
+   gain, tau_f, z_max and dtau_max >= 0, z_max > 0 where ki > 0, saturate 0 or 1. The first
+   failing check in that order gives the status. */
+static int check_config(const controller_config *c)
+{
+  selection sel;
+  if (nonfinite_part(c->S, NT * NT) + nonfinite_part(c->kp, NQ) + nonfinite_part(c->kv, NQ) +
+          nonfinite_part(c->kf, NT) + nonfinite_part(c->kd, NT) + nonfinite_part(c->ki, NT) +
+          nonfinite_part(c->z_max, NT) + nonfinite_part(c->dtau_max, NQ) + (c->period - c->period) +
+          (c->tau_f - c->tau_f) !=
+      0)
+    return HG_ERR_NONFINITE;
+  int status = check_request(c->S, c->formulation, &sel);
+  if (status != HG_OK) return status;
+  if (!(c->period > 0) || c->tau_f < 0 || (c->saturate != 0 && c->saturate != 1)) return HG_ERR_BAD_CONFIG;
+  if (any_negative(c->kp, NQ) || any_negative(c->kv, NQ) || any_negative(c->kf, NT) ||
+      any_negative(c->kd, NT) || any_negative(c->ki, NT) || any_negative(c->z_max, NT) ||
+      any_negative(c->dtau_max, NQ))
+    return HG_ERR_BAD_CONFIG;
+  for (int i = 0; i < NT; ++i)
+    if (c->ki[i] > 0 && !(c->z_max[i] > 0)) return HG_ERR_BAD_CONFIG;
+  return HG_OK;
+}
+
+/* x = (I - S) x in place: the components on the force-controlled rows. */
+static void force_rows(const real *S, real *x)
+{
+  real sx[NT];
+  matvec(S, x, sx, NT, NT);
+  for (int i = 0; i < NT; ++i) x[i] -= sx[i];
+}
+
+static real clamp(real x, real limit)
+{
+  return x > limit ? limit : x < -limit ? -limit : x;
+}
+
+/* The configuration copied in, with what is derived from it: the filter coefficient and which
+   of the integral and the damping are on. */
+static void apply_config(controller *ctl, const controller_config *config)
+{
+  if (config != &ctl->config) ctl->config = *config;
+  ctl->a = config->tau_f > 0 ? hg_exp(-config->period / config->tau_f) : 0;
+  ctl->integral = any_positive(config->ki, NT);
+  ctl->damping = any_positive(config->kd, NT);
+}
+
+/* Unseeded: the integral is zero, and the next good tick seeds the filter and the rate limiter. */
+static void unseed(controller *ctl)
+{
+  zero(ctl->z, NT);
+  zero(ctl->fh, NT);
+  zero(ctl->tau_prev, NQ);
+  ctl->seeded = 0;
+}
+
+int HG_API(controller_init)(controller *ctl, const controller_config *config)
+{
+  if (!ctl || !config) return HG_ERR_NULL;
+  ctl->ready = 0;
+  unseed(ctl);
+  int status = check_config(config);
+  if (status != HG_OK) return status;
+  apply_config(ctl, config);
+  ctl->ready = CONTROLLER_READY;
+  return HG_OK;
+}
+
+int HG_API(controller_configure)(controller *ctl, const controller_config *config)
+{
+  if (!ctl || !config) return HG_ERR_NULL;
+  if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
+  int status = check_config(config);
+  if (status != HG_OK) return status; /* the controller runs on with its configuration */
+  apply_config(ctl, config);
+  /* The integral keeps its value on the rows that stay force-controlled: z = clamp((I - S) z). */
+  force_rows(ctl->config.S, ctl->z);
+  for (int i = 0; i < NT; ++i) ctl->z[i] = ctl->integral ? clamp(ctl->z[i], ctl->config.z_max[i]) : 0;
+  return HG_OK;
+}
+
+int HG_API(controller_reset)(controller *ctl)
+{
+  if (!ctl) return HG_ERR_NULL;
+  if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
+  unseed(ctl);
+  return HG_OK;
+}
+
+/* An error: tau stays zero, the state unseeded. */
+static int failed(controller *ctl, int status)
+{
+  unseed(ctl);
+  return status;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+    if (tau) zero(tau, NQ);
+    if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
+    return HG_ERR_NULL;
+  }
+  zero(tau, NQ);
+  if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
+  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
+          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+      0)
+    return failed(ctl, HG_ERR_NONFINITE);
+  const controller_config *c = &ctl->config;
+  selection sel;
+  int status = check_request(c->S, c->formulation, &sel); /* checked at init: fills sel */
+  if (status != HG_OK) return failed(ctl, status);
+  /* 1. The force filter, seeded with the first sample. */
+  real fh[NT];
+  if (!ctl->seeded || c->tau_f == 0)
+    for (int i = 0; i < NT; ++i) fh[i] = f[i];
+  else
+    for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
+  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+                      ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
+  if (status != HG_OK) return failed(ctl, status);
+  /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
+  if (ctl->integral) {
+    real e[NT];
+    for (int i = 0; i < NT; ++i) e[i] = f_des[i] - fh[i];
+    if (sel.k >= 0)
+      for (int i = 0; i < NT; ++i) e[i] = c->S[i * NT + i] == 1 ? 0 : e[i];
+    else
+      force_rows(c->S, e);
+    for (int i = 0; i < NT; ++i) ctl->z[i] = clamp(ctl->z[i] + c->period * c->ki[i] * e[i], c->z_max[i]);
+  }
+  /* 5. The rate limit against the last output (not on the first tick); a step within the limit
+     passes unchanged (tau_prev + (tau - tau_prev) would round). */
+  if (ctl->seeded)
+    for (int j = 0; j < NQ; ++j) {
+      if (!(c->dtau_max[j] > 0)) continue;
+      const real step = c->period * c->dtau_max[j], change = tau[j] - ctl->tau_prev[j];
+      if (change > step) tau[j] = ctl->tau_prev[j] + step;
+      if (change < -step) tau[j] = ctl->tau_prev[j] - step;
+    }
+  /* 6. Then the effort saturation, so that the output never exceeds the limits. */
+  if (c->saturate) clamp_to_effort(tau);
+  status = finish(HG_OK, tau, NQ);
+  if (status != HG_OK) return failed(ctl, status);
+  for (int i = 0; i < NT; ++i) ctl->fh[i] = fh[i];
+  for (int j = 0; j < NQ; ++j) ctl->tau_prev[j] = tau[j];
+  ctl->seeded = 1;
+  return HG_OK;
 }
 

@@ -162,6 +162,7 @@ typedef double planar_3r_real;
 #define PLANAR_3R_ERR_BAD_SELECTION (-4) /* S is not symmetric idempotent within SELECTION_TOL */
 #define PLANAR_3R_ERR_SINGULAR (-5) /* ORIGINAL with a rank-deficient square J, or a singular inertia M */
 #define PLANAR_3R_ERR_NO_CONVERGENCE (-6) /* the Jacobi SVD or the QR eigenvalue iteration hit its iteration cap */
+#define PLANAR_3R_ERR_BAD_CONFIG (-7) /* a controller configuration out of range (period, gains, filter, clamp, saturate flag), or a controller that was never initialized successfully */
 /* The name of a status code, e.g. "ERR_SINGULAR", for a log line; "unknown" for any other int. */
 #define PLANAR_3R_STATUS_NAME(status) \
   ((status) == PLANAR_3R_OK ? "OK" : \
@@ -171,7 +172,115 @@ typedef double planar_3r_real;
   ((status) == PLANAR_3R_ERR_BAD_SELECTION ? "ERR_BAD_SELECTION" : \
   ((status) == PLANAR_3R_ERR_SINGULAR ? "ERR_SINGULAR" : \
   ((status) == PLANAR_3R_ERR_NO_CONVERGENCE ? "ERR_NO_CONVERGENCE" : \
-  "unknown")))))))
+  ((status) == PLANAR_3R_ERR_BAD_CONFIG ? "ERR_BAD_CONFIG" : \
+  "unknown"))))))))
+
+/*
+ * The controller (controller_init, controller_step, controller_reset, controller_configure):
+ * hybrid_step's law with its state, for a loop that calls controller_step once per period T,
+ * with a desired task velocity and departures from the paper (all off by default). F = I - S is
+ * the projector on the force-controlled rows. Per tick, in this order:
+ *   1. Filter: fh = a fh_prev + (1 - a) f, a = exp(-T / tau_f); fh = f when tau_f = 0 and on
+ *      the first tick after init, reset or an error (seeded with the sample).
+ *   2. Position part, as hybrid_step: xe = pose_error(q, T_des); the columns [xe,
+ *      -(J qd - xd_des)] mapped by the formulation's map into theta_es, thetad_es;
+ *      tau = kp.theta_es + kv.thetad_es + g(q). xd_des (world frame, the rows and units of
+ *      pose_error: m/s, rad/s) feeds the desired velocity forward; zeros for a set-point.
+ *   3. Force part: tau += J^T F w, w = f_des + kf.(f_des - fh) + z - kd.(F J qd).
+ *   4. Integral, after tau is formed (z = 0 after init, reset, an error):
+ *      z = clamp(z + T ki.(F (f_des - fh)), -z_max, z_max).
+ *   5. Rate limit, on the joints with dtau_max > 0 and not on the first tick (the limiter is
+ *      seeded with that tick's torque): tau_j = tau_prev_j + clamp(tau_j - tau_prev_j,
+ *      -T dtau_max_j, T dtau_max_j); a torque within the limit passes unchanged, bit for bit.
+ *      tau_prev is the controller's own last output, not an input: if the loop applied
+ *      something else (hold(), a drive's own limit), call controller_reset.
+ *   6. Saturation (saturate = 1): clamped to EFFORT_LIMIT as saturate() does. Rate limit
+ *      first, then saturation, so the output never exceeds the effort limits; tau_prev is this
+ *      final output.
+ * With kd = ki = 0, tau_f = 0, dtau_max = 0, saturate = 0 and xd_des = 0, tau is hybrid_step's
+ * (q, qd, T_des, S, f, f_des, kp, kv, kf, formulation) bit for bit. The departures: kd damps the
+ * force-controlled directions, which the paper's law leaves undamped (its damping is Kv T, zero
+ * there); ki removes a steady force error (an integral with an anti-windup clamp); tau_f
+ * filters a noisy force sensor (a lag, which can destabilize a stiff contact); dtau_max is the
+ * torque-rate limit drives demand (Franka's delta_tau_max). kd, ki and the filter change the
+ * closed loop's poles: analyse them before use.
+ *
+ * Errors and hold: a step that fails (NULL, a non-finite sample, a failed map) returns its
+ * status with tau = 0 and leaves the state unseeded: z = 0, and the next good tick seeds the
+ * filter and the rate limiter again (so that tick is not rate limited: the jump from the
+ * hold() torque the caller applied meanwhile back to the law is not limited; the law's torque
+ * is continuous in its inputs, the jump is what hold() differed by). A tick where the caller
+ * commands hold() without calling controller_step leaves the state as it was: call
+ * controller_reset before stepping again.
+ * Run-time changes (a contact transition: a row becomes force-controlled, gains change):
+ * controller_configure with the new configuration, between two steps. The law itself changes
+ * at once (the position error of a row that becomes force-controlled stops acting, its force
+ * error starts), so the torque can jump; the rate limit (dtau_max > 0, set before the
+ * transition) is what makes the output continuous, at most T dtau_max per tick. Integral rows
+ * that become position-controlled are zeroed; the filter and the limiter keep their state.
+ * The state is a caller-owned struct of PLANAR_3R_CONTROLLER_SIZE bytes, aligned to
+ * PLANAR_3R_CONTROLLER_ALIGN (the library checks both at compile time); no allocation, no global:
+ * one controller per arm, each call reentrant on its own ctl.
+ */
+/*
+ * Configuration of the sampled controller (all remedies 0 = off). 192 bytes, aligned to 8.
+ */
+typedef struct {
+  /* selection matrix, symmetric idempotent (1 = position-controlled task row) */
+  planar_3r_real S[2 * 2];
+  /* position gain per joint (N m/rad or N/m), >= 0 */
+  planar_3r_real kp[3];
+  /* velocity gain per joint (N m s/rad or N s/m), >= 0 */
+  planar_3r_real kv[3];
+  /* force gain per task row (dimensionless), >= 0 */
+  planar_3r_real kf[2];
+  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the
+     paper) */
+  planar_3r_real kd[2];
+  /* force-error integral gain per task row (1/s), >= 0; 0 = off (departure) */
+  planar_3r_real ki[2];
+  /* anti-windup clamp of the integral per task row (N, N m), >= 0; > 0 where ki > 0 */
+  planar_3r_real z_max[2];
+  /* torque-rate limit per joint (N m/s, N/s), >= 0; 0 = off for that joint (departure) */
+  planar_3r_real dtau_max[3];
+  /* control period T (s), > 0 */
+  planar_3r_real period;
+  /* force filter time constant (s), >= 0; 0 = off (departure) */
+  planar_3r_real tau_f;
+  /* ORIGINAL, MIN_NORM or DAMPED */
+  int formulation;
+  /* 1: clamp the output to EFFORT_LIMIT as saturate() does; 0: off */
+  int saturate;
+} planar_3r_controller_config;
+#define PLANAR_3R_CONTROLLER_CONFIG_SIZE 192
+#define PLANAR_3R_CONTROLLER_CONFIG_ALIGN 8
+
+/*
+ * The sampled controller's configuration and state: caller-owned (static, on a stack, anywhere),
+ * one per controlled arm; only the controller_* functions write it. 272 bytes, aligned to 8.
+ */
+typedef struct {
+  /* the configuration (read-only: change it with controller_configure) */
+  planar_3r_controller_config config;
+  /* filter coefficient exp(-period / tau_f), 0 when the filter is off */
+  planar_3r_real a;
+  /* force-error integral (N, N m), task rows */
+  planar_3r_real z[2];
+  /* filtered force of the last tick (N, N m), task rows */
+  planar_3r_real fh[2];
+  /* the last output (N m or N): what the rate limiter compares with */
+  planar_3r_real tau_prev[3];
+  /* 1 if some ki > 0 */
+  int integral;
+  /* 1 if some kd > 0 */
+  int damping;
+  /* 0 until the first good tick after init, reset or an error */
+  int seeded;
+  /* 1 after a successful init */
+  int ready;
+} planar_3r_controller;
+#define PLANAR_3R_CONTROLLER_SIZE 272
+#define PLANAR_3R_CONTROLLER_ALIGN 8
 
 /**
  * \brief World -> tool homogeneous transform (m).
@@ -485,6 +594,65 @@ int planar_3r_poles_contact(const planar_3r_real q[3], const planar_3r_real S[2*
                             const planar_3r_real kf[2], const planar_3r_real Ke[2*2], int formulation,
                             planar_3r_real re[6], planar_3r_real im[6], int *n_structural,
                             planar_3r_real *margin);
+
+/**
+ * \brief Checks config and makes ctl a controller of it, unseeded (z = 0; the first step seeds the
+ *        filter and the rate limiter). On an error ctl is not ready: every call but init then
+ *        returns ERR_BAD_CONFIG.
+ *
+ * \param[out] ctl     the controller (caller-owned, any content)
+ * \param[in]  config  the configuration, copied into ctl (may be &ctl->config)
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_BAD_CONFIG
+ */
+int planar_3r_controller_init(planar_3r_controller *ctl, const planar_3r_controller_config *config);
+
+/**
+ * \brief Changes the configuration of a running controller (S, gains, remedies, period) without
+ *        resetting it: the filter, the rate limiter and the seeding stay, the integral keeps its
+ *        value on the rows that stay force-controlled, z = clamp((I - S) z, -z_max, z_max) (0 if
+ *        the integral is now off). On an error ctl is unchanged and runs on with its old
+ *        configuration. See "The controller" for a contact transition.
+ *
+ * \param[in,out] ctl     an initialized controller
+ * \param[in]     config  the configuration, copied into ctl (may be &ctl->config)
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_BAD_CONFIG
+ */
+int planar_3r_controller_configure(planar_3r_controller *ctl, const planar_3r_controller_config *config);
+
+/**
+ * \brief Unseeds the state: z = 0, and the next step seeds the filter and the rate limiter (no rate
+ *        limit on that step). The configuration stays.
+ *
+ * \param[in,out] ctl  an initialized controller
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_BAD_CONFIG
+ */
+int planar_3r_controller_reset(planar_3r_controller *ctl);
+
+/**
+ * \brief One tick of the sampled controller (the law and the order of its steps: "The controller"):
+ *        with every remedy off and xd_des = 0, tau is hybrid_step's bit for bit. On an error tau =
+ *        0 and the state is unseeded (z = 0; the next good tick seeds the filter and the rate
+ *        limiter): command hold() on that tick.
+ *
+ * \param[in,out] ctl     an initialized controller; its state advances by one tick
+ * \param[in]     q       joint positions (rad or m) [3]
+ * \param[in]     qd      joint velocities (rad/s or m/s) [3]
+ * \param[in]     T_des   desired world -> tool homogeneous transform (position in m) [4][4]
+ * \param[in]     xd_des  desired task velocity, task rows, world frame (m/s, rad/s); zeros for a
+ *                        set-point [2]
+ * \param[in]     f       measured wrench the tool exerts, task rows (N, N m) [2]
+ * \param[in]     f_des   desired wrench the tool exerts, task rows (N, N m) [2]
+ * \param[out]    tau     joint torque command (N m or N) [3]
+ * \return PLANAR_3R_OK, PLANAR_3R_ERR_NULL, PLANAR_3R_ERR_NONFINITE, PLANAR_3R_ERR_BAD_FORMULATION,
+ *         PLANAR_3R_ERR_BAD_SELECTION, PLANAR_3R_ERR_SINGULAR, PLANAR_3R_ERR_NO_CONVERGENCE,
+ *         PLANAR_3R_ERR_BAD_CONFIG
+ */
+int planar_3r_controller_step(planar_3r_controller *ctl, const planar_3r_real q[3],
+                              const planar_3r_real qd[3], const planar_3r_real T_des[4*4],
+                              const planar_3r_real xd_des[2], const planar_3r_real f[2],
+                              const planar_3r_real f_des[2], planar_3r_real tau[3]);
 
 #ifdef __cplusplus
 }

@@ -34,6 +34,7 @@ typedef puma560_real hg_real;
 #define HG_ERR_BAD_SELECTION PUMA560_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR PUMA560_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE PUMA560_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG PUMA560_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PUMA560_STATUS_NAME
 #define hg_fk puma560_fk
 #define hg_jacobian puma560_jacobian
@@ -55,5 +56,9 @@ typedef puma560_real hg_real;
 #define hg_null_space puma560_null_space
 #define hg_closed_loop_contact puma560_closed_loop_contact
 #define hg_poles_contact puma560_poles_contact
+#define hg_controller_init puma560_controller_init
+#define hg_controller_configure puma560_controller_configure
+#define hg_controller_reset puma560_controller_reset
+#define hg_controller_step puma560_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -34,7 +34,10 @@ typedef stanford_real hg_real;
 #define HG_ERR_BAD_SELECTION STANFORD_ERR_BAD_SELECTION
 #define HG_ERR_SINGULAR STANFORD_ERR_SINGULAR
 #define HG_ERR_NO_CONVERGENCE STANFORD_ERR_NO_CONVERGENCE
+#define HG_ERR_BAD_CONFIG STANFORD_ERR_BAD_CONFIG
 #define HG_STATUS_NAME STANFORD_STATUS_NAME
+typedef stanford_controller_config hg_controller_config;
+typedef stanford_controller hg_controller;
 #define hg_fk stanford_fk
 #define hg_jacobian stanford_jacobian
 #define hg_inertia stanford_inertia
@@ -55,5 +58,9 @@ typedef stanford_real hg_real;
 #define hg_null_space stanford_null_space
 #define hg_closed_loop_contact stanford_closed_loop_contact
 #define hg_poles_contact stanford_poles_contact
+#define hg_controller_init stanford_controller_init
+#define hg_controller_configure stanford_controller_configure
+#define hg_controller_reset stanford_controller_reset
+#define hg_controller_step stanford_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */
