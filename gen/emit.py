@@ -311,7 +311,14 @@ def _controller_api(q, qd, t_des, tau, arr, nt: int) -> list[dict]:
     """The sampled controller (header: "The controller"): its state is a caller-owned struct."""
 
     def state(direction, doc):
-        return {"name": "ctl", "kind": "struct", "type": "controller", "dir": direction, "doc": doc, "shape": []}
+        return {
+            "name": "ctl",
+            "kind": "struct",
+            "type": "controller",
+            "dir": direction,
+            "doc": doc,
+            "shape": [],
+        }
 
     config = {
         "name": "config",
@@ -382,14 +389,17 @@ def _structs(nq: int, nt: int, real: str) -> list[dict]:
         return {"name": name, "kind": kind, "doc": doc, "shape": list(shape)}
 
     config = [
-        field("S", "real", "selection matrix, symmetric idempotent (1 = position-controlled task row)", nt, nt),
+        field(
+            "S", "real", "selection matrix, symmetric idempotent (1 = position-controlled task row)", nt, nt
+        ),
         field("kp", "real", "position gain per joint (N m/rad or N/m), >= 0", nq),
         field("kv", "real", "velocity gain per joint (N m s/rad or N s/m), >= 0", nq),
         field("kf", "real", "force gain per task row (dimensionless), >= 0", nt),
         field(
             "kd",
             "real",
-            "force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the paper)",
+            "force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (a departure from "
+            "the paper)",
             nt,
         ),
         field("ki", "real", "force-error integral gain per task row (1/s), >= 0; 0 = off (departure)", nt),
@@ -449,7 +459,9 @@ def _structs(nq: int, nt: int, real: str) -> list[dict]:
             offset = -(-offset // a) * a
             offset += size
             align = max(align, a)
-        structs.append({"name": name, "doc": doc, "fields": fields, "size": -(-offset // align) * align, "align": align})
+        structs.append(
+            {"name": name, "doc": doc, "fields": fields, "size": -(-offset // align) * align, "align": align}
+        )
     return structs
 
 

@@ -329,7 +329,9 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
                 "function": _function(name),
                 "args": args,
                 # the same controller, another case's inputs
-                "warmup": [a if a.startswith("&ctl_") else a.replace("[k]", "[(k + 1) % NCASES]") for a in args],
+                "warmup": [
+                    a if a.startswith("&ctl_") else a.replace("[k]", "[(k + 1) % NCASES]") for a in args
+                ],
                 "n_out": offset,
             }
         )
@@ -346,7 +348,11 @@ def _controllers(names) -> list[dict]:
     """The controllers cost.c.jinja sets up: variable, and the remedies (0 = off)."""
     off = {k: 0 for k in CONTROLLER_EXTRAS}
     return [
-        {"var": _controller_variable(n), "period": CONTROLLER_PERIOD, **(CONTROLLER_EXTRAS if "/" in n else off)}
+        {
+            "var": _controller_variable(n),
+            "period": CONTROLLER_PERIOD,
+            **(CONTROLLER_EXTRAS if "/" in n else off),
+        }
         for n in names
         if _function(n) == "controller_step"
     ]

@@ -92,7 +92,9 @@ class Library:
         ]
         # A struct argument (the controller's state or configuration) is passed by the caller,
         # whatever its direction, and written in place.
-        inputs = [a for a in spec["args"] if (a["dir"] == "in" and a["kind"] != "size") or a["kind"] == "struct"]
+        inputs = [
+            a for a in spec["args"] if (a["dir"] == "in" and a["kind"] != "size") or a["kind"] == "struct"
+        ]
         outputs = [a for a in spec["args"] if a["dir"] == "out" and a["kind"] != "struct"]
         batched = any(a["kind"] == "size" for a in spec["args"])
 

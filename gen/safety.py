@@ -230,7 +230,9 @@ def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, d
     out = {}
     for label, gain in (("without", 0.0), ("with", kn)):
         q, qd = q0, speed * Vt[-1]
-        controller = Controller(lib, S=S, kp=kp, kv=kv, kf=zeros, formulation=contract.MIN_NORM.label, period=PERIOD)
+        controller = Controller(
+            lib, S=S, kp=kp, kv=kv, kf=zeros, formulation=contract.MIN_NORM.label, period=PERIOD
+        )
         for _ in range(int(round(duration / PERIOD))):
             tau = controller.step(q, qd, T_des, zeros, zeros)
             tau = tau + lib.null_space(q, qd, q, np.zeros(arm.nq), np.full(arm.nq, gain))

@@ -61,14 +61,22 @@ def equal_to_hybrid_step(arm, lib, n_configs: int, seed: int) -> int:
                 f = np.asarray(rng.normal(size=arm.nt), dtype=dtype)
                 args = (q, qd, case["T_des"])
                 try:
-                    expected = lib.hybrid_step(*args, S, f, case["f_des"], case["kp"], case["kv"], case["kf"], formulation)
+                    expected = lib.hybrid_step(
+                        *args, S, f, case["f_des"], case["kp"], case["kv"], case["kf"], formulation
+                    )
                 except HybridgenError as exc:
                     with pytest.raises(HybridgenError) as got:
                         ctl.step(*args, f, case["f_des"])
                     assert got.value.code == exc.code
                     continue
                 tau = ctl.step(*args, f, case["f_des"], np.zeros(arm.nt))
-                assert np.array_equal(bits(tau), bits(expected)), (arm.name, formulation, sample, tau, expected)
+                assert np.array_equal(bits(tau), bits(expected)), (
+                    arm.name,
+                    formulation,
+                    sample,
+                    tau,
+                    expected,
+                )
                 compared += 1
     return compared
 
@@ -141,11 +149,12 @@ def check_against_reference(lib, arm, S, formulation, extras, ticks, rng):
     """40 ticks of the controller and the reference from a random case; how often the integral's
     clamp, the saturation and the rate limit acted."""
     case = verify.random_case(arm, rng)
-    settings = dict(S=S, kp=case["kp"], kv=case["kv"], kf=case["kf"], formulation=formulation, period=1e-3, **extras)
-    ctl = Controller(lib, **settings)
-    ref = Reference(lib, **{k: settings[k] for k in ("S", "kp", "kv", "kf", "formulation", "period")}, **extras)
+    settings = dict(
+        S=S, kp=case["kp"], kv=case["kv"], kf=case["kf"], formulation=formulation, period=1e-3, **extras
+    )
+    ctl, ref = Controller(lib, **settings), Reference(lib, **settings)
     q0, T_des = verify.sample_q(arm, rng), case["T_des"]
-    seen = {"rate": 0, "clamp": 0, "saturated": 0}
+    seen, prev = {"rate": 0, "clamp": 0, "saturated": 0}, None
     for k in range(ticks):
         q = q0 + 0.01 * np.sin(0.3 * k + np.arange(arm.nq))
         qd = rng.normal(size=arm.nq)
@@ -158,7 +167,9 @@ def check_against_reference(lib, arm, S, formulation, extras, ticks, rng):
         assert np.max(np.abs(ctl.fh - ref.fh)) <= 1e-10 * (1 + np.max(np.abs(ref.fh)))
         seen["clamp"] += int(np.any(np.isclose(np.abs(ref.z), extras["z_max"]) & (extras["ki"] > 0)))
         seen["saturated"] += int(np.any((ref.effort > 0) & np.isclose(np.abs(tau), ref.effort)))
-        seen["rate"] += int(k > 0 and np.any(np.isclose(np.abs(tau - prev), 1e-3 * extras["dtau_max"]) & (extras["dtau_max"] > 0)))
+        limited = extras["dtau_max"] > 0
+        if prev is not None:
+            seen["rate"] += int(np.any(np.isclose(np.abs(tau - prev), 1e-3 * extras["dtau_max"]) & limited))
         prev = tau
     return seen
 
@@ -206,7 +217,9 @@ def test_saturation_after_the_rate_limit(compiled):
     rng = np.random.default_rng(12)
     extras = {**remedies(lib, rng), "dtau_max": np.full(lib.nq, 1e6)}
     case = verify.random_case(arm, rng)
-    settings = dict(S=np.eye(6), kp=100 * case["kp"], kv=case["kv"], kf=case["kf"], formulation="damped", period=1e-3)
+    settings = dict(
+        S=np.eye(6), kp=100 * case["kp"], kv=case["kv"], kf=case["kf"], formulation="damped", period=1e-3
+    )
     ctl, ref = Controller(lib, **settings, **extras), Reference(lib, **settings, **extras)
     effort = ref.effort
     clamped = 0
@@ -234,7 +247,14 @@ def test_seeding_after_init_reset_and_error(compiled):
     rng = np.random.default_rng(13)
     extras = remedies(lib, rng)
     case = verify.random_case(arm, rng)
-    settings = dict(S=np.diag([0.0, 1.0]), kp=case["kp"], kv=case["kv"], kf=case["kf"], formulation="min_norm", period=1e-3)
+    settings = dict(
+        S=np.diag([0.0, 1.0]),
+        kp=case["kp"],
+        kv=case["kv"],
+        kf=case["kf"],
+        formulation="min_norm",
+        period=1e-3,
+    )
     ctl = Controller(lib, **settings, **extras)
     q, T_des, f_des = np.array([0.1, 1.2]), case["T_des"], case["f_des"]
 
@@ -260,7 +280,9 @@ def test_seeding_after_init_reset_and_error(compiled):
     first_tick()
     ctl.step(*sample()[:2], T_des, sample()[2], f_des)
     # a non-finite sample: the error, tau = 0, the state unseeded
-    status, tau = raw_step(lib, ctl.state, np.array([np.nan, 0.0]), np.zeros(2), T_des, np.zeros(2), np.zeros(2), f_des)
+    status, tau = raw_step(
+        lib, ctl.state, np.array([np.nan, 0.0]), np.zeros(2), T_des, np.zeros(2), np.zeros(2), f_des
+    )
     assert status == CODES["ERR_NONFINITE"] and np.all(tau == 0)
     assert not ctl.seeded and not ctl.z.any()
     with pytest.raises(HybridgenError, match="ERR_NONFINITE"):

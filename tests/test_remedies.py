@@ -27,7 +27,12 @@ def test_off_by_default_is_the_paper_law(compiled):
     T, f, f_des = lib.fk(q + 0.01), rng.normal(size=2), np.array([10.0, 0.0])
     for formulation in ("original", "min_norm"):
         controller = Controller(
-            lib, S=paper.SELECTION, kp=paper.KP, kv=paper.KV, kf=KF, formulation=formulation,
+            lib,
+            S=paper.SELECTION,
+            kp=paper.KP,
+            kv=paper.KV,
+            kf=KF,
+            formulation=formulation,
             **Remedies().settings(lib.nt),
         )
         for _ in range(3):
