@@ -106,6 +106,10 @@ class Setup:
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
     remedies: Remedies = Remedies()  # departures from the paper's law, off by default
+    # t (s) -> the target's task velocity xd_des (task rows, world frame), fed to the controller
+    # when feed_forward is on; None: a fixed target.
+    velocity: Callable[[float], np.ndarray] | None = None
+    feed_forward: bool = True
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
@@ -178,11 +182,18 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     pos = centre - normal * (mjcf.TIP_RADIUS - FORCE / k + thickness)
     surface = _box("surface", (0.4, 0.4, thickness), pos, tilt)
 
-    def target(t, radius=0.05, period=4.0):
+    radius, period = 0.05, 4.0
+
+    def target(t):
         phase = 2 * np.pi * t / period
         T = T0.copy()
         T[:3, 3] = centre + radius * (R[:, 0] * (np.cos(phase) - 1) + R[:, 1] * np.sin(phase))
         return T
+
+    def velocity(t):  # d/dt of target's position; the orientation is fixed
+        phase, rate = 2 * np.pi * t / period, 2 * np.pi / period
+        linear = radius * rate * (-R[:, 0] * np.sin(phase) + R[:, 1] * np.cos(phase))
+        return np.concatenate([linear, np.zeros(3)])[list(lib.manifest["task_indices"])]
 
     # Uniform gains: Kv T and Kp T are then symmetric for MIN_NORM, so the loop in contact is
     # dissipative; kv is limited by the 1 kHz rate (kv dt / M_77 = 0.5 for the Panda's last joint,
@@ -206,6 +217,7 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
             k,
             target,
             duration or 6.0,
+            velocity=velocity,
         )
         for formulation in FORMULATIONS
     ]
@@ -315,8 +327,9 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
             break
         if step == steps:
             break
+        xd_des = setup.velocity(t) if setup.velocity is not None and setup.feed_forward else None
         try:
-            tau = controller.step(q, qd, T_des, f, setup.f_des)
+            tau = controller.step(q, qd, T_des, f, setup.f_des, xd_des)
         except HybridgenError as exc:
             stopped = f"controller_step failed at t = {t:.3f} s: {exc}"
             break
@@ -433,6 +446,7 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
         "formulation": setup.formulation,
         "duration_s": float(trace.t[-1]),
         "remedies": setup.remedies.as_dict(),
+        "velocity_feed_forward": bool(setup.velocity is not None and setup.feed_forward),
         "force_error_rms_N": float(np.sqrt(np.mean(error**2))),
         "force_error_steady_N": float(np.mean(error[tail])),
         "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error**2))),
@@ -524,12 +538,15 @@ def run(
     duration: float | None = None,
     progress=None,
     remedies: Remedies = Remedies(),
+    feed_forward: bool = True,
 ) -> dict:
+    """``feed_forward``: the moving targets' velocity is given to the controller as xd_des
+    (off: the paper's law, which sees only the pose; the position then lags the target)."""
     check_scenario(arm, scenario)
     make = SCENARIOS[scenario][1]
     out.mkdir(parents=True, exist_ok=True)
     results, traces = {"scenario": scenario, "arm": arm.name, "timestep_s": TIMESTEP, "runs": []}, []
-    for setup in (replace(s, remedies=remedies) for s in make(lib, duration)):
+    for setup in (replace(s, remedies=remedies, feed_forward=feed_forward) for s in make(lib, duration)):
         bar = None if progress is None else (lambda x, s=setup: progress(f"{s.label} {s.formulation}", x))
         trace = simulate(arm, lib, setup, bar)
         traces.append((setup, trace))

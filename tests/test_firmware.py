@@ -196,7 +196,8 @@ def test_firmware_check_command(tmp_path):
 def test_cost_on_target(folders):
     """Instructions per call (calibrated inside instructions_per_call, which raises unless SysTick
     ticks exactly 2^shift x 25 MHz per instruction) and the real-time image of the Panda in float.
-    hybrid_step computes fk, the Jacobian and more, so it costs more than either; the image
+    hybrid_step computes fk, the Jacobian and more, so it costs more than either; controller_step
+    with its remedies off costs at most 1.15 hybrid_step (the issue's budget); the image
     without the analysis functions is smaller than the whole library's code, and -Os smaller
     than -O2 -funroll-loops."""
     require("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
@@ -208,5 +209,9 @@ def test_cost_on_target(folders):
         counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"]
     )
     assert counts["joint_error"] > counts["jacobian"] and counts["pose_error"] > counts["fk"]
+    # issue 21: the sampled controller with its remedies off costs at most 1.15 hybrid_step, and
+    # the remedies cost something
+    assert counts["controller_step"] <= 1.15 * counts["hybrid_step"]
+    assert counts["controller_step/extras"] > counts["controller_step"]
     library = firmware.cross_compile(folder, "panda", "float")["code_bytes"]
     assert cost["image"]["size"]["flash"] < cost["image"]["speed"]["flash"] < library

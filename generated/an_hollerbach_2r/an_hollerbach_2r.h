@@ -235,7 +235,7 @@ typedef struct {
   an_hollerbach_2r_real kv[2];
   /* force gain per task row (dimensionless), >= 0 */
   an_hollerbach_2r_real kf[2];
-  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the
+  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (a departure from the
      paper) */
   an_hollerbach_2r_real kd[2];
   /* force-error integral gain per task row (1/s), >= 0; 0 = off (departure) */

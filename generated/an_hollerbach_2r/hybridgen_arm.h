@@ -36,6 +36,8 @@ typedef an_hollerbach_2r_real hg_real;
 #define HG_ERR_NO_CONVERGENCE AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG AN_HOLLERBACH_2R_ERR_BAD_CONFIG
 #define HG_STATUS_NAME AN_HOLLERBACH_2R_STATUS_NAME
+typedef an_hollerbach_2r_controller_config hg_controller_config;
+typedef an_hollerbach_2r_controller hg_controller;
 #define hg_fk an_hollerbach_2r_fk
 #define hg_jacobian an_hollerbach_2r_jacobian
 #define hg_inertia an_hollerbach_2r_inertia

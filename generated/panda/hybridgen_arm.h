@@ -36,6 +36,8 @@ typedef panda_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PANDA_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PANDA_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PANDA_STATUS_NAME
+typedef panda_controller_config hg_controller_config;
+typedef panda_controller hg_controller;
 #define hg_fk panda_fk
 #define hg_jacobian panda_jacobian
 #define hg_inertia panda_inertia

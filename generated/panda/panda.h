@@ -233,7 +233,7 @@ typedef struct {
   panda_real kv[7];
   /* force gain per task row (dimensionless), >= 0 */
   panda_real kf[6];
-  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the
+  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (a departure from the
      paper) */
   panda_real kd[6];
   /* force-error integral gain per task row (1/s), >= 0; 0 = off (departure) */

@@ -36,6 +36,8 @@ typedef planar_3r_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PLANAR_3R_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PLANAR_3R_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PLANAR_3R_STATUS_NAME
+typedef planar_3r_controller_config hg_controller_config;
+typedef planar_3r_controller hg_controller;
 #define hg_fk planar_3r_fk
 #define hg_jacobian planar_3r_jacobian
 #define hg_inertia planar_3r_inertia

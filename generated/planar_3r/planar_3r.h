@@ -234,7 +234,7 @@ typedef struct {
   planar_3r_real kv[3];
   /* force gain per task row (dimensionless), >= 0 */
   planar_3r_real kf[2];
-  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the
+  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (a departure from the
      paper) */
   planar_3r_real kd[2];
   /* force-error integral gain per task row (1/s), >= 0; 0 = off (departure) */

@@ -36,6 +36,8 @@ typedef puma560_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PUMA560_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PUMA560_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PUMA560_STATUS_NAME
+typedef puma560_controller_config hg_controller_config;
+typedef puma560_controller hg_controller;
 #define hg_fk puma560_fk
 #define hg_jacobian puma560_jacobian
 #define hg_inertia puma560_inertia

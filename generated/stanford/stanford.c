@@ -7413,7 +7413,7 @@ static const real EFFORT[NQ] = HG_EFFORT_LIMIT;
 
 /* tau clamped in place to [-EFFORT, EFFORT] per joint (joints without a limit pass through);
    the number of joints clamped. */
-static int clamp_to_effort(real *tau)
+static ALWAYS_INLINE int clamp_to_effort(real *tau)
 {
   int clamped = 0;
   for (int i = 0; i < NQ; ++i) {

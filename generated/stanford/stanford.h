@@ -234,7 +234,7 @@ typedef struct {
   stanford_real kv[6];
   /* force gain per task row (dimensionless), >= 0 */
   stanford_real kf[6];
-  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (departure from the
+  /* force-direction damping per task row (N s/m, N m s/rad), >= 0; 0 = off (a departure from the
      paper) */
   stanford_real kd[6];
   /* force-error integral gain per task row (1/s), >= 0; 0 = off (departure) */
