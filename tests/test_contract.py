@@ -58,8 +58,9 @@ def test_header_documents_every_argument(name):
         block = re.search(rf"/\*\*\n((?: \*.*\n)+?) \*/\nint {name}_{f['name']}\(", header)
         assert block, f["name"]
         text = block[1]
-        params = re.findall(r"\\param\[(in|out)\]\s+(\w+)", text)
-        assert params == [(a["dir"], a["name"]) for a in f["args"]], f["name"]
+        params = re.findall(r"\\param\[(in|out|in,out)\]\s+(\w+)", text)
+        directions = {"in": "in", "out": "out", "inout": "in,out"}
+        assert params == [(directions[a["dir"]], a["name"]) for a in f["args"]], f["name"]
         assert all(a["doc"] for a in f["args"]) and f["errors"][0] == "OK"
         returned = re.search(r"\\return ((?:.|\n)*)", text)[1]
         assert re.findall(rf"{name.upper()}_(\w+)", returned) == f["errors"], f["name"]
@@ -123,11 +124,57 @@ def statuses(lib, spec, q, S, formulation, nan=None) -> set:
     return {STATUS[int(s)] for s in result[-1]} if batched else {"OK"}
 
 
+def controller_provoked(lib) -> dict:
+    """The controller's functions (a state struct, not the generic inputs): every status
+    provoked, without the NULL calls. Step's ERR_BAD_FORMULATION and ERR_BAD_SELECTION need a
+    configuration changed behind the controller's back (the fields are public)."""
+    from hybridgen import Controller
+
+    singular, regular = np.array([0.3, 0.0]), np.array([0.3, 1.0])
+    names = ("controller_init", "controller_configure", "controller_reset", "controller_step")
+    seen = {n: set() for n in names}
+    good = {"S": np.eye(2), "kp": np.full(2, 100.0), "kv": np.full(2, 10.0), "kf": np.ones(2)}
+    bad = [{}, {"kp": np.full(2, np.nan)}, {"formulation": 7}, {"S": np.diag([0.5, 1.0])}, {"period": 0.0}]
+
+    def record(name, call):
+        try:
+            call()
+            seen[name].add("OK")
+        except HybridgenError as error:
+            seen[name].add(error.name)
+
+    for change in bad:
+        record("controller_init", lambda: Controller(lib, **{**good, **change}))
+        ctl = Controller(lib, **good)
+        record("controller_configure", lambda: ctl.configure(**change))
+    ctl = Controller(lib, **good)
+    record("controller_reset", ctl.reset)
+    record("controller_reset", lambda: lib.controller_reset(lib.structs["controller"]()))
+    for f in contract.FORMULATIONS:
+        for q in (regular, singular):
+            ctl = Controller(lib, **good, formulation=f.value)
+            given = inputs(lib, q, np.eye(2), f.value)
+            step = (q, given["qd"], given["T_des"], given["f"], given["f_des"])
+            record("controller_step", lambda: ctl.step(*step))
+            record("controller_step", lambda: ctl.step(np.full(2, np.nan), *step[1:]))
+    record("controller_step", lambda: lib.controller_step(lib.structs["controller"](), *step, np.zeros(2)))
+    for field, value in (("formulation", 7), ("S", [0.5, 0.0, 0.0, 1.0])):
+        ctl = Controller(lib, **good)
+        if field == "S":
+            ctl.state.config.S[:] = value
+        else:
+            ctl.state.config.formulation = value
+        record("controller_step", lambda: ctl.step(*step))
+    return seen
+
+
 def provoked(lib) -> dict:
     """function -> every status provoked, as above (without the NULL calls)."""
     singular, regular = np.array([0.3, 0.0]), np.array([0.3, 1.0])
-    seen = {}
+    seen = controller_provoked(lib)
     for spec in lib.manifest["functions"]:
+        if spec["name"] in seen:
+            continue
         got = seen.setdefault(spec["name"], set())
         names = [a["name"] for a in spec["args"] if a["dir"] == "in" and a["kind"] == "array"]
         for f in contract.FORMULATIONS:

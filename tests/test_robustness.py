@@ -151,7 +151,11 @@ def test_fault_checks_catch_injected_faults(tmp_path, fault, original, injected)
 def test_fuzz_every_public_function_briefly(tmp_path, name):
     require("clang")
     folder = ROOT / "generated" / name
+    # every function the fuzz harness can call: those without a state struct (the controller's
+    # are checked in tests/test_controller.py and test_contract.py)
     for f in robustness.read_manifest(folder)["functions"]:
+        if any(a["kind"] == "struct" for a in f["args"]):
+            continue
         result = robustness.run_fuzz(folder, f["name"], 1, tmp_path)
         assert result["returncode"] == 0, result["output"]
         assert result["executions"] > 100
