@@ -7736,11 +7736,31 @@ static real clamp(real x, real limit)
   return x > limit ? limit : x < -limit ? -limit : x;
 }
 
-/* The configuration copied in, with what is derived from it: the filter coefficient and which
-   of the integral and the damping are on. */
+static void copy(real *to, const real *from, int n)
+{
+  for (int i = 0; i < n; ++i) to[i] = from[i];
+}
+
+/* The configuration copied in (field by field: a struct assignment may become a memcpy call,
+   and the library needs nothing but libm), with what is derived from it: the filter
+   coefficient and which of the integral and the damping are on. */
 static void apply_config(controller *ctl, const controller_config *config)
 {
-  if (config != &ctl->config) ctl->config = *config;
+  controller_config *c = &ctl->config;
+  if (config != c) {
+    copy(c->S, config->S, NT * NT);
+    copy(c->kp, config->kp, NQ);
+    copy(c->kv, config->kv, NQ);
+    copy(c->kf, config->kf, NT);
+    copy(c->kd, config->kd, NT);
+    copy(c->ki, config->ki, NT);
+    copy(c->z_max, config->z_max, NT);
+    copy(c->dtau_max, config->dtau_max, NQ);
+    c->period = config->period;
+    c->tau_f = config->tau_f;
+    c->formulation = config->formulation;
+    c->saturate = config->saturate;
+  }
   ctl->a = config->tau_f > 0 ? hg_exp(-config->period / config->tau_f) : 0;
   ctl->integral = any_positive(config->ki, NT);
   ctl->damping = any_positive(config->kd, NT);
@@ -7816,7 +7836,7 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   /* 1. The force filter, seeded with the first sample. */
   real fh[NT];
   if (!ctl->seeded || c->tau_f == 0)
-    for (int i = 0; i < NT; ++i) fh[i] = f[i];
+    copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
   /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
@@ -7846,8 +7866,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   if (c->saturate) clamp_to_effort(tau);
   status = finish(HG_OK, tau, NQ);
   if (status != HG_OK) return failed(ctl, status);
-  for (int i = 0; i < NT; ++i) ctl->fh[i] = fh[i];
-  for (int j = 0; j < NQ; ++j) ctl->tau_prev[j] = tau[j];
+  copy(ctl->fh, fh, NT);
+  copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
 }
