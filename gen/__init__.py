@@ -5,7 +5,7 @@ The package's layers, each a sub-package, import only the layers below them (tes
     cli        the command line, one module per command family
     analysis   analyses of the closed loop on a generated library (stability, paper, contact, ...)
     evidence   the product's own checks: the numpy reference, verification, robustness, firmware
-    library    using a generated library from Python (the ctypes loader)
+    library    using a generated library from Python (the ctypes loader, the C controller's face)
     kit        emitting and building a kit: contract, emit, build, footprint, codegen
     symbolic   the CasADi model and kernels, and the C printer
     arm        reading and validating arm files and URDFs
@@ -13,6 +13,7 @@ The package's layers, each a sub-package, import only the layers below them (tes
 """
 
 from .base.version import __version__
+from .library.controller import Controller
 from .library.loader import HybridgenError, Library, load
 
-__all__ = ["HybridgenError", "Library", "load", "__version__"]
+__all__ = ["Controller", "HybridgenError", "Library", "load", "__version__"]

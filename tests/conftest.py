@@ -105,3 +105,11 @@ def compiled(tmp_path_factory):
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def float_folders(tmp_path_factory):
+    """name -> codegen's REAL=float folder of every bundled arm (built once per run, shared by the
+    workers)."""
+    arms = ROOT / "arms"
+    return {name: shared_codegen(tmp_path_factory, arms / f"{name}.yaml", "float") for name in BUNDLED}

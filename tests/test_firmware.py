@@ -132,13 +132,13 @@ def test_example_builds_and_runs_with_the_cmake_fragment(tmp_path, name):
 
 
 def test_example_reports_a_failed_call_and_holds(example_builds):
-    """An invalid S at tick 5: the failure is printed with its status name, the tick applies the
-    fallback, the loop goes on, and the exit status says a call failed."""
+    """An invalid S asked at tick 5 (controller_configure): the refusal is printed with its status
+    name, the controller runs on with its configuration, and the exit status says a call failed."""
     result = subprocess.run(
         [str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True
     )
     assert result.returncode == 1
-    assert result.stdout.splitlines()[0] == "tick 5: hybrid_step failed: ERR_BAD_SELECTION (-4)"
+    assert result.stdout.splitlines()[0] == "tick 5: controller_configure failed: ERR_BAD_SELECTION (-4)"
     assert SUMMARY.search(result.stdout) and result.stdout.count("failed") == 1
 
 
@@ -200,7 +200,8 @@ def test_firmware_check_command(tmp_path):
 def test_cost_on_target(folders):
     """Instructions per call (calibrated inside instructions_per_call, which raises unless SysTick
     ticks exactly 2^shift x 25 MHz per instruction) and the real-time image of the Panda in float.
-    hybrid_step computes fk, the Jacobian and more, so it costs more than either; the image
+    hybrid_step computes fk, the Jacobian and more, so it costs more than either; controller_step
+    with its remedies off costs at most 1.15 hybrid_step (the issue's budget); the image
     without the analysis functions is smaller than the whole library's code, and -Os smaller
     than -O2 -funroll-loops."""
     require("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
@@ -212,5 +213,9 @@ def test_cost_on_target(folders):
         counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"]
     )
     assert counts["joint_error"] > counts["jacobian"] and counts["pose_error"] > counts["fk"]
+    # issue 21: the sampled controller with its remedies off costs at most 1.15 hybrid_step, and
+    # the remedies cost something
+    assert counts["controller_step"] <= 1.15 * counts["hybrid_step"]
+    assert counts["controller_step/extras"] > counts["controller_step"]
     library = firmware.cross_compile(folder, "panda", "float")["code_bytes"]
     assert cost["image"]["size"]["flash"] < cost["image"]["speed"]["flash"] < library

@@ -11,7 +11,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, ROOT, shared_codegen
+from conftest import BUNDLED, ROOT
 from hybridgen import load
 from hybridgen.arm import armfile
 from hybridgen.evidence import verify
@@ -20,10 +20,8 @@ RTOL_FLOAT = 1000 * float(np.finfo(np.float32).eps)
 
 
 @pytest.fixture(scope="module")
-def float_libs(tmp_path_factory):
-    """name -> codegen's float folder of a bundled arm (built once per run, read here)."""
-    arms = ROOT / "arms"
-    return {name: shared_codegen(tmp_path_factory, arms / f"{name}.yaml", "float") for name in BUNDLED}
+def float_libs(float_folders):
+    return float_folders
 
 
 @pytest.mark.parametrize("name", BUNDLED)

@@ -63,8 +63,8 @@ ERROR_CODES = [
     (
         "ERR_BAD_CONFIG",
         -7,
-        "a configuration value out of range: a period <= 0, a delay not 0 or 1, "
-        "a negative gain or filter time",
+        "a configuration value out of range: a period <= 0, a delay not 0 or 1, a negative gain or "
+        "filter time, a bad clamp or saturate flag; or a controller never initialized successfully",
     ),
 ]
 

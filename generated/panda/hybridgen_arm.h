@@ -36,6 +36,8 @@ typedef panda_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PANDA_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PANDA_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PANDA_STATUS_NAME
+typedef panda_controller_config hg_controller_config;
+typedef panda_controller hg_controller;
 #define hg_fk panda_fk
 #define hg_jacobian panda_jacobian
 #define hg_inertia panda_inertia
@@ -58,5 +60,9 @@ typedef panda_real hg_real;
 #define hg_poles_contact panda_poles_contact
 #define hg_poles_sampled panda_poles_sampled
 #define hg_poles_sampled_batch panda_poles_sampled_batch
+#define hg_controller_init panda_controller_init
+#define hg_controller_configure panda_controller_configure
+#define hg_controller_reset panda_controller_reset
+#define hg_controller_step panda_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

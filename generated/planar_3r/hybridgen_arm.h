@@ -36,6 +36,8 @@ typedef planar_3r_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PLANAR_3R_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PLANAR_3R_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PLANAR_3R_STATUS_NAME
+typedef planar_3r_controller_config hg_controller_config;
+typedef planar_3r_controller hg_controller;
 #define hg_fk planar_3r_fk
 #define hg_jacobian planar_3r_jacobian
 #define hg_inertia planar_3r_inertia
@@ -58,5 +60,9 @@ typedef planar_3r_real hg_real;
 #define hg_poles_contact planar_3r_poles_contact
 #define hg_poles_sampled planar_3r_poles_sampled
 #define hg_poles_sampled_batch planar_3r_poles_sampled_batch
+#define hg_controller_init planar_3r_controller_init
+#define hg_controller_configure planar_3r_controller_configure
+#define hg_controller_reset planar_3r_controller_reset
+#define hg_controller_step planar_3r_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -36,6 +36,8 @@ typedef puma560_real hg_real;
 #define HG_ERR_NO_CONVERGENCE PUMA560_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG PUMA560_ERR_BAD_CONFIG
 #define HG_STATUS_NAME PUMA560_STATUS_NAME
+typedef puma560_controller_config hg_controller_config;
+typedef puma560_controller hg_controller;
 #define hg_fk puma560_fk
 #define hg_jacobian puma560_jacobian
 #define hg_inertia puma560_inertia
@@ -58,5 +60,9 @@ typedef puma560_real hg_real;
 #define hg_poles_contact puma560_poles_contact
 #define hg_poles_sampled puma560_poles_sampled
 #define hg_poles_sampled_batch puma560_poles_sampled_batch
+#define hg_controller_init puma560_controller_init
+#define hg_controller_configure puma560_controller_configure
+#define hg_controller_reset puma560_controller_reset
+#define hg_controller_step puma560_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */

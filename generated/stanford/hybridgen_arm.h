@@ -36,6 +36,8 @@ typedef stanford_real hg_real;
 #define HG_ERR_NO_CONVERGENCE STANFORD_ERR_NO_CONVERGENCE
 #define HG_ERR_BAD_CONFIG STANFORD_ERR_BAD_CONFIG
 #define HG_STATUS_NAME STANFORD_STATUS_NAME
+typedef stanford_controller_config hg_controller_config;
+typedef stanford_controller hg_controller;
 #define hg_fk stanford_fk
 #define hg_jacobian stanford_jacobian
 #define hg_inertia stanford_inertia
@@ -58,5 +60,9 @@ typedef stanford_real hg_real;
 #define hg_poles_contact stanford_poles_contact
 #define hg_poles_sampled stanford_poles_sampled
 #define hg_poles_sampled_batch stanford_poles_sampled_batch
+#define hg_controller_init stanford_controller_init
+#define hg_controller_configure stanford_controller_configure
+#define hg_controller_reset stanford_controller_reset
+#define hg_controller_step stanford_controller_step
 
 #endif /* HYBRIDGEN_ARM_H */
