@@ -110,10 +110,18 @@ def _contact_stiffness(m: SymbolicModel, task_indices):
     )
 
 
-def build(model: SymbolicModel, task_indices, prefix: str, real: str) -> list[Kernel]:
-    kernels = []
+def functions(model: SymbolicModel, task_indices) -> list[tuple[str, ca.Function]]:
+    """(doc, CasADi function) of every kernel, in the order printed: the very graphs the C
+    library is printed from (``hybridgen certify`` walks them with ball arithmetic)."""
+    out = []
     for name, doc, in_names, inputs, out_names, outputs in _specs(model, task_indices):
         shared = ca.cse(list(outputs))
-        function = ca.Function(name, inputs, shared, in_names, out_names)
-        kernels.append(print_kernel(function, f"{prefix}_k_{name}", doc, "real", real == "float"))
-    return kernels
+        out.append((doc, ca.Function(name, inputs, shared, in_names, out_names)))
+    return out
+
+
+def build(model: SymbolicModel, task_indices, prefix: str, real: str) -> list[Kernel]:
+    return [
+        print_kernel(function, f"{prefix}_k_{function.name()}", doc, "real", real == "float")
+        for doc, function in functions(model, task_indices)
+    ]

@@ -1,0 +1,459 @@
+"""Ball arithmetic (Arb, through python-flint) for ``hybridgen certify``: the generator's own
+CasADi kernels evaluated with ball values, verified linear algebra on ball matrices, and the
+closed-loop matrices of the runtime enclosed over a box of configurations and an interval of
+stiffness.
+
+Every function here is *inclusion isotone*: for every point inside the input balls, the exact
+value of the computation at that point lies inside the output balls (Arb rounds every
+operation outwards). The decisions built on them (``positive_definite``, the Cholesky and
+elimination that refuse a pivot ball containing 0) therefore hold for every point at once.
+
+python-flint is imported lazily so that the rest of hybridgen runs without it; ``require``
+raises :class:`MissingDependency` with the one line to install it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..kit import contract
+
+INSTALL = "pip install 'hybridgen[certify]'  (python-flint and dask[distributed])"
+PRECISION = 64  # bits of every ball midpoint: rounding ~5e-20 relative, far below any box width
+
+
+class MissingDependency(RuntimeError):
+    """python-flint or dask.distributed is not installed."""
+
+
+class NotProven(ArithmeticError):
+    """A step that had to be proven for the whole box was not (a pivot ball containing 0)."""
+
+
+def require():
+    """The flint module, or :class:`MissingDependency` naming the install command."""
+    try:
+        import flint
+    except ImportError:
+        raise MissingDependency(f"hybridgen certify needs python-flint and dask: {INSTALL}") from None
+    flint.ctx.prec = PRECISION
+    return flint
+
+
+# ------------------------------------------------------------------ scalars and matrices
+def exact(x: float):
+    """The float x as an exact ball (radius 0)."""
+    return require().arb(float(x))
+
+
+def interval(lo: float, hi: float):
+    """A ball containing the whole interval [lo, hi] (lo, hi floats, taken exactly)."""
+    arb = require().arb
+    return arb(float(lo)).union(arb(float(hi)))
+
+
+def matrix(rows):
+    """A list of lists of arb (or numbers) -> arb_mat."""
+    flint = require()
+    rows = [[x if isinstance(x, flint.arb) else flint.arb(float(x)) for x in row] for row in rows]
+    if not rows or not rows[0]:
+        return flint.arb_mat(len(rows), 0)
+    return flint.arb_mat(rows)
+
+
+def entries(A) -> list[list]:
+    return [[A[i, j] for j in range(A.ncols())] for i in range(A.nrows())]
+
+
+def mid(A) -> np.ndarray:
+    """The midpoints of an arb_mat as floats (rounded to nearest: an approximation, no proof)."""
+    return np.array([[float(A[i, j].mid()) for j in range(A.ncols())] for i in range(A.nrows())])
+
+
+def radius(A) -> np.ndarray:
+    """Upper bounds of the radii (floats rounded up)."""
+    return np.array([[_up(A[i, j].rad()) for j in range(A.ncols())] for i in range(A.nrows())]).reshape(
+        A.nrows(), A.ncols()
+    )
+
+
+def _up(x) -> float:
+    """A float >= the arb x's upper end."""
+    value = float(x.upper().mid())
+    return value if value >= x.upper() else math.nextafter(value, math.inf)
+
+
+def from_numpy(X: np.ndarray):
+    return matrix(np.asarray(X, dtype=float).tolist())
+
+
+def contains(A, X: np.ndarray, slack: np.ndarray | float = 0.0) -> np.ndarray:
+    """Per entry: is X (floats) within slack of the ball A[i, j]?"""
+    flint = require()
+    X = np.asarray(X, dtype=float)
+    slack = np.broadcast_to(np.asarray(slack, dtype=float), X.shape)
+    out = np.zeros(X.shape, dtype=bool)
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            widened = A[i, j] + flint.arb(0, float(slack[i, j]))
+            out[i, j] = bool(widened.contains(flint.arb(float(X[i, j]))))
+    return out
+
+
+# ------------------------------------------------------------------ verified linear algebra
+def cholesky(A) -> list[list]:
+    """Lower-triangular L with A = L L^T for every symmetric matrix in the ball matrix A (only
+    its lower triangle is read), or :class:`NotProven` if a pivot ball is not > 0. A success
+    proves every symmetric matrix in A positive definite: each point matrix's elimination stays
+    inside the balls, so its pivots are > 0."""
+    flint = require()
+    n = A.nrows()
+    L = [[flint.arb(0)] * n for _ in range(n)]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j][k] * L[j][k]
+        if not s > 0:
+            raise NotProven(f"pivot {j} of a Cholesky factorization is not proven > 0 ({s.str(5)})")
+        L[j][j] = s.sqrt()
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    return L
+
+
+def cholesky_solve(L: list[list], B):
+    """X with (L L^T) X = B, B an arb_mat."""
+    n, m = len(L), B.ncols()
+    X = entries(B)
+    for c in range(m):
+        for i in range(n):  # L y = b
+            t = X[i][c]
+            for k in range(i):
+                t -= L[i][k] * X[k][c]
+            X[i][c] = t / L[i][i]
+        for i in reversed(range(n)):  # L^T x = y
+            t = X[i][c]
+            for k in range(i + 1, n):
+                t -= L[k][i] * X[k][c]
+            X[i][c] = t / L[i][i]
+    return matrix(X)
+
+
+def solve(A, B):
+    """X with A X = B for every matrix in the ball matrix A (square), by Gaussian elimination
+    with the pivot order of the midpoints; :class:`NotProven` if a pivot ball contains 0. A
+    success proves every matrix in A invertible (each point matrix's elimination stays inside
+    the balls, with the same pivot order, so its pivots are nonzero)."""
+    n, m = A.nrows(), B.ncols()
+    rows = [entries(A)[i] + entries(B)[i] for i in range(n)]
+    for j in range(n):
+        p = max(range(j, n), key=lambda i: abs(float(rows[i][j].mid())))
+        rows[j], rows[p] = rows[p], rows[j]
+        pivot = rows[j][j]
+        if pivot.contains(0):
+            raise NotProven(f"pivot {j} of an elimination contains 0 ({pivot.str(5)})")
+        for i in range(j + 1, n):
+            factor = rows[i][j] / pivot
+            for c in range(j, n + m):
+                rows[i][c] -= factor * rows[j][c]
+    X = [[None] * m for _ in range(n)]
+    for c in range(m):
+        for i in reversed(range(n)):
+            t = rows[i][n + c]
+            for k in range(i + 1, n):
+                t -= rows[i][k] * X[k][c]
+            X[i][c] = t / rows[i][i]
+    return matrix(X)
+
+
+def positive_definite(Q) -> bool:
+    """True only if every symmetric matrix in the ball matrix Q is positive definite, in the
+    centred form: with C the (symmetric, float) midpoints and rho >= ||Q - C||_F (from the
+    balls), Q >= C - rho I by Weyl's inequality, and C - rho I is proven positive definite by
+    the verified Cholesky. Only Q's lower triangle is read (Q is symmetric at every point)."""
+    flint = require()
+    n = Q.nrows()
+    centre = [[flint.arb(0)] * n for _ in range(n)]
+    squares = flint.arb(0)
+    for i in range(n):
+        for j in range(i + 1):
+            c = flint.arb(float(Q[i, j].mid()))
+            centre[i][j] = centre[j][i] = c
+            deviation = (Q[i, j] - c).abs_upper()
+            squares += deviation * deviation * (1 if i == j else 2)
+    rho = squares.sqrt()
+    for i in range(n):
+        centre[i][i] = centre[i][i] - rho
+    try:
+        cholesky(matrix(centre))
+    except NotProven:
+        return False
+    return True
+
+
+def negative_direction(P: np.ndarray) -> bool:
+    """True only if the exact float matrix P has v^T P v < 0 for some v (proven in arb): v is
+    the eigenvector of P's smallest eigenvalue (floats, exact as given)."""
+    values, vectors = np.linalg.eigh(P)
+    if not values[0] < 0:
+        return False
+    v = from_numpy(vectors[:, :1])
+    return bool((v.transpose() * from_numpy(P) * v)[0, 0] < 0)
+
+
+# ------------------------------------------------------------------ CasADi graphs in balls
+_BINARY = {
+    ca.OP_ADD: lambda a, b: a + b,
+    ca.OP_SUB: lambda a, b: a - b,
+    ca.OP_MUL: lambda a, b: a * b,
+    ca.OP_DIV: lambda a, b: a / b,
+}
+_UNARY = {
+    ca.OP_ASSIGN: lambda a: a,
+    ca.OP_NEG: lambda a: -a,
+    ca.OP_SQ: lambda a: a * a,
+    ca.OP_TWICE: lambda a: a + a,
+    ca.OP_INV: lambda a: 1 / a,
+    ca.OP_SIN: lambda a: a.sin(),
+    ca.OP_COS: lambda a: a.cos(),
+    ca.OP_TAN: lambda a: a.tan(),
+    ca.OP_SQRT: lambda a: a.sqrt(),
+    ca.OP_EXP: lambda a: a.exp(),
+    ca.OP_LOG: lambda a: a.log(),
+    ca.OP_FABS: lambda a: abs(a),
+}
+
+
+@dataclass(frozen=True)
+class Program:
+    """A CasADi SX function's algorithm as plain data: (op, output slot, input slots, constant)
+    per instruction, and each input's and output's (rows, cols, nonzero -> (row, col))."""
+
+    name: str
+    work: int
+    code: tuple
+    inputs: tuple  # per input: (rows, cols, ((row, col) per nonzero))
+    outputs: tuple
+
+    @staticmethod
+    def of(function: ca.Function) -> "Program":
+        def layout(sp):
+            rows, cols = sp.get_triplet()
+            return (sp.size1(), sp.size2(), tuple(zip(rows, cols)))
+
+        code = []
+        for k in range(function.n_instructions()):
+            op = function.instruction_id(k)
+            if op not in _BINARY and op not in _UNARY and op not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST):
+                raise NotImplementedError(f"{function.name()}: CasADi operation {op} has no ball form")
+            code.append(
+                (
+                    op,
+                    tuple(function.instruction_output(k)),
+                    tuple(function.instruction_input(k)),
+                    float(function.instruction_constant(k)) if op == ca.OP_CONST else 0.0,
+                )
+            )
+        return Program(
+            function.name(),
+            function.sz_w(),
+            tuple(code),
+            tuple(layout(function.sparsity_in(i)) for i in range(function.n_in())),
+            tuple(layout(function.sparsity_out(i)) for i in range(function.n_out())),
+        )
+
+    def __call__(self, *args) -> list:
+        """Evaluate with ball inputs (each an arb_mat of the input's shape) -> arb_mats."""
+        flint = require()
+        values = []
+        for arg, (rows, cols, nz) in zip(args, self.inputs):
+            values.append([arg[r, c] for r, c in nz])
+        outs = [[flint.arb(0)] * len(nz) for _, _, nz in self.outputs]
+        w = [None] * self.work
+        for op, out, inp, constant in self.code:
+            if op == ca.OP_INPUT:
+                w[out[0]] = values[inp[0]][inp[1]]
+            elif op == ca.OP_OUTPUT:
+                outs[out[0]][out[1]] = w[inp[0]]
+            elif op == ca.OP_CONST:
+                w[out[0]] = flint.arb(constant)
+            elif op in _BINARY:
+                w[out[0]] = _BINARY[op](w[inp[0]], w[inp[1]])
+            else:
+                w[out[0]] = _UNARY[op](w[inp[0]])
+        result = []
+        for values_out, (rows, cols, nz) in zip(outs, self.outputs):
+            M = flint.arb_mat(rows, cols)
+            for value, (r, c) in zip(values_out, nz):
+                M[r, c] = value
+            result.append(M)
+        return result
+
+
+# ------------------------------------------------------------------ the closed loop in balls
+def _blocks(top_left, top_right, bottom_left, bottom_right):
+    flint = require()
+    n, m = top_left.nrows(), top_left.ncols()
+    A = flint.arb_mat(2 * n, 2 * m)
+    for block, (r0, c0) in (
+        (top_left, (0, 0)),
+        (top_right, (0, m)),
+        (bottom_left, (n, 0)),
+        (bottom_right, (n, m)),
+    ):
+        for i in range(n):
+            for j in range(m):
+                A[r0 + i, c0 + j] = block[i, j]
+    return A
+
+
+def identity(n: int):
+    flint = require()
+    A = flint.arb_mat(n, n)
+    for i in range(n):
+        A[i, i] = 1
+    return A
+
+
+@dataclass
+class Loop:
+    """The continuous closed loop of one arm, formulation, S and gains, in balls.
+
+    ``spring`` is the stiffness pattern E (NT x NT): K_e = k E for k in an interval (None: free
+    space). The formulations enclosed are ORIGINAL (P = J^-1 S, or J^T (J J^T)^-1 S for
+    NQ > NT) and MIN_NORM (P = (SJ)^+ = B^T (B B^T)^-1 placed in S's columns, B the rows of J
+    that S selects); DAMPED's lambda is not smooth in q and is not enclosed.
+    """
+
+    programs: dict
+    nq: int
+    nt: int
+    formulation: str
+    S: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    kf: np.ndarray
+    spring: np.ndarray | None
+
+    @property
+    def selected(self) -> list[int]:
+        return [i for i in range(self.nt) if self.S[i, i] == 1]
+
+    @property
+    def rows(self) -> list[int]:
+        """The task rows whose Jacobian rows span the loop's stiffness and damping: S's rows, and
+        in contact every row i whose column of E is nonzero (K_e J = sum_i E[:, i] k J[i, :])."""
+        rows = set(self.selected)
+        if self.spring is not None:
+            rows |= {i for i in range(self.nt) if np.any(self.spring[:, i] != 0)}
+        return sorted(rows)
+
+    def _q(self, q):
+        return q if not isinstance(q, np.ndarray) else from_numpy(q.reshape(-1, 1))
+
+    def projection(self, J):
+        """P (NQ x NT) of the formulation for every J in the ball matrix J; NotProven if the
+        rank needed (S J full row rank; J invertible for ORIGINAL) is not proven."""
+        flint = require()
+        nq, nt, sel = self.nq, self.nt, self.selected
+        P = flint.arb_mat(nq, nt)
+        if self.formulation == "min_norm":
+            B = matrix([[J[i, j] for j in range(nq)] for i in sel])
+            G = cholesky(B * B.transpose())  # proves S J of full row rank over the box
+            Bplus = cholesky_solve(G, B).transpose()  # B^T (B B^T)^-1
+            for a, i in enumerate(sel):
+                for j in range(nq):
+                    P[j, i] = Bplus[j, a]
+        elif self.formulation == "original":
+            S = from_numpy(self.S)
+            if nq == nt:
+                P = solve(J, S)  # proves J invertible over the box
+            elif nq > nt:
+                G = cholesky(J * J.transpose())
+                P = J.transpose() * cholesky_solve(G, S)
+            else:
+                raise NotImplementedError("ORIGINAL with NQ < NT (J^+ = (J^T J)^-1 J^T) is not enclosed")
+        else:
+            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed")
+        return P
+
+    def parts(self, q, k=None):
+        """(M, J, K, D) enclosed at q (an NQ x 1 arb_mat or floats) and k (a ball, in contact):
+        K and D of the runtime's closed_loop kernel (plus contact_stiffness's Kc in contact)."""
+        q = self._q(q)
+        (J,) = self.programs["jacobian"](q)
+        (M,) = self.programs["inertia"](q)
+        P = self.projection(J)
+        kp, kv = from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
+        K, D = self.programs["closed_loop"](q, P, kp, kv)
+        if self.spring is not None:
+            Ke = from_numpy(self.spring) * k
+            (Kc,) = self.programs["contact_stiffness"](
+                q, from_numpy(self.S), from_numpy(self.kf.reshape(-1, 1)), Ke
+            )
+            K = K + Kc
+        return M, J, K, D
+
+    def state_matrix(self, q, k=None):
+        """A = [[0, I], [M^-1 K, M^-1 D]] (2 NQ square) as the runtime's closed_loop and
+        closed_loop_contact define it."""
+        M, _, K, D = self.parts(q, k)
+        L = cholesky(M)
+        n = self.nq
+        return _blocks(require().arb_mat(n, n), identity(n), cholesky_solve(L, K), cholesky_solve(L, D))
+
+    def reduced(self, q, k=None):
+        """The closed loop without its structural zeros: with C = the rows of J named by
+        ``rows`` (r of them, C C^T proven positive definite, so rank r over the whole box) and
+        C^+ = C^T (C C^T)^-1, K and D vanish on null(C) (K = K C^+ C), so z = C dq obeys
+        z'' = C M^-1 K C^+ z + C M^-1 D C^+ z', and A's spectrum is that of
+        Ar = [[0, I], [C M^-1 K C^+, C M^-1 D C^+]] (2r square) and 2(NQ - r) zeros.
+        Returns (Kr, Dr)."""
+        M, J, K, D = self.parts(q, k)
+        L = cholesky(M)
+        C = matrix([[J[i, j] for j in range(self.nq)] for i in self.rows])
+        G = cholesky(C * C.transpose())
+        Cplus = cholesky_solve(G, C).transpose()
+        Kr = C * cholesky_solve(L, K * Cplus)
+        Dr = C * cholesky_solve(L, D * Cplus)
+        return Kr, Dr
+
+
+def scaled(Kr, Dr, omega: float):
+    """[[0, omega I], [Kr / omega, Dr]]: Ar in the coordinates (z, z' / omega), exact for omega a
+    power of 2, so the stiff and the slow parts of the state are of one size."""
+    r = Kr.nrows()
+    w = exact(omega)
+    return _blocks(require().arb_mat(r, r), identity(r) * w, Kr * (1 / w), Dr)
+
+
+def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
+    """The :class:`Loop` of an arm from the generator's own kernels (hybridgen.symbolic)."""
+    from ..symbolic import kernels, model
+
+    if formulation not in contract.LABELS:
+        raise ValueError(f"unknown formulation {formulation!r}")
+    functions = {f.name(): f for _, f in kernels.functions(model.build(arm), arm.task_indices)}
+    programs = {
+        name: Program.of(functions[name])
+        for name in ("jacobian", "inertia", "closed_loop", "contact_stiffness")
+    }
+    kf = np.zeros(arm.nt) if kf is None else np.asarray(kf, dtype=float)
+    return Loop(
+        programs,
+        arm.nq,
+        arm.nt,
+        formulation,
+        np.asarray(S, float),
+        np.asarray(kp, float),
+        np.asarray(kv, float),
+        kf,
+        None if spring is None else np.asarray(spring, float),
+    )

@@ -1,0 +1,603 @@
+"""`hybridgen certify`: stability proven over a box of configurations (and an interval of contact
+stiffness), by branch and bound with ball arithmetic, the box queue on Dask.
+
+What a box's status means (docs/certify.md):
+
+- ``stable``: for every q in the box (and every k in its interval) the frozen closed loop's
+  poles other than its structural zeros are in the open left half plane, i.e. the controlled
+  coordinates of each frozen equilibrium are locally exponentially stable. Proof: a matrix P
+  (the Lyapunov solution at the box's centre, rounded to floats, then taken exactly) with
+  P > 0 and -(Ar^T P + P Ar) > 0 for every Ar in the box's enclosure, both by the verified
+  Cholesky of :func:`hybridgen.analysis.balls.positive_definite`.
+- ``unstable``: -(Ar^T P + P Ar) > 0 over the whole box and P has a direction v^T P v < 0,
+  so by the inertia theorem (Ostrowski-Schneider) every Ar in the box has an eigenvalue with
+  positive real part; and the box's centre is a counterexample whose poles are enclosed by
+  Arb's eigenvalue enclosure (acb_mat.eig) with a real part > 0.
+- ``undecided``: neither, at the minimum width (or not reached within --max-boxes or
+  --time-limit). No floating-point tolerance enters any decision.
+
+It is the frozen loop at each equilibrium, not motion through the box (which would need a
+common Lyapunov function along a trajectory).
+
+The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls` (the continuous one); the
+sampled-data loop would be another loop type whose ``matrix`` encloses Phi and whose test is
+P - Phi^T P Phi > 0 (:data:`TESTS`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..base.version import __version__
+from . import balls
+
+KIND = "certify"
+TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
+TASK_BOXES = 10_000  # and at most this many
+
+
+# ------------------------------------------------------------------ the problem
+@dataclass(frozen=True)
+class Spec:
+    """Everything a box's decision depends on (picklable: it travels to the Dask workers)."""
+
+    arm: object  # hybridgen.arm.armfile.Arm
+    formulation: str
+    S: tuple  # diagonal of the 0/1 selection matrix
+    kp: tuple
+    kv: tuple
+    kf: tuple
+    joints: tuple  # indices of the boxed joints, in joint order
+    lower: tuple  # the root box (rad or m), one per boxed joint
+    upper: tuple
+    at: tuple  # every joint's value when not boxed (NQ values)
+    stiffness: tuple | None = None  # (k_lo, k_hi) N/m, K_e = k diag(1 - S); None: free space
+    min_width: float = 2.0**-10  # of the widest normalized side, below which a box is not split
+
+    @property
+    def spring(self):
+        return None if self.stiffness is None else np.diag(1.0 - np.array(self.S))
+
+    def key(self) -> str:
+        """What a journal must match to be resumed: every input of the decisions."""
+        data = {k: v for k, v in asdict(self).items() if k != "arm"}
+        data["arm_sha256"] = self.arm.sha256
+        data["generator"] = __version__
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+    def dims(self) -> int:
+        return len(self.joints) + (self.stiffness is not None)
+
+    def root(self) -> dict:
+        return {"id": "r", "lower": list(self.lower), "upper": list(self.upper), "k": self.k_root()}
+
+    def k_root(self):
+        return None if self.stiffness is None else list(self.stiffness)
+
+    def widths(self, box: dict) -> list[float]:
+        """Normalized side lengths: each boxed joint scaled to [0, 1], k on a log scale."""
+        out = [
+            (hi - lo) / (H - L) for lo, hi, L, H in zip(box["lower"], box["upper"], self.lower, self.upper)
+        ]
+        if self.stiffness is not None:
+            k_lo, k_hi = self.stiffness
+            out.append(math.log(box["k"][1] / box["k"][0]) / math.log(k_hi / k_lo) if k_hi > k_lo else 0.0)
+        return out
+
+    def volume(self, box: dict) -> float:
+        return float(np.prod([w for w in self.widths(box)] or [1.0]))
+
+
+def children(spec: Spec, box: dict) -> list[dict]:
+    """The two halves of the box across its widest normalized side (k halved geometrically)."""
+    widths = spec.widths(box)
+    d = int(np.argmax(widths))
+    halves = []
+    for side in (0, 1):
+        child = {"id": box["id"] + str(side), "lower": list(box["lower"]), "upper": list(box["upper"])}
+        child["k"] = None if box["k"] is None else list(box["k"])
+        if d < len(spec.joints):
+            m = 0.5 * (box["lower"][d] + box["upper"][d])
+            (child["upper"] if side == 0 else child["lower"])[d] = m
+        else:
+            m = math.sqrt(box["k"][0] * box["k"][1])
+            child["k"][1 - side] = m
+        halves.append(child)
+    return halves
+
+
+# ------------------------------------------------------------------ one box (runs on a worker)
+_LOOPS: dict[str, balls.Loop] = {}
+
+
+def _loop(spec: Spec) -> balls.Loop:
+    key = spec.key()
+    if key not in _LOOPS:
+        _LOOPS[key] = balls.loop(
+            spec.arm,
+            spec.formulation,
+            np.diag(spec.S),
+            np.array(spec.kp),
+            np.array(spec.kv),
+            np.array(spec.kf),
+            spec.spring,
+        )
+    return _LOOPS[key]
+
+
+def _enclosure(spec: Spec, lower, upper, k):
+    """(q ball vector, k ball) of a box, or of a point when lower == upper."""
+    q = [balls.exact(v) for v in spec.at]
+    for j, lo, hi in zip(spec.joints, lower, upper):
+        q[j] = balls.interval(lo, hi)
+    kb = None if k is None else balls.interval(k[0], k[1])
+    return balls.matrix([[x] for x in q]), kb
+
+
+def _omega(Kr_mid: np.ndarray) -> float:
+    """A power of 2 near sqrt(|Kr|): the velocity scale (exact in ball arithmetic)."""
+    size = max(1.0, float(np.linalg.norm(Kr_mid, 2)))
+    return 2.0 ** round(0.5 * math.log2(size))
+
+
+def _lyapunov_residual(A, P: np.ndarray):
+    """-(A^T P + P A) in balls, P taken exactly."""
+    Pb = balls.from_numpy(P)
+    return -(A.transpose() * Pb + Pb * A)
+
+
+def continuous_test(A, P: np.ndarray) -> bool:
+    """-(A^T P + P A) > 0 over the ball matrix A (the continuous loop's Lyapunov inequality)."""
+    return balls.positive_definite(_lyapunov_residual(A, P))
+
+
+# The Lyapunov inequality of each loop type: the sampled-data loop (x+ = Phi x) adds
+# "sampled": P - Phi^T P Phi > 0 with its candidate from scipy.linalg.solve_discrete_lyapunov.
+TESTS = {"continuous": continuous_test}
+
+
+def poles_at(spec: Spec, q: np.ndarray, k: float | None):
+    """Arb enclosures of the non-structural poles at one point: [(re, im, radius bound)], and
+    whether one is proven to have a positive real part; None if they could not be isolated."""
+    flint = balls.require()
+    point = list(q[list(spec.joints)]) if spec.joints else []
+    qb, kb = _enclosure(spec, point, point, None if k is None else (k, k))
+    Kr, Dr = _loop(spec).reduced(qb, kb)
+    A = balls.scaled(Kr, Dr, _omega(balls.mid(Kr)))
+    for multiple in (False, True):
+        try:
+            values = flint.acb_mat(A).eig(multiple=multiple)
+            break
+        except ValueError:
+            values = None
+    if values is None:
+        return None, False
+    poles = [
+        [float(e.real.mid()), float(e.imag.mid()), max(balls._up(e.real.rad()), balls._up(e.imag.rad()))]
+        for e in values
+    ]
+    return poles, any(e.real > 0 for e in values)
+
+
+def candidate(A: np.ndarray) -> np.ndarray:
+    """A symmetric P with A^T P + P A = -(V V^T)^-1 < 0 (floats, no proof: the proof is
+    :func:`decide`'s). Stable A: the Lyapunov solution (V = I). Otherwise A's real Schur form with
+    the right-half-plane block first, T = [[T11, T12], [0, T22]], is block-diagonalized by
+    W = [[I, X], [0, I]] (T11 X - X T22 = -T12, solvable as the blocks share no eigenvalue),
+    V = U W, and P = V^-T diag(H1, H2) V^-1 with Ti^T Hi + Hi Ti = -I: H1 < 0 carries the
+    unstable modes, so P's inertia shows them (and no equation with a singular lambda_i + lambda_j
+    is ever solved, as a plain Lyapunov solve would at a pair lambda, -lambda)."""
+    import scipy.linalg
+
+    n = len(A)
+    T, U, s = scipy.linalg.schur(A, output="real", sort="rhp")
+    if s in (0, n):
+        P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+    else:
+        X = scipy.linalg.solve_sylvester(T[:s, :s], -T[s:, s:], -T[:s, s:])
+        W = np.eye(n)
+        W[:s, s:] = X
+        H = np.zeros((n, n))
+        H[:s, :s] = scipy.linalg.solve_continuous_lyapunov(T[:s, :s].T, -np.eye(s))
+        H[s:, s:] = scipy.linalg.solve_continuous_lyapunov(T[s:, s:].T, -np.eye(n - s))
+        Vinv = np.linalg.inv(U @ W)
+        P = Vinv.T @ H @ Vinv
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)):
+        raise balls.NotProven("no Lyapunov candidate at the centre")
+    return P
+
+
+def decide(spec: Spec, box: dict) -> dict:
+    """The status of one box: stable, unstable, split (wider than the minimum width and neither)
+    or undecided; with the certificate or the counterexample."""
+    start = time.perf_counter()
+    record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
+    reason = ""
+    try:
+        qb, kb = _enclosure(spec, box["lower"], box["upper"], box["k"])
+        Kr, Dr = _loop(spec).reduced(qb, kb)
+        omega = _omega(balls.mid(Kr))
+        A = balls.scaled(Kr, Dr, omega)
+        P = candidate(balls.mid(A))
+        if TESTS["continuous"](A, P):
+            if balls.positive_definite(balls.from_numpy(P)):
+                record.update(status="stable", P=P.tolist(), omega=omega, rows=_loop(spec).rows)
+            elif balls.negative_direction(P):
+                centre = _centre(spec, box)
+                poles, unstable = poles_at(spec, centre, _k_centre(box))
+                if unstable:
+                    record.update(status="unstable", counterexample=_counterexample(spec, centre, box, poles))
+                else:
+                    reason = "the centre's poles were not isolated"
+            else:
+                reason = "the Lyapunov matrix is neither proven definite nor proven indefinite"
+        else:
+            reason = "the Lyapunov inequality is not proven over the whole box"
+    except balls.NotProven as exc:
+        reason = str(exc)
+    if "status" not in record:
+        if max(spec.widths(box) or [0.0]) > spec.min_width:
+            record["status"] = "split"
+        else:
+            record.update(status="undecided", reason=reason)
+            centre = _centre(spec, box)
+            try:
+                poles, unstable = poles_at(spec, centre, _k_centre(box))
+            except balls.NotProven:
+                poles, unstable = None, False
+            if unstable:  # a verified counterexample inside the undecided box
+                record["counterexample"] = _counterexample(spec, centre, box, poles)
+    record["seconds"] = time.perf_counter() - start
+    return record
+
+
+def explore(spec: Spec, box: dict, seconds: float, count: int) -> tuple[list[dict], list[dict]]:
+    """One Dask task: decide ``box`` and, breadth first, the halves of every split box, until
+    ``seconds`` have passed or ``count`` boxes were decided (a task is worth its overhead).
+    Returns (the records, in the order decided; the boxes still to do)."""
+    start = time.perf_counter()
+    records, todo = [], deque([box])
+    while todo and len(records) < count and (not records or time.perf_counter() - start < seconds):
+        record = decide(spec, todo.popleft())
+        records.append(record)
+        if record["status"] == "split":
+            todo.extend(children(spec, record))
+    return records, list(todo)
+
+
+def _centre(spec: Spec, box: dict) -> np.ndarray:
+    q = np.array(spec.at, dtype=float)
+    for j, lo, hi in zip(spec.joints, box["lower"], box["upper"]):
+        q[j] = 0.5 * (lo + hi)
+    return q
+
+
+def _k_centre(box: dict):
+    return None if box["k"] is None else math.sqrt(box["k"][0] * box["k"][1])
+
+
+def _counterexample(spec, centre, box, poles) -> dict:
+    return {"q": centre.tolist(), "k": _k_centre(box), "poles": poles}
+
+
+def recheck(spec: Spec, record: dict, P=None) -> bool:
+    """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
+    the Lyapunov inequality hold over the whole box."""
+    P = np.array(record["P"] if P is None else P, dtype=float)
+    qb, kb = _enclosure(spec, record["lower"], record["upper"], record["k"])
+    try:
+        Kr, Dr = _loop(spec).reduced(qb, kb)
+    except balls.NotProven:
+        return False
+    A = balls.scaled(Kr, Dr, float(record["omega"]))
+    return bool(np.allclose(P, P.T, rtol=0, atol=0)) and (
+        balls.positive_definite(balls.from_numpy(P)) and TESTS["continuous"](A, P)
+    )
+
+
+# ------------------------------------------------------------------ the journal
+class JournalError(ValueError):
+    """A journal of other arguments where this run would write its own."""
+
+
+@dataclass
+class Journal:
+    """Append-only JSON lines: a header with the arguments' key, then one record per finished
+    box, each flushed and synced before the next is taken. A last line cut short by an interrupt
+    is dropped on reading."""
+
+    path: Path
+    key: str
+    records: dict = field(default_factory=dict)
+
+    def load(self) -> dict:
+        if not self.path.exists():
+            return self.records
+        raw = self.path.read_bytes()
+        good = raw[: raw.rfind(b"\n") + 1]  # a partial last line is dropped...
+        if len(good) != len(raw):
+            with open(self.path, "r+b") as f:  # ...and cut off, so the next record starts a line
+                f.truncate(len(good))
+        lines = good.decode().splitlines()
+        if not lines:
+            return self.records
+        header = json.loads(lines[0])
+        if header.get("key") != self.key:
+            raise JournalError(
+                f"{self.path} is the journal of another certify run (other arguments); "
+                "remove it or rerun with the arguments it was made with"
+            )
+        for line in lines[1:]:
+            record = json.loads(line)
+            self.records[record["id"]] = record
+        return self.records
+
+    def append(self, record: dict) -> None:
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        with open(self.path, "a") as f:
+            if new:
+                f.write(json.dumps({"journal": f"hybridgen {__version__} certify", "key": self.key}) + "\n")
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self.records[record["id"]] = record
+
+
+# ------------------------------------------------------------------ branch and bound on Dask
+def client_for(scheduler: str | None, workers: int):
+    """A dask.distributed Client: of the scheduler at ADDRESS, or of a new LocalCluster of
+    ``workers`` single-threaded processes on the loopback address. Returns (client, cluster or
+    None)."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise balls.MissingDependency(
+            f"hybridgen certify needs python-flint and dask: {balls.INSTALL}"
+        ) from None
+    if scheduler:
+        return Client(scheduler, timeout="20s"), None
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    )
+    return Client(cluster), cluster
+
+
+def run(
+    spec: Spec,
+    client,
+    journal: Journal,
+    progress=None,
+    max_boxes: int | None = None,
+    time_limit: float | None = None,
+    on_record=None,
+) -> dict:
+    """Branch and bound from the journal's state: every box not yet in it is a Dask task; each
+    result is journaled as it arrives, then its halves (if split) join the queue. Returns the
+    leaves (decided, undecided and not reached) and the counts of this run."""
+    from dask.distributed import as_completed
+
+    balls.require()
+    start = time.perf_counter()
+    records = journal.load()
+    leaves, queue, stack = [], deque(), [spec.root()]
+    while stack:  # the journal's tree: what is decided, what is still to do
+        box = stack.pop()
+        record = records.get(box["id"])
+        if record is None:
+            queue.append(box)
+        elif record["status"] == "split":
+            stack.extend(reversed(children(spec, box)))
+        else:
+            leaves.append(record)
+    resumed = len(records)
+    workers = max(1, len(client.scheduler_info().get("workers", {})))
+    pending = as_completed()
+    evaluated = in_flight = reserved = 0
+    counts = {}  # future key -> boxes it may decide
+    done_volume = sum(spec.volume(r) for r in leaves)
+
+    def budget() -> int:
+        """Boxes a new task may still decide (--max-boxes), 0 when the run must stop."""
+        if time_limit is not None and time.perf_counter() - start >= time_limit:
+            return 0
+        if max_boxes is None:
+            return TASK_BOXES
+        return max(0, min(TASK_BOXES, max_boxes - len(records) - reserved))
+
+    def feed():
+        nonlocal in_flight, reserved
+        while queue and in_flight < workers + 1 and budget() > 0:
+            box, n = queue.popleft(), budget()
+            key = f"certify-{spec.key()[:12]}-{box['id']}"
+            pending.add(client.submit(explore, spec, box, TASK_SECONDS, n, pure=False, key=key))
+            counts[key] = n
+            in_flight, reserved = in_flight + 1, reserved + n
+
+    feed()
+    for future in pending:
+        batch, todo = future.result()
+        in_flight, reserved = in_flight - 1, reserved - counts.pop(future.key)
+        for record in batch:
+            evaluated += 1
+            journal.append(record)
+            if on_record is not None:
+                on_record(record)
+            if record["status"] != "split":
+                leaves.append(record)
+                done_volume += spec.volume(record)
+        queue.extend(todo)
+        if progress is not None:
+            progress("certify", done_volume, f"{len(records)} boxes, {len(leaves)} leaves")
+        feed()
+    for box in queue:  # not reached within --max-boxes / --time-limit
+        leaves.append({**box, "status": "undecided", "reason": "not reached (--max-boxes or --time-limit)"})
+    return {
+        "leaves": sorted(leaves, key=lambda r: (r["lower"], r["k"] or [])),
+        "evaluated": evaluated,
+        "resumed": resumed,
+        "seconds": time.perf_counter() - start,
+        "workers": workers,
+    }
+
+
+# ------------------------------------------------------------------ results
+STATUSES = ("stable", "unstable", "undecided")
+
+
+def fractions(spec: Spec, leaves: list[dict]) -> dict:
+    """Fraction of the box (normalized coordinates) of each status."""
+    out = dict.fromkeys(STATUSES, 0.0)
+    for leaf in leaves:
+        out[leaf["status"]] += spec.volume(leaf)
+    return out
+
+
+def intervals(spec: Spec, leaves: list[dict]) -> list[tuple[str, float, float]]:
+    """For one boxed joint and no k: the leaves merged into runs of one status, (status, lo, hi)."""
+    runs = []
+    for leaf in sorted(leaves, key=lambda r: r["lower"][0]):
+        lo, hi = leaf["lower"][0], leaf["upper"][0]
+        if runs and runs[-1][0] == leaf["status"] and runs[-1][2] == lo:
+            runs[-1] = (leaf["status"], runs[-1][1], hi)
+        else:
+            runs.append((leaf["status"], lo, hi))
+    return runs
+
+
+def covered(spec: Spec, leaves: list[dict], status: str, lo: float, hi: float) -> float:
+    """Fraction of [lo, hi] of the first boxed joint covered by leaves of ``status`` (1-D boxes)."""
+    total = 0.0
+    for leaf in leaves:
+        if leaf["status"] == status:
+            total += max(0.0, min(hi, leaf["upper"][0]) - max(lo, leaf["lower"][0]))
+    return total / (hi - lo)
+
+
+def _unit(spec: Spec, j: int) -> tuple[float, str]:
+    return (180.0 / math.pi, "deg") if spec.arm.joints[j].revolute else (1.0, "m")
+
+
+def _joint_name(spec: Spec, j: int) -> str:
+    return f"q{j + 1}"
+
+
+def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
+    leaves = result["leaves"]
+    share = fractions(spec, leaves)
+    arm = spec.arm
+    sel = " ".join(r for r, s in zip(arm.task, spec.S) if s) or "none"
+    box = ", ".join(
+        f"{_joint_name(spec, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] {_unit(spec, j)[1]}"
+        for j, lo, hi in zip(spec.joints, spec.lower, spec.upper)
+    )
+    held = ", ".join(
+        f"{_joint_name(spec, j)} = {spec.at[j] * _unit(spec, j)[0]:.6g} {_unit(spec, j)[1]}"
+        for j in range(arm.nq)
+        if j not in spec.joints
+    )
+    lines = [
+        f"# hybridgen certify: {arm.name}, {spec.formulation}, position-controlled rows: {sel}",
+        "",
+        f"Box: {box}" + (f"; held: {held}" if held else ""),
+        (
+            f"Contact: K_e = k diag(1 - S), k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m, kf = {list(spec.kf)}"
+            if spec.stiffness
+            else "Free space (no contact)."
+        ),
+        f"Gains: kp = {list(spec.kp)}, kv = {list(spec.kv)}; minimum normalized width {spec.min_width:g}.",
+        "",
+        "Certified means: for every configuration in a stable box (and every k of its interval), the "
+        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
+        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
+        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
+        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
+        "verified counterexample at the centre. No floating-point tolerance enters a decision.",
+        "",
+        "| status | fraction of the box (normalized coordinates) |",
+        "|---|---|",
+        *(f"| {s} | {100 * share[s]:.3f} % |" for s in STATUSES),
+        "",
+        f"Boxes: {len(leaves)} leaves; {result['evaluated']} evaluated in this run, {result['resumed']} "
+        f"from the journal; {result['workers']} Dask worker(s); branch and bound {result['seconds']:.1f} s; "
+        f"wall time {wall:.1f} s.",
+    ]
+    if len(spec.joints) == 1 and spec.stiffness is None:
+        scale, unit = _unit(spec, spec.joints[0])
+        lines += ["", f"Along {_joint_name(spec, spec.joints[0])} ({unit}):", ""]
+        for status, lo, hi in intervals(spec, leaves):
+            lines.append(f"- {status:9s} [{lo * scale:.4f}, {hi * scale:.4f}]")
+    examples = [leaf for leaf in leaves if "counterexample" in leaf]
+    if examples:
+        lines += ["", f"Counterexamples (verified unstable poles): {len(examples)}; the first five:", ""]
+        for leaf in examples[:5]:
+            c = leaf["counterexample"]
+            worst = max(c["poles"], key=lambda p: p[0])
+            where = ", ".join(
+                f"{_joint_name(spec, j)} = {c['q'][j] * _unit(spec, j)[0]:.6g}" for j in spec.joints
+            )
+            lines.append(
+                f"- {where}"
+                + (f", k = {c['k']:.6g}" if c["k"] else "")
+                + f" ({leaf['status']} box): pole {worst[0]:.6g} {worst[1]:+.6g}j (+/- {worst[2]:.1e})"
+                + (f"; the C library: {leaf['library_margin']:.6g}" if "library_margin" in leaf else "")
+            )
+    lines += ["", "Hashes (sha256):", ""] + [f"- {name}: {value}" for name, value in hashes.items()]
+    return "\n".join(lines) + "\n"
+
+
+COLOURS = {"stable": "#3a9a4a", "unstable": "#c8453a", "undecided": "#b0b0b0"}
+
+
+def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
+    """The certified map: boxes coloured by status over the first one or two dimensions (boxed
+    joints, then log10 k); more dimensions are projected (boxes drawn translucent over each other)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch, Rectangle
+
+    def axis(d, box):
+        if d < len(spec.joints):
+            s = _unit(spec, spec.joints[d])[0]
+            return box["lower"][d] * s, box["upper"][d] * s
+        return math.log10(box["k"][0]), math.log10(box["k"][1])
+
+    def label(d):
+        if d < len(spec.joints):
+            return f"{_joint_name(spec, spec.joints[d])} ({_unit(spec, spec.joints[d])[1]})"
+        return "log10 k (N/m)"
+
+    dims = spec.dims()
+    fig, ax = plt.subplots(figsize=(8, 3.2 if dims == 1 else 6))
+    alpha = 1.0 if dims <= 2 else 0.3
+    for leaf in leaves:
+        x0, x1 = axis(0, leaf)
+        y0, y1 = axis(1, leaf) if dims >= 2 else (0.0, 1.0)
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=COLOURS[leaf["status"]], alpha=alpha, lw=0))
+    root = spec.root()
+    ax.set_xlim(*axis(0, root))
+    ax.set_ylim(*(axis(1, root) if dims >= 2 else (0, 1)))
+    ax.set_xlabel(label(0))
+    if dims >= 2:
+        ax.set_ylabel(label(1))
+    else:
+        ax.set_yticks([])
+    ax.legend(handles=[Patch(color=COLOURS[s], label=s) for s in STATUSES], loc="upper right", fontsize=8)
+    ax.set_title(
+        f"{spec.arm.name}, {spec.formulation}: certified map" + (" (projection)" if dims > 2 else "")
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

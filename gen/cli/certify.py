@@ -1,0 +1,375 @@
+"""`hybridgen certify`: stability proven over a box of configurations (docs/certify.md)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..base import outdir, progress
+from .options import arm_help, arm_path, count, positive
+
+PAPER_ARM = "an_hollerbach_2r"
+
+
+class CertifyError(ValueError):
+    """A --box, --at, --selection or --stiffness that does not fit the arm."""
+
+
+def _value(text: str, where: str) -> float:
+    """'10deg', '0.5rad', '0.5' (rad or m) -> float (rad or m)."""
+    text = text.strip()
+    scale = 1.0
+    for suffix, factor in (("deg", math.pi / 180.0), ("rad", 1.0), ("m", 1.0)):
+        if text.endswith(suffix):
+            text, scale = text[: -len(suffix)], factor
+            break
+    try:
+        value = float(text) * scale
+    except ValueError:
+        value = float("nan")
+    if not math.isfinite(value):
+        raise CertifyError(f"{where}: expected a number with an optional deg, rad or m, got {text!r}")
+    return value
+
+
+def _joint(name: str, arm, where: str) -> int:
+    """'q2' (1-based) or a joint's name -> its index."""
+    name = name.strip()
+    names = [j.name for j in arm.joints]
+    if name in names:
+        return names.index(name)
+    if name.startswith("q") and name[1:].isdigit() and 1 <= int(name[1:]) <= arm.nq:
+        return int(name[1:]) - 1
+    raise CertifyError(f"{where}: unknown joint {name!r} (q1 ... q{arm.nq} or a joint name)")
+
+
+def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
+    out = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, _, rng = item.partition("=")
+        lo, sep, hi = rng.partition(":")
+        if not sep:
+            raise CertifyError(f"--box: expected JOINT=LOW:HIGH, got {item!r}")
+        j = _joint(name, arm, "--box")
+        a, b = _value(lo, "--box"), _value(hi, "--box")
+        if not a < b:
+            raise CertifyError(f"--box: {item!r} is empty (LOW must be < HIGH)")
+        out[j] = (a, b)
+    if not out:
+        raise CertifyError("--box: name at least one joint, e.g. q2=1deg:179deg")
+    return out
+
+
+def parse_at(text: str, arm) -> np.ndarray:
+    q = np.zeros(arm.nq)
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise CertifyError(f"--at: expected JOINT=VALUE, got {item!r}")
+        q[_joint(name, arm, "--at")] = _value(value, "--at")
+    return q
+
+
+def parse_selection(text: str | None, arm) -> tuple:
+    if text is None:
+        if arm.name == PAPER_ARM:
+            return (0.0, 1.0)
+        raise CertifyError(
+            f"--selection: name the position-controlled task rows of {arm.name} ({' '.join(arm.task)})"
+        )
+    rows = [r for r in text.replace(",", " ").split()]
+    unknown = [r for r in rows if r not in arm.task]
+    if unknown or not rows:
+        raise CertifyError(f"--selection: rows must be among {' '.join(arm.task)}, got {text!r}")
+    return tuple(1.0 if r in rows else 0.0 for r in arm.task)
+
+
+def parse_values(text: str, n: int, what: str, positive_only: bool) -> tuple:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values *= n
+    ok = len(values) == n and all(math.isfinite(v) and (v > 0 if positive_only else v >= 0) for v in values)
+    if not ok:
+        raise CertifyError(
+            f"{what}: expected 1 or {n} finite values {'> 0' if positive_only else '>= 0'}, got {text!r}"
+        )
+    return tuple(values)
+
+
+def parse_stiffness(text: str | None):
+    if text is None:
+        return None
+    lo, sep, hi = text.partition(":")
+    try:
+        k = (float(lo), float(hi if sep else lo))
+    except ValueError:
+        k = (float("nan"),) * 2
+    if not (0 < k[0] <= k[1] < math.inf):
+        raise CertifyError(f"--stiffness: expected K_LOW:K_HIGH with 0 < K_LOW <= K_HIGH (N/m), got {text!r}")
+    return k
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _library(args, arm, tmp: Path):
+    """(Library, sha256 of its C source): --library checked against the arm, or codegen afresh."""
+    from ..kit.codegen import codegen
+    from ..library.loader import load, read_manifest
+
+    if args.library:
+        folder = Path(args.library)
+        try:
+            manifest = read_manifest(folder)
+        except (OSError, ValueError) as exc:
+            raise CertifyError(f"{folder}: not a generated library folder ({exc})") from None
+        if manifest.get("arm_sha256") != arm.sha256:
+            raise CertifyError(f"{folder} was not generated from {args.arm}")
+    else:
+        folder = codegen(args.arm, tmp / arm.name)
+    return load(folder), _sha256(folder / f"{arm.name}.c")
+
+
+def _cross_check(lib, spec, leaves) -> None:
+    """The C library's margin at each counterexample, beside the verified poles."""
+    S = np.diag(spec.S)
+    for leaf in leaves:
+        c = leaf.get("counterexample")
+        if not c:
+            continue
+        q = np.array(c["q"])
+        kp, kv = np.array(spec.kp), np.array(spec.kv)
+        if spec.stiffness is None:
+            margin = lib.poles(q, S, kp, kv, spec.formulation)[3]
+        else:
+            Ke = c["k"] * spec.spring
+            margin = lib.poles_contact(q, S, kp, kv, np.array(spec.kf), Ke, spec.formulation)[3]
+        leaf["library_margin"] = float(margin)
+
+
+def _certify(args) -> int:
+    from ..analysis import balls
+    from ..arm import armfile
+
+    try:
+        balls.require()
+        import dask.distributed  # noqa: F401
+    except (balls.MissingDependency, ImportError):
+        print(
+            f"hybridgen: error: certify needs python-flint and dask[distributed]: {balls.INSTALL}",
+            file=sys.stderr,
+        )
+        return 2
+    from ..analysis import certify
+
+    started = time.perf_counter()
+    arm = armfile.load(args.arm)
+    try:
+        box = parse_box(args.box, arm)
+        at = parse_at(args.at, arm)
+        S = parse_selection(args.selection, arm)
+        paper = arm.name == PAPER_ARM
+        kp = parse_values(args.kp or ("2500,400" if paper else "400"), arm.nq, "--kp", True)
+        kv = parse_values(args.kv or ("300,30" if paper else "40"), arm.nq, "--kv", True)
+        kf = parse_values(args.kf, arm.nt, "--kf", False)
+        stiffness = parse_stiffness(args.stiffness)
+        if args.formulation not in ("original", "min_norm"):
+            raise CertifyError(f"--formulation: {args.formulation} is not enclosed (original, min_norm)")
+        if args.formulation == "original" and arm.nq < arm.nt:
+            raise CertifyError(
+                "--formulation original: J^+ of an arm with fewer joints than task rows is not enclosed"
+            )
+    except CertifyError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    joints = tuple(sorted(box))
+    spec = certify.Spec(
+        arm,
+        args.formulation,
+        S,
+        kp,
+        kv,
+        kf,
+        joints,
+        tuple(box[j][0] for j in joints),
+        tuple(box[j][1] for j in joints),
+        tuple(float(v) for v in at),
+        stiffness,
+        args.min_width,
+    )
+    out = Path(args.out)
+    outdir.check(out, certify.KIND)
+    hidden = out.parent / f".{out.name}.certify-journal.jsonl"
+    journal = certify.Journal(hidden, spec.key())
+    if not hidden.exists() and (out / "journal.jsonl").exists():
+        try:  # a finished run of the same arguments: its journal is the state to resume from
+            certify.Journal(out / "journal.jsonl", spec.key()).load()
+            out.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(out / "journal.jsonl", hidden)
+        except certify.JournalError:
+            pass  # of other arguments: this run starts afresh and replaces it
+    try:
+        journal.load()
+    except certify.JournalError as exc:
+        print(f"hybridgen: error: {exc}", file=sys.stderr)
+        return 2
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            lib, lib_sha = _library(args, arm, Path(tmp))
+        except CertifyError as exc:
+            print(f"hybridgen: error: {exc}", file=sys.stderr)
+            return 2
+        gains = json.dumps({"kp": kp, "kv": kv, "kf": kf}, sort_keys=True).encode()
+        hashes = {
+            "arm": arm.sha256,
+            "library (C source)": lib_sha,
+            "gains": hashlib.sha256(gains).hexdigest(),
+        }
+        client, cluster = certify.client_for(args.scheduler, args.workers)
+        try:
+            result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
+        except KeyboardInterrupt:
+            print(
+                f"hybridgen: interrupted; {len(journal.records)} boxes are in {hidden}: rerun the same command "
+                "to resume",
+                file=sys.stderr,
+            )
+            return 130
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        _cross_check(lib, spec, result["leaves"])
+    wall = time.perf_counter() - started
+    text = certify.report(spec, result, hashes, wall)
+    boxes = [
+        {
+            key: leaf[key]
+            for key in (
+                "lower",
+                "upper",
+                "k",
+                "status",
+                "P",
+                "omega",
+                "rows",
+                "reason",
+                "counterexample",
+                "library_margin",
+            )
+            if key in leaf
+        }
+        for leaf in result["leaves"]
+    ]
+    summary = {
+        "arm": arm.name,
+        "formulation": spec.formulation,
+        "selection": list(S),
+        "kp": kp,
+        "kv": kv,
+        "kf": kf,
+        "joints": [f"q{j + 1}" for j in joints],
+        "lower": list(spec.lower),
+        "upper": list(spec.upper),
+        "at": list(spec.at),
+        "stiffness": stiffness,
+        "spring": None if stiffness is None else "k diag(1 - S)",
+        "min_width": spec.min_width,
+        "fractions": certify.fractions(spec, result["leaves"]),
+        "hashes": hashes,
+        "wall_seconds": wall,
+        "evaluated": result["evaluated"],
+        "resumed": result["resumed"],
+        "workers": result["workers"],
+        "certificate": "P in the coordinates (C dq, C dq' / omega), C the Jacobian rows `rows`: P > 0 and "
+        "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box",
+        "boxes": boxes,
+    }
+    with outdir.replacing(out, certify.KIND) as staging:
+        (staging / "report.md").write_text(text)
+        (staging / "certify.json").write_text(json.dumps(summary, indent=1) + "\n")
+        certify.figure(spec, result["leaves"], staging / "certify.png")
+        shutil.copyfile(hidden, staging / "journal.jsonl")
+    hidden.unlink(missing_ok=True)
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/report.md, certify.json, certify.png, journal.jsonl")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    return count(text)
+
+
+def register(commands) -> None:
+    cert = commands.add_parser(
+        "certify",
+        help="prove the frozen closed loop stable (or unstable) over a box of configurations, "
+        "by branch and bound in ball arithmetic on Dask (docs/certify.md)",
+    )
+    cert.add_argument("arm", type=arm_path, help=arm_help())
+    cert.add_argument(
+        "--formulation", required=True, choices=["original", "min_norm"], help="the projection map"
+    )
+    cert.add_argument(
+        "--selection",
+        default=None,
+        help="the position-controlled task rows, e.g. 'y' or 'x,y,z' [default for an_hollerbach_2r: y]",
+    )
+    cert.add_argument(
+        "--box",
+        required=True,
+        help="boxed joints, e.g. 'q2=1deg:179deg,q1=-10deg:10deg' (rad without a unit)",
+    )
+    cert.add_argument("--at", default="", help="the other joints' values, e.g. 'q1=0,q3=20deg' [default: 0]")
+    cert.add_argument(
+        "--stiffness", default=None, help="contact: k interval K_LOW:K_HIGH (N/m), K_e = k diag(1 - S)"
+    )
+    cert.add_argument("--kf", default="0", help="force gains (1 or NT values >= 0), in contact")
+    cert.add_argument(
+        "--kp",
+        default=None,
+        help="position gains, 1 or NQ values > 0 [default: the paper's for an_hollerbach_2r, else 400]",
+    )
+    cert.add_argument(
+        "--kv",
+        default=None,
+        help="velocity gains, 1 or NQ values > 0 [default: the paper's for an_hollerbach_2r, else 40]",
+    )
+    cert.add_argument(
+        "--min-width",
+        type=positive,
+        default=2.0**-10,
+        help="boxes whose widest normalized side is at most this are not split: undecided",
+    )
+    cert.add_argument(
+        "--max-boxes", type=_positive_int, default=None, help="stop after this many boxes in all"
+    )
+    cert.add_argument(
+        "--time-limit", type=positive, default=None, help="stop submitting boxes after this many seconds"
+    )
+    cert.add_argument(
+        "--scheduler", default=None, help="ADDRESS of a running Dask scheduler [default: a LocalCluster]"
+    )
+    cert.add_argument("--workers", type=_positive_int, default=2, help="worker processes of the LocalCluster")
+    cert.add_argument(
+        "--library", default=None, help="an already generated folder of this arm (default: generate one)"
+    )
+    cert.add_argument(
+        "--out",
+        default="build/certify",
+        help="report.md, certify.json, certify.png and journal.jsonl go here",
+    )
+    cert.set_defaults(run=_certify)
