@@ -173,6 +173,27 @@ def solve(A, B):
     return matrix(X)
 
 
+def arb_solve(A, B):
+    """X = A^-1 B for every matrix in the ball matrix A by Arb's preconditioned solver (the
+    inclusion principle of flintlib.org/doc/using.html: the result encloses A^-1 B for every A
+    in the balls, so a result at all proves every such A invertible); :class:`NotProven` if Arb
+    cannot. Preconditioning by the midpoint's inverse keeps wide balls from compounding the way
+    plain elimination does."""
+    try:
+        X = A.solve(B, algorithm="precond")
+    except ZeroDivisionError:
+        raise NotProven("a matrix of the loop is not proven invertible over the box") from None
+    if not all(X[i, j].is_finite() for i in range(X.nrows()) for j in range(X.ncols())):
+        raise NotProven("a matrix of the loop is not proven invertible over the box")
+    return X
+
+
+def full_row_rank(C) -> None:
+    """Prove C (r x n) of rank r for every matrix in the balls: C C^T > 0 (centred test)."""
+    if not positive_definite(C * C.transpose()):
+        raise NotProven("rank of the Jacobian rows not proven constant over the box (C C^T > 0)")
+
+
 def positive_definite(Q) -> bool:
     """True only if every symmetric matrix in the ball matrix Q is positive definite, in the
     centred form: with C the (symmetric, float) midpoints and rho >= ||Q - C||_F (from the
@@ -297,6 +318,52 @@ class Program:
         return result
 
 
+class Kernel:
+    """A kernel evaluated in the mean-value (centred) form over the balls of its ``variable``
+    inputs: f(X) is in f(c) + f'(X) (X - c) for c the midpoints (the mean value theorem, per
+    entry, on the segment from c, inside the box), whose overestimation is of second order in
+    the width where the plain ball walk's is of first order; each entry keeps the narrower of
+    the two enclosures (both contain it)."""
+
+    def __init__(self, function: ca.Function, variable: tuple[int, ...]):
+        self.value = Program.of(function)
+        self.variable = variable
+        inputs = function.sx_in()
+        outputs = function.call(inputs)
+        stacked = ca.vertcat(*[ca.vec(ca.densify(o)) for o in outputs])
+        x = ca.vertcat(*[ca.vec(inputs[i]) for i in variable])
+        slope = ca.Function(function.name() + "_slope", inputs, ca.cse([ca.jacobian(stacked, x)]))
+        self.slope = Program.of(slope)
+
+    def __call__(self, *args) -> list:
+        flint = require()
+        natural = self.value(*args)
+        deltas, centre = [], list(args)
+        for i in self.variable:
+            rows, cols, nz = self.value.inputs[i]
+            c = flint.arb_mat(rows, cols)
+            for r, k in nz:
+                c[r, k] = flint.arb(args[i][r, k].mid())
+                deltas.append(args[i][r, k] - c[r, k])
+            centre[i] = c
+        if all(d.is_zero() for d in deltas):
+            return natural
+        at_centre = self.value(*centre)
+        (slope,) = self.slope(*args)
+        change = slope * matrix([[d] for d in deltas])
+        out, offset = [], 0
+        for plain, fc in zip(natural, at_centre):
+            rows, cols = plain.nrows(), plain.ncols()
+            M = flint.arb_mat(rows, cols)
+            for r in range(rows):
+                for k in range(cols):
+                    centred = fc[r, k] + change[offset + r + k * rows, 0]
+                    M[r, k] = centred if centred.rad() < plain[r, k].rad() else plain[r, k]
+            out.append(M)
+            offset += rows * cols
+        return out
+
+
 # ------------------------------------------------------------------ the closed loop in balls
 def _blocks(top_left, top_right, bottom_left, bottom_right):
     flint = require()
@@ -366,18 +433,18 @@ class Loop:
         P = flint.arb_mat(nq, nt)
         if self.formulation == "min_norm":
             B = matrix([[J[i, j] for j in range(nq)] for i in sel])
-            G = cholesky(B * B.transpose())  # proves S J of full row rank over the box
-            Bplus = cholesky_solve(G, B).transpose()  # B^T (B B^T)^-1
+            full_row_rank(B)  # S J of full row rank over the box
+            Bplus = arb_solve(B * B.transpose(), B).transpose()  # B^T (B B^T)^-1
             for a, i in enumerate(sel):
                 for j in range(nq):
                     P[j, i] = Bplus[j, a]
         elif self.formulation == "original":
             S = from_numpy(self.S)
             if nq == nt:
-                P = solve(J, S)  # proves J invertible over the box
+                P = arb_solve(J, S)  # proves J invertible over the box
             elif nq > nt:
-                G = cholesky(J * J.transpose())
-                P = J.transpose() * cholesky_solve(G, S)
+                full_row_rank(J)
+                P = J.transpose() * arb_solve(J * J.transpose(), S)
             else:
                 raise NotImplementedError("ORIGINAL with NQ < NT (J^+ = (J^T J)^-1 J^T) is not enclosed")
         else:
@@ -405,25 +472,118 @@ class Loop:
         """A = [[0, I], [M^-1 K, M^-1 D]] (2 NQ square) as the runtime's closed_loop and
         closed_loop_contact define it."""
         M, _, K, D = self.parts(q, k)
-        L = cholesky(M)
         n = self.nq
-        return _blocks(require().arb_mat(n, n), identity(n), cholesky_solve(L, K), cholesky_solve(L, D))
+        return _blocks(require().arb_mat(n, n), identity(n), arb_solve(M, K), arb_solve(M, D))
+
+    def _with_slopes(self, name: str, q, dims: list[int]):
+        """A kernel's value over the balls q, and its derivative along each q_j of ``dims``
+        (enclosed over the same balls, from the kernel's CasADi Jacobian)."""
+        kernel = self.programs[name]
+        (value,) = kernel(q)
+        if not dims:
+            return value, []
+        (slope,) = kernel.slope(q)
+        rows, cols = value.nrows(), value.ncols()
+        slopes = []
+        for j in dims:
+            D = require().arb_mat(rows, cols)
+            for r in range(rows):
+                for c in range(cols):
+                    D[r, c] = slope[r + c * rows, j]
+            slopes.append(D)
+        return value, slopes
+
+    def _reduced_jet(self, q, k, dims: list[int]):
+        """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
+        q (see :meth:`reduced` for the algebra; each derivative by the product rule and
+        d(A^-1) = -A^-1 dA A^-1)."""
+        flint = require()
+        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
+        J, dJ = self._with_slopes("jacobian", q, dims)
+        M, dM = self._with_slopes("inertia", q, dims)
+
+        def pick(X, which):  # rows ``which`` of X
+            return matrix([[X[i, j] for j in range(X.ncols())] for i in which])
+
+        def pseudo_inverse(B, dB):  # B^T (B B^T)^-1 and its derivatives, B of full row rank
+            full_row_rank(B)
+            Gi = arb_solve(B * B.transpose(), identity(B.nrows()))
+            Bp = B.transpose() * Gi
+            Bt = B.transpose()
+            return Bp, [dBj.transpose() * Gi - Bp * (dBj * Bt + B * dBj.transpose()) * Gi for dBj in dB]
+
+        if self.formulation == "min_norm":
+            Psel, dPsel = pseudo_inverse(pick(J, sel), [pick(d, sel) for d in dJ])
+        elif self.formulation == "original" and nq == nt:
+            Ji = arb_solve(J, identity(nq))  # proves J invertible over the box
+            Psel = matrix([[Ji[i, j] for j in sel] for i in range(nq)])
+            dPsel = [-(Ji * d * Psel) for d in dJ]
+        elif self.formulation == "original" and nq > nt:
+            Jp, dJp = pseudo_inverse(J, dJ)
+            Psel = matrix([[Jp[i, j] for j in sel] for i in range(nq)])
+            dPsel = [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
+        else:
+            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+        E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
+        for a, i in enumerate(sel):
+            E[a, rows.index(i)] = 1
+        Kp = matrix(np.diag(-self.kp).tolist())
+        Kv = matrix(np.diag(-self.kv).tolist())
+        stiffness, damping = Kp * Psel * E, Kv * Psel * E
+        d_stiffness = [Kp * d * E for d in dPsel]
+        d_damping = [Kv * d * E for d in dPsel]
+        if self.spring is not None:
+            W = np.eye(nt) + (np.eye(nt) - self.S) @ np.diag(self.kf)
+            WE = from_numpy((W @ self.spring)[:, rows]) * k  # W K_e[:, rows]
+            stiffness = stiffness - J.transpose() * WE
+            d_stiffness = [ds - d.transpose() * WE for ds, d in zip(d_stiffness, dJ)]
+        C, dC = pick(J, rows), [pick(d, rows) for d in dJ]
+        full_row_rank(C)
+        Mi = arb_solve(M, identity(nq))
+        X, Y = Mi * stiffness, Mi * damping
+        Kr, Dr = C * X, C * Y
+        dKr = [dc * X + C * (Mi * (ds - dm * X)) for dc, ds, dm in zip(dC, d_stiffness, dM)]
+        dDr = [dc * Y + C * (Mi * (dd - dm * Y)) for dc, dd, dm in zip(dC, d_damping, dM)]
+        return Kr, Dr, dKr, dDr
 
     def reduced(self, q, k=None):
-        """The closed loop without its structural zeros: with C = the rows of J named by
-        ``rows`` (r of them, C C^T proven positive definite, so rank r over the whole box) and
-        C^+ = C^T (C C^T)^-1, K and D vanish on null(C) (K = K C^+ C), so z = C dq obeys
-        z'' = C M^-1 K C^+ z + C M^-1 D C^+ z', and A's spectrum is that of
-        Ar = [[0, I], [C M^-1 K C^+, C M^-1 D C^+]] (2r square) and 2(NQ - r) zeros.
-        Returns (Kr, Dr)."""
-        M, J, K, D = self.parts(q, k)
-        L = cholesky(M)
-        C = matrix([[J[i, j] for j in range(self.nq)] for i in self.rows])
-        G = cholesky(C * C.transpose())
-        Cplus = cholesky_solve(G, C).transpose()
-        Kr = C * cholesky_solve(L, K * Cplus)
-        Dr = C * cholesky_solve(L, D * Cplus)
-        return Kr, Dr
+        """The closed loop without its structural zeros, (Kr, Dr) of Ar = [[0, I], [Kr, Dr]],
+        enclosed for every q in the balls (and k in its ball).
+
+        With C = the rows of J named by ``rows`` (r of them; C C^T proven positive definite, so
+        of rank r over the whole box) and C^+ = C^T (C C^T)^-1: K = -Kp T + Kc and D = -Kv T
+        vanish on null(C) (T = P J with P's columns zero outside S's rows; Kc = -J^T W K_e J,
+        W = I + (I - S) diag(kf), K_e's columns zero outside ``rows``), so z = C dq obeys
+        z'' = Kr z + Dr z' with Kr = C M^-1 K C^+, Dr = C M^-1 D C^+, and A's spectrum is Ar's
+        and 2 (NQ - r) zeros. The products with C^+ are exact identities, used as such so that
+        no ball is multiplied by one it depends on: J C^+ has the rows ``rows`` equal to I, so
+        T C^+ = P[:, S rows] E (E picks S's rows among ``rows``) and K_e J C^+ = K_e[:, rows].
+
+        Over a box, the centred (mean-value) form: Kr(X) is in Kr(c) + sum_j Kr_j'(X) (X_j - c_j),
+        c the box's centre (Kr is smooth on the box: every inverse in it was proven to exist
+        over the whole box); each entry keeps the narrower of that and the plain enclosure.
+        """
+        flint = require()
+        q = self._q(q)
+        dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
+        Kb, Db, dK, dD = self._reduced_jet(q, k, dims)
+        if not dims:
+            return Kb, Db
+        centre = flint.arb_mat(self.nq, 1)
+        for j in range(self.nq):
+            centre[j, 0] = flint.arb(q[j, 0].mid())
+        Kc, Dc, _, _ = self._reduced_jet(centre, k, [])
+        out = []
+        for plain, at_centre, slopes in ((Kb, Kc, dK), (Db, Dc, dD)):
+            centred = at_centre
+            for j, slope in zip(dims, slopes):
+                centred = centred + slope * (q[j, 0] - centre[j, 0])
+            for r in range(plain.nrows()):
+                for c in range(plain.ncols()):
+                    if plain[r, c].rad() < centred[r, c].rad():
+                        centred[r, c] = plain[r, c]
+            out.append(centred)
+        return tuple(out)
 
 
 def scaled(Kr, Dr, omega: float):
@@ -441,10 +601,9 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
     if formulation not in contract.LABELS:
         raise ValueError(f"unknown formulation {formulation!r}")
     functions = {f.name(): f for _, f in kernels.functions(model.build(arm), arm.task_indices)}
-    programs = {
-        name: Program.of(functions[name])
-        for name in ("jacobian", "inertia", "closed_loop", "contact_stiffness")
-    }
+    # the inputs that carry a box's width: q, the projection map P, the spring K_e
+    variable = {"jacobian": (0,), "inertia": (0,), "closed_loop": (0, 1), "contact_stiffness": (0, 3)}
+    programs = {name: Kernel(functions[name], inputs) for name, inputs in variable.items()}
     kf = np.zeros(arm.nt) if kf is None else np.asarray(kf, dtype=float)
     return Loop(
         programs,
