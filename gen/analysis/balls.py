@@ -22,7 +22,7 @@ import numpy as np
 
 from ..kit import contract
 
-INSTALL = "pip install 'hybridgen[certify]'  (python-flint and dask[distributed])"
+INSTALL = "pip install 'hybridgen[certify]' (python-flint, dask[distributed], scipy)"
 PRECISION = 64  # bits of every ball midpoint: rounding ~5e-20 relative, far below any box width
 
 
@@ -39,7 +39,7 @@ def require():
     try:
         import flint
     except ImportError:
-        raise MissingDependency(f"hybridgen certify needs python-flint and dask: {INSTALL}") from None
+        raise MissingDependency(f"hybridgen certify needs {INSTALL}") from None
     flint.ctx.prec = PRECISION
     return flint
 

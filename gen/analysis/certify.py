@@ -361,13 +361,15 @@ def client_for(scheduler: str | None, workers: int):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise balls.MissingDependency(
-            f"hybridgen certify needs python-flint and dask: {balls.INSTALL}"
-        ) from None
+        raise balls.MissingDependency(f"hybridgen certify needs {balls.INSTALL}") from None
     if scheduler:
         return Client(scheduler, timeout="20s"), None
     cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
     )
     return Client(cluster), cluster
 
@@ -497,7 +499,8 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     arm = spec.arm
     sel = " ".join(r for r, s in zip(arm.task, spec.S) if s) or "none"
     box = ", ".join(
-        f"{_joint_name(spec, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] {_unit(spec, j)[1]}"
+        f"{_joint_name(spec, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] "
+        f"{_unit(spec, j)[1]}"
         for j, lo, hi in zip(spec.joints, spec.lower, spec.upper)
     )
     held = ", ".join(
@@ -510,7 +513,8 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         "",
         f"Box: {box}" + (f"; held: {held}" if held else ""),
         (
-            f"Contact: K_e = k diag(1 - S), k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m, kf = {list(spec.kf)}"
+            f"Contact: K_e = k diag(1 - S), k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m, "
+            f"kf = {list(spec.kf)}"
             if spec.stiffness
             else "Free space (no contact)."
         ),

@@ -166,9 +166,10 @@ def _certify(args) -> int:
     try:
         balls.require()
         import dask.distributed  # noqa: F401
+        import scipy.linalg  # noqa: F401
     except (balls.MissingDependency, ImportError):
         print(
-            f"hybridgen: error: certify needs python-flint and dask[distributed]: {balls.INSTALL}",
+            f"hybridgen: error: certify needs {balls.INSTALL}",
             file=sys.stderr,
         )
         return 2
@@ -243,8 +244,8 @@ def _certify(args) -> int:
             result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
         except KeyboardInterrupt:
             print(
-                f"hybridgen: interrupted; {len(journal.records)} boxes are in {hidden}: rerun the same command "
-                "to resume",
+                f"hybridgen: interrupted; {len(journal.records)} boxes are in {hidden}: rerun the same "
+                "command to resume",
                 file=sys.stderr,
             )
             return 130

@@ -1,0 +1,376 @@
+"""hybridgen certify (gen/analysis/balls.py, gen/analysis/certify.py, gen/cli/certify.py): the ball
+enclosures contain the C library's values, a box known stable is certified and one known unstable
+refuted with a verified counterexample, a perturbed certificate is rejected, an interrupted run
+resumes from its journal, and the Dask scheduler path runs against a loopback scheduler."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+try:  # the test extra installs them; only a hand-made environment may lack them (CI must not)
+    import dask.distributed  # noqa: F401
+    import flint  # noqa: F401
+except ImportError as exc:
+    if os.environ.get("CI"):
+        raise
+    pytest.skip(f"{exc}: pip install 'hybridgen[certify]'", allow_module_level=True)
+
+from conftest import ROOT, copy_sources  # noqa: E402
+from hybridgen import load  # noqa: E402
+from hybridgen.analysis import balls, certify, paper  # noqa: E402
+from hybridgen.cli.app import main  # noqa: E402
+from hybridgen.kit import build  # noqa: E402
+
+ARM = "an_hollerbach_2r"
+S = (0.0, 1.0)
+DEG = math.pi / 180
+# The C library computes the same matrices in double precision by another order of operations
+# (an SVD or an elimination for P, M's Cholesky factor): a few hundred flops on matrices of
+# condition <= 1e3 here, so its error is below 1e3 * 300 * 2.2e-16 ~ 7e-11 of the largest entry;
+# 1e-9 of it is that bound with room, and far below the width of any box tested (>= 1e-3 of it).
+ROUNDING = 1e-9
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """A compiled copy of generated/an_hollerbach_2r for the command's --library."""
+    out = copy_sources(ROOT / "generated" / ARM, tmp_path_factory.mktemp("lib"))
+    build.compile_library(out, ARM)
+    return out
+
+
+@pytest.fixture(scope="module")
+def lib2r(folder):
+    from hybridgen.arm import armfile
+
+    return armfile.load(ROOT / "arms" / f"{ARM}.yaml"), load(folder)
+
+
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory, folder):
+    """An uninterrupted run on a LocalCluster: (its boxes, its certify.json)."""
+    out = tmp_path_factory.mktemp("fresh") / "out"
+    assert _run(out, folder) == 0
+    return _leaves(out)
+
+
+def _spec(arm, formulation, lower=1.0, upper=179.0, stiffness=None, min_width=2.0**-10):
+    return certify.Spec(
+        arm,
+        formulation,
+        S,
+        tuple(paper.KP),
+        tuple(paper.KV),
+        (0.0, 0.0),
+        (1,),
+        (lower * DEG,),
+        (upper * DEG,),
+        (0.0, 0.0),
+        stiffness,
+        min_width,
+    )
+
+
+def _q_box(lo, hi):
+    return balls.matrix([[balls.exact(0.0)], [balls.interval(lo, hi)]])
+
+
+# ------------------------------------------------------------------ enclosures
+@pytest.mark.parametrize("formulation", ["original", "min_norm"])
+@pytest.mark.parametrize("contact", [False, True])
+def test_enclosures_contain_the_library(lib2r, formulation, contact):
+    """Over a 2-degree box of theta2 (and k in [1e4, 1.1e4]), the ball state matrix contains the C
+    library's closed_loop (closed_loop_contact) at 20 random points, widened by ROUNDING; at a
+    point the balls are thin (radius < 1e-12 of the largest entry), so containment says something."""
+    arm, lib = lib2r
+    Sm, kf = np.diag(S), np.array([1.0, 0.0])
+    spring = np.diag([1.0, 0.0]) if contact else None
+    loop = balls.loop(arm, formulation, Sm, paper.KP, paper.KV, kf, spring)
+    lo, hi = 100 * DEG, 102 * DEG
+    k_lo, k_hi = 1e4, 1.1e4
+    A_box = loop.state_matrix(_q_box(lo, hi), balls.interval(k_lo, k_hi) if contact else None)
+    rng = np.random.default_rng(1)
+    for t, k in zip(rng.uniform(lo, hi, 20), rng.uniform(k_lo, k_hi, 20)):
+        q = np.array([0.0, t])
+        if contact:
+            A = lib.closed_loop_contact(q, Sm, paper.KP, paper.KV, kf, np.diag([k, 0.0]), formulation)
+        else:
+            A = lib.closed_loop(q, Sm, paper.KP, paper.KV, formulation)
+        slack = ROUNDING * np.abs(A).max()
+        assert balls.contains(A_box, A, slack).all()
+        A_point = loop.state_matrix(q, balls.exact(k) if contact else None)
+        assert balls.radius(A_point).max() < 1e-12 * np.abs(A).max()
+        assert balls.contains(A_point, A, slack).all()
+
+
+@pytest.mark.parametrize("formulation", ["original", "min_norm"])
+def test_reduced_loop_has_the_library_poles_and_is_contained(lib2r, formulation):
+    """The reduced matrix at a point has the library's non-structural poles (eigenvalues agree to
+    1e-9 of the largest: both are well separated here); over a box its centred enclosure contains
+    the point matrices at 20 random points (the enclosure's own soundness, mean-value form
+    included)."""
+    arm, lib = lib2r
+    loop = balls.loop(arm, formulation, np.diag(S), paper.KP, paper.KV)
+    lo, hi = 60 * DEG, 61 * DEG
+    Kb, Db = loop.reduced(_q_box(lo, hi))
+    for t in np.random.default_rng(2).uniform(lo, hi, 20):
+        q = np.array([0.0, t])
+        Kr, Dr = loop.reduced(q)
+        A = balls.mid(balls.scaled(Kr, Dr, 1.0))
+        re, im, n_structural, _ = lib.poles(q, np.diag(S), paper.KP, paper.KV, formulation)
+        mine = np.sort_complex(np.linalg.eigvals(A))
+        theirs = np.sort_complex((re + 1j * im)[: 4 - n_structural])
+        assert np.allclose(mine, theirs, rtol=0, atol=1e-9 * np.abs(theirs).max())
+        assert balls.contains(Kb, balls.mid(Kr)).all() and balls.contains(Db, balls.mid(Dr)).all()
+
+
+def test_singular_jacobian_is_not_proven():
+    """theta2 = 0 (J singular) inside the box: ORIGINAL's J^-1 and MIN_NORM's rank cannot be proven."""
+    from hybridgen.arm import armfile
+
+    arm = armfile.load(ROOT / "arms" / f"{ARM}.yaml")
+    for formulation in ("original", "min_norm"):
+        loop = balls.loop(arm, formulation, np.diag([1.0, 1.0]), paper.KP, paper.KV)
+        with pytest.raises(balls.NotProven):
+            loop.reduced(_q_box(-1 * DEG, 1 * DEG))
+
+
+# ------------------------------------------------------------------ proofs
+def _reference_margins(lib, lo, hi, formulation):
+    return [
+        lib.poles(np.array([0.0, t]), np.diag(S), paper.KP, paper.KV, formulation)[3]
+        for t in np.linspace(lo, hi, 41)
+    ]
+
+
+def test_box_known_stable_is_certified(lib2r):
+    """theta2 in [100, 102] deg, ORIGINAL: the library's margin is < -5 1/s at 41 points across it
+    (independent evidence that it is stable) and the box is certified, with a P that rechecks."""
+    arm, lib = lib2r
+    assert max(_reference_margins(lib, 100 * DEG, 102 * DEG, "original")) < -5
+    spec = _spec(arm, "original")
+    record = certify.decide(spec, {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None})
+    assert record["status"] == "stable"
+    assert certify.recheck(spec, record)
+    assert np.all(np.linalg.eigvalsh(np.array(record["P"])) > 0)
+
+
+def test_box_known_unstable_is_refuted_with_a_verified_counterexample(lib2r):
+    """theta2 in [60, 61] deg, ORIGINAL (the paper: unstable below ~79.68 deg): refuted; the
+    counterexample's largest pole is the library's margin there, within its enclosure radius plus
+    ROUNDING of the largest pole."""
+    arm, lib = lib2r
+    assert min(_reference_margins(lib, 60 * DEG, 61 * DEG, "original")) > 5
+    spec = _spec(arm, "original")
+    record = certify.decide(spec, {"id": "t", "lower": [60 * DEG], "upper": [61 * DEG], "k": None})
+    assert record["status"] == "unstable"
+    c = record["counterexample"]
+    worst = max(c["poles"], key=lambda p: p[0])
+    margin = lib.poles(np.array(c["q"]), np.diag(S), paper.KP, paper.KV, "original")[3]
+    assert worst[0] - worst[2] > 0  # the enclosure lies in the right half plane
+    assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
+
+
+def test_perturbed_certificate_is_rejected(lib2r):
+    """The stable box's P rechecks; P perturbed so that, by numpy at the box's centre, the Lyapunov
+    residual has an eigenvalue < -0.1 (a clear violation, not a rounding one), is rejected; so are
+    -P and a P made indefinite."""
+    arm, _ = lib2r
+    spec = _spec(arm, "original")
+    record = certify.decide(spec, {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None})
+    P = np.array(record["P"])
+    loop = certify._loop(spec)
+    Kr, Dr = loop.reduced(np.array([0.0, 101 * DEG]))
+    Ac = balls.mid(balls.scaled(Kr, Dr, record["omega"]))
+    X = np.zeros_like(P)
+    X[0, 1] = X[1, 0] = 1.0
+    s = 0.0
+    while np.linalg.eigvalsh(-(Ac.T @ (P + s * X) + (P + s * X) @ Ac))[0] > -0.1:
+        s += 0.01 * np.abs(P).max()
+    perturbed = P + s * X
+    assert certify.recheck(spec, record)
+    assert not certify.recheck(spec, record, perturbed)
+    assert not certify.recheck(spec, record, -P)
+    values, vectors = np.linalg.eigh(P)
+    indefinite = vectors @ np.diag([-values[0], values[1]]) @ vectors.T
+    assert not certify.recheck(spec, record, 0.5 * (indefinite + indefinite.T))
+
+
+# ------------------------------------------------------------------ the command, Dask, the journal
+def _run(out, folder, *extra):
+    return main(
+        [
+            "certify",
+            ARM,
+            "--formulation",
+            "original",
+            "--box",
+            "q2=70deg:90deg",
+            "--min-width",
+            str(2.0**-6),
+            "--workers",
+            "1",
+            "--library",
+            str(folder),
+            "--out",
+            str(out),
+            *extra,
+        ]
+    )
+
+
+def _leaves(out):
+    spec = json.loads((out / "certify.json").read_text())
+    return [(b["lower"], b["upper"], b["status"]) for b in spec["boxes"]], spec
+
+
+def test_resume_after_an_interrupt(tmp_path, folder, fresh, monkeypatch, capsys):
+    """An interrupt after 3 journaled boxes leaves no OUT, only the journal beside it; the same
+    command then resumes (evaluating only the rest) and its boxes equal an uninterrupted run's.
+    The boxes near the crossing: unstable below, stable above, an undecided sliver holding 79.68."""
+    expected, summary = fresh
+    total = summary["evaluated"]
+
+    out = tmp_path / "out"
+    real_run = certify.run
+
+    def interrupted(*args, **kwargs):
+        count = []
+
+        def stop(record):
+            count.append(record)
+            if len(count) == 3:
+                raise KeyboardInterrupt
+
+        return real_run(*args, **kwargs, on_record=stop)
+
+    monkeypatch.setattr(certify, "run", interrupted)
+    assert _run(out, folder) == 130
+    assert not out.exists()
+    journal = tmp_path / ".out.certify-journal.jsonl"
+    assert len(journal.read_text().splitlines()) == 1 + 3  # the header and 3 boxes
+    monkeypatch.setattr(certify, "run", real_run)
+    assert _run(out, folder) == 0
+    got, summary = _leaves(out)
+    assert got == expected
+    assert summary["resumed"] == 3 and summary["evaluated"] == total - 3
+    assert not journal.exists() and (out / "journal.jsonl").exists()
+    assert {"report.md", "certify.json", "certify.png", "journal.jsonl", "manifest.json"} <= {
+        p.name for p in out.iterdir()
+    }
+    sliver = [b for b in got if b[0][0] <= 79.68 * DEG <= b[1][0]]
+    assert [b[2] for b in sliver] == ["undecided"]
+    assert all(b[2] == "unstable" for b in got if b[1][0] < 79.5 * DEG)
+    assert all(b[2] == "stable" for b in got if b[0][0] > 80.0 * DEG)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_scheduler_on_loopback(tmp_path, folder, fresh):
+    """--scheduler ADDRESS: a `dask scheduler` and one `dask worker` on 127.0.0.1 (this test's own
+    processes, ended by their ids; every server on 127.0.0.1) give the same boxes as the
+    LocalCluster."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    scheduler = subprocess.Popen(
+        [*dask, "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", "127.0.0.1:0"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_worker",
+            address,
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--host",
+            "127.0.0.1",
+            "--dashboard-address",
+            "127.0.0.1:0",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        from dask.distributed import Client
+
+        deadline = time.time() + 60
+        while True:  # until the worker has joined
+            try:
+                with Client(address, timeout="5s") as client:
+                    if client.scheduler_info()["workers"]:
+                        break
+            except OSError:
+                pass
+            assert time.time() < deadline, "the loopback scheduler did not start"
+            time.sleep(0.5)
+        assert _run(tmp_path / "remote", folder, "--scheduler", address) == 0
+        assert _leaves(tmp_path / "remote")[0] == fresh[0]
+    finally:
+        for process in (worker, scheduler):
+            process.terminate()
+        for process in (worker, scheduler):
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+def test_missing_dependencies_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "flint", None)  # import flint raises ImportError
+    assert (
+        main(
+            [
+                "certify",
+                ARM,
+                "--formulation",
+                "original",
+                "--box",
+                "q2=1deg:2deg",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install" in err and "python-flint" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_box_refused_in_one_line(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "certify",
+                ARM,
+                "--formulation",
+                "original",
+                "--box",
+                "q9=1deg:2deg",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown joint" in err
