@@ -583,22 +583,35 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
         return "log10 k (N/m)"
 
     dims = spec.dims()
-    fig, ax = plt.subplots(figsize=(8, 3.2 if dims == 1 else 6))
+    runs = [r for r in intervals(spec, leaves) if r[0] == "undecided"] if dims == 1 else []
+    fig, axes = plt.subplots(2 if runs else 1, 1, figsize=(8, 4.8 if runs else (3.2 if dims == 1 else 6)))
+    axes = list(np.atleast_1d(axes))
     alpha = 1.0 if dims <= 2 else 0.3
-    for leaf in leaves:
-        x0, x1 = axis(0, leaf)
-        y0, y1 = axis(1, leaf) if dims >= 2 else (0.0, 1.0)
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=COLOURS[leaf["status"]], alpha=alpha, lw=0))
     root = spec.root()
-    ax.set_xlim(*axis(0, root))
-    ax.set_ylim(*(axis(1, root) if dims >= 2 else (0, 1)))
-    ax.set_xlabel(label(0))
-    if dims >= 2:
-        ax.set_ylabel(label(1))
-    else:
-        ax.set_yticks([])
-    ax.legend(handles=[Patch(color=COLOURS[s], label=s) for s in STATUSES], loc="upper right", fontsize=8)
-    ax.set_title(
+    for n, ax in enumerate(axes):
+        for leaf in leaves:
+            x0, x1 = axis(0, leaf)
+            y0, y1 = axis(1, leaf) if dims >= 2 else (0.0, 1.0)
+            ax.add_patch(
+                Rectangle((x0, y0), x1 - x0, y1 - y0, color=COLOURS[leaf["status"]], alpha=alpha, lw=0)
+            )
+        ax.set_xlim(*axis(0, root))
+        ax.set_ylim(*(axis(1, root) if dims >= 2 else (0, 1)))
+        ax.set_xlabel(label(0))
+        if dims >= 2:
+            ax.set_ylabel(label(1))
+        else:
+            ax.set_yticks([])
+        if n == 1:  # 1-D: a zoom on the first undecided sliver
+            scale = _unit(spec, spec.joints[0])[0]
+            lo, hi = runs[0][1] * scale, runs[0][2] * scale
+            pad = max(5 * (hi - lo), 0.5)
+            ax.set_xlim(lo - pad, hi + pad)
+            ax.set_title(f"zoom: undecided [{lo:.3f}, {hi:.3f}]", fontsize=9)
+    axes[0].legend(
+        handles=[Patch(color=COLOURS[s], label=s) for s in STATUSES], loc="upper right", fontsize=8
+    )
+    axes[0].set_title(
         f"{spec.arm.name}, {spec.formulation}: certified map" + (" (projection)" if dims > 2 else "")
     )
     fig.tight_layout()
