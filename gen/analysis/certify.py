@@ -98,9 +98,11 @@ class Spec:
 
 
 def children(spec: Spec, box: dict) -> list[dict]:
-    """The two halves of the box across its widest normalized side (k halved geometrically)."""
-    widths = spec.widths(box)
-    d = int(np.argmax(widths))
+    """The two halves of the box across its side ``axis`` (chosen by :func:`decide`; else the
+    widest normalized side), k halved geometrically."""
+    d = box.get("axis")
+    if d is None:
+        d = int(np.argmax(spec.widths(box)))
     halves = []
     for side in (0, 1):
         child = {"id": box["id"] + str(side), "lower": list(box["lower"]), "upper": list(box["upper"])}
@@ -222,7 +224,7 @@ def decide(spec: Spec, box: dict) -> dict:
     or undecided; with the certificate or the counterexample."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason = ""
+    reason, P, omega = "", None, None
     try:
         qb, kb = _enclosure(spec, box["lower"], box["upper"], box["k"])
         Kr, Dr = _loop(spec).reduced(qb, kb)
@@ -247,7 +249,7 @@ def decide(spec: Spec, box: dict) -> dict:
         reason = str(exc)
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record["status"] = "split"
+            record.update(status="split", axis=_axis(spec, box, P, omega))
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -259,6 +261,34 @@ def decide(spec: Spec, box: dict) -> dict:
                 record["counterexample"] = _counterexample(spec, centre, box, poles)
     record["seconds"] = time.perf_counter() - start
     return record
+
+
+def _axis(spec: Spec, box: dict, P, omega) -> int:
+    """The side to split: of those wider than the minimum width, the one whose collapse to its
+    midpoint leaves the narrowest Lyapunov residual (with the box's candidate P), so that a side
+    that hardly matters (a stiffness interval the loop barely feels) is not halved for nothing;
+    the widest normalized side when there is one side, or no candidate. A heuristic only: it
+    decides where to cut, never a status."""
+    widths = spec.widths(box)
+    wide = [d for d, w in enumerate(widths) if w > spec.min_width]
+    if len(wide) == 1 or P is None:
+        return int(np.argmax(widths))
+    best, axis = math.inf, int(np.argmax(widths))
+    for d in wide:
+        lower, upper, k = list(box["lower"]), list(box["upper"]), None if box["k"] is None else list(box["k"])
+        if d < len(spec.joints):
+            lower[d] = upper[d] = 0.5 * (lower[d] + upper[d])
+        else:
+            k[0] = k[1] = math.sqrt(k[0] * k[1])
+        try:
+            qb, kb = _enclosure(spec, lower, upper, k)
+            Kr, Dr = _loop(spec).reduced(qb, kb)
+            size = float(balls.radius(_lyapunov_residual(balls.scaled(Kr, Dr, omega), P)).sum())
+        except balls.NotProven:
+            continue
+        if size < best:
+            best, axis = size, d
+    return axis
 
 
 def explore(spec: Spec, box: dict, seconds: float, count: int) -> tuple[list[dict], list[dict]]:
@@ -398,7 +428,7 @@ def run(
         if record is None:
             queue.append(box)
         elif record["status"] == "split":
-            stack.extend(reversed(children(spec, box)))
+            stack.extend(reversed(children(spec, record)))
         else:
             leaves.append(record)
     resumed = len(records)
@@ -541,9 +571,15 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         for status, lo, hi in intervals(spec, leaves):
             lines.append(f"- {status:9s} [{lo * scale:.4f}, {hi * scale:.4f}]")
     examples = [leaf for leaf in leaves if "counterexample" in leaf]
+    inside = [leaf for leaf in examples if leaf["status"] == "undecided"]  # they bracket a crossing
     if examples:
-        lines += ["", f"Counterexamples (verified unstable poles): {len(examples)}; the first five:", ""]
-        for leaf in examples[:5]:
+        lines += [
+            "",
+            f"Counterexamples (verified unstable poles): {len(examples)}; those in undecided boxes, "
+            "then the first five others:",
+            "",
+        ]
+        for leaf in inside + [leaf for leaf in examples if leaf["status"] != "undecided"][:5]:
             c = leaf["counterexample"]
             worst = max(c["poles"], key=lambda p: p[0])
             where = ", ".join(
