@@ -5,8 +5,10 @@ stiffness.
 
 Every function here is *inclusion isotone*: for every point inside the input balls, the exact
 value of the computation at that point lies inside the output balls (Arb rounds every
-operation outwards). The decisions built on them (``positive_definite``, the Cholesky and
-elimination that refuse a pivot ball containing 0) therefore hold for every point at once.
+operation outwards; Arb's own functions follow the same inclusion principle,
+flintlib.org/doc/using.html). The decisions built on them (``positive_definite``, whose
+Cholesky refuses a pivot ball not > 0, and ``arb_solve``, which fails unless every matrix in
+the balls is invertible) therefore hold for every point at once.
 
 python-flint is imported lazily so that the rest of hybridgen runs without it; ``require``
 raises :class:`MissingDependency` with the one line to install it.
@@ -126,51 +128,6 @@ def cholesky(A) -> list[list]:
                 t -= L[i][k] * L[j][k]
             L[i][j] = t / L[j][j]
     return L
-
-
-def cholesky_solve(L: list[list], B):
-    """X with (L L^T) X = B, B an arb_mat."""
-    n, m = len(L), B.ncols()
-    X = entries(B)
-    for c in range(m):
-        for i in range(n):  # L y = b
-            t = X[i][c]
-            for k in range(i):
-                t -= L[i][k] * X[k][c]
-            X[i][c] = t / L[i][i]
-        for i in reversed(range(n)):  # L^T x = y
-            t = X[i][c]
-            for k in range(i + 1, n):
-                t -= L[k][i] * X[k][c]
-            X[i][c] = t / L[i][i]
-    return matrix(X)
-
-
-def solve(A, B):
-    """X with A X = B for every matrix in the ball matrix A (square), by Gaussian elimination
-    with the pivot order of the midpoints; :class:`NotProven` if a pivot ball contains 0. A
-    success proves every matrix in A invertible (each point matrix's elimination stays inside
-    the balls, with the same pivot order, so its pivots are nonzero)."""
-    n, m = A.nrows(), B.ncols()
-    rows = [entries(A)[i] + entries(B)[i] for i in range(n)]
-    for j in range(n):
-        p = max(range(j, n), key=lambda i: abs(float(rows[i][j].mid())))
-        rows[j], rows[p] = rows[p], rows[j]
-        pivot = rows[j][j]
-        if pivot.contains(0):
-            raise NotProven(f"pivot {j} of an elimination contains 0 ({pivot.str(5)})")
-        for i in range(j + 1, n):
-            factor = rows[i][j] / pivot
-            for c in range(j, n + m):
-                rows[i][c] -= factor * rows[j][c]
-    X = [[None] * m for _ in range(n)]
-    for c in range(m):
-        for i in reversed(range(n)):
-            t = rows[i][n + c]
-            for k in range(i + 1, n):
-                t -= rows[i][k] * X[k][c]
-            X[i][c] = t / rows[i][i]
-    return matrix(X)
 
 
 def arb_solve(A, B):
