@@ -180,6 +180,26 @@ def test_box_known_unstable_is_refuted_with_a_verified_counterexample(lib2r):
     assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
 
 
+def test_wall_box_known_stable_is_certified(lib2r):
+    """In contact (K_e = k diag(1, 0), the wall normal to x), MIN_NORM, theta2 in [60, 60.2] deg,
+    k in [1e3, 1.01e3] N/m: the library's contact margin is < -3 1/s at 5 x 5 points of the box
+    (docs/contact.md: about -4.2 at 60 deg) and the box is certified, its P rechecked."""
+    arm, lib = lib2r
+    kf = np.zeros(2)
+    margins = [
+        lib.poles_contact(
+            np.array([0.0, t]), np.diag(S), paper.KP, paper.KV, kf, np.diag([k, 0.0]), "min_norm"
+        )[3]
+        for t in np.linspace(60 * DEG, 60.2 * DEG, 5)
+        for k in np.linspace(1e3, 1.01e3, 5)
+    ]
+    assert max(margins) < -3
+    spec = _spec(arm, "min_norm", stiffness=(1e3, 1e6))
+    box = {"id": "t", "lower": [60 * DEG], "upper": [60.2 * DEG], "k": [1e3, 1.01e3]}
+    record = certify.decide(spec, box)
+    assert record["status"] == "stable" and certify.recheck(spec, record)
+
+
 def test_perturbed_certificate_is_rejected(lib2r):
     """The stable box's P rechecks; P perturbed so that, by numpy at the box's centre, the Lyapunov
     residual has an eigenvalue < -0.1 (a clear violation, not a rounding one), is rejected; so are
