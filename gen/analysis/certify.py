@@ -21,7 +21,7 @@ common Lyapunov function along a trajectory).
 
 The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls` (the continuous one); the
 sampled-data loop would be another loop type whose ``matrix`` encloses Phi and whose test is
-P - Phi^T P Phi > 0 (:data:`TESTS`).
+P - Phi^T P Phi > 0 (:data:`LOOPS`).
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ class Spec:
     at: tuple  # every joint's value when not boxed (NQ values)
     stiffness: tuple | None = None  # (k_lo, k_hi) N/m, K_e = k diag(1 - S); None: free space
     min_width: float = 2.0**-10  # of the widest normalized side, below which a box is not split
+    loop: str = "continuous"  # the loop proven stable: a key of LOOPS
 
     @property
     def spring(self):
@@ -157,24 +158,44 @@ def _lyapunov_residual(A, P: np.ndarray):
     return -(A.transpose() * Pb + Pb * A)
 
 
-def continuous_test(A, P: np.ndarray) -> bool:
-    """-(A^T P + P A) > 0 over the ball matrix A (the continuous loop's Lyapunov inequality)."""
-    return balls.positive_definite(_lyapunov_residual(A, P))
+@dataclass(frozen=True)
+class LoopKind:
+    """What a loop type gives the proof: ``matrix(spec, lower, upper, k, scale)`` -> (the ball
+    matrix whose stability is claimed, the scale used: pass it back to get the same
+    coordinates), ``candidate(midpoint matrix)`` -> a float P, ``residual(A, P)`` -> the ball
+    matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven unstable.
+    With P > 0 and the residual > 0 the box is stable; with the residual > 0 and v^T P v < 0 it
+    is unstable (the inertia theorem, continuous or discrete)."""
+
+    matrix: object
+    candidate: object
+    residual: object
+    outside: object
 
 
-# The Lyapunov inequality of each loop type: the sampled-data loop (x+ = Phi x) adds
-# "sampled": P - Phi^T P Phi > 0 with its candidate from scipy.linalg.solve_discrete_lyapunov.
-TESTS = {"continuous": continuous_test}
+def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
+    qb, kb = _enclosure(spec, lower, upper, k)
+    Kr, Dr = _loop(spec).reduced(qb, kb)
+    omega = _omega(balls.mid(Kr)) if scale is None else scale
+    return balls.scaled(Kr, Dr, omega), omega
+
+
+# The continuous loop: Ar and -(Ar^T P + P Ar) > 0. The sampled-data loop (x+ = Phi x) is to add
+# "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0, a candidate from
+# scipy.linalg.solve_discrete_lyapunov split at the unit circle, |lambda| > 1 (docs/certify.md).
+LOOPS = {
+    "continuous": LoopKind(
+        _continuous_matrix, lambda A: candidate(A), _lyapunov_residual, lambda e: bool(e.real > 0)
+    ),
+}
 
 
 def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     """Arb enclosures of the non-structural poles at one point: [(re, im, radius bound)], and
-    whether one is proven to have a positive real part; None if they could not be isolated."""
+    whether one is proven unstable (Re > 0); None if they could not be isolated."""
     flint = balls.require()
     point = list(q[list(spec.joints)]) if spec.joints else []
-    qb, kb = _enclosure(spec, point, point, None if k is None else (k, k))
-    Kr, Dr = _loop(spec).reduced(qb, kb)
-    A = balls.scaled(Kr, Dr, _omega(balls.mid(Kr)))
+    A, _ = LOOPS[spec.loop].matrix(spec, point, point, None if k is None else (k, k))
     for multiple in (False, True):
         try:
             values = flint.acb_mat(A).eig(multiple=multiple)
@@ -187,7 +208,7 @@ def poles_at(spec: Spec, q: np.ndarray, k: float | None):
         [float(e.real.mid()), float(e.imag.mid()), max(balls._up(e.real.rad()), balls._up(e.imag.rad()))]
         for e in values
     ]
-    return poles, any(e.real > 0 for e in values)
+    return poles, any(LOOPS[spec.loop].outside(e) for e in values)
 
 
 def candidate(A: np.ndarray) -> np.ndarray:
@@ -226,12 +247,10 @@ def decide(spec: Spec, box: dict) -> dict:
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
     reason, P, omega = "", None, None
     try:
-        qb, kb = _enclosure(spec, box["lower"], box["upper"], box["k"])
-        Kr, Dr = _loop(spec).reduced(qb, kb)
-        omega = _omega(balls.mid(Kr))
-        A = balls.scaled(Kr, Dr, omega)
-        P = candidate(balls.mid(A))
-        if TESTS["continuous"](A, P):
+        kind = LOOPS[spec.loop]
+        A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
+        P = kind.candidate(balls.mid(A))
+        if balls.positive_definite(kind.residual(A, P)):
             if balls.positive_definite(balls.from_numpy(P)):
                 record.update(status="stable", P=P.tolist(), omega=omega, rows=_loop(spec).rows)
             elif balls.negative_direction(P):
@@ -281,9 +300,8 @@ def _axis(spec: Spec, box: dict, P, omega) -> int:
         else:
             k[0] = k[1] = math.sqrt(k[0] * k[1])
         try:
-            qb, kb = _enclosure(spec, lower, upper, k)
-            Kr, Dr = _loop(spec).reduced(qb, kb)
-            size = float(balls.radius(_lyapunov_residual(balls.scaled(Kr, Dr, omega), P)).sum())
+            kind = LOOPS[spec.loop]
+            size = float(balls.radius(kind.residual(kind.matrix(spec, lower, upper, k, omega)[0], P)).sum())
         except balls.NotProven:
             continue
         if size < best:
@@ -324,14 +342,13 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
     the Lyapunov inequality hold over the whole box."""
     P = np.array(record["P"] if P is None else P, dtype=float)
-    qb, kb = _enclosure(spec, record["lower"], record["upper"], record["k"])
+    kind = LOOPS[spec.loop]
     try:
-        Kr, Dr = _loop(spec).reduced(qb, kb)
+        A, _ = kind.matrix(spec, record["lower"], record["upper"], record["k"], float(record["omega"]))
     except balls.NotProven:
         return False
-    A = balls.scaled(Kr, Dr, float(record["omega"]))
-    return bool(np.allclose(P, P.T, rtol=0, atol=0)) and (
-        balls.positive_definite(balls.from_numpy(P)) and TESTS["continuous"](A, P)
+    return bool(np.array_equal(P, P.T)) and (
+        balls.positive_definite(balls.from_numpy(P)) and balls.positive_definite(kind.residual(A, P))
     )
 
 
