@@ -1,0 +1,575 @@
+"""Ball arithmetic (Arb, through python-flint) for ``hybridgen certify``: the generator's own
+CasADi kernels evaluated with ball values, verified linear algebra on ball matrices, and the
+closed-loop matrices of the runtime enclosed over a box of configurations and an interval of
+stiffness.
+
+Every function here is *inclusion isotone*: for every point inside the input balls, the exact
+value of the computation at that point lies inside the output balls (Arb rounds every
+operation outwards; Arb's own functions follow the same inclusion principle,
+flintlib.org/doc/using.html). The decisions built on them (``positive_definite``, whose
+Cholesky refuses a pivot ball not > 0, and ``arb_solve``, which fails unless every matrix in
+the balls is invertible) therefore hold for every point at once.
+
+python-flint is imported lazily so that the rest of hybridgen runs without it; ``require``
+raises :class:`MissingDependency` with the one line to install it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..kit import contract
+
+INSTALL = "pip install 'hybridgen[certify]' (python-flint, dask[distributed], scipy)"
+PRECISION = 64  # bits of every ball midpoint: rounding ~5e-20 relative, far below any box width
+
+
+class MissingDependency(RuntimeError):
+    """python-flint or dask.distributed is not installed."""
+
+
+class NotProven(ArithmeticError):
+    """A step that had to be proven for the whole box was not (a pivot ball containing 0)."""
+
+
+def require():
+    """The flint module, or :class:`MissingDependency` naming the install command."""
+    try:
+        import flint
+    except ImportError:
+        raise MissingDependency(f"hybridgen certify needs {INSTALL}") from None
+    flint.ctx.prec = PRECISION
+    return flint
+
+
+# ------------------------------------------------------------------ scalars and matrices
+def exact(x: float):
+    """The float x as an exact ball (radius 0)."""
+    return require().arb(float(x))
+
+
+def interval(lo: float, hi: float):
+    """A ball containing the whole interval [lo, hi] (lo, hi floats, taken exactly)."""
+    arb = require().arb
+    return arb(float(lo)).union(arb(float(hi)))
+
+
+def matrix(rows):
+    """A list of lists of arb (or numbers) -> arb_mat."""
+    flint = require()
+    rows = [[x if isinstance(x, flint.arb) else flint.arb(float(x)) for x in row] for row in rows]
+    if not rows or not rows[0]:
+        return flint.arb_mat(len(rows), 0)
+    return flint.arb_mat(rows)
+
+
+def entries(A) -> list[list]:
+    return [[A[i, j] for j in range(A.ncols())] for i in range(A.nrows())]
+
+
+def mid(A) -> np.ndarray:
+    """The midpoints of an arb_mat as floats (rounded to nearest: an approximation, no proof)."""
+    return np.array([[float(A[i, j].mid()) for j in range(A.ncols())] for i in range(A.nrows())])
+
+
+def radius(A) -> np.ndarray:
+    """Upper bounds of the radii (floats rounded up)."""
+    return np.array([[_up(A[i, j].rad()) for j in range(A.ncols())] for i in range(A.nrows())]).reshape(
+        A.nrows(), A.ncols()
+    )
+
+
+def _up(x) -> float:
+    """A float >= the arb x's upper end."""
+    value = float(x.upper().mid())
+    return value if value >= x.upper() else math.nextafter(value, math.inf)
+
+
+def from_numpy(X: np.ndarray):
+    return matrix(np.asarray(X, dtype=float).tolist())
+
+
+def contains(A, X: np.ndarray, slack: np.ndarray | float = 0.0) -> np.ndarray:
+    """Per entry: is X (floats) within slack of the ball A[i, j]?"""
+    flint = require()
+    X = np.asarray(X, dtype=float)
+    slack = np.broadcast_to(np.asarray(slack, dtype=float), X.shape)
+    out = np.zeros(X.shape, dtype=bool)
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            widened = A[i, j] + flint.arb(0, float(slack[i, j]))
+            out[i, j] = bool(widened.contains(flint.arb(float(X[i, j]))))
+    return out
+
+
+# ------------------------------------------------------------------ verified linear algebra
+def cholesky(A) -> list[list]:
+    """Lower-triangular L with A = L L^T for every symmetric matrix in the ball matrix A (only
+    its lower triangle is read), or :class:`NotProven` if a pivot ball is not > 0. A success
+    proves every symmetric matrix in A positive definite: each point matrix's elimination stays
+    inside the balls, so its pivots are > 0."""
+    flint = require()
+    n = A.nrows()
+    L = [[flint.arb(0)] * n for _ in range(n)]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j][k] * L[j][k]
+        if not s > 0:
+            raise NotProven(f"pivot {j} of a Cholesky factorization is not proven > 0 ({s.str(5)})")
+        L[j][j] = s.sqrt()
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    return L
+
+
+def arb_solve(A, B):
+    """X = A^-1 B for every matrix in the ball matrix A by Arb's preconditioned solver (the
+    inclusion principle of flintlib.org/doc/using.html: the result encloses A^-1 B for every A
+    in the balls, so a result at all proves every such A invertible); :class:`NotProven` if Arb
+    cannot. Preconditioning by the midpoint's inverse keeps wide balls from compounding the way
+    plain elimination does."""
+    try:
+        X = A.solve(B, algorithm="precond")
+    except ZeroDivisionError:
+        raise NotProven("a matrix of the loop is not proven invertible over the box") from None
+    if not all(X[i, j].is_finite() for i in range(X.nrows()) for j in range(X.ncols())):
+        raise NotProven("a matrix of the loop is not proven invertible over the box")
+    return X
+
+
+def full_row_rank(C) -> None:
+    """Prove C (r x n) of rank r for every matrix in the balls: C C^T > 0 (centred test)."""
+    if not positive_definite(C * C.transpose()):
+        raise NotProven("rank of the Jacobian rows not proven constant over the box (C C^T > 0)")
+
+
+def positive_definite(Q) -> bool:
+    """True only if every symmetric matrix in the ball matrix Q is positive definite, in the
+    centred form: with C the (symmetric, float) midpoints and rho >= ||Q - C||_F (from the
+    balls), Q >= C - rho I by Weyl's inequality, and C - rho I is proven positive definite by
+    the verified Cholesky. Only Q's lower triangle is read (Q is symmetric at every point)."""
+    flint = require()
+    n = Q.nrows()
+    centre = [[flint.arb(0)] * n for _ in range(n)]
+    squares = flint.arb(0)
+    for i in range(n):
+        for j in range(i + 1):
+            c = flint.arb(float(Q[i, j].mid()))
+            centre[i][j] = centre[j][i] = c
+            deviation = (Q[i, j] - c).abs_upper()
+            squares += deviation * deviation * (1 if i == j else 2)
+    rho = squares.sqrt()
+    for i in range(n):
+        centre[i][i] = centre[i][i] - rho
+    try:
+        cholesky(matrix(centre))
+    except NotProven:
+        return False
+    return True
+
+
+def negative_direction(P: np.ndarray) -> bool:
+    """True only if the exact float matrix P has v^T P v < 0 for some v (proven in arb): v is
+    the eigenvector of P's smallest eigenvalue (floats, exact as given)."""
+    values, vectors = np.linalg.eigh(P)
+    if not values[0] < 0:
+        return False
+    v = from_numpy(vectors[:, :1])
+    return bool((v.transpose() * from_numpy(P) * v)[0, 0] < 0)
+
+
+# ------------------------------------------------------------------ CasADi graphs in balls
+_BINARY = {
+    ca.OP_ADD: lambda a, b: a + b,
+    ca.OP_SUB: lambda a, b: a - b,
+    ca.OP_MUL: lambda a, b: a * b,
+    ca.OP_DIV: lambda a, b: a / b,
+}
+_UNARY = {
+    ca.OP_ASSIGN: lambda a: a,
+    ca.OP_NEG: lambda a: -a,
+    ca.OP_SQ: lambda a: a * a,
+    ca.OP_TWICE: lambda a: a + a,
+    ca.OP_INV: lambda a: 1 / a,
+    ca.OP_SIN: lambda a: a.sin(),
+    ca.OP_COS: lambda a: a.cos(),
+    ca.OP_TAN: lambda a: a.tan(),
+    ca.OP_SQRT: lambda a: a.sqrt(),
+    ca.OP_EXP: lambda a: a.exp(),
+    ca.OP_LOG: lambda a: a.log(),
+    ca.OP_FABS: lambda a: abs(a),
+}
+
+
+@dataclass(frozen=True)
+class Program:
+    """A CasADi SX function's algorithm as plain data: (op, output slot, input slots, constant)
+    per instruction, and each input's and output's (rows, cols, nonzero -> (row, col))."""
+
+    name: str
+    work: int
+    code: tuple
+    inputs: tuple  # per input: (rows, cols, ((row, col) per nonzero))
+    outputs: tuple
+
+    @staticmethod
+    def of(function: ca.Function) -> "Program":
+        def layout(sp):
+            rows, cols = sp.get_triplet()
+            return (sp.size1(), sp.size2(), tuple(zip(rows, cols)))
+
+        code = []
+        for k in range(function.n_instructions()):
+            op = function.instruction_id(k)
+            if op not in _BINARY and op not in _UNARY and op not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST):
+                raise NotImplementedError(f"{function.name()}: CasADi operation {op} has no ball form")
+            code.append(
+                (
+                    op,
+                    tuple(function.instruction_output(k)),
+                    tuple(function.instruction_input(k)),
+                    float(function.instruction_constant(k)) if op == ca.OP_CONST else 0.0,
+                )
+            )
+        return Program(
+            function.name(),
+            function.sz_w(),
+            tuple(code),
+            tuple(layout(function.sparsity_in(i)) for i in range(function.n_in())),
+            tuple(layout(function.sparsity_out(i)) for i in range(function.n_out())),
+        )
+
+    def __call__(self, *args) -> list:
+        """Evaluate with ball inputs (each an arb_mat of the input's shape) -> arb_mats."""
+        flint = require()
+        values = []
+        for arg, (rows, cols, nz) in zip(args, self.inputs):
+            values.append([arg[r, c] for r, c in nz])
+        outs = [[flint.arb(0)] * len(nz) for _, _, nz in self.outputs]
+        w = [None] * self.work
+        for op, out, inp, constant in self.code:
+            if op == ca.OP_INPUT:
+                w[out[0]] = values[inp[0]][inp[1]]
+            elif op == ca.OP_OUTPUT:
+                outs[out[0]][out[1]] = w[inp[0]]
+            elif op == ca.OP_CONST:
+                w[out[0]] = flint.arb(constant)
+            elif op in _BINARY:
+                w[out[0]] = _BINARY[op](w[inp[0]], w[inp[1]])
+            else:
+                w[out[0]] = _UNARY[op](w[inp[0]])
+        result = []
+        for values_out, (rows, cols, nz) in zip(outs, self.outputs):
+            M = flint.arb_mat(rows, cols)
+            for value, (r, c) in zip(values_out, nz):
+                M[r, c] = value
+            result.append(M)
+        return result
+
+
+class Kernel:
+    """A kernel evaluated in the mean-value (centred) form over the balls of its ``variable``
+    inputs: f(X) is in f(c) + f'(X) (X - c) for c the midpoints (the mean value theorem, per
+    entry, on the segment from c, inside the box), whose overestimation is of second order in
+    the width where the plain ball walk's is of first order; each entry keeps the narrower of
+    the two enclosures (both contain it)."""
+
+    def __init__(self, function: ca.Function, variable: tuple[int, ...]):
+        self.value = Program.of(function)
+        self.variable = variable
+        inputs = function.sx_in()
+        outputs = function.call(inputs)
+        stacked = ca.vertcat(*[ca.vec(ca.densify(o)) for o in outputs])
+        x = ca.vertcat(*[ca.vec(inputs[i]) for i in variable])
+        slope = ca.Function(function.name() + "_slope", inputs, ca.cse([ca.jacobian(stacked, x)]))
+        self.slope = Program.of(slope)
+
+    def __call__(self, *args) -> list:
+        flint = require()
+        natural = self.value(*args)
+        deltas, centre = [], list(args)
+        for i in self.variable:
+            rows, cols, nz = self.value.inputs[i]
+            c = flint.arb_mat(rows, cols)
+            for r, k in nz:
+                c[r, k] = flint.arb(args[i][r, k].mid())
+                deltas.append(args[i][r, k] - c[r, k])
+            centre[i] = c
+        if all(d.is_zero() for d in deltas):
+            return natural
+        at_centre = self.value(*centre)
+        (slope,) = self.slope(*args)
+        change = slope * matrix([[d] for d in deltas])
+        out, offset = [], 0
+        for plain, fc in zip(natural, at_centre):
+            rows, cols = plain.nrows(), plain.ncols()
+            M = flint.arb_mat(rows, cols)
+            for r in range(rows):
+                for k in range(cols):
+                    centred = fc[r, k] + change[offset + r + k * rows, 0]
+                    M[r, k] = centred if centred.rad() < plain[r, k].rad() else plain[r, k]
+            out.append(M)
+            offset += rows * cols
+        return out
+
+
+# ------------------------------------------------------------------ the closed loop in balls
+def _blocks(top_left, top_right, bottom_left, bottom_right):
+    flint = require()
+    n, m = top_left.nrows(), top_left.ncols()
+    A = flint.arb_mat(2 * n, 2 * m)
+    for block, (r0, c0) in (
+        (top_left, (0, 0)),
+        (top_right, (0, m)),
+        (bottom_left, (n, 0)),
+        (bottom_right, (n, m)),
+    ):
+        for i in range(n):
+            for j in range(m):
+                A[r0 + i, c0 + j] = block[i, j]
+    return A
+
+
+def identity(n: int):
+    flint = require()
+    A = flint.arb_mat(n, n)
+    for i in range(n):
+        A[i, i] = 1
+    return A
+
+
+@dataclass
+class Loop:
+    """The continuous closed loop of one arm, formulation, S and gains, in balls.
+
+    ``spring`` is the stiffness pattern E (NT x NT): K_e = k E for k in an interval (None: free
+    space). The formulations enclosed are ORIGINAL (P = J^-1 S, or J^T (J J^T)^-1 S for
+    NQ > NT) and MIN_NORM (P = (SJ)^+ = B^T (B B^T)^-1 placed in S's columns, B the rows of J
+    that S selects); DAMPED's lambda is not smooth in q and is not enclosed.
+    """
+
+    programs: dict
+    nq: int
+    nt: int
+    formulation: str
+    S: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    kf: np.ndarray
+    spring: np.ndarray | None
+
+    @property
+    def selected(self) -> list[int]:
+        return [i for i in range(self.nt) if self.S[i, i] == 1]
+
+    @property
+    def rows(self) -> list[int]:
+        """The task rows whose Jacobian rows span the loop's stiffness and damping: S's rows, and
+        in contact every row i whose column of E is nonzero (K_e J = sum_i E[:, i] k J[i, :])."""
+        rows = set(self.selected)
+        if self.spring is not None:
+            rows |= {i for i in range(self.nt) if np.any(self.spring[:, i] != 0)}
+        return sorted(rows)
+
+    def _q(self, q):
+        return q if not isinstance(q, np.ndarray) else from_numpy(q.reshape(-1, 1))
+
+    def projection(self, J):
+        """P (NQ x NT) of the formulation for every J in the ball matrix J; NotProven if the
+        rank needed (S J full row rank; J invertible for ORIGINAL) is not proven."""
+        flint = require()
+        nq, nt, sel = self.nq, self.nt, self.selected
+        P = flint.arb_mat(nq, nt)
+        if self.formulation == "min_norm":
+            B = matrix([[J[i, j] for j in range(nq)] for i in sel])
+            full_row_rank(B)  # S J of full row rank over the box
+            Bplus = arb_solve(B * B.transpose(), B).transpose()  # B^T (B B^T)^-1
+            for a, i in enumerate(sel):
+                for j in range(nq):
+                    P[j, i] = Bplus[j, a]
+        elif self.formulation == "original":
+            S = from_numpy(self.S)
+            if nq == nt:
+                P = arb_solve(J, S)  # proves J invertible over the box
+            elif nq > nt:
+                full_row_rank(J)
+                P = J.transpose() * arb_solve(J * J.transpose(), S)
+            else:
+                raise NotImplementedError("ORIGINAL with NQ < NT (J^+ = (J^T J)^-1 J^T) is not enclosed")
+        else:
+            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed")
+        return P
+
+    def parts(self, q, k=None):
+        """(M, J, K, D) enclosed at q (an NQ x 1 arb_mat or floats) and k (a ball, in contact):
+        K and D of the runtime's closed_loop kernel (plus contact_stiffness's Kc in contact)."""
+        q = self._q(q)
+        (J,) = self.programs["jacobian"](q)
+        (M,) = self.programs["inertia"](q)
+        P = self.projection(J)
+        kp, kv = from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
+        K, D = self.programs["closed_loop"](q, P, kp, kv)
+        if self.spring is not None:
+            Ke = from_numpy(self.spring) * k
+            (Kc,) = self.programs["contact_stiffness"](
+                q, from_numpy(self.S), from_numpy(self.kf.reshape(-1, 1)), Ke
+            )
+            K = K + Kc
+        return M, J, K, D
+
+    def state_matrix(self, q, k=None):
+        """A = [[0, I], [M^-1 K, M^-1 D]] (2 NQ square) as the runtime's closed_loop and
+        closed_loop_contact define it."""
+        M, _, K, D = self.parts(q, k)
+        n = self.nq
+        return _blocks(require().arb_mat(n, n), identity(n), arb_solve(M, K), arb_solve(M, D))
+
+    def _with_slopes(self, name: str, q, dims: list[int]):
+        """A kernel's value over the balls q, and its derivative along each q_j of ``dims``
+        (enclosed over the same balls, from the kernel's CasADi Jacobian)."""
+        kernel = self.programs[name]
+        (value,) = kernel(q)
+        if not dims:
+            return value, []
+        (slope,) = kernel.slope(q)
+        rows, cols = value.nrows(), value.ncols()
+        slopes = []
+        for j in dims:
+            D = require().arb_mat(rows, cols)
+            for r in range(rows):
+                for c in range(cols):
+                    D[r, c] = slope[r + c * rows, j]
+            slopes.append(D)
+        return value, slopes
+
+    def _reduced_jet(self, q, k, dims: list[int]):
+        """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
+        q (see :meth:`reduced` for the algebra; each derivative by the product rule and
+        d(A^-1) = -A^-1 dA A^-1)."""
+        flint = require()
+        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
+        J, dJ = self._with_slopes("jacobian", q, dims)
+        M, dM = self._with_slopes("inertia", q, dims)
+
+        def pick(X, which):  # rows ``which`` of X
+            return matrix([[X[i, j] for j in range(X.ncols())] for i in which])
+
+        def pseudo_inverse(B, dB):  # B^T (B B^T)^-1 and its derivatives, B of full row rank
+            full_row_rank(B)
+            Gi = arb_solve(B * B.transpose(), identity(B.nrows()))
+            Bp = B.transpose() * Gi
+            Bt = B.transpose()
+            return Bp, [dBj.transpose() * Gi - Bp * (dBj * Bt + B * dBj.transpose()) * Gi for dBj in dB]
+
+        if self.formulation == "min_norm":
+            Psel, dPsel = pseudo_inverse(pick(J, sel), [pick(d, sel) for d in dJ])
+        elif self.formulation == "original" and nq == nt:
+            Ji = arb_solve(J, identity(nq))  # proves J invertible over the box
+            Psel = matrix([[Ji[i, j] for j in sel] for i in range(nq)])
+            dPsel = [-(Ji * d * Psel) for d in dJ]
+        elif self.formulation == "original" and nq > nt:
+            Jp, dJp = pseudo_inverse(J, dJ)
+            Psel = matrix([[Jp[i, j] for j in sel] for i in range(nq)])
+            dPsel = [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
+        else:
+            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+        E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
+        for a, i in enumerate(sel):
+            E[a, rows.index(i)] = 1
+        Kp = matrix(np.diag(-self.kp).tolist())
+        Kv = matrix(np.diag(-self.kv).tolist())
+        stiffness, damping = Kp * Psel * E, Kv * Psel * E
+        d_stiffness = [Kp * d * E for d in dPsel]
+        d_damping = [Kv * d * E for d in dPsel]
+        if self.spring is not None:
+            W = np.eye(nt) + (np.eye(nt) - self.S) @ np.diag(self.kf)
+            WE = from_numpy((W @ self.spring)[:, rows]) * k  # W K_e[:, rows]
+            stiffness = stiffness - J.transpose() * WE
+            d_stiffness = [ds - d.transpose() * WE for ds, d in zip(d_stiffness, dJ)]
+        C, dC = pick(J, rows), [pick(d, rows) for d in dJ]
+        full_row_rank(C)
+        Mi = arb_solve(M, identity(nq))
+        X, Y = Mi * stiffness, Mi * damping
+        Kr, Dr = C * X, C * Y
+        dKr = [dc * X + C * (Mi * (ds - dm * X)) for dc, ds, dm in zip(dC, d_stiffness, dM)]
+        dDr = [dc * Y + C * (Mi * (dd - dm * Y)) for dc, dd, dm in zip(dC, d_damping, dM)]
+        return Kr, Dr, dKr, dDr
+
+    def reduced(self, q, k=None):
+        """The closed loop without its structural zeros, (Kr, Dr) of Ar = [[0, I], [Kr, Dr]],
+        enclosed for every q in the balls (and k in its ball).
+
+        With C = the rows of J named by ``rows`` (r of them; C C^T proven positive definite, so
+        of rank r over the whole box) and C^+ = C^T (C C^T)^-1: K = -Kp T + Kc and D = -Kv T
+        vanish on null(C) (T = P J with P's columns zero outside S's rows; Kc = -J^T W K_e J,
+        W = I + (I - S) diag(kf), K_e's columns zero outside ``rows``), so z = C dq obeys
+        z'' = Kr z + Dr z' with Kr = C M^-1 K C^+, Dr = C M^-1 D C^+, and A's spectrum is Ar's
+        and 2 (NQ - r) zeros. The products with C^+ are exact identities, used as such so that
+        no ball is multiplied by one it depends on: J C^+ has the rows ``rows`` equal to I, so
+        T C^+ = P[:, S rows] E (E picks S's rows among ``rows``) and K_e J C^+ = K_e[:, rows].
+
+        Over a box, the centred (mean-value) form: Kr(X) is in Kr(c) + sum_j Kr_j'(X) (X_j - c_j),
+        c the box's centre (Kr is smooth on the box: every inverse in it was proven to exist
+        over the whole box); each entry keeps the narrower of that and the plain enclosure.
+        """
+        flint = require()
+        q = self._q(q)
+        dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
+        Kb, Db, dK, dD = self._reduced_jet(q, k, dims)
+        if not dims:
+            return Kb, Db
+        centre = flint.arb_mat(self.nq, 1)
+        for j in range(self.nq):
+            centre[j, 0] = flint.arb(q[j, 0].mid())
+        Kc, Dc, _, _ = self._reduced_jet(centre, k, [])
+        out = []
+        for plain, at_centre, slopes in ((Kb, Kc, dK), (Db, Dc, dD)):
+            centred = at_centre
+            for j, slope in zip(dims, slopes):
+                centred = centred + slope * (q[j, 0] - centre[j, 0])
+            for r in range(plain.nrows()):
+                for c in range(plain.ncols()):
+                    if plain[r, c].rad() < centred[r, c].rad():
+                        centred[r, c] = plain[r, c]
+            out.append(centred)
+        return tuple(out)
+
+
+def scaled(Kr, Dr, omega: float):
+    """[[0, omega I], [Kr / omega, Dr]]: Ar in the coordinates (z, z' / omega), exact for omega a
+    power of 2, so the stiff and the slow parts of the state are of one size."""
+    r = Kr.nrows()
+    w = exact(omega)
+    return _blocks(require().arb_mat(r, r), identity(r) * w, Kr * (1 / w), Dr)
+
+
+def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
+    """The :class:`Loop` of an arm from the generator's own kernels (hybridgen.symbolic)."""
+    from ..symbolic import kernels, model
+
+    if formulation not in contract.LABELS:
+        raise ValueError(f"unknown formulation {formulation!r}")
+    functions = {f.name(): f for _, f in kernels.functions(model.build(arm), arm.task_indices)}
+    # the inputs that carry a box's width: q, the projection map P, the spring K_e
+    variable = {"jacobian": (0,), "inertia": (0,), "closed_loop": (0, 1), "contact_stiffness": (0, 3)}
+    programs = {name: Kernel(functions[name], inputs) for name, inputs in variable.items()}
+    kf = np.zeros(arm.nt) if kf is None else np.asarray(kf, dtype=float)
+    return Loop(
+        programs,
+        arm.nq,
+        arm.nt,
+        formulation,
+        np.asarray(S, float),
+        np.asarray(kp, float),
+        np.asarray(kv, float),
+        kf,
+        None if spring is None else np.asarray(spring, float),
+    )
