@@ -38,9 +38,13 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
             hg_fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
-        /* tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0. */
+        /* tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0. sqrt(1 +
+           zeta^2), not hypot (a libm call, ~70 instructions on a Cortex-M4F): the pair is
+           rotated only if both norms are > EPS |A|_F and |gamma| > MAXDIM EPS norm_p norm_r,
+           so |zeta| <= (norm ratio <= 1 / EPS) / (2 MAXDIM EPS) <= 1 / (2 EPS^2), and zeta^2
+           <= 1 / (4 EPS^4) (1e27 in float, 1e62 in double) cannot overflow. */
         real zeta = (beta - alpha) / (2 * gamma);
-        real t = (zeta >= 0 ? 1 : -1) / (hg_fabs(zeta) + hg_hypot(1, zeta));
+        real t = (zeta >= 0 ? 1 : -1) / (hg_fabs(zeta) + hg_sqrt(1 + zeta * zeta));
         real c = 1 / hg_sqrt(1 + t * t), s = c * t;
         for (int i = 0; i < m; ++i) {
           real x = U[i * n + p], y = U[i * n + r];
