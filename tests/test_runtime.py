@@ -560,6 +560,90 @@ def test_bad_selection(runtime, nq, nt, real):
             assert lib.projection_map(J, S, formulation)[0] == ERR_BAD_SELECTION
 
 
+def damping_bound_cases(rng, k, nq):
+    """(label, singular values of B, k x nq) straddling the damping threshold t, r = min(k, NQ) of
+    them: "proven", 1 / |B^+|_F = (sum sigma^-2)^(-1/2) >= 2 t (all sigma >= 2 sqrt(r) t), and
+    "proven, tight" (sigma_min slightly above t, the others 20 t: the bound 1.5% above t, proven
+    where the rounding margin allows, e.g. in float at the Panda's 7 x 6, where it is 0.7%);
+    "band", sigma_min >= 1.27 t but the bound 0.9 t (all sigma = 0.9 sqrt(r) t, r >= 2); "below",
+    sigma_min = t / 2; "straddling", random sigma within a factor 1.5 of sqrt(r) t, on either side
+    of both."""
+    r = min(k, nq)
+    yield "proven", 2 * np.sqrt(r) * THRESHOLD * rng.uniform(1, 4, r)
+    others = np.full(r - 1, 20 * THRESHOLD)
+    x = 1 / np.sqrt(1 / (1.015 * THRESHOLD) ** 2 - np.sum(others**-2.0))
+    yield "proven, tight", np.r_[x, others]
+    if r >= 2:
+        yield "band", np.full(r, 0.9 * np.sqrt(r) * THRESHOLD)
+    yield "below", np.r_[0.5 * THRESHOLD, rng.uniform(1, 2, r - 1)]
+    for _ in range(3):
+        yield "straddling", np.sqrt(r) * THRESHOLD * np.exp(rng.uniform(-0.4, 0.4, r))
+
+
+@pytest.mark.parametrize("nq, nt, real", config_params(CONFIGS))
+def test_damped_fast_path_decision(runtime, nq, nt, real):
+    """DAMPED takes MIN_NORM's QR path (qr_map with DAMPED returns 1) only when the bound
+    sigma_min >= 1 / |R^-1|_F = (sum sigma_i^-2)^(-1/2) proves sigma_min >= DAMPING_THRESHOLD:
+    never when sigma_min < t (the proof) nor when that bound is < t (the decision is the
+    bound's), always when the bound clears t by twice the runtime's rounding margin
+    (singular_value_floor: (1 - gamma (2 kappa + 1)) / |B^+|_F, gamma = 8 MAXDIM MINDIM EPS,
+    kappa = |B|_F |B^+|_F). Where it takes it, projection_map and apply_map give MIN_NORM's
+    results bit for bit; where not, projection_map gives today's dispatch bit for bit
+    (damped_apply_map's SVD, and MIN_NORM's map where that finds lambda = 0), whose agreement
+    with LAPACK test_projection_maps checks. B = W^T J is built with the singular values of
+    damping_bound_cases (for a rotated S, J = W B + (I - S) N), rounded to the precision; the
+    expectations use the singular values of the rounded B (numpy, double)."""
+    lib = runtime(nq, nt, real)
+    rng = np.random.default_rng(7 * nq + 131 * nt)
+    gamma = 8 * max(nq, nt) * min(nq, nt) * numerics(real)["eps"]
+    cond_max = numerics(real)["qr_cond_max"]
+    seen = {"proven": 0, "band": 0, "below": 0, "taken": 0, "not taken": 0}
+    for s_label, S, W in selections(rng, nt):
+        k = W.shape[1]
+        if k == 0:
+            continue
+        for label, sigma in damping_bound_cases(rng, k, nq):
+            B = with_singular_values(rng, k, nq, sigma)
+            J = W @ B + (np.eye(nt) - W @ W.T) @ rng.normal(size=(nt, nq))
+            J, S = lib.real_array(J).astype(np.float64), lib.real_array(S).astype(np.float64)
+            s = np.linalg.svd(basis(S).T @ J, compute_uv=False)
+            bound = 1 / np.sqrt(np.sum(s**-2.0))
+            kappa = np.sqrt(np.sum(s**2)) / bound
+            case = f"{s_label} S, {label} sigma {s}, bound {bound:.6g}"
+            taken, P = lib.qr_map(J, S, DAMPED)
+            assert taken in (0, 1), case
+            if taken:
+                seen["taken"] += 1
+                assert s.min() >= THRESHOLD and bound >= THRESHOLD, case
+            else:
+                seen["not taken"] += 1
+            if bound * (1 - 2 * gamma * (2 * kappa + 1)) >= THRESHOLD and 1.01 * kappa <= cond_max:
+                assert taken == 1, case
+                seen["proven"] += 1
+            if label == "band":
+                assert taken == 0, case
+                seen["band"] += 1
+            if label == "below":
+                assert taken == 0, case
+                seen["below"] += 1
+            X = lib.real_array(rng.normal(size=(nt, 3)))
+            status, P_damped = lib.projection_map(J, S, DAMPED)
+            status_y, Y_damped = lib.apply_map(J, S, DAMPED, X)
+            if taken:
+                status_m, P_m = lib.projection_map(J, S, MIN_NORM)
+                status_ym, Y_m = lib.apply_map(J, S, MIN_NORM, X)
+                taken_m, P_qr = lib.qr_map(J, S, MIN_NORM)
+                assert (status, status_y, status_m, status_ym, taken_m) == (OK, OK, OK, OK, 1), case
+                assert np.array_equal(P, P_qr), case
+                assert np.array_equal(P_damped, P_m) and np.array_equal(Y_damped, Y_m), case
+                continue
+            svd_status, P_svd = lib.damped_map(J, S)
+            want = lib.projection_map(J, S, MIN_NORM) if svd_status == UNDAMPED else (svd_status, P_svd)
+            assert status == want[0] and np.array_equal(P_damped, want[1]), case
+    assert seen["proven"] and seen["below"] and seen["taken"] and seen["not taken"], seen
+    assert seen["band"] or min(nt, nq) == 1, seen
+
+
 # ---------------------------------------------------------------- Cholesky
 
 

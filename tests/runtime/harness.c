@@ -76,8 +76,9 @@ int rt_test_apply_map(const real *J, const real *S, int formulation, const real 
   return apply_map(J, &sel, formulation, X, ncols, Y);
 }
 
-/* The QR fast path alone (ORIGINAL or MIN_NORM): 1 if taken (P written), 0 if J is too
-   ill-conditioned for it, or a check_selection error. */
+/* The QR fast path alone (ORIGINAL, MIN_NORM, or DAMPED: MIN_NORM's map where the QR's bound
+   proves sigma_min >= DAMPING_THRESHOLD): 1 if taken (P written), 0 if J is too ill-conditioned
+   for it (or, for DAMPED, not proven above the threshold), or a check_selection error. */
 int rt_test_qr_map(const real *J, const real *S, int formulation, real *P)
 {
   selection sel;
