@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import build, contract, footprint, verify
+from . import reference as ref
 from .armfile import Arm
 from .codegen import codegen
 from .emit import environment
@@ -75,6 +76,11 @@ REAL_TIME = (
     "hold",
     "null_space",
 )
+# DAMPED costs differ on the two sides of its threshold: "name/damped@side" counts it on cost
+# cases whose selected rows' smallest singular value is above ("above": MIN_NORM's QR path, once
+# the QR's bound proves it) or below ("below": the damped path, a Jacobi SVD) the threshold.
+DAMPED_SIDES = ("above", "below")
+COUNTED = REAL_TIME + tuple(f"hybrid_step/damped@{side}" for side in DAMPED_SIDES)
 # Builds of the image: "speed" with the library's own flags, "size" for the smallest flash.
 IMAGE_FLAGS = {"speed": tuple(build.CODEGEN_FLAGS), "size": ("-Os", "-fno-tree-loop-distribute-patterns")}
 GC_FLAGS = ("-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections")
@@ -277,22 +283,32 @@ def check_arm(arm_path: Path, real: str, out: Path) -> dict:
     return row
 
 
-def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3) -> list[dict]:
+def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3, side: str | None = None) -> list[dict]:
     """Inputs for the cost runs: gen/verify.py's random cases with a 0/1 diagonal S (the usual
-    selection, which takes the fast path); cost_source rounds them to float for a float library."""
+    selection, which takes the fast path); cost_source rounds them to float for a float library.
+    ``side`` "above" or "below" keeps only the cases whose selected rows' smallest singular value
+    sigma_min (numpy's SVD) is >= or < the damping threshold, drawing until there are
+    ``n_cases`` (S = 0, which has none, is skipped)."""
     rng = np.random.default_rng(seed)
     cases = []
-    for _ in range(n_cases):
+    for _ in range(100000 * n_cases):
+        if len(cases) == n_cases:
+            return cases
         case = verify.random_case(arm, rng)
         case["S"] = np.diag(rng.integers(0, 2, arm.nt).astype(float))
         case["tau_in"] = 10 * case["tau"]  # beyond some effort limits, so saturate clamps
+        if side is not None:
+            sigma = ref.damping(arm, case["q"], case["S"])[0]
+            if not (sigma >= arm.damping.threshold if side == "above" else sigma < arm.damping.threshold):
+                continue  # S = 0 (sigma nan) is on neither side
         cases.append(case)
-    return cases
+    raise HybridgenError(f"{arm.name}: fewer than {n_cases} cost cases {side} the damping threshold")
 
 
 def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
-    """C argument lists of one call of each function in ``names``: ``argument(arg)`` for each
-    input array, MIN_NORM for an int input, ``out + offset`` for the outputs."""
+    """C argument lists of one call of each function in ``names``: ``argument(arg, side)`` for
+    each input array (side: "" or the DAMPED_SIDES entry after "@"), the formulation after "/"
+    (MIN_NORM without one) for an int input, ``out + offset`` for the outputs."""
     functions = {f["name"]: f for f in spec["functions"]}
     unknown = [n for n in names if _function(n) not in functions]
     if unknown:
@@ -300,12 +316,13 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
     calls, widest = [], 0
     for name in names:
         offset, args = 0, []
-        formulation = contract.formulation(name.partition("/")[2] or contract.MIN_NORM.label).name
+        label, _, side = name.partition("/")[2].partition("@")
+        formulation = contract.formulation(label or contract.MIN_NORM.label).name
         for arg in functions[_function(name)]["args"]:
             if arg["dir"] == "in" and arg["kind"] == "int":
                 args.append(f"{spec['name'].upper()}_{formulation}")
             elif arg["dir"] == "in":
-                args.append(argument(arg))
+                args.append(argument(arg, side))
             else:
                 args.append(f"out + {offset}")
                 offset += int(np.prod(arg["shape"])) if arg["shape"] else 1
@@ -315,7 +332,7 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
 
 
 def _function(name: str) -> str:
-    """The library function of a REAL_TIME entry ("hybrid_step/damped" -> "hybrid_step")."""
+    """The library function of a COUNTED entry ("hybrid_step/damped@above" -> "hybrid_step")."""
     return name.partition("/")[0]
 
 
@@ -326,16 +343,25 @@ def _inputs(spec: dict, names) -> list[dict]:
     ]
 
 
-def cost_source(folder: Path, cases: list[dict], names=REAL_TIME) -> str:
-    """The on-target program that counts the instructions per call of ``names``."""
+def cost_source(folder: Path, cases: list[dict], names=REAL_TIME, sides: dict | None = None) -> str:
+    """The on-target program that counts the instructions per call of ``names``: on ``cases``,
+    those named "function/formulation@side" on ``sides[side]`` (as many cases each)."""
     spec = read_manifest(folder)
     single = spec["real"] == "float"
+    sets = {"": cases, **(sides or {})}
+    if any(len(c) != len(cases) for c in sets.values()):
+        raise HybridgenError("every set of cost cases needs as many cases")
     missing = sorted({a["name"] for a in _inputs(spec, names)} - set(cases[0]))
     if missing:
         raise HybridgenError(f"no cost input for {missing}: add them to firmware.cost_cases")
     used = sorted({a["name"] for a in _inputs(spec, names)})
-    inputs = {a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in cases] for a in used}
-    calls, widest = _calls(spec, names, lambda arg: f"in_{arg['name']}[k]")
+    inputs = {
+        f"{side}_{a}" if side else a: [[hex_literal(v, single) for v in np.ravel(case[a])] for case in chosen]
+        for side, chosen in sets.items()
+        for a in used
+        if not side or any(n.endswith(f"@{side}") for n in names)
+    }
+    calls, widest = _calls(spec, names, lambda arg, side: f"in_{side + '_' if side else ''}{arg['name']}[k]")
     return (
         environment(FIRMWARE)
         .get_template("cost.c.jinja")
@@ -357,7 +383,7 @@ def image_source(folder: Path, names=REAL_TIME) -> str:
     """A main() that calls each of ``names`` once (zero inputs): the real-time image."""
     spec = read_manifest(folder)
     arrays = {a["name"]: int(np.prod(a["shape"])) for a in _inputs(spec, names)}
-    calls, widest = _calls(spec, names, lambda arg: arg["name"])
+    calls, widest = _calls(spec, names, lambda arg, side: arg["name"])
     arrays["out"] = widest
     return (
         environment(FIRMWARE)
@@ -417,10 +443,11 @@ def _qemu(elf: Path, real: str, timeout: float, icount: bool = False) -> subproc
 
 
 def instructions_per_call(
-    folder: Path, cases: list[dict], names=REAL_TIME, timeout: float = 300
+    folder: Path, cases: list[dict], names=REAL_TIME, timeout: float = 300, sides: dict | None = None
 ) -> dict[str, int]:
-    """Instructions executed per call of each of ``names``, the mean over ``cases``, in the
-    library built with its own flags for the target of the folder's precision.
+    """Instructions executed per call of each of ``names``, the mean over ``cases`` (over
+    ``sides[side]`` for a name "function/formulation@side"), in the library built with its own
+    flags for the target of the folder's precision.
 
     Under -icount the virtual clock is the instruction count times 2^shift ns, and SysTick
     counts it down at the board's clock: ticks = instructions x a constant. The constant is
@@ -432,7 +459,7 @@ def instructions_per_call(
     real = read_manifest(folder)["real"]
     with tempfile.TemporaryDirectory() as tmp:
         main, elf = Path(tmp) / "cost.c", Path(tmp) / "cost.elf"
-        main.write_text(cost_source(folder, cases, names))
+        main.write_text(cost_source(folder, cases, names, sides))
         _link(folder, main, elf, real, ("-O2", *build.CODEGEN_FLAGS))
         ran = _qemu(elf, real, timeout, icount=True)
     lines = (ran.stdout + ran.stderr).splitlines()
@@ -476,8 +503,10 @@ def image_size(folder: Path, names=REAL_TIME) -> dict[str, dict[str, int]]:
 
 
 def cost(arm: Arm, folder: Path) -> dict:
-    """{"functions": {name: {"instructions": n}}, "image": {"speed"|"size": {"flash", "ram"}}}."""
-    counts = instructions_per_call(folder, cost_cases(arm))
+    """{"functions": {name: {"instructions": n}}, "image": {"speed"|"size": {"flash", "ram"}}}:
+    the COUNTED functions, the image of the REAL_TIME ones."""
+    sides = {side: cost_cases(arm, side=side) for side in DAMPED_SIDES}
+    counts = instructions_per_call(folder, cost_cases(arm), COUNTED, sides=sides)
     return {"functions": {n: {"instructions": c} for n, c in counts.items()}, "image": image_size(folder)}
 
 
@@ -487,7 +516,9 @@ def report_markdown(report: dict) -> str:
         "# Cost of the real-time path on the target",
         "",
         "Instructions executed per call (QEMU -icount, the mean over 8 random cases with a 0/1 "
-        "diagonal S, MIN_NORM; libm included), and flash / static RAM in bytes of an image that "
+        "diagonal S, MIN_NORM unless /damped; @above and @below: 8 such cases whose selected rows' "
+        "smallest singular value is above, or below, the damping threshold; libm included), and "
+        "flash / static RAM in bytes of an image that "
         "calls only these functions (--gc-sections; startup code included, stack not), built for "
         "speed ("
         + " ".join(IMAGE_FLAGS["speed"])

@@ -184,7 +184,7 @@ def test_firmware_check_command(tmp_path):
     report = json.loads((tmp_path / "report.json").read_text())
     assert set(report) == {"planar_3r"} and set(report["planar_3r"]) == {"double", "float"}
     for cost in report["planar_3r"].values():
-        assert set(cost["functions"]) == set(firmware.REAL_TIME)
+        assert set(cost["functions"]) == set(firmware.COUNTED)
         assert all(
             isinstance(f["instructions"], int) and f["instructions"] > 0 for f in cost["functions"].values()
         )
@@ -198,12 +198,16 @@ def test_cost_on_target(folders):
     ticks exactly 2^shift x 25 MHz per instruction) and the real-time image of the Panda in float.
     hybrid_step computes fk, the Jacobian and more, so it costs more than either; the image
     without the analysis functions is smaller than the whole library's code, and -Os smaller
-    than -O2 -funroll-loops."""
+    than -O2 -funroll-loops. DAMPED on cost cases above its threshold (where the QR's bound
+    proves it: MIN_NORM's QR path, no SVD) costs at most 1.25 x MIN_NORM's hybrid_step (issue
+    25's goal; measured 1.02 x), and less than on cases below it (a Jacobi SVD)."""
     require("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
     folder = folders[("panda", "float")]
     cost = firmware.cost(armfile.load(ROOT / "arms" / "panda.yaml"), folder)
     counts = {name: f["instructions"] for name, f in cost["functions"].items()}
-    assert list(counts) == list(firmware.REAL_TIME)
+    assert list(counts) == list(firmware.COUNTED)
+    assert counts["hybrid_step/damped@above"] <= 1.25 * counts["hybrid_step"]
+    assert counts["hybrid_step/damped@below"] > counts["hybrid_step/damped@above"]
     assert counts["hybrid_step"] > max(
         counts["fk"], counts["jacobian"], counts["gravity"], counts["pose_error"]
     )
