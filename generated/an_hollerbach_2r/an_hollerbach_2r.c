@@ -836,9 +836,13 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
             hg_fabs(gamma) <= (real)MAXDIM * EPS * norm_p * norm_r)
           continue;
         converged = 0;
-        /* tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0. */
+        /* tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0. sqrt(1 +
+           zeta^2), not hypot (a libm call, ~70 instructions on a Cortex-M4F): the pair is
+           rotated only if both norms are > EPS |A|_F and |gamma| > MAXDIM EPS norm_p norm_r,
+           so |zeta| <= (norm ratio <= 1 / EPS) / (2 MAXDIM EPS) <= 1 / (2 EPS^2), and zeta^2
+           <= 1 / (4 EPS^4) (1e27 in float, 1e62 in double) cannot overflow. */
         real zeta = (beta - alpha) / (2 * gamma);
-        real t = (zeta >= 0 ? 1 : -1) / (hg_fabs(zeta) + hg_hypot(1, zeta));
+        real t = (zeta >= 0 ? 1 : -1) / (hg_fabs(zeta) + hg_sqrt(1 + zeta * zeta));
         real c = 1 / hg_sqrt(1 + t * t), s = c * t;
         for (int i = 0; i < m; ++i) {
           real x = U[i * n + p], y = U[i * n + r];
@@ -1062,6 +1066,34 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
 }
 
 /*
+ * A proven lower bound on sigma_min(B), the smallest of B's min(k, NQ) singular values, from
+ * the R of householder_qr (B^T = Q R, or B = Q [R; 0]: the same singular values), Ri =
+ * R^-1 and condition = |R|_F |R^-1|_F from triangle_inverse (> 0). In exact arithmetic
+ * sigma_min(R) = 1 / |R^-1|_2 >= 1 / |R^-1|_F. The rounding errors are bounded on the safe
+ * side, with gamma = 8 MAXDIM MINDIM EPS (EPS = 2u, so 16 r c u for the r x c factorised matrix):
+ * - the computed R is exact for B + dB, |dB|_F <= gamma |B|_F (Householder QR is columnwise
+ *   backward stable: Higham, Accuracy and Stability of Numerical Algorithms, Thm 19.4, whose
+ *   constant c r c u, "c a small integer", 16 covers), and sigma_min moves by <= |dB|_2 (Weyl);
+ * - the computed Ri has R Ri = I + F, |F|_F <= gamma |R|_F |Ri|_F = gamma condition (each
+ *   column a back substitution, backward stable: Higham Thm 8.5, one rounding more for the
+ *   reciprocal pivot), so |R^-1|_2 <= |Ri|_F / (1 - gamma condition);
+ * - the sums of squares and square roots of |Ri|_F and |R|_F are within gamma of theirs.
+ * So sigma_min(B) >= (1 - gamma (condition + 1)) / |Ri|_F - gamma |R|_F (the second-order
+ * terms covered by gamma's constant). Never above sigma_min: DAMPED's choice of MIN_NORM's path
+ * rests on it (apply_map). 1 / |R^-1|_F >= sigma_min / sqrt(min(k, NQ)): a configuration whose
+ * sigma_min is within that factor above the threshold is not proven to be (docs/numerics.md).
+ */
+static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condition)
+{
+  const real gamma = 8 * (real)(MAXDIM * MINDIM) * EPS;
+  real inverse = 0;
+  for (int i = 0; i < c; ++i)
+    for (int j = i; j < c; ++j) inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
+  inverse = hg_sqrt(inverse);
+  return (1 - gamma * (condition + 1)) / inverse - gamma * (condition / inverse);
+}
+
+/*
  * The fast path of Y (NQ x ncols) = P X, X (NT x ncols), without forming P.
  * MIN_NORM: S = W W^T (W orthonormal, k columns), so (S J)^+ = (W^T J)^+ W^T and
  * P X = B^+ (G X) with G = W^T and B = G J, the k selected rows (for a 0/1 diagonal S, B
@@ -1076,6 +1108,9 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
  * J^T have no long dependency chains, unlike the reflectors' (docs/benchmarks.md).
  * k > NQ, B = Q [R; 0]: B^+ z = R^-1 (Q^T z)[0:NQ], a least-squares solution, where the
  * seminormal equations would lose accuracy (~ eps cond(B)^2), so Q is applied.
+ * DAMPED: MIN_NORM's map, taken only when singular_value_floor proves sigma_min(B) >=
+ * DAMPING_THRESHOLD, where lambda = 0 and DAMPED is MIN_NORM (the same code runs, so the results
+ * are MIN_NORM's bit for bit); returns 0 otherwise.
  * diagonal_rows: sel->k, passed apart so that qr_map can make it a constant.
  */
 static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X,
@@ -1084,7 +1119,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
   real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM], v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
-  const int min_norm = formulation == HG_MIN_NORM, diagonal = min_norm && sel->k >= 0;
+  const int min_norm = formulation != HG_ORIGINAL, diagonal = min_norm && sel->k >= 0;
   const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
   const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
   const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
@@ -1105,6 +1140,8 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
   householder_qr(C, r, c, tau);
   real condition = triangle_inverse(C, c, Ri);
   if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
+  if (formulation == HG_DAMPED && !(singular_value_floor(Ri, c, condition) >= (real)HG_DAMPING_THRESHOLD))
+    return 0;
   for (int col = 0; col < ncols; ++col) {
     for (int a = 0; a < k; ++a) { /* z = G x */
       if (diagonal) {
@@ -1158,12 +1195,12 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 /*
  * qr_map_rows. A 0/1 diagonal S with k <= MINDIM selected rows, the usual case, gets a copy of
  * it per k, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md);
- * the copies stop at 12 rows.
+ * the copies stop at 12 rows. DAMPED shares MIN_NORM's copies.
  */
 static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols,
                            real *Y)
 {
-  if (formulation == HG_MIN_NORM) {
+  if (formulation != HG_ORIGINAL) {
     switch (sel->k) {
     case 1: return qr_map_rows(J, sel, formulation, X, ncols, Y, 1);
 #if MINDIM >= 2
@@ -1236,15 +1273,13 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
 {
   real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
   const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
-  const int k = sel->k >= 0 ? selected_count(sel) : selection_basis(sel->S, G);
-  for (int a = 0; a < k && sel->k >= 0; ++a)
-    for (int i = 0; i < NT; ++i) G[a * NT + i] = (real)(i == sel->rows[a]);
+  const int diagonal = sel->k >= 0, k = diagonal ? selected_count(sel) : selection_basis(sel->S, G);
   if (k == 0) return UNDAMPED;
   const int transposed = k < NQ, rows = transposed ? NQ : k, cols = transposed ? k : NQ;
-  for (int a = 0; a < k; ++a) /* U = B, or B^T */
+  for (int a = 0; a < k; ++a) /* U = B, or B^T; for a 0/1 diagonal S the selected rows of J */
     for (int j = 0; j < NQ; ++j) {
-      real b = 0;
-      for (int i = 0; i < NT; ++i) b += G[a * NT + i] * J[i * NQ + j];
+      real b = diagonal ? J[sel->rows[a] * NQ + j] : 0;
+      for (int i = 0; i < NT && !diagonal; ++i) b += G[a * NT + i] * J[i * NQ + j];
       U[transposed ? j * k + a : a * NQ + j] = b;
     }
   int status = jacobi_svd(U, rows, cols, U, V, norm2);
@@ -1261,9 +1296,9 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
   /* Applied term by term, not formed: a NQ x NT matrix more would push the Panda's worst
      Cortex-M7 stack (closed_loop) past 4 KiB. */
   for (int col = 0; col < ncols; ++col) {
-    for (int a = 0; a < k; ++a) { /* z = G x */
-      z[a] = 0;
-      for (int i = 0; i < NT; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
+    for (int a = 0; a < k; ++a) { /* z = G x: the selected rows of x for a 0/1 diagonal S */
+      z[a] = diagonal ? X[sel->rows[a] * ncols + col] : 0;
+      for (int i = 0; i < NT && !diagonal; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
     }
     for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = 0;
     for (int c = 0; c < cols; ++c) {
@@ -1280,11 +1315,13 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
 }
 
 /* Y (NQ x ncols) = P X, P the map of the formulation: the QR fast path, else the SVD path;
-   DAMPED where lambda > 0, else MIN_NORM's map. */
+   DAMPED: MIN_NORM's fast path where the QR's bound proves sigma_min >= DAMPING_THRESHOLD (no
+   SVD), else the damped map where lambda > 0 and MIN_NORM's map where it is 0. */
 static ALWAYS_INLINE int apply_map(const real *J, const selection *sel, int formulation, const real *X,
                                    int ncols, real *Y)
 {
   if (formulation == HG_DAMPED) {
+    if (qr_map(J, sel, HG_DAMPED, X, ncols, Y)) return HG_OK; /* sigma_min proven >= threshold */
     int status = damped_apply_map(J, sel, X, ncols, Y);
     if (status != UNDAMPED) return status;
     formulation = HG_MIN_NORM;
@@ -1300,6 +1337,7 @@ static const real IDENTITY[NT * NT] = HG_IDENTITY;
 static int projection_map(const real *J, const selection *sel, int formulation, real *P)
 {
   if (formulation == HG_DAMPED) { /* not through apply_map: that would add svd_apply_map's frame */
+    if (qr_map(J, sel, HG_DAMPED, IDENTITY, NT, P)) return HG_OK; /* sigma_min proven >= threshold */
     int status = damped_apply_map(J, sel, IDENTITY, NT, P);
     if (status != UNDAMPED) return status;
     formulation = HG_MIN_NORM;

@@ -29,7 +29,9 @@
  *   lambda^2 I)^-1 W^T xe with B = W^T J the selected rows (S = W W^T) and sigma the smallest of
  *   its min(k, NQ) singular values: lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma /
  *   DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, else 0, where it equals MIN_NORM (the
- *   same code runs). Its map T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues
+ *   same code runs). No SVD where the QR fast path's R proves sigma >= 1 / |R^-1|_F (less a
+ *   rounding margin) >= DAMPING_THRESHOLD: MIN_NORM's QR path, at its cost; elsewhere a Jacobi
+ *   SVD of B gives sigma and the damped map. Its map T = B^T (B B^T + lambda^2 I)^-1 B is symmetric with eigenvalues
  *   sigma_i^2 / (sigma_i^2 + lambda^2) in [0, 1], so eq. 13 holds at every configuration, and
  *   |theta_es| <= |xe| / (2 lambda): bounded torque through singularities, at the price of a
  *   tracking error along the weak direction while lambda > 0. Use DAMPED on a real arm that may
