@@ -6853,7 +6853,7 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
  * the R of householder_qr (B^T = Q R, or B = Q [R; 0]: the same singular values), Ri =
  * R^-1 and condition = |R|_F |R^-1|_F from triangle_inverse (> 0). In exact arithmetic
  * sigma_min(R) = 1 / |R^-1|_2 >= 1 / |R^-1|_F. The rounding errors are bounded on the safe
- * side, with gamma = 8 MAXDIM MINDIM EPS (EPS = 2u, so 16 r c u for the r x c factorised matrix):
+ * side, with gamma = 8 MAXDIM MINDIM EPS (EPS = 2u: >= 16 r c u for the r x c factorised matrix):
  * - the computed R is exact for B + dB, |dB|_F <= gamma |B|_F (Householder QR is columnwise
  *   backward stable: Higham, Accuracy and Stability of Numerical Algorithms, Thm 19.4, whose
  *   constant c r c u, "c a small integer", 16 covers), and sigma_min moves by <= |dB|_2 (Weyl);
@@ -7050,7 +7050,8 @@ enum { UNDAMPED = 1 };
  * sigma_c v_c), so no small sigma is divided by. sigma = min_c sigma_c; lambda^2 =
  * DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, and
  * no rank cutoff is needed then: every term is bounded by 1 / (2 lambda). Returns UNDAMPED, Y
- * untouched, when sigma >= DAMPING_THRESHOLD (lambda = 0) or k = 0.
+ * untouched, when sigma >= DAMPING_THRESHOLD (lambda = 0) or k = 0. Called only where qr_map's
+ * bound did not prove sigma >= DAMPING_THRESHOLD.
  */
 static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
 {
