@@ -13,6 +13,6 @@ The package's layers, each a sub-package, import only the layers below them (tes
 """
 
 from .base.version import __version__
-from .library.loader import HybridgenError, Library, load
+from .library.loader import HybridgenError, Library, NotAKitError, load
 
-__all__ = ["HybridgenError", "Library", "load", "__version__"]
+__all__ = ["HybridgenError", "Library", "NotAKitError", "load", "__version__"]

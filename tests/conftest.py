@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+import sys
+import sysconfig
 from pathlib import Path
 
 import pytest
@@ -49,3 +52,74 @@ def compiled(tmp_path_factory):
         return cache[name]
 
     return get
+
+
+def run(command, cwd, **kw):
+    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, **kw)
+    assert (
+        result.returncode == 0
+    ), f"{' '.join(map(str, command))}\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    return result
+
+
+def source_copy(dest: Path) -> Path:
+    """The files of the checkout that git tracks (what a clone has), without .venv or build/."""
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode != 0:
+        pytest.fail("test_install needs a git checkout to copy what a clone holds")
+    for name in filter(None, listed.stdout.split("\0")):
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (ROOT / name).is_file():
+            shutil.copy2(ROOT / name, target)
+    return dest
+
+
+@pytest.fixture(scope="session")
+def installed(tmp_path_factory):
+    """bin/ of a fresh venv holding only the wheel; the test venv's dependencies are reused
+    through a .pth path line (which does not run the editable install's import hook)."""
+    tmp = tmp_path_factory.mktemp("install")
+    src = source_copy(tmp / "src")
+    run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp / "dist"),
+            str(src),
+        ],
+        cwd=tmp,
+    )
+    wheels = list((tmp / "dist").glob("hybridgen-*.whl"))
+    assert len(wheels) == 1
+    venv = tmp / "venv"
+    run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)
+    python = venv / "bin" / "python"
+    run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheels[0])],
+        cwd=tmp,
+    )
+    site = run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp
+    ).stdout.strip()
+    # every site folder of this interpreter (a venv may chain to another's through its own .pth)
+    folders = [sysconfig.get_paths()["purelib"], *(p for p in sys.path if p.endswith("site-packages"))]
+    Path(site, "test_venv_dependencies.pth").write_text("\n".join(dict.fromkeys(folders)) + "\n")
+    shutil.rmtree(src)  # nothing may come from the source tree
+    return venv / "bin"
+
+
+@pytest.fixture
+def elsewhere(tmp_path):
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    (folder / "gen.py").write_text(
+        "raise SystemExit('the working folder was imported')\n"
+    )  # a shadowing trap
+    return folder

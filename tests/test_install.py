@@ -4,16 +4,12 @@ or the source tree); and `import hybridgen` + `load()` import only numpy and the
 library."""
 
 import json
-import shutil
-import subprocess
 import sys
-import sysconfig
-from pathlib import Path
 
 import pytest
 from test_user_arm_file import NEW_ARM
 
-from conftest import ROOT, copy_sources
+from conftest import ROOT, copy_sources, run
 
 HEAVY = ("casadi", "sympy", "jinja2", "yaml", "matplotlib")
 LIGHT_CHECK = """
@@ -23,75 +19,6 @@ T = lib.fk(np.zeros(lib.nq))
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in {heavy!r})
 print(json.dumps({{"file": hybridgen.__file__, "heavy": heavy, "T": T.tolist()}}))
 """.replace("import sys,", "import json, sys,")
-
-
-def run(command, cwd, **kw):
-    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, **kw)
-    assert (
-        result.returncode == 0
-    ), f"{' '.join(map(str, command))}\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
-    return result
-
-
-def source_copy(dest: Path) -> Path:
-    """The files of the checkout that git tracks (what a clone has), without .venv or build/."""
-    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True)
-    if listed.returncode != 0:
-        pytest.fail("test_install needs a git checkout to copy what a clone holds")
-    for name in filter(None, listed.stdout.split("\0")):
-        target = dest / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if (ROOT / name).is_file():
-            shutil.copy2(ROOT / name, target)
-    return dest
-
-
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """bin/ of a fresh venv holding only the wheel; the test venv's dependencies are reused
-    through a .pth path line (which does not run the editable install's import hook)."""
-    tmp = tmp_path_factory.mktemp("install")
-    src = source_copy(tmp / "src")
-    run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(tmp / "dist"),
-            str(src),
-        ],
-        cwd=tmp,
-    )
-    wheels = list((tmp / "dist").glob("hybridgen-*.whl"))
-    assert len(wheels) == 1
-    venv = tmp / "venv"
-    run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)
-    python = venv / "bin" / "python"
-    run(
-        [sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheels[0])],
-        cwd=tmp,
-    )
-    site = run(
-        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp
-    ).stdout.strip()
-    Path(site, "test_venv_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    shutil.rmtree(src)  # nothing may come from the source tree
-    return venv / "bin"
-
-
-@pytest.fixture
-def elsewhere(tmp_path):
-    folder = tmp_path / "elsewhere"
-    folder.mkdir()
-    (folder / "gen.py").write_text(
-        "raise SystemExit('the working folder was imported')\n"
-    )  # a shadowing trap
-    return folder
 
 
 def test_wheel_holds_templates_and_arms(installed):

@@ -48,15 +48,34 @@ def nonnegative(text: str) -> float:
 
 
 def arm_path(text: str) -> Path:
-    """An arm file's path, or the name of a bundled arm (``panda``)."""
+    """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
+
+    A bare word (no folder separator, no suffix) that names a bundled arm is the bundled arm; a
+    folder of that name never hides it (``codegen panda --out panda`` makes one), but a *file*
+    of that name is ambiguous and refused with both readings. Anything else is a path, and a
+    folder is never an arm file.
+    """
     path = Path(text)
-    if path.exists() or path.suffix:
+    bare = "/" not in text and not path.suffix and text not in (".", "..")
+    bundled = bundled_arm(text) if bare else None
+    if bundled is not None:
+        if path.is_file():
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is both the file ./{text} and the bundled arm {text}: "
+                f"write ./{text} for the file, or {bundled} for the bundled arm"
+            )
+        return bundled
+    if path.is_dir():
+        hint = ""
+        if (path / "manifest.json").is_file():
+            hint = "; a generated kit is not an arm: give the arm file or URDF it was made from"
+        elif bundled_arm(path.name) is not None:
+            hint = f"; the bundled arm is written {path.name} (without a folder)"
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
+    if path.exists() or not bare:
         return path
-    bundled = bundled_arm(text)
-    if bundled is None:
-        names = ", ".join(p.stem for p in bundled_arms())
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
-    return bundled
+    names = ", ".join(p.stem for p in bundled_arms())
+    raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
 
 
 def warn(line: str) -> None:

@@ -131,6 +131,24 @@ def _array(value, name: str, shape: list, dtype) -> np.ndarray:
     return array
 
 
+class NotAKitError(FileNotFoundError):
+    """What :func:`load` was given is not a folder made by ``hybridgen codegen``."""
+
+
 def load(folder: str | Path, library: str | Path | None = None) -> Library:
-    """Load the generated library in ``folder`` (``lib<name>.so`` unless ``library`` is given)."""
+    """Load the generated library in ``folder`` (``lib<name>.so`` unless ``library`` is given).
+
+    ``folder`` is what ``hybridgen codegen ARM --out FOLDER`` wrote; load never generates one.
+    """
+    folder = Path(folder)
+    if not (folder / "manifest.json").is_file():
+        from ..base.resources import bundled_arm  # importlib.resources only: load stays light
+
+        what = "does not exist" if not folder.exists() else "holds no manifest.json"
+        arm = folder.name if bundled_arm(folder.name) is not None else "ARM"
+        raise NotAKitError(
+            f"hybridgen.load({str(folder)!r}): {folder} {what}; load wants a folder made by "
+            f"`hybridgen codegen {arm} --out {folder}`"
+            + ("" if arm != "ARM" else " (ARM: an arm file, a URDF or a bundled arm such as panda)")
+        )
     return Library(folder, library)
