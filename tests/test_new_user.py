@@ -31,7 +31,7 @@ def test_a_folder_never_hides_a_bundled_arm(installed, elsewhere, name):
     (elsewhere / name / "manifest.json").write_text("{}")
     result = hybridgen(installed, "mjcf", name, "--out", "model.xml", cwd=elsewhere)
     assert result.returncode == 0, result.stderr
-    assert f"<mujoco model=\"{name}\"" in (elsewhere / "model.xml").read_text()
+    assert f'<mujoco model="{name}"' in (elsewhere / "model.xml").read_text()
 
 
 def test_a_folder_is_never_an_arm_file(installed, elsewhere):
@@ -72,3 +72,79 @@ def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
         "NotAKitError hybridgen.load('panda'): panda does not exist; load wants a folder made by "
         "`hybridgen codegen panda --out panda`"
     ]
+
+
+# --- item 2: a URDF in every command that takes an arm ------------------------------------
+
+# Two revolute joints about z, 0.4 m and 0.3 m links, point masses at the link ends (a planar
+# 2R arm in a URDF), a fixed tool joint at the end: small enough to generate in seconds.
+TWO_LINK = """<?xml version="1.0"?>
+<robot name="two_link">
+  <link name="base"/>
+  <link name="upper"><inertial><origin xyz="0.4 0 0"/><mass value="2"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="lower"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="30" velocity="2"/></joint>
+  <joint name="tool" type="fixed"><parent link="lower"/><child link="tip"/><origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+CHAIN = ("--base", "base", "--tip", "tip", "--task", "x,y")
+
+
+@pytest.fixture
+def two_link(elsewhere):
+    (elsewhere / "two_link.urdf").write_text(TWO_LINK)
+    return elsewhere
+
+
+def test_stability_and_mjcf_take_a_urdf(installed, two_link):
+    result = hybridgen(
+        installed,
+        "stability",
+        "two_link.urdf",
+        *CHAIN,
+        "--name",
+        "arm2",
+        "--samples",
+        "6",
+        "--out",
+        "st",
+        cwd=two_link,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "# Stability of arm2" in (two_link / "st" / "arm2" / "report.md").read_text()
+    result = hybridgen(installed, "mjcf", "two_link.urdf", *CHAIN, "--out", "m.xml", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    assert "<mujoco model=" in (two_link / "m.xml").read_text()
+
+
+@pytest.mark.parametrize(
+    "command, phrases",
+    [
+        (["safety"], ["no safety scenario", "written for the bundled arms panda and puma560"]),
+        (
+            ["contact", "--scenario", "wall"],
+            ["scenario 'wall' is written for an_hollerbach_2r", "table, tilted for panda"],
+        ),
+    ],
+)
+def test_scenario_commands_take_a_urdf_and_say_which_arms_fit(installed, two_link, command, phrases):
+    result = hybridgen(installed, command[0], "two_link.urdf", *CHAIN, *command[1:], cwd=two_link)
+    one_line_refusal(result, *phrases)
+    assert sorted(p.name for p in two_link.iterdir()) == ["gen.py", "two_link.urdf"]  # nothing written
+
+
+def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
+    for command in ("stability", "mjcf", "safety"):
+        one_line_refusal(
+            hybridgen(installed, command, "two_link.urdf", "--out", "x", cwd=two_link),
+            "a URDF needs --base LINK and --tip LINK",
+        )
+    one_line_refusal(
+        hybridgen(installed, "stability", "panda", "--tip", "x", cwd=two_link), "applies to a URDF"
+    )

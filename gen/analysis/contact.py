@@ -419,7 +419,14 @@ def check_scenario(arm: Arm, scenario: str) -> None:
         raise ScenarioError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
     expected = SCENARIOS[scenario][0]
     if arm.name != expected:
-        raise ScenarioError(f"scenario {scenario!r} is written for {expected}, not {arm.name}")
+        fits = "; ".join(
+            f"{', '.join(s for s in SCENARIOS if SCENARIOS[s][0] == name)} for {name}"
+            for name in dict.fromkeys(arm for arm, _ in SCENARIOS.values())
+        )
+        raise ScenarioError(
+            f"scenario {scenario!r} is written for {expected}, not {arm.name} (the scenarios fit the "
+            f"bundled arms: {fits})"
+        )
 
 
 def run(

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..base import outdir
 from ..base.resources import bundled_arm
 from ..kit.codegen import codegen
-from .options import arm_help, arm_path, count, nonnegative, positive, seed, warn
+from .options import add_arm, arm_options, count, load_arm, nonnegative, positive, seed, warn, warn_arm
 
 
 class SafetyError(ValueError):
@@ -47,14 +47,13 @@ def _stability(args) -> int:
     import json
 
     from ..analysis import stability
-    from ..arm import armfile
     from ..library.loader import load
 
-    arm = armfile.load(args.arm)
+    arm = load_arm(args)
     kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
     out = Path(args.out) / arm.name
     with outdir.replacing(out, "stability") as staging:
-        lib = load(codegen(args.arm, staging / "library"))
+        lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
         text = (
             stability.heading(arm, result)
@@ -75,17 +74,18 @@ def _safety(args) -> int:
     import json
 
     from ..analysis import safety
-    from ..arm import armfile
     from ..library.loader import load
 
-    arm = armfile.load(args.arm)
+    arm = load_arm(args, warnings=False)
     if arm.name not in safety.SCENARIOS:
         raise SafetyError(
-            f"no safety scenario for the arm {arm.name!r}; scenarios: {', '.join(sorted(safety.SCENARIOS))}"
+            f"no safety scenario for the arm {arm.name!r}: the scenarios are written for the bundled arms "
+            f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths)"
         )
+    warn_arm(arm)
     out = Path(args.out) / arm.name
     with outdir.replacing(out, "safety") as staging:
-        lib = load(codegen(args.arm, staging / "library"))
+        lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = safety.run(arm, lib)
         text = safety.report(result)
         (staging / "report.md").write_text(text)
@@ -99,10 +99,9 @@ def _safety(args) -> int:
 
 def _mjcf(args) -> int:
     from ..analysis import mjcf
-    from ..arm import armfile
 
-    arm = armfile.load(args.arm)
-    for line in (*arm.warnings, *mjcf.adjustments(arm)):
+    arm = load_arm(args)
+    for line in mjcf.adjustments(arm):
         warn(line)
     out = Path(args.out)
     outdir.check_file(out, mjcf.MARK)
@@ -113,7 +112,6 @@ def _mjcf(args) -> int:
 
 
 def _contact(args) -> int:
-    from ..arm import armfile
     from ..library.loader import load, read_manifest
 
     try:
@@ -121,11 +119,12 @@ def _contact(args) -> int:
     except ImportError as exc:
         print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
         return 2
-    arm = armfile.load(args.arm)
+    arm = load_arm(args, warnings=False)
     out = Path(args.out)
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         outdir.check(out, "contact")
+        warn_arm(arm)
         with outdir.replacing(out, "contact") as staging:
             if args.library:
                 try:
@@ -141,7 +140,7 @@ def _contact(args) -> int:
                 except OSError as exc:
                     raise contact.ScenarioError(f"{args.library}: {exc}") from None
             else:
-                lib = load(codegen(args.arm, staging / "library"))
+                lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
             remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
             results = contact.run(
                 arm, lib, args.scenario, staging, args.duration, contact.progress_bar, remedies
@@ -183,7 +182,7 @@ def register(commands) -> None:
         help="fraction of the joint space where each formulation is "
         "locally unstable or violates eq. 13, for every 0/1 diagonal S",
     )
-    sweep.add_argument("arm", type=arm_path, help=arm_help())
+    add_arm(sweep)
     sweep.add_argument(
         "--samples",
         type=count,
@@ -200,13 +199,11 @@ def register(commands) -> None:
         help="MIN_NORM vs DAMPED on a trajectory near a singular configuration "
         "(puma560: wrist, panda: stretched elbow), simulated with the generated library",
     )
-    sf.add_argument(
-        "arm", type=arm_path, help="a bundled arm with a scenario (puma560 or panda), or its arm file"
-    )
+    add_arm(sf, "an arm with a scenario: puma560 or panda (bundled names, or their arm files)")
     sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
     sf.set_defaults(run=_safety)
-    mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
-    mj.add_argument("arm", type=arm_path, help=arm_help())
+    mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
+    add_arm(mj)
     mj.add_argument("--out", required=True, help="the .xml file to write")
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
@@ -214,11 +211,7 @@ def register(commands) -> None:
         help="the generated controller driving MuJoCo at 1 kHz in contact "
         "(scenarios: wall, table, tilted)",
     )
-    ct.add_argument(
-        "arm",
-        type=arm_path,
-        help="an_hollerbach_2r for wall, panda for table and tilted (or their arm files)",
-    )
+    add_arm(ct, "an_hollerbach_2r for wall, panda for table and tilted (bundled names, or their arm files)")
     ct.add_argument(
         "--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on"
     )

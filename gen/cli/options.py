@@ -112,7 +112,29 @@ def add_arm_options(parser, urdf_required: bool) -> None:
 
 def arm_help() -> str:
     return (
-        "arm file (YAML; see docs/arm-file.md), or the name of a bundled arm ("
-        + ", ".join(p.stem for p in bundled_arms())
-        + ")"
+        "arm file (YAML; see docs/arm-file.md), a URDF (.urdf, with --base and --tip), or the name of "
+        "a bundled arm (" + ", ".join(p.stem for p in bundled_arms()) + ")"
     )
+
+
+def add_arm(parser, help: str | None = None) -> None:
+    """The arm argument and its options, the same in every command that takes one arm."""
+    parser.add_argument("arm", type=arm_path, help=help or arm_help())
+    add_arm_options(parser, urdf_required=False)
+
+
+def load_arm(args, warnings: bool = True):
+    """The :class:`~hybridgen.arm.armfile.Arm` of ``args.arm`` with the shared options (a URDF's
+    chain, task and name); its warnings go to stderr (unless ``warnings`` is false: a command
+    that may still refuse the arm prints them with :func:`warn_arm` once it accepts it)."""
+    from ..kit.codegen import load_arm as load
+
+    arm = load(args.arm, **arm_options(args))
+    if warnings:
+        warn_arm(arm)
+    return arm
+
+
+def warn_arm(arm) -> None:
+    for line in arm.warnings:
+        warn(line)
