@@ -1,4 +1,5 @@
-# hybridgen -- every target bootstraps .venv on first use.
+# hybridgen -- every target bootstraps .venv on first use. Every --out (and OUT) names the
+# output folder itself.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -39,10 +40,10 @@ test: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
 
-## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/
+## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/<arm>/
 safety: $(STAMP)
-	$(BIN)/hybridgen safety puma560 --out build/safety
-	$(BIN)/hybridgen safety panda --out build/safety
+	$(BIN)/hybridgen safety puma560 --out build/safety/puma560
+	$(BIN)/hybridgen safety panda --out build/safety/panda
 
 ## firmware-check: every bundled arm, both precisions, cross-compiled and run under QEMU
 firmware-check: $(STAMP)

@@ -65,9 +65,9 @@ def test_report_says_how_many_samples_were_evaluated(tmp_path):
     """3 selection matrices of a 2-row task share the configurations: 10 requested -> 4 each."""
     result = hybridgen("stability", "an_hollerbach_2r", "--samples", "10", "--out", str(tmp_path / "s"))
     assert result.returncode == 0, result.stderr
-    report = (tmp_path / "s" / "an_hollerbach_2r" / "report.md").read_text()
+    report = (tmp_path / "s" / "report.md").read_text()
     assert "12 samples (3 selection matrices x 4 configurations); 10 requested" in report
-    summary = json.loads((tmp_path / "s" / "an_hollerbach_2r" / "stability.json").read_text())
+    summary = json.loads((tmp_path / "s" / "stability.json").read_text())
     assert (summary["samples"], summary["evaluated"]) == (10, 12)
 
 

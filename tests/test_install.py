@@ -91,7 +91,7 @@ def test_paper_and_stability_from_another_folder(installed, elsewhere):
         [str(installed / "hybridgen"), "stability", "panda", "--samples", "1000", "--out", "st"],
         cwd=elsewhere,
     )
-    summary = json.loads((elsewhere / "st" / "panda" / "stability.json").read_text())
+    summary = json.loads((elsewhere / "st" / "stability.json").read_text())
     assert summary["evaluated"] == 63 * 16  # 63 selections of 6 rows, ceil(1000 / 63) configurations each
 
 

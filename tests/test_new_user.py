@@ -117,7 +117,7 @@ def test_stability_and_mjcf_take_a_urdf(installed, two_link):
         cwd=two_link,
     )
     assert result.returncode == 0, result.stderr
-    assert "# Stability of arm2" in (two_link / "st" / "arm2" / "report.md").read_text()
+    assert "# Stability of arm2" in (two_link / "st" / "report.md").read_text()
     result = hybridgen(installed, "mjcf", "two_link.urdf", *CHAIN, "--out", "m.xml", cwd=two_link)
     assert result.returncode == 0, result.stderr
     assert "<mujoco model=" in (two_link / "m.xml").read_text()
@@ -148,3 +148,66 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
     one_line_refusal(
         hybridgen(installed, "stability", "panda", "--tip", "x", cwd=two_link), "applies to a URDF"
     )
+
+
+# --- item 9: names and silent defaults ------------------------------------------------------
+
+
+def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
+    result = hybridgen(installed, "import", "two_link.urdf", "--base", "base", "--tip", "tip", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    assert "\nname: two_link_tip\n" in result.stdout
+    assert 'note: the arm is named two_link_tip (robot "two_link", tip "tip"); --name NAME' in result.stderr
+    # six task rows (the default) for two joints
+    assert "task: note: 6 task rows for 2 joints" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "args, phrases",
+    [
+        (
+            ["--base", "base", "--tip", "tip", "--task", ""],
+            ["argument --task", "leave --task out for all six"],
+        ),
+        (["--base", "base", "--tip", "tip", "--task", "x,,y"], ["argument --task", "got 'x,,y'"]),
+        (["--base", "tip", "--tip", "base"], ["'tip' is below 'base': swap --base and --tip"]),
+    ],
+)
+def test_urdf_options_refused_with_what_to_do(installed, two_link, args, phrases):
+    one_line_refusal(hybridgen(installed, "import", "two_link.urdf", *args, cwd=two_link), *phrases)
+
+
+def test_a_wrong_gain_names_its_option(installed, two_link):
+    result = hybridgen(installed, "stability", "two_link.urdf", *CHAIN, "--kv", "1,2,3", cwd=two_link)
+    one_line_refusal(result, "--kv: expected 1 or 2 finite gains > 0, got '1,2,3'")
+
+
+def test_xml_with_a_robot_root_is_a_urdf_and_xacro_is_refused(installed, two_link):
+    (two_link / "two_link.xml").write_text(TWO_LINK)
+    result = hybridgen(installed, "import", "two_link.xml", *CHAIN, "--name", "x", cwd=two_link)
+    assert result.returncode == 0 and "\nname: x\n" in result.stdout, result.stderr
+    xacro = TWO_LINK.replace(
+        '<robot name="two_link">', '<robot name="two_link" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+    )
+    (two_link / "arm.urdf.xacro").write_text(
+        xacro.replace('<link name="tip"/>', '<xacro:property name="l" value="1"/>')
+    )
+    (two_link / "arm.urdf").write_text(
+        xacro.replace('<link name="tip"/>', '<xacro:property name="l" value="1"/>')
+    )
+    one_line_refusal(
+        hybridgen(installed, "codegen", "arm.urdf.xacro", *CHAIN, cwd=two_link),
+        "arm.urdf.xacro: is xacro, not URDF: run xacro first (xacro arm.urdf.xacro > arm.urdf)",
+    )
+    one_line_refusal(
+        hybridgen(installed, "mjcf", "arm.urdf", *CHAIN, "--out", "m.xml", cwd=two_link), "run xacro first"
+    )
+
+
+def test_make_targets_name_each_output_folder():
+    """`make safety` runs two arms: each gets its own --out, the folder itself."""
+    result = subprocess.run(["make", "-n", "-s", "-C", str(ROOT), "safety"], capture_output=True, text=True)
+    lines = [line for line in result.stdout.splitlines() if "hybridgen safety" in line]
+    assert len(lines) == 2 and all(
+        line.split()[2] == line.split()[-1].rsplit("/", 1)[1] for line in lines
+    ), lines

@@ -345,7 +345,7 @@ def test_skewed_axes_match_pinocchio(tmp_path):
     path = tmp_path / "skewed.urdf"
     path.write_text(SKEWED)
     arm = urdf.load(path, "base", "flange")
-    assert arm.name == "skewed_3_axis"
+    assert arm.name == "skewed_3_axis_flange"  # robot + tip (urdf.default_name)
     lib = load(codegen.codegen(path, tmp_path / "out", base="base", tip="flange"))
     model, data, _ = pinocchio_reduced(path, arm, "base")
     tip = model.getFrameId("flange")

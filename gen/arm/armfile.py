@@ -391,6 +391,12 @@ class _Reader:
         base = self.frame(top["base"], "base") if "base" in top else Frame()
         tool = self.frame(top["tool"], "tool") if "tool" in top else Frame()
         damping = self.damping(top["damping"]) if "damping" in top else Damping()
+        if len(task) > len(joints):
+            self.warnings.append(
+                f"{self.file}:{top['task'].start_mark.line + 1}: task: note: {len(task)} task rows for "
+                f"{len(joints)} joints: no configuration meets all of them at once (at most {len(joints)} "
+                "rows can be position-controlled independently)"
+            )
         return Arm(name, convention, gravity, task, base, tool, joints, sha256, damping, tuple(self.warnings))
 
     def damping(self, node) -> Damping:

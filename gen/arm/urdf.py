@@ -175,12 +175,24 @@ class _Robot:
         joints, link = [], tip
         while link != base:
             if link not in self.parent_joint:
-                self.fail(f"--tip {tip}", f"is not below the base link '{base}'")
+                swapped = self.is_below(base, tip)
+                self.fail(
+                    f"--tip {tip}",
+                    f"is not below the base link '{base}'"
+                    + (f"; '{base}' is below '{tip}': swap --base and --tip" if swapped else ""),
+                )
             joints.append(self.parent_joint[link])
             link = joints[-1].parent
         if not joints:
             self.fail(f"--tip {tip}", "is the base link itself")
         return joints[::-1]
+
+    def is_below(self, link: str, ancestor: str) -> bool:
+        while link in self.parent_joint:
+            link = self.parent_joint[link].parent
+            if link == ancestor:
+                return True
+        return False
 
     def inertial(self, link: str) -> _Inertial | None:
         element = self.links[link].find("inertial")
@@ -230,6 +242,14 @@ def c_identifier(name: str) -> str:
     if out in armfile.C_KEYWORDS or keyword.iskeyword(out):
         out += "_arm"
     return out
+
+
+def default_name(robot: str, tip: str) -> str:
+    """The C prefix of the chain ending at ``tip`` of ``robot``: both names, lower case, made a C
+    identifier (the tip alone when it starts with the robot's name: panda + panda_hand -> panda_hand),
+    so one arm of a robot with several (baxter's left arm, a leg of solo) is told from the others."""
+    robot, tip = robot.lower(), tip.lower()
+    return c_identifier(tip if tip.startswith(robot) else f"{robot}_{tip}")
 
 
 def _rpy(rotation: np.ndarray) -> tuple[float, float, float]:
@@ -291,7 +311,16 @@ def to_arm_file(
 ) -> tuple[str, list[str]]:
     """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF."""
     path = Path(path)
-    robot = _Robot(str(path), _read(path))
+    root = _read(path)
+    if path.suffix.lower() == ".xacro" or any(e.tag.startswith(XACRO) for e in root.iter()):
+        stem = path.stem.removesuffix(".urdf")
+        expanded = f"{stem}.urdf" if path.suffix.lower() == ".xacro" else f"{stem}_expanded.urdf"
+        raise armfile.ArmFileError(
+            str(path), "", f"is xacro, not URDF: run xacro first (xacro {path.name} > {expanded})"
+        )
+    if root.tag != "robot" and path.suffix.lower() == ".xml":
+        raise armfile.ArmFileError(str(path), f"<{root.tag}>", "not a URDF: its root element is not <robot>")
+    robot = _Robot(str(path), root)
     warnings: list[str] = []
 
     def warn(element: str, message: str):
@@ -365,7 +394,12 @@ def to_arm_file(
     for row in task:
         if row not in armfile.TASK_ROWS:
             robot.fail("--task", f"{row!r} is not one of: {', '.join(armfile.TASK_ROWS)}")
-    name = name or c_identifier(robot.name or path.stem)
+    if not name:
+        name = default_name(robot.name or path.stem, tip)
+        warnings.append(
+            f"{path}: --name: note: the arm is named {name} (robot {_text(robot.name)}, tip {_text(tip)}); "
+            "--name NAME to choose"
+        )
     if not armfile.valid_name(name):
         robot.fail("--name", f"{name!r} is not a valid C identifier (or is a keyword)")
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
@@ -442,5 +476,10 @@ def load(
     return replace(arm, warnings=(*warnings, *arm.warnings))
 
 
+XACRO = "{http://www.ros.org/wiki/xacro}"  # the namespace of xacro's macros
+
+
 def is_urdf(path: str | Path) -> bool:
-    return Path(path).suffix.lower() == ".urdf"
+    """A URDF by its name: ``.urdf``, ``.xacro`` (refused with "run xacro first") or ``.xml`` (an
+    arm file is YAML; an .xml whose root is not <robot> is refused as not a URDF)."""
+    return Path(path).suffix.lower() in (".urdf", ".xacro", ".xml")

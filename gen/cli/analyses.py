@@ -8,8 +8,18 @@ from pathlib import Path
 
 from ..base import outdir
 from ..base.resources import bundled_arm
-from ..kit.codegen import codegen
-from .options import add_arm, arm_options, count, load_arm, nonnegative, positive, seed, warn, warn_arm
+from .options import (
+    OUT_HELP,
+    add_arm,
+    arm_options,
+    count,
+    load_arm,
+    nonnegative,
+    positive,
+    seed,
+    warn,
+    warn_arm,
+)
 
 
 class SafetyError(ValueError):
@@ -21,6 +31,7 @@ def _paper(args) -> int:
 
     from ..analysis import paper
     from ..kit import build
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
     out = Path(args.out)
@@ -47,11 +58,13 @@ def _stability(args) -> int:
     import json
 
     from ..analysis import stability
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
-    arm = load_arm(args)
-    kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
-    out = Path(args.out) / arm.name
+    arm = load_arm(args, warnings=False)
+    kp, kv = _gains(stability, "--kp", args.kp, arm.nq), _gains(stability, "--kv", args.kv, arm.nq)
+    warn_arm(arm)
+    out = Path(args.out) if args.out else Path("build/stability") / arm.name
     with outdir.replacing(out, "stability") as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
@@ -70,10 +83,18 @@ def _stability(args) -> int:
     return 0
 
 
+def _gains(stability, option: str, text: str, nq: int):
+    try:
+        return stability.gains(text, nq)
+    except stability.GainError as exc:
+        raise stability.GainError(f"{option}: {exc}") from None
+
+
 def _safety(args) -> int:
     import json
 
     from ..analysis import safety
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
     arm = load_arm(args, warnings=False)
@@ -83,7 +104,7 @@ def _safety(args) -> int:
             f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths)"
         )
     warn_arm(arm)
-    out = Path(args.out) / arm.name
+    out = Path(args.out) if args.out else Path("build/safety") / arm.name
     with outdir.replacing(out, "safety") as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = safety.run(arm, lib)
@@ -112,6 +133,7 @@ def _mjcf(args) -> int:
 
 
 def _contact(args) -> int:
+    from ..kit.codegen import codegen
     from ..library.loader import load, read_manifest
 
     try:
@@ -120,7 +142,7 @@ def _contact(args) -> int:
         print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
         return 2
     arm = load_arm(args, warnings=False)
-    out = Path(args.out)
+    out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         outdir.check(out, "contact")
@@ -175,7 +197,7 @@ def register(commands) -> None:
         help="a generated folder of the paper's 2-link arm to use "
         "[default: generate the bundled an_hollerbach_2r afresh]",
     )
-    reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")
+    reproduce.add_argument("--out", default="build/paper", help=OUT_HELP + ": the figures and report.md")
     reproduce.set_defaults(run=_paper)
     sweep = commands.add_parser(
         "stability",
@@ -192,7 +214,7 @@ def register(commands) -> None:
     sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
-    sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
+    sweep.add_argument("--out", default=None, help=OUT_HELP + " [default: build/stability/<name>]")
     sweep.set_defaults(run=_stability)
     sf = commands.add_parser(
         "safety",
@@ -200,7 +222,7 @@ def register(commands) -> None:
         "(puma560: wrist, panda: stretched elbow), simulated with the generated library",
     )
     add_arm(sf, "an arm with a scenario: puma560 or panda (bundled names, or their arm files)")
-    sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
+    sf.add_argument("--out", default=None, help=OUT_HELP + " [default: build/safety/<name>]")
     sf.set_defaults(run=_safety)
     mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
     add_arm(mj)
@@ -215,7 +237,11 @@ def register(commands) -> None:
     ct.add_argument(
         "--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on"
     )
-    ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
+    ct.add_argument(
+        "--out",
+        default=None,
+        help=OUT_HELP + ": metrics.json, plots and a rendered frame [default: build/contact/<scenario>]",
+    )
     ct.add_argument(
         "--duration", type=positive, default=None, help="seconds per run [default: the scenario's]"
     )

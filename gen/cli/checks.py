@@ -8,7 +8,7 @@ from pathlib import Path
 from ..base import outdir
 from ..base.resources import bundled_arm, bundled_arms
 from ..kit.build import BuildError
-from .options import arm_path, count
+from .options import OUT_HELP, arm_path, count
 
 
 def _firmware_check(args) -> int:
@@ -108,7 +108,7 @@ def register(commands) -> None:
         "arms", nargs="*", type=arm_path, help="arm files or bundled names [default: every bundled arm]"
     )
     fw.add_argument(
-        "--out", default="build/firmware", help="where the generated folders, report.md and report.json go"
+        "--out", default="build/firmware", help=OUT_HELP + ": generated folders, report.md, report.json"
     )
     fw.set_defaults(run=_firmware_check)
     rb = commands.add_parser(
@@ -122,11 +122,11 @@ def register(commands) -> None:
     rb.add_argument(
         "--fuzz-seconds", type=count, default=10, help="fuzzing time per public function, whole seconds"
     )
-    rb.add_argument("--out", default="build/robustness", help="work folder (fuzz targets, corpora)")
+    rb.add_argument("--out", default="build/robustness", help=OUT_HELP + ": fuzz targets, corpora")
     rb.set_defaults(run=_robustness)
     bn = commands.add_parser(
         "bench",
         help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, " "and its flop floor",
     )
-    bn.add_argument("--out", default="build/bench", help="results go here")
+    bn.add_argument("--out", default="build/bench", help=OUT_HELP)
     bn.set_defaults(run=_bench)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import sys
 
 from ..arm import armfile
-from ..kit.codegen import codegen
-from .options import add_arm_options, arm_help, arm_options, arm_path, warn
+from .options import OUT_HELP, add_arm_options, arm_help, arm_options, arm_path, warn
 
 
 def _codegen(args) -> int:
+    from ..kit.codegen import codegen
+
     out = codegen(args.arm, args.out, args.real, warn=warn, **arm_options(args))
     print(f"hybridgen: wrote {out}/ (C sources, manifest.json, footprint.json, shared library)")
     return 0
@@ -41,7 +42,7 @@ def register(commands) -> None:
     cg.add_argument(
         "--out",
         default=None,
-        help="output folder: new, empty or an earlier codegen output " "[default: generated/<name>]",
+        help=OUT_HELP + " [default: generated/<name>]",
     )
     cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
     add_arm_options(cg, urdf_required=False)

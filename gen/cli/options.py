@@ -8,6 +8,9 @@ from pathlib import Path
 
 from ..base.resources import bundled_arm, bundled_arms
 
+# --out in every command: the folder the output is written to, itself (never OUT/<name>/).
+OUT_HELP = "the output folder itself: new, empty or an earlier output of this command"
+
 
 def whole(minimum: int):
     """argparse type: a whole number >= ``minimum``."""
@@ -82,14 +85,26 @@ def warn(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+def task_rows(text: str) -> tuple[str, ...]:
+    """argparse type of --task: comma-separated rows of x,y,z,rx,ry,rz, at least one."""
+    from ..arm.armfile import TASK_ROWS
+
+    rows = tuple(row.strip() for row in text.split(","))
+    if not all(rows) or not set(rows) <= set(TASK_ROWS):
+        raise argparse.ArgumentTypeError(
+            f"expected task rows from {','.join(TASK_ROWS)}, comma-separated, got {text!r}"
+            + (" (leave --task out for all six)" if not text.strip() else "")
+        )
+    return rows
+
+
 def arm_options(args) -> dict:
     """--strict-inertia, and for a URDF --base/--tip/--task/--name (see hybridgen.arm.urdf)."""
-    task = tuple(row.strip() for row in args.task.split(",")) if args.task else None
     return {
         "strict_inertia": args.strict_inertia,
         "base": args.base,
         "tip": args.tip,
-        "task": task,
+        "task": args.task,
         "name": args.name,
     }
 
@@ -105,9 +120,14 @@ def add_arm_options(parser, urdf_required: bool) -> None:
         "--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)"
     )
     parser.add_argument(
-        "--task", default=None, help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]"
+        "--task",
+        type=task_rows,
+        default=None,
+        help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]",
     )
-    parser.add_argument("--name", default=None, help="URDF: the C prefix [default: the robot's name]")
+    parser.add_argument(
+        "--name", default=None, help="URDF: the C prefix [default: the robot's and the tip's names]"
+    )
 
 
 def arm_help() -> str:
