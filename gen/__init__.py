@@ -13,6 +13,15 @@ The package's layers, each a sub-package, import only the layers below them (tes
 """
 
 from .base.version import __version__
-from .library.loader import HybridgenError, Library, NotAKitError, load
 
 __all__ = ["HybridgenError", "Library", "NotAKitError", "load", "__version__"]
+
+
+def __getattr__(name: str):
+    """``load``, ``Library`` and the errors, imported on first use (numpy with them), so that the
+    `hybridgen` command's Ctrl-C guard (hybridgen.cli.entry) is in place before any import."""
+    if name in __all__:
+        from .library import loader
+
+        return getattr(loader, name)
+    raise AttributeError(f"module 'hybridgen' has no attribute {name!r}")

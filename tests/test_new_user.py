@@ -2,7 +2,10 @@
 `elsewhere` fixtures of conftest.py): how an arm is named on the command line, URDFs in every
 command, refusals that say what to do, Ctrl-C, and outputs that are never lost."""
 
+import os
+import signal
 import subprocess
+import time
 
 import pytest
 
@@ -211,3 +214,79 @@ def test_make_targets_name_each_output_folder():
     assert len(lines) == 2 and all(
         line.split()[2] == line.split()[-1].rsplit("/", 1)[1] for line in lines
     ), lines
+
+
+# --- item 3: optional dependencies, Ctrl-C --------------------------------------------------
+
+
+def test_contact_without_mujoco_says_how_to_install_it(installed, elsewhere, tmp_path):
+    """MuJoCo made unimportable (a module of that name that raises ImportError, first on the path):
+    refused at once, with the extra's install command and the rendering's Debian package."""
+    shadow = tmp_path / "no_mujoco"
+    shadow.mkdir()
+    (shadow / "mujoco.py").write_text("raise ImportError('simulated: mujoco is not installed')\n")
+    result = subprocess.run(
+        [str(installed / "hybridgen"), "contact", "panda", "--scenario", "table"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env={**os.environ, "PYTHONPATH": str(shadow)},
+    )
+    one_line_refusal(
+        result,
+        "contact needs MuJoCo: pip install 'hybridgen[sim]' (or pip install 'mujoco<5,>=3.3')",
+        "apt-get install libosmesa6",
+    )
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
+
+
+@pytest.mark.parametrize("delay", [0.3, 4.0])
+def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installed, elsewhere, delay):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C (the compiler gets it too), during
+    start-up (0.3 s) and during the work (codegen of the Panda takes far longer than 4 s), over
+    an earlier output: exit 130, one line, the earlier output byte for byte, no staging left."""
+    kit = elsewhere / "kit"
+    kit.mkdir()
+    for f in (ROOT / "generated" / "panda").iterdir():
+        if f.suffix in (".c", ".h", ".json", ".mk", ".txt"):
+            (kit / f.name).write_bytes(f.read_bytes())
+    before = {f.name: f.read_bytes() for f in kit.iterdir()}
+    process = subprocess.Popen(
+        [str(installed / "hybridgen"), "codegen", "panda", "--out", "kit"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=elsewhere,
+        start_new_session=True,
+    )
+    time.sleep(delay)
+    os.killpg(process.pid, signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130, (process.returncode, err)
+    assert err.strip().splitlines()[-1].startswith("hybridgen: interrupted") and "Traceback" not in err, err
+    assert len([line for line in err.splitlines() if "warning" not in line]) == 1, err
+    assert {f.name: f.read_bytes() for f in kit.iterdir()} == before
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py", "kit"]  # no .kit.*.tmp staging
+
+
+def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
+    """In-process: SIGINT arriving while outdir carries files over and swaps is raised after the
+    swap, so OUT is the whole new output (never half of each), and no staging folder is left."""
+    from hybridgen.base import outdir
+
+    out = tmp_path / "out"
+    with outdir.replacing(out, "probe") as staging:
+        (staging / "a.txt").write_text("old")
+    (out / "notes.txt").write_text("mine")  # carried over by _carry_over, where SIGINT arrives
+    carry = outdir._carry_over
+
+    def interrupted_carry(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        carry(*args)
+
+    monkeypatch.setattr(outdir, "_carry_over", interrupted_carry)
+    with pytest.raises(KeyboardInterrupt):
+        with outdir.replacing(out, "probe") as staging:
+            (staging / "a.txt").write_text("new")
+    assert (out / "a.txt").read_text() == "new" and (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

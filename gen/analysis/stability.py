@@ -81,18 +81,22 @@ def run(
             pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
             for name, S, formulation in tasks
         }
-        for done, future in enumerate(as_completed(futures), 1):
-            verdicts[futures[future]] = future.result()
-            if progress is not None:
-                bar = "#" * (30 * done // len(tasks))
-                print(
-                    f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} "
-                    "configurations, "
-                    f"{time.perf_counter() - start:.1f} s",
-                    end="",
-                    file=progress,
-                    flush=True,
-                )
+        try:
+            for done, future in enumerate(as_completed(futures), 1):
+                verdicts[futures[future]] = future.result()
+                if progress is not None:
+                    bar = "#" * (30 * done // len(tasks))
+                    print(
+                        f"\r[{bar:<30}] {done}/{len(tasks)} (S, formulation) pairs x {per_selection} "
+                        "configurations, "
+                        f"{time.perf_counter() - start:.1f} s",
+                        end="",
+                        file=progress,
+                        flush=True,
+                    )
+        except BaseException:  # Ctrl-C: drop the queued tasks instead of finishing the sweep
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
     if progress is not None:
         print(file=progress)
     rows = []

@@ -18,6 +18,8 @@ import json
 import os
 import secrets
 import shutil
+import signal
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -111,12 +113,31 @@ def replacing(out: str | Path, kind: str) -> Iterator[Path]:
             files = sorted(p.name for p in staging.iterdir())
             spec = {"generator": f"hybridgen {__version__}", "kind": kind, "files": files}
             (staging / MANIFEST).write_text(json.dumps(spec, indent=2) + "\n")
-        previous = check(out, kind)  # again: OUT may have changed while we worked
-        if previous is not None:
-            _carry_over(out, staging, owned_files(previous))
-        _swap(staging, out)
+        with _uninterrupted():  # carried over and swapped whole, or not at all
+            previous = check(out, kind)  # again: OUT may have changed while we worked
+            if previous is not None:
+                _carry_over(out, staging, owned_files(previous))
+            _swap(staging, out)
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        with _uninterrupted():
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) until the block is done, then raise it: a swap is never left halfway
+    and a staging folder is always removed. Outside the main thread, signals are not ours."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda number, frame: held.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
 
 
 def _new_folder(parent: Path, prefix: str) -> Path:
@@ -199,5 +220,6 @@ def write_file(out: Path, text: str) -> None:
             f.write(text)
         os.replace(staging, out)
     finally:
-        if staging.exists():
-            staging.unlink()
+        with _uninterrupted():
+            if staging.exists():
+                staging.unlink()

@@ -1,1 +1,2 @@
-"""The command line: `app` parses and dispatches; one module per command family."""
+"""The command line: `app` parses and dispatches; one module per command family; `entry` is
+the `hybridgen` entry point."""

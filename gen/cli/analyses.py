@@ -15,7 +15,9 @@ from .options import (
     count,
     load_arm,
     nonnegative,
+    offscreen_rendering_missing,
     positive,
+    require,
     seed,
     warn,
     warn_arm,
@@ -132,21 +134,25 @@ def _mjcf(args) -> int:
     return 0
 
 
+RENDERING = "; its frame.png also needs OpenGL offscreen (Debian: apt-get install libosmesa6)"
+
+
 def _contact(args) -> int:
     from ..kit.codegen import codegen
     from ..library.loader import load, read_manifest
 
-    try:
-        from ..analysis import contact
-    except ImportError as exc:
-        print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
-        return 2
+    require("sim", "mujoco", "contact", "MuJoCo", RENDERING)
+    from ..analysis import contact
+
     arm = load_arm(args, warnings=False)
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         outdir.check(out, "contact")
         warn_arm(arm)
+        why = offscreen_rendering_missing()
+        if why:
+            warn(f"hybridgen: note: frame.png will not be rendered: {why}")
         with outdir.replacing(out, "contact") as staging:
             if args.library:
                 try:

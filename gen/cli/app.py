@@ -12,6 +12,7 @@ from ..base.version import __version__
 from ..kit.build import BuildError
 from . import analyses, checks, kit
 from .analyses import SafetyError
+from .options import MissingDependency
 
 
 class _Help(argparse.HelpFormatter):
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (ArmFileError, GainError, OutputError, SafetyError) as exc:
+    except (ArmFileError, GainError, MissingDependency, OutputError, SafetyError) as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     except BuildError as exc:

@@ -12,6 +12,50 @@ from ..base.resources import bundled_arm, bundled_arms
 OUT_HELP = "the output folder itself: new, empty or an earlier output of this command"
 
 
+class MissingDependency(RuntimeError):
+    """An optional dependency a command needs is not installed (one line: how to install it)."""
+
+
+def extra_requirement(extra: str, module: str) -> str:
+    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``),
+    so the install command said is the one pyproject.toml declares."""
+    from importlib import metadata
+
+    try:
+        for line in metadata.requires("hybridgen") or ():
+            requirement, _, marker = line.partition(";")
+            if f'extra == "{extra}"' in marker and requirement.strip().lower().startswith(module):
+                name, _, spec = requirement.strip().partition(" ")
+                return name + spec.strip("() ").replace(" ", "")
+    except metadata.PackageNotFoundError:
+        pass
+    return module
+
+
+def require(extra: str, module: str, command: str, purpose: str, system: str = "") -> None:
+    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        raise MissingDependency(
+            f"{command} needs {purpose}: pip install 'hybridgen[{extra}]' "
+            f"(or pip install '{extra_requirement(extra, module)}'){system}"
+        ) from None
+
+
+def offscreen_rendering_missing() -> str | None:
+    """Why MuJoCo cannot render offscreen here (contact's frame.png), or None. MUJOCO_GL=osmesa
+    (the default hybridgen sets) needs the OSMesa library; egl and glfw are left to MuJoCo."""
+    import ctypes.util
+    import os
+
+    if os.environ.get("MUJOCO_GL", "osmesa") != "osmesa" or ctypes.util.find_library("OSMesa"):
+        return None
+    return "OSMesa is not installed (Debian: apt-get install libosmesa6; or set MUJOCO_GL=egl)"
+
+
 def whole(minimum: int):
     """argparse type: a whole number >= ``minimum``."""
 

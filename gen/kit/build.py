@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -60,6 +61,8 @@ def compile_library(folder: Path, name: str) -> Path:
         "-lm",
     ]
     result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode == -signal.SIGINT:  # Ctrl-C reached the compiler too: not a build failure
+        raise KeyboardInterrupt
     if result.returncode != 0:
         raise BuildError(f"{' '.join(command)}\n{result.stderr}")
     return target
