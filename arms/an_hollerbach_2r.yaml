@@ -3,9 +3,10 @@
 # mid-link, I1 = 8.095 and I2 = 0.253 kg m^2 about the centres of mass (z axis).
 # In standard DH link frame i sits at the far end of link i with x along the link, so
 # mid-link is com = [-l/2, 0, 0]. The paper gives only Izz, the one moment planar motion
-# needs, and it is written as given: the loader warns that [0, 0, Izz] is no rigid body's
-# tensor (the triangle inequality), which does not matter for motion about z alone.
+# needs, and it is written as given: inertia_data: planar says so (the loader notes it in one
+# line; [0, 0, Izz] is no rigid body's tensor, which does not matter for motion about z alone).
 name: an_hollerbach_2r
+inertia_data: planar
 convention: standard
 gravity: [0, 0, 0]
 task: [x, y]

@@ -290,3 +290,30 @@ def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
             (staging / "a.txt").write_text("new")
     assert (out / "a.txt").read_text() == "new" and (out / "notes.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+# --- item 10: packaging that keeps building; the paper's arm says what its data is -----------
+
+
+def test_the_wheel_declares_an_spdx_licence_and_the_extras(installed):
+    script = (
+        "from importlib import metadata; m = metadata.metadata('hybridgen'); "
+        "print(m['License-Expression']); print(sorted(m.get_all('Provides-Extra')))"
+    )
+    lines = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert lines == ["Apache-2.0", str(["bench", "sim", "test"])]
+
+
+def test_the_paper_arm_says_its_inertias_are_planar():
+    from hybridgen.arm import armfile
+
+    path = ROOT / "arms" / "an_hollerbach_2r.yaml"
+    arm = armfile.load(path)
+    assert len(arm.warnings) == 1 and "inertia_data: note: planar data" in arm.warnings[0], arm.warnings
+    with pytest.raises(armfile.ArmFileError, match=r"planar data \(Izz only\) is no rigid body's tensor"):
+        armfile.load(path, strict_inertia=True)
+    text = path.read_text().replace("inertia: [0, 0, 8.095, 0, 0, 0]", "inertia: [1, 0, 8.095, 0, 0, 0]")
+    with pytest.raises(armfile.ArmFileError, match=r"planar gives only Izz"):
+        armfile.parse(text.encode(), "paper.yaml")

@@ -40,7 +40,21 @@ C_KEYWORDS = frozenset(
 )
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 CONVENTIONS = ("standard", "modified", "urdf")
-_TOP_FIELDS = {"name", "convention", "gravity", "task", "base", "tool", "joints", "strict_inertia", "damping"}
+_TOP_FIELDS = {
+    "name",
+    "convention",
+    "gravity",
+    "task",
+    "base",
+    "tool",
+    "joints",
+    "strict_inertia",
+    "damping",
+    "inertia_data",
+}
+# inertia_data: "rigid" (the default: full tensors of rigid bodies) or "planar" (only Izz of
+# each link, as a planar arm's published data gives it: exact for motion about z alone).
+INERTIA_DATA = ("rigid", "planar")
 _TOP_REQUIRED = {"name", "convention", "gravity", "task", "joints"}
 _COMMON_JOINT_FIELDS = {
     "type",
@@ -266,6 +280,7 @@ class _Reader:
         self.seen: set[int] = set()
         self.strict_inertia = strict_inertia
         self.warnings: list[str] = []
+        self.planar = False
 
     def doubt(self, field: str, message: str, node: yaml.Node | None = None):
         """A defect that real, published data has: an error only with strict_inertia."""
@@ -381,6 +396,9 @@ class _Reader:
             self.fail("name", f"{name!r} is not a valid C identifier (or is a keyword)", top["name"])
         if "strict_inertia" in top:
             self.strict_inertia |= self.boolean(top["strict_inertia"], "strict_inertia")
+        self.planar = "inertia_data" in top and (
+            self.string(top["inertia_data"], "inertia_data", INERTIA_DATA) == "planar"
+        )
         convention = self.string(top["convention"], "convention", CONVENTIONS)
         gravity = self.vector(top["gravity"], "gravity", 3)
         task = self.task(top["task"])
@@ -391,6 +409,12 @@ class _Reader:
         base = self.frame(top["base"], "base") if "base" in top else Frame()
         tool = self.frame(top["tool"], "tool") if "tool" in top else Frame()
         damping = self.damping(top["damping"]) if "damping" in top else Damping()
+        if self.planar:
+            self.warnings.append(
+                f"{self.file}:{top['inertia_data'].start_mark.line + 1}: inertia_data: note: planar data as "
+                "the file says (only each link's Izz): exact for motion about z, not a rigid body's tensor "
+                "in 3D"
+            )
         if len(task) > len(joints):
             self.warnings.append(
                 f"{self.file}:{top['task'].start_mark.line + 1}: task: note: {len(task)} task rows for "
@@ -490,7 +514,15 @@ class _Reader:
         where = f"{field}.inertia"
         if moments[0] < -slack:
             self.fail(where, f"not positive semidefinite (principal moments {moments.tolist()})", node)
-        if moments[2] > moments[0] + moments[1] + slack:
+        if self.planar:
+            xx, yy, _, xy, yz, xz = joint.inertia
+            if any((xx, yy, xy, yz, xz)):
+                self.fail(where, "inertia_data: planar gives only Izz: [0, 0, Izz, 0, 0, 0]", node)
+            if self.strict_inertia:
+                self.fail(
+                    where, "planar data (Izz only) is no rigid body's tensor (an error with strict_inertia)"
+                )
+        elif moments[2] > moments[0] + moments[1] + slack:
             self.doubt(
                 where,
                 f"principal moments {moments.tolist()} violate the triangle inequality "
