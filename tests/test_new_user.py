@@ -317,3 +317,103 @@ def test_the_paper_arm_says_its_inertias_are_planar():
     text = path.read_text().replace("inertia: [0, 0, 8.095, 0, 0, 0]", "inertia: [1, 0, 8.095, 0, 0, 0]")
     with pytest.raises(armfile.ArmFileError, match=r"planar gives only Izz"):
         armfile.parse(text.encode(), "paper.yaml")
+
+
+# --- item 8: nothing a user reviewed is lost ----------------------------------------------------
+
+
+def test_import_out_writes_whole_and_never_replaces_a_reviewed_file(installed, two_link):
+    args = ("import", "two_link.urdf", *CHAIN, "--name", "arm2", "--out", "arms/arm2.yaml")
+    first = hybridgen(installed, *args, cwd=two_link)
+    assert first.returncode == 0, first.stderr
+    written = (two_link / "arms" / "arm2.yaml").read_text()
+    assert "\nname: arm2\n" in written
+    again = hybridgen(installed, *args, cwd=two_link)  # its own, unedited output: replaced
+    assert again.returncode == 0 and (two_link / "arms" / "arm2.yaml").read_text() == written
+    reviewed = written.replace("mass: 2", "mass: 2.5")
+    (two_link / "arms" / "arm2.yaml").write_text(reviewed)
+    one_line_refusal(hybridgen(installed, *args, cwd=two_link), "arms/arm2.yaml: was edited since", "--force")
+    typo = hybridgen(
+        installed,
+        "import",
+        "two_link.urdf",
+        "--base",
+        "base",
+        "--tip",
+        "tpi",
+        "--out",
+        "arms/arm2.yaml",
+        "--force",
+        cwd=two_link,
+    )
+    assert typo.returncode == 2 and (two_link / "arms" / "arm2.yaml").read_text() == reviewed  # not emptied
+    (two_link / "mine.yaml").write_text("name: mine\n")
+    one_line_refusal(
+        hybridgen(installed, *args[:-1], "mine.yaml", "--force", cwd=two_link),
+        "was not written by hybridgen import",
+    )
+    assert (two_link / "mine.yaml").read_text() == "name: mine\n"
+    forced = hybridgen(installed, *args, "--force", cwd=two_link)
+    assert forced.returncode == 0 and (two_link / "arms" / "arm2.yaml").read_text() == written
+    assert sorted(p.name for p in (two_link / "arms").iterdir()) == ["arm2.yaml"]  # no staging left
+
+
+def test_codegen_refuses_to_discard_a_hand_edited_source(installed, elsewhere):
+    """The committed kit as an earlier output: its manifest records each source's sha256."""
+    kit = elsewhere / "kit"
+    kit.mkdir()
+    for f in (ROOT / "generated" / "an_hollerbach_2r").iterdir():
+        if f.suffix in (".c", ".h", ".json", ".mk", ".txt"):
+            (kit / f.name).write_bytes(f.read_bytes())
+    header = kit / "an_hollerbach_2r.h"
+    header.write_text(header.read_text() + "/* my fix */\n")
+    one_line_refusal(
+        hybridgen(installed, "codegen", "an_hollerbach_2r", "--out", "kit", cwd=elsewhere),
+        "kit/an_hollerbach_2r.h: was edited since hybridgen wrote it",
+        "pass --force to discard the edit",
+    )
+    assert header.read_text().endswith("/* my fix */\n")
+
+
+def test_every_output_records_its_files_and_force_discards_an_edit(tmp_path):
+    """In-process, any kind of output: the manifest's sha256 of each file (hashlib of the bytes
+    written, the reference), an edit refused, --force replacing it, a removed file not an edit."""
+    import hashlib
+    import json
+
+    from hybridgen.base import outdir
+
+    out = tmp_path / "out"
+    with outdir.replacing(out, "probe") as staging:
+        (staging / "report.md").write_text("result\n")
+        (staging / "data.json").write_text("{}\n")
+    spec = json.loads((out / "manifest.json").read_text())
+    assert spec["sha256"] == {
+        "report.md": hashlib.sha256(b"result\n").hexdigest(),
+        "data.json": hashlib.sha256(b"{}\n").hexdigest(),
+    }
+    (out / "report.md").write_text("result, annotated\n")
+    with pytest.raises(outdir.OutputError, match="report.md: was edited since hybridgen wrote it"):
+        outdir.check(out, "probe")
+    with outdir.replacing(out, "probe", force=True) as staging:
+        (staging / "report.md").write_text("new\n")
+    assert (out / "report.md").read_text() == "new\n"
+    (out / "report.md").unlink()
+    assert outdir.check(out, "probe") is not None  # removed, not edited: replaceable
+
+
+def test_committed_kits_record_the_sha256_of_their_sources():
+    """Every committed kit's manifest holds the sha256 of each source as committed (coreutils'
+    sha256sum the reference), machine-independent files only: not footprint.json nor the .so."""
+    import json
+    import shutil
+
+    if shutil.which("sha256sum") is None:
+        pytest.skip("sha256sum (coreutils) not found")
+    for kit in sorted(p for p in (ROOT / "generated").iterdir() if (p / "manifest.json").is_file()):
+        recorded = json.loads((kit / "manifest.json").read_text())["sha256"]
+        assert "footprint.json" not in recorded and not any(name.endswith(".so") for name in recorded)
+        listing = subprocess.run(
+            ["sha256sum", *sorted(recorded)], cwd=kit, capture_output=True, text=True, check=True
+        ).stdout
+        assert dict(reversed(line.split()) for line in listing.splitlines()) == recorded, kit.name

@@ -122,8 +122,11 @@ def test_regenerating_replaces_only_what_hybridgen_wrote(tmp_path, capsys):
     (out / "notes.txt").write_text("tuned kp on the real arm\n")
     (out / "build").mkdir()
     (out / "build" / "main.o").write_bytes(b"\x7fELF")
-    (out / "an_hollerbach_2r.c").write_text("stale\n")  # ours: replaced
-    assert run(capsys, "--out", str(out))[0] == 0
+    (out / "an_hollerbach_2r.c").write_text("stale\n")  # ours, edited by hand: refused, then --force
+    status, err = run(capsys, "--out", str(out))
+    assert status == 2 and "an_hollerbach_2r.c: was edited since hybridgen wrote it" in err, err
+    assert (out / "an_hollerbach_2r.c").read_text() == "stale\n"
+    assert run(capsys, "--out", str(out), "--force")[0] == 0
     assert (out / "notes.txt").read_text() == "tuned kp on the real arm\n"
     assert (out / "build" / "main.o").read_bytes() == b"\x7fELF"
     assert (out / "an_hollerbach_2r.c").read_text().startswith("/*")

@@ -14,6 +14,7 @@ links before the swap, so they survive it. Folders and files get the user's umas
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import secrets
@@ -59,9 +60,25 @@ def owned_files(spec: dict) -> set[str]:
     return {MANIFEST, *spec.get("files", ())}
 
 
-def check(out: Path, kind: str) -> dict | None:
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def edited(out: Path, spec: dict) -> list[str]:
+    """The files of a previous output whose content is no longer what its manifest's
+    ``sha256`` recorded (a file since removed is not an edit)."""
+    recorded = spec.get("sha256", {})
+    return [
+        name
+        for name, digest in sorted(recorded.items())
+        if (out / name).is_file() and not (out / name).is_symlink() and sha256(out / name) != digest
+    ]
+
+
+def check(out: Path, kind: str, force: bool = False) -> dict | None:
     """Raise :class:`OutputError` unless ``kind`` output may be written to ``out``; return the
-    previous output's manifest (None if OUT does not exist or is empty)."""
+    previous output's manifest (None if OUT does not exist or is empty). A previous output with
+    a hand-edited file is refused, unless ``force`` (the edit is then discarded)."""
     here = Path.cwd().resolve()
     if out.is_symlink():
         raise OutputError(out, "is a symbolic link; name the folder itself")
@@ -93,28 +110,38 @@ def check(out: Path, kind: str) -> dict | None:
         raise OutputError(
             out, f"holds a hybridgen {_kind(spec)} output, not a {kind} output; name another folder"
         )
+    changed = [] if force else edited(out, spec)
+    if changed:
+        raise OutputError(
+            out / changed[0],
+            "was edited since hybridgen wrote it (not the sha256 in manifest.json)"
+            + (f", and {len(changed) - 1} more" if len(changed) > 1 else "")
+            + "; move your version away, or pass --force to discard the edit",
+        )
     return spec
 
 
 @contextmanager
-def replacing(out: str | Path, kind: str) -> Iterator[Path]:
+def replacing(out: str | Path, kind: str, force: bool = False) -> Iterator[Path]:
     """Yield a staging folder to write ``kind`` output into; on success it replaces ``out``.
 
-    For ``library`` output the caller writes the manifest (with its ``files``); for any other
-    kind the manifest is written here, listing what the caller wrote.
+    For ``library`` output the caller writes the manifest (with its ``files`` and the ``sha256``
+    of those that must stay as written); for any other kind the manifest is written here,
+    listing what the caller wrote and the sha256 of each file. ``force``: see :func:`check`.
     """
     out = Path(out)
-    check(out, kind)
+    check(out, kind, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = _new_folder(out.parent, f".{out.name}.")
     try:
         yield staging
         if kind != "library":
             files = sorted(p.name for p in staging.iterdir())
-            spec = {"generator": f"hybridgen {__version__}", "kind": kind, "files": files}
+            digests = {name: sha256(staging / name) for name in files if (staging / name).is_file()}
+            spec = {"generator": f"hybridgen {__version__}", "kind": kind, "files": files, "sha256": digests}
             (staging / MANIFEST).write_text(json.dumps(spec, indent=2) + "\n")
         with _uninterrupted():  # carried over and swapped whole, or not at all
-            previous = check(out, kind)  # again: OUT may have changed while we worked
+            previous = check(out, kind, force)  # again: OUT may have changed while we worked
             if previous is not None:
                 _carry_over(out, staging, owned_files(previous))
             _swap(staging, out)
@@ -223,3 +250,32 @@ def write_file(out: Path, text: str) -> None:
         with _uninterrupted():
             if staging.exists():
                 staging.unlink()
+
+
+STAMP = "# hybridgen import output, content sha256 "  # then the digest of every line after the first
+
+
+def stamped(text: str) -> str:
+    """``text`` with a first line recording its sha256, so a later write can tell an edit."""
+    return f"{STAMP}{hashlib.sha256(text.encode()).hexdigest()}\n{text}"
+
+
+def check_stamped(out: Path, force: bool = False) -> None:
+    """Raise :class:`OutputError` unless ``out`` is new, or a :func:`stamped` file whose content
+    is still what its stamp records (``force``: also when it was edited since)."""
+    if out.is_symlink():
+        raise OutputError(out, "is a symbolic link; name the file itself")
+    if not out.exists():
+        return
+    if not out.is_file():
+        raise OutputError(out, "is not a file; name a new file for the output")
+    data = out.read_bytes()
+    first, _, rest = data.partition(b"\n")
+    if not first.startswith(STAMP.encode()):
+        raise OutputError(out, "exists and was not written by hybridgen import; name a new file")
+    if not force and first[len(STAMP) :].decode(errors="replace") != hashlib.sha256(rest).hexdigest():
+        raise OutputError(
+            out,
+            "was edited since hybridgen import wrote it (its content is not the sha256 on its first line); "
+            "move your version away, or pass --force to replace it",
+        )

@@ -11,6 +11,7 @@ from ..base.resources import bundled_arm
 from .options import (
     OUT_HELP,
     add_arm,
+    add_force,
     arm_options,
     count,
     load_arm,
@@ -37,7 +38,7 @@ def _paper(args) -> int:
     from ..library.loader import load
 
     out = Path(args.out)
-    outdir.check(out, "paper")
+    outdir.check(out, "paper", args.force)
     with tempfile.TemporaryDirectory() as tmp:
         if args.folder is None:  # the bundled arm, generated afresh
             folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
@@ -47,7 +48,7 @@ def _paper(args) -> int:
         results = paper.reproduce(lib)
         contact = paper.reproduce_contact(lib)  # the same arm against a wall
     text = paper.report(results) + "\n" + paper.contact_report(contact)
-    with outdir.replacing(out, "paper") as staging:
+    with outdir.replacing(out, "paper", args.force) as staging:
         paper.figures(results, staging)
         paper.contact_figure(contact, staging)
         (staging / "report.md").write_text(text)
@@ -67,7 +68,7 @@ def _stability(args) -> int:
     kp, kv = _gains(stability, "--kp", args.kp, arm.nq), _gains(stability, "--kv", args.kv, arm.nq)
     warn_arm(arm)
     out = Path(args.out) if args.out else Path("build/stability") / arm.name
-    with outdir.replacing(out, "stability") as staging:
+    with outdir.replacing(out, "stability", args.force) as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
         text = (
@@ -107,7 +108,7 @@ def _safety(args) -> int:
         )
     warn_arm(arm)
     out = Path(args.out) if args.out else Path("build/safety") / arm.name
-    with outdir.replacing(out, "safety") as staging:
+    with outdir.replacing(out, "safety", args.force) as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = safety.run(arm, lib)
         text = safety.report(result)
@@ -148,12 +149,12 @@ def _contact(args) -> int:
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
-        outdir.check(out, "contact")
+        outdir.check(out, "contact", args.force)
         warn_arm(arm)
         why = offscreen_rendering_missing()
         if why:
             warn(f"hybridgen: note: frame.png will not be rendered: {why}")
-        with outdir.replacing(out, "contact") as staging:
+        with outdir.replacing(out, "contact", args.force) as staging:
             if args.library:
                 try:
                     manifest = read_manifest(args.library)
@@ -204,6 +205,7 @@ def register(commands) -> None:
         "[default: generate the bundled an_hollerbach_2r afresh]",
     )
     reproduce.add_argument("--out", default="build/paper", help=OUT_HELP + ": the figures and report.md")
+    add_force(reproduce)
     reproduce.set_defaults(run=_paper)
     sweep = commands.add_parser(
         "stability",
@@ -221,6 +223,7 @@ def register(commands) -> None:
     sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
     sweep.add_argument("--out", default=None, help=OUT_HELP + " [default: build/stability/<name>]")
+    add_force(sweep)
     sweep.set_defaults(run=_stability)
     sf = commands.add_parser(
         "safety",
@@ -229,6 +232,7 @@ def register(commands) -> None:
     )
     add_arm(sf, "an arm with a scenario: puma560 or panda (bundled names, or their arm files)")
     sf.add_argument("--out", default=None, help=OUT_HELP + " [default: build/safety/<name>]")
+    add_force(sf)
     sf.set_defaults(run=_safety)
     mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
     add_arm(mj)
@@ -275,4 +279,5 @@ def register(commands) -> None:
         help="departure from the paper: time constant (s) of "
         "a first-order filter of the measured force (0: off)",
     )
+    add_force(ct)
     ct.set_defaults(run=_contact)

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..arm import armfile
-from .options import OUT_HELP, add_arm_options, arm_help, arm_options, arm_path, warn
+from ..base import outdir
+from .options import OUT_HELP, add_arm_options, add_force, arm_help, arm_options, arm_path, warn
 
 
 def _codegen(args) -> int:
     from ..kit.codegen import codegen
 
-    out = codegen(args.arm, args.out, args.real, warn=warn, **arm_options(args))
+    out = codegen(args.arm, args.out, args.real, warn=warn, force=args.force, **arm_options(args))
     print(f"hybridgen: wrote {out}/ (C sources, manifest.json, footprint.json, shared library)")
     return 0
 
@@ -26,12 +28,22 @@ def _import(args) -> int:
     text, warnings = urdf.to_arm_file(
         args.urdf, options["base"], options["tip"], options["task"], options["name"]
     )
+    if args.out is not None:
+        outdir.check_stamped(Path(args.out), args.force)  # before any work or warning
     arm = armfile.parse(
         text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"]
     )  # refuse before writing
     for line in (*warnings, *arm.warnings):
         warn(line)
-    sys.stdout.write(text)
+    text = outdir.stamped(text)
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.out)
+    outdir.check_stamped(out, args.force)  # again: it may have changed while we worked
+    out.parent.mkdir(parents=True, exist_ok=True)
+    outdir.write_file(out, text)
+    print(f"hybridgen: wrote {out} (the arm file of {arm.name}; review it, then codegen it)")
     return 0
 
 
@@ -46,8 +58,16 @@ def register(commands) -> None:
     )
     cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
     add_arm_options(cg, urdf_required=False)
+    add_force(cg)
     cg.set_defaults(run=_codegen)
-    imp = commands.add_parser("import", help="URDF -> the equivalent arm file, on standard output")
+    imp = commands.add_parser("import", help="URDF -> the equivalent arm file (--out FILE, or stdout)")
     imp.add_argument("urdf", help="the URDF file")
+    imp.add_argument(
+        "--out",
+        default=None,
+        help="the arm file to write, whole or not at all; an existing one only if import wrote it and "
+        "it was not edited since [default: standard output]",
+    )
+    add_force(imp)
     add_arm_options(imp, urdf_required=True)
     imp.set_defaults(run=_import)

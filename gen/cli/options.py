@@ -56,6 +56,14 @@ def offscreen_rendering_missing() -> str | None:
     return "OSMesa is not installed (Debian: apt-get install libosmesa6; or set MUJOCO_GL=egl)"
 
 
+def add_force(parser) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier output even where a file of it was edited by hand (the edit is lost)",
+    )
+
+
 def whole(minimum: int):
     """argparse type: a whole number >= ``minimum``."""
 

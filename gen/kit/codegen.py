@@ -55,7 +55,12 @@ def load_arm(
 
 
 def codegen(
-    arm_path: str | Path, out: str | Path | None = None, real: str = "double", warn=None, **options
+    arm_path: str | Path,
+    out: str | Path | None = None,
+    real: str = "double",
+    warn=None,
+    force: bool = False,
+    **options,
 ) -> Path:
     """Generate and compile into ``out`` (default ``generated/<name>``).
 
@@ -63,16 +68,17 @@ def codegen(
     ``name`` for a URDF); ``warn`` receives each warning line (default: none printed).
     ``out`` must be new, empty or an earlier codegen output (:mod:`hybridgen.base.outdir`): it is
     checked before the work starts, and the new folder replaces it only once the library
-    compiled, so a refused, failed or interrupted run leaves it as it was.
+    compiled, so a refused, failed or interrupted run leaves it as it was. A source of an
+    earlier output edited by hand is refused (its sha256 is in the manifest) unless ``force``.
     """
     arm = load_arm(arm_path, **options)
     out = Path(out) if out is not None else Path("generated") / arm.name
-    outdir.check(out, "library")  # a refused OUT is the one line said, before any warning
+    outdir.check(out, "library", force)  # a refused OUT is the one line said, before any warning
     for line in arm.warnings if warn else ():
         warn(line)
     files = generate(arm, real)
-    with outdir.replacing(out, "library") as staging:
+    with outdir.replacing(out, "library", force) as staging:
         for name, text in files.items():
-            (staging / name).write_text(text)
+            (staging / name).write_bytes(text.encode())  # the bytes the manifest's sha256 are of
         build.compile_library(staging, arm.name)
     return out

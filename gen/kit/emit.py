@@ -7,6 +7,7 @@ the only other input of the templates).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from pathlib import Path
@@ -420,6 +421,12 @@ def render(spec: dict, kernels: list[Kernel], reports: tuple[str, ...] = ()) -> 
         f"{name}.mk": env.get_template("library.mk.jinja").render(context),
         "hybridgen_arm.h": env.get_template("arm_alias.h.jinja").render(context),
     }
-    # "files": what codegen writes into OUT, so that a later run replaces only these.
-    owned = {**spec, "kind": "library", "files": sorted([*sources, library_file(name), *reports])}
+    # "files": what codegen writes into OUT, so that a later run replaces only these; "sha256": the
+    # sources as written, so that a later run refuses to discard a hand edit (base.outdir.check).
+    owned = {
+        **spec,
+        "kind": "library",
+        "files": sorted([*sources, library_file(name), *reports]),
+        "sha256": {file: hashlib.sha256(text.encode()).hexdigest() for file, text in sorted(sources.items())},
+    }
     return {**sources, "manifest.json": json.dumps(owned, indent=2, sort_keys=True) + "\n"}
