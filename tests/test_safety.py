@@ -165,7 +165,7 @@ def test_safety_command(tmp_path):
         text=True,
     )
     assert result.returncode == 0, result.stderr
-    folder = out / "puma560"
+    folder = out  # --out is the output folder itself
     summary = json.loads((folder / "safety.json").read_text())
     assert set(summary["summary"]) == {"min_norm", "damped"}
     assert (folder / "safety.png").stat().st_size > 0 and "| min_norm |" in (folder / "report.md").read_text()

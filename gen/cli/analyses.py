@@ -150,10 +150,6 @@ def _contact(args) -> int:
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         outdir.check(out, "contact", args.force)
-        warn_arm(arm)
-        why = offscreen_rendering_missing()
-        if why:
-            warn(f"hybridgen: note: frame.png will not be rendered: {why}")
         with outdir.replacing(out, "contact", args.force) as staging:
             if args.library:
                 try:
@@ -170,6 +166,10 @@ def _contact(args) -> int:
                     raise contact.ScenarioError(f"{args.library}: {exc}") from None
             else:
                 lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
+            warn_arm(arm)  # once the arm and its library are accepted
+            why = offscreen_rendering_missing()
+            if why:
+                warn(f"hybridgen: note: frame.png will not be rendered: {why}")
             remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
             results = contact.run(
                 arm, lib, args.scenario, staging, args.duration, contact.progress_bar, remedies
