@@ -13,7 +13,20 @@ The package's layers, each a sub-package, import only the layers below them (tes
 """
 
 from .base.version import __version__
-from .library.controller import Controller
-from .library.loader import HybridgenError, Library, load
 
-__all__ = ["Controller", "HybridgenError", "Library", "load", "__version__"]
+__all__ = ["Controller", "HybridgenError", "Library", "NotAKitError", "load", "__version__"]
+
+
+def __getattr__(name: str):
+    """``load``, ``Library``, ``Controller`` and the errors, imported on first use (numpy with
+    them), so that the `hybridgen` command's Ctrl-C guard (hybridgen.cli.entry) is in place
+    before any import."""
+    if name == "Controller":
+        from .library import controller
+
+        return controller.Controller
+    if name in __all__:
+        from .library import loader
+
+        return getattr(loader, name)
+    raise AttributeError(f"module 'hybridgen' has no attribute {name!r}")

@@ -345,7 +345,7 @@ def test_skewed_axes_match_pinocchio(tmp_path):
     path = tmp_path / "skewed.urdf"
     path.write_text(SKEWED)
     arm = urdf.load(path, "base", "flange")
-    assert arm.name == "skewed_3_axis"
+    assert arm.name == "skewed_3_axis_flange"  # robot + tip (urdf.default_name)
     lib = load(codegen.codegen(path, tmp_path / "out", base="base", tip="flange"))
     model, data, _ = pinocchio_reduced(path, arm, "base")
     tip = model.getFrameId("flange")
@@ -391,7 +391,8 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
     line naming them; the held joint's link is lumped (its mass counted)."""
     from hybridgen.evidence import robustness
 
-    text = robustness.BASE_URDF.replace(
+    base = (robustness.BAD_INPUTS / "urdf" / "base.urdf").read_text()
+    text = base.replace(
         '<link name="lower"><inertial><mass value="1"/>\n    <inertia ixx="0.01" iyy="0.01" izz="0.005" '
         'ixy="0" '
         'iyz="0" ixz="0"/></inertial></link>',
@@ -400,7 +401,7 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
         '0"/>'
         '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>',
     )
-    assert text != robustness.BASE_URDF
+    assert text != base
     path = tmp_path / "probe.urdf"
     path.write_text(text)
     arm = urdf.load(path, "base", "lower")

@@ -83,14 +83,18 @@ def run(
             pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
             for name, S, formulation in tasks
         }
-        for done, future in enumerate(as_completed(futures), 1):
-            verdicts[futures[future]] = future.result()
-            if show is not None:
-                detail = (
-                    f"{done}/{len(tasks)} (S, formulation) pairs x {per_selection} configurations, "
-                    f"{time.perf_counter() - start:.1f} s"
-                )
-                show("stability sweep", done / len(tasks), detail)
+        try:
+            for done, future in enumerate(as_completed(futures), 1):
+                verdicts[futures[future]] = future.result()
+                if show is not None:
+                    detail = (
+                        f"{done}/{len(tasks)} (S, formulation) pairs x {per_selection} configurations, "
+                        f"{time.perf_counter() - start:.1f} s"
+                    )
+                    show("stability sweep", done / len(tasks), detail)
+        except BaseException:  # Ctrl-C: drop the queued tasks instead of finishing the sweep
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
     rows = []
     for name in dict.fromkeys(name for name, _, _ in tasks):
         row = {"selection": name}

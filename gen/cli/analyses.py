@@ -8,8 +8,21 @@ from pathlib import Path
 
 from ..base import outdir, progress
 from ..base.resources import bundled_arm
-from ..kit.codegen import codegen
-from .options import arm_help, arm_path, count, nonnegative, positive, seed, warn
+from .options import (
+    OUT_HELP,
+    add_arm,
+    add_force,
+    arm_options,
+    count,
+    load_arm,
+    nonnegative,
+    offscreen_rendering_missing,
+    positive,
+    require,
+    seed,
+    warn,
+    warn_arm,
+)
 
 
 class SafetyError(ValueError):
@@ -21,10 +34,11 @@ def _paper(args) -> int:
 
     from ..analysis import paper
     from ..kit import build
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
     out = Path(args.out)
-    outdir.check(out, "paper")
+    outdir.check(out, "paper", args.force)
     with tempfile.TemporaryDirectory() as tmp:
         if args.folder is None:  # the bundled arm, generated afresh
             folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
@@ -34,7 +48,7 @@ def _paper(args) -> int:
         results = paper.reproduce(lib)
         contact = paper.reproduce_contact(lib)  # the same arm against a wall
     text = paper.report(results) + "\n" + paper.contact_report(contact)
-    with outdir.replacing(out, "paper") as staging:
+    with outdir.replacing(out, "paper", args.force) as staging:
         paper.figures(results, staging)
         paper.contact_figure(contact, staging)
         (staging / "report.md").write_text(text)
@@ -47,14 +61,15 @@ def _stability(args) -> int:
     import json
 
     from ..analysis import stability
-    from ..arm import armfile
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
-    arm = armfile.load(args.arm)
-    kp, kv = stability.gains(args.kp, arm.nq), stability.gains(args.kv, arm.nq)
-    out = Path(args.out) / arm.name
-    with outdir.replacing(out, "stability") as staging:
-        lib = load(codegen(args.arm, staging / "library"))
+    arm = load_arm(args, warnings=False)
+    kp, kv = _gains(stability, "--kp", args.kp, arm.nq), _gains(stability, "--kv", args.kv, arm.nq)
+    warn_arm(arm)
+    out = Path(args.out) if args.out else Path("build/stability") / arm.name
+    with outdir.replacing(out, "stability", args.force) as staging:
+        lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
         text = (
             stability.heading(arm, result)
@@ -71,21 +86,30 @@ def _stability(args) -> int:
     return 0
 
 
+def _gains(stability, option: str, text: str, nq: int):
+    try:
+        return stability.gains(text, nq)
+    except stability.GainError as exc:
+        raise stability.GainError(f"{option}: {exc}") from None
+
+
 def _safety(args) -> int:
     import json
 
     from ..analysis import safety
-    from ..arm import armfile
+    from ..kit.codegen import codegen
     from ..library.loader import load
 
-    arm = armfile.load(args.arm)
+    arm = load_arm(args, warnings=False)
     if arm.name not in safety.SCENARIOS:
         raise SafetyError(
-            f"no safety scenario for the arm {arm.name!r}; scenarios: {', '.join(sorted(safety.SCENARIOS))}"
+            f"no safety scenario for the arm {arm.name!r}: the scenarios are written for the bundled arms "
+            f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths)"
         )
-    out = Path(args.out) / arm.name
-    with outdir.replacing(out, "safety") as staging:
-        lib = load(codegen(args.arm, staging / "library"))
+    warn_arm(arm)
+    out = Path(args.out) if args.out else Path("build/safety") / arm.name
+    with outdir.replacing(out, "safety", args.force) as staging:
+        lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
         result = safety.run(arm, lib)
         text = safety.report(result)
         (staging / "report.md").write_text(text)
@@ -99,10 +123,9 @@ def _safety(args) -> int:
 
 def _mjcf(args) -> int:
     from ..analysis import mjcf
-    from ..arm import armfile
 
-    arm = armfile.load(args.arm)
-    for line in (*arm.warnings, *mjcf.adjustments(arm)):
+    arm = load_arm(args)
+    for line in mjcf.adjustments(arm):
         warn(line)
     out = Path(args.out)
     outdir.check_file(out, mjcf.MARK)
@@ -112,21 +135,22 @@ def _mjcf(args) -> int:
     return 0
 
 
+RENDERING = "; its frame.png also needs OpenGL offscreen (Debian: apt-get install libosmesa6)"
+
+
 def _contact(args) -> int:
-    from ..arm import armfile
+    from ..kit.codegen import codegen
     from ..library.loader import load, read_manifest
 
-    try:
-        from ..analysis import contact
-    except ImportError as exc:
-        print(f"hybridgen: error: MuJoCo is needed ({exc}; pip install mujoco)", file=sys.stderr)
-        return 2
-    arm = armfile.load(args.arm)
-    out = Path(args.out)
+    require("sim", "mujoco", "contact", "MuJoCo", RENDERING)
+    from ..analysis import contact
+
+    arm = load_arm(args, warnings=False)
+    out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
-        outdir.check(out, "contact")
-        with outdir.replacing(out, "contact") as staging:
+        outdir.check(out, "contact", args.force)
+        with outdir.replacing(out, "contact", args.force) as staging:
             if args.library:
                 try:
                     manifest = read_manifest(args.library)
@@ -146,7 +170,11 @@ def _contact(args) -> int:
                         "run codegen again"
                     )
             else:
-                lib = load(codegen(args.arm, staging / "library"))
+                lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
+            warn_arm(arm)  # once the arm and its library are accepted
+            why = offscreen_rendering_missing()
+            if why:
+                warn(f"hybridgen: note: frame.png will not be rendered: {why}")
             remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
             results = contact.run(
                 arm,
@@ -192,14 +220,15 @@ def register(commands) -> None:
         help="a generated folder of the paper's 2-link arm to use "
         "[default: generate the bundled an_hollerbach_2r afresh]",
     )
-    reproduce.add_argument("--out", default="build/paper", help="where the figures and report.md go")
+    reproduce.add_argument("--out", default="build/paper", help=OUT_HELP + ": the figures and report.md")
+    add_force(reproduce)
     reproduce.set_defaults(run=_paper)
     sweep = commands.add_parser(
         "stability",
         help="fraction of the joint space where each formulation is "
         "locally unstable or violates eq. 13, for every 0/1 diagonal S",
     )
-    sweep.add_argument("arm", type=arm_path, help=arm_help())
+    add_arm(sweep)
     sweep.add_argument(
         "--samples",
         type=count,
@@ -209,20 +238,20 @@ def register(commands) -> None:
     sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
-    sweep.add_argument("--out", default="build/stability", help="results go to OUT/<name>/")
+    sweep.add_argument("--out", default=None, help=OUT_HELP + " [default: build/stability/<name>]")
+    add_force(sweep)
     sweep.set_defaults(run=_stability)
     sf = commands.add_parser(
         "safety",
         help="MIN_NORM vs DAMPED on a trajectory near a singular configuration "
         "(puma560: wrist, panda: stretched elbow), simulated with the generated library",
     )
-    sf.add_argument(
-        "arm", type=arm_path, help="a bundled arm with a scenario (puma560 or panda), or its arm file"
-    )
-    sf.add_argument("--out", default="build/safety", help="results go to OUT/<name>/")
+    add_arm(sf, "an arm with a scenario: puma560 or panda (bundled names, or their arm files)")
+    sf.add_argument("--out", default=None, help=OUT_HELP + " [default: build/safety/<name>]")
+    add_force(sf)
     sf.set_defaults(run=_safety)
-    mj = commands.add_parser("mjcf", help="arm file -> MuJoCo model (MJCF XML) of the same arm")
-    mj.add_argument("arm", type=arm_path, help=arm_help())
+    mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
+    add_arm(mj)
     mj.add_argument("--out", required=True, help="the .xml file to write")
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
@@ -230,15 +259,15 @@ def register(commands) -> None:
         help="the generated controller driving MuJoCo at 1 kHz in contact "
         "(scenarios: wall, table, tilted)",
     )
-    ct.add_argument(
-        "arm",
-        type=arm_path,
-        help="an_hollerbach_2r for wall, panda for table and tilted (or their arm files)",
-    )
+    add_arm(ct, "an_hollerbach_2r for wall, panda for table and tilted (bundled names, or their arm files)")
     ct.add_argument(
         "--scenario", required=True, choices=["wall", "table", "tilted"], help="what the arm presses on"
     )
-    ct.add_argument("--out", default="build/contact", help="metrics.json, plots and a rendered frame go here")
+    ct.add_argument(
+        "--out",
+        default=None,
+        help=OUT_HELP + ": metrics.json, plots and a rendered frame [default: build/contact/<scenario>]",
+    )
     ct.add_argument(
         "--duration", type=positive, default=None, help="seconds per run [default: the scenario's]"
     )
@@ -271,4 +300,5 @@ def register(commands) -> None:
         action="store_true",
         help="do not give the controller the moving target's velocity (table, tilted): the paper's law",
     )
+    add_force(ct)
     ct.set_defaults(run=_contact)

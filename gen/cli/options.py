@@ -8,6 +8,61 @@ from pathlib import Path
 
 from ..base.resources import bundled_arm, bundled_arms
 
+# --out in every command: the folder the output is written to, itself (never OUT/<name>/).
+OUT_HELP = "the output folder itself: new, empty or an earlier output of this command"
+
+
+class MissingDependency(RuntimeError):
+    """An optional dependency a command needs is not installed (one line: how to install it)."""
+
+
+def extra_requirement(extra: str, module: str) -> str:
+    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``),
+    so the install command said is the one pyproject.toml declares."""
+    from importlib import metadata
+
+    try:
+        for line in metadata.requires("hybridgen") or ():
+            requirement, _, marker = line.partition(";")
+            if f'extra == "{extra}"' in marker and requirement.strip().lower().startswith(module):
+                name, _, spec = requirement.strip().partition(" ")
+                return name + spec.strip("() ").replace(" ", "")
+    except metadata.PackageNotFoundError:
+        pass
+    return module
+
+
+def require(extra: str, module: str, command: str, purpose: str, system: str = "") -> None:
+    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        raise MissingDependency(
+            f"{command} needs {purpose}: pip install 'hybridgen[{extra}]' "
+            f"(or pip install '{extra_requirement(extra, module)}'){system}"
+        ) from None
+
+
+def offscreen_rendering_missing() -> str | None:
+    """Why MuJoCo cannot render offscreen here (contact's frame.png), or None. MUJOCO_GL=osmesa
+    (the default hybridgen sets) needs the OSMesa library; egl and glfw are left to MuJoCo."""
+    import ctypes.util
+    import os
+
+    if os.environ.get("MUJOCO_GL", "osmesa") != "osmesa" or ctypes.util.find_library("OSMesa"):
+        return None
+    return "OSMesa is not installed (Debian: apt-get install libosmesa6; or set MUJOCO_GL=egl)"
+
+
+def add_force(parser) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier output even where a file of it was edited by hand (the edit is lost)",
+    )
+
 
 def whole(minimum: int):
     """argparse type: a whole number >= ``minimum``."""
@@ -48,29 +103,60 @@ def nonnegative(text: str) -> float:
 
 
 def arm_path(text: str) -> Path:
-    """An arm file's path, or the name of a bundled arm (``panda``)."""
+    """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
+
+    A bare word (no folder separator, no suffix) that names a bundled arm is the bundled arm; a
+    folder of that name never hides it (``codegen panda --out panda`` makes one), but a *file*
+    of that name is ambiguous and refused with both readings. Anything else is a path, and a
+    folder is never an arm file.
+    """
     path = Path(text)
-    if path.exists() or path.suffix:
+    bare = "/" not in text and not path.suffix and text not in (".", "..")
+    bundled = bundled_arm(text) if bare else None
+    if bundled is not None:
+        if path.is_file():
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is both the file ./{text} and the bundled arm {text}: "
+                f"write ./{text} for the file, or {bundled} for the bundled arm"
+            )
+        return bundled
+    if path.is_dir():
+        hint = ""
+        if (path / "manifest.json").is_file():
+            hint = "; a generated kit is not an arm: give the arm file or URDF it was made from"
+        elif bundled_arm(path.name) is not None:
+            hint = f"; the bundled arm is written {path.name} (without a folder)"
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
+    if path.exists() or not bare:
         return path
-    bundled = bundled_arm(text)
-    if bundled is None:
-        names = ", ".join(p.stem for p in bundled_arms())
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
-    return bundled
+    names = ", ".join(p.stem for p in bundled_arms())
+    raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
 
 
 def warn(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+def task_rows(text: str) -> tuple[str, ...]:
+    """argparse type of --task: comma-separated rows of x,y,z,rx,ry,rz, at least one."""
+    from ..arm.armfile import TASK_ROWS
+
+    rows = tuple(row.strip() for row in text.split(","))
+    if not all(rows) or not set(rows) <= set(TASK_ROWS):
+        raise argparse.ArgumentTypeError(
+            f"expected task rows from {','.join(TASK_ROWS)}, comma-separated, got {text!r}"
+            + (" (leave --task out for all six)" if not text.strip() else "")
+        )
+    return rows
+
+
 def arm_options(args) -> dict:
     """--strict-inertia, and for a URDF --base/--tip/--task/--name (see hybridgen.arm.urdf)."""
-    task = tuple(row.strip() for row in args.task.split(",")) if args.task else None
     return {
         "strict_inertia": args.strict_inertia,
         "base": args.base,
         "tip": args.tip,
-        "task": task,
+        "task": args.task,
         "name": args.name,
     }
 
@@ -86,14 +172,41 @@ def add_arm_options(parser, urdf_required: bool) -> None:
         "--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)"
     )
     parser.add_argument(
-        "--task", default=None, help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]"
+        "--task",
+        type=task_rows,
+        default=None,
+        help="URDF: task rows, comma-separated [default: x,y,z,rx,ry,rz]",
     )
-    parser.add_argument("--name", default=None, help="URDF: the C prefix [default: the robot's name]")
+    parser.add_argument(
+        "--name", default=None, help="URDF: the C prefix [default: the robot's and the tip's names]"
+    )
 
 
 def arm_help() -> str:
     return (
-        "arm file (YAML; see docs/arm-file.md), or the name of a bundled arm ("
-        + ", ".join(p.stem for p in bundled_arms())
-        + ")"
+        "arm file (YAML; see docs/arm-file.md), a URDF (.urdf, with --base and --tip), or the name of "
+        "a bundled arm (" + ", ".join(p.stem for p in bundled_arms()) + ")"
     )
+
+
+def add_arm(parser, help: str | None = None) -> None:
+    """The arm argument and its options, the same in every command that takes one arm."""
+    parser.add_argument("arm", type=arm_path, help=help or arm_help())
+    add_arm_options(parser, urdf_required=False)
+
+
+def load_arm(args, warnings: bool = True):
+    """The :class:`~hybridgen.arm.armfile.Arm` of ``args.arm`` with the shared options (a URDF's
+    chain, task and name); its warnings go to stderr (unless ``warnings`` is false: a command
+    that may still refuse the arm prints them with :func:`warn_arm` once it accepts it)."""
+    from ..kit.codegen import load_arm as load
+
+    arm = load(args.arm, **arm_options(args))
+    if warnings:
+        warn_arm(arm)
+    return arm
+
+
+def warn_arm(arm) -> None:
+    for line in arm.warnings:
+        warn(line)

@@ -8,10 +8,10 @@ min(k, NQ) singular values), so a configuration with sigma_min above the thresho
 that factor of it is not proven above it and takes the damped path, whose Jacobi SVD then finds
 lambda = 0 and gives MIN_NORM's map anyway: the proof's miss, which costs time, not accuracy.
 
-:func:`run` counts, with numpy's SVD of B on gen/stability.py's samples (the same
+:func:`run` counts, with numpy's SVD of B on gen/analysis/stability.py's samples (the same
 configurations for every 0/1 diagonal S but 0, split as ``hybridgen stability`` splits them),
 the samples below the threshold, above it and proven, and above it but not proven (the misses).
-``python -m hybridgen.damping_bound ARM.yaml [SAMPLES] [SEED]`` prints the table.
+``python -m hybridgen.analysis.damping_bound ARM.yaml [SAMPLES] [SEED]`` prints the table.
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ import sys
 
 import numpy as np
 
-from . import contract, stability
-from . import reference as ref
-from .armfile import Arm, load
-from .verify import sample_q
+from ..arm.armfile import Arm, load
+from ..evidence import reference as ref
+from ..evidence.verify import sample_q
+from ..kit import contract
+from . import stability
 
 
 def run(arm: Arm, samples: int, seed: int = 0, real: str = "float") -> dict:

@@ -1,0 +1,419 @@
+"""What a new user meets, from the installed wheel in an unrelated folder (the `installed` and
+`elsewhere` fixtures of conftest.py): how an arm is named on the command line, URDFs in every
+command, refusals that say what to do, Ctrl-C, and outputs that are never lost."""
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import ROOT
+
+
+def hybridgen(installed, *args, cwd):
+    return subprocess.run([str(installed / "hybridgen"), *args], capture_output=True, text=True, cwd=cwd)
+
+
+def one_line_refusal(result, *phrases):
+    """Exit 2, one line on stderr holding every phrase, no traceback."""
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    for phrase in phrases:
+        assert phrase in result.stderr, (phrase, result.stderr)
+
+
+# --- item 1: a name or a path --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["panda", "puma560"])
+def test_a_folder_never_hides_a_bundled_arm(installed, elsewhere, name):
+    """`codegen panda --out panda` makes a folder called panda; the bare name is still the arm."""
+    (elsewhere / name).mkdir()
+    (elsewhere / name / "manifest.json").write_text("{}")
+    result = hybridgen(installed, "mjcf", name, "--out", "model.xml", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    assert f'<mujoco model="{name}"' in (elsewhere / "model.xml").read_text()
+
+
+def test_a_folder_is_never_an_arm_file(installed, elsewhere):
+    (elsewhere / "panda").mkdir()
+    (elsewhere / "panda" / "manifest.json").write_text("{}")
+    one_line_refusal(
+        hybridgen(installed, "mjcf", "panda/", "--out", "m.xml", cwd=elsewhere),
+        "'panda/' is a folder, not an arm file",
+        "give the arm file or URDF it was made from",
+    )
+    (elsewhere / "mine").mkdir()
+    one_line_refusal(
+        hybridgen(installed, "stability", "mine", cwd=elsewhere), "'mine' is a folder, not an arm file"
+    )
+
+
+def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
+    (elsewhere / "panda").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
+    result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)
+    one_line_refusal(result, "both the file ./panda and the bundled arm panda", "write ./panda for the file")
+    assert not (elsewhere / "m.xml").exists()
+    result = hybridgen(installed, "mjcf", "./panda", "--out", "m.xml", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    assert '<mujoco model="planar_3r"' in (elsewhere / "m.xml").read_text()
+
+
+def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
+    script = (
+        "import hybridgen\n"
+        "try:\n    hybridgen.load('panda')\n"
+        "except FileNotFoundError as exc:\n    print(type(exc).__name__, exc)\n"
+    )
+    result = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, cwd=elsewhere
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == [
+        "NotAKitError hybridgen.load('panda'): panda does not exist; load wants a folder made by "
+        "`hybridgen codegen panda --out panda`"
+    ]
+
+
+# --- item 2: a URDF in every command that takes an arm ------------------------------------
+
+# Two revolute joints about z, 0.4 m and 0.3 m links, point masses at the link ends (a planar
+# 2R arm in a URDF), a fixed tool joint at the end: small enough to generate in seconds.
+TWO_LINK = """<?xml version="1.0"?>
+<robot name="two_link">
+  <link name="base"/>
+  <link name="upper"><inertial><origin xyz="0.4 0 0"/><mass value="2"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="lower"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="30" velocity="2"/></joint>
+  <joint name="tool" type="fixed"><parent link="lower"/><child link="tip"/><origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+CHAIN = ("--base", "base", "--tip", "tip", "--task", "x,y")
+
+
+@pytest.fixture
+def two_link(elsewhere):
+    (elsewhere / "two_link.urdf").write_text(TWO_LINK)
+    return elsewhere
+
+
+def test_stability_and_mjcf_take_a_urdf(installed, two_link):
+    result = hybridgen(
+        installed,
+        "stability",
+        "two_link.urdf",
+        *CHAIN,
+        "--name",
+        "arm2",
+        "--samples",
+        "6",
+        "--out",
+        "st",
+        cwd=two_link,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "# Stability of arm2" in (two_link / "st" / "report.md").read_text()
+    result = hybridgen(installed, "mjcf", "two_link.urdf", *CHAIN, "--out", "m.xml", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    assert "<mujoco model=" in (two_link / "m.xml").read_text()
+
+
+@pytest.mark.parametrize(
+    "command, phrases",
+    [
+        (["safety"], ["no safety scenario", "written for the bundled arms panda and puma560"]),
+        (
+            ["contact", "--scenario", "wall"],
+            ["scenario 'wall' is written for an_hollerbach_2r", "table, tilted for panda"],
+        ),
+    ],
+)
+def test_scenario_commands_take_a_urdf_and_say_which_arms_fit(installed, two_link, command, phrases):
+    result = hybridgen(installed, command[0], "two_link.urdf", *CHAIN, *command[1:], cwd=two_link)
+    one_line_refusal(result, *phrases)
+    assert sorted(p.name for p in two_link.iterdir()) == ["gen.py", "two_link.urdf"]  # nothing written
+
+
+def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
+    for command in ("stability", "mjcf", "safety"):
+        one_line_refusal(
+            hybridgen(installed, command, "two_link.urdf", "--out", "x", cwd=two_link),
+            "a URDF needs --base LINK and --tip LINK",
+        )
+    one_line_refusal(
+        hybridgen(installed, "stability", "panda", "--tip", "x", cwd=two_link), "applies to a URDF"
+    )
+
+
+# --- item 9: names and silent defaults ------------------------------------------------------
+
+
+def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
+    result = hybridgen(installed, "import", "two_link.urdf", "--base", "base", "--tip", "tip", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    assert "\nname: two_link_tip\n" in result.stdout
+    assert 'note: the arm is named two_link_tip (robot "two_link", tip "tip"); --name NAME' in result.stderr
+    # six task rows (the default) for two joints
+    assert "task: note: 6 task rows for 2 joints" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "args, phrases",
+    [
+        (
+            ["--base", "base", "--tip", "tip", "--task", ""],
+            ["argument --task", "leave --task out for all six"],
+        ),
+        (["--base", "base", "--tip", "tip", "--task", "x,,y"], ["argument --task", "got 'x,,y'"]),
+        (["--base", "tip", "--tip", "base"], ["'tip' is below 'base': swap --base and --tip"]),
+    ],
+)
+def test_urdf_options_refused_with_what_to_do(installed, two_link, args, phrases):
+    one_line_refusal(hybridgen(installed, "import", "two_link.urdf", *args, cwd=two_link), *phrases)
+
+
+def test_a_wrong_gain_names_its_option(installed, two_link):
+    result = hybridgen(installed, "stability", "two_link.urdf", *CHAIN, "--kv", "1,2,3", cwd=two_link)
+    one_line_refusal(result, "--kv: expected 1 or 2 finite gains > 0, got '1,2,3'")
+
+
+def test_xml_with_a_robot_root_is_a_urdf_and_xacro_is_refused(installed, two_link):
+    (two_link / "two_link.xml").write_text(TWO_LINK)
+    result = hybridgen(installed, "import", "two_link.xml", *CHAIN, "--name", "x", cwd=two_link)
+    assert result.returncode == 0 and "\nname: x\n" in result.stdout, result.stderr
+    xacro = TWO_LINK.replace(
+        '<robot name="two_link">', '<robot name="two_link" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+    )
+    (two_link / "arm.urdf.xacro").write_text(
+        xacro.replace('<link name="tip"/>', '<xacro:property name="l" value="1"/>')
+    )
+    (two_link / "arm.urdf").write_text(
+        xacro.replace('<link name="tip"/>', '<xacro:property name="l" value="1"/>')
+    )
+    one_line_refusal(
+        hybridgen(installed, "codegen", "arm.urdf.xacro", *CHAIN, cwd=two_link),
+        "arm.urdf.xacro: is xacro, not URDF: run xacro first (xacro arm.urdf.xacro > arm.urdf)",
+    )
+    one_line_refusal(
+        hybridgen(installed, "mjcf", "arm.urdf", *CHAIN, "--out", "m.xml", cwd=two_link), "run xacro first"
+    )
+
+
+def test_make_targets_name_each_output_folder():
+    """`make safety` runs two arms: each gets its own --out, the folder itself."""
+    result = subprocess.run(["make", "-n", "-s", "-C", str(ROOT), "safety"], capture_output=True, text=True)
+    lines = [line for line in result.stdout.splitlines() if "hybridgen safety" in line]
+    assert len(lines) == 2 and all(
+        line.split()[2] == line.split()[-1].rsplit("/", 1)[1] for line in lines
+    ), lines
+
+
+# --- item 3: optional dependencies, Ctrl-C --------------------------------------------------
+
+
+def test_contact_without_mujoco_says_how_to_install_it(installed, elsewhere, tmp_path):
+    """MuJoCo made unimportable (a module of that name that raises ImportError, first on the path):
+    refused at once, with the extra's install command and the rendering's Debian package."""
+    shadow = tmp_path / "no_mujoco"
+    shadow.mkdir()
+    (shadow / "mujoco.py").write_text("raise ImportError('simulated: mujoco is not installed')\n")
+    result = subprocess.run(
+        [str(installed / "hybridgen"), "contact", "panda", "--scenario", "table"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env={**os.environ, "PYTHONPATH": str(shadow)},
+    )
+    one_line_refusal(
+        result,
+        "contact needs MuJoCo: pip install 'hybridgen[sim]' (or pip install 'mujoco<5,>=3.3')",
+        "apt-get install libosmesa6",
+    )
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
+
+
+@pytest.mark.parametrize("delay", [0.3, 4.0])
+def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installed, elsewhere, delay):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C (the compiler gets it too), during
+    start-up (0.3 s) and during the work (codegen of the Panda takes far longer than 4 s), over
+    an earlier output: exit 130, one line, the earlier output byte for byte, no staging left."""
+    kit = elsewhere / "kit"
+    kit.mkdir()
+    for f in (ROOT / "generated" / "panda").iterdir():
+        if f.suffix in (".c", ".h", ".json", ".mk", ".txt"):
+            (kit / f.name).write_bytes(f.read_bytes())
+    before = {f.name: f.read_bytes() for f in kit.iterdir()}
+    process = subprocess.Popen(
+        [str(installed / "hybridgen"), "codegen", "panda", "--out", "kit"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=elsewhere,
+        start_new_session=True,
+    )
+    time.sleep(delay)
+    os.killpg(process.pid, signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130, (process.returncode, err)
+    assert err.strip().splitlines()[-1].startswith("hybridgen: interrupted") and "Traceback" not in err, err
+    assert len([line for line in err.splitlines() if "warning" not in line]) == 1, err
+    assert {f.name: f.read_bytes() for f in kit.iterdir()} == before
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py", "kit"]  # no .kit.*.tmp staging
+
+
+def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
+    """In-process: SIGINT arriving while outdir carries files over and swaps is raised after the
+    swap, so OUT is the whole new output (never half of each), and no staging folder is left."""
+    from hybridgen.base import outdir
+
+    out = tmp_path / "out"
+    with outdir.replacing(out, "probe") as staging:
+        (staging / "a.txt").write_text("old")
+    (out / "notes.txt").write_text("mine")  # carried over by _carry_over, where SIGINT arrives
+    carry = outdir._carry_over
+
+    def interrupted_carry(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        carry(*args)
+
+    monkeypatch.setattr(outdir, "_carry_over", interrupted_carry)
+    with pytest.raises(KeyboardInterrupt):
+        with outdir.replacing(out, "probe") as staging:
+            (staging / "a.txt").write_text("new")
+    assert (out / "a.txt").read_text() == "new" and (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+# --- item 10: packaging that keeps building; the paper's arm says what its data is -----------
+
+
+def test_the_wheel_declares_an_spdx_licence_and_the_extras(installed):
+    script = (
+        "from importlib import metadata; m = metadata.metadata('hybridgen'); "
+        "print(m['License-Expression']); print(sorted(m.get_all('Provides-Extra')))"
+    )
+    lines = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert lines == ["Apache-2.0", str(["bench", "sim", "test"])]
+
+
+def test_the_paper_arm_says_its_inertias_are_planar():
+    from hybridgen.arm import armfile
+
+    path = ROOT / "arms" / "an_hollerbach_2r.yaml"
+    arm = armfile.load(path)
+    assert len(arm.warnings) == 1 and "inertia_data: note: planar data" in arm.warnings[0], arm.warnings
+    with pytest.raises(armfile.ArmFileError, match=r"planar data \(Izz only\) is no rigid body's tensor"):
+        armfile.load(path, strict_inertia=True)
+    text = path.read_text().replace("inertia: [0, 0, 8.095, 0, 0, 0]", "inertia: [1, 0, 8.095, 0, 0, 0]")
+    with pytest.raises(armfile.ArmFileError, match=r"planar gives only Izz"):
+        armfile.parse(text.encode(), "paper.yaml")
+
+
+# --- item 8: nothing a user reviewed is lost ----------------------------------------------------
+
+
+def test_import_out_writes_whole_and_never_replaces_a_reviewed_file(installed, two_link):
+    args = ("import", "two_link.urdf", *CHAIN, "--name", "arm2", "--out", "arms/arm2.yaml")
+    first = hybridgen(installed, *args, cwd=two_link)
+    assert first.returncode == 0, first.stderr
+    written = (two_link / "arms" / "arm2.yaml").read_text()
+    assert "\nname: arm2\n" in written
+    again = hybridgen(installed, *args, cwd=two_link)  # its own, unedited output: replaced
+    assert again.returncode == 0 and (two_link / "arms" / "arm2.yaml").read_text() == written
+    reviewed = written.replace("mass: 2", "mass: 2.5")
+    (two_link / "arms" / "arm2.yaml").write_text(reviewed)
+    one_line_refusal(hybridgen(installed, *args, cwd=two_link), "arms/arm2.yaml: was edited since", "--force")
+    typo = hybridgen(
+        installed,
+        "import",
+        "two_link.urdf",
+        "--base",
+        "base",
+        "--tip",
+        "tpi",
+        "--out",
+        "arms/arm2.yaml",
+        "--force",
+        cwd=two_link,
+    )
+    assert typo.returncode == 2 and (two_link / "arms" / "arm2.yaml").read_text() == reviewed  # not emptied
+    (two_link / "mine.yaml").write_text("name: mine\n")
+    one_line_refusal(
+        hybridgen(installed, *args[:-1], "mine.yaml", "--force", cwd=two_link),
+        "was not written by hybridgen import",
+    )
+    assert (two_link / "mine.yaml").read_text() == "name: mine\n"
+    forced = hybridgen(installed, *args, "--force", cwd=two_link)
+    assert forced.returncode == 0 and (two_link / "arms" / "arm2.yaml").read_text() == written
+    assert sorted(p.name for p in (two_link / "arms").iterdir()) == ["arm2.yaml"]  # no staging left
+
+
+def test_codegen_refuses_to_discard_a_hand_edited_source(installed, elsewhere):
+    """The committed kit as an earlier output: its manifest records each source's sha256."""
+    kit = elsewhere / "kit"
+    kit.mkdir()
+    for f in (ROOT / "generated" / "an_hollerbach_2r").iterdir():
+        if f.suffix in (".c", ".h", ".json", ".mk", ".txt"):
+            (kit / f.name).write_bytes(f.read_bytes())
+    header = kit / "an_hollerbach_2r.h"
+    header.write_text(header.read_text() + "/* my fix */\n")
+    one_line_refusal(
+        hybridgen(installed, "codegen", "an_hollerbach_2r", "--out", "kit", cwd=elsewhere),
+        "kit/an_hollerbach_2r.h: was edited since hybridgen wrote it",
+        "pass --force to discard the edit",
+    )
+    assert header.read_text().endswith("/* my fix */\n")
+
+
+def test_every_output_records_its_files_and_force_discards_an_edit(tmp_path):
+    """In-process, any kind of output: the manifest's sha256 of each file (hashlib of the bytes
+    written, the reference), an edit refused, --force replacing it, a removed file not an edit."""
+    import hashlib
+    import json
+
+    from hybridgen.base import outdir
+
+    out = tmp_path / "out"
+    with outdir.replacing(out, "probe") as staging:
+        (staging / "report.md").write_text("result\n")
+        (staging / "data.json").write_text("{}\n")
+    spec = json.loads((out / "manifest.json").read_text())
+    assert spec["sha256"] == {
+        "report.md": hashlib.sha256(b"result\n").hexdigest(),
+        "data.json": hashlib.sha256(b"{}\n").hexdigest(),
+    }
+    (out / "report.md").write_text("result, annotated\n")
+    with pytest.raises(outdir.OutputError, match="report.md: was edited since hybridgen wrote it"):
+        outdir.check(out, "probe")
+    with outdir.replacing(out, "probe", force=True) as staging:
+        (staging / "report.md").write_text("new\n")
+    assert (out / "report.md").read_text() == "new\n"
+    (out / "report.md").unlink()
+    assert outdir.check(out, "probe") is not None  # removed, not edited: replaceable
+
+
+def test_committed_kits_record_the_sha256_of_their_sources():
+    """Every committed kit's manifest holds the sha256 of each source as committed (coreutils'
+    sha256sum the reference), machine-independent files only: not footprint.json nor the .so."""
+    import json
+    import shutil
+
+    if shutil.which("sha256sum") is None:
+        pytest.skip("sha256sum (coreutils) not found")
+    for kit in sorted(p for p in (ROOT / "generated").iterdir() if (p / "manifest.json").is_file()):
+        recorded = json.loads((kit / "manifest.json").read_text())["sha256"]
+        assert "footprint.json" not in recorded and not any(name.endswith(".so") for name in recorded)
+        listing = subprocess.run(
+            ["sha256sum", *sorted(recorded)], cwd=kit, capture_output=True, text=True, check=True
+        ).stdout
+        assert dict(reversed(line.split()) for line in listing.splitlines()) == recorded, kit.name
