@@ -51,7 +51,7 @@ def test_cli_writes_table_json_and_figure(tmp_path):
     ]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    folder = out / "an_hollerbach_2r"
+    folder = out  # --out is the output folder itself
     summary = json.loads((folder / "stability.json").read_text())
     assert [r["selection"] for r in summary["rows"]] == ["x y", "x", "y"]
     assert all(r["min_norm_violates"] == 0 for r in summary["rows"])
