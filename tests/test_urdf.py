@@ -407,5 +407,6 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
     arm = urdf.load(path, "base", "lower")
     assert any("link 'lower'" in w and "no <inertial>" in w for w in arm.warnings), arm.warnings
     assert any("joint 'grip'" in w and "held at zero" in w for w in arm.warnings), arm.warnings
-    assert all(w.startswith(f"{path}: ") for w in arm.warnings)
+    # each line names the file: the URDF's own lines, or the arm file made from it (the task note)
+    assert all(w.startswith((f"{path}: ", f"{path} [as arm file]:")) for w in arm.warnings), arm.warnings
     assert arm.joints[0].mass == 1.5 + 0.25 and arm.joints[1].mass == 0
