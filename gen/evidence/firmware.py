@@ -60,11 +60,9 @@ LIBM = {
 }
 RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 
-# The real-time path: what a control loop calls every tick. Its cost on the target is reported
-# per function (adding a function, e.g. one for safety or contact, is one entry here; its
-# inputs come from cost_cases by argument name, the formulation argument is MIN_NORM).
-# The functions a control loop calls every tick, each counted with MIN_NORM where it takes a
-# formulation; "name/damped" counts it with DAMPED too (its singular-value schedule costs more).
+# The real-time path: the functions a control loop calls every tick, each counted on the target
+# with MIN_NORM where it takes a formulation (adding one is one entry here; its inputs come from
+# cost_cases by argument name); "name/damped" counts it with DAMPED too.
 # "controller_step" is the sampled controller with every remedy off (the configuration of
 # CONTROLLER_EXTRAS at zero), "controller_step/extras" with all of them on; each call is a
 # seeded tick (a first, untimed step on another case's inputs precedes it).
@@ -201,23 +199,7 @@ def run_on_target(folder: Path, cases: list[dict], timeout: float = 300) -> list
         built = subprocess.run(command, capture_output=True, text=True)
         if built.returncode != 0:
             raise RuntimeError(f"{' '.join(command)}\n{built.stderr}")
-        ran = subprocess.run(
-            [
-                "qemu-system-arm",
-                "-M",
-                target.machine,
-                "-nographic",
-                "-monitor",
-                "none",
-                "-semihosting-config",
-                "enable=on,target=native",
-                "-kernel",
-                str(elf),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
+        ran = _qemu(elf, spec["real"], timeout)
     # Semihosting output reaches QEMU's stderr or stdout depending on its version; keep the
     # program's own lines (they start with a function name, or say "done").
     names = {name for name, _, _ in verify.CALLS} | {"done", "FAULT"}
