@@ -5,6 +5,7 @@ resumes from its journal, and the Dask scheduler path runs against a loopback sc
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -12,6 +13,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -394,3 +396,20 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown joint" in err
+
+
+def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):
+    """The key holds the deciding modules' source hash (computed here from the files), so a
+    journal left by another version of the algorithm is refused, not silently resumed."""
+    arm, _ = lib2r
+    spec = _spec(arm, "original")
+    digest = hashlib.sha256()
+    for name in ("certify.py", "balls.py"):
+        digest.update((Path(certify.__file__).parent / name).read_bytes())
+    assert certify.algorithm() == digest.hexdigest()
+    journal = certify.Journal(tmp_path / "j.jsonl", spec.key())
+    journal.append({"id": "0", "status": "stable"})
+    monkeypatch.setattr(certify, "algorithm", lambda: "edited")
+    with pytest.raises(certify.JournalError, match="another certify run"):
+        certify.Journal(tmp_path / "j.jsonl", spec.key()).load()
+    assert certify.Journal(tmp_path / "j.jsonl", journal.key).load()["0"]["status"] == "stable"

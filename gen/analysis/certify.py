@@ -43,6 +43,16 @@ from . import balls
 KIND = "certify"
 TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
 TASK_BOXES = 10_000  # and at most this many
+# The modules whose code makes the decisions: a journal written by other code is not resumed.
+ALGORITHM_SOURCES = ("certify.py", "balls.py")
+
+
+def algorithm() -> str:
+    """sha256 of the deciding modules' source: changes with any edit, the same on every machine."""
+    digest = hashlib.sha256()
+    for name in ALGORITHM_SOURCES:
+        digest.update((Path(__file__).parent / name).read_bytes())
+    return digest.hexdigest()
 
 
 # ------------------------------------------------------------------ the problem
@@ -73,6 +83,7 @@ class Spec:
         data = {k: v for k, v in asdict(self).items() if k != "arm"}
         data["arm_sha256"] = self.arm.sha256
         data["generator"] = __version__
+        data["algorithm"] = algorithm()
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
     def dims(self) -> int:
