@@ -1,26 +1,40 @@
 """`hybridgen contact`: the generated controller driving MuJoCo in contact.
 
-MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/analysis/mjcf.py) at 1 kHz (timestep 1 ms,
-one control update per step); the torques are the generated library's sampled controller,
-``controller_step`` (hybrid_step's law with its state and the remedies, the same shared
-library through ctypes: hybridgen.Controller), applied as joint forces; the force f it is given is read
-from MuJoCo's force and torque sensors on the massless tool body (the force the tool exerts on
-the environment, rotated to world axes: the library's convention).
+MuJoCo (``mujoco`` from PyPI) simulates the arm's MJCF (gen/analysis/mjcf.py) as the plant,
+integrated finer than the control period: the controller runs at its period T (``Loop.rate``,
+default 1 kHz) and MuJoCo takes ``Loop.substeps`` steps of T / N per period (default N = 100,
+semi-implicit Euler; or RK4). Per period the controller samples q, qd and f at kT (after
+mj_forward), and the torque is held (MuJoCo's qfrc_applied) over the period: with delay 0 the
+torque computed from the sample at kT acts over [kT, (k+1)T), with delay 1 over
+[(k+1)T, (k+2)T), and over the first period [0, T) the torque computed from the first sample
+(as if a sample identical to the first had preceded it). The torques are the generated
+library's sampled controller, ``controller_step`` (hybrid_step's law with its state and the
+remedies, the same shared library through ctypes: hybridgen.Controller), applied as joint
+forces; the force f it is given is read from MuJoCo's force and torque sensors on the massless
+tool body (the force the tool exerts on the environment, rotated to world axes: the library's
+convention).
+
+One semi-implicit Euler step per period (``substeps=1``) is not a sampled plant: MuJoCo
+updates the velocity with the torque of the same step and the position with the new velocity,
+which reproduces the *continuous* loop's rate, not the sampled loop's. That is the only case in
+which the continuous linearization (``poles_contact``) is the reference; otherwise it is the
+sampled loop's (``poles_sampled``).
 
 The environment is MuJoCo's soft contact between the tool-tip sphere and a surface. A soft
 contact row obeys f = (K I r + B v + a1) / R (MuJoCo's solver parameters: K, B from solref, I
 the impedance from solimp, R the regularizer; r the penetration, a1 its acceleration): a spring
 of stiffness K I / R, a damper B / R and an added mass 1 / R along the normal. Here the
 impedance is constant (solimp d = 0.001, so the added mass is 0.1 % of the arm's along the
-normal), B = 0, and K is calibrated from MuJoCo's own efc_KBIP and efc_R at the start so that
-K I / R is the stiffness asked for: the wall is then the linear spring of closed_loop_contact.
+normal), B = 0, and K is calibrated from MuJoCo's own efc_KBIP and efc_R at the start, in the
+model with the run's timestep and integrator, so that K I / R is the stiffness asked for: the
+wall is then the linear spring of closed_loop_contact.
 
 Scenarios:
-- ``wall``: the paper's arm (an_hollerbach_2r, S = diag(0, 1), the paper's Kp, Kv, kf = 1)
-  pressing 10 N on a frictionless wall normal to x of k = 1e4 N/m, from 0.1 mrad off the
-  equilibrium at theta2 = 60 deg (the original is unstable in contact there) and 120 deg
-  (both stable), both formulations; the rate of the least stable mode, measured along its left
-  eigenvector, is compared with poles_contact.
+- ``wall``: the paper's arm (an_hollerbach_2r, S = diag(0, 1), the paper's Kp, Kv, kf = 1 by
+  default) pressing 10 N on a frictionless wall normal to x of stiffness k (default 1e4 N/m),
+  from 0.1 mrad off the equilibrium at theta2 = 60 deg and 120 deg, both formulations; the
+  rate of the least stable mode of the sampled loop, measured along its left eigenvector, is
+  compared with ln(radius) / T of poles_sampled.
 - ``table``: the Panda pressing 10 N down on a table (friction 0.2) while its tool traces a
   circle of 5 cm radius in x-y (period 4 s); S = diag(1, 1, 0, 1, 1, 1).
 - ``tilted``: the same on a surface tilted by 20 deg about y, with the compliance frame
@@ -48,9 +62,15 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's li
 
 FORMULATIONS = (contract.ORIGINAL.label, contract.MIN_NORM.label)
 IMPEDANCE = 1e-3  # MuJoCo's solimp d: the soft contact's added mass is d / (1 - d) of the arm's
-TIMESTEP = 1e-3  # s: 1 kHz, the control rate
+TIMESTEP = 1e-3  # s: the timestep of the pictures' models (render(): kinematics only)
 FORCE = 10.0  # N pressed on every surface
-RATE_RTOL = 0.05  # the wall scenario's agreement with the linearization, see metrics()
+WALL_STIFFNESS = 1e4  # N/m: the wall's default
+START_FRACTION = 0.01  # the wall's start off the equilibrium along the normal / static penetration
+# The wall scenario's agreement of the measured rate with the prediction (metrics()):
+# RATE_RTOL |predicted| + rate_floor(), the floor RATE_FLOOR + omega^2 h / 2 (1/s).
+RATE_RTOL = 0.05
+RATE_FLOOR = 0.02  # 1/s: the fit and the nonlinearity (RK4 agrees with the prediction to <= 0.003)
+INTEGRATORS = ("euler", "rk4")  # MuJoCo's mjINT_EULER (semi-implicit) and mjINT_RK4
 # The integral's anti-windup clamp in the scenarios (N, N m): far beyond any force they reach
 # (10 N), so that it never acts and the linearization (which has no clamp) applies.
 Z_MAX = 1e6
@@ -87,6 +107,47 @@ class ScenarioError(ValueError):
     """A scenario that does not exist or does not fit the arm."""
 
 
+@dataclass(frozen=True)
+class Loop:
+    """How the controller and the plant run: the control ``rate`` (Hz; period T = 1 / rate), the
+    computation ``delay`` (0 or 1 periods), MuJoCo's ``substeps`` per period (timestep T / N)
+    and its ``integrator`` ("euler": semi-implicit Euler, "rk4")."""
+
+    rate: float = 1000.0
+    delay: int = 0
+    substeps: int = 100
+    integrator: str = "euler"
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
+
+    @property
+    def timestep(self) -> float:
+        return self.period / self.substeps
+
+    def continuous(self) -> bool:
+        """One semi-implicit Euler step per period, no delay: the plant that reproduces the
+        continuous loop's rate (the only one the continuous linearization predicts)."""
+        return self.substeps == 1 and self.integrator == "euler" and self.delay == 0
+
+    def check(self) -> None:
+        """ScenarioError on a value no run can use."""
+        if not (np.isfinite(self.rate) and self.rate > 0):
+            raise ScenarioError(f"the control rate must be a finite number > 0 Hz, got {self.rate!r}")
+        if self.delay not in (0, 1):
+            raise ScenarioError(f"the delay must be 0 or 1 period, got {self.delay!r}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ScenarioError(f"substeps must be a whole number >= 1, got {self.substeps!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ScenarioError(
+                f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}"
+            )
+
+    def as_dict(self) -> dict:
+        return {**asdict(self), "period_s": self.period, "timestep_s": self.timestep}
+
+
 @dataclass
 class Setup:
     """One simulated run: the arm's controller, the surface and what is asked of it."""
@@ -111,6 +172,7 @@ class Setup:
     # when feed_forward is on; None: a fixed target.
     velocity: Callable[[float], np.ndarray] | None = None
     feed_forward: bool = True
+    loop: Loop = Loop()  # the control period, delay and the plant's integration
 
 
 def _box(name: str, size, pos, normal_angle_y: float = 0.0, rgba="0.6 0.6 0.7 0.6") -> str:
@@ -130,36 +192,58 @@ def _pair(condim: int, friction: float, stiffness_parameter: float) -> str:
     )
 
 
-def wall_setups(lib: Library, duration: float | None = None) -> list[Setup]:
+def wall_setup(
+    lib: Library,
+    theta2: float,
+    formulation: str,
+    stiffness: float = WALL_STIFFNESS,
+    kf: float = 1.0,
+    duration: float | None = None,
+) -> Setup:
+    """The paper's arm at theta1 = 0, theta2 (deg) pressing FORCE on a wall normal to x of
+    ``stiffness`` (N/m), kf on the x row, starting 0.1 mrad off the equilibrium on both joints."""
     from . import paper
 
-    k, setups = 1e4, []
-    for theta2 in (60.0, 120.0):
-        q0 = np.deg2rad([0.0, theta2])
-        T0 = lib.fk(q0)
-        # the wall's face where the tip penetrates by FORCE / k at the equilibrium
-        face = T0[0, 3] + mjcf.TIP_RADIUS - FORCE / k
-        for formulation in FORMULATIONS:
-            setups.append(
-                Setup(
-                    f"theta2={theta2:g}deg",
-                    formulation,
-                    q0,
-                    paper.SELECTION,
-                    paper.KP,
-                    paper.KV,
-                    np.array([1.0, 0.0]),
-                    np.array([FORCE, 0.0]),
-                    np.array([-1.0, 0.0, 0.0]),
-                    _box("surface", (0.05, 1.0, 0.3), (face + 0.05, 0.0, 0.0)),
-                    0.0,
-                    k,
-                    lambda t, T0=T0: T0,
-                    duration or (0.25 if theta2 < 90 else 1.0),
-                    q0 + 1e-4,
-                )
-            )
-    return setups
+    if not (np.isfinite(stiffness) and stiffness > 0):
+        raise ScenarioError(f"the wall's stiffness must be a finite number > 0 N/m, got {stiffness!r}")
+    if not (np.isfinite(kf) and kf >= 0):
+        raise ScenarioError(f"kf must be a finite number >= 0, got {kf!r}")
+    q0 = np.deg2rad([0.0, theta2])
+    T0 = lib.fk(q0)
+    # the wall's face where the tip penetrates by FORCE / k at the equilibrium
+    face = T0[0, 3] + mjcf.TIP_RADIUS - FORCE / stiffness
+    # The start: 0.1 mrad off on both joints, less against a stiff wall, so that the tip starts
+    # at most START_FRACTION of the static penetration off along the normal (a mode that grows
+    # 30-fold in the fit must not lift the tip off the wall).
+    normal_shift = abs(lib.jacobian(q0)[0] @ np.ones(2))
+    offset = min(1e-4, START_FRACTION * FORCE / stiffness / max(normal_shift, 1e-12))
+    return Setup(
+        f"theta2={theta2:g}deg",
+        formulation,
+        q0,
+        paper.SELECTION,
+        paper.KP,
+        paper.KV,
+        np.array([float(kf), 0.0]),
+        np.array([FORCE, 0.0]),
+        np.array([-1.0, 0.0, 0.0]),
+        _box("surface", (0.05, 1.0, 0.3), (face + 0.05, 0.0, 0.0)),
+        0.0,
+        float(stiffness),
+        lambda t, T0=T0: T0,
+        duration or (0.25 if theta2 < 90 else 1.0),
+        q0 + offset,
+    )
+
+
+def wall_setups(
+    lib: Library, duration: float | None = None, stiffness: float = WALL_STIFFNESS, kf: float = 1.0
+) -> list[Setup]:
+    return [
+        wall_setup(lib, theta2, formulation, stiffness, kf, duration)
+        for theta2 in (60.0, 120.0)
+        for formulation in FORMULATIONS
+    ]
 
 
 PANDA_READY = np.array([0.0, 0.3, 0.0, -2.2, 0.0, 2.5, np.pi / 4])  # tool pointing down, 0.5 m out
@@ -225,25 +309,33 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
 
 
 SCENARIOS = {
-    "wall": ("an_hollerbach_2r", lambda lib, duration: wall_setups(lib, duration)),
-    "table": ("panda", lambda lib, duration: surface_setups(lib, 0.0, duration)),
-    "tilted": ("panda", lambda lib, duration: surface_setups(lib, 20.0, duration)),
+    "wall": ("an_hollerbach_2r", lambda lib, duration, k, kf: wall_setups(lib, duration, k, kf)),
+    "table": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 0.0, duration)),
+    "tilted": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 20.0, duration)),
 }
+# The scenarios whose stiffness and kf are parameters (the others are written for theirs).
+PARAMETRIZED = ("wall",)
 
 
 def scene(arm: Arm, setup: Setup, stiffness_parameter: float) -> str:
     condim = 1 if setup.friction == 0 else 3
-    return mjcf.model_xml(arm, setup.surface, TIMESTEP, _pair(condim, setup.friction, stiffness_parameter))
+    return mjcf.model_xml(
+        arm, setup.surface, setup.loop.timestep, _pair(condim, setup.friction, stiffness_parameter)
+    )
 
 
 def calibrated_model(arm: Arm, setup: Setup):
-    """The scene with the contact's solref stiffness chosen so that K I / R = setup.stiffness
-    at the start (MuJoCo's efc_KBIP and efc_R after mj_forward with the tip in contact). K
-    enters linearly, so one rescaling from a first guess is exact."""
+    """The scene with the run's timestep T / N and integrator, and the contact's solref
+    stiffness chosen so that K I / R = setup.stiffness at the start (MuJoCo's efc_KBIP and
+    efc_R after mj_forward with the tip in contact, in that model).
+    K enters linearly, so one rescaling from a first guess is exact."""
     import mujoco
 
     guess = 1e6
     model = mujoco.MjModel.from_xml_string(scene(arm, setup, guess))
+    model.opt.integrator = (
+        mujoco.mjtIntegrator.mjINT_RK4 if setup.loop.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    )
     data = mujoco.MjData(model)
     data.qpos[:] = setup.q0
     mujoco.mj_forward(model, data)
@@ -270,22 +362,55 @@ class Trace:
     penetration: np.ndarray  # m, 0 when not in contact
     in_contact: np.ndarray
     stopped: str
-    extra: np.ndarray  # the remedies' states as in linearization() (remedy_state), one row per step
+    extra: np.ndarray  # the remedies' states as in linearization() (remedy_state), one row per sample
+    # the state of the sampled loop at each sample, in the coordinates of
+    # evidence.sampled.full_loop without dq, dqd (sampled_state): [fh_(k-1) - f_des (filter);
+    # z_k (integral); tau_(k-1) - tau_eq (delay 1)]
+    sampled: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+
+def equilibrium_torque(lib: Library, setup: Setup) -> np.ndarray:
+    """The torque the law commands at rest at q0 with f = f_des (g(q0) + J^T f_des for the wall):
+    what the held torque deviates from in the delay-1 state."""
+    zeros = np.zeros(lib.nt)
+    return lib.hybrid_step(
+        setup.q0,
+        np.zeros(lib.nq),
+        lib.fk(setup.q0),
+        setup.S,
+        setup.f_des,
+        setup.f_des,
+        setup.kp,
+        setup.kv,
+        zeros,
+        setup.formulation,
+    )
 
 
 def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
+    """Run ``setup``: per period T the controller samples q, qd and f at kT (mj_forward first),
+    then MuJoCo takes N = substeps steps of T / N with the torque held in qfrc_applied (with
+    delay 1, the torque computed one period earlier; over the first period, the first sample's)."""
     import mujoco
 
+    loop = setup.loop
+    loop.check()
     model = calibrated_model(arm, setup)
     data = mujoco.MjData(model)
     data.qpos[:] = setup.start if setup.start.size else setup.q0
     force_adr = model.sensor("tool_force").adr[0]
     torque_adr = model.sensor("tool_torque").adr[0]
     site = model.site("tool").id
-    steps = int(round(setup.duration / TIMESTEP))
+    period = loop.period
+    steps = int(round(setup.duration / period))
+    if steps < 2:
+        raise ScenarioError(
+            f"a run of {setup.duration:g} s is shorter than two control periods of {period:g} s: "
+            "nothing to measure"
+        )
     rows = list(arm.task_indices)
     translational = [i for i, r in enumerate(rows) if r < 3]
-    out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact", "extra")}
+    out = {k: [] for k in ("t", "q", "qd", "f", "press", "e", "pen", "contact", "extra", "sampled")}
     controller = Controller(
         lib,
         S=setup.S,
@@ -293,14 +418,16 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         kv=setup.kv,
         kf=setup.kf,
         formulation=setup.formulation,
-        period=TIMESTEP,
+        period=period,
         **setup.remedies.settings(arm.nt),
     )
     basis = force_basis(setup.S)
+    tau_eq = equilibrium_torque(lib, setup) if loop.delay else np.zeros(arm.nq)
+    held = None  # delay 1: the torque computed at the previous sample
     stopped = ""
     for step in range(steps + 1):
         mujoco.mj_forward(model, data)
-        t = step * TIMESTEP
+        t = step * period
         R = data.site_xmat[site].reshape(3, 3)
         wrench = np.concatenate(
             [R @ data.sensordata[force_adr : force_adr + 3], R @ data.sensordata[torque_adr : torque_adr + 3]]
@@ -323,6 +450,11 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
             ("extra", remedy_state(controller, setup, basis)),
         ):
             out[key].append(value)
+        own = controller_state(controller, setup, f)  # before the tick changes it
+        delayed = np.zeros(0)
+        if loop.delay:  # tau_(k-1) - tau_eq; the first period's: the first sample's torque
+            delayed = (tau_eq if held is None else held) - tau_eq
+        out["sampled"].append(np.concatenate([own, delayed]))
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
             stopped = f"diverged at t = {t:.3f} s"
             break
@@ -334,8 +466,15 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         except HybridgenError as exc:
             stopped = f"controller_step failed at t = {t:.3f} s: {exc}"
             break
-        data.qfrc_applied[:] = tau
-        mujoco.mj_step(model, data)
+        if loop.delay:
+            if held is None:
+                held = tau
+                out["sampled"][-1][len(own) :] = tau - tau_eq
+            applied, held = held, tau
+        else:
+            applied = tau
+        data.qfrc_applied[:] = applied
+        mujoco.mj_step(model, data, nstep=loop.substeps)
         if progress is not None and steps >= 2000 and step % (steps // 20) == 0:
             progress(step / steps)
     if progress is not None and steps >= 2000:
@@ -351,6 +490,7 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         np.array(out["contact"], dtype=bool),
         stopped,
         np.array(out["extra"]),
+        np.array(out["sampled"]),
     )
 
 
@@ -358,6 +498,19 @@ def force_basis(S: np.ndarray) -> np.ndarray:
     """Orthonormal basis N (NT x m) of the range of I - S (m = rank), so F = I - S = N N^T."""
     values, vectors = np.linalg.eigh(np.eye(len(S)) - S)
     return vectors[:, values > 0.5]
+
+
+def controller_state(controller: Controller, setup: Setup, f: np.ndarray) -> np.ndarray:
+    """The controller's states before a tick in the coordinates of evidence.sampled.full_loop:
+    fh_(k-1) - f_des (NT, if the filter is on; before the first tick f_k - f_des, since the
+    first tick seeds the filter with f_k: a fh + (1 - a) f_k = f_k), then z_k (NT, if the
+    integral is on; C's z, updated after tau, is z_k before tick k)."""
+    parts = []
+    if setup.remedies.filter_s > 0:
+        parts.append((controller.fh if controller.seeded else np.asarray(f, float)) - setup.f_des)
+    if setup.remedies.integral:
+        parts.append(controller.z)
+    return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def remedy_state(controller: Controller, setup: Setup, N: np.ndarray) -> np.ndarray:
@@ -412,13 +565,42 @@ def linearization(lib: Library, q, S, kp, kv, kf, Ke, formulation: str, remedies
 
 def wall_stiffness(lib: Library, setup: Setup) -> np.ndarray:
     """Ke of the linearization: the surface's stiffness along its normal (task rows x, y[, z])."""
-    return setup.stiffness * np.outer(setup.normal[: lib.nt], setup.normal[: lib.nt])
+    return wall_stiffness_of(lib.nt, setup)
+
+
+def wall_stiffness_of(nt: int, setup: Setup) -> np.ndarray:
+    return setup.stiffness * np.outer(setup.normal[:nt], setup.normal[:nt])
+
+
+def rate_floor(lib: Library, setup: Setup) -> float:
+    """The absolute part of the rate tolerance (1/s): RATE_FLOOR + omega^2 h / 2, omega^2 the
+    largest eigenvalue of M^-1 J^T Ke J at q0 (the wall mode's squared frequency) and h MuJoCo's
+    timestep. Semi-implicit Euler's error in the rate of that mode is first order in h: measured
+    against RK4 on the paper's arm, 0.20 to 0.27 omega^2 h (0.011 1/s at 1e4 N/m, 0.10 at 1e5,
+    0.83 at 1e6 with N = 100 substeps of 10 us; a quarter of that at N = 400), so the floor is
+    about twice it."""
+    Ke = wall_stiffness(lib, setup)
+    M, J = lib.inertia(setup.q0), lib.jacobian(setup.q0)
+    omega2 = float(np.max(np.linalg.eigvals(np.linalg.solve(M, J.T @ Ke @ J)).real))
+    return RATE_FLOOR + omega2 * setup.loop.timestep / 2
+
+
+def _fit(t: np.ndarray, modal: np.ndarray) -> tuple[float, int]:
+    """Least-squares slope of log(modal) against t from the start until modal has grown 30-fold
+    (or the end), and the number of samples fitted."""
+    end = len(modal)
+    grown = np.nonzero(modal > 30 * modal[0])[0]
+    if grown.size:
+        end = max(int(grown[0]), min(2, len(modal)))  # a line needs two points
+    return float(np.polyfit(t[:end], np.log(modal[:end]), 1)[0]), end
 
 
 def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
-    """(predicted, measured) real part of the least stable pole: poles_contact's margin, and the
-    slope of log |w^H (x - x_eq)| (w the pole's left eigenvector of closed_loop_contact) fitted
-    by least squares until that coordinate has grown 30-fold or the run ends."""
+    """The continuous comparison, meaningful for the one-step-per-period plant only
+    (Loop.continuous()): (predicted, measured) real part of the least stable pole, poles_contact's
+    margin (with remedies: of linearization()), and the slope of log |w^H (x - x_eq)| (w the
+    pole's left eigenvector of that matrix) fitted by least squares until that coordinate has grown
+    30-fold or the run ends."""
     Ke = wall_stiffness(lib, setup)
     A = linearization(
         lib, setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation, setup.remedies
@@ -430,15 +612,90 @@ def modal_rate(lib: Library, setup: Setup, trace: Trace) -> tuple[float, float]:
         margin = lib.poles_contact(setup.q0, setup.S, setup.kp, setup.kv, setup.kf, Ke, setup.formulation)[3]
     left = np.linalg.inv(vectors)[int(np.argmax(values.real))]
     modal = np.abs(np.column_stack([trace.q - setup.q0, trace.qd, trace.extra]) @ left)
-    end = len(modal)
-    grown = np.nonzero(modal > 30 * modal[0])[0]
-    if grown.size:
-        end = int(grown[0])
-    slope = np.polyfit(trace.t[:end], np.log(modal[:end]), 1)[0]
-    return float(margin), float(slope)
+    return float(margin), _fit(trace.t, modal)[0]
 
 
-def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
+def sampled_prediction(lib: Library, setup: Setup) -> tuple[float, complex]:
+    """(radius, its pole): poles_sampled of the C library at the equilibrium, with the run's
+    period, delay and remedies."""
+    loop, r = setup.loop, setup.remedies.settings(lib.nt)
+    re, im, n_poles, _, radius = lib.poles_sampled(
+        setup.q0,
+        setup.S,
+        setup.kp,
+        setup.kv,
+        setup.kf,
+        wall_stiffness(lib, setup),
+        setup.formulation,
+        loop.period,
+        loop.delay,
+        kd=r["kd"],
+        ki=r["ki"],
+        tau_f=r["tau_f"],
+        f_des=setup.f_des,
+    )
+    poles = re[:n_poles] + 1j * im[:n_poles]
+    return float(radius), complex(poles[int(np.argmax(np.abs(poles)))])
+
+
+def sampled_loop_matrix(arm: Arm, setup: Setup) -> np.ndarray:
+    """The discrete loop in joint coordinates, nothing removed (evidence.sampled.full_loop), state
+    [dq; dqd; fh_(k-1) - f_des (filter); z (integral); tau_(k-1) - tau_eq (delay 1)]."""
+    from ..evidence import sampled
+
+    r = setup.remedies.settings(arm.nt)
+    return sampled.full_loop(
+        arm,
+        setup.q0,
+        setup.S,
+        setup.kp,
+        setup.kv,
+        setup.kf,
+        wall_stiffness_of(arm.nt, setup),
+        setup.formulation,
+        setup.loop.period,
+        setup.loop.delay,
+        contract.NUMERICS["double"]["rank_rtol"],
+        r["kd"],
+        r["ki"],
+        r["tau_f"],
+        setup.f_des,
+    )
+
+
+def sampled_rate(arm: Arm, lib: Library, setup: Setup, trace: Trace) -> dict:
+    """The sampled loop's prediction, ln(radius) / T of poles_sampled, and the measured rate: the
+    slope of log |w^H x_k| at the samples, x_k the loop's state in full_loop's coordinates and w
+    the left eigenvector of the full loop's eigenvalue at the least stable pole, fitted until that
+    coordinate has grown 30-fold or the run ends (``fitted_s``: over which time; ``contact_kept``:
+    whether the tip touched the wall at every sample of it)."""
+    radius, pole = sampled_prediction(lib, setup)
+    loop = sampled_loop_matrix(arm, setup)
+    values, vectors = np.linalg.eig(loop)
+    nearest = int(np.argmin(np.abs(values - pole)))
+    # The full loop's eigenvalue at the C's pole (the same loop when the uncontrolled subspace is
+    # empty, as for the paper's arm against the wall; else the pole would not be there).
+    if abs(values[nearest] - pole) > 1e-6 * max(1.0, abs(pole)):
+        raise ScenarioError(
+            f"{setup.label}: the loop in joint coordinates has no eigenvalue at poles_sampled's "
+            f"least stable pole {pole:.6g} (nearest {values[nearest]:.6g})"
+        )
+    left = np.linalg.inv(vectors)[nearest]
+    x = np.column_stack([trace.q - setup.q0, trace.qd, trace.sampled])
+    modal = np.abs(x @ left)
+    measured, end = _fit(trace.t, modal)
+    period = setup.loop.period
+    return {
+        "radius": radius,
+        "pole": [pole.real, pole.imag],
+        "predicted_rate": float(np.log(radius) / period) if radius > 0 else float("-inf"),
+        "measured_rate": measured,
+        "fitted_s": float(trace.t[end - 1]),
+        "contact_kept": bool(trace.in_contact[:end].all()),
+    }
+
+
+def metrics(setup: Setup, trace: Trace, lib: Library, arm: Arm) -> dict:
     free = np.eye(len(setup.f_des)) - setup.S
     error = np.linalg.norm((trace.f - setup.f_des) @ free.T, axis=1)  # the force rows' error, N
     first = int(np.argmax(trace.in_contact)) if trace.in_contact.any() else len(trace.t)
@@ -447,6 +704,7 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
         "formulation": setup.formulation,
         "duration_s": float(trace.t[-1]),
         "remedies": setup.remedies.as_dict(),
+        "loop": setup.loop.as_dict(),
         "velocity_feed_forward": bool(setup.velocity is not None and setup.feed_forward),
         "force_error_rms_N": float(np.sqrt(np.mean(error**2))),
         "force_error_steady_N": float(np.mean(error[tail])),
@@ -457,17 +715,27 @@ def metrics(setup: Setup, trace: Trace, lib: Library) -> dict:
         "stopped": trace.stopped,
     }
     if setup.label.startswith("theta2"):
-        predicted, measured = modal_rate(lib, setup, trace)
-        # With remedies, 5 % of the larger of the rate and the paper law's: the shift they
-        # cause is what is checked, and a rate they bring near zero has no relative accuracy.
-        paper_law = lib.poles_contact(
-            setup.q0, setup.S, setup.kp, setup.kv, setup.kf, wall_stiffness(lib, setup), setup.formulation
-        )[3]
-        tolerance = RATE_RTOL * max(abs(predicted), abs(paper_law))
+        sampled = sampled_rate(arm, lib, setup, trace)
+        out.update(
+            stiffness_N_per_m=setup.stiffness,
+            kf=float(setup.kf[0]),
+            radius=sampled["radius"],
+            sampled_rate=sampled["predicted_rate"],
+            fitted_s=sampled["fitted_s"],
+            contact_kept=sampled["contact_kept"],
+        )
+        if setup.loop.continuous():
+            # One semi-implicit Euler step per period reproduces the continuous loop's rate:
+            # poles_contact's (or linearization()'s) is the reference, not the sampled loop's.
+            predicted, measured = modal_rate(lib, setup, trace)
+            out["reference"] = "continuous (one semi-implicit Euler step per period)"
+        else:
+            predicted, measured = sampled["predicted_rate"], sampled["measured_rate"]
+            out["reference"] = "sampled (poles_sampled: ln(radius) / T)"
+        tolerance = RATE_RTOL * abs(predicted) + rate_floor(lib, setup)
         out.update(
             predicted_rate=predicted,
             measured_rate=measured,
-            paper_law_rate=paper_law,
             rate_tolerance=tolerance,
             agrees=bool(
                 abs(measured - predicted) <= tolerance
@@ -623,18 +891,31 @@ def run(
     progress=None,
     remedies: Remedies = Remedies(),
     feed_forward: bool = True,
+    loop: Loop = Loop(),
+    stiffness: float | None = None,
+    kf: float | None = None,
 ) -> dict:
     """``feed_forward``: the moving targets' velocity is given to the controller as xd_des
-    (off: the paper's law, which sees only the pose; the position then lags the target)."""
+    (off: the paper's law, which sees only the pose; the position then lags the target).
+    ``loop``: the control rate, delay and the plant's integration. ``stiffness`` (N/m) and
+    ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only)."""
     check_scenario(arm, scenario)
+    loop.check()
+    if scenario not in PARAMETRIZED and (stiffness is not None or kf is not None):
+        raise ScenarioError(
+            f"the stiffness and kf are parameters of the {', '.join(PARAMETRIZED)} scenario only; "
+            f"{scenario} is written for its own (k = 1e4 N/m, kf = 1)"
+        )
     make = SCENARIOS[scenario][1]
+    k = WALL_STIFFNESS if stiffness is None else stiffness
+    setups = make(lib, duration, k, 1.0 if kf is None else kf)
     out.mkdir(parents=True, exist_ok=True)
-    results, traces = {"scenario": scenario, "arm": arm.name, "timestep_s": TIMESTEP, "runs": []}, []
-    for setup in (replace(s, remedies=remedies, feed_forward=feed_forward) for s in make(lib, duration)):
+    results, traces = {"scenario": scenario, "arm": arm.name, "loop": loop.as_dict(), "runs": []}, []
+    for setup in (replace(s, remedies=remedies, feed_forward=feed_forward, loop=loop) for s in setups):
         bar = None if progress is None else (lambda x, s=setup: progress(f"{s.label} {s.formulation}", x))
         trace = simulate(arm, lib, setup, bar)
         traces.append((setup, trace))
-        results["runs"].append({"setup": setup.label, **metrics(setup, trace, lib)})
+        results["runs"].append({"setup": setup.label, **metrics(setup, trace, lib, arm)})
     results["plot"] = plot(traces, out / "force_position.png").name
     results["frame"] = render(arm, traces[-1][0], traces[-1][1], out / "frame.png")
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")

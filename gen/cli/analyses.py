@@ -143,12 +143,22 @@ def _contact(args) -> int:
     from ..library.loader import load, read_manifest
 
     require("sim", "mujoco", "contact", "MuJoCo", RENDERING)
+    require("sim", "scipy", "contact", "scipy (the sampled loop's matrix exponential)")
     from ..analysis import contact
 
     arm = load_arm(args, warnings=False)
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
+        loop = contact.Loop(args.rate, args.delay, args.substeps, args.integrator)
+        loop.check()
+        if args.scenario not in contact.PARAMETRIZED:
+            given = [o for o, v in (("--stiffness", args.stiffness), ("--kf", args.kf)) if v is not None]
+            if given:
+                raise contact.ScenarioError(
+                    f"{' and '.join(given)}: only the {', '.join(contact.PARAMETRIZED)} scenario takes them "
+                    f"({args.scenario} is written for k = 1e4 N/m, kf = 1)"
+                )
         outdir.check(out, "contact", args.force)
         with outdir.replacing(out, "contact", args.force) as staging:
             if args.library:
@@ -185,22 +195,41 @@ def _contact(args) -> int:
                 progress.bar(),
                 remedies,
                 feed_forward=not args.no_feed_forward,
+                loop=loop,
+                stiffness=args.stiffness,
+                kf=args.kf,
             )
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
+    print(
+        f"hybridgen: control at {loop.rate:g} Hz (T = {loop.period:g} s), delay {loop.delay}, MuJoCo "
+        f"{loop.integrator} with {loop.substeps} substep(s) of {loop.timestep:.3g} s"
+        + (
+            " (one step per period: the continuous loop's rate, not the sampled one's)"
+            if loop.continuous()
+            else ""
+        )
+    )
     for run in results["runs"]:
         print(
             f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
             f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact lost "
             f"{run['contact_lost']}, "
             f"diverged {run['diverged']}"
-            + (
-                f", rate {run['measured_rate']:.3f} 1/s (linearization " f"{run['predicted_rate']:.3f})"
-                if "measured_rate" in run
+        )
+        if "measured_rate" in run:
+            continuous = (
+                f", continuous margin {run['predicted_rate']:.3f} 1/s (the reference here)"
+                if loop.continuous()
                 else ""
             )
-        )
+            print(
+                f"{'':26s} k = {run['stiffness_N_per_m']:g} N/m, kf = {run['kf']:g}: predicted radius "
+                f"{run['radius']:.6f}, ln(radius)/T {run['sampled_rate']:.3f} 1/s{continuous}; measured rate "
+                f"{run['measured_rate']:.3f} 1/s over {run['fitted_s']:.3f} s, contact "
+                f"{'kept' if run['contact_kept'] else 'lost'} there, agrees {run['agrees']}"
+            )
     frame = results["frame"]
     frame = f"{frame} (the last run's final frame)" if frame.endswith(".png") else f"no frame ({frame})"
     print(
@@ -256,8 +285,8 @@ def register(commands) -> None:
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
         "contact",
-        help="the generated controller driving MuJoCo at 1 kHz in contact "
-        "(scenarios: wall, table, tilted)",
+        help="the generated controller driving MuJoCo in contact, the plant integrated finer than the "
+        "control period (scenarios: wall, table, tilted)",
     )
     add_arm(ct, "an_hollerbach_2r for wall, panda for table and tilted (bundled names, or their arm files)")
     ct.add_argument(
@@ -294,6 +323,42 @@ def register(commands) -> None:
         default=0.0,
         help="departure from the paper: time constant (s) of "
         "a first-order filter of the measured force (0: off)",
+    )
+    ct.add_argument(
+        "--rate", type=positive, default=1000.0, help="control rate (Hz): the controller's period T = 1/rate"
+    )
+    ct.add_argument(
+        "--delay",
+        type=int,
+        choices=[0, 1],
+        default=0,
+        help="computation delay in periods: 1 applies the torque computed from the previous period's sample "
+        "(over the first period: the first sample's)",
+    )
+    ct.add_argument(
+        "--stiffness",
+        type=positive,
+        default=None,
+        help="the wall's stiffness (N/m; wall scenario only) [default: 1e4]",
+    )
+    ct.add_argument(
+        "--kf",
+        type=nonnegative,
+        default=None,
+        help="force feedback gain kf on the force-controlled row (wall scenario only) [default: 1]",
+    )
+    ct.add_argument(
+        "--substeps",
+        type=count,
+        default=100,
+        help="MuJoCo steps per control period (timestep T/N, the torque held over the period); 1 with "
+        "euler reproduces the continuous loop's rate, not the sampled loop's",
+    )
+    ct.add_argument(
+        "--integrator",
+        choices=["euler", "rk4"],
+        default="euler",
+        help="MuJoCo's integrator: semi-implicit Euler (mjINT_EULER) or RK4 (mjINT_RK4)",
     )
     ct.add_argument(
         "--no-feed-forward",
