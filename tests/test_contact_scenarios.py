@@ -1,11 +1,12 @@
 """`hybridgen contact`: the generated controller driving MuJoCo (gen/analysis/contact.py), short runs.
 
-Wall (the paper's arm, k = 1e4 N/m, theta2 = 60 and 120 deg, both formulations): the rate of
-the least stable mode measured in the simulation agrees with poles_contact in sign and within
-RATE_RTOL = 5 %. The simulation differs from the linearization by the 1 kHz sampling (the
-controller holds its torque for 1 ms: a phase lag of omega dt / 2 = 5 % of a radian for the
-wall mode at ~100 rad/s), MuJoCo's soft-contact added mass (0.1 %) and the fit; the largest
-deviation measured is 1.3 %.
+Wall (the paper's arm, k = 1e4 N/m, theta2 = 60 and 120 deg, both formulations, the defaults:
+1 kHz, delay 0, 100 semi-implicit Euler substeps per period): the rate of the least stable mode
+measured in the simulation agrees with the sampled loop's ln(radius) / T (poles_sampled) in sign
+and within RATE_RTOL = 5 % plus contact.rate_floor() (0.04 1/s here); the tolerance's reasons and
+the cases on both sides of the stability boundary are in test_sampled_mujoco.py. The command's
+flags (--rate, --delay, --stiffness, --kf, --substeps, --integrator) reach the runs, and bad
+values get one line and exit 2.
 
 Table and tilted surface (the Panda, 10 N): 0.3 s, which covers the contact transient; the
 bounds are sanity limits, stated: contact kept, nothing diverged, the force error at the end
@@ -20,6 +21,8 @@ import subprocess
 import sys
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -36,21 +39,23 @@ def rendering_available():
         pytest.skip(message)
 
 
-def test_wall_agrees_with_the_linearization(compiled, tmp_path):
+def test_wall_agrees_with_the_sampled_loop(compiled, tmp_path):
     arm, lib = compiled("an_hollerbach_2r")
     results = contact.run(arm, lib, "wall", tmp_path)
+    assert results["loop"] == contact.Loop().as_dict() and results["loop"]["timestep_s"] == 1e-5
     runs = {(r["setup"], r["formulation"]): r for r in results["runs"]}
     assert len(runs) == 4
     for run in runs.values():
-        assert run["agrees"], run
-        assert abs(run["measured_rate"] - run["predicted_rate"]) <= contact.RATE_RTOL * abs(
-            run["predicted_rate"]
-        )
-    # theta2 = 60 deg: the original grows (and leaves the wall), the minimum-norm decays
+        assert run["reference"].startswith("sampled") and run["stiffness_N_per_m"] == 1e4
+        assert run["agrees"] and run["contact_kept"], run
+        assert abs(run["measured_rate"] - run["predicted_rate"]) <= run["rate_tolerance"]
+        assert run["rate_tolerance"] <= contact.RATE_RTOL * abs(run["predicted_rate"]) + 0.05
+    # theta2 = 60 deg: the original grows (radius 1.0226), the others decay
     grows = runs[("theta2=60deg", "original")]
-    assert grows["predicted_rate"] > 0 and grows["measured_rate"] > 0 and grows["contact_lost"]
+    assert grows["radius"] > 1 and grows["measured_rate"] > 0
     for key in (("theta2=60deg", "min_norm"), ("theta2=120deg", "original"), ("theta2=120deg", "min_norm")):
-        assert runs[key]["measured_rate"] < 0 and not runs[key]["contact_lost"] and not runs[key]["diverged"]
+        assert runs[key]["radius"] < 1 and runs[key]["measured_rate"] < 0, runs[key]
+        assert not runs[key]["contact_lost"] and not runs[key]["diverged"]
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["runs"] == results["runs"]
     assert (tmp_path / "force_position.png").stat().st_size > 0
@@ -104,24 +109,69 @@ def test_contact_command_renders_a_frame(tmp_path):
     assert metrics["frame"] == "frame.png" and (tmp_path / "frame.png").stat().st_size > 0
 
 
-def test_contact_command_errors(tmp_path):
-    for args in (
-        ["--scenario", "table"],
-        ["--scenario", "wall", "--library", str(ROOT / "generated" / "panda")],
-    ):
-        ran = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "hybridgen",
-                "contact",
-                str(ROOT / "arms" / "an_hollerbach_2r.yaml"),
-                "--out",
-                str(tmp_path),
-                *args,
-            ],
-            capture_output=True,
-            text=True,
+def contact_command(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "hybridgen", "contact", *map(str, args)], capture_output=True, text=True
+    )
+
+
+def library_folder(lib):
+    """The folder of a compiled fixture's library (the shared object's), for --library."""
+    return Path(lib._dll._name).parent
+
+
+def test_contact_command_takes_the_loop(compiled, tmp_path):
+    """The flags reach the runs: metrics.json's loop and wall, and the printed prediction."""
+    _, lib = compiled("an_hollerbach_2r")
+    ran = contact_command(
+        ROOT / "arms" / "an_hollerbach_2r.yaml", "--scenario", "wall", "--library", library_folder(lib),
+        "--out", tmp_path, "--duration", "0.1", "--rate", "500", "--delay", "1", "--stiffness", "3e4",
+        "--kf", "0.5", "--substeps", "20", "--integrator", "rk4",
+    )  # fmt: skip
+    assert ran.returncode == 0, ran.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["loop"] == {
+        "rate": 500.0, "delay": 1, "substeps": 20, "integrator": "rk4", "period_s": 0.002, "timestep_s": 1e-4,
+    }  # fmt: skip
+    assert len(metrics["runs"]) == 4
+    for run in metrics["runs"]:
+        assert run["stiffness_N_per_m"] == 3e4 and run["kf"] == 0.5 and run["loop"] == metrics["loop"]
+        assert (
+            f"predicted radius {run['radius']:.6f}, ln(radius)/T {run['sampled_rate']:.3f} 1/s" in ran.stdout
         )
-        assert ran.returncode == 2 and ran.stderr.startswith("hybridgen: error:"), ran.stderr
-        assert len(ran.stderr.strip().splitlines()) == 1
+        assert f"measured rate {run['measured_rate']:.3f} 1/s" in ran.stdout
+
+
+def test_panda_scenarios_take_rate_delay_substeps(compiled, tmp_path):
+    _, lib = compiled("panda")
+    ran = contact_command(
+        "panda", "--scenario", "table", "--library", library_folder(lib), "--out", tmp_path,
+        "--duration", "0.02", "--rate", "500", "--delay", "1", "--substeps", "5",
+    )  # fmt: skip
+    assert ran.returncode == 0, ran.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert (
+        metrics["loop"]["rate"] == 500 and metrics["loop"]["delay"] == 1 and metrics["loop"]["substeps"] == 5
+    )
+    assert all("measured_rate" not in run for run in metrics["runs"])  # no measured rate for the Panda
+
+
+def test_contact_command_errors(compiled, tmp_path):
+    _, lib = compiled("an_hollerbach_2r")
+    wall = [ROOT / "arms" / "an_hollerbach_2r.yaml", "--scenario", "wall"]
+    for args in (
+        [ROOT / "arms" / "an_hollerbach_2r.yaml", "--scenario", "table"],
+        [*wall, "--library", ROOT / "generated" / "panda"],
+        [*wall, "--rate", "0"],
+        [*wall, "--delay", "2"],
+        [*wall, "--stiffness", "-1e4"],
+        [*wall, "--kf", "-1"],
+        [*wall, "--substeps", "0"],
+        [*wall, "--integrator", "rk45"],
+        ["panda", "--scenario", "tilted", "--stiffness", "1e5"],
+        [*wall, "--library", library_folder(lib), "--rate", "10", "--duration", "0.1"],  # < 2 periods
+    ):
+        ran = contact_command(*args, "--out", tmp_path / "out")
+        assert ran.returncode == 2 and "error:" in ran.stderr.splitlines()[0], (args, ran.stderr)
+        assert len(ran.stderr.strip().splitlines()) == 1, (args, ran.stderr)
+        assert "Traceback" not in ran.stderr

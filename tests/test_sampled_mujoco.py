@@ -69,7 +69,7 @@ def test_mujoco_confirms_the_sampled_rate(compiled, theta2, k, delay, duration, 
     run = contact.metrics(setup, trace, lib, arm)
     assert run["reference"].startswith("sampled")
     predicted, measured = run["predicted_rate"], run["measured_rate"]
-    assert predicted == pytest.approx(np.log(run["radius"]) / 1e-3, rel=1e-12)
+    assert predicted == np.log(run["radius"]) / 1e-3  # the same double: 1 / 1000.0 == 1e-3
     tolerance = contact.RATE_RTOL * abs(predicted) + contact.rate_floor(lib, setup)
     assert run["rate_tolerance"] == tolerance
     assert abs(measured - predicted) <= tolerance, run

@@ -315,6 +315,17 @@ SCENARIOS = {
 }
 # The scenarios whose stiffness and kf are parameters (the others are written for theirs).
 PARAMETRIZED = ("wall",)
+SHORTEST_RUN = {"wall": 0.25, "table": 6.0, "tilted": 6.0}  # s: each scenario's shortest default run
+
+
+def check_periods(scenario: str, duration: float | None, loop: Loop) -> None:
+    """ScenarioError when a run of ``scenario`` would be shorter than two control periods."""
+    shortest = SHORTEST_RUN[scenario] if duration is None else duration
+    if int(round(shortest / loop.period)) < 2:
+        raise ScenarioError(
+            f"a run of {shortest:g} s is shorter than two control periods of {loop.period:g} s: nothing "
+            "to measure (raise --rate or --duration)"
+        )
 
 
 def scene(arm: Arm, setup: Setup, stiffness_parameter: float) -> str:
@@ -901,6 +912,7 @@ def run(
     ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only)."""
     check_scenario(arm, scenario)
     loop.check()
+    check_periods(scenario, duration, loop)
     if scenario not in PARAMETRIZED and (stiffness is not None or kf is not None):
         raise ScenarioError(
             f"the stiffness and kf are parameters of the {', '.join(PARAMETRIZED)} scenario only; "

@@ -152,6 +152,7 @@ def _contact(args) -> int:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
         loop = contact.Loop(args.rate, args.delay, args.substeps, args.integrator)
         loop.check()
+        contact.check_periods(args.scenario, args.duration, loop)
         if args.scenario not in contact.PARAMETRIZED:
             given = [o for o, v in (("--stiffness", args.stiffness), ("--kf", args.kf)) if v is not None]
             if given:
