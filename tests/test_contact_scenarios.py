@@ -175,3 +175,24 @@ def test_contact_command_errors(compiled, tmp_path):
         assert ran.returncode == 2 and "error:" in ran.stderr.splitlines()[0], (args, ran.stderr)
         assert len(ran.stderr.strip().splitlines()) == 1, (args, ran.stderr)
         assert "Traceback" not in ran.stderr
+
+
+def test_contact_without_scipy_says_how_to_install_it(tmp_path):
+    """scipy made unimportable (a module of that name that raises ImportError, first on the path):
+    refused at once with the sim extra's install command (the sampled loop's full_loop needs it)."""
+    shadow = tmp_path / "no_scipy"
+    shadow.mkdir()
+    (shadow / "scipy.py").write_text("raise ImportError('simulated: scipy is not installed')\n")
+    ran = subprocess.run(
+        [sys.executable, "-m", "hybridgen", "contact", "an_hollerbach_2r", "--scenario", "wall", "--out",
+         str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(shadow)},
+    )  # fmt: skip
+    assert ran.returncode == 2 and len(ran.stderr.strip().splitlines()) == 1, ran.stderr
+    assert (
+        ran.stderr.startswith("hybridgen: error: contact needs scipy")
+        and "pip install 'hybridgen[sim]'" in ran.stderr
+    )
+    assert not (tmp_path / "out").exists()

@@ -11,10 +11,11 @@ stability boundary (checked here on poles_sampled), on both sides of it, both de
 
 Tolerance: RATE_RTOL = 5 % of the predicted rate plus contact.rate_floor(): 0.02 1/s (the fit and
 the nonlinearity of a start 0.013 mrad or less off the equilibrium: RK4 meets the prediction
-within 0.003 1/s) plus omega^2 h / 2, twice semi-implicit Euler's own error in the wall mode's
-rate, which is first order in the timestep h (measured against RK4: 0.20-0.27 omega^2 h, i.e.
-0.011 1/s at 1e4 N/m, 0.10 at 1e5, 0.83 at 1e6; test_euler_error_is_within_the_floor checks it
-on one case). One semi-implicit Euler step per period reproduces the continuous loop's rate
+within 0.001 1/s at 1e4 N/m) plus omega^2 h / 2, about twice semi-implicit Euler's own error in
+the wall mode's rate, which is first order in the timestep h (measured against RK4: 0.15-0.27
+omega^2 h, i.e. 0.011 1/s at 1e4 N/m, 0.06-0.11 at 1e5, 0.83 at 1e6;
+test_euler_error_is_within_the_floor checks it on one case). The measured rates are within
+1.8 % of the predicted ones. One semi-implicit Euler step per period reproduces the continuous loop's rate
 instead: test_one_step_per_period_is_the_continuous_loop.
 """
 

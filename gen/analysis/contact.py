@@ -69,7 +69,7 @@ START_FRACTION = 0.01  # the wall's start off the equilibrium along the normal /
 # The wall scenario's agreement of the measured rate with the prediction (metrics()):
 # RATE_RTOL |predicted| + rate_floor(), the floor RATE_FLOOR + omega^2 h / 2 (1/s).
 RATE_RTOL = 0.05
-RATE_FLOOR = 0.02  # 1/s: the fit and the nonlinearity (RK4 agrees with the prediction to <= 0.003)
+RATE_FLOOR = 0.02  # 1/s: the fit and the nonlinearity (RK4 meets the prediction to 0.001 at 1e4 N/m)
 INTEGRATORS = ("euler", "rk4")  # MuJoCo's mjINT_EULER (semi-implicit) and mjINT_RK4
 # The integral's anti-windup clamp in the scenarios (N, N m): far beyond any force they reach
 # (10 N), so that it never acts and the linearization (which has no clamp) applies.
@@ -587,9 +587,9 @@ def rate_floor(lib: Library, setup: Setup) -> float:
     """The absolute part of the rate tolerance (1/s): RATE_FLOOR + omega^2 h / 2, omega^2 the
     largest eigenvalue of M^-1 J^T Ke J at q0 (the wall mode's squared frequency) and h MuJoCo's
     timestep. Semi-implicit Euler's error in the rate of that mode is first order in h: measured
-    against RK4 on the paper's arm, 0.20 to 0.27 omega^2 h (0.011 1/s at 1e4 N/m, 0.10 at 1e5,
-    0.83 at 1e6 with N = 100 substeps of 10 us; a quarter of that at N = 400), so the floor is
-    about twice it."""
+    against RK4 on the paper's arm, 0.15 to 0.27 omega^2 h (0.011 1/s at 1e4 N/m, 0.06 to 0.11 at
+    1e5, 0.83 at 1e6 with N = 100 substeps of 10 us; a quarter of that at N = 400), so the floor is
+    about twice it (RK4's own departure from the prediction is <= 0.04 omega^2 h)."""
     Ke = wall_stiffness(lib, setup)
     M, J = lib.inertia(setup.q0), lib.jacobian(setup.q0)
     omega2 = float(np.max(np.linalg.eigvals(np.linalg.solve(M, J.T @ Ke @ J)).real))

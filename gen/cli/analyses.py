@@ -139,9 +139,13 @@ RENDERING = "; its frame.png also needs OpenGL offscreen (Debian: apt-get instal
 
 
 def _contact(args) -> int:
+    import os
+
     from ..kit.codegen import codegen
     from ..library.loader import load, read_manifest
 
+    # before mujoco is first imported (the require below): it picks its OpenGL backend then
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
     require("sim", "mujoco", "contact", "MuJoCo", RENDERING)
     require("sim", "scipy", "contact", "scipy (the sampled loop's matrix exponential)")
     from ..analysis import contact
