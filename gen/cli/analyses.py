@@ -357,7 +357,8 @@ def register(commands) -> None:
         type=count,
         default=100,
         help="MuJoCo steps per control period (timestep T/N, the torque held over the period); 1 with "
-        "euler reproduces the continuous loop's rate, not the sampled loop's",
+        "euler reproduces the continuous loop's rate, not the sampled loop's. A 6 s Panda run (table, "
+        "tilted) took 88 s at 100, 46 s at 10 (whose metrics are within 0.5 %%) on a loaded two-core machine",
     )
     ct.add_argument(
         "--integrator",
