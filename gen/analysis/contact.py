@@ -32,7 +32,8 @@ wall is then the linear spring of closed_loop_contact.
 Scenarios:
 - ``wall``: the paper's arm (an_hollerbach_2r, S = diag(0, 1), the paper's Kp, Kv, kf = 1 by
   default) pressing 10 N on a frictionless wall normal to x of stiffness k (default 1e4 N/m),
-  from 0.1 mrad off the equilibrium at theta2 = 60 deg and 120 deg, both formulations; the
+  from up to 0.1 mrad off the equilibrium (less against a stiff wall, so that the tip stays on
+  it while the least stable mode grows 30-fold) at theta2 = 60 deg and 120 deg, both formulations; the
   rate of the least stable mode of the sampled loop, measured along its left eigenvector, is
   compared with ln(radius) / T of poles_sampled.
 - ``table``: the Panda pressing 10 N down on a table (friction 0.2) while its tool traces a
@@ -201,7 +202,8 @@ def wall_setup(
     duration: float | None = None,
 ) -> Setup:
     """The paper's arm at theta1 = 0, theta2 (deg) pressing FORCE on a wall normal to x of
-    ``stiffness`` (N/m), kf on the x row, starting 0.1 mrad off the equilibrium on both joints."""
+    ``stiffness`` (N/m), kf on the x row, starting 0.1 mrad off the equilibrium on both joints,
+    or less against a stiff wall (START_FRACTION)."""
     from . import paper
 
     if not (np.isfinite(stiffness) and stiffness > 0):
@@ -375,8 +377,8 @@ class Trace:
     stopped: str
     extra: np.ndarray  # the remedies' states as in linearization() (remedy_state), one row per sample
     # the state of the sampled loop at each sample, in the coordinates of
-    # evidence.sampled.full_loop without dq, dqd (sampled_state): [fh_(k-1) - f_des (filter);
-    # z_k (integral); tau_(k-1) - tau_eq (delay 1)]
+    # evidence.sampled.full_loop without dq, dqd (controller_state, then the delay's):
+    # [fh_(k-1) - f_des (filter); z_k (integral); tau_(k-1) - tau_eq (delay 1)]
     sampled: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
