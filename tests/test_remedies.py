@@ -4,7 +4,8 @@ exactly the paper's law when off; their linearization against central difference
 nonlinear loop with their states (1e-6 |A|, as in test_contact_linearization.py); what each
 changes on the paper's arm against a wall; and one MuJoCo run with all three (the fine plant,
 100 substeps per 1 kHz period) against the sampled loop's rate ln(radius) / T with the same
-remedies (tolerance: 5 % of the rate plus contact.rate_floor(), tests/test_sampled_mujoco.py). The controller's own law is checked tick by tick in test_controller.py."""
+remedies (tolerance: 5 % of the rate plus contact.rate_floor(), tests/test_sampled_mujoco.py).
+The controller's own law is checked tick by tick in test_controller.py."""
 
 import os
 
