@@ -85,6 +85,24 @@ def test_tilted_compliance_frame_is_a_projector(compiled):
     assert abs(setup.normal[2] - np.cos(np.deg2rad(20.0))) < 1e-15
 
 
+def test_circle_velocity_is_the_targets_derivative(compiled):
+    """The fed-forward velocity is d/dt of the target's position (central differences, error
+    O(h^2 r w^3) ~ 1e-12 m/s at h = 1e-5 s, roundoff ~ 1e-16 m / h = 1e-11 m/s: 1e-9 is safe),
+    inside the speed ramp, across its end and after it; it starts from rest, and once at speed it
+    is r w = 0.05 m * 2 pi / 4 s along the surface."""
+    _, lib = compiled("panda")
+    for tilt in (0.0, 20.0):
+        setup = contact.surface_setups(lib, tilt, 6.0)[0]
+        h = 1e-5
+        for t in (0.0 + h, 0.3, contact.RAMP - h, contact.RAMP, contact.RAMP + h, 2.7):
+            numeric = (setup.target(t + h)[:3, 3] - setup.target(t - h)[:3, 3]) / (2 * h)
+            assert np.allclose(setup.velocity(t)[:3], numeric, atol=1e-9, rtol=0), (tilt, t)
+            assert np.all(setup.velocity(t)[3:] == 0)
+        assert np.all(setup.velocity(0.0) == 0)
+        assert abs(np.linalg.norm(setup.velocity(3.0)[:3]) - 0.05 * 2 * np.pi / 4) < 1e-15
+        assert abs(setup.normal @ setup.velocity(3.0)[:3]) < 1e-15
+
+
 def test_contact_command_renders_a_frame(tmp_path):
     rendering_available()
     ran = subprocess.run(

@@ -37,7 +37,7 @@ Scenarios:
   rate of the least stable mode of the sampled loop, measured along its left eigenvector, is
   compared with ln(radius) / T of poles_sampled.
 - ``table``: the Panda pressing 10 N down on a table (friction 0.2) while its tool traces a
-  circle of 5 cm radius in x-y (period 4 s); S = diag(1, 1, 0, 1, 1, 1).
+  circle of 5 cm radius in x-y (period 4 s, reached after a 1 s speed ramp); S = diag(1, 1, 0, 1, 1, 1).
 - ``tilted``: the same on a surface tilted by 20 deg about y, with the compliance frame
   rotated with it, S = R^T diag(1, 1, 0, 1, 1, 1) R, the circle in the surface plane.
 """
@@ -248,6 +248,9 @@ def wall_setups(
     ]
 
 
+# s: the circle's speed ramp. A target that starts at full speed (a velocity step) excites the
+# lightly damped heavy joints, and their ringing, not the tracking, would be the position error.
+RAMP = 1.0
 PANDA_READY = np.array([0.0, 0.3, 0.0, -2.2, 0.0, 2.5, np.pi / 4])  # tool pointing down, 0.5 m out
 
 
@@ -270,16 +273,25 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     surface = _box("surface", (0.4, 0.4, thickness), pos, tilt)
 
     radius, period = 0.05, 4.0
+    rate = 2 * np.pi / period  # rad/s of the circle's phase once at speed
+
+    def phase(t):
+        """The circle's phase and its rate: the speed rises from 0 over the first RAMP seconds as
+        10u^3 - 15u^4 + 6u^5 (u = t / RAMP: velocity and acceleration continuous), then stays."""
+        if t >= RAMP:
+            return rate * (t - RAMP / 2), rate
+        u = t / RAMP
+        return rate * RAMP * (2.5 * u**4 - 3 * u**5 + u**6), rate * (10 * u**3 - 15 * u**4 + 6 * u**5)
 
     def target(t):
-        phase = 2 * np.pi * t / period
+        angle, _ = phase(t)
         T = T0.copy()
-        T[:3, 3] = centre + radius * (R[:, 0] * (np.cos(phase) - 1) + R[:, 1] * np.sin(phase))
+        T[:3, 3] = centre + radius * (R[:, 0] * (np.cos(angle) - 1) + R[:, 1] * np.sin(angle))
         return T
 
     def velocity(t):  # d/dt of target's position; the orientation is fixed
-        phase, rate = 2 * np.pi * t / period, 2 * np.pi / period
-        linear = radius * rate * (-R[:, 0] * np.sin(phase) + R[:, 1] * np.cos(phase))
+        angle, speed = phase(t)
+        linear = radius * speed * (-R[:, 0] * np.sin(angle) + R[:, 1] * np.cos(angle))
         return np.concatenate([linear, np.zeros(3)])[list(lib.manifest["task_indices"])]
 
     # Uniform gains: Kv T and Kp T are then symmetric for MIN_NORM, so the loop in contact is
