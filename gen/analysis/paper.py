@@ -473,3 +473,450 @@ def contact_report(results: dict) -> str:
         f"min-norm {lim['min_norm']:.3f} 1/s, independent of k and kf. Figure: fig7_contact_margin.png.",
     ]
     return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ the sampled loop (issue 21)
+# The same arm against the same wall, the loop a controller at 1 kHz runs (poles_sampled: the
+# plant under zero-order hold, the law sampled, gravity and J^T f_des held, delay 0 or 1): the
+# stiffness intervals in which it is stable, beside the continuous loop's (poles_contact).
+RATE = 1e3  # Hz
+PERIOD = 1.0 / RATE
+DELAYS = (0, 1)
+SAMPLED_FORMULATIONS = ("original", "min_norm")
+F_DES = np.array([10.0, 0.0])  # N, pressing on the wall (S f_des = 0)
+K_GRID = np.logspace(2, 7, 51)  # N/m, 10 per decade
+K_REL_WIDTH = 1e-3  # every boundary bisected (in log k) until its bracket is this narrow
+# |radius - 1| <= MARGINAL is "marginal", counted as NOT stable (an undamped mode does not decay).
+# The radius's rounding is ~kappa u (u = 1.1e-16, kappa < 1e3 for these 4..6-state loops), far
+# below 1e-9; a radius 1e-9 from 1 is a rate of 1e-6 1/s at 1 kHz (a time constant of 12 days),
+# far below any rate of interest. The continuous verdict uses the same rate: margin < -1e-6 1/s.
+MARGINAL = 1e-9
+MARGINAL_RATE = MARGINAL * RATE
+THETA2_GRID = np.arange(5.0, 180.0, 5.0)  # deg; 90 (both formulations at best marginal) included
+SWEEP_KF = 1.0  # the theta2 sweep's force gain (x row)
+KF_VALUES = (0.0, 0.5, 1.0, 2.0, 5.0)
+KF_THETA2 = (30.0, 60.0, 85.0, 120.0, 150.0)  # deg
+
+
+def _queries(theta2_deg) -> np.ndarray:
+    return configurations(np.deg2rad(np.asarray(theta2_deg, float)))
+
+
+def sampled_radius(lib: Library, theta2_deg, k: float, kf: float, formulation: str, delay: int, **remedies):
+    """The sampled loop's radius at each theta2 (deg) against Ke = diag(k, 0), one batch call."""
+    _, _, _, _, radius, status = lib.poles_sampled_batch(
+        _queries(theta2_deg),
+        SELECTION,
+        KP,
+        KV,
+        np.array([kf, 0.0]),
+        wall(k),
+        formulation,
+        PERIOD,
+        delay,
+        f_des=F_DES,
+        **remedies,
+    )
+    if np.any(status != 0):
+        raise HybridgenError("poles_sampled_batch", int(status[status != 0][0]), "sweep", f"at k = {k:g} N/m")
+    return radius
+
+
+def continuous_margin(lib: Library, theta2_deg, k: float, kf: float, formulation: str) -> np.ndarray:
+    return contact_margins(lib, np.deg2rad(np.atleast_1d(np.asarray(theta2_deg, float))), k, kf, formulation)
+
+
+def stable_sampled(radius) -> np.ndarray:
+    return np.asarray(radius) < 1.0 - MARGINAL
+
+
+def stable_continuous(margin) -> np.ndarray:
+    return np.asarray(margin) < -MARGINAL_RATE
+
+
+def intervals(stable_at, count: int, grid=K_GRID, rel_width: float = K_REL_WIDTH) -> list[list[tuple]]:
+    """Per case (0 .. count-1), the stiffness intervals [(lo, hi), ...] where it is stable.
+
+    ``stable_at(k, cases)`` -> bool per case at stiffness k. The grid is evaluated for every case
+    at once; between two grid points whose verdicts differ the boundary is bisected (geometric
+    midpoint) until hi / lo - 1 <= rel_width, and reported as the bracket's end on the stable
+    side, so every reported end is a stiffness where the loop was found stable. An interval that
+    reaches the grid's end is reported with that end (grid[0] or grid[-1]). Stability need not be
+    monotone in k: every change between neighbours of the grid is a boundary (a stable or
+    unstable island narrower than one grid step, 26 %, can be missed)."""
+    every = np.arange(count)
+    flags = np.array([stable_at(k, every) for k in grid])  # (len(grid), count)
+    out = []
+    for case in range(count):
+        column, found, start = flags[:, case], [], None
+        for i, ok in enumerate(column):
+            if ok and start is None:
+                start = grid[0] if i == 0 else _boundary(stable_at, case, grid[i - 1], grid[i], rel_width)[1]
+            if start is not None and (not ok or i == len(grid) - 1):
+                end = grid[-1] if ok else _boundary(stable_at, case, grid[i - 1], grid[i], rel_width)[0]
+                found.append((float(start), float(end)))
+                start = None
+        out.append(found)
+    return out
+
+
+def _boundary(stable_at, case: int, lo: float, hi: float, rel_width: float) -> tuple[float, float]:
+    """Bisect [lo, hi] (verdicts differ at its ends) to a bracket hi / lo - 1 <= rel_width."""
+    at_lo = bool(stable_at(lo, np.array([case]))[0])
+    while hi / lo - 1 > rel_width:
+        mid = float(np.sqrt(lo * hi))
+        if bool(stable_at(mid, np.array([case]))[0]) == at_lo:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def brackets(stable_at, case: int, grid=K_GRID, rel_width: float = K_REL_WIDTH) -> list[tuple[float, float]]:
+    """Every boundary of one case as its final bisection bracket (lo, hi): the verdicts at lo and
+    hi differ (for the tests: the reference's radius on both sides)."""
+    column = [bool(stable_at(k, np.array([case]))[0]) for k in grid]
+    return [
+        _boundary(stable_at, case, grid[i], grid[i + 1], rel_width)
+        for i in range(len(grid) - 1)
+        if column[i] != column[i + 1]
+    ]
+
+
+def sampled_predicate(lib: Library, theta2_deg, kf, formulation: str, delay: int, **remedies):
+    """stable_at(k, cases) for the sampled loop; kf one value or one per case."""
+    theta2_deg = np.asarray(theta2_deg, float)
+    kf = np.broadcast_to(np.asarray(kf, float), theta2_deg.shape)
+
+    def stable_at(k, cases):
+        out = np.zeros(len(cases), dtype=bool)
+        for value in np.unique(kf[cases]):  # one batch call per force gain
+            pick = cases[kf[cases] == value]
+            out[np.isin(cases, pick)] = stable_sampled(
+                sampled_radius(lib, theta2_deg[pick], k, value, formulation, delay, **remedies)
+            )
+        return out
+
+    return stable_at
+
+
+def continuous_predicate(lib: Library, theta2_deg, kf, formulation: str):
+    theta2_deg = np.asarray(theta2_deg, float)
+    kf = np.broadcast_to(np.asarray(kf, float), theta2_deg.shape)
+
+    def stable_at(k, cases):
+        return np.array(
+            [
+                bool(stable_continuous(continuous_margin(lib, theta2_deg[c], k, kf[c], formulation))[0])
+                for c in cases
+            ]
+        )
+
+    return stable_at
+
+
+def _log_measure(found: list[tuple]) -> float:
+    return float(sum(np.log10(hi / lo) for lo, hi in found))
+
+
+def disagreement(sampled: list[tuple], continuous: list[tuple]) -> tuple[float, float]:
+    """Decades of log k in [1e2, 1e7] where the continuous loop is stable and the sampled one not,
+    and the reverse."""
+    points = np.logspace(2, 7, 5001)  # 1/1000 decade: finer than any reported width matters here
+
+    def inside(found):
+        return np.any(
+            [(points >= lo) & (points <= hi) for lo, hi in found] or [np.zeros_like(points, bool)], axis=0
+        )
+
+    s, c = inside(sampled), inside(continuous)
+    step = 5.0 / (len(points) - 1)
+    return float(np.sum(c & ~s) * step), float(np.sum(s & ~c) * step)
+
+
+def reproduce_sampled(lib: Library) -> dict:
+    """The stable stiffness intervals at 1 kHz, delay 0 and 1, as a function of theta2 (kf = 1) and
+    of kf (a few theta2), beside the continuous loop's, on the same grid."""
+    out = {"theta2": THETA2_GRID, "sweep": {}, "kf": {}}
+    for formulation in SAMPLED_FORMULATIONS:
+        out["sweep"][("continuous", formulation)] = intervals(
+            continuous_predicate(lib, THETA2_GRID, SWEEP_KF, formulation), len(THETA2_GRID)
+        )
+        for delay in DELAYS:
+            out["sweep"][(delay, formulation)] = intervals(
+                sampled_predicate(lib, THETA2_GRID, SWEEP_KF, formulation, delay), len(THETA2_GRID)
+            )
+    # the kf table: every (kf, theta2) pair is one case
+    pairs = [(kf, t) for kf in KF_VALUES for t in KF_THETA2]
+    kfs, angles = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    out["kf_cases"] = pairs
+    for formulation in SAMPLED_FORMULATIONS:
+        out["kf"][("continuous", formulation)] = intervals(
+            continuous_predicate(lib, angles, kfs, formulation), len(pairs)
+        )
+        for delay in DELAYS:
+            out["kf"][(delay, formulation)] = intervals(
+                sampled_predicate(lib, angles, kfs, formulation, delay), len(pairs)
+            )
+    return out
+
+
+# The remedy study: min_norm, 1 kHz, delay 1, against k = 1e5 and 1e6 N/m, theta2 in [15, 165] deg.
+REMEDY_STIFFNESS = (1e5, 1e6)  # N/m
+REMEDY_DELAY = 1
+REMEDY_THETA2 = np.arange(15.0, 165.0 + 1e-9, 2.5)  # deg
+REMEDY_KD = (0.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)  # N s/m, x row
+REMEDY_TAU_F = (0.0, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)  # s (0: no filter)
+REMEDY_KF = (0.0, 0.05, 0.1, 0.25, 0.5, 1.0)
+
+
+def effective_mass(lib: Library, theta2_deg) -> np.ndarray:
+    """m_x = 1 / (J_x M^-1 J_x^T): the arm's mass seen along the wall normal (kg)."""
+    out = []
+    for q in _queries(np.atleast_1d(theta2_deg)):
+        M, J = lib.inertia(q), lib.jacobian(q)
+        out.append(1.0 / (J[0] @ np.linalg.solve(M, J[0])))
+    return np.array(out)
+
+
+def reproduce_remedies(lib: Library) -> dict:
+    """The worst radius over REMEDY_THETA2 for every (kf, tau_f, kd) of the grid and each k."""
+    worst = {}
+    for kf in REMEDY_KF:
+        for tau_f in REMEDY_TAU_F:
+            for kd in REMEDY_KD:
+                for k in REMEDY_STIFFNESS:
+                    r = sampled_radius(
+                        lib,
+                        REMEDY_THETA2,
+                        k,
+                        kf,
+                        "min_norm",
+                        REMEDY_DELAY,
+                        kd=np.array([kd, 0.0]),
+                        tau_f=tau_f,
+                    )
+                    i = int(np.argmax(r))
+                    worst[(kf, tau_f, kd, k)] = (float(r[i]), float(REMEDY_THETA2[i]))
+    mass = effective_mass(lib, REMEDY_THETA2)
+    return {
+        "worst": worst,
+        "mass_min": float(mass.min()),
+        "mass_min_at": float(REMEDY_THETA2[np.argmin(mass)]),
+    }
+
+
+def remedy_settings(remedies: dict) -> list[tuple]:
+    """(kf, tau_f, kd, worst radius over both k and theta2, at k, at theta2) of every setting that
+    is stable against both stiffnesses over the whole theta2 range."""
+    found = []
+    for kf in REMEDY_KF:
+        for tau_f in REMEDY_TAU_F:
+            for kd in REMEDY_KD:
+                cases = [(remedies["worst"][(kf, tau_f, kd, k)], k) for k in REMEDY_STIFFNESS]
+                (radius, theta2), k = max(cases, key=lambda c: c[0][0])
+                if stable_sampled(radius):
+                    found.append((kf, tau_f, kd, radius, k, theta2))
+    return found
+
+
+def format_k(k: float) -> str:
+    """1e2, 3.42e4: a stiffness in the table's short form (3 significant digits)."""
+    mantissa, exponent = f"{k:.2e}".split("e")
+    mantissa = mantissa.rstrip("0").rstrip(".")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def format_intervals(found: list[tuple]) -> str:
+    return ", ".join(f"{format_k(lo)}–{format_k(hi)}" for lo, hi in found) or "none"
+
+
+def sampled_summary(results: dict) -> list[str]:
+    """One line per (formulation, delay): the command's printed summary."""
+    lines = []
+    angles = results["theta2"]
+    show = [i for i, t in enumerate(angles) if t in (30.0, 60.0, 90.0, 120.0, 150.0)]
+    for formulation in SAMPLED_FORMULATIONS:
+        for delay in DELAYS:
+            found = results["sweep"][(delay, formulation)]
+            worse = [
+                disagreement(s, c)[0] for s, c in zip(found, results["sweep"][("continuous", formulation)])
+            ]
+            lines.append(
+                f"{RATE:g} Hz, delay {delay}, {formulation} (kf = {SWEEP_KF:g}): stable k (N/m) "
+                + "; ".join(f"theta2 {angles[i]:g}: {format_intervals(found[i])}" for i in show)
+                + f"; continuous-stable but sampled-unstable over {np.mean(worse):.2f} of the 5 decades on "
+                f"average (worst {max(worse):.2f} at theta2 = {angles[int(np.argmax(worse))]:g})"
+            )
+    return lines
+
+
+def sampled_report(results: dict, remedies: dict) -> str:
+    angles = results["theta2"]
+    columns = [("continuous", f) for f in SAMPLED_FORMULATIONS]
+    columns = [columns[0], (0, "original"), (1, "original"), columns[1], (0, "min_norm"), (1, "min_norm")]
+
+    def name(key):
+        when, formulation = key
+        return f"{formulation} {'continuous' if when == 'continuous' else f'd = {when}'}"
+
+    lines = [
+        "## The sampled loop at 1 kHz (not in the paper; issue 21)",
+        "",
+        f"Same arm, gains, S and wall, f_des = [{F_DES[0]:g}, 0] N, kf on the x row; the loop a controller "
+        f"at {RATE:g} Hz runs (poles_sampled: zero-order hold, gravity and J^T f_des held, delay d periods) "
+        "beside the continuous one (poles_contact). Stable: radius < 1 - 1e-9 (sampled), margin < -1e-6 1/s "
+        "(continuous); within those of the boundary (an undamped mode, e.g. at theta2 = 90 deg) counts as "
+        f"not stable. Stiffness grid {format_k(K_GRID[0])} .. {format_k(K_GRID[-1])} N/m, 10 points per "
+        "decade, "
+        f"every change of verdict bisected to {K_REL_WIDTH:.0e} relative; an interval ending at 1e2 or 1e7 "
+        "reaches the grid's end. Intervals in N/m.",
+        "",
+        f"### Stable stiffness against theta2 (kf = {SWEEP_KF:g})",
+        "",
+        "| theta2 (deg) | " + " | ".join(name(c) for c in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
+    ]
+    for i, t in enumerate(angles):
+        cells = [format_intervals(results["sweep"][c][i]) for c in columns]
+        lines.append(f"| {t:g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Where they disagree (decades of k in [1e2, 1e7]; continuous stable and sampled not / the reverse), "
+        "over the theta2 rows:",
+        "",
+        "| formulation, delay | mean | worst (theta2) | reverse: mean | reverse: worst (theta2) |",
+        "|---|---|---|---|---|",
+    ]
+    for formulation in SAMPLED_FORMULATIONS:
+        for delay in DELAYS:
+            d = np.array(
+                [
+                    disagreement(s, c)
+                    for s, c in zip(
+                        results["sweep"][(delay, formulation)], results["sweep"][("continuous", formulation)]
+                    )
+                ]
+            )
+            lines.append(
+                f"| {formulation}, d = {delay} | {d[:, 0].mean():.2f} | {d[:, 0].max():.2f} "
+                f"({angles[int(np.argmax(d[:, 0]))]:g}) | {d[:, 1].mean():.2f} | {d[:, 1].max():.2f} "
+                f"({angles[int(np.argmax(d[:, 1]))]:g}) |"
+            )
+    lines += [
+        "",
+        "### Stable stiffness against kf",
+        "",
+        "| kf | theta2 (deg) | " + " | ".join(name(c) for c in columns) + " |",
+        "|---" * (len(columns) + 2) + "|",
+    ]
+    for i, (kf, t) in enumerate(results["kf_cases"]):
+        cells = [format_intervals(results["kf"][c][i]) for c in columns]
+        lines.append(f"| {kf:g} | {t:g} | " + " | ".join(cells) + " |")
+    lines += ["", *remedy_report(remedies), "", "Figure: fig9_sampled_intervals.png."]
+    return "\n".join(lines) + "\n"
+
+
+def remedy_report(remedies: dict) -> list[str]:
+    found = remedy_settings(remedies)
+    kd_bound = remedies["mass_min"] / PERIOD
+    lines = [
+        f"### Remedies: min_norm against k = {format_k(REMEDY_STIFFNESS[0])} and "
+        f"{format_k(REMEDY_STIFFNESS[1])} N/m, {RATE:g} Hz, delay {REMEDY_DELAY}, theta2 in "
+        f"[{REMEDY_THETA2[0]:g}, {REMEDY_THETA2[-1]:g}] deg",
+        "",
+        f"Grid (sampled analysis only, theta2 every {REMEDY_THETA2[1] - REMEDY_THETA2[0]:g} deg): "
+        "kd (N s/m, x "
+        f"row) in {', '.join(f'{v:g}' for v in REMEDY_KD)}; tau_f (ms) in "
+        f"{', '.join(f'{1e3 * v:g}' for v in REMEDY_TAU_F)}; kf in {', '.join(f'{v:g}' for v in REMEDY_KF)}. "
+        "Worst radius over theta2 for each k; a setting works when both are < 1 - 1e-9.",
+        "",
+        "| kf | tau_f (ms) | kd that work against both | best worst radius, rate (kd; k, theta2) | "
+        f"kd that work against {format_k(REMEDY_STIFFNESS[0])} only |",
+        "|---|---|---|---|---|",
+    ]
+    rows = []
+    for kf in REMEDY_KF:
+        for tau_f in REMEDY_TAU_F:
+            both = [s for s in found if s[0] == kf and s[1] == tau_f]
+            low = [
+                kd
+                for kd in REMEDY_KD
+                if stable_sampled(remedies["worst"][(kf, tau_f, kd, REMEDY_STIFFNESS[0])][0])
+                and not any(s[2] == kd for s in both)
+            ]
+            best = min(both, key=lambda s: s[3]) if both else None
+            cells = (
+                ", ".join(f"{s[2]:g}" for s in both) or "none",
+                f"{best[3]:.5f}, {np.log(best[3]) / PERIOD:.2f} 1/s "
+                f"({best[2]:g}; {format_k(best[4])}, {best[5]:g})"
+                if best
+                else "-",
+                ", ".join(f"{v:g}" for v in low) or "-",
+            )
+            if rows and rows[-1][0] == kf and rows[-1][2:] == cells:  # same verdicts: one row
+                rows[-1][1].append(tau_f)
+            else:
+                rows.append([kf, [tau_f], *cells])
+    for kf, taus, *cells in rows:
+        span = f"{1e3 * taus[0]:g}" + (f"–{1e3 * taus[-1]:g}" if len(taus) > 1 else "")
+        lines.append(f"| {kf:g} | {span} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Consecutive tau_f with the same verdicts share a row. {len(found)} of the "
+        f"{len(REMEDY_KF) * len(REMEDY_TAU_F) * len(REMEDY_KD)} settings work against both. "
+        f"The damping is bounded: with one period of delay a damper alone on the mass m_x seen along the "
+        f"normal is v_(k+1) = v_k - (kd T / m_x) v_(k-1), stable iff kd T / m_x < 1, i.e. kd < "
+        f"{kd_bound:.0f} N s/m here (m_x = {remedies['mass_min']:.3f} kg at theta2 = "
+        f"{remedies['mass_min_at']:g} "
+        "deg, the lightest); the wall's spring lowers that bound further.",
+    ]
+    return lines
+
+
+def sampled_figure(results: dict, out: Path) -> Path:
+    """theta2 against log k: the stable stiffness intervals shaded per formulation and delay, the
+    continuous loop's stable region outlined."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    angles = results["theta2"]
+    width = float(angles[1] - angles[0])
+    fig, axes = plt.subplots(1, len(SAMPLED_FORMULATIONS), figsize=(11, 4.2), sharey=True)
+    for ax, formulation in zip(axes, SAMPLED_FORMULATIONS):
+        for key, style in (
+            ((0, formulation), dict(color="tab:blue", alpha=0.35, label="stable at 1 kHz, delay 0")),
+            ((1, formulation), dict(color="tab:orange", alpha=0.6, label="stable at 1 kHz, delay 1")),
+            (
+                ("continuous", formulation),
+                dict(fill=False, edgecolor="k", lw=0.6, label="stable in continuous time"),
+            ),
+        ):
+            labelled = False
+            for t, found in zip(angles, results["sweep"][key]):
+                for lo, hi in found:
+                    ax.bar(
+                        t,
+                        hi - lo,
+                        bottom=lo,
+                        width=width * (1.0 if key[0] == "continuous" else 0.8),
+                        **{**style, "label": None if labelled else style["label"]},
+                    )
+                    labelled = True
+        ax.set_yscale("log")
+        ax.set(
+            xlabel=r"$\theta_2$ (deg)",
+            title=f"{formulation}, kf = {SWEEP_KF:g}, f_des = {F_DES[0]:g} N",
+            xlim=(0, 180),
+            ylim=(K_GRID[0], K_GRID[-1]),
+        )
+    axes[0].set_ylabel("wall stiffness k (N/m)")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(
+        "An & Hollerbach arm against a wall normal to x: stable stiffness intervals, sampled at 1 kHz "
+        "beside continuous time",
+        fontsize=9,
+    )
+    return _save(fig, out / "fig9_sampled_intervals.png")

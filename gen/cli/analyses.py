@@ -47,12 +47,22 @@ def _paper(args) -> int:
         lib = load(folder, build.compile_library(folder, paper.ARM))
         results = paper.reproduce(lib)
         contact = paper.reproduce_contact(lib)  # the same arm against a wall
-    text = paper.report(results) + "\n" + paper.contact_report(contact)
+        sampled = paper.reproduce_sampled(lib)  # ... and the loop sampled at 1 kHz
+        remedies = paper.reproduce_remedies(lib)
+    text = (
+        paper.report(results)
+        + "\n"
+        + paper.contact_report(contact)
+        + "\n"
+        + paper.sampled_report(sampled, remedies)
+    )
     with outdir.replacing(out, "paper", args.force) as staging:
         paper.figures(results, staging)
         paper.contact_figure(contact, staging)
+        paper.sampled_figure(sampled, staging)
         (staging / "report.md").write_text(text)
     print(text, end="")
+    print("\n".join(paper.sampled_summary(sampled)))
     print(f"hybridgen: wrote {out}/report.md and figures")
     return 0
 
