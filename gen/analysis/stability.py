@@ -9,6 +9,13 @@ joints in [-pi, pi], prismatic in [-0.5, 0.5] m). The verdicts come from the gen
 batch entry points (one ctypes call per chunk; ctypes releases the GIL, so chunks run on
 every core): a configuration is locally unstable when ``margin`` > 0, and violates eq. 13
 when lo < -CONDITION_TOL or hi > 1 + CONDITION_TOL.
+
+A :class:`Loop` changes the loop whose poles give the first verdict (eq. 13 stays as it is: it
+is kinematic): with a rate, the loop sampled at that rate with a delay of 0 or 1 period
+(``poles_sampled``: unstable unless radius < 1); with a contact, the loop against a spring
+Ke = k n n^T on the translational task rows (``poles_contact``, or ``poles_sampled`` with a rate),
+kf = 0 and f_des = 0. A selection whose position rows include the normal (S n != 0) has no
+equilibrium against the spring and is skipped.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from ..arm.armfile import Arm
 from ..base.progress import bar as progress_bar
 from ..evidence.verify import sample_q
 from ..kit import contract
-from ..library.loader import Library
+from ..library.loader import HybridgenError, Library
 
 FORMULATIONS = contract.LABELS
 CHUNK = 5000
@@ -43,6 +50,96 @@ def label(arm: Arm, S: np.ndarray) -> str:
     return " ".join(row for row, s in zip(arm.task, np.diag(S)) if s) or "none"
 
 
+class LoopError(ValueError):
+    """A --rate/--delay/--contact value that does not describe a loop of this arm."""
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The loop the verdicts are about: continuous (rate None) or sampled at ``rate`` Hz with
+    ``delay`` periods of computation delay; free (normal None) or against a spring of
+    ``stiffness`` N/m along the world unit vector ``normal``."""
+
+    rate: float | None = None
+    delay: int = 0
+    normal: tuple[float, float, float] | None = None
+    stiffness: float = 0.0
+
+    def describe(self) -> str:
+        when = (
+            "continuous time (unstable: margin > 0)"
+            if self.rate is None
+            else f"sampled at {self.rate:g} Hz, delay {self.delay} (unstable: radius >= 1)"
+        )
+        if self.normal is None:
+            return when + ", free space"
+        n = ", ".join(f"{v:g}" for v in self.normal)
+        return when + f", against k = {self.stiffness:g} N/m along n = ({n}), kf = 0, f_des = 0"
+
+
+UNIT_TOL = 1e-3  # |n| = 1 within this (a normal typed with 3-4 digits), then normalized
+
+
+def parse_contact(text: str) -> tuple[tuple[float, float, float], float]:
+    """``"NX,NY,NZ,K"``: a unit normal in world x, y, z and a stiffness K > 0 (N/m)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 4 or not all(np.isfinite(values)):
+        raise LoopError(
+            f"expected NX,NY,NZ,K (a unit normal in world x, y, z and a stiffness in N/m), got {text!r}"
+        )
+    n, k = np.array(values[:3]), values[3]
+    if abs(np.linalg.norm(n) - 1.0) > UNIT_TOL:
+        raise LoopError(
+            f"the normal ({text.rsplit(',', 1)[0]}) must be a unit vector (|n| = {np.linalg.norm(n):.6g})"
+        )
+    if not k > 0:
+        raise LoopError(f"the stiffness must be > 0 N/m, got {values[3]:g}")
+    n = n / np.linalg.norm(n)
+    return (float(n[0]), float(n[1]), float(n[2])), float(k)
+
+
+def contact_stiffness(arm: Arm, loop: Loop) -> np.ndarray | None:
+    """Ke = k n n^T on the task rows x, y, z that the task has (NT x NT), None without a contact.
+    A normal with a component along an axis the task has no row for cannot be modelled."""
+    if loop.normal is None:
+        return None
+    n = np.zeros(arm.nt)
+    for axis, value in zip("xyz", loop.normal):
+        if axis in arm.task:
+            n[arm.task.index(axis)] = value
+        elif abs(value) > UNIT_TOL:
+            raise LoopError(
+                f"the normal has a {axis} component ({value:g}) but {arm.name}'s task has no {axis} row "
+                f"(task: {', '.join(arm.task)})"
+            )
+    if np.linalg.norm(n) < 0.5:
+        raise LoopError(f"the normal lies outside {arm.name}'s translational task rows")
+    return loop.stiffness * np.outer(n, n)
+
+
+def has_equilibrium(S: np.ndarray, Ke: np.ndarray | None) -> bool:
+    """False when S's position rows include the normal (S Ke != 0): the spring's force along the
+    normal would be a position error the controller fights, so no equilibrium."""
+    return Ke is None or not np.any(np.abs(S @ Ke) > 1e-12 * np.max(np.abs(Ke)))
+
+
+def check_loop(arm: Arm, loop: Loop) -> tuple:
+    """(Ke, the selections evaluated, the labels of those skipped), or :class:`LoopError`."""
+    if loop.rate is None and loop.delay:
+        raise LoopError("--delay needs --rate (a delay is in periods of the sampled loop)")
+    Ke = contact_stiffness(arm, loop)
+    every = diagonal_selections(arm)
+    selections = [S for S in every if has_equilibrium(S, Ke)]
+    if not selections:
+        raise LoopError(
+            "every selection matrix position-controls the normal: none has an equilibrium against it"
+        )
+    return Ke, selections, [label(arm, S) for S in every if not has_equilibrium(S, Ke)]
+
+
 @dataclass
 class Verdicts:
     unstable: np.ndarray  # bool per configuration
@@ -50,14 +147,37 @@ class Verdicts:
     failed: np.ndarray  # a C status other than OK (e.g. ORIGINAL at a singular J)
 
 
-def evaluate(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str) -> Verdicts:
+def unstable(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, loop: Loop, Ke) -> tuple:
+    """(unstable, status) per configuration for the loop ``loop``."""
+    nt = S.shape[0]
+    if loop.rate is not None:
+        spring = np.zeros((nt, nt)) if Ke is None else Ke
+        out = lib.poles_sampled_batch(
+            qs, S, kp, kv, np.zeros(nt), spring, formulation, 1.0 / loop.rate, loop.delay
+        )
+        return ~(out[4] < 1.0), out[5]
+    if Ke is None:
+        _, _, _, margin, status = lib.poles_batch(qs, S, kp, kv, formulation)
+        return margin > 0, status
+    margin, status = np.zeros(len(qs)), np.zeros(len(qs), dtype=np.intc)
+    for j, q in enumerate(qs):  # no batch form: one call per configuration
+        try:
+            margin[j] = lib.poles_contact(q, S, kp, kv, np.zeros(nt), Ke, formulation)[3]
+        except HybridgenError as exc:
+            status[j] = exc.code
+    return margin > 0, status
+
+
+def evaluate(
+    lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, loop: Loop = Loop(), Ke=None
+) -> Verdicts:
     tol = lib.manifest["numerics"]["condition_tol"]
     parts = []
     for i in range(0, len(qs), CHUNK):
-        _, _, _, margin, status = lib.poles_batch(qs[i : i + CHUNK], S, kp, kv, formulation)
+        bad, status = unstable(lib, qs[i : i + CHUNK], S, kp, kv, formulation, loop, Ke)
         lo, hi, status2 = lib.sufficient_condition_batch(qs[i : i + CHUNK], S, formulation)
         failed = (status != 0) | (status2 != 0)
-        parts.append(((margin > 0) & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed))
+        parts.append((bad & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed))
     return Verdicts(*(np.concatenate([p[k] for p in parts]) for k in range(3)))
 
 
@@ -70,8 +190,9 @@ def run(
     seed: int = 0,
     workers: int | None = None,
     progress=sys.stderr,
+    loop: Loop = Loop(),
 ) -> dict:
-    selections = diagonal_selections(arm)
+    Ke, selections, skipped = check_loop(arm, loop)
     per_selection = -(-samples // len(selections))
     qs = sample_q(arm, np.random.default_rng(seed), per_selection)
     tasks = [(label(arm, S), S, formulation) for S in selections for formulation in FORMULATIONS]
@@ -80,7 +201,7 @@ def run(
     # ctypes releases the GIL during each call, so the tasks run on every core.
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
         futures = {
-            pool.submit(evaluate, lib, qs, S, kp, kv, formulation): (name, formulation)
+            pool.submit(evaluate, lib, qs, S, kp, kv, formulation, loop, Ke): (name, formulation)
             for name, S, formulation in tasks
         }
         try:
@@ -117,6 +238,8 @@ def run(
         "kp": [float(v) for v in kp],
         "kv": [float(v) for v in kv],
         "seconds": time.perf_counter() - start,
+        "loop": loop.describe(),
+        "skipped": skipped,
         "rows": rows,
         "qs": qs,
         "verdicts": verdicts,
@@ -132,7 +255,16 @@ def heading(arm: Arm, result: dict) -> str:
             f"; {result['samples']} requested, rounded up so that every selection matrix is "
             "evaluated on the same configurations"
         )
-    return f"# Stability of {arm.name}: {counted}, kp = {result['kp']}, kv = {result['kv']}"
+    line = f"# Stability of {arm.name}: {counted}, kp = {result['kp']}, kv = {result['kv']}"
+    line += (
+        f"\n\nLoop: {result.get('loop', Loop().describe())}; eq. 13 is kinematic, the same for every loop."
+    )
+    if result.get("skipped"):
+        line += (
+            f"\n\nnote: skipped the selections {', '.join(result['skipped'])}: their position rows include "
+            "the normal, so they have no equilibrium against it"
+        )
+    return line
 
 
 def table(result: dict) -> str:

@@ -76,11 +76,24 @@ def _stability(args) -> int:
 
     arm = load_arm(args, warnings=False)
     kp, kv = _gains(stability, "--kp", args.kp, arm.nq), _gains(stability, "--kv", args.kv, arm.nq)
+    if args.delay is not None and args.rate is None:
+        print(
+            "hybridgen: error: --delay needs --rate (a delay is in periods of the sampled loop)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        normal, stiffness = stability.parse_contact(args.contact) if args.contact is not None else (None, 0.0)
+        loop = stability.Loop(args.rate, args.delay or 0, normal, stiffness)
+        stability.check_loop(arm, loop)  # before generating a library for nothing (skips: in the report)
+    except stability.LoopError as exc:
+        print(f"hybridgen: error: --contact: {exc}", file=sys.stderr)
+        return 2
     warn_arm(arm)
     out = Path(args.out) if args.out else Path("build/stability") / arm.name
     with outdir.replacing(out, "stability", args.force) as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
-        result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed)
+        result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed, loop=loop)
         text = (
             stability.heading(arm, result)
             + "\n\n"
@@ -248,6 +261,29 @@ def register(commands) -> None:
     sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
     sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
+    sweep.add_argument(
+        "--rate",
+        type=positive,
+        default=None,
+        help="control rate (Hz): the verdict is the loop sampled at this rate (poles_sampled, unstable "
+        "unless radius < 1) instead of the continuous margin [default: continuous time]",
+    )
+    sweep.add_argument(
+        "--delay",
+        type=int,
+        choices=[0, 1],
+        default=None,
+        help="with --rate: computation delay in periods (1: tau from the samples at kT acts over "
+        "[(k+1)T, (k+2)T)) [default: 0]",
+    )
+    sweep.add_argument(
+        "--contact",
+        default=None,
+        metavar="NX,NY,NZ,K",
+        help="the loop against a spring Ke = K n n^T on the translational task rows: n = (NX, NY, NZ) a "
+        "unit normal in world axes, K > 0 in N/m, e.g. 1,0,0,1e5 (kf = 0, f_des = 0); selections whose "
+        "position rows include n are skipped [default: free space]",
+    )
     sweep.add_argument("--out", default=None, help=OUT_HELP + " [default: build/stability/<name>]")
     add_force(sweep)
     sweep.set_defaults(run=_stability)
