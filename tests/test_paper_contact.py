@@ -17,6 +17,7 @@ import pytest
 
 from hybridgen.analysis import paper
 from hybridgen.evidence import reference as ref
+from hybridgen.evidence import sampled
 
 FORMULATIONS = {"original": ref.ORIGINAL, "min_norm": ref.MIN_NORM}
 
@@ -75,3 +76,86 @@ def test_contact_verdicts_match_the_reference(compiled):
                 want = np.max(np.linalg.eigvals(A).real)
                 assert abs(want) > 1e-3 and np.sign(margin) == np.sign(want)
                 assert margin == pytest.approx(want, rel=1e-8)  # simple poles, kappa < 1e3: 1e-8 >> eps kappa
+
+
+# ------------------------------------------------------------------ the sampled loop (issue 21)
+# (theta2 deg, formulation, delay, kf): boundaries from the sweep's table, the kf table's reverse
+# case (original, delay 1, kf = 0: stable only against a stiff wall, where the continuous loop is not).
+SAMPLED_POINTS = [
+    (60.0, "min_norm", 0, 1.0),
+    (60.0, "min_norm", 1, 1.0),
+    (120.0, "original", 0, 1.0),
+    (150.0, "min_norm", 1, 1.0),
+    (60.0, "original", 1, 0.0),
+]
+UNDECIDED = 1e-7  # C and reference radii agree to ~1e-9 (test_sampled.py); a check point must be farther
+
+
+def reference_radius(arm, theta2_deg, k, kf, formulation, delay, **remedies):
+    q = np.array([paper.THETA1, np.deg2rad(theta2_deg)])
+    return sampled.sampled_loop(
+        arm,
+        q,
+        paper.SELECTION,
+        paper.KP,
+        paper.KV,
+        np.array([kf, 0.0]),
+        paper.wall(k),
+        formulation,
+        paper.PERIOD,
+        delay,
+        1e-10,  # the library's rank_rtol
+        f_des=paper.F_DES,
+        **remedies,
+    )["radius"]
+
+
+@pytest.mark.parametrize("theta2, formulation, delay, kf", SAMPLED_POINTS)
+def test_sampled_intervals_against_the_reference(compiled, theta2, formulation, delay, kf):
+    """Each reported boundary of the stable stiffness intervals (paper.intervals on the library's
+    radius) is one: the numpy/scipy reference's radius is < 1 just on its stable side and > 1 just
+    on the other, at one bisection width (K_REL_WIDTH) beyond the final bracket, so that the
+    check points are decided (|radius - 1| > UNDECIDED) and no closer to the boundary than the
+    reported precision. The interval ends are the brackets' stable ends."""
+    arm, lib = compiled("an_hollerbach_2r")
+    stable_at = paper.sampled_predicate(lib, [theta2], kf, formulation, delay)
+    found = paper.intervals(stable_at, 1)[0]
+    edges = paper.brackets(stable_at, 0)
+    assert edges, "every chosen point has a boundary in [1e2, 1e7]"
+    ends = {e for lo, hi in found for e in (lo, hi)} - {paper.K_GRID[0], paper.K_GRID[-1]}
+    assert len(ends) == len(edges)
+    w = 1.0 + paper.K_REL_WIDTH
+    for lo, hi in edges:
+        assert hi / lo - 1 <= paper.K_REL_WIDTH
+        below = reference_radius(arm, theta2, lo / w, kf, formulation, delay)
+        above = reference_radius(arm, theta2, hi * w, kf, formulation, delay)
+        assert min(abs(below - 1), abs(above - 1)) > UNDECIDED, (lo, hi, below, above)
+        assert (below < 1) != (above < 1), (lo, hi, below, above)
+        stable_end = lo if below < 1 else hi
+        assert stable_end in ends
+
+
+def test_sampled_loop_at_90_degrees_is_unstable_not_marginal(compiled):
+    """At theta2 = 90 deg the continuous wall mode is undamped (margin 0); sampled at 1 kHz it
+    grows (reference radius > 1 + 1e-6, far above rounding), so the table's 'none' is right."""
+    arm, lib = compiled("an_hollerbach_2r")
+    for formulation in ("original", "min_norm"):
+        for delay in paper.DELAYS:
+            assert not paper.sampled_predicate(lib, [90.0], 1.0, formulation, delay)(1e2, np.array([0]))[0]
+            for k in (1e2, 1e4, 1e6):
+                assert reference_radius(arm, 90.0, k, 1.0, formulation, delay) > 1 + 1e-6
+
+
+def test_remedy_verdicts_against_the_reference(compiled):
+    """Two settings of the remedy table against the reference's radius (0.13 s a call, so every
+    fourth angle of the library's 2.5 deg grid): kf = 0.1, kd = 500 N s/m, no filter is stable
+    against 1e5 and 1e6 N/m; kf = 1 with the same kd is not against 1e6 N/m (at the library's
+    worst angle, which the reference confirms)."""
+    arm, lib = compiled("an_hollerbach_2r")
+    kd = np.array([500.0, 0.0])
+    for k in paper.REMEDY_STIFFNESS:
+        for t in paper.REMEDY_THETA2[::4]:
+            assert reference_radius(arm, t, k, 0.1, "min_norm", paper.REMEDY_DELAY, kd=kd) < 1 - UNDECIDED
+    radius = paper.sampled_radius(lib, paper.REMEDY_THETA2, 1e6, 1.0, "min_norm", paper.REMEDY_DELAY, kd=kd)
+    t = paper.REMEDY_THETA2[int(np.argmax(radius))]
+    assert reference_radius(arm, t, 1e6, 1.0, "min_norm", paper.REMEDY_DELAY, kd=kd) > 1 + UNDECIDED

@@ -13,6 +13,8 @@ from hybridgen.arm import armfile
 from hybridgen.base.progress import QUARTERS
 from hybridgen.base.progress import bar as progress_bar
 from hybridgen.evidence import reference as ref
+from hybridgen.evidence import sampled
+from hybridgen.evidence.verify import sample_q
 
 
 def test_verdicts_match_reference(compiled):
@@ -94,3 +96,64 @@ def test_figure_is_a_bounded_grid_showing_every_joint(tmp_path):
     for nq in range(1, 13):
         assert {j for pair in stability.joint_pairs(nq) for j in pair} == set(range(nq))
         assert len(stability.joint_pairs(nq)) <= stability.MAX_COLUMNS
+
+
+def run_cli(tmp_path, *options):
+    out = tmp_path / "stab"
+    cmd = [sys.executable, "-m", "hybridgen", "stability", "an_hollerbach_2r", "--out", str(out), *options]
+    return subprocess.run(cmd, capture_output=True, text=True), out
+
+
+def test_cli_sampled_contact_matches_the_reference(tmp_path):
+    """--rate 1000 --delay 1 --contact 1,0,0,1e5 on the paper's arm: x y and x position-control the
+    normal and are skipped with a note; for y, the unstable fraction per formulation equals the
+    one the numpy/scipy reference (hybridgen.evidence.sampled) finds on the same configurations
+    (the command's seed, regenerated here). A configuration whose reference radius is within
+    1e-6 of 1 is undecided (C and reference agree to ~1e-9 here: test_sampled.py) and may count
+    either way."""
+    samples = 240
+    result, out = run_cli(
+        tmp_path, "--samples", str(samples), "--rate", "1000", "--delay", "1", "--contact", "1,0,0,1e5"
+    )
+    assert result.returncode == 0, result.stderr
+    assert "note: skipped the selections x y, x" in result.stdout
+    summary = json.loads((out / "stability.json").read_text())
+    assert [r["selection"] for r in summary["rows"]] == ["y"] and summary["skipped"] == ["x y", "x"]
+    assert "sampled at 1000 Hz, delay 1" in summary["loop"]
+    arm = armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml")
+    per = summary["configurations_per_selection"]
+    assert per == samples  # the samples are split over the selections evaluated: y alone
+    qs = sample_q(arm, np.random.default_rng(0), per)
+    S, Ke = np.diag([0.0, 1.0]), np.diag([1e5, 0.0])
+    kp, kv = np.full(2, 400.0), np.full(2, 40.0)
+    for formulation in ("original", "min_norm"):
+        radii = np.array(
+            [
+                sampled.sampled_loop(arm, q, S, kp, kv, np.zeros(2), Ke, formulation, 1e-3, 1, 1e-10)[
+                    "radius"
+                ]
+                for q in qs
+            ]
+        )
+        low, high = np.mean(radii > 1 + 1e-6), np.mean(radii >= 1 - 1e-6)
+        got = summary["rows"][0][f"{formulation}_unstable"]
+        assert low <= got <= high, (formulation, low, got, high)
+    assert 0 < summary["rows"][0]["original_unstable"] < 1  # the check decides something
+
+
+def test_cli_loop_options_refuse_bad_values(tmp_path):
+    bad = [
+        (["--delay", "1"], "--delay needs --rate"),
+        (["--rate", "0"], "--rate"),
+        (["--rate", "1000", "--delay", "2"], "--delay"),
+        (["--contact", "1,0,0"], "expected NX,NY,NZ,K"),
+        (["--contact", "0.5,0,0,1e5"], "must be a unit vector"),
+        (["--contact", "1,0,0,-1"], "stiffness must be > 0"),
+        (["--contact", "0,0,1,1e5"], "has no z row"),
+        (["--contact", "0.6,0.8,0,1e4"], "none has an equilibrium"),
+    ]
+    for options, message in bad:
+        result, out = run_cli(tmp_path, "--samples", "30", *options)
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2 and len(lines) == 1 and message in lines[0], (options, result.stderr)
+        assert "Traceback" not in result.stderr and not out.exists()
