@@ -502,7 +502,9 @@ def _queries(theta2_deg) -> np.ndarray:
     return configurations(np.deg2rad(np.asarray(theta2_deg, float)))
 
 
-def sampled_radius(lib: Library, theta2_deg, k: float, kf: float, formulation: str, delay: int, **remedies):
+def sampled_radius(
+    lib: Library, theta2_deg, k: float, kf: float, formulation: str, delay: int, period=PERIOD, **remedies
+):
     """The sampled loop's radius at each theta2 (deg) against Ke = diag(k, 0), one batch call."""
     _, _, _, _, radius, status = lib.poles_sampled_batch(
         _queries(theta2_deg),
@@ -512,7 +514,7 @@ def sampled_radius(lib: Library, theta2_deg, k: float, kf: float, formulation: s
         np.array([kf, 0.0]),
         wall(k),
         formulation,
-        PERIOD,
+        period,
         delay,
         f_des=F_DES,
         **remedies,
@@ -583,7 +585,7 @@ def brackets(stable_at, case: int, grid=K_GRID, rel_width: float = K_REL_WIDTH) 
     ]
 
 
-def sampled_predicate(lib: Library, theta2_deg, kf, formulation: str, delay: int, **remedies):
+def sampled_predicate(lib: Library, theta2_deg, kf, formulation: str, delay: int, period=PERIOD, **remedies):
     """stable_at(k, cases) for the sampled loop; kf one value or one per case."""
     theta2_deg = np.asarray(theta2_deg, float)
     kf = np.broadcast_to(np.asarray(kf, float), theta2_deg.shape)
@@ -593,7 +595,7 @@ def sampled_predicate(lib: Library, theta2_deg, kf, formulation: str, delay: int
         for value in np.unique(kf[cases]):  # one batch call per force gain
             pick = cases[kf[cases] == value]
             out[np.isin(cases, pick)] = stable_sampled(
-                sampled_radius(lib, theta2_deg[pick], k, value, formulation, delay, **remedies)
+                sampled_radius(lib, theta2_deg[pick], k, value, formulation, delay, period, **remedies)
             )
         return out
 
@@ -634,6 +636,35 @@ def disagreement(sampled: list[tuple], continuous: list[tuple]) -> tuple[float, 
     return float(np.sum(c & ~s) * step), float(np.sum(s & ~c) * step)
 
 
+# The rule of thumb: the sampled force feedback kf k, held over a period and applied d periods
+# late, acts like a stiffness delayed by (d + 1/2) T, i.e. a negative damping kf k (d + 1/2) T,
+# against the wall mode's only damping, what it borrows from Kv T (the stiff-wall limit rate
+# sigma = -wall_mode_rate): stable while kf k < 2 m_x sigma / ((d + 1/2) T). Checked against the
+# intervals at these angles and rates (min_norm, kf = 1).
+RULE_THETA2 = (15.0, 30.0, 60.0, 85.0, 120.0, 150.0)
+RULE_RATES = (250.0, 1e3, 4e3)  # Hz
+
+
+def force_gain_rule(lib: Library, theta2_deg: float, delay: int, period: float = PERIOD) -> float:
+    """2 m_x sigma / ((d + 1/2) T) (N/m): the largest kf k the rule of thumb allows."""
+    sigma = -wall_mode_rate(lib, np.deg2rad(theta2_deg), "min_norm")
+    return float(2 * effective_mass(lib, [theta2_deg])[0] * sigma / ((delay + 0.5) * period))
+
+
+def reproduce_rule(lib: Library) -> list[tuple]:
+    """(rate, theta2, delay, the sampled upper boundary of kf k with kf = 1, the rule's)."""
+    rows = []
+    for rate in RULE_RATES:
+        for delay in DELAYS:
+            found = intervals(
+                sampled_predicate(lib, RULE_THETA2, 1.0, "min_norm", delay, 1.0 / rate), len(RULE_THETA2)
+            )
+            for t, f in zip(RULE_THETA2, found):
+                upper = f[0][1] if len(f) == 1 and f[0][0] == K_GRID[0] else float("nan")
+                rows.append((rate, t, delay, upper, force_gain_rule(lib, t, delay, 1.0 / rate)))
+    return rows
+
+
 def reproduce_sampled(lib: Library) -> dict:
     """The stable stiffness intervals at 1 kHz, delay 0 and 1, as a function of theta2 (kf = 1) and
     of kf (a few theta2), beside the continuous loop's, on the same grid."""
@@ -658,6 +689,7 @@ def reproduce_sampled(lib: Library) -> dict:
             out["kf"][(delay, formulation)] = intervals(
                 sampled_predicate(lib, angles, kfs, formulation, delay), len(pairs)
             )
+    out["rule"] = reproduce_rule(lib)
     return out
 
 
@@ -813,6 +845,21 @@ def sampled_report(results: dict, remedies: dict) -> str:
     for i, (kf, t) in enumerate(results["kf_cases"]):
         cells = [format_intervals(results["kf"][c][i]) for c in columns]
         lines.append(f"| {kf:g} | {t:g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "### A rule of thumb for kf, k and the rate (min_norm, kf = 1)",
+        "",
+        "The sampled force feedback kf k, held for a period and applied d periods late, acts like a "
+        "stiffness delayed by (d + 1/2) T: a negative damping kf k (d + 1/2) T against the wall mode's only "
+        "damping, what it borrows from Kv T (sigma = -(stiff-wall limit rate), m_x = 1 / (J_x M^-1 J_x^T)). "
+        "Stable while kf k < 2 m_x sigma / ((d + 1/2) T):",
+        "",
+        "| rate (Hz) | theta2 (deg) | delay | upper boundary of kf k (sampled) | rule | ratio |",
+        "|---|---|---|---|---|---|",
+    ]
+    for rate, t, delay, upper, rule in results["rule"]:
+        shown = format_k(upper) if np.isfinite(upper) else "(not one interval from 1e2)"
+        lines.append(f"| {rate:g} | {t:g} | {delay} | {shown} | {format_k(rule)} | {upper / rule:.3f} |")
     lines += ["", *remedy_report(remedies), "", "Figure: fig9_sampled_intervals.png."]
     return "\n".join(lines) + "\n"
 
