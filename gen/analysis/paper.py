@@ -858,8 +858,10 @@ def sampled_report(results: dict, remedies: dict) -> str:
         "|---|---|---|---|---|---|",
     ]
     for rate, t, delay, upper, rule in results["rule"]:
-        shown = format_k(upper) if np.isfinite(upper) else "(not one interval from 1e2)"
-        lines.append(f"| {rate:g} | {t:g} | {delay} | {shown} | {format_k(rule)} | {upper / rule:.3f} |")
+        shown, ratio = (
+            (format_k(upper), f"{upper / rule:.3f}") if np.isfinite(upper) else ("no interval from 1e2", "-")
+        )
+        lines.append(f"| {rate:g} | {t:g} | {delay} | {shown} | {format_k(rule)} | {ratio} |")
     lines += ["", *remedy_report(remedies), "", "Figure: fig9_sampled_intervals.png."]
     return "\n".join(lines) + "\n"
 
@@ -901,7 +903,7 @@ def remedy_report(remedies: dict) -> list[str]:
                 else "-",
                 ", ".join(f"{v:g}" for v in low) or "-",
             )
-            if rows and rows[-1][0] == kf and rows[-1][2:] == cells:  # same verdicts: one row
+            if rows and rows[-1][0] == kf and rows[-1][2:] == list(cells):  # same verdicts: one row
                 rows[-1][1].append(tau_f)
             else:
                 rows.append([kf, [tau_f], *cells])
