@@ -111,7 +111,7 @@ def test_cli_sampled_contact_matches_the_reference(tmp_path):
     (the command's seed, regenerated here). A configuration whose reference radius is within
     1e-6 of 1 is undecided (C and reference agree to ~1e-9 here: test_sampled.py) and may count
     either way."""
-    samples = 240
+    samples = 90  # the reference costs ~60 ms a configuration
     result, out = run_cli(
         tmp_path, "--samples", str(samples), "--rate", "1000", "--delay", "1", "--contact", "1,0,0,1e5"
     )
