@@ -80,10 +80,15 @@ def test_make_paper_writes_figures_and_report(tmp_path, results):
         "fig6_time_response.png",
         "fig7_contact_margin.png",
         "fig8_root_locus_damped.png",
+        "fig9_sampled_intervals.png",
         "report.md",
     ):
         assert (out / name).stat().st_size > 0
     report = (out / "report.md").read_text()
+    assert "## The sampled loop at 1 kHz" in report and "### Remedies: min_norm" in report
+    for formulation in ("original", "min_norm"):  # the printed summary: one line per formulation and delay
+        for delay in (0, 1):
+            assert result.stdout.count(f"1000 Hz, delay {delay}, {formulation} (kf = 1): stable k (N/m)") == 1
     assert f"{results['crossings_original'][-1]:.4f} deg" in report
     assert "## In contact with a wall" in report
     assert (
