@@ -115,8 +115,6 @@ def contact_stiffness(arm: Arm, loop: Loop) -> np.ndarray | None:
                 f"the normal has a {axis} component ({value:g}) but {arm.name}'s task has no {axis} row "
                 f"(task: {', '.join(arm.task)})"
             )
-    if np.linalg.norm(n) < 0.5:
-        raise LoopError(f"the normal lies outside {arm.name}'s translational task rows")
     return loop.stiffness * np.outer(n, n)
 
 
