@@ -46,8 +46,8 @@ CASES = [
 ]
 
 
-def setup_of(lib, theta2, k, delay, duration, remedies, substeps=100, integrator="euler"):
-    setup = contact.wall_setup(lib, theta2, "min_norm", k, 1.0, duration)
+def setup_of(lib, theta2, k, delay, duration, remedies, substeps=100, integrator="euler", kf=1.0):
+    setup = contact.wall_setup(lib, theta2, "min_norm", k, kf, duration)
     return replace(setup, loop=contact.Loop(1000.0, delay, substeps, integrator), remedies=remedies)
 
 
@@ -137,3 +137,21 @@ def test_one_step_per_period_is_the_continuous_loop(compiled):
     assert run["reference"].startswith("continuous") and run["predicted_rate"] == margin
     assert abs(run["measured_rate"] - margin) <= 0.05 * abs(margin), run
     assert abs(run["measured_rate"] - run["sampled_rate"]) >= 0.3 * abs(run["sampled_rate"]), run
+
+
+@pytest.mark.parametrize("kf, grows", [(0.1, False), (1.0, True)])
+def test_mujoco_confirms_the_remedy_study(compiled, kf, grows):
+    """The remedy study's answer (make paper's report, docs/contact.md "At the control rate"):
+    against 1e6 N/m at 1 kHz with one period of delay, kd = 500 N s/m makes min_norm stable with
+    kf = 0.1 and does not with kf = 1. MuJoCo (RK4, 20 substeps of 50 us, omega h <= 0.04 for the
+    ~750 rad/s wall mode; Euler's ~0.8 1/s error at 1e6 N/m would be of the order of the stable
+    rates, -6 and -12 1/s) agrees at theta2 = 60 and 120 deg within the tolerance above
+    (measured: within 0.07 1/s)."""
+    arm, lib = compiled("an_hollerbach_2r")
+    for theta2 in (60.0, 120.0):
+        setup = setup_of(lib, theta2, 1e6, 1, 0.25, R(damping=500.0), 20, "rk4", kf)
+        run = contact.metrics(setup, contact.simulate(arm, lib, setup), lib, arm)
+        assert (run["radius"] > 1) == grows and (run["measured_rate"] > 0) == grows, run
+        tolerance = contact.RATE_RTOL * abs(run["predicted_rate"]) + contact.rate_floor(lib, setup)
+        assert abs(run["measured_rate"] - run["predicted_rate"]) <= tolerance, run
+        assert run["contact_kept"], run
