@@ -10,7 +10,7 @@ from ..arm.armfile import ArmFileError
 from ..base.outdir import OutputError
 from ..base.version import __version__
 from ..kit.build import BuildError
-from . import analyses, certify, checks, kit
+from . import analyses, certify, checks, kit, tune
 from .analyses import SafetyError
 from .options import MissingDependency
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for family in (kit, analyses, certify, checks):
+    for family in (kit, analyses, certify, checks, tune):
         family.register(commands)
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,815 @@
+"""`hybridgen tune`: the C controller's gains that maximize the worst-case stability margin of the
+sampled-data loop (docs/tune.md).
+
+The margin of a candidate is the largest pole radius of ``poles_sampled_batch`` (the loop at the
+control period, with its delay; docs/contact.md, "The sampled-data loop") over a seeded sample of
+configurations, every selection asked for, free space (Ke = 0) and a log grid of surface
+stiffnesses along the force rows refined around the worst one. Lower is better; < 1 everywhere
+is stable on the sample. Four parameters: a natural frequency w and a damping ratio zeta scale
+the joints' diagonal inertia at the middle of the joint limits (kp_i = w^2 M_ii,
+kv_i = 2 zeta w M_ii), and one force gain kf and one force-direction damping kd for every task
+row. The search is scipy's differential evolution (deferred updating, seeded: the same result
+serial or on threads), then a bounded Nelder-Mead polish of the worst-case radius.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..arm.armfile import Arm
+from ..library.loader import Library
+
+KIND = "tune"
+ROTATIONAL = ("rx", "ry", "rz")
+# Search bounds of the parameters (w's upper bound depends on the rate: w_max = 2 pi rate / 10).
+W_MIN = 1.0  # rad/s
+W_RATE_FRACTION = 0.1  # w_max = 2 pi (W_RATE_FRACTION rate)
+ZETA = (0.2, 2.0)
+KF = (1e-3, 10.0)  # dimensionless
+KD = (1e-2, 1e4)  # N s/m (N m s/rad on rotational rows)
+NAMES = ("log10 w", "zeta", "log10 kf", "log10 kd")
+# Differential evolution and the polish: the evaluation budget the sample is sized for.
+POPSIZE = 8  # x 4 parameters = 32 candidates per generation
+MAXITER = 20
+POLISH_EVALS = 120
+PARETO_POINTS = 5
+PARETO_EVALS = 40  # Nelder-Mead evaluations per fixed w
+DRIFT_TOL = 1e-9  # |z - 1| of a free-space drift pole (exactly 1; the eigenvalues' error is ~1e-13)
+BAD = 1e6  # the objective of a candidate whose C call failed somewhere (status != OK)
+PENALTY = 10.0  # per unit of relative bandwidth shortfall: any shortfall outweighs any radius gain
+MIN_SAMPLES, MAX_SAMPLES = 8, 4000
+POINTS_PER_DECADE = 3  # the search's stiffness grid; the evidence's is twice as fine
+REFINE = 2  # halvings of the log step around the worst stiffness, per selection
+
+
+class TuneError(ValueError):
+    """A request tune cannot search: a bad interval, selection, rate, delay or bandwidth."""
+
+
+@dataclass
+class Gains:
+    kp: np.ndarray
+    kv: np.ndarray
+    kf: np.ndarray
+    kd: np.ndarray
+
+    def as_lists(self) -> dict:
+        return {k: [float(v) for v in getattr(self, k)] for k in ("kp", "kv", "kf", "kd")}
+
+
+@dataclass
+class Problem:
+    """What a candidate is evaluated over."""
+
+    arm: Arm
+    lib: Library
+    formulation: str
+    period: float  # s
+    delay: int
+    selections: list[np.ndarray]  # 0/1 diagonals (1 = position-controlled)
+    qs: np.ndarray  # configurations, one per row
+    stiffness: tuple[float, float]  # N/m, the force rows' translational interval
+    rotational: tuple[float, float]  # N m/rad, the rotational rows' interval
+    points_per_decade: int = POINTS_PER_DECADE
+    refine: int = REFINE
+    bandwidth: float | None = None  # Hz, a lower bound on the slowest position pole's frequency
+    q_ref: np.ndarray = field(default=None)  # where M_ii is taken
+    m_diag: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        if self.q_ref is None:
+            self.q_ref = middle_of_limits(self.arm)
+        if self.m_diag is None:
+            self.m_diag = np.diag(self.lib.inertia(self.q_ref)).copy()
+
+    @property
+    def w_bounds(self) -> tuple[float, float]:
+        return W_MIN, 2 * math.pi * W_RATE_FRACTION / self.period
+
+    def grid(self) -> np.ndarray:
+        """The log grid over the stiffness interval: POINTS_PER_DECADE a decade, both ends in."""
+        lo, hi = self.stiffness
+        if hi == lo:
+            return np.array([lo])
+        n = max(2, int(math.ceil(self.points_per_decade * math.log10(hi / lo))) + 1)
+        return np.geomspace(lo, hi, n)
+
+    def spring(self, S: np.ndarray, k: float) -> np.ndarray:
+        """Ke for translational stiffness k: along the force rows (1 - S), k on x/y/z rows, the
+        rotational interval's value at the same relative log position on rx/ry/rz rows."""
+        lo, hi = self.stiffness
+        rlo, rhi = self.rotational
+        t = 0.0 if hi == lo or k == 0 else math.log(k / lo) / math.log(hi / lo)
+        k_rot = 0.0 if k == 0 else rlo * (rhi / rlo) ** t
+        values = [k_rot if row in ROTATIONAL else k for row in self.arm.task]
+        return np.diag((1.0 - S) * np.array(values))
+
+
+def middle_of_limits(arm: Arm) -> np.ndarray:
+    """The stated configuration of M_ii: the middle of each joint's limits (0 if unlimited)."""
+    return np.array([0.5 * (j.limits[0] + j.limits[1]) if j.limits else 0.0 for j in arm.joints])
+
+
+def gains_of(problem: Problem, x) -> Gains:
+    """The four parameters (log10 w, zeta, log10 kf, log10 kd) -> the C controller's gains."""
+    w, zeta, kf, kd = 10.0 ** x[0], x[1], 10.0 ** x[2], 10.0 ** x[3]
+    m, nt = problem.m_diag, problem.arm.nt
+    return Gains(w * w * m, 2 * zeta * w * m, np.full(nt, kf), np.full(nt, kd))
+
+
+def bounds(problem: Problem) -> list[tuple[float, float]]:
+    w_lo, w_hi = problem.w_bounds
+    return [
+        (math.log10(w_lo), math.log10(w_hi)),
+        ZETA,
+        (math.log10(KF[0]), math.log10(KF[1])),
+        (math.log10(KD[0]), math.log10(KD[1])),
+    ]
+
+
+def selection_label(arm: Arm, S: np.ndarray) -> str:
+    """'y:x' = position rows y, force rows x (the --selection syntax)."""
+    pos = ",".join(r for r, s in zip(arm.task, S) if s)
+    force = ",".join(r for r, s in zip(arm.task, S) if not s)
+    return f"{pos}:{force}"
+
+
+def default_selections(arm: Arm) -> list[np.ndarray]:
+    """Every 0/1 diagonal of the task rows with at least one position and one force row."""
+    return [
+        np.array(bits, float)
+        for bits in itertools.product((1, 0), repeat=arm.nt)
+        if any(bits) and not all(bits)
+    ]
+
+
+def parse_selections(texts: list[str] | None, arm: Arm) -> list[np.ndarray]:
+    """--selection POS:FORCE (rows comma-separated; FORCE may be left out: every other row), the
+    option repeated or the selections separated by ';'. Each selection puts every task row on
+    exactly one side, with at least one row on each."""
+    if not texts:
+        return default_selections(arm)
+    out = []
+    for item in (s.strip() for text in texts for s in text.split(";")):
+        pos_text, sep, force_text = item.partition(":")
+        pos = [r.strip() for r in pos_text.split(",") if r.strip()]
+        force = [r.strip() for r in force_text.split(",") if r.strip()]
+        where = f"--selection {item!r}"
+        unknown = [r for r in pos + force if r not in arm.task]
+        if unknown:
+            raise TuneError(f"{where}: {unknown[0]!r} is not a task row of {arm.name} ({','.join(arm.task)})")
+        both = sorted(set(pos) & set(force))
+        if both:
+            raise TuneError(f"{where}: {both[0]} is both position- and force-controlled")
+        if len(set(pos)) != len(pos) or len(set(force)) != len(force):
+            raise TuneError(f"{where}: a row is named twice")
+        if force_text.strip() and sorted(pos + force) != sorted(arm.task):
+            missing = [r for r in arm.task if r not in pos + force]
+            raise TuneError(f"{where}: {missing[0]} is on neither side (name every row, or leave FORCE out)")
+        S = np.array([1.0 if r in pos else 0.0 for r in arm.task])
+        if not S.any():
+            raise TuneError(f"{where}: no position-controlled row (POS:FORCE, e.g. y:x)")
+        if S.all():
+            raise TuneError(f"{where}: no force-controlled row, nothing touches the surface (e.g. y:x)")
+        del sep
+        out.append(S)
+    return out
+
+
+def parse_interval(text: str, option: str, unit: str) -> tuple[float, float]:
+    """'LO:HI' (or one value) with 0 < LO <= HI < inf."""
+    lo, sep, hi = text.partition(":")
+    try:
+        k = (float(lo), float(hi if sep else lo))
+    except ValueError:
+        k = (float("nan"),) * 2
+    if not (0 < k[0] <= k[1] < math.inf):
+        why = " (inverted: LO > HI)" if k[0] > k[1] > 0 else ""
+        raise TuneError(f"{option}: expected LO:HI with 0 < LO <= HI ({unit}), got {text!r}{why}")
+    return k
+
+
+def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float, kd: np.ndarray | None = None):
+    """Radius per configuration at one (S, k); a failed C entry counts as BAD. In free space
+    (k = 0) the poles within DRIFT_TOL of z = 1 are not counted: with kd > 0 a force row is a
+    free mass under damping, its position a pure integrator (z = 1 exactly), which nothing in the
+    law holds; any other pole, however close to 1, is."""
+    lib = problem.lib
+    re, im, n_poles, _, radius, status = lib.poles_sampled_batch(
+        problem.qs,
+        np.diag(S),
+        gains.kp,
+        gains.kv,
+        gains.kf,
+        problem.spring(S, k),
+        problem.formulation,
+        problem.period,
+        problem.delay,
+        kd=gains.kd if kd is None else kd,
+    )
+    radius = np.asarray(radius, float)
+    if k == 0:
+        z = np.asarray(re, float) + 1j * np.asarray(im, float)
+        used = np.arange(z.shape[1])[None, :] < np.asarray(n_poles)[:, None]
+        counted = used & (np.abs(z - 1.0) > DRIFT_TOL)
+        radius = np.where(counted, np.abs(z), 0.0).max(axis=1)
+    return np.where((status == 0) & np.isfinite(radius), radius, BAD)
+
+
+def bandwidth_of(problem: Problem, gains: Gains) -> dict:
+    """The slowest position-controlled pole over the sample: min over selections, configurations
+    and the n_poles poles z of the free-space loop (Ke = 0, kd = 0: only the position rows act)
+    of |ln z| / (2 pi T), in Hz; where it is."""
+    best = {"hz": math.inf, "selection": None, "q": None}
+    zero = np.zeros(problem.arm.nt)
+    for S in problem.selections:
+        re, im, n_poles, _, _, status = problem.lib.poles_sampled_batch(
+            problem.qs,
+            np.diag(S),
+            gains.kp,
+            gains.kv,
+            gains.kf,
+            np.zeros((problem.arm.nt, problem.arm.nt)),
+            problem.formulation,
+            problem.period,
+            problem.delay,
+            kd=zero,
+        )
+        z = np.asarray(re, float) + 1j * np.asarray(im, float)
+        used = np.arange(z.shape[1])[None, :] < np.asarray(n_poles)[:, None]
+        with np.errstate(divide="ignore"):
+            freq = np.abs(np.log(np.where(used, z, 1.0 + 0j))) / (2 * math.pi * problem.period)
+        freq = np.where(used, freq, math.inf)
+        freq[status != 0] = 0.0
+        slowest = freq.min(axis=1)
+        i = int(np.argmin(slowest))
+        if slowest[i] < best["hz"]:
+            best = {"hz": float(slowest[i]), "selection": S, "q": problem.qs[i]}
+    return best
+
+
+def evaluate(problem: Problem, gains: Gains, per_configuration: bool = False) -> dict:
+    """The worst radius over (selection, configuration, free space and the refined stiffness
+    grid), where it is, and (``per_configuration``) each configuration's worst."""
+    worst = {"radius": -math.inf, "selection": None, "q": None, "k": None}
+    per_q = np.full(len(problem.qs), -math.inf)
+    grid = problem.grid()
+    failed = 0
+    evaluated = 0
+    for S in problem.selections:
+        seen: dict[float, np.ndarray] = {}
+
+        def at(k):
+            nonlocal failed, evaluated
+            if k not in seen:
+                seen[k] = _radii(problem, gains, S, k)
+                failed += int(np.sum(seen[k] >= BAD))
+                evaluated += len(problem.qs)
+            return seen[k]
+
+        at(0.0)
+        for k in grid:
+            at(float(k))
+        # Refine around the worst stiffness: the geometric midpoints to its neighbours, REFINE times.
+        ks = [float(k) for k in grid]
+        for _ in range(problem.refine if len(ks) > 1 else 0):
+            ks = sorted(seen.keys() - {0.0})
+            i = int(np.argmax([seen[k].max() for k in ks]))
+            for j in (i - 1, i + 1):
+                if 0 <= j < len(ks):
+                    at(math.sqrt(ks[i] * ks[j]))
+        for k, r in seen.items():
+            per_q = np.maximum(per_q, r)
+            i = int(np.argmax(r))
+            if r[i] > worst["radius"]:
+                worst = {"radius": float(r[i]), "selection": S, "q": problem.qs[i], "k": k}
+    worst["failed"] = failed
+    worst["evaluated"] = evaluated
+    if per_configuration:
+        worst["per_configuration"] = per_q
+    return worst
+
+
+def objective(problem: Problem, x) -> float:
+    """The search's objective: the worst radius, plus PENALTY x the relative shortfall of the
+    bandwidth when --bandwidth is given."""
+    gains = gains_of(problem, x)
+    value = min(evaluate(problem, gains)["radius"], BAD)
+    if problem.bandwidth:
+        reached = bandwidth_of(problem, gains)["hz"]
+        value += PENALTY * max(0.0, 1.0 - reached / problem.bandwidth)
+    return value
+
+
+def calls_per_candidate(problem: Problem) -> int:
+    """Batch calls one candidate costs: free space, the grid, the refinement (at most 2 a
+    halving), and the bandwidth's free-space call, per selection."""
+    n = 1 + len(problem.grid()) + (2 * problem.refine if len(problem.grid()) > 1 else 0)
+    return len(problem.selections) * (n + (1 if problem.bandwidth else 0))
+
+
+def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
+    """Candidate evaluations the search makes at most: DE's generations, the polish, the Pareto."""
+    d = 4 - len(fixed or {})
+    total = POPSIZE * d * (MAXITER + 1) + POLISH_EVALS
+    return total + (PARETO_POINTS * PARETO_EVALS if pareto else 0)
+
+
+def measure_cost(problem: Problem, probe: int = 64) -> float:
+    """Seconds per configuration of one batch call (the stiffest surface, the paper-like gains
+    at the middle of the bounds), measured on ``probe`` configurations of the sample."""
+    small = Problem(**{**problem.__dict__, "qs": problem.qs[:probe]})
+    x = [float(np.mean(b)) for b in bounds(problem)]
+    gains = gains_of(small, x)
+    S = problem.selections[0]
+    _radii(small, gains, S, problem.stiffness[1])  # warm up
+    times = []
+    for _ in range(3):  # the shortest of three: the machine is shared, other loads only add
+        start = time.perf_counter()
+        _radii(small, gains, S, problem.stiffness[1])
+        times.append(time.perf_counter() - start)
+    return min(times) / len(small.qs)
+
+
+def size_sample(cost: float, calls: int, evaluations: int, budget: float, workers: int) -> int:
+    """Configurations that fit ``budget`` seconds: budget x workers / (evaluations x calls x cost)."""
+    n = int(budget * workers / (evaluations * calls * cost))
+    return int(min(max(n, MIN_SAMPLES), MAX_SAMPLES))
+
+
+def search(
+    problem: Problem,
+    seed: int,
+    workers: int = 1,
+    fixed: dict | None = None,
+    pareto: bool = True,
+    show=None,
+) -> dict:
+    """Differential evolution over the free parameters (``fixed``: name -> value of the others in
+    the parameter space, e.g. {"log10 kf": 0.0, "log10 kd": -2.0}), then Nelder-Mead; without
+    a bandwidth, the Pareto table over fixed w and its knee."""
+    from scipy.optimize import differential_evolution, minimize
+
+    fixed = dict(fixed or {})
+    full_bounds = bounds(problem)
+    free = [i for i, name in enumerate(NAMES) if name not in fixed]
+
+    def full(y, template=None):
+        x = list(template) if template is not None else [fixed.get(n, 0.0) for n in NAMES]
+        for i, v in zip(free, y):
+            x[i] = float(v)
+        return x
+
+    evaluations = [0]
+
+    def f(y):
+        evaluations[0] += 1
+        return objective(problem, full(y))
+
+    started = time.perf_counter()
+    generation = [0]
+
+    def progress(intermediate_result=None):
+        generation[0] += 1
+        if show is not None:
+            show(
+                "tune: differential evolution", generation[0] / MAXITER, f"best {intermediate_result.fun:.6f}"
+            )
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        de = differential_evolution(
+            f,
+            [full_bounds[i] for i in free],
+            popsize=POPSIZE,
+            maxiter=MAXITER,
+            updating="deferred",
+            workers=pool.map if workers > 1 else 1,
+            rng=np.random.default_rng(seed),
+            polish=False,
+            init="latinhypercube",
+            tol=0.0,  # every generation: the radii of a converging population differ by ~1e-4
+            atol=0.0,  # of ~1, so DE's relative test would stop it after a few
+            callback=progress,
+        )
+    if show is not None:
+        show("tune: differential evolution", 1.0, f"best {de.fun:.6f}")
+    fb = [full_bounds[i] for i in free]
+    nm = minimize(
+        f,
+        de.x,
+        method="Nelder-Mead",
+        bounds=fb,
+        options={"maxfev": POLISH_EVALS, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": _simplex(de.x, fb)},
+    )
+    best_y, best_f = (nm.x, float(nm.fun)) if nm.fun <= de.fun else (de.x, float(de.fun))
+    if show is not None:
+        show("tune: polish (Nelder-Mead)", 1.0, f"best {best_f:.6f}")
+    x = full(best_y)
+    result = {
+        "x": x,
+        "objective": best_f,
+        "de_objective": float(de.fun),
+        "de_generations": int(de.nit),
+        "evaluations": evaluations[0],
+        "pareto": [],
+        "knee": None,
+    }
+    if pareto and not problem.bandwidth and "log10 w" not in fixed:
+        result["pareto"], result["knee"] = pareto_table(problem, x, show)
+        knee = result["pareto"][result["knee"]]
+        result["x"], result["objective"] = knee["x"], knee["radius"]
+    result["seconds"] = time.perf_counter() - started
+    return result
+
+
+def _simplex(y, fb):
+    """A Nelder-Mead start simplex of 5 % of each bound's width, inside the bounds."""
+    y = np.asarray(y, float)
+    points = [y]
+    for i, (lo, hi) in enumerate(fb):
+        p = y.copy()
+        step = 0.05 * (hi - lo)
+        p[i] = p[i] + step if p[i] + step <= hi else p[i] - step
+        points.append(p)
+    return np.array(points)
+
+
+def pareto_table(problem: Problem, x_best, show=None) -> tuple[list[dict], int]:
+    """The best worst-case radius at PARETO_POINTS fixed w (log-spaced over the bounds, and the
+    optimum's w), zeta, kf, kd polished by Nelder-Mead from the optimum's; the knee: the largest w
+    whose stability margin 1 - radius is at least half the best margin of the table."""
+    from scipy.optimize import minimize
+
+    b = bounds(problem)
+    ws = sorted(set(np.round(np.linspace(b[0][0], b[0][1], PARETO_POINTS), 12)) | {round(x_best[0], 12)})
+    rows = []
+    for n, lw in enumerate(ws):
+
+        def f(y, lw=lw):
+            return objective(problem, [lw, *y])
+
+        y0 = np.asarray(x_best[1:], float)
+        nm = minimize(
+            f,
+            y0,
+            method="Nelder-Mead",
+            bounds=b[1:],
+            options={"maxfev": PARETO_EVALS, "initial_simplex": _simplex(y0, b[1:])},
+        )
+        x = [float(lw), *map(float, nm.x)]
+        gains = gains_of(problem, x)
+        rows.append(
+            {
+                "w": 10.0**lw,
+                "x": x,
+                "radius": float(nm.fun),
+                "bandwidth_hz": bandwidth_of(problem, gains)["hz"],
+            }
+        )
+        if show is not None:
+            show("tune: Pareto table", (n + 1) / len(ws), f"w = {10.0**lw:.3g} rad/s: {nm.fun:.6f}")
+    margins = [1.0 - r["radius"] for r in rows]
+    best = max(margins)
+    if best <= 0:
+        return rows, int(np.argmin([r["radius"] for r in rows]))
+    knee = max(i for i, m in enumerate(margins) if m >= 0.5 * best)
+    return rows, knee
+
+
+def defaults(arm: Arm) -> tuple[str, Gains]:
+    """The project's gains the tuned ones are compared with: the paper's Kp, Kv for its 2R arm,
+    `stability`'s 400 / 40 otherwise; kf = 1 (the contact tables'), kd = 0 (the paper's)."""
+    from .paper import ARM, KP, KV
+
+    if arm.name == ARM:
+        return "the paper's (Kp = 2500, 400; Kv = 300, 30; kf = 1; kd = 0)", Gains(
+            KP.copy(), KV.copy(), np.ones(arm.nt), np.zeros(arm.nt)
+        )
+    return "stability's (kp = 400, kv = 40; kf = 1; kd = 0)", Gains(
+        np.full(arm.nq, 400.0), np.full(arm.nq, 40.0), np.ones(arm.nt), np.zeros(arm.nt)
+    )
+
+
+def sample(arm: Arm, n: int, seed: int, stream: int, box: dict | None = None, at=None) -> np.ndarray:
+    """``n`` configurations, uniform within the joint limits (unlimited revolute joints in
+    [-pi, pi], prismatic in [-0.5, 0.5] m), from the random stream (seed, stream): stream 0 is
+    the search's, 1 the evidence's (independent streams of numpy's SeedSequence). With ``box``
+    (joint -> (lo, hi)) only the boxed joints are sampled, the others held at ``at``."""
+    from ..evidence.verify import sample_q
+
+    rng = np.random.default_rng([seed, stream])
+    if not box:
+        return sample_q(arm, rng, n)
+    qs = np.tile(np.asarray(at, float), (n, 1))
+    for j in sorted(box):
+        qs[:, j] = rng.uniform(box[j][0], box[j][1], n)
+    return qs
+
+
+def _where(arm: Arm, worst: dict) -> dict:
+    return {
+        "radius": worst["radius"],
+        "q": [float(v) for v in worst["q"]],
+        "q_deg": [float(np.rad2deg(v)) if j.revolute else float(v) for v, j in zip(worst["q"], arm.joints)],
+        "selection": selection_label(arm, worst["selection"]),
+        "k": worst["k"],
+    }
+
+
+def run(
+    problem: Problem,
+    seed: int,
+    workers: int = 1,
+    show=None,
+    evidence_factor: int = 10,
+    box: dict | None = None,
+    at=None,
+) -> dict:
+    """Search on ``problem``'s sample, then the evidence: the tuned gains and the defaults on a
+    fresh sample (stream 1 of the seed, ``evidence_factor`` x the configurations, the stiffness
+    grid twice as fine). The verdict is "feasible" only where the worst radius is < 1 on both
+    samples and the bandwidth (if asked) is reached on both."""
+    arm = problem.arm
+    found = search(problem, seed, workers, show=show)
+    tuned = gains_of(problem, found["x"])
+    on_search = evaluate(problem, tuned)
+    n_evidence = evidence_factor * len(problem.qs)
+    evidence = Problem(
+        **{
+            **problem.__dict__,
+            "qs": sample(arm, n_evidence, seed, 1, box, at),
+            "points_per_decade": 2 * problem.points_per_decade,
+        }
+    )
+    started = time.perf_counter()
+    on_evidence = evaluate(evidence, tuned, per_configuration=True)
+    name, base = defaults(arm)
+    on_defaults = evaluate(evidence, base, per_configuration=True)
+    if show is not None:
+        show("tune: evidence", 1.0, f"{n_evidence} configurations, {time.perf_counter() - started:.1f} s")
+    bw_search, bw_evidence = bandwidth_of(problem, tuned), bandwidth_of(evidence, tuned)
+    bw_defaults = bandwidth_of(evidence, base)
+    reasons = []
+    if on_search["radius"] >= 1:
+        reasons.append(f"worst radius {on_search['radius']:.6f} >= 1 on the search sample")
+    if on_evidence["radius"] >= 1:
+        reasons.append(f"worst radius {on_evidence['radius']:.6f} >= 1 on the independent sample")
+    if problem.bandwidth:
+        for where, bw in (("search", bw_search), ("independent", bw_evidence)):
+            if bw["hz"] < problem.bandwidth:
+                reasons.append(
+                    f"bandwidth {bw['hz']:.4g} Hz < {problem.bandwidth:g} Hz on the {where} sample"
+                )
+    per_q = on_evidence.pop("per_configuration")
+    per_q_defaults = on_defaults.pop("per_configuration")
+    order = np.argsort(-per_q)[:5]
+    return {
+        "arm": arm.name,
+        "feasible": not reasons,
+        "reasons": reasons,
+        "formulation": problem.formulation,
+        "rate": 1.0 / problem.period,
+        "period": problem.period,
+        "delay": problem.delay,
+        "stiffness": list(problem.stiffness),
+        "rotational_stiffness": list(problem.rotational),
+        "selections": [selection_label(arm, S) for S in problem.selections],
+        "bandwidth_required": problem.bandwidth,
+        "q_ref": [float(v) for v in problem.q_ref],
+        "m_diag": [float(v) for v in problem.m_diag],
+        "seed": seed,
+        "parameters": dict(zip(NAMES, map(float, found["x"]))),
+        "w": 10.0 ** found["x"][0],
+        "zeta": float(found["x"][1]),
+        "gains": tuned.as_lists(),
+        "search": {
+            "configurations": len(problem.qs),
+            "stiffness_grid": [float(k) for k in problem.grid()],
+            "refine": problem.refine,
+            "de_generations": found["de_generations"],
+            "de_objective": found["de_objective"],
+            "objective": found["objective"],
+            "evaluations": found["evaluations"],
+            "seconds": found["seconds"],
+            "worst": _where(arm, on_search),
+            "bandwidth_hz": bw_search["hz"],
+            "failed_entries": on_search["failed"],
+        },
+        "evidence": {
+            "configurations": n_evidence,
+            "stream": [seed, 1],
+            "stiffness_grid": [float(k) for k in evidence.grid()],
+            "worst": _where(arm, on_evidence),
+            "bandwidth_hz": bw_evidence["hz"],
+            "failed_entries": on_evidence["failed"],
+            "worst_configurations": [
+                {"q": [float(v) for v in evidence.qs[i]], "radius": float(per_q[i])} for i in order
+            ],
+            "radius_quantiles": {str(p): float(np.quantile(per_q, p)) for p in (0.5, 0.9, 0.99, 1.0)},
+        },
+        "defaults": {
+            "name": name,
+            "gains": base.as_lists(),
+            "worst": _where(arm, on_defaults),
+            "bandwidth_hz": bw_defaults["hz"],
+            "radius_quantiles": {
+                str(p): float(np.quantile(per_q_defaults, p)) for p in (0.5, 0.9, 0.99, 1.0)
+            },
+        },
+        "pareto": [
+            {"w": float(r["w"]), "radius": r["radius"], "bandwidth_hz": r["bandwidth_hz"], "x": r["x"]}
+            for r in found["pareto"]
+        ],
+        "knee": found["knee"],
+        "_per_configuration": (per_q, per_q_defaults),
+    }
+
+
+def _fmt_where(w: dict) -> str:
+    q = ", ".join(f"{v:.1f}" for v in w["q_deg"])
+    k = "free space" if not w["k"] else f"k = {w['k']:.4g} N/m"
+    return f"{w['radius']:.6f} at q = ({q}) deg/m, selection {w['selection']} (position:force), {k}"
+
+
+def report(s: dict) -> str:
+    """report.md: the verdict, the gains, where the worst case is, the evidence, the Pareto table."""
+    g, srch, ev, d = s["gains"], s["search"], s["evidence"], s["defaults"]
+    verdict = (
+        "**feasible**: the tuned gains have radius < 1 on every sampled case"
+        if s["feasible"]
+        else "**infeasible**: no gains found meet the requirements (" + "; ".join(s["reasons"]) + "); "
+        "the best found are below, and they are not a success"
+    )
+    bw = f", bandwidth >= {s['bandwidth_required']:g} Hz" if s["bandwidth_required"] else ""
+    lines = [
+        f"# hybridgen tune {s['arm']}: {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}{bw}",
+        "",
+        verdict + ".",
+        "",
+        f"Selections (position:force): {'; '.join(s['selections'])}. Surface: free space and "
+        f"k in [{s['stiffness'][0]:g}, {s['stiffness'][1]:g}] N/m along the force rows "
+        f"(rotational rows [{s['rotational_stiffness'][0]:g}, {s['rotational_stiffness'][1]:g}] N m/rad).",
+        "",
+        "## Gains",
+        "",
+        f"w = {s['w']:.6g} rad/s, zeta = {s['zeta']:.6g}; kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii with "
+        f"M_ii = {', '.join(f'{m:.6g}' for m in s['m_diag'])} at the middle of the joint limits "
+        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}).",
+        "",
+        f"- kp = {', '.join(f'{v:.6g}' for v in g['kp'])}",
+        f"- kv = {', '.join(f'{v:.6g}' for v in g['kv'])}",
+        f"- kf = {', '.join(f'{v:.6g}' for v in g['kf'])}",
+        f"- force_damping (kd) = {', '.join(f'{v:.6g}' for v in g['kd'])}",
+        "",
+        "## Search",
+        "",
+        f"{srch['configurations']} configurations (seed {s['seed']}, stream 0), stiffness grid of "
+        f"{len(srch['stiffness_grid'])} points refined {srch['refine']} times around the worst; "
+        f"differential evolution ({srch['de_generations']} generations, best {srch['de_objective']:.6f}) "
+        f"and Nelder-Mead: {srch['evaluations']} candidate evaluations in {srch['seconds']:.1f} s.",
+        "",
+        f"Worst radius on the search sample: {_fmt_where(srch['worst'])}.",
+        f"Slowest position pole (free space): {srch['bandwidth_hz']:.4g} Hz.",
+    ]
+    if s["pareto"]:
+        lines += [
+            "",
+            "## Trade-off (no --bandwidth given)",
+            "",
+            "Best worst-case radius at fixed w (zeta, kf, kd polished by Nelder-Mead from the optimum):",
+            "",
+            "| w (rad/s) | slowest position pole (Hz) | worst radius | |",
+            "|---|---|---|---|",
+        ]
+        for i, r in enumerate(s["pareto"]):
+            mark = "knee (chosen)" if i == s["knee"] else ""
+            lines.append(f"| {r['w']:.4g} | {r['bandwidth_hz']:.4g} | {r['radius']:.6f} | {mark} |")
+        lines += [
+            "",
+            "The knee is the largest w whose stability margin 1 - radius is at least half of the best "
+            "margin in the table (if none is stable: the smallest radius); the gains above are the knee's.",
+        ]
+    lines += [
+        "",
+        "## Evidence (sampled, not a proof)",
+        "",
+        f"A fresh sample: {ev['configurations']} configurations (stream {ev['stream']}), stiffness grid "
+        f"of {len(ev['stiffness_grid'])} points (twice as fine) refined around the worst.",
+        "",
+        f"- tuned: worst {_fmt_where(ev['worst'])}",
+        f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "
+        f"{ev['worst']['radius'] - srch['worst']['radius']:+.3g} from it",
+        f"- defaults, {d['name']}: worst {_fmt_where(d['worst'])}",
+        f"- slowest position pole: tuned {ev['bandwidth_hz']:.4g} Hz, defaults {d['bandwidth_hz']:.4g} Hz",
+        "",
+        "| per-configuration worst radius | tuned | defaults |",
+        "|---|---|---|",
+    ]
+    for p in ev["radius_quantiles"]:
+        lines.append(f"| quantile {p} | {ev['radius_quantiles'][p]:.6f} | {d['radius_quantiles'][p]:.6f} |")
+    lines += ["", "The tuned gains' five worst configurations of the independent sample:", ""]
+    for c in ev["worst_configurations"]:
+        lines.append(f"- q = ({', '.join(f'{v:.4f}' for v in c['q'])}): {c['radius']:.6f}")
+    lines += [
+        "",
+        "This is sampled evidence: the loop was evaluated at these configurations, selections and "
+        "stiffnesses only; between them nothing is proven (`hybridgen certify` proves over boxes).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def figure(s: dict, path) -> None:
+    """The distribution of the per-configuration worst radius on the independent sample."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tuned, base = s["_per_configuration"]
+    both = np.concatenate([tuned, base])
+    both = both[both < BAD]
+    lo, hi = float(both.min()), float(both.max())
+    bins = np.linspace(lo, hi if hi > lo else lo + 1e-6, 60)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.hist(np.minimum(tuned, hi), bins=bins, alpha=0.6, label="tuned")
+    ax.hist(np.minimum(base, hi), bins=bins, alpha=0.6, label=s["defaults"]["name"].split(" (")[0])
+    ax.axvline(1.0, color="k", lw=1, ls="--", label="radius 1 (stability boundary)")
+    ax.set_xlabel("worst radius over selections and stiffness, per configuration")
+    ax.set_ylabel("configurations")
+    ax.set_title(
+        f"{s['arm']}: {s['evidence']['configurations']} configurations, independent sample", fontsize=9
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def gains_yaml(s: dict) -> str:
+    import yaml
+
+    g = s["gains"]
+    data = {
+        "arm": s["arm"],
+        "status": "feasible" if s["feasible"] else "infeasible",
+        "kp": g["kp"],
+        "kv": g["kv"],
+        "kf": g["kf"],
+        "force_damping": g["kd"],
+        "settings": {
+            "rate": s["rate"],
+            "period": s["period"],
+            "delay": s["delay"],
+            "formulation": s["formulation"],
+            "stiffness": s["stiffness"],
+            "rotational_stiffness": s["rotational_stiffness"],
+            "selections": s["selections"],
+            "bandwidth": s["bandwidth_required"],
+        },
+        "worst_radius": {
+            "search": s["search"]["worst"]["radius"],
+            "independent": s["evidence"]["worst"]["radius"],
+        },
+    }
+    head = f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
+def gains_header(s: dict) -> str:
+    """gains.h: the gains as constant arrays for a firmware loop (plain C99)."""
+    name, g = s["arm"], s["gains"]
+    macro = name.upper()
+
+    def array(what, values, unit):
+        body = ", ".join(f"{v:.17g}" for v in values)
+        return f"static const double {name}_tuned_{what}[{len(values)}] = {{{body}}}; /* {unit} */"
+
+    status = "feasible" if s["feasible"] else "INFEASIBLE: " + "; ".join(s["reasons"])
+    return "\n".join(
+        [
+            f"/* {name}: gains tuned by hybridgen tune (docs/tune.md). */",
+            "/* Generated file, do not edit: run hybridgen tune again to change it. */",
+            f"/* {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}, stiffness "
+            f"{s['stiffness'][0]:g}..{s['stiffness'][1]:g} N/m; {status}. */",
+            f"#ifndef {macro}_TUNED_GAINS_H",
+            f"#define {macro}_TUNED_GAINS_H",
+            "",
+            f"#define {macro}_TUNED_PERIOD {s['period']:.17g} /* s */",
+            f"#define {macro}_TUNED_DELAY {s['delay']} /* periods */",
+            f"#define {macro}_TUNED_FEASIBLE {1 if s['feasible'] else 0}",
+            array("kp", g["kp"], "N m/rad or N/m, per joint"),
+            array("kv", g["kv"], "N m s/rad or N s/m, per joint"),
+            array("kf", g["kf"], "dimensionless, per task row"),
+            array("kd", g["kd"], "force-direction damping, N s/m or N m s/rad, per task row"),
+            "",
+            f"#endif /* {macro}_TUNED_GAINS_H */",
+            "",
+        ]
+    )

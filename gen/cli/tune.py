@@ -1,0 +1,227 @@
+"""`hybridgen tune`: the controller's gains that maximize the worst-case stability margin of the
+sampled loop over a sample of the workspace, the selections and a stiffness interval, with the
+evidence of where they hold (docs/tune.md). Exit status: 0 feasible, 2 bad input, 3 infeasible
+(the best gains found are written, marked infeasible)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..base import outdir, progress
+from .options import OUT_HELP, add_arm, add_force, count, load_arm, positive, seed, warn_arm
+
+INFEASIBLE = 3
+DEFAULT_BUDGET = 60.0  # s of search the sample is sized for, when --samples is not given
+
+
+def _fail(message: str) -> int:
+    print(f"hybridgen: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _library(args, arm, tmp: Path):
+    """--library checked against the arm, or a fresh codegen in ``tmp``."""
+    from ..analysis.tune import TuneError
+    from ..kit.codegen import codegen
+    from ..library.loader import load, read_manifest
+
+    if args.library:
+        folder = Path(args.library)
+        try:
+            manifest = read_manifest(folder)
+        except (OSError, ValueError) as exc:
+            raise TuneError(f"--library {folder}: not a generated library folder ({exc})") from None
+        if manifest.get("arm_sha256") != arm.sha256:
+            raise TuneError(f"--library {folder} was not generated from {args.arm}")
+        if not any(f["name"] == "poles_sampled_batch" for f in manifest["functions"]):
+            raise TuneError(
+                f"--library {folder} has no poles_sampled_batch (an older hybridgen): run codegen again"
+            )
+        try:
+            return load(folder)
+        except (OSError, ValueError) as exc:
+            raise TuneError(f"--library {folder}: {exc}") from None
+    from .options import arm_options
+
+    return load(codegen(args.arm, tmp / arm.name, **arm_options(args)))
+
+
+def _box(args, arm):
+    """--box / --at (certify's syntax), each boxed joint inside its limits."""
+    from ..analysis.tune import TuneError
+    from .certify import CertifyError, parse_at, parse_box
+
+    if not args.box:
+        if args.at:
+            raise TuneError("--at holds the joints --box does not sample: give --box too")
+        return None, None
+    try:
+        box, at = parse_box(args.box, arm), parse_at(args.at, arm)
+    except CertifyError as exc:
+        raise TuneError(str(exc)) from None
+    for j, (lo, hi) in box.items():
+        limits = arm.joints[j].limits
+        if limits and (lo < limits[0] or hi > limits[1]):
+            raise TuneError(
+                f"--box: q{j + 1} = {lo:g}:{hi:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}"
+            )
+    for j, v in enumerate(at):
+        limits = arm.joints[j].limits
+        if j not in box and limits and not limits[0] <= v <= limits[1]:
+            raise TuneError(f"--at: q{j + 1} = {v:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}")
+    return box, at
+
+
+def _tune(args) -> int:
+    from ..analysis import tune
+
+    started = time.perf_counter()
+    arm = load_arm(args, warnings=False)
+    try:
+        if args.delay not in (0, 1):
+            raise tune.TuneError(f"--delay: 0 or 1 periods, got {args.delay}")
+        stiffness = tune.parse_interval(args.stiffness, "--stiffness", "N/m")
+        rotational = (
+            tune.parse_interval(args.rotational_stiffness, "--rotational-stiffness", "N m/rad")
+            if args.rotational_stiffness
+            else stiffness
+        )
+        selections = tune.parse_selections(args.selection, arm)
+        if args.bandwidth is not None and args.bandwidth > tune.W_RATE_FRACTION * args.rate:
+            raise tune.TuneError(
+                f"--bandwidth {args.bandwidth:g} Hz: no gains of the search reach it at {args.rate:g} Hz "
+                f"(w is searched up to 2 pi x {tune.W_RATE_FRACTION:g} x rate = "
+                f"{tune.W_RATE_FRACTION * args.rate:g} Hz; the slowest pole cannot be faster): infeasible"
+            )
+        box, at = _box(args, arm)
+    except tune.TuneError as exc:
+        return _fail(str(exc))
+    warn_arm(arm)
+    out = Path(args.out) if args.out else Path("build/tune") / arm.name
+    outdir.check(out, tune.KIND, args.force)
+    show = progress.bar()
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            lib = _library(args, arm, Path(tmp))
+        except tune.TuneError as exc:
+            return _fail(str(exc))
+        if args.formulation not in lib.formulations:
+            return _fail(f"--formulation: {args.formulation} is not one of {', '.join(lib.formulations)}")
+
+        def problem(qs):
+            return tune.Problem(
+                arm,
+                lib,
+                args.formulation,
+                1.0 / args.rate,
+                args.delay,
+                selections,
+                qs,
+                stiffness,
+                rotational,
+                bandwidth=args.bandwidth,
+            )
+
+        probe = problem(tune.sample(arm, 64, args.seed, 0, box, at))
+        cost = tune.measure_cost(probe)
+        calls = tune.calls_per_candidate(probe)
+        evaluations = tune.planned_evaluations(pareto=args.bandwidth is None)
+        if args.samples is None:
+            n = tune.size_sample(cost, calls, evaluations, args.budget, args.workers)
+            sized = (
+                f"{n} configurations: sized for a {args.budget:g} s search on {args.workers} worker(s) "
+                f"from the measured {1e6 * cost:.1f} us per configuration of one batch call x {calls} "
+                f"calls per candidate x {evaluations} candidate evaluations at most"
+            )
+        else:
+            n = args.samples
+            sized = (
+                f"{n} configurations (--samples); the measured {1e6 * cost:.1f} us per configuration of one "
+                f"batch call x {calls} calls x {evaluations} evaluations predicts "
+                f"{n * cost * calls * evaluations / args.workers:.0f} s of search at most"
+            )
+        print(f"hybridgen tune: {sized}", file=sys.stderr)
+        result = tune.run(
+            problem(tune.sample(arm, n, args.seed, 0, box, at)), args.seed, args.workers, show, box=box, at=at
+        )
+    result["sized"] = sized
+    result["box"] = None if not box else {f"q{j + 1}": list(v) for j, v in sorted(box.items())}
+    result["at"] = None if not box else [float(v) for v in at]
+    result["wall_seconds"] = time.perf_counter() - started
+    text = tune.report(result) + f"\n{sized}.\n\nWall time of the command: {result['wall_seconds']:.1f} s.\n"
+    summary = {k: v for k, v in result.items() if not k.startswith("_")}
+    with outdir.replacing(out, tune.KIND, args.force) as staging:
+        (staging / "gains.yaml").write_text(tune.gains_yaml(result))
+        (staging / "gains.h").write_text(tune.gains_header(result))
+        (staging / "report.md").write_text(text)
+        (staging / "tune.json").write_text(json.dumps(summary, indent=1) + "\n")
+        tune.figure(result, staging / "tune.png")
+    print(text, end="")
+    print(f"hybridgen: wrote {out}/gains.yaml, gains.h, report.md, tune.json, tune.png")
+    if not result["feasible"]:
+        print(
+            f"hybridgen: infeasible (exit {INFEASIBLE}): " + "; ".join(result["reasons"]),
+            file=sys.stderr,
+        )
+        return INFEASIBLE
+    return 0
+
+
+def register(commands) -> None:
+    from ..kit.contract import LABELS
+
+    p = commands.add_parser(
+        "tune",
+        help="gains (kp, kv, kf, kd) that maximize the worst-case stability margin of the sampled loop "
+        "over the workspace, the selections and a stiffness interval, with the evidence (docs/tune.md)",
+    )
+    add_arm(p)
+    p.add_argument("--stiffness", required=True, help="surface stiffness interval LO:HI (N/m), e.g. 1e3:1e6")
+    p.add_argument(
+        "--rotational-stiffness",
+        default=None,
+        help="rotational force rows' interval LO:HI (N m/rad) [default: the --stiffness numbers]",
+    )
+    p.add_argument("--rate", type=positive, default=1000.0, help="control rate (Hz)")
+    p.add_argument("--delay", type=int, default=1, help="computation delay, 0 or 1 periods")
+    p.add_argument("--formulation", default="min_norm", choices=list(LABELS), help="the projection map")
+    p.add_argument(
+        "--selection",
+        action="append",
+        default=None,
+        help="POS:FORCE task rows, e.g. 'y:x' or 'x,y:z' (FORCE may be left out: every other row); "
+        "repeat or separate by ';' [default: every 0/1 diagonal with a position and a force row]",
+    )
+    p.add_argument(
+        "--bandwidth",
+        type=positive,
+        default=None,
+        help="lower bound (Hz) on the slowest "
+        "position pole, |ln z| / (2 pi T) in free space (docs/tune.md)",
+    )
+    p.add_argument(
+        "--samples",
+        type=count,
+        default=None,
+        help="configurations of the search [default: sized "
+        "from the measured cost of one batch call, see --budget]",
+    )
+    p.add_argument(
+        "--budget", type=positive, default=DEFAULT_BUDGET, help="seconds the default sample is sized for"
+    )
+    p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
+    p.add_argument(
+        "--box", default=None, help="sample only these joints, e.g. 'q2=15deg:165deg' (certify's syntax)"
+    )
+    p.add_argument("--at", default="", help="the joints --box does not sample, e.g. 'q1=0' [default: 0]")
+    p.add_argument("--workers", type=count, default=1, help="threads evaluating a generation's candidates")
+    p.add_argument(
+        "--library", default=None, help="an already generated folder of this arm (default: generate one)"
+    )
+    p.add_argument("--out", default=None, help=OUT_HELP + " [default: build/tune/<name>]")
+    add_force(p)
+    p.set_defaults(run=_tune)
