@@ -1,0 +1,247 @@
+"""hybridgen tune (gen/analysis/tune.py, gen/cli/tune.py): the optimizer against an optimum this
+file finds itself by brute force with the numpy reference of the sampled loop, the command end to
+end on the paper's arm, and the bad inputs it refuses in one line."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+import yaml
+
+from conftest import ROOT
+from hybridgen.analysis import tune
+from hybridgen.arm import armfile
+from hybridgen.cli import tune as tune_cli
+from hybridgen.cli.app import main
+from hybridgen.evidence import reference as ref
+from hybridgen.evidence import sampled
+from hybridgen.kit import contract
+
+ARM = "an_hollerbach_2r"
+T, DELAY, K = 1e-3, 1, 1e5  # 1 kHz, one period late, a wall of 1e5 N/m normal to x
+KF, KD = 10**-1.7, 10**2.7  # fixed: kf = 0.02, kd = 500 N s/m (log10 parameters -1.7, 2.7)
+S = np.array([0.0, 1.0])  # y position-controlled, x force-controlled (the paper's wall)
+QS = np.array([[0.0, np.deg2rad(40.0)], [0.0, np.deg2rad(140.0)]])
+# The brute-force grid over the search's own bounds: w in [1, 2 pi 100] rad/s (log), zeta in [0.2, 2].
+GRID_W, GRID_ZETA = 12, 8
+RCOND = contract.NUMERICS["double"]["rank_rtol"]
+ETA = 1e-9  # test_sampled.py's per-pole error scale of C against the reference, in double
+
+
+def _kappa(A: np.ndarray) -> np.ndarray:
+    """Eigenvalue condition numbers 1 / |y^H x| (unit left and right eigenvectors)."""
+    w, vl, vr = sl.eig(A, left=True, right=True)
+    vl, vr = vl / np.linalg.norm(vl, axis=0), vr / np.linalg.norm(vr, axis=0)
+    return w, 1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))
+
+
+def reference_worst(arm, w: float, zeta: float) -> tuple[float, float]:
+    """The worst radius over QS x {free space, K} by the reference, computed from the definition
+    in docs/tune.md: kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii, M from the reference at the middle of
+    the joint limits (0, 0); in free space the drift poles |z - 1| <= 1e-9 are not counted.
+    Also the bound on |C radius - this| (test_sampled.py's per-pole bound kappa eta |A| + eta)."""
+    m = np.diag(ref.inertia(arm, np.zeros(2)))
+    kp, kv = w * w * m, 2 * zeta * w * m
+    worst, bound = 0.0, 0.0
+    for q in QS:
+        for k in (0.0, K):
+            out = sampled.sampled_loop(
+                arm,
+                q,
+                np.diag(S),
+                kp,
+                kv,
+                np.full(2, KF),
+                np.diag([k, 0.0]),
+                "min_norm",
+                T,
+                DELAY,
+                RCOND,
+                kd=np.full(2, KD),
+            )
+            poles, kappa = _kappa(out["loop"])
+            keep = np.abs(poles - 1) > 1e-9 if k == 0 else np.ones(len(poles), bool)
+            worst = max(worst, float(np.abs(poles[keep]).max()))
+            scale = ETA * max(1.0, np.linalg.norm(out["loop"], 2))
+            bound = max(bound, float(np.max(kappa[keep] * scale + ETA)))
+    return worst, bound
+
+
+@pytest.fixture(scope="module")
+def lib2r(compiled):
+    return compiled(ARM)
+
+
+def test_optimizer_finds_the_brute_force_optimum(lib2r):
+    """w and zeta searched (kf, kd fixed) on two configurations of the paper's wall: the tuned
+    worst radius, recomputed by the reference, is no worse than the best of a 12 x 8 grid over
+    the same bounds (the reference's too), up to the C-vs-reference bound; and not better than
+    the grid's best by more than the grid's own resolution there (the largest change of the
+    worst radius from the grid's best to a neighbour), else the grid would not be a known optimum."""
+    arm, lib = lib2r
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), refine=0)
+    found = tune.search(
+        problem, seed=3, fixed={"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}, pareto=False
+    )
+    log_w, zeta = found["x"][0], found["x"][1]
+    assert found["x"][2:] == [pytest.approx(np.log10(KF)), pytest.approx(np.log10(KD))]
+
+    w_hi = 2 * np.pi * 0.1 / T
+    ws, zs = np.geomspace(1.0, w_hi, GRID_W), np.linspace(0.2, 2.0, GRID_ZETA)
+    grid = np.array([[reference_worst(arm, w, z)[0] for z in zs] for w in ws])
+    i, j = np.unravel_index(np.argmin(grid), grid.shape)
+    assert 0 < i < GRID_W - 1 and 0 < j < GRID_ZETA - 1, "the grid's optimum is on its edge"
+    neighbours = grid[i - 1 : i + 2, j - 1 : j + 2]
+    resolution = float(np.max(np.abs(neighbours - grid[i, j])))
+
+    tuned, bound = reference_worst(arm, 10.0**log_w, zeta)
+    assert abs(found["objective"] - tuned) <= bound  # the C evaluator is the reference's loop
+    assert tuned <= grid[i, j] + bound, (tuned, grid[i, j], ws[i], zs[j], 10**log_w, zeta)
+    assert tuned >= grid[i, j] - resolution, (tuned, grid[i, j], resolution)
+    assert tuned < 1
+
+
+def test_deferred_updating_gives_the_same_result_on_threads(lib2r):
+    """updating='deferred': a generation is evaluated as a whole, so threads change nothing."""
+    arm, lib = lib2r
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS[:1], (K, K), (K, K), refine=0)
+    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}
+    one = tune.search(problem, seed=5, workers=1, fixed=fixed, pareto=False)
+    two = tune.search(problem, seed=5, workers=2, fixed=fixed, pareto=False)
+    assert one["x"] == two["x"] and one["objective"] == two["objective"]
+
+
+def _library_folder(lib) -> str:
+    return str(Path(lib._dll._name).parent)
+
+
+def test_command_end_to_end(lib2r, tmp_path, capsys):
+    """The paper's wall over q2 in [15, 165] deg with a tiny sample: every file written, the YAML
+    readable with the gains' shapes, the header compiling under the strict flags, the evidence
+    10x the search sample, and the exit status the verdict's (0 feasible, 3 infeasible)."""
+    arm, lib = lib2r
+    out = tmp_path / "tune"
+    status = main(
+        [
+            "tune",
+            ARM,
+            "--stiffness",
+            "1e3:1e6",
+            "--selection",
+            "y:x",
+            "--box",
+            "q2=15deg:165deg",
+            "--at",
+            "q1=0",
+            "--samples",
+            "4",
+            "--library",
+            _library_folder(lib),
+            "--out",
+            str(out),
+        ]
+    )
+    captured = capsys.readouterr()
+    summary = json.loads((out / "tune.json").read_text())
+    assert status == (0 if summary["feasible"] else tune_cli.INFEASIBLE)
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["gains.yaml", "gains.h", "report.md", "tune.json", "tune.png", "manifest.json"]
+    )
+    gains = yaml.safe_load((out / "gains.yaml").read_text())
+    assert (
+        len(gains["kp"]) == len(gains["kv"]) == arm.nq
+        and len(gains["kf"]) == len(gains["force_damping"]) == 2
+    )
+    assert gains["settings"] == {
+        "rate": 1000.0,
+        "period": 1e-3,
+        "delay": 1,
+        "formulation": "min_norm",
+        "stiffness": [1e3, 1e6],
+        "rotational_stiffness": [1e3, 1e6],
+        "selections": ["y:x"],
+        "bandwidth": None,
+    }
+    assert summary["evidence"]["configurations"] == 40 and summary["search"]["configurations"] == 4
+    assert (
+        len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
+    )
+    assert "sampled evidence" in (out / "report.md").read_text()
+    assert "worst" in captured.out and "Trade-off" in captured.out
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc is not installed: the header was not compiled")
+    c = tmp_path / "use.c"
+    c.write_text(
+        f'#include "gains.h"\nint main(void) {{ return (int)({ARM}_tuned_kp[0] + {ARM}_tuned_kv[1] '
+        f"+ {ARM}_tuned_kf[0] + {ARM}_tuned_kd[1]) * {ARM.upper()}_TUNED_DELAY * 0; }}\n"
+    )
+    run = subprocess.run(
+        [
+            gcc,
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+            "-I",
+            str(out),
+            "-c",
+            str(c),
+            "-o",
+            str(tmp_path / "use.o"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+
+
+@pytest.mark.parametrize(
+    "options, says",
+    [
+        (["--stiffness", "1e6:1e3"], "inverted"),
+        (["--stiffness", "1e3:"], "LO:HI"),
+        (["--stiffness", "0:1e3"], "0 < LO"),
+        (["--stiffness", "1e3:1e6", "--rate", "0"], "--rate"),
+        (["--stiffness", "1e3:1e6", "--rate", "-5"], "--rate"),
+        (["--stiffness", "1e3:1e6", "--delay", "2"], "--delay"),
+        (["--stiffness", "1e3:1e6", "--samples", "0"], "--samples"),
+        (["--stiffness", "1e3:1e6", "--selection", "x:x"], "both"),
+        (["--stiffness", "1e3:1e6", "--selection", "z:x"], "not a task row"),
+        (["--stiffness", "1e3:1e6", "--selection", "x,y"], "no force-controlled row"),
+        (["--stiffness", "1e3:1e6", "--selection", ":x,y"], "no position-controlled row"),
+        (["--stiffness", "1e3:1e6", "--bandwidth", "500"], "no gains"),
+        (["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"], "outside its joint limits"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(options, says, tmp_path, capsys):
+    """Refused before any work: one line on stderr, exit 2, nothing written."""
+    try:  # argparse's own refusals (a type) exit through SystemExit, the command's return 2
+        status = main(["tune", ARM, *options, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in err if "inertia_data: note" not in line]  # the arm file's own note
+    assert len(err) == 1 and says in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_selection_syntax():
+    """POS:FORCE, FORCE optional (every other row), ';' or the option repeated; the default is
+    every 0/1 diagonal with a position and a force row (2^6 - 2 on a 6-row task)."""
+    arm = armfile.load(ROOT / "arms" / "puma560.yaml")
+    parsed = tune.parse_selections(["x,y,z:rx,ry,rz", "z;rx,ry,rz:x,y,z"], arm)
+    assert [list(s) for s in parsed] == [[1, 1, 1, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, 0, 1, 1, 1]]
+    labels = [tune.selection_label(arm, s) for s in parsed]
+    assert labels == ["x,y,z:rx,ry,rz", "z:x,y,rx,ry,rz", "rx,ry,rz:x,y,z"]
+    assert len(tune.default_selections(arm)) == 2**6 - 2
+    with pytest.raises(tune.TuneError, match="neither side"):
+        tune.parse_selections(["x:y"], arm)
