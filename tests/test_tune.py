@@ -117,6 +117,34 @@ def test_deferred_updating_gives_the_same_result_on_threads(lib2r):
     assert one["x"] == two["x"] and one["objective"] == two["objective"]
 
 
+def test_bandwidth_is_the_slowest_free_space_pole(lib2r):
+    """bandwidth_of against its definition evaluated on the reference: min over configurations
+    of |ln z| / (2 pi T) over the free-space loop's poles with kd = 0. Tolerance: the C's poles are
+    within kappa eta |A| + eta of the reference's (test_sampled.py), so |ln z| within that / |z|;
+    1e-6 relative covers it with margin for these well-separated poles (|z| > 0.5)."""
+    arm, lib = lib2r
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
+    gains = tune.gains_of(problem, [2.0, 0.7, -1.0, 2.0])
+    expected = np.inf
+    for q in QS:
+        out = sampled.sampled_loop(
+            arm,
+            q,
+            np.diag(S),
+            gains.kp,
+            gains.kv,
+            gains.kf,
+            np.zeros((2, 2)),
+            "min_norm",
+            T,
+            DELAY,
+            RCOND,
+            kd=np.zeros(2),
+        )
+        expected = min(expected, float(np.min(np.abs(np.log(out["poles"]))) / (2 * np.pi * T)))
+    assert tune.bandwidth_of(problem, gains)["hz"] == pytest.approx(expected, rel=1e-6)
+
+
 def _library_folder(lib) -> str:
     return str(Path(lib._dll._name).parent)
 

@@ -321,25 +321,31 @@ def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
     return total + (PARETO_POINTS * PARETO_EVALS if pareto else 0)
 
 
-def measure_cost(problem: Problem, probe: int = 64) -> float:
-    """Seconds per configuration of one batch call (the stiffest surface, the paper-like gains
-    at the middle of the bounds), measured on ``probe`` configurations of the sample."""
+def measure_cost(problem: Problem, probe: int = 64) -> tuple[float, float]:
+    """Seconds per configuration of one batch call (the stiffest surface) and of one whole
+    candidate evaluation (every call of :func:`evaluate`, the bandwidth's if asked, and the
+    Python around them), at the middle of the parameter bounds on ``probe`` configurations of the
+    sample; the shortest of three each (the machine is shared: other loads only add)."""
     small = Problem(**{**problem.__dict__, "qs": problem.qs[:probe]})
     x = [float(np.mean(b)) for b in bounds(problem)]
     gains = gains_of(small, x)
     S = problem.selections[0]
     _radii(small, gains, S, problem.stiffness[1])  # warm up
-    times = []
-    for _ in range(3):  # the shortest of three: the machine is shared, other loads only add
+    call, candidate = [], []
+    for _ in range(3):
         start = time.perf_counter()
         _radii(small, gains, S, problem.stiffness[1])
-        times.append(time.perf_counter() - start)
-    return min(times) / len(small.qs)
+        call.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        objective(small, x)
+        candidate.append(time.perf_counter() - start)
+    return min(call) / len(small.qs), min(candidate) / len(small.qs)
 
 
-def size_sample(cost: float, calls: int, evaluations: int, budget: float, workers: int) -> int:
-    """Configurations that fit ``budget`` seconds: budget x workers / (evaluations x calls x cost)."""
-    n = int(budget * workers / (evaluations * calls * cost))
+def size_sample(candidate_cost: float, evaluations: int, budget: float, workers: int) -> int:
+    """Configurations that fit ``budget`` seconds of search: budget x workers / (evaluations x
+    the measured seconds per configuration of one candidate), clamped to [MIN_SAMPLES, MAX_SAMPLES]."""
+    n = int(budget * workers / (evaluations * candidate_cost))
     return int(min(max(n, MIN_SAMPLES), MAX_SAMPLES))
 
 

@@ -127,23 +127,24 @@ def _tune(args) -> int:
             )
 
         probe = problem(tune.sample(arm, 64, args.seed, 0, box, at))
-        cost = tune.measure_cost(probe)
+        cost, candidate = tune.measure_cost(probe)
         calls = tune.calls_per_candidate(probe)
         evaluations = tune.planned_evaluations(pareto=args.bandwidth is None)
+        measured = (
+            f"the measured {1e6 * cost:.1f} us per configuration of one batch call, "
+            f"{1e6 * candidate:.0f} us per configuration of one candidate ({calls} calls), x {evaluations} "
+            "candidate evaluations at most"
+        )
         if args.samples is None:
-            n = tune.size_sample(cost, calls, evaluations, args.budget, args.workers)
+            n = tune.size_sample(candidate, evaluations, args.budget, args.workers)
             sized = (
-                f"{n} configurations: sized for a {args.budget:g} s search on {args.workers} worker(s) "
-                f"from the measured {1e6 * cost:.1f} us per configuration of one batch call x {calls} "
-                f"calls per candidate x {evaluations} candidate evaluations at most"
+                f"{n} configurations, sized for a {args.budget:g} s search on {args.workers} worker(s) "
+                f"from {measured}"
             )
         else:
             n = args.samples
-            sized = (
-                f"{n} configurations (--samples); the measured {1e6 * cost:.1f} us per configuration of one "
-                f"batch call x {calls} calls x {evaluations} evaluations predicts "
-                f"{n * cost * calls * evaluations / args.workers:.0f} s of search at most"
-            )
+            sized = f"{n} configurations (--samples); {measured}"
+        sized += f": {n * candidate * evaluations / args.workers:.0f} s of search predicted"
         print(f"hybridgen tune: {sized}", file=sys.stderr)
         result = tune.run(
             problem(tune.sample(arm, n, args.seed, 0, box, at)), args.seed, args.workers, show, box=box, at=at
