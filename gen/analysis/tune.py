@@ -428,6 +428,7 @@ def search(
     }
     if pareto and not problem.bandwidth and "log10 w" not in fixed:
         result["pareto"], result["knee"] = pareto_table(problem, x, show)
+        result["evaluations"] += sum(r["nfev"] for r in result["pareto"])
         knee = result["pareto"][result["knee"]]
         result["x"], result["objective"] = knee["x"], knee["radius"]
     result["seconds"] = time.perf_counter() - started
@@ -472,6 +473,7 @@ def pareto_table(problem: Problem, x_best, show=None) -> tuple[list[dict], int]:
         gains = gains_of(problem, x)
         rows.append(
             {
+                "nfev": int(nm.nfev),
                 "w": 10.0**lw,
                 "x": x,
                 "radius": float(nm.fun),
@@ -678,7 +680,8 @@ def report(s: dict) -> str:
         f"{srch['configurations']} configurations (seed {s['seed']}, stream 0), stiffness grid of "
         f"{len(srch['stiffness_grid'])} points refined {srch['refine']} times around the worst; "
         f"differential evolution ({srch['de_generations']} generations, best {srch['de_objective']:.6f}) "
-        f"and Nelder-Mead: {srch['evaluations']} candidate evaluations in {srch['seconds']:.1f} s.",
+        f"and Nelder-Mead (and the trade-off's): {srch['evaluations']} candidate evaluations in "
+        f"{srch['seconds']:.1f} s.",
         "",
         f"Worst radius on the search sample: {_fmt_where(srch['worst'])}.",
         f"Slowest position pole (free space): {srch['bandwidth_hz']:.4g} Hz.",
@@ -732,27 +735,30 @@ def report(s: dict) -> str:
 
 
 def figure(s: dict, path) -> None:
-    """The distribution of the per-configuration worst radius on the independent sample."""
+    """The distribution of the per-configuration worst radius on the independent sample, as the
+    rate ln(radius) / T (1/s; < 0 stable), tuned and defaults in their own panels (their ranges
+    differ by orders of magnitude); failed entries are left out."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tuned, base = s["_per_configuration"]
-    both = np.concatenate([tuned, base])
-    both = both[both < BAD]
-    lo, hi = float(both.min()), float(both.max())
-    bins = np.linspace(lo, hi if hi > lo else lo + 1e-6, 60)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.hist(np.minimum(tuned, hi), bins=bins, alpha=0.6, label="tuned")
-    ax.hist(np.minimum(base, hi), bins=bins, alpha=0.6, label=s["defaults"]["name"].split(" (")[0])
-    ax.axvline(1.0, color="k", lw=1, ls="--", label="radius 1 (stability boundary)")
-    ax.set_xlabel("worst radius over selections and stiffness, per configuration")
-    ax.set_ylabel("configurations")
-    ax.set_title(
-        f"{s['arm']}: {s['evidence']['configurations']} configurations, independent sample", fontsize=9
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    names = ("tuned", s["defaults"]["name"].split(" (")[0])
+    for ax, values, name, color in zip(axes, s["_per_configuration"], names, ("tab:blue", "tab:orange")):
+        values = values[values < BAD]
+        rate = np.log(values) / s["period"]
+        ax.hist(rate, bins=50, color=color)
+        ax.axvline(0.0, color="k", lw=1, ls="--", label="stability boundary (radius 1)")
+        ax.set_title(f"{name}: worst {values.max():.6f}", fontsize=9)
+        ax.set_xlabel("ln(worst radius) / T (1/s), per configuration")
+        ax.set_ylabel("configurations")
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        f"{s['arm']}: {s['evidence']['configurations']} configurations of the independent sample, "
+        f"worst over selections and stiffness",
+        fontsize=9,
     )
-    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
