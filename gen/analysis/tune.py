@@ -321,31 +321,41 @@ def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
     return total + (PARETO_POINTS * PARETO_EVALS if pareto else 0)
 
 
-def measure_cost(problem: Problem, probe: int = 64) -> tuple[float, float]:
-    """Seconds per configuration of one batch call (the stiffest surface) and of one whole
-    candidate evaluation (every call of :func:`evaluate`, the bandwidth's if asked, and the
-    Python around them), at the middle of the parameter bounds on ``probe`` configurations of the
-    sample; the shortest of three each (the machine is shared: other loads only add)."""
-    small = Problem(**{**problem.__dict__, "qs": problem.qs[:probe]})
+def measure_cost(problem: Problem, probe: int = 64) -> tuple[float, float, float]:
+    """The measured cost: seconds per configuration of one batch call (the stiffest surface), and
+    one whole candidate evaluation (every call of :func:`evaluate`, the bandwidth's if asked, and
+    the Python around them) as c0 + c1 n seconds for n configurations, from ``probe`` and
+    ``probe / 4`` configurations of the sample (the fixed part c0 is the calls' overhead, which
+    dominates small samples). At the middle of the parameter bounds; the shortest of three each
+    (the machine is shared: other loads only add)."""
     x = [float(np.mean(b)) for b in bounds(problem)]
-    gains = gains_of(small, x)
-    S = problem.selections[0]
-    _radii(small, gains, S, problem.stiffness[1])  # warm up
-    call, candidate = [], []
-    for _ in range(3):
-        start = time.perf_counter()
-        _radii(small, gains, S, problem.stiffness[1])
-        call.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        objective(small, x)
-        candidate.append(time.perf_counter() - start)
-    return min(call) / len(small.qs), min(candidate) / len(small.qs)
+    sizes = (max(1, probe // 4), probe)
+    call, candidate = [], {n: [] for n in sizes}
+    for n in sizes:
+        small = Problem(**{**problem.__dict__, "qs": problem.qs[:n]})
+        gains = gains_of(small, x)
+        objective(small, x)  # warm up
+        for _ in range(3):
+            start = time.perf_counter()
+            objective(small, x)
+            candidate[n].append(time.perf_counter() - start)
+            if n == probe:
+                start = time.perf_counter()
+                _radii(small, gains, problem.selections[0], problem.stiffness[1])
+                call.append(time.perf_counter() - start)
+    (n0, t0), (n1, t1) = ((n, min(candidate[n])) for n in sizes)
+    c1 = max((t1 - t0) / (n1 - n0), 1e-12) if n1 > n0 else t1 / n1
+    return min(call) / probe, max(t1 - c1 * n1, 0.0), c1
 
 
-def size_sample(candidate_cost: float, evaluations: int, budget: float, workers: int) -> int:
-    """Configurations that fit ``budget`` seconds of search: budget x workers / (evaluations x
-    the measured seconds per configuration of one candidate), clamped to [MIN_SAMPLES, MAX_SAMPLES]."""
-    n = int(budget * workers / (evaluations * candidate_cost))
+def candidate_seconds(c0: float, c1: float, n: int) -> float:
+    return c0 + c1 * n
+
+
+def size_sample(c0: float, c1: float, evaluations: int, budget: float, workers: int) -> int:
+    """Configurations that fit ``budget`` seconds of search: the n with evaluations x (c0 + c1 n)
+    = budget x workers, clamped to [MIN_SAMPLES, MAX_SAMPLES]."""
+    n = int((budget * workers / evaluations - c0) / c1)
     return int(min(max(n, MIN_SAMPLES), MAX_SAMPLES))
 
 

@@ -127,16 +127,16 @@ def _tune(args) -> int:
             )
 
         probe = problem(tune.sample(arm, 64, args.seed, 0, box, at))
-        cost, candidate = tune.measure_cost(probe)
+        cost, c0, c1 = tune.measure_cost(probe)
         calls = tune.calls_per_candidate(probe)
         evaluations = tune.planned_evaluations(pareto=args.bandwidth is None)
         measured = (
-            f"the measured {1e6 * cost:.1f} us per configuration of one batch call, "
-            f"{1e6 * candidate:.0f} us per configuration of one candidate ({calls} calls), x {evaluations} "
+            f"the measured {1e6 * cost:.1f} us per configuration of one batch call; one candidate "
+            f"({calls} calls) {1e3 * c0:.1f} ms + {1e6 * c1:.0f} us per configuration; x {evaluations} "
             "candidate evaluations at most"
         )
         if args.samples is None:
-            n = tune.size_sample(candidate, evaluations, args.budget, args.workers)
+            n = tune.size_sample(c0, c1, evaluations, args.budget, args.workers)
             sized = (
                 f"{n} configurations, sized for a {args.budget:g} s search on {args.workers} worker(s) "
                 f"from {measured}"
@@ -144,7 +144,8 @@ def _tune(args) -> int:
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
-        sized += f": {n * candidate * evaluations / args.workers:.0f} s of search predicted"
+        predicted = evaluations * tune.candidate_seconds(c0, c1, n) / args.workers
+        sized += f": {predicted:.0f} s of search predicted"
         print(f"hybridgen tune: {sized}", file=sys.stderr)
         result = tune.run(
             problem(tune.sample(arm, n, args.seed, 0, box, at)), args.seed, args.workers, show, box=box, at=at
