@@ -157,7 +157,7 @@ def parse_selections(texts: list[str] | None, arm: Arm) -> list[np.ndarray]:
         return default_selections(arm)
     out = []
     for item in (s.strip() for text in texts for s in text.split(";")):
-        pos_text, sep, force_text = item.partition(":")
+        pos_text, _, force_text = item.partition(":")
         pos = [r.strip() for r in pos_text.split(",") if r.strip()]
         force = [r.strip() for r in force_text.split(",") if r.strip()]
         where = f"--selection {item!r}"
@@ -177,7 +177,6 @@ def parse_selections(texts: list[str] | None, arm: Arm) -> list[np.ndarray]:
             raise TuneError(f"{where}: no position-controlled row (POS:FORCE, e.g. y:x)")
         if S.all():
             raise TuneError(f"{where}: no force-controlled row, nothing touches the surface (e.g. y:x)")
-        del sep
         out.append(S)
     return out
 
