@@ -194,7 +194,7 @@ def parse_interval(text: str, option: str, unit: str) -> tuple[float, float]:
     return k
 
 
-def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float, kd: np.ndarray | None = None):
+def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float):
     """Radius per configuration at one (S, k); a failed C entry counts as BAD. In free space
     (k = 0) the poles within DRIFT_TOL of z = 1 are not counted: with kd > 0 a force row is a
     free mass under damping, its position a pure integrator (z = 1 exactly), which nothing in the
@@ -210,7 +210,7 @@ def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float, kd: np.ndarr
         problem.formulation,
         problem.period,
         problem.delay,
-        kd=gains.kd if kd is None else kd,
+        kd=gains.kd,
     )
     radius = np.asarray(radius, float)
     if k == 0:
