@@ -273,3 +273,11 @@ def test_selection_syntax():
     assert len(tune.default_selections(arm)) == 2**6 - 2
     with pytest.raises(tune.TuneError, match="neither side"):
         tune.parse_selections(["x:y"], arm)
+
+
+def test_default_sample_is_a_count_not_a_timing():
+    """Without --samples the search's size depends on the problem only (so a seed gives the same
+    gains on any machine): SAMPLE_WORK / calls, clamped to [8, 4000]."""
+    assert tune.default_samples(30) == 3400 // 30 == 113
+    assert tune.default_samples(10**6) == tune.MIN_SAMPLES
+    assert tune.default_samples(1) == 3400 <= tune.MAX_SAMPLES

@@ -34,7 +34,7 @@ ZETA = (0.2, 2.0)
 KF = (1e-3, 10.0)  # dimensionless
 KD = (1e-2, 1e4)  # N s/m (N m s/rad on rotational rows)
 NAMES = ("log10 w", "zeta", "log10 kf", "log10 kd")
-# Differential evolution and the polish: the evaluation budget the sample is sized for.
+# Differential evolution and the polish: how many candidates the search evaluates.
 POPSIZE = 8  # x 4 parameters = 32 candidates per generation
 MAXITER = 20
 POLISH_EVALS = 120
@@ -44,6 +44,9 @@ DRIFT_TOL = 1e-9  # |z - 1| of a free-space drift pole (exactly 1; the eigenvalu
 BAD = 1e6  # the objective of a candidate whose C call failed somewhere (status != OK)
 PENALTY = 10.0  # per unit of relative bandwidth shortfall: any shortfall outweighs any radius gain
 MIN_SAMPLES, MAX_SAMPLES = 8, 4000
+# Configurations x batch calls per candidate of the default sample: 113 configurations for the 2R
+# arm's 30 calls (2 selections, 1e3:1e6), a search of about a minute here (docs/tune.md).
+SAMPLE_WORK = 3400
 POINTS_PER_DECADE = 3  # the search's stiffness grid; the evidence's is twice as fine
 REFINE = 2  # halvings of the log step around the worst stiffness, per selection
 
@@ -351,11 +354,11 @@ def candidate_seconds(c0: float, c1: float, n: int) -> float:
     return c0 + c1 * n
 
 
-def size_sample(c0: float, c1: float, evaluations: int, budget: float, workers: int) -> int:
-    """Configurations that fit ``budget`` seconds of search: the n with evaluations x (c0 + c1 n)
-    = budget x workers, clamped to [MIN_SAMPLES, MAX_SAMPLES]."""
-    n = int((budget * workers / evaluations - c0) / c1)
-    return int(min(max(n, MIN_SAMPLES), MAX_SAMPLES))
+def default_samples(calls: int) -> int:
+    """The search's configurations without --samples: SAMPLE_WORK batch-call configurations per
+    candidate, i.e. SAMPLE_WORK / calls, clamped to [MIN_SAMPLES, MAX_SAMPLES]. A count, not a
+    timing, so that the same arguments and seed give the same gains on every machine and load."""
+    return int(min(max(SAMPLE_WORK // calls, MIN_SAMPLES), MAX_SAMPLES))
 
 
 def search(

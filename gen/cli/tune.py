@@ -15,7 +15,6 @@ from ..base import outdir, progress
 from .options import OUT_HELP, add_arm, add_force, count, load_arm, positive, seed, warn_arm
 
 INFEASIBLE = 3
-DEFAULT_BUDGET = 60.0  # s of search the sample is sized for, when --samples is not given
 
 
 def _fail(message: str) -> int:
@@ -136,11 +135,8 @@ def _tune(args) -> int:
             "candidate evaluations at most"
         )
         if args.samples is None:
-            n = tune.size_sample(c0, c1, evaluations, args.budget, args.workers)
-            sized = (
-                f"{n} configurations, sized for a {args.budget:g} s search on {args.workers} worker(s) "
-                f"from {measured}"
-            )
+            n = tune.default_samples(calls)
+            sized = f"{n} configurations (tune.SAMPLE_WORK / {calls} calls per candidate); {measured}"
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
@@ -209,11 +205,8 @@ def register(commands) -> None:
         "--samples",
         type=count,
         default=None,
-        help="configurations of the search [default: sized "
-        "from the measured cost of one batch call, see --budget]",
-    )
-    p.add_argument(
-        "--budget", type=positive, default=DEFAULT_BUDGET, help="seconds the default sample is sized for"
+        help="configurations of the search [default: tune.SAMPLE_WORK (3400) divided by the batch "
+        "calls one candidate costs, in [8, 4000]; the command prints the search time it predicts]",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
