@@ -45,6 +45,13 @@ def formulation(label: str) -> Formulation:
     raise ValueError(f"formulation must be one of {sorted(LABELS)}, got {label!r}")
 
 
+# The arguments (and hybridgen.Controller settings) that take one number for every entry, as the
+# command line's --kp, --kv and --kf take one value for every joint or task row: the gains and
+# the per-row limits of the controller. Every other array is data (q, f, S, Ke, ...) and needs
+# all its entries. The Python side only: the manifest and the C do not depend on it.
+BROADCAST = ("kp", "kv", "kf", "kd", "ki", "kr", "kn", "z_max", "dtau_max")
+
+
 def names(formulations) -> str:
     """ "ORIGINAL, MIN_NORM or DAMPED"."""
     listed = [f.name for f in formulations]

@@ -12,12 +12,15 @@ checked for shape before the call.
 from __future__ import annotations
 
 import ctypes
+import inspect
 import json
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from ..kit.build import library_path
+from ..kit.contract import BROADCAST
 
 
 def read_manifest(folder: str | Path) -> dict:
@@ -34,7 +37,13 @@ class HybridgenError(RuntimeError):
 
 
 class Library:
-    """The functions of one generated library, named as in the C API without the prefix."""
+    """The functions of one generated library, named as in the C API without the prefix.
+
+    Each is a Python function with the C function's inputs as parameters (``inspect.signature``,
+    ``help``) that returns its outputs as numpy arrays; its docstring, rendered from the
+    manifest, says what it computes, each argument's shape, units and frame, what it returns
+    and what it raises.
+    """
 
     def __init__(self, folder: str | Path, library: str | Path | None = None):
         folder = Path(folder)
@@ -56,12 +65,20 @@ class Library:
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
         self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
+        # The same, by any spelling a caller may use: label or C name, in any case.
+        self._formulation_names = {
+            spelling.casefold(): f["value"]
+            for f in self.manifest["formulations"]
+            for spelling in (f["label"], f["name"])
+        }
         # The public structs (the controller's configuration and state) as ctypes Structures.
         self.structs: dict[str, type[ctypes.Structure]] = {}
         for spec in self.manifest.get("structs", []):
             self.structs[spec["name"]] = self._struct(spec)
+        batches = {spec["name"] for spec in self.manifest["functions"]}
         for spec in self.manifest["functions"]:
-            setattr(self, spec["name"], self._bind(spec))
+            batch = spec["name"] + "_batch"
+            setattr(self, spec["name"], self._bind(spec, batch if batch in batches else None))
 
     def _struct(self, spec: dict) -> type[ctypes.Structure]:
         """The ctypes Structure of a manifest struct; its size and alignment must be the
@@ -83,8 +100,10 @@ class Library:
             )
         return cls
 
-    def _bind(self, spec: dict):
-        symbol = getattr(self._dll, f"{self.name}_{spec['name']}")
+    def _bind(self, spec: dict, batch: str | None):
+        """The Python function of one manifest function; ``batch``: the name of its batch form."""
+        name = spec["name"]
+        symbol = getattr(self._dll, f"{self.name}_{name}")
         symbol.restype = ctypes.c_int
         symbol.argtypes = [
             ctypes.POINTER(self.structs[a["type"]]) if a["kind"] == "struct" else _ctype(a, self.dtype)
@@ -97,80 +116,206 @@ class Library:
             for a in spec["args"]
             if ((a["dir"] == "in" and a["kind"] != "size") or a["kind"] == "struct") and not a.get("optional")
         ]
-        # Optional inputs are keyword arguments, zero (off) when not given.
-        optional = {a["name"]: a for a in spec["args"] if a.get("optional")}
+        # Optional inputs are keyword-only, zero (off) when not given.
+        optional = [a for a in spec["args"] if a.get("optional")]
         outputs = [a for a in spec["args"] if a["dir"] == "out" and a["kind"] != "struct"]
         batched = any(a["kind"] == "size" for a in spec["args"])
+        signature = inspect.Signature(
+            [inspect.Parameter(a["name"], inspect.Parameter.POSITIONAL_OR_KEYWORD) for a in inputs]
+            + [
+                inspect.Parameter(a["name"], inspect.Parameter.KEYWORD_ONLY, default=_default(a))
+                for a in optional
+            ]
+        )
+        positional = [a["name"] for a in inputs]
+        defaults = {a["name"]: _default(a) for a in optional}
+        # The only shape a batch call takes from its arguments: the rows of q.
+        counted = next((a["name"] for a in inputs if "n" in a["shape"]), None)
 
         def call(*values, **keywords):
-            if len(values) != len(inputs):
-                names = ", ".join(a["name"] for a in inputs)
-                raise TypeError(f"{spec['name']}({names}) takes {len(inputs)} arguments, got {len(values)}")
-            unknown = sorted(set(keywords) - set(optional))
-            if unknown:
-                raise TypeError(
-                    f"{spec['name']}() has no keyword argument {unknown[0]!r}; it takes {sorted(optional)}"
-                )
-            given = dict(zip((a["name"] for a in inputs), values))
-            for name, a in optional.items():
-                given[name] = keywords.get(name, np.zeros(a["shape"]) if a["shape"] else 0.0)
-            n = next((len(given[a["name"]]) for a in inputs if "n" in a["shape"]), None)
-            results, args = [], []
-            for a in spec["args"]:
-                shape = [n if d == "n" else d for d in a["shape"]]
-                if a["kind"] == "struct":
-                    value = given[a["name"]]
-                    if not isinstance(value, self.structs[a["type"]]):
-                        raise TypeError(f"{a['name']} must be a {self.name}_{a['type']} (lib.structs)")
-                    args.append(ctypes.byref(value))
-                elif a["kind"] == "size":
-                    args.append(n)
-                elif a["dir"] == "out":
-                    dtype = np.intc if a["kind"] == "int" else self.dtype
-                    results.append(np.zeros(shape or [1], dtype=dtype))
-                    args.append(results[-1])
-                elif a["kind"] == "int":
-                    value = given[a["name"]]
-                    args.append(
-                        self._formulation(value) if a["name"] == "formulation" else _integer(value, a["name"])
-                    )
-                elif a["kind"] == "scalar":
-                    args.append(_scalar(given[a["name"]], a["name"]))
-                else:
-                    args.append(_array(given[a["name"]], a["name"], shape, self.dtype))
+            if keywords or len(values) != len(positional):
+                # Python's own messages, the unknown keyword first (as a def reports it).
+                unknown = next((k for k in keywords if k not in signature.parameters), None)
+                try:
+                    if unknown is not None:
+                        raise TypeError(f"got an unexpected keyword argument {unknown!r}")
+                    bound = signature.bind(*values, **keywords)
+                except TypeError as exc:
+                    raise TypeError(f"{name}() {exc}; it takes {name}{signature}") from None
+                given = {**defaults, **bound.arguments}
+            else:
+                given = {**defaults, **dict(zip(positional, values))}
+            try:
+                args, results = self._arguments(spec, given, counted, batch)
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(f"{name}(): {exc}") from None
             status = symbol(*args)
             if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
-                raise HybridgenError(spec["name"], status, error["name"], error["meaning"])
+                raise HybridgenError(name, status, error["name"], error["meaning"])
             results = [r if a["shape"] else r[0] for r, a in zip(results, outputs)]
             if not results:
                 return None
             return results[0] if len(results) == 1 else tuple(results)
 
-        call.__name__ = spec["name"]
-        call.__doc__ = "\n".join(
-            [
-                spec["doc"],
-                "",
-                "Arguments:",
-                *(f"  {a['name']}: {a['doc']}" for a in inputs),
-                *(f"  {a['name']}: {a['doc']} (keyword, default 0)" for a in optional.values()),
-                "Returns:",
-                *(f"  {a['name']}: {a['doc']}" for a in outputs),
-            ]
-        )
+        call.__name__ = call.__qualname__ = name
+        call.__signature__ = signature
+        call.__doc__ = self._doc(spec, inputs, optional, outputs, batch)
         return call
+
+    def _arguments(self, spec: dict, given: dict, counted: str | None, batch: str | None):
+        """The C arguments of one call from the Python values ``given`` by name, and the output
+        arrays; a batch call's count n is the number of rows of ``counted``."""
+        n = None
+        if counted is not None:
+            given[counted] = _rows(given[counted], counted, spec, self.dtype)
+            n = len(given[counted])
+        results, args = [], []
+        for a in spec["args"]:
+            shape = [n if d == "n" else d for d in a["shape"]]
+            value = given.get(a["name"])
+            if a["kind"] == "struct":
+                if not isinstance(value, self.structs[a["type"]]):
+                    raise TypeError(
+                        f"{a['name']} must be a {self.name}_{a['type']} (lib.structs[{a['type']!r}]()), "
+                        f"got {type(value).__name__}"
+                    )
+                args.append(ctypes.byref(value))
+            elif a["kind"] == "size":
+                args.append(n)
+            elif a["dir"] == "out":
+                dtype = np.intc if a["kind"] == "int" else self.dtype
+                results.append(np.zeros(shape or [1], dtype=dtype))
+                args.append(results[-1])
+            elif a["kind"] == "int":
+                args.append(
+                    self._formulation(value) if a["name"] == "formulation" else _integer(value, a["name"])
+                )
+            elif a["kind"] == "scalar":
+                args.append(_scalar(value, a["name"]))
+            elif value is None and a.get("optional"):
+                args.append(np.zeros(shape, dtype=self.dtype))
+            else:
+                args.append(_array(value, a["name"], shape, self.dtype, batch=batch))
+        return args, results
+
+    def _doc(self, spec: dict, inputs: list, optional: list, outputs: list, batch: str | None) -> str:
+        """A function's docstring, every fact from the manifest: what it computes, each argument
+        (shape, units, frame), what it returns, what it raises."""
+        real, batched = self.manifest["real"], any(a["kind"] == "size" for a in spec["args"])
+        intro = spec["doc"]
+        if batched:
+            intro += " n, the number of configurations, is the number of rows of q."
+        if '"' in spec["doc"] or "the top" in spec["doc"]:
+            intro += f" (The sections named are in the top comment of {self.name}.h, beside the library.)"
+        lines = [_wrap(intro, "", ""), "", "Arguments:"]
+        for a in inputs:
+            lines.append(self._argument_doc(a))
+        for a in optional:
+            off = "None (zeros: off)" if _default(a) is None else "0 (off)"
+            lines.append(self._argument_doc(a, f"; keyword only, default {off}"))
+        lines += ["", "Returns:"]
+        if len(outputs) > 1:
+            lines.append(f"  a tuple ({', '.join(a['name'] for a in outputs)}):")
+        for a in outputs:
+            lines.append(_wrap(f"{a['name']}: {a['doc']}; {_kind_text(a, real)}", "  "))
+        if not outputs:
+            lines.append("  None: the structs given are written in place.")
+        lines += [
+            "",
+            "Raises:",
+            "  TypeError: a missing, extra or unknown argument, or a value that is not numbers.",
+        ]
+        wrong = ["an array of another shape", "a fraction where an int is wanted"]
+        if any(a["name"] == "formulation" for a in inputs):
+            wrong.append("an unknown formulation name")
+        lines.append(_wrap(f"ValueError: {', '.join(wrong)}.", "  "))
+        codes = {e["name"]: e for e in self.manifest["error_codes"]}
+        # ERR_NULL cannot happen from Python: the loader passes every pointer.
+        errors = [codes[e] for e in spec["errors"] if e not in ("OK", "ERR_NULL")]
+        if batched:
+            lines.append("  No HybridgenError: each configuration's C status is in status, 0 (OK) or")
+        else:
+            lines.append("  hybridgen.HybridgenError: the C function returned a non-zero status:")
+        lines += [_wrap(f"{e['name']} ({e['value']}): {e['meaning']}", "    ") for e in errors]
+        if batch is not None:
+            lines += ["", f"Several configurations at once (q of shape (n, {self.nq})): {batch}."]
+        return "\n".join(lines)
+
+    def _argument_doc(self, a: dict, suffix: str = "") -> str:
+        """One argument's entry: the manifest's text (what it is, units, frame), then its shape;
+        for the formulation, each one explained (from the manifest's ``formulations``)."""
+        if a["name"] == "formulation":
+            return formulation_doc(self.manifest["formulations"])
+        if a["kind"] == "struct":
+            text = f"{a['doc']}; a {self.name}_{a['type']} (lib.structs[{a['type']!r}]())"
+        else:
+            text = f"{a['doc']}; {_kind_text(a, self.manifest['real'])}"
+            if _broadcasts(a):
+                text += f", or one number for all {a['shape'][0]}"
+        return _wrap(f"{a['name']}: {text}{suffix}", "  ")
 
     def error_name(self, status: int) -> str:
         return self._errors[int(status)]["name"]
 
     def _formulation(self, value) -> int:
-        """A formulation given by label ("min_norm") or by its C value."""
+        """A formulation given by name, in any case ("min_norm", "MIN_NORM") or by its C value
+        (out of range: the C function's ERR_BAD_FORMULATION)."""
         if isinstance(value, str):
-            if value not in self.formulations:
-                raise ValueError(f"formulation must be one of {sorted(self.formulations)}, got {value!r}")
-            return self.formulations[value]
-        return int(value)
+            if value.casefold() not in self._formulation_names:
+                listed = ", ".join(repr(label) for label in self.formulations)
+                values = ", ".join(str(v) for v in self.formulations.values())
+                raise ValueError(
+                    f"formulation must be one of {listed} (in any case) or {values}, got {value!r}"
+                )
+            return self._formulation_names[value.casefold()]
+        return _integer(value, "formulation")
+
+
+def formulation_doc(formulations: list[dict]) -> str:
+    """The docstring entry of the argument ``formulation``: every formulation explained, from the
+    manifest's (or the contract's) ``formulations``."""
+    lines = [
+        _wrap(
+            'formulation: the formulation of the position part, a name in any case ("min_norm", '
+            '"MIN_NORM") or its value:',
+            "  ",
+        )
+    ]
+    for f in formulations:
+        lines.append(_wrap(f"{f['label']!r} or {f['value']}: {f['meaning']}", "    "))
+    return "\n".join(lines)
+
+
+def _wrap(text: str, indent: str, hang: str = "  ") -> str:
+    """``text`` wrapped at 100 columns, its first line indented by ``indent``, the others by
+    ``hang`` more."""
+    return textwrap.fill(
+        text, 100, initial_indent=indent, subsequent_indent=indent + hang, break_on_hyphens=False
+    )
+
+
+def _broadcasts(a: dict) -> bool:
+    """Whether an argument takes one number for all its entries (contract.BROADCAST)."""
+    return a["name"] in BROADCAST and len(a["shape"]) == 1
+
+
+def _default(a: dict):
+    """The value of an optional input when it is not given: 0 (off); None (zeros) for an array
+    that takes no single number."""
+    return None if a["shape"] and not _broadcasts(a) else 0.0
+
+
+def _shape_text(shape) -> str:
+    return "(" + ", ".join(str(d) for d in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def _kind_text(a: dict, real: str) -> str:
+    """The kind and shape of an argument: "float64 array (7,)", "a number", "an int"."""
+    if not a["shape"]:
+        return "an int" if a["kind"] == "int" else "a number"
+    element = "int" if a["kind"] == "int" else {"double": "float64", "float": "float32"}[real]
+    return f"{element} array {_shape_text(a['shape'])}"
 
 
 def _ctype(arg: dict, dtype):
@@ -181,24 +326,66 @@ def _ctype(arg: dict, dtype):
     return np.ctypeslib.ndpointer(np.intc if arg["kind"] == "int" else dtype, flags="C_CONTIGUOUS")
 
 
+def _numbers(value, name: str, dtype) -> np.ndarray:
+    """``value`` as an array of ``dtype``; anything that is not numbers is a TypeError naming it."""
+    try:
+        if value is None:
+            raise TypeError
+        return np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number or an array of numbers, got {_short(value)}") from None
+
+
 def _scalar(value, name: str) -> float:
-    array = np.asarray(value, dtype=float)
+    array = _numbers(value, name, float)
     if array.shape != ():
         raise ValueError(f"{name} must be a number, got shape {array.shape}")
     return float(array)
 
 
 def _integer(value, name: str) -> int:
-    if isinstance(value, bool) or int(value) != value:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be an integer, got {_short(value)}")
+    if int(value) != value:
         raise ValueError(f"{name} must be an integer, got {value!r}")
     return int(value)
 
 
-def _array(value, name: str, shape: list, dtype) -> np.ndarray:
-    array = np.ascontiguousarray(value, dtype=dtype)
+def _array(value, name: str, shape: list, dtype, batch: str | None = None) -> np.ndarray:
+    """``value`` as a C-contiguous array of ``shape``. A gain (contract.BROADCAST) may be one
+    number, for every entry; ``batch``, the batch form, is named when several configurations
+    are given to a single-configuration function."""
+    array = _numbers(value, name, dtype)
+    if name in BROADCAST and len(shape) == 1 and array.shape in ((), (1,)):
+        return np.full(shape, array.reshape(()), dtype=dtype)
     if array.shape != tuple(shape):
-        raise ValueError(f"{name} must have shape {tuple(shape)}, got {array.shape}")
-    return array
+        hint = ""
+        if batch is not None and array.shape[1:] == tuple(shape):
+            hint = f" (several configurations, one per row: call {batch})"
+        elif name in BROADCAST and len(shape) == 1:
+            hint = " or be one number"
+        raise ValueError(f"{name} must have shape {tuple(shape)}{hint}, got {array.shape}")
+    return np.ascontiguousarray(array)
+
+
+def _rows(value, name: str, spec: dict, dtype) -> np.ndarray:
+    """The configurations of a batch call, one per row: shape (n, NQ), n >= 0."""
+    arg = next(a for a in spec["args"] if a["name"] == name)
+    width = tuple(arg["shape"][1:])
+    array = _numbers(value, name, dtype)
+    if array.ndim != len(arg["shape"]) or array.shape[1:] != width:
+        single = spec["name"].removesuffix("_batch")
+        hint = f" (one configuration: call {single})" if array.shape == width else ""
+        raise ValueError(
+            f"{name} must have shape (n, {', '.join(map(str, width))}), one configuration per row, "
+            f"got {array.shape}{hint}"
+        )
+    return np.ascontiguousarray(array)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 class NotAKitError(FileNotFoundError):
