@@ -14,29 +14,38 @@ controller"); every remedy is off unless given. Standard library and numpy only.
 from __future__ import annotations
 
 import ctypes
+import inspect
+from dataclasses import asdict
 
 import numpy as np
 
-from .loader import Library
+from ..kit import contract
+from .loader import Library, _array, _scalar, _wrap, formulation_doc
 
-# The configuration's fields that are arrays, with their size: "nq" or "nt".
-_ARRAYS = {
-    "S": ("nt", "nt"),
-    "kp": ("nq",),
-    "kv": ("nq",),
-    "kf": ("nt",),
-    "kd": ("nt",),
-    "ki": ("nt",),
-    "z_max": ("nt",),
-    "dtau_max": ("nq",),
+# The settings, in the order of Controller's parameters: the shape of each array ("nq" or "nt"
+# for the arm's joints and task rows; () a number) and what it is, its units and range. The
+# same as the C struct's fields (lib.manifest["structs"], the header's P_controller_config);
+# tests/test_python_api.py checks that every field is here.
+_SETTINGS = {
+    "S": (("nt", "nt"), "selection matrix, symmetric idempotent (1 = position-controlled task row)"),
+    "kp": (("nq",), "position gain per joint (N m/rad or N/m), >= 0"),
+    "kv": (("nq",), "velocity gain per joint (N m s/rad or N s/m), >= 0"),
+    "kf": (("nt",), "force gain per task row (dimensionless), >= 0"),
+    "formulation": ((), ""),
+    "period": ((), "control period T (s), > 0"),
+    "kd": (("nt",), "force-direction damping per task row (N s/m, N m s/rad), >= 0; 0: off"),
+    "ki": (("nt",), "force-error integral gain per task row (1/s), >= 0; 0: off"),
+    "z_max": (
+        ("nt",),
+        "anti-windup clamp of the integral per task row (N, N m), >= 0, > 0 where ki > 0",
+    ),
+    "tau_f": ((), "force filter time constant (s), >= 0; 0: off"),
+    "dtau_max": (("nq",), "torque-rate limit per joint (N m/s, N/s), >= 0; 0: off for that joint"),
+    "saturate": ((), "True: clamp the output to the joints' effort limits, as lib.saturate does"),
 }
 
 
 class Controller:
-    """One controller: ``P_controller_init`` with the configuration given (every remedy off by
-    default), then ``step`` once per ``period``. Errors raise hybridgen.HybridgenError with
-    the C status (ERR_BAD_CONFIG, ERR_BAD_SELECTION, ...)."""
-
     def __init__(
         self,
         lib: Library,
@@ -53,62 +62,104 @@ class Controller:
         dtau_max=None,
         saturate: bool = False,
     ):
+        if not isinstance(lib, Library):
+            raise TypeError(
+                f"Controller(): lib must be what hybridgen.load(folder) returns, got {_name(lib)}"
+            )
         if "controller" not in lib.structs:
-            raise ValueError(f"{lib.name}: its manifest has no controller; run codegen again")
+            raise ValueError(f"Controller(): {lib.name}: its manifest has no controller; run codegen again")
         self.lib = lib
         self.settings = {
             "S": S,
             "kp": kp,
             "kv": kv,
             "kf": kf,
+            "formulation": formulation,
+            "period": period,
             "kd": kd,
             "ki": ki,
             "z_max": z_max,
-            "dtau_max": dtau_max,
-            "period": period,
             "tau_f": tau_f,
-            "formulation": formulation,
+            "dtau_max": dtau_max,
             "saturate": saturate,
         }
+        config = self._config(self.settings, "Controller()")
         self.state = lib.structs["controller"]()
-        lib.controller_init(self.state, self._config(self.settings))
+        lib.controller_init(self.state, config)
         self._zeros = np.zeros(lib.nt, dtype=lib.dtype)
 
-    def _config(self, settings: dict) -> ctypes.Structure:
+    def _config(self, settings: dict, caller: str) -> ctypes.Structure:
+        """The C configuration of ``settings``; a value that is not one is a one-line TypeError
+        or ValueError naming ``caller`` and the setting."""
         lib = self.lib
         config = lib.structs["controller_config"]()
-        sizes = {"nq": lib.nq, "nt": lib.nt}
-        for name, shape in _ARRAYS.items():
-            value = settings[name]
-            shape = tuple(sizes[d] for d in shape)
-            array = np.zeros(shape) if value is None else np.asarray(value, dtype=float)
-            if array.shape != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-            np.ctypeslib.as_array(getattr(config, name))[:] = array.ravel()
-        config.period = float(settings["period"])
-        config.tau_f = float(settings["tau_f"])
-        config.formulation = lib._formulation(settings["formulation"])
-        config.saturate = int(bool(settings["saturate"]))
+        sizes = {"nq": lib.nq, "nt": lib.nt, "n": 0}
+        try:
+            for name, (shape, _) in _SETTINGS.items():
+                value = settings[name]
+                if name == "formulation":
+                    config.formulation = lib._formulation(value)
+                elif name == "saturate":
+                    config.saturate = int(bool(value))
+                elif not shape:
+                    setattr(config, name, _scalar(value, name))
+                else:
+                    shape = [sizes[d] for d in shape]
+                    array = np.zeros(shape) if value is None else _array(value, name, shape, lib.dtype)
+                    np.ctypeslib.as_array(getattr(config, name))[:] = array.ravel()
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"{caller}: {exc}") from None
         return config
 
     def configure(self, **changes) -> None:
-        """A run-time change (``P_controller_configure``): the settings given replace the current
-        ones, the state carries over (the header's "Run-time changes")."""
-        unknown = set(changes) - set(self.settings)
-        if unknown:
-            raise TypeError(f"unknown settings {sorted(unknown)}; known: {sorted(self.settings)}")
+        """A run-time change (C: controller_configure): the settings given replace the current ones,
+        the others stay; the state carries over (the filter, the rate limiter and the seeding stay,
+        the integral keeps its value on the rows that stay force-controlled, clamped to z_max). A
+        contact transition is configure(S=...) between two steps. On an error nothing changes.
+
+        Arguments: any of the settings of Controller(), by keyword."""
+        unknown = next((k for k in changes if k not in self.settings), None)
+        if unknown is not None:
+            raise TypeError(
+                f"configure() got an unexpected keyword argument {unknown!r}; the settings are "
+                + ", ".join(self.settings)
+            )
         settings = {**self.settings, **changes}
-        self.lib.controller_configure(self.state, self._config(settings))
+        self.lib.controller_configure(self.state, self._config(settings, "configure()"))
         self.settings = settings
 
     def step(self, q, qd, T_des, f, f_des, xd_des=None) -> np.ndarray:
-        """One tick: tau (NQ) from the samples q, qd, f, the targets T_des, f_des and the desired
-        task velocity xd_des (NT, world frame; None: zeros, a set-point)."""
+        """One tick (C: controller_step): the joint torque command from this period's samples.
+
+        With every remedy off (kd, ki, tau_f, dtau_max 0, saturate False) and xd_des None, it is
+        lib.hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, formulation) bit for bit; the
+        remedies act in this order: force filter, position part, force part with damping and
+        integral, integral update, rate limit, saturation.
+
+        Arguments (NQ joints, NT task rows, arrays of numbers):
+          q: joint positions (rad or m); (NQ,)
+          qd: joint velocities (rad/s or m/s); (NQ,)
+          T_des: desired world -> tool homogeneous transform (position in m); (4, 4)
+          f: measured wrench the tool exerts, task rows, world frame (N, N m); (NT,)
+          f_des: desired wrench the tool exerts, task rows, world frame (N, N m); (NT,)
+          xd_des: desired task velocity, task rows, world frame (m/s, rad/s); (NT,); None: zeros,
+            a set-point
+
+        Returns:
+          tau: joint torque command (N m or N); (NQ,)
+
+        Raises:
+          TypeError, ValueError: a missing or unknown argument, an array of another shape.
+          hybridgen.HybridgenError: the C status of a failed tick (ERR_NONFINITE for a NaN
+            sample, ...); tau is then 0 and the state unseeded: command lib.hold on that tick.
+        """
         return self.lib.controller_step(
             self.state, q, qd, T_des, self._zeros if xd_des is None else xd_des, f, f_des
         )
 
     def reset(self) -> None:
+        """Unseeds the state (C: controller_reset): z = 0, and the next step seeds the filter and
+        the rate limiter. The configuration stays."""
         self.lib.controller_reset(self.state)
 
     def _field(self, name: str) -> np.ndarray:
@@ -131,4 +182,69 @@ class Controller:
 
     @property
     def seeded(self) -> bool:
+        """False until the first good tick after init, reset or an error."""
         return bool(self.state.seeded)
+
+
+def _name(value) -> str:
+    return type(value).__name__
+
+
+def _doc() -> str:
+    """Controller's docstring: what it is, every setting (shape, units, range, whether one number
+    will do), the formulations from the contract, what it raises."""
+    lines = [
+        "One sampled controller of a generated library (C: controller_init, then controller_step",
+        "once per period): hybrid_step's law with its state (force filter, force-error integral,",
+        "rate limiter) in a ctypes copy of the C struct, and the departures from the paper, each off",
+        "unless given. Change settings between two steps with configure(), unseed with reset().",
+        "",
+        "    ctl = hybridgen.Controller(lib, S=S, kp=400, kv=40, formulation='damped')",
+        "    tau = ctl.step(q, qd, T_des, f, f_des)",
+        "",
+        "Arguments (NQ = lib.nq joints, NT = lib.nt task rows):",
+        "  lib: the library, hybridgen.load(folder)",
+    ]
+    defaults = inspect.signature(Controller).parameters
+    shapes = {(): "a number", ("nq",): "(NQ,)", ("nt",): "(NT,)", ("nt", "nt"): "(NT, NT)"}
+    for name, (shape, text) in _SETTINGS.items():
+        if name == "formulation":
+            lines.append(formulation_doc([asdict(f) for f in contract.FORMULATIONS]))
+            lines.append(f"    default {defaults[name].default!r}")
+            continue
+        kind = "True or False" if name == "saturate" else shapes[shape]
+        if name in contract.BROADCAST:
+            kind += " or one number for all"
+        default = defaults[name].default
+        if default is None:
+            kind += "; default None: zeros"
+        elif default is not inspect.Parameter.empty:
+            kind += f"; default {default!r}"
+        lines.append(_wrap(f"{name}: {text}; {kind}", "  "))
+    lines += [
+        "",
+        "Raises:",
+        "  TypeError: an unknown setting, or a value that is not numbers.",
+        "  ValueError: an array of another shape, an unknown formulation name.",
+        "  hybridgen.HybridgenError: the C controller_init refused the configuration:",
+    ]
+    refused = ("ERR_NONFINITE", "ERR_BAD_FORMULATION", "ERR_BAD_SELECTION", "ERR_BAD_CONFIG")
+    lines += [_wrap(f"{n} ({v}): {m}", "    ") for n, v, m in contract.ERROR_CODES if n in refused]
+    return "\n".join(lines)
+
+
+Controller.__doc__ = _doc()
+
+
+class _Unchanged:
+    """configure's default: the setting stays as it is."""
+
+    def __repr__(self) -> str:
+        return "unchanged"
+
+
+# configure's parameters: every setting, by keyword only; one not given stays as it is.
+Controller.configure.__signature__ = inspect.Signature(
+    [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    + [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=_Unchanged()) for name in _SETTINGS]
+)

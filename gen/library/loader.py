@@ -2,11 +2,13 @@
 
 Every symbol's ``argtypes``/``restype`` are declared from ``manifest.json``, so
 a library that does not match its manifest fails loudly, and every array is
-checked for shape before the call.
+checked for shape before the call. Each function has the C inputs as its parameters
+(``inspect.signature``), by position or keyword, and a docstring rendered from the manifest.
 
     lib = hybridgen.load("generated/panda")
     J = lib.jacobian(q)
     theta_es = lib.joint_error(q, S, xe, "min_norm")
+    tau = lib.hybrid_step(q, qd, T_des, S, f, f_des, kp=400, kv=40, kf=0.5, formulation="DAMPED")
 """
 
 from __future__ import annotations
