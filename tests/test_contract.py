@@ -236,10 +236,11 @@ def test_returned_statuses_are_the_documented_ones(compiled, tmp_path):
 
 
 def test_python_docstrings_carry_the_argument_docs(compiled):
+    """The manifest's texts, wrapped; the formulation's entry explains each formulation instead
+    of the header's pointer (tests/test_python_api.py)."""
     _, lib = compiled(NAME)
     for spec in lib.manifest["functions"]:
-        doc = getattr(lib, spec["name"]).__doc__
+        doc = " ".join(getattr(lib, spec["name"]).__doc__.split())
         assert doc.startswith(spec["doc"])
-        assert all(f"{a['name']}: {a['doc']}" in doc for a in spec["args"] if a["kind"] != "size"), spec[
-            "name"
-        ]
+        documented = [a for a in spec["args"] if a["kind"] != "size" and a["name"] != "formulation"]
+        assert all(f"{a['name']}: {a['doc']}" in doc for a in documented), spec["name"]
