@@ -77,10 +77,10 @@ class Library:
         self.structs: dict[str, type[ctypes.Structure]] = {}
         for spec in self.manifest.get("structs", []):
             self.structs[spec["name"]] = self._struct(spec)
-        batches = {spec["name"] for spec in self.manifest["functions"]}
+        names = {spec["name"] for spec in self.manifest["functions"]}
         for spec in self.manifest["functions"]:
-            batch = spec["name"] + "_batch"
-            setattr(self, spec["name"], self._bind(spec, batch if batch in batches else None))
+            batch = spec["name"] + "_batch"  # the batch form, where the C has one
+            setattr(self, spec["name"], self._bind(spec, batch if batch in names else None))
 
     def _struct(self, spec: dict) -> type[ctypes.Structure]:
         """The ctypes Structure of a manifest struct; its size and alignment must be the
