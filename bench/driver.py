@@ -1,5 +1,7 @@
-"""The run: every bundled arm and the synthetic ones, each through codegen, the harness and the
-counts; the Python-side timings on the Panda; results.json, results.md and bench.png."""
+"""The run: every bundled arm and the synthetic ones, each through codegen, the harness, the
+control harness and the counts; the Python-side timings on the Panda; results.json, results.md
+and bench.png. ``only="control"``: the control harness alone (DAMPED, controller and sampled-data
+rows), on the arms given (default: the Panda, with the sweep)."""
 
 from __future__ import annotations
 
@@ -10,17 +12,47 @@ from pathlib import Path
 from hybridgen.arm import armfile
 from hybridgen.base.resources import bundled_arm, bundled_arms
 
+from .control import SWEEP, run_control
 from .counting import count_operations
 from .harness import HARNESS, SYNTHETIC_JOINTS, cpu_name, generate_timed, run_harness, synthetic_arm
 from .pinocchio import preflight
 from .python_timing import python_level
-from .report import markdown, plot
+from .report import control_markdown, markdown, plot
+
+ONLY = ("control",)
 
 
-def run(out: Path, progress=print) -> dict:
+def _control(row: dict, path: Path, bundled: bool, sweep: int, progress) -> dict:
+    """The control harness of one generated arm: the sweep on SWEEP's arm, the DAMPED rows on
+    the bundled arms (as `make firmware-check`; drawing cases below the threshold of a large
+    synthetic chain takes minutes)."""
+    return run_control(
+        Path(row["folder"]),
+        armfile.load(path),
+        sweep=sweep if row["arm"] == SWEEP["arm"] else 0,
+        sides=bundled,
+        progress=progress,
+    )
+
+
+def run(
+    out: Path, progress=print, only: str | None = None, arms=None, sweep: int = SWEEP["configurations"]
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     arms_dir = out / "arms"
     arms_dir.mkdir(exist_ok=True)
+    bundled = {p.resolve() for p in bundled_arms()}
+    if only == "control":
+        paths = [Path(a) for a in arms] if arms else [bundled_arm(SWEEP["arm"])]
+        rows = []
+        for path in paths:
+            row = generate_timed(path, out / "generated" / path.stem)
+            row["control"] = _control(row, path, path.resolve() in bundled, sweep, progress)
+            rows.append(row)
+        result = {"cpu": cpu_name(), "harness": HARNESS, "only": only, "sweep": sweep, "rows": rows}
+        (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
+        (out / "results.md").write_text(control_markdown(result, standalone=True))
+        return result
     paths = bundled_arms()
     for n in SYNTHETIC_JOINTS:
         path = arms_dir / f"synthetic_{n}.yaml"
@@ -36,6 +68,7 @@ def run(out: Path, progress=print) -> dict:
             f"{row['code_bytes']} bytes of code"
         )
         row["timings"] = run_harness(Path(row["folder"]), armfile.load(path), pinocchio, progress)
+        row["control"] = _control(row, path, path.resolve() in bundled, sweep, progress)
         row["counts"] = count_operations(Path(row["folder"]))
         rows.append(row)
     panda = next(r for r in rows if r["arm"] == "panda")
@@ -45,6 +78,7 @@ def run(out: Path, progress=print) -> dict:
         "cpu": cpu_name(),
         "python": sys.version.split()[0],
         "harness": HARNESS,
+        "sweep": sweep,
         "rows": rows,
         "python_level": python,
     }

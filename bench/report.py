@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .control import POLES, SAMPLED, SAMPLED_CASES, SWEEP
 from .harness import HARNESS
 
 # The reach of issue 5: ns, times faster than the usual way, s, s.
@@ -132,6 +133,7 @@ def markdown(result: dict) -> str:
         f"{p['poles_ctypes_loop_ns']:.0f} | "
         f"{p['poles_batch_ns']:.0f} | {p['poles_ctypes_loop_ns'] / p['poles_batch_ns']:.1f}x |",
     ]
+    lines += ["", control_markdown(result).rstrip("\n")]
     step, step_pin = panda["timings"]["hybrid_step"][0], panda["timings"]["pinocchio_hybrid_step"][0]
     eig_ratios = {
         r["arm"]: min(r["timings"]["lapack_dgeev"][0], r["timings"]["eigen_eigensolver"][0])
@@ -170,6 +172,113 @@ def markdown(result: dict) -> str:
         f"- codegen + compile of a 7-joint arm <= 10 s: {build_s:.1f} s "
         f"({_verdict(build_s, TARGETS['build_s'], False)}).",
     ]
+    sweeps = _sweeps(panda)
+    if sweeps:
+        per = SWEEP["configurations"] / result.get("sweep", SWEEP["configurations"])
+        worst = max(sweeps, key=lambda c: c[1])
+        worst = (worst[0], worst[1] * per)
+        lines.append(
+            f"- (issue 21) 10^5-configuration `poles_sampled_batch` sweep of the Panda <= "
+            f"{SWEEP['goal_s']:.0f} s on one core: worst {worst[1]:.1f} s ({worst[0]['label']}; "
+            f"{_verdict(worst[1], SWEEP['goal_s'], False)})."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _sweeps(row: dict) -> list[tuple[dict, float, float]]:
+    """The sweep cases run on ``row``: (case, total s, chunks x median chunk s)."""
+    c = row.get("control", {})
+    return [(case, *c[f"sweep_{case['label']}"]) for case in SAMPLED_CASES if f"sweep_{case['label']}" in c]
+
+
+def control_markdown(result: dict, standalone: bool = False) -> str:
+    """The DAMPED, controller and sampled-data rows (bench/control.py), with their ratios."""
+    rows = [r for r in result["rows"] if "control" in r]
+    lines = []
+    if standalone:
+        lines += [
+            f"CPU: {result['cpu']}; one run, medians (p99) in ns per call. Rerun: "
+            "`hybridgen bench --only control [ARM ...]`.",
+            "",
+        ]
+    lines += [
+        "### Controller, DAMPED and sampled-data functions (same run, ratios within it)",
+        "",
+        f"Steps: {HARNESS['repeats']} repeats of {HARNESS['calls']} calls in batches of {HARNESS['batch']}, "
+        "cycling through the 8 cost cases of `make firmware-check` (0/1 diagonal S, MIN_NORM); "
+        "controller_step with its remedies off and on (firmware's CONTROLLER_EXTRAS, 1 ms), each "
+        "timed tick a seeded one; ratio = its median / hybrid_step's on the same cases. DAMPED: "
+        "cost cases whose selected rows' smallest singular value is above or below the damping "
+        "threshold, beside MIN_NORM on the same cases (ratio DAMPED / MIN_NORM; 'same bits': cases "
+        "where DAMPED's torque is MIN_NORM's bit for bit, i.e. the QR bound proved the fast path).",
+        "",
+        "| arm | hybrid_step | controller_step | ratio | extras on | ratio | MIN_NORM above | DAMPED above "
+        "| ratio | same bits | MIN_NORM below | DAMPED below | ratio |",
+        "|---|" + "---|" * 12,
+    ]
+    for r in rows:
+        c = r["control"]
+        step = c["hybrid_step"][0]
+        cells = [
+            f"{step:.0f}",
+            f"{c['controller_step'][0]:.0f}",
+            f"{c['controller_step'][0] / step:.2f}x",
+            f"{c['controller_step_extras'][0]:.0f}",
+            f"{c['controller_step_extras'][0] / step:.2f}x",
+        ]
+        for side in ("above", "below"):
+            if f"hybrid_step_damped@{side}" not in c:
+                cells += ["", "", ""] + ([""] if side == "above" else [])
+                continue
+            ours, damped = c[f"hybrid_step@{side}"][0], c[f"hybrid_step_damped@{side}"][0]
+            cells += [f"{ours:.0f}", f"{damped:.0f}", f"{damped / ours:.2f}x"]
+            if side == "above":
+                same = c["damped_equals_min_norm@above"]
+                cells.append(f"{same[0]:.0f}/{same[1]:.0f}")
+        lines.append(f"| {r['arm']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"poles_sampled, one call ({HARNESS['repeats']} repeats of {POLES['pole_calls']} calls in batches of "
+        f"{POLES['pole_batch']} on {HARNESS['sets']} configurations within the joint limits): µs per call at "
+        f"{1 / SAMPLED['period']:.0f} Hz, a wall of stiffness k normal to the first task row, that row "
+        f"force-controlled (f_des {SAMPLED['f_des']:g} N), kp {SAMPLED['kp']:g}, kv {SAMPLED['kv']:g}, "
+        f"kf {SAMPLED['kf']:g}, MIN_NORM, remedies off.",
+        "",
+        "| arm | " + " | ".join(f"delay {c['delay']}, k {c['k']}" for c in SAMPLED_CASES) + " |",
+        "|---|" + "---|" * len(SAMPLED_CASES),
+    ]
+    for r in rows:
+        c = r["control"]
+        lines.append(
+            f"| {r['arm']} | "
+            + " | ".join(f"{c['poles_sampled_' + case['label']][0] / 1e3:.1f}" for case in SAMPLED_CASES)
+            + " |"
+        )
+    for r in rows:
+        sweeps = _sweeps(r)
+        if not sweeps:
+            continue
+        c = r["control"]
+        n = result.get("sweep", SWEEP["configurations"])
+        per = SWEEP["configurations"] / n  # the goal is for SWEEP's count; a smaller run is scaled
+        lines += [
+            "",
+            f"{r['arm']}: the `poles_sampled_batch` sweep (issue 21: <= {SWEEP['goal_s']:.0f} s for "
+            f"{SWEEP['configurations']} configurations on one core) on {n} configurations, the same "
+            f"inputs as above, in {SWEEP['chunks']} batch calls timed apart: the total, and "
+            f"{SWEEP['chunks']} x the median call (less sensitive to a neighbour on the machine)"
+            + (f", both scaled by {per:g} to {SWEEP['configurations']} configurations" if per != 1 else "")
+            + "; 'stable': radius < 1.",
+            "",
+            "| delay | k (N/m) | total (s) | chunks x median (s) | goal | failed | stable |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for case, total, median in sweeps:
+            failed, stable = c[f"sweep_{case['label']}_failed_stable"]
+            lines.append(
+                f"| {case['delay']} | {case['k']} | {total * per:.2f} | {median * per:.2f} | "
+                f"{_verdict(total * per, SWEEP['goal_s'], False)} | {failed:.0f} | {stable:.0f} |"
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..base import outdir
 from ..base.resources import bundled_arm, bundled_arms
 from ..kit.build import BuildError
-from .options import OUT_HELP, arm_path, count
+from .options import OUT_HELP, arm_path, count, whole
 
 
 def _firmware_check(args) -> int:
@@ -85,14 +85,30 @@ def _robustness(args) -> int:
 def _bench(args) -> int:
     from ..bench import BenchError, driver
 
+    if args.arms and args.only != "control":
+        print("hybridgen: error: bench takes arms only with --only control", file=sys.stderr)
+        return 2
+    chunks = driver.SWEEP["chunks"]
+    if args.sweep is not None and args.sweep % chunks:
+        print(
+            f"hybridgen: error: --sweep must be a multiple of {chunks} (timed in {chunks} chunks)",
+            file=sys.stderr,
+        )
+        return 2
     try:
         with outdir.replacing(args.out, "bench") as staging:
-            driver.run(staging, progress=lambda line: print(line, flush=True))
+            driver.run(
+                staging,
+                progress=lambda line: print(line, flush=True),
+                only=args.only,
+                arms=args.arms,
+                **({} if args.sweep is None else {"sweep": args.sweep}),
+            )
     except BenchError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     print((Path(args.out) / "results.md").read_text(), end="")
-    print(f"hybridgen: wrote {args.out}/results.md, results.json, bench.png")
+    print(f"hybridgen: wrote {args.out}/results.md, results.json{'' if args.only else ', bench.png'}")
     return 0
 
 
@@ -127,6 +143,23 @@ def register(commands) -> None:
     bn = commands.add_parser(
         "bench",
         help="timings of the generated C against LAPACK, Eigen, Pinocchio and Python, " "and its flop floor",
+    )
+    bn.add_argument(
+        "arms",
+        nargs="*",
+        type=arm_path,
+        help="with --only control: arm files or bundled names [default: panda, with the sweep]",
+    )
+    bn.add_argument(
+        "--only",
+        choices=["control"],
+        help="control: only the DAMPED, controller_step and sampled-pole rows (no Pinocchio needed)",
+    )
+    bn.add_argument(
+        "--sweep",
+        type=whole(0),
+        help="configurations of the Panda's poles_sampled_batch sweep, timed in 10 equal chunks (0: none) "
+        "[default: the goal's 10^5]",
     )
     bn.add_argument("--out", default="build/bench", help=OUT_HELP)
     bn.set_defaults(run=_bench)
