@@ -2451,10 +2451,26 @@ static const real PADE[PADE_DEGREE + 1] = { 64764752532480000.0,
 static const real PADE_THETA = (real)5.371920351148152;
 #endif
 
-/* C = A B, all n x n (C distinct from A and B). */
+/*
+ * C = A B, all n x n (C distinct from A and B; B finite). matmul's sums in matmul's order, so
+ * the same result bit for bit, but a row of C at a time, C_i. += A_ik B_k. (contiguous, so the
+ * compiler vectorizes it), skipping the A_ik that are zero: a zero term changes no sum (a sum
+ * that starts at +0 is never -0), and these matrices are sparse -- the ZOH matrix's last r rows
+ * and most of its blocks are zero, so are its powers', and [[Phi, Gamma], [0, I]]'s last r rows
+ * but for the identity. Over half of the sampled poles' time was in these products.
+ */
 static void square_product(const real *A, const real *B, real *C, int n)
 {
-  matmul(A, B, C, n, n, n);
+  for (int i = 0; i < n; ++i) {
+    real *const c = C + i * n;
+    for (int j = 0; j < n; ++j) c[j] = 0;
+    for (int k = 0; k < n; ++k) {
+      const real a = A[i * n + k];
+      if (a == 0) continue;
+      const real *const b = B + k * n;
+      for (int j = 0; j < n; ++j) c[j] += a * b[j];
+    }
+  }
 }
 
 /*
@@ -2522,12 +2538,14 @@ static int solve_in_place(real *A, real *B, int n)
       for (int j = 0; j < n; ++j) B[i * n + j] -= l * B[k * n + j];
     }
   }
-  for (int k = n - 1; k >= 0; --k)
-    for (int j = 0; j < n; ++j) {
-      real sum = B[k * n + j];
-      for (int i = k + 1; i < n; ++i) sum -= A[k * n + i] * B[i * n + j];
-      B[k * n + j] = sum / A[k * n + k];
+  for (int k = n - 1; k >= 0; --k) { /* row k of X at once, each entry's terms in order of i */
+    real *const x = B + k * n;
+    for (int i = k + 1; i < n; ++i) {
+      const real a = A[k * n + i];
+      for (int j = 0; j < n; ++j) x[j] -= a * B[i * n + j];
     }
+    for (int j = 0; j < n; ++j) x[j] /= A[k * n + k];
+  }
   return HG_OK;
 }
 
@@ -2594,7 +2612,8 @@ static NOINLINE int expm(const real *A, int n, real *E)
   }
   int status = solve_in_place(A4, E, n);
   if (status != HG_OK) return status;
-  for (int k = 0; k < s; ++k) {
+  for (int k = 0; k < s; ++k) { /* an overflow stops here, before a skipped 0 * inf hides it */
+    if (!all_finite(E, nn)) return HG_ERR_NONFINITE;
     square_product(E, E, A2, n);
     for (int i = 0; i < nn; ++i) E[i] = A2[i];
   }
