@@ -13,9 +13,16 @@ Python (Panda): the numpy reference, CasADi's own ``Function`` call and ``map``,
 call per configuration, and the batch entry point. Every ratio is taken from numbers
 measured in the same run.
 
+The controller and sampled-data rows (bench/templates/control.cpp.jinja, no Pinocchio needed;
+alone: ``hybridgen bench --only control``): ``hybrid_step`` with DAMPED on cost cases above and
+below the damping threshold beside MIN_NORM, ``controller_step`` with its remedies off and on
+beside ``hybrid_step``, ``poles_sampled`` per call and the Panda's ``poles_sampled_batch`` sweep
+of 10^5 configurations.
+
 Modules: ``driver`` (the run, arm by arm), ``harness`` (the C++ harness: build, run, codegen
-times), ``pinocchio`` (Pinocchio's C++ API and the same arm as its model), ``counting`` (exact
-operation counts), ``python_timing`` (timings from Python), ``report`` (markdown and figure).
+times), ``control`` (the controller and sampled-data harness), ``pinocchio`` (Pinocchio's C++
+API and the same arm as its model), ``counting`` (exact operation counts), ``python_timing``
+(timings from Python), ``report`` (markdown and figure).
 """
 
 

@@ -89,8 +89,9 @@ def run_control(
     folder: Path, arm: armfile.Arm, sweep: int = 0, sides: bool = True, scale: float = 1.0, progress=print
 ) -> dict[str, tuple[float, float]]:
     """Compile and run the harness, one progress line per case: name -> (median, p99) ns per
-    call; sweep_* -> (total s, chunks x median chunk s) and sweep_*_failed_stable -> (failed,
-    stable) configurations; damped_equals_min_norm@side -> (cases, of)."""
+    call; sweep_* -> (total s, chunks x median chunk s) in wall-clock time, sweep_*_cpu the same
+    in the harness thread's CPU time, sweep_*_failed_stable -> (failed, stable) configurations;
+    damped_equals_min_norm@side -> (cases, of)."""
     spec = read_manifest(folder)
     name = spec["name"]
     if sweep % SWEEP["chunks"]:

@@ -175,20 +175,25 @@ def markdown(result: dict) -> str:
     sweeps = _sweeps(panda)
     if sweeps:
         per = SWEEP["configurations"] / result.get("sweep", SWEEP["configurations"])
-        worst = max(sweeps, key=lambda c: c[1])
-        worst = (worst[0], worst[1] * per)
+        worst = max(sweeps, key=lambda c: c[3])
         lines.append(
             f"- (issue 21) 10^5-configuration `poles_sampled_batch` sweep of the Panda <= "
-            f"{SWEEP['goal_s']:.0f} s on one core: worst {worst[1]:.1f} s ({worst[0]['label']}; "
-            f"{_verdict(worst[1], SWEEP['goal_s'], False)})."
+            f"{SWEEP['goal_s']:.0f} s on one core: worst {worst[3] * per:.1f} s of CPU time "
+            f"({worst[1] * per:.1f} s wall-clock; {worst[0]['label']}; "
+            f"{_verdict(worst[3] * per, SWEEP['goal_s'], False)})."
         )
     return "\n".join(lines) + "\n"
 
 
-def _sweeps(row: dict) -> list[tuple[dict, float, float]]:
-    """The sweep cases run on ``row``: (case, total s, chunks x median chunk s)."""
+def _sweeps(row: dict) -> list[tuple]:
+    """The sweep cases run on ``row``: (case, total s, chunks x median chunk s) in wall-clock
+    time, then the same two in CPU time."""
     c = row.get("control", {})
-    return [(case, *c[f"sweep_{case['label']}"]) for case in SAMPLED_CASES if f"sweep_{case['label']}" in c]
+    return [
+        (case, *c[f"sweep_{case['label']}"], *c[f"sweep_{case['label']}_cpu"])
+        for case in SAMPLED_CASES
+        if f"sweep_{case['label']}" in c
+    ]
 
 
 def control_markdown(result: dict, standalone: bool = False) -> str:
@@ -266,18 +271,22 @@ def control_markdown(result: dict, standalone: bool = False) -> str:
             f"{r['arm']}: the `poles_sampled_batch` sweep (issue 21: <= {SWEEP['goal_s']:.0f} s for "
             f"{SWEEP['configurations']} configurations on one core) on {n} configurations, the same "
             f"inputs as above, in {SWEEP['chunks']} batch calls timed apart: the total, and "
-            f"{SWEEP['chunks']} x the median call (less sensitive to a neighbour on the machine)"
-            + (f", both scaled by {per:g} to {SWEEP['configurations']} configurations" if per != 1 else "")
+            f"{SWEEP['chunks']} x the median call (less sensitive to a neighbour on the machine), in "
+            "the harness thread's CPU time (its time on one core, judged against the goal) and in "
+            "wall-clock time"
+            + (f", all scaled by {per:g} to {SWEEP['configurations']} configurations" if per != 1 else "")
             + "; 'stable': radius < 1.",
             "",
-            "| delay | k (N/m) | total (s) | chunks x median (s) | goal | failed | stable |",
-            "|---|---|---|---|---|---|---|",
+            "| delay | k (N/m) | CPU total (s) | CPU chunks x median (s) | wall total (s) | "
+            "wall chunks x median (s) | goal | failed | stable |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
-        for case, total, median in sweeps:
+        for case, total, median, cpu, cpu_median in sweeps:
             failed, stable = c[f"sweep_{case['label']}_failed_stable"]
             lines.append(
-                f"| {case['delay']} | {case['k']} | {total * per:.2f} | {median * per:.2f} | "
-                f"{_verdict(total * per, SWEEP['goal_s'], False)} | {failed:.0f} | {stable:.0f} |"
+                f"| {case['delay']} | {case['k']} | {cpu * per:.2f} | {cpu_median * per:.2f} | "
+                f"{total * per:.2f} | {median * per:.2f} | "
+                f"{_verdict(cpu * per, SWEEP['goal_s'], False)} | {failed:.0f} | {stable:.0f} |"
             )
     return "\n".join(lines) + "\n"
 

@@ -28,8 +28,9 @@ def test_control_harness_runs_on_a_tiny_input():
     # below the threshold lambda > 0: the damped map is not MIN_NORM's, on every case
     assert rows["damped_equals_min_norm@below"] == (0, 8)
     for c in control.SAMPLED_CASES:
-        total, chunks_median = rows[f"sweep_{c['label']}"]
-        assert total > 0 and chunks_median > 0
+        for clock in ("", "_cpu"):
+            total, chunks_median = rows[f"sweep_{c['label']}{clock}"]
+            assert total > 0 and chunks_median > 0
         failed, stable = rows[f"sweep_{c['label']}_failed_stable"]
         assert failed == 0 and 0 <= stable <= SWEEP
     text = control_markdown({"cpu": "test", "sweep": SWEEP, "rows": [{"arm": arm.name, "control": rows}]})
