@@ -196,6 +196,14 @@ def _sweeps(row: dict) -> list[tuple]:
     ]
 
 
+def _poles_cell(c: dict, label: str) -> str:
+    """poles_sampled's median in µs, and how many configurations failed if any did."""
+    failed, of = c.get(f"poles_sampled_{label}_failed", (0, 0))
+    return f"{c['poles_sampled_' + label][0] / 1e3:.1f}" + (
+        f" ({failed:.0f}/{of:.0f} failed)" if failed else ""
+    )
+
+
 def control_markdown(result: dict, standalone: bool = False) -> str:
     """The DAMPED, controller and sampled-data rows (bench/control.py), with their ratios."""
     rows = [r for r in result["rows"] if "control" in r]
@@ -255,9 +263,7 @@ def control_markdown(result: dict, standalone: bool = False) -> str:
     for r in rows:
         c = r["control"]
         lines.append(
-            f"| {r['arm']} | "
-            + " | ".join(f"{c['poles_sampled_' + case['label']][0] / 1e3:.1f}" for case in SAMPLED_CASES)
-            + " |"
+            f"| {r['arm']} | " + " | ".join(_poles_cell(c, case["label"]) for case in SAMPLED_CASES) + " |"
         )
     for r in rows:
         sweeps = _sweeps(r)

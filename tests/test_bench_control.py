@@ -28,6 +28,7 @@ def test_control_harness_runs_on_a_tiny_input():
     # below the threshold lambda > 0: the damped map is not MIN_NORM's, on every case
     assert rows["damped_equals_min_norm@below"] == (0, 8)
     for c in control.SAMPLED_CASES:
+        assert rows[f"poles_sampled_{c['label']}_failed"] == (0, control.HARNESS["sets"])
         for clock in ("", "_cpu"):
             total, chunks_median = rows[f"sweep_{c['label']}{clock}"]
             assert total > 0 and chunks_median > 0
