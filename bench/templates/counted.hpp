@@ -41,4 +41,7 @@ inline hc cos(hc a) { ++hybridgen_count.cos; return std::cos(a.v); }
 inline hc atan2(hc a, hc b) { ++hybridgen_count.atan2; return std::atan2(a.v, b.v); }
 inline hc hypot(hc a, hc b) { ++hybridgen_count.hypot; return std::hypot(a.v, b.v); }
 inline hc fabs(hc a) { ++hybridgen_count.fabs; return std::fabs(a.v); }
+// Only in configuration code (the controller's and the sampled loop's filter pole), which no
+// counted function calls: not counted.
+inline hc exp(hc a) { return std::exp(a.v); }
 inline bool isfinite(hc a) { return std::isfinite(a.v); }
