@@ -20,7 +20,7 @@ import hashlib
 import keyword
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -213,6 +213,21 @@ def _tensor6(matrix) -> tuple[float, ...]:
     return (matrix[0, 0], matrix[1, 1], matrix[2, 2], matrix[0, 1], matrix[1, 2], matrix[0, 2])
 
 
+@dataclass(frozen=True)
+class Source:
+    """The file an arm was read from, as the generated files record it: its base name only (never
+    its folder, so they are the same on every machine) and the sha256 of its bytes; for a URDF
+    the chain's ``base_link`` and ``tip_link``. ``options``: the command-line options that read
+    the arm from the file again (``--base``, ``--tip``, ``--task``, ``--name``,
+    ``--strict-inertia``), as given."""
+
+    file: str
+    sha256: str
+    base_link: str | None = None
+    tip_link: str | None = None
+    options: tuple[str, ...] = ()
+
+
 @dataclass(frozen=True, eq=False)
 class Arm:
     name: str
@@ -225,10 +240,18 @@ class Arm:
     sha256: str  # of the file's bytes
     damping: Damping = Damping()
     warnings: tuple[str, ...] = ()  # one line each, ``file:line: field: warning: message``
+    source: Source | None = None  # None: parsed from bytes without a file (:func:`parse`)
 
     @property
     def nq(self) -> int:
         return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint i's name: the one the file gives (a URDF's joint name), else ``q<i+1>``; all
+        ``q<i+1>`` if the names given are not unique once completed so (a model needs unique names)."""
+        names = tuple(j.name or f"q{i + 1}" for i, j in enumerate(self.joints))
+        return names if len(set(names)) == len(names) else tuple(f"q{i + 1}" for i in range(self.nq))
 
     @property
     def nt(self) -> int:
@@ -251,7 +274,9 @@ def load(path: str | Path, strict_inertia: bool = False) -> Arm:
         data = path.read_bytes()
     except OSError as exc:
         raise ArmFileError(str(path), "", f"cannot read: {exc.strerror}") from exc
-    return parse(data, str(path), strict_inertia)
+    arm = parse(data, str(path), strict_inertia)
+    options = ("--strict-inertia",) if strict_inertia else ()
+    return replace(arm, source=Source(path.name, arm.sha256, options=options))
 
 
 def parse(data: bytes, file: str = "<arm>", strict_inertia: bool = False) -> Arm:

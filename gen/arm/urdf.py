@@ -473,7 +473,15 @@ def load(
     Inertia messages name the line of the equivalent arm file (``hybridgen import`` prints it)."""
     text, warnings = to_arm_file(path, base, tip, task, name)
     arm = armfile.parse(text.encode(), f"{path} [as arm file]", strict_inertia)
-    return replace(arm, warnings=(*warnings, *arm.warnings))
+    options = (
+        *("--base", base, "--tip", tip),
+        *(("--task", ",".join(task)) if task else ()),
+        *(("--name", name) if name else ()),
+        *(("--strict-inertia",) if strict_inertia else ()),
+    )
+    sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    source = armfile.Source(Path(path).name, sha, base, tip, options)
+    return replace(arm, warnings=(*warnings, *arm.warnings), source=source)
 
 
 XACRO = "{http://www.ros.org/wiki/xacro}"  # the namespace of xacro's macros

@@ -11,12 +11,13 @@ import hashlib
 import json
 import math
 import re
+import shlex
 from pathlib import Path
 
 import jinja2
 
 from ..arm.armfile import Arm
-from ..base.resources import template_dir
+from ..base.resources import bundled_arm, template_dir
 from ..base.version import __version__
 from ..symbolic.printer import Kernel, literal
 from . import contract
@@ -571,6 +572,35 @@ def _structs(nq: int, nt: int, real: str) -> list[dict]:
     return structs
 
 
+def _provenance(arm: Arm, real: str) -> dict:
+    """Which robot the kit is: the source file (base name and sha256), a URDF's chain, the base
+    and tool frames of the model, and the command that regenerates the kit from the file (a
+    bundled arm by its name, which works from any folder; ``--out`` is the caller's)."""
+    frames = {
+        "base_frame": {"xyz": list(arm.base.xyz), "rpy": list(arm.base.rpy)},
+        "tool_frame": {"xyz": list(arm.tool.xyz), "rpy": list(arm.tool.rpy)},
+    }
+    src = arm.source
+    if src is None:  # parsed from bytes: no file to name
+        return {"file": None, "sha256": arm.sha256, "format": "arm file", "command": None, **frames}
+    stem = Path(src.file).stem
+    bundled = bundled_arm(stem) if src.base_link is None and src.file == f"{stem}.yaml" else None
+    is_bundled = bundled is not None and hashlib.sha256(bundled.read_bytes()).hexdigest() == src.sha256
+    real_option = () if real == "double" else ("--real", real)
+    command = ["hybridgen", "codegen", stem if is_bundled else src.file, *src.options, *real_option]
+    entry = {
+        "file": src.file,
+        "sha256": src.sha256,
+        "format": "arm file" if src.base_link is None else "urdf",
+        "bundled": is_bundled,
+        "command": shlex.join(command),
+        **frames,
+    }
+    if src.base_link is not None:
+        entry.update(base_link=src.base_link, tip_link=src.tip_link)
+    return entry
+
+
 def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
     if real not in NUMERICS:
         raise ValueError(f"REAL={real!r} is not supported; supported: {', '.join(NUMERICS)}")
@@ -578,13 +608,16 @@ def manifest(arm: Arm, kernels: list[Kernel], real: str) -> dict:
         "name": arm.name,
         "generator": f"hybridgen {__version__}",
         "arm_sha256": arm.sha256,
+        # The source file and how to regenerate the kit from it (see _provenance).
+        "source": _provenance(arm, real),
         "real": real,
         "convention": arm.convention,
         "nq": arm.nq,
         "nt": arm.nt,
         "task": list(arm.task),
         "task_indices": list(arm.task_indices),
-        # Per joint: limits (rad or m), effort (N m or N) and velocity (rad/s or m/s); null if not given.
+        # Per joint, in the order of q: its name (a URDF's joint name), limits (rad or m), effort
+        # (N m or N) and velocity (rad/s or m/s); null if the file does not give it.
         "joints": [
             {
                 "name": j.name,
@@ -640,10 +673,18 @@ def runtime_text(name: str) -> str:
     return re.sub(r"\n{3,}", "\n\n", _LOCAL_INCLUDE.sub("", template_dir("runtime", name).read_text()))
 
 
+def comment_text(text) -> str:
+    """Text from the user's files (a file name, a URDF's link and joint names) made safe inside a
+    C, CMake or make comment: control characters (a newline would end a # comment) become '?', and
+    "*/" (which would end a C comment) becomes "*\\/"."""
+    return re.sub(r"[\x00-\x1f\x7f]", "?", str(text)).replace("*/", "*\\/")
+
+
 def _context(spec: dict, kernels: list[Kernel]) -> tuple[jinja2.Environment, dict]:
     env = environment()
     single = spec["real"] == "float"
     env.filters["lit"] = lambda value: literal(value, single)
+    env.filters["comment"] = comment_text
     context = {
         "m": spec,
         "kernels": kernels,
