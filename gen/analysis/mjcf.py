@@ -9,12 +9,16 @@ armature and limits are copied, there is no damping nor friction loss. The tool 
 massless body ``tool`` fixed to the last link at the tool frame, with a site ``tool`` and a
 sphere ``tool_tip`` (the only geom that collides: the links' capsules are for pictures).
 Numbers are written with ``repr`` (shortest exact decimal), so MuJoCo reads the arm file's
-values exactly.
+values exactly. Joint i is named as the arm names it (a URDF's joint names), else ``q<i+1>``
+(:attr:`~hybridgen.arm.armfile.Arm.joint_names`); bodies are ``link<i+1>``. The sensor is a
+force sensor ``tool_force`` at the ``tool`` site (``hybridgen contact`` adds a torque sensor).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -99,7 +103,8 @@ def _joint(arm: Arm, i: int) -> str:
     kind = "hinge" if joint.revolute else "slide"
     limits = f' limited="true" range="{_numbers(joint.limits)}"' if joint.limits else ' limited="false"'
     return (
-        f'<joint name="q{i + 1}" type="{kind}" pos="0 0 0" axis="{_numbers(joint.axis)}"{limits} '
+        f'<joint name={quoteattr(arm.joint_names[i])} type="{kind}" pos="0 0 0" '
+        f'axis="{_numbers(joint.axis)}"{limits} '
         f'armature="{float(joint.armature)!r}" damping="0" frictionloss="0"/>'
     )
 
@@ -137,12 +142,21 @@ def body_tree(arm: Arm, indent: str = "    ") -> list[str]:
     return lines
 
 
+def _origin(arm: Arm) -> str:
+    """The MARK comment's rest: the source file's base name and sha256 (no "--" in an XML comment)."""
+    if arm.source is None:
+        return f"from an arm file with sha256 {arm.sha256}"
+    chain = f" (the chain {arm.source.base_link} -> {arm.source.tip_link})" if arm.source.base_link else ""
+    text = f"from {arm.source.file}{chain}, sha256 {arm.source.sha256}"
+    return re.sub(r"-(?=-)|[\x00-\x1f\x7f]", lambda m: "- " if m[0] == "-" else "?", text)
+
+
 def model_xml(arm: Arm, world: str = "", timestep: float = 1e-3, extra: str = "") -> str:
     """The MJCF text of the arm. ``world`` is inserted into <worldbody> (a table, a wall) and
     ``extra`` after it (sensors, contact settings)."""
     body = "\n".join("    " + line for line in body_tree(arm))
     return f"""<mujoco model="{arm.name}">
-  {MARK} from an arm file with sha256 {arm.sha256} -->
+  {MARK} {_origin(arm)} -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="false"/>
   <option timestep="{timestep!r}" gravity="{_numbers(arm.gravity)}"/>
   <visual><global offwidth="640" offheight="480"/></visual>
