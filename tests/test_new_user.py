@@ -2,10 +2,14 @@
 `elsewhere` fixtures of conftest.py): how an arm is named on the command line, URDFs in every
 command, refusals that say what to do, Ctrl-C, and outputs that are never lost."""
 
+import hashlib
+import json
 import os
+import shlex
 import signal
 import subprocess
 import time
+from xml.etree import ElementTree
 
 import pytest
 
@@ -214,6 +218,181 @@ def test_make_targets_name_each_output_folder():
     assert len(lines) == 2 and all(
         line.split()[2] == line.split()[-1].rsplit("/", 1)[1] for line in lines
     ), lines
+
+
+# --- item 7: the kit says which robot it is -------------------------------------------------
+
+
+def chain_joints(urdf_text: str, base: str, tip: str) -> list[str]:
+    """The names of the movable joints from ``base`` down to ``tip``, in order, read with the
+    standard library's xml.etree (not hybridgen's reader): the reference for q's order."""
+    root = ElementTree.fromstring(urdf_text)
+    above = {j.find("child").get("link"): j for j in root.findall("joint")}
+    joints, link = [], tip
+    while link != base:
+        joints.append(above[link])
+        link = joints[-1].find("parent").get("link")
+    movable = ("revolute", "continuous", "prismatic")
+    return [j.get("name") for j in reversed(joints) if j.get("type") in movable]
+
+
+def test_a_urdf_kit_says_which_robot_it_is_and_how_to_make_it_again(installed, two_link, tmp_path):
+    """Header and manifest name the URDF (base name, sha256 of its bytes: hashlib the reference),
+    the chain's links and q's joints in order (xml.etree); the header's command, run by a user in
+    another folder on a copy of the URDF, makes the same sources byte for byte."""
+    args = (*CHAIN, "--name", "arm2", "--real", "float")
+    result = hybridgen(installed, "codegen", "two_link.urdf", *args, "--out", "kit", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    sha = hashlib.sha256(TWO_LINK.encode()).hexdigest()
+    joints = chain_joints(TWO_LINK, "base", "tip")
+    assert joints == ["shoulder", "elbow"]  # the reference read what the URDF says
+    kit = two_link / "kit"
+    manifest = json.loads((kit / "manifest.json").read_text())
+    source = manifest["source"]
+    assert (source["file"], source["sha256"], source["format"]) == ("two_link.urdf", sha, "urdf")
+    assert (source["base_link"], source["tip_link"], source["bundled"]) == ("base", "tip", False)
+    assert [j["name"] for j in manifest["joints"]] == joints
+    # the fixed joint "tool" after the last joint is the tool frame (its origin, 0.3 m along x)
+    assert source["tool_frame"] == {"xyz": [0.3, 0.0, 0.0], "rpy": [0.0, 0.0, 0.0]}
+    command = "hybridgen codegen two_link.urdf --base base --tip tip --task x,y --name arm2 --real float"
+    assert source["command"] == command
+    header = (kit / "arm2.h").read_text()
+    assert f"from two_link.urdf (the chain base -> tip), sha256\n * {sha}.\n" in header
+    assert f"\n *   {command} --out <this folder>\n" in header
+    for i, name in enumerate(joints):
+        assert f"\n *   [{i}] {name} (revolute)\n" in header
+    for name in ("arm2.c", "CMakeLists.txt", "arm2.mk"):
+        assert f"{command} --out <this folder>" in (kit / name).read_text(), name
+    assert not any(str(two_link) in (kit / f).read_text() for f in manifest["sha256"])  # base name only
+    again = tmp_path / "user"
+    again.mkdir()
+    (again / "two_link.urdf").write_text(TWO_LINK)
+    words = shlex.split(command)
+    result = hybridgen(installed, *words[1:], "--out", "mine", cwd=again)
+    assert result.returncode == 0, result.stderr
+    for name in manifest["sha256"]:
+        assert (again / "mine" / name).read_bytes() == (kit / name).read_bytes(), name
+
+
+def test_an_arm_file_kit_gives_its_frames_and_joints_as_the_file_does(tmp_path):
+    """An arm file's kit (in-process: manifest and sources): the file's base name and sha256, its
+    base and tool frames as written (yaml.safe_load the reference), joint names where it gives
+    them, and the command for a user's file (by its name) and for a bundled arm (by the arm's)."""
+    import yaml
+
+    from hybridgen.arm import armfile
+    from hybridgen.kit import emit
+
+    text = (
+        "name: two_r\nconvention: standard\ngravity: [0, 0, -9.81]\ntask: [x, y]\n"
+        "base: {xyz: [0.1, -0.2, 0.3], rpy: [0.05, -0.1, 0.5]}\ntool: {xyz: [0.25, 0, 0.01]}\njoints:\n"
+        "  - {name: hip, type: revolute, a: 0.4, alpha: 0, d: 0, theta: 0, mass: 1, com: [-0.2, 0, 0],\n"
+        "     inertia: [0.01, 0.01, 0.01, 0, 0, 0]}\n"
+        "  - {type: revolute, a: 0.3, alpha: 0, d: 0, theta: 0, mass: 1, com: [-0.15, 0, 0],\n"
+        "     inertia: [0.01, 0.01, 0.01, 0, 0, 0]}\n"
+    )
+    path = tmp_path / "deep" / "folder" / "two_r.yaml"
+    path.parent.mkdir(parents=True)
+    path.write_text(text)
+    given = yaml.safe_load(text)
+    spec = emit.manifest(armfile.load(path, strict_inertia=True), [], "double")
+    files = emit.render(spec, [])
+    source = spec["source"]
+    assert (source["file"], source["format"], source["bundled"]) == ("two_r.yaml", "arm file", False)
+    assert source["sha256"] == hashlib.sha256(text.encode()).hexdigest()
+    assert source["base_frame"] == given["base"]
+    assert source["tool_frame"] == {"xyz": given["tool"]["xyz"], "rpy": [0, 0, 0]}  # rpy: the default
+    assert [j["name"] for j in spec["joints"]] == [j.get("name") for j in given["joints"]]
+    assert source["command"] == "hybridgen codegen two_r.yaml --strict-inertia"
+    header = files["two_r.h"]
+    assert "from two_r.yaml, sha256\n * " + source["sha256"] in header
+    assert "\n *   hybridgen codegen two_r.yaml --strict-inertia --out <this folder>\n" in header
+    assert "xyz [0.1, -0.2, 0.3] m, rpy [0.05, -0.1, 0.5] rad" in header
+    assert "\n *   [0] hip (revolute)\n *   [1] joints[1] of the arm file, unnamed (revolute)\n" in header
+    assert not any(str(tmp_path) in f for f in files.values())  # base name only
+    # a bundled arm, wherever its file lies, is regenerated by its name
+    bundled = tmp_path / "panda.yaml"
+    bundled.write_bytes((ROOT / "arms" / "panda.yaml").read_bytes())
+    assert emit.manifest(armfile.load(bundled), [], "float")["source"]["command"] == (
+        "hybridgen codegen panda --real float"
+    )
+
+
+@pytest.mark.parametrize("name", ["an_hollerbach_2r", "panda"])
+def test_committed_kits_name_their_bundled_arm_file(name):
+    import yaml
+
+    arm_file = ROOT / "arms" / f"{name}.yaml"
+    given = yaml.safe_load(arm_file.read_text())
+    manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+    source = manifest["source"]
+    assert source["file"] == f"{name}.yaml" and source["bundled"] is True
+    assert source["sha256"] == hashlib.sha256(arm_file.read_bytes()).hexdigest()
+    zero = {"xyz": [0, 0, 0], "rpy": [0, 0, 0]}
+    assert source["base_frame"] == {**zero, **given.get("base", {})}
+    assert source["tool_frame"] == {**zero, **given.get("tool", {})}
+    assert len(manifest["joints"]) == len(given["joints"])
+    header = (ROOT / "generated" / name / f"{name}.h").read_text()
+    assert f"\n *   hybridgen codegen {name} --out <this folder>\n" in header[:800]
+
+
+def test_names_from_a_urdf_cannot_end_a_comment(tmp_path):
+    """A joint or file name with */ or a newline stays inside the header's comments: the header
+    compiles (gcc -fsyntax-only with the project's strict flags)."""
+    import dataclasses
+    import shutil
+
+    from hybridgen.arm import armfile
+    from hybridgen.kit import build, emit
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found")
+    arm = armfile.load(ROOT / "arms" / "planar_3r.yaml")
+    hostile = "x*/ int oops;\n#error"
+    joints = tuple(dataclasses.replace(j, name=f"{hostile}{i}") for i, j in enumerate(arm.joints))
+    source = armfile.Source(f"{hostile}.urdf", "0" * 64, hostile, hostile, ("--base", hostile))
+    arm = dataclasses.replace(arm, joints=joints, source=source)
+    files = emit.render(emit.manifest(arm, [], "double"), [])
+    (tmp_path / "planar_3r.h").write_text(files["planar_3r.h"])
+    (tmp_path / "use.c").write_text('#include "planar_3r.h"\nint main(void) { return PLANAR_3R_NQ - 3; }\n')
+    result = subprocess.run(
+        ["gcc", *build.STRICT_FLAGS, "-fsyntax-only", "use.c"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    for name in ("CMakeLists.txt", "planar_3r.mk"):  # '#' comments, up to the command: none broken
+        lines = files[name].splitlines()
+        head = lines[: next(i for i, line in enumerate(lines) if "--out <this folder>" in line) + 1]
+        assert len(head) >= 4 and all(line.startswith("# ") for line in head), head
+
+
+def test_mjcf_joints_carry_the_urdf_joint_names(installed, two_link):
+    """`hybridgen mjcf` on a URDF: its joints are the URDF's chain joints in order (xml.etree of
+    both files); the one sensor is the force sensor docs/contact.md says."""
+    result = hybridgen(installed, "mjcf", "two_link.urdf", *CHAIN, "--out", "m.xml", cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    model = ElementTree.parse(two_link / "m.xml").getroot()
+    assert [j.get("name") for j in model.iter("joint")] == chain_joints(TWO_LINK, "base", "tip")
+    sensors = [(s.tag, s.get("name"), s.get("site")) for s in model.find("sensor")]
+    assert sensors == [("force", "tool_force", "tool")]
+    assert "a force sensor `tool_force` at it" in (ROOT / "docs" / "contact.md").read_text()
+    assert "from two_link.urdf (the chain base -> tip), sha256 " in (two_link / "m.xml").read_text()
+
+
+def test_mujoco_reads_a_real_urdf_joint_names():
+    """UR5 of example-robot-data (tests/test_urdf.py's case): MuJoCo's joint names, in its joint
+    order, are the URDF's chain joints (xml.etree)."""
+    mujoco = pytest.importorskip("mujoco")
+    from test_urdf import ROBOTS, _require_packages, robots_folder
+
+    from hybridgen.analysis import mjcf
+    from hybridgen.kit.codegen import load_arm
+
+    _require_packages()
+    _, relative, base, tip, _ = next(r for r in ROBOTS if r[0] == "ur5")
+    path = robots_folder() / relative
+    model = mujoco.MjModel.from_xml_string(mjcf.model_xml(load_arm(path, base=base, tip=tip)))
+    names = [model.joint(i).name for i in range(model.njnt)]
+    assert names == chain_joints(path.read_text(), base, tip) and len(names) == 6
 
 
 # --- item 3: optional dependencies, Ctrl-C --------------------------------------------------
