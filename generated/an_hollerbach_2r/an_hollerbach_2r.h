@@ -180,6 +180,10 @@ typedef double an_hollerbach_2r_real;
 #define AN_HOLLERBACH_2R_POSITION_MAX { 3.141592653589793, 3.141592653589793 }
 #define AN_HOLLERBACH_2R_EFFORT_LIMIT { 0.0, 0.0 }
 
+/* The task rows' names, in order, as an initializer of AN_HOLLERBACH_2R_NT strings: x, y, z (m, N) and
+   rx, ry, rz (rad, N m). */
+#define AN_HOLLERBACH_2R_TASK_ROW_NAMES { "x", "y" }
+
 /* Numerical settings (see the comment at the top). */
 #define AN_HOLLERBACH_2R_RANK_RTOL 1e-10
 #define AN_HOLLERBACH_2R_SELECTION_TOL 1e-09

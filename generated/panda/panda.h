@@ -183,6 +183,10 @@ typedef double panda_real;
 #define PANDA_POSITION_MAX { 2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973 }
 #define PANDA_EFFORT_LIMIT { 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0 }
 
+/* The task rows' names, in order, as an initializer of PANDA_NT strings: x, y, z (m, N) and
+   rx, ry, rz (rad, N m). */
+#define PANDA_TASK_ROW_NAMES { "x", "y", "z", "rx", "ry", "rz" }
+
 /* Numerical settings (see the comment at the top). */
 #define PANDA_RANK_RTOL 1e-10
 #define PANDA_SELECTION_TOL 1e-09

@@ -180,6 +180,10 @@ typedef double planar_3r_real;
 #define PLANAR_3R_POSITION_MAX { 3.141592653589793, 3.141592653589793, 3.141592653589793 }
 #define PLANAR_3R_EFFORT_LIMIT { 0.0, 0.0, 0.0 }
 
+/* The task rows' names, in order, as an initializer of PLANAR_3R_NT strings: x, y, z (m, N) and
+   rx, ry, rz (rad, N m). */
+#define PLANAR_3R_TASK_ROW_NAMES { "x", "y" }
+
 /* Numerical settings (see the comment at the top). */
 #define PLANAR_3R_RANK_RTOL 1e-10
 #define PLANAR_3R_SELECTION_TOL 1e-09

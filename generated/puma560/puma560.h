@@ -183,6 +183,10 @@ typedef double puma560_real;
 #define PUMA560_POSITION_MAX { 2.792526803190927, 3.9269908169872414, 0.7853981633974483, 2.9670597283903604, 1.7453292519943295, 4.642575810304916 }
 #define PUMA560_EFFORT_LIMIT { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }
 
+/* The task rows' names, in order, as an initializer of PUMA560_NT strings: x, y, z (m, N) and
+   rx, ry, rz (rad, N m). */
+#define PUMA560_TASK_ROW_NAMES { "x", "y", "z", "rx", "ry", "rz" }
+
 /* Numerical settings (see the comment at the top). */
 #define PUMA560_RANK_RTOL 1e-10
 #define PUMA560_SELECTION_TOL 1e-09

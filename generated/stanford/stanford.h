@@ -183,6 +183,10 @@ typedef double stanford_real;
 #define STANFORD_POSITION_MAX { 2.9670597283903604, 2.9670597283903604, 1.27, 2.9670597283903604, 1.5707963267948966, 2.9670597283903604 }
 #define STANFORD_EFFORT_LIMIT { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }
 
+/* The task rows' names, in order, as an initializer of STANFORD_NT strings: x, y, z (m, N) and
+   rx, ry, rz (rad, N m). */
+#define STANFORD_TASK_ROW_NAMES { "x", "y", "z", "rx", "ry", "rz" }
+
 /* Numerical settings (see the comment at the top). */
 #define STANFORD_RANK_RTOL 1e-10
 #define STANFORD_SELECTION_TOL 1e-09
