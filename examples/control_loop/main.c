@@ -5,16 +5,37 @@
  * The "robot" is the library's own forward dynamics, integrated with semi-implicit Euler at the
  * control rate, so the program runs anywhere.
  *
- * Task: from a fixed start (0.5 rad or m on every joint, -1.0 on the fourth), hold every task
- * row but the first at its initial value (position-controlled) while pushing with 5 N (or N m) along the
- * first (force-controlled). Free space: nothing pushes back, so the arm moves along that row,
- * and the program reports how well the other rows were held meanwhile.
+ * Task: from a fixed start (0.5 rad or m on every joint, -1.0 on the fourth, moved into the
+ * middle 80 % of a joint's range where it has limits), hold every task row but the first at
+ * its initial value (position-controlled) while pushing along the first (force-controlled)
+ * with m0 * ACCEL, the force that would accelerate the free tool at ACCEL = 1 m/s^2 (rad/s^2),
+ * m0 = 1 / (J M^-1 J^T)_00 its apparent mass along that row: a light arm is not thrown across
+ * the room, a heavy one still moves. Free space: nothing pushes back, so the tool moves along
+ * that row, and the program reports how far and how well the other rows were held meanwhile
+ * (x, y, z in m; rx, ry, rz in rad).
  *
- * Gains: the same on every joint, kp = w^2 m and kv = 2 w m with w = 50 rad/s and
- * m = 1 / trace(M^-1) at the start, a lower bound on the smallest eigenvalue of the inertia M:
- * then M^-1 kv stays below 2 w = 100 /s in every direction, far inside the limit 2 / dt of a
- * 1 kHz loop, for a 2-link toy and a 7-joint arm alike. (M^-1 e_i is the forward dynamics at
- * rest under tau = g + e_i.)
+ * Gains: the same kp and kv on every joint, as stiff as the period allows. With equal joint
+ * gains the closed loop of eq. 19 is M qdd = -T (kp q + kv qd), and M^-1 T has real
+ * eigenvalues mu >= 0 (T is MIN_NORM's symmetric projector): each mode is s^2 + kv mu s +
+ * kp mu = 0, stable for every kp, kv > 0, and the position loop's torque does no work along the
+ * free motion (T n = 0 for the joint motion n that moves only the force row). Unequal gains (say kp_i proportional to M_ii) lose both: at this start they make the
+ * Panda's and a Solo leg's loop unstable, and push a UR10's tool 0.27 m the wrong way along
+ * the force row. hg_poles with kp = 1, kv = 0 gives +-i sqrt(mu); then kp = S_MAX^2 / mu_max
+ * and kv = 2 S_MAX / mu_max damp the fastest mode critically at |s| = S_MAX = 200 1/s, the
+ * slower ones less (their natural frequency is S_MAX sqrt(mu / mu_max)). |s| dt = 0.2 keeps
+ * the loop well inside what a 1 kHz period allows: the zero-order hold lags by |s| dt / 2 =
+ * 0.1 rad (6 degrees), and a critically damped mode of this integrator is unstable only beyond
+ * |s| dt = 0.83 (--gain-scale 10, |s| dt = 2, diverges).
+ *
+ * Verdict: the program exits with status 1 when the loop does not do what it claims: a pole
+ * with a real part >= 0 (hg_poles' margin), a held row off by more than HELD_M = 1 cm
+ * (position rows) or HELD_RAD = 0.05 rad (orientation rows) at any tick, or a tool that did not
+ * move along the pushed row in the pushed direction. A correct run is off by at most 7 mm and
+ * 0.02 rad on the bundled arms and on imported ones (UR5, UR10, SO-100, a Solo leg; the arms
+ * whose inertia spreads most, mu_max / mu_min up to 2e4, are held worst, by their slow
+ * modes), within the bounds by a factor 1.5 to 2.5; gains 10 times too soft (--gain-scale
+ * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
+ * multiplies kp by X^2 and kv by X, to see it fail.
  *
  * The controller: hg_controller, the sampled controller with its state (the header's "The
  * controller"), configured once with S, the gains, the formulation and the period (every
@@ -41,7 +62,9 @@ typedef hg_real real;
 
 enum { TICKS = 200 }; /* 0.2 s at 1 kHz */
 static const real DT = (real)0.001;
-static const real OMEGA = 50; /* rad/s, the closed loop's bandwidth */
+static const double S_MAX = 200; /* 1/s, the fastest closed-loop pole: |s| dt = 0.2 */
+static const double HELD_M = 0.01, HELD_RAD = 0.05; /* largest error of a held row (m, rad) */
+static const double ACCEL = 1; /* m/s^2 (or rad/s^2), the free tool's acceleration under the push */
 
 static int failures = 0;
 
@@ -54,31 +77,89 @@ static int report(const char *call, int tick, int status)
   return status;
 }
 
+static const char *const TASK_ROWS[HG_NT] = HG_TASK_ROW_NAMES; /* "x", ..., "rz" */
+
+/* Task row i is an orientation row (rx, ry, rz: rad) or a position row (x, y, z: m). */
+static int angular(int i) { return TASK_ROWS[i][0] == 'r'; }
+
 int main(int argc, char **argv)
 {
-  real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], g[HG_NQ], T_des[16], xe[HG_NT];
+  real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], M[HG_NQ * HG_NQ], T_des[16], xe[HG_NT];
   real xd_des[HG_NT] = { 0 }, f[HG_NT] = { 0 }, f_des[HG_NT] = { 0 };
+  real re[HG_NS], im[HG_NS], margin, J[HG_NT * HG_NQ], g[HG_NQ];
+  static const int limited[HG_NQ] = HG_POSITION_LIMITED;
+  static const real lo[HG_NQ] = HG_POSITION_MIN, hi[HG_NQ] = HG_POSITION_MAX;
   static hg_controller_config config, bad_config; /* zero: every remedy off */
   static hg_controller ctl;
-  real worst = 0, trace = 0;
-  int bad_tick = argc == 3 && strcmp(argv[1], "--bad-selection-at") == 0 ? atoi(argv[2]) : -1;
-  /* 0.5 rad (or m) on every joint, and -1.0 on the fourth, which bends a Panda-like elbow
-     into its range: a generic start, not singular for the bundled arms. */
-  for (int i = 0; i < HG_NQ; ++i) q[i] = (real)(i == 3 ? -1.0 : 0.5);
-  for (int i = 1; i < HG_NT; ++i) config.S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
-  f_des[0] = 5;
-  if (report("fk", -1, hg_fk(q, T_des)) || report("gravity", -1, hg_gravity(q, g))) return 1;
-  for (int i = 0; i < HG_NQ; ++i) { /* trace(M^-1): sum of (M^-1 e_i)_i */
-    for (int j = 0; j < HG_NQ; ++j) tau[j] = g[j] + (real)(i == j);
-    if (report("forward_dynamics", -1, hg_forward_dynamics(q, qd, tau, qdd))) return 1;
-    trace += qdd[i];
+  double worst[2] = { 0, 0 }, fastest = 0, gain_scale = 1; /* worst: m, rad */
+  double mobility = 0, mu_max = 0, mu_min = 0;
+  int bad_tick = -1, n_structural, ok = 1;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (strcmp(argv[i], "--bad-selection-at") == 0) bad_tick = atoi(argv[i + 1]);
+    else if (strcmp(argv[i], "--gain-scale") == 0) gain_scale = atof(argv[i + 1]);
+    else {
+      printf("usage: control_loop [--bad-selection-at TICK] [--gain-scale X]\n");
+      return 2;
+    }
   }
+  /* 0.5 rad (or m) on every joint, and -1.0 on the fourth, which bends a Panda-like elbow into
+     its range: a generic start, not singular for the bundled arms; inside the joint's limits. */
   for (int i = 0; i < HG_NQ; ++i) {
-    config.kp[i] = OMEGA * OMEGA / trace;
-    config.kv[i] = 2 * OMEGA / trace;
+    q[i] = (real)(i == 3 ? -1.0 : 0.5);
+    if (limited[i]) {
+      real margin_i = (real)0.1 * (hi[i] - lo[i]);
+      if (q[i] < lo[i] + margin_i) q[i] = lo[i] + margin_i;
+      if (q[i] > hi[i] - margin_i) q[i] = hi[i] - margin_i;
+    }
   }
+  for (int i = 1; i < HG_NT; ++i) config.S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
   config.formulation = HG_MIN_NORM;
   config.period = DT;
+  if (report("fk", -1, hg_fk(q, T_des)) || report("inertia", -1, hg_inertia(q, M)) ||
+      report("jacobian", -1, hg_jacobian(q, J)) || report("gravity", -1, hg_gravity(q, g)))
+    return 1;
+  /* The push: the force that accelerates the free tool at ACCEL along row 0, m0 * ACCEL with
+     m0 = 1 / (J M^-1 J^T)_00 the tool's apparent mass along that row (M^-1 J^T e_0 is the
+     forward dynamics at rest under tau = g + J^T e_0). */
+  for (int j = 0; j < HG_NQ; ++j) tau[j] = g[j] + J[j];
+  if (report("forward_dynamics", -1, hg_forward_dynamics(q, qd, tau, qdd))) return 1;
+  for (int j = 0; j < HG_NQ; ++j) mobility += (double)J[j] * (double)qdd[j];
+  if (!(mobility > 0)) {
+    printf("FAIL: the tool cannot move along task row %s at the start (J's row 0 is zero)\n", TASK_ROWS[0]);
+    return 1;
+  }
+  f_des[0] = (real)(ACCEL / mobility);
+  /* Gains, the same on every joint: kp = 1, kv = 0 first, whose poles are +-i sqrt(mu) for the
+     eigenvalues mu of M^-1 T (T the formulation's map); then kp = S_MAX^2 m, kv = 2 S_MAX m with
+     m = 1 / mu_max, which damps the fastest mode critically at |s| = S_MAX. */
+  for (int i = 0; i < HG_NQ; ++i) config.kp[i] = 1;
+  if (report("poles", -1, hg_poles(q, config.S, config.kp, config.kv, config.formulation, re, im,
+                                   &n_structural, &margin)))
+    return 1;
+  for (int i = 0; i < HG_NS - n_structural; ++i) {
+    double mu = (double)im[i] * im[i];
+    if (mu > mu_max) mu_max = mu;
+    if (mu_min == 0 || mu < mu_min) mu_min = mu;
+  }
+  if (!(mu_max > 0)) {
+    printf("FAIL: no task row is position-controlled at the start (T = 0)\n");
+    return 1;
+  }
+  for (int i = 0; i < HG_NQ; ++i) {
+    config.kp[i] = (real)(S_MAX * S_MAX * gain_scale * gain_scale / mu_max);
+    config.kv[i] = (real)(2 * S_MAX * gain_scale / mu_max);
+  }
+  if (report("poles", -1, hg_poles(q, config.S, config.kp, config.kv, config.formulation, re, im,
+                                   &n_structural, &margin)))
+    return 1;
+  for (int i = 0; i < HG_NS - n_structural; ++i) {
+    double s = sqrt((double)re[i] * re[i] + (double)im[i] * im[i]);
+    if (s > fastest) fastest = s;
+  }
+  printf("%s, %d joints: kp = %.4g, kv = %.4g on every joint (1/mu from %.3g to %.3g kg m^2 or kg); "
+         "fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n",
+         HG_ARM_NAME, HG_NQ, (double)config.kp[0], (double)config.kv[0], 1 / mu_max, 1 / mu_min, fastest,
+         fastest * (double)DT, (double)margin);
   bad_config = config;
   for (int i = 0; i < HG_NT * HG_NT; ++i) bad_config.S[i] = (real)0.5; /* not idempotent */
   if (report("controller_init", -1, hg_controller_init(&ctl, &config))) return 1;
@@ -91,11 +172,26 @@ int main(int argc, char **argv)
       qd[i] += DT * qdd[i];
       q[i] += DT * qd[i];
     }
-    if (report("pose_error", tick, hg_pose_error(q, T_des, xe))) continue;
+    if (report("pose_error", tick, hg_pose_error(q, T_des, xe))) return 1;
     for (int i = 1; i < HG_NT; ++i)
-      if (fabs((double)xe[i]) > worst) worst = (real)fabs((double)xe[i]);
+      if (fabs((double)xe[i]) > worst[angular(i)]) worst[angular(i)] = fabs((double)xe[i]);
   }
-  printf("%s, %d joints: after 0.2 s, task row 0 moved %.4f (m or rad); largest error of the "
-         "position-controlled rows %.2e\n", HG_ARM_NAME, HG_NQ, -(double)xe[0], (double)worst);
-  return failures ? 1 : 0;
+  printf("after %.1f s: the tool moved %.3g %s along %s (pushed with %.3g %s); largest error of the held "
+         "rows %.2e m, %.2e rad\n",
+         TICKS * (double)DT, -(double)xe[0], angular(0) ? "rad" : "m", TASK_ROWS[0], (double)f_des[0],
+         angular(0) ? "N m" : "N", worst[0], worst[1]);
+  if (!(margin < 0) && HG_NS > n_structural) {
+    printf("FAIL: the closed loop is not stable (margin %.3g 1/s >= 0)\n", (double)margin);
+    ok = 0;
+  }
+  if (!(worst[0] <= HELD_M) || !(worst[1] <= HELD_RAD)) {
+    printf("FAIL: a held row moved more than %g m or %g rad\n", HELD_M, HELD_RAD);
+    ok = 0;
+  }
+  if (!(-(double)xe[0] > 0)) {
+    printf("FAIL: the tool did not move along the pushed row\n");
+    ok = 0;
+  }
+  if (ok && !failures) printf("OK: the held rows stayed within %g m and %g rad\n", HELD_M, HELD_RAD);
+  return failures || !ok ? 1 : 0;
 }

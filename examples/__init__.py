@@ -1,0 +1,1 @@
+"""The examples shipped with hybridgen (`hybridgen example` copies one out): package data."""
