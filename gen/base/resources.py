@@ -1,6 +1,7 @@
 """Files the package reads at run time, found through the package itself (never the current
 folder): the templates and the bundled arm files, installed inside the wheel as
-``hybridgen.templates`` and ``hybridgen.arms`` (``templates/`` and ``arms/`` in the checkout)."""
+``hybridgen.templates``, ``hybridgen.arms`` and ``hybridgen.examples`` (``templates/``, ``arms/``
+and ``examples/`` in the checkout)."""
 
 from __future__ import annotations
 
@@ -26,3 +27,8 @@ def bundled_arm(name: str) -> Path | None:
     """The bundled arm file called ``name`` (``"panda"``), or None."""
     path = arms_dir() / f"{name}.yaml"
     return path if path.is_file() else None
+
+
+def example_dir(name: str = "control_loop") -> Path:
+    """The folder of a shipped example (``examples/control_loop`` in the checkout)."""
+    return Path(str(files("hybridgen.examples"))) / name

@@ -1,4 +1,5 @@
-"""Commands that make a kit: `codegen` (arm file or URDF -> C, manifest, library) and `import`."""
+"""Commands that make a kit: `codegen` (arm file or URDF -> C, manifest, library) and `import`; and
+`example`, which copies the control-loop example that builds against a kit."""
 
 from __future__ import annotations
 
@@ -47,8 +48,24 @@ def _import(args) -> int:
     return 0
 
 
+def _example(args) -> int:
+    from ..base.resources import example_dir
+
+    source = example_dir()
+    out = Path(args.out)
+    with outdir.replacing(out, "example", args.force) as staging:  # never over a user's files
+        for path in sorted(source.iterdir()):
+            if path.is_file():
+                (staging / path.name).write_bytes(path.read_bytes())
+    print(
+        f"hybridgen: wrote {out}/ (the control_loop example); build it against a kit: "
+        f"make -C {out} ARM_DIR=/absolute/path/to/kit (see {out}/README.md)"
+    )
+    return 0
+
+
 def register(commands) -> None:
-    """codegen and import."""
+    """codegen, example and import."""
     cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
     cg.add_argument("arm", type=arm_path, help=arm_help() + "; or a URDF (.urdf, with --base and --tip)")
     cg.add_argument(
@@ -60,6 +77,10 @@ def register(commands) -> None:
     add_arm_options(cg, urdf_required=False)
     add_force(cg)
     cg.set_defaults(run=_codegen)
+    ex = commands.add_parser("example", help="copy the control_loop example (C, Makefile, CMake) into --out")
+    ex.add_argument("--out", default="control_loop", help=OUT_HELP)
+    add_force(ex)
+    ex.set_defaults(run=_example)
     imp = commands.add_parser("import", help="URDF -> the equivalent arm file (--out FILE, or stdout)")
     imp.add_argument("urdf", help="the URDF file")
     imp.add_argument(
