@@ -71,24 +71,34 @@ def test_on_target_under_qemu(folders, name, real):
 
 
 EXAMPLE = ROOT / "examples" / "control_loop"
-# The last line of the example. Its worst error over the position-controlled rows is a stability
-# check, not an accuracy one: held rows stay within a few cm (or 0.1 rad) on every bundled arm,
-# while an unstable loop (e.g. gains beyond 2 / dt) throws them by metres or radians.
+# The example's first and last lines of a run (examples/control_loop/main.c says what they mean).
+GAINS = re.compile(
+    r"^(\w+), (\d+) joints: kp = (\S+), kv = (\S+) on every joint .*; fastest pole (\S+) 1/s", re.M
+)
 SUMMARY = re.compile(
-    r"^(\w+), (\d+) joints: after 0.2 s, task row 0 moved (\S+) \(m or rad\); "
-    r"largest error of the position-controlled rows (\S+)$",
+    r"^after 0.2 s: the tool moved (\S+) (m|rad) along (\w+) \(pushed with (\S+) (N|N m)\); "
+    r"largest error of the held rows (\S+) m, (\S+) rad$",
     re.M,
 )
-HELD = 0.5
+# Its verdict's bounds (HELD_M, HELD_RAD in main.c), checked here from the printed errors: the
+# program's own exit status is what is tested, these make a wrong verdict visible too.
+HELD_M, HELD_RAD = 0.01, 0.05
 
 
-def check_example_output(result, name):
+def check_example_output(result, name, nq=None):
+    """Exit 0, the gains line of arm ``name`` (nq from its manifest unless given), a motion along
+    the pushed row in the pushed direction, held rows within the bounds, and the OK line."""
     assert result.returncode == 0, result.stdout + result.stderr
-    found = SUMMARY.search(result.stdout)
-    assert found and found[1] == name, result.stdout
-    manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
-    assert int(found[2]) == manifest["nq"]
-    assert abs(float(found[3])) > 0 and float(found[4]) < HELD, result.stdout  # it moved, and the rest held
+    gains, found = GAINS.search(result.stdout), SUMMARY.search(result.stdout)
+    assert gains and found and gains[1] == name, result.stdout
+    if nq is None:
+        nq = json.loads((ROOT / "generated" / name / "manifest.json").read_text())["nq"]
+    assert int(gains[2]) == nq
+    assert float(gains[5]) <= 200.0 * (1 + 1e-6), result.stdout  # the pole bound S_MAX, to print rounding
+    assert float(found[1]) > 0 and float(found[6]) <= HELD_M and float(found[7]) <= HELD_RAD, result.stdout
+    assert result.stdout.rstrip().endswith(
+        f"OK: the held rows stayed within {HELD_M:g} m and {HELD_RAD:g} rad"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -138,8 +148,46 @@ def test_example_reports_a_failed_call_and_holds(example_builds):
         [str(example_builds("panda")), "--bad-selection-at", "5"], capture_output=True, text=True
     )
     assert result.returncode == 1
-    assert result.stdout.splitlines()[0] == "tick 5: controller_configure failed: ERR_BAD_SELECTION (-4)"
+    assert result.stdout.splitlines()[1] == "tick 5: controller_configure failed: ERR_BAD_SELECTION (-4)"
     assert SUMMARY.search(result.stdout) and result.stdout.count("failed") == 1
+
+
+@pytest.mark.parametrize(
+    "scale, verdict",
+    [
+        ("0.1", "FAIL: a held row moved more than 0.01 m or 0.05 rad"),  # 10 times too soft
+        ("10", "forward_dynamics failed: ERR_NONFINITE"),  # |s| dt = 2: beyond what 1 kHz allows
+    ],
+)
+def test_example_fails_with_a_broken_gain(example_builds, scale, verdict):
+    """The example's exit status is its verdict: gains 10 times too soft leave the Panda's held
+    rows off by more than the bounds (0.07 rad); 10 times too stiff make the sampled loop diverge."""
+    result = subprocess.run(
+        [str(example_builds("panda")), "--gain-scale", scale], capture_output=True, text=True
+    )
+    assert result.returncode == 1 and verdict in result.stdout, result.stdout
+    assert "OK:" not in result.stdout
+
+
+def test_example_on_an_imported_urdf(tmp_path):
+    """The example on UR5 of example-robot-data (tests/test_urdf.py's case), whose inertia spreads
+    over 2 decades: exit 0, the held rows within the bounds."""
+    from test_urdf import ROBOTS, _require_packages, robots_folder
+
+    from hybridgen.kit.codegen import codegen
+
+    _require_packages()
+    _, relative, base, tip, _ = next(r for r in ROBOTS if r[0] == "ur5")
+    kit = codegen(robots_folder() / relative, tmp_path / "ur5", base=base, tip=tip, name="ur5")
+    build = tmp_path / "build"
+    subprocess.run(
+        ["make", "-s", "-C", str(EXAMPLE), f"ARM_DIR={kit}", f"BUILD={build}"],
+        check=True,
+        capture_output=True,
+    )
+    check_example_output(
+        subprocess.run([str(build / "control_loop")], capture_output=True, text=True), "ur5", 6
+    )
 
 
 def test_kit_makefile_include_sets_the_optimization_flags(tmp_path):

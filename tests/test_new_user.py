@@ -395,6 +395,44 @@ def test_mujoco_reads_a_real_urdf_joint_names():
     assert names == chain_joints(path.read_text(), base, tip) and len(names) == 6
 
 
+# --- item 5: the example ships with the wheel -------------------------------------------------
+
+
+def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(installed, elsewhere):
+    """`hybridgen example --out DIR` writes the example's files as the checkout holds them; it
+    builds against a kit and its verdict is OK; a later run refuses to discard an edit, and a
+    folder holding a user's files is never written into."""
+    result = hybridgen(installed, "example", "--out", "loop", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    shipped = sorted(p.name for p in (ROOT / "examples" / "control_loop").iterdir())
+    assert sorted(p.name for p in (elsewhere / "loop").iterdir()) == sorted([*shipped, "manifest.json"])
+    for name in shipped:
+        assert (elsewhere / "loop" / name).read_bytes() == (
+            ROOT / "examples" / "control_loop" / name
+        ).read_bytes()
+    kit = ROOT / "generated" / "planar_3r"
+    made = subprocess.run(
+        ["make", "-s", "-C", "loop", f"ARM_DIR={kit}", f"BUILD={elsewhere / 'build'}"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    run = subprocess.run([str(elsewhere / "build" / "control_loop")], capture_output=True, text=True)
+    assert run.returncode == 0 and "\nOK: the held rows stayed within" in run.stdout, run.stdout
+    main = elsewhere / "loop" / "main.c"
+    main.write_text(main.read_text() + "/* my change */\n")
+    one_line_refusal(
+        hybridgen(installed, "example", "--out", "loop", cwd=elsewhere),
+        "loop/main.c: was edited since hybridgen wrote it",
+    )
+    assert main.read_text().endswith("/* my change */\n")
+    (elsewhere / "mine").mkdir()
+    (elsewhere / "mine" / "main.c").write_text("int main(void) { return 0; }\n")
+    one_line_refusal(hybridgen(installed, "example", "--out", "mine", cwd=elsewhere), "is not empty")
+    assert (elsewhere / "mine" / "main.c").read_text() == "int main(void) { return 0; }\n"
+
+
 # --- item 3: optional dependencies, Ctrl-C --------------------------------------------------
 
 
