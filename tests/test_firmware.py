@@ -6,6 +6,7 @@ the CMake example): .ci/run installs them. Under CI (CI=true) a missing tool fai
 elsewhere the test is skipped with the reason."""
 
 import json
+import os
 import re
 import subprocess
 
@@ -172,11 +173,13 @@ def test_example_fails_with_a_broken_gain(example_builds, scale, verdict):
 def test_example_on_an_imported_urdf(tmp_path):
     """The example on UR5 of example-robot-data (tests/test_urdf.py's case), whose inertia spreads
     over 2 decades: exit 0, the held rows within the bounds."""
-    from test_urdf import ROBOTS, _require_packages, robots_folder
+    from test_urdf import ROBOTS, _distribution_found, robots_folder
 
     from hybridgen.kit.codegen import codegen
 
-    _require_packages()
+    if not _distribution_found("example-robot-data"):  # the URDF only: no Pinocchio needed here
+        message = "missing example-robot-data: pip install example-robot-data (the `test` extra)"
+        pytest.fail(message) if os.environ.get("CI") else pytest.skip(message)
     _, relative, base, tip, _ = next(r for r in ROBOTS if r[0] == "ur5")
     kit = codegen(robots_folder() / relative, tmp_path / "ur5", base=base, tip=tip, name="ur5")
     build = tmp_path / "build"

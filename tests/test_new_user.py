@@ -382,12 +382,14 @@ def test_mujoco_reads_a_real_urdf_joint_names():
     """UR5 of example-robot-data (tests/test_urdf.py's case): MuJoCo's joint names, in its joint
     order, are the URDF's chain joints (xml.etree)."""
     mujoco = pytest.importorskip("mujoco")
-    from test_urdf import ROBOTS, _require_packages, robots_folder
+    from test_urdf import ROBOTS, _distribution_found, robots_folder
 
     from hybridgen.analysis import mjcf
     from hybridgen.kit.codegen import load_arm
 
-    _require_packages()
+    if not _distribution_found("example-robot-data"):  # the URDF only: no Pinocchio needed here
+        message = "missing example-robot-data: pip install example-robot-data (the `test` extra)"
+        pytest.fail(message) if os.environ.get("CI") else pytest.skip(message)
     _, relative, base, tip, _ = next(r for r in ROBOTS if r[0] == "ur5")
     path = robots_folder() / relative
     model = mujoco.MjModel.from_xml_string(mjcf.model_xml(load_arm(path, base=base, tip=tip)))
