@@ -88,6 +88,9 @@ def stand_in_arm(nq: int, nt: int):
         task_indices=tuple(i % 6 for i in range(nt)),
         joints=joints,
         damping=ns(lambda_max=LAMBDA_MAX, threshold=THRESHOLD),
+        base=ns(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)),
+        tool=ns(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)),
+        source=None,  # no file: the header says "from an arm file with sha256 ..."
     )
 
 
