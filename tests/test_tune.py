@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -281,3 +282,18 @@ def test_default_sample_is_a_count_not_a_timing():
     assert tune.default_samples(30) == 3400 // 30 == 113
     assert tune.default_samples(10**6) == tune.MIN_SAMPLES
     assert tune.default_samples(1) == 3400 <= tune.MAX_SAMPLES
+
+
+def test_missing_scipy_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    """Without scipy, tune stops before any work with the install command, not a traceback. The
+    formulation is taken in any case (DAMPED parses), as in the Python API; a wrong one does not."""
+    monkeypatch.setitem(sys.modules, "scipy", None)  # import scipy raises ImportError
+    out = tmp_path / "o"
+    argv = ["tune", "an_hollerbach_2r", "--stiffness", "1e3:1e4", "--out", str(out), "--formulation"]
+    assert main([*argv, "DAMPED"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install 'hybridgen[tune]'" in err and "scipy" in err, err
+    assert not out.exists()
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "fast"])
+    assert stop.value.code == 2 and "invalid choice: 'fast'" in capsys.readouterr().err

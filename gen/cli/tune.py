@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from ..base import outdir, progress
-from .options import OUT_HELP, add_arm, add_force, count, load_arm, positive, seed, warn_arm
+from .options import OUT_HELP, add_arm, add_force, count, load_arm, positive, require, seed, warn_arm
 
 INFEASIBLE = 3
 
@@ -76,6 +76,7 @@ def _box(args, arm):
 
 
 def _tune(args) -> int:
+    require("tune", "scipy", "tune", "scipy (differential evolution and the polish)")
     from ..analysis import tune
 
     started = time.perf_counter()
@@ -186,7 +187,13 @@ def register(commands) -> None:
     )
     p.add_argument("--rate", type=positive, default=1000.0, help="control rate (Hz)")
     p.add_argument("--delay", type=int, default=1, help="computation delay, 0 or 1 periods")
-    p.add_argument("--formulation", default="min_norm", choices=list(LABELS), help="the projection map")
+    p.add_argument(
+        "--formulation",
+        default="min_norm",
+        type=str.lower,
+        choices=list(LABELS),
+        help="the projection map (any case)",
+    )
     p.add_argument(
         "--selection",
         action="append",
