@@ -186,6 +186,10 @@ def test_wrong_arguments_are_pythons_type_errors(compiled):
     assert text.startswith("fk(): q must be a number or an array of numbers")
     text = one_line_error(TypeError, lambda: lib.fk(None))
     assert text.startswith("fk(): q must be")
+    # a string is refused even where numpy would read it as a number ("400" -> 400.0)
+    text = one_line_error(TypeError, lambda: lib.hybrid_step(**{**dict(zip(order, args)), "kp": "400"}))
+    assert text.startswith("hybrid_step(): kp must be a number or an array of numbers")
+    one_line_error(TypeError, lambda: lib.fk(["0"] * 7))
     text = one_line_error(ValueError, lambda: lib.fk(np.zeros(3)))
     assert text == "fk(): q must have shape (7,), got (3,)"
     text = one_line_error(TypeError, lambda: lib.poles_sampled(*sampled[:-1], "1"))
@@ -419,3 +423,14 @@ def test_struct_arguments_are_checked(compiled):
     state = lib.structs["controller"]()
     text = one_line_error(TypeError, lambda: lib.controller_init(state, ctypes.c_int(0)))
     assert text.startswith("controller_init(): config must be a an_hollerbach_2r_controller_config")
+
+
+def test_load_of_a_file_says_what_to_run(tmp_path):
+    """load takes a generated folder; given an arm file or a URDF it says the codegen to run."""
+    from hybridgen import NotAKitError, load
+
+    for name, options in (("arm.yaml", ""), ("robot.urdf", " --base LINK --tip LINK")):
+        path = tmp_path / name
+        path.write_text("x")
+        text = one_line_error(NotAKitError, lambda path=path: load(path))
+        assert text.endswith(f"run `hybridgen codegen {path}{options} --out DIR`, then load DIR"), text

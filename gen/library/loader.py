@@ -331,8 +331,8 @@ def _ctype(arg: dict, dtype):
 def _numbers(value, name: str, dtype) -> np.ndarray:
     """``value`` as an array of ``dtype``; anything that is not numbers is a TypeError naming it."""
     try:
-        if value is None:
-            raise TypeError
+        if value is None or isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind in "USO":
+            raise TypeError  # numpy would read "400" as 400.0
         return np.asarray(value, dtype=dtype)
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a number or an array of numbers, got {_short(value)}") from None
@@ -404,6 +404,12 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
         from ..base.resources import bundled_arm  # importlib.resources only: load stays light
 
         what = "does not exist" if not folder.exists() else "holds no manifest.json"
+        if folder.is_file():  # an arm file or a URDF: what to run, then what to load
+            options = " --base LINK --tip LINK" if folder.suffix.lower() in (".urdf", ".xml") else ""
+            raise NotAKitError(
+                f"hybridgen.load({str(folder)!r}): {folder} is a file, and load wants a generated folder: "
+                f"run `hybridgen codegen {folder}{options} --out DIR`, then load DIR"
+            )
         arm = folder.name if bundled_arm(folder.name) is not None else "ARM"
         raise NotAKitError(
             f"hybridgen.load({str(folder)!r}): {folder} {what}; load wants a folder made by "
