@@ -157,3 +157,20 @@ def test_cli_loop_options_refuse_bad_values(tmp_path):
         lines = result.stderr.strip().splitlines()
         assert result.returncode == 2 and len(lines) == 1 and message in lines[0], (options, result.stderr)
         assert "Traceback" not in result.stderr and not out.exists()
+
+
+def test_gains_too_fast_for_the_rate_are_named(compiled):
+    """--rate with kv beyond a sampled damper's bound on a joint's own inertia is named: the
+    Panda's light wrist at 1 kHz with stability's default kv = 40. The expected joints come from
+    the reference's inertia on the same configurations: kv T / min M_ii >= 1 (delay 1), >= 2
+    (delay 0); kv = 2.5 (the contact scenarios') names none."""
+    arm, lib = compiled("panda")
+    qs = sample_q(arm, np.random.default_rng(0), 64)
+    lightest = np.min([np.diag(ref.inertia(arm, q)) for q in qs], axis=0)
+    for delay, bound in ((0, 2.0), (1, 1.0)):
+        loop = stability.Loop(1000.0, delay)
+        named = stability.too_fast_joints(arm, lib, np.full(7, 40.0), loop)
+        expected = [i for i in range(7) if 40.0 / 1000.0 / lightest[i] >= bound]
+        assert expected and [int(n[2 : n.index("]")]) for n in named] == expected, (named, expected)
+        assert stability.too_fast_joints(arm, lib, np.full(7, 2.5), loop) == []
+    assert stability.too_fast_joints(arm, lib, np.full(7, 40.0), stability.Loop()) == []

@@ -179,6 +179,21 @@ def evaluate(
     return Verdicts(*(np.concatenate([p[k] for p in parts]) for k in range(3)))
 
 
+def too_fast_joints(arm: Arm, lib: Library, kv, loop: Loop, n: int = 64) -> list[str]:
+    """Joints whose velocity gain a loop at ``loop.rate`` cannot carry on the joint's own
+    inertia: a = kv_i T / M_ii over n sampled configurations (seed 0) reaches the bound of a
+    sampled damper on a lone mass, v_(k+1) = (1 - a) v_k (delay 0: stable iff a < 2) or
+    v_(k+1) = v_k - a v_(k-1) (delay 1: iff a < 1). A hint about the gains, not a verdict: the
+    arm's coupling moves the true limit."""
+    if loop.rate is None:
+        return []
+    qs = sample_q(arm, np.random.default_rng(0), n)
+    lightest = np.min([np.diag(lib.inertia(q)) for q in qs], axis=0)
+    a = np.asarray(kv, float) / loop.rate / lightest
+    bound = 2.0 if loop.delay == 0 else 1.0
+    return [f"q[{i}]: kv T / M_ii up to {a[i]:.3g} (>= {bound:g})" for i in np.nonzero(a >= bound)[0]]
+
+
 def run(
     arm: Arm,
     lib: Library,

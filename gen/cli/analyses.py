@@ -93,9 +93,17 @@ def _stability(args) -> int:
     out = Path(args.out) if args.out else Path("build/stability") / arm.name
     with outdir.replacing(out, "stability", args.force) as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
+        fast = stability.too_fast_joints(arm, lib, kv, loop)
+        if fast:
+            warn(
+                f"hybridgen: note: at {loop.rate:g} Hz, delay {loop.delay}, --kv is beyond what a sampled "
+                f"damper on a joint's own inertia tolerates on {', '.join(fast)}: the verdicts then say more "
+                "about these gains than about the formulations (lower --kv there, or see hybridgen tune)"
+            )
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed, loop=loop)
         text = (
             stability.heading(arm, result)
+            + ("\n\nGains too fast for the rate: " + "; ".join(fast) + "." if fast else "")
             + "\n\n"
             + stability.table(result)
             + f"\n\nwall time of the sweep: {result['seconds']:.1f} s\n"
