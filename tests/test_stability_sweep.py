@@ -174,3 +174,18 @@ def test_gains_too_fast_for_the_rate_are_named(compiled):
         assert expected and [int(n[2 : n.index("]")]) for n in named] == expected, (named, expected)
         assert stability.too_fast_joints(arm, lib, np.full(7, 2.5), loop) == []
     assert stability.too_fast_joints(arm, lib, np.full(7, 40.0), stability.Loop()) == []
+
+
+def test_figure_of_one_configuration_per_selection_warns_nothing(compiled, tmp_path):
+    """A sweep with one configuration per selection draws without matplotlib's 'identical low
+    and high xlims' warning (limits are set only where the samples span a range)."""
+    import warnings
+
+    arm, lib = compiled("planar_3r")
+    result = stability.run(
+        arm, lib, len(stability.diagonal_selections(arm)), np.full(3, 400.0), np.full(3, 40.0)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        stability.figure(arm, result, tmp_path / "one.png")
+    assert (tmp_path / "one.png").stat().st_size > 0

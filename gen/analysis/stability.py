@@ -365,13 +365,15 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
                 x[mask],
                 y[mask],
                 ".",
-                ms=1.5,
+                ms=1.5 if len(x) > 2000 else 4,  # few samples: dots one can see
                 color=color,
                 alpha=0.5 if color == "tab:blue" else 1,
                 label=text,
             )
-        ax.set_xlim(x.min(), x.max())
-        ax.set_ylim(y.min(), y.max())
+        if np.ptp(x) > 0:  # one configuration: matplotlib's own limits around it
+            ax.set_xlim(x.min(), x.max())
+        if np.ptp(y) > 0:
+            ax.set_ylim(y.min(), y.max())
         ax.set_title(f"{formulation}, {title}", fontsize=9)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
