@@ -522,7 +522,7 @@ def test_the_wheel_declares_an_spdx_licence_and_the_extras(installed):
     lines = subprocess.run(
         [str(installed / "python"), "-c", script], capture_output=True, text=True, check=True
     ).stdout.splitlines()
-    assert lines == ["Apache-2.0", str(["bench", "certify", "sim", "test"])]
+    assert lines == ["Apache-2.0", str(["bench", "certify", "sim", "test", "tune"])]
 
 
 def test_the_paper_arm_says_its_inertias_are_planar():
