@@ -5,7 +5,6 @@ timed by one C++ harness per arm (templates/control.cpp.jinja) that needs no Pin
 
 from __future__ import annotations
 
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -14,12 +13,11 @@ import numpy as np
 from hybridgen.arm import armfile
 from hybridgen.evidence import firmware
 from hybridgen.evidence.verify import sample_q
-from hybridgen.kit import build
 from hybridgen.library.loader import HybridgenError, read_manifest
 from hybridgen.symbolic.printer import hex_literal
 
 from . import BenchError
-from .harness import HARNESS, render
+from .harness import HARNESS, compile_harness, render, run_cases
 
 # The inputs of one cost case, in the order of the harness's struct Case.
 FIELDS = ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")
@@ -101,39 +99,10 @@ def run_control(
     except HybridgenError as exc:
         raise BenchError(f"{name}: {exc}") from exc
     with tempfile.TemporaryDirectory() as tmp:
-        cpp, lib, exe, qs = (Path(tmp) / f for f in ("control.cpp", "lib.o", "control", "q.bin"))
+        cpp, exe, qs = (Path(tmp) / f for f in ("control.cpp", "control", "q.bin"))
         cpp.write_text(text)
         # SETS configurations for poles_sampled, then the sweep's, within the joint limits
         rng = np.random.default_rng(0)
         np.ascontiguousarray(sample_q(arm, rng, HARNESS["sets"] + sweep), dtype=np.float64).tofile(qs)
-        subprocess.run(
-            ["gcc", "-std=c99", *build.CODEGEN_FLAGS, "-c", str(folder / f"{name}.c"), "-o", str(lib)],
-            check=True,
-        )
-        subprocess.run(
-            [
-                "g++",
-                "-std=c++17",
-                "-O2",
-                "-DNDEBUG",
-                f"-I{folder}",
-                str(cpp),
-                str(lib),
-                "-lm",
-                "-o",
-                str(exe),
-            ],
-            check=True,
-        )
-        results = {}
-        with subprocess.Popen(
-            [str(exe), str(qs)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        ) as run:
-            for line in run.stdout:
-                case, first, second = line.split()
-                results[case] = (float(first), float(second))
-                progress(f"[bench] {name}: {case} {first} ({second})")
-            error = run.stderr.read()
-        if run.returncode != 0:
-            raise BenchError(f"{name}: control harness failed ({run.returncode}): {error.strip()}")
-    return results
+        compile_harness(folder, name, cpp, exe)
+        return run_cases([str(exe), str(qs)], name, "control harness", progress)

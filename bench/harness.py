@@ -94,43 +94,45 @@ def run_harness(
     per call, plus scalar_peak_flops_per_ns and the Pinocchio agreement checks as
     check_* -> (worst error, tolerance)."""
     spec = read_manifest(folder)
-    name = spec["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        cpp, lib, exe = Path(tmp) / "harness.cpp", Path(tmp) / "lib.o", Path(tmp) / "harness"
+        cpp, exe = Path(tmp) / "harness.cpp", Path(tmp) / "harness"
         cpp.write_text(render("harness.cpp.jinja", spec, pin=pinocchio_chain(arm)))
-        subprocess.run(
-            ["gcc", "-std=c99", *build.CODEGEN_FLAGS, "-c", str(folder / f"{name}.c"), "-o", str(lib)],
-            check=True,
+        compile_harness(
+            folder,
+            spec["name"],
+            cpp,
+            exe,
+            [*PINOCCHIO_DEFINES, f"-I{pinocchio / 'include'}", f"-I{EIGEN_INCLUDE}"],
+            [f"-L{pinocchio / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{pinocchio / 'lib'}", "-llapack"],
         )
-        subprocess.run(
-            [
-                "g++",
-                "-std=c++17",
-                "-O2",
-                "-DNDEBUG",
-                *PINOCCHIO_DEFINES,
-                f"-I{pinocchio / 'include'}",
-                f"-I{EIGEN_INCLUDE}",
-                f"-I{folder}",
-                str(cpp),
-                str(lib),
-                f"-L{pinocchio / 'lib'}",
-                "-lpinocchio_default",
-                f"-Wl,-rpath,{pinocchio / 'lib'}",
-                "-llapack",
-                "-lm",
-                "-o",
-                str(exe),
-            ],
-            check=True,
-        )
-        results = {}
-        with subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as run:
-            for line in run.stdout:
-                case, first, second = line.split()
-                results[case] = (float(first), float(second))
-                progress(f"[bench] {name}: {case} {first} ({second})")
-            error = run.stderr.read()
-        if run.returncode != 0:
-            raise BenchError(f"{name}: benchmark harness failed ({run.returncode}): {error.strip()}")
+        return run_cases([str(exe)], spec["name"], "benchmark harness", progress)
+
+
+def compile_harness(folder: Path, name: str, cpp: Path, exe: Path, flags=(), libraries=()) -> None:
+    """The arm's C (the library's flags) and a C++ harness ``cpp`` linked into ``exe``; ``flags``
+    for the harness, ``libraries`` to link beside libm."""
+    lib = exe.with_suffix(".o")
+    subprocess.run(
+        ["gcc", "-std=c99", *build.CODEGEN_FLAGS, "-c", str(folder / f"{name}.c"), "-o", str(lib)],
+        check=True,
+    )
+    subprocess.run(
+        ["g++", "-std=c++17", "-O2", "-DNDEBUG", *flags, f"-I{folder}", str(cpp), str(lib), *libraries, "-lm"]
+        + ["-o", str(exe)],
+        check=True,
+    )
+
+
+def run_cases(command: list[str], name: str, what: str, progress=print) -> dict[str, tuple[float, float]]:
+    """Run a harness that prints 'case first second' per line: case -> (first, second), one
+    progress line each; BenchError with its stderr if it fails."""
+    results = {}
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as run:
+        for line in run.stdout:
+            case, first, second = line.split()
+            results[case] = (float(first), float(second))
+            progress(f"[bench] {name}: {case} {first} ({second})")
+        error = run.stderr.read()
+    if run.returncode != 0:
+        raise BenchError(f"{name}: {what} failed ({run.returncode}): {error.strip()}")
     return results

@@ -668,27 +668,28 @@ def reproduce_rule(lib: Library) -> list[tuple]:
 def reproduce_sampled(lib: Library) -> dict:
     """The stable stiffness intervals at 1 kHz, delay 0 and 1, as a function of theta2 (kf = 1) and
     of kf (a few theta2), beside the continuous loop's, on the same grid."""
-    out = {"theta2": THETA2_GRID, "sweep": {}, "kf": {}}
-    for formulation in SAMPLED_FORMULATIONS:
-        out["sweep"][("continuous", formulation)] = intervals(
-            continuous_predicate(lib, THETA2_GRID, SWEEP_KF, formulation), len(THETA2_GRID)
-        )
-        for delay in DELAYS:
-            out["sweep"][(delay, formulation)] = intervals(
-                sampled_predicate(lib, THETA2_GRID, SWEEP_KF, formulation, delay), len(THETA2_GRID)
+
+    def verdicts(angles, kfs) -> dict:
+        """(loop, formulation) -> intervals, the loop "continuous" or a delay, on these cases."""
+        table = {}
+        for formulation in SAMPLED_FORMULATIONS:
+            table[("continuous", formulation)] = intervals(
+                continuous_predicate(lib, angles, kfs, formulation), len(angles)
             )
+            for delay in DELAYS:
+                table[(delay, formulation)] = intervals(
+                    sampled_predicate(lib, angles, kfs, formulation, delay), len(angles)
+                )
+        return table
+
     # the kf table: every (kf, theta2) pair is one case
     pairs = [(kf, t) for kf in KF_VALUES for t in KF_THETA2]
-    kfs, angles = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-    out["kf_cases"] = pairs
-    for formulation in SAMPLED_FORMULATIONS:
-        out["kf"][("continuous", formulation)] = intervals(
-            continuous_predicate(lib, angles, kfs, formulation), len(pairs)
-        )
-        for delay in DELAYS:
-            out["kf"][(delay, formulation)] = intervals(
-                sampled_predicate(lib, angles, kfs, formulation, delay), len(pairs)
-            )
+    out = {
+        "theta2": THETA2_GRID,
+        "sweep": verdicts(THETA2_GRID, SWEEP_KF),
+        "kf": verdicts(np.array([p[1] for p in pairs]), np.array([p[0] for p in pairs])),
+        "kf_cases": pairs,
+    }
     out["rule"] = reproduce_rule(lib)
     return out
 

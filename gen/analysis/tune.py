@@ -184,19 +184,6 @@ def parse_selections(texts: list[str] | None, arm: Arm) -> list[np.ndarray]:
     return out
 
 
-def parse_interval(text: str, option: str, unit: str) -> tuple[float, float]:
-    """'LO:HI' (or one value) with 0 < LO <= HI < inf."""
-    lo, sep, hi = text.partition(":")
-    try:
-        k = (float(lo), float(hi if sep else lo))
-    except ValueError:
-        k = (float("nan"),) * 2
-    if not (0 < k[0] <= k[1] < math.inf):
-        why = " (inverted: LO > HI)" if k[0] > k[1] > 0 else ""
-        raise TuneError(f"{option}: expected LO:HI with 0 < LO <= HI ({unit}), got {text!r}{why}")
-    return k
-
-
 def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float):
     """Radius per configuration at one (S, k); a failed C entry counts as BAD. In free space
     (k = 0) the poles within DRIFT_TOL of z = 1 are not counted: with kd > 0 a force row is a

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from ..base import outdir, progress
-from .options import arm_help, arm_path, count, positive
+from .options import arm_help, arm_path, count, interval, library, positive
 
 PAPER_ARM = "an_hollerbach_2r"
 
 
 class CertifyError(ValueError):
-    """A --box, --at, --selection or --stiffness that does not fit the arm."""
+    """A --box, --at or --selection that does not fit the arm."""
 
 
 def _value(text: str, where: str) -> float:
@@ -107,39 +107,8 @@ def parse_values(text: str, n: int, what: str, positive_only: bool) -> tuple:
     return tuple(values)
 
 
-def parse_stiffness(text: str | None):
-    if text is None:
-        return None
-    lo, sep, hi = text.partition(":")
-    try:
-        k = (float(lo), float(hi if sep else lo))
-    except ValueError:
-        k = (float("nan"),) * 2
-    if not (0 < k[0] <= k[1] < math.inf):
-        raise CertifyError(f"--stiffness: expected K_LOW:K_HIGH with 0 < K_LOW <= K_HIGH (N/m), got {text!r}")
-    return k
-
-
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _library(args, arm, tmp: Path):
-    """(Library, sha256 of its C source): --library checked against the arm, or codegen afresh."""
-    from ..kit.codegen import codegen
-    from ..library.loader import load, read_manifest
-
-    if args.library:
-        folder = Path(args.library)
-        try:
-            manifest = read_manifest(folder)
-        except (OSError, ValueError) as exc:
-            raise CertifyError(f"{folder}: not a generated library folder ({exc})") from None
-        if manifest.get("arm_sha256") != arm.sha256:
-            raise CertifyError(f"{folder} was not generated from {args.arm}")
-    else:
-        folder = codegen(args.arm, tmp / arm.name)
-    return load(folder), _sha256(folder / f"{arm.name}.c")
 
 
 def _cross_check(lib, spec, leaves) -> None:
@@ -185,7 +154,6 @@ def _certify(args) -> int:
         kp = parse_values(args.kp or ("2500,400" if paper else "400"), arm.nq, "--kp", True)
         kv = parse_values(args.kv or ("300,30" if paper else "40"), arm.nq, "--kv", True)
         kf = parse_values(args.kf, arm.nt, "--kf", False)
-        stiffness = parse_stiffness(args.stiffness)
         if args.formulation not in ("original", "min_norm"):
             raise CertifyError(f"--formulation: {args.formulation} is not enclosed (original, min_norm)")
         if args.formulation == "original" and arm.nq < arm.nt:
@@ -207,7 +175,7 @@ def _certify(args) -> int:
         tuple(box[j][0] for j in joints),
         tuple(box[j][1] for j in joints),
         tuple(float(v) for v in at),
-        stiffness,
+        args.stiffness,
         args.min_width,
     )
     out = Path(args.out)
@@ -229,7 +197,8 @@ def _certify(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            lib, lib_sha = _library(args, arm, Path(tmp))
+            lib, folder = library(args, arm, Path(tmp) / arm.name, CertifyError, "poles_contact")
+            lib_sha = _sha256(folder / f"{arm.name}.c")
         except CertifyError as exc:
             print(f"hybridgen: error: {exc}", file=sys.stderr)
             return 2
@@ -286,8 +255,8 @@ def _certify(args) -> int:
         "lower": list(spec.lower),
         "upper": list(spec.upper),
         "at": list(spec.at),
-        "stiffness": stiffness,
-        "spring": None if stiffness is None else "k diag(1 - S)",
+        "stiffness": spec.stiffness,
+        "spring": None if spec.stiffness is None else "k diag(1 - S)",
         "min_width": spec.min_width,
         "fractions": certify.fractions(spec, result["leaves"]),
         "hashes": hashes,
@@ -336,7 +305,10 @@ def register(commands) -> None:
     )
     cert.add_argument("--at", default="", help="the other joints' values, e.g. 'q1=0,q3=20deg' [default: 0]")
     cert.add_argument(
-        "--stiffness", default=None, help="contact: k interval K_LOW:K_HIGH (N/m), K_e = k diag(1 - S)"
+        "--stiffness",
+        default=None,
+        type=interval("N/m"),
+        help="contact: k interval LO:HI (N/m), K_e = k diag(1 - S)",
     )
     cert.add_argument("--kf", default="0", help="force gains (1 or NT values >= 0), in contact")
     cert.add_argument(

@@ -12,7 +12,20 @@ import time
 from pathlib import Path
 
 from ..base import outdir, progress
-from .options import OUT_HELP, add_arm, add_force, count, load_arm, positive, require, seed, warn_arm
+from .options import (
+    OUT_HELP,
+    add_arm,
+    add_force,
+    arm_options,
+    count,
+    interval,
+    library,
+    load_arm,
+    positive,
+    require,
+    seed,
+    warn_arm,
+)
 
 INFEASIBLE = 3
 
@@ -20,33 +33,6 @@ INFEASIBLE = 3
 def _fail(message: str) -> int:
     print(f"hybridgen: error: {message}", file=sys.stderr)
     return 2
-
-
-def _library(args, arm, tmp: Path):
-    """--library checked against the arm, or a fresh codegen in ``tmp``."""
-    from ..analysis.tune import TuneError
-    from ..kit.codegen import codegen
-    from ..library.loader import load, read_manifest
-
-    if args.library:
-        folder = Path(args.library)
-        try:
-            manifest = read_manifest(folder)
-        except (OSError, ValueError) as exc:
-            raise TuneError(f"--library {folder}: not a generated library folder ({exc})") from None
-        if manifest.get("arm_sha256") != arm.sha256:
-            raise TuneError(f"--library {folder} was not generated from {args.arm}")
-        if not any(f["name"] == "poles_sampled_batch" for f in manifest["functions"]):
-            raise TuneError(
-                f"--library {folder} has no poles_sampled_batch (an older hybridgen): run codegen again"
-            )
-        try:
-            return load(folder)
-        except (OSError, ValueError) as exc:
-            raise TuneError(f"--library {folder}: {exc}") from None
-    from .options import arm_options
-
-    return load(codegen(args.arm, tmp / arm.name, **arm_options(args)))
 
 
 def _box(args, arm):
@@ -84,12 +70,6 @@ def _tune(args) -> int:
     try:
         if args.delay not in (0, 1):
             raise tune.TuneError(f"--delay: 0 or 1 periods, got {args.delay}")
-        stiffness = tune.parse_interval(args.stiffness, "--stiffness", "N/m")
-        rotational = (
-            tune.parse_interval(args.rotational_stiffness, "--rotational-stiffness", "N m/rad")
-            if args.rotational_stiffness
-            else stiffness
-        )
         selections = tune.parse_selections(args.selection, arm)
         if args.bandwidth is not None and args.bandwidth > tune.W_RATE_FRACTION * args.rate:
             raise tune.TuneError(
@@ -106,7 +86,9 @@ def _tune(args) -> int:
     show = progress.bar()
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            lib = _library(args, arm, Path(tmp))
+            lib, _ = library(
+                args, arm, Path(tmp) / arm.name, tune.TuneError, "poles_sampled_batch", arm_options(args)
+            )
         except tune.TuneError as exc:
             return _fail(str(exc))
         if args.formulation not in lib.formulations:
@@ -121,8 +103,8 @@ def _tune(args) -> int:
                 args.delay,
                 selections,
                 qs,
-                stiffness,
-                rotational,
+                args.stiffness,
+                args.rotational_stiffness or args.stiffness,
                 bandwidth=args.bandwidth,
             )
 
@@ -179,10 +161,16 @@ def register(commands) -> None:
         "over the workspace, the selections and a stiffness interval, with the evidence (docs/tune.md)",
     )
     add_arm(p)
-    p.add_argument("--stiffness", required=True, help="surface stiffness interval LO:HI (N/m), e.g. 1e3:1e6")
+    p.add_argument(
+        "--stiffness",
+        required=True,
+        type=interval("N/m"),
+        help="surface stiffness interval LO:HI (N/m), e.g. 1e3:1e6",
+    )
     p.add_argument(
         "--rotational-stiffness",
         default=None,
+        type=interval("N m/rad"),
         help="rotational force rows' interval LO:HI (N m/rad) [default: the --stiffness numbers]",
     )
     p.add_argument("--rate", type=positive, default=1000.0, help="control rate (Hz)")
