@@ -36,6 +36,11 @@ def hybridgen(*args, cwd=None):
         (["codegen", "an_hollerbach_2r", "--real", "half"], "invalid choice: 'half'"),
         (["codegen", "missing.yaml"], "missing.yaml: cannot read"),
         (["bogus"], "invalid choice: 'bogus'"),
+        # No abbreviation is taken for an option (allow_abbrev=False); the nearest name is suggested.
+        (["stability", "an_hollerbach_2r", "--sample", "3"], "--sample 3 (did you mean --samples?)"),
+        (["codegen", "an_hollerbach_2r", "--rea", "float"], "arguments: --rea float (did you mean --real?)"),
+        (["codgen", "an_hollerbach_2r"], "(did you mean codegen?)"),
+        (["codegen", "an_hollerbach_2r", "--real", "flaot"], "(did you mean float?)"),
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):

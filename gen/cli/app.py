@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import difflib
+import re
 import sys
 
 from ..analysis.stability import GainError
@@ -30,14 +32,34 @@ class _Help(argparse.HelpFormatter):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and the defaults in --help."""
+    """argparse with one-line errors, the defaults in --help, and no abbreviated options:
+    ``--sample`` is an error (with a suggestion), never silently ``--samples``."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", _Help)
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
     def error(self, message):
+        # A mistyped command or choice (--scenario, --real): the nearest one suggested.
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if choice:
+            known = [c.strip(" '\"") for c in choice.group(2).split(",")]
+            message += _suggestion(choice.group(1), known)
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _suggestion(word: str, known) -> str:
+    """ " (did you mean --samples?)" for the closest of ``known`` to ``word``, or ""."""
+    close = difflib.get_close_matches(word, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _unknown_options(command: argparse.ArgumentParser, unknown: list[str]) -> None:
+    """Refuse the arguments ``command`` does not know, suggesting the nearest option of its own."""
+    option = unknown[0].partition("=")[0]
+    hint = _suggestion(option, command._option_string_actions) if option.startswith("-") else ""
+    command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for family in (kit, analyses, certify, checks, tune):
         family.register(commands)
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        _unknown_options(commands.choices[args.command], unknown)
     try:
         return args.run(args)
     except (ArmFileError, GainError, MissingDependency, OutputError, SafetyError) as exc:
