@@ -90,3 +90,11 @@ def test_make_help_lists_targets():
         "bench",
     ):
         assert f"\n  {target} " in "\n" + result.stdout, result.stdout
+
+
+def test_help_says_each_thing_once_in_the_user_s_words():
+    """codegen's arm is "or a URDF" once; tune's --samples default names no internal constant."""
+    codegen = " ".join(hybridgen("codegen", "--help").stdout.split())
+    assert codegen.count("a URDF") == 1, codegen
+    tune = " ".join(hybridgen("tune", "--help").stdout.split())
+    assert "--samples" in tune and "SAMPLE_WORK" not in tune and "tune." not in tune, tune

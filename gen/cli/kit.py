@@ -67,7 +67,7 @@ def _example(args) -> int:
 def register(commands) -> None:
     """codegen, example and import."""
     cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
-    cg.add_argument("arm", type=arm_path, help=arm_help() + "; or a URDF (.urdf, with --base and --tip)")
+    cg.add_argument("arm", type=arm_path, help=arm_help())
     cg.add_argument(
         "--out",
         default=None,

@@ -119,7 +119,7 @@ def _tune(args) -> int:
         )
         if args.samples is None:
             n = tune.default_samples(calls)
-            sized = f"{n} configurations (tune.SAMPLE_WORK / {calls} calls per candidate); {measured}"
+            sized = f"{n} configurations ({tune.SAMPLE_WORK} / {calls} calls per candidate); {measured}"
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
@@ -200,8 +200,8 @@ def register(commands) -> None:
         "--samples",
         type=count,
         default=None,
-        help="configurations of the search [default: tune.SAMPLE_WORK (3400) divided by the batch "
-        "calls one candidate costs, in [8, 4000]; the command prints the search time it predicts]",
+        help="configurations of the search [default: 3400 divided by the batch calls one candidate "
+        "costs, in [8, 4000]; the command prints the search time it predicts]",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
