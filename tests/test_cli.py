@@ -3,6 +3,7 @@ count is met or the report says what was evaluated and why, --help shows the def
 `make help` lists the targets."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -97,4 +98,4 @@ def test_help_says_each_thing_once_in_the_user_s_words():
     codegen = " ".join(hybridgen("codegen", "--help").stdout.split())
     assert codegen.count("a URDF") == 1, codegen
     tune = " ".join(hybridgen("tune", "--help").stdout.split())
-    assert "--samples" in tune and "SAMPLE_WORK" not in tune and "tune." not in tune, tune
+    assert "--samples" in tune and re.search(r"\b[a-z_]+\.[A-Z][A-Z_]+\b", tune) is None, tune
