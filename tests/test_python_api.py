@@ -207,6 +207,10 @@ def test_formulations_by_name_in_any_case(compiled):
             f["name"],
             f["label"].upper(),
             f["label"].title(),
+            # the header's names: <NAME>_ in panda.h, HG_ in hybridgen_arm.h, P_ in the docs
+            f"{lib.name.upper()}_{f['name']}",
+            f"hg_{f['name'].lower()}",
+            f"P_{f['name']}",
             f["value"],
             np.int32(f["value"]),
         ]
@@ -235,7 +239,7 @@ def test_formulations_by_name_in_any_case(compiled):
     text = one_line_error(ValueError, lambda: lib.joint_error(v["q"], v["S"], v["xe"], "minimum_norm"))
     assert "'minimum_norm'" in text
     for f in lib.manifest["formulations"]:
-        assert repr(f["label"]) in text and str(f["value"]) in text
+        assert repr(f["label"]) in text and str(f["value"]) in text and f"PANDA_{f['name']}" in text
 
 
 @pytest.mark.parametrize("name", ARMS)

@@ -67,11 +67,13 @@ class Library:
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
         self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
-        # The same, by any spelling a caller may use: label or C name, in any case.
+        # The same, by any spelling a caller may use, in any case: the label, the C name, and the
+        # header's full names (PANDA_DAMPED in <name>.h, HG_DAMPED in hybridgen_arm.h; P_DAMPED as
+        # the docs write any arm's).
         self._formulation_names = {
             spelling.casefold(): f["value"]
             for f in self.manifest["formulations"]
-            for spelling in (f["label"], f["name"])
+            for spelling in (f["label"], f["name"], *(f"{p}_{f['name']}" for p in self._prefixes()))
         }
         # The public structs (the controller's configuration and state) as ctypes Structures.
         self.structs: dict[str, type[ctypes.Structure]] = {}
@@ -81,6 +83,11 @@ class Library:
         for spec in self.manifest["functions"]:
             batch = spec["name"] + "_batch"  # the batch form, where the C has one
             setattr(self, spec["name"], self._bind(spec, batch if batch in names else None))
+
+    def _prefixes(self) -> tuple[str, ...]:
+        """The prefixes of the header's constants: <NAME>_ (<name>.h), HG_ (hybridgen_arm.h), and
+        P_, the docs' name for any arm's."""
+        return self.name.upper(), "HG", "P"
 
     def _struct(self, spec: dict) -> type[ctypes.Structure]:
         """The ctypes Structure of a manifest struct; its size and alignment must be the
@@ -266,9 +273,11 @@ class Library:
         if isinstance(value, str):
             if value.casefold() not in self._formulation_names:
                 listed = ", ".join(repr(label) for label in self.formulations)
+                header = ", ".join(f"{self.name.upper()}_{f['name']}" for f in self.manifest["formulations"])
                 values = ", ".join(str(v) for v in self.formulations.values())
                 raise ValueError(
-                    f"formulation must be one of {listed} (in any case) or {values}, got {value!r}"
+                    f"formulation must be one of {listed}, or the header's {header} (HG_ or P_ for "
+                    f"{self.name.upper()}_ too), in any case, or its value {values}; got {value!r}"
                 )
             return self._formulation_names[value.casefold()]
         return _integer(value, "formulation")
@@ -280,7 +289,7 @@ def formulation_doc(formulations: list[dict]) -> str:
     lines = [
         _wrap(
             'formulation: the formulation of the position part, a name in any case ("min_norm", '
-            '"MIN_NORM") or its value:',
+            '"MIN_NORM", or as the header writes it, "<NAME>_MIN_NORM") or its value:',
             "  ",
         )
     ]
