@@ -165,8 +165,12 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert result.returncode == 0, result.stderr
     assert "\nname: two_link_tip\n" in result.stdout
     assert 'note: the arm is named two_link_tip (robot "two_link", tip "tip"); --name NAME' in result.stderr
-    # six task rows (the default) for two joints
-    assert "task: note: 6 task rows for 2 joints" in result.stderr
+    # six task rows (the default) for two joints: said in plain words, at the option, not at a
+    # line of the equivalent arm file the user never wrote
+    note = next(line for line in result.stderr.splitlines() if "6 task rows for 2 joints" in line)
+    assert note.startswith("two_link.urdf: task (all six rows: --task not given): note: "), note
+    assert "more task rows than joints, so the task cannot be met everywhere" in note
+    assert "[as arm file]" not in note
 
 
 @pytest.mark.parametrize(

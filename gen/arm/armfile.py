@@ -279,9 +279,13 @@ def load(path: str | Path, strict_inertia: bool = False) -> Arm:
     return replace(arm, source=Source(path.name, arm.sha256, options=options))
 
 
-def parse(data: bytes, file: str = "<arm>", strict_inertia: bool = False) -> Arm:
-    """Validate the bytes of an arm file; ``file`` only names it in messages."""
-    reader = _Reader(file, strict_inertia)
+def parse(
+    data: bytes, file: str = "<arm>", strict_inertia: bool = False, task_origin: str | None = None
+) -> Arm:
+    """Validate the bytes of an arm file; ``file`` only names it in messages. ``task_origin``:
+    where the task rows came from when not from the file's own line (a URDF's --task), for the
+    note on more task rows than joints."""
+    reader = _Reader(file, strict_inertia, task_origin)
     try:
         text = data.decode("utf-8")
         root = yaml.compose(text, Loader=yaml.SafeLoader)
@@ -300,8 +304,9 @@ def parse(data: bytes, file: str = "<arm>", strict_inertia: bool = False) -> Arm
 class _Reader:
     """Walks the composed YAML node tree, so every error can name its line."""
 
-    def __init__(self, file: str, strict_inertia: bool = False):
+    def __init__(self, file: str, strict_inertia: bool = False, task_origin: str | None = None):
         self.file = file
+        self.task_origin = task_origin
         self.seen: set[int] = set()
         self.strict_inertia = strict_inertia
         self.warnings: list[str] = []
@@ -441,10 +446,11 @@ class _Reader:
                 "in 3D"
             )
         if len(task) > len(joints):
+            where = self.task_origin or f"{self.file}:{top['task'].start_mark.line + 1}: task"
             self.warnings.append(
-                f"{self.file}:{top['task'].start_mark.line + 1}: task: note: {len(task)} task rows for "
-                f"{len(joints)} joints: no configuration meets all of them at once (at most {len(joints)} "
-                "rows can be position-controlled independently)"
+                f"{where}: note: {len(task)} task rows for {len(joints)} joints: more task rows than "
+                f"joints, so the task cannot be met everywhere (no configuration reaches every row's "
+                f"target at once; at most {len(joints)} rows can be position-controlled independently)"
             )
         return Arm(name, convention, gravity, task, base, tool, joints, sha256, damping, tuple(self.warnings))
 

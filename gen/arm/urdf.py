@@ -472,7 +472,7 @@ def load(
     """The arm of the chain base -> tip; its warnings (URDF and inertia) in ``Arm.warnings``.
     Inertia messages name the line of the equivalent arm file (``hybridgen import`` prints it)."""
     text, warnings = to_arm_file(path, base, tip, task, name)
-    arm = armfile.parse(text.encode(), f"{path} [as arm file]", strict_inertia)
+    arm = armfile.parse(text.encode(), f"{path} [as arm file]", strict_inertia, task_origin(path, task))
     options = (
         *("--base", base, "--tip", tip),
         *(("--task", ",".join(task)) if task else ()),
@@ -482,6 +482,12 @@ def load(
     sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
     source = armfile.Source(Path(path).name, sha, base, tip, options)
     return replace(arm, warnings=(*warnings, *arm.warnings), source=source)
+
+
+def task_origin(path: str | Path, task: tuple[str, ...] | None) -> str:
+    """Where an imported arm's task rows come from, for armfile's notes: --task, or its default."""
+    given = f"--task {','.join(task)}" if task else "task (all six rows: --task not given)"
+    return f"{path}: {given}"
 
 
 XACRO = "{http://www.ros.org/wiki/xacro}"  # the namespace of xacro's macros

@@ -32,7 +32,10 @@ def _import(args) -> int:
     if args.out is not None:
         outdir.check_stamped(Path(args.out), args.force)  # before any work or warning
     arm = armfile.parse(
-        text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"]
+        text.encode(),
+        f"{args.urdf} [as arm file]",
+        options["strict_inertia"],
+        urdf.task_origin(args.urdf, options["task"]),
     )  # refuse before writing
     for line in (*warnings, *arm.warnings):
         warn(line)
