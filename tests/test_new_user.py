@@ -65,6 +65,15 @@ def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
     assert '<mujoco model="planar_3r"' in (elsewhere / "m.xml").read_text()
 
 
+def test_a_bare_name_says_when_a_local_file_of_that_name_exists(installed, elsewhere):
+    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so."""
+    (elsewhere / "panda.yaml").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
+    result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    assert '<mujoco model="panda"' in (elsewhere / "m.xml").read_text()
+    assert "note: panda is the bundled arm panda; for the local file write ./panda.yaml" in result.stderr
+
+
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
     script = (
         "import hybridgen\n"

@@ -103,13 +103,17 @@ def nonnegative(text: str) -> float:
     return real(text, 0.0, strict=False)
 
 
+# What a local file that a bare bundled name could be mistaken for ends in: an arm file or a URDF.
+ARM_SUFFIXES = (".yaml", ".yml", ".urdf", ".xml", ".xacro")
+
+
 def arm_path(text: str) -> Path:
     """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
 
     A bare word (no folder separator, no suffix) that names a bundled arm is the bundled arm; a
     folder of that name never hides it (``codegen panda --out panda`` makes one), but a *file*
-    of that name is ambiguous and refused with both readings. Anything else is a path, and a
-    folder is never an arm file.
+    of that name is ambiguous and refused with both readings; a local ``panda.yaml`` (or .urdf)
+    is named in a note. Anything else is a path, and a folder is never an arm file.
     """
     path = Path(text)
     bare = "/" not in text and not path.suffix and text not in (".", "..")
@@ -119,6 +123,12 @@ def arm_path(text: str) -> Path:
             raise argparse.ArgumentTypeError(
                 f"{text!r} is both the file ./{text} and the bundled arm {text}: "
                 f"write ./{text} for the file, or {bundled} for the bundled arm"
+            )
+        local = sorted(p.name for p in Path().glob(f"{text}.*") if p.suffix.lower() in ARM_SUFFIXES)
+        if local:
+            warn(
+                f"hybridgen: note: {text} is the bundled arm {text}; for the local file write "
+                + " or ".join(f"./{name}" for name in local)
             )
         return bundled
     if path.is_dir():
