@@ -74,6 +74,21 @@ def test_a_bare_name_says_when_a_local_file_of_that_name_exists(installed, elsew
     assert "note: panda is the bundled arm panda; for the local file write ./panda.yaml" in result.stderr
 
 
+def test_out_says_folder_or_file(installed, elsewhere):
+    """--out DIR in every command that writes a folder, --out FILE in the two that write one
+    file; a folder given for a FILE is refused, nothing written."""
+    for command, kind in (("stability", "DIR"), ("codegen", "DIR"), ("mjcf", "FILE"), ("import", "FILE")):
+        usage = " ".join(hybridgen(installed, command, "--help", cwd=elsewhere).stdout.split())
+        assert f"--out {kind}" in usage, (command, usage)
+    (elsewhere / "models").mkdir()
+    for out in ("models", "new/"):
+        one_line_refusal(
+            hybridgen(installed, "mjcf", "panda", "--out", out, cwd=elsewhere),
+            "is a folder; this command writes one file: name it",
+        )
+    assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
+
+
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
     script = (
         "import hybridgen\n"

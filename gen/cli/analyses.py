@@ -9,6 +9,7 @@ from pathlib import Path
 from ..base import outdir, progress
 from ..base.resources import bundled_arm
 from .options import (
+    FILE_OUT_HELP,
     OUT_HELP,
     add_arm,
     add_force,
@@ -18,6 +19,7 @@ from .options import (
     load_arm,
     nonnegative,
     offscreen_rendering_missing,
+    out_file,
     positive,
     require,
     seed,
@@ -321,7 +323,7 @@ def register(commands) -> None:
     sf.set_defaults(run=_safety)
     mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
     add_arm(mj)
-    mj.add_argument("--out", required=True, help="the .xml file to write")
+    mj.add_argument("--out", required=True, type=out_file, help=FILE_OUT_HELP + ": the MJCF model (.xml)")
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
         "contact",

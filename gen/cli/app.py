@@ -14,7 +14,7 @@ from ..base.version import __version__
 from ..kit.build import BuildError
 from . import analyses, certify, checks, kit, tune
 from .analyses import SafetyError
-from .options import MissingDependency
+from .options import FILE_OUT_HELP, OUT_HELP, MissingDependency
 
 
 class _Help(argparse.HelpFormatter):
@@ -62,12 +62,27 @@ def _unknown_options(command: argparse.ArgumentParser, unknown: list[str]) -> No
     command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
 
 
+def _name_outputs(commands) -> None:
+    """--out DIR where a command writes a folder (its help starts with OUT_HELP), --out FILE where
+    it writes one file (FILE_OUT_HELP): the usage line says which, in every command."""
+    for name, command in commands.choices.items():
+        out = command._option_string_actions.get("--out")
+        if out is None:
+            continue
+        kinds = {OUT_HELP: "DIR", FILE_OUT_HELP: "FILE"}
+        kind = next((k for text, k in kinds.items() if (out.help or "").startswith(text)), None)
+        if kind is None:  # a programming error, caught by any test that runs the command line
+            raise AssertionError(f"{name} --out: its help must start with OUT_HELP or FILE_OUT_HELP")
+        out.metavar = kind
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for family in (kit, analyses, certify, checks, tune):
         family.register(commands)
+    _name_outputs(commands)
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         _unknown_options(commands.choices[args.command], unknown)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base import outdir, progress
-from .options import arm_help, arm_path, count, interval, library, positive
+from .options import OUT_HELP, arm_help, arm_path, count, interval, library, positive
 
 PAPER_ARM = "an_hollerbach_2r"
 
@@ -343,6 +343,6 @@ def register(commands) -> None:
     cert.add_argument(
         "--out",
         default="build/certify",
-        help="report.md, certify.json, certify.png and journal.jsonl go here",
+        help=OUT_HELP + ": report.md, certify.json, certify.png and journal.jsonl",
     )
     cert.set_defaults(run=_certify)

@@ -8,7 +8,17 @@ from pathlib import Path
 
 from ..arm import armfile
 from ..base import outdir
-from .options import OUT_HELP, add_arm_options, add_force, arm_help, arm_options, arm_path, warn
+from .options import (
+    FILE_OUT_HELP,
+    OUT_HELP,
+    add_arm_options,
+    add_force,
+    arm_help,
+    arm_options,
+    arm_path,
+    out_file,
+    warn,
+)
 
 
 def _codegen(args) -> int:
@@ -89,8 +99,9 @@ def register(commands) -> None:
     imp.add_argument(
         "--out",
         default=None,
-        help="the arm file to write, whole or not at all; an existing one only if import wrote it and "
-        "it was not edited since [default: standard output]",
+        type=out_file,
+        help=FILE_OUT_HELP + ": the arm file; an existing one only if import wrote it and it was not "
+        "edited since [default: standard output]",
     )
     add_force(imp)
     add_arm_options(imp, urdf_required=True)

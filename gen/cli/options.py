@@ -9,8 +9,21 @@ from pathlib import Path
 
 from ..base.resources import bundled_arm, bundled_arms
 
-# --out in every command: the folder the output is written to, itself (never OUT/<name>/).
+# --out DIR in every command that writes a folder: the folder itself (never OUT/<name>/). Only
+# import and mjcf write one file, and say so: --out FILE (out_file). app.py names the metavars.
 OUT_HELP = "the output folder itself: new, empty or an earlier output of this command"
+FILE_OUT_HELP = "the one file to write (not a folder), whole or not at all"
+
+
+def out_file(text: str) -> Path:
+    """argparse type of --out FILE: a file's path, never a folder (one may think --out is one,
+    as in the other commands)."""
+    path = Path(text)
+    if text.endswith(("/", "\\")) or path.is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is a folder; this command writes one file: name it (e.g. {path / 'model.xml'})"
+        )
+    return path
 
 
 class MissingDependency(RuntimeError):
