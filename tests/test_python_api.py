@@ -438,3 +438,31 @@ def test_load_of_a_file_says_what_to_run(tmp_path):
         path.write_text("x")
         text = one_line_error(NotAKitError, lambda path=path: load(path))
         assert text.endswith(f"run `hybridgen codegen {path}{options} --out DIR`, then load DIR"), text
+
+
+def test_bad_config_names_the_setting(compiled):
+    """ERR_BAD_CONFIG says which setting is out of range (the header's rules: period > 0, delay 0
+    or 1, gains >= 0, z_max > 0 where ki > 0), for poles_sampled and the controller."""
+    arm, lib = compiled("an_hollerbach_2r")
+    v = values(arm, lib, np.random.default_rng(6))
+    sampled = {n: v[n] for n in ("q", "S", "kp", "kv", "kf", "Ke", "formulation", "period", "delay")}
+    for change, said in (
+        ({"period": -1}, "period must be > 0, got -1"),
+        ({"delay": 2}, "delay must be 0 or 1, got 2"),
+        ({"kd": [5, -1]}, "kd[1] must be >= 0, got -1"),
+        ({"tau_f": -0.1}, "tau_f must be >= 0, got -0.1"),
+    ):
+        with pytest.raises(HybridgenError) as info:
+            lib.poles_sampled(**{**sampled, **change})
+        assert info.value.name == "ERR_BAD_CONFIG" and str(info.value).endswith(said), str(info.value)
+    S, kp, kv = v["S"], v["kp"], v["kv"]
+    for change, said in (
+        ({"period": -1}, "period must be > 0, got -1"),
+        ({"kv": [10, -2]}, "kv[1] must be >= 0, got -2"),
+        ({"ki": 2.0}, "z_max[0] must be > 0 where ki[0] > 0 (the integral's clamp), got 0"),
+    ):
+        with pytest.raises(HybridgenError) as info:
+            Controller(lib, **{"S": S, "kp": kp, "kv": kv, **change})
+        assert (
+            str(info.value) == f"controller_init: ERR_BAD_CONFIG (-7): the controller's configuration: {said}"
+        )

@@ -31,11 +31,45 @@ def read_manifest(folder: str | Path) -> dict:
 
 
 class HybridgenError(RuntimeError):
-    """A generated C function returned an error status."""
+    """A generated C function returned an error status; ``detail``, where the loader can tell,
+    says which input (ERR_BAD_CONFIG: the setting out of range)."""
 
-    def __init__(self, function: str, code: int, name: str, meaning: str):
+    def __init__(self, function: str, code: int, name: str, meaning: str, detail: str | None = None):
         self.function, self.code, self.name, self.meaning = function, code, name, meaning
-        super().__init__(f"{function}: {name} ({code}): {meaning}")
+        self.detail = detail
+        super().__init__(f"{function}: {name} ({code}): " + (detail or meaning))
+
+
+# The settings ERR_BAD_CONFIG is about, in the order the C checks them (controller.c's
+# check_config, sampled.c's poles_sampled): the first one out of range is the one named.
+_SETTINGS = (
+    ("period", lambda v: v > 0, "> 0"),
+    ("delay", lambda v: v in (0, 1), "0 or 1"),
+    ("tau_f", lambda v: v >= 0, ">= 0"),
+    ("saturate", lambda v: v in (0, 1), "0 or 1"),
+    *((gain, lambda v: v >= 0, ">= 0") for gain in ("kp", "kv", "kf", "kd", "ki", "z_max", "dtau_max")),
+)
+# The settings poles_sampled checks (sampled.c); the controller's configuration: all of them.
+_SAMPLED_SETTINGS = ("period", "delay", "tau_f", "kd", "ki")
+
+
+def bad_setting(values: dict, names=None) -> str | None:
+    """The first setting of ``values`` (name -> number or array) out of range, as "period must be
+    > 0, got -1" (an array entry by index: "kp[2] must be >= 0, got -1"), or None; ``names``:
+    only those settings."""
+    for name, valid, rule in _SETTINGS:
+        if name not in values or (names is not None and name not in names):
+            continue
+        entries = np.atleast_1d(np.asarray(values[name], dtype=float))
+        for i, v in enumerate(entries):
+            if not valid(v):
+                where = f"{name}[{i}]" if np.ndim(values[name]) else name
+                return f"{where} must be {rule}, got {v:g}"
+    if "ki" in values and "z_max" in values and (names is None or "z_max" in names):
+        for i, (ki, z_max) in enumerate(zip(np.ravel(values["ki"]), np.ravel(values["z_max"]))):
+            if ki > 0 and not z_max > 0:
+                return f"z_max[{i}] must be > 0 where ki[{i}] > 0 (the integral's clamp), got {z_max:g}"
+    return None
 
 
 class Library:
@@ -161,7 +195,8 @@ class Library:
             status = symbol(*args)
             if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
-                raise HybridgenError(name, status, error["name"], error["meaning"])
+                detail = self._bad_config(spec, given) if error["name"] == "ERR_BAD_CONFIG" else None
+                raise HybridgenError(name, status, error["name"], error["meaning"], detail)
             results = [r if a["shape"] else r[0] for r, a in zip(results, outputs)]
             if not results:
                 return None
@@ -263,6 +298,27 @@ class Library:
             if _broadcasts(a):
                 text += f", or one number for all {a['shape'][0]}"
         return _wrap(f"{a['name']}: {text}{suffix}", "  ")
+
+    def _bad_config(self, spec: dict, given: dict) -> str | None:
+        """What an ERR_BAD_CONFIG of one call is about: the setting out of range, from the
+        configuration struct given or the function's own arguments; a controller whose init
+        failed; None where the loader cannot tell (then the C meaning stands alone)."""
+        structs = {a["type"]: given[a["name"]] for a in spec["args"] if a["kind"] == "struct"}
+        config = structs.get("controller_config")
+        if config is None and "controller" in structs:
+            return "the controller is not initialized: controller_init refused its configuration or never ran"
+        if config is not None:
+            setting = self._struct_setting(config)
+            return f"the controller's configuration: {setting}" if setting else None
+        return bad_setting(given, _SAMPLED_SETTINGS)
+
+    @staticmethod
+    def _struct_setting(config) -> str | None:
+        values = {}
+        for field, _ in config._fields_:
+            value = getattr(config, field)
+            values[field] = list(value) if hasattr(value, "_length_") else value
+        return bad_setting(values)
 
     def error_name(self, status: int) -> str:
         return self._errors[int(status)]["name"]
