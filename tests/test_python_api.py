@@ -440,6 +440,22 @@ def test_load_of_a_file_says_what_to_run(tmp_path):
         assert text.endswith(f"run `hybridgen codegen {path}{options} --out DIR`, then load DIR"), text
 
 
+def test_negative_gains_refused_where_the_c_does_not_check_them(compiled):
+    """hybrid_step and hold take bare gains the C does not sign-check: Python refuses a negative
+    one, naming it (controller_init refuses the same as ERR_BAD_CONFIG); an analysis does not."""
+    arm, lib = compiled("an_hollerbach_2r")
+    v = values(arm, lib, np.random.default_rng(5))
+    step = [v[n] for n in ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")]
+    text = one_line_error(ValueError, lambda: lib.hybrid_step(*step[:6], [100, -1], *step[7:], "min_norm"))
+    assert text.startswith("hybrid_step(): kp[1] must be >= 0, got -1 (a negative gain pushes"), text
+    text = one_line_error(ValueError, lambda: lib.hybrid_step(*step[:8], -0.5, "min_norm"))
+    assert text.startswith("hybrid_step(): kf must be >= 0, got -0.5"), text
+    text = one_line_error(ValueError, lambda: lib.hold(v["q"], v["qd"], -10))
+    assert text.startswith("hold(): kv must be >= 0, got -10"), text
+    assert lib.hybrid_step(*step, "min_norm").shape == (lib.nq,)  # zero and positive gains pass
+    lib.closed_loop(v["q"], v["S"], -v["kp"], v["kv"], "min_norm")  # an analysis: any gain
+
+
 def test_bad_config_names_the_setting(compiled):
     """ERR_BAD_CONFIG says which setting is out of range (the header's rules: period > 0, delay 0
     or 1, gains >= 0, z_max > 0 where ki > 0), for poles_sampled and the controller."""

@@ -40,6 +40,12 @@ class HybridgenError(RuntimeError):
         super().__init__(f"{function}: {name} ({code}): " + (detail or meaning))
 
 
+# The gains of the real-time functions that take them bare, without a configuration to check:
+# the C does not test their sign (its real-time path, and the statuses its header documents), so
+# Python refuses a negative one, as controller_init does in C (ERR_BAD_CONFIG). The analyses
+# (closed_loop, poles, ...) take any gain: where a negative one destabilises is a fair question.
+SIGNED_GAINS = {"hybrid_step": ("kp", "kv", "kf"), "hold": ("kv",)}
+
 # The settings ERR_BAD_CONFIG is about, in the order the C checks them (controller.c's
 # check_config, sampled.c's poles_sampled): the first one out of range is the one named.
 _SETTINGS = (
@@ -190,6 +196,9 @@ class Library:
                 given = {**defaults, **dict(zip(positional, values))}
             try:
                 args, results = self._arguments(spec, given, counted, batch)
+                signed = bad_setting({g: given[g] for g in SIGNED_GAINS.get(name, ())})
+                if signed is not None:
+                    raise ValueError(f"{signed} (a negative gain pushes away from the target)")
             except (TypeError, ValueError) as exc:
                 raise type(exc)(f"{name}(): {exc}") from None
             status = symbol(*args)
@@ -273,6 +282,8 @@ class Library:
         wrong = ["an array of another shape", "a fraction where an int is wanted"]
         if any(a["name"] == "formulation" for a in inputs):
             wrong.append("an unknown formulation name")
+        if spec["name"] in SIGNED_GAINS:
+            wrong.append(f"a negative gain ({', '.join(SIGNED_GAINS[spec['name']])}; the C does not check)")
         lines.append(_wrap(f"ValueError: {', '.join(wrong)}.", "  "))
         codes = {e["name"]: e for e in self.manifest["error_codes"]}
         # ERR_NULL cannot happen from Python: the loader passes every pointer.
