@@ -189,3 +189,17 @@ def test_figure_of_one_configuration_per_selection_warns_nothing(compiled, tmp_p
         warnings.simplefilter("error")
         stability.figure(arm, result, tmp_path / "one.png")
     assert (tmp_path / "one.png").stat().st_size > 0
+
+
+def test_figure_axes_are_named_as_the_header_indexes_q():
+    """stability.png's axes: q[0] first, as the C API indexes q, with the arm's joint name where
+    it gives one, and the unit (deg for revolute, m for prismatic)."""
+    text = (ROOT / "arms" / "planar_3r.yaml").read_text()
+    plain = armfile.parse(text.encode(), "planar_3r.yaml")
+    assert [stability.axis_label(plain, j) for j in range(3)] == ["q[0] (deg)", "q[1] (deg)", "q[2] (deg)"]
+    named = armfile.parse(
+        text.replace("{type: revolute, a: 0.4", "{name: elbow, type: revolute, a: 0.4").encode()
+    )
+    assert stability.axis_label(named, 1) == "q[1] elbow (deg)"
+    stanford = armfile.load(ROOT / "arms" / "stanford.yaml")
+    assert stability.axis_label(stanford, 2) == "q[2] (m)"

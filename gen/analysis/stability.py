@@ -301,14 +301,22 @@ MAX_COLUMNS = 6  # panels per row, so that the picture stays a size viewers open
 
 
 def joint_pairs(nq: int) -> list[tuple[int, int]]:
-    """Joint pairs that show every joint once: (q1, q2), (q3, q4), ...; an odd last joint is paired
-    with the one before it."""
+    """Joint pairs that show every joint once: (q[0], q[1]), (q[2], q[3]), ...; an odd last joint is
+    paired with the one before it."""
     if nq == 1:
         return [(0, 0)]
     pairs = [(i, i + 1) for i in range(0, nq - 1, 2)]
     if nq % 2:
         pairs.append((nq - 2, nq - 1))
     return pairs
+
+
+def axis_label(arm: Arm, j: int) -> str:
+    """Joint j's axis, as the header indexes it (q[0] first) with the name the arm gives it (a
+    URDF's joint name) and its unit: "q[0] panda_joint1 (deg)", "q[2] (m)"."""
+    name = arm.joint_names[j]
+    named = f" {name}" if name != f"q{j + 1}" else ""  # q<j+1>: the arm gave no name
+    return f"q[{j}]{named} ({'deg' if arm.joints[j].revolute else 'm'})"
 
 
 def _worst(verdicts: list[Verdicts]) -> Verdicts:
@@ -320,9 +328,11 @@ def _worst(verdicts: list[Verdicts]) -> Verdicts:
 
 def figure(arm: Arm, result: dict, path: Path) -> Path:
     """Joint-space map of the verdicts. A 2-joint arm with at most MAX_COLUMNS selection matrices
-    gets one panel per (formulation, S) over (q1, q2); otherwise each formulation gets one row of
-    joint pairs that together show every joint, a configuration marked by its worst verdict over the
-    selection matrices. Axes span the samples; revolute joints in degrees, prismatic in metres."""
+    gets one panel per (formulation, S) over (q[0], q[1]); otherwise each formulation gets one row
+    of joint pairs that together show every joint, a configuration marked by its worst verdict over
+    the selection matrices: a projection, the other joints anywhere in their range, which the figure's
+    title says. Axes span the samples; revolute joints in degrees, prismatic in metres, each named
+    by its index in the header's q and its name (axis_label)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -349,8 +359,7 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
         ax.set_visible(False)
 
     def axis(j):
-        revolute = arm.joints[j].revolute
-        return (np.rad2deg(qs[:, j]) if revolute else qs[:, j]), f"q{j + 1} ({'deg' if revolute else 'm'})"
+        return (np.rad2deg(qs[:, j]) if arm.joints[j].revolute else qs[:, j]), axis_label(arm, j)
 
     for ax, (formulation, title, (i, j), v) in zip(axes.flat, panels):
         (x, xlabel), (y, ylabel) = axis(i), axis(j)
@@ -378,6 +387,12 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
     axes[0, 0].legend(markerscale=6, fontsize=7)
+    if arm.nq > 2:  # each panel shows two joints of configurations that differ in all of them
+        fig.suptitle(
+            f"{arm.name}: {len(qs)} sampled configurations of {arm.nq} joints,\n"
+            "projected onto joint pairs (the other joints anywhere in their range)",
+            fontsize=10,
+        )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
