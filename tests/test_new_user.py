@@ -11,6 +11,7 @@ import subprocess
 import time
 from xml.etree import ElementTree
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -664,3 +665,25 @@ def test_committed_kits_record_the_sha256_of_their_sources():
             ["sha256sum", *sorted(recorded)], cwd=kit, capture_output=True, text=True, check=True
         ).stdout
         assert dict(reversed(line.split()) for line in listing.splitlines()) == recorded, kit.name
+
+
+def test_tune_figure_counts_in_whole_numbers(tmp_path, monkeypatch):
+    """tune.png's histograms count configurations: the count axis has whole-number ticks even
+    for a handful of configurations (matplotlib's default would tick 0.5, 1.5, ...)."""
+    import matplotlib.pyplot as plt
+
+    from hybridgen.analysis import tune
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read its axes
+    summary = {
+        "defaults": {"name": "defaults (1/trace)"},
+        "_per_configuration": [np.array([0.9, 0.95, 0.97]), np.array([0.99, 0.999])],
+        "period": 1e-3,
+        "arm": "a",
+        "evidence": {"configurations": 3},
+    }
+    tune.figure(summary, tmp_path / "tune.png")
+    for ax in figures[0].axes:
+        ticks = ax.get_yticks()
+        assert len(ticks) >= 2 and all(t == round(t) for t in ticks), ticks

@@ -741,6 +741,7 @@ def figure(s: dict, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     names = ("tuned", s["defaults"]["name"].split(" (")[0])
@@ -752,6 +753,7 @@ def figure(s: dict, path) -> None:
         ax.set_title(f"{name}: worst {values.max():.6f}", fontsize=9)
         ax.set_xlabel("ln(worst radius) / T (1/s), per configuration")
         ax.set_ylabel("configurations")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # a count: no 0.5 configurations
         ax.legend(fontsize=7)
     fig.suptitle(
         f"{s['arm']}: {s['evidence']['configurations']} configurations of the independent sample, "
