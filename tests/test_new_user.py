@@ -198,6 +198,26 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert "[as arm file]" not in note
 
 
+def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installed, two_link):
+    """±10 rad (beyond a turn) and effort 1000 (a round number) are kept but named; effort 0 is
+    URDF's "not given": no effort limit. One warning line for all of them; real limits: none."""
+    clean = hybridgen(installed, "import", "two_link.urdf", *CHAIN, cwd=two_link)
+    assert clean.returncode == 0 and "placeholder" not in clean.stderr, clean.stderr
+    urdf = TWO_LINK.replace('lower="-3" upper="3" effort="50"', 'lower="-10" upper="10" effort="1000"')
+    (two_link / "placeholder.urdf").write_text(urdf.replace('effort="30"', 'effort="0"'))
+    result = hybridgen(installed, "import", "placeholder.urdf", *CHAIN, cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "look like placeholders" in line]
+    assert len(lines) == 1, result.stderr
+    for phrase in (
+        "'shoulder' position [-10, 10] rad, beyond a full turn: used as given",
+        "'shoulder' effort 1000 N m, a round number: used as given",
+        "'elbow' effort 0: no effort limit is used",
+    ):
+        assert phrase in lines[0], (phrase, lines[0])
+    assert "limits: [-10 rad, 10 rad]" in result.stdout and "effort: 1000" in result.stdout
+
+
 @pytest.mark.parametrize(
     "args, phrases",
     [

@@ -39,6 +39,8 @@ from . import armfile
 MOVABLE = ("revolute", "continuous", "prismatic")
 URDF_JOINT_TYPES = (*MOVABLE, "fixed", "floating", "planar")
 GRAVITY = (0.0, 0.0, -9.81)
+# A revolute limit beyond a full turn (and a rounding of 2 pi) is not a real stop: a placeholder.
+TURN = 2 * math.pi + 1e-3
 MAX_BYTES = 64 << 20  # a URDF with meshes referenced, not inlined, is far smaller
 
 
@@ -368,7 +370,7 @@ def to_arm_file(
                 stack.append((placement @ child.origin, child.child))
         return out
 
-    joints_yaml = []
+    joints_yaml, placeholders = [], []
     fixed = np.eye(4)  # the folded fixed origins since the last movable joint (or the base)
     for joint in chain:
         if joint.type not in MOVABLE:
@@ -386,6 +388,13 @@ def to_arm_file(
                 parts.append((placement, inertial))
         lumped = _lump(parts) if parts else _Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
         joints_yaml.append(_joint_yaml(robot, joint, origin, lumped))
+        placeholders += [f"'{joint.name}' {why}" for why in _placeholder_limits(robot, joint)]
+    if placeholders:
+        warnings.append(
+            f"{path}: <limit>: warning: limits that look like placeholders, not the robot's: "
+            + "; ".join(placeholders)
+            + " (edit them in the arm file of hybridgen import if the robot has real ones)"
+        )
     # tool: the fixed joints after the last movable one, up to the tip
     tool = np.eye(4)
     for joint in chain[chain.index(movable[-1]) + 1 :]:
@@ -422,6 +431,36 @@ def to_arm_file(
     lines.append("joints:")
     lines.extend(joints_yaml)
     return "\n".join(lines) + "\n", warnings
+
+
+def _placeholder_limits(robot: _Robot, joint: _Joint) -> list[str]:
+    """What looks like a placeholder in a joint's <limit>, and what the import uses instead of a
+    real limit: position limits beyond a full turn or of zero range, an effort of 0 (URDF's "not
+    given") or a round power of ten >= 1000."""
+    limit = joint.element.find("limit")
+    if limit is None:
+        return []
+    where, found = f"joint '{joint.name}' <limit>", []
+
+    def number(key):
+        value = limit.get(key)
+        return None if value is None else float(robot.numbers(limit, key, 1, where)[0])
+
+    lower, upper, effort = number("lower"), number("upper"), number("effort")
+    if joint.type != "continuous" and lower is not None and upper is not None:
+        if lower == upper:
+            found.append(f"position {_num(lower)}..{_num(upper)}: no range, so no position limit is used")
+        elif joint.type == "revolute" and max(abs(lower), abs(upper)) > TURN:
+            found.append(
+                f"position [{_num(lower)}, {_num(upper)}] rad, beyond a full turn: used as given "
+                "(stability samples over it)"
+            )
+    if effort == 0:
+        found.append("effort 0: no effort limit is used (saturate passes the joint through)")
+    elif effort is not None and effort >= 1000 and math.log10(effort).is_integer():
+        unit = "N m" if joint.type != "prismatic" else "N"
+        found.append(f"effort {_num(effort)} {unit}, a round number: used as given (saturate's limit)")
+    return found
 
 
 def _joint_yaml(robot: _Robot, joint: _Joint, origin: np.ndarray, inertial: _Inertial) -> str:
