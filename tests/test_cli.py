@@ -99,3 +99,17 @@ def test_help_says_each_thing_once_in_the_user_s_words():
     assert codegen.count("a URDF") == 1, codegen
     tune = " ".join(hybridgen("tune", "--help").stdout.split())
     assert "--samples" in tune and re.search(r"\b[a-z_]+\.[A-Z][A-Z_]+\b", tune) is None, tune
+
+
+def test_help_points_only_to_docs_that_ship():
+    """No help text names a docs/*.md path (a wheel's user has no checkout); each topic it names
+    as `hybridgen docs TOPIC` is one that ships (hybridgen.docs)."""
+    from hybridgen.base.resources import doc_topics
+
+    commands = re.search(r"\{([a-z,-]+)\}", hybridgen("--help").stdout).group(1).split(",")
+    assert "docs" in commands and len(commands) > 10
+    for command in commands:
+        text = " ".join(hybridgen(command, "--help").stdout.split())
+        assert "docs/" not in text, (command, text)
+        for topic in re.findall(r"hybridgen docs ([a-z-]+)", text):
+            assert topic in doc_topics(), (command, topic)

@@ -9,6 +9,7 @@ import shlex
 import signal
 import subprocess
 import time
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
@@ -88,6 +89,20 @@ def test_out_says_folder_or_file(installed, elsewhere):
             "is a folder; this command writes one file: name it",
         )
     assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
+
+
+def test_the_docs_ship_with_the_wheel(installed, elsewhere):
+    """`hybridgen docs` lists the topics inside the installed package; `hybridgen docs TOPIC`
+    prints one; the figures the docs show are there too."""
+    listing = hybridgen(installed, "docs", cwd=elsewhere)
+    assert listing.returncode == 0, listing.stderr
+    folder = Path(listing.stdout.split(" is in ", 1)[1].split("/;", 1)[0])
+    assert str(installed.parent) in str(folder) and "  arm-file  " in listing.stdout
+    assert sorted(p.name for p in folder.glob("*.md")) == sorted(p.name for p in (ROOT / "docs").glob("*.md"))
+    assert (folder / "paper" / "fig3_sufficient_condition.png").is_file()
+    shown = hybridgen(installed, "docs", "arm-file", cwd=elsewhere)
+    assert shown.stdout == (ROOT / "docs" / "arm-file.md").read_text()
+    one_line_refusal(hybridgen(installed, "docs", "armfile", cwd=elsewhere), "(did you mean arm-file?)")
 
 
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):

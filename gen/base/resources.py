@@ -1,7 +1,7 @@
 """Files the package reads at run time, found through the package itself (never the current
-folder): the templates and the bundled arm files, installed inside the wheel as
-``hybridgen.templates``, ``hybridgen.arms`` and ``hybridgen.examples`` (``templates/``, ``arms/``
-and ``examples/`` in the checkout)."""
+folder): the templates, the bundled arm files, the examples and the docs, installed inside the
+wheel as ``hybridgen.templates``, ``hybridgen.arms``, ``hybridgen.examples`` and
+``hybridgen.docs`` (``templates/``, ``arms/``, ``examples/`` and ``docs/`` in the checkout)."""
 
 from __future__ import annotations
 
@@ -32,3 +32,13 @@ def bundled_arm(name: str) -> Path | None:
 def example_dir(name: str = "control_loop") -> Path:
     """The folder of a shipped example (``examples/control_loop`` in the checkout)."""
     return Path(str(files("hybridgen.examples"))) / name
+
+
+def docs_dir() -> Path:
+    """The docs folder (``docs/`` in the checkout): one Markdown file per topic."""
+    return Path(str(files("hybridgen.docs")))
+
+
+def doc_topics() -> dict[str, Path]:
+    """Topic (``arm-file``) -> its Markdown file, sorted by topic."""
+    return {p.stem: p for p in sorted(docs_dir().glob("*.md"))}

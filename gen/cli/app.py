@@ -12,7 +12,7 @@ from ..arm.armfile import ArmFileError
 from ..base.outdir import OutputError
 from ..base.version import __version__
 from ..kit.build import BuildError
-from . import analyses, certify, checks, kit, tune
+from . import analyses, certify, checks, docs, kit, tune
 from .analyses import SafetyError
 from .options import FILE_OUT_HELP, OUT_HELP, MissingDependency
 
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for family in (kit, analyses, certify, checks, tune):
+    for family in (kit, analyses, certify, checks, tune, docs):
         family.register(commands)
     _name_outputs(commands)
     args, unknown = parser.parse_known_args(argv)

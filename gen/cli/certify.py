@@ -287,7 +287,7 @@ def register(commands) -> None:
     cert = commands.add_parser(
         "certify",
         help="prove the frozen closed loop stable (or unstable) over a box of configurations, "
-        "by branch and bound in ball arithmetic on Dask (docs/certify.md)",
+        "by branch and bound in ball arithmetic on Dask (hybridgen docs certify)",
     )
     cert.add_argument("arm", type=arm_path, help=arm_help())
     cert.add_argument(

@@ -250,7 +250,7 @@ def add_arm_options(parser, urdf_required: bool) -> None:
 
 def arm_help() -> str:
     return (
-        "arm file (YAML; see docs/arm-file.md), a URDF (.urdf, with --base and --tip), or the name of "
+        "arm file (YAML; hybridgen docs arm-file), a URDF (.urdf, with --base and --tip), or the name of "
         "a bundled arm (" + ", ".join(p.stem for p in bundled_arms()) + ")"
     )
 

@@ -158,7 +158,7 @@ def register(commands) -> None:
     p = commands.add_parser(
         "tune",
         help="gains (kp, kv, kf, kd) that maximize the worst-case stability margin of the sampled loop "
-        "over the workspace, the selections and a stiffness interval, with the evidence (docs/tune.md)",
+        "over the workspace, the selections and a stiffness interval (evidence: hybridgen docs tune)",
     )
     add_arm(p)
     p.add_argument(
@@ -194,7 +194,7 @@ def register(commands) -> None:
         type=positive,
         default=None,
         help="lower bound (Hz) on the slowest "
-        "position pole, |ln z| / (2 pi T) in free space (docs/tune.md)",
+        "position pole, |ln z| / (2 pi T) in free space (hybridgen docs tune)",
     )
     p.add_argument(
         "--samples",
