@@ -103,6 +103,18 @@ def test_the_docs_ship_with_the_wheel(installed, elsewhere):
     shown = hybridgen(installed, "docs", "arm-file", cwd=elsewhere)
     assert shown.stdout == (ROOT / "docs" / "arm-file.md").read_text()
     one_line_refusal(hybridgen(installed, "docs", "armfile", cwd=elsewhere), "(did you mean arm-file?)")
+    # PyPI's page: the summary names both inputs; the long description (the README), whose
+    # relative links cannot resolve there, says where the docs are once installed
+    script = (
+        "from importlib.metadata import metadata as m; d = m('hybridgen'); "
+        "print(d['Summary']); print(d.get_payload())"
+    )
+    meta = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, cwd=elsewhere
+    )
+    summary, _, description = meta.stdout.partition("\n")
+    assert "arm file or URDF" in summary and "DH arm file" not in summary, summary
+    assert "ship in the package too: `hybridgen docs` lists them" in description
 
 
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
