@@ -108,7 +108,7 @@ class Library:
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
         self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
         # The same, by any spelling a caller may use, in any case: the label, the C name, and the
-        # header's full names (PANDA_DAMPED in <name>.h, HG_DAMPED in hybridgen_arm.h; P_DAMPED as
+        # header's full names (PANDA_DAMPED in <name>.h; HG_, hybridgen_arm.h's prefix; P_DAMPED as
         # the docs write any arm's).
         self._formulation_names = {
             spelling.casefold(): f["value"]
