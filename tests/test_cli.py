@@ -3,6 +3,7 @@ count is met or the report says what was evaluated and why, --help shows the def
 `make help` lists the targets."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -36,6 +37,11 @@ def hybridgen(*args, cwd=None):
         (["codegen", "an_hollerbach_2r", "--real", "half"], "invalid choice: 'half'"),
         (["codegen", "missing.yaml"], "missing.yaml: cannot read"),
         (["bogus"], "invalid choice: 'bogus'"),
+        # No abbreviation is taken for an option (allow_abbrev=False); the nearest name is suggested.
+        (["stability", "an_hollerbach_2r", "--sample", "3"], "--sample 3 (did you mean --samples?)"),
+        (["codegen", "an_hollerbach_2r", "--rea", "float"], "arguments: --rea float (did you mean --real?)"),
+        (["codgen", "an_hollerbach_2r"], "(did you mean codegen?)"),
+        (["codegen", "an_hollerbach_2r", "--real", "flaot"], "(did you mean float?)"),
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
@@ -85,3 +91,25 @@ def test_make_help_lists_targets():
         "bench",
     ):
         assert f"\n  {target} " in "\n" + result.stdout, result.stdout
+
+
+def test_help_says_each_thing_once_in_the_user_s_words():
+    """codegen's arm is "or a URDF" once; tune's --samples default names no internal constant."""
+    codegen = " ".join(hybridgen("codegen", "--help").stdout.split())
+    assert codegen.count("a URDF") == 1, codegen
+    tune = " ".join(hybridgen("tune", "--help").stdout.split())
+    assert "--samples" in tune and re.search(r"\b[a-z_]+\.[A-Z][A-Z_]+\b", tune) is None, tune
+
+
+def test_help_points_only_to_docs_that_ship():
+    """No help text names a docs/*.md path (a wheel's user has no checkout); each topic it names
+    as `hybridgen docs TOPIC` is one that ships (hybridgen.docs)."""
+    from hybridgen.base.resources import doc_topics
+
+    commands = re.search(r"\{([a-z,-]+)\}", hybridgen("--help").stdout).group(1).split(",")
+    assert "docs" in commands and len(commands) > 10
+    for command in commands:
+        text = " ".join(hybridgen(command, "--help").stdout.split())
+        assert "docs/" not in text, (command, text)
+        for topic in re.findall(r"hybridgen docs ([a-z-]+)", text):
+            assert topic in doc_topics(), (command, topic)

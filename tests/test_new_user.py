@@ -9,8 +9,10 @@ import shlex
 import signal
 import subprocess
 import time
+from pathlib import Path
 from xml.etree import ElementTree
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -63,6 +65,56 @@ def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
     result = hybridgen(installed, "mjcf", "./panda", "--out", "m.xml", cwd=elsewhere)
     assert result.returncode == 0, result.stderr
     assert '<mujoco model="planar_3r"' in (elsewhere / "m.xml").read_text()
+
+
+def test_a_bare_name_says_when_a_local_file_of_that_name_exists(installed, elsewhere):
+    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so."""
+    (elsewhere / "panda.yaml").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
+    result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    assert '<mujoco model="panda"' in (elsewhere / "m.xml").read_text()
+    assert "note: panda is the bundled arm panda; for the local file write ./panda.yaml" in result.stderr
+
+
+def test_out_says_folder_or_file(installed, elsewhere):
+    """--out DIR in every command that writes a folder, --out FILE in the two that write one
+    file; a folder given for a FILE is refused, nothing written."""
+    for command, kind in (("stability", "DIR"), ("codegen", "DIR"), ("mjcf", "FILE"), ("import", "FILE")):
+        usage = " ".join(hybridgen(installed, command, "--help", cwd=elsewhere).stdout.split())
+        assert f"--out {kind}" in usage, (command, usage)
+    (elsewhere / "models").mkdir()
+    for out in ("models", "new/"):
+        one_line_refusal(
+            hybridgen(installed, "mjcf", "panda", "--out", out, cwd=elsewhere),
+            "is a folder; this command writes one file: name it",
+        )
+    assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
+
+
+def test_the_docs_ship_with_the_wheel(installed, elsewhere):
+    """`hybridgen docs` lists the topics inside the installed package; `hybridgen docs TOPIC`
+    prints one; the figures the docs show are there too."""
+    listing = hybridgen(installed, "docs", cwd=elsewhere)
+    assert listing.returncode == 0, listing.stderr
+    folder = Path(listing.stdout.split(" is in ", 1)[1].split("/;", 1)[0])
+    assert str(installed.parent) in str(folder) and "  arm-file  " in listing.stdout
+    assert sorted(p.name for p in folder.glob("*.md")) == sorted(p.name for p in (ROOT / "docs").glob("*.md"))
+    assert (folder / "paper" / "fig3_sufficient_condition.png").is_file()
+    shown = hybridgen(installed, "docs", "arm-file", cwd=elsewhere)
+    assert shown.stdout == (ROOT / "docs" / "arm-file.md").read_text()
+    one_line_refusal(hybridgen(installed, "docs", "armfile", cwd=elsewhere), "(did you mean arm-file?)")
+    # PyPI's page: the summary names both inputs; the long description (the README), whose
+    # relative links cannot resolve there, says where the docs are once installed
+    script = (
+        "from importlib.metadata import metadata as m; d = m('hybridgen'); "
+        "print(d['Summary']); print(d.get_payload())"
+    )
+    meta = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, cwd=elsewhere
+    )
+    summary, _, description = meta.stdout.partition("\n")
+    assert "arm file or URDF" in summary and "DH arm file" not in summary, summary
+    assert "ship in the package too: `hybridgen docs` lists them" in description
 
 
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
@@ -165,8 +217,32 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert result.returncode == 0, result.stderr
     assert "\nname: two_link_tip\n" in result.stdout
     assert 'note: the arm is named two_link_tip (robot "two_link", tip "tip"); --name NAME' in result.stderr
-    # six task rows (the default) for two joints
-    assert "task: note: 6 task rows for 2 joints" in result.stderr
+    # six task rows (the default) for two joints: said in plain words, at the option, not at a
+    # line of the equivalent arm file the user never wrote
+    note = next(line for line in result.stderr.splitlines() if "6 task rows for 2 joints" in line)
+    assert note.startswith("two_link.urdf: task (all six rows: --task not given): note: "), note
+    assert "more task rows than joints, so the task cannot be met everywhere" in note
+    assert "[as arm file]" not in note
+
+
+def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installed, two_link):
+    """±10 rad (beyond a turn) and effort 1000 (a round number) are kept but named; effort 0 is
+    URDF's "not given": no effort limit. One warning line for all of them; real limits: none."""
+    clean = hybridgen(installed, "import", "two_link.urdf", *CHAIN, cwd=two_link)
+    assert clean.returncode == 0 and "placeholder" not in clean.stderr, clean.stderr
+    urdf = TWO_LINK.replace('lower="-3" upper="3" effort="50"', 'lower="-10" upper="10" effort="1000"')
+    (two_link / "placeholder.urdf").write_text(urdf.replace('effort="30"', 'effort="0"'))
+    result = hybridgen(installed, "import", "placeholder.urdf", *CHAIN, cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "look like placeholders" in line]
+    assert len(lines) == 1, result.stderr
+    for phrase in (
+        "'shoulder' position [-10, 10] rad, beyond a full turn: used as given",
+        "'shoulder' effort 1000 N m, a round number: used as given",
+        "'elbow' effort 0: no effort limit is used",
+    ):
+        assert phrase in lines[0], (phrase, lines[0])
+    assert "limits: [-10 rad, 10 rad]" in result.stdout and "effort: 1000" in result.stdout
 
 
 @pytest.mark.parametrize(
@@ -636,3 +712,25 @@ def test_committed_kits_record_the_sha256_of_their_sources():
             ["sha256sum", *sorted(recorded)], cwd=kit, capture_output=True, text=True, check=True
         ).stdout
         assert dict(reversed(line.split()) for line in listing.splitlines()) == recorded, kit.name
+
+
+def test_tune_figure_counts_in_whole_numbers(tmp_path, monkeypatch):
+    """tune.png's histograms count configurations: the count axis has whole-number ticks even
+    for a handful of configurations (matplotlib's default would tick 0.5, 1.5, ...)."""
+    import matplotlib.pyplot as plt
+
+    from hybridgen.analysis import tune
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read its axes
+    summary = {
+        "defaults": {"name": "defaults (1/trace)"},
+        "_per_configuration": [np.array([0.9, 0.95, 0.97]), np.array([0.99, 0.999])],
+        "period": 1e-3,
+        "arm": "a",
+        "evidence": {"configurations": 3},
+    }
+    tune.figure(summary, tmp_path / "tune.png")
+    for ax in figures[0].axes:
+        ticks = ax.get_yticks()
+        assert len(ticks) >= 2 and all(t == round(t) for t in ticks), ticks

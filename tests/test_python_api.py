@@ -207,6 +207,10 @@ def test_formulations_by_name_in_any_case(compiled):
             f["name"],
             f["label"].upper(),
             f["label"].title(),
+            # the header's names: <NAME>_ in panda.h, HG_ in hybridgen_arm.h, P_ in the docs
+            f"{lib.name.upper()}_{f['name']}",
+            f"hg_{f['name'].lower()}",
+            f"P_{f['name']}",
             f["value"],
             np.int32(f["value"]),
         ]
@@ -235,7 +239,7 @@ def test_formulations_by_name_in_any_case(compiled):
     text = one_line_error(ValueError, lambda: lib.joint_error(v["q"], v["S"], v["xe"], "minimum_norm"))
     assert "'minimum_norm'" in text
     for f in lib.manifest["formulations"]:
-        assert repr(f["label"]) in text and str(f["value"]) in text
+        assert repr(f["label"]) in text and str(f["value"]) in text and f"PANDA_{f['name']}" in text
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -434,3 +438,47 @@ def test_load_of_a_file_says_what_to_run(tmp_path):
         path.write_text("x")
         text = one_line_error(NotAKitError, lambda path=path: load(path))
         assert text.endswith(f"run `hybridgen codegen {path}{options} --out DIR`, then load DIR"), text
+
+
+def test_negative_gains_refused_where_the_c_does_not_check_them(compiled):
+    """hybrid_step and hold take bare gains the C does not sign-check: Python refuses a negative
+    one, naming it (controller_init refuses the same as ERR_BAD_CONFIG); an analysis does not."""
+    arm, lib = compiled("an_hollerbach_2r")
+    v = values(arm, lib, np.random.default_rng(5))
+    step = [v[n] for n in ("q", "qd", "T_des", "S", "f", "f_des", "kp", "kv", "kf")]
+    text = one_line_error(ValueError, lambda: lib.hybrid_step(*step[:6], [100, -1], *step[7:], "min_norm"))
+    assert text.startswith("hybrid_step(): kp[1] must be >= 0, got -1 (a negative gain pushes"), text
+    text = one_line_error(ValueError, lambda: lib.hybrid_step(*step[:8], -0.5, "min_norm"))
+    assert text.startswith("hybrid_step(): kf must be >= 0, got -0.5"), text
+    text = one_line_error(ValueError, lambda: lib.hold(v["q"], v["qd"], -10))
+    assert text.startswith("hold(): kv must be >= 0, got -10"), text
+    assert lib.hybrid_step(*step, "min_norm").shape == (lib.nq,)  # zero and positive gains pass
+    lib.closed_loop(v["q"], v["S"], -v["kp"], v["kv"], "min_norm")  # an analysis: any gain
+
+
+def test_bad_config_names_the_setting(compiled):
+    """ERR_BAD_CONFIG says which setting is out of range (the header's rules: period > 0, delay 0
+    or 1, gains >= 0, z_max > 0 where ki > 0), for poles_sampled and the controller."""
+    arm, lib = compiled("an_hollerbach_2r")
+    v = values(arm, lib, np.random.default_rng(6))
+    sampled = {n: v[n] for n in ("q", "S", "kp", "kv", "kf", "Ke", "formulation", "period", "delay")}
+    for change, said in (
+        ({"period": -1}, "period must be > 0, got -1"),
+        ({"delay": 2}, "delay must be 0 or 1, got 2"),
+        ({"kd": [5, -1]}, "kd[1] must be >= 0, got -1"),
+        ({"tau_f": -0.1}, "tau_f must be >= 0, got -0.1"),
+    ):
+        with pytest.raises(HybridgenError) as info:
+            lib.poles_sampled(**{**sampled, **change})
+        assert info.value.name == "ERR_BAD_CONFIG" and str(info.value).endswith(said), str(info.value)
+    S, kp, kv = v["S"], v["kp"], v["kv"]
+    for change, said in (
+        ({"period": -1}, "period must be > 0, got -1"),
+        ({"kv": [10, -2]}, "kv[1] must be >= 0, got -2"),
+        ({"ki": 2.0}, "z_max[0] must be > 0 where ki[0] > 0 (the integral's clamp), got 0"),
+    ):
+        with pytest.raises(HybridgenError) as info:
+            Controller(lib, **{"S": S, "kp": kp, "kv": kv, **change})
+        assert (
+            str(info.value) == f"controller_init: ERR_BAD_CONFIG (-7): the controller's configuration: {said}"
+        )

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import difflib
+import re
 import sys
 
 from ..analysis.stability import GainError
@@ -10,9 +12,9 @@ from ..arm.armfile import ArmFileError
 from ..base.outdir import OutputError
 from ..base.version import __version__
 from ..kit.build import BuildError
-from . import analyses, certify, checks, kit, tune
+from . import analyses, certify, checks, docs, kit, tune
 from .analyses import SafetyError
-from .options import MissingDependency
+from .options import FILE_OUT_HELP, OUT_HELP, MissingDependency
 
 
 class _Help(argparse.HelpFormatter):
@@ -30,23 +32,60 @@ class _Help(argparse.HelpFormatter):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and the defaults in --help."""
+    """argparse with one-line errors, the defaults in --help, and no abbreviated options:
+    ``--sample`` is an error (with a suggestion), never silently ``--samples``."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", _Help)
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
     def error(self, message):
+        # A mistyped command or choice (--scenario, --real): the nearest one suggested.
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if choice:
+            known = [c.strip(" '\"") for c in choice.group(2).split(",")]
+            message += _suggestion(choice.group(1), known)
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _suggestion(word: str, known) -> str:
+    """ " (did you mean --samples?)" for the closest of ``known`` to ``word``, or ""."""
+    close = difflib.get_close_matches(word, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _unknown_options(command: argparse.ArgumentParser, unknown: list[str]) -> None:
+    """Refuse the arguments ``command`` does not know, suggesting the nearest option of its own."""
+    option = unknown[0].partition("=")[0]
+    hint = _suggestion(option, command._option_string_actions) if option.startswith("-") else ""
+    command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
+
+
+def _name_outputs(commands) -> None:
+    """--out DIR where a command writes a folder (its help starts with OUT_HELP), --out FILE where
+    it writes one file (FILE_OUT_HELP): the usage line says which, in every command."""
+    for name, command in commands.choices.items():
+        out = command._option_string_actions.get("--out")
+        if out is None:
+            continue
+        kinds = {OUT_HELP: "DIR", FILE_OUT_HELP: "FILE"}
+        kind = next((k for text, k in kinds.items() if (out.help or "").startswith(text)), None)
+        if kind is None:  # a programming error, caught by any test that runs the command line
+            raise AssertionError(f"{name} --out: its help must start with OUT_HELP or FILE_OUT_HELP")
+        out.metavar = kind
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="hybridgen", description=__doc__)
     parser.add_argument("--version", action="version", version=f"hybridgen {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for family in (kit, analyses, certify, checks, tune):
+    for family in (kit, analyses, certify, checks, tune, docs):
         family.register(commands)
-    args = parser.parse_args(argv)
+    _name_outputs(commands)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        _unknown_options(commands.choices[args.command], unknown)
     try:
         return args.run(args)
     except (ArmFileError, GainError, MissingDependency, OutputError, SafetyError) as exc:

@@ -8,7 +8,17 @@ from pathlib import Path
 
 from ..arm import armfile
 from ..base import outdir
-from .options import OUT_HELP, add_arm_options, add_force, arm_help, arm_options, arm_path, warn
+from .options import (
+    FILE_OUT_HELP,
+    OUT_HELP,
+    add_arm_options,
+    add_force,
+    arm_help,
+    arm_options,
+    arm_path,
+    out_file,
+    warn,
+)
 
 
 def _codegen(args) -> int:
@@ -32,7 +42,10 @@ def _import(args) -> int:
     if args.out is not None:
         outdir.check_stamped(Path(args.out), args.force)  # before any work or warning
     arm = armfile.parse(
-        text.encode(), f"{args.urdf} [as arm file]", options["strict_inertia"]
+        text.encode(),
+        f"{args.urdf} [as arm file]",
+        options["strict_inertia"],
+        urdf.task_origin(args.urdf, options["task"]),
     )  # refuse before writing
     for line in (*warnings, *arm.warnings):
         warn(line)
@@ -67,7 +80,7 @@ def _example(args) -> int:
 def register(commands) -> None:
     """codegen, example and import."""
     cg = commands.add_parser("codegen", help="arm file -> C sources, manifest.json and shared library")
-    cg.add_argument("arm", type=arm_path, help=arm_help() + "; or a URDF (.urdf, with --base and --tip)")
+    cg.add_argument("arm", type=arm_path, help=arm_help())
     cg.add_argument(
         "--out",
         default=None,
@@ -86,8 +99,9 @@ def register(commands) -> None:
     imp.add_argument(
         "--out",
         default=None,
-        help="the arm file to write, whole or not at all; an existing one only if import wrote it and "
-        "it was not edited since [default: standard output]",
+        type=out_file,
+        help=FILE_OUT_HELP + ": the arm file; an existing one only if import wrote it and it was not "
+        "edited since [default: standard output]",
     )
     add_force(imp)
     add_arm_options(imp, urdf_required=True)

@@ -9,8 +9,21 @@ from pathlib import Path
 
 from ..base.resources import bundled_arm, bundled_arms
 
-# --out in every command: the folder the output is written to, itself (never OUT/<name>/).
+# --out DIR in every command that writes a folder: the folder itself (never OUT/<name>/). Only
+# import and mjcf write one file, and say so: --out FILE (out_file). app.py names the metavars.
 OUT_HELP = "the output folder itself: new, empty or an earlier output of this command"
+FILE_OUT_HELP = "the one file to write (not a folder), whole or not at all"
+
+
+def out_file(text: str) -> Path:
+    """argparse type of --out FILE: a file's path, never a folder (one may think --out is one,
+    as in the other commands)."""
+    path = Path(text)
+    if text.endswith(("/", "\\")) or path.is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is a folder; this command writes one file: name it (e.g. {path / 'model.xml'})"
+        )
+    return path
 
 
 class MissingDependency(RuntimeError):
@@ -103,13 +116,17 @@ def nonnegative(text: str) -> float:
     return real(text, 0.0, strict=False)
 
 
+# What a local file that a bare bundled name could be mistaken for ends in: an arm file or a URDF.
+ARM_SUFFIXES = (".yaml", ".yml", ".urdf", ".xml", ".xacro")
+
+
 def arm_path(text: str) -> Path:
     """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
 
     A bare word (no folder separator, no suffix) that names a bundled arm is the bundled arm; a
     folder of that name never hides it (``codegen panda --out panda`` makes one), but a *file*
-    of that name is ambiguous and refused with both readings. Anything else is a path, and a
-    folder is never an arm file.
+    of that name is ambiguous and refused with both readings; a local ``panda.yaml`` (or .urdf)
+    is named in a note. Anything else is a path, and a folder is never an arm file.
     """
     path = Path(text)
     bare = "/" not in text and not path.suffix and text not in (".", "..")
@@ -119,6 +136,12 @@ def arm_path(text: str) -> Path:
             raise argparse.ArgumentTypeError(
                 f"{text!r} is both the file ./{text} and the bundled arm {text}: "
                 f"write ./{text} for the file, or {bundled} for the bundled arm"
+            )
+        local = sorted(p.name for p in Path().glob(f"{text}.*") if p.suffix.lower() in ARM_SUFFIXES)
+        if local:
+            warn(
+                f"hybridgen: note: {text} is the bundled arm {text}; for the local file write "
+                + " or ".join(f"./{name}" for name in local)
             )
         return bundled
     if path.is_dir():
@@ -227,7 +250,7 @@ def add_arm_options(parser, urdf_required: bool) -> None:
 
 def arm_help() -> str:
     return (
-        "arm file (YAML; see docs/arm-file.md), a URDF (.urdf, with --base and --tip), or the name of "
+        "arm file (YAML; hybridgen docs arm-file), a URDF (.urdf, with --base and --tip), or the name of "
         "a bundled arm (" + ", ".join(p.stem for p in bundled_arms()) + ")"
     )
 

@@ -119,7 +119,7 @@ def _tune(args) -> int:
         )
         if args.samples is None:
             n = tune.default_samples(calls)
-            sized = f"{n} configurations (tune.SAMPLE_WORK / {calls} calls per candidate); {measured}"
+            sized = f"{n} configurations ({tune.SAMPLE_WORK} / {calls} calls per candidate); {measured}"
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
@@ -158,7 +158,7 @@ def register(commands) -> None:
     p = commands.add_parser(
         "tune",
         help="gains (kp, kv, kf, kd) that maximize the worst-case stability margin of the sampled loop "
-        "over the workspace, the selections and a stiffness interval, with the evidence (docs/tune.md)",
+        "over the workspace, the selections and a stiffness interval (evidence: hybridgen docs tune)",
     )
     add_arm(p)
     p.add_argument(
@@ -194,14 +194,14 @@ def register(commands) -> None:
         type=positive,
         default=None,
         help="lower bound (Hz) on the slowest "
-        "position pole, |ln z| / (2 pi T) in free space (docs/tune.md)",
+        "position pole, |ln z| / (2 pi T) in free space (hybridgen docs tune)",
     )
     p.add_argument(
         "--samples",
         type=count,
         default=None,
-        help="configurations of the search [default: tune.SAMPLE_WORK (3400) divided by the batch "
-        "calls one candidate costs, in [8, 4000]; the command prints the search time it predicts]",
+        help="configurations of the search [default: 3400 divided by the batch calls one candidate "
+        "costs, in [8, 4000]; the command prints the search time it predicts]",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(

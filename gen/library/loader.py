@@ -31,11 +31,51 @@ def read_manifest(folder: str | Path) -> dict:
 
 
 class HybridgenError(RuntimeError):
-    """A generated C function returned an error status."""
+    """A generated C function returned an error status; ``detail``, where the loader can tell,
+    says which input (ERR_BAD_CONFIG: the setting out of range)."""
 
-    def __init__(self, function: str, code: int, name: str, meaning: str):
+    def __init__(self, function: str, code: int, name: str, meaning: str, detail: str | None = None):
         self.function, self.code, self.name, self.meaning = function, code, name, meaning
-        super().__init__(f"{function}: {name} ({code}): {meaning}")
+        self.detail = detail
+        super().__init__(f"{function}: {name} ({code}): " + (detail or meaning))
+
+
+# The gains of the real-time functions that take them bare, without a configuration to check:
+# the C does not test their sign (its real-time path, and the statuses its header documents), so
+# Python refuses a negative one, as controller_init does in C (ERR_BAD_CONFIG). The analyses
+# (closed_loop, poles, ...) take any gain: where a negative one destabilises is a fair question.
+SIGNED_GAINS = {"hybrid_step": ("kp", "kv", "kf"), "hold": ("kv",)}
+
+# The settings ERR_BAD_CONFIG is about, in the order the C checks them (controller.c's
+# check_config, sampled.c's poles_sampled): the first one out of range is the one named.
+_SETTINGS = (
+    ("period", lambda v: v > 0, "> 0"),
+    ("delay", lambda v: v in (0, 1), "0 or 1"),
+    ("tau_f", lambda v: v >= 0, ">= 0"),
+    ("saturate", lambda v: v in (0, 1), "0 or 1"),
+    *((gain, lambda v: v >= 0, ">= 0") for gain in ("kp", "kv", "kf", "kd", "ki", "z_max", "dtau_max")),
+)
+# The settings poles_sampled checks (sampled.c); the controller's configuration: all of them.
+_SAMPLED_SETTINGS = ("period", "delay", "tau_f", "kd", "ki")
+
+
+def bad_setting(values: dict, names=None) -> str | None:
+    """The first setting of ``values`` (name -> number or array) out of range, as "period must be
+    > 0, got -1" (an array entry by index: "kp[2] must be >= 0, got -1"), or None; ``names``:
+    only those settings."""
+    for name, valid, rule in _SETTINGS:
+        if name not in values or (names is not None and name not in names):
+            continue
+        entries = np.atleast_1d(np.asarray(values[name], dtype=float))
+        for i, v in enumerate(entries):
+            if not valid(v):
+                where = f"{name}[{i}]" if np.ndim(values[name]) else name
+                return f"{where} must be {rule}, got {v:g}"
+    if "ki" in values and "z_max" in values and (names is None or "z_max" in names):
+        for i, (ki, z_max) in enumerate(zip(np.ravel(values["ki"]), np.ravel(values["z_max"]))):
+            if ki > 0 and not z_max > 0:
+                return f"z_max[{i}] must be > 0 where ki[{i}] > 0 (the integral's clamp), got {z_max:g}"
+    return None
 
 
 class Library:
@@ -67,11 +107,13 @@ class Library:
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
         self.formulations = {f["label"]: f["value"] for f in self.manifest["formulations"]}
-        # The same, by any spelling a caller may use: label or C name, in any case.
+        # The same, by any spelling a caller may use, in any case: the label, the C name, and the
+        # header's full names (PANDA_DAMPED in <name>.h; HG_, hybridgen_arm.h's prefix; P_DAMPED as
+        # the docs write any arm's).
         self._formulation_names = {
             spelling.casefold(): f["value"]
             for f in self.manifest["formulations"]
-            for spelling in (f["label"], f["name"])
+            for spelling in (f["label"], f["name"], *(f"{p}_{f['name']}" for p in self._prefixes()))
         }
         # The public structs (the controller's configuration and state) as ctypes Structures.
         self.structs: dict[str, type[ctypes.Structure]] = {}
@@ -81,6 +123,11 @@ class Library:
         for spec in self.manifest["functions"]:
             batch = spec["name"] + "_batch"  # the batch form, where the C has one
             setattr(self, spec["name"], self._bind(spec, batch if batch in names else None))
+
+    def _prefixes(self) -> tuple[str, ...]:
+        """The prefixes of the header's constants: <NAME>_ (<name>.h), HG_ (hybridgen_arm.h), and
+        P_, the docs' name for any arm's."""
+        return self.name.upper(), "HG", "P"
 
     def _struct(self, spec: dict) -> type[ctypes.Structure]:
         """The ctypes Structure of a manifest struct; its size and alignment must be the
@@ -149,12 +196,16 @@ class Library:
                 given = {**defaults, **dict(zip(positional, values))}
             try:
                 args, results = self._arguments(spec, given, counted, batch)
+                signed = bad_setting({g: given[g] for g in SIGNED_GAINS.get(name, ())})
+                if signed is not None:
+                    raise ValueError(f"{signed} (a negative gain pushes away from the target)")
             except (TypeError, ValueError) as exc:
                 raise type(exc)(f"{name}(): {exc}") from None
             status = symbol(*args)
             if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
-                raise HybridgenError(name, status, error["name"], error["meaning"])
+                detail = self._bad_config(spec, given) if error["name"] == "ERR_BAD_CONFIG" else None
+                raise HybridgenError(name, status, error["name"], error["meaning"], detail)
             results = [r if a["shape"] else r[0] for r, a in zip(results, outputs)]
             if not results:
                 return None
@@ -231,6 +282,8 @@ class Library:
         wrong = ["an array of another shape", "a fraction where an int is wanted"]
         if any(a["name"] == "formulation" for a in inputs):
             wrong.append("an unknown formulation name")
+        if spec["name"] in SIGNED_GAINS:
+            wrong.append(f"a negative gain ({', '.join(SIGNED_GAINS[spec['name']])}; the C does not check)")
         lines.append(_wrap(f"ValueError: {', '.join(wrong)}.", "  "))
         codes = {e["name"]: e for e in self.manifest["error_codes"]}
         # ERR_NULL cannot happen from Python: the loader passes every pointer.
@@ -257,6 +310,27 @@ class Library:
                 text += f", or one number for all {a['shape'][0]}"
         return _wrap(f"{a['name']}: {text}{suffix}", "  ")
 
+    def _bad_config(self, spec: dict, given: dict) -> str | None:
+        """What an ERR_BAD_CONFIG of one call is about: the setting out of range, from the
+        configuration struct given or the function's own arguments; a controller whose init
+        failed; None where the loader cannot tell (then the C meaning stands alone)."""
+        structs = {a["type"]: given[a["name"]] for a in spec["args"] if a["kind"] == "struct"}
+        config = structs.get("controller_config")
+        if config is None and "controller" in structs:
+            return "the controller is not initialized: controller_init refused its configuration or never ran"
+        if config is not None:
+            setting = self._struct_setting(config)
+            return f"the controller's configuration: {setting}" if setting else None
+        return bad_setting(given, _SAMPLED_SETTINGS)
+
+    @staticmethod
+    def _struct_setting(config) -> str | None:
+        values = {}
+        for field, _ in config._fields_:
+            value = getattr(config, field)
+            values[field] = list(value) if hasattr(value, "_length_") else value
+        return bad_setting(values)
+
     def error_name(self, status: int) -> str:
         return self._errors[int(status)]["name"]
 
@@ -266,9 +340,11 @@ class Library:
         if isinstance(value, str):
             if value.casefold() not in self._formulation_names:
                 listed = ", ".join(repr(label) for label in self.formulations)
+                header = ", ".join(f"{self.name.upper()}_{f['name']}" for f in self.manifest["formulations"])
                 values = ", ".join(str(v) for v in self.formulations.values())
                 raise ValueError(
-                    f"formulation must be one of {listed} (in any case) or {values}, got {value!r}"
+                    f"formulation must be one of {listed}, or the header's {header} (HG_ or P_ for "
+                    f"{self.name.upper()}_ too), in any case, or its value {values}; got {value!r}"
                 )
             return self._formulation_names[value.casefold()]
         return _integer(value, "formulation")
@@ -280,7 +356,7 @@ def formulation_doc(formulations: list[dict]) -> str:
     lines = [
         _wrap(
             'formulation: the formulation of the position part, a name in any case ("min_norm", '
-            '"MIN_NORM") or its value:',
+            '"MIN_NORM", or as the header writes it, "<NAME>_MIN_NORM") or its value:',
             "  ",
         )
     ]
