@@ -79,12 +79,12 @@ Z_MAX = 1e6
 
 @dataclass(frozen=True)
 class Remedies:
-    """The departures from the paper's law in the force-controlled rows, the same on every row,
-    all off by default (the C controller's kd, ki and tau_f; header: "The controller"):
-    ``damping`` = kd (N s/m; N m s/rad in moment rows), ``integral`` = ki (1/s; clamp Z_MAX),
-    ``filter_s`` = tau_f (s)."""
+    """The departures from the paper's law in the force-controlled rows, all off by default (the
+    C controller's kd, ki and tau_f; header: "The controller"): ``damping`` = kd (N s/m; N m s/rad
+    in moment rows; one value for every row, or a tuple of one per row: a --gains file's),
+    ``integral`` = ki (1/s; clamp Z_MAX), ``filter_s`` = tau_f (s)."""
 
-    damping: float = 0.0
+    damping: float | tuple[float, ...] = 0.0
     integral: float = 0.0
     filter_s: float = 0.0
 
@@ -97,7 +97,7 @@ class Remedies:
     def settings(self, nt: int) -> dict:
         """The Controller's keyword arguments."""
         return {
-            "kd": np.full(nt, float(self.damping)),
+            "kd": np.broadcast_to(np.asarray(self.damping, float), (nt,)).copy(),
             "ki": np.full(nt, float(self.integral)),
             "z_max": np.full(nt, Z_MAX if self.integral else 0.0),
             "tau_f": float(self.filter_s),
@@ -919,11 +919,14 @@ def run(
     loop: Loop = Loop(),
     stiffness: float | None = None,
     kf: float | None = None,
+    gains: tuple | None = None,
+    gains_record: dict | None = None,
 ) -> dict:
     """``feed_forward``: the moving targets' velocity is given to the controller as xd_des
     (off: the paper's law, which sees only the pose; the position then lags the target).
     ``loop``: the control rate, delay and the plant's integration. ``stiffness`` (N/m) and
-    ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only)."""
+    ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only). ``gains``: (kp, kv,
+    kf) arrays replacing every setup's (a --gains file's, ``gains_record`` in metrics.json)."""
     check_scenario(arm, scenario)
     loop.check()
     check_periods(scenario, duration, loop)
@@ -937,6 +940,9 @@ def run(
     setups = make(lib, duration, k, 1.0 if kf is None else kf)
     out.mkdir(parents=True, exist_ok=True)
     results, traces = {"scenario": scenario, "arm": arm.name, "loop": loop.as_dict(), "runs": []}, []
+    if gains is not None:
+        setups = [replace(s, kp=gains[0], kv=gains[1], kf=gains[2]) for s in setups]
+        results["gains_file"] = gains_record
     for setup in (replace(s, remedies=remedies, feed_forward=feed_forward, loop=loop) for s in setups):
         bar = None if progress is None else (lambda x, s=setup: progress(f"{s.label} {s.formulation}", x))
         trace = simulate(arm, lib, setup, bar)

@@ -141,10 +141,9 @@ def gains(lib: Library, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     return w * w * inertia, 2 * w * inertia
 
 
-def simulate(arm: Arm, lib: Library, scenario: Scenario, formulation: str) -> Run:
+def simulate(arm: Arm, lib: Library, scenario: Scenario, formulation: str, kp, kv) -> Run:
     n = arm.nq
     S, zeros = np.eye(arm.nt), np.zeros(arm.nt)
-    kp, kv = gains(lib, scenario)
     q, qd = start(lib, scenario), np.zeros(n)
     q_rest, redundant = q, arm.nq > arm.nt
     rows: list[tuple] = []
@@ -219,13 +218,17 @@ def summary(arm: Arm, run: Run) -> dict:
     }
 
 
-def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, duration: float = 2.0) -> dict:
-    """The Panda holds a pose (MIN_NORM, S = I) from a self-motion of ``speed`` rad/s: the
-    null-space speed |N qd| after ``duration`` s without and with null_space (kr = 0, kn)."""
+def self_motion(
+    arm: Arm, lib: Library, kp=None, kv=None, kn: float = 10.0, speed: float = 0.05, duration: float = 2.0
+) -> dict:
+    """The Panda holds a pose (MIN_NORM, S = I, gains kp, kv; None: the scenario's) from a
+    self-motion of ``speed`` rad/s: the null-space speed |N qd| after ``duration`` s without and
+    with null_space (kr = 0, kn)."""
+    if kp is None:
+        kp, kv = gains(lib, SCENARIOS["panda"])
     q0 = np.array(SCENARIOS["panda"].q_mid)
     T_des = lib.fk(q0)
     S, zeros = np.eye(arm.nt), np.zeros(arm.nt)
-    kp, kv = gains(lib, SCENARIOS["panda"])
     U, s, Vt = np.linalg.svd(lib.jacobian(q0))
     out = {}
     for label, gain in (("without", 0.0), ("with", kn)):
@@ -243,22 +246,27 @@ def self_motion(arm: Arm, lib: Library, kn: float = 10.0, speed: float = 0.05, d
     return {"initial": speed, "kn": kn, "duration": duration, **out}
 
 
-def run(arm: Arm, lib: Library) -> dict:
+def run(arm: Arm, lib: Library, kp=None, kv=None, source: str | None = None) -> dict:
+    """Both formulations on the arm's scenario with the scenario's inertia-scaled gains, or the
+    ``kp``, ``kv`` given (``source``: where they come from, for the report)."""
     scenario = SCENARIOS[arm.name]
-    runs = {f: simulate(arm, lib, scenario, f) for f in FORMULATIONS}
+    if kp is None:
+        kp, kv = gains(lib, scenario)
+    runs = {f: simulate(arm, lib, scenario, f, kp, kv) for f in FORMULATIONS}
     result = {
         "arm": arm.name,
         "scenario": scenario.what,
         "damping": lib.manifest["damping"],
-        "kp": gains(lib, scenario)[0].tolist(),
-        "kv": gains(lib, scenario)[1].tolist(),
+        "kp": [float(v) for v in kp],
+        "kv": [float(v) for v in kv],
+        "gains": source or f"the scenario's: {scenario.bandwidth} rad/s per joint",
         "bandwidth": scenario.bandwidth,
         "duration": scenario.duration,
         "summary": {f: summary(arm, r) for f, r in runs.items()},
         "runs": runs,
     }
     if arm.nq > arm.nt:
-        result["self_motion"] = self_motion(arm, lib)
+        result["self_motion"] = self_motion(arm, lib, kp, kv)
     return result
 
 
@@ -285,7 +293,7 @@ def report(result: dict) -> str:
     kp, kv = (", ".join(f"{g:.3g}" for g in result[k]) for k in ("kp", "kv"))
     text = (
         f"# Safety near singularities: {result['arm']}\n\n{result['scenario']}; S = I, kp = [{kp}], "
-        f"kv = [{kv}] ({result['bandwidth']} rad/s per joint), {result['duration']} s at 1 kHz, "
+        f"kv = [{kv}] ({result['gains']}), {result['duration']} s at 1 kHz, "
         f"DAMPED with lambda_max = "
         f"{d['lambda_max']}, threshold = {d['threshold']}.\n\n" + table(result) + "\n"
     )

@@ -385,7 +385,7 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
 
 
 class GainError(ValueError):
-    """A --kp/--kv value that is not 1 or NQ positive numbers."""
+    """A --kp/--kv value that is not 1 or NQ positive numbers, or a --gains file that does not fit."""
 
 
 def gains(text: str, nq: int) -> np.ndarray:

@@ -578,6 +578,7 @@ def run(
     order = np.argsort(-per_q)[:5]
     return {
         "arm": arm.name,
+        "arm_sha256": arm.sha256,
         "feasible": not reasons,
         "reasons": reasons,
         "formulation": problem.formulation,
@@ -769,6 +770,7 @@ def gains_yaml(s: dict) -> str:
     g = s["gains"]
     data = {
         "arm": s["arm"],
+        "arm_sha256": s["arm_sha256"],  # of the arm file: --gains refuses a file of another arm
         "status": "feasible" if s["feasible"] else "infeasible",
         "kp": g["kp"],
         "kv": g["kv"],

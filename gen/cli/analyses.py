@@ -12,8 +12,10 @@ from .options import (
     OUT_HELP,
     add_arm,
     add_force,
+    add_gains,
     arm_options,
     count,
+    gains_file,
     library,
     load_arm,
     nonnegative,
@@ -76,7 +78,14 @@ def _stability(args) -> int:
     from ..library.loader import load
 
     arm = load_arm(args, warnings=False)
-    kp, kv = _gains(stability, "--kp", args.kp, arm.nq), _gains(stability, "--kv", args.kv, arm.nq)
+    file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv})
+    if file is None:
+        kp, kv = (
+            _gains(stability, "--kp", args.kp or "400", arm.nq),
+            _gains(stability, "--kv", args.kv or "40", arm.nq),
+        )
+    else:
+        kp, kv = file.kp, file.kv
     if args.delay is not None and args.rate is None:
         print(
             "hybridgen: error: --delay needs --rate (a delay is in periods of the sampled loop)",
@@ -102,8 +111,11 @@ def _stability(args) -> int:
                 "about these gains than about the formulations (lower --kv there, or see hybridgen tune)"
             )
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed, loop=loop)
+        if file is not None:
+            result["gains_file"] = file.as_dict(STABILITY_USES)
         text = (
             stability.heading(arm, result)
+            + ("" if file is None else "\n\n" + file.describe(STABILITY_USES) + ".")
             + ("\n\nGains too fast for the rate: " + "; ".join(fast) + "." if fast else "")
             + "\n\n"
             + stability.table(result)
@@ -116,6 +128,12 @@ def _stability(args) -> int:
     print(text, end="")
     print(f"hybridgen: wrote {out}/report.md, stability.json, stability.png")
     return 0
+
+
+# What stability and safety take from a --gains file (their loops have no force feedback).
+STABILITY_USES = "kp, kv (kf and force_damping unused: stability's loop has kf = 0 and no force damping)"
+SAFETY_USES = "kp, kv (kf and force_damping unused: safety's S = I has no force row)"
+CONTACT_USES = "kp, kv, kf and force_damping (the controller's kd per task row)"
 
 
 def _gains(stability, option: str, text: str, nq: int):
@@ -138,11 +156,16 @@ def _safety(args) -> int:
             f"no safety scenario for the arm {arm.name!r}: the scenarios are written for the bundled arms "
             f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths)"
         )
+    file = gains_file(args, arm, {})
     warn_arm(arm)
     out = Path(args.out) if args.out else Path("build/safety") / arm.name
     with outdir.replacing(out, "safety", args.force) as staging:
         lib = load(codegen(args.arm, staging / "library", **arm_options(args)))
-        result = safety.run(arm, lib)
+        if file is None:
+            result = safety.run(arm, lib)
+        else:
+            result = safety.run(arm, lib, file.kp, file.kv, file.describe(SAFETY_USES))
+            result["gains_file"] = file.as_dict(SAFETY_USES)
         text = safety.report(result)
         (staging / "report.md").write_text(text)
         summary = {k: v for k, v in result.items() if k != "runs"}
@@ -183,6 +206,7 @@ def _contact(args) -> int:
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
+        file = gains_file(args, arm, {"--kf": args.kf, "--force-damping": args.force_damping})
         loop = contact.Loop(args.rate, args.delay, args.substeps, args.integrator)
         loop.check()
         contact.check_periods(args.scenario, args.duration, loop)
@@ -202,7 +226,10 @@ def _contact(args) -> int:
             why = offscreen_rendering_missing()
             if why:
                 warn(f"hybridgen: note: frame.png will not be rendered: {why}")
-            remedies = contact.Remedies(args.force_damping, args.force_integral, args.force_filter)
+            damping = (args.force_damping or 0.0) if file is None else tuple(file.force_damping.tolist())
+            remedies = contact.Remedies(damping, args.force_integral, args.force_filter)
+            if file is not None:
+                print(f"hybridgen: {file.describe(CONTACT_USES)}")
             results = contact.run(
                 arm,
                 lib,
@@ -215,6 +242,8 @@ def _contact(args) -> int:
                 loop=loop,
                 stiffness=args.stiffness,
                 kf=args.kf,
+                gains=None if file is None else (file.kp, file.kv, file.kf),
+                gains_record=None if file is None else file.as_dict(CONTACT_USES),
             )
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
@@ -281,8 +310,13 @@ def register(commands) -> None:
         default=100_000,
         help="(configuration, S) samples, split evenly over the selection matrices",
     )
-    sweep.add_argument("--kp", default="400", help="position gains, one or NQ comma-separated values > 0")
-    sweep.add_argument("--kv", default="40", help="velocity gains, one or NQ comma-separated values > 0")
+    sweep.add_argument(
+        "--kp", default=None, help="position gains, one or NQ comma-separated values > 0 [default: 400]"
+    )
+    sweep.add_argument(
+        "--kv", default=None, help="velocity gains, one or NQ comma-separated values > 0 [default: 40]"
+    )
+    add_gains(sweep, "kp and kv", "--kp, --kv")
     sweep.add_argument("--seed", type=seed, default=0, help="random seed of the samples")
     sweep.add_argument(
         "--rate",
@@ -316,6 +350,7 @@ def register(commands) -> None:
         "(puma560: wrist, panda: stretched elbow), simulated with the generated library",
     )
     add_arm(sf, "an arm with a scenario: puma560 or panda (bundled names, or their arm files)")
+    add_gains(sf, "kp and kv [default: the scenario's, inertia-scaled]")
     sf.add_argument("--out", default=None, help=OUT_HELP + " [default: build/safety/<name>]")
     add_force(sf)
     sf.set_defaults(run=_safety)
@@ -346,10 +381,11 @@ def register(commands) -> None:
     ct.add_argument(
         "--force-damping",
         type=nonnegative,
-        default=0.0,
+        default=None,
         help="departure from the paper: damping kd (N s/m) "
-        "in the force-controlled directions, w -= kd (I - S) J qd, tau += J^T (I - S) w (0: off)",
+        "in the force-controlled directions, w -= kd (I - S) J qd, tau += J^T (I - S) w [default: 0, off]",
     )
+    add_gains(ct, "kp, kv, kf and force_damping, replacing the scenario's", "--kf, --force-damping")
     ct.add_argument(
         "--force-integral",
         type=nonnegative,

@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from ..base import outdir, progress
-from .options import arm_help, arm_path, count, interval, library, positive
+from .options import add_gains, arm_help, arm_path, count, gains_file, interval, library, positive, warn
 
 PAPER_ARM = "an_hollerbach_2r"
+# What certify takes from a --gains file: the enclosed law is the paper's, without force damping.
+USES = "kp, kv, kf (force_damping is not in the enclosed law, the paper's: kd = 0)"
 
 
 class CertifyError(ValueError):
@@ -146,14 +148,18 @@ def _certify(args) -> int:
 
     started = time.perf_counter()
     arm = armfile.load(args.arm)
+    file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv, "--kf": args.kf})
     try:
         box = parse_box(args.box, arm)
         at = parse_at(args.at, arm)
         S = parse_selection(args.selection, arm)
         paper = arm.name == PAPER_ARM
-        kp = parse_values(args.kp or ("2500,400" if paper else "400"), arm.nq, "--kp", True)
-        kv = parse_values(args.kv or ("300,30" if paper else "40"), arm.nq, "--kv", True)
-        kf = parse_values(args.kf, arm.nt, "--kf", False)
+        if file is None:
+            kp = parse_values(args.kp or ("2500,400" if paper else "400"), arm.nq, "--kp", True)
+            kv = parse_values(args.kv or ("300,30" if paper else "40"), arm.nq, "--kv", True)
+            kf = parse_values(args.kf or "0", arm.nt, "--kf", False)
+        else:
+            kp, kv, kf = (tuple(getattr(file, k).tolist()) for k in ("kp", "kv", "kf"))
         if args.formulation not in ("original", "min_norm"):
             raise CertifyError(f"--formulation: {args.formulation} is not enclosed (original, min_norm)")
         if args.formulation == "original" and arm.nq < arm.nt:
@@ -163,6 +169,11 @@ def _certify(args) -> int:
     except CertifyError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
+    if file is not None and file.force_damping.any():
+        warn(
+            f"hybridgen: note: --gains {file.path}: its force_damping is not certified "
+            "(the enclosed law has kd = 0)"
+        )
     joints = tuple(sorted(box))
     spec = certify.Spec(
         arm,
@@ -208,6 +219,8 @@ def _certify(args) -> int:
             "library (C source)": lib_sha,
             "gains": hashlib.sha256(gains).hexdigest(),
         }
+        if file is not None:
+            hashes[f"gains file {file.path} ({USES})"] = file.sha256
         client, cluster = certify.client_for(args.scheduler, args.workers)
         try:
             result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
@@ -251,6 +264,7 @@ def _certify(args) -> int:
         "kp": kp,
         "kv": kv,
         "kf": kf,
+        "gains_file": None if file is None else file.as_dict(USES),
         "joints": [f"q{j + 1}" for j in joints],
         "lower": list(spec.lower),
         "upper": list(spec.upper),
@@ -310,7 +324,7 @@ def register(commands) -> None:
         type=interval("N/m"),
         help="contact: k interval LO:HI (N/m), K_e = k diag(1 - S)",
     )
-    cert.add_argument("--kf", default="0", help="force gains (1 or NT values >= 0), in contact")
+    cert.add_argument("--kf", default=None, help="force gains (1 or NT values >= 0), in contact [default: 0]")
     cert.add_argument(
         "--kp",
         default=None,
@@ -321,6 +335,7 @@ def register(commands) -> None:
         default=None,
         help="velocity gains, 1 or NQ values > 0 [default: the paper's for an_hollerbach_2r, else 40]",
     )
+    add_gains(cert, "kp, kv and kf (its force_damping is not enclosed)", "--kp, --kv, --kf")
     cert.add_argument(
         "--min-width",
         type=positive,

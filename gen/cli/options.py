@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from ..analysis.stability import GainError
 from ..base.resources import bundled_arm, bundled_arms
 
 # --out in every command: the folder the output is written to, itself (never OUT/<name>/).
@@ -253,3 +257,111 @@ def load_arm(args, warnings: bool = True):
 def warn_arm(arm) -> None:
     for line in arm.warnings:
         warn(line)
+
+
+@dataclass(frozen=True, eq=False)
+class GainsFile:
+    """The gains of a ``--gains FILE`` (the gains.yaml hybridgen tune writes, docs/tune.md), checked
+    against the arm: kp, kv per joint (> 0), kf, force_damping per task row (>= 0)."""
+
+    path: Path
+    sha256: str  # of the file's bytes
+    status: str  # tune's verdict: feasible or infeasible
+    kp: np.ndarray  # N m/rad or N/m
+    kv: np.ndarray  # N m s/rad or N s/m
+    kf: np.ndarray  # dimensionless
+    force_damping: np.ndarray  # N s/m or N m s/rad
+
+    def describe(self, used: str) -> str:
+        """One line for a report: the file, its hash, what the command took from it."""
+        verdict = "" if self.status == "feasible" else f", tune's verdict: {self.status}"
+        return f"gains from {self.path} (sha256 {self.sha256}{verdict}): {used}"
+
+    def as_dict(self, used: str) -> dict:
+        return {
+            "file": str(self.path),
+            "sha256": self.sha256,
+            "status": self.status,
+            "used": used,
+            **{k: getattr(self, k).tolist() for k in GAINS_FILE_KEYS},
+        }
+
+
+# The gains of the file, their length (per joint or per task row) and the least value each takes.
+GAINS_FILE_KEYS = {
+    "kp": ("nq", 0.0, True),
+    "kv": ("nq", 0.0, True),
+    "kf": ("nt", 0.0, False),
+    "force_damping": ("nt", 0.0, False),
+}
+
+
+def add_gains(parser, uses: str, instead: str = "") -> None:
+    """--gains FILE, the same on every command that takes one; ``uses``: what it takes from the
+    file, ``instead``: the options it replaces (given together: refused)."""
+    parser.add_argument(
+        "--gains",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"a gains.yaml of hybridgen tune for this arm: its {uses}"
+        + (f" (not with {instead})" if instead else ""),
+    )
+
+
+def _gain_values(data: dict, key: str, n: int, least: float, strict: bool, where: str) -> np.ndarray:
+    value = data[key]
+    values = value if isinstance(value, list) else [value]
+    if len(values) == 1:
+        values = values * n  # a scalar (or one value) is every joint's or row's, as --kp 400 is
+    sign = ">" if strict else ">="
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise GainError(f"{where}: {key} must be numbers, got {value!r}")
+    if len(values) != n:
+        raise GainError(f"{where}: {key} has {len(values)} values, expected 1 or {n}")
+    bad = [v for v in values if not (math.isfinite(v) and (v > least if strict else v >= least))]
+    if bad:
+        raise GainError(f"{where}: {key} must be finite and {sign} {least:g}, got {bad[0]!r}")
+    return np.array(values, float)
+
+
+def gains_file(args, arm, given: dict[str, object]) -> GainsFile | None:
+    """The ``--gains`` file of ``args`` for ``arm`` (None without one), refused in one
+    :class:`GainError` line when it is unreadable, made for another arm (name and sha256 of the
+    arm file, which tune records), of the wrong length, sign or not finite, or when one of the
+    options ``given`` (option -> its value, None if not given) is given too."""
+    import hashlib
+
+    import yaml
+
+    if args.gains is None:
+        return None
+    path = Path(args.gains)
+    where = f"--gains {path}"
+    clash = [option for option, value in given.items() if value is not None]
+    if clash:
+        raise GainError(f"{where}: not with {' and '.join(clash)} (the file gives the gains)")
+    try:
+        raw = path.read_bytes()
+        data = yaml.safe_load(raw.decode("utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise GainError(f"{where}: cannot read it ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict) or not all(key in data for key in GAINS_FILE_KEYS):
+        raise GainError(f"{where}: not a gains file (needs {', '.join(GAINS_FILE_KEYS)}; see docs/tune.md)")
+    if "arm_sha256" not in data:
+        raise GainError(f"{where}: records no arm_sha256 (an older hybridgen tune): run tune again")
+    if data.get("arm") != arm.name:
+        raise GainError(
+            f"{where} was made for the arm {data.get('arm')!r}, not {arm.name}: run tune on this arm"
+        )
+    if data["arm_sha256"] != arm.sha256:
+        raise GainError(
+            f"{where} was made for another arm file of {arm.name} (sha256 {str(data['arm_sha256'])[:12]}..., "
+            f"this one's {arm.sha256[:12]}...): run tune on this arm"
+        )
+    values = {
+        key: _gain_values(data, key, getattr(arm, n), least, strict, where)
+        for key, (n, least, strict) in GAINS_FILE_KEYS.items()
+    }
+    status = str(data.get("status", "unknown"))
+    return GainsFile(path, hashlib.sha256(raw).hexdigest(), status, **values)
