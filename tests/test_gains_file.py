@@ -57,7 +57,9 @@ def test_round_trip_of_tune_writer_and_the_reader(tuned):
     g = summary["gains"]
     assert got.kp.tolist() == g["kp"] and got.kv.tolist() == g["kv"]
     assert got.kf.tolist() == g["kf"] and got.force_damping.tolist() == g["kd"]
+    # per task row, the search's one kf and one kd on every row (docs/tune.md, "The output")
     assert len(got.kf) == len(got.force_damping) == arm.nt
+    assert len(set(got.kf)) == len(set(got.force_damping)) == 1
     assert got.sha256 == _sha256(path) and got.status == ("feasible" if summary["feasible"] else "infeasible")
 
 

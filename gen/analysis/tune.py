@@ -675,6 +675,9 @@ def report(s: dict) -> str:
         f"- kf = {', '.join(f'{v:.6g}' for v in g['kf'])}",
         f"- force_damping (kd) = {', '.join(f'{v:.6g}' for v in g['kd'])}",
         "",
+        "kf and force_damping are per task row, as the C controller takes them; the search has one "
+        "value of each, written on every row.",
+        "",
         "## Search",
         "",
         f"{srch['configurations']} configurations (seed {s['seed']}, stream 0), stiffness grid of "
@@ -791,7 +794,10 @@ def gains_yaml(s: dict) -> str:
             "independent": s["evidence"]["worst"]["radius"],
         },
     }
-    head = f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+    head = (
+        f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+        "# kf, force_damping: per task row; the search has one value of each, written on every row.\n"
+    )
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
 
