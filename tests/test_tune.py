@@ -196,6 +196,7 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         "rotational_stiffness": [1e3, 1e6],
         "selections": ["y:x"],
         "bandwidth": None,
+        "step": None,
     }
     assert summary["evidence"]["configurations"] == 40 and summary["search"]["configurations"] == 4
     assert (
@@ -248,6 +249,8 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         (["--stiffness", "1e3:1e6", "--selection", ":x,y"], "no position-controlled row"),
         (["--stiffness", "1e3:1e6", "--bandwidth", "500"], "no gains"),
         (["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"], "outside its joint limits"),
+        (["--stiffness", "1e3:1e6", "--step", "0.01"], "no joint an effort limit"),
+        (["--stiffness", "1e3:1e6", "--step", "-1"], "--step"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(options, says, tmp_path, capsys):
@@ -297,3 +300,85 @@ def test_missing_scipy_refused_in_one_line(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit) as stop:
         main([*argv, "fast"])
     assert stop.value.code == 2 and "invalid choice: 'fast'" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ --step: the effort limits
+STEP = 0.01  # m, on the y row (the wall's position row)
+
+
+class _WithGravity:
+    """The compiled 2R library with a stand-in gravity torque (the paper's arm has none), so the
+    step's bound has |g| in it; everything else is the library's."""
+
+    def __init__(self, lib, g):
+        self._lib, self._g = lib, np.asarray(g, float)
+
+    def __getattr__(self, name):
+        return getattr(self._lib, name)
+
+    def gravity(self, q):
+        return self._g
+
+
+def _limited(arm, effort):
+    from dataclasses import replace
+
+    return replace(arm, joints=tuple(replace(j, effort=e) for j, e in zip(arm.joints, effort)))
+
+
+def reference_step_w(arm, effort, g) -> tuple[float, int]:
+    """The closed form of docs/tune.md's --step: w^2 = min over QS and joints of
+    (effort_i - |g_i|) / (M_ii |theta_i|), theta = (S J)^+ (STEP e_y) by numpy from the reference's
+    Jacobian, M_ii the reference's at the middle of the limits (0, 0); and the joint where it is."""
+    m = np.diag(ref.inertia(arm, np.zeros(2)))
+    best, joint = np.inf, None
+    for q in QS:
+        theta = np.abs(np.linalg.pinv(np.diag(S) @ ref.jacobian(arm, q)) @ np.array([0.0, STEP]))
+        bound = (np.asarray(effort) - np.abs(g)) / (m * theta)
+        if bound.min() < best:
+            best, joint = float(bound.min()), int(np.argmin(bound))
+    return float(np.sqrt(best)), joint
+
+
+def test_step_bound_is_the_closed_form(lib2r):
+    """step_limit against the closed form. Tolerance 1e-9 relative: the C's (S J)^+ and numpy's
+    pinv of the same well-conditioned J (q2 = 40, 140 deg) agree to ~1e-15 x its condition (< 10)."""
+    arm, lib = lib2r
+    effort, g = (40.0, 3.0), (5.0, 0.5)
+    limited = _limited(arm, effort)
+    problem = tune.Problem(limited, _WithGravity(lib, g), "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
+    found = tune.step_limit(problem, STEP)
+    w, joint = reference_step_w(arm, effort, g)
+    assert found["w"] == pytest.approx(w, rel=1e-9) and found["joint"] == joint and found["row"] == "y"
+    # kp at that w uses exactly the limit at the worst joint: step_use's definition, the same bound
+    gains = tune.Gains(w * w * problem.m_diag, np.ones(2), np.ones(2), np.ones(2))
+    assert tune.step_use(problem, gains, STEP) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_step_binds_in_the_search_and_gravity_alone_is_infeasible(lib2r):
+    """A step whose bound (the closed form) is far below the unconstrained optimum: the search's
+    w stays at or under it, and there the constraint binds, the reference's worst radius being
+    lower at the bound than 10 % under it (so the bound is what stops w). Gravity above one
+    joint's limit: no w meets the step, the run says infeasible with the best found at w = 1."""
+    arm, lib = lib2r
+    effort = (8.0, 0.4)  # N m: w_step ~ 20 rad/s, the unconstrained optimum ~ 10^2 rad/s
+    w_step, _ = reference_step_w(arm, effort, (0.0, 0.0))
+    problem = tune.Problem(
+        _limited(arm, effort), lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), refine=0
+    )
+    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}
+    bounded = tune.Problem(**{**problem.__dict__, "w_step": tune.step_limit(problem, STEP)["w"]})
+    assert bounded.w_bounds[1] == pytest.approx(w_step, rel=1e-9)
+    found = tune.search(bounded, seed=3, fixed=fixed, pareto=False)
+    w, zeta = 10.0 ** found["x"][0], found["x"][1]
+    assert w <= w_step * (1 + 1e-9)
+    assert reference_worst(arm, w, zeta)[0] < reference_worst(arm, 0.9 * w_step, zeta)[0]
+    assert w >= (1 - tune.STEP_BINDS) * w_step  # it binds: the search went to the bound
+
+    heavy = tune.Problem(
+        _limited(arm, (4.0, 3.0)), _WithGravity(lib, (5.0, 0.5)), "min_norm", T, DELAY, [S], QS[:1],
+        (K, K), (K, K), refine=0,
+    )  # fmt: skip
+    result = tune.run(heavy, seed=1, evidence_factor=2, step=STEP)
+    assert not result["feasible"] and result["w"] == pytest.approx(tune.W_MIN)
+    assert result["step"]["w_max"] == 0 and "gravity alone" in result["reasons"][-1], result["reasons"]

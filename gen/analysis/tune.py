@@ -82,6 +82,7 @@ class Problem:
     points_per_decade: int = POINTS_PER_DECADE
     refine: int = REFINE
     bandwidth: float | None = None  # Hz, a lower bound on the slowest position pole's frequency
+    w_step: float | None = None  # rad/s, the largest w of --step's effort constraint (step_limit)
     q_ref: np.ndarray = field(default=None)  # where M_ii is taken
     m_diag: np.ndarray = field(default=None)
 
@@ -93,7 +94,13 @@ class Problem:
 
     @property
     def w_bounds(self) -> tuple[float, float]:
-        return W_MIN, 2 * math.pi * W_RATE_FRACTION / self.period
+        """w's search interval: [W_MIN, the rate's bound], its top lowered to --step's w_step
+        (kp grows with w only, so the effort constraint is exactly w <= w_step). A w_step below
+        W_MIN leaves the interval as it is: nothing in it meets the step (run fixes w at W_MIN)."""
+        hi = 2 * math.pi * W_RATE_FRACTION / self.period
+        if self.w_step is not None and self.w_step > W_MIN:
+            hi = min(hi, self.w_step)
+        return W_MIN, hi
 
     def grid(self) -> np.ndarray:
         """The log grid over the stiffness interval: POINTS_PER_DECADE a decade, both ends in."""
@@ -294,6 +301,64 @@ def objective(problem: Problem, x) -> float:
         reached = bandwidth_of(problem, gains)["hz"]
         value += PENALTY * max(0.0, 1.0 - reached / problem.bandwidth)
     return value
+
+
+def _efforts(arm: Arm) -> np.ndarray:
+    """Each joint's effort limit (N m, N); inf for a joint the arm file gives none."""
+    return np.array([np.inf if j.effort is None else j.effort for j in arm.joints])
+
+
+def _step_errors(problem: Problem, step: float):
+    """(q, S, row, |theta_es|, |g(q)|, failure) for a step of ``step`` on each position row r,
+    xe = step e_r, at each configuration and selection: theta_es = joint_error(q, S, xe) (the
+    formulation's map; inf, with the status's name as failure, where it fails)."""
+    from ..library.loader import HybridgenError
+
+    lib = problem.lib
+    for q in problem.qs:
+        g = np.abs(lib.gravity(q))
+        for S in problem.selections:
+            for r in np.flatnonzero(S):
+                xe = np.zeros(problem.arm.nt)
+                xe[r] = step
+                try:
+                    yield q, S, r, np.abs(lib.joint_error(q, np.diag(S), xe, problem.formulation)), g, None
+                except HybridgenError as exc:
+                    yield q, S, r, np.full(problem.arm.nq, np.inf), g, exc.name
+
+
+def step_limit(problem: Problem, step: float) -> dict:
+    """--step: the largest w for which the position part of a task-space step of ``step`` (m on
+    x/y/z rows, rad on rx/ry/rz) on any one position row stays within the effort limits over the
+    sample and the selections: |kp_i theta_es,i| + |g_i(q)| <= effort_i for every joint with a
+    limit, kp_i = w^2 M_ii, i.e. w^2 <= (effort_i - |g_i(q)|) / (M_ii |theta_es,i|); and where
+    the least bound is (0: gravity alone reaches a limit there, or joint_error failed)."""
+    effort = _efforts(problem.arm)
+    worst = {"w": math.inf, "q": None, "selection": None, "row": None, "joint": None, "why": None}
+    for q, S, r, theta, g, failed in _step_errors(problem, step):
+        headroom = effort - g
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w2 = np.where(np.isinf(effort), np.inf, headroom / (problem.m_diag * theta))
+        w2 = np.where(np.isnan(w2), np.inf, w2)  # 0 / 0: a joint the step does not move, no gravity
+        i = int(np.argmin(w2))
+        w = math.sqrt(max(float(w2[i]), 0.0))
+        if w < worst["w"]:
+            why = f"joint_error fails ({failed})" if failed else "the step's torque"
+            why = "gravity alone reaches the effort limit" if headroom[i] <= 0 else why
+            worst = {"w": w, "q": q, "selection": S, "row": problem.arm.task[r], "joint": i, "why": why}
+    return worst
+
+
+def step_use(problem: Problem, gains: Gains, step: float) -> float:
+    """The largest (|kp_i theta_es,i| + |g_i|) / effort_i of a step on one position row over the
+    sample, the selections and the joints with a limit: <= 1 meets --step (inf: joint_error fails)."""
+    effort = _efforts(problem.arm)
+    use = 0.0
+    for _, _, _, theta, g, failed in _step_errors(problem, step):
+        if failed:
+            return math.inf
+        use = max(use, float(np.max((gains.kp * theta + g) / effort)))
+    return use
 
 
 def calls_per_candidate(problem: Problem) -> int:
@@ -537,13 +602,21 @@ def run(
     evidence_factor: int = 10,
     box: dict | None = None,
     at=None,
+    step: float | None = None,
 ) -> dict:
     """Search on ``problem``'s sample, then the evidence: the tuned gains and the defaults on a
     fresh sample (stream 1 of the seed, ``evidence_factor`` x the configurations, the stiffness
     grid twice as fine). The verdict is "feasible" only where the worst radius is < 1 on both
-    samples and the bandwidth (if asked) is reached on both."""
+    samples and the bandwidth (if asked) is reached on both, and a ``step`` (m, rad; --step)
+    stays within the effort limits on both (:func:`step_limit`, :func:`step_use`)."""
     arm = problem.arm
-    found = search(problem, seed, workers, show=show)
+    fixed, limit = None, None
+    if step is not None:
+        limit = step_limit(problem, step)
+        problem = Problem(**{**problem.__dict__, "w_step": limit["w"]})
+        if limit["w"] < W_MIN:  # nothing meets the step: the best radius at the lowest w searched
+            fixed = {"log10 w": math.log10(W_MIN)}
+    found = search(problem, seed, workers, show=show, fixed=fixed)
     tuned = gains_of(problem, found["x"])
     on_search = evaluate(problem, tuned)
     n_evidence = evidence_factor * len(problem.qs)
@@ -573,6 +646,12 @@ def run(
                 reasons.append(
                     f"bandwidth {bw['hz']:.4g} Hz < {problem.bandwidth:g} Hz on the {where} sample"
                 )
+    steps = None
+    if step is not None:
+        steps = _step_summary(
+            arm, limit, step, step_use(problem, tuned, step), step_use(evidence, tuned, step)
+        )
+        reasons += steps["reasons"]
     per_q = on_evidence.pop("per_configuration")
     per_q_defaults = on_defaults.pop("per_configuration")
     order = np.argsort(-per_q)[:5]
@@ -635,7 +714,45 @@ def run(
             for r in found["pareto"]
         ],
         "knee": found["knee"],
+        "step": steps,
         "_per_configuration": (per_q, per_q_defaults),
+    }
+
+
+STEP_ROUNDING = 1e-9  # relative: kp at w_step meets the limit up to a few roundings of w^2 M_ii |theta|
+STEP_BINDS = 1e-3  # the step's constraint binds where the tuned gains use > 1 - this of a limit
+
+
+def _step_summary(arm: Arm, limit: dict, step: float, on_search: float, on_evidence: float) -> dict:
+    """--step's part of the result: w's bound and where it is, the share of the effort limit the
+    tuned gains use on each sample, whether the bound binds, and the reasons it is not met."""
+    where = None
+    if limit["q"] is not None:
+        where = {
+            "q": [float(v) for v in limit["q"]],
+            "selection": selection_label(arm, limit["selection"]),
+            "row": limit["row"],
+            "joint": f"q{limit['joint'] + 1}",
+            "why": limit["why"],
+        }
+    reasons = []
+    if limit["w"] < W_MIN:
+        reasons.append(
+            f"--step {step:g}: no w >= {W_MIN:g} rad/s meets it (w <= {limit['w']:.4g} rad/s: "
+            f"{where['why']} on {where['joint']}, row {where['row']}, selection {where['selection']})"
+        )
+    else:
+        for name, use in (("search", on_search), ("independent", on_evidence)):
+            if use > 1 + STEP_ROUNDING:
+                reasons.append(f"--step {step:g}: {use:.4g} x an effort limit on the {name} sample")
+    return {
+        "size": step,
+        "w_max": limit["w"],
+        "where": where,
+        "use_search": on_search,
+        "use_independent": on_evidence,
+        "binds": on_search > 1 - STEP_BINDS,
+        "reasons": reasons,
     }
 
 
@@ -689,6 +806,18 @@ def report(s: dict) -> str:
         f"Worst radius on the search sample: {_fmt_where(srch['worst'])}.",
         f"Slowest position pole (free space): {srch['bandwidth_hz']:.4g} Hz.",
     ]
+    if s["step"]:
+        st = s["step"]
+        w = st["where"] or {}
+        lines += [
+            "",
+            f"Step (--step {st['size']:g} m or rad on one position row): the effort limits allow "
+            f"w <= {st['w_max']:.6g} rad/s ({w.get('why', 'no joint limits it')}"
+            + (f" on {w['joint']}, row {w['row']}, selection {w['selection']}" if w else "")
+            + f"); the tuned gains use {st['use_search']:.4g} of a limit on the search sample, "
+            f"{st['use_independent']:.4g} on the independent one: the constraint "
+            + ("**binds**." if st["binds"] else "does not bind."),
+        ]
     if s["pareto"]:
         lines += [
             "",
@@ -788,6 +917,7 @@ def gains_yaml(s: dict) -> str:
             "rotational_stiffness": s["rotational_stiffness"],
             "selections": s["selections"],
             "bandwidth": s["bandwidth_required"],
+            "step": None if not s["step"] else s["step"]["size"],
         },
         "worst_radius": {
             "search": s["search"]["worst"]["radius"],

@@ -78,6 +78,11 @@ def _tune(args) -> int:
                 f"{tune.W_RATE_FRACTION * args.rate:g} Hz; the slowest pole cannot be faster): infeasible"
             )
         box, at = _box(args, arm)
+        if args.step is not None and all(j.effort is None for j in arm.joints):
+            raise tune.TuneError(
+                f"--step: the arm {arm.name} gives no joint an effort limit (a joint's effort in the arm "
+                "file, a URDF's <limit effort>): nothing to keep the step within"
+            )
     except tune.TuneError as exc:
         return _fail(str(exc))
     warn_arm(arm)
@@ -127,7 +132,13 @@ def _tune(args) -> int:
         sized += f": {predicted:.0f} s of search predicted"
         print(f"hybridgen tune: {sized}", file=sys.stderr)
         result = tune.run(
-            problem(tune.sample(arm, n, args.seed, 0, box, at)), args.seed, args.workers, show, box=box, at=at
+            problem(tune.sample(arm, n, args.seed, 0, box, at)),
+            args.seed,
+            args.workers,
+            show,
+            box=box,
+            at=at,
+            step=args.step,
         )
     result["sized"] = sized
     result["box"] = None if not box else {f"q{j + 1}": list(v) for j, v in sorted(box.items())}
@@ -195,6 +206,14 @@ def register(commands) -> None:
         default=None,
         help="lower bound (Hz) on the slowest "
         "position pole, |ln z| / (2 pi T) in free space (docs/tune.md)",
+    )
+    p.add_argument(
+        "--step",
+        type=positive,
+        default=None,
+        metavar="M",
+        help="the largest task-space step (m on x/y/z rows, rad on rx/ry/rz) the position part must take "
+        "within the arm file's effort limits at the sampled configurations (docs/tune.md)",
     )
     p.add_argument(
         "--samples",
