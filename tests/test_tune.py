@@ -197,6 +197,7 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         "selections": ["y:x"],
         "bandwidth": None,
         "step": None,
+        "configurations": None,
     }
     assert summary["evidence"]["configurations"] == 40 and summary["search"]["configurations"] == 4
     assert (
@@ -251,6 +252,7 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         (["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"], "outside its joint limits"),
         (["--stiffness", "1e3:1e6", "--step", "0.01"], "no joint an effort limit"),
         (["--stiffness", "1e3:1e6", "--step", "-1"], "--step"),
+        (["--stiffness", "1e3:1e6", "--configurations", "missing.csv"], "cannot read it"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(options, says, tmp_path, capsys):
@@ -382,3 +384,58 @@ def test_step_binds_in_the_search_and_gravity_alone_is_infeasible(lib2r):
     result = tune.run(heavy, seed=1, evidence_factor=2, step=STEP)
     assert not result["feasible"] and result["w"] == pytest.approx(tune.W_MIN)
     assert result["step"]["w_max"] == 0 and "gravity alone" in result["reasons"][-1], result["reasons"]
+
+
+# ------------------------------------------------------------------ --configurations FILE
+TRAJECTORY = np.array([[0.0, np.deg2rad(d)] for d in (30.0, 50.0, 70.0, 90.0, 110.0, 130.0)])
+
+
+def test_configurations_file_is_the_sample_and_the_evidence(lib2r, tmp_path):
+    """A CSV of six configurations: the search takes a seeded three of them, the evidence all six,
+    and the report says that this evidence is not independent of the search."""
+    arm, lib = lib2r
+    path = tmp_path / "trajectory.csv"
+    np.savetxt(path, TRAJECTORY, delimiter=",", header="q1, q2 (rad)")  # '#' header: a comment
+    out = tmp_path / "tune"
+    argv = ["tune", ARM, "--stiffness", "1e3:1e5", "--selection", "y:x", "--configurations", str(path)]
+    status = main([*argv, "--samples", "3", "--library", _library_folder(lib), "--out", str(out)])
+    summary = json.loads((out / "tune.json").read_text())
+    assert status == (0 if summary["feasible"] else tune_cli.INFEASIBLE)
+    assert summary["search"]["configurations"] == 3 and summary["evidence"]["configurations"] == 6
+    worst = np.array(summary["evidence"]["worst"]["q"])
+    assert np.min(np.abs(TRAJECTORY - worst).max(axis=1)) == 0  # the evidence's worst is a row of the file
+    assert "not an independent sample" in (out / "report.md").read_text()
+    assert yaml.safe_load((out / "gains.yaml").read_text())["settings"]["configurations"] == str(path)
+
+
+def test_configurations_file_is_checked(tmp_path):
+    """.npy and CSV read the same rows; a row outside the joint limits is named (row, joint), a
+    wrong column count and a non-finite value refused."""
+    arm = armfile.load(ROOT / "arms" / f"{ARM}.yaml")
+    np.save(tmp_path / "q.npy", TRAJECTORY)
+    np.savetxt(tmp_path / "q.csv", TRAJECTORY, delimiter=",")
+    assert np.array_equal(tune.read_configurations(tmp_path / "q.npy", arm), TRAJECTORY)
+    assert np.array_equal(tune.read_configurations(tmp_path / "q.csv", arm), TRAJECTORY)
+    outside = TRAJECTORY.copy()
+    outside[1, 1] = 3.2  # > pi, the 2R arm's limit
+    np.save(tmp_path / "outside.npy", outside)
+    with pytest.raises(tune.TuneError, match=r"row 2, q2 = 3.2 is outside its joint limits -3.14159:3.14159"):
+        tune.read_configurations(tmp_path / "outside.npy", arm)
+    np.save(tmp_path / "wide.npy", np.zeros((3, 3)))
+    with pytest.raises(tune.TuneError, match="rows of 2 numbers"):
+        tune.read_configurations(tmp_path / "wide.npy", arm)
+    (tmp_path / "nan.csv").write_text("0, 1\n0, nan\n")
+    with pytest.raises(tune.TuneError, match="row 2, q2 = nan is not finite"):
+        tune.read_configurations(tmp_path / "nan.csv", arm)
+
+
+def test_configurations_outside_the_limits_is_one_line_exit_2(tmp_path, capsys):
+    path = tmp_path / "q.csv"
+    path.write_text("0, 0.5\n0.1, -4\n")
+    out = tmp_path / "o"
+    status = main(["tune", ARM, "--stiffness", "1e3:1e6", "--configurations", str(path), "--out", str(out)])
+    err = [line for line in capsys.readouterr().err.splitlines() if "inertia_data: note" not in line]
+    assert status == 2 and len(err) == 1 and "row 2, q2 = -4 is outside its joint limits" in err[0], err
+    assert not out.exists()
+    status = main(["tune", ARM, "--stiffness", "1e3:1e6", "--configurations", str(path), "--box", "q2=0:1"])
+    assert status == 2 and "not with --box" in capsys.readouterr().err

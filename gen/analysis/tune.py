@@ -584,6 +584,46 @@ def sample(arm: Arm, n: int, seed: int, stream: int, box: dict | None = None, at
     return qs
 
 
+def read_configurations(path, arm: Arm) -> np.ndarray:
+    """--configurations: a .npy array or a CSV file (comma-separated numbers, '#' comments, no
+    header) of one configuration per row, NQ columns, rad or m; every value finite and within
+    its joint's limits (a row outside is refused naming its row, 1-based, and joint)."""
+    from pathlib import Path
+
+    path = Path(path)
+    where = f"--configurations {path}"
+    try:
+        if path.suffix == ".npy":
+            qs = np.load(path, allow_pickle=False)
+        else:
+            qs = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise TuneError(f"{where}: cannot read it ({str(exc).splitlines()[0]})") from None
+    if qs.ndim != 2 or qs.shape[1] != arm.nq or len(qs) == 0 or not np.issubdtype(qs.dtype, np.number):
+        raise TuneError(
+            f"{where}: expected rows of {arm.nq} numbers (one configuration a row), got shape {qs.shape}"
+        )
+    qs = qs.astype(float)
+    for i, row in enumerate(qs):
+        for j, (v, joint) in enumerate(zip(row, arm.joints)):
+            if not np.isfinite(v):
+                raise TuneError(f"{where}: row {i + 1}, q{j + 1} = {v:g} is not finite")
+            if joint.limits and not joint.limits[0] <= v <= joint.limits[1]:
+                raise TuneError(
+                    f"{where}: row {i + 1}, q{j + 1} = {v:g} is outside its joint limits "
+                    f"{joint.limits[0]:g}:{joint.limits[1]:g}"
+                )
+    return qs
+
+
+def subset(qs: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """``n`` of the rows of ``qs`` (all if it has no more), chosen from stream (seed, 0), in order."""
+    if n >= len(qs):
+        return qs
+    rows = np.random.default_rng([seed, 0]).choice(len(qs), n, replace=False)
+    return qs[np.sort(rows)]
+
+
 def _where(arm: Arm, worst: dict) -> dict:
     return {
         "radius": worst["radius"],
@@ -603,12 +643,15 @@ def run(
     box: dict | None = None,
     at=None,
     step: float | None = None,
+    trajectory: tuple[str, np.ndarray] | None = None,
 ) -> dict:
     """Search on ``problem``'s sample, then the evidence: the tuned gains and the defaults on a
     fresh sample (stream 1 of the seed, ``evidence_factor`` x the configurations, the stiffness
-    grid twice as fine). The verdict is "feasible" only where the worst radius is < 1 on both
-    samples and the bandwidth (if asked) is reached on both, and a ``step`` (m, rad; --step)
-    stays within the effort limits on both (:func:`step_limit`, :func:`step_use`)."""
+    grid twice as fine); with a ``trajectory`` (its name, its configurations: --configurations,
+    of which ``problem.qs`` is a subset), on every configuration of it instead. The verdict is
+    "feasible" only where the worst radius is < 1 on both samples and the bandwidth (if asked)
+    is reached on both, and a ``step`` (m, rad; --step) stays within the effort limits on both
+    (:func:`step_limit`, :func:`step_use`)."""
     arm = problem.arm
     fixed, limit = None, None
     if step is not None:
@@ -619,11 +662,31 @@ def run(
     found = search(problem, seed, workers, show=show, fixed=fixed)
     tuned = gains_of(problem, found["x"])
     on_search = evaluate(problem, tuned)
-    n_evidence = evidence_factor * len(problem.qs)
+    if trajectory is None:
+        n_evidence = evidence_factor * len(problem.qs)
+        evidence_qs = sample(arm, n_evidence, seed, 1, box, at)
+        searched = f"{len(problem.qs)} configurations (seed {seed}, stream 0)"
+        checked = f"A fresh sample: {n_evidence} configurations (stream [{seed}, 1])"
+    else:
+        name, evidence_qs = trajectory
+        n_evidence = len(evidence_qs)
+        part = (
+            "all" if len(problem.qs) == n_evidence else f"a seeded subset (stream 0) of {len(problem.qs)} of"
+        )
+        searched = f"{part} the {n_evidence} configurations of {name}"
+        checked = (
+            f"Every configuration of {name}: {n_evidence}, {len(problem.qs)} of them in the search, so this "
+            "is not an independent sample"
+            + (
+                ""
+                if n_evidence >= evidence_factor * len(problem.qs)
+                else f" (nor {evidence_factor}x the search's)"
+            )
+        )
     evidence = Problem(
         **{
             **problem.__dict__,
-            "qs": sample(arm, n_evidence, seed, 1, box, at),
+            "qs": evidence_qs,
             "points_per_decade": 2 * problem.points_per_decade,
         }
     )
@@ -677,6 +740,7 @@ def run(
         "gains": tuned.as_lists(),
         "search": {
             "configurations": len(problem.qs),
+            "sample": searched,
             "stiffness_grid": [float(k) for k in problem.grid()],
             "refine": problem.refine,
             "de_generations": found["de_generations"],
@@ -690,7 +754,8 @@ def run(
         },
         "evidence": {
             "configurations": n_evidence,
-            "stream": [seed, 1],
+            "sample": checked,
+            "stream": [seed, 1] if trajectory is None else None,
             "stiffness_grid": [float(k) for k in evidence.grid()],
             "worst": _where(arm, on_evidence),
             "bandwidth_hz": bw_evidence["hz"],
@@ -715,6 +780,7 @@ def run(
         ],
         "knee": found["knee"],
         "step": steps,
+        "configurations_file": None if trajectory is None else trajectory[0],
         "_per_configuration": (per_q, per_q_defaults),
     }
 
@@ -797,7 +863,7 @@ def report(s: dict) -> str:
         "",
         "## Search",
         "",
-        f"{srch['configurations']} configurations (seed {s['seed']}, stream 0), stiffness grid of "
+        f"{srch['sample'][0].upper() + srch['sample'][1:]}, stiffness grid of "
         f"{len(srch['stiffness_grid'])} points refined {srch['refine']} times around the worst; "
         f"differential evolution ({srch['de_generations']} generations, best {srch['de_objective']:.6f}) "
         f"and Nelder-Mead (and the trade-off's): {srch['evaluations']} candidate evaluations in "
@@ -840,8 +906,8 @@ def report(s: dict) -> str:
         "",
         "## Evidence (sampled, not a proof)",
         "",
-        f"A fresh sample: {ev['configurations']} configurations (stream {ev['stream']}), stiffness grid "
-        f"of {len(ev['stiffness_grid'])} points (twice as fine) refined around the worst.",
+        f"{ev['sample']}; stiffness grid of {len(ev['stiffness_grid'])} points (twice as fine) refined "
+        "around the worst.",
         "",
         f"- tuned: worst {_fmt_where(ev['worst'])}",
         f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "
@@ -918,6 +984,7 @@ def gains_yaml(s: dict) -> str:
             "selections": s["selections"],
             "bandwidth": s["bandwidth_required"],
             "step": None if not s["step"] else s["step"]["size"],
+            "configurations": s["configurations_file"],
         },
         "worst_radius": {
             "search": s["search"]["worst"]["radius"],

@@ -78,6 +78,13 @@ def _tune(args) -> int:
                 f"{tune.W_RATE_FRACTION * args.rate:g} Hz; the slowest pole cannot be faster): infeasible"
             )
         box, at = _box(args, arm)
+        trajectory = None
+        if args.configurations is not None:
+            if box is not None:
+                raise tune.TuneError(
+                    "--configurations: not with --box and --at (the file gives the configurations)"
+                )
+            trajectory = (str(args.configurations), tune.read_configurations(args.configurations, arm))
         if args.step is not None and all(j.effort is None for j in arm.joints):
             raise tune.TuneError(
                 f"--step: the arm {arm.name} gives no joint an effort limit (a joint's effort in the arm "
@@ -128,17 +135,26 @@ def _tune(args) -> int:
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
+        if trajectory is not None:
+            qs = tune.subset(trajectory[1], n, args.seed)
+            sized = (
+                f"{len(qs)} of the {len(trajectory[1])} configurations of {trajectory[0]}, at most " + sized
+            )
+            n = len(qs)
+        else:
+            qs = tune.sample(arm, n, args.seed, 0, box, at)
         predicted = evaluations * tune.candidate_seconds(c0, c1, n) / args.workers
         sized += f": {predicted:.0f} s of search predicted"
         print(f"hybridgen tune: {sized}", file=sys.stderr)
         result = tune.run(
-            problem(tune.sample(arm, n, args.seed, 0, box, at)),
+            problem(qs),
             args.seed,
             args.workers,
             show,
             box=box,
             at=at,
             step=args.step,
+            trajectory=trajectory,
         )
     result["sized"] = sized
     result["box"] = None if not box else {f"q{j + 1}": list(v) for j, v in sorted(box.items())}
@@ -221,6 +237,15 @@ def register(commands) -> None:
         default=None,
         help="configurations of the search [default: tune.SAMPLE_WORK (3400) divided by the batch "
         "calls one candidate costs, in [8, 4000]; the command prints the search time it predicts]",
+    )
+    p.add_argument(
+        "--configurations",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the configurations to tune over instead of a random sample (e.g. a trajectory): .npy or CSV, "
+        "one configuration a row (rad, m), within the joint limits; the search takes --samples of "
+        "them, the evidence every one (docs/tune.md)",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
