@@ -813,7 +813,7 @@ def _step_summary(arm: Arm, limit: dict, step: float, on_search: float, on_evide
                 reasons.append(f"--step {step:g}: {use:.4g} x an effort limit on the {name} sample")
     return {
         "size": step,
-        "w_max": limit["w"],
+        "w_max": None if math.isinf(limit["w"]) else limit["w"],  # None: no limited joint moves
         "where": where,
         "use_search": on_search,
         "use_independent": on_evidence,
@@ -878,10 +878,11 @@ def report(s: dict) -> str:
         lines += [
             "",
             f"Step (--step {st['size']:g} m or rad on one position row): the effort limits allow "
-            f"w <= {st['w_max']:.6g} rad/s ({w.get('why', 'no joint limits it')}"
+            + ("any w" if st["w_max"] is None else f"w <= {st['w_max']:.6g} rad/s")
+            + f" ({w.get('why', 'no limited joint moves')}"
             + (f" on {w['joint']}, row {w['row']}, selection {w['selection']}" if w else "")
             + f"); the tuned gains use {st['use_search']:.4g} of a limit on the search sample, "
-            f"{st['use_independent']:.4g} on the independent one: the constraint "
+            f"{st['use_independent']:.4g} on the evidence's: the constraint "
             + ("**binds**." if st["binds"] else "does not bind."),
         ]
     if s["pareto"]:
