@@ -335,7 +335,7 @@ def register(commands) -> None:
         default=None,
         help="velocity gains, 1 or NQ values > 0 [default: the paper's for an_hollerbach_2r, else 40]",
     )
-    add_gains(cert, "kp, kv and kf (its force_damping is not enclosed)", "--kp, --kv, --kf")
+    add_gains(cert, "kp, kv and kf; its force_damping is not enclosed", "--kp, --kv, --kf")
     cert.add_argument(
         "--min-width",
         type=positive,
