@@ -196,6 +196,8 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         "rotational_stiffness": [1e3, 1e6],
         "selections": ["y:x"],
         "bandwidth": None,
+        "step": None,
+        "configurations": None,
     }
     assert summary["evidence"]["configurations"] == 40 and summary["search"]["configurations"] == 4
     assert (
@@ -248,6 +250,9 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         (["--stiffness", "1e3:1e6", "--selection", ":x,y"], "no position-controlled row"),
         (["--stiffness", "1e3:1e6", "--bandwidth", "500"], "no gains"),
         (["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"], "outside its joint limits"),
+        (["--stiffness", "1e3:1e6", "--step", "0.01"], "no joint an effort limit"),
+        (["--stiffness", "1e3:1e6", "--step", "-1"], "--step"),
+        (["--stiffness", "1e3:1e6", "--configurations", "missing.csv"], "cannot read it"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(options, says, tmp_path, capsys):
@@ -297,3 +302,140 @@ def test_missing_scipy_refused_in_one_line(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit) as stop:
         main([*argv, "fast"])
     assert stop.value.code == 2 and "invalid choice: 'fast'" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ --step: the effort limits
+STEP = 0.01  # m, on the y row (the wall's position row)
+
+
+class _WithGravity:
+    """The compiled 2R library with a stand-in gravity torque (the paper's arm has none), so the
+    step's bound has |g| in it; everything else is the library's."""
+
+    def __init__(self, lib, g):
+        self._lib, self._g = lib, np.asarray(g, float)
+
+    def __getattr__(self, name):
+        return getattr(self._lib, name)
+
+    def gravity(self, q):
+        return self._g
+
+
+def _limited(arm, effort):
+    from dataclasses import replace
+
+    return replace(arm, joints=tuple(replace(j, effort=e) for j, e in zip(arm.joints, effort)))
+
+
+def reference_step_w(arm, effort, g) -> tuple[float, int]:
+    """The closed form of docs/tune.md's --step: w^2 = min over QS and joints of
+    (effort_i - |g_i|) / (M_ii |theta_i|), theta = (S J)^+ (STEP e_y) by numpy from the reference's
+    Jacobian, M_ii the reference's at the middle of the limits (0, 0); and the joint where it is."""
+    m = np.diag(ref.inertia(arm, np.zeros(2)))
+    best, joint = np.inf, None
+    for q in QS:
+        theta = np.abs(np.linalg.pinv(np.diag(S) @ ref.jacobian(arm, q)) @ np.array([0.0, STEP]))
+        bound = (np.asarray(effort) - np.abs(g)) / (m * theta)
+        if bound.min() < best:
+            best, joint = float(bound.min()), int(np.argmin(bound))
+    return float(np.sqrt(best)), joint
+
+
+def test_step_bound_is_the_closed_form(lib2r):
+    """step_limit against the closed form. Tolerance 1e-9 relative: the C's (S J)^+ and numpy's
+    pinv of the same well-conditioned J (q2 = 40, 140 deg) agree to ~1e-15 x its condition (< 10)."""
+    arm, lib = lib2r
+    effort, g = (40.0, 3.0), (5.0, 0.5)
+    limited = _limited(arm, effort)
+    problem = tune.Problem(limited, _WithGravity(lib, g), "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
+    found = tune.step_limit(problem, STEP)
+    w, joint = reference_step_w(arm, effort, g)
+    assert found["w"] == pytest.approx(w, rel=1e-9) and found["joint"] == joint and found["row"] == "y"
+    # kp at that w uses exactly the limit at the worst joint: step_use's definition, the same bound
+    gains = tune.Gains(w * w * problem.m_diag, np.ones(2), np.ones(2), np.ones(2))
+    assert tune.step_use(problem, gains, STEP) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_step_binds_in_the_search_and_gravity_alone_is_infeasible(lib2r):
+    """A step whose bound (the closed form) is far below the unconstrained optimum: the search's
+    w stays at or under it, and there the constraint binds, the reference's worst radius being
+    lower at the bound than 10 % under it (so the bound is what stops w). Gravity above one
+    joint's limit: no w meets the step, the run says infeasible with the best found at w = 1."""
+    arm, lib = lib2r
+    effort = (8.0, 0.4)  # N m: w_step ~ 20 rad/s, the unconstrained optimum ~ 10^2 rad/s
+    w_step, _ = reference_step_w(arm, effort, (0.0, 0.0))
+    problem = tune.Problem(
+        _limited(arm, effort), lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), refine=0
+    )
+    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}
+    bounded = tune.Problem(**{**problem.__dict__, "w_step": tune.step_limit(problem, STEP)["w"]})
+    assert bounded.w_bounds[1] == pytest.approx(w_step, rel=1e-9)
+    found = tune.search(bounded, seed=3, fixed=fixed, pareto=False)
+    w, zeta = 10.0 ** found["x"][0], found["x"][1]
+    assert w <= w_step * (1 + 1e-9)
+    assert reference_worst(arm, w, zeta)[0] < reference_worst(arm, 0.9 * w_step, zeta)[0]
+    assert w >= (1 - tune.STEP_BINDS) * w_step  # it binds: the search went to the bound
+
+    heavy = tune.Problem(
+        _limited(arm, (4.0, 3.0)), _WithGravity(lib, (5.0, 0.5)), "min_norm", T, DELAY, [S], QS[:1],
+        (K, K), (K, K), refine=0,
+    )  # fmt: skip
+    result = tune.run(heavy, seed=1, evidence_factor=2, step=STEP)
+    assert not result["feasible"] and result["w"] == pytest.approx(tune.W_MIN)
+    assert result["step"]["w_max"] == 0 and "gravity alone" in result["reasons"][-1], result["reasons"]
+
+
+# ------------------------------------------------------------------ --configurations FILE
+TRAJECTORY = np.array([[0.0, np.deg2rad(d)] for d in (30.0, 50.0, 70.0, 90.0, 110.0, 130.0)])
+
+
+def test_configurations_file_is_the_sample_and_the_evidence(lib2r, tmp_path):
+    """A CSV of six configurations: the search takes a seeded three of them, the evidence all six,
+    and the report says that this evidence is not independent of the search."""
+    arm, lib = lib2r
+    path = tmp_path / "trajectory.csv"
+    np.savetxt(path, TRAJECTORY, delimiter=",", header="q1, q2 (rad)")  # '#' header: a comment
+    out = tmp_path / "tune"
+    argv = ["tune", ARM, "--stiffness", "1e3:1e5", "--selection", "y:x", "--configurations", str(path)]
+    status = main([*argv, "--samples", "3", "--library", _library_folder(lib), "--out", str(out)])
+    summary = json.loads((out / "tune.json").read_text())
+    assert status == (0 if summary["feasible"] else tune_cli.INFEASIBLE)
+    assert summary["search"]["configurations"] == 3 and summary["evidence"]["configurations"] == 6
+    worst = np.array(summary["evidence"]["worst"]["q"])
+    assert np.min(np.abs(TRAJECTORY - worst).max(axis=1)) == 0  # the evidence's worst is a row of the file
+    assert "not an independent sample" in (out / "report.md").read_text()
+    assert yaml.safe_load((out / "gains.yaml").read_text())["settings"]["configurations"] == str(path)
+
+
+def test_configurations_file_is_checked(tmp_path):
+    """.npy and CSV read the same rows; a row outside the joint limits is named (row, joint), a
+    wrong column count and a non-finite value refused."""
+    arm = armfile.load(ROOT / "arms" / f"{ARM}.yaml")
+    np.save(tmp_path / "q.npy", TRAJECTORY)
+    np.savetxt(tmp_path / "q.csv", TRAJECTORY, delimiter=",")
+    assert np.array_equal(tune.read_configurations(tmp_path / "q.npy", arm), TRAJECTORY)
+    assert np.array_equal(tune.read_configurations(tmp_path / "q.csv", arm), TRAJECTORY)
+    outside = TRAJECTORY.copy()
+    outside[1, 1] = 3.2  # > pi, the 2R arm's limit
+    np.save(tmp_path / "outside.npy", outside)
+    with pytest.raises(tune.TuneError, match=r"row 2, q2 = 3.2 is outside its joint limits -3.14159:3.14159"):
+        tune.read_configurations(tmp_path / "outside.npy", arm)
+    np.save(tmp_path / "wide.npy", np.zeros((3, 3)))
+    with pytest.raises(tune.TuneError, match="rows of 2 numbers"):
+        tune.read_configurations(tmp_path / "wide.npy", arm)
+    (tmp_path / "nan.csv").write_text("0, 1\n0, nan\n")
+    with pytest.raises(tune.TuneError, match="row 2, q2 = nan is not finite"):
+        tune.read_configurations(tmp_path / "nan.csv", arm)
+
+
+def test_configurations_outside_the_limits_is_one_line_exit_2(tmp_path, capsys):
+    path = tmp_path / "q.csv"
+    path.write_text("0, 0.5\n0.1, -4\n")
+    out = tmp_path / "o"
+    status = main(["tune", ARM, "--stiffness", "1e3:1e6", "--configurations", str(path), "--out", str(out)])
+    err = [line for line in capsys.readouterr().err.splitlines() if "inertia_data: note" not in line]
+    assert status == 2 and len(err) == 1 and "row 2, q2 = -4 is outside its joint limits" in err[0], err
+    assert not out.exists()
+    status = main(["tune", ARM, "--stiffness", "1e3:1e6", "--configurations", str(path), "--box", "q2=0:1"])
+    assert status == 2 and "not with --box" in capsys.readouterr().err

@@ -82,6 +82,7 @@ class Problem:
     points_per_decade: int = POINTS_PER_DECADE
     refine: int = REFINE
     bandwidth: float | None = None  # Hz, a lower bound on the slowest position pole's frequency
+    w_step: float | None = None  # rad/s, the largest w of --step's effort constraint (step_limit)
     q_ref: np.ndarray = field(default=None)  # where M_ii is taken
     m_diag: np.ndarray = field(default=None)
 
@@ -93,7 +94,13 @@ class Problem:
 
     @property
     def w_bounds(self) -> tuple[float, float]:
-        return W_MIN, 2 * math.pi * W_RATE_FRACTION / self.period
+        """w's search interval: [W_MIN, the rate's bound], its top lowered to --step's w_step
+        (kp grows with w only, so the effort constraint is exactly w <= w_step). A w_step below
+        W_MIN leaves the interval as it is: nothing in it meets the step (run fixes w at W_MIN)."""
+        hi = 2 * math.pi * W_RATE_FRACTION / self.period
+        if self.w_step is not None and self.w_step > W_MIN:
+            hi = min(hi, self.w_step)
+        return W_MIN, hi
 
     def grid(self) -> np.ndarray:
         """The log grid over the stiffness interval: POINTS_PER_DECADE a decade, both ends in."""
@@ -294,6 +301,64 @@ def objective(problem: Problem, x) -> float:
         reached = bandwidth_of(problem, gains)["hz"]
         value += PENALTY * max(0.0, 1.0 - reached / problem.bandwidth)
     return value
+
+
+def _efforts(arm: Arm) -> np.ndarray:
+    """Each joint's effort limit (N m, N); inf for a joint the arm file gives none."""
+    return np.array([np.inf if j.effort is None else j.effort for j in arm.joints])
+
+
+def _step_errors(problem: Problem, step: float):
+    """(q, S, row, |theta_es|, |g(q)|, failure) for a step of ``step`` on each position row r,
+    xe = step e_r, at each configuration and selection: theta_es = joint_error(q, S, xe) (the
+    formulation's map; inf, with the status's name as failure, where it fails)."""
+    from ..library.loader import HybridgenError
+
+    lib = problem.lib
+    for q in problem.qs:
+        g = np.abs(lib.gravity(q))
+        for S in problem.selections:
+            for r in np.flatnonzero(S):
+                xe = np.zeros(problem.arm.nt)
+                xe[r] = step
+                try:
+                    yield q, S, r, np.abs(lib.joint_error(q, np.diag(S), xe, problem.formulation)), g, None
+                except HybridgenError as exc:
+                    yield q, S, r, np.full(problem.arm.nq, np.inf), g, exc.name
+
+
+def step_limit(problem: Problem, step: float) -> dict:
+    """--step: the largest w for which the position part of a task-space step of ``step`` (m on
+    x/y/z rows, rad on rx/ry/rz) on any one position row stays within the effort limits over the
+    sample and the selections: |kp_i theta_es,i| + |g_i(q)| <= effort_i for every joint with a
+    limit, kp_i = w^2 M_ii, i.e. w^2 <= (effort_i - |g_i(q)|) / (M_ii |theta_es,i|); and where
+    the least bound is (0: gravity alone reaches a limit there, or joint_error failed)."""
+    effort = _efforts(problem.arm)
+    worst = {"w": math.inf, "q": None, "selection": None, "row": None, "joint": None, "why": None}
+    for q, S, r, theta, g, failed in _step_errors(problem, step):
+        headroom = effort - g
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w2 = np.where(np.isinf(effort), np.inf, headroom / (problem.m_diag * theta))
+        w2 = np.where(np.isnan(w2), np.inf, w2)  # 0 / 0: a joint the step does not move, no gravity
+        i = int(np.argmin(w2))
+        w = math.sqrt(max(float(w2[i]), 0.0))
+        if w < worst["w"]:
+            why = f"joint_error fails ({failed})" if failed else "the step's torque"
+            why = "gravity alone reaches the effort limit" if headroom[i] <= 0 else why
+            worst = {"w": w, "q": q, "selection": S, "row": problem.arm.task[r], "joint": i, "why": why}
+    return worst
+
+
+def step_use(problem: Problem, gains: Gains, step: float) -> float:
+    """The largest (|kp_i theta_es,i| + |g_i|) / effort_i of a step on one position row over the
+    sample, the selections and the joints with a limit: <= 1 meets --step (inf: joint_error fails)."""
+    effort = _efforts(problem.arm)
+    use = 0.0
+    for _, _, _, theta, g, failed in _step_errors(problem, step):
+        if failed:
+            return math.inf
+        use = max(use, float(np.max((gains.kp * theta + g) / effort)))
+    return use
 
 
 def calls_per_candidate(problem: Problem) -> int:
@@ -519,6 +584,46 @@ def sample(arm: Arm, n: int, seed: int, stream: int, box: dict | None = None, at
     return qs
 
 
+def read_configurations(path, arm: Arm) -> np.ndarray:
+    """--configurations: a .npy array or a CSV file (comma-separated numbers, '#' comments, no
+    header) of one configuration per row, NQ columns, rad or m; every value finite and within
+    its joint's limits (a row outside is refused naming its row, 1-based, and joint)."""
+    from pathlib import Path
+
+    path = Path(path)
+    where = f"--configurations {path}"
+    try:
+        if path.suffix == ".npy":
+            qs = np.load(path, allow_pickle=False)
+        else:
+            qs = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise TuneError(f"{where}: cannot read it ({str(exc).splitlines()[0]})") from None
+    if qs.ndim != 2 or qs.shape[1] != arm.nq or len(qs) == 0 or not np.issubdtype(qs.dtype, np.number):
+        raise TuneError(
+            f"{where}: expected rows of {arm.nq} numbers (one configuration a row), got shape {qs.shape}"
+        )
+    qs = qs.astype(float)
+    for i, row in enumerate(qs):
+        for j, (v, joint) in enumerate(zip(row, arm.joints)):
+            if not np.isfinite(v):
+                raise TuneError(f"{where}: row {i + 1}, q{j + 1} = {v:g} is not finite")
+            if joint.limits and not joint.limits[0] <= v <= joint.limits[1]:
+                raise TuneError(
+                    f"{where}: row {i + 1}, q{j + 1} = {v:g} is outside its joint limits "
+                    f"{joint.limits[0]:g}:{joint.limits[1]:g}"
+                )
+    return qs
+
+
+def subset(qs: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """``n`` of the rows of ``qs`` (all if it has no more), chosen from stream (seed, 0), in order."""
+    if n >= len(qs):
+        return qs
+    rows = np.random.default_rng([seed, 0]).choice(len(qs), n, replace=False)
+    return qs[np.sort(rows)]
+
+
 def _where(arm: Arm, worst: dict) -> dict:
     return {
         "radius": worst["radius"],
@@ -537,20 +642,51 @@ def run(
     evidence_factor: int = 10,
     box: dict | None = None,
     at=None,
+    step: float | None = None,
+    trajectory: tuple[str, np.ndarray] | None = None,
 ) -> dict:
     """Search on ``problem``'s sample, then the evidence: the tuned gains and the defaults on a
     fresh sample (stream 1 of the seed, ``evidence_factor`` x the configurations, the stiffness
-    grid twice as fine). The verdict is "feasible" only where the worst radius is < 1 on both
-    samples and the bandwidth (if asked) is reached on both."""
+    grid twice as fine); with a ``trajectory`` (its name, its configurations: --configurations,
+    of which ``problem.qs`` is a subset), on every configuration of it instead. The verdict is
+    "feasible" only where the worst radius is < 1 on both samples and the bandwidth (if asked)
+    is reached on both, and a ``step`` (m, rad; --step) stays within the effort limits on both
+    (:func:`step_limit`, :func:`step_use`)."""
     arm = problem.arm
-    found = search(problem, seed, workers, show=show)
+    fixed, limit = None, None
+    if step is not None:
+        limit = step_limit(problem, step)
+        problem = Problem(**{**problem.__dict__, "w_step": limit["w"]})
+        if limit["w"] < W_MIN:  # nothing meets the step: the best radius at the lowest w searched
+            fixed = {"log10 w": math.log10(W_MIN)}
+    found = search(problem, seed, workers, show=show, fixed=fixed)
     tuned = gains_of(problem, found["x"])
     on_search = evaluate(problem, tuned)
-    n_evidence = evidence_factor * len(problem.qs)
+    if trajectory is None:
+        n_evidence = evidence_factor * len(problem.qs)
+        evidence_qs = sample(arm, n_evidence, seed, 1, box, at)
+        searched = f"{len(problem.qs)} configurations (seed {seed}, stream 0)"
+        checked = f"A fresh sample: {n_evidence} configurations (stream [{seed}, 1])"
+    else:
+        name, evidence_qs = trajectory
+        n_evidence = len(evidence_qs)
+        part = (
+            "all" if len(problem.qs) == n_evidence else f"a seeded subset (stream 0) of {len(problem.qs)} of"
+        )
+        searched = f"{part} the {n_evidence} configurations of {name}"
+        checked = (
+            f"Every configuration of {name}: {n_evidence}, {len(problem.qs)} of them in the search, so this "
+            "is not an independent sample"
+            + (
+                ""
+                if n_evidence >= evidence_factor * len(problem.qs)
+                else f" (nor {evidence_factor}x the search's)"
+            )
+        )
     evidence = Problem(
         **{
             **problem.__dict__,
-            "qs": sample(arm, n_evidence, seed, 1, box, at),
+            "qs": evidence_qs,
             "points_per_decade": 2 * problem.points_per_decade,
         }
     )
@@ -573,11 +709,18 @@ def run(
                 reasons.append(
                     f"bandwidth {bw['hz']:.4g} Hz < {problem.bandwidth:g} Hz on the {where} sample"
                 )
+    steps = None
+    if step is not None:
+        steps = _step_summary(
+            arm, limit, step, step_use(problem, tuned, step), step_use(evidence, tuned, step)
+        )
+        reasons += steps["reasons"]
     per_q = on_evidence.pop("per_configuration")
     per_q_defaults = on_defaults.pop("per_configuration")
     order = np.argsort(-per_q)[:5]
     return {
         "arm": arm.name,
+        "arm_sha256": arm.sha256,
         "feasible": not reasons,
         "reasons": reasons,
         "formulation": problem.formulation,
@@ -597,6 +740,7 @@ def run(
         "gains": tuned.as_lists(),
         "search": {
             "configurations": len(problem.qs),
+            "sample": searched,
             "stiffness_grid": [float(k) for k in problem.grid()],
             "refine": problem.refine,
             "de_generations": found["de_generations"],
@@ -610,7 +754,8 @@ def run(
         },
         "evidence": {
             "configurations": n_evidence,
-            "stream": [seed, 1],
+            "sample": checked,
+            "stream": [seed, 1] if trajectory is None else None,
             "stiffness_grid": [float(k) for k in evidence.grid()],
             "worst": _where(arm, on_evidence),
             "bandwidth_hz": bw_evidence["hz"],
@@ -634,7 +779,46 @@ def run(
             for r in found["pareto"]
         ],
         "knee": found["knee"],
+        "step": steps,
+        "configurations_file": None if trajectory is None else trajectory[0],
         "_per_configuration": (per_q, per_q_defaults),
+    }
+
+
+STEP_ROUNDING = 1e-9  # relative: kp at w_step meets the limit up to a few roundings of w^2 M_ii |theta|
+STEP_BINDS = 1e-3  # the step's constraint binds where the tuned gains use > 1 - this of a limit
+
+
+def _step_summary(arm: Arm, limit: dict, step: float, on_search: float, on_evidence: float) -> dict:
+    """--step's part of the result: w's bound and where it is, the share of the effort limit the
+    tuned gains use on each sample, whether the bound binds, and the reasons it is not met."""
+    where = None
+    if limit["q"] is not None:
+        where = {
+            "q": [float(v) for v in limit["q"]],
+            "selection": selection_label(arm, limit["selection"]),
+            "row": limit["row"],
+            "joint": f"q{limit['joint'] + 1}",
+            "why": limit["why"],
+        }
+    reasons = []
+    if limit["w"] < W_MIN:
+        reasons.append(
+            f"--step {step:g}: no w >= {W_MIN:g} rad/s meets it (w <= {limit['w']:.4g} rad/s: "
+            f"{where['why']} on {where['joint']}, row {where['row']}, selection {where['selection']})"
+        )
+    else:
+        for name, use in (("search", on_search), ("independent", on_evidence)):
+            if use > 1 + STEP_ROUNDING:
+                reasons.append(f"--step {step:g}: {use:.4g} x an effort limit on the {name} sample")
+    return {
+        "size": step,
+        "w_max": None if math.isinf(limit["w"]) else limit["w"],  # None: no limited joint moves
+        "where": where,
+        "use_search": on_search,
+        "use_independent": on_evidence,
+        "binds": on_search > 1 - STEP_BINDS,
+        "reasons": reasons,
     }
 
 
@@ -674,9 +858,12 @@ def report(s: dict) -> str:
         f"- kf = {', '.join(f'{v:.6g}' for v in g['kf'])}",
         f"- force_damping (kd) = {', '.join(f'{v:.6g}' for v in g['kd'])}",
         "",
+        "kf and force_damping are per task row, as the C controller takes them; the search has one "
+        "value of each, written on every row.",
+        "",
         "## Search",
         "",
-        f"{srch['configurations']} configurations (seed {s['seed']}, stream 0), stiffness grid of "
+        f"{srch['sample'][0].upper() + srch['sample'][1:]}, stiffness grid of "
         f"{len(srch['stiffness_grid'])} points refined {srch['refine']} times around the worst; "
         f"differential evolution ({srch['de_generations']} generations, best {srch['de_objective']:.6f}) "
         f"and Nelder-Mead (and the trade-off's): {srch['evaluations']} candidate evaluations in "
@@ -685,6 +872,19 @@ def report(s: dict) -> str:
         f"Worst radius on the search sample: {_fmt_where(srch['worst'])}.",
         f"Slowest position pole (free space): {srch['bandwidth_hz']:.4g} Hz.",
     ]
+    if s["step"]:
+        st = s["step"]
+        w = st["where"] or {}
+        lines += [
+            "",
+            f"Step (--step {st['size']:g} m or rad on one position row): the effort limits allow "
+            + ("any w" if st["w_max"] is None else f"w <= {st['w_max']:.6g} rad/s")
+            + f" ({w.get('why', 'no limited joint moves')}"
+            + (f" on {w['joint']}, row {w['row']}, selection {w['selection']}" if w else "")
+            + f"); the tuned gains use {st['use_search']:.4g} of a limit on the search sample, "
+            f"{st['use_independent']:.4g} on the evidence's: the constraint "
+            + ("**binds**." if st["binds"] else "does not bind."),
+        ]
     if s["pareto"]:
         lines += [
             "",
@@ -707,8 +907,8 @@ def report(s: dict) -> str:
         "",
         "## Evidence (sampled, not a proof)",
         "",
-        f"A fresh sample: {ev['configurations']} configurations (stream {ev['stream']}), stiffness grid "
-        f"of {len(ev['stiffness_grid'])} points (twice as fine) refined around the worst.",
+        f"{ev['sample']}; stiffness grid of {len(ev['stiffness_grid'])} points (twice as fine) refined "
+        "around the worst.",
         "",
         f"- tuned: worst {_fmt_where(ev['worst'])}",
         f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "
@@ -771,6 +971,7 @@ def gains_yaml(s: dict) -> str:
     g = s["gains"]
     data = {
         "arm": s["arm"],
+        "arm_sha256": s["arm_sha256"],  # of the arm file: --gains refuses a file of another arm
         "status": "feasible" if s["feasible"] else "infeasible",
         "kp": g["kp"],
         "kv": g["kv"],
@@ -785,13 +986,18 @@ def gains_yaml(s: dict) -> str:
             "rotational_stiffness": s["rotational_stiffness"],
             "selections": s["selections"],
             "bandwidth": s["bandwidth_required"],
+            "step": None if not s["step"] else s["step"]["size"],
+            "configurations": s["configurations_file"],
         },
         "worst_radius": {
             "search": s["search"]["worst"]["radius"],
             "independent": s["evidence"]["worst"]["radius"],
         },
     }
-    head = f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+    head = (
+        f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+        "# kf, force_damping: per task row; the search has one value of each, written on every row.\n"
+    )
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
 

@@ -78,6 +78,18 @@ def _tune(args) -> int:
                 f"{tune.W_RATE_FRACTION * args.rate:g} Hz; the slowest pole cannot be faster): infeasible"
             )
         box, at = _box(args, arm)
+        trajectory = None
+        if args.configurations is not None:
+            if box is not None:
+                raise tune.TuneError(
+                    "--configurations: not with --box and --at (the file gives the configurations)"
+                )
+            trajectory = (str(args.configurations), tune.read_configurations(args.configurations, arm))
+        if args.step is not None and all(j.effort is None for j in arm.joints):
+            raise tune.TuneError(
+                f"--step: the arm {arm.name} gives no joint an effort limit (a joint's effort in the arm "
+                "file, a URDF's <limit effort>): nothing to keep the step within"
+            )
     except tune.TuneError as exc:
         return _fail(str(exc))
     warn_arm(arm)
@@ -123,11 +135,26 @@ def _tune(args) -> int:
         else:
             n = args.samples
             sized = f"{n} configurations (--samples); {measured}"
+        if trajectory is not None:
+            qs = tune.subset(trajectory[1], n, args.seed)
+            sized = (
+                f"{len(qs)} of the {len(trajectory[1])} configurations of {trajectory[0]}, at most " + sized
+            )
+            n = len(qs)
+        else:
+            qs = tune.sample(arm, n, args.seed, 0, box, at)
         predicted = evaluations * tune.candidate_seconds(c0, c1, n) / args.workers
         sized += f": {predicted:.0f} s of search predicted"
         print(f"hybridgen tune: {sized}", file=sys.stderr)
         result = tune.run(
-            problem(tune.sample(arm, n, args.seed, 0, box, at)), args.seed, args.workers, show, box=box, at=at
+            problem(qs),
+            args.seed,
+            args.workers,
+            show,
+            box=box,
+            at=at,
+            step=args.step,
+            trajectory=trajectory,
         )
     result["sized"] = sized
     result["box"] = None if not box else {f"q{j + 1}": list(v) for j, v in sorted(box.items())}
@@ -197,11 +224,28 @@ def register(commands) -> None:
         "position pole, |ln z| / (2 pi T) in free space (hybridgen docs tune)",
     )
     p.add_argument(
+        "--step",
+        type=positive,
+        default=None,
+        metavar="M",
+        help="the largest task-space step (m on x/y/z rows, rad on rx/ry/rz) the position part must take "
+        "within the arm file's effort limits at the sampled configurations (docs/tune.md)",
+    )
+    p.add_argument(
         "--samples",
         type=count,
         default=None,
         help="configurations of the search [default: 3400 divided by the batch calls one candidate "
         "costs, in [8, 4000]; the command prints the search time it predicts]",
+    )
+    p.add_argument(
+        "--configurations",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the configurations to tune over instead of a random sample (e.g. a trajectory): .npy or CSV, "
+        "one configuration a row (rad, m), within the joint limits; the search takes --samples of "
+        "them, the evidence every one (docs/tune.md)",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
