@@ -14,7 +14,18 @@ from pathlib import Path
 import numpy as np
 
 from ..base import outdir, progress
-from .options import OUT_HELP, add_gains, arm_help, arm_path, count, gains_file, interval, library, positive, warn
+from .options import (
+    OUT_HELP,
+    add_gains,
+    arm_help,
+    arm_path,
+    count,
+    gains_file,
+    interval,
+    library,
+    positive,
+    warn,
+)
 
 PAPER_ARM = "an_hollerbach_2r"
 # What certify takes from a --gains file: the enclosed law is the paper's, without force damping.
