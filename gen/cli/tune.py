@@ -229,7 +229,7 @@ def register(commands) -> None:
         default=None,
         metavar="M",
         help="the largest task-space step (m on x/y/z rows, rad on rx/ry/rz) the position part must take "
-        "within the arm file's effort limits at the sampled configurations (docs/tune.md)",
+        "within the arm file's effort limits at the sampled configurations (hybridgen docs tune)",
     )
     p.add_argument(
         "--samples",
@@ -245,7 +245,7 @@ def register(commands) -> None:
         metavar="FILE",
         help="the configurations to tune over instead of a random sample (e.g. a trajectory): .npy or CSV, "
         "one configuration a row (rad, m), within the joint limits; the search takes --samples of "
-        "them, the evidence every one (docs/tune.md)",
+        "them, the evidence every one (hybridgen docs tune)",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
