@@ -135,7 +135,13 @@ def controller_provoked(lib) -> dict:
     from hybridgen import Controller
 
     singular, regular = np.array([0.3, 0.0]), np.array([0.3, 1.0])
-    names = ("controller_init", "controller_configure", "controller_reset", "controller_step")
+    names = (
+        "controller_init",
+        "controller_configure",
+        "controller_reset",
+        "controller_step",
+        "controller_step_accel",
+    )
     seen = {n: set() for n in names}
     good = {"S": np.eye(2), "kp": np.full(2, 100.0), "kv": np.full(2, 10.0), "kf": np.ones(2)}
     bad = [{}, {"kp": np.full(2, np.nan)}, {"formulation": 7}, {"S": np.diag([0.5, 1.0])}, {"period": 0.0}]
@@ -161,7 +167,14 @@ def controller_provoked(lib) -> dict:
             step = (q, given["qd"], given["T_des"], given["f"], given["f_des"])
             record("controller_step", lambda: ctl.step(*step))
             record("controller_step", lambda: ctl.step(np.full(2, np.nan), *step[1:]))
+            record("controller_step_accel", lambda: ctl.step(*step, xdd_des=np.ones(2)))
+            record("controller_step_accel", lambda: ctl.step(*step, xdd_des=np.full(2, np.nan)))
     record("controller_step", lambda: lib.controller_step(lib.structs["controller"](), *step, np.zeros(2)))
+    zeroed, (q, qd, T_des, f, f_des) = lib.structs["controller"](), step
+    record(
+        "controller_step_accel",
+        lambda: lib.controller_step_accel(zeroed, q, qd, T_des, np.zeros(2), np.zeros(2), f, f_des),
+    )
     for field, value in (("formulation", 7), ("S", [0.5, 0.0, 0.0, 1.0])):
         ctl = Controller(lib, **good)
         if field == "S":
@@ -169,6 +182,7 @@ def controller_provoked(lib) -> dict:
         else:
             ctl.state.config.formulation = value
         record("controller_step", lambda: ctl.step(*step))
+        record("controller_step_accel", lambda: ctl.step(*step, xdd_des=np.ones(2)))
     return seen
 
 

@@ -26,11 +26,12 @@ import pytest
 
 from conftest import BUNDLED
 from hybridgen import Controller, HybridgenError, load
-from hybridgen.evidence import verify
+from hybridgen.evidence import reference, verify
 from hybridgen.kit import contract
 
 FORMULATIONS = contract.LABELS
 CODES = {name: value for name, value, _ in contract.ERROR_CODES}
+RTOL = 1e-10  # double; see gen/evidence/verify.py
 
 
 def bits(x: np.ndarray) -> np.ndarray:
@@ -383,3 +384,136 @@ def test_contact_transition_is_rate_limited(compiled):
     assert np.array_equal(ctl.z, z)
     ctl.configure(S=free)
     assert not ctl.z.any()
+
+
+# controller_step_accel: the desired task acceleration fed forward, tau += M(q) thetadd_ff.
+
+
+def pair(lib, settings):
+    """Two controllers of one configuration: one stepped by controller_step, one by
+    controller_step_accel."""
+    return Controller(lib, **settings), Controller(lib, **settings)
+
+
+def zero_acceleration_is_controller_step(arm, lib, n_configs: int, seed: int) -> int:
+    """controller_step_accel with xdd_des = 0 against controller_step, the IEEE bits, with every
+    remedy on (so the states must advance alike) and a random xd_des, over several ticks."""
+    rng, dtype, compared = np.random.default_rng(seed), lib.dtype, 0
+    for k in range(n_configs):
+        case = verify.random_case(arm, rng, dtype)
+        S = np.diag(rng.integers(0, 2, arm.nt).astype(float)) if k % 2 else general_projector(arm.nt, rng)
+        S = np.asarray(S, dtype=dtype).astype(float)
+        extras = remedies(lib, rng)
+        for formulation in FORMULATIONS:
+            settings = dict(S=S, kp=case["kp"], kv=case["kv"], kf=case["kf"], formulation=formulation)
+            plain, accel = pair(lib, {**settings, **extras, "period": 1e-3})
+            for _ in range(3):
+                q = np.asarray(verify.sample_q(arm, rng), dtype=dtype)
+                qd = np.asarray(rng.normal(size=arm.nq), dtype=dtype)
+                f = np.asarray(5 * rng.normal(size=arm.nt), dtype=dtype)
+                xd_des = np.asarray(0.1 * rng.normal(size=arm.nt), dtype=dtype)
+                args = (q, qd, case["T_des"], f, case["f_des"], xd_des)
+                try:
+                    expected = plain.step(*args)
+                except HybridgenError as exc:
+                    with pytest.raises(HybridgenError) as got:
+                        accel.step(*args, xdd_des=np.zeros(arm.nt))
+                    assert got.value.code == exc.code
+                    continue
+                tau = accel.step(*args, xdd_des=np.zeros(arm.nt))
+                assert np.array_equal(bits(tau), bits(expected)), (arm.name, formulation, tau, expected)
+                for name in ("z", "fh", "tau_prev"):
+                    assert np.array_equal(bits(getattr(accel, name)), bits(getattr(plain, name))), name
+                compared += 1
+    return compared
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_zero_acceleration_is_controller_step_bit_for_bit(compiled, float_folders, name):
+    arm, lib = compiled(name)
+    assert zero_acceleration_is_controller_step(arm, lib, 4, seed=21) > 25
+    single = load(float_folders[name])
+    assert single.dtype == np.float32
+    assert zero_acceleration_is_controller_step(arm, single, 2, seed=22) > 12
+
+
+def feed_forward_map(arm, J, S, formulation, rcond) -> np.ndarray:
+    """xdd_des -> thetadd_ff in numpy from the kit's J: the formulation's map, as the position
+    part's (J^-1 S or J^+ S, (S J)^+, or the damped map with lambda from the singular values
+    of W^T J, S = W W^T, and the arm file's damping settings)."""
+    if formulation == "original":
+        return np.linalg.solve(J, S) if arm.nq == arm.nt else np.linalg.pinv(J, rcond=rcond) @ S
+    if formulation == "damped":
+        W = reference.selection_basis(S)
+        U, s, Vt = np.linalg.svd(W.T @ J, full_matrices=False)
+        threshold, lambda_max = arm.damping.threshold, arm.damping.lambda_max
+        if s.size and s.min() < threshold:
+            lam2 = lambda_max**2 * (1 - (s.min() / threshold) ** 2)
+            return (Vt.T * (s / (s**2 + lam2))) @ U.T @ W.T
+    return np.linalg.pinv(S @ J, rcond=rcond)
+
+
+@pytest.mark.parametrize("name", ["an_hollerbach_2r", "planar_3r", "panda"])
+def test_acceleration_feed_forward_against_numpy(compiled, name):
+    """tau of controller_step_accel = controller_step's + M(q) P xdd_des, M and J the kit's, P the
+    map in numpy (feed_forward_map), remedies off. Tolerance: RTOL = 1e-10 of the torque's
+    scale (|tau| + |M| |P| |xdd_des|) times the map's condition number (verify.map_cond), as
+    for hybrid_step against its reference: the map's error is ~ eps cond, and the sum adds a
+    few ulp of |tau|. And xdd_des on the force-controlled rows alone (a 0/1 diagonal S) feeds
+    nothing forward: the map contains S, so tau is controller_step's bit for bit."""
+    arm, lib = compiled(name)
+    rng = np.random.default_rng(23)
+    rcond = lib.manifest["numerics"]["rank_rtol"]
+    compared = 0
+    for k in range(8):
+        case = verify.random_case(arm, rng)
+        S = (
+            np.diag((np.arange(arm.nt) + k) % 2 == 0).astype(float)
+            if k % 2
+            else general_projector(arm.nt, rng)
+        )
+        for formulation in FORMULATIONS:
+            settings = dict(S=S, kp=case["kp"], kv=case["kv"], kf=case["kf"], formulation=formulation)
+            plain, accel = pair(lib, settings)
+            q, qd = verify.sample_q(arm, rng), rng.normal(size=arm.nq)
+            xd_des, xdd_des = 0.1 * rng.normal(size=arm.nt), rng.normal(size=arm.nt)
+            args = (q, qd, case["T_des"], case["f"], case["f_des"], xd_des)
+            try:
+                tau = plain.step(*args)
+            except HybridgenError:
+                continue  # a singular configuration (ORIGINAL): checked by the bit-for-bit test
+            M, J = lib.inertia(q), lib.jacobian(q)
+            P = feed_forward_map(arm, J, S, formulation, rcond)
+            expected = tau + M @ (P @ xdd_des)
+            cond = verify.map_cond(arm, q, S, J, contract.formulation(formulation).value, rcond)
+            scale = verify.norm(tau) + verify.norm(M) * verify.norm(P) * verify.norm(xdd_des)
+            got = accel.step(*args, xdd_des=xdd_des)
+            verify.check(f"{name} {formulation}", got, expected, cond * scale, RTOL)
+            assert verify.norm(got - tau) > 1e-6 * verify.norm(M) * verify.norm(P) * verify.norm(xdd_des)
+            if k % 2:  # only the force-controlled rows: nothing is fed forward
+                force_rows = np.where(np.diag(S) == 0, xdd_des, 0.0)
+                plain.reset(), accel.reset()
+                tau = plain.step(*args)
+                assert np.array_equal(bits(accel.step(*args, xdd_des=force_rows)), bits(tau))
+            compared += 1
+    assert compared >= 18
+
+
+def test_acceleration_step_errors(compiled):
+    """A NULL xdd_des: ERR_NULL, tau = 0; a non-finite one: ERR_NONFINITE, tau = 0 and the
+    state unseeded, as controller_step's inputs."""
+    arm, lib = compiled("an_hollerbach_2r")
+    ctl = Controller(lib, S=np.eye(2), kp=np.ones(2), kv=np.ones(2), kf=np.ones(2), tau_f=0.01)
+    q, T_des, zeros = np.array([0.1, 1.2]), lib.fk(np.array([0.2, 1.0])), np.zeros(2)
+    ctl.step(q, zeros, T_des, zeros, zeros)
+    assert ctl.seeded
+    symbol = getattr(ctypes.CDLL(lib._dll._name), f"{lib.name}_controller_step_accel")  # no argtypes
+    tau = np.full(2, np.nan)
+    q, qd, T_des, xd_des, f, f_des = (np.ascontiguousarray(x) for x in (q, zeros, T_des, zeros, zeros, zeros))
+    inputs = [x.ctypes for x in (q, qd, T_des, xd_des)]
+    status = symbol(ctypes.byref(ctl.state), *inputs, None, f.ctypes, f_des.ctypes, tau.ctypes)
+    assert status == CODES["ERR_NULL"] and np.all(tau == 0) and not ctl.seeded
+    ctl.step(q, zeros, T_des, zeros, zeros)
+    with pytest.raises(HybridgenError, match="ERR_NONFINITE"):
+        ctl.step(q, zeros, T_des, zeros, zeros, zeros, np.array([np.nan, 0.0]))
+    assert not ctl.seeded

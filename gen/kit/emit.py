@@ -485,6 +485,37 @@ def _controller_api(q, qd, t_des, tau, arr, nt: int) -> list[dict]:
                 tau,
             ],
         },
+        {
+            "name": "controller_step_accel",
+            "doc": "controller_step with the desired task acceleration xdd_des fed forward: "
+            "tau += M(q) thetadd_ff, thetadd_ff = xdd_des through the formulation's map (the "
+            'position-controlled directions only; "The controller", step 2), before the rate limit '
+            "and the saturation. With xdd_des = 0, tau is controller_step's bit for bit. Errors as "
+            "controller_step's.",
+            "errors": [*_REQUEST, "ERR_BAD_CONFIG"],
+            "args": [
+                state("inout", "an initialized controller; its state advances by one tick"),
+                q,
+                qd,
+                t_des,
+                arr(
+                    "xd_des",
+                    "in",
+                    "desired task velocity, task rows, world frame (m/s, rad/s); zeros for a set-point",
+                    nt,
+                ),
+                arr(
+                    "xdd_des",
+                    "in",
+                    "desired task acceleration, task rows, world frame (m/s^2, rad/s^2); zeros: "
+                    "controller_step",
+                    nt,
+                ),
+                arr("f", "in", "measured wrench the tool exerts, task rows (N, N m)", nt),
+                arr("f_des", "in", "desired wrench the tool exerts, task rows (N, N m)", nt),
+                tau,
+            ],
+        },
     ]
 
 

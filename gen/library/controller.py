@@ -128,8 +128,9 @@ class Controller:
         self.lib.controller_configure(self.state, self._config(settings, "configure()"))
         self.settings = settings
 
-    def step(self, q, qd, T_des, f, f_des, xd_des=None) -> np.ndarray:
-        """One tick (C: controller_step): the joint torque command from this period's samples.
+    def step(self, q, qd, T_des, f, f_des, xd_des=None, xdd_des=None) -> np.ndarray:
+        """One tick (C: controller_step, or controller_step_accel when xdd_des is given): the
+        joint torque command from this period's samples.
 
         With every remedy off (kd, ki, tau_f, dtau_max 0, saturate False) and xd_des None, it is
         lib.hybrid_step(q, qd, T_des, S, f, f_des, kp, kv, kf, formulation) bit for bit; the
@@ -144,6 +145,10 @@ class Controller:
           f_des: desired wrench the tool exerts, task rows, world frame (N, N m); (NT,)
           xd_des: desired task velocity, task rows, world frame (m/s, rad/s); (NT,); None: zeros,
             a set-point
+          xdd_des: desired task acceleration, task rows, world frame (m/s^2, rad/s^2); (NT,),
+            fed forward as tau += M(q) thetadd_ff, thetadd_ff = xdd_des through the
+            formulation's map (position-controlled directions only), before the rate limit
+            and the saturation; None: controller_step (zeros give the same bits)
 
         Returns:
           tau: joint torque command (N m or N); (NQ,)
@@ -153,9 +158,10 @@ class Controller:
           hybridgen.HybridgenError: the C status of a failed tick (ERR_NONFINITE for a NaN
             sample, ...); tau is then 0 and the state unseeded: command lib.hold on that tick.
         """
-        return self.lib.controller_step(
-            self.state, q, qd, T_des, self._zeros if xd_des is None else xd_des, f, f_des
-        )
+        xd_des = self._zeros if xd_des is None else xd_des
+        if xdd_des is None:
+            return self.lib.controller_step(self.state, q, qd, T_des, xd_des, f, f_des)
+        return self.lib.controller_step_accel(self.state, q, qd, T_des, xd_des, xdd_des, f, f_des)
 
     def reset(self) -> None:
         """Unseeds the state (C: controller_reset): z = 0, and the next step seeds the filter and

@@ -29,6 +29,14 @@ def _specs(m: SymbolicModel, task_indices):
             [m.coriolis],
         ),
         (
+            "inertia_times",
+            "inertia times a joint vector, M(q) v, without forming M (the acceleration feed-forward)",
+            ["q", "v"],
+            [m.q, m.qd],
+            ["Mv"],
+            [m.inertia_times],
+        ),
+        (
             "control_terms",
             "fk, Jacobian and gravity for the control law",
             ["q"],

@@ -119,6 +119,37 @@ class SymbolicModel:
     inertia: ca.SX  # nq x nq
     gravity: ca.SX  # nq
     coriolis: ca.SX  # nq, c = C(q, qd) qd
+    inertia_times: ca.SX  # nq, M(q) qd, qd standing for any joint vector (not formed from M)
+
+
+def _inertia_times(arm: Arm, frames, axes, origins, v: ca.SX) -> ca.SX:
+    """M(q) v without the armature, by Newton-Euler at zero velocity and gravity with v as the
+    joint accelerations, in the world frame: O(nq) where forming M is O(nq^2) (the acceleration
+    feed-forward needs M times one vector). Forward, each link's angular acceleration and the
+    linear acceleration of the point of it at the world origin: alpha_i = alpha_(i-1) + z_i v_i,
+    a0_i = a0_(i-1) + (o_i x z_i) v_i (revolute) or + z_i v_i (prismatic). Then each body's
+    force f = m (a0 + alpha x c) at its centre of mass c and moment about the origin
+    n = I alpha + c x f, summed from the tip down (F_j, N_j): tau_j = z_j . (N_j - o_j x F_j)
+    (revolute) or z_j . F_j (prismatic)."""
+    alpha, a0, forces, moments = ca.SX.zeros(3), ca.SX.zeros(3), [], []
+    for i, joint in enumerate(arm.joints):
+        z, o = axes[i], origins[i]
+        if joint.revolute:
+            alpha, a0 = alpha + z * v[i], a0 + ca.cross(o, z) * v[i]
+        else:
+            a0 = a0 + z * v[i]
+        rotation = frames[i + 1][0:3, 0:3]
+        com = frames[i + 1][0:3, 3] + rotation @ ca.DM(joint.com)
+        force = joint.mass * (a0 + ca.cross(alpha, com))
+        spin = rotation @ (ca.DM(joint.inertia_matrix()) @ (rotation.T @ alpha))  # I alpha, I not formed
+        forces.append(force)
+        moments.append(spin + ca.cross(com, force))
+    tau, F, N = [None] * arm.nq, ca.SX.zeros(3), ca.SX.zeros(3)
+    for j in reversed(range(arm.nq)):
+        F, N = F + forces[j], N + moments[j]
+        z = axes[j]
+        tau[j] = ca.dot(z, N - ca.cross(origins[j], F)) if arm.joints[j].revolute else ca.dot(z, F)
+    return ca.vertcat(*tau)
 
 
 def build(arm: Arm) -> SymbolicModel:
@@ -126,9 +157,11 @@ def build(arm: Arm) -> SymbolicModel:
     qd = ca.SX.sym("qd", arm.nq)
     frames = [_fixed(arm.base)]  # frames[i] = world -> link frame i
     axes = []  # world direction of each joint's axis
+    origins = []  # world position of each joint's frame origin, a point on its axis
     for i, joint in enumerate(arm.joints):
         joint_frame = _then(frames[-1], joint.origin)
         axes.append(_direction(joint_frame, joint.axis))
+        origins.append(joint_frame[0:3, 3])
         frames.append(_then(joint_frame @ _motion(joint.axis, joint.revolute, q[i]), joint.link))
     fk = frames[-1] @ _fixed(arm.tool)
 
@@ -156,6 +189,8 @@ def build(arm: Arm) -> SymbolicModel:
         v, w = jv @ qd, jw @ qd
         a, alpha = ca.jtimes(v, q, qd), ca.jtimes(w, q, qd)
         coriolis += jv.T @ (joint.mass * a) + jw.T @ (inertia_world @ alpha + ca.cross(w, inertia_world @ w))
-    inertia += ca.diag(ca.DM([joint.armature for joint in arm.joints]))
+    armature = ca.DM([joint.armature for joint in arm.joints])
+    inertia += ca.diag(armature)
+    inertia_times = _inertia_times(arm, frames, axes, origins, qd) + armature * qd
     gravity = ca.gradient(potential, q)
-    return SymbolicModel(q, qd, fk, jacobian, inertia, gravity, coriolis)
+    return SymbolicModel(q, qd, fk, jacobian, inertia, gravity, coriolis, inertia_times)

@@ -533,6 +533,81 @@ static NOINLINE void an_hollerbach_2r_k_coriolis(const real *q, const real *qd, 
   c[1] = w14;
 }
 
+/* inertia times a joint vector, M(q) v, without forming M (the acceleration feed-forward) (66 instructions) */
+static NOINLINE void an_hollerbach_2r_k_inertia_times(const real *q, const real *v, real *Mv)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, s6, c6, s8, c8;
+  w0 = 0.253;
+  w1 = v[0];
+  w2 = v[1];
+  w3 = w1+w2;
+  w0 = w0*w3;
+  w4 = 0.4445;
+  w5 = q[0];
+  sin_cos(w5, &s6, &c6);
+  w6 = c6;
+  w7 = q[1];
+  sin_cos(w7, &s8, &c8);
+  w8 = c8;
+  w9 = w6*w8;
+  w5 = s6;
+  w7 = s8;
+  w10 = w5*w7;
+  w9 = w9-w10;
+  w10 = w4*w9;
+  w11 = 0.462;
+  w12 = w11*w6;
+  w10 = w10+w12;
+  w13 = -0.22225;
+  w9 = w13*w9;
+  w10 = w10+w9;
+  w9 = 2.104;
+  w14 = w3*w10;
+  w15 = w12*w2;
+  w14 = w14-w15;
+  w14 = w9*w14;
+  w10 = w10*w14;
+  w8 = w5*w8;
+  w7 = w6*w7;
+  w8 = w8+w7;
+  w4 = w4*w8;
+  w11 = w11*w5;
+  w4 = w4+w11;
+  w13 = w13*w8;
+  w4 = w4+w13;
+  w2 = w11*w2;
+  w3 = w3*w4;
+  w2 = w2-w3;
+  w9 = w9*w2;
+  w4 = w4*w9;
+  w10 = w10-w4;
+  w0 = w0+w10;
+  w10 = 8.095;
+  w10 = w10*w1;
+  w4 = -0.231;
+  w6 = w4*w6;
+  w6 = w12+w6;
+  w2 = 120.1;
+  w3 = w1*w6;
+  w3 = w2*w3;
+  w6 = w6*w3;
+  w4 = w4*w5;
+  w4 = w11+w4;
+  w1 = w1*w4;
+  w2 = w2*w1;
+  w4 = w4*w2;
+  w6 = w6+w4;
+  w10 = w10+w6;
+  w10 = w0+w10;
+  Mv[0] = w10;
+  w12 = w12*w14;
+  w11 = w11*w9;
+  w12 = w12-w11;
+  w0 = w0-w12;
+  Mv[1] = w0;
+}
+
 /* fk, Jacobian and gravity for the control law (59 instructions) */
 static NOINLINE void an_hollerbach_2r_k_control_terms(const real *q, real *T, real *J, real *g)
 {
@@ -1974,19 +2049,37 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
 }
 
 /*
+ * tau += M(q) thetadd_ff, thetadd_ff the third column of theta (NQ x 3): the desired task
+ * acceleration through the formulation's map, so it acts only in the position-controlled
+ * directions. A zero term is not added: adding +0 would turn a -0 of tau into +0, and with
+ * xdd_des = 0 tau must be controller_step's bit for bit. Apart (NOINLINE) so that the kernel's
+ * frame does not sit under the map's.
+ */
+static NOINLINE void feed_forward_torque(const real *q, const real *theta, real *tau)
+{
+  real thetadd[NQ], ff[NQ];
+  for (int k = 0; k < NQ; ++k) thetadd[k] = theta[3 * k + 2];
+  HG_KERNEL(inertia_times)(q, thetadd, ff); /* M thetadd without forming M: O(NQ) per body */
+  for (int j = 0; j < NQ; ++j)
+    if (ff[j] != 0) tau[j] += ff[j];
+}
+
+/*
  * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
  * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
- * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * The sampled controller (controller.c) adds four terms, each NULL for hybrid_step, where the
  * compiler drops them: xd_des, the desired task velocity (the velocity column is then
- * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
- * to w; kd, w -= kd.((I - S) J qd).
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); xdd_des,
+ * the desired task acceleration, mapped as a third column into thetadd_ff and fed forward as
+ * M(q) thetadd_ff (feed_forward_torque); z, added to w; kd, w -= kd.((I - S) J qd).
  */
 static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
-                                    const real *S, const selection *sel, const real *f, const real *f_des,
-                                    const real *kp, const real *kv, const real *kf, const real *z,
-                                    const real *kd, int formulation, real *tau)
+                                    const real *xdd_des, const real *S, const selection *sel, const real *f,
+                                    const real *f_des, const real *kp, const real *kv, const real *kf,
+                                    const real *z, const real *kd, int formulation, real *tau)
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 3], theta[NQ * 3], v[NT], fs[NT], fsel[NT];
+  const int ncols = xdd_des ? 3 : 2; /* the columns mapped: xe, the velocity error, xdd_des */
   HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
@@ -1999,12 +2092,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
     if (!diagonal || S[i * NT + i] == 1 || kd)
       for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     v[i] = velocity;
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i] = xe[i];
+    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
-  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
+     first two are the same bits with or without the third. */
+  int status = apply_map(J, sel, formulation, errors, ncols, theta);
   if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[ncols * j] + kv[j] * theta[ncols * j + 1] + g[j];
+  if (xdd_des) feed_forward_torque(q, theta, tau);
   /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
@@ -2050,7 +2147,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
+  return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -3252,10 +3349,13 @@ static int failed(controller *ctl, int status)
   return status;
 }
 
-int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
-                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+/* One tick of controller_step (xdd_des NULL, where the compiler drops the feed-forward) or of
+   controller_step_accel (xdd_des checked non-NULL by the caller). */
+static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, const real *T_des,
+                              const real *xd_des, const real *xdd_des, int accel, const real *f,
+                              const real *f_des, real *tau)
 {
-  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+  if (!ctl || !q || !qd || !T_des || !xd_des || (accel && !xdd_des) || !f || !f_des || !tau) {
     if (tau) zero(tau, NQ);
     if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
     return HG_ERR_NULL;
@@ -3263,7 +3363,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
+          nonfinite_part(f_des, NT) !=
       0)
     return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
@@ -3276,8 +3377,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
     copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
-  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
-  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+  /* 2, 3. hybrid_step's law with xd_des (and xdd_des), the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, accel ? xdd_des : 0, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
                       ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
   if (status != HG_OK) return failed(ctl, status);
   /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
@@ -3307,5 +3408,18 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, 0, 0, f, f_des, tau);
+}
+
+int HG_API(controller_step_accel)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                                  const real xd_des[NT], const real xdd_des[NT], const real f[NT],
+                                  const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, xdd_des, 1, f, f_des, tau);
 }
 

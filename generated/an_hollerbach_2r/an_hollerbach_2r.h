@@ -225,9 +225,10 @@ typedef double an_hollerbach_2r_real;
   "unknown"))))))))
 
 /*
- * The controller (controller_init, controller_step, controller_reset, controller_configure):
- * hybrid_step's law with its state, for a loop that calls controller_step once per period T,
- * with a desired task velocity and departures from the paper (all off by default). F = I - S is
+ * The controller (controller_init, controller_step, controller_step_accel, controller_reset,
+ * controller_configure): hybrid_step's law with its state, for a loop that calls
+ * controller_step (or controller_step_accel) once per period T, with a desired task velocity
+ * (and acceleration) and departures from the paper (all off by default). F = I - S is
  * the projector on the force-controlled rows. Per tick, in this order:
  *   1. Filter: fh = a fh_prev + (1 - a) f, a = exp(-T / tau_f); fh = f when tau_f = 0 and on
  *      the first tick after init, reset or an error (seeded with the sample).
@@ -235,6 +236,12 @@ typedef double an_hollerbach_2r_real;
  *      -(J qd - xd_des)] mapped by the formulation's map into theta_es, thetad_es;
  *      tau = kp.theta_es + kv.thetad_es + g(q). xd_des (world frame, the rows and units of
  *      pose_error: m/s, rad/s) feeds the desired velocity forward; zeros for a set-point.
+ *      controller_step_accel also maps xdd_des (world frame, task rows: m/s^2, rad/s^2) as a
+ *      third column into thetadd_ff (rad/s^2 or m/s^2 per joint) and adds M(q) thetadd_ff:
+ *      the desired task acceleration fed forward, in the position-controlled directions only
+ *      (the map contains S). Neither J'(q, qd) qd nor the Coriolis torque c(q, qd) is added:
+ *      both are functions of the measured qd alone, which would change the law at xdd_des = 0;
+ *      with xdd_des = 0 the output is controller_step's bit for bit.
  *   3. Force part: tau += J^T F w, w = f_des + kf.(f_des - fh) + z - kd.(F J qd).
  *   4. Integral, after tau is formed (z = 0 after init, reset, an error):
  *      z = clamp(z + T ki.(F (f_des - fh)), -z_max, z_max).
@@ -828,6 +835,37 @@ int an_hollerbach_2r_controller_step(an_hollerbach_2r_controller *ctl, const an_
                                      const an_hollerbach_2r_real T_des[4*4],
                                      const an_hollerbach_2r_real xd_des[2], const an_hollerbach_2r_real f[2],
                                      const an_hollerbach_2r_real f_des[2], an_hollerbach_2r_real tau[2]);
+
+/**
+ * \brief controller_step with the desired task acceleration xdd_des fed forward: tau += M(q)
+ *        thetadd_ff, thetadd_ff = xdd_des through the formulation's map (the position-controlled
+ *        directions only; "The controller", step 2), before the rate limit and the saturation. With
+ *        xdd_des = 0, tau is controller_step's bit for bit. Errors as controller_step's.
+ *
+ * \param[in,out] ctl      an initialized controller; its state advances by one tick
+ * \param[in]     q        joint positions (rad or m) [2]
+ * \param[in]     qd       joint velocities (rad/s or m/s) [2]
+ * \param[in]     T_des    desired world -> tool homogeneous transform (position in m) [4][4]
+ * \param[in]     xd_des   desired task velocity, task rows, world frame (m/s, rad/s); zeros for a
+ *                         set-point [2]
+ * \param[in]     xdd_des  desired task acceleration, task rows, world frame (m/s^2, rad/s^2);
+ *                         zeros: controller_step [2]
+ * \param[in]     f        measured wrench the tool exerts, task rows (N, N m) [2]
+ * \param[in]     f_des    desired wrench the tool exerts, task rows (N, N m) [2]
+ * \param[out]    tau      joint torque command (N m or N) [2]
+ * \return AN_HOLLERBACH_2R_OK, AN_HOLLERBACH_2R_ERR_NULL, AN_HOLLERBACH_2R_ERR_NONFINITE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_FORMULATION, AN_HOLLERBACH_2R_ERR_BAD_SELECTION,
+ *         AN_HOLLERBACH_2R_ERR_SINGULAR, AN_HOLLERBACH_2R_ERR_NO_CONVERGENCE,
+ *         AN_HOLLERBACH_2R_ERR_BAD_CONFIG
+ */
+int an_hollerbach_2r_controller_step_accel(an_hollerbach_2r_controller *ctl, const an_hollerbach_2r_real q[2],
+                                           const an_hollerbach_2r_real qd[2],
+                                           const an_hollerbach_2r_real T_des[4*4],
+                                           const an_hollerbach_2r_real xd_des[2],
+                                           const an_hollerbach_2r_real xdd_des[2],
+                                           const an_hollerbach_2r_real f[2],
+                                           const an_hollerbach_2r_real f_des[2],
+                                           an_hollerbach_2r_real tau[2]);
 
 #ifdef __cplusplus
 }

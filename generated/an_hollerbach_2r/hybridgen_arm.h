@@ -69,5 +69,6 @@ typedef an_hollerbach_2r_controller hg_controller;
 #define hg_controller_configure an_hollerbach_2r_controller_configure
 #define hg_controller_reset an_hollerbach_2r_controller_reset
 #define hg_controller_step an_hollerbach_2r_controller_step
+#define hg_controller_step_accel an_hollerbach_2r_controller_step_accel
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -69,5 +69,6 @@ typedef panda_controller hg_controller;
 #define hg_controller_configure panda_controller_configure
 #define hg_controller_reset panda_controller_reset
 #define hg_controller_step panda_controller_step
+#define hg_controller_step_accel panda_controller_step_accel
 
 #endif /* HYBRIDGEN_ARM_H */

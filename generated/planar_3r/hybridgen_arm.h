@@ -69,5 +69,6 @@ typedef planar_3r_controller hg_controller;
 #define hg_controller_configure planar_3r_controller_configure
 #define hg_controller_reset planar_3r_controller_reset
 #define hg_controller_step planar_3r_controller_step
+#define hg_controller_step_accel planar_3r_controller_step_accel
 
 #endif /* HYBRIDGEN_ARM_H */

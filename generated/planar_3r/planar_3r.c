@@ -878,6 +878,130 @@ static NOINLINE void planar_3r_k_coriolis(const real *q, const real *qd, real *c
   c[2] = w34;
 }
 
+/* inertia times a joint vector, M(q) v, without forming M (the acceleration feed-forward) (113 instructions) */
+static NOINLINE void planar_3r_k_inertia_times(const real *q, const real *v, real *Mv)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real s8, c8, s10, c10, s17, c17;
+  w0 = 0.01125;
+  w1 = v[0];
+  w2 = v[1];
+  w3 = w1+w2;
+  w4 = v[2];
+  w5 = w3+w4;
+  w0 = w0*w5;
+  w6 = 0.3;
+  w7 = q[0];
+  sin_cos(w7, &s8, &c8);
+  w8 = c8;
+  w9 = q[1];
+  sin_cos(w9, &s10, &c10);
+  w10 = c10;
+  w11 = w8*w10;
+  w7 = s8;
+  w9 = s10;
+  w12 = w7*w9;
+  w11 = w11-w12;
+  w12 = q[2];
+  sin_cos(w12, &s17, &c17);
+  w13 = c17;
+  w14 = w11*w13;
+  w9 = w8*w9;
+  w10 = w7*w10;
+  w15 = w9+w10;
+  w12 = s17;
+  w15 = w15*w12;
+  w14 = w14-w15;
+  w15 = w6*w14;
+  w16 = 0.4;
+  w17 = w16*w11;
+  w18 = 0.5;
+  w19 = w18*w8;
+  w17 = w17+w19;
+  w15 = w15+w17;
+  w20 = -0.15;
+  w14 = w20*w14;
+  w15 = w15+w14;
+  w14 = 1.5;
+  w21 = w5*w15;
+  w22 = w19*w2;
+  w23 = w17*w4;
+  w23 = w22+w23;
+  w21 = w21-w23;
+  w21 = w14*w21;
+  w15 = w15*w21;
+  w10 = w10+w9;
+  w13 = w10*w13;
+  w12 = w11*w12;
+  w13 = w13+w12;
+  w6 = w6*w13;
+  w16 = w16*w10;
+  w18 = w18*w7;
+  w16 = w16+w18;
+  w6 = w6+w16;
+  w20 = w20*w13;
+  w6 = w6+w20;
+  w2 = w18*w2;
+  w4 = w16*w4;
+  w4 = w2+w4;
+  w5 = w5*w6;
+  w4 = w4-w5;
+  w14 = w14*w4;
+  w6 = w6*w14;
+  w15 = w15-w6;
+  w0 = w0+w15;
+  w15 = 0.04;
+  w15 = w15*w3;
+  w6 = -0.2;
+  w11 = w6*w11;
+  w11 = w17+w11;
+  w4 = 3.0;
+  w5 = w3*w11;
+  w5 = w5-w22;
+  w5 = w4*w5;
+  w11 = w11*w5;
+  w6 = w6*w10;
+  w6 = w16+w6;
+  w3 = w3*w6;
+  w2 = w2-w3;
+  w4 = w4*w2;
+  w6 = w6*w4;
+  w11 = w11-w6;
+  w15 = w15+w11;
+  w15 = w0+w15;
+  w11 = 0.08333333333333333;
+  w11 = w11*w1;
+  w6 = -0.25;
+  w8 = w6*w8;
+  w8 = w19+w8;
+  w2 = 4.0;
+  w3 = w1*w8;
+  w3 = w2*w3;
+  w8 = w8*w3;
+  w6 = w6*w7;
+  w6 = w18+w6;
+  w1 = w1*w6;
+  w2 = w2*w1;
+  w6 = w6*w2;
+  w8 = w8+w6;
+  w11 = w11+w8;
+  w11 = w15+w11;
+  Mv[0] = w11;
+  w5 = w21+w5;
+  w19 = w19*w5;
+  w4 = w14+w4;
+  w18 = w18*w4;
+  w19 = w19-w18;
+  w15 = w15-w19;
+  Mv[1] = w15;
+  w17 = w17*w21;
+  w16 = w16*w14;
+  w17 = w17-w16;
+  w0 = w0-w17;
+  Mv[2] = w0;
+}
+
 /* fk, Jacobian and gravity for the control law (137 instructions) */
 static NOINLINE void planar_3r_k_control_terms(const real *q, real *T, real *J, real *g)
 {
@@ -2697,19 +2821,37 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
 }
 
 /*
+ * tau += M(q) thetadd_ff, thetadd_ff the third column of theta (NQ x 3): the desired task
+ * acceleration through the formulation's map, so it acts only in the position-controlled
+ * directions. A zero term is not added: adding +0 would turn a -0 of tau into +0, and with
+ * xdd_des = 0 tau must be controller_step's bit for bit. Apart (NOINLINE) so that the kernel's
+ * frame does not sit under the map's.
+ */
+static NOINLINE void feed_forward_torque(const real *q, const real *theta, real *tau)
+{
+  real thetadd[NQ], ff[NQ];
+  for (int k = 0; k < NQ; ++k) thetadd[k] = theta[3 * k + 2];
+  HG_KERNEL(inertia_times)(q, thetadd, ff); /* M thetadd without forming M: O(NQ) per body */
+  for (int j = 0; j < NQ; ++j)
+    if (ff[j] != 0) tau[j] += ff[j];
+}
+
+/*
  * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
  * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
- * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * The sampled controller (controller.c) adds four terms, each NULL for hybrid_step, where the
  * compiler drops them: xd_des, the desired task velocity (the velocity column is then
- * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
- * to w; kd, w -= kd.((I - S) J qd).
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); xdd_des,
+ * the desired task acceleration, mapped as a third column into thetadd_ff and fed forward as
+ * M(q) thetadd_ff (feed_forward_torque); z, added to w; kd, w -= kd.((I - S) J qd).
  */
 static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
-                                    const real *S, const selection *sel, const real *f, const real *f_des,
-                                    const real *kp, const real *kv, const real *kf, const real *z,
-                                    const real *kd, int formulation, real *tau)
+                                    const real *xdd_des, const real *S, const selection *sel, const real *f,
+                                    const real *f_des, const real *kp, const real *kv, const real *kf,
+                                    const real *z, const real *kd, int formulation, real *tau)
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 3], theta[NQ * 3], v[NT], fs[NT], fsel[NT];
+  const int ncols = xdd_des ? 3 : 2; /* the columns mapped: xe, the velocity error, xdd_des */
   HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
@@ -2722,12 +2864,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
     if (!diagonal || S[i * NT + i] == 1 || kd)
       for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     v[i] = velocity;
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i] = xe[i];
+    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
-  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
+     first two are the same bits with or without the third. */
+  int status = apply_map(J, sel, formulation, errors, ncols, theta);
   if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[ncols * j] + kv[j] * theta[ncols * j + 1] + g[j];
+  if (xdd_des) feed_forward_torque(q, theta, tau);
   /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
@@ -2773,7 +2919,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
+  return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -3975,10 +4121,13 @@ static int failed(controller *ctl, int status)
   return status;
 }
 
-int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
-                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+/* One tick of controller_step (xdd_des NULL, where the compiler drops the feed-forward) or of
+   controller_step_accel (xdd_des checked non-NULL by the caller). */
+static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, const real *T_des,
+                              const real *xd_des, const real *xdd_des, int accel, const real *f,
+                              const real *f_des, real *tau)
 {
-  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+  if (!ctl || !q || !qd || !T_des || !xd_des || (accel && !xdd_des) || !f || !f_des || !tau) {
     if (tau) zero(tau, NQ);
     if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
     return HG_ERR_NULL;
@@ -3986,7 +4135,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
+          nonfinite_part(f_des, NT) !=
       0)
     return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
@@ -3999,8 +4149,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
     copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
-  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
-  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+  /* 2, 3. hybrid_step's law with xd_des (and xdd_des), the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, accel ? xdd_des : 0, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
                       ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
   if (status != HG_OK) return failed(ctl, status);
   /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
@@ -4030,5 +4180,18 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, 0, 0, f, f_des, tau);
+}
+
+int HG_API(controller_step_accel)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                                  const real xd_des[NT], const real xdd_des[NT], const real f[NT],
+                                  const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, xdd_des, 1, f, f_des, tau);
 }
 

@@ -69,5 +69,6 @@ typedef puma560_controller hg_controller;
 #define hg_controller_configure puma560_controller_configure
 #define hg_controller_reset puma560_controller_reset
 #define hg_controller_step puma560_controller_step
+#define hg_controller_step_accel puma560_controller_step_accel
 
 #endif /* HYBRIDGEN_ARM_H */

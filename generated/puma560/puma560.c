@@ -3511,6 +3511,709 @@ static NOINLINE void puma560_k_coriolis(const real *q, const real *qd, real *c)
   c[5] = w143;
 }
 
+/* inertia times a joint vector, M(q) v, without forming M (the acceleration feed-forward) (682 instructions) */
+static NOINLINE void puma560_k_inertia_times(const real *q, const real *v, real *Mv)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
+  real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+  real w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59;
+  real w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71;
+  real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
+  real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
+  real w96, w97, s0, c0, s2, c2, s9, c9, s12, c12, s21, c21;
+  real s30, c30;
+  w0 = q[1];
+  sin_cos(w0, &s0, &c0);
+  w1 = s0;
+  w2 = q[2];
+  sin_cos(w2, &s2, &c2);
+  w3 = c2;
+  w4 = w1*w3;
+  w0 = c0;
+  w2 = s2;
+  w5 = w0*w2;
+  w4 = w4+w5;
+  w5 = q[3];
+  sin_cos(w5, &s9, &c9);
+  w6 = c9;
+  w7 = w4*w6;
+  w8 = q[4];
+  sin_cos(w8, &s12, &c12);
+  w9 = c12;
+  w10 = w7*w9;
+  w11 = w0*w3;
+  w12 = w1*w2;
+  w11 = w11-w12;
+  w8 = s12;
+  w12 = w11*w8;
+  w10 = w10+w12;
+  w12 = q[5];
+  sin_cos(w12, &s21, &c21);
+  w13 = c21;
+  w14 = w10*w13;
+  w5 = s9;
+  w15 = w4*w5;
+  w12 = s21;
+  w16 = w15*w12;
+  w14 = w14-w16;
+  w16 = 0.00015;
+  w17 = q[0];
+  sin_cos(w17, &s30, &c30);
+  w18 = c30;
+  w19 = w18*w0;
+  w20 = w19*w3;
+  w21 = w18*w1;
+  w22 = w21*w2;
+  w20 = w20-w22;
+  w22 = w20*w6;
+  w17 = s30;
+  w23 = w17*w5;
+  w22 = w22-w23;
+  w23 = w22*w9;
+  w24 = w19*w2;
+  w25 = w21*w3;
+  w24 = w24+w25;
+  w25 = w24*w8;
+  w23 = w23-w25;
+  w25 = w23*w13;
+  w26 = w20*w5;
+  w27 = w17*w6;
+  w26 = w26+w27;
+  w27 = w26*w12;
+  w25 = w25-w27;
+  w27 = v[1];
+  w28 = w17*w27;
+  w29 = v[2];
+  w30 = w17*w29;
+  w30 = w28+w30;
+  w31 = v[3];
+  w32 = w24*w31;
+  w32 = w30-w32;
+  w33 = v[4];
+  w34 = w26*w33;
+  w34 = w32+w34;
+  w35 = w22*w8;
+  w36 = w24*w9;
+  w35 = w35+w36;
+  w36 = v[5];
+  w37 = w35*w36;
+  w37 = w34-w37;
+  w38 = w25*w37;
+  w39 = w17*w0;
+  w40 = w39*w3;
+  w41 = w17*w1;
+  w42 = w41*w2;
+  w40 = w40-w42;
+  w42 = w40*w6;
+  w43 = w18*w5;
+  w42 = w42+w43;
+  w43 = w42*w9;
+  w2 = w39*w2;
+  w3 = w41*w3;
+  w2 = w2+w3;
+  w3 = w2*w8;
+  w43 = w43-w3;
+  w3 = w43*w13;
+  w6 = w18*w6;
+  w5 = w40*w5;
+  w6 = w6-w5;
+  w5 = w6*w12;
+  w3 = w3+w5;
+  w5 = w18*w27;
+  w44 = w18*w29;
+  w44 = w5+w44;
+  w45 = w2*w31;
+  w45 = w44+w45;
+  w46 = w6*w33;
+  w46 = w45+w46;
+  w47 = w42*w8;
+  w48 = w2*w9;
+  w47 = w47+w48;
+  w48 = w47*w36;
+  w48 = w46+w48;
+  w49 = w3*w48;
+  w38 = w38-w49;
+  w49 = v[0];
+  w50 = w11*w31;
+  w50 = w49+w50;
+  w51 = w15*w33;
+  w51 = w50+w51;
+  w9 = w11*w9;
+  w8 = w7*w8;
+  w9 = w9-w8;
+  w8 = w9*w36;
+  w8 = w51+w8;
+  w52 = w14*w8;
+  w38 = w38+w52;
+  w38 = w16*w38;
+  w14 = w14*w38;
+  w52 = w10*w12;
+  w53 = w15*w13;
+  w52 = w52+w53;
+  w53 = w23*w12;
+  w54 = w26*w13;
+  w53 = w53+w54;
+  w54 = w53*w37;
+  w13 = w6*w13;
+  w12 = w43*w12;
+  w13 = w13-w12;
+  w12 = w13*w48;
+  w54 = w54+w12;
+  w12 = w52*w8;
+  w54 = w54+w12;
+  w16 = w16*w54;
+  w52 = w52*w16;
+  w14 = w14+w52;
+  w52 = 4e-05;
+  w54 = w47*w48;
+  w12 = w35*w37;
+  w54 = w54-w12;
+  w12 = w9*w8;
+  w54 = w54+w12;
+  w52 = w52*w54;
+  w54 = w9*w52;
+  w14 = w14+w54;
+  w54 = 0.0203;
+  w12 = w54*w20;
+  w55 = 0.15005;
+  w56 = w55*w17;
+  w57 = 0.4318;
+  w58 = w57*w19;
+  w56 = w56+w58;
+  w12 = w12+w56;
+  w59 = w57*w24;
+  w59 = w12-w59;
+  w60 = 0.032;
+  w61 = w60*w35;
+  w61 = w59-w61;
+  w62 = 0.09;
+  w63 = 0.672;
+  w64 = w63*w17;
+  w64 = w64*w27;
+  w65 = w57*w1;
+  w65 = w65+w63;
+  w66 = w65*w17;
+  w66 = w66*w29;
+  w66 = w64+w66;
+  w67 = w57*w11;
+  w68 = w54*w4;
+  w68 = w68+w65;
+  w67 = w67+w68;
+  w69 = w67*w24;
+  w70 = w59*w11;
+  w69 = w69+w70;
+  w69 = w69*w31;
+  w69 = w66-w69;
+  w70 = w67*w26;
+  w71 = w59*w15;
+  w70 = w70-w71;
+  w70 = w70*w33;
+  w70 = w69+w70;
+  w71 = w67*w35;
+  w72 = w59*w9;
+  w71 = w71+w72;
+  w71 = w71*w36;
+  w71 = w70-w71;
+  w72 = w8*w61;
+  w73 = w60*w9;
+  w73 = w67+w73;
+  w74 = w37*w73;
+  w72 = w72-w74;
+  w71 = w71+w72;
+  w71 = w62*w71;
+  w72 = w61*w71;
+  w54 = w54*w40;
+  w74 = w57*w39;
+  w55 = w55*w18;
+  w55 = w74-w55;
+  w54 = w54+w55;
+  w57 = w57*w2;
+  w57 = w54-w57;
+  w60 = w60*w47;
+  w60 = w57-w60;
+  w75 = w63*w18;
+  w75 = w75*w27;
+  w76 = w65*w18;
+  w76 = w76*w29;
+  w76 = w75+w76;
+  w77 = w57*w11;
+  w78 = w67*w2;
+  w77 = w77+w78;
+  w77 = w77*w31;
+  w77 = w76+w77;
+  w78 = w57*w15;
+  w79 = w67*w6;
+  w78 = w78+w79;
+  w78 = w78*w33;
+  w78 = w77+w78;
+  w79 = w57*w9;
+  w80 = w67*w47;
+  w79 = w79+w80;
+  w79 = w79*w36;
+  w79 = w78+w79;
+  w80 = w48*w73;
+  w8 = w8*w60;
+  w80 = w80+w8;
+  w79 = w79-w80;
+  w79 = w62*w79;
+  w80 = w60*w79;
+  w72 = w72-w80;
+  w14 = w14+w72;
+  w72 = 0.0003;
+  w80 = w23*w34;
+  w8 = w43*w46;
+  w80 = w80-w8;
+  w8 = w10*w51;
+  w80 = w80+w8;
+  w80 = w72*w80;
+  w10 = w10*w80;
+  w8 = 0.0004;
+  w81 = w26*w34;
+  w82 = w6*w46;
+  w81 = w81+w82;
+  w82 = w15*w51;
+  w81 = w81+w82;
+  w8 = w8*w81;
+  w81 = w15*w8;
+  w10 = w10+w81;
+  w81 = w47*w46;
+  w82 = w35*w34;
+  w81 = w81-w82;
+  w82 = w9*w51;
+  w81 = w81+w82;
+  w72 = w72*w81;
+  w81 = w9*w72;
+  w10 = w10+w81;
+  w81 = 0.34;
+  w82 = w51*w59;
+  w83 = w34*w67;
+  w82 = w82-w83;
+  w70 = w70+w82;
+  w70 = w81*w70;
+  w82 = w59*w70;
+  w83 = w46*w67;
+  w51 = w51*w57;
+  w83 = w83+w51;
+  w78 = w78-w83;
+  w78 = w81*w78;
+  w83 = w57*w78;
+  w82 = w82-w83;
+  w10 = w10+w82;
+  w10 = w14+w10;
+  w82 = 0.0018;
+  w83 = w22*w32;
+  w51 = w42*w45;
+  w83 = w83-w51;
+  w51 = w7*w50;
+  w83 = w83+w51;
+  w83 = w82*w83;
+  w7 = w7*w83;
+  w51 = 0.0013;
+  w84 = w2*w45;
+  w85 = w24*w32;
+  w84 = w84-w85;
+  w85 = w11*w50;
+  w84 = w84+w85;
+  w51 = w51*w84;
+  w84 = w11*w51;
+  w7 = w7+w84;
+  w84 = w26*w32;
+  w85 = w6*w45;
+  w84 = w84+w85;
+  w85 = w15*w50;
+  w84 = w84+w85;
+  w82 = w82*w84;
+  w84 = w15*w82;
+  w7 = w7+w84;
+  w84 = 0.019;
+  w85 = w84*w24;
+  w85 = w59-w85;
+  w86 = 0.82;
+  w87 = w50*w85;
+  w88 = w84*w11;
+  w88 = w67+w88;
+  w89 = w32*w88;
+  w87 = w87-w89;
+  w69 = w69+w87;
+  w69 = w86*w69;
+  w87 = w85*w69;
+  w84 = w84*w2;
+  w84 = w57-w84;
+  w89 = w45*w88;
+  w50 = w50*w84;
+  w89 = w89+w50;
+  w77 = w77-w89;
+  w77 = w86*w77;
+  w89 = w84*w77;
+  w87 = w87-w89;
+  w7 = w7+w87;
+  w7 = w10+w7;
+  w87 = 0.066;
+  w89 = w20*w30;
+  w50 = w40*w44;
+  w89 = w89-w50;
+  w50 = w4*w49;
+  w89 = w89+w50;
+  w87 = w87*w89;
+  w89 = w4*w87;
+  w50 = 0.0125;
+  w90 = w2*w44;
+  w91 = w24*w30;
+  w90 = w90-w91;
+  w91 = w11*w49;
+  w90 = w90+w91;
+  w50 = w50*w90;
+  w90 = w11*w50;
+  w89 = w89+w90;
+  w90 = -0.0203;
+  w91 = w90*w20;
+  w92 = -0.0141;
+  w93 = w92*w17;
+  w91 = w91-w93;
+  w93 = 0.07;
+  w94 = w93*w24;
+  w91 = w91-w94;
+  w12 = w12+w91;
+  w91 = 4.8;
+  w94 = w49*w12;
+  w4 = w90*w4;
+  w95 = w93*w11;
+  w4 = w4+w95;
+  w68 = w68+w4;
+  w4 = w30*w68;
+  w94 = w94-w4;
+  w66 = w66+w94;
+  w66 = w91*w66;
+  w94 = w12*w66;
+  w90 = w90*w40;
+  w92 = w92*w18;
+  w90 = w90+w92;
+  w93 = w93*w2;
+  w90 = w90-w93;
+  w54 = w54+w90;
+  w90 = w44*w68;
+  w93 = w49*w54;
+  w90 = w90+w93;
+  w76 = w76-w90;
+  w76 = w91*w76;
+  w90 = w54*w76;
+  w94 = w94-w90;
+  w89 = w89+w94;
+  w89 = w7+w89;
+  w94 = 0.13;
+  w90 = w19*w28;
+  w93 = w39*w5;
+  w90 = w90-w93;
+  w93 = w1*w49;
+  w90 = w90+w93;
+  w94 = w94*w90;
+  w90 = w1*w94;
+  w93 = 0.524;
+  w92 = w41*w5;
+  w4 = w21*w28;
+  w92 = w92-w4;
+  w4 = w0*w49;
+  w92 = w92+w4;
+  w93 = w93*w92;
+  w92 = w0*w93;
+  w90 = w90+w92;
+  w92 = -0.3638;
+  w4 = w92*w19;
+  w95 = 0.006;
+  w96 = w95*w21;
+  w4 = w4-w96;
+  w96 = 0.2275;
+  w97 = w96*w17;
+  w4 = w4+w97;
+  w58 = w58+w4;
+  w4 = 17.4;
+  w97 = w49*w58;
+  w1 = w92*w1;
+  w0 = w95*w0;
+  w1 = w1+w0;
+  w1 = w65+w1;
+  w0 = w28*w1;
+  w97 = w97-w0;
+  w64 = w64+w97;
+  w64 = w4*w64;
+  w97 = w58*w64;
+  w92 = w92*w39;
+  w95 = w95*w41;
+  w92 = w92-w95;
+  w96 = w96*w18;
+  w92 = w92-w96;
+  w74 = w74+w92;
+  w92 = w5*w1;
+  w96 = w49*w74;
+  w92 = w92+w96;
+  w75 = w75-w92;
+  w75 = w4*w75;
+  w92 = w74*w75;
+  w97 = w97-w92;
+  w90 = w90+w97;
+  w89 = w89+w90;
+  w90 = 0.35;
+  w90 = w90*w49;
+  w89 = w89+w90;
+  w90 = 0.784029968642;
+  w90 = w90*w49;
+  w89 = w89+w90;
+  Mv[0] = w89;
+  w25 = w25*w38;
+  w53 = w53*w16;
+  w25 = w25+w53;
+  w53 = w35*w52;
+  w25 = w25-w53;
+  w53 = w57*w24;
+  w89 = w59*w2;
+  w53 = w53-w89;
+  w53 = w53*w31;
+  w89 = w56*w18;
+  w90 = w55*w17;
+  w89 = w89+w90;
+  w89 = w89*w29;
+  w53 = w53-w89;
+  w90 = w59*w6;
+  w49 = w57*w26;
+  w90 = w90+w49;
+  w90 = w90*w33;
+  w90 = w53-w90;
+  w49 = w57*w35;
+  w97 = w59*w47;
+  w49 = w49-w97;
+  w49 = w49*w36;
+  w49 = w90+w49;
+  w37 = w37*w60;
+  w48 = w48*w61;
+  w37 = w37+w48;
+  w49 = w49+w37;
+  w62 = w62*w49;
+  w60 = w60*w62;
+  w49 = w73*w71;
+  w60 = w60-w49;
+  w25 = w25+w60;
+  w23 = w23*w80;
+  w60 = w26*w8;
+  w23 = w23+w60;
+  w60 = w35*w72;
+  w23 = w23-w60;
+  w34 = w34*w57;
+  w46 = w46*w59;
+  w34 = w34+w46;
+  w90 = w90+w34;
+  w81 = w81*w90;
+  w90 = w57*w81;
+  w34 = w67*w70;
+  w90 = w90-w34;
+  w23 = w23+w90;
+  w23 = w25+w23;
+  w22 = w22*w83;
+  w90 = w24*w51;
+  w22 = w22-w90;
+  w90 = w26*w82;
+  w22 = w22+w90;
+  w32 = w32*w84;
+  w45 = w45*w85;
+  w32 = w32+w45;
+  w53 = w53+w32;
+  w86 = w86*w53;
+  w84 = w84*w86;
+  w53 = w88*w69;
+  w84 = w84-w53;
+  w22 = w22+w84;
+  w22 = w23+w22;
+  w20 = w20*w87;
+  w84 = 0.086;
+  w53 = w17*w30;
+  w32 = w18*w44;
+  w53 = w53+w32;
+  w84 = w84*w53;
+  w53 = w17*w84;
+  w20 = w20+w53;
+  w53 = w24*w50;
+  w20 = w20-w53;
+  w30 = w30*w54;
+  w44 = w44*w12;
+  w30 = w30+w44;
+  w30 = w30-w89;
+  w91 = w91*w30;
+  w54 = w54*w91;
+  w30 = w68*w66;
+  w54 = w54-w30;
+  w20 = w20+w54;
+  w20 = w22+w20;
+  w19 = w19*w94;
+  w21 = w21*w93;
+  w19 = w19-w21;
+  w21 = 0.539;
+  w54 = w17*w28;
+  w30 = w18*w5;
+  w54 = w54+w30;
+  w21 = w21*w54;
+  w54 = w17*w21;
+  w19 = w19+w54;
+  w28 = w28*w74;
+  w5 = w5*w58;
+  w28 = w28+w5;
+  w4 = w4*w28;
+  w74 = w74*w4;
+  w28 = w1*w64;
+  w74 = w74-w28;
+  w19 = w19+w74;
+  w19 = w20+w19;
+  w70 = w71+w70;
+  w69 = w70+w69;
+  w66 = w69+w66;
+  w64 = w66+w64;
+  w64 = w63*w64;
+  w19 = w19+w64;
+  w19 = w17*w19;
+  w3 = w3*w38;
+  w13 = w13*w16;
+  w3 = w3-w13;
+  w52 = w47*w52;
+  w3 = w3-w52;
+  w73 = w73*w79;
+  w61 = w61*w62;
+  w73 = w73-w61;
+  w3 = w3+w73;
+  w43 = w43*w80;
+  w8 = w6*w8;
+  w43 = w43-w8;
+  w72 = w47*w72;
+  w43 = w43-w72;
+  w72 = w67*w78;
+  w8 = w59*w81;
+  w72 = w72-w8;
+  w43 = w43+w72;
+  w43 = w3+w43;
+  w42 = w42*w83;
+  w51 = w2*w51;
+  w42 = w42-w51;
+  w82 = w6*w82;
+  w42 = w42-w82;
+  w88 = w88*w77;
+  w85 = w85*w86;
+  w88 = w88-w85;
+  w42 = w42+w88;
+  w42 = w43+w42;
+  w40 = w40*w87;
+  w84 = w18*w84;
+  w40 = w40-w84;
+  w50 = w2*w50;
+  w40 = w40-w50;
+  w68 = w68*w76;
+  w12 = w12*w91;
+  w68 = w68-w12;
+  w40 = w40+w68;
+  w40 = w42+w40;
+  w39 = w39*w94;
+  w41 = w41*w93;
+  w39 = w39-w41;
+  w21 = w18*w21;
+  w39 = w39-w21;
+  w1 = w1*w75;
+  w58 = w58*w4;
+  w1 = w1-w58;
+  w39 = w39+w1;
+  w39 = w40+w39;
+  w78 = w79+w78;
+  w77 = w78+w77;
+  w76 = w77+w76;
+  w75 = w76+w75;
+  w63 = w63*w75;
+  w39 = w39-w63;
+  w39 = w18*w39;
+  w19 = w19-w39;
+  w39 = 2.324814845;
+  w39 = w39*w27;
+  w19 = w19+w39;
+  Mv[1] = w19;
+  w81 = w62+w81;
+  w86 = w81+w86;
+  w91 = w86+w91;
+  w55 = w55*w91;
+  w66 = w65*w66;
+  w55 = w55-w66;
+  w20 = w20-w55;
+  w17 = w17*w20;
+  w65 = w65*w76;
+  w56 = w56*w91;
+  w65 = w65-w56;
+  w40 = w40-w65;
+  w18 = w18*w40;
+  w17 = w17-w18;
+  w18 = 0.576873331938;
+  w18 = w18*w29;
+  w17 = w17+w18;
+  Mv[2] = w17;
+  w17 = w59*w69;
+  w18 = w57*w77;
+  w17 = w17-w18;
+  w7 = w7-w17;
+  w11 = w11*w7;
+  w7 = w57*w86;
+  w69 = w67*w69;
+  w7 = w7-w69;
+  w22 = w22-w7;
+  w24 = w24*w22;
+  w77 = w67*w77;
+  w86 = w59*w86;
+  w77 = w77-w86;
+  w42 = w42-w77;
+  w2 = w2*w42;
+  w24 = w24+w2;
+  w11 = w11-w24;
+  w24 = 0.19079062612368;
+  w24 = w24*w31;
+  w11 = w11+w24;
+  Mv[3] = w11;
+  w11 = w57*w81;
+  w24 = w67*w70;
+  w11 = w11-w24;
+  w23 = w23-w11;
+  w26 = w26*w23;
+  w23 = w67*w78;
+  w81 = w59*w81;
+  w23 = w23-w81;
+  w43 = w43-w23;
+  w6 = w6*w43;
+  w26 = w26-w6;
+  w70 = w59*w70;
+  w78 = w57*w78;
+  w70 = w70-w78;
+  w10 = w10-w70;
+  w15 = w15*w10;
+  w26 = w26+w15;
+  w15 = 0.170706291657;
+  w15 = w15*w33;
+  w26 = w26+w15;
+  Mv[4] = w26;
+  w26 = w59*w71;
+  w15 = w57*w79;
+  w26 = w26-w15;
+  w14 = w14-w26;
+  w9 = w9*w14;
+  w57 = w57*w62;
+  w71 = w67*w71;
+  w57 = w57-w71;
+  w25 = w25-w57;
+  w35 = w35*w25;
+  w67 = w67*w79;
+  w59 = w59*w62;
+  w67 = w67-w59;
+  w3 = w3-w67;
+  w47 = w47*w3;
+  w35 = w35+w47;
+  w9 = w9-w35;
+  w35 = 0.194064505668;
+  w35 = w35*w36;
+  w9 = w9+w35;
+  Mv[5] = w9;
+}
+
 /* fk, Jacobian and gravity for the control law (294 instructions) */
 static NOINLINE void puma560_k_control_terms(const real *q, real *T, real *J, real *g)
 {
@@ -8223,19 +8926,37 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
 }
 
 /*
+ * tau += M(q) thetadd_ff, thetadd_ff the third column of theta (NQ x 3): the desired task
+ * acceleration through the formulation's map, so it acts only in the position-controlled
+ * directions. A zero term is not added: adding +0 would turn a -0 of tau into +0, and with
+ * xdd_des = 0 tau must be controller_step's bit for bit. Apart (NOINLINE) so that the kernel's
+ * frame does not sit under the map's.
+ */
+static NOINLINE void feed_forward_torque(const real *q, const real *theta, real *tau)
+{
+  real thetadd[NQ], ff[NQ];
+  for (int k = 0; k < NQ; ++k) thetadd[k] = theta[3 * k + 2];
+  HG_KERNEL(inertia_times)(q, thetadd, ff); /* M thetadd without forming M: O(NQ) per body */
+  for (int j = 0; j < NQ; ++j)
+    if (ff[j] != 0) tau[j] += ff[j];
+}
+
+/*
  * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
  * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
- * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * The sampled controller (controller.c) adds four terms, each NULL for hybrid_step, where the
  * compiler drops them: xd_des, the desired task velocity (the velocity column is then
- * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
- * to w; kd, w -= kd.((I - S) J qd).
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); xdd_des,
+ * the desired task acceleration, mapped as a third column into thetadd_ff and fed forward as
+ * M(q) thetadd_ff (feed_forward_torque); z, added to w; kd, w -= kd.((I - S) J qd).
  */
 static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
-                                    const real *S, const selection *sel, const real *f, const real *f_des,
-                                    const real *kp, const real *kv, const real *kf, const real *z,
-                                    const real *kd, int formulation, real *tau)
+                                    const real *xdd_des, const real *S, const selection *sel, const real *f,
+                                    const real *f_des, const real *kp, const real *kv, const real *kf,
+                                    const real *z, const real *kd, int formulation, real *tau)
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 3], theta[NQ * 3], v[NT], fs[NT], fsel[NT];
+  const int ncols = xdd_des ? 3 : 2; /* the columns mapped: xe, the velocity error, xdd_des */
   HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
@@ -8248,12 +8969,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
     if (!diagonal || S[i * NT + i] == 1 || kd)
       for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     v[i] = velocity;
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i] = xe[i];
+    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
-  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
+     first two are the same bits with or without the third. */
+  int status = apply_map(J, sel, formulation, errors, ncols, theta);
   if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[ncols * j] + kv[j] * theta[ncols * j + 1] + g[j];
+  if (xdd_des) feed_forward_torque(q, theta, tau);
   /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
@@ -8299,7 +9024,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
+  return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -9501,10 +10226,13 @@ static int failed(controller *ctl, int status)
   return status;
 }
 
-int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
-                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+/* One tick of controller_step (xdd_des NULL, where the compiler drops the feed-forward) or of
+   controller_step_accel (xdd_des checked non-NULL by the caller). */
+static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, const real *T_des,
+                              const real *xd_des, const real *xdd_des, int accel, const real *f,
+                              const real *f_des, real *tau)
 {
-  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+  if (!ctl || !q || !qd || !T_des || !xd_des || (accel && !xdd_des) || !f || !f_des || !tau) {
     if (tau) zero(tau, NQ);
     if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
     return HG_ERR_NULL;
@@ -9512,7 +10240,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
+          nonfinite_part(f_des, NT) !=
       0)
     return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
@@ -9525,8 +10254,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
     copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
-  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
-  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+  /* 2, 3. hybrid_step's law with xd_des (and xdd_des), the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, accel ? xdd_des : 0, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
                       ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
   if (status != HG_OK) return failed(ctl, status);
   /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
@@ -9556,5 +10285,18 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, 0, 0, f, f_des, tau);
+}
+
+int HG_API(controller_step_accel)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                                  const real xd_des[NT], const real xdd_des[NT], const real f[NT],
+                                  const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, xdd_des, 1, f, f_des, tau);
 }
 

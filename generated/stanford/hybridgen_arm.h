@@ -69,5 +69,6 @@ typedef stanford_controller hg_controller;
 #define hg_controller_configure stanford_controller_configure
 #define hg_controller_reset stanford_controller_reset
 #define hg_controller_step stanford_controller_step
+#define hg_controller_step_accel stanford_controller_step_accel
 
 #endif /* HYBRIDGEN_ARM_H */

@@ -3251,6 +3251,662 @@ static NOINLINE void stanford_k_coriolis(const real *q, const real *qd, real *c)
   c[5] = w94;
 }
 
+/* inertia times a joint vector, M(q) v, without forming M (the acceleration feed-forward) (637 instructions) */
+static NOINLINE void stanford_k_inertia_times(const real *q, const real *v, real *Mv)
+{
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
+  real w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23;
+  real w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35;
+  real w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+  real w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59;
+  real w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71;
+  real w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83;
+  real w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95;
+  real w96, s0, c0, s2, c2, s5, c5, s12, c12, s21, c21;
+  w0 = q[1];
+  sin_cos(w0, &s0, &c0);
+  w1 = s0;
+  w2 = q[3];
+  sin_cos(w2, &s2, &c2);
+  w3 = s2;
+  w4 = w1*w3;
+  w5 = q[4];
+  sin_cos(w5, &s5, &c5);
+  w6 = c5;
+  w7 = w4*w6;
+  w0 = c0;
+  w5 = s5;
+  w8 = w0*w5;
+  w7 = w7+w8;
+  w8 = q[5];
+  sin_cos(w8, &s12, &c12);
+  w9 = s12;
+  w10 = w7*w9;
+  w2 = c2;
+  w11 = w1*w2;
+  w8 = c12;
+  w12 = w11*w8;
+  w10 = w10-w12;
+  w12 = 0.013;
+  w13 = q[0];
+  sin_cos(w13, &s21, &c21);
+  w14 = c21;
+  w15 = w14*w0;
+  w16 = w15*w2;
+  w13 = s21;
+  w17 = w13*w3;
+  w16 = w16-w17;
+  w17 = w16*w8;
+  w18 = w13*w2;
+  w19 = w15*w3;
+  w18 = w18+w19;
+  w19 = w18*w6;
+  w20 = w14*w1;
+  w21 = w20*w5;
+  w19 = w19-w21;
+  w21 = w19*w9;
+  w17 = w17-w21;
+  w21 = v[3];
+  w22 = w20*w21;
+  w23 = v[1];
+  w24 = w13*w23;
+  w22 = w22-w24;
+  w25 = v[4];
+  w26 = w16*w25;
+  w26 = w22+w26;
+  w27 = w18*w5;
+  w28 = w20*w6;
+  w27 = w27+w28;
+  w28 = v[5];
+  w29 = w27*w28;
+  w29 = w26+w29;
+  w30 = w17*w29;
+  w31 = w14*w3;
+  w32 = w13*w0;
+  w33 = w32*w2;
+  w31 = w31+w33;
+  w33 = w31*w8;
+  w3 = w32*w3;
+  w2 = w14*w2;
+  w3 = w3-w2;
+  w2 = w3*w6;
+  w34 = w13*w1;
+  w35 = w34*w5;
+  w2 = w2-w35;
+  w35 = w2*w9;
+  w33 = w33-w35;
+  w35 = w14*w23;
+  w36 = w34*w21;
+  w36 = w35+w36;
+  w37 = w31*w25;
+  w37 = w36+w37;
+  w38 = w3*w5;
+  w39 = w34*w6;
+  w38 = w38+w39;
+  w39 = w38*w28;
+  w39 = w37+w39;
+  w40 = w33*w39;
+  w30 = w30+w40;
+  w40 = v[0];
+  w41 = w0*w21;
+  w41 = w40+w41;
+  w42 = w11*w25;
+  w42 = w41-w42;
+  w5 = w4*w5;
+  w6 = w0*w6;
+  w5 = w5-w6;
+  w6 = w5*w28;
+  w6 = w42-w6;
+  w43 = w10*w6;
+  w30 = w30+w43;
+  w30 = w12*w30;
+  w10 = w10*w30;
+  w43 = w7*w8;
+  w44 = w11*w9;
+  w43 = w43+w44;
+  w44 = w19*w8;
+  w45 = w16*w9;
+  w44 = w44+w45;
+  w45 = w44*w29;
+  w8 = w2*w8;
+  w9 = w31*w9;
+  w8 = w8+w9;
+  w9 = w8*w39;
+  w45 = w45+w9;
+  w9 = w43*w6;
+  w45 = w45-w9;
+  w12 = w12*w45;
+  w43 = w43*w12;
+  w10 = w10-w43;
+  w43 = 0.0003;
+  w45 = w27*w29;
+  w9 = w38*w39;
+  w45 = w45+w9;
+  w9 = w5*w6;
+  w45 = w45-w9;
+  w43 = w43*w45;
+  w45 = w5*w43;
+  w10 = w10-w45;
+  w45 = 0.263;
+  w9 = w45*w27;
+  w46 = 0.0203;
+  w47 = w46*w13;
+  w48 = q[2];
+  w49 = w20*w48;
+  w50 = 0.154;
+  w51 = w50*w13;
+  w49 = w49-w51;
+  w47 = w47+w49;
+  w9 = w9+w47;
+  w49 = 1.554;
+  w52 = w49*w27;
+  w52 = w9+w52;
+  w53 = 0.51;
+  w54 = v[2];
+  w55 = w34*w54;
+  w56 = 0.412;
+  w57 = w56*w13;
+  w57 = w57*w23;
+  w55 = w55-w57;
+  w58 = w0*w48;
+  w58 = w58+w56;
+  w59 = w58*w20;
+  w60 = w47*w0;
+  w59 = w59-w60;
+  w59 = w59*w21;
+  w59 = w55+w59;
+  w60 = w58*w16;
+  w61 = w47*w11;
+  w60 = w60+w61;
+  w60 = w60*w25;
+  w60 = w59+w60;
+  w61 = w45*w5;
+  w61 = w58-w61;
+  w62 = w61*w27;
+  w63 = w9*w5;
+  w62 = w62+w63;
+  w62 = w62*w28;
+  w62 = w60+w62;
+  w63 = w6*w52;
+  w64 = w49*w5;
+  w64 = w61-w64;
+  w65 = w29*w64;
+  w63 = w63-w65;
+  w62 = w62+w63;
+  w62 = w53*w62;
+  w63 = w52*w62;
+  w45 = w45*w38;
+  w48 = w34*w48;
+  w50 = w50*w14;
+  w48 = w48+w50;
+  w46 = w46*w14;
+  w48 = w48-w46;
+  w45 = w45+w48;
+  w49 = w49*w38;
+  w49 = w45+w49;
+  w46 = w20*w54;
+  w65 = w56*w14;
+  w65 = w65*w23;
+  w46 = w46-w65;
+  w66 = w48*w0;
+  w67 = w58*w34;
+  w66 = w66-w67;
+  w66 = w66*w21;
+  w66 = w46+w66;
+  w67 = w48*w11;
+  w68 = w58*w31;
+  w67 = w67+w68;
+  w67 = w67*w25;
+  w67 = w66-w67;
+  w68 = w45*w5;
+  w69 = w61*w38;
+  w68 = w68+w69;
+  w68 = w68*w28;
+  w68 = w67-w68;
+  w69 = w39*w64;
+  w6 = w6*w49;
+  w69 = w69-w6;
+  w68 = w68+w69;
+  w68 = w53*w68;
+  w69 = w49*w68;
+  w63 = w63-w69;
+  w10 = w10+w63;
+  w63 = 0.566;
+  w69 = w63*w16;
+  w6 = 0.003;
+  w70 = w6*w27;
+  w69 = w69+w70;
+  w69 = w47+w69;
+  w70 = 0.63;
+  w71 = w42*w69;
+  w72 = w63*w11;
+  w73 = w6*w5;
+  w72 = w72+w73;
+  w72 = w58-w72;
+  w73 = w26*w72;
+  w71 = w71-w73;
+  w60 = w60+w71;
+  w60 = w70*w60;
+  w71 = w69*w60;
+  w63 = w63*w31;
+  w73 = w6*w38;
+  w63 = w63+w73;
+  w63 = w48+w63;
+  w73 = w37*w72;
+  w74 = w42*w63;
+  w73 = w73-w74;
+  w67 = w67+w73;
+  w67 = w70*w67;
+  w73 = w63*w67;
+  w71 = w71-w73;
+  w73 = w19*w26;
+  w74 = w2*w37;
+  w73 = w73+w74;
+  w74 = w7*w42;
+  w73 = w73-w74;
+  w6 = w6*w73;
+  w7 = w7*w6;
+  w73 = 0.0004;
+  w74 = w16*w26;
+  w75 = w31*w37;
+  w74 = w74+w75;
+  w42 = w11*w42;
+  w74 = w74-w42;
+  w73 = w73*w74;
+  w74 = w11*w73;
+  w7 = w7+w74;
+  w71 = w71-w7;
+  w71 = w10+w71;
+  w7 = 0.001;
+  w74 = w20*w22;
+  w42 = w34*w36;
+  w74 = w74+w42;
+  w42 = w0*w41;
+  w74 = w74+w42;
+  w74 = w7*w74;
+  w42 = w0*w74;
+  w75 = 0.002;
+  w76 = w18*w22;
+  w77 = w3*w36;
+  w76 = w76+w77;
+  w77 = w4*w41;
+  w76 = w76-w77;
+  w75 = w75*w76;
+  w4 = w4*w75;
+  w42 = w42-w4;
+  w4 = w16*w22;
+  w76 = w31*w36;
+  w4 = w4+w76;
+  w76 = w11*w41;
+  w4 = w4-w76;
+  w7 = w7*w4;
+  w4 = w11*w7;
+  w42 = w42-w4;
+  w4 = -0.054;
+  w76 = w4*w16;
+  w77 = 0.092;
+  w78 = w77*w20;
+  w76 = w76-w78;
+  w76 = w47+w76;
+  w78 = 1.08;
+  w79 = w41*w76;
+  w80 = w77*w0;
+  w81 = w4*w11;
+  w80 = w80+w81;
+  w80 = w58-w80;
+  w81 = w22*w80;
+  w79 = w79-w81;
+  w59 = w59+w79;
+  w59 = w78*w59;
+  w79 = w76*w59;
+  w4 = w4*w31;
+  w77 = w77*w34;
+  w4 = w4-w77;
+  w4 = w48+w4;
+  w77 = w36*w80;
+  w41 = w41*w4;
+  w77 = w77-w41;
+  w66 = w66+w77;
+  w66 = w78*w66;
+  w77 = w4*w66;
+  w79 = w79-w77;
+  w42 = w42+w79;
+  w42 = w71+w42;
+  w79 = 0.006;
+  w77 = w34*w35;
+  w41 = w20*w24;
+  w77 = w77-w41;
+  w41 = w0*w40;
+  w77 = w77+w41;
+  w79 = w79*w77;
+  w41 = w0*w79;
+  w81 = 2.51;
+  w82 = w32*w35;
+  w83 = w15*w24;
+  w82 = w82-w83;
+  w83 = w1*w40;
+  w82 = w82-w83;
+  w83 = w81*w82;
+  w84 = w1*w83;
+  w41 = w41-w84;
+  w84 = -6.447;
+  w85 = w84*w20;
+  w85 = w47+w85;
+  w86 = 4.25;
+  w87 = w40*w85;
+  w88 = w84*w0;
+  w88 = w58+w88;
+  w89 = w24*w88;
+  w87 = w87+w89;
+  w55 = w55+w87;
+  w55 = w86*w55;
+  w87 = w85*w55;
+  w84 = w84*w34;
+  w84 = w48+w84;
+  w89 = w35*w88;
+  w90 = w40*w84;
+  w89 = w89-w90;
+  w46 = w46+w89;
+  w46 = w86*w46;
+  w89 = w84*w46;
+  w87 = w87-w89;
+  w41 = w41+w87;
+  w41 = w42+w41;
+  w87 = 0.1;
+  w87 = w87*w77;
+  w77 = w0*w87;
+  w89 = 0.108;
+  w89 = w89*w82;
+  w1 = w1*w89;
+  w77 = w77-w1;
+  w1 = -1.054;
+  w82 = w1*w13;
+  w82 = w51+w82;
+  w90 = 5.01;
+  w91 = w56*w24;
+  w92 = w40*w82;
+  w91 = w91-w92;
+  w91 = w91-w57;
+  w57 = w90*w91;
+  w92 = w82*w57;
+  w1 = w1*w14;
+  w1 = w50+w1;
+  w93 = w56*w35;
+  w94 = w40*w1;
+  w93 = w93-w94;
+  w93 = w93-w65;
+  w65 = w90*w93;
+  w94 = w1*w65;
+  w92 = w92+w94;
+  w77 = w77-w92;
+  w41 = w41+w77;
+  w77 = 0.255;
+  w77 = w77*w40;
+  w92 = -0.1105;
+  w94 = w92*w13;
+  w95 = 9.29;
+  w96 = w40*w94;
+  w96 = w95*w96;
+  w94 = w94*w96;
+  w92 = w92*w14;
+  w96 = w40*w92;
+  w95 = w95*w96;
+  w92 = w92*w95;
+  w94 = w94+w92;
+  w77 = w77+w94;
+  w41 = w41+w77;
+  w77 = 0.953;
+  w77 = w77*w40;
+  w41 = w41+w77;
+  Mv[0] = w41;
+  w8 = w8*w12;
+  w33 = w33*w30;
+  w8 = w8+w33;
+  w33 = w38*w43;
+  w8 = w8+w33;
+  w33 = w64*w68;
+  w41 = w50*w13;
+  w77 = w51*w14;
+  w41 = w41-w77;
+  w41 = w41*w23;
+  w77 = w0*w54;
+  w77 = w41+w77;
+  w40 = w47*w34;
+  w94 = w48*w20;
+  w40 = w40-w94;
+  w40 = w40*w21;
+  w40 = w77+w40;
+  w94 = w47*w31;
+  w92 = w48*w16;
+  w94 = w94-w92;
+  w94 = w94*w25;
+  w94 = w40+w94;
+  w92 = w9*w38;
+  w95 = w45*w27;
+  w92 = w92-w95;
+  w92 = w92*w28;
+  w92 = w94+w92;
+  w29 = w29*w49;
+  w39 = w39*w52;
+  w29 = w29-w39;
+  w92 = w92+w29;
+  w53 = w53*w92;
+  w52 = w52*w53;
+  w33 = w33-w52;
+  w8 = w8+w33;
+  w2 = w2*w6;
+  w33 = w31*w73;
+  w2 = w2+w33;
+  w33 = w72*w67;
+  w26 = w26*w63;
+  w37 = w37*w69;
+  w26 = w26-w37;
+  w94 = w94+w26;
+  w70 = w70*w94;
+  w69 = w69*w70;
+  w33 = w33-w69;
+  w2 = w2+w33;
+  w2 = w8+w2;
+  w3 = w3*w75;
+  w33 = w34*w74;
+  w3 = w3+w33;
+  w33 = w31*w7;
+  w3 = w3+w33;
+  w33 = w80*w66;
+  w22 = w22*w4;
+  w36 = w36*w76;
+  w22 = w22-w36;
+  w40 = w40+w22;
+  w78 = w78*w40;
+  w76 = w76*w78;
+  w33 = w33-w76;
+  w3 = w3+w33;
+  w3 = w2+w3;
+  w33 = w13*w24;
+  w76 = w14*w35;
+  w33 = w33+w76;
+  w81 = w81*w33;
+  w76 = w14*w81;
+  w40 = w32*w83;
+  w76 = w76+w40;
+  w40 = w34*w79;
+  w76 = w76+w40;
+  w40 = w88*w46;
+  w22 = w24*w84;
+  w36 = w35*w85;
+  w22 = w22+w36;
+  w77 = w77-w22;
+  w86 = w86*w77;
+  w85 = w85*w86;
+  w40 = w40-w85;
+  w76 = w76+w40;
+  w76 = w3+w76;
+  w32 = w32*w89;
+  w40 = 0.018;
+  w40 = w40*w33;
+  w33 = w14*w40;
+  w32 = w32+w33;
+  w33 = w34*w87;
+  w32 = w32+w33;
+  w33 = 2.06412;
+  w93 = w33*w93;
+  w35 = w35*w82;
+  w24 = w24*w1;
+  w35 = w35-w24;
+  w41 = w41+w35;
+  w90 = w90*w41;
+  w82 = w82*w90;
+  w93 = w93+w82;
+  w32 = w32+w93;
+  w76 = w76+w32;
+  w67 = w68+w67;
+  w66 = w67+w66;
+  w46 = w66+w46;
+  w65 = w46+w65;
+  w65 = w56*w65;
+  w32 = w53+w70;
+  w93 = w32+w78;
+  w82 = w93+w86;
+  w41 = w82+w90;
+  w51 = w51*w41;
+  w65 = w65+w51;
+  w76 = w76-w65;
+  w14 = w14*w76;
+  w44 = w44*w12;
+  w17 = w17*w30;
+  w44 = w44+w17;
+  w43 = w27*w43;
+  w44 = w44+w43;
+  w49 = w49*w53;
+  w64 = w64*w62;
+  w49 = w49-w64;
+  w44 = w44+w49;
+  w19 = w19*w6;
+  w73 = w16*w73;
+  w19 = w19+w73;
+  w63 = w63*w70;
+  w72 = w72*w60;
+  w63 = w63-w72;
+  w19 = w19+w63;
+  w19 = w44+w19;
+  w18 = w18*w75;
+  w74 = w20*w74;
+  w18 = w18+w74;
+  w7 = w16*w7;
+  w18 = w18+w7;
+  w4 = w4*w78;
+  w80 = w80*w59;
+  w4 = w4-w80;
+  w18 = w18+w4;
+  w18 = w19+w18;
+  w83 = w15*w83;
+  w81 = w13*w81;
+  w83 = w83-w81;
+  w79 = w20*w79;
+  w83 = w83+w79;
+  w84 = w84*w86;
+  w88 = w88*w55;
+  w84 = w84-w88;
+  w83 = w83+w84;
+  w83 = w18+w83;
+  w15 = w15*w89;
+  w40 = w13*w40;
+  w15 = w15-w40;
+  w87 = w20*w87;
+  w15 = w15+w87;
+  w1 = w1*w90;
+  w33 = w33*w91;
+  w1 = w1-w33;
+  w15 = w15+w1;
+  w83 = w83+w15;
+  w50 = w50*w41;
+  w60 = w62+w60;
+  w59 = w60+w59;
+  w55 = w59+w55;
+  w57 = w55+w57;
+  w56 = w56*w57;
+  w50 = w50-w56;
+  w83 = w83-w50;
+  w13 = w13*w83;
+  w14 = w14-w13;
+  w13 = 2.193;
+  w13 = w13*w23;
+  w14 = w14+w13;
+  Mv[1] = w14;
+  w46 = w20*w46;
+  w55 = w34*w55;
+  w46 = w46+w55;
+  w82 = w0*w82;
+  w46 = w46+w82;
+  w82 = 0.782;
+  w82 = w82*w54;
+  w46 = w46+w82;
+  Mv[2] = w46;
+  w46 = w48*w93;
+  w82 = w58*w59;
+  w46 = w46-w82;
+  w18 = w18-w46;
+  w20 = w20*w18;
+  w18 = w58*w66;
+  w93 = w47*w93;
+  w18 = w18-w93;
+  w3 = w3-w18;
+  w34 = w34*w3;
+  w20 = w20+w34;
+  w59 = w47*w59;
+  w66 = w48*w66;
+  w59 = w59-w66;
+  w42 = w42-w59;
+  w0 = w0*w42;
+  w20 = w20+w0;
+  w0 = 0.106;
+  w0 = w0*w21;
+  w20 = w20+w0;
+  Mv[3] = w20;
+  w20 = w48*w32;
+  w0 = w58*w60;
+  w20 = w20-w0;
+  w19 = w19-w20;
+  w16 = w16*w19;
+  w58 = w58*w67;
+  w32 = w47*w32;
+  w58 = w58-w32;
+  w2 = w2-w58;
+  w31 = w31*w2;
+  w16 = w16+w31;
+  w47 = w47*w60;
+  w48 = w48*w67;
+  w47 = w47-w48;
+  w71 = w71-w47;
+  w11 = w11*w71;
+  w16 = w16-w11;
+  w11 = 0.097;
+  w11 = w11*w25;
+  w16 = w16+w11;
+  Mv[4] = w16;
+  w16 = w45*w53;
+  w11 = w61*w62;
+  w16 = w16-w11;
+  w44 = w44-w16;
+  w27 = w27*w44;
+  w61 = w61*w68;
+  w53 = w9*w53;
+  w61 = w61-w53;
+  w8 = w8-w61;
+  w38 = w38*w8;
+  w27 = w27+w38;
+  w9 = w9*w62;
+  w45 = w45*w68;
+  w9 = w9-w45;
+  w10 = w10-w9;
+  w5 = w5*w10;
+  w27 = w27-w5;
+  w5 = 0.02;
+  w5 = w5*w28;
+  w27 = w27+w5;
+  Mv[5] = w27;
+}
+
 /* fk, Jacobian and gravity for the control law (241 instructions) */
 static NOINLINE void stanford_k_control_terms(const real *q, real *T, real *J, real *g)
 {
@@ -7753,19 +8409,37 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
 }
 
 /*
+ * tau += M(q) thetadd_ff, thetadd_ff the third column of theta (NQ x 3): the desired task
+ * acceleration through the formulation's map, so it acts only in the position-controlled
+ * directions. A zero term is not added: adding +0 would turn a -0 of tau into +0, and with
+ * xdd_des = 0 tau must be controller_step's bit for bit. Apart (NOINLINE) so that the kernel's
+ * frame does not sit under the map's.
+ */
+static NOINLINE void feed_forward_torque(const real *q, const real *theta, real *tau)
+{
+  real thetadd[NQ], ff[NQ];
+  for (int k = 0; k < NQ; ++k) thetadd[k] = theta[3 * k + 2];
+  HG_KERNEL(inertia_times)(q, thetadd, ff); /* M thetadd without forming M: O(NQ) per body */
+  for (int j = 0; j < NQ; ++j)
+    if (ff[j] != 0) tau[j] += ff[j];
+}
+
+/*
  * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
  * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
- * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * The sampled controller (controller.c) adds four terms, each NULL for hybrid_step, where the
  * compiler drops them: xd_des, the desired task velocity (the velocity column is then
- * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
- * to w; kd, w -= kd.((I - S) J qd).
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); xdd_des,
+ * the desired task acceleration, mapped as a third column into thetadd_ff and fed forward as
+ * M(q) thetadd_ff (feed_forward_torque); z, added to w; kd, w -= kd.((I - S) J qd).
  */
 static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
-                                    const real *S, const selection *sel, const real *f, const real *f_des,
-                                    const real *kp, const real *kv, const real *kf, const real *z,
-                                    const real *kd, int formulation, real *tau)
+                                    const real *xdd_des, const real *S, const selection *sel, const real *f,
+                                    const real *f_des, const real *kp, const real *kv, const real *kf,
+                                    const real *z, const real *kd, int formulation, real *tau)
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 3], theta[NQ * 3], v[NT], fs[NT], fsel[NT];
+  const int ncols = xdd_des ? 3 : 2; /* the columns mapped: xe, the velocity error, xdd_des */
   HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
@@ -7778,12 +8452,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
     if (!diagonal || S[i * NT + i] == 1 || kd)
       for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     v[i] = velocity;
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i] = xe[i];
+    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
-  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
+     first two are the same bits with or without the third. */
+  int status = apply_map(J, sel, formulation, errors, ncols, theta);
   if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[ncols * j] + kv[j] * theta[ncols * j + 1] + g[j];
+  if (xdd_des) feed_forward_torque(q, theta, tau);
   /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
@@ -7829,7 +8507,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
+  return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],
@@ -9031,10 +9709,13 @@ static int failed(controller *ctl, int status)
   return status;
 }
 
-int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
-                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+/* One tick of controller_step (xdd_des NULL, where the compiler drops the feed-forward) or of
+   controller_step_accel (xdd_des checked non-NULL by the caller). */
+static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, const real *T_des,
+                              const real *xd_des, const real *xdd_des, int accel, const real *f,
+                              const real *f_des, real *tau)
 {
-  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+  if (!ctl || !q || !qd || !T_des || !xd_des || (accel && !xdd_des) || !f || !f_des || !tau) {
     if (tau) zero(tau, NQ);
     if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
     return HG_ERR_NULL;
@@ -9042,7 +9723,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
+          nonfinite_part(f_des, NT) !=
       0)
     return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
@@ -9055,8 +9737,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
     copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
-  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
-  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+  /* 2, 3. hybrid_step's law with xd_des (and xdd_des), the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, accel ? xdd_des : 0, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
                       ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
   if (status != HG_OK) return failed(ctl, status);
   /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
@@ -9086,5 +9768,18 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, 0, 0, f, f_des, tau);
+}
+
+int HG_API(controller_step_accel)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                                  const real xd_des[NT], const real xdd_des[NT], const real f[NT],
+                                  const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, xdd_des, 1, f, f_des, tau);
 }
 

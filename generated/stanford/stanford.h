@@ -228,9 +228,10 @@ typedef double stanford_real;
   "unknown"))))))))
 
 /*
- * The controller (controller_init, controller_step, controller_reset, controller_configure):
- * hybrid_step's law with its state, for a loop that calls controller_step once per period T,
- * with a desired task velocity and departures from the paper (all off by default). F = I - S is
+ * The controller (controller_init, controller_step, controller_step_accel, controller_reset,
+ * controller_configure): hybrid_step's law with its state, for a loop that calls
+ * controller_step (or controller_step_accel) once per period T, with a desired task velocity
+ * (and acceleration) and departures from the paper (all off by default). F = I - S is
  * the projector on the force-controlled rows. Per tick, in this order:
  *   1. Filter: fh = a fh_prev + (1 - a) f, a = exp(-T / tau_f); fh = f when tau_f = 0 and on
  *      the first tick after init, reset or an error (seeded with the sample).
@@ -238,6 +239,12 @@ typedef double stanford_real;
  *      -(J qd - xd_des)] mapped by the formulation's map into theta_es, thetad_es;
  *      tau = kp.theta_es + kv.thetad_es + g(q). xd_des (world frame, the rows and units of
  *      pose_error: m/s, rad/s) feeds the desired velocity forward; zeros for a set-point.
+ *      controller_step_accel also maps xdd_des (world frame, task rows: m/s^2, rad/s^2) as a
+ *      third column into thetadd_ff (rad/s^2 or m/s^2 per joint) and adds M(q) thetadd_ff:
+ *      the desired task acceleration fed forward, in the position-controlled directions only
+ *      (the map contains S). Neither J'(q, qd) qd nor the Coriolis torque c(q, qd) is added:
+ *      both are functions of the measured qd alone, which would change the law at xdd_des = 0;
+ *      with xdd_des = 0 the output is controller_step's bit for bit.
  *   3. Force part: tau += J^T F w, w = f_des + kf.(f_des - fh) + z - kd.(F J qd).
  *   4. Integral, after tau is formed (z = 0 after init, reset, an error):
  *      z = clamp(z + T ki.(F (f_des - fh)), -z_max, z_max).
@@ -790,6 +797,33 @@ int stanford_controller_reset(stanford_controller *ctl);
 int stanford_controller_step(stanford_controller *ctl, const stanford_real q[6], const stanford_real qd[6],
                              const stanford_real T_des[4*4], const stanford_real xd_des[6],
                              const stanford_real f[6], const stanford_real f_des[6], stanford_real tau[6]);
+
+/**
+ * \brief controller_step with the desired task acceleration xdd_des fed forward: tau += M(q)
+ *        thetadd_ff, thetadd_ff = xdd_des through the formulation's map (the position-controlled
+ *        directions only; "The controller", step 2), before the rate limit and the saturation. With
+ *        xdd_des = 0, tau is controller_step's bit for bit. Errors as controller_step's.
+ *
+ * \param[in,out] ctl      an initialized controller; its state advances by one tick
+ * \param[in]     q        joint positions (rad or m) [6]
+ * \param[in]     qd       joint velocities (rad/s or m/s) [6]
+ * \param[in]     T_des    desired world -> tool homogeneous transform (position in m) [4][4]
+ * \param[in]     xd_des   desired task velocity, task rows, world frame (m/s, rad/s); zeros for a
+ *                         set-point [6]
+ * \param[in]     xdd_des  desired task acceleration, task rows, world frame (m/s^2, rad/s^2);
+ *                         zeros: controller_step [6]
+ * \param[in]     f        measured wrench the tool exerts, task rows (N, N m) [6]
+ * \param[in]     f_des    desired wrench the tool exerts, task rows (N, N m) [6]
+ * \param[out]    tau      joint torque command (N m or N) [6]
+ * \return STANFORD_OK, STANFORD_ERR_NULL, STANFORD_ERR_NONFINITE, STANFORD_ERR_BAD_FORMULATION,
+ *         STANFORD_ERR_BAD_SELECTION, STANFORD_ERR_SINGULAR, STANFORD_ERR_NO_CONVERGENCE,
+ *         STANFORD_ERR_BAD_CONFIG
+ */
+int stanford_controller_step_accel(stanford_controller *ctl, const stanford_real q[6],
+                                   const stanford_real qd[6], const stanford_real T_des[4*4],
+                                   const stanford_real xd_des[6], const stanford_real xdd_des[6],
+                                   const stanford_real f[6], const stanford_real f_des[6],
+                                   stanford_real tau[6]);
 
 #ifdef __cplusplus
 }

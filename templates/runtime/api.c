@@ -91,19 +91,37 @@ int HG_API(joint_error)(const real q[NQ], const real S[NT * NT], const real xe[N
 }
 
 /*
+ * tau += M(q) thetadd_ff, thetadd_ff the third column of theta (NQ x 3): the desired task
+ * acceleration through the formulation's map, so it acts only in the position-controlled
+ * directions. A zero term is not added: adding +0 would turn a -0 of tau into +0, and with
+ * xdd_des = 0 tau must be controller_step's bit for bit. Apart (NOINLINE) so that the kernel's
+ * frame does not sit under the map's.
+ */
+static NOINLINE void feed_forward_torque(const real *q, const real *theta, real *tau)
+{
+  real thetadd[NQ], ff[NQ];
+  for (int k = 0; k < NQ; ++k) thetadd[k] = theta[3 * k + 2];
+  HG_KERNEL(inertia_times)(q, thetadd, ff); /* M thetadd without forming M: O(NQ) per body */
+  for (int j = 0; j < NQ; ++j)
+    if (ff[j] != 0) tau[j] += ff[j];
+}
+
+/*
  * The law of hybrid_step with the request checked (sel) and the inputs finite, into tau (zero on
  * entry): tau = kp.theta_es + kv.thetad_es + g(q) + J^T (I - S) w, w = f_des + kf.(f_des - f).
- * The sampled controller (controller.c) adds three terms, each NULL for hybrid_step, where the
+ * The sampled controller (controller.c) adds four terms, each NULL for hybrid_step, where the
  * compiler drops them: xd_des, the desired task velocity (the velocity column is then
- * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); z, added
- * to w; kd, w -= kd.((I - S) J qd).
+ * -(J qd - xd_des), which for xd_des = +0 is -J qd bit for bit, signed zeros included); xdd_des,
+ * the desired task acceleration, mapped as a third column into thetadd_ff and fed forward as
+ * M(q) thetadd_ff (feed_forward_torque); z, added to w; kd, w -= kd.((I - S) J qd).
  */
 static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T_des, const real *xd_des,
-                                    const real *S, const selection *sel, const real *f, const real *f_des,
-                                    const real *kp, const real *kv, const real *kf, const real *z,
-                                    const real *kd, int formulation, real *tau)
+                                    const real *xdd_des, const real *S, const selection *sel, const real *f,
+                                    const real *f_des, const real *kp, const real *kv, const real *kf,
+                                    const real *z, const real *kd, int formulation, real *tau)
 {
-  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 2], theta[NQ * 2], v[NT], fs[NT], fsel[NT];
+  real T[16], J[NT * NQ], g[NQ], xe[NT], errors[NT * 3], theta[NQ * 3], v[NT], fs[NT], fsel[NT];
+  const int ncols = xdd_des ? 3 : 2; /* the columns mapped: xe, the velocity error, xdd_des */
   HG_KERNEL(control_terms)(q, T, J, g);
   pose_error_of(T, T_des, xe);
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
@@ -116,12 +134,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
     if (!diagonal || S[i * NT + i] == 1 || kd)
       for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
     v[i] = velocity;
-    errors[2 * i] = xe[i];
-    errors[2 * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i] = xe[i];
+    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
-  int status = apply_map(J, sel, formulation, errors, 2, theta); /* theta_es, thetad_es as columns */
+  /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
+     first two are the same bits with or without the third. */
+  int status = apply_map(J, sel, formulation, errors, ncols, theta);
   if (status != HG_OK) return status;
-  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[2 * j] + kv[j] * theta[2 * j + 1] + g[j];
+  for (int j = 0; j < NQ; ++j) tau[j] = kp[j] * theta[ncols * j] + kv[j] * theta[ncols * j + 1] + g[j];
+  if (xdd_des) feed_forward_torque(q, theta, tau);
   /* Force part: J^T (I - S) w; for a 0/1 diagonal S, (I - S) keeps the rows with S_ii = 0
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
@@ -167,7 +189,7 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   selection sel;
   int status = check_request(S, formulation, &sel);
   if (status != HG_OK) return status;
-  return hybrid_law(q, qd, T_des, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
+  return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }
 
 int HG_API(closed_loop)(const real q[NQ], const real S[NT * NT], const real kp[NQ], const real kv[NQ],

@@ -153,10 +153,13 @@ static int failed(controller *ctl, int status)
   return status;
 }
 
-int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
-                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+/* One tick of controller_step (xdd_des NULL, where the compiler drops the feed-forward) or of
+   controller_step_accel (xdd_des checked non-NULL by the caller). */
+static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, const real *T_des,
+                              const real *xd_des, const real *xdd_des, int accel, const real *f,
+                              const real *f_des, real *tau)
 {
-  if (!ctl || !q || !qd || !T_des || !xd_des || !f || !f_des || !tau) {
+  if (!ctl || !q || !qd || !T_des || !xd_des || (accel && !xdd_des) || !f || !f_des || !tau) {
     if (tau) zero(tau, NQ);
     if (ctl && ctl->ready == CONTROLLER_READY) unseed(ctl);
     return HG_ERR_NULL;
@@ -164,7 +167,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) !=
+          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
+          nonfinite_part(f_des, NT) !=
       0)
     return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
@@ -177,8 +181,8 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
     copy(fh, f, NT);
   else
     for (int i = 0; i < NT; ++i) fh[i] = ctl->a * ctl->fh[i] + (1 - ctl->a) * f[i];
-  /* 2, 3. hybrid_step's law with xd_des, the integral and the damping. */
-  status = hybrid_law(q, qd, T_des, xd_des, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
+  /* 2, 3. hybrid_step's law with xd_des (and xdd_des), the integral and the damping. */
+  status = hybrid_law(q, qd, T_des, xd_des, accel ? xdd_des : 0, c->S, &sel, fh, f_des, c->kp, c->kv, c->kf,
                       ctl->integral ? ctl->z : 0, ctl->damping ? c->kd : 0, c->formulation, tau);
   if (status != HG_OK) return failed(ctl, status);
   /* 4. The integral, after tau: z = clamp(z + T ki.((I - S)(f_des - fh)), -z_max, z_max). */
@@ -208,4 +212,17 @@ int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ]
   copy(ctl->tau_prev, tau, NQ);
   ctl->seeded = 1;
   return HG_OK;
+}
+
+int HG_API(controller_step)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                            const real xd_des[NT], const real f[NT], const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, 0, 0, f, f_des, tau);
+}
+
+int HG_API(controller_step_accel)(controller *ctl, const real q[NQ], const real qd[NQ], const real T_des[16],
+                                  const real xd_des[NT], const real xdd_des[NT], const real f[NT],
+                                  const real f_des[NT], real tau[NQ])
+{
+  return step(ctl, q, qd, T_des, xd_des, xdd_des, 1, f, f_des, tau);
 }
