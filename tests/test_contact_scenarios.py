@@ -103,6 +103,46 @@ def test_circle_velocity_is_the_targets_derivative(compiled):
         assert abs(setup.normal @ setup.velocity(3.0)[:3]) < 1e-15
 
 
+def test_circle_acceleration_is_the_velocitys_derivative(compiled):
+    """The fed-forward acceleration is d/dt of the fed-forward velocity (central differences,
+    error h^2 / 6 times the third derivative, ~ 2e-10 m/s^2 at h = 1e-5 s for the ramp's
+    <~ 10 m/s^4, roundoff ~ 1e-16 m/s / h = 1e-11 m/s^2: 1e-8 is safe), inside the speed ramp,
+    across its end and after it; it starts from rest, and once at speed it is the centripetal
+    r w^2 = 0.05 m (2 pi / 4 s)^2, in the surface plane, towards one fixed centre."""
+    _, lib = compiled("panda")
+    for tilt in (0.0, 20.0):
+        setup = contact.surface_setups(lib, tilt, 6.0)[0]
+        h = 1e-5
+        for t in (0.0 + h, 0.3, contact.RAMP - h, contact.RAMP, contact.RAMP + h, 2.7):
+            numeric = (setup.velocity(t + h) - setup.velocity(t - h)) / (2 * h)
+            assert np.allclose(setup.acceleration(t), numeric, atol=1e-8, rtol=0), (tilt, t)
+            assert np.all(setup.acceleration(t)[3:] == 0)
+        assert np.all(setup.acceleration(0.0) == 0)
+        centres = []
+        for t in (3.0, 4.1):
+            a = setup.acceleration(t)[:3]
+            assert abs(np.linalg.norm(a) - 0.05 * (2 * np.pi / 4) ** 2) < 1e-15
+            assert abs(setup.normal @ a) < 1e-15
+            centres.append(setup.target(t)[:3, 3] + 0.05 * a / np.linalg.norm(a))
+        assert np.allclose(centres[0], centres[1], atol=1e-15, rtol=0)
+
+
+def test_acceleration_feed_forward_halves_the_circle_error(compiled, tmp_path):
+    """Issue 21: with xd_des and xdd_des fed forward the table circle's position error RMS is at
+    most half the paper's law's (docs/contact.md: 27-131x at 100 substeps over 6 s). A cheap
+    version: 2.5 s (the ramp and 1.5 s at speed), one Euler step per period."""
+    arm, lib = compiled("panda")
+    loop = contact.Loop(substeps=1)
+    rms = {}
+    for fed in ("none", "acceleration"):
+        results = contact.run(arm, lib, "table", tmp_path / fed, duration=2.5, feed_forward=fed, loop=loop)
+        for run in results["runs"]:
+            assert run["acceleration_feed_forward"] == (fed == "acceleration")
+            rms[fed, run["formulation"]] = run["position_error_rms_m"]
+    for formulation in ("original", "min_norm"):
+        assert rms["acceleration", formulation] <= 0.5 * rms["none", formulation], rms
+
+
 def test_contact_command_renders_a_frame(tmp_path):
     rendering_available()
     ran = subprocess.run(

@@ -169,10 +169,11 @@ class Setup:
     duration: float
     start: np.ndarray = field(default_factory=lambda: np.zeros(0))  # initial q (default q0)
     remedies: Remedies = Remedies()  # departures from the paper's law, off by default
-    # t (s) -> the target's task velocity xd_des (task rows, world frame), fed to the controller
-    # when feed_forward is on; None: a fixed target.
+    # t (s) -> the target's task velocity xd_des and acceleration xdd_des (task rows, world
+    # frame), fed to the controller as feed_forward says; None: a fixed target.
     velocity: Callable[[float], np.ndarray] | None = None
-    feed_forward: bool = True
+    acceleration: Callable[[float], np.ndarray] | None = None
+    feed_forward: str = "acceleration"  # one of FEED_FORWARD
     loop: Loop = Loop()  # the control period, delay and the plant's integration
 
 
@@ -276,23 +277,36 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
     rate = 2 * np.pi / period  # rad/s of the circle's phase once at speed
 
     def phase(t):
-        """The circle's phase and its rate: the speed rises from 0 over the first RAMP seconds as
-        10u^3 - 15u^4 + 6u^5 (u = t / RAMP: velocity and acceleration continuous), then stays."""
+        """The circle's phase, its rate and the rate's derivative: the speed rises from 0 over the
+        first RAMP seconds as 10u^3 - 15u^4 + 6u^5 (u = t / RAMP: velocity and acceleration
+        continuous), then stays."""
         if t >= RAMP:
-            return rate * (t - RAMP / 2), rate
+            return rate * (t - RAMP / 2), rate, 0.0
         u = t / RAMP
-        return rate * RAMP * (2.5 * u**4 - 3 * u**5 + u**6), rate * (10 * u**3 - 15 * u**4 + 6 * u**5)
+        return (
+            rate * RAMP * (2.5 * u**4 - 3 * u**5 + u**6),
+            rate * (10 * u**3 - 15 * u**4 + 6 * u**5),
+            rate / RAMP * (30 * u**2 - 60 * u**3 + 30 * u**4),
+        )
 
     def target(t):
-        angle, _ = phase(t)
+        angle, _, _ = phase(t)
         T = T0.copy()
         T[:3, 3] = centre + radius * (R[:, 0] * (np.cos(angle) - 1) + R[:, 1] * np.sin(angle))
         return T
 
-    def velocity(t):  # d/dt of target's position; the orientation is fixed
-        angle, speed = phase(t)
-        linear = radius * speed * (-R[:, 0] * np.sin(angle) + R[:, 1] * np.cos(angle))
+    def task_rows(linear):  # the orientation is fixed: no angular velocity or acceleration
         return np.concatenate([linear, np.zeros(3)])[list(lib.manifest["task_indices"])]
+
+    def velocity(t):  # d/dt of target's position
+        angle, speed, _ = phase(t)
+        return task_rows(radius * speed * (-R[:, 0] * np.sin(angle) + R[:, 1] * np.cos(angle)))
+
+    def acceleration(t):  # d/dt of velocity: the ramp's tangential part and the centripetal r w^2
+        angle, speed, speedup = phase(t)
+        tangent = -R[:, 0] * np.sin(angle) + R[:, 1] * np.cos(angle)
+        inward = -(R[:, 0] * np.cos(angle) + R[:, 1] * np.sin(angle))
+        return task_rows(radius * (speedup * tangent + speed**2 * inward))
 
     # Uniform gains: Kv T and Kp T are then symmetric for MIN_NORM, so the loop in contact is
     # dissipative; kv is limited by the 1 kHz rate (kv dt / M_77 = 0.5 for the Panda's last joint,
@@ -317,6 +331,7 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
             target,
             duration or 6.0,
             velocity=velocity,
+            acceleration=acceleration,
         )
         for formulation in FORMULATIONS
     ]
@@ -412,6 +427,21 @@ def equilibrium_torque(lib: Library, setup: Setup) -> np.ndarray:
     )
 
 
+# What the controller is given of a moving target: nothing (the paper's law, which sees only the
+# pose), its velocity xd_des, or its velocity and acceleration xdd_des (controller_step_accel).
+FEED_FORWARD = ("none", "velocity", "acceleration")
+
+
+def feed_forward(setup: Setup, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(xd_des, xdd_des) at t as setup.feed_forward gives them; None: not fed forward."""
+    velocity = setup.velocity if setup.feed_forward != "none" else None
+    acceleration = setup.acceleration if setup.feed_forward == "acceleration" else None
+    return (
+        None if velocity is None else velocity(t),
+        None if acceleration is None else acceleration(t),
+    )
+
+
 def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
     """Run ``setup``: per period T the controller samples q, qd and f at kT (mj_forward first),
     then MuJoCo takes N = substeps steps of T / N with the torque held in qfrc_applied (with
@@ -485,9 +515,9 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
             break
         if step == steps:
             break
-        xd_des = setup.velocity(t) if setup.velocity is not None and setup.feed_forward else None
+        xd_des, xdd_des = feed_forward(setup, t)
         try:
-            tau = controller.step(q, qd, T_des, f, setup.f_des, xd_des)
+            tau = controller.step(q, qd, T_des, f, setup.f_des, xd_des, xdd_des)
         except HybridgenError as exc:
             stopped = f"controller_step failed at t = {t:.3f} s: {exc}"
             break
@@ -725,12 +755,14 @@ def metrics(setup: Setup, trace: Trace, lib: Library, arm: Arm) -> dict:
     error = np.linalg.norm((trace.f - setup.f_des) @ free.T, axis=1)  # the force rows' error, N
     first = int(np.argmax(trace.in_contact)) if trace.in_contact.any() else len(trace.t)
     tail = trace.t >= 0.8 * trace.t[-1]
+    fed = feed_forward(setup, 0.0)
     out = {
         "formulation": setup.formulation,
         "duration_s": float(trace.t[-1]),
         "remedies": setup.remedies.as_dict(),
         "loop": setup.loop.as_dict(),
-        "velocity_feed_forward": bool(setup.velocity is not None and setup.feed_forward),
+        "velocity_feed_forward": fed[0] is not None,
+        "acceleration_feed_forward": fed[1] is not None,
         "force_error_rms_N": float(np.sqrt(np.mean(error**2))),
         "force_error_steady_N": float(np.mean(error[tail])),
         "position_error_rms_m": float(np.sqrt(np.mean(trace.position_error**2))),
@@ -915,18 +947,21 @@ def run(
     duration: float | None = None,
     progress=None,
     remedies: Remedies = Remedies(),
-    feed_forward: bool = True,
+    feed_forward: str = "acceleration",
     loop: Loop = Loop(),
     stiffness: float | None = None,
     kf: float | None = None,
 ) -> dict:
-    """``feed_forward``: the moving targets' velocity is given to the controller as xd_des
-    (off: the paper's law, which sees only the pose; the position then lags the target).
+    """``feed_forward`` (one of FEED_FORWARD): what the controller is given of a moving target:
+    "velocity" its velocity as xd_des, "acceleration" also its acceleration as xdd_des, "none"
+    nothing (the paper's law, which sees only the pose; the position then lags the target).
     ``loop``: the control rate, delay and the plant's integration. ``stiffness`` (N/m) and
     ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only)."""
     check_scenario(arm, scenario)
     loop.check()
     check_periods(scenario, duration, loop)
+    if feed_forward not in FEED_FORWARD:
+        raise ScenarioError(f"feed_forward must be one of {', '.join(FEED_FORWARD)}, got {feed_forward!r}")
     if scenario not in PARAMETRIZED and (stiffness is not None or kf is not None):
         raise ScenarioError(
             f"the stiffness and kf are parameters of the {', '.join(PARAMETRIZED)} scenario only; "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..analysis.contact import FEED_FORWARD
 from ..base import outdir, progress
 from ..base.resources import bundled_arm
 from .options import (
@@ -211,7 +212,7 @@ def _contact(args) -> int:
                 args.duration,
                 progress.bar(),
                 remedies,
-                feed_forward=not args.no_feed_forward,
+                feed_forward="none" if args.no_feed_forward else args.feed_forward,
                 loop=loop,
                 stiffness=args.stiffness,
                 kf=args.kf,
@@ -401,10 +402,19 @@ def register(commands) -> None:
         default="euler",
         help="MuJoCo's integrator: semi-implicit Euler (mjINT_EULER) or RK4 (mjINT_RK4)",
     )
-    ct.add_argument(
+    fed = ct.add_mutually_exclusive_group()
+    fed.add_argument(
+        "--feed-forward",
+        choices=FEED_FORWARD,
+        default="acceleration",
+        help="what the controller is given of the moving target (table, tilted): its velocity xd_des "
+        "(controller_step), its velocity and acceleration xdd_des (controller_step_accel), "
+        "or none",
+    )
+    fed.add_argument(
         "--no-feed-forward",
         action="store_true",
-        help="do not give the controller the moving target's velocity (table, tilted): the paper's law",
+        help="the same as --feed-forward none: the paper's law, which sees only the pose",
     )
     add_force(ct)
     ct.set_defaults(run=_contact)
