@@ -272,5 +272,7 @@ def test_cost_on_target(folders):
     # the remedies cost something
     assert counts["controller_step"] <= 1.15 * counts["hybrid_step"]
     assert counts["controller_step/extras"] > counts["controller_step"]
+    # the acceleration feed-forward adds M(q) (the inertia kernel) and a third mapped column
+    assert counts["controller_step_accel"] > counts["controller_step"]
     library = firmware.cross_compile(folder, "panda", "float")["code_bytes"]
     assert cost["image"]["size"]["flash"] < cost["image"]["speed"]["flash"] < library

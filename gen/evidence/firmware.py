@@ -64,7 +64,8 @@ RTOL = {"double": 1e-10, "float": 1000 * float(np.finfo(np.float32).eps)}
 # with MIN_NORM where it takes a formulation (adding one is one entry here; its inputs come from
 # cost_cases by argument name); "name/damped" counts it with DAMPED too.
 # "controller_step" is the sampled controller with every remedy off (the configuration of
-# CONTROLLER_EXTRAS at zero), "controller_step/extras" with all of them on; each call is a
+# CONTROLLER_EXTRAS at zero), "controller_step/extras" with all of them on,
+# "controller_step_accel" the first with a desired task acceleration fed forward; each call is a
 # seeded tick (a first, untimed step on another case's inputs precedes it).
 REAL_TIME = (
     "fk",
@@ -76,6 +77,7 @@ REAL_TIME = (
     "hybrid_step/damped",
     "controller_step",
     "controller_step/extras",
+    "controller_step_accel",
     "saturate",
     "hold",
     "null_space",
@@ -297,6 +299,7 @@ def cost_cases(arm: Arm, n_cases: int = 8, seed: int = 3, side: str | None = Non
         case["S"] = np.diag(rng.integers(0, 2, arm.nt).astype(float))
         case["tau_in"] = 10 * case["tau"]  # beyond some effort limits, so saturate clamps
         case["xd_des"] = np.zeros(arm.nt)  # a set-point, as hybrid_step
+        case["xdd_des"] = rng.normal(size=arm.nt)  # m/s^2, rad/s^2: a feed-forward to compute
         if side is not None:
             sigma = ref.damping(arm, case["q"], case["S"])[0]
             if not (sigma >= arm.damping.threshold if side == "above" else sigma < arm.damping.threshold):
@@ -333,6 +336,7 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
             {
                 "name": name,
                 "function": _function(name),
+                "controller": _is_controller(name),
                 "args": args,
                 # the same controller, another case's inputs
                 "warmup": [
@@ -346,21 +350,23 @@ def _calls(spec: dict, names, argument) -> tuple[list[dict], int]:
 
 
 def _controller_variable(name: str) -> str:
-    """The C array of controllers of a controller_step entry: ctl_plain or ctl_extras."""
+    """The C array of controllers of a controller entry: ctl_plain (controller_step,
+    controller_step_accel) or ctl_extras."""
     return "ctl_" + (name.partition("/")[2] or "plain")
 
 
+def _is_controller(name: str) -> bool:
+    """A controller_step or controller_step_accel entry: its call needs a seeded controller."""
+    return _function(name).startswith("controller_step")
+
+
 def _controllers(names) -> list[dict]:
-    """The controllers cost.c.jinja sets up: variable, and the remedies (0 = off)."""
+    """The controllers cost.c.jinja sets up, one per variable: variable, and the remedies (0 = off)."""
     off = {k: 0 for k in CONTROLLER_EXTRAS}
+    variables = dict.fromkeys(_controller_variable(n) for n in names if _is_controller(n))
     return [
-        {
-            "var": _controller_variable(n),
-            "period": CONTROLLER_PERIOD,
-            **(CONTROLLER_EXTRAS if "/" in n else off),
-        }
-        for n in names
-        if _function(n) == "controller_step"
+        {"var": var, "period": CONTROLLER_PERIOD, **(off if var == "ctl_plain" else CONTROLLER_EXTRAS)}
+        for var in variables
     ]
 
 
