@@ -226,22 +226,18 @@ typedef double planar_3r_real;
 
 /*
  * The controller (controller_init, controller_step, controller_step_accel, controller_reset,
- * controller_configure): hybrid_step's law with its state, for a loop that calls
- * controller_step (or controller_step_accel) once per period T, with a desired task velocity
- * (and acceleration) and departures from the paper (all off by default). F = I - S is
- * the projector on the force-controlled rows. Per tick, in this order:
+ * controller_configure): hybrid_step's law with its state, stepped once per period T, with a
+ * desired task velocity (and acceleration) and departures from the paper (all off by default).
+ * F = I - S is the projector on the force-controlled rows. Per tick, in this order:
  *   1. Filter: fh = a fh_prev + (1 - a) f, a = exp(-T / tau_f); fh = f when tau_f = 0 and on
  *      the first tick after init, reset or an error (seeded with the sample).
  *   2. Position part, as hybrid_step: xe = pose_error(q, T_des); the columns [xe,
  *      -(J qd - xd_des)] mapped by the formulation's map into theta_es, thetad_es;
  *      tau = kp.theta_es + kv.thetad_es + g(q). xd_des (world frame, the rows and units of
  *      pose_error: m/s, rad/s) feeds the desired velocity forward; zeros for a set-point.
- *      controller_step_accel also maps xdd_des (world frame, task rows: m/s^2, rad/s^2) as a
- *      third column into thetadd_ff (rad/s^2 or m/s^2 per joint) and adds M(q) thetadd_ff:
- *      the desired task acceleration fed forward, in the position-controlled directions only
- *      (the map contains S). Neither J'(q, qd) qd nor the Coriolis torque c(q, qd) is added:
- *      both are functions of the measured qd alone, which would change the law at xdd_des = 0;
- *      with xdd_des = 0 the output is controller_step's bit for bit.
+ *      controller_step_accel adds M(q) thetadd_ff: xdd_des (world, task rows; m/s^2, rad/s^2)
+ *      mapped as a third column, so position-controlled directions only. No J'qd, no c(q, qd):
+ *      they depend on qd alone; at xdd_des = 0, tau is controller_step's bit for bit.
  *   3. Force part: tau += J^T F w, w = f_des + kf.(f_des - fh) + z - kd.(F J qd).
  *   4. Integral, after tau is formed (z = 0 after init, reset, an error):
  *      z = clamp(z + T ki.(F (f_des - fh)), -z_max, z_max).
