@@ -1,5 +1,5 @@
-"""The sampled-data loop in contact (poles_sampled, templates/runtime/sampled.c and expm.c):
-the matrix exponential against scipy's, the C against the numpy/scipy reference
+"""The sampled-data loop in contact (poles_sampled, templates/runtime/sampled.c and zoh.c):
+the zero-order hold against scipy's matrix exponential, the C against the numpy/scipy reference
 hybridgen.evidence.sampled (built another way: finite-difference G, full-torque ZOH by scipy, the
 controller as a discrete state-space), the structure (its poles and structural poles together
 are the eigenvalues of the loop in joint coordinates with nothing removed), the limit T -> 0
@@ -46,49 +46,101 @@ def library(compiled, float_libs, name, real):
     return arm, (compiled(name)[1] if real == "double" else float_libs[name])
 
 
-# ---------------------------------------------------------------- the matrix exponential
+# ---------------------------------------------------------------- the zero-order hold
 
 
-def pade_scalings(balanced_norm: float, real: str) -> int:
-    """s of expm.c: the squarings that bring |A_bal|_1 under theta_m."""
-    theta = 5.371920351148152 if real == "double" else 3.925724783138660
-    return max(0, int(np.ceil(np.log2(balanced_norm / theta)))) if balanced_norm > 0 else 0
+def zoh_scalings(X: np.ndarray) -> int:
+    """An upper bound on zoh.c's squarings: those that bring |X|_1 under THETA = 4 by steps
+    of 4 (zoh.c counts on the balanced X, whose norm is not larger on these matrices)."""
+    norm = np.linalg.norm(X, 1)
+    return max(0, int(np.ceil(np.log(norm / 4) / np.log(4)))) if norm > 0 else 0
+
+
+def stiffness(rng, r: int, kind: str) -> np.ndarray:
+    """A reduced plant's K (1/s^2): "spd" Q diag(1..1e9) Q^T; "inertia" M^-1 K_s, M SPD with
+    eigenvalues 1e-3..10 (kg m^2: the Panda's wrist to its shoulder), K_s symmetric with both
+    signs: a spring's positive stiffness 1e-1..1e7, gravity's negative -1e-1..-1e3 N m/rad; "held"
+    the same with a non-symmetric part N, |N|_2 = 10 % of |K_s|_2 (the held J^T f_des term of
+    d(g + J^T f_des)/dq). These are what sampled.c passes: M^-1 times a (nearly) symmetric
+    stiffness, whose balanced exponential is well conditioned (the bound below); a general
+    non-normal K is not a plant and can have kappa_exp far above |A_bal|."""
+    Q = np.linalg.qr(rng.normal(size=(r, r)))[0]
+    if kind == "spd":
+        return Q @ np.diag(10 ** rng.uniform(0, 9, r)) @ Q.T
+    W = np.linalg.qr(rng.normal(size=(r, r)))[0]
+    M = Q @ np.diag(10 ** rng.uniform(-3, 1, r)) @ Q.T
+    Ks = W @ np.diag(np.where(rng.random(r) < 0.5, 10 ** rng.uniform(-1, 7, r), -(10 ** rng.uniform(-1, 3, r)))) @ W.T
+    if kind == "held":
+        N = rng.normal(size=(r, r))
+        Ks = Ks + 0.1 * np.linalg.norm(Ks, 2) / np.linalg.norm(N, 2) * N
+    return np.linalg.solve(M, Ks)
+
+
+def zoh_reference(K: np.ndarray, T: float) -> np.ndarray:
+    """[Phi, Gamma] (2r x 3r) in 30-digit arithmetic (mpmath) by another method than zoh.c's:
+    the eigendecomposition X = -K T^2 = V diag(lambda) V^-1 and the closed forms, w = sqrt(lambda),
+    C = cosh w, S = sinh(w) / w, X S = w sinh w, D = (cosh w - 1) / w^2. scipy's expm is not
+    the reference: on these matrices its own error reaches 1e-12 where zoh.c's is 4e-15
+    (checked in 30 digits)."""
+    import mpmath as mp
+
+    with mp.workdps(30):
+        r = len(K)
+        lam, V = mp.eig(mp.matrix((-K * T * T).tolist()))
+        Vi = mp.inverse(V)
+        w = [mp.sqrt(x) for x in lam]
+        series = {
+            "C": [mp.cosh(x) for x in w],
+            "S": [mp.sinh(x) / x if x != 0 else mp.mpf(1) for x in w],
+            "XS": [x * mp.sinh(x) for x in w],
+            "D": [(mp.cosh(x) - 1) / x**2 if x != 0 else mp.mpf(1) / 2 for x in w],
+        }
+        f = {k: np.array((V * mp.diag(v) * Vi).apply(mp.re).tolist(), dtype=float) for k, v in series.items()}
+    E = np.zeros((2 * r, 3 * r))
+    E[:r, :r] = E[r:, r : 2 * r] = f["C"]
+    E[:r, r : 2 * r] = E[r:, 2 * r :] = T * f["S"]
+    E[r:, :r] = f["XS"] / T
+    E[:r, 2 * r :] = T * T * f["D"]
+    return E
 
 
 @pytest.mark.parametrize("real", ["double", "float"])
-def test_expm_against_scipy(tmp_path, real):
-    """expm (n <= NE = 21, NQ = 7) on random dense matrices and on the plant's ZOH matrices
-    [[0, I, 0], [-K, 0, I], [0, 0, 0]] T with K up to 1e9 1/s^2 and T up to 1e-2 s (|A T|_1 up to
-    ~1e7). Error measured in the balanced coordinates D^-1 E D (scipy's matrix_balance), where
-    the plant's entries are comparable. Bound: scaling and squaring has a forward error of about
-    (m + s) u kappa_exp(A), kappa_exp ~ |A_bal|_1 for these near-normal balanced matrices (Higham
-    2005, sec. 3); a factor 10 on (m + s) for the products and the solve, and for double the
-    same again for scipy's own error, which is as large as ours."""
+def test_zero_order_hold(tmp_path, real):
+    """zero_order_hold (zoh.c: [Phi, Gamma] from series in X = -K T^2) against the exponential
+    of the block matrix A = [[0, I, 0], [-K, 0, I], [0, 0, 0]] T (double: in 30 digits,
+    zoh_reference; float: scipy's expm), r = 1..7 (NQ = 7), K of three kinds
+    (stiffness()) and T in 1e-4..1e-2 s (|A T|_1 up to ~1e7). Error measured in the balanced
+    coordinates D^-1 E D of that matrix (scipy's matrix_balance), where the blocks' entries are
+    comparable. Bound: scaling and squaring has a forward error of about (J + s) u
+    kappa_exp(A) (Higham 2005, sec. 3; J the series' degree, s the squarings), kappa_exp ~
+    |A_bal|_1 for these balanced matrices (M^-1 times a nearly symmetric stiffness); a factor 10
+    on (J + s) for the products and sums. Measured: the worst error is 4 % of it in double, 6 % in float."""
     library, messages, flags = compile_configuration(tmp_path / "rt", 7, 12, real)
     assert flags == "strict", messages
     rt = Runtime(library, 7, 12, real)
     rng = np.random.default_rng(7)
-    u, m = EPS[real], (13 if real == "double" else 7)
-    for trial in range(120):
-        r = int(rng.integers(1, 8))
+    u, J = EPS[real], (11 if real == "double" else 7)
+    worst = 0.0
+    for trial in range(60):
+        r, kind = int(rng.integers(1, 8)), ("spd", "inertia", "held")[trial % 3]
+        K = rt.real_array(stiffness(rng, r, kind)).astype(float)  # what the C sees
+        T = float(rt.dtype(10 ** rng.uniform(-4, -2)))
         n = 3 * r
-        if trial % 2:
-            Q = np.linalg.qr(rng.normal(size=(r, r)))[0]
-            K, T = Q @ np.diag(10 ** rng.uniform(0, 9, r)) @ Q.T, 10 ** rng.uniform(-4, -2)
-            A = np.zeros((n, n))
-            A[:r, r : 2 * r], A[r : 2 * r, :r], A[r : 2 * r, 2 * r :] = T * np.eye(r), -K * T, T * np.eye(r)
-        else:
-            A = rng.normal(size=(n, n)) * 10 ** rng.uniform(-3, 1.5) / np.sqrt(n)
-        A = rt.real_array(A).astype(float)  # what the C sees
-        E = np.zeros((n, n), rt.dtype)
-        assert rt.call("expm", rt.real_array(A), n, E) == 0
-        expected = sl.expm(A)
+        A = np.zeros((n, n))
+        A[:r, r : 2 * r], A[r : 2 * r, :r], A[r : 2 * r, 2 * r :] = T * np.eye(r), -K * T, T * np.eye(r)
+        Kc = np.zeros((7, 7), rt.dtype)
+        Kc[:r, :r] = K
+        E = np.zeros((2 * r, n), rt.dtype)
+        assert rt.call("zero_order_hold", Kc, r, rt.real_array([T]), E) == 0, (trial, kind)
+        expected = zoh_reference(K, T) if real == "double" else sl.expm(A)[: 2 * r]
         balanced, (d, _) = sl.matrix_balance(A, permute=False, separate=True)
-        scaled = (E - expected) / d[:, None] * d[None, :]
-        error = np.linalg.norm(scaled) / np.linalg.norm(expected / d[:, None] * d[None, :])
+        D = d[: 2 * r, None] / d[None, :]
+        error = np.linalg.norm((E - expected) / D) / np.linalg.norm(expected / D)
         norm = np.linalg.norm(balanced, 1)
-        bound = (2 if real == "double" else 1) * 10 * (m + pade_scalings(norm, real)) * u * max(1.0, norm)
-        assert error <= bound, (trial, n, norm, error, bound)
+        bound = 10 * (J + zoh_scalings(-K * T * T)) * u * max(1.0, norm)
+        worst = max(worst, error / bound)
+        assert error <= bound, (trial, kind, r, norm, error, bound)
+    print(f"zero_order_hold {real}: worst error / bound {worst:.2g}")
 
 
 # ---------------------------------------------------------------- against the reference
@@ -221,7 +273,11 @@ def test_held_gravity_moves_the_uncontrolled_poles(compiled):
         arm, q, S, kp, kv, np.zeros(2), np.zeros((2, 2)), "min_norm", 1e-2, 0, 1e-10
     )
     assert np.allclose(np.sort(expected["structural"].real), poles, rtol=0, atol=1e-9)
-    assert np.sum(poles == 1) == 1 and np.max(np.abs(poles - 1)) > 1e-7  # 1, and one moved off it
+    # 1, and one moved off it. The 1 is exact in exact arithmetic (the mode b = b_k feels no
+    # force: C + T^2 D Gu = 1 for X = -Gu T^2), computed from entries of order 1 with a rounding
+    # of a few u (2 eps measured); the moved one is ~Gu T^2 / 2 = 3e-3 off.
+    u = np.finfo(np.float64).eps / 2
+    assert np.min(np.abs(poles - 1)) <= 8 * u and np.max(np.abs(poles - 1)) > 1e-7
 
 
 # ---------------------------------------------------------------- T -> 0

@@ -660,7 +660,7 @@ RUNTIME_FILES = (
     "closed_loop.c",
     "api.c",
     "contact.c",
-    "expm.c",
+    "zoh.c",
     "sampled.c",
     "controller.c",
 )

@@ -14,10 +14,13 @@ enum {
 /*
  * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
  * 2, which is exact, so that their norms are comparable; eigenvalues are unchanged and
- * become better conditioned for what follows.
+ * become better conditioned for what follows. a becomes D^-1 a D; d = diag(D) unless d is NULL
+ * (zoh.c keeps the scales: f(D^-1 a D) = D^-1 f(a) D).
  */
-static ALWAYS_INLINE void balance(real *a, int n)
+static ALWAYS_INLINE void balance(real *a, int n, real *d)
 {
+  if (d)
+    for (int i = 0; i < n; ++i) d[i] = 1;
   for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
     done = 1;
     for (int i = 0; i < n; ++i) {
@@ -40,6 +43,7 @@ static ALWAYS_INLINE void balance(real *a, int n)
       }
       if ((col + row) / f < (real)0.95 * sum) {
         done = 0;
+        if (d) d[i] *= f;
         for (int j = 0; j < n; ++j) a[i * n + j] /= f;
         for (int j = 0; j < n; ++j) a[j * n + i] *= f;
       }
@@ -62,11 +66,19 @@ static ALWAYS_INLINE void hessenberg(real *a, int n)
     v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
     real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
     if (vv == 0) continue;
-    for (int j = k; j < n; ++j) { /* a = (I - 2 v v^T / v.v) a; columns < k are 0 in rows > k */
-      real dot = 0;
-      for (int i = k + 1; i < n; ++i) dot += v[i] * a[i * n + j];
-      dot = 2 * dot / vv;
-      for (int i = k + 1; i < n; ++i) a[i * n + j] -= dot * v[i];
+    /* a = (I - 2 v v^T / v.v) a; columns < k are 0 in rows > k. The dots v^T a_.j for all j at
+       once, a row of a at a time (contiguous; each dot summed over i in the same order). */
+    real w[NZ];
+    for (int j = k; j < n; ++j) w[j] = 0;
+    for (int i = k + 1; i < n; ++i) {
+      const real vi = v[i], *const row = a + i * n;
+      for (int j = k; j < n; ++j) w[j] += vi * row[j];
+    }
+    for (int j = k; j < n; ++j) w[j] = 2 * w[j] / vv;
+    for (int i = k + 1; i < n; ++i) {
+      const real vi = v[i];
+      real *const row = a + i * n;
+      for (int j = k; j < n; ++j) row[j] -= w[j] * vi;
     }
     for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
       real dot = 0;
@@ -183,24 +195,31 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
         z = r / s;
         q /= p;
         r /= p;
-        for (int j = k; j <= nn; ++j) {
-          p = A(k, j) + q * A(k + 1, j);
-          if (k != nn - 1) {
-            p += r * A(k + 2, j);
+        const int last = nn < k + 3 ? nn : k + 3;
+        if (k != nn - 1) { /* a reflector on three rows and columns */
+          for (int j = k; j <= nn; ++j) {
+            p = A(k, j) + q * A(k + 1, j) + r * A(k + 2, j);
             A(k + 2, j) -= p * z;
+            A(k + 1, j) -= p * y;
+            A(k, j) -= p * x;
           }
-          A(k + 1, j) -= p * y;
-          A(k, j) -= p * x;
-        }
-        int last = nn < k + 3 ? nn : k + 3;
-        for (int i = l; i <= last; ++i) {
-          p = x * A(i, k) + y * A(i, k + 1);
-          if (k != nn - 1) {
-            p += z * A(i, k + 2);
+          for (int i = l; i <= last; ++i) {
+            p = x * A(i, k) + y * A(i, k + 1) + z * A(i, k + 2);
             A(i, k + 2) -= p * r;
+            A(i, k + 1) -= p * q;
+            A(i, k) -= p;
           }
-          A(i, k + 1) -= p * q;
-          A(i, k) -= p;
+        } else { /* on the last two */
+          for (int j = k; j <= nn; ++j) {
+            p = A(k, j) + q * A(k + 1, j);
+            A(k + 1, j) -= p * y;
+            A(k, j) -= p * x;
+          }
+          for (int i = l; i <= last; ++i) {
+            p = x * A(i, k) + y * A(i, k + 1);
+            A(i, k + 1) -= p * q;
+            A(i, k) -= p;
+          }
         }
       }
     }
@@ -212,7 +231,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
 /* All eigenvalues of the general n x n matrix a (overwritten), n <= NZ. */
 static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
 {
-  balance(a, n);
+  balance(a, n, NULL);
   hessenberg(a, n);
   int status = hessenberg_eigenvalues(a, n, re, im);
   if (status != HG_OK) {

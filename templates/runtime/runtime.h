@@ -16,6 +16,7 @@
 #define HG_RUNTIME_H
 
 #include <math.h>
+#include <stddef.h>
 
 #include "hg_config.h"
 

@@ -44,9 +44,19 @@ typedef struct {
    F = I - S where S is numerically I, from counting as rank. */
 static NOINLINE int split_basis(const real *A, int m, int n, real scale, real *V)
 {
-  real U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
-  int order[MAXDIM], r = 0, other = n;
-  int status = jacobi_svd(A, m, n, U, W, norm2);
+  real B[(NQ + 2 * NT) * MAXDIM], U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int order[MAXDIM], r = 0, other = n, rows = 0;
+  /* A's zero rows left out (the spring's and the damping's blocks are mostly zero rows): a
+     zero row adds +0 to every sum of the SVD and stays zero under its rotations, so V and the
+     singular values are the same, bit for bit, at a fraction of the cost. */
+  for (int i = 0; i < m; ++i) {
+    int nonzero = 0;
+    for (int j = 0; j < n; ++j) nonzero |= A[i * n + j] != 0;
+    if (!nonzero) continue;
+    for (int j = 0; j < n; ++j) B[rows * n + j] = A[i * n + j];
+    ++rows;
+  }
+  int status = jacobi_svd(B, rows, n, U, W, norm2);
   if (status != HG_OK) return status;
   real largest = 0;
   for (int k = 0; k < n; ++k)
@@ -221,24 +231,6 @@ static NOINLINE int sampled_states(const selection *sel, const real *kf, const r
       for (int k = 0; k < c->pf; ++k) c->Wf[i * c->pf + k] = B[i * NT + k];
   }
   return HG_OK;
-}
-
-/*
- * The zero-order-hold discretization of the reduced plant x = [a; da/dt], d2a/dt2 = -K a + v
- * (v = V_c^T M^-1 tau): [[Phi, Gamma], [0, I]] = expm([[0, I, 0], [-K, 0, I], [0, 0, 0]] T)
- * (K r x r, stride NQ). Phi (2r x 2r) and Gamma (2r x r) into E's rows, stride 3r.
- */
-static NOINLINE int zero_order_hold(const real *K, int r, real T, real *E)
-{
-  real A[NE * NE];
-  const int n = 3 * r;
-  zero(A, n * n);
-  for (int i = 0; i < r; ++i) {
-    A[i * n + r + i] = T;
-    A[(r + i) * n + 2 * r + i] = T;
-    for (int j = 0; j < r; ++j) A[(r + i) * n + j] = -K[i * NQ + j] * T;
-  }
-  return expm(A, n, E);
 }
 
 /* Largest modulus of n poles. */

@@ -7,7 +7,7 @@
  * static, as in a generated <arm>.c). Each rt_test_* function is a thin non-static wrapper,
  * for ctypes, that adds nothing to the numerics. Every runtime routine included is referenced
  * (the strict flags reject an unused static function). -DRT_TEST_MAPS_ONLY leaves out
- * cholesky.c, eigen.c and expm.c, which depend on NQ alone, for the builds that vary NT (faster).
+ * cholesky.c, eigen.c and zoh.c, which depend on NQ alone, for the builds that vary NT (faster).
  */
 #include "rt.h"
 
@@ -20,7 +20,7 @@
 #if !RT_TEST_MAPS_ONLY
 #include "cholesky.c"
 #include "eigen.c"
-#include "expm.c"
+#include "zoh.c"
 #endif
 
 /* The sizes this library was built for, so that the test can check it loaded the right one. */
@@ -124,9 +124,9 @@ void rt_test_cholesky_solve(const real *L, const real *b, real *x)
   cholesky_solve(L, b, x);
 }
 
-int rt_test_expm(const real *A, int n, real *E)
+int rt_test_zero_order_hold(const real *K, int r, const real *T, real *E)
 {
-  return expm(A, n, E);
+  return zero_order_hold(K, r, *T, E);
 }
 
 int rt_test_eigenvalues_of_order(real *a, int n, real *re, real *im)
