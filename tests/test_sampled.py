@@ -69,7 +69,8 @@ def stiffness(rng, r: int, kind: str) -> np.ndarray:
         return Q @ np.diag(10 ** rng.uniform(0, 9, r)) @ Q.T
     W = np.linalg.qr(rng.normal(size=(r, r)))[0]
     M = Q @ np.diag(10 ** rng.uniform(-3, 1, r)) @ Q.T
-    Ks = W @ np.diag(np.where(rng.random(r) < 0.5, 10 ** rng.uniform(-1, 7, r), -(10 ** rng.uniform(-1, 3, r)))) @ W.T
+    spring, gravity = 10 ** rng.uniform(-1, 7, r), -(10 ** rng.uniform(-1, 3, r))
+    Ks = W @ np.diag(np.where(rng.random(r) < 0.5, spring, gravity)) @ W.T
     if kind == "held":
         N = rng.normal(size=(r, r))
         Ks = Ks + 0.1 * np.linalg.norm(Ks, 2) / np.linalg.norm(N, 2) * N
@@ -182,9 +183,9 @@ def test_against_reference(compiled, float_libs, name, real):
     """Every formulation, delay 0 and 1, remedies off and on, random configurations: the C's
     poles and radius against the reference's. Bound per pole: kappa(z) eta |A|_2 + eta, with
     eta = 1e-9 in double (the reference's finite-difference G, relative error ~1e-10, and the
-    two expm's (m + s) u kappa_exp ~ 1e-11, with margin) and 1e4 u in float (the library's own
-    rounding through the kernels, expm (s + m ~ 30 steps, kappa_exp up to ~100) and the QR
-    iteration)."""
+    reference's expm and zoh.c, (m + s) u kappa_exp ~ 1e-11, with margin) and 1e4 u in float
+    (the library's own rounding through the kernels, the zero-order hold (s + J ~ 30 steps,
+    kappa_exp up to ~100) and the QR iteration)."""
     arm, lib = library(compiled, float_libs, name, real)
     rng = np.random.default_rng(zlib.crc32(f"{name} {real}".encode()))
     rcond = contract.NUMERICS[real]["rank_rtol"]
