@@ -134,10 +134,15 @@ def studies(compiled):
 def test_safety_study_damped_bounds_torque_and_tracks_better(studies):
     """Through the Puma's wrist and at the Panda's stretched elbow, MIN_NORM commands torques
     of 1e4 N m and more; DAMPED stays below a few hundred N m (|theta_es| <= |xe| / (2
-    lambda)), tracks at least as well, and saturates the Panda's motors for less time."""
+    lambda)), tracks at least as well, and saturates the Panda's motors for less time. DAMPED
+    runs to the end. MIN_NORM may not: through the Puma's wrist, with no effort limits, its
+    torques grow without bound, and whether the simulation overflows before the end depends on
+    the last bits of libm (one machine ran it to the end, another stopped it at t = 1.978 s
+    with 1.8e97 N m): a stop is reported, and counted here as what it is, MIN_NORM's failure."""
     for name, result in studies.items():
         s, d = result["summary"]["min_norm"], result["summary"]["damped"]
-        assert not s["stopped"] and not d["stopped"]
+        assert not d["stopped"], (name, d["stopped"])
+        assert not s["stopped"] or "ERR_NONFINITE" in s["stopped"], (name, s["stopped"])
         assert s["peak_tau"] > 1e4 and d["peak_tau"] < 1e3, name
         assert d["peak_theta_es"] < 1.0 < s["peak_theta_es"], name
         assert d["max_position_error_mm"] < s["max_position_error_mm"], name

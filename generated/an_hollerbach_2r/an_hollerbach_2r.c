@@ -83,6 +83,7 @@ typedef an_hollerbach_2r_real real;
 #define HG_RUNTIME_H
 
 #include <math.h>
+#include <stddef.h>
 
 #define MAXDIM (NQ > NT ? NQ : NT)
 #define MINDIM (NQ < NT ? NQ : NT)
@@ -1598,10 +1599,13 @@ enum {
 /*
  * Balancing (Parlett-Reinsch, as EISPACK's balanc): scale rows and columns by powers of
  * 2, which is exact, so that their norms are comparable; eigenvalues are unchanged and
- * become better conditioned for what follows.
+ * become better conditioned for what follows. a becomes D^-1 a D; d = diag(D) unless d is NULL
+ * (zoh.c keeps the scales: f(D^-1 a D) = D^-1 f(a) D).
  */
-static ALWAYS_INLINE void balance(real *a, int n)
+static ALWAYS_INLINE void balance(real *a, int n, real *d)
 {
+  if (d)
+    for (int i = 0; i < n; ++i) d[i] = 1;
   for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
     done = 1;
     for (int i = 0; i < n; ++i) {
@@ -1624,6 +1628,7 @@ static ALWAYS_INLINE void balance(real *a, int n)
       }
       if ((col + row) / f < (real)0.95 * sum) {
         done = 0;
+        if (d) d[i] *= f;
         for (int j = 0; j < n; ++j) a[i * n + j] /= f;
         for (int j = 0; j < n; ++j) a[j * n + i] *= f;
       }
@@ -1646,11 +1651,19 @@ static ALWAYS_INLINE void hessenberg(real *a, int n)
     v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
     real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
     if (vv == 0) continue;
-    for (int j = k; j < n; ++j) { /* a = (I - 2 v v^T / v.v) a; columns < k are 0 in rows > k */
-      real dot = 0;
-      for (int i = k + 1; i < n; ++i) dot += v[i] * a[i * n + j];
-      dot = 2 * dot / vv;
-      for (int i = k + 1; i < n; ++i) a[i * n + j] -= dot * v[i];
+    /* a = (I - 2 v v^T / v.v) a; columns < k are 0 in rows > k. The dots v^T a_.j for all j at
+       once, a row of a at a time (contiguous; each dot summed over i in the same order). */
+    real w[NZ];
+    for (int j = k; j < n; ++j) w[j] = 0;
+    for (int i = k + 1; i < n; ++i) {
+      const real vi = v[i], *const row = a + i * n;
+      for (int j = k; j < n; ++j) w[j] += vi * row[j];
+    }
+    for (int j = k; j < n; ++j) w[j] = 2 * w[j] / vv;
+    for (int i = k + 1; i < n; ++i) {
+      const real vi = v[i];
+      real *const row = a + i * n;
+      for (int j = k; j < n; ++j) row[j] -= w[j] * vi;
     }
     for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
       real dot = 0;
@@ -1767,24 +1780,31 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
         z = r / s;
         q /= p;
         r /= p;
-        for (int j = k; j <= nn; ++j) {
-          p = A(k, j) + q * A(k + 1, j);
-          if (k != nn - 1) {
-            p += r * A(k + 2, j);
+        const int last = nn < k + 3 ? nn : k + 3;
+        if (k != nn - 1) { /* a reflector on three rows and columns */
+          for (int j = k; j <= nn; ++j) {
+            p = A(k, j) + q * A(k + 1, j) + r * A(k + 2, j);
             A(k + 2, j) -= p * z;
+            A(k + 1, j) -= p * y;
+            A(k, j) -= p * x;
           }
-          A(k + 1, j) -= p * y;
-          A(k, j) -= p * x;
-        }
-        int last = nn < k + 3 ? nn : k + 3;
-        for (int i = l; i <= last; ++i) {
-          p = x * A(i, k) + y * A(i, k + 1);
-          if (k != nn - 1) {
-            p += z * A(i, k + 2);
+          for (int i = l; i <= last; ++i) {
+            p = x * A(i, k) + y * A(i, k + 1) + z * A(i, k + 2);
             A(i, k + 2) -= p * r;
+            A(i, k + 1) -= p * q;
+            A(i, k) -= p;
           }
-          A(i, k + 1) -= p * q;
-          A(i, k) -= p;
+        } else { /* on the last two */
+          for (int j = k; j <= nn; ++j) {
+            p = A(k, j) + q * A(k + 1, j);
+            A(k + 1, j) -= p * y;
+            A(k, j) -= p * x;
+          }
+          for (int i = l; i <= last; ++i) {
+            p = x * A(i, k) + y * A(i, k + 1);
+            A(i, k + 1) -= p * q;
+            A(i, k) -= p;
+          }
         }
       }
     }
@@ -1796,7 +1816,7 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
 /* All eigenvalues of the general n x n matrix a (overwritten), n <= NZ. */
 static ALWAYS_INLINE int eigenvalues(real *a, int n, real *re, real *im)
 {
-  balance(a, n);
+  balance(a, n, NULL);
   hessenberg(a, n);
   int status = hessenberg_eigenvalues(a, n, re, im);
   if (status != HG_OK) {
@@ -2513,212 +2533,152 @@ int HG_API(poles_contact)(const real q[NQ], const real S[NT * NT], const real kp
 }
 
 /*
- * expm.c -- the matrix exponential by scaling and squaring with a diagonal Pade approximant
- * (Higham 2005, "The scaling and squaring method for the matrix exponential revisited"),
- * after a balancing by powers of 2. Analysis code (the sampled-data poles), not real-time.
+ * zoh.c -- the exact zero-order-hold discretization of the reduced plant d2a/dt2 = -K a + v
+ * (K r x r, any real matrix: M^-1 makes it non-symmetric, gravity can make it indefinite):
+ *   [[Phi, Gamma], [0, I]] = expm([[0, I, 0], [-K, 0, I], [0, 0, 0]] T).
+ * Analysis code (the sampled-data poles), not real-time.
+ *
+ * Every power of that 3r x 3r matrix is a block matrix of powers of the r x r matrix
+ * X = -K T^2, so the exponential is three power series in X (Higham 2008, "Functions of
+ * Matrices", ch. 12, for the cosine and sine of a matrix):
+ *   Phi = [[C, T S], [X S / T, C]],  Gamma = [[T^2 D], [T S]],
+ *   C = sum_j X^j / (2j)!,  S = sum_j X^j / (2j+1)!,  D = sum_j X^j / (2j+2)!
+ * (for a scalar X = -w^2 T^2: cos wT, sin(wT) / (wT), (1 - cos wT) / (wT)^2). Scaling and
+ * squaring, as for the exponential itself (Higham 2005): X is balanced by powers of 2 (exact,
+ * and f(D^-1 X D) = D^-1 f(X) D), divided by 4^s so that |X|_1 <= THETA (the period halved s
+ * times), the series summed to the degree J at which their remainder is under the unit
+ * roundoff, then [Phi, Gamma] squared s times as the block matrix it is: Phi' = Phi Phi,
+ * Gamma' = Phi Gamma + Gamma. (Recurrences in C, S, D alone, using that functions of one
+ * matrix commute, would need fewer products, but rounding breaks the commutation and X's
+ * norm then carries the error of a fast mode into the slow ones: 1e-10 against 1e-13 measured
+ * with modes of 0.02 and 165 rad per period.) The series are products of order r where the
+ * dense Pade exponential of the 3r x 3r matrix, which this replaced, took a third of the
+ * sampled poles' instructions; at 1 kHz no squaring is needed.
+ *
+ * THETA = 4 keeps the series free of cancellation (their terms are at most 4^j / (2j)! <= 1)
+ * with few squarings; J bounds the remainder of C, the largest of the three, by
+ * |X|^(J+1) / (2J+2)! / (1 - |X| / ((2J+3)(2J+4))) <= 4^(J+1) / (2J+2)! / 0.97: 2.8e-17 for
+ * J = 11 (double, u = 1.1e-16), 3.2e-9 for J = 7 (float, u = 6.0e-8).
  */
 
-/* The matrices expm works on are at most NE x NE (NE in runtime.h). */
-enum { EXPM_MAX_SCALINGS = 64 };
-
-/*
- * Pade coefficients b_0..b_m of the degree-m approximant r_m(x) = p(x) / p(-x) of e^x, and
- * theta_m, the largest |A|_1 for which r_m(A) has relative backward error <= the unit
- * roundoff (Higham 2005, Table 2.3 for double; the single-precision value is MATLAB's): m = 13
- * for double, m = 7 for float, where 7 is the highest degree worth its cost.
- */
+enum { ZOH_MAX_SCALINGS = 64 };
+static const real ZOH_THETA = 4;
 #if HG_SINGLE
-#define PADE_DEGREE 7
-static const real PADE[PADE_DEGREE + 1] = { 17297280, 8648640, 1995840, 277200, 25200, 1512, 56, 1 };
-static const real PADE_THETA = (real)3.925724783138660;
+enum { ZOH_DEGREE = 7 };
 #else
-#define PADE_DEGREE 13
-static const real PADE[PADE_DEGREE + 1] = { 64764752532480000.0,
-                                            32382376266240000.0,
-                                            7771770303897600.0,
-                                            1187353796428800.0,
-                                            129060195264000.0,
-                                            10559470521600.0,
-                                            670442572800.0,
-                                            33522128640.0,
-                                            1323241920.0,
-                                            40840800.0,
-                                            960960.0,
-                                            16380.0,
-                                            182.0,
-                                            1.0 };
-static const real PADE_THETA = (real)5.371920351148152;
+enum { ZOH_DEGREE = 11 };
 #endif
 
-/*
- * C = A B, all n x n (C distinct from A and B; B finite). matmul's sums in matmul's order, so
- * the same result bit for bit, but a row of C at a time, C_i. += A_ik B_k. (contiguous, so the
- * compiler vectorizes it), skipping the A_ik that are zero: a zero term changes no sum (a sum
- * that starts at +0 is never -0), and these matrices are sparse -- the ZOH matrix's last r rows
- * and most of its blocks are zero, so are its powers', and [[Phi, Gamma], [0, I]]'s last r rows
- * but for the identity. Over half of the sampled poles' time was in these products.
- */
-static void square_product(const real *A, const real *B, real *C, int n)
+/* C = A B, all r x r with row stride r (C distinct from A and B). */
+static void small_product(const real *A, const real *B, real *C, int r)
 {
-  for (int i = 0; i < n; ++i) {
-    real *const c = C + i * n;
-    for (int j = 0; j < n; ++j) c[j] = 0;
-    for (int k = 0; k < n; ++k) {
-      const real a = A[i * n + k];
+  for (int i = 0; i < r; ++i) {
+    real *const c = C + i * r;
+    for (int j = 0; j < r; ++j) c[j] = 0;
+    for (int k = 0; k < r; ++k) {
+      const real a = A[i * r + k];
+      const real *const b = B + k * r;
+      for (int j = 0; j < r; ++j) c[j] += a * b[j];
+    }
+  }
+}
+
+/* C, S, D of X (r x r, stride r, |X|_1 <= THETA): the series to degree ZOH_DEGREE, the
+   coefficients of the running power X^j being 1 / n! for n = 2j, 2j + 1, 2j + 2. */
+static void zoh_series(const real *X, int r, real *C, real *S, real *D)
+{
+  real P[NQ * NQ], next[NQ * NQ];
+  const int rr = r * r;
+  for (int i = 0; i < rr; ++i) { /* j = 0: I, I, I / 2 */
+    const real one = (real)(i % (r + 1) == 0);
+    C[i] = one;
+    S[i] = one;
+    D[i] = one / 2;
+    P[i] = X[i];
+  }
+  real coefficient = (real)0.5; /* 1 / (2j)! */
+  for (int j = 1; j <= ZOH_DEGREE; ++j) {
+    const real cs = coefficient / (real)(2 * j + 1), cd = cs / (real)(2 * j + 2);
+    for (int i = 0; i < rr; ++i) {
+      C[i] += coefficient * P[i];
+      S[i] += cs * P[i];
+      D[i] += cd * P[i];
+    }
+    coefficient = cd;
+    if (j < ZOH_DEGREE) {
+      small_product(P, X, next, r);
+      for (int i = 0; i < rr; ++i) P[i] = next[i];
+    }
+  }
+}
+
+/* One squaring of [[Phi, Gamma], [0, I]]: E = [Phi, Gamma] (2r x 3r, stride 3r) becomes
+   [Phi Phi, Phi Gamma + Gamma]. Zero entries of Phi skipped (no sum changes: a sum that starts
+   at +0 is never -0); a row of the product at a time, contiguous, so the compiler vectorizes. */
+static void zoh_square(real *E, int r)
+{
+  real P[2 * NQ * 3 * NQ];
+  const int m = 2 * r, n = 3 * r;
+  for (int i = 0; i < m; ++i) {
+    real *const p = P + i * n;
+    for (int j = 0; j < n; ++j) p[j] = 0;
+    for (int k = 0; k < m; ++k) {
+      const real a = E[i * n + k];
       if (a == 0) continue;
-      const real *const b = B + k * n;
-      for (int j = 0; j < n; ++j) c[j] += a * b[j];
+      const real *const e = E + k * n;
+      for (int j = 0; j < n; ++j) p[j] += a * e[j];
     }
   }
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) E[i * n + j] = P[i * n + j] + (j >= m ? E[i * n + j] : 0);
 }
 
 /*
- * Balancing by powers of 2 (exact), as eigen.c's balance, keeping the scales: A becomes
- * D^-1 A D, d = diag(D). expm(A) = D expm(D^-1 A D) D^-1, and the balanced matrix has a
- * smaller norm when the rows and columns differ in scale -- the plant's [[0, I], [-K, 0]] with
- * K ~ 1e9 1/s^2 has |A T|_1 ~ 1e5 at T = 0.01 s, balanced ~ 300, so 9 squarings fewer.
+ * Phi (2r x 2r) and Gamma (2r x r) of the reduced plant with stiffness K (r x r, row stride NQ)
+ * over a period T, into E's first 2r rows (stride 3r): E = [Phi, Gamma]. ERR_NONFINITE if
+ * K T^2 is not finite or too large to scale, or the result overflowed.
  */
-static void expm_balance(real *a, int n, real *d)
+static NOINLINE int zero_order_hold(const real *K, int r, real T, real *E)
 {
-  for (int i = 0; i < n; ++i) d[i] = 1;
-  for (int pass = 0, done = 0; pass < HG_BALANCE_MAX_PASSES && !done; ++pass) {
-    done = 1;
-    for (int i = 0; i < n; ++i) {
-      real row = 0, col = 0;
-      for (int j = 0; j < n; ++j)
-        if (j != i) {
-          col += hg_fabs(a[j * n + i]);
-          row += hg_fabs(a[i * n + j]);
-        }
-      if (col == 0 || row == 0) continue;
-      real f = 1, sum = col + row, g = row / 2;
-      for (int k = 0; k < HG_BALANCE_MAX_SCALINGS && col < g; ++k) {
-        f *= 2;
-        col *= 4;
-      }
-      g = row * 2;
-      for (int k = 0; k < HG_BALANCE_MAX_SCALINGS && col > g; ++k) {
-        f /= 2;
-        col /= 4;
-      }
-      if ((col + row) / f < (real)0.95 * sum) {
-        done = 0;
-        d[i] *= f;
-        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
-        for (int j = 0; j < n; ++j) a[j * n + i] *= f;
-      }
-    }
-  }
-}
-
-/* X = A^-1 B (n x n, B overwritten by X) by Gaussian elimination with partial pivoting on A
-   (overwritten); ERR_SINGULAR on a zero pivot (cannot happen for the Pade denominator within
-   theta_m, whose condition number is small: Higham 2005, section 2). */
-static int solve_in_place(real *A, real *B, int n)
-{
-  for (int k = 0; k < n; ++k) {
-    int p = k;
-    for (int i = k + 1; i < n; ++i)
-      if (hg_fabs(A[i * n + k]) > hg_fabs(A[p * n + k])) p = i;
-    if (A[p * n + k] == 0) return HG_ERR_SINGULAR;
-    if (p != k)
-      for (int j = 0; j < n; ++j) {
-        real t = A[k * n + j];
-        A[k * n + j] = A[p * n + j];
-        A[p * n + j] = t;
-        t = B[k * n + j];
-        B[k * n + j] = B[p * n + j];
-        B[p * n + j] = t;
-      }
-    for (int i = k + 1; i < n; ++i) {
-      const real l = A[i * n + k] / A[k * n + k];
-      if (l == 0) continue;
-      for (int j = k; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
-      for (int j = 0; j < n; ++j) B[i * n + j] -= l * B[k * n + j];
-    }
-  }
-  for (int k = n - 1; k >= 0; --k) { /* row k of X at once, each entry's terms in order of i */
-    real *const x = B + k * n;
-    for (int i = k + 1; i < n; ++i) {
-      const real a = A[k * n + i];
-      for (int j = 0; j < n; ++j) x[j] -= a * B[i * n + j];
-    }
-    for (int j = 0; j < n; ++j) x[j] /= A[k * n + k];
-  }
-  return HG_OK;
-}
-
-/*
- * E = expm(A) (n x n, n <= NE; A is not changed). Balance, scale by 2^-s so that
- * |A|_1 <= theta_m, r_m(A) = (V - U)^-1 (V + U) with U the odd and V the even part of the
- * numerator (powers A^2, A^4, A^6 shared, Higham's evaluation), square s times, undo the
- * balancing. ERR_NONFINITE if the result overflowed.
- */
-static NOINLINE int expm(const real *A, int n, real *E)
-{
-  real X[NE * NE], A2[NE * NE], A4[NE * NE], A6[NE * NE], Up[NE * NE], Vp[NE * NE], d[NE];
-  const int nn = n * n;
-  zero(X, NE * NE); /* all of each: the compiler cannot see that n <= NE, nor that they are set */
-  zero(Up, NE * NE);
-  zero(Vp, NE * NE);
-  for (int i = 0; i < nn; ++i) X[i] = A[i];
-  expm_balance(X, n, d);
+  real X[NQ * NQ], C[NQ * NQ], S[NQ * NQ], D[NQ * NQ], d[NQ];
+  const int n = 3 * r;
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < r; ++j) X[i * r + j] = -K[i * NQ + j] * T * T;
+  balance(X, r, d); /* M^-1 mixes joints whose inertias differ by orders of magnitude */
   real norm = 0;
-  for (int j = 0; j < n; ++j) {
+  for (int j = 0; j < r; ++j) {
     real column = 0;
-    for (int i = 0; i < n; ++i) column += hg_fabs(X[i * n + j]);
+    for (int i = 0; i < r; ++i) column += hg_fabs(X[i * r + j]);
     if (column > norm) norm = column;
   }
   if (!(norm == norm) || norm > (real)1e30) return HG_ERR_NONFINITE;
   int s = 0;
-  real scale = 1;
-  while (norm * scale > PADE_THETA && s < EXPM_MAX_SCALINGS) {
-    scale /= 2;
+  real scale = 1, h = T; /* X scale = -K h^2 */
+  while (norm * scale > ZOH_THETA && s < ZOH_MAX_SCALINGS) {
+    scale /= 4;
+    h /= 2;
     ++s;
   }
-  if (norm * scale > PADE_THETA) return HG_ERR_NONFINITE;
-  for (int i = 0; i < nn; ++i) X[i] *= scale;
-  square_product(X, X, A2, n);
-  square_product(A2, A2, A4, n);
-  square_product(A4, A2, A6, n);
-  const real *b = PADE;
-#if PADE_DEGREE == 13
-  /* U = X [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I],
-     V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I. */
-  for (int i = 0; i < nn; ++i) E[i] = b[13] * A6[i] + b[11] * A4[i] + b[9] * A2[i];
-  square_product(A6, E, Up, n);
-  for (int i = 0; i < nn; ++i) E[i] = b[12] * A6[i] + b[10] * A4[i] + b[8] * A2[i];
-  square_product(A6, E, Vp, n);
-  for (int i = 0; i < nn; ++i) {
-    Up[i] += b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
-    Vp[i] += b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
-  }
-#else
-  /* U = X (b7 A6 + b5 A4 + b3 A2 + b1 I), V = b6 A6 + b4 A4 + b2 A2 + b0 I. */
-  for (int i = 0; i < nn; ++i) {
-    Up[i] = b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
-    Vp[i] = b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
-  }
-#endif
-  for (int i = 0; i < n; ++i) {
-    Up[i * n + i] += b[1];
-    Vp[i * n + i] += b[0];
-  }
-  square_product(X, Up, A2, n); /* U, into A2 (free) */
-  for (int i = 0; i < nn; ++i) {
-    E[i] = Vp[i] + A2[i]; /* V + U: the right-hand sides */
-    A4[i] = Vp[i] - A2[i]; /* V - U: the denominator */
-  }
-  int status = solve_in_place(A4, E, n);
-  if (status != HG_OK) return status;
+  if (norm * scale > ZOH_THETA) return HG_ERR_NONFINITE;
+  for (int i = 0; i < r * r; ++i) X[i] *= scale;
+  zoh_series(X, r, C, S, D);
+  for (int i = 0; i < r; ++i) /* Phi = [[C, h S], [X S / h, C]], Gamma = [[h^2 D], [h S]] */
+    for (int j = 0; j < r; ++j) {
+      real xs = 0;
+      for (int k = 0; k < r; ++k) xs += X[i * r + k] * S[k * r + j];
+      E[i * n + j] = E[(r + i) * n + r + j] = C[i * r + j];
+      E[i * n + r + j] = E[(r + i) * n + 2 * r + j] = h * S[i * r + j];
+      E[(r + i) * n + j] = xs / h;
+      E[i * n + 2 * r + j] = h * h * D[i * r + j];
+    }
   for (int k = 0; k < s; ++k) { /* an overflow stops here, before a skipped 0 * inf hides it */
-    if (!all_finite(E, nn)) return HG_ERR_NONFINITE;
-    square_product(E, E, A2, n);
-    for (int i = 0; i < nn; ++i) E[i] = A2[i];
+    if (!all_finite(E, 2 * r * n)) return HG_ERR_NONFINITE;
+    zoh_square(E, r);
   }
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) E[i * n + j] *= d[i] / d[j];
-  return all_finite(E, nn) ? HG_OK : HG_ERR_NONFINITE;
+  for (int i = 0; i < 2 * r; ++i) /* undo the balancing: entry (i, j) of each block times d_i / d_j */
+    for (int b = 0; b < 3; ++b)
+      for (int j = 0; j < r; ++j) E[i * n + b * r + j] *= d[i % r] / d[j];
+  return all_finite(E, 2 * r * n) ? HG_OK : HG_ERR_NONFINITE;
 }
 
 /*
@@ -2766,9 +2726,19 @@ typedef struct {
    F = I - S where S is numerically I, from counting as rank. */
 static NOINLINE int split_basis(const real *A, int m, int n, real scale, real *V)
 {
-  real U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
-  int order[MAXDIM], r = 0, other = n;
-  int status = jacobi_svd(A, m, n, U, W, norm2);
+  real B[(NQ + 2 * NT) * MAXDIM], U[(NQ + 2 * NT) * MAXDIM], W[MAXDIM * MAXDIM], norm2[MAXDIM];
+  int order[MAXDIM], r = 0, other = n, rows = 0;
+  /* A's zero rows left out (the spring's and the damping's blocks are mostly zero rows): a
+     zero row adds +0 to every sum of the SVD and stays zero under its rotations, so V and the
+     singular values are the same, bit for bit, at a fraction of the cost. */
+  for (int i = 0; i < m; ++i) {
+    int nonzero = 0;
+    for (int j = 0; j < n; ++j) nonzero |= A[i * n + j] != 0;
+    if (!nonzero) continue;
+    for (int j = 0; j < n; ++j) B[rows * n + j] = A[i * n + j];
+    ++rows;
+  }
+  int status = jacobi_svd(B, rows, n, U, W, norm2);
   if (status != HG_OK) return status;
   real largest = 0;
   for (int k = 0; k < n; ++k)
@@ -2943,24 +2913,6 @@ static NOINLINE int sampled_states(const selection *sel, const real *kf, const r
       for (int k = 0; k < c->pf; ++k) c->Wf[i * c->pf + k] = B[i * NT + k];
   }
   return HG_OK;
-}
-
-/*
- * The zero-order-hold discretization of the reduced plant x = [a; da/dt], d2a/dt2 = -K a + v
- * (v = V_c^T M^-1 tau): [[Phi, Gamma], [0, I]] = expm([[0, I, 0], [-K, 0, I], [0, 0, 0]] T)
- * (K r x r, stride NQ). Phi (2r x 2r) and Gamma (2r x r) into E's rows, stride 3r.
- */
-static NOINLINE int zero_order_hold(const real *K, int r, real T, real *E)
-{
-  real A[NE * NE];
-  const int n = 3 * r;
-  zero(A, n * n);
-  for (int i = 0; i < r; ++i) {
-    A[i * n + r + i] = T;
-    A[(r + i) * n + 2 * r + i] = T;
-    for (int j = 0; j < r; ++j) A[(r + i) * n + j] = -K[i * NQ + j] * T;
-  }
-  return expm(A, n, E);
 }
 
 /* Largest modulus of n poles. */
