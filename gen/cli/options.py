@@ -370,7 +370,8 @@ def gains_file(args, arm, given: dict[str, object]) -> GainsFile | None:
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise GainError(f"{where}: cannot read it ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict) or not all(key in data for key in GAINS_FILE_KEYS):
-        raise GainError(f"{where}: not a gains file (needs {', '.join(GAINS_FILE_KEYS)}; see hybridgen docs tune)")
+        keys = ", ".join(GAINS_FILE_KEYS)
+        raise GainError(f"{where}: not a gains file (needs {keys}; see hybridgen docs tune)")
     if "arm_sha256" not in data:
         raise GainError(f"{where}: records no arm_sha256 (an older hybridgen tune): run tune again")
     if data.get("arm") != arm.name:

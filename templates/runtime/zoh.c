@@ -22,9 +22,11 @@
  * sampled poles' instructions; at 1 kHz no squaring is needed.
  *
  * THETA = 4 keeps the series free of cancellation (their terms are at most 4^j / (2j)! <= 1)
- * with few squarings; J bounds the remainder of C, the largest of the three, by
- * |X|^(J+1) / (2J+2)! / (1 - |X| / ((2J+3)(2J+4))) <= 4^(J+1) / (2J+2)! / 0.97: 2.8e-17 for
- * J = 11 (double, u = 1.1e-16), 3.2e-9 for J = 7 (float, u = 6.0e-8).
+ * with few squarings. The remainder of C, the largest of the three, after the term of degree J
+ * is at most R_J = |X|^(J+1) / (2J+2)! / (1 - |X| / ((2J+3)(2J+4))); the series stop at the
+ * first J with R_J <= u, at most ZOH_DEGREE, where R_J <= 4^(J+1) / (2J+2)! / 0.97 is under u
+ * for any |X|_1 <= THETA: 2.8e-17 for J = 11 (double, u = 1.1e-16), 3.2e-9 for J = 7 (float,
+ * u = 6.0e-8). At 1 kHz |X|_1 is often ~0.1, where J = 6 suffices.
  */
 #include "runtime.h"
 
@@ -50,9 +52,10 @@ static void small_product(const real *A, const real *B, real *C, int r)
   }
 }
 
-/* C, S, D of X (r x r, stride r, |X|_1 <= THETA): the series to degree ZOH_DEGREE, the
-   coefficients of the running power X^j being 1 / n! for n = 2j, 2j + 1, 2j + 2. */
-static void zoh_series(const real *X, int r, real *C, real *S, real *D)
+/* C, S, D of X (r x r, stride r, norm = |X|_1 <= THETA): the series to the degree where their
+   remainder is under the unit roundoff (see above), the coefficients of the running power X^j
+   being 1 / n! for n = 2j, 2j + 1, 2j + 2. */
+static void zoh_series(const real *X, int r, real norm, real *C, real *S, real *D)
 {
   real P[NQ * NQ], next[NQ * NQ];
   const int rr = r * r;
@@ -63,7 +66,7 @@ static void zoh_series(const real *X, int r, real *C, real *S, real *D)
     D[i] = one / 2;
     P[i] = X[i];
   }
-  real coefficient = (real)0.5; /* 1 / (2j)! */
+  real coefficient = (real)0.5, power = norm; /* 1 / (2j)!, a bound on |X^j|_1 */
   for (int j = 1; j <= ZOH_DEGREE; ++j) {
     const real cs = coefficient / (real)(2 * j + 1), cd = cs / (real)(2 * j + 2);
     for (int i = 0; i < rr; ++i) {
@@ -72,10 +75,11 @@ static void zoh_series(const real *X, int r, real *C, real *S, real *D)
       D[i] += cd * P[i];
     }
     coefficient = cd;
-    if (j < ZOH_DEGREE) {
-      small_product(P, X, next, r);
-      for (int i = 0; i < rr; ++i) P[i] = next[i];
-    }
+    const real remainder = power * norm * cd / (1 - norm / (real)((2 * j + 3) * (2 * j + 4)));
+    if (j == ZOH_DEGREE || remainder <= EPS) break;
+    small_product(P, X, next, r);
+    for (int i = 0; i < rr; ++i) P[i] = next[i];
+    power *= norm;
   }
 }
 
@@ -128,7 +132,7 @@ static NOINLINE int zero_order_hold(const real *K, int r, real T, real *E)
   }
   if (norm * scale > ZOH_THETA) return HG_ERR_NONFINITE;
   for (int i = 0; i < r * r; ++i) X[i] *= scale;
-  zoh_series(X, r, C, S, D);
+  zoh_series(X, r, norm * scale, C, S, D);
   for (int i = 0; i < r; ++i) /* Phi = [[C, h S], [X S / h, C]], Gamma = [[h^2 D], [h S]] */
     for (int j = 0; j < r; ++j) {
       real xs = 0;
