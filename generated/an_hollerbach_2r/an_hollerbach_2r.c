@@ -1636,42 +1636,55 @@ static ALWAYS_INLINE void balance(real *a, int n, real *d)
   }
 }
 
-/* Reduce to upper Hessenberg form by Householder reflections (similarity transforms). */
+/*
+ * Reduce to upper Hessenberg form by stabilized elementary similarity transforms (EISPACK's
+ * elmhes): for each column k, the largest of a_(k+1..n-1),k is swapped to row k + 1 (rows and
+ * columns, a permutation similarity), then rows k + 2.. lose their multiple y_i of row k + 1
+ * (|y_i| <= 1) and column k + 1 gains the same multiples of columns k + 2.. (L^-1 a L). Half
+ * the operations of Householder reflections, which is what matters to the sampled poles'
+ * eigenvalues (an order of 3r); the multipliers are bounded by the pivoting, and the
+ * eigenvalues are checked against independent references at their condition numbers
+ * (tests/test_eigvals.py, tests/test_sampled.py). Row operations all first, then the column
+ * operations a row at a time (contiguous): the elementary factors of one column commute, so
+ * this is the same similarity.
+ */
 static ALWAYS_INLINE void hessenberg(real *a, int n)
 {
   for (int k = 0; k < n - 2; ++k) {
-    real v[NZ], scale = 0, norm = 0;
-    for (int i = k + 1; i < n; ++i) scale += hg_fabs(a[i * n + k]);
-    if (scale == 0) continue;
-    for (int i = k + 1; i < n; ++i) {
-      v[i] = a[i * n + k] / scale;
-      norm += v[i] * v[i];
+    int p = k + 1;
+    real x = 0;
+    for (int i = k + 1; i < n; ++i)
+      if (hg_fabs(a[i * n + k]) > hg_fabs(x)) {
+        x = a[i * n + k];
+        p = i;
+      }
+    if (x == 0) continue;
+    if (p != k + 1) {
+      for (int j = k; j < n; ++j) {
+        const real t = a[p * n + j];
+        a[p * n + j] = a[(k + 1) * n + j];
+        a[(k + 1) * n + j] = t;
+      }
+      for (int j = 0; j < n; ++j) {
+        const real t = a[j * n + p];
+        a[j * n + p] = a[j * n + k + 1];
+        a[j * n + k + 1] = t;
+      }
     }
-    real alpha = a[(k + 1) * n + k] >= 0 ? -hg_sqrt(norm) : hg_sqrt(norm);
-    v[k + 1] -= alpha; /* v = x - alpha e1, |v|^2 = 2 (norm - alpha x1) */
-    real vv = 2 * (norm - alpha * (v[k + 1] + alpha));
-    if (vv == 0) continue;
-    /* a = (I - 2 v v^T / v.v) a; columns < k are 0 in rows > k. The dots v^T a_.j for all j at
-       once, a row of a at a time (contiguous; each dot summed over i in the same order). */
-    real w[NZ];
-    for (int j = k; j < n; ++j) w[j] = 0;
-    for (int i = k + 1; i < n; ++i) {
-      const real vi = v[i], *const row = a + i * n;
-      for (int j = k; j < n; ++j) w[j] += vi * row[j];
-    }
-    for (int j = k; j < n; ++j) w[j] = 2 * w[j] / vv;
-    for (int i = k + 1; i < n; ++i) {
-      const real vi = v[i];
+    real y[NZ];
+    const real *const pivot = a + (k + 1) * n;
+    for (int i = k + 2; i < n; ++i) {
       real *const row = a + i * n;
-      for (int j = k; j < n; ++j) row[j] -= w[j] * vi;
+      y[i] = row[k] / x;
+      row[k] = 0;
+      if (y[i] == 0) continue;
+      for (int j = k + 1; j < n; ++j) row[j] -= y[i] * pivot[j];
     }
-    for (int i = 0; i < n; ++i) { /* a = a (I - 2 v v^T / v.v) */
-      real dot = 0;
-      for (int j = k + 1; j < n; ++j) dot += a[i * n + j] * v[j];
-      dot = 2 * dot / vv;
-      for (int j = k + 1; j < n; ++j) a[i * n + j] -= dot * v[j];
+    for (int j = 0; j < n; ++j) {
+      real *const row = a + j * n, sum = 0;
+      for (int i = k + 2; i < n; ++i) sum += y[i] * row[i];
+      row[k + 1] += sum;
     }
-    for (int i = k + 2; i < n; ++i) a[i * n + k] = 0;
   }
 }
 
