@@ -38,20 +38,6 @@ enum { ZOH_DEGREE = 7 };
 enum { ZOH_DEGREE = 11 };
 #endif
 
-/* C = A B, all r x r with row stride r (C distinct from A and B). */
-static void small_product(const real *A, const real *B, real *C, int r)
-{
-  for (int i = 0; i < r; ++i) {
-    real *const c = C + i * r;
-    for (int j = 0; j < r; ++j) c[j] = 0;
-    for (int k = 0; k < r; ++k) {
-      const real a = A[i * r + k];
-      const real *const b = B + k * r;
-      for (int j = 0; j < r; ++j) c[j] += a * b[j];
-    }
-  }
-}
-
 /* C, S, D of X (r x r, stride r, norm = |X|_1 <= THETA): the series to the degree where their
    remainder is under the unit roundoff (see above), the coefficients of the running power X^j
    being 1 / n! for n = 2j, 2j + 1, 2j + 2. */
@@ -77,7 +63,7 @@ static void zoh_series(const real *X, int r, real norm, real *C, real *S, real *
     coefficient = cd;
     const real remainder = power * norm * cd / (1 - norm / (real)((2 * j + 3) * (2 * j + 4)));
     if (j == ZOH_DEGREE || remainder <= EPS) break;
-    small_product(P, X, next, r);
+    matmul(P, X, next, r, r, r);
     for (int i = 0; i < rr; ++i) P[i] = next[i];
     power *= norm;
   }
