@@ -15,7 +15,7 @@ TASK ?=
 NAME ?=
 BUNDLED := $(wildcard arms/*.yaml)
 
-.PHONY: help codegen test test_update paper safety firmware-check robustness fuzz bench clean
+.PHONY: help codegen test test-long test_update paper safety firmware-check robustness fuzz bench clean
 
 ## help: list the targets
 help:
@@ -32,10 +32,14 @@ codegen: $(STAMP)
 	$(BIN)/hybridgen codegen $(ARM) --real $(REAL) $(if $(OUT),--out $(OUT)) $(if $(BASE),--base $(BASE)) \
 	  $(if $(TIP),--tip $(TIP)) $(if $(TASK),--task $(TASK)) $(if $(NAME),--name $(NAME))
 
-## test: the whole test suite, on TEST_WORKERS pytest-xdist workers (default: one per core; budget in docs/verification.md)
+## test: the test suite but its long checks, on TEST_WORKERS pytest-xdist workers (default: one per core; budget in docs/verification.md)
 TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m "not long"
+
+## test-long: the long checks: fuzzing, sanitizers, valgrind, Cortex-M builds under QEMU (CI runs both)
+test-long: $(STAMP)
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
 ## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
 paper: $(STAMP)

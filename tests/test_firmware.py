@@ -19,6 +19,7 @@ from hybridgen.evidence import firmware
 from hybridgen.kit import build as build_flags
 from hybridgen.kit import footprint
 
+pytestmark = pytest.mark.long  # `make test-long`, not `make test` (docs/verification.md)
 STACK_LIMIT = 4096  # bytes, for the 7-joint arm
 
 

@@ -45,3 +45,16 @@ def test_readme_is_short_and_the_licences_are_stated():
     assert len(readme.splitlines()) <= 200
     assert "Apache License" in (ROOT / "LICENSE").read_text()
     assert re.search(r"files it generates", readme), "the README states the licence of generated code"
+
+
+def test_ci_runs_every_test():
+    """`make test` leaves the long checks out and `make test-long` runs only them; CI runs both,
+    so no test is left out of CI."""
+    makefile = (ROOT / "Makefile").read_text()
+    recipe = {
+        target: re.search(rf"^{target}: .*\n\t(.*)$", makefile, re.M).group(1)
+        for target in ("test", "test-long")
+    }
+    assert recipe["test"].endswith('-m "not long"') and recipe["test-long"].endswith("-m long")
+    steps = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert "make test" in steps and "make test-long" in steps

@@ -15,6 +15,7 @@ from hybridgen.cli import app as cli
 from hybridgen.evidence import robustness
 from hybridgen.kit import build, codegen
 
+pytestmark = pytest.mark.long  # `make test-long`, not `make test` (docs/verification.md)
 FUZZED = ["an_hollerbach_2r", "panda"]
 
 
