@@ -10,6 +10,8 @@ unit quaternion, and pseudoinverses from LAPACK's SVD (numpy.linalg.pinv).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..arm.armfile import Arm, Frame
@@ -76,12 +78,25 @@ def motion(axis, revolute: bool, qi) -> np.ndarray:
 
 
 def _chain(arm: Arm, q):
-    """World transforms of frame 0 (the base) and of link frames 1..n, and of the joint frames."""
+    """World transforms of frame 0 (the base) and of link frames 1..n, and of the joint frames
+    (read-only: shared by the calls at the same arm and q, see _chain_at)."""
+    q = np.asarray(q, dtype=float)
+    return _chain_at(arm, q.tobytes(), q.shape)
+
+
+@functools.lru_cache(maxsize=64)
+def _chain_at(arm: Arm, q_bytes: bytes, shape) -> tuple[tuple, tuple]:
+    """_chain's work, remembered: a check of one case calls the reference at the same q dozens of
+    times. An Arm is frozen and hashed by identity, and the cache holds it, so a key never
+    stands for another arm; the arrays are read-only, so no caller can change a shared one."""
+    q = np.frombuffer(q_bytes).reshape(shape)
     frames, joint_frames = [fixed_transform(arm.base)], []
     for joint, qi in zip(arm.joints, q):
         joint_frames.append(frames[-1] @ joint.origin)
         frames.append(joint_frames[-1] @ motion(joint.axis, joint.revolute, qi) @ joint.link)
-    return frames, joint_frames
+    for frame in frames + joint_frames:
+        frame.flags.writeable = False
+    return tuple(frames), tuple(joint_frames)
 
 
 def link_frames(arm: Arm, q) -> list[np.ndarray]:
@@ -117,9 +132,10 @@ def jacobian(arm: Arm, q) -> np.ndarray:
     return full[list(arm.task_indices)]
 
 
-def rnea(arm: Arm, q, qd, qdd, gravity=True) -> np.ndarray:
-    """Recursive Newton-Euler in the world frame: tau = M qdd + c + g (g only if ``gravity``)."""
-    frames, joint_frames = _chain(arm, q)
+def rnea(arm: Arm, q, qd, qdd, gravity=True, chain=None) -> np.ndarray:
+    """Recursive Newton-Euler in the world frame: tau = M qdd + c + g (g only if ``gravity``).
+    ``chain``: ``_chain(arm, q)`` if the caller has it (inertia's columns share one)."""
+    frames, joint_frames = chain or _chain(arm, q)
     axes = _axes(arm, joint_frames)
     omega, alpha = np.zeros(3), np.zeros(3)
     accel = -np.asarray(arm.gravity, dtype=float) if gravity else np.zeros(3)  # at ``point``
@@ -171,8 +187,8 @@ def rnea(arm: Arm, q, qd, qdd, gravity=True) -> np.ndarray:
 
 
 def inertia(arm: Arm, q) -> np.ndarray:
-    zero = np.zeros(arm.nq)
-    return np.column_stack([rnea(arm, q, zero, e, gravity=False) for e in np.eye(arm.nq)])
+    zero, chain = np.zeros(arm.nq), _chain(arm, q)
+    return np.column_stack([rnea(arm, q, zero, e, gravity=False, chain=chain) for e in np.eye(arm.nq)])
 
 
 def gravity(arm: Arm, q) -> np.ndarray:
