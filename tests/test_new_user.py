@@ -535,6 +535,40 @@ def test_contact_without_mujoco_says_how_to_install_it(installed, elsewhere, tmp
     assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["paper"],
+        ["stability", "planar_3r"],
+        ["safety", "panda"],
+        ["contact", "panda", "--scenario", "table"],
+        ["tune", "planar_3r", "--stiffness", "1e3:1e4"],
+        ["certify", "an_hollerbach_2r", "--formulation", "min_norm", "--box", "q2=15deg:165deg"],
+    ],
+    ids=lambda args: args[0],
+)
+def test_a_command_that_draws_says_so_without_matplotlib(installed, elsewhere, tmp_path, args):
+    """matplotlib is a core requirement; where it is missing all the same (pip's --no-deps) every
+    command that draws refuses at once with the requirement to install, not in a traceback at
+    its first figure after the work."""
+    shadow = tmp_path / "no_matplotlib"
+    shadow.mkdir()
+    (shadow / "matplotlib.py").write_text("raise ImportError('simulated: matplotlib is not installed')\n")
+    result = subprocess.run(
+        [str(installed / "hybridgen"), *args],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env={**os.environ, "PYTHONPATH": str(shadow)},
+    )
+    one_line_refusal(
+        result,
+        f"{args[0]} needs matplotlib (its figures):",
+        "pip install 'matplotlib<4,>=3.8' (a dependency of hybridgen, missing here)",
+    )
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
+
+
 @pytest.mark.parametrize("delay", [0.3, 4.0])
 def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installed, elsewhere, delay):
     """SIGINT to the whole process group, as a terminal's Ctrl-C (the compiler gets it too), during

@@ -25,6 +25,7 @@ from .options import (
     out_file,
     positive,
     require,
+    require_plotting,
     seed,
     warn,
     warn_arm,
@@ -36,6 +37,7 @@ class SafetyError(ValueError):
 
 
 def _paper(args) -> int:
+    require_plotting("paper")
     import tempfile
 
     from ..analysis import paper
@@ -74,6 +76,7 @@ def _paper(args) -> int:
 
 
 def _stability(args) -> int:
+    require_plotting("stability")
     import json
 
     from ..analysis import stability
@@ -147,6 +150,7 @@ def _gains(stability, option: str, text: str, nq: int):
 
 
 def _safety(args) -> int:
+    require_plotting("safety")
     import json
 
     from ..analysis import safety
@@ -203,6 +207,7 @@ def _contact(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     require("sim", "mujoco", "contact", "MuJoCo", RENDERING)
     require("sim", "scipy", "contact", "scipy (the sampled loop's matrix exponential)")
+    require_plotting("contact")
     from ..analysis import contact
 
     arm = load_arm(args, warnings=False)

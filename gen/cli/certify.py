@@ -24,6 +24,7 @@ from .options import (
     interval,
     library,
     positive,
+    require_plotting,
     warn,
 )
 
@@ -155,6 +156,7 @@ def _certify(args) -> int:
             file=sys.stderr,
         )
         return 2
+    require_plotting("certify")
     from ..analysis import certify
 
     started = time.perf_counter()

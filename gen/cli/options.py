@@ -34,15 +34,17 @@ class MissingDependency(RuntimeError):
     """An optional dependency a command needs is not installed (one line: how to install it)."""
 
 
-def extra_requirement(extra: str, module: str) -> str:
-    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``),
-    so the install command said is the one pyproject.toml declares."""
+def extra_requirement(extra: str | None, module: str) -> str:
+    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``;
+    extra None: the core requirements), so the install command said is the one pyproject.toml
+    declares."""
     from importlib import metadata
 
     try:
         for line in metadata.requires("hybridgen") or ():
             requirement, _, marker = line.partition(";")
-            if f'extra == "{extra}"' in marker and requirement.strip().lower().startswith(module):
+            wanted = f'extra == "{extra}"' in marker if extra else not marker.strip()
+            if wanted and requirement.strip().lower().startswith(module):
                 name, _, spec = requirement.strip().partition(" ")
                 return name + spec.strip("() ").replace(" ", "")
     except metadata.PackageNotFoundError:
@@ -50,17 +52,25 @@ def extra_requirement(extra: str, module: str) -> str:
     return module
 
 
-def require(extra: str, module: str, command: str, purpose: str, system: str = "") -> None:
-    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported."""
+def require(extra: str | None, module: str, command: str, purpose: str, system: str = "") -> None:
+    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported.
+    extra None: a core requirement, missing only from an install made without its dependencies
+    (pip's --no-deps) or changed since; the line says the requirement to install."""
     import importlib
 
     try:
         importlib.import_module(module)
     except ImportError:
-        raise MissingDependency(
-            f"{command} needs {purpose}: pip install 'hybridgen[{extra}]' "
-            f"(or pip install '{extra_requirement(extra, module)}'){system}"
-        ) from None
+        how = f"pip install 'hybridgen[{extra}]' (or pip install '{extra_requirement(extra, module)}')"
+        if extra is None:
+            how = f"pip install '{extra_requirement(None, module)}' (a dependency of hybridgen, missing here)"
+        raise MissingDependency(f"{command} needs {purpose}: {how}{system}") from None
+
+
+def require_plotting(command: str) -> None:
+    """Every command that draws a figure calls this first: matplotlib is a core requirement, but an
+    environment without it would otherwise end the whole run in a traceback at its first figure."""
+    require(None, "matplotlib", command, "matplotlib (its figures)")
 
 
 def offscreen_rendering_missing() -> str | None:

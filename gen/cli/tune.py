@@ -23,6 +23,7 @@ from .options import (
     load_arm,
     positive,
     require,
+    require_plotting,
     seed,
     warn_arm,
 )
@@ -62,6 +63,7 @@ def _box(args, arm):
 
 
 def _tune(args) -> int:
+    require_plotting("tune")
     require("tune", "scipy", "tune", "scipy (differential evolution and the polish)")
     from ..analysis import tune
 
