@@ -498,6 +498,12 @@ def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(ins
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(elsewhere / "build" / "control_loop")], capture_output=True, text=True)
     assert run.returncode == 0 and "\nOK: the held rows stayed within" in run.stdout, run.stdout
+    for bad in (["--gain-scale"], ["--gain-scale", "abc"], ["--gainscale", "0.1"], ["0.1"]):
+        refused = subprocess.run(
+            [str(elsewhere / "build" / "control_loop"), *bad], capture_output=True, text=True
+        )
+        assert (refused.returncode, refused.stdout) == (2, ""), (bad, refused)  # the loop never ran
+        assert refused.stderr.startswith("control_loop: error: bad argument") and "usage:" in refused.stderr
     main = elsewhere / "loop" / "main.c"
     main.write_text(main.read_text() + "/* my change */\n")
     one_line_refusal(

@@ -51,6 +51,7 @@
  * asks for an invalid selection matrix at tick N, a run-time change (hg_controller_configure)
  * that is refused: the controller runs on with its configuration.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -77,6 +78,8 @@ static int report(const char *call, int tick, int status)
   return status;
 }
 
+static const char USAGE[] = "usage: control_loop [--bad-selection-at TICK] [--gain-scale X]: TICK an integer >= 0, X a "
+                            "number > 0";
 static const char *const TASK_ROWS[HG_NT] = HG_TASK_ROW_NAMES; /* "x", ..., "rz" */
 
 /* Task row i is an orientation row (rx, ry, rz: rad) or a position row (x, y, z: m). */
@@ -94,11 +97,27 @@ int main(int argc, char **argv)
   double worst[2] = { 0, 0 }, fastest = 0, gain_scale = 1; /* worst: m, rad */
   double mobility = 0, mu_max = 0, mu_min = 0;
   int bad_tick = -1, n_structural, ok = 1;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    if (strcmp(argv[i], "--bad-selection-at") == 0) bad_tick = atoi(argv[i + 1]);
-    else if (strcmp(argv[i], "--gain-scale") == 0) gain_scale = atof(argv[i + 1]);
-    else {
-      printf("usage: control_loop [--bad-selection-at TICK] [--gain-scale X]\n");
+  /* Every argument is an option and its number, or the run is refused (exit 2): a lone or
+     misspelt option, or a value that is not a number (atof would read it as 0), never runs the
+     loop with a setting the user did not ask for. */
+  for (int i = 1; i < argc; i += 2) {
+    const char *option = argv[i], *value = i + 1 < argc ? argv[i + 1] : "";
+    char *end = NULL;
+    int valid = 0;
+    if (strcmp(option, "--help") == 0 || strcmp(option, "-h") == 0) {
+      printf("%s\n", USAGE);
+      return 0;
+    }
+    if (strcmp(option, "--bad-selection-at") == 0) {
+      long tick = strtol(value, &end, 10);
+      valid = *value != '\0' && *end == '\0' && tick >= 0 && tick <= INT_MAX;
+      bad_tick = (int)tick;
+    } else if (strcmp(option, "--gain-scale") == 0) {
+      gain_scale = strtod(value, &end);
+      valid = *value != '\0' && *end == '\0' && gain_scale > 0 && gain_scale < HUGE_VAL;
+    }
+    if (!valid) {
+      fprintf(stderr, "control_loop: error: bad argument '%s %s' (%s)\n", option, value, USAGE);
       return 2;
     }
   }
