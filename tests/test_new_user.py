@@ -86,8 +86,16 @@ def test_out_says_folder_or_file(installed, elsewhere):
     for out in ("models", "new/"):
         one_line_refusal(
             hybridgen(installed, "mjcf", "panda", "--out", out, cwd=elsewhere),
-            "is a folder; this command writes one file: name it",
+            "is a folder; this command writes one file: name it (e.g. ",
+            "model.xml)",
         )
+    # import writes an arm file: the name it suggests is one (not model.xml)
+    one_line_refusal(
+        hybridgen(
+            installed, "import", "x.urdf", "--base", "a", "--tip", "b", "--out", "models", cwd=elsewhere
+        ),
+        f"'models' is a folder; this command writes one file: name it (e.g. {Path('models') / 'arm.yaml'})",
+    )
     assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
 
 

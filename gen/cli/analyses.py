@@ -364,7 +364,9 @@ def register(commands) -> None:
     sf.set_defaults(run=_safety)
     mj = commands.add_parser("mjcf", help="arm file or URDF -> MuJoCo model (MJCF XML) of the same arm")
     add_arm(mj)
-    mj.add_argument("--out", required=True, type=out_file, help=FILE_OUT_HELP + ": the MJCF model (.xml)")
+    mj.add_argument(
+        "--out", required=True, type=out_file("model.xml"), help=FILE_OUT_HELP + ": the MJCF model (.xml)"
+    )
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
         "contact",

@@ -99,7 +99,7 @@ def register(commands) -> None:
     imp.add_argument(
         "--out",
         default=None,
-        type=out_file,
+        type=out_file("arm.yaml"),
         help=FILE_OUT_HELP + ": the arm file; an existing one only if import wrote it and it was not "
         "edited since [default: standard output]",
     )

@@ -19,15 +19,19 @@ OUT_HELP = "the output folder itself: new, empty or an earlier output of this co
 FILE_OUT_HELP = "the one file to write (not a folder), whole or not at all"
 
 
-def out_file(text: str) -> Path:
+def out_file(example: str):
     """argparse type of --out FILE: a file's path, never a folder (one may think --out is one,
-    as in the other commands)."""
-    path = Path(text)
-    if text.endswith(("/", "\\")) or path.is_dir():
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is a folder; this command writes one file: name it (e.g. {path / 'model.xml'})"
-        )
-    return path
+    as in the other commands); the refusal suggests ``example`` (``model.xml``) inside it."""
+
+    def path_of_a_file(text: str) -> Path:
+        path = Path(text)
+        if text.endswith(("/", "\\")) or path.is_dir():
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is a folder; this command writes one file: name it (e.g. {path / example})"
+            )
+        return path
+
+    return path_of_a_file
 
 
 class MissingDependency(RuntimeError):
