@@ -262,6 +262,7 @@ def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installe
         ),
         (["--base", "base", "--tip", "tip", "--task", "x,,y"], ["argument --task", "got 'x,,y'"]),
         (["--base", "tip", "--tip", "base"], ["'tip' is below 'base': swap --base and --tip"]),
+        (["--base", "base", "--tip", "lowr"], ["--tip lowr: no link of that name; did you mean 'lower'?"]),
     ],
 )
 def test_urdf_options_refused_with_what_to_do(installed, two_link, args, phrases):

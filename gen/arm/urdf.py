@@ -20,6 +20,7 @@ and the element. The arm is built by writing the equivalent arm file and loading
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import keyword
@@ -168,11 +169,13 @@ class _Robot:
         """The joints from base down to tip."""
         for role, link in (("--base", base), ("--tip", tip)):
             if link not in self.links:
-                close = sorted(self.links)[:20]
+                # a typo (l_gripper_tool_fram) gets the nearest name; the list is cut at 20 names
+                near = difflib.get_close_matches(link, list(self.links), n=1, cutoff=0.6)
+                first = sorted(self.links)[:20]
                 self.fail(
                     f"{role} {link}",
-                    f"no link of that name (links: {', '.join(close)}"
-                    f"{', ...' if len(self.links) > 20 else ''})",
+                    f"no link of that name{f'; did you mean {near[0]!r}?' if near else ''} (links: "
+                    f"{', '.join(first)}{', ...' if len(self.links) > 20 else ''})",
                 )
         joints, link = [], tip
         while link != base:
