@@ -399,13 +399,17 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
         '<link name="lower"/>\n  <link name="finger"><inertial><mass value="0.25"/></inertial></link>\n'
         '  <joint name="grip" type="prismatic"><parent link="upper"/><child link="finger"/><axis xyz="1 0 '
         '0"/>'
-        '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>',
+        '<limit lower="0" upper="0.04" effort="5" velocity="0.1"/></joint>\n'
+        '  <link name="tcp"/><joint name="tcp_joint" type="fixed"><parent link="lower"/><child link="tcp"/>'
+        "</joint>",
     )
     assert text != base
     path = tmp_path / "probe.urdf"
     path.write_text(text)
     arm = urdf.load(path, "base", "lower")
-    assert any("link 'lower'" in w and "no <inertial>" in w for w in arm.warnings), arm.warnings
+    # one line for the two massless links (a URDF has dozens of frames: one line each drowned the rest)
+    massless = [w for w in arm.warnings if "no <inertial>" in w]
+    assert len(massless) == 1 and "link 'lower', link 'tcp'" in massless[0], arm.warnings
     assert any("joint 'grip'" in w and "held at zero" in w for w in arm.warnings), arm.warnings
     # each line names the file: the URDF's own lines, or the arm file made from it (the task note)
     assert all(w.startswith((f"{path}: ", f"{path} [as arm file]:")) for w in arm.warnings), arm.warnings

@@ -365,14 +365,14 @@ def to_arm_file(
                 if child is until or (child.child in on_chain and child.type in MOVABLE):
                     continue
                 if child.child not in on_chain and child.type != "fixed":
-                    warn(
-                        f"joint '{child.name}'",
-                        f"{child.type} joint off the chain, held at zero; link "
-                        f"'{child.child}' lumped into the body of link '{link}'",
-                    )
+                    held.setdefault(link, []).append(f"joint '{child.name}'")
                 stack.append((placement @ child.origin, child.child))
         return out
 
+    # One line for each kind below, not one per link: a robot's URDF (a PR2's, a Tiago's) has
+    # dozens of massless frames and held joints, and every command that reads it prints these.
+    held: dict[str, list[str]] = {}  # body link -> the movable joints off the chain lumped into it
+    massless: list[str] = []
     joints_yaml, placeholders = [], []
     fixed = np.eye(4)  # the folded fixed origins since the last movable joint (or the base)
     for joint in chain:
@@ -386,12 +386,26 @@ def to_arm_file(
         for placement, link in body(joint.child, until):
             inertial = robot.inertial(link)
             if inertial is None:
-                warn(f"link '{link}'", "no <inertial>: its mass and inertia are taken as zero")
+                massless.append(f"link '{link}'")
             else:
                 parts.append((placement, inertial))
         lumped = _lump(parts) if parts else _Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
         joints_yaml.append(_joint_yaml(robot, joint, origin, lumped))
         placeholders += [f"'{joint.name}' {why}" for why in _placeholder_limits(robot, joint)]
+    if held:
+        count = sum(map(len, held.values()))
+        warn(
+            "off the chain",
+            f"{count} movable joint{'s' if count > 1 else ''} held at zero, their links lumped into the "
+            "body they hang from: "
+            + "; ".join(f"into link '{body}': {', '.join(joints)}" for body, joints in held.items()),
+        )
+    if massless:
+        warn(
+            "<inertial>",
+            f"{len(massless)} link{'s' if len(massless) > 1 else ''} with no <inertial>, mass and inertia "
+            f"taken as zero (right for a frame; check a moving link's): {', '.join(massless)}",
+        )
     if placeholders:
         warnings.append(
             f"{path}: <limit>: warning: limits that look like placeholders, not the robot's: "
