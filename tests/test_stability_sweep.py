@@ -203,3 +203,25 @@ def test_figure_axes_are_named_as_the_header_indexes_q():
     assert stability.axis_label(named, 1) == "q[1] elbow (deg)"
     stanford = armfile.load(ROOT / "arms" / "stanford.yaml")
     assert stability.axis_label(stanford, 2) == "q[2] (m)"
+
+
+def test_figure_draws_every_sample_whole_inside_its_panel(compiled, tmp_path, monkeypatch):
+    """Each dot lies inside its panel by at least its own radius (display pixels): the extreme
+    samples are not half cut by the frame, as with limits at exactly the samples' span."""
+    import matplotlib.pyplot as plt
+
+    arm, lib = compiled("planar_3r")
+    result = stability.run(arm, lib, 200, np.full(3, 400.0), np.full(3, 40.0))
+    figures, close = [], plt.close
+    monkeypatch.setattr(plt, "close", lambda fig: (figures.append(fig), close(fig)))
+    stability.figure(arm, result, tmp_path / "s.png")
+    (fig,) = figures
+    for ax in fig.axes:
+        box = ax.get_window_extent()
+        for line in ax.get_lines():
+            if len(line.get_xdata()) == 0:
+                continue
+            radius = line.get_markersize() / 2 * fig.dpi / 72
+            px = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
+            assert px[:, 0].min() - box.x0 >= radius and box.x1 - px[:, 0].max() >= radius, ax.get_title()
+            assert px[:, 1].min() - box.y0 >= radius and box.y1 - px[:, 1].max() >= radius, ax.get_title()

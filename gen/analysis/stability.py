@@ -379,10 +379,13 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
                 alpha=0.5 if color == "tab:blue" else 1,
                 label=text,
             )
-        if np.ptp(x) > 0:  # one configuration: matplotlib's own limits around it
-            ax.set_xlim(x.min(), x.max())
+        # the samples' span (not the joint limits: +-10 rad URDF placeholders gave +-573 deg),
+        # padded by 4 % so that the extreme samples are drawn whole, not cut by the frame;
+        # one configuration: matplotlib's own limits around it
+        if np.ptp(x) > 0:
+            ax.set_xlim(x.min() - 0.04 * np.ptp(x), x.max() + 0.04 * np.ptp(x))
         if np.ptp(y) > 0:
-            ax.set_ylim(y.min(), y.max())
+            ax.set_ylim(y.min() - 0.04 * np.ptp(y), y.max() + 0.04 * np.ptp(y))
         ax.set_title(f"{formulation}, {title}", fontsize=9)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
