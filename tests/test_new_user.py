@@ -403,6 +403,28 @@ def test_an_arm_file_kit_gives_its_frames_and_joints_as_the_file_does(tmp_path):
     )
 
 
+def test_a_kit_of_an_imported_arm_file_names_the_urdf_chain(tmp_path):
+    """The arm file import writes records the URDF (base name, sha256: hashlib the reference)
+    and its chain; a kit made from that arm file, not from the URDF, states them too (manifest
+    and header), so the usual path (import, review, codegen the arm file) still says which robot."""
+    from hybridgen.arm import armfile, urdf
+    from hybridgen.kit import emit
+
+    (tmp_path / "two_link.urdf").write_text(TWO_LINK)
+    text, _ = urdf.to_arm_file(tmp_path / "two_link.urdf", "base", "tip", ("x", "y"), "arm2")
+    (tmp_path / "reviewed.yaml").write_text(text)
+    spec = emit.manifest(armfile.load(tmp_path / "reviewed.yaml"), [], "double")
+    sha = hashlib.sha256(TWO_LINK.encode()).hexdigest()
+    assert spec["source"]["imported_from"] == {
+        "urdf": "two_link.urdf",
+        "sha256": sha,
+        "base_link": "base",
+        "tip_link": "tip",
+    }
+    header = " ".join(emit.render(spec, [])["arm2.h"].replace(" * ", " ").split())
+    assert f"made from the chain base -> tip of the URDF two_link.urdf (sha256 {sha})" in header
+
+
 @pytest.mark.parametrize("name", ["an_hollerbach_2r", "panda"])
 def test_committed_kits_name_their_bundled_arm_file(name):
     import yaml

@@ -51,7 +51,11 @@ _TOP_FIELDS = {
     "strict_inertia",
     "damping",
     "inertia_data",
+    "imported_from",
 }
+# imported_from: the URDF chain hybridgen import read (the file's base name and sha256, the base
+# and tip links), so that a kit generated from the arm file still says which robot it is.
+_IMPORTED_FIELDS = {"urdf", "sha256", "base_link", "tip_link"}
 # inertia_data: "rigid" (the default: full tensors of rigid bodies) or "planar" (only Izz of
 # each link, as a planar arm's published data gives it: exact for motion about z alone).
 INERTIA_DATA = ("rigid", "planar")
@@ -228,6 +232,16 @@ class Source:
     options: tuple[str, ...] = ()
 
 
+@dataclass(frozen=True)
+class Imported:
+    """Where ``hybridgen import`` took an arm file from: the URDF (base name, sha256) and its chain."""
+
+    urdf: str
+    sha256: str
+    base_link: str
+    tip_link: str
+
+
 @dataclass(frozen=True, eq=False)
 class Arm:
     name: str
@@ -241,6 +255,7 @@ class Arm:
     damping: Damping = Damping()
     warnings: tuple[str, ...] = ()  # one line each, ``file:line: field: warning: message``
     source: Source | None = None  # None: parsed from bytes without a file (:func:`parse`)
+    imported_from: Imported | None = None  # the arm file's imported_from (hybridgen import's)
 
     @property
     def nq(self) -> int:
@@ -452,7 +467,23 @@ class _Reader:
                 f"joints, so the task cannot be met everywhere (no configuration reaches every row's "
                 f"target at once; at most {len(joints)} rows can be position-controlled independently)"
             )
-        return Arm(name, convention, gravity, task, base, tool, joints, sha256, damping, tuple(self.warnings))
+        imported = None
+        if "imported_from" in top:
+            f = self.mapping(top["imported_from"], "imported_from", _IMPORTED_FIELDS, _IMPORTED_FIELDS)
+            imported = Imported(**{key: self.string(f[key], f"imported_from.{key}") for key in sorted(f)})
+        return Arm(
+            name,
+            convention,
+            gravity,
+            task,
+            base,
+            tool,
+            joints,
+            sha256,
+            damping,
+            tuple(self.warnings),
+            imported_from=imported,
+        )
 
     def damping(self, node) -> Damping:
         f = self.mapping(node, "damping", _DAMPING_FIELDS, set())

@@ -442,6 +442,8 @@ def to_arm_file(
         "convention: urdf",
         f"gravity: {_vec(GRAVITY)}",
         f"task: [{', '.join(task)}]",
+        f"imported_from: {{urdf: {_text(path.name)}, sha256: {_text(sha)}, base_link: {_text(base)}, "
+        f"tip_link: {_text(tip)}}}",
     ]
     if not np.allclose(tool, np.eye(4), rtol=0, atol=0):
         lines.append(f"tool: {_frame(tool)}")

@@ -7,6 +7,7 @@ the only other input of the templates).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -629,6 +630,8 @@ def _provenance(arm: Arm, real: str) -> dict:
     }
     if src.base_link is not None:
         entry.update(base_link=src.base_link, tip_link=src.tip_link)
+    elif arm.imported_from is not None:  # an arm file of hybridgen import: the URDF chain it is
+        entry["imported_from"] = dataclasses.asdict(arm.imported_from)
     return entry
 
 
