@@ -51,6 +51,13 @@ def test_a_folder_is_never_an_arm_file(installed, elsewhere):
         "'panda/' is a folder, not an arm file",
         "give the arm file or URDF it was made from",
     )
+    # a kit whose manifest records its codegen command: the refusal says what it was made from
+    command = "hybridgen codegen my.urdf --base base --tip tool --name arm"
+    (elsewhere / "panda" / "manifest.json").write_text(json.dumps({"source": {"command": command}}))
+    one_line_refusal(
+        hybridgen(installed, "stability", "panda/", "--out", "s", cwd=elsewhere),
+        "(this one: my.urdf --base base --tip tool --name arm)",
+    )
     (elsewhere / "mine").mkdir()
     one_line_refusal(
         hybridgen(installed, "stability", "mine", cwd=elsewhere), "'mine' is a folder, not an arm file"

@@ -166,6 +166,8 @@ def arm_path(text: str) -> Path:
         hint = ""
         if (path / "manifest.json").is_file():
             hint = "; a generated kit is not an arm: give the arm file or URDF it was made from"
+            made = _made_from(path / "manifest.json")
+            hint += f" ({made})" if made else ""
         elif bundled_arm(path.name) is not None:
             hint = f"; the bundled arm is written {path.name} (without a folder)"
         raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
@@ -173,6 +175,20 @@ def arm_path(text: str) -> Path:
         return path
     names = ", ".join(p.stem for p in bundled_arms())
     raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
+
+
+def _made_from(manifest: Path) -> str | None:
+    """The arm argument a kit was generated from, as its manifest records the codegen command
+    (``tiago.urdf --base base_link --tip tool``), or None if it does not say."""
+    import json
+    import shlex
+
+    try:
+        command = json.loads(manifest.read_text())["source"]["command"]
+        words = shlex.split(command)[2:]  # after "hybridgen codegen"
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return f"this one: {shlex.join(words)}" if words else None
 
 
 def interval(unit: str):
