@@ -51,6 +51,13 @@ def test_a_folder_is_never_an_arm_file(installed, elsewhere):
         "'panda/' is a folder, not an arm file",
         "give the arm file or URDF it was made from",
     )
+    # a kit whose manifest records its codegen command: the refusal says what it was made from
+    command = "hybridgen codegen my.urdf --base base --tip tool --name arm"
+    (elsewhere / "panda" / "manifest.json").write_text(json.dumps({"source": {"command": command}}))
+    one_line_refusal(
+        hybridgen(installed, "stability", "panda/", "--out", "s", cwd=elsewhere),
+        "(this one: my.urdf --base base --tip tool --name arm)",
+    )
     (elsewhere / "mine").mkdir()
     one_line_refusal(
         hybridgen(installed, "stability", "mine", cwd=elsewhere), "'mine' is a folder, not an arm file"
@@ -86,8 +93,16 @@ def test_out_says_folder_or_file(installed, elsewhere):
     for out in ("models", "new/"):
         one_line_refusal(
             hybridgen(installed, "mjcf", "panda", "--out", out, cwd=elsewhere),
-            "is a folder; this command writes one file: name it",
+            "is a folder; this command writes one file: name it (e.g. ",
+            "model.xml)",
         )
+    # import writes an arm file: the name it suggests is one (not model.xml)
+    one_line_refusal(
+        hybridgen(
+            installed, "import", "x.urdf", "--base", "a", "--tip", "b", "--out", "models", cwd=elsewhere
+        ),
+        f"'models' is a folder; this command writes one file: name it (e.g. {Path('models') / 'arm.yaml'})",
+    )
     assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
 
 
@@ -254,6 +269,7 @@ def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installe
         ),
         (["--base", "base", "--tip", "tip", "--task", "x,,y"], ["argument --task", "got 'x,,y'"]),
         (["--base", "tip", "--tip", "base"], ["'tip' is below 'base': swap --base and --tip"]),
+        (["--base", "base", "--tip", "lowr"], ["--tip lowr: no link of that name; did you mean 'lower'?"]),
     ],
 )
 def test_urdf_options_refused_with_what_to_do(installed, two_link, args, phrases):
@@ -394,6 +410,28 @@ def test_an_arm_file_kit_gives_its_frames_and_joints_as_the_file_does(tmp_path):
     )
 
 
+def test_a_kit_of_an_imported_arm_file_names_the_urdf_chain(tmp_path):
+    """The arm file import writes records the URDF (base name, sha256: hashlib the reference)
+    and its chain; a kit made from that arm file, not from the URDF, states them too (manifest
+    and header), so the usual path (import, review, codegen the arm file) still says which robot."""
+    from hybridgen.arm import armfile, urdf
+    from hybridgen.kit import emit
+
+    (tmp_path / "two_link.urdf").write_text(TWO_LINK)
+    text, _ = urdf.to_arm_file(tmp_path / "two_link.urdf", "base", "tip", ("x", "y"), "arm2")
+    (tmp_path / "reviewed.yaml").write_text(text)
+    spec = emit.manifest(armfile.load(tmp_path / "reviewed.yaml"), [], "double")
+    sha = hashlib.sha256(TWO_LINK.encode()).hexdigest()
+    assert spec["source"]["imported_from"] == {
+        "urdf": "two_link.urdf",
+        "sha256": sha,
+        "base_link": "base",
+        "tip_link": "tip",
+    }
+    header = " ".join(emit.render(spec, [])["arm2.h"].replace(" * ", " ").split())
+    assert f"made from the chain base -> tip of the URDF two_link.urdf (sha256 {sha})" in header
+
+
 @pytest.mark.parametrize("name", ["an_hollerbach_2r", "panda"])
 def test_committed_kits_name_their_bundled_arm_file(name):
     import yaml
@@ -498,6 +536,12 @@ def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(ins
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(elsewhere / "build" / "control_loop")], capture_output=True, text=True)
     assert run.returncode == 0 and "\nOK: the held rows stayed within" in run.stdout, run.stdout
+    for bad in (["--gain-scale"], ["--gain-scale", "abc"], ["--gainscale", "0.1"], ["0.1"]):
+        refused = subprocess.run(
+            [str(elsewhere / "build" / "control_loop"), *bad], capture_output=True, text=True
+        )
+        assert (refused.returncode, refused.stdout) == (2, ""), (bad, refused)  # the loop never ran
+        assert refused.stderr.startswith("control_loop: error: bad argument") and "usage:" in refused.stderr
     main = elsewhere / "loop" / "main.c"
     main.write_text(main.read_text() + "/* my change */\n")
     one_line_refusal(
@@ -531,6 +575,40 @@ def test_contact_without_mujoco_says_how_to_install_it(installed, elsewhere, tmp
         result,
         "contact needs MuJoCo: pip install 'hybridgen[sim]' (or pip install 'mujoco<5,>=3.3')",
         "apt-get install libosmesa6",
+    )
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["paper"],
+        ["stability", "planar_3r"],
+        ["safety", "panda"],
+        ["contact", "panda", "--scenario", "table"],
+        ["tune", "planar_3r", "--stiffness", "1e3:1e4"],
+        ["certify", "an_hollerbach_2r", "--formulation", "min_norm", "--box", "q2=15deg:165deg"],
+    ],
+    ids=lambda args: args[0],
+)
+def test_a_command_that_draws_says_so_without_matplotlib(installed, elsewhere, tmp_path, args):
+    """matplotlib is a core requirement; where it is missing all the same (pip's --no-deps) every
+    command that draws refuses at once with the requirement to install, not in a traceback at
+    its first figure after the work."""
+    shadow = tmp_path / "no_matplotlib"
+    shadow.mkdir()
+    (shadow / "matplotlib.py").write_text("raise ImportError('simulated: matplotlib is not installed')\n")
+    result = subprocess.run(
+        [str(installed / "hybridgen"), *args],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env={**os.environ, "PYTHONPATH": str(shadow)},
+    )
+    one_line_refusal(
+        result,
+        f"{args[0]} needs matplotlib (its figures):",
+        "pip install 'matplotlib<4,>=3.8' (a dependency of hybridgen, missing here)",
     )
     assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
 

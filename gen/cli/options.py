@@ -19,30 +19,36 @@ OUT_HELP = "the output folder itself: new, empty or an earlier output of this co
 FILE_OUT_HELP = "the one file to write (not a folder), whole or not at all"
 
 
-def out_file(text: str) -> Path:
+def out_file(example: str):
     """argparse type of --out FILE: a file's path, never a folder (one may think --out is one,
-    as in the other commands)."""
-    path = Path(text)
-    if text.endswith(("/", "\\")) or path.is_dir():
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is a folder; this command writes one file: name it (e.g. {path / 'model.xml'})"
-        )
-    return path
+    as in the other commands); the refusal suggests ``example`` (``model.xml``) inside it."""
+
+    def path_of_a_file(text: str) -> Path:
+        path = Path(text)
+        if text.endswith(("/", "\\")) or path.is_dir():
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is a folder; this command writes one file: name it (e.g. {path / example})"
+            )
+        return path
+
+    return path_of_a_file
 
 
 class MissingDependency(RuntimeError):
     """An optional dependency a command needs is not installed (one line: how to install it)."""
 
 
-def extra_requirement(extra: str, module: str) -> str:
-    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``),
-    so the install command said is the one pyproject.toml declares."""
+def extra_requirement(extra: str | None, module: str) -> str:
+    """The requirement of ``module`` in the ``extra`` of hybridgen's metadata (``mujoco>=3.3,<5``;
+    extra None: the core requirements), so the install command said is the one pyproject.toml
+    declares."""
     from importlib import metadata
 
     try:
         for line in metadata.requires("hybridgen") or ():
             requirement, _, marker = line.partition(";")
-            if f'extra == "{extra}"' in marker and requirement.strip().lower().startswith(module):
+            wanted = f'extra == "{extra}"' in marker if extra else not marker.strip()
+            if wanted and requirement.strip().lower().startswith(module):
                 name, _, spec = requirement.strip().partition(" ")
                 return name + spec.strip("() ").replace(" ", "")
     except metadata.PackageNotFoundError:
@@ -50,17 +56,25 @@ def extra_requirement(extra: str, module: str) -> str:
     return module
 
 
-def require(extra: str, module: str, command: str, purpose: str, system: str = "") -> None:
-    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported."""
+def require(extra: str | None, module: str, command: str, purpose: str, system: str = "") -> None:
+    """Refuse (:class:`MissingDependency`) before any work when ``module`` cannot be imported.
+    extra None: a core requirement, missing only from an install made without its dependencies
+    (pip's --no-deps) or changed since; the line says the requirement to install."""
     import importlib
 
     try:
         importlib.import_module(module)
     except ImportError:
-        raise MissingDependency(
-            f"{command} needs {purpose}: pip install 'hybridgen[{extra}]' "
-            f"(or pip install '{extra_requirement(extra, module)}'){system}"
-        ) from None
+        how = f"pip install 'hybridgen[{extra}]' (or pip install '{extra_requirement(extra, module)}')"
+        if extra is None:
+            how = f"pip install '{extra_requirement(None, module)}' (a dependency of hybridgen, missing here)"
+        raise MissingDependency(f"{command} needs {purpose}: {how}{system}") from None
+
+
+def require_plotting(command: str) -> None:
+    """Every command that draws a figure calls this first: matplotlib is a core requirement, but an
+    environment without it would otherwise end the whole run in a traceback at its first figure."""
+    require(None, "matplotlib", command, "matplotlib (its figures)")
 
 
 def offscreen_rendering_missing() -> str | None:
@@ -152,6 +166,8 @@ def arm_path(text: str) -> Path:
         hint = ""
         if (path / "manifest.json").is_file():
             hint = "; a generated kit is not an arm: give the arm file or URDF it was made from"
+            made = _made_from(path / "manifest.json")
+            hint += f" ({made})" if made else ""
         elif bundled_arm(path.name) is not None:
             hint = f"; the bundled arm is written {path.name} (without a folder)"
         raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
@@ -159,6 +175,20 @@ def arm_path(text: str) -> Path:
         return path
     names = ", ".join(p.stem for p in bundled_arms())
     raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
+
+
+def _made_from(manifest: Path) -> str | None:
+    """The arm argument a kit was generated from, as its manifest records the codegen command
+    (``tiago.urdf --base base_link --tip tool``), or None if it does not say."""
+    import json
+    import shlex
+
+    try:
+        command = json.loads(manifest.read_text())["source"]["command"]
+        words = shlex.split(command)[2:]  # after "hybridgen codegen"
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return f"this one: {shlex.join(words)}" if words else None
 
 
 def interval(unit: str):
