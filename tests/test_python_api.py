@@ -399,6 +399,17 @@ def test_controller_signature_keywords_and_one_number(compiled, name):
     one_line_error(TypeError, lambda: Controller(lib, **{**settings, "period": "1 ms"}))
     one_line_error(TypeError, lambda: Controller(None, **settings))
     one_line_error(TypeError, lambda: Controller(lib, **settings).step(q, q, T_des, np.zeros(lib.nt)))
+    for xdd_des, call in ((None, "controller_step"), (np.zeros(lib.nt), "controller_step_accel")):
+        text = one_line_error(  # the method the user called, then the C function
+            ValueError,
+            lambda: Controller(lib, **settings).step(
+                q, q, T_des, np.zeros(lib.nt + 1), np.zeros(lib.nt), xdd_des=xdd_des
+            ),
+        )
+        assert (
+            text
+            == f"Controller.step(): f must have shape ({lib.nt},), got ({lib.nt + 1},) (C: {lib.name}_{call})"
+        )
     with pytest.raises(HybridgenError, match="ERR_BAD_CONFIG"):  # the C refuses it, one line
         Controller(lib, **{**settings, "kp": -1.0})
 

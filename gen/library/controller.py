@@ -159,9 +159,14 @@ class Controller:
             sample, ...); tau is then 0 and the state unseeded: command lib.hold on that tick.
         """
         xd_des = self._zeros if xd_des is None else xd_des
-        if xdd_des is None:
-            return self.lib.controller_step(self.state, q, qd, T_des, xd_des, f, f_des)
-        return self.lib.controller_step_accel(self.state, q, qd, T_des, xd_des, xdd_des, f, f_des)
+        call = "controller_step" if xdd_des is None else "controller_step_accel"
+        try:
+            if xdd_des is None:
+                return self.lib.controller_step(self.state, q, qd, T_des, xd_des, f, f_des)
+            return self.lib.controller_step_accel(self.state, q, qd, T_des, xd_des, xdd_des, f, f_des)
+        except (TypeError, ValueError) as exc:  # named as the user called it, the C function after
+            text = str(exc).removeprefix(f"{call}(): ")
+            raise type(exc)(f"Controller.step(): {text} (C: {self.lib.name}_{call})") from None
 
     def reset(self) -> None:
         """Unseeds the state (C: controller_reset): z = 0, and the next step seeds the filter and
