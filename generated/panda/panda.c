@@ -16510,12 +16510,16 @@ static ALWAYS_INLINE void balance(real *a, int n, real *d)
   for (int pass = 0, done = 0; pass < BALANCE_MAX_PASSES && !done; ++pass) {
     done = 1;
     for (int i = 0; i < n; ++i) {
+      /* the off-diagonal norms: the diagonal is set to 0 meanwhile, and adding 0 is exact, so
+         the sums are those that skip it, without a branch in the loop */
+      const real diagonal = a[i * n + i];
       real row = 0, col = 0;
-      for (int j = 0; j < n; ++j)
-        if (j != i) {
-          col += hg_fabs(a[j * n + i]);
-          row += hg_fabs(a[i * n + j]);
-        }
+      a[i * n + i] = 0;
+      for (int j = 0; j < n; ++j) {
+        col += hg_fabs(a[j * n + i]);
+        row += hg_fabs(a[i * n + j]);
+      }
+      a[i * n + i] = diagonal;
       if (col == 0 || row == 0) continue;
       real f = 1, sum = col + row, g = row / 2;
       for (int k = 0; k < BALANCE_MAX_SCALINGS && col < g; ++k) {
@@ -16529,8 +16533,10 @@ static ALWAYS_INLINE void balance(real *a, int n, real *d)
       }
       if ((col + row) / f < (real)0.95 * sum) {
         done = 0;
+        /* f is a power of 2, so 1 / f is exact and a product by it is the quotient, bit for bit */
+        const real inverse = 1 / f;
         if (d) d[i] *= f;
-        for (int j = 0; j < n; ++j) a[i * n + j] /= f;
+        for (int j = 0; j < n; ++j) a[i * n + j] *= inverse;
         for (int j = 0; j < n; ++j) a[j * n + i] *= f;
       }
     }
@@ -16677,9 +16683,10 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
           r = k != nn - 1 ? A(k + 2, k - 1) : 0;
           x = hg_fabs(p) + hg_fabs(q) + hg_fabs(r);
           if (x == 0) continue;
-          p /= x;
-          q /= x;
-          r /= x;
+          const real inverse = 1 / x;
+          p *= inverse;
+          q *= inverse;
+          r *= inverse;
         }
         real s = hg_sqrt(p * p + q * q + r * r);
         if (p < 0) s = -s;
@@ -16689,11 +16696,14 @@ static ALWAYS_INLINE int hessenberg_eigenvalues(real *a, int n, real *re, real *
           A(k, k - 1) = -s * x;
         }
         p += s;
-        x = p / s;
-        y = q / s;
-        z = r / s;
-        q /= p;
-        r /= p;
+        /* one reciprocal, then products (as LAPACK's dlarfg): a division costs several
+           products, and these are on the sweep's critical path */
+        const real inverse_s = 1 / s, inverse_p = 1 / p;
+        x = p * inverse_s;
+        y = q * inverse_s;
+        z = r * inverse_s;
+        q *= inverse_p;
+        r *= inverse_p;
         const int last = nn < k + 3 ? nn : k + 3;
         if (k != nn - 1) { /* a reflector on three rows and columns */
           for (int j = k; j <= nn; ++j) {
