@@ -631,6 +631,9 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installe
         text=True,
         cwd=elsewhere,
         start_new_session=True,
+        # SIGINT as in a terminal: a shell's background job (how a CI script may run the suite)
+        # inherits it ignored, and an ignored SIGINT stays ignored in the child
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     time.sleep(delay)
     os.killpg(process.pid, signal.SIGINT)
