@@ -668,6 +668,31 @@ def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
+class _InterruptedArray(np.ndarray):
+    """An array whose conversion for ctypes is where Ctrl-C lands: numpy's ndpointer.from_param
+    (Python code, run by ctypes for each argument) reads .ctypes last."""
+
+    @property
+    def ctypes(self):
+        raise KeyboardInterrupt  # what Python's SIGINT handler raises at that moment
+
+
+def test_ctrl_c_inside_a_c_call_is_a_keyboard_interrupt(compiled, monkeypatch):
+    """ctypes turns an exception of an argument's conversion, KeyboardInterrupt included, into
+    ctypes.ArgumentError: seen as a 20-line traceback, exit 1, when Ctrl-C hit tune's batch calls.
+    A bound function gives it back as KeyboardInterrupt (the CLI's exit 130)."""
+    _, lib = compiled("an_hollerbach_2r")
+    arguments = lib._arguments
+
+    def interrupted(*args):
+        c_args, results = arguments(*args)
+        return [a.view(_InterruptedArray) if isinstance(a, np.ndarray) else a for a in c_args], results
+
+    monkeypatch.setattr(lib, "_arguments", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        lib.fk(np.zeros(lib.nq))
+
+
 # --- item 10: packaging that keeps building; the paper's arm says what its data is -----------
 
 

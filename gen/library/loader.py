@@ -201,7 +201,16 @@ class Library:
                     raise ValueError(f"{signed} (a negative gain pushes away from the target)")
             except (TypeError, ValueError) as exc:
                 raise type(exc)(f"{name}(): {exc}") from None
-            status = symbol(*args)
+            try:
+                status = symbol(*args)
+            except ctypes.ArgumentError as exc:
+                # The arguments were checked above; what ctypes still runs in Python is numpy's
+                # ndpointer.from_param, and an exception raised there, Ctrl-C's
+                # KeyboardInterrupt included, comes out as ArgumentError naming it: give the
+                # interrupt back as itself (the CLI's exit 130, a user's except KeyboardInterrupt).
+                if "KeyboardInterrupt" in str(exc):
+                    raise KeyboardInterrupt from None
+                raise
             if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
                 detail = self._bad_config(spec, given) if error["name"] == "ERR_BAD_CONFIG" else None
