@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from conftest import ROOT
 from hybridgen.analysis import stability
@@ -205,13 +206,16 @@ def test_figure_axes_are_named_as_the_header_indexes_q():
     assert stability.axis_label(stanford, 2) == "q[2] (m)"
 
 
-def test_figure_draws_every_sample_whole_inside_its_panel(compiled, tmp_path, monkeypatch):
+@pytest.mark.parametrize("name", ["an_hollerbach_2r", "planar_3r"])
+def test_figure_draws_every_sample_whole_inside_its_panel(compiled, tmp_path, monkeypatch, name):
     """Each dot lies inside its panel by at least its own radius (display pixels): the extreme
-    samples are not half cut by the frame, as with limits at exactly the samples' span."""
+    samples are not half cut by the frame, as with limits at exactly the samples' span. The key
+    (one, naming the four verdicts) is outside every panel: inside the first it hid samples (a
+    Go2 leg's and an iCub arm's maps). Both layouts: per S (2 joints), per joint pair."""
     import matplotlib.pyplot as plt
 
-    arm, lib = compiled("planar_3r")
-    result = stability.run(arm, lib, 200, np.full(3, 400.0), np.full(3, 40.0))
+    arm, lib = compiled(name)
+    result = stability.run(arm, lib, 200, np.full(arm.nq, 400.0), np.full(arm.nq, 40.0))
     figures, close = [], plt.close
     monkeypatch.setattr(plt, "close", lambda fig: (figures.append(fig), close(fig)))
     stability.figure(arm, result, tmp_path / "s.png")
@@ -225,3 +229,13 @@ def test_figure_draws_every_sample_whole_inside_its_panel(compiled, tmp_path, mo
             px = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
             assert px[:, 0].min() - box.x0 >= radius and box.x1 - px[:, 0].max() >= radius, ax.get_title()
             assert px[:, 1].min() - box.y0 >= radius and box.y1 - px[:, 1].max() >= radius, ax.get_title()
+    (key,) = fig.legends
+    assert [t.get_text() for t in key.get_texts()] == [
+        "stable, eq. 13 holds",
+        "violates eq. 13",
+        "unstable",
+        "singular",
+    ]
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    drawn = key.get_window_extent()
+    assert not any(drawn.overlaps(ax.get_window_extent()) for ax in fig.axes if ax.get_visible())

@@ -298,6 +298,7 @@ def table(result: dict) -> str:
 
 
 MAX_COLUMNS = 6  # panels per row, so that the picture stays a size viewers open (<= 1920 px wide)
+KEY_HEIGHT = 0.3  # inches under the panels for the key: one line of 8 pt text and markers
 
 
 def joint_pairs(nq: int) -> list[tuple[int, int]]:
@@ -389,14 +390,18 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
         ax.set_title(f"{formulation}, {title}", fontsize=9)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
-    axes[0, 0].legend(markerscale=6, fontsize=7)
+    # the key below the panels, in a strip of its own: inside a panel it hid the samples there
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    key = fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    for handle in key.legend_handles:  # one size whatever the panels' dots (1.5 or 4 pt)
+        handle.set_markersize(14)
     if arm.nq > 2:  # each panel shows two joints of configurations that differ in all of them
         fig.suptitle(
             f"{arm.name}: {len(qs)} sampled configurations of {arm.nq} joints,\n"
             "projected onto joint pairs (the other joints anywhere in their range)",
             fontsize=10,
         )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, KEY_HEIGHT / fig.get_figheight(), 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
