@@ -71,13 +71,21 @@ def test_stability_contact_certify_use_the_file(tuned, tmp_path, capsys):
     assert main(["stability", ARM, "--gains", str(path), "--samples", "3", "--out", str(tmp_path / "s")]) == 0
     report = (tmp_path / "s" / "report.md").read_text()
     assert f"gains from {path} (sha256 {sha}" in report
+    # tune's loop, as gains.yaml records it, is not stability's default (continuous time): said
+    tuned = yaml.safe_load(path.read_text())["settings"]
+    rate, delay = f"{tuned['rate']:g}", tuned["delay"]
+    assert (rate, delay) == ("1000", 1)  # tune's defaults: the note below is not for nothing
+    note = f"note: tuned for the loop sampled at {rate} Hz, delay {delay} (--rate {rate} --delay {delay})"
+    assert f"{note}, not this run's (continuous time)" in report
     result = json.loads((tmp_path / "s" / "stability.json").read_text())
     assert result["kp"] == g["kp"] and result["kv"] == g["kv"] and result["gains_file"]["sha256"] == sha
 
+    capsys.readouterr()  # stability's report, read above from report.md
     argv = ["contact", ARM, "--scenario", "wall", "--gains", str(path), "--library", _folder(lib)]
-    argv += ["--duration", "0.02", "--substeps", "2", "--out", str(tmp_path / "c")]
+    argv += ["--duration", "0.02", "--substeps", "2", "--delay", str(delay), "--out", str(tmp_path / "c")]
     assert main(argv) == 0
-    assert f"gains from {path} (sha256 {sha}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"gains from {path} (sha256 {sha}" in out and "note: tuned for" not in out  # tune's loop
     metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert metrics["gains_file"]["sha256"] == sha
     for run in metrics["runs"]:  # the force row's kf and every row's kd are the file's

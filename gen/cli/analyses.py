@@ -121,7 +121,13 @@ def _stability(args) -> int:
             result["gains_file"] = file.as_dict(STABILITY_USES)
         text = (
             stability.heading(arm, result)
-            + ("" if file is None else "\n\n" + file.describe(STABILITY_USES) + ".")
+            + (
+                ""
+                if file is None
+                else "\n\n"
+                + file.describe(STABILITY_USES, None if loop.rate is None else (loop.rate, loop.delay))
+                + "."
+            )
             + ("\n\nGains too fast for the rate: " + "; ".join(fast) + "." if fast else "")
             + "\n\n"
             + stability.table(result)
@@ -171,7 +177,9 @@ def _safety(args) -> int:
         if file is None:
             result = safety.run(arm, lib)
         else:
-            result = safety.run(arm, lib, file.kp, file.kv, file.describe(SAFETY_USES))
+            result = safety.run(
+                arm, lib, file.kp, file.kv, file.describe(SAFETY_USES, (1 / safety.PERIOD, 0), options=False)
+            )
             result["gains_file"] = file.as_dict(SAFETY_USES)
         text = safety.report(result)
         (staging / "report.md").write_text(text)
@@ -237,7 +245,7 @@ def _contact(args) -> int:
             damping = (args.force_damping or 0.0) if file is None else tuple(file.force_damping.tolist())
             remedies = contact.Remedies(damping, args.force_integral, args.force_filter)
             if file is not None:
-                print(f"hybridgen: {file.describe(CONTACT_USES)}")
+                print(f"hybridgen: {file.describe(CONTACT_USES, (args.rate, args.delay))}")
             results = contact.run(
                 arm,
                 lib,

@@ -324,11 +324,22 @@ class GainsFile:
     kv: np.ndarray  # N m s/rad or N s/m
     kf: np.ndarray  # dimensionless
     force_damping: np.ndarray  # N s/m or N m s/rad
+    tuned_for: tuple[float, int] | None  # tune's loop (rate in Hz, delay in periods), if recorded
 
-    def describe(self, used: str) -> str:
-        """One line for a report: the file, its hash, what the command took from it."""
+    def describe(self, used: str, loop: tuple[float, int] | None, options: bool = True) -> str:
+        """One line for a report: the file, its hash, what the command took from it and, where
+        this run's ``loop`` (rate, delay; None: continuous time) is not the one tune chose the
+        gains for, which that was (``options``: the command has --rate and --delay to run it):
+        the same gains can be stable on one loop and not on the other."""
         verdict = "" if self.status == "feasible" else f", tune's verdict: {self.status}"
-        return f"gains from {self.path} (sha256 {self.sha256}{verdict}): {used}"
+        line = f"gains from {self.path} (sha256 {self.sha256}{verdict}): {used}"
+        if self.tuned_for is None or loop == self.tuned_for:
+            return line
+        rate, delay = self.tuned_for
+        this = "continuous time" if loop is None else f"{loop[0]:g} Hz, delay {loop[1]}"
+        how = f" (--rate {rate:g} --delay {delay})" if options else ""
+        tuned = f"the loop sampled at {rate:g} Hz, delay {delay}{how}"
+        return f"{line}; note: tuned for {tuned}, not this run's ({this})"
 
     def as_dict(self, used: str) -> dict:
         return {
@@ -418,4 +429,7 @@ def gains_file(args, arm, given: dict[str, object]) -> GainsFile | None:
         for key, (n, least, strict) in GAINS_FILE_KEYS.items()
     }
     status = str(data.get("status", "unknown"))
-    return GainsFile(path, hashlib.sha256(raw).hexdigest(), status, **values)
+    settings = data.get("settings") if isinstance(data.get("settings"), dict) else {}
+    rate, delay = settings.get("rate"), settings.get("delay")
+    tuned_for = (float(rate), int(delay)) if isinstance(rate, (int, float)) and delay in (0, 1) else None
+    return GainsFile(path, hashlib.sha256(raw).hexdigest(), status, **values, tuned_for=tuned_for)
