@@ -42,6 +42,11 @@ def hybridgen(*args, cwd=None):
         (["codegen", "an_hollerbach_2r", "--rea", "float"], "arguments: --rea float (did you mean --real?)"),
         (["codgen", "an_hollerbach_2r"], "(did you mean codegen?)"),
         (["codegen", "an_hollerbach_2r", "--real", "flaot"], "(did you mean float?)"),
+        # A required option mistyped: argparse names only the missing one; the typo is named too.
+        (
+            ["contact", "panda", "--scenaro", "table"],
+            "required: --scenario (--scenaro is not an option: did you mean --scenario?)",
+        ),
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):

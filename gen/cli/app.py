@@ -40,12 +40,29 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
+    def parse_known_args(self, args=None, namespace=None):
+        self._given = list(sys.argv[1:] if args is None else args)  # for error()'s suggestions
+        return super().parse_known_args(args, namespace)
+
     def error(self, message):
         # A mistyped command or choice (--scenario, --real): the nearest one suggested.
         choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
         if choice:
             known = [c.strip(" '\"") for c in choice.group(2).split(",")]
             message += _suggestion(choice.group(1), known)
+        # A required option mistyped (--bse for --base): argparse reports the missing one
+        # before the unknown one, so name the typo here, or it is never mentioned.
+        missing = re.match(r"the following arguments are required: (.*)", message)
+        if missing:
+            unknown = [
+                word.partition("=")[0]
+                for word in getattr(self, "_given", [])
+                if word.startswith("--") and word.partition("=")[0] not in self._option_string_actions
+            ]
+            for option in missing.group(1).split(", "):
+                close = difflib.get_close_matches(option, unknown, n=1, cutoff=0.6)
+                if close:
+                    message += f" ({close[0]} is not an option: did you mean {option}?)"
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
