@@ -214,9 +214,15 @@ def test_scenario_commands_take_a_urdf_and_say_which_arms_fit(installed, two_lin
 
 
 def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
-    for command in ("stability", "mjcf", "safety"):
+    required = {
+        "tune": ["--stiffness", "1e3:1e5"],
+        "certify": ["--formulation", "min_norm", "--box", "q1=0:1"],
+    }
+    for command in ("stability", "mjcf", "safety", "tune", "certify"):
         one_line_refusal(
-            hybridgen(installed, command, "two_link.urdf", "--out", "x", cwd=two_link),
+            hybridgen(
+                installed, command, "two_link.urdf", *required.get(command, []), "--out", "x", cwd=two_link
+            ),
             "a URDF needs --base LINK and --tip LINK",
         )
     one_line_refusal(

@@ -16,13 +16,14 @@ import numpy as np
 from ..base import outdir, progress
 from .options import (
     OUT_HELP,
+    add_arm,
     add_gains,
-    arm_help,
-    arm_path,
+    arm_options,
     count,
     gains_file,
     interval,
     library,
+    load_arm,
     positive,
     require_plotting,
     warn,
@@ -144,7 +145,6 @@ def _cross_check(lib, spec, leaves) -> None:
 
 def _certify(args) -> int:
     from ..analysis import balls
-    from ..arm import armfile
 
     try:
         balls.require()
@@ -160,7 +160,7 @@ def _certify(args) -> int:
     from ..analysis import certify
 
     started = time.perf_counter()
-    arm = armfile.load(args.arm)
+    arm = load_arm(args)
     file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv, "--kf": args.kf})
     try:
         box = parse_box(args.box, arm)
@@ -221,7 +221,9 @@ def _certify(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            lib, folder = library(args, arm, Path(tmp) / arm.name, CertifyError, "poles_contact")
+            lib, folder = library(
+                args, arm, Path(tmp) / arm.name, CertifyError, "poles_contact", arm_options(args)
+            )
             lib_sha = _sha256(folder / f"{arm.name}.c")
         except CertifyError as exc:
             print(f"hybridgen: error: {exc}", file=sys.stderr)
@@ -316,7 +318,7 @@ def register(commands) -> None:
         help="prove the frozen closed loop stable (or unstable) over a box of configurations, "
         "by branch and bound in ball arithmetic on Dask (hybridgen docs certify)",
     )
-    cert.add_argument("arm", type=arm_path, help=arm_help())
+    add_arm(cert)
     cert.add_argument(
         "--formulation", required=True, choices=["original", "min_norm"], help="the projection map"
     )
