@@ -75,12 +75,16 @@ def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
 
 
 def test_a_bare_name_says_when_a_local_file_of_that_name_exists(installed, elsewhere):
-    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so."""
+    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so; a
+    panda.xml that is not a URDF (mjcf's own output, root <mujoco>) is no arm to mistake."""
     (elsewhere / "panda.yaml").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
-    result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)
+    result = hybridgen(installed, "mjcf", "panda", "--out", "panda.xml", cwd=elsewhere)
     assert result.returncode == 0, result.stderr
-    assert '<mujoco model="panda"' in (elsewhere / "m.xml").read_text()
+    assert '<mujoco model="panda"' in (elsewhere / "panda.xml").read_text()
     assert "note: panda is the bundled arm panda; for the local file write ./panda.yaml" in result.stderr
+    (elsewhere / "panda.yaml").unlink()
+    result = hybridgen(installed, "mjcf", "panda", "--out", "panda.xml", cwd=elsewhere)  # again
+    assert result.returncode == 0 and "note:" not in result.stderr, result.stderr
 
 
 def test_out_says_folder_or_file(installed, elsewhere):

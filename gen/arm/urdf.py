@@ -551,6 +551,15 @@ def task_origin(path: str | Path, task: tuple[str, ...] | None) -> str:
 XACRO = "{http://www.ros.org/wiki/xacro}"  # the namespace of xacro's macros
 
 
+def robot_root(path: str | Path) -> bool:
+    """Whether an XML file's root element is <robot>, as a URDF's (an MJCF model's is <mujoco>);
+    False for a file that cannot be read as XML."""
+    try:
+        return _read(Path(path)).tag == "robot"
+    except armfile.ArmFileError:
+        return False
+
+
 def is_urdf(path: str | Path) -> bool:
     """A URDF by its name: ``.urdf``, ``.xacro`` (refused with "run xacro first") or ``.xml`` (an
     arm file is YAML; an .xml whose root is not <robot> is refused as not a URDF)."""

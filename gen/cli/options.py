@@ -138,6 +138,18 @@ def nonnegative(text: str) -> float:
 ARM_SUFFIXES = (".yaml", ".yml", ".urdf", ".xml", ".xacro")
 
 
+def _mistakable(path: Path) -> bool:
+    """Whether a local file could be the arm a bare name was meant for: an arm file or a URDF by
+    its suffix, an .xml only if its root is <robot> (mjcf's own output, <mujoco>, is no arm)."""
+    if path.suffix.lower() not in ARM_SUFFIXES:
+        return False
+    if path.suffix.lower() != ".xml":
+        return True
+    from ..arm.urdf import robot_root
+
+    return robot_root(path)
+
+
 def arm_path(text: str) -> Path:
     """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
 
@@ -155,7 +167,7 @@ def arm_path(text: str) -> Path:
                 f"{text!r} is both the file ./{text} and the bundled arm {text}: "
                 f"write ./{text} for the file, or {bundled} for the bundled arm"
             )
-        local = sorted(p.name for p in Path().glob(f"{text}.*") if p.suffix.lower() in ARM_SUFFIXES)
+        local = sorted(p.name for p in Path().glob(f"{text}.*") if _mistakable(p))
         if local:
             warn(
                 f"hybridgen: note: {text} is the bundled arm {text}; for the local file write "
