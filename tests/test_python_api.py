@@ -440,6 +440,15 @@ def test_struct_arguments_are_checked(compiled):
     assert text.startswith("controller_init(): config must be a an_hollerbach_2r_controller_config")
 
 
+def test_a_library_shows_its_arm_folder_joints_and_task(compiled):
+    """repr(lib), what a session prints for ``lib``: the arm, where it was loaded from, q's joints
+    in order and the task rows, as the arm file gives them (not an object address)."""
+    arm, lib = compiled("planar_3r")
+    text = repr(lib)
+    assert text.startswith(f"<hybridgen.Library '{arm.name}' from '{lib.folder}' (double): ")
+    assert f"q = [{', '.join(arm.joint_names)}], task rows {', '.join(arm.task)}>" in text
+
+
 def test_load_of_a_file_says_what_to_run(tmp_path):
     """load takes a generated folder; given an arm file or a URDF it says the codegen to run."""
     from hybridgen import NotAKitError, load

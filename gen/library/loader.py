@@ -96,6 +96,7 @@ class Library:
                 "hybridgen; run codegen again"
             )
         self.name = self.manifest["name"]
+        self.folder = folder
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else library_path(folder, self.name)
@@ -148,6 +149,15 @@ class Library:
                 f"the manifest states {spec['size']} aligned to {spec['align']}"
             )
         return cls
+
+    def __repr__(self) -> str:
+        """What a session shows for ``lib``: the arm, its folder, q's joints in order, the task rows."""
+        # an arm file's joints without a name are q1, q2, ... (Arm.joint_names)
+        joints = ", ".join(j["name"] or f"q{i + 1}" for i, j in enumerate(self.manifest["joints"]))
+        return (
+            f"<hybridgen.Library {self.name!r} from {str(self.folder)!r} ({self.manifest['real']}): "
+            f"q = [{joints}], task rows {', '.join(self.manifest['task'])}>"
+        )
 
     def _bind(self, spec: dict, batch: str | None):
         """The Python function of one manifest function; ``batch``: the name of its batch form."""
