@@ -27,6 +27,7 @@ from .options import (
     positive,
     require_plotting,
     warn,
+    warn_arm,
 )
 
 PAPER_ARM = "an_hollerbach_2r"
@@ -160,7 +161,7 @@ def _certify(args) -> int:
     from ..analysis import certify
 
     started = time.perf_counter()
-    arm = load_arm(args)
+    arm = load_arm(args, warnings=False)
     file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv, "--kf": args.kf})
     try:
         box = parse_box(args.box, arm)
@@ -182,6 +183,7 @@ def _certify(args) -> int:
     except CertifyError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
+    warn_arm(arm)  # once the arm and the options are accepted: a refusal stays one line
     if file is not None and file.force_damping.any():
         warn(
             f"hybridgen: note: --gains {file.path}: its force_damping is not certified "
