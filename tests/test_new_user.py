@@ -75,12 +75,16 @@ def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
 
 
 def test_a_bare_name_says_when_a_local_file_of_that_name_exists(installed, elsewhere):
-    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so."""
+    """`panda` is the bundled arm even beside a panda.yaml of one's own, and a note says so; a
+    panda.xml that is not a URDF (mjcf's own output, root <mujoco>) is no arm to mistake."""
     (elsewhere / "panda.yaml").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
-    result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)
+    result = hybridgen(installed, "mjcf", "panda", "--out", "panda.xml", cwd=elsewhere)
     assert result.returncode == 0, result.stderr
-    assert '<mujoco model="panda"' in (elsewhere / "m.xml").read_text()
+    assert '<mujoco model="panda"' in (elsewhere / "panda.xml").read_text()
     assert "note: panda is the bundled arm panda; for the local file write ./panda.yaml" in result.stderr
+    (elsewhere / "panda.yaml").unlink()
+    result = hybridgen(installed, "mjcf", "panda", "--out", "panda.xml", cwd=elsewhere)  # again
+    assert result.returncode == 0 and "note:" not in result.stderr, result.stderr
 
 
 def test_out_says_folder_or_file(installed, elsewhere):
@@ -214,9 +218,15 @@ def test_scenario_commands_take_a_urdf_and_say_which_arms_fit(installed, two_lin
 
 
 def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
-    for command in ("stability", "mjcf", "safety"):
+    required = {
+        "tune": ["--stiffness", "1e3:1e5"],
+        "certify": ["--formulation", "min_norm", "--box", "q1=0:1"],
+    }
+    for command in ("stability", "mjcf", "safety", "tune", "certify"):
         one_line_refusal(
-            hybridgen(installed, command, "two_link.urdf", "--out", "x", cwd=two_link),
+            hybridgen(
+                installed, command, "two_link.urdf", *required.get(command, []), "--out", "x", cwd=two_link
+            ),
             "a URDF needs --base LINK and --tip LINK",
         )
     one_line_refusal(
@@ -666,6 +676,31 @@ def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
             (staging / "a.txt").write_text("new")
     assert (out / "a.txt").read_text() == "new" and (out / "notes.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+class _InterruptedArray(np.ndarray):
+    """An array whose conversion for ctypes is where Ctrl-C lands: numpy's ndpointer.from_param
+    (Python code, run by ctypes for each argument) reads .ctypes last."""
+
+    @property
+    def ctypes(self):
+        raise KeyboardInterrupt  # what Python's SIGINT handler raises at that moment
+
+
+def test_ctrl_c_inside_a_c_call_is_a_keyboard_interrupt(compiled, monkeypatch):
+    """ctypes turns an exception of an argument's conversion, KeyboardInterrupt included, into
+    ctypes.ArgumentError: seen as a 20-line traceback, exit 1, when Ctrl-C hit tune's batch calls.
+    A bound function gives it back as KeyboardInterrupt (the CLI's exit 130)."""
+    _, lib = compiled("an_hollerbach_2r")
+    arguments = lib._arguments
+
+    def interrupted(*args):
+        c_args, results = arguments(*args)
+        return [a.view(_InterruptedArray) if isinstance(a, np.ndarray) else a for a in c_args], results
+
+    monkeypatch.setattr(lib, "_arguments", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        lib.fk(np.zeros(lib.nq))
 
 
 # --- item 10: packaging that keeps building; the paper's arm says what its data is -----------

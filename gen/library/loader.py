@@ -96,6 +96,7 @@ class Library:
                 "hybridgen; run codegen again"
             )
         self.name = self.manifest["name"]
+        self.folder = folder
         self.nq, self.nt = self.manifest["nq"], self.manifest["nt"]
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else library_path(folder, self.name)
@@ -149,6 +150,15 @@ class Library:
             )
         return cls
 
+    def __repr__(self) -> str:
+        """What a session shows for ``lib``: the arm, its folder, q's joints in order, the task rows."""
+        # an arm file's joints without a name are q1, q2, ... (Arm.joint_names)
+        joints = ", ".join(j["name"] or f"q{i + 1}" for i, j in enumerate(self.manifest["joints"]))
+        return (
+            f"<hybridgen.Library {self.name!r} from {str(self.folder)!r} ({self.manifest['real']}): "
+            f"q = [{joints}], task rows {', '.join(self.manifest['task'])}>"
+        )
+
     def _bind(self, spec: dict, batch: str | None):
         """The Python function of one manifest function; ``batch``: the name of its batch form."""
         name = spec["name"]
@@ -201,7 +211,16 @@ class Library:
                     raise ValueError(f"{signed} (a negative gain pushes away from the target)")
             except (TypeError, ValueError) as exc:
                 raise type(exc)(f"{name}(): {exc}") from None
-            status = symbol(*args)
+            try:
+                status = symbol(*args)
+            except ctypes.ArgumentError as exc:
+                # The arguments were checked above; what ctypes still runs in Python is numpy's
+                # ndpointer.from_param, and an exception raised there, Ctrl-C's
+                # KeyboardInterrupt included, comes out as ArgumentError naming it: give the
+                # interrupt back as itself (the CLI's exit 130, a user's except KeyboardInterrupt).
+                if "KeyboardInterrupt" in str(exc):
+                    raise KeyboardInterrupt from None
+                raise
             if status != 0 and not batched:  # batch calls report per entry, in "status"
                 error = self._errors.get(status, {"name": "UNKNOWN", "meaning": "status not in the manifest"})
                 detail = self._bad_config(spec, given) if error["name"] == "ERR_BAD_CONFIG" else None
