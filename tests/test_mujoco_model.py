@@ -140,6 +140,15 @@ def test_mjcf_command(tmp_path):
         text=True,
     )
     assert again.returncode == 0, again.stderr  # its own earlier output
+    edited = out.read_text() + "<!-- a floor added by hand -->\n"
+    out.write_text(edited)
+    kept = subprocess.run(
+        [sys.executable, "-m", "hybridgen", "mjcf", "panda", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert kept.returncode == 2 and "was edited since hybridgen mjcf wrote it" in kept.stderr, kept.stderr
+    assert out.read_text() == edited  # the hand edit survives; --force would replace it
     bad = subprocess.run(
         [sys.executable, "-m", "hybridgen", "mjcf", str(tmp_path / "missing.yaml"), "--out", str(out)],
         capture_output=True,

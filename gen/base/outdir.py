@@ -23,6 +23,7 @@ import signal
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from .version import __version__
@@ -218,21 +219,6 @@ def _swap(new: Path, out: Path) -> None:
     shutil.rmtree(old)
 
 
-def check_file(out: Path, mark: str) -> None:
-    """Raise :class:`OutputError` unless ``out`` is new or a file hybridgen wrote before (its
-    first lines hold ``mark``)."""
-    if out.is_symlink():
-        raise OutputError(out, "is a symbolic link; name the file itself")
-    if not out.exists():
-        return
-    if not out.is_file():
-        raise OutputError(out, "is not a file; name a new file for the output")
-    with open(out, "rb") as f:
-        head = f.read(1024)
-    if mark.encode() not in head:
-        raise OutputError(out, "exists and was not written by hybridgen; name a new file")
-
-
 def write_file(out: Path, text: str) -> None:
     """Write ``out`` whole or not at all (a new file beside it, renamed over it), with the umask."""
     while True:
@@ -252,15 +238,29 @@ def write_file(out: Path, text: str) -> None:
                 staging.unlink()
 
 
-STAMP = "# hybridgen import output, content sha256 "  # then the digest of every line after the first
+@dataclass(frozen=True)
+class Stamp:
+    """The first line of a one-file output (import's arm file, mjcf's model): the sha256 of every
+    line after it, inside the file's comment syntax, so a later write can tell a hand edit."""
+
+    command: str  # "hybridgen import": who wrote the file, in the refusals
+    opening: str  # the comment's opening: "# " (YAML), "<!-- " (XML)
+    closing: str = ""  # and its closing: "", " -->"
+
+    def line(self, digest: str) -> str:
+        return f"{self.opening}{self.command} output, content sha256 {digest}{self.closing}"
 
 
-def stamped(text: str) -> str:
+IMPORT_STAMP = Stamp("hybridgen import", "# ")
+MJCF_STAMP = Stamp("hybridgen mjcf", "<!-- ", " -->")
+
+
+def stamped(text: str, stamp: Stamp) -> str:
     """``text`` with a first line recording its sha256, so a later write can tell an edit."""
-    return f"{STAMP}{hashlib.sha256(text.encode()).hexdigest()}\n{text}"
+    return f"{stamp.line(hashlib.sha256(text.encode()).hexdigest())}\n{text}"
 
 
-def check_stamped(out: Path, force: bool = False) -> None:
+def check_stamped(out: Path, stamp: Stamp, force: bool = False) -> None:
     """Raise :class:`OutputError` unless ``out`` is new, or a :func:`stamped` file whose content
     is still what its stamp records (``force``: also when it was edited since)."""
     if out.is_symlink():
@@ -271,11 +271,12 @@ def check_stamped(out: Path, force: bool = False) -> None:
         raise OutputError(out, "is not a file; name a new file for the output")
     data = out.read_bytes()
     first, _, rest = data.partition(b"\n")
-    if not first.startswith(STAMP.encode()):
-        raise OutputError(out, "exists and was not written by hybridgen import; name a new file")
-    if not force and first[len(STAMP) :].decode(errors="replace") != hashlib.sha256(rest).hexdigest():
+    prefix = stamp.line("").encode()[: -len(stamp.closing) or None]
+    if not (first.startswith(prefix) and first.endswith(stamp.closing.encode())):
+        raise OutputError(out, f"exists and was not written by {stamp.command}; name a new file")
+    if not force and first.decode(errors="replace") != stamp.line(hashlib.sha256(rest).hexdigest()):
         raise OutputError(
             out,
-            "was edited since hybridgen import wrote it (its content is not the sha256 on its first line); "
+            f"was edited since {stamp.command} wrote it (its content is not the sha256 on its first line); "
             "move your version away, or pass --force to replace it",
         )

@@ -198,9 +198,9 @@ def _mjcf(args) -> int:
     for line in mjcf.adjustments(arm):
         warn(line)
     out = Path(args.out)
-    outdir.check_file(out, mjcf.MARK)
+    outdir.check_stamped(out, outdir.MJCF_STAMP, args.force)
     out.parent.mkdir(parents=True, exist_ok=True)
-    outdir.write_file(out, mjcf.model_xml(arm))
+    outdir.write_file(out, outdir.stamped(mjcf.model_xml(arm), outdir.MJCF_STAMP))
     print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
     return 0
 
@@ -375,6 +375,7 @@ def register(commands) -> None:
     mj.add_argument(
         "--out", required=True, type=out_file("model.xml"), help=FILE_OUT_HELP + ": the MJCF model (.xml)"
     )
+    add_force(mj)
     mj.set_defaults(run=_mjcf)
     ct = commands.add_parser(
         "contact",

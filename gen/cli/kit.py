@@ -40,7 +40,7 @@ def _import(args) -> int:
         args.urdf, options["base"], options["tip"], options["task"], options["name"]
     )
     if args.out is not None:
-        outdir.check_stamped(Path(args.out), args.force)  # before any work or warning
+        outdir.check_stamped(Path(args.out), outdir.IMPORT_STAMP, args.force)  # before any work or warning
     arm = armfile.parse(
         text.encode(),
         f"{args.urdf} [as arm file]",
@@ -49,12 +49,12 @@ def _import(args) -> int:
     )  # refuse before writing
     for line in (*warnings, *arm.warnings):
         warn(line)
-    text = outdir.stamped(text)
+    text = outdir.stamped(text, outdir.IMPORT_STAMP)
     if args.out is None:
         sys.stdout.write(text)
         return 0
     out = Path(args.out)
-    outdir.check_stamped(out, args.force)  # again: it may have changed while we worked
+    outdir.check_stamped(out, outdir.IMPORT_STAMP, args.force)  # again: it may have changed while we worked
     out.parent.mkdir(parents=True, exist_ok=True)
     outdir.write_file(out, text)
     print(f"hybridgen: wrote {out} (the arm file of {arm.name}; review it, then codegen it)")
