@@ -9,6 +9,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -29,6 +30,7 @@ except ImportError as exc:
 from conftest import ROOT, copy_sources  # noqa: E402
 from hybridgen import load  # noqa: E402
 from hybridgen.analysis import balls, certify, paper  # noqa: E402
+from hybridgen.cli import certify as cli_certify  # noqa: E402
 from hybridgen.cli.app import main  # noqa: E402
 from hybridgen.kit import build  # noqa: E402
 
@@ -396,6 +398,29 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown joint" in err
+
+
+@pytest.mark.parametrize(
+    "text, S",
+    [
+        ("y", (0.0, 1.0, 0.0)),
+        ("x,z", (1.0, 0.0, 1.0)),
+        ("y:x,z", (0.0, 1.0, 0.0)),
+        ("x,z:y", (1.0, 0.0, 1.0)),
+    ],
+)
+def test_selection_takes_tune_form(text, S):
+    # tune's POS:FORCE form names the same S as the position rows alone (the force rows are
+    # every other row): one --selection for both commands (issue 24, item 2; new-user pass 4)
+    arm = type("Arm", (), {"name": "leg", "task": ("x", "y", "z")})
+    assert cli_certify.parse_selection(text, arm) == S
+
+
+@pytest.mark.parametrize("text, says", [("y:x", "every other row (x,z)"), ("y:q", "must be among x y z")])
+def test_selection_with_a_wrong_force_part_is_refused(text, says):
+    arm = type("Arm", (), {"name": "leg", "task": ("x", "y", "z")})
+    with pytest.raises(cli_certify.CertifyError, match=re.escape(says)):
+        cli_certify.parse_selection(text, arm)
 
 
 def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):

@@ -101,10 +101,23 @@ def parse_selection(text: str | None, arm) -> tuple:
         raise CertifyError(
             f"--selection: name the position-controlled task rows of {arm.name} ({' '.join(arm.task)})"
         )
-    rows = [r for r in text.replace(",", " ").split()]
-    unknown = [r for r in rows if r not in arm.task]
+    # tune's POS:FORCE form is taken too, so one --selection works in both commands; the force
+    # rows are every other row here, so a FORCE part must name exactly those.
+    pos_text, colon, force_text = text.partition(":")
+    rows = pos_text.replace(",", " ").split()
+    force = force_text.replace(",", " ").split()
+    unknown = [r for r in rows + force if r not in arm.task]
     if unknown or not rows:
-        raise CertifyError(f"--selection: rows must be among {' '.join(arm.task)}, got {text!r}")
+        raise CertifyError(
+            f"--selection: the position-controlled rows (POS, or POS:FORCE) must be among "
+            f"{' '.join(arm.task)}, got {text!r}"
+        )
+    others = [r for r in arm.task if r not in rows]
+    if colon and sorted(force) != sorted(others):
+        raise CertifyError(
+            f"--selection {text!r}: the force-controlled rows are every other row "
+            f"({','.join(others) or 'none'}); name them so, or leave ':FORCE' out"
+        )
     return tuple(1.0 if r in rows else 0.0 for r in arm.task)
 
 
@@ -327,7 +340,8 @@ def register(commands) -> None:
     cert.add_argument(
         "--selection",
         default=None,
-        help="the position-controlled task rows, e.g. 'y' or 'x,y,z' [default for an_hollerbach_2r: y]",
+        help="the position-controlled task rows, e.g. 'y' or 'x,y,z', or as tune takes it, POS:FORCE "
+        "('y:x'; FORCE: every other row) [default for an_hollerbach_2r: y]",
     )
     cert.add_argument(
         "--box",
