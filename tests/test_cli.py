@@ -108,7 +108,9 @@ def test_help_says_each_thing_once_in_the_user_s_words():
 
 def test_help_points_only_to_docs_that_ship():
     """No help text names a docs/*.md path (a wheel's user has no checkout); each topic it names
-    as `hybridgen docs TOPIC` is one that ships (hybridgen.docs)."""
+    as `hybridgen docs TOPIC` is one that ships (hybridgen.docs). A command with --out has
+    --force, which its refusal of a hand-edited output tells the user to pass (new-user pass 4:
+    certify, firmware-check, robustness and bench said so and had none)."""
     from hybridgen.base.resources import doc_topics
 
     commands = re.search(r"\{([a-z,-]+)\}", hybridgen("--help").stdout).group(1).split(",")
@@ -116,5 +118,6 @@ def test_help_points_only_to_docs_that_ship():
     for command in commands:
         text = " ".join(hybridgen(command, "--help").stdout.split())
         assert "docs/" not in text, (command, text)
+        assert ("--out" in text) <= ("--force" in text), (command, text)
         for topic in re.findall(r"hybridgen docs ([a-z-]+)", text):
             assert topic in doc_topics(), (command, topic)

@@ -17,6 +17,7 @@ from ..base import outdir, progress
 from .options import (
     OUT_HELP,
     add_arm,
+    add_force,
     add_gains,
     arm_options,
     count,
@@ -218,7 +219,7 @@ def _certify(args) -> int:
         args.min_width,
     )
     out = Path(args.out)
-    outdir.check(out, certify.KIND)
+    outdir.check(out, certify.KIND, args.force)
     hidden = out.parent / f".{out.name}.certify-journal.jsonl"
     journal = certify.Journal(hidden, spec.key())
     if not hidden.exists() and (out / "journal.jsonl").exists():
@@ -312,7 +313,7 @@ def _certify(args) -> int:
         "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box",
         "boxes": boxes,
     }
-    with outdir.replacing(out, certify.KIND) as staging:
+    with outdir.replacing(out, certify.KIND, args.force) as staging:
         (staging / "report.md").write_text(text)
         (staging / "certify.json").write_text(json.dumps(summary, indent=1) + "\n")
         certify.figure(spec, result["leaves"], staging / "certify.png")
@@ -391,4 +392,5 @@ def register(commands) -> None:
         default="build/certify",
         help=OUT_HELP + ": report.md, certify.json, certify.png and journal.jsonl",
     )
+    add_force(cert)
     cert.set_defaults(run=_certify)

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..base import outdir
 from ..base.resources import bundled_arm, bundled_arms
 from ..kit.build import BuildError
-from .options import OUT_HELP, arm_path, count, whole
+from .options import OUT_HELP, add_force, arm_path, count, whole
 
 
 def _firmware_check(args) -> int:
@@ -30,7 +30,7 @@ def _firmware_check(args) -> int:
     )
     print("|---|---|---|---|---|---|---|---|")
     failed, report = False, {}
-    with outdir.replacing(args.out, "firmware") as staging:
+    with outdir.replacing(args.out, "firmware", args.force) as staging:
         for arm in arms:
             for real in ("double", "float"):
                 try:
@@ -74,7 +74,7 @@ def _robustness(args) -> int:
         )
         return 2
     arms = args.arms or [bundled_arm("an_hollerbach_2r"), bundled_arm("panda")]
-    with outdir.replacing(args.out, "robustness") as staging:
+    with outdir.replacing(args.out, "robustness", args.force) as staging:
         ok = robustness.report(
             arms, args.fuzz_seconds, staging, progress=lambda line: print(line, flush=True)
         )
@@ -96,7 +96,7 @@ def _bench(args) -> int:
         )
         return 2
     try:
-        with outdir.replacing(args.out, "bench") as staging:
+        with outdir.replacing(args.out, "bench", args.force) as staging:
             driver.run(
                 staging,
                 progress=lambda line: print(line, flush=True),
@@ -126,6 +126,7 @@ def register(commands) -> None:
     fw.add_argument(
         "--out", default="build/firmware", help=OUT_HELP + ": generated folders, report.md, report.json"
     )
+    add_force(fw)
     fw.set_defaults(run=_firmware_check)
     rb = commands.add_parser(
         "robustness",
@@ -139,6 +140,7 @@ def register(commands) -> None:
         "--fuzz-seconds", type=count, default=10, help="fuzzing time per public function, whole seconds"
     )
     rb.add_argument("--out", default="build/robustness", help=OUT_HELP + ": fuzz targets, corpora")
+    add_force(rb)
     rb.set_defaults(run=_robustness)
     bn = commands.add_parser(
         "bench",
@@ -162,4 +164,5 @@ def register(commands) -> None:
         "[default: the goal's 10^5]",
     )
     bn.add_argument("--out", default="build/bench", help=OUT_HELP)
+    add_force(bn)
     bn.set_defaults(run=_bench)
