@@ -99,8 +99,8 @@ def _chain_at(arm: Arm, q_bytes: bytes, shape) -> tuple[tuple, tuple]:
     return tuple(frames), tuple(joint_frames)
 
 
-def link_frames(arm: Arm, q) -> list[np.ndarray]:
-    """World transforms of frame 0 (the base) and of link frames 1..n."""
+def link_frames(arm: Arm, q) -> tuple[np.ndarray, ...]:
+    """World transforms of frame 0 (the base) and of link frames 1..n (read-only, see _chain_at)."""
     return _chain(arm, q)[0]
 
 
