@@ -9,11 +9,14 @@ Conventions (docs/arm-file.md, "Conventions"):
 - the Jacobian is the geometric one of the tool origin in the world frame, rows ``[v; w]``.
 - dynamics ``M(q) qdd + c(q, qd) + g(q) = tau``.
 
-The dynamics are derived from the link Jacobians: M = sum of J_i^T M_i J_i, g as
-the gradient of the potential energy, and c in Kane's form (each body's
-velocity-product acceleration by automatic differentiation, projected by J_i^T).
-The numpy reference in :mod:`hybridgen.evidence.reference` uses the recursive Newton-Euler
-algorithm instead, so the two share no algorithm.
+The dynamics, in the world frame: M by the composite-rigid-body algorithm, c (and M v) by
+recursive Newton-Euler in spatial vectors at the world origin, g as the gradient of the
+potential energy. The first two are O(nq^2) and O(nq) expressions, where the Jacobian forms
+(M = sum of J_i^T M_i J_i, c in Kane's form) grow as nq^3: at 12 joints they printed four
+times the C and took most of the library's compile time. The numpy reference in
+:mod:`hybridgen.evidence.reference` computes M as columns of a point-based Newton-Euler (each
+link's centre-of-mass acceleration propagated link by link) and g by that recursion too: no
+formula is shared, and Pinocchio checks both (tests/test_urdf.py).
 """
 
 from __future__ import annotations
@@ -122,34 +125,114 @@ class SymbolicModel:
     inertia_times: ca.SX  # nq, M(q) qd, qd standing for any joint vector (not formed from M)
 
 
-def _inertia_times(arm: Arm, frames, axes, origins, v: ca.SX) -> ca.SX:
-    """M(q) v without the armature, by Newton-Euler at zero velocity and gravity with v as the
-    joint accelerations, in the world frame: O(nq) where forming M is O(nq^2) (the acceleration
-    feed-forward needs M times one vector). Forward, each link's angular acceleration and the
-    linear acceleration of the point of it at the world origin: alpha_i = alpha_(i-1) + z_i v_i,
-    a0_i = a0_(i-1) + (o_i x z_i) v_i (revolute) or + z_i v_i (prismatic). Then each body's
-    force f = m (a0 + alpha x c) at its centre of mass c and moment about the origin
-    n = I alpha + c x f, summed from the tip down (F_j, N_j): tau_j = z_j . (N_j - o_j x F_j)
-    (revolute) or z_j . F_j (prismatic)."""
-    alpha, a0, forces, moments = ca.SX.zeros(3), ca.SX.zeros(3), [], []
+@dataclass(frozen=True)
+class _Body:
+    """A link's mass properties in the world frame at the symbolic q."""
+
+    mass: float
+    com: ca.SX  # 3, world position of the centre of mass
+    rotation: ca.SX  # 3x3, world <- link frame
+    inertia: ca.DM  # 3x3, rotational inertia about the centre of mass, link frame
+
+    def momentum(self, omega, v0):
+        """(L, p): the body's momentum under the spatial velocity (omega, v0) (v0: the velocity
+        of the body's point at the world origin), L about the world origin. I is applied as
+        R (I (R^T omega)), never formed in the world frame."""
+        p = self.mass * (v0 + ca.cross(omega, self.com))
+        return self.rotation @ (self.inertia @ (self.rotation.T @ omega)) + ca.cross(self.com, p), p
+
+
+def _bodies(arm: Arm, frames) -> list[_Body]:
+    out = []
     for i, joint in enumerate(arm.joints):
-        z, o = axes[i], origins[i]
-        if joint.revolute:
-            alpha, a0 = alpha + z * v[i], a0 + ca.cross(o, z) * v[i]
-        else:
-            a0 = a0 + z * v[i]
         rotation = frames[i + 1][0:3, 0:3]
         com = frames[i + 1][0:3, 3] + rotation @ ca.DM(joint.com)
-        force = joint.mass * (a0 + ca.cross(alpha, com))
-        spin = rotation @ (ca.DM(joint.inertia_matrix()) @ (rotation.T @ alpha))  # I alpha, I not formed
-        forces.append(force)
-        moments.append(spin + ca.cross(com, force))
-    tau, F, N = [None] * arm.nq, ca.SX.zeros(3), ca.SX.zeros(3)
+        out.append(_Body(joint.mass, com, rotation, ca.DM(joint.inertia_matrix())))
+    return out
+
+
+def _motion_subspace(arm: Arm, axes, origins, i):
+    """Joint i's spatial axis at the world origin, (angular, linear): (z, o x z) for a revolute
+    joint, (None, z) for a prismatic one (None: no angular part, so no product by 0 is built)."""
+    z = axes[i]
+    return (z, ca.cross(origins[i], z)) if arm.joints[i].revolute else (None, z)
+
+
+def _newton_euler(arm: Arm, bodies, axes, origins, qd=None, qdd=None) -> ca.SX:
+    """tau = M(q) qdd + c(q, qd) without gravity and armature, by recursive Newton-Euler in
+    spatial vectors at the world origin: O(nq) where the Jacobian forms are O(nq^3). None for
+    qd or qdd leaves its terms out (``inertia_times``: qd = None; ``coriolis``: qdd = None).
+
+    Forward, each link's spatial velocity V = (omega, v0) and acceleration A = (alpha, a0), v0
+    and a0 those of the link's point at the world origin: V_i = V_(i-1) + s_i qd_i,
+    A_i = A_(i-1) + s_i qdd_i + (V_(i-1) x s_i) qd_i, s_i the joint's spatial axis (fixed in
+    link i-1, hence its rate V_(i-1) x s_i). Each body's wrench about the origin,
+    (n, f) = I A + V x* (I V). Then from the tip down the sums (N_j, F_j) of the bodies beyond
+    joint j, and tau_j = s_j . (N_j, F_j) = z_j . (N_j - o_j x F_j) (revolute) or z_j . F_j."""
+    omega, v0 = ca.SX.zeros(3), ca.SX.zeros(3)
+    alpha, a0 = ca.SX.zeros(3), ca.SX.zeros(3)
+    wrenches = []
+    for i, body in enumerate(bodies):
+        angular, linear = _motion_subspace(arm, axes, origins, i)
+        if qd is not None:  # the axis' rate, with the velocity of link i-1
+            rate_linear = ca.cross(omega, linear) + (ca.cross(v0, angular) if angular is not None else 0)
+            if angular is not None:
+                alpha = alpha + ca.cross(omega, angular) * qd[i]
+            a0 = a0 + rate_linear * qd[i]
+            omega = omega + angular * qd[i] if angular is not None else omega
+            v0 = v0 + linear * qd[i]
+        if qdd is not None:
+            if angular is not None:
+                alpha = alpha + angular * qdd[i]
+            a0 = a0 + linear * qdd[i]
+        moment, force = body.momentum(alpha, a0)
+        if qd is not None:
+            spin, momentum = body.momentum(omega, v0)
+            moment = moment + ca.cross(omega, spin) + ca.cross(v0, momentum)
+            force = force + ca.cross(omega, momentum)
+        wrenches.append((moment, force))
+    return _joint_torques(arm, axes, origins, wrenches)
+
+
+def _joint_torques(arm: Arm, axes, origins, wrenches) -> ca.SX:
+    """tau_j = s_j . (the sum of the wrenches of the bodies j .. n), from the tip down."""
+    tau, N, F = [None] * arm.nq, ca.SX.zeros(3), ca.SX.zeros(3)
     for j in reversed(range(arm.nq)):
-        F, N = F + forces[j], N + moments[j]
+        N, F = N + wrenches[j][0], F + wrenches[j][1]
         z = axes[j]
         tau[j] = ca.dot(z, N - ca.cross(origins[j], F)) if arm.joints[j].revolute else ca.dot(z, F)
     return ca.vertcat(*tau)
+
+
+def _composite_inertia(arm: Arm, bodies, axes, origins) -> ca.SX:
+    """M(q) without the armature by the composite-rigid-body algorithm: O(nq^2). From the tip
+    down, the composite body k..n (mass m, first moment h = sum m_i c_i, rotational inertia
+    about the world origin I_O = sum R_i I_i R_i^T + m_i (|c_i|^2 1 - c_i c_i^T)) moved by
+    joint k's spatial axis s_k = (w, v) has momentum p = m v + w x h, L = I_O w + h x v; then
+    M_jk = M_kj = s_j . (L, p) for every j <= k (the composite moves rigidly with joint k)."""
+    M = ca.SX.zeros(arm.nq, arm.nq)
+    mass, moment, rotational = 0.0, ca.SX.zeros(3), ca.SX.zeros(3, 3)
+    for k in reversed(range(arm.nq)):
+        body = bodies[k]
+        c = body.com
+        mass += body.mass
+        moment = moment + body.mass * c
+        rotational = (
+            rotational
+            + body.rotation @ body.inertia @ body.rotation.T
+            + body.mass * (ca.dot(c, c) * ca.SX.eye(3) - c @ c.T)
+        )
+        angular, linear = _motion_subspace(arm, axes, origins, k)
+        p = mass * linear
+        L = ca.cross(moment, linear)
+        if angular is not None:
+            p, L = p + ca.cross(angular, moment), L + rotational @ angular
+        for j in range(k + 1):
+            z = axes[j]
+            entry = ca.dot(z, L - ca.cross(origins[j], p)) if arm.joints[j].revolute else ca.dot(z, p)
+            M[j, k] = entry
+            M[k, j] = entry
+    return M
 
 
 def build(arm: Arm) -> SymbolicModel:
@@ -174,23 +257,13 @@ def build(arm: Arm) -> SymbolicModel:
     full = ca.vertcat(linear, angular_jacobian(arm.nq - 1))
     jacobian = full[list(arm.task_indices), :]
 
-    inertia = ca.SX.zeros(arm.nq, arm.nq)
-    coriolis = ca.SX.zeros(arm.nq)
+    bodies = _bodies(arm, frames)
     potential = ca.SX(0)
-    for i, joint in enumerate(arm.joints):
-        rotation = frames[i + 1][0:3, 0:3]
-        com = frames[i + 1][0:3, 3] + rotation @ ca.DM(joint.com)
-        jv, jw = ca.jacobian(com, q), angular_jacobian(i)
-        inertia_world = rotation @ ca.DM(joint.inertia_matrix()) @ rotation.T
-        inertia += joint.mass * (jv.T @ jv) + jw.T @ inertia_world @ jw
-        potential -= joint.mass * ca.dot(ca.DM(arm.gravity), com)
-        # Kane's form of c: each body's velocity-product accelerations (d/dt of J qd at
-        # qdd = 0, by forward-mode AD) projected back through its Jacobians.
-        v, w = jv @ qd, jw @ qd
-        a, alpha = ca.jtimes(v, q, qd), ca.jtimes(w, q, qd)
-        coriolis += jv.T @ (joint.mass * a) + jw.T @ (inertia_world @ alpha + ca.cross(w, inertia_world @ w))
+    for body in bodies:
+        potential -= body.mass * ca.dot(ca.DM(arm.gravity), body.com)
     armature = ca.DM([joint.armature for joint in arm.joints])
-    inertia += ca.diag(armature)
-    inertia_times = _inertia_times(arm, frames, axes, origins, qd) + armature * qd
+    inertia = _composite_inertia(arm, bodies, axes, origins) + ca.diag(armature)
+    coriolis = _newton_euler(arm, bodies, axes, origins, qd=qd)
+    inertia_times = _newton_euler(arm, bodies, axes, origins, qdd=qd) + armature * qd
     gravity = ca.gradient(potential, q)
     return SymbolicModel(q, qd, fk, jacobian, inertia, gravity, coriolis, inertia_times)
