@@ -24,6 +24,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -155,3 +156,43 @@ def test_mujoco_confirms_the_remedy_study(compiled, kf, grows):
         tolerance = contact.RATE_RTOL * abs(run["predicted_rate"]) + contact.rate_floor(lib, setup)
         assert abs(run["measured_rate"] - run["predicted_rate"]) <= tolerance, run
         assert run["contact_kept"], run
+
+
+TUNED = Path(__file__).parents[1] / "docs" / "tune" / "an_hollerbach_2r_wall.yaml"
+
+
+def test_mujoco_confirms_the_tuned_and_the_paper_gains(compiled):
+    """Issue 22 (docs/tune.md, "Measured"): the gains `hybridgen tune an_hollerbach_2r
+    --stiffness 1e3:1e6 --selection y:x --box q2=15deg:165deg --at q1=0` wrote (min_norm, 1 kHz,
+    delay 1; docs/tune/an_hollerbach_2r_wall.yaml, read by the --gains reader) and the paper's,
+    against the interval's stiffest wall, 1e6 N/m, at theta2 = 60 deg, min_norm, 1 kHz, delay 1,
+    the default fine plant (100 semi-implicit Euler substeps). The expectation is the sampled
+    analysis (poles_sampled, the C library; not MuJoCo): the paper's gains have radius > 1 and the
+    force bounces off the wall (contact lost within the run: growing at ~180 1/s from a start
+    1 % of the static penetration off, the mode reaches the whole 10 N in ~0.03 s); the tuned
+    gains have radius < 1, contact is kept over the whole run and the force is held: its error
+    over the run's last fifth is below 1 % of the 10 N pressed (the start's own deviation), while
+    the least stable mode decays as predicted. Rates: the tolerance of the other cases here,
+    5 % of the prediction plus rate_floor (2.1 1/s at 1e6 N/m with 10 us substeps);
+    measured within 0.11 1/s (paper: +182.8, tuned: -37.8)."""
+    from types import SimpleNamespace
+
+    from hybridgen.cli.options import gains_file
+
+    arm, lib = compiled("an_hollerbach_2r")
+    tuned = gains_file(SimpleNamespace(gains=TUNED), arm, {})
+    assert tuned.status == "feasible" and tuned.tuned_for == (1000.0, 1)
+    for name, duration, kp, kv, kf, kd in (
+        ("paper", 0.05, paper.KP, paper.KV, np.array([1.0, 0.0]), 0.0),
+        ("tuned", 0.25, tuned.kp, tuned.kv, tuned.kf, tuple(tuned.force_damping)),
+    ):
+        setup = replace(setup_of(lib, 60.0, 1e6, 1, duration, R(damping=kd)), kp=kp, kv=kv, kf=kf)
+        run = contact.metrics(setup, contact.simulate(arm, lib, setup), lib, arm)
+        stable = name == "tuned"
+        assert (run["radius"] < 1) == stable and (run["measured_rate"] < 0) == stable, (name, run)
+        tolerance = contact.RATE_RTOL * abs(run["predicted_rate"]) + contact.rate_floor(lib, setup)
+        assert abs(run["measured_rate"] - run["predicted_rate"]) <= tolerance, (name, run)
+        assert run["contact_kept"] and not run["diverged"], (name, run)
+        assert run["contact_lost"] != stable, (name, run)
+        if stable:
+            assert run["force_error_steady_N"] < 0.01 * contact.FORCE, run
