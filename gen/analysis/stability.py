@@ -37,6 +37,7 @@ from ..kit import contract
 from ..library.loader import HybridgenError, Library
 
 FORMULATIONS = contract.LABELS
+KP, KV = 400.0, 40.0  # the sweep's default gains, the same on every joint (N m/rad, N m s/rad)
 CHUNK = 5000
 
 

@@ -557,14 +557,15 @@ def pareto_table(problem: Problem, x_best, show=None) -> tuple[list[dict], int]:
 def defaults(arm: Arm) -> tuple[str, Gains]:
     """The project's gains the tuned ones are compared with: the paper's Kp, Kv for its 2R arm,
     `stability`'s 400 / 40 otherwise; kf = 1 (the contact tables'), kd = 0 (the paper's)."""
+    from . import stability
     from .paper import ARM, KP, KV
 
     if arm.name == ARM:
         return "the paper's (Kp = 2500, 400; Kv = 300, 30; kf = 1; kd = 0)", Gains(
             KP.copy(), KV.copy(), np.ones(arm.nt), np.zeros(arm.nt)
         )
-    return "stability's (kp = 400, kv = 40; kf = 1; kd = 0)", Gains(
-        np.full(arm.nq, 400.0), np.full(arm.nq, 40.0), np.ones(arm.nt), np.zeros(arm.nt)
+    return f"stability's (kp = {stability.KP:g}, kv = {stability.KV:g}; kf = 1; kd = 0)", Gains(
+        np.full(arm.nq, stability.KP), np.full(arm.nq, stability.KV), np.ones(arm.nt), np.zeros(arm.nt)
     )
 
 
@@ -634,6 +635,17 @@ def _where(arm: Arm, worst: dict) -> dict:
     }
 
 
+def evidence_sample(arm: Arm, n: int, seed: int, box: dict | None = None, at=None) -> np.ndarray:
+    """The evidence's fresh configurations: ``n`` from the seed's stream 1 (the search's is 0)."""
+    return sample(arm, n, seed, 1, box, at)
+
+
+def evidence_problem(problem: Problem, qs: np.ndarray) -> Problem:
+    """The evidence's problem: ``problem`` on the configurations ``qs`` with the stiffness grid
+    twice as fine (refined around the worst as the search's is)."""
+    return Problem(**{**problem.__dict__, "qs": qs, "points_per_decade": 2 * problem.points_per_decade})
+
+
 def run(
     problem: Problem,
     seed: int,
@@ -664,7 +676,7 @@ def run(
     on_search = evaluate(problem, tuned)
     if trajectory is None:
         n_evidence = evidence_factor * len(problem.qs)
-        evidence_qs = sample(arm, n_evidence, seed, 1, box, at)
+        evidence_qs = evidence_sample(arm, n_evidence, seed, box, at)
         searched = f"{len(problem.qs)} configurations (seed {seed}, stream 0)"
         checked = f"A fresh sample: {n_evidence} configurations (stream [{seed}, 1])"
     else:
@@ -683,13 +695,7 @@ def run(
                 else f" (nor {evidence_factor}x the search's)"
             )
         )
-    evidence = Problem(
-        **{
-            **problem.__dict__,
-            "qs": evidence_qs,
-            "points_per_decade": 2 * problem.points_per_decade,
-        }
-    )
+    evidence = evidence_problem(problem, evidence_qs)
     started = time.perf_counter()
     on_evidence = evaluate(evidence, tuned, per_configuration=True)
     name, base = defaults(arm)

@@ -87,8 +87,8 @@ def _stability(args) -> int:
     file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv})
     if file is None:
         kp, kv = (
-            _gains(stability, "--kp", args.kp or "400", arm.nq),
-            _gains(stability, "--kv", args.kv or "40", arm.nq),
+            _gains(stability, "--kp", args.kp or f"{stability.KP:g}", arm.nq),
+            _gains(stability, "--kv", args.kv or f"{stability.KV:g}", arm.nq),
         )
     else:
         kp, kv = file.kp, file.kv
