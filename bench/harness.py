@@ -57,7 +57,7 @@ def generate_timed(arm_path: Path, out: Path) -> dict:
     """Codegen (symbolic model, kernels, rendering) and compile times, measured separately."""
     arm = armfile.load(arm_path)
     start = time.perf_counter()
-    printed = kernels.build(model.build(arm), arm.task_indices, arm.name, "double")
+    printed = kernels.build(model.build(arm), arm.name, "double")
     symbolic = time.perf_counter() - start
     start = time.perf_counter()
     folder = codegen.codegen(arm_path, out)

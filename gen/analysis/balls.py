@@ -557,7 +557,7 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
 
     if formulation not in contract.LABELS:
         raise ValueError(f"unknown formulation {formulation!r}")
-    functions = {f.name(): f for _, f in kernels.functions(model.build(arm), arm.task_indices)}
+    functions = {f.name(): f for _, f in kernels.functions(model.build(arm))}
     # the inputs that carry a box's width: q, the projection map P, the spring K_e
     variable = {"jacobian": (0,), "inertia": (0,), "closed_loop": (0, 1), "contact_stiffness": (0, 3)}
     programs = {name: Kernel(functions[name], inputs) for name, inputs in variable.items()}

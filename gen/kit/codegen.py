@@ -22,7 +22,7 @@ def generate(arm: armfile.Arm, real: str = "double", object_file: Path | None = 
     """
     if real not in contract.NUMERICS:
         raise ValueError(f"real must be one of {sorted(contract.NUMERICS)}, got {real!r}")
-    printed = kernels.build(model.build(arm), arm.task_indices, arm.name, real)
+    printed = kernels.build(model.build(arm), arm.name, real)
     spec = emit.manifest(arm, printed, real)
     files = emit.render(spec, printed, reports=(footprint.REPORT,))
     with tempfile.TemporaryDirectory() as tmp:

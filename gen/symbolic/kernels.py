@@ -13,7 +13,7 @@ from .model import SymbolicModel
 from .printer import Kernel, print_kernel
 
 
-def _specs(m: SymbolicModel, task_indices):
+def _specs(m: SymbolicModel):
     """(name, doc, input names, inputs, output names, outputs) of every kernel."""
     return [
         ("fk", "world -> tool transform", ["q"], [m.q], ["T"], [m.fk]),
@@ -44,46 +44,41 @@ def _specs(m: SymbolicModel, task_indices):
             ["T", "J", "g"],
             [m.fk, m.jacobian, m.gravity],
         ),
-        _closed_loop(m, task_indices),
-        _contact_stiffness(m, task_indices),
+        _closed_loop(m),
+        _contact_stiffness(m),
         _held_stiffness(m),
     ]
 
 
-def _closed_loop(m: SymbolicModel, task_indices):
-    """K = d(res)/dq and D = d(res)/dqd of the closed loop's generalised-force residual
-    res = tau(q, qd) - c(q, qd) - g(q), tau the hybrid step with f = f_des = 0, kf = 0 and
-    T_des = fk(q_eq), at the equilibrium q = q_eq, qd = 0.
+def _closed_loop(m: SymbolicModel):
+    """K and D of the closed loop's linearisation M dqdd = K dq + D dqd at an equilibrium q_eq
+    (qd = 0, T_des = fk(q_eq), f = f_des = 0, kf = 0): K = -diag(kp) P J, D = -diag(kv) P J.
 
-    Then M qdd = res gives the state matrix [[0, I], [M^-1 K, M^-1 D]] exactly, because
-    res = 0 at the equilibrium (so the derivative of M^-1 does not enter). The map P of the
-    formulation is an input, evaluated at q_eq: its derivative multiplies the pose error,
-    which is zero there. The pose error is written to first order (vee of the skew part of
-    R_des R^T), which has the same derivative as the rotation vector at the identity.
-    """
+    The residual of M qdd = res is res = kp.(P xe) + kv.(P (-J qd)) + g - c - g. At q_eq, xe = 0
+    and its slope is -J: the position rows are x(q_eq) - x(q), the rotation rows the first-order
+    error vee(skew(R_des R^T)), whose slope at R = R_des is -J's angular rows (R = (1 + [dtheta]x)
+    R_des gives R_des R^T = 1 - [dtheta]x). The map P is an input, evaluated at q_eq: its slope
+    multiplies xe = 0. c is quadratic in qd, so its slopes vanish at qd = 0, and the gravity
+    compensation cancels g. res = 0 at q_eq, so the slope of M^-1 does not enter: the state
+    matrix is exactly [[0, 1], [M^-1 K, M^-1 D]]. Written in closed form, not by differentiating
+    the residual: the derivative of the pose error through fk was most of this kernel's code.
+    tests/test_stability.py checks K and D against central differences of the nonlinear loop
+    (hybrid_step through forward_dynamics)."""
     nq, nt = m.q.numel(), m.jacobian.size1()
-    q_eq, P = ca.SX.sym("q", nq), ca.SX.sym("P", nq, nt)
+    P = ca.SX.sym("P", nq, nt)
     kp, kv = ca.SX.sym("kp", nq), ca.SX.sym("kv", nq)
-    target = ca.substitute(m.fk, m.q, q_eq)
-    rotation = target[0:3, 0:3] @ m.fk[0:3, 0:3].T
-    skew = 0.5 * (rotation - rotation.T)
-    twist = ca.vertcat(target[0:3, 3] - m.fk[0:3, 3], skew[2, 1], skew[0, 2], skew[1, 0])
-    xe = twist[list(task_indices)]
-    tau = kp * (P @ xe) + kv * (P @ (-m.jacobian @ m.qd)) + m.gravity
-    residual = tau - m.coriolis - m.gravity
-    stiffness, damping = ca.jacobian(residual, m.q), ca.jacobian(residual, m.qd)
-    at_rest = ca.substitute([stiffness, damping], [m.q, m.qd], [q_eq, ca.SX.zeros(nq)])
+    slope = P @ -m.jacobian  # P dxe/dq = d(P xe)/dq at q_eq, and d(P (-J qd))/dqd
     return (
         "closed_loop",
         "linearised closed loop: K and D of M dx = K dq + D dqd",
         ["q", "P", "kp", "kv"],
-        [q_eq, P, kp, kv],
+        [m.q, P, kp, kv],
         ["K", "D"],
-        at_rest,
+        [ca.diag(kp) @ slope, ca.diag(kv) @ slope],
     )
 
 
-def _contact_stiffness(m: SymbolicModel, task_indices):
+def _contact_stiffness(m: SymbolicModel):
     """Kc = d(res_c)/dq at q = q_eq: what a linear spring environment adds to the K of
     ``closed_loop``. The environment exerts f = f_des + Ke (x(q) - x(q_eq)) = f_des - Ke xe
     (xe = x(q_eq) - x(q), the pose error of hybrid_step with T_des = fk(q_eq)); the arm feels
@@ -94,28 +89,23 @@ def _contact_stiffness(m: SymbolicModel, task_indices):
 
     q_eq is an equilibrium only if S f_des = 0 (f_des in the range of I - S); then the first
     term is zero for every q, so f_des does not enter Kc. In the second, xe = 0 at q_eq, so
-    the derivative of J^T multiplies zero and J is taken at q_eq: Kc = J^T W Ke dxe/dq,
-    W = I + (I - S) diag(kf), dxe/dq from CasADi (= -J at q_eq). The pose error is written
-    to first order, as in ``_closed_loop``.
+    the derivative of J^T multiplies zero, and dxe/dq = -J there (``_closed_loop``):
+    Kc = -J^T W Ke J, W = I + (I - S) diag(kf). tests/test_contact_linearization.py checks it
+    against central differences of the nonlinear loop.
     """
-    nq, nt = m.q.numel(), m.jacobian.size1()
-    q_eq, S = ca.SX.sym("q", nq), ca.SX.sym("S", nt, nt)
+    nt = m.jacobian.size1()
+    S = ca.SX.sym("S", nt, nt)
     kf, Ke = ca.SX.sym("kf", nt), ca.SX.sym("Ke", nt, nt)
-    target = ca.substitute(m.fk, m.q, q_eq)
-    rotation = target[0:3, 0:3] @ m.fk[0:3, 0:3].T
-    skew = 0.5 * (rotation - rotation.T)
-    twist = ca.vertcat(target[0:3, 3] - m.fk[0:3, 3], skew[2, 1], skew[0, 2], skew[1, 0])
-    slope = ca.substitute(ca.jacobian(twist[list(task_indices)], m.q), m.q, q_eq)  # dxe/dq at q_eq
-    J = ca.substitute(m.jacobian, m.q, q_eq)
+    J = m.jacobian
     W = ca.SX.eye(nt) + (ca.SX.eye(nt) - S) @ ca.diag(kf)
     return (
         "contact_stiffness",
         "stiffness a linear spring environment adds to the closed loop: "
-        "Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq",
+        "Kc = -J^T (I + (I - S) diag(kf)) Ke J",
         ["q", "S", "kf", "Ke"],
-        [q_eq, S, kf, Ke],
+        [m.q, S, kf, Ke],
         ["Kc"],
-        [J.T @ W @ Ke @ slope],
+        [J.T @ W @ Ke @ -J],
     )
 
 
@@ -123,31 +113,30 @@ def _held_stiffness(m: SymbolicModel):
     """G = d(g(q) + J(q)^T f_des)/dq: the stiffness of the torques that the sampled controller
     computes at the sample and holds, gravity compensation and the desired wrench's J^T f_des,
     while the plant feels g(q(t)) and, from the spring, J(q(t))^T f(t) continuously. In the
-    continuous loop the two cancel; sampled, they leave G (q(t) - q(kT)) over each period."""
-    nt = m.jacobian.size1()
-    f_des = ca.SX.sym("f_des", nt)
+    continuous loop the two cancel; sampled, they leave G (q(t) - q(kT)) over each period.
+    (model._held_stiffness says how it is formed.)"""
     return (
         "held_stiffness",
         "stiffness of the held gravity and desired-wrench torques: G = d(g + J^T f_des)/dq",
         ["q", "f_des"],
-        [m.q, f_des],
+        [m.q, m.f_des],
         ["G"],
-        [ca.jacobian(m.gravity + m.jacobian.T @ f_des, m.q)],
+        [m.held_stiffness],
     )
 
 
-def functions(model: SymbolicModel, task_indices) -> list[tuple[str, ca.Function]]:
+def functions(model: SymbolicModel) -> list[tuple[str, ca.Function]]:
     """(doc, CasADi function) of every kernel, in the order printed: the very graphs the C
     library is printed from (``hybridgen certify`` walks them with ball arithmetic)."""
     out = []
-    for name, doc, in_names, inputs, out_names, outputs in _specs(model, task_indices):
+    for name, doc, in_names, inputs, out_names, outputs in _specs(model):
         shared = ca.cse(list(outputs))
         out.append((doc, ca.Function(name, inputs, shared, in_names, out_names)))
     return out
 
 
-def build(model: SymbolicModel, task_indices, prefix: str, real: str) -> list[Kernel]:
+def build(model: SymbolicModel, prefix: str, real: str) -> list[Kernel]:
     return [
         print_kernel(function, f"{prefix}_k_{function.name()}", doc, "real", real == "float")
-        for doc, function in functions(model, task_indices)
+        for doc, function in functions(model)
     ]

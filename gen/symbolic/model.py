@@ -123,6 +123,8 @@ class SymbolicModel:
     gravity: ca.SX  # nq
     coriolis: ca.SX  # nq, c = C(q, qd) qd
     inertia_times: ca.SX  # nq, M(q) qd, qd standing for any joint vector (not formed from M)
+    f_des: ca.SX  # nt, a desired wrench in the task rows (N, N m)
+    held_stiffness: ca.SX  # nq x nq, d(g + J^T f_des)/dq (see _held_stiffness)
 
 
 @dataclass(frozen=True)
@@ -266,4 +268,28 @@ def build(arm: Arm) -> SymbolicModel:
     coriolis = _newton_euler(arm, bodies, axes, origins, qd=qd)
     inertia_times = _newton_euler(arm, bodies, axes, origins, qdd=qd) + armature * qd
     gravity = ca.gradient(potential, q)
-    return SymbolicModel(q, qd, fk, jacobian, inertia, gravity, coriolis, inertia_times)
+    f_des = ca.SX.sym("f_des", len(arm.task_indices))
+    held = _held_stiffness(arm, q, potential, fk[0:3, 3], axes, f_des)
+    return SymbolicModel(q, qd, fk, jacobian, inertia, gravity, coriolis, inertia_times, f_des, held)
+
+
+def _held_stiffness(arm: Arm, q, potential, tool, axes, f_des) -> ca.SX:
+    """G = d(g + J^T f_des)/dq. With f = (f_v, f_w) the wrench in all six rows (f_des in the task
+    rows), the linear rows of J^T f are the gradient of tool . f_v and g that of the potential V,
+    so that part of G is the Hessian of V + tool . f_v (a symmetric O(nq^2) expression, where the
+    Jacobian of J^T f was O(nq^3)); the angular rows are z_j . f_w for a revolute j, whose slope in
+    q_k is f_w . (z_k x z_j) for a revolute k < j (turning joint k turns every axis beyond it)
+    and 0 otherwise."""
+    f = [ca.SX(0)] * 6
+    for row, index in enumerate(arm.task_indices):
+        f[index] = f_des[row]
+    G, _ = ca.hessian(potential + ca.dot(tool, ca.vertcat(*f[0:3])), q)
+    if not any(index >= 3 for index in arm.task_indices):
+        return G  # no moment rows: f_w = 0
+    f_w = ca.vertcat(*f[3:6])
+    revolute = [joint.revolute for joint in arm.joints]
+    for j in range(arm.nq):
+        for k in range(j):
+            if revolute[j] and revolute[k]:
+                G[j, k] += ca.dot(f_w, ca.cross(axes[k], axes[j]))
+    return G

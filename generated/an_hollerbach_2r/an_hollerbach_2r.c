@@ -685,7 +685,7 @@ static NOINLINE void an_hollerbach_2r_k_closed_loop(const real *q, const real *P
   D[3] = w9;
 }
 
-/* stiffness a linear spring environment adds to the closed loop: Kc = J^T (I + (I - S) diag(kf)) Ke dxe/dq (87 instructions) */
+/* stiffness a linear spring environment adds to the closed loop: Kc = -J^T (I + (I - S) diag(kf)) Ke J (87 instructions) */
 static NOINLINE void an_hollerbach_2r_k_contact_stiffness(const real *q, const real *S, const real *kf, const real *Ke, real *Kc)
 {
   real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
@@ -781,59 +781,63 @@ static NOINLINE void an_hollerbach_2r_k_contact_stiffness(const real *q, const r
   Kc[3] = w8;
 }
 
-/* stiffness of the held gravity and desired-wrench torques: G = d(g + J^T f_des)/dq (46 instructions) */
+/* stiffness of the held gravity and desired-wrench torques: G = d(g + J^T f_des)/dq (50 instructions) */
 static NOINLINE void an_hollerbach_2r_k_held_stiffness(const real *q, const real *f_des, real *G)
 {
-  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11;
-  real s2, c2, s4, c4;
-  w0 = f_des[1];
-  w1 = 0.4445;
-  w2 = q[1];
-  sin_cos(w2, &s2, &c2);
-  w3 = c2;
-  w4 = q[0];
-  sin_cos(w4, &s4, &c4);
-  w5 = s4;
-  w6 = w3*w5;
-  w2 = s2;
-  w4 = c4;
-  w7 = w2*w4;
-  w6 = w6+w7;
-  w6 = w1*w6;
-  w7 = 0.462;
-  w8 = w7*w5;
-  w8 = w6+w8;
-  w8 = w0*w8;
-  w9 = f_des[0];
-  w10 = w3*w4;
-  w11 = w2*w5;
-  w10 = w10-w11;
-  w10 = w1*w10;
-  w7 = w7*w4;
-  w7 = w10+w7;
-  w7 = w9*w7;
-  w8 = w8+w7;
-  w8 = -w8;
-  G[0] = w8;
-  w6 = w0*w6;
-  w10 = w9*w10;
-  w6 = w6+w10;
-  w6 = -w6;
-  G[2] = w6;
-  w6 = w4*w2;
-  w10 = w5*w3;
-  w6 = w6+w10;
-  w6 = w1*w6;
+  real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, s3, c3;
+  real s14, c14;
+  w0 = 0.462;
+  w1 = f_des[1];
+  w2 = w0*w1;
+  w3 = q[1];
+  sin_cos(w3, &s3, &c3);
+  w4 = c3;
+  w5 = 0.4445;
+  w1 = w5*w1;
+  w6 = w4*w1;
+  w2 = w2+w6;
+  w3 = s3;
+  w6 = f_des[0];
+  w5 = w5*w6;
+  w7 = w3*w5;
+  w2 = w2-w7;
+  w7 = q[0];
+  sin_cos(w7, &s14, &c14);
+  w8 = s14;
+  w2 = w2*w8;
+  w9 = w3*w1;
   w0 = w0*w6;
-  w4 = w4*w3;
-  w5 = w5*w2;
-  w4 = w4-w5;
-  w1 = w1*w4;
-  w9 = w9*w1;
-  w0 = w0+w9;
-  w0 = -w0;
-  G[1] = w0;
-  G[3] = w0;
+  w9 = w9+w0;
+  w0 = w4*w5;
+  w9 = w9+w0;
+  w7 = c14;
+  w9 = w9*w7;
+  w2 = w2+w9;
+  w2 = -w2;
+  G[0] = w2;
+  w2 = w1*w3;
+  w9 = w5*w4;
+  w2 = w2+w9;
+  w2 = w7*w2;
+  w9 = w1*w4;
+  w0 = w5*w3;
+  w9 = w9-w0;
+  w9 = w8*w9;
+  w2 = w2+w9;
+  w2 = -w2;
+  G[2] = w2;
+  G[1] = w2;
+  w2 = w7*w1;
+  w9 = w8*w5;
+  w2 = w2-w9;
+  w2 = w2*w3;
+  w8 = w8*w1;
+  w7 = w7*w5;
+  w8 = w8+w7;
+  w8 = w8*w4;
+  w2 = w2+w8;
+  w2 = -w2;
+  G[3] = w2;
 }
 
 /*
