@@ -4,7 +4,9 @@ or the source tree); and `import hybridgen` + `load()` import only numpy and the
 library."""
 
 import json
+import subprocess
 import sys
+from pathlib import PurePosixPath
 
 import pytest
 from test_user_arm_file import NEW_ARM
@@ -46,6 +48,35 @@ def test_wheel_holds_templates_and_arms(installed):
     assert listing[2].split() == sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
     assert listing[3].split() == layers
     assert listing[4] == f"{len(robustness.BAD_ARM_FILES)} {len(robustness.BAD_URDF_FILES)}"
+
+
+def test_every_packaged_folder_is_a_listed_package():
+    """setuptools prints a 40-line "Package would be ignored" warning on every build for each
+    folder inside a package that Python could import (any folder with an identifier's name)
+    and `packages` does not list: seven of them (docs/paper, examples/control_loop, the
+    robustness cases, ...) made ~280 lines of alarm in the log of every build. The rule,
+    restated from setuptools' message: every tracked folder below a listed package's folder is
+    listed too."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed, folders = set(config["packages"]), config["package-dir"]
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True)
+    tracked_folders = {
+        str(parent) for name in tracked.stdout.split() for parent in PurePosixPath(name).parents
+    }
+
+    def folder(package: str) -> str:
+        owner = max((p for p in folders if package == p or package.startswith(p + ".")), key=len)
+        return "/".join([folders[owner], *package[len(owner) :].split(".")[1:]])
+
+    importable = set()
+    for package in listed:
+        root = PurePosixPath(folder(package))
+        for sub in map(PurePosixPath, tracked_folders):
+            parts = sub.relative_to(root).parts if sub.is_relative_to(root) else ()
+            if parts and all(map(str.isidentifier, parts)):
+                importable.add(".".join([package, *parts]))
+    assert importable - listed == set()
 
 
 def test_bench_ships_apart_from_the_library(installed, elsewhere):
