@@ -248,6 +248,9 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert note.startswith("two_link.urdf: task (all six rows: --task not given): note: "), note
     assert "more task rows than joints, so the task cannot be met everywhere" in note
     assert "[as arm file]" not in note
+    # the docs give the same default (they said "the robot's name" after the rule had changed)
+    docs = (ROOT / "docs" / "arm-file.md").read_text()
+    assert "`<robot>_<tip>`" in docs and "robot's name made a C identifier" not in docs
 
 
 def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installed, two_link):
