@@ -1,5 +1,19 @@
 """hybridgen: an arm file or URDF -> C for kinematically stable hybrid position/force control.
 
+The command ``hybridgen`` generates a kit (``hybridgen codegen panda --out panda/``); from Python,
+with numpy only:
+
+    load(folder)          the kit's compiled library: a Library, its C functions without the
+                          prefix (lib.fk, lib.hybrid_step, ...), each with help() and keywords
+    Controller(lib, ...)  the sampled C controller of a library, one step per period
+    HybridgenError        a C function returned an error status (its name in the message)
+    NotAKitError          load was given something that is not a generated folder
+
+    lib = hybridgen.load("panda")
+    tau = lib.hybrid_step(q, qd, T_des, S, f, f_des, kp=400, kv=40, kf=0.5, formulation="damped")
+
+The documentation ships with the package: ``hybridgen docs api``.
+
 The package's layers, each a sub-package, import only the layers below them (tests/test_layers.py):
 
     cli        the command line, one module per command family
@@ -30,3 +44,8 @@ def __getattr__(name: str):
 
         return getattr(loader, name)
     raise AttributeError(f"module 'hybridgen' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The lazy names too, so that dir(), help() and tab completion show the API."""
+    return sorted(set(globals()) | set(__all__))

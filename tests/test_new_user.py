@@ -706,6 +706,22 @@ def test_ctrl_c_inside_a_c_call_is_a_keyboard_interrupt(compiled, monkeypatch):
         lib.fk(np.zeros(lib.nq))
 
 
+# --- item 4: the Python API reads like Python ---------------------------------------------------
+
+
+def test_help_of_the_package_shows_its_api():
+    """load, Controller and the errors are imported on first use (PEP 562 __getattr__), which
+    hid them from dir() and so from help(hybridgen): it showed only the package's layers."""
+    import pydoc
+
+    import hybridgen
+
+    assert {"load", "Controller", "Library", "HybridgenError", "NotAKitError"} <= set(dir(hybridgen))
+    text = pydoc.render_doc(hybridgen, renderer=pydoc.plaintext)
+    assert "    load(folder" in text and "    class Controller(" in text, text[:3000]
+    assert "hybridgen.load(" in text.split("PACKAGE CONTENTS")[0]  # the description shows a use
+
+
 # --- item 10: packaging that keeps building; the paper's arm says what its data is -----------
 
 
