@@ -79,28 +79,33 @@ GAINS = re.compile(
 )
 SUMMARY = re.compile(
     r"^after 0.2 s: the tool moved (\S+) (m|rad) along (\w+) \(pushed with (\S+) (N|N m)\); "
-    r"largest error of the held rows (\S+) m, (\S+) rad$",
+    r"largest error of the held rows(( \S+ (m|rad),?)+)$",
     re.M,
 )
+HELD_ERROR = re.compile(r" (\S+) (m|rad)")
 # Its verdict's bounds (HELD_M, HELD_RAD in main.c), checked here from the printed errors: the
 # program's own exit status is what is tested, these make a wrong verdict visible too.
-HELD_M, HELD_RAD = 0.01, 0.05
+BOUNDS = {"m": 0.01, "rad": 0.05}
 
 
-def check_example_output(result, name, nq=None):
-    """Exit 0, the gains line of arm ``name`` (nq from its manifest unless given), a motion along
-    the pushed row in the pushed direction, held rows within the bounds, and the OK line."""
+def check_example_output(result, name, nq=None, task=None):
+    """Exit 0, the gains line of arm ``name`` (nq and the task rows from its manifest unless
+    given), a motion along the pushed row in the pushed direction, one error per kind of held
+    row (m for x, y, z; rad for rx, ry, rz: none in rad for a planar x, y task) within the
+    bounds, and the OK line naming the same kinds."""
     assert result.returncode == 0, result.stdout + result.stderr
     gains, found = GAINS.search(result.stdout), SUMMARY.search(result.stdout)
     assert gains and found and gains[1] == name, result.stdout
-    if nq is None:
-        nq = json.loads((ROOT / "generated" / name / "manifest.json").read_text())["nq"]
+    manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text()) if nq is None else {}
+    nq, task = manifest.get("nq", nq), manifest.get("task", task)
     assert int(gains[2]) == nq
     assert float(gains[5]) <= 200.0 * (1 + 1e-6), result.stdout  # the pole bound S_MAX, to print rounding
-    assert float(found[1]) > 0 and float(found[6]) <= HELD_M and float(found[7]) <= HELD_RAD, result.stdout
-    assert result.stdout.rstrip().endswith(
-        f"OK: the held rows stayed within {HELD_M:g} m and {HELD_RAD:g} rad"
-    )
+    kinds = [unit for unit in BOUNDS if any((row[0] == "r") == (unit == "rad") for row in task[1:])]
+    errors = {unit: float(value) for value, unit in HELD_ERROR.findall(found[6])}
+    assert list(errors) == kinds and all(errors[u] <= BOUNDS[u] for u in kinds), result.stdout
+    assert float(found[1]) > 0, result.stdout
+    bounds = " and ".join(f"{BOUNDS[unit]:g} {unit}" for unit in kinds)
+    assert result.stdout.rstrip().endswith(f"OK: the held rows stayed within {bounds}")
 
 
 @pytest.fixture(scope="module")
@@ -190,7 +195,10 @@ def test_example_on_an_imported_urdf(tmp_path):
         capture_output=True,
     )
     check_example_output(
-        subprocess.run([str(build / "control_loop")], capture_output=True, text=True), "ur5", 6
+        subprocess.run([str(build / "control_loop")], capture_output=True, text=True),
+        "ur5",
+        6,
+        ["x", "y", "z", "rx", "ry", "rz"],
     )
 
 

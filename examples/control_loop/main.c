@@ -12,7 +12,7 @@
  * m0 = 1 / (J M^-1 J^T)_00 its apparent mass along that row: a light arm is not thrown across
  * the room, a heavy one still moves. Free space: nothing pushes back, so the tool moves along
  * that row, and the program reports how far and how well the other rows were held meanwhile
- * (x, y, z in m; rx, ry, rz in rad).
+ * (x, y, z in m; rx, ry, rz in rad; a kind the task does not hold is not printed).
  *
  * Gains: the same kp and kv on every joint, as stiff as the period allows. With equal joint
  * gains the closed loop of eq. 19 is M qdd = -T (kp q + kv qd), and M^-1 T has real
@@ -85,6 +85,16 @@ static const char *const TASK_ROWS[HG_NT] = HG_TASK_ROW_NAMES; /* "x", ..., "rz"
 /* Task row i is an orientation row (rx, ry, rz: rad) or a position row (x, y, z: m). */
 static int angular(int i) { return TASK_ROWS[i][0] == 'r'; }
 
+/* " 1 m", " 1 m and 2 rad" or " 2 rad": one number per kind of row held (held[0]: position
+   rows, m; held[1]: orientation rows, rad), so a task without orientation rows (x, y) prints
+   no error in rad it could not have. */
+static void print_per_kind(const int held[2], const double value[2], const char *format, const char *joint)
+{
+  if (held[0]) printf(format, value[0], "m");
+  if (held[0] && held[1]) printf("%s", joint);
+  if (held[1]) printf(format, value[1], "rad");
+}
+
 int main(int argc, char **argv)
 {
   real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], M[HG_NQ * HG_NQ], T_des[16], xe[HG_NT];
@@ -95,6 +105,8 @@ int main(int argc, char **argv)
   static hg_controller_config config, bad_config; /* zero: every remedy off */
   static hg_controller ctl;
   double worst[2] = { 0, 0 }, fastest = 0, gain_scale = 1; /* worst: m, rad */
+  const double bound[2] = { HELD_M, HELD_RAD };
+  int held[2] = { 0, 0 }; /* how many position and orientation rows are held */
   double mobility = 0, mu_max = 0, mu_min = 0;
   int bad_tick = -1, n_structural, ok = 1;
   /* Every argument is an option and its number, or the run is refused (exit 2): a lone or
@@ -131,7 +143,10 @@ int main(int argc, char **argv)
       if (q[i] > hi[i] - margin_i) q[i] = hi[i] - margin_i;
     }
   }
-  for (int i = 1; i < HG_NT; ++i) config.S[i * HG_NT + i] = 1; /* row 0 force-, the others position-controlled */
+  for (int i = 1; i < HG_NT; ++i) { /* row 0 force-, the others position-controlled */
+    config.S[i * HG_NT + i] = 1;
+    ++held[angular(i)];
+  }
   config.formulation = HG_MIN_NORM;
   config.period = DT;
   if (report("fk", -1, hg_fk(q, T_des)) || report("inertia", -1, hg_inertia(q, M)) ||
@@ -195,22 +210,35 @@ int main(int argc, char **argv)
     for (int i = 1; i < HG_NT; ++i)
       if (fabs((double)xe[i]) > worst[angular(i)]) worst[angular(i)] = fabs((double)xe[i]);
   }
-  printf("after %.1f s: the tool moved %.3g %s along %s (pushed with %.3g %s); largest error of the held "
-         "rows %.2e m, %.2e rad\n",
-         TICKS * (double)DT, -(double)xe[0], angular(0) ? "rad" : "m", TASK_ROWS[0], (double)f_des[0],
-         angular(0) ? "N m" : "N", worst[0], worst[1]);
+  printf("after %.1f s: the tool moved %.3g %s along %s (pushed with %.3g %s); ", TICKS * (double)DT,
+         -(double)xe[0], angular(0) ? "rad" : "m", TASK_ROWS[0], (double)f_des[0], angular(0) ? "N m" : "N");
+  if (held[0] || held[1]) {
+    printf("largest error of the held rows");
+    print_per_kind(held, worst, " %.2e %s", ",");
+    printf("\n");
+  } else {
+    printf("no other task row to hold\n");
+  }
   if (!(margin < 0) && HG_NS > n_structural) {
     printf("FAIL: the closed loop is not stable (margin %.3g 1/s >= 0)\n", (double)margin);
     ok = 0;
   }
   if (!(worst[0] <= HELD_M) || !(worst[1] <= HELD_RAD)) {
-    printf("FAIL: a held row moved more than %g m or %g rad\n", HELD_M, HELD_RAD);
+    printf("FAIL: a held row moved more than");
+    print_per_kind(held, bound, " %g %s", " or");
+    printf("\n");
     ok = 0;
   }
   if (!(-(double)xe[0] > 0)) {
     printf("FAIL: the tool did not move along the pushed row\n");
     ok = 0;
   }
-  if (ok && !failures) printf("OK: the held rows stayed within %g m and %g rad\n", HELD_M, HELD_RAD);
+  if (ok && !failures && (held[0] || held[1])) {
+    printf("OK: the held rows stayed within");
+    print_per_kind(held, bound, " %g %s", " and");
+    printf("\n");
+  } else if (ok && !failures) {
+    printf("OK: the tool moved along the pushed row\n");
+  }
   return failures || !ok ? 1 : 0;
 }
