@@ -397,7 +397,31 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
         == 2
     )
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "unknown joint" in err
+    assert err.count("\n") == 1 and "unknown joint" in err and "q1 the header's q[0]" in err
+
+
+@pytest.mark.parametrize(
+    "box, at, says",
+    [
+        # the Panda's joint 4 ranges over [-3.0718, -0.0698] (arms/panda.yaml): the default 0
+        # is outside, and was certified there silently; said as the default, with its midpoint
+        (
+            "q1=0:0.1",
+            "",
+            "--at: q4 is not boxed and held at 0, the default, which is outside its "
+            "joint limits -3.0718:-0.0698: give it a value, e.g. --at q4=-1.5708",
+        ),
+        ("q1=0:0.1", "q4=0.5", "--at: q4 = 0.5 is outside its joint limits -3.0718:-0.0698"),
+        ("q1=0:3", "q4=-1", "--box: q1 = 0:3 is outside its joint limits -2.8973:2.8973"),
+    ],
+)
+def test_box_and_held_joints_within_the_limits(tmp_path, capsys, box, at, says):
+    """certify refuses what tune refuses (one shared check), before any codegen."""
+    out = tmp_path / "o"
+    args = ["certify", "panda", "--formulation", "min_norm", "--selection", "x,y,z", "--box", box]
+    assert main([*args, *(["--at", at] if at else []), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"hybridgen: error: {says}\n" and not out.exists()
 
 
 @pytest.mark.parametrize(

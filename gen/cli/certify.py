@@ -57,6 +57,11 @@ def _value(text: str, where: str) -> float:
     return value
 
 
+# How --box and --at name a joint: qN counts from 1, as the paper's theta1, theta2 do, while the
+# header, the manifest and Python index q from 0; the help and the refusals say so.
+JOINT_HELP = "JOINT a joint's name or qN, N from 1: q1 is the header's q[0]"
+
+
 def _joint(name: str, arm, where: str) -> int:
     """'q2' (1-based) or a joint's name -> its index."""
     name = name.strip()
@@ -65,7 +70,14 @@ def _joint(name: str, arm, where: str) -> int:
         return names.index(name)
     if name.startswith("q") and name[1:].isdigit() and 1 <= int(name[1:]) <= arm.nq:
         return int(name[1:]) - 1
-    raise CertifyError(f"{where}: unknown joint {name!r} (q1 ... q{arm.nq} or a joint name)")
+    raise CertifyError(
+        f"{where}: unknown joint {name!r} (q1 ... q{arm.nq}, q1 the header's q[0], or a joint name)"
+    )
+
+
+def _label(j: int, arm) -> str:
+    """'q2' and, where the arm file names the joint, its name: 'q2 (j_arm1_2)'."""
+    return f"q{j + 1}" + (f" ({arm.joints[j].name})" if arm.joints[j].name else "")
 
 
 def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
@@ -85,14 +97,49 @@ def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
     return out
 
 
-def parse_at(text: str, arm) -> np.ndarray:
-    q = np.zeros(arm.nq)
+def _held(text: str, arm) -> dict[int, float]:
+    """The joints --at names, by index."""
+    out = {}
     for item in filter(None, (s.strip() for s in (text or "").split(","))):
         name, sep, value = item.partition("=")
         if not sep:
             raise CertifyError(f"--at: expected JOINT=VALUE, got {item!r}")
-        q[_joint(name, arm, "--at")] = _value(value, "--at")
+        out[_joint(name, arm, "--at")] = _value(value, "--at")
+    return out
+
+
+def parse_at(text: str, arm) -> np.ndarray:
+    q = np.zeros(arm.nq)
+    for j, value in _held(text, arm).items():
+        q[j] = value
     return q
+
+
+def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[float, float]], np.ndarray]:
+    """--box and --at as certify and tune take them, every joint within its limits: a boxed
+    one's interval, a held one's value, given or the default 0 (then said to be the default,
+    with a value inside to give instead)."""
+    box, given = parse_box(box_text, arm), _held(at_text, arm)
+    for j, (lo, hi) in box.items():
+        limits = arm.joints[j].limits
+        if limits and (lo < limits[0] or hi > limits[1]):
+            raise CertifyError(
+                f"--box: {_label(j, arm)} = {lo:g}:{hi:g} is outside its joint limits "
+                f"{limits[0]:g}:{limits[1]:g}"
+            )
+    for j in range(arm.nq):
+        limits, value = arm.joints[j].limits, given.get(j, 0.0)
+        if j in box or not limits or limits[0] <= value <= limits[1]:
+            continue
+        if j in given:
+            raise CertifyError(
+                f"--at: {_label(j, arm)} = {value:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}"
+            )
+        raise CertifyError(
+            f"--at: {_label(j, arm)} is not boxed and held at 0, the default, which is outside its joint "
+            f"limits {limits[0]:g}:{limits[1]:g}: give it a value, e.g. --at q{j + 1}={sum(limits) / 2:g}"
+        )
+    return box, parse_at(at_text, arm)
 
 
 def parse_selection(text: str | None, arm) -> tuple:
@@ -178,8 +225,7 @@ def _certify(args) -> int:
     arm = load_arm(args, warnings=False)
     file = gains_file(args, arm, {"--kp": args.kp, "--kv": args.kv, "--kf": args.kf})
     try:
-        box = parse_box(args.box, arm)
-        at = parse_at(args.at, arm)
+        box, at = parse_box_at(args.box, args.at, arm)
         S = parse_selection(args.selection, arm)
         paper = arm.name == PAPER_ARM
         if file is None:
@@ -347,9 +393,14 @@ def register(commands) -> None:
     cert.add_argument(
         "--box",
         required=True,
-        help="boxed joints, e.g. 'q2=1deg:179deg,q1=-10deg:10deg' (rad without a unit)",
+        help="boxed joints, JOINT=LOW:HIGH, e.g. 'q2=1deg:179deg,q1=-10deg:10deg' (rad without a unit; "
+        f"{JOINT_HELP}), within the joint limits",
     )
-    cert.add_argument("--at", default="", help="the other joints' values, e.g. 'q1=0,q3=20deg' [default: 0]")
+    cert.add_argument(
+        "--at",
+        default="",
+        help=f"the other joints' values, JOINT=VALUE, e.g. 'q1=0,q3=20deg' ({JOINT_HELP}) [default: 0]",
+    )
     cert.add_argument(
         "--stiffness",
         default=None,

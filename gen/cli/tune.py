@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..base import outdir, progress
+from .certify import JOINT_HELP, CertifyError, parse_box_at
 from .options import (
     OUT_HELP,
     add_arm,
@@ -39,27 +40,15 @@ def _fail(message: str) -> int:
 def _box(args, arm):
     """--box / --at (certify's syntax), each boxed joint inside its limits."""
     from ..analysis.tune import TuneError
-    from .certify import CertifyError, parse_at, parse_box
 
     if not args.box:
         if args.at:
             raise TuneError("--at holds the joints --box does not sample: give --box too")
         return None, None
     try:
-        box, at = parse_box(args.box, arm), parse_at(args.at, arm)
+        return parse_box_at(args.box, args.at, arm)
     except CertifyError as exc:
         raise TuneError(str(exc)) from None
-    for j, (lo, hi) in box.items():
-        limits = arm.joints[j].limits
-        if limits and (lo < limits[0] or hi > limits[1]):
-            raise TuneError(
-                f"--box: q{j + 1} = {lo:g}:{hi:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}"
-            )
-    for j, v in enumerate(at):
-        limits = arm.joints[j].limits
-        if j not in box and limits and not limits[0] <= v <= limits[1]:
-            raise TuneError(f"--at: q{j + 1} = {v:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}")
-    return box, at
 
 
 def _tune(args) -> int:
@@ -251,9 +240,16 @@ def register(commands) -> None:
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
-        "--box", default=None, help="sample only these joints, e.g. 'q2=15deg:165deg' (certify's syntax)"
+        "--box",
+        default=None,
+        help=f"sample only these joints, JOINT=LOW:HIGH, e.g. 'q2=15deg:165deg' (certify's syntax; "
+        f"{JOINT_HELP})",
     )
-    p.add_argument("--at", default="", help="the joints --box does not sample, e.g. 'q1=0' [default: 0]")
+    p.add_argument(
+        "--at",
+        default="",
+        help=f"the joints --box does not sample, JOINT=VALUE, e.g. 'q1=0' ({JOINT_HELP}) [default: 0]",
+    )
     p.add_argument("--workers", type=count, default=1, help="threads evaluating a generation's candidates")
     p.add_argument(
         "--library", default=None, help="an already generated folder of this arm (default: generate one)"
