@@ -788,6 +788,42 @@ def test_import_out_writes_whole_and_never_replaces_a_reviewed_file(installed, t
     assert sorted(p.name for p in (two_link / "arms").iterdir()) == ["arm2.yaml"]  # no staging left
 
 
+@pytest.mark.parametrize(
+    "made_from, says",
+    [
+        (
+            "arm.yaml",
+            "was generated from another version of arm.yaml (sha256 000000000000..., the "
+            "file's now is {sha}...; edited since?): codegen it again into {folder}, or leave --library out "
+            "to generate a fresh one",
+        ),
+        ("other.yaml", "was generated from other.yaml, not from {arm}"),
+    ],
+)
+def test_a_library_of_an_edited_arm_file_is_refused_saying_so(tmp_path, made_from, says):
+    """A reviewed arm file edited after its codegen: --library's refusal said 'was not generated
+    from arm.yaml', which it was, before the edit."""
+    from types import SimpleNamespace
+
+    from hybridgen.arm import armfile
+    from hybridgen.cli.options import library
+
+    arm_path, folder = tmp_path / "arm.yaml", tmp_path / "kit"
+    arm_path.write_text((ROOT / "arms" / "planar_3r.yaml").read_text() + "# reviewed\n")
+    folder.mkdir()
+    manifest = {"arm_sha256": "0" * 64, "source": {"file": made_from}, "functions": []}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    arm = armfile.load(arm_path)
+    with pytest.raises(ValueError) as refused:
+        library(
+            SimpleNamespace(library=str(folder), arm=str(arm_path)), arm, tmp_path / "x", ValueError, "fk"
+        )
+    expected = says.format(
+        sha=hashlib.sha256(arm_path.read_bytes()).hexdigest()[:12], folder=folder, arm=arm_path
+    )
+    assert str(refused.value) == f"--library {folder} {expected}"
+
+
 def test_codegen_refuses_to_discard_a_hand_edited_source(installed, elsewhere):
     """The committed kit as an earlier output: its manifest records each source's sha256."""
     kit = elsewhere / "kit"
