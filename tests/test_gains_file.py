@@ -71,6 +71,11 @@ def test_stability_contact_certify_use_the_file(tuned, tmp_path, capsys):
     assert main(["stability", ARM, "--gains", str(path), "--samples", "3", "--out", str(tmp_path / "s")]) == 0
     report = (tmp_path / "s" / "report.md").read_text()
     assert f"gains from {path} (sha256 {sha}" in report
+    # the title gives them to 6 digits, as tune's report does (a tuned gain's 17 digits made it
+    # hundreds of characters long); stability.json keeps them exact (below)
+    six = {k: "[" + ", ".join(f"{v:.6g}" for v in g[k]) + "]" for k in ("kp", "kv", "kf")}
+    assert report.splitlines()[0].endswith(f", kp = {six['kp']}, kv = {six['kv']}"), report.splitlines()[0]
+    assert any(len(repr(v)) > 8 for v in g["kp"] + g["kv"])  # so the 6 digits are a rounding
     # tune's loop, as gains.yaml records it, is not stability's default (continuous time): said
     tuned = yaml.safe_load(path.read_text())["settings"]
     rate, delay = f"{tuned['rate']:g}", tuned["delay"]
@@ -97,6 +102,7 @@ def test_stability_contact_certify_use_the_file(tuned, tmp_path, capsys):
     cert = json.loads((tmp_path / "x" / "certify.json").read_text())
     assert list(cert["kp"]) == g["kp"] and list(cert["kv"]) == g["kv"] and list(cert["kf"]) == g["kf"]
     assert sha in (tmp_path / "x" / "report.md").read_text() and cert["gains_file"]["sha256"] == sha
+    assert f"Gains: kp = {six['kp']}, kv = {six['kv']}; " in (tmp_path / "x" / "report.md").read_text()
 
 
 def test_safety_uses_the_file_with_a_scalar_broadcast(compiled, tmp_path, monkeypatch):

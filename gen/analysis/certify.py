@@ -551,6 +551,12 @@ def _joint_name(spec: Spec, j: int) -> str:
     return f"q{j + 1}"
 
 
+def _gains(values) -> str:
+    """[400, 40, ...] to 6 significant digits, as tune's report gives them (certify.json has them
+    exact): a tuned gain's 17 made the line hundreds of characters long."""
+    return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
+
+
 def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     leaves = result["leaves"]
     share = fractions(spec, leaves)
@@ -572,11 +578,12 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         f"Box: {box}" + (f"; held: {held}" if held else ""),
         (
             f"Contact: K_e = k diag(1 - S), k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m, "
-            f"kf = {list(spec.kf)}"
+            f"kf = {_gains(spec.kf)}"
             if spec.stiffness
             else "Free space (no contact)."
         ),
-        f"Gains: kp = {list(spec.kp)}, kv = {list(spec.kv)}; minimum normalized width {spec.min_width:g}.",
+        f"Gains: kp = {_gains(spec.kp)}, kv = {_gains(spec.kv)}; "
+        f"minimum normalized width {spec.min_width:g}.",
         "",
         "Certified means: for every configuration in a stable box (and every k of its interval), the "
         "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "

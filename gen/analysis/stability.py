@@ -268,7 +268,10 @@ def heading(arm: Arm, result: dict) -> str:
             f"; {result['samples']} requested, rounded up so that every selection matrix is "
             "evaluated on the same configurations"
         )
-    line = f"# Stability of {arm.name}: {counted}, kp = {result['kp']}, kv = {result['kv']}"
+    # 6 significant digits, as tune's report gives them: a tuned gain's 17 (stability.json has them
+    # exact) made the title hundreds of characters long
+    kp, kv = (", ".join(f"{v:.6g}" for v in result[k]) for k in ("kp", "kv"))
+    line = f"# Stability of {arm.name}: {counted}, kp = [{kp}], kv = [{kv}]"
     line += (
         f"\n\nLoop: {result.get('loop', Loop().describe())}; eq. 13 is kinematic, the same for every loop."
     )
