@@ -234,6 +234,24 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
     )
 
 
+def test_a_urdf_without_base_and_tip_is_told_where_its_chains_start_and_end(tmp_path):
+    """Centauro has 56 links: 'a URDF needs --base LINK and --tip LINK' sent the user into the
+    file. The refusal names the root and the links ending a chain, the deepest first (the
+    tool, 3 joints down, before a camera fixed to the base)."""
+    from hybridgen.arm.armfile import ArmFileError
+    from hybridgen.kit.codegen import load_arm
+
+    camera = '<link name="camera"/><joint name="c" type="fixed"><parent link="base"/><child link="camera"/>'
+    camera += "</joint>"
+    path = tmp_path / "r.urdf"
+    path.write_text(TWO_LINK.replace("</robot>", camera + "\n</robot>"))
+    with pytest.raises(ArmFileError) as refused:
+        load_arm(path, tip="tip")
+    assert str(refused.value).endswith(
+        "a URDF needs --base LINK and --tip LINK (its root link base; links ending a chain: tip, camera)"
+    ), str(refused.value)
+
+
 # --- item 9: names and silent defaults ------------------------------------------------------
 
 

@@ -311,11 +311,8 @@ def _read(path: Path) -> Element:
         raise armfile.ArmFileError(file, "", f"not well-formed XML: {exc}", line) from exc
 
 
-def to_arm_file(
-    path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None, name: str | None = None
-) -> tuple[str, list[str]]:
-    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF."""
-    path = Path(path)
+def _parse(path: Path) -> _Robot:
+    """The URDF's links and joints; xacro, and an .xml file that is no URDF, refused."""
     root = _read(path)
     if path.suffix.lower() == ".xacro" or any(e.tag.startswith(XACRO) for e in root.iter()):
         stem = path.stem.removesuffix(".urdf")
@@ -325,7 +322,36 @@ def to_arm_file(
         )
     if root.tag != "robot" and path.suffix.lower() == ".xml":
         raise armfile.ArmFileError(str(path), f"<{root.tag}>", "not a URDF: its root element is not <robot>")
-    robot = _Robot(str(path), root)
+    return _Robot(str(path), root)
+
+
+def chain_ends(path: str | Path, most: int = 10) -> str:
+    """Where a chain of the URDF can start and end, for a refusal that asks for --base and
+    --tip: its root links, and the links no joint hangs from, the deepest first (an arm's tool
+    before a camera on the torso), at most ``most`` of them."""
+    robot = _parse(Path(path))
+
+    def depth(link: str) -> int:
+        joints = 0
+        while link in robot.parent_joint:
+            link, joints = robot.parent_joint[link].parent, joints + 1
+        return joints
+
+    roots = sorted(link for link in robot.links if link not in robot.parent_joint)
+    leaves = sorted((link for link in robot.links if not robot.children[link]), key=lambda k: (-depth(k), k))
+    more = ", ..." if len(leaves) > most else ""
+    return (
+        f"its root link{'s' * (len(roots) > 1)} {', '.join(roots)}; links ending a chain: "
+        f"{', '.join(leaves[:most])}{more}"
+    )
+
+
+def to_arm_file(
+    path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None, name: str | None = None
+) -> tuple[str, list[str]]:
+    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF."""
+    path = Path(path)
+    robot = _parse(path)
     warnings: list[str] = []
 
     def warn(element: str, message: str):
