@@ -234,6 +234,24 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
     )
 
 
+def test_a_urdf_without_base_and_tip_is_told_where_its_chains_start_and_end(tmp_path):
+    """Centauro has 56 links: 'a URDF needs --base LINK and --tip LINK' sent the user into the
+    file. The refusal names the root and the links ending a chain, the deepest first (the
+    tool, 3 joints down, before a camera fixed to the base)."""
+    from hybridgen.arm.armfile import ArmFileError
+    from hybridgen.kit.codegen import load_arm
+
+    camera = '<link name="camera"/><joint name="c" type="fixed"><parent link="base"/><child link="camera"/>'
+    camera += "</joint>"
+    path = tmp_path / "r.urdf"
+    path.write_text(TWO_LINK.replace("</robot>", camera + "\n</robot>"))
+    with pytest.raises(ArmFileError) as refused:
+        load_arm(path, tip="tip")
+    assert str(refused.value).endswith(
+        "a URDF needs --base LINK and --tip LINK (its root link base; links ending a chain: tip, camera)"
+    ), str(refused.value)
+
+
 # --- item 9: names and silent defaults ------------------------------------------------------
 
 
@@ -248,6 +266,9 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert note.startswith("two_link.urdf: task (all six rows: --task not given): note: "), note
     assert "more task rows than joints, so the task cannot be met everywhere" in note
     assert "[as arm file]" not in note
+    # the docs give the same default (they said "the robot's name" after the rule had changed)
+    docs = (ROOT / "docs" / "arm-file.md").read_text()
+    assert "`<robot>_<tip>`" in docs and "robot's name made a C identifier" not in docs
 
 
 def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installed, two_link):
@@ -703,6 +724,22 @@ def test_ctrl_c_inside_a_c_call_is_a_keyboard_interrupt(compiled, monkeypatch):
         lib.fk(np.zeros(lib.nq))
 
 
+# --- item 4: the Python API reads like Python ---------------------------------------------------
+
+
+def test_help_of_the_package_shows_its_api():
+    """load, Controller and the errors are imported on first use (PEP 562 __getattr__), which
+    hid them from dir() and so from help(hybridgen): it showed only the package's layers."""
+    import pydoc
+
+    import hybridgen
+
+    assert {"load", "Controller", "Library", "HybridgenError", "NotAKitError"} <= set(dir(hybridgen))
+    text = pydoc.render_doc(hybridgen, renderer=pydoc.plaintext)
+    assert "    load(folder" in text and "    class Controller(" in text, text[:3000]
+    assert "hybridgen.load(" in text.split("PACKAGE CONTENTS")[0]  # the description shows a use
+
+
 # --- item 10: packaging that keeps building; the paper's arm says what its data is -----------
 
 
@@ -767,6 +804,42 @@ def test_import_out_writes_whole_and_never_replaces_a_reviewed_file(installed, t
     forced = hybridgen(installed, *args, "--force", cwd=two_link)
     assert forced.returncode == 0 and (two_link / "arms" / "arm2.yaml").read_text() == written
     assert sorted(p.name for p in (two_link / "arms").iterdir()) == ["arm2.yaml"]  # no staging left
+
+
+@pytest.mark.parametrize(
+    "made_from, says",
+    [
+        (
+            "arm.yaml",
+            "was generated from another version of arm.yaml (sha256 000000000000..., the "
+            "file's now is {sha}...; edited since?): codegen it again into {folder}, or leave --library out "
+            "to generate a fresh one",
+        ),
+        ("other.yaml", "was generated from other.yaml, not from {arm}"),
+    ],
+)
+def test_a_library_of_an_edited_arm_file_is_refused_saying_so(tmp_path, made_from, says):
+    """A reviewed arm file edited after its codegen: --library's refusal said 'was not generated
+    from arm.yaml', which it was, before the edit."""
+    from types import SimpleNamespace
+
+    from hybridgen.arm import armfile
+    from hybridgen.cli.options import library
+
+    arm_path, folder = tmp_path / "arm.yaml", tmp_path / "kit"
+    arm_path.write_text((ROOT / "arms" / "planar_3r.yaml").read_text() + "# reviewed\n")
+    folder.mkdir()
+    manifest = {"arm_sha256": "0" * 64, "source": {"file": made_from}, "functions": []}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    arm = armfile.load(arm_path)
+    with pytest.raises(ValueError) as refused:
+        library(
+            SimpleNamespace(library=str(folder), arm=str(arm_path)), arm, tmp_path / "x", ValueError, "fk"
+        )
+    expected = says.format(
+        sha=hashlib.sha256(arm_path.read_bytes()).hexdigest()[:12], folder=folder, arm=arm_path
+    )
+    assert str(refused.value) == f"--library {folder} {expected}"
 
 
 def test_codegen_refuses_to_discard_a_hand_edited_source(installed, elsewhere):
