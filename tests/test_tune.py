@@ -42,12 +42,20 @@ def _kappa(A: np.ndarray) -> np.ndarray:
     return w, 1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))
 
 
+def reference_inertia(arm, alpha: float) -> np.ndarray:
+    """docs/tune.md's m_i = M_ii^alpha mbar^(1 - alpha), M from the reference at the middle of the
+    joint limits (0, 0), mbar = sqrt(M_11 M_22) (the geometric mean of two)."""
+    m = np.diag(ref.inertia(arm, np.zeros(2)))
+    return m**alpha * np.sqrt(m[0] * m[1]) ** (1 - alpha)
+
+
 def reference_worst(arm, w: float, zeta: float) -> tuple[float, float]:
     """The worst radius over QS x {free space, K} by the reference, computed from the definition
-    in docs/tune.md: kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii, M from the reference at the middle of
-    the joint limits (0, 0); in free space the drift poles |z - 1| <= 1e-9 are not counted.
-    Also the bound on |C radius - this| (test_sampled.py's per-pole bound kappa eta |A| + eta)."""
-    m = np.diag(ref.inertia(arm, np.zeros(2)))
+    in docs/tune.md at alpha = 1: kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii, M from the reference at
+    the middle of the joint limits (0, 0); in free space the drift poles |z - 1| <= 1e-9 are not
+    counted. Also the bound on |C radius - this| (test_sampled.py's per-pole bound
+    kappa eta |A| + eta)."""
+    m = reference_inertia(arm, 1.0)
     kp, kv = w * w * m, 2 * zeta * w * m
     worst, bound = 0.0, 0.0
     for q in QS:
@@ -80,18 +88,17 @@ def lib2r(compiled):
 
 
 def test_optimizer_finds_the_brute_force_optimum(lib2r):
-    """w and zeta searched (kf, kd fixed) on two configurations of the paper's wall: the tuned
+    """w and zeta searched (kf, kd fixed, alpha = 1) on two configurations of the paper's wall: the tuned
     worst radius, recomputed by the reference, is no worse than the best of a 12 x 8 grid over
     the same bounds (the reference's too), up to the C-vs-reference bound; and not better than
     the grid's best by more than the grid's own resolution there (the largest change of the
     worst radius from the grid's best to a neighbour), else the grid would not be a known optimum."""
     arm, lib = lib2r
     problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), refine=0)
-    found = tune.search(
-        problem, seed=3, fixed={"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}, pareto=False
-    )
+    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD), "alpha": 1.0}
+    found = tune.search(problem, seed=3, fixed=fixed, pareto=False)
     log_w, zeta = found["x"][0], found["x"][1]
-    assert found["x"][2:] == [pytest.approx(np.log10(KF)), pytest.approx(np.log10(KD))]
+    assert found["x"][2:] == [pytest.approx(np.log10(KF)), pytest.approx(np.log10(KD)), 1.0]
 
     w_hi = 2 * np.pi * 0.1 / T
     ws, zs = np.geomspace(1.0, w_hi, GRID_W), np.linspace(0.2, 2.0, GRID_ZETA)
@@ -109,7 +116,8 @@ def test_optimizer_finds_the_brute_force_optimum(lib2r):
 
 
 def test_deferred_updating_gives_the_same_result_on_threads(lib2r):
-    """updating='deferred': a generation is evaluated as a whole, so threads change nothing."""
+    """updating='deferred': a generation is evaluated as a whole, so threads change nothing
+    (w, zeta and alpha searched)."""
     arm, lib = lib2r
     problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS[:1], (K, K), (K, K), refine=0)
     fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}
@@ -125,7 +133,7 @@ def test_bandwidth_is_the_slowest_free_space_pole(lib2r):
     1e-6 relative covers it with margin for these well-separated poles (|z| > 0.5)."""
     arm, lib = lib2r
     problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
-    gains = tune.gains_of(problem, [2.0, 0.7, -1.0, 2.0])
+    gains = tune.gains_of(problem, [2.0, 0.7, -1.0, 2.0, 0.5])
     expected = np.inf
     for q in QS:
         out = sampled.sampled_loop(
@@ -144,6 +152,30 @@ def test_bandwidth_is_the_slowest_free_space_pole(lib2r):
         )
         expected = min(expected, float(np.min(np.abs(np.log(out["poles"]))) / (2 * np.pi * T)))
     assert tune.bandwidth_of(problem, gains)["hz"] == pytest.approx(expected, rel=1e-6)
+
+
+def test_alpha_one_is_inertia_scaled_and_zero_uniform(lib2r):
+    """alpha = 1: today's closed form kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii, to the bit (x^1 and
+    x^0 are exact); alpha = 0: the same kp and kv on every joint, w^2 mbar and 2 zeta w mbar with
+    mbar = sqrt(M_11 M_22) (1e-15 relative: a few roundings of pow, exp and log). Between them the
+    product of the m_i stays M_11 M_22 (the reason for the geometric mean), and M_ii is the
+    reference's at the middle of the limits (1e-12 relative: the C's and numpy's sums of the same
+    terms)."""
+    arm, lib = lib2r
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
+    m = problem.m_diag
+    np.testing.assert_allclose(m, np.diag(ref.inertia(arm, np.zeros(2))), rtol=1e-12)
+    w, zeta = 10**1.7, 0.8
+    one = tune.gains_of(problem, [1.7, zeta, -1.0, 2.0, 1.0])
+    assert np.array_equal(one.kp, 10**1.7 * 10**1.7 * m) and np.array_equal(one.kv, 2 * zeta * 10**1.7 * m)
+    zero = tune.gains_of(problem, [1.7, zeta, -1.0, 2.0, 0.0])
+    mbar = np.sqrt(m[0] * m[1])
+    np.testing.assert_allclose(zero.kp, [w * w * mbar] * 2, rtol=1e-15)
+    np.testing.assert_allclose(zero.kv, [2 * zeta * w * mbar] * 2, rtol=1e-15)
+    assert zero.kp[0] == zero.kp[1] and zero.kv[0] == zero.kv[1]
+    between = tune.gains_of(problem, [1.7, zeta, -1.0, 2.0, 0.3]).kp / (w * w)
+    np.testing.assert_allclose(between, reference_inertia(arm, 0.3), rtol=1e-13)
+    assert between.prod() == pytest.approx(m.prod(), rel=1e-14)
 
 
 def _library_folder(lib) -> str:
@@ -328,11 +360,11 @@ def _limited(arm, effort):
     return replace(arm, joints=tuple(replace(j, effort=e) for j, e in zip(arm.joints, effort)))
 
 
-def reference_step_w(arm, effort, g) -> tuple[float, int]:
-    """The closed form of docs/tune.md's --step: w^2 = min over QS and joints of
-    (effort_i - |g_i|) / (M_ii |theta_i|), theta = (S J)^+ (STEP e_y) by numpy from the reference's
-    Jacobian, M_ii the reference's at the middle of the limits (0, 0); and the joint where it is."""
-    m = np.diag(ref.inertia(arm, np.zeros(2)))
+def reference_step_w(arm, effort, g, alpha: float = 1.0) -> tuple[float, int]:
+    """The closed form of docs/tune.md's --step at one alpha: w^2 = min over QS and joints of
+    (effort_i - |g_i|) / (m_i |theta_i|), theta = (S J)^+ (STEP e_y) by numpy from the reference's
+    Jacobian, m_i = reference_inertia; and the joint where it is."""
+    m = reference_inertia(arm, alpha)
     best, joint = np.inf, None
     for q in QS:
         theta = np.abs(np.linalg.pinv(np.diag(S) @ ref.jacobian(arm, q)) @ np.array([0.0, STEP]))
@@ -343,39 +375,46 @@ def reference_step_w(arm, effort, g) -> tuple[float, int]:
 
 
 def test_step_bound_is_the_closed_form(lib2r):
-    """step_limit against the closed form. Tolerance 1e-9 relative: the C's (S J)^+ and numpy's
-    pinv of the same well-conditioned J (q2 = 40, 140 deg) agree to ~1e-15 x its condition (< 10)."""
+    """step_limit against the closed form: the least over alpha in [0, 1], which (the reference
+    on 21 alphas says) is at an end. Tolerance 1e-9 relative: the C's (S J)^+ and numpy's pinv of
+    the same well-conditioned J (q2 = 40, 140 deg) agree to ~1e-15 x its condition (< 10)."""
     arm, lib = lib2r
     effort, g = (40.0, 3.0), (5.0, 0.5)
     limited = _limited(arm, effort)
     problem = tune.Problem(limited, _WithGravity(lib, g), "min_norm", T, DELAY, [S], QS, (K, K), (K, K))
     found = tune.step_limit(problem, STEP)
-    w, joint = reference_step_w(arm, effort, g)
+    ends = {alpha: reference_step_w(arm, effort, g, alpha) for alpha in (0.0, 1.0)}
+    alpha = min(ends, key=lambda a: ends[a][0])
+    (w, joint), other = ends[alpha], ends[1.0 - alpha][0]
+    assert w < other * (1 - 1e-3)  # the two ends differ: the test tells which one step_limit took
+    assert all(reference_step_w(arm, effort, g, a)[0] >= w * (1 - 1e-12) for a in np.linspace(0, 1, 21))
     assert found["w"] == pytest.approx(w, rel=1e-9) and found["joint"] == joint and found["row"] == "y"
+    assert found["alpha"] == alpha
     # kp at that w uses exactly the limit at the worst joint: step_use's definition, the same bound
-    gains = tune.Gains(w * w * problem.m_diag, np.ones(2), np.ones(2), np.ones(2))
+    gains = tune.Gains(w * w * reference_inertia(arm, alpha), np.ones(2), np.ones(2), np.ones(2))
     assert tune.step_use(problem, gains, STEP) == pytest.approx(1.0, rel=1e-9)
 
 
 def test_step_binds_in_the_search_and_gravity_alone_is_infeasible(lib2r):
-    """A step whose bound (the closed form) is far below the unconstrained optimum: the search's
-    w stays at or under it, and there the constraint binds, the reference's worst radius being
-    lower at the bound than 10 % under it (so the bound is what stops w). Gravity above one
+    """A step whose bound (the closed form, the lesser of alpha = 0 and 1) is far below the
+    unconstrained optimum: the search's w (alpha = 1) stays at or under it, and there the
+    constraint binds, the reference's worst radius being lower at the bound than 10 % under it (so
+    the bound is what stops w). Gravity above one
     joint's limit: no w meets the step, the run says infeasible with the best found at w = 1."""
     arm, lib = lib2r
     effort = (8.0, 0.4)  # N m: w_step ~ 20 rad/s, the unconstrained optimum ~ 10^2 rad/s
-    w_step, _ = reference_step_w(arm, effort, (0.0, 0.0))
+    w_step = min(reference_step_w(arm, effort, (0.0, 0.0), alpha)[0] for alpha in (0.0, 1.0))
     problem = tune.Problem(
         _limited(arm, effort), lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), refine=0
     )
-    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD)}
+    fixed = {"log10 kf": np.log10(KF), "log10 kd": np.log10(KD), "alpha": 1.0}
     bounded = tune.Problem(**{**problem.__dict__, "w_step": tune.step_limit(problem, STEP)["w"]})
     assert bounded.w_bounds[1] == pytest.approx(w_step, rel=1e-9)
     found = tune.search(bounded, seed=3, fixed=fixed, pareto=False)
     w, zeta = 10.0 ** found["x"][0], found["x"][1]
     assert w <= w_step * (1 + 1e-9)
     assert reference_worst(arm, w, zeta)[0] < reference_worst(arm, 0.9 * w_step, zeta)[0]
-    assert w >= (1 - tune.STEP_BINDS) * w_step  # it binds: the search went to the bound
+    assert w >= (1 - tune.STEP_BINDS) * w_step  # the search went to the bound
 
     heavy = tune.Problem(
         _limited(arm, (4.0, 3.0)), _WithGravity(lib, (5.0, 0.5)), "min_norm", T, DELAY, [S], QS[:1],

@@ -5,11 +5,13 @@ The margin of a candidate is the largest pole radius of ``poles_sampled_batch`` 
 control period, with its delay; docs/contact.md, "The sampled-data loop") over a seeded sample of
 configurations, every selection asked for, free space (Ke = 0) and a log grid of surface
 stiffnesses along the force rows refined around the worst one. Lower is better; < 1 everywhere
-is stable on the sample. Four parameters: a natural frequency w and a damping ratio zeta scale
-the joints' diagonal inertia at the middle of the joint limits (kp_i = w^2 M_ii,
-kv_i = 2 zeta w M_ii), and one force gain kf and one force-direction damping kd for every task
-row. The search is scipy's differential evolution (deferred updating, seeded: the same result
-serial or on threads), then a bounded Nelder-Mead polish of the worst-case radius.
+is stable on the sample. Five parameters: a natural frequency w and a damping ratio zeta scale
+each joint's effective inertia m_i = M_ii^alpha mbar^(1 - alpha) (kp_i = w^2 m_i,
+kv_i = 2 zeta w m_i; M_ii the diagonal inertia at the middle of the joint limits, mbar their
+geometric mean, alpha in [0, 1]: 1 inertia-scaled, 0 the same gains on every joint), and one
+force gain kf and one force-direction damping kd for every task row. The search is scipy's
+differential evolution (deferred updating, seeded: the same result serial or on threads), then a
+bounded Nelder-Mead polish of the worst-case radius.
 """
 
 from __future__ import annotations
@@ -31,11 +33,12 @@ ROTATIONAL = ("rx", "ry", "rz")
 W_MIN = 1.0  # rad/s
 W_RATE_FRACTION = 0.1  # w_max = 2 pi (W_RATE_FRACTION rate)
 ZETA = (0.2, 2.0)
+ALPHA = (0.0, 1.0)  # 0: uniform joint gains, 1: proportional to M_ii
 KF = (1e-3, 10.0)  # dimensionless
 KD = (1e-2, 1e4)  # N s/m (N m s/rad on rotational rows)
-NAMES = ("log10 w", "zeta", "log10 kf", "log10 kd")
+NAMES = ("log10 w", "zeta", "log10 kf", "log10 kd", "alpha")
 # Differential evolution and the polish: how many candidates the search evaluates.
-POPSIZE = 8  # x 4 parameters = 32 candidates per generation
+POPSIZE = 8  # x 5 parameters = 40 candidates per generation
 MAXITER = 20
 POLISH_EVALS = 120
 PARETO_POINTS = 5
@@ -95,7 +98,7 @@ class Problem:
     @property
     def w_bounds(self) -> tuple[float, float]:
         """w's search interval: [W_MIN, the rate's bound], its top lowered to --step's w_step
-        (kp grows with w only, so the effort constraint is exactly w <= w_step). A w_step below
+        (kp grows with w only, so the effort constraint at every alpha is w <= w_step). A w_step below
         W_MIN leaves the interval as it is: nothing in it meets the step (run fixes w at W_MIN)."""
         hi = 2 * math.pi * W_RATE_FRACTION / self.period
         if self.w_step is not None and self.w_step > W_MIN:
@@ -126,10 +129,24 @@ def middle_of_limits(arm: Arm) -> np.ndarray:
     return np.array([0.5 * (j.limits[0] + j.limits[1]) if j.limits else 0.0 for j in arm.joints])
 
 
+def mean_inertia(m_diag: np.ndarray) -> float:
+    """mbar: the geometric mean of the M_ii, the one inertia every m_i(alpha) interpolates to. The
+    geometric mean because then prod m_i(alpha) = prod M_ii for every alpha (log m_i is linear in
+    alpha through log mbar): moving alpha redistributes the gains between the joints without
+    changing their overall scale, so a w means about the same at every alpha."""
+    return float(np.exp(np.mean(np.log(m_diag))))
+
+
+def effective_inertia(m_diag: np.ndarray, alpha: float) -> np.ndarray:
+    """m_i = M_ii^alpha mbar^(1 - alpha): M_ii itself at alpha = 1 (x^1 and x^0 are exact in IEEE
+    pow, so today's inertia-scaled gains to the bit), mbar on every joint at alpha = 0."""
+    return m_diag**alpha * mean_inertia(m_diag) ** (1.0 - alpha)
+
+
 def gains_of(problem: Problem, x) -> Gains:
-    """The four parameters (log10 w, zeta, log10 kf, log10 kd) -> the C controller's gains."""
+    """The five parameters (log10 w, zeta, log10 kf, log10 kd, alpha) -> the C controller's gains."""
     w, zeta, kf, kd = 10.0 ** x[0], x[1], 10.0 ** x[2], 10.0 ** x[3]
-    m, nt = problem.m_diag, problem.arm.nt
+    m, nt = effective_inertia(problem.m_diag, x[4]), problem.arm.nt
     return Gains(w * w * m, 2 * zeta * w * m, np.full(nt, kf), np.full(nt, kd))
 
 
@@ -140,6 +157,7 @@ def bounds(problem: Problem) -> list[tuple[float, float]]:
         ZETA,
         (math.log10(KF[0]), math.log10(KF[1])),
         (math.log10(KD[0]), math.log10(KD[1])),
+        ALPHA,
     ]
 
 
@@ -330,22 +348,48 @@ def _step_errors(problem: Problem, step: float):
 def step_limit(problem: Problem, step: float) -> dict:
     """--step: the largest w for which the position part of a task-space step of ``step`` (m on
     x/y/z rows, rad on rx/ry/rz) on any one position row stays within the effort limits over the
-    sample and the selections: |kp_i theta_es,i| + |g_i(q)| <= effort_i for every joint with a
-    limit, kp_i = w^2 M_ii, i.e. w^2 <= (effort_i - |g_i(q)|) / (M_ii |theta_es,i|); and where
-    the least bound is (0: gravity alone reaches a limit there, or joint_error failed)."""
+    sample, the selections and every alpha in [0, 1]: |kp_i theta_es,i| + |g_i(q)| <= effort_i
+    for every joint with a limit, kp_i = w^2 m_i(alpha), i.e.
+    w^2 <= (effort_i - |g_i(q)|) / (m_i(alpha) |theta_es,i|). Each m_i(alpha) is monotone in alpha
+    (mbar (M_ii / mbar)^alpha), so the least bound over alpha is at alpha = 0 or 1: the smaller of
+    the two, with the alpha it is at and where (0: gravity alone reaches a limit there, or
+    joint_error failed)."""
+    ends = [_step_limit_at(problem, step, alpha) for alpha in ALPHA]
+    return min(ends, key=lambda end: end["w"])
+
+
+def _step_limit_at(problem: Problem, step: float, alpha: float) -> dict:
+    """:func:`step_limit` at one alpha."""
     effort = _efforts(problem.arm)
-    worst = {"w": math.inf, "q": None, "selection": None, "row": None, "joint": None, "why": None}
+    m = effective_inertia(problem.m_diag, alpha)
+    worst = {
+        "w": math.inf,
+        "alpha": alpha,
+        "q": None,
+        "selection": None,
+        "row": None,
+        "joint": None,
+        "why": None,
+    }
     for q, S, r, theta, g, failed in _step_errors(problem, step):
         headroom = effort - g
         with np.errstate(divide="ignore", invalid="ignore"):
-            w2 = np.where(np.isinf(effort), np.inf, headroom / (problem.m_diag * theta))
+            w2 = np.where(np.isinf(effort), np.inf, headroom / (m * theta))
         w2 = np.where(np.isnan(w2), np.inf, w2)  # 0 / 0: a joint the step does not move, no gravity
         i = int(np.argmin(w2))
         w = math.sqrt(max(float(w2[i]), 0.0))
         if w < worst["w"]:
             why = f"joint_error fails ({failed})" if failed else "the step's torque"
             why = "gravity alone reaches the effort limit" if headroom[i] <= 0 else why
-            worst = {"w": w, "q": q, "selection": S, "row": problem.arm.task[r], "joint": i, "why": why}
+            worst = {
+                "w": w,
+                "alpha": alpha,
+                "q": q,
+                "selection": S,
+                "row": problem.arm.task[r],
+                "joint": i,
+                "why": why,
+            }
     return worst
 
 
@@ -370,7 +414,7 @@ def calls_per_candidate(problem: Problem) -> int:
 
 def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
     """Candidate evaluations the search makes at most: DE's generations, the polish, the Pareto."""
-    d = 4 - len(fixed or {})
+    d = len(NAMES) - len(fixed or {})
     total = POPSIZE * d * (MAXITER + 1) + POLISH_EVALS
     return total + (PARETO_POINTS * PARETO_EVALS if pareto else 0)
 
@@ -513,7 +557,7 @@ def _simplex(y, fb):
 
 def pareto_table(problem: Problem, x_best, show=None) -> tuple[list[dict], int]:
     """The best worst-case radius at PARETO_POINTS fixed w (log-spaced over the bounds, and the
-    optimum's w), zeta, kf, kd polished by Nelder-Mead from the optimum's; the knee: the largest w
+    optimum's w), zeta, kf, kd, alpha polished by Nelder-Mead from the optimum's; the knee: the largest w
     whose stability margin 1 - radius is at least half the best margin of the table."""
     from scipy.optimize import minimize
 
@@ -739,10 +783,13 @@ def run(
         "bandwidth_required": problem.bandwidth,
         "q_ref": [float(v) for v in problem.q_ref],
         "m_diag": [float(v) for v in problem.m_diag],
+        "m_bar": mean_inertia(problem.m_diag),
+        "m_effective": [float(v) for v in effective_inertia(problem.m_diag, found["x"][4])],
         "seed": seed,
         "parameters": dict(zip(NAMES, map(float, found["x"]))),
         "w": 10.0 ** found["x"][0],
         "zeta": float(found["x"][1]),
+        "alpha": float(found["x"][4]),
         "gains": tuned.as_lists(),
         "search": {
             "configurations": len(problem.qs),
@@ -806,6 +853,7 @@ def _step_summary(arm: Arm, limit: dict, step: float, on_search: float, on_evide
             "row": limit["row"],
             "joint": f"q{limit['joint'] + 1}",
             "why": limit["why"],
+            "alpha": limit["alpha"],
         }
     reasons = []
     if limit["w"] < W_MIN:
@@ -855,9 +903,12 @@ def report(s: dict) -> str:
         "",
         "## Gains",
         "",
-        f"w = {s['w']:.6g} rad/s, zeta = {s['zeta']:.6g}; kp_i = w^2 M_ii, kv_i = 2 zeta w M_ii with "
+        f"w = {s['w']:.6g} rad/s, zeta = {s['zeta']:.6g}, alpha = {s['alpha']:.6g}; kp_i = w^2 m_i, "
+        "kv_i = 2 zeta w m_i with m_i = M_ii^alpha mbar^(1 - alpha) "
+        f"= {', '.join(f'{m:.6g}' for m in s['m_effective'])}: "
         f"M_ii = {', '.join(f'{m:.6g}' for m in s['m_diag'])} at the middle of the joint limits "
-        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}).",
+        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}), mbar = {s['m_bar']:.6g} their geometric "
+        "mean (alpha = 1: gains proportional to M_ii, 0: the same on every joint).",
         "",
         f"- kp = {', '.join(f'{v:.6g}' for v in g['kp'])}",
         f"- kv = {', '.join(f'{v:.6g}' for v in g['kv'])}",
@@ -886,7 +937,11 @@ def report(s: dict) -> str:
             f"Step (--step {st['size']:g} m or rad on one position row): the effort limits allow "
             + ("any w" if st["w_max"] is None else f"w <= {st['w_max']:.6g} rad/s")
             + f" ({w.get('why', 'no limited joint moves')}"
-            + (f" on {w['joint']}, row {w['row']}, selection {w['selection']}" if w else "")
+            + (
+                f" on {w['joint']}, row {w['row']}, selection {w['selection']}, at alpha = {w['alpha']:g}"
+                if w
+                else ""
+            )
             + f"); the tuned gains use {st['use_search']:.4g} of a limit on the search sample, "
             f"{st['use_independent']:.4g} on the evidence's: the constraint "
             + ("**binds**." if st["binds"] else "does not bind."),
@@ -896,14 +951,17 @@ def report(s: dict) -> str:
             "",
             "## Trade-off (no --bandwidth given)",
             "",
-            "Best worst-case radius at fixed w (zeta, kf, kd polished by Nelder-Mead from the optimum):",
+            "Best worst-case radius at fixed w (zeta, kf, kd, alpha polished by Nelder-Mead from the "
+            "optimum's):",
             "",
-            "| w (rad/s) | slowest position pole (Hz) | worst radius | |",
-            "|---|---|---|---|",
+            "| w (rad/s) | alpha | slowest position pole (Hz) | worst radius | |",
+            "|---|---|---|---|---|",
         ]
         for i, r in enumerate(s["pareto"]):
             mark = "knee (chosen)" if i == s["knee"] else ""
-            lines.append(f"| {r['w']:.4g} | {r['bandwidth_hz']:.4g} | {r['radius']:.6f} | {mark} |")
+            lines.append(
+                f"| {r['w']:.4g} | {r['x'][4]:.3g} | {r['bandwidth_hz']:.4g} | {r['radius']:.6f} | {mark} |"
+            )
         lines += [
             "",
             "The knee is the largest w whose stability margin 1 - radius is at least half of the best "
@@ -983,6 +1041,7 @@ def gains_yaml(s: dict) -> str:
         "kv": g["kv"],
         "kf": g["kf"],
         "force_damping": g["kd"],
+        "parameters": {"w": s["w"], "zeta": s["zeta"], "alpha": s["alpha"], "m_bar": s["m_bar"]},
         "settings": {
             "rate": s["rate"],
             "period": s["period"],
@@ -1023,6 +1082,8 @@ def gains_header(s: dict) -> str:
             "/* Generated file, do not edit: run hybridgen tune again to change it. */",
             f"/* {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}, stiffness "
             f"{s['stiffness'][0]:g}..{s['stiffness'][1]:g} N/m; {status}. */",
+            f"/* kp_i = w^2 m_i, kv_i = 2 zeta w m_i, m_i = M_ii^alpha mbar^(1 - alpha): w = {s['w']:.17g} "
+            f"rad/s, zeta = {s['zeta']:.17g}, alpha = {s['alpha']:.17g}, mbar = {s['m_bar']:.17g}. */",
             f"#ifndef {macro}_TUNED_GAINS_H",
             f"#define {macro}_TUNED_GAINS_H",
             "",
