@@ -174,7 +174,7 @@ def test_mujoco_confirms_the_tuned_and_the_paper_gains(compiled):
     over the run's last fifth is below 1 % of the 10 N pressed (the start's own deviation), while
     the least stable mode decays as predicted. Rates: the tolerance of the other cases here,
     5 % of the prediction plus rate_floor (2.1 1/s at 1e6 N/m with 10 us substeps);
-    measured within 0.11 1/s (paper: +182.8, tuned: -37.8)."""
+    measured within 0.11 1/s (paper: +182.8, tuned: -62.6)."""
     from types import SimpleNamespace
 
     from hybridgen.cli.options import gains_file

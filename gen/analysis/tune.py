@@ -413,10 +413,11 @@ def calls_per_candidate(problem: Problem) -> int:
 
 
 def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
-    """Candidate evaluations the search makes at most: DE's generations, the polish, the Pareto."""
+    """Candidate evaluations the search plans: DE's generations, the polish, the Pareto table's
+    PARETO_POINTS w and the optimum's own (Nelder-Mead may end a step past its budget: a few more)."""
     d = len(NAMES) - len(fixed or {})
     total = POPSIZE * d * (MAXITER + 1) + POLISH_EVALS
-    return total + (PARETO_POINTS * PARETO_EVALS if pareto else 0)
+    return total + ((PARETO_POINTS + 1) * PARETO_EVALS if pareto else 0)
 
 
 def measure_cost(problem: Problem, probe: int = 64) -> tuple[float, float, float]:
@@ -838,7 +839,7 @@ def run(
     }
 
 
-STEP_ROUNDING = 1e-9  # relative: kp at w_step meets the limit up to a few roundings of w^2 M_ii |theta|
+STEP_ROUNDING = 1e-9  # relative: kp at w_step meets the limit up to a few roundings of w^2 m_i |theta|
 STEP_BINDS = 1e-3  # the step's constraint binds where the tuned gains use > 1 - this of a limit
 
 

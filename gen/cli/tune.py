@@ -129,7 +129,7 @@ def _tune(args) -> int:
         measured = (
             f"the measured {1e6 * cost:.1f} us per configuration of one batch call; one candidate "
             f"({calls} calls) {1e3 * c0:.1f} ms + {1e6 * c1:.0f} us per configuration; x {evaluations} "
-            "candidate evaluations at most"
+            "candidate evaluations planned"
         )
         if args.samples is None:
             n = tune.default_samples(calls)
