@@ -226,7 +226,8 @@ def test_contact_command_errors(compiled, tmp_path):
         [*wall, "--kf", "-1"],
         [*wall, "--substeps", "0"],
         [*wall, "--integrator", "rk45"],
-        ["panda", "--scenario", "tilted", "--stiffness", "1e5"],
+        ["panda", "--scenario", "tilted", "--kf", "0.5"],  # kf: the wall's parameter only
+        ["panda", "--scenario", "table", "--stiffness", "0"],
         [*wall, "--library", library_folder(lib), "--rate", "10", "--duration", "0.1"],  # < 2 periods
     ):
         ran = contact_command(*args, "--out", tmp_path / "out")

@@ -194,6 +194,11 @@ def _pair(condim: int, friction: float, stiffness_parameter: float) -> str:
     )
 
 
+def _check_stiffness(stiffness: float) -> None:
+    if not (np.isfinite(stiffness) and stiffness > 0):
+        raise ScenarioError(f"the surface's stiffness must be a finite number > 0 N/m, got {stiffness!r}")
+
+
 def wall_setup(
     lib: Library,
     theta2: float,
@@ -207,8 +212,7 @@ def wall_setup(
     or less against a stiff wall (START_FRACTION)."""
     from . import paper
 
-    if not (np.isfinite(stiffness) and stiffness > 0):
-        raise ScenarioError(f"the wall's stiffness must be a finite number > 0 N/m, got {stiffness!r}")
+    _check_stiffness(stiffness)
     if not (np.isfinite(kf) and kf >= 0):
         raise ScenarioError(f"kf must be a finite number >= 0, got {kf!r}")
     q0 = np.deg2rad([0.0, theta2])
@@ -255,17 +259,21 @@ RAMP = 1.0
 PANDA_READY = np.array([0.0, 0.3, 0.0, -2.2, 0.0, 2.5, np.pi / 4])  # tool pointing down, 0.5 m out
 
 
-def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None) -> list[Setup]:
-    """The Panda's table (tilt 0) or tilted surface: rows x y z rx ry rz, one force row, the normal."""
+def surface_setups(
+    lib: Library, tilt_deg: float, duration: float | None = None, stiffness: float = WALL_STIFFNESS
+) -> list[Setup]:
+    """The Panda's table (tilt 0) or tilted surface of ``stiffness`` (N/m) along its normal: rows
+    x y z rx ry rz, one force row, the normal."""
     if lib.nt != 6:
         raise ScenarioError("the table scenarios need an arm with the six task rows x y z rx ry rz")
+    _check_stiffness(stiffness)
     q0 = PANDA_READY
     T0 = lib.fk(q0)
     tilt = np.deg2rad(tilt_deg)
     R = np.array(
         [[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]]
     )  # surface axes
-    normal, centre, k = R[:, 2], T0[:3, 3], 1e4
+    normal, centre, k = R[:, 2], T0[:3, 3], float(stiffness)
     R6 = np.kron(np.eye(2), R.T)  # world rows -> surface rows, force and moment
     S = R6.T @ np.diag([1.0, 1, 0, 1, 1, 1]) @ R6
     thickness = 0.05
@@ -339,11 +347,12 @@ def surface_setups(lib: Library, tilt_deg: float, duration: float | None = None)
 
 SCENARIOS = {
     "wall": ("an_hollerbach_2r", lambda lib, duration, k, kf: wall_setups(lib, duration, k, kf)),
-    "table": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 0.0, duration)),
-    "tilted": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 20.0, duration)),
+    "table": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 0.0, duration, k)),
+    "tilted": ("panda", lambda lib, duration, k, kf: surface_setups(lib, 20.0, duration, k)),
 }
-# The scenarios whose stiffness and kf are parameters (the others are written for theirs).
-PARAMETRIZED = ("wall",)
+# Every scenario takes the surface's stiffness; kf is a parameter of these (the Panda's
+# scenarios are written for theirs, kf = 1 on every row).
+KF_PARAMETRIZED = ("wall",)
 SHORTEST_RUN = {"wall": 0.25, "table": 6.0, "tilted": 6.0}  # s: each scenario's shortest default run
 
 
@@ -957,18 +966,19 @@ def run(
     """``feed_forward`` (one of FEED_FORWARD): what the controller is given of a moving target:
     "velocity" its velocity as xd_des, "acceleration" also its acceleration as xdd_des, "none"
     nothing (the paper's law, which sees only the pose; the position then lags the target).
-    ``loop``: the control rate, delay and the plant's integration. ``stiffness`` (N/m) and
-    ``kf``: the wall's (None: the scenario's; PARAMETRIZED scenarios only). ``gains``: (kp, kv,
-    kf) arrays replacing every setup's (a --gains file's, ``gains_record`` in metrics.json)."""
+    ``loop``: the control rate, delay and the plant's integration. ``stiffness`` (N/m): the
+    surface's (None: WALL_STIFFNESS); ``kf``: the wall's (None: 1; KF_PARAMETRIZED scenarios
+    only). ``gains``: (kp, kv, kf) arrays replacing every setup's (a --gains file's,
+    ``gains_record`` in metrics.json)."""
     check_scenario(arm, scenario)
     loop.check()
     check_periods(scenario, duration, loop)
     if feed_forward not in FEED_FORWARD:
         raise ScenarioError(f"feed_forward must be one of {', '.join(FEED_FORWARD)}, got {feed_forward!r}")
-    if scenario not in PARAMETRIZED and (stiffness is not None or kf is not None):
+    if scenario not in KF_PARAMETRIZED and kf is not None:
         raise ScenarioError(
-            f"the stiffness and kf are parameters of the {', '.join(PARAMETRIZED)} scenario only; "
-            f"{scenario} is written for its own (k = 1e4 N/m, kf = 1)"
+            f"kf is a parameter of the {', '.join(KF_PARAMETRIZED)} scenario only; {scenario} is written "
+            "for its own (kf = 1 on every row)"
         )
     make = SCENARIOS[scenario][1]
     k = WALL_STIFFNESS if stiffness is None else stiffness

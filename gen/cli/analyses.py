@@ -226,13 +226,11 @@ def _contact(args) -> int:
         loop = contact.Loop(args.rate, args.delay, args.substeps, args.integrator)
         loop.check()
         contact.check_periods(args.scenario, args.duration, loop)
-        if args.scenario not in contact.PARAMETRIZED:
-            given = [o for o, v in (("--stiffness", args.stiffness), ("--kf", args.kf)) if v is not None]
-            if given:
-                raise contact.ScenarioError(
-                    f"{' and '.join(given)}: only the {', '.join(contact.PARAMETRIZED)} scenario takes them "
-                    f"({args.scenario} is written for k = 1e4 N/m, kf = 1)"
-                )
+        if args.scenario not in contact.KF_PARAMETRIZED and args.kf is not None:
+            raise contact.ScenarioError(
+                f"--kf: only the {', '.join(contact.KF_PARAMETRIZED)} scenario takes it "
+                f"({args.scenario} is written for kf = 1 on every row)"
+            )
         outdir.check(out, "contact", args.force)
         with outdir.replacing(out, "contact", args.force) as staging:
             lib, _ = library(
@@ -434,7 +432,7 @@ def register(commands) -> None:
         "--stiffness",
         type=positive,
         default=None,
-        help="the wall's stiffness (N/m; wall scenario only) [default: 1e4]",
+        help="the surface's stiffness along its normal (N/m) [default: 1e4]",
     )
     ct.add_argument(
         "--kf",
