@@ -243,7 +243,8 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     c = tmp_path / "use.c"
     c.write_text(
         f'#include "gains.h"\nint main(void) {{ return (int)({ARM}_tuned_kp[0] + {ARM}_tuned_kv[1] '
-        f"+ {ARM}_tuned_kf[0] + {ARM}_tuned_kd[1]) * {ARM.upper()}_TUNED_DELAY * 0; }}\n"
+        f"+ {ARM}_tuned_kf[0] + {ARM}_tuned_kd[1] + HG_TUNED_KP[1] + HG_TUNED_KV[0] + HG_TUNED_KF[1] "
+        f"+ HG_TUNED_KD[0] + HG_TUNED_PERIOD) * {ARM.upper()}_TUNED_DELAY * HG_TUNED_FEASIBLE * 0; }}\n"
     )
     run = subprocess.run(
         [

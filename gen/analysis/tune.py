@@ -1091,10 +1091,19 @@ def gains_header(s: dict) -> str:
             f"#define {macro}_TUNED_PERIOD {s['period']:.17g} /* s */",
             f"#define {macro}_TUNED_DELAY {s['delay']} /* periods */",
             f"#define {macro}_TUNED_FEASIBLE {1 if s['feasible'] else 0}",
+            f"#define {macro}_TUNED_FORMULATION {macro}_{s['formulation'].upper()} /* the library's */",
             array("kp", g["kp"], "N m/rad or N/m, per joint"),
             array("kv", g["kv"], "N m s/rad or N s/m, per joint"),
             array("kf", g["kf"], "dimensionless, per task row"),
             array("kd", g["kd"], "force-direction damping, N s/m or N m s/rad, per task row"),
+            "",
+            "/* Prefix-free names, as hybridgen_arm.h gives the library's, for a loop written once for",
+            "   any arm (examples/control_loop); the formulation's needs the arm's header. */",
+            *(
+                f"#define HG_TUNED_{what} {macro}_TUNED_{what}"
+                for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION")
+            ),
+            *(f"#define HG_TUNED_{what.upper()} {name}_tuned_{what}" for what in ("kp", "kv", "kf", "kd")),
             "",
             f"#endif /* {macro}_TUNED_GAINS_H */",
             "",
