@@ -11,6 +11,7 @@ import re
 import subprocess
 
 import pytest
+import yaml
 
 import conftest
 from conftest import BUNDLED, ROOT, shared_codegen
@@ -174,6 +175,51 @@ def test_example_fails_with_a_broken_gain(example_builds, scale, verdict):
     )
     assert result.returncode == 1 and verdict in result.stdout, result.stdout
     assert "OK:" not in result.stdout
+
+
+# The gains line of a build with GAINS=gains.h: its path, formulation and the file's kp.
+TUNED = re.compile(
+    r"^an_hollerbach_2r, 2 joints: the gains of (\S+) \((\w+)\): kp = (\S+) (\S+), kv = ", re.M
+)
+
+
+def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
+    """GAINS=gains.h, tune's header written from the committed wall gains (docs/tune/
+    an_hollerbach_2r_wall.yaml, selection y:x: force along x, the example's own S): the example
+    prints the file's kp (to its 6 printed digits: relative 5e-6) and min_norm, notes the file's
+    delay 1, and ends OK with exit 0; a gains.h with 3 kp for the 2-joint arm does not compile."""
+    from hybridgen.analysis import tune
+
+    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
+    summary = {
+        "arm": wall["arm"],
+        "gains": {"kp": wall["kp"], "kv": wall["kv"], "kf": wall["kf"], "kd": wall["force_damping"]},
+        "feasible": wall["status"] == "feasible",
+        "reasons": [],
+        **wall["settings"],
+        **wall["parameters"],
+    }
+
+    def build(name, kp):
+        header = tmp_path / f"{name}.h"
+        header.write_text(tune.gains_header({**summary, "gains": {**summary["gains"], "kp": kp}}))
+        arm = ROOT / "generated" / "an_hollerbach_2r"
+        made = [f"ARM_DIR={arm}", f"BUILD={tmp_path / name}", f"GAINS={header}"]
+        return header, subprocess.run(
+            ["make", "-s", "-C", str(EXAMPLE), *made], capture_output=True, text=True
+        )
+
+    header, made = build("gains", wall["kp"])
+    assert made.returncode == 0, made.stderr
+    run = subprocess.run([str(tmp_path / "gains" / "control_loop")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    line = TUNED.search(run.stdout)
+    assert line and line[1] == str(header) and line[2] == "min_norm", run.stdout
+    assert [float(line[3]), float(line[4])] == pytest.approx(wall["kp"], rel=5e-6)
+    assert "note: tuned for a delay of 1 period(s)" in run.stdout
+    assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
+    _, wrong = build("wrong", [*wall["kp"], 1.0])
+    assert wrong.returncode != 0 and "gains_file_kp_needs_hg_nq_entries" in wrong.stderr, wrong.stderr
 
 
 def test_example_on_an_imported_urdf(tmp_path):

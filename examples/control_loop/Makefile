@@ -1,6 +1,9 @@
 # Builds the example against a generated library through its Makefile include:
 #   make ARM_DIR=path/to/generated/folder   (absolute, or relative to this folder)
 # The folder's <name>.mk gives the sources and include path; hybridgen_arm.h in it the names.
+# GAINS=path/to/gains.h (hybridgen tune's; absolute, or relative to this folder): main.c takes
+# the file's gains instead of its own (a new BUILD folder when GAINS changes: main.o is not
+# rebuilt for a changed flag).
 ARM_DIR ?= ../../generated/an_hollerbach_2r
 ARM_MK := $(wildcard $(ARM_DIR)/*.mk)
 ifneq ($(words $(ARM_MK)),1)
@@ -9,6 +12,12 @@ endif
 ARM_NAME := $(basename $(notdir $(ARM_MK)))
 ARM := $(shell echo '$(ARM_NAME)' | tr a-z A-Z)
 include $(ARM_MK)
+ifdef GAINS
+ifeq ($(wildcard $(GAINS)),)
+$(error GAINS=$(GAINS) is not a file)
+endif
+GAINS_FLAGS := -DHG_TUNED_GAINS_FILE='"$(abspath $(GAINS))"'
+endif
 
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror
 BUILD ?= build
@@ -16,8 +25,8 @@ BUILD ?= build
 $(BUILD)/control_loop: $(BUILD)/main.o $(BUILD)/$(ARM_NAME).o
 	$(CC) -o $@ $^ $($(ARM)_LDLIBS)
 
-$(BUILD)/main.o: main.c $(ARM_DIR)/hybridgen_arm.h | $(BUILD)
-	$(CC) $(CFLAGS) $($(ARM)_INCLUDE) -c -o $@ $<
+$(BUILD)/main.o: main.c $(ARM_DIR)/hybridgen_arm.h $(GAINS) | $(BUILD)
+	$(CC) $(CFLAGS) $($(ARM)_INCLUDE) $(GAINS_FLAGS) -c -o $@ $<
 
 # The library with its own optimization flags, as the include sets them.
 $(BUILD)/$(ARM_NAME).o: $($(ARM)_SOURCES) | $(BUILD)

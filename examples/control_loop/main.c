@@ -37,6 +37,13 @@
  * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
  * multiplies kp by X^2 and kv by X, to see it fail.
  *
+ * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, docs/tune.md; the Makefile
+ * and CMakeLists.txt pass it as HG_TUNED_GAINS_FILE), the loop takes kp, kv, kf, kd and the
+ * formulation from the file's prefix-free names (HG_TUNED_KP, ...) instead of the uniform
+ * gains above, refuses to compile when its arrays do not have HG_NQ / HG_NT entries, and notes
+ * a file that is infeasible or was tuned for another period or a delay (this loop applies the
+ * torque in the tick it is computed). The task, the verdict and --gain-scale are the same.
+ *
  * The controller: hg_controller, the sampled controller with its state (the header's "The
  * controller"), configured once with S, the gains, the formulation and the period (every
  * remedy off: zero in the configuration), then stepped once per tick with a desired task
@@ -59,11 +66,20 @@
 
 #include "hybridgen_arm.h"
 
+#ifdef HG_TUNED_GAINS_FILE
+#include HG_TUNED_GAINS_FILE
+/* C99's static assertion: an array of size -1 does not compile. */
+#define ENTRIES(a) (sizeof(a) / sizeof((a)[0]))
+typedef char gains_file_kp_needs_hg_nq_entries[ENTRIES(HG_TUNED_KP) == HG_NQ ? 1 : -1];
+typedef char gains_file_kv_needs_hg_nq_entries[ENTRIES(HG_TUNED_KV) == HG_NQ ? 1 : -1];
+typedef char gains_file_kf_needs_hg_nt_entries[ENTRIES(HG_TUNED_KF) == HG_NT ? 1 : -1];
+typedef char gains_file_kd_needs_hg_nt_entries[ENTRIES(HG_TUNED_KD) == HG_NT ? 1 : -1];
+#endif
+
 typedef hg_real real;
 
 enum { TICKS = 200 }; /* 0.2 s at 1 kHz */
 static const real DT = (real)0.001;
-static const double S_MAX = 200; /* 1/s, the fastest closed-loop pole: |s| dt = 0.2 */
 static const double HELD_M = 0.01, HELD_RAD = 0.05; /* largest error of a held row (m, rad) */
 static const double ACCEL = 1; /* m/s^2 (or rad/s^2), the free tool's acceleration under the push */
 
@@ -95,11 +111,103 @@ static void print_per_kind(const int held[2], const double value[2], const char 
   if (held[1]) printf(format, value[1], "rad");
 }
 
+#ifdef HG_TUNED_GAINS_FILE
+static void print_row(const char *name, const double *values, int n)
+{
+  printf("%s =", name);
+  for (int i = 0; i < n; ++i) printf(" %.6g", values[i]);
+}
+
+/* The file's gains (kp times X^2, kv times X for --gain-scale X) and formulation into config;
+   their poles' fastest |s| and margin; the line that says whose gains they are, and the notes
+   where the file's setting is not this loop's. Returns 1 where a call failed, else 0. */
+static int tuned_gains(hg_controller_config *config, double gain_scale, const real *q, double *fastest,
+                       real *margin, int *n_structural)
+{
+  real re[HG_NS], im[HG_NS];
+  for (int i = 0; i < HG_NQ; ++i) {
+    config->kp[i] = (real)(HG_TUNED_KP[i] * gain_scale * gain_scale);
+    config->kv[i] = (real)(HG_TUNED_KV[i] * gain_scale);
+  }
+  for (int i = 0; i < HG_NT; ++i) {
+    config->kf[i] = (real)HG_TUNED_KF[i];
+    config->kd[i] = (real)HG_TUNED_KD[i];
+  }
+  config->formulation = HG_TUNED_FORMULATION;
+  if (report("poles", -1, hg_poles(q, config->S, config->kp, config->kv, config->formulation, re, im,
+                                   n_structural, margin)))
+    return 1;
+  for (int i = 0; i < HG_NS - *n_structural; ++i) {
+    double s = sqrt((double)re[i] * re[i] + (double)im[i] * im[i]);
+    if (s > *fastest) *fastest = s;
+  }
+  printf("%s, %d joints: the gains of %s (%s", HG_ARM_NAME, HG_NQ, HG_TUNED_GAINS_FILE,
+         config->formulation == HG_MIN_NORM ? "min_norm" : config->formulation == HG_DAMPED ? "damped" : "original");
+  if (gain_scale != 1) printf(", kp times %g, kv times %g", gain_scale * gain_scale, gain_scale);
+  printf("): ");
+  print_row("kp", HG_TUNED_KP, HG_NQ);
+  print_row(", kv", HG_TUNED_KV, HG_NQ);
+  print_row(", kf", HG_TUNED_KF, HG_NT);
+  print_row(", kd", HG_TUNED_KD, HG_NT);
+  printf("; fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n", *fastest, *fastest * (double)DT,
+         (double)*margin);
+  if (!HG_TUNED_FEASIBLE) printf("note: the file says its gains are INFEASIBLE (see its comment)\n");
+  /* DT may be a float: 1e-6 is far above its rounding, far below any other period's offset. */
+  if (fabs(HG_TUNED_PERIOD / (double)DT - 1) > 1e-6)
+    printf("note: tuned for a period of %g s, this loop's is %g s\n", (double)HG_TUNED_PERIOD, (double)DT);
+  if (HG_TUNED_DELAY != 0)
+    printf("note: tuned for a delay of %d period(s), this loop applies the torque at once\n", HG_TUNED_DELAY);
+  return 0;
+}
+#else
+/* The uniform gains into config (the top comment's "Gains"), their poles' fastest |s| and margin,
+   and the line that prints them. Returns 1 where a call failed or no row is held, else 0. */
+static int uniform_gains(hg_controller_config *config, double gain_scale, const real *q, double *fastest,
+                         real *margin, int *n_structural)
+{
+  static const double S_MAX = 200; /* 1/s, the fastest closed-loop pole: |s| dt = 0.2 */
+  real re[HG_NS], im[HG_NS];
+  double mu_max = 0, mu_min = 0;
+  /* Gains, the same on every joint: kp = 1, kv = 0 first, whose poles are +-i sqrt(mu) for the
+     eigenvalues mu of M^-1 T (T the formulation's map); then kp = S_MAX^2 m, kv = 2 S_MAX m with
+     m = 1 / mu_max, which damps the fastest mode critically at |s| = S_MAX. */
+  for (int i = 0; i < HG_NQ; ++i) config->kp[i] = 1;
+  if (report("poles", -1, hg_poles(q, config->S, config->kp, config->kv, config->formulation, re, im,
+                                   n_structural, margin)))
+    return 1;
+  for (int i = 0; i < HG_NS - *n_structural; ++i) {
+    double mu = (double)im[i] * im[i];
+    if (mu > mu_max) mu_max = mu;
+    if (mu_min == 0 || mu < mu_min) mu_min = mu;
+  }
+  if (!(mu_max > 0)) {
+    printf("FAIL: no task row is position-controlled at the start (T = 0)\n");
+    return 1;
+  }
+  for (int i = 0; i < HG_NQ; ++i) {
+    config->kp[i] = (real)(S_MAX * S_MAX * gain_scale * gain_scale / mu_max);
+    config->kv[i] = (real)(2 * S_MAX * gain_scale / mu_max);
+  }
+  if (report("poles", -1, hg_poles(q, config->S, config->kp, config->kv, config->formulation, re, im,
+                                   n_structural, margin)))
+    return 1;
+  for (int i = 0; i < HG_NS - *n_structural; ++i) {
+    double s = sqrt((double)re[i] * re[i] + (double)im[i] * im[i]);
+    if (s > *fastest) *fastest = s;
+  }
+  printf("%s, %d joints: kp = %.4g, kv = %.4g on every joint (1/mu from %.3g to %.3g kg m^2 or kg); "
+         "fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n",
+         HG_ARM_NAME, HG_NQ, (double)config->kp[0], (double)config->kv[0], 1 / mu_max, 1 / mu_min, *fastest,
+         *fastest * (double)DT, (double)*margin);
+  return 0;
+}
+#endif
+
 int main(int argc, char **argv)
 {
   real q[HG_NQ], qd[HG_NQ] = { 0 }, tau[HG_NQ], qdd[HG_NQ], M[HG_NQ * HG_NQ], T_des[16], xe[HG_NT];
   real xd_des[HG_NT] = { 0 }, f[HG_NT] = { 0 }, f_des[HG_NT] = { 0 };
-  real re[HG_NS], im[HG_NS], margin, J[HG_NT * HG_NQ], g[HG_NQ];
+  real margin, J[HG_NT * HG_NQ], g[HG_NQ];
   static const int limited[HG_NQ] = HG_POSITION_LIMITED;
   static const real lo[HG_NQ] = HG_POSITION_MIN, hi[HG_NQ] = HG_POSITION_MAX;
   static hg_controller_config config, bad_config; /* zero: every remedy off */
@@ -107,7 +215,7 @@ int main(int argc, char **argv)
   double worst[2] = { 0, 0 }, fastest = 0, gain_scale = 1; /* worst: m, rad */
   const double bound[2] = { HELD_M, HELD_RAD };
   int held[2] = { 0, 0 }; /* how many position and orientation rows are held */
-  double mobility = 0, mu_max = 0, mu_min = 0;
+  double mobility = 0;
   int bad_tick = -1, n_structural, ok = 1;
   /* Every argument is an option and its number, or the run is refused (exit 2): a lone or
      misspelt option, or a value that is not a number (atof would read it as 0), never runs the
@@ -163,37 +271,11 @@ int main(int argc, char **argv)
     return 1;
   }
   f_des[0] = (real)(ACCEL / mobility);
-  /* Gains, the same on every joint: kp = 1, kv = 0 first, whose poles are +-i sqrt(mu) for the
-     eigenvalues mu of M^-1 T (T the formulation's map); then kp = S_MAX^2 m, kv = 2 S_MAX m with
-     m = 1 / mu_max, which damps the fastest mode critically at |s| = S_MAX. */
-  for (int i = 0; i < HG_NQ; ++i) config.kp[i] = 1;
-  if (report("poles", -1, hg_poles(q, config.S, config.kp, config.kv, config.formulation, re, im,
-                                   &n_structural, &margin)))
-    return 1;
-  for (int i = 0; i < HG_NS - n_structural; ++i) {
-    double mu = (double)im[i] * im[i];
-    if (mu > mu_max) mu_max = mu;
-    if (mu_min == 0 || mu < mu_min) mu_min = mu;
-  }
-  if (!(mu_max > 0)) {
-    printf("FAIL: no task row is position-controlled at the start (T = 0)\n");
-    return 1;
-  }
-  for (int i = 0; i < HG_NQ; ++i) {
-    config.kp[i] = (real)(S_MAX * S_MAX * gain_scale * gain_scale / mu_max);
-    config.kv[i] = (real)(2 * S_MAX * gain_scale / mu_max);
-  }
-  if (report("poles", -1, hg_poles(q, config.S, config.kp, config.kv, config.formulation, re, im,
-                                   &n_structural, &margin)))
-    return 1;
-  for (int i = 0; i < HG_NS - n_structural; ++i) {
-    double s = sqrt((double)re[i] * re[i] + (double)im[i] * im[i]);
-    if (s > fastest) fastest = s;
-  }
-  printf("%s, %d joints: kp = %.4g, kv = %.4g on every joint (1/mu from %.3g to %.3g kg m^2 or kg); "
-         "fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n",
-         HG_ARM_NAME, HG_NQ, (double)config.kp[0], (double)config.kv[0], 1 / mu_max, 1 / mu_min, fastest,
-         fastest * (double)DT, (double)margin);
+#ifdef HG_TUNED_GAINS_FILE
+  if (tuned_gains(&config, gain_scale, q, &fastest, &margin, &n_structural)) return 1;
+#else
+  if (uniform_gains(&config, gain_scale, q, &fastest, &margin, &n_structural)) return 1;
+#endif
   bad_config = config;
   for (int i = 0; i < HG_NT * HG_NT; ++i) bad_config.S[i] = (real)0.5; /* not idempotent */
   if (report("controller_init", -1, hg_controller_init(&ctl, &config))) return 1;
