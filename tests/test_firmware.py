@@ -187,7 +187,9 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     """GAINS=gains.h, tune's header written from the committed wall gains (docs/tune/
     an_hollerbach_2r_wall.yaml, selection y:x: force along x, the example's own S): the example
     prints the file's kp (to its 6 printed digits: relative 5e-6) and min_norm, notes the file's
-    delay 1, and ends OK with exit 0; a gains.h with 3 kp for the 2-joint arm does not compile."""
+    delay 1, and ends OK with exit 0; a gains.h with 3 kp for the 2-joint arm does not compile.
+    The header also carries a force filter (tau_f = 2 ms, as tune --force-filter writes it): the
+    example configures and prints it."""
     from hybridgen.analysis import tune
 
     wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
@@ -198,6 +200,7 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
         "reasons": [],
         **wall["settings"],
         **wall["parameters"],
+        "force_filter": {"tau_f": 0.002},
     }
 
     def build(name, kp):
@@ -217,6 +220,7 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     assert line and line[1] == str(header) and line[2] == "min_norm", run.stdout
     assert [float(line[3]), float(line[4])] == pytest.approx(wall["kp"], rel=5e-6)
     assert "note: tuned for a delay of 1 period(s)" in run.stdout
+    assert ", tau_f = 0.002 s;" in line.string[line.start() :].splitlines()[0]
     assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
     _, wrong = build("wrong", [*wall["kp"], 1.0])
     assert wrong.returncode != 0 and "gains_file_kp_needs_hg_nq_entries" in wrong.stderr, wrong.stderr

@@ -146,6 +146,11 @@ def _edited(tuned, tmp_path, **changes) -> Path:
         ({"arm": "panda"}, [], "made for the arm 'panda', not an_hollerbach_2r"),
         ({"arm_sha256": "0" * 64}, [], "made for another arm file of an_hollerbach_2r"),
         ({}, ["--kp", "300"], "not with --kp"),
+        ({"force_filter": -0.001}, [], "force_filter must be one finite number >= 0 (s), got -0.001"),
+        ({"force_filter": float("nan")}, [], "force_filter must be one finite number >= 0 (s), got nan"),
+        ({"force_filter": [0.001]}, [], "force_filter must be one finite number >= 0 (s), got [0.001]"),
+        ({"force_filter": True}, [], "force_filter must be one finite number >= 0 (s), got True"),
+        ({"force_filter": "2ms"}, [], "force_filter must be one finite number >= 0 (s), got '2ms'"),
     ],
 )
 def test_bad_file_is_one_line_exit_2(tuned, tmp_path, capsys, changes, extra, says):
@@ -180,4 +185,32 @@ def test_contact_refuses_the_file_with_force_damping(tuned, tmp_path, capsys):
     assert main([*argv, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].endswith("not with --force-damping (the file gives the gains)"), err
+    assert not out.exists()
+
+
+TAU_F = 0.002  # s: a 2 ms force filter (docs/contact.md's remedies), as tune --force-filter writes it
+
+
+def test_contact_takes_the_file_force_filter(tuned, tmp_path, capsys):
+    """A file with force_filter (tune --force-filter's key): contact's controller runs with it as
+    tau_f (every run's remedies say so), the gains record and the printed line name it."""
+    path, summary, lib = tuned
+    filtered = _edited(tuned, tmp_path, force_filter=TAU_F)
+    argv = ["contact", ARM, "--scenario", "wall", "--gains", str(filtered), "--library", _folder(lib)]
+    argv += ["--duration", "0.02", "--substeps", "2", "--delay", "1", "--out", str(tmp_path / "c")]
+    assert main(argv) == 0
+    assert "force_filter (the controller's tau_f)" in capsys.readouterr().out
+    metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())
+    assert metrics["gains_file"]["force_filter"] == TAU_F
+    assert metrics["runs"] and all(run["remedies"]["filter_s"] == TAU_F for run in metrics["runs"])
+
+
+def test_contact_refuses_force_filter_with_a_file_that_gives_one(tuned, tmp_path, capsys):
+    """--force-filter with a file that gives force_filter: one line, exit 2, nothing written."""
+    out = tmp_path / "o"
+    filtered = _edited(tuned, tmp_path, force_filter=TAU_F)
+    argv = ["contact", ARM, "--scenario", "wall", "--gains", str(filtered), "--force-filter", "0.01"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith("not with --force-filter (the file gives the force_filter)"), err
     assert not out.exists()

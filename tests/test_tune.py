@@ -232,6 +232,9 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         "configurations": None,
     }
     assert summary["evidence"]["configurations"] == 40 and summary["search"]["configurations"] == 4
+    # without --force-filter: five parameters and no trace of the filter in any output (as before it)
+    assert list(summary["parameters"]) == list(tune.NAMES) and "force_filter" not in summary
+    assert "force_filter" not in gains and "TAU_F" not in (out / "gains.h").read_text()
     assert (
         len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
     )
@@ -480,3 +483,80 @@ def test_configurations_outside_the_limits_is_one_line_exit_2(tmp_path, capsys):
     assert not out.exists()
     status = main(["tune", ARM, "--stiffness", "1e3:1e6", "--configurations", str(path), "--box", "q2=0:1"])
     assert status == 2 and "not with --box" in capsys.readouterr().err
+
+
+WALL = ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml"
+
+
+def test_without_the_filter_the_committed_wall_result_is_reproduced(lib2r):
+    """Without --force-filter the evaluator is the one the committed wall gains were tuned with:
+    their worst radius on the search sample (seed 0, stream 0, 226 configurations of q2 in
+    [15, 165] deg at q1 = 0), recomputed now, is the one docs/tune/an_hollerbach_2r_wall.yaml
+    records, to the bit (the same C calls on the same inputs); and the search's parameters and
+    bounds are the five of before (tau_f = 0: the filter off)."""
+    arm, lib = lib2r
+    wall = yaml.safe_load(WALL.read_text())
+    box = {1: (15.0 * (np.pi / 180.0), 165.0 * (np.pi / 180.0))}  # as --box q2=15deg:165deg reads it
+    qs = tune.sample(arm, 226, 0, 0, box, np.zeros(2))
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], qs, (1e3, 1e6), (1e3, 1e6))
+    gains = tune.Gains(*(np.array(wall[k]) for k in ("kp", "kv", "kf", "force_damping")))
+    assert tune.evaluate(problem, gains)["radius"] == wall["worst_radius"]["search"]
+    assert tune.names(problem) == tune.NAMES and len(tune.bounds(problem)) == 5
+    assert tune.gains_of(problem, [1.0, 1.0, -1.0, 2.0, 0.5]).tau_f == 0.0
+
+
+def test_force_filter_is_a_sixth_parameter_that_reaches_the_loop(lib2r):
+    """--force-filter: log10 tau_f in [log10 T/10, log10 100 T], tau_f = 10^x[5]; and it reaches the
+    evaluated loop: in free space (Ke = 0) the measured force is 0 whatever the arm does, so the
+    filter's state decays as a^k unobserved and a = exp(-T / tau_f) is a pole of the loop (a
+    closed form): at tau_f = 50 T (a = 0.9802) the worst radius is at least a, and it is one of
+    the poles to 1e-12 (a few roundings of the eigenvalue solver around a simple real pole)."""
+    arm, lib = lib2r
+    problem = tune.Problem(arm, lib, "min_norm", T, DELAY, [S], QS, (K, K), (K, K), force_filter=True)
+    assert tune.names(problem) == (*tune.NAMES, "log10 tau_f")
+    assert tune.bounds(problem)[5] == pytest.approx((np.log10(T / 10), np.log10(100 * T)), rel=1e-15)
+    x = [1.0, 1.0, np.log10(KF), np.log10(KD), 0.5, np.log10(50 * T)]
+    gains = tune.gains_of(problem, x)
+    assert gains.tau_f == 10.0 ** x[5]
+    a = np.exp(-T / gains.tau_f)
+    assert np.all(tune._radii(problem, gains, S, 0.0) >= a - 1e-12)
+    re, im, n_poles, *_ = lib.poles_sampled_batch(
+        QS, np.diag(S), gains.kp, gains.kv, gains.kf, np.zeros((2, 2)), "min_norm", T, DELAY,
+        kd=gains.kd, tau_f=gains.tau_f,
+    )  # fmt: skip
+    for i in range(len(QS)):
+        z = np.asarray(re[i][: n_poles[i]]) + 1j * np.asarray(im[i][: n_poles[i]])
+        assert np.min(np.abs(z - a)) <= 1e-12, (z, a)
+
+
+def test_force_filter_command_writes_tau_f_everywhere(lib2r, tmp_path, monkeypatch):
+    """tune --force-filter (a cut search: the plumbing, not the optimum): gains.yaml's force_filter,
+    gains.h's <ARM>_TUNED_TAU_F and HG_TUNED_TAU_F (17 digits: the same double), tune.json's and
+    the report's are the one tau_f, within its bounds; --gains reads it back."""
+    import argparse
+
+    from hybridgen.cli.options import gains_file
+
+    arm, lib = lib2r
+    monkeypatch.setattr(tune, "POPSIZE", 1)  # 6 candidates a generation
+    monkeypatch.setattr(tune, "MAXITER", 1)
+    monkeypatch.setattr(tune, "POLISH_EVALS", 6)
+    monkeypatch.setattr(tune, "PARETO_EVALS", 3)
+    out = tmp_path / "tune"
+    argv = ["tune", ARM, "--stiffness", "1e3:1e5", "--selection", "y:x", "--box", "q2=15deg:165deg"]
+    status = main(
+        [*argv, "--samples", "3", "--force-filter", "--library", _library_folder(lib), "--out", str(out)]
+    )
+    summary = json.loads((out / "tune.json").read_text())
+    assert status == (0 if summary["feasible"] else tune_cli.INFEASIBLE)
+    tau_f = summary["force_filter"]["tau_f"]
+    assert summary["force_filter"]["bounds"] == pytest.approx([T / 10, 100 * T], rel=1e-15)
+    assert T / 10 <= tau_f <= 100 * T and list(summary["parameters"])[-1] == "log10 tau_f"
+    assert summary["parameters"]["log10 tau_f"] == pytest.approx(np.log10(tau_f), rel=1e-15)
+    assert yaml.safe_load((out / "gains.yaml").read_text())["force_filter"] == tau_f
+    header = (out / "gains.h").read_text()
+    assert f"#define {ARM.upper()}_TUNED_TAU_F {tau_f:.17g} /* s" in header
+    assert f"#define HG_TUNED_TAU_F {ARM.upper()}_TUNED_TAU_F" in header
+    assert f"force_filter (tau_f) = {tau_f:.6g} s" in (out / "report.md").read_text()
+    got = gains_file(argparse.Namespace(gains=out / "gains.yaml", arm=ARM), arm, {})
+    assert got.force_filter == tau_f and got.as_dict("x")["force_filter"] == tau_f

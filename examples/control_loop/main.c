@@ -40,7 +40,8 @@
  * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, docs/tune.md; the Makefile
  * and CMakeLists.txt pass it as HG_TUNED_GAINS_FILE), the loop takes kp, kv, kf, kd and the
  * formulation from the file's prefix-free names (HG_TUNED_KP, ...) instead of the uniform
- * gains above, refuses to compile when its arrays do not have HG_NQ / HG_NT entries, and notes
+ * gains above (and the force filter's tau_f where the file has one, HG_TUNED_TAU_F: tune
+ * --force-filter), refuses to compile when its arrays do not have HG_NQ / HG_NT entries, and notes
  * a file that is infeasible or was tuned for another period or a delay (this loop applies the
  * torque in the tick it is computed). The task, the verdict and --gain-scale are the same.
  *
@@ -133,6 +134,9 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
     config->kf[i] = (real)HG_TUNED_KF[i];
     config->kd[i] = (real)HG_TUNED_KD[i];
   }
+#ifdef HG_TUNED_TAU_F
+  config->tau_f = (real)HG_TUNED_TAU_F;
+#endif
   config->formulation = HG_TUNED_FORMULATION;
   if (report("poles", -1, hg_poles(q, config->S, config->kp, config->kv, config->formulation, re, im,
                                    n_structural, margin)))
@@ -149,6 +153,9 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
   print_row(", kv", HG_TUNED_KV, HG_NQ);
   print_row(", kf", HG_TUNED_KF, HG_NT);
   print_row(", kd", HG_TUNED_KD, HG_NT);
+#ifdef HG_TUNED_TAU_F
+  printf(", tau_f = %.6g s", (double)HG_TUNED_TAU_F);
+#endif
   printf("; fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n", *fastest, *fastest * (double)DT,
          (double)*margin);
   if (!HG_TUNED_FEASIBLE) printf("note: the file says its gains are INFEASIBLE (see its comment)\n");

@@ -11,7 +11,8 @@ kv_i = 2 zeta w m_i; M_ii the diagonal inertia at the middle of the joint limits
 geometric mean, alpha in [0, 1]: 1 inertia-scaled, 0 the same gains on every joint), and one
 force gain kf and one force-direction damping kd for every task row. The search is scipy's
 differential evolution (deferred updating, seeded: the same result serial or on threads), then a
-bounded Nelder-Mead polish of the worst-case radius.
+bounded Nelder-Mead polish of the worst-case radius. With ``force_filter`` (--force-filter) a sixth
+parameter, the time constant tau_f of the controller's first-order filter of the measured force.
 """
 
 from __future__ import annotations
@@ -37,6 +38,13 @@ ALPHA = (0.0, 1.0)  # 0: uniform joint gains, 1: proportional to M_ii
 KF = (1e-3, 10.0)  # dimensionless
 KD = (1e-2, 1e4)  # N s/m (N m s/rad on rotational rows)
 NAMES = ("log10 w", "zeta", "log10 kf", "log10 kd", "alpha")
+# --force-filter's sixth parameter, tau_f (s), searched in [TAU_F[0] T, TAU_F[1] T] (log): at T / 10 the
+# filter's pole a = exp(-T / tau_f) = 4.5e-5, the filter as good as off (the search can choose no
+# filter); at 100 T, a = 0.990 and the filter averages over 0.1 s at 1 kHz, its corner
+# 1 / (2 pi 100 T) = 1.6 Hz: the order of the slowest position poles tune finds (0.6 Hz), so a force
+# loop slower still would be slower than the position loop it acts beside.
+FILTER_NAME = "log10 tau_f"
+TAU_F = (0.1, 100.0)  # x the period T
 # Differential evolution and the polish: how many candidates the search evaluates.
 POPSIZE = 8  # x 5 parameters = 40 candidates per generation
 MAXITER = 20
@@ -64,6 +72,7 @@ class Gains:
     kv: np.ndarray
     kf: np.ndarray
     kd: np.ndarray
+    tau_f: float = 0.0  # s, the force filter's time constant (0: off, the paper's)
 
     def as_lists(self) -> dict:
         return {k: [float(v) for v in getattr(self, k)] for k in ("kp", "kv", "kf", "kd")}
@@ -86,6 +95,7 @@ class Problem:
     refine: int = REFINE
     bandwidth: float | None = None  # Hz, a lower bound on the slowest position pole's frequency
     w_step: float | None = None  # rad/s, the largest w of --step's effort constraint (step_limit)
+    force_filter: bool = False  # --force-filter: tau_f searched too (FILTER_NAME), else 0 (off)
     q_ref: np.ndarray = field(default=None)  # where M_ii is taken
     m_diag: np.ndarray = field(default=None)
 
@@ -143,21 +153,35 @@ def effective_inertia(m_diag: np.ndarray, alpha: float) -> np.ndarray:
     return m_diag**alpha * mean_inertia(m_diag) ** (1.0 - alpha)
 
 
+def names(problem: Problem) -> tuple[str, ...]:
+    """The search's parameters: NAMES, and FILTER_NAME with --force-filter."""
+    return NAMES + ((FILTER_NAME,) if problem.force_filter else ())
+
+
 def gains_of(problem: Problem, x) -> Gains:
-    """The five parameters (log10 w, zeta, log10 kf, log10 kd, alpha) -> the C controller's gains."""
+    """The parameters (log10 w, zeta, log10 kf, log10 kd, alpha[, log10 tau_f]) -> the C
+    controller's gains."""
     w, zeta, kf, kd = 10.0 ** x[0], x[1], 10.0 ** x[2], 10.0 ** x[3]
     m, nt = effective_inertia(problem.m_diag, x[4]), problem.arm.nt
-    return Gains(w * w * m, 2 * zeta * w * m, np.full(nt, kf), np.full(nt, kd))
+    tau_f = 10.0 ** x[5] if problem.force_filter else 0.0
+    return Gains(w * w * m, 2 * zeta * w * m, np.full(nt, kf), np.full(nt, kd), tau_f)
+
+
+def tau_f_bounds(problem: Problem) -> tuple[float, float]:
+    """tau_f's search interval (s): TAU_F times the period."""
+    return TAU_F[0] * problem.period, TAU_F[1] * problem.period
 
 
 def bounds(problem: Problem) -> list[tuple[float, float]]:
     w_lo, w_hi = problem.w_bounds
+    filter_bounds = [tuple(math.log10(t) for t in tau_f_bounds(problem))] if problem.force_filter else []
     return [
         (math.log10(w_lo), math.log10(w_hi)),
         ZETA,
         (math.log10(KF[0]), math.log10(KF[1])),
         (math.log10(KD[0]), math.log10(KD[1])),
         ALPHA,
+        *filter_bounds,
     ]
 
 
@@ -226,6 +250,7 @@ def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float):
         problem.period,
         problem.delay,
         kd=gains.kd,
+        tau_f=gains.tau_f,
     )
     radius = np.asarray(radius, float)
     if k == 0:
@@ -239,7 +264,8 @@ def _radii(problem: Problem, gains: Gains, S: np.ndarray, k: float):
 def bandwidth_of(problem: Problem, gains: Gains) -> dict:
     """The slowest position-controlled pole over the sample: min over selections, configurations
     and the n_poles poles z of the free-space loop (Ke = 0, kd = 0: only the position rows act)
-    of |ln z| / (2 pi T), in Hz; where it is."""
+    of |ln z| / (2 pi T), in Hz; where it is. Without the force filter too (tau_f = 0): it acts on
+    the force rows only, and its own pole a = exp(-T / tau_f) is no position pole."""
     best = {"hz": math.inf, "selection": None, "q": None}
     zero = np.zeros(problem.arm.nt)
     for S in problem.selections:
@@ -412,10 +438,11 @@ def calls_per_candidate(problem: Problem) -> int:
     return len(problem.selections) * (n + (1 if problem.bandwidth else 0))
 
 
-def planned_evaluations(fixed: dict | None = None, pareto: bool = True) -> int:
-    """Candidate evaluations the search plans: DE's generations, the polish, the Pareto table's
-    PARETO_POINTS w and the optimum's own (Nelder-Mead may end a step past its budget: a few more)."""
-    d = len(NAMES) - len(fixed or {})
+def planned_evaluations(fixed: dict | None = None, pareto: bool = True, parameters: int = len(NAMES)) -> int:
+    """Candidate evaluations the search plans for ``parameters`` (len of :func:`names`): DE's
+    generations, the polish, the Pareto table's PARETO_POINTS w and the optimum's own (Nelder-Mead
+    may end a step past its budget: a few more)."""
+    d = parameters - len(fixed or {})
     total = POPSIZE * d * (MAXITER + 1) + POLISH_EVALS
     return total + ((PARETO_POINTS + 1) * PARETO_EVALS if pareto else 0)
 
@@ -473,10 +500,10 @@ def search(
 
     fixed = dict(fixed or {})
     full_bounds = bounds(problem)
-    free = [i for i, name in enumerate(NAMES) if name not in fixed]
+    free = [i for i, name in enumerate(names(problem)) if name not in fixed]
 
     def full(y, template=None):
-        x = list(template) if template is not None else [fixed.get(n, 0.0) for n in NAMES]
+        x = list(template) if template is not None else [fixed.get(n, 0.0) for n in names(problem)]
         for i, v in zip(free, y):
             x[i] = float(v)
         return x
@@ -558,8 +585,8 @@ def _simplex(y, fb):
 
 def pareto_table(problem: Problem, x_best, show=None) -> tuple[list[dict], int]:
     """The best worst-case radius at PARETO_POINTS fixed w (log-spaced over the bounds, and the
-    optimum's w), zeta, kf, kd, alpha polished by Nelder-Mead from the optimum's; the knee: the largest w
-    whose stability margin 1 - radius is at least half the best margin of the table."""
+    optimum's w), zeta, kf, kd, alpha (tau_f) polished by Nelder-Mead from the optimum's; the knee:
+    the largest w whose stability margin 1 - radius is at least half the best margin of the table."""
     from scipy.optimize import minimize
 
     b = bounds(problem)
@@ -769,7 +796,7 @@ def run(
     per_q = on_evidence.pop("per_configuration")
     per_q_defaults = on_defaults.pop("per_configuration")
     order = np.argsort(-per_q)[:5]
-    return {
+    result = {
         "arm": arm.name,
         "arm_sha256": arm.sha256,
         "feasible": not reasons,
@@ -787,7 +814,7 @@ def run(
         "m_bar": mean_inertia(problem.m_diag),
         "m_effective": [float(v) for v in effective_inertia(problem.m_diag, found["x"][4])],
         "seed": seed,
-        "parameters": dict(zip(NAMES, map(float, found["x"]))),
+        "parameters": dict(zip(names(problem), map(float, found["x"]))),
         "w": 10.0 ** found["x"][0],
         "zeta": float(found["x"][1]),
         "alpha": float(found["x"][4]),
@@ -837,6 +864,9 @@ def run(
         "configurations_file": None if trajectory is None else trajectory[0],
         "_per_configuration": (per_q, per_q_defaults),
     }
+    if problem.force_filter:  # only then: without --force-filter every output is as before it
+        result["force_filter"] = {"tau_f": tuned.tau_f, "bounds": list(tau_f_bounds(problem))}
+    return result
 
 
 STEP_ROUNDING = 1e-9  # relative: kp at w_step meets the limit up to a few roundings of w^2 m_i |theta|
@@ -883,6 +913,18 @@ def _fmt_where(w: dict) -> str:
     return f"{w['radius']:.6f} at q = ({q}) deg/m, selection {w['selection']} (position:force), {k}"
 
 
+def _filter_lines(s: dict) -> list[str]:
+    """The report's line of the force filter: with --force-filter only."""
+    if "force_filter" not in s:
+        return []
+    tau_f, (lo, hi) = s["force_filter"]["tau_f"], s["force_filter"]["bounds"]
+    return [
+        f"- force_filter (tau_f) = {tau_f:.6g} s = {tau_f / s['period']:.4g} T, the filter's pole "
+        f"a = exp(-T / tau_f) = {math.exp(-s['period'] / tau_f):.6g} (--force-filter: searched in "
+        f"[{lo:.4g}, {hi:.4g}] s)"
+    ]
+
+
 def report(s: dict) -> str:
     """report.md: the verdict, the gains, where the worst case is, the evidence, the Pareto table."""
     g, srch, ev, d = s["gains"], s["search"], s["evidence"], s["defaults"]
@@ -915,6 +957,7 @@ def report(s: dict) -> str:
         f"- kv = {', '.join(f'{v:.6g}' for v in g['kv'])}",
         f"- kf = {', '.join(f'{v:.6g}' for v in g['kf'])}",
         f"- force_damping (kd) = {', '.join(f'{v:.6g}' for v in g['kd'])}",
+        *_filter_lines(s),
         "",
         "kf and force_damping are per task row, as the C controller takes them; the search has one "
         "value of each, written on every row.",
@@ -952,7 +995,9 @@ def report(s: dict) -> str:
             "",
             "## Trade-off (no --bandwidth given)",
             "",
-            "Best worst-case radius at fixed w (zeta, kf, kd, alpha polished by Nelder-Mead from the "
+            "Best worst-case radius at fixed w (zeta, kf, kd, alpha"
+            + (", tau_f" if "force_filter" in s else "")
+            + " polished by Nelder-Mead from the "
             "optimum's):",
             "",
             "| w (rad/s) | alpha | slowest position pole (Hz) | worst radius | |",
@@ -1042,6 +1087,7 @@ def gains_yaml(s: dict) -> str:
         "kv": g["kv"],
         "kf": g["kf"],
         "force_damping": g["kd"],
+        **({"force_filter": s["force_filter"]["tau_f"]} if "force_filter" in s else {}),
         "parameters": {"w": s["w"], "zeta": s["zeta"], "alpha": s["alpha"], "m_bar": s["m_bar"]},
         "settings": {
             "rate": s["rate"],
@@ -1063,6 +1109,11 @@ def gains_yaml(s: dict) -> str:
     head = (
         f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
         "# kf, force_damping: per task row; the search has one value of each, written on every row.\n"
+        + (
+            "# force_filter: the force filter's time constant tau_f (s), --force-filter's.\n"
+            if "force_filter" in s
+            else ""
+        )
     )
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
@@ -1096,12 +1147,18 @@ def gains_header(s: dict) -> str:
             array("kv", g["kv"], "N m s/rad or N s/m, per joint"),
             array("kf", g["kf"], "dimensionless, per task row"),
             array("kd", g["kd"], "force-direction damping, N s/m or N m s/rad, per task row"),
+            *(
+                [f"#define {macro}_TUNED_TAU_F {s['force_filter']['tau_f']:.17g} /* s, force filter */"]
+                if "force_filter" in s
+                else []
+            ),
             "",
             "/* Prefix-free names, as hybridgen_arm.h gives the library's, for a loop written once for",
             "   any arm (examples/control_loop); the formulation's needs the arm's header. */",
             *(
                 f"#define HG_TUNED_{what} {macro}_TUNED_{what}"
                 for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION")
+                + (("TAU_F",) if "force_filter" in s else ())
             ),
             *(f"#define HG_TUNED_{what.upper()} {name}_tuned_{what}" for what in ("kp", "kv", "kf", "kd")),
             "",

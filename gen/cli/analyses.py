@@ -118,14 +118,17 @@ def _stability(args) -> int:
             )
         result = stability.run(arm, lib, args.samples, kp, kv, seed=args.seed, loop=loop)
         if file is not None:
-            result["gains_file"] = file.as_dict(STABILITY_USES)
+            result["gains_file"] = file.as_dict(file.uses(STABILITY_USES, STABILITY_FILTER))
         text = (
             stability.heading(arm, result)
             + (
                 ""
                 if file is None
                 else "\n\n"
-                + file.describe(STABILITY_USES, None if loop.rate is None else (loop.rate, loop.delay))
+                + file.describe(
+                    file.uses(STABILITY_USES, STABILITY_FILTER),
+                    None if loop.rate is None else (loop.rate, loop.delay),
+                )
                 + "."
             )
             + ("\n\nGains too fast for the rate: " + "; ".join(fast) + "." if fast else "")
@@ -146,6 +149,10 @@ def _stability(args) -> int:
 STABILITY_USES = "kp, kv (kf and force_damping unused: stability's loop has kf = 0 and no force damping)"
 SAFETY_USES = "kp, kv (kf and force_damping unused: safety's S = I has no force row)"
 CONTACT_USES = "kp, kv, kf and force_damping (the controller's kd per task row)"
+# ... and what they do with a file's force_filter (tune --force-filter's tau_f), where it has one.
+STABILITY_FILTER = "force_filter unused (stability's loop has no force feedback to filter)"
+SAFETY_FILTER = "force_filter unused (safety's S = I has no force row)"
+CONTACT_FILTER = "force_filter (the controller's tau_f)"
 
 
 def _gains(stability, option: str, text: str, nq: int):
@@ -178,9 +185,13 @@ def _safety(args) -> int:
             result = safety.run(arm, lib)
         else:
             result = safety.run(
-                arm, lib, file.kp, file.kv, file.describe(SAFETY_USES, (1 / safety.PERIOD, 0), options=False)
+                arm,
+                lib,
+                file.kp,
+                file.kv,
+                file.describe(file.uses(SAFETY_USES, SAFETY_FILTER), (1 / safety.PERIOD, 0), options=False),
             )
-            result["gains_file"] = file.as_dict(SAFETY_USES)
+            result["gains_file"] = file.as_dict(file.uses(SAFETY_USES, SAFETY_FILTER))
         text = safety.report(result)
         (staging / "report.md").write_text(text)
         summary = {k: v for k, v in result.items() if k != "runs"}
@@ -222,7 +233,12 @@ def _contact(args) -> int:
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
         contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
-        file = gains_file(args, arm, {"--kf": args.kf, "--force-damping": args.force_damping})
+        file = gains_file(
+            args,
+            arm,
+            {"--kf": args.kf, "--force-damping": args.force_damping},
+            {"--force-filter": args.force_filter},
+        )
         loop = contact.Loop(args.rate, args.delay, args.substeps, args.integrator)
         loop.check()
         contact.check_periods(args.scenario, args.duration, loop)
@@ -241,9 +257,13 @@ def _contact(args) -> int:
             if why:
                 warn(f"hybridgen: note: frame.png will not be rendered: {why}")
             damping = (args.force_damping or 0.0) if file is None else tuple(file.force_damping.tolist())
-            remedies = contact.Remedies(damping, args.force_integral, args.force_filter)
+            tau_f = args.force_filter or 0.0
+            if file is not None and file.force_filter is not None:
+                tau_f = file.force_filter
+            remedies = contact.Remedies(damping, args.force_integral, tau_f)
+            uses = None if file is None else file.uses(CONTACT_USES, CONTACT_FILTER)
             if file is not None:
-                print(f"hybridgen: {file.describe(CONTACT_USES, (args.rate, args.delay))}")
+                print(f"hybridgen: {file.describe(uses, (args.rate, args.delay))}")
             results = contact.run(
                 arm,
                 lib,
@@ -257,7 +277,7 @@ def _contact(args) -> int:
                 stiffness=args.stiffness,
                 kf=args.kf,
                 gains=None if file is None else (file.kp, file.kv, file.kf),
-                gains_record=None if file is None else file.as_dict(CONTACT_USES),
+                gains_record=None if file is None else file.as_dict(uses),
             )
     except contact.ScenarioError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
@@ -413,9 +433,10 @@ def register(commands) -> None:
     ct.add_argument(
         "--force-filter",
         type=nonnegative,
-        default=0.0,
+        default=None,
         help="departure from the paper: time constant (s) of "
-        "a first-order filter of the measured force (0: off)",
+        "a first-order filter of the measured force (0: off) [default: a --gains file's force_filter, "
+        "else 0] (not with a --gains file that gives one)",
     )
     ct.add_argument(
         "--rate", type=positive, default=1000.0, help="control rate (Hz): the controller's period T = 1/rate"

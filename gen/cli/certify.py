@@ -34,6 +34,7 @@ from .options import (
 PAPER_ARM = "an_hollerbach_2r"
 # What certify takes from a --gains file: the enclosed law is the paper's, without force damping.
 USES = "kp, kv, kf (force_damping is not in the enclosed law, the paper's: kd = 0)"
+FILTER_USE = "force_filter unused (the enclosed law has no force filter)"
 
 
 class CertifyError(ValueError):
@@ -249,6 +250,11 @@ def _certify(args) -> int:
             f"hybridgen: note: --gains {file.path}: its force_damping is not certified "
             "(the enclosed law has kd = 0)"
         )
+    if file is not None and file.force_filter:
+        warn(
+            f"hybridgen: note: --gains {file.path}: its force_filter is not certified "
+            "(the enclosed law has no force filter)"
+        )
     joints = tuple(sorted(box))
     spec = certify.Spec(
         arm,
@@ -297,7 +303,7 @@ def _certify(args) -> int:
             "gains": hashlib.sha256(gains).hexdigest(),
         }
         if file is not None:
-            hashes[f"gains file {file.path} ({USES})"] = file.sha256
+            hashes[f"gains file {file.path} ({file.uses(USES, FILTER_USE)})"] = file.sha256
         client, cluster = certify.client_for(args.scheduler, args.workers)
         try:
             result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
@@ -341,7 +347,7 @@ def _certify(args) -> int:
         "kp": kp,
         "kv": kv,
         "kf": kf,
-        "gains_file": None if file is None else file.as_dict(USES),
+        "gains_file": None if file is None else file.as_dict(file.uses(USES, FILTER_USE)),
         "joints": [f"q{j + 1}" for j in joints],
         "lower": list(spec.lower),
         "upper": list(spec.upper),

@@ -336,7 +336,8 @@ def warn_arm(arm) -> None:
 @dataclass(frozen=True, eq=False)
 class GainsFile:
     """The gains of a ``--gains FILE`` (the gains.yaml hybridgen tune writes, docs/tune.md), checked
-    against the arm: kp, kv per joint (> 0), kf, force_damping per task row (>= 0)."""
+    against the arm: kp, kv per joint (> 0), kf, force_damping per task row (>= 0), and where tune
+    searched it (--force-filter) force_filter, the force filter's time constant (>= 0)."""
 
     path: Path
     sha256: str  # of the file's bytes
@@ -346,6 +347,7 @@ class GainsFile:
     kf: np.ndarray  # dimensionless
     force_damping: np.ndarray  # N s/m or N m s/rad
     tuned_for: tuple[float, int] | None  # tune's loop (rate in Hz, delay in periods), if recorded
+    force_filter: float | None = None  # s, the controller's tau_f; None: the file gives none
 
     def describe(self, used: str, loop: tuple[float, int] | None, options: bool = True) -> str:
         """One line for a report: the file, its hash, what the command took from it and, where
@@ -362,6 +364,11 @@ class GainsFile:
         tuned = f"the loop sampled at {rate:g} Hz, delay {delay}{how}"
         return f"{line}; note: tuned for {tuned}, not this run's ({this})"
 
+    def uses(self, used: str, filter_use: str) -> str:
+        """``used`` (what a command takes from the file) and, where the file gives a force_filter,
+        ``filter_use`` (what the command does with it)."""
+        return used if self.force_filter is None else f"{used}; {filter_use}"
+
     def as_dict(self, used: str) -> dict:
         return {
             "file": str(self.path),
@@ -369,6 +376,7 @@ class GainsFile:
             "status": self.status,
             "used": used,
             **{k: getattr(self, k).tolist() for k in GAINS_FILE_KEYS},
+            **({} if self.force_filter is None else {FILTER_KEY: self.force_filter}),
         }
 
 
@@ -379,6 +387,8 @@ GAINS_FILE_KEYS = {
     "kf": ("nt", 0.0, False),
     "force_damping": ("nt", 0.0, False),
 }
+# tune --force-filter's one more key: the force filter's time constant tau_f (s, >= 0; 0: off).
+FILTER_KEY = "force_filter"
 
 
 def add_gains(parser, uses: str, instead: str = "") -> None:
@@ -410,11 +420,24 @@ def _gain_values(data: dict, key: str, n: int, least: float, strict: bool, where
     return np.array(values, float)
 
 
-def gains_file(args, arm, given: dict[str, object]) -> GainsFile | None:
+def _filter_value(data: dict, where: str) -> float | None:
+    """The file's force_filter (s), None where it has none; a number >= 0, finite, or refused."""
+    if FILTER_KEY not in data:
+        return None
+    value = data[FILTER_KEY]
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not (0 <= value < math.inf):
+        raise GainError(f"{where}: {FILTER_KEY} must be one finite number >= 0 (s), got {value!r}")
+    return float(value)
+
+
+def gains_file(
+    args, arm, given: dict[str, object], given_filter: dict[str, object] | None = None
+) -> GainsFile | None:
     """The ``--gains`` file of ``args`` for ``arm`` (None without one), refused in one
     :class:`GainError` line when it is unreadable, made for another arm (name and sha256 of the
     arm file, which tune records), of the wrong length, sign or not finite, or when one of the
-    options ``given`` (option -> its value, None if not given) is given too."""
+    options ``given`` (option -> its value, None if not given) is given too, or one of
+    ``given_filter`` where the file gives a force_filter."""
     import hashlib
 
     import yaml
@@ -449,8 +472,19 @@ def gains_file(args, arm, given: dict[str, object]) -> GainsFile | None:
         key: _gain_values(data, key, getattr(arm, n), least, strict, where)
         for key, (n, least, strict) in GAINS_FILE_KEYS.items()
     }
+    force_filter = _filter_value(data, where)
+    clash = [option for option, value in (given_filter or {}).items() if value is not None]
+    if clash and force_filter is not None:
+        raise GainError(f"{where}: not with {' and '.join(clash)} (the file gives the {FILTER_KEY})")
     status = str(data.get("status", "unknown"))
     settings = data.get("settings") if isinstance(data.get("settings"), dict) else {}
     rate, delay = settings.get("rate"), settings.get("delay")
     tuned_for = (float(rate), int(delay)) if isinstance(rate, (int, float)) and delay in (0, 1) else None
-    return GainsFile(path, hashlib.sha256(raw).hexdigest(), status, **values, tuned_for=tuned_for)
+    return GainsFile(
+        path,
+        hashlib.sha256(raw).hexdigest(),
+        status,
+        **values,
+        tuned_for=tuned_for,
+        force_filter=force_filter,
+    )

@@ -109,12 +109,15 @@ def _tune(args) -> int:
                 args.stiffness,
                 args.rotational_stiffness or args.stiffness,
                 bandwidth=args.bandwidth,
+                force_filter=args.force_filter,
             )
 
         probe = problem(tune.sample(arm, 64, args.seed, 0, box, at))
         cost, c0, c1 = tune.measure_cost(probe)
         calls = tune.calls_per_candidate(probe)
-        evaluations = tune.planned_evaluations(pareto=args.bandwidth is None)
+        evaluations = tune.planned_evaluations(
+            pareto=args.bandwidth is None, parameters=len(tune.names(probe))
+        )
         measured = (
             f"the measured {1e6 * cost:.1f} us per configuration of one batch call; one candidate "
             f"({calls} calls) {1e3 * c0:.1f} ms + {1e6 * c1:.0f} us per configuration; x {evaluations} "
@@ -237,6 +240,12 @@ def register(commands) -> None:
         help="the configurations to tune over instead of a random sample (e.g. a trajectory): .npy or CSV, "
         "one configuration a row (rad, m), within the joint limits; the search takes --samples of "
         "them, the evidence every one (hybridgen docs tune)",
+    )
+    p.add_argument(
+        "--force-filter",
+        action="store_true",
+        help="search the force filter's time constant tau_f too (s, in [T/10, 100 T]; the controller's "
+        "first-order filter of the measured force), a sixth parameter [default: no filter, tau_f = 0]",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the samples and of the search")
     p.add_argument(
