@@ -222,7 +222,8 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
         "tune": ["--stiffness", "1e3:1e5"],
         "certify": ["--formulation", "min_norm", "--box", "q1=0:1"],
     }
-    for command in ("stability", "mjcf", "safety", "tune", "certify"):
+    # import too: argparse's 'the following arguments are required' named no link (pass 6, G1)
+    for command in ("import", "codegen", "stability", "mjcf", "safety", "tune", "certify"):
         one_line_refusal(
             hybridgen(
                 installed, command, "two_link.urdf", *required.get(command, []), "--out", "x", cwd=two_link

@@ -347,10 +347,21 @@ def chain_ends(path: str | Path, most: int = 10) -> str:
 
 
 def to_arm_file(
-    path: str | Path, base: str, tip: str, task: tuple[str, ...] | None = None, name: str | None = None
+    path: str | Path,
+    base: str | None,
+    tip: str | None,
+    task: tuple[str, ...] | None = None,
+    name: str | None = None,
 ) -> tuple[str, list[str]]:
-    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF."""
+    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF. Every
+    command reads a URDF here, so a missing --base or --tip gets the same refusal in each (import
+    too), naming where the file's chains start and end."""
     path = Path(path)
+    for option, value in (("--base", base), ("--tip", tip)):
+        if not value:
+            raise armfile.ArmFileError(
+                str(path), option, f"a URDF needs --base LINK and --tip LINK ({chain_ends(path)})"
+            )
     robot = _parse(path)
     warnings: list[str] = []
 

@@ -87,7 +87,7 @@ def register(commands) -> None:
         help=OUT_HELP + " [default: generated/<name>]",
     )
     cg.add_argument("--real", default="double", choices=["double", "float"], help="scalar type of the C code")
-    add_arm_options(cg, urdf_required=False)
+    add_arm_options(cg)
     add_force(cg)
     cg.set_defaults(run=_codegen)
     ex = commands.add_parser("example", help="copy the control_loop example (C, Makefile, CMake) into --out")
@@ -104,5 +104,5 @@ def register(commands) -> None:
         "edited since [default: standard output]",
     )
     add_force(imp)
-    add_arm_options(imp, urdf_required=True)
+    add_arm_options(imp)
     imp.set_defaults(run=_import)

@@ -282,16 +282,14 @@ def arm_options(args) -> dict:
     }
 
 
-def add_arm_options(parser, urdf_required: bool) -> None:
+def add_arm_options(parser) -> None:
     parser.add_argument(
         "--strict-inertia",
         action="store_true",
         help="make doubtful inertials (triangle inequality, rotational inertia without mass) errors",
     )
-    parser.add_argument("--base", required=urdf_required, default=None, help="URDF: the base link of the arm")
-    parser.add_argument(
-        "--tip", required=urdf_required, default=None, help="URDF: the tip link (the tool frame)"
-    )
+    parser.add_argument("--base", default=None, help="URDF: the base link of the arm")
+    parser.add_argument("--tip", default=None, help="URDF: the tip link (the tool frame)")
     parser.add_argument(
         "--task",
         type=task_rows,
@@ -313,7 +311,7 @@ def arm_help() -> str:
 def add_arm(parser, help: str | None = None) -> None:
     """The arm argument and its options, the same in every command that takes one arm."""
     parser.add_argument("arm", type=arm_path, help=help or arm_help())
-    add_arm_options(parser, urdf_required=False)
+    add_arm_options(parser)
 
 
 def load_arm(args, warnings: bool = True):

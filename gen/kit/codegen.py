@@ -43,13 +43,6 @@ def load_arm(
 ) -> armfile.Arm:
     """An arm file, or a URDF (``.urdf``: the chain ``base`` -> ``tip``, see :mod:`hybridgen.arm.urdf`)."""
     if urdf.is_urdf(arm_path):
-        for option, value in (("--base", base), ("--tip", tip)):
-            if not value:
-                raise armfile.ArmFileError(
-                    str(arm_path),
-                    option,
-                    f"a URDF needs --base LINK and --tip LINK ({urdf.chain_ends(arm_path)})",
-                )
         return urdf.load(arm_path, base, tip, task, name, strict_inertia)
     for option, value in (("--base", base), ("--tip", tip), ("--task", task), ("--name", name)):
         if value:
