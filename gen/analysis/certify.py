@@ -548,7 +548,10 @@ def _unit(spec: Spec, j: int) -> tuple[float, str]:
 
 
 def _joint_name(spec: Spec, j: int) -> str:
-    return f"q{j + 1}"
+    """Joint j as --box and --at name it, qN from 1, with the arm's name for it where it has one
+    (a URDF's joint name): "q2 FR_thigh_joint", so the report and the figure say which joint."""
+    name = spec.arm.joint_names[j]
+    return f"q{j + 1}" + (f" {name}" if name != f"q{j + 1}" else "")
 
 
 def _gains(values) -> str:
