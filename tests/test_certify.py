@@ -383,7 +383,8 @@ def test_missing_dependencies_refused_in_one_line(tmp_path, monkeypatch, capsys)
 def test_report_names_the_joints_as_box_takes_them_and_as_the_arm_does(lib2r):
     """A URDF's joints (seen on a B1 leg): the report said only 'q2 in [...]; held: q1 = 0' and
     the figure's axes 'q2 (deg)', while stability's figure says 'q[1] FR_thigh_joint'; each joint
-    is now --box's qN with the arm's name for it. An arm file without names keeps qN alone."""
+    is now --box's qN with the arm's name for it, as the refusals give it (one function); an arm
+    file without names keeps qN alone. A mistyped name gets the nearest (pass 6: 'FR_thight_joint')."""
     from dataclasses import replace
 
     arm = lib2r[0]
@@ -391,12 +392,14 @@ def test_report_names_the_joints_as_box_takes_them_and_as_the_arm_does(lib2r):
     leaf = {"id": "r", "lower": [1 * DEG], "upper": [179 * DEG], "k": None, "status": "stable"}
     result = {"leaves": [leaf], "evaluated": 1, "resumed": 0, "workers": 1, "seconds": 0.0}
     for each, box, held in (
-        (named, "q2 knee in [1, 179] deg", "held: q1 hip = 0 deg"),
+        (named, "q2 (knee) in [1, 179] deg", "held: q1 (hip) = 0 deg"),
         (arm, "q2 in [", "q1 = 0"),
     ):
         text = certify.report(_spec(each, "min_norm"), result, {}, 0.0)
         assert f"Box: {box}" in text and held in text, text.splitlines()[2]
-        assert "Along " + box.split(" in ")[0] + " (deg)" in text
+        assert "Along " + box.split(" in ")[0] + ", deg:" in text
+    with pytest.raises(cli_certify.CertifyError, match="unknown joint 'kne'; did you mean 'knee'"):
+        cli_certify.parse_box("kne=1deg:2deg", named)
 
 
 def test_bad_box_refused_in_one_line(tmp_path, capsys):

@@ -547,11 +547,15 @@ def _unit(spec: Spec, j: int) -> tuple[float, str]:
     return (180.0 / math.pi, "deg") if spec.arm.joints[j].revolute else (1.0, "m")
 
 
+def joint_label(arm, j: int) -> str:
+    """Joint j as --box and --at name it, qN from 1, with the arm file's name for it where it
+    gives one (a URDF's joint name): 'q2 (FR_thigh_joint)', so the report, the figure and the
+    refusals say which joint."""
+    return f"q{j + 1}" + (f" ({arm.joints[j].name})" if arm.joints[j].name else "")
+
+
 def _joint_name(spec: Spec, j: int) -> str:
-    """Joint j as --box and --at name it, qN from 1, with the arm's name for it where it has one
-    (a URDF's joint name): "q2 FR_thigh_joint", so the report and the figure say which joint."""
-    name = spec.arm.joint_names[j]
-    return f"q{j + 1}" + (f" {name}" if name != f"q{j + 1}" else "")
+    return joint_label(spec.arm, j)
 
 
 def _gains(values) -> str:
@@ -605,7 +609,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     ]
     if len(spec.joints) == 1 and spec.stiffness is None:
         scale, unit = _unit(spec, spec.joints[0])
-        lines += ["", f"Along {_joint_name(spec, spec.joints[0])} ({unit}):", ""]
+        lines += ["", f"Along {_joint_name(spec, spec.joints[0])}, {unit}:", ""]
         for status, lo, hi in intervals(spec, leaves):
             lines.append(f"- {status:9s} [{lo * scale:.4f}, {hi * scale:.4f}]")
     examples = [leaf for leaf in leaves if "counterexample" in leaf]
@@ -653,7 +657,7 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
 
     def label(d):
         if d < len(spec.joints):
-            return f"{_joint_name(spec, spec.joints[d])} ({_unit(spec, spec.joints[d])[1]})"
+            return f"{_joint_name(spec, spec.joints[d])}, {_unit(spec, spec.joints[d])[1]}"
         return "log10 k (N/m)"
 
     dims = spec.dims()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import math
@@ -70,14 +71,17 @@ def _joint(name: str, arm, where: str) -> int:
         return names.index(name)
     if name.startswith("q") and name[1:].isdigit() and 1 <= int(name[1:]) <= arm.nq:
         return int(name[1:]) - 1
+    near = difflib.get_close_matches(name, [n for n in names if n], n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
     raise CertifyError(
-        f"{where}: unknown joint {name!r} (q1 ... q{arm.nq}, q1 the header's q[0], or a joint name)"
+        f"{where}: unknown joint {name!r}{hint} (q1 ... q{arm.nq}, q1 the header's q[0], or a joint name)"
     )
 
 
 def _label(j: int, arm) -> str:
-    """'q2' and, where the arm file names the joint, its name: 'q2 (j_arm1_2)'."""
-    return f"q{j + 1}" + (f" ({arm.joints[j].name})" if arm.joints[j].name else "")
+    from ..analysis.certify import joint_label
+
+    return joint_label(arm, j)
 
 
 def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
