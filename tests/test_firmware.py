@@ -160,18 +160,19 @@ def test_example_reports_a_failed_call_and_holds(example_builds):
 
 
 @pytest.mark.parametrize(
-    "scale, verdict",
+    "arm, scale, verdict",
     [
-        ("0.1", "FAIL: a held row moved more than 0.01 m or 0.05 rad"),  # 10 times too soft
-        ("10", "forward_dynamics failed: ERR_NONFINITE"),  # |s| dt = 2: beyond what 1 kHz allows
+        ("panda", "0.1", "FAIL: a held row moved more than 0.01 m or 0.05 rad"),  # 10 times too soft
+        ("panda", "10", "forward_dynamics failed: ERR_NONFINITE"),  # |s| dt = 2: beyond what 1 kHz allows
+        # the README's 'on any arm': the gains scale with the arm's mu_max, so |s| dt = 2 everywhere
+        ("an_hollerbach_2r", "10", "forward_dynamics failed: ERR_NONFINITE"),
     ],
 )
-def test_example_fails_with_a_broken_gain(example_builds, scale, verdict):
+def test_example_fails_with_a_broken_gain(example_builds, arm, scale, verdict):
     """The example's exit status is its verdict: gains 10 times too soft leave the Panda's held
-    rows off by more than the bounds (0.07 rad); 10 times too stiff make the sampled loop diverge."""
-    result = subprocess.run(
-        [str(example_builds("panda")), "--gain-scale", scale], capture_output=True, text=True
-    )
+    rows off by more than the bounds (0.07 rad); 10 times too stiff make the sampled loop diverge
+    on any arm (the README said '0.1 shows it', which the light 2R and a B1 leg hold through)."""
+    result = subprocess.run([str(example_builds(arm)), "--gain-scale", scale], capture_output=True, text=True)
     assert result.returncode == 1 and verdict in result.stdout, result.stdout
     assert "OK:" not in result.stdout
 
