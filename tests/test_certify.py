@@ -402,6 +402,25 @@ def test_report_names_the_joints_as_box_takes_them_and_as_the_arm_does(lib2r):
         cli_certify.parse_box("kne=1deg:2deg", named)
 
 
+def test_default_out_is_per_arm(tmp_path, folder, monkeypatch, capsys):
+    """build/certify/<name>, as stability's and tune's defaults: one build/certify for every arm
+    let a second arm's run replace the first's certificate. A folder of the user's there is
+    refused by name before any work (no cluster is started)."""
+    monkeypatch.chdir(tmp_path)
+    mine = tmp_path / "build" / "certify" / ARM
+    mine.mkdir(parents=True)
+    (mine / "notes.txt").write_text("mine")
+    assert (
+        main(
+            ["certify", ARM, "--formulation", "min_norm", "--box", "q2=89deg:91deg", "--library", str(folder)]
+        )
+        == 2
+    )
+    refusal = capsys.readouterr().err.splitlines()[-1]  # after the 2R's one note on its planar inertias
+    assert refusal.startswith(f"hybridgen: error: build/certify/{ARM}"), refusal
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
 def test_bad_box_refused_in_one_line(tmp_path, capsys):
     assert (
         main(

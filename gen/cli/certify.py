@@ -268,7 +268,8 @@ def _certify(args) -> int:
         args.stiffness,
         args.min_width,
     )
-    out = Path(args.out)
+    # per arm, as in stability and tune: one build/certify let an arm replace the last certificate
+    out = Path(args.out) if args.out else Path("build/certify") / arm.name
     outdir.check(out, certify.KIND, args.force)
     hidden = out.parent / f".{out.name}.certify-journal.jsonl"
     journal = certify.Journal(hidden, spec.key())
@@ -444,8 +445,9 @@ def register(commands) -> None:
     )
     cert.add_argument(
         "--out",
-        default="build/certify",
-        help=OUT_HELP + ": report.md, certify.json, certify.png and journal.jsonl",
+        default=None,
+        help=OUT_HELP
+        + ": report.md, certify.json, certify.png and journal.jsonl [default: build/certify/<name>]",
     )
     add_force(cert)
     cert.set_defaults(run=_certify)
