@@ -5,6 +5,7 @@ end on the paper's arm, and the bad inputs it refuses in one line."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -238,7 +239,13 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     assert (
         len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
     )
-    assert "sampled evidence" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "sampled evidence" in report
+    # every configuration in the report names its unit: a Go1 leg's five worst were bare rad, the
+    # middle of its limits too, beside the worst case's deg (new-user pass 7, item 6)
+    assert report.count("q = (") == len(re.findall(r"q = \([^)]*\) (?:deg|rad)/m\b", report)) > 0
+    worst = summary["evidence"]["worst_configurations"][0]["q"]
+    assert f"- q = ({', '.join(f'{v:.4f}' for v in worst)}) rad/m:" in report
     assert "worst" in captured.out and "Trade-off" in captured.out
     gcc = shutil.which("gcc")
     if gcc is None:

@@ -950,7 +950,7 @@ def report(s: dict) -> str:
         "kv_i = 2 zeta w m_i with m_i = M_ii^alpha mbar^(1 - alpha) "
         f"= {', '.join(f'{m:.6g}' for m in s['m_effective'])}: "
         f"M_ii = {', '.join(f'{m:.6g}' for m in s['m_diag'])} at the middle of the joint limits "
-        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}), mbar = {s['m_bar']:.6g} their geometric "
+        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}) rad/m, mbar = {s['m_bar']:.6g} their geometric "
         "mean (alpha = 1: gains proportional to M_ii, 0: the same on every joint).",
         "",
         f"- kp = {', '.join(f'{v:.6g}' for v in g['kp'])}",
@@ -1031,9 +1031,10 @@ def report(s: dict) -> str:
     ]
     for p in ev["radius_quantiles"]:
         lines.append(f"| quantile {p} | {ev['radius_quantiles'][p]:.6f} | {d['radius_quantiles'][p]:.6f} |")
+    # in rad (m for a prismatic joint), as tune.json and --at take them; the worst lines above are in deg
     lines += ["", "The tuned gains' five worst configurations of the independent sample:", ""]
     for c in ev["worst_configurations"]:
-        lines.append(f"- q = ({', '.join(f'{v:.4f}' for v in c['q'])}): {c['radius']:.6f}")
+        lines.append(f"- q = ({', '.join(f'{v:.4f}' for v in c['q'])}) rad/m: {c['radius']:.6f}")
     lines += [
         "",
         "This is sampled evidence: the loop was evaluated at these configurations, selections and "
