@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -503,3 +505,29 @@ def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):
     with pytest.raises(certify.JournalError, match="another certify run"):
         certify.Journal(tmp_path / "j.jsonl", spec.key()).load()
     assert certify.Journal(tmp_path / "j.jsonl", journal.key).load()["0"]["status"] == "stable"
+
+
+def test_workers_leave_ctrl_c_to_the_command():
+    """A terminal's Ctrl-C reaches every process of the group: the LocalCluster's workers ignore
+    SIGINT and log only errors (they printed KeyboardInterrupt tracebacks and warnings of their
+    cancelled tasks after the command's one line; new-user pass 7, item 3), and this process
+    takes it again once they have started."""
+    before = signal.getsignal(signal.SIGINT)
+    client, cluster = certify.client_for(None, 1)
+    try:
+        assert set(client.run(_sigint_ignored).values()) == {True}
+        levels = client.run(_stream_levels)  # what Dask's silence_logs sets: its StreamHandlers'
+        assert all(level and set(level) == {logging.ERROR} for level in levels.values()), levels
+        assert signal.getsignal(signal.SIGINT) is before
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _stream_levels():
+    handlers = logging.getLogger("distributed").handlers
+    return [h.level for h in handlers if isinstance(h, logging.StreamHandler)]
+
+
+def _sigint_ignored():
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN

@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
+import signal
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
@@ -422,13 +424,23 @@ def client_for(scheduler: str | None, workers: int):
         raise balls.MissingDependency(f"hybridgen certify needs {balls.INSTALL}") from None
     if scheduler:
         return Client(scheduler, timeout="20s"), None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    )
+    # A terminal's Ctrl-C reaches the whole process group: workers that took it printed their
+    # KeyboardInterrupt tracebacks, and Dask its warnings of the tasks cancelled on close, after
+    # the command's one line. The workers start with SIGINT ignored (inherited through fork and
+    # exec, and Python keeps it), so only this process takes it, says what was kept and closes
+    # them. A Ctrl-C during the start (about a second) is lost: blocking it instead did not hold it.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
