@@ -297,6 +297,20 @@ def test_resume_after_an_interrupt(tmp_path, folder, fresh, monkeypatch, capsys)
     assert [b[2] for b in sliver] == ["undecided"]
     assert all(b[2] == "unstable" for b in got if b[1][0] < 79.5 * DEG)
     assert all(b[2] == "stable" for b in got if b[0][0] > 80.0 * DEG)
+    # the report says why a box is undecided: here the proof, at the minimum width (new-user
+    # pass 7, item 6: a Talos arm's '100 % undecided' did not say the time limit had stopped it)
+    report = (out / "report.md").read_text()
+    undecided = sum(b[2] == "undecided" for b in got)
+    assert f"Undecided boxes: {undecided} " in report and "not reached" not in report
+
+
+def test_report_says_the_search_stopped(tmp_path, folder):
+    """--max-boxes 3: the boxes left in the queue are undecided, and the report says they were
+    not reached, not that their proof failed."""
+    out = tmp_path / "out"
+    assert _run(out, folder, "--max-boxes", "3") == 0
+    report = (out / "report.md").read_text()
+    assert "not reached (--max-boxes or --time-limit)" in report, report
 
 
 def _free_port() -> int:

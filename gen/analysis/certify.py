@@ -33,7 +33,7 @@ import math
 import os
 import signal
 import time
-from collections import deque
+from collections import Counter, deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -619,6 +619,11 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         f"from the journal; {result['workers']} Dask worker(s); branch and bound {result['seconds']:.1f} s; "
         f"wall time {wall:.1f} s.",
     ]
+    # 'undecided' is two answers: the proof failed at the minimum width, or the search stopped
+    why = Counter(leaf["reason"] for leaf in leaves if leaf["status"] == "undecided")
+    if why:
+        counts = "; ".join(f"{n} {reason}" for reason, n in why.most_common())
+        lines.append(f"Undecided boxes: {counts}.")
     if len(spec.joints) == 1 and spec.stiffness is None:
         scale, unit = _unit(spec, spec.joints[0])
         lines += ["", f"Along {_joint_name(spec, spec.joints[0])}, {unit}:", ""]
