@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -295,6 +297,20 @@ def test_resume_after_an_interrupt(tmp_path, folder, fresh, monkeypatch, capsys)
     assert [b[2] for b in sliver] == ["undecided"]
     assert all(b[2] == "unstable" for b in got if b[1][0] < 79.5 * DEG)
     assert all(b[2] == "stable" for b in got if b[0][0] > 80.0 * DEG)
+    # the report says why a box is undecided: here the proof, at the minimum width (new-user
+    # pass 7, item 6: a Talos arm's '100 % undecided' did not say the time limit had stopped it)
+    report = (out / "report.md").read_text()
+    undecided = sum(b[2] == "undecided" for b in got)
+    assert f"Undecided boxes: {undecided} " in report and "not reached" not in report
+
+
+def test_report_says_the_search_stopped(tmp_path, folder):
+    """--max-boxes 3: the boxes left in the queue are undecided, and the report says they were
+    not reached, not that their proof failed."""
+    out = tmp_path / "out"
+    assert _run(out, folder, "--max-boxes", "3") == 0
+    report = (out / "report.md").read_text()
+    assert "not reached (--max-boxes or --time-limit)" in report, report
 
 
 def _free_port() -> int:
@@ -503,3 +519,29 @@ def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):
     with pytest.raises(certify.JournalError, match="another certify run"):
         certify.Journal(tmp_path / "j.jsonl", spec.key()).load()
     assert certify.Journal(tmp_path / "j.jsonl", journal.key).load()["0"]["status"] == "stable"
+
+
+def test_workers_leave_ctrl_c_to_the_command():
+    """A terminal's Ctrl-C reaches every process of the group: the LocalCluster's workers ignore
+    SIGINT and log only errors (they printed KeyboardInterrupt tracebacks and warnings of their
+    cancelled tasks after the command's one line; new-user pass 7, item 3), and this process
+    takes it again once they have started."""
+    before = signal.getsignal(signal.SIGINT)
+    client, cluster = certify.client_for(None, 1)
+    try:
+        assert set(client.run(_sigint_ignored).values()) == {True}
+        levels = client.run(_stream_levels)  # what Dask's silence_logs sets: its StreamHandlers'
+        assert all(level and set(level) == {logging.ERROR} for level in levels.values()), levels
+        assert signal.getsignal(signal.SIGINT) is before
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _stream_levels():
+    handlers = logging.getLogger("distributed").handlers
+    return [h.level for h in handlers if isinstance(h, logging.StreamHandler)]
+
+
+def _sigint_ignored():
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN

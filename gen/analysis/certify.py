@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
+import signal
 import time
-from collections import deque
+from collections import Counter, deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -422,13 +424,23 @@ def client_for(scheduler: str | None, workers: int):
         raise balls.MissingDependency(f"hybridgen certify needs {balls.INSTALL}") from None
     if scheduler:
         return Client(scheduler, timeout="20s"), None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    )
+    # A terminal's Ctrl-C reaches the whole process group: workers that took it printed their
+    # KeyboardInterrupt tracebacks, and Dask its warnings of the tasks cancelled on close, after
+    # the command's one line. The workers start with SIGINT ignored (inherited through fork and
+    # exec, and Python keeps it), so only this process takes it, says what was kept and closes
+    # them. A Ctrl-C during the start (about a second) is lost: blocking it instead did not hold it.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
@@ -607,6 +619,11 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         f"from the journal; {result['workers']} Dask worker(s); branch and bound {result['seconds']:.1f} s; "
         f"wall time {wall:.1f} s.",
     ]
+    # 'undecided' is two answers: the proof failed at the minimum width, or the search stopped
+    why = Counter(leaf["reason"] for leaf in leaves if leaf["status"] == "undecided")
+    if why:
+        counts = "; ".join(f"{n} {reason}" for reason, n in why.most_common())
+        lines.append(f"Undecided boxes: {counts}.")
     if len(spec.joints) == 1 and spec.stiffness is None:
         scale, unit = _unit(spec, spec.joints[0])
         lines += ["", f"Along {_joint_name(spec, spec.joints[0])}, {unit}:", ""]
