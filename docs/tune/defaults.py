@@ -127,7 +127,8 @@ def main(out: Path) -> None:
         )
         evidence = tune.evidence_problem(search, qs)
         g = summary["gains"]
-        tuned = tune.Gains(*(np.array(g[k]) for k in ("kp", "kv", "kf", "kd")))
+        tau_f = (summary.get("force_filter") or {}).get("tau_f", 0.0)  # a --force-filter run's
+        tuned = tune.Gains(*(np.array(g[k]) for k in ("kp", "kv", "kf", "kd")), tau_f)
         rows = [("tuned (this run)", tuned)] + gain_sets(arm, lib, Path(tmp))
         print(f"{arm.name}: {len(qs)} configurations, {'; '.join(summary['selections'])}, ", end="")
         print(f"free space and {len(evidence.grid())} stiffnesses in {summary['stiffness']} N/m, refined")

@@ -566,10 +566,6 @@ def joint_label(arm, j: int) -> str:
     return f"q{j + 1}" + (f" ({arm.joints[j].name})" if arm.joints[j].name else "")
 
 
-def _joint_name(spec: Spec, j: int) -> str:
-    return joint_label(spec.arm, j)
-
-
 def _gains(values) -> str:
     """[400, 40, ...] to 6 significant digits, as tune's report gives them (certify.json has them
     exact): a tuned gain's 17 made the line hundreds of characters long."""
@@ -582,12 +578,12 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     arm = spec.arm
     sel = " ".join(r for r, s in zip(arm.task, spec.S) if s) or "none"
     box = ", ".join(
-        f"{_joint_name(spec, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] "
+        f"{joint_label(spec.arm, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] "
         f"{_unit(spec, j)[1]}"
         for j, lo, hi in zip(spec.joints, spec.lower, spec.upper)
     )
     held = ", ".join(
-        f"{_joint_name(spec, j)} = {spec.at[j] * _unit(spec, j)[0]:.6g} {_unit(spec, j)[1]}"
+        f"{joint_label(spec.arm, j)} = {spec.at[j] * _unit(spec, j)[0]:.6g} {_unit(spec, j)[1]}"
         for j in range(arm.nq)
         if j not in spec.joints
     )
@@ -626,7 +622,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         lines.append(f"Undecided boxes: {counts}.")
     if len(spec.joints) == 1 and spec.stiffness is None:
         scale, unit = _unit(spec, spec.joints[0])
-        lines += ["", f"Along {_joint_name(spec, spec.joints[0])}, {unit}:", ""]
+        lines += ["", f"Along {joint_label(spec.arm, spec.joints[0])}, {unit}:", ""]
         for status, lo, hi in intervals(spec, leaves):
             lines.append(f"- {status:9s} [{lo * scale:.4f}, {hi * scale:.4f}]")
     examples = [leaf for leaf in leaves if "counterexample" in leaf]
@@ -642,7 +638,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
             c = leaf["counterexample"]
             worst = max(c["poles"], key=lambda p: p[0])
             where = ", ".join(
-                f"{_joint_name(spec, j)} = {c['q'][j] * _unit(spec, j)[0]:.6g}" for j in spec.joints
+                f"{joint_label(spec.arm, j)} = {c['q'][j] * _unit(spec, j)[0]:.6g}" for j in spec.joints
             )
             lines.append(
                 f"- {where}"
@@ -674,7 +670,7 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
 
     def label(d):
         if d < len(spec.joints):
-            return f"{_joint_name(spec, spec.joints[d])}, {_unit(spec, spec.joints[d])[1]}"
+            return f"{joint_label(spec.arm, spec.joints[d])}, {_unit(spec, spec.joints[d])[1]}"
         return "log10 k (N/m)"
 
     dims = spec.dims()

@@ -12,11 +12,12 @@ Conventions (docs/arm-file.md, "Conventions"):
 The dynamics, in the world frame: M by the composite-rigid-body algorithm, c (and M v) by
 recursive Newton-Euler in spatial vectors at the world origin, g as the gradient of the
 potential energy. The first two are O(nq^2) and O(nq) expressions, where the Jacobian forms
-(M = sum of J_i^T M_i J_i, c in Kane's form) grow as nq^3: at 12 joints they printed four
+(M = sum of J_i^T M_i J_i, c in Kane's form) grow as nq^3: at 12 joints they printed 3.5
 times the C and took most of the library's compile time. The numpy reference in
 :mod:`hybridgen.evidence.reference` computes M as columns of a point-based Newton-Euler (each
-link's centre-of-mass acceleration propagated link by link) and g by that recursion too: no
-formula is shared, and Pinocchio checks both (tests/test_urdf.py).
+link's centre-of-mass acceleration propagated link by link), and c and g by that recursion too:
+for c the two share the Newton-Euler recursion but no formula, and Pinocchio checks both
+(tests/test_urdf.py).
 """
 
 from __future__ import annotations
@@ -176,12 +177,13 @@ def _newton_euler(arm: Arm, bodies, axes, origins, qd=None, qdd=None) -> ca.SX:
     wrenches = []
     for i, body in enumerate(bodies):
         angular, linear = _motion_subspace(arm, axes, origins, i)
-        if qd is not None:  # the axis' rate, with the velocity of link i-1
-            rate_linear = ca.cross(omega, linear) + (ca.cross(v0, angular) if angular is not None else 0)
+        if qd is not None:  # the axis' rate, with the velocity of link i-1, then link i's velocity
+            rate = ca.cross(omega, linear)
             if angular is not None:
+                rate = rate + ca.cross(v0, angular)
                 alpha = alpha + ca.cross(omega, angular) * qd[i]
-            a0 = a0 + rate_linear * qd[i]
-            omega = omega + angular * qd[i] if angular is not None else omega
+                omega = omega + angular * qd[i]
+            a0 = a0 + rate * qd[i]
             v0 = v0 + linear * qd[i]
         if qdd is not None:
             if angular is not None:
