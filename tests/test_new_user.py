@@ -645,11 +645,18 @@ def test_a_command_that_draws_says_so_without_matplotlib(installed, elsewhere, t
     assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
 
 
-@pytest.mark.parametrize("delay", [0.3, 4.0])
-def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installed, elsewhere, delay):
+@pytest.mark.parametrize(
+    "delay, number, status, group",
+    [(0.3, signal.SIGINT, 130, True), (4.0, signal.SIGINT, 130, True), (4.0, signal.SIGTERM, 143, False)],
+)
+def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(
+    installed, elsewhere, delay, number, status, group
+):
     """SIGINT to the whole process group, as a terminal's Ctrl-C (the compiler gets it too), during
     start-up (0.3 s) and during the work (codegen of the Panda takes far longer than 4 s), over
-    an earlier output: exit 130, one line, the earlier output byte for byte, no staging left."""
+    an earlier output: exit 130, one line, the earlier output byte for byte, no staging left.
+    SIGTERM to hybridgen alone, as ``kill`` or a process manager sends it: the same, exit 143
+    (it used to end the process at once, leaving its staging folder)."""
     kit = elsewhere / "kit"
     kit.mkdir()
     for f in (ROOT / "generated" / "panda").iterdir():
@@ -668,19 +675,21 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(installe
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     time.sleep(delay)
-    os.killpg(process.pid, signal.SIGINT)
+    (os.killpg if group else os.kill)(process.pid, number)
     out, err = process.communicate(timeout=120)
-    assert process.returncode == 130, (process.returncode, err)
+    assert process.returncode == status, (process.returncode, err)
     assert err.strip().splitlines()[-1].startswith("hybridgen: interrupted") and "Traceback" not in err, err
     assert len([line for line in err.splitlines() if "warning" not in line]) == 1, err
     assert {f.name: f.read_bytes() for f in kit.iterdir()} == before
     assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py", "kit"]  # no .kit.*.tmp staging
 
 
-def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
-    """In-process: SIGINT arriving while outdir carries files over and swaps is raised after the
-    swap, so OUT is the whole new output (never half of each), and no staging folder is left."""
-    from hybridgen.base import outdir
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch, number):
+    """In-process: SIGINT (or SIGTERM) arriving while outdir carries files over and swaps is
+    raised after the swap, so OUT is the whole new output (never half of each), and no staging
+    folder is left."""
+    from hybridgen.base import outdir, signals
 
     out = tmp_path / "out"
     with outdir.replacing(out, "probe") as staging:
@@ -689,11 +698,11 @@ def test_ctrl_c_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
     carry = outdir._carry_over
 
     def interrupted_carry(*args):
-        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), number)
         carry(*args)
 
     monkeypatch.setattr(outdir, "_carry_over", interrupted_carry)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(signals.Terminated if number == signal.SIGTERM else KeyboardInterrupt):
         with outdir.replacing(out, "probe") as staging:
             (staging / "a.txt").write_text("new")
     assert (out / "a.txt").read_text() == "new" and (out / "notes.txt").read_text() == "mine"

@@ -26,9 +26,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import signals
 from .version import __version__
 
 MANIFEST = "manifest.json"
+HELD = (signal.SIGINT, signal.SIGTERM)  # the signals a swap holds (hybridgen.base.signals)
 
 
 class OutputError(ValueError):
@@ -153,19 +155,21 @@ def replacing(out: str | Path, kind: str, force: bool = False) -> Iterator[Path]
 
 @contextmanager
 def _uninterrupted() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) until the block is done, then raise it: a swap is never left halfway
-    and a staging folder is always removed. Outside the main thread, signals are not ours."""
+    """Hold Ctrl-C (SIGINT) and SIGTERM until the block is done, then raise the first: a swap is
+    never left halfway and a staging folder is always removed. Outside the main thread, signals
+    are not ours."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     held: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda number, frame: held.append(number))
+    previous = {n: signal.signal(n, lambda number, frame: held.append(number)) for n in HELD}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
     if held:
-        raise KeyboardInterrupt
+        raise signals.raised_for(held[0])
 
 
 def _new_folder(parent: Path, prefix: str) -> Path:

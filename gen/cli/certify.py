@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base import outdir, progress
+from ..base import outdir, progress, signals
 from .options import (
     OUT_HELP,
     add_arm,
@@ -312,13 +312,13 @@ def _certify(args) -> int:
         client, cluster = certify.client_for(args.scheduler, args.workers)
         try:
             result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             print(
                 f"hybridgen: interrupted; {len(journal.records)} boxes are in {hidden}: rerun the same "
                 "command to resume",
                 file=sys.stderr,
             )
-            return 130
+            return signals.exit_status(exc)
         finally:
             client.close()
             if cluster is not None:

@@ -1,19 +1,21 @@
 """The `hybridgen` entry point: the rest of the command line is imported inside its Ctrl-C
-guard, so an interrupt at any moment, imports included, ends with one line and exit status 130."""
+guard, so an interrupt at any moment, imports included, ends with one line and exit status 130
+(143 for SIGTERM, which ends a command the same way: hybridgen.base.signals)."""
 
 import sys
 
-INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for a command ended by Ctrl-C
+from ..base.signals import exit_status, terminate_as_interrupt
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        from .app import main as run
+        with terminate_as_interrupt():
+            from .app import main as run
 
-        return run(argv)
-    except KeyboardInterrupt:
+            return run(argv)
+    except KeyboardInterrupt as exc:
         print(
             "hybridgen: interrupted; an output is replaced only once complete, so none was half-written",
             file=sys.stderr,
         )
-        return INTERRUPTED
+        return exit_status(exc)

@@ -8,6 +8,8 @@ import signal
 import subprocess
 from pathlib import Path
 
+from ..base import signals
+
 STRICT_FLAGS = [
     "-std=c99",
     "-Wall",
@@ -70,7 +72,7 @@ def link_library(obj: Path, folder: Path, name: str) -> Path:
 
 def _run(command: list[str]) -> None:
     result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode == -signal.SIGINT:  # Ctrl-C reached the compiler too: not a build failure
-        raise KeyboardInterrupt
+    if result.returncode in (-signal.SIGINT, -signal.SIGTERM):  # the signal reached the compiler
+        raise signals.raised_for(-result.returncode)  # too: an interrupt, not a build failure
     if result.returncode != 0:
         raise BuildError(f"{' '.join(command)}\n{result.stderr}")
