@@ -1,1 +1,1 @@
-"""Leaves every layer may use: output folders, package resources, the version."""
+"""Leaves every layer may use: output folders, signals, package resources, the version."""
