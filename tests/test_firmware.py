@@ -225,6 +225,13 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
     _, wrong = build("wrong", [*wall["kp"], 1.0])
     assert wrong.returncode != 0 and "gains_file_kp_needs_hg_nq_entries" in wrong.stderr, wrong.stderr
+    # the same BUILD folder without GAINS, then with it again: make rebuilds main.o each time
+    # (a changed flag touches no file; the example's BUILD/main.flags records it)
+    for gains, tuned in (([], False), ([f"GAINS={header}"], True)):
+        made = [f"ARM_DIR={ROOT / 'generated' / 'an_hollerbach_2r'}", f"BUILD={tmp_path / 'gains'}", *gains]
+        assert subprocess.run(["make", "-s", "-C", str(EXAMPLE), *made], capture_output=True).returncode == 0
+        again = subprocess.run([str(tmp_path / "gains" / "control_loop")], capture_output=True, text=True)
+        assert again.returncode == 0 and bool(TUNED.search(again.stdout)) == tuned, again.stdout
 
 
 def test_example_on_an_imported_urdf(tmp_path):
