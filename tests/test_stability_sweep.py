@@ -206,6 +206,37 @@ def test_figure_axes_are_named_as_the_header_indexes_q():
     assert stability.axis_label(stanford, 2) == "q[2] (m)"
 
 
+def test_figure_labels_of_long_joint_names_stay_in_the_picture(compiled, tmp_path, monkeypatch):
+    """A URDF's long joint names (a finger's 'finger_upper_to_middle_joint') wrap onto lines
+    that fit: every axis label lies inside the picture and off every other panel (on one line,
+    'q[1] finger_upper_to_middle_joint (deg)' ran into the next panel and past the right edge)."""
+    import matplotlib.pyplot as plt
+
+    arm, lib = compiled("planar_3r")
+    text = (ROOT / "arms" / "planar_3r.yaml").read_text()
+    for name in (
+        "finger_base_to_upper_joint",
+        "finger_upper_to_middle_joint",
+        "finger_middle_to_lower_joint",
+    ):
+        text = text.replace("- {type: revolute", f"- {{name: {name}, type: revolute", 1)
+    named = armfile.parse(text.encode(), "planar_3r.yaml")
+    result = stability.run(arm, lib, 70, np.full(3, 400.0), np.full(3, 40.0))
+    figures, close = [], plt.close
+    monkeypatch.setattr(plt, "close", lambda fig: (figures.append(fig), close(fig)))
+    stability.figure(named, result, tmp_path / "s.png")
+    (fig,) = figures
+    picture = fig.bbox
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    for ax in panels:
+        for label in (ax.xaxis.label, ax.yaxis.label):
+            assert label.get_text().replace("\n", "").endswith("_joint (deg)"), label.get_text()
+            box = label.get_window_extent()
+            assert picture.x0 <= box.x0 and box.x1 <= picture.x1, label.get_text()
+            assert picture.y0 <= box.y0 and box.y1 <= picture.y1, label.get_text()
+            assert not any(box.overlaps(other.get_window_extent()) for other in panels if other is not ax)
+
+
 @pytest.mark.parametrize("name", ["an_hollerbach_2r", "planar_3r"])
 def test_figure_draws_every_sample_whole_inside_its_panel(compiled, tmp_path, monkeypatch, name):
     """Each dot lies inside its panel by at least its own radius (display pixels): the extreme

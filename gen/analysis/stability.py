@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -303,6 +304,10 @@ def table(result: dict) -> str:
 
 MAX_COLUMNS = 6  # panels per row, so that the picture stays a size viewers open (<= 1920 px wide)
 KEY_HEIGHT = 0.3  # inches under the panels for the key: one line of 8 pt text and markers
+# characters of an axis label's line: at 10 pt, 28 fit along a 3.2 x 3.1 in panel's axes (a
+# URDF's joint names run to 30 and more: 'q[1] finger_upper_to_middle_joint (deg)' ran into the
+# next panel and past the picture's edge on one line)
+LABEL_CHARS = 28
 
 
 def joint_pairs(nq: int) -> list[tuple[int, int]]:
@@ -324,6 +329,18 @@ def axis_label(arm: Arm, j: int) -> str:
     return f"q[{j}]{named} ({'deg' if arm.joints[j].revolute else 'm'})"
 
 
+def wrapped(label: str, width: int = LABEL_CHARS) -> str:
+    """``label`` on lines of at most ``width`` characters, broken after a space or an underscore
+    (a joint name's own word breaks); a piece longer than ``width`` keeps a line of its own."""
+    lines, line = [], ""
+    for piece in re.split(r"(?<=[ _])", label):
+        if line and len(line) + len(piece.rstrip()) > width:
+            lines.append(line.rstrip())
+            line = ""
+        line += piece
+    return "\n".join([*lines, line])
+
+
 def _worst(verdicts: list[Verdicts]) -> Verdicts:
     """Per configuration, the verdict of the worst selection matrix."""
     return Verdicts(
@@ -337,7 +354,7 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
     of joint pairs that together show every joint, a configuration marked by its worst verdict over
     the selection matrices: a projection, the other joints anywhere in their range, which the figure's
     title says. Axes span the samples; revolute joints in degrees, prismatic in metres, each named
-    by its index in the header's q and its name (axis_label)."""
+    by its index in the header's q and its name (axis_label), on lines that fit the panel (wrapped)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -364,7 +381,7 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
         ax.set_visible(False)
 
     def axis(j):
-        return (np.rad2deg(qs[:, j]) if arm.joints[j].revolute else qs[:, j]), axis_label(arm, j)
+        return (np.rad2deg(qs[:, j]) if arm.joints[j].revolute else qs[:, j]), wrapped(axis_label(arm, j))
 
     for ax, (formulation, title, (i, j), v) in zip(axes.flat, panels):
         (x, xlabel), (y, ylabel) = axis(i), axis(j)
