@@ -481,6 +481,28 @@ def test_box_and_held_joints_within_the_limits(tmp_path, capsys, box, at, says):
     assert err == f"hybridgen: error: {says}\n" and not out.exists()
 
 
+def test_box_at_a_urdf_limit_typed_in_degrees_is_the_limit():
+    """A HyQ leg's knee is limited to [-2.44346095279, -0.349065850399] rad (the URDF's 12
+    digits of -140 and -20 deg): 'q3=-140deg:-20deg' is that range, not refused as outside it
+    (it was, as '-2.44346:-0.349066 is outside its joint limits -2.44346:-0.349066'); --at at a
+    limit likewise. A bound beyond it by more than the rounding (0.001 deg = 1.7e-5 rad) is
+    refused with digits that show the difference."""
+    from hybridgen.arm import armfile
+
+    text = (ROOT / "arms" / "planar_3r.yaml").read_text()
+    knee = "limits: [-2.44346095279, -0.349065850399]"
+    arm = armfile.parse(text.replace("limits: [-pi, pi]", knee).encode(), "leg.yaml")
+    box, q = cli_certify.parse_box_at("q3=-140deg:-20deg", "q1=-20deg,q2=-140deg", arm)
+    assert box == {2: (-2.44346095279, -0.349065850399)}
+    assert q.tolist() == [-0.349065850399, -2.44346095279, 0.0]
+    with pytest.raises(cli_certify.CertifyError) as refused:
+        cli_certify.parse_box_at("q3=-140.001deg:-20deg", "q1=-1,q2=-1", arm)
+    assert str(refused.value) == (
+        "--box: q3 = -2.44347840608:-0.349065850399 is outside its joint limits "
+        "-2.44346095279:-0.349065850399"
+    )
+
+
 @pytest.mark.parametrize(
     "text, S",
     [

@@ -113,38 +113,59 @@ def _held(text: str, arm) -> dict[int, float]:
     return out
 
 
-def parse_at(text: str, arm) -> np.ndarray:
-    q = np.zeros(arm.nq)
-    for j, value in _held(text, arm).items():
-        q[j] = value
-    return q
+# A limit as a URDF writes it (11 or 12 digits: -2.44346095279 rad for -140 deg) and the same
+# angle typed in degrees differ by rounding: a bound or value beyond a limit by at most
+# LIMIT_ROUNDING is that limit (1e-9 rad or m: far above a 12-digit rounding, far below any
+# motion of an arm). Without it, --box 'q3=-140deg:-20deg' at a leg's limits was refused as
+# '-2.44346:-0.349066 is outside its joint limits -2.44346:-0.349066'.
+LIMIT_ROUNDING = 1e-9
+
+
+def _into(value: float, limits) -> float:
+    """``value``, or the limit it lies beyond by at most LIMIT_ROUNDING."""
+    lo, hi = limits
+    if lo - LIMIT_ROUNDING <= value < lo:
+        return lo
+    if hi < value <= hi + LIMIT_ROUNDING:
+        return hi
+    return value
 
 
 def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[float, float]], np.ndarray]:
-    """--box and --at as certify and tune take them, every joint within its limits: a boxed
-    one's interval, a held one's value, given or the default 0 (then said to be the default,
-    with a value inside to give instead)."""
+    """--box and --at as certify and tune take them, every joint within its limits (to
+    LIMIT_ROUNDING): a boxed one's interval, a held one's value, given or the default 0 (then
+    said to be the default, with a value inside to give instead). A refusal gives 12 digits, so
+    that a value just outside does not read as the limit itself."""
     box, given = parse_box(box_text, arm), _held(at_text, arm)
     for j, (lo, hi) in box.items():
         limits = arm.joints[j].limits
-        if limits and (lo < limits[0] or hi > limits[1]):
+        if not limits:
+            continue
+        lo, hi = box[j] = _into(lo, limits), _into(hi, limits)
+        if lo < limits[0] or hi > limits[1]:
             raise CertifyError(
-                f"--box: {_label(j, arm)} = {lo:g}:{hi:g} is outside its joint limits "
-                f"{limits[0]:g}:{limits[1]:g}"
+                f"--box: {_label(j, arm)} = {lo:.12g}:{hi:.12g} is outside its joint limits "
+                f"{limits[0]:.12g}:{limits[1]:.12g}"
             )
+    q = np.zeros(arm.nq)
     for j in range(arm.nq):
         limits, value = arm.joints[j].limits, given.get(j, 0.0)
+        if limits:
+            value = _into(value, limits)
+        q[j] = value
         if j in box or not limits or limits[0] <= value <= limits[1]:
             continue
         if j in given:
             raise CertifyError(
-                f"--at: {_label(j, arm)} = {value:g} is outside its joint limits {limits[0]:g}:{limits[1]:g}"
+                f"--at: {_label(j, arm)} = {value:.12g} is outside its joint limits "
+                f"{limits[0]:.12g}:{limits[1]:.12g}"
             )
         raise CertifyError(
             f"--at: {_label(j, arm)} is not boxed and held at 0, the default, which is outside its joint "
-            f"limits {limits[0]:g}:{limits[1]:g}: give it a value, e.g. --at q{j + 1}={sum(limits) / 2:g}"
+            f"limits {limits[0]:.12g}:{limits[1]:.12g}: give it a value, e.g. "
+            f"--at q{j + 1}={sum(limits) / 2:g}"
         )
-    return box, parse_at(at_text, arm)
+    return box, q
 
 
 def parse_selection(text: str | None, arm) -> tuple:
