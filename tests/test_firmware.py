@@ -190,7 +190,8 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     prints the file's kp (to its 6 printed digits: relative 5e-6) and min_norm, notes the file's
     delay 1, and ends OK with exit 0; a gains.h with 3 kp for the 2-joint arm does not compile.
     The header also carries a force filter (tau_f = 2 ms, as tune --force-filter writes it): the
-    example configures and prints it."""
+    example configures and prints it. Its selections are the example's own, so no note says
+    otherwise; a file tuned for x:y (force along y, as a finger's x,y:z was) gets that note."""
     from hybridgen.analysis import tune
 
     wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
@@ -204,9 +205,10 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
         "force_filter": {"tau_f": 0.002},
     }
 
-    def build(name, kp):
+    def build(name, kp, selections=summary["selections"]):
         header = tmp_path / f"{name}.h"
-        header.write_text(tune.gains_header({**summary, "gains": {**summary["gains"], "kp": kp}}))
+        gains = {**summary["gains"], "kp": kp}
+        header.write_text(tune.gains_header({**summary, "gains": gains, "selections": selections}))
         arm = ROOT / "generated" / "an_hollerbach_2r"
         made = [f"ARM_DIR={arm}", f"BUILD={tmp_path / name}", f"GAINS={header}"]
         return header, subprocess.run(
@@ -223,6 +225,11 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     assert "note: tuned for a delay of 1 period(s)" in run.stdout
     assert ", tau_f = 0.002 s;" in line.string[line.start() :].splitlines()[0]
     assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
+    assert summary["selections"] == ["y:x"] and "note: tuned for the selections" not in run.stdout
+    _, made = build("other", wall["kp"], ["x:y"])
+    assert made.returncode == 0, made.stderr
+    run = subprocess.run([str(tmp_path / "other" / "control_loop")], capture_output=True, text=True)
+    assert "note: tuned for the selections x:y (position:force), not this loop's y:x\n" in run.stdout
     _, wrong = build("wrong", [*wall["kp"], 1.0])
     assert wrong.returncode != 0 and "gains_file_kp_needs_hg_nq_entries" in wrong.stderr, wrong.stderr
 

@@ -43,7 +43,8 @@
  * gains above (and the force filter's tau_f where the file has one, HG_TUNED_TAU_F: tune
  * --force-filter), refuses to compile when its arrays do not have HG_NQ / HG_NT entries, and notes
  * a file that is infeasible or was tuned for another period or a delay (this loop applies the
- * torque in the tick it is computed). The task, the verdict and --gain-scale are the same.
+ * torque in the tick it is computed), or for selections that do not include this loop's (force
+ * along the first row, HG_TUNED_SELECTIONS). The task, the verdict and --gain-scale are the same.
  *
  * The controller: hg_controller, the sampled controller with its state (the header's "The
  * controller"), configured once with S, the gains, the formulation and the period (every
@@ -119,6 +120,36 @@ static void print_row(const char *name, const double *values, int n)
   for (int i = 0; i < n; ++i) printf(" %.6g", values[i]);
 }
 
+/* This loop's S as tune's --selection writes it, "y,z:x": every row but the first position-,
+   the first force-controlled (main's S), the rows in the task's order. */
+static const char *this_selection(void)
+{
+  static char label[4 * HG_NT + 2]; /* "rz," per row, the ':' and the terminator */
+  label[0] = '\0';
+  for (int i = 1; i < HG_NT; ++i) {
+    if (i > 1) strcat(label, ",");
+    strcat(label, TASK_ROWS[i]);
+  }
+  strcat(label, ":");
+  strcat(label, TASK_ROWS[0]);
+  return label;
+}
+
+/* Whether this loop's S is one of the file's HG_TUNED_SELECTIONS ("x,y:z;y,z:x"): gains tuned
+   for others (a finger's x,y:z) may fail here (push the tool the wrong way) without being wrong. */
+static int tuned_for_this_selection(void)
+{
+  const char *label = this_selection(), *p = HG_TUNED_SELECTIONS;
+  size_t n = strlen(label);
+  for (;;) {
+    const char *end = strchr(p, ';');
+    size_t len = end ? (size_t)(end - p) : strlen(p);
+    if (len == n && strncmp(p, label, n) == 0) return 1;
+    if (!end) return 0;
+    p = end + 1;
+  }
+}
+
 /* The file's gains (kp times X^2, kv times X for --gain-scale X) and formulation into config;
    their poles' fastest |s| and margin; the line that says whose gains they are, and the notes
    where the file's setting is not this loop's. Returns 1 where a call failed, else 0. */
@@ -164,6 +195,9 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
     printf("note: tuned for a period of %g s, this loop's is %g s\n", (double)HG_TUNED_PERIOD, (double)DT);
   if (HG_TUNED_DELAY != 0)
     printf("note: tuned for a delay of %d period(s), this loop applies the torque at once\n", HG_TUNED_DELAY);
+  if (!tuned_for_this_selection())
+    printf("note: tuned for the selections %s (position:force), not this loop's %s\n", HG_TUNED_SELECTIONS,
+           this_selection());
   return 0;
 }
 #else

@@ -1144,6 +1144,8 @@ def gains_header(s: dict) -> str:
             f"#define {macro}_TUNED_DELAY {s['delay']} /* periods */",
             f"#define {macro}_TUNED_FEASIBLE {1 if s['feasible'] else 0}",
             f"#define {macro}_TUNED_FORMULATION {macro}_{s['formulation'].upper()} /* the library's */",
+            f'#define {macro}_TUNED_SELECTIONS "{";".join(s["selections"])}" /* position:force task rows, '
+            "as --selection takes them */",
             array("kp", g["kp"], "N m/rad or N/m, per joint"),
             array("kv", g["kv"], "N m s/rad or N s/m, per joint"),
             array("kf", g["kf"], "dimensionless, per task row"),
@@ -1158,7 +1160,7 @@ def gains_header(s: dict) -> str:
             "   any arm (examples/control_loop); the formulation's needs the arm's header. */",
             *(
                 f"#define HG_TUNED_{what} {macro}_TUNED_{what}"
-                for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION")
+                for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION", "SELECTIONS")
                 + (("TAU_F",) if "force_filter" in s else ())
             ),
             *(f"#define HG_TUNED_{what.upper()} {name}_tuned_{what}" for what in ("kp", "kv", "kf", "kd")),
