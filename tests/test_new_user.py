@@ -117,6 +117,8 @@ def test_the_docs_ship_with_the_wheel(installed, elsewhere):
     assert listing.returncode == 0, listing.stderr
     folder = Path(listing.stdout.split(" is in ", 1)[1].split("/;", 1)[0])
     assert str(installed.parent) in str(folder) and "  arm-file  " in listing.stdout
+    # the titles are a pip user's table of contents: no '(issue 23)' of a tracker they never saw
+    assert "issue" not in listing.stdout, listing.stdout
     assert sorted(p.name for p in folder.glob("*.md")) == sorted(p.name for p in (ROOT / "docs").glob("*.md"))
     assert (folder / "paper" / "fig3_sufficient_condition.png").is_file()
     shown = hybridgen(installed, "docs", "arm-file", cwd=elsewhere)
