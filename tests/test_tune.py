@@ -236,6 +236,10 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     # without --force-filter: five parameters and no trace of the filter in any output (as before it)
     assert list(summary["parameters"]) == list(tune.NAMES) and "force_filter" not in summary
     assert "force_filter" not in gains and "TAU_F" not in (out / "gains.h").read_text()
+    # a pip user has no docs/ folder: the files name the topic as `hybridgen docs` prints it
+    for name in ("gains.yaml", "gains.h"):
+        text = (out / name).read_text()
+        assert "docs/" not in text and "hybridgen docs tune" in text.splitlines()[0], name
     assert (
         len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
     )

@@ -1,4 +1,4 @@
-# Gains of an_hollerbach_2r by hybridgen tune (docs/tune.md); see report.md for the evidence.
+# Gains of an_hollerbach_2r by hybridgen tune (hybridgen docs tune); see report.md for the evidence.
 # kf, force_damping: per task row; the search has one value of each, written on every row.
 arm: an_hollerbach_2r
 arm_sha256: f899949999b169c18c8b5bbd1c1fe656d5933e1e72d082a1cd56cbb47c932aef

@@ -1,4 +1,4 @@
-# Gains of panda by hybridgen tune (docs/tune.md); see report.md for the evidence.
+# Gains of panda by hybridgen tune (hybridgen docs tune); see report.md for the evidence.
 # kf, force_damping: per task row; the search has one value of each, written on every row.
 arm: panda
 arm_sha256: b5f953d3cbdc5f71039133a6ad1897fb93ac7381e7a1f299c2b554f38c08b9fe

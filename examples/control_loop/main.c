@@ -37,7 +37,7 @@
  * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
  * multiplies kp by X^2 and kv by X, to see it fail.
  *
- * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, docs/tune.md; the Makefile
+ * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, hybridgen docs tune; the Makefile
  * and CMakeLists.txt pass it as HG_TUNED_GAINS_FILE), the loop takes kp, kv, kf, kd and the
  * formulation from the file's prefix-free names (HG_TUNED_KP, ...) instead of the uniform
  * gains above (and the force filter's tau_f where the file has one, HG_TUNED_TAU_F: tune

@@ -1108,7 +1108,7 @@ def gains_yaml(s: dict) -> str:
         },
     }
     head = (
-        f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+        f"# Gains of {s['arm']} by hybridgen tune (hybridgen docs tune); see report.md for the evidence.\n"
         "# kf, force_damping: per task row; the search has one value of each, written on every row.\n"
         + (
             "# force_filter: the force filter's time constant tau_f (s), --force-filter's.\n"
@@ -1131,7 +1131,7 @@ def gains_header(s: dict) -> str:
     status = "feasible" if s["feasible"] else "INFEASIBLE: " + "; ".join(s["reasons"])
     return "\n".join(
         [
-            f"/* {name}: gains tuned by hybridgen tune (docs/tune.md). */",
+            f"/* {name}: gains tuned by hybridgen tune (hybridgen docs tune). */",
             "/* Generated file, do not edit: run hybridgen tune again to change it. */",
             f"/* {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}, stiffness "
             f"{s['stiffness'][0]:g}..{s['stiffness'][1]:g} N/m; {status}. */",
