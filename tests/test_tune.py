@@ -329,6 +329,25 @@ def test_selection_syntax():
         tune.parse_selections(["x:y"], arm)
 
 
+@pytest.mark.parametrize(
+    "selections, says",
+    [
+        # the Panda's table and a finger's x,y:z press with translational rows only: no
+        # rotational interval (their reports gave one, for rows they did not have)
+        (["x,y,rx,ry,rz:z"], "k in [1000, 1e+06] N/m along the force rows."),
+        (["x,y:z"], "k in [1000, 1e+06] N/m along the force rows."),
+        (
+            ["x,y,z:rx,ry,rz", "z:x,y,rx,ry,rz"],
+            "k in [1000, 1e+06] N/m along the translational force rows, [10, 100] N m/rad along the "
+            "rotational ones.",
+        ),
+    ],
+)
+def test_report_gives_the_rotational_stiffness_only_for_rotational_force_rows(selections, says):
+    summary = {"stiffness": [1e3, 1e6], "rotational_stiffness": [10.0, 100.0], "selections": selections}
+    assert tune.surface(summary) == f"Surface: free space and {says}"
+
+
 def test_default_sample_is_a_count_not_a_timing():
     """Without --samples the search's size depends on the problem only (so a seed gives the same
     gains on any machine): SAMPLE_WORK / calls, clamped to [8, 4000]."""

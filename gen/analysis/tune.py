@@ -940,9 +940,7 @@ def report(s: dict) -> str:
         "",
         verdict + ".",
         "",
-        f"Selections (position:force): {'; '.join(s['selections'])}. Surface: free space and "
-        f"k in [{s['stiffness'][0]:g}, {s['stiffness'][1]:g}] N/m along the force rows "
-        f"(rotational rows [{s['rotational_stiffness'][0]:g}, {s['rotational_stiffness'][1]:g}] N m/rad).",
+        f"Selections (position:force): {'; '.join(s['selections'])}. {surface(s)}",
         "",
         "## Gains",
         "",
@@ -1117,6 +1115,17 @@ def gains_yaml(s: dict) -> str:
         )
     )
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
+def surface(s: dict) -> str:
+    """The report's line on the surface: the rotational interval only where a selection has a
+    rotational force row (the Panda's table, x,y,rx,ry,rz:z, has none: its report gave one)."""
+    k, kr = s["stiffness"], s["rotational_stiffness"]
+    text = f"Surface: free space and k in [{k[0]:g}, {k[1]:g}] N/m along the"
+    force_rows = {row for label in s["selections"] for row in label.split(":")[1].split(",")}
+    if any(row.startswith("r") for row in force_rows):
+        return f"{text} translational force rows, [{kr[0]:g}, {kr[1]:g}] N m/rad along the rotational ones."
+    return f"{text} force rows."
 
 
 def gains_header(s: dict) -> str:
