@@ -236,6 +236,10 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     # without --force-filter: five parameters and no trace of the filter in any output (as before it)
     assert list(summary["parameters"]) == list(tune.NAMES) and "force_filter" not in summary
     assert "force_filter" not in gains and "TAU_F" not in (out / "gains.h").read_text()
+    # a pip user has no docs/ folder: the files name the topic as `hybridgen docs` prints it
+    for name in ("gains.yaml", "gains.h"):
+        text = (out / name).read_text()
+        assert "docs/" not in text and "hybridgen docs tune" in text.splitlines()[0], name
     assert (
         len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
     )
@@ -323,6 +327,25 @@ def test_selection_syntax():
     assert len(tune.default_selections(arm)) == 2**6 - 2
     with pytest.raises(tune.TuneError, match="neither side"):
         tune.parse_selections(["x:y"], arm)
+
+
+@pytest.mark.parametrize(
+    "selections, says",
+    [
+        # the Panda's table and a finger's x,y:z press with translational rows only: no
+        # rotational interval (their reports gave one, for rows they did not have)
+        (["x,y,rx,ry,rz:z"], "k in [1000, 1e+06] N/m along the force rows."),
+        (["x,y:z"], "k in [1000, 1e+06] N/m along the force rows."),
+        (
+            ["x,y,z:rx,ry,rz", "z:x,y,rx,ry,rz"],
+            "k in [1000, 1e+06] N/m along the translational force rows, [10, 100] N m/rad along the "
+            "rotational ones.",
+        ),
+    ],
+)
+def test_report_gives_the_rotational_stiffness_only_for_rotational_force_rows(selections, says):
+    summary = {"stiffness": [1e3, 1e6], "rotational_stiffness": [10.0, 100.0], "selections": selections}
+    assert tune.surface(summary) == f"Surface: free space and {says}"
 
 
 def test_default_sample_is_a_count_not_a_timing():

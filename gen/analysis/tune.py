@@ -940,9 +940,7 @@ def report(s: dict) -> str:
         "",
         verdict + ".",
         "",
-        f"Selections (position:force): {'; '.join(s['selections'])}. Surface: free space and "
-        f"k in [{s['stiffness'][0]:g}, {s['stiffness'][1]:g}] N/m along the force rows "
-        f"(rotational rows [{s['rotational_stiffness'][0]:g}, {s['rotational_stiffness'][1]:g}] N m/rad).",
+        f"Selections (position:force): {'; '.join(s['selections'])}. {surface(s)}",
         "",
         "## Gains",
         "",
@@ -1108,7 +1106,7 @@ def gains_yaml(s: dict) -> str:
         },
     }
     head = (
-        f"# Gains of {s['arm']} by hybridgen tune (docs/tune.md); see report.md for the evidence.\n"
+        f"# Gains of {s['arm']} by hybridgen tune (hybridgen docs tune); see report.md for the evidence.\n"
         "# kf, force_damping: per task row; the search has one value of each, written on every row.\n"
         + (
             "# force_filter: the force filter's time constant tau_f (s), --force-filter's.\n"
@@ -1117,6 +1115,17 @@ def gains_yaml(s: dict) -> str:
         )
     )
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
+def surface(s: dict) -> str:
+    """The report's line on the surface: the rotational interval only where a selection has a
+    rotational force row (the Panda's table, x,y,rx,ry,rz:z, has none: its report gave one)."""
+    k, kr = s["stiffness"], s["rotational_stiffness"]
+    text = f"Surface: free space and k in [{k[0]:g}, {k[1]:g}] N/m along the"
+    force_rows = {row for label in s["selections"] for row in label.split(":")[1].split(",")}
+    if any(row.startswith("r") for row in force_rows):
+        return f"{text} translational force rows, [{kr[0]:g}, {kr[1]:g}] N m/rad along the rotational ones."
+    return f"{text} force rows."
 
 
 def gains_header(s: dict) -> str:
@@ -1131,7 +1140,7 @@ def gains_header(s: dict) -> str:
     status = "feasible" if s["feasible"] else "INFEASIBLE: " + "; ".join(s["reasons"])
     return "\n".join(
         [
-            f"/* {name}: gains tuned by hybridgen tune (docs/tune.md). */",
+            f"/* {name}: gains tuned by hybridgen tune (hybridgen docs tune). */",
             "/* Generated file, do not edit: run hybridgen tune again to change it. */",
             f"/* {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}, stiffness "
             f"{s['stiffness'][0]:g}..{s['stiffness'][1]:g} N/m; {status}. */",
@@ -1144,6 +1153,8 @@ def gains_header(s: dict) -> str:
             f"#define {macro}_TUNED_DELAY {s['delay']} /* periods */",
             f"#define {macro}_TUNED_FEASIBLE {1 if s['feasible'] else 0}",
             f"#define {macro}_TUNED_FORMULATION {macro}_{s['formulation'].upper()} /* the library's */",
+            f'#define {macro}_TUNED_SELECTIONS "{";".join(s["selections"])}" /* position:force task rows, '
+            "as --selection takes them */",
             array("kp", g["kp"], "N m/rad or N/m, per joint"),
             array("kv", g["kv"], "N m s/rad or N s/m, per joint"),
             array("kf", g["kf"], "dimensionless, per task row"),
@@ -1158,7 +1169,7 @@ def gains_header(s: dict) -> str:
             "   any arm (examples/control_loop); the formulation's needs the arm's header. */",
             *(
                 f"#define HG_TUNED_{what} {macro}_TUNED_{what}"
-                for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION")
+                for what in ("PERIOD", "DELAY", "FEASIBLE", "FORMULATION", "SELECTIONS")
                 + (("TAU_F",) if "force_filter" in s else ())
             ),
             *(f"#define HG_TUNED_{what.upper()} {name}_tuned_{what}" for what in ("kp", "kv", "kf", "kd")),
