@@ -41,9 +41,14 @@ test: $(STAMP)
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
-## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library -> build/paper/
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results (docs/certify.md; ~10 min) -> build/paper/
+CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r --library generated/an_hollerbach_2r
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
+	$(CERTIFY) --formulation original --box "q2=1deg:179deg" --out build/paper/certify/crossing
+	$(CERTIFY) --formulation original --box "q2=-179deg:-1deg" --out build/paper/certify/mirror
+	$(CERTIFY) --formulation original --box "q1=-60deg:60deg,q2=40deg:120deg" --min-width 0.015625 \
+	  --out build/paper/certify/theta1_theta2
 
 ## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/<arm>/
 safety: $(STAMP)
