@@ -39,6 +39,26 @@ def test_verdicts_match_reference(compiled):
                 assert not v.violates.any()  # eqs. 15-16
 
 
+def test_eq13_verdict_allows_the_rounding_of_an_ill_conditioned_map(compiled):
+    """MIN_NORM with S = I on the 2R: T = J^+ J = I exactly, so eq. 13 holds with lo = hi = 1
+    (closed form) at every regular configuration, however close to theta2 = 0. The library's
+    eigenvalues there are off by up to 4e-8 (cond(J) 5e8 at theta2 = 1e-8, 1.5e-7 at 1e-9): read
+    against CONDITION_TOL (1e-9) alone they were violations. ORIGINAL's true violations (eq. 13
+    fails for 0 < theta2 < 90 deg with S = diag(0, 1), the paper's Figure 3) stay violations, also
+    near the singularity, where they grow as 1/theta2."""
+    _, lib = compiled("an_hollerbach_2r")
+    theta2 = np.array([3e-8, 1e-8, 3e-9, 1e-9])
+    qs = np.array([[q1, t] for t in theta2 for q1 in (0.3, 1.1)])
+    lo, hi, status = lib.sufficient_condition_batch(qs, np.eye(2), "min_norm")
+    assert not status.any() and np.max(np.maximum(-lo, hi - 1)) > 1e-8  # CONDITION_TOL alone fails
+    assert not stability.eq13_violated(lib, qs, np.eye(2), "min_norm", lo, hi).any()
+    S = np.diag([0.0, 1.0])
+    near = np.array([[0.3, 1e-3], [1.1, 1e-4], [0.0, np.deg2rad(60)], [0.0, np.deg2rad(89)]])
+    lo, hi, status = lib.sufficient_condition_batch(near, S, "original")
+    assert not status.any()
+    assert stability.eq13_violated(lib, near, S, "original", lo, hi).all()
+
+
 def test_cli_writes_table_json_and_figure(tmp_path):
     out = tmp_path / "stab"
     cmd = [

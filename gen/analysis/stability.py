@@ -8,7 +8,8 @@ common samples. Configurations are uniform within the joint limits (unlimited re
 joints in [-pi, pi], prismatic in [-0.5, 0.5] m). The verdicts come from the generated C library's
 batch entry points (one ctypes call per chunk; ctypes releases the GIL, so chunks run on
 every core): a configuration is locally unstable when ``margin`` > 0, and violates eq. 13
-when lo < -CONDITION_TOL or hi > 1 + CONDITION_TOL.
+when lo < -tol or hi > 1 + tol, tol = CONDITION_TOL plus the rounding of the map the library
+computes there (:func:`eq13_violated`).
 
 A :class:`Loop` changes the loop whose poles give the first verdict (eq. 13 stays as it is: it
 is kinematic): with a rate, the loop sampled at that rate with a delay of 0 or 1 period
@@ -21,6 +22,7 @@ equilibrium against the spring and is skipped.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import re
 import sys
@@ -168,16 +170,47 @@ def unstable(lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, loop: Lo
     return margin > 0, status
 
 
+# The map T the library computes has eigenvalue errors of about eps cond(A), A the matrix it
+# inverts: the rows of J that S selects (MIN_NORM, DAMPED) or J (ORIGINAL). Measured up to
+# 0.5 eps cond(A) (the 2R with S = I near theta2 = 0, a finger URDF near its singular
+# configurations, cond up to 5e9), where MIN_NORM's exact eigenvalues are 0 and 1: with
+# CONDITION_TOL alone (1e-9) every configuration with cond above ~1e7 read as a violation.
+ROUNDING = 10.0  # the allowance: ROUNDING NQ eps cond(A), 20 NQ times the worst measured
+
+
+def conditioning(lib: Library, q, S, formulation: str) -> float:
+    """cond(A) at q (see ROUNDING): A = the rows of J in S's range (the eigenvectors of S with
+    eigenvalue 1: S's rows for a 0/1 diagonal), or J for ORIGINAL; inf where A is singular."""
+    J = lib.jacobian(q)
+    if formulation != "original":
+        w, v = np.linalg.eigh(0.5 * (S + S.T))
+        J = v[:, w > 0.5].T @ J
+    s = np.linalg.svd(J, compute_uv=False)
+    return float(s[0] / s[-1]) if s.size and s[-1] > 0 else math.inf
+
+
+def eq13_violated(lib: Library, qs: np.ndarray, S, formulation: str, lo, hi) -> np.ndarray:
+    """Per configuration, eq. 13 violated: lo < -tol or hi > 1 + tol, tol = CONDITION_TOL +
+    ROUNDING NQ eps cond(A) (cond only where CONDITION_TOL alone would say violated)."""
+    numerics = lib.manifest["numerics"]
+    excess = np.maximum(-np.asarray(lo), np.asarray(hi) - 1.0)
+    out = excess > numerics["condition_tol"]
+    for i in np.nonzero(out)[0]:
+        rounding = ROUNDING * lib.nq * numerics["eps"] * conditioning(lib, qs[i], S, formulation)
+        out[i] = excess[i] > numerics["condition_tol"] + rounding
+    return out
+
+
 def evaluate(
     lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, loop: Loop = Loop(), Ke=None
 ) -> Verdicts:
-    tol = lib.manifest["numerics"]["condition_tol"]
     parts = []
     for i in range(0, len(qs), CHUNK):
-        bad, status = unstable(lib, qs[i : i + CHUNK], S, kp, kv, formulation, loop, Ke)
-        lo, hi, status2 = lib.sufficient_condition_batch(qs[i : i + CHUNK], S, formulation)
+        chunk = qs[i : i + CHUNK]
+        bad, status = unstable(lib, chunk, S, kp, kv, formulation, loop, Ke)
+        lo, hi, status2 = lib.sufficient_condition_batch(chunk, S, formulation)
         failed = (status != 0) | (status2 != 0)
-        parts.append((bad & ~failed, ((lo < -tol) | (hi > 1 + tol)) & ~failed, failed))
+        parts.append((bad & ~failed, eq13_violated(lib, chunk, S, formulation, lo, hi) & ~failed, failed))
     return Verdicts(*(np.concatenate([p[k] for p in parts]) for k in range(3)))
 
 
