@@ -146,7 +146,13 @@ def arb_solve(A, B):
 
 
 def full_row_rank(C) -> None:
-    """Prove C (r x n) of rank r for every matrix in the balls: C C^T > 0 (centred test)."""
+    """Prove C (r x n) of rank r for every matrix in the balls: a square C by Arb's
+    preconditioned solve (invertible for every matrix in the balls), else C C^T > 0 (centred
+    test); the product C C^T of a square, ill-conditioned C (the 2R's J near 8 deg) is enclosed
+    too wide for the Cholesky test where the solve still proves it."""
+    if C.nrows() == C.ncols():
+        arb_solve(C, identity(C.nrows()))
+        return
     if not positive_definite(C * C.transpose()):
         raise NotProven("rank of the Jacobian rows not proven constant over the box (C C^T > 0)")
 
@@ -176,14 +182,31 @@ def positive_definite(Q) -> bool:
     return True
 
 
-def negative_direction(P: np.ndarray) -> bool:
-    """True only if the exact float matrix P has v^T P v < 0 for some v (proven in arb): v is
-    the eigenvector of P's smallest eigenvalue (floats, exact as given)."""
-    values, vectors = np.linalg.eigh(P)
-    if not values[0] < 0:
-        return False
-    v = from_numpy(vectors[:, :1])
-    return bool((v.transpose() * from_numpy(P) * v)[0, 0] < 0)
+def negative_direction(*Ps: np.ndarray) -> bool:
+    """True only if the exact float matrices P have one v with v^T P v < 0 for each of them
+    (proven in arb), so also for every convex combination of them: v is the eigenvector of the
+    smallest eigenvalue of one of them (floats, exact as given)."""
+    for P in Ps:
+        values, vectors = np.linalg.eigh(P)
+        if not values[0] < 0:
+            continue
+        v = from_numpy(vectors[:, :1])
+        if all(bool((v.transpose() * from_numpy(Q) * v)[0, 0] < 0) for Q in Ps):
+            return True
+    return False
+
+
+def affine_in_k(function: ca.Function, spring: np.ndarray, name: str = "Ke") -> bool:
+    """True only if every output of the CasADi ``function`` is affine in k along its input
+    ``name`` = k ``spring``, proven on the graph itself: the derivative in k (CasADi's Jacobian
+    of the same graph) does not depend on k (``casadi.depends_on``, a structural test: a
+    dependence it cannot rule out counts as one). A graph of the operations enclosed here whose
+    k-derivative is a graph free of k is affine in k wherever it is defined."""
+    inputs = function.sx_in()
+    k = ca.SX.sym("k")
+    inputs[function.name_in().index(name)] = k * ca.DM(np.asarray(spring, dtype=float))
+    stacked = ca.vertcat(*[ca.vec(ca.densify(o)) for o in function.call(inputs)])
+    return not ca.depends_on(ca.jacobian(stacked, k), k)
 
 
 # ------------------------------------------------------------------ CasADi graphs in balls
@@ -365,6 +388,9 @@ class Loop:
     kv: np.ndarray
     kf: np.ndarray
     spring: np.ndarray | None
+    # In contact: the generator's loop is proven affine in k on its graphs (see :func:`loop`).
+    # The reduction below writes Kc = -J^T W K_e J, linear in k, so it is refused otherwise.
+    affine: bool = False
 
     @property
     def selected(self) -> list[int]:
@@ -521,6 +547,8 @@ class Loop:
         over the whole box); each entry keeps the narrower of that and the plain enclosure.
         """
         flint = require()
+        if self.spring is not None and not self.affine:
+            raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
         q = self._q(q)
         dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
         Kb, Db, dK, dD = self._reduced_jet(q, k, dims)
@@ -562,6 +590,12 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
     variable = {"jacobian": (0,), "inertia": (0,), "closed_loop": (0, 1), "contact_stiffness": (0, 3)}
     programs = {name: Kernel(functions[name], inputs) for name, inputs in variable.items()}
     kf = np.zeros(arm.nt) if kf is None else np.asarray(kf, dtype=float)
+    # k enters the loop only through contact_stiffness's K_e: no other kernel takes K_e, and Kc
+    # is affine in k on its graph; then Kr is affine in k and Dr free of it (certify's k-ends).
+    affine = spring is not None and (
+        all("Ke" not in functions[name].name_in() for name in variable if name != "contact_stiffness")
+        and affine_in_k(functions["contact_stiffness"], spring)
+    )
     return Loop(
         programs,
         arm.nq,
@@ -572,4 +606,5 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
         np.asarray(kv, float),
         kf,
         None if spring is None else np.asarray(spring, float),
+        affine,
     )

@@ -178,12 +178,15 @@ class LoopKind:
     coordinates), ``candidate(midpoint matrix)`` -> a float P, ``residual(A, P)`` -> the ball
     matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven unstable.
     With P > 0 and the residual > 0 the box is stable; with the residual > 0 and v^T P v < 0 it
-    is unstable (the inertia theorem, continuous or discrete)."""
+    is unstable (the inertia theorem, continuous or discrete). ``ends``: the residual is
+    bilinear in (matrix, P) and the matrix affine in k with k only in its lower left block, so a
+    k interval is decided at its two ends (:func:`_ends`); else k enters as one ball."""
 
     matrix: object
     candidate: object
     residual: object
     outside: object
+    ends: bool = False
 
 
 def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
@@ -193,12 +196,17 @@ def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
     return balls.scaled(Kr, Dr, omega), omega
 
 
-# The continuous loop: Ar and -(Ar^T P + P Ar) > 0. The sampled-data loop (x+ = Phi x) is to add
-# "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0, a candidate from
-# scipy.linalg.solve_discrete_lyapunov split at the unit circle, |lambda| > 1 (docs/certify.md).
+# The continuous loop: Ar and -(Ar^T P + P Ar) > 0, k by its ends. The sampled-data loop
+# (x+ = Phi x) is to add "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear:
+# k as a ball), a candidate from scipy.linalg.solve_discrete_lyapunov split at the unit circle,
+# |lambda| > 1 (docs/certify.md).
 LOOPS = {
     "continuous": LoopKind(
-        _continuous_matrix, lambda A: candidate(A), _lyapunov_residual, lambda e: bool(e.real > 0)
+        _continuous_matrix,
+        lambda A: candidate(A),
+        _lyapunov_residual,
+        lambda e: bool(e.real > 0),
+        ends=True,
     ),
 }
 
@@ -253,35 +261,122 @@ def candidate(A: np.ndarray) -> np.ndarray:
     return P
 
 
+def _ends(spec: Spec, box: dict, scale=None):
+    """The k-ends argument for a box with a stiffness interval [k_lo, k_hi] (docs/certify.md):
+    (Ar enclosed over the box's q at k_lo and at k_hi, each k exact, in one velocity scale; the
+    float Ar at the box's centre, q's midpoint and k's geometric centre; the scale). Ar is affine
+    in k with k only in its lower left block Kr / omega (the loop proves Kr affine in k and Dr
+    free of it, or refuses: balls.Loop.reduced), so no k width enters any enclosure."""
+    k_lo, k_hi = box["k"]
+    qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
+    ends = [_loop(spec).reduced(qb, balls.exact(k)) for k in (k_lo, k_hi)]
+    u = (math.sqrt(k_lo * k_hi) - k_lo) / (k_hi - k_lo)  # where k's centre is, from k_lo to k_hi
+    omega = _omega((1 - u) * balls.mid(ends[0][0]) + u * balls.mid(ends[1][0])) if scale is None else scale
+    A = [balls.scaled(Kr, Dr, omega) for Kr, Dr in ends]
+    return A, (1 - u) * balls.mid(A[0]) + u * balls.mid(A[1]), omega
+
+
+def _matrices(spec: Spec, box: dict, scale=None):
+    """(the ball matrices whose residuals, each positive definite, prove the box's; the float
+    matrix at its centre, for the candidate; the scale). A stiffness interval is taken by its
+    two ends where the loop type allows it (its residual bilinear in the matrix and P), else as
+    one ball."""
+    kind = LOOPS[spec.loop]
+    if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
+        return _ends(spec, box, scale)
+    A, scale = kind.matrix(spec, box["lower"], box["upper"], box["k"], scale)
+    return [A], balls.mid(A), scale
+
+
+def _pairs(P: np.ndarray, A: list, box: dict, omega: float) -> list[tuple]:
+    """Candidate P(k) for the k-ends argument, as (P at k_lo, P at k_hi), P(k) their linear
+    interpolation, which differ only in the position block (z, z): the centre's P held
+    constant, and the centre's P with the slope in k of an energy z^T Kz z + z'^T Lambda z'
+    (Kz = -Lambda Kr, Lambda = P's velocity block / omega^2), which follows a stiff spring's
+    rise in k (a constant P covers only a few % of k against a lightly damped wall mode).
+    Floats: a proposal, the proof is :func:`_verify`'s."""
+    r = len(P) // 2
+    k_lo, k_hi = box["k"]
+    k_c = math.sqrt(k_lo * k_hi)
+    N1 = (balls.mid(A[1]) - balls.mid(A[0]))[r:, :r] / (k_hi - k_lo)  # d(Kr / omega)/dk
+    X = -(P[r:, r:] @ N1) / omega
+    D = np.zeros_like(P)
+    D[:r, :r] = 0.5 * (X + X.T)
+    return [(P, P), (P + (k_lo - k_c) * D, P + (k_hi - k_c) * D)]
+
+
+def _score(pair: tuple, A: list) -> float:
+    """How well a candidate pair does at the box's centre in floats (the smallest eigenvalue of
+    the residuals at the two ends over P's size; -inf if P is neither definite nor indefinite
+    throughout): the pair to try first, no proof."""
+    mids = [balls.mid(a) for a in A]
+    if not _inertia_seen(pair):
+        return -math.inf
+    worst = min(np.linalg.eigvalsh(-(a.T @ P + P @ a))[0] for a, P in zip(mids, pair))
+    return worst / max(np.abs(P).max() for P in pair)
+
+
+def _inertia_seen(Ps) -> bool:
+    """Floats: every P definite, or every P with a negative eigenvalue (no proof)."""
+    lowest = [np.linalg.eigvalsh(P)[0] for P in Ps]
+    return all(x > 0 for x in lowest) or all(x < 0 for x in lowest)
+
+
+def _verify(spec: Spec, A: list, Ps: tuple) -> tuple[str, list]:
+    """('stable' | 'unstable' | why not, the residuals) of the ball matrices A (one, or the two
+    k-ends) with the exact float matrices Ps (one per matrix). Stable: each residual > 0 and each
+    P > 0. Unstable (pending the counterexample): each residual > 0 and one v with v^T P v < 0
+    for every P. With two ends, P(k) is the linear interpolation of Ps, proven to differ only
+    in the position block, where A's k-dependent block Kr / omega does not reach: then
+    -(Ar^T P + P Ar) is affine in k and its positive definiteness at both ends holds between."""
+    kind = LOOPS[spec.loop]
+    if not all(np.array_equal(P, P.T) and np.all(np.isfinite(P)) for P in Ps):
+        return "the Lyapunov matrix is not symmetric", []
+    if len(Ps) == 2:
+        r = len(Ps[0]) // 2
+        same = np.ones(Ps[0].shape, dtype=bool)
+        same[:r, :r] = False
+        if not np.array_equal(Ps[0][same], Ps[1][same]):
+            return "P at the two k-ends differs outside the position block", []
+    residuals = [kind.residual(a, P) for a, P in zip(A, Ps)]
+    if not all(balls.positive_definite(R) for R in residuals):
+        return "the Lyapunov inequality is not proven over the whole box", residuals
+    if all(balls.positive_definite(balls.from_numpy(P)) for P in Ps):
+        return "stable", residuals
+    if balls.negative_direction(*Ps):
+        return "unstable", residuals
+    return "the Lyapunov matrix is neither proven definite nor proven indefinite", residuals
+
+
 def decide(spec: Spec, box: dict) -> dict:
     """The status of one box: stable, unstable, split (wider than the minimum width and neither)
     or undecided; with the certificate or the counterexample."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason, P, omega = "", None, None
+    reason, Ps, omega, residuals = "", None, None, []
     try:
         kind = LOOPS[spec.loop]
-        A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
-        P = kind.candidate(balls.mid(A))
-        if balls.positive_definite(kind.residual(A, P)):
-            if balls.positive_definite(balls.from_numpy(P)):
-                record.update(status="stable", P=P.tolist(), omega=omega, rows=_loop(spec).rows)
-            elif balls.negative_direction(P):
-                centre = _centre(spec, box)
-                poles, unstable = poles_at(spec, centre, _k_centre(box))
-                if unstable:
-                    record.update(status="unstable", counterexample=_counterexample(spec, centre, box, poles))
-                else:
-                    reason = "the centre's poles were not isolated"
+        A, centre, omega = _matrices(spec, box)
+        P = kind.candidate(centre)
+        Ps = (P,) if len(A) == 1 else max(_pairs(P, A, box, omega), key=lambda p: _score(p, A))
+        verdict, residuals = _verify(spec, A, Ps)
+        if verdict == "stable":
+            certificate = Ps[0].tolist() if len(Ps) == 1 else [P.tolist() for P in Ps]
+            record.update(status="stable", P=certificate, omega=omega, rows=_loop(spec).rows)
+        elif verdict == "unstable":
+            centre_q = _centre(spec, box)
+            poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+            if unstable:
+                record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
             else:
-                reason = "the Lyapunov matrix is neither proven definite nor proven indefinite"
+                reason = "the centre's poles were not isolated"
         else:
-            reason = "the Lyapunov inequality is not proven over the whole box"
+            reason = verdict
     except balls.NotProven as exc:
         reason = str(exc)
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record.update(status="split", axis=_axis(spec, box, P, omega))
+            record.update(status="split", axis=_axis(spec, box, Ps, omega, residuals))
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -295,26 +390,42 @@ def decide(spec: Spec, box: dict) -> dict:
     return record
 
 
-def _axis(spec: Spec, box: dict, P, omega) -> int:
-    """The side to split: of those wider than the minimum width, the one whose collapse to its
-    midpoint leaves the narrowest Lyapunov residual (with the box's candidate P), so that a side
-    that hardly matters (a stiffness interval the loop barely feels) is not halved for nothing;
-    the widest normalized side when there is one side, or no candidate. A heuristic only: it
-    decides where to cut, never a status."""
+def _axis(spec: Spec, box: dict, Ps, omega, residuals) -> int:
+    """The side to split: with the k-ends argument, k when the candidate fails at the box's
+    centre in q (a residual's midpoint not positive definite, or P neither definite nor
+    indefinite at both ends: its P(k) does not reach across k), else a side of q; of the sides
+    wider than the minimum width left, the one whose collapse to its midpoint leaves the
+    narrowest Lyapunov residual (with the box's candidate), so that a side that hardly matters
+    is not halved for nothing; the widest normalized side when there is one side, or no
+    candidate. A heuristic only: it decides where to cut, never a status."""
     widths = spec.widths(box)
     wide = [d for d, w in enumerate(widths) if w > spec.min_width]
-    if len(wide) == 1 or P is None:
+    if len(wide) == 1 or Ps is None:
         return int(np.argmax(widths))
-    best, axis = math.inf, int(np.argmax(widths))
+    k_axis = len(spec.joints)
+    if len(Ps) == 2 and k_axis in wide:
+        if (
+            not _inertia_seen(Ps)
+            or len(residuals) < 2
+            or any(np.linalg.eigvalsh(balls.mid(R))[0] <= 0 for R in residuals)
+        ):
+            return k_axis
+        wide.remove(k_axis)
+        if len(wide) == 1:
+            return wide[0]
+    best, axis = math.inf, wide[0]
     for d in wide:
-        lower, upper, k = list(box["lower"]), list(box["upper"]), None if box["k"] is None else list(box["k"])
+        collapsed = {"lower": list(box["lower"]), "upper": list(box["upper"])}
+        collapsed["k"] = None if box["k"] is None else list(box["k"])
         if d < len(spec.joints):
-            lower[d] = upper[d] = 0.5 * (lower[d] + upper[d])
+            collapsed["lower"][d] = collapsed["upper"][d] = 0.5 * (box["lower"][d] + box["upper"][d])
         else:
-            k[0] = k[1] = math.sqrt(k[0] * k[1])
+            collapsed["k"][0] = collapsed["k"][1] = math.sqrt(box["k"][0] * box["k"][1])
         try:
+            A, _, _ = _matrices(spec, collapsed, omega)
             kind = LOOPS[spec.loop]
-            size = float(balls.radius(kind.residual(kind.matrix(spec, lower, upper, k, omega)[0], P)).sum())
+            Qs = Ps if len(A) == len(Ps) else (Ps[0],) * len(A)
+            size = sum(float(balls.radius(kind.residual(a, P)).sum()) for a, P in zip(A, Qs))
         except balls.NotProven:
             continue
         if size < best:
@@ -353,16 +464,18 @@ def _counterexample(spec, centre, box, poles) -> dict:
 
 def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
-    the Lyapunov inequality hold over the whole box."""
+    the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`
+    (with a stiffness interval, at its two ends: ``P`` is then the pair [P at k_lo, P at k_hi],
+    or one P held constant)."""
     P = np.array(record["P"] if P is None else P, dtype=float)
-    kind = LOOPS[spec.loop]
     try:
-        A, _ = kind.matrix(spec, record["lower"], record["upper"], record["k"], float(record["omega"]))
+        A, _, _ = _matrices(spec, record, float(record["omega"]))
     except balls.NotProven:
         return False
-    return bool(np.array_equal(P, P.T)) and (
-        balls.positive_definite(balls.from_numpy(P)) and balls.positive_definite(kind.residual(A, P))
-    )
+    Ps = tuple(P) if P.ndim == 3 else (P,) * len(A)
+    if len(Ps) != len(A):
+        return False
+    return _verify(spec, A, Ps)[0] == "stable"
 
 
 # ------------------------------------------------------------------ the journal
