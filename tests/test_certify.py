@@ -206,6 +206,141 @@ def test_wall_box_known_stable_is_certified(lib2r):
     assert record["status"] == "stable" and certify.recheck(spec, record)
 
 
+KF_WALL = (1.0, 0.0)  # the wall's force gain on the x row, as docs/contact.md's wall runs use
+
+
+def _wall_spec(arm, formulation):
+    return certify.Spec(
+        arm,
+        formulation,
+        S,
+        tuple(paper.KP),
+        tuple(paper.KV),
+        KF_WALL,
+        (1,),
+        (1 * DEG,),
+        (179 * DEG,),
+        (0.0, 0.0),
+        (1e3, 1e6),
+    )
+
+
+def _wall_margins(lib, formulation, lo, hi, k_lo, k_hi):
+    """The C library's contact margin (largest real part, 1/s) on a 5 x 5 grid of the box, k
+    geometric: the independent evidence of a box's status."""
+    return [
+        lib.poles_contact(
+            np.array([0.0, t]),
+            np.diag(S),
+            paper.KP,
+            paper.KV,
+            np.array(KF_WALL),
+            np.diag([k, 0.0]),
+            formulation,
+        )[3]
+        for t in np.linspace(lo, hi, 5)
+        for k in np.geomspace(k_lo, k_hi, 5)
+    ]
+
+
+def test_stiffness_interval_is_decided_at_its_two_ends(lib2r):
+    """MIN_NORM against the wall, theta2 in [60, 60.1] deg, k in [1e3, 3e3] N/m (kf = 1): the
+    library's margin is < -3 1/s on a grid of the box (docs/contact.md: about -3.6 at 60 deg).
+    k taken as one ball, the box is not decided (Ar's enclosure is as wide as the spring's
+    rise, with the best candidate at its midpoint); taken at its two ends it is certified, with
+    a P(k) that rechecks. A P whose two ends differ outside the position block (one ulp of the
+    velocity block) is rejected by the structure check, and the centre's P held constant, which
+    numpy at the box's centre shows violating the Lyapunov inequality at k = 3e3, is rejected."""
+    arm, lib = lib2r
+    lo, hi, k = 60 * DEG, 60.1 * DEG, [1e3, 3e3]
+    assert max(_wall_margins(lib, "min_norm", lo, hi, *k)) < -3
+    spec = _wall_spec(arm, "min_norm")
+    kind = certify.LOOPS["continuous"]
+    A_ball, _ = kind.matrix(spec, [lo], [hi], k)
+    P_ball = certify.candidate(balls.mid(A_ball))
+    assert not balls.positive_definite(kind.residual(A_ball, P_ball))
+    box = {"id": "t", "lower": [lo], "upper": [hi], "k": k}
+    record = certify.decide(spec, box)
+    assert record["status"] == "stable" and certify.recheck(spec, record)
+    P_lo, P_hi = (np.array(P) for P in record["P"])
+    assert not np.array_equal(P_lo, P_hi) and np.array_equal(P_lo[2:, :], P_hi[2:, :])
+    off = P_hi.copy()
+    off[3, 3] = np.nextafter(off[3, 3], np.inf)
+    assert not certify.recheck(spec, record, [P_lo.tolist(), off.tolist()])
+    # the centre's P, constant: by numpy at the box's centre in q and k = 3e3, a violation
+    A, centre, omega = certify._matrices(spec, box)
+    P_c = certify.candidate(centre)
+    Kr, Dr = certify._loop(spec).reduced(np.array([0.0, 0.5 * (lo + hi)]), balls.exact(3e3))
+    A_hi = balls.mid(balls.scaled(Kr, Dr, record["omega"]))
+    assert np.linalg.eigvalsh(-(A_hi.T @ P_c + P_c @ A_hi))[0] < -0.1
+    assert not certify.recheck(spec, record, P_c)
+
+
+def test_original_wall_box_is_refuted_with_a_verified_counterexample(lib2r):
+    """ORIGINAL against the wall, theta2 in [60, 60.1] deg, k in [1e3, 3e3] N/m: the library's
+    margin is > 5 1/s on a grid of the box (docs/contact.md: unstable for 0 < theta2 < 90 deg,
+    ~20 1/s at 60 deg); refuted at both k-ends, the counterexample's largest pole the library's
+    margin there within its enclosure radius plus ROUNDING of the largest pole."""
+    arm, lib = lib2r
+    lo, hi, k = 60 * DEG, 60.1 * DEG, [1e3, 3e3]
+    assert min(_wall_margins(lib, "original", lo, hi, *k)) > 5
+    spec = _wall_spec(arm, "original")
+    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    assert record["status"] == "unstable"
+    c = record["counterexample"]
+    assert k[0] < c["k"] < k[1]
+    worst = max(c["poles"], key=lambda p: p[0])
+    Ke = np.diag([c["k"], 0.0])
+    margin = lib.poles_contact(
+        np.array(c["q"]), np.diag(S), paper.KP, paper.KV, np.array(KF_WALL), Ke, "original"
+    )[3]
+    assert worst[0] - worst[2] > 0
+    assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
+
+
+def test_stiffness_must_enter_affinely(lib2r, monkeypatch):
+    """The k-ends argument needs Kc affine in k, checked on the graph: J^T Ke J passes, Ke Ke
+    does not; and a loop whose contact_stiffness kernel takes K_e squared (a monkeypatched
+    generator) is refused: its reduction raises NotProven and a box ends undecided, saying why."""
+    import casadi as ca
+
+    from hybridgen.symbolic import kernels
+
+    q, Ke = ca.SX.sym("q", 2), ca.SX.sym("Ke", 2, 2)
+    J = ca.vertcat(ca.horzcat(ca.cos(q[0]), ca.sin(q[1])), ca.horzcat(q[0] * q[1], 1))
+    spring = np.diag([1.0, 0.0])
+    linear = ca.Function("f", [q, Ke], [J.T @ Ke @ J], ["q", "Ke"], ["Kc"])
+    square = ca.Function("f", [q, Ke], [J.T @ Ke @ Ke @ J], ["q", "Ke"], ["Kc"])
+    assert balls.affine_in_k(linear, spring) and not balls.affine_in_k(square, spring)
+
+    real = kernels.functions
+
+    def squared(model):
+        out = []
+        for doc, f in real(model):
+            if f.name() == "contact_stiffness":
+                args = f.sx_in()
+                Kc = f.call([*args[:3], args[3] @ args[3] / 1e3])
+                f = ca.Function(f.name(), args, Kc, f.name_in(), f.name_out())
+            out.append((doc, f))
+        return out
+
+    arm, _ = lib2r
+    monkeypatch.setattr(kernels, "functions", squared)
+    monkeypatch.setattr(certify, "_LOOPS", {})
+    spec = _wall_spec(arm, "min_norm")
+    assert not certify._loop(spec).affine
+    with pytest.raises(balls.NotProven, match="affine"):
+        certify._loop(spec).reduced(np.array([0.0, 60 * DEG]), balls.exact(1e3))
+    from dataclasses import replace
+
+    record = certify.decide(
+        replace(spec, min_width=1.0),
+        {"id": "t", "lower": [60 * DEG], "upper": [60.1 * DEG], "k": [1e3, 1.01e3]},
+    )
+    assert record["status"] == "undecided" and "affine" in record["reason"]
+
+
 def test_perturbed_certificate_is_rejected(lib2r):
     """The stable box's P rechecks; P perturbed so that, by numpy at the box's centre, the Lyapunov
     residual has an eigenvalue < -0.1 (a clear violation, not a rounding one), is rejected; so are
