@@ -248,9 +248,10 @@ def test_stiffness_interval_is_decided_at_its_two_ends(lib2r):
     library's margin is < -3 1/s on a grid of the box (docs/contact.md: about -3.6 at 60 deg).
     k taken as one ball, the box is not decided (Ar's enclosure is as wide as the spring's
     rise, with the best candidate at its midpoint); taken at its two ends it is certified, with
-    a P(k) that rechecks. A P whose two ends differ outside the position block (one ulp of the
-    velocity block) is rejected by the structure check, and the centre's P held constant, which
-    numpy at the box's centre shows violating the Lyapunov inequality at k = 3e3, is rejected."""
+    a P(q, k) that rechecks. A P whose two ends differ outside the position block (one ulp of
+    the velocity block) is rejected by the structure check, and the centre's P held constant,
+    which numpy at the box's centre shows violating the Lyapunov inequality at k = 3e3, is
+    rejected."""
     arm, lib = lib2r
     lo, hi, k = 60 * DEG, 60.1 * DEG, [1e3, 3e3]
     assert max(_wall_margins(lib, "min_norm", lo, hi, *k)) < -3
@@ -262,18 +263,28 @@ def test_stiffness_interval_is_decided_at_its_two_ends(lib2r):
     box = {"id": "t", "lower": [lo], "upper": [hi], "k": k}
     record = certify.decide(spec, box)
     assert record["status"] == "stable" and certify.recheck(spec, record)
-    P_lo, P_hi = (np.array(P) for P in record["P"])
+    P = record["P"]
+    P_lo, P_hi = np.array(P["k_lo"]), np.array(P["k_hi"])
     assert not np.array_equal(P_lo, P_hi) and np.array_equal(P_lo[2:, :], P_hi[2:, :])
     off = P_hi.copy()
     off[3, 3] = np.nextafter(off[3, 3], np.inf)
-    assert not certify.recheck(spec, record, [P_lo.tolist(), off.tolist()])
+    assert not certify.recheck(spec, record, {**P, "k_hi": off.tolist()})
     # the centre's P, constant: by numpy at the box's centre in q and k = 3e3, a violation
-    A, centre, omega = certify._matrices(spec, box)
-    P_c = certify.candidate(centre)
+    _, (P_c, _, _), _ = certify._attempt(spec, box)
     Kr, Dr = certify._loop(spec).reduced(np.array([0.0, 0.5 * (lo + hi)]), balls.exact(3e3))
     A_hi = balls.mid(balls.scaled(Kr, Dr, record["omega"]))
     assert np.linalg.eigvalsh(-(A_hi.T @ P_c + P_c @ A_hi))[0] < -0.1
     assert not certify.recheck(spec, record, P_c)
+    # the argument itself: between the ends (numpy at 50 random points of the box), P(q, k) and
+    # -(Ar^T P + P Ar) are positive definite (a check of the proof's algebra, not part of it)
+    c = float(balls.interval(lo, hi).mid())
+    rng = np.random.default_rng(3)
+    for t, kk in zip(rng.uniform(lo, hi, 50), rng.uniform(*k, 50)):
+        u = (kk - k[0]) / (k[1] - k[0])
+        Pk = (1 - u) * P_lo + u * P_hi + (t - c) * np.array(P["dq"][0])
+        Kr, Dr = certify._loop(spec).reduced(np.array([0.0, t]), balls.exact(kk))
+        A = balls.mid(balls.scaled(Kr, Dr, record["omega"]))
+        assert np.linalg.eigvalsh(Pk)[0] > 0 and np.linalg.eigvalsh(-(A.T @ Pk + Pk @ A))[0] > 0
 
 
 def test_original_wall_box_is_refuted_with_a_verified_counterexample(lib2r):

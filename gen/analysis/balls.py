@@ -182,16 +182,18 @@ def positive_definite(Q) -> bool:
     return True
 
 
-def negative_direction(*Ps: np.ndarray) -> bool:
-    """True only if the exact float matrices P have one v with v^T P v < 0 for each of them
-    (proven in arb), so also for every convex combination of them: v is the eigenvector of the
-    smallest eigenvalue of one of them (floats, exact as given)."""
+def negative_direction(*Ps) -> bool:
+    """True only if there is one v with v^T P v < 0 for every matrix P in each of the ball
+    matrices Ps (or exact float matrices; proven in arb), so also for every convex combination
+    of them: v is the eigenvector of the smallest eigenvalue of one of their midpoints (floats,
+    exact as given)."""
+    Ps = [from_numpy(P) if isinstance(P, np.ndarray) else P for P in Ps]
     for P in Ps:
-        values, vectors = np.linalg.eigh(P)
+        values, vectors = np.linalg.eigh(mid(P))
         if not values[0] < 0:
             continue
         v = from_numpy(vectors[:, :1])
-        if all(bool((v.transpose() * from_numpy(Q) * v)[0, 0] < 0) for Q in Ps):
+        if all(bool((v.transpose() * Q * v)[0, 0] < 0) for Q in Ps):
             return True
     return False
 
@@ -546,6 +548,13 @@ class Loop:
         c the box's centre (Kr is smooth on the box: every inverse in it was proven to exist
         over the whole box); each entry keeps the narrower of that and the plain enclosure.
         """
+        Kr, Dr, _ = self.jet(q, k)
+        return Kr, Dr
+
+    def jet(self, q, k=None):
+        """(Kr, Dr) over the balls q as :meth:`reduced` encloses them, and the jet of the box:
+        (the boxed joints j (those of q with a radius), [dKr/dq_j], [dDr/dq_j] enclosed over the
+        same balls, (Kr, Dr) at q's midpoints)."""
         flint = require()
         if self.spring is not None and not self.affine:
             raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
@@ -553,7 +562,7 @@ class Loop:
         dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
         Kb, Db, dK, dD = self._reduced_jet(q, k, dims)
         if not dims:
-            return Kb, Db
+            return Kb, Db, (dims, dK, dD, (Kb, Db))
         centre = flint.arb_mat(self.nq, 1)
         for j in range(self.nq):
             centre[j, 0] = flint.arb(q[j, 0].mid())
@@ -568,15 +577,17 @@ class Loop:
                     if plain[r, c].rad() < centred[r, c].rad():
                         centred[r, c] = plain[r, c]
             out.append(centred)
-        return tuple(out)
+        return out[0], out[1], (dims, dK, dD, (Kc, Dc))
 
 
-def scaled(Kr, Dr, omega: float):
+def scaled(Kr, Dr, omega: float, velocity: bool = True):
     """[[0, omega I], [Kr / omega, Dr]]: Ar in the coordinates (z, z' / omega), exact for omega a
-    power of 2, so the stiff and the slow parts of the state are of one size."""
+    power of 2, so the stiff and the slow parts of the state are of one size. ``velocity``
+    False leaves out omega I (Ar's derivative in q, from those of Kr and Dr)."""
     r = Kr.nrows()
     w = exact(omega)
-    return _blocks(require().arb_mat(r, r), identity(r) * w, Kr * (1 / w), Dr)
+    top = identity(r) * w if velocity else require().arb_mat(r, r)
+    return _blocks(require().arb_mat(r, r), top, Kr * (1 / w), Dr)
 
 
 def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:

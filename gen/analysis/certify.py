@@ -132,11 +132,13 @@ def children(spec: Spec, box: dict) -> list[dict]:
 
 
 # ------------------------------------------------------------------ one box (runs on a worker)
-_LOOPS: dict[str, balls.Loop] = {}
+_LOOPS: dict[tuple, balls.Loop] = {}
 
 
 def _loop(spec: Spec) -> balls.Loop:
-    key = spec.key()
+    # keyed by what the loop is built from: Spec.key() (the journal's) hashes the deciding
+    # modules' source on every call, a quarter of a box's time
+    key = (spec.arm.sha256, spec.formulation, spec.S, spec.kp, spec.kv, spec.kf, spec.stiffness is None)
     if key not in _LOOPS:
         _LOOPS[key] = balls.loop(
             spec.arm,
@@ -263,32 +265,79 @@ def candidate(A: np.ndarray) -> np.ndarray:
 
 def _ends(spec: Spec, box: dict, scale=None):
     """The k-ends argument for a box with a stiffness interval [k_lo, k_hi] (docs/certify.md):
-    (Ar enclosed over the box's q at k_lo and at k_hi, each k exact, in one velocity scale; the
-    float Ar at the box's centre, q's midpoint and k's geometric centre; the scale). Ar is affine
-    in k with k only in its lower left block Kr / omega (the loop proves Kr affine in k and Dr
-    free of it, or refuses: balls.Loop.reduced), so no k width enters any enclosure."""
+    (per end, k exact, in one velocity scale: Ar enclosed over the box's q, Ar at q's midpoint c
+    and dAr/dq_j over the box per boxed joint, with q_j - c_j; the float Ar and dAr/dq_j at the
+    box's centre, k's geometric centre; the scale). Ar is affine in k with k only in its lower
+    left block Kr / omega (the loop proves Kr affine in k and Dr free of it, or refuses:
+    balls.Loop.jet), so no k width enters any enclosure."""
     k_lo, k_hi = box["k"]
     qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
-    ends = [_loop(spec).reduced(qb, balls.exact(k)) for k in (k_lo, k_hi)]
+    jets = [_loop(spec).jet(qb, balls.exact(k)) for k in (k_lo, k_hi)]
     u = (math.sqrt(k_lo * k_hi) - k_lo) / (k_hi - k_lo)  # where k's centre is, from k_lo to k_hi
-    omega = _omega((1 - u) * balls.mid(ends[0][0]) + u * balls.mid(ends[1][0])) if scale is None else scale
-    A = [balls.scaled(Kr, Dr, omega) for Kr, Dr in ends]
-    return A, (1 - u) * balls.mid(A[0]) + u * balls.mid(A[1]), omega
+    if scale is None:
+        scale = _omega((1 - u) * balls.mid(jets[0][0]) + u * balls.mid(jets[1][0]))
+    ends = []
+    for Kr, Dr, (dims, dK, dD, (Kc, Dc)) in jets:
+        ends.append(
+            {
+                "A": balls.scaled(Kr, Dr, scale),
+                "Ac": balls.scaled(Kc, Dc, scale),
+                "dA": {j: balls.scaled(a, b, scale, velocity=False) for j, a, b in zip(dims, dK, dD)},
+                "dq": {j: qb[j, 0] - balls.exact(float(qb[j, 0].mid())) for j in dims},
+            }
+        )
+
+    centre = (1 - u) * balls.mid(ends[0]["Ac"]) + u * balls.mid(ends[1]["Ac"])
+    slopes = {
+        j: (1 - u) * balls.mid(ends[0]["dA"][j]) + u * balls.mid(ends[1]["dA"][j]) for j in ends[0]["dA"]
+    }
+    return ends, centre, slopes, scale
 
 
-def _matrices(spec: Spec, box: dict, scale=None):
-    """(the ball matrices whose residuals, each positive definite, prove the box's; the float
-    matrix at its centre, for the candidate; the scale). A stiffness interval is taken by its
-    two ends where the loop type allows it (its residual bilinear in the matrix and P), else as
-    one ball."""
-    kind = LOOPS[spec.loop]
-    if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
-        return _ends(spec, box, scale)
-    A, scale = kind.matrix(spec, box["lower"], box["upper"], box["k"], scale)
-    return [A], balls.mid(A), scale
+def _lyapunov(A, Pb):
+    """-(A^T P + P A), A and P ball matrices."""
+    return -(A.transpose() * Pb + Pb * A)
 
 
-def _pairs(P: np.ndarray, A: list, box: dict, omega: float) -> list[tuple]:
+def _at_end(spec: Spec, end: dict, P0: np.ndarray, dP: dict):
+    """(P(q) = P0 + sum_j (q_j - c_j) dP_j over the box, and -(Ar^T P + P Ar) over the box) at one
+    k-end, both ball matrices; the residual in the mean-value form H(c) + sum_j (q_j - c_j)
+    dH/dq_j(box), dH/dq_j = -(Ar_j'^T P + P Ar_j' + Ar^T dP_j + dP_j Ar) (each factor enclosed
+    over the box), each entry the narrower of that and the plain -(Ar^T P(q) + P(q) Ar)."""
+    P = balls.from_numpy(P0)
+    for j, dq in end["dq"].items():
+        P = P + balls.from_numpy(dP[j]) * dq
+    plain = _lyapunov(end["A"], P)
+    if not end["dq"]:
+        return P, plain
+    centred = _lyapunov(end["Ac"], balls.from_numpy(P0))
+    for j, dq in end["dq"].items():
+        dPj = balls.from_numpy(dP[j])
+        slope = _lyapunov(end["dA"][j], P) + _lyapunov(end["A"], dPj)
+        centred = centred + slope * dq
+    for r in range(plain.nrows()):
+        for c in range(plain.ncols()):
+            if plain[r, c].rad() < centred[r, c].rad():
+                centred[r, c] = plain[r, c]
+    return P, centred
+
+
+def _q_slopes(P: np.ndarray, A: np.ndarray, slopes: dict) -> dict:
+    """dP/dq_j for P(q) = P + sum_j (q_j - c_j) dP_j: the solution of A^T X + X A =
+    -(A_j'^T P + P A_j'), so that dH/dq_j = 0 at the centre and H varies at second order in q
+    (a constant P covers < 0.01 deg of theta2 against a 1e6 N/m wall); 0 where it has no finite
+    solution. Floats: a proposal."""
+    import scipy.linalg
+
+    out = {}
+    for j, dA in slopes.items():
+        X = scipy.linalg.solve_continuous_lyapunov(A.T, -(dA.T @ P + P @ dA))
+        X = 0.5 * (X + X.T)
+        out[j] = X if np.all(np.isfinite(X)) else np.zeros_like(P)
+    return out
+
+
+def _pairs(P: np.ndarray, ends: list, box: dict, omega: float) -> list[tuple]:
     """Candidate P(k) for the k-ends argument, as (P at k_lo, P at k_hi), P(k) their linear
     interpolation, which differ only in the position block (z, z): the centre's P held
     constant, and the centre's P with the slope in k of an energy z^T Kz z + z'^T Lambda z'
@@ -298,22 +347,11 @@ def _pairs(P: np.ndarray, A: list, box: dict, omega: float) -> list[tuple]:
     r = len(P) // 2
     k_lo, k_hi = box["k"]
     k_c = math.sqrt(k_lo * k_hi)
-    N1 = (balls.mid(A[1]) - balls.mid(A[0]))[r:, :r] / (k_hi - k_lo)  # d(Kr / omega)/dk
+    N1 = (balls.mid(ends[1]["Ac"]) - balls.mid(ends[0]["Ac"]))[r:, :r] / (k_hi - k_lo)  # d(Kr / omega)/dk
     X = -(P[r:, r:] @ N1) / omega
     D = np.zeros_like(P)
     D[:r, :r] = 0.5 * (X + X.T)
     return [(P, P), (P + (k_lo - k_c) * D, P + (k_hi - k_c) * D)]
-
-
-def _score(pair: tuple, A: list) -> float:
-    """How well a candidate pair does at the box's centre in floats (the smallest eigenvalue of
-    the residuals at the two ends over P's size; -inf if P is neither definite nor indefinite
-    throughout): the pair to try first, no proof."""
-    mids = [balls.mid(a) for a in A]
-    if not _inertia_seen(pair):
-        return -math.inf
-    worst = min(np.linalg.eigvalsh(-(a.T @ P + P @ a))[0] for a, P in zip(mids, pair))
-    return worst / max(np.abs(P).max() for P in pair)
 
 
 def _inertia_seen(Ps) -> bool:
@@ -322,30 +360,75 @@ def _inertia_seen(Ps) -> bool:
     return all(x > 0 for x in lowest) or all(x < 0 for x in lowest)
 
 
-def _verify(spec: Spec, A: list, Ps: tuple) -> tuple[str, list]:
-    """('stable' | 'unstable' | why not, the residuals) of the ball matrices A (one, or the two
-    k-ends) with the exact float matrices Ps (one per matrix). Stable: each residual > 0 and each
-    P > 0. Unstable (pending the counterexample): each residual > 0 and one v with v^T P v < 0
-    for every P. With two ends, P(k) is the linear interpolation of Ps, proven to differ only
-    in the position block, where A's k-dependent block Kr / omega does not reach: then
-    -(Ar^T P + P Ar) is affine in k and its positive definiteness at both ends holds between."""
-    kind = LOOPS[spec.loop]
+def _score(pair: tuple, ends: list) -> float:
+    """How well a candidate pair does at the box's centre in floats (the smallest eigenvalue of
+    the residuals at the two ends over P's size; -inf if P is neither definite nor indefinite
+    throughout): the pair to try, no proof."""
+    if not _inertia_seen(pair):
+        return -math.inf
+    mids = [balls.mid(end["Ac"]) for end in ends]
+    worst = min(np.linalg.eigvalsh(-(a.T @ P + P @ a))[0] for a, P in zip(mids, pair))
+    return worst / max(np.abs(P).max() for P in pair)
+
+
+def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
+    """('stable' | 'unstable' | why not, the residuals). One ball matrix A (no k, or k as a ball)
+    and one exact P: the residual > 0 and P > 0 (stable), or the residual > 0 and v^T P v < 0
+    (unstable, pending the counterexample). The k-ends (:func:`_ends`) and (P at k_lo, P at
+    k_hi, dP/dq_j): P(q, k) = P_end + sum_j (q_j - c_j) dP_j at each end, linear in k between,
+    the two ends proven to differ only in the position block, where Ar's k-dependent block
+    Kr / omega does not reach: then for each q, -(Ar^T P + P Ar) is affine in k, so its
+    positive definiteness over the box at both ends holds between; P(q, k) > 0 (or v^T P v < 0)
+    likewise from both ends."""
+    if isinstance(data, list):
+        P_lo, P_hi, dP = certificate
+        Ps = (P_lo, P_hi, *dP.values())
+    else:
+        Ps = (certificate,)
     if not all(np.array_equal(P, P.T) and np.all(np.isfinite(P)) for P in Ps):
         return "the Lyapunov matrix is not symmetric", []
-    if len(Ps) == 2:
-        r = len(Ps[0]) // 2
-        same = np.ones(Ps[0].shape, dtype=bool)
+    if not isinstance(data, list):
+        kind = LOOPS[spec.loop]
+        residuals = [kind.residual(data, certificate)]
+        Pq = [balls.from_numpy(certificate)]
+    else:
+        r = len(P_lo) // 2
+        same = np.ones(P_lo.shape, dtype=bool)
         same[:r, :r] = False
-        if not np.array_equal(Ps[0][same], Ps[1][same]):
+        if not np.array_equal(P_lo[same], P_hi[same]):
             return "P at the two k-ends differs outside the position block", []
-    residuals = [kind.residual(a, P) for a, P in zip(A, Ps)]
+        if set(dP) != set(data[0]["dq"]):
+            return "no dP/dq_j for each boxed joint", []
+        Pq, residuals = zip(*(_at_end(spec, end, P, dP) for end, P in zip(data, (P_lo, P_hi))))
     if not all(balls.positive_definite(R) for R in residuals):
         return "the Lyapunov inequality is not proven over the whole box", residuals
-    if all(balls.positive_definite(balls.from_numpy(P)) for P in Ps):
+    if all(balls.positive_definite(P) for P in Pq):
         return "stable", residuals
-    if balls.negative_direction(*Ps):
+    if balls.negative_direction(*Pq):
         return "unstable", residuals
     return "the Lyapunov matrix is neither proven definite nor proven indefinite", residuals
+
+
+def _attempt(spec: Spec, box: dict):
+    """(the enclosures, the candidate certificate, the scale): with a stiffness interval, by its
+    two ends where the loop type allows it (its residual bilinear in the matrix and P), else k
+    as one ball."""
+    kind = LOOPS[spec.loop]
+    if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
+        ends, centre, slopes, omega = _ends(spec, box)
+        P = kind.candidate(centre)
+        pair = max(_pairs(P, ends, box, omega), key=lambda p: _score(p, ends))
+        return ends, (*pair, _q_slopes(P, centre, slopes)), omega
+    A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
+    return A, kind.candidate(balls.mid(A)), omega
+
+
+def _joint_of(spec: Spec, dP: dict) -> list:
+    """dP/dq_j in the order of the boxed joints (zero for a joint without width)."""
+    if not dP:
+        return []
+    n = len(next(iter(dP.values())))
+    return [np.asarray(dP.get(j, np.zeros((n, n))), dtype=float).tolist() for j in spec.joints]
 
 
 def decide(spec: Spec, box: dict) -> dict:
@@ -353,16 +436,17 @@ def decide(spec: Spec, box: dict) -> dict:
     or undecided; with the certificate or the counterexample."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason, Ps, omega, residuals = "", None, None, []
+    reason, certificate, omega, residuals = "", None, None, []
     try:
-        kind = LOOPS[spec.loop]
-        A, centre, omega = _matrices(spec, box)
-        P = kind.candidate(centre)
-        Ps = (P,) if len(A) == 1 else max(_pairs(P, A, box, omega), key=lambda p: _score(p, A))
-        verdict, residuals = _verify(spec, A, Ps)
+        data, certificate, omega = _attempt(spec, box)
+        verdict, residuals = _verify(spec, data, certificate)
         if verdict == "stable":
-            certificate = Ps[0].tolist() if len(Ps) == 1 else [P.tolist() for P in Ps]
-            record.update(status="stable", P=certificate, omega=omega, rows=_loop(spec).rows)
+            if isinstance(data, list):
+                P_lo, P_hi, dP = certificate
+                P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
+            else:
+                P = certificate.tolist()
+            record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
         elif verdict == "unstable":
             centre_q = _centre(spec, box)
             poles, unstable = poles_at(spec, centre_q, _k_centre(box))
@@ -376,7 +460,7 @@ def decide(spec: Spec, box: dict) -> dict:
         reason = str(exc)
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record.update(status="split", axis=_axis(spec, box, Ps, omega, residuals))
+            record.update(status="split", axis=_axis(spec, box, certificate, omega, residuals))
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -390,42 +474,39 @@ def decide(spec: Spec, box: dict) -> dict:
     return record
 
 
-def _axis(spec: Spec, box: dict, Ps, omega, residuals) -> int:
-    """The side to split: with the k-ends argument, k when the candidate fails at the box's
+def _axis(spec: Spec, box: dict, certificate, omega, residuals) -> int:
+    """The side to split. With the k-ends argument: k when the candidate fails at the box's
     centre in q (a residual's midpoint not positive definite, or P neither definite nor
-    indefinite at both ends: its P(k) does not reach across k), else a side of q; of the sides
-    wider than the minimum width left, the one whose collapse to its midpoint leaves the
-    narrowest Lyapunov residual (with the box's candidate), so that a side that hardly matters
-    is not halved for nothing; the widest normalized side when there is one side, or no
-    candidate. A heuristic only: it decides where to cut, never a status."""
+    indefinite at both ends: its P(k) does not reach across k), else the widest side of q.
+    Otherwise, of the sides wider than the minimum width, the one whose collapse to its
+    midpoint leaves the narrowest Lyapunov residual (with the box's candidate), so that a side
+    that hardly matters is not halved for nothing; the widest normalized side when there is
+    one side, or no candidate. A heuristic only: it decides where to cut, never a status."""
     widths = spec.widths(box)
     wide = [d for d, w in enumerate(widths) if w > spec.min_width]
-    if len(wide) == 1 or Ps is None:
+    if len(wide) == 1 or certificate is None:
         return int(np.argmax(widths))
     k_axis = len(spec.joints)
-    if len(Ps) == 2 and k_axis in wide:
-        if (
-            not _inertia_seen(Ps)
+    if isinstance(certificate, tuple):  # the k-ends argument
+        if k_axis in wide and (
+            not _inertia_seen(certificate[:2])
             or len(residuals) < 2
             or any(np.linalg.eigvalsh(balls.mid(R))[0] <= 0 for R in residuals)
         ):
             return k_axis
-        wide.remove(k_axis)
-        if len(wide) == 1:
-            return wide[0]
+        return max((d for d in wide if d != k_axis), key=lambda d: widths[d], default=k_axis)
     best, axis = math.inf, wide[0]
+    kind = LOOPS[spec.loop]
     for d in wide:
-        collapsed = {"lower": list(box["lower"]), "upper": list(box["upper"])}
-        collapsed["k"] = None if box["k"] is None else list(box["k"])
+        lower, upper, k = list(box["lower"]), list(box["upper"]), None if box["k"] is None else list(box["k"])
         if d < len(spec.joints):
-            collapsed["lower"][d] = collapsed["upper"][d] = 0.5 * (box["lower"][d] + box["upper"][d])
+            lower[d] = upper[d] = 0.5 * (lower[d] + upper[d])
         else:
-            collapsed["k"][0] = collapsed["k"][1] = math.sqrt(box["k"][0] * box["k"][1])
+            k[0] = k[1] = math.sqrt(k[0] * k[1])
         try:
-            A, _, _ = _matrices(spec, collapsed, omega)
-            kind = LOOPS[spec.loop]
-            Qs = Ps if len(A) == len(Ps) else (Ps[0],) * len(A)
-            size = sum(float(balls.radius(kind.residual(a, P)).sum()) for a, P in zip(A, Qs))
+            size = float(
+                balls.radius(kind.residual(kind.matrix(spec, lower, upper, k, omega)[0], certificate)).sum()
+            )
         except balls.NotProven:
             continue
         if size < best:
@@ -464,18 +545,25 @@ def _counterexample(spec, centre, box, poles) -> dict:
 
 def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
-    the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`
-    (with a stiffness interval, at its two ends: ``P`` is then the pair [P at k_lo, P at k_hi],
-    or one P held constant)."""
-    P = np.array(record["P"] if P is None else P, dtype=float)
+    the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`.
+    With a stiffness interval, at its two ends: ``P`` is then {"k_lo", "k_hi", "dq"} (P at each
+    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant."""
+    P = record["P"] if P is None else P
+    kind = LOOPS[spec.loop]
+    box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
     try:
-        A, _, _ = _matrices(spec, record, float(record["omega"]))
+        if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
+            data = _ends(spec, box, float(record["omega"]))[0]
+            if not isinstance(P, dict):
+                P = {"k_lo": P, "k_hi": P, "dq": [np.zeros(np.shape(P))] * len(spec.joints)}
+            dP = {j: np.array(x, dtype=float) for j, x in zip(spec.joints, P["dq"]) if j in data[0]["dq"]}
+            certificate = (np.array(P["k_lo"], dtype=float), np.array(P["k_hi"], dtype=float), dP)
+        else:
+            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], float(record["omega"]))[0]
+            certificate = np.array(P, dtype=float)
     except balls.NotProven:
         return False
-    Ps = tuple(P) if P.ndim == 3 else (P,) * len(A)
-    if len(Ps) != len(A):
-        return False
-    return _verify(spec, A, Ps)[0] == "stable"
+    return _verify(spec, data, certificate)[0] == "stable"
 
 
 # ------------------------------------------------------------------ the journal
