@@ -8,7 +8,10 @@ What a box's status means (docs/certify.md):
   coordinates of each frozen equilibrium are locally exponentially stable. Proof: a matrix P
   (the Lyapunov solution at the box's centre, rounded to floats, then taken exactly) with
   P > 0 and -(Ar^T P + P Ar) > 0 for every Ar in the box's enclosure, both by the verified
-  Cholesky of :func:`hybridgen.analysis.balls.positive_definite`.
+  Cholesky of :func:`hybridgen.analysis.balls.positive_definite`. A stiffness interval is
+  decided at its two ends (:func:`_ends`, :func:`_verify`): Ar is affine in k in its lower left
+  block only (proven on the graphs per loop), P(q, k) moves with k only in its position block,
+  so -(Ar^T P + P Ar) is affine in k.
 - ``unstable``: -(Ar^T P + P Ar) > 0 over the whole box and P has a direction v^T P v < 0,
   so by the inertia theorem (Ostrowski-Schneider) every Ar in the box has an eigenvalue with
   positive real part; and the box's centre is a counterexample whose poles are enclosed by
@@ -436,10 +439,10 @@ def decide(spec: Spec, box: dict) -> dict:
     or undecided; with the certificate or the counterexample."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason, certificate, omega, residuals = "", None, None, []
+    reason, data, certificate, omega = "", None, None, None
     try:
         data, certificate, omega = _attempt(spec, box)
-        verdict, residuals = _verify(spec, data, certificate)
+        verdict, _ = _verify(spec, data, certificate)
         if verdict == "stable":
             if isinstance(data, list):
                 P_lo, P_hi, dP = certificate
@@ -460,7 +463,7 @@ def decide(spec: Spec, box: dict) -> dict:
         reason = str(exc)
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record.update(status="split", axis=_axis(spec, box, certificate, omega, residuals))
+            record.update(status="split", axis=_axis(spec, box, data, certificate, omega))
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -474,27 +477,23 @@ def decide(spec: Spec, box: dict) -> dict:
     return record
 
 
-def _axis(spec: Spec, box: dict, certificate, omega, residuals) -> int:
-    """The side to split. With the k-ends argument: k when the candidate fails at the box's
-    centre in q (a residual's midpoint not positive definite, or P neither definite nor
-    indefinite at both ends: its P(k) does not reach across k), else the widest side of q.
-    Otherwise, of the sides wider than the minimum width, the one whose collapse to its
-    midpoint leaves the narrowest Lyapunov residual (with the box's candidate), so that a side
-    that hardly matters is not halved for nothing; the widest normalized side when there is
-    one side, or no candidate. A heuristic only: it decides where to cut, never a status."""
+def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
+    """The side to split. With the k-ends argument: k when the candidate already fails in floats
+    at the box's centre in q, at either k-end (its P(k) does not reach across k), else the
+    widest side of q (also when no candidate was reached: what fails then is q's, a rank or an
+    inverse). Otherwise, of the sides wider than the minimum width, the one whose collapse to
+    its midpoint leaves the narrowest Lyapunov residual (with the box's candidate), so that a
+    side that hardly matters is not halved for nothing; the widest normalized side when there
+    is one side, or no candidate. A heuristic only: it decides where to cut, never a status."""
     widths = spec.widths(box)
     wide = [d for d, w in enumerate(widths) if w > spec.min_width]
-    if len(wide) == 1 or certificate is None:
-        return int(np.argmax(widths))
     k_axis = len(spec.joints)
-    if isinstance(certificate, tuple):  # the k-ends argument
-        if k_axis in wide and (
-            not _inertia_seen(certificate[:2])
-            or len(residuals) < 2
-            or any(np.linalg.eigvalsh(balls.mid(R))[0] <= 0 for R in residuals)
-        ):
+    if box["k"] is not None and LOOPS[spec.loop].ends and len(wide) > 1:
+        if k_axis in wide and isinstance(data, list) and not _score(certificate[:2], data) > 0:
             return k_axis
         return max((d for d in wide if d != k_axis), key=lambda d: widths[d], default=k_axis)
+    if len(wide) == 1 or certificate is None:
+        return int(np.argmax(widths))
     best, axis = math.inf, wide[0]
     kind = LOOPS[spec.loop]
     for d in wide:
