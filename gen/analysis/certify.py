@@ -286,7 +286,7 @@ def _ends(spec: Spec, box: dict, scale=None):
                 "A": balls.scaled(Kr, Dr, scale),
                 "Ac": balls.scaled(Kc, Dc, scale),
                 "dA": {j: balls.scaled(a, b, scale, velocity=False) for j, a, b in zip(dims, dK, dD)},
-                "dq": {j: qb[j, 0] - balls.exact(float(qb[j, 0].mid())) for j in dims},
+                "dq": {j: qb[j, 0] - qb[j, 0].mid() for j in dims},  # c exactly as jet() takes it
             }
         )
 
