@@ -8,7 +8,10 @@ What a box's status means (docs/certify.md):
   coordinates of each frozen equilibrium are locally exponentially stable. Proof: a matrix P
   (the Lyapunov solution at the box's centre, rounded to floats, then taken exactly) with
   P > 0 and -(Ar^T P + P Ar) > 0 for every Ar in the box's enclosure, both by the verified
-  Cholesky of :func:`hybridgen.analysis.balls.positive_definite`.
+  Cholesky of :func:`hybridgen.analysis.balls.positive_definite`. A stiffness interval is
+  decided at its two ends (:func:`_ends`, :func:`_verify`): Ar is affine in k in its lower left
+  block only (proven on the graphs per loop), P(q, k) moves with k only in its position block,
+  so -(Ar^T P + P Ar) is affine in k.
 - ``unstable``: -(Ar^T P + P Ar) > 0 over the whole box and P has a direction v^T P v < 0,
   so by the inertia theorem (Ostrowski-Schneider) every Ar in the box has an eigenvalue with
   positive real part; and the box's centre is a counterexample whose poles are enclosed by
@@ -132,11 +135,13 @@ def children(spec: Spec, box: dict) -> list[dict]:
 
 
 # ------------------------------------------------------------------ one box (runs on a worker)
-_LOOPS: dict[str, balls.Loop] = {}
+_LOOPS: dict[tuple, balls.Loop] = {}
 
 
 def _loop(spec: Spec) -> balls.Loop:
-    key = spec.key()
+    # keyed by what the loop is built from: Spec.key() (the journal's) hashes the deciding
+    # modules' source on every call, a quarter of a box's time
+    key = (spec.arm.sha256, spec.formulation, spec.S, spec.kp, spec.kv, spec.kf, spec.stiffness is None)
     if key not in _LOOPS:
         _LOOPS[key] = balls.loop(
             spec.arm,
@@ -178,12 +183,15 @@ class LoopKind:
     coordinates), ``candidate(midpoint matrix)`` -> a float P, ``residual(A, P)`` -> the ball
     matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven unstable.
     With P > 0 and the residual > 0 the box is stable; with the residual > 0 and v^T P v < 0 it
-    is unstable (the inertia theorem, continuous or discrete)."""
+    is unstable (the inertia theorem, continuous or discrete). ``ends``: the residual is
+    bilinear in (matrix, P) and the matrix affine in k with k only in its lower left block, so a
+    k interval is decided at its two ends (:func:`_ends`); else k enters as one ball."""
 
     matrix: object
     candidate: object
     residual: object
     outside: object
+    ends: bool = False
 
 
 def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
@@ -193,12 +201,17 @@ def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
     return balls.scaled(Kr, Dr, omega), omega
 
 
-# The continuous loop: Ar and -(Ar^T P + P Ar) > 0. The sampled-data loop (x+ = Phi x) is to add
-# "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0, a candidate from
-# scipy.linalg.solve_discrete_lyapunov split at the unit circle, |lambda| > 1 (docs/certify.md).
+# The continuous loop: Ar and -(Ar^T P + P Ar) > 0, k by its ends. The sampled-data loop
+# (x+ = Phi x) is to add "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear:
+# k as a ball), a candidate from scipy.linalg.solve_discrete_lyapunov split at the unit circle,
+# |lambda| > 1 (docs/certify.md).
 LOOPS = {
     "continuous": LoopKind(
-        _continuous_matrix, lambda A: candidate(A), _lyapunov_residual, lambda e: bool(e.real > 0)
+        _continuous_matrix,
+        lambda A: candidate(A),
+        _lyapunov_residual,
+        lambda e: bool(e.real > 0),
+        ends=True,
     ),
 }
 
@@ -253,35 +266,204 @@ def candidate(A: np.ndarray) -> np.ndarray:
     return P
 
 
+def _ends(spec: Spec, box: dict, scale=None):
+    """The k-ends argument for a box with a stiffness interval [k_lo, k_hi] (docs/certify.md):
+    (per end, k exact, in one velocity scale: Ar enclosed over the box's q, Ar at q's midpoint c
+    and dAr/dq_j over the box per boxed joint, with q_j - c_j; the float Ar and dAr/dq_j at the
+    box's centre, k's geometric centre; the scale). Ar is affine in k with k only in its lower
+    left block Kr / omega (the loop proves Kr affine in k and Dr free of it, or refuses:
+    balls.Loop.jet), so no k width enters any enclosure."""
+    k_lo, k_hi = box["k"]
+    qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
+    jets = [_loop(spec).jet(qb, balls.exact(k)) for k in (k_lo, k_hi)]
+    u = (math.sqrt(k_lo * k_hi) - k_lo) / (k_hi - k_lo)  # where k's centre is, from k_lo to k_hi
+    if scale is None:
+        scale = _omega((1 - u) * balls.mid(jets[0][0]) + u * balls.mid(jets[1][0]))
+    ends = []
+    for Kr, Dr, (dims, dK, dD, (Kc, Dc)) in jets:
+        ends.append(
+            {
+                "A": balls.scaled(Kr, Dr, scale),
+                "Ac": balls.scaled(Kc, Dc, scale),
+                "dA": {j: balls.scaled(a, b, scale, velocity=False) for j, a, b in zip(dims, dK, dD)},
+                "dq": {j: qb[j, 0] - qb[j, 0].mid() for j in dims},  # c exactly as jet() takes it
+            }
+        )
+
+    centre = (1 - u) * balls.mid(ends[0]["Ac"]) + u * balls.mid(ends[1]["Ac"])
+    slopes = {
+        j: (1 - u) * balls.mid(ends[0]["dA"][j]) + u * balls.mid(ends[1]["dA"][j]) for j in ends[0]["dA"]
+    }
+    return ends, centre, slopes, scale
+
+
+def _lyapunov(A, Pb):
+    """-(A^T P + P A), A and P ball matrices."""
+    return -(A.transpose() * Pb + Pb * A)
+
+
+def _at_end(spec: Spec, end: dict, P0: np.ndarray, dP: dict):
+    """(P(q) = P0 + sum_j (q_j - c_j) dP_j over the box, and -(Ar^T P + P Ar) over the box) at one
+    k-end, both ball matrices; the residual in the mean-value form H(c) + sum_j (q_j - c_j)
+    dH/dq_j(box), dH/dq_j = -(Ar_j'^T P + P Ar_j' + Ar^T dP_j + dP_j Ar) (each factor enclosed
+    over the box), each entry the narrower of that and the plain -(Ar^T P(q) + P(q) Ar)."""
+    P = balls.from_numpy(P0)
+    for j, dq in end["dq"].items():
+        P = P + balls.from_numpy(dP[j]) * dq
+    plain = _lyapunov(end["A"], P)
+    if not end["dq"]:
+        return P, plain
+    centred = _lyapunov(end["Ac"], balls.from_numpy(P0))
+    for j, dq in end["dq"].items():
+        dPj = balls.from_numpy(dP[j])
+        slope = _lyapunov(end["dA"][j], P) + _lyapunov(end["A"], dPj)
+        centred = centred + slope * dq
+    for r in range(plain.nrows()):
+        for c in range(plain.ncols()):
+            if plain[r, c].rad() < centred[r, c].rad():
+                centred[r, c] = plain[r, c]
+    return P, centred
+
+
+def _q_slopes(P: np.ndarray, A: np.ndarray, slopes: dict) -> dict:
+    """dP/dq_j for P(q) = P + sum_j (q_j - c_j) dP_j: the solution of A^T X + X A =
+    -(A_j'^T P + P A_j'), so that dH/dq_j = 0 at the centre and H varies at second order in q
+    (a constant P covers < 0.01 deg of theta2 against a 1e6 N/m wall); 0 where it has no finite
+    solution. Floats: a proposal."""
+    import scipy.linalg
+
+    out = {}
+    for j, dA in slopes.items():
+        X = scipy.linalg.solve_continuous_lyapunov(A.T, -(dA.T @ P + P @ dA))
+        X = 0.5 * (X + X.T)
+        out[j] = X if np.all(np.isfinite(X)) else np.zeros_like(P)
+    return out
+
+
+def _pairs(P: np.ndarray, ends: list, box: dict, omega: float) -> list[tuple]:
+    """Candidate P(k) for the k-ends argument, as (P at k_lo, P at k_hi), P(k) their linear
+    interpolation, which differ only in the position block (z, z): the centre's P held
+    constant, and the centre's P with the slope in k of an energy z^T Kz z + z'^T Lambda z'
+    (Kz = -Lambda Kr, Lambda = P's velocity block / omega^2), which follows a stiff spring's
+    rise in k (a constant P covers only a few % of k against a lightly damped wall mode).
+    Floats: a proposal, the proof is :func:`_verify`'s."""
+    r = len(P) // 2
+    k_lo, k_hi = box["k"]
+    k_c = math.sqrt(k_lo * k_hi)
+    N1 = (balls.mid(ends[1]["Ac"]) - balls.mid(ends[0]["Ac"]))[r:, :r] / (k_hi - k_lo)  # d(Kr / omega)/dk
+    X = -(P[r:, r:] @ N1) / omega
+    D = np.zeros_like(P)
+    D[:r, :r] = 0.5 * (X + X.T)
+    return [(P, P), (P + (k_lo - k_c) * D, P + (k_hi - k_c) * D)]
+
+
+def _inertia_seen(Ps) -> bool:
+    """Floats: every P definite, or every P with a negative eigenvalue (no proof)."""
+    lowest = [np.linalg.eigvalsh(P)[0] for P in Ps]
+    return all(x > 0 for x in lowest) or all(x < 0 for x in lowest)
+
+
+def _score(pair: tuple, ends: list) -> float:
+    """How well a candidate pair does at the box's centre in floats (the smallest eigenvalue of
+    the residuals at the two ends over P's size; -inf if P is neither definite nor indefinite
+    throughout): the pair to try, no proof."""
+    if not _inertia_seen(pair):
+        return -math.inf
+    mids = [balls.mid(end["Ac"]) for end in ends]
+    worst = min(np.linalg.eigvalsh(-(a.T @ P + P @ a))[0] for a, P in zip(mids, pair))
+    return worst / max(np.abs(P).max() for P in pair)
+
+
+def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
+    """('stable' | 'unstable' | why not, the residuals). One ball matrix A (no k, or k as a ball)
+    and one exact P: the residual > 0 and P > 0 (stable), or the residual > 0 and v^T P v < 0
+    (unstable, pending the counterexample). The k-ends (:func:`_ends`) and (P at k_lo, P at
+    k_hi, dP/dq_j): P(q, k) = P_end + sum_j (q_j - c_j) dP_j at each end, linear in k between,
+    the two ends proven to differ only in the position block, where Ar's k-dependent block
+    Kr / omega does not reach: then for each q, -(Ar^T P + P Ar) is affine in k, so its
+    positive definiteness over the box at both ends holds between; P(q, k) > 0 (or v^T P v < 0)
+    likewise from both ends."""
+    if isinstance(data, list):
+        P_lo, P_hi, dP = certificate
+        Ps = (P_lo, P_hi, *dP.values())
+    else:
+        Ps = (certificate,)
+    if not all(np.array_equal(P, P.T) and np.all(np.isfinite(P)) for P in Ps):
+        return "the Lyapunov matrix is not symmetric", []
+    if not isinstance(data, list):
+        kind = LOOPS[spec.loop]
+        residuals = [kind.residual(data, certificate)]
+        Pq = [balls.from_numpy(certificate)]
+    else:
+        r = len(P_lo) // 2
+        same = np.ones(P_lo.shape, dtype=bool)
+        same[:r, :r] = False
+        if not np.array_equal(P_lo[same], P_hi[same]):
+            return "P at the two k-ends differs outside the position block", []
+        if set(dP) != set(data[0]["dq"]):
+            return "no dP/dq_j for each boxed joint", []
+        Pq, residuals = zip(*(_at_end(spec, end, P, dP) for end, P in zip(data, (P_lo, P_hi))))
+    if not all(balls.positive_definite(R) for R in residuals):
+        return "the Lyapunov inequality is not proven over the whole box", residuals
+    if all(balls.positive_definite(P) for P in Pq):
+        return "stable", residuals
+    if balls.negative_direction(*Pq):
+        return "unstable", residuals
+    return "the Lyapunov matrix is neither proven definite nor proven indefinite", residuals
+
+
+def _attempt(spec: Spec, box: dict):
+    """(the enclosures, the candidate certificate, the scale): with a stiffness interval, by its
+    two ends where the loop type allows it (its residual bilinear in the matrix and P), else k
+    as one ball."""
+    kind = LOOPS[spec.loop]
+    if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
+        ends, centre, slopes, omega = _ends(spec, box)
+        P = kind.candidate(centre)
+        pair = max(_pairs(P, ends, box, omega), key=lambda p: _score(p, ends))
+        return ends, (*pair, _q_slopes(P, centre, slopes)), omega
+    A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
+    return A, kind.candidate(balls.mid(A)), omega
+
+
+def _joint_of(spec: Spec, dP: dict) -> list:
+    """dP/dq_j in the order of the boxed joints (zero for a joint without width)."""
+    if not dP:
+        return []
+    n = len(next(iter(dP.values())))
+    return [np.asarray(dP.get(j, np.zeros((n, n))), dtype=float).tolist() for j in spec.joints]
+
+
 def decide(spec: Spec, box: dict) -> dict:
     """The status of one box: stable, unstable, split (wider than the minimum width and neither)
     or undecided; with the certificate or the counterexample."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason, P, omega = "", None, None
+    reason, data, certificate, omega = "", None, None, None
     try:
-        kind = LOOPS[spec.loop]
-        A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
-        P = kind.candidate(balls.mid(A))
-        if balls.positive_definite(kind.residual(A, P)):
-            if balls.positive_definite(balls.from_numpy(P)):
-                record.update(status="stable", P=P.tolist(), omega=omega, rows=_loop(spec).rows)
-            elif balls.negative_direction(P):
-                centre = _centre(spec, box)
-                poles, unstable = poles_at(spec, centre, _k_centre(box))
-                if unstable:
-                    record.update(status="unstable", counterexample=_counterexample(spec, centre, box, poles))
-                else:
-                    reason = "the centre's poles were not isolated"
+        data, certificate, omega = _attempt(spec, box)
+        verdict, _ = _verify(spec, data, certificate)
+        if verdict == "stable":
+            if isinstance(data, list):
+                P_lo, P_hi, dP = certificate
+                P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
             else:
-                reason = "the Lyapunov matrix is neither proven definite nor proven indefinite"
+                P = certificate.tolist()
+            record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
+        elif verdict == "unstable":
+            centre_q = _centre(spec, box)
+            poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+            if unstable:
+                record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
+            else:
+                reason = "the centre's poles were not isolated"
         else:
-            reason = "the Lyapunov inequality is not proven over the whole box"
+            reason = verdict
     except balls.NotProven as exc:
         reason = str(exc)
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record.update(status="split", axis=_axis(spec, box, P, omega))
+            record.update(status="split", axis=_axis(spec, box, data, certificate, omega))
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -295,17 +477,25 @@ def decide(spec: Spec, box: dict) -> dict:
     return record
 
 
-def _axis(spec: Spec, box: dict, P, omega) -> int:
-    """The side to split: of those wider than the minimum width, the one whose collapse to its
-    midpoint leaves the narrowest Lyapunov residual (with the box's candidate P), so that a side
-    that hardly matters (a stiffness interval the loop barely feels) is not halved for nothing;
-    the widest normalized side when there is one side, or no candidate. A heuristic only: it
-    decides where to cut, never a status."""
+def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
+    """The side to split. With the k-ends argument: k when the candidate already fails in floats
+    at the box's centre in q, at either k-end (its P(k) does not reach across k), else the
+    widest side of q (also when no candidate was reached: what fails then is q's, a rank or an
+    inverse). Otherwise, of the sides wider than the minimum width, the one whose collapse to
+    its midpoint leaves the narrowest Lyapunov residual (with the box's candidate), so that a
+    side that hardly matters is not halved for nothing; the widest normalized side when there
+    is one side, or no candidate. A heuristic only: it decides where to cut, never a status."""
     widths = spec.widths(box)
     wide = [d for d, w in enumerate(widths) if w > spec.min_width]
-    if len(wide) == 1 or P is None:
+    k_axis = len(spec.joints)
+    if box["k"] is not None and LOOPS[spec.loop].ends and len(wide) > 1:
+        if k_axis in wide and isinstance(data, list) and not _score(certificate[:2], data) > 0:
+            return k_axis
+        return max((d for d in wide if d != k_axis), key=lambda d: widths[d], default=k_axis)
+    if len(wide) == 1 or certificate is None:
         return int(np.argmax(widths))
-    best, axis = math.inf, int(np.argmax(widths))
+    best, axis = math.inf, wide[0]
+    kind = LOOPS[spec.loop]
     for d in wide:
         lower, upper, k = list(box["lower"]), list(box["upper"]), None if box["k"] is None else list(box["k"])
         if d < len(spec.joints):
@@ -313,8 +503,9 @@ def _axis(spec: Spec, box: dict, P, omega) -> int:
         else:
             k[0] = k[1] = math.sqrt(k[0] * k[1])
         try:
-            kind = LOOPS[spec.loop]
-            size = float(balls.radius(kind.residual(kind.matrix(spec, lower, upper, k, omega)[0], P)).sum())
+            size = float(
+                balls.radius(kind.residual(kind.matrix(spec, lower, upper, k, omega)[0], certificate)).sum()
+            )
         except balls.NotProven:
             continue
         if size < best:
@@ -353,16 +544,25 @@ def _counterexample(spec, centre, box, poles) -> dict:
 
 def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
-    the Lyapunov inequality hold over the whole box."""
-    P = np.array(record["P"] if P is None else P, dtype=float)
+    the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`.
+    With a stiffness interval, at its two ends: ``P`` is then {"k_lo", "k_hi", "dq"} (P at each
+    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant."""
+    P = record["P"] if P is None else P
     kind = LOOPS[spec.loop]
+    box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
     try:
-        A, _ = kind.matrix(spec, record["lower"], record["upper"], record["k"], float(record["omega"]))
+        if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
+            data = _ends(spec, box, float(record["omega"]))[0]
+            if not isinstance(P, dict):
+                P = {"k_lo": P, "k_hi": P, "dq": [np.zeros(np.shape(P))] * len(spec.joints)}
+            dP = {j: np.array(x, dtype=float) for j, x in zip(spec.joints, P["dq"]) if j in data[0]["dq"]}
+            certificate = (np.array(P["k_lo"], dtype=float), np.array(P["k_hi"], dtype=float), dP)
+        else:
+            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], float(record["omega"]))[0]
+            certificate = np.array(P, dtype=float)
     except balls.NotProven:
         return False
-    return bool(np.array_equal(P, P.T)) and (
-        balls.positive_definite(balls.from_numpy(P)) and balls.positive_definite(kind.residual(A, P))
-    )
+    return _verify(spec, data, certificate)[0] == "stable"
 
 
 # ------------------------------------------------------------------ the journal
