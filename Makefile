@@ -41,14 +41,17 @@ test: $(STAMP)
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
-## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results (docs/certify.md; ~10 min) -> build/paper/
-CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r --library generated/an_hollerbach_2r
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~25 min) -> build/paper/
+CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r
+WALL := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --min-width 0.001953125 --workers 1 --time-limit 540
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
 	$(CERTIFY) --formulation original --box "q2=1deg:179deg" --out build/paper/certify/crossing
 	$(CERTIFY) --formulation original --box "q2=-179deg:-1deg" --out build/paper/certify/mirror
 	$(CERTIFY) --formulation original --box "q1=-60deg:60deg,q2=40deg:120deg" --min-width 0.015625 \
 	  --out build/paper/certify/theta1_theta2
+	$(CERTIFY) --formulation min_norm $(WALL) --out build/paper/certify/wall_min_norm
+	$(CERTIFY) --formulation original $(WALL) --out build/paper/certify/wall_original
 
 ## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/<arm>/
 safety: $(STAMP)

@@ -450,13 +450,21 @@ def test_resume_after_an_interrupt(tmp_path, folder, fresh, monkeypatch, capsys)
     assert f"Undecided boxes: {undecided} " in report and "not reached" not in report
 
 
-def test_report_says_the_search_stopped(tmp_path, folder):
+def test_report_says_the_search_stopped(tmp_path, folder, capsys):
     """--max-boxes 3: the boxes left in the queue are undecided, and the report says they were
-    not reached, not that their proof failed."""
+    not reached, not that their proof failed; the progress's last line says so too (it stopped
+    at whatever quarter was last printed). A finished run's last progress line is 100 %: the
+    leaves' volumes sum to 1 only up to rounding (a HyQ leg's log ended at 75 %)."""
     out = tmp_path / "out"
+    capsys.readouterr()
     assert _run(out, folder, "--max-boxes", "3") == 0
     report = (out / "report.md").read_text()
     assert "not reached (--max-boxes or --time-limit)" in report, report
+    last = [line for line in capsys.readouterr().err.splitlines() if line.startswith("certify ")][-1]
+    assert "stopped:" in last and "boxes not reached" in last, last
+    assert _run(tmp_path / "whole", folder) == 0
+    last = [line for line in capsys.readouterr().err.splitlines() if line.startswith("certify ")][-1]
+    assert "100.0 %" in last and "stopped" not in last, last
 
 
 def _free_port() -> int:

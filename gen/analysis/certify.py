@@ -711,6 +711,10 @@ def run(
         if progress is not None:
             progress("certify", done_volume, f"{len(records)} boxes, {len(leaves)} leaves")
         feed()
+    if progress is not None:  # the leaves' volumes sum to 1 only up to rounding: say 1 when done
+        stopped = f", stopped: {len(queue)} boxes not reached" if queue else ""
+        detail = f"{len(records)} boxes, {len(leaves)} leaves{stopped}"
+        progress("certify", done_volume if queue else 1.0, detail, last=True)
     for box in queue:  # not reached within --max-boxes / --time-limit
         leaves.append({**box, "status": "undecided", "reason": "not reached (--max-boxes or --time-limit)"})
     return {

@@ -11,11 +11,12 @@ WIDTH = 30
 
 
 def bar(stream: TextIO | None = None) -> Callable[..., None]:
-    """A function ``show(name, fraction, detail="")`` that reports ``fraction`` (0 to 1) of the work
-    called ``name``; each name ends its line when it reaches 1."""
+    """A function ``show(name, fraction, detail="", last=False)`` that reports ``fraction`` (0 to 1)
+    of the work called ``name``; each name ends its line when it reaches 1, or at its ``last``
+    report (work stopped short of 1: a log gets that line too)."""
     shown: dict[str, int] = {}  # name -> the last quarter printed (logs)
 
-    def show(name: str, fraction: float, detail: str = "") -> None:
+    def show(name: str, fraction: float, detail: str = "", last: bool = False) -> None:
         out = stream or sys.stderr  # looked up per call: the caller may redirect stderr
         on_terminal = hasattr(out, "isatty") and out.isatty()
         fraction = min(max(fraction, 0.0), 1.0)
@@ -23,11 +24,11 @@ def bar(stream: TextIO | None = None) -> Callable[..., None]:
         if on_terminal:
             filled = int(round(WIDTH * fraction))
             out.write(f"\r{name:28s} [{'#' * filled}{' ' * (WIDTH - filled)}] {text[29:]}")
-            if fraction >= 1.0:
+            if fraction >= 1.0 or last:
                 out.write("\n")
         else:
             quarter = int(fraction * QUARTERS)
-            if quarter <= shown.get(name, -1):
+            if quarter <= shown.get(name, -1) and not last:
                 return
             shown[name] = quarter
             out.write(text + "\n")

@@ -388,7 +388,10 @@ def _certify(args) -> int:
         "resumed": result["resumed"],
         "workers": result["workers"],
         "certificate": "P in the coordinates (C dq, C dq' / omega), C the Jacobian rows `rows`: P > 0 and "
-        "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box",
+        "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box; with a stiffness "
+        "interval P is {k_lo, k_hi, dq}: P(q, k) = P_end + sum_j (q_j - c_j) dq[j] at each k-end (c the "
+        "box's midpoint), linear in k between, both inequalities proven at the two k-ends (docs: "
+        "hybridgen docs certify, step 5)",
         "boxes": boxes,
     }
     with outdir.replacing(out, certify.KIND, args.force) as staging:
