@@ -2,8 +2,12 @@
 
 import io
 import json
+import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -57,6 +61,32 @@ def test_eq13_verdict_allows_the_rounding_of_an_ill_conditioned_map(compiled):
     lo, hi, status = lib.sufficient_condition_batch(near, S, "original")
     assert not status.any()
     assert stability.eq13_violated(lib, near, S, "original", lo, hi).all()
+
+
+def test_ctrl_c_stops_the_running_pairs_within_a_chunk(compiled, monkeypatch):
+    """Ctrl-C during a sweep: the pool's exit waits for its running tasks, each a whole (S,
+    formulation) pair, so an A1 leg's sweep of 3e6 samples (428572 configurations a pair) ended
+    49 s after Ctrl-C. Chunks of 10 here, 0.05 s each, 20 a pair on 2 workers: SIGINT in the third
+    chunk (the tasks all submitted by then) must leave at most a chunk per worker to run, not the
+    rest of both running pairs (about 37 chunks)."""
+    _, lib = compiled("an_hollerbach_2r")
+    arm = armfile.load(ROOT / "arms" / "an_hollerbach_2r.yaml")
+    unstable, calls, lock = stability.unstable, [], threading.Lock()
+
+    def slow_chunk(*args):
+        with lock:
+            calls.append(threading.current_thread().name)
+            third = len(calls) == 3
+        if third:
+            os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        return unstable(*args)
+
+    monkeypatch.setattr(stability, "CHUNK", 10)
+    monkeypatch.setattr(stability, "unstable", slow_chunk)
+    with pytest.raises(KeyboardInterrupt):
+        stability.run(arm, lib, 600, stability.KP, stability.KV, workers=2, progress=None)
+    assert 3 <= len(calls) <= 5, len(calls)  # 600 samples: 3 selections x 200 configurations
 
 
 def test_cli_writes_table_json_and_figure(tmp_path):

@@ -26,6 +26,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -201,11 +202,27 @@ def eq13_violated(lib: Library, qs: np.ndarray, S, formulation: str, lo, hi) -> 
     return out
 
 
+class Stopped(Exception):
+    """The sweep was stopped (Ctrl-C) before this pair's configurations were all evaluated."""
+
+
 def evaluate(
-    lib: Library, qs: np.ndarray, S, kp, kv, formulation: str, loop: Loop = Loop(), Ke=None
+    lib: Library,
+    qs: np.ndarray,
+    S,
+    kp,
+    kv,
+    formulation: str,
+    loop: Loop = Loop(),
+    Ke=None,
+    stop: threading.Event | None = None,
 ) -> Verdicts:
+    """The verdicts of one (S, formulation) pair, a chunk per batch call; ``stop`` set ends it
+    between two chunks (raising :class:`Stopped`)."""
     parts = []
     for i in range(0, len(qs), CHUNK):
+        if stop is not None and stop.is_set():
+            raise Stopped
         chunk = qs[i : i + CHUNK]
         bad, status = unstable(lib, chunk, S, kp, kv, formulation, loop, Ke)
         lo, hi, status2 = lib.sufficient_condition_batch(chunk, S, formulation)
@@ -246,13 +263,16 @@ def run(
     tasks = [(label(arm, S), S, formulation) for S in selections for formulation in FORMULATIONS]
     verdicts, start = {}, time.perf_counter()
     show = progress_bar(progress) if progress is not None else None
-    # ctypes releases the GIL during each call, so the tasks run on every core.
+    # ctypes releases the GIL during each call, so the tasks run on every core. On Ctrl-C the
+    # pool's exit still waits for the running tasks: stop ends them within a chunk, not a pair
+    # (a pair of 400000 configurations took a minute, and so did Ctrl-C).
+    stop = threading.Event()
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        futures = {
-            pool.submit(evaluate, lib, qs, S, kp, kv, formulation, loop, Ke): (name, formulation)
-            for name, S, formulation in tasks
-        }
         try:
+            futures = {
+                pool.submit(evaluate, lib, qs, S, kp, kv, formulation, loop, Ke, stop): (name, formulation)
+                for name, S, formulation in tasks
+            }
             for done, future in enumerate(as_completed(futures), 1):
                 verdicts[futures[future]] = future.result()
                 if show is not None:
@@ -261,7 +281,8 @@ def run(
                         f"{time.perf_counter() - start:.1f} s"
                     )
                     show("stability sweep", done / len(tasks), detail)
-        except BaseException:  # Ctrl-C: drop the queued tasks instead of finishing the sweep
+        except BaseException:  # Ctrl-C: drop the queued tasks and stop the running ones
+            stop.set()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
     rows = []
