@@ -226,6 +226,18 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     assert ", tau_f = 0.002 s;" in line.string[line.start() :].splitlines()[0]
     assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
     assert summary["selections"] == ["y:x"] and "note: tuned for the selections" not in run.stdout
+    # --gain-scale 0.5: the gains printed are the ones run, the file's kp times 0.25 (they were the
+    # file's, beside 'kp times 0.25', while the uniform gains' line prints the scaled ones)
+    run = subprocess.run(
+        [str(tmp_path / "gains" / "control_loop"), "--gain-scale", "0.5"], capture_output=True, text=True
+    )
+    scaled = re.search(
+        r"; --gain-scale 0.5: the file's kp times 0.25, kv times 0.5\): (.*?); fastest", run.stdout
+    )
+    assert scaled and run.returncode == 0, run.stdout
+    numbers = [float(v) for v in re.findall(r" ([-\d.e+]+)", scaled[1])]
+    expected = [0.25 * k for k in wall["kp"]] + [0.5 * k for k in wall["kv"]]
+    assert numbers[:4] == pytest.approx(expected, rel=5e-6)  # kp, kv (kf, kd follow, unscaled)
     _, made = build("other", wall["kp"], ["x:y"])
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(tmp_path / "other" / "control_loop")], capture_output=True, text=True)

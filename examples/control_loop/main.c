@@ -157,9 +157,12 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
                        real *margin, int *n_structural)
 {
   real re[HG_NS], im[HG_NS];
+  double kp[HG_NQ], kv[HG_NQ]; /* the gains run, printed: the file's unless --gain-scale */
   for (int i = 0; i < HG_NQ; ++i) {
-    config->kp[i] = (real)(HG_TUNED_KP[i] * gain_scale * gain_scale);
-    config->kv[i] = (real)(HG_TUNED_KV[i] * gain_scale);
+    kp[i] = HG_TUNED_KP[i] * gain_scale * gain_scale;
+    kv[i] = HG_TUNED_KV[i] * gain_scale;
+    config->kp[i] = (real)kp[i];
+    config->kv[i] = (real)kv[i];
   }
   for (int i = 0; i < HG_NT; ++i) {
     config->kf[i] = (real)HG_TUNED_KF[i];
@@ -178,10 +181,11 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
   }
   printf("%s, %d joints: the gains of %s (%s", HG_ARM_NAME, HG_NQ, HG_TUNED_GAINS_FILE,
          config->formulation == HG_MIN_NORM ? "min_norm" : config->formulation == HG_DAMPED ? "damped" : "original");
-  if (gain_scale != 1) printf(", kp times %g, kv times %g", gain_scale * gain_scale, gain_scale);
+  if (gain_scale != 1)
+    printf("; --gain-scale %g: the file's kp times %g, kv times %g", gain_scale, gain_scale * gain_scale, gain_scale);
   printf("): ");
-  print_row("kp", HG_TUNED_KP, HG_NQ);
-  print_row(", kv", HG_TUNED_KV, HG_NQ);
+  print_row("kp", kp, HG_NQ);
+  print_row(", kv", kv, HG_NQ);
   print_row(", kf", HG_TUNED_KF, HG_NT);
   print_row(", kd", HG_TUNED_KD, HG_NT);
 #ifdef HG_TUNED_TAU_F
