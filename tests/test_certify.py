@@ -466,10 +466,21 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
             "q1=0:0.1",
             "",
             "--at: q4 is not boxed and held at 0, the default, which is outside its "
-            "joint limits -3.0718:-0.0698: give it a value, e.g. --at q4=-1.5708",
+            "joint limits -3.0718:-0.0698 rad (-176.001:-3.99925 deg): give it a value, e.g. --at q4=-1.5708",
         ),
-        ("q1=0:0.1", "q4=0.5", "--at: q4 = 0.5 is outside its joint limits -3.0718:-0.0698"),
-        ("q1=0:3", "q4=-1", "--box: q1 = 0:3 is outside its joint limits -2.8973:2.8973"),
+        (
+            "q1=0:0.1",
+            "q4=0.5",
+            "--at: q4 = 0.5 rad (28.6479 deg) is outside its joint limits -3.0718:-0.0698 rad "
+            "(-176.001:-3.99925 deg)",
+        ),
+        # in rad and deg with the unit: a box typed in degrees was refused in bare rad
+        (
+            "q1=0:171.887deg",
+            "q4=-1",
+            "--box: q1 = 0:2.99999409138 rad (0:171.887 deg) is outside its joint limits -2.8973:2.8973 rad "
+            "(-166.003:166.003 deg)",
+        ),
     ],
 )
 def test_box_and_held_joints_within_the_limits(tmp_path, capsys, box, at, says):
@@ -498,9 +509,14 @@ def test_box_at_a_urdf_limit_typed_in_degrees_is_the_limit():
     with pytest.raises(cli_certify.CertifyError) as refused:
         cli_certify.parse_box_at("q3=-140.001deg:-20deg", "q1=-1,q2=-1", arm)
     assert str(refused.value) == (
-        "--box: q3 = -2.44347840608:-0.349065850399 is outside its joint limits "
-        "-2.44346095279:-0.349065850399"
+        "--box: q3 = -2.44347840608:-0.349065850399 rad (-140.001:-20 deg) is outside its joint limits "
+        "-2.44346095279:-0.349065850399 rad (-140:-20 deg)"
     )
+    # a prismatic joint's values in m (the Stanford arm's stroke, 12 to 50 inch)
+    stanford = armfile.load(ROOT / "arms" / "stanford.yaml")
+    with pytest.raises(cli_certify.CertifyError) as refused:
+        cli_certify.parse_box_at("q1=0:0.1", "q3=0.2", stanford)
+    assert str(refused.value) == "--at: q3 = 0.2 m is outside its joint limits 0.3048:1.27 m"
 
 
 @pytest.mark.parametrize(

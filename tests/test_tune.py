@@ -296,8 +296,14 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
         (["--stiffness", "1e3:1e6", "--selection", "x,y"], "no force-controlled row"),
         (["--stiffness", "1e3:1e6", "--selection", ":x,y"], "no position-controlled row"),
         (["--stiffness", "1e3:1e6", "--bandwidth", "500"], "no gains"),
-        (["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"], "outside its joint limits"),
-        (["--stiffness", "1e3:1e6", "--box", "q2=0:1", "--at", "q1=4"], "q1 = 4 is outside its joint limits"),
+        (
+            ["--stiffness", "1e3:1e6", "--box", "q2=-200deg:10deg"],
+            "rad (-200:10 deg) is outside its joint limits",
+        ),
+        (
+            ["--stiffness", "1e3:1e6", "--box", "q2=0:1", "--at", "q1=4"],
+            "q1 = 4 rad (229.183 deg) is outside its joint limits",
+        ),
         (["--stiffness", "1e3:1e6", "--step", "0.01"], "no joint an effort limit"),
         (["--stiffness", "1e3:1e6", "--step", "-1"], "--step"),
         (["--stiffness", "1e3:1e6", "--configurations", "missing.csv"], "cannot read it"),

@@ -131,6 +131,15 @@ def _into(value: float, limits) -> float:
     return value
 
 
+def _values(joint, *values: float) -> str:
+    """Values of a joint with their unit, 12 digits, and for a revolute joint the same in degrees
+    (a bound typed as '-10deg' is refused in rad: 'q5 = -0.174532925199 rad (-10 deg)')."""
+    text = ":".join(f"{v:.12g}" for v in values)
+    if joint.type == "prismatic":
+        return f"{text} m"
+    return f"{text} rad ({':'.join(f'{math.degrees(v):.6g}' for v in values)} deg)"
+
+
 def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[float, float]], np.ndarray]:
     """--box and --at as certify and tune take them, every joint within its limits (to
     LIMIT_ROUNDING): a boxed one's interval, a held one's value, given or the default 0 (then
@@ -144,8 +153,8 @@ def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[floa
         lo, hi = box[j] = _into(lo, limits), _into(hi, limits)
         if lo < limits[0] or hi > limits[1]:
             raise CertifyError(
-                f"--box: {_label(j, arm)} = {lo:.12g}:{hi:.12g} is outside its joint limits "
-                f"{limits[0]:.12g}:{limits[1]:.12g}"
+                f"--box: {_label(j, arm)} = {_values(arm.joints[j], lo, hi)} is outside its joint limits "
+                f"{_values(arm.joints[j], *limits)}"
             )
     q = np.zeros(arm.nq)
     for j in range(arm.nq):
@@ -157,12 +166,12 @@ def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[floa
             continue
         if j in given:
             raise CertifyError(
-                f"--at: {_label(j, arm)} = {value:.12g} is outside its joint limits "
-                f"{limits[0]:.12g}:{limits[1]:.12g}"
+                f"--at: {_label(j, arm)} = {_values(arm.joints[j], value)} is outside its joint limits "
+                f"{_values(arm.joints[j], *limits)}"
             )
         raise CertifyError(
             f"--at: {_label(j, arm)} is not boxed and held at 0, the default, which is outside its joint "
-            f"limits {limits[0]:.12g}:{limits[1]:.12g}: give it a value, e.g. "
+            f"limits {_values(arm.joints[j], *limits)}: give it a value, e.g. "
             f"--at q{j + 1}={sum(limits) / 2:g}"
         )
     return box, q
