@@ -154,6 +154,30 @@ def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
     ]
 
 
+def test_load_of_a_kit_without_its_library_says_the_codegen_to_run(installed, elsewhere):
+    """A kit copied without lib<name>.so (its C sources and manifest only, as committed in
+    generated/): load named `make codegen`, which a pip user does not have; now the manifest's
+    codegen command, with the folder as --out."""
+    kit = elsewhere / "kit"
+    kit.mkdir()
+    for f in (ROOT / "generated" / "planar_3r").iterdir():
+        if f.suffix in (".c", ".h", ".json"):
+            (kit / f.name).write_bytes(f.read_bytes())
+    script = (
+        "import hybridgen\n"
+        "try:\n    hybridgen.load('kit')\n"
+        "except FileNotFoundError as exc:\n    print(type(exc).__name__, exc)\n"
+    )
+    result = subprocess.run(
+        [str(installed / "python"), "-c", script], capture_output=True, text=True, cwd=elsewhere
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == [
+        "NotAKitError hybridgen.load('kit'): kit/libplanar_3r.so does not exist (the folder has the C "
+        "sources, not the shared library codegen compiles): run `hybridgen codegen planar_3r --out kit`"
+    ]
+
+
 # --- item 2: a URDF in every command that takes an arm ------------------------------------
 
 # Two revolute joints about z, 0.4 m and 0.3 m links, point masses at the link ends (a planar

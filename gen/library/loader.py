@@ -101,9 +101,7 @@ class Library:
         self.dtype = np.dtype(np.float64 if self.manifest["real"] == "double" else np.float32)
         path = Path(library) if library is not None else library_path(folder, self.name)
         if not path.exists():
-            raise FileNotFoundError(
-                f"{path} does not exist: run `make codegen` (or hybridgen.kit.build.compile_library)"
-            )
+            raise NotAKitError(self._missing_library(path, library is None))
         self._dll = ctypes.CDLL(str(path.resolve()))
         self._errors = {e["value"]: e for e in self.manifest["error_codes"]}
         # The formulations this library accepts, by label ("min_norm") -> C value, from its manifest.
@@ -124,6 +122,17 @@ class Library:
         for spec in self.manifest["functions"]:
             batch = spec["name"] + "_batch"  # the batch form, where the C has one
             setattr(self, spec["name"], self._bind(spec, batch if batch in names else None))
+
+    def _missing_library(self, path: Path, default: bool) -> str:
+        """Why a folder without its shared library cannot be loaded, and the command that makes
+        it: the manifest's codegen (a pip user has no Makefile; `make codegen` was all it said)."""
+        if not default:
+            return f"hybridgen.load({str(self.folder)!r}): library {path} does not exist"
+        command = self.manifest.get("source", {}).get("command") or "hybridgen codegen ARM"
+        return (
+            f"hybridgen.load({str(self.folder)!r}): {path} does not exist (the folder has the C sources, "
+            f"not the shared library codegen compiles): run `{command} --out {self.folder}`"
+        )
 
     def _prefixes(self) -> tuple[str, ...]:
         """The prefixes of the header's constants: <NAME>_ (<name>.h), HG_ (hybridgen_arm.h), and
