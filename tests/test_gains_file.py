@@ -103,6 +103,15 @@ def test_stability_contact_certify_use_the_file(tuned, tmp_path, capsys):
     assert list(cert["kp"]) == g["kp"] and list(cert["kv"]) == g["kv"] and list(cert["kf"]) == g["kf"]
     assert sha in (tmp_path / "x" / "report.md").read_text() and cert["gains_file"]["sha256"] == sha
     assert f"Gains: kp = {six['kp']}, kv = {six['kv']}; " in (tmp_path / "x" / "report.md").read_text()
+    # a file tune found infeasible: certify's report says so beside its hash, as stability's does
+    text = path.read_text()
+    infeasible = tmp_path / "infeasible.yaml"
+    infeasible.write_text(text.replace(f"status: {yaml.safe_load(text)['status']}\n", "status: infeasible\n"))
+    argv[argv.index(str(path))] = str(infeasible)
+    argv[-1] = str(tmp_path / "y")
+    assert main(argv) == 0
+    hashes = (tmp_path / "y" / "report.md").read_text().split("Hashes (sha256):")[1]
+    assert f"; tune's verdict: infeasible): {_sha256(infeasible)}" in hashes, hashes
 
 
 def test_safety_uses_the_file_with_a_scalar_broadcast(compiled, tmp_path, monkeypatch):

@@ -633,11 +633,14 @@ def defaults(arm: Arm) -> tuple[str, Gains]:
     from .paper import ARM, KP, KV
 
     if arm.name == ARM:
-        return "the paper's (Kp = 2500, 400; Kv = 300, 30; kf = 1; kd = 0)", Gains(
+        return "the paper's gains (Kp = 2500, 400; Kv = 300, 30; kf = 1; kd = 0)", Gains(
             KP.copy(), KV.copy(), np.ones(arm.nt), np.zeros(arm.nt)
         )
-    return f"stability's (kp = {stability.KP:g}, kv = {stability.KV:g}; kf = 1; kd = 0)", Gains(
-        np.full(arm.nq, stability.KP), np.full(arm.nq, stability.KV), np.ones(arm.nt), np.zeros(arm.nt)
+    return (
+        f"hybridgen stability's defaults (kp = {stability.KP:g}, kv = {stability.KV:g}; kf = 1; kd = 0)",
+        Gains(
+            np.full(arm.nq, stability.KP), np.full(arm.nq, stability.KV), np.ones(arm.nt), np.zeros(arm.nt)
+        ),
     )
 
 
@@ -1021,7 +1024,7 @@ def report(s: dict) -> str:
         f"- tuned: worst {_fmt_where(ev['worst'])}",
         f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "
         f"{ev['worst']['radius'] - srch['worst']['radius']:+.3g} from it",
-        f"- defaults, {d['name']}: worst {_fmt_where(d['worst'])}",
+        f"- {d['name']}: worst {_fmt_where(d['worst'])}",
         f"- slowest position pole: tuned {ev['bandwidth_hz']:.4g} Hz, defaults {d['bandwidth_hz']:.4g} Hz",
         "",
         "| per-configuration worst radius | tuned | defaults |",

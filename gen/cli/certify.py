@@ -338,7 +338,8 @@ def _certify(args) -> int:
             "gains": hashlib.sha256(gains).hexdigest(),
         }
         if file is not None:
-            hashes[f"gains file {file.path} ({file.uses(USES, FILTER_USE)})"] = file.sha256
+            verdict = "" if file.status == "feasible" else f"; tune's verdict: {file.status}"
+            hashes[f"gains file {file.path} ({file.uses(USES, FILTER_USE)}{verdict})"] = file.sha256
         client, cluster = certify.client_for(args.scheduler, args.workers)
         try:
             result = certify.run(spec, client, journal, progress.bar(), args.max_boxes, args.time_limit)
