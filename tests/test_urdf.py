@@ -28,6 +28,7 @@ under CI (CI=true), where they fail.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.metadata
 import importlib.util
 import os
@@ -414,3 +415,40 @@ def test_urdf_warnings_name_the_link_and_the_joint(tmp_path):
     # each line names the file: the URDF's own lines, or the arm file made from it (the task note)
     assert all(w.startswith((f"{path}: ", f"{path} [as arm file]:")) for w in arm.warnings), arm.warnings
     assert arm.joints[0].mass == 1.5 + 0.25 and arm.joints[1].mass == 0
+
+
+MASSLESS_LINK = """<?xml version="1.0"?>
+<robot name="massless">
+  <link name="base"/>
+  <link name="upper"><inertial><origin xyz="0.4 0 0"/><mass value="2"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <link name="lower"><inertial><origin xyz="0.3 0 0"/><mass value="0"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="30" velocity="2"/></joint>
+</robot>
+"""
+
+
+def test_an_arm_read_from_a_urdf_is_the_file_import_writes(tmp_path, capsys):
+    """Read from the URDF, the arm has the sha256 of the file `hybridgen import --out` writes
+    (hashlib of its bytes), so a gains.yaml tuned on either is taken by the other (it was
+    refused: the file's stamp line made the hashes differ), and an inertia warning names the
+    line of that file where the link's inertia is (it named the line above: the stamp was not
+    counted)."""
+    from hybridgen.cli.app import main
+
+    (tmp_path / "massless.urdf").write_text(MASSLESS_LINK)
+    chain = ["--base", "base", "--tip", "lower", "--task", "x,y"]
+    arm = urdf.load(tmp_path / "massless.urdf", "base", "lower", ("x", "y"))
+    capsys.readouterr()
+    assert main(["import", str(tmp_path / "massless.urdf"), *chain, "--out", str(tmp_path / "arm.yaml")]) == 0
+    written = (tmp_path / "arm.yaml").read_bytes()
+    assert arm.sha256 == hashlib.sha256(written).hexdigest()
+    (warning,) = [w for w in arm.warnings if "without mass" in w]
+    line = int(warning.split("[as arm file]:")[1].split(":")[0])
+    lines = written.decode().splitlines()
+    assert lines[line - 1].strip().startswith("inertia:") and "0.001" in lines[line - 1], lines[line - 1]
+    assert warning.split("[as arm file]")[1] in capsys.readouterr().err  # import names the same line

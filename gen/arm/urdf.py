@@ -34,6 +34,7 @@ import defusedxml.ElementTree as safe_xml
 import numpy as np
 from defusedxml import DefusedXmlException
 
+from ..base import outdir
 from ..base.version import __version__
 from . import armfile
 
@@ -353,9 +354,12 @@ def to_arm_file(
     task: tuple[str, ...] | None = None,
     name: str | None = None,
 ) -> tuple[str, list[str]]:
-    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF. Every
-    command reads a URDF here, so a missing --base or --tip gets the same refusal in each (import
-    too), naming where the file's chains start and end."""
+    """(text of the equivalent arm file, warnings) for the chain base -> tip of a URDF: the
+    file ``hybridgen import`` writes, its stamp line included, so that an arm read from the URDF
+    has the sha256 of that file (a gains.yaml tuned on either is taken by the other) and its
+    messages name that file's lines. Every command reads a URDF here, so a missing --base or
+    --tip gets the same refusal in each (import too), naming where the file's chains start and
+    end."""
     path = Path(path)
     for option, value in (("--base", base), ("--tip", tip)):
         if not value:
@@ -486,7 +490,7 @@ def to_arm_file(
         lines.append(f"tool: {_frame(tool)}")
     lines.append("joints:")
     lines.extend(joints_yaml)
-    return "\n".join(lines) + "\n", warnings
+    return outdir.stamped("\n".join(lines) + "\n", outdir.IMPORT_STAMP), warnings
 
 
 def _placeholder_limits(robot: _Robot, joint: _Joint) -> list[str]:

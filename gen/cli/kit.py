@@ -49,7 +49,6 @@ def _import(args) -> int:
     )  # refuse before writing
     for line in (*warnings, *arm.warnings):
         warn(line)
-    text = outdir.stamped(text, outdir.IMPORT_STAMP)
     if args.out is None:
         sys.stdout.write(text)
         return 0
