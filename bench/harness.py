@@ -108,12 +108,23 @@ def run_harness(
         return run_cases([str(exe)], spec["name"], "benchmark harness", progress)
 
 
-def compile_harness(folder: Path, name: str, cpp: Path, exe: Path, flags=(), libraries=()) -> None:
-    """The arm's C (the library's flags) and a C++ harness ``cpp`` linked into ``exe``; ``flags``
-    for the harness, ``libraries`` to link beside libm."""
+def compile_harness(
+    folder: Path, name: str, cpp: Path, exe: Path, flags=(), libraries=(), library_flags=()
+) -> None:
+    """The arm's C (the library's flags, plus ``library_flags``) and a C++ harness ``cpp`` linked
+    into ``exe``; ``flags`` for the harness, ``libraries`` to link beside libm."""
     lib = exe.with_suffix(".o")
     subprocess.run(
-        ["gcc", "-std=c99", *build.CODEGEN_FLAGS, "-c", str(folder / f"{name}.c"), "-o", str(lib)],
+        [
+            "gcc",
+            "-std=c99",
+            *build.CODEGEN_FLAGS,
+            *library_flags,
+            "-c",
+            str(folder / f"{name}.c"),
+            "-o",
+            str(lib),
+        ],
         check=True,
     )
     subprocess.run(

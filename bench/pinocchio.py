@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import platform
 import shutil
+import sys
 import sysconfig
 from pathlib import Path
 
@@ -29,15 +30,18 @@ PINOCCHIO_DEFINES = [
 
 
 def pinocchio_prefix() -> Path:
-    """Where the ``pin`` wheel put Pinocchio's headers and libpinocchio_default.so."""
-    prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
-    if not (prefix / "include" / "pinocchio").is_dir() or not list(
-        (prefix / "lib").glob("libpinocchio_default.so*")
-    ):
-        raise BenchError(
-            f"Pinocchio's C++ API not found under {prefix}: pip install '.[bench]' (make bench does)"
-        )
-    return prefix
+    """Where the ``pin`` wheel put Pinocchio's headers and libpinocchio_default.so: in this
+    environment's site-packages, or in one it adds to its path (a venv layered on another)."""
+    for site in (sysconfig.get_paths()["purelib"], *sys.path):
+        prefix = Path(site) / "cmeel.prefix"
+        if (prefix / "include" / "pinocchio").is_dir() and list(
+            (prefix / "lib").glob("libpinocchio_default.so*")
+        ):
+            return prefix
+    raise BenchError(
+        f"Pinocchio's C++ API not found under {sysconfig.get_paths()['purelib']}/cmeel.prefix: "
+        "pip install '.[bench]' (make bench does)"
+    )
 
 
 def preflight() -> Path:
