@@ -122,6 +122,17 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define ALWAYS_INLINE inline
 #endif
 
+/* The next loop unrolled completely (GCC and Clang; a hint, ignored by other compilers). Used on
+   the outer loops of the QR path, whose inner trip counts shrink with the outer index: in
+   qr_map's per-k copies, where every bound is a constant, each inner loop then has a constant
+   trip count and unrolls in turn; kept as loops, their short variable trip counts cost more
+   in loop control than in arithmetic (docs/benchmarks.md). 12 = the largest MINDIM. */
+#if defined(__GNUC__)
+#define UNROLL _Pragma("GCC unroll 12")
+#else
+#define UNROLL
+#endif
+
 #endif /* HG_RUNTIME_H */
 
 /*
@@ -846,12 +857,19 @@ static NOINLINE void an_hollerbach_2r_k_held_stiffness(const real *q, const real
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite, with no branch per element (cheaper than a test per element on the real-time path).
-   0 if every x[i] is finite, else NaN. */
+   0 if every x[i] is finite, else NaN. Two partial sums, of the even and the odd entries: GCC
+   makes them one two-lane vector sum (one subtraction and one addition per pair of entries),
+   which it may not do with one sum, a chain it must not reorder. */
 static real nonfinite_part(const real *x, int n)
 {
-  real sum = 0;
-  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
-  return sum;
+  real even = 0, odd = 0;
+  int i = 0;
+  for (; i + 1 < n; i += 2) {
+    even += x[i] - x[i];
+    odd += x[i + 1] - x[i + 1];
+  }
+  if (i < n) even += x[i] - x[i];
+  return even + odd;
 }
 
 static int all_finite(const real *x, int n)
@@ -989,30 +1007,46 @@ static int pinv(const real *A, int m, int n, real *Ap, int *rank)
  * path.
  */
 
-/*
- * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
- * exactly 0 or 1), the usual case, into rows[]: their count; -1 for any other S.
- */
-static int diagonal_selection(const real *S, int *rows)
-{
-  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
-  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
-  for (int i = 0; i < NT; ++i) {
-    const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j)
-      if (j != i) off += hg_fabs(S[i * NT + j]);
-    exact &= d == 0 || d == 1;
-    rows[k] = i;
-    k += d == 1;
-  }
-  return exact && off == 0 ? k : -1;
-}
-
-/* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
+/* S once read: for a 0/1 diagonal S its k selected rows, in rows[] and as the bits of mask (bit
+   i for row i, a test without a load of S), k = -1 for any other S. */
 typedef struct {
   const real *S;
   int k, rows[NT];
+  unsigned mask;
 } selection;
+
+/*
+ * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
+ * exactly 0 or 1), the usual case, into sel's rows and mask: their count; -1 for any other S,
+ * a non-finite one included (so a 0/1 diagonal S is finite).
+ */
+static int diagonal_selection(const real *S, selection *sel)
+{
+  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  unsigned mask = 0;
+  for (int i = 0; i < NT; ++i) {
+    const real d = S[i * (NT + 1)];
+    exact &= d == 0 || d == 1;
+    sel->rows[k] = i;
+    k += d == 1;
+    mask |= (unsigned)(d == 1) << i;
+  }
+  sel->mask = mask;
+  /* The sum of the |off-diagonal entries|: 0 iff they are all 0 (NaN or infinite if one is).
+     They are the NT - 1 runs of NT entries between consecutive diagonal entries, each
+     contiguous: two partial sums, of the even and the odd entries of each run, which GCC makes
+     one two-lane vector sum (as nonfinite_part, linalg.c). */
+  real even = 0, odd = 0;
+  for (int i = 0; i + 1 < NT; ++i) {
+    const real *run = S + i * (NT + 1) + 1;
+    for (int j = 0; j + 1 < NT; j += 2) {
+      even += hg_fabs(run[j]);
+      odd += hg_fabs(run[j + 1]);
+    }
+    if (NT % 2) even += hg_fabs(run[NT - 1]);
+  }
+  return exact && even + odd == 0 ? k : -1;
+}
 
 /* sel->k, bounded by NT where the compiler sees it (it always is): at NT = 1 the arrays of
    MINDIM entries have one, and GCC's -Warray-bounds rejects the loops over an unbounded k. */
@@ -1021,13 +1055,19 @@ static ALWAYS_INLINE int selected_count(const selection *sel)
   return sel->k < NT ? sel->k : NT;
 }
 
-/* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
-   (a 0/1 diagonal S is, exactly). Fills sel. */
-static int check_selection(const real *S, selection *sel)
+/* sel from S, which may be any matrix, non-finite included: its rows if it is 0/1 diagonal. */
+static void read_selection(const real *S, selection *sel)
+{
+  sel->S = S;
+  sel->k = diagonal_selection(S, sel);
+}
+
+/* S (read into sel, finite) must be symmetric and idempotent: max|S - S^T| and max|S S - S| <=
+   SELECTION_TOL (a 0/1 diagonal S is, exactly). */
+static int check_read_selection(const selection *sel)
 {
   real SS[NT * NT];
-  sel->S = S;
-  sel->k = diagonal_selection(S, sel->rows);
+  const real *const S = sel->S;
   if (sel->k >= 0) return HG_OK;
   matmul(S, S, SS, NT, NT, NT);
   for (int i = 0; i < NT; ++i)
@@ -1036,6 +1076,13 @@ static int check_selection(const real *S, selection *sel)
           hg_fabs(SS[i * NT + j] - S[i * NT + j]) > HG_SELECTION_TOL)
         return HG_ERR_BAD_SELECTION;
   return HG_OK;
+}
+
+/* S (finite) must be symmetric and idempotent (check_read_selection). Fills sel. */
+static int check_selection(const real *S, selection *sel)
+{
+  read_selection(S, sel);
+  return check_read_selection(sel);
 }
 
 /* The map xe -> theta_es (NQ x NT) of the chosen formulation, by the SVD (the general path). */
@@ -1091,6 +1138,7 @@ static ALWAYS_INLINE int selection_basis(const real *S, real *G)
  */
 static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
 {
+  UNROLL
   for (int j = 0; j < c; ++j) {
     real norm = 0;
     for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
@@ -1115,6 +1163,7 @@ static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
 /* z (r) = Q^T z = H_{c-1} ... H_0 z, Q from householder_qr. */
 static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int c, const real *tau, real *z)
 {
+  UNROLL
   for (int j = 0; j < c; ++j) {
     real w = z[j];
     for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
@@ -1137,6 +1186,7 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
     Ri[j * MINDIM + j] = 1 / C[j * MINDIM + j];
     for (int i = 0; i <= j; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
   }
+  UNROLL
   for (int j = 0; j < c; ++j) {
     inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
     for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
@@ -1200,7 +1250,9 @@ static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condi
 static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X,
                                      int ncols, real *Y, int diagonal_rows)
 {
-  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM], v[NT];
+  /* tau zeroed: householder_qr sets every entry the reflectors read, which GCC's
+     -Wmaybe-uninitialized does not see through the unrolled loops. */
+  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[MAXDIM], y[MINDIM], v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
   const int min_norm = formulation != HG_ORIGINAL, diagonal = min_norm && sel->k >= 0;
@@ -1236,10 +1288,12 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       for (int i = 0; i < NT; ++i) z[a] += rows_of_g[a * NT + i] * X[i * ncols + col];
     }
     if (wide) {
+      UNROLL
       for (int i = 0; i < c; ++i) { /* y = R^-T z */
         y[i] = 0;
         for (int l = 0; l <= i; ++l) y[i] += Ri[l * MINDIM + i] * z[l];
       }
+      UNROLL
       for (int i = 0; i < c; ++i) { /* z = R^-1 y */
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
@@ -1248,12 +1302,13 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
          from the k selected rows of J alone (the other rows of v are zero). (The general case
          is written as two loops, not three branches: the branches cost stack on the worst
          Cortex-M7 path, docs/firmware.md.) */
-      if (diagonal) {
-        for (int j = 0; j < NQ; ++j) {
-          real x = 0;
-          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
-          Y[j * ncols + col] = x;
-        }
+      if (diagonal) { /* row by row: each x[j] sums in the same order, over contiguous rows,
+                         which the compiler vectorises */
+        real x[NQ];
+        for (int j = 0; j < NQ; ++j) x[j] = 0;
+        for (int a = 0; a < k; ++a)
+          for (int j = 0; j < NQ; ++j) x[j] += J[rows[a] * NQ + j] * z[a];
+        for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = x[j];
         continue;
       }
       for (int i = 0; i < NT; ++i) v[i] = !min_norm ? z[i] : 0;
@@ -1277,9 +1332,10 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 }
 
 /*
- * qr_map_rows. A 0/1 diagonal S with k <= MINDIM selected rows, the usual case, gets a copy of
- * it per k, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md);
- * the copies stop at 12 rows. DAMPED shares MIN_NORM's copies.
+ * qr_map_rows. A 0/1 diagonal S, the usual case, gets a copy of it per number k of selected
+ * rows, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md).
+ * Every k up to NT has one, k > NQ (the QR of B, at arms of fewer joints than task rows)
+ * included; the copies stop at 12 rows. DAMPED shares MIN_NORM's copies.
  */
 static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols,
                            real *Y)
@@ -1287,37 +1343,37 @@ static NOINLINE int qr_map(const real *J, const selection *sel, int formulation,
   if (formulation != HG_ORIGINAL) {
     switch (sel->k) {
     case 1: return qr_map_rows(J, sel, formulation, X, ncols, Y, 1);
-#if MINDIM >= 2
+#if NT >= 2
     case 2: return qr_map_rows(J, sel, formulation, X, ncols, Y, 2);
 #endif
-#if MINDIM >= 3
+#if NT >= 3
     case 3: return qr_map_rows(J, sel, formulation, X, ncols, Y, 3);
 #endif
-#if MINDIM >= 4
+#if NT >= 4
     case 4: return qr_map_rows(J, sel, formulation, X, ncols, Y, 4);
 #endif
-#if MINDIM >= 5
+#if NT >= 5
     case 5: return qr_map_rows(J, sel, formulation, X, ncols, Y, 5);
 #endif
-#if MINDIM >= 6
+#if NT >= 6
     case 6: return qr_map_rows(J, sel, formulation, X, ncols, Y, 6);
 #endif
-#if MINDIM >= 7
+#if NT >= 7
     case 7: return qr_map_rows(J, sel, formulation, X, ncols, Y, 7);
 #endif
-#if MINDIM >= 8
+#if NT >= 8
     case 8: return qr_map_rows(J, sel, formulation, X, ncols, Y, 8);
 #endif
-#if MINDIM >= 9
+#if NT >= 9
     case 9: return qr_map_rows(J, sel, formulation, X, ncols, Y, 9);
 #endif
-#if MINDIM >= 10
+#if NT >= 10
     case 10: return qr_map_rows(J, sel, formulation, X, ncols, Y, 10);
 #endif
-#if MINDIM >= 11
+#if NT >= 11
     case 11: return qr_map_rows(J, sel, formulation, X, ncols, Y, 11);
 #endif
-#if MINDIM >= 12
+#if NT >= 12
     case 12: return qr_map_rows(J, sel, formulation, X, ncols, Y, 12);
 #endif
     default: break;
@@ -1814,6 +1870,14 @@ static int check_request(const real *S, int formulation, selection *sel)
   return check_selection(S, sel);
 }
 
+/* check_request for an S already read into sel (read_selection), where the caller tests S's
+   finiteness only if it is not 0/1 diagonal (hybrid_step). */
+static int check_read_request(int formulation, const selection *sel)
+{
+  if ((unsigned)formulation >= (unsigned)HG_FORMULATIONS) return HG_ERR_BAD_FORMULATION;
+  return check_read_selection(sel);
+}
+
 /* P (NQ x NT): xe -> theta_es of the formulation, at q (request checked). */
 static int selected_projection(const real *q, const selection *sel, int formulation, real *P)
 {
@@ -2067,15 +2131,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
      into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
      diagonal S reads only the selected rows (the map's other columns are exactly zero, on
-     both paths), so the others' velocity is not computed (unless the damping needs it). */
-  const int diagonal = formulation == HG_MIN_NORM && sel->k >= 0;
+     both paths), so the others' velocity is set to 0 (unless kd needs it): computed and
+     dropped, which costs less than a branch per row, and an overflow in a row not read stays
+     out of the result. */
+  const unsigned keep = formulation == HG_MIN_NORM && sel->k >= 0 && !kd ? sel->mask : ~0u;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    if (!diagonal || S[i * NT + i] == 1 || kd)
-      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
-    v[i] = velocity;
+    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    v[i] = keep >> i & 1 ? velocity : 0;
     errors[ncols * i] = xe[i];
-    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i + 1] = xd_des ? -(v[i] - xd_des[i]) : -v[i];
     if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
   /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
@@ -2088,7 +2153,7 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
     for (int i = 0; i < NT; ++i) {
-      if (S[i * NT + i] == 1) continue;
+      if (sel->mask >> i & 1) continue;
       real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
       if (z) force += z[i];
       if (kd) force -= kd[i] * v[i];
@@ -2120,14 +2185,16 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
-     tests' branches cost the real-time path more than the additions. */
+     tests' branches cost the real-time path more than the additions. S is read first: a 0/1
+     diagonal S is finite (diagonal_selection), so only another S needs the test. */
+  selection sel;
+  read_selection(S, &sel);
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(S, NT * NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
+          (sel.k < 0 ? nonfinite_part(S, NT * NT) : 0) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
           nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
       0)
     return HG_ERR_NONFINITE;
-  selection sel;
-  int status = check_request(S, formulation, &sel);
+  int status = check_read_request(formulation, &sel);
   if (status != HG_OK) return status;
   return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }

@@ -127,15 +127,16 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
   /* Columns: pose error, velocity error -J qd (fixed target). Fused here rather than a matvec
      into a separate array, which would be one more pass over memory. MIN_NORM with a 0/1
      diagonal S reads only the selected rows (the map's other columns are exactly zero, on
-     both paths), so the others' velocity is not computed (unless the damping needs it). */
-  const int diagonal = formulation == HG_MIN_NORM && sel->k >= 0;
+     both paths), so the others' velocity is set to 0 (unless kd needs it): computed and
+     dropped, which costs less than a branch per row, and an overflow in a row not read stays
+     out of the result. */
+  const unsigned keep = formulation == HG_MIN_NORM && sel->k >= 0 && !kd ? sel->mask : ~0u;
   for (int i = 0; i < NT; ++i) {
     real velocity = 0;
-    if (!diagonal || S[i * NT + i] == 1 || kd)
-      for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
-    v[i] = velocity;
+    for (int j = 0; j < NQ; ++j) velocity += J[i * NQ + j] * qd[j];
+    v[i] = keep >> i & 1 ? velocity : 0;
     errors[ncols * i] = xe[i];
-    errors[ncols * i + 1] = xd_des ? -(velocity - xd_des[i]) : -velocity;
+    errors[ncols * i + 1] = xd_des ? -(v[i] - xd_des[i]) : -v[i];
     if (xdd_des) errors[3 * i + 2] = xdd_des[i];
   }
   /* theta_es, thetad_es (and thetadd_ff) as columns: the map acts on each column alone, so the
@@ -148,7 +149,7 @@ static ALWAYS_INLINE int hybrid_law(const real *q, const real *qd, const real *T
      (where ((I - S) J qd)_i = v_i), and only those rows of J^T are added. */
   if (sel->k >= 0) {
     for (int i = 0; i < NT; ++i) {
-      if (S[i * NT + i] == 1) continue;
+      if (sel->mask >> i & 1) continue;
       real force = f_des[i] + kf[i] * (f_des[i] - f[i]);
       if (z) force += z[i];
       if (kd) force -= kd[i] * v[i];
@@ -180,14 +181,16 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
   if (!q || !qd || !T_des || !S || !f || !f_des || !kp || !kv || !kf || !tau) return HG_ERR_NULL;
   zero(tau, NQ);
   /* One test of the sum over every input (any NaN or infinity makes it NaN): the per-array
-     tests' branches cost the real-time path more than the additions. */
+     tests' branches cost the real-time path more than the additions. S is read first: a 0/1
+     diagonal S is finite (diagonal_selection), so only another S needs the test. */
+  selection sel;
+  read_selection(S, &sel);
   if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(S, NT * NT) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
+          (sel.k < 0 ? nonfinite_part(S, NT * NT) : 0) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
           nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
       0)
     return HG_ERR_NONFINITE;
-  selection sel;
-  int status = check_request(S, formulation, &sel);
+  int status = check_read_request(formulation, &sel);
   if (status != HG_OK) return status;
   return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
 }

@@ -11,6 +11,14 @@ static int check_request(const real *S, int formulation, selection *sel)
   return check_selection(S, sel);
 }
 
+/* check_request for an S already read into sel (read_selection), where the caller tests S's
+   finiteness only if it is not 0/1 diagonal (hybrid_step). */
+static int check_read_request(int formulation, const selection *sel)
+{
+  if ((unsigned)formulation >= (unsigned)HG_FORMULATIONS) return HG_ERR_BAD_FORMULATION;
+  return check_read_selection(sel);
+}
+
 /* P (NQ x NT): xe -> theta_es of the formulation, at q (request checked). */
 static int selected_projection(const real *q, const selection *sel, int formulation, real *P)
 {

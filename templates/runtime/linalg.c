@@ -5,12 +5,19 @@
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite, with no branch per element (cheaper than a test per element on the real-time path).
-   0 if every x[i] is finite, else NaN. */
+   0 if every x[i] is finite, else NaN. Two partial sums, of the even and the odd entries: GCC
+   makes them one two-lane vector sum (one subtraction and one addition per pair of entries),
+   which it may not do with one sum, a chain it must not reorder. */
 static real nonfinite_part(const real *x, int n)
 {
-  real sum = 0;
-  for (int i = 0; i < n; ++i) sum += x[i] - x[i];
-  return sum;
+  real even = 0, odd = 0;
+  int i = 0;
+  for (; i + 1 < n; i += 2) {
+    even += x[i] - x[i];
+    odd += x[i + 1] - x[i + 1];
+  }
+  if (i < n) even += x[i] - x[i];
+  return even + odd;
 }
 
 static int all_finite(const real *x, int n)

@@ -5,30 +5,46 @@
  */
 #include "runtime.h"
 
-/*
- * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
- * exactly 0 or 1), the usual case, into rows[]: their count; -1 for any other S.
- */
-static int diagonal_selection(const real *S, int *rows)
-{
-  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
-  real off = 0; /* sum of the |off-diagonal entries|: 0 iff they are all 0 (S is finite) */
-  for (int i = 0; i < NT; ++i) {
-    const real d = S[i * NT + i];
-    for (int j = 0; j < NT; ++j)
-      if (j != i) off += hg_fabs(S[i * NT + j]);
-    exact &= d == 0 || d == 1;
-    rows[k] = i;
-    k += d == 1;
-  }
-  return exact && off == 0 ? k : -1;
-}
-
-/* S once checked: for a 0/1 diagonal S its k selected rows, k = -1 for any other S. */
+/* S once read: for a 0/1 diagonal S its k selected rows, in rows[] and as the bits of mask (bit
+   i for row i, a test without a load of S), k = -1 for any other S. */
 typedef struct {
   const real *S;
   int k, rows[NT];
+  unsigned mask;
 } selection;
+
+/*
+ * The selected rows of a 0/1 diagonal S (off-diagonal entries exactly 0, diagonal entries
+ * exactly 0 or 1), the usual case, into sel's rows and mask: their count; -1 for any other S,
+ * a non-finite one included (so a 0/1 diagonal S is finite).
+ */
+static int diagonal_selection(const real *S, selection *sel)
+{
+  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  unsigned mask = 0;
+  for (int i = 0; i < NT; ++i) {
+    const real d = S[i * (NT + 1)];
+    exact &= d == 0 || d == 1;
+    sel->rows[k] = i;
+    k += d == 1;
+    mask |= (unsigned)(d == 1) << i;
+  }
+  sel->mask = mask;
+  /* The sum of the |off-diagonal entries|: 0 iff they are all 0 (NaN or infinite if one is).
+     They are the NT - 1 runs of NT entries between consecutive diagonal entries, each
+     contiguous: two partial sums, of the even and the odd entries of each run, which GCC makes
+     one two-lane vector sum (as nonfinite_part, linalg.c). */
+  real even = 0, odd = 0;
+  for (int i = 0; i + 1 < NT; ++i) {
+    const real *run = S + i * (NT + 1) + 1;
+    for (int j = 0; j + 1 < NT; j += 2) {
+      even += hg_fabs(run[j]);
+      odd += hg_fabs(run[j + 1]);
+    }
+    if (NT % 2) even += hg_fabs(run[NT - 1]);
+  }
+  return exact && even + odd == 0 ? k : -1;
+}
 
 /* sel->k, bounded by NT where the compiler sees it (it always is): at NT = 1 the arrays of
    MINDIM entries have one, and GCC's -Warray-bounds rejects the loops over an unbounded k. */
@@ -37,13 +53,19 @@ static ALWAYS_INLINE int selected_count(const selection *sel)
   return sel->k < NT ? sel->k : NT;
 }
 
-/* S must be symmetric and idempotent: max|S - S^T| and max|S S - S| <= SELECTION_TOL
-   (a 0/1 diagonal S is, exactly). Fills sel. */
-static int check_selection(const real *S, selection *sel)
+/* sel from S, which may be any matrix, non-finite included: its rows if it is 0/1 diagonal. */
+static void read_selection(const real *S, selection *sel)
+{
+  sel->S = S;
+  sel->k = diagonal_selection(S, sel);
+}
+
+/* S (read into sel, finite) must be symmetric and idempotent: max|S - S^T| and max|S S - S| <=
+   SELECTION_TOL (a 0/1 diagonal S is, exactly). */
+static int check_read_selection(const selection *sel)
 {
   real SS[NT * NT];
-  sel->S = S;
-  sel->k = diagonal_selection(S, sel->rows);
+  const real *const S = sel->S;
   if (sel->k >= 0) return HG_OK;
   matmul(S, S, SS, NT, NT, NT);
   for (int i = 0; i < NT; ++i)
@@ -52,6 +74,13 @@ static int check_selection(const real *S, selection *sel)
           hg_fabs(SS[i * NT + j] - S[i * NT + j]) > HG_SELECTION_TOL)
         return HG_ERR_BAD_SELECTION;
   return HG_OK;
+}
+
+/* S (finite) must be symmetric and idempotent (check_read_selection). Fills sel. */
+static int check_selection(const real *S, selection *sel)
+{
+  read_selection(S, sel);
+  return check_read_selection(sel);
 }
 
 /* The map xe -> theta_es (NQ x NT) of the chosen formulation, by the SVD (the general path). */
@@ -107,6 +136,7 @@ static ALWAYS_INLINE int selection_basis(const real *S, real *G)
  */
 static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
 {
+  UNROLL
   for (int j = 0; j < c; ++j) {
     real norm = 0;
     for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
@@ -131,6 +161,7 @@ static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
 /* z (r) = Q^T z = H_{c-1} ... H_0 z, Q from householder_qr. */
 static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int c, const real *tau, real *z)
 {
+  UNROLL
   for (int j = 0; j < c; ++j) {
     real w = z[j];
     for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
@@ -153,6 +184,7 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
     Ri[j * MINDIM + j] = 1 / C[j * MINDIM + j];
     for (int i = 0; i <= j; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
   }
+  UNROLL
   for (int j = 0; j < c; ++j) {
     inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
     for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
@@ -216,7 +248,9 @@ static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condi
 static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int formulation, const real *X,
                                      int ncols, real *Y, int diagonal_rows)
 {
-  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM], z[MAXDIM], y[MINDIM], v[NT];
+  /* tau zeroed: householder_qr sets every entry the reflectors read, which GCC's
+     -Wmaybe-uninitialized does not see through the unrolled loops. */
+  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[MAXDIM], y[MINDIM], v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
   const int min_norm = formulation != HG_ORIGINAL, diagonal = min_norm && sel->k >= 0;
@@ -252,10 +286,12 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       for (int i = 0; i < NT; ++i) z[a] += rows_of_g[a * NT + i] * X[i * ncols + col];
     }
     if (wide) {
+      UNROLL
       for (int i = 0; i < c; ++i) { /* y = R^-T z */
         y[i] = 0;
         for (int l = 0; l <= i; ++l) y[i] += Ri[l * MINDIM + i] * z[l];
       }
+      UNROLL
       for (int i = 0; i < c; ++i) { /* z = R^-1 y */
         z[i] = 0;
         for (int l = i; l < c; ++l) z[i] += Ri[i * MINDIM + l] * y[l];
@@ -264,12 +300,13 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
          from the k selected rows of J alone (the other rows of v are zero). (The general case
          is written as two loops, not three branches: the branches cost stack on the worst
          Cortex-M7 path, docs/firmware.md.) */
-      if (diagonal) {
-        for (int j = 0; j < NQ; ++j) {
-          real x = 0;
-          for (int a = 0; a < k; ++a) x += J[rows[a] * NQ + j] * z[a];
-          Y[j * ncols + col] = x;
-        }
+      if (diagonal) { /* row by row: each x[j] sums in the same order, over contiguous rows,
+                         which the compiler vectorises */
+        real x[NQ];
+        for (int j = 0; j < NQ; ++j) x[j] = 0;
+        for (int a = 0; a < k; ++a)
+          for (int j = 0; j < NQ; ++j) x[j] += J[rows[a] * NQ + j] * z[a];
+        for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = x[j];
         continue;
       }
       for (int i = 0; i < NT; ++i) v[i] = !min_norm ? z[i] : 0;
@@ -293,9 +330,10 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 }
 
 /*
- * qr_map_rows. A 0/1 diagonal S with k <= MINDIM selected rows, the usual case, gets a copy of
- * it per k, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md);
- * the copies stop at 12 rows. DAMPED shares MIN_NORM's copies.
+ * qr_map_rows. A 0/1 diagonal S, the usual case, gets a copy of it per number k of selected
+ * rows, its loop bounds constants: faster, for a few KB of code per copy (docs/benchmarks.md).
+ * Every k up to NT has one, k > NQ (the QR of B, at arms of fewer joints than task rows)
+ * included; the copies stop at 12 rows. DAMPED shares MIN_NORM's copies.
  */
 static NOINLINE int qr_map(const real *J, const selection *sel, int formulation, const real *X, int ncols,
                            real *Y)
@@ -303,37 +341,37 @@ static NOINLINE int qr_map(const real *J, const selection *sel, int formulation,
   if (formulation != HG_ORIGINAL) {
     switch (sel->k) {
     case 1: return qr_map_rows(J, sel, formulation, X, ncols, Y, 1);
-#if MINDIM >= 2
+#if NT >= 2
     case 2: return qr_map_rows(J, sel, formulation, X, ncols, Y, 2);
 #endif
-#if MINDIM >= 3
+#if NT >= 3
     case 3: return qr_map_rows(J, sel, formulation, X, ncols, Y, 3);
 #endif
-#if MINDIM >= 4
+#if NT >= 4
     case 4: return qr_map_rows(J, sel, formulation, X, ncols, Y, 4);
 #endif
-#if MINDIM >= 5
+#if NT >= 5
     case 5: return qr_map_rows(J, sel, formulation, X, ncols, Y, 5);
 #endif
-#if MINDIM >= 6
+#if NT >= 6
     case 6: return qr_map_rows(J, sel, formulation, X, ncols, Y, 6);
 #endif
-#if MINDIM >= 7
+#if NT >= 7
     case 7: return qr_map_rows(J, sel, formulation, X, ncols, Y, 7);
 #endif
-#if MINDIM >= 8
+#if NT >= 8
     case 8: return qr_map_rows(J, sel, formulation, X, ncols, Y, 8);
 #endif
-#if MINDIM >= 9
+#if NT >= 9
     case 9: return qr_map_rows(J, sel, formulation, X, ncols, Y, 9);
 #endif
-#if MINDIM >= 10
+#if NT >= 10
     case 10: return qr_map_rows(J, sel, formulation, X, ncols, Y, 10);
 #endif
-#if MINDIM >= 11
+#if NT >= 11
     case 11: return qr_map_rows(J, sel, formulation, X, ncols, Y, 11);
 #endif
-#if MINDIM >= 12
+#if NT >= 12
     case 12: return qr_map_rows(J, sel, formulation, X, ncols, Y, 12);
 #endif
     default: break;

@@ -57,4 +57,15 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define ALWAYS_INLINE inline
 #endif
 
+/* The next loop unrolled completely (GCC and Clang; a hint, ignored by other compilers). Used on
+   the outer loops of the QR path, whose inner trip counts shrink with the outer index: in
+   qr_map's per-k copies, where every bound is a constant, each inner loop then has a constant
+   trip count and unrolls in turn; kept as loops, their short variable trip counts cost more
+   in loop control than in arithmetic (docs/benchmarks.md). 12 = the largest MINDIM. */
+#if defined(__GNUC__)
+#define UNROLL _Pragma("GCC unroll 12")
+#else
+#define UNROLL
+#endif
+
 #endif /* HG_RUNTIME_H */
