@@ -23,9 +23,11 @@ import tempfile
 from pathlib import Path
 
 from hybridgen.arm import armfile
+from hybridgen.arm.armfile import ArmFileError
 from hybridgen.base.outdir import OutputError
 from hybridgen.base.resources import bundled_arm
 from hybridgen.kit import codegen
+from hybridgen.kit.build import BuildError
 from hybridgen.library.loader import read_manifest
 
 from . import BenchError
@@ -114,7 +116,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         rows = _count(args.arms, args.keep)
-    except (BenchError, OutputError) as error:
+    except (BenchError, OutputError, ArmFileError, BuildError) as error:
         print(f"hybridgen.bench.instructions: error: {error}", file=sys.stderr)
         return 2
     print(table(rows))
