@@ -48,8 +48,8 @@
  *   sigma_i^2 / (sigma_i^2 + lambda^2) in [0, 1], so eq. 13 holds at every configuration, and
  *   |theta_es| <= |xe| / (2 lambda): bounded torque through singularities, at the price of a
  *   tracking error along the weak direction while lambda > 0. Use DAMPED on a real arm that may
- *   pass near a singularity (MIN_NORM's torque there grows without bound: hybridgen's
- *   docs/safety.md compares the two near a Puma 560's and a Panda's singularities), MIN_NORM
+ *   pass near a singularity (MIN_NORM's torque there grows without bound: `hybridgen docs
+ *   safety` compares the two near a Puma 560's and a Panda's singularities), MIN_NORM
  *   when the task stays well inside the workspace or exact tracking matters more than torque
  *   peaks.
  *
