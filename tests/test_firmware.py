@@ -203,6 +203,7 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
         **wall["settings"],
         **wall["parameters"],
         "force_filter": {"tau_f": 0.002},
+        "command": "hybridgen tune an_hollerbach_2r --stiffness 1e3:1e6",  # only printed in a comment
     }
 
     def build(name, kp, selections=summary["selections"]):

@@ -243,6 +243,16 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     assert (
         len(summary["evidence"]["stiffness_grid"]) == 2 * (len(summary["search"]["stiffness_grid"]) - 1) + 1
     )
+    # gains.h says the command that regenerates it, as a kit's header says its codegen: it said
+    # 'run hybridgen tune again', without the arguments the gains depend on (new-user pass 10,
+    # item 7); the options the user set, in the parser's order, in their parsed values
+    command = (
+        f"hybridgen tune {ARM} --stiffness 1000.0:1000000.0 --selection y:x --samples 4 "
+        "--box q2=15deg:165deg --at q1=0"
+    )
+    assert summary["command"] == command
+    header = (out / "gains.h").read_text()
+    assert f"regenerate the folder with\n     {command} --out <this folder> */" in header
     report = (out / "report.md").read_text()
     assert "sampled evidence" in report
     # every configuration in the report names its unit: a Go1 leg's five worst were bare rad, the

@@ -1141,7 +1141,8 @@ def gains_header(s: dict) -> str:
     return "\n".join(
         [
             f"/* {name}: gains tuned by hybridgen tune (hybridgen docs tune). */",
-            "/* Generated file, do not edit: run hybridgen tune again to change it. */",
+            "/* Generated file, do not edit: regenerate the folder with",
+            f"     {s['command']} --out <this folder> */",
             f"/* {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}, stiffness "
             f"{s['stiffness'][0]:g}..{s['stiffness'][1]:g} N/m; {status}. */",
             f"/* kp_i = w^2 m_i, kv_i = 2 zeta w m_i, m_i = M_ii^alpha mbar^(1 - alpha): w = {s['w']:.17g} "

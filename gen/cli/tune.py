@@ -6,6 +6,7 @@ evidence of where they hold (docs/tune.md). Exit status: 0 feasible, 2 bad input
 from __future__ import annotations
 
 import json
+import shlex
 import sys
 import tempfile
 import time
@@ -49,6 +50,35 @@ def _box(args, arm):
         return parse_box_at(args.box, args.at, arm)
     except CertifyError as exc:
         raise TuneError(str(exc)) from None
+
+
+# Not in the regenerating command: where the output goes and how it is computed, not what.
+_NOT_REGENERATING = {"out", "force", "workers", "library", "help"}
+
+
+def regenerating_command(args, parser, codegen_command: str) -> str:
+    """The tune command that regenerates this output (gains.h says it, as a kit's header says its
+    codegen): the arm and its options as the kit's manifest gives them (``codegen_command``),
+    then every option of ``parser`` the user set, in its parsed value (a path as given)."""
+    words = shlex.split(codegen_command)
+    words[1] = "tune"
+    given = set(words)
+    for action in parser._actions:
+        value = getattr(args, action.dest, None)
+        if not action.option_strings or action.dest in _NOT_REGENERATING or value in (None, action.default):
+            continue
+        option = action.option_strings[-1]
+        if option in given:  # --base, --tip, --task, --name, --strict-inertia: in the kit's command
+            continue
+        if value is True:
+            words.append(option)
+        elif isinstance(value, list):  # --selection, repeated
+            words += [w for v in value for w in (option, v)]
+        elif isinstance(value, tuple):  # an interval LO:HI
+            words += [option, f"{value[0]!r}:{value[1]!r}"]
+        else:
+            words += [option, repr(value) if isinstance(value, float) else str(value)]
+    return shlex.join(words)
 
 
 def _tune(args) -> int:
@@ -96,6 +126,7 @@ def _tune(args) -> int:
             return _fail(str(exc))
         if args.formulation not in lib.formulations:
             return _fail(f"--formulation: {args.formulation} is not one of {', '.join(lib.formulations)}")
+        command = regenerating_command(args, args.parser, lib.manifest["source"]["command"])
 
         def problem(qs):
             return tune.Problem(
@@ -150,6 +181,7 @@ def _tune(args) -> int:
             step=args.step,
             trajectory=trajectory,
         )
+    result["command"] = command
     result["sized"] = sized
     result["box"] = None if not box else {f"q{j + 1}": list(v) for j, v in sorted(box.items())}
     result["at"] = None if not box else [float(v) for v in at]
@@ -265,4 +297,4 @@ def register(commands) -> None:
     )
     p.add_argument("--out", default=None, help=OUT_HELP + " [default: build/tune/<name>]")
     add_force(p)
-    p.set_defaults(run=_tune)
+    p.set_defaults(run=_tune, parser=p)
