@@ -139,10 +139,22 @@ def test_the_docs_ship_with_the_wheel(installed, elsewhere):
 
 
 def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
+    """A missing folder, and another command's output folder: its manifest.json (outdir's, of
+    kind stability, tune, ...) ended in 'ValueError: ... lists no formulations: it was written by
+    an older hybridgen; run codegen again' (a Laikago leg's stability output, new-user pass 10,
+    item 1); now which command wrote it, and the kit it holds where it holds one."""
+    (elsewhere / "swept" / "library").mkdir(parents=True)
+    (elsewhere / "tuned").mkdir()
+    for folder, kind in (("swept", "stability"), ("tuned", "tune")):
+        spec = {"generator": "hybridgen 0.1.0", "kind": kind, "files": [], "sha256": {}}
+        (elsewhere / folder / "manifest.json").write_text(json.dumps(spec))
+    kit_manifest = ROOT / "generated" / "planar_3r" / "manifest.json"
+    (elsewhere / "swept" / "library" / "manifest.json").write_bytes(kit_manifest.read_bytes())
     script = (
         "import hybridgen\n"
-        "try:\n    hybridgen.load('panda')\n"
-        "except FileNotFoundError as exc:\n    print(type(exc).__name__, exc)\n"
+        "for folder in ('panda', 'swept', 'tuned'):\n"
+        "    try:\n        hybridgen.load(folder)\n"
+        "    except FileNotFoundError as exc:\n        print(type(exc).__name__, exc)\n"
     )
     result = subprocess.run(
         [str(installed / "python"), "-c", script], capture_output=True, text=True, cwd=elsewhere
@@ -150,7 +162,11 @@ def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
     assert result.returncode == 0, result.stderr
     assert result.stdout.splitlines() == [
         "NotAKitError hybridgen.load('panda'): panda does not exist; load wants a folder made by "
-        "`hybridgen codegen panda --out panda`"
+        "`hybridgen codegen panda --out panda`",
+        "NotAKitError hybridgen.load('swept'): swept is the output of `hybridgen stability`, not a "
+        f"generated library; the library it ran is {Path('swept') / 'library'}: load that",
+        "NotAKitError hybridgen.load('tuned'): tuned is the output of `hybridgen tune`, not a generated "
+        "library; load wants a folder made by `hybridgen codegen ARM --out DIR`",
     ]
 
 

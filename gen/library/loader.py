@@ -520,4 +520,16 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
             f"`hybridgen codegen {arm} --out {folder}`"
             + ("" if arm != "ARM" else " (ARM: an arm file, a URDF or a bundled arm such as panda)")
         )
+    kind = read_manifest(folder).get("kind", "library")  # a kit's; older kits had no kind
+    if kind != "library":  # another command's output folder (its manifest.json is outdir's)
+        inner = folder / "library"
+        ran = (
+            f"; the library it ran is {inner}: load that"
+            if (inner / "manifest.json").is_file() and read_manifest(inner).get("kind") == "library"
+            else "; load wants a folder made by `hybridgen codegen ARM --out DIR`"
+        )
+        raise NotAKitError(
+            f"hybridgen.load({str(folder)!r}): {folder} is the output of `hybridgen {kind}`, not a "
+            f"generated library{ran}"
+        )
     return Library(folder, library)
