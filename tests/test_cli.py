@@ -57,6 +57,28 @@ def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
+def test_library_of_another_command_s_output_is_named(tmp_path):
+    """--library given a stability output folder (outdir's manifest.json, no arm): tune said
+    '--library swept was generated from None, not from laikago.urdf' (new-user pass 10, item 1);
+    now which command wrote it and the kit inside it."""
+    (tmp_path / "swept" / "library").mkdir(parents=True)
+    spec = {"generator": "hybridgen 0.1.0", "kind": "stability", "files": ["library"], "sha256": {}}
+    (tmp_path / "swept" / "manifest.json").write_text(json.dumps(spec))
+    kit = ROOT / "generated" / "an_hollerbach_2r" / "manifest.json"
+    (tmp_path / "swept" / "library" / "manifest.json").write_bytes(kit.read_bytes())
+    tune = ["tune", "an_hollerbach_2r", "--stiffness", "1e3", "--library", "swept", "--out", "t"]
+    result = hybridgen(*tune, cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert (
+        result.stderr.splitlines()[-1]
+        == (  # after the 2R's one note on its planar inertias
+            "hybridgen: error: --library swept is the output of `hybridgen stability`, not a generated "
+            "library; the library it ran is swept/library: give that"
+        )
+    )
+    assert not (tmp_path / "t").exists()
+
+
 @pytest.mark.parametrize(
     "command, default",
     [

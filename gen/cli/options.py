@@ -225,7 +225,7 @@ def library(args, arm, into: Path, error: type[Exception], needs: str, options: 
     of this arm that has the function ``needs`` (an older kit may not), or a fresh codegen of the
     arm into ``into`` with codegen's ``options`` (arm_options). Every refusal is one ``error`` line."""
     from ..kit.codegen import codegen
-    from ..library.loader import load, read_manifest
+    from ..library.loader import load, other_output, read_manifest
 
     if not args.library:
         folder = codegen(args.arm, into, **(options or {}))
@@ -235,6 +235,10 @@ def library(args, arm, into: Path, error: type[Exception], needs: str, options: 
         manifest = read_manifest(folder)
     except (OSError, ValueError) as exc:
         raise error(f"--library {folder}: not a generated library folder ({exc})") from None
+    other = other_output(folder)
+    if other is not None:  # its manifest has no arm: 'generated from None' said nothing
+        text, inner = other
+        raise error(f"--library {text}" + (f"; the library it ran is {inner}: give that" if inner else ""))
     if manifest.get("arm_sha256") != arm.sha256:
         made_from = manifest.get("source", {}).get("file")
         if made_from != Path(args.arm).name:

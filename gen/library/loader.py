@@ -498,6 +498,18 @@ class NotAKitError(FileNotFoundError):
     """What :func:`load` was given is not a folder made by ``hybridgen codegen``."""
 
 
+def other_output(folder: Path) -> tuple[str, Path | None] | None:
+    """None if the manifest.json in ``folder`` is a kit's; else another command's output folder
+    (outdir's manifest, of kind stability, tune, ...): the line that says so, and the kit inside
+    it where it holds one (stability's library/), for load and --library to name."""
+    kind = read_manifest(folder).get("kind", "library")  # older kits had no kind
+    if kind == "library":
+        return None
+    inner = folder / "library"
+    holds = (inner / "manifest.json").is_file() and read_manifest(inner).get("kind") == "library"
+    return f"{folder} is the output of `hybridgen {kind}`, not a generated library", inner if holds else None
+
+
 def load(folder: str | Path, library: str | Path | None = None) -> Library:
     """Load the generated library in ``folder`` (``lib<name>.so`` unless ``library`` is given).
 
@@ -520,16 +532,10 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
             f"`hybridgen codegen {arm} --out {folder}`"
             + ("" if arm != "ARM" else " (ARM: an arm file, a URDF or a bundled arm such as panda)")
         )
-    kind = read_manifest(folder).get("kind", "library")  # a kit's; older kits had no kind
-    if kind != "library":  # another command's output folder (its manifest.json is outdir's)
-        inner = folder / "library"
-        ran = (
-            f"; the library it ran is {inner}: load that"
-            if (inner / "manifest.json").is_file() and read_manifest(inner).get("kind") == "library"
-            else "; load wants a folder made by `hybridgen codegen ARM --out DIR`"
-        )
-        raise NotAKitError(
-            f"hybridgen.load({str(folder)!r}): {folder} is the output of `hybridgen {kind}`, not a "
-            f"generated library{ran}"
-        )
+    other = other_output(folder)
+    if other is not None:
+        text, inner = other
+        want = "; load wants a folder made by `hybridgen codegen ARM --out DIR`"
+        tail = f"; the library it ran is {inner}: load that" if inner else want
+        raise NotAKitError(f"hybridgen.load({str(folder)!r}): {text}{tail}")
     return Library(folder, library)
