@@ -126,8 +126,10 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
    the outer loops of the QR path, whose inner trip counts shrink with the outer index: in
    qr_map's per-k copies, where every bound is a constant, each inner loop then has a constant
    trip count and unrolls in turn; kept as loops, their short variable trip counts cost more
-   in loop control than in arithmetic (docs/benchmarks.md). 12 = the largest MINDIM. */
-#if defined(__GNUC__)
+   in loop control than in arithmetic (docs/benchmarks.md). 12 = the largest MINDIM. Not when
+   optimizing for size (-Os defines __OPTIMIZE_SIZE__): the pragma would unroll there too, and
+   the Panda's -Os image of the real-time path grew by 5.5 KB with it. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
 #define UNROLL _Pragma("GCC unroll 12")
 #else
 #define UNROLL
