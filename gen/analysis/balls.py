@@ -572,12 +572,18 @@ class Loop:
             centred = at_centre
             for j, slope in zip(dims, slopes):
                 centred = centred + slope * (q[j, 0] - centre[j, 0])
-            for r in range(plain.nrows()):
-                for c in range(plain.ncols()):
-                    if plain[r, c].rad() < centred[r, c].rad():
-                        centred[r, c] = plain[r, c]
-            out.append(centred)
+            out.append(narrower(plain, centred))
         return out[0], out[1], (dims, dK, dD, (Kc, Dc))
+
+
+def narrower(plain, centred):
+    """Two enclosures of one matrix, entry by entry the narrower (both contain the true value,
+    so either is an enclosure): ``centred``, updated in place and returned."""
+    for r in range(plain.nrows()):
+        for c in range(plain.ncols()):
+            if plain[r, c].rad() < centred[r, c].rad():
+                centred[r, c] = plain[r, c]
+    return centred
 
 
 def scaled(Kr, Dr, omega: float, velocity: bool = True):

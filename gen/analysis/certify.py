@@ -170,10 +170,14 @@ def _omega(Kr_mid: np.ndarray) -> float:
     return 2.0 ** round(0.5 * math.log2(size))
 
 
+def _lyapunov(A, Pb):
+    """-(A^T P + P A), A and P ball matrices."""
+    return -(A.transpose() * Pb + Pb * A)
+
+
 def _lyapunov_residual(A, P: np.ndarray):
     """-(A^T P + P A) in balls, P taken exactly."""
-    Pb = balls.from_numpy(P)
-    return -(A.transpose() * Pb + Pb * A)
+    return _lyapunov(A, balls.from_numpy(P))
 
 
 @dataclass(frozen=True)
@@ -297,11 +301,6 @@ def _ends(spec: Spec, box: dict, scale=None):
     return ends, centre, slopes, scale
 
 
-def _lyapunov(A, Pb):
-    """-(A^T P + P A), A and P ball matrices."""
-    return -(A.transpose() * Pb + Pb * A)
-
-
 def _at_end(spec: Spec, end: dict, P0: np.ndarray, dP: dict):
     """(P(q) = P0 + sum_j (q_j - c_j) dP_j over the box, and -(Ar^T P + P Ar) over the box) at one
     k-end, both ball matrices; the residual in the mean-value form H(c) + sum_j (q_j - c_j)
@@ -318,11 +317,7 @@ def _at_end(spec: Spec, end: dict, P0: np.ndarray, dP: dict):
         dPj = balls.from_numpy(dP[j])
         slope = _lyapunov(end["dA"][j], P) + _lyapunov(end["A"], dPj)
         centred = centred + slope * dq
-    for r in range(plain.nrows()):
-        for c in range(plain.ncols()):
-            if plain[r, c].rad() < centred[r, c].rad():
-                centred[r, c] = plain[r, c]
-    return P, centred
+    return P, balls.narrower(plain, centred)
 
 
 def _q_slopes(P: np.ndarray, A: np.ndarray, slopes: dict) -> dict:
