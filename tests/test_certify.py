@@ -572,6 +572,23 @@ def test_report_names_the_joints_as_box_takes_them_and_as_the_arm_does(lib2r):
         cli_certify.parse_box("kne=1deg:2deg", named)
 
 
+def test_figure_title_says_which_loop(lib2r, tmp_path, monkeypatch):
+    """Pass 10: certify.png's title gave the arm and formulation only, so two maps of the same box
+    with another selection, another --at or in contact looked alike. Its second line now gives the
+    position rows, the held joints and the contact."""
+    from matplotlib.figure import Figure
+
+    titles = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: titles.append(fig.axes[0].get_title()))
+    leaf = {"id": "r", "lower": [1 * DEG], "upper": [179 * DEG], "k": None, "status": "stable"}
+    certify.figure(_spec(lib2r[0], "min_norm"), [leaf], tmp_path / "c.png")
+    wall = dict(leaf, k=[1e3, 1e6])
+    certify.figure(_spec(lib2r[0], "min_norm", stiffness=(1e3, 1e6)), [wall], tmp_path / "w.png")
+    row = " ".join(r for r, s in zip(lib2r[0].task, S) if s)
+    assert titles[0].splitlines()[1] == f"position rows: {row}; held: q1 = 0 deg; free space", titles
+    assert titles[1].splitlines()[1].endswith("; k in [1000, 1e+06] N/m"), titles
+
+
 def test_default_out_is_per_arm(tmp_path, folder, monkeypatch, capsys):
     """build/certify/<name>, as stability's and tune's defaults: one build/certify for every arm
     let a second arm's run replace the first's certificate. A folder of the user's there is

@@ -35,6 +35,7 @@ import logging
 import math
 import os
 import signal
+import textwrap
 import time
 from collections import Counter, deque
 from dataclasses import asdict, dataclass, field
@@ -771,21 +772,31 @@ def _gains(values) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
 
 
+def _selected(spec: Spec) -> str:
+    """The position-controlled task rows (S's ones), as the report and the figure name them."""
+    return " ".join(r for r, s in zip(spec.arm.task, spec.S) if s) or "none"
+
+
+def _held(spec: Spec) -> str:
+    """The joints not boxed, at their --at values: 'q1 (shoulder) = 0 deg, ...'."""
+    return ", ".join(
+        f"{joint_label(spec.arm, j)} = {spec.at[j] * _unit(spec, j)[0]:.6g} {_unit(spec, j)[1]}"
+        for j in range(spec.arm.nq)
+        if j not in spec.joints
+    )
+
+
 def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     leaves = result["leaves"]
     share = fractions(spec, leaves)
     arm = spec.arm
-    sel = " ".join(r for r, s in zip(arm.task, spec.S) if s) or "none"
+    sel = _selected(spec)
     box = ", ".join(
         f"{joint_label(spec.arm, j)} in [{lo * _unit(spec, j)[0]:.6g}, {hi * _unit(spec, j)[0]:.6g}] "
         f"{_unit(spec, j)[1]}"
         for j, lo, hi in zip(spec.joints, spec.lower, spec.upper)
     )
-    held = ", ".join(
-        f"{joint_label(spec.arm, j)} = {spec.at[j] * _unit(spec, j)[0]:.6g} {_unit(spec, j)[1]}"
-        for j in range(arm.nq)
-        if j not in spec.joints
-    )
+    held = _held(spec)
     lines = [
         f"# hybridgen certify: {arm.name}, {spec.formulation}, position-controlled rows: {sel}",
         "",
@@ -901,8 +912,20 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
     axes[0].legend(
         handles=[Patch(color=COLOURS[s], label=s) for s in STATUSES], loc="upper right", fontsize=8
     )
+    # the second line says which loop the map is of: the same box certifies differently for
+    # another selection, another --at or in contact
+    held = _held(spec)
+    where = (
+        f"position rows: {_selected(spec)}"
+        + (f"; held: {held}" if held else "")
+        + (f"; k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m" if spec.stiffness else "; free space")
+    )
     axes[0].set_title(
-        f"{spec.arm.name}, {spec.formulation}: certified map" + (" (projection)" if dims > 2 else "")
+        f"{spec.arm.name}, {spec.formulation}: certified map"
+        + (" (projection)" if dims > 2 else "")
+        + "\n"
+        + textwrap.fill(where, 90),
+        fontsize=9,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
