@@ -334,6 +334,24 @@ def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installe
     assert "limits: [-10 rad, 10 rad]" in result.stdout and "effort: 1000" in result.stdout
 
 
+def test_placeholder_inertia_gets_one_line_naming_links(installed, two_link):
+    """Pass 10: simple_humanoid's links all have ixx = iyy = izz = 1 kg m^2 (a 0.4 kg forearm
+    would need a radius of gyration of 1.6 m), and import took it without a word; M and every
+    gain tuned on it rest on it. Now one warning names the links; a measured inertia gets none
+    (the test above's clean import)."""
+    unit = 'ixx="1" iyy="1" izz="1" ixy="0" iyz="0" ixz="0"'
+    urdf = TWO_LINK.replace('ixx="0.001" iyy="0.001" izz="0.001" ixy="0" iyz="0" ixz="0"', unit, 1)
+    (two_link / "unit.urdf").write_text(urdf)
+    result = hybridgen(installed, "import", "unit.urdf", *CHAIN, cwd=two_link)
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "diag(1, 1, 1)" in line]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("unit.urdf: <inertia>: warning: 1 link with the inertia tensor"), lines[0]
+    assert lines[0].count("link '") == 1 and "link 'upper' (2 kg)" in lines[0], lines[0]
+    clean = hybridgen(installed, "import", "two_link.urdf", *CHAIN, cwd=two_link)
+    assert "diag(1, 1, 1)" not in clean.stderr, clean.stderr
+
+
 @pytest.mark.parametrize(
     "args, phrases",
     [

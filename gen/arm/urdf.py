@@ -200,6 +200,19 @@ class _Robot:
                 return True
         return False
 
+    def unit_inertia(self, link: str) -> bool:
+        """The link's <inertia> is exactly ixx = iyy = izz = 1 with no products (absent ones are
+        0): the value URDF exporters and hand-written models put where none was measured."""
+        tag = self.links[link].find("inertial/inertia")
+        if tag is None:
+            return False
+        given = {n: tag.get(n, "0") for n in ("ixx", "iyy", "izz", "ixy", "iyz", "ixz")}
+        try:
+            values = [float(v) for v in given.values()]
+        except ValueError:
+            return False  # inertial() refuses it with the line
+        return values == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+
     def inertial(self, link: str) -> _Inertial | None:
         element = self.links[link].find("inertial")
         if element is None:
@@ -414,6 +427,7 @@ def to_arm_file(
     # dozens of massless frames and held joints, and every command that reads it prints these.
     held: dict[str, list[str]] = {}  # body link -> the movable joints off the chain lumped into it
     massless: list[str] = []
+    unit: list[str] = []  # links whose inertia is the unit placeholder
     joints_yaml, placeholders = [], []
     fixed = np.eye(4)  # the folded fixed origins since the last movable joint (or the base)
     for joint in chain:
@@ -430,6 +444,8 @@ def to_arm_file(
                 massless.append(f"link '{link}'")
             else:
                 parts.append((placement, inertial))
+                if robot.unit_inertia(link):
+                    unit.append(f"link '{link}' ({inertial.mass:g} kg)")
         lumped = _lump(parts) if parts else _Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
         joints_yaml.append(_joint_yaml(robot, joint, origin, lumped))
         placeholders += [f"'{joint.name}' {why}" for why in _placeholder_limits(robot, joint)]
@@ -446,6 +462,14 @@ def to_arm_file(
             "<inertial>",
             f"{len(massless)} link{'s' if len(massless) > 1 else ''} with no <inertial>, mass and inertia "
             f"taken as zero (right for a frame; check a moving link's): {', '.join(massless)}",
+        )
+    if unit:
+        warn(
+            "<inertia>",
+            f"{len(unit)} link{'s' if len(unit) > 1 else ''} with the inertia tensor diag(1, 1, 1) kg m^2, "
+            "a common placeholder, not a measured inertia (1 kg m^2 is a 1 kg mass 1 m from the axis); "
+            f"M, and the gains tuned on it, are only as right as these values: {', '.join(unit)} "
+            "(edit them in the arm file of hybridgen import if the robot has real ones)",
         )
     if placeholders:
         warnings.append(
