@@ -460,6 +460,38 @@ def test_load_of_a_file_says_what_to_run(tmp_path):
         assert text.endswith(f"run `hybridgen codegen {path}{options} --out DIR`, then load DIR"), text
 
 
+def test_a_mujoco_model_is_named_as_one_by_load_and_codegen(tmp_path):
+    """Pass 10: load of `hybridgen mjcf`'s model said `run hybridgen codegen model.xml --base LINK
+    --tip LINK`, which codegen then refused as not a URDF (and as bad YAML when named .mjcf).
+    Both now say it is a MuJoCo model and name the file it was made from, as its provenance
+    comment gives it; a model without one gets the same words without the name."""
+    from hybridgen import NotAKitError, load
+    from hybridgen.analysis import mjcf
+    from hybridgen.arm import armfile
+    from hybridgen.base import outdir
+    from hybridgen.base.resources import bundled_arm
+    from hybridgen.kit.codegen import load_arm
+
+    arm = armfile.load(bundled_arm("planar_3r"))
+    made = outdir.stamped(mjcf.model_xml(arm), outdir.MJCF_STAMP)
+    for name, text, origin in (
+        ("model.xml", made, "; hybridgen mjcf made it from planar_3r.yaml"),
+        ("model.mjcf", made, "; hybridgen mjcf made it from planar_3r.yaml"),
+        ("bare.xml", '<?xml version="1.0"?>\n<!-- mine -->\n<mujoco model="m"/>\n', ""),
+    ):
+        path = tmp_path / name
+        path.write_text(text)
+        said = one_line_error(NotAKitError, lambda path=path: load(path))
+        assert f"{path} is a MuJoCo model (MJCF), and load wants a generated folder" in said, said
+        assert (
+            (origin + ": run `hybridgen codegen` on that") in said if origin else "it was made from" in said
+        )
+        refused = one_line_error(armfile.ArmFileError, lambda path=path: load_arm(path))
+        assert refused == f"{path}: <mujoco>: a MuJoCo model (MJCF), not an arm file or a URDF, which is " + (
+            f"what hybridgen reads{origin}" + (": give that instead" if origin else "")
+        ), refused
+
+
 def test_negative_gains_refused_where_the_c_does_not_check_them(compiled):
     """hybrid_step and hold take bare gains the C does not sign-check: Python refuses a negative
     one, naming it (controller_init refuses the same as ERR_BAD_CONFIG); an analysis does not."""

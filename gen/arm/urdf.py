@@ -334,6 +334,8 @@ def _parse(path: Path) -> _Robot:
         raise armfile.ArmFileError(
             str(path), "", f"is xacro, not URDF: run xacro first (xacro {path.name} > {expanded})"
         )
+    if root.tag == "mujoco":
+        refuse_model(path)
     if root.tag != "robot" and path.suffix.lower() == ".xml":
         raise armfile.ArmFileError(str(path), f"<{root.tag}>", "not a URDF: its root element is not <robot>")
     return _Robot(str(path), root)
@@ -623,6 +625,19 @@ def robot_root(path: str | Path) -> bool:
         return _read(Path(path)).tag == "robot"
     except armfile.ArmFileError:
         return False
+
+
+def refuse_model(path: Path) -> None:
+    """Refuse a MuJoCo model handed over as an arm (``hybridgen mjcf``'s output, whatever its
+    name), naming the file it was made from when its provenance comment gives it."""
+    made = outdir.mjcf_origin(path)
+    if made is not None:
+        raise armfile.ArmFileError(
+            str(path),
+            "<mujoco>",
+            "a MuJoCo model (MJCF), not an arm file or a URDF, which is what hybridgen reads"
+            + (f"; hybridgen mjcf made it from {made}: give that instead" if made else ""),
+        )
 
 
 def is_urdf(path: str | Path) -> bool:

@@ -49,6 +49,7 @@ def load_arm(
             raise armfile.ArmFileError(
                 str(arm_path), option, "applies to a URDF (.urdf) only; an arm file " "gives it inside"
             )
+    urdf.refuse_model(Path(arm_path))  # an MJCF named .mjcf would fail as YAML, far from the cause
     return armfile.load(arm_path, strict_inertia)
 
 

@@ -517,9 +517,21 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
     """
     folder = Path(folder)
     if not (folder / "manifest.json").is_file():
+        from ..base import outdir  # the standard library only, as resources: load stays light
         from ..base.resources import bundled_arm  # importlib.resources only: load stays light
 
         what = "does not exist" if not folder.exists() else "holds no manifest.json"
+        made = outdir.mjcf_origin(folder) if folder.is_file() else None
+        if made is not None:  # a model `hybridgen mjcf` wrote: codegen does not take it either
+            source = (
+                f"hybridgen mjcf made it from {made}: run `hybridgen codegen` on that"
+                if made
+                else ("run `hybridgen codegen` on the arm file or URDF it was made from")
+            )
+            raise NotAKitError(
+                f"hybridgen.load({str(folder)!r}): {folder} is a MuJoCo model (MJCF), and load wants a "
+                f"generated folder; {source} with --out DIR, then load DIR"
+            )
         if folder.is_file():  # an arm file or a URDF: what to run, then what to load
             options = " --base LINK --tip LINK" if folder.suffix.lower() in (".urdf", ".xml") else ""
             raise NotAKitError(
