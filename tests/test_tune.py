@@ -364,6 +364,17 @@ def test_report_gives_the_rotational_stiffness_only_for_rotational_force_rows(se
     assert tune.surface(summary) == f"Surface: free space and {says}"
 
 
+def test_report_and_progress_say_one_stiffness_and_small_times_plainly():
+    """Pass 10: `--stiffness 1e4` gave '1 points (twice as fine) refined around the worst', and
+    a candidate's 30 us fixed cost printed as '0.0 ms'."""
+    assert tune._grid_words([1e4], "refined") == "the one stiffness 10000 N/m"
+    assert (
+        tune._grid_words([1e3, 1e4, 1e5], "refined")
+        == "stiffness grid of 3 points, 1000 to 100000 N/m, refined"
+    )
+    assert [tune_cli._duration(t) for t in (3e-5, 0.0123, 2.5)] == ["30 us", "12.3 ms", "2.5 s"]
+
+
 def test_default_sample_is_a_count_not_a_timing():
     """Without --samples the search's size depends on the problem only (so a seed gives the same
     gains on any machine): SAMPLE_WORK / calls, clamped to [8, 4000]."""

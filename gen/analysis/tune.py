@@ -910,6 +910,14 @@ def _step_summary(arm: Arm, limit: dict, step: float, on_search: float, on_evide
     }
 
 
+def _grid_words(grid: list, how: str) -> str:
+    """The stiffness grid as the report says it: one stiffness (--stiffness K) is no grid, and is
+    neither refined nor twice as fine ('1 points (twice as fine)', pass 10)."""
+    if len(grid) == 1:
+        return f"the one stiffness {grid[0]:g} N/m"
+    return f"stiffness grid of {len(grid)} points, {grid[0]:g} to {grid[-1]:g} N/m, {how}"
+
+
 def _fmt_where(w: dict) -> str:
     q = ", ".join(f"{v:.1f}" for v in w["q_deg"])
     k = "free space" if not w["k"] else f"k = {w['k']:.4g} N/m"
@@ -965,8 +973,8 @@ def report(s: dict) -> str:
         "",
         "## Search",
         "",
-        f"{srch['sample'][0].upper() + srch['sample'][1:]}, stiffness grid of "
-        f"{len(srch['stiffness_grid'])} points refined {srch['refine']} times around the worst; "
+        f"{srch['sample'][0].upper() + srch['sample'][1:]}, "
+        f"{_grid_words(srch['stiffness_grid'], 'refined %d times around the worst' % srch['refine'])}; "
         f"differential evolution ({srch['de_generations']} generations, best {srch['de_objective']:.6f}) "
         f"and Nelder-Mead (and the trade-off's): {srch['evaluations']} candidate evaluations in "
         f"{srch['seconds']:.1f} s.",
@@ -1018,8 +1026,7 @@ def report(s: dict) -> str:
         "",
         "## Evidence (sampled, not a proof)",
         "",
-        f"{ev['sample']}; stiffness grid of {len(ev['stiffness_grid'])} points (twice as fine) refined "
-        "around the worst.",
+        f"{ev['sample']}; {_grid_words(ev['stiffness_grid'], '(twice as fine) refined around the worst')}.",
         "",
         f"- tuned: worst {_fmt_where(ev['worst'])}",
         f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "

@@ -81,6 +81,16 @@ def regenerating_command(args, parser, codegen_command: str) -> str:
     return shlex.join(words)
 
 
+def _duration(seconds: float) -> str:
+    """A measured time to 3 significant digits in a unit that shows them: a candidate's fixed
+    cost of 30 us printed as '0.0 ms' (pass 10)."""
+    if seconds >= 1:
+        return f"{seconds:.3g} s"
+    if seconds >= 1e-3:
+        return f"{1e3 * seconds:.3g} ms"
+    return f"{1e6 * seconds:.3g} us"
+
+
 def _tune(args) -> int:
     require_plotting("tune")
     require("tune", "scipy", "tune", "scipy (differential evolution and the polish)")
@@ -150,9 +160,12 @@ def _tune(args) -> int:
             pareto=args.bandwidth is None, parameters=len(tune.names(probe))
         )
         measured = (
-            f"the measured {1e6 * cost:.1f} us per configuration of one batch call; one candidate "
-            f"({calls} calls) {1e3 * c0:.1f} ms + {1e6 * c1:.0f} us per configuration; x {evaluations} "
-            "candidate evaluations planned"
+            f"the measured {_duration(cost)} per configuration of one batch call; one candidate "
+            f"({calls} calls) "
+            + (f"{_duration(c0)} + " if c0 > 0 else "")
+            + f"{_duration(c1)} per configuration"
+            + ("" if c0 > 0 else " (no fixed cost measurable)")
+            + f"; x {evaluations} candidate evaluations planned"
         )
         if args.samples is None:
             n = tune.default_samples(calls)
