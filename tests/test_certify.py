@@ -572,6 +572,33 @@ def test_report_names_the_joints_as_box_takes_them_and_as_the_arm_does(lib2r):
         cli_certify.parse_box("kne=1deg:2deg", named)
 
 
+def test_the_figure_zooms_in_never_out(lib2r, tmp_path, monkeypatch):
+    """A 1-D map's second panel zooms on the first undecided run, padded by 5 widths: on a Bolt
+    leg stopped by --time-limit the first run was an unreached 11 deg box at the root's end, and
+    the "zoom" spanned -175..-52 deg around a -120..-30 deg map. The window now stays within the
+    root box, and the panel is drawn only where it narrows the view."""
+    import matplotlib.pyplot as plt
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read its axes
+
+    def leaf(status, lo, hi):
+        return {"id": f"{lo}", "lower": [lo * DEG], "upper": [hi * DEG], "k": None, "status": status}
+
+    spec = _spec(lib2r[0], "min_norm")  # root [1, 179] deg
+    for leaves, zoomed in (
+        ([leaf("undecided", 1, 20), leaf("stable", 20, 179)], (1, 115)),  # 5 widths, cut at 1
+        ([leaf("stable", 1, 79.6), leaf("undecided", 79.6, 79.8), leaf("unstable", 79.8, 179)], (78.6, 80.8)),
+        ([leaf("undecided", 1, 179)], None),  # nothing to zoom on
+    ):
+        certify.figure(spec, leaves, tmp_path / "certify.png")
+        axes = figures.pop().axes
+        assert axes[0].get_xlim() == pytest.approx((1, 179))
+        assert len(axes) == (1 if zoomed is None else 2)
+        if zoomed is not None:
+            assert axes[1].get_xlim() == pytest.approx(zoomed)
+
+
 def test_default_out_is_per_arm(tmp_path, folder, monkeypatch, capsys):
     """build/certify/<name>, as stability's and tune's defaults: one build/certify for every arm
     let a second arm's run replace the first's certificate. A folder of the user's there is

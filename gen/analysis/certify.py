@@ -873,11 +873,21 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
         return "log10 k (N/m)"
 
     dims = spec.dims()
+    root = spec.root()
+    zoom = None  # 1-D: a window on the first undecided run, within the root box
     runs = [r for r in intervals(spec, leaves) if r[0] == "undecided"] if dims == 1 else []
-    fig, axes = plt.subplots(2 if runs else 1, 1, figsize=(8, 4.8 if runs else (3.2 if dims == 1 else 6)))
+    if runs:
+        scale = _unit(spec, spec.joints[0])[0]
+        lo, hi = runs[0][1] * scale, runs[0][2] * scale
+        pad = max(5 * (hi - lo), 0.5)
+        x0, x1 = axis(0, root)
+        window = (max(lo - pad, x0), min(hi + pad, x1))
+        # a wide run (a budget's unreached box) padded would show the whole map again, or more:
+        # the second panel only where it narrows the view (the sliver at a crossing)
+        zoom = (lo, hi, window) if window[1] - window[0] < x1 - x0 else None
+    fig, axes = plt.subplots(2 if zoom else 1, 1, figsize=(8, 4.8 if zoom else (3.2 if dims == 1 else 6)))
     axes = list(np.atleast_1d(axes))
     alpha = 1.0 if dims <= 2 else 0.3
-    root = spec.root()
     for n, ax in enumerate(axes):
         for leaf in leaves:
             x0, x1 = axis(0, leaf)
@@ -892,11 +902,9 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
             ax.set_ylabel(label(1))
         else:
             ax.set_yticks([])
-        if n == 1:  # 1-D: a zoom on the first undecided sliver
-            scale = _unit(spec, spec.joints[0])[0]
-            lo, hi = runs[0][1] * scale, runs[0][2] * scale
-            pad = max(5 * (hi - lo), 0.5)
-            ax.set_xlim(lo - pad, hi + pad)
+        if n == 1:
+            lo, hi, window = zoom
+            ax.set_xlim(*window)
             ax.set_title(f"zoom: undecided [{lo:.3f}, {hi:.3f}]", fontsize=9)
     axes[0].legend(
         handles=[Patch(color=COLOURS[s], label=s) for s in STATUSES], loc="upper right", fontsize=8
