@@ -655,6 +655,15 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
             "--at: q4 = 0.5 rad (28.6479 deg) is outside its joint limits -3.0718:-0.0698 rad "
             "(-176.001:-3.99925 deg)",
         ),
+        # a joint both boxed and held, or named twice: one value was dropped without a word (pass 11,
+        # a Kinova arm's --at 'q5=180deg,q2=3' with q2 boxed certified q2 over its box)
+        (
+            "q1=0:0.1",
+            "q1=0.05,q4=-1",
+            "--at: q1 is boxed by --box too: box it or hold it, not both",
+        ),
+        ("q1=0:0.1,q1=0.2:0.3", "q4=-1", "--box: q1 is given twice"),
+        ("q1=0:0.1", "q4=-1,q4=-2", "--at: q4 is given twice"),
         # in rad and deg with the unit: a box typed in degrees was refused in bare rad
         (
             "q1=0:171.887deg",

@@ -93,6 +93,8 @@ def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
         if not sep:
             raise CertifyError(f"--box: expected JOINT=LOW:HIGH, got {item!r}")
         j = _joint(name, arm, "--box")
+        if j in out:  # the later one would replace the earlier silently
+            raise CertifyError(f"--box: {_label(j, arm)} is given twice")
         a, b = _value(lo, "--box"), _value(hi, "--box")
         if not a < b:
             raise CertifyError(f"--box: {item!r} is empty (LOW must be < HIGH)")
@@ -109,7 +111,10 @@ def _held(text: str, arm) -> dict[int, float]:
         name, sep, value = item.partition("=")
         if not sep:
             raise CertifyError(f"--at: expected JOINT=VALUE, got {item!r}")
-        out[_joint(name, arm, "--at")] = _value(value, "--at")
+        j = _joint(name, arm, "--at")
+        if j in out:
+            raise CertifyError(f"--at: {_label(j, arm)} is given twice")
+        out[j] = _value(value, "--at")
     return out
 
 
@@ -146,6 +151,9 @@ def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[floa
     said to be the default, with a value inside to give instead). A refusal gives 12 digits, so
     that a value just outside does not read as the limit itself."""
     box, given = parse_box(box_text, arm), _held(at_text, arm)
+    both = [j for j in given if j in box]
+    if both:  # the box's interval wins: the value held would be dropped without a word
+        raise CertifyError(f"--at: {_label(both[0], arm)} is boxed by --box too: box it or hold it, not both")
     for j, (lo, hi) in box.items():
         limits = arm.joints[j].limits
         if not limits:
