@@ -22,15 +22,15 @@ from .report import control_markdown, markdown, plot
 ONLY = ("control",)
 
 
-def _control(row: dict, path: Path, bundled: bool, sweep: int, progress) -> dict:
-    """The control harness of one generated arm: the sweep on SWEEP's arm, the DAMPED rows on
-    the bundled arms (as `make firmware-check`; drawing cases below the threshold of a large
-    synthetic chain takes minutes)."""
+def _control(row: dict, path: Path, sides: bool, sweep: int, progress) -> dict:
+    """The control harness of one generated arm: the sweep on SWEEP's arm, the DAMPED rows where
+    ``sides`` (every real arm, as `make firmware-check` draws them; not the synthetic chains,
+    where drawing cases below the threshold of a 10- or 12-joint chain takes minutes)."""
     return run_control(
         Path(row["folder"]),
         armfile.load(path),
         sweep=sweep if row["arm"] == SWEEP["arm"] else 0,
-        sides=bundled,
+        sides=sides,
         progress=progress,
     )
 
@@ -47,7 +47,8 @@ def run(
         rows = []
         for path in paths:
             row = generate_timed(path, out / "generated" / path.stem)
-            row["control"] = _control(row, path, path.resolve() in bundled, sweep, progress)
+            # the user's arms are real ones: their DAMPED rows too (they were left blank)
+            row["control"] = _control(row, path, True, sweep, progress)
             rows.append(row)
         result = {"cpu": cpu_name(), "harness": HARNESS, "only": only, "sweep": sweep, "rows": rows}
         (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")

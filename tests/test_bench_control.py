@@ -50,3 +50,19 @@ def test_bench_options_are_checked():
     ):
         run = subprocess.run([sys.executable, "-m", "hybridgen", *args], capture_output=True, text=True)
         assert run.returncode == 2 and run.stderr.strip() == f"hybridgen: error: {message}", run.stderr
+
+
+def test_a_users_arm_gets_the_damped_rows(tmp_path, monkeypatch):
+    """`hybridgen bench --only control bolt.yaml` (pass 11, a Bolt leg and a Kinova arm) left
+    the DAMPED columns blank, unexplained: they were drawn for the bundled arms only, to spare
+    the full run's 10- and 12-joint synthetic chains; firmware-check draws them for any arm."""
+    from hybridgen.bench import driver
+
+    arm_file = tmp_path / "my_arm.yaml"  # not a bundled arm's path
+    arm_file.write_text((ROOT / "arms" / "an_hollerbach_2r.yaml").read_text())
+    asked = []
+    monkeypatch.setattr(driver, "generate_timed", lambda path, out: {"arm": "my_arm", "folder": str(out)})
+    monkeypatch.setattr(driver, "run_control", lambda *a, **k: asked.append(k["sides"]) or {})
+    monkeypatch.setattr(driver, "control_markdown", lambda result, standalone: "")
+    driver.run(tmp_path / "out", only="control", arms=[str(arm_file)], sweep=0)
+    assert asked == [True]
