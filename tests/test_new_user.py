@@ -553,6 +553,27 @@ def test_names_from_a_urdf_cannot_end_a_comment(tmp_path):
         assert len(head) >= 4 and all(line.startswith("# ") for line in head), head
 
 
+def test_an_imported_arm_file_says_its_armature_is_zero_and_how_to_add_one(tmp_path):
+    """Pass 11: a Kinova arm's last joint is 7.8e-4 kg m^2 in its URDF (kv T / M_ii = 51 at kv = 40
+    and 1 kHz: "too fast for the rate"), and tune gave kp = 0.45 N m/rad: the gains of an arm
+    without its gearboxes, which a URDF cannot describe. The imported file says so, and the field
+    it names works: armature a on joint 1 adds a to M[0, 0] and nothing else."""
+    from hybridgen.arm import armfile, urdf
+    from hybridgen.evidence import reference
+
+    (tmp_path / "two_link.urdf").write_text(TWO_LINK)
+    text, _ = urdf.to_arm_file(tmp_path / "two_link.urdf", "base", "tip", ("x", "y"))
+    head = [line for line in text.splitlines() if line.startswith("#")]
+    assert any("no rotor inertia: every armature is 0" in line for line in head), head
+    assert any("armature: (rotor inertia) x (gear ratio)^2, kg m^2" in line for line in head), head
+    first = text.index("    type: ")
+    geared = text[:first] + "    armature: 0.05\n" + text[first:]
+    q = np.array([0.3, -0.7])
+    plain = reference.inertia(armfile.parse(text.encode(), "a.yaml"), q)
+    added = reference.inertia(armfile.parse(geared.encode(), "a.yaml"), q)
+    assert added - plain == pytest.approx(np.diag([0.05, 0.0]), abs=1e-15)
+
+
 def test_mjcf_joints_carry_the_urdf_joint_names(installed, two_link):
     """`hybridgen mjcf` on a URDF: its joints are the URDF's chain joints in order (xml.etree of
     both files); the one sensor is the force sensor docs/contact.md says."""

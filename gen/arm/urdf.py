@@ -476,6 +476,11 @@ def to_arm_file(
         f"# chain {_text(base)} -> {_text(tip)}. Gravity is -9.81 m/s^2 along z of the base link.",
         "# Each joint's origin has the fixed joints before it folded in; its inertials are its",
         "# child link's with every rigidly attached link lumped in (link frame, about the centre of mass).",
+        # A URDF has no rotor inertia, and on a geared arm the reflected one (rotor inertia times
+        # the gear ratio squared) can outweigh a wrist link's: without it stability's "too fast
+        # for the rate" and tune's gains are those of a far lighter arm than the real one.
+        "# A URDF has no rotor inertia: every armature is 0. On a geared arm add each joint's",
+        "# reflected rotor inertia, armature: (rotor inertia) x (gear ratio)^2, kg m^2.",
     ]
     lines = [
         *header,
