@@ -110,6 +110,38 @@ def test_out_says_folder_or_file(installed, elsewhere):
     assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
 
 
+@pytest.mark.parametrize(
+    "out, says",
+    [
+        ("afile/out", "cannot be written: afile is a file, not a folder"),
+        (
+            "/proc/hybridgen-out",
+            "cannot be written: No such file or directory (/proc)",
+        ),  # nothing can be made there
+    ],
+)
+def test_an_out_that_cannot_be_written_is_one_line(installed, two_link, out, says):
+    """Pass 11: --out under a file, or in a folder nobody may write in (read-only, another
+    user's), ended every writing command in a FileExistsError or PermissionError traceback from
+    the staging folder's mkdir. Now one line naming OUT, exit 2, nothing written."""
+    (two_link / "afile").write_text("mine\n")
+    for args in (
+        ("codegen", "planar_3r"),
+        ("stability", "planar_3r", "--samples", "7"),
+        ("example",),
+        ("mjcf", "planar_3r"),  # the two one-file outputs
+        ("import", "two_link.urdf", *CHAIN, "--name", "arm2"),
+    ):
+        target = out + (".yaml" if args[0] in ("mjcf", "import") else "")
+        result = hybridgen(installed, *args, "--out", target, cwd=two_link)
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        # import warns first of the URDF's frame link without <inertial>, as it should
+        assert result.stderr.splitlines()[-1] == f"hybridgen: error: {target}: {says}", result.stderr
+        assert len(result.stderr.splitlines()) == (2 if args[0] == "import" else 1), result.stderr
+    assert (two_link / "afile").read_text() == "mine\n"
+    assert sorted(p.name for p in two_link.iterdir()) == ["afile", "gen.py", "two_link.urdf"]
+
+
 def test_the_docs_ship_with_the_wheel(installed, elsewhere):
     """`hybridgen docs` lists the topics inside the installed package; `hybridgen docs TOPIC`
     prints one; the figures the docs show are there too."""

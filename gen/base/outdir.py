@@ -124,6 +124,17 @@ def check(out: Path, kind: str, force: bool = False) -> dict | None:
     return spec
 
 
+def make_parent(out: Path) -> None:
+    """Create OUT's parent folder. Where it cannot be (a read-only or another user's folder, a
+    file in the path) that is an OutputError naming OUT, one line, not a traceback."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        file = next((p for p in reversed(out.parents) if p.exists() and not p.is_dir()), None)
+        reason = f"{file} is a file, not a folder" if file else f"{exc.strerror} ({exc.filename})"
+        raise OutputError(out, f"cannot be written: {reason}") from None
+
+
 @contextmanager
 def replacing(out: str | Path, kind: str, force: bool = False) -> Iterator[Path]:
     """Yield a staging folder to write ``kind`` output into; on success it replaces ``out``.
@@ -134,8 +145,8 @@ def replacing(out: str | Path, kind: str, force: bool = False) -> Iterator[Path]
     """
     out = Path(out)
     check(out, kind, force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = _new_folder(out.parent, f".{out.name}.")
+    make_parent(out)
+    staging = _new_folder(out.parent, f".{out.name}.", out)
     try:
         yield staging
         if kind != "library":
@@ -172,7 +183,8 @@ def _uninterrupted() -> Iterator[None]:
         raise signals.raised_for(held[0])
 
 
-def _new_folder(parent: Path, prefix: str) -> Path:
+def _new_folder(parent: Path, prefix: str, out: Path) -> Path:
+    """A new folder in ``parent``, named for ``out`` (which a refusal names)."""
     while True:
         path = parent / f"{prefix}{secrets.token_hex(4)}.tmp"
         try:
@@ -180,6 +192,8 @@ def _new_folder(parent: Path, prefix: str) -> Path:
             return path
         except FileExistsError:
             continue
+        except OSError as exc:  # a folder we may not write in
+            raise OutputError(out, f"cannot be written: {exc.strerror} ({parent})") from None
 
 
 def _carry_over(old: Path, new: Path, owned: set[str]) -> None:
@@ -216,7 +230,7 @@ def _swap(new: Path, out: Path) -> None:
     if not any(out.iterdir()):
         new.rename(out)  # rename(2) replaces an empty folder in one step
         return
-    old = _new_folder(out.parent, f".{out.name}.old.")
+    old = _new_folder(out.parent, f".{out.name}.old.", out)
     old.rmdir()
     out.rename(old)
     new.rename(out)
@@ -224,7 +238,9 @@ def _swap(new: Path, out: Path) -> None:
 
 
 def write_file(out: Path, text: str) -> None:
-    """Write ``out`` whole or not at all (a new file beside it, renamed over it), with the umask."""
+    """Write ``out`` whole or not at all (a new file beside it, renamed over it), with the umask;
+    its folder is created if need be."""
+    make_parent(out)
     while True:
         staging = out.with_name(f".{out.name}.{secrets.token_hex(4)}.tmp")
         try:
@@ -232,6 +248,8 @@ def write_file(out: Path, text: str) -> None:
             break
         except FileExistsError:
             continue
+        except OSError as exc:
+            raise OutputError(out, f"cannot be written: {exc.strerror} ({out.parent})") from None
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)

@@ -210,7 +210,6 @@ def _mjcf(args) -> int:
         warn(line)
     out = Path(args.out)
     outdir.check_stamped(out, outdir.MJCF_STAMP, args.force)
-    out.parent.mkdir(parents=True, exist_ok=True)
     outdir.write_file(out, outdir.stamped(mjcf.model_xml(arm), outdir.MJCF_STAMP))
     print(f"hybridgen: wrote {out} (MuJoCo model of {arm.name})")
     return 0

@@ -320,7 +320,7 @@ def _certify(args) -> int:
     if not hidden.exists() and (out / "journal.jsonl").exists():
         try:  # a finished run of the same arguments: its journal is the state to resume from
             certify.Journal(out / "journal.jsonl", spec.key()).load()
-            out.parent.mkdir(parents=True, exist_ok=True)
+            outdir.make_parent(out)
             shutil.copyfile(out / "journal.jsonl", hidden)
         except certify.JournalError:
             pass  # of other arguments: this run starts afresh and replaces it
@@ -329,7 +329,7 @@ def _certify(args) -> int:
     except certify.JournalError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
-    out.parent.mkdir(parents=True, exist_ok=True)
+    outdir.make_parent(out)  # the journal is written beside OUT from the first box on
     with tempfile.TemporaryDirectory() as tmp:
         try:
             lib, folder = library(

@@ -54,7 +54,6 @@ def _import(args) -> int:
         return 0
     out = Path(args.out)
     outdir.check_stamped(out, outdir.IMPORT_STAMP, args.force)  # again: it may have changed while we worked
-    out.parent.mkdir(parents=True, exist_ok=True)
     outdir.write_file(out, text)
     print(f"hybridgen: wrote {out} (the arm file of {arm.name}; review it, then codegen it)")
     return 0
