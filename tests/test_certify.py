@@ -589,6 +589,33 @@ def test_figure_title_says_which_loop(lib2r, tmp_path, monkeypatch):
     assert titles[1].splitlines()[1].endswith("; k in [1000, 1e+06] N/m"), titles
 
 
+def test_the_figure_zooms_in_never_out(lib2r, tmp_path, monkeypatch):
+    """A 1-D map's second panel zooms on the first undecided run, padded by 5 widths: on a Bolt
+    leg stopped by --time-limit the first run was an unreached 11 deg box at the root's end, and
+    the "zoom" spanned -175..-52 deg around a -120..-30 deg map. The window now stays within the
+    root box, and the panel is drawn only where it narrows the view."""
+    import matplotlib.pyplot as plt
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read its axes
+
+    def leaf(status, lo, hi):
+        return {"id": f"{lo}", "lower": [lo * DEG], "upper": [hi * DEG], "k": None, "status": status}
+
+    spec = _spec(lib2r[0], "min_norm")  # root [1, 179] deg
+    for leaves, zoomed in (
+        ([leaf("undecided", 1, 20), leaf("stable", 20, 179)], (1, 115)),  # 5 widths, cut at 1
+        ([leaf("stable", 1, 79.6), leaf("undecided", 79.6, 79.8), leaf("unstable", 79.8, 179)], (78.6, 80.8)),
+        ([leaf("undecided", 1, 179)], None),  # nothing to zoom on
+    ):
+        certify.figure(spec, leaves, tmp_path / "certify.png")
+        axes = figures.pop().axes
+        assert axes[0].get_xlim() == pytest.approx((1, 179))
+        assert len(axes) == (1 if zoomed is None else 2)
+        if zoomed is not None:
+            assert axes[1].get_xlim() == pytest.approx(zoomed)
+
+
 def test_default_out_is_per_arm(tmp_path, folder, monkeypatch, capsys):
     """build/certify/<name>, as stability's and tune's defaults: one build/certify for every arm
     let a second arm's run replace the first's certificate. A folder of the user's there is
@@ -645,6 +672,15 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
             "--at: q4 = 0.5 rad (28.6479 deg) is outside its joint limits -3.0718:-0.0698 rad "
             "(-176.001:-3.99925 deg)",
         ),
+        # a joint both boxed and held, or named twice: one value was dropped without a word (pass 11,
+        # a Kinova arm's --at 'q5=180deg,q2=3' with q2 boxed certified q2 over its box)
+        (
+            "q1=0:0.1",
+            "q1=0.05,q4=-1",
+            "--at: q1 is boxed by --box too: box it or hold it, not both",
+        ),
+        ("q1=0:0.1,q1=0.2:0.3", "q4=-1", "--box: q1 is given twice"),
+        ("q1=0:0.1", "q4=-1,q4=-2", "--at: q4 is given twice"),
         # in rad and deg with the unit: a box typed in degrees was refused in bare rad
         (
             "q1=0:171.887deg",

@@ -110,6 +110,38 @@ def test_out_says_folder_or_file(installed, elsewhere):
     assert not (elsewhere / "new").exists() and not any((elsewhere / "models").iterdir())
 
 
+@pytest.mark.parametrize(
+    "out, says",
+    [
+        ("afile/out", "cannot be written: afile is a file, not a folder"),
+        (
+            "/proc/hybridgen-out",
+            "cannot be written: No such file or directory (/proc)",
+        ),  # nothing can be made there
+    ],
+)
+def test_an_out_that_cannot_be_written_is_one_line(installed, two_link, out, says):
+    """Pass 11: --out under a file, or in a folder nobody may write in (read-only, another
+    user's), ended every writing command in a FileExistsError or PermissionError traceback from
+    the staging folder's mkdir. Now one line naming OUT, exit 2, nothing written."""
+    (two_link / "afile").write_text("mine\n")
+    for args in (
+        ("codegen", "planar_3r"),
+        ("stability", "planar_3r", "--samples", "7"),
+        ("example",),
+        ("mjcf", "planar_3r"),  # the two one-file outputs
+        ("import", "two_link.urdf", *CHAIN, "--name", "arm2"),
+    ):
+        target = out + (".yaml" if args[0] in ("mjcf", "import") else "")
+        result = hybridgen(installed, *args, "--out", target, cwd=two_link)
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        # import warns first of the URDF's frame link without <inertial>, as it should
+        assert result.stderr.splitlines()[-1] == f"hybridgen: error: {target}: {says}", result.stderr
+        assert len(result.stderr.splitlines()) == (2 if args[0] == "import" else 1), result.stderr
+    assert (two_link / "afile").read_text() == "mine\n"
+    assert sorted(p.name for p in two_link.iterdir()) == ["afile", "gen.py", "two_link.urdf"]
+
+
 def test_the_docs_ship_with_the_wheel(installed, elsewhere):
     """`hybridgen docs` lists the topics inside the installed package; `hybridgen docs TOPIC`
     prints one; the figures the docs show are there too."""
@@ -569,6 +601,27 @@ def test_names_from_a_urdf_cannot_end_a_comment(tmp_path):
         lines = files[name].splitlines()
         head = lines[: next(i for i, line in enumerate(lines) if "--out <this folder>" in line) + 1]
         assert len(head) >= 4 and all(line.startswith("# ") for line in head), head
+
+
+def test_an_imported_arm_file_says_its_armature_is_zero_and_how_to_add_one(tmp_path):
+    """Pass 11: a Kinova arm's last joint is 7.8e-4 kg m^2 in its URDF (kv T / M_ii = 51 at kv = 40
+    and 1 kHz: "too fast for the rate"), and tune gave kp = 0.45 N m/rad: the gains of an arm
+    without its gearboxes, which a URDF cannot describe. The imported file says so, and the field
+    it names works: armature a on joint 1 adds a to M[0, 0] and nothing else."""
+    from hybridgen.arm import armfile, urdf
+    from hybridgen.evidence import reference
+
+    (tmp_path / "two_link.urdf").write_text(TWO_LINK)
+    text, _ = urdf.to_arm_file(tmp_path / "two_link.urdf", "base", "tip", ("x", "y"))
+    head = [line for line in text.splitlines() if line.startswith("#")]
+    assert any("no rotor inertia: every armature is 0" in line for line in head), head
+    assert any("armature: (rotor inertia) x (gear ratio)^2, kg m^2" in line for line in head), head
+    first = text.index("    type: ")
+    geared = text[:first] + "    armature: 0.05\n" + text[first:]
+    q = np.array([0.3, -0.7])
+    plain = reference.inertia(armfile.parse(text.encode(), "a.yaml"), q)
+    added = reference.inertia(armfile.parse(geared.encode(), "a.yaml"), q)
+    assert added - plain == pytest.approx(np.diag([0.05, 0.0]), abs=1e-15)
 
 
 def test_mjcf_joints_carry_the_urdf_joint_names(installed, two_link):
