@@ -182,9 +182,13 @@ def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
         (elsewhere / folder / "manifest.json").write_text(json.dumps(spec))
     kit_manifest = ROOT / "generated" / "planar_3r" / "manifest.json"
     (elsewhere / "swept" / "library" / "manifest.json").write_bytes(kit_manifest.read_bytes())
+    # pass 11: after `hybridgen codegen planar_3r` (no --out), load('planar_3r') said to run the
+    # codegen that had just run; it now names the default folder, which holds the kit
+    (elsewhere / "generated" / "planar_3r").mkdir(parents=True)
+    (elsewhere / "generated" / "planar_3r" / "manifest.json").write_bytes(kit_manifest.read_bytes())
     script = (
         "import hybridgen\n"
-        "for folder in ('panda', 'swept', 'tuned'):\n"
+        "for folder in ('panda', 'swept', 'tuned', 'planar_3r'):\n"
         "    try:\n        hybridgen.load(folder)\n"
         "    except FileNotFoundError as exc:\n        print(type(exc).__name__, exc)\n"
     )
@@ -199,6 +203,8 @@ def test_load_of_a_missing_folder_says_what_it_wants(installed, elsewhere):
         f"generated library; the library it ran is {Path('swept') / 'library'}: load that",
         "NotAKitError hybridgen.load('tuned'): tuned is the output of `hybridgen tune`, not a generated "
         "library; load wants a folder made by `hybridgen codegen ARM --out DIR`",
+        "NotAKitError hybridgen.load('planar_3r'): planar_3r does not exist; generated/planar_3r holds a "
+        "kit (where `hybridgen codegen planar_3r` writes without --out): load('generated/planar_3r')",
     ]
 
 

@@ -538,6 +538,12 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
                 f"hybridgen.load({str(folder)!r}): {folder} is a file, and load wants a generated folder: "
                 f"run `hybridgen codegen {folder}{options} --out DIR`, then load DIR"
             )
+        default = Path("generated") / folder.name  # codegen's --out when none is given
+        if not folder.exists() and len(folder.parts) == 1 and (default / "manifest.json").is_file():
+            raise NotAKitError(
+                f"hybridgen.load({str(folder)!r}): {folder} does not exist; {default} holds a kit "
+                f"(where `hybridgen codegen {folder.name}` writes without --out): load({str(default)!r})"
+            )
         arm = folder.name if bundled_arm(folder.name) is not None else "ARM"
         raise NotAKitError(
             f"hybridgen.load({str(folder)!r}): {folder} {what}; load wants a folder made by "
