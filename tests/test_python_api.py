@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from conftest import sample_q
-from hybridgen import Controller, HybridgenError
+from hybridgen import Controller, HybridgenError, Library
 from hybridgen.kit import contract
 
 ARMS = ["an_hollerbach_2r", "panda"]
@@ -447,6 +447,21 @@ def test_a_library_shows_its_arm_folder_joints_and_task(compiled):
     text = repr(lib)
     assert text.startswith(f"<hybridgen.Library '{arm.name}' from '{lib.folder}' (double): ")
     assert f"q = [{', '.join(arm.joint_names)}], task rows {', '.join(arm.task)}>" in text
+
+
+def test_help_of_a_library_lists_its_functions(compiled):
+    """Pass 11: help(lib) showed the Library class (__init__, error_name) and none of the
+    generated functions, which only dir(lib) listed. Every function of the manifest now appears
+    in help(lib) with its parameters, as the C declares them, and its docstring."""
+    arm, lib = compiled("planar_3r")
+    text = pydoc.render_doc(lib, renderer=pydoc.plaintext)
+    assert text.splitlines()[2] == "class Library_planar_3r(Library)", text[:300]
+    for spec in lib.manifest["functions"]:
+        fn = getattr(lib, spec["name"])
+        assert (
+            f" |  {spec['name']}{inspect.signature(fn)}\n |      {fn.__doc__.splitlines()[0]}" in text
+        ), spec["name"]
+    assert isinstance(lib, Library) and repr(lib).startswith("<hybridgen.Library 'planar_3r'")
 
 
 def test_load_of_a_file_says_what_to_run(tmp_path):

@@ -122,6 +122,21 @@ class Library:
         for spec in self.manifest["functions"]:
             batch = spec["name"] + "_batch"  # the batch form, where the C has one
             setattr(self, spec["name"], self._bind(spec, batch if batch in names else None))
+        # help(lib) documents type(lib), which knew none of them: a class of this library's own,
+        # whose static methods are the bound functions, lists each with its signature and doc
+        self.__class__ = type(
+            f"Library_{self.name}",
+            (Library,),
+            {
+                "__doc__": f"The generated library of {self.name} ({self.manifest['real']}), from "
+                f"{folder}.\n\n{inspect.cleandoc(Library.__doc__)}",
+                "__module__": Library.__module__,
+                **{
+                    spec["name"]: staticmethod(getattr(self, spec["name"]))
+                    for spec in self.manifest["functions"]
+                },
+            },
+        )
 
     def _missing_library(self, path: Path, default: bool) -> str:
         """Why a folder without its shared library cannot be loaded, and the command that makes
