@@ -256,10 +256,13 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "sampled evidence" in report
     # every configuration in the report names its unit: a Go1 leg's five worst were bare rad, the
-    # middle of its limits too, beside the worst case's deg (new-user pass 7, item 6)
-    assert report.count("q = (") == len(re.findall(r"q = \([^)]*\) (?:deg|rad)/m\b", report)) > 0
+    # middle of its limits too, beside the worst case's deg (new-user pass 7, item 6); then each
+    # was in rad or deg with 'rad/m' or 'deg/m' after it, read as a unit of its own (pass 11):
+    # now each joint's value carries its unit, deg for this arm's revolute joints
+    shown = re.findall(r"q = \(([^)]*)\)", report)
+    assert len(shown) >= 8 and all(re.fullmatch(r"-?\d+\.\d\d deg, -?\d+\.\d\d deg", q) for q in shown), shown
     worst = summary["evidence"]["worst_configurations"][0]["q"]
-    assert f"- q = ({', '.join(f'{v:.4f}' for v in worst)}) rad/m:" in report
+    assert f"- q = ({', '.join(f'{np.degrees(v):.2f} deg' for v in worst)}):" in report
     assert "worst" in captured.out and "Trade-off" in captured.out
     gcc = shutil.which("gcc")
     if gcc is None:

@@ -700,6 +700,11 @@ def subset(qs: np.ndarray, n: int, seed: int) -> np.ndarray:
     return qs[np.sort(rows)]
 
 
+def configurations(n: int) -> str:
+    """'1 configuration', 'n configurations': --samples 1 read '1 configurations' (pass 11)."""
+    return f"{n} configuration{'' if n == 1 else 's'}"
+
+
 def _where(arm: Arm, worst: dict) -> dict:
     return {
         "radius": worst["radius"],
@@ -752,7 +757,7 @@ def run(
     if trajectory is None:
         n_evidence = evidence_factor * len(problem.qs)
         evidence_qs = evidence_sample(arm, n_evidence, seed, box, at)
-        searched = f"{len(problem.qs)} configurations (seed {seed}, stream 0)"
+        searched = f"{configurations(len(problem.qs))} (seed {seed}, stream 0)"
         checked = f"A fresh sample: {n_evidence} configurations (stream [{seed}, 1])"
     else:
         name, evidence_qs = trajectory
@@ -813,6 +818,7 @@ def run(
         "selections": [selection_label(arm, S) for S in problem.selections],
         "bandwidth_required": problem.bandwidth,
         "q_ref": [float(v) for v in problem.q_ref],
+        "joint_units": ["deg" if j.revolute else "m" for j in arm.joints],  # of the report's q
         "m_diag": [float(v) for v in problem.m_diag],
         "m_bar": mean_inertia(problem.m_diag),
         "m_effective": [float(v) for v in effective_inertia(problem.m_diag, found["x"][4])],
@@ -918,10 +924,16 @@ def _grid_words(grid: list, how: str) -> str:
     return f"stiffness grid of {len(grid)} points, {grid[0]:g} to {grid[-1]:g} N/m, {how}"
 
 
-def _fmt_where(w: dict) -> str:
-    q = ", ".join(f"{v:.1f}" for v in w["q_deg"])
+def _fmt_q(q: list, units: list) -> str:
+    """A configuration as the report gives it: each joint in its unit, deg or m ('deg/m' after
+    the values read as a unit of its own, pass 11), rad converted, as --box and --at take it."""
+    return ", ".join(f"{math.degrees(v):.2f} deg" if u == "deg" else f"{v:.4f} m" for v, u in zip(q, units))
+
+
+def _fmt_where(w: dict, units: list) -> str:
     k = "free space" if not w["k"] else f"k = {w['k']:.4g} N/m"
-    return f"{w['radius']:.6f} at q = ({q}) deg/m, selection {w['selection']} (position:force), {k}"
+    q = _fmt_q(w["q"], units)
+    return f"{w['radius']:.6f} at q = ({q}), selection {w['selection']} (position:force), {k}"
 
 
 def _filter_lines(s: dict) -> list[str]:
@@ -959,7 +971,7 @@ def report(s: dict) -> str:
         "kv_i = 2 zeta w m_i with m_i = M_ii^alpha mbar^(1 - alpha) "
         f"= {', '.join(f'{m:.6g}' for m in s['m_effective'])}: "
         f"M_ii = {', '.join(f'{m:.6g}' for m in s['m_diag'])} at the middle of the joint limits "
-        f"q = ({', '.join(f'{v:.4g}' for v in s['q_ref'])}) rad/m, mbar = {s['m_bar']:.6g} their geometric "
+        f"q = ({_fmt_q(s['q_ref'], s['joint_units'])}), mbar = {s['m_bar']:.6g} their geometric "
         "mean (alpha = 1: gains proportional to M_ii, 0: the same on every joint).",
         "",
         f"- kp = {', '.join(f'{v:.6g}' for v in g['kp'])}",
@@ -979,7 +991,7 @@ def report(s: dict) -> str:
         f"and Nelder-Mead (and the trade-off's): {srch['evaluations']} candidate evaluations in "
         f"{srch['seconds']:.1f} s.",
         "",
-        f"Worst radius on the search sample: {_fmt_where(srch['worst'])}.",
+        f"Worst radius on the search sample: {_fmt_where(srch['worst'], s['joint_units'])}.",
         f"Slowest position pole (free space): {srch['bandwidth_hz']:.4g} Hz.",
     ]
     if s["step"]:
@@ -1028,10 +1040,10 @@ def report(s: dict) -> str:
         "",
         f"{ev['sample']}; {_grid_words(ev['stiffness_grid'], '(twice as fine) refined around the worst')}.",
         "",
-        f"- tuned: worst {_fmt_where(ev['worst'])}",
+        f"- tuned: worst {_fmt_where(ev['worst'], s['joint_units'])}",
         f"- search's worst was {srch['worst']['radius']:.6f}: the independent sample's is "
         f"{ev['worst']['radius'] - srch['worst']['radius']:+.3g} from it",
-        f"- {d['name']}: worst {_fmt_where(d['worst'])}",
+        f"- {d['name']}: worst {_fmt_where(d['worst'], s['joint_units'])}",
         f"- slowest position pole: tuned {ev['bandwidth_hz']:.4g} Hz, defaults {d['bandwidth_hz']:.4g} Hz",
         "",
         "| per-configuration worst radius | tuned | defaults |",
@@ -1039,10 +1051,10 @@ def report(s: dict) -> str:
     ]
     for p in ev["radius_quantiles"]:
         lines.append(f"| quantile {p} | {ev['radius_quantiles'][p]:.6f} | {d['radius_quantiles'][p]:.6f} |")
-    # in rad (m for a prismatic joint), as tune.json and --at take them; the worst lines above are in deg
+    # in the worst lines' units (tune.json has them in rad)
     lines += ["", "The tuned gains' five worst configurations of the independent sample:", ""]
     for c in ev["worst_configurations"]:
-        lines.append(f"- q = ({', '.join(f'{v:.4f}' for v in c['q'])}) rad/m: {c['radius']:.6f}")
+        lines.append(f"- q = ({_fmt_q(c['q'], s['joint_units'])}): {c['radius']:.6f}")
     lines += [
         "",
         "This is sampled evidence: the loop was evaluated at these configurations, selections and "

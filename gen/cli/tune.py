@@ -169,10 +169,10 @@ def _tune(args) -> int:
         )
         if args.samples is None:
             n = tune.default_samples(calls)
-            sized = f"{n} configurations ({tune.SAMPLE_WORK} / {calls} calls per candidate); {measured}"
+            sized = f"{tune.configurations(n)} ({tune.SAMPLE_WORK} / {calls} calls per candidate); {measured}"
         else:
             n = args.samples
-            sized = f"{n} configurations (--samples); {measured}"
+            sized = f"{tune.configurations(n)} (--samples); {measured}"
         if trajectory is not None:
             qs = tune.subset(trajectory[1], n, args.seed)
             sized = (
