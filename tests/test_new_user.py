@@ -340,6 +340,10 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     result = hybridgen(installed, "import", "two_link.urdf", "--base", "base", "--tip", "tip", cwd=two_link)
     assert result.returncode == 0, result.stderr
     assert "\nname: two_link_tip\n" in result.stdout
+    # a robot named as its ROS package (the Z1's z1_description, pass 11) drops the suffix
+    from hybridgen.arm import urdf
+
+    assert urdf.default_name("z1_description", "gripperStator") == "z1_gripperstator"
     assert 'note: the arm is named two_link_tip (robot "two_link", tip "tip"); --name NAME' in result.stderr
     # six task rows (the default) for two joints: said in plain words, at the option, not at a
     # line of the equivalent arm file the user never wrote

@@ -266,8 +266,10 @@ def c_identifier(name: str) -> str:
 def default_name(robot: str, tip: str) -> str:
     """The C prefix of the chain ending at ``tip`` of ``robot``: both names, lower case, made a C
     identifier (the tip alone when it starts with the robot's name: panda + panda_hand -> panda_hand),
-    so one arm of a robot with several (baxter's left arm, a leg of solo) is told from the others."""
-    robot, tip = robot.lower(), tip.lower()
+    so one arm of a robot with several (baxter's left arm, a leg of solo) is told from the others.
+    A robot named as its ROS package (z1_description, b1_description) is named without the
+    suffix: z1_gripperstator, not z1_description_gripperstator."""
+    robot, tip = robot.lower().removesuffix("_description"), tip.lower()
     return c_identifier(tip if tip.startswith(robot) else f"{robot}_{tip}")
 
 
