@@ -575,6 +575,79 @@ class Loop:
             out.append(narrower(plain, centred))
         return out[0], out[1], (dims, dK, dD, (Kc, Dc))
 
+    def sampled(self, q, k, period: float, delay: int, scale=None):
+        """(Phi, (omega, sigma)): the discrete closed loop of the runtime's poles_sampled (the
+        library's "Sampled"; kd = ki = 0, no force filter, f_des = 0) in joint coordinates, enclosed
+        for every q in the balls and k in its ball, state (dq, dq' / omega, tau_(k-1) / sigma)
+        (delay 1) or (dq, dq' / omega) (delay 0); omega, sigma powers of 2 (exact: a similarity),
+        from the midpoints unless given.
+
+        Plant: M dq'' = tau - (G + J^T Ke J) dq, G = held_stiffness (gravity computed at the sample
+        and held), under a zero-order hold of tau: [[Phi_p, Gamma], [0, I]] = exp([[A_p, B], [0, 0]] h)
+        by Arb's arb_mat.exp (inclusion isotone: it encloses the exponential of every matrix in the
+        balls). Controller: tau_k = (G - Kp T - J^T F diag(kf) Ke J) dq_k - Kv T dq'_k, each term a
+        generator kernel (closed_loop; contact_stiffness with S = I, which leaves -J^T Ke' J, at
+        Ke' = Ke for the spring and Ke' = F diag(kf) Ke for the force feedback). Delay 0: Phi =
+        Phi_p + Gamma Dc; delay 1: [[Phi_p, Gamma], [Dc, 0]]. Nothing is removed: its eigenvalues
+        are the library's poles when the loop has no uncontrolled subspace (certify proves it:
+        the rows ``rows`` of J square and invertible over the box, :func:`hybridgen.analysis.
+        certify.structural`)."""
+        flint = require()
+        n, nt = self.nq, self.nt
+        q = self._q(q)
+        if len(self.rows) != n:  # a structural subspace at every point: certify.structural refuses it
+            raise NotProven("the sampled loop has a structural subspace (fewer Jacobian rows than joints)")
+        (J,) = self.programs["jacobian"](q)
+        full_row_rank(matrix([[J[i, j] for j in range(n)] for i in self.rows]))  # no V_n anywhere
+        (M,) = self.programs["inertia"](q)
+        (G,) = self.programs["held_stiffness"](q, flint.arb_mat(nt, 1))
+        K, D = self.programs["closed_loop"](
+            q, self.projection(J), from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
+        )
+        plant, position = -G, G + K
+        if self.spring is not None:
+            identity_S, unused = identity(nt), flint.arb_mat(nt, 1)
+            F = np.eye(nt) - self.S
+            (spring,) = self.programs["contact_stiffness"](q, identity_S, unused, from_numpy(self.spring) * k)
+            force = from_numpy(F @ np.diag(self.kf) @ self.spring) * k
+            (feedback,) = self.programs["contact_stiffness"](q, identity_S, unused, force)
+            plant, position = plant + spring, position + feedback
+        Mi = arb_solve(M, identity(n))
+        A21 = Mi * plant
+        if scale is None:
+            omega = 2.0 ** round(0.5 * math.log2(max(1.0, float(np.linalg.norm(mid(A21), 2)))))
+            gain = np.hstack([mid(position), omega * mid(D)])
+            sigma = 2.0 ** round(math.log2(max(1.0, float(np.linalg.norm(gain, 2)))))
+        else:
+            omega, sigma = scale
+        w, s, h = exact(omega), exact(sigma), exact(period)
+        aug = flint.arb_mat(3 * n, 3 * n)
+        for block, r0, c0 in ((identity(n) * w, 0, n), (A21 * (1 / w), n, 0), (Mi * (s / w), n, 2 * n)):
+            for i in range(n):
+                for j in range(n):
+                    aug[r0 + i, c0 + j] = block[i, j]
+        E = (aug * h).exp()
+        m = 2 * n
+        Dc = flint.arb_mat(n, m)  # tau_k / sigma from (dq, dq' / omega)
+        for i in range(n):
+            for j in range(n):
+                Dc[i, j] = position[i, j] / s
+                Dc[i, n + j] = D[i, j] * w / s
+        Phi_p = matrix([[E[i, j] for j in range(m)] for i in range(m)])
+        Gamma = matrix([[E[i, j] for j in range(m, 3 * n)] for i in range(m)])
+        if delay == 0:
+            return Phi_p + Gamma * Dc, (omega, sigma)
+        Phi = flint.arb_mat(3 * n, 3 * n)
+        for i in range(m):
+            for j in range(m):
+                Phi[i, j] = Phi_p[i, j]
+            for j in range(n):
+                Phi[i, m + j] = Gamma[i, j]
+        for i in range(n):
+            for j in range(m):
+                Phi[m + i, j] = Dc[i, j]
+        return Phi, (omega, sigma)
+
 
 def narrower(plain, centred):
     """Two enclosures of one matrix, entry by entry the narrower (both contain the true value,
@@ -604,7 +677,13 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
         raise ValueError(f"unknown formulation {formulation!r}")
     functions = {f.name(): f for _, f in kernels.functions(model.build(arm))}
     # the inputs that carry a box's width: q, the projection map P, the spring K_e
-    variable = {"jacobian": (0,), "inertia": (0,), "closed_loop": (0, 1), "contact_stiffness": (0, 3)}
+    variable = {
+        "jacobian": (0,),
+        "inertia": (0,),
+        "closed_loop": (0, 1),
+        "contact_stiffness": (0, 3),
+        "held_stiffness": (0,),  # the sampled loop's (f_des = 0)
+    }
     programs = {name: Kernel(functions[name], inputs) for name, inputs in variable.items()}
     kf = np.zeros(arm.nt) if kf is None else np.asarray(kf, dtype=float)
     # k enters the loop only through contact_stiffness's K_e: no other kernel takes K_e, and Kc

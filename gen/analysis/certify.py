@@ -78,6 +78,12 @@ class Spec:
     stiffness: tuple | None = None  # (k_lo, k_hi) N/m, K_e = k diag(1 - S); None: free space
     min_width: float = 2.0**-10  # of the widest normalized side, below which a box is not split
     loop: str = "continuous"  # the loop proven stable: a key of LOOPS
+    rate: float | None = None  # "sampled": the control rate (Hz), the period 1 / rate (s)
+    delay: int = 0  # "sampled": the torque applied this many periods late (0 or 1, as the library)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
 
     @property
     def spring(self):
@@ -198,6 +204,42 @@ class LoopKind:
     ends: bool = False
 
 
+def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
+    qb, kb = _enclosure(spec, lower, upper, k)
+    return _loop(spec).sampled(qb, kb, spec.period, spec.delay, scale)
+
+
+def _stein_residual(Phi, P: np.ndarray):
+    """P - Phi^T P Phi in balls, P taken exactly."""
+    Pb = balls.from_numpy(P)
+    return Pb - Phi.transpose() * (Pb * Phi)
+
+
+class Refused(ValueError):
+    """A loop certify does not prove anything about (one line: why)."""
+
+
+def structural(spec: Spec) -> None:
+    """Refuse a sampled loop that may have an uncontrolled (structural) subspace. The library
+    removes it by V_c before discretizing, exact only where G V_n = 0 (docs/contact.md); the
+    certificate is of the loop in joint coordinates with nothing removed, which is the library's
+    only when there is nothing to remove: K, D and the spring vanish on null(C), C the Jacobian
+    rows ``rows`` (kd = 0 here), so n_structural = 0 needs C square (r = NQ), and its
+    invertibility is then proven over each box (Loop.sampled). Where r < NQ there is a
+    structural subspace at every point, and a certificate would rest on the reduction."""
+    if spec.loop != "sampled":
+        return
+    r, nq = len(_loop(spec).rows), spec.arm.nq
+    if r != nq:
+        raise Refused(
+            f"the sampled loop has 2 (NQ - r) = {2 * (nq - r)} structural modes (the loop acts on r = {r} "
+            f"of the NQ = {nq} joint directions), removed by a reduction that is exact only where "
+            "G V_n = 0, which certify does not prove: not certified"
+        )
+    if spec.delay not in (0, 1):
+        raise Refused(f"delay {spec.delay}: the library's sampled loop has delay 0 or 1")
+
+
 def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
     qb, kb = _enclosure(spec, lower, upper, k)
     Kr, Dr = _loop(spec).reduced(qb, kb)
@@ -206,9 +248,9 @@ def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
 
 
 # The continuous loop: Ar and -(Ar^T P + P Ar) > 0, k by its ends. The sampled-data loop
-# (x+ = Phi x) is to add "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear:
-# k as a ball), a candidate from scipy.linalg.solve_discrete_lyapunov split at the unit circle,
-# |lambda| > 1 (docs/certify.md).
+# x+ = Phi x: Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear in Phi: k as a ball),
+# unstable by Stein's inertia theorem (P - Phi^T P Phi > 0: as many eigenvalues outside the unit
+# circle as P has negative ones), the counterexample's poles enclosed with |z| > 1.
 LOOPS = {
     "continuous": LoopKind(
         _continuous_matrix,
@@ -217,12 +259,19 @@ LOOPS = {
         lambda e: bool(e.real > 0),
         ends=True,
     ),
+    "sampled": LoopKind(
+        _sampled_matrix,
+        lambda A: candidate(A, discrete=True),
+        _stein_residual,
+        lambda e: bool(e.abs_lower() > 1),
+    ),
 }
 
 
 def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     """Arb enclosures of the non-structural poles at one point: [(re, im, radius bound)], and
-    whether one is proven unstable (Re > 0); None if they could not be isolated."""
+    whether one is proven unstable (Re > 0; sampled: |z| > 1); None if they could not be
+    isolated."""
     flint = balls.require()
     point = list(q[list(spec.joints)]) if spec.joints else []
     A, _ = LOOPS[spec.loop].matrix(spec, point, point, None if k is None else (k, k))
@@ -241,27 +290,34 @@ def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     return poles, any(LOOPS[spec.loop].outside(e) for e in values)
 
 
-def candidate(A: np.ndarray) -> np.ndarray:
+def candidate(A: np.ndarray, discrete: bool = False) -> np.ndarray:
     """A symmetric P with A^T P + P A = -(V V^T)^-1 < 0 (floats, no proof: the proof is
     :func:`decide`'s). Stable A: the Lyapunov solution (V = I). Otherwise A's real Schur form with
     the right-half-plane block first, T = [[T11, T12], [0, T22]], is block-diagonalized by
     W = [[I, X], [0, I]] (T11 X - X T22 = -T12, solvable as the blocks share no eigenvalue),
     V = U W, and P = V^-T diag(H1, H2) V^-1 with Ti^T Hi + Hi Ti = -I: H1 < 0 carries the
     unstable modes, so P's inertia shows them (and no equation with a singular lambda_i + lambda_j
-    is ever solved, as a plain Lyapunov solve would at a pair lambda, -lambda)."""
+    is ever solved, as a plain Lyapunov solve would at a pair lambda, -lambda). ``discrete``: the
+    same for P - A^T P A = (V V^T)^-1 > 0, split at the unit circle (Hi - Ti^T Hi Ti = I; no
+    singular lambda_i lambda_j = 1 equation is solved)."""
     import scipy.linalg
 
+    def lyapunov(T):
+        if discrete:
+            return scipy.linalg.solve_discrete_lyapunov(T.T, np.eye(len(T)))
+        return scipy.linalg.solve_continuous_lyapunov(T.T, -np.eye(len(T)))
+
     n = len(A)
-    T, U, s = scipy.linalg.schur(A, output="real", sort="rhp")
+    T, U, s = scipy.linalg.schur(A, output="real", sort="ouc" if discrete else "rhp")
     if s in (0, n):
-        P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+        P = lyapunov(A)
     else:
         X = scipy.linalg.solve_sylvester(T[:s, :s], -T[s:, s:], -T[:s, s:])
         W = np.eye(n)
         W[:s, s:] = X
         H = np.zeros((n, n))
-        H[:s, :s] = scipy.linalg.solve_continuous_lyapunov(T[:s, :s].T, -np.eye(s))
-        H[s:, s:] = scipy.linalg.solve_continuous_lyapunov(T[s:, s:].T, -np.eye(n - s))
+        H[:s, :s] = lyapunov(T[:s, :s])
+        H[s:, s:] = lyapunov(T[s:, s:])
         Vinv = np.linalg.inv(U @ W)
         P = Vinv.T @ H @ Vinv
     P = 0.5 * (P + P.T)
@@ -553,7 +609,9 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
             dP = {j: np.array(x, dtype=float) for j, x in zip(spec.joints, P["dq"]) if j in data[0]["dq"]}
             certificate = (np.array(P["k_lo"], dtype=float), np.array(P["k_hi"], dtype=float), dP)
         else:
-            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], float(record["omega"]))[0]
+            scale = record["omega"]  # the sampled loop's is (omega, sigma)
+            scale = tuple(scale) if isinstance(scale, (list, tuple)) else float(scale)
+            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], scale)[0]
             certificate = np.array(P, dtype=float)
     except balls.NotProven:
         return False
@@ -771,6 +829,29 @@ def _gains(values) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
 
 
+def _meaning(spec: Spec) -> str:
+    if spec.loop == "sampled":
+        return (
+            f"Certified means: for every configuration in a stable box (and every k of its interval), the "
+            f"sampled-data loop at that equilibrium, at {spec.rate:g} Hz with delay {spec.delay} (the "
+            "library's poles_sampled: zero-order hold, held gravity, no filter, kd = ki = 0), has every "
+            "eigenvalue inside the unit circle, in joint coordinates with nothing removed (there is no "
+            "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
+            "box), proven by a matrix P > 0 with P - Phi^T P Phi > 0 verified in ball arithmetic over "
+            "the whole box. It says nothing of motion through the box. Unstable boxes are proven "
+            "unstable at every point (Stein's inertia theorem) with a verified counterexample (|z| > 1) "
+            "at the centre. No floating-point tolerance enters a decision."
+        )
+    return (
+        "Certified means: for every configuration in a stable box (and every k of its interval), the "
+        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
+        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
+        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
+        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
+        "verified counterexample at the centre. No floating-point tolerance enters a decision."
+    )
+
+
 def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     leaves = result["leaves"]
     share = fractions(spec, leaves)
@@ -799,12 +880,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         f"Gains: kp = {_gains(spec.kp)}, kv = {_gains(spec.kv)}; "
         f"minimum normalized width {spec.min_width:g}.",
         "",
-        "Certified means: for every configuration in a stable box (and every k of its interval), the "
-        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
-        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
-        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
-        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
-        "verified counterexample at the centre. No floating-point tolerance enters a decision.",
+        _meaning(spec),
         "",
         "| status | fraction of the box (normalized coordinates) |",
         "|---|---|",
@@ -835,7 +911,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         ]
         for leaf in inside + [leaf for leaf in examples if leaf["status"] != "undecided"][:5]:
             c = leaf["counterexample"]
-            worst = max(c["poles"], key=lambda p: p[0])
+            worst = max(c["poles"], key=lambda p: p[0] if spec.loop != "sampled" else math.hypot(p[0], p[1]))
             where = ", ".join(
                 f"{joint_label(spec.arm, j)} = {c['q'][j] * _unit(spec, j)[0]:.6g}" for j in spec.joints
             )
@@ -844,6 +920,12 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
                 + (f", k = {c['k']:.6g}" if c["k"] else "")
                 + f" ({leaf['status']} box): pole {worst[0]:.6g} {worst[1]:+.6g}j (+/- {worst[2]:.1e})"
                 + (f"; the C library: {leaf['library_margin']:.6g}" if "library_margin" in leaf else "")
+                + (
+                    f", |z| = {math.hypot(worst[0], worst[1]):.9g}; the C library's radius: "
+                    f"{leaf['library_radius']:.9g}"
+                    if "library_radius" in leaf
+                    else ""
+                )
             )
     lines += ["", "Hashes (sha256):", ""] + [f"- {name}: {value}" for name, value in hashes.items()]
     return "\n".join(lines) + "\n"

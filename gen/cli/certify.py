@@ -219,6 +219,20 @@ def parse_values(text: str, n: int, what: str, positive_only: bool) -> tuple:
     return tuple(values)
 
 
+CONTINUOUS_CERTIFICATE = (
+    "P in the coordinates (C dq, C dq' / omega), C the Jacobian rows `rows`: P > 0 and "
+    "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box; with a stiffness "
+    "interval P is {k_lo, k_hi, dq}: P(q, k) = P_end + sum_j (q_j - c_j) dq[j] at each k-end (c the "
+    "box's midpoint), linear in k between, both inequalities proven at the two k-ends (docs: "
+    "hybridgen docs certify, step 5)"
+)
+SAMPLED_CERTIFICATE = (
+    "P in the joint coordinates (dq, dq' / omega, tau_(k-1) / sigma) (the last for delay 1; `omega` "
+    "is [omega, sigma]): P > 0 and P - Phi^T P Phi > 0 for the sampled loop's Phi over the box, k as "
+    "one ball (docs: hybridgen docs certify, the sampled-data loop)"
+)
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -232,6 +246,13 @@ def _cross_check(lib, spec, leaves) -> None:
             continue
         q = np.array(c["q"])
         kp, kv = np.array(spec.kp), np.array(spec.kv)
+        if spec.loop == "sampled":
+            Ke = np.zeros((len(S), len(S))) if spec.stiffness is None else c["k"] * spec.spring
+            radius = lib.poles_sampled(
+                q, S, kp, kv, np.array(spec.kf), Ke, spec.formulation, spec.period, spec.delay
+            )[4]
+            leaf["library_radius"] = float(radius)
+            continue
         if spec.stiffness is None:
             margin = lib.poles(q, S, kp, kv, spec.formulation)[3]
         else:
@@ -271,6 +292,8 @@ def _certify(args) -> int:
             kp, kv, kf = (tuple(getattr(file, k).tolist()) for k in ("kp", "kv", "kf"))
         if args.formulation not in ("original", "min_norm"):
             raise CertifyError(f"--formulation: {args.formulation} is not enclosed (original, min_norm)")
+        if args.delay is not None and args.rate is None:
+            raise CertifyError("--delay: give --rate too (the delay is of the sampled loop)")
         if args.formulation == "original" and arm.nq < arm.nt:
             raise CertifyError(
                 "--formulation original: J^+ of an arm with fewer joints than task rows is not enclosed"
@@ -278,17 +301,6 @@ def _certify(args) -> int:
     except CertifyError as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
-    warn_arm(arm)  # once the arm and the options are accepted: a refusal stays one line
-    if file is not None and file.force_damping.any():
-        warn(
-            f"hybridgen: note: --gains {file.path}: its force_damping is not certified "
-            "(the enclosed law has kd = 0)"
-        )
-    if file is not None and file.force_filter:
-        warn(
-            f"hybridgen: note: --gains {file.path}: its force_filter is not certified "
-            "(the enclosed law has no force filter)"
-        )
     joints = tuple(sorted(box))
     spec = certify.Spec(
         arm,
@@ -303,7 +315,26 @@ def _certify(args) -> int:
         tuple(float(v) for v in at),
         args.stiffness,
         args.min_width,
+        "continuous" if args.rate is None else "sampled",
+        args.rate,
+        args.delay or 0,
     )
+    try:
+        certify.structural(spec)
+    except certify.Refused as exc:
+        print(f"hybridgen: error: --rate: {exc}", file=sys.stderr)
+        return 2
+    warn_arm(arm)  # once the arm and the options are accepted: a refusal stays one line
+    if file is not None and file.force_damping.any():
+        warn(
+            f"hybridgen: note: --gains {file.path}: its force_damping is not certified "
+            "(the enclosed law has kd = 0)"
+        )
+    if file is not None and file.force_filter:
+        warn(
+            f"hybridgen: note: --gains {file.path}: its force_filter is not certified "
+            "(the enclosed law has no force filter)"
+        )
     # per arm, as in stability and tune: one build/certify let an arm replace the last certificate
     out = Path(args.out) if args.out else Path("build/certify") / arm.name
     outdir.check(out, certify.KIND, args.force)
@@ -325,7 +356,12 @@ def _certify(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         try:
             lib, folder = library(
-                args, arm, Path(tmp) / arm.name, CertifyError, "poles_contact", arm_options(args)
+                args,
+                arm,
+                Path(tmp) / arm.name,
+                CertifyError,
+                "poles_sampled" if spec.loop == "sampled" else "poles_contact",
+                arm_options(args),
             )
             lib_sha = _sha256(folder / f"{arm.name}.c")
         except CertifyError as exc:
@@ -371,6 +407,7 @@ def _certify(args) -> int:
                 "reason",
                 "counterexample",
                 "library_margin",
+                "library_radius",
             )
             if key in leaf
         }
@@ -389,6 +426,9 @@ def _certify(args) -> int:
         "upper": list(spec.upper),
         "at": list(spec.at),
         "stiffness": spec.stiffness,
+        "loop": spec.loop,
+        "rate": spec.rate,
+        "delay": spec.delay if spec.loop == "sampled" else None,
         "spring": None if spec.stiffness is None else "k diag(1 - S)",
         "min_width": spec.min_width,
         "fractions": certify.fractions(spec, result["leaves"]),
@@ -397,11 +437,7 @@ def _certify(args) -> int:
         "evaluated": result["evaluated"],
         "resumed": result["resumed"],
         "workers": result["workers"],
-        "certificate": "P in the coordinates (C dq, C dq' / omega), C the Jacobian rows `rows`: P > 0 and "
-        "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box; with a stiffness "
-        "interval P is {k_lo, k_hi, dq}: P(q, k) = P_end + sum_j (q_j - c_j) dq[j] at each k-end (c the "
-        "box's midpoint), linear in k between, both inequalities proven at the two k-ends (docs: "
-        "hybridgen docs certify, step 5)",
+        "certificate": SAMPLED_CERTIFICATE if spec.loop == "sampled" else CONTINUOUS_CERTIFICATE,
         "boxes": boxes,
     }
     with outdir.replacing(out, certify.KIND, args.force) as staging:
@@ -451,6 +487,21 @@ def register(commands) -> None:
         default=None,
         type=interval("N/m"),
         help="contact: k interval LO:HI (N/m), K_e = k diag(1 - S)",
+    )
+    cert.add_argument(
+        "--rate",
+        type=positive,
+        default=None,
+        help="control rate (Hz): certify the sampled-data loop at the period 1/rate (poles_sampled's, "
+        "zero-order hold) instead of the continuous one [default: continuous time]",
+    )
+    cert.add_argument(
+        "--delay",
+        type=int,
+        choices=[0, 1],
+        default=None,
+        help="with --rate: computation delay in periods (1: tau from the sample at kT acts over "
+        "[(k+1)T, (k+2)T)) [default: 0]",
     )
     cert.add_argument("--kf", default=None, help="force gains (1 or NT values >= 0), in contact [default: 0]")
     cert.add_argument(
