@@ -23,7 +23,7 @@ import pytest
 
 try:  # the test extra installs them; only a hand-made environment may lack them (CI must not)
     import dask.distributed  # noqa: F401
-    import flint  # noqa: F401
+    import flint
 except ImportError as exc:
     if os.environ.get("CI"):
         raise
@@ -375,6 +375,268 @@ def test_perturbed_certificate_is_rejected(lib2r):
     values, vectors = np.linalg.eigh(P)
     indefinite = vectors @ np.diag([-values[0], values[1]]) @ vectors.T
     assert not certify.recheck(spec, record, 0.5 * (indefinite + indefinite.T))
+
+
+# ------------------------------------------------------------------ the sampled-data loop
+RATE, PERIOD = 1000.0, 1e-3
+
+
+def _sampled_spec(arm, formulation, delay=1, min_width=2.0**-9):
+    return certify.Spec(
+        arm,
+        formulation,
+        S,
+        tuple(paper.KP),
+        tuple(paper.KV),
+        KF_WALL,
+        (1,),
+        (1 * DEG,),
+        (179 * DEG,),
+        (0.0, 0.0),
+        (1e3, 1e6),
+        min_width,
+        "sampled",
+        RATE,
+        delay,
+    )
+
+
+def _sampled_rates(lib, formulation, delay, lo, hi, k_lo, k_hi):
+    """ln(radius) / T of the C library's poles_sampled (1/s) on a 5 x 5 grid of the box, k
+    geometric, and its n_structural there (0: the loop has no uncontrolled subspace)."""
+    out = []
+    for t in np.linspace(lo, hi, 5):
+        for k in np.geomspace(k_lo, k_hi, 5):
+            r = lib.poles_sampled(
+                np.array([0.0, t]),
+                np.diag(S),
+                paper.KP,
+                paper.KV,
+                np.array(KF_WALL),
+                np.diag([k, 0.0]),
+                formulation,
+                PERIOD,
+                delay,
+            )
+            out.append((math.log(r[4]) / PERIOD, r[3]))
+    return out
+
+
+def _full_loop(arm, formulation, q, k, delay, scale):
+    """evidence.sampled's loop in joint coordinates (numpy and scipy's expm, nothing removed) in
+    certify's coordinates (dq, dq' / omega, tau / sigma): a similarity by powers of 2, exact."""
+    from hybridgen.evidence import sampled
+
+    zeros = np.zeros(2)
+    Phi = sampled.full_loop(
+        arm,
+        q,
+        np.diag(S),
+        paper.KP,
+        paper.KV,
+        np.array(KF_WALL),
+        np.diag([k, 0.0]),
+        formulation,
+        PERIOD,
+        delay,
+        1e-12,
+        zeros,
+        zeros,
+        0.0,
+        zeros,
+    )
+    omega, sigma = scale
+    d = np.array([1.0, 1.0, omega, omega] + [sigma, sigma] * delay)
+    return Phi * d[None, :] / d[:, None]
+
+
+@pytest.mark.parametrize("formulation", ["original", "min_norm"])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_sampled_enclosure_contains_the_library(lib2r, formulation, delay):
+    """Over theta2 in [100, 100.5] deg, k in [1e4, 1.01e4] N/m at 1 kHz, the ball Phi contains at
+    10 random points the sampled loop in joint coordinates built another way
+    (evidence.sampled.full_loop: scipy's expm of the full-torque hold), widened by ROUNDING of its
+    largest entry; at each point the thin enclosure's eigenvalues (Arb) contain the C library's
+    poles_sampled (n_structural 0 there: no uncontrolled subspace), widened by ROUNDING."""
+    arm, lib = lib2r
+    spec = _sampled_spec(arm, formulation, delay)
+    lo, hi, k_lo, k_hi = 100 * DEG, 100.5 * DEG, 1e4, 1.01e4
+    Phi_box, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
+    rng = np.random.default_rng(5)
+    for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
+        q = np.array([0.0, t])
+        reference = _full_loop(arm, formulation, q, k, delay, scale)
+        slack = ROUNDING * np.abs(reference).max()
+        assert balls.contains(Phi_box, reference, slack).all()
+        Phi, _ = certify.LOOPS["sampled"].matrix(spec, [t], [t], [k, k], scale)
+        assert balls.radius(Phi).max() < 1e-12 * np.abs(reference).max()
+        assert balls.contains(Phi, reference, slack).all()
+        re, im, n_poles, n_structural, _ = lib.poles_sampled(
+            q,
+            np.diag(S),
+            paper.KP,
+            paper.KV,
+            np.array(KF_WALL),
+            np.diag([k, 0.0]),
+            formulation,
+            PERIOD,
+            delay,
+        )
+        assert n_structural == 0 and n_poles == len(reference)
+        widen = flint.acb(flint.arb(0, ROUNDING), flint.arb(0, ROUNDING))
+        values = [e + widen for e in flint.acb_mat(Phi).eig()]
+        for z in re[:n_poles] + 1j * im[:n_poles]:
+            assert any(e.contains(flint.acb(z.real, z.imag)) for e in values), z
+
+
+def test_sampled_enclosure_holds_gravity(lib2r):
+    """The 2R has no gravity; the PUMA 560 (S = I in free space: r = NQ, no structural mode) has,
+    and its held gravity G enters Phi (the plant's -M^-1 G over the period, the controller's + G
+    dq_k): over a box of +-1e-4 rad in joints 2 and 3 at 1 kHz, delay 0 and 1, the ball Phi
+    contains evidence.sampled.full_loop (G by central differences: ~1e-10 relative) at 5 random
+    points, widened by ROUNDING of its largest entry."""
+    from hybridgen.arm import armfile
+    from hybridgen.evidence import sampled
+
+    arm = armfile.load(ROOT / "arms" / "puma560.yaml")
+    nq, nt = arm.nq, arm.nt
+    kp, kv, zeros = np.full(nq, 400.0), np.full(nq, 40.0), np.zeros(nt)
+    loop = balls.loop(arm, "min_norm", np.eye(nt), kp, kv, zeros, None)
+    c = np.array([0.1, -0.5, 0.8, 0.2, 0.6, -0.3])
+    box = balls.matrix(
+        [[balls.interval(x - 1e-4, x + 1e-4) if j in (1, 2) else balls.exact(x)] for j, x in enumerate(c)]
+    )
+    rng = np.random.default_rng(7)
+    for delay in (0, 1):
+        Phi_box, (omega, sigma) = loop.sampled(box, None, PERIOD, delay)
+        d = np.array([1.0] * nq + [omega] * nq + [sigma] * (nq * delay))
+        for _ in range(5):
+            q = c.copy()
+            q[1:3] += rng.uniform(-1e-4, 1e-4, 2)
+            reference = sampled.full_loop(
+                arm,
+                q,
+                np.eye(nt),
+                kp,
+                kv,
+                zeros,
+                np.zeros((nt, nt)),
+                "min_norm",
+                PERIOD,
+                delay,
+                1e-12,
+                zeros,
+                zeros,
+                0.0,
+                zeros,
+            )
+            reference = reference * d[None, :] / d[:, None]
+            assert balls.contains(Phi_box, reference, ROUNDING * np.abs(reference).max()).all()
+
+
+def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r):
+    """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 120.1] deg, k in [3e3, 3.03e3]
+    N/m: the library's rate ln(radius) / T is < -10 1/s on a grid of the box (docs/contact.md's
+    table: -11.6 at 120 deg, 3e3), with no structural pole; the box is certified and its P
+    rechecks. P perturbed so that, by numpy on evidence.sampled's loop at the box's centre,
+    P - Phi^T P Phi has an eigenvalue < -0.1, is rejected; so is -P."""
+    arm, lib = lib2r
+    lo, hi, k = 120 * DEG, 120.1 * DEG, [3e3, 3.03e3]
+    rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)
+    assert max(r for r, _ in rates) < -10 and all(n == 0 for _, n in rates)
+    spec = _sampled_spec(arm, "min_norm")
+    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    assert record["status"] == "stable" and certify.recheck(spec, record)
+    P = np.array(record["P"])
+    Phi = _full_loop(
+        arm, "min_norm", np.array([0.0, 0.5 * (lo + hi)]), math.sqrt(k[0] * k[1]), 1, record["omega"]
+    )
+    X = np.zeros_like(P)
+    X[2, 3] = X[3, 2] = 1.0  # the velocity block
+    s = 0.0
+    while np.linalg.eigvalsh((P + s * X) - Phi.T @ (P + s * X) @ Phi)[0] > -0.1:
+        s += 0.01 * np.abs(P).max()
+    assert not certify.recheck(spec, record, P + s * X)
+    assert not certify.recheck(spec, record, -P)
+
+
+def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(lib2r):
+    """ORIGINAL against the wall at 1 kHz, delay 1, theta2 in [60, 60.02] deg, k in [1e4, 1.002e4]
+    N/m: the library's rate is > 20 1/s on a grid of the box (docs/contact.md: +23.8 at 60 deg,
+    1e4); refuted, the counterexample's largest |z| enclosed above 1 and equal to the library's
+    radius there within the enclosure's radius plus ROUNDING."""
+    arm, lib = lib2r
+    lo, hi, k = 60 * DEG, 60.02 * DEG, [1e4, 1.002e4]
+    rates = _sampled_rates(lib, "original", 1, lo, hi, *k)
+    assert min(r for r, _ in rates) > 20 and all(n == 0 for _, n in rates)
+    spec = _sampled_spec(arm, "original")
+    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    assert record["status"] == "unstable"
+    c = record["counterexample"]
+    assert lo < c["q"][1] < hi and k[0] < c["k"] < k[1]
+    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
+    radius = lib.poles_sampled(
+        np.array(c["q"]),
+        np.diag(S),
+        paper.KP,
+        paper.KV,
+        np.array(KF_WALL),
+        np.diag([c["k"], 0.0]),
+        "original",
+        PERIOD,
+        1,
+    )[4]
+    assert size - 2 * bound > 1
+    assert abs(size - radius) <= 2 * bound + ROUNDING
+
+
+def test_sampled_loop_with_a_structural_subspace_is_refused(lib2r, folder, tmp_path, capsys):
+    """In free space with S = diag(0, 1) the loop acts on one of the 2R's two joint directions:
+    the sampled loop has structural modes, whose removal is exact only where G V_n = 0, so
+    certify refuses it in one line (exit 2) and never decides one of its boxes."""
+    arm, _ = lib2r
+    args = ["certify", ARM, "--formulation", "min_norm", "--box", "q2=100deg:101deg", "--rate", "1000"]
+    assert main([*args, "--library", str(folder), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "2 structural modes" in err and "G V_n = 0" in err
+    assert not (tmp_path / "o").exists()
+    spec = certify.Spec(
+        arm,
+        "min_norm",
+        S,
+        tuple(paper.KP),
+        tuple(paper.KV),
+        (0.0, 0.0),
+        (1,),
+        (100 * DEG,),
+        (101 * DEG,),
+        (0.0, 0.0),
+        None,
+        1.0,  # the root box is at the minimum width: decided or undecided, never split
+        "sampled",
+        RATE,
+        1,
+    )
+    with pytest.raises(certify.Refused):
+        certify.structural(spec)
+    record = certify.decide(spec, {"id": "t", "lower": [100 * DEG], "upper": [101 * DEG], "k": None})
+    assert record["status"] == "undecided" and "structural" in record["reason"]
+
+
+def test_sampled_command_cross_checks_the_library(folder, tmp_path):
+    """The command with --rate 1000 --delay 1 on the refuted box above: certify.json says the loop,
+    rate and delay, and the counterexample carries the library's radius, equal to its largest
+    enclosed |z| within the enclosure's radius plus ROUNDING."""
+    out = tmp_path / "o"
+    argv = ["certify", ARM, "--formulation", "original", "--box", "q2=60deg:60.02deg"]
+    argv += ["--stiffness", "1e4:1.002e4", "--kf", "1,0", "--rate", "1000", "--delay", "1", "--workers", "1"]
+    assert main([*argv, "--library", str(folder), "--out", str(out)]) == 0
+    summary = json.loads((out / "certify.json").read_text())
+    assert (summary["loop"], summary["rate"], summary["delay"]) == ("sampled", 1000.0, 1)
+    (box,) = summary["boxes"]
+    assert box["status"] == "unstable"
+    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in box["counterexample"]["poles"])
+    assert abs(size - box["library_radius"]) <= 2 * bound + ROUNDING
 
 
 # ------------------------------------------------------------------ the command, Dask, the journal
