@@ -461,14 +461,15 @@ def test_sampled_enclosure_contains_the_library(lib2r, formulation, delay):
     arm, lib = lib2r
     spec = _sampled_spec(arm, formulation, delay)
     lo, hi, k_lo, k_hi = 100 * DEG, 100.5 * DEG, 1e4, 1.01e4
-    Phi_box, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
+    jet, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
+    Phi_box = jet.value
     rng = np.random.default_rng(5)
     for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
         q = np.array([0.0, t])
         reference = _full_loop(arm, formulation, q, k, delay, scale)
         slack = ROUNDING * np.abs(reference).max()
         assert balls.contains(Phi_box, reference, slack).all()
-        Phi, _ = certify.LOOPS["sampled"].matrix(spec, [t], [t], [k, k], scale)
+        Phi = certify.LOOPS["sampled"].matrix(spec, [t], [t], [k, k], scale)[0].value
         assert balls.radius(Phi).max() < 1e-12 * np.abs(reference).max()
         assert balls.contains(Phi, reference, slack).all()
         re, im, n_poles, n_structural, _ = lib.poles_sampled(
@@ -508,7 +509,7 @@ def test_sampled_enclosure_holds_gravity(lib2r):
     )
     rng = np.random.default_rng(7)
     for delay in (0, 1):
-        Phi_box, (omega, sigma) = loop.sampled(box, None, PERIOD, delay)
+        jet, (omega, sigma) = loop.sampled(box, None, PERIOD, delay)
         d = np.array([1.0] * nq + [omega] * nq + [sigma] * (nq * delay))
         for _ in range(5):
             q = c.copy()
@@ -531,17 +532,19 @@ def test_sampled_enclosure_holds_gravity(lib2r):
                 zeros,
             )
             reference = reference * d[None, :] / d[:, None]
-            assert balls.contains(Phi_box, reference, ROUNDING * np.abs(reference).max()).all()
+            assert balls.contains(jet.value, reference, ROUNDING * np.abs(reference).max()).all()
 
 
 def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r):
-    """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 120.1] deg, k in [3e3, 3.03e3]
+    """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 121] deg, k in [1e4, 1.02e4]
     N/m: the library's rate ln(radius) / T is < -10 1/s on a grid of the box (docs/contact.md's
-    table: -11.6 at 120 deg, 3e3), with no structural pole; the box is certified and its P
-    rechecks. P perturbed so that, by numpy on evidence.sampled's loop at the box's centre,
-    P - Phi^T P Phi has an eigenvalue < -0.1, is rejected; so is -P."""
+    table: -11.6 at 120 deg, 1e4), with no structural pole; the box is certified (in the
+    mean-value form: the plain enclosure of Phi certified at most 0.125 deg with k held, or 5 % of
+    k with q held, there)
+    and its P rechecks. P perturbed so that, by numpy on evidence.sampled's loop at the box's
+    centre, P - Phi^T P Phi has an eigenvalue < -0.1, is rejected; so is -P."""
     arm, lib = lib2r
-    lo, hi, k = 120 * DEG, 120.1 * DEG, [3e3, 3.03e3]
+    lo, hi, k = 120 * DEG, 121 * DEG, [1e4, 1.02e4]
     rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)
     assert max(r for r, _ in rates) < -10 and all(n == 0 for _, n in rates)
     spec = _sampled_spec(arm, "min_norm")

@@ -460,14 +460,15 @@ class Loop:
         n = self.nq
         return _blocks(require().arb_mat(n, n), identity(n), arb_solve(M, K), arb_solve(M, D))
 
-    def _with_slopes(self, name: str, q, dims: list[int]):
-        """A kernel's value over the balls q, and its derivative along each q_j of ``dims``
-        (enclosed over the same balls, from the kernel's CasADi Jacobian)."""
+    def _with_slopes(self, name: str, q, dims: list[int], *rest):
+        """A kernel's value over the balls q (and its other inputs ``rest``, exact or balls), and
+        its derivative along each q_j of ``dims`` (enclosed over the same balls, from the kernel's
+        CasADi Jacobian, whose first columns are q's)."""
         kernel = self.programs[name]
-        (value,) = kernel(q)
+        (value,) = kernel(q, *rest)
         if not dims:
             return value, []
-        (slope,) = kernel.slope(q)
+        (slope,) = kernel.slope(q, *rest)
         rows, cols = value.nrows(), value.ncols()
         slopes = []
         for j in dims:
@@ -478,17 +479,10 @@ class Loop:
             slopes.append(D)
         return value, slopes
 
-    def _reduced_jet(self, q, k, dims: list[int]):
-        """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
-        q (see :meth:`reduced` for the algebra; each derivative by the product rule and
-        d(A^-1) = -A^-1 dA A^-1)."""
-        flint = require()
-        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
-        J, dJ = self._with_slopes("jacobian", q, dims)
-        M, dM = self._with_slopes("inertia", q, dims)
-
-        def pick(X, which):  # rows ``which`` of X
-            return matrix([[X[i, j] for j in range(X.ncols())] for i in which])
+    def _projection_jet(self, J, dJ: list):
+        """P's columns of S's rows (NQ x |S|) and their derivatives along the slopes dJ of J, for
+        every J in the balls (NotProven unless the rank needed is proven over them)."""
+        nq, nt, sel = self.nq, self.nt, self.selected
 
         def pseudo_inverse(B, dB):  # B^T (B B^T)^-1 and its derivatives, B of full row rank
             full_row_rank(B)
@@ -498,17 +492,27 @@ class Loop:
             return Bp, [dBj.transpose() * Gi - Bp * (dBj * Bt + B * dBj.transpose()) * Gi for dBj in dB]
 
         if self.formulation == "min_norm":
-            Psel, dPsel = pseudo_inverse(pick(J, sel), [pick(d, sel) for d in dJ])
-        elif self.formulation == "original" and nq == nt:
+            return pseudo_inverse(_pick(J, sel), [_pick(d, sel) for d in dJ])
+        if self.formulation == "original" and nq == nt:
             Ji = arb_solve(J, identity(nq))  # proves J invertible over the box
             Psel = matrix([[Ji[i, j] for j in sel] for i in range(nq)])
-            dPsel = [-(Ji * d * Psel) for d in dJ]
-        elif self.formulation == "original" and nq > nt:
+            return Psel, [-(Ji * d * Psel) for d in dJ]
+        if self.formulation == "original" and nq > nt:
             Jp, dJp = pseudo_inverse(J, dJ)
             Psel = matrix([[Jp[i, j] for j in sel] for i in range(nq)])
-            dPsel = [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
-        else:
-            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+            return Psel, [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
+        raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+
+    def _reduced_jet(self, q, k, dims: list[int]):
+        """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
+        q (see :meth:`reduced` for the algebra; each derivative by the product rule and
+        d(A^-1) = -A^-1 dA A^-1)."""
+        flint = require()
+        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
+        J, dJ = self._with_slopes("jacobian", q, dims)
+        M, dM = self._with_slopes("inertia", q, dims)
+
+        Psel, dPsel = self._projection_jet(J, dJ)
         E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
         for a, i in enumerate(sel):
             E[a, rows.index(i)] = 1
@@ -522,7 +526,7 @@ class Loop:
             WE = from_numpy((W @ self.spring)[:, rows]) * k  # W K_e[:, rows]
             stiffness = stiffness - J.transpose() * WE
             d_stiffness = [ds - d.transpose() * WE for ds, d in zip(d_stiffness, dJ)]
-        C, dC = pick(J, rows), [pick(d, rows) for d in dJ]
+        C, dC = _pick(J, rows), [_pick(d, rows) for d in dJ]
         full_row_rank(C)
         Mi = arb_solve(M, identity(nq))
         X, Y = Mi * stiffness, Mi * damping
@@ -576,11 +580,11 @@ class Loop:
         return out[0], out[1], (dims, dK, dD, (Kc, Dc))
 
     def sampled(self, q, k, period: float, delay: int, scale=None):
-        """(Phi, (omega, sigma)): the discrete closed loop of the runtime's poles_sampled (the
-        library's "Sampled"; kd = ki = 0, no force filter, f_des = 0) in joint coordinates, enclosed
-        for every q in the balls and k in its ball, state (dq, dq' / omega, tau_(k-1) / sigma)
-        (delay 1) or (dq, dq' / omega) (delay 0); omega, sigma powers of 2 (exact: a similarity),
-        from the midpoints unless given.
+        """(the :class:`Sampled` enclosure of Phi, (omega, sigma)): the discrete closed loop of the
+        runtime's poles_sampled (the library's "Sampled"; kd = ki = 0, no force filter,
+        f_des = 0) in joint coordinates, for every q in the balls and k in its ball, state
+        (dq, dq' / omega, tau_(k-1) / sigma) (delay 1) or (dq, dq' / omega) (delay 0); omega,
+        sigma powers of 2 (exact: a similarity), from the midpoints unless given.
 
         Plant: M dq'' = tau - (G + J^T Ke J) dq, G = held_stiffness (gravity computed at the sample
         and held), under a zero-order hold of tau: [[Phi_p, Gamma], [0, I]] = exp([[A_p, B], [0, 0]] h)
@@ -590,30 +594,76 @@ class Loop:
         Ke' = Ke for the spring and Ke' = F diag(kf) Ke for the force feedback). Delay 0: Phi =
         Phi_p + Gamma Dc; delay 1: [[Phi_p, Gamma], [Dc, 0]]. Nothing is removed: its eigenvalues
         are the library's poles when the loop has no uncontrolled subspace (certify proves it:
-        the rows ``rows`` of J square and invertible over the box, :func:`hybridgen.analysis.
-        certify.structural`)."""
+        the rows ``rows`` of J square and invertible over the box, certify.structural).
+
+        Over a box, also in the mean-value form: Phi's derivative along each boxed q_j and k,
+        enclosed over the box (the product rule, d(M^-1) = -M^-1 dM M^-1, and the exponential's
+        derivative along Y as the upper right block of exp([[X, Y], [0, X]])), so that the
+        certificate's residual can be centred too (certify._stein_residual)."""
         flint = require()
-        n, nt = self.nq, self.nt
-        q = self._q(q)
-        if len(self.rows) != n:  # a structural subspace at every point: certify.structural refuses it
+        if len(self.rows) != self.nq:  # a structural subspace at every point: certify.structural refuses it
             raise NotProven("the sampled loop has a structural subspace (fewer Jacobian rows than joints)")
-        (J,) = self.programs["jacobian"](q)
-        full_row_rank(matrix([[J[i, j] for j in range(n)] for i in self.rows]))  # no V_n anywhere
-        (M,) = self.programs["inertia"](q)
-        (G,) = self.programs["held_stiffness"](q, flint.arb_mat(nt, 1))
-        K, D = self.programs["closed_loop"](
-            q, self.projection(J), from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
-        )
+        q = self._q(q)
+        dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
+        wide_k = self.spring is not None and not k.rad().is_zero()
+        Phi, slopes, scale = self._sampled_jet(q, k, period, delay, dims, wide_k, scale)
+        if not slopes:
+            return Sampled(Phi, Phi, []), scale
+        centre = flint.arb_mat(self.nq, 1)
+        for j in range(self.nq):
+            centre[j, 0] = flint.arb(q[j, 0].mid())
+        kc = None if k is None else flint.arb(k.mid())
+        Phi_c, _, _ = self._sampled_jet(centre, kc, period, delay, [], False, scale)
+        deltas = [q[j, 0] - centre[j, 0] for j in dims] + ([k - kc] if wide_k else [])
+        centred = Phi_c
+        for slope, delta in zip(slopes, deltas):
+            centred = centred + slope * delta
+        return Sampled(narrower(Phi, centred), Phi_c, list(zip(slopes, deltas))), scale
+
+    def _sampled_jet(self, q, k, period, delay, dims, wide_k, scale):
+        """(Phi, [dPhi/dq_j for j in dims] (+ [dPhi/dk] if wide_k), (omega, sigma)) over the balls."""
+        flint = require()
+        n, nt, sel = self.nq, self.nt, self.selected
+        J, dJ = self._with_slopes("jacobian", q, dims)
+        full_row_rank(_pick(J, self.rows))  # square (r = NQ) and invertible over the box: no V_n
+        M, dM = self._with_slopes("inertia", q, dims)
+        G, dG = self._with_slopes("held_stiffness", q, dims, flint.arb_mat(nt, 1))
+        Psel, dPsel = self._projection_jet(J, dJ)
+        P = flint.arb_mat(n, nt)
+        for a, i in enumerate(sel):
+            for j in range(n):
+                P[j, i] = Psel[j, a]
+        kp, kv = from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
+        K, D = self.programs["closed_loop"](q, P, kp, kv)
+        Kp, Kv = matrix(np.diag(-self.kp).tolist()), matrix(np.diag(-self.kv).tolist())
+        Js = _pick(J, sel)
+        dT = [dp * Js + Psel * _pick(dj, sel) for dp, dj in zip(dPsel, dJ)]  # d(P J)/dq_j
+        zero = flint.arb_mat(n, n)
         plant, position = -G, G + K
+        d_plant = [-g for g in dG]
+        d_position = [g + Kp * t for g, t in zip(dG, dT)]
+        d_damping = [Kv * t for t in dT]
         if self.spring is not None:
-            identity_S, unused = identity(nt), flint.arb_mat(nt, 1)
-            F = np.eye(nt) - self.S
-            (spring,) = self.programs["contact_stiffness"](q, identity_S, unused, from_numpy(self.spring) * k)
-            force = from_numpy(F @ np.diag(self.kf) @ self.spring) * k
-            (feedback,) = self.programs["contact_stiffness"](q, identity_S, unused, force)
+            eye, unused = identity(nt), flint.arb_mat(nt, 1)
+            E = from_numpy(self.spring)
+            Fk = from_numpy((np.eye(nt) - self.S) @ np.diag(self.kf) @ self.spring)
+            (spring,) = self.programs["contact_stiffness"](q, eye, unused, E * k)  # -J^T Ke J
+            (feedback,) = self.programs["contact_stiffness"](q, eye, unused, Fk * k)  # -J^T F kf Ke J
             plant, position = plant + spring, position + feedback
+            for i, dj in enumerate(dJ):
+                d_plant[i] = d_plant[i] - (dj.transpose() * (E * k) * J + J.transpose() * (E * k) * dj)
+                d_position[i] = d_position[i] - (
+                    dj.transpose() * (Fk * k) * J + J.transpose() * (Fk * k) * dj
+                )
+            if wide_k:  # both are linear in k: their k-slopes are the kernels at k = 1
+                d_plant.append(self.programs["contact_stiffness"](q, eye, unused, E)[0])
+                d_position.append(self.programs["contact_stiffness"](q, eye, unused, Fk)[0])
+                d_damping.append(zero)
+                dM = [*dM, zero]
         Mi = arb_solve(M, identity(n))
+        dMi = [-(Mi * dm * Mi) for dm in dM]
         A21 = Mi * plant
+        dA21 = [dmi * plant + Mi * dp for dmi, dp in zip(dMi, d_plant)]
         if scale is None:
             omega = 2.0 ** round(0.5 * math.log2(max(1.0, float(np.linalg.norm(mid(A21), 2)))))
             gain = np.hstack([mid(position), omega * mid(D)])
@@ -621,32 +671,74 @@ class Loop:
         else:
             omega, sigma = scale
         w, s, h = exact(omega), exact(sigma), exact(period)
-        aug = flint.arb_mat(3 * n, 3 * n)
-        for block, r0, c0 in ((identity(n) * w, 0, n), (A21 * (1 / w), n, 0), (Mi * (s / w), n, 2 * n)):
-            for i in range(n):
-                for j in range(n):
-                    aug[r0 + i, c0 + j] = block[i, j]
-        E = (aug * h).exp()
-        m = 2 * n
-        Dc = flint.arb_mat(n, m)  # tau_k / sigma from (dq, dq' / omega)
-        for i in range(n):
-            for j in range(n):
-                Dc[i, j] = position[i, j] / s
-                Dc[i, n + j] = D[i, j] * w / s
-        Phi_p = matrix([[E[i, j] for j in range(m)] for i in range(m)])
-        Gamma = matrix([[E[i, j] for j in range(m, 3 * n)] for i in range(m)])
-        if delay == 0:
-            return Phi_p + Gamma * Dc, (omega, sigma)
-        Phi = flint.arb_mat(3 * n, 3 * n)
-        for i in range(m):
-            for j in range(m):
-                Phi[i, j] = Phi_p[i, j]
-            for j in range(n):
-                Phi[i, m + j] = Gamma[i, j]
-        for i in range(n):
-            for j in range(m):
-                Phi[m + i, j] = Dc[i, j]
-        return Phi, (omega, sigma)
+
+        def augmented(a21, mi, velocity=True):  # [[0, w I, 0], [A21 / w, 0, Mi s / w], [0, 0, 0]] h
+            X = flint.arb_mat(3 * n, 3 * n)
+            if velocity:
+                _place(X, identity(n) * w, 0, n)
+            _place(X, a21 * (1 / w), n, 0)
+            _place(X, mi * (s / w), n, 2 * n)
+            return X * h
+
+        def controller(pos, damp):  # tau_k / sigma from (dq, dq' / omega)
+            C = flint.arb_mat(n, 2 * n)
+            _place(C, pos * (1 / s), 0, 0)
+            _place(C, damp * (w / s), 0, n)
+            return C
+
+        def loop(Ez, Dc, Ez_value=None, Dc_value=None):  # Phi from the hold's blocks and Dc (or slopes)
+            m = 2 * n
+            Phi_p, Gamma = _block(Ez, 0, m, 0, m), _block(Ez, 0, m, m, 3 * n)
+            if delay == 0:
+                if Ez_value is None:
+                    return Phi_p + Gamma * Dc
+                return Phi_p + Gamma * Dc_value + _block(Ez_value, 0, m, m, 3 * n) * Dc
+            out = flint.arb_mat(3 * n, 3 * n)
+            _place(out, Phi_p, 0, 0)
+            _place(out, Gamma, 0, m)
+            _place(out, Dc, m, 0)
+            return out
+
+        X = augmented(A21, Mi)
+        Ez = X.exp()
+        Dc = controller(position, D)
+        Phi = loop(Ez, Dc)
+        slopes = []
+        for da, dmi, dp, dd in zip(dA21, dMi, d_position, d_damping):
+            Y = augmented(da, dmi, velocity=False)
+            big = flint.arb_mat(6 * n, 6 * n)
+            _place(big, X, 0, 0)
+            _place(big, Y, 0, 3 * n)
+            _place(big, X, 3 * n, 3 * n)
+            dEz = _block(big.exp(), 0, 3 * n, 3 * n, 6 * n)  # the derivative of exp at X along Y
+            slopes.append(loop(dEz, controller(dp, dd), Ez, Dc))
+        return Phi, slopes, (omega, sigma)
+
+
+@dataclass
+class Sampled:
+    """The sampled loop's Phi over a box: ``value`` (the narrower of the plain and the centred
+    enclosure), ``centre`` (Phi at the box's midpoint, thin balls) and ``slopes``, (dPhi/dx
+    enclosed over the box, x - c) per boxed variable: Phi(x) - Phi(c) lies in sum slope (x - c)."""
+
+    value: object
+    centre: object
+    slopes: list
+
+
+def _place(target, block, r0: int, c0: int) -> None:
+    for i in range(block.nrows()):
+        for j in range(block.ncols()):
+            target[r0 + i, c0 + j] = block[i, j]
+
+
+def _block(X, r0: int, r1: int, c0: int, c1: int):
+    return matrix([[X[i, j] for j in range(c0, c1)] for i in range(r0, r1)])
+
+
+def _pick(X, which):
+    """Rows ``which`` of the ball matrix X."""
+    return matrix([[X[i, j] for j in range(X.ncols())] for i in which])
 
 
 def narrower(plain, centred):

@@ -188,10 +188,12 @@ def _lyapunov_residual(A, P: np.ndarray):
 
 @dataclass(frozen=True)
 class LoopKind:
-    """What a loop type gives the proof: ``matrix(spec, lower, upper, k, scale)`` -> (the ball
-    matrix whose stability is claimed, the scale used: pass it back to get the same
-    coordinates), ``candidate(midpoint matrix)`` -> a float P, ``residual(A, P)`` -> the ball
-    matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven unstable.
+    """What a loop type gives the proof: ``matrix(spec, lower, upper, k, scale)`` -> (the
+    enclosure of the matrix whose stability is claimed, the scale used: pass it back to get the
+    same coordinates), ``enclosure(that)`` -> its ball matrix (the sampled loop's carries its
+    slopes too), ``candidate(that)`` -> a float P (from the midpoint), ``residual(that, P)`` ->
+    the ball matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven
+    unstable.
     With P > 0 and the residual > 0 the box is stable; with the residual > 0 and v^T P v < 0 it
     is unstable (the inertia theorem, continuous or discrete). ``ends``: the residual is
     bilinear in (matrix, P) and the matrix affine in k with k only in its lower left block, so a
@@ -202,6 +204,7 @@ class LoopKind:
     residual: object
     outside: object
     ends: bool = False
+    enclosure: object = staticmethod(lambda A: A)  # the ball matrix of ``matrix``'s result
 
 
 def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
@@ -210,9 +213,19 @@ def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
 
 
 def _stein_residual(Phi, P: np.ndarray):
-    """P - Phi^T P Phi in balls, P taken exactly."""
+    """P - Phi^T P Phi in balls over the box (Phi a :class:`balls.Sampled`), P taken exactly; in
+    the mean-value form R(c) + sum_x (x - c) dR/dx(box), dR/dx = -(X + X^T), X = dPhi/dx^T P Phi
+    (a rotation-like Phi moves P - Phi^T P Phi far less than |Phi|^T |P| |dPhi|, the plain
+    product's width), each entry the narrower of that and the plain product."""
     Pb = balls.from_numpy(P)
-    return Pb - Phi.transpose() * (Pb * Phi)
+    plain = Pb - Phi.value.transpose() * (Pb * Phi.value)
+    if not Phi.slopes:
+        return plain
+    centred = Pb - Phi.centre.transpose() * (Pb * Phi.centre)
+    for slope, delta in Phi.slopes:
+        X = slope.transpose() * (Pb * Phi.value)
+        centred = centred - (X + X.transpose()) * delta
+    return balls.narrower(plain, centred)
 
 
 class Refused(ValueError):
@@ -254,16 +267,17 @@ def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
 LOOPS = {
     "continuous": LoopKind(
         _continuous_matrix,
-        lambda A: candidate(A),
+        lambda A: candidate(balls.mid(A)),
         _lyapunov_residual,
         lambda e: bool(e.real > 0),
         ends=True,
     ),
     "sampled": LoopKind(
         _sampled_matrix,
-        lambda A: candidate(A, discrete=True),
+        lambda A: candidate(balls.mid(A.centre), discrete=True),
         _stein_residual,
         lambda e: bool(e.abs_lower() > 1),
+        enclosure=lambda A: A.value,
     ),
 }
 
@@ -274,7 +288,8 @@ def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     isolated."""
     flint = balls.require()
     point = list(q[list(spec.joints)]) if spec.joints else []
-    A, _ = LOOPS[spec.loop].matrix(spec, point, point, None if k is None else (k, k))
+    kind = LOOPS[spec.loop]
+    A = kind.enclosure(kind.matrix(spec, point, point, None if k is None else (k, k))[0])
     for multiple in (False, True):
         try:
             values = flint.acb_mat(A).eig(multiple=multiple)
@@ -470,11 +485,11 @@ def _attempt(spec: Spec, box: dict):
     kind = LOOPS[spec.loop]
     if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
         ends, centre, slopes, omega = _ends(spec, box)
-        P = kind.candidate(centre)
+        P = candidate(centre)  # the k-ends are the continuous residual's
         pair = max(_pairs(P, ends, box, omega), key=lambda p: _score(p, ends))
         return ends, (*pair, _q_slopes(P, centre, slopes)), omega
     A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
-    return A, kind.candidate(balls.mid(A)), omega
+    return A, kind.candidate(A), omega
 
 
 def _joint_of(spec: Spec, dP: dict) -> list:
