@@ -539,10 +539,10 @@ def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r)
     """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 121] deg, k in [1e4, 1.02e4]
     N/m: the library's rate ln(radius) / T is < -10 1/s on a grid of the box (docs/contact.md's
     table: -11.6 at 120 deg, 1e4), with no structural pole; the box is certified (in the
-    mean-value form: the plain enclosure of Phi certified at most 0.125 deg with k held, or 5 % of
-    k with q held, there)
-    and its P rechecks. P perturbed so that, by numpy on evidence.sampled's loop at the box's
-    centre, P - Phi^T P Phi has an eigenvalue < -0.1, is rejected; so is -P."""
+    mean-value form: the plain enclosure of Phi certified at most 0.125 deg with k held, or 5 %
+    of k with q held, there) and its P rechecks. P perturbed so that, by numpy on
+    evidence.sampled's loop at the box's centre, P - Phi^T P Phi has an eigenvalue < -0.1, is
+    rejected; so is -P."""
     arm, lib = lib2r
     lo, hi, k = 120 * DEG, 121 * DEG, [1e4, 1.02e4]
     rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)
