@@ -550,7 +550,7 @@ def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r)
     spec = _sampled_spec(arm, "min_norm")
     record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
     assert record["status"] == "stable" and certify.recheck(spec, record)
-    P = np.array(record["P"])
+    P = np.array(record["P"]["P"])  # at the box's centre, with its slopes in q and k
     Phi = _full_loop(
         arm, "min_norm", np.array([0.0, 0.5 * (lo + hi)]), math.sqrt(k[0] * k[1]), 1, record["omega"]
     )
@@ -559,7 +559,8 @@ def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r)
     s = 0.0
     while np.linalg.eigvalsh((P + s * X) - Phi.T @ (P + s * X) @ Phi)[0] > -0.1:
         s += 0.01 * np.abs(P).max()
-    assert not certify.recheck(spec, record, P + s * X)
+    assert not certify.recheck(spec, record, {**record["P"], "P": (P + s * X).tolist()})
+    assert not certify.recheck(spec, record, {**record["P"], "P": (-P).tolist()})
     assert not certify.recheck(spec, record, -P)
 
 

@@ -608,7 +608,7 @@ class Loop:
         wide_k = self.spring is not None and not k.rad().is_zero()
         Phi, slopes, scale = self._sampled_jet(q, k, period, delay, dims, wide_k, scale)
         if not slopes:
-            return Sampled(Phi, Phi, []), scale
+            return Sampled(Phi, Phi, [], []), scale
         centre = flint.arb_mat(self.nq, 1)
         for j in range(self.nq):
             centre[j, 0] = flint.arb(q[j, 0].mid())
@@ -618,7 +618,8 @@ class Loop:
         centred = Phi_c
         for slope, delta in zip(slopes, deltas):
             centred = centred + slope * delta
-        return Sampled(narrower(Phi, centred), Phi_c, list(zip(slopes, deltas))), scale
+        variables = [*dims, "k"][: len(slopes)]
+        return Sampled(narrower(Phi, centred), Phi_c, list(zip(slopes, deltas)), variables), scale
 
     def _sampled_jet(self, q, k, period, delay, dims, wide_k, scale):
         """(Phi, [dPhi/dq_j for j in dims] (+ [dPhi/dk] if wide_k), (omega, sigma)) over the balls."""
@@ -719,11 +720,13 @@ class Loop:
 class Sampled:
     """The sampled loop's Phi over a box: ``value`` (the narrower of the plain and the centred
     enclosure), ``centre`` (Phi at the box's midpoint, thin balls) and ``slopes``, (dPhi/dx
-    enclosed over the box, x - c) per boxed variable: Phi(x) - Phi(c) lies in sum slope (x - c)."""
+    enclosed over the box, x - c) per boxed variable: Phi(x) - Phi(c) lies in sum slope (x - c);
+    ``variables`` names them (a joint's index, or "k")."""
 
     value: object
     centre: object
     slopes: list
+    variables: list = ()
 
 
 def _place(target, block, r0: int, c0: int) -> None:

@@ -205,6 +205,8 @@ class LoopKind:
     outside: object
     ends: bool = False
     enclosure: object = staticmethod(lambda A: A)  # the ball matrix of ``matrix``'s result
+    # the certificate's P whose inertia decides, a ball matrix
+    lyapunov: object = staticmethod(lambda A, certificate: balls.from_numpy(certificate))
 
 
 def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
@@ -212,20 +214,66 @@ def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
     return _loop(spec).sampled(qb, kb, spec.period, spec.delay, scale)
 
 
-def _stein_residual(Phi, P: np.ndarray):
-    """P - Phi^T P Phi in balls over the box (Phi a :class:`balls.Sampled`), P taken exactly; in
-    the mean-value form R(c) + sum_x (x - c) dR/dx(box), dR/dx = -(X + X^T), X = dPhi/dx^T P Phi
-    (a rotation-like Phi moves P - Phi^T P Phi far less than |Phi|^T |P| |dPhi|, the plain
-    product's width), each entry the narrower of that and the plain product."""
-    Pb = balls.from_numpy(P)
-    plain = Pb - Phi.value.transpose() * (Pb * Phi.value)
-    if not Phi.slopes:
+def _sampled_P(Phi, certificate):
+    """(P at the box's centre, {variable: dP/dx}, P(x) = P + sum_x (x - c) dP/dx over the box) of
+    a sampled certificate (P, slopes), both exact floats; a variable without a slope has 0."""
+    P, slopes = certificate
+    dP = [balls.from_numpy(slopes[v]) if v in slopes else None for v in Phi.variables]
+    Pq = balls.from_numpy(P)
+    for d, (_, delta) in zip(dP, Phi.slopes):
+        if d is not None:
+            Pq = Pq + d * delta
+    return balls.from_numpy(P), dP, Pq
+
+
+def _stein_terms(Phi, certificate):
+    """(P(x) over the box, the residual R(c) = P - Phi_c^T P Phi_c at the centre, and per boxed
+    variable x (its name, (x - c) dR/dx(box))), dR/dx = dP/dx - (X + X^T) - Phi^T dP/dx Phi,
+    X = dPhi/dx^T P(x) Phi: the mean value theorem along the segment from the centre, every
+    factor enclosed over the box."""
+    Pc, dP, Pq = _sampled_P(Phi, certificate)
+    terms = []
+    for d, (slope, delta), variable in zip(dP, Phi.slopes, Phi.variables):
+        X = slope.transpose() * (Pq * Phi.value)
+        change = -(X + X.transpose())
+        if d is not None:
+            change = change + d - Phi.value.transpose() * (d * Phi.value)
+        terms.append((variable, change * delta))
+    return Pq, Pc - Phi.centre.transpose() * (Pc * Phi.centre), terms
+
+
+def _stein_residual(Phi, certificate):
+    """P(x) - Phi^T P(x) Phi in balls over the box (Phi a :class:`balls.Sampled`, P(x) =
+    P + sum_x (x - c) dP/dx exactly as the certificate (P, slopes) gives it), each entry the
+    narrower of the plain product and the mean-value form of :func:`_stein_terms`. A
+    rotation-like Phi moves P - Phi^T P Phi far less than |Phi|^T |P| |dPhi| (the plain
+    product's width), and P's slopes (:func:`_sampled_candidate`) make dR/dx vanish at the centre."""
+    Pq, centred, terms = _stein_terms(Phi, certificate)
+    plain = Pq - Phi.value.transpose() * (Pq * Phi.value)
+    if not terms:
         return plain
-    centred = Pb - Phi.centre.transpose() * (Pb * Phi.centre)
-    for slope, delta in Phi.slopes:
-        X = slope.transpose() * (Pb * Phi.value)
-        centred = centred - (X + X.transpose()) * delta
+    for _, term in terms:
+        centred = centred + term
     return balls.narrower(plain, centred)
+
+
+def _sampled_candidate(Phi) -> tuple:
+    """(P, {variable: dP/dx}): P from Phi's centre (:func:`candidate`, split at the unit circle),
+    and per boxed variable the solution of X - Phi_c^T X Phi_c = Phi_x^T P Phi_c + Phi_c^T P Phi_x
+    (Phi_x the midpoint of the slope's enclosure), so that P(x) - Phi(x)^T P(x) Phi(x) is
+    stationary at the centre; 0 where that has no finite solution. Floats: a proposal."""
+    import scipy.linalg
+
+    A = balls.mid(Phi.centre)
+    P = candidate(A, discrete=True)
+    slopes = {}
+    for (slope, _), variable in zip(Phi.slopes, Phi.variables):
+        S = balls.mid(slope)
+        Q = S.T @ P @ A
+        X = scipy.linalg.solve_discrete_lyapunov(A.T, Q + Q.T)
+        X = 0.5 * (X + X.T)
+        slopes[variable] = X if np.all(np.isfinite(X)) else np.zeros_like(P)
+    return P, slopes
 
 
 class Refused(ValueError):
@@ -274,10 +322,15 @@ LOOPS = {
     ),
     "sampled": LoopKind(
         _sampled_matrix,
-        lambda A: candidate(balls.mid(A.centre), discrete=True),
+        _sampled_candidate,
         _stein_residual,
         lambda e: bool(e.abs_lower() > 1),
         enclosure=lambda A: A.value,
+        # P at the centre only: the residual > 0 at every x (with P(x)) puts no eigenvalue of
+        # Phi(x) on the unit circle (v* (P - Phi^* P Phi) v = (1 - |z|^2) v* P v for Phi v = z v),
+        # Phi is continuous on the connected box, so the count inside is the centre's, which
+        # Stein's inertia theorem reads off P(c)'s inertia (P(x)'s own is not needed)
+        lyapunov=lambda A, certificate: balls.from_numpy(certificate[0]),
     ),
 }
 
@@ -452,6 +505,8 @@ def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
     if isinstance(data, list):
         P_lo, P_hi, dP = certificate
         Ps = (P_lo, P_hi, *dP.values())
+    elif isinstance(certificate, tuple):  # the sampled loop's (P, its slopes)
+        Ps = (certificate[0], *certificate[1].values())
     else:
         Ps = (certificate,)
     if not all(np.array_equal(P, P.T) and np.all(np.isfinite(P)) for P in Ps):
@@ -459,7 +514,7 @@ def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
     if not isinstance(data, list):
         kind = LOOPS[spec.loop]
         residuals = [kind.residual(data, certificate)]
-        Pq = [balls.from_numpy(certificate)]
+        Pq = [kind.lyapunov(data, certificate)]
     else:
         r = len(P_lo) // 2
         same = np.ones(P_lo.shape, dtype=bool)
@@ -513,6 +568,11 @@ def decide(spec: Spec, box: dict) -> dict:
             if isinstance(data, list):
                 P_lo, P_hi, dP = certificate
                 P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
+            elif isinstance(certificate, tuple):
+                P = {
+                    "P": certificate[0].tolist(),
+                    "slopes": [[v, d.tolist()] for v, d in certificate[1].items()],
+                }
             else:
                 P = certificate.tolist()
             record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
@@ -560,6 +620,8 @@ def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
         return max((d for d in wide if d != k_axis), key=lambda d: widths[d], default=k_axis)
     if len(wide) == 1 or certificate is None:
         return int(np.argmax(widths))
+    if isinstance(data, balls.Sampled):  # its slopes say each side's share of the residual's width
+        return _sampled_axis(spec, data, certificate, wide)
     best, axis = math.inf, wide[0]
     kind = LOOPS[spec.loop]
     for d in wide:
@@ -576,6 +638,19 @@ def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
             continue
         if size < best:
             best, axis = size, d
+    return axis
+
+
+def _sampled_axis(spec: Spec, data, certificate, wide: list) -> int:
+    """Of the sides ``wide``, the one whose term (x - c) dR/dx of the centred residual
+    (:func:`_stein_terms`) is widest: what the same test chose by re-enclosing the box with each
+    side collapsed, at a third of the cost of a box. A heuristic: never a status."""
+    axes = {j: d for d, j in enumerate(spec.joints)} | {"k": len(spec.joints)}
+    best, axis = -1.0, wide[0]
+    for variable, term in _stein_terms(data, certificate)[2]:
+        size = float(balls.radius(term).sum())
+        if axes[variable] in wide and size > best:
+            best, axis = size, axes[variable]
     return axis
 
 
@@ -612,7 +687,9 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
     the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`.
     With a stiffness interval, at its two ends: ``P`` is then {"k_lo", "k_hi", "dq"} (P at each
-    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant."""
+    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant.
+    The sampled loop's ``P`` is {"P", "slopes"} (P at the box's midpoint, and [variable, dP/dx]
+    per boxed joint index or "k"), or one matrix held constant."""
     P = record["P"] if P is None else P
     kind = LOOPS[spec.loop]
     box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
@@ -627,7 +704,13 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
             scale = record["omega"]  # the sampled loop's is (omega, sigma)
             scale = tuple(scale) if isinstance(scale, (list, tuple)) else float(scale)
             data = kind.matrix(spec, box["lower"], box["upper"], box["k"], scale)[0]
-            certificate = np.array(P, dtype=float)
+            if isinstance(P, dict):  # the sampled loop's: P at the centre and its slopes
+                slopes = {v: np.array(d, dtype=float) for v, d in P["slopes"]}
+                certificate = (np.array(P["P"], dtype=float), slopes)
+            elif spec.loop == "sampled":  # one matrix: held constant over the box
+                certificate = (np.array(P, dtype=float), {})
+            else:
+                certificate = np.array(P, dtype=float)
     except balls.NotProven:
         return False
     return _verify(spec, data, certificate)[0] == "stable"
