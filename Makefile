@@ -41,9 +41,12 @@ test: $(STAMP)
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
-## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~25 min) -> build/paper/
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~35 min) -> build/paper/
 CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r
 WALL := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --min-width 0.001953125 --workers 1 --time-limit 540
+# the sampled-data loop at 1 kHz, delay 1: 300 s per formulation (docs/certify.md)
+WALL_SAMPLED := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --rate 1000 --delay 1 \
+  --min-width 0.001953125 --workers 1 --time-limit 300
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
 	$(CERTIFY) --formulation original --box "q2=1deg:179deg" --out build/paper/certify/crossing
@@ -52,6 +55,8 @@ paper: $(STAMP)
 	  --out build/paper/certify/theta1_theta2
 	$(CERTIFY) --formulation min_norm $(WALL) --out build/paper/certify/wall_min_norm
 	$(CERTIFY) --formulation original $(WALL) --out build/paper/certify/wall_original
+	$(CERTIFY) --formulation min_norm $(WALL_SAMPLED) --out build/paper/certify/wall_min_norm_sampled
+	$(CERTIFY) --formulation original $(WALL_SAMPLED) --out build/paper/certify/wall_original_sampled
 
 ## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/<arm>/
 safety: $(STAMP)

@@ -7,7 +7,9 @@ docs/certify/wall_<formulation>.png (the boxes, with the margin's contours over 
 
 For each run it prints the grid points in boxes of each status (undecided split by why) and the
 range of the margin there (a stable box must hold only margins < 0, an unstable one only > 0),
-then, by bands of the margin, the share of the points certified and refuted.
+then, by bands of the margin, the share of the points certified and refuted. A run of the
+sampled loop (`--rate HZ --delay D`) is compared with poles_sampled's rate ln(radius) / T
+(1/s) instead, and its figure is wall_<formulation>_sampled.png.
 The grid: theta2 from 1 to 179 deg in 0.5 deg steps, k at 61 geometric steps over [1e3, 1e6]."""
 
 from __future__ import annotations
@@ -55,6 +57,21 @@ def grid_status(boxes: list[dict]) -> np.ndarray:
     return out
 
 
+def sampled_rates(lib, summary: dict) -> np.ndarray:
+    """ln(radius) / T of the C library's poles_sampled (1/s) on the grid, at the run's rate and delay."""
+    S, period = np.diag(summary["selection"]), 1.0 / summary["rate"]
+    kp, kv, kf = (np.array(summary[key]) for key in ("kp", "kv", "kf"))
+    out = np.empty((len(THETA2), len(K)))
+    for i, t in enumerate(THETA2):
+        for j, k in enumerate(K):
+            Ke = np.diag([k, 0.0])
+            radius = lib.poles_sampled(
+                np.array([0.0, t]), S, kp, kv, kf, Ke, summary["formulation"], period, summary["delay"]
+            )[4]
+            out[i, j] = math.log(radius) / period
+    return out
+
+
 def figure(summary: dict, margins: np.ndarray, path: Path) -> None:
     import matplotlib
 
@@ -80,7 +97,12 @@ def figure(summary: dict, margins: np.ndarray, path: Path) -> None:
     share = summary["fractions"]
     ax.set_title(
         f"{ARM}, {summary['formulation']}, wall K_e = diag(k, 0): {100 * share['stable']:.1f} % stable, "
-        f"{100 * share['unstable']:.1f} % unstable; contours: the library's margin (1/s)",
+        f"{100 * share['unstable']:.1f} % unstable; contours: the library's "
+        + (
+            f"rate ln(radius)/T at {summary['rate']:g} Hz, delay {summary['delay']} (1/s)"
+            if summary.get("loop") == "sampled"
+            else "margin (1/s)"
+        ),
         fontsize=9,
     )
     fig.tight_layout()
@@ -94,7 +116,11 @@ def main(outs: list[str]) -> None:
         for out in outs:
             summary = json.loads((Path(out) / "certify.json").read_text())
             formulation, kf = summary["formulation"], summary["kf"][0]
-            margins = np.column_stack([paper.contact_margins(lib, THETA2, k, kf, formulation) for k in K])
+            sampled = summary.get("loop") == "sampled"
+            if sampled:
+                margins = sampled_rates(lib, summary)
+            else:
+                margins = np.column_stack([paper.contact_margins(lib, THETA2, k, kf, formulation) for k in K])
             status = grid_status(summary["boxes"])
             print(f"## {formulation} ({out}): {status.size} grid points")
             print("| status | points | margin min | margin max |")
@@ -120,7 +146,8 @@ def main(outs: list[str]) -> None:
                     stable, unstable = ((status[inside] == s).mean() for s in ("stable", "unstable"))
                     print(f"| [{lo:g}, {hi:g}) | {n} | {100 * stable:.1f} % | {100 * unstable:.1f} % |")
             print()
-            figure(summary, margins, Path(__file__).parent / f"wall_{formulation}.png")
+            name = f"wall_{formulation}_sampled.png" if sampled else f"wall_{formulation}.png"
+            figure(summary, margins, Path(__file__).parent / name)
 
 
 if __name__ == "__main__":

@@ -22,9 +22,11 @@ What a box's status means (docs/certify.md):
 It is the frozen loop at each equilibrium, not motion through the box (which would need a
 common Lyapunov function along a trajectory).
 
-The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls` (the continuous one); the
-sampled-data loop would be another loop type whose ``matrix`` encloses Phi and whose test is
-P - Phi^T P Phi > 0 (:data:`LOOPS`).
+The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls`, continuous or, with
+``Spec.loop = "sampled"`` (``--rate``, ``--delay``), the sampled-data loop of the library's
+poles_sampled, whose Phi is enclosed over the box and whose test is P - Phi^T P Phi > 0, unstable
+by Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`; refused where the loop has a
+structural subspace: :func:`structural`).
 """
 
 from __future__ import annotations
