@@ -456,19 +456,25 @@ def test_sampled_enclosure_contains_the_library(lib2r, formulation, delay):
     """Over theta2 in [100, 100.5] deg, k in [1e4, 1.01e4] N/m at 1 kHz, the ball Phi contains at
     10 random points the sampled loop in joint coordinates built another way
     (evidence.sampled.full_loop: scipy's expm of the full-torque hold), widened by ROUNDING of its
-    largest entry; at each point the thin enclosure's eigenvalues (Arb) contain the C library's
-    poles_sampled (n_structural 0 there: no uncontrolled subspace), widened by ROUNDING."""
+    largest entry, and so does its mean-value form Phi(c) + sum dPhi/dx(box) (x - c) alone; at
+    each point the thin enclosure's eigenvalues (Arb) contain the C library's poles_sampled
+    (n_structural 0 there: no uncontrolled subspace), widened by ROUNDING."""
     arm, lib = lib2r
     spec = _sampled_spec(arm, formulation, delay)
     lo, hi, k_lo, k_hi = 100 * DEG, 100.5 * DEG, 1e4, 1.01e4
     jet, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
     Phi_box = jet.value
+    assert jet.variables == [1, "k"]
+    centred = jet.centre  # the mean-value form alone: a wrong slope would leave the reference out
+    for slope, delta in jet.slopes:
+        centred = centred + slope * delta
     rng = np.random.default_rng(5)
     for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
         q = np.array([0.0, t])
         reference = _full_loop(arm, formulation, q, k, delay, scale)
         slack = ROUNDING * np.abs(reference).max()
         assert balls.contains(Phi_box, reference, slack).all()
+        assert balls.contains(centred, reference, slack).all()
         Phi = certify.LOOPS["sampled"].matrix(spec, [t], [t], [k, k], scale)[0].value
         assert balls.radius(Phi).max() < 1e-12 * np.abs(reference).max()
         assert balls.contains(Phi, reference, slack).all()

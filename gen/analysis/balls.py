@@ -479,6 +479,33 @@ class Loop:
             slopes.append(D)
         return value, slopes
 
+    def _kernel_jet(self, name: str, args: tuple, tangents: list):
+        """A kernel's outputs over the balls ``args`` and, per output, its derivative along each
+        tangent, by the kernel's own CasADi Jacobian (the chain rule through the graph, enclosed
+        over the same balls): a tangent gives the derivative of some of the kernel's variable
+        inputs ({input index: arb_mat of its shape}; the others do not move)."""
+        flint = require()
+        kernel = self.programs[name]
+        values = kernel(*args)
+        slopes = [[] for _ in values]
+        if tangents:
+            (slope,) = kernel.slope(*args)
+        for tangent in tangents:
+            column = []
+            for i in kernel.variable:
+                d = tangent.get(i)
+                column += [flint.arb(0) if d is None else d[r, c] for r, c in kernel.value.inputs[i][2]]
+            change, offset = slope * matrix([[x] for x in column]), 0
+            for out, value in zip(slopes, values):
+                rows, cols = value.nrows(), value.ncols()
+                X = flint.arb_mat(rows, cols)
+                for r in range(rows):
+                    for c in range(cols):
+                        X[r, c] = change[offset + r + c * rows, 0]
+                out.append(X)
+                offset += rows * cols
+        return values, slopes
+
     def _projection_jet(self, J, dJ: list):
         """P's columns of S's rows (NQ x |S|) and their derivatives along the slopes dJ of J, for
         every J in the balls (NotProven unless the rank needed is proven over them)."""
@@ -635,32 +662,44 @@ class Loop:
             for j in range(n):
                 P[j, i] = Psel[j, a]
         kp, kv = from_numpy(self.kp.reshape(-1, 1)), from_numpy(self.kv.reshape(-1, 1))
-        K, D = self.programs["closed_loop"](q, P, kp, kv)
-        Kp, Kv = matrix(np.diag(-self.kp).tolist()), matrix(np.diag(-self.kv).tolist())
-        Js = _pick(J, sel)
-        dT = [dp * Js + Psel * _pick(dj, sel) for dp, dj in zip(dPsel, dJ)]  # d(P J)/dq_j
-        zero = flint.arb_mat(n, n)
+        zero, extra = flint.arb_mat(n, n), [{}] if wide_k else []  # k: a tangent of its own
+        units = []
+        for j in dims:
+            e = flint.arb_mat(n, 1)
+            e[j, 0] = 1
+            units.append(e)
+        dP = []
+        for d in dPsel:  # dP/dq_j in P's shape
+            X = flint.arb_mat(n, nt)
+            for a, i in enumerate(sel):
+                for j in range(n):
+                    X[j, i] = d[j, a]
+            dP.append(X)
+        (K, D), (dK, dD) = self._kernel_jet(
+            "closed_loop", (q, P, kp, kv), [{0: e, 1: d} for e, d in zip(units, dP)] + extra
+        )
         plant, position = -G, G + K
+        dG = [*dG, *([zero] * len(extra))]
+        dM = [*dM, *([zero] * len(extra))]
         d_plant = [-g for g in dG]
-        d_position = [g + Kp * t for g, t in zip(dG, dT)]
-        d_damping = [Kv * t for t in dT]
+        d_position = [g + x for g, x in zip(dG, dK)]
+        d_damping = dD
         if self.spring is not None:
             eye, unused = identity(nt), flint.arb_mat(nt, 1)
             E = from_numpy(self.spring)
             Fk = from_numpy((np.eye(nt) - self.S) @ np.diag(self.kf) @ self.spring)
-            (spring,) = self.programs["contact_stiffness"](q, eye, unused, E * k)  # -J^T Ke J
-            (feedback,) = self.programs["contact_stiffness"](q, eye, unused, Fk * k)  # -J^T F kf Ke J
+            # -J^T Ke' J (contact_stiffness with S = I) at Ke' = k E and k Fk, along q_j and k
+            (spring,), (d_spring,) = self._kernel_jet(
+                "contact_stiffness", (q, eye, unused, E * k), [{0: e} for e in units] + [{3: E}] * len(extra)
+            )
+            (feedback,), (d_feedback,) = self._kernel_jet(
+                "contact_stiffness",
+                (q, eye, unused, Fk * k),
+                [{0: e} for e in units] + [{3: Fk}] * len(extra),
+            )
             plant, position = plant + spring, position + feedback
-            for i, dj in enumerate(dJ):
-                d_plant[i] = d_plant[i] - (dj.transpose() * (E * k) * J + J.transpose() * (E * k) * dj)
-                d_position[i] = d_position[i] - (
-                    dj.transpose() * (Fk * k) * J + J.transpose() * (Fk * k) * dj
-                )
-            if wide_k:  # both are linear in k: their k-slopes are the kernels at k = 1
-                d_plant.append(self.programs["contact_stiffness"](q, eye, unused, E)[0])
-                d_position.append(self.programs["contact_stiffness"](q, eye, unused, Fk)[0])
-                d_damping.append(zero)
-                dM = [*dM, zero]
+            d_plant = [x + y for x, y in zip(d_plant, d_spring)]
+            d_position = [x + y for x, y in zip(d_position, d_feedback)]
         Mi = arb_solve(M, identity(n))
         dMi = [-(Mi * dm * Mi) for dm in dM]
         A21 = Mi * plant

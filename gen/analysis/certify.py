@@ -217,8 +217,9 @@ def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
 
 
 def _sampled_P(Phi, certificate):
-    """(P at the box's centre, {variable: dP/dx}, P(x) = P + sum_x (x - c) dP/dx over the box) of
-    a sampled certificate (P, slopes), both exact floats; a variable without a slope has 0."""
+    """(P at the box's centre, [dP/dx or None per variable of Phi], P(x) = P + sum_x (x - c) dP/dx
+    over the box), ball matrices, of a sampled certificate (P, {variable: dP/dx}) of exact
+    floats; a variable without a slope has none (0)."""
     P, slopes = certificate
     dP = [balls.from_numpy(slopes[v]) if v in slopes else None for v in Phi.variables]
     Pq = balls.from_numpy(P)
@@ -937,10 +938,10 @@ def _meaning(spec: Spec) -> str:
             "library's poles_sampled: zero-order hold, held gravity, no filter, kd = ki = 0), has every "
             "eigenvalue inside the unit circle, in joint coordinates with nothing removed (there is no "
             "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
-            "box), proven by a matrix P > 0 with P - Phi^T P Phi > 0 verified in ball arithmetic over "
-            "the whole box. It says nothing of motion through the box. Unstable boxes are proven "
-            "unstable at every point (Stein's inertia theorem) with a verified counterexample (|z| > 1) "
-            "at the centre. No floating-point tolerance enters a decision."
+            "box), proven by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) "
+            "Phi(x) > 0 verified in ball arithmetic over the whole box. It says nothing of motion through "
+            "the box. Unstable boxes are proven unstable at every point (Stein's inertia theorem) with a "
+            "verified counterexample (|z| > 1) at the centre. No floating-point tolerance enters a decision."
         )
     return (
         "Certified means: for every configuration in a stable box (and every k of its interval), the "
