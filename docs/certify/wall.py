@@ -99,7 +99,7 @@ def figure(summary: dict, margins: np.ndarray, path: Path) -> None:
         f"{ARM}, {summary['formulation']}, wall K_e = diag(k, 0): {100 * share['stable']:.1f} % stable, "
         f"{100 * share['unstable']:.1f} % unstable; contours: the library's "
         + (
-            f"rate ln(radius)/T at {summary['rate']:g} Hz, delay {summary['delay']} (1/s)"
+            f"\nrate ln(radius)/T (1/s) sampled at {summary['rate']:g} Hz, delay {summary['delay']}"
             if summary.get("loop") == "sampled"
             else "margin (1/s)"
         ),
