@@ -603,13 +603,20 @@ def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(li
 def test_sampled_loop_with_a_structural_subspace_is_refused(lib2r, folder, tmp_path, capsys):
     """In free space with S = diag(0, 1) the loop acts on one of the 2R's two joint directions:
     the sampled loop has structural modes, whose removal is exact only where G V_n = 0, so
-    certify refuses it in one line (exit 2) and never decides one of its boxes."""
+    certify refuses it in one line (exit 2) and never decides one of its boxes. --delay without
+    --rate is refused too."""
     arm, _ = lib2r
     args = ["certify", ARM, "--formulation", "min_norm", "--box", "q2=100deg:101deg", "--rate", "1000"]
     assert main([*args, "--library", str(folder), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "2 structural modes" in err and "G V_n = 0" in err
     assert not (tmp_path / "o").exists()
+    delay = ["certify", ARM, "--formulation", "min_norm", "--box", "q2=100deg:101deg", "--delay", "1"]
+    assert main([*delay, "--library", str(folder), "--out", str(tmp_path / "o")]) == 2
+    assert (
+        capsys.readouterr().err
+        == "hybridgen: error: --delay: give --rate too (the delay is of the sampled loop)\n"
+    )
     spec = certify.Spec(
         arm,
         "min_norm",
