@@ -22,9 +22,11 @@ What a box's status means (docs/certify.md):
 It is the frozen loop at each equilibrium, not motion through the box (which would need a
 common Lyapunov function along a trajectory).
 
-The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls` (the continuous one); the
-sampled-data loop would be another loop type whose ``matrix`` encloses Phi and whose test is
-P - Phi^T P Phi > 0 (:data:`LOOPS`).
+The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls`, continuous or, with
+``Spec.loop = "sampled"`` (``--rate``, ``--delay``), the sampled-data loop of the library's
+poles_sampled, whose Phi is enclosed over the box and whose test is P - Phi^T P Phi > 0, unstable
+by Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`; refused where the loop has a
+structural subspace: :func:`structural`).
 """
 
 from __future__ import annotations
@@ -79,6 +81,12 @@ class Spec:
     stiffness: tuple | None = None  # (k_lo, k_hi) N/m, K_e = k diag(1 - S); None: free space
     min_width: float = 2.0**-10  # of the widest normalized side, below which a box is not split
     loop: str = "continuous"  # the loop proven stable: a key of LOOPS
+    rate: float | None = None  # "sampled": the control rate (Hz), the period 1 / rate (s)
+    delay: int = 0  # "sampled": the torque applied this many periods late (0 or 1, as the library)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
 
     @property
     def spring(self):
@@ -183,10 +191,12 @@ def _lyapunov_residual(A, P: np.ndarray):
 
 @dataclass(frozen=True)
 class LoopKind:
-    """What a loop type gives the proof: ``matrix(spec, lower, upper, k, scale)`` -> (the ball
-    matrix whose stability is claimed, the scale used: pass it back to get the same
-    coordinates), ``candidate(midpoint matrix)`` -> a float P, ``residual(A, P)`` -> the ball
-    matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven unstable.
+    """What a loop type gives the proof: ``matrix(spec, lower, upper, k, scale)`` -> (the
+    enclosure of the matrix whose stability is claimed, the scale used: pass it back to get the
+    same coordinates), ``enclosure(that)`` -> its ball matrix (the sampled loop's carries its
+    slopes too), ``candidate(that)`` -> a float P (from the midpoint), ``residual(that, P)`` ->
+    the ball matrix that must be positive definite, and ``outside(eigenvalue ball)`` -> proven
+    unstable.
     With P > 0 and the residual > 0 the box is stable; with the residual > 0 and v^T P v < 0 it
     is unstable (the inertia theorem, continuous or discrete). ``ends``: the residual is
     bilinear in (matrix, P) and the matrix affine in k with k only in its lower left block, so a
@@ -197,6 +207,102 @@ class LoopKind:
     residual: object
     outside: object
     ends: bool = False
+    enclosure: object = staticmethod(lambda A: A)  # the ball matrix of ``matrix``'s result
+    # the certificate's P whose inertia decides, a ball matrix
+    lyapunov: object = staticmethod(lambda A, certificate: balls.from_numpy(certificate))
+
+
+def _sampled_matrix(spec: Spec, lower, upper, k, scale=None):
+    qb, kb = _enclosure(spec, lower, upper, k)
+    return _loop(spec).sampled(qb, kb, spec.period, spec.delay, scale)
+
+
+def _sampled_P(Phi, certificate):
+    """(P at the box's centre, [dP/dx or None per variable of Phi], P(x) = P + sum_x (x - c) dP/dx
+    over the box), ball matrices, of a sampled certificate (P, {variable: dP/dx}) of exact
+    floats; a variable without a slope has none (0)."""
+    P, slopes = certificate
+    dP = [balls.from_numpy(slopes[v]) if v in slopes else None for v in Phi.variables]
+    Pq = balls.from_numpy(P)
+    for d, (_, delta) in zip(dP, Phi.slopes):
+        if d is not None:
+            Pq = Pq + d * delta
+    return balls.from_numpy(P), dP, Pq
+
+
+def _stein_terms(Phi, certificate):
+    """(P(x) over the box, the residual R(c) = P - Phi_c^T P Phi_c at the centre, and per boxed
+    variable x (its name, (x - c) dR/dx(box))), dR/dx = dP/dx - (X + X^T) - Phi^T dP/dx Phi,
+    X = dPhi/dx^T P(x) Phi: the mean value theorem along the segment from the centre, every
+    factor enclosed over the box."""
+    Pc, dP, Pq = _sampled_P(Phi, certificate)
+    terms = []
+    for d, (slope, delta), variable in zip(dP, Phi.slopes, Phi.variables):
+        X = slope.transpose() * (Pq * Phi.value)
+        change = -(X + X.transpose())
+        if d is not None:
+            change = change + d - Phi.value.transpose() * (d * Phi.value)
+        terms.append((variable, change * delta))
+    return Pq, Pc - Phi.centre.transpose() * (Pc * Phi.centre), terms
+
+
+def _stein_residual(Phi, certificate):
+    """P(x) - Phi^T P(x) Phi in balls over the box (Phi a :class:`balls.Sampled`, P(x) =
+    P + sum_x (x - c) dP/dx exactly as the certificate (P, slopes) gives it), each entry the
+    narrower of the plain product and the mean-value form of :func:`_stein_terms`. A
+    rotation-like Phi moves P - Phi^T P Phi far less than |Phi|^T |P| |dPhi| (the plain
+    product's width), and P's slopes (:func:`_sampled_candidate`) make dR/dx vanish at the centre."""
+    Pq, centred, terms = _stein_terms(Phi, certificate)
+    plain = Pq - Phi.value.transpose() * (Pq * Phi.value)
+    if not terms:
+        return plain
+    for _, term in terms:
+        centred = centred + term
+    return balls.narrower(plain, centred)
+
+
+def _sampled_candidate(Phi) -> tuple:
+    """(P, {variable: dP/dx}): P from Phi's centre (:func:`candidate`, split at the unit circle),
+    and per boxed variable the solution of X - Phi_c^T X Phi_c = Phi_x^T P Phi_c + Phi_c^T P Phi_x
+    (Phi_x the midpoint of the slope's enclosure), so that P(x) - Phi(x)^T P(x) Phi(x) is
+    stationary at the centre; 0 where that has no finite solution. Floats: a proposal."""
+    import scipy.linalg
+
+    A = balls.mid(Phi.centre)
+    P = candidate(A, discrete=True)
+    slopes = {}
+    for (slope, _), variable in zip(Phi.slopes, Phi.variables):
+        S = balls.mid(slope)
+        Q = S.T @ P @ A
+        X = scipy.linalg.solve_discrete_lyapunov(A.T, Q + Q.T)
+        X = 0.5 * (X + X.T)
+        slopes[variable] = X if np.all(np.isfinite(X)) else np.zeros_like(P)
+    return P, slopes
+
+
+class Refused(ValueError):
+    """A loop certify does not prove anything about (one line: why)."""
+
+
+def structural(spec: Spec) -> None:
+    """Refuse a sampled loop that may have an uncontrolled (structural) subspace. The library
+    removes it by V_c before discretizing, exact only where G V_n = 0 (docs/contact.md); the
+    certificate is of the loop in joint coordinates with nothing removed, which is the library's
+    only when there is nothing to remove: K, D and the spring vanish on null(C), C the Jacobian
+    rows ``rows`` (kd = 0 here), so n_structural = 0 needs C square (r = NQ), and its
+    invertibility is then proven over each box (Loop.sampled). Where r < NQ there is a
+    structural subspace at every point, and a certificate would rest on the reduction."""
+    if spec.loop != "sampled":
+        return
+    r, nq = len(_loop(spec).rows), spec.arm.nq
+    if r != nq:
+        raise Refused(
+            f"the sampled loop has 2 (NQ - r) = {2 * (nq - r)} structural modes (the loop acts on r = {r} "
+            f"of the NQ = {nq} joint directions), removed by a reduction that is exact only where "
+            "G V_n = 0, which certify does not prove: not certified"
+        )
+    if spec.delay not in (0, 1):
+        raise Refused(f"delay {spec.delay}: the library's sampled loop has delay 0 or 1")
 
 
 def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
@@ -207,26 +313,40 @@ def _continuous_matrix(spec: Spec, lower, upper, k, scale=None):
 
 
 # The continuous loop: Ar and -(Ar^T P + P Ar) > 0, k by its ends. The sampled-data loop
-# (x+ = Phi x) is to add "sampled": Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear:
-# k as a ball), a candidate from scipy.linalg.solve_discrete_lyapunov split at the unit circle,
-# |lambda| > 1 (docs/certify.md).
+# x+ = Phi x: Phi enclosed over the box, P - Phi^T P Phi > 0 (not bilinear in Phi: k as a ball),
+# unstable by Stein's inertia theorem (P - Phi^T P Phi > 0: as many eigenvalues outside the unit
+# circle as P has negative ones), the counterexample's poles enclosed with |z| > 1.
 LOOPS = {
     "continuous": LoopKind(
         _continuous_matrix,
-        lambda A: candidate(A),
+        lambda A: candidate(balls.mid(A)),
         _lyapunov_residual,
         lambda e: bool(e.real > 0),
         ends=True,
+    ),
+    "sampled": LoopKind(
+        _sampled_matrix,
+        _sampled_candidate,
+        _stein_residual,
+        lambda e: bool(e.abs_lower() > 1),
+        enclosure=lambda A: A.value,
+        # P at the centre only: the residual > 0 at every x (with P(x)) puts no eigenvalue of
+        # Phi(x) on the unit circle (v* (P - Phi^* P Phi) v = (1 - |z|^2) v* P v for Phi v = z v),
+        # Phi is continuous on the connected box, so the count inside is the centre's, which
+        # Stein's inertia theorem reads off P(c)'s inertia (P(x)'s own is not needed)
+        lyapunov=lambda A, certificate: balls.from_numpy(certificate[0]),
     ),
 }
 
 
 def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     """Arb enclosures of the non-structural poles at one point: [(re, im, radius bound)], and
-    whether one is proven unstable (Re > 0); None if they could not be isolated."""
+    whether one is proven unstable (Re > 0; sampled: |z| > 1); None if they could not be
+    isolated."""
     flint = balls.require()
     point = list(q[list(spec.joints)]) if spec.joints else []
-    A, _ = LOOPS[spec.loop].matrix(spec, point, point, None if k is None else (k, k))
+    kind = LOOPS[spec.loop]
+    A = kind.enclosure(kind.matrix(spec, point, point, None if k is None else (k, k))[0])
     for multiple in (False, True):
         try:
             values = flint.acb_mat(A).eig(multiple=multiple)
@@ -242,27 +362,34 @@ def poles_at(spec: Spec, q: np.ndarray, k: float | None):
     return poles, any(LOOPS[spec.loop].outside(e) for e in values)
 
 
-def candidate(A: np.ndarray) -> np.ndarray:
+def candidate(A: np.ndarray, discrete: bool = False) -> np.ndarray:
     """A symmetric P with A^T P + P A = -(V V^T)^-1 < 0 (floats, no proof: the proof is
     :func:`decide`'s). Stable A: the Lyapunov solution (V = I). Otherwise A's real Schur form with
     the right-half-plane block first, T = [[T11, T12], [0, T22]], is block-diagonalized by
     W = [[I, X], [0, I]] (T11 X - X T22 = -T12, solvable as the blocks share no eigenvalue),
     V = U W, and P = V^-T diag(H1, H2) V^-1 with Ti^T Hi + Hi Ti = -I: H1 < 0 carries the
     unstable modes, so P's inertia shows them (and no equation with a singular lambda_i + lambda_j
-    is ever solved, as a plain Lyapunov solve would at a pair lambda, -lambda)."""
+    is ever solved, as a plain Lyapunov solve would at a pair lambda, -lambda). ``discrete``: the
+    same for P - A^T P A = (V V^T)^-1 > 0, split at the unit circle (Hi - Ti^T Hi Ti = I; no
+    singular lambda_i lambda_j = 1 equation is solved)."""
     import scipy.linalg
 
+    def lyapunov(T):
+        if discrete:
+            return scipy.linalg.solve_discrete_lyapunov(T.T, np.eye(len(T)))
+        return scipy.linalg.solve_continuous_lyapunov(T.T, -np.eye(len(T)))
+
     n = len(A)
-    T, U, s = scipy.linalg.schur(A, output="real", sort="rhp")
+    T, U, s = scipy.linalg.schur(A, output="real", sort="ouc" if discrete else "rhp")
     if s in (0, n):
-        P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+        P = lyapunov(A)
     else:
         X = scipy.linalg.solve_sylvester(T[:s, :s], -T[s:, s:], -T[:s, s:])
         W = np.eye(n)
         W[:s, s:] = X
         H = np.zeros((n, n))
-        H[:s, :s] = scipy.linalg.solve_continuous_lyapunov(T[:s, :s].T, -np.eye(s))
-        H[s:, s:] = scipy.linalg.solve_continuous_lyapunov(T[s:, s:].T, -np.eye(n - s))
+        H[:s, :s] = lyapunov(T[:s, :s])
+        H[s:, s:] = lyapunov(T[s:, s:])
         Vinv = np.linalg.inv(U @ W)
         P = Vinv.T @ H @ Vinv
     P = 0.5 * (P + P.T)
@@ -382,6 +509,8 @@ def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
     if isinstance(data, list):
         P_lo, P_hi, dP = certificate
         Ps = (P_lo, P_hi, *dP.values())
+    elif isinstance(certificate, tuple):  # the sampled loop's (P, its slopes)
+        Ps = (certificate[0], *certificate[1].values())
     else:
         Ps = (certificate,)
     if not all(np.array_equal(P, P.T) and np.all(np.isfinite(P)) for P in Ps):
@@ -389,7 +518,7 @@ def _verify(spec: Spec, data, certificate) -> tuple[str, list]:
     if not isinstance(data, list):
         kind = LOOPS[spec.loop]
         residuals = [kind.residual(data, certificate)]
-        Pq = [balls.from_numpy(certificate)]
+        Pq = [kind.lyapunov(data, certificate)]
     else:
         r = len(P_lo) // 2
         same = np.ones(P_lo.shape, dtype=bool)
@@ -415,11 +544,11 @@ def _attempt(spec: Spec, box: dict):
     kind = LOOPS[spec.loop]
     if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
         ends, centre, slopes, omega = _ends(spec, box)
-        P = kind.candidate(centre)
+        P = candidate(centre)  # the k-ends are the continuous residual's
         pair = max(_pairs(P, ends, box, omega), key=lambda p: _score(p, ends))
         return ends, (*pair, _q_slopes(P, centre, slopes)), omega
     A, omega = kind.matrix(spec, box["lower"], box["upper"], box["k"])
-    return A, kind.candidate(balls.mid(A)), omega
+    return A, kind.candidate(A), omega
 
 
 def _joint_of(spec: Spec, dP: dict) -> list:
@@ -443,6 +572,11 @@ def decide(spec: Spec, box: dict) -> dict:
             if isinstance(data, list):
                 P_lo, P_hi, dP = certificate
                 P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
+            elif isinstance(certificate, tuple):
+                P = {
+                    "P": certificate[0].tolist(),
+                    "slopes": [[v, d.tolist()] for v, d in certificate[1].items()],
+                }
             else:
                 P = certificate.tolist()
             record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
@@ -490,6 +624,8 @@ def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
         return max((d for d in wide if d != k_axis), key=lambda d: widths[d], default=k_axis)
     if len(wide) == 1 or certificate is None:
         return int(np.argmax(widths))
+    if isinstance(data, balls.Sampled):  # its slopes say each side's share of the residual's width
+        return _sampled_axis(spec, data, certificate, wide)
     best, axis = math.inf, wide[0]
     kind = LOOPS[spec.loop]
     for d in wide:
@@ -506,6 +642,19 @@ def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
             continue
         if size < best:
             best, axis = size, d
+    return axis
+
+
+def _sampled_axis(spec: Spec, data, certificate, wide: list) -> int:
+    """Of the sides ``wide``, the one whose term (x - c) dR/dx of the centred residual
+    (:func:`_stein_terms`) is widest: what the same test chose by re-enclosing the box with each
+    side collapsed, at a third of the cost of a box. A heuristic: never a status."""
+    axes = {j: d for d, j in enumerate(spec.joints)} | {"k": len(spec.joints)}
+    best, axis = -1.0, wide[0]
+    for variable, term in _stein_terms(data, certificate)[2]:
+        size = float(balls.radius(term).sum())
+        if axes[variable] in wide and size > best:
+            best, axis = size, axes[variable]
     return axis
 
 
@@ -542,7 +691,9 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     """Re-verify a stable box's certificate (or another P) from scratch: True only if P > 0 and
     the Lyapunov inequality hold over the whole box, by the same argument as :func:`decide`.
     With a stiffness interval, at its two ends: ``P`` is then {"k_lo", "k_hi", "dq"} (P at each
-    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant."""
+    end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant.
+    The sampled loop's ``P`` is {"P", "slopes"} (P at the box's midpoint, and [variable, dP/dx]
+    per boxed joint index or "k"), or one matrix held constant."""
     P = record["P"] if P is None else P
     kind = LOOPS[spec.loop]
     box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
@@ -554,8 +705,16 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
             dP = {j: np.array(x, dtype=float) for j, x in zip(spec.joints, P["dq"]) if j in data[0]["dq"]}
             certificate = (np.array(P["k_lo"], dtype=float), np.array(P["k_hi"], dtype=float), dP)
         else:
-            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], float(record["omega"]))[0]
-            certificate = np.array(P, dtype=float)
+            scale = record["omega"]  # the sampled loop's is (omega, sigma)
+            scale = tuple(scale) if isinstance(scale, (list, tuple)) else float(scale)
+            data = kind.matrix(spec, box["lower"], box["upper"], box["k"], scale)[0]
+            if isinstance(P, dict):  # the sampled loop's: P at the centre and its slopes
+                slopes = {v: np.array(d, dtype=float) for v, d in P["slopes"]}
+                certificate = (np.array(P["P"], dtype=float), slopes)
+            elif spec.loop == "sampled":  # one matrix: held constant over the box
+                certificate = (np.array(P, dtype=float), {})
+            else:
+                certificate = np.array(P, dtype=float)
     except balls.NotProven:
         return False
     return _verify(spec, data, certificate)[0] == "stable"
@@ -786,6 +945,29 @@ def _held(spec: Spec) -> str:
     )
 
 
+def _meaning(spec: Spec) -> str:
+    if spec.loop == "sampled":
+        return (
+            f"Certified means: for every configuration in a stable box (and every k of its interval), the "
+            f"sampled-data loop at that equilibrium, at {spec.rate:g} Hz with delay {spec.delay} (the "
+            "library's poles_sampled: zero-order hold, held gravity, no filter, kd = ki = 0), has every "
+            "eigenvalue inside the unit circle, in joint coordinates with nothing removed (there is no "
+            "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
+            "box), proven by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) "
+            "Phi(x) > 0 verified in ball arithmetic over the whole box. It says nothing of motion through "
+            "the box. Unstable boxes are proven unstable at every point (Stein's inertia theorem) with a "
+            "verified counterexample (|z| > 1) at the centre. No floating-point tolerance enters a decision."
+        )
+    return (
+        "Certified means: for every configuration in a stable box (and every k of its interval), the "
+        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
+        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
+        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
+        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
+        "verified counterexample at the centre. No floating-point tolerance enters a decision."
+    )
+
+
 def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     leaves = result["leaves"]
     share = fractions(spec, leaves)
@@ -810,12 +992,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         f"Gains: kp = {_gains(spec.kp)}, kv = {_gains(spec.kv)}; "
         f"minimum normalized width {spec.min_width:g}.",
         "",
-        "Certified means: for every configuration in a stable box (and every k of its interval), the "
-        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
-        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
-        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
-        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
-        "verified counterexample at the centre. No floating-point tolerance enters a decision.",
+        _meaning(spec),
         "",
         "| status | fraction of the box (normalized coordinates) |",
         "|---|---|",
@@ -846,7 +1023,7 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         ]
         for leaf in inside + [leaf for leaf in examples if leaf["status"] != "undecided"][:5]:
             c = leaf["counterexample"]
-            worst = max(c["poles"], key=lambda p: p[0])
+            worst = max(c["poles"], key=lambda p: p[0] if spec.loop != "sampled" else math.hypot(p[0], p[1]))
             where = ", ".join(
                 f"{joint_label(spec.arm, j)} = {c['q'][j] * _unit(spec, j)[0]:.6g}" for j in spec.joints
             )
@@ -855,6 +1032,12 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
                 + (f", k = {c['k']:.6g}" if c["k"] else "")
                 + f" ({leaf['status']} box): pole {worst[0]:.6g} {worst[1]:+.6g}j (+/- {worst[2]:.1e})"
                 + (f"; the C library: {leaf['library_margin']:.6g}" if "library_margin" in leaf else "")
+                + (
+                    f", |z| = {math.hypot(worst[0], worst[1]):.9g}; the C library's radius: "
+                    f"{leaf['library_radius']:.9g}"
+                    if "library_radius" in leaf
+                    else ""
+                )
             )
     lines += ["", "Hashes (sha256):", ""] + [f"- {name}: {value}" for name, value in hashes.items()]
     return "\n".join(lines) + "\n"
@@ -927,6 +1110,7 @@ def figure(spec: Spec, leaves: list[dict], path: Path) -> Path:
         f"position rows: {_selected(spec)}"
         + (f"; held: {held}" if held else "")
         + (f"; k in [{spec.stiffness[0]:g}, {spec.stiffness[1]:g}] N/m" if spec.stiffness else "; free space")
+        + (f"; sampled at {spec.rate:g} Hz, delay {spec.delay}" if spec.loop == "sampled" else "")
     )
     axes[0].set_title(
         f"{spec.arm.name}, {spec.formulation}: certified map"
