@@ -1046,3 +1046,41 @@ def test_tune_figure_counts_in_whole_numbers(tmp_path, monkeypatch):
     for ax in figures[0].axes:
         ticks = ax.get_yticks()
         assert len(ticks) >= 2 and all(t == round(t) for t in ticks), ticks
+
+
+@pytest.mark.parametrize(
+    "kit, says",
+    [
+        ("planar_3r", "is a kit of the arm planar_3r; paper reproduces the paper's own arm an_hollerbach_2r"),
+        ("edited", "is a kit of an edited an_hollerbach_2r"),
+        ("missing", "does not exist: give a folder of `hybridgen codegen an_hollerbach_2r`"),
+    ],
+)
+def test_paper_folder_of_another_arm_is_one_line(tmp_path, capsys, kit, says):
+    """`paper --folder` with a kit of the user's own 2-link arm was 'internal error, the generated
+    C did not compile' (gcc on an_hollerbach_2r.c, a file the kit never had), exit 1."""
+    from hybridgen.cli.app import main
+
+    folder = tmp_path / "kit"
+    if kit != "missing":
+        source = ROOT / "generated" / ("planar_3r" if kit == "planar_3r" else "an_hollerbach_2r")
+        folder.mkdir()
+        manifest = json.loads((source / "manifest.json").read_text())
+        if kit == "edited":
+            manifest["arm_sha256"] = "0" * 64
+        (folder / "manifest.json").write_text(json.dumps(manifest))
+    assert main(["paper", "--folder", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith(f"hybridgen: error: --folder {folder} "), err
+    assert says in err, err
+    if kit != "missing":  # the way on: the commands that take any arm
+        assert "for your arm: hybridgen stability ARM, hybridgen certify ARM" in err, err
+        assert sorted(p.name for p in folder.iterdir()) == ["manifest.json"]  # nothing compiled into it
+    assert not (tmp_path / "out").exists()
+
+
+def test_paper_folder_takes_the_committed_kit_of_the_paper_arm():
+    """The refusal above must not refuse `make paper`'s own --folder generated/an_hollerbach_2r."""
+    from hybridgen.cli.analyses import _paper_folder
+
+    _paper_folder(ROOT / "generated" / "an_hollerbach_2r", "an_hollerbach_2r")

@@ -36,6 +36,34 @@ class SafetyError(ValueError):
     """An arm without a safety scenario."""
 
 
+class PaperError(ValueError):
+    """A paper --folder that is not a kit of the paper's arm."""
+
+
+def _paper_folder(folder: Path, arm: str) -> None:
+    """Refuse, in one line, a --folder that is not a generated kit of the bundled ``arm``: the
+    report's numbers are the paper's arm's, and compiling ``<arm>.c`` in another kit failed as
+    an internal error naming a file the user never had."""
+    from ..kit.codegen import load_arm
+    from ..library.loader import other_output, read_manifest
+
+    if not (folder / "manifest.json").is_file():
+        what = "does not exist" if not folder.exists() else "holds no manifest.json"
+        raise PaperError(
+            f"--folder {folder} {what}: give a folder of `hybridgen codegen {arm}`, or leave --folder out"
+        )
+    other = other_output(folder)
+    if other is not None:
+        raise PaperError(f"--folder {other[0]}")
+    made = read_manifest(folder)
+    if made.get("name") != arm or made.get("arm_sha256") != load_arm(bundled_arm(arm)).sha256:
+        what = f"the arm {made.get('name')}" if made.get("name") != arm else f"an edited {arm}"
+        raise PaperError(
+            f"--folder {folder} is a kit of {what}; paper reproduces the paper's own arm {arm} "
+            "(leave --folder out); for your arm: hybridgen stability ARM, hybridgen certify ARM"
+        )
+
+
 def _paper(args) -> int:
     require_plotting("paper")
     import tempfile
@@ -52,6 +80,7 @@ def _paper(args) -> int:
             folder = codegen(bundled_arm(paper.ARM), Path(tmp) / paper.ARM)
         else:
             folder = Path(args.folder)
+            _paper_folder(folder, paper.ARM)
         lib = load(folder, build.compile_library(folder, paper.ARM))
         results = paper.reproduce(lib)
         contact = paper.reproduce_contact(lib)  # the same arm against a wall
@@ -325,7 +354,8 @@ def register(commands) -> None:
     reproduce.add_argument(
         "--folder",
         default=None,
-        help="a generated folder of the paper's 2-link arm to use "
+        help="a folder of `hybridgen codegen an_hollerbach_2r`, the paper's 2-link arm "
+        "(another arm: stability, certify) "
         "[default: generate the bundled an_hollerbach_2r afresh]",
     )
     reproduce.add_argument("--out", default="build/paper", help=OUT_HELP + ": the figures and report.md")

@@ -13,7 +13,7 @@ from ..base.outdir import OutputError
 from ..base.version import __version__
 from ..kit.build import BuildError
 from . import analyses, certify, checks, docs, kit, tune
-from .analyses import SafetyError
+from .analyses import PaperError, SafetyError
 from .options import FILE_OUT_HELP, OUT_HELP, MissingDependency
 
 
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         _unknown_options(commands.choices[args.command], unknown)
     try:
         return args.run(args)
-    except (ArmFileError, GainError, MissingDependency, OutputError, SafetyError) as exc:
+    except (ArmFileError, GainError, MissingDependency, OutputError, PaperError, SafetyError) as exc:
         print(f"hybridgen: error: {exc}", file=sys.stderr)
         return 2
     except BuildError as exc:
