@@ -1054,6 +1054,7 @@ def test_tune_figure_counts_in_whole_numbers(tmp_path, monkeypatch):
         ("planar_3r", "is a kit of the arm planar_3r; paper reproduces the paper's own arm an_hollerbach_2r"),
         ("edited", "is a kit of an edited an_hollerbach_2r"),
         ("missing", "does not exist: give a folder of `hybridgen codegen an_hollerbach_2r`"),
+        ("file", "is a file, not a folder: give a folder of `hybridgen codegen an_hollerbach_2r`"),
     ],
 )
 def test_paper_folder_of_another_arm_is_one_line(tmp_path, capsys, kit, says):
@@ -1062,7 +1063,9 @@ def test_paper_folder_of_another_arm_is_one_line(tmp_path, capsys, kit, says):
     from hybridgen.cli.app import main
 
     folder = tmp_path / "kit"
-    if kit != "missing":
+    if kit == "file":  # the arm file given for the folder
+        folder.write_text((ROOT / "arms" / "an_hollerbach_2r.yaml").read_text())
+    elif kit != "missing":
         source = ROOT / "generated" / ("planar_3r" if kit == "planar_3r" else "an_hollerbach_2r")
         folder.mkdir()
         manifest = json.loads((source / "manifest.json").read_text())
@@ -1073,10 +1076,10 @@ def test_paper_folder_of_another_arm_is_one_line(tmp_path, capsys, kit, says):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and err.startswith(f"hybridgen: error: --folder {folder} "), err
     assert says in err, err
-    if kit != "missing":  # the way on: the commands that take any arm
+    if kit not in ("missing", "file"):  # the way on: the commands that take any arm
         assert "for your arm: hybridgen stability ARM, hybridgen certify ARM" in err, err
         assert sorted(p.name for p in folder.iterdir()) == ["manifest.json"]  # nothing compiled into it
-    assert not (tmp_path / "out").exists()
+    assert not (tmp_path / "out").exists()  # nothing written either
 
 
 def test_paper_folder_takes_the_committed_kit_of_the_paper_arm():

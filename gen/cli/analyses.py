@@ -49,6 +49,7 @@ def _paper_folder(folder: Path, arm: str) -> None:
 
     if not (folder / "manifest.json").is_file():
         what = "does not exist" if not folder.exists() else "holds no manifest.json"
+        what = "is a file, not a folder" if folder.is_file() else what
         raise PaperError(
             f"--folder {folder} {what}: give a folder of `hybridgen codegen {arm}`, or leave --folder out"
         )
