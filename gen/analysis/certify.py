@@ -792,7 +792,11 @@ def client_for(scheduler: str | None, workers: int):
             processes=True,
             host="127.0.0.1",
             dashboard_address="127.0.0.1:0",
-            silence_logs=logging.ERROR,
+            # CRITICAL: a worker's heartbeat racing the shutdown after a Ctrl-C logged a 28-line
+            # CommClosedError traceback at ERROR after the one-line message (pass 12, 1 run in 7);
+            # a task's own error reaches this process through its future, and a lost worker as
+            # KilledWorker, so nothing the user needs is in those logs
+            silence_logs=logging.CRITICAL,
         )
     finally:
         signal.signal(signal.SIGINT, previous)
