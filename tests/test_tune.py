@@ -211,6 +211,14 @@ def test_command_end_to_end(lib2r, tmp_path, capsys):
     )
     captured = capsys.readouterr()
     summary = json.loads((out / "tune.json").read_text())
+    # J's singular values at the worst case (the infeasible verdict's lead): the 2R's closed form
+    # J = [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]] (0.462 m, 0.4445 m)
+    q1, q2 = summary["evidence"]["worst"]["q"]
+    l1, l2 = 0.462, 0.4445
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q1 + q2), np.cos(q1 + q2)
+    J = np.array([[-l1 * s1 - l2 * s12, -l2 * s12], [l1 * c1 + l2 * c12, l2 * c12]])
+    sigma = np.linalg.svd(J, compute_uv=False)
+    assert summary["worst_jacobian_sigma"] == pytest.approx([sigma[-1], sigma[0]], rel=1e-12)
     assert status == (0 if summary["feasible"] else tune_cli.INFEASIBLE)
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["gains.yaml", "gains.h", "report.md", "tune.json", "tune.png", "manifest.json"]
@@ -376,6 +384,18 @@ def test_report_and_progress_say_one_stiffness_and_small_times_plainly():
         == "stiffness grid of 3 points, 1000 to 100000 N/m, refined"
     )
     assert [tune_cli._duration(t) for t in (3e-5, 0.0123, 2.5)] == ["30 us", "12.3 ms", "2.5 s"]
+
+
+def test_an_infeasible_verdict_at_a_singularity_says_so():
+    """Pass 12: two arms (a 2-DoF arm, Alex's right arm) came out infeasible with their worst
+    cases at a straight elbow, and the report said only 'no gains found'. Below SINGULAR_RATIO
+    it names the singularity and --box; a feasible result or a well-conditioned worst case not."""
+    near = {"feasible": False, "worst_jacobian_sigma": [0.004, 0.9]}
+    assert tune._singular_lead(near).startswith(". The independent sample's worst case is near a singularity")
+    assert "smallest singular value 0.004, largest 0.9" in tune._singular_lead(near)
+    for s in ({**near, "feasible": True}, {**near, "worst_jacobian_sigma": [0.2, 0.9]}):
+        assert tune._singular_lead(s) == ""
+    assert tune._singular_lead({**near, "worst_jacobian_sigma": [float("nan"), float("nan")]}) == ""
 
 
 def test_default_sample_is_a_count_not_a_timing():

@@ -59,6 +59,8 @@ MIN_SAMPLES, MAX_SAMPLES = 8, 4000
 # arm's 30 calls (2 selections, 1e3:1e6), a search of about a minute here (docs/tune.md).
 SAMPLE_WORK = 3400
 POINTS_PER_DECADE = 3  # the search's stiffness grid; the evidence's is twice as fine
+# sigma_min / sigma_max of J below which the report calls a worst case near a singularity
+SINGULAR_RATIO = 0.05
 REFINE = 2  # halvings of the log step around the worst stiffness, per selection
 
 
@@ -804,8 +806,14 @@ def run(
     per_q = on_evidence.pop("per_configuration")
     per_q_defaults = on_defaults.pop("per_configuration")
     order = np.argsort(-per_q)[:5]
+    # J's singular values where the tuned gains do worst: a worst case at a singularity (a
+    # straight elbow within the limits) is what an infeasible result most often comes from,
+    # and a --box clear of it the way out (pass 12: two arms infeasible, the report silent)
+    q = on_evidence["q"]  # None where every entry failed
+    sigma = [math.nan] if q is None else np.linalg.svd(problem.lib.jacobian(q), compute_uv=False)
     result = {
         "arm": arm.name,
+        "worst_jacobian_sigma": [float(sigma[-1]), float(sigma[0])],
         "arm_sha256": arm.sha256,
         "feasible": not reasons,
         "reasons": reasons,
@@ -948,6 +956,19 @@ def _filter_lines(s: dict) -> list[str]:
     ]
 
 
+def _singular_lead(s: dict) -> str:
+    """What an infeasible verdict adds when the independent sample's worst case is near a
+    singularity of J (sigma_min < SINGULAR_RATIO sigma_max): the likely cause and the way out."""
+    lo, hi = s["worst_jacobian_sigma"]
+    if s["feasible"] or not lo < SINGULAR_RATIO * hi:  # nan (no worst case): no lead
+        return ""
+    return (
+        f". The independent sample's worst case is near a singularity of J (smallest singular value "
+        f"{lo:.3g}, largest {hi:.3g}), where the position map's gain grows without bound: a --box "
+        "(or --configurations) that keeps clear of it may be feasible"
+    )
+
+
 def report(s: dict) -> str:
     """report.md: the verdict, the gains, where the worst case is, the evidence, the Pareto table."""
     g, srch, ev, d = s["gains"], s["search"], s["evidence"], s["defaults"]
@@ -957,6 +978,7 @@ def report(s: dict) -> str:
         else "**infeasible**: no gains found meet the requirements (" + "; ".join(s["reasons"]) + "); "
         "the best found are below, and they are not a success"
     )
+    verdict += _singular_lead(s)
     bw = f", bandwidth >= {s['bandwidth_required']:g} Hz" if s["bandwidth_required"] else ""
     lines = [
         f"# hybridgen tune {s['arm']}: {s['formulation']}, {s['rate']:g} Hz, delay {s['delay']}{bw}",
