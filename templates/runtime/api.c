@@ -185,11 +185,17 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
      diagonal S is finite (diagonal_selection), so only another S needs the test. */
   selection sel;
   read_selection(S, &sel);
-  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          (sel.k < 0 ? nonfinite_part(S, NT * NT) : 0) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
-          nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
-      0)
-    return HG_ERR_NONFINITE;
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, q, NQ);
+  add_nonfinite(sum, qd, NQ);
+  add_nonfinite(sum, T_des, 16);
+  if (sel.k < 0) add_nonfinite(sum, S, NT * NT);
+  add_nonfinite(sum, f, NT);
+  add_nonfinite(sum, f_des, NT);
+  add_nonfinite(sum, kp, NQ);
+  add_nonfinite(sum, kv, NQ);
+  add_nonfinite(sum, kf, NT);
+  if (sum[0] + sum[1] != 0) return HG_ERR_NONFINITE;
   int status = check_read_request(formulation, &sel);
   if (status != HG_OK) return status;
   return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);

@@ -43,12 +43,16 @@ static int any_negative(const real *x, int n)
 static int check_config(const controller_config *c)
 {
   selection sel;
-  if (nonfinite_part(c->S, NT * NT) + nonfinite_part(c->kp, NQ) + nonfinite_part(c->kv, NQ) +
-          nonfinite_part(c->kf, NT) + nonfinite_part(c->kd, NT) + nonfinite_part(c->ki, NT) +
-          nonfinite_part(c->z_max, NT) + nonfinite_part(c->dtau_max, NQ) + (c->period - c->period) +
-          (c->tau_f - c->tau_f) !=
-      0)
-    return HG_ERR_NONFINITE;
+  real sum[2] = { c->period - c->period, c->tau_f - c->tau_f };
+  add_nonfinite(sum, c->S, NT * NT);
+  add_nonfinite(sum, c->kp, NQ);
+  add_nonfinite(sum, c->kv, NQ);
+  add_nonfinite(sum, c->kf, NT);
+  add_nonfinite(sum, c->kd, NT);
+  add_nonfinite(sum, c->ki, NT);
+  add_nonfinite(sum, c->z_max, NT);
+  add_nonfinite(sum, c->dtau_max, NQ);
+  if (sum[0] + sum[1] != 0) return HG_ERR_NONFINITE;
   int status = check_request(c->S, c->formulation, &sel);
   if (status != HG_OK) return status;
   if (!(c->period > 0) || c->tau_f < 0 || (c->saturate != 0 && c->saturate != 1)) return HG_ERR_BAD_CONFIG;
@@ -166,11 +170,15 @@ static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, co
   }
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
-  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
-          nonfinite_part(f_des, NT) !=
-      0)
-    return failed(ctl, HG_ERR_NONFINITE);
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, q, NQ);
+  add_nonfinite(sum, qd, NQ);
+  add_nonfinite(sum, T_des, 16);
+  add_nonfinite(sum, xd_des, NT);
+  if (accel) add_nonfinite(sum, xdd_des, NT);
+  add_nonfinite(sum, f, NT);
+  add_nonfinite(sum, f_des, NT);
+  if (sum[0] + sum[1] != 0) return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
   selection sel;
   int status = check_request(c->S, c->formulation, &sel); /* checked at init: fills sel */

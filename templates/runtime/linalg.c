@@ -5,24 +5,26 @@
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite, with no branch per element (cheaper than a test per element on the real-time path).
-   0 if every x[i] is finite, else NaN. Two partial sums, of the even and the odd entries: GCC
-   makes them one two-lane vector sum (one subtraction and one addition per pair of entries),
-   which it may not do with one sum, a chain it must not reorder. */
-static real nonfinite_part(const real *x, int n)
+   Added into sum[0] (the even entries) and sum[1] (the odd ones): GCC makes them one two-lane
+   vector sum (one subtraction and one addition per pair of entries), which it may not do with
+   one sum, a chain it must not reorder. A caller testing several arrays adds them all into one
+   sum: each array's own zero start and final reduction would cost more than its entries at the
+   small sizes. */
+static ALWAYS_INLINE void add_nonfinite(real sum[2], const real *x, int n)
 {
-  real even = 0, odd = 0;
   int i = 0;
   for (; i + 1 < n; i += 2) {
-    even += x[i] - x[i];
-    odd += x[i + 1] - x[i + 1];
+    sum[0] += x[i] - x[i];
+    sum[1] += x[i + 1] - x[i + 1];
   }
-  if (i < n) even += x[i] - x[i];
-  return even + odd;
+  if (i < n) sum[0] += x[i] - x[i];
 }
 
 static int all_finite(const real *x, int n)
 {
-  return nonfinite_part(x, n) == 0;
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, x, n);
+  return sum[0] + sum[1] == 0;
 }
 
 static void zero(real *x, int n)

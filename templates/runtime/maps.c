@@ -33,7 +33,7 @@ static int diagonal_selection(const real *S, selection *sel)
   /* The sum of the |off-diagonal entries|: 0 iff they are all 0 (NaN or infinite if one is).
      They are the NT - 1 runs of NT entries between consecutive diagonal entries, each
      contiguous: two partial sums, of the even and the odd entries of each run, which GCC makes
-     one two-lane vector sum (as nonfinite_part, linalg.c). */
+     one two-lane vector sum (as add_nonfinite, linalg.c). */
   real even = 0, odd = 0;
   for (int i = 0; i + 1 < NT; ++i) {
     const real *run = S + i * (NT + 1) + 1;
