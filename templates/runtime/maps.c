@@ -20,21 +20,28 @@ typedef struct {
  */
 static int diagonal_selection(const real *S, selection *sel)
 {
-  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  int k = 0; /* no early exit: the loops stay branch-free */
   unsigned mask = 0;
+  /* The sum of |d (d - 1)| over the diagonal entries d and of the |off-diagonal entries|: 0 iff
+     S is 0/1 diagonal (NaN or infinite if an entry is). d (d - 1) is 0 only at d = 0 or 1: d - 1
+     is 0 only at 1, and a product of nonzero factors, one of them at least 1/2 in magnitude and
+     the other d itself or at least 1/2, does not underflow to 0; one product per entry, where a
+     test of d == 0 and of d == 1 costs two compares and their NaN cases. */
+  real even = 0, odd = 0;
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * (NT + 1)];
-    exact &= d == 0 || d == 1;
+    /* d > 0 is d == 1 wherever rows and mask are read (k >= 0: d is 0 or 1), in one compare
+       where == takes a second for its NaN case */
+    const int one = d > 0;
+    even += hg_fabs(d * (d - 1));
     sel->rows[k] = i;
-    k += d == 1;
-    mask |= (unsigned)(d == 1) << i;
+    k += one;
+    mask |= (unsigned)one << i;
   }
   sel->mask = mask;
-  /* The sum of the |off-diagonal entries|: 0 iff they are all 0 (NaN or infinite if one is).
-     They are the NT - 1 runs of NT entries between consecutive diagonal entries, each
-     contiguous: two partial sums, of the even and the odd entries of each run, which GCC makes
-     one two-lane vector sum (as add_nonfinite, linalg.c). */
-  real even = 0, odd = 0;
+  /* The off-diagonal entries are the NT - 1 runs of NT entries between consecutive diagonal
+     entries, each contiguous: two partial sums, of the even and the odd entries of each run,
+     which GCC makes one two-lane vector sum (as add_nonfinite, linalg.c). */
   for (int i = 0; i + 1 < NT; ++i) {
     const real *run = S + i * (NT + 1) + 1;
     for (int j = 0; j + 1 < NT; j += 2) {
@@ -43,7 +50,7 @@ static int diagonal_selection(const real *S, selection *sel)
     }
     if (NT % 2) even += hg_fabs(run[NT - 1]);
   }
-  return exact && even + odd == 0 ? k : -1;
+  return even + odd == 0 ? k : -1;
 }
 
 /* sel->k, bounded by NT where the compiler sees it (it always is): at NT = 1 the arrays of
