@@ -30,6 +30,7 @@ damping threshold) are left out: either answer would be right there.
 from __future__ import annotations
 
 import ctypes
+import math
 import subprocess
 import types
 from concurrent.futures import ThreadPoolExecutor
@@ -822,6 +823,46 @@ def random_rotations(rng):
         1.0,
     ]
     return [Rotation.from_rotvec(a * x) for a, x in zip(angles, axes)]
+
+
+def angle_cases(rng):
+    """(s, c) pairs, s >= 0, over every range of rotation_angle (pose.c): angles in [0, pi] at
+    magnitudes 1e-3..1e3, the unit square of a rotation matrix's half trace and half skew norm,
+    ratios s / |c| from 1e-300 to 1e300 (and subnormal s), and t = s / |c| at and beside each
+    bound of the reduction (7/16, 11/16, 19/16, 39/16), on both sides of c = 0."""
+    n = 100_000
+    angle, r = rng.uniform(0, np.pi, n), 10 ** rng.uniform(-3, 3, n)
+    s = [np.abs(r * np.sin(angle)), rng.uniform(0, 1, n), 10 ** rng.uniform(-300, 300, n)]
+    c = [r * np.cos(angle), rng.uniform(-1, 1, n), rng.choice([-1, 1], n) * 10 ** rng.uniform(-300, 300, n)]
+    s.append(np.full(4, 5e-324))
+    c.append(np.array([1.0, -1.0, 1e-300, -1e-300]))
+    bounds = np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16])
+    t = np.concatenate([np.nextafter(bounds, 0), bounds, np.nextafter(bounds, 4)])
+    magnitude = 10 ** rng.uniform(-3, 3, (20, 1))
+    s.append((t * magnitude).ravel())
+    c.append(np.tile([1.0, -1.0], len(t) * 10) * magnitude.repeat(len(t), axis=1).ravel())
+    return np.concatenate(s), np.concatenate(c)
+
+
+def test_rotation_angle_against_libm(runtime):
+    """rotation_angle, the double build's own atan2 (fdlibm's), within 2 ulp of libm's atan2
+    (Python's math.atan2): fdlibm's atan is within 1 ulp, and the rounding of t = s / |c| adds
+    up to 1 ulp where atan(t) lies just below a power of 2 and t above it. c = 0 and non-finite
+    s or c go to libm: the same bits."""
+    lib = runtime(6, 6, "double")
+    s, c = angle_cases(np.random.default_rng(11))
+    special_s = np.array([0.0, 0.0, 1.0, 0.0, 2.0, np.inf, np.inf, np.inf, 1.0, np.nan, 1.0])
+    special_c = np.array([0.0, 1.0, 0.0, -1.0, -0.0, 1.0, np.inf, -np.inf, np.inf, 1.0, np.nan])
+    s, c = np.r_[s, special_s], np.r_[c, special_c]
+    got = np.zeros_like(s)
+    lib.call("rotation_angle", s, c, got, len(s))
+    want = np.array([math.atan2(a, b) for a, b in zip(s, c)])
+    regular = len(s) - len(special_s)
+    assert np.array_equal(got[regular:], want[regular:], equal_nan=True)
+    got, want, s, c = got[:regular], want[:regular], s[:regular], c[:regular]
+    ulps = np.abs(got - want) / np.spacing(np.abs(want))
+    worst = int(np.argmax(ulps))
+    assert ulps[worst] <= 2, f"atan2({s[worst]!r}, {c[worst]!r}): {got[worst]!r}, libm {want[worst]!r}"
 
 
 @pytest.mark.parametrize("real", REALS)

@@ -36,14 +36,12 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define hg_exp expf
 #define hg_fabs fabsf
 #define hg_hypot hypotf
-#define hg_atan2 atan2f
 #define hg_exp expf
 #else
 #define hg_sqrt sqrt
 #define hg_exp exp
 #define hg_fabs fabs
 #define hg_hypot hypot
-#define hg_atan2 atan2
 #define hg_exp exp
 #endif
 

@@ -108,6 +108,11 @@ void rt_test_rotation_log(const real *R, real *w)
   rotation_log(R, w);
 }
 
+void rt_test_rotation_angle(const real *s, const real *c, real *angle, int n)
+{
+  for (int i = 0; i < n; ++i) angle[i] = rotation_angle(s[i], c[i]);
+}
+
 void rt_test_pose_error(const real *T, const real *T_des, real *xe)
 {
   pose_error_of(T, T_des, xe);
