@@ -19,7 +19,7 @@ static ALWAYS_INLINE real rotation_angle(real s, real c)
  * s and c (fdlibm's atan is within 1 ulp; the rounding of t adds up to 1 ulp where atan(t) lies
  * just below a power of 2 and t above it: 1.34 ulp from the correctly rounded value at worst in
  * 2e5 samples against mpmath, where glibc's atan2 is within 0.52). The results of hybrid_step and
- * pose_error therefore differ from libm's in the last bits (1e-14 relative on the bench's inputs).
+ * pose_error therefore differ from libm's in the last bits (tau up to 5e-14 relative in a sample).
  * c = 0 and non-finite s or c (t infinite or NaN) go to libm. Double only: the float build
  * calls atan2f.
  *
