@@ -101,14 +101,12 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define hg_exp expf
 #define hg_fabs fabsf
 #define hg_hypot hypotf
-#define hg_atan2 atan2f
 #define hg_exp expf
 #else
 #define hg_sqrt sqrt
 #define hg_exp exp
 #define hg_fabs fabs
 #define hg_hypot hypot
-#define hg_atan2 atan2
 #define hg_exp exp
 #endif
 
@@ -10358,24 +10356,26 @@ static NOINLINE void panda_k_held_stiffness(const real *q, const real *f_des, re
 
 /* x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is 0 iff every x[i] is
    finite, with no branch per element (cheaper than a test per element on the real-time path).
-   0 if every x[i] is finite, else NaN. Two partial sums, of the even and the odd entries: GCC
-   makes them one two-lane vector sum (one subtraction and one addition per pair of entries),
-   which it may not do with one sum, a chain it must not reorder. */
-static real nonfinite_part(const real *x, int n)
+   Added into sum[0] (the even entries) and sum[1] (the odd ones): GCC makes them one two-lane
+   vector sum (one subtraction and one addition per pair of entries), which it may not do with
+   one sum, a chain it must not reorder. A caller testing several arrays adds them all into one
+   sum: each array's own zero start and final reduction would cost more than its entries at the
+   small sizes. */
+static ALWAYS_INLINE void add_nonfinite(real sum[2], const real *x, int n)
 {
-  real even = 0, odd = 0;
   int i = 0;
   for (; i + 1 < n; i += 2) {
-    even += x[i] - x[i];
-    odd += x[i + 1] - x[i + 1];
+    sum[0] += x[i] - x[i];
+    sum[1] += x[i + 1] - x[i + 1];
   }
-  if (i < n) even += x[i] - x[i];
-  return even + odd;
+  if (i < n) sum[0] += x[i] - x[i];
 }
 
 static int all_finite(const real *x, int n)
 {
-  return nonfinite_part(x, n) == 0;
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, x, n);
+  return sum[0] + sum[1] == 0;
 }
 
 static void zero(real *x, int n)
@@ -10523,21 +10523,28 @@ typedef struct {
  */
 static int diagonal_selection(const real *S, selection *sel)
 {
-  int k = 0, exact = 1; /* no early exit: the loops stay branch-free */
+  int k = 0; /* no early exit: the loops stay branch-free */
   unsigned mask = 0;
+  /* The sum of |d (d - 1)| over the diagonal entries d and of the |off-diagonal entries|: 0 iff
+     S is 0/1 diagonal (NaN or infinite if an entry is). d (d - 1) is 0 only at d = 0 or 1: d - 1
+     is 0 only at 1, and a product of nonzero factors, one of them at least 1/2 in magnitude and
+     the other d itself or at least 1/2, does not underflow to 0; one product per entry, where a
+     test of d == 0 and of d == 1 costs two compares and their NaN cases. */
+  real even = 0, odd = 0;
   for (int i = 0; i < NT; ++i) {
     const real d = S[i * (NT + 1)];
-    exact &= d == 0 || d == 1;
+    /* d > 0 is d == 1 wherever rows and mask are read (k >= 0: d is 0 or 1), in one compare
+       where == takes a second for its NaN case */
+    const int one = d > 0;
+    even += hg_fabs(d * (d - 1));
     sel->rows[k] = i;
-    k += d == 1;
-    mask |= (unsigned)(d == 1) << i;
+    k += one;
+    mask |= (unsigned)one << i;
   }
   sel->mask = mask;
-  /* The sum of the |off-diagonal entries|: 0 iff they are all 0 (NaN or infinite if one is).
-     They are the NT - 1 runs of NT entries between consecutive diagonal entries, each
-     contiguous: two partial sums, of the even and the odd entries of each run, which GCC makes
-     one two-lane vector sum (as nonfinite_part, linalg.c). */
-  real even = 0, odd = 0;
+  /* The off-diagonal entries are the NT - 1 runs of NT entries between consecutive diagonal
+     entries, each contiguous: two partial sums, of the even and the odd entries of each run,
+     which GCC makes one two-lane vector sum (as add_nonfinite, linalg.c). */
   for (int i = 0; i + 1 < NT; ++i) {
     const real *run = S + i * (NT + 1) + 1;
     for (int j = 0; j + 1 < NT; j += 2) {
@@ -10546,7 +10553,7 @@ static int diagonal_selection(const real *S, selection *sel)
     }
     if (NT % 2) even += hg_fabs(run[NT - 1]);
   }
-  return exact && even + odd == 0 ? k : -1;
+  return even + odd == 0 ? k : -1;
 }
 
 /* sel->k, bounded by NT where the compiler sees it (it always is): at NT = 1 the arrays of
@@ -10992,6 +10999,62 @@ static int projection_map(const real *J, const selection *sel, int formulation, 
  * pose.c -- the task error of a pose: position difference and rotation vector.
  */
 
+#if HG_SINGLE
+static ALWAYS_INLINE real rotation_angle(real s, real c)
+{
+  return atan2f(s, c);
+}
+#else
+/*
+ * atan2(s, c) for s >= 0, the angle in [0, pi] of rotation_log, inlined: libm's atan2 is a call
+ * through glibc's errno wrapper, about 120 instructions, the largest fixed cost of hybrid_step at
+ * small sizes (docs/benchmarks.md). fdlibm's atan2 (e_atan2.c, s_atan.c) for y >= 0 and x
+ * nonzero: t = s / |c|, atan(t) by its reduction atan(t) = atan(a) + atan((t - a) / (1 + a t)) at
+ * a = 0, 1/2, 1, 3/2 or infinity and its polynomial on the reduced argument, then pi - atan(t)
+ * for c < 0. Within 2 ulp of libm's atan2 on tests/test_runtime.py's sample of every range of
+ * s and c (fdlibm's atan is within 1 ulp; the rounding of t adds up to 1 ulp where atan(t) lies
+ * just below a power of 2 and t above it: 1.34 ulp from the correctly rounded value at worst in
+ * 2e5 samples against mpmath, where glibc's atan2 is within 0.52). The results of hybrid_step and
+ * pose_error therefore differ from libm's in the last bits (tau up to 5e-14 relative in a sample).
+ * c = 0 and non-finite s or c (t infinite or NaN) go to libm. Double only: the float build
+ * calls atan2f.
+ *
+ * Developed at SunPro, a Sun Microsystems, Inc. business. Copyright (C) 1993 by Sun Microsystems,
+ * Inc. All rights reserved. Permission to use, copy, modify, and distribute this software is
+ * freely granted, provided that this notice is preserved.
+ */
+static ALWAYS_INLINE real rotation_angle(real s, real c)
+{
+  const real t = s / fabs(c);
+  if (!(t < HUGE_VAL)) return atan2(s, c);
+  real x, hi, lo; /* atan(t) = hi + lo + atan(x), hi + lo = atan(a) */
+  if (t < 0.4375) {
+    x = t, hi = 0, lo = 0;
+  } else if (t < 0.6875) {
+    x = (2 * t - 1) / (2 + t), hi = 4.63647609000806093515e-01, lo = 2.26987774529616870924e-17;
+  } else if (t < 1.1875) {
+    x = (t - 1) / (t + 1), hi = 7.85398163397448278999e-01, lo = 3.06161699786838301793e-17;
+  } else if (t < 2.4375) {
+    x = (t - 1.5) / (1 + 1.5 * t), hi = 9.82793723247329054082e-01, lo = 1.39033110312309984516e-17;
+  } else {
+    x = -1 / t, hi = 1.57079632679489655800e+00, lo = 6.12323399573676603587e-17;
+  }
+  const real z = x * x, w = z * z;
+  const real s1 = z * (3.33333333333329318027e-01 +
+                       w * (1.42857142725034663711e-01 +
+                            w * (9.09088713343650656196e-02 +
+                                 w * (6.66107313738753120669e-02 +
+                                      w * (4.97687799461593236017e-02 + w * 1.62858201153657823623e-02)))));
+  const real s2 = w * (-1.99999999998764832476e-01 +
+                       w * (-1.11111104054623557880e-01 +
+                            w * (-7.69187620504482999495e-02 +
+                                 w * (-5.83357013379057348645e-02 + w * -3.65315727442169155270e-02))));
+  /* fdlibm's x - x (s1 + s2) where hi = lo = 0, the same bits: -(x (s1 + s2) - x) */
+  const real angle = hi - ((x * (s1 + s2) - lo) - x);
+  return c > 0 ? angle : 3.14159265358979311600e+00 - (angle - 1.2246467991473531772e-16); /* pi hi, lo */
+}
+#endif
+
 /*
  * Rotation vector w (axis * angle, angle in [0, pi]) of the rotation matrix R.
  * Below 90 degrees from the skew part (accurate down to zero angle); above, the
@@ -11002,7 +11065,7 @@ static void rotation_log(const real *R, real *w)
   real v[3] = { R[7] - R[5], R[2] - R[6], R[3] - R[1] }; /* 2 sin(angle) axis */
   real s = (real)0.5 * hg_sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
   real c = (real)0.5 * (R[0] + R[4] + R[8] - 1);
-  real angle = hg_atan2(s, c);
+  real angle = rotation_angle(s, c);
   if (c >= 0) {
     real scale = s > 0 ? (real)0.5 * angle / s : (real)0.5;
     for (int i = 0; i < 3; ++i) w[i] = scale * v[i];
@@ -11690,11 +11753,17 @@ int HG_API(hybrid_step)(const real q[NQ], const real qd[NQ], const real T_des[16
      diagonal S is finite (diagonal_selection), so only another S needs the test. */
   selection sel;
   read_selection(S, &sel);
-  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          (sel.k < 0 ? nonfinite_part(S, NT * NT) : 0) + nonfinite_part(f, NT) + nonfinite_part(f_des, NT) +
-          nonfinite_part(kp, NQ) + nonfinite_part(kv, NQ) + nonfinite_part(kf, NT) !=
-      0)
-    return HG_ERR_NONFINITE;
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, q, NQ);
+  add_nonfinite(sum, qd, NQ);
+  add_nonfinite(sum, T_des, 16);
+  if (sel.k < 0) add_nonfinite(sum, S, NT * NT);
+  add_nonfinite(sum, f, NT);
+  add_nonfinite(sum, f_des, NT);
+  add_nonfinite(sum, kp, NQ);
+  add_nonfinite(sum, kv, NQ);
+  add_nonfinite(sum, kf, NT);
+  if (sum[0] + sum[1] != 0) return HG_ERR_NONFINITE;
   int status = check_read_request(formulation, &sel);
   if (status != HG_OK) return status;
   return hybrid_law(q, qd, T_des, 0, 0, S, &sel, f, f_des, kp, kv, kf, 0, 0, formulation, tau);
@@ -12711,12 +12780,16 @@ static int any_negative(const real *x, int n)
 static int check_config(const controller_config *c)
 {
   selection sel;
-  if (nonfinite_part(c->S, NT * NT) + nonfinite_part(c->kp, NQ) + nonfinite_part(c->kv, NQ) +
-          nonfinite_part(c->kf, NT) + nonfinite_part(c->kd, NT) + nonfinite_part(c->ki, NT) +
-          nonfinite_part(c->z_max, NT) + nonfinite_part(c->dtau_max, NQ) + (c->period - c->period) +
-          (c->tau_f - c->tau_f) !=
-      0)
-    return HG_ERR_NONFINITE;
+  real sum[2] = { c->period - c->period, c->tau_f - c->tau_f };
+  add_nonfinite(sum, c->S, NT * NT);
+  add_nonfinite(sum, c->kp, NQ);
+  add_nonfinite(sum, c->kv, NQ);
+  add_nonfinite(sum, c->kf, NT);
+  add_nonfinite(sum, c->kd, NT);
+  add_nonfinite(sum, c->ki, NT);
+  add_nonfinite(sum, c->z_max, NT);
+  add_nonfinite(sum, c->dtau_max, NQ);
+  if (sum[0] + sum[1] != 0) return HG_ERR_NONFINITE;
   int status = check_request(c->S, c->formulation, &sel);
   if (status != HG_OK) return status;
   if (!(c->period > 0) || c->tau_f < 0 || (c->saturate != 0 && c->saturate != 1)) return HG_ERR_BAD_CONFIG;
@@ -12834,11 +12907,15 @@ static ALWAYS_INLINE int step(controller *ctl, const real *q, const real *qd, co
   }
   zero(tau, NQ);
   if (ctl->ready != CONTROLLER_READY) return HG_ERR_BAD_CONFIG;
-  if (nonfinite_part(q, NQ) + nonfinite_part(qd, NQ) + nonfinite_part(T_des, 16) +
-          nonfinite_part(xd_des, NT) + (accel ? nonfinite_part(xdd_des, NT) : 0) + nonfinite_part(f, NT) +
-          nonfinite_part(f_des, NT) !=
-      0)
-    return failed(ctl, HG_ERR_NONFINITE);
+  real sum[2] = { 0, 0 };
+  add_nonfinite(sum, q, NQ);
+  add_nonfinite(sum, qd, NQ);
+  add_nonfinite(sum, T_des, 16);
+  add_nonfinite(sum, xd_des, NT);
+  if (accel) add_nonfinite(sum, xdd_des, NT);
+  add_nonfinite(sum, f, NT);
+  add_nonfinite(sum, f_des, NT);
+  if (sum[0] + sum[1] != 0) return failed(ctl, HG_ERR_NONFINITE);
   const controller_config *c = &ctl->config;
   selection sel;
   int status = check_request(c->S, c->formulation, &sel); /* checked at init: fills sel */
