@@ -185,6 +185,11 @@ static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
  * minimax polynomials of __kernel_sin and __kernel_cos on r, swapped and negated by the quadrant
  * n mod 4: within 1 ulp (absolute, against glibc). Beyond 1e5 rad, libm's sin and cos. Needs
  * IEEE arithmetic in the default rounding mode (no -ffast-math).
+ *
+ * The polynomials are fdlibm's (k_sin.c, k_cos.c): Developed at SunPro, a Sun Microsystems, Inc.
+ * business. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved. Permission to use,
+ * copy, modify, and distribute this software is freely granted, provided that this notice is
+ * preserved.
  */
 static SIN_COS_INLINE void sin_cos(real x, real *s, real *c)
 {
