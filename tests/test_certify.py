@@ -1047,15 +1047,16 @@ def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):
 
 def test_workers_leave_ctrl_c_to_the_command():
     """A terminal's Ctrl-C reaches every process of the group: the LocalCluster's workers ignore
-    SIGINT and log only errors (they printed KeyboardInterrupt tracebacks and warnings of their
-    cancelled tasks after the command's one line; new-user pass 7, item 3), and this process
-    takes it again once they have started."""
+    SIGINT and log only what is critical (they printed KeyboardInterrupt tracebacks and warnings
+    of their cancelled tasks after the command's one line, new-user pass 7, item 3; then, at
+    ERROR, a heartbeat's CommClosedError racing the shutdown, pass 12), and this process takes it
+    again once they have started."""
     before = signal.getsignal(signal.SIGINT)
     client, cluster = certify.client_for(None, 1)
     try:
         assert set(client.run(_sigint_ignored).values()) == {True}
         levels = client.run(_stream_levels)  # what Dask's silence_logs sets: its StreamHandlers'
-        assert all(level and set(level) == {logging.ERROR} for level in levels.values()), levels
+        assert all(level and set(level) == {logging.CRITICAL} for level in levels.values()), levels
         assert signal.getsignal(signal.SIGINT) is before
     finally:
         client.close()
