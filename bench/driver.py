@@ -41,7 +41,6 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
     arms_dir = out / "arms"
     arms_dir.mkdir(exist_ok=True)
-    bundled = {p.resolve() for p in bundled_arms()}
     if only == "control":
         paths = [Path(a) for a in arms] if arms else [bundled_arm(SWEEP["arm"])]
         rows = []
@@ -55,6 +54,7 @@ def run(
         (out / "results.md").write_text(control_markdown(result, standalone=True))
         return result
     paths = bundled_arms()
+    bundled = {p.resolve() for p in paths}  # the DAMPED rows' arms: not the synthetic chains
     for n in SYNTHETIC_JOINTS:
         path = arms_dir / f"synthetic_{n}.yaml"
         path.write_text(synthetic_arm(n))

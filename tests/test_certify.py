@@ -382,23 +382,10 @@ RATE, PERIOD = 1000.0, 1e-3
 
 
 def _sampled_spec(arm, formulation, delay=1, min_width=2.0**-9):
-    return certify.Spec(
-        arm,
-        formulation,
-        S,
-        tuple(paper.KP),
-        tuple(paper.KV),
-        KF_WALL,
-        (1,),
-        (1 * DEG,),
-        (179 * DEG,),
-        (0.0, 0.0),
-        (1e3, 1e6),
-        min_width,
-        "sampled",
-        RATE,
-        delay,
-    )
+    """The wall's spec (:func:`_wall_spec`), its loop sampled at RATE with ``delay``."""
+    from dataclasses import replace
+
+    return replace(_wall_spec(arm, formulation), min_width=min_width, loop="sampled", rate=RATE, delay=delay)
 
 
 def _sampled_rates(lib, formulation, delay, lo, hi, k_lo, k_hi):

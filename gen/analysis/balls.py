@@ -348,18 +348,15 @@ class Kernel:
 
 # ------------------------------------------------------------------ the closed loop in balls
 def _blocks(top_left, top_right, bottom_left, bottom_right):
-    flint = require()
     n, m = top_left.nrows(), top_left.ncols()
-    A = flint.arb_mat(2 * n, 2 * m)
+    A = require().arb_mat(2 * n, 2 * m)
     for block, (r0, c0) in (
         (top_left, (0, 0)),
         (top_right, (0, m)),
         (bottom_left, (n, 0)),
         (bottom_right, (n, m)),
     ):
-        for i in range(n):
-            for j in range(m):
-                A[r0 + i, c0 + j] = block[i, j]
+        _place(A, block, r0, c0)
     return A
 
 
