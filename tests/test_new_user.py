@@ -284,10 +284,22 @@ def test_stability_and_mjcf_take_a_urdf(installed, two_link):
 @pytest.mark.parametrize(
     "command, phrases",
     [
-        (["safety"], ["no safety scenario", "written for the bundled arms panda and puma560"]),
+        (
+            ["safety"],
+            [
+                "no safety scenario",
+                "written for the bundled arms panda and puma560",
+                "for another arm, `hybridgen stability two_link.urdf`",
+            ],
+        ),
         (
             ["contact", "--scenario", "wall"],
-            ["scenario 'wall' is written for an_hollerbach_2r", "table, tilted for panda"],
+            [
+                "scenario 'wall' is written for an_hollerbach_2r",
+                "table, tilted for panda",
+                "for another arm, `hybridgen stability ARM --contact NX,NY,NZ,K --rate HZ --delay 1`",
+                "`hybridgen tune ARM --stiffness K`",
+            ],
         ),
     ],
 )
@@ -363,6 +375,7 @@ def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installe
     assert clean.returncode == 0 and "placeholder" not in clean.stderr, clean.stderr
     urdf = TWO_LINK.replace('lower="-3" upper="3" effort="50"', 'lower="-10" upper="10" effort="1000"')
     (two_link / "placeholder.urdf").write_text(urdf.replace('effort="30"', 'effort="0"'))
+    (two_link / "both.urdf").write_text(urdf.replace('effort="30"', 'effort="1000"'))
     result = hybridgen(installed, "import", "placeholder.urdf", *CHAIN, cwd=two_link)
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "look like placeholders" in line]
@@ -374,6 +387,12 @@ def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installe
     ):
         assert phrase in lines[0], (phrase, lines[0])
     assert "limits: [-10 rad, 10 rad]" in result.stdout and "effort: 1000" in result.stdout
+    # a reason shared by joints is said once, naming them all (a 30-joint URDF of effort 0 gave
+    # one long line repeating it 30 times)
+    both = hybridgen(installed, "import", "both.urdf", *CHAIN, cwd=two_link)
+    line = next(line for line in both.stderr.splitlines() if "look like placeholders" in line)
+    assert "'shoulder', 'elbow' effort 1000 N m, a round number: used as given" in line, line
+    assert line.count("a round number") == 1, line
 
 
 def test_placeholder_inertia_gets_one_line_naming_links(installed, two_link):

@@ -640,3 +640,36 @@ def test_force_filter_command_writes_tau_f_everywhere(lib2r, tmp_path, monkeypat
     assert f"force_filter (tau_f) = {tau_f:.6g} s" in (out / "report.md").read_text()
     got = gains_file(argparse.Namespace(gains=out / "gains.yaml", arm=ARM), arm, {})
     assert got.force_filter == tau_f and got.as_dict("x")["force_filter"] == tau_f
+
+
+def test_the_figure_shows_one_unstable_configuration_beside_hundreds(tmp_path, monkeypatch):
+    """tune.png (pass 12): one configuration above the boundary among 500 stable ones was a bar
+    of height 1 on a linear axis of hundreds, invisible. It is its own red bar on a log axis, and
+    the panel's title counts it."""
+    import matplotlib.colors
+    import matplotlib.figure
+
+    period = 1e-3
+    stable = np.exp(-np.linspace(0.5, 3.0, 500) * period)  # radii < 1: rates -0.5 .. -3 1/s
+    radii = np.append(stable, np.exp(0.2 * period))  # one unstable, rate +0.2 1/s
+    s = {
+        "_per_configuration": (radii, stable),
+        "defaults": {"name": "defaults (kp = 400)"},
+        "period": period,
+        "arm": "x",
+        "evidence": {"configurations": 501},
+    }
+    drawn = {}
+    keep = lambda fig, path, **_: drawn.setdefault("fig", fig)  # noqa: E731 (the figure, not a file)
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    tune.figure(s, tmp_path / "tune.png")
+    tuned, defaults = drawn["fig"].axes
+    assert tuned.get_yscale() == "log"
+    red = [
+        p
+        for p in tuned.patches
+        if p.get_height() > 0 and p.get_facecolor()[:3] == pytest.approx(matplotlib.colors.to_rgb("tab:red"))
+    ]
+    width = red[0].get_width()
+    assert [p.get_height() for p in red] == [1] and red[0].get_x() <= 0.2 <= red[0].get_x() + width
+    assert "1 of 501 unstable" in tuned.get_title() and "0 of 500 unstable" in defaults.get_title()

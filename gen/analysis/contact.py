@@ -944,7 +944,9 @@ def check_scenario(arm: Arm, scenario: str) -> None:
         )
         raise ScenarioError(
             f"scenario {scenario!r} is written for {expected}, not {arm.name} (the scenarios fit the "
-            f"bundled arms: {fits})"
+            f"bundled arms: {fits}); for another arm, `hybridgen stability ARM --contact NX,NY,NZ,K "
+            "--rate HZ --delay 1` gives the sampled loop's stability against a surface of stiffness K "
+            "and `hybridgen tune ARM --stiffness K` gains for it"
         )
 
 

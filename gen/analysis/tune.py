@@ -1089,24 +1089,29 @@ def report(s: dict) -> str:
 def figure(s: dict, path) -> None:
     """The distribution of the per-configuration worst radius on the independent sample, as the
     rate ln(radius) / T (1/s; < 0 stable), tuned and defaults in their own panels (their ranges
-    differ by orders of magnitude); failed entries are left out."""
+    differ by orders of magnitude); failed entries are left out. The count axis is logarithmic and
+    the unstable configurations are red, so one of them beside hundreds of stable ones shows."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     names = ("tuned", s["defaults"]["name"].split(" (")[0])
     for ax, values, name, color in zip(axes, s["_per_configuration"], names, ("tab:blue", "tab:orange")):
         values = values[values < BAD]
         rate = np.log(values) / s["period"]
-        ax.hist(rate, bins=50, color=color)
+        unstable = rate >= 0.0
+        bins = np.histogram_bin_edges(rate, bins=50)
+        ax.hist(rate[~unstable], bins=bins, color=color, log=True, label="stable")
+        if unstable.any():
+            ax.hist(rate[unstable], bins=bins, color="tab:red", log=True, label="unstable")
         ax.axvline(0.0, color="k", lw=1, ls="--", label="stability boundary (radius 1)")
-        ax.set_title(f"{name}: worst {values.max():.6f}", fontsize=9)
+        ax.set_title(
+            f"{name}: worst {values.max():.6f}, {int(unstable.sum())} of {len(rate)} unstable", fontsize=9
+        )
         ax.set_xlabel("ln(worst radius) / T (1/s), per configuration")
-        ax.set_ylabel("configurations")
-        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # a count: no 0.5 configurations
+        ax.set_ylabel("configurations (log scale)")
         ax.legend(fontsize=7)
     fig.suptitle(
         f"{s['arm']}: {s['evidence']['configurations']} configurations of the independent sample, "

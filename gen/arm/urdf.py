@@ -432,7 +432,8 @@ def to_arm_file(
     held: dict[str, list[str]] = {}  # body link -> the movable joints off the chain lumped into it
     massless: list[str] = []
     unit: list[str] = []  # links whose inertia is the unit placeholder
-    joints_yaml, placeholders = [], []
+    joints_yaml = []
+    placeholders: dict[str, list[str]] = {}  # what looks like a placeholder -> the joints it is in
     fixed = np.eye(4)  # the folded fixed origins since the last movable joint (or the base)
     for joint in chain:
         if joint.type not in MOVABLE:
@@ -452,7 +453,8 @@ def to_arm_file(
                     unit.append(f"link '{link}' ({inertial.mass:g} kg)")
         lumped = _lump(parts) if parts else _Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
         joints_yaml.append(_joint_yaml(robot, joint, origin, lumped))
-        placeholders += [f"'{joint.name}' {why}" for why in _placeholder_limits(robot, joint)]
+        for why in _placeholder_limits(robot, joint):
+            placeholders.setdefault(why, []).append(f"'{joint.name}'")
     if held:
         count = sum(map(len, held.values()))
         warn(
@@ -478,7 +480,7 @@ def to_arm_file(
     if placeholders:
         warnings.append(
             f"{path}: <limit>: warning: limits that look like placeholders, not the robot's: "
-            + "; ".join(placeholders)
+            + "; ".join(f"{', '.join(joints)} {why}" for why, joints in placeholders.items())
             + " (edit them in the arm file of hybridgen import if the robot has real ones)"
         )
     # tool: the fixed joints after the last movable one, up to the tip

@@ -204,7 +204,9 @@ def _safety(args) -> int:
     if arm.name not in safety.SCENARIOS:
         raise SafetyError(
             f"no safety scenario for the arm {arm.name!r}: the scenarios are written for the bundled arms "
-            f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths)"
+            f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths); for another arm, "
+            f"`hybridgen stability {args.arm}` maps where MIN_NORM, DAMPED and ORIGINAL are unstable over "
+            "its joint space"
         )
     file = gains_file(args, arm, {})
     warn_arm(arm)
