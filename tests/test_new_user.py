@@ -289,7 +289,8 @@ def test_stability_and_mjcf_take_a_urdf(installed, two_link):
             [
                 "no safety scenario",
                 "written for the bundled arms panda and puma560",
-                "for another arm, `hybridgen stability two_link.urdf`",
+                # the chain options too: without them the suggested command fails (pass 13)
+                "for another arm, `hybridgen stability two_link.urdf --base base --tip tip --task x,y` maps",
             ],
         ),
         (
@@ -307,6 +308,14 @@ def test_scenario_commands_take_a_urdf_and_say_which_arms_fit(installed, two_lin
     result = hybridgen(installed, command[0], "two_link.urdf", *CHAIN, *command[1:], cwd=two_link)
     one_line_refusal(result, *phrases)
     assert sorted(p.name for p in two_link.iterdir()) == ["gen.py", "two_link.urdf"]  # nothing written
+
+
+def test_safety_names_a_bundled_arm_as_typed(installed, elsewhere):
+    """Pass 13: `safety planar_3r` suggested `hybridgen stability /…/site-packages/hybridgen/arms/
+    planar_3r.yaml`, the bundled file's path inside the installed package, not the name typed."""
+    result = hybridgen(installed, "safety", "planar_3r", cwd=elsewhere)
+    one_line_refusal(result, "for another arm, `hybridgen stability planar_3r` maps")
+    assert "site-packages" not in result.stderr and "planar_3r.yaml" not in result.stderr
 
 
 def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):

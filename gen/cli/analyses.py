@@ -27,6 +27,7 @@ from .options import (
     require,
     require_plotting,
     seed,
+    typed_arm,
     warn,
     warn_arm,
 )
@@ -205,8 +206,8 @@ def _safety(args) -> int:
         raise SafetyError(
             f"no safety scenario for the arm {arm.name!r}: the scenarios are written for the bundled arms "
             f"{' and '.join(sorted(safety.SCENARIOS))} (their configurations and paths); for another arm, "
-            f"`hybridgen stability {args.arm}` maps where MIN_NORM, DAMPED and ORIGINAL are unstable over "
-            "its joint space"
+            f"`hybridgen stability {typed_arm(args, arm)}` maps where MIN_NORM, DAMPED and ORIGINAL are "
+            "unstable over its joint space"
         )
     file = gains_file(args, arm, {})
     warn_arm(arm)

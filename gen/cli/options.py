@@ -189,6 +189,20 @@ def arm_path(text: str) -> Path:
     raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
 
 
+def typed_arm(args, arm=None) -> str:
+    """The arm argument as a user types it again in another command: a bundled arm by its name
+    (args.arm is its file inside the installed package by then), anything else as given; with
+    ``arm``, followed by the options that read it (a URDF's --base, --tip, ...), without which
+    a suggested command would fail on a URDF."""
+    import shlex
+
+    path = Path(args.arm)
+    words = [path.stem if bundled_arm(path.stem) == path else str(path)]
+    if arm is not None and arm.source is not None:
+        words += arm.source.options
+    return shlex.join(words)
+
+
 def _made_from(manifest: Path) -> str | None:
     """The arm argument a kit was generated from, as its manifest records the codegen command
     (``tiago.urdf --base base_link --tip tool``), or None if it does not say."""
@@ -242,7 +256,7 @@ def library(args, arm, into: Path, error: type[Exception], needs: str, options: 
     if manifest.get("arm_sha256") != arm.sha256:
         made_from = manifest.get("source", {}).get("file")
         if made_from != Path(args.arm).name:
-            raise error(f"--library {folder} was generated from {made_from}, not from {args.arm}")
+            raise error(f"--library {folder} was generated from {made_from}, not from {typed_arm(args)}")
         # the same file name: most often the arm file reviewed and edited after that codegen
         recorded = str(manifest.get("arm_sha256"))[:12]
         raise error(
