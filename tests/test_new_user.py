@@ -796,15 +796,32 @@ def test_a_command_that_draws_says_so_without_matplotlib(installed, elsewhere, t
     assert sorted(p.name for p in elsewhere.iterdir()) == ["gen.py"]
 
 
+def _wait_for_the_compiler(group: int) -> None:
+    """Until a compiler proper (cc1) runs in the process group ``group``: the middle of the work."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)
+                name = fields[0].split("(", 1)[1]
+            except (OSError, IndexError):
+                continue  # the process ended while it was read
+            if name.startswith("cc1") and int(fields[1].split()[2]) == group:
+                return
+        time.sleep(0.02)
+    raise AssertionError("no compiler ran within 60 s")
+
+
 @pytest.mark.parametrize(
     "delay, number, status, group",
-    [(0.3, signal.SIGINT, 130, True), (4.0, signal.SIGINT, 130, True), (4.0, signal.SIGTERM, 143, False)],
+    [(0.3, signal.SIGINT, 130, True), (None, signal.SIGINT, 130, True), (None, signal.SIGTERM, 143, False)],
 )
 def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(
     installed, elsewhere, delay, number, status, group
 ):
     """SIGINT to the whole process group, as a terminal's Ctrl-C (the compiler gets it too), during
-    start-up (0.3 s) and during the work (codegen of the Panda takes far longer than 4 s), over
+    start-up (0.3 s) and during the work (once gcc's cc1 runs: a fixed 4 s was after the end on a
+    machine that generates the Panda in 3.7 s), over
     an earlier output: exit 130, one line, the earlier output byte for byte, no staging left.
     SIGTERM to hybridgen alone, as ``kill`` or a process manager sends it: the same, exit 143
     (it used to end the process at once, leaving its staging folder)."""
@@ -825,7 +842,10 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_the_output_as_it_was(
         # inherits it ignored, and an ignored SIGINT stays ignored in the child
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    time.sleep(delay)
+    if delay is None:
+        _wait_for_the_compiler(process.pid)
+    else:
+        time.sleep(delay)
     (os.killpg if group else os.kill)(process.pid, number)
     out, err = process.communicate(timeout=120)
     assert process.returncode == status, (process.returncode, err)
@@ -1082,8 +1102,10 @@ def test_tune_figure_counts_in_whole_numbers(tmp_path, monkeypatch):
     }
     tune.figure(summary, tmp_path / "tune.png")
     for ax in figures[0].axes:
-        ticks = ax.get_yticks()
-        assert len(ticks) >= 2 and all(t == round(t) for t in ticks), ticks
+        low, high = ax.get_ylim()
+        # major and minor (1, then 2, 3 on a log axis); the locators list ticks out of view too
+        ticks = [t for t in [*ax.get_yticks(), *ax.get_yticks(minor=True)] if low <= t <= high]
+        assert low > 0.5 and len(ticks) >= 2 and all(t == round(t) for t in ticks), (low, high, ticks)
 
 
 @pytest.mark.parametrize(

@@ -1095,6 +1095,7 @@ def figure(s: dict, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     names = ("tuned", s["defaults"]["name"].split(" (")[0])
@@ -1112,6 +1113,8 @@ def figure(s: dict, path) -> None:
         )
         ax.set_xlabel("ln(worst radius) / T (1/s), per configuration")
         ax.set_ylabel("configurations (log scale)")
+        ax.set_ylim(bottom=0.7)  # a bar of one shows, and no tick below one configuration (0.1, 0.01)
+        ax.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())  # nor minor ticks at 0.8, 0.9
         ax.legend(fontsize=7)
     fig.suptitle(
         f"{s['arm']}: {s['evidence']['configurations']} configurations of the independent sample, "
