@@ -951,24 +951,26 @@ def _held(spec: Spec) -> str:
 
 def _meaning(spec: Spec) -> str:
     if spec.loop == "sampled":
-        return (
-            f"Certified means: for every configuration in a stable box (and every k of its interval), the "
+        loop = (
             f"sampled-data loop at that equilibrium, at {spec.rate:g} Hz with delay {spec.delay} (the "
             "library's poles_sampled: zero-order hold, held gravity, no filter, kd = ki = 0), has every "
             "eigenvalue inside the unit circle, in joint coordinates with nothing removed (there is no "
             "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
             "box), proven by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) "
-            "Phi(x) > 0 verified in ball arithmetic over the whole box. It says nothing of motion through "
-            "the box. Unstable boxes are proven unstable at every point (Stein's inertia theorem) with a "
-            "verified counterexample (|z| > 1) at the centre. No floating-point tolerance enters a decision."
+            "Phi(x) > 0 verified in ball arithmetic over the whole box."
         )
+        refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
+    else:
+        loop = (
+            "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
+            "open left half plane (its controlled coordinates are locally exponentially stable), proven "
+            "by a Lyapunov matrix verified in ball arithmetic over the whole box."
+        )
+        refuted = "(inertia theorem) with a verified counterexample"
     return (
-        "Certified means: for every configuration in a stable box (and every k of its interval), the "
-        "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
-        "open left half plane (its controlled coordinates are locally exponentially stable), proven "
-        "by a Lyapunov matrix verified in ball arithmetic over the whole box. It says nothing of motion "
-        "through the box. Unstable boxes are proven unstable at every point (inertia theorem) with a "
-        "verified counterexample at the centre. No floating-point tolerance enters a decision."
+        f"Certified means: for every configuration in a stable box (and every k of its interval), the {loop} "
+        f"It says nothing of motion through the box. Unstable boxes are proven unstable at every point "
+        f"{refuted} at the centre. No floating-point tolerance enters a decision."
     )
 
 

@@ -43,6 +43,11 @@ def library_file(name: str) -> str:
     return f"lib{name}.so"
 
 
+def default_folder(name: str) -> Path:
+    """Where codegen writes the kit of the arm ``name`` without --out (relative to the working folder)."""
+    return Path("generated") / name
+
+
 def library_path(folder: Path, name: str) -> Path:
     return Path(folder) / library_file(name)
 

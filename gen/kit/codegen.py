@@ -71,7 +71,7 @@ def codegen(
     earlier output edited by hand is refused (its sha256 is in the manifest) unless ``force``.
     """
     arm = load_arm(arm_path, **options)
-    out = Path(out) if out is not None else Path("generated") / arm.name
+    out = Path(out) if out is not None else build.default_folder(arm.name)
     outdir.check(out, "library", force)  # a refused OUT is the one line said, before any warning
     for line in arm.warnings if warn else ():
         warn(line)

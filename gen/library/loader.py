@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kit.build import library_path
+from ..kit.build import default_folder, library_path
 from ..kit.contract import BROADCAST
 
 
@@ -553,7 +553,7 @@ def load(folder: str | Path, library: str | Path | None = None) -> Library:
                 f"hybridgen.load({str(folder)!r}): {folder} is a file, and load wants a generated folder: "
                 f"run `hybridgen codegen {folder}{options} --out DIR`, then load DIR"
             )
-        default = Path("generated") / folder.name  # codegen's --out when none is given
+        default = default_folder(folder.name)
         if not folder.exists() and len(folder.parts) == 1 and (default / "manifest.json").is_file():
             raise NotAKitError(
                 f"hybridgen.load({str(folder)!r}): {folder} does not exist; {default} holds a kit "

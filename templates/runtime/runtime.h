@@ -36,13 +36,11 @@ static const real EPS = HG_EPS; /* unit roundoff of real */
 #define hg_exp expf
 #define hg_fabs fabsf
 #define hg_hypot hypotf
-#define hg_exp expf
 #else
 #define hg_sqrt sqrt
 #define hg_exp exp
 #define hg_fabs fabs
 #define hg_hypot hypot
-#define hg_exp exp
 #endif
 
 /* The stack depth of a call path is the sum of its frames: the phases marked NOINLINE are
