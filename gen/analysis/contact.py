@@ -932,8 +932,10 @@ def render(arm: Arm, setup: Setup, trace: Trace, path: Path) -> str:
         return f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]
 
 
-def check_scenario(arm: Arm, scenario: str) -> None:
-    """ScenarioError unless ``scenario`` exists and is written for ``arm``."""
+def check_scenario(arm: Arm, scenario: str, typed: str = "ARM") -> None:
+    """ScenarioError unless ``scenario`` exists and is written for ``arm``; ``typed`` is the arm
+    as the user typed it (with a URDF's --base, --tip, ...), so that the commands the refusal
+    suggests for another arm run as printed."""
     if scenario not in SCENARIOS:
         raise ScenarioError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
     expected = SCENARIOS[scenario][0]
@@ -944,9 +946,9 @@ def check_scenario(arm: Arm, scenario: str) -> None:
         )
         raise ScenarioError(
             f"scenario {scenario!r} is written for {expected}, not {arm.name} (the scenarios fit the "
-            f"bundled arms: {fits}); for another arm, `hybridgen stability ARM --contact NX,NY,NZ,K "
-            "--rate HZ --delay 1` gives the sampled loop's stability against a surface of stiffness K "
-            "and `hybridgen tune ARM --stiffness K` gains for it"
+            f"bundled arms: {fits}); for another arm, `hybridgen stability {typed} --contact NX,NY,NZ,K "
+            f"--rate HZ --delay 1` gives the sampled loop's stability against a surface of stiffness K "
+            f"and `hybridgen tune {typed} --stiffness K` gains for it"
         )
 
 

@@ -264,7 +264,8 @@ def _contact(args) -> int:
     arm = load_arm(args, warnings=False)
     out = Path(args.out) if args.out else Path("build/contact") / args.scenario
     try:
-        contact.check_scenario(arm, args.scenario)  # before generating a library for nothing
+        # before generating a library for nothing
+        contact.check_scenario(arm, args.scenario, typed_arm(args, arm))
         file = gains_file(
             args,
             arm,
