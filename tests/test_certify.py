@@ -733,6 +733,23 @@ def test_report_says_the_search_stopped(tmp_path, folder, capsys):
     assert "100.0 %" in last and "stopped" not in last, last
 
 
+def test_report_says_why_nothing_was_decided(tmp_path, folder):
+    """New-user pass 14: certify on a 6-joint leg (kp = 100, S = I, a 0.1 rad box) split 5811
+    boxes in 40 s and decided none; the report said only '5812 not reached (--max-boxes or
+    --time-limit)', which reads as 'give it more time'. It now says why the evaluated boxes were
+    split, as the journal records it for each. Here: the root box, across the crossing, alone."""
+    out = tmp_path / "out"
+    assert _run(out, folder, "--max-boxes", "1") == 0
+    report = (out / "report.md").read_text()
+    records = [json.loads(line) for line in (out / "journal.jsonl").read_text().splitlines()[1:]]
+    assert [r["status"] for r in records] == ["split"] and records[0]["reason"], records
+    why = f"(1: {records[0]['reason']})"
+    assert f"No box was decided: 1 were evaluated and split, none proven at its width {why}" in report, report
+    # a run that decides boxes does not say so
+    assert _run(tmp_path / "whole", folder) == 0
+    assert "No box was decided" not in (tmp_path / "whole" / "report.md").read_text()
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

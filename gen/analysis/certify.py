@@ -594,6 +594,8 @@ def decide(spec: Spec, box: dict) -> dict:
     if "status" not in record:
         if max(spec.widths(box) or [0.0]) > spec.min_width:
             record.update(status="split", axis=_axis(spec, box, data, certificate, omega))
+            if reason:  # why it was not decided at its width: the report counts them
+                record["reason"] = reason
         else:
             record.update(status="undecided", reason=reason)
             centre = _centre(spec, box)
@@ -876,8 +878,10 @@ def run(
         progress("certify", done_volume if queue else 1.0, detail, last=True)
     for box in queue:  # not reached within --max-boxes / --time-limit
         leaves.append({**box, "status": "undecided", "reason": "not reached (--max-boxes or --time-limit)"})
+    split = Counter(r.get("reason", "") for r in records.values() if r.get("status") == "split")
     return {
         "leaves": sorted(leaves, key=lambda r: (r["lower"], r["k"] or [])),
+        "split": dict(split.most_common()),
         "evaluated": evaluated,
         "resumed": resumed,
         "seconds": time.perf_counter() - start,
@@ -1011,6 +1015,17 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
     if why:
         counts = "; ".join(f"{n} {reason}" for reason, n in why.most_common())
         lines.append(f"Undecided boxes: {counts}.")
+    split = result.get("split") or {}
+    if split and share["stable"] == share["unstable"] == 0.0:
+        # nothing decided (seen on a 6-joint leg, 5811 boxes in 40 s): 'not reached' alone reads
+        # as 'give it more time', when the proof failed on every box at every width tried
+        counts = "; ".join(f"{n}: {reason or 'no reason recorded'}" for reason, n in split.items())
+        lines.append(
+            f"No box was decided: {sum(split.values())} were evaluated and split, none proven at "
+            f"its width ({counts}). "
+            "More time splits further; where the enclosures are too wide at any width tried, a "
+            "smaller --box or fewer boxed joints is what can help (hybridgen docs certify)."
+        )
     if len(spec.joints) == 1 and spec.stiffness is None:
         scale, unit = _unit(spec, spec.joints[0])
         lines += ["", f"Along {joint_label(spec.arm, spec.joints[0])}, {unit}:", ""]
