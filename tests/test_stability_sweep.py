@@ -123,6 +123,20 @@ def test_progress_is_plain_lines_off_a_terminal():
     lines = stream.getvalue().splitlines()
     assert "\r" not in stream.getvalue() and len(lines) == 5  # 0, 25, 50, 75 and 100 %
     assert lines[-1].split()[-2:] == ["100.0", "%"]
+    # a closing report (last=True) that says what the last line said is not written again:
+    # certify's log ended with 'certify  100.0 %, 31 boxes, 16 leaves' twice (new-user pass 14)
+    for stream, terminal in ((io.StringIO(), False), (Terminal(), True)):
+        show = progress_bar(stream)
+        show("certify", 1.0, "31 boxes, 16 leaves")
+        show("certify", 1.0, "31 boxes, 16 leaves", last=True)
+        assert stream.getvalue().count("16 leaves") == 1, (terminal, stream.getvalue())
+        show("certify", 1.0, "32 boxes, 17 leaves", last=True)  # one that says more is
+        assert stream.getvalue().count("17 leaves") == 1, (terminal, stream.getvalue())
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
 
 
 def test_figure_is_a_bounded_grid_showing_every_joint(tmp_path):

@@ -15,12 +15,16 @@ def bar(stream: TextIO | None = None) -> Callable[..., None]:
     of the work called ``name``; each name ends its line when it reaches 1, or at its ``last``
     report (work stopped short of 1: a log gets that line too)."""
     shown: dict[str, int] = {}  # name -> the last quarter printed (logs)
+    printed: dict[str, str] = {}  # name -> the text last written
 
     def show(name: str, fraction: float, detail: str = "", last: bool = False) -> None:
         out = stream or sys.stderr  # looked up per call: the caller may redirect stderr
         on_terminal = hasattr(out, "isatty") and out.isatty()
         fraction = min(max(fraction, 0.0), 1.0)
         text = f"{name:28s} {100 * fraction:5.1f} %" + (f", {detail}" if detail else "")
+        if printed.get(name) == text:  # a closing report that says what the last one said
+            return
+        printed[name] = text
         if on_terminal:
             filled = int(round(WIDTH * fraction))
             out.write(f"\r{name:28s} [{'#' * filled}{' ' * (WIDTH - filled)}] {text[29:]}")
