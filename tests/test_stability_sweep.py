@@ -132,6 +132,15 @@ def test_progress_is_plain_lines_off_a_terminal():
         assert stream.getvalue().count("16 leaves") == 1, (terminal, stream.getvalue())
         show("certify", 1.0, "32 boxes, 17 leaves", last=True)  # one that says more is
         assert stream.getvalue().count("17 leaves") == 1, (terminal, stream.getvalue())
+    # stopped short of 100 % (--time-limit) with nothing new to say: the bar's line still ends
+    stream = Terminal()
+    show = progress_bar(stream)
+    show("certify", 0.5, "9 boxes")
+    show("certify", 0.5, "9 boxes", last=True)
+    show("certify", 0.5, "9 boxes", last=True)
+    assert stream.getvalue().count("9 boxes") == 1 and stream.getvalue().endswith(
+        "9 boxes\n"
+    ), stream.getvalue()
 
 
 class Terminal(io.StringIO):
