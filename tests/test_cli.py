@@ -42,6 +42,15 @@ def hybridgen(*args, cwd=None):
         (["codegen", "an_hollerbach_2r", "--rea", "float"], "arguments: --rea float (did you mean --real?)"),
         (["codgen", "an_hollerbach_2r"], "(did you mean codegen?)"),
         (["codegen", "an_hollerbach_2r", "--real", "flaot"], "(did you mean float?)"),
+        # new-user pass 13: codegen --kp was "did you mean --tip?"; a bundled arm in capitals
+        (
+            ["codegen", "panda", "--kp", "3"],
+            "--kp 3 (--kp is an option of stability, certify, not of codegen)",
+        ),
+        (
+            ["mjcf", "Panda"],
+            "a bundled arm (an_hollerbach_2r, panda, planar_3r, puma560, stanford); did you mean panda?",
+        ),
         # A required option mistyped: argparse names only the missing one; the typo is named too.
         (
             ["contact", "panda", "--scenaro", "table"],

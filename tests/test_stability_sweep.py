@@ -124,7 +124,7 @@ def test_progress_is_plain_lines_off_a_terminal():
     assert "\r" not in stream.getvalue() and len(lines) == 5  # 0, 25, 50, 75 and 100 %
     assert lines[-1].split()[-2:] == ["100.0", "%"]
     # a closing report (last=True) that says what the last line said is not written again:
-    # certify's log ended with 'certify  100.0 %, 31 boxes, 16 leaves' twice (new-user pass 14)
+    # certify's log ended with 'certify  100.0 %, 31 boxes, 16 leaves' twice (new-user pass 13)
     for stream, terminal in ((io.StringIO(), False), (Terminal(), True)):
         show = progress_bar(stream)
         show("certify", 1.0, "31 boxes, 16 leaves")

@@ -72,10 +72,17 @@ def _suggestion(word: str, known) -> str:
     return f" (did you mean {close[0]}?)" if close else ""
 
 
-def _unknown_options(command: argparse.ArgumentParser, unknown: list[str]) -> None:
-    """Refuse the arguments ``command`` does not know, suggesting the nearest option of its own."""
+def _unknown_options(commands, name: str, unknown: list[str]) -> None:
+    """Refuse the arguments the command ``name`` does not know: an option of other commands says
+    which (``codegen --kp 3``: the gains are not generated in), any other suggests the nearest
+    option of its own."""
+    command = commands.choices[name]
     option = unknown[0].partition("=")[0]
-    hint = _suggestion(option, command._option_string_actions) if option.startswith("-") else ""
+    others = [n for n, c in commands.choices.items() if option in c._option_string_actions]
+    if option.startswith("-") and others:
+        hint = f" ({option} is an option of {', '.join(others)}, not of {name})"
+    else:
+        hint = _suggestion(option, command._option_string_actions) if option.startswith("-") else ""
     command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
 
 
@@ -102,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     _name_outputs(commands)
     args, unknown = parser.parse_known_args(argv)
     if unknown:
-        _unknown_options(commands.choices[args.command], unknown)
+        _unknown_options(commands, args.command, unknown)
     try:
         return args.run(args)
     except (ArmFileError, GainError, MissingDependency, OutputError, PaperError, SafetyError) as exc:

@@ -185,8 +185,12 @@ def arm_path(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
     if path.exists() or not bare:
         return path
-    names = ", ".join(p.stem for p in bundled_arms())
-    raise argparse.ArgumentTypeError(f"{text!r} is neither a file nor a bundled arm ({names})")
+    names = [p.stem for p in bundled_arms()]
+    same = [n for n in names if n.lower() == text.lower()]  # `mjcf Panda`: the names are lower case
+    hint = f"; did you mean {same[0]}?" if same else ""
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is neither a file nor a bundled arm ({', '.join(names)}){hint}"
+    )
 
 
 def typed_arm(args, arm=None) -> str:
