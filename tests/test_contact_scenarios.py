@@ -198,6 +198,15 @@ def test_contact_command_takes_the_loop(compiled, tmp_path):
             f"predicted radius {run['radius']:.6f}, ln(radius)/T {run['sampled_rate']:.3f} 1/s" in ran.stdout
         )
         assert f"measured rate {run['measured_rate']:.3f} 1/s" in ran.stdout
+    # each run says whether the simulation blew up, and a growing loop is called unstable: a
+    # run that did not blow up printed 'diverged False' beside a positive rate (new-user pass 13)
+    lines = ran.stdout.splitlines()
+    growing = [r["measured_rate"] > 0 for r in metrics["runs"]]  # 60 deg grows here, 120 deg decays
+    assert sum("no blow-up (|qd| <= 1000 rad/s, m/s) to the end" in line for line in lines) == sum(
+        not r["diverged"] for r in metrics["runs"]
+    )
+    assert sum("(growing: the loop is unstable)" in line for line in lines) == sum(growing) == 2
+    assert "diverged False" not in ran.stdout
 
 
 def test_panda_scenarios_take_rate_delay_substeps(compiled, tmp_path):

@@ -66,6 +66,15 @@ def test_refused_out_changes_nothing(user_tree, capsys, monkeypatch, out, reason
     assert snapshot(user_tree) == before
 
 
+def test_out_of_the_current_folder_says_where_to_run_from(tmp_path, capsys, monkeypatch):
+    """Rerunning codegen inside its own kit (as its header's regenerate line invites): the
+    refusal names the folder to run from and the --out to give there (new-user pass 13)."""
+    assert run(capsys, "--out", str(tmp_path / "kit"))[0] == 0
+    monkeypatch.chdir(tmp_path / "kit")
+    status, err = run(capsys, "--out", ".")
+    assert status == 2 and f"run the command from {tmp_path.resolve()} with --out kit" in err, err
+
+
 def test_folder_of_outputs_refused(tmp_path, capsys):
     """OUT = generated/ itself (it holds the outputs of every bundled arm) is refused."""
     generated = tmp_path / "generated"

@@ -673,3 +673,10 @@ def test_the_figure_shows_one_unstable_configuration_beside_hundreds(tmp_path, m
     width = red[0].get_width()
     assert [p.get_height() for p in red] == [1] and red[0].get_x() <= 0.2 <= red[0].get_x() + width
     assert "1 of 501 unstable" in tuned.get_title() and "0 of 500 unstable" in defaults.get_title()
+    # stable bars are blue in both panels, as in stability.png, where orange is "violates eq. 13"
+    blue = matplotlib.colors.to_rgb("tab:blue")
+    for ax in (tuned, defaults):
+        colours = {tuple(p.get_facecolor()[:3]) for p in ax.patches if p.get_height() > 0} - {
+            matplotlib.colors.to_rgb("tab:red")
+        }
+        assert colours and all(c == pytest.approx(blue) for c in colours), (ax.get_title(), colours)

@@ -61,6 +61,7 @@ from . import mjcf
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering (Debian's libosmesa6), before mujoco loads
 
+BLOW_UP_SPEED = 1e3  # rad/s or m/s: a joint speed beyond it ends a run as diverged (a blow-up)
 FORMULATIONS = (contract.ORIGINAL.label, contract.MIN_NORM.label)
 IMPEDANCE = 1e-3  # MuJoCo's solimp d: the soft contact's added mass is d / (1 - d) of the arm's
 TIMESTEP = 1e-3  # s: the timestep of the pictures' models (render(): kinematics only)
@@ -519,7 +520,7 @@ def simulate(arm: Arm, lib: Library, setup: Setup, progress=None) -> Trace:
         if loop.delay:  # tau_(k-1) - tau_eq; the first period's: the first sample's torque
             delayed = (tau_eq if held is None else held) - tau_eq
         out["sampled"].append(np.concatenate([own, delayed]))
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > 1e3:
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.max(np.abs(qd)) > BLOW_UP_SPEED:
             stopped = f"diverged at t = {t:.3f} s"
             break
         if step == steps:

@@ -1099,12 +1099,13 @@ def figure(s: dict, path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     names = ("tuned", s["defaults"]["name"].split(" (")[0])
-    for ax, values, name, color in zip(axes, s["_per_configuration"], names, ("tab:blue", "tab:orange")):
+    # stable blue in both panels, as in stability.png, where orange means "violates eq. 13"
+    for ax, values, name in zip(axes, s["_per_configuration"], names):
         values = values[values < BAD]
         rate = np.log(values) / s["period"]
         unstable = rate >= 0.0
         bins = np.histogram_bin_edges(rate, bins=50)
-        ax.hist(rate[~unstable], bins=bins, color=color, log=True, label="stable")
+        ax.hist(rate[~unstable], bins=bins, color="tab:blue", log=True, label="stable")
         if unstable.any():
             ax.hist(rate[unstable], bins=bins, color="tab:red", log=True, label="unstable")
         ax.axvline(0.0, color="k", lw=1, ls="--", label="stability boundary (radius 1)")

@@ -90,7 +90,13 @@ def check(out: Path, kind: str, force: bool = False) -> dict | None:
         return None
     resolved = out.resolve()
     if resolved == here or resolved in here.parents:
-        raise OutputError(out, "is the current folder or contains it; name a new folder for the output")
+        # the output replaces the folder whole, which a process inside it cannot; rerunning from
+        # inside a kit is what its header's regenerate line invites, so say where to run from
+        raise OutputError(
+            out,
+            f"is the current folder or contains it, and the output replaces that folder whole; run the "
+            f"command from {resolved.parent} with --out {resolved.name}, or name a new folder",
+        )
     if not out.is_dir():
         raise OutputError(out, "is a file, not a folder; name a new folder for the output")
     entries = sorted(p.name for p in out.iterdir())

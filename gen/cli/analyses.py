@@ -327,9 +327,15 @@ def _contact(args) -> int:
     for run in results["runs"]:
         print(
             f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
-            f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact lost "
-            f"{run['contact_lost']}, "
-            f"diverged {run['diverged']}"
+            f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact "
+            f"{'lost' if run['contact_lost'] else 'kept'}, "
+            # 'diverged False' read as 'stable' beside a growing loop (new-user pass 13): say what
+            # the test is, a blow-up of the simulation, not the loop's stability (its rate, below)
+            + (
+                run["stopped"]
+                if run["diverged"]
+                else f"no blow-up (|qd| <= {contact.BLOW_UP_SPEED:g} rad/s, m/s) to the end"
+            )
         )
         if "measured_rate" in run:
             continuous = (
@@ -342,6 +348,7 @@ def _contact(args) -> int:
                 f"{run['radius']:.6f}, ln(radius)/T {run['sampled_rate']:.3f} 1/s{continuous}; measured rate "
                 f"{run['measured_rate']:.3f} 1/s over {run['fitted_s']:.3f} s, contact "
                 f"{'kept' if run['contact_kept'] else 'lost'} there, agrees {run['agrees']}"
+                + (" (growing: the loop is unstable)" if run["measured_rate"] > 0 else "")
             )
     frame = results["frame"]
     frame = f"{frame} (the last run's final frame)" if frame.endswith(".png") else f"no frame ({frame})"
