@@ -338,6 +338,19 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
     )
 
 
+@pytest.mark.parametrize("command", [["tune", "--stiffness", "1e3:1e4"], ["certify"]], ids=lambda c: c[0])
+def test_every_formulation_option_takes_any_case(installed, elsewhere, command):
+    """`tune --formulation MIN_NORM` was taken and `certify --formulation MIN_NORM` refused
+    (invalid choice, pass 14): both take the C header's spelling. The refusal that follows is the
+    box's, after the formulation was parsed."""
+    result = hybridgen(
+        installed, command[0], "an_hollerbach_2r", "--formulation", "MIN_NORM", *command[1:],
+        "--box", "q9=0:1", cwd=elsewhere,
+    )  # fmt: skip
+    one_line_refusal(result, "--box: unknown joint 'q9'")
+    assert "--formulation" not in result.stderr
+
+
 def test_a_urdf_without_base_and_tip_is_told_where_its_chains_start_and_end(tmp_path):
     """Centauro has 56 links: 'a URDF needs --base LINK and --tip LINK' sent the user into the
     file. The refusal names the root and the links ending a chain, the deepest first (the

@@ -472,7 +472,11 @@ def register(commands) -> None:
     )
     add_arm(cert)
     cert.add_argument(
-        "--formulation", required=True, choices=["original", "min_norm"], help="the projection map"
+        "--formulation",
+        required=True,
+        type=str.lower,
+        choices=["original", "min_norm"],
+        help="the projection map (any case, as tune takes it)",
     )
     cert.add_argument(
         "--selection",
