@@ -734,6 +734,10 @@ def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(ins
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(elsewhere / "build" / "control_loop")], capture_output=True, text=True)
     assert run.returncode == 0 and "\nOK: the held rows stayed within" in run.stdout, run.stdout
+    # without ARM_DIR the copy's default is the checkout's generated/an_hollerbach_2r, which a pip
+    # user does not have: make says how to get a kit (pass 14: it named only the missing folder)
+    bare = subprocess.run(["make", "-s", "-C", "loop"], cwd=elsewhere, capture_output=True, text=True)
+    assert bare.returncode != 0 and "hybridgen codegen ARM --out KIT" in bare.stderr, bare.stderr
     for bad in (["--gain-scale"], ["--gain-scale", "abc"], ["--gainscale", "0.1"], ["0.1"]):
         refused = subprocess.run(
             [str(elsewhere / "build" / "control_loop"), *bad], capture_output=True, text=True

@@ -7,7 +7,7 @@
 ARM_DIR ?= ../../generated/an_hollerbach_2r
 ARM_MK := $(wildcard $(ARM_DIR)/*.mk)
 ifneq ($(words $(ARM_MK)),1)
-$(error ARM_DIR=$(ARM_DIR) is not a generated folder (no single <name>.mk in it))
+$(error ARM_DIR=$(ARM_DIR) is not a generated folder (no single <name>.mk in it): make one with hybridgen codegen ARM --out KIT, then make ARM_DIR=/absolute/path/to/KIT)
 endif
 ARM_NAME := $(basename $(notdir $(ARM_MK)))
 ARM := $(shell echo '$(ARM_NAME)' | tr a-z A-Z)
