@@ -338,6 +338,19 @@ def test_urdf_options_are_checked_the_same_way_everywhere(installed, two_link):
     )
 
 
+@pytest.mark.parametrize("command", [["tune", "--stiffness", "1e3:1e4"], ["certify"]], ids=lambda c: c[0])
+def test_every_formulation_option_takes_any_case(installed, elsewhere, command):
+    """`tune --formulation MIN_NORM` was taken and `certify --formulation MIN_NORM` refused
+    (invalid choice, pass 14): both take the C header's spelling. The refusal that follows is the
+    box's, after the formulation was parsed."""
+    result = hybridgen(
+        installed, command[0], "an_hollerbach_2r", "--formulation", "MIN_NORM", *command[1:],
+        "--box", "q9=0:1", cwd=elsewhere,
+    )  # fmt: skip
+    one_line_refusal(result, "--box: unknown joint 'q9'")
+    assert "--formulation" not in result.stderr
+
+
 def test_a_urdf_without_base_and_tip_is_told_where_its_chains_start_and_end(tmp_path):
     """Centauro has 56 links: 'a URDF needs --base LINK and --tip LINK' sent the user into the
     file. The refusal names the root and the links ending a chain, the deepest first (the
@@ -721,6 +734,10 @@ def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(ins
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(elsewhere / "build" / "control_loop")], capture_output=True, text=True)
     assert run.returncode == 0 and "\nOK: the held rows stayed within" in run.stdout, run.stdout
+    # without ARM_DIR the copy's default is the checkout's generated/an_hollerbach_2r, which a pip
+    # user does not have: make says how to get a kit (pass 14: it named only the missing folder)
+    bare = subprocess.run(["make", "-s", "-C", "loop"], cwd=elsewhere, capture_output=True, text=True)
+    assert bare.returncode != 0 and "hybridgen codegen ARM --out KIT" in bare.stderr, bare.stderr
     for bad in (["--gain-scale"], ["--gain-scale", "abc"], ["--gainscale", "0.1"], ["0.1"]):
         refused = subprocess.run(
             [str(elsewhere / "build" / "control_loop"), *bad], capture_output=True, text=True
