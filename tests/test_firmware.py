@@ -6,6 +6,7 @@ the CMake example): .ci/run installs them. Under CI (CI=true) a missing tool fai
 elsewhere the test is skipped with the reason."""
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -176,6 +177,20 @@ def test_example_fails_with_a_broken_gain(example_builds, arm, scale, verdict):
     result = subprocess.run([str(example_builds(arm)), "--gain-scale", scale], capture_output=True, text=True)
     assert result.returncode == 1 and verdict in result.stdout, result.stdout
     assert "OK:" not in result.stdout
+    if "held row" in verdict:
+        # the failure says why (new-user pass 14: a Tiago Pro arm failed at 11.7 mm unexplained):
+        # the slowest mode of the same gains on every joint, damping ratio sqrt(mu_min / mu_max)
+        # from the printed 1/mu range, and its frequency, whose product is the margin hg_poles
+        # printed (zeta w_n: that mode is the slowest); all to their 3 printed digits
+        printed = re.search(r"1/mu from (\S+) to (\S+) kg .*, margin (\S+) 1/s", result.stdout)
+        note = re.search(
+            r"^note: .* slowest mode has damping ratio (\S+) .* at (\S+) rad/s", result.stdout, re.M
+        )
+        assert printed and note, result.stdout
+        inverse_max, inverse_min, margin = map(float, printed.groups())
+        zeta, frequency = map(float, note.groups())
+        assert zeta == pytest.approx(math.sqrt(inverse_max / inverse_min), rel=1e-2)
+        assert -margin == pytest.approx(zeta * frequency, rel=2e-2)
 
 
 # The gains line of a build with GAINS=gains.h: its path, formulation and the file's kp.

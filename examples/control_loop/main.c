@@ -36,7 +36,11 @@
  * whose inertia spreads most, mu_max / mu_min up to 2e4, are held worst, by their slow
  * modes), within the bounds by a factor 1.5 to 2.5; gains 10 times too soft (--gain-scale
  * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
- * multiplies kp by X^2 and kv by X, to see it fail.
+ * multiplies kp by X^2 and kv by X, to see it fail. The same gains on every joint damp the
+ * slowest mode at sqrt(mu_min / mu_max) of critical whatever X (the gains line prints it, and a
+ * held row's FAIL says so): a Tiago Pro arm with its torso lift (mu_max / mu_min = 6500, damping
+ * ratio 0.012) is off by 11.7 mm and fails, without the lift it holds within 4.2 mm; such an arm
+ * wants gains per joint (hybridgen tune, GAINS= below).
  *
  * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, hybridgen docs tune; the Makefile
  * and CMakeLists.txt pass it as HG_TUNED_GAINS_FILE), the loop takes kp, kv, kf, kd and the
@@ -209,7 +213,7 @@ static int tuned_gains(hg_controller_config *config, double gain_scale, const re
 /* The uniform gains into config (the top comment's "Gains"), their poles' fastest |s| and margin,
    and the line that prints them. Returns 1 where a call failed or no row is held, else 0. */
 static int uniform_gains(hg_controller_config *config, double gain_scale, const real *q, double *fastest,
-                         real *margin, int *n_structural)
+                         real *margin, int *n_structural, double slowest[2])
 {
   static const double S_MAX = 200; /* 1/s, the fastest closed-loop pole: |s| dt = 0.2 */
   real re[HG_NS], im[HG_NS];
@@ -241,10 +245,16 @@ static int uniform_gains(hg_controller_config *config, double gain_scale, const 
     double s = sqrt((double)re[i] * re[i] + (double)im[i] * im[i]);
     if (s > *fastest) *fastest = s;
   }
+  /* The slowest mode (mu_min): natural frequency sqrt(kp mu_min) = gain_scale S_MAX sqrt(mu_min /
+     mu_max), damping ratio kv mu_min / (2 sqrt(kp mu_min)) = sqrt(mu_min / mu_max), which
+     --gain-scale does not change (kp by X^2, kv by X). */
+  slowest[0] = sqrt(mu_min / mu_max);
+  slowest[1] = gain_scale * S_MAX * slowest[0];
   printf("%s, %d joints: kp = %.4g, kv = %.4g on every joint (1/mu from %.3g to %.3g kg m^2 or kg); "
-         "fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s\n",
+         "fastest pole %.1f 1/s (|s| dt = %.2f), margin %.3g 1/s; slowest mode %.3g rad/s, damping ratio "
+         "%.3g\n",
          HG_ARM_NAME, HG_NQ, (double)config->kp[0], (double)config->kv[0], 1 / mu_max, 1 / mu_min, *fastest,
-         *fastest * (double)DT, (double)*margin);
+         *fastest * (double)DT, (double)*margin, slowest[1], slowest[0]);
   return 0;
 }
 #endif
@@ -259,6 +269,7 @@ int main(int argc, char **argv)
   static hg_controller_config config, bad_config; /* zero: every remedy off */
   static hg_controller ctl;
   double worst[2] = { 0, 0 }, fastest = 0, gain_scale = 1; /* worst: m, rad */
+  double slowest[2] = { 0, 0 }; /* uniform gains: the slowest mode's damping ratio, frequency (rad/s) */
   const double bound[2] = { HELD_M, HELD_RAD };
   int held[2] = { 0, 0 }; /* how many position and orientation rows are held */
   double mobility = 0;
@@ -320,7 +331,7 @@ int main(int argc, char **argv)
 #ifdef HG_TUNED_GAINS_FILE
   if (tuned_gains(&config, gain_scale, q, &fastest, &margin, &n_structural)) return 1;
 #else
-  if (uniform_gains(&config, gain_scale, q, &fastest, &margin, &n_structural)) return 1;
+  if (uniform_gains(&config, gain_scale, q, &fastest, &margin, &n_structural, slowest)) return 1;
 #endif
   bad_config = config;
   for (int i = 0; i < HG_NT * HG_NT; ++i) bad_config.S[i] = (real)0.5; /* not idempotent */
@@ -355,6 +366,12 @@ int main(int argc, char **argv)
     printf("FAIL: a held row moved more than");
     print_per_kind(held, bound, " %g %s", " or");
     printf("\n");
+    if (slowest[0] > 0) /* why, with the same gains on every joint (a Tiago Pro arm with its lift: 0.012) */
+      printf("note: with the same gains on every joint the slowest mode has damping ratio %.3g "
+             "(sqrt(mu_min / mu_max), whatever --gain-scale) at %.3g rad/s: soft or ringing, it is most "
+             "often what moves a held row; gains per joint (hybridgen tune, then GAINS=) are the next "
+             "thing to try\n",
+             slowest[0], slowest[1]);
     ok = 0;
   }
   if (!(-(double)xe[0] > 0)) {
