@@ -62,9 +62,19 @@ def test_wall_agrees_with_the_sampled_loop(compiled, tmp_path):
 
 
 @pytest.mark.parametrize("scenario", ["table", "tilted"])
-def test_panda_presses_and_traces(compiled, tmp_path, scenario):
+def test_panda_presses_and_traces(compiled, tmp_path, scenario, monkeypatch):
+    import matplotlib.figure
+
     arm, lib = compiled("panda")
+    titles = []  # force_position.png says which run it is of (new-user pass 14: only "table")
+    save = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(
+        matplotlib.figure.Figure,
+        "savefig",
+        lambda fig, *a, **k: (titles.append(fig._suptitle and fig._suptitle.get_text()), save(fig, *a, **k)),
+    )
     results = contact.run(arm, lib, scenario, tmp_path, duration=0.3)
+    assert f"panda, scenario {scenario}, 1000 Hz, delay 0" in titles
     assert len(results["runs"]) == 2
     for run in results["runs"]:
         assert not run["contact_lost"] and not run["diverged"], run

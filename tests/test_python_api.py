@@ -302,6 +302,12 @@ def test_batch_equals_single_calls(compiled, name):
         one_line_error(ValueError, lambda: batch(qs[:, :-1], **rest, **extra))
         text = one_line_error(ValueError, lambda: single(qs, **rest, **extra))
         assert f"call {spec['name']}" in text
+    # a function without a batch form, given several configurations, says it has none (pass 14)
+    text = one_line_error(ValueError, lambda: lib.fk(qs))
+    assert text == (
+        f"fk(): q must have shape ({lib.nq},) (several, one per row? this function takes one and has no "
+        f"batch form: call it per row), got (4, {lib.nq})"
+    )
 
 
 @pytest.mark.parametrize("name", ARMS)

@@ -812,7 +812,9 @@ def metrics(setup: Setup, trace: Trace, lib: Library, arm: Arm) -> dict:
     return out
 
 
-def plot(traces: list[tuple[Setup, Trace]], path: Path) -> Path:
+def plot(traces: list[tuple[Setup, Trace]], path: Path, title: str = "") -> Path:
+    """Force into the surface and the position rows' error against time, a column per setup;
+    ``title`` (the arm, the scenario, the loop) says which run the figure is of."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -828,6 +830,8 @@ def plot(traces: list[tuple[Setup, Trace]], path: Path) -> Path:
         axes[0, col].set(title=label, ylabel="force into the surface (N)")
         axes[1, col].set(xlabel="t (s)", ylabel="position error, position rows (mm)")
         axes[0, col].legend(fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -998,7 +1002,8 @@ def run(
         trace = simulate(arm, lib, setup, bar)
         traces.append((setup, trace))
         results["runs"].append({"setup": setup.label, **metrics(setup, trace, lib, arm)})
-    results["plot"] = plot(traces, out / "force_position.png").name
+    title = f"{arm.name}, scenario {scenario}, {loop.rate:g} Hz, delay {loop.delay}"
+    results["plot"] = plot(traces, out / "force_position.png", title).name
     results["frame"] = render(arm, traces[-1][0], traces[-1][1], out / "frame.png")
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
     return results

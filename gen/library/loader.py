@@ -483,6 +483,8 @@ def _array(value, name: str, shape: list, dtype, batch: str | None = None) -> np
         hint = ""
         if batch is not None and array.shape[1:] == tuple(shape):
             hint = f" (several configurations, one per row: call {batch})"
+        elif array.ndim == len(shape) + 1 and array.shape[1:] == tuple(shape):
+            hint = " (several, one per row? this function takes one and has no batch form: call it per row)"
         elif name in BROADCAST and len(shape) == 1:
             hint = " or be one number"
         raise ValueError(f"{name} must have shape {tuple(shape)}{hint}, got {array.shape}")
