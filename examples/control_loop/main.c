@@ -366,7 +366,7 @@ int main(int argc, char **argv)
     printf("FAIL: a held row moved more than");
     print_per_kind(held, bound, " %g %s", " or");
     printf("\n");
-    if (slowest[0] > 0) /* why, with the same gains on every joint (a Tiago Pro arm with its lift: 0.012) */
+    if (slowest[0] > 0) /* why, with the same gains on every joint (the tuned gains have no such bound) */
       printf("note: with the same gains on every joint the slowest mode has damping ratio %.3g "
              "(sqrt(mu_min / mu_max), whatever --gain-scale) at %.3g rad/s: soft or ringing, it is most "
              "often what moves a held row; gains per joint (hybridgen tune, then GAINS=) are the next "

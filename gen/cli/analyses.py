@@ -329,8 +329,8 @@ def _contact(args) -> int:
             f"{run['setup']:16s} {run['formulation']:9s} force error rms {run['force_error_rms_N']:.3g} N, "
             f"position error rms {1e3 * run['position_error_rms_m']:.3g} mm, contact "
             f"{'lost' if run['contact_lost'] else 'kept'}, "
-            # 'diverged False' read as 'stable' beside a growing loop (new-user pass 13): say what
-            # the test is, a blow-up of the simulation, not the loop's stability (its rate, below)
+            # what the test is: a blow-up of the simulation, not the loop's stability (a stable
+            # loop's run and a slowly growing one's both end without one; the rate, below, tells)
             + (
                 run["stopped"]
                 if run["diverged"]
