@@ -174,33 +174,10 @@ def run_on_target(folder: Path, cases: list[dict], timeout: float = 300) -> list
     under QEMU; its output lines."""
     folder = Path(folder).resolve()
     spec = read_manifest(folder)
-    target, name = TARGETS[spec["real"]], spec["name"]
     with tempfile.TemporaryDirectory() as tmp:
         driver, elf = Path(tmp) / "driver.c", Path(tmp) / "check.elf"
         driver.write_text(driver_source(folder, cases))
-        command = [
-            "arm-none-eabi-gcc",
-            *target.flags,
-            "-std=c99",
-            "-O2",
-            *build.CODEGEN_FLAGS,
-            "-ffreestanding",
-            "-nostdlib",
-            "-T",
-            str(FIRMWARE / "link.ld"),
-            f"-I{folder}",
-            str(FIRMWARE / "startup.c"),
-            str(driver),
-            str(Path(folder) / f"{name}.c"),
-            "-lm",
-            "-lc",
-            "-lgcc",
-            "-o",
-            str(elf),
-        ]
-        built = subprocess.run(command, capture_output=True, text=True)
-        if built.returncode != 0:
-            raise RuntimeError(f"{' '.join(command)}\n{built.stderr}")
+        _link(folder, driver, elf, spec["real"], ["-O2", *build.CODEGEN_FLAGS], ["-ffreestanding"])
         ran = _qemu(elf, spec["real"], timeout)
     # Semihosting output reaches QEMU's stderr or stdout depending on its version; keep the
     # program's own lines (they start with a function name, or say "done").
@@ -442,9 +419,10 @@ def image_source(folder: Path, names=REAL_TIME) -> str:
 
 
 def _link(folder: Path, main: Path, elf: Path, real: str, optimization, extra=()) -> None:
-    """Link ``main`` with the library of ``folder``, startup code and newlib's libm/libc. Not
-    -ffreestanding, as a firmware project compiles the library: that would turn off GCC's
-    builtins (fabsf, sqrtf become calls) and count code no user runs."""
+    """Link ``main`` with the library of ``folder``, startup code and newlib's libm/libc. The cost
+    images are not -ffreestanding, as a firmware project compiles the library: that would turn
+    off GCC's builtins (fabsf, sqrtf become calls) and count code no user runs; ``extra`` adds
+    flags (the check's driver build, run_on_target, is -ffreestanding)."""
     name = read_manifest(folder)["name"]
     command = [
         "arm-none-eabi-gcc",
