@@ -954,12 +954,17 @@ def test_the_wheel_declares_an_spdx_licence_and_the_extras(installed):
     assert lines == ["Apache-2.0", str(["bench", "certify", "sim", "test", "tune"])]
 
 
-def test_the_paper_arm_says_its_inertias_are_planar():
+def test_the_paper_arm_says_its_inertias_are_planar(tmp_path):
     from hybridgen.arm import armfile
 
     path = ROOT / "arms" / "an_hollerbach_2r.yaml"
     arm = armfile.load(path)
     assert len(arm.warnings) == 1 and "inertia_data: note: planar data" in arm.warnings[0], arm.warnings
+    # named as the bundled arm it is, not by its path inside the installed package (pass 14)
+    assert arm.warnings[0].startswith("bundled an_hollerbach_2r.yaml:"), arm.warnings
+    copy = tmp_path / "an_hollerbach_2r.yaml"  # a user's copy is named by its path
+    copy.write_bytes(path.read_bytes())
+    assert armfile.load(copy).warnings[0].startswith(f"{copy}:")
     with pytest.raises(armfile.ArmFileError, match=r"planar data \(Izz only\) is no rigid body's tensor"):
         armfile.load(path, strict_inertia=True)
     text = path.read_text().replace("inertia: [0, 0, 8.095, 0, 0, 0]", "inertia: [1, 0, 8.095, 0, 0, 0]")

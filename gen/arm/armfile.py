@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ..base.resources import bundled_arm
 from .expr import ExpressionError, evaluate
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
@@ -289,9 +290,18 @@ def load(path: str | Path, strict_inertia: bool = False) -> Arm:
         data = path.read_bytes()
     except OSError as exc:
         raise ArmFileError(str(path), "", f"cannot read: {exc.strerror}") from exc
-    arm = parse(data, str(path), strict_inertia)
+    arm = parse(data, _shown(path), strict_inertia)
     options = ("--strict-inertia",) if strict_inertia else ()
     return replace(arm, source=Source(path.name, arm.sha256, options=options))
+
+
+def _shown(path: Path) -> str:
+    """How messages name the arm file: a bundled one by its name, not by where the package is
+    installed (its path inside site-packages says nothing to a user who typed `panda`)."""
+    bundled = bundled_arm(path.stem)
+    if bundled is not None and bundled.resolve() == path.resolve():
+        return f"bundled {path.name}"
+    return str(path)
 
 
 def parse(
