@@ -734,7 +734,7 @@ def test_report_says_the_search_stopped(tmp_path, folder, capsys):
 
 
 def test_report_says_why_nothing_was_decided(tmp_path, folder):
-    """New-user pass 14: certify on a 6-joint leg (kp = 100, S = I, a 0.1 rad box) split 5811
+    """New-user pass 13: certify on a 6-joint leg (kp = 100, S = I, a 0.1 rad box) split 5811
     boxes in 40 s and decided none; the report said only '5812 not reached (--max-boxes or
     --time-limit)', which reads as 'give it more time'. It now says why the evaluated boxes were
     split, as the journal records it for each. Here: the root box, across the crossing, alone."""

@@ -179,9 +179,11 @@ def test_example_fails_with_a_broken_gain(example_builds, arm, scale, verdict):
     assert "OK:" not in result.stdout
     if "held row" in verdict:
         # the failure says why (new-user pass 14: a Tiago Pro arm failed at 11.7 mm unexplained):
-        # the slowest mode of the same gains on every joint, damping ratio sqrt(mu_min / mu_max)
-        # from the printed 1/mu range, and its frequency, whose product is the margin hg_poles
-        # printed (zeta w_n: that mode is the slowest); all to their 3 printed digits
+        # the slowest mode of the same gains on every joint. Its damping ratio is the closed form
+        # sqrt(mu_min / mu_max) of the printed 1/mu range (the print's consistency); the check
+        # that could catch a wrong mode is that zeta w_n is the margin hg_poles computed from the
+        # closed loop's eigenvalues with these gains (that mode is the slowest); all to their 3
+        # printed digits
         printed = re.search(r"1/mu from (\S+) to (\S+) kg .*, margin (\S+) 1/s", result.stdout)
         note = re.search(
             r"^note: .* slowest mode has damping ratio (\S+) .* at (\S+) rad/s", result.stdout, re.M

@@ -298,7 +298,7 @@ def test_stability_and_mjcf_take_a_urdf(installed, two_link):
             [
                 "scenario 'wall' is written for an_hollerbach_2r",
                 "table, tilted for panda",
-                # as typed, with the chain options, like safety's (pass 14: `ARM`, to be filled in)
+                # as typed, with the chain options, like safety's (pass 13: `ARM`, to be filled in)
                 "for another arm, `hybridgen stability two_link.urdf --base base --tip tip --task x,y "
                 "--contact NX,NY,NZ,K --rate HZ --delay 1`",
                 "`hybridgen tune two_link.urdf --base base --tip tip --task x,y --stiffness K`",

@@ -32,9 +32,8 @@
  * (position rows) or HELD_RAD = 0.05 rad (orientation rows) at any tick, or a tool that did not
  * move along the pushed row in the pushed direction. A correct run is off by at most 7 mm and
  * 0.021 rad on the bundled arms and on imported ones (UR5, UR10, SO-100, a Solo and an Alexander
- * leg; the arms
- * whose inertia spreads most, mu_max / mu_min up to 2e4, are held worst, by their slow
- * modes), within the bounds by a factor 1.5 to 2.5; gains 10 times too soft (--gain-scale
+ * leg; the arms whose inertia spreads most, mu_max / mu_min up to 2e4, are held worst, by their
+ * slow modes), within the bounds by a factor 1.5 to 2.5; gains 10 times too soft (--gain-scale
  * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
  * multiplies kp by X^2 and kv by X, to see it fail. The same gains on every joint damp the
  * slowest mode at sqrt(mu_min / mu_max) of critical whatever X (the gains line prints it, and a

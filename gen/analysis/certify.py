@@ -794,10 +794,10 @@ def client_for(scheduler: str | None, workers: int):
             processes=True,
             host="127.0.0.1",
             dashboard_address="127.0.0.1:0",
-            # CRITICAL: a worker's heartbeat racing the shutdown after a Ctrl-C logged a 28-line
-            # CommClosedError traceback at ERROR after the one-line message (pass 12, 1 run in 7);
-            # a task's own error reaches this process through its future, and a lost worker as
-            # KilledWorker, so nothing the user needs is in those logs
+            # CRITICAL: a worker's heartbeat racing the shutdown after a Ctrl-C logs a
+            # CommClosedError traceback at ERROR after the one-line message; a task's own error
+            # reaches this process through its future, and a lost worker as KilledWorker, so
+            # nothing the user needs is in those logs
             silence_logs=logging.CRITICAL,
         )
     finally:
@@ -1019,8 +1019,8 @@ def report(spec: Spec, result: dict, hashes: dict, wall: float) -> str:
         lines.append(f"Undecided boxes: {counts}.")
     split = result.get("split") or {}
     if split and share["stable"] == share["unstable"] == 0.0:
-        # nothing decided (seen on a 6-joint leg, 5811 boxes in 40 s): 'not reached' alone reads
-        # as 'give it more time', when the proof failed on every box at every width tried
+        # nothing decided: 'not reached' alone reads as 'give it more time', when the proof
+        # failed on every box at every width tried
         counts = "; ".join(f"{n}: {reason or 'no reason recorded'}" for reason, n in split.items())
         lines.append(
             f"No box was decided: {sum(split.values())} were evaluated and split, none proven at "

@@ -808,7 +808,7 @@ def run(
     order = np.argsort(-per_q)[:5]
     # J's singular values where the tuned gains do worst: a worst case at a singularity (a
     # straight elbow within the limits) is what an infeasible result most often comes from,
-    # and a --box clear of it the way out (pass 12: two arms infeasible, the report silent)
+    # and a --box clear of it the way out
     q = on_evidence["q"]  # None where every entry failed
     sigma = [math.nan] if q is None else np.linalg.svd(problem.lib.jacobian(q), compute_uv=False)
     result = {

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..base.resources import bundled_arm
+from ..base.resources import bundled_name
 from .expr import ExpressionError, evaluate
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
@@ -296,12 +296,9 @@ def load(path: str | Path, strict_inertia: bool = False) -> Arm:
 
 
 def _shown(path: Path) -> str:
-    """How messages name the arm file: a bundled one by its name, not by where the package is
-    installed (its path inside site-packages says nothing to a user who typed `panda`)."""
-    bundled = bundled_arm(path.stem)
-    if bundled is not None and bundled.resolve() == path.resolve():
-        return f"bundled {path.name}"
-    return str(path)
+    """How messages name the arm file: a bundled one as such (its path inside site-packages says
+    nothing to a user who typed `panda`), any other by its path."""
+    return f"bundled {path.name}" if bundled_name(path) else str(path)
 
 
 def parse(

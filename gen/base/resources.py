@@ -29,6 +29,14 @@ def bundled_arm(name: str) -> Path | None:
     return path if path.is_file() else None
 
 
+def bundled_name(path: str | Path) -> str | None:
+    """The name of the bundled arm whose file ``path`` is (``panda`` for its panda.yaml), or None:
+    how messages and suggested commands name it, rather than by where the package is installed."""
+    path = Path(path)
+    bundled = bundled_arm(path.stem)
+    return path.stem if bundled is not None and bundled.resolve() == path.resolve() else None
+
+
 def example_dir(name: str = "control_loop") -> Path:
     """The folder of a shipped example (``examples/control_loop`` in the checkout)."""
     return Path(str(files("hybridgen.examples"))) / name

@@ -49,8 +49,13 @@ def _paper_folder(folder: Path, arm: str) -> None:
     from ..library.loader import other_output, read_manifest
 
     if not (folder / "manifest.json").is_file():
-        what = "does not exist" if not folder.exists() else "holds no manifest.json"
-        what = "is a file, not a folder" if folder.is_file() else what
+        what = (
+            "is a file, not a folder"
+            if folder.is_file()
+            else "holds no manifest.json"
+            if folder.exists()
+            else "does not exist"
+        )
         raise PaperError(
             f"--folder {folder} {what}: give a folder of `hybridgen codegen {arm}`, or leave --folder out"
         )

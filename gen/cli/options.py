@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.stability import GainError
-from ..base.resources import bundled_arm, bundled_arms
+from ..base.resources import bundled_arm, bundled_arms, bundled_name
 
 # --out DIR in every command that writes a folder: the folder itself (never OUT/<name>/). Only
 # import and mjcf write one file, and say so: --out FILE (out_file). app.py names the metavars.
@@ -200,8 +200,7 @@ def typed_arm(args, arm=None) -> str:
     a suggested command would fail on a URDF."""
     import shlex
 
-    path = Path(args.arm)
-    words = [path.stem if bundled_arm(path.stem) == path else str(path)]
+    words = [bundled_name(args.arm) or str(args.arm)]
     if arm is not None and arm.source is not None:
         words += arm.source.options
     return shlex.join(words)
