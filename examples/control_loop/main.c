@@ -36,7 +36,8 @@
  * slow modes), within the bounds by a factor 1.5 to 2.5; gains 10 times too soft (--gain-scale
  * 0.1) are off by 0.07 to 0.15 rad on the Panda, the UR10 and the SO-100. `--gain-scale X`
  * multiplies kp by X^2 and kv by X, to see it fail. The same gains on every joint damp the
- * slowest mode at sqrt(mu_min / mu_max) of critical whatever X (the gains line prints it, and a
+ * slowest mode at sqrt(mu_min / mu_max) of critical whatever X (a mode of the continuous loop, as
+ * hg_poles' margin; the 1 ms hold moves it little at |s| dt = 0.2; the gains line prints it, and a
  * held row's FAIL says so): a Tiago Pro arm with its torso lift (mu_max / mu_min = 6500, damping
  * ratio 0.012) is off by 11.7 mm and fails, without the lift it holds within 4.2 mm; such an arm
  * wants gains per joint (hybridgen tune, GAINS= below).
