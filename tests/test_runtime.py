@@ -11,10 +11,11 @@ k rows and n = NQ columns. The builds NT = 12, NQ = n (n = 1..12) with a selecti
 rank k = 0..12 give MIN_NORM and DAMPED every k x n up to 12 x 12; ORIGINAL uses all of J
 (B = J), so its shape is NT x NQ: those builds give 12 x n (tall), the builds NT = NQ = n the
 square case (J^-1 S, ERR_SINGULAR), and NQ = 12, NT = m (m = 1..11) the wide one (m x 12, the
-redundant arm). That is the border and the diagonal of the 12 x 12 grid, 34 configurations per
-precision (68 builds) instead of 144 (288): every path of the code (wide and tall QR, the
-per-k copies of qr_map up to MINDIM, the SVD path) at every size it takes, in about a quarter
-of the build time. The builds NT = 12 give Cholesky at NQ = 1..12 and
+redundant arm). That is the border and the diagonal of the 12 x 12 grid, plus two of an odd NT
+above NQ (NQ x NT = 2 x 5, 3 x 7: an odd k > NQ is factorised with a zero row, NT + 1 rows in
+all, maps.c's QR_ROWS), 36 configurations per precision (72 builds) instead of 144 (288): every
+path of the code (wide and tall QR, the per-k copies of qr_map up to MINDIM, the SVD path) at
+every size it takes, in about a quarter of the build time. The builds NT = 12 give Cholesky at NQ = 1..12 and
 eigenvalues_of_state_matrix at n = 2 NQ = 2..24 (the others leave cholesky.c and eigen.c out:
 they depend on NQ alone); eigenvalues_of_order (run-time n = 1..24), the Jacobi SVD and pinv
 (run-time m x n up to 12 x 12) run in the NQ = NT = 12 build.
@@ -58,7 +59,9 @@ LAMBDA_MAX, THRESHOLD = armfile.Damping().lambda_max, armfile.Damping().threshol
 C = 10  # the constant of every backward error bound below (see the module docstring)
 
 SIZES = range(1, 13)
-CONFIGS = sorted({(n, 12) for n in SIZES} | {(n, n) for n in SIZES} | {(12, m) for m in SIZES})
+CONFIGS = sorted(
+    {(n, 12) for n in SIZES} | {(n, n) for n in SIZES} | {(12, m) for m in SIZES} | {(2, 5), (3, 7)}
+)
 
 
 def unit_roundoff(real: str) -> float:

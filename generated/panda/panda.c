@@ -10738,6 +10738,9 @@ static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condi
   return (1 - gamma * (condition + 1)) / inverse - gamma * (condition / inverse);
 }
 
+/* The rows qr_map_rows factorises at most: NQ (B^T), or k + 1 for B of an odd k > NQ. */
+#define QR_ROWS (NQ < NT ? NT + NT % 2 : NQ)
+
 /*
  * The fast path of Y (NQ x ncols) = P X, X (NT x ncols), without forming P.
  * MIN_NORM: S = W W^T (W orthonormal, k columns), so (S J)^+ = (W^T J)^+ W^T and
@@ -10752,7 +10755,12 @@ static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condi
  * and Stability of Numerical Algorithms, ch. 21), and the products with the explicit R^-1 and
  * J^T have no long dependency chains, unlike the reflectors' (docs/benchmarks.md).
  * k > NQ, B = Q [R; 0]: B^+ z = R^-1 (Q^T z)[0:NQ], a least-squares solution, where the
- * seminormal equations would lose accuracy (~ eps cond(B)^2), so Q is applied.
+ * seminormal equations would lose accuracy (~ eps cond(B)^2), so Q is applied. An odd k is
+ * factorised as [B; 0], k + 1 rows (QR_ROWS): the zero row adds exact zeros to every sum, so
+ * R, Q^T z's first NQ entries and the map have the same values (up to the signs of zeros), and
+ * the rounding bounds of k rows hold. It keeps GCC's two-wide vector code from reloading as
+ * pairs entries just stored one by one, a reload the store buffer does not forward: twice as
+ * slow at 2 joints and 5 rows (docs/benchmarks.md).
  * DAMPED: MIN_NORM's map, taken only when singular_value_floor proves sigma_min(B) >=
  * DAMPING_THRESHOLD, where lambda = 0 and DAMPED is MIN_NORM (the same code runs, so the results
  * are MIN_NORM's bit for bit); returns 0 otherwise.
@@ -10763,18 +10771,19 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 {
   /* tau zeroed: householder_qr sets every entry the reflectors read, which GCC's
      -Wmaybe-uninitialized does not see through the unrolled loops. */
-  real G[NT * NT], C[MAXDIM * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[MAXDIM], y[MINDIM], v[NT];
+  real G[NT * NT], C[QR_ROWS * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[QR_ROWS], y[MINDIM], v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
   const int min_norm = formulation != HG_ORIGINAL, diagonal = min_norm && sel->k >= 0;
   const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
   const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
-  const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ;
+  const int wide = k <= NQ, padded = !wide && k % 2, r = wide ? NQ : k + padded, c = wide ? k : NQ;
   const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
   if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
     zero(Y, NQ * ncols);
     return 1;
   }
+  UNROLL
   for (int a = 0; a < k; ++a) /* C = B^T (wide) or B; the branches stay out of the inner loops */
     if (min_norm && !diagonal)
       for (int j = 0; j < NQ; ++j) {
@@ -10784,12 +10793,14 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       }
     else
       for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
+  for (int j = 0; j < NQ && padded; ++j) C[k * MINDIM + j] = 0; /* [B; 0] */
   householder_qr(C, r, c, tau);
   real condition = triangle_inverse(C, c, Ri);
   if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
   if (formulation == HG_DAMPED && !(singular_value_floor(Ri, c, condition) >= (real)HG_DAMPING_THRESHOLD))
     return 0;
   for (int col = 0; col < ncols; ++col) {
+    UNROLL
     for (int a = 0; a < k; ++a) { /* z = G x */
       if (diagonal) {
         z[a] = X[rows[a] * ncols + col];
@@ -10831,6 +10842,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
         Y[j * ncols + col] = x;
       }
     } else {
+      if (padded) z[k] = 0; /* [z; 0] */
       apply_reflectors_transposed(C, r, c, tau, z);
       for (int i = 0; i < c; ++i) { /* R^-1 (Q^T z)[0:c] */
         real x = 0;
