@@ -64,6 +64,24 @@ def test_a_folder_is_never_an_arm_file(installed, elsewhere):
     )
 
 
+def test_a_name_without_its_suffix_suggests_the_arm_file_beside_it(installed, elsewhere):
+    """`codegen pr2_l` for the pr2_l.yaml of `import --out pr2_l.yaml`, with or without a folder
+    pr2_l/ beside it, names the file (new-user pass 15: the refusal named neither); an MJCF
+    output (<mujoco>) is not suggested."""
+    (elsewhere / "pr2_l.yaml").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
+    (elsewhere / "pr2_l.xml").write_text('<mujoco model="pr2_l"/>')
+    one_line_refusal(
+        hybridgen(installed, "stability", "pr2_l", cwd=elsewhere),
+        "'pr2_l' is neither a file nor a bundled arm",
+        "; did you mean pr2_l.yaml? (see",
+    )
+    (elsewhere / "pr2_l").mkdir()
+    one_line_refusal(
+        hybridgen(installed, "codegen", "pr2_l", cwd=elsewhere),
+        "'pr2_l' is a folder, not an arm file; did you mean pr2_l.yaml? (see",
+    )
+
+
 def test_a_file_named_like_a_bundled_arm_is_ambiguous(installed, elsewhere):
     (elsewhere / "panda").write_text((ROOT / "arms" / "planar_3r.yaml").read_text())
     result = hybridgen(installed, "mjcf", "panda", "--out", "m.xml", cwd=elsewhere)

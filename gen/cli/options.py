@@ -150,6 +150,13 @@ def _mistakable(path: Path) -> bool:
     return robot_root(path)
 
 
+def _local_files_hint(path: Path) -> str:
+    """'; did you mean ./x.yaml?' for an arm file or URDF beside ``path`` with its name and a
+    suffix (``codegen pr2_l`` for pr2_l.yaml, the more so when a folder pr2_l/ is there), else ''."""
+    local = sorted(p.name for p in path.parent.glob(f"{path.name}.*") if p.is_file() and _mistakable(p))
+    return f"; did you mean {' or '.join(str(path.parent / name) for name in local)}?" if local else ""
+
+
 def arm_path(text: str) -> Path:
     """An arm file's path, or the name of a bundled arm (``panda``): one rule for every command.
 
@@ -182,12 +189,14 @@ def arm_path(text: str) -> Path:
             hint += f" ({made})" if made else ""
         elif bundled_arm(path.name) is not None:
             hint = f"; the bundled arm is written {path.name} (without a folder)"
+        else:
+            hint = _local_files_hint(path)
         raise argparse.ArgumentTypeError(f"{text!r} is a folder, not an arm file{hint}")
     if path.exists() or not bare:
         return path
     names = [p.stem for p in bundled_arms()]
     same = [n for n in names if n.lower() == text.lower()]  # `mjcf Panda`: the names are lower case
-    hint = f"; did you mean {same[0]}?" if same else ""
+    hint = f"; did you mean {same[0]}?" if same else _local_files_hint(path)
     raise argparse.ArgumentTypeError(
         f"{text!r} is neither a file nor a bundled arm ({', '.join(names)}){hint}"
     )
