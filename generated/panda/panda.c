@@ -10641,9 +10641,13 @@ static ALWAYS_INLINE int selection_basis(const real *S, real *G)
   return k;
 }
 
+/* The rows qr_map_rows factorises at most: NQ (B^T), or k + 1 for B of an odd k > NQ. */
+#define QR_ROWS (NQ < NT ? NT + NT % 2 : NQ)
+
 /*
- * Householder QR of C (r x c, r >= c; row stride MINDIM, a compile-time constant, for the
- * compiler's sake) in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1
+ * Householder QR of C (r x c, r >= c; stored by columns, C (i, j) at C[j * QR_ROWS + i]: a
+ * compile-time stride, for the compiler's sake, and every loop below runs down a column, over
+ * contiguous entries, which lets GCC vectorise the updates) in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1
  * implied) below it, H_j = I - tau_j v_j v_j^T and C = H_0 ... H_{c-1} [R; 0] (LAPACK's
  * dgeqr2 convention).
  */
@@ -10652,21 +10656,21 @@ static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
   UNROLL
   for (int j = 0; j < c; ++j) {
     real norm = 0;
-    for (int i = j; i < r; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+    for (int i = j; i < r; ++i) norm += C[j * QR_ROWS + i] * C[j * QR_ROWS + i];
     norm = hg_sqrt(norm);
     tau[j] = 0;
     if (norm == 0) continue; /* R_jj = 0: the condition bound rejects C */
-    real x0 = C[j * MINDIM + j], beta = x0 >= 0 ? -norm : norm;
+    real x0 = C[j * QR_ROWS + j], beta = x0 >= 0 ? -norm : norm;
     const real scale = 1 / (x0 - beta);
     tau[j] = (beta - x0) / beta;
-    for (int i = j + 1; i < r; ++i) C[i * MINDIM + j] *= scale;
-    C[j * MINDIM + j] = beta;
+    for (int i = j + 1; i < r; ++i) C[j * QR_ROWS + i] *= scale;
+    C[j * QR_ROWS + j] = beta;
     for (int l = j + 1; l < c; ++l) {
-      real w = C[j * MINDIM + l];
-      for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * C[i * MINDIM + l];
+      real w = C[l * QR_ROWS + j];
+      for (int i = j + 1; i < r; ++i) w += C[j * QR_ROWS + i] * C[l * QR_ROWS + i];
       w *= tau[j];
-      C[j * MINDIM + l] -= w;
-      for (int i = j + 1; i < r; ++i) C[i * MINDIM + l] -= w * C[i * MINDIM + j];
+      C[l * QR_ROWS + j] -= w;
+      for (int i = j + 1; i < r; ++i) C[l * QR_ROWS + i] -= w * C[j * QR_ROWS + i];
     }
   }
 }
@@ -10677,10 +10681,10 @@ static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int 
   UNROLL
   for (int j = 0; j < c; ++j) {
     real w = z[j];
-    for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
+    for (int i = j + 1; i < r; ++i) w += C[j * QR_ROWS + i] * z[i];
     w *= tau[j];
     z[j] -= w;
-    for (int i = j + 1; i < r; ++i) z[i] -= w * C[i * MINDIM + j];
+    for (int i = j + 1; i < r; ++i) z[i] -= w * C[j * QR_ROWS + i];
   }
 }
 
@@ -10693,16 +10697,16 @@ static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
 {
   real norm = 0, inverse = 0;
   for (int j = 0; j < c; ++j) {
-    if (C[j * MINDIM + j] == 0) return 0;
-    Ri[j * MINDIM + j] = 1 / C[j * MINDIM + j];
-    for (int i = 0; i <= j; ++i) norm += C[i * MINDIM + j] * C[i * MINDIM + j];
+    if (C[j * QR_ROWS + j] == 0) return 0;
+    Ri[j * MINDIM + j] = 1 / C[j * QR_ROWS + j];
+    for (int i = 0; i <= j; ++i) norm += C[j * QR_ROWS + i] * C[j * QR_ROWS + i];
   }
   UNROLL
   for (int j = 0; j < c; ++j) {
     inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
     for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
       real sum = 0;
-      for (int l = i + 1; l <= j; ++l) sum -= C[i * MINDIM + l] * Ri[l * MINDIM + j];
+      for (int l = i + 1; l <= j; ++l) sum -= C[l * QR_ROWS + i] * Ri[l * MINDIM + j];
       Ri[i * MINDIM + j] = sum * Ri[i * MINDIM + i];
       inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
     }
@@ -10737,9 +10741,6 @@ static ALWAYS_INLINE real singular_value_floor(const real *Ri, int c, real condi
   inverse = hg_sqrt(inverse);
   return (1 - gamma * (condition + 1)) / inverse - gamma * (condition / inverse);
 }
-
-/* The rows qr_map_rows factorises at most: NQ (B^T), or k + 1 for B of an odd k > NQ. */
-#define QR_ROWS (NQ < NT ? NT + NT % 2 : NQ)
 
 /*
  * The fast path of Y (NQ x ncols) = P X, X (NT x ncols), without forming P.
@@ -10778,7 +10779,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
   const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
   const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
   const int wide = k <= NQ, padded = !wide && k % 2, r = wide ? NQ : k + padded, c = wide ? k : NQ;
-  const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
+  const int row_step = wide ? QR_ROWS : 1, column_step = wide ? 1 : QR_ROWS; /* B (a, j) in C */
   if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
     zero(Y, NQ * ncols);
     return 1;
@@ -10793,7 +10794,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       }
     else
       for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
-  for (int j = 0; j < NQ && padded; ++j) C[k * MINDIM + j] = 0; /* [B; 0] */
+  for (int j = 0; j < NQ && padded; ++j) C[j * QR_ROWS + k] = 0; /* [B; 0] */
   householder_qr(C, r, c, tau);
   real condition = triangle_inverse(C, c, Ri);
   if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
