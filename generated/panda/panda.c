@@ -10645,68 +10645,69 @@ static ALWAYS_INLINE int selection_basis(const real *S, real *G)
 #define QR_ROWS (NQ < NT ? NT + NT % 2 : NQ)
 
 /*
- * Householder QR of C (r x c, r >= c; stored by columns, C (i, j) at C[j * QR_ROWS + i]: a
- * compile-time stride, for the compiler's sake, and every loop below runs down a column, over
- * contiguous entries, which lets GCC vectorise the updates) in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1
- * implied) below it, H_j = I - tau_j v_j v_j^T and C = H_0 ... H_{c-1} [R; 0] (LAPACK's
- * dgeqr2 convention).
+ * Householder QR of C (r x c, r >= c; C (i, j) at C[i * rs + j * cs], strides that are
+ * compile-time constants where it is inlined, for the compiler's sake: qr_map_rows picks them)
+ * in place: R in the upper triangle, the reflector vectors v_j (v_j[j] = 1 implied) below it,
+ * H_j = I - tau_j v_j v_j^T and C = H_0 ... H_{c-1} [R; 0] (LAPACK's dgeqr2 convention).
  */
-static ALWAYS_INLINE void householder_qr(real *C, int r, int c, real *tau)
+static ALWAYS_INLINE void householder_qr(real *C, int r, int c, int rs, int cs, real *tau)
 {
   UNROLL
   for (int j = 0; j < c; ++j) {
     real norm = 0;
-    for (int i = j; i < r; ++i) norm += C[j * QR_ROWS + i] * C[j * QR_ROWS + i];
+    for (int i = j; i < r; ++i) norm += C[i * rs + j * cs] * C[i * rs + j * cs];
     norm = hg_sqrt(norm);
     tau[j] = 0;
     if (norm == 0) continue; /* R_jj = 0: the condition bound rejects C */
-    real x0 = C[j * QR_ROWS + j], beta = x0 >= 0 ? -norm : norm;
+    real x0 = C[j * rs + j * cs], beta = x0 >= 0 ? -norm : norm;
     const real scale = 1 / (x0 - beta);
     tau[j] = (beta - x0) / beta;
-    for (int i = j + 1; i < r; ++i) C[j * QR_ROWS + i] *= scale;
-    C[j * QR_ROWS + j] = beta;
+    for (int i = j + 1; i < r; ++i) C[i * rs + j * cs] *= scale;
+    C[j * rs + j * cs] = beta;
     for (int l = j + 1; l < c; ++l) {
-      real w = C[l * QR_ROWS + j];
-      for (int i = j + 1; i < r; ++i) w += C[j * QR_ROWS + i] * C[l * QR_ROWS + i];
+      real w = C[j * rs + l * cs];
+      for (int i = j + 1; i < r; ++i) w += C[i * rs + j * cs] * C[i * rs + l * cs];
       w *= tau[j];
-      C[l * QR_ROWS + j] -= w;
-      for (int i = j + 1; i < r; ++i) C[l * QR_ROWS + i] -= w * C[j * QR_ROWS + i];
+      C[j * rs + l * cs] -= w;
+      for (int i = j + 1; i < r; ++i) C[i * rs + l * cs] -= w * C[i * rs + j * cs];
     }
   }
 }
 
-/* z (r) = Q^T z = H_{c-1} ... H_0 z, Q from householder_qr. */
-static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int c, const real *tau, real *z)
+/* z (r) = Q^T z = H_{c-1} ... H_0 z, Q from householder_qr (C and its strides as there). */
+static ALWAYS_INLINE void apply_reflectors_transposed(const real *C, int r, int c, int rs, int cs,
+                                                      const real *tau, real *z)
 {
   UNROLL
   for (int j = 0; j < c; ++j) {
     real w = z[j];
-    for (int i = j + 1; i < r; ++i) w += C[j * QR_ROWS + i] * z[i];
+    for (int i = j + 1; i < r; ++i) w += C[i * rs + j * cs] * z[i];
     w *= tau[j];
     z[j] -= w;
-    for (int i = j + 1; i < r; ++i) z[i] -= w * C[j * QR_ROWS + i];
+    for (int i = j + 1; i < r; ++i) z[i] -= w * C[i * rs + j * cs];
   }
 }
 
 /*
- * Ri = R^-1 (upper triangular, row stride MINDIM) of the c x c upper triangle R of C, by
- * back substitution, and the bound |R|_F |R^-1|_F >= sigma_max / sigma_min on R's 2-norm
- * condition number (within a factor c of it); 0 stands for infinity (a zero pivot).
+ * Ri = R^-1 (upper triangular, row stride MINDIM) of the c x c upper triangle R of C (strides
+ * as householder_qr's), by back substitution, and the bound |R|_F |R^-1|_F >= sigma_max /
+ * sigma_min on R's 2-norm condition number (within a factor c of it); 0 stands for infinity (a
+ * zero pivot).
  */
-static ALWAYS_INLINE real triangle_inverse(const real *C, int c, real *Ri)
+static ALWAYS_INLINE real triangle_inverse(const real *C, int c, int rs, int cs, real *Ri)
 {
   real norm = 0, inverse = 0;
   for (int j = 0; j < c; ++j) {
-    if (C[j * QR_ROWS + j] == 0) return 0;
-    Ri[j * MINDIM + j] = 1 / C[j * QR_ROWS + j];
-    for (int i = 0; i <= j; ++i) norm += C[j * QR_ROWS + i] * C[j * QR_ROWS + i];
+    if (C[j * rs + j * cs] == 0) return 0;
+    Ri[j * MINDIM + j] = 1 / C[j * rs + j * cs];
+    for (int i = 0; i <= j; ++i) norm += C[i * rs + j * cs] * C[i * rs + j * cs];
   }
   UNROLL
   for (int j = 0; j < c; ++j) {
     inverse += Ri[j * MINDIM + j] * Ri[j * MINDIM + j];
     for (int i = j - 1; i >= 0; --i) { /* R (column j of Ri) = e_j */
       real sum = 0;
-      for (int l = i + 1; l <= j; ++l) sum -= C[l * QR_ROWS + i] * Ri[l * MINDIM + j];
+      for (int l = i + 1; l <= j; ++l) sum -= C[i * rs + l * cs] * Ri[l * MINDIM + j];
       Ri[i * MINDIM + j] = sum * Ri[i * MINDIM + i];
       inverse += Ri[i * MINDIM + j] * Ri[i * MINDIM + j];
     }
@@ -10772,14 +10773,19 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
 {
   /* tau zeroed: householder_qr sets every entry the reflectors read, which GCC's
      -Wmaybe-uninitialized does not see through the unrolled loops. */
-  real G[NT * NT], C[QR_ROWS * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[QR_ROWS], y[MINDIM], v[NT];
+  real G[NT * NT], C[QR_ROWS * MINDIM], Ri[MINDIM * MINDIM], tau[MINDIM] = { 0 }, z[QR_ROWS], y[MINDIM],
+                                                             v[NT];
   const real *const S = sel->S;
   const int *const rows = sel->rows;
   const int min_norm = formulation != HG_ORIGINAL, diagonal = min_norm && sel->k >= 0;
   const int k = !min_norm ? NT : diagonal ? diagonal_rows : selection_basis(S, G);
   const real *const rows_of_g = min_norm ? G : S; /* G: W^T (MIN_NORM, unused if diagonal) or S */
   const int wide = k <= NQ, padded = !wide && k % 2, r = wide ? NQ : k + padded, c = wide ? k : NQ;
-  const int row_step = wide ? QR_ROWS : 1, column_step = wide ? 1 : QR_ROWS; /* B (a, j) in C */
+  /* C's strides: B^T by columns, each a row of B, contiguous (GCC vectorises the QR's updates
+     down them); B by rows (by columns, the tall case's short columns ran slower:
+     docs/benchmarks.md) */
+  const int rs = wide ? 1 : MINDIM, cs = wide ? QR_ROWS : 1;
+  const int row_step = wide ? cs : rs, column_step = wide ? rs : cs; /* B (a, j) in C */
   if (k == 0) { /* S = 0: nothing is position-controlled, P = 0 */
     zero(Y, NQ * ncols);
     return 1;
@@ -10794,9 +10800,9 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       }
     else
       for (int j = 0; j < NQ; ++j) C[a * row_step + j * column_step] = J[(diagonal ? rows[a] : a) * NQ + j];
-  for (int j = 0; j < NQ && padded; ++j) C[j * QR_ROWS + k] = 0; /* [B; 0] */
-  householder_qr(C, r, c, tau);
-  real condition = triangle_inverse(C, c, Ri);
+  for (int j = 0; j < NQ && padded; ++j) C[k * rs + j * cs] = 0; /* [B; 0] */
+  householder_qr(C, r, c, rs, cs, tau);
+  real condition = triangle_inverse(C, c, rs, cs, Ri);
   if (!(condition > 0 && condition <= HG_QR_COND_MAX)) return 0;
   if (formulation == HG_DAMPED && !(singular_value_floor(Ri, c, condition) >= (real)HG_DAMPING_THRESHOLD))
     return 0;
@@ -10844,7 +10850,7 @@ static ALWAYS_INLINE int qr_map_rows(const real *J, const selection *sel, int fo
       }
     } else {
       if (padded) z[k] = 0; /* [z; 0] */
-      apply_reflectors_transposed(C, r, c, tau, z);
+      apply_reflectors_transposed(C, r, c, rs, cs, tau, z);
       for (int i = 0; i < c; ++i) { /* R^-1 (Q^T z)[0:c] */
         real x = 0;
         for (int l = i; l < c; ++l) x += Ri[i * MINDIM + l] * z[l];
