@@ -6233,10 +6233,10 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
  * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
  * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
  * |u_p . u_r| <= MAXDIM eps |u_p| |u_r|; a column of norm <= eps |A|_F is not rotated
- * (it is rounding noise, and rotating noise never converges). At most SVD_MAX_SWEEPS
- * sweeps, so the run time is bounded.
+ * (it is rounding noise, and rotating noise never converges). At most "sweeps" sweeps, so
+ * the run time is bounded: HG_ERR_NO_CONVERGENCE if the last one still rotated.
  */
-static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
+static int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
 {
   real size = 0; /* Frobenius norm of A */
   int converged = 0;
@@ -6248,7 +6248,7 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
   size = hg_sqrt(size);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) V[i * n + j] = (real)(i == j);
-  for (int sweep = 0; sweep < HG_SVD_MAX_SWEEPS && !converged; ++sweep) {
+  for (int sweep = 0; sweep < sweeps && !converged; ++sweep) {
     converged = 1;
     for (int p = 0; p < n - 1; ++p)
       for (int r = p + 1; r < n; ++r) {
@@ -6288,6 +6288,12 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
   }
   return converged ? HG_OK : HG_ERR_NO_CONVERGENCE;
+}
+
+/* jacobi_sweeps with at most SVD_MAX_SWEEPS sweeps. */
+static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
+{
+  return jacobi_sweeps(A, m, n, U, V, norm2, HG_SVD_MAX_SWEEPS);
 }
 
 /* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
@@ -6727,62 +6733,131 @@ static NOINLINE int svd_apply_map(const real *J, const real *S, int formulation,
   return status;
 }
 
+/* z (r) = Q z = H_0 ... H_{c-1} z, Q from householder_qr (apply_reflectors_transposed's inverse). */
+static ALWAYS_INLINE void apply_reflectors(const real *C, int r, int c, const real *tau, real *z)
+{
+  for (int j = c - 1; j >= 0; --j) {
+    real w = z[j];
+    for (int i = j + 1; i < r; ++i) w += C[i * MINDIM + j] * z[i];
+    w *= tau[j];
+    z[j] -= w;
+    for (int i = j + 1; i < r; ++i) z[i] -= w * C[i * MINDIM + j];
+  }
+}
+
 /* damped_apply_map's answer when lambda = 0: the map is MIN_NORM's, which the caller applies. */
 enum { UNDAMPED = 1 };
 
 /*
- * DAMPED: Y (NQ x ncols) = B^T (B B^T + lambda^2 I)^-1 G X, B = G J (k x NQ) the selected rows,
- * G = W^T (S = W W^T; the unit rows of the selected rows for a 0/1 diagonal S). From the
- * Jacobi SVD of B, or of B^T when it has fewer columns (as pinv), its min(k, NQ) columns give
- * B = sum_c sigma_c u_c v_c^T and B^T (B B^T + lambda^2 I)^-1 = sum_c sigma_c / (sigma_c^2 +
- * lambda^2) v_c u_c^T, each term formed from the unnormalised columns (sigma_c u_c or
- * sigma_c v_c), so no small sigma is divided by. sigma = min_c sigma_c; lambda^2 =
- * DAMPING_LAMBDA_MAX^2 (1 - (sigma / DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD, and
- * no rank cutoff is needed then: every term is bounded by 1 / (2 lambda). Returns UNDAMPED, Y
- * untouched, when sigma >= DAMPING_THRESHOLD (lambda = 0) or k = 0. Called only where qr_map's
- * bound did not prove sigma >= DAMPING_THRESHOLD.
+ * DAMPED: Y (NQ x ncols) = B^T (B B^T + lambda^2 I)^-1 G X = (B^T B + lambda^2 I)^-1 B^T G X,
+ * B = G J (k x NQ) the selected rows, G = W^T (S = W W^T; the unit rows of the selected rows for
+ * a 0/1 diagonal S), from the one-sided Jacobi SVD A Wr = U' (U' orthogonal columns u'_l of
+ * norms sigma_l, Wr orthogonal) of a matrix A with B's singular values; z = G x, D = diag(1 /
+ * (sigma_l^2 + lambda^2)), c = min(k, NQ):
+ * - c <= 2: A = B^T (k <= NQ; then Y = U' D Wr^T z) or B (Y = Wr D U'^T z), at most one
+ *   sweep: with two columns its rotation is the exact eigenvector pair of their 2 x 2 Gram
+ *   matrix, and what rounding leaves of their inner product (<= a few EPS |B|_F^2), which a
+ *   second sweep would rotate away, is absorbed by the denominators (>= min(LAMBDA_MAX,
+ *   THRESHOLD)^2 below the threshold);
+ * - c >= 3, QR-preconditioned Jacobi (Drmac and Veselic, SIAM J. Matrix Anal. Appl. 29, 2008):
+ *   the Householder QR of B^T = Q R (k <= NQ; its columns, B's rows, sorted by decreasing norm,
+ *   a cheap pivoting) or of B = Q R (k > NQ), and A = R^T (c x c): its Gram matrix R R^T is
+ *   nearer diagonal than B B^T = R^T R (one step of the LQ iteration), so fewer sweeps, on
+ *   vectors of c entries. R^T Wr = U' gives R = Wr U'^T: Y = Q [Wr D U'^T z; 0] (k <= NQ) or
+ *   U' D Wr^T (Q^T z)[0:c] (k > NQ).
+ * No singular value is divided by, and no rank cutoff is needed: every term is bounded by
+ * 1 / (2 lambda). sigma = min_l sigma_l; lambda^2 = DAMPING_LAMBDA_MAX^2 (1 - (sigma /
+ * DAMPING_THRESHOLD)^2) for sigma < DAMPING_THRESHOLD. Returns UNDAMPED, Y untouched, when sigma
+ * >= DAMPING_THRESHOLD (lambda = 0) or k = 0. Called only where qr_map's bound did not prove
+ * sigma >= DAMPING_THRESHOLD.
  */
 static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
 {
-  real G[NT * NT], U[MAXDIM * MINDIM], V[MINDIM * MINDIM], norm2[MINDIM], z[NT];
+  /* tau zeroed: householder_qr sets every entry read (as qr_map_rows). */
+  real G[NT * NT], C[MAXDIM * MINDIM], tau[MINDIM] = { 0 }, z[MAXDIM], d[MINDIM];
+  real U[MAXDIM * MINDIM], Wr[MINDIM * MINDIM], norm2[MAXDIM]; /* the Jacobi SVD of A */
+  int order[NT]; /* row a of C's B is row order[a] of G J */
   const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
   const int diagonal = sel->k >= 0, k = diagonal ? selected_count(sel) : selection_basis(sel->S, G);
   if (k == 0) return UNDAMPED;
-  const int transposed = k < NQ, rows = transposed ? NQ : k, cols = transposed ? k : NQ;
-  for (int a = 0; a < k; ++a) /* U = B, or B^T; for a 0/1 diagonal S the selected rows of J */
+  const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ, direct = MINDIM <= 2 || c <= 2;
+  const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
+  for (int a = 0; a < k; ++a) { /* C = B^T (wide) or B; for a 0/1 diagonal S the selected rows of J */
+    order[a] = a;
+    norm2[a] = 0;
     for (int j = 0; j < NQ; ++j) {
       real b = diagonal ? J[sel->rows[a] * NQ + j] : 0;
       for (int i = 0; i < NT && !diagonal; ++i) b += G[a * NT + i] * J[i * NQ + j];
-      U[transposed ? j * k + a : a * NQ + j] = b;
+      C[a * row_step + j * column_step] = b;
+      norm2[a] += b * b;
     }
-  int status = jacobi_svd(U, rows, cols, U, V, norm2);
+  }
+  int status;
+  if (direct) {
+    for (int i = 0; i < r; ++i) /* U = C (r x c, row stride c) */
+      for (int j = 0; j < c; ++j) U[i * c + j] = C[i * MINDIM + j];
+    jacobi_sweeps(U, r, c, U, Wr, norm2, 1);
+    status = HG_OK;
+  } else {
+    for (int a = 0; a < k && wide; ++a) { /* B's rows by decreasing norm (exact: a permutation) */
+      int largest = a;
+      for (int b = a + 1; b < k; ++b)
+        if (norm2[b] > norm2[largest]) largest = b;
+      const real swap_norm = norm2[a];
+      const int swap_row = order[a];
+      norm2[a] = norm2[largest];
+      norm2[largest] = swap_norm;
+      order[a] = order[largest];
+      order[largest] = swap_row;
+      for (int j = 0; j < NQ; ++j) {
+        const real t = C[j * MINDIM + a];
+        C[j * MINDIM + a] = C[j * MINDIM + largest];
+        C[j * MINDIM + largest] = t;
+      }
+    }
+    householder_qr(C, r, c, tau);
+    for (int i = 0; i < c; ++i) /* U = R^T (c x c, row stride c) */
+      for (int j = 0; j < c; ++j) U[i * c + j] = j <= i ? C[j * MINDIM + i] : 0;
+    status = jacobi_svd(U, c, c, U, Wr, norm2);
+  }
   if (status != HG_OK) {
     zero(Y, NQ * ncols);
     return status;
   }
   real smallest = norm2[0];
-  for (int c = 1; c < cols; ++c)
-    if (norm2[c] < smallest) smallest = norm2[c];
+  for (int l = 1; l < c; ++l)
+    if (norm2[l] < smallest) smallest = norm2[l];
   const real ratio = hg_sqrt(smallest) / threshold;
   if (!(ratio < 1)) return UNDAMPED;
   const real lambda2 = lambda_max * lambda_max * (1 - ratio * ratio);
-  /* Applied term by term, not formed: a NQ x NT matrix more would push the Panda's worst
-     Cortex-M7 stack (closed_loop) past 4 KiB. */
+  /* d = D left^T z, then z = right d: left and right are Wr and U' as above, with left_rows and
+     right_rows rows (row stride c) */
+  const real *const left = direct == wide ? Wr : U, *const right = direct == wide ? U : Wr;
+  const int left_rows = direct && !wide ? k : c, right_rows = direct && wide ? r : c;
+  /* Applied, not formed: a NQ x NT matrix more would push the Panda's worst Cortex-M7 stack
+     (closed_loop) past 4 KiB. */
   for (int col = 0; col < ncols; ++col) {
     for (int a = 0; a < k; ++a) { /* z = G x: the selected rows of x for a 0/1 diagonal S */
-      z[a] = diagonal ? X[sel->rows[a] * ncols + col] : 0;
-      for (int i = 0; i < NT && !diagonal; ++i) z[a] += G[a * NT + i] * X[i * ncols + col];
+      z[a] = diagonal ? X[sel->rows[order[a]] * ncols + col] : 0;
+      for (int i = 0; i < NT && !diagonal; ++i) z[a] += G[order[a] * NT + i] * X[i * ncols + col];
     }
-    for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = 0;
-    for (int c = 0; c < cols; ++c) {
-      const real denominator = norm2[c] + lambda2;
-      if (!(denominator > 0)) continue; /* a zero column (lambda_max = 0 given with -D): no term */
-      real dot = 0; /* (B-side column c) . z, then times the NQ-side column c */
-      for (int a = 0; a < k; ++a) dot += (transposed ? V[a * cols + c] : U[a * cols + c]) * z[a];
-      dot /= denominator;
-      for (int j = 0; j < NQ; ++j)
-        Y[j * ncols + col] += dot * (transposed ? U[j * cols + c] : V[j * cols + c]);
+    if (!direct && !wide) apply_reflectors_transposed(C, r, c, tau, z); /* z[0:c] = (Q^T z)[0:c] */
+    for (int l = 0; l < c; ++l) {
+      const real denominator = norm2[l] + lambda2;
+      real dot = 0;
+      for (int a = 0; a < left_rows; ++a) dot += left[a * c + l] * z[a];
+      d[l] = denominator > 0 ? dot / denominator : 0; /* 0: a zero column, lambda_max = 0 (-D) */
     }
+    for (int i = 0; i < right_rows; ++i) {
+      real y = 0;
+      for (int l = 0; l < c; ++l) y += right[i * c + l] * d[l];
+      z[i] = y;
+    }
+    if (!direct && wide) {
+      for (int i = c; i < r; ++i) z[i] = 0;
+      apply_reflectors(C, r, c, tau, z); /* z = Q [Wr D U'^T z; 0] */
+    }
+    for (int j = 0; j < NQ; ++j) Y[j * ncols + col] = z[j];
   }
   return HG_OK;
 }

@@ -8,10 +8,10 @@
  * columns u_k of U = A V (m x n) orthogonal, so A = sum_k u_k v_k^T and the singular
  * values are |u_k| (norm2[k] = |u_k|^2). A pair of columns counts as orthogonal once
  * |u_p . u_r| <= MAXDIM eps |u_p| |u_r|; a column of norm <= eps |A|_F is not rotated
- * (it is rounding noise, and rotating noise never converges). At most SVD_MAX_SWEEPS
- * sweeps, so the run time is bounded.
+ * (it is rounding noise, and rotating noise never converges). At most "sweeps" sweeps, so
+ * the run time is bounded: HG_ERR_NO_CONVERGENCE if the last one still rotated.
  */
-static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
+static int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
 {
   real size = 0; /* Frobenius norm of A */
   int converged = 0;
@@ -23,7 +23,7 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
   size = hg_sqrt(size);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) V[i * n + j] = (real)(i == j);
-  for (int sweep = 0; sweep < HG_SVD_MAX_SWEEPS && !converged; ++sweep) {
+  for (int sweep = 0; sweep < sweeps && !converged; ++sweep) {
     converged = 1;
     for (int p = 0; p < n - 1; ++p)
       for (int r = p + 1; r < n; ++r) {
@@ -63,6 +63,12 @@ static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2
     for (int i = 0; i < m; ++i) norm2[k] += U[i * n + k] * U[i * n + k];
   }
   return converged ? HG_OK : HG_ERR_NO_CONVERGENCE;
+}
+
+/* jacobi_sweeps with at most SVD_MAX_SWEEPS sweeps. */
+static int jacobi_svd(const real *A, int m, int n, real *U, real *V, real *norm2)
+{
+  return jacobi_sweeps(A, m, n, U, V, norm2, HG_SVD_MAX_SWEEPS);
 }
 
 /* Does singular value k survive the rank cutoff (sigma_k > RANK_RTOL sigma_max)? */
