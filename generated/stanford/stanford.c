@@ -6012,7 +6012,7 @@ static void matvec(const real *A, const real *x, real *y, int n, int m)
  * (it is rounding noise, and rotating noise never converges). At most "sweeps" sweeps, so
  * the run time is bounded: HG_ERR_NO_CONVERGENCE if the last one still rotated.
  */
-static int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
+static ALWAYS_INLINE int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
 {
   real size = 0; /* Frobenius norm of A */
   int converged = 0;
@@ -6549,23 +6549,23 @@ enum { UNDAMPED = 1 };
  */
 static NOINLINE int damped_apply_map(const real *J, const selection *sel, const real *X, int ncols, real *Y)
 {
-  /* tau zeroed: householder_qr sets every entry read (as qr_map_rows). */
-  real G[NT * NT], C[MAXDIM * MINDIM], tau[MINDIM] = { 0 }, z[MAXDIM], d[MINDIM];
-  real U[MAXDIM * MINDIM], Wr[MINDIM * MINDIM], norm2[MAXDIM]; /* the Jacobi SVD of A */
+  /* U holds A: r x c with c <= 2, or c x c */
+  enum { U_SIZE = MINDIM * MINDIM > 2 * MAXDIM ? MINDIM * MINDIM : 2 * MAXDIM };
+  real G[NT * NT], C[MAXDIM * MINDIM], tau[MINDIM], z[MAXDIM], d[MINDIM];
+  real U[U_SIZE], Wr[MINDIM * MINDIM], norm2[MINDIM]; /* the Jacobi SVD of A */
   int order[NT]; /* row a of C's B is row order[a] of G J */
   const real threshold = (real)HG_DAMPING_THRESHOLD, lambda_max = (real)HG_DAMPING_LAMBDA_MAX;
   const int diagonal = sel->k >= 0, k = diagonal ? selected_count(sel) : selection_basis(sel->S, G);
   if (k == 0) return UNDAMPED;
   const int wide = k <= NQ, r = wide ? NQ : k, c = wide ? k : NQ, direct = MINDIM <= 2 || c <= 2;
   const int row_step = wide ? 1 : MINDIM, column_step = wide ? MINDIM : 1; /* B (a, j) in C */
+  for (int l = 0; l < MINDIM; ++l) tau[l] = 0; /* householder_qr sets every entry read (as qr_map_rows) */
   for (int a = 0; a < k; ++a) { /* C = B^T (wide) or B; for a 0/1 diagonal S the selected rows of J */
     order[a] = a;
-    norm2[a] = 0;
     for (int j = 0; j < NQ; ++j) {
       real b = diagonal ? J[sel->rows[a] * NQ + j] : 0;
       for (int i = 0; i < NT && !diagonal; ++i) b += G[a * NT + i] * J[i * NQ + j];
       C[a * row_step + j * column_step] = b;
-      norm2[a] += b * b;
     }
   }
   int status;
@@ -6575,6 +6575,10 @@ static NOINLINE int damped_apply_map(const real *J, const selection *sel, const 
     jacobi_sweeps(U, r, c, U, Wr, norm2, 1);
     status = HG_OK;
   } else {
+    for (int a = 0; a < k && wide; ++a) { /* |B's rows|^2 (k <= MINDIM) */
+      norm2[a] = 0;
+      for (int j = 0; j < NQ; ++j) norm2[a] += C[j * MINDIM + a] * C[j * MINDIM + a];
+    }
     for (int a = 0; a < k && wide; ++a) { /* B's rows by decreasing norm (exact: a permutation) */
       int largest = a;
       for (int b = a + 1; b < k; ++b)

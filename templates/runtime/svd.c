@@ -11,7 +11,7 @@
  * (it is rounding noise, and rotating noise never converges). At most "sweeps" sweeps, so
  * the run time is bounded: HG_ERR_NO_CONVERGENCE if the last one still rotated.
  */
-static int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
+static ALWAYS_INLINE int jacobi_sweeps(const real *A, int m, int n, real *U, real *V, real *norm2, int sweeps)
 {
   real size = 0; /* Frobenius norm of A */
   int converged = 0;
