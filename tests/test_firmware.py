@@ -105,6 +105,7 @@ def check_example_output(result, name, nq=None, task=None):
     kinds = [unit for unit in BOUNDS if any((row[0] == "r") == (unit == "rad") for row in task[1:])]
     errors = {unit: float(value) for value, unit in HELD_ERROR.findall(found[6])}
     assert list(errors) == kinds and all(errors[u] <= BOUNDS[u] for u in kinds), result.stdout
+    assert "held rows for" not in result.stdout  # as many joints as held rows at least: no such note
     assert float(found[1]) > 0, result.stdout
     bounds = " and ".join(f"{BOUNDS[unit]:g} {unit}" for unit in kinds)
     assert result.stdout.rstrip().endswith(f"OK: the held rows stayed within {bounds}")
@@ -295,6 +296,26 @@ def test_example_on_an_imported_urdf(tmp_path):
         6,
         ["x", "y", "z", "rx", "ry", "rz"],
     )
+
+
+def test_example_says_before_the_run_when_the_held_rows_outnumber_the_joints(tmp_path):
+    """A 2-joint chain with a 6-row task (the bench's synthetic chain): its 5 held rows cannot all
+    be held, and the program says so before the run, whatever its verdict (new-user pass 15: an
+    Allegro finger's 6 rows on 4 joints failed, and the failure blamed only the damping)."""
+    from hybridgen.bench.harness import synthetic_arm
+    from hybridgen.kit.codegen import codegen
+
+    arm = tmp_path / "chain_2.yaml"
+    arm.write_text(synthetic_arm(2))
+    kit = codegen(arm, tmp_path / "chain_2")
+    build = tmp_path / "build"
+    made = ["make", "-s", "-C", str(EXAMPLE), f"ARM_DIR={kit}", f"BUILD={build}"]
+    subprocess.run(made, check=True, capture_output=True)
+    lines = subprocess.run([str(build / "control_loop")], capture_output=True, text=True).stdout.splitlines()
+    assert GAINS.search(lines[0]) and lines[1].startswith(
+        "note: 5 held rows for 2 joints: no joint motion holds them all at once"
+    ), lines
+    assert lines[1].endswith("a task of 3 rows at most (hybridgen codegen --task) can be held"), lines
 
 
 def test_kit_makefile_include_sets_the_optimization_flags(tmp_path):

@@ -12,7 +12,8 @@
  * m0 = 1 / (J M^-1 J^T)_00 its apparent mass along that row: a light arm is not thrown across
  * the room, a heavy one still moves. Free space: nothing pushes back, so the tool moves along
  * that row, and the program reports how far and how well the other rows were held meanwhile
- * (x, y, z in m; rx, ry, rz in rad; a kind the task does not hold is not printed).
+ * (x, y, z in m; rx, ry, rz in rad; a kind the task does not hold is not printed). More held
+ * rows than joints cannot all be held at once: the program says so before the run.
  *
  * Gains: the same kp and kv on every joint, as stiff as the period allows. With equal joint
  * gains the closed loop of eq. 19 is M qdd = -T (kp q + kv qd), and M^-1 T has real
@@ -333,6 +334,11 @@ int main(int argc, char **argv)
 #else
   if (uniform_gains(&config, gain_scale, q, &fastest, &margin, &n_structural, slowest)) return 1;
 #endif
+  if (HG_NT - 1 > HG_NQ) /* the claim below cannot be met exactly: said before the run, not after */
+    printf("note: %d held rows for %d joints: no joint motion holds them all at once (the map holds them "
+           "in the least-squares sense), so the held rows may move; a task of %d rows at most (hybridgen "
+           "codegen --task) can be held\n",
+           HG_NT - 1, HG_NQ, HG_NQ + 1);
   bad_config = config;
   for (int i = 0; i < HG_NT * HG_NT; ++i) bad_config.S[i] = (real)0.5; /* not idempotent */
   if (report("controller_init", -1, hg_controller_init(&ctl, &config))) return 1;
