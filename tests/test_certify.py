@@ -964,6 +964,20 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
         ),
         ("q1=0:0.1,q1=0.2:0.3", "q4=-1", "--box: q1 is given twice"),
         ("q1=0:0.1", "q4=-1,q4=-2", "--at: q4 is given twice"),
+        # ';' as between --selection's selections (pass 15: a PR2 arm's tune --box 'a;b' was refused
+        # as "expected a number ..., got '-0.6;l_wrist_flex_joint=...'")
+        (
+            "q1=0:0.1;q2=0:0.1",
+            "q4=-1",
+            "--box: joints are separated by commas (or give --box again), not ';' (which separates "
+            "--selection's selections): got 'q1=0:0.1;q2=0:0.1'",
+        ),
+        (
+            "q1=0:0.1",
+            "q4=-1;q5=0",
+            "--at: joints are separated by commas (or give --at again), not ';' (which separates "
+            "--selection's selections): got 'q4=-1;q5=0'",
+        ),
         # in rad and deg with the unit: a box typed in degrees was refused in bare rad
         (
             "q1=0:171.887deg",
@@ -980,6 +994,23 @@ def test_box_and_held_joints_within_the_limits(tmp_path, capsys, box, at, says):
     assert main([*args, *(["--at", at] if at else []), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err == f"hybridgen: error: {says}\n" and not out.exists()
+
+
+def test_a_repeated_box_or_at_adds_its_joints(tmp_path, capsys):
+    """--box and --at may be given again, each adding its joints, as a comma would (pass 15: a
+    PR2 arm's tune with two --box options sampled only the second joint, without a word): the
+    same joint in two of them is refused as given twice, which a dropped option could not be."""
+    out = tmp_path / "o"
+    args = ["certify", "panda", "--formulation", "min_norm", "--selection", "x,y,z", "--out", str(out)]
+    assert main([*args, "--box", "q1=0:0.1", "--box", "q1=0.2:0.3", "--at", "q4=-1"]) == 2
+    assert capsys.readouterr().err == "hybridgen: error: --box: q1 is given twice\n"
+    assert main([*args, "--box", "q1=0:0.1", "--at", "q4=-1", "--at", "q4=-2"]) == 2
+    assert capsys.readouterr().err == "hybridgen: error: --at: q4 is given twice\n" and not out.exists()
+    from hybridgen.arm import armfile
+
+    arm = armfile.load(ROOT / "arms" / "panda.yaml")
+    box, q = cli_certify.parse_box_at(["q1=0:0.1", "q2=0.2:0.3"], ["q4=-1", "q6=1"], arm)
+    assert box == {0: (0.0, 0.1), 1: (0.2, 0.3)} and (q[3], q[5]) == (-1.0, 1.0)
 
 
 def test_box_at_a_urdf_limit_typed_in_degrees_is_the_limit():

@@ -85,7 +85,17 @@ def _label(j: int, arm) -> str:
     return joint_label(arm, j)
 
 
+def _separated_by_commas(text: str, option: str) -> None:
+    """';' separates --selection's selections; in --box and --at it read as part of a number."""
+    if ";" in text:
+        raise CertifyError(
+            f"{option}: joints are separated by commas (or give {option} again), not ';' (which "
+            f"separates --selection's selections): got {text!r}"
+        )
+
+
 def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
+    _separated_by_commas(text, "--box")
     out = {}
     for item in filter(None, (s.strip() for s in text.split(","))):
         name, _, rng = item.partition("=")
@@ -106,6 +116,7 @@ def parse_box(text: str, arm) -> dict[int, tuple[float, float]]:
 
 def _held(text: str, arm) -> dict[int, float]:
     """The joints --at names, by index."""
+    _separated_by_commas(text or "", "--at")
     out = {}
     for item in filter(None, (s.strip() for s in (text or "").split(","))):
         name, sep, value = item.partition("=")
@@ -145,12 +156,19 @@ def _values(joint, *values: float) -> str:
     return f"{text} rad ({':'.join(f'{math.degrees(v):.6g}' for v in values)} deg)"
 
 
-def parse_box_at(box_text: str, at_text: str, arm) -> tuple[dict[int, tuple[float, float]], np.ndarray]:
+def _joined(text: str | list[str] | None) -> str:
+    """A repeated --box or --at (argparse's list of them) as one comma-separated list."""
+    return ",".join(text) if isinstance(text, list) else text or ""
+
+
+def parse_box_at(
+    box_text: str | list[str], at_text: str | list[str], arm
+) -> tuple[dict[int, tuple[float, float]], np.ndarray]:
     """--box and --at as certify and tune take them, every joint within its limits (to
     LIMIT_ROUNDING): a boxed one's interval, a held one's value, given or the default 0 (then
     said to be the default, with a value inside to give instead). A refusal gives 12 digits, so
     that a value just outside does not read as the limit itself."""
-    box, given = parse_box(box_text, arm), _held(at_text, arm)
+    box, given = parse_box(_joined(box_text), arm), _held(_joined(at_text), arm)
     both = [j for j in given if j in box]
     if both:  # the box's interval wins: the value held would be dropped without a word
         raise CertifyError(f"--at: {_label(both[0], arm)} is boxed by --box too: box it or hold it, not both")
@@ -487,13 +505,16 @@ def register(commands) -> None:
     cert.add_argument(
         "--box",
         required=True,
+        action="append",
         help="boxed joints, JOINT=LOW:HIGH, e.g. 'q2=1deg:179deg,q1=-10deg:10deg' (rad without a unit; "
-        f"{JOINT_HELP}), within the joint limits",
+        f"{JOINT_HELP}), within the joint limits; repeatable",
     )
     cert.add_argument(
         "--at",
-        default="",
-        help=f"the other joints' values, JOINT=VALUE, e.g. 'q1=0,q3=20deg' ({JOINT_HELP}) [default: 0]",
+        default=[],
+        action="append",
+        help=f"the other joints' values, JOINT=VALUE, e.g. 'q1=0,q3=20deg' ({JOINT_HELP}); repeatable "
+        "[default: 0]",
     )
     cert.add_argument(
         "--stiffness",

@@ -296,13 +296,16 @@ def register(commands) -> None:
     p.add_argument(
         "--box",
         default=None,
+        action="append",
         help=f"sample only these joints, JOINT=LOW:HIGH, e.g. 'q2=15deg:165deg' (certify's syntax; "
-        f"{JOINT_HELP})",
+        f"{JOINT_HELP}); repeatable",
     )
     p.add_argument(
         "--at",
-        default="",
-        help=f"the joints --box does not sample, JOINT=VALUE, e.g. 'q1=0' ({JOINT_HELP}) [default: 0]",
+        default=[],
+        action="append",
+        help=f"the joints --box does not sample, JOINT=VALUE, e.g. 'q1=0' ({JOINT_HELP}); repeatable "
+        "[default: 0]",
     )
     p.add_argument("--workers", type=count, default=1, help="threads evaluating a generation's candidates")
     p.add_argument(
