@@ -178,6 +178,11 @@ def test_example_fails_with_a_broken_gain(example_builds, arm, scale, verdict):
     result = subprocess.run([str(example_builds(arm)), "--gain-scale", scale], capture_output=True, text=True)
     assert result.returncode == 1 and verdict in result.stdout, result.stdout
     assert "OK:" not in result.stdout
+    if "forward_dynamics" in verdict:  # and says why (pass 15: the status name alone)
+        assert (
+            "note: the simulated arm's state left the finite range: the sampled loop diverged (its "
+            "fastest pole at |s| dt = 2.00;" in result.stdout
+        ), result.stdout
     if "held row" in verdict:
         # the failure says why (new-user pass 14: a Tiago Pro arm failed at 11.7 mm unexplained):
         # the slowest mode of the same gains on every joint. Its damping ratio is the closed form

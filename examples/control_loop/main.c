@@ -2,8 +2,11 @@
  * A 1 kHz hybrid position/force control loop for any generated arm, written once against the
  * prefix-free names of hybridgen_arm.h (HG_NQ, hg_hybrid_step, ...), so the same file builds
  * with whichever generated folder ARM_DIR names (Makefile or CMakeLists.txt beside this file).
- * The "robot" is the library's own forward dynamics, integrated with semi-implicit Euler at the
- * control rate, so the program runs anywhere.
+ * The "robot" is the library's own forward dynamics, the torque held over each period (a
+ * zero-order hold) and the plant integrated with semi-implicit Euler at SUBSTEPS times the
+ * control rate, so the program runs anywhere and what it shows is the sampled controller's
+ * doing: integrated once per period, the integrator alone made a stiff loop diverge (a
+ * critically damped mode beyond |s| dt = 0.83, where the hold allows 1.0).
  *
  * Task: from a fixed start (0.5 rad or m on every joint, -1.0 on the fourth, moved into the
  * middle 80 % of a joint's range where it has limits), hold every task row but the first at
@@ -25,8 +28,8 @@
  * and kv = 2 S_MAX / mu_max damp the fastest mode critically at |s| = S_MAX = 200 1/s, the
  * slower ones less (their natural frequency is S_MAX sqrt(mu / mu_max)). |s| dt = 0.2 keeps
  * the loop well inside what a 1 kHz period allows: the zero-order hold lags by |s| dt / 2 =
- * 0.1 rad (6 degrees), and a critically damped mode of this integrator is unstable only beyond
- * |s| dt = 0.83 (--gain-scale 10, |s| dt = 2, diverges).
+ * 0.1 rad (6 degrees), and a critically damped mode under the hold is unstable only beyond
+ * |s| dt = 0.98 with this plant (1.0 for the exact one; --gain-scale 10, |s| dt = 2, diverges).
  *
  * Verdict: the program exits with status 1 when the loop does not do what it claims: a pole
  * with a real part >= 0 (hg_poles' margin), a held row off by more than HELD_M = 1 cm
@@ -86,7 +89,7 @@ typedef char gains_file_kd_needs_hg_nt_entries[ENTRIES(HG_TUNED_KD) == HG_NT ? 1
 
 typedef hg_real real;
 
-enum { TICKS = 200 }; /* 0.2 s at 1 kHz */
+enum { TICKS = 200, SUBSTEPS = 10 }; /* 0.2 s at 1 kHz; the plant integrated at 10 kHz */
 static const real DT = (real)0.001;
 static const double HELD_M = 0.01, HELD_RAD = 0.05; /* largest error of a held row (m, rad) */
 static const double ACCEL = 1; /* m/s^2 (or rad/s^2), the free tool's acceleration under the push */
@@ -346,10 +349,17 @@ int main(int argc, char **argv)
     if (tick == bad_tick) report("controller_configure", tick, hg_controller_configure(&ctl, &bad_config));
     if (report("controller_step", tick, hg_controller_step(&ctl, q, qd, T_des, xd_des, f, f_des, tau)))
       report("hold", tick, hg_hold(q, qd, config.kv, tau)); /* the header's fallback; tau is zero if even it fails */
-    if (report("forward_dynamics", tick, hg_forward_dynamics(q, qd, tau, qdd))) return 1; /* the simulation itself */
-    for (int i = 0; i < HG_NQ; ++i) {
-      qd[i] += DT * qdd[i];
-      q[i] += DT * qd[i];
+    for (int sub = 0; sub < SUBSTEPS; ++sub) { /* the robot, tau held */
+      if (report("forward_dynamics", tick, hg_forward_dynamics(q, qd, tau, qdd))) { /* the simulation itself */
+        printf("note: the simulated arm's state left the finite range: the sampled loop diverged (its "
+               "fastest pole at |s| dt = %.2f; a critically damped mode is stable only below |s| dt = 1)\n",
+               fastest * (double)DT);
+        return 1;
+      }
+      for (int i = 0; i < HG_NQ; ++i) {
+        qd[i] += DT / SUBSTEPS * qdd[i];
+        q[i] += DT / SUBSTEPS * qd[i];
+      }
     }
     if (report("pose_error", tick, hg_pose_error(q, T_des, xe))) return 1;
     for (int i = 1; i < HG_NT; ++i)
