@@ -347,7 +347,12 @@ def test_skewed_axes_match_pinocchio(tmp_path):
     path.write_text(SKEWED)
     arm = urdf.load(path, "base", "flange")
     assert arm.name == "skewed_3_axis_flange"  # robot + tip (urdf.default_name)
-    lib = load(codegen.codegen(path, tmp_path / "out", base="base", tip="flange"))
+    folder = codegen.codegen(path, tmp_path / "out", base="base", tip="flange")
+    # the header's joint list says which joint has no limits (pass 15: a continuous joint read
+    # as a plain "(revolute)")
+    header = (folder / f"{arm.name}.h").read_text()
+    assert " *   [0] j1 (revolute)\n *   [1] j2 (prismatic)\n *   [2] j3 (revolute, no limits)\n" in header
+    lib = load(folder)
     model, data, _ = pinocchio_reduced(path, arm, "base")
     tip = model.getFrameId("flange")
     rng = np.random.default_rng(3)
