@@ -43,8 +43,13 @@
  * slowest mode at sqrt(mu_min / mu_max) of critical whatever X (a mode of the continuous loop, as
  * hg_poles' margin; the 1 ms hold moves it little at |s| dt = 0.2; the gains line prints it, and a
  * held row's FAIL says so): a Tiago Pro arm with its torso lift (mu_max / mu_min = 6500, damping
- * ratio 0.012) is off by 11.7 mm and fails, without the lift it holds within 4.2 mm; such an arm
- * wants gains per joint (hybridgen tune, GAINS= below).
+ * ratio 0.012) is off by 11.7 mm and fails, and a PR2 arm with its lift (418, 0.049) by 10.6 mm;
+ * without their lifts they hold within 4.2 and 2.2 mm. No gains equal on every joint do better
+ * with every pole within |s| <= S_MAX: the fastest mode's roots bound kv <= S_MAX / mu_max +
+ * kp / S_MAX and kp <= S_MAX^2 / mu_max, so this choice gives the slowest mode the largest
+ * stiffness kp mu_min and decay rate kv mu_min / 2 (= S_MAX mu_min / mu_max) there are. Where
+ * that mode is too slow, it is the law's limit, not the choice's: such an arm wants gains per
+ * joint (hybridgen tune, GAINS= below), or its heaviest joint (a lift) out of the chain.
  *
  * Tuned gains: built with GAINS=path/to/gains.h (hybridgen tune's, hybridgen docs tune; the Makefile
  * and CMakeLists.txt pass it as HG_TUNED_GAINS_FILE), the loop takes kp, kv, kf, kd and the
