@@ -277,6 +277,41 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
         assert again.returncode == 0 and bool(TUNED.search(again.stdout)) == tuned, again.stdout
 
 
+def test_example_says_why_gains_per_joint_left_the_tool_short_of_the_push(tmp_path):
+    """A gains.h whose kp differ per joint (here 100 times on the 2R's elbow, kd 0) moves the tool
+    the wrong way along the pushed row: the example fails (exit 1) and says why, the position
+    loop's torque no longer orthogonal to the free motion (new-user pass 16: an ANYmal leg's tuned
+    gains failed with only 'did not move along the pushed row')."""
+    from hybridgen.analysis import tune
+
+    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
+    gains = {"kp": [50.0, 5000.0], "kv": [1.0, 100.0], "kf": wall["kf"], "kd": [0.0, 0.0]}
+    summary = {
+        "arm": wall["arm"],
+        "gains": gains,
+        "feasible": True,
+        "reasons": [],
+        "command": "hybridgen tune",
+    }
+    header = tmp_path / "gains.h"
+    header.write_text(tune.gains_header({**summary, **wall["settings"], **wall["parameters"]}))
+    made = [
+        f"ARM_DIR={ROOT / 'generated' / 'an_hollerbach_2r'}",
+        f"BUILD={tmp_path / 'build'}",
+        f"GAINS={header}",
+    ]
+    subprocess.run(["make", "-s", "-C", str(EXAMPLE), *made], check=True, capture_output=True)
+    run = subprocess.run([str(tmp_path / "build" / "control_loop")], capture_output=True, text=True)
+    found = SUMMARY.search(run.stdout)
+    assert run.returncode == 1 and found and float(found[1]) <= 0, run.stdout
+    lines = run.stdout.splitlines()
+    assert lines[-2] == "FAIL: the tool did not move along the pushed row", run.stdout
+    assert lines[-1].startswith(
+        "note: the gains differ per joint, so the position loop's torque is not"
+    ), lines
+    assert f"outweighed the push of {found[4]} N along x;" in lines[-1], lines
+
+
 def test_example_on_an_imported_urdf(tmp_path):
     """The example on UR5 of example-robot-data (tests/test_urdf.py's case), whose inertia spreads
     over 2 decades: exit 0, the held rows within the bounds."""

@@ -397,6 +397,15 @@ int main(int argc, char **argv)
   }
   if (!(-(double)xe[0] > 0)) {
     printf("FAIL: the tool did not move along the pushed row\n");
+    for (int i = 1; i < HG_NQ; ++i)
+      if (config.kp[i] != config.kp[0] || config.kv[i] != config.kv[0]) { /* why (gains per joint: a tuned file) */
+        printf("note: the gains differ per joint, so the position loop's torque is not orthogonal to the "
+               "free motion (only gains equal on every joint leave it alone: the comment at the top of "
+               "main.c), and here it outweighed the push of %.3g %s along %s; without GAINS= the "
+               "loop's own equal gains show the law itself\n",
+               (double)f_des[0], angular(0) ? "N m" : "N", TASK_ROWS[0]);
+        break;
+      }
     ok = 0;
   }
   if (ok && !failures && (held[0] || held[1])) {
