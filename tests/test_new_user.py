@@ -410,6 +410,28 @@ def test_default_name_is_robot_and_tip_and_says_so(installed, two_link):
     assert "`<robot>_<tip>`" in docs and "robot's name made a C identifier" not in docs
 
 
+def test_a_task_row_no_joint_moves_gets_a_note_naming_it(installed, two_link):
+    """A task row whose row of J is zero everywhere (z of a planar arm turning about z; the x
+    row of a quadruped leg whose joints all turn about x, new-user pass 16: codegen was silent
+    and stability's ORIGINAL then failed on every sample) gets one note naming it; the rows the
+    joints move get none."""
+    task = ("--task", "x,y,z,rz")
+    result = hybridgen(
+        installed, "import", "two_link.urdf", "--base", "base", "--tip", "tip", *task, cwd=two_link
+    )
+    assert result.returncode == 0, result.stderr
+    notes = [line for line in result.stderr.splitlines() if "no joint moves the tool" in line]
+    assert len(notes) == 1, result.stderr
+    assert notes[0].startswith(
+        "two_link.urdf: --task x,y,z,rz: note: task row z: no joint moves the tool"
+    ), notes
+    assert notes[0].endswith("so it can be neither position- nor force-controlled; leave it out of the task")
+    result = hybridgen(
+        installed, "import", "two_link.urdf", "--base", "base", "--tip", "tip", *CHAIN[4:], cwd=two_link
+    )
+    assert result.returncode == 0 and "no joint moves the tool" not in result.stderr, result.stderr
+
+
 def test_placeholder_limits_get_one_line_naming_joints_and_what_is_used(installed, two_link):
     """±10 rad (beyond a turn) and effort 1000 (a round number) are kept but named; effort 0 is
     URDF's "not given": no effort limit. One warning line for all of them; real limits: none."""
