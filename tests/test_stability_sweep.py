@@ -265,6 +265,29 @@ def test_figure_of_one_configuration_per_selection_warns_nothing(compiled, tmp_p
     assert (tmp_path / "one.png").stat().st_size > 0
 
 
+@pytest.mark.parametrize(
+    "name, heading", [("an_hollerbach_2r", "of 2 joint(s)"), ("planar_3r", "of 3 joints,")]
+)
+def test_figure_is_headed_by_the_arm_it_is_of(compiled, tmp_path, monkeypatch, name, heading):
+    """stability.png names its arm and sample on every arm, the 2-joint ones too (new-user pass
+    16: a quadruped leg's picture of 2 joints had no heading, only the 3-joint one had)."""
+    import matplotlib.figure
+
+    arm, lib = compiled(name)
+    titles = []
+    save = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(
+        matplotlib.figure.Figure,
+        "savefig",
+        lambda fig, *a, **k: (titles.append(fig._suptitle and fig._suptitle.get_text()), save(fig, *a, **k)),
+    )
+    kp, kv = np.full(arm.nq, 400.0), np.full(arm.nq, 40.0)
+    result = stability.run(arm, lib, 4 * len(stability.diagonal_selections(arm)), kp, kv)
+    stability.figure(arm, result, tmp_path / "s.png")
+    assert len(titles) == 1 and titles[0].startswith(f"{name}: "), titles
+    assert f"sampled configurations {heading}" in titles[0], titles
+
+
 def test_figure_axes_are_named_as_the_header_indexes_q():
     """stability.png's axes: q[0] first, as the C API indexes q, with the arm's joint name where
     it gives one, and the unit (deg for revolute, m for prismatic)."""

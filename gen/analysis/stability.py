@@ -476,6 +476,8 @@ def figure(arm: Arm, result: dict, path: Path) -> Path:
             "projected onto joint pairs (the other joints anywhere in their range)",
             fontsize=10,
         )
+    else:  # the arm's name still heads the picture (pass 16: a 2-joint leg's had none)
+        fig.suptitle(f"{arm.name}: {len(qs)} sampled configurations of {arm.nq} joint(s)", fontsize=10)
     fig.tight_layout(rect=(0, KEY_HEIGHT / fig.get_figheight(), 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
