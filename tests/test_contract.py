@@ -75,8 +75,16 @@ def test_the_library_accepts_exactly_the_formulations(compiled):
     for value in (-1, max(f.value for f in contract.FORMULATIONS) + 1):
         with pytest.raises(HybridgenError, match="ERR_BAD_FORMULATION"):
             lib.joint_error(q, S, xe, value)
-    with pytest.raises(ValueError, match="formulation must be one of"):
+    with pytest.raises(ValueError) as refused:
         lib.joint_error(q, S, xe, "minimum_norm")
+    # the prefixes said as what they replace (pass 16 read "(HG_ or P_ for LF_ too)" as garbled)
+    listed = ", ".join(repr(f.label) for f in contract.FORMULATIONS)
+    names = ", ".join(f"{NAME.upper()}_{f.label.upper()}" for f in contract.FORMULATIONS)
+    values = ", ".join(str(f.value) for f in contract.FORMULATIONS)
+    assert str(refused.value) == (
+        f"joint_error(): formulation must be one of {listed}, or the header's {names} (or with HG_ "
+        f"or P_ in place of {NAME.upper()}_), in any case, or its value {values}; got 'minimum_norm'"
+    )
 
 
 def inputs(lib, q, S, formulation) -> dict:

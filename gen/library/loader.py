@@ -386,8 +386,8 @@ class Library:
                 header = ", ".join(f"{self.name.upper()}_{f['name']}" for f in self.manifest["formulations"])
                 values = ", ".join(str(v) for v in self.formulations.values())
                 raise ValueError(
-                    f"formulation must be one of {listed}, or the header's {header} (HG_ or P_ for "
-                    f"{self.name.upper()}_ too), in any case, or its value {values}; got {value!r}"
+                    f"formulation must be one of {listed}, or the header's {header} (or with HG_ or "
+                    f"P_ in place of {self.name.upper()}_), in any case, or its value {values}; got {value!r}"
                 )
             return self._formulation_names[value.casefold()]
         return _integer(value, "formulation")
