@@ -282,23 +282,36 @@ class Arm:
 _IDLE_SAMPLES = 8  # configurations of the idle-row check (a seeded sample: the same note every run)
 
 
-def _idle_rows(arm: "Arm") -> list[str]:
+def _idle_rows(joints, base: Frame, tool: Frame, task) -> list[str]:
     """The task rows whose row of the geometric Jacobian [v; w] is zero at every one of
     _IDLE_SAMPLES configurations (within the limits, else +-pi): rows no joint moves (a leg whose
-    joints all turn about x has no x motion). From the numpy kinematics of evidence.reference,
-    here only to tell the user (imported here: that module reads Arm from this one)."""
-    from ..evidence.reference import geometric_jacobian
-
+    joints all turn about x has no x motion). Numeric forward kinematics, as hybridgen.symbolic
+    builds it, here only to tell the user."""
     rng = np.random.default_rng(0)
     rows = np.zeros(6)
     for _ in range(_IDLE_SAMPLES):
-        q = []
-        for joint in arm.joints:
+        frame, axes, origins, kinds = frame_matrix(base), [], [], []
+        for joint in joints:
             low, high = joint.limits if joint.limits is not None else (-math.pi, math.pi)
-            q.append(rng.uniform(max(low, -math.pi), min(high, math.pi)) if high > low else low)
-        rows = np.maximum(rows, np.abs(geometric_jacobian(arm, q)).max(axis=1))
+            qi = rng.uniform(max(low, -math.pi), min(high, math.pi)) if high > low else low
+            frame = frame @ joint.origin
+            axis = frame[:3, :3] @ joint.axis
+            axes.append(axis)
+            origins.append(frame[:3, 3].copy())
+            kinds.append(joint.revolute)
+            if joint.revolute:
+                k = np.array(joint.axis, dtype=float)
+                skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+                motion = _homogeneous(np.eye(3) + math.sin(qi) * skew + (1 - math.cos(qi)) * skew @ skew)
+            else:
+                motion = _homogeneous(None, qi * np.array(joint.axis, dtype=float))
+            frame = frame @ motion @ joint.link
+        tip = (frame @ frame_matrix(tool))[:3, 3]
+        for axis, origin, revolute in zip(axes, origins, kinds):
+            column = np.concatenate([np.cross(axis, tip - origin), axis] if revolute else [axis, np.zeros(3)])
+            rows = np.maximum(rows, np.abs(column))
     scale = max(1.0, float(rows.max()))
-    return [row for row in arm.task if rows[TASK_ROWS.index(row)] <= 1e-12 * scale]
+    return [row for row in task if rows[TASK_ROWS.index(row)] <= 1e-12 * scale]
 
 
 def load(path: str | Path, strict_inertia: bool = False) -> Arm:
@@ -496,14 +509,7 @@ class _Reader:
                 f"joints, so the task cannot be met everywhere (no configuration reaches every row's "
                 f"target at once; at most {len(joints)} rows can be position-controlled independently)"
             )
-        imported = None
-        if "imported_from" in top:
-            f = self.mapping(top["imported_from"], "imported_from", _IMPORTED_FIELDS, _IMPORTED_FIELDS)
-            imported = Imported(**{key: self.string(f[key], f"imported_from.{key}") for key in sorted(f)})
-        arm = Arm(
-            name, convention, gravity, task, base, tool, joints, sha256, damping, imported_from=imported
-        )
-        idle = _idle_rows(arm)
+        idle = _idle_rows(joints, base, tool, task)
         if idle:
             where = self.task_origin or f"{self.file}:{top['task'].start_mark.line + 1}: task"
             rows = ", ".join(idle)
@@ -513,7 +519,23 @@ class _Reader:
                 "configurations (its row of J is zero), so it can be neither position- nor "
                 "force-controlled; leave it out of the task"
             )
-        return replace(arm, warnings=tuple(self.warnings))
+        imported = None
+        if "imported_from" in top:
+            f = self.mapping(top["imported_from"], "imported_from", _IMPORTED_FIELDS, _IMPORTED_FIELDS)
+            imported = Imported(**{key: self.string(f[key], f"imported_from.{key}") for key in sorted(f)})
+        return Arm(
+            name,
+            convention,
+            gravity,
+            task,
+            base,
+            tool,
+            joints,
+            sha256,
+            damping,
+            tuple(self.warnings),
+            imported_from=imported,
+        )
 
     def damping(self, node) -> Damping:
         f = self.mapping(node, "damping", _DAMPING_FIELDS, set())

@@ -125,15 +125,11 @@ def _point_jacobian(arm: Arm, axes, point, upto: int) -> np.ndarray:
     return jac
 
 
-def geometric_jacobian(arm: Arm, q) -> np.ndarray:
-    """The tool's 6 x n geometric Jacobian [v; w], every row (jacobian keeps the task's)."""
+def jacobian(arm: Arm, q) -> np.ndarray:
     frames, joint_frames = _chain(arm, q)
     tool = frames[-1] @ fixed_transform(arm.tool)
-    return _point_jacobian(arm, _axes(arm, joint_frames), tool[:3, 3], arm.nq - 1)
-
-
-def jacobian(arm: Arm, q) -> np.ndarray:
-    return geometric_jacobian(arm, q)[list(arm.task_indices)]
+    full = _point_jacobian(arm, _axes(arm, joint_frames), tool[:3, 3], arm.nq - 1)
+    return full[list(arm.task_indices)]
 
 
 def rnea(arm: Arm, q, qd, qdd, gravity=True, chain=None) -> np.ndarray:
