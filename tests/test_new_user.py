@@ -485,12 +485,40 @@ def test_placeholder_inertia_gets_one_line_naming_links(installed, two_link):
             ["argument --task", "leave --task out for all six"],
         ),
         (["--base", "base", "--tip", "tip", "--task", "x,,y"], ["argument --task", "got 'x,,y'"]),
+        # pass 17: a swap or a duplicate was refused by the arm file made from the URDF, with the
+        # line of a file the user never sees ("two_link.urdf [as arm file]:11: task: ...")
+        (
+            ["--base", "base", "--tip", "tip", "--task", "y,x"],
+            ["argument --task: each row once, in the order x,y,z,rx,ry,rz: write --task x,y (got 'y,x')"],
+        ),
+        (
+            ["--base", "base", "--tip", "tip", "--task", "x,x"],
+            ["argument --task", "write --task x (got 'x,x')"],
+        ),
         (["--base", "tip", "--tip", "base"], ["'tip' is below 'base': swap --base and --tip"]),
         (["--base", "base", "--tip", "lowr"], ["--tip lowr: no link of that name; did you mean 'lower'?"]),
     ],
 )
 def test_urdf_options_refused_with_what_to_do(installed, two_link, args, phrases):
     one_line_refusal(hybridgen(installed, "import", "two_link.urdf", *args, cwd=two_link), *phrases)
+
+
+@pytest.mark.parametrize(
+    "task, says", [(("y", "x"), "write x,y (got y,x)"), (("x", "x"), "write x (got x,x)")]
+)
+def test_a_task_out_of_order_from_python_names_the_option(tmp_path, task, says):
+    """load_arm(task=...), what --task becomes: checked on the URDF, not by the arm file made
+    from it (pass 17: 'r.urdf [as arm file]:11: task: duplicate rows in ['x', 'x']')."""
+    from hybridgen.arm.armfile import ArmFileError
+    from hybridgen.kit.codegen import load_arm
+
+    path = tmp_path / "r.urdf"
+    path.write_text(TWO_LINK)
+    with pytest.raises(ArmFileError) as refused:
+        load_arm(path, base="base", tip="tip", task=task)
+    assert str(refused.value) == f"{path}: --task: each row once, in the order x,y,z,rx,ry,rz: {says}", str(
+        refused.value
+    )
 
 
 def test_a_wrong_gain_names_its_option(installed, two_link):

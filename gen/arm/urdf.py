@@ -491,6 +491,13 @@ def to_arm_file(
     for row in task:
         if row not in armfile.TASK_ROWS:
             robot.fail("--task", f"{row!r} is not one of: {', '.join(armfile.TASK_ROWS)}")
+    ordered = tuple(sorted(set(task), key=armfile.TASK_ROWS.index))
+    if task != ordered:
+        robot.fail(
+            "--task",
+            f"each row once, in the order {','.join(armfile.TASK_ROWS)}: write {','.join(ordered)} "
+            f"(got {','.join(task)})",
+        )
     if not name:
         name = default_name(robot.name or path.stem, tip)
         warnings.append(

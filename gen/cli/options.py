@@ -298,6 +298,14 @@ def task_rows(text: str) -> tuple[str, ...]:
             f"expected task rows from {','.join(TASK_ROWS)}, comma-separated, got {text!r}"
             + (" (leave --task out for all six)" if not text.strip() else "")
         )
+    # as the arm file's task: each row once, in the order of x,y,z,rx,ry,rz (pass 17: a duplicate
+    # or a swap was refused only by the arm file made from the URDF, "[as arm file]:11: task")
+    ordered = tuple(sorted(set(rows), key=TASK_ROWS.index))
+    if rows != ordered:
+        raise argparse.ArgumentTypeError(
+            f"each row once, in the order {','.join(TASK_ROWS)}: "
+            f"write --task {','.join(ordered)} (got {text!r})"
+        )
     return rows
 
 
