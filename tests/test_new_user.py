@@ -827,6 +827,44 @@ def test_the_example_is_copied_out_of_the_wheel_and_never_over_a_users_files(ins
     assert (elsewhere / "mine" / "main.c").read_text() == "int main(void) { return 0; }\n"
 
 
+def test_the_examples_readme_builds_tuned_gains_as_a_pip_user_has_them(installed, elsewhere):
+    """The README that `hybridgen example` copies shows GAINS= with a clone's paths
+    (examples/control_loop, generated/...) only (pass 17: followed literally from the copy, make
+    found no such folder). Its block's lines that are not marked '# in a clone' run as written
+    from an unrelated folder (the tune line's gains.h written from the committed wall gains, as
+    test_firmware does, instead of a 20 s search): the loop prints the file's gains and ends OK."""
+    import yaml
+
+    from hybridgen.analysis import tune
+
+    assert hybridgen(installed, "example", "--out", "copy", cwd=elsewhere).returncode == 0
+    readme = (elsewhere / "copy" / "README.md").read_text()
+    block = next(b for b in readme.split("```sh\n")[1:] if "GAINS=" in b.split("```")[0]).split("```")[0]
+    lines = [line.split("#")[0].strip() for line in block.splitlines() if "# in a clone" not in line]
+    assert lines[0].startswith("hybridgen tune an_hollerbach_2r ") and lines[0].endswith("--out t"), lines
+    assert not any("examples/" in line or "generated/" in line for line in lines[1:]), lines
+    assert any(line.startswith("make -C loop ") and "GAINS=$PWD/t/gains.h" in line for line in lines), lines
+    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
+    summary = {
+        "arm": wall["arm"],
+        "gains": {"kp": wall["kp"], "kv": wall["kv"], "kf": wall["kf"], "kd": wall["force_damping"]},
+        "feasible": wall["status"] == "feasible",
+        "reasons": [],
+        **wall["settings"],
+        **wall["parameters"],
+        "command": lines[0],
+    }
+    (elsewhere / "t").mkdir()
+    (elsewhere / "t" / "gains.h").write_text(tune.gains_header(summary))
+    env = {**os.environ, "PATH": f"{installed}{os.pathsep}{os.environ['PATH']}"}
+    ran = subprocess.run(
+        ["bash", "-ec", "\n".join(lines[1:])], cwd=elsewhere, env=env, capture_output=True, text=True
+    )
+    assert ran.returncode == 0, (ran.stdout, ran.stderr)
+    assert f"the gains of {elsewhere / 't' / 'gains.h'} (min_norm)" in ran.stdout, ran.stdout
+    assert "\nOK: the held rows stayed within" in ran.stdout, ran.stdout
+
+
 # --- item 3: optional dependencies, Ctrl-C --------------------------------------------------
 
 
