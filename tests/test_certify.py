@@ -31,7 +31,7 @@ except ImportError as exc:
 
 from conftest import ROOT, copy_sources  # noqa: E402
 from hybridgen import load  # noqa: E402
-from hybridgen.analysis import balls, certify, paper  # noqa: E402
+from hybridgen.analysis import balls, certify, hurwitz, paper  # noqa: E402
 from hybridgen.cli import certify as cli_certify  # noqa: E402
 from hybridgen.cli.app import main  # noqa: E402
 from hybridgen.kit import build  # noqa: E402
@@ -261,7 +261,7 @@ def test_stiffness_interval_is_decided_at_its_two_ends(lib2r):
     P_ball = certify.candidate(balls.mid(A_ball))
     assert not balls.positive_definite(kind.residual(A_ball, P_ball))
     box = {"id": "t", "lower": [lo], "upper": [hi], "k": k}
-    record = certify.decide(spec, box)
+    record = certify.decide(spec, box, proofs=("lyapunov",))
     assert record["status"] == "stable" and certify.recheck(spec, record)
     P = record["P"]
     P_lo, P_hi = np.array(P["k_lo"]), np.array(P["k_hi"])
@@ -304,6 +304,143 @@ def test_original_wall_box_is_refuted_with_a_verified_counterexample(lib2r):
     Ke = np.diag([c["k"], 0.0])
     margin = lib.poles_contact(
         np.array(c["q"]), np.diag(S), paper.KP, paper.KV, np.array(KF_WALL), Ke, "original"
+    )[3]
+    assert worst[0] - worst[2] > 0
+    assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
+
+
+def _characteristic_at(parts_of, q_point, k):
+    """The Hurwitz module's coefficients b_1 .. b_n at one point: each sum_j G_j k^j, G_j enclosed
+    over the box (the mean-value form), k exact."""
+    dims, deltas, parts = parts_of
+    b = hurwitz.characteristic(parts, len(dims))
+    out = []
+    for coefficient in b[1:]:
+        total = balls.exact(0.0)
+        for power, jet in coefficient.items():
+            total = total + jet.enclosure(deltas) * balls.exact(k) ** power
+        out.append(total)
+    return out
+
+
+@pytest.mark.parametrize("formulation", ["min_norm", "original"])
+def test_hurwitz_polynomial_contains_the_library(lib2r, formulation):
+    """The characteristic polynomial det(s I - Ar) that the Hurwitz test encloses over the box
+    theta2 in [60, 61] deg, as a polynomial in k, contains at 20 random points of the box and
+    k in [1e3, 1e6] the coefficients numpy computes from the C library's closed_loop_contact
+    (np.poly of its eigenvalues; the wall has no structural poles). numpy's coefficient m is a
+    sum of products of m eigenvalues, each rounded to ~1e-13 relative after the eigenvalues'
+    own backward error (the matrix's entries <= 1e6 and well scaled here): 1e-9 of the sum of
+    those products' magnitudes bounds its error with room."""
+    arm, lib = lib2r
+    spec = _wall_spec(arm, formulation)
+    lo, hi = 60 * DEG, 61 * DEG
+    parts_of = certify._loop(spec).parts_in_k(_q_box(lo, hi))
+    rng = np.random.default_rng(7)
+    for t, k in zip(rng.uniform(lo, hi, 20), np.exp(rng.uniform(math.log(1e3), math.log(1e6), 20))):
+        A = lib.closed_loop_contact(
+            np.array([0.0, t]),
+            np.diag(S),
+            paper.KP,
+            paper.KV,
+            np.array(KF_WALL),
+            np.diag([k, 0.0]),
+            formulation,
+        )
+        values = np.linalg.eigvals(A)
+        numpy_b, scale = np.real(np.poly(values))[1:], np.poly(-np.abs(values))[1:]
+        # the enclosure is over the whole box, so it holds at each point t inside it
+        enclosed = _characteristic_at(parts_of, t, k)
+        for ball, value, size in zip(enclosed, numpy_b, scale):
+            assert (ball + flint.arb(0, ROUNDING * size)).contains(flint.arb(value))
+
+
+def test_hurwitz_criterion_matches_the_roots():
+    """The Lienard-Chipart test as the module builds it (its Hurwitz determinants) on 300 random
+    real polynomials of degree 4 and 6 (thin coefficients, exact): proven stable exactly when
+    numpy's roots all have Re < 0, away from the boundary (|max Re| > 1e-6 of the roots' size);
+    and Orlando's formula, Delta_(n-1) = +- prod_(i<j) (l_i + l_j), holds."""
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        n = 4 if trial % 2 else 6
+        roots = []
+        while len(roots) < n:
+            re = rng.normal(-0.3, 1.0)
+            if len(roots) + 2 <= n and rng.random() < 0.6:
+                im = abs(rng.normal(0, 2.0))
+                roots += [complex(re, im), complex(re, -im)]
+            else:
+                roots.append(complex(re, 0.0))
+        coeffs = np.real(np.poly(roots))
+        b = [{0: hurwitz._constant(float(c), 0)} for c in coeffs]
+        worst = max(r.real for r in roots)
+        if abs(worst) < 1e-6 * max(1.0, max(abs(r) for r in roots)):
+            continue
+        conditions = [b[m][0] for m in range(1, n + 1)] + [
+            hurwitz.hurwitz_determinant(b, m, 0)[0] for m in range(n - 1, 2, -2)
+        ]
+        proven = all(bool(c.value > 0) for c in conditions)
+        assert proven == (worst < 0), (roots, [c.value for c in conditions])
+        orlando = np.prod([roots[i] + roots[j] for i in range(n) for j in range(i + 1, n)]).real
+        last = float(hurwitz.hurwitz_determinant(b, n - 1, 0)[0].value.mid())
+        assert abs(abs(last) - abs(orlando)) <= 1e-9 * max(1.0, abs(orlando))
+
+
+def test_hurwitz_certifies_the_whole_stiffness_interval(lib2r):
+    """MIN_NORM against the wall, theta2 in [60, 61] deg, every k in [1e3, 1e6] N/m at once: the
+    library's margin is < -0.1 1/s on a 5 x 5 grid of the box (docs/certify.md: the wall mode's
+    damping is 3-11 1/s); certified by the Hurwitz test, and the record rechecks. The same
+    record moved onto theta2 = 90 deg, where the library's margin is 0 (the wall mode undamped,
+    the Done-when's zero-margin sliver), is rejected, and a box around 90 deg is not certified."""
+    arm, lib = lib2r
+    lo, hi, k = 60 * DEG, 61 * DEG, [1e3, 1e6]
+    assert max(_wall_margins(lib, "min_norm", lo, hi, *k)) < -0.1
+    spec = _wall_spec(arm, "min_norm")
+    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    assert record["status"] == "stable" and record["P"] == {"method": "hurwitz"}
+    assert certify.recheck(spec, record)
+    at_90 = [
+        lib.poles_contact(
+            np.array([0.0, 90 * DEG]),
+            np.diag(S),
+            paper.KP,
+            paper.KV,
+            np.array(KF_WALL),
+            np.diag([kk, 0.0]),
+            "min_norm",
+        )[3]
+        for kk in (1e3, 1e6)
+    ]
+    assert min(at_90) > -1e-9
+    moved = {**record, "lower": [89.9 * DEG], "upper": [90.1 * DEG]}
+    assert not certify.recheck(spec, moved)
+    assert certify.decide(spec, {"id": "t", **moved})["status"] != "stable"
+
+
+def test_hurwitz_refutes_where_the_count_of_unstable_poles_is_constant(lib2r):
+    """ORIGINAL against the wall, theta2 in [60, 61] deg, k in [1e3, 1e6] N/m: the library's
+    margin is > 1 1/s on a grid of the box (unstable below 90 deg); the Hurwitz test proves
+    b_4 and Delta_3 of one sign over the box, so the number of unstable poles is the same at
+    every point, and the centre is a verified counterexample: refuted, the counterexample's
+    largest pole the library's margin within its enclosure radius plus ROUNDING."""
+    arm, lib = lib2r
+    lo, hi, k = 60 * DEG, 61 * DEG, [1e3, 1e6]
+    assert min(_wall_margins(lib, "original", lo, hi, *k)) > 1
+    spec = _wall_spec(arm, "original")
+    verdict = hurwitz.decide(certify._loop(spec), _q_box(lo, hi), *k)
+    assert verdict.status == "constant"
+    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    assert record["status"] == "unstable"
+    c = record["counterexample"]
+    worst = max(c["poles"], key=lambda p: p[0])
+    margin = lib.poles_contact(
+        np.array(c["q"]),
+        np.diag(S),
+        paper.KP,
+        paper.KV,
+        np.array(KF_WALL),
+        np.diag([c["k"], 0.0]),
+        "original",
     )[3]
     assert worst[0] - worst[2] > 0
     assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
@@ -1069,7 +1206,7 @@ def test_journal_of_other_code_is_not_resumed(lib2r, tmp_path, monkeypatch):
     arm, _ = lib2r
     spec = _spec(arm, "original")
     digest = hashlib.sha256()
-    for name in ("certify.py", "balls.py"):
+    for name in ("certify.py", "balls.py", "hurwitz.py"):
         digest.update((Path(certify.__file__).parent / name).read_bytes())
     assert certify.algorithm() == digest.hexdigest()
     journal = certify.Journal(tmp_path / "j.jsonl", spec.key())

@@ -527,10 +527,11 @@ class Loop:
             return Psel, [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
         raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
 
-    def _reduced_jet(self, q, k, dims: list[int]):
+    def _reduced_jet(self, q, k, dims: list[int], position: bool = True):
         """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
         q (see :meth:`reduced` for the algebra; each derivative by the product rule and
-        d(A^-1) = -A^-1 dA A^-1)."""
+        d(A^-1) = -A^-1 dA A^-1). ``position`` False leaves the gains out: Kr is then the
+        spring's part alone, k C M^-1 (-J^T W K_e[:, rows]) (Dr is 0)."""
         flint = require()
         nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
         J, dJ = self._with_slopes("jacobian", q, dims)
@@ -540,8 +541,8 @@ class Loop:
         E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
         for a, i in enumerate(sel):
             E[a, rows.index(i)] = 1
-        Kp = matrix(np.diag(-self.kp).tolist())
-        Kv = matrix(np.diag(-self.kv).tolist())
+        Kp = matrix(np.diag(-self.kp if position else 0 * self.kp).tolist())
+        Kv = matrix(np.diag(-self.kv if position else 0 * self.kv).tolist())
         stiffness, damping = Kp * Psel * E, Kv * Psel * E
         d_stiffness = [Kp * d * E for d in dPsel]
         d_damping = [Kv * d * E for d in dPsel]
@@ -602,6 +603,35 @@ class Loop:
                 centred = centred + slope * (q[j, 0] - centre[j, 0])
             out.append(narrower(plain, centred))
         return out[0], out[1], (dims, dK, dD, (Kc, Dc))
+
+    def parts_in_k(self, q):
+        """In contact, Kr = Kr0 + k Kr1 and Dr (free of k) over the balls q, for the Hurwitz test
+        (hybridgen.analysis.hurwitz): (the boxed joints, q_j - c_j per boxed joint, and per part
+        (Kr0, Kr1, Dr) a triple (its enclosure over the balls, its value at q's midpoints, its
+        derivative along each boxed q_j enclosed over the balls)). Kr1 is the spring's part at
+        k = 1 with the gains left out, so no product mixes the two parts' balls."""
+        flint = require()
+        if self.spring is None or not self.affine:
+            raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
+        q = self._q(q)
+        dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
+        centre = flint.arb_mat(self.nq, 1)
+        for j in range(self.nq):
+            centre[j, 0] = flint.arb(q[j, 0].mid())
+        deltas = [q[j, 0] - centre[j, 0] for j in dims]
+        zero, one = exact(0.0), exact(1.0)
+        K0, D, dK0, dD = self._reduced_jet(q, zero, dims)
+        K1, _, dK1, _ = self._reduced_jet(q, one, dims, position=False)
+        K0c, Dc, _, _ = self._reduced_jet(centre, zero, [])
+        K1c, _, _, _ = self._reduced_jet(centre, one, [], position=False)
+
+        def part(plain, at_centre, slopes):
+            centred = at_centre * 1  # a copy: narrower() writes into it
+            for slope, delta in zip(slopes, deltas):
+                centred = centred + slope * delta
+            return narrower(plain, centred), at_centre, slopes
+
+        return dims, deltas, [part(K0, K0c, dK0), part(K1, K1c, dK1), part(D, Dc, dD)]
 
     def sampled(self, q, k, period: float, delay: int, scale=None):
         """(the :class:`Sampled` enclosure of Phi, (omega, sigma)): the discrete closed loop of the

@@ -46,13 +46,18 @@ from pathlib import Path
 import numpy as np
 
 from ..base.version import __version__
-from . import balls
+from . import balls, hurwitz
 
 KIND = "certify"
 TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
-ALGORITHM_SOURCES = ("certify.py", "balls.py")
+ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py")
+# The proofs a box may be decided by: the Hurwitz test where it applies (a contact box of the
+# continuous loop: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
+# Where the Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the
+# paper's arm against the wall, at the minimum width) at 3-10 times its cost, so it is not tried.
+PROOFS = ("hurwitz", "lyapunov")
 
 
 def algorithm() -> str:
@@ -559,41 +564,73 @@ def _joint_of(spec: Spec, dP: dict) -> list:
     return [np.asarray(dP.get(j, np.zeros((n, n))), dtype=float).tolist() for j in spec.joints]
 
 
-def decide(spec: Spec, box: dict) -> dict:
+def _hurwitz_applies(spec: Spec, box: dict) -> bool:
+    return spec.loop == "continuous" and box["k"] is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS
+
+
+def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
+    """Decide the box by the Hurwitz test (record updated with its status); or why not."""
+    qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
+    verdict = hurwitz.decide(_loop(spec), qb, *box["k"])
+    if verdict.status == "stable":
+        record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
+    elif verdict.status == "constant":  # as many unstable poles everywhere as at the centre
+        centre_q = _centre(spec, box)
+        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+        if unstable:
+            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
+        else:
+            return "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+    return verdict.reason
+
+
+def _by_lyapunov(spec: Spec, box: dict, record: dict) -> tuple[str, tuple]:
+    """Decide the box by a Lyapunov matrix (record updated with its status); (why not, or "";
+    (the enclosures, the certificate, the scale) for the choice of the side to split)."""
+    data, certificate, omega = _attempt(spec, box)
+    verdict, _ = _verify(spec, data, certificate)
+    if verdict == "stable":
+        if isinstance(data, list):
+            P_lo, P_hi, dP = certificate
+            P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
+        elif isinstance(certificate, tuple):
+            P = {
+                "P": certificate[0].tolist(),
+                "slopes": [[v, d.tolist()] for v, d in certificate[1].items()],
+            }
+        else:
+            P = certificate.tolist()
+        record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
+    elif verdict == "unstable":
+        centre_q = _centre(spec, box)
+        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+        if unstable:
+            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
+        else:
+            verdict = "the centre's poles were not isolated"
+    return ("" if "status" in record else verdict), (data, certificate, omega)
+
+
+def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
     """The status of one box: stable, unstable, split (wider than the minimum width and neither)
-    or undecided; with the certificate or the counterexample."""
+    or undecided; with the certificate or the counterexample. ``proofs``: those allowed (the
+    Hurwitz test where it applies, else the Lyapunov matrix)."""
     start = time.perf_counter()
     record = {"id": box["id"], "lower": box["lower"], "upper": box["upper"], "k": box["k"]}
-    reason, data, certificate, omega = "", None, None, None
+    reason, tried = "", (None, None, None)
+    wide = max(spec.widths(box) or [0.0]) > spec.min_width
+    by_hurwitz = "hurwitz" in proofs and _hurwitz_applies(spec, box)
     try:
-        data, certificate, omega = _attempt(spec, box)
-        verdict, _ = _verify(spec, data, certificate)
-        if verdict == "stable":
-            if isinstance(data, list):
-                P_lo, P_hi, dP = certificate
-                P = {"k_lo": P_lo.tolist(), "k_hi": P_hi.tolist(), "dq": _joint_of(spec, dP)}
-            elif isinstance(certificate, tuple):
-                P = {
-                    "P": certificate[0].tolist(),
-                    "slopes": [[v, d.tolist()] for v, d in certificate[1].items()],
-                }
-            else:
-                P = certificate.tolist()
-            record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
-        elif verdict == "unstable":
-            centre_q = _centre(spec, box)
-            poles, unstable = poles_at(spec, centre_q, _k_centre(box))
-            if unstable:
-                record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
-            else:
-                reason = "the centre's poles were not isolated"
+        if by_hurwitz:
+            reason = _by_hurwitz(spec, box, record)
         else:
-            reason = verdict
+            reason, tried = _by_lyapunov(spec, box, record)
     except balls.NotProven as exc:
         reason = str(exc)
     if "status" not in record:
-        if max(spec.widths(box) or [0.0]) > spec.min_width:
-            record.update(status="split", axis=_axis(spec, box, data, certificate, omega))
+        if wide:
+            axis = _hurwitz_axis(spec, box) if by_hurwitz else _axis(spec, box, *tried)
+            record.update(status="split", axis=axis)
             if reason:  # why it was not decided at its width: the report counts them
                 record["reason"] = reason
         else:
@@ -607,6 +644,28 @@ def decide(spec: Spec, box: dict) -> dict:
                 record["counterexample"] = _counterexample(spec, centre, box, poles)
     record["seconds"] = time.perf_counter() - start
     return record
+
+
+def _hurwitz_axis(spec: Spec, box: dict) -> int:
+    """The side to split after the Hurwitz test failed: q's widest side when the test proves the
+    box's centre in q stable for every k of the interval (what failed is the width in q), else
+    k (a condition fails over k at the centre: the stiffness that fails is isolated). Also q or
+    k when only that side is wider than the minimum width. A heuristic: never a status."""
+    widths = spec.widths(box)
+    n = len(spec.joints)
+    q_side = max(range(n), key=lambda d: widths[d]) if n else None
+    k_wide = widths[n] > spec.min_width
+    if q_side is None or widths[q_side] <= spec.min_width:
+        return n
+    if not k_wide:
+        return q_side
+    centre = _centre(spec, box)[list(spec.joints)].tolist()
+    qb, _ = _enclosure(spec, centre, centre, None)
+    try:
+        thin = hurwitz.decide(_loop(spec), qb, *box["k"]).status
+    except balls.NotProven:
+        thin = ""
+    return q_side if thin else n
 
 
 def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
@@ -695,10 +754,19 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     With a stiffness interval, at its two ends: ``P`` is then {"k_lo", "k_hi", "dq"} (P at each
     end at the box's midpoint in q, and dP/dq_j per boxed joint), or one matrix held constant.
     The sampled loop's ``P`` is {"P", "slopes"} (P at the box's midpoint, and [variable, dP/dx]
-    per boxed joint index or "k"), or one matrix held constant."""
+    per boxed joint index or "k"), or one matrix held constant. ``{"method": "hurwitz"}``: the
+    Hurwitz test of the box (:mod:`hybridgen.analysis.hurwitz`) is run again."""
     P = record["P"] if P is None else P
     kind = LOOPS[spec.loop]
     box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
+    if isinstance(P, dict) and P.get("method") == "hurwitz":
+        if not _hurwitz_applies(spec, box):
+            return False
+        qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
+        try:
+            return hurwitz.decide(_loop(spec), qb, *box["k"]).status == "stable"
+        except balls.NotProven:
+            return False
     try:
         if box["k"] is not None and kind.ends and box["k"][0] < box["k"][1]:
             data = _ends(spec, box, float(record["omega"]))[0]
@@ -964,6 +1032,18 @@ def _meaning(spec: Spec) -> str:
             "Phi(x) > 0 verified in ball arithmetic over the whole box."
         )
         refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
+    elif spec.stiffness is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS:
+        loop = (
+            "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
+            "open left half plane (its controlled coordinates are locally exponentially stable), proven "
+            "by the Routh-Hurwitz (Lienard-Chipart) conditions on its characteristic polynomial, "
+            "enclosed in ball arithmetic over the whole box and every k of its interval."
+        )
+        refuted = (
+            "(the characteristic polynomial's constant coefficient and its Hurwitz determinant "
+            "Delta_(n-1) proven nonzero: no pole crosses the imaginary axis in the box) with a "
+            "verified counterexample"
+        )
     else:
         loop = (
             "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "

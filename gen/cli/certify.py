@@ -250,7 +250,10 @@ CONTINUOUS_CERTIFICATE = (
     "-(Ar^T P + P Ar) > 0 for Ar = [[0, omega I], [Kr / omega, Dr]] over the box; with a stiffness "
     "interval P is {k_lo, k_hi, dq}: P(q, k) = P_end + sum_j (q_j - c_j) dq[j] at each k-end (c the "
     "box's midpoint), linear in k between, both inequalities proven at the two k-ends (docs: "
-    "hybridgen docs certify, step 5)"
+    "hybridgen docs certify, step 5); or {method: hurwitz}: every coefficient of det(s I - Ar) and "
+    "the Hurwitz determinants Delta_(n-1), Delta_(n-3), ... proven > 0 over the box for every k of "
+    "its interval (Lienard-Chipart; docs: hybridgen docs certify, the Hurwitz test), which "
+    "hybridgen.analysis.certify.recheck runs again"
 )
 SAMPLED_CERTIFICATE = (
     "P in the joint coordinates (dq, dq' / omega, tau_(k-1) / sigma) (the last for delay 1; `omega` "

@@ -1,0 +1,242 @@
+"""The Routh-Hurwitz proof of a contact box of the continuous loop, for every k of its interval at
+once (docs/certify.md, "The Hurwitz test").
+
+In contact the reduced loop is Ar(q, k) = [[0, I], [Kr0(q) + k Kr1(q), Dr(q)]] (balls.Loop proves
+Kr affine in k and Dr free of it on the generator's graphs, or refuses), so its characteristic
+polynomial det(s I - Ar) = det(s^2 I - s Dr - Kr0 - k Kr1) is a polynomial in s and k whose
+coefficients are polynomials in the entries of Kr0, Kr1 and Dr. Every quantity below is carried
+as a :class:`Jet` over the box of q: an enclosure over the box, the value at the box's centre and
+the derivative along each boxed q_j enclosed over the box, combined by the product rule, so that
+each coefficient is enclosed in the mean-value form g(c) + sum_j g_j'(box) (q_j - c_j): its
+overestimation is of second order in the box's width. An exact zero (a column of Kr0, Dr or Kr1
+that the selection or the spring leaves out) stays an exact zero through every product, so a
+coefficient that is structurally 0 never multiplies a power of a stiff k with a width.
+
+The decision, for the characteristic polynomial p(s) = s^n + b_1 s^(n-1) + ... + b_n (n = 2r),
+each b_m and each Hurwitz determinant Delta_m a polynomial in k with coefficients enclosed over
+the q-box:
+
+- **stable** (Lienard-Chipart): every b_m > 0 and Delta_(n-1), Delta_(n-3), ... > 0 for every
+  q in the box and k in its interval. Then every root of p has a negative real part at every
+  point: the claim of a stable box.
+- **constant**: b_n and Delta_(n-1) each proven of one sign (nonzero) over the box. A root
+  crosses the imaginary axis only through 0 (b_n = 0) or as a pair +-i w (a pair of roots with
+  sum 0, so Delta_(n-1) = 0 by Orlando's formula, Delta_(n-1) = +-prod_(i<j) (l_i + l_j)); the
+  roots move continuously on the connected box, so the number in the right half plane is the
+  same at every point. With the centre's poles enclosed in the right half plane (certify's
+  counterexample) the box is **unstable**.
+
+The sign of a polynomial in k over [k_lo, k_hi] (k > 0) is proven on the polynomial divided by
+its lowest power of k, in the mean-value form in k on geometric halves of the interval (scalar
+work, no matrix is enclosed again). No floating-point tolerance enters any decision.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from . import balls
+
+MAX_ROWS = 3  # r: the polynomial has degree 2r; its Hurwitz determinants are (2r - 1) square
+K_SPLITS = 12  # the depth of the geometric halving of k in a sign test (at most 2^12 pieces)
+
+
+@dataclass(frozen=True)
+class Jet:
+    """A quantity over a box: ``value`` (an enclosure over the box), ``centre`` (at the box's
+    midpoint) and ``slopes`` (its derivative along each boxed joint, enclosed over the box)."""
+
+    value: object
+    centre: object
+    slopes: tuple
+
+    def __add__(self, other: "Jet") -> "Jet":
+        return Jet(self.value + other.value, self.centre + other.centre, _zip(self.slopes, other.slopes, 1))
+
+    def __sub__(self, other: "Jet") -> "Jet":
+        return Jet(self.value - other.value, self.centre - other.centre, _zip(self.slopes, other.slopes, -1))
+
+    def __neg__(self) -> "Jet":
+        return Jet(-self.value, -self.centre, tuple(-d for d in self.slopes))
+
+    def __mul__(self, other: "Jet") -> "Jet":
+        slopes = tuple(da * other.value + self.value * db for da, db in zip(self.slopes, other.slopes))
+        return Jet(self.value * other.value, self.centre * other.centre, slopes)
+
+    def is_zero(self) -> bool:
+        return self.value.is_zero() and self.centre.is_zero() and all(d.is_zero() for d in self.slopes)
+
+    def enclosure(self, deltas: list):
+        """g(c) + sum_j g_j' (q_j - c_j), or the plain enclosure if that is narrower."""
+        centred = self.centre
+        for slope, delta in zip(self.slopes, deltas):
+            centred = centred + slope * delta
+        return centred if centred.rad() < self.value.rad() else self.value
+
+
+def _zip(a: tuple, b: tuple, sign: int) -> tuple:
+    return tuple(x + y if sign > 0 else x - y for x, y in zip(a, b))
+
+
+# A polynomial in (s, k): {(power of s, power of k): Jet}, exact zeros left out.
+def _add(p: dict, q: dict, sign: int = 1) -> dict:
+    out = dict(p)
+    for key, value in q.items():
+        term = value if sign > 0 else -value
+        out[key] = out[key] + term if key in out else term
+    return {key: value for key, value in out.items() if not value.is_zero()}
+
+
+def _mul(p: dict, q: dict) -> dict:
+    out: dict = {}
+    for (i, j), a in p.items():
+        for (m, n), b in q.items():
+            key, term = (i + m, j + n), a * b
+            out[key] = out[key] + term if key in out else term
+    return {key: value for key, value in out.items() if not value.is_zero()}
+
+
+def _determinant(matrix: list[list[dict]], dims: int) -> dict:
+    """det of a square matrix of polynomials, by Laplace expansion along the rows, memoized on
+    the set of columns left (n 2^n products instead of n!)."""
+    n = len(matrix)
+    unit = {(0, 0): _constant(1.0, dims)}
+    memo: dict = {}
+
+    def minor(row: int, columns: int) -> dict:
+        if row == n:
+            return unit
+        if (row, columns) not in memo:
+            total: dict = {}
+            sign = 1
+            for c in range(n):
+                if columns & (1 << c):
+                    if matrix[row][c]:
+                        total = _add(total, _mul(matrix[row][c], minor(row + 1, columns & ~(1 << c))), sign)
+                    sign = -sign
+            memo[(row, columns)] = total
+        return memo[(row, columns)]
+
+    return minor(0, (1 << n) - 1)
+
+
+def _constant(value, dims: int) -> Jet:
+    x = balls.exact(value)
+    return Jet(x, x, tuple(balls.exact(0.0) for _ in range(dims)))
+
+
+def characteristic(parts: list, dims: int) -> list[dict]:
+    """det(s^2 I - s Dr - Kr0 - k Kr1) from (Kr0, Kr1, Dr), each (enclosure, centre, slopes):
+    the coefficients b_0 .. b_n (b_m that of s^(n - m)), each {power of k: Jet}."""
+    (K0, K0c, dK0), (K1, K1c, dK1), (D, Dc, dD) = parts
+    r = K0.nrows()
+
+    def entry(X, Xc, dX, i, j) -> Jet:
+        return Jet(-X[i, j], -Xc[i, j], tuple(-d[i, j] for d in dX))
+
+    matrix = []
+    for i in range(r):
+        row = []
+        for j in range(r):
+            p = {
+                (1, 0): entry(D, Dc, dD, i, j),
+                (0, 0): entry(K0, K0c, dK0, i, j),
+                (0, 1): entry(K1, K1c, dK1, i, j),
+            }
+            if i == j:
+                p[(2, 0)] = _constant(1.0, dims)
+            row.append({key: value for key, value in p.items() if not value.is_zero()})
+        matrix.append(row)
+    p = _determinant(matrix, dims)
+    n = 2 * r
+    coefficients = [{} for _ in range(n + 1)]
+    for (i, j), value in p.items():
+        coefficients[n - i][j] = value
+    return coefficients
+
+
+def hurwitz_determinant(b: list[dict], m: int, dims: int) -> dict:
+    """Delta_m: the leading m x m minor of the Hurwitz matrix H[i][j] = b_(2j - i) (1-based),
+    as {power of k: Jet}."""
+    n = len(b) - 1
+    rows = []
+    for i in range(1, m + 1):
+        row = []
+        for j in range(1, m + 1):
+            index = 2 * j - i
+            row.append({(0, power): v for power, v in b[index].items()} if 0 <= index <= n else {})
+        rows.append(row)
+    return {power: value for (_, power), value in _determinant(rows, dims).items()}
+
+
+def _positive(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -> bool:
+    """True only if sum_j g_j(q) k^j > 0 for every q in the box (g_j enclosed over it) and every k
+    in [k_lo, k_hi] (0 < k_lo): on the polynomial over k^(lowest power), each piece of a geometric
+    halving of the interval in the mean-value form in k at the piece's geometric midpoint."""
+    if not coefficients:
+        return False  # identically 0
+    low = min(coefficients)
+    g = {power - low: value.enclosure(deltas) for power, value in coefficients.items()}
+    slope = {power - 1: power * value for power, value in g.items() if power > 0}
+
+    def evaluate(poly: dict, k):
+        total = balls.exact(0.0)
+        for power, value in poly.items():
+            total = total + value * k**power
+        return total
+
+    pieces = [(k_lo, k_hi, 0)]
+    while pieces:
+        a, b, depth = pieces.pop()
+        k = balls.interval(a, b)
+        plain = evaluate(g, k)
+        if not plain > 0:
+            c = math.sqrt(a * b)
+            centred = evaluate(g, balls.exact(c)) + evaluate(slope, k) * (k - balls.exact(c))
+            if not centred > 0:
+                if depth >= K_SPLITS or a == b:
+                    return False
+                pieces += [(a, c, depth + 1), (c, b, depth + 1)]
+    return True
+
+
+def _negated(coefficients: dict) -> dict:
+    return {power: -value for power, value in coefficients.items()}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``status``: "stable", "constant" (the number of right-half-plane poles is the same over the
+    whole box: the centre's decides) or "" (neither); ``reason`` says what failed."""
+
+    status: str
+    reason: str = ""
+
+
+def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
+    """The Hurwitz verdict of the contact box (q balls) x [k_lo, k_hi] (balls.NotProven when a
+    rank or an inverse of the loop is not proven over the box)."""
+    dims, deltas, parts = loop.parts_in_k(q)
+    r = parts[0][0].nrows()
+    if r > MAX_ROWS:
+        return Verdict("", f"the Hurwitz test is written for r <= {MAX_ROWS} rows (r = {r})")
+    b = characteristic(parts, len(dims))
+    n = 2 * r
+    if any(not b[m] for m in range(1, n + 1)):
+        return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
+    last = hurwitz_determinant(b, n - 1, len(dims))
+    conditions = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
+    conditions += [
+        (f"Delta_{m}", last if m == n - 1 else hurwitz_determinant(b, m, len(dims)))
+        for m in range(n - 1, 2, -2)
+    ]
+    failed = next((name for name, g in conditions if not _positive(g, deltas, k_lo, k_hi)), None)
+    if failed is None:
+        return Verdict("stable")
+    definite = [
+        _positive(g, deltas, k_lo, k_hi) or _positive(_negated(g), deltas, k_lo, k_hi) for g in (b[n], last)
+    ]
+    if all(definite):
+        return Verdict("constant", f"{failed} is not proven > 0 over the box")
+    return Verdict("", f"{failed} is not proven > 0 over the box")
