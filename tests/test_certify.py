@@ -386,6 +386,22 @@ def test_hurwitz_criterion_matches_the_roots():
         assert abs(abs(last) - abs(orlando)) <= 1e-9 * max(1.0, abs(orlando))
 
 
+@pytest.mark.parametrize(
+    "coefficients, constant",
+    [
+        ([1, 2, -2, -8, -8], True),  # roots 2, -2, -1 +- i: Delta_3 = 0, the odd part -8 - 2 x of one sign
+        ([1, 4, 7, 16, 12], False),  # roots +-2i, -1, -3: on the axis, Delta_3 = 0, both parts change sign
+    ],
+)
+def test_constant_count_needs_no_root_on_the_axis(coefficients, constant):
+    """The refutation's premise (no root crosses the imaginary axis in the box) at a polynomial
+    whose Delta_3 is 0: accepted for a real pair +-2 (the odd part of p(i w) has no positive
+    root), refused for a pair on the axis. Exact thin coefficients."""
+    b = [{0: hurwitz._constant(float(c), 0)} for c in coefficients]
+    assert not hurwitz.hurwitz_determinant(b, 3, 0)  # exactly 0: no term left
+    assert (hurwitz._verdict(b, [], 1.0, 1.0).status == "constant") == constant
+
+
 def test_hurwitz_certifies_the_whole_stiffness_interval(lib2r):
     """MIN_NORM against the wall, theta2 in [60, 61] deg, every k in [1e3, 1e6] N/m at once: the
     library's margin is < -0.1 1/s on a 5 x 5 grid of the box (docs/certify.md: the wall mode's
@@ -444,6 +460,51 @@ def test_hurwitz_refutes_where_the_count_of_unstable_poles_is_constant(lib2r):
     )[3]
     assert worst[0] - worst[2] > 0
     assert abs(worst[0] - margin) <= worst[2] + ROUNDING * max(abs(p[0]) for p in c["poles"])
+
+
+WALL_MIN_WIDTH = 2.0**-14  # 0.011 deg of theta2 by 0.04 % of log10 k: docs/certify.md's wall run
+
+
+def test_wall_min_norm_certified_but_for_the_zero_margin_sliver(lib2r, folder, tmp_path):
+    """Issue 23's Done-when on the wall, through the command: MIN_NORM against the wall normal to
+    x, k in [1e3, 1e6] N/m, theta2 in [1, 179] deg, at docs/certify.md's minimum width. Every box
+    is decided but those within 0.05 deg of theta2 = 90 deg, where the library's margin is 0 (the
+    wall mode undamped); nothing is refuted (the library's margin is < 0 everywhere else, so a
+    refuted box would be wrong); the stable boxes hold only margins < 0 at 100 random points
+    (the independent evidence; a point within 0.05 deg of 90 deg is left out, its margin is
+    within rounding of 0)."""
+    arm, lib = lib2r
+    out = tmp_path / "wall"
+    status = main(
+        [
+            "certify", ARM, "--formulation", "min_norm", "--box", "q2=1deg:179deg",
+            "--stiffness", "1e3:1e6", "--kf", "1,0", "--min-width", str(WALL_MIN_WIDTH),
+            "--workers", "1", "--library", str(folder), "--out", str(out),
+        ]
+    )  # fmt: skip
+    assert status == 0
+    boxes = json.loads((out / "certify.json").read_text())["boxes"]
+    assert {b["status"] for b in boxes} <= {"stable", "undecided"}
+    for b in boxes:
+        if b["status"] == "undecided":
+            assert 89.95 * DEG <= b["lower"][0] and b["upper"][0] <= 90.05 * DEG, b
+    stable, KF = [b for b in boxes if b["status"] == "stable"], np.array(KF_WALL)
+    rng = np.random.default_rng(13)
+    for b in rng.choice(stable, 100):
+        t = rng.uniform(b["lower"][0], b["upper"][0])
+        k = math.exp(rng.uniform(math.log(b["k"][0]), math.log(b["k"][1])))
+        if abs(t - 90 * DEG) > 0.05 * DEG:
+            Ke = np.diag([k, 0.0])
+            margin = lib.poles_contact(
+                np.array([0.0, t]), np.diag(S), paper.KP, paper.KV, KF, Ke, "min_norm"
+            )[3]
+            assert margin < 0, (t / DEG, k, margin)
+    share = [
+        (b["upper"][0] - b["lower"][0]) / (178 * DEG) * math.log(b["k"][1] / b["k"][0]) / math.log(1e3)
+        for b in boxes
+        if b["status"] == "undecided"
+    ]
+    assert sum(share) < 1e-3  # the sliver: 0.1 deg of 178
 
 
 def test_stiffness_must_enter_affinely(lib2r, monkeypatch):
@@ -717,6 +778,107 @@ def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(li
         np.array(KF_WALL),
         np.diag([c["k"], 0.0]),
         "original",
+        PERIOD,
+        1,
+    )[4]
+    assert size - 2 * bound > 1
+    assert abs(size - radius) <= 2 * bound + ROUNDING
+
+
+def _thin(Phi: np.ndarray):
+    A = balls.from_numpy(Phi)
+    return balls.Sampled(A, A, [], [])
+
+
+def test_mobius_test_matches_the_spectral_radius():
+    """The sampled loop's Hurwitz test (the Moebius map of det(z I - Phi)) on 200 random real
+    4 x 4 and 6 x 6 matrices of known eigenvalues (thin balls): stable exactly when every
+    eigenvalue is inside the unit circle, and where one is outside, the count is proven
+    constant (the refutation's premise); away from the circle (| |z| - 1 | > 1e-3)."""
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n = 4 if trial % 2 else 6
+        values = []
+        while len(values) < n:
+            radius, angle = rng.uniform(0.2, 1.3), rng.uniform(0, math.pi)
+            if len(values) + 2 <= n and rng.random() < 0.6:
+                values += [radius * complex(math.cos(angle), math.sin(angle))] * 2
+                values[-1] = values[-1].conjugate()
+            else:
+                values.append(radius * rng.choice([-1.0, 1.0]))
+        if min(abs(abs(z) - 1) for z in values) < 1e-3:
+            continue
+        blocks = np.zeros((n, n))  # the real block-diagonal form, then a random similarity
+        i = 0
+        while i < n:
+            z = values[i]
+            if z.imag != 0:
+                blocks[i : i + 2, i : i + 2] = [[z.real, z.imag], [-z.imag, z.real]]
+                i += 2
+            else:
+                blocks[i, i] = z.real
+                i += 1
+        V = rng.normal(size=(n, n)) + 3 * np.eye(n)
+        Phi = V @ blocks @ np.linalg.inv(V)
+        verdict = hurwitz.decide_sampled(_thin(Phi))
+        inside = max(abs(z) for z in values) < 1
+        assert (verdict.status == "stable") == inside, (values, verdict)
+        if not inside:
+            assert verdict.status == "constant", (values, verdict)
+
+
+@pytest.mark.parametrize("formulation", ["original", "min_norm"])
+def test_mobius_polynomial_contains_the_reference(lib2r, formulation):
+    """Over theta2 in [100, 100.5] deg, k in [1e4, 1.01e4] N/m at 1 kHz, delay 1, the enclosed
+    coefficients of q(w) = det(w (I + Phi) - (Phi - I)) contain, at 10 random points, numpy's:
+    det(I + Phi) times np.poly of the eigenvalues mu of (I + Phi)^-1 (Phi - I), Phi the loop built
+    another way (evidence.sampled.full_loop). The eigenvalues of I + Phi are near 2 here, so the
+    reference is well conditioned: its coefficient m, a sum of products of m of the mu, is good
+    to ~1e-12 of the sum of those products' magnitudes, and ROUNDING of that bounds it."""
+    arm, _ = lib2r
+    spec = _sampled_spec(arm, formulation, 1)
+    lo, hi, k_lo, k_hi = 100 * DEG, 100.5 * DEG, 1e4, 1.01e4
+    jet, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
+    d, deltas = hurwitz.mobius(jet)
+    enclosed = [x.enclosure(deltas) for x in d]
+    rng = np.random.default_rng(9)
+    for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
+        Phi = _full_loop(arm, formulation, np.array([0.0, t]), k, 1, scale)
+        eye = np.eye(len(Phi))
+        mu = np.linalg.eigvals(np.linalg.solve(eye + Phi, Phi - eye))
+        lead = np.linalg.det(eye + Phi)
+        reference = lead * np.real(np.poly(mu))
+        size = abs(lead) * np.poly(-np.abs(mu))
+        for ball, value, bound in zip(enclosed, reference, size):
+            assert (ball + flint.arb(0, ROUNDING * bound)).contains(flint.arb(value))
+
+
+def test_sampled_wall_box_refuted_by_the_mobius_test(lib2r):
+    """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 121] deg, k in [1e5, 1.1e5]
+    N/m: the library's rate is > 1 1/s on a grid of the box (docs/certify.md: MIN_NORM unstable
+    over most of theta2 above ~1e5 N/m). The Stein test alone does not refute the box (P's slopes
+    do not hold over 1 deg by 10 % of k); the Moebius map's Hurwitz test proves the count of
+    eigenvalues outside the unit circle constant over it, and the centre's largest |z|, enclosed
+    above 1, is the library's radius within the enclosure's radius plus ROUNDING."""
+    arm, lib = lib2r
+    lo, hi, k = 120 * DEG, 121 * DEG, [1e5, 1.1e5]
+    rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)
+    assert min(r for r, _ in rates) > 1 and all(n == 0 for _, n in rates)
+    spec = _sampled_spec(arm, "min_norm")
+    box = {"id": "t", "lower": [lo], "upper": [hi], "k": k}
+    assert certify.decide(spec, box, proofs=("lyapunov",))["status"] == "split"
+    record = certify.decide(spec, box)
+    assert record["status"] == "unstable"
+    c = record["counterexample"]
+    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
+    radius = lib.poles_sampled(
+        np.array(c["q"]),
+        np.diag(S),
+        paper.KP,
+        paper.KV,
+        np.array(KF_WALL),
+        np.diag([c["k"], 0.0]),
+        "min_norm",
         PERIOD,
         1,
     )[4]

@@ -130,7 +130,8 @@ class Spec:
 
 def children(spec: Spec, box: dict) -> list[dict]:
     """The two halves of the box across its side ``axis`` (chosen by :func:`decide`; else the
-    widest normalized side), k halved geometrically."""
+    widest normalized side), k halved geometrically or cut at ``at`` (the Hurwitz test's
+    choice)."""
     d = box.get("axis")
     if d is None:
         d = int(np.argmax(spec.widths(box)))
@@ -142,7 +143,7 @@ def children(spec: Spec, box: dict) -> list[dict]:
             m = 0.5 * (box["lower"][d] + box["upper"][d])
             (child["upper"] if side == 0 else child["lower"])[d] = m
         else:
-            m = math.sqrt(box["k"][0] * box["k"][1])
+            m = box.get("at") or math.sqrt(box["k"][0] * box["k"][1])
             child["k"][1 - side] = m
         halves.append(child)
     return halves
@@ -568,10 +569,38 @@ def _hurwitz_applies(spec: Spec, box: dict) -> bool:
     return spec.loop == "continuous" and box["k"] is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS
 
 
+def _by_mobius(spec: Spec, box: dict, record: dict, Phi) -> str:
+    """Decide a box of the sampled loop whose Stein test failed and whose centre looks unstable
+    in floats (only the choice of a proof to try: the Stein test refutes a box only where P's
+    slopes hold, which against a stiff wall is a sliver of it) by the Hurwitz test of its
+    Moebius-transformed characteristic polynomial (record updated with its status); or why not."""
+    if Phi is None or Phi.value.nrows() > hurwitz.MAX_ORDER:
+        return ""
+    if not np.max(np.abs(np.linalg.eigvals(balls.mid(Phi.centre)))) > 1:
+        return ""
+    verdict = hurwitz.decide_sampled(Phi)
+    if verdict.status == "stable":
+        record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
+    elif verdict.status == "constant":
+        centre_q = _centre(spec, box)
+        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+        if unstable:
+            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
+        else:
+            return "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+    return verdict.reason
+
+
 def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
-    """Decide the box by the Hurwitz test (record updated with its status); or why not."""
+    """Decide the box by the Hurwitz test (record updated with its status, or with the side to
+    split: :func:`_hurwitz_split`); or why not."""
     qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
-    verdict = hurwitz.decide(_loop(spec), qb, *box["k"])
+    try:
+        verdict = hurwitz.decide(_loop(spec), qb, *box["k"])
+    except balls.NotProven:
+        _hurwitz_split(spec, box, record, None)
+        raise
+    reason = verdict.reason
     if verdict.status == "stable":
         record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
     elif verdict.status == "constant":  # as many unstable poles everywhere as at the centre
@@ -580,8 +609,10 @@ def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
         if unstable:
             record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
         else:
-            return "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
-    return verdict.reason
+            reason = "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+    if "status" not in record:
+        _hurwitz_split(spec, box, record, verdict.k_split)
+    return reason
 
 
 def _by_lyapunov(spec: Spec, box: dict, record: dict) -> tuple[str, tuple]:
@@ -625,12 +656,17 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
             reason = _by_hurwitz(spec, box, record)
         else:
             reason, tried = _by_lyapunov(spec, box, record)
+            if "status" not in record and spec.loop == "sampled" and "hurwitz" in proofs:
+                reason = "; ".join(x for x in (reason, _by_mobius(spec, box, record, tried[0])) if x)
     except balls.NotProven as exc:
         reason = str(exc)
+    if by_hurwitz and "status" not in record:
+        wide = "axis" in record  # _hurwitz_split's choice
     if "status" not in record:
         if wide:
-            axis = _hurwitz_axis(spec, box) if by_hurwitz else _axis(spec, box, *tried)
-            record.update(status="split", axis=axis)
+            if not by_hurwitz:
+                record.update(axis=_axis(spec, box, *tried))
+            record.update(status="split")
             if reason:  # why it was not decided at its width: the report counts them
                 record["reason"] = reason
         else:
@@ -646,26 +682,21 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
     return record
 
 
-def _hurwitz_axis(spec: Spec, box: dict) -> int:
-    """The side to split after the Hurwitz test failed: q's widest side when the test proves the
-    box's centre in q stable for every k of the interval (what failed is the width in q), else
-    k (a condition fails over k at the centre: the stiffness that fails is isolated). Also q or
-    k when only that side is wider than the minimum width. A heuristic: never a status."""
+def _hurwitz_split(spec: Spec, box: dict, record: dict, k_split: float | None) -> None:
+    """Where a box the Hurwitz test did not decide is cut (``axis`` and ``at`` in the record, or
+    neither: undecided). The test proves the sign over k itself, piece by piece, so k is cut
+    only at ``k_split``, where one side passed every condition (that side is then certified as a
+    box of its own), and only while k is wider than the minimum width; otherwise q's widest side
+    is halved while it is wider than the minimum width. A box that no piece of k passes and
+    whose q is at the minimum width is undecided at any k width: halving k would not change
+    what failed (q's width, or a margin of zero at some k). A heuristic: never a status."""
     widths = spec.widths(box)
     n = len(spec.joints)
-    q_side = max(range(n), key=lambda d: widths[d]) if n else None
-    k_wide = widths[n] > spec.min_width
-    if q_side is None or widths[q_side] <= spec.min_width:
-        return n
-    if not k_wide:
-        return q_side
-    centre = _centre(spec, box)[list(spec.joints)].tolist()
-    qb, _ = _enclosure(spec, centre, centre, None)
-    try:
-        thin = hurwitz.decide(_loop(spec), qb, *box["k"]).status
-    except balls.NotProven:
-        thin = ""
-    return q_side if thin else n
+    if k_split is not None and widths[n] > spec.min_width:
+        record.update(axis=n, at=k_split)
+        return
+    if n and max(widths[:n]) > spec.min_width:
+        record.update(axis=int(np.argmax(widths[:n])))
 
 
 def _axis(spec: Spec, box: dict, data, certificate, omega) -> int:
@@ -760,10 +791,14 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     kind = LOOPS[spec.loop]
     box = {"lower": record["lower"], "upper": record["upper"], "k": record["k"]}
     if isinstance(P, dict) and P.get("method") == "hurwitz":
-        if not _hurwitz_applies(spec, box):
-            return False
-        qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
         try:
+            if spec.loop == "sampled":
+                Phi = _sampled_matrix(spec, box["lower"], box["upper"], box["k"])[0]
+                fits = Phi.value.nrows() <= hurwitz.MAX_ORDER
+                return fits and hurwitz.decide_sampled(Phi).status == "stable"
+            if not _hurwitz_applies(spec, box):
+                return False
+            qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
             return hurwitz.decide(_loop(spec), qb, *box["k"]).status == "stable"
         except balls.NotProven:
             return False

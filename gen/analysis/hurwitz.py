@@ -19,12 +19,15 @@ the q-box:
 - **stable** (Lienard-Chipart): every b_m > 0 and Delta_(n-1), Delta_(n-3), ... > 0 for every
   q in the box and k in its interval. Then every root of p has a negative real part at every
   point: the claim of a stable box.
-- **constant**: b_n and Delta_(n-1) each proven of one sign (nonzero) over the box. A root
-  crosses the imaginary axis only through 0 (b_n = 0) or as a pair +-i w (a pair of roots with
-  sum 0, so Delta_(n-1) = 0 by Orlando's formula, Delta_(n-1) = +-prod_(i<j) (l_i + l_j)); the
-  roots move continuously on the connected box, so the number in the right half plane is the
-  same at every point. With the centre's poles enclosed in the right half plane (certify's
-  counterexample) the box is **unstable**.
+- **constant**: b_n proven of one sign (nonzero) over the box, and either Delta_(n-1) too or the
+  coefficients of the even or the odd part of p(i w) (as polynomials in w^2) all of one strict
+  sign. A root crosses the imaginary axis only through 0 (b_n = 0) or as a pair +-i w, w > 0: a
+  pair of roots with sum 0, so Delta_(n-1) = 0 by Orlando's formula (Delta_(n-1) =
+  +-prod_(i<j) (l_i + l_j)), and a common positive root w^2 of both parts, which a part with
+  coefficients of one sign has not (Descartes' rule of signs). The roots move continuously on
+  the connected box, so the number in the right half plane is the same at every point. With
+  the centre's poles enclosed in the right half plane (certify's counterexample) the box is
+  **unstable**.
 
 The sign of a polynomial in k over [k_lo, k_hi] (k > 0) is proven on the polynomial divided by
 its lowest power of k, in the mean-value form in k on geometric halves of the interval (scalar
@@ -39,7 +42,9 @@ from dataclasses import dataclass
 from . import balls
 
 MAX_ROWS = 3  # r: the polynomial has degree 2r; its Hurwitz determinants are (2r - 1) square
+MAX_ORDER = 6  # the sampled loop's state: Phi is at most this square (its q has degree <= 6)
 K_SPLITS = 12  # the depth of the geometric halving of k in a sign test (at most 2^12 pieces)
+HINT_SPLITS = 6  # and of the pieces looked at for where to split k when the test failed
 
 
 @dataclass(frozen=True)
@@ -170,10 +175,13 @@ def hurwitz_determinant(b: list[dict], m: int, dims: int) -> dict:
     return {power: value for (_, power), value in _determinant(rows, dims).items()}
 
 
-def _positive(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -> bool:
+def _positive(
+    coefficients: dict, deltas: list, k_lo: float, k_hi: float, depth_limit: int = K_SPLITS
+) -> bool:
     """True only if sum_j g_j(q) k^j > 0 for every q in the box (g_j enclosed over it) and every k
     in [k_lo, k_hi] (0 < k_lo): on the polynomial over k^(lowest power), each piece of a geometric
-    halving of the interval in the mean-value form in k at the piece's geometric midpoint."""
+    halving of the interval (down to 2^-depth_limit of it) in the mean-value form in k at the
+    piece's geometric midpoint."""
     if not coefficients:
         return False  # identically 0
     low = min(coefficients)
@@ -195,10 +203,65 @@ def _positive(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -> boo
             c = math.sqrt(a * b)
             centred = evaluate(g, balls.exact(c)) + evaluate(slope, k) * (k - balls.exact(c))
             if not centred > 0:
-                if depth >= K_SPLITS or a == b:
+                if depth >= depth_limit or a == b:
                     return False
                 pieces += [(a, c, depth + 1), (c, b, depth + 1)]
     return True
+
+
+def _proven_pieces(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -> list[tuple]:
+    """The pieces of [k_lo, k_hi] (of its geometric halving, down to 2^-HINT_SPLITS of it) on which
+    sum_j g_j k^j > 0 is proven, as :func:`_positive` proves it, in order."""
+    if not coefficients:
+        return []
+    out = []
+
+    def visit(a: float, b: float, depth: int) -> None:
+        if _positive(coefficients, deltas, a, b, depth_limit=0):
+            out.append((a, b))
+        elif depth < HINT_SPLITS:
+            c = math.sqrt(a * b)
+            visit(a, c, depth + 1)
+            visit(c, b, depth + 1)
+
+    visit(k_lo, k_hi, 0)
+    return out
+
+
+def _intersect(first: list[tuple], second: list[tuple]) -> list[tuple]:
+    out = []
+    for a, b in first:
+        for c, d in second:
+            lo, hi = max(a, c), min(b, d)
+            if lo < hi:
+                out.append((lo, hi))
+    return sorted(out)
+
+
+def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | None:
+    """Where to cut [k_lo, k_hi] so that one side is a stiffness interval on which every
+    condition of the Hurwitz test was proven (floats: where to split, not a status), or None if
+    no piece of it was."""
+    n = len(b) - 1
+    conditions = [b[m] for m in range(1, n + 1)]
+    conditions += [hurwitz_determinant(b, m, len(deltas)) for m in range(n - 1, 2, -2)]
+    proven = [(k_lo, k_hi)]
+    for g in conditions:
+        proven = _intersect(proven, _proven_pieces(g, deltas, k_lo, k_hi))
+        if not proven:
+            return None
+    merged = [list(proven[0])]
+    for a, c in proven[1:]:
+        if a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], c)
+        else:
+            merged.append([a, c])
+    first, last = merged[0], merged[-1]
+    if first[0] == k_lo and first[1] < k_hi:
+        return first[1]
+    if last[1] == k_hi and last[0] > k_lo:
+        return last[0]
+    return first[0] if first[0] > k_lo else None
 
 
 def _negated(coefficients: dict) -> dict:
@@ -212,6 +275,7 @@ class Verdict:
 
     status: str
     reason: str = ""
+    k_split: float | None = None  # where to split k: one side of it passed every condition
 
 
 def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
@@ -222,21 +286,91 @@ def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
     if r > MAX_ROWS:
         return Verdict("", f"the Hurwitz test is written for r <= {MAX_ROWS} rows (r = {r})")
     b = characteristic(parts, len(dims))
-    n = 2 * r
+    verdict = _verdict(b, deltas, k_lo, k_hi)
+    if verdict.status or k_lo == k_hi:
+        return verdict
+    return Verdict(verdict.status, verdict.reason, k_split(b, deltas, k_lo, k_hi))
+
+
+def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
+    """Lienard-Chipart on b_0 s^n + ... + b_n, b_0 > 0 proven by the caller (each b_m {power of
+    k: Jet}), or the constant count of roots in the right half plane."""
+    n = len(b) - 1
     if any(not b[m] for m in range(1, n + 1)):
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
-    last = hurwitz_determinant(b, n - 1, len(dims))
+    dims = len(deltas)
+    last = hurwitz_determinant(b, n - 1, dims)
     conditions = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
     conditions += [
-        (f"Delta_{m}", last if m == n - 1 else hurwitz_determinant(b, m, len(dims)))
-        for m in range(n - 1, 2, -2)
+        (f"Delta_{m}", last if m == n - 1 else hurwitz_determinant(b, m, dims)) for m in range(n - 1, 2, -2)
     ]
     failed = next((name for name, g in conditions if not _positive(g, deltas, k_lo, k_hi)), None)
     if failed is None:
         return Verdict("stable")
-    definite = [
-        _positive(g, deltas, k_lo, k_hi) or _positive(_negated(g), deltas, k_lo, k_hi) for g in (b[n], last)
-    ]
-    if all(definite):
+    if _definite(b[n], deltas, k_lo, k_hi) and (
+        _definite(last, deltas, k_lo, k_hi) or _one_signed_part(b, deltas, k_lo, k_hi)
+    ):
         return Verdict("constant", f"{failed} is not proven > 0 over the box")
     return Verdict("", f"{failed} is not proven > 0 over the box")
+
+
+def _definite(g: dict, deltas: list, k_lo: float, k_hi: float) -> bool:
+    """g proven of one sign (nonzero) over the box and the k interval."""
+    return _positive(g, deltas, k_lo, k_hi) or _positive(_negated(g), deltas, k_lo, k_hi)
+
+
+def _one_signed_part(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> bool:
+    """True only if p(i w) = E(w^2) + i w O(w^2) has no root w > 0, because the coefficients of
+    E or of O as polynomials in x = w^2 are all of one strict sign (Descartes: no positive root).
+    E's coefficient of x^j is (-1)^j b_(n - 2j), O's is (-1)^j b_(n - 2j - 1)."""
+    n = len(b) - 1
+    for offset in (0, 1):
+        part = [
+            (b[n - 2 * j - offset] if j % 2 == 0 else _negated(b[n - 2 * j - offset]))
+            for j in range((n - offset) // 2 + 1)
+        ]
+        for sign in (1, -1):
+            if all(_positive(g if sign > 0 else _negated(g), deltas, k_lo, k_hi) for g in part):
+                return True
+    return False
+
+
+# ------------------------------------------------------------------ the sampled loop
+def mobius(Phi) -> tuple[list[Jet], list]:
+    """(the coefficients d_0 .. d_N of q(w) = det(w (I + Phi) - (Phi - I)), d_0 that of w^N, each
+    enclosed over the box as a jet; q_j - c_j (and k - k_c) per variable). q(w) is
+    (1 - w)^N p((1 + w) / (1 - w)) for p(z) = det(z I - Phi): the map z = (1 + w) / (1 - w) takes
+    the open unit disc onto the open left half plane, so p's roots are all inside the unit
+    circle exactly when q has degree N (d_0 = det(I + Phi) != 0) and is Hurwitz. Formed from the
+    pencil rather than from p's coefficients: at a fast rate every eigenvalue is near z = 1, and
+    p's coefficients (near those of (z - 1)^N) would cancel to q's by many orders of magnitude."""
+    N = Phi.value.nrows()
+    dims = len(Phi.slopes)
+    one = _constant(1.0, dims)
+    matrix = []
+    for i in range(N):
+        row = []
+        for j in range(N):
+            entry = Jet(Phi.value[i, j], Phi.centre[i, j], tuple(slope[i, j] for slope, _ in Phi.slopes))
+            plus, minus = (entry + one, entry - one) if i == j else (entry, entry)
+            p = {(1, 0): plus, (0, 0): -minus}
+            row.append({key: value for key, value in p.items() if not value.is_zero()})
+        matrix.append(row)
+    q = _determinant(matrix, dims)
+    zero = _constant(0.0, dims)
+    return [q.get((N - m, 0), zero) for m in range(N + 1)], [delta for _, delta in Phi.slopes]
+
+
+def decide_sampled(Phi) -> Verdict:
+    """The verdict of a box of the sampled loop x+ = Phi x (Phi a balls.Sampled, k as one of its
+    variables): every eigenvalue inside the unit circle for every point of the box ("stable"),
+    or the number outside the same at every point ("constant": no eigenvalue crosses the unit
+    circle, through z = 1 (q's d_N = det(I - Phi) = 0), z = -1 (d_0 = 0) or as a pair on it
+    (Delta_(N-1) = 0)), by the Hurwitz test of :func:`mobius`'s q."""
+    d, deltas = mobius(Phi)
+    lead = {0: d[0]}
+    if _positive(_negated(lead), deltas, 1.0, 1.0):
+        d = [-x for x in d]
+    elif not _positive(lead, deltas, 1.0, 1.0):
+        return Verdict("", "det(I + Phi) is not proven nonzero over the box (an eigenvalue may be -1)")
+    return _verdict([{0: x} for x in d], deltas, 1.0, 1.0)
