@@ -755,6 +755,17 @@ def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r)
     assert not certify.recheck(spec, record, -P)
 
 
+def _assert_verified_radius(lib, c, formulation):
+    """The counterexample's largest |z| is enclosed above 1 and is the C library's radius there
+    within twice its enclosure's radius plus ROUNDING."""
+    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
+    Ke = np.diag([c["k"], 0.0])
+    q, kf = np.array(c["q"]), np.array(KF_WALL)
+    radius = lib.poles_sampled(q, np.diag(S), paper.KP, paper.KV, kf, Ke, formulation, PERIOD, 1)[4]
+    assert size - 2 * bound > 1
+    assert abs(size - radius) <= 2 * bound + ROUNDING
+
+
 def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(lib2r):
     """ORIGINAL against the wall at 1 kHz, delay 1, theta2 in [60, 60.02] deg, k in [1e4, 1.002e4]
     N/m: the library's rate is > 20 1/s on a grid of the box (docs/contact.md: +23.8 at 60 deg,
@@ -769,20 +780,7 @@ def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(li
     assert record["status"] == "unstable"
     c = record["counterexample"]
     assert lo < c["q"][1] < hi and k[0] < c["k"] < k[1]
-    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
-    radius = lib.poles_sampled(
-        np.array(c["q"]),
-        np.diag(S),
-        paper.KP,
-        paper.KV,
-        np.array(KF_WALL),
-        np.diag([c["k"], 0.0]),
-        "original",
-        PERIOD,
-        1,
-    )[4]
-    assert size - 2 * bound > 1
-    assert abs(size - radius) <= 2 * bound + ROUNDING
+    _assert_verified_radius(lib, c, "original")
 
 
 def _thin(Phi: np.ndarray):
@@ -869,21 +867,7 @@ def test_sampled_wall_box_refuted_by_the_mobius_test(lib2r):
     assert certify.decide(spec, box, proofs=("lyapunov",))["status"] == "split"
     record = certify.decide(spec, box)
     assert record["status"] == "unstable"
-    c = record["counterexample"]
-    size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
-    radius = lib.poles_sampled(
-        np.array(c["q"]),
-        np.diag(S),
-        paper.KP,
-        paper.KV,
-        np.array(KF_WALL),
-        np.diag([c["k"], 0.0]),
-        "min_norm",
-        PERIOD,
-        1,
-    )[4]
-    assert size - 2 * bound > 1
-    assert abs(size - radius) <= 2 * bound + ROUNDING
+    _assert_verified_radius(lib, record["counterexample"], "min_norm")
 
 
 def test_sampled_loop_with_a_structural_subspace_is_refused(lib2r, folder, tmp_path, capsys):

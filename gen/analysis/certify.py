@@ -565,8 +565,21 @@ def _joint_of(spec: Spec, dP: dict) -> list:
     return [np.asarray(dP.get(j, np.zeros((n, n))), dtype=float).tolist() for j in spec.joints]
 
 
+NOT_AT_CENTRE = "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+
+
 def _hurwitz_applies(spec: Spec, box: dict) -> bool:
     return spec.loop == "continuous" and box["k"] is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS
+
+
+def _refuted(spec: Spec, box: dict, record: dict) -> bool:
+    """Once a proof has shown that every point of the box is as unstable as its centre: mark the
+    box unstable if the centre's poles are enclosed unstable (its counterexample)."""
+    centre_q = _centre(spec, box)
+    poles, unstable = poles_at(spec, centre_q, _k_centre(box))
+    if unstable:
+        record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
+    return unstable
 
 
 def _by_mobius(spec: Spec, box: dict, record: dict, Phi) -> str:
@@ -581,13 +594,8 @@ def _by_mobius(spec: Spec, box: dict, record: dict, Phi) -> str:
     verdict = hurwitz.decide_sampled(Phi)
     if verdict.status == "stable":
         record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
-    elif verdict.status == "constant":
-        centre_q = _centre(spec, box)
-        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
-        if unstable:
-            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
-        else:
-            return "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+    elif verdict.status == "constant" and not _refuted(spec, box, record):
+        return NOT_AT_CENTRE
     return verdict.reason
 
 
@@ -603,13 +611,8 @@ def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
     reason = verdict.reason
     if verdict.status == "stable":
         record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
-    elif verdict.status == "constant":  # as many unstable poles everywhere as at the centre
-        centre_q = _centre(spec, box)
-        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
-        if unstable:
-            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
-        else:
-            reason = "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+    elif verdict.status == "constant" and not _refuted(spec, box, record):
+        reason = NOT_AT_CENTRE
     if "status" not in record:
         _hurwitz_split(spec, box, record, verdict.k_split)
     return reason
@@ -632,13 +635,8 @@ def _by_lyapunov(spec: Spec, box: dict, record: dict) -> tuple[str, tuple]:
         else:
             P = certificate.tolist()
         record.update(status="stable", P=P, omega=omega, rows=_loop(spec).rows)
-    elif verdict == "unstable":
-        centre_q = _centre(spec, box)
-        poles, unstable = poles_at(spec, centre_q, _k_centre(box))
-        if unstable:
-            record.update(status="unstable", counterexample=_counterexample(spec, centre_q, box, poles))
-        else:
-            verdict = "the centre's poles were not isolated"
+    elif verdict == "unstable" and not _refuted(spec, box, record):
+        verdict = "the centre's poles were not isolated"
     return ("" if "status" in record else verdict), (data, certificate, omega)
 
 

@@ -259,7 +259,9 @@ SAMPLED_CERTIFICATE = (
     "P in the joint coordinates (dq, dq' / omega, tau_(k-1) / sigma) (the last for delay 1; `omega` "
     "is [omega, sigma]) as {P, slopes}: P(x) = P + sum_x (x - c) dP/dx over the box (x a boxed joint "
     "index or k, c the box's midpoint), P > 0 and P(x) - Phi^T P(x) Phi > 0 for the sampled loop's Phi "
-    "over the box, k as one ball (docs: hybridgen docs certify, the sampled-data loop)"
+    "over the box, k as one ball (docs: hybridgen docs certify, the sampled-data loop); or {method: "
+    "hurwitz}: the Hurwitz test of det(w (I + Phi) - (Phi - I)) over the box (the Moebius map; "
+    "docs: the refutation by the Moebius map), which hybridgen.analysis.certify.recheck runs again"
 )
 
 
