@@ -455,6 +455,19 @@ def test_a_library_shows_its_arm_folder_joints_and_task(compiled):
     assert f"q = [{', '.join(arm.joint_names)}], task rows {', '.join(arm.task)}>" in text
 
 
+def test_a_controller_shows_its_arm_formulation_period_and_rows(compiled):
+    """Pass 17: repr(Controller) was the object's address. It names the arm, the formulation as
+    given (any case), the period and the position-controlled rows, and follows configure()."""
+    arm, lib = compiled("planar_3r")
+    S = np.diag([1.0] + [0.0] * (lib.nt - 2) + [1.0])
+    ctl = Controller(lib, S, 100.0, 10.0, formulation="Original", period=2e-3)
+    rows = f"{arm.task[0]} {arm.task[-1]}"
+    expected = f"<hybridgen.Controller of '{arm.name}': original, period 0.002 s, position-controlled rows: "
+    assert repr(ctl) == expected + rows + ">"
+    ctl.configure(S=np.zeros((lib.nt, lib.nt)))
+    assert repr(ctl).endswith("position-controlled rows: none>")
+
+
 def test_help_of_a_library_lists_its_functions(compiled):
     """Pass 11: help(lib) showed the Library class (__init__, error_name) and none of the
     generated functions, which only dir(lib) listed. Every function of the manifest now appears

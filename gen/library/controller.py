@@ -88,6 +88,16 @@ class Controller:
         lib.controller_init(self.state, config)
         self._zeros = np.zeros(lib.nt, dtype=lib.dtype)
 
+    def __repr__(self) -> str:
+        """What a session shows: the arm, the formulation, the period and the selected rows."""
+        settings = self.settings
+        selected = np.diag(np.asarray(settings["S"], dtype=float).reshape(self.lib.nt, self.lib.nt))
+        rows = " ".join(r for r, s in zip(self.lib.manifest["task"], selected) if s == 1) or "none"
+        return (
+            f"<hybridgen.Controller of {self.lib.name!r}: {str(settings['formulation']).lower()}, "
+            f"period {settings['period']:g} s, position-controlled rows: {rows}>"
+        )
+
     def _config(self, settings: dict, caller: str) -> ctypes.Structure:
         """The C configuration of ``settings``; a value that is not one is a one-line TypeError
         or ValueError naming ``caller`` and the setting."""
