@@ -582,14 +582,16 @@ def _refuted(spec: Spec, box: dict, record: dict) -> bool:
     return unstable
 
 
-def _by_mobius(spec: Spec, box: dict, record: dict, Phi) -> str:
-    """Decide a box of the sampled loop whose Stein test failed and whose centre looks unstable
-    in floats (only the choice of a proof to try: the Stein test refutes a box only where P's
-    slopes hold, which against a stiff wall is a sliver of it) by the Hurwitz test of its
-    Moebius-transformed characteristic polynomial (record updated with its status); or why not."""
+def _by_mobius(spec: Spec, box: dict, record: dict, Phi, last: bool) -> str:
+    """Decide a box of the sampled loop whose Stein test failed, by the Hurwitz test of its
+    Moebius-transformed characteristic polynomial (record updated with its status); or why not.
+    Tried where the centre looks unstable in floats (the Stein test refutes a box only where
+    P's slopes hold, against a stiff wall a sliver of it) and, ``last``, at the minimum width
+    (where it certified three in four of the boxes the Stein test left); elsewhere halving is
+    cheaper. Floats choose only which proof to try."""
     if Phi is None or Phi.value.nrows() > hurwitz.MAX_ORDER:
         return ""
-    if not np.max(np.abs(np.linalg.eigvals(balls.mid(Phi.centre)))) > 1:
+    if not (last or np.max(np.abs(np.linalg.eigvals(balls.mid(Phi.centre)))) > 1):
         return ""
     verdict = hurwitz.decide_sampled(Phi)
     if verdict.status == "stable":
@@ -655,7 +657,8 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
         else:
             reason, tried = _by_lyapunov(spec, box, record)
             if "status" not in record and spec.loop == "sampled" and "hurwitz" in proofs:
-                reason = "; ".join(x for x in (reason, _by_mobius(spec, box, record, tried[0])) if x)
+                mobius = _by_mobius(spec, box, record, tried[0], not wide)
+                reason = "; ".join(x for x in (reason, mobius) if x)
     except balls.NotProven as exc:
         reason = str(exc)
     if by_hurwitz and "status" not in record:
