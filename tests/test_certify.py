@@ -507,6 +507,29 @@ def test_wall_min_norm_certified_but_for_the_zero_margin_sliver(lib2r, folder, t
     assert sum(share) < 1e-3  # the sliver: 0.1 deg of 178
 
 
+def test_hurwitz_cuts_k_where_its_proof_stops(lib2r):
+    """A contact box the Hurwitz test does not decide is cut at the stiffness where one side
+    passed every condition: MIN_NORM, theta2 in [178.30, 178.39] deg (near the stretched arm,
+    where the margin at soft walls tends to 0), k in [1e3, 1e6] N/m, is split in k at a cut
+    inside the interval, and the side above it is then certified; a box of the minimum width
+    in theta2 across 90 deg (margin 0 at every k) that no piece of k passes is undecided
+    without halving k, whose width is not what failed."""
+    arm, _ = lib2r
+    spec = _wall_spec(arm, "min_norm")
+    from dataclasses import replace
+
+    spec = replace(spec, min_width=WALL_MIN_WIDTH)
+    box = {"id": "t", "lower": [178.30 * DEG], "upper": [178.39 * DEG], "k": [1e3, 1e6]}
+    record = certify.decide(spec, box)
+    assert record["status"] == "split" and record["axis"] == 1 and 1e3 < record["at"] < 1e6
+    low, high = certify.children(spec, record)
+    assert low["k"] == [1e3, record["at"]] and high["k"] == [record["at"], 1e6]
+    assert certify.decide(spec, high)["status"] == "stable"
+    width = 0.9 * 178 * DEG * WALL_MIN_WIDTH  # below the minimum width, whatever the rounding
+    sliver = {"id": "t", "lower": [90 * DEG - width / 2], "upper": [90 * DEG + width / 2], "k": [1e3, 1e6]}
+    assert certify.decide(spec, sliver)["status"] == "undecided"
+
+
 def test_stiffness_must_enter_affinely(lib2r, monkeypatch):
     """The k-ends argument needs Kc affine in k, checked on the graph: J^T Ke J passes, Ke Ke
     does not; and a loop whose contact_stiffness kernel takes K_e squared (a monkeypatched
