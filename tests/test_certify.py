@@ -160,11 +160,16 @@ def _reference_margins(lib, lo, hi, formulation):
 
 def test_box_known_stable_is_certified(lib2r):
     """theta2 in [100, 102] deg, ORIGINAL: the library's margin is < -5 1/s at 41 points across it
-    (independent evidence that it is stable) and the box is certified, with a P that rechecks."""
+    (independent evidence that it is stable) and the box is certified by the Hurwitz test, and by
+    a Lyapunov matrix alone, each record rechecking."""
     arm, lib = lib2r
     assert max(_reference_margins(lib, 100 * DEG, 102 * DEG, "original")) < -5
     spec = _spec(arm, "original")
-    record = certify.decide(spec, {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None})
+    box = {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None}
+    record = certify.decide(spec, box)
+    assert record["status"] == "stable" and record["P"] == {"method": "hurwitz"}
+    assert certify.recheck(spec, record)
+    record = certify.decide(spec, box, proofs=("lyapunov",))
     assert record["status"] == "stable"
     assert certify.recheck(spec, record)
     assert np.all(np.linalg.eigvalsh(np.array(record["P"])) > 0)
@@ -579,7 +584,8 @@ def test_perturbed_certificate_is_rejected(lib2r):
     -P and a P made indefinite."""
     arm, _ = lib2r
     spec = _spec(arm, "original")
-    record = certify.decide(spec, {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None})
+    box = {"id": "t", "lower": [100 * DEG], "upper": [102 * DEG], "k": None}
+    record = certify.decide(spec, box, proofs=("lyapunov",))
     P = np.array(record["P"])
     loop = certify._loop(spec)
     Kr, Dr = loop.reduced(np.array([0.0, 101 * DEG]))

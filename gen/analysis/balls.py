@@ -605,13 +605,14 @@ class Loop:
         return out[0], out[1], (dims, dK, dD, (Kc, Dc))
 
     def parts_in_k(self, q):
-        """In contact, Kr = Kr0 + k Kr1 and Dr (free of k) over the balls q, for the Hurwitz test
+        """Kr = Kr0 + k Kr1 and Dr (free of k) over the balls q, for the Hurwitz test
         (hybridgen.analysis.hurwitz): (the boxed joints, q_j - c_j per boxed joint, and per part
         (Kr0, Kr1, Dr) a triple (its enclosure over the balls, its value at q's midpoints, its
         derivative along each boxed q_j enclosed over the balls)). Kr1 is the spring's part at
-        k = 1 with the gains left out, so no product mixes the two parts' balls."""
+        k = 1 with the gains left out, so no product mixes the two parts' balls (in free space
+        it is exactly 0)."""
         flint = require()
-        if self.spring is None or not self.affine:
+        if self.spring is not None and not self.affine:
             raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
         q = self._q(q)
         dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]

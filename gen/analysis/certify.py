@@ -11,11 +11,14 @@ What a box's status means (docs/certify.md):
   Cholesky of :func:`hybridgen.analysis.balls.positive_definite`. A stiffness interval is
   decided at its two ends (:func:`_ends`, :func:`_verify`): Ar is affine in k in its lower left
   block only (proven on the graphs per loop), P(q, k) moves with k only in its position block,
-  so -(Ar^T P + P Ar) is affine in k.
+  so -(Ar^T P + P Ar) is affine in k. Where the continuous loop acts on r <= 3 rows, the
+  Hurwitz test instead (:mod:`hybridgen.analysis.hurwitz`): the Lienard-Chipart conditions on
+  Ar's characteristic polynomial, enclosed over the box and proven for every k of its interval.
 - ``unstable``: -(Ar^T P + P Ar) > 0 over the whole box and P has a direction v^T P v < 0,
   so by the inertia theorem (Ostrowski-Schneider) every Ar in the box has an eigenvalue with
-  positive real part; and the box's centre is a counterexample whose poles are enclosed by
-  Arb's eigenvalue enclosure (acb_mat.eig) with a real part > 0.
+  positive real part (or, by the Hurwitz test, no pole crosses the imaginary axis in the box);
+  and the box's centre is a counterexample whose poles are enclosed by Arb's eigenvalue
+  enclosure (acb_mat.eig) with a real part > 0.
 - ``undecided``: neither, at the minimum width (or not reached within --max-boxes or
   --time-limit). No floating-point tolerance enters any decision.
 
@@ -53,8 +56,8 @@ TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's 
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
 ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py")
-# The proofs a box may be decided by: the Hurwitz test where it applies (a contact box of the
-# continuous loop: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
+# The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
+# r <= 3 rows: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
 # Where the Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the
 # paper's arm against the wall, at the minimum width) at 3-10 times its cost, so it is not tried.
 PROOFS = ("hurwitz", "lyapunov")
@@ -569,7 +572,12 @@ NOT_AT_CENTRE = "the centre's poles were not proven unstable (Hurwitz: the count
 
 
 def _hurwitz_applies(spec: Spec, box: dict) -> bool:
-    return spec.loop == "continuous" and box["k"] is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS
+    return spec.loop == "continuous" and len(_loop(spec).rows) <= hurwitz.MAX_ROWS
+
+
+def _k_interval(box: dict) -> tuple:
+    """The box's stiffness interval; free space (no spring: Kr1 = 0) as the point k = 1."""
+    return (1.0, 1.0) if box["k"] is None else tuple(box["k"])
 
 
 def _refuted(spec: Spec, box: dict, record: dict) -> bool:
@@ -606,7 +614,7 @@ def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
     split: :func:`_hurwitz_split`); or why not."""
     qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
     try:
-        verdict = hurwitz.decide(_loop(spec), qb, *box["k"])
+        verdict = hurwitz.decide(_loop(spec), qb, *_k_interval(box))
     except balls.NotProven:
         _hurwitz_split(spec, box, record, None)
         raise
@@ -693,7 +701,7 @@ def _hurwitz_split(spec: Spec, box: dict, record: dict, k_split: float | None) -
     what failed (q's width, or a margin of zero at some k). A heuristic: never a status."""
     widths = spec.widths(box)
     n = len(spec.joints)
-    if k_split is not None and widths[n] > spec.min_width:
+    if k_split is not None and box["k"] is not None and widths[n] > spec.min_width:
         record.update(axis=n, at=k_split)
         return
     if n and max(widths[:n]) > spec.min_width:
@@ -800,7 +808,7 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
             if not _hurwitz_applies(spec, box):
                 return False
             qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
-            return hurwitz.decide(_loop(spec), qb, *box["k"]).status == "stable"
+            return hurwitz.decide(_loop(spec), qb, *_k_interval(box)).status == "stable"
         except balls.NotProven:
             return False
     try:
@@ -1068,17 +1076,17 @@ def _meaning(spec: Spec) -> str:
             "Phi(x) > 0 verified in ball arithmetic over the whole box."
         )
         refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
-    elif spec.stiffness is not None and len(_loop(spec).rows) <= hurwitz.MAX_ROWS:
+    elif len(_loop(spec).rows) <= hurwitz.MAX_ROWS:
         loop = (
             "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "
             "open left half plane (its controlled coordinates are locally exponentially stable), proven "
             "by the Routh-Hurwitz (Lienard-Chipart) conditions on its characteristic polynomial, "
-            "enclosed in ball arithmetic over the whole box and every k of its interval."
+            "enclosed in ball arithmetic over the whole box (and every k of its interval)."
         )
         refuted = (
-            "(the characteristic polynomial's constant coefficient and its Hurwitz determinant "
-            "Delta_(n-1) proven nonzero: no pole crosses the imaginary axis in the box) with a "
-            "verified counterexample"
+            "(the characteristic polynomial's constant coefficient proven nonzero, and its Hurwitz "
+            "determinant Delta_(n-1) too or a part of p(i w) of one sign: no pole crosses the "
+            "imaginary axis in the box) with a verified counterexample"
         )
     else:
         loop = (
