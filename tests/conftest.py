@@ -31,6 +31,23 @@ ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = sorted(p.stem for p in (ROOT / "arms").glob("*.yaml"))
 
 
+def committed_wall_summary(**extra) -> dict:
+    """The summary of tune's committed wall result (docs/tune/an_hollerbach_2r_wall.yaml) as
+    tune.gains_header takes it, with ``extra`` keys added (the command, a force filter)."""
+    import yaml
+
+    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
+    return {
+        "arm": wall["arm"],
+        "gains": {"kp": wall["kp"], "kv": wall["kv"], "kf": wall["kf"], "kd": wall["force_damping"]},
+        "feasible": wall["status"] == "feasible",
+        "reasons": [],
+        **wall["settings"],
+        **wall["parameters"],
+        **extra,
+    }
+
+
 def copy_sources(folder: Path, dest: Path) -> Path:
     """The sources and manifest of a generated folder (not its library) copied into ``dest``."""
     for f in Path(folder).iterdir():

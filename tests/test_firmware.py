@@ -12,10 +12,9 @@ import re
 import subprocess
 
 import pytest
-import yaml
 
 import conftest
-from conftest import BUNDLED, ROOT, shared_codegen
+from conftest import BUNDLED, ROOT, committed_wall_summary, shared_codegen
 from hybridgen.arm import armfile
 from hybridgen.evidence import firmware
 from hybridgen.kit import build as build_flags
@@ -217,17 +216,10 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     otherwise; a file tuned for x:y (force along y, as a finger's x,y:z was) gets that note."""
     from hybridgen.analysis import tune
 
-    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
-    summary = {
-        "arm": wall["arm"],
-        "gains": {"kp": wall["kp"], "kv": wall["kv"], "kf": wall["kf"], "kd": wall["force_damping"]},
-        "feasible": wall["status"] == "feasible",
-        "reasons": [],
-        **wall["settings"],
-        **wall["parameters"],
-        "force_filter": {"tau_f": 0.002},
-        "command": "hybridgen tune an_hollerbach_2r --stiffness 1e3:1e6",  # only printed in a comment
-    }
+    summary = committed_wall_summary(
+        force_filter={"tau_f": 0.002},
+        command="hybridgen tune an_hollerbach_2r --stiffness 1e3:1e6",  # only printed in a comment
+    )
 
     def build(name, kp, selections=summary["selections"]):
         header = tmp_path / f"{name}.h"
@@ -239,13 +231,13 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
             ["make", "-s", "-C", str(EXAMPLE), *made], capture_output=True, text=True
         )
 
-    header, made = build("gains", wall["kp"])
+    header, made = build("gains", summary["gains"]["kp"])
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(tmp_path / "gains" / "control_loop")], capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
     line = TUNED.search(run.stdout)
     assert line and line[1] == str(header) and line[2] == "min_norm", run.stdout
-    assert [float(line[3]), float(line[4])] == pytest.approx(wall["kp"], rel=5e-6)
+    assert [float(line[3]), float(line[4])] == pytest.approx(summary["gains"]["kp"], rel=5e-6)
     assert "note: tuned for a delay of 1 period(s)" in run.stdout
     assert ", tau_f = 0.002 s;" in line.string[line.start() :].splitlines()[0]
     assert run.stdout.rstrip().endswith("OK: the held rows stayed within 0.01 m")
@@ -260,13 +252,13 @@ def test_example_takes_the_gains_of_a_tuned_gains_h(tmp_path):
     )
     assert scaled and run.returncode == 0, run.stdout
     numbers = [float(v) for v in re.findall(r" ([-\d.e+]+)", scaled[1])]
-    expected = [0.25 * k for k in wall["kp"]] + [0.5 * k for k in wall["kv"]]
+    expected = [0.25 * k for k in summary["gains"]["kp"]] + [0.5 * k for k in summary["gains"]["kv"]]
     assert numbers[:4] == pytest.approx(expected, rel=5e-6)  # kp, kv (kf, kd follow, unscaled)
-    _, made = build("other", wall["kp"], ["x:y"])
+    _, made = build("other", summary["gains"]["kp"], ["x:y"])
     assert made.returncode == 0, made.stderr
     run = subprocess.run([str(tmp_path / "other" / "control_loop")], capture_output=True, text=True)
     assert "note: tuned for the selections x:y (position:force), not this loop's y:x\n" in run.stdout
-    _, wrong = build("wrong", [*wall["kp"], 1.0])
+    _, wrong = build("wrong", [*summary["gains"]["kp"], 1.0])
     assert wrong.returncode != 0 and "gains_file_kp_needs_hg_nq_entries" in wrong.stderr, wrong.stderr
     # the same BUILD folder without GAINS, then with it again: make rebuilds main.o each time
     # (a changed flag touches no file; the example's BUILD/main.flags records it)
@@ -284,17 +276,11 @@ def test_example_says_why_gains_per_joint_left_the_tool_short_of_the_push(tmp_pa
     gains failed with only 'did not move along the pushed row')."""
     from hybridgen.analysis import tune
 
-    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
-    gains = {"kp": [50.0, 5000.0], "kv": [1.0, 100.0], "kf": wall["kf"], "kd": [0.0, 0.0]}
-    summary = {
-        "arm": wall["arm"],
-        "gains": gains,
-        "feasible": True,
-        "reasons": [],
-        "command": "hybridgen tune",
-    }
+    summary = committed_wall_summary(feasible=True, command="hybridgen tune")
+    kf = summary["gains"]["kf"]
+    summary["gains"] = {"kp": [50.0, 5000.0], "kv": [1.0, 100.0], "kf": kf, "kd": [0.0, 0.0]}
     header = tmp_path / "gains.h"
-    header.write_text(tune.gains_header({**summary, **wall["settings"], **wall["parameters"]}))
+    header.write_text(tune.gains_header(summary))
     made = [
         f"ARM_DIR={ROOT / 'generated' / 'an_hollerbach_2r'}",
         f"BUILD={tmp_path / 'build'}",

@@ -15,7 +15,7 @@ from xml.etree import ElementTree
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, committed_wall_summary
 
 
 def hybridgen(installed, *args, cwd):
@@ -833,8 +833,6 @@ def test_the_examples_readme_builds_tuned_gains_as_a_pip_user_has_them(installed
     found no such folder). Its block's lines that are not marked '# in a clone' run as written
     from an unrelated folder (the tune line's gains.h written from the committed wall gains, as
     test_firmware does, instead of a 20 s search): the loop prints the file's gains and ends OK."""
-    import yaml
-
     from hybridgen.analysis import tune
 
     assert hybridgen(installed, "example", "--out", "copy", cwd=elsewhere).returncode == 0
@@ -844,16 +842,7 @@ def test_the_examples_readme_builds_tuned_gains_as_a_pip_user_has_them(installed
     assert lines[0].startswith("hybridgen tune an_hollerbach_2r ") and lines[0].endswith("--out t"), lines
     assert not any("examples/" in line or "generated/" in line for line in lines[1:]), lines
     assert any(line.startswith("make -C loop ") and "GAINS=$PWD/t/gains.h" in line for line in lines), lines
-    wall = yaml.safe_load((ROOT / "docs" / "tune" / "an_hollerbach_2r_wall.yaml").read_text())
-    summary = {
-        "arm": wall["arm"],
-        "gains": {"kp": wall["kp"], "kv": wall["kv"], "kf": wall["kf"], "kd": wall["force_damping"]},
-        "feasible": wall["status"] == "feasible",
-        "reasons": [],
-        **wall["settings"],
-        **wall["parameters"],
-        "command": lines[0],
-    }
+    summary = committed_wall_summary(command=lines[0])
     (elsewhere / "t").mkdir()
     (elsewhere / "t" / "gains.h").write_text(tune.gains_header(summary))
     env = {**os.environ, "PATH": f"{installed}{os.pathsep}{os.environ['PATH']}"}
