@@ -242,11 +242,8 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | No
     """Where to cut [k_lo, k_hi] so that one side is a stiffness interval on which every
     condition of the Hurwitz test was proven (floats: where to split, not a status), or None if
     no piece of it was."""
-    n = len(b) - 1
-    conditions = [b[m] for m in range(1, n + 1)]
-    conditions += [hurwitz_determinant(b, m, len(deltas)) for m in range(n - 1, 2, -2)]
     proven = [(k_lo, k_hi)]
-    for g in conditions:
+    for _, g in _conditions(b, len(deltas)):
         proven = _intersect(proven, _proven_pieces(g, deltas, k_lo, k_hi))
         if not proven:
             return None
@@ -264,6 +261,14 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | No
     return first[0] if first[0] > k_lo else None
 
 
+def _conditions(b: list[dict], dims: int) -> list[tuple]:
+    """Lienard-Chipart's conditions on b_0 s^n + ... + b_n, (name, {power of k: Jet}) each to be
+    proven > 0: every b_m, then Delta_(n-1), Delta_(n-3), ... down to Delta_3 (Delta_1 = b_1)."""
+    n = len(b) - 1
+    out = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
+    return out + [(f"Delta_{m}", hurwitz_determinant(b, m, dims)) for m in range(n - 1, 2, -2)]
+
+
 def _negated(coefficients: dict) -> dict:
     return {power: -value for power, value in coefficients.items()}
 
@@ -279,8 +284,10 @@ class Verdict:
 
 
 def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
-    """The Hurwitz verdict of the contact box (q balls) x [k_lo, k_hi] (balls.NotProven when a
-    rank or an inverse of the loop is not proven over the box)."""
+    """The Hurwitz verdict of the box (q balls) x [k_lo, k_hi], 0 < k_lo <= k_hi (in free space
+    any such k; balls.NotProven when a rank or an inverse of the loop is not proven over the box)."""
+    if not 0 < k_lo <= k_hi:  # the sign tests divide by the lowest power of k
+        raise ValueError(f"the Hurwitz test needs 0 < k_lo <= k_hi, got [{k_lo}, {k_hi}]")
     dims, deltas, parts = loop.parts_in_k(q)
     r = parts[0][0].nrows()
     if r > MAX_ROWS:
@@ -298,12 +305,8 @@ def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
     n = len(b) - 1
     if any(not b[m] for m in range(1, n + 1)):
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
-    dims = len(deltas)
-    last = hurwitz_determinant(b, n - 1, dims)
-    conditions = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
-    conditions += [
-        (f"Delta_{m}", last if m == n - 1 else hurwitz_determinant(b, m, dims)) for m in range(n - 1, 2, -2)
-    ]
+    conditions = _conditions(b, len(deltas))
+    last = conditions[n][1] if n > 2 else b[1]  # Delta_(n-1), first after the b_m (Delta_1 = b_1)
     failed = next((name for name, g in conditions if not _positive(g, deltas, k_lo, k_hi)), None)
     if failed is None:
         return Verdict("stable")
