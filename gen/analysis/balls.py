@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from ..kit import contract
+from . import taylor
 
 INSTALL = "pip install 'hybridgen[certify]' (python-flint, dask[distributed], scipy)"
 PRECISION = 64  # bits of every ball midpoint: rounding ~5e-20 relative, far below any box width
@@ -606,33 +607,50 @@ class Loop:
 
     def parts_in_k(self, q):
         """Kr = Kr0 + k Kr1 and Dr (free of k) over the balls q, for the Hurwitz test
-        (hybridgen.analysis.hurwitz): (the boxed joints, q_j - c_j per boxed joint, and per part
-        (Kr0, Kr1, Dr) a triple (its enclosure over the balls, its value at q's midpoints, its
-        derivative along each boxed q_j enclosed over the balls)). Kr1 is the spring's part at
-        k = 1 with the gains left out, so no product mixes the two parts' balls (in free space
-        it is exactly 0)."""
-        flint = require()
+        (hybridgen.analysis.hurwitz): (the boxed joints, q_j - c_j per boxed joint, [Kr0, Kr1, Dr]
+        as :class:`taylor.Model`). Kr1 is the spring's part at k = 1 with the gains left out, so
+        no product mixes the two parts (in free space it is exactly 0)."""
         if self.spring is not None and not self.affine:
             raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
-        q = self._q(q)
-        dims = [j for j in range(self.nq) if not q[j, 0].rad().is_zero()]
-        centre = flint.arb_mat(self.nq, 1)
-        for j in range(self.nq):
-            centre[j, 0] = flint.arb(q[j, 0].mid())
-        deltas = [q[j, 0] - centre[j, 0] for j in dims]
-        zero, one = exact(0.0), exact(1.0)
-        K0, D, dK0, dD = self._reduced_jet(q, zero, dims)
-        K1, _, dK1, _ = self._reduced_jet(q, one, dims, position=False)
-        K0c, Dc, _, _ = self._reduced_jet(centre, zero, [])
-        K1c, _, _, _ = self._reduced_jet(centre, one, [], position=False)
+        dims, centre, box = taylor.box_of(self._q(q))
+        J = taylor.Model.of_kernel(self.programs["jacobian"], centre, dims, box)
+        M = taylor.Model.of_kernel(self.programs["inertia"], centre, dims, box)
+        # their remainders as variables: M^-1 carries them by its true derivative, not |M^-1| |dM| |M^-1|
+        J, M = taylor.models_with_noise([J, M])
+        Kr0, Dr = self._reduced_form(J, M, exact(0.0), position=True)
+        Kr1, _ = self._reduced_form(J, M, exact(1.0), position=False)
+        # each entry's uncertainty a variable of its own: the characteristic polynomial's
+        # coefficients are sums of products of the entries, whose magnitudes would add up
+        return dims, list(box.deltas), taylor.models_with_noise([Kr0, Kr1, Dr])
 
-        def part(plain, at_centre, slopes):
-            centred = at_centre * 1  # a copy: narrower() writes into it
-            for slope, delta in zip(slopes, deltas):
-                centred = centred + slope * delta
-            return narrower(plain, centred), at_centre, slopes
-
-        return dims, deltas, [part(K0, K0c, dK0), part(K1, K1c, dK1), part(D, Dc, dD)]
+    def _reduced_form(self, J, M, k, position: bool):
+        """(Kr, Dr) as models from those of J and M: the algebra of :meth:`reduced`, each product
+        and inverse of :mod:`taylor` (which proves every inverse over the box). ``position``
+        False leaves the gains out (Kr is then the spring's part alone, Dr 0)."""
+        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
+        if self.formulation == "min_norm":
+            B = J.rows(sel)
+            Psel = B.transpose() @ (B @ B.transpose()).inverse()
+        elif self.formulation == "original" and nq == nt:
+            Psel = J.inverse().columns(sel)
+        elif self.formulation == "original" and nq > nt:
+            Psel = (J.transpose() @ (J @ J.transpose()).inverse()).columns(sel)
+        else:
+            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+        E = require().arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
+        for a, i in enumerate(sel):
+            E[a, rows.index(i)] = 1
+        Kp = matrix(np.diag(-self.kp if position else 0 * self.kp).tolist())
+        Kv = matrix(np.diag(-self.kv if position else 0 * self.kv).tolist())
+        stiffness, damping = Psel.scaled(Kp, E), Psel.scaled(Kv, E)
+        if self.spring is not None:
+            W = np.eye(nt) + (np.eye(nt) - self.S) @ np.diag(self.kf)
+            WE = from_numpy((W @ self.spring)[:, rows]) * k  # W K_e[:, rows]
+            stiffness = stiffness - J.transpose().scaled(right=WE)
+        C = J.rows(rows)
+        (C @ C.transpose()).inverse()  # proves C of full row rank over the box
+        Mi = M.inverse()
+        return C @ (Mi @ stiffness), C @ (Mi @ damping)
 
     def sampled(self, q, k, period: float, delay: int, scale=None):
         """(the :class:`Sampled` enclosure of Phi, (omega, sigma)): the discrete closed loop of the

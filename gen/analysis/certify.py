@@ -55,7 +55,7 @@ KIND = "certify"
 TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
-ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py")
+ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
 # r <= 3 rows: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
 # Where the Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the

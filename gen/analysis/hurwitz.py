@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from . import balls
+from . import balls, taylor
 
 MAX_ROWS = 3  # r: the polynomial has degree 2r; its Hurwitz determinants are (2r - 1) square
 MAX_ORDER = 6  # the sampled loop's state: Phi is at most this square (its q has degree <= 6)
@@ -72,6 +72,13 @@ class Jet:
     def is_zero(self) -> bool:
         return self.value.is_zero() and self.centre.is_zero() and all(d.is_zero() for d in self.slopes)
 
+    def one(self) -> "Jet":
+        return _constant(1.0, len(self.slopes))
+
+    def times(self, x) -> "Jet":
+        """By a ball x."""
+        return Jet(self.value * x, self.centre * x, tuple(d * x for d in self.slopes))
+
     def enclosure(self, deltas: list):
         """g(c) + sum_j g_j' (q_j - c_j), or the plain enclosure if that is narrower."""
         centred = self.centre
@@ -102,11 +109,12 @@ def _mul(p: dict, q: dict) -> dict:
     return {key: value for key, value in out.items() if not value.is_zero()}
 
 
-def _determinant(matrix: list[list[dict]], dims: int) -> dict:
+def _determinant(matrix: list[list[dict]], one) -> dict:
     """det of a square matrix of polynomials, by Laplace expansion along the rows, memoized on
-    the set of columns left (n 2^n products instead of n!)."""
+    the set of columns left (n 2^n products instead of n!); ``one`` the constant 1 of the
+    entries' kind."""
     n = len(matrix)
-    unit = {(0, 0): _constant(1.0, dims)}
+    unit = {(0, 0): one}
     memo: dict = {}
 
     def minor(row: int, columns: int) -> dict:
@@ -131,29 +139,22 @@ def _constant(value, dims: int) -> Jet:
     return Jet(x, x, tuple(balls.exact(0.0) for _ in range(dims)))
 
 
-def characteristic(parts: list, dims: int) -> list[dict]:
-    """det(s^2 I - s Dr - Kr0 - k Kr1) from (Kr0, Kr1, Dr), each (enclosure, centre, slopes):
-    the coefficients b_0 .. b_n (b_m that of s^(n - m)), each {power of k: Jet}."""
-    (K0, K0c, dK0), (K1, K1c, dK1), (D, Dc, dD) = parts
-    r = K0.nrows()
-
-    def entry(X, Xc, dX, i, j) -> Jet:
-        return Jet(-X[i, j], -Xc[i, j], tuple(-d[i, j] for d in dX))
-
+def characteristic(parts: list) -> list[dict]:
+    """det(s^2 I - s Dr - Kr0 - k Kr1) from (Kr0, Kr1, Dr) as :class:`taylor.Model` over one
+    box: the coefficients b_0 .. b_n (b_m that of s^(n - m)), each {power of k: taylor.Scalar}."""
+    K0, K1, D = parts
+    r = K0.shape[0]
+    one = taylor.Scalar.constant(1.0, K0.box)
     matrix = []
     for i in range(r):
         row = []
         for j in range(r):
-            p = {
-                (1, 0): entry(D, Dc, dD, i, j),
-                (0, 0): entry(K0, K0c, dK0, i, j),
-                (0, 1): entry(K1, K1c, dK1, i, j),
-            }
+            p = {(1, 0): -D.entry(i, j), (0, 0): -K0.entry(i, j), (0, 1): -K1.entry(i, j)}
             if i == j:
-                p[(2, 0)] = _constant(1.0, dims)
+                p[(2, 0)] = one
             row.append({key: value for key, value in p.items() if not value.is_zero()})
         matrix.append(row)
-    p = _determinant(matrix, dims)
+    p = _determinant(matrix, one)
     n = 2 * r
     coefficients = [{} for _ in range(n + 1)]
     for (i, j), value in p.items():
@@ -161,9 +162,21 @@ def characteristic(parts: list, dims: int) -> list[dict]:
     return coefficients
 
 
-def hurwitz_determinant(b: list[dict], m: int, dims: int) -> dict:
+def _with_noise(b: list[dict]) -> list[dict]:
+    """The coefficients on :func:`taylor.with_noise`'s box: each one's uncertainty a variable of
+    its own, so that the Hurwitz determinants (sums of products of the b_m that cancel by two
+    orders of magnitude on the Panda) see it through their true derivatives."""
+    keys = [(m, power) for m in range(1, len(b)) for power in sorted(b[m])]
+    lifted = dict(zip(keys, taylor.with_noise([b[m][power] for m, power in keys])))
+    if not lifted:
+        return b
+    one = next(iter(lifted.values())).one()
+    return [{0: one}] + [{power: lifted[(m, power)] for power in sorted(b[m])} for m in range(1, len(b))]
+
+
+def hurwitz_determinant(b: list[dict], m: int) -> dict:
     """Delta_m: the leading m x m minor of the Hurwitz matrix H[i][j] = b_(2j - i) (1-based),
-    as {power of k: Jet}."""
+    as {power of k: the coefficients' kind}."""
     n = len(b) - 1
     rows = []
     for i in range(1, m + 1):
@@ -172,20 +185,24 @@ def hurwitz_determinant(b: list[dict], m: int, dims: int) -> dict:
             index = 2 * j - i
             row.append({(0, power): v for power, v in b[index].items()} if 0 <= index <= n else {})
         rows.append(row)
-    return {power: value for (_, power), value in _determinant(rows, dims).items()}
+    one = next(iter(b[0].values())).one()
+    return {power: value for (_, power), value in _determinant(rows, one).items()}
 
 
 def _positive(
     coefficients: dict, deltas: list, k_lo: float, k_hi: float, depth_limit: int = K_SPLITS
 ) -> bool:
-    """True only if sum_j g_j(q) k^j > 0 for every q in the box (g_j enclosed over it) and every k
-    in [k_lo, k_hi] (0 < k_lo): on the polynomial over k^(lowest power), each piece of a geometric
-    halving of the interval (down to 2^-depth_limit of it) in the mean-value form in k at the
-    piece's geometric midpoint."""
+    """True only if sum_j g_j(q) k^j > 0 for every q in the box and every k in [k_lo, k_hi]
+    (0 < k_lo): on the polynomial over k^(lowest power), each piece of a geometric halving of the
+    interval (down to 2^-depth_limit of it) in the mean-value form in k at the piece's geometric
+    midpoint c, where the value at c is the sum of the models g_j c^j enclosed over the box at
+    once (so that the powers' correlated changes with q cancel), its slope in k from the g_j
+    enclosed one by one."""
     if not coefficients:
         return False  # identically 0
     low = min(coefficients)
-    g = {power - low: value.enclosure(deltas) for power, value in coefficients.items()}
+    models = {power - low: value for power, value in coefficients.items()}
+    g = {power: value.enclosure(deltas) for power, value in models.items()}
     slope = {power - 1: power * value for power, value in g.items() if power > 0}
 
     def evaluate(poly: dict, k):
@@ -194,6 +211,13 @@ def _positive(
             total = total + value * k**power
         return total
 
+    def at(c: float):
+        total = None
+        for power, value in models.items():
+            term = value.times(balls.exact(c) ** power)
+            total = term if total is None else total + term
+        return total.enclosure(deltas)
+
     pieces = [(k_lo, k_hi, 0)]
     while pieces:
         a, b, depth = pieces.pop()
@@ -201,7 +225,7 @@ def _positive(
         plain = evaluate(g, k)
         if not plain > 0:
             c = math.sqrt(a * b)
-            centred = evaluate(g, balls.exact(c)) + evaluate(slope, k) * (k - balls.exact(c))
+            centred = at(c) + evaluate(slope, k) * (k - balls.exact(c))
             if not centred > 0:
                 if depth >= depth_limit or a == b:
                     return False
@@ -243,7 +267,7 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | No
     condition of the Hurwitz test was proven (floats: where to split, not a status), or None if
     no piece of it was."""
     proven = [(k_lo, k_hi)]
-    for _, g in _conditions(b, len(deltas)):
+    for _, g in _conditions(b):
         proven = _intersect(proven, _proven_pieces(g, deltas, k_lo, k_hi))
         if not proven:
             return None
@@ -261,12 +285,12 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | No
     return first[0] if first[0] > k_lo else None
 
 
-def _conditions(b: list[dict], dims: int) -> list[tuple]:
+def _conditions(b: list[dict]) -> list[tuple]:
     """Lienard-Chipart's conditions on b_0 s^n + ... + b_n, (name, {power of k: Jet}) each to be
     proven > 0: every b_m, then Delta_(n-1), Delta_(n-3), ... down to Delta_3 (Delta_1 = b_1)."""
     n = len(b) - 1
     out = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
-    return out + [(f"Delta_{m}", hurwitz_determinant(b, m, dims)) for m in range(n - 1, 2, -2)]
+    return out + [(f"Delta_{m}", hurwitz_determinant(b, m)) for m in range(n - 1, 2, -2)]
 
 
 def _negated(coefficients: dict) -> dict:
@@ -289,10 +313,10 @@ def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
     if not 0 < k_lo <= k_hi:  # the sign tests divide by the lowest power of k
         raise ValueError(f"the Hurwitz test needs 0 < k_lo <= k_hi, got [{k_lo}, {k_hi}]")
     dims, deltas, parts = loop.parts_in_k(q)
-    r = parts[0][0].nrows()
+    r = parts[0].shape[0]
     if r > MAX_ROWS:
         return Verdict("", f"the Hurwitz test is written for r <= {MAX_ROWS} rows (r = {r})")
-    b = characteristic(parts, len(dims))
+    b = _with_noise(characteristic(parts))
     verdict = _verdict(b, deltas, k_lo, k_hi)
     if verdict.status or k_lo == k_hi:
         return verdict
@@ -305,7 +329,7 @@ def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
     n = len(b) - 1
     if any(not b[m] for m in range(1, n + 1)):
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
-    conditions = _conditions(b, len(deltas))
+    conditions = _conditions(b)
     last = conditions[n][1] if n > 2 else b[1]  # Delta_(n-1), first after the b_m (Delta_1 = b_1)
     failed = next((name for name, g in conditions if not _positive(g, deltas, k_lo, k_hi)), None)
     if failed is None:
@@ -359,7 +383,7 @@ def mobius(Phi) -> tuple[list[Jet], list]:
             p = {(1, 0): plus, (0, 0): -minus}
             row.append({key: value for key, value in p.items() if not value.is_zero()})
         matrix.append(row)
-    q = _determinant(matrix, dims)
+    q = _determinant(matrix, one)
     zero = _constant(0.0, dims)
     return [q.get((N - m, 0), zero) for m in range(N + 1)], [delta for _, delta in Phi.slopes]
 
