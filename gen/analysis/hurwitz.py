@@ -4,13 +4,15 @@ once (docs/certify.md, "The Hurwitz test").
 In contact the reduced loop is Ar(q, k) = [[0, I], [Kr0(q) + k Kr1(q), Dr(q)]] (balls.Loop proves
 Kr affine in k and Dr free of it on the generator's graphs, or refuses), so its characteristic
 polynomial det(s I - Ar) = det(s^2 I - s Dr - Kr0 - k Kr1) is a polynomial in s and k whose
-coefficients are polynomials in the entries of Kr0, Kr1 and Dr. Every quantity below is carried
-as a :class:`Jet` over the box of q: an enclosure over the box, the value at the box's centre and
-the derivative along each boxed q_j enclosed over the box, combined by the product rule, so that
-each coefficient is enclosed in the mean-value form g(c) + sum_j g_j'(box) (q_j - c_j): its
-overestimation is of second order in the box's width. An exact zero (a column of Kr0, Dr or Kr1
-that the selection or the spring leaves out) stays an exact zero through every product, so a
-coefficient that is structurally 0 never multiplies a power of a stiff k with a width.
+coefficients are polynomials in the entries of Kr0, Kr1 and Dr. Each entry is a second-order
+Taylor model over the box of q (:mod:`taylor`), whose uncertainty is a noise variable of its own;
+the coefficients b_m, formed by the models' products, are lifted again (:func:`_with_noise`)
+before the Hurwitz determinants, so that their terms, which cancel by two orders of magnitude on
+a 7-joint arm, carry each coefficient's uncertainty by its true derivative. An exact zero (a
+column of Kr0, Dr or Kr1 that the selection or the spring leaves out) stays an exact zero through
+every product, so a coefficient that is structurally 0 never multiplies a power of a stiff k
+with a width. (The sampled loop's Phi, enclosed by :mod:`balls` in the mean-value form, is
+carried as a :class:`Jet` instead: :func:`mobius`.)
 
 The decision, for the characteristic polynomial p(s) = s^n + b_1 s^(n-1) + ... + b_n (n = 2r),
 each b_m and each Hurwitz determinant Delta_m a polynomial in k with coefficients enclosed over
