@@ -514,8 +514,9 @@ def test_wall_min_norm_certified_but_for_the_zero_margin_sliver(lib2r, folder, t
 
 def test_hurwitz_cuts_k_where_its_proof_stops(lib2r):
     """A contact box the Hurwitz test does not decide is cut at the stiffness where one side
-    passed every condition: MIN_NORM, theta2 in [173.4375, 176.21875] deg (2.8 deg wide: at the
-    soft-wall end of k in [1e3, 1e6] N/m the test needs a narrower box), is split in k at a cut
+    passed every condition: MIN_NORM, theta2 in [178.3046875, 179] deg (0.7 deg wide, by the
+    stretched arm: at the stiff end of k in [1e3, 1e6] N/m the test needs a narrower box), is
+    split in k at a cut
     inside the interval, and one side of it is then certified; a box of the minimum width
     in theta2 across 90 deg (margin 0 at every k) that no piece of k passes is undecided
     without halving k, whose width is not what failed."""
@@ -524,7 +525,7 @@ def test_hurwitz_cuts_k_where_its_proof_stops(lib2r):
     from dataclasses import replace
 
     spec = replace(spec, min_width=WALL_MIN_WIDTH)
-    box = {"id": "t", "lower": [173.4375 * DEG], "upper": [176.21875 * DEG], "k": [1e3, 1e6]}
+    box = {"id": "t", "lower": [178.3046875 * DEG], "upper": [179 * DEG], "k": [1e3, 1e6]}
     record = certify.decide(spec, box)
     assert record["status"] == "split" and record["axis"] == 1 and 1e3 < record["at"] < 1e6
     low, high = certify.children(spec, record)
@@ -533,6 +534,27 @@ def test_hurwitz_cuts_k_where_its_proof_stops(lib2r):
     width = 0.9 * 178 * DEG * WALL_MIN_WIDTH  # below the minimum width, whatever the rounding
     sliver = {"id": "t", "lower": [90 * DEG - width / 2], "upper": [90 * DEG + width / 2], "k": [1e3, 1e6]}
     assert certify.decide(spec, sliver)["status"] == "undecided"
+
+
+@pytest.mark.parametrize(
+    "share, q_width, axis",
+    [(0.6, 0.01, 1), (0.1, 0.01, 0), (0.1, 2.0**-15, 1)],
+)
+def test_a_sliver_of_k_is_not_cut_off_while_q_can_be_halved(lib2r, share, q_width, axis):
+    """Where the proven side of k is a sliver (below K_CUT_SHARE of log k), q is halved instead
+    while it is wider than the minimum width: cutting k would certify one sliver per box (the
+    Panda's soft-k contact mode crept by 1/64 of log k a box); at q's minimum width k is cut,
+    and so it is where the proven side is most of the interval."""
+    arm, _ = lib2r
+    from dataclasses import replace
+
+    spec = replace(_wall_spec(arm, "min_norm"), min_width=WALL_MIN_WIDTH)
+    lo = 100 * DEG
+    box = {"id": "t", "lower": [lo], "upper": [lo + q_width * 178 * DEG], "k": [1e3, 1e6]}
+    record: dict = {}
+    certify._hurwitz_split(spec, box, record, (2e3, share))
+    assert share < certify.K_CUT_SHARE or axis == 1
+    assert record["axis"] == axis and (record.get("at") == 2e3) == (axis == 1)
 
 
 def test_stiffness_must_enter_affinely(lib2r, monkeypatch):

@@ -55,6 +55,7 @@ KIND = "certify"
 TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
+K_CUT_SHARE = 0.5  # a proven side of k narrower than this (of log k) is not cut off while q can be
 ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
 # r <= 3 rows: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
@@ -691,20 +692,26 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
     return record
 
 
-def _hurwitz_split(spec: Spec, box: dict, record: dict, k_split: float | None) -> None:
+def _hurwitz_split(spec: Spec, box: dict, record: dict, k_split: tuple[float, float] | None) -> None:
     """Where a box the Hurwitz test did not decide is cut (``axis`` and ``at`` in the record, or
     neither: undecided). The test proves the sign over k itself, piece by piece, so k is cut
-    only at ``k_split``, where one side passed every condition (that side is then certified as a
-    box of its own), and only while k is wider than the minimum width; otherwise q's widest side
-    is halved while it is wider than the minimum width. A box that no piece of k passes and
-    whose q is at the minimum width is undecided at any k width: halving k would not change
-    what failed (q's width, or a margin of zero at some k). A heuristic: never a status."""
+    only at ``k_split``'s stiffness, where one side passed every condition (that side is then
+    certified as a box of its own), and only while k is wider than the minimum width; but where
+    that side is less than K_CUT_SHARE of the interval and q is wider than the minimum width, q's
+    widest side is halved instead (cutting k would certify a sliver at a time: the Panda's
+    lightly damped contact mode at soft k crept by 1/64 of log k per box). A box that no piece
+    of k passes and whose q is at the minimum width is undecided at any k width: halving k would
+    not change what failed (q's width, or a margin of zero at some k). A heuristic: never a
+    status."""
     widths = spec.widths(box)
     n = len(spec.joints)
+    q_wide = n and max(widths[:n]) > spec.min_width
     if k_split is not None and box["k"] is not None and widths[n] > spec.min_width:
-        record.update(axis=n, at=k_split)
-        return
-    if n and max(widths[:n]) > spec.min_width:
+        at, share = k_split
+        if share >= K_CUT_SHARE or not q_wide:
+            record.update(axis=n, at=at)
+            return
+    if q_wide:
         record.update(axis=int(np.argmax(widths[:n])))
 
 

@@ -264,10 +264,10 @@ def _intersect(first: list[tuple], second: list[tuple]) -> list[tuple]:
     return sorted(out)
 
 
-def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | None:
+def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> tuple[float, float] | None:
     """Where to cut [k_lo, k_hi] so that one side is a stiffness interval on which every
-    condition of the Hurwitz test was proven (floats: where to split, not a status), or None if
-    no piece of it was."""
+    condition of the Hurwitz test was proven, and that proven piece's share of the interval (of
+    log k): floats, where to split, not a status; None if no piece of it was proven."""
     proven = [(k_lo, k_hi)]
     for _, g in _conditions(b):
         proven = _intersect(proven, _proven_pieces(g, deltas, k_lo, k_hi))
@@ -280,11 +280,15 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> float | No
         else:
             merged.append([a, c])
     first, last = merged[0], merged[-1]
+
+    def share(a: float, c: float) -> float:
+        return math.log(c / a) / math.log(k_hi / k_lo)
+
     if first[0] == k_lo and first[1] < k_hi:
-        return first[1]
+        return first[1], share(*first)
     if last[1] == k_hi and last[0] > k_lo:
-        return last[0]
-    return first[0] if first[0] > k_lo else None
+        return last[0], share(*last)
+    return (first[0], share(*first)) if first[0] > k_lo else None
 
 
 def _conditions(b: list[dict]) -> list[tuple]:
@@ -306,7 +310,9 @@ class Verdict:
 
     status: str
     reason: str = ""
-    k_split: float | None = None  # where to split k: one side of it passed every condition
+    # where to split k, one side of it having passed every condition, and that side's share of
+    # the interval (of log k)
+    k_split: tuple[float, float] | None = None
 
 
 def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
