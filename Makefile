@@ -41,13 +41,17 @@ test: $(STAMP)
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
-## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~12 min) -> build/paper/
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~50 min) -> build/paper/
 CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r
 # the wall, continuous: the Hurwitz test decides it to the end at 2^-14 (docs/certify.md)
 WALL := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --min-width 0.00006103515625 --workers 1
 # the sampled-data loop at 1 kHz, delay 1: 300 s per formulation (docs/certify.md)
 WALL_SAMPLED := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --rate 1000 --delay 1 \
   --min-width 0.001953125 --workers 1 --time-limit 300
+# the Panda in contact (docs/certify.md): its bundled arm file with the task x, y, z, each joint
+# +-1 deg around a working pose, k in [1e3, 1e5] N/m, on a LocalCluster of 2 workers (~40 min)
+PANDA_XYZ := build/panda_xyz.yaml
+PANDA_BOX := q1=-1deg:1deg,q2=-21deg:-19deg,q3=-1deg:1deg,q4=-121deg:-119deg,q5=-1deg:1deg,q6=99deg:101deg,q7=44deg:46deg
 paper: $(STAMP)
 	$(BIN)/hybridgen paper --folder generated/an_hollerbach_2r --out build/paper
 	$(CERTIFY) --formulation original --box "q2=1deg:179deg" --out build/paper/certify/crossing
@@ -58,6 +62,10 @@ paper: $(STAMP)
 	$(CERTIFY) --formulation original $(WALL) --out build/paper/certify/wall_original
 	$(CERTIFY) --formulation min_norm $(WALL_SAMPLED) --out build/paper/certify/wall_min_norm_sampled
 	$(CERTIFY) --formulation original $(WALL_SAMPLED) --out build/paper/certify/wall_original_sampled
+	sed -e 's/^task: \[x, y, z, rx, ry, rz\]$$/task: [x, y, z]/' -e 's/^name: panda$$/name: panda_xyz/' \
+	  arms/panda.yaml > $(PANDA_XYZ)
+	$(BIN)/hybridgen certify $(PANDA_XYZ) --formulation min_norm --selection x,y --stiffness 1e3:1e5 \
+	  --kf 0,0,1 --box "$(PANDA_BOX)" --min-width 0.125 --out build/paper/certify/panda
 
 ## safety: MIN_NORM vs DAMPED near the Puma's wrist and the Panda's elbow singularity -> build/safety/<arm>/
 safety: $(STAMP)
