@@ -528,11 +528,10 @@ class Loop:
             return Psel, [matrix([[d[i, j] for j in sel] for i in range(nq)]) for d in dJp]
         raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
 
-    def _reduced_jet(self, q, k, dims: list[int], position: bool = True):
+    def _reduced_jet(self, q, k, dims: list[int]):
         """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
         q (see :meth:`reduced` for the algebra; each derivative by the product rule and
-        d(A^-1) = -A^-1 dA A^-1). ``position`` False leaves the gains out: Kr is then the
-        spring's part alone, k C M^-1 (-J^T W K_e[:, rows]) (Dr is 0)."""
+        d(A^-1) = -A^-1 dA A^-1)."""
         flint = require()
         nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
         J, dJ = self._with_slopes("jacobian", q, dims)
@@ -542,8 +541,7 @@ class Loop:
         E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
         for a, i in enumerate(sel):
             E[a, rows.index(i)] = 1
-        Kp = matrix(np.diag(-self.kp if position else 0 * self.kp).tolist())
-        Kv = matrix(np.diag(-self.kv if position else 0 * self.kv).tolist())
+        Kp, Kv = matrix(np.diag(-self.kp).tolist()), matrix(np.diag(-self.kv).tolist())
         stiffness, damping = Kp * Psel * E, Kv * Psel * E
         d_stiffness = [Kp * d * E for d in dPsel]
         d_damping = [Kv * d * E for d in dPsel]
