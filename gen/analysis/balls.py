@@ -273,30 +273,38 @@ class Program:
             tuple(layout(function.sparsity_out(i)) for i in range(function.n_out())),
         )
 
-    def __call__(self, *args) -> list:
-        """Evaluate with ball inputs (each an arb_mat of the input's shape) -> arb_mats."""
-        flint = require()
-        values = []
-        for arg, (rows, cols, nz) in zip(args, self.inputs):
-            values.append([arg[r, c] for r, c in nz])
-        outs = [[flint.arb(0)] * len(nz) for _, _, nz in self.outputs]
+    def run(self, inputs: list, constant, binary: dict, unary: dict) -> list:
+        """The algorithm on values of any kind: ``inputs`` per input a list of values per nonzero
+        (in the input's nonzero order), ``constant`` makes a value of a float, ``binary`` and
+        ``unary`` map CasADi operations to functions of values -> per output a list of values
+        per nonzero; NotProven at an operation the tables lack."""
+        outs = [[None] * len(nz) for _, _, nz in self.outputs]
         w = [None] * self.work
-        for op, out, inp, constant in self.code:
+        for op, out, inp, value in self.code:
             if op == ca.OP_INPUT:
-                w[out[0]] = values[inp[0]][inp[1]]
+                w[out[0]] = inputs[inp[0]][inp[1]]
             elif op == ca.OP_OUTPUT:
                 outs[out[0]][out[1]] = w[inp[0]]
             elif op == ca.OP_CONST:
-                w[out[0]] = flint.arb(constant)
-            elif op in _BINARY:
-                w[out[0]] = _BINARY[op](w[inp[0]], w[inp[1]])
+                w[out[0]] = constant(value)
+            elif op in binary:
+                w[out[0]] = binary[op](w[inp[0]], w[inp[1]])
+            elif op in unary:
+                w[out[0]] = unary[op](w[inp[0]])
             else:
-                w[out[0]] = _UNARY[op](w[inp[0]])
+                raise NotProven(f"{self.name}: CasADi operation {op} has no form here")
+        return outs
+
+    def __call__(self, *args) -> list:
+        """Evaluate with ball inputs (each an arb_mat of the input's shape) -> arb_mats."""
+        flint = require()
+        values = [[arg[r, c] for r, c in nz] for arg, (_, _, nz) in zip(args, self.inputs)]
+        outs = self.run(values, flint.arb, _BINARY, _UNARY)
         result = []
         for values_out, (rows, cols, nz) in zip(outs, self.outputs):
             M = flint.arb_mat(rows, cols)
             for value, (r, c) in zip(values_out, nz):
-                M[r, c] = value
+                M[r, c] = flint.arb(0) if value is None else value
             result.append(M)
         return result
 

@@ -55,7 +55,9 @@ KIND = "certify"
 TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's own overhead here
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
-K_CUT_SHARE = 0.5  # a proven side of k narrower than this (of log k) is not cut off while q can be
+# A proven side of k narrower than this share of log k is not cut off while q can still be halved
+# (_hurwitz_split): half, chosen on a +-0.5 deg Panda box (99 boxes; 107 at 1/4, 137 cutting always).
+K_CUT_SHARE = 0.5
 ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
 # r <= 3 rows: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.

@@ -260,10 +260,6 @@ class Scalar(_Terms):
         """The value over the whole box (``deltas``, the box's, is the model's own)."""
         return self.centre + self.linear() + self.quadratic()
 
-    @property
-    def value(self):
-        return self.enclosure()
-
     def is_zero(self) -> bool:
         return self.centre.is_zero() and all(x.is_zero() for x in self.slopes + self.curvature)
 
@@ -316,24 +312,10 @@ _UNARY = {
 
 def walk(program: balls.Program, inputs: list) -> list:
     """A CasADi graph (its :class:`balls.Program`) evaluated on models: ``inputs`` per input a
-    list of :class:`Scalar` per nonzero, in the input's nonzero order -> per output such a list."""
-    outs = [[None] * len(nz) for _, _, nz in program.outputs]
+    list of :class:`Scalar` per nonzero, in the input's nonzero order -> per output such a list
+    (NotProven at an operation with no model here)."""
     box = inputs[0][0].box
-    w = [None] * program.work
-    for op, out, inp, constant in program.code:
-        if op == ca.OP_INPUT:
-            w[out[0]] = inputs[inp[0]][inp[1]]
-        elif op == ca.OP_OUTPUT:
-            outs[out[0]][out[1]] = w[inp[0]]
-        elif op == ca.OP_CONST:
-            w[out[0]] = Scalar.constant(constant, box)
-        elif op in _BINARY:
-            w[out[0]] = _BINARY[op](w[inp[0]], w[inp[1]])
-        elif op in _UNARY:
-            w[out[0]] = _UNARY[op](w[inp[0]])
-        else:
-            raise balls.NotProven(f"{program.name}: CasADi operation {op} has no Taylor model here")
-    return outs
+    return program.run(inputs, lambda value: Scalar.constant(value, box), _BINARY, _UNARY)
 
 
 # ------------------------------------------------------------------ matrices
