@@ -56,7 +56,7 @@ TASK_SECONDS = 0.5  # a Dask task decides boxes for this long: ~100x the task's 
 TASK_BOXES = 10_000  # and at most this many
 # The modules whose code makes the decisions: a journal written by other code is not resumed.
 # A proven side of k narrower than this share of log k is not cut off while q can still be halved
-# (_hurwitz_split): half, chosen on a +-0.5 deg Panda box (99 boxes; 107 at 1/4, 137 cutting always).
+# (_hurwitz_split): cutting off slivers certifies one at a time, halving q proves more of k at once.
 K_CUT_SHARE = 0.5
 ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
