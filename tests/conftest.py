@@ -48,6 +48,21 @@ def committed_wall_summary(**extra) -> dict:
     }
 
 
+def model_at(model, d):
+    """A taylor model's value at one point: d its first variables' offsets (exact; the boxed
+    joints', then k's where it is one), the noise variables (if any) anywhere in [-1, 1]."""
+    from hybridgen.analysis import balls
+
+    box = model.box
+    variables = [balls.exact(x) for x in d] + [balls.interval(-1.0, 1.0)] * (len(box.deltas) - len(d))
+    value = model.centre
+    for G, x in zip(model.slopes, variables):
+        value = value + G * x
+    for H, (j, m) in zip(model.curvature, box.pairs):
+        value = value + H * (variables[j] * variables[m])
+    return value
+
+
 def copy_sources(folder: Path, dest: Path) -> Path:
     """The sources and manifest of a generated folder (not its library) copied into ``dest``."""
     for f in Path(folder).iterdir():

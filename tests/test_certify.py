@@ -29,9 +29,9 @@ except ImportError as exc:
         raise
     pytest.skip(f"{exc}: pip install 'hybridgen[certify]'", allow_module_level=True)
 
-from conftest import ROOT, copy_sources  # noqa: E402
+from conftest import ROOT, copy_sources, model_at  # noqa: E402
 from hybridgen import load  # noqa: E402
-from hybridgen.analysis import balls, certify, hurwitz, paper  # noqa: E402
+from hybridgen.analysis import balls, certify, hurwitz, paper, taylor  # noqa: E402
 from hybridgen.cli import certify as cli_certify  # noqa: E402
 from hybridgen.cli.app import main  # noqa: E402
 from hybridgen.kit import build  # noqa: E402
@@ -44,6 +44,14 @@ DEG = math.pi / 180
 # condition <= 1e3 here, so its error is below 1e3 * 300 * 2.2e-16 ~ 7e-11 of the largest entry;
 # 1e-9 of it is that bound with room, and far below the width of any box tested (>= 1e-3 of it).
 ROUNDING = 1e-9
+
+
+NO_VARIABLES = taylor.Box.of([])  # the box of a point: models of it are exact numbers
+
+
+def _exact(c) -> "taylor.Scalar":
+    """A number as a model of no variables (the Hurwitz test's coefficients of a thin box)."""
+    return taylor.Scalar.constant(float(c), NO_VARIABLES)
 
 
 @pytest.fixture(scope="module")
@@ -377,17 +385,17 @@ def test_hurwitz_criterion_matches_the_roots():
             else:
                 roots.append(complex(re, 0.0))
         coeffs = np.real(np.poly(roots))
-        b = [{0: hurwitz._constant(float(c), 0)} for c in coeffs]
+        b = [{0: _exact(c)} for c in coeffs]
         worst = max(r.real for r in roots)
         if abs(worst) < 1e-6 * max(1.0, max(abs(r) for r in roots)):
             continue
         conditions = [b[m][0] for m in range(1, n + 1)] + [
             hurwitz.hurwitz_determinant(b, m)[0] for m in range(n - 1, 2, -2)
         ]
-        proven = all(bool(c.value > 0) for c in conditions)
-        assert proven == (worst < 0), (roots, [c.value for c in conditions])
+        proven = all(bool(c.enclosure() > 0) for c in conditions)
+        assert proven == (worst < 0), (roots, [c.enclosure() for c in conditions])
         orlando = np.prod([roots[i] + roots[j] for i in range(n) for j in range(i + 1, n)]).real
-        last = float(hurwitz.hurwitz_determinant(b, n - 1)[0].value.mid())
+        last = float(hurwitz.hurwitz_determinant(b, n - 1)[0].enclosure().mid())
         assert abs(abs(last) - abs(orlando)) <= 1e-9 * max(1.0, abs(orlando))
 
 
@@ -402,7 +410,7 @@ def test_constant_count_needs_no_root_on_the_axis(coefficients, constant):
     """The refutation's premise (no root crosses the imaginary axis in the box) at a polynomial
     whose Delta_3 is 0: accepted for a real pair +-2 (the odd part of p(i w) has no positive
     root), refused for a pair on the axis. Exact thin coefficients."""
-    b = [{0: hurwitz._constant(float(c), 0)} for c in coefficients]
+    b = [{0: _exact(c)} for c in coefficients]
     assert not hurwitz.hurwitz_determinant(b, 3)  # exactly 0: no term left
     assert (hurwitz._verdict(b, [], 1.0, 1.0).status == "constant") == constant
 
@@ -732,6 +740,32 @@ def test_sampled_enclosure_contains_the_library(lib2r, formulation, delay):
             assert any(e.contains(flint.acb(z.real, z.imag)) for e in values), z
 
 
+@pytest.mark.parametrize("formulation", ["original", "min_norm"])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_sampled_model_contains_the_reference(lib2r, formulation, delay):
+    """Phi as a second-order Taylor model (balls.Loop.sampled_model: every kernel walked on
+    models, the hold by taylor.Model.exp) over theta2 in [100, 102] deg, k in [1e4, 1.2e4] N/m
+    at 1 kHz: its value at 10 random points (noise variables anywhere in [-1, 1]) contains
+    evidence.sampled.full_loop there (scipy's expm of the full-torque hold) widened by ROUNDING
+    of its largest entry, with a radius below 1e-2 of the enclosure's over the whole box (the
+    model places Phi at a point far inside the box's spread: the claim has content; measured
+    4e-3 at most), and so does that enclosure."""
+    arm, _ = lib2r
+    spec = _sampled_spec(arm, formulation, delay)
+    lo, hi, k_lo, k_hi = 100 * DEG, 102 * DEG, 1e4, 1.2e4
+    Phi, scale = certify._sampled_model(spec, {"lower": [lo], "upper": [hi], "k": [k_lo, k_hi]})
+    enclosure = Phi.enclosure()
+    t_c, k_c = (float(balls.interval(a, b).mid()) for a, b in ((lo, hi), (k_lo, k_hi)))
+    rng = np.random.default_rng(7)
+    for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
+        reference = _full_loop(arm, formulation, np.array([0.0, t]), k, delay, scale)
+        slack = ROUNDING * np.abs(reference).max()
+        value = model_at(Phi, [t - t_c, k - k_c])
+        assert balls.contains(value, reference, slack).all()
+        assert balls.radius(value).max() < 1e-2 * balls.radius(enclosure).max()
+        assert balls.contains(enclosure, reference, slack).all()
+
+
 def test_sampled_enclosure_holds_gravity(lib2r):
     """The 2R has no gravity; the PUMA 560 (S = I in free space: r = NQ, no structural mode) has,
     and its held gravity G enters Phi (the plant's -M^-1 G over the period, the controller's + G
@@ -782,15 +816,20 @@ def test_sampled_box_known_stable_is_certified_and_a_perturbed_P_rejected(lib2r)
     N/m: the library's rate ln(radius) / T is < -10 1/s on a grid of the box (docs/contact.md's
     table: -11.6 at 120 deg, 1e4), with no structural pole; the box is certified (in the
     mean-value form: the plain enclosure of Phi certified at most 0.125 deg with k held, or 5 %
-    of k with q held, there) and its P rechecks. P perturbed so that, by numpy on
-    evidence.sampled's loop at the box's centre, P - Phi^T P Phi has an eigenvalue < -0.1, is
-    rejected; so is -P."""
+    of k with q held, there) by the Stein test (the proof of loops too large for the Moebius
+    map's) and its P rechecks. P perturbed so that, by numpy on evidence.sampled's loop at the
+    box's centre, P - Phi^T P Phi has an eigenvalue < -0.1, is rejected; so is -P. The default
+    proofs certify it by the Moebius map's Hurwitz test, which rechecks."""
     arm, lib = lib2r
     lo, hi, k = 120 * DEG, 121 * DEG, [1e4, 1.02e4]
     rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)
     assert max(r for r, _ in rates) < -10 and all(n == 0 for _, n in rates)
     spec = _sampled_spec(arm, "min_norm")
-    record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
+    box = {"id": "t", "lower": [lo], "upper": [hi], "k": k}
+    by_mobius = certify.decide(spec, box)
+    assert by_mobius["status"] == "stable" and by_mobius["P"] == {"method": "hurwitz"}
+    assert certify.recheck(spec, by_mobius)
+    record = certify.decide(spec, box, proofs=("lyapunov",))
     assert record["status"] == "stable" and certify.recheck(spec, record)
     P = np.array(record["P"]["P"])  # at the box's centre, with its slopes in q and k
     Phi = _full_loop(
@@ -835,8 +874,8 @@ def test_sampled_box_known_unstable_is_refuted_with_a_verified_counterexample(li
 
 
 def _thin(Phi: np.ndarray):
-    A = balls.from_numpy(Phi)
-    return balls.Sampled(A, A, [], [])
+    """Phi as a model of no variables: exact floats."""
+    return taylor.Model.constant(Phi, NO_VARIABLES)
 
 
 def test_mobius_test_matches_the_spectral_radius():
@@ -887,9 +926,9 @@ def test_mobius_polynomial_contains_the_reference(lib2r, formulation):
     arm, _ = lib2r
     spec = _sampled_spec(arm, formulation, 1)
     lo, hi, k_lo, k_hi = 100 * DEG, 100.5 * DEG, 1e4, 1.01e4
-    jet, scale = certify.LOOPS["sampled"].matrix(spec, [lo], [hi], [k_lo, k_hi])
-    d, deltas = hurwitz.mobius(jet)
-    enclosed = [x.enclosure(deltas) for x in d]
+    box = {"lower": [lo], "upper": [hi], "k": [k_lo, k_hi]}
+    Phi_box, scale = certify._sampled_model(spec, box)
+    enclosed = [x.enclosure() for x in hurwitz.mobius(Phi_box)]
     rng = np.random.default_rng(9)
     for t, k in zip(rng.uniform(lo, hi, 10), rng.uniform(k_lo, k_hi, 10)):
         Phi = _full_loop(arm, formulation, np.array([0.0, t]), k, 1, scale)

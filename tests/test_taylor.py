@@ -18,7 +18,7 @@ except ImportError as exc:
         raise
     pytest.skip(f"{exc}: pip install 'hybridgen[certify]'", allow_module_level=True)
 
-from conftest import ROOT, shared_codegen  # noqa: E402
+from conftest import ROOT, model_at, shared_codegen  # noqa: E402
 from hybridgen import load  # noqa: E402
 from hybridgen.analysis import balls, certify, hurwitz, taylor  # noqa: E402
 from hybridgen.arm import armfile  # noqa: E402
@@ -55,19 +55,6 @@ def _box(half_width: float):
     return q, taylor.box_of(q)
 
 
-def _at(model, d):
-    """The model's value at one point: d_j = q_j - c_j of the boxed joints (exact), the noise
-    variables (if any) anywhere in [-1, 1]."""
-    box = model.box
-    variables = [balls.exact(x) for x in d] + [balls.interval(-1.0, 1.0)] * (len(box.deltas) - box.joints)
-    value = model.centre
-    for G, x in zip(model.slopes, variables):
-        value = value + G * x
-    for H, (j, m) in zip(model.curvature, box.pairs):
-        value = value + H * (variables[j] * variables[m])
-    return value
-
-
 def _points(rng, half_width, n):
     return [POSE + rng.uniform(-half_width, half_width, POSE.size) for _ in range(n)]
 
@@ -89,9 +76,9 @@ def test_models_of_the_graphs_contain_the_library_at_every_point(panda):
     for q in _points(rng, DEG, 20):
         for model, noisy, reference in ((J, lifted[0], lib.jacobian(q)), (M, lifted[1], lib.inertia(q))):
             scale = np.abs(reference).max()
-            for value in (_at(model, q - centre), _at(noisy, q - centre)):
+            for value in (model_at(model, q - centre), model_at(noisy, q - centre)):
                 assert balls.contains(value, reference, ROUNDING * scale).all()
-            assert balls.radius(_at(model, q - centre)).max() < 1e-3 * scale
+            assert balls.radius(model_at(model, q - centre)).max() < 1e-3 * scale
 
 
 def test_inverse_model_contains_the_inverse(panda):
@@ -106,7 +93,7 @@ def test_inverse_model_contains_the_inverse(panda):
     rng = np.random.default_rng(5)
     for q in _points(rng, DEG, 20):
         reference = np.linalg.inv(lib.inertia(q))
-        assert balls.contains(_at(Mi, q - centre), reference, ROUNDING * np.abs(reference).max()).all()
+        assert balls.contains(model_at(Mi, q - centre), reference, ROUNDING * np.abs(reference).max()).all()
 
 
 def test_inverse_refuses_a_box_with_a_singular_matrix(compiled):
@@ -129,7 +116,7 @@ def test_inverse_refuses_a_box_with_a_singular_matrix(compiled):
         q = np.array([0.0, t])
         reference = np.linalg.inv(lib.jacobian(q))
         assert balls.contains(
-            _at(Ji, (q - centre)[dims]), reference, ROUNDING * np.abs(reference).max()
+            model_at(Ji, (q - centre)[dims]), reference, ROUNDING * np.abs(reference).max()
         ).all()
 
 
@@ -188,3 +175,37 @@ def test_panda_in_contact_certified_over_seven_joints_and_a_decade_of_k(panda_xy
             assert (enclosed + flint.arb(0, ROUNDING * bound)).contains(flint.arb(value))
     record = certify.decide(spec, spec.root())
     assert record["status"] == "stable" and record["P"] == {"method": "hurwitz"}
+
+
+def test_exponential_model_contains_scipy_at_every_point():
+    """exp of a 6 x 6 matrix model over a box of two variables (X(d) = X0 + d1 X1 + d2 X2 +
+    d1 d2 X3, ||X0||_inf ~ 3, so scaling and squaring is exercised), its last two rows exactly 0
+    as the hold's augmented matrix's are: at 20 random points the model's value contains scipy's
+    expm of X(d) (scaling and squaring with a Pade approximant, backward stable: error ~1e-15
+    relative to exp(||X||) ~ 20 here, inside 1e-12), its radius there is below 1e-4 of the
+    matrix (the second-order model of a box of +-0.01: the claim has content), and the last two
+    rows are exactly [0, I] (an exactly zero row stays 0 in every power)."""
+    scipy_linalg = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(11)
+    n, half = 6, 0.01
+    X0, X1, X2, X3 = (rng.normal(size=(n, n)) for _ in range(4))
+    for X in (X0, X1, X2, X3):
+        X[4:] = 0
+    box = taylor.Box.of([balls.interval(-half, half)] * 2)
+    d1, d2 = (taylor.Scalar.variable(0.0, j, box) for j in range(2))
+    entries = {}
+    for i in range(n):
+        for j in range(n):
+            parts = [taylor.Scalar.constant(X0[i, j], box), d1.times(balls.exact(X1[i, j]))]
+            parts += [d2.times(balls.exact(X2[i, j])), (d1 * d2).times(balls.exact(X3[i, j]))]
+            entries[i, j] = parts[0] + parts[1] + parts[2] + parts[3]
+    E = taylor.Model.of_entries(n, n, entries, box).exp()
+    for d in rng.uniform(-half, half, (20, 2)):
+        reference = scipy_linalg.expm(X0 + d[0] * X1 + d[1] * X2 + d[0] * d[1] * X3)
+        value = model_at(E, d)
+        scale = np.abs(reference).max()
+        assert balls.contains(value, reference, 1e-12 * scale).all()
+        assert balls.radius(value).max() < 1e-4 * scale
+    bottom = E.block(4, 6, 0, 6)
+    assert balls.radius(bottom.enclosure()).max() == 0
+    assert np.array_equal(balls.mid(bottom.enclosure()), np.eye(n)[4:])

@@ -633,16 +633,8 @@ class Loop:
         """(Kr, Dr) as models from those of J and M: the algebra of :meth:`reduced`, each product
         and inverse of :mod:`taylor` (which proves every inverse over the box). ``position``
         False leaves the gains out (Kr is then the spring's part alone, Dr 0)."""
-        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
-        if self.formulation == "min_norm":
-            B = J.rows(sel)
-            Psel = B.transpose() @ (B @ B.transpose()).inverse()
-        elif self.formulation == "original" and nq == nt:
-            Psel = J.inverse().columns(sel)
-        elif self.formulation == "original" and nq > nt:
-            Psel = (J.transpose() @ (J @ J.transpose()).inverse()).columns(sel)
-        else:
-            raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+        nt, sel, rows = self.nt, self.selected, self.rows
+        Psel = self._selected_projection(J)
         E = require().arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
         for a, i in enumerate(sel):
             E[a, rows.index(i)] = 1
@@ -700,6 +692,76 @@ class Loop:
         variables = [*dims, "k"][: len(slopes)]
         return Sampled(narrower(Phi, centred), Phi_c, list(zip(slopes, deltas)), variables), scale
 
+    def sampled_model(self, q, k, period: float, delay: int, scale=None):
+        """(Phi as a :class:`taylor.Model`, (omega, sigma)): the loop of :meth:`sampled` over the
+        box of q (balls) and k (a ball), in second-order Taylor models whose variables are the
+        boxed joints' offsets and k - k_c (k_c k's midpoint), then noise variables: the same
+        algebra, each kernel walked on models, M^-1 and the projection's inverse by
+        :meth:`taylor.Model.inverse` (proven over the box), the hold by :meth:`taylor.Model.exp`."""
+        if len(self.rows) != self.nq:  # a structural subspace at every point: certify.structural refuses it
+            raise NotProven("the sampled loop has a structural subspace (fewer Jacobian rows than joints)")
+        n, nt, sel = self.nq, self.nt, self.selected
+        dims, centre, box = taylor.box_of(self._q(q))
+        wide_k = self.spring is not None and not k.rad().is_zero()
+        kc = None if k is None else float(k.mid())
+        if wide_k:
+            box = taylor.Box.of([*box.deltas, k - exact(kc)])
+        qm = taylor.Model.of_q(centre, dims, box)
+        J, M = (taylor.call(self.programs[name], [qm])[0] for name in ("jacobian", "inertia"))
+        J, M = taylor.models_with_noise([J, M])
+        box = J.box
+        qm = qm.on(box)
+        constant = lambda X: taylor.Model.constant(X, box)  # noqa: E731
+        (G,) = taylor.call(self.programs["held_stiffness"], [qm, constant(np.zeros((nt, 1)))])
+        C = J.rows(self.rows)
+        (C @ C.transpose()).inverse()  # square (r = NQ) and invertible over the box: no V_n
+        pick = np.zeros((len(sel), nt))
+        pick[range(len(sel)), sel] = 1
+        P = self._selected_projection(J).scaled(right=from_numpy(pick))
+        kp, kv = (constant(x.reshape(-1, 1)) for x in (self.kp, self.kv))
+        K, D = taylor.call(self.programs["closed_loop"], [qm, P, kp, kv])
+        plant, position = -G, G + K
+        if self.spring is not None:
+            km = taylor.Scalar.variable(kc, len(dims), box) if wide_k else taylor.Scalar.constant(kc, box)
+            Fk = (np.eye(nt) - self.S) @ np.diag(self.kf) @ self.spring
+            eye, unused = constant(np.eye(nt)), constant(np.zeros((nt, 1)))
+            for pattern, part in ((self.spring, "plant"), (Fk, "position")):
+                entries = {(i, j): km.times(exact(pattern[i, j])) for i, j in zip(*np.nonzero(pattern))}
+                Ke = taylor.Model.of_entries(nt, nt, entries, box)
+                (term,) = taylor.call(self.programs["contact_stiffness"], [qm, eye, unused, Ke])
+                plant, position = (plant + term, position) if part == "plant" else (plant, position + term)
+        Mi = M.inverse()
+        A21 = Mi @ plant
+        omega, sigma = scale or _scale(mid(A21.centre), mid(position.centre), mid(D.centre))
+        w, s = exact(omega), exact(sigma)
+        X = taylor.Model.blocks(
+            3 * n,
+            3 * n,
+            [(constant(np.eye(n) * omega), 0, n), (A21.times(1 / w), n, 0), (Mi.times(s / w), n, 2 * n)],
+            box,
+        ).times(exact(period))
+        hold = X.exp()
+        Phi_p, Gamma = hold.block(0, 2 * n, 0, 2 * n), hold.block(0, 2 * n, 2 * n, 3 * n)
+        Dc = taylor.Model.blocks(n, 2 * n, [(position.times(1 / s), 0, 0), (D.times(w / s), 0, n)], box)
+        if delay == 0:
+            return Phi_p + Gamma @ Dc, (omega, sigma)
+        return taylor.Model.blocks(3 * n, 3 * n, [(Phi_p, 0, 0), (Gamma, 0, 2 * n), (Dc, 2 * n, 0)], box), (
+            omega,
+            sigma,
+        )
+
+    def _selected_projection(self, J):
+        """P's columns of S's rows (NQ x |S|) as a model, from J's (every inverse proven over the box)."""
+        nq, nt, sel = self.nq, self.nt, self.selected
+        if self.formulation == "min_norm":
+            B = J.rows(sel)
+            return B.transpose() @ (B @ B.transpose()).inverse()
+        if self.formulation == "original" and nq == nt:
+            return J.inverse().columns(sel)
+        if self.formulation == "original" and nq > nt:
+            return (J.transpose() @ (J @ J.transpose()).inverse()).columns(sel)
+        raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
+
     def _sampled_jet(self, q, k, period, delay, dims, wide_k, scale):
         """(Phi, [dPhi/dq_j for j in dims] (+ [dPhi/dk] if wide_k), (omega, sigma)) over the balls."""
         flint = require()
@@ -756,12 +818,7 @@ class Loop:
         dMi = [-(Mi * dm * Mi) for dm in dM]
         A21 = Mi * plant
         dA21 = [dmi * plant + Mi * dp for dmi, dp in zip(dMi, d_plant)]
-        if scale is None:
-            omega = 2.0 ** round(0.5 * math.log2(max(1.0, float(np.linalg.norm(mid(A21), 2)))))
-            gain = np.hstack([mid(position), omega * mid(D)])
-            sigma = 2.0 ** round(math.log2(max(1.0, float(np.linalg.norm(gain, 2)))))
-        else:
-            omega, sigma = scale
+        omega, sigma = scale or _scale(mid(A21), mid(position), mid(D))
         w, s, h = exact(omega), exact(sigma), exact(period)
 
         def augmented(a21, mi, velocity=True):  # [[0, w I, 0], [A21 / w, 0, Mi s / w], [0, 0, 0]] h
@@ -805,6 +862,14 @@ class Loop:
             dEz = _block(big.exp(), 0, 3 * n, 3 * n, 6 * n)  # the derivative of exp at X along Y
             slopes.append(loop(dEz, controller(dp, dd), Ez, Dc))
         return Phi, slopes, (omega, sigma)
+
+
+def _scale(A21: np.ndarray, position: np.ndarray, damping: np.ndarray) -> tuple[float, float]:
+    """(omega, sigma), powers of 2: omega ~ sqrt(||A21||), so that dq and dq' / omega are of one
+    size, sigma ~ ||tau_k|| per unit of that state, so that tau / sigma is too."""
+    omega = 2.0 ** round(0.5 * math.log2(max(1.0, float(np.linalg.norm(A21, 2)))))
+    gain = np.hstack([position, omega * damping])
+    return omega, 2.0 ** round(math.log2(max(1.0, float(np.linalg.norm(gain, 2)))))
 
 
 @dataclass

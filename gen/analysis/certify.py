@@ -27,9 +27,10 @@ common Lyapunov function along a trajectory).
 
 The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls`, continuous or, with
 ``Spec.loop = "sampled"`` (``--rate``, ``--delay``), the sampled-data loop of the library's
-poles_sampled, whose Phi is enclosed over the box and whose test is P - Phi^T P Phi > 0, unstable
-by Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`; refused where the loop has a
-structural subspace: :func:`structural`).
+poles_sampled (refused where the loop has a structural subspace: :func:`structural`). Where its
+state has at most hurwitz.MAX_ORDER entries, Phi is a Taylor model over the box and the Hurwitz
+test decides it after the Moebius map (:func:`_by_mobius`); otherwise P - Phi^T P Phi > 0, unstable
+by Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`).
 """
 
 from __future__ import annotations
@@ -60,9 +61,10 @@ TASK_BOXES = 10_000  # and at most this many
 K_CUT_SHARE = 0.5
 ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # The proofs a box may be decided by: the Hurwitz test where it applies (the continuous loop on
-# r <= 3 rows: every k of its interval at once, in a few ms), the Lyapunov matrix otherwise.
-# Where the Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the
-# paper's arm against the wall, at the minimum width) at 3-10 times its cost, so it is not tried.
+# r <= 3 rows: every k of its interval at once, in a few ms; the sampled loop of at most
+# hurwitz.MAX_ORDER states, after the Moebius map), the Lyapunov matrix otherwise. Where the
+# Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the paper's arm
+# against the wall, at the minimum width) at 3-10 times its cost, so it is not tried.
 PROOFS = ("hurwitz", "lyapunov")
 
 
@@ -593,23 +595,56 @@ def _refuted(spec: Spec, box: dict, record: dict) -> bool:
     return unstable
 
 
-def _by_mobius(spec: Spec, box: dict, record: dict, Phi, last: bool) -> str:
-    """Decide a box of the sampled loop whose Stein test failed, by the Hurwitz test of its
-    Moebius-transformed characteristic polynomial (record updated with its status); or why not.
-    Tried where the centre looks unstable in floats (the Stein test refutes a box only where
-    P's slopes hold, against a stiff wall a sliver of it) and, ``last``, at the minimum width
-    (where it certified three in four of the boxes the Stein test left); elsewhere halving is
-    cheaper. Floats choose only which proof to try."""
-    if Phi is None or Phi.value.nrows() > hurwitz.MAX_ORDER:
-        return ""
-    if not (last or np.max(np.abs(np.linalg.eigvals(balls.mid(Phi.centre)))) > 1):
-        return ""
+def _mobius_applies(spec: Spec) -> bool:
+    """The sampled loop's state is small enough for the Moebius map's Hurwitz test."""
+    n = spec.arm.nq
+    return spec.loop == "sampled" and (2 + spec.delay) * n <= hurwitz.MAX_ORDER
+
+
+def _sampled_model(spec: Spec, box: dict, scale=None):
+    qb, kb = _enclosure(spec, box["lower"], box["upper"], box["k"])
+    return _loop(spec).sampled_model(qb, kb, spec.period, spec.delay, scale)
+
+
+def _by_mobius(spec: Spec, box: dict, record: dict) -> str:
+    """Decide a box of the sampled loop by the Hurwitz test of its Moebius-transformed
+    characteristic polynomial, Phi in Taylor models (record updated with its status, or with
+    the side to split: :func:`_model_axis`); or why not."""
+    try:
+        Phi, scale = _sampled_model(spec, box)
+    except balls.NotProven:
+        record.update(axis=int(np.argmax(spec.widths(box))))
+        raise
     verdict = hurwitz.decide_sampled(Phi)
+    reason = verdict.reason
     if verdict.status == "stable":
-        record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
+        record.update(status="stable", P={"method": "hurwitz"}, omega=list(scale), rows=_loop(spec).rows)
     elif verdict.status == "constant" and not _refuted(spec, box, record):
-        return NOT_AT_CENTRE
-    return verdict.reason
+        reason = NOT_AT_CENTRE
+    if "status" not in record:
+        record.update(axis=_model_axis(spec, box, Phi))
+    return reason
+
+
+def _model_axis(spec: Spec, box: dict, Phi) -> int:
+    """Of the sides wider than the minimum width, the one whose terms in Phi's model (its slope
+    times the offset, and the curvature of the pairs it is in) are widest, summed over Phi's
+    entries: the variable that most of the enclosure's width comes from. A heuristic: never a
+    status."""
+    widths = spec.widths(box)
+    boxed = [d for d, (lo, hi) in enumerate(zip(box["lower"], box["upper"])) if hi > lo]
+    if box["k"] is not None and box["k"][1] > box["k"][0]:
+        boxed.append(len(spec.joints))  # k - k_c: the variable after the boxed joints
+    size = dict.fromkeys(boxed, 0.0)
+    magnitude = lambda X: float(np.abs(balls.mid(X)).sum() + balls.radius(X).sum())  # noqa: E731
+    for position, d in enumerate(boxed):
+        size[d] += magnitude(Phi.slopes[position]) * balls._up(Phi.box.deltas[position].abs_upper())
+    for (a, b), H, p in zip(Phi.box.pairs, Phi.curvature, Phi.box.products):
+        share = magnitude(H) * balls._up(p.abs_upper())
+        size[boxed[a]] += share / 2
+        size[boxed[b]] += share / 2
+    wide = [d for d in boxed if widths[d] > spec.min_width]
+    return max(wide, key=size.get) if wide else int(np.argmax(widths))
 
 
 def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
@@ -662,21 +697,21 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
     reason, tried = "", (None, None, None)
     wide = max(spec.widths(box) or [0.0]) > spec.min_width
     by_hurwitz = "hurwitz" in proofs and _hurwitz_applies(spec, box)
+    by_mobius = "hurwitz" in proofs and _mobius_applies(spec)
     try:
         if by_hurwitz:
             reason = _by_hurwitz(spec, box, record)
+        elif by_mobius:
+            reason = _by_mobius(spec, box, record)
         else:
             reason, tried = _by_lyapunov(spec, box, record)
-            if "status" not in record and spec.loop == "sampled" and "hurwitz" in proofs:
-                mobius = _by_mobius(spec, box, record, tried[0], not wide)
-                reason = "; ".join(x for x in (reason, mobius) if x)
     except balls.NotProven as exc:
         reason = str(exc)
     if by_hurwitz and "status" not in record:
         wide = "axis" in record  # _hurwitz_split's choice
     if "status" not in record:
         if wide:
-            if not by_hurwitz:
+            if not (by_hurwitz or by_mobius):
                 record.update(axis=_axis(spec, box, *tried))
             record.update(status="split")
             if reason:  # why it was not decided at its width: the report counts them
@@ -811,9 +846,9 @@ def recheck(spec: Spec, record: dict, P=None) -> bool:
     if isinstance(P, dict) and P.get("method") == "hurwitz":
         try:
             if spec.loop == "sampled":
-                Phi = _sampled_matrix(spec, box["lower"], box["upper"], box["k"])[0]
-                fits = Phi.value.nrows() <= hurwitz.MAX_ORDER
-                return fits and hurwitz.decide_sampled(Phi).status == "stable"
+                if not _mobius_applies(spec):
+                    return False
+                return hurwitz.decide_sampled(_sampled_model(spec, box)[0]).status == "stable"
             if not _hurwitz_applies(spec, box):
                 return False
             qb, _ = _enclosure(spec, box["lower"], box["upper"], None)
@@ -1081,10 +1116,25 @@ def _meaning(spec: Spec) -> str:
             "library's poles_sampled: zero-order hold, held gravity, no filter, kd = ki = 0), has every "
             "eigenvalue inside the unit circle, in joint coordinates with nothing removed (there is no "
             "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
-            "box), proven by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) "
-            "Phi(x) > 0 verified in ball arithmetic over the whole box."
+            "box), proven "
         )
-        refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
+        if _mobius_applies(spec):
+            loop += (
+                "by the Routh-Hurwitz (Lienard-Chipart) conditions on q(w) = det(w (I + Phi) - (Phi - I)), "
+                "whose roots are the eigenvalues z mapped by w = (z - 1) / (z + 1) (the unit disc onto the "
+                "left half plane), enclosed over the whole box with Phi in Taylor models."
+            )
+            refuted = (
+                "(det(I - Phi), det(I + Phi) and q's Hurwitz determinant Delta_(N-1), or a part of q(i w) "
+                "of one sign, proven nonzero: no eigenvalue crosses the unit circle in the box) with a "
+                "verified counterexample (|z| > 1)"
+            )
+        else:
+            loop += (
+                "by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) Phi(x) > 0 "
+                "verified in ball arithmetic over the whole box."
+            )
+            refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
     elif len(_loop(spec).rows) <= hurwitz.MAX_ROWS:
         loop = (
             "frozen closed loop at that equilibrium has all its poles but the structural zeros in the "

@@ -11,8 +11,8 @@ before the Hurwitz determinants, so that their terms, which cancel by two orders
 a 7-joint arm, carry each coefficient's uncertainty by its true derivative. An exact zero (a
 column of Kr0, Dr or Kr1 that the selection or the spring leaves out) stays an exact zero through
 every product, so a coefficient that is structurally 0 never multiplies a power of a stiff k
-with a width. (The sampled loop's Phi, enclosed by :mod:`balls` in the mean-value form, is
-carried as a :class:`Jet` instead: :func:`mobius`.)
+with a width. The sampled loop's Phi, a Taylor model of the hold's exponential
+(:meth:`balls.Loop.sampled_model`), is decided the same way after the Moebius map: :func:`mobius`.
 
 The decision, for the characteristic polynomial p(s) = s^n + b_1 s^(n-1) + ... + b_n (n = 2r),
 each b_m and each Hurwitz determinant Delta_m a polynomial in k with coefficients enclosed over
@@ -49,51 +49,7 @@ K_SPLITS = 12  # the depth of the geometric halving of k in a sign test (at most
 HINT_SPLITS = 6  # and of the pieces looked at for where to split k when the test failed
 
 
-@dataclass(frozen=True)
-class Jet:
-    """A quantity over a box: ``value`` (an enclosure over the box), ``centre`` (at the box's
-    midpoint) and ``slopes`` (its derivative along each boxed joint, enclosed over the box)."""
-
-    value: object
-    centre: object
-    slopes: tuple
-
-    def __add__(self, other: "Jet") -> "Jet":
-        return Jet(self.value + other.value, self.centre + other.centre, _zip(self.slopes, other.slopes, 1))
-
-    def __sub__(self, other: "Jet") -> "Jet":
-        return Jet(self.value - other.value, self.centre - other.centre, _zip(self.slopes, other.slopes, -1))
-
-    def __neg__(self) -> "Jet":
-        return Jet(-self.value, -self.centre, tuple(-d for d in self.slopes))
-
-    def __mul__(self, other: "Jet") -> "Jet":
-        slopes = tuple(da * other.value + self.value * db for da, db in zip(self.slopes, other.slopes))
-        return Jet(self.value * other.value, self.centre * other.centre, slopes)
-
-    def is_zero(self) -> bool:
-        return self.value.is_zero() and self.centre.is_zero() and all(d.is_zero() for d in self.slopes)
-
-    def one(self) -> "Jet":
-        return _constant(1.0, len(self.slopes))
-
-    def times(self, x) -> "Jet":
-        """By a ball x."""
-        return Jet(self.value * x, self.centre * x, tuple(d * x for d in self.slopes))
-
-    def enclosure(self, deltas: list):
-        """g(c) + sum_j g_j' (q_j - c_j), or the plain enclosure if that is narrower."""
-        centred = self.centre
-        for slope, delta in zip(self.slopes, deltas):
-            centred = centred + slope * delta
-        return centred if centred.rad() < self.value.rad() else self.value
-
-
-def _zip(a: tuple, b: tuple, sign: int) -> tuple:
-    return tuple(x + y if sign > 0 else x - y for x, y in zip(a, b))
-
-
-# A polynomial in (s, k): {(power of s, power of k): Jet}, exact zeros left out.
+# A polynomial in (s, k): {(power of s, power of k): taylor.Scalar}, exact zeros left out.
 def _add(p: dict, q: dict, sign: int = 1) -> dict:
     out = dict(p)
     for key, value in q.items():
@@ -134,11 +90,6 @@ def _determinant(matrix: list[list[dict]], one) -> dict:
         return memo[(row, columns)]
 
     return minor(0, (1 << n) - 1)
-
-
-def _constant(value, dims: int) -> Jet:
-    x = balls.exact(value)
-    return Jet(x, x, tuple(balls.exact(0.0) for _ in range(dims)))
 
 
 def characteristic(parts: list) -> list[dict]:
@@ -292,7 +243,7 @@ def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> tuple[floa
 
 
 def _conditions(b: list[dict]) -> list[tuple]:
-    """Lienard-Chipart's conditions on b_0 s^n + ... + b_n, (name, {power of k: Jet}) each to be
+    """Lienard-Chipart's conditions on b_0 s^n + ... + b_n, (name, {power of k: taylor.Scalar}) each to be
     proven > 0: every b_m, then Delta_(n-1), Delta_(n-3), ... down to Delta_3 (Delta_1 = b_1)."""
     n = len(b) - 1
     out = [(f"b_{m}", b[m]) for m in range(1, n + 1)]
@@ -333,7 +284,7 @@ def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
 
 def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
     """Lienard-Chipart on b_0 s^n + ... + b_n, b_0 > 0 proven by the caller (each b_m {power of
-    k: Jet}), or the constant count of roots in the right half plane."""
+    k: taylor.Scalar}), or the constant count of roots in the right half plane."""
     n = len(b) - 1
     if any(not b[m] for m in range(1, n + 1)):
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
@@ -371,41 +322,41 @@ def _one_signed_part(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> b
 
 
 # ------------------------------------------------------------------ the sampled loop
-def mobius(Phi) -> tuple[list[Jet], list]:
-    """(the coefficients d_0 .. d_N of q(w) = det(w (I + Phi) - (Phi - I)), d_0 that of w^N, each
-    enclosed over the box as a jet; q_j - c_j (and k - k_c) per variable). q(w) is
+def mobius(Phi) -> list:
+    """The coefficients d_0 .. d_N of q(w) = det(w (I + Phi) - (Phi - I)), d_0 that of w^N, for Phi
+    a :class:`taylor.Model` over the box (a taylor.Scalar each; Phi's exact zeros kept). q(w) is
     (1 - w)^N p((1 + w) / (1 - w)) for p(z) = det(z I - Phi): the map z = (1 + w) / (1 - w) takes
     the open unit disc onto the open left half plane, so p's roots are all inside the unit
     circle exactly when q has degree N (d_0 = det(I + Phi) != 0) and is Hurwitz. Formed from the
     pencil rather than from p's coefficients: at a fast rate every eigenvalue is near z = 1, and
     p's coefficients (near those of (z - 1)^N) would cancel to q's by many orders of magnitude."""
-    N = Phi.value.nrows()
-    dims = len(Phi.slopes)
-    one = _constant(1.0, dims)
+    N = Phi.shape[0]
+    one = taylor.Scalar.constant(1.0, Phi.box)
     matrix = []
     for i in range(N):
         row = []
         for j in range(N):
-            entry = Jet(Phi.value[i, j], Phi.centre[i, j], tuple(slope[i, j] for slope, _ in Phi.slopes))
+            entry = Phi.entry(i, j)
             plus, minus = (entry + one, entry - one) if i == j else (entry, entry)
             p = {(1, 0): plus, (0, 0): -minus}
             row.append({key: value for key, value in p.items() if not value.is_zero()})
         matrix.append(row)
     q = _determinant(matrix, one)
-    zero = _constant(0.0, dims)
-    return [q.get((N - m, 0), zero) for m in range(N + 1)], [delta for _, delta in Phi.slopes]
+    zero = taylor.Scalar.constant(0.0, Phi.box)
+    return [q.get((N - m, 0), zero) for m in range(N + 1)]
 
 
 def decide_sampled(Phi) -> Verdict:
-    """The verdict of a box of the sampled loop x+ = Phi x (Phi a balls.Sampled, k as one of its
-    variables): every eigenvalue inside the unit circle for every point of the box ("stable"),
-    or the number outside the same at every point ("constant": no eigenvalue crosses the unit
-    circle, through z = 1 (q's d_N = det(I - Phi) = 0), z = -1 (d_0 = 0) or as a pair on it
-    (Delta_(N-1) = 0)), by the Hurwitz test of :func:`mobius`'s q."""
-    d, deltas = mobius(Phi)
+    """The verdict of a box of the sampled loop x+ = Phi x (Phi a :class:`taylor.Model`, k one of
+    its variables): every eigenvalue inside the unit circle for every point of the box
+    ("stable"), or the number outside the same at every point ("constant": no eigenvalue crosses
+    the unit circle, through z = 1 (q's d_N = det(I - Phi) = 0), z = -1 (d_0 = 0) or as a pair on
+    it (Delta_(N-1) = 0)), by the Hurwitz test of :func:`mobius`'s q, each coefficient lifted to
+    a noise variable of its own first (:func:`_with_noise`'s reason)."""
+    d = taylor.with_noise(mobius(Phi))
     lead = {0: d[0]}
-    if _positive(_negated(lead), deltas, 1.0, 1.0):
+    if _positive(_negated(lead), [], 1.0, 1.0):
         d = [-x for x in d]
-    elif not _positive(lead, deltas, 1.0, 1.0):
+    elif not _positive(lead, [], 1.0, 1.0):
         return Verdict("", "det(I + Phi) is not proven nonzero over the box (an eigenvalue may be -1)")
-    return _verdict([{0: x} for x in d], deltas, 1.0, 1.0)
+    return _verdict([{0: x} for x in d], [], 1.0, 1.0)

@@ -32,12 +32,20 @@ are of third order in the box's width.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cache, cached_property
 
 import casadi as ca
 import numpy as np
 
 from . import balls
+
+
+@cache
+def _zero():
+    """The exact 0 (arb values are immutable: one serves every model)."""
+    return balls.exact(0.0)
 
 
 def _spread(x):
@@ -217,6 +225,20 @@ class _Terms:
     def __neg__(self):
         return self._with(-self.centre, (-a for a in self.slopes), (-a for a in self.curvature))
 
+    def times(self, x):
+        """By a ball x (no terms of its own)."""
+        return self._with(self.centre * x, (a * x for a in self.slopes), (a * x for a in self.curvature))
+
+    def on(self, box: Box):
+        """The same model on ``box``, this model's box with noise variables added (Box.with_noise),
+        along which it does not move."""
+        old = self.box
+        n = len(old.deltas)
+        if box.products is not old.products or any(a is not b for a, b in zip(box.deltas, old.deltas)):
+            raise ValueError("a model moved to a box that does not extend its own")
+        zero = self._zero()
+        return type(self)(self.centre, self.slopes + (zero,) * (len(box.deltas) - n), self.curvature, box)
+
     def _product(self, other, centre):
         """The model of self times other (the product of each pair of parts in that order),
         ``centre`` the product of the centres widened by the terms of degree >= 3."""
@@ -254,7 +276,7 @@ class Scalar(_Terms):
         return Scalar.constant(1.0, self.box)
 
     def _zero(self):
-        return balls.exact(0.0)
+        return _zero()
 
     def enclosure(self, deltas=None):
         """The value over the whole box (``deltas``, the box's, is the model's own)."""
@@ -263,13 +285,15 @@ class Scalar(_Terms):
     def is_zero(self) -> bool:
         return self.centre.is_zero() and all(x.is_zero() for x in self.slopes + self.curvature)
 
-    def times(self, x) -> "Scalar":
-        """By a ball x (no terms of its own)."""
-        return self._with(self.centre * x, (a * x for a in self.slopes), (a * x for a in self.curvature))
+    @cached_property
+    def _bounds(self) -> tuple:
+        """Upper bounds of |_parts()| over the box (a scalar enters many products: a determinant's
+        entries and minors)."""
+        return tuple(x.abs_upper() for x in self._parts())
 
     def __mul__(self, other: "Scalar") -> "Scalar":
         centre = self.centre * other.centre
-        higher = _higher(*(x.abs_upper() for x in self._parts()), *(x.abs_upper() for x in other._parts()))
+        higher = _higher(*self._bounds, *other._bounds)
         return self._product(other, centre if higher.is_zero() else centre + _spread(higher))
 
     def apply(self, f, f1, f2, f3_bound) -> "Scalar":
@@ -310,6 +334,19 @@ _UNARY = {
 }
 
 
+def call(kernel: balls.Kernel, args: list) -> list:
+    """A kernel's outputs as models over the box, from a :class:`Model` of each input (of the
+    input's shape; the box of the first)."""
+    program = kernel.value
+    inputs = [[X.entry(r, c) for r, c in nz] for X, (_, _, nz) in zip(args, program.inputs)]
+    box = args[0].box
+    out = []
+    for values, (rows, cols, nz) in zip(walk(program, inputs), program.outputs):
+        entries = {rc: v for rc, v in zip(nz, values) if v is not None}
+        out.append(Model.of_entries(rows, cols, entries, box))
+    return out
+
+
 def walk(program: balls.Program, inputs: list) -> list:
     """A CasADi graph (its :class:`balls.Program`) evaluated on models: ``inputs`` per input a
     list of :class:`Scalar` per nonzero, in the input's nonzero order -> per output such a list
@@ -332,16 +369,19 @@ class Model(_Terms):
 
     @staticmethod
     def of_kernel(kernel: balls.Kernel, q_centre: np.ndarray, dims: list[int], box: Box, *rest) -> "Model":
-        """A kernel's single output over the box, q its first input (``q_centre`` floats; the
+        """A kernel's first output over the box, q its first input (``q_centre`` floats; the
         joints ``dims`` boxed, in the order of ``box``), ``rest`` its other inputs (exact)."""
-        inputs = [[Scalar.constant(float(x), box) for x in q_centre]]
+        q = Model.of_q(q_centre, dims, box)
+        return call(kernel, [q, *(Model.constant(x, box) for x in rest)])[0]
+
+    @staticmethod
+    def of_q(q_centre: np.ndarray, dims: list[int], box: Box) -> "Model":
+        """q (NQ x 1) over the box: c_j + d_j for the boxed joints ``dims`` (box's first
+        variables, in that order), the others exact."""
+        entries = {(j, 0): Scalar.constant(float(x), box) for j, x in enumerate(q_centre)}
         for position, j in enumerate(dims):
-            inputs[0][j] = Scalar.variable(float(q_centre[j]), position, box)
-        for arg, (_, _, nz) in zip(rest, kernel.value.inputs[1:]):
-            inputs.append([Scalar.constant(arg[r, c], box) for r, c in nz])
-        (values,) = walk(kernel.value, inputs)
-        rows, cols, nz = kernel.value.outputs[0]
-        return Model.of_entries(rows, cols, {rc: v for rc, v in zip(nz, values)}, box)
+            entries[j, 0] = Scalar.variable(float(q_centre[j]), position, box)
+        return Model.of_entries(len(q_centre), 1, entries, box)
 
     @staticmethod
     def of_entries(rows: int, cols: int, entries: dict, box: Box) -> "Model":
@@ -440,6 +480,61 @@ class Model(_Terms):
             for j in range(n):
                 centre[i, j] += _spread(rest[i, j])
         return series._with(centre, series.slopes, series.curvature)
+
+    def block(self, r0: int, r1: int, c0: int, c1: int) -> "Model":
+        cut = lambda X: balls._block(X, r0, r1, c0, c1)  # noqa: E731
+        return self._with(cut(self.centre), map(cut, self.slopes), map(cut, self.curvature))
+
+    @staticmethod
+    def blocks(rows: int, cols: int, placed: list, box: Box) -> "Model":
+        """A rows x cols model of the blocks ``placed``, (Model, first row, first column) each,
+        exactly 0 elsewhere."""
+        flint = balls.require()
+        zero = lambda: flint.arb_mat(rows, cols)  # noqa: E731
+        out = Model(zero(), tuple(zero() for _ in box.deltas), tuple(zero() for _ in box.pairs), box)
+        for X, r0, c0 in placed:
+            X._same_box(out)
+            balls._place(out.centre, X.centre, r0, c0)
+            for target, part in zip(out.slopes + out.curvature, X.slopes + X.curvature):
+                balls._place(target, part, r0, c0)
+        return out
+
+    def _zero_rows(self) -> list[bool]:
+        rows, cols = self.shape
+        parts = (self.centre, *self.slopes, *self.curvature)
+        return [all(X[i, j].is_zero() for X in parts for j in range(cols)) for i in range(rows)]
+
+    def exp(self) -> "Model":
+        """exp(X) at every point of the box, by scaling and squaring: Y = X / 2^s (exact) with
+        rho >= ||Y||_inf over the box at most 1/2, exp(Y) = sum_(i <= m) Y^i / i! (Horner, in
+        models) plus the tail, ||sum_(i > m) Y^i / i!||_inf <= rho^(m+1) / (m+1)! / (1 - rho /
+        (m + 2)), which bounds each of its entries (added to the centre's radius, except in the
+        rows where X is exactly 0: they stay 0 in every power), then squared s times."""
+        n = self.shape[0]
+        magnitude = _magnitude(self.enclosure())
+        row_sums = [sum((magnitude[i, j] for j in range(n)), balls.exact(0.0)) for i in range(n)]
+        rho = max(row_sums, key=balls._up)
+        s = max(0, math.ceil(math.log2(max(balls._up(rho), 1e-300) / 0.5)))
+        Y = self.times(balls.exact(2.0**-s))
+        rho = rho * balls.exact(2.0**-s)
+        m, term = 1, rho
+        while not term < 2.0**-64 or m < 4:
+            m += 1
+            term = term * rho / m
+        tail = term * rho / (m + 1) / (1 - rho / (m + 2))
+        eye = Model.constant(balls.identity(n), self.box)
+        T = eye
+        for i in range(m, 0, -1):
+            T = eye + (Y @ T).times(balls.exact(1.0) / i)
+        centre, zero = T.centre, self._zero_rows()
+        for i in range(n):
+            if not zero[i]:
+                for j in range(n):
+                    centre[i, j] += _spread(tail)
+        T = T._with(centre, T.slopes, T.curvature)
+        for _ in range(s):
+            T = T @ T
+        return T
 
 
 def box_of(q) -> tuple[list[int], np.ndarray, Box]:
