@@ -324,14 +324,13 @@ def test_original_wall_box_is_refuted_with_a_verified_counterexample(lib2r):
 
 def _characteristic_at(parts_of, q_point, k):
     """The Hurwitz module's coefficients b_1 .. b_n at one point: each sum_j G_j k^j, G_j enclosed
-    over the box (the mean-value form), k exact."""
-    dims, deltas, parts = parts_of
-    b = hurwitz.characteristic(parts)
+    over the box (its Taylor model's enclosure), k exact."""
+    b = hurwitz.characteristic(parts_of)
     out = []
     for coefficient in b[1:]:
         total = balls.exact(0.0)
-        for power, jet in coefficient.items():
-            total = total + jet.enclosure(deltas) * balls.exact(k) ** power
+        for power, scalar in coefficient.items():
+            total = total + scalar.enclosure() * balls.exact(k) ** power
         out.append(total)
     return out
 
@@ -412,7 +411,7 @@ def test_constant_count_needs_no_root_on_the_axis(coefficients, constant):
     root), refused for a pair on the axis. Exact thin coefficients."""
     b = [{0: _exact(c)} for c in coefficients]
     assert not hurwitz.hurwitz_determinant(b, 3)  # exactly 0: no term left
-    assert (hurwitz._verdict(b, [], 1.0, 1.0).status == "constant") == constant
+    assert (hurwitz._verdict(b, 1.0, 1.0).status == "constant") == constant
 
 
 def test_hurwitz_certifies_the_whole_stiffness_interval(lib2r):

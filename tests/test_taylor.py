@@ -159,7 +159,7 @@ def test_panda_in_contact_certified_over_seven_joints_and_a_decade_of_k(panda_xy
     spec = _contact_spec(arm, half)
     rng = np.random.default_rng(9)
     q_box, _ = _box(half)
-    dims, deltas, parts = certify._loop(spec).parts_in_k(q_box)
+    parts = certify._loop(spec).parts_in_k(q_box)
     b = hurwitz.characteristic(parts)
     for q, k in zip(_points(rng, half, 30), np.exp(rng.uniform(math.log(1e3), math.log(1e5), 30))):
         A, margin = _library_poles(lib, q, k)

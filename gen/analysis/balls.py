@@ -613,9 +613,9 @@ class Loop:
 
     def parts_in_k(self, q):
         """Kr = Kr0 + k Kr1 and Dr (free of k) over the balls q, for the Hurwitz test
-        (hybridgen.analysis.hurwitz): (the boxed joints, q_j - c_j per boxed joint, [Kr0, Kr1, Dr]
-        as :class:`taylor.Model`). Kr1 is the spring's part at k = 1 with the gains left out, so
-        no product mixes the two parts (in free space it is exactly 0)."""
+        (hybridgen.analysis.hurwitz): [Kr0, Kr1, Dr] as :class:`taylor.Model` over the box. Kr1 is
+        the spring's part at k = 1 with the gains left out, so no product mixes the two parts (in
+        free space it is exactly 0)."""
         if self.spring is not None and not self.affine:
             raise NotProven("the loop is not proven affine in the stiffness k (contact_stiffness's graph)")
         dims, centre, box = taylor.box_of(self._q(q))
@@ -627,7 +627,7 @@ class Loop:
         Kr1, _ = self._reduced_form(J, M, exact(1.0), position=False)
         # each entry's uncertainty a variable of its own: the characteristic polynomial's
         # coefficients are sums of products of the entries, whose magnitudes would add up
-        return dims, list(box.deltas), taylor.models_with_noise([Kr0, Kr1, Dr])
+        return taylor.models_with_noise([Kr0, Kr1, Dr])
 
     def _reduced_form(self, J, M, k, position: bool):
         """(Kr, Dr) as models from those of J and M: the algebra of :meth:`reduced`, each product

@@ -142,9 +142,7 @@ def hurwitz_determinant(b: list[dict], m: int) -> dict:
     return {power: value for (_, power), value in _determinant(rows, one).items()}
 
 
-def _positive(
-    coefficients: dict, deltas: list, k_lo: float, k_hi: float, depth_limit: int = K_SPLITS
-) -> bool:
+def _positive(coefficients: dict, k_lo: float, k_hi: float, depth_limit: int = K_SPLITS) -> bool:
     """True only if sum_j g_j(q) k^j > 0 for every q in the box and every k in [k_lo, k_hi]
     (0 < k_lo): on the polynomial over k^(lowest power), each piece of a geometric halving of the
     interval (down to 2^-depth_limit of it) in the mean-value form in k at the piece's geometric
@@ -155,7 +153,7 @@ def _positive(
         return False  # identically 0
     low = min(coefficients)
     models = {power - low: value for power, value in coefficients.items()}
-    g = {power: value.enclosure(deltas) for power, value in models.items()}
+    g = {power: value.enclosure() for power, value in models.items()}
     slope = {power - 1: power * value for power, value in g.items() if power > 0}
 
     def evaluate(poly: dict, k):
@@ -169,7 +167,7 @@ def _positive(
         for power, value in models.items():
             term = value.times(balls.exact(c) ** power)
             total = term if total is None else total + term
-        return total.enclosure(deltas)
+        return total.enclosure()
 
     pieces = [(k_lo, k_hi, 0)]
     while pieces:
@@ -186,7 +184,7 @@ def _positive(
     return True
 
 
-def _proven_pieces(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -> list[tuple]:
+def _proven_pieces(coefficients: dict, k_lo: float, k_hi: float) -> list[tuple]:
     """The pieces of [k_lo, k_hi] (of its geometric halving, down to 2^-HINT_SPLITS of it) on which
     sum_j g_j k^j > 0 is proven, as :func:`_positive` proves it, in order."""
     if not coefficients:
@@ -194,7 +192,7 @@ def _proven_pieces(coefficients: dict, deltas: list, k_lo: float, k_hi: float) -
     out = []
 
     def visit(a: float, b: float, depth: int) -> None:
-        if _positive(coefficients, deltas, a, b, depth_limit=0):
+        if _positive(coefficients, a, b, depth_limit=0):
             out.append((a, b))
         elif depth < HINT_SPLITS:
             c = math.sqrt(a * b)
@@ -215,13 +213,13 @@ def _intersect(first: list[tuple], second: list[tuple]) -> list[tuple]:
     return sorted(out)
 
 
-def k_split(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> tuple[float, float] | None:
+def k_split(b: list[dict], k_lo: float, k_hi: float) -> tuple[float, float] | None:
     """Where to cut [k_lo, k_hi] so that one side is a stiffness interval on which every
     condition of the Hurwitz test was proven, and that proven piece's share of the interval (of
     log k): floats, where to split, not a status; None if no piece of it was proven."""
     proven = [(k_lo, k_hi)]
     for _, g in _conditions(b):
-        proven = _intersect(proven, _proven_pieces(g, deltas, k_lo, k_hi))
+        proven = _intersect(proven, _proven_pieces(g, k_lo, k_hi))
         if not proven:
             return None
     merged = [list(proven[0])]
@@ -271,18 +269,18 @@ def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
     any such k; balls.NotProven when a rank or an inverse of the loop is not proven over the box)."""
     if not 0 < k_lo <= k_hi:  # the sign tests divide by the lowest power of k
         raise ValueError(f"the Hurwitz test needs 0 < k_lo <= k_hi, got [{k_lo}, {k_hi}]")
-    dims, deltas, parts = loop.parts_in_k(q)
+    parts = loop.parts_in_k(q)
     r = parts[0].shape[0]
     if r > MAX_ROWS:
         return Verdict("", f"the Hurwitz test is written for r <= {MAX_ROWS} rows (r = {r})")
     b = _with_noise(characteristic(parts))
-    verdict = _verdict(b, deltas, k_lo, k_hi)
+    verdict = _verdict(b, k_lo, k_hi)
     if verdict.status or k_lo == k_hi:
         return verdict
-    return Verdict(verdict.status, verdict.reason, k_split(b, deltas, k_lo, k_hi))
+    return Verdict(verdict.status, verdict.reason, k_split(b, k_lo, k_hi))
 
 
-def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
+def _verdict(b: list[dict], k_lo: float, k_hi: float) -> Verdict:
     """Lienard-Chipart on b_0 s^n + ... + b_n, b_0 > 0 proven by the caller (each b_m {power of
     k: taylor.Scalar}), or the constant count of roots in the right half plane."""
     n = len(b) - 1
@@ -290,22 +288,20 @@ def _verdict(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> Verdict:
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
     conditions = _conditions(b)
     last = conditions[n][1] if n > 2 else b[1]  # Delta_(n-1), first after the b_m (Delta_1 = b_1)
-    failed = next((name for name, g in conditions if not _positive(g, deltas, k_lo, k_hi)), None)
+    failed = next((name for name, g in conditions if not _positive(g, k_lo, k_hi)), None)
     if failed is None:
         return Verdict("stable")
-    if _definite(b[n], deltas, k_lo, k_hi) and (
-        _definite(last, deltas, k_lo, k_hi) or _one_signed_part(b, deltas, k_lo, k_hi)
-    ):
+    if _definite(b[n], k_lo, k_hi) and (_definite(last, k_lo, k_hi) or _one_signed_part(b, k_lo, k_hi)):
         return Verdict("constant", f"{failed} is not proven > 0 over the box")
     return Verdict("", f"{failed} is not proven > 0 over the box")
 
 
-def _definite(g: dict, deltas: list, k_lo: float, k_hi: float) -> bool:
+def _definite(g: dict, k_lo: float, k_hi: float) -> bool:
     """g proven of one sign (nonzero) over the box and the k interval."""
-    return _positive(g, deltas, k_lo, k_hi) or _positive(_negated(g), deltas, k_lo, k_hi)
+    return _positive(g, k_lo, k_hi) or _positive(_negated(g), k_lo, k_hi)
 
 
-def _one_signed_part(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> bool:
+def _one_signed_part(b: list[dict], k_lo: float, k_hi: float) -> bool:
     """True only if p(i w) = E(w^2) + i w O(w^2) has no root w > 0, because the coefficients of
     E or of O as polynomials in x = w^2 are all of one strict sign (Descartes: no positive root).
     E's coefficient of x^j is (-1)^j b_(n - 2j), O's is (-1)^j b_(n - 2j - 1)."""
@@ -316,7 +312,7 @@ def _one_signed_part(b: list[dict], deltas: list, k_lo: float, k_hi: float) -> b
             for j in range((n - offset) // 2 + 1)
         ]
         for sign in (1, -1):
-            if all(_positive(g if sign > 0 else _negated(g), deltas, k_lo, k_hi) for g in part):
+            if all(_positive(g if sign > 0 else _negated(g), k_lo, k_hi) for g in part):
                 return True
     return False
 
@@ -355,8 +351,8 @@ def decide_sampled(Phi) -> Verdict:
     a noise variable of its own first (:func:`_with_noise`'s reason)."""
     d = taylor.with_noise(mobius(Phi))
     lead = {0: d[0]}
-    if _positive(_negated(lead), [], 1.0, 1.0):
+    if _positive(_negated(lead), 1.0, 1.0):
         d = [-x for x in d]
-    elif not _positive(lead, [], 1.0, 1.0):
+    elif not _positive(lead, 1.0, 1.0):
         return Verdict("", "det(I + Phi) is not proven nonzero over the box (an eigenvalue may be -1)")
-    return _verdict([{0: x} for x in d], [], 1.0, 1.0)
+    return _verdict([{0: x} for x in d], 1.0, 1.0)

@@ -278,8 +278,8 @@ class Scalar(_Terms):
     def _zero(self):
         return _zero()
 
-    def enclosure(self, deltas=None):
-        """The value over the whole box (``deltas``, the box's, is the model's own)."""
+    def enclosure(self):
+        """The value over the whole box."""
         return self.centre + self.linear() + self.quadratic()
 
     def is_zero(self) -> bool:
