@@ -644,12 +644,12 @@ def _sampled_spec(arm, formulation, delay=1, min_width=2.0**-9):
     return replace(_wall_spec(arm, formulation), min_width=min_width, loop="sampled", rate=RATE, delay=delay)
 
 
-def _sampled_rates(lib, formulation, delay, lo, hi, k_lo, k_hi):
-    """ln(radius) / T of the C library's poles_sampled (1/s) on a 5 x 5 grid of the box, k
+def _sampled_rates(lib, formulation, delay, lo, hi, k_lo, k_hi, n=5):
+    """ln(radius) / T of the C library's poles_sampled (1/s) on an n x n grid of the box, k
     geometric, and its n_structural there (0: the loop has no uncontrolled subspace)."""
     out = []
-    for t in np.linspace(lo, hi, 5):
-        for k in np.geomspace(k_lo, k_hi, 5):
+    for t in np.linspace(lo, hi, n):
+        for k in np.geomspace(k_lo, k_hi, n):
             r = lib.poles_sampled(
                 np.array([0.0, t]),
                 np.diag(S),
@@ -957,6 +957,47 @@ def test_sampled_wall_box_refuted_by_the_mobius_test(lib2r):
     record = certify.decide(spec, box)
     assert record["status"] == "unstable"
     _assert_verified_radius(lib, record["counterexample"], "min_norm")
+
+
+def test_sampled_wall_decided_but_along_its_boundary(lib2r, folder, tmp_path):
+    """Issue 23's Done-when on the wall, for the loop as it runs, through the command: MIN_NORM
+    against the wall at 1 kHz, delay 1, over a piece of docs/certify.md's box that the stability
+    boundary crosses (theta2 in [125, 131] deg, k in [5e4, 2e5] N/m: the library's rate passes 0
+    near 128 deg at 1e5), to the end at the minimum width 2^-5. The evidence is the library's
+    rate ln(radius) / T of poles_sampled: at 3 random points of each stable box it is < 0, of
+    each unstable box > 0; in each undecided box it changes sign on a 9 x 9 grid (theta2 even,
+    k geometric) or comes within 0.1 1/s of 0 there (the boundary passes through the box or
+    beside it); both statuses hold more than 40 % of the piece, undecided less than 5 %."""
+    arm, lib = lib2r
+    out = tmp_path / "sampled"
+    status = main(
+        [
+            "certify", ARM, "--formulation", "min_norm", "--box", "q2=125deg:131deg",
+            "--stiffness", "5e4:2e5", "--kf", "1,0", "--rate", str(RATE), "--delay", "1",
+            "--min-width", "0.03125", "--workers", "1", "--library", str(folder), "--out", str(out),
+        ]
+    )  # fmt: skip
+    assert status == 0
+    summary = json.loads((out / "certify.json").read_text())
+
+    def rates(box, n):
+        return [
+            r for r, _ in _sampled_rates(lib, "min_norm", 1, box["lower"][0], box["upper"][0], *box["k"], n=n)
+        ]
+
+    rng = np.random.default_rng(17)
+    for box in summary["boxes"]:
+        if box["status"] == "undecided":
+            grid = rates(box, 9)
+            assert min(grid) < 0 < max(grid) or min(abs(r) for r in grid) < 0.1, box
+            continue
+        for _ in range(3):
+            t = rng.uniform(box["lower"][0], box["upper"][0])
+            k = math.exp(rng.uniform(*np.log(box["k"])))
+            (rate,) = rates({"lower": [t], "upper": [t], "k": [k, k]}, 1)
+            assert (rate < 0) == (box["status"] == "stable"), (box, t / DEG, k, rate)
+    shares = summary["fractions"]
+    assert shares["stable"] > 0.4 and shares["unstable"] > 0.4 and shares["undecided"] < 0.05
 
 
 def test_sampled_loop_with_a_structural_subspace_is_refused(lib2r, folder, tmp_path, capsys):

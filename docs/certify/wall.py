@@ -7,7 +7,8 @@ docs/certify/wall_<formulation>.png (the boxes, with the margin's contours over 
 
 For each run it prints the grid points in boxes of each status (undecided split by why) and the
 range of the margin there (a stable box must hold only margins < 0, an unstable one only > 0),
-then, by bands of the margin, the share of the points certified and refuted. A run of the
+then, by bands of the margin, the share of the points certified and refuted, and for each box
+undecided at the minimum width whether the margin changes sign in it. A run of the
 sampled loop (`--rate HZ --delay D`) is compared with poles_sampled's rate ln(radius) / T
 (1/s) instead, and its figure is wall_<formulation>_sampled.png.
 The grid: theta2 from 1 to 179 deg in 0.5 deg steps, k at 61 geometric steps over [1e3, 1e6]."""
@@ -57,19 +58,54 @@ def grid_status(boxes: list[dict]) -> np.ndarray:
     return out
 
 
-def sampled_rates(lib, summary: dict) -> np.ndarray:
-    """ln(radius) / T of the C library's poles_sampled (1/s) on the grid, at the run's rate and delay."""
+def sampled_rates(lib, summary: dict, theta2=THETA2, ks=K) -> np.ndarray:
+    """ln(radius) / T of the C library's poles_sampled (1/s) on a grid (theta2 x k; the figure's
+    by default), at the run's rate and delay."""
     S, period = np.diag(summary["selection"]), 1.0 / summary["rate"]
     kp, kv, kf = (np.array(summary[key]) for key in ("kp", "kv", "kf"))
-    out = np.empty((len(THETA2), len(K)))
-    for i, t in enumerate(THETA2):
-        for j, k in enumerate(K):
+    out = np.empty((len(theta2), len(ks)))
+    for i, t in enumerate(theta2):
+        for j, k in enumerate(ks):
             Ke = np.diag([k, 0.0])
             radius = lib.poles_sampled(
                 np.array([0.0, t]), S, kp, kv, kf, Ke, summary["formulation"], period, summary["delay"]
             )[4]
             out[i, j] = math.log(radius) / period
     return out
+
+
+def margins_on(lib, summary: dict, theta2, ks) -> np.ndarray:
+    """The library's margin (continuous) or rate (sampled), 1/s, on a grid theta2 x k."""
+    if summary.get("loop") == "sampled":
+        return sampled_rates(lib, summary, theta2, ks)
+    kf = summary["kf"][0]
+    return np.column_stack([paper.contact_margins(lib, theta2, k, kf, summary["formulation"]) for k in ks])
+
+
+def undecided_boxes(lib, summary: dict, n: int = 15) -> None:
+    """Where each box whose proof failed at the minimum width lies: the library's margin on an
+    n x n grid of it (theta2 even, k geometric) changing sign (the box holds the margin's zero),
+    or, if not, how near 0 it comes."""
+    failed = [
+        b for b in summary["boxes"] if b["status"] == "undecided" and "not reached" not in b.get("reason", "")
+    ]
+    if not failed:
+        return
+    straddling, nearest = 0, []
+    for box in failed:
+        m = margins_on(
+            lib, summary, np.linspace(box["lower"][0], box["upper"][0], n), np.geomspace(*box["k"], n)
+        )
+        if m.min() < 0 < m.max():
+            straddling += 1
+        else:
+            nearest.append(float(np.abs(m).min()))
+    print(
+        f"Undecided at the minimum width: {len(failed)} boxes; the library's margin changes sign on "
+        f"an {n} x {n} grid of {straddling} of them"
+        + (f"; in the others it comes within {max(nearest):.3g} 1/s of 0 (at most)" if nearest else "")
+    )
+    print()
 
 
 def figure(summary: dict, margins: np.ndarray, path: Path) -> None:
@@ -115,12 +151,9 @@ def main(outs: list[str]) -> None:
         lib = library(Path(tmp))
         for out in outs:
             summary = json.loads((Path(out) / "certify.json").read_text())
-            formulation, kf = summary["formulation"], summary["kf"][0]
+            formulation = summary["formulation"]
             sampled = summary.get("loop") == "sampled"
-            if sampled:
-                margins = sampled_rates(lib, summary)
-            else:
-                margins = np.column_stack([paper.contact_margins(lib, THETA2, k, kf, formulation) for k in K])
+            margins = margins_on(lib, summary, THETA2, K)
             status = grid_status(summary["boxes"])
             print(f"## {formulation} ({out}): {status.size} grid points")
             print("| status | points | margin min | margin max |")
@@ -146,6 +179,7 @@ def main(outs: list[str]) -> None:
                     stable, unstable = ((status[inside] == s).mean() for s in ("stable", "unstable"))
                     print(f"| [{lo:g}, {hi:g}) | {n} | {100 * stable:.1f} % | {100 * unstable:.1f} % |")
             print()
+            undecided_boxes(lib, summary)
             name = f"wall_{formulation}_sampled.png" if sampled else f"wall_{formulation}.png"
             figure(summary, margins, Path(__file__).parent / name)
 
