@@ -1351,6 +1351,18 @@ def test_bad_box_refused_in_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "unknown joint" in err and "q1 the header's q[0]" in err
 
 
+def test_stiffness_on_no_force_row_refused_in_one_line(tmp_path, capsys):
+    """--stiffness with every task row position-controlled: K_e = k diag(1 - S) = 0, so the
+    "contact" run would be free space under another name (noticed at stop 36); refused, saying
+    why, before any box."""
+    args = ["certify", ARM, "--formulation", "min_norm", "--box", "q2=100deg:101deg"]
+    args += ["--selection", "x,y", "--stiffness", "1e3:1e4", "--out", str(tmp_path / "o")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "K_e = k diag(1 - S) is 0" in err
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize(
     "box, at, says",
     [

@@ -326,6 +326,11 @@ def _certify(args) -> int:
             raise CertifyError(f"--formulation: {args.formulation} is not enclosed (original, min_norm)")
         if args.delay is not None and args.rate is None:
             raise CertifyError("--delay: give --rate too (the delay is of the sampled loop)")
+        if args.stiffness is not None and all(x == 1.0 for x in S):
+            raise CertifyError(
+                "--stiffness: K_e = k diag(1 - S) is 0 when every task row is position-controlled; "
+                "give --selection with a force-controlled row, or leave --stiffness out (free space)"
+            )
         if args.formulation == "original" and arm.nq < arm.nt:
             raise CertifyError(
                 "--formulation original: J^+ of an arm with fewer joints than task rows is not enclosed"
