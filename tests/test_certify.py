@@ -370,8 +370,9 @@ def test_hurwitz_polynomial_contains_the_library(lib2r, formulation):
 def test_hurwitz_criterion_matches_the_roots():
     """The Lienard-Chipart test as the module builds it (its Hurwitz determinants) on 300 random
     real polynomials of degree 4 and 6 (thin coefficients, exact): proven stable exactly when
-    numpy's roots all have Re < 0, away from the boundary (|max Re| > 1e-6 of the roots' size);
-    and Orlando's formula, Delta_(n-1) = +- prod_(i<j) (l_i + l_j), holds."""
+    numpy's roots all have Re < 0, away from the boundary (|max Re| > 1e-6 of the roots' size),
+    and proven unstable (a coefficient or a Hurwitz determinant proven < 0) otherwise; and
+    Orlando's formula, Delta_(n-1) = +- prod_(i<j) (l_i + l_j), holds."""
     rng = np.random.default_rng(11)
     for trial in range(300):
         n = 4 if trial % 2 else 6
@@ -393,6 +394,8 @@ def test_hurwitz_criterion_matches_the_roots():
         ]
         proven = all(bool(c.enclosure() > 0) for c in conditions)
         assert proven == (worst < 0), (roots, [c.enclosure() for c in conditions])
+        # unstable: one of those proven < 0 (each is >= 0 where every root has Re <= 0)
+        assert hurwitz._verdict(b, 1.0, 1.0).status == ("stable" if worst < 0 else "unstable"), roots
         orlando = np.prod([roots[i] + roots[j] for i in range(n) for j in range(i + 1, n)]).real
         last = float(hurwitz.hurwitz_determinant(b, n - 1)[0].enclosure().mid())
         assert abs(abs(last) - abs(orlando)) <= 1e-9 * max(1.0, abs(orlando))
@@ -408,10 +411,12 @@ def test_hurwitz_criterion_matches_the_roots():
 def test_constant_count_needs_no_root_on_the_axis(coefficients, constant):
     """The refutation's premise (no root crosses the imaginary axis in the box) at a polynomial
     whose Delta_3 is 0: accepted for a real pair +-2 (the odd part of p(i w) has no positive
-    root), refused for a pair on the axis. Exact thin coefficients."""
+    root), refused for a pair on the axis, whose coefficients and Hurwitz determinants are all
+    >= 0: not refuted at all. Exact thin coefficients."""
     b = [{0: _exact(c)} for c in coefficients]
     assert not hurwitz.hurwitz_determinant(b, 3)  # exactly 0: no term left
-    assert (hurwitz._verdict(b, 1.0, 1.0).status == "constant") == constant
+    assert hurwitz._one_signed_part(b, 1.0, 1.0) == constant
+    assert (hurwitz._verdict(b, 1.0, 1.0).status != "") == constant
 
 
 def test_hurwitz_certifies_the_whole_stiffness_interval(lib2r):
@@ -445,18 +450,18 @@ def test_hurwitz_certifies_the_whole_stiffness_interval(lib2r):
     assert certify.decide(spec, {"id": "t", **moved})["status"] != "stable"
 
 
-def test_hurwitz_refutes_where_the_count_of_unstable_poles_is_constant(lib2r):
+def test_hurwitz_refutes_an_unstable_box_with_a_verified_counterexample(lib2r):
     """ORIGINAL against the wall, theta2 in [60, 61] deg, k in [1e3, 1e6] N/m: the library's
-    margin is > 1 1/s on a grid of the box (unstable below 90 deg); the Hurwitz test proves
-    b_4 and Delta_3 of one sign over the box, so the number of unstable poles is the same at
-    every point, and the centre is a verified counterexample: refuted, the counterexample's
-    largest pole the library's margin within its enclosure radius plus ROUNDING."""
+    margin is > 1 1/s on a grid of the box (unstable below 90 deg); the Hurwitz test proves one
+    of its quantities < 0 over the box, so every point has a pole with a positive real part,
+    and the centre is a verified counterexample: refuted, the counterexample's largest pole the
+    library's margin within its enclosure radius plus ROUNDING."""
     arm, lib = lib2r
     lo, hi, k = 60 * DEG, 61 * DEG, [1e3, 1e6]
     assert min(_wall_margins(lib, "original", lo, hi, *k)) > 1
     spec = _wall_spec(arm, "original")
     verdict = hurwitz.decide(certify._loop(spec), _q_box(lo, hi), *k)
-    assert verdict.status == "constant"
+    assert verdict.status == "unstable" and "proven < 0" in verdict.reason
     record = certify.decide(spec, {"id": "t", "lower": [lo], "upper": [hi], "k": k})
     assert record["status"] == "unstable"
     c = record["counterexample"]
@@ -880,8 +885,9 @@ def _thin(Phi: np.ndarray):
 def test_mobius_test_matches_the_spectral_radius():
     """The sampled loop's Hurwitz test (the Moebius map of det(z I - Phi)) on 200 random real
     4 x 4 and 6 x 6 matrices of known eigenvalues (thin balls): stable exactly when every
-    eigenvalue is inside the unit circle, and where one is outside, the count is proven
-    constant (the refutation's premise); away from the circle (| |z| - 1 | > 1e-3)."""
+    eigenvalue is inside the unit circle, and where one is outside, proven unstable (a
+    coefficient or a Hurwitz determinant of q proven < 0); away from the circle
+    (| |z| - 1 | > 1e-3)."""
     rng = np.random.default_rng(5)
     for trial in range(200):
         n = 4 if trial % 2 else 6
@@ -911,7 +917,7 @@ def test_mobius_test_matches_the_spectral_radius():
         inside = max(abs(z) for z in values) < 1
         assert (verdict.status == "stable") == inside, (values, verdict)
         if not inside:
-            assert verdict.status == "constant", (values, verdict)
+            assert verdict.status == "unstable", (values, verdict)
 
 
 @pytest.mark.parametrize("formulation", ["original", "min_norm"])
@@ -944,9 +950,9 @@ def test_sampled_wall_box_refuted_by_the_mobius_test(lib2r):
     """MIN_NORM against the wall at 1 kHz, delay 1, theta2 in [120, 121] deg, k in [1e5, 1.1e5]
     N/m: the library's rate is > 1 1/s on a grid of the box (docs/certify.md: MIN_NORM unstable
     over most of theta2 above ~1e5 N/m). The Stein test alone does not refute the box (P's slopes
-    do not hold over 1 deg by 10 % of k); the Moebius map's Hurwitz test proves the count of
-    eigenvalues outside the unit circle constant over it, and the centre's largest |z|, enclosed
-    above 1, is the library's radius within the enclosure's radius plus ROUNDING."""
+    do not hold over 1 deg by 10 % of k); the Moebius map's Hurwitz test proves an eigenvalue
+    outside the unit circle at every point of it, and the centre's largest |z|, enclosed above
+    1, is the library's radius within the enclosure's radius plus ROUNDING."""
     arm, lib = lib2r
     lo, hi, k = 120 * DEG, 121 * DEG, [1e5, 1.1e5]
     rates = _sampled_rates(lib, "min_norm", 1, lo, hi, *k)

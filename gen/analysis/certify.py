@@ -573,7 +573,9 @@ def _joint_of(spec: Spec, dP: dict) -> list:
     return [np.asarray(dP.get(j, np.zeros((n, n))), dtype=float).tolist() for j in spec.joints]
 
 
-NOT_AT_CENTRE = "the centre's poles were not proven unstable (Hurwitz: the count is constant)"
+NOT_AT_CENTRE = (
+    "the centre's poles were not proven unstable (Hurwitz: unstable at every point, or the count is constant)"
+)
 
 
 def _hurwitz_applies(spec: Spec, box: dict) -> bool:
@@ -619,7 +621,7 @@ def _by_mobius(spec: Spec, box: dict, record: dict) -> str:
     reason = verdict.reason
     if verdict.status == "stable":
         record.update(status="stable", P={"method": "hurwitz"}, omega=list(scale), rows=_loop(spec).rows)
-    elif verdict.status == "constant" and not _refuted(spec, box, record):
+    elif verdict.status in ("unstable", "constant") and not _refuted(spec, box, record):
         reason = NOT_AT_CENTRE
     if "status" not in record:
         record.update(axis=_model_axis(spec, box, Phi))
@@ -659,7 +661,7 @@ def _by_hurwitz(spec: Spec, box: dict, record: dict) -> str:
     reason = verdict.reason
     if verdict.status == "stable":
         record.update(status="stable", P={"method": "hurwitz"}, rows=_loop(spec).rows)
-    elif verdict.status == "constant" and not _refuted(spec, box, record):
+    elif verdict.status in ("unstable", "constant") and not _refuted(spec, box, record):
         reason = NOT_AT_CENTRE
     if "status" not in record:
         _hurwitz_split(spec, box, record, verdict.k_split)
@@ -1125,9 +1127,10 @@ def _meaning(spec: Spec) -> str:
                 "left half plane), enclosed over the whole box with Phi in Taylor models."
             )
             refuted = (
-                "(det(I - Phi), det(I + Phi) and q's Hurwitz determinant Delta_(N-1), or a part of q(i w) "
-                "of one sign, proven nonzero: no eigenvalue crosses the unit circle in the box) with a "
-                "verified counterexample (|z| > 1)"
+                "(a coefficient or a Hurwitz determinant of q proven < 0, which puts an eigenvalue outside "
+                "the unit circle at every point; or det(I - Phi), det(I + Phi) and q's Hurwitz determinant "
+                "Delta_(N-1), or a part of q(i w) of one sign, proven nonzero: no eigenvalue crosses the "
+                "unit circle in the box) with a verified counterexample (|z| > 1)"
             )
         else:
             loop += (
@@ -1143,9 +1146,10 @@ def _meaning(spec: Spec) -> str:
             "enclosed in ball arithmetic over the whole box (and every k of its interval)."
         )
         refuted = (
-            "(the characteristic polynomial's constant coefficient proven nonzero, and its Hurwitz "
-            "determinant Delta_(n-1) too or a part of p(i w) of one sign: no pole crosses the "
-            "imaginary axis in the box) with a verified counterexample"
+            "(a coefficient or a Hurwitz determinant of the characteristic polynomial proven < 0, which "
+            "puts a pole in the right half plane at every point; or its constant coefficient proven "
+            "nonzero, and its Hurwitz determinant Delta_(n-1) too or a part of p(i w) of one sign: no "
+            "pole crosses the imaginary axis in the box) with a verified counterexample"
         )
     else:
         loop = (

@@ -21,6 +21,12 @@ the q-box:
 - **stable** (Lienard-Chipart): every b_m > 0 and Delta_(n-1), Delta_(n-3), ... > 0 for every
   q in the box and k in its interval. Then every root of p has a negative real part at every
   point: the claim of a stable box.
+- **unstable**: a coefficient b_m or a Hurwitz determinant Delta_m proven < 0 for every q and
+  k. A polynomial whose roots are all in the open left half plane has every b_m and Delta_m > 0
+  (Routh-Hurwitz); one whose roots are in the closed left half plane is the limit of those
+  (shift its roots left by eps), so they are >= 0 there. So at every point some root has a
+  positive real part, whether or not the number of them changes inside the box (a second mode
+  crossing the axis in an unstable region).
 - **constant**: b_n proven of one sign (nonzero) over the box, and either Delta_(n-1) too or the
   coefficients of the even or the odd part of p(i w) (as polynomials in w^2) all of one strict
   sign. A root crosses the imaginary axis only through 0 (b_n = 0) or as a pair +-i w, w > 0: a
@@ -254,8 +260,9 @@ def _negated(coefficients: dict) -> dict:
 
 @dataclass(frozen=True)
 class Verdict:
-    """``status``: "stable", "constant" (the number of right-half-plane poles is the same over the
-    whole box: the centre's decides) or "" (neither); ``reason`` says what failed."""
+    """``status``: "stable", "unstable" (a root in the open right half plane at every point of the
+    box), "constant" (the number of right-half-plane poles is the same over the whole box: the
+    centre's decides) or "" (none of them); ``reason`` says what failed."""
 
     status: str
     reason: str = ""
@@ -282,13 +289,20 @@ def decide(loop, q, k_lo: float, k_hi: float) -> Verdict:
 
 def _verdict(b: list[dict], k_lo: float, k_hi: float) -> Verdict:
     """Lienard-Chipart on b_0 s^n + ... + b_n, b_0 > 0 proven by the caller (each b_m {power of
-    k: taylor.Scalar}), or the constant count of roots in the right half plane."""
+    k: taylor.Scalar}); or one of its quantities proven < 0 (a root in the open right half plane
+    at every point); or the constant count of roots in the right half plane."""
     n = len(b) - 1
     if any(not b[m] for m in range(1, n + 1)):
         return Verdict("", "a coefficient of the characteristic polynomial is identically 0")
     conditions = _conditions(b)
     last = conditions[n][1] if n > 2 else b[1]  # Delta_(n-1), first after the b_m (Delta_1 = b_1)
-    failed = next((name for name, g in conditions if not _positive(g, k_lo, k_hi)), None)
+    failed = None
+    for name, g in conditions:
+        if _positive(g, k_lo, k_hi):
+            continue
+        failed = failed or name
+        if _positive(_negated(g), k_lo, k_hi):
+            return Verdict("unstable", f"{name} is proven < 0 over the box")
     if failed is None:
         return Verdict("stable")
     if _definite(b[n], k_lo, k_hi) and (_definite(last, k_lo, k_hi) or _one_signed_part(b, k_lo, k_hi)):
@@ -345,7 +359,8 @@ def mobius(Phi) -> list:
 def decide_sampled(Phi) -> Verdict:
     """The verdict of a box of the sampled loop x+ = Phi x (Phi a :class:`taylor.Model`, k one of
     its variables): every eigenvalue inside the unit circle for every point of the box
-    ("stable"), or the number outside the same at every point ("constant": no eigenvalue crosses
+    ("stable"), one outside at every point ("unstable": a quantity of q proven < 0), or the
+    number outside the same at every point ("constant": no eigenvalue crosses
     the unit circle, through z = 1 (q's d_N = det(I - Phi) = 0), z = -1 (d_0 = 0) or as a pair on
     it (Delta_(N-1) = 0)), by the Hurwitz test of :func:`mobius`'s q, each coefficient lifted to
     a noise variable of its own first (:func:`_with_noise`'s reason)."""
