@@ -722,14 +722,8 @@ class Loop:
         K, D = taylor.call(self.programs["closed_loop"], [qm, P, kp, kv])
         plant, position = -G, G + K
         if self.spring is not None:
-            km = taylor.Scalar.variable(kc, len(dims), box) if wide_k else taylor.Scalar.constant(kc, box)
-            Fk = (np.eye(nt) - self.S) @ np.diag(self.kf) @ self.spring
-            eye, unused = constant(np.eye(nt)), constant(np.zeros((nt, 1)))
-            for pattern, part in ((self.spring, "plant"), (Fk, "position")):
-                entries = {(i, j): km.times(exact(pattern[i, j])) for i, j in zip(*np.nonzero(pattern))}
-                Ke = taylor.Model.of_entries(nt, nt, entries, box)
-                (term,) = taylor.call(self.programs["contact_stiffness"], [qm, eye, unused, Ke])
-                plant, position = (plant + term, position) if part == "plant" else (plant, position + term)
+            spring, feedback = self._contact_models(qm, kc, len(dims) if wide_k else None)
+            plant, position = plant + spring, position + feedback
         Mi = M.inverse()
         A21 = Mi @ plant
         omega, sigma = scale or _scale(mid(A21.centre), mid(position.centre), mid(D.centre))
@@ -744,11 +738,24 @@ class Loop:
         Phi_p, Gamma = hold.block(0, 2 * n, 0, 2 * n), hold.block(0, 2 * n, 2 * n, 3 * n)
         Dc = taylor.Model.blocks(n, 2 * n, [(position.times(1 / s), 0, 0), (D.times(w / s), 0, n)], box)
         if delay == 0:
-            return Phi_p + Gamma @ Dc, (omega, sigma)
-        return taylor.Model.blocks(3 * n, 3 * n, [(Phi_p, 0, 0), (Gamma, 0, 2 * n), (Dc, 2 * n, 0)], box), (
-            omega,
-            sigma,
-        )
+            Phi = Phi_p + Gamma @ Dc
+        else:
+            Phi = taylor.Model.blocks(3 * n, 3 * n, [(Phi_p, 0, 0), (Gamma, 0, 2 * n), (Dc, 2 * n, 0)], box)
+        return Phi, (omega, sigma)
+
+    def _contact_models(self, q, kc: float, variable: int | None):
+        """-J^T K_e' J (contact_stiffness with S = I) as models over q's box, at K_e' = k E (the
+        spring) and k F diag(kf) E (the force feedback), k = kc + the box's variable ``variable``
+        (None: k is kc, exact)."""
+        box, nt = q.box, self.nt
+        k = taylor.Scalar.constant(kc, box) if variable is None else taylor.Scalar.variable(kc, variable, box)
+        eye, unused = taylor.Model.constant(np.eye(nt), box), taylor.Model.constant(np.zeros((nt, 1)), box)
+        out = []
+        for pattern in (self.spring, (np.eye(nt) - self.S) @ np.diag(self.kf) @ self.spring):
+            entries = {(i, j): k.times(exact(pattern[i, j])) for i, j in zip(*np.nonzero(pattern))}
+            Ke = taylor.Model.of_entries(nt, nt, entries, box)
+            out += taylor.call(self.programs["contact_stiffness"], [q, eye, unused, Ke])
+        return out
 
     def _selected_projection(self, J):
         """P's columns of S's rows (NQ x |S|) as a model, from J's (every inverse proven over the box)."""
