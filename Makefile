@@ -41,11 +41,11 @@ test: $(STAMP)
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadscope -m long
 
-## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~65 min) -> build/paper/
+## paper: reproduce Section 6 of Fisher & Mujtaba from the generated C library, and certify its results as docs/certify.md does (~60 min) -> build/paper/
 CERTIFY := $(BIN)/hybridgen certify an_hollerbach_2r
 # the wall, continuous: the Hurwitz test decides it to the end at 2^-14 (docs/certify.md)
 WALL := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --min-width 0.00006103515625 --workers 1
-# the sampled-data loop at 1 kHz, delay 1: each formulation to the end (~16 and ~9 min, docs/certify.md)
+# the sampled-data loop at 1 kHz, delay 1: each formulation to the end (~12 and ~8 min, docs/certify.md)
 WALL_SAMPLED := --box "q2=1deg:179deg" --stiffness 1e3:1e6 --kf 1,0 --rate 1000 --delay 1 \
   --min-width 0.001953125 --workers 1
 # the Panda in contact (docs/certify.md): its bundled arm file with the task x, y, z, each joint
