@@ -884,13 +884,15 @@ def _thin(Phi: np.ndarray):
 
 def test_mobius_test_matches_the_spectral_radius():
     """The sampled loop's Hurwitz test (the Moebius map of det(z I - Phi)) on 200 random real
-    4 x 4 and 6 x 6 matrices of known eigenvalues (thin balls): stable exactly when every
-    eigenvalue is inside the unit circle, and where one is outside, proven unstable (a
-    coefficient or a Hurwitz determinant of q proven < 0); away from the circle
-    (| |z| - 1 | > 1e-3)."""
+    4 x 4, 6 x 6 and (one in ten) 9 x 9 (hurwitz.MAX_ORDER) matrices of known eigenvalues (thin
+    balls): stable exactly when every eigenvalue is inside the unit circle, and where one is
+    outside, proven unstable (a coefficient or a Hurwitz determinant of q proven < 0); away from
+    the circle (| |z| - 1 | > 1e-3) and from z = -1 (|1 + z| > 0.05: q's leading coefficient
+    det(I + Phi) = prod (1 + z), which a 9 x 9 expansion in floats cannot prove nonzero when it
+    is far below its terms, as with 1 + z = 1e-3 at a random similarity's condition)."""
     rng = np.random.default_rng(5)
     for trial in range(200):
-        n = 4 if trial % 2 else 6
+        n = hurwitz.MAX_ORDER if trial % 10 == 0 else (4 if trial % 2 else 6)
         values = []
         while len(values) < n:
             radius, angle = rng.uniform(0.2, 1.3), rng.uniform(0, math.pi)
@@ -899,7 +901,7 @@ def test_mobius_test_matches_the_spectral_radius():
                 values[-1] = values[-1].conjugate()
             else:
                 values.append(radius * rng.choice([-1.0, 1.0]))
-        if min(abs(abs(z) - 1) for z in values) < 1e-3:
+        if min(abs(abs(z) - 1) for z in values) < 1e-3 or min(abs(1 + z) for z in values) < 0.05:
             continue
         blocks = np.zeros((n, n))  # the real block-diagonal form, then a random similarity
         i = 0
@@ -1004,6 +1006,65 @@ def test_sampled_wall_decided_but_along_its_boundary(lib2r, folder, tmp_path):
             assert (rate < 0) == (box["status"] == "stable"), (box, t / DEG, k, rate)
     shares = summary["fractions"]
     assert shares["stable"] > 0.4 and shares["unstable"] > 0.4 and shares["undecided"] < 0.05
+
+
+ELBOW = """\
+name: elbow3r
+convention: standard
+gravity: [0, 0, -9.81]
+task: [x, y, z]
+joints:
+  - {type: revolute, a: 0, alpha: pi/2, d: 0.3, theta: 0, limits: [-pi, pi], mass: 2.0,
+     com: [0, -0.15, 0], inertia: [0.02, 0.005, 0.02, 0, 0, 0]}
+  - {type: revolute, a: 0.3, alpha: 0, d: 0, theta: 0, limits: [-pi, pi], mass: 1.5,
+     com: [-0.15, 0, 0], inertia: [0.001, 0.012, 0.012, 0, 0, 0]}
+  - {type: revolute, a: 0.25, alpha: 0, d: 0, theta: 0, limits: [-pi, pi], mass: 1.0,
+     com: [-0.125, 0, 0], inertia: [0.001, 0.0055, 0.0055, 0, 0, 0]}
+"""
+
+
+@pytest.mark.parametrize("gains, status", [((400.0, 40.0), "stable"), ((20.0, 2.0), "unstable")])
+def test_nine_state_sampled_loop_by_stein_then_mobius(tmp_path, gains, status):
+    """A spatial 3-joint arm (not bundled) against a wall normal to x at 1 kHz, delay 1: nine
+    states, beyond MOBIUS_FIRST, so the Stein test goes first and the Moebius test where it
+    fails. q = (0.3 rad, q2 in [29, 29.1] deg, -1.2 rad), k in [1e4, 1.01e4] N/m, kf = 1 on x.
+    The evidence is evidence.sampled.full_loop's spectral radius (numpy and scipy's expm) on a
+    3 x 3 grid of the box: < 0.995 with kp = 400, kv = 40, certified by the Stein test (its P
+    rechecks); > 1.005 with kp = 20, kv = 2, where the Stein test alone leaves the box and the
+    Moebius test refutes it, the counterexample's largest |z| numpy's radius at the centre
+    within the enclosure's radius plus ROUNDING."""
+    from hybridgen.arm import armfile
+    from hybridgen.evidence import sampled
+
+    path = tmp_path / "elbow3r.yaml"
+    path.write_text(ELBOW)
+    arm = armfile.load(path)
+    kp, kv = gains
+    lo, hi, k = 29 * DEG, 29.1 * DEG, (1e4, 1.01e4)
+    spec = certify.Spec(
+        arm, "min_norm", (0.0, 1.0, 1.0), (kp,) * 3, (kv,) * 3, (1.0, 0.0, 0.0), (1,), (lo,), (hi,),
+        (0.3, 0.0, -1.2), k, 2.0**-10, "sampled", RATE, 1,
+    )  # fmt: skip
+    zeros = np.zeros(3)
+
+    def radius(t, kk):
+        q = np.array([0.3, t, -1.2])
+        args = (np.diag(spec.S), np.full(3, kp), np.full(3, kv), np.array(spec.kf), np.diag([kk, 0.0, 0.0]))
+        Phi = sampled.full_loop(arm, q, *args, "min_norm", PERIOD, 1, 1e-12, zeros, zeros, 0.0, zeros)
+        return max(abs(np.linalg.eigvals(Phi)))
+
+    grid = [radius(t, kk) for t in np.linspace(lo, hi, 3) for kk in np.geomspace(*k, 3)]
+    assert (max(grid) < 0.995) if status == "stable" else (min(grid) > 1.005)
+    box = {"id": "t", **spec.root()}
+    record = certify.decide(spec, box)
+    assert record["status"] == status
+    if status == "stable":
+        assert set(record["P"]) == {"P", "slopes"} and certify.recheck(spec, record)
+    else:
+        assert certify.decide(spec, box, proofs=("lyapunov",))["status"] == "split"
+        c = record["counterexample"]
+        size, bound = max((math.hypot(p[0], p[1]), p[2]) for p in c["poles"])
+        assert abs(size - radius(c["q"][1], c["k"])) <= 2 * bound + ROUNDING
 
 
 def test_sampled_loop_with_a_structural_subspace_is_refused(lib2r, folder, tmp_path, capsys):

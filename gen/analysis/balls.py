@@ -399,6 +399,7 @@ class Loop:
     # In contact: the generator's loop is proven affine in k on its graphs (see :func:`loop`).
     # The reduction below writes Kc = -J^T W K_e J, linear in k, so it is refused otherwise.
     affine: bool = False
+    task: tuple = ()  # the task rows' names (x, y, ...), for what a refusal says
 
     @property
     def selected(self) -> list[int]:
@@ -646,8 +647,8 @@ class Loop:
             WE = from_numpy((W @ self.spring)[:, rows]) * k  # W K_e[:, rows]
             stiffness = stiffness - J.transpose().scaled(right=WE)
         C = J.rows(rows)
-        (C @ C.transpose()).inverse()  # proves C of full row rank over the box
-        Mi = M.inverse()
+        (C @ C.transpose()).inverse(self._rows_name())  # proves C of full row rank over the box
+        Mi = M.inverse("M, the inertia")
         return C @ (Mi @ stiffness), C @ (Mi @ damping)
 
     def sampled(self, q, k, period: float, delay: int, scale=None):
@@ -714,7 +715,7 @@ class Loop:
         constant = lambda X: taylor.Model.constant(X, box)  # noqa: E731
         (G,) = taylor.call(self.programs["held_stiffness"], [qm, constant(np.zeros((nt, 1)))])
         C = J.rows(self.rows)
-        (C @ C.transpose()).inverse()  # square (r = NQ) and invertible over the box: no V_n
+        (C @ C.transpose()).inverse(self._rows_name())  # square (r = NQ) and invertible over the box: no V_n
         pick = np.zeros((len(sel), nt))
         pick[range(len(sel)), sel] = 1
         P = self._selected_projection(J).scaled(right=from_numpy(pick))
@@ -724,7 +725,7 @@ class Loop:
         if self.spring is not None:
             spring, feedback = self._contact_models(qm, kc, len(dims) if wide_k else None)
             plant, position = plant + spring, position + feedback
-        Mi = M.inverse()
+        Mi = M.inverse("M, the inertia")
         A21 = Mi @ plant
         omega, sigma = scale or _scale(mid(A21.centre), mid(position.centre), mid(D.centre))
         w, s = exact(omega), exact(sigma)
@@ -757,16 +758,20 @@ class Loop:
             out += taylor.call(self.programs["contact_stiffness"], [q, eye, unused, Ke])
         return out
 
+    def _rows_name(self) -> str:
+        names = ", ".join(self.task[i] if self.task else str(i + 1) for i in self.rows)
+        return f"C C^T (C the Jacobian's rows {names}, which the loop acts on)"
+
     def _selected_projection(self, J):
         """P's columns of S's rows (NQ x |S|) as a model, from J's (every inverse proven over the box)."""
         nq, nt, sel = self.nq, self.nt, self.selected
         if self.formulation == "min_norm":
             B = J.rows(sel)
-            return B.transpose() @ (B @ B.transpose()).inverse()
+            return B.transpose() @ (B @ B.transpose()).inverse("S J (B B^T, B the selected rows of J)")
         if self.formulation == "original" and nq == nt:
-            return J.inverse().columns(sel)
+            return J.inverse("J").columns(sel)
         if self.formulation == "original" and nq > nt:
-            return (J.transpose() @ (J @ J.transpose()).inverse()).columns(sel)
+            return (J.transpose() @ (J @ J.transpose()).inverse("J J^T")).columns(sel)
         raise NotImplementedError(f"the {self.formulation} formulation is not enclosed here")
 
     def _sampled_jet(self, q, k, period, delay, dims, wide_k, scale):
@@ -961,4 +966,5 @@ def loop(arm, formulation: str, S, kp, kv, kf=None, spring=None) -> Loop:
         kf,
         None if spring is None else np.asarray(spring, float),
         affine,
+        tuple(arm.task),
     )

@@ -66,6 +66,11 @@ ALGORITHM_SOURCES = ("certify.py", "balls.py", "hurwitz.py", "taylor.py")
 # Hurwitz test applies, a Lyapunov matrix was not seen to decide a box it left (the paper's arm
 # against the wall, at the minimum width) at 3-10 times its cost, so it is not tried.
 PROOFS = ("hurwitz", "lyapunov")
+# A sampled loop of at most this many states is decided by the Moebius map's Hurwitz test alone;
+# a larger one (up to hurwitz.MAX_ORDER) by the Stein test first, an order of magnitude cheaper
+# there, and by the Moebius test where that fails (_mobius_worth_it). docs/certify.md has the
+# measurements that chose each.
+MOBIUS_FIRST = 6
 
 
 def algorithm() -> str:
@@ -597,10 +602,22 @@ def _refuted(spec: Spec, box: dict, record: dict) -> bool:
     return unstable
 
 
+def _states(spec: Spec) -> int:
+    """The sampled loop's state: dq, dq' and, with a delay, the torque held (NQ each)."""
+    return (2 + spec.delay) * spec.arm.nq
+
+
 def _mobius_applies(spec: Spec) -> bool:
     """The sampled loop's state is small enough for the Moebius map's Hurwitz test."""
-    n = spec.arm.nq
-    return spec.loop == "sampled" and (2 + spec.delay) * n <= hurwitz.MAX_ORDER
+    return spec.loop == "sampled" and _states(spec) <= hurwitz.MAX_ORDER
+
+
+def _mobius_worth_it(Phi, wide: bool) -> bool:
+    """Whether a box of a loop with more than MOBIUS_FIRST states, whose Stein test failed, is
+    worth the Moebius test's second at N = 9: at the minimum width, or where the centre looks
+    unstable in floats (the Stein test refutes a box only where P's slopes hold). Floats choose
+    only which proof to try."""
+    return not wide or (Phi is not None and np.max(np.abs(np.linalg.eigvals(balls.mid(Phi.centre)))) > 1)
 
 
 def _sampled_model(spec: Spec, box: dict, scale=None):
@@ -608,14 +625,15 @@ def _sampled_model(spec: Spec, box: dict, scale=None):
     return _loop(spec).sampled_model(qb, kb, spec.period, spec.delay, scale)
 
 
-def _by_mobius(spec: Spec, box: dict, record: dict) -> str:
+def _by_mobius(spec: Spec, box: dict, record: dict, choose_axis: bool = True) -> str:
     """Decide a box of the sampled loop by the Hurwitz test of its Moebius-transformed
-    characteristic polynomial, Phi in Taylor models (record updated with its status, or with
-    the side to split: :func:`_model_axis`); or why not."""
+    characteristic polynomial, Phi in Taylor models (record updated with its status, or, with
+    ``choose_axis``, the side to split: :func:`_model_axis`); or why not."""
     try:
         Phi, scale = _sampled_model(spec, box)
     except balls.NotProven:
-        record.update(axis=int(np.argmax(spec.widths(box))))
+        if choose_axis:
+            record.update(axis=int(np.argmax(spec.widths(box))))
         raise
     verdict = hurwitz.decide_sampled(Phi)
     reason = verdict.reason
@@ -623,7 +641,7 @@ def _by_mobius(spec: Spec, box: dict, record: dict) -> str:
         record.update(status="stable", P={"method": "hurwitz"}, omega=list(scale), rows=_loop(spec).rows)
     elif verdict.status in ("unstable", "constant") and not _refuted(spec, box, record):
         reason = NOT_AT_CENTRE
-    if "status" not in record:
+    if "status" not in record and choose_axis:
         record.update(axis=_model_axis(spec, box, Phi))
     return reason
 
@@ -699,21 +717,25 @@ def decide(spec: Spec, box: dict, proofs: tuple = PROOFS) -> dict:
     reason, tried = "", (None, None, None)
     wide = max(spec.widths(box) or [0.0]) > spec.min_width
     by_hurwitz = "hurwitz" in proofs and _hurwitz_applies(spec, box)
-    by_mobius = "hurwitz" in proofs and _mobius_applies(spec)
+    mobius = "hurwitz" in proofs and _mobius_applies(spec)
+    mobius_first = mobius and _states(spec) <= MOBIUS_FIRST
     try:
         if by_hurwitz:
             reason = _by_hurwitz(spec, box, record)
-        elif by_mobius:
+        elif mobius_first:
             reason = _by_mobius(spec, box, record)
         else:
             reason, tried = _by_lyapunov(spec, box, record)
+            if "status" not in record and mobius and _mobius_worth_it(tried[0], wide):
+                also = _by_mobius(spec, box, record, choose_axis=False)
+                reason = "; ".join(x for x in (reason, also) if x)
     except balls.NotProven as exc:
         reason = str(exc)
     if by_hurwitz and "status" not in record:
         wide = "axis" in record  # _hurwitz_split's choice
     if "status" not in record:
         if wide:
-            if not (by_hurwitz or by_mobius):
+            if not (by_hurwitz or mobius_first):
                 record.update(axis=_axis(spec, box, *tried))
             record.update(status="split")
             if reason:  # why it was not decided at its width: the report counts them
@@ -1120,23 +1142,27 @@ def _meaning(spec: Spec) -> str:
             "structural mode: the Jacobian rows it acts on are proven square and invertible over the "
             "box), proven "
         )
+        stein = (
+            "by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) Phi(x) > 0 "
+            "verified in ball arithmetic over the whole box"
+        )
+        mobius = (
+            "by the Routh-Hurwitz (Lienard-Chipart) conditions on q(w) = det(w (I + Phi) - (Phi - I)), "
+            "whose roots are the eigenvalues z mapped by w = (z - 1) / (z + 1) (the unit disc onto the "
+            "left half plane), enclosed over the whole box with Phi in Taylor models"
+        )
         if _mobius_applies(spec):
-            loop += (
-                "by the Routh-Hurwitz (Lienard-Chipart) conditions on q(w) = det(w (I + Phi) - (Phi - I)), "
-                "whose roots are the eigenvalues z mapped by w = (z - 1) / (z + 1) (the unit disc onto the "
-                "left half plane), enclosed over the whole box with Phi in Taylor models."
-            )
+            loop += (mobius if _states(spec) <= MOBIUS_FIRST else f"{stein}, or {mobius}") + "."
             refuted = (
                 "(a coefficient or a Hurwitz determinant of q proven < 0, which puts an eigenvalue outside "
                 "the unit circle at every point; or det(I - Phi), det(I + Phi) and q's Hurwitz determinant "
                 "Delta_(N-1), or a part of q(i w) of one sign, proven nonzero: no eigenvalue crosses the "
-                "unit circle in the box) with a verified counterexample (|z| > 1)"
+                "unit circle in the box"
+                + ("" if _states(spec) <= MOBIUS_FIRST else "; or Stein's inertia theorem")
+                + ") with a verified counterexample (|z| > 1)"
             )
         else:
-            loop += (
-                "by P(x), affine over the box and > 0 at its centre, with P(x) - Phi(x)^T P(x) Phi(x) > 0 "
-                "verified in ball arithmetic over the whole box."
-            )
+            loop += stein + "."
             refuted = "(Stein's inertia theorem) with a verified counterexample (|z| > 1)"
     elif len(_loop(spec).rows) <= hurwitz.MAX_ROWS:
         loop = (

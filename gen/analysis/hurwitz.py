@@ -50,7 +50,9 @@ from dataclasses import dataclass
 from . import balls, taylor
 
 MAX_ROWS = 3  # r: the polynomial has degree 2r; its Hurwitz determinants are (2r - 1) square
-MAX_ORDER = 6  # the sampled loop's state: Phi is at most this square (its q has degree <= 6)
+# the sampled loop's state: Phi at most this square (a 3-joint arm at delay 1); the expansion of
+# q(w) takes N 2^N products of its entries' models, ~1 s per box at N = 9
+MAX_ORDER = 9
 K_SPLITS = 12  # the depth of the geometric halving of k in a sign test (at most 2^12 pieces)
 HINT_SPLITS = 6  # and of the pieces looked at for where to split k when the test failed
 

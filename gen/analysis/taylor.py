@@ -445,18 +445,19 @@ class Model(_Terms):
                     centre[i, j] += _spread(higher[i, j])
         return self._product(other, centre)
 
-    def inverse(self) -> "Model":
-        """X^-1 at every point of the box (NotProven unless every X there is proven invertible),
-        preconditioned by the midpoint's SVD Xm = U Sigma V^T: X^-1 = R (L X R)^-1 L with
-        L = Sigma^-1/2 U^T, R = V Sigma^-1/2 (exact floats), so that L X R is near I."""
+    def inverse(self, name: str = "a matrix of the loop") -> "Model":
+        """X^-1 at every point of the box (NotProven, saying ``name``, unless every X there is
+        proven invertible), preconditioned by the midpoint's SVD Xm = U Sigma V^T:
+        X^-1 = R (L X R)^-1 L with L = Sigma^-1/2 U^T, R = V Sigma^-1/2 (exact floats), so that
+        L X R is near I."""
         U, sigma, Vt = np.linalg.svd(balls.mid(self.centre))
         if not sigma[-1] > 0:
-            raise balls.NotProven("a matrix of the loop is singular at the box's centre")
+            raise balls.NotProven(f"{name} is singular at the box's centre")
         L = balls.from_numpy(np.diag(sigma**-0.5) @ U.T)
         R = balls.from_numpy(Vt.T @ np.diag(sigma**-0.5))
-        return self.scaled(L, R)._near_identity_inverse().scaled(R, L)
+        return self.scaled(L, R)._near_identity_inverse(name).scaled(R, L)
 
-    def _near_identity_inverse(self) -> "Model":
+    def _near_identity_inverse(self, name: str) -> "Model":
         flint = balls.require()
         n = self.shape[0]
         middle = balls.from_numpy(balls.mid(self.centre))  # exact floats
@@ -471,7 +472,7 @@ class Model(_Terms):
             for j in range(n):
                 row += F[i, j]
             if not row < 1:
-                raise balls.NotProven("a matrix of the loop is not proven invertible over the box")
+                raise balls.NotProven(f"{name} is not proven invertible over the box")
         G = _magnitude(balls.arb_solve(eye - F, eye))  # >= (I - F)^-1 entrywise
         series = (Model.constant(eye, self.box) - N + N @ N).scaled(right=Yi)
         rest = F * F * F * G * _magnitude(Yi)
