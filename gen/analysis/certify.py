@@ -28,9 +28,10 @@ common Lyapunov function along a trajectory).
 The loop is a :class:`Loop` of :mod:`hybridgen.analysis.balls`, continuous or, with
 ``Spec.loop = "sampled"`` (``--rate``, ``--delay``), the sampled-data loop of the library's
 poles_sampled (refused where the loop has a structural subspace: :func:`structural`). Where its
-state has at most hurwitz.MAX_ORDER entries, Phi is a Taylor model over the box and the Hurwitz
-test decides it after the Moebius map (:func:`_by_mobius`); otherwise P - Phi^T P Phi > 0, unstable
-by Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`).
+state has at most MOBIUS_FIRST entries, Phi is a Taylor model over the box and the Hurwitz test
+decides it after the Moebius map (:func:`_by_mobius`); otherwise P - Phi^T P Phi > 0, unstable by
+Stein's inertia theorem with |z| > 1 at the centre (:data:`LOOPS`), and, up to hurwitz.MAX_ORDER
+states, the Moebius map's test where that fails.
 """
 
 from __future__ import annotations

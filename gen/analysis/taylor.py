@@ -1,6 +1,7 @@
-"""Second-order Taylor models over a box of q (docs/certify.md, "The Hurwitz test").
+"""Second-order Taylor models over a box of q, and of k for the sampled loop (docs/certify.md,
+"The Hurwitz test", "The sampled-data loop").
 
-A model of f over the box Q (centre c, d_j = q_j - c_j) is
+A model of f over the box Q (centre c, d_j = q_j - c_j; k - k_c is a variable like a joint) is
 
     f(q) in C + sum_j G_j d_j + sum_(j <= l) H_jl d_j d_l      for every q in Q,
 
@@ -65,8 +66,9 @@ def _magnitude(A):
 
 @dataclass(frozen=True)
 class Box:
-    """The variables of the models of one box: the boxed joints' offsets d_j = q_j - c_j (balls
-    around 0; the first ``joints`` of ``deltas``), then any noise variables e_i in [-1, 1]
+    """The variables of the models of one box: the boxed joints' offsets d_j = q_j - c_j (and
+    k - k_c where k is one: balls around 0; the first ``joints`` of ``deltas``, called joints
+    here), then any noise variables e_i in [-1, 1]
     (:func:`with_noise`), which enter linearly only; the products d_j d_l of the joints (j <= l,
     d_j^2 as [0, r_j^2]) and the pairs' order."""
 
