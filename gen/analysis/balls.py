@@ -541,15 +541,12 @@ class Loop:
         """(Kr, Dr) and their derivatives along each q_j of ``dims``, all enclosed over the balls
         q (see :meth:`reduced` for the algebra; each derivative by the product rule and
         d(A^-1) = -A^-1 dA A^-1)."""
-        flint = require()
-        nq, nt, sel, rows = self.nq, self.nt, self.selected, self.rows
+        nq, nt, rows = self.nq, self.nt, self.rows
         J, dJ = self._with_slopes("jacobian", q, dims)
         M, dM = self._with_slopes("inertia", q, dims)
 
         Psel, dPsel = self._projection_jet(J, dJ)
-        E = flint.arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
-        for a, i in enumerate(sel):
-            E[a, rows.index(i)] = 1
+        E = self._selected_among_rows()
         Kp, Kv = matrix(np.diag(-self.kp).tolist()), matrix(np.diag(-self.kv).tolist())
         stiffness, damping = Kp * Psel * E, Kv * Psel * E
         d_stiffness = [Kp * d * E for d in dPsel]
@@ -634,11 +631,9 @@ class Loop:
         """(Kr, Dr) as models from those of J and M: the algebra of :meth:`reduced`, each product
         and inverse of :mod:`taylor` (which proves every inverse over the box). ``position``
         False leaves the gains out (Kr is then the spring's part alone, Dr 0)."""
-        nt, sel, rows = self.nt, self.selected, self.rows
+        nt, rows = self.nt, self.rows
         Psel = self._selected_projection(J)
-        E = require().arb_mat(len(sel), len(rows))  # picks S's rows among ``rows``
-        for a, i in enumerate(sel):
-            E[a, rows.index(i)] = 1
+        E = self._selected_among_rows()
         Kp = matrix(np.diag(-self.kp if position else 0 * self.kp).tolist())
         Kv = matrix(np.diag(-self.kv if position else 0 * self.kv).tolist())
         stiffness, damping = Psel.scaled(Kp, E), Psel.scaled(Kv, E)
@@ -757,6 +752,14 @@ class Loop:
             Ke = taylor.Model.of_entries(nt, nt, entries, box)
             out += taylor.call(self.programs["contact_stiffness"], [q, eye, unused, Ke])
         return out
+
+    def _selected_among_rows(self):
+        """The 0/1 matrix (|S| x len(rows)) that picks S's rows among :attr:`rows`."""
+        rows = self.rows
+        E = require().arb_mat(len(self.selected), len(rows))
+        for a, i in enumerate(self.selected):
+            E[a, rows.index(i)] = 1
+        return E
 
     def _rows_name(self) -> str:
         names = ", ".join(self.task[i] if self.task else str(i + 1) for i in self.rows)

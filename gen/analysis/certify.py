@@ -629,13 +629,9 @@ def _sampled_model(spec: Spec, box: dict, scale=None):
 def _by_mobius(spec: Spec, box: dict, record: dict, choose_axis: bool = True) -> str:
     """Decide a box of the sampled loop by the Hurwitz test of its Moebius-transformed
     characteristic polynomial, Phi in Taylor models (record updated with its status, or, with
-    ``choose_axis``, the side to split: :func:`_model_axis`); or why not."""
-    try:
-        Phi, scale = _sampled_model(spec, box)
-    except balls.NotProven:
-        if choose_axis:
-            record.update(axis=int(np.argmax(spec.widths(box))))
-        raise
+    ``choose_axis``, the side to split: :func:`_model_axis`); or why not. Where Phi's model is
+    not proven (NotProven), :func:`children` halves the widest side."""
+    Phi, scale = _sampled_model(spec, box)
     verdict = hurwitz.decide_sampled(Phi)
     reason = verdict.reason
     if verdict.status == "stable":
